@@ -1,0 +1,21 @@
+"""washfit: analysis pipeline for washboard-road plow experiments.
+
+The pipeline's stages, one module each::
+
+    io/         read the rig's raw runs (TDMS, CSV + JSON, netCDF) into canonical datasets
+    schema      the data schema (``data_schema/``) and its validator
+    simulate/   forward simulator of the four scenes, with known truth
+    lockin      complex amplitudes at the excitation frequency (fast / accurate tiers)
+    transfer    per-run transfer functions H, G and the imprint ratio chi
+    models      lmfit models of H(omega) and G(omega)
+    laws        fits of the lift-force laws across a campaign (B0, C0, v0, chi, mu, rho)
+    stability   growth rate sigma(k), critical velocity v_c, fastest mode k*
+    freeplow    growth rates and emerging wavelengths from free-plow runs
+    campaign    ``washfit analyze``: batch analysis, caching, executors
+    report/     HTML and PDF reports with the paper's figures
+    bench       speed against accuracy, measured
+"""
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__"]

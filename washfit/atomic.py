@@ -1,0 +1,140 @@
+"""Atomic file writes: every file washfit writes goes through here.
+
+A write goes to a temporary file in the destination's folder, is flushed and fsync'ed, then
+``os.replace``'d over the destination, so a failed write (full disk, crash, exception in the
+producer) leaves the previous file intact and never a half-written one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+__all__ = ["atomic_path", "write_bytes", "write_text", "write_json"]
+
+
+@contextlib.contextmanager
+def atomic_path(path, suffix=None):
+    """Yield a temporary path next to `path`; on success move it over `path`.
+
+    Use it for writers that insist on opening the file themselves (netCDF4, matplotlib, npTDMS).
+
+    Parameters
+    ----------
+    path : str or path-like
+        Final destination.
+    suffix : str, optional
+        Suffix of the temporary file (some writers choose the format from it). Defaults to the
+        destination's suffix.
+
+    Yields
+    ------
+    pathlib.Path
+        Where the producer must write.
+
+    Raises
+    ------
+    OSError
+        When the folder cannot be written; the destination is then untouched.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{path.name}.", suffix=(suffix if suffix is not None else path.suffix) + ".tmp",
+        dir=path.parent,
+    )
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+        _fsync_dir(path.parent)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def _fsync_dir(folder):
+    # The rename is durable only once the directory entry is; not all platforms allow it.
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def write_bytes(path, data):
+    """Write `data` to `path` atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination.
+    data : bytes
+        Content.
+
+    Raises
+    ------
+    OSError
+        When the write fails; the previous file is then intact.
+    """
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+
+
+def write_text(path, text, encoding="utf-8"):
+    """Write `text` to `path` atomically (see :func:`write_bytes`).
+
+    Raises
+    ------
+    OSError
+        When the write fails; the previous file is then intact.
+    """
+    write_bytes(path, text.encode(encoding))
+
+
+def write_json(path, obj, **kwargs):
+    """Write `obj` as indented, key-sorted JSON to `path` atomically.
+
+    NaN and infinities are written as ``null`` (JSON has neither), so files stay readable by any
+    JSON parser.
+
+    Raises
+    ------
+    OSError
+        When the write fails; the previous file is then intact.
+    TypeError
+        When `obj` holds something JSON cannot represent; nothing is written.
+    """
+    kwargs.setdefault("indent", 2)
+    kwargs.setdefault("sort_keys", True)
+    text = json.dumps(_jsonable(obj), allow_nan=False, **kwargs) + "\n"
+    write_text(path, text)
+
+
+def _jsonable(obj):
+    import math
+
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [_jsonable(v) for v in obj.tolist()]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj

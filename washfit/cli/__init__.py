@@ -1,0 +1,86 @@
+"""The ``washfit`` command line: one module per subcommand in this package.
+
+Each subcommand module defines ``register(subparsers)``, which adds its parser and sets
+``func`` (a callable taking the parsed arguments and returning an exit code).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from washfit import __version__
+from washfit.errors import WashfitError
+
+__all__ = ["main"]
+
+# Pipeline order; a module that does not exist yet is skipped.
+_COMMANDS = [
+    "inspect_cmd",
+    "convert_cmd",
+    "validate_cmd",
+    "simulate_cmd",
+    "analyze_cmd",
+    "stability_cmd",
+    "report_cmd",
+    "bench_cmd",
+]
+
+
+def build_parser():
+    """Build the argument parser with every available subcommand.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
+    parser = argparse.ArgumentParser(
+        prog="washfit",
+        description="Analyse washboard-road plow experiments: raw rig runs in, the paper's physics out.",
+    )
+    parser.add_argument("--version", action="version", version=f"washfit {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in _COMMANDS:
+        try:
+            module = importlib.import_module(f"washfit.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"washfit.cli.{name}":
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv=None):
+    """Entry point of the ``washfit`` console script.
+
+    Returns
+    -------
+    int
+        0 on success, 1 when the work found problems (failed runs, invalid files), 2 on a usage
+        error.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    logging.basicConfig(
+        level=logging.WARNING if getattr(args, "quiet", False) else
+        (logging.DEBUG if getattr(args, "verbose", False) else logging.INFO),
+        format="%(levelname)s: %(message)s",
+    )
+    try:
+        return int(args.func(args) or 0)
+    except WashfitError as exc:
+        print(f"washfit {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

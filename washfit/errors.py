@@ -1,0 +1,72 @@
+"""Exceptions raised by washfit.
+
+Every error that a lab user can cause (a bad file, a missing property, a campaign that cannot
+determine a constant) is a :class:`WashfitError`, whose message names the file and the field.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "WashfitError",
+    "RunFormatError",
+    "SchemaError",
+    "DemodulationError",
+    "FitError",
+    "ConfigError",
+]
+
+
+class WashfitError(Exception):
+    """Base class of every error washfit raises on purpose."""
+
+
+class RunFormatError(WashfitError, ValueError):
+    """A raw or canonical run file cannot be read.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file at fault.
+    message : str
+        What is wrong, in words a lab user understands.
+    field : str, optional
+        The property or channel at fault, when there is one.
+    """
+
+    def __init__(self, path, message, field=None):
+        self.path = str(path)
+        self.field = field
+        where = f"{self.path}" + (f" [{field}]" if field else "")
+        super().__init__(f"{where}: {message}")
+
+
+class SchemaError(WashfitError, ValueError):
+    """A dataset or a set of run properties does not follow the schema.
+
+    Parameters
+    ----------
+    problems : list of str
+        Every problem found, each naming the variable or property, what was expected and what was
+        found.
+    source : str, optional
+        The file or run the problems belong to.
+    """
+
+    def __init__(self, problems, source=None):
+        self.problems = list(problems)
+        self.source = source
+        head = f"{source}: " if source else ""
+        lines = "\n".join(f"  - {p}" for p in self.problems)
+        super().__init__(f"{head}{len(self.problems)} schema problem(s):\n{lines}")
+
+
+class DemodulationError(WashfitError, ValueError):
+    """A record cannot be demodulated (fewer than one period, no signal, bad frequency)."""
+
+
+class FitError(WashfitError, ValueError):
+    """A fit cannot be made from the data given (too few points, unidentifiable parameters)."""
+
+
+class ConfigError(WashfitError, ValueError):
+    """A configuration file (simulator campaign, analysis settings) is invalid."""
