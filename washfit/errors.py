@@ -70,3 +70,7 @@ class FitError(WashfitError, ValueError):
 
 class ConfigError(WashfitError, ValueError):
     """A configuration file (simulator campaign, analysis settings) is invalid."""
+
+
+class StabilityError(WashfitError, ValueError):
+    """Stability analysis inputs are invalid (a constant missing, negative or non-finite)."""
