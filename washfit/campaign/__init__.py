@@ -1,0 +1,60 @@
+"""Campaign analysis (``washfit analyze``): raw runs folder in, runs.csv, constants, stability, report out.
+
+Python use::
+
+    from washfit.campaign import analyze_campaign
+    result = analyze_campaign("synthetic_data/example_campaign", "out/example", tier="fast",
+                              executor="processes", workers=2)
+    result.summary["counts"]        # {"ok": ..., "warn": ..., "failed": ...}
+
+Running a campaign on several machines
+--------------------------------------
+The ``dask`` executor sends one task per run to a dask.distributed cluster; the main process only
+hashes the inputs, keeps the cache and writes the outputs, so only the workers need CPU. Every
+worker must see the campaign folder under the same absolute path as the machine running
+``washfit analyze`` (a shared filesystem: NFS, SMB, a cluster's scratch), and must have the same
+washfit installed (``pip install 'washfit[dask]'``). The output folder is written by the main
+process only.
+
+1. By hand, on a few lab machines::
+
+       machine-a$ dask scheduler                      # prints tcp://machine-a:8786
+       machine-b$ dask worker tcp://machine-a:8786 --nthreads 1 --nworkers 4
+       machine-c$ dask worker tcp://machine-a:8786 --nthreads 1 --nworkers 4
+       machine-a$ washfit analyze /shared/campaign --out /shared/out/campaign \\
+                      --executor dask --scheduler tcp://machine-a:8786
+
+   (``--nthreads 1``: one run at a time per worker process, which bounds memory; use as many
+   worker processes as cores.) ``dask ssh machine-a machine-b machine-c`` starts the same over SSH
+   from one machine (the first host runs the scheduler).
+2. On a batch system (SLURM, PBS, SGE, LSF), dask-jobqueue starts workers as jobs; start a
+   scheduler in Python and pass its address::
+
+       from dask_jobqueue import SLURMCluster
+       cluster = SLURMCluster(cores=8, processes=8, memory="16GB", walltime="02:00:00")
+       cluster.scale(jobs=4)
+       print(cluster.scheduler_address)   # give it to --scheduler, or call analyze_campaign
+                                          # with scheduler=cluster.scheduler_address
+
+Tasks have explicit keys derived from the run's sha256 and the settings. A task catches the errors
+of its run (reported as a failed run); dask retries a task only when its worker dies, and a run
+whose worker keeps dying is reported as failed while the others carry on.
+"""
+
+from washfit.campaign.runner import (
+    CampaignError,
+    CampaignResult,
+    analyze_campaign,
+    analyze_one,
+    default_campaign_dir,
+    exit_status,
+)
+
+__all__ = [
+    "CampaignError",
+    "CampaignResult",
+    "analyze_campaign",
+    "analyze_one",
+    "default_campaign_dir",
+    "exit_status",
+]

@@ -1,0 +1,154 @@
+"""Per-run result cache of ``washfit analyze``, kept under ``OUT_DIR/cache/runs/``.
+
+A run's result is stored as one small JSON file whose name is a key made of everything the
+result depends on: the sha256 of the run's file (and of its JSON sidecar for a CSV run), the
+analysis settings (tier) and the washfit version. A rerun looks the key up and redoes only the
+runs whose key has no entry; ``--force`` ignores the entries (and overwrites them). The raw files
+are only read (hashed), never written.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from washfit import __version__
+from washfit.atomic import write_json
+
+__all__ = ["CACHE_FORMAT", "file_sha256", "run_inputs", "cache_key", "RunCache"]
+
+#: Bumped when the layout of a cache entry changes, so old entries are ignored.
+CACHE_FORMAT = 1
+
+_CHUNK = 1 << 20
+
+
+def file_sha256(path):
+    """Return the hex sha256 of a file, read in 1 MiB chunks (bounded memory).
+
+    Parameters
+    ----------
+    path : str or path-like
+        File to hash. [-]
+
+    Returns
+    -------
+    str
+        Hex digest.
+
+    Raises
+    ------
+    OSError
+        When the file cannot be read.
+    """
+    try:  # one implementation of provenance hashes, when washfit.io provides it
+        from washfit.io import sha256 as _io_sha256
+    except ImportError:
+        _io_sha256 = None
+    if _io_sha256 is not None:
+        return _io_sha256(path)
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(_CHUNK), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def run_inputs(path):
+    """Return the files a run consists of: the run file and, for a CSV, its JSON sidecar.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        Run file. [-]
+
+    Returns
+    -------
+    list of pathlib.Path
+        Existing input files, the run file first.
+    """
+    path = Path(path)
+    files = [path]
+    if path.suffix.lower() == ".csv":
+        sidecar = path.with_suffix(".json")
+        if sidecar.is_file():
+            files.append(sidecar)
+    return files
+
+
+def cache_key(shas, settings):
+    """Return the cache key of a run.
+
+    Parameters
+    ----------
+    shas : list of str
+        sha256 of each of the run's input files, run file first. [-]
+    settings : dict
+        Analysis settings the result depends on (JSON-serialisable). [-]
+
+    Returns
+    -------
+    str
+        Hex sha256 of the canonical JSON of inputs, settings, washfit version and cache format.
+    """
+    blob = json.dumps(
+        {"inputs": list(shas), "settings": settings, "washfit": __version__, "format": CACHE_FORMAT},
+        sort_keys=True,
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+class RunCache:
+    """The folder of cached per-run results.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        The campaign's output folder; entries live in ``out_dir/cache/runs``. [-]
+    """
+
+    def __init__(self, out_dir):
+        self.folder = Path(out_dir) / "cache" / "runs"
+
+    def _path(self, key):
+        return self.folder / f"{key}.json"
+
+    def get(self, key):
+        """Return the cached result of `key`, or None (missing or unreadable entry).
+
+        Parameters
+        ----------
+        key : str
+            From :func:`cache_key`. [-]
+
+        Returns
+        -------
+        dict or None
+        """
+        try:
+            with open(self._path(key), encoding="utf-8") as fh:
+                entry = json.load(fh)
+        except (OSError, ValueError):
+            # A damaged entry is recomputed, not trusted.
+            return None
+        if entry.get("key") != key or "result" not in entry:
+            return None
+        return entry["result"]
+
+    def put(self, key, result):
+        """Store `result` under `key` atomically.
+
+        Parameters
+        ----------
+        key : str
+            From :func:`cache_key`. [-]
+        result : dict
+            JSON-serialisable per-run result. [-]
+
+        Raises
+        ------
+        OSError
+            When the cache folder cannot be written (permission, disk full).
+        """
+        write_json(self._path(key), {"key": key, "result": result})

@@ -1,0 +1,212 @@
+"""Where the per-run tasks of a campaign run: in this process, in local worker processes, or on dask.
+
+Every executor takes the same list of tasks (an explicit key and the arguments of one call of the
+per-run function) and gives back the same results in the same order, so that all executors write
+identical ``runs.csv`` files. The per-run function catches its own errors (a bad run is a result
+with ``status = "failed"``, never an exception), so anything an executor sees failing is a fault of
+the infrastructure: a worker process that died (killed, out of memory, a crash in a C library).
+Only those are retried, a bounded number of times; a run that kills its worker every time comes
+back as an :class:`InfrastructureFailure` and the campaign carries on with the others.
+
+Memory: each worker holds one run at a time; results are small dicts gathered as they finish.
+"""
+
+from __future__ import annotations
+
+import logging
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+
+__all__ = ["EXECUTORS", "MAX_ATTEMPTS", "Task", "InfrastructureFailure", "run_tasks"]
+
+log = logging.getLogger(__name__)
+
+EXECUTORS = ("serial", "processes", "dask")
+
+#: Attempts per task when its worker dies (the first one included).
+MAX_ATTEMPTS = 3
+
+
+@dataclass(frozen=True)
+class Task:
+    """One call of the per-run function.
+
+    Attributes
+    ----------
+    key : str
+        Explicit, stable task key (derived from the run's sha256 and the settings). [-]
+    args : tuple
+        Positional arguments (plain, picklable values). [-]
+    """
+
+    key: str
+    args: tuple
+
+
+@dataclass(frozen=True)
+class InfrastructureFailure:
+    """The result of a task whose worker kept dying.
+
+    Attributes
+    ----------
+    reason : str
+        What happened, for the summary. [-]
+    """
+
+    reason: str
+
+
+def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_result=None):
+    """Run ``fn(*task.args)`` for every task and return the results in task order.
+
+    Parameters
+    ----------
+    fn : callable
+        Module-level (picklable) function; must not raise for data problems. [-]
+    tasks : list of Task
+        The work. [-]
+    executor : {"serial", "processes", "dask"}
+        Where to run. [-]
+    workers : int, optional
+        Worker processes (processes, dask LocalCluster); default: the number of CPUs. [-]
+    scheduler : str, optional
+        Address of a running dask scheduler (``tcp://host:8786``); dask only. [-]
+    on_result : callable, optional
+        Called as ``on_result(index, result)`` in this process as each task finishes (in
+        completion order), e.g. to cache the result and advance a progress bar. [-]
+
+    Returns
+    -------
+    list
+        ``fn``'s return values, or :class:`InfrastructureFailure` for tasks that could not run.
+
+    Raises
+    ------
+    ValueError
+        For an unknown executor or a scheduler given with another executor.
+    ImportError
+        For ``dask`` when dask.distributed is not installed (with the install hint).
+    """
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}")
+    if scheduler and executor != "dask":
+        raise ValueError("--scheduler only applies to --executor dask")
+    on_result = on_result or (lambda i, r: None)
+    if not tasks:
+        return []
+    if executor == "serial":
+        return _run_serial(fn, tasks, on_result)
+    if executor == "processes":
+        return _run_processes(fn, tasks, workers or _cpus(), on_result)
+    return _run_dask(fn, tasks, workers or _cpus(), scheduler, on_result)
+
+
+def _cpus():
+    import os
+
+    return max(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1, 1)
+
+
+def _run_serial(fn, tasks, on_result):
+    results = []
+    for i, task in enumerate(tasks):
+        result = fn(*task.args)
+        on_result(i, result)
+        results.append(result)
+    return results
+
+
+def _run_processes(fn, tasks, workers, on_result):
+    # At most `workers` tasks are in flight: memory stays at one run per worker, and when a worker
+    # dies (the pool is then broken) only the tasks that were running are charged an attempt.
+    results = [None] * len(tasks)
+    attempts = [0] * len(tasks)
+    queue = list(range(len(tasks)))[::-1]
+    pool = ProcessPoolExecutor(max_workers=workers)
+    running = {}
+    try:
+        while queue or running:
+            while queue and len(running) < workers:
+                i = queue.pop()
+                attempts[i] += 1
+                running[pool.submit(fn, *tasks[i].args)] = i
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            broken = False
+            for fut in done:
+                i = running.pop(fut)
+                try:
+                    results[i] = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    _requeue_or_fail(i, tasks, attempts, queue, results, on_result)
+                    continue
+                on_result(i, results[i])
+            if broken:
+                # Every task still running died with the pool: charge them and start a new pool.
+                for fut, i in list(running.items()):
+                    _requeue_or_fail(i, tasks, attempts, queue, results, on_result)
+                running.clear()
+                pool.shutdown(wait=True, cancel_futures=True)
+                log.warning("a worker process died; restarting the pool and retrying its runs")
+                pool = ProcessPoolExecutor(max_workers=workers)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return results
+
+
+def _requeue_or_fail(i, tasks, attempts, queue, results, on_result):
+    if attempts[i] < MAX_ATTEMPTS:
+        queue.append(i)
+        return
+    results[i] = InfrastructureFailure(
+        f"the worker process died {attempts[i]} times while analysing this run "
+        "(killed, out of memory, or a crash in a library); it was not analysed"
+    )
+    on_result(i, results[i])
+
+
+def _run_dask(fn, tasks, workers, scheduler, on_result):
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "--executor dask needs dask.distributed: pip install 'washfit[dask]'"
+        ) from exc
+
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True,
+            dashboard_address=None, silence_logs=logging.ERROR,
+        )
+        client = Client(cluster)
+    results = [None] * len(tasks)
+    try:
+        # The per-run function never raises for data problems, so `retries` (and the scheduler's
+        # own rescheduling of tasks whose worker died, up to distributed.scheduler.allowed-failures)
+        # only ever act on faults of the infrastructure.
+        futures = [
+            client.submit(fn, *task.args, key=task.key, retries=MAX_ATTEMPTS - 1, pure=False)
+            for task in tasks
+        ]
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            i = index[fut.key]
+            if fut.status == "finished":
+                results[i] = fut.result()
+            else:
+                exc = fut.exception()
+                results[i] = InfrastructureFailure(
+                    f"dask could not run this run's task ({type(exc).__name__}: {exc}); "
+                    "it was not analysed"
+                )
+            fut.release()
+            on_result(i, results[i])
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return results

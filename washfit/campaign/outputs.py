@@ -1,0 +1,214 @@
+"""The files ``washfit analyze`` writes about its runs: ``runs.csv`` and ``summary.json``.
+
+``runs.csv``
+    One row per run file of the campaign (failed ones included, with their reason), in the order of
+    :func:`washfit.io.list_runs`. Columns: :data:`RUNS_COLUMNS` first (empty where a scene has no such
+    value), then the other per-run results of :func:`washfit.transfer.analyze_run` in alphabetical
+    order, then ``file`` (path relative to the campaign folder). Numbers are written with full
+    precision (they round-trip), missing values as empty cells. Open it with
+    ``pandas.read_csv(out / "runs.csv")``.
+
+``summary.json``
+    ``counts`` ({ok, warn, failed, total, analysed, from_cache}); ``runs``: one entry per run file
+    with ``path`` (relative to the campaign folder), ``run_id`` (null when the file is unreadable),
+    ``scene``, ``status``, ``reason``, ``sha256`` (of the run file), ``inputs`` ({path: sha256} of
+    the run file and, for a CSV, its JSON sidecar), ``cached`` and ``elapsed`` ({read, analyze} [s],
+    of the analysis that produced the result); ``stages``: per stage (scan, hash, runs, runs_csv,
+    laws, stability, report) its ``status`` (done / skipped / failed), ``elapsed`` [s] and a
+    ``reason`` when not done; ``settings``, ``command``, ``versions`` (washfit, Python, libraries,
+    platform), ``inputs`` ({path: sha256} of every input file), ``campaign``, ``campaign_dir``,
+    ``out_dir``, ``started``, ``elapsed_total`` [s].
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import numbers
+import platform
+
+import pandas as pd
+
+from washfit import __version__
+from washfit.atomic import _jsonable, write_json, write_text
+
+__all__ = ["RUNS_COLUMNS", "normalize", "runs_table", "write_runs_csv", "build_summary",
+           "write_summary", "versions"]
+
+#: The columns every runs.csv starts with, in this order (issue 7).
+RUNS_COLUMNS = [
+    "run_id", "scene", "status", "velocity", "plowed_mass", "plow_mass", "wavenumber", "omega",
+    "H_re", "H_im", "H_stderr", "G_re", "G_im", "G_stderr", "chi", "chi_stderr", "sigma",
+    "sigma_stderr", "k_dominant",
+]
+# Then the rest of the contract's per-run keys, then extras alphabetically, then the file.
+_CONTRACT_COLUMNS = [
+    "reason", "flags", "n_periods", "chi_phase", "chi_phase_stderr", "mean_lift", "mu", "snr",
+    "growth",
+]
+_LAST = ["file"]
+_TEXT = {"run_id", "scene", "status", "reason", "flags", "growth", "file"}
+
+
+def normalize(result):
+    """Return `result` as plain JSON values, as the cache stores it.
+
+    Fresh and cached results go through the same conversion, so a rerun from the cache writes a
+    byte-identical runs.csv. NaN and inf become None; values that are not scalars (per-lap
+    arrays, dicts) become JSON strings in the row.
+
+    Parameters
+    ----------
+    result : dict
+        Per-run result of :func:`washfit.campaign.runner.analyze_one`. [-]
+
+    Returns
+    -------
+    dict
+    """
+    result = dict(result)
+    row = {}
+    for k, v in dict(result.get("row") or {}).items():
+        v = _jsonable(v)
+        if isinstance(v, (list, dict)):
+            v = json.dumps(v, sort_keys=True, allow_nan=False)
+        elif isinstance(v, complex):
+            v = str(v)
+        row[str(k)] = v
+    result["row"] = row
+    return json.loads(json.dumps(_jsonable(result), allow_nan=False))
+
+
+def runs_table(rows):
+    """Build the runs table from normalized rows, with :data:`RUNS_COLUMNS` first.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Normalized rows (see :func:`normalize`). [-]
+
+    Returns
+    -------
+    pandas.DataFrame
+        Numeric columns float64 (int64 when every value is an integer), text columns str with
+        "" for missing.
+    """
+    keys = set().union(*[r.keys() for r in rows]) if rows else set()
+    extras = sorted(keys - set(RUNS_COLUMNS) - set(_CONTRACT_COLUMNS) - set(_LAST))
+    columns = RUNS_COLUMNS + [c for c in _CONTRACT_COLUMNS if c in keys or c in ("reason", "flags")]
+    columns += extras + _LAST
+    data = {}
+    for col in columns:
+        values = [r.get(col) for r in rows]
+        present = [v for v in values if v is not None and v != ""]
+        numeric = bool(present) and all(
+            isinstance(v, numbers.Real) and not isinstance(v, bool) for v in present)
+        if col in _TEXT or not (numeric or not present):
+            data[col] = pd.Series(["" if v is None else str(v) for v in values], dtype=object)
+        elif present and len(present) == len(values) and all(isinstance(v, int) for v in present):
+            data[col] = pd.Series(values, dtype="int64")
+        else:
+            data[col] = pd.Series([math.nan if v is None or v == "" else float(v) for v in values],
+                                  dtype="float64")
+    return pd.DataFrame(data, columns=columns)
+
+
+def write_runs_csv(path, rows):
+    """Write runs.csv atomically and return the table.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        Destination. [-]
+    rows : list of dict
+        Normalized rows. [-]
+
+    Returns
+    -------
+    pandas.DataFrame
+
+    Raises
+    ------
+    OSError
+        When the file cannot be written; a previous runs.csv is then intact.
+    """
+    table = runs_table(rows)
+    write_text(path, table.to_csv(index=False, lineterminator="\n"))
+    return table
+
+
+def versions():
+    """Return the versions of washfit, Python, the libraries it uses and the platform.
+
+    Returns
+    -------
+    dict
+    """
+    from importlib import metadata
+
+    out = {"washfit": __version__, "python": platform.python_version(), "platform": platform.platform()}
+    for dist in ("numpy", "scipy", "pandas", "xarray", "lmfit", "netCDF4", "matplotlib", "npTDMS",
+                 "Jinja2", "dask", "distributed"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = None
+    return out
+
+
+def build_summary(campaign_dir, out_dir, entries, stages, settings, command, started, elapsed):
+    """Assemble the summary.json content (see the module docstring).
+
+    Parameters
+    ----------
+    campaign_dir, out_dir : pathlib.Path
+        The folders. [-]
+    entries : list of dict
+        Per run file: path, inputs, cached, result. [-]
+    stages : dict
+        Per stage: status, elapsed, reason. [s]
+    settings : dict
+        tier, executor, workers, scheduler, force. [-]
+    command : list of str or None
+        The command line. [-]
+    started : str
+        ISO time of the start. [-]
+    elapsed : float
+        Wall time so far. [s]
+
+    Returns
+    -------
+    dict
+    """
+    runs, inputs = [], {}
+    counts = {"ok": 0, "warn": 0, "failed": 0}
+    for e in entries:
+        r = e["result"]
+        counts[r["status"]] += 1
+        inputs.update(e["inputs"])
+        runs.append({
+            "path": e["path"], "run_id": r.get("run_id"), "scene": r.get("scene"),
+            "status": r["status"], "reason": r.get("reason") or "",
+            "sha256": next(iter(e["inputs"].values()), None), "inputs": dict(e["inputs"]),
+            "cached": bool(e["cached"]), "elapsed": r.get("elapsed"),
+        })
+    counts["total"] = len(entries)
+    counts["from_cache"] = sum(1 for e in entries if e["cached"])
+    counts["analysed"] = counts["total"] - counts["from_cache"]
+    return {
+        "campaign": campaign_dir.name, "campaign_dir": str(campaign_dir), "out_dir": str(out_dir),
+        "counts": counts, "runs": runs, "stages": stages, "settings": settings,
+        "command": list(command) if command else None, "versions": versions(), "inputs": inputs,
+        "started": started, "elapsed_total": elapsed,
+    }
+
+
+def write_summary(path, summary):
+    """Write summary.json atomically.
+
+    Raises
+    ------
+    OSError
+        When the file cannot be written.
+    """
+    write_json(path, summary)

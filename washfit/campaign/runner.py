@@ -1,0 +1,527 @@
+"""The campaign pipeline behind ``washfit analyze``.
+
+Per run (in a worker, one run at a time): read the raw file with :func:`washfit.io.read_run`,
+analyse it with :func:`washfit.transfer.analyze_run`, return one ``runs.csv`` row with its status.
+A bad run is a row with ``status = "failed"`` and a reason, never an exception, so one bad run
+never stops a campaign. In the main process: hash every input (sha256), look the run up in the
+cache (:mod:`washfit.campaign.cache`), send the misses to the executor, then the campaign stages:
+:func:`washfit.laws.fit_campaign` (constants.json, groups.csv, gcheck.csv, fits/),
+:func:`washfit.stability.stability_report` (stability.json) and
+:func:`washfit.report.build_report` (report.html, report.pdf), with runs.csv and summary.json
+from :mod:`washfit.campaign.outputs`. A stage whose module or data is missing is recorded as
+skipped, with the reason, in summary.json. Every output is written atomically; the campaign
+folder is only read.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+import os
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from washfit import __version__
+from washfit.campaign import outputs
+from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
+from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
+from washfit.campaign.progress import Progress
+from washfit.errors import WashfitError
+
+__all__ = [
+    "TIERS",
+    "FAIL_ON",
+    "CampaignError",
+    "CampaignResult",
+    "analyze_campaign",
+    "analyze_one",
+    "default_campaign_dir",
+    "exit_status",
+]
+
+log = logging.getLogger("washfit.campaign")
+
+TIERS = ("fast", "accurate")
+FAIL_ON = ("failed", "warn", "never")
+
+#: Plow masses for stability.json when the campaign has no free-plow runs. [kg]
+DEFAULT_PLOW_MASSES = tuple(float(m) for m in np.geomspace(0.1, 2.0, 9))
+
+FREE_SCENES = ("free_growth", "free_flat")
+
+# Test-only hook: the analysis of the run file named $WASHFIT_TEST_KILL_RUN kills its worker
+# process (os._exit) the first time, tracked by the marker file $WASHFIT_TEST_KILL_MARKER. It lets
+# the tests check that a campaign survives a worker dying; it does nothing unless both are set.
+_KILL_RUN = "WASHFIT_TEST_KILL_RUN"
+_KILL_MARKER = "WASHFIT_TEST_KILL_MARKER"
+
+
+class CampaignError(WashfitError):
+    """A campaign cannot be analysed as asked (no such folder, no runs, output inside the input)."""
+
+
+def default_campaign_dir():
+    """Return the shipped example campaign, ``synthetic_data/example_campaign`` in the repository.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    import washfit
+
+    return Path(washfit.__file__).resolve().parents[1] / "synthetic_data" / "example_campaign"
+
+
+# --------------------------------------------------------------------------------------------
+# Per run (runs in a worker)
+# --------------------------------------------------------------------------------------------
+
+def analyze_one(path, campaign_dir, tier):
+    """Read and analyse one run; never raises for a problem of the run.
+
+    Parameters
+    ----------
+    path : str
+        Absolute path of the run file. [-]
+    campaign_dir : str
+        The campaign folder (to shorten paths in reasons). [-]
+    tier : {"fast", "accurate"}
+        Analysis tier. [-]
+
+    Returns
+    -------
+    dict
+        ``row`` (the runs.csv row), ``status``, ``reason``, ``run_id``, ``scene``, ``elapsed``
+        ({"read", "analyze"} [s]), ``cacheable`` (False when the outcome may change without the
+        input changing: a missing module, an unexpected error) and ``skipped`` (the stage that
+        could not run, or None).
+    """
+    _test_kill_hook(path)
+    prefix = str(campaign_dir).rstrip(os.sep) + os.sep
+    elapsed = {"read": 0.0, "analyze": 0.0}
+
+    def finish(row, status, reason, cacheable=True, skipped=None):
+        row = dict(row)
+        row["status"] = status
+        row["reason"] = reason.replace(prefix, "")
+        return {
+            "row": row, "status": status, "reason": row["reason"],
+            "run_id": row.get("run_id") or None, "scene": row.get("scene") or None,
+            "elapsed": elapsed, "cacheable": cacheable, "skipped": skipped,
+        }
+
+    try:
+        from washfit.io import read_run
+    except ImportError as exc:
+        return finish({}, "failed", f"not read: washfit.io is not available ({exc})",
+                      cacheable=False, skipped="read")
+    t0 = time.perf_counter()
+    try:
+        ds = read_run(path)
+    except WashfitError as exc:
+        elapsed["read"] = time.perf_counter() - t0
+        return finish({}, "failed", str(exc))
+    except OSError as exc:
+        elapsed["read"] = time.perf_counter() - t0
+        # Permissions and the like can be fixed without changing the file: do not cache.
+        return finish({}, "failed", f"{path}: cannot read the file: {exc.strerror or exc}",
+                      cacheable=False)
+    except Exception as exc:  # a bug in a reader must not stop the campaign
+        elapsed["read"] = time.perf_counter() - t0
+        log.debug("reading %s failed:\n%s", path, traceback.format_exc())
+        return finish({}, "failed", f"{path}: unexpected error while reading "
+                      f"({type(exc).__name__}: {exc})", cacheable=False)
+    elapsed["read"] = time.perf_counter() - t0
+    base = _row_from_attrs(ds.attrs)
+
+    try:
+        from washfit.transfer import analyze_run
+    except ImportError as exc:
+        return finish(base, "warn", f"read but not analysed: washfit.transfer is not available ({exc})",
+                      cacheable=False, skipped="analyze")
+    t0 = time.perf_counter()
+    try:
+        row = analyze_run(ds, tier=tier)
+    except WashfitError as exc:
+        elapsed["analyze"] = time.perf_counter() - t0
+        return finish(base, "failed", f"{base.get('run_id') or path}: {exc}")
+    except Exception as exc:
+        elapsed["analyze"] = time.perf_counter() - t0
+        log.debug("analysing %s failed:\n%s", path, traceback.format_exc())
+        return finish(base, "failed", f"{base.get('run_id') or path}: unexpected error in the "
+                      f"analysis ({type(exc).__name__}: {exc})", cacheable=False)
+    finally:
+        del ds  # one run in memory at a time
+    elapsed["analyze"] = time.perf_counter() - t0
+    row = {**base, **dict(row)}
+    status = row.get("status") or "ok"
+    if status not in ("ok", "warn", "failed"):
+        status = "warn"
+    return finish(row, status, str(row.get("reason") or ""))
+
+
+def _row_from_attrs(attrs):
+    # What the file says about the run, so that even a run the analysis rejects has its
+    # identity and conditions in runs.csv.
+    row = {"run_id": str(attrs.get("run_id", "")), "scene": str(attrs.get("scene", ""))}
+    for key, name in (("velocity", "velocity"), ("plowed_mass", "plowed_mass"),
+                      ("plow_mass", "plow_mass"), ("excitation_wavenumber", "wavenumber")):
+        value = attrs.get(key)
+        if isinstance(value, (int, float, np.number)) and not isinstance(value, bool):
+            row[name] = float(value)
+    return row
+
+
+def _test_kill_hook(path):
+    name, marker = os.environ.get(_KILL_RUN), os.environ.get(_KILL_MARKER)
+    if not name or not marker or Path(path).name != name:
+        return
+    try:
+        fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        return
+    os.write(fd, str(os.getpid()).encode())
+    os.close(fd)
+    os._exit(70)
+
+
+# --------------------------------------------------------------------------------------------
+# Campaign (main process)
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class CampaignResult:
+    """What :func:`analyze_campaign` did.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+        Output folder. [-]
+    summary : dict
+        The content of summary.json. [-]
+    """
+
+    out_dir: Path
+    summary: dict = field(default_factory=dict)
+
+    def exit_status(self, fail_on="failed"):
+        """Return the command's exit code for the given ``--fail-on`` policy (see :func:`exit_status`)."""
+        return exit_status(self.summary, fail_on)
+
+
+def exit_status(summary, fail_on="failed"):
+    """Return 0 or 1 from a summary and a ``--fail-on`` policy.
+
+    Parameters
+    ----------
+    summary : dict
+        summary.json content. [-]
+    fail_on : {"failed", "warn", "never"}
+        1 when some run failed (``failed``), failed or warned (``warn``); never 1 (``never``).
+        A campaign stage that failed with an unexpected error counts as a failed run. [-]
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ValueError
+        For an unknown policy.
+    """
+    if fail_on not in FAIL_ON:
+        raise ValueError(f"unknown --fail-on {fail_on!r}; choose one of {', '.join(FAIL_ON)}")
+    if fail_on == "never":
+        return 0
+    counts = summary["counts"]
+    failed = counts["failed"] + sum(1 for s in summary["stages"].values() if s["status"] == "failed")
+    if failed or (fail_on == "warn" and counts["warn"]):
+        return 1
+    return 0
+
+
+def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", workers=None,
+                     scheduler=None, force=False, progress=None, command=None):
+    """Analyse a campaign folder into `out_dir` (runs.csv, constants.json, stability.json, ...).
+
+    Parameters
+    ----------
+    campaign_dir : str or path-like
+        Folder of raw runs (TDMS, CSV + JSON sidecar, washfit netCDF); only read. [-]
+    out_dir : str or path-like
+        Output folder (created); must not lie inside `campaign_dir`. [-]
+    tier : {"fast", "accurate"}
+        Analysis tier of the demodulation and of the fits. [-]
+    executor : {"serial", "processes", "dask"}
+        Where the per-run work runs (see :mod:`washfit.campaign.executors`). [-]
+    workers : int, optional
+        Worker processes for ``processes`` / ``dask``. [-]
+    scheduler : str, optional
+        Address of a running dask scheduler. [-]
+    force : bool
+        Redo every run, ignoring the cache. [-]
+    progress : bool, optional
+        Draw a progress bar (default: when stderr is a terminal). [-]
+    command : list of str, optional
+        The command line, recorded in summary.json. [-]
+
+    Returns
+    -------
+    CampaignResult
+
+    Raises
+    ------
+    CampaignError
+        When the folder does not exist, holds no runs, or `out_dir` lies inside it.
+    OSError
+        When `out_dir` cannot be written (permission denied, disk full): an error of the
+        environment, which stops the campaign.
+    ValueError
+        For an unknown tier or executor.
+    """
+    if tier not in TIERS:
+        raise ValueError(f"unknown tier {tier!r}; choose one of {', '.join(TIERS)}")
+    t_start = time.perf_counter()
+    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    campaign_dir, out_dir = _check_folders(campaign_dir, out_dir)
+    stages = {}
+
+    # Scan.
+    t0 = time.perf_counter()
+    try:
+        from washfit.io import list_runs
+    except ImportError as exc:
+        raise CampaignError(f"cannot list the runs of {campaign_dir}: washfit.io is not available ({exc})")
+    paths = [Path(p) for p in list_runs(campaign_dir)]
+    if not paths:
+        raise CampaignError(
+            f"{campaign_dir}: no run files (*.tdms, *.csv with a *.json sidecar, *.nc) in this folder"
+        )
+    stages["scan"] = {"status": "done", "elapsed": time.perf_counter() - t0, "n_files": len(paths)}
+
+    # Hash, look up.
+    t0 = time.perf_counter()
+    settings = {"tier": tier, "code": _code_fingerprint()}
+    cache = RunCache(out_dir)
+    entries, tasks, task_index = [], [], []
+    for i, path in enumerate(paths):
+        rel = path.relative_to(campaign_dir).as_posix() if path.is_relative_to(campaign_dir) else str(path)
+        entry = {"path": rel, "inputs": {}, "cached": False}
+        try:
+            for f in run_inputs(path):
+                frel = f.relative_to(campaign_dir).as_posix() if f.is_relative_to(campaign_dir) else str(f)
+                entry["inputs"][frel] = file_sha256(f)
+        except OSError as exc:
+            entry["result"] = _failed_result(f"{rel}: cannot read the file: {exc.strerror or exc}")
+            entries.append(entry)
+            continue
+        key = cache_key(list(entry["inputs"].values()), settings)
+        entry["key"] = key
+        cached = None if force else cache.get(key)
+        if cached is not None:
+            entry["result"] = cached
+            entry["cached"] = True
+        else:
+            task_key = "washfit-run-" + hashlib.sha256((key + rel).encode()).hexdigest()[:24]
+            tasks.append(Task(task_key, (str(path), str(campaign_dir), tier)))
+            task_index.append(i)
+        entries.append(entry)
+    stages["hash"] = {"status": "done", "elapsed": time.perf_counter() - t0}
+
+    # Per-run work.
+    t0 = time.perf_counter()
+    bar = Progress(len(tasks), label=f"analyse ({executor})", enabled=progress)
+
+    def on_result(j, result):
+        entry = entries[task_index[j]]
+        if isinstance(result, InfrastructureFailure):
+            result = _failed_result(f"{entry['path']}: {result.reason}")
+        result = outputs.normalize(result)
+        entry["result"] = result
+        if result.get("cacheable"):
+            cache.put(entry["key"], result)
+        bar.update(1, note=result.get("run_id") or entry["path"])
+
+    try:
+        run_tasks(analyze_one, tasks, executor=executor, workers=workers, scheduler=scheduler,
+                  on_result=on_result)
+    finally:
+        bar.close()
+    skipped = sorted({e["result"].get("skipped") for e in entries if e["result"].get("skipped")})
+    stages["runs"] = {
+        "status": "done" if not skipped else "skipped",
+        "elapsed": time.perf_counter() - t0,
+        "executor": executor, "workers": workers, "scheduler": scheduler,
+        "analysed": len(tasks), "from_cache": len(paths) - len(tasks),
+        "worker_time": {
+            "read": sum(e["result"]["elapsed"]["read"] for e in entries if not e["cached"]),
+            "analyze": sum(e["result"]["elapsed"]["analyze"] for e in entries if not e["cached"]),
+        },
+    }
+    if skipped:
+        stages["runs"]["reason"] = "; ".join(
+            sorted({e["result"]["reason"] for e in entries if e["result"].get("skipped")}))
+
+    # runs.csv.
+    t0 = time.perf_counter()
+    for entry in entries:
+        entry["result"]["row"]["file"] = entry["path"]
+    table = outputs.write_runs_csv(out_dir / "runs.csv", [e["result"]["row"] for e in entries])
+    stages["runs_csv"] = {"status": "done", "elapsed": time.perf_counter() - t0}
+
+    # Campaign stages.
+    good = table[table["status"].isin(["ok", "warn"])].reset_index(drop=True)
+    fit = _stage(stages, "laws", out_dir, lambda: _laws(good, tier, out_dir),
+                 stale=("constants.json", "groups.csv", "gcheck.csv"))
+    if fit is None:
+        _skip(stages, "stability", "no constants (the laws stage did not run)", out_dir, ("stability.json",))
+    else:
+        _stage(stages, "stability", out_dir, lambda: _stability(fit.constants, good, out_dir),
+               stale=("stability.json",))
+
+    summary = outputs.build_summary(
+        campaign_dir=campaign_dir, out_dir=out_dir, entries=entries, stages=stages,
+        settings={"tier": tier, "executor": executor, "workers": workers, "scheduler": scheduler,
+                  "force": bool(force)},
+        command=command, started=started, elapsed=time.perf_counter() - t_start,
+    )
+    stages["report"] = {"status": "pending"}
+    outputs.write_summary(out_dir / "summary.json", summary)
+    _stage(stages, "report", out_dir, lambda: _report(out_dir), stale=("report.html", "report.pdf"))
+    summary["elapsed_total"] = time.perf_counter() - t_start
+    outputs.write_summary(out_dir / "summary.json", summary)
+    return CampaignResult(out_dir=out_dir, summary=summary)
+
+
+def _check_folders(campaign_dir, out_dir):
+    campaign_dir = Path(campaign_dir).expanduser().resolve()
+    if not campaign_dir.exists():
+        raise CampaignError(f"{campaign_dir}: no such campaign folder")
+    if not campaign_dir.is_dir():
+        raise CampaignError(f"{campaign_dir}: not a folder (give the folder that holds the runs)")
+    out_dir = Path(out_dir).expanduser().resolve()
+    if out_dir == campaign_dir or out_dir.is_relative_to(campaign_dir):
+        raise CampaignError(
+            f"{out_dir}: the output folder lies inside the campaign folder {campaign_dir}; "
+            "washfit never writes next to raw runs: choose --out elsewhere"
+        )
+    out_dir.mkdir(parents=True, exist_ok=True)  # OSError: the environment's, raised as is
+    return campaign_dir, out_dir
+
+
+def _failed_result(reason):
+    return {"row": {"run_id": "", "scene": ""}, "status": "failed", "reason": reason, "run_id": None,
+            "scene": None, "elapsed": {"read": 0.0, "analyze": 0.0}, "cacheable": False,
+            "skipped": None}
+
+
+def _code_fingerprint():
+    # The washfit version only changes on release; during development the code changes under
+    # it, so cached results are also keyed by the analysis code itself.
+    import washfit
+
+    root = Path(washfit.__file__).resolve().parent
+    h = hashlib.sha256(__version__.encode())
+    for f in sorted(root.rglob("*.py")):
+        rel = f.relative_to(root).as_posix()
+        if rel.split("/")[0] in ("cli", "bench", "report") or rel.startswith("campaign/progress"):
+            continue
+        h.update(rel.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _stage(stages, name, out_dir, fn, stale=()):
+    """Run a campaign stage; record done / skipped (module or data missing) / failed (a bug)."""
+    t0 = time.perf_counter()
+    try:
+        value = fn()
+    except ImportError as exc:
+        _skip(stages, name, f"washfit.{name} is not available ({exc})", out_dir, stale)
+        stages[name]["elapsed"] = time.perf_counter() - t0
+        return None
+    except WashfitError as exc:
+        # The campaign's data cannot give this result (e.g. no imposed_flat runs): not a fault.
+        _skip(stages, name, str(exc), out_dir, stale)
+        stages[name]["elapsed"] = time.perf_counter() - t0
+        return None
+    except OSError:
+        raise  # the environment's: stop
+    except Exception as exc:
+        log.error("stage %s failed: %s: %s", name, type(exc).__name__, exc)
+        log.debug("%s", traceback.format_exc())
+        _remove(out_dir, stale)
+        stages[name] = {"status": "failed", "reason": f"unexpected error ({type(exc).__name__}: {exc})",
+                        "elapsed": time.perf_counter() - t0}
+        return None
+    stages[name] = {"status": "done", "elapsed": time.perf_counter() - t0}
+    return value if value is not None else True
+
+
+def _skip(stages, name, reason, out_dir, stale):
+    log.warning("%s: skipped: %s", name, reason)
+    _remove(out_dir, stale)
+    stages[name] = {"status": "skipped", "reason": reason, "elapsed": 0.0}
+
+
+def _remove(out_dir, names):
+    # A previous run's result of a stage that did not run now would contradict the new runs.csv.
+    for n in names:
+        try:
+            (out_dir / n).unlink()
+        except FileNotFoundError:
+            pass
+
+
+def _laws(good, tier, out_dir):
+    from washfit.laws import fit_campaign
+
+    fit = fit_campaign(good, tier=tier)
+    fit.save(out_dir)
+    return fit
+
+
+def plow_masses_for(table):
+    """Return the plow masses of stability.json: the default set and the free runs' masses.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        runs.csv rows (ok / warn). [-]
+
+    Returns
+    -------
+    list of float
+        Sorted, unique. [kg]
+    """
+    masses = set(DEFAULT_PLOW_MASSES)
+    if "plow_mass" in table and "scene" in table:
+        free = table[table["scene"].isin(FREE_SCENES)]["plow_mass"]
+        masses.update(float(m) for m in free if isinstance(m, (int, float)) and math.isfinite(m) and m > 0)
+    return sorted(masses)
+
+
+def _stability(constants, good, out_dir):
+    from washfit.atomic import write_json
+    from washfit.stability import stability_report
+
+    report = stability_report(constants, plow_masses_for(good))
+    write_json(out_dir / "stability.json", report)
+    return report
+
+
+def _report(out_dir):
+    from washfit.report import build_report
+
+    return build_report(out_dir)
+
+
+def python_version():
+    """Return the running Python's version string."""
+    return sys.version.split()[0]

@@ -1,0 +1,109 @@
+"""``washfit analyze``: a campaign folder of raw runs to constants, stability and a report.
+
+Exit status: 0 when no run failed (see ``--fail-on``), 1 when some did or when the environment
+stopped the campaign (output folder not writable, disk full), 2 for a usage error (bad option, no
+such campaign folder, output folder inside the campaign folder).
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+from washfit.campaign.executors import EXECUTORS
+from washfit.campaign.runner import FAIL_ON, TIERS, CampaignError, analyze_campaign, default_campaign_dir
+
+log = logging.getLogger("washfit.campaign")
+
+
+def register(subparsers):
+    """Add the ``analyze`` subcommand."""
+    parser = subparsers.add_parser(
+        "analyze", help="analyse a campaign folder: runs.csv, constants, stability, report",
+        description=(
+            "Analyse every run of a campaign folder (TDMS, CSV + JSON sidecar, netCDF) and write "
+            "runs.csv, constants.json, stability.json, summary.json, report.html and report.pdf "
+            "into the output folder. Per-run results are cached there: a rerun redoes only the "
+            "runs that changed. With no arguments it analyses the shipped example campaign."
+        ),
+    )
+    parser.add_argument("campaign_dir", nargs="?", metavar="CAMPAIGN_DIR", type=Path,
+                        help="folder of raw runs (default: the shipped example campaign)")
+    parser.add_argument("--out", metavar="OUT_DIR", type=Path,
+                        help="output folder (default: out/<campaign name>)")
+    parser.add_argument("--tier", choices=TIERS, default="accurate",
+                        help="fast: boxcar demodulation and closed-form fits; accurate: nuisance-"
+                             "regressor sine fits and the global lmfit fit (default: accurate)")
+    parser.add_argument("--executor", choices=EXECUTORS, default="serial",
+                        help="where the runs are analysed (default: serial)")
+    parser.add_argument("--workers", type=_positive_int, metavar="N",
+                        help="worker processes for processes/dask (default: number of CPUs)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="address of a running dask scheduler, e.g. tcp://host:8786 (dask only)")
+    parser.add_argument("--force", action="store_true", help="redo every run, ignoring the cache")
+    parser.add_argument("--fail-on", choices=FAIL_ON, default="failed",
+                        help="exit 1 when some run failed (default), failed or warned, or never")
+    noise = parser.add_mutually_exclusive_group()
+    noise.add_argument("--quiet", "-q", action="store_true", help="only warnings and errors")
+    noise.add_argument("--verbose", "-v", action="store_true", help="debug logging")
+    parser.set_defaults(func=run)
+
+
+def _positive_int(text):
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def run(args):
+    """Run ``washfit analyze``; return the exit status."""
+    if args.scheduler and args.executor != "dask":
+        print("washfit analyze: error: --scheduler needs --executor dask", file=sys.stderr)
+        return 2
+    campaign_dir = args.campaign_dir if args.campaign_dir is not None else default_campaign_dir()
+    out_dir = args.out if args.out is not None else Path("out") / Path(campaign_dir).resolve().name
+    progress = None if not args.quiet else False
+    try:
+        result = analyze_campaign(
+            campaign_dir, out_dir, tier=args.tier, executor=args.executor, workers=args.workers,
+            scheduler=args.scheduler, force=args.force, progress=progress,
+            command=["washfit"] + sys.argv[1:],
+        )
+    except CampaignError as exc:
+        print(f"washfit analyze: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        # The environment's (permission denied, disk full, a folder vanished): stop, clearly.
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"washfit analyze: error: cannot write the results{where}: "
+              f"{exc.strerror or exc}. Nothing in the campaign folder was changed; fix the "
+              f"output folder ({out_dir}) and run again (finished runs are cached).", file=sys.stderr)
+        return 1
+    _print_summary(result.summary)
+    return result.exit_status(args.fail_on)
+
+
+def _print_summary(summary):
+    counts = summary["counts"]
+    for r in summary["runs"]:
+        if r["status"] == "failed":
+            log.warning("failed: %s: %s", r["path"], r["reason"])
+        elif r["status"] == "warn":
+            log.info("warn: %s: %s", r["path"], r["reason"])
+        else:
+            log.debug("ok: %s", r["path"])
+    for name, stage in summary["stages"].items():
+        if stage["status"] != "done":
+            log.info("stage %s %s: %s", name, stage["status"], stage.get("reason", ""))
+    log.info(
+        "%d runs: %d ok, %d warn, %d failed (%d analysed, %d from the cache) in %.1f s -> %s",
+        counts["total"], counts["ok"], counts["warn"], counts["failed"], counts["analysed"],
+        counts["from_cache"], summary["elapsed_total"], summary["out_dir"],
+    )
