@@ -13,6 +13,7 @@ __all__ = [
     "DemodulationError",
     "FitError",
     "ConfigError",
+    "RunSchemaError",
 ]
 
 
@@ -74,3 +75,28 @@ class ConfigError(WashfitError, ValueError):
 
 class StabilityError(WashfitError, ValueError):
     """Stability analysis inputs are invalid (a constant missing, negative or non-finite)."""
+
+
+class RunSchemaError(SchemaError, RunFormatError):
+    """A run file breaks the data schema: properties, channel headers or channel contents.
+
+    Both a :class:`SchemaError` (it lists every problem at once) and a :class:`RunFormatError`
+    (it names the file), so either ``except`` catches it.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file at fault.
+    problems : list of str
+        Every problem found, each naming the property or channel, what was expected and what was
+        found.
+    """
+
+    def __init__(self, path, problems):
+        self.path = str(path)
+        self.problems = list(problems)
+        self.source = self.path
+        self.field = None
+        lines = "\n".join(f"  - {p}" for p in self.problems)
+        # Both parents' __init__ take other signatures: set the message directly.
+        ValueError.__init__(self, f"{self.path}: {len(self.problems)} problem(s):\n{lines}")
