@@ -1,0 +1,284 @@
+"""``washfit analyze``: good and broken runs, resumption, executors giving identical results.
+
+The raw runs are small TDMS files written here with npTDMS, following
+/work/shared/rig/ACQUISITION.md, with lift forces from the paper's model (H = -b + i(Pv/w - c w)).
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from nptdms import ChannelObject, RootObject, TdmsWriter
+
+from washfit.cli import main
+
+pytest.importorskip("washfit.io", reason="the campaign runner reads runs with washfit.io")
+
+# The paper's constants (CONTRACT.md) and one (<M>, v) group.
+MU, CHI, RHO, B0, C0, V0, G = 0.56, 0.9, 180.0, 560.0, 0.087, 0.10, 9.81
+M_PLOWED, VELOCITY = 0.58, 0.3
+P = MU * G * RHO * CHI
+
+
+def h_true(omega, v=VELOCITY, m=M_PLOWED):
+    """H(omega) of the paper's model. [N m-1]"""
+    b = B0 * v
+    c = C0 * m * P * v / (v + V0) ** 2
+    return -b + 1j * (P * v / omega - c * omega)
+
+
+def write_imposed_run(path, run_id, k, seed, velocity=VELOCITY, rate=200.0, duration=30.0,
+                      amplitude=2e-3, drop=()):
+    """Write an imposed_flat TDMS run; `drop` names root properties to leave out."""
+    rng = np.random.default_rng(seed)
+    n = int(rate * duration)
+    t = np.arange(n) / rate
+    omega = velocity * k
+    y = amplitude * np.cos(omega * t)
+    H = h_true(omega, velocity)
+    lift = MU * M_PLOWED * G + (H * amplitude * np.exp(1j * omega * t)).real
+    lift = lift + 0.01 * rng.standard_normal(n)
+    d_front = d_rear = 0.05
+    h_rear = CHI * amplitude * np.cos(omega * (t - d_rear / velocity)) + 2e-5 * rng.standard_normal(n)
+    h_front = 2e-5 * rng.standard_normal(n)
+    x = (velocity * (t - 1.0)) % 5.0
+    lap = np.where(x < velocity * 0.05, 5.0, 0.0)
+    lap[t < 1.0] = 0.0
+    props = {
+        "run_id": run_id, "campaign": "testcampaign", "scene": "imposed_flat",
+        "velocity": velocity, "track_length": 5.0, "plow_width": 0.145, "plow_angle": 45.0,
+        "telemeter_front_offset": d_front, "telemeter_rear_offset": d_rear, "sample_rate": rate,
+        "plowed_mass": M_PLOWED, "excitation_amplitude": amplitude, "excitation_wavenumber": float(k),
+    }
+    for key in drop:
+        props.pop(key)
+    cal = {  # name: (volts, slope, offset, unit)
+        "force_a": (lift / 2 / 2.0, 2.0, 0.0, "N"),
+        "force_b": (lift / 2 / 2.0, 2.0, 0.0, "N"),
+        "stage_command": (y / 1e-3, 1e-3, 0.0, "m"),
+        "telemeter_front": ((0.1 - h_front - 0.1) / 0.01, 0.01, 0.1, "m"),
+        "telemeter_rear": ((0.1 - h_rear - 0.1) / 0.01, 0.01, 0.1, "m"),
+        "lap_index": (lap, 1.0, 0.0, "V"),
+    }
+    channels = []
+    for name, (volts, slope, offset, unit) in cal.items():
+        cprops = {"wf_increment": 1.0 / rate, "wf_start_offset": 0.0, "unit_string": "V",
+                  "calibration_slope": slope, "calibration_offset": offset, "physical_unit": unit}
+        if name.startswith("telemeter"):
+            cprops["error_level"] = 10.0
+        channels.append(ChannelObject("daq", name, np.asarray(volts, dtype=np.float64), properties=cprops))
+    with TdmsWriter(str(path)) as writer:
+        writer.write_segment([RootObject(properties=props)] + channels)
+
+
+GOOD_K = (3.0, 6.0, 10.0, 15.0)
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    """A campaign folder: four good imposed_flat runs (one group) and three broken files."""
+    folder = tmp_path_factory.mktemp("campaign") / "lab_campaign"
+    folder.mkdir()
+    for i, k in enumerate(GOOD_K):
+        write_imposed_run(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
+    (folder / "run_90_garbage.tdms").write_bytes(np.random.default_rng(9).bytes(5000))
+    write_imposed_run(folder / "run_91_novelocity.tdms", "R91", 6.0, seed=91, drop=("velocity",))
+    (folder / "run_92_nosidecar.csv").write_text("time,force_a\n0.0,1.0\n0.005,1.1\n")
+    (folder / "notes.txt").write_text("not a run\n")
+    return folder
+
+
+BROKEN = {"run_90_garbage.tdms", "run_91_novelocity.tdms", "run_92_nosidecar.csv"}
+
+
+def snapshot(folder):
+    """Every file below `folder` with its bytes and modification time."""
+    return {p.relative_to(folder).as_posix(): (p.read_bytes(), p.stat().st_mtime_ns)
+            for p in sorted(folder.rglob("*"))}
+
+
+def analyze(campaign_dir, out, *extra):
+    return main(["analyze", str(campaign_dir), "--out", str(out), "--tier", "fast", "--quiet", *extra])
+
+
+def load(out):
+    return json.loads((out / "summary.json").read_text()), pd.read_csv(out / "runs.csv")
+
+
+@pytest.fixture(scope="module")
+def serial_out(campaign, tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial") / "out"
+    before = snapshot(campaign)
+    code = analyze(campaign, out)
+    assert snapshot(campaign) == before, "the campaign folder was modified"
+    return out, code
+
+
+def test_good_and_broken_runs_reported_rest_analysed(campaign, serial_out):
+    out, code = serial_out
+    assert code == 1  # some runs failed, --fail-on failed by default
+    summary, runs = load(out)
+    assert summary["counts"]["total"] == 7
+    assert summary["counts"]["failed"] == 3
+    assert summary["counts"]["ok"] + summary["counts"]["warn"] == 4
+    by_path = {r["path"]: r for r in summary["runs"]}
+    assert set(by_path) == {f"run_{i:02d}.tdms" for i in range(4)} | BROKEN
+    for name in BROKEN:
+        entry = by_path[name]
+        assert entry["status"] == "failed" and entry["reason"], entry
+        assert str(campaign) not in entry["reason"]  # paths shortened to the campaign folder
+    assert "velocity" in by_path["run_91_novelocity.tdms"]["reason"]
+    assert "sidecar" in by_path["run_92_nosidecar.csv"]["reason"].lower() or \
+        "json" in by_path["run_92_nosidecar.csv"]["reason"].lower()
+    assert by_path["run_91_novelocity.tdms"]["run_id"] in (None, "R91")
+    assert by_path["run_00.tdms"]["run_id"] == "R00"
+    # every input hashed, sha256 as in the file
+    import hashlib
+    for name, entry in by_path.items():
+        assert entry["sha256"] == hashlib.sha256((campaign / name).read_bytes()).hexdigest()
+    for stage in ("scan", "hash", "runs", "runs_csv", "laws", "stability", "report"):
+        assert summary["stages"][stage]["status"] in ("done", "skipped", "failed")
+        assert summary["stages"][stage]["status"] == "done" or summary["stages"][stage]["reason"]
+    assert summary["versions"]["washfit"]
+    # runs.csv: one row per file, the issue's columns, values from the files
+    from washfit.campaign.outputs import RUNS_COLUMNS
+    assert list(runs.columns[: len(RUNS_COLUMNS)]) == RUNS_COLUMNS
+    assert len(runs) == 7
+    good = runs[runs["status"] != "failed"].set_index("run_id")
+    assert sorted(good.index) == ["R00", "R01", "R02", "R03"]
+    np.testing.assert_allclose(good["velocity"], VELOCITY)
+    np.testing.assert_allclose(good["plowed_mass"], M_PLOWED)
+    np.testing.assert_allclose(good.loc[["R00", "R01", "R02", "R03"], "wavenumber"], GOOD_K)
+    if good["H_re"].notna().all():  # the analysis recovered the model's H
+        H = good["H_re"] + 1j * good["H_im"]
+        truth = h_true(VELOCITY * np.asarray(GOOD_K))
+        np.testing.assert_allclose(H.loc[["R00", "R01", "R02", "R03"]].to_numpy(), truth, rtol=0.05, atol=2.0)
+
+
+def test_fail_on_policies(campaign, serial_out, tmp_path):
+    out, _ = serial_out
+    assert analyze(campaign, out, "--fail-on", "never") == 0
+    assert analyze(campaign, out, "--fail-on", "warn") == 1
+
+
+def test_second_run_does_no_per_run_work(campaign, serial_out, monkeypatch):
+    out, _ = serial_out
+    first = (out / "runs.csv").read_bytes()
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError(f"per-run work redone for {args[0]}")
+
+    import washfit.campaign.runner as runner
+    monkeypatch.setattr(runner, "analyze_one", must_not_run)
+    assert analyze(campaign, out) == 1
+    summary, _ = load(out)
+    assert summary["counts"]["analysed"] == 0
+    assert summary["counts"]["from_cache"] == 7
+    assert all(r["cached"] for r in summary["runs"])
+    assert (out / "runs.csv").read_bytes() == first
+
+
+def test_rerun_redoes_only_what_changed(campaign, tmp_path):
+    folder = tmp_path / "small"
+    folder.mkdir()
+    for i, k in enumerate(GOOD_K[:2]):
+        write_imposed_run(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
+    out = tmp_path / "out"
+    analyze(folder, out)
+    write_imposed_run(folder / "run_01.tdms", "R01", 8.0, seed=1)  # the lab re-took run 1
+    analyze(folder, out)
+    summary, runs = load(out)
+    assert [r["cached"] for r in summary["runs"]] == [True, False]
+    assert runs.set_index("run_id").loc["R01", "wavenumber"] == 8.0
+    analyze(folder, out, "--tier", "accurate")  # other settings: all redone
+    assert load(out)[0]["counts"]["analysed"] == 2
+    analyze(folder, out, "--force")
+    assert load(out)[0]["counts"]["analysed"] == 2
+
+
+def test_processes_identical_to_serial_and_survive_a_dying_worker(campaign, serial_out, tmp_path,
+                                                                   monkeypatch):
+    out, code = serial_out
+    marker = tmp_path / "killed"
+    monkeypatch.setenv("WASHFIT_TEST_KILL_RUN", "run_02.tdms")
+    monkeypatch.setenv("WASHFIT_TEST_KILL_MARKER", str(marker))
+    pout = tmp_path / "processes"
+    assert analyze(campaign, pout, "--executor", "processes", "--workers", "2") == code
+    assert marker.exists(), "the worker analysing run_02 should have died once"
+    assert (pout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
+    summary, _ = load(pout)
+    assert summary["counts"]["analysed"] == 7
+    assert _comparable(summary) == _comparable(load(out)[0])
+    _same_campaign_results(out, pout)
+
+
+def test_dask_localcluster_identical_to_serial_with_a_worker_dying(campaign, serial_out, tmp_path,
+                                                                    monkeypatch):
+    pytest.importorskip("distributed")
+    out, code = serial_out
+    marker = tmp_path / "killed"
+    monkeypatch.setenv("WASHFIT_TEST_KILL_RUN", "run_01.tdms")
+    monkeypatch.setenv("WASHFIT_TEST_KILL_MARKER", str(marker))
+    dout = tmp_path / "dask"
+    assert analyze(campaign, dout, "--executor", "dask", "--workers", "2") == code
+    assert marker.exists(), "the worker analysing run_01 should have died once"
+    assert (dout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
+    assert _comparable(load(dout)[0]) == _comparable(load(out)[0])
+    _same_campaign_results(out, dout)
+
+
+def _comparable(summary):
+    return [(r["path"], r["run_id"], r["status"], r["reason"], r["sha256"]) for r in summary["runs"]]
+
+
+def _same_campaign_results(a, b):
+    for name in ("constants.json", "stability.json", "groups.csv"):
+        assert (a / name).exists() == (b / name).exists(), name
+        if (a / name).exists():
+            assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_output_inside_campaign_is_a_usage_error(campaign, capsys):
+    before = snapshot(campaign)
+    assert analyze(campaign, campaign / "out") == 2
+    assert "inside the campaign folder" in capsys.readouterr().err
+    assert snapshot(campaign) == before
+
+
+def test_missing_campaign_is_a_usage_error(tmp_path, capsys):
+    assert analyze(tmp_path / "nowhere", tmp_path / "out") == 2
+    assert "no such campaign folder" in capsys.readouterr().err
+
+
+def test_unwritable_output_stops_with_a_clear_message(campaign, tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    assert analyze(campaign, blocker / "out") == 1  # cannot create a folder below a file
+    err = capsys.readouterr().err
+    assert "cannot write the results" in err and "Traceback" not in err
+
+
+def test_disk_full_stops_with_a_clear_message_and_keeps_previous_results(campaign, serial_out,
+                                                                         tmp_path, monkeypatch, capsys):
+    out = tmp_path / "out"
+    assert analyze(campaign, out) == 1
+    previous = (out / "runs.csv").read_bytes()
+    real_replace = os.replace
+
+    def full_disk(src, dst, *a, **k):
+        if Path(dst).name == "runs.csv":
+            raise OSError(errno.ENOSPC, "No space left on device", str(dst))
+        return real_replace(src, dst, *a, **k)
+
+    monkeypatch.setattr(os, "replace", full_disk)
+    assert analyze(campaign, out, "--force") == 1
+    err = capsys.readouterr().err
+    assert "No space left on device" in err and "Traceback" not in err
+    assert (out / "runs.csv").read_bytes() == previous
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
