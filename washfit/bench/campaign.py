@@ -1,0 +1,204 @@
+"""``washfit bench campaign``: what a campaign analysis costs, against reading its files.
+
+Measures, on a simulated campaign of about 60 runs and 80 MB (or a folder given with
+``--campaign``), each in a fresh process so that imports count as a user sees them:
+
+- ``bare read``: a Python process that imports the libraries washfit uses and reads every raw
+  file (npTDMS for TDMS, pandas + json for CSV + sidecar, netCDF4 for netCDF);
+- ``washfit analyze --tier fast`` (serial), whose per-run stage the issue expects to be bound by
+  reading the files (target: at most 3x the bare read);
+- the same with ``--executor processes --workers 2`` (target: at least 1.6x faster);
+- ``--tier accurate`` (serial): the extra cost of the accurate tier.
+
+Wall times of the whole command and of its per-run stage (from summary.json) are both reported;
+the best of ``--repeat`` runs is kept. Times depend on the machine and its load: they are printed,
+never asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["register", "run", "bare_read_script", "measure"]
+
+BARE_READ = r"""
+import json, sys
+from pathlib import Path
+import numpy, scipy, scipy.signal, pandas, lmfit, xarray, netCDF4, matplotlib, nptdms
+total = 0
+for name in sys.argv[1:]:
+    p = Path(name)
+    if p.suffix == ".tdms":
+        f = nptdms.TdmsFile.read(p)
+        total += sum(ch[:].size for g in f.groups() for ch in g.channels())
+    elif p.suffix == ".csv":
+        total += pandas.read_csv(p).size
+        side = p.with_suffix(".json")
+        if side.exists():
+            json.loads(side.read_text())
+    elif p.suffix == ".nc":
+        with netCDF4.Dataset(p) as ds:
+            total += sum(v[:].size for v in ds.variables.values())
+print(total)
+"""
+
+
+def register(subparsers):
+    """Add ``washfit bench campaign``."""
+    parser = subparsers.add_parser(
+        "campaign", help="campaign analysis against reading the files; 2-worker speed-up",
+        description=__doc__.split("\n\n")[0],
+    )
+    parser.add_argument("--campaign", type=Path, metavar="DIR",
+                        help="an existing campaign folder (default: simulate one)")
+    parser.add_argument("--runs", type=int, default=60, help="runs to simulate (default 60)")
+    parser.add_argument("--megabytes", type=float, default=80.0,
+                        help="approximate size of the simulated campaign (default 80)")
+    parser.add_argument("--repeat", type=int, default=2, help="best of N (default 2)")
+    parser.add_argument("--workers", type=int, default=2, help="workers of the parallel run (default 2)")
+    parser.add_argument("--keep", type=Path, metavar="DIR", help="keep the simulated campaign here")
+    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
+    parser.set_defaults(func=run)
+
+
+def bare_read_script():
+    """Return the source of the bare-read process (imports + reading every file)."""
+    return BARE_READ
+
+
+def measure(cmd, repeat, cwd=None):
+    """Run `cmd` `repeat` times; return the best wall time and the last completed process.
+
+    Parameters
+    ----------
+    cmd : list of str
+        Command. [-]
+    repeat : int
+        Repetitions. [-]
+
+    Returns
+    -------
+    (float, subprocess.CompletedProcess)
+        Best wall time [s] and the last run.
+
+    Raises
+    ------
+    RuntimeError
+        When the command fails (exit status other than 0 or 1).
+    """
+    best, proc = float("inf"), None
+    for _ in range(max(repeat, 1)):
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+        dt = time.perf_counter() - t0
+        if proc.returncode not in (0, 1):
+            raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+        best = min(best, dt)
+    return best, proc
+
+
+def _analyze(folder, out, repeat, *extra):
+    cmd = [sys.executable, "-m", "washfit", "analyze", str(folder), "--out", str(out), "--force",
+           "--quiet", "--fail-on", "never", *extra]
+    best_wall, best_stage, summary = float("inf"), float("inf"), None
+    for _ in range(max(repeat, 1)):
+        wall, _ = measure(cmd, 1)
+        summary = json.loads((Path(out) / "summary.json").read_text())
+        best_wall = min(best_wall, wall)
+        best_stage = min(best_stage, summary["stages"]["runs"]["elapsed"])
+    return best_wall, best_stage, summary
+
+
+def simulate_bench_campaign(folder, n_runs=60, megabytes=80.0, seed=1):
+    """Simulate a campaign of about `n_runs` runs and `megabytes` MB into `folder`.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        Destination (created). [-]
+    n_runs : int
+        Number of runs. [-]
+    megabytes : float
+        Target total size. [MB]
+    seed : int
+        Simulator seed. [-]
+
+    Returns
+    -------
+    pathlib.Path
+        The folder.
+
+    Raises
+    ------
+    ImportError
+        When washfit.simulate is not available.
+    """
+    from washfit.simulate import simulate_campaign
+
+    simulate_campaign(_bench_config(n_runs, megabytes), folder, seed=seed)
+    return Path(folder)
+
+
+def _bench_config(n_runs, megabytes):
+    raise NotImplementedError  # filled in once the simulator's config format is known
+
+
+def run(args):
+    """Run the benchmark; print the table; return 0."""
+    from washfit.io import list_runs
+
+    with tempfile.TemporaryDirectory(prefix="washfit-bench-campaign-") as tmp:
+        tmp = Path(tmp)
+        if args.campaign is not None:
+            folder = args.campaign
+        else:
+            folder = args.keep or tmp / "campaign"
+            print(f"simulating {args.runs} runs (~{args.megabytes:.0f} MB) into {folder} ...", flush=True)
+            simulate_bench_campaign(folder, args.runs, args.megabytes)
+        files = [str(p) for p in list_runs(folder)]
+        size = sum(os.path.getsize(f) for f in files) / 1e6
+        print(f"campaign: {len(files)} runs, {size:.1f} MB", flush=True)
+        bare, _ = measure([sys.executable, "-c", BARE_READ, *files], args.repeat)
+        fast_wall, fast_stage, fast_summary = _analyze(folder, tmp / "fast", args.repeat, "--tier", "fast")
+        par_wall, par_stage, _ = _analyze(folder, tmp / "par", args.repeat, "--tier", "fast",
+                                          "--executor", "processes", "--workers", str(args.workers))
+        acc_wall, acc_stage, acc_summary = _analyze(folder, tmp / "acc", args.repeat, "--tier", "accurate")
+    res = {
+        "runs": len(files), "megabytes": size, "cpus": os.cpu_count(),
+        "bare_read_s": bare,
+        "fast_serial_wall_s": fast_wall, "fast_serial_runs_stage_s": fast_stage,
+        "fast_parallel_wall_s": par_wall, "fast_parallel_runs_stage_s": par_stage,
+        "accurate_serial_wall_s": acc_wall, "accurate_serial_runs_stage_s": acc_stage,
+        "fast_over_bare_wall": fast_wall / bare,
+        "speedup_wall": fast_wall / par_wall, "speedup_runs_stage": fast_stage / par_stage,
+        "accurate_over_fast_wall": acc_wall / fast_wall,
+        "accurate_over_fast_runs_stage": acc_stage / fast_stage,
+        "stages_fast": {k: round(v.get("elapsed", 0.0), 3) for k, v in fast_summary["stages"].items()},
+        "stages_accurate": {k: round(v.get("elapsed", 0.0), 3) for k, v in acc_summary["stages"].items()},
+        "workers": args.workers,
+    }
+    print(f"""
+| measurement                                   | wall [s] | per-run stage [s] |
+|-----------------------------------------------|---------:|------------------:|
+| bare process: imports + read every file       | {bare:8.2f} |                   |
+| analyze --tier fast, serial                   | {fast_wall:8.2f} | {fast_stage:17.2f} |
+| analyze --tier fast, processes x{args.workers}             | {par_wall:8.2f} | {par_stage:17.2f} |
+| analyze --tier accurate, serial               | {acc_wall:8.2f} | {acc_stage:17.2f} |
+
+fast / bare read (whole command): {res['fast_over_bare_wall']:.2f}x   (target <= 3x)
+speed-up with {args.workers} workers: {res['speedup_wall']:.2f}x whole command, {res['speedup_runs_stage']:.2f}x per-run stage   (target >= 1.6x)
+accurate / fast: {res['accurate_over_fast_wall']:.2f}x whole command, {res['accurate_over_fast_runs_stage']:.2f}x per-run stage
+stages (fast, serial) [s]: {res['stages_fast']}
+stages (accurate, serial) [s]: {res['stages_accurate']}
+""")
+    if args.json:
+        from washfit.atomic import write_json
+
+        write_json(args.json, res)
+    return 0
