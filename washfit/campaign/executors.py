@@ -180,7 +180,7 @@ def _run_dask(fn, tasks, workers, scheduler, on_result):
     else:
         cluster = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True,
-            dashboard_address=None, silence_logs=logging.ERROR,
+            dashboard_address=":0", silence_logs=logging.CRITICAL,
         )
         client = Client(cluster)
     results = [None] * len(tasks)
@@ -195,14 +195,16 @@ def _run_dask(fn, tasks, workers, scheduler, on_result):
         index = {f.key: i for i, f in enumerate(futures)}
         for fut in as_completed(futures):
             i = index[fut.key]
-            if fut.status == "finished":
+            try:
+                # If the worker holding a finished result died before we gathered it, the
+                # scheduler recomputes the task and result() waits for it.
                 results[i] = fut.result()
-            else:
-                exc = fut.exception()
+            except Exception as exc:  # KilledWorker, CancelledError, a lost scheduler
                 results[i] = InfrastructureFailure(
                     f"dask could not run this run's task ({type(exc).__name__}: {exc}); "
                     "it was not analysed"
                 )
+                log.warning("%s: %s", tasks[i].key, results[i].reason)
             fut.release()
             on_result(i, results[i])
     finally:
