@@ -51,9 +51,13 @@ TIERS = ("fast", "accurate")
 FAIL_ON = ("failed", "warn", "never")
 
 #: Plow masses for stability.json when the campaign has no free-plow runs. [kg]
-DEFAULT_PLOW_MASSES = tuple(float(m) for m in np.geomspace(0.1, 2.0, 9))
+DEFAULT_PLOW_MASSES = (0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0)
 
 FREE_SCENES = ("free_growth", "free_flat")
+STAGE_SCENES = ("imposed_flat", "rippled_horizontal")
+
+#: Take stability's validity domain from the campaign's own velocity and wavenumber ranges.
+USE_CAMPAIGN_DOMAIN = True
 
 # Test-only hook: the analysis of the run file named $WASHFIT_TEST_KILL_RUN kills its worker
 # process (os._exit) the first time, tracked by the marker file $WASHFIT_TEST_KILL_MARKER. It lets
@@ -487,8 +491,8 @@ def _laws(good, tier, out_dir):
     return fit
 
 
-def plow_masses_for(table):
-    """Return the plow masses of stability.json: the default set and the free runs' masses.
+def stability_inputs(table):
+    """Return what stability.json is computed for, from the campaign's runs.
 
     Parameters
     ----------
@@ -497,21 +501,35 @@ def plow_masses_for(table):
 
     Returns
     -------
-    list of float
-        Sorted, unique. [kg]
+    dict
+        ``plow_masses`` (the free runs' masses and a default log-spaced set 0.1-2 kg, so that the
+        power law v_c(m) has a range) [kg], ``velocities`` (the free runs' velocities, for k*)
+        [m s-1], ``domain`` (the velocity and wavenumber ranges of the stage runs the laws were
+        fitted on, or None for the stability module's default when they span no range).
     """
-    masses = set(DEFAULT_PLOW_MASSES)
-    if "plow_mass" in table and "scene" in table:
-        free = table[table["scene"].isin(FREE_SCENES)]["plow_mass"]
-        masses.update(float(m) for m in free if isinstance(m, (int, float)) and math.isfinite(m) and m > 0)
-    return sorted(masses)
+    def finite(col, rows):
+        if col not in rows:
+            return []
+        return sorted({float(x) for x in rows[col] if isinstance(x, (int, float)) and math.isfinite(x) and x > 0})
+
+    scene = table["scene"] if "scene" in table else None
+    free = table[scene.isin(FREE_SCENES)] if scene is not None else table.iloc[:0]
+    stage = table[scene.isin(STAGE_SCENES)] if scene is not None else table.iloc[:0]
+    masses = sorted(set(DEFAULT_PLOW_MASSES) | set(finite("plow_mass", free)))
+    v, k = finite("velocity", stage), finite("wavenumber", stage)
+    domain = None
+    if len(v) > 1 and len(k) > 1:
+        domain = {"velocity": [v[0], v[-1]], "wavenumber": [k[0], k[-1]]}
+    return {"plow_masses": masses, "velocities": finite("velocity", free) or None, "domain": domain}
 
 
 def _stability(constants, good, out_dir):
     from washfit.atomic import write_json
     from washfit.stability import stability_report
 
-    report = stability_report(constants, plow_masses_for(good))
+    inputs = stability_inputs(good)
+    report = stability_report(constants, inputs["plow_masses"], velocities=inputs["velocities"],
+                              domain=inputs["domain"] if USE_CAMPAIGN_DOMAIN else None)
     write_json(out_dir / "stability.json", report)
     return report
 
