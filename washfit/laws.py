@@ -1,0 +1,1019 @@
+"""The lift-force laws of a campaign: b, c, ω_c per group, then B0, C0, v0, P, χ, μ, ρ.
+
+Two tiers (PHYSICS-NOTES.md for the physics):
+
+- ``fast``: per (⟨M⟩, v) group the closed-form weighted least squares of
+  H(ω) = −b + i (P v/ω − c ω) (the model is linear in b, c, P), ω_c = (P v/c)^{1/2}; then the laws
+  by weighted straight lines: b = B0 v through the origin, ω_c ⟨M⟩^{1/2} = (v + v0)/C0^{1/2}.
+- ``accurate``: the groups fitted by lmfit (the record), and one global weighted fit of every H run
+  for (B0, C0, v0, P) with an analytic Jacobian, its covariance and correlation matrix, reduced χ²
+  and a profile-likelihood interval of v0.
+
+Both then take χ from the imposed_flat runs' telemeter ratio, μ from the mean lift over the
+plowed mass, ρ = P/(μ g χ), and check G against its prediction from b and c (the paper's Fig. 7).
+A constant the campaign's design cannot determine is reported as ``null`` with the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import lmfit
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from washfit import atomic
+from washfit.errors import FitError
+from washfit.glossary import G as GRAVITY
+from washfit.glossary import SYMBOLS
+from washfit.models import (
+    G_law,
+    HLawModel,
+    HModel,
+    H_law,
+    H_law_jacobian,
+    check_stderr,
+    component_weights,
+    flatten_complex,
+    wls_H,
+)
+
+__all__ = [
+    "TIERS",
+    "CONSTANTS",
+    "CampaignFit",
+    "LazyFits",
+    "fit_campaign",
+    "select_runs",
+    "fit_group",
+    "fit_groups",
+    "omega_c_from_fit",
+    "phase_crossing",
+    "fit_b_law",
+    "fit_omega_c_law",
+    "test_c_mass",
+    "fit_chi",
+    "fit_mu",
+    "global_fit",
+    "g_check",
+]
+
+TIERS = ("fast", "accurate")
+#: The constants of constants.json, in order.
+CONSTANTS = ("B0", "C0", "v0", "chi", "mu", "rho", "P")
+_GLOBAL = ("B0", "C0", "v0", "P")
+_OK = ("ok", "warn")
+#: Significance level of the law tests (b vs ⟨M⟩, χ vs v and k, c ∝ ⟨M⟩).
+ALPHA = 0.01
+
+
+# ----------------------------------------------------------------------------- small helpers
+def _f(x):
+    """float, or None for NaN/inf/None (JSON-ready)."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _entry(name, value, stderr, method, reason=None, **extra):
+    value, stderr = _f(value), _f(stderr)
+    if value is None:
+        e = {"value": None, "stderr": None, "unit": SYMBOLS[name].unit,
+             "reason": reason or "not determined"}
+    else:
+        e = {"value": value, "stderr": stderr, "unit": SYMBOLS[name].unit, "method": method}
+        if reason:
+            e["note"] = reason
+    e.update(extra)
+    return e
+
+
+def _clean(obj):
+    """JSON-ready copy: numpy scalars/arrays to Python, NaN/inf to None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [_clean(v) for v in (obj.tolist() if isinstance(obj, np.ndarray) else obj)]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return _f(obj)
+    return obj
+
+
+def _null(name, reason):
+    return _entry(name, None, None, None, reason)
+
+
+def _key(x):
+    # Group keys: runs of one group may carry float noise in their metadata.
+    return float(f"{float(x):.6g}")
+
+
+def _wls_line(x, y, se, through_origin=False):
+    """Weighted straight line y = a + s x (or y = s x). Returns (coef, cov, chisqr, nfree)."""
+    x, y, se = (np.asarray(a, dtype=float) for a in (x, y, se))
+    cols = [x] if through_origin else [np.ones_like(x), x]
+    X = np.column_stack(cols) / se[:, None]
+    yw = y / se
+    scale = np.sqrt(np.sum(X**2, axis=0))
+    if np.any(scale == 0):
+        raise FitError("a straight-line fit needs non-zero abscissae")
+    Xs = X / scale
+    coef, _, rank, sv = np.linalg.lstsq(Xs, yw, rcond=None)
+    if rank < Xs.shape[1] or sv[-1] / sv[0] < 1e-10:
+        raise FitError("collinear design: the abscissae do not vary enough for a straight-line fit")
+    cov = np.linalg.inv(Xs.T @ Xs) / np.outer(scale, scale)
+    coef = coef / scale
+    r = yw - X @ coef
+    return coef, cov, float(r @ r), x.size - Xs.shape[1]
+
+
+def _scale_factor(chisqr, nfree):
+    # PDG-style: inflate errors when the data scatter more than their stderr say, never shrink.
+    if nfree <= 0:
+        return 1.0
+    return max(1.0, math.sqrt(chisqr / nfree))
+
+
+# ----------------------------------------------------------------------------- run selection
+def select_runs(runs):
+    """Split a runs table into the rows each law uses (status "ok" or "warn" only).
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        The runs.csv table (CONTRACT.md columns).
+
+    Returns
+    -------
+    dict of pandas.DataFrame
+        ``H`` (finite H, omega, velocity, plowed_mass, H_stderr > 0), ``G`` (same for G),
+        ``chi`` (imposed_flat runs with finite chi and chi_stderr > 0), ``mu`` (finite mu).
+
+    Raises
+    ------
+    FitError
+        When a needed column is missing.
+    """
+    if not isinstance(runs, pd.DataFrame):
+        raise FitError(f"runs: expected a pandas.DataFrame, got {type(runs).__name__}")
+    need = ["status", "velocity", "plowed_mass", "omega"]
+    missing = [c for c in need if c not in runs.columns]
+    if missing:
+        raise FitError(f"runs table: missing column(s) {', '.join(missing)}")
+    df = runs[runs["status"].astype(str).isin(_OK)].copy()
+    for c in df.columns:
+        if c not in ("run_id", "scene", "status", "reason", "flags", "growth"):
+            df[c] = pd.to_numeric(df[c], errors="coerce")
+    if "run_id" not in df.columns:
+        df["run_id"] = [f"row{i}" for i in df.index]
+    if "scene" not in df.columns:
+        df["scene"] = "imposed_flat"
+
+    def _pos(*cols):
+        m = np.ones(len(df), dtype=bool)
+        for c in cols:
+            if c not in df.columns:
+                return np.zeros(len(df), dtype=bool)
+            m &= np.isfinite(df[c].to_numpy(dtype=float))
+        return m
+
+    design = _pos("omega", "velocity", "plowed_mass")
+    design &= (df["omega"].to_numpy(float) > 0) & (df["velocity"].to_numpy(float) > 0) \
+        & (df["plowed_mass"].to_numpy(float) > 0) if design.any() else design
+    out = {}
+    for name in ("H", "G"):
+        m = design & _pos(f"{name}_re", f"{name}_im", f"{name}_stderr")
+        if m.any():
+            m &= df[f"{name}_stderr"].to_numpy(float) > 0
+        out[name] = df[m].copy()
+    m = _pos("chi", "chi_stderr") & (df["scene"] == "imposed_flat").to_numpy()
+    if m.any():
+        m &= df["chi_stderr"].to_numpy(float) > 0
+    out["chi"] = df[m].copy()
+    out["mu"] = df[_pos("mu")].copy()
+    return out
+
+
+# ----------------------------------------------------------------------------- per group
+def omega_c_from_fit(P, c, v, cov_pc):
+    """ω_c = (P v / c)^{1/2} with its propagated standard error.
+
+    Parameters
+    ----------
+    P : float
+        μ g ρ χ. [N m-2]
+    c : float
+        Damping coefficient. [kg s-1]
+    v : float
+        Velocity. [m s-1]
+    cov_pc : array_like, shape (2, 2)
+        Covariance of (c, P). [kg2 s-2, ...]
+
+    Returns
+    -------
+    (float, float, str)
+        ω_c [rad s-1], its stderr [rad s-1], and a flag ("" when fine). ω_c is NaN, flagged, when
+        c or P is not positive (H never turns real: c → 0 or a wrong sign).
+    """
+    if not (c > 0 and P > 0):
+        return float("nan"), float("nan"), "omega_c_undefined(c<=0 or P<=0)"
+    wc = math.sqrt(P * v / c)
+    var_c, var_P, cov = cov_pc[0][0], cov_pc[1][1], cov_pc[0][1]
+    var_ln = 0.25 * (var_P / P**2 + var_c / c**2 - 2 * cov / (P * c))
+    flag = ""
+    if c < 2 * math.sqrt(var_c):
+        flag = "c_not_significant"
+    return wc, wc * math.sqrt(max(var_ln, 0.0)), flag
+
+
+def phase_crossing(omega, H, stderr):
+    """The paper's ω_c: where arg H crosses π, linearly interpolated between frequencies.
+
+    Parameters
+    ----------
+    omega : array_like
+        Frequencies. [rad s-1]
+    H : array_like of complex
+        Measured H. [N m-1]
+    stderr : array_like
+        Per-component stderr of H. [N m-1]
+
+    Returns
+    -------
+    (float, float, str)
+        ω_c [rad s-1], stderr [rad s-1] propagated from the two bracketing phases (the
+        interpolation error itself is not included), flag ("" when fine; "no_phase_crossing"
+        with NaN when arg H does not cross π inside the measured band).
+    """
+    w = np.asarray(omega, float)
+    H = np.asarray(H, complex)
+    se = np.asarray(stderr, float)
+    # Average repeated frequencies first (weighted), so the bracketing is well defined.
+    uw = np.unique(w)
+    Hm = np.empty(uw.size, complex)
+    sm = np.empty(uw.size)
+    for i, x in enumerate(uw):
+        k = w == x
+        wt = 1 / se[k] ** 2
+        Hm[i] = np.sum(wt * H[k]) / wt.sum()
+        sm[i] = 1 / math.sqrt(wt.sum())
+    psi = np.mod(np.angle(Hm), 2 * np.pi)
+    for i in range(uw.size - 1):
+        p1, p2 = psi[i], psi[i + 1]
+        if Hm[i].real < 0 and Hm[i + 1].real < 0 and p1 <= np.pi < p2:
+            d = p2 - p1
+            wc = uw[i] + (np.pi - p1) * (uw[i + 1] - uw[i]) / d
+            s1, s2 = sm[i] / abs(Hm[i]), sm[i + 1] / abs(Hm[i + 1])
+            d1 = -(uw[i + 1] - uw[i]) * (p2 - np.pi) / d**2
+            d2 = -(uw[i + 1] - uw[i]) * (np.pi - p1) / d**2
+            return float(wc), float(math.hypot(d1 * s1, d2 * s2)), ""
+    return float("nan"), float("nan"), "no_phase_crossing"
+
+
+def fit_group(omega, H, stderr, v, engine="wls"):
+    """Fit one (⟨M⟩, v) group's H(ω) for b, c, P and derive ω_c both ways.
+
+    Parameters
+    ----------
+    omega : array_like
+        Frequencies of the group's runs. [rad s-1]
+    H : array_like of complex
+        Measured H. [N m-1]
+    stderr : array_like
+        Per-component stderr of H. [N m-1]
+    v : float
+        Velocity of the group. [m s-1]
+    engine : {"wls", "lmfit"}
+        Closed form, or lmfit's :class:`~washfit.models.HModel` (same numbers, plus a record).
+
+    Returns
+    -------
+    (dict, str or None)
+        The groups-table row (b, b_stderr, c, c_stderr, P, P_stderr, omega_c, omega_c_stderr,
+        omega_c_phase, omega_c_phase_stderr, redchi, n_omega, flags), and the lmfit JSON
+        (``ModelResult.dumps``) or None. With a single frequency only b is fitted; c, P, ω_c are
+        NaN and the row is flagged "single_frequency".
+
+    Raises
+    ------
+    FitError
+        On non-positive or non-finite stderr.
+    """
+    w = np.asarray(omega, float)
+    H = np.asarray(H, complex)
+    se = check_stderr(stderr, "H_stderr")
+    row = dict(n_omega=int(np.unique(w).size))
+    flags = []
+    try:
+        sol = wls_H(w, H, se, v)
+    except FitError as exc:
+        if "single frequency" not in str(exc) and "too close" not in str(exc):
+            raise
+        wt = 1 / se**2
+        b = -np.sum(wt * H.real) / wt.sum()
+        row.update(b=b, b_stderr=1 / math.sqrt(wt.sum()), c=np.nan, c_stderr=np.nan, P=np.nan,
+                   P_stderr=np.nan, omega_c=np.nan, omega_c_stderr=np.nan, omega_c_phase=np.nan,
+                   omega_c_phase_stderr=np.nan, redchi=np.nan, flags="single_frequency")
+        return row, None
+    record = None
+    if engine == "lmfit":
+        model = HModel()
+        params = model.make_params(b=sol["b"], c=sol["c"], P=sol["P"])
+        res = model.fit(flatten_complex(H), params, omega=w, v=v,
+                        weights=component_weights(se, "H_stderr"), scale_covar=False)
+        if res.covar is None:
+            raise FitError("lmfit could not estimate the covariance of a group fit")
+        names = ["b", "c", "P"]
+        sol = dict(b=res.params["b"].value, c=res.params["c"].value, P=res.params["P"].value,
+                   cov=np.array(res.covar), chisqr=res.chisqr, nfree=res.nfree,
+                   redchi=res.redchi if res.nfree > 0 else np.nan)
+        assert list(res.var_names) == names
+        record = res  # serialised lazily (lmfit's dumps costs ~0.1 s per fit)
+    cov = sol["cov"]
+    wc, wc_se, fl = omega_c_from_fit(sol["P"], sol["c"], v, cov[1:, 1:])
+    if fl:
+        flags.append(fl)
+    wp, wp_se, fl = phase_crossing(w, H, se)
+    if fl:
+        flags.append(fl)
+    row.update(b=sol["b"], b_stderr=math.sqrt(cov[0, 0]), c=sol["c"], c_stderr=math.sqrt(cov[1, 1]),
+               P=sol["P"], P_stderr=math.sqrt(cov[2, 2]), omega_c=wc, omega_c_stderr=wc_se,
+               omega_c_phase=wp, omega_c_phase_stderr=wp_se, redchi=sol["redchi"],
+               flags=";".join(flags))
+    return row, record
+
+
+def fit_groups(h_runs, engine="wls"):
+    """Fit every (plowed_mass, velocity) group of the H runs.
+
+    Parameters
+    ----------
+    h_runs : pandas.DataFrame
+        Rows with finite H (see :func:`select_runs`).
+    engine : {"wls", "lmfit"}
+        See :func:`fit_group`.
+
+    Returns
+    -------
+    (pandas.DataFrame, dict)
+        The groups table (CONTRACT.md columns, plus n_omega and flags) and the lmfit records.
+
+    Raises
+    ------
+    FitError
+        When there is no H run.
+    """
+    if len(h_runs) == 0:
+        raise FitError("runs table: no usable imposed_flat run with finite H_re, H_im, H_stderr")
+    keyM = h_runs["plowed_mass"].map(_key)
+    keyv = h_runs["velocity"].map(_key)
+    rows, records = [], {}
+    for (M, v), g in h_runs.groupby([keyM, keyv], sort=True):
+        H = g["H_re"].to_numpy(float) + 1j * g["H_im"].to_numpy(float)
+        row, rec = fit_group(g["omega"].to_numpy(float), H, g["H_stderr"].to_numpy(float),
+                             float(g["velocity"].mean()), engine=engine)
+        row = dict(plowed_mass=float(g["plowed_mass"].mean()), velocity=float(g["velocity"].mean()),
+                   n_runs=len(g), **row)
+        rows.append(row)
+        if rec is not None:
+            records[f"group_M{M:g}_v{v:g}"] = rec
+    cols = ["plowed_mass", "velocity", "n_runs", "b", "b_stderr", "c", "c_stderr", "P", "P_stderr",
+            "omega_c", "omega_c_stderr", "omega_c_phase", "omega_c_phase_stderr", "redchi",
+            "n_omega", "flags"]
+    return pd.DataFrame(rows)[cols], records
+
+
+# ----------------------------------------------------------------------------- campaign laws
+def _slope_test(x, y, se, name, what):
+    """Weighted line y = a + s x: slope, stderr, z, p, verdict. None-valued with reason if impossible."""
+    x = np.asarray(x, float)
+    if np.unique(np.round(x, 12)).size < 2 or x.size < 3:
+        return {"slope": None, "stderr": None, "p_value": None,
+                "reason": f"needs at least 3 points at 2 or more distinct {name}; the campaign has "
+                          f"{x.size} point(s) at {np.unique(x).size} {name}: {what} cannot be tested"}
+    coef, cov, chisqr, nfree = _wls_line(x - x.mean(), y, se)
+    s = _scale_factor(chisqr, nfree)
+    slope, sse = coef[1], math.sqrt(cov[1, 1]) * s
+    z = slope / sse
+    p = float(2 * stats.norm.sf(abs(z)))
+    return {"slope": _f(slope), "stderr": _f(sse), "z": _f(z), "p_value": p,
+            "significant": bool(p < ALPHA), "n_points": int(x.size)}
+
+
+def fit_b_law(groups):
+    """b = B0 v through the origin, and the test that b/v does not depend on ⟨M⟩.
+
+    Parameters
+    ----------
+    groups : pandas.DataFrame
+        The groups table.
+
+    Returns
+    -------
+    dict
+        ``B0``, ``B0_stderr`` [kg m-1 s-1], ``redchi``, and ``mass_test`` (slope of b/v against
+        ⟨M⟩ [kg m-1 s-1 kg-1] with its significance, or a reason).
+
+    Raises
+    ------
+    FitError
+        When no group has a finite b.
+    """
+    g = groups[np.isfinite(groups["b"]) & (groups["b_stderr"] > 0)]
+    if len(g) == 0:
+        raise FitError("no group with a finite b: B0 cannot be fitted")
+    v, b, se = (g[c].to_numpy(float) for c in ("velocity", "b", "b_stderr"))
+    coef, cov, chisqr, nfree = _wls_line(v, b, se, through_origin=True)
+    s = _scale_factor(chisqr, nfree)
+    out = {"B0": coef[0], "B0_stderr": math.sqrt(cov[0, 0]) * s,
+           "redchi": chisqr / nfree if nfree > 0 else None, "n_groups": len(g)}
+    out["mass_test"] = _slope_test(g["plowed_mass"], b / v, se / v, "masses",
+                                   "the independence of b on <M>")
+    return out
+
+
+def fit_omega_c_law(groups, column="omega_c"):
+    """ω_c ⟨M⟩^{1/2} = (v + v0)/C0^{1/2}: a weighted line in v gives C0 and v0.
+
+    Parameters
+    ----------
+    groups : pandas.DataFrame
+        The groups table.
+    column : {"omega_c", "omega_c_phase"}
+        Which ω_c to use: from the (b, c, P) fit or the paper's phase crossing.
+
+    Returns
+    -------
+    dict
+        ``C0`` [m2 kg-1], ``v0`` [m s-1], their stderr and covariance, ``redchi``; or ``C0`` and
+        ``v0`` None with a ``reason`` (fewer than two velocities, or no group with an ω_c).
+    """
+    g = groups[np.isfinite(groups[column]) & (groups[f"{column}_stderr"] > 0)]
+    nv = np.unique(g["velocity"].map(_key)).size
+    if nv < 2:
+        return {"C0": None, "v0": None,
+                "reason": f"{nv} velocity(ies) with a defined {column}: a single velocity cannot "
+                          "separate v0 from C0 (omega_c = (v + v0)/sqrt(C0 <M>))"}
+    sq = np.sqrt(g["plowed_mass"].to_numpy(float))
+    y = g[column].to_numpy(float) * sq
+    se = g[f"{column}_stderr"].to_numpy(float) * sq
+    try:
+        coef, cov, chisqr, nfree = _wls_line(g["velocity"].to_numpy(float), y, se)
+    except FitError as exc:
+        return {"C0": None, "v0": None, "reason": str(exc)}
+    s = _scale_factor(chisqr, nfree)
+    cov = cov * s**2
+    a, beta = coef
+    if beta <= 0:
+        return {"C0": None, "v0": None,
+                "reason": f"omega_c sqrt(<M>) does not grow with v (slope {beta:.3g}): no C0"}
+    J = np.array([[0.0, -2 / beta**3], [1 / beta, -a / beta**2]])
+    c2 = J @ cov @ J.T
+    return {"C0": 1 / beta**2, "v0": a / beta, "C0_stderr": math.sqrt(c2[0, 0]),
+            "v0_stderr": math.sqrt(c2[1, 1]), "cov": c2,
+            "redchi": chisqr / nfree if nfree > 0 else None, "n_groups": len(g)}
+
+
+def test_c_mass(groups):
+    """Test c ∝ ⟨M⟩: the common exponent p of c = A_v ⟨M⟩^p over velocities with ≥ 2 masses.
+
+    Parameters
+    ----------
+    groups : pandas.DataFrame
+        The groups table.
+
+    Returns
+    -------
+    dict
+        ``exponent`` [1] with stderr, z against 1 and p-value; or None with a reason.
+    """
+    g = groups[np.isfinite(groups["c"]) & (groups["c"] > 0) & (groups["c_stderr"] > 0)].copy()
+    g["kv"] = g["velocity"].map(_key)
+    g["kM"] = g["plowed_mass"].map(_key)
+    keep = [v for v, gg in g.groupby("kv") if gg["kM"].nunique() >= 2]
+    g = g[g["kv"].isin(keep)]
+    if len(keep) == 0:
+        return {"exponent": None, "stderr": None,
+                "reason": "no velocity has groups at two or more plowed masses (with c > 0): "
+                          "c proportional to <M> cannot be tested"}
+    X = np.column_stack([np.log(g["plowed_mass"].to_numpy(float))]
+                        + [(g["kv"] == v).to_numpy(float) for v in keep])
+    y = np.log(g["c"].to_numpy(float))
+    se = (g["c_stderr"] / g["c"]).to_numpy(float)
+    Xw, yw = X / se[:, None], y / se
+    coef, *_ = np.linalg.lstsq(Xw, yw, rcond=None)
+    cov = np.linalg.inv(Xw.T @ Xw)
+    r = yw - Xw @ coef
+    nfree = len(g) - X.shape[1]
+    s = _scale_factor(float(r @ r), nfree)
+    p_, sp = coef[0], math.sqrt(cov[0, 0]) * s
+    z = (p_ - 1) / sp
+    pv = float(2 * stats.norm.sf(abs(z)))
+    return {"exponent": _f(p_), "stderr": _f(sp), "z_vs_1": _f(z), "p_value": pv,
+            "consistent_with_1": bool(pv >= ALPHA), "n_groups": int(len(g))}
+
+
+def fit_chi(chi_runs):
+    """χ as the weighted mean of the imposed_flat runs, with its dependence on v and k tested.
+
+    Parameters
+    ----------
+    chi_runs : pandas.DataFrame
+        Rows with finite chi and chi_stderr (see :func:`select_runs`).
+
+    Returns
+    -------
+    dict
+        ``chi``, ``chi_stderr`` [1] (scaled up by sqrt(redchi) when > 1), ``redchi``, ``n_runs``,
+        ``velocity_test`` and ``wavenumber_test`` (slopes [s m-1] and [m] with significance), or
+        ``chi`` None with a reason.
+    """
+    if len(chi_runs) == 0:
+        return {"chi": None, "reason": "no imposed_flat run with a finite chi and chi_stderr"}
+    x = chi_runs["chi"].to_numpy(float)
+    se = chi_runs["chi_stderr"].to_numpy(float)
+    w = 1 / se**2
+    m = np.sum(w * x) / w.sum()
+    chisqr = float(np.sum(w * (x - m) ** 2))
+    nfree = x.size - 1
+    s = _scale_factor(chisqr, nfree)
+    v = chi_runs["velocity"].to_numpy(float)
+    if "wavenumber" in chi_runs and np.all(np.isfinite(chi_runs["wavenumber"])):
+        k = chi_runs["wavenumber"].to_numpy(float)
+    else:
+        k = chi_runs["omega"].to_numpy(float) / v
+    return {"chi": m, "chi_stderr": s / math.sqrt(w.sum()),
+            "redchi": chisqr / nfree if nfree > 0 else None, "n_runs": int(x.size),
+            "velocity_test": _slope_test(v, x, se, "velocities", "the dependence of chi on v"),
+            "wavenumber_test": _slope_test(k, x, se, "wavenumbers", "the dependence of chi on k")}
+
+
+def fit_mu(mu_runs):
+    """μ as the (weighted, when mu_stderr is given) mean of the runs' ⟨f_l⟩/(⟨M⟩ g).
+
+    Parameters
+    ----------
+    mu_runs : pandas.DataFrame
+        Rows with finite mu.
+
+    Returns
+    -------
+    dict
+        ``mu``, ``mu_stderr`` [1], ``n_runs``, ``weighted``; or ``mu`` None with a reason.
+    """
+    if len(mu_runs) == 0:
+        return {"mu": None, "reason": "no run with a finite mu (mean lift over the weighed plowed mass)"}
+    x = mu_runs["mu"].to_numpy(float)
+    if "mu_stderr" in mu_runs and np.all(np.isfinite(mu_runs["mu_stderr"])) \
+            and np.all(mu_runs["mu_stderr"] > 0):
+        w = 1 / mu_runs["mu_stderr"].to_numpy(float) ** 2
+        m = np.sum(w * x) / w.sum()
+        nfree = x.size - 1
+        s = _scale_factor(float(np.sum(w * (x - m) ** 2)), nfree)
+        return {"mu": m, "mu_stderr": s / math.sqrt(w.sum()), "n_runs": int(x.size), "weighted": True}
+    if x.size < 2:
+        return {"mu": float(x[0]), "mu_stderr": None, "n_runs": 1, "weighted": False,
+                "note": "a single run and no mu_stderr: no standard error"}
+    return {"mu": float(x.mean()), "mu_stderr": float(x.std(ddof=1) / math.sqrt(x.size)),
+            "n_runs": int(x.size), "weighted": False}
+
+
+# ----------------------------------------------------------------------------- global fit
+def _profile_v0_grid(w, v, M, H, se, n=240):
+    """Best (B0, C0, v0, P) on a v0 grid: for fixed v0 the model is linear in (B0, P, P C0)."""
+    wt = 1 / se**2
+    B0 = -np.sum(wt * H.real * v) / np.sum(wt * v**2)
+    vmin, vmax = v.min(), v.max()
+    grid = np.concatenate([-vmin * (1 - np.geomspace(1e-3, 1, n // 3)),
+                           np.geomspace(1e-3 * vmax, 20 * vmax, n - n // 3)])
+    best = None
+    for v0 in np.sort(grid):
+        X = np.column_stack([v / w, -M * v * w / (v + v0) ** 2]) / se[:, None]
+        sc = np.sqrt(np.sum(X**2, axis=0))
+        coef, *_ = np.linalg.lstsq(X / sc, H.imag / se, rcond=None)
+        coef = coef / sc
+        r = H.imag / se - X @ coef
+        chi2 = float(r @ r)
+        if coef[0] > 0 and (best is None or chi2 < best[0]):
+            best = (chi2, B0, coef[1] / coef[0], v0, coef[0])
+    if best is None:
+        raise FitError("global fit: no v0 gives a positive P; the H data do not follow the model")
+    return dict(zip(_GLOBAL, best[1:]))
+
+
+def _identifiability(jac, names):
+    """Names of parameters in a (near) null direction of the weighted Jacobian, or []."""
+    sc = np.sqrt(np.sum(jac**2, axis=0))
+    if np.any(sc == 0):
+        return [n for n, s in zip(names, sc) if s == 0]
+    _, sv, vt = np.linalg.svd(jac / sc, full_matrices=False)
+    if sv[-1] / sv[0] > 1e-7:
+        return []
+    null = vt[-1]
+    return [n for n, c in zip(names, null) if abs(c) > 0.1]
+
+
+def global_fit(h_runs, profile=True, start=None):
+    """One weighted lmfit fit of every H run for (B0, C0, v0, P), analytic Jacobian.
+
+    Parameters
+    ----------
+    h_runs : pandas.DataFrame
+        The H rows (see :func:`select_runs`).
+    profile : bool
+        Also compute the profile-likelihood interval of v0 (lmfit ``conf_interval``).
+    start : dict, optional
+        Starting values; by default the best point of a v0 grid (the model is linear in the
+        others at fixed v0), so no starting guess in the user's units is needed.
+
+    Returns
+    -------
+    dict
+        ``values``, ``stderr`` (unscaled covariance times the scale factor max(1, sqrt(redchi))),
+        ``covar``, ``correlation`` (names + matrix), ``chisqr``, ``redchi``, ``nfree``, ``ndata``,
+        ``stderr_scale``, ``null`` (name -> reason for undetermined parameters), ``profile_v0``,
+        ``record`` (ModelResult JSON).
+
+    Raises
+    ------
+    FitError
+        With fewer runs than parameters, or when the fit fails.
+    """
+    w = h_runs["omega"].to_numpy(float)
+    v = h_runs["velocity"].to_numpy(float)
+    M = h_runs["plowed_mass"].to_numpy(float)
+    H = h_runs["H_re"].to_numpy(float) + 1j * h_runs["H_im"].to_numpy(float)
+    se = check_stderr(h_runs["H_stderr"], "H_stderr")
+    null = {}
+    single_v = np.unique(np.round(v, 12)).size < 2
+    if 2 * w.size < 5:
+        raise FitError(f"global fit: {w.size} H run(s) cannot determine B0, C0, v0 and P")
+    p0 = dict(start) if start else _profile_v0_grid(w, v, M, H, se)
+    model = HLawModel()
+    params = model.make_params(**p0)
+    if single_v:
+        # c depends on v0 only through (v + v0)^2: fix it, and report C0 and v0 as undetermined.
+        params["v0"].set(value=0.0, vary=False)
+        reason = ("the campaign has a single velocity: v0 and C0 cannot be separated "
+                  "(c = C0 <M> P v/(v+v0)^2 fixes only C0/(v+v0)^2)")
+        null["v0"] = null["C0"] = reason
+    res = model.fit(flatten_complex(H), params, omega=w, velocity=v, plowed_mass=M,
+                    weights=component_weights(se, "H_stderr"), scale_covar=False,
+                    fit_kws={"Dfun": HLawModel.dfun})
+    if not res.success:
+        raise FitError(f"global fit did not converge: {res.message}")
+    names = list(res.var_names)
+    vals = {k: res.params[k].value for k in _GLOBAL}
+    if np.any(v + vals["v0"] <= 0):
+        raise FitError(f"global fit: v + v0 <= 0 for some runs (v0 = {vals['v0']:.4g} m/s)")
+    jac = HLawModel.dfun(res.params, None, component_weights(se), w, v, M)  # sign irrelevant: JᵀJ
+    for n in _identifiability(jac, names):
+        null.setdefault(n, "collinear design: the runs do not separate this constant from the "
+                           "others (near-singular Fisher information)")
+    fisher = jac.T @ jac
+    try:
+        cov = np.linalg.inv(fisher)
+    except np.linalg.LinAlgError:
+        raise FitError("global fit: singular Fisher information (design cannot determine the "
+                       "constants)") from None
+    nfree = res.nfree
+    s = _scale_factor(res.chisqr, nfree)
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * s
+    stderr = dict(zip(names, sd))
+    if "C0" in names and "v0" in names and "v0" not in null:
+        zc = vals["C0"] / stderr["C0"]
+        if zc < 3:
+            null["v0"] = (f"C0 is not significantly positive (C0/stderr = {zc:.2g}): the damping c is "
+                          "compatible with 0, so v0 is not determined")
+    corr = cov / np.outer(np.sqrt(np.diag(cov)), np.sqrt(np.diag(cov)))
+    prof = None
+    if profile and "v0" in names and "v0" not in null:
+        try:
+            ci = lmfit.conf_interval(res, res, p_names=["v0"], sigmas=[1, 2])
+            pts = sorted(ci["v0"], key=lambda t: t[1])
+            lo = [val for p, val in pts if val < vals["v0"]]
+            hi = [val for p, val in pts if val > vals["v0"]]
+            # conf_interval lists the limits from the widest below to the widest above.
+            prof = {"2sigma": [lo[0], hi[-1]], "1sigma": [lo[-1], hi[0]],
+                    "method": "lmfit.conf_interval (F-test profile of chi-square)"}
+        except Exception as exc:  # noqa: BLE001 - an interval that fails is reported, not fatal
+            prof = {"reason": f"profile interval failed: {exc}"}
+    return {"values": vals, "stderr": stderr, "covar": cov * s**2, "names": names,
+            "correlation": {"names": names, "matrix": corr.tolist()}, "chisqr": float(res.chisqr),
+            "redchi": float(res.redchi) if nfree > 0 else None, "nfree": int(nfree),
+            "ndata": int(res.ndata), "stderr_scale": s, "null": null, "profile_v0": prof,
+            "record": res}
+
+
+# ----------------------------------------------------------------------------- G check
+def g_check(g_runs, values, covar=None, names=()):
+    """G predicted from b = B0 v, c (the law) and P/χ against the measured G (the paper's Fig. 7).
+
+    Parameters
+    ----------
+    g_runs : pandas.DataFrame
+        The G rows (see :func:`select_runs`).
+    values : dict
+        B0 [kg m-1 s-1], C0 [m2 kg-1], v0 [m s-1], P [N m-2], chi [1].
+    covar : array_like, optional
+        Covariance of the parameters `names` (propagated into the prediction's uncertainty).
+    names : sequence of str
+        Order of `covar`.
+
+    Returns
+    -------
+    (pandas.DataFrame, dict)
+        Per run: run_id, omega, G_re, G_im, G_stderr, G_pred_re, G_pred_im, z_re, z_im and
+        z = sqrt((z_re² + z_im²)/2) (RMS of the two components' residuals in σ, ~1 when G follows
+        the laws); and the summary: chisqr, ndata (2 per run), p_value.
+    """
+    cols = ["run_id", "omega", "velocity", "plowed_mass", "G_re", "G_im", "G_stderr", "G_pred_re",
+            "G_pred_im", "z_re", "z_im", "z"]
+    if len(g_runs) == 0:
+        return pd.DataFrame(columns=cols), {"reason": "no rippled_horizontal run with a finite G"}
+    if any(values.get(k) is None or not np.isfinite(values.get(k)) for k in
+           ("B0", "C0", "v0", "P", "chi")):
+        return pd.DataFrame(columns=cols), {
+            "reason": "G cannot be predicted: B0, C0, v0, P or chi is undetermined"}
+    w, v, M = (g_runs[c].to_numpy(float) for c in ("omega", "velocity", "plowed_mass"))
+    Gp = G_law(w, v, M, values["chi"], values["B0"], values["C0"], values["v0"], values["P"])
+    var_re = var_im = 0.0
+    if covar is not None and len(names):
+        # Numerical derivatives of the prediction (chi included when it is in `names`).
+        base = dict(values)
+        J = []
+        for n in names:
+            h = 1e-6 * (abs(base[n]) or 1.0)
+            up = dict(base, **{n: base[n] + h})
+            J.append((G_law(w, v, M, up["chi"], up["B0"], up["C0"], up["v0"], up["P"]) - Gp) / h)
+        J = np.array(J)  # (p, n)
+        C = np.asarray(covar)
+        var_re = np.einsum("in,ij,jn->n", J.real, C, J.real)
+        var_im = np.einsum("in,ij,jn->n", J.imag, C, J.imag)
+    se = g_runs["G_stderr"].to_numpy(float)
+    zr = (g_runs["G_re"].to_numpy(float) - Gp.real) / np.sqrt(se**2 + var_re)
+    zi = (g_runs["G_im"].to_numpy(float) - Gp.imag) / np.sqrt(se**2 + var_im)
+    df = pd.DataFrame({"run_id": g_runs["run_id"].to_numpy(), "omega": w, "velocity": v,
+                       "plowed_mass": M, "G_re": g_runs["G_re"].to_numpy(float),
+                       "G_im": g_runs["G_im"].to_numpy(float), "G_stderr": se,
+                       "G_pred_re": Gp.real, "G_pred_im": Gp.imag, "z_re": zr, "z_im": zi,
+                       "z": np.sqrt((zr**2 + zi**2) / 2)})
+    chisqr = float(np.sum(zr**2 + zi**2))
+    nd = 2 * len(df)
+    return df[cols], {"chisqr": chisqr, "ndata": nd, "redchi": chisqr / nd,
+                      "p_value": float(stats.chi2.sf(chisqr, nd)),
+                      "method": "G = b + i(c w - P v/(chi w)) with b, c from the fitted laws; "
+                                "z includes the prediction's propagated uncertainty"}
+
+
+# ----------------------------------------------------------------------------- result object
+class LazyFits(Mapping):
+    """Name -> lmfit JSON string, serialising each lmfit result only when first read.
+
+    lmfit's ``ModelResult.dumps`` pickles its symbol table and costs ~0.1 s per fit, far more
+    than the fits themselves; a campaign only pays it when the JSON is read or saved.
+    """
+
+    def __init__(self, items=None):
+        self._items = dict(items or {})
+
+    def __getitem__(self, name):
+        val = self._items[name]
+        if not isinstance(val, str):
+            val = self._items[name] = val.dumps()
+        return val
+
+    def __iter__(self):
+        return iter(self._items)
+
+    def __len__(self):
+        return len(self._items)
+
+    def __setitem__(self, name, value):
+        self._items[name] = value
+
+    def __reduce__(self):
+        return (dict, (dict(self.items()),))
+
+    def __repr__(self):
+        return f"LazyFits({list(self._items)})"
+
+
+@dataclass
+class CampaignFit:
+    """The result of :func:`fit_campaign`.
+
+    Attributes
+    ----------
+    constants : dict
+        The constants.json content.
+    groups : pandas.DataFrame
+        One row per (plowed_mass, velocity) group.
+    g_check : pandas.DataFrame
+        Measured against predicted G, per rippled_horizontal run.
+    fits : dict
+        Name -> lmfit JSON string (ModelResult.dumps or Parameters.dumps).
+    tier : str
+        "fast" or "accurate".
+    """
+
+    constants: dict
+    groups: pd.DataFrame
+    g_check: pd.DataFrame
+    fits: Mapping = field(default_factory=LazyFits)
+    tier: str = "accurate"
+
+    def value(self, name):
+        """Value of constant `name` (None when undetermined)."""
+        return self.constants[name]["value"]
+
+    def stderr(self, name):
+        """Standard error of constant `name` (None when undetermined)."""
+        return self.constants[name]["stderr"]
+
+    def save(self, out_dir):
+        """Write constants.json, groups.csv, gcheck.csv and fits/*.json atomically.
+
+        Parameters
+        ----------
+        out_dir : str or path-like
+            Destination folder (created).
+
+        Returns
+        -------
+        list of pathlib.Path
+            The files written.
+
+        Raises
+        ------
+        OSError
+            When a file cannot be written (earlier files stay complete).
+        """
+        out = Path(out_dir)
+        written = [out / "constants.json", out / "groups.csv", out / "gcheck.csv"]
+        atomic.write_json(written[0], self.constants)
+        atomic.write_text(written[1], self.groups.to_csv(index=False))
+        atomic.write_text(written[2], self.g_check.to_csv(index=False))
+        for name, text in self.fits.items():
+            p = out / "fits" / f"{name}.json"
+            atomic.write_text(p, text if text.endswith("\n") else text + "\n")
+            written.append(p)
+        return written
+
+
+def _params_json(values, stderr, units=None):
+    p = lmfit.Parameters()
+    for k, val in values.items():
+        if val is None or not np.isfinite(val):
+            continue
+        p.add(k, value=float(val), vary=False)
+        se = stderr.get(k)
+        p[k].stderr = float(se) if se is not None and np.isfinite(se) else None
+    return p.dumps()
+
+
+def fit_campaign(runs, tier="accurate", profile=True):
+    """Fit the campaign's lift-force laws: B0, C0, v0, P, χ, μ, ρ with uncertainties.
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        The runs table (runs.csv columns); only rows with status "ok" or "warn" are used.
+    tier : {"fast", "accurate"}
+        ``fast``: closed-form group fits and two-stage laws. ``accurate``: lmfit group fits and
+        one global weighted fit of every H run (analytic Jacobian) with a v0 profile interval.
+    profile : bool
+        Accurate tier: compute the v0 profile-likelihood interval (a few extra fits).
+
+    Returns
+    -------
+    CampaignFit
+
+    Raises
+    ------
+    FitError
+        When the table has no usable H run or lacks needed columns, or the fits fail.
+    ValueError
+        When `tier` is unknown.
+    """
+    if tier not in TIERS:
+        raise ValueError(f"tier must be one of {TIERS}, got {tier!r}")
+    sel = select_runs(runs)
+    groups, records = fit_groups(sel["H"], engine="lmfit" if tier == "accurate" else "wls")
+    chi = fit_chi(sel["chi"])
+    mu = fit_mu(sel["mu"])
+    blaw = fit_b_law(groups)
+    wlaw = fit_omega_c_law(groups)
+    wlaw_phase = fit_omega_c_law(groups, "omega_c_phase")
+    cmass = test_c_mass(groups)
+    nM = sel["H"]["plowed_mass"].map(_key).nunique()
+    nv = sel["H"]["velocity"].map(_key).nunique()
+    method, stats_, corr, profile_v0 = {}, {}, None, None
+    cov_names, cov = (), None
+    if tier == "fast":
+        vals = {"B0": blaw["B0"], "C0": wlaw.get("C0"), "v0": wlaw.get("v0")}
+        se = {"B0": blaw["B0_stderr"], "C0": wlaw.get("C0_stderr"), "v0": wlaw.get("v0_stderr")}
+        gP = groups[np.isfinite(groups["P"]) & (groups["P_stderr"] > 0)]
+        if len(gP):
+            wt = 1 / gP["P_stderr"].to_numpy(float) ** 2
+            Pm = float(np.sum(wt * gP["P"]) / wt.sum())
+            chi2P = float(np.sum(wt * (gP["P"] - Pm) ** 2))
+            vals["P"] = Pm
+            se["P"] = _scale_factor(chi2P, len(gP) - 1) / math.sqrt(wt.sum())
+        else:
+            vals["P"], se["P"] = None, None
+        nulls = {}
+        if vals["C0"] is None:
+            nulls["C0"] = nulls["v0"] = wlaw["reason"]
+        if vals["P"] is None:
+            nulls["P"] = "no group with two or more frequencies: P is not determined"
+        method = {"B0": "weighted line b = B0 v through the origin over the groups",
+                  "C0": "weighted line omega_c sqrt(<M>) = (v + v0)/sqrt(C0) over the groups",
+                  "P": "weighted mean of the groups' P"}
+        method["v0"] = method["C0"]
+        stats_ = {"b_law_redchi": blaw["redchi"], "omega_c_law_redchi": wlaw.get("redchi"),
+                  "n_groups": int(len(groups))}
+        if "cov" in wlaw:
+            cc = wlaw["cov"]
+            r = cc[0, 1] / math.sqrt(cc[0, 0] * cc[1, 1])
+            corr = {"names": ["C0", "v0"], "matrix": [[1.0, r], [r, 1.0]]}
+        records["constants_fast"] = _params_json(vals, se)
+    else:
+        gf = global_fit(sel["H"], profile=profile)
+        vals, se, nulls = dict(gf["values"]), dict(gf["stderr"]), dict(gf["null"])
+        records["global"] = gf.pop("record")
+        m = "global weighted lmfit fit of every H run, H = -B0 v + i(P v/w - C0 <M> P v w/(v+v0)^2)"
+        method = {k: m for k in _GLOBAL}
+        stats_ = {k: gf[k] for k in ("chisqr", "redchi", "nfree", "ndata", "stderr_scale")}
+        stats_["n_groups"] = int(len(groups))
+        stats_["n_runs"] = int(len(sel["H"]))
+        corr = gf["correlation"]
+        profile_v0 = gf["profile_v0"]
+        cov_names, cov = gf["names"], gf["covar"]
+    const = {}
+    for k in _GLOBAL:
+        if k in nulls or vals.get(k) is None:
+            const[k] = _null(k, nulls.get(k, "not determined"))
+        else:
+            const[k] = _entry(k, vals[k], se.get(k), method[k])
+    if profile_v0 and const["v0"]["value"] is not None:
+        const["v0"]["profile_interval"] = profile_v0
+    const["chi"] = (_entry("chi", chi["chi"], chi["chi_stderr"],
+                           "weighted mean of the imposed_flat runs' telemeter ratio")
+                    if chi.get("chi") is not None else _null("chi", chi["reason"]))
+    const["mu"] = (_entry("mu", mu["mu"], mu.get("mu_stderr"),
+                          "mean of the runs' mean lift / (<M> g)")
+                   if mu.get("mu") is not None else _null("mu", mu["reason"]))
+    if all(const[k]["value"] is not None for k in ("P", "mu", "chi")):
+        P_, m_, c_ = (const[k]["value"] for k in ("P", "mu", "chi"))
+        rel = [const[k]["stderr"] / const[k]["value"] for k in ("P", "mu", "chi")
+               if const[k]["stderr"] is not None]
+        rho = P_ / (m_ * GRAVITY * c_)
+        const["rho"] = _entry("rho", rho, rho * math.sqrt(sum(r * r for r in rel)),
+                              "rho = P/(mu g chi), errors of P, mu, chi independent")
+    else:
+        miss = [k for k in ("P", "mu", "chi") if const[k]["value"] is None]
+        const["rho"] = _null("rho", f"rho = P/(mu g chi) needs {', '.join(miss)}, undetermined")
+    # G check from the constants.
+    gvals = {k: const[k]["value"] for k in ("B0", "C0", "v0", "P", "chi")}
+    gnames, gcov = (), None
+    if cov is not None and all(gvals[k] is not None for k in gvals):
+        gnames = list(cov_names) + ["chi"]
+        gcov = np.zeros((len(gnames), len(gnames)))
+        gcov[:-1, :-1] = cov
+        gcov[-1, -1] = const["chi"]["stderr"] ** 2
+    gdf, gsum = g_check(sel["G"], gvals, gcov, gnames)
+    laws = {"b_vs_mass": blaw["mass_test"], "c_vs_mass": cmass,
+            "chi_vs_velocity": chi.get("velocity_test"), "chi_vs_wavenumber": chi.get("wavenumber_test"),
+            "omega_c_law": {k: _f(wlaw.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr", "redchi")}
+            | ({"reason": wlaw["reason"]} if "reason" in wlaw else {}),
+            "omega_c_phase_law": {k: _f(wlaw_phase.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr")}
+            | ({"reason": wlaw_phase["reason"]} if "reason" in wlaw_phase else {}),
+            "b_law": {"B0": _f(blaw["B0"]), "B0_stderr": _f(blaw["B0_stderr"]),
+                      "redchi": _f(blaw["redchi"])}}
+    if nM < 2:
+        laws["c_vs_mass"] = {"exponent": None, "stderr": None,
+                             "reason": "the campaign has a single plowed mass: c proportional to "
+                                       "<M> cannot be tested"}
+    const.update({
+        "tier": tier,
+        "method": {"tier": tier, "groups": "closed-form WLS" if tier == "fast" else "lmfit HModel",
+                   "stderr": "from the runs' stderr, scaled by max(1, sqrt(redchi))"},
+        "fit_statistics": stats_ | {"chi_redchi": _f(chi.get("redchi")), "n_velocities": int(nv),
+                                    "n_masses": int(nM)},
+        "correlation": corr,
+        "laws": laws,
+        "g_check": gsum,
+    })
+    return CampaignFit(constants=_clean(const), groups=groups,
+                       g_check=gdf, fits=LazyFits(records), tier=tier)

@@ -1,0 +1,464 @@
+"""Model functions of the lift-force transfer functions, and their lmfit models.
+
+The paper's linear response of the lift force (PHYSICS-NOTES.md):
+
+- flat bed, imposed height y:   H(ω) = f_l / y       = −b + i (P v / ω − c ω)
+- rippled bed, y = 0:           G(ω) = f_l / h_{n−1} =  b + i (c ω − P v / (χ ω))
+
+with P = μ g ρ χ.  Across a campaign the empirical laws b = B0 v and
+c = C0 ⟨M⟩ P v / (v + v0)² give the campaign model :func:`H_law`.
+
+Model functions are plain numpy functions (complex output).  The lmfit models fit their
+*flattened* form, ``[real parts, imaginary parts]``, with real per-component weights
+``1/stderr``: lmfit 1.3 does not apply complex weights per component, so washfit never hands it
+complex data.
+"""
+
+from __future__ import annotations
+
+import lmfit
+import numpy as np
+
+from washfit.errors import FitError
+
+__all__ = [
+    "H_model",
+    "G_model",
+    "H_law",
+    "H_law_jacobian",
+    "G_law",
+    "flatten_complex",
+    "component_weights",
+    "check_stderr",
+    "HModel",
+    "GModel",
+    "HLawModel",
+    "wls_H",
+]
+
+
+# ----------------------------------------------------------------------------- numpy functions
+def H_model(omega, b, c, P, v):
+    """Transfer function of the lift over the plow height on a flat bed.
+
+    Parameters
+    ----------
+    omega : array_like
+        Excitation angular frequency. [rad s-1]
+    b : float or array_like
+        Restoring coefficient. [kg s-2]
+    c : float or array_like
+        Damping coefficient. [kg s-1]
+    P : float or array_like
+        μ g ρ χ. [N m-2]
+    v : float or array_like
+        Plow velocity. [m s-1]
+
+    Returns
+    -------
+    numpy.ndarray of complex
+        H = −b + i (P v / ω − c ω). [N m-1]
+    """
+    omega = np.asarray(omega, dtype=float)
+    return -b + 1j * (P * v / omega - c * omega)
+
+
+def G_model(omega, b, c, P, chi, v):
+    """Transfer function of the lift over the previous bed (horizontal trajectory, y = 0).
+
+    Parameters
+    ----------
+    omega : array_like
+        Excitation angular frequency. [rad s-1]
+    b : float or array_like
+        Restoring coefficient. [kg s-2]
+    c : float or array_like
+        Damping coefficient. [kg s-1]
+    P : float or array_like
+        μ g ρ χ. [N m-2]
+    chi : float or array_like
+        Imprint ratio. [1]
+    v : float or array_like
+        Plow velocity. [m s-1]
+
+    Returns
+    -------
+    numpy.ndarray of complex
+        G = b + i (c ω − P v / (χ ω)). [N m-1]
+    """
+    omega = np.asarray(omega, dtype=float)
+    return b + 1j * (c * omega - P * v / (chi * omega))
+
+
+def _c_law(velocity, plowed_mass, C0, v0, P):
+    return C0 * plowed_mass * P * velocity / (velocity + v0) ** 2
+
+
+def H_law(omega, velocity, plowed_mass, B0, C0, v0, P):
+    """H of every run from the campaign laws b = B0 v, c = C0 ⟨M⟩ P v / (v + v0)².
+
+    Parameters
+    ----------
+    omega : array_like
+        Excitation angular frequency of each run. [rad s-1]
+    velocity : array_like
+        Plow velocity of each run. [m s-1]
+    plowed_mass : array_like
+        Mean plowed mass ⟨M⟩ of each run. [kg]
+    B0 : float
+        Slope of b = B0 v. [kg m-1 s-1]
+    C0 : float
+        Constant of the damping law. [m2 kg-1]
+    v0 : float
+        Velocity offset of the damping law. [m s-1]
+    P : float
+        μ g ρ χ. [N m-2]
+
+    Returns
+    -------
+    numpy.ndarray of complex
+        H per run. [N m-1]
+    """
+    velocity = np.asarray(velocity, dtype=float)
+    c = _c_law(velocity, np.asarray(plowed_mass, dtype=float), C0, v0, P)
+    return H_model(omega, B0 * velocity, c, P, velocity)
+
+
+def G_law(omega, velocity, plowed_mass, chi, B0, C0, v0, P):
+    """G of every run from the campaign laws (see :func:`H_law`).
+
+    Parameters
+    ----------
+    omega : array_like
+        Excitation angular frequency of each run. [rad s-1]
+    velocity : array_like
+        Plow velocity of each run. [m s-1]
+    plowed_mass : array_like
+        Mean plowed mass ⟨M⟩ of each run. [kg]
+    chi : float
+        Imprint ratio. [1]
+    B0, C0, v0, P : float
+        Campaign constants. [kg m-1 s-1], [m2 kg-1], [m s-1], [N m-2]
+
+    Returns
+    -------
+    numpy.ndarray of complex
+        G per run. [N m-1]
+    """
+    velocity = np.asarray(velocity, dtype=float)
+    c = _c_law(velocity, np.asarray(plowed_mass, dtype=float), C0, v0, P)
+    return G_model(omega, B0 * velocity, c, P, chi, velocity)
+
+
+def H_law_jacobian(omega, velocity, plowed_mass, B0, C0, v0, P):
+    """Derivatives of the flattened :func:`H_law` with respect to (B0, C0, v0, P).
+
+    Parameters
+    ----------
+    omega, velocity, plowed_mass : array_like
+        Design of each run. [rad s-1], [m s-1], [kg]
+    B0, C0, v0, P : float
+        Where to evaluate. [kg m-1 s-1], [m2 kg-1], [m s-1], [N m-2]
+
+    Returns
+    -------
+    numpy.ndarray, shape (2 n, 4)
+        Rows: real parts of the n runs, then imaginary parts; columns B0, C0, v0, P.
+    """
+    w = np.asarray(omega, dtype=float)
+    v = np.asarray(velocity, dtype=float)
+    m = np.asarray(plowed_mass, dtype=float)
+    n = w.size
+    s = v + v0
+    jac = np.zeros((2 * n, 4))
+    jac[:n, 0] = -v
+    g = m * v * w / s**2  # c / (C0 P) times ω
+    jac[n:, 1] = -P * g
+    jac[n:, 2] = 2.0 * C0 * P * g / s
+    jac[n:, 3] = v / w - C0 * g
+    return jac
+
+
+# ----------------------------------------------------------------------------- helpers
+def flatten_complex(z):
+    """Flatten complex values into ``[real parts, imaginary parts]``.
+
+    Parameters
+    ----------
+    z : array_like of complex
+        Values. [any]
+
+    Returns
+    -------
+    numpy.ndarray of float, shape (2 n,)
+    """
+    z = np.asarray(z).ravel()
+    return np.concatenate([z.real, z.imag]).astype(float)
+
+
+def check_stderr(stderr, field="stderr"):
+    """Return `stderr` as a float array, or raise if an entry is not finite and positive.
+
+    Parameters
+    ----------
+    stderr : array_like
+        Per-component standard errors. [same unit as the data]
+    field : str
+        Name of the column, for the error message.
+
+    Returns
+    -------
+    numpy.ndarray
+
+    Raises
+    ------
+    FitError
+        When an entry is zero, negative, NaN or infinite.
+    """
+    se = np.asarray(stderr, dtype=float).ravel()
+    bad = ~(np.isfinite(se) & (se > 0))
+    if bad.any():
+        raise FitError(f"{field}: {bad.sum()} of {se.size} standard errors are not finite and "
+                       f"positive (first bad value {se[bad][0]!r}); a weighted fit needs them all")
+    return se
+
+
+def component_weights(stderr, field="stderr"):
+    """Real weights of a flattened complex residual: ``[1/stderr, 1/stderr]``.
+
+    Parameters
+    ----------
+    stderr : array_like
+        Standard error per component (real and imaginary each). [unit of the data]
+    field : str
+        Name of the column, for the error message.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2 n,)
+
+    Raises
+    ------
+    FitError
+        When a standard error is not finite and positive.
+    """
+    se = check_stderr(stderr, field)
+    return np.concatenate([1.0 / se, 1.0 / se])
+
+
+def wls_H(omega, H, stderr, v):
+    """Closed-form weighted least squares of H(ω) = −b + i (P v/ω − c ω) for (b, c, P).
+
+    The real part gives b alone; the imaginary part is linear in (P, c).  Columns are scaled
+    before solving, so units of any size (1e±6) keep full precision.
+
+    Parameters
+    ----------
+    omega : array_like
+        Excitation angular frequency of each run. [rad s-1]
+    H : array_like of complex
+        Measured transfer function. [N m-1]
+    stderr : array_like
+        Per-component standard error of H. [N m-1]
+    v : float
+        Plow velocity of the group. [m s-1]
+
+    Returns
+    -------
+    dict
+        ``b, c, P`` [kg s-2, kg s-1, N m-2], ``cov`` (3×3 covariance in that order), ``chisqr``,
+        ``nfree``, ``redchi`` (NaN when nfree = 0).
+
+    Raises
+    ------
+    FitError
+        With fewer than two distinct frequencies (c and P cannot be separated) or bad stderr.
+    """
+    w = np.asarray(omega, dtype=float).ravel()
+    H = np.asarray(H, dtype=complex).ravel()
+    se = check_stderr(stderr, "H_stderr")
+    if not (np.all(np.isfinite(w)) and np.all(w > 0)):
+        raise FitError("omega: every excitation frequency must be finite and positive")
+    if not np.all(np.isfinite(H)):
+        raise FitError("H_re/H_im: non-finite transfer function values")
+    if np.unique(w).size < 2:
+        raise FitError(f"omega: {w.size} run(s) at a single frequency {w[0]:.6g} rad/s cannot "
+                       "separate c from P (H needs at least two distinct frequencies)")
+    wt = 1.0 / se**2
+    b = -np.sum(wt * H.real) / np.sum(wt)
+    var_b = 1.0 / np.sum(wt)
+    X = np.column_stack([v / w, -w]) / se[:, None]
+    y = H.imag / se
+    scale = np.sqrt(np.sum(X**2, axis=0))
+    Xs = X / scale
+    sol, _, rank, sv = np.linalg.lstsq(Xs, y, rcond=None)
+    if rank < 2 or sv[-1] / sv[0] < 1e-12:
+        raise FitError("omega: the frequencies are too close together to separate c from P "
+                       f"(condition number {sv[0] / max(sv[-1], 1e-300):.3g})")
+    covs = np.linalg.inv(Xs.T @ Xs)
+    P, c = sol / scale
+    cov_pc = covs / np.outer(scale, scale)
+    cov = np.zeros((3, 3))
+    cov[0, 0] = var_b
+    cov[1, 1] = cov_pc[1, 1]
+    cov[2, 2] = cov_pc[0, 0]
+    cov[1, 2] = cov[2, 1] = cov_pc[0, 1]
+    resid = np.concatenate([(H.real + b) / se, y - X @ np.array([P, c])])
+    chisqr = float(resid @ resid)
+    nfree = 2 * w.size - 3
+    redchi = chisqr / nfree if nfree > 0 else float("nan")
+    return dict(b=float(b), c=float(c), P=float(P), cov=cov, chisqr=chisqr, nfree=nfree,
+                redchi=redchi)
+
+
+# ----------------------------------------------------------------------------- lmfit models
+def _H_flat(omega, b, c, P, v):
+    return flatten_complex(H_model(omega, b, c, P, v))
+
+
+def _G_flat(omega, b, c, P, chi, v):
+    return flatten_complex(G_model(omega, b, c, P, chi, v))
+
+
+def _H_law_flat(omega, velocity, plowed_mass, B0, C0, v0, P):
+    return flatten_complex(H_law(omega, velocity, plowed_mass, B0, C0, v0, P))
+
+
+def _as_flat_data(data):
+    data = np.asarray(data)
+    return flatten_complex(data) if np.iscomplexobj(data) else data.astype(float).ravel()
+
+
+class HModel(lmfit.Model):
+    """lmfit model of one (⟨M⟩, v) group's H(ω), fitted in flattened form.
+
+    Independent variables: ``omega`` [rad s-1] and ``v`` [m s-1].  Data: ``flatten_complex(H)``;
+    weights: :func:`component_weights` of the per-component stderr.
+    Parameters b [kg s-2], c [kg s-1], P [N m-2].
+    """
+
+    def __init__(self, **kwargs):
+        kwargs.setdefault("independent_vars", ["omega", "v"])
+        super().__init__(_H_flat, **kwargs)
+        self.set_param_hint("b", value=100.0)
+        self.set_param_hint("c", value=10.0)
+        self.set_param_hint("P", value=900.0)
+
+    def guess(self, data, omega, v, stderr=None, **kwargs):
+        """Starting values from the closed-form weighted least squares.
+
+        Parameters
+        ----------
+        data : array_like
+            Complex H, or its flattened form. [N m-1]
+        omega : array_like
+            Frequencies. [rad s-1]
+        v : float
+            Velocity. [m s-1]
+        stderr : array_like, optional
+            Per-component standard error (unweighted when omitted). [N m-1]
+
+        Returns
+        -------
+        lmfit.Parameters
+
+        Raises
+        ------
+        FitError
+            With fewer than two distinct frequencies.
+        """
+        flat = _as_flat_data(data)
+        n = flat.size // 2
+        H = flat[:n] + 1j * flat[n:]
+        se = np.ones(n) if stderr is None else stderr
+        sol = wls_H(omega, H, se, v)
+        return self.make_params(b=sol["b"], c=sol["c"], P=sol["P"])
+
+
+class GModel(lmfit.Model):
+    """lmfit model of G(ω) on a rippled bed, in flattened form.
+
+    Independent variables ``omega`` [rad s-1], ``v`` [m s-1]; parameters b [kg s-2], c [kg s-1],
+    P [N m-2], chi [1] (chi is fixed by default: G alone cannot separate P from χ).
+    """
+
+    def __init__(self, **kwargs):
+        kwargs.setdefault("independent_vars", ["omega", "v"])
+        super().__init__(_G_flat, **kwargs)
+        self.set_param_hint("b", value=100.0)
+        self.set_param_hint("c", value=10.0)
+        self.set_param_hint("P", value=900.0)
+        self.set_param_hint("chi", value=0.9, vary=False, min=0.0)
+
+    def guess(self, data, omega, v, chi=0.9, **kwargs):
+        """Starting values by linear least squares of Re G = b, Im G = c ω − (P/χ) v/ω.
+
+        Parameters
+        ----------
+        data : array_like
+            Complex G or its flattened form. [N m-1]
+        omega : array_like
+            Frequencies. [rad s-1]
+        v : float
+            Velocity. [m s-1]
+        chi : float
+            Imprint ratio used to read P from P/χ. [1]
+
+        Returns
+        -------
+        lmfit.Parameters
+
+        Raises
+        ------
+        FitError
+            With fewer than two distinct frequencies.
+        """
+        flat = _as_flat_data(data)
+        n = flat.size // 2
+        G = flat[:n] + 1j * flat[n:]
+        # −G = −b + i (P' v/ω − c ω) with P' = P/χ: the H solver applies unchanged.
+        sol = wls_H(omega, -G, np.ones(n), v)
+        return self.make_params(b=sol["b"], c=sol["c"], P=sol["P"] * chi, chi=chi)
+
+
+class HLawModel(lmfit.Model):
+    """lmfit model of every H run of a campaign with the laws (B0, C0, v0, P), flattened.
+
+    Independent variables ``omega`` [rad s-1], ``velocity`` [m s-1], ``plowed_mass`` [kg].
+    Fit it with ``fit_kws={"Dfun": model.dfun}`` to use the analytic Jacobian.
+    """
+
+    _names = ("B0", "C0", "v0", "P")
+
+    def __init__(self, **kwargs):
+        kwargs.setdefault("independent_vars", ["omega", "velocity", "plowed_mass"])
+        super().__init__(_H_law_flat, **kwargs)
+        self.set_param_hint("B0", value=560.0)
+        self.set_param_hint("C0", value=0.087)
+        self.set_param_hint("v0", value=0.1)
+        self.set_param_hint("P", value=890.0)
+
+    @staticmethod
+    def dfun(params, data, weights, omega, velocity, plowed_mass, **kwargs):
+        """Analytic Jacobian of lmfit's residual ``(data − model) · weights``.
+
+        Parameters
+        ----------
+        params : lmfit.Parameters
+            Current values.
+        data, weights : numpy.ndarray
+            As passed by lmfit.
+        omega, velocity, plowed_mass : numpy.ndarray
+            Independent variables. [rad s-1], [m s-1], [kg]
+
+        Returns
+        -------
+        numpy.ndarray, shape (2 n, n_varying)
+        """
+        vals = {k: params[k].value for k in HLawModel._names}
+        jac = H_law_jacobian(omega, velocity, plowed_mass, **vals)
+        cols = [i for i, k in enumerate(HLawModel._names) if params[k].vary and not params[k].expr]
+        jac = -jac[:, cols]  # lmfit's Model residual is data - model
+        if weights is not None:
+            jac = jac * np.asarray(weights, dtype=float)[:, None]
+        return jac
