@@ -145,8 +145,26 @@ def simulate_bench_campaign(folder, n_runs=60, megabytes=80.0, seed=1):
     return Path(folder)
 
 
-def _bench_config(n_runs, megabytes):
-    raise NotImplementedError  # filled in once the simulator's config format is known
+def _bench_config(n_runs, megabytes, duration=40.0):
+    # Stage scenes only (the free plow's integration would measure the simulator, not the
+    # analysis): 4/5 imposed_flat at four omega/omega_c, 1/5 rippled_horizontal, over a grid of
+    # plowed masses and velocities; all TDMS. The sample rate sets the size: 6 float64 channels.
+    ratios = [0.5, 0.8, 1.25, 2.0]
+    n_if_groups = max(1, round(n_runs * 0.8 / len(ratios)))
+    n_rh = max(0, n_runs - n_if_groups * len(ratios))
+    rate = max(50.0, round(megabytes * 1e6 / (n_runs * duration * 6 * 8)))
+    masses = [0.3, 0.45, 0.6, 0.8]
+    velocities = [0.2, 0.3, 0.45, 0.6]
+    groups = []
+    for i in range(n_if_groups):
+        groups.append({"scene": "imposed_flat", "plowed_mass": masses[i % len(masses)],
+                       "velocity": velocities[(i // len(masses)) % len(velocities)],
+                       "omega_over_omega_c": ratios, "sample_rate": rate, "duration": duration})
+    if n_rh:
+        groups.append({"scene": "rippled_horizontal", "plowed_mass": 0.6, "velocity": 0.3,
+                       "modes": [20 + 3 * j for j in range(n_rh)], "sample_rate": rate,
+                       "duration": duration})
+    return {"campaign": {"name": "bench_campaign", "seed": 1}, "group": groups}
 
 
 def run(args):
