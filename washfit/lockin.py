@@ -1,0 +1,1046 @@
+"""Lock-in demodulation: complex amplitudes at a known angular frequency, with honest errors.
+
+A channel s(t) = Re(A e^{iωt}) + noise has the complex amplitude A (so A_y cos(ωt + φ) has
+A = A_y e^{iφ}); t is the absolute time of the record (the ``time`` coordinate), in float64.
+Every function takes one channel ``x[..., time]`` or many (leading dimensions are channels that
+share the same sampling) and returns a :class:`LockinResult`.
+
+Two tiers trade speed for accuracy:
+
+``fast``
+    The whole-period boxcar / single-bin DFT, computed as the IEEE 1057 three-parameter
+    (offset, cos, sin) least-squares sine fit so that it stays exact for any ω and any number of
+    samples (on whole periods the two coincide). The record is cut into blocks of ``B`` samples and
+    one small matrix product with a precomputed phasor block gives every block's sums; the blocks
+    are then rotated by their start phase (float64), so the estimate is exact, streamable in chunks
+    (:class:`FastDemodulator`) and runs near memory speed. Its standard error comes from the
+    scatter of the estimates of ``J`` consecutive segments (batch means), which measures the noise
+    density *at ω* whatever its colour; below a few periods it falls back to the white-noise
+    formula and flags ``few_periods``.
+
+``accurate``
+    A least-squares sine fit with nuisance regressors chosen by an information criterion (BIC by
+    default): a Legendre polynomial drift, harmonics of the lap frequency (phase from the lap
+    pulses, i.e. ``2π x / L``) and harmonics of the excitation. Its covariance is the regression's
+    unit covariance scaled by the residual (cross-)spectral density measured in the DFT bins next
+    to ω, not by the white-noise variance.
+
+Flags (strings in :attr:`LockinResult.flags`): ``few_periods`` (fewer than
+:data:`FEW_PERIODS` periods), ``confounded_lap_harmonic`` (ω within the frequency resolution of a
+lap harmonic: the harmonic is forced into the accurate model so the covariance shows it),
+``unidentifiable`` (the excitation cannot be told apart from a nuisance term: amplitude NaN,
+stderr inf), ``masked_samples`` (NaN samples left out), ``no_signal`` (a channel's SNR at ω is
+below :data:`NO_SIGNAL_SNR`), ``white_noise_stderr`` (too few noise bins or segments: the
+white-noise formula was used).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from washfit.errors import DemodulationError
+
+__all__ = [
+    "LockinResult",
+    "FastDemodulator",
+    "TIERS",
+    "FEW_PERIODS",
+    "NO_SIGNAL_SNR",
+    "whole_period_samples",
+    "demodulate",
+    "demodulate_fast",
+    "demodulate_accurate",
+    "demodulate_chunks",
+    "refine_omega",
+    "crb_stderr",
+    "demodulate_xr",
+]
+
+TIERS = ("fast", "accurate")
+
+#: Below this many periods a result is flagged ``few_periods``.
+FEW_PERIODS = 4.0
+
+#: A channel whose amplitude is below this many times its rms error is flagged ``no_signal``.
+NO_SIGNAL_SNR = 3.0
+
+_TWO_PI = 2.0 * math.pi
+_CHUNK = 1 << 16  # samples per channel per matrix product: keeps the block in the L2 cache
+
+
+@dataclasses.dataclass
+class LockinResult:
+    """Complex amplitudes of one or several channels at ω, with their errors.
+
+    Attributes
+    ----------
+    amplitude : numpy.ndarray of complex
+        A per channel, shape ``x.shape[:-1]``. [channel unit]
+    stderr : numpy.ndarray
+        Standard error per component (real and imaginary each). [channel unit]
+    cov : numpy.ndarray of complex, shape (C, C)
+        Circular covariance E[δA_c δA_d*] of the flattened channels. [channel unit ** 2]
+    snr : numpy.ndarray
+        |A| / sqrt(E|δA|²) per channel. [1]
+    omega : float
+        Angular frequency demodulated at. [rad s-1]
+    n_periods : float
+        Periods of ω in the samples used. [1]
+    n_samples : int
+        Samples used (whole periods, NaN excluded). [1]
+    n_masked : int
+        Samples left out because they were NaN (in any channel for the accurate tier). [1]
+    tier : str
+        ``"fast"`` or ``"accurate"``.
+    flags : list of str
+        See the module docstring.
+    model : dict
+        Terms used (offset, drift degree, lap and excitation harmonics), the criterion and its
+        value, and how the noise was estimated.
+    """
+
+    amplitude: np.ndarray
+    stderr: np.ndarray
+    cov: np.ndarray
+    snr: np.ndarray
+    omega: float
+    n_periods: float
+    n_samples: int
+    n_masked: int
+    tier: str
+    flags: list
+    model: dict
+
+    def __getitem__(self, i):
+        """Amplitude, stderr of channel ``i`` (flat index) as a ``(complex, float)`` pair."""
+        return complex(np.ravel(self.amplitude)[i]), float(np.ravel(self.stderr)[i])
+
+
+# --------------------------------------------------------------------------------------------
+# small numerical helpers
+
+
+def _check_omega_dt(omega, dt):
+    omega = float(omega)
+    dt = float(dt)
+    if not (math.isfinite(dt) and dt > 0):
+        raise DemodulationError(f"sample interval dt must be a positive number, got {dt!r}")
+    if not (math.isfinite(omega) and omega > 0):
+        raise DemodulationError(f"angular frequency omega must be a positive number, got {omega!r}")
+    nyquist = math.pi / dt
+    if omega >= nyquist:
+        raise DemodulationError(
+            f"omega = {omega:.6g} rad/s is at or above the Nyquist frequency {nyquist:.6g} rad/s "
+            f"(sample rate {1 / dt:.6g} Hz): it cannot be demodulated"
+        )
+    return omega, dt
+
+
+def whole_period_samples(n_samples, omega, dt):
+    """Number of samples that span the largest whole number of periods of ω.
+
+    Parameters
+    ----------
+    n_samples : int
+        Samples in the record. [1]
+    omega : float
+        Angular frequency. [rad s-1]
+    dt : float
+        Sample interval. [s]
+
+    Returns
+    -------
+    n_use : int
+        Samples to use, ``round(floor(periods) * 2π / (ω dt))``, at most `n_samples`. [1]
+    n_periods : float
+        Periods of ω in those `n_use` samples. [1]
+
+    Raises
+    ------
+    DemodulationError
+        When the record holds less than one period of ω.
+    """
+    omega, dt = _check_omega_dt(omega, dt)
+    periods = n_samples * dt * omega / _TWO_PI
+    whole = math.floor(periods + 1e-9)
+    if whole < 1:
+        raise DemodulationError(
+            f"the record of {n_samples} samples ({n_samples * dt:.6g} s) holds {periods:.3g} "
+            f"period(s) of omega = {omega:.6g} rad/s: at least one whole period is needed"
+        )
+    n_use = min(int(round(whole * _TWO_PI / (omega * dt))), int(n_samples))
+    return n_use, n_use * dt * omega / _TWO_PI
+
+
+def _exp_sum(phi, a, length):
+    """Σ_{n=a}^{a+length-1} e^{i φ n}, in closed form without cancellation (arrays broadcast)."""
+    phi = np.asarray(phi, dtype=float)
+    # e^{iφn} only depends on φ mod 2π for integer n: reduce to (-π, π] so the Dirichlet kernel
+    # below has no pole.
+    phr = np.remainder(phi + math.pi, _TWO_PI) - math.pi
+    length = np.asarray(length, dtype=float)
+    dirichlet = length * np.sinc(length * phr / _TWO_PI) / np.sinc(phr / _TWO_PI)
+    centre = np.asarray(a, dtype=float) + (length - 1.0) / 2.0
+    return np.exp(1j * np.remainder(phr * centre, _TWO_PI)) * dirichlet
+
+
+def _gram_3p(d, a, length):
+    """Gram matrix of the regressors [1, cos θ, sin θ], θ = d n, over n in [a, a + length)."""
+    e1 = _exp_sum(d, a, length)
+    e2 = _exp_sum(2.0 * d, a, length)
+    length = np.asarray(length, dtype=float)
+    g = np.empty(np.shape(e1) + (3, 3))
+    g[..., 0, 0] = length
+    g[..., 0, 1] = g[..., 1, 0] = e1.real
+    g[..., 0, 2] = g[..., 2, 0] = e1.imag
+    g[..., 1, 1] = 0.5 * (length + e2.real)
+    g[..., 2, 2] = 0.5 * (length - e2.real)
+    g[..., 1, 2] = g[..., 2, 1] = 0.5 * e2.imag
+    return g
+
+
+def _normalized_cond(g):
+    """Condition number of a Gram matrix after scaling its diagonal to one (inf if singular)."""
+    d = np.sqrt(np.abs(np.diagonal(g, axis1=-2, axis2=-1)))
+    if np.any(d == 0):
+        return math.inf
+    gn = g / d[..., :, None] / d[..., None, :]
+    return float(np.max(np.linalg.cond(gn)))
+
+
+def crb_stderr(noise_std, n_samples, omega=None, dt=None, psd=None):
+    """Cramér–Rao bound of the per-component standard error of A at a known ω.
+
+    For white noise of standard deviation σ the bound is σ (2 / N)^{1/2}; for coloured noise,
+    give `psd`, the one-sided power spectral density at ω, and the white-equivalent variance
+    σ² = psd / (2 dt) is used (the asymptotic bound of a sinusoid in Gaussian coloured noise).
+
+    Parameters
+    ----------
+    noise_std : float or None
+        Standard deviation of white noise. [channel unit]
+    n_samples : int
+        Samples in the record. [1]
+    omega : float, optional
+        Angular frequency (unused for white noise). [rad s-1]
+    dt : float, optional
+        Sample interval, needed with `psd`. [s]
+    psd : float, optional
+        One-sided noise power spectral density at ω. [channel unit ** 2 Hz-1]
+
+    Returns
+    -------
+    float
+        Bound of the per-component standard error. [channel unit]
+
+    Raises
+    ------
+    ValueError
+        When neither `noise_std` nor `psd` (with `dt`) is given.
+    """
+    if psd is not None:
+        if dt is None:
+            raise ValueError("crb_stderr: psd needs dt")
+        var = float(psd) / (2.0 * float(dt))
+    elif noise_std is not None:
+        var = float(noise_std) ** 2
+    else:
+        raise ValueError("crb_stderr: give noise_std or psd")
+    return math.sqrt(2.0 * var / float(n_samples))
+
+
+def _as_channels(x):
+    x = np.asarray(x)
+    if x.ndim == 0:
+        raise DemodulationError("demodulation needs an array of samples, got a scalar")
+    if not (np.issubdtype(x.dtype, np.floating) or np.issubdtype(x.dtype, np.integer)):
+        raise DemodulationError(f"samples must be real numbers, got dtype {x.dtype}")
+    lead = x.shape[:-1]
+    return x.reshape(-1, x.shape[-1]), lead
+
+
+def _finish(amp_rel, cov, omega, t0, lead, **kw):
+    """Rotate to absolute time, derive stderr and SNR, and package a LockinResult."""
+    rot = np.exp(-1j * np.remainder(omega * float(t0), _TWO_PI))
+    amp = amp_rel * rot
+    var = np.real(np.diagonal(cov)).copy()
+    var[var < 0] = 0.0
+    rms = np.sqrt(var)
+    mag = np.abs(amp)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        snr = np.where(rms > 0, mag / np.where(rms > 0, rms, 1.0), np.where(mag > 0, np.inf, 0.0))
+    snr = np.where(np.isnan(amp), np.nan, snr)
+    flags = kw.pop("flags")
+    if np.any(snr[~np.isnan(snr)] < NO_SIGNAL_SNR):
+        flags.append("no_signal")
+    return LockinResult(
+        amplitude=amp.reshape(lead), stderr=(rms / math.sqrt(2.0)).reshape(lead), cov=cov,
+        snr=snr.reshape(lead), omega=omega, flags=sorted(set(flags)), **kw,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# fast tier
+
+
+class FastDemodulator:
+    """Streaming three-parameter sine fit (the ``fast`` tier) over whole periods.
+
+    Feed the record in chunks of any length with :meth:`update`; memory is bounded by one chunk
+    plus a few numbers per block. Samples past the first `n_use` are ignored.
+
+    Parameters
+    ----------
+    omega : float
+        Angular frequency. [rad s-1]
+    dt : float
+        Sample interval. [s]
+    n_samples : int
+        Samples the record will hold (to cut it to whole periods). [1]
+    n_channels : int, default 1
+        Channels per chunk (chunks are ``(n_channels, m)`` arrays, or 1-D for one channel). [1]
+    t0 : float, default 0
+        Time of the first sample. [s]
+    whole_periods : bool, default True
+        Cut the record to the largest whole number of periods.
+    n_segments : int, default 16
+        Segments for the batch-means error estimate. [1]
+    block : int, optional
+        Block length of the matrix product (default: 2048, less for short records). [1]
+
+    Raises
+    ------
+    DemodulationError
+        When the record holds less than one period, or ω is at or above Nyquist.
+    """
+
+    def __init__(self, omega, dt, n_samples, n_channels=1, t0=0.0, whole_periods=True,
+                 n_segments=16, block=None):
+        self.omega, self.dt = _check_omega_dt(omega, dt)
+        if whole_periods:
+            self.n_use, self.n_periods = whole_period_samples(n_samples, omega, dt)
+        else:
+            self.n_use = int(n_samples)
+            self.n_periods = self.n_use * self.dt * self.omega / _TWO_PI
+            if self.n_periods < 1:
+                whole_period_samples(n_samples, omega, dt)  # raises the common message
+        self.t0 = float(t0)
+        self.n_channels = int(n_channels)
+        if block is None:
+            block = 2048
+            while block > 16 and self.n_use < 64 * block:
+                block //= 2
+        self.block = int(block)
+        self.n_segments = int(max(1, min(n_segments, math.floor(self.n_periods))))
+        self._d = self.omega * self.dt  # phase step per sample [rad]
+        th = self._d * np.arange(self.block, dtype=float)
+        self._phasor = np.stack([np.ones(self.block), np.cos(th), -np.sin(th)], axis=1)
+        self._starts, self._lengths, self._sums, self._sq = [], [], [], []
+        self._nan_idx = [[] for _ in range(self.n_channels)]
+        # Σx² (a second pass over each chunk) is only needed for the white-noise fallback.
+        self._need_sq = self.n_segments < 4
+        self.pos = 0
+
+    def _piece_sums(self, row, ci, start):
+        """Block sums [Σx, Σx cos, -Σx sin] (local phase) and Σx² of one channel's piece."""
+        m = row.shape[0]
+        nb = m // self.block
+        if row.dtype != np.float64:
+            row = row.astype(np.float64)  # in-cache copy of one chunk: float32 sums drift
+        parts, qs = [], []
+        if nb:
+            xb = row[: nb * self.block].reshape(nb, self.block)
+            s = xb @ self._phasor  # one small matrix product per chunk
+            q = np.einsum("bj,bj->b", xb, xb) if self._need_sq else np.zeros(nb)
+            bad = ~np.isfinite(s[:, 0])
+            for bi in np.flatnonzero(bad):
+                s[bi], q[bi] = self._masked(xb[bi], self._phasor, ci, start + bi * self.block)
+            parts.append(s)
+            qs.append(q)
+        tail = row[nb * self.block:]
+        if tail.size:
+            ph = self._phasor[: tail.size]
+            s = tail @ ph
+            q = tail @ tail if self._need_sq else 0.0
+            if not np.isfinite(s[0]):
+                s, q = self._masked(tail, ph, ci, start + nb * self.block)
+            parts.append(s[None, :])
+            qs.append(np.atleast_1d(q))
+        return np.concatenate(parts), np.concatenate(qs)
+
+    def _masked(self, row, ph, ci, start):
+        if np.isinf(row).any():
+            raise DemodulationError(
+                f"channel {ci}: infinite sample at index {start + np.flatnonzero(np.isinf(row))[0]}"
+            )
+        nan = np.isnan(row)
+        clean = np.where(nan, 0.0, row)
+        self._nan_idx[ci].append(start + np.flatnonzero(nan))
+        return clean @ ph, clean @ clean
+
+    def update(self, chunk):
+        """Add the next samples of the record.
+
+        Parameters
+        ----------
+        chunk : array_like, shape (m,) or (n_channels, m)
+            Samples, in the channel's unit. [channel unit]
+
+        Raises
+        ------
+        DemodulationError
+            When the chunk has the wrong number of channels or holds an infinite sample.
+        """
+        xs = np.asarray(chunk)
+        if xs.ndim == 1:
+            xs = xs[None, :]
+        if xs.shape[0] != self.n_channels:
+            raise DemodulationError(
+                f"chunk has {xs.shape[0]} channel(s), the demodulator expects {self.n_channels}"
+            )
+        room = self.n_use - self.pos
+        if room <= 0:
+            return
+        xs = xs[:, :room]
+        m = xs.shape[1]
+        step = max(self.block, (_CHUNK // self.block) * self.block)
+        starts = self.pos + np.arange(0, m, step)
+        lengths = np.minimum(step, m - (starts - self.pos))
+        bstarts, blens = [], []
+        for a, ln in zip(starts, lengths):
+            nb = ln // self.block
+            bstarts.append(a + self.block * np.arange(nb + (ln % self.block > 0)))
+            blens.append(np.r_[np.full(nb, self.block), [ln % self.block] if ln % self.block else []])
+        sums = np.empty((self.n_channels, sum(b.size for b in bstarts), 3))
+        sq = np.empty(sums.shape[:2])
+        for ci in range(self.n_channels):
+            row = xs[ci]
+            k = 0
+            for a, ln in zip(starts, lengths):
+                s, q = self._piece_sums(row[a - self.pos: a - self.pos + ln], ci, a)
+                sums[ci, k: k + s.shape[0]] = s
+                sq[ci, k: k + s.shape[0]] = q
+                k += s.shape[0]
+        self._starts.append(np.concatenate(bstarts).astype(np.int64))
+        self._lengths.append(np.concatenate(blens).astype(np.int64))
+        self._sums.append(sums)
+        self._sq.append(sq)
+        self.pos += m
+
+    def result(self, lead=None):
+        """Finish the fit.
+
+        Parameters
+        ----------
+        lead : tuple, optional
+            Shape of the channel dimensions of the result (default ``(n_channels,)``).
+
+        Returns
+        -------
+        LockinResult
+
+        Raises
+        ------
+        DemodulationError
+            When fewer samples than needed were given, ω is too close to Nyquist for the record's
+            length, or a channel is all NaN.
+        """
+        if self.pos < self.n_use:
+            raise DemodulationError(
+                f"the demodulator was given {self.pos} samples, {self.n_use} are needed"
+            )
+        lead = (self.n_channels,) if lead is None else tuple(lead)
+        starts = np.concatenate(self._starts)
+        lengths = np.concatenate(self._lengths)
+        sums = np.concatenate(self._sums, axis=1)  # (C, K, 3)
+        sq = np.concatenate(self._sq, axis=1)  # (C, K)
+        d = self._d
+        rot = np.exp(-1j * np.remainder(d * starts, _TWO_PI))
+        z = (sums[:, :, 1] + 1j * sums[:, :, 2]) * rot  # Σ x e^{-iθ} per block, θ = d n
+        # Segments for batch means: consecutive blocks, cut by sample index.
+        nseg = self.n_segments
+        seg = np.minimum((starts * nseg) // self.n_use, nseg - 1).astype(int)
+        seg_a = np.full(nseg, np.iinfo(np.int64).max)
+        seg_b = np.zeros(nseg, dtype=np.int64)
+        np.minimum.at(seg_a, seg, starts)
+        np.maximum.at(seg_b, seg, starts + lengths)
+        c = self.n_channels
+        bvec = np.zeros((c, nseg, 3))
+        for k, col in enumerate((sums[:, :, 0], z.real, -z.imag)):
+            for ci in range(c):
+                bvec[ci, :, k] = np.bincount(seg, weights=col[ci], minlength=nseg)
+        sqseg = np.stack([np.bincount(seg, weights=sq[ci], minlength=nseg) for ci in range(c)])
+        gram = np.broadcast_to(_gram_3p(d, seg_a, seg_b - seg_a), (c, nseg, 3, 3)).copy()
+        n_valid = np.tile((seg_b - seg_a).astype(float), (c, 1))
+        n_masked = 0
+        for ci in range(c):
+            if not self._nan_idx[ci]:
+                continue
+            idx = np.concatenate(self._nan_idx[ci])
+            n_masked = max(n_masked, idx.size)
+            th = np.remainder(d * idx, _TWO_PI)
+            v = np.stack([np.ones(idx.size), np.cos(th), np.sin(th)], axis=1)
+            sidx = np.minimum((idx * nseg) // self.n_use, nseg - 1)
+            outer = v[:, :, None] * v[:, None, :]
+            for k in range(nseg):
+                sel = sidx == k
+                if sel.any():
+                    gram[ci, k] -= outer[sel].sum(axis=0)
+                    n_valid[ci, k] -= sel.sum()
+        flags = []
+        if n_masked:
+            flags.append("masked_samples")
+        gtot = gram.sum(axis=1)  # (C, 3, 3)
+        btot = bvec.sum(axis=1)  # (C, 3)
+        if np.any(n_valid.sum(axis=1) < 3):
+            raise DemodulationError("a channel has fewer than 3 valid (non-NaN) samples")
+        cond = _normalized_cond(gtot)
+        if not cond < 1e10:
+            raise DemodulationError(
+                f"omega = {self.omega:.6g} rad/s cannot be resolved from the offset and its own "
+                f"quadrature in {self.n_use} samples (too close to Nyquist {math.pi / self.dt:.6g} "
+                f"rad/s or too many NaN samples; condition number {cond:.3g})"
+            )
+        beta = np.linalg.solve(gtot, btot[..., None])[..., 0]  # (C, 3)
+        amp_rel = beta[:, 1] - 1j * beta[:, 2]
+        n_tot = n_valid.sum(axis=1)
+        # White-noise residual variance, Σr² = Σx² − βᵀb for the LS fit.
+        ginv = np.linalg.inv(gtot)
+        tr = ginv[:, 1, 1] + ginv[:, 2, 2]
+        model = {"terms": ["offset"], "drift_degree": 0, "lap_harmonics": [],
+                 "excitation_harmonics": [], "criterion": None, "block": self.block}
+        seg_ok = nseg >= 4 and _normalized_cond(gram) < 1e8
+        if seg_ok:
+            bs = np.linalg.solve(gram, bvec[..., None])[..., 0]  # (C, J, 3)
+            aseg = bs[:, :, 1] - 1j * bs[:, :, 2]
+            dev = (aseg - amp_rel[:, None]) * np.sqrt(n_valid)  # unit-variance weights
+            # Batch means: var of a segment's estimate × its samples = N × var of the whole.
+            cov = (dev @ dev.conj().T) / (nseg - 1) / np.sqrt(np.outer(n_tot, n_tot))
+            model["noise"] = f"batch means over {nseg} segments"
+        else:
+            flags.append("white_noise_stderr")
+            if not self._need_sq:
+                raise DemodulationError(
+                    "too few segments for the error estimate: pass n_segments >= 4 or fewer"
+                )
+            rss = np.maximum(sqseg.sum(axis=1) - np.einsum("ck,ck->c", beta, btot), 0.0)
+            sigma2 = rss / np.maximum(n_tot - 3, 1)
+            # Residual cross-covariance is not kept by the stream: channels assumed independent.
+            cov = np.diag(sigma2 * tr).astype(complex)
+            model["noise"] = "white-noise residual variance"
+        if self.n_periods < FEW_PERIODS:
+            flags.append("few_periods")
+        return _finish(amp_rel, cov, self.omega, self.t0, lead, n_periods=self.n_periods,
+                       n_samples=int(n_tot.min()), n_masked=int(n_masked), tier="fast",
+                       flags=flags, model=model)
+
+
+def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, block=None):
+    """Fast tier: whole-period three-parameter sine fit (≡ single-bin DFT) of each channel.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., N)
+        Samples; leading dimensions are channels. NaN samples are left out. [channel unit]
+    omega : float
+        Angular frequency. [rad s-1]
+    dt : float
+        Sample interval. [s]
+    t0 : float, default 0
+        Time of the first sample. [s]
+    whole_periods : bool, default True
+        Use the largest whole number of periods from the start.
+    n_segments : int, default 16
+        Segments for the batch-means error estimate. [1]
+    block : int, optional
+        Block length of the matrix product. [1]
+
+    Returns
+    -------
+    LockinResult
+
+    Raises
+    ------
+    DemodulationError
+        Fewer than one period, ω at or above Nyquist (or unresolvable from it), infinite samples.
+    """
+    xc, lead = _as_channels(x)
+    demod = FastDemodulator(omega, dt, xc.shape[1], n_channels=xc.shape[0], t0=t0,
+                            whole_periods=whole_periods, n_segments=n_segments, block=block)
+    demod.update(xc)
+    return demod.result(lead)
+
+
+def demodulate_chunks(chunks, omega, dt, n_samples, n_channels=1, t0=0.0, **kwargs):
+    """Fast tier over a record given as an iterable of chunks (bounded memory).
+
+    Parameters
+    ----------
+    chunks : iterable of array_like
+        Consecutive pieces of the record, each ``(m,)`` or ``(n_channels, m)``. [channel unit]
+    omega : float
+        Angular frequency. [rad s-1]
+    dt : float
+        Sample interval. [s]
+    n_samples : int
+        Total samples the chunks hold. [1]
+    n_channels : int, default 1
+        Channels per chunk. [1]
+    t0 : float, default 0
+        Time of the first sample. [s]
+    **kwargs
+        Passed to :class:`FastDemodulator`.
+
+    Returns
+    -------
+    LockinResult
+
+    Raises
+    ------
+    DemodulationError
+        As :class:`FastDemodulator`.
+    """
+    demod = FastDemodulator(omega, dt, n_samples, n_channels=n_channels, t0=t0, **kwargs)
+    for chunk in chunks:
+        demod.update(chunk)
+        if demod.pos >= demod.n_use:
+            break
+    return demod.result()
+
+
+# --------------------------------------------------------------------------------------------
+# accurate tier
+
+
+class _Design:
+    """Candidate regressors as a function of sample index, built chunk by chunk."""
+
+    def __init__(self, n_use, d, lap_phase, max_drift, lap_js, harm_hs):
+        self.n_use = n_use
+        self.d = d
+        self.lap_phase = lap_phase
+        self.columns = [("offset", 0), ("cos", 1), ("sin", 1)]
+        self.groups = {}
+        for deg in range(1, max_drift + 1):
+            self.groups[("drift", deg)] = [len(self.columns)]
+            self.columns.append(("drift", deg))
+        for j in lap_js:
+            self.groups[("lap", j)] = [len(self.columns), len(self.columns) + 1]
+            self.columns += [("lap_cos", j), ("lap_sin", j)]
+        for h in harm_hs:
+            self.groups[("harm", h)] = [len(self.columns), len(self.columns) + 1]
+            self.columns += [("harm_cos", h), ("harm_sin", h)]
+        self.max_drift = max_drift
+
+    def chunk(self, a, b):
+        n = np.arange(a, b, dtype=float)
+        th = np.remainder(self.d * n, _TWO_PI)
+        out = np.empty((b - a, len(self.columns)))
+        out[:, 0] = 1.0
+        out[:, 1] = np.cos(th)
+        out[:, 2] = np.sin(th)
+        if self.max_drift:
+            u = 2.0 * n / max(self.n_use - 1, 1) - 1.0
+            leg = np.polynomial.legendre.legvander(u, self.max_drift)
+            out[:, 3: 3 + self.max_drift] = leg[:, 1:]
+        k = 3 + self.max_drift
+        lap = None if self.lap_phase is None else self.lap_phase[a:b]
+        for name, j in self.columns[k:]:
+            base = lap if name.startswith("lap") else th
+            arg = j * base
+            out[:, k] = np.cos(arg) if name.endswith("cos") else np.sin(arg)
+            k += 1
+        return out
+
+
+def _select(gram, bvec, yy, n, design, forced, criterion, active):
+    """Forward selection of nuisance groups by an information criterion (joint over channels)."""
+    pen = math.log(n) if criterion == "bic" else 2.0
+    nact = int(active.sum())
+
+    def score(cols):
+        g = gram[np.ix_(cols, cols)]
+        b = bvec[cols][:, active]
+        try:
+            beta = np.linalg.solve(g, b)
+        except np.linalg.LinAlgError:
+            return math.inf
+        rss = yy[active] - np.einsum("pc,pc->c", beta, b)
+        rss = np.maximum(rss, yy[active] * 1e-15 + 1e-300)
+        return float(n * np.sum(np.log(rss / n)) + nact * len(cols) * pen)
+
+    chosen = [("offset",)]
+    cols = [0, 1, 2]
+    drift = 0
+    for key in forced:
+        if key[0] == "drift":
+            for deg in range(drift + 1, key[1] + 1):
+                cols = cols + design.groups[("drift", deg)]
+            drift = max(drift, key[1])
+        else:
+            cols = cols + design.groups[key]
+            chosen.append(key)
+    if nact == 0:
+        return cols, chosen, drift, math.nan
+    best = score(cols)
+    remaining = [k for k in design.groups if k[0] != "drift" and k not in chosen]
+    while True:
+        trials = []
+        if drift < design.max_drift:
+            trials.append((("drift", drift + 1), cols + design.groups[("drift", drift + 1)]))
+        for key in remaining:
+            trials.append((key, cols + design.groups[key]))
+        if not trials:
+            break
+        scores = [score(c) for _, c in trials]
+        i = int(np.argmin(scores))
+        if not scores[i] < best:
+            break
+        key, cols = trials[i]
+        best = scores[i]
+        if key[0] == "drift":
+            drift += 1
+        else:
+            chosen.append(key)
+            remaining.remove(key)
+    return cols, chosen, drift, best
+
+
+def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
+                        max_drift_degree=3, max_lap_harmonics=10, max_excitation_harmonics=3,
+                        criterion="bic", n_noise_bins=10, whole_periods=True):
+    """Accurate tier: sine fit with nuisance regressors chosen by an information criterion.
+
+    All channels share one design (so their errors' cross-covariance, needed by ratios such as
+    H = F/Y, is consistent); terms are added by forward selection while the criterion, summed over
+    the channels, decreases. A lap harmonic within the frequency resolution 2π/T of ω is always
+    included (and flagged) so that the covariance shows the confusion.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., N)
+        Samples; leading dimensions are channels. A sample NaN in any channel is left out of all.
+        [channel unit]
+    omega : float
+        Angular frequency. [rad s-1]
+    dt : float
+        Sample interval. [s]
+    t0 : float, default 0
+        Time of the first sample. [s]
+    lap_phase : array_like, shape (N,), optional
+        Lap phase 2π x / L of each sample (from the lap pulses). [rad]
+    lap_omega : float, optional
+        Lap angular frequency 2π v / L; estimated from `lap_phase` when not given; without either,
+        no lap harmonics are tried. [rad s-1]
+    max_drift_degree : int, default 3
+        Highest Legendre degree of the drift polynomial tried. [1]
+    max_lap_harmonics : int, default 10
+        Highest lap harmonic tried. [1]
+    max_excitation_harmonics : int, default 3
+        Highest excitation harmonic tried (1 = none). [1]
+    criterion : {"bic", "aic"}
+        Information criterion.
+    n_noise_bins : int, default 10
+        DFT bins on each side of ω used for the residual noise density. [1]
+    whole_periods : bool, default True
+        Use the largest whole number of periods from the start.
+
+    Returns
+    -------
+    LockinResult
+        ``model`` holds the terms chosen and the criterion's value.
+
+    Raises
+    ------
+    DemodulationError
+        Fewer than one period, ω at or above Nyquist, fewer valid samples than regressors, a bad
+        criterion or lap phase.
+    """
+    omega, dt = _check_omega_dt(omega, dt)
+    if criterion not in ("bic", "aic"):
+        raise DemodulationError(f"criterion must be 'bic' or 'aic', got {criterion!r}")
+    xc, lead = _as_channels(x)
+    n_all = xc.shape[1]
+    if whole_periods:
+        n_use, n_periods = whole_period_samples(n_all, omega, dt)
+    else:
+        n_use, n_periods = n_all, n_all * dt * omega / _TWO_PI
+        whole_period_samples(n_all, omega, dt)
+    y = np.array(xc[:, :n_use], dtype=np.float64)
+    if np.isinf(y).any():
+        raise DemodulationError("infinite sample in the record")
+    if lap_phase is not None:
+        lap_phase = np.asarray(lap_phase, dtype=np.float64)[:n_use]
+        if lap_phase.shape != (n_use,):
+            raise DemodulationError("lap_phase must have one value per sample")
+        if lap_omega is None:
+            ok = np.isfinite(lap_phase)
+            un = np.unwrap(lap_phase[ok])
+            lap_omega = abs(un[-1] - un[0]) / (dt * (np.flatnonzero(ok)[-1] - np.flatnonzero(ok)[0]))
+    valid = np.all(np.isfinite(y), axis=0)
+    if lap_phase is not None:
+        valid &= np.isfinite(lap_phase)
+    n_valid = int(valid.sum())
+    n_masked = n_use - n_valid
+    flags = ["masked_samples"] if n_masked else []
+    if n_valid < 8:
+        raise DemodulationError(f"only {n_valid} valid samples: too few to fit")
+    y[:, ~valid] = 0.0
+    mean = y.sum(axis=1) / n_valid
+    y -= mean[:, None]  # centring first keeps tiny amplitudes on large offsets exact
+    y[:, ~valid] = 0.0
+
+    nyq = math.pi / dt
+    res = _TWO_PI / (n_use * dt)  # frequency resolution of the record [rad s-1]
+    lap_js, forced = [], []
+    if lap_omega is not None and lap_omega > 0:
+        if lap_phase is None:
+            lap_phase = np.remainder(lap_omega * dt * np.arange(n_use), _TWO_PI)
+        jmax = int(min(max_lap_harmonics, math.floor(0.95 * nyq / lap_omega)))
+        lap_js = list(range(1, jmax + 1))
+        j0 = int(round(omega / lap_omega))
+        for j in (j0 - 1, j0, j0 + 1):
+            if j >= 1 and abs(omega - j * lap_omega) < res:
+                flags.append("confounded_lap_harmonic")
+                if j not in lap_js:
+                    lap_js.append(j)
+                forced.append(("lap", j))
+    harm_hs = [h for h in range(2, int(max_excitation_harmonics) + 1) if h * omega < 0.95 * nyq]
+    max_drift = int(max_drift_degree)
+    if n_periods < FEW_PERIODS:
+        flags.append("few_periods")
+        if max_drift >= 1:
+            forced.append(("drift", 1))  # a slow sine and a trend trade off: show it
+    design = _Design(n_use, omega * dt, lap_phase, max_drift, lap_js, harm_hs)
+    p_all = len(design.columns)
+    if n_valid <= p_all + 2:
+        raise DemodulationError(f"{n_valid} valid samples cannot fit {p_all} regressors")
+
+    gram = np.zeros((p_all, p_all))
+    bvec = np.zeros((p_all, y.shape[0]))
+    for a in range(0, n_use, _CHUNK):
+        b = min(a + _CHUNK, n_use)
+        xd = design.chunk(a, b)
+        xd[~valid[a:b]] = 0.0
+        gram += xd.T @ xd
+        bvec += xd.T @ y[:, a:b].T
+    yy = np.einsum("cn,cn->c", y, y)
+    active = yy > 0
+    cols, chosen, drift, crit = _select(gram, bvec, yy, n_valid, design, forced, criterion, active)
+
+    g = gram[np.ix_(cols, cols)]
+    scale = np.sqrt(np.diag(g))
+    gn = g / np.outer(scale, scale)
+    cond = float(np.linalg.cond(gn))
+    c = y.shape[0]
+    lap_used = sorted(k[1] for k in chosen if k[0] == "lap")
+    harm_used = sorted(k[1] for k in chosen if k[0] == "harm")
+    model = {"terms": ["offset"] + ([f"drift{drift}"] if drift else []) + [f"lap{j}" for j in lap_used]
+             + [f"harm{h}" for h in harm_used],
+             "drift_degree": drift, "lap_harmonics": lap_used, "excitation_harmonics": harm_used,
+             "criterion": criterion, "criterion_value": crit, "condition": cond}
+    if not cond < 1e12:
+        flags.append("unidentifiable")
+        model["noise"] = "not estimated"
+        amp = np.full(c, np.nan + 1j * np.nan)
+        cov = np.diag(np.full(c, np.inf)).astype(complex)
+        res_ = LockinResult(amplitude=amp.reshape(lead), stderr=np.full(lead, np.inf),
+                            cov=cov, snr=np.full(lead, np.nan), omega=omega, n_periods=n_periods,
+                            n_samples=n_valid, n_masked=n_masked, tier="accurate",
+                            flags=sorted(set(flags)), model=model)
+        return res_
+    ginv = np.linalg.inv(gn) / np.outer(scale, scale)
+    beta = ginv @ bvec[cols]  # (p, C)
+    amp_rel = beta[1] - 1j * beta[2]
+    tr = ginv[1, 1] + ginv[2, 2]
+
+    # Residual DFT in the bins next to ω, away from every fitted frequency.
+    fitted = [0.0, nyq] + [j * lap_omega for j in lap_used] + [h * omega for h in harm_used]
+    freqs = []
+    for side in (1, -1):
+        m, got = 2, 0
+        while got < n_noise_bins and m < 10 * n_noise_bins + 10:
+            w = omega + side * m * res
+            m += 1
+            if not (res < w < nyq - res):
+                continue
+            if min(abs(w - f) for f in fitted) < res:
+                continue
+            freqs.append(w)
+            got += 1
+    if len(freqs) >= 4:
+        freqs = np.array(freqs)
+        rdft = np.zeros((c, freqs.size), dtype=complex)
+        for a in range(0, n_use, _CHUNK):
+            b = min(a + _CHUNK, n_use)
+            r = y[:, a:b] - beta.T @ design.chunk(a, b)[:, cols].T
+            r[:, ~valid[a:b]] = 0.0
+            ph = np.exp(-1j * np.remainder(np.outer(np.arange(a, b) * dt, freqs), _TWO_PI))
+            rdft += r @ ph
+        dens = (rdft @ rdft.conj().T) / freqs.size / n_valid  # white-equivalent (cross) variance
+        model["noise"] = f"residual density in {freqs.size} bins next to omega"
+    else:
+        r2 = np.zeros((c, c))
+        for a in range(0, n_use, _CHUNK):
+            b = min(a + _CHUNK, n_use)
+            r = y[:, a:b] - beta.T @ design.chunk(a, b)[:, cols].T
+            r[:, ~valid[a:b]] = 0.0
+            r2 += r @ r.T
+        dens = (r2 / max(n_valid - len(cols), 1)).astype(complex)
+        flags.append("white_noise_stderr")
+        model["noise"] = "white-noise residual variance"
+    cov = tr * dens
+    return _finish(amp_rel, cov, omega, t0, lead, n_periods=n_periods, n_samples=n_valid,
+                   n_masked=n_masked, tier="accurate", flags=flags, model=model)
+
+
+# --------------------------------------------------------------------------------------------
+# dispatch, frequency refinement, xarray
+
+
+def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
+    """Complex amplitude of each channel at ω with the chosen tier.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., N)
+        Samples; leading dimensions are channels. [channel unit]
+    omega : float
+        Angular frequency. [rad s-1]
+    dt : float
+        Sample interval. [s]
+    t0 : float, default 0
+        Time of the first sample. [s]
+    tier : {"fast", "accurate"}
+        Speed against accuracy.
+    **kwargs
+        Passed to :func:`demodulate_fast` or :func:`demodulate_accurate` (the fast tier ignores
+        the accurate tier's nuisance options).
+
+    Returns
+    -------
+    LockinResult
+
+    Raises
+    ------
+    DemodulationError
+        An unknown tier, or as the tier's function.
+    """
+    if tier == "fast":
+        keep = {k: v for k, v in kwargs.items() if k in ("whole_periods", "n_segments", "block")}
+        return demodulate_fast(x, omega, dt, t0=t0, **keep)
+    if tier == "accurate":
+        return demodulate_accurate(x, omega, dt, t0=t0, **kwargs)
+    raise DemodulationError(f"unknown tier {tier!r}: use one of {', '.join(TIERS)}")
+
+
+def refine_omega(x, omega, dt, span=1.0):
+    """Refine ω from a reference channel: maximise its fitted amplitude near ω.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Reference channel (e.g. the stage command). [channel unit]
+    omega : float
+        Nominal angular frequency (from the metadata). [rad s-1]
+    dt : float
+        Sample interval. [s]
+    span : float, default 1
+        Search half-width in units of the record's resolution 2π/T. [1]
+
+    Returns
+    -------
+    float
+        The refined angular frequency. [rad s-1]
+
+    Raises
+    ------
+    DemodulationError
+        As :func:`demodulate_fast`.
+    """
+    from scipy.optimize import minimize_scalar
+
+    x = np.asarray(x, dtype=np.float64)
+    res = _TWO_PI / (x.shape[-1] * dt)
+
+    def neg(w):
+        return -float(np.abs(demodulate_fast(x, w, dt, whole_periods=False).amplitude))
+
+    out = minimize_scalar(neg, bounds=(omega - span * res, omega + span * res), method="bounded",
+                          options={"xatol": res * 1e-6})
+    return float(out.x)
+
+
+def demodulate_xr(obj, omega, tier="fast", dim="time", lap_phase=None, **kwargs):
+    """Demodulate an xarray DataArray (or every variable of a Dataset) along `dim`.
+
+    The numpy kernel is lifted with :func:`xarray.apply_ufunc` over the core dimension `dim`;
+    other dimensions are channels. Time and its step come from the `dim` coordinate.
+
+    Parameters
+    ----------
+    obj : xarray.DataArray or xarray.Dataset
+        Samples with a uniformly sampled coordinate `dim`. [channel unit]
+    omega : float
+        Angular frequency. [rad s-1]
+    tier : {"fast", "accurate"}
+        Speed against accuracy.
+    dim : str, default "time"
+        Sampling dimension (its coordinate is in seconds). [s]
+    lap_phase : xarray.DataArray, optional
+        Lap phase 2π x / L along `dim` (accurate tier). [rad]
+    **kwargs
+        Passed to :func:`demodulate`.
+
+    Returns
+    -------
+    xarray.Dataset or dict
+        For a DataArray, a Dataset with ``amplitude`` (complex), ``stderr`` and ``snr`` over the
+        remaining dims and attrs ``omega``, ``n_periods``, ``tier``, ``flags``; for a Dataset, a
+        dict of those per variable.
+
+    Raises
+    ------
+    DemodulationError
+        When `dim` has no uniform coordinate, or as :func:`demodulate`.
+    """
+    import xarray as xr
+
+    if isinstance(obj, xr.Dataset):
+        return {name: demodulate_xr(obj[name], omega, tier=tier, dim=dim, lap_phase=lap_phase,
+                                    **kwargs) for name in obj.data_vars if dim in obj[name].dims}
+    t = np.asarray(obj[dim].values, dtype=np.float64)
+    if t.size < 2:
+        raise DemodulationError(f"coordinate {dim!r} needs at least two samples")
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=0):
+        raise DemodulationError(f"coordinate {dim!r} is not uniformly sampled")
+    meta = {}
+
+    def kernel(a, *lp):
+        kw = dict(kwargs)
+        if lp:
+            kw["lap_phase"] = lp[0]
+        r = demodulate(a, omega, dt, t0=t[0], tier=tier, **kw)
+        meta["result"] = r
+        return r.amplitude, r.stderr, r.snr
+
+    args = [obj]
+    core = [[dim]]
+    if lap_phase is not None:
+        args.append(lap_phase)
+        core.append([dim])
+    amp, err, snr = xr.apply_ufunc(kernel, *args, input_core_dims=core,
+                                   output_core_dims=[[], [], []], keep_attrs=False)
+    r = meta["result"]
+    out = xr.Dataset({"amplitude": amp, "stderr": err, "snr": snr})
+    units = obj.attrs.get("units")
+    if units:
+        out["amplitude"].attrs["units"] = units
+        out["stderr"].attrs["units"] = units
+    out.attrs.update(omega=r.omega, n_periods=r.n_periods, n_samples=r.n_samples,
+                     tier=r.tier, flags=";".join(r.flags))
+    return out

@@ -1,0 +1,300 @@
+"""Per-run transfer functions: H = F/Y, G = F/H_{n-1}, the imprint ratio χ, mean lift and μ.
+
+:func:`analyze_run` takes one canonical run dataset (:func:`washfit.io.read_run`) and returns one
+row of ``runs.csv`` (a dict, keys in :data:`ROW_KEYS` plus extras). The amplitudes come from
+:mod:`washfit.lockin` at ω = v k (from the run's properties); every ratio is formed from a *joint*
+demodulation of its two channels (one design, one noise estimate), so its error is propagated with
+the channels' cross-covariance:
+
+    δR = (δN − R δD) / D,   E|δR|² = (Γ_NN + |R|² Γ_DD − 2 Re(R* Γ_ND)) / |D|²,
+
+and the row holds the per-component standard error E|δR|²/2 (circular errors, CONTRACT.md).
+
+Scenes: ``imposed_flat`` (H = lift/plow_height, χ = bed_behind/plow_height, mean lift, μ),
+``rippled_horizontal`` (G = lift/bed_ahead, mean lift, μ), ``free_growth`` and ``free_flat``
+(delegated to :func:`washfit.freeplow.analyze_free_run`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from washfit import lockin
+from washfit.errors import DemodulationError, WashfitError
+from washfit.glossary import G as GRAVITY
+
+__all__ = ["ROW_KEYS", "WARN_FLAGS", "ratio", "analyze_run"]
+
+#: Keys of every row (runs.csv columns, CONTRACT.md); missing values are NaN or "".
+ROW_KEYS = [
+    "run_id", "scene", "status", "reason", "flags", "velocity", "plowed_mass", "plow_mass",
+    "wavenumber", "omega", "n_periods", "H_re", "H_im", "H_stderr", "G_re", "G_im", "G_stderr",
+    "chi", "chi_stderr", "chi_phase", "chi_phase_stderr", "mean_lift", "mu", "snr", "sigma",
+    "sigma_stderr", "k_dominant", "growth",
+]
+_TEXT_KEYS = {"run_id", "scene", "status", "reason", "flags", "growth"}
+
+#: Flags that make a run's status "warn".
+WARN_FLAGS = {
+    "few_periods": "fewer than {n} periods of the excitation".format(n=int(lockin.FEW_PERIODS)),
+    "confounded_lap_harmonic": "the excitation lies within the frequency resolution of a lap "
+                               "harmonic (the two cannot be told apart in one run)",
+    "white_noise_stderr": "noise density near omega not measurable: white-noise errors",
+    "cropped": "the raw file was truncated and cropped",
+    "no_bed_behind": "no rear telemeter: chi not measured",
+}
+
+_STAGE_SCENES = ("imposed_flat", "rippled_horizontal")
+_FREE_SCENES = ("free_growth", "free_flat")
+
+
+def ratio(result, num=0, den=1):
+    """Complex ratio of two jointly demodulated channels with its propagated error.
+
+    Parameters
+    ----------
+    result : washfit.lockin.LockinResult
+        Joint demodulation of (at least) the two channels.
+    num : int, default 0
+        Flat index of the numerator channel.
+    den : int, default 1
+        Flat index of the denominator channel.
+
+    Returns
+    -------
+    value : complex
+        N / D. [num unit / den unit]
+    stderr : float
+        Per-component standard error, from the full covariance of N and D. [num unit / den unit]
+
+    Raises
+    ------
+    DemodulationError
+        When the denominator has no signal at ω (SNR below :data:`washfit.lockin.NO_SIGNAL_SNR`),
+        so that the ratio would be noise divided by noise.
+    """
+    amp = np.ravel(result.amplitude)
+    n, d = complex(amp[num]), complex(amp[den])
+    snr_d = float(np.ravel(result.snr)[den])
+    if not (snr_d >= lockin.NO_SIGNAL_SNR):
+        raise DemodulationError(
+            f"the denominator channel has no signal at omega = {result.omega:.6g} rad/s "
+            f"(|D| = {abs(d):.3g}, SNR {snr_d:.3g} < {lockin.NO_SIGNAL_SNR:g})"
+        )
+    r = n / d
+    g = result.cov
+    var = (g[num, num].real + abs(r) ** 2 * g[den, den].real
+           - 2.0 * (np.conj(r) * g[num, den]).real) / abs(d) ** 2
+    return r, math.sqrt(max(var, 0.0) / 2.0)
+
+
+def _empty_row(ds):
+    row = {k: ("" if k in _TEXT_KEYS else math.nan) for k in ROW_KEYS}
+    a = ds.attrs
+    row["run_id"] = str(a.get("run_id", ""))
+    row["scene"] = str(a.get("scene", ""))
+    for key, name in (("velocity", "velocity"), ("plowed_mass", "plowed_mass"),
+                      ("plow_mass", "plow_mass"), ("excitation_wavenumber", "wavenumber")):
+        try:
+            row[name] = float(a[key])
+        except (KeyError, TypeError, ValueError):
+            pass
+    return row
+
+
+def _qc_flags(ds):
+    import json
+
+    raw = ds.attrs.get("qc_flags", "[]")
+    try:
+        flags = json.loads(raw) if isinstance(raw, str) else list(raw)
+    except ValueError:
+        flags = []
+    return [str(f) for f in flags]
+
+
+def _finish(row, flags, failure=None):
+    for key, value in row.items():
+        if isinstance(value, np.generic):
+            row[key] = value.item()  # plain Python numbers in the row (JSON, CSV)
+    flags = sorted(set(flags))
+    row["flags"] = ";".join(flags)
+    if failure:
+        row["status"], row["reason"] = "failed", failure
+        return row
+    warn = [WARN_FLAGS[f] for f in flags if f in WARN_FLAGS]
+    warn += [f"no signal at omega in {f[len('no_signal_'):]}" for f in flags
+             if f.startswith("no_signal_")]
+    row["status"] = "warn" if warn else "ok"
+    row["reason"] = "; ".join(warn)
+    return row
+
+
+def _prop(ds, key, run):
+    try:
+        value = float(ds.attrs[key])
+    except KeyError:
+        raise DemodulationError(f"run {run}: property {key!r} is missing") from None
+    except (TypeError, ValueError):
+        raise DemodulationError(f"run {run}: property {key!r} is not a number") from None
+    if not math.isfinite(value):
+        raise DemodulationError(f"run {run}: property {key!r} is not finite")
+    return value
+
+
+def _time_axis(ds, run):
+    t = np.asarray(ds["time"].values, dtype=np.float64)
+    if t.size < 2:
+        raise DemodulationError(f"run {run}: the record has {t.size} sample(s)")
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    return t, dt
+
+
+def _joint(ds, names, omega, dt, t0, tier, lap_phase, lap_omega):
+    x = np.stack([np.asarray(ds[n].values, dtype=np.float64) for n in names])
+    if tier == "accurate":
+        return lockin.demodulate_accurate(x, omega, dt, t0=t0, lap_phase=lap_phase,
+                                          lap_omega=lap_omega)
+    return lockin.demodulate_fast(x, omega, dt, t0=t0)
+
+
+def _channel_flags(res, names):
+    flags = [f for f in res.flags if f != "no_signal"]
+    for name, s in zip(names, np.ravel(res.snr)):
+        if not s >= lockin.NO_SIGNAL_SNR:
+            flags.append(f"no_signal_{name}")
+    return flags
+
+
+def _mean_lift(ds, res, omega, t, n_use):
+    """Mean lift over the whole periods used, with a batch-means standard error."""
+    f = np.asarray(ds["lift"].values[:n_use], dtype=np.float64)
+    amp = complex(np.ravel(res.amplitude)[0])
+    r = f - np.real(amp * np.exp(1j * np.remainder(omega * t[:n_use], 2 * math.pi)))
+    ok = np.isfinite(r)
+    mean = float(r[ok].mean())
+    seg = np.array_split(np.flatnonzero(ok), 16)
+    means = np.array([r[s].mean() for s in seg if s.size])
+    err = float(means.std(ddof=1) / math.sqrt(means.size)) if means.size > 1 else math.nan
+    return mean, err
+
+
+def analyze_run(ds, tier="accurate", refine=False):
+    """Transfer functions of one run: a row of ``runs.csv``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Canonical run dataset (CONTRACT.md): ``time`` coordinate [s], ``x`` [m], variables
+        ``lift`` [N], ``plow_height`` [m], ``bed_ahead`` / ``bed_behind`` [m]; attrs ``scene``,
+        ``velocity``, ``excitation_wavenumber``, ``track_length``, ``plowed_mass`` ...
+    tier : {"fast", "accurate"}, default "accurate"
+        Lock-in tier (:mod:`washfit.lockin`).
+    refine : bool, default False
+        Refine ω from the reference channel (plow_height or bed_ahead) instead of v k.
+
+    Returns
+    -------
+    dict
+        Keys :data:`ROW_KEYS` (H_* for imposed_flat, G_* for rippled_horizontal, chi* for
+        imposed_flat, sigma/k_dominant/growth for free scenes) plus extras: ``tier``, ``nuisance``
+        (the accurate tier's terms), ``snr_reference``, ``mean_lift_stderr``, ``mu_stderr``,
+        ``F_re``/``F_im``/``F_stderr`` (lift amplitude [N]), ``ref_re``/``ref_im``/``ref_stderr``
+        (the denominator's amplitude [m]), ``omega_nominal``. ``status`` is "failed" (with the
+        reason) when the run cannot be demodulated, "warn" when a flag says its numbers need care.
+
+    Raises
+    ------
+    DemodulationError
+        When `tier` is unknown. Problems of the run itself give a "failed" row instead.
+    """
+    if tier not in lockin.TIERS:
+        raise DemodulationError(f"unknown tier {tier!r}: use one of {', '.join(lockin.TIERS)}")
+    row = _empty_row(ds)
+    row["tier"] = tier
+    scene = row["scene"]
+    flags = [f for f in _qc_flags(ds) if f == "cropped"]
+    if scene in _FREE_SCENES:
+        try:
+            from washfit.freeplow import analyze_free_run
+        except ModuleNotFoundError as exc:
+            if exc.name not in ("washfit.freeplow",):
+                raise
+            return _finish(row, flags, "free-plow analysis not available")
+        out = dict(analyze_free_run(ds))
+        merged = {**row, **out}
+        if not merged.get("status"):
+            merged["status"] = "ok"
+        return merged
+    if scene not in _STAGE_SCENES:
+        return _finish(row, flags, f"unknown scene {scene!r}")
+    run = row["run_id"] or ds.attrs.get("source_file", "?")
+    try:
+        return _analyze_stage(ds, row, flags, scene, tier, refine, run)
+    except DemodulationError as exc:
+        return _finish(row, flags, str(exc))
+
+
+def _analyze_stage(ds, row, flags, scene, tier, refine, run):
+    v = _prop(ds, "velocity", run)
+    k = _prop(ds, "excitation_wavenumber", run)
+    t, dt = _time_axis(ds, run)
+    omega = v * k
+    ref = "plow_height" if scene == "imposed_flat" else "bed_ahead"
+    for name in ("lift", ref):
+        if name not in ds:
+            raise DemodulationError(f"run {run}: variable {name!r} is missing (scene {scene})")
+    row["omega_nominal"] = omega
+    if refine:
+        y = np.asarray(ds[ref].values, dtype=np.float64)
+        ok = np.isfinite(y)
+        if not ok.all():
+            raise DemodulationError(f"run {run}: cannot refine omega from {ref} with NaN samples")
+        omega = lockin.refine_omega(y, omega, dt)
+    row["omega"] = omega
+    lap_phase = lap_omega = None
+    if "x" in ds.coords and "track_length" in ds.attrs:
+        length = _prop(ds, "track_length", run)
+        lap_phase = 2.0 * math.pi * np.asarray(ds["x"].values, dtype=np.float64) / length
+        lap_omega = 2.0 * math.pi * v / length
+
+    names = ["lift", ref]
+    res = _joint(ds, names, omega, dt, t[0], tier, lap_phase, lap_omega)
+    flags += _channel_flags(res, names)
+    row["n_periods"] = res.n_periods
+    row["nuisance"] = ",".join(res.model.get("terms", []))
+    amp, err, snr = np.ravel(res.amplitude), np.ravel(res.stderr), np.ravel(res.snr)
+    row.update(F_re=amp[0].real, F_im=amp[0].imag, F_stderr=err[0], snr=snr[0],
+               ref_re=amp[1].real, ref_im=amp[1].imag, ref_stderr=err[1], snr_reference=snr[1])
+    if "unidentifiable" in res.flags:
+        return _finish(row, flags, "the excitation cannot be told apart from a lap harmonic in "
+                                   "this run (unidentifiable)")
+    value, stderr = ratio(res)
+    key = "H" if scene == "imposed_flat" else "G"
+    row[f"{key}_re"], row[f"{key}_im"], row[f"{key}_stderr"] = value.real, value.imag, stderr
+
+    n_use = lockin.whole_period_samples(t.size, omega, dt)[0]
+    mean, mean_err = _mean_lift(ds, res, omega, t, n_use)
+    row["mean_lift"], row["mean_lift_stderr"] = mean, mean_err
+    mass = ds.attrs.get("plowed_mass")
+    if isinstance(mass, (int, float, np.number)) and mass > 0:
+        row["mu"] = mean / (float(mass) * GRAVITY)
+        row["mu_stderr"] = mean_err / (float(mass) * GRAVITY)
+
+    if scene == "imposed_flat":
+        if "bed_behind" not in ds:
+            flags.append("no_bed_behind")
+        else:
+            names = ["bed_behind", "plow_height"]
+            rc = _joint(ds, names, omega, dt, t[0], tier, lap_phase, lap_omega)
+            flags += [f for f in _channel_flags(rc, names) if f != "no_signal_bed_behind"]
+            if "unidentifiable" not in rc.flags:
+                chi, chi_err = ratio(rc)
+                row["chi"] = abs(chi)
+                row["chi_stderr"] = chi_err
+                row["chi_phase"] = math.atan2(chi.imag, chi.real)
+                row["chi_phase_stderr"] = chi_err / abs(chi) if abs(chi) > 0 else math.inf
+                row["chi_re"], row["chi_im"] = chi.real, chi.imag
+    return _finish(row, flags)
