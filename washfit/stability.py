@@ -325,15 +325,16 @@ def fastest_mode(plow_mass, velocity, B0, C0, v0, chi, mu, rho, k_range=(10.0, 1
     """Fastest-growing wavenumber k*(m, v) in a range, continuous and on the track.
 
     The continuous maximum: sigma on a log-spaced grid brackets the best point, then a bounded
-    optimiser (scipy's ``minimize_scalar``, Brent's method on the bracket) refines it to ~1e-10
-    relative. The track's best mode is the best of k = 2 pi j / L in the range.
+    optimiser (golden-section search on the bracket, vectorised over all cases) refines it to
+    ~1e-12 relative. The track's best mode is the best of k = 2 pi j / L in the range.
 
     Parameters
     ----------
     plow_mass, velocity : array_like
         Plow mass and velocity, broadcast together. [kg], [m s-1]
-    B0, C0, v0, chi, mu, rho : float
-        Constants, as in :func:`growth_rate`. [kg m-1 s-1], [m2 kg-1], [m s-1], [1], [1], [kg m-2]
+    B0, C0, v0, chi, mu, rho : array_like
+        Constants, as in :func:`growth_rate` (arrays broadcast with m and v, e.g. Monte-Carlo
+        samples). [kg m-1 s-1], [m2 kg-1], [m s-1], [1], [1], [kg m-2]
     k_range : tuple of float, optional
         Range of wavenumbers searched (the domain's by default). [m-1]
     track_length : float, optional
@@ -348,43 +349,63 @@ def fastest_mode(plow_mass, velocity, B0, C0, v0, chi, mu, rho, k_range=(10.0, 1
     dict
         ``k_star`` [m-1], ``sigma_star`` [1], ``on_edge`` (bool: the maximum is at an end of
         k_range, so the true maximum may lie outside it); with `track_length` also ``j_track``,
-        ``k_star_track`` [m-1], ``sigma_track`` [1]. Arrays of the broadcast shape of m and v.
+        ``k_star_track`` [m-1], ``sigma_track`` [1]. Arrays of the broadcast shape of the inputs.
 
     Raises
     ------
     StabilityError
         On invalid inputs or an empty range.
     """
-    from scipy.optimize import minimize_scalar
-
     lo, hi = (float(x) for x in k_range)
     if not (0 < lo < hi and math.isfinite(hi)):
         raise StabilityError(f"k_range: need 0 < low < high, got {k_range!r}")
-    m, v = np.broadcast_arrays(np.asarray(plow_mass, float), np.asarray(velocity, float))
-    shape = m.shape
-    m, v = m.ravel(), v.ravel()
-    consts = dict(B0=B0, C0=C0, v0=v0, chi=chi, mu=mu, rho=rho, g=g)
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in
+                                 (plow_mass, velocity, B0, C0, v0, chi, mu, rho)))
+    shape = args[0].shape
+    flat = [a.ravel() for a in args]
+    col = [a[:, None] for a in flat]
+
+    def sig(k):
+        return growth_rate(k, *col, g=g) if np.ndim(k) == 2 else growth_rate(k, *flat, g=g)
+
     kg = np.geomspace(lo, hi, int(n_grid))
-    s = growth_rate(kg[None, :], m[:, None], v[:, None], **consts)
+    s = sig(kg[None, :])
+    n = flat[0].size
     i = np.argmax(s, axis=1)
     k_star = kg[i].copy()
-    s_star = s[np.arange(m.size), i].copy()
-    for n in range(m.size):
-        a, b = kg[max(i[n] - 1, 0)], kg[min(i[n] + 1, kg.size - 1)]
-        res = minimize_scalar(lambda x: -float(growth_rate(x, m[n], v[n], **consts)),
-                              bounds=(a, b), method="bounded", options={"xatol": 1e-10 * b})
-        if -res.fun > s_star[n]:
-            k_star[n], s_star[n] = res.x, -res.fun
+    s_star = s[np.arange(n), i].copy()
+    a = kg[np.maximum(i - 1, 0)]
+    b = kg[np.minimum(i + 1, kg.size - 1)]
+    # Golden-section search on [a, b], all cases at once; 60 steps shrink the bracket 3e12-fold.
+    r = (math.sqrt(5.0) - 1.0) / 2.0
+    c, d = b - r * (b - a), a + r * (b - a)
+    fc, fd = sig(c), sig(d)
+    for _ in range(60):
+        left = fc > fd
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        c_new = np.where(left, b - r * (b - a), d)
+        d_new = np.where(left, c, a + r * (b - a))
+        f_new = sig(np.where(left, c_new, d_new))
+        fc, fd = np.where(left, f_new, fd), np.where(left, fc, f_new)
+        c, d = c_new, d_new
+        if np.all(b - a <= 1e-12 * b):
+            break
+    km = 0.5 * (a + b)
+    sm = sig(km)
+    better = sm > s_star
+    k_star = np.where(better, km, k_star)
+    s_star = np.where(better, sm, s_star)
     on_edge = (k_star <= lo * (1 + 1e-6)) | (k_star >= hi * (1 - 1e-6))
     out = {"k_star": k_star.reshape(shape), "sigma_star": s_star.reshape(shape),
            "on_edge": on_edge.reshape(shape)}
     if track_length is not None:
         j, kj = track_modes(track_length, (lo, hi))
-        sj = growth_rate(kj[None, :], m[:, None], v[:, None], **consts)
+        sj = sig(kj[None, :])
         ij = np.argmax(sj, axis=1)
         out["j_track"] = j[ij].reshape(shape)
         out["k_star_track"] = kj[ij].reshape(shape)
-        out["sigma_track"] = sj[np.arange(m.size), ij].reshape(shape)
+        out["sigma_track"] = sj[np.arange(n), ij].reshape(shape)
     return out
 
 
@@ -1046,15 +1067,11 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
         kse = None
         if unc is not None:
             def kfun(**cc):
-                sh = np.shape(cc["B0"])
-                res = np.full(sh + MM.shape, np.nan)
-                # The grid search is vectorised over (m, v) only: one call per sample.
-                for s in np.ndindex(*sh):
-                    res[s] = fastest_mode(MM, VV, *(float(np.asarray(cc[n])[s]) for n in CONSTANT_NAMES),
-                                          k_range=dom.wavenumber, n_grid=96, g=g)["k_star"]
-                return res
+                cc = {k: np.asarray(x)[..., None, None] for k, x in cc.items()}
+                return fastest_mode(MM, VV, **cc, k_range=dom.wavenumber, n_grid=96, g=g)["k_star"]
+
             kse = propagate(kfun, pc["basis"], pc["basis_values"], pc["covariance"],
-                            n_samples=min(n_samples, 60), seed=seed, g=g)
+                            n_samples=n_samples, seed=seed, g=g)
         for i, m in enumerate(masses):
             for jv, v in enumerate(vels):
                 e = {"plow_mass": m, "velocity": v, "k_star": _f(fm["k_star"][i, jv]),
