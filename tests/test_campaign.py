@@ -103,8 +103,9 @@ def snapshot(folder):
             for p in sorted(folder.rglob("*"))}
 
 
-def analyze(campaign_dir, out, *extra):
-    return main(["analyze", str(campaign_dir), "--out", str(out), "--tier", "fast", "--quiet", *extra])
+def analyze(campaign_dir, out, *extra, report=False):
+    more = [] if report else ["--no-report"]
+    return main(["analyze", str(campaign_dir), "--out", str(out), "--tier", "fast", "--quiet", *more, *extra])
 
 
 def load(out):
@@ -115,7 +116,7 @@ def load(out):
 def serial_out(campaign, tmp_path_factory):
     out = tmp_path_factory.mktemp("serial") / "out"
     before = snapshot(campaign)
-    code = analyze(campaign, out)
+    code = analyze(campaign, out, report=True)
     assert snapshot(campaign) == before, "the campaign folder was modified"
     return out, code
 
@@ -146,6 +147,8 @@ def test_good_and_broken_runs_reported_rest_analysed(campaign, serial_out):
         assert summary["stages"][stage]["status"] in ("done", "skipped", "failed")
         assert summary["stages"][stage]["status"] == "done" or summary["stages"][stage]["reason"]
     assert summary["versions"]["washfit"]
+    report = summary["stages"]["report"]
+    assert (report["status"] == "done") == ((out / "report.html").exists() and (out / "report.pdf").exists())
     # runs.csv: one row per file, the columns, values from the files
     from washfit.campaign.outputs import RUNS_COLUMNS
     assert list(runs.columns[: len(RUNS_COLUMNS)]) == RUNS_COLUMNS

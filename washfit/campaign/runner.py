@@ -251,7 +251,7 @@ def exit_status(summary, fail_on="failed"):
 
 
 def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", workers=None,
-                     scheduler=None, force=False, progress=None, command=None):
+                     scheduler=None, force=False, progress=None, command=None, report=True):
     """Analyse a campaign folder into `out_dir` (runs.csv, constants.json, stability.json, ...).
 
     Parameters
@@ -274,6 +274,8 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
         Draw a progress bar (default: when stderr is a terminal). [-]
     command : list of str, optional
         The command line, recorded in summary.json. [-]
+    report : bool
+        Build report.html and report.pdf (``washfit report OUT_DIR`` can build them later). [-]
 
     Returns
     -------
@@ -392,12 +394,16 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
     summary = outputs.build_summary(
         campaign_dir=campaign_dir, out_dir=out_dir, entries=entries, stages=stages,
         settings={"tier": tier, "executor": executor, "workers": workers, "scheduler": scheduler,
-                  "force": bool(force)},
+                  "force": bool(force), "report": bool(report)},
         command=command, started=started, elapsed=time.perf_counter() - t_start,
     )
     stages["report"] = {"status": "pending"}
     outputs.write_summary(out_dir / "summary.json", summary)
-    _stage(stages, "report", out_dir, lambda: _report(out_dir), stale=("report.html", "report.pdf"))
+    if report:
+        _stage(stages, "report", out_dir, lambda: _report(out_dir), stale=("report.html", "report.pdf"))
+    else:
+        stages["report"] = {"status": "skipped", "elapsed": 0.0,
+                            "reason": "not asked for (--no-report); build it with washfit report OUT_DIR"}
     summary["elapsed_total"] = time.perf_counter() - t_start
     outputs.write_summary(out_dir / "summary.json", summary)
     return CampaignResult(out_dir=out_dir, summary=summary)

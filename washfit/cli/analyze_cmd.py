@@ -42,6 +42,8 @@ def register(subparsers):
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="address of a running dask scheduler, e.g. tcp://host:8786 (dask only)")
     parser.add_argument("--force", action="store_true", help="redo every run, ignoring the cache")
+    parser.add_argument("--no-report", dest="report", action="store_false",
+                        help="skip report.html / report.pdf (washfit report OUT_DIR builds them later)")
     parser.add_argument("--fail-on", choices=FAIL_ON, default="failed",
                         help="exit 1 when some run failed (default), failed or warned, or never")
     noise = parser.add_mutually_exclusive_group()
@@ -74,7 +76,7 @@ def run(args):
         result = analyze_campaign(
             campaign_dir, out_dir, tier=args.tier, executor=args.executor, workers=args.workers,
             scheduler=args.scheduler, force=args.force, progress=progress,
-            command=["washfit"] + sys.argv[1:],
+            command=list(sys.argv), report=args.report,
         )
     except CampaignError as exc:
         print(f"washfit analyze: error: {exc}", file=sys.stderr)
