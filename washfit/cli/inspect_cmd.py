@@ -1,0 +1,92 @@
+"""``washfit inspect RUN...``: a run's properties, channels, duration and QC flags."""
+
+from __future__ import annotations
+
+import json
+
+__all__ = ["register", "run", "summary_lines"]
+
+
+def register(subparsers):
+    """Add the ``inspect`` subcommand."""
+    parser = subparsers.add_parser(
+        "inspect", help="show a run's properties, channels, duration and QC flags",
+        description="Read raw runs (TDMS, CSV + JSON) or washfit netCDF and print what they hold.",
+    )
+    parser.add_argument("runs", nargs="+", metavar="RUN", help="run files")
+    parser.add_argument("--json", action="store_true", help="print one JSON object per run instead")
+    parser.set_defaults(func=run)
+
+
+def summary_lines(ds):
+    """Human-readable lines describing a run dataset.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A canonical run dataset.
+
+    Returns
+    -------
+    list of str
+    """
+    import numpy as np
+
+    a = ds.attrs
+    t = ds["time"].values
+    n = t.size
+    dt = (t[-1] - t[0]) / (n - 1) if n > 1 else float("nan")
+    laps = int(ds["lap"].values.max()) if n else 0
+    lines = [
+        f"run {a.get('run_id')!s}  scene {a.get('scene')!s}  campaign {a.get('campaign')!s}",
+        f"  source   {a.get('source_file')} ({a.get('reader')}), sha256 {str(a.get('source_sha256'))[:16]}...",
+        f"  samples  {n} at {1 / dt:.6g} Hz = {n * dt:.6g} s, t from {t[0]:.6g} s; {laps} lap pulse(s)",
+        "  properties:",
+    ]
+    skip = {"calibrations", "qc_flags", "qc_masked_samples", "qc_cropped_samples", "source_file",
+            "source_sha256", "reader", "washfit_version", "created"}
+    for k, v in a.items():
+        if k not in skip:
+            lines.append(f"    {k:24s} {v}")
+    lines.append("  variables:")
+    for name in ds.data_vars:
+        values = ds[name].values
+        ok = np.isfinite(values)
+        if ok.any():
+            rng = f"[{values[ok].min():.4g}, {values[ok].max():.4g}]"
+        else:
+            rng = "all missing"
+        lines.append(f"    {name:16s} [{ds[name].attrs.get('units', '?')}] {rng}, {int((~ok).sum())} missing")
+    flags = json.loads(a.get("qc_flags", "[]"))
+    lines.append(f"  QC flags: {', '.join(flags) if flags else 'none'}; masked samples "
+                 f"{a.get('qc_masked_samples')}, cropped samples {a.get('qc_cropped_samples')}")
+    return lines
+
+
+def run(args):
+    """Print each run; exit 1 when any cannot be read.
+
+    Returns
+    -------
+    int
+    """
+    import sys
+
+    from washfit.errors import WashfitError
+    from washfit.io import read_run
+
+    status = 0
+    for path in args.runs:
+        try:
+            ds = read_run(path)
+        except WashfitError as exc:
+            print(f"{path}: cannot be read:\n{exc}", file=sys.stderr)
+            status = 1
+            continue
+        if args.json:
+            doc = {"path": str(path), "attrs": {k: v for k, v in ds.attrs.items()},
+                   "n_samples": int(ds.sizes["time"]), "variables": list(ds.data_vars)}
+            print(json.dumps(doc, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+        else:
+            print("\n".join(summary_lines(ds)))
+    return status

@@ -1,0 +1,54 @@
+"""``washfit validate PATH...``: schema check of runs; every problem listed, exit 1 if any."""
+
+from __future__ import annotations
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers):
+    """Add the ``validate`` subcommand."""
+    parser = subparsers.add_parser(
+        "validate", help="check runs against the data schema",
+        description="Read each run (TDMS, CSV + JSON, netCDF; a folder means every run in it) and "
+                    "check it against data_schema/. Lists every problem, not only the first.",
+    )
+    parser.add_argument("paths", nargs="+", metavar="PATH", help="run files or campaign folders")
+    parser.add_argument("--quiet", action="store_true", help="only print problems")
+    parser.set_defaults(func=run)
+
+
+def run(args):
+    """Validate; exit 0 when every run is valid, 1 otherwise.
+
+    Returns
+    -------
+    int
+    """
+    from pathlib import Path
+
+    from washfit.errors import WashfitError
+    from washfit.io import list_runs, read_run
+
+    files = []
+    for p in args.paths:
+        p = Path(p)
+        files.extend(list_runs(p) if p.is_dir() else [p])
+    bad = 0
+    for path in files:
+        try:
+            read_run(path)
+        except WashfitError as exc:
+            bad += 1
+            problems = getattr(exc, "problems", None)
+            if problems:
+                print(f"{path}: INVALID, {len(problems)} problem(s):")
+                for line in problems:
+                    print(f"  - {line}")
+            else:
+                print(f"{path}: INVALID:\n  - {exc}")
+            continue
+        if not args.quiet:
+            print(f"{path}: ok")
+    if len(files) > 1 and not args.quiet:
+        print(f"{len(files) - bad} of {len(files)} run(s) valid")
+    return 1 if bad or not files else 0

@@ -1,0 +1,170 @@
+"""Readers of the rig's runs: one per format behind one dispatcher, and the canonical dataset.
+
+``read_run(path)`` reads a TDMS file (``washfit.io.tdms``), a CSV with its JSON sidecar
+(``washfit.io.csvjson``) or washfit's own netCDF (``washfit.io.netcdf``) into the canonical run
+dataset (SI units, dim ``time``, coords ``time``/``x``/``lap``, provenance and QC in the attrs; see
+``data_schema/``). Raw files are opened read-only and nothing is written next to them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from washfit.errors import RunFormatError, WashfitError
+from washfit.io._files import read_bytes, sha256, sniff
+from washfit.io.canonical import build_dataset
+from washfit.io.csvjson import read_csv, sidecar_path
+from washfit.io.header import ChannelHeader, RawRun, to_udunits
+from washfit.io.netcdf import read_netcdf, write_netcdf
+from washfit.io.tdms import read_tdms
+
+__all__ = [
+    "read_run", "read_campaign", "list_runs", "write_run", "sha256", "run_files",
+    "read_tdms", "read_csv", "read_netcdf", "ChannelHeader", "RawRun", "build_dataset",
+    "to_udunits", "READERS",
+]
+
+#: Reader per file suffix.
+READERS = {".tdms": read_tdms, ".csv": read_csv, ".nc": read_netcdf}
+
+
+def list_runs(folder):
+    """The run files of a campaign folder, sorted by name.
+
+    Parameters
+    ----------
+    folder : str or path-like
+        Campaign folder (not searched recursively).
+
+    Returns
+    -------
+    list of pathlib.Path
+        ``*.tdms``, ``*.csv`` (with or without their ``.json`` sidecar: read_run reports a missing
+        one) and ``*.nc``. JSON files (sidecars, ``truth.json``), hidden and temporary files and
+        anything else are not runs.
+
+    Raises
+    ------
+    RunFormatError
+        When `folder` is not a folder.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise RunFormatError(folder, "is not a folder of runs")
+    return sorted(
+        (p for p in folder.iterdir()
+         if p.is_file() and not p.name.startswith(".") and p.suffix.lower() in READERS),
+        key=lambda p: p.name,
+    )
+
+
+def run_files(path):
+    """Every file a run consists of: the file itself, plus the JSON sidecar of a CSV run.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A run file.
+
+    Returns
+    -------
+    list of pathlib.Path
+        Those that exist (a cache keyed on a run should hash all of them).
+    """
+    path = Path(path)
+    out = [path]
+    if path.suffix.lower() == ".csv" and sidecar_path(path).is_file():
+        out.append(sidecar_path(path))
+    return out
+
+
+def read_run(path):
+    """Read one run into the canonical run dataset, whatever its format.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A ``.tdms``, ``.csv`` (sidecar ``.json`` beside it; the sidecar's path works too) or
+        washfit ``.nc`` file. Other suffixes are recognised from the file's first bytes.
+
+    Returns
+    -------
+    xarray.Dataset
+        SI units, dim ``time``; see ``data_schema/run_dataset.schema.json``.
+
+    Raises
+    ------
+    RunFormatError
+        When the file cannot be read as a run (not the format it claims, truncated beyond repair,
+        missing sidecar, bad time column...); the message names the file and the field.
+    RunSchemaError
+        (a RunFormatError and a SchemaError) listing every problem of the run's properties,
+        channel headers and signals.
+    SchemaError
+        When a netCDF file is not a valid washfit run dataset.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".json" and path.with_suffix(".csv").is_file():
+        return read_csv(path.with_suffix(".csv"))
+    reader = READERS.get(suffix)
+    if reader is None:
+        head = read_bytes(path)[:32]
+        kind = sniff(head)
+        reader = {"tdms": read_tdms, "netcdf": read_netcdf}.get(kind)
+        if reader is None:
+            raise RunFormatError(path, f"is not a run file washfit knows (expected .tdms, .csv + .json or .nc; "
+                                       f"the content looks like: {kind})")
+    return reader(path)
+
+
+def read_campaign(folder):
+    """Read every run of a campaign folder; a bad run does not stop the others.
+
+    Parameters
+    ----------
+    folder : str or path-like
+        Campaign folder.
+
+    Returns
+    -------
+    list of (pathlib.Path, xarray.Dataset or WashfitError)
+        In :func:`list_runs` order; the exception in place of the dataset for a run that cannot
+        be read.
+
+    Raises
+    ------
+    RunFormatError
+        When `folder` is not a folder.
+    """
+    out = []
+    for path in list_runs(folder):
+        try:
+            out.append((path, read_run(path)))
+        except WashfitError as exc:
+            out.append((path, exc))
+    return out
+
+
+def write_run(ds, path):
+    """Write a run dataset as canonical netCDF, atomically (see :func:`washfit.io.netcdf.write_netcdf`).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Canonical run dataset.
+    path : str or path-like
+        Destination ``.nc``.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    SchemaError
+        When `ds` breaks the schema; nothing is written.
+    OSError
+        When the write fails; a previous file is intact.
+    """
+    return write_netcdf(ds, path)

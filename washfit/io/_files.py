@@ -1,0 +1,97 @@
+"""Reading a raw file once, read-only: its bytes, its sha256, and what kind of file it is."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+from washfit.errors import RunFormatError
+
+__all__ = ["read_bytes", "sha256", "sniff"]
+
+_LFS = b"version https://git-lfs"
+
+
+def read_bytes(path):
+    """All bytes of `path`, opened read-only.
+
+    Parameters
+    ----------
+    path : str or path-like
+        File to read.
+
+    Returns
+    -------
+    bytes
+
+    Raises
+    ------
+    RunFormatError
+        When the file does not exist, is a folder, or cannot be read.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            return fh.read()
+    except FileNotFoundError:
+        raise RunFormatError(path, "no such file") from None
+    except IsADirectoryError:
+        raise RunFormatError(path, "is a folder, not a run file") from None
+    except PermissionError as exc:
+        raise RunFormatError(path, f"cannot be read: {exc.strerror}") from None
+
+
+def sha256(path):
+    """Hex sha256 digest of a file, read in blocks.
+
+    Parameters
+    ----------
+    path : str or path-like
+        File.
+
+    Returns
+    -------
+    str
+        64 lower-case hex digits.
+
+    Raises
+    ------
+    OSError
+        When the file cannot be read.
+    """
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def sniff(head):
+    """What the first bytes of a file say it is: "tdms", "netcdf", "lfs", "empty" or "unknown".
+
+    Parameters
+    ----------
+    head : bytes
+        The file's first bytes (at least 32).
+
+    Returns
+    -------
+    str
+    """
+    if not head:
+        return "empty"
+    if head.startswith(b"TDSm"):
+        return "tdms"
+    if head.startswith(_LFS):
+        return "lfs"
+    if head.startswith(b"\x89HDF\r\n\x1a\n") or head.startswith(b"CDF"):
+        return "netcdf"
+    return "unknown"
+
+
+def describe_unknown(head):
+    """A short, printable description of a file's first bytes for error messages."""
+    text = head[:16]
+    if all(32 <= b < 127 for b in text):
+        return repr(text.decode("ascii"))
+    return text.hex(" ")

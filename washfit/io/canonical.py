@@ -1,0 +1,317 @@
+"""From a reader's raw run (headers + volts) to the canonical run dataset.
+
+The same for every raw format: calibration to SI, telemeter error levels to NaN, the signal checks
+of ``washfit.qc``, the plow height and the lift, the bed ahead of and behind the plow moved into the
+plow tip's frame (``washfit.io.shift``), the lap and track-position coordinates from the lap pulses,
+the attrs (run properties, calibrations, QC, provenance), then the schema check.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from datetime import datetime, timezone
+
+import numpy as np
+import xarray as xr
+
+import washfit
+from washfit import qc, schema
+from washfit.errors import RunSchemaError, SchemaError
+from washfit.io.shift import shift_samples
+
+__all__ = ["build_dataset", "lap_crossings", "lap_and_position", "attr_value", "LAP_THRESHOLD", "KNOWN_CHANNELS"]
+
+#: Level the lap pulse crosses on its rising edge. [V]
+LAP_THRESHOLD = 2.5
+
+#: Channels of the rig, in the order the dataset keeps them.
+KNOWN_CHANNELS = ("force_a", "force_b", "stage_command", "telemeter_front", "telemeter_rear", "angle", "lap_index")
+
+_CANONICAL = ("lift", "force_a", "force_b", "plow_height", "angle", "bed_ahead", "bed_behind")
+
+
+def attr_value(value):
+    """A value netCDF can hold as an attribute: str, int or float; structures as JSON strings.
+
+    Parameters
+    ----------
+    value : object
+        A run property as read.
+
+    Returns
+    -------
+    str, int or float
+    """
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, bool):
+        return int(value)
+    if isinstance(value, (int, float, str)):
+        return value
+    if isinstance(value, datetime):
+        return value.isoformat()
+    if isinstance(value, np.ndarray) and np.issubdtype(value.dtype, np.datetime64):
+        value = value.astype(str).tolist()
+    if isinstance(value, np.datetime64):
+        return str(value)
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if value is None or isinstance(value, (list, tuple, dict)):
+        return json.dumps(value, default=str, allow_nan=True)
+    return str(value)
+
+
+def lap_crossings(volts, time, threshold=LAP_THRESHOLD):
+    """Times of the rising edges of the lap pulse, interpolated between samples.
+
+    Parameters
+    ----------
+    volts : array_like
+        Lap pulse channel. [V]
+    time : array_like
+        Time of its samples. [s]
+    threshold : float, default LAP_THRESHOLD
+        Level crossed on the rising edge. [V]
+
+    Returns
+    -------
+    numpy.ndarray
+        Crossing times, increasing. [s]
+    """
+    v = np.asarray(volts, dtype=float)
+    t = np.asarray(time, dtype=float)
+    if v.size < 2:
+        return np.empty(0)
+    with np.errstate(invalid="ignore"):
+        below = v[:-1] < threshold
+        above = v[1:] >= threshold
+    i = np.nonzero(below & above)[0]
+    frac = (threshold - v[i]) / (v[i + 1] - v[i])
+    return t[i] + frac * (t[i + 1] - t[i])
+
+
+def lap_and_position(time, crossings, velocity, track_length):
+    """Lap number and track position of the plow tip at each sample.
+
+    Parameters
+    ----------
+    time : array_like
+        Sample times. [s]
+    crossings : array_like
+        Lap pulse times (plow tip at x = 0). [s]
+    velocity : float
+        Plow velocity. [m s-1]
+    track_length : float
+        Track length. [m]
+
+    Returns
+    -------
+    lap : numpy.ndarray of int32
+        0 before the first pulse, +1 at each pulse. [1]
+    x : numpy.ndarray of float64
+        v (t - t_pulse) mod L from the first pulse (from the first sample when there is none),
+        in [0, L). [m]
+    """
+    t = np.asarray(time, dtype=float)
+    c = np.asarray(crossings, dtype=float)
+    lap = np.searchsorted(c, t, side="right").astype(np.int32)
+    t_ref = c[0] if c.size else t[0]
+    x = np.mod(velocity * (t - t_ref), track_length)
+    # mod can round up to L itself for tiny negative arguments.
+    x[x >= track_length] = 0.0
+    return lap, x
+
+
+def _fail(raw, problems):
+    raise RunSchemaError(raw.path, problems)
+
+
+def build_dataset(raw):
+    """Turn a reader's :class:`~washfit.io.header.RawRun` into the canonical run dataset.
+
+    Parameters
+    ----------
+    raw : washfit.io.header.RawRun
+        Properties, channel headers and volts as the reader found them.
+
+    Returns
+    -------
+    xarray.Dataset
+        The canonical run dataset (see CONTRACT.md and ``data_schema/run_dataset.schema.json``).
+
+    Raises
+    ------
+    RunSchemaError
+        Listing every problem of the properties, channel headers and channel contents.
+    SchemaError
+        When the dataset built does not follow the schema (a bug, or an exotic extra property).
+    """
+    props = dict(raw.properties)
+    problems = list(raw.problems) + schema.property_problems(props)
+    scene = props.get("scene")
+    flags = list(raw.qc_flags)
+    if scene not in schema.SCENES:
+        # property_problems already names the unknown scene; nothing scene-specific can be checked.
+        _fail(raw, problems)
+    needed = schema.scene_channels(scene)
+    for name in needed:
+        if name not in raw.headers and not any(p.startswith(f"channel '{name}'") for p in problems):
+            problems.append(f"channel '{name}': expected present (needed by scene '{scene}'), found missing")
+    if problems:
+        _fail(raw, problems)
+
+    velocity = float(props["velocity"])
+    track_length = float(props["track_length"])
+    names = list(raw.volts)
+    n = len(raw.volts[names[0]]) if names else 0
+    if n < 2:
+        _fail(raw, [f"channels: expected at least 2 samples, found {n}"])
+
+    # Time grid: from the reference channel (the plow height's), others moved onto it.
+    ref = next((c for c in ("stage_command", "angle", "force_a") if c in raw.headers), names[0])
+    if raw.time is not None:
+        t_raw = np.asarray(raw.time, dtype=float)
+        dt = (t_raw[-1] - t_raw[0]) / (n - 1)
+        t0 = t_raw[0]
+        starts = {c: t0 for c in names}
+    else:
+        dt = raw.headers[ref].increment
+        t0 = raw.headers[ref].start
+        starts = {c: raw.headers[c].start for c in names}
+        for c in names:
+            inc = raw.headers[c].increment
+            if abs(inc - dt) > 1e-9 * dt:
+                problems.append(f"channel '{c}' property 'wf_increment': expected {dt!r} s like channel "
+                                f"'{ref}', found {inc!r}")
+    if problems:
+        _fail(raw, problems)
+    time = t0 + dt * np.arange(n)
+    rate = 1.0 / dt
+    if not math.isclose(rate, float(props["sample_rate"]), rel_tol=1e-6):
+        flags.append("sample_rate_mismatch")
+        props["sample_rate_property"] = props["sample_rate"]
+    props["sample_rate"] = rate
+
+    # Calibrate, mask telemeter error levels, check the signals.
+    physical, masked_total = {}, 0
+    varying = set(schema.scene_varying_channels(scene))
+    for c in names:
+        h = raw.headers[c]
+        volts = np.asarray(raw.volts[c], dtype=float)
+        bad = ~np.isfinite(volts)
+        if bad.any():
+            flags.append(f"nonfinite_{c}")
+        mask = h.error_mask(volts)
+        if mask.any():
+            flags.append(f"masked_{c}")
+            masked_total += int(mask.sum())
+        with np.errstate(invalid="ignore"):
+            values = h.to_physical(np.where(mask | bad, np.nan, volts))
+        physical[c] = values
+        kind = qc.signal_state(values)
+        if kind != "ok":
+            if c in varying:
+                problems.append(qc.describe_state(c, kind, values, error_level=h.error_level))
+            else:
+                flags.append(f"{kind}_{c}")
+    if problems:
+        _fail(raw, problems)
+
+    def moved(values, channel, delay_s=0.0):
+        # Delay onto the reference grid: y(t) = values(t - delay_s), plus the channel's own start.
+        delay = (delay_s + (starts[channel] - t0)) / dt
+        if abs(delay) < 1e-9:
+            return values
+        return shift_samples(values, delay)
+
+    data = {}
+    if "force_a" in physical and "force_b" in physical:
+        fa, fb = moved(physical["force_a"], "force_a"), moved(physical["force_b"], "force_b")
+        data["lift"] = fa + fb
+        data["force_a"], data["force_b"] = fa, fb
+    else:
+        for c in ("force_a", "force_b"):
+            if c in physical:
+                data[c] = moved(physical[c], c)
+    if "stage_command" in physical and schema.load_schema("run_properties")["x-scenes"][scene]["rig"] == "stage":
+        data["plow_height"] = moved(physical["stage_command"], "stage_command")
+    if "angle" in physical:
+        data["angle"] = moved(physical["angle"], "angle")
+        if "arm_length" in props and "plow_height" not in data:
+            data["plow_height"] = float(props["arm_length"]) * np.sin(data["angle"])
+    if "plow_height" not in data and "stage_command" in physical:
+        data["plow_height"] = moved(physical["stage_command"], "stage_command")
+    for c, var, sign, offset_key in (("telemeter_front", "bed_ahead", 1.0, "telemeter_front_offset"),
+                                     ("telemeter_rear", "bed_behind", -1.0, "telemeter_rear_offset")):
+        if c not in physical:
+            continue
+        h = -physical[c]
+        if np.any(np.isfinite(h)):
+            h = h - np.nanmean(h)
+        # bed_ahead(t) = h_front(t - d_front / v); bed_behind(t) = h_rear(t + d_rear / v).
+        data[var] = moved(h, c, sign * float(props[offset_key]) / velocity)
+        if c in varying and not np.any(np.isfinite(data[var])):
+            shift = float(props[offset_key]) / velocity
+            problems.append(f"variable '{var}': expected valid samples after the telemeter shift of {shift:.4g} s, "
+                            f"found none (record of {n} samples = {n * dt:.4g} s)")
+    if problems:
+        _fail(raw, problems)
+
+    # Lap number and track position from the lap pulses.
+    if "lap_index" in physical:
+        lap_time = starts["lap_index"] + dt * np.arange(n)
+        crossings = lap_crossings(physical["lap_index"], lap_time)
+    else:
+        crossings = np.empty(0)
+    if crossings.size == 0:
+        flags.append("no_lap_pulse")
+    lap, x = lap_and_position(time, crossings, velocity, track_length)
+
+    # Extra channels, in physical units under their own names.
+    extras = {}
+    for c in names:
+        if c in KNOWN_CHANNELS:
+            continue
+        h = raw.headers[c]
+        if h.si_unit is None:
+            flags.append(f"unknown_unit_{c}")
+        var = c if c not in _CANONICAL and c not in ("time", "x", "lap") else f"{c}_channel"
+        extras[var] = (moved(physical[c], c), h.si_unit or h.physical_unit, c)
+
+    coords = {
+        "time": ("time", time, _var_attrs("time")),
+        "x": ("time", x.astype(np.float64), _var_attrs("x")),
+        "lap": ("time", lap, _var_attrs("lap")),
+    }
+    variables = {}
+    for var in _CANONICAL:
+        if var in data:
+            variables[var] = ("time", np.asarray(data[var], dtype=np.float64), _var_attrs(var))
+    for var, (values, unit, channel) in extras.items():
+        variables[var] = ("time", np.asarray(values, dtype=np.float64),
+                          {"units": unit, "long_name": f"extra channel {channel}", "symbol": channel})
+
+    attrs = {str(k): attr_value(v) for k, v in props.items()}
+    attrs.update({
+        "calibrations": json.dumps({c: raw.headers[c].calibration() for c in names}, sort_keys=True),
+        "qc_flags": json.dumps(list(dict.fromkeys(flags))),
+        "qc_masked_samples": int(masked_total),
+        "qc_cropped_samples": int(raw.cropped_samples),
+        "source_file": raw.path.name,
+        "source_sha256": raw.sha256,
+        "reader": raw.reader,
+        "washfit_version": washfit.__version__,
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    })
+    attrs.update({k: attr_value(v) for k, v in raw.extra_attrs.items()})
+    ds = xr.Dataset(variables, coords=coords, attrs=attrs)
+    problems = schema.dataset_problems(ds)
+    if problems:
+        raise SchemaError(problems, source=str(raw.path))
+    return ds
+
+
+def _var_attrs(name):
+    spec = schema.variable_spec(name)
+    return {"units": spec["units"], "long_name": spec["long_name"], "symbol": spec["symbol"]}

@@ -1,0 +1,166 @@
+"""Reader of the rig's LabVIEW TDMS files (npTDMS).
+
+The file is read once into memory from a read-only handle and parsed from there, so npTDMS never
+opens the path itself: no ``.tdms_index`` is looked up or written, nothing appears next to the file.
+A truncated file (ragged channels, an incomplete last segment) is cropped to the length every
+channel has and flagged ``cropped``/``truncated``; a file cut inside its metadata is refused.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from washfit.errors import RunFormatError
+from washfit.io._files import describe_unknown, read_bytes, sniff
+from washfit.io.canonical import build_dataset
+from washfit.io.header import ChannelHeader, RawRun
+
+__all__ = ["read_tdms", "read_tdms_raw", "GROUP"]
+
+#: The group every channel of the rig is in.
+GROUP = "daq"
+
+
+class _Collect(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.messages = []
+
+    def emit(self, record):
+        self.messages.append(record.getMessage())
+
+
+def _plain(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def read_tdms_raw(path):
+    """Read a TDMS run into a :class:`~washfit.io.header.RawRun` (no calibration yet).
+
+    Parameters
+    ----------
+    path : str or path-like
+        A ``.tdms`` file.
+
+    Returns
+    -------
+    RawRun
+
+    Raises
+    ------
+    RunFormatError
+        When the file is not a TDMS file (random bytes, a Git LFS pointer, empty), cannot be
+        parsed (cut inside its metadata), has no ``daq`` group or no samples.
+    """
+    from nptdms import TdmsFile
+
+    path = Path(path)
+    data = read_bytes(path)
+    kind = sniff(data[:32])
+    if kind == "lfs":
+        raise RunFormatError(path, "is a Git LFS pointer, not the TDMS data: fetch it with `git lfs pull`")
+    if kind == "empty":
+        raise RunFormatError(path, "is empty (0 bytes), not a TDMS file")
+    if kind != "tdms":
+        raise RunFormatError(path, f"is not a TDMS file: it should start with 'TDSm', found {describe_unknown(data)}")
+    digest = hashlib.sha256(data).hexdigest()
+
+    logger = logging.getLogger("nptdms")
+    handler = _Collect()
+    logger.addHandler(handler)
+    previous = logger.propagate
+    logger.propagate = False  # npTDMS's own warnings become our flags, not log noise
+    try:
+        tdms = TdmsFile.read(io.BytesIO(data))
+        status = tdms.file_status
+    except Exception as exc:  # npTDMS raises many types on corrupt input
+        raise RunFormatError(path, f"cannot be parsed as TDMS (corrupt or truncated inside its metadata, "
+                                   f"{len(data)} bytes): {type(exc).__name__}: {exc}") from None
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = previous
+
+    properties = {str(k): _plain(v) for k, v in tdms.properties.items()}
+    groups = {g.name: g for g in tdms.groups()}
+    if GROUP not in groups:
+        found = ", ".join(repr(g) for g in groups) or "none"
+        msg = (f"expected a group '{GROUP}' holding the channels, found groups: {found}")
+        if not properties and not groups:
+            msg += f" (no complete TDMS metadata in {len(data)} bytes: truncated?)"
+        raise RunFormatError(path, msg, field=GROUP)
+
+    headers, volts, problems, flags = {}, {}, [], []
+    lengths = {}
+    from washfit import schema
+
+    for ch in groups[GROUP].channels():
+        name = ch.name
+        props = {str(k): _plain(v) for k, v in ch.properties.items()}
+        try:
+            values = ch[:]
+        except Exception as exc:
+            raise RunFormatError(path, f"data cannot be read ({type(exc).__name__}: {exc})",
+                                 field=f"{GROUP}/{name}") from None
+        values = np.asarray(values)
+        if not (np.issubdtype(values.dtype, np.number) or values.dtype == bool):
+            flags.append(f"skipped_channel_{name}")
+            continue
+        header, probs = ChannelHeader.from_properties(name, props, need_timing=True,
+                                                      required=schema.channel_spec(name) is not None)
+        problems.extend(probs)
+        if header is None or header.rate is None or header.start is None:
+            continue
+        headers[name] = header
+        volts[name] = values.astype(np.float64, copy=False)
+        lengths[name] = values.size
+
+    cropped = 0
+    if status.incomplete_final_segment or handler.messages:
+        flags.append("truncated")
+    if lengths:
+        common = min(lengths.values())
+        expected = dict(lengths)
+        if status.channel_statuses:
+            for name in lengths:
+                st = status.channel_statuses.get(f"/'{GROUP}'/'{name}'")
+                if st is not None:
+                    expected[name] = lengths[name] + max(0, st.expected_length - st.read_length)
+        longest = max(expected.values())
+        if longest > common:
+            cropped = longest - common
+            flags.append("cropped")
+            volts = {k: v[:common] for k, v in volts.items()}
+        if common == 0:
+            raise RunFormatError(path, f"has no samples (truncated after its metadata: {len(data)} bytes)",
+                                 field=GROUP)
+    return RawRun(path=path, reader="tdms", properties=properties, headers=headers, volts=volts,
+                  sha256=digest, problems=problems, qc_flags=flags, cropped_samples=int(cropped))
+
+
+def read_tdms(path):
+    """Read a TDMS run into the canonical run dataset.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A ``.tdms`` file.
+
+    Returns
+    -------
+    xarray.Dataset
+
+    Raises
+    ------
+    RunFormatError
+        When the file is not a readable TDMS run (see :func:`read_tdms_raw`).
+    RunSchemaError
+        Listing every problem of its properties, channel headers and signals.
+    """
+    return build_dataset(read_tdms_raw(path))

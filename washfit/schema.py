@@ -1,0 +1,485 @@
+"""The data schema (``data_schema/*.json``) and its validator.
+
+The schema is data: ``run_properties.schema.json`` (the rig's run properties, the channels each
+scene needs and the channel header fields) and ``run_dataset.schema.json`` (the canonical run
+dataset). Both are JSON Schema (draft 2020-12), checked with ``jsonschema``; a dataset is first
+described as a JSON document by :func:`describe`. What JSON Schema cannot say about arrays (time
+strictly increasing and uniform, x within the track, laps counting up) is checked here, on the
+arrays. Every check collects all problems; each problem names the property or variable, what was
+expected and what was found.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+from washfit.errors import SchemaError
+
+__all__ = [
+    "SCHEMA_DIR",
+    "load_schema",
+    "scene_channels",
+    "scene_varying_channels",
+    "scene_variables",
+    "channel_spec",
+    "variable_spec",
+    "property_problems",
+    "channel_header_problems",
+    "describe",
+    "dataset_problems",
+    "check_properties",
+    "check_dataset",
+    "SCENES",
+]
+
+#: Folder holding the schema files (repository root, next to the package).
+SCHEMA_DIR = Path(__file__).resolve().parents[1] / "data_schema"
+
+
+@functools.lru_cache(maxsize=None)
+def load_schema(name):
+    """Load one schema file of ``data_schema/``.
+
+    Parameters
+    ----------
+    name : str
+        ``"run_properties"`` or ``"run_dataset"`` (the file ``<name>.schema.json``).
+
+    Returns
+    -------
+    dict
+        The JSON Schema (do not modify: it is cached).
+
+    Raises
+    ------
+    FileNotFoundError
+        When the schema folder is missing (washfit not run from its source tree).
+    """
+    path = SCHEMA_DIR / f"{name}.schema.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"washfit's data schema {path} is missing")
+    with open(path, encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+@functools.lru_cache(maxsize=None)
+def _validator(name):
+    import jsonschema
+    from referencing import Registry, Resource
+
+    props = load_schema("run_properties")
+    registry = Registry().with_resources([
+        ("run_properties.schema.json", Resource.from_contents(props)),
+        (props["$id"], Resource.from_contents(props)),
+    ])
+    schema = load_schema(name)
+    cls = jsonschema.validators.validator_for(schema)
+    return cls(schema, registry=registry, format_checker=cls.FORMAT_CHECKER)
+
+
+def _scenes():
+    return load_schema("run_properties")["x-scenes"]
+
+
+#: The scenes the rig knows.
+SCENES = tuple(load_schema("run_properties")["properties"]["scene"]["enum"])
+
+
+def scene_channels(scene):
+    """Channels a scene needs.
+
+    Parameters
+    ----------
+    scene : str
+        One of :data:`SCENES`.
+
+    Returns
+    -------
+    list of str
+
+    Raises
+    ------
+    KeyError
+        When `scene` is unknown.
+    """
+    return list(_scenes()[scene]["channels"])
+
+
+def scene_varying_channels(scene):
+    """Channels that must carry a signal (not constant, not all missing) in a scene.
+
+    Raises
+    ------
+    KeyError
+        When `scene` is unknown.
+    """
+    return list(_scenes()[scene]["varying_channels"])
+
+
+def scene_variables(scene):
+    """Data variables the canonical dataset of a scene must hold.
+
+    Raises
+    ------
+    KeyError
+        When `scene` is unknown.
+    """
+    return list(load_schema("run_dataset")["x-scene-variables"][scene])
+
+
+def channel_spec(name):
+    """Schema of a known channel (its SI physical unit, whether it has an error level), or None."""
+    return load_schema("run_properties")["x-channels"].get(name)
+
+
+def variable_spec(name):
+    """Units, long name and symbol of a canonical variable or coordinate, or None.
+
+    Returns
+    -------
+    dict or None
+        ``{"units": ..., "long_name": ..., "symbol": ...}``.
+    """
+    ds = load_schema("run_dataset")
+    spec = ds["properties"]["data_vars"]["properties"].get(name) or ds["properties"]["coords"]["properties"].get(name)
+    if spec is None:
+        return None
+    return {"units": spec["x-units"], "long_name": spec["x-long_name"], "symbol": spec.get("x-symbol", name)}
+
+
+# ---------------------------------------------------------------------------------------------
+# Problem messages
+
+
+def _where(path):
+    path = list(path)
+    if not path:
+        return "dataset"
+    head = path[0]
+    if head in ("data_vars", "coords") and len(path) >= 2:
+        kind = "variable" if head == "data_vars" else "coordinate"
+        rest = path[2:]
+        if rest[:1] == ["attrs"] and len(rest) >= 2:
+            return f"{kind} '{path[1]}' attr '{rest[1]}'"
+        return f"{kind} '{path[1]}'" + (f" {'/'.join(map(str, rest))}" if rest else "")
+    if head == "attrs" and len(path) >= 2:
+        return f"attr '{path[1]}'"
+    if head == "dims" and len(path) >= 2:
+        return f"dimension '{path[1]}'"
+    return "/".join(map(str, path))
+
+
+def _found(value):
+    if isinstance(value, str):
+        return f"{value!r} (string)"
+    if isinstance(value, bool):
+        return f"{value!r} (boolean)"
+    if value is None:
+        return "null"
+    if isinstance(value, (dict, list)):
+        text = json.dumps(value, default=str)
+        return f"{type(value).__name__} {text[:60]}{'...' if len(text) > 60 else ''}"
+    return repr(value)
+
+
+def _unit_of(error):
+    unit = error.schema.get("x-unit") if isinstance(error.schema, dict) else None
+    return f" [{unit}]" if unit else ""
+
+
+def _message(error, prefix_path=(), noun="property", scene=None):
+    """Turn a jsonschema error into 'where: expected ..., found ...'."""
+    v, val = error.validator, error.validator_value
+    path = list(prefix_path) + list(error.absolute_path)
+    where = _where(path) if prefix_path or path[:1] in (["data_vars"], ["coords"], ["attrs"], ["dims"]) else None
+    if v == "required":
+        missing = [p for p in val if not isinstance(error.instance, dict) or p not in error.instance]
+        base = list(path)
+        out = []
+        for name in missing:
+            w = _where(base + [name]) if (prefix_path or base) else f"{noun} '{name}'"
+            why = f" (needed by scene '{scene}')" if scene and "then" in error.schema_path else ""
+            out.append(f"{w}: expected present{why}, found missing")
+        return out
+    if where is None:
+        where = f"{noun} '{'/'.join(map(str, path))}'" if path else noun
+    unit = _unit_of(error)
+    inst = error.instance
+    if v == "type":
+        exp = " or ".join(val) if isinstance(val, list) else val
+        return [f"{where}: expected a {exp}, found {_found(inst)}"]
+    if v == "exclusiveMinimum":
+        return [f"{where}: expected > {val}{unit}, found {_found(inst)}"]
+    if v == "minimum":
+        return [f"{where}: expected >= {val}{unit}, found {_found(inst)}"]
+    if v == "maximum":
+        return [f"{where}: expected <= {val}{unit}, found {_found(inst)}"]
+    if v == "exclusiveMaximum":
+        return [f"{where}: expected < {val}{unit}, found {_found(inst)}"]
+    if v == "enum":
+        return [f"{where}: expected one of {', '.join(map(repr, val))}, found {_found(inst)}"]
+    if v == "const":
+        return [f"{where}: expected {val!r}, found {_found(inst)}"]
+    if v == "not":
+        if val == {"const": 0}:
+            return [f"{where}: expected a non-zero number, found {_found(inst)}"]
+        return [f"{where}: expected not {json.dumps(val)}, found {_found(inst)}"]
+    if v == "minLength":
+        return [f"{where}: expected a non-empty string, found {_found(inst)}"]
+    if v == "pattern":
+        return [f"{where}: expected a string matching {val}, found {_found(inst)}"]
+    if v == "format":
+        return [f"{where}: expected a {val} string, found {_found(inst)}"]
+    if v == "additionalProperties":
+        return [f"{where}: {error.message}"]
+    return [f"{where}: {error.message}"]
+
+
+def _plain(value):
+    """Python scalar for a numpy scalar (jsonschema knows only Python types)."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value
+
+
+def _sorted_errors(errors):
+    return sorted(errors, key=lambda e: (list(map(str, e.absolute_path)), e.validator))
+
+
+# ---------------------------------------------------------------------------------------------
+# Run properties and channel headers
+
+
+def property_problems(properties):
+    """Every problem of a set of run properties (types, ranges, what the scene needs).
+
+    Parameters
+    ----------
+    properties : dict
+        Run properties as read from a file (numpy scalars allowed).
+
+    Returns
+    -------
+    list of str
+        One line per problem, naming the property, what was expected and what was found; empty
+        when the properties are valid. Extra properties are allowed.
+    """
+    props = {k: _plain(v) for k, v in dict(properties).items()}
+    scene = props.get("scene") if isinstance(props.get("scene"), str) else None
+    out = []
+    for err in _sorted_errors(_validator("run_properties").iter_errors(props)):
+        out.extend(_message(err, scene=scene))
+    # jsonschema reports each missing property once per 'required' list: keep one line each.
+    return list(dict.fromkeys(out))
+
+
+def channel_header_problems(name, props, need_error_level=None, need_timing=False):
+    """Every problem of one channel's header (calibration, units, error level, timing).
+
+    Parameters
+    ----------
+    name : str
+        Channel name.
+    props : dict
+        The channel's properties.
+    need_error_level : bool, optional
+        Require ``error_level`` (default: what the schema says of this channel).
+    need_timing : bool, default False
+        Require ``wf_increment`` and ``wf_start_offset`` (TDMS).
+
+    Returns
+    -------
+    list of str
+    """
+    import jsonschema
+
+    schema = load_schema("run_properties")["x-channel-properties"]
+    props = {k: _plain(v) for k, v in dict(props).items()}
+    out = []
+    for err in _sorted_errors(jsonschema.Draft202012Validator(schema).iter_errors(props)):
+        for line in _message(err, noun=f"channel '{name}' property"):
+            out.append(line.replace("property '", f"channel '{name}' property '", 1) if line.startswith("property '") else line)
+    if need_error_level is None:
+        spec = channel_spec(name)
+        need_error_level = bool(spec and spec["needs_error_level"])
+    if need_error_level and "error_level" not in props:
+        out.append(f"channel '{name}' property 'error_level': expected present (a telemeter's no-reading voltage), found missing")
+    if need_timing:
+        for key in ("wf_increment", "wf_start_offset"):
+            if key not in props:
+                out.append(f"channel '{name}' property '{key}': expected present, found missing")
+    return list(dict.fromkeys(out))
+
+
+def check_properties(properties, source=None):
+    """Raise when a set of run properties breaks the schema.
+
+    Parameters
+    ----------
+    properties : dict
+        Run properties.
+    source : str, optional
+        The file they come from, for the message.
+
+    Raises
+    ------
+    SchemaError
+        Listing every problem.
+    """
+    problems = property_problems(properties)
+    if problems:
+        raise SchemaError(problems, source=source)
+
+
+# ---------------------------------------------------------------------------------------------
+# Canonical dataset
+
+
+def _describe_var(da):
+    return {
+        "dims": list(da.dims),
+        "dtype": str(da.dtype),
+        "attrs": {str(k): _plain(v) for k, v in da.attrs.items()},
+    }
+
+
+def describe(ds):
+    """Describe a dataset as the JSON document ``run_dataset.schema.json`` validates.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run dataset.
+
+    Returns
+    -------
+    dict
+        ``{"dims": {name: size}, "coords": {name: {"dims", "dtype", "attrs"}}, "data_vars": {...},
+        "attrs": {...}}`` with Python scalars.
+    """
+    return {
+        "dims": {str(k): int(v) for k, v in ds.sizes.items()},
+        "coords": {str(k): _describe_var(ds.coords[k]) for k in ds.coords},
+        "data_vars": {str(k): _describe_var(ds[k]) for k in ds.data_vars},
+        "attrs": {str(k): _plain(v) for k, v in ds.attrs.items()},
+    }
+
+
+def _array_problems(ds):
+    out = []
+    if "time" in ds.coords and ds["time"].ndim == 1 and ds["time"].size >= 2:
+        t = np.asarray(ds["time"].values)
+        if not np.issubdtype(t.dtype, np.floating):
+            pass  # reported by the schema (dtype)
+        elif not np.all(np.isfinite(t)):
+            out.append(f"coordinate 'time': expected finite values, found {int(np.sum(~np.isfinite(t)))} non-finite")
+        else:
+            dt = np.diff(t)
+            if np.any(dt <= 0):
+                i = int(np.argmax(dt <= 0))
+                out.append(f"coordinate 'time': expected strictly increasing, found t[{i + 1}] = {t[i + 1]!r} "
+                           f"after t[{i}] = {t[i]!r}")
+            else:
+                step = (t[-1] - t[0]) / (t.size - 1)
+                dev = float(np.max(np.abs(dt - step)))
+                if dev > 1e-6 * step + 1e-12 * max(abs(t[0]), abs(t[-1])):
+                    out.append(f"coordinate 'time': expected uniform sampling (step {step!r} s), "
+                               f"found steps deviating by up to {dev:.3g} s")
+                rate = ds.attrs.get("sample_rate")
+                if isinstance(_plain(rate), (int, float)) and not isinstance(rate, bool) and rate > 0:
+                    if abs(1.0 / step - rate) > 1e-6 * rate:
+                        out.append(f"attr 'sample_rate': expected 1 / time step = {1.0 / step!r} Hz, found {rate!r}")
+    if "x" in ds.coords and np.issubdtype(ds["x"].dtype, np.floating):
+        x = np.asarray(ds["x"].values)
+        length = _plain(ds.attrs.get("track_length"))
+        if not np.all(np.isfinite(x)):
+            out.append(f"coordinate 'x': expected finite values, found {int(np.sum(~np.isfinite(x)))} non-finite")
+        elif isinstance(length, (int, float)) and not isinstance(length, bool) and length > 0 and x.size:
+            if x.min() < 0 or x.max() >= length:
+                out.append(f"coordinate 'x': expected 0 <= x < track_length = {length} [m], "
+                           f"found range [{x.min()!r}, {x.max()!r}]")
+    if "lap" in ds.coords and np.issubdtype(ds["lap"].dtype, np.integer) and ds["lap"].size:
+        lap = np.asarray(ds["lap"].values)
+        d = np.diff(lap)
+        if lap.min() < 0 or np.any((d != 0) & (d != 1)):
+            out.append("coordinate 'lap': expected 0, 1, 2, ... counting up by one at each lap pulse, "
+                       f"found values from {int(lap.min())} to {int(lap.max())} with steps {sorted(set(d.tolist()))[:5]}")
+    for name in ds.data_vars:
+        values = ds[name].values
+        if np.issubdtype(values.dtype, np.floating) and np.any(np.isinf(values)):
+            out.append(f"variable '{name}': expected finite values or NaN, found {int(np.sum(np.isinf(values)))} infinite")
+    for key, kind in (("calibrations", dict), ("qc_flags", list)):
+        text = ds.attrs.get(key)
+        if isinstance(text, str):
+            try:
+                value = json.loads(text)
+            except ValueError as exc:
+                out.append(f"attr '{key}': expected a JSON {kind.__name__} string, found unparsable text ({exc})")
+                continue
+            if not isinstance(value, kind):
+                out.append(f"attr '{key}': expected a JSON {kind.__name__}, found {type(value).__name__}")
+            elif kind is list and not all(isinstance(f, str) for f in value):
+                out.append(f"attr '{key}': expected a JSON list of strings, found {text[:60]}")
+    created = ds.attrs.get("created")
+    if isinstance(created, str):
+        try:
+            datetime.fromisoformat(created)
+        except ValueError:
+            out.append(f"attr 'created': expected an ISO 8601 time, found {created!r}")
+    for key, value in ds.attrs.items():
+        value = _plain(value)
+        if isinstance(value, float) and math.isinf(value):
+            out.append(f"attr '{key}': expected a finite number, found {value!r}")
+    return out
+
+
+def dataset_problems(ds):
+    """Every problem of a canonical run dataset.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The dataset (as read, or after a netCDF round trip).
+
+    Returns
+    -------
+    list of str
+        One line per problem naming the variable, coordinate or attr, what was expected and what
+        was found; empty when the dataset is valid.
+    """
+    doc = describe(ds)
+    scene = doc["attrs"].get("scene") if isinstance(doc["attrs"].get("scene"), str) else None
+    out = []
+    for err in _sorted_errors(_validator("run_dataset").iter_errors(doc)):
+        out.extend(_message(err, scene=scene))
+    out.extend(_array_problems(ds))
+    # The same problem may be reached through two schema branches: report it once.
+    return list(dict.fromkeys(out))
+
+
+def check_dataset(ds, source=None):
+    """Raise when a run dataset breaks the schema.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The dataset.
+    source : str, optional
+        The file it comes from, for the message.
+
+    Raises
+    ------
+    SchemaError
+        Listing every problem.
+    """
+    problems = dataset_problems(ds)
+    if problems:
+        raise SchemaError(problems, source=source)
