@@ -1,0 +1,60 @@
+"""Campaign reports: one self-contained HTML page and one PDF, with the paper's figures.
+
+``build_report(out_dir)`` reads the saved results of ``washfit analyze`` (runs.csv, groups.csv,
+gcheck.csv, constants.json, stability.json, summary.json; any may be missing) and writes
+``report.html`` and ``report.pdf`` beside them, atomically. Nothing is recomputed.
+
+Modules::
+
+    load      read a results folder into pandas / dicts, tolerant of missing files
+    figures   one plotting function per figure of the paper (4 to 9)
+    tables    the report's tables (shared by HTML and PDF)
+    html      the HTML page (Jinja2, autoescaped, figures as PNG data URIs)
+    pdf       the PDF (matplotlib PdfPages, reproducible bytes)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from washfit.atomic import atomic_path, write_text
+from washfit.report.load import ReportInputError, Results, load_results
+
+__all__ = ["build_report", "load_results", "Results", "ReportInputError"]
+
+
+def build_report(out_dir, html_name="report.html", pdf_name="report.pdf"):
+    """Build ``report.html`` and ``report.pdf`` in `out_dir` from its saved results.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        A results folder written by ``washfit analyze``.
+    html_name, pdf_name : str
+        File names of the two reports inside `out_dir`.
+
+    Returns
+    -------
+    pathlib.Path, pathlib.Path
+        The HTML and PDF paths.
+
+    Raises
+    ------
+    washfit.report.ReportInputError
+        When `out_dir` is not a folder.
+    OSError
+        When a report cannot be written (the previous file is then intact).
+    """
+    # Imported here so that `import washfit.report` stays light. The figures draw on Agg
+    # canvases of their own (no pyplot), so no GUI backend is ever touched.
+    from washfit.report.figures import all_figures
+    from washfit.report.html import render_html
+    from washfit.report.pdf import write_pdf
+
+    out_dir = Path(out_dir)
+    res = load_results(out_dir)
+    html_path, pdf_path = out_dir / html_name, out_dir / pdf_name
+    write_text(html_path, render_html(res, figures=all_figures(res)))
+    with atomic_path(pdf_path) as tmp:
+        write_pdf(res, tmp, figures=all_figures(res))
+    return html_path, pdf_path

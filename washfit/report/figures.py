@@ -1,0 +1,1039 @@
+"""The paper's figures (4 to 9), redrawn from a campaign's own results.
+
+One function per figure. Each takes a results folder (or the :class:`~washfit.report.load.Results`
+already loaded) and returns a :class:`FigureResult`: the matplotlib ``Figure`` and its caption, or
+``figure=None`` and a one-line ``reason`` when the campaign lacks the data. Nothing is recomputed
+from raw files: curves come from the saved fits (``groups.csv``, ``constants.json``) and the
+model's closed forms; the growth-rate curves come from :mod:`washfit.stability`.
+
+Figures are plain :class:`matplotlib.figure.Figure` objects (no pyplot state, Agg canvas), so they
+can be saved with ``result.figure.savefig("fig.png")`` from a script or a notebook::
+
+    from washfit.report import figures
+    r = figures.plot_omega_c("out/")
+    if r.figure is not None:
+        r.figure.savefig("omega_c.png")
+    else:
+        print(r.reason)
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from washfit.glossary import label, symbol
+from washfit.report.load import as_results, constant_stderr, constant_value
+
+__all__ = [
+    "FigureResult",
+    "plot_chi",
+    "plot_H",
+    "plot_H_group",
+    "plot_omega_c",
+    "plot_b_c",
+    "plot_G",
+    "plot_sigma",
+    "plot_critical_velocity",
+    "plot_k_comparison",
+    "all_figures",
+    "FIGSIZE",
+]
+
+#: Default figure size. [inch]
+FIGSIZE = (7.2, 4.6)
+_TALL = (7.2, 6.4)
+_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf",
+           "#e377c2", "#7f7f7f", "#bcbd22"]
+_MARKERS = ["o", "s", "^", "D", "v", "P", "X", "<", ">", "*"]
+_RC = {
+    "font.size": 9.5,
+    "axes.titlesize": 10,
+    "axes.labelsize": 10,
+    "legend.fontsize": 8.5,
+    "xtick.labelsize": 9,
+    "ytick.labelsize": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "lines.markersize": 5,
+    "errorbar.capsize": 2,
+}
+#: At most this many (<M>, v) groups get their own Fig. 5a panel in a report.
+MAX_GROUPS = 12
+
+
+@dataclass
+class FigureResult:
+    """A figure of the report, or the reason it is left out.
+
+    Attributes
+    ----------
+    key : str
+        Short identifier (``"fig4_chi"``), also the HTML anchor.
+    title : str
+        Heading, with the paper's figure number.
+    figure : matplotlib.figure.Figure or None
+        The figure; None when the campaign lacks its data.
+    caption : str
+        What the figure shows (empty when `figure` is None).
+    reason : str
+        One line saying why the figure is left out (empty when `figure` is drawn).
+    """
+
+    key: str
+    title: str
+    figure: Figure | None = None
+    caption: str = ""
+    reason: str = ""
+
+    @property
+    def ok(self):
+        """True when the figure was drawn."""
+        return self.figure is not None
+
+
+def _new_figure(figsize=FIGSIZE):
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _rc():
+    import matplotlib
+
+    return matplotlib.rc_context(_RC)
+
+
+def _missing(key, title, reason):
+    return FigureResult(key=key, title=title, reason=reason)
+
+
+def _col(df, name):
+    """Column `name` as float array (NaN where absent or not a number)."""
+    if df is None or name not in df.columns:
+        return np.full(0 if df is None else len(df), np.nan)
+    return pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=float)
+
+
+def _usable(runs, scene):
+    """Rows of `runs` of `scene` that were not failed."""
+    if runs is None or "scene" not in runs.columns:
+        return None
+    sel = runs["scene"].astype(str) == scene
+    if "status" in runs.columns:
+        sel &= runs["status"].astype(str) != "failed"
+    return runs[sel]
+
+
+def _fmt(x, err=None, digits=2):
+    """'1.23 ± 0.04' with the value rounded to the error's first significant digits."""
+    if x is None or not np.isfinite(x):
+        return "n/a"
+    if err is None or not np.isfinite(err) or err <= 0:
+        return f"{x:.{digits + 1}g}"
+    exp = math.floor(math.log10(err)) - (digits - 1)
+    dec = max(0, -exp)
+    if abs(x) >= 1e5 or (abs(x) < 1e-3 and x != 0):
+        return f"{x:.{digits + 1}e} ± {err:.{digits - 1}e}"
+    return f"{round(x, -exp):.{dec}f} ± {round(err, -exp):.{dec}f}"
+
+
+def _unit(name):
+    u = symbol(name).unit
+    return "" if u == "1" else f" [{u}]"
+
+
+def _groups_of(values, max_distinct=6, rel=1e-3):
+    """Distinct values of `values` (merged within `rel`), or None when there are too many."""
+    vals = np.sort(np.unique(values[np.isfinite(values)]))
+    out = []
+    for v in vals:
+        if not out or abs(v - out[-1]) > rel * max(abs(v), 1e-12):
+            out.append(v)
+    if len(out) > max_distinct:
+        return None
+    return out
+
+
+def _close(a, b, rel=1e-3):
+    return np.abs(a - b) <= rel * np.maximum(np.abs(b), 1e-12)
+
+
+def _errorbar(ax, x, y, yerr, i, lab, filled=True, xerr=None):
+    yerr = None if yerr is None or not np.any(np.isfinite(yerr)) else np.where(np.isfinite(yerr), yerr, 0)
+    if xerr is not None and not np.any(np.isfinite(xerr)):
+        xerr = None
+    elif xerr is not None:
+        xerr = np.where(np.isfinite(xerr), xerr, 0)
+    color = _COLORS[i % len(_COLORS)]
+    ax.errorbar(x, y, yerr=yerr, xerr=xerr, fmt=_MARKERS[i % len(_MARKERS)], color=color,
+                mfc=color if filled else "white", ecolor=color, elinewidth=0.8, label=lab,
+                linestyle="none")
+    return color
+
+
+def _legend_below(fig, axes, ncol=3):
+    """One legend under the bottom axes of `axes` (never over the data).
+
+    The legend hangs below the axes' x label at a fixed distance in points, inside the axes'
+    layout box, so constrained layout makes room for it at any figure or page size.
+    """
+    axes = list(np.atleast_1d(axes))
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab and not lab.startswith("_") and lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if handles:
+        # ~3.4 font sizes clear the tick labels and the x label.
+        axes[-1].legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                        borderaxespad=3.4, ncol=min(ncol, len(handles)), frameon=False)
+
+
+# --------------------------------------------------------------------------- Fig. 4 b, c
+
+
+def plot_chi(results):
+    """Fig. 4b, c: the imprint ratio χ against k and against v (``imposed_flat`` runs).
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+
+    Returns
+    -------
+    FigureResult
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    key, title = "fig4_chi", "Fig. 4b, c — imprint ratio χ against k and v"
+    res = as_results(results)
+    if res.runs is None:
+        return _missing(key, title, f"no per-run results ({res.why_missing('runs')})")
+    rows = _usable(res.runs, "imposed_flat")
+    chi = _col(rows, "chi")
+    if rows is None or not np.any(np.isfinite(chi)):
+        return _missing(key, title, "the campaign has no imposed_flat run with a measured χ")
+    ok = np.isfinite(chi)
+    chi, err = chi[ok], _col(rows, "chi_stderr")[ok]
+    k, v = _col(rows, "wavenumber")[ok], _col(rows, "velocity")[ok]
+    chi_fit, chi_err = constant_value(res.constants, "chi"), constant_stderr(res.constants, "chi")
+    with _rc():
+        fig = _new_figure()
+        axes = fig.subplots(1, 2, sharey=True)
+        for ax, x, other, oname, panel in ((axes[0], k, v, "velocity", "b"),
+                                           (axes[1], v, k, "k", "c")):
+            levels = _groups_of(other)
+            if levels is None or len(levels) == 1:
+                _errorbar(ax, x, chi, err, 0, f"{len(chi)} runs")
+            else:
+                for i, lev in enumerate(levels):
+                    sel = _close(other, lev)
+                    lab = f"{symbol(oname).tex} = {lev:.3g} {symbol(oname).unit}"
+                    _errorbar(ax, x[sel], chi[sel], err[sel], i, lab)
+            if chi_fit is not None:
+                ax.axhline(chi_fit, color="k", lw=1.2, label=f"campaign χ = {_fmt(chi_fit, chi_err)}")
+                if chi_err:
+                    ax.axhspan(chi_fit - chi_err, chi_fit + chi_err, color="k", alpha=0.08, lw=0)
+            ax.axhline(0.9, color="0.45", lw=1, ls="--", label="paper χ = 0.9")
+            ax.set_xlabel(label("k") if panel == "b" else label("velocity"))
+            ax.set_title(f"({panel})", loc="left")
+        axes[0].set_ylabel(label("chi") + r" $= h_n/y$")
+        lo = np.nanmin(chi - np.nan_to_num(err))
+        hi = np.nanmax(chi + np.nan_to_num(err))
+        pad = max(0.05, 0.15 * (hi - lo))
+        axes[0].set_ylim(min(lo, 0.9) - pad, max(hi, 0.9) + pad)
+        for ax in axes:
+            _legend_below(fig, ax, ncol=2)
+    caption = (f"Imprint ratio χ = h_n/y of {len(chi)} imposed_flat runs against the wavenumber k "
+               f"(b) and the velocity v (c); error bars are 1σ. Solid line: the campaign's χ"
+               f"{' = ' + _fmt(chi_fit, chi_err) if chi_fit is not None else ' (not determined)'}; "
+               f"dashed: the paper's 0.9 ± 0.05. The paper finds χ independent of k and v.")
+    return FigureResult(key, title, fig, caption)
+
+
+# --------------------------------------------------------------------------- Fig. 5a
+
+
+def _H_model(omega, b, c, P, v):
+    return -b + 1j * (P * v / omega - c * omega)
+
+
+def _arg_pi(z):
+    """arg z in [0, 2π): H sits around π, so this keeps its branch continuous."""
+    return np.mod(np.angle(z), 2 * np.pi)
+
+
+def _H_groups(res):
+    g = res.groups
+    if g is None:
+        return None
+    need = {"plowed_mass", "velocity", "b", "c", "P"}
+    if not need.issubset(g.columns):
+        return None
+    return g.sort_values(["plowed_mass", "velocity"]).reset_index(drop=True)
+
+
+def plot_H_group(results, plowed_mass, velocity):
+    """Fig. 5a for one (⟨M⟩, v) group: |H| and arg H against ω with the group's fitted curve.
+
+    The curve is H = −b + i(P v/ω − c ω) with the group's b, c and P from ``groups.csv``; the
+    dashed line is ω_c = (P v / c)^{1/2}, where H is real and |H| minimal.
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+    plowed_mass : float
+        The group's mean plowed mass ⟨M⟩. [kg]
+    velocity : float
+        The group's velocity v. [m s-1]
+
+    Returns
+    -------
+    FigureResult
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    key = f"fig5a_H_M{plowed_mass:.3g}_v{velocity:.3g}".replace(".", "p")
+    title = f"Fig. 5a — transfer function H, ⟨M⟩ = {plowed_mass:.3g} kg, v = {velocity:.3g} m/s"
+    res = as_results(results)
+    rows = _usable(res.runs, "imposed_flat")
+    if rows is None:
+        return _missing(key, title, f"no per-run results ({res.why_missing('runs')})")
+    sel = _close(_col(rows, "plowed_mass"), plowed_mass) & _close(_col(rows, "velocity"), velocity)
+    rows = rows[sel]
+    H = _col(rows, "H_re") + 1j * _col(rows, "H_im")
+    omega, err = _col(rows, "omega"), _col(rows, "H_stderr")
+    ok = np.isfinite(H) & np.isfinite(omega) & (omega > 0)
+    if not np.any(ok):
+        return _missing(key, title, "no imposed_flat run of this group has a measured H")
+    H, omega, err = H[ok], omega[ok], err[ok]
+    fit = None
+    groups = _H_groups(res)
+    if groups is not None:
+        gsel = _close(groups["plowed_mass"].to_numpy(float), plowed_mass) & \
+            _close(groups["velocity"].to_numpy(float), velocity)
+        if gsel.any():
+            row = groups[gsel].iloc[0]
+            b, c, P = (float(row[n]) for n in ("b", "c", "P"))
+            if all(np.isfinite([b, c, P])):
+                fit = (b, c, P, row)
+    with _rc():
+        fig = _new_figure(_TALL)
+        ax1, ax2 = fig.subplots(2, 1, sharex=True)
+        absH, argH = np.abs(H), _arg_pi(H)
+        _errorbar(ax1, omega, absH, err, 0, f"measured ({len(H)} runs)")
+        _errorbar(ax2, omega, argH, err / np.maximum(absH, 1e-300), 0, "measured")
+        parts = []
+        if fit is not None:
+            b, c, P, row = fit
+            w = np.linspace(0.6 * omega.min(), 1.15 * omega.max(), 400)
+            Hm = _H_model(w, b, c, P, velocity)
+            ax1.plot(w, np.abs(Hm), color="k", lw=1.3, label="fit, eq. (H)")
+            ax2.plot(w, _arg_pi(Hm), color="k", lw=1.3, label="fit, eq. (H)")
+            if c > 0 and P > 0:
+                wc = math.sqrt(P * velocity / c)
+                for ax in (ax1, ax2):
+                    ax.axvline(wc, color="0.35", ls="--", lw=1)
+                ax1.plot([], [], color="0.35", ls="--", label=f"$\\omega_c$ = {wc:.3g} rad s-1")
+                parts.append(f"dashed: ω_c = (Pv/c)^1/2 = {wc:.3g} rad/s")
+            parts.insert(0, (f"solid: H = −b + i(Pv/ω − cω) with the group's fit "
+                             f"b = {_fmt(b, row.get('b_stderr'))} kg s-2, "
+                             f"c = {_fmt(c, row.get('c_stderr'))} kg s-1, "
+                             f"P = {_fmt(P, row.get('P_stderr'))} N m-2"))
+        else:
+            parts.append("no fitted curve: the group has no fit in groups.csv")
+        ax2.axhline(np.pi, color="0.6", lw=0.8, ls=":")
+        ax1.set_ylabel(f"$|H|${_unit('H')}")
+        ax2.set_ylabel(r"arg $H$ [rad]")
+        ax2.set_yticks(np.pi * np.array([0.5, 0.75, 1, 1.25, 1.5]))
+        ax2.set_yticklabels(["π/2", "3π/4", "π", "5π/4", "3π/2"])
+        lo, hi = float(np.nanmin(argH)), float(np.nanmax(argH))
+        ax2.set_ylim(min(lo, np.pi / 2) - 0.1, max(hi, 3 * np.pi / 2) + 0.1)
+        ax2.set_xlabel(label("omega"))
+        top = float(np.nanmax(absH + np.nan_to_num(err)))
+        ax1.set_ylim(0, 1.3 * top)
+        _legend_below(fig, [ax1, ax2], ncol=3)
+        ax1.set_title(f"⟨M⟩ = {plowed_mass:.3g} kg, v = {velocity:.3g} m/s", loc="left")
+    caption = (f"Transfer function H = f_l/y of {len(H)} imposed_flat runs at ⟨M⟩ = "
+               f"{plowed_mass:.3g} kg, v = {velocity:.3g} m/s: |H| (top) and arg H (bottom) against "
+               f"ω, 1σ error bars. " + "; ".join(parts) + ".")
+    return FigureResult(key, title, fig, caption)
+
+
+def plot_H(results, max_groups=MAX_GROUPS):
+    """Fig. 5a for every (⟨M⟩, v) group of ``groups.csv`` (at most `max_groups`).
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+    max_groups : int, default 12
+        Cap on the number of groups drawn (the rest are named in the last caption). [1]
+
+    Returns
+    -------
+    list of FigureResult
+        One per group, or a single one with the reason when there are none.
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    res = as_results(results)
+    groups = _H_groups(res)
+    if groups is None:
+        why = res.why_missing("groups") if res.groups is None else \
+            "groups.csv lacks plowed_mass, velocity, b, c or P"
+        return [_missing("fig5a_H", "Fig. 5a — transfer function H per (⟨M⟩, v) group",
+                         f"no per-group fits ({why})")]
+    out = [plot_H_group(res, float(r.plowed_mass), float(r.velocity))
+           for r in groups.head(max_groups).itertuples()]
+    if len(groups) > max_groups and out:
+        out[-1].caption += (f" ({len(groups) - max_groups} more groups are in groups.csv and not "
+                            f"drawn here.)")
+    return out
+
+
+# --------------------------------------------------------------------------- Fig. 5b
+
+
+def plot_omega_c(results):
+    """Fig. 5b: the crossover ω_c against v per ⟨M⟩, with the line ω_c = (v + v0)/(C0⟨M⟩)^{1/2}.
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+
+    Returns
+    -------
+    FigureResult
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    key, title = "fig5b_omega_c", "Fig. 5b — crossover frequency ω_c against v"
+    res = as_results(results)
+    g = res.groups
+    if g is None:
+        return _missing(key, title, f"no per-group fits ({res.why_missing('groups')})")
+    wc, v, M = _col(g, "omega_c"), _col(g, "velocity"), _col(g, "plowed_mass")
+    ok = np.isfinite(wc) & np.isfinite(v) & np.isfinite(M)
+    if not np.any(ok):
+        return _missing(key, title, "groups.csv has no finite ω_c")
+    wc, v, M, err = wc[ok], v[ok], M[ok], _col(g, "omega_c_stderr")[ok]
+    wph, wph_err = _col(g, "omega_c_phase")[ok], _col(g, "omega_c_phase_stderr")[ok]
+    C0, v0 = constant_value(res.constants, "C0"), constant_value(res.constants, "v0")
+    v0_err = constant_stderr(res.constants, "v0")
+    masses = _groups_of(M, max_distinct=10) or sorted(set(np.round(M, 3)))
+    with _rc():
+        fig = _new_figure()
+        ax = fig.add_subplot()
+        for i, m in enumerate(masses):
+            sel = _close(M, m, rel=1e-2)
+            color = _errorbar(ax, v[sel], wc[sel], err[sel], i, f"⟨M⟩ = {m:.3g} kg, from (Pv/c)$^{{1/2}}$")
+            if np.any(np.isfinite(wph[sel])):
+                ax.errorbar(v[sel] * 1.01, wph[sel], yerr=np.nan_to_num(wph_err[sel]), fmt="x",
+                            color=color, elinewidth=0.6, label=f"⟨M⟩ = {m:.3g} kg, arg H = π")
+            if C0 and v0 is not None and C0 > 0:
+                vv = np.linspace(-v0 if v0 > 0 else 0, v.max() * 1.08, 100)
+                ax.plot(vv, (vv + v0) / math.sqrt(C0 * m), color=color, lw=1.1)
+        if C0 and v0 is not None:
+            ax.plot([-v0], [0], marker="|", ms=14, color="k", ls="none",
+                    label=f"$-v_0$, $v_0$ = {_fmt(v0, v0_err)} m s-1")
+            ax.axhline(0, color="0.5", lw=0.6)
+            ax.axvline(0, color="0.5", lw=0.6)
+        ax.set_xlabel(label("velocity"))
+        ax.set_ylabel(label("omega_c"))
+        ax.set_ylim(bottom=0)
+        _legend_below(fig, ax, ncol=2)
+    line = (f"lines: ω_c = (v + v0)/(C0⟨M⟩)^1/2 with the campaign's v0 = {_fmt(v0, v0_err)} m s-1 and "
+            f"C0 = {_fmt(C0, constant_stderr(res.constants, 'C0'))} m2 kg-1; they cross ω_c = 0 at "
+            f"v = −v0 (paper: v0 = 0.10 ± 0.01 m s-1)") if C0 and v0 is not None else \
+        "no line: v0 or C0 not determined by the campaign"
+    caption = (f"Crossover frequency ω_c, where H is real and |H| minimal, against v for "
+               f"{len(masses)} plowed mass(es); dots: ω_c = (Pv/c)^1/2 from each group's fit, "
+               f"crosses: where arg H crosses π (the paper's way); {line}.")
+    return FigureResult(key, title, fig, caption)
+
+
+# --------------------------------------------------------------------------- Fig. 6
+
+
+def plot_b_c(results):
+    """Fig. 6: b and c against ⟨M⟩ (at one v) and against v (all groups), with the laws.
+
+    Laws: b = B0 v (independent of ⟨M⟩) and c = C0⟨M⟩ P v/(v + v0)².
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+
+    Returns
+    -------
+    FigureResult
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    key, title = "fig6_b_c", "Fig. 6 — coefficients b and c against ⟨M⟩ and v"
+    res = as_results(results)
+    g = res.groups
+    if g is None:
+        return _missing(key, title, f"no per-group fits ({res.why_missing('groups')})")
+    b, c = _col(g, "b"), _col(g, "c")
+    M, v = _col(g, "plowed_mass"), _col(g, "velocity")
+    ok = np.isfinite(b) & np.isfinite(c) & np.isfinite(M) & np.isfinite(v)
+    if not np.any(ok):
+        return _missing(key, title, "groups.csv has no group with finite b and c")
+    b, c, M, v = b[ok], c[ok], M[ok], v[ok]
+    be, ce = _col(g, "b_stderr")[ok], _col(g, "c_stderr")[ok]
+    B0, C0, v0, P = (constant_value(res.constants, n) for n in ("B0", "C0", "v0", "P"))
+    # The velocity with the most distinct masses (the paper: v = 0.5) and vice versa (M = 1 kg).
+    vs = _groups_of(v, max_distinct=100) or []
+    Ms = _groups_of(M, max_distinct=100) or []
+    v_ref = max(vs, key=lambda x: (np.sum(_close(v, x)), x))
+    M_ref = max(Ms, key=lambda x: (np.sum(_close(M, x)), x))
+    with _rc():
+        fig = _new_figure((7.2, 6.2))
+        (a, bb), (cc, d) = fig.subplots(2, 2)
+        selv = _close(v, v_ref)
+        _errorbar(a, M[selv], b[selv], be[selv], 0, f"v = {v_ref:.3g} m s-1")
+        _errorbar(cc, M[selv], c[selv], ce[selv], 0, f"v = {v_ref:.3g} m s-1")
+        mgrid = np.linspace(0, max(M.max() * 1.1, 1e-3), 50)
+        if B0 is not None:
+            a.plot(mgrid, np.full_like(mgrid, B0 * v_ref), "k-", lw=1.1, label="$b = B_0 v$")
+        if None not in (C0, v0, P):
+            cc.plot(mgrid, C0 * mgrid * P * v_ref / (v_ref + v0) ** 2, "k-", lw=1.1,
+                    label=r"$c = C_0\langle M\rangle P v/(v+v_0)^2$")
+        for i, m in enumerate(Ms[:8]):
+            selm = _close(M, m)
+            _errorbar(bb, v[selm], b[selm], be[selm], i, f"⟨M⟩ = {m:.3g} kg")
+            if m == M_ref or len(Ms) <= 4:
+                _errorbar(d, v[selm], c[selm], ce[selm], i, f"⟨M⟩ = {m:.3g} kg")
+                if None not in (C0, v0, P):
+                    vg = np.linspace(max(v.min() * 0.8, 1e-3), v.max() * 1.1, 100)
+                    d.plot(vg, C0 * m * P * vg / (vg + v0) ** 2, color=_COLORS[i % 10], lw=1.1)
+        if B0 is not None:
+            vg = np.linspace(0, v.max() * 1.1, 50)
+            bb.plot(vg, B0 * vg, "k-", lw=1.1, label=f"$b = B_0 v$, $B_0$ = {B0:.4g}")
+        for ax, xl, yl, t in ((a, "plowed_mass", "b", "a"), (bb, "velocity", "b", "b"),
+                              (cc, "plowed_mass", "c", "c"), (d, "velocity", "c", "d")):
+            ax.set_xlabel(label(xl))
+            ax.set_ylabel(label(yl))
+            ax.set_title(f"({t})", loc="left")
+            ax.set_xlim(left=0)
+            ax.set_ylim(bottom=0)
+            ax.legend(loc="best", framealpha=0.85)
+        if len(_groups_of(M[selv], 100) or []) < 2:
+            for ax in (a, cc):
+                ax.text(0.5, 0.5, f"one ⟨M⟩ only at v = {v_ref:.3g} m s-1:\nno test of the ⟨M⟩ "
+                        "dependence", transform=ax.transAxes, ha="center", va="center",
+                        fontsize=8.5, color="0.3")
+    laws = []
+    laws.append(f"b = B0 v with B0 = {_fmt(B0, constant_stderr(res.constants, 'B0'))} kg m-1 s-1"
+                if B0 is not None else "B0 not determined")
+    laws.append(f"c = C0⟨M⟩Pv/(v + v0)² with C0 = {_fmt(C0, constant_stderr(res.constants, 'C0'))} "
+                f"m2 kg-1, v0 = {_fmt(v0, constant_stderr(res.constants, 'v0'))} m s-1, "
+                f"P = {_fmt(P, constant_stderr(res.constants, 'P'))} N m-2"
+                if None not in (C0, v0, P) else "the c law is not drawn (C0, v0 or P not determined)")
+    caption = (f"Coefficients b (top) and c (bottom) of each (⟨M⟩, v) group's fit, against ⟨M⟩ at "
+               f"v = {v_ref:.3g} m s-1 (a, c) and against v (b, d); 1σ error bars. Solid lines: "
+               + "; ".join(laws) + ". The paper finds b ∝ v independent of ⟨M⟩ and c ∝ ⟨M⟩.")
+    return FigureResult(key, title, fig, caption)
+
+
+# --------------------------------------------------------------------------- Fig. 7
+
+
+def _G_model(omega, B0, C0, v0, P, chi, M, v):
+    b = B0 * v
+    c = C0 * M * P * v / (v + v0) ** 2
+    return b + 1j * (c * omega - P * v / (chi * omega))
+
+
+def plot_G(results):
+    """Fig. 7: G = f_l/h_{n−1} against ω with the prediction from b and c alone.
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+
+    Returns
+    -------
+    FigureResult
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    key, title = "fig7_G", "Fig. 7 — transfer function G against ω, measured and predicted"
+    res = as_results(results)
+    gc = res.gcheck
+    if gc is None:
+        why = ((res.constants or {}).get("g_check") or {}).get("reason") \
+            if isinstance((res.constants or {}).get("g_check"), dict) else None
+        return _missing(key, title, f"no G check ({why or res.why_missing('gcheck')})")
+    G = _col(gc, "G_re") + 1j * _col(gc, "G_im")
+    Gp = _col(gc, "G_pred_re") + 1j * _col(gc, "G_pred_im")
+    omega, err, z = _col(gc, "omega"), _col(gc, "G_stderr"), _col(gc, "z")
+    ok = np.isfinite(G) & np.isfinite(omega) & (omega > 0)
+    if not np.any(ok):
+        return _missing(key, title, "gcheck.csv has no run with a measured G")
+    gc = gc[ok].reset_index(drop=True)
+    G, Gp, omega, err, z = G[ok], Gp[ok], omega[ok], err[ok], z[ok]
+    # Group by (<M>, v): from gcheck itself when it has the columns, else from runs.csv.
+    M, v = _col(gc, "plowed_mass"), _col(gc, "velocity")
+    if not np.any(np.isfinite(M)) and res.runs is not None and "run_id" in gc.columns:
+        lut = res.runs.set_index("run_id")
+        ids = gc["run_id"].astype(str)
+        M = np.array([float(lut["plowed_mass"].get(i, np.nan)) if "plowed_mass" in lut else np.nan
+                      for i in ids])
+        v = np.array([float(lut["velocity"].get(i, np.nan)) if "velocity" in lut else np.nan
+                      for i in ids])
+    consts = [constant_value(res.constants, n) for n in ("B0", "C0", "v0", "P", "chi")]
+    have_law = None not in consts
+    keys = sorted({(round(a, 6), round(b, 6)) for a, b in zip(M, v) if np.isfinite(a) and np.isfinite(b)})
+    if not keys:
+        keys = [(np.nan, np.nan)]
+    with _rc():
+        fig = _new_figure(_TALL)
+        ax1, ax2 = fig.subplots(2, 1, sharex=True)
+        for i, (m, vv) in enumerate(keys[:8]):
+            sel = (_close(M, m) & _close(v, vv)) if np.isfinite(m) else np.ones(len(G), bool)
+            lab = f"⟨M⟩ = {m:.3g} kg, v = {vv:.3g} m s-1" if np.isfinite(m) else "measured"
+            color = _errorbar(ax1, omega[sel], np.abs(G[sel]), err[sel], i, lab)
+            _errorbar(ax2, omega[sel], np.angle(G[sel]), err[sel] / np.maximum(np.abs(G[sel]), 1e-300),
+                      i, None)
+            if have_law and np.isfinite(m):
+                w = np.linspace(0.6 * omega[sel].min(), 1.15 * omega[sel].max(), 300)
+                Gm = _G_model(w, *consts, m, vv)
+                ax1.plot(w, np.abs(Gm), color=color, lw=1.2)
+                ax2.plot(w, np.angle(Gm), color=color, lw=1.2)
+            elif np.any(np.isfinite(Gp[sel])):
+                o = np.argsort(omega[sel])
+                ax1.plot(omega[sel][o], np.abs(Gp[sel][o]), color=color, lw=1.2)
+                ax2.plot(omega[sel][o], np.angle(Gp[sel][o]), color=color, lw=1.2)
+        ax1.plot([], [], color="k", lw=1.2, label="predicted from b and c")
+        ax1.set_ylabel(f"$|G|${_unit('G')}")
+        ax2.set_ylabel(r"arg $G$ [rad]")
+        ax2.set_yticks(np.pi * np.array([-0.5, -0.25, 0, 0.25, 0.5]))
+        ax2.set_yticklabels(["−π/2", "−π/4", "0", "π/4", "π/2"])
+        ax2.set_ylim(-np.pi / 2 - 0.15, np.pi / 2 + 0.15)
+        ax2.axhline(0, color="0.6", lw=0.8, ls=":")
+        ax2.set_xlabel(label("omega"))
+        ax1.set_ylim(0, 1.3 * float(np.nanmax(np.abs(G) + np.nan_to_num(err))))
+        _legend_below(fig, [ax1, ax2], ncol=2)
+    zf = z[np.isfinite(z)]
+    stat = (f" Normalised residuals z of the {len(zf)} runs: RMS {math.sqrt(np.mean(zf ** 2)):.2f}, "
+            f"max |z| {np.max(np.abs(zf)):.2f} (≈ 1 when the prediction agrees within the errors)."
+            if len(zf) else "")
+    curve = ("Lines: G = b + i(cω − Pv/(χω)) with b = B0 v and c = C0⟨M⟩Pv/(v + v0)² from the "
+             "campaign's constants (no fit to G)" if have_law else
+             "Lines: the predicted G from gcheck.csv (the constants needed for a smooth curve are "
+             "not all determined)")
+    caption = (f"Transfer function G = f_l/h_(n−1) of {len(G)} rippled_horizontal runs: |G| (top) "
+               f"and arg G (bottom) against ω, 1σ error bars. {curve}.{stat}")
+    return FigureResult(key, title, fig, caption)
+
+
+# --------------------------------------------------------------------------- Fig. 8
+
+
+def _stability_module():
+    """washfit.stability, imported lazily, or (None, reason)."""
+    try:
+        mod = importlib.import_module("washfit.stability")
+    except ImportError as exc:
+        return None, f"washfit.stability is not available ({exc})"
+    for name in ("parse_constants", "growth_rate", "fastest_mode"):
+        if not callable(getattr(mod, name, None)):
+            return None, f"washfit.stability has no {name}()"
+    return mod, ""
+
+
+def _stability_values(mod, constants):
+    """The six constants σ needs, from constants.json via washfit.stability; or (None, reason)."""
+    try:
+        pc = mod.parse_constants(constants)
+    except Exception as exc:  # noqa: BLE001 - the curve is optional; its failure is reported
+        return None, f"the constants cannot be used for σ: {exc}"
+    if pc["missing"]:
+        return None, "σ needs " + ", ".join(f"{n} ({r})" for n, r in pc["missing"].items())
+    return pc["values"], ""
+
+
+def sigma_curve(constants, k, m, v):
+    """σ(k) from :func:`washfit.stability.growth_rate` (never re-implemented here).
+
+    Parameters
+    ----------
+    constants : dict
+        The constants.json content.
+    k : numpy.ndarray
+        Wavenumbers. [m-1]
+    m : float
+        Plow mass. [kg]
+    v : float
+        Velocity. [m s-1]
+
+    Returns
+    -------
+    numpy.ndarray or None
+        σ per passage, or None when it cannot be computed. [1]
+    str
+        The reason when None.
+    """
+    mod, why = _stability_module()
+    if mod is None:
+        return None, why
+    vals, why = _stability_values(mod, constants)
+    if vals is None:
+        return None, why
+    try:
+        s = np.asarray(mod.growth_rate(k, m, v, **vals), float)
+    except Exception as exc:  # noqa: BLE001 - reported as the reason
+        return None, f"washfit.stability.growth_rate failed: {type(exc).__name__}: {exc}"
+    return s, ""
+
+
+def plot_sigma(results, plow_mass=None, velocities=None):
+    """Fig. 8: growth rate σ against λ for several v, predicted (lines) and measured (points).
+
+    The curves come from :mod:`washfit.stability` with the campaign's constants; the points are
+    the ``free_growth`` runs' σ at their shaped wavelength.
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+    plow_mass : float, optional
+        Plow mass m of the curves; default the most common one of the free_growth runs, else
+        μ times the paper's ⟨M⟩ = 0.3 kg. [kg]
+    velocities : sequence of float, optional
+        Velocities of the curves; default those of the measured runs, else 0.4 to 1.2. [m s-1]
+
+    Returns
+    -------
+    FigureResult
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    key, title = "fig8_sigma", "Fig. 8 — growth rate σ against λ"
+    res = as_results(results)
+    rows = _usable(res.runs, "free_growth")
+    s = _col(rows, "sigma")
+    kk = _col(rows, "wavenumber")
+    if rows is not None and not np.any(np.isfinite(kk)):
+        kk = _col(rows, "k_dominant")
+    ok = np.isfinite(s) & np.isfinite(kk) & (kk > 0)
+    have_points = bool(np.any(ok))
+    if have_points:
+        s, kk = s[ok], kk[ok]
+        se, vm, mm = _col(rows, "sigma_stderr")[ok], _col(rows, "velocity")[ok], _col(rows, "plow_mass")[ok]
+    mu = constant_value(res.constants, "mu") or 0.56
+    if plow_mass is None:
+        if have_points and np.any(np.isfinite(mm)):
+            vals, counts = np.unique(mm[np.isfinite(mm)], return_counts=True)
+            plow_mass = float(vals[np.argmax(counts)])
+        else:
+            plow_mass = mu * 0.3
+    if velocities is None:
+        velocities = (_groups_of(vm[_close(mm, plow_mass, 1e-2)], 8) if have_points else None) or \
+            [0.4, 0.6, 0.8, 1.0, 1.2]
+    velocities = sorted(float(x) for x in velocities)
+    curves, why_no_curve = {}, ""
+    if res.constants is None:
+        why_no_curve = f"no constants ({res.why_missing('constants')})"
+    else:
+        lam = np.linspace(0.03, 0.9, 400)
+        for vv in velocities:
+            sc, why = sigma_curve(res.constants, 2 * np.pi / lam, plow_mass, vv)
+            if sc is None:
+                why_no_curve = why
+                break
+            curves[vv] = (lam, sc)
+    if not have_points and not curves:
+        return _missing(key, title, "no free_growth run with a measured σ, and no predicted curve: "
+                        + (why_no_curve or "no constants"))
+    with _rc():
+        fig = _new_figure()
+        ax = fig.add_subplot()
+        for i, vv in enumerate(velocities):
+            color = _COLORS[i % 10]
+            if vv in curves:
+                lam, sc = curves[vv]
+                fin = np.isfinite(sc)
+                ax.plot(lam[fin], sc[fin], color=color, lw=1.2, label=f"v = {vv:.3g} m s-1, eq. (growth)")
+            if have_points:
+                sel = _close(vm, vv, 1e-2) & _close(mm, plow_mass, 1e-2)
+                if sel.any():
+                    _errorbar(ax, 2 * np.pi / kk[sel], s[sel], se[sel], i, f"v = {vv:.3g} m s-1, measured",
+                              filled=False)
+        if have_points:
+            other = ~_close(mm, plow_mass, 1e-2)
+            if other.any():
+                _errorbar(ax, 2 * np.pi / kk[other], s[other], se[other], 9,
+                          f"other plow masses ({int(other.sum())} runs)", filled=False)
+        ax.axhline(0, color="k", lw=0.8)
+        kr = ((res.stability or {}).get("domain") or {}).get("wavenumber") or [10.0, 125.0]
+        lam_lo, lam_hi = 2 * np.pi / float(kr[1]), 2 * np.pi / float(kr[0])
+        xmax = 0.9 if curves else 1.1 * float(np.max(2 * np.pi / kk))
+        xmin = 0.03 if curves else 0.9 * float(np.min(2 * np.pi / kk))
+        if xmin < lam_lo:
+            ax.axvspan(xmin, lam_lo, color="0.88", lw=0, zorder=0)
+        if xmax > lam_hi:
+            ax.axvspan(lam_hi, xmax, color="0.88", lw=0, zorder=0,
+                       label=f"outside the laws' domain k = {float(kr[0]):.3g}–{float(kr[1]):.3g} m-1")
+        ax.set_xlim(xmin, xmax)
+        ax.set_xlabel(label("wavelength"))
+        ax.set_ylabel(label("sigma") + " per passage")
+        ys = [s] if have_points else []
+        ys += [c[1][np.isfinite(c[1])] for c in curves.values()]
+        ally = np.concatenate(ys) if ys else np.array([0.0])
+        lo, hi = np.percentile(ally, 1), np.max(ally)
+        span = max(hi - lo, 0.02)
+        ax.set_ylim(max(lo, hi - 4 * span) - 0.1 * span, hi + 0.15 * span)
+        _legend_below(fig, ax, ncol=2)
+    npts = int(ok.sum()) if have_points else 0
+    caption = (f"Growth rate per passage σ = ln|h_n/h_(n−1)| against the wavelength λ = 2π/k for the "
+               f"plow mass m = {plow_mass:.3g} kg. "
+               + ("Lines: the model's σ(k) (washfit.stability, eq. growth) with the campaign's "
+                  "constants. " if curves else f"No predicted curves: {why_no_curve}. ")
+               + (f"Open symbols: {npts} free_growth runs (1σ)." if npts else "No measured points: "
+                  "the campaign has no free_growth run with a measured σ.")
+               + " Above v_c a band of λ grows (σ > 0).")
+    return FigureResult(key, title, fig, caption)
+
+
+# --------------------------------------------------------------------------- Fig. 9
+
+
+def plot_critical_velocity(results):
+    """Fig. 9 (top): critical velocity v_c against the plow mass m, with its power law.
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+
+    Returns
+    -------
+    FigureResult
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    key, title = "fig9_v_c", "Fig. 9 (top) — critical velocity v_c against plow mass m"
+    res = as_results(results)
+    st = res.stability
+    if st is None:
+        return _missing(key, title, f"no stability predictions ({res.why_missing('stability')})")
+    entries = [e for e in st.get("critical_velocity") or [] if isinstance(e, dict)]
+    m = np.array([_flt(e.get("plow_mass")) for e in entries])
+    vc = np.array([_flt(e.get("v_c")) for e in entries])
+    ve = np.array([_flt(e.get("v_c_stderr")) for e in entries])
+    ex = np.array([bool(e.get("extrapolated")) for e in entries])
+    ok = np.isfinite(m) & np.isfinite(vc) & (m > 0) & (vc > 0)
+    if not np.any(ok):
+        return _missing(key, title, "stability.json has no finite v_c (no instability in the domain)")
+    pl = st.get("power_law") or {}
+    expo, expo_err = _flt(pl.get("exponent")), _flt(pl.get("exponent_stderr"))
+    with _rc():
+        fig = _new_figure()
+        ax = fig.add_subplot()
+        inside = ok & ~ex
+        if inside.any():
+            _errorbar(ax, m[inside], vc[inside], ve[inside], 0, "v_c, inside the domain")
+        if (ok & ex).any():
+            _errorbar(ax, m[ok & ex], vc[ok & ex], ve[ok & ex], 1, "v_c, extrapolated", filled=False)
+        law = ""
+        if np.isfinite(expo):
+            rng = pl.get("mass_range") or [np.nanmin(m[ok]), np.nanmax(m[ok])]
+            lo, hi = float(rng[0]), float(rng[-1])
+            pre = _flt(pl.get("prefactor", pl.get("amplitude")))
+            fitsel = ok & (m >= lo * (1 - 1e-9)) & (m <= hi * (1 + 1e-9))
+            if not np.isfinite(pre) and fitsel.any():
+                # The prefactor through the points (log-space mean) at the stored exponent.
+                pre = float(np.exp(np.mean(np.log(vc[fitsel]) - expo * np.log(m[fitsel]))))
+            if np.isfinite(pre):
+                mg = np.geomspace(lo, hi, 50)
+                ax.plot(mg, pre * mg ** expo, "k-", lw=1.2,
+                        label=f"$v_c \\propto m^{{{expo:.3g}}}$ (± {expo_err:.2g})")
+                law = (f"Line: the power law v_c = {pre:.3g}·m^{_fmt(expo, expo_err)} fitted over m "
+                       f"from {lo:.3g} to {hi:.3g} kg (the paper: exponent 0.35). ")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(label("plow_mass"))
+        ax.set_ylabel(label("v_c"))
+        _legend_below(fig, ax, ncol=3)
+    dom = st.get("domain") or {}
+    caption = (f"Critical velocity v_c, the lowest v at which σ > 0 for some k of the domain, against "
+               f"the plow mass m ({int(ok.sum())} masses; 1σ error bars from the constants' "
+               f"covariance). {law}Domain: v in {_rng(dom.get('velocity'))} m s-1, k in "
+               f"{_rng(dom.get('wavenumber'))} m-1; open symbols are extrapolations.")
+    return FigureResult(key, title, fig, caption)
+
+
+def _flt(x):
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return np.nan
+    return x
+
+
+def _rng(r):
+    if not r or len(r) < 2:
+        return "(not given)"
+    return f"[{_flt(r[0]):.3g}, {_flt(r[1]):.3g}]"
+
+
+def _k_theory(res, m, v):
+    """k_th per free_flat run: a column of runs.csv, else washfit.stability's best track mode."""
+    rows = res.runs
+    for col in ("k_th", "k_star_track", "k_star"):
+        if col in rows.columns and np.any(np.isfinite(_col(rows, col))):
+            return col, None
+    if res.constants is None:
+        return None, f"no constants ({res.why_missing('constants')}) to predict k_th"
+    mod, why = _stability_module()
+    if mod is None:
+        return None, why
+    vals, why = _stability_values(mod, res.constants)
+    if vals is None:
+        return None, why
+    st = res.stability or {}
+    krange = (st.get("domain") or {}).get("wavenumber") or (10.0, 125.0)
+    L = _flt(st.get("track_length"))
+    L = L if np.isfinite(L) and L > 0 else 5.0
+    try:
+        fm = mod.fastest_mode(np.asarray(m, float), np.asarray(v, float), **vals,
+                              k_range=tuple(float(x) for x in krange), track_length=L)
+    except Exception as exc:  # noqa: BLE001 - reported as the reason
+        return None, f"washfit.stability.fastest_mode failed: {type(exc).__name__}: {exc}"
+    return np.asarray(fm["k_star_track"], float), None
+
+
+def plot_k_comparison(results):
+    """Fig. 9 (bottom): measured dominant wavenumber k_exp against the predicted k_th.
+
+    k_exp is the ``free_flat`` runs' dominant wavenumber; k_th the fastest-growing track mode
+    from a ``k_th``/``k_star`` column of runs.csv, else from :mod:`washfit.stability`.
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+
+    Returns
+    -------
+    FigureResult
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    key, title = "fig9_k", "Fig. 9 (bottom) — measured against predicted wavenumber"
+    res = as_results(results)
+    rows = _usable(res.runs, "free_flat")
+    if rows is None:
+        return _missing(key, title, f"no per-run results ({res.why_missing('runs')})")
+    kexp = _col(rows, "k_dominant")
+    if "growth" in rows.columns:
+        grew = rows["growth"].astype(str).to_numpy() != "decayed"
+    else:
+        grew = np.ones(len(rows), bool)
+    ok = np.isfinite(kexp) & grew
+    if not np.any(ok):
+        return _missing(key, title, "no free_flat run whose bed grew with a measured dominant "
+                        "wavenumber")
+    rows, kexp = rows[ok], kexp[ok]
+    m, v = _col(rows, "plow_mass"), _col(rows, "velocity")
+    kth, why = _k_theory(res, m, v)
+    if kth is None:
+        return _missing(key, title, f"k_th not available: {why}")
+    if isinstance(kth, str):
+        kth = _col(rows, kth)
+    fin = np.isfinite(kth)
+    if not fin.any():
+        return _missing(key, title, "k_th is not finite for any free_flat run (stable everywhere)")
+    with _rc():
+        fig = _new_figure((5.6, 4.8))
+        ax = fig.add_subplot()
+        masses = _groups_of(m[fin], 8) or [None]
+        for i, mm in enumerate(masses):
+            sel = fin & (_close(m, mm, 1e-2) if mm is not None else True)
+            _errorbar(ax, kth[sel], kexp[sel], None, i,
+                      f"m = {mm:.3g} kg" if mm is not None else "free_flat runs")
+        lim = [0, 1.1 * max(np.nanmax(kth[fin]), np.nanmax(kexp[fin]))]
+        ax.plot(lim, lim, "k-", lw=1, label="$k_{exp} = k_{th}$")
+        ax.set_xlim(lim)
+        ax.set_ylim(lim)
+        ax.set_aspect("equal")
+        ax.set_xlabel(r"$k_{th}$ [m-1]")
+        ax.set_ylabel(r"$k_{exp}$ [m-1]")
+        ax.legend(loc="upper left", framealpha=0.85)
+    caption = (f"Dominant wavenumber k_exp of {int(fin.sum())} free_flat runs whose bed grew, against "
+               f"the predicted fastest-growing track mode k_th (k = 2πj/L) at the run's m and v. "
+               f"Line: k_exp = k_th. Track modes are spaced 2π/L apart, so points scatter by one mode.")
+    return FigureResult(key, title, fig, caption)
+
+
+# --------------------------------------------------------------------------- all
+
+
+def all_figures(results):
+    """Every figure of the report, in the paper's order.
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+
+    Returns
+    -------
+    list of FigureResult
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    res = as_results(results)
+    out = [plot_chi(res)]
+    out += plot_H(res)
+    out += [plot_omega_c(res), plot_b_c(res), plot_G(res), plot_sigma(res),
+            plot_critical_velocity(res), plot_k_comparison(res)]
+    return out
+

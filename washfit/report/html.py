@@ -1,0 +1,122 @@
+"""The HTML report: one self-contained page (figures as PNG data URIs, CSS inline).
+
+Rendered with Jinja2 and autoescaping on: run names, reasons and properties come from lab files
+and are shown as text, never interpreted as markup.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+from pathlib import Path
+
+import jinja2
+
+import washfit
+from washfit.report.figures import all_figures
+from washfit.report.load import as_results
+from washfit.report.tables import _status_counts, build_sections
+
+__all__ = ["render_html", "figure_png", "MAX_WIDTH_PX"]
+
+#: Figures are rendered at most this wide (the page is ~1000 px wide), which caps their size. [px]
+MAX_WIDTH_PX = 900
+_DPI = 125
+_TEMPLATES = Path(__file__).with_name("templates")
+
+
+def figure_png(fig, max_width_px=MAX_WIDTH_PX, dpi=_DPI):
+    """Render `fig` to PNG bytes at a resolution capped to `max_width_px`.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    max_width_px : int, default 900
+        Largest width of the image. [px]
+    dpi : float, default 125
+        Resolution when the width allows it. [px inch-1]
+
+    Returns
+    -------
+    bytes
+        PNG, without timestamp metadata (the same figure gives the same bytes).
+    int, int
+        Width and height. [px]
+
+    Raises
+    ------
+    ValueError
+        When matplotlib cannot render the figure.
+    """
+    w_in, h_in = fig.get_size_inches()
+    dpi = min(dpi, max_width_px / w_in)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    width, height = int(round(w_in * dpi)), int(round(h_in * dpi))
+    return buf.getvalue(), width, height
+
+
+def _environment():
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(_TEMPLATES)),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+    )
+
+
+def render_html(results, figures=None):
+    """The report as one HTML string.
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+    figures : list of FigureResult, optional
+        Figures to embed; default :func:`washfit.report.figures.all_figures`.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When a path is given that is not a results folder.
+    jinja2.TemplateError
+        When the template is broken (a packaging error, not a user error).
+    """
+    res = as_results(results)
+    figures = all_figures(res) if figures is None else figures
+    figs = []
+    for f in figures:
+        entry = {"key": f.key, "title": f.title, "ok": f.ok, "caption": f.caption, "reason": f.reason}
+        if f.ok:
+            png, w, h = figure_png(f.figure)
+            entry.update(src="data:image/png;base64," + base64.b64encode(png).decode("ascii"),
+                         width=w, height=h)
+        figs.append(entry)
+    sections = build_sections(res)
+    toc = [
+        {"key": "campaign", "title": sections["campaign"].title, "children": []},
+        {"key": "constants", "title": sections["constants"].title, "children": []},
+        {"key": "figures", "title": "Figures", "children": figs},
+        {"key": "stability", "title": sections["stability"].title, "children": []},
+        {"key": "quality", "title": sections["quality"].title, "children": []},
+        {"key": "provenance", "title": sections["provenance"].title, "children": []},
+    ]
+    s = res.summary or {}
+    campaign = s.get("campaign") or s.get("campaign_dir") or s.get("input") or ""
+    template = _environment().get_template("report.html.j2")
+    return template.render(
+        title="washfit campaign report",
+        version=washfit.__version__,
+        campaign=str(campaign),
+        counts=_status_counts(res),
+        toc=toc,
+        sections=sections,
+        figures=figs,
+    )

@@ -1,0 +1,262 @@
+"""The PDF report: the HTML report's content as A4 pages (matplotlib ``PdfPages``).
+
+Text pages carry the tables (monospaced, wrapped to the page), figure pages one figure each with
+its caption. Metadata are fixed (no creation or modification date), so the same results give the
+same bytes.
+"""
+
+from __future__ import annotations
+
+import textwrap
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backends.backend_pdf import PdfPages
+from matplotlib.figure import Figure
+
+import washfit
+from washfit.report.figures import all_figures
+from washfit.report.load import as_results
+from washfit.report.tables import _status_counts, build_sections
+
+__all__ = ["write_pdf", "A4", "pdf_metadata"]
+
+#: Page size, portrait. [inch]
+A4 = (8.27, 11.69)
+_MONO = "DejaVu Sans Mono"
+_FONT = 7.6            # table font size [pt]
+_LINE = 1.32 * _FONT / 72 / A4[1]   # line height as a fraction of the page
+_CHARS = 112           # characters per line of monospaced text at _FONT on A4 with margins
+_TOP, _BOTTOM, _LEFT = 0.95, 0.05, 0.07
+_COLOR = {"warn": "#8a5a00", "fail": "#b00020", "extrap": "#5b2a9a", "": "black"}
+
+
+def pdf_metadata():
+    """PDF document info without dates, so that output is reproducible.
+
+    Returns
+    -------
+    dict
+    """
+    return {"Title": "washfit campaign report", "Creator": f"washfit {washfit.__version__}",
+            "CreationDate": None, "ModDate": None}
+
+
+# ----------------------------------------------------------------------------- layout
+
+
+def _wrap(text, width):
+    return textwrap.wrap(str(text), width=width, break_long_words=True, break_on_hyphens=False) or [""]
+
+
+def _table_lines(table):
+    """A Table as lines of (text, style): title, header, rule, rows (wrapped to the page)."""
+    cols = [str(c) for c in table.columns]
+    rows = [[str(x) for x in r] for r in table.rows]
+    n = len(cols)
+    widths = [max([len(cols[j])] + [len(r[j]) for r in rows if j < len(r)]) for j in range(n)]
+    budget = _CHARS - 2 * (n - 1)
+    # Shrink the widest columns until the table fits; cells then wrap onto several lines.
+    while sum(widths) > budget and max(widths) > 6:
+        j = widths.index(max(widths))
+        widths[j] -= 1
+    out = [(table.title, "h3")]
+
+    def emit(cells, style):
+        parts = [_wrap(cells[j] if j < len(cells) else "", widths[j]) for j in range(n)]
+        for k in range(max(len(p) for p in parts)):
+            line = "  ".join((p[k] if k < len(p) else "").ljust(widths[j]) for j, p in enumerate(parts))
+            out.append((line.rstrip(), style))
+
+    emit(cols, "th")
+    out.append(("-" * min(_CHARS, sum(widths) + 2 * (n - 1)), "rule"))
+    for r, cls in zip(rows, table.row_class):
+        emit(r, cls or "")
+    if table.note:
+        for line in _wrap(table.note, _CHARS):
+            out.append((line, "note"))
+    out.append(("", ""))
+    return out
+
+
+def _section_lines(section):
+    out = [(section.title, "h2")]
+    for line in section.lines:
+        out += [(x, "p") for x in _wrap(line, int(_CHARS * 0.9))] + [("", "")]
+    for t in section.tables:
+        out += _table_lines(t)
+    return out
+
+
+_STYLE = {
+    "h1": dict(fontsize=17, weight="bold", family="DejaVu Sans", adv=2.6),
+    "h2": dict(fontsize=12.5, weight="bold", family="DejaVu Sans", adv=2.1),
+    "h3": dict(fontsize=9.5, weight="bold", family="DejaVu Sans", adv=1.6),
+    "p": dict(fontsize=8.6, family="DejaVu Sans", adv=1.3),
+    "th": dict(fontsize=_FONT, weight="bold", family=_MONO, adv=1.0),
+    "rule": dict(fontsize=_FONT, family=_MONO, adv=1.0),
+    "note": dict(fontsize=_FONT, family=_MONO, adv=1.0, style="italic", color="#555555"),
+    "toc": dict(fontsize=8.6, family=_MONO, adv=1.35),
+}
+
+
+def _paginate(lines):
+    """Split (text, style) lines into pages by their vertical advance."""
+    pages, page, used = [], [], 0.0
+    room = (_TOP - _BOTTOM) / _LINE
+    for text, style in lines:
+        adv = _STYLE.get(style, {"adv": 1.0})["adv"]
+        # Keep headings with at least a few following lines.
+        need = adv + (4 if style in ("h2", "h3") else 0)
+        if page and used + need > room:
+            pages.append(page)
+            page, used = [], 0.0
+        if not page and text == "" and style == "":
+            continue
+        page.append((text, style))
+        used += adv
+    if page:
+        pages.append(page)
+    return pages
+
+
+def _page():
+    fig = Figure(figsize=A4)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _footer(fig, number, total):
+    fig.text(0.5, 0.022, f"washfit {washfit.__version__} campaign report — page {number} of {total}",
+             ha="center", va="bottom", fontsize=7, color="#777777", family="DejaVu Sans")
+
+
+def _draw_text_page(lines):
+    fig = _page()
+    y = _TOP
+    for text, style in lines:
+        st = dict(_STYLE.get(style, {"fontsize": _FONT, "family": _MONO, "adv": 1.0}))
+        adv = st.pop("adv")
+        color = st.pop("color", _COLOR.get(style, "black"))
+        y -= adv * _LINE
+        if text:
+            fig.text(_LEFT, y, text, va="baseline", ha="left", color=color, **st)
+    return fig
+
+
+def _place_figure(result):
+    """Re-lay `result.figure` onto an A4 page: title, the figure, its caption."""
+    fig = result.figure
+    w, h = fig.get_size_inches()
+    width_frac = 0.88
+    hfrac = min(0.70, h * (A4[0] * width_frac / w) / A4[1])
+    top = 0.93
+    fig.set_size_inches(*A4)
+    engine = fig.get_layout_engine()
+    if engine is not None and hasattr(engine, "set"):
+        engine.set(rect=(0.06, top - hfrac, width_frac, hfrac))
+    fig.text(0.06, 0.955, result.title, fontsize=12, weight="bold", family="DejaVu Sans", va="baseline")
+    y = top - hfrac - 0.025
+    for line in _wrap(result.caption, 105):
+        fig.text(0.07, y, line, fontsize=9, family="DejaVu Sans", va="top")
+        y -= 1.35 * 9 / 72 / A4[1]
+    return fig
+
+
+# ----------------------------------------------------------------------------- document
+
+
+def _title_lines(res, sections, figures, page_of):
+    s = res.summary or {}
+    out = [("washfit campaign report", "h1")]
+    camp = s.get("campaign") or s.get("campaign_dir") or s.get("input")
+    if camp:
+        out.append((f"Campaign: {camp}", "p"))
+    counts = _status_counts(res)
+    if counts:
+        out.append((f"Runs: {counts['ok']} ok, {counts['warn']} with warnings, {counts['failed']} failed",
+                    "p"))
+    out.append(("", ""))
+    out.append(("Contents", "h2"))
+    for key, title in page_of["order"]:
+        out.append((f"{title[:90]:<92}{page_of[key]:>4}", "toc"))
+    missing = [f for f in figures if not f.ok]
+    if missing:
+        out.append(("", ""))
+        out.append(("Figures left out", "h3"))
+        for f in missing:
+            for i, line in enumerate(_wrap(f"{f.title}: {f.reason}", _CHARS - 2)):
+                out.append((("  " if i else "- ") + line, "p"))
+    return out
+
+
+def write_pdf(results, path, figures=None):
+    """Write the PDF report to `path` (directly: wrap in ``washfit.atomic.atomic_path``).
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+    path : str or path-like
+        Destination file.
+    figures : list of FigureResult, optional
+        Default :func:`washfit.report.figures.all_figures` (the figures are re-laid onto A4
+        pages, so pass fresh ones, not those already embedded elsewhere).
+
+    Returns
+    -------
+    int
+        Number of pages written. [1]
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When a path is given that is not a results folder.
+    OSError
+        When `path` cannot be written.
+    """
+    res = as_results(results)
+    figures = all_figures(res) if figures is None else figures
+    sections = build_sections(res)
+    before = [sections["campaign"], sections["constants"]]
+    after = [sections["stability"], sections["quality"], sections["provenance"]]
+    text_before = [_paginate(_section_lines(s)) for s in before]
+    text_after = [_paginate(_section_lines(s)) for s in after]
+    drawn = [f for f in figures if f.ok]
+    # Page numbers (the title page is page 1; the contents fit on it).
+    page_of, order, n = {}, [], 2
+    for s, pages in zip(before, text_before):
+        page_of[s.key] = n
+        order.append((s.key, s.title))
+        n += len(pages)
+    for f in drawn:
+        page_of[f.key] = n
+        order.append((f.key, f.title))
+        n += 1
+    for s, pages in zip(after, text_after):
+        page_of[s.key] = n
+        order.append((s.key, s.title))
+        n += len(pages)
+    total = n - 1
+    page_of["order"] = order
+    title_pages = _paginate(_title_lines(res, sections, figures, page_of))
+    if len(title_pages) > 1:
+        # A campaign with very many figures left out: keep the title page to one page.
+        title_pages = title_pages[:1]
+    number = 0
+    with PdfPages(path, metadata=pdf_metadata()) as pdf:
+        def emit(fig):
+            nonlocal number
+            number += 1
+            _footer(fig, number, total)
+            pdf.savefig(fig)
+
+        emit(_draw_text_page(title_pages[0]))
+        for pages in text_before:
+            for p in pages:
+                emit(_draw_text_page(p))
+        for f in drawn:
+            emit(_place_figure(f))
+        for pages in text_after:
+            for p in pages:
+                emit(_draw_text_page(p))
+    return number

@@ -1,0 +1,565 @@
+"""The report's tables, built once from the loaded results and rendered by both HTML and PDF.
+
+A :class:`Table` is plain strings (title, column names, rows, an optional note and per-row
+classes such as ``"warn"``), so the two renderers show the same content.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import platform
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import washfit
+from washfit.glossary import SYMBOLS
+from washfit.report.figures import _arg_pi, _close, _col, _fmt, _H_model  # noqa: F401
+from washfit.report.load import constant_stderr, constant_value, correlation_matrix
+
+__all__ = ["Table", "Section", "PAPER", "build_sections", "paper_comparison"]
+
+#: The paper's values (value, stderr or None, unit) and where they come from.
+PAPER = {
+    "mu": (0.56, None, "1", "paper, 45° blade"),
+    "chi": (0.9, 0.05, "1", "paper"),
+    "B0": (560.0, None, "kg m-1 s-1", "paper"),
+    "C0": (8.7e-2, None, "m2 kg-1", "paper (printed as m kg-1)"),
+    "v0": (0.10, 0.01, "m s-1", "paper"),
+    "rho": (180.0, None, "kg m-2", "implied by the paper's jerk example"),
+    "P": (0.56 * 9.81 * 180.0 * 0.9, None, "N m-2", "μgρχ from the values above"),
+}
+CONSTANTS = ("B0", "C0", "v0", "chi", "mu", "rho", "P")
+_UNICODE = {"B0": "B₀", "C0": "C₀", "v0": "v₀", "chi": "χ", "mu": "μ", "rho": "ρ", "P": "P = μgρχ"}
+
+
+@dataclass
+class Table:
+    """A table of strings.
+
+    Attributes
+    ----------
+    title : str
+    columns : list of str
+    rows : list of list of str
+    note : str
+        One line under the table (empty for none).
+    row_class : list of str
+        Per row: "" or "warn" / "fail" / "extrap" (highlighted).
+    """
+
+    title: str
+    columns: list
+    rows: list
+    note: str = ""
+    row_class: list = field(default_factory=list)
+
+    def __post_init__(self):
+        if not self.row_class:
+            self.row_class = [""] * len(self.rows)
+
+
+@dataclass
+class Section:
+    """A report section: a heading, lines of text and tables.
+
+    Attributes
+    ----------
+    key : str
+        HTML anchor.
+    title : str
+    lines : list of str
+        Paragraphs (plain text).
+    tables : list of Table
+    """
+
+    key: str
+    title: str
+    lines: list = field(default_factory=list)
+    tables: list = field(default_factory=list)
+
+
+def _s(x, digits=4):
+    """A cell: numbers to `digits` significant digits, NaN/None to an empty cell."""
+    if x is None:
+        return ""
+    if isinstance(x, (bool, np.bool_)):
+        return "yes" if x else "no"
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    if isinstance(x, (float, np.floating)):
+        if not math.isfinite(x):
+            return ""
+        return f"{x:.{digits}g}"
+    if isinstance(x, (list, tuple)):
+        return ", ".join(_s(v, digits) for v in x)
+    if isinstance(x, dict):
+        return json.dumps(x, sort_keys=True, default=str)
+    return str(x)
+
+
+def _get(d, *names, default=None):
+    """The first of `names` present in dict `d` (None-safe)."""
+    if not isinstance(d, dict):
+        return default
+    for n in names:
+        if n in d and d[n] is not None:
+            return d[n]
+    return default
+
+
+# ----------------------------------------------------------------------------- campaign
+
+
+def _status_counts(res):
+    s = res.summary or {}
+    counts = _get(s, "counts")
+    if isinstance(counts, dict):
+        return {k: counts.get(k, 0) for k in ("ok", "warn", "failed")}
+    if all(k in s for k in ("ok", "warn", "failed")):
+        return {k: s[k] for k in ("ok", "warn", "failed")}
+    if res.runs is not None and "status" in res.runs.columns:
+        vc = res.runs["status"].value_counts()
+        return {k: int(vc.get(k, 0)) for k in ("ok", "warn", "failed")}
+    return None
+
+
+def _summary_runs(res):
+    runs = _get(res.summary, "runs", default=[])
+    return [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
+
+
+def campaign_section(res):
+    """Section 1: the campaign (runs by scene and status, warnings/failures, settings, times)."""
+    sec = Section("campaign", "Campaign")
+    s = res.summary or {}
+    name = _get(s, "campaign", "campaign_dir", "input", "campaign_folder")
+    if name:
+        sec.lines.append(f"Campaign: {name}")
+    counts = _status_counts(res)
+    if counts:
+        total = sum(int(v or 0) for v in counts.values())
+        sec.lines.append(f"{total} run(s): {counts['ok']} ok, {counts['warn']} with warnings, "
+                         f"{counts['failed']} failed.")
+    else:
+        sec.lines.append("No run counts: " + res.why_missing("summary") + ".")
+    # Runs by scene and status.
+    if res.runs is not None and {"scene", "status"}.issubset(res.runs.columns):
+        tab = res.runs.assign(scene=res.runs["scene"].replace("", "(unknown)"))
+        pv = tab.groupby(["scene", "status"]).size().unstack(fill_value=0)
+        cols = [c for c in ("ok", "warn", "failed") if c in pv.columns] + \
+            sorted(c for c in pv.columns if c not in ("ok", "warn", "failed"))
+        rows = [[sc] + [str(int(pv.loc[sc, c])) for c in cols] + [str(int(pv.loc[sc].sum()))]
+                for sc in sorted(pv.index)]
+        sec.tables.append(Table("Runs by scene and status", ["scene"] + cols + ["total"], rows))
+    # Every warning and failure with its reason: summary (includes unreadable files) + runs.csv.
+    rows, cls, seen = [], [], set()
+    for r in _summary_runs(res):
+        st = str(r.get("status", ""))
+        if st in ("warn", "failed"):
+            rid = _s(r.get("run_id"))
+            seen.add(rid)
+            rows.append([_s(r.get("path")), rid, st, _s(r.get("reason"))])
+            cls.append("fail" if st == "failed" else "warn")
+    if res.runs is not None and "status" in res.runs.columns:
+        for r in res.runs.itertuples():
+            st = str(getattr(r, "status", ""))
+            rid = str(getattr(r, "run_id", ""))
+            if st in ("warn", "failed") and rid not in seen:
+                reason = getattr(r, "reason", "") or ""
+                flags = getattr(r, "flags", "") or ""
+                rows.append(["", rid, st, "; ".join(x for x in (reason, flags) if x)])
+                cls.append("fail" if st == "failed" else "warn")
+    if rows:
+        sec.tables.append(Table("Warnings and failures", ["file", "run", "status", "reason"], rows,
+                                row_class=cls))
+    else:
+        sec.lines.append("No run has a warning or failed.")
+    # Settings and tier.
+    settings = {}
+    for k in ("tier", "executor", "workers", "scheduler", "fail_on", "force"):
+        if k in s:
+            settings[k] = s[k]
+    if isinstance(s.get("settings"), dict):
+        settings.update(s["settings"])
+    if "tier" not in settings and res.constants:
+        t = _get(res.constants, "tier") or _get(_get(res.constants, "fit", "method", "meta",
+                                                     default={}), "tier")
+        if t:
+            settings["tier"] = t
+    if s.get("started"):
+        settings["started"] = s["started"]
+    if settings:
+        sec.tables.append(Table("Settings", ["setting", "value"],
+                                [[k, _s(v)] for k, v in sorted(settings.items())]))
+    # Time per stage: summary["stages"] ({stage: {status, elapsed, reason}}) or a plain mapping.
+    stages = _get(s, "stages")
+    el = _get(s, "elapsed", "elapsed_s", "timings", "times", "stage_times")
+    if isinstance(stages, dict) and stages:
+        rows, cls = [], []
+        for k, v in stages.items():
+            v = v if isinstance(v, dict) else {"elapsed": v}
+            st = str(v.get("status", ""))
+            rows.append([k, st, _s(v.get("elapsed"), 3), _s(v.get("reason"))])
+            cls.append("fail" if st == "failed" else ("warn" if st == "skipped" else ""))
+        tot = _get(s, "elapsed_total")
+        sec.tables.append(Table("Time per stage", ["stage", "status", "elapsed [s]", "reason"], rows,
+                                row_class=cls,
+                                note=f"Total wall time {_s(tot, 3)} s." if tot is not None else ""))
+    elif isinstance(el, dict) and el:
+        rows = [[k, _s(v, 3)] for k, v in el.items()]
+        sec.tables.append(Table("Time per stage", ["stage", "elapsed [s]"], rows))
+    else:
+        sec.lines.append("No stage times recorded" + ("" if res.summary else
+                                                     f" ({res.why_missing('summary')})") + ".")
+    per_run = [r.get("elapsed") for r in _summary_runs(res) if isinstance(r.get("elapsed"), dict)]
+    if per_run:
+        keys = sorted({k for e in per_run for k in e})
+        tot = {k: sum(float(e.get(k) or 0) for e in per_run) for k in keys}
+        sec.lines.append("Per-run work (summed over runs, including cached results' original cost): "
+                         + ", ".join(f"{k} {tot[k]:.3g} s" for k in keys) + ".")
+    return sec
+
+
+# ----------------------------------------------------------------------------- constants
+
+
+def paper_comparison(constants):
+    """Rows of the constants table: campaign value ± stderr beside the paper's value.
+
+    Parameters
+    ----------
+    constants : dict or None
+        The constants.json content.
+
+    Returns
+    -------
+    list of list of str
+        [name, symbol, campaign, unit, paper, deviation, note] per constant.
+    list of str
+        Row classes ("warn" when the campaign is more than 3σ from the paper's value).
+    """
+    rows, cls = [], []
+    for name in CONSTANTS:
+        entry = (constants or {}).get(name)
+        val, err = constant_value(constants, name), constant_stderr(constants, name)
+        unit = entry.get("unit") if isinstance(entry, dict) and entry.get("unit") else SYMBOLS[name].unit
+        pv, pe, _, src = PAPER[name]
+        paper = _fmt(pv, pe) if pe else f"{pv:.3g}"
+        note, dev, c = "", "", ""
+        if val is None:
+            reason = entry.get("reason") if isinstance(entry, dict) else None
+            note = reason or ("not in constants.json" if entry is None else "not determined")
+            cell = "—"
+        else:
+            cell = _fmt(val, err)
+            tot = math.hypot(err or 0.0, pe or 0.0)
+            if tot > 0:
+                z = (val - pv) / tot
+                dev = f"{z:+.1f}σ"
+                if abs(z) > 3:
+                    c = "warn"
+            else:
+                dev = f"{100 * (val - pv) / pv:+.1f}%"
+        rows.append([name, _UNICODE[name], cell, unit, paper, dev,
+                     "; ".join(x for x in (note, src if val is not None else "") if x)])
+        cls.append(c)
+    return rows, cls
+
+
+def _flat_scalars(d, prefix="", out=None, depth=0):
+    out = {} if out is None else out
+    if not isinstance(d, dict) or depth > 3:
+        return out
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            _flat_scalars(v, key + ".", out, depth + 1)
+        elif isinstance(v, (str, int, float, bool)) or v is None:
+            out[key] = v
+        elif isinstance(v, list) and len(v) <= 6 and all(isinstance(x, (str, int, float)) for x in v):
+            out[key] = v
+    return out
+
+
+def constants_section(res):
+    """Section 2: constants beside the paper's values, fit statistics, correlations."""
+    sec = Section("constants", "Constants of the lift-force laws")
+    if res.constants is None:
+        sec.lines.append(f"No constants: {res.why_missing('constants')}.")
+    rows, cls = paper_comparison(res.constants)
+    sec.tables.append(Table(
+        "Constants: campaign against the paper",
+        ["name", "symbol", "campaign (±1σ)", "unit", "paper", "deviation", "note"], rows,
+        note="Deviation: (campaign − paper) in units of the combined 1σ where the paper gives an "
+             "uncertainty, else in percent. Rows more than 3σ off are highlighted.", row_class=cls))
+    if res.constants:
+        mrows = []
+        for name in CONSTANTS:
+            e = res.constants.get(name)
+            if isinstance(e, dict) and (e.get("method") or e.get("profile_interval")):
+                extra = ""
+                pi = e.get("profile_interval")
+                if isinstance(pi, dict):
+                    extra = "; profile interval " + ", ".join(f"{k} {_s(v)}" for k, v in sorted(pi.items())
+                                                              if not isinstance(v, (dict, list)))
+                mrows.append([name, _s(e.get("method")) + extra])
+        if mrows:
+            sec.tables.append(Table("Method per constant", ["name", "method"], mrows))
+        meta = {k: v for k, v in res.constants.items() if k not in CONSTANTS}
+        flat = _flat_scalars(meta)
+        flat = {k: v for k, v in flat.items() if "correl" not in k.lower()}
+        if flat:
+            sec.tables.append(Table("How they were obtained", ["item", "value"],
+                                    [[k, _s(v)] for k, v in sorted(flat.items())]))
+        corr = correlation_matrix(res.constants)
+        if corr is not None:
+            names = list(corr.index)
+            rows = [[a] + [f"{corr.loc[a, b]:+.2f}" for b in names] for a in names]
+            sec.tables.append(Table("Correlation of the fitted constants", [""] + names, rows,
+                                    note="|r| close to 1 means the campaign hardly separates the two."))
+        else:
+            sec.lines.append("constants.json holds no correlation matrix.")
+    return sec
+
+
+# ----------------------------------------------------------------------------- stability
+
+
+def stability_section(res):
+    """Section 4: stability predictions with their domain and extrapolation flags."""
+    sec = Section("stability", "Stability predictions")
+    st = res.stability
+    if st is None:
+        sec.lines.append(f"No stability predictions: {res.why_missing('stability')}.")
+        return sec
+    dom = st.get("domain") or {}
+    v, k = dom.get("velocity"), dom.get("wavenumber")
+    sec.lines.append(f"Validity domain: v in {_s(v)} m s-1, k in {_s(k)} m-1 (where the laws of b and c "
+                     f"were measured). Results outside it are extrapolations and are flagged.")
+    status = st.get("status")
+    if status and status != "ok":
+        sec.lines.append(f"Status: {status}" + (f" — {st.get('reason')}" if st.get("reason") else ""))
+    entries = [e for e in st.get("critical_velocity") or [] if isinstance(e, dict)]
+    if entries:
+        cols = ["plow_mass [kg]", "v_c [m s-1]", "k* [m-1]", "k* track [m-1]", "v_c track [m s-1]",
+                "λ jerk [m]", "status", "note"]
+        rows, cls = [], []
+        for e in entries:
+            rows.append([_s(e.get("plow_mass")), _pm(e.get("v_c"), e.get("v_c_stderr")),
+                         _pm(e.get("k_star"), e.get("k_star_stderr")), _s(e.get("k_star_track")),
+                         _s(e.get("v_c_track")), _s(e.get("jerk_wavelength"), 3),
+                         _s(e.get("status")) or ("extrapolated" if e.get("extrapolated") else ""),
+                         _s(e.get("reason"))])
+            flagged = bool(e.get("extrapolated")) or e.get("v_c") is None or \
+                e.get("status") not in (None, "inside")
+            cls.append("extrap" if flagged else "")
+        sec.tables.append(Table("Critical velocity and fastest-growing mode per plow mass", cols, rows,
+                                row_class=cls,
+                                note="Highlighted rows: extrapolated, on the domain's edge, or no "
+                                     "instability inside the domain. ± is 1σ from the constants' covariance."))
+    else:
+        sec.lines.append("stability.json lists no critical velocity.")
+    pl = st.get("power_law")
+    if isinstance(pl, dict) and pl:
+        if pl.get("exponent") is not None:
+            sec.lines.append(f"Power law v_c ∝ m^e: e = {_fmt(_num(pl.get('exponent')), _num(pl.get('exponent_stderr')))}"
+                             f" over m in {_s(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
+                             + (f" With the extrapolated masses: e = {_s(pl.get('exponent_with_extrapolated'), 3)}."
+                                if pl.get("exponent_with_extrapolated") is not None else ""))
+        elif pl.get("reason"):
+            sec.lines.append(f"No power law: {pl['reason']}.")
+    od = [e for e in st.get("outside_domain") or [] if isinstance(e, dict)]
+    if od:
+        sec.tables.append(Table("Instabilities outside the domain (not used for v_c)",
+                                ["plow_mass [kg]", "branch", "below v [m s-1]", "note"],
+                                [[_s(e.get("plow_mass")), _s(e.get("branch")), _s(e.get("velocity_below")),
+                                  _s(e.get("note"))] for e in od],
+                                row_class=["extrap"] * len(od)))
+    fm = [e for e in st.get("fastest_modes") or [] if isinstance(e, dict)]
+    if fm:
+        sec.tables.append(Table(
+            "Fastest-growing mode k*(m, v)",
+            ["plow_mass [kg]", "v [m s-1]", "k* [m-1]", "σ*", "k* track [m-1]", "σ track", "λ jerk [m]",
+             "flags"],
+            [[_s(e.get("plow_mass")), _s(e.get("velocity")), _pm(e.get("k_star"), e.get("k_star_stderr")),
+              _s(e.get("sigma_star"), 3), _s(e.get("k_star_track")), _s(e.get("sigma_track"), 3),
+              _s(e.get("jerk_wavelength"), 3),
+              ", ".join(x for x, f in (("extrapolated", e.get("extrapolated")), ("on edge", e.get("on_edge")))
+                        if f) or _s(e.get("reason"))] for e in fm],
+            row_class=["extrap" if e.get("extrapolated") or e.get("on_edge") else "" for e in fm]))
+    for note in st.get("notes") or []:
+        sec.lines.append(f"Note: {note}")
+    return sec
+
+
+def _pm(v, e):
+    v, e = _num(v), _num(e)
+    if not math.isfinite(v):
+        return ""
+    return _fmt(v, e) if math.isfinite(e) and e > 0 else f"{v:.4g}"
+
+
+def _num(x):
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+_COLUMN_UNITS = {"plow_mass": "kg", "v_c": "m s-1", "v_c_stderr": "m s-1", "k_star": "m-1",
+                 "k_star_track": "m-1", "k_star_stderr": "m-1", "velocity": "m s-1",
+                 "plowed_mass": "kg", "omega": "rad s-1", "wavenumber": "m-1", "b": "kg s-2",
+                 "c": "kg s-1", "P": "N m-2", "omega_c": "rad s-1", "b_stderr": "kg s-2",
+                 "c_stderr": "kg s-1", "P_stderr": "N m-2", "omega_c_stderr": "rad s-1"}
+
+
+def _units(col):
+    u = _COLUMN_UNITS.get(col)
+    return f"{col} [{u}]" if u else col
+
+
+# ----------------------------------------------------------------------------- quality
+
+
+def _H_residuals(res):
+    """Per imposed_flat run: RMS z (per component) of H against its group's fit."""
+    out = {}
+    g, r = res.groups, res.runs
+    if g is None or r is None or not {"b", "c", "P", "plowed_mass", "velocity"}.issubset(g.columns):
+        return out
+    M, v = _col(r, "plowed_mass"), _col(r, "velocity")
+    H = _col(r, "H_re") + 1j * _col(r, "H_im")
+    w, e = _col(r, "omega"), _col(r, "H_stderr")
+    for row in g.itertuples():
+        sel = _close(M, row.plowed_mass) & _close(v, row.velocity) & np.isfinite(H) & (w > 0) & (e > 0)
+        if not np.isfinite([row.b, row.c, row.P]).all():
+            continue
+        for i in np.flatnonzero(sel):
+            d = (H[i] - _H_model(w[i], row.b, row.c, row.P, row.velocity)) / e[i]
+            out[str(r["run_id"].iloc[i])] = math.sqrt((d.real ** 2 + d.imag ** 2) / 2)
+    return out
+
+
+def quality_section(res):
+    """Section 5: per-run quality (SNR, flags, residuals) and per-group fit statistics."""
+    sec = Section("quality", "Per-run quality")
+    r = res.runs
+    if r is None:
+        sec.lines.append(f"No per-run results: {res.why_missing('runs')}.")
+        return sec
+    zH = _H_residuals(res)
+    zG = {}
+    if res.gcheck is not None and "run_id" in res.gcheck.columns:
+        zG = dict(zip(res.gcheck["run_id"].astype(str), _col(res.gcheck, "z")))
+    snr, nper = _col(r, "snr"), _col(r, "n_periods")
+    rows, cls = [], []
+    for i, row in enumerate(r.itertuples()):
+        rid = str(getattr(row, "run_id", ""))
+        st = str(getattr(row, "status", ""))
+        flags = str(getattr(row, "flags", "") or "").replace(";", ", ")
+        res_cell = ""
+        if rid in zH:
+            res_cell = f"H: {zH[rid]:.2f}"
+        elif rid in zG and np.isfinite(zG[rid]):
+            res_cell = f"G: {zG[rid]:.2f}"
+        rows.append([rid, str(getattr(row, "scene", "")), st, _s(snr[i], 3), _s(nper[i], 3),
+                     flags, res_cell])
+        cls.append({"failed": "fail", "warn": "warn"}.get(st, ""))
+    sec.tables.append(Table(
+        "Runs", ["run", "scene", "status", "SNR", "periods", "flags", "residual z"], rows, row_class=cls,
+        note="Residual z: H runs, RMS per component of (H − group fit)/stderr; G runs, the G check's z. "
+             "about 1 is expected; much larger means the run disagrees with its group's fit."))
+    g = res.groups
+    if g is not None:
+        cols = [c for c in ("plowed_mass", "velocity", "n_runs", "b", "b_stderr", "c", "c_stderr",
+                            "P", "P_stderr", "omega_c", "omega_c_stderr", "redchi") if c in g.columns]
+        rows = [[_s(v) for v in rec] for rec in g[cols].itertuples(index=False)]
+        sec.tables.append(Table("Per-group fits of H (groups.csv)", [_units(c) for c in cols], rows,
+                                note="redchi: reduced χ² of the group's fit (≈ 1 when the errors are right)."))
+    return sec
+
+
+# ----------------------------------------------------------------------------- provenance
+
+
+_LIBS = ("numpy", "scipy", "pandas", "lmfit", "xarray", "netCDF4", "matplotlib", "nptdms", "jinja2",
+         "dask", "distributed")
+
+
+def _lib_versions():
+    out = {}
+    for name in _LIBS:
+        try:
+            mod = importlib.import_module(name)
+        except ImportError:
+            continue
+        out[name] = str(getattr(mod, "__version__", "?"))
+    return out
+
+
+def provenance_section(res):
+    """Section 6: versions, command line, input hashes, and the files the report could not use."""
+    sec = Section("provenance", "Provenance")
+    s = res.summary or {}
+    cmd = _get(s, "command_line", "command", "argv", "cmdline")
+    if isinstance(cmd, list):
+        import shlex
+
+        cmd = " ".join(shlex.quote(str(x)) for x in cmd)
+    sec.lines.append(f"Command line: {cmd}" if cmd else "Command line: not recorded in summary.json.")
+    versions = _get(s, "versions", default={})
+    rows = []
+    if isinstance(versions, dict):
+        rows += [[k, _s(v), "analysis (summary.json)"] for k, v in sorted(versions.items())]
+    rows.append(["washfit", washfit.__version__, "report"])
+    rows += [[k, v, "report"] for k, v in _lib_versions().items()]
+    rows.append(["python", platform.python_version(), "report"])
+    sec.tables.append(Table("Versions", ["package", "version", "used by"], rows))
+    # Input hashes: summary's runs, or a separate {path: sha256} mapping.
+    hrows = []
+    for r in _summary_runs(res):
+        sha = _get(r, "sha256", "hash")
+        if sha:
+            hrows.append([_s(r.get("path")), _s(r.get("run_id")), str(sha)])
+    if not hrows:
+        hashes = _get(s, "sha256", "inputs", "hashes", default={})
+        if isinstance(hashes, dict):
+            hrows = [[k, "", str(v)] for k, v in sorted(hashes.items())]
+        elif isinstance(hashes, list):
+            hrows = [[_s(h.get("path")), _s(h.get("run_id")), _s(h.get("sha256"))]
+                     for h in hashes if isinstance(h, dict)]
+    if hrows:
+        sec.tables.append(Table("Input files (sha256)", ["file", "run", "sha256"], hrows))
+    else:
+        sec.lines.append("No input hashes recorded.")
+    if res.problems:
+        sec.tables.append(Table("Result files the report could not use", ["file", "reason"],
+                                [[k, v] for k, v in sorted(res.problems.items())]))
+    if res.out_dir is not None:
+        sec.lines.append(f"Results folder: {res.out_dir.name}")
+    return sec
+
+
+def build_sections(res):
+    """All text sections of the report (figures are separate), in order.
+
+    Parameters
+    ----------
+    res : Results
+        Loaded results.
+
+    Returns
+    -------
+    dict
+        key -> Section for campaign, constants, stability, quality, provenance.
+    """
+    return {
+        "campaign": campaign_section(res),
+        "constants": constants_section(res),
+        "stability": stability_section(res),
+        "quality": quality_section(res),
+        "provenance": provenance_section(res),
+    }
