@@ -1,0 +1,49 @@
+"""``washfit simulate CONFIG --out DIR``: write a synthetic campaign with known truth.
+
+Example (regenerates the shipped example campaign)::
+
+    washfit simulate synthetic_data/example_campaign.toml --out synthetic_data/example_campaign
+"""
+
+from __future__ import annotations
+
+import sys
+
+EXAMPLE = "washfit simulate synthetic_data/example_campaign.toml --out synthetic_data/example_campaign"
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        "simulate", help="write a synthetic campaign (raw runs + truth.json) from a TOML config",
+        description="Simulate the rig's four scenes from a campaign config (TOML) and write the runs "
+                    "in the rig's own format (TDMS or CSV + JSON) plus truth.json (the constants and, "
+                    "per run, the exact H, G, chi or sigma).",
+        epilog=f"example:\n  {EXAMPLE}",
+        formatter_class=__import__("argparse").RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("config", help="campaign config (TOML), e.g. synthetic_data/example_campaign.toml")
+    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument("--seed", type=int, default=None, help="override the config's [campaign] seed")
+    parser.add_argument("--run", action="append", dest="only", metavar="RUN_ID",
+                        help="simulate only this run (repeatable)")
+    parser.add_argument("--quiet", action="store_true", help="no progress output")
+    parser.set_defaults(func=run)
+
+
+def run(args):
+    from washfit.simulate import simulate_campaign
+
+    tty = sys.stderr.isatty() and not args.quiet
+
+    def progress(i, n, run_id):
+        if tty:
+            print(f"\r[{i}/{n}] {run_id:<40}", end="" if i < n else "\n", file=sys.stderr, flush=True)
+
+    truth = simulate_campaign(args.config, args.out, seed=args.seed, only=args.only, progress=progress)
+    if not args.quiet:
+        scenes = {}
+        for r in truth["runs"].values():
+            scenes[r["scene"]] = scenes.get(r["scene"], 0) + 1
+        summary = ", ".join(f"{n} {s}" for s, n in sorted(scenes.items()))
+        print(f"wrote {len(truth['runs'])} runs ({summary}) and truth.json to {args.out}")
+    return 0

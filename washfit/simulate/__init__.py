@@ -1,0 +1,263 @@
+"""Synthetic rig: a forward simulator of the four scenes with known truth.
+
+Writes runs in the rig's own format (``shared/rig/ACQUISITION.md``: TDMS or CSV + JSON) from a
+truth (mu, chi, rho, B0, C0, v0) and rig and sensor parameters, plus a ``truth.json`` holding
+the constants and, per run, the exact H, G, chi or sigma.
+
+The model is linear, as the paper's is: small heights, the lift laws of eq_lift_1/eq_lift_2, the
+mass balance eq_Mdot and the imprint eq_chi; the free plow's arm is taken as horizontal in the
+dynamics (its angle sensor then records arcsin(y / arm_length)).
+
+Scenes: ``imposed_flat`` and ``rippled_horizontal`` (stage, see :mod:`.scenes`), ``free_growth``
+and ``free_flat`` (the free plow over many laps, see :mod:`.freeplow`). Effects (each off-able,
+see :class:`.config.SensorConfig`): coloured granular force noise, white electronic noise, the
+track's lap-periodic force, sand loss, 16-bit quantisation, telemeter dropouts, bed roughness.
+
+Deterministic: the same config and seed give byte-identical files (each run draws from its own
+``numpy.random.SeedSequence(seed, spawn_key=(1, crc32(run_id)))``; no clock time in any file).
+
+Command line::
+
+    washfit simulate synthetic_data/example_campaign.toml --out synthetic_data/example_campaign
+
+Python::
+
+    from washfit.simulate import simulate_campaign
+    truth = simulate_campaign("synthetic_data/example_campaign.toml", "out/")
+"""
+
+from __future__ import annotations
+
+import logging
+import zlib
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from washfit.atomic import write_json
+from washfit.errors import ConfigError
+from washfit.simulate import channels, scenes, sensors, writers
+from washfit.simulate.config import CampaignConfig, RunSpec, load_config
+
+__all__ = ["simulate_run", "simulate_campaign", "write_simulated_run", "load_config", "run_properties",
+           "SimulatedRun"]
+
+log = logging.getLogger(__name__)
+
+SIMULATOR = "washfit.simulate"
+
+
+class SimulatedRun:
+    """One simulated run: properties, channel voltages and truth.
+
+    Attributes
+    ----------
+    spec : RunSpec
+    properties : dict
+        Run properties (root properties of the TDMS file).
+    volts : dict
+        {channel: float32 ndarray}. [V]
+    channel_properties : dict
+    truth : dict
+    physical : scenes.PhysicalRecord
+        The noiseless-of-electronics physical signals (before calibration and quantisation).
+    """
+
+    def __init__(self, spec, properties, volts, channel_properties, truth, physical):
+        self.spec = spec
+        self.properties = properties
+        self.volts = volts
+        self.channel_properties = channel_properties
+        self.truth = truth
+        self.physical = physical
+
+
+def _rng(seed, *key):
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key)))
+
+
+def _track(cfg, seed):
+    k, a, p = sensors.lap_disturbance_profile(_rng(seed, 0), cfg.sensors.lap_disturbance,
+                                              cfg.sensors.lap_harmonics, cfg.rig.track_length)
+    return scenes.Track(cfg.rig.track_length, k, a, p)
+
+
+def run_properties(spec, cfg, seed):
+    """The run properties of `spec` as the rig writes them (ACQUISITION.md), plus extras.
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The run.
+    cfg : CampaignConfig
+        The campaign.
+    seed : int
+        Campaign seed (an extra property).
+
+    Returns
+    -------
+    dict
+    """
+    rig = cfg.rig
+    p = {"run_id": spec.run_id, "campaign": cfg.name, "scene": spec.scene,
+         "velocity": float(spec.velocity), "track_length": float(rig.track_length),
+         "plow_width": float(rig.plow_width), "plow_angle": float(rig.plow_angle),
+         "telemeter_front_offset": float(rig.telemeter_front_offset),
+         "telemeter_rear_offset": float(rig.telemeter_rear_offset),
+         "sample_rate": float(spec.sample_rate)}
+    if spec.scene.startswith("free"):
+        p["plow_mass"] = float(spec.plow_mass)
+        p["arm_length"] = float(rig.arm_length)
+        p["n_laps"] = int(spec.n_laps)
+    else:
+        p["plowed_mass"] = float(spec.plowed_mass)
+    if spec.scene != "free_flat":
+        p["excitation_amplitude"] = float(spec.amplitude)
+        p["excitation_wavenumber"] = float(spec.wavenumber)
+    p["simulator"] = SIMULATOR
+    p["simulator_seed"] = int(seed)
+    return p
+
+
+def simulate_run(spec, config, seed=None):
+    """Simulate one run in memory.
+
+    Parameters
+    ----------
+    spec : RunSpec or str
+        The run, or its run_id in `config`.
+    config : CampaignConfig, dict or path
+        The campaign (constants, rig, sensors).
+    seed : int, optional
+        Campaign seed; default the config's.
+
+    Returns
+    -------
+    SimulatedRun
+
+    Raises
+    ------
+    ConfigError
+        When the config is invalid or `spec` names no run of it.
+    """
+    cfg = load_config(config)
+    seed = cfg.seed if seed is None else int(seed)
+    if isinstance(spec, str):
+        found = [r for r in cfg.runs if r.run_id == spec]
+        if not found:
+            raise ConfigError(f"{cfg.source}: no run with run_id {spec!r}")
+        spec = found[0]
+    rng = _rng(seed, 1, zlib.crc32(spec.run_id.encode()))
+    track = _track(cfg, seed)
+    sens, rig, const = cfg.sensors, cfg.rig, cfg.constants
+    rough = [sensors.rough_profile(rng, sens.bed_roughness, sens.roughness_length, rig.track_length)
+             for _ in range(2)]
+    if spec.scene == "imposed_flat":
+        rec = scenes.imposed_flat(spec, rig, sens, const, rng, track, *rough)
+    elif spec.scene == "rippled_horizontal":
+        rec = scenes.rippled_horizontal(spec, rig, sens, const, rng, track, *rough)
+    else:
+        rec = scenes.free_plow(spec, rig, sens, const, rng, track, rough[0])
+    volts, props, dropped = channels.render_channels(rec, spec.scene, rig, sens, rng)
+    truth = {"scene": spec.scene, "velocity": spec.velocity, "duration": float(rec.time.size / spec.sample_rate),
+             "sample_rate": spec.sample_rate, "n_samples": int(rec.time.size)}
+    if spec.scene.startswith("free"):
+        truth["plow_mass"] = spec.plow_mass
+    truth["plowed_mass"] = spec.plowed_mass
+    if np.isfinite(spec.wavenumber):
+        truth["wavenumber"] = spec.wavenumber
+        truth["omega"] = spec.velocity * spec.wavenumber
+        if not spec.scene.startswith("free"):
+            truth["n_periods"] = truth["omega"] * truth["duration"] / (2 * np.pi)
+    truth.update(rec.truth)
+    truth["dropped_samples"] = dropped
+    truth["lap_passages"] = rec.pulse_times.tolist()
+    return SimulatedRun(spec, run_properties(spec, cfg, seed), volts, props, truth, rec)
+
+
+def write_simulated_run(run, out_dir):
+    """Write a :class:`SimulatedRun` into `out_dir` in its spec's format.
+
+    Parameters
+    ----------
+    run : SimulatedRun
+    out_dir : str or path-like
+        Folder.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written (``RUN.tdms``, or ``RUN.csv`` and ``RUN.json``).
+
+    Raises
+    ------
+    OSError
+        When a file cannot be written.
+    """
+    out = Path(out_dir)
+    if run.spec.format == "csv":
+        path = out / f"{run.spec.run_id}.csv"
+        writers.write_csv(path, run.properties, run.volts, run.channel_properties, run.spec.sample_rate)
+        return [path, path.with_suffix(".json")]
+    path = out / f"{run.spec.run_id}.tdms"
+    writers.write_tdms(path, run.properties, run.volts, run.channel_properties, run.spec.sample_rate)
+    return [path]
+
+
+def simulate_campaign(config, out_dir, seed=None, only=None, progress=None):
+    """Simulate every run of a campaign and write the runs and ``truth.json`` into `out_dir`.
+
+    Parameters
+    ----------
+    config : str, path-like, dict or CampaignConfig
+        The campaign config (TOML file or its content).
+    out_dir : str or path-like
+        Destination folder (created).
+    seed : int, optional
+        Campaign seed; default ``[campaign] seed`` of the config.
+    only : iterable of str, optional
+        Simulate only these run_ids (truth.json then lists only them).
+    progress : callable, optional
+        Called as progress(i, n, run_id) after each run.
+
+    Returns
+    -------
+    dict
+        The content of ``truth.json``.
+
+    Raises
+    ------
+    ConfigError
+        When the config is invalid.
+    OSError
+        When a file cannot be written.
+    """
+    cfg = load_config(config)
+    seed = cfg.seed if seed is None else int(seed)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    specs = [r for r in cfg.runs if only is None or r.run_id in set(only)]
+    if only is not None:
+        missing = sorted(set(only) - {r.run_id for r in specs})
+        if missing:
+            raise ConfigError(f"{cfg.source}: no run(s) with run_id {missing}")
+    runs_truth = {}
+    for i, spec in enumerate(specs):
+        run = simulate_run(spec, cfg, seed)
+        files = write_simulated_run(run, out)
+        run.truth["files"] = [f.name for f in files]
+        runs_truth[spec.run_id] = run.truth
+        log.debug("simulated %s (%s, %d samples)", spec.run_id, spec.scene, run.truth["n_samples"])
+        if progress:
+            progress(i + 1, len(specs), spec.run_id)
+    truth = {"campaign": cfg.name, "seed": seed, "generator": SIMULATOR,
+             "config": Path(cfg.source).name if cfg.source != "<dict>" else None,
+             "constants": cfg.constants.as_dict(),
+             "constant_units": {"mu": "1", "chi": "1", "B0": "kg m-1 s-1", "C0": "m2 kg-1",
+                                "v0": "m s-1", "rho": "kg m-2", "g": "m s-2", "P": "N m-2"},
+             "rig": {k: v for k, v in asdict(cfg.rig).items()},
+             "sensors": asdict(cfg.sensors),
+             "runs": runs_truth}
+    write_json(out / "truth.json", truth)
+    return truth

@@ -1,0 +1,487 @@
+"""Simulator campaign configuration: a TOML file (or a dict) -> validated dataclasses.
+
+A campaign config has the sections ``[campaign]`` (name, seed), ``[truth]`` (the constants),
+``[rig]`` (geometry, calibrations), ``[sensors]`` (each effect's parameter; 0 switches it off),
+``[defaults]`` (sample rate, format, record lengths) and any number of ``[[group]]`` (a family of
+runs sharing scene, velocity and mass, expanded into one run per frequency or track mode) and
+``[[run]]`` (one run, every field explicit). See ``synthetic_data/example_campaign.toml``.
+Errors name the file and the field (``ConfigError``).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from washfit.errors import ConfigError
+from washfit.simulate.truth import Constants, omega_c
+
+__all__ = ["SensorConfig", "RigConfig", "RunSpec", "CampaignConfig", "load_config", "SCENES"]
+
+SCENES = ("imposed_flat", "rippled_horizontal", "free_growth", "free_flat")
+FORMATS = ("tdms", "csv")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sensor and rig effects; each is switched off by setting it to 0.
+
+    Attributes
+    ----------
+    granular_relative_scatter : float
+        Coloured granular force noise on the stage scenes, scaled per run so that the standard
+        error (per component) of H (or G) from the whole record is this fraction of |H|
+        (the paper: |H| scatters by about 15 %, arg H by 5 % of pi = 0.16 rad, the same circular
+        scatter). [1]
+    granular_corner_frequency : float
+        Corner of the granular noise's first-order low-pass spectrum. [Hz]
+    free_force_rms : float
+        Rms of the granular force fluctuation driving a free plow. [N]
+    electronic_noise : float
+        White noise added to every channel's voltage. [V]
+    lap_disturbance : float
+        Rms of the lap-periodic force from the track's unevenness (a property of the track:
+        the same for every run of a campaign, phase-locked to x). [N]
+    lap_harmonics : int
+        Number of lap harmonics of that disturbance (amplitudes falling as 1/j). [1]
+    sand_loss_rate : float
+        Sand lost at the blade's edges (a slow drift of M). [kg s-1]
+    quantization_bits : int
+        ADC resolution over +-10 V; 0 leaves the voltages unquantised. [1]
+    dropout_rate : float
+        Telemeter dropouts (samples at the error level) per second, each telemeter. [s-1]
+    dropout_duration : float
+        Mean dropout length. [s]
+    bed_roughness : float
+        Rms roughness of the bed. [m]
+    roughness_length : float
+        Correlation length of the roughness. [m]
+    """
+
+    granular_relative_scatter: float = 0.15
+    granular_corner_frequency: float = 1.0
+    free_force_rms: float = 0.01
+    electronic_noise: float = 5e-4
+    lap_disturbance: float = 0.03
+    lap_harmonics: int = 3
+    sand_loss_rate: float = 1e-4
+    quantization_bits: int = 16
+    dropout_rate: float = 0.02
+    dropout_duration: float = 0.05
+    bed_roughness: float = 5e-5
+    roughness_length: float = 0.005
+
+    def off(self):
+        """The same config with every effect switched off (a noiseless, exact record)."""
+        return replace(self, granular_relative_scatter=0.0, free_force_rms=0.0, electronic_noise=0.0,
+                       lap_disturbance=0.0, sand_loss_rate=0.0, quantization_bits=0,
+                       dropout_rate=0.0, bed_roughness=0.0)
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    """Rig geometry and calibrations (physical = slope * volts + offset).
+
+    Attributes
+    ----------
+    track_length : float
+        L. [m]
+    plow_width : float
+        Blade width. [m]
+    plow_angle : float
+        Blade inclination. [deg]
+    telemeter_front_offset : float
+        Front spot ahead of the tip. [m]
+    telemeter_rear_offset : float
+        Rear spot behind the tip. [m]
+    arm_length : float
+        Pivot-to-tip length of the free plow's arm. [m]
+    start_position : float
+        Track position of the tip at t = 0. [m]
+    standoff_front, standoff_rear : float
+        Telemeter distance to the mean bed. [m]
+    load_share : float
+        Fraction of the lift carried by force_a. [1]
+    calibrations : dict
+        {channel: {"slope", "offset", "physical_unit"[, "error_level"]}}.
+    """
+
+    track_length: float = 5.0
+    plow_width: float = 0.145
+    plow_angle: float = 45.0
+    telemeter_front_offset: float = 0.05
+    telemeter_rear_offset: float = 0.08
+    arm_length: float = 0.5
+    start_position: float = 1.0
+    standoff_front: float = 0.121
+    standoff_rear: float = 0.118
+    load_share: float = 0.52
+    calibrations: dict = field(default_factory=lambda: {
+        "force_a": {"slope": 0.9985, "offset": -0.012, "physical_unit": "N"},
+        "force_b": {"slope": 1.0021, "offset": 0.008, "physical_unit": "N"},
+        "stage_command": {"slope": 0.001, "offset": 0.0, "physical_unit": "m"},
+        "telemeter_front": {"slope": 0.004, "offset": 0.12, "physical_unit": "m", "error_level": 10.0},
+        "telemeter_rear": {"slope": 0.004, "offset": 0.12, "physical_unit": "m", "error_level": 10.0},
+        "angle": {"slope": 0.01, "offset": 0.0, "physical_unit": "rad"},
+        "lap_index": {"slope": 1.0, "offset": 0.0, "physical_unit": "V"},
+    })
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run to simulate (all fields resolved).
+
+    Attributes
+    ----------
+    run_id : str
+        Unique within the campaign.
+    scene : str
+        One of SCENES.
+    velocity : float
+        v. [m s-1]
+    duration : float
+        Record length. [s]
+    sample_rate : float
+        DAQ rate. [Hz]
+    format : str
+        "tdms" or "csv".
+    plowed_mass : float
+        <M> (stage scenes; m / mu for free ones). [kg]
+    plow_mass : float
+        m (free scenes; NaN otherwise). [kg]
+    amplitude : float
+        A_y or A_h (0 for free_flat). [m]
+    wavenumber : float
+        k (NaN for free_flat). [m-1]
+    phase : float
+        Phase of the excitation (NaN: drawn from the seed). [rad]
+    n_laps : int
+        Laps of a free run. [1]
+    internal_rate : float
+        Integration step rate of a free run (at least the DAQ rate). [Hz]
+    method : str
+        Discretisation of the free plow ("foh", "zoh").
+    """
+
+    run_id: str
+    scene: str
+    velocity: float
+    duration: float
+    sample_rate: float
+    format: str = "tdms"
+    plowed_mass: float = float("nan")
+    plow_mass: float = float("nan")
+    amplitude: float = 0.0
+    wavenumber: float = float("nan")
+    phase: float = float("nan")
+    n_laps: int = 0
+    internal_rate: float = 2000.0
+    method: str = "foh"
+
+
+@dataclass(frozen=True)
+class CampaignConfig:
+    """A whole simulated campaign.
+
+    Attributes
+    ----------
+    name : str
+        Campaign name (run property ``campaign``).
+    seed : int
+        Default seed.
+    constants : Constants
+        The truth.
+    rig : RigConfig
+    sensors : SensorConfig
+    runs : tuple of RunSpec
+    source : str
+        Where the config came from.
+    """
+
+    name: str
+    seed: int
+    constants: Constants
+    rig: RigConfig
+    sensors: SensorConfig
+    runs: tuple
+    source: str = "<dict>"
+
+
+_DEFAULTS = {"sample_rate": 100.0, "format": "tdms", "min_periods": 8, "min_duration": 30.0,
+             "amplitude": 0.002, "ripple_amplitude": 0.001, "n_laps": 25, "internal_rate": 2000.0,
+             "method": "foh", "max_duration": 300.0}
+
+
+def _section(cfg, name, cls, src):
+    data = dict(cfg.get(name, {}))
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(f"{src}: [{name}] has unknown field(s) {unknown}; known: {sorted(known)}")
+    for f in fields(cls):
+        if f.name in data and f.name != "calibrations":
+            if not isinstance(data[f.name], (int, float)) or isinstance(data[f.name], bool):
+                raise ConfigError(f"{src}: [{name}] {f.name} must be a number, got {data[f.name]!r}")
+            if data[f.name] < 0 and not f.name.startswith("start"):
+                raise ConfigError(f"{src}: [{name}] {f.name} must be >= 0, got {data[f.name]!r}")
+    if "calibrations" in data:
+        merged = dict(cls().calibrations)
+        for ch, cal in data["calibrations"].items():
+            merged[ch] = {**merged.get(ch, {}), **cal}
+        data["calibrations"] = merged
+    return cls(**data)
+
+
+def _num(d, key, where, default=None, positive=True):
+    val = d.get(key, default)
+    if val is None:
+        raise ConfigError(f"{where}: field {key!r} is required")
+    if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val):
+        raise ConfigError(f"{where}: field {key!r} must be a finite number, got {val!r}")
+    if positive and val <= 0:
+        raise ConfigError(f"{where}: field {key!r} must be > 0, got {val!r}")
+    return float(val)
+
+
+def _duration(omega, d, defaults):
+    n = max(defaults["min_periods"], math.ceil(defaults["min_duration"] * omega / (2 * math.pi)))
+    n = int(d.get("n_periods", n))
+    return n * 2 * math.pi / omega
+
+
+def _snap(k, how, L, where):
+    step = 2 * math.pi / L
+    if how == "none":
+        return k
+    if how == "mode":
+        return max(1, round(k / step)) * step
+    if how == "half_mode":
+        # halfway between two lap harmonics: farthest from the track's unevenness
+        return (max(0, math.floor(k / step)) + 0.5) * step
+    raise ConfigError(f"{where}: snap must be 'none', 'laps', 'mode' or 'half_mode', got {how!r}")
+
+
+def _whole_laps(k, v, L, defaults):
+    """Record of whole laps holding whole periods, k off every lap harmonic by >= 2 resolutions.
+
+    With a record of N laps, the DFT resolution in k is 2 pi / (N L) and k = n 2 pi / (N L) for n
+    whole periods; the lap harmonics sit at multiples of N. Choosing n mod N in [2, N - 2] makes
+    the excitation exactly orthogonal to the track's unevenness over the record and at least two
+    resolutions from it.
+
+    Returns
+    -------
+    k : float
+        Snapped wavenumber. [m-1]
+    duration : float
+        Record length. [s]
+    """
+    T = L / v
+    step = 2 * math.pi / L
+    omega = v * k
+    n_lap = max(4, math.ceil(defaults["min_duration"] / T - 1e-9),
+                math.ceil(defaults["min_periods"] * 2 * math.pi / (omega * T) - 1e-9))
+    while True:
+        n = max(1, round(k * n_lap / step))
+        cands = [m for m in range(max(1, n - n_lap), n + n_lap + 1)
+                 if 2 <= m % n_lap <= n_lap - 2 and m >= defaults["min_periods"]]
+        if cands:
+            n = min(cands, key=lambda m: (abs(m - k * n_lap / step), m))
+            return n * step / n_lap, n_lap * T
+        n_lap += 1
+
+
+def _expand_group(g, i, const, rig, defaults, src):
+    where = f"{src}: [[group]] #{i + 1}"
+    scene = g.get("scene")
+    if scene not in SCENES:
+        raise ConfigError(f"{where}: scene must be one of {SCENES}, got {scene!r}")
+    known = {"scene", "velocity", "plowed_mass", "plow_mass", "amplitude", "wavenumbers",
+             "omega_over_omega_c", "modes", "snap", "format", "sample_rate", "n_laps", "n_periods",
+             "prefix", "internal_rate", "method", "count", "duration"}
+    unknown = sorted(set(g) - known)
+    if unknown:
+        raise ConfigError(f"{where}: unknown field(s) {unknown}")
+    v = _num(g, "velocity", where)
+    L = rig.track_length
+    fs = _num(g, "sample_rate", where, defaults["sample_rate"])
+    fmts = g.get("format", defaults["format"])
+    fmts = [fmts] if isinstance(fmts, str) else list(fmts)
+    for f in fmts:
+        if f not in FORMATS:
+            raise ConfigError(f"{where}: format must be one of {FORMATS}, got {f!r}")
+    free = scene.startswith("free")
+    if free:
+        m = _num(g, "plow_mass", where)
+        M = m / const.mu
+    else:
+        M = _num(g, "plowed_mass", where)
+        m = float("nan")
+    ks = []
+    if "wavenumbers" in g:
+        ks = [float(k) for k in g["wavenumbers"]]
+    elif "omega_over_omega_c" in g:
+        wc = float(omega_c(v, M, const))
+        ks = [r * wc / v for r in g["omega_over_omega_c"]]
+    elif "modes" in g:
+        ks = [2 * math.pi * int(j) / L for j in g["modes"]]
+    elif scene == "free_flat":
+        ks = [float("nan")] * int(g.get("count", 1))
+    else:
+        raise ConfigError(f"{where}: give one of 'wavenumbers', 'omega_over_omega_c', 'modes'")
+    snap = g.get("snap", "mode" if scene in ("rippled_horizontal", "free_growth") else "laps")
+    prefix = g.get("prefix", {"imposed_flat": "IF", "rippled_horizontal": "RH", "free_growth": "FG",
+                              "free_flat": "FF"}[scene])
+    runs = []
+    for n, k in enumerate(ks):
+        fmt = fmts[n % len(fmts)]
+        if free:
+            laps = int(g.get("n_laps", defaults["n_laps"]))
+            if laps < 2:
+                raise ConfigError(f"{where}: n_laps must be >= 2, got {laps}")
+            kk = k if scene == "free_flat" else _snap(k, snap if snap != "none" else "mode", L, where)
+            tag = "flat" if scene == "free_flat" else f"j{round(kk * L / (2 * math.pi)):02d}"
+            rid = f"{prefix}-m{m:.2f}-v{v:.2f}-{tag}" + (f"-{n + 1}" if scene == "free_flat" else "")
+            amp = 0.0 if scene == "free_flat" else float(g.get("amplitude", defaults["ripple_amplitude"]))
+            runs.append(RunSpec(
+                run_id=rid, scene=scene, velocity=v, duration=laps * L / v, sample_rate=fs, format=fmt,
+                plowed_mass=M, plow_mass=m, amplitude=amp, wavenumber=kk, n_laps=laps,
+                internal_rate=float(g.get("internal_rate", defaults["internal_rate"])),
+                method=str(g.get("method", defaults["method"]))))
+        else:
+            if not k > 0:
+                raise ConfigError(f"{where}: wavenumber {k!r} must be > 0")
+            if snap == "laps" and scene == "imposed_flat":
+                kk, dur = _whole_laps(k, v, L, defaults)
+            else:
+                kk = _snap(k, snap, L, where)
+                dur = _duration(v * kk, g, defaults)
+            if "duration" in g:
+                dur = float(g["duration"])
+            omega = v * kk
+            if omega / (2 * math.pi) > 0.4 * fs:
+                raise ConfigError(f"{where}: excitation {omega / 2 / math.pi:.2f} Hz is too close to "
+                                  f"Nyquist at sample_rate {fs} Hz")
+            amp_default = defaults["amplitude"] if scene == "imposed_flat" else defaults["ripple_amplitude"]
+            rid = f"{prefix}-M{M:.2f}-v{v:.2f}-k{kk:06.2f}"
+            runs.append(RunSpec(run_id=rid, scene=scene, velocity=v, duration=min(dur, defaults["max_duration"]),
+                                sample_rate=fs, format=fmt, plowed_mass=M,
+                                amplitude=float(g.get("amplitude", amp_default)), wavenumber=kk))
+    return runs
+
+
+def _explicit_run(r, i, const, defaults, src):
+    where = f"{src}: [[run]] #{i + 1}"
+    known = {f.name for f in fields(RunSpec)}
+    unknown = sorted(set(r) - known)
+    if unknown:
+        raise ConfigError(f"{where}: unknown field(s) {unknown}")
+    if r.get("scene") not in SCENES:
+        raise ConfigError(f"{where}: scene must be one of {SCENES}, got {r.get('scene')!r}")
+    if "run_id" not in r:
+        raise ConfigError(f"{where}: field 'run_id' is required")
+    d = dict(r)
+    d.setdefault("sample_rate", defaults["sample_rate"])
+    d.setdefault("format", defaults["format"])
+    if d["scene"].startswith("free"):
+        d["plowed_mass"] = _num(d, "plow_mass", where) / const.mu
+        d.setdefault("n_laps", defaults["n_laps"])
+        d["duration"] = d["n_laps"] * 5.0 / _num(d, "velocity", where)
+    for key in ("velocity", "duration", "sample_rate"):
+        _num(d, key, where)
+    return RunSpec(**d)
+
+
+def load_config(config):
+    """Read and validate a simulator campaign config.
+
+    Parameters
+    ----------
+    config : str, path-like, dict or CampaignConfig
+        A TOML file, its parsed content, or an already validated config.
+
+    Returns
+    -------
+    CampaignConfig
+
+    Raises
+    ------
+    ConfigError
+        When the file cannot be read or parsed, or a field is missing, unknown or out of range;
+        the message names the file and the field.
+    """
+    if isinstance(config, CampaignConfig):
+        return config
+    if isinstance(config, dict):
+        cfg, src = config, "<dict>"
+    else:
+        src = str(config)
+        try:
+            with open(config, "rb") as fh:
+                cfg = tomllib.load(fh)
+        except OSError as exc:
+            raise ConfigError(f"{src}: cannot read the config ({exc.strerror})") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{src}: not valid TOML ({exc})") from None
+    unknown = sorted(set(cfg) - {"campaign", "truth", "rig", "sensors", "defaults", "group", "run"})
+    if unknown:
+        raise ConfigError(f"{src}: unknown section(s) {unknown}")
+    camp = cfg.get("campaign", {})
+    name = str(camp.get("name", Path(src).stem if src != "<dict>" else "simulated"))
+    seed = camp.get("seed", 0)
+    if not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"{src}: [campaign] seed must be a non-negative integer, got {seed!r}")
+    const = _section(cfg, "truth", Constants, src)
+    for key in ("mu", "chi", "B0", "C0", "rho", "g"):
+        if not getattr(const, key) > 0:
+            raise ConfigError(f"{src}: [truth] {key} must be > 0, got {getattr(const, key)!r}")
+    if not 0 < const.chi <= 1:
+        raise ConfigError(f"{src}: [truth] chi must be in (0, 1], got {const.chi!r}")
+    rig = _section(cfg, "rig", RigConfig, src)
+    sensors = _section(cfg, "sensors", SensorConfig, src)
+    defaults = dict(_DEFAULTS)
+    extra = sorted(set(cfg.get("defaults", {})) - set(_DEFAULTS))
+    if extra:
+        raise ConfigError(f"{src}: [defaults] has unknown field(s) {extra}; known: {sorted(_DEFAULTS)}")
+    defaults.update(cfg.get("defaults", {}))
+    runs = []
+    for i, g in enumerate(cfg.get("group", [])):
+        runs.extend(_expand_group(g, i, const, rig, defaults, src))
+    for i, r in enumerate(cfg.get("run", [])):
+        runs.append(_explicit_run(r, i, const, defaults, src))
+    ids = [r.run_id for r in runs]
+    dup = sorted({x for x in ids if ids.count(x) > 1})
+    if dup:
+        raise ConfigError(f"{src}: duplicate run_id(s) {dup}")
+    if not runs:
+        raise ConfigError(f"{src}: no [[group]] or [[run]]: nothing to simulate")
+    return CampaignConfig(name=name, seed=int(seed), constants=const, rig=rig, sensors=sensors,
+                          runs=tuple(runs), source=src)
+
+
+def track_harmonic_distance(k, duration, velocity, track_length):
+    """Distance of k to the nearest lap harmonic 2 pi j / L in units of the run's resolution. [1]
+
+    Parameters
+    ----------
+    k : float
+        Wavenumber. [m-1]
+    duration : float
+        Record length. [s]
+    velocity : float
+        v. [m s-1]
+    track_length : float
+        L. [m]
+
+    Returns
+    -------
+    float
+        |k - 2 pi j / L| / (2 pi / (v duration)).
+    """
+    step = 2 * np.pi / track_length
+    j = max(1, round(k / step))
+    return abs(k - j * step) / (2 * np.pi / (velocity * duration))

@@ -1,0 +1,158 @@
+"""The free plow integrated in time over many laps of the periodic track.
+
+The model is linear, as the paper's is (eq_dyn2 with eq_Mdot and eq_chi, small heights, the arm
+taken as horizontal): with Q = mu g rho v and <M> = m / mu,
+
+    m y''' + c y'' + b y' + chi Q y = Q h_{n-1} + b h_{n-1}' + c h_{n-1}'' + f',
+
+where h_{n-1} is the bed the previous lap left, h_{n-1}(x) = chi y_{n-1}(x), and f any extra
+vertical force on the plow (granular fluctuations, track unevenness, sand loss). The track makes
+it a delay system: the input of lap n is the output of lap n - 1, one lap period T = L / v earlier.
+
+Discretisation: the lap is cut into an integer number N of steps, dt = T / N (so sample i of
+every lap is at the same track position x_start + i v dt and the delay is exactly N samples; the
+DAQ grid is interpolated from it afterwards). The ODE is turned into an exact discrete filter with
+``scipy.signal.cont2discrete``: ``"foh"`` (default) is exact for inputs linear between steps, its
+per-lap gain error on a mode is about (omega dt)^2 / 12; ``"zoh"`` is exact for inputs constant
+between steps. Each lap is one ``scipy.signal.lfilter`` call whose state is carried to the next
+lap: a Python loop over laps, none over samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+from washfit.simulate.truth import PAPER_CONSTANTS, free_plow_polynomials
+
+__all__ = ["samples_per_lap", "discretise", "integrate_free_plow", "lap_amplitudes"]
+
+
+def samples_per_lap(track_length, velocity, rate):
+    """Integer number of integration steps per lap, at least ``rate`` steps per second. [1]
+
+    Parameters
+    ----------
+    track_length : float
+        Track length L. [m]
+    velocity : float
+        Plow velocity v. [m s-1]
+    rate : float
+        Wanted step rate. [Hz]
+
+    Returns
+    -------
+    int
+    """
+    return int(np.ceil(track_length / velocity * rate - 1e-9))
+
+
+def discretise(plow_mass, velocity, dt, const=PAPER_CONSTANTS, method="foh"):
+    """Discrete filters (h -> y and f -> y) of the free plow at step dt.
+
+    Parameters
+    ----------
+    plow_mass : float
+        Plow mass m. [kg]
+    velocity : float
+        Plow velocity. [m s-1]
+    dt : float
+        Step. [s]
+    const : Constants
+        Model constants.
+    method : str
+        ``cont2discrete`` method: "foh", "zoh", "bilinear", ...
+
+    Returns
+    -------
+    (b_h, a_h), (b_f, a_f) : tuple of ndarray pairs
+        lfilter coefficients.
+    """
+    num_h, num_f, den = free_plow_polynomials(plow_mass, velocity, const)
+    out = []
+    for num in (num_h, num_f):
+        bd, ad, _ = signal.cont2discrete((num, den), dt, method=method)
+        bd = np.atleast_1d(np.squeeze(bd))
+        out.append((bd / ad[0], ad / ad[0]))
+    return tuple(out)
+
+
+def integrate_free_plow(h0, plow_mass, velocity, track_length, n_laps, force=None,
+                        const=PAPER_CONSTANTS, method="foh"):
+    """Integrate the free plow over `n_laps` laps of the periodic track.
+
+    Parameters
+    ----------
+    h0 : ndarray, shape (N,)
+        The bed before the first passage at the N step positions of a lap. [m]
+    plow_mass : float
+        Plow mass m. [kg]
+    velocity : float
+        Plow velocity. [m s-1]
+    track_length : float
+        Track length L. [m]
+    n_laps : int
+        Number of laps. [1]
+    force : ndarray, shape (n_laps * N,), optional
+        Extra vertical force on the plow. [N]
+    const : Constants
+        Model constants.
+    method : str
+        Discretisation (see module docstring).
+
+    Returns
+    -------
+    y : ndarray, shape (n_laps * N,)
+        Tip height, relative to its equilibrium on a flat bed. [m]
+    beds : ndarray, shape (n_laps + 1, N)
+        The bed met at lap n (row n; row 0 is h0, row n_laps the bed left after the last lap). [m]
+
+    Raises
+    ------
+    ValueError
+        When the inputs have inconsistent lengths.
+    """
+    h0 = np.asarray(h0, dtype=float)
+    n = h0.size
+    dt = track_length / velocity / n
+    (bh, ah), (bf, af) = discretise(plow_mass, velocity, dt, const, method)
+    total = n * int(n_laps)
+    if force is not None and np.any(force):
+        force = np.asarray(force, dtype=float)
+        if force.size != total:
+            raise ValueError(f"force has {force.size} samples, expected n_laps * N = {total}")
+        # the force path is open loop: filter the whole record at once
+        y_f = signal.lfilter(bf, af, force)
+    else:
+        y_f = np.zeros(total)
+    y = np.empty(total)
+    beds = np.empty((int(n_laps) + 1, n))
+    beds[0] = h0
+    zi = np.zeros(max(ah.size, bh.size) - 1)
+    u = h0
+    for lap in range(int(n_laps)):
+        sl = slice(lap * n, (lap + 1) * n)
+        y_h, zi = signal.lfilter(bh, ah, u, zi=zi)
+        y[sl] = y_h + y_f[sl]
+        u = const.chi * y[sl]
+        beds[lap + 1] = u
+    return y, beds
+
+
+def lap_amplitudes(beds, mode):
+    """Complex amplitude of the track mode j in each lap's bed (a one-bin DFT over x). [m]
+
+    Parameters
+    ----------
+    beds : ndarray, shape (n_laps + 1, N)
+        Beds on the lap grid. [m]
+    mode : int
+        Track mode j (k = 2 pi j / L). [1]
+
+    Returns
+    -------
+    ndarray of complex
+    """
+    n = beds.shape[1]
+    phase = np.exp(-2j * np.pi * mode * np.arange(n) / n)
+    return 2.0 / n * beds @ phase
