@@ -458,11 +458,18 @@ def fit_omega_c_law(groups, column="omega_c"):
         ``C0`` [m2 kg-1], ``v0`` [m s-1], their stderr and covariance, ``redchi``; or ``C0`` and
         ``v0`` None with a ``reason`` (fewer than two velocities, or no group with an ω_c).
     """
-    g = groups[np.isfinite(groups[column]) & (groups[f"{column}_stderr"] > 0)]
+    ok = np.isfinite(groups[column]) & (groups[f"{column}_stderr"] > 0)
+    # ω_c of a group whose c is compatible with 0 is unbounded and far from Gaussian.
+    weak = ok & groups["flags"].astype(str).str.contains("c_not_significant")
+    g = groups[ok & ~weak]
     nv = np.unique(g["velocity"].map(_key)).size
+    if nv == 0:
+        return {"C0": None, "v0": None,
+                "reason": f"no group has a defined {column} (c compatible with 0 or negative, a "
+                          "single frequency, or no phase crossing): C0 and v0 are not determined"}
     if nv < 2:
         return {"C0": None, "v0": None,
-                "reason": f"{nv} velocity(ies) with a defined {column}: a single velocity cannot "
+                "reason": f"a single velocity with a defined {column}: one velocity cannot "
                           "separate v0 from C0 (omega_c = (v + v0)/sqrt(C0 <M>))"}
     sq = np.sqrt(g["plowed_mass"].to_numpy(float))
     y = g[column].to_numpy(float) * sq
@@ -479,9 +486,11 @@ def fit_omega_c_law(groups, column="omega_c"):
                 "reason": f"omega_c sqrt(<M>) does not grow with v (slope {beta:.3g}): no C0"}
     J = np.array([[0.0, -2 / beta**3], [1 / beta, -a / beta**2]])
     c2 = J @ cov @ J.T
-    return {"C0": 1 / beta**2, "v0": a / beta, "C0_stderr": math.sqrt(c2[0, 0]),
-            "v0_stderr": math.sqrt(c2[1, 1]), "cov": c2,
-            "redchi": chisqr / nfree if nfree > 0 else None, "n_groups": len(g)}
+    out = {"C0": 1 / beta**2, "v0": a / beta, "C0_stderr": math.sqrt(c2[0, 0]),
+           "v0_stderr": math.sqrt(c2[1, 1]), "cov": c2,
+           "redchi": chisqr / nfree if nfree > 0 else None, "n_groups": len(g),
+           "n_groups_c_not_significant": int(weak.sum())}
+    return out
 
 
 def test_c_mass(groups):
@@ -690,6 +699,14 @@ def global_fit(h_runs, profile=True, start=None):
     s = _scale_factor(res.chisqr, nfree)
     sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * s
     stderr = dict(zip(names, sd))
+    for n in ("B0", "P"):
+        if n in stderr and n not in null and not stderr[n] < abs(vals[n]):
+            null[n] = (f"not determined by the design: its standard error ({stderr[n]:.3g}) is "
+                       f"not smaller than its value ({vals[n]:.3g})")
+    if "P" in null:
+        # c = C0 <M> P v/(v+v0)^2: without P, C0 and v0 are only known in combination with it.
+        for n in ("C0", "v0"):
+            null.setdefault(n, "P is not determined, and C0 enters H only through C0 P")
     if "C0" in names and "v0" in names and "v0" not in null:
         zc = vals["C0"] / stderr["C0"]
         if zc < 3:
@@ -935,6 +952,9 @@ def fit_campaign(runs, tier="accurate", profile=True):
         nulls = {}
         if vals["C0"] is None:
             nulls["C0"] = nulls["v0"] = wlaw["reason"]
+        elif vals["C0"] < 3 * se["C0"]:
+            nulls["v0"] = (f"C0 is not significantly positive (C0/stderr = {vals['C0'] / se['C0']:.2g}):"
+                           " the damping c is compatible with 0, so v0 is not determined")
         if vals["P"] is None:
             nulls["P"] = "no group with two or more frequencies: P is not determined"
         method = {"B0": "weighted line b = B0 v through the origin over the groups",
