@@ -1,0 +1,621 @@
+"""The free-plow scenes: ripple growth lap by lap (free_growth), the emerging wavelength (free_flat).
+
+A free plow run is many laps of the circular track, each plowing the bed the previous lap left.
+On the canonical dataset (see :mod:`washfit.io`) the bed is seen in the plow tip's frame by the
+front telemeter (``bed_ahead`` = h_{n-1} during lap n), the rear one (``bed_behind`` = h_n) and,
+through the arm, the plow height (``plow_height`` = y_n, h_n = chi y_n).
+
+Per lap, each signal is averaged into bins of track position and Fourier-analysed over the whole
+lap: on a complete lap the modes k = 2 pi j / L are exactly orthogonal, so the ripple's complex
+amplitude at the shaped mode is one DFT bin (corrected for the bin average and centre), and the
+neighbouring modes give the noise level at that k (bed roughness and sensor noise: what a lap's
+amplitude is uncertain by).
+
+free_growth: sigma is the slope of ln |A| against the bed index (h_n has index n), from a
+weighted straight-line fit. The transient criterion (see :func:`fit_growth`): the first
+``skip`` complete laps are always left out (the plow's release: the paper's "a lap or two");
+further leading laps are dropped while the earliest one lies more than ``transient_z`` standard
+errors off the line fitted to the later ones, keeping at least ``min_laps`` laps.
+
+free_flat: the dominant wavenumber is the peak of the periodogram |A_j|^2 of the last beds over
+the modes of a wavenumber band (default the laws' domain, 10-125 m-1: lap-periodic track
+unevenness and the model's long-wave branch lie below it); the bed "grew" when the band's rms
+height of the last bed exceeds that of the first one.
+
+:func:`growth_table` and :func:`wavenumber_table` compare measured sigma with sigma_th(k) (the
+paper's Fig. 8) and k_exp with k_th (Fig. 9).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from washfit.errors import WashfitError
+
+__all__ = [
+    "FreePlowError",
+    "lap_profiles",
+    "mode_amplitudes",
+    "fit_growth",
+    "bed_series",
+    "analyze_free_run",
+    "growth_table",
+    "wavenumber_table",
+    "TRANSIENT_CRITERION",
+]
+
+#: The transient criterion, in words (also in every result).
+TRANSIENT_CRITERION = (
+    "laps before the first complete lap and the first {skip} complete lap(s) are left out; then the "
+    "earliest remaining lap is dropped while its ln amplitude lies more than {z:g} standard errors off "
+    "the line fitted to the later laps, keeping at least {min_laps} laps"
+)
+
+
+class FreePlowError(WashfitError, ValueError):
+    """A free-plow run cannot be analysed (no bed signal, too few complete laps)."""
+
+
+# --------------------------------------------------------------------------------------------
+# per-lap profiles and mode amplitudes (pure numpy)
+
+
+def lap_profiles(x, h, lap, track_length, n_bins=None, min_coverage=0.9):
+    """Average a signal into bins of track position, one profile per lap.
+
+    Parameters
+    ----------
+    x : array_like
+        Track position of each sample, in [0, L). [m]
+    h : array_like
+        Signal (NaN = missing). [m]
+    lap : array_like of int
+        Lap number of each sample. [1]
+    track_length : float
+        Track length L. [m]
+    n_bins : int, optional
+        Bins per lap (default: a power of two with at least ~2 samples per bin, at most 4096). [1]
+    min_coverage : float, optional
+        Share of a lap's bins that must hold data for the lap to count as complete. [1]
+
+    Returns
+    -------
+    laps : numpy.ndarray of int
+        The complete laps. [1]
+    profiles : numpy.ndarray, shape (n_laps, n_bins)
+        Bin averages, empty bins filled by periodic linear interpolation. [m]
+    coverage : numpy.ndarray
+        Share of bins with data, per complete lap. [1]
+
+    Raises
+    ------
+    FreePlowError
+        When the inputs differ in length or the track length is not positive.
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    h = np.asarray(h, dtype=float).ravel()
+    lap = np.asarray(lap).ravel().astype(np.int64)
+    if not (x.size == h.size == lap.size):
+        raise FreePlowError(f"x, signal and lap differ in length ({x.size}, {h.size}, {lap.size})")
+    L = float(track_length)
+    if not (math.isfinite(L) and L > 0):
+        raise FreePlowError(f"track_length: must be > 0, got {track_length!r}")
+    ok = np.isfinite(h) & np.isfinite(x)
+    if not ok.any():
+        return np.zeros(0, int), np.zeros((0, n_bins or 1)), np.zeros(0)
+    lap0 = lap.min()
+    nl = int(lap.max() - lap0 + 1)
+    if n_bins is None:
+        per_lap = ok.sum() / max(len(np.unique(lap[ok])), 1)
+        n_bins = int(min(4096, 2 ** max(4, int(math.floor(math.log2(max(per_lap / 2, 16)))))))
+    b = np.floor(np.mod(x[ok], L) / L * n_bins).astype(np.int64) % n_bins
+    idx = (lap[ok] - lap0) * n_bins + b
+    cnt = np.bincount(idx, minlength=nl * n_bins).reshape(nl, n_bins)
+    tot = np.bincount(idx, weights=h[ok], minlength=nl * n_bins).reshape(nl, n_bins)
+    cov = (cnt > 0).mean(axis=1)
+    keep = cov >= min_coverage
+    laps = np.arange(lap0, lap0 + nl)[keep]
+    cnt, tot = cnt[keep], tot[keep]
+    prof = np.empty(cnt.shape)
+    centres = (np.arange(n_bins) + 0.5)
+    for i in range(cnt.shape[0]):
+        have = cnt[i] > 0
+        p = np.zeros(n_bins)
+        p[have] = tot[i, have] / cnt[i, have]
+        if not have.all():
+            xp = centres[have]
+            p[~have] = np.interp(centres[~have], xp, p[have], period=n_bins)
+        prof[i] = p
+    return laps, prof, cov[keep]
+
+
+def mode_amplitudes(profiles, track_length):
+    """Complex amplitudes A_j of the track modes k_j = 2 pi j / L in binned lap profiles.
+
+    With h(x) = Re(sum_j A_j e^{i k_j x}); the bin centres' offset and the bin average's
+    attenuation sinc(k dx / 2) are taken out.
+
+    Parameters
+    ----------
+    profiles : array_like, shape (n_laps, n_bins)
+        Bin-averaged profiles from :func:`lap_profiles`. [m]
+    track_length : float
+        Track length L. [m]
+
+    Returns
+    -------
+    k : numpy.ndarray
+        Wavenumbers of the modes j = 0 .. n_bins/2. [m-1]
+    A : numpy.ndarray of complex, shape (n_laps, n_modes)
+        Amplitudes (A_0 is the mean, not doubled). [m]
+    """
+    P = np.asarray(profiles, dtype=float)
+    n = P.shape[-1]
+    F = np.fft.rfft(P, axis=-1) * (2.0 / n)
+    F[..., 0] *= 0.5
+    j = np.arange(F.shape[-1])
+    k = 2 * np.pi * j / float(track_length)
+    dx = float(track_length) / n
+    # Bins are centred at (m + 1/2) dx and average over dx: undo both.
+    F = F * np.exp(-0.5j * k * dx) / np.sinc(k * dx / (2 * np.pi))
+    return k, F
+
+
+def _noise_at(A, j0, width=4):
+    """Per-component standard error at mode j0 from the neighbouring modes' mean power."""
+    n = A.shape[-1]
+    nb = [j for j in range(j0 - width, j0 + width + 1) if j != j0 and 1 <= j < n]
+    if not nb:
+        return np.full(A.shape[0], np.nan)
+    return np.sqrt(np.mean(np.abs(A[:, nb]) ** 2, axis=1) / 2.0)
+
+
+# --------------------------------------------------------------------------------------------
+# growth fit
+
+
+def _wls(n, y, w):
+    W = w.sum()
+    nb = (w * n).sum() / W
+    yb = (w * y).sum() / W
+    Sxx = (w * (n - nb) ** 2).sum()
+    slope = (w * (n - nb) * (y - yb)).sum() / Sxx
+    icpt = yb - slope * nb
+    r = y - icpt - slope * n
+    dof = n.size - 2
+    redchi = float((w * r * r).sum() / dof) if dof > 0 else float("nan")
+    return slope, icpt, 1.0 / Sxx, 1.0 / W, nb, redchi
+
+
+def fit_growth(index, amplitude, amplitude_stderr, skip=1, transient_z=3.0, min_laps=4):
+    """Growth rate per lap from amplitudes lap by lap, leaving out the release transient.
+
+    Fit: ln |A_n| = a + sigma n, weights (|A_n| / s_n)^2 (s_n the per-component standard error:
+    the error of ln |A| for a circular error). Standard errors from the weighted covariance, scaled
+    by the reduced chi-square when it exceeds 1 (bed roughness evolves with the ripple, so lap
+    amplitudes scatter more than the noise floor says).
+
+    Transient criterion: the first `skip` points are left out; then the earliest remaining point
+    is dropped while it lies more than `transient_z` standard errors (its own, scaled, and the
+    line's prediction error combined) off the line fitted to the later points, keeping at least
+    `min_laps` points.
+
+    Parameters
+    ----------
+    index : array_like of int
+        Lap (or bed) number of each amplitude, increasing. [1]
+    amplitude : array_like
+        |A_n|. [m]
+    amplitude_stderr : array_like
+        Per-component standard error of A_n. [m]
+    skip : int, optional
+        Points always left out at the start. [1]
+    transient_z : float, optional
+        Threshold of the transient test. [1]
+    min_laps : int, optional
+        Fewest points of the fit. [1]
+
+    Returns
+    -------
+    dict
+        ``sigma`` [1], ``sigma_stderr`` [1], ``intercept`` [1], ``redchi`` [1], ``used`` (the
+        indices fitted), ``transient`` (the indices left out at the start), ``criterion`` (str).
+
+    Raises
+    ------
+    FreePlowError
+        When fewer than `min_laps` usable points remain.
+    """
+    n = np.asarray(index, dtype=float)
+    a = np.asarray(amplitude, dtype=float)
+    s = np.asarray(amplitude_stderr, dtype=float)
+    good = np.isfinite(a) & (a > 0) & np.isfinite(s) & (s > 0)
+    n, a, s = n[good], a[good], s[good]
+    crit = TRANSIENT_CRITERION.format(skip=skip, z=transient_z, min_laps=min_laps)
+    if n.size - skip < min_laps:
+        raise FreePlowError(f"{n.size} usable laps; the growth fit needs {skip} + {min_laps} "
+                            f"(criterion: {crit})")
+    y = np.log(a)
+    w = (a / s) ** 2
+    start = skip
+    while n.size - start > min_laps:
+        sl, ic, vs, vw, nb, rc = _wls(n[start + 1:], y[start + 1:], w[start + 1:])
+        scale = max(rc, 1.0) if math.isfinite(rc) else 1.0
+        pred_var = (vw + vs * (n[start] - nb) ** 2) * scale
+        z = (y[start] - ic - sl * n[start]) / math.sqrt(scale / w[start] + pred_var)
+        if abs(z) <= transient_z:
+            break
+        start += 1
+    sl, ic, vs, vw, nb, rc = _wls(n[start:], y[start:], w[start:])
+    scale = max(rc, 1.0) if math.isfinite(rc) else 1.0
+    return {"sigma": float(sl), "sigma_stderr": float(math.sqrt(vs * scale)), "intercept": float(ic),
+            "redchi": rc, "used": n[start:].astype(int).tolist(), "transient": n[:start].astype(int).tolist(),
+            "criterion": crit}
+
+
+# --------------------------------------------------------------------------------------------
+# the dataset level
+
+
+def _attr(ds, name, default=None):
+    v = ds.attrs.get(name, default)
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return default
+
+
+def _coord(ds, name):
+    if name in ds.coords or name in ds.variables:
+        return np.asarray(ds[name].values)
+    raise FreePlowError(f"{_src(ds)}: the dataset has no '{name}' coordinate")
+
+
+def _src(ds):
+    return ds.attrs.get("source_file") or ds.attrs.get("run_id") or "dataset"
+
+
+SOURCES = {
+    # variable: offset of the bed index against the lap number (bed_ahead in lap n is h_{n-1})
+    "bed_ahead": -1,
+    "bed_behind": 0,
+    "plow_height": 0,
+}
+
+
+def bed_series(ds, k_range=(10.0, 125.0), n_bins=None, min_coverage=0.9):
+    """Mode amplitudes of every bed a free run saw, per signal.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Canonical free run (coords ``x``, ``lap``; any of ``bed_ahead``, ``bed_behind``,
+        ``plow_height``; attr ``track_length``).
+    k_range : tuple of float, optional
+        Band of the periodogram. [m-1]
+    n_bins : int, optional
+        Bins per lap. [1]
+    min_coverage : float, optional
+        Share of a lap's bins that must hold data. [1]
+
+    Returns
+    -------
+    dict
+        variable -> {"lap": laps, "bed": bed indices, "k": wavenumbers [m-1], "A": amplitudes
+        (n_laps, n_modes) [m], "coverage"}.
+
+    Raises
+    ------
+    FreePlowError
+        When the dataset has no track length, coordinates or bed signal.
+    """
+    L = _attr(ds, "track_length")
+    if not L or L <= 0:
+        raise FreePlowError(f"{_src(ds)}: attribute 'track_length' missing or not positive")
+    x = _coord(ds, "x")
+    lap = _coord(ds, "lap")
+    out = {}
+    for var, off in SOURCES.items():
+        if var not in ds.data_vars:
+            continue
+        laps, prof, cov = lap_profiles(x, ds[var].values, lap, L, n_bins=n_bins, min_coverage=min_coverage)
+        laps, prof, cov = laps[laps >= 1], prof[laps >= 1], cov[laps >= 1]
+        if laps.size == 0:
+            continue
+        k, A = mode_amplitudes(prof, L)
+        out[var] = {"lap": laps, "bed": laps + off, "k": k, "A": A, "coverage": cov}
+    if not out:
+        raise FreePlowError(f"{_src(ds)}: no complete lap of bed_ahead, bed_behind or plow_height "
+                            f"(coverage >= {min_coverage:.0%} of the track)")
+    return out
+
+
+def _combine_telemeters(series, j0):
+    """One ln-amplitude series per bed index from the front and rear telemeters at mode j0.
+
+    The rear's gain may differ from the front's: its log offset is estimated on the beds both saw
+    and taken out before averaging.
+    """
+    parts = {}
+    for var in ("bed_ahead", "bed_behind"):
+        if var in series:
+            s = series[var]
+            A = s["A"][:, j0]
+            parts[var] = (s["bed"], np.abs(A), _noise_at(s["A"], j0))
+    if not parts:
+        return None
+    beds = np.unique(np.concatenate([p[0] for p in parts.values()]))
+    lnA = np.full((len(parts), beds.size), np.nan)
+    var = np.full_like(lnA, np.nan)
+    for r, (b, a, e) in enumerate(parts.values()):
+        i = np.searchsorted(beds, b)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lnA[r, i] = np.where(a > 0, np.log(np.where(a > 0, a, 1.0)), np.nan)
+            var[r, i] = (e / a) ** 2
+    if lnA.shape[0] == 2:
+        both = np.isfinite(lnA).all(axis=0) & np.isfinite(var).all(axis=0)
+        if both.any():
+            # Median: robust to a bed where one sensor glitched.
+            lnA[1] += np.median(lnA[0, both] - lnA[1, both])
+    w = np.where(np.isfinite(var) & np.isfinite(lnA) & (var > 0), 1.0 / np.where(var > 0, var, 1.0), 0.0)
+    W = w.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ln = np.where(W > 0, np.nansum(np.where(w > 0, w * lnA, 0.0), axis=0) / np.where(W > 0, W, 1.0), np.nan)
+        rel = np.where(W > 0, 1.0 / np.sqrt(np.where(W > 0, W, 1.0)), np.nan)
+    amp = np.exp(ln)
+    return beds, amp, amp * rel
+
+
+def _band(k, k_range):
+    lo, hi = k_range
+    return np.flatnonzero((k >= lo * (1 - 1e-9)) & (k <= hi * (1 + 1e-9)) & (k > 0))
+
+
+def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_laps=4, n_last=1,
+                     n_bins=None, min_coverage=0.9):
+    """Growth rate and emerging wavenumber of a free-plow run (free_growth or free_flat).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Canonical run dataset of a free scene (coords ``x``, ``lap``; ``bed_ahead``,
+        ``bed_behind`` and/or ``plow_height``; attrs ``scene``, ``track_length``,
+        ``excitation_wavenumber`` for free_growth). Lab profile scans read by
+        :func:`washfit.profiles.read_profile_scans` are accepted too.
+    k_range : tuple of float, optional
+        Wavenumber band of the free_flat periodogram. [m-1]
+    skip : int, optional
+        Complete laps always left out of the growth fit (release transient). [1]
+    transient_z : float, optional
+        Threshold of the transient test (see :func:`fit_growth`). [1]
+    min_laps : int, optional
+        Fewest laps of a growth fit. [1]
+    n_last : int, optional
+        free_flat: number of last beds whose periodograms are summed for k_dominant. [1]
+    n_bins : int, optional
+        Bins per lap of the profiles. [1]
+    min_coverage : float, optional
+        Share of a lap's bins that must hold data for it to count. [1]
+
+    Returns
+    -------
+    dict
+        ``sigma`` [1], ``sigma_stderr`` [1], ``k_dominant`` [m-1], ``growth`` ("grew" /
+        "decayed"), ``n_laps`` (complete laps), ``laps_used`` (bed indices of the fit),
+        ``amplitude`` (|A| per bed index, list, None where missing) [m], ``amplitude_bed``
+        (their indices), ``wavenumber`` (analysed mode) [m-1], ``sigma_angle``,
+        ``sigma_angle_stderr`` (from the plow height), ``transient_laps``, ``criterion``,
+        ``source``, ``flags`` (list of str) and for free_flat ``sigma_rms`` (growth of the band's
+        rms height) and ``periodogram`` ({"k", "power"} of the last beds).
+
+    Raises
+    ------
+    FreePlowError
+        When the run has no bed signal, no track length, too few laps, or a free_growth run has
+        no shaped wavenumber.
+    """
+    scene = str(ds.attrs.get("scene", "free_growth"))
+    series = bed_series(ds, k_range=k_range, n_bins=n_bins, min_coverage=min_coverage)
+    L = _attr(ds, "track_length")
+    any_s = next(iter(series.values()))
+    k = any_s["k"]
+    n_laps = int(max(len(s["lap"]) for s in series.values()))
+    flags = []
+    out = {"scene": scene, "n_laps": n_laps, "flags": flags, "sigma": float("nan"),
+           "sigma_stderr": float("nan"), "k_dominant": float("nan"), "growth": "",
+           "laps_used": [], "amplitude": [], "amplitude_bed": [], "transient_laps": [],
+           "criterion": TRANSIENT_CRITERION.format(skip=skip, z=transient_z, min_laps=min_laps),
+           "sigma_angle": float("nan"), "sigma_angle_stderr": float("nan"), "wavenumber": float("nan")}
+
+    band = _band(k, k_range)
+    if band.size == 0:
+        raise FreePlowError(f"{_src(ds)}: no track mode in k = {k_range} m-1 at this resolution")
+    # Periodogram of the latest beds: the one signal that saw them (rear, else front, else angle).
+    pvar = next(v for v in ("bed_behind", "bed_ahead", "plow_height") if v in series)
+    Ap = series[pvar]["A"]
+    power = np.sum(np.abs(Ap[-n_last:, band]) ** 2, axis=0)
+    jd = band[int(np.argmax(power))]
+    out["k_dominant"] = float(k[jd])
+    out["periodogram"] = {"k": k[band].tolist(), "power": power.tolist(), "source": pvar}
+
+    if scene == "free_growth":
+        k0 = _attr(ds, "excitation_wavenumber")
+        if not k0 or not math.isfinite(k0) or k0 <= 0:
+            raise FreePlowError(f"{_src(ds)}: free_growth needs the property 'excitation_wavenumber'")
+        j0 = int(round(k0 * L / (2 * np.pi)))
+        if abs(j0 * 2 * np.pi / L - k0) > 1e-6 * k0:
+            flags.append("wavenumber_not_a_track_mode")
+        if j0 >= k.size or j0 < 1:
+            raise FreePlowError(f"{_src(ds)}: shaped mode k = {k0} m-1 beyond the profiles' resolution")
+    else:
+        j0 = jd
+    out["wavenumber"] = float(k[j0])
+
+    comb = _combine_telemeters(series, j0)
+    if comb is not None:
+        beds, amp, err = comb
+        out["source"] = "+".join(v for v in ("bed_ahead", "bed_behind") if v in series)
+    else:
+        s = series["plow_height"]
+        beds, amp, err = s["bed"], np.abs(s["A"][:, j0]), _noise_at(s["A"], j0)
+        out["source"] = "plow_height"
+    out["amplitude_bed"] = [int(b) for b in beds]
+    out["amplitude"] = [float(a) if math.isfinite(a) else None for a in amp]
+    try:
+        fit = fit_growth(beds, amp, err, skip=skip, transient_z=transient_z, min_laps=min_laps)
+        out.update(sigma=fit["sigma"], sigma_stderr=fit["sigma_stderr"], laps_used=fit["used"],
+                   transient_laps=fit["transient"], redchi=fit["redchi"])
+    except FreePlowError as exc:
+        flags.append("too_few_laps")
+        out["reason"] = f"{_src(ds)}: {exc}"
+    if "plow_height" in series and comb is not None:
+        s = series["plow_height"]
+        try:
+            fa = fit_growth(s["bed"], np.abs(s["A"][:, j0]), _noise_at(s["A"], j0), skip=skip,
+                            transient_z=transient_z, min_laps=min_laps)
+            out["sigma_angle"], out["sigma_angle_stderr"] = fa["sigma"], fa["sigma_stderr"]
+            out["amplitude_angle"] = [float(a) for a in np.abs(s["A"][:, j0])]
+        except FreePlowError:
+            pass
+
+    if scene == "free_growth":
+        if math.isfinite(out["sigma"]):
+            out["growth"] = "grew" if out["sigma"] > 0 else "decayed"
+    else:
+        rms = np.sqrt(np.sum(np.abs(Ap[:, band]) ** 2, axis=1) / 2.0)
+        out["growth"] = "grew" if rms[-1] > rms[0] else "decayed"
+        out["rms_first"], out["rms_last"] = float(rms[0]), float(rms[-1])
+        try:
+            bi = series[pvar]["bed"]
+            rel = np.full(rms.shape, 1.0 / math.sqrt(2 * band.size))  # chi-square spread of a band power
+            fr = fit_growth(bi, rms, rms * rel, skip=skip, transient_z=transient_z, min_laps=min_laps)
+            out["sigma_rms"], out["sigma_rms_stderr"] = fr["sigma"], fr["sigma_stderr"]
+        except FreePlowError:
+            out["sigma_rms"] = out["sigma_rms_stderr"] = float("nan")
+        if jd in (band[0], band[-1]):
+            flags.append("k_dominant_at_band_edge")
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# comparison with the theory (Fig. 8, Fig. 9)
+
+
+def _constant_values(constants):
+    from washfit.stability import CONSTANT_NAMES, parse_constants
+
+    if all(isinstance(constants.get(n), (int, float)) for n in CONSTANT_NAMES):
+        return {n: float(constants[n]) for n in CONSTANT_NAMES}
+    pc = parse_constants(constants)
+    if pc["missing"]:
+        raise FreePlowError("constants: cannot compute sigma_th, missing " + ", ".join(pc["missing"]))
+    return pc["values"]
+
+
+def growth_table(runs, constants, domain=None):
+    """Measured growth rates against the theory sigma_th(k) (the paper's Fig. 8).
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        runs.csv rows; free_growth rows (scene, run_id, velocity, plow_mass, wavenumber, sigma,
+        sigma_stderr) are used.
+    constants : dict
+        constants.json content, or plain values {B0, C0, v0, chi, mu, rho}.
+    domain : Domain or dict, optional
+        Validity domain; rows outside it are flagged.
+
+    Returns
+    -------
+    pandas.DataFrame
+        run_id, velocity [m s-1], plow_mass [kg], wavenumber [m-1], wavelength [m], sigma,
+        sigma_stderr, sigma_th [1], residual (sigma - sigma_th), z (residual / sigma_stderr),
+        in_domain (bool).
+
+    Raises
+    ------
+    FreePlowError
+        When a constant is missing.
+    """
+    import pandas as pd
+
+    from washfit.stability import Domain, growth_rate
+
+    dom = Domain.from_any(domain)
+    c = _constant_values(constants)
+    cols = ["run_id", "velocity", "plow_mass", "wavenumber", "wavelength", "sigma", "sigma_stderr",
+            "sigma_th", "residual", "z", "in_domain"]
+    if runs is None or len(runs) == 0 or "scene" not in runs:
+        return pd.DataFrame(columns=cols)
+    r = runs[runs["scene"] == "free_growth"].copy()
+    r = r[np.isfinite(r["sigma"].astype(float)) & (r["wavenumber"].astype(float) > 0)]
+    if r.empty:
+        return pd.DataFrame(columns=cols)
+    k = r["wavenumber"].to_numpy(float)
+    v = r["velocity"].to_numpy(float)
+    m = r["plow_mass"].to_numpy(float)
+    r["sigma_th"] = growth_rate(k, m, v, **c)
+    r["wavelength"] = 2 * np.pi / k
+    r["residual"] = r["sigma"].astype(float) - r["sigma_th"]
+    se = r["sigma_stderr"].to_numpy(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r["z"] = np.where(se > 0, r["residual"] / np.where(se > 0, se, 1.0), np.nan)
+    r["in_domain"] = ((v >= dom.velocity[0]) & (v <= dom.velocity[1]) & (k >= dom.wavenumber[0])
+                      & (k <= dom.wavenumber[1]))
+    return r[cols].reset_index(drop=True)
+
+
+def wavenumber_table(runs, constants, domain=None, track_length=5.0):
+    """Emerging wavenumber k_exp against the fastest mode k_th (the paper's Fig. 9, bottom).
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        runs.csv rows; free_flat rows (run_id, velocity, plow_mass, k_dominant, growth) are used.
+    constants : dict
+        constants.json content, or plain values.
+    domain : Domain or dict, optional
+        Validity domain: k_th is searched in its wavenumber range.
+    track_length : float, optional
+        Track length L for the track's best mode. [m]
+
+    Returns
+    -------
+    pandas.DataFrame
+        run_id, velocity [m s-1], plow_mass [kg], k_exp [m-1], k_th [m-1], k_th_track [m-1],
+        sigma_th_star [1], unstable_th (sigma at k_th > 0), growth (measured), ratio (k_exp / k_th),
+        k_th_on_edge.
+
+    Raises
+    ------
+    FreePlowError
+        When a constant is missing.
+    """
+    import pandas as pd
+
+    from washfit.stability import Domain, fastest_mode
+
+    dom = Domain.from_any(domain)
+    c = _constant_values(constants)
+    cols = ["run_id", "velocity", "plow_mass", "k_exp", "k_th", "k_th_track", "sigma_th_star",
+            "unstable_th", "growth", "ratio", "k_th_on_edge"]
+    if runs is None or len(runs) == 0 or "scene" not in runs:
+        return pd.DataFrame(columns=cols)
+    r = runs[runs["scene"] == "free_flat"].copy()
+    r = r[np.isfinite(r["k_dominant"].astype(float))]
+    if r.empty:
+        return pd.DataFrame(columns=cols)
+    fm = fastest_mode(r["plow_mass"].to_numpy(float), r["velocity"].to_numpy(float), **c,
+                      k_range=dom.wavenumber, track_length=track_length)
+    r["k_exp"] = r["k_dominant"].astype(float)
+    r["k_th"] = fm["k_star"]
+    r["k_th_track"] = fm["k_star_track"]
+    r["sigma_th_star"] = fm["sigma_star"]
+    r["unstable_th"] = fm["sigma_star"] > 0
+    r["k_th_on_edge"] = fm["on_edge"]
+    r["ratio"] = r["k_exp"] / r["k_th"]
+    if "growth" not in r:
+        r["growth"] = ""
+    return r[cols].reset_index(drop=True)
