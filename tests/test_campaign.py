@@ -33,9 +33,9 @@ def h_true(omega, v=VELOCITY, m=M_PLOWED):
     return -b + 1j * (P * v / omega - c * omega)
 
 
-def write_imposed_run(path, run_id, k, seed, velocity=VELOCITY, rate=200.0, duration=30.0,
-                      amplitude=2e-3, drop=()):
-    """Write an imposed_flat TDMS run; `drop` names root properties to leave out."""
+def imposed_run(run_id, k, seed, velocity=VELOCITY, rate=200.0, duration=30.0, amplitude=2e-3,
+                drop=()):
+    """Run properties and {channel: (volts, channel properties)} of an imposed_flat run."""
     rng = np.random.default_rng(seed)
     n = int(rate * duration)
     t = np.arange(n) / rate
@@ -58,23 +58,43 @@ def write_imposed_run(path, run_id, k, seed, velocity=VELOCITY, rate=200.0, dura
     }
     for key in drop:
         props.pop(key)
-    cal = {  # name: (volts, slope, offset, unit)
+    cal = {  # name: (volts, slope, offset, unit); telemeters read distance = 0.1 m - h
         "force_a": (lift / 2 / 2.0, 2.0, 0.0, "N"),
         "force_b": (lift / 2 / 2.0, 2.0, 0.0, "N"),
         "stage_command": (y / 1e-3, 1e-3, 0.0, "m"),
-        "telemeter_front": ((0.1 - h_front - 0.1) / 0.01, 0.01, 0.1, "m"),
-        "telemeter_rear": ((0.1 - h_rear - 0.1) / 0.01, 0.01, 0.1, "m"),
+        "telemeter_front": (-h_front / 0.01, 0.01, 0.1, "m"),
+        "telemeter_rear": (-h_rear / 0.01, 0.01, 0.1, "m"),
         "lap_index": (lap, 1.0, 0.0, "V"),
     }
-    channels = []
+    channels = {}
     for name, (volts, slope, offset, unit) in cal.items():
         cprops = {"wf_increment": 1.0 / rate, "wf_start_offset": 0.0, "unit_string": "V",
                   "calibration_slope": slope, "calibration_offset": offset, "physical_unit": unit}
         if name.startswith("telemeter"):
             cprops["error_level"] = 10.0
-        channels.append(ChannelObject("daq", name, np.asarray(volts, dtype=np.float64), properties=cprops))
+        channels[name] = (np.asarray(volts, dtype=np.float64), cprops)
+    return props, channels
+
+
+def write_imposed_run(path, run_id, k, seed, **kwargs):
+    """Write an imposed_flat run as TDMS (ACQUISITION.md); `drop` leaves root properties out."""
+    props, channels = imposed_run(run_id, k, seed, **kwargs)
+    objects = [RootObject(properties=props)]
+    objects += [ChannelObject("daq", name, volts, properties=cprops)
+                for name, (volts, cprops) in channels.items()]
     with TdmsWriter(str(path)) as writer:
-        writer.write_segment([RootObject(properties=props)] + channels)
+        writer.write_segment(objects)
+
+
+def write_imposed_csv(path, run_id, k, seed, **kwargs):
+    """Write an imposed_flat run as CSV + JSON sidecar (ACQUISITION.md)."""
+    props, channels = imposed_run(run_id, k, seed, **kwargs)
+    n = len(next(iter(channels.values()))[0])
+    table = {"time": np.arange(n) / props["sample_rate"]}
+    table.update({name: volts for name, (volts, _) in channels.items()})
+    pd.DataFrame(table).to_csv(path, index=False, float_format="%.9g")
+    sidecar = dict(props, channels={name: cprops for name, (_, cprops) in channels.items()})
+    Path(path).with_suffix(".json").write_text(json.dumps(sidecar, indent=1))
 
 
 GOOD_K = (3.0, 6.0, 10.0, 15.0)
@@ -82,11 +102,13 @@ GOOD_K = (3.0, 6.0, 10.0, 15.0)
 
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
-    """A campaign folder: four good imposed_flat runs (one group) and three broken files."""
+    """A campaign folder: five good imposed_flat runs (one group; four TDMS, one CSV + JSON) and
+    three broken files."""
     folder = tmp_path_factory.mktemp("campaign") / "lab_campaign"
     folder.mkdir()
     for i, k in enumerate(GOOD_K):
         write_imposed_run(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
+    write_imposed_csv(folder / "run_04.csv", "R04", 8.0, seed=4)
     (folder / "run_90_garbage.tdms").write_bytes(np.random.default_rng(9).bytes(5000))
     write_imposed_run(folder / "run_91_novelocity.tdms", "R91", 6.0, seed=91, drop=("velocity",))
     (folder / "run_92_nosidecar.csv").write_text("time,force_a\n0.0,1.0\n0.005,1.1\n")
@@ -125,11 +147,11 @@ def test_good_and_broken_runs_reported_rest_analysed(campaign, serial_out):
     out, code = serial_out
     assert code == 1  # some runs failed, --fail-on failed by default
     summary, runs = load(out)
-    assert summary["counts"]["total"] == 7
+    assert summary["counts"]["total"] == 8
     assert summary["counts"]["failed"] == 3
-    assert summary["counts"]["ok"] + summary["counts"]["warn"] == 4
+    assert summary["counts"]["ok"] + summary["counts"]["warn"] == 5
     by_path = {r["path"]: r for r in summary["runs"]}
-    assert set(by_path) == {f"run_{i:02d}.tdms" for i in range(4)} | BROKEN
+    assert set(by_path) == {f"run_{i:02d}.tdms" for i in range(4)} | {"run_04.csv"} | BROKEN
     for name in BROKEN:
         entry = by_path[name]
         assert entry["status"] == "failed" and entry["reason"], entry
@@ -143,6 +165,10 @@ def test_good_and_broken_runs_reported_rest_analysed(campaign, serial_out):
     import hashlib
     for name, entry in by_path.items():
         assert entry["sha256"] == hashlib.sha256((campaign / name).read_bytes()).hexdigest()
+        for f, sha in entry["inputs"].items():
+            assert sha == hashlib.sha256((campaign / f).read_bytes()).hexdigest()
+    assert set(by_path["run_04.csv"]["inputs"]) == {"run_04.csv", "run_04.json"}  # the sidecar too
+    assert set(summary["inputs"]) == {p.name for p in campaign.iterdir()} - {"notes.txt"}
     for stage in ("scan", "hash", "runs", "runs_csv", "laws", "stability", "report"):
         assert summary["stages"][stage]["status"] in ("done", "skipped", "failed")
         assert summary["stages"][stage]["status"] == "done" or summary["stages"][stage]["reason"]
@@ -152,16 +178,19 @@ def test_good_and_broken_runs_reported_rest_analysed(campaign, serial_out):
     # runs.csv: one row per file, the issue's columns, values from the files
     from washfit.campaign.outputs import RUNS_COLUMNS
     assert list(runs.columns[: len(RUNS_COLUMNS)]) == RUNS_COLUMNS
-    assert len(runs) == 7
+    assert len(runs) == 8
+    assert list(runs["file"]) == sorted(by_path)  # list_runs order
     good = runs[runs["status"] != "failed"].set_index("run_id")
-    assert sorted(good.index) == ["R00", "R01", "R02", "R03"]
+    ids = ["R00", "R01", "R02", "R03", "R04"]
+    ks = list(GOOD_K) + [8.0]
+    assert sorted(good.index) == ids
     np.testing.assert_allclose(good["velocity"], VELOCITY)
     np.testing.assert_allclose(good["plowed_mass"], M_PLOWED)
-    np.testing.assert_allclose(good.loc[["R00", "R01", "R02", "R03"], "wavenumber"], GOOD_K)
-    if good["H_re"].notna().all():  # the analysis recovered the model's H
-        H = good["H_re"] + 1j * good["H_im"]
-        truth = h_true(VELOCITY * np.asarray(GOOD_K))
-        np.testing.assert_allclose(H.loc[["R00", "R01", "R02", "R03"]].to_numpy(), truth, rtol=0.05, atol=2.0)
+    np.testing.assert_allclose(good.loc[ids, "wavenumber"], ks)
+    # the analysis recovered the model's H and chi (noise is small: a few per mille)
+    H = (good["H_re"] + 1j * good["H_im"]).loc[ids].to_numpy()
+    np.testing.assert_allclose(H, h_true(VELOCITY * np.asarray(ks)), rtol=0.02, atol=1.0)
+    np.testing.assert_allclose(good["chi"], CHI, rtol=0.01)
 
 
 def test_fail_on_policies(campaign, serial_out, tmp_path):
@@ -182,7 +211,7 @@ def test_second_run_does_no_per_run_work(campaign, serial_out, monkeypatch):
     assert analyze(campaign, out) == 1
     summary, _ = load(out)
     assert summary["counts"]["analysed"] == 0
-    assert summary["counts"]["from_cache"] == 7
+    assert summary["counts"]["from_cache"] == 8
     assert all(r["cached"] for r in summary["runs"])
     assert (out / "runs.csv").read_bytes() == first
 
@@ -199,10 +228,20 @@ def test_rerun_redoes_only_what_changed(campaign, tmp_path):
     summary, runs = load(out)
     assert [r["cached"] for r in summary["runs"]] == [True, False]
     assert runs.set_index("run_id").loc["R01", "wavenumber"] == 8.0
+    sidecar_run = folder / "run_02.csv"
+    write_imposed_csv(sidecar_run, "R02", 6.0, seed=2)
+    analyze(folder, out)
+    side = json.loads(sidecar_run.with_suffix(".json").read_text())
+    side["plowed_mass"] = 0.7  # the lab corrects the weighed mass in the sidecar only
+    sidecar_run.with_suffix(".json").write_text(json.dumps(side))
+    analyze(folder, out)
+    summary, runs = load(out)
+    assert [r["cached"] for r in summary["runs"]] == [True, True, False]
+    assert runs.set_index("run_id").loc["R02", "plowed_mass"] == 0.7
     analyze(folder, out, "--tier", "accurate")  # other settings: all redone
-    assert load(out)[0]["counts"]["analysed"] == 2
+    assert load(out)[0]["counts"]["analysed"] == 3
     analyze(folder, out, "--force")
-    assert load(out)[0]["counts"]["analysed"] == 2
+    assert load(out)[0]["counts"]["analysed"] == 3
 
 
 def test_processes_identical_to_serial_and_survive_a_dying_worker(campaign, serial_out, tmp_path,
@@ -216,7 +255,7 @@ def test_processes_identical_to_serial_and_survive_a_dying_worker(campaign, seri
     assert marker.exists(), "the worker analysing run_02 should have died once"
     assert (pout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
     summary, _ = load(pout)
-    assert summary["counts"]["analysed"] == 7
+    assert summary["counts"]["analysed"] == 8
     assert _comparable(summary) == _comparable(load(out)[0])
     _same_campaign_results(out, pout)
 
@@ -285,3 +324,44 @@ def test_disk_full_stops_with_a_clear_message_and_keeps_previous_results(campaig
     assert "No space left on device" in err and "Traceback" not in err
     assert (out / "runs.csv").read_bytes() == previous
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_a_run_that_always_kills_its_worker_is_reported_and_the_rest_analysed(campaign, serial_out,
+                                                                             tmp_path, monkeypatch):
+    out, _ = serial_out
+    monkeypatch.setenv("WASHFIT_TEST_KILL_RUN", "run_02.tdms")
+    monkeypatch.setenv("WASHFIT_TEST_KILL_MARKER", "always")
+    pout = tmp_path / "processes"
+    assert analyze(campaign, pout, "--executor", "processes", "--workers", "2") == 1
+    summary, runs = load(pout)
+    serial = {r["path"]: r for r in load(out)[0]["runs"]}
+    for r in summary["runs"]:
+        if r["path"] == "run_02.tdms":
+            assert r["status"] == "failed" and "worker process died" in r["reason"]
+        else:  # innocent neighbours of the dying run were not charged
+            assert (r["status"], r["reason"]) == (serial[r["path"]]["status"], serial[r["path"]]["reason"])
+    # an infrastructure failure is not cached: the next run tries again
+    monkeypatch.delenv("WASHFIT_TEST_KILL_RUN")
+    assert analyze(campaign, pout, "--executor", "processes", "--workers", "2") == 1
+    summary, _ = load(pout)
+    assert summary["counts"]["analysed"] == 1
+    assert (pout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
+
+
+def test_progress_bar_only_on_a_terminal():
+    import io
+
+    from washfit.campaign.progress import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    plain, tty = io.StringIO(), Tty()
+    for stream in (plain, tty):
+        bar = Progress(3, stream=stream)
+        for i in range(3):
+            bar.update(1, note=f"R{i}")
+        bar.close()
+    assert plain.getvalue() == ""
+    assert tty.getvalue().endswith("\n") and "3/3" in tty.getvalue() and "\r" in tty.getvalue()

@@ -118,52 +118,55 @@ def _run_serial(fn, tasks, on_result):
 
 
 def _run_processes(fn, tasks, workers, on_result):
-    # At most `workers` tasks are in flight: memory stays at one run per worker, and when a worker
-    # dies (the pool is then broken) only the tasks that were running are charged an attempt.
+    # At most `workers` tasks are in flight: memory stays at one run per worker. When a worker
+    # dies the pool breaks and every task in flight dies with it, so which one killed it is
+    # unknown: those tasks become suspects and are rerun one at a time in a fresh pool. A suspect
+    # that kills its worker while alone is charged; after MAX_ATTEMPTS - 1 such deaths it is given
+    # up as an InfrastructureFailure, and innocent neighbours are never charged.
     results = [None] * len(tasks)
-    attempts = [0] * len(tasks)
-    queue = list(range(len(tasks)))[::-1]
+    deaths = [0] * len(tasks)  # deaths while running alone: surely this task's
+    killed = [0] * len(tasks)  # all deaths of a pool while this task was in it
+    queue = list(range(len(tasks)))[::-1]  # a stack: pop() gives task order
+    suspects = []
     pool = ProcessPoolExecutor(max_workers=workers)
     running = {}
     try:
-        while queue or running:
-            while queue and len(running) < workers:
-                i = queue.pop()
-                attempts[i] += 1
+        while queue or suspects or running:
+            source, limit = (suspects, 1) if suspects else (queue, workers)
+            while source and len(running) < limit:
+                i = source.pop()
                 running[pool.submit(fn, *tasks[i].args)] = i
             done, _ = wait(running, return_when=FIRST_COMPLETED)
-            broken = False
+            broken = []
             for fut in done:
                 i = running.pop(fut)
                 try:
                     results[i] = fut.result()
                 except BrokenProcessPool:
-                    broken = True
-                    _requeue_or_fail(i, tasks, attempts, queue, results, on_result)
+                    broken.append(i)
                     continue
                 on_result(i, results[i])
-            if broken:
-                # Every task still running died with the pool: charge them and start a new pool.
-                for fut, i in list(running.items()):
-                    _requeue_or_fail(i, tasks, attempts, queue, results, on_result)
-                running.clear()
-                pool.shutdown(wait=True, cancel_futures=True)
-                log.warning("a worker process died; restarting the pool and retrying its runs")
-                pool = ProcessPoolExecutor(max_workers=workers)
+            if not broken:
+                continue
+            dead = broken + list(running.values())
+            running.clear()
+            pool.shutdown(wait=True, cancel_futures=True)
+            for i in dead:
+                killed[i] += 1
+                if len(dead) == 1:
+                    deaths[i] += 1
+                if deaths[i] >= MAX_ATTEMPTS - 1:
+                    results[i] = InfrastructureFailure(
+                        f"the worker process died each time it analysed this run ({killed[i]} "
+                        "times: killed, out of memory, or a crash in a library); it was not analysed")
+                    on_result(i, results[i])
+                elif i not in suspects:
+                    suspects.insert(0, i)
+            log.warning("a worker process died; retrying the runs it may have been analysing")
+            pool = ProcessPoolExecutor(max_workers=workers)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
     return results
-
-
-def _requeue_or_fail(i, tasks, attempts, queue, results, on_result):
-    if attempts[i] < MAX_ATTEMPTS:
-        queue.append(i)
-        return
-    results[i] = InfrastructureFailure(
-        f"the worker process died {attempts[i]} times while analysing this run "
-        "(killed, out of memory, or a crash in a library); it was not analysed"
-    )
-    on_result(i, results[i])
 
 
 def _run_dask(fn, tasks, workers, scheduler, on_result):

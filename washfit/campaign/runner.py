@@ -15,6 +15,7 @@ folder is only read.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import math
@@ -62,6 +63,7 @@ USE_CAMPAIGN_DOMAIN = True
 # Test-only hook: the analysis of the run file named $WASHFIT_TEST_KILL_RUN kills its worker
 # process (os._exit) the first time, tracked by the marker file $WASHFIT_TEST_KILL_MARKER. It lets
 # the tests check that a campaign survives a worker dying; it does nothing unless both are set.
+# A marker of "always" kills the worker at every attempt.
 _KILL_RUN = "WASHFIT_TEST_KILL_RUN"
 _KILL_MARKER = "WASHFIT_TEST_KILL_MARKER"
 
@@ -186,6 +188,8 @@ def _test_kill_hook(path):
     name, marker = os.environ.get(_KILL_RUN), os.environ.get(_KILL_MARKER)
     if not name or not marker or Path(path).name != name:
         return
+    if marker == "always":
+        os._exit(70)
     try:
         fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
     except FileExistsError:
@@ -431,16 +435,27 @@ def _failed_result(reason):
             "skipped": None}
 
 
+# Modules that cannot change a per-run result (campaign-level stages, the command line, tools).
+_NOT_PER_RUN = ("cli/", "bench/", "report/", "simulate/", "laws.py", "stability.py", "fisher.py",
+                "campaign/progress.py", "campaign/executors.py", "campaign/cache.py")
+
+
+@functools.lru_cache(maxsize=1)
 def _code_fingerprint():
-    # The washfit version only changes on release; during development the code changes under
-    # it, so cached results are also keyed by the analysis code itself.
+    # The washfit version only changes on release; during development the code changes under it,
+    # so cached results are also keyed by the code a per-run result depends on (and the data
+    # schema). Computed once per process: a campaign's runs all share one key.
     import washfit
 
     root = Path(washfit.__file__).resolve().parent
     h = hashlib.sha256(__version__.encode())
-    for f in sorted(root.rglob("*.py")):
-        rel = f.relative_to(root).as_posix()
-        if rel.split("/")[0] in ("cli", "bench", "report") or rel.startswith("campaign/progress"):
+    files = [(f"washfit/{f.relative_to(root).as_posix()}", f) for f in root.rglob("*.py")]
+    schema = root.parent / "data_schema"
+    if schema.is_dir():
+        files += [(f"data_schema/{f.relative_to(schema).as_posix()}", f)
+                  for f in schema.rglob("*") if f.is_file()]
+    for rel, f in sorted(files):
+        if rel.startswith("washfit/") and rel[len("washfit/"):].startswith(_NOT_PER_RUN):
             continue
         h.update(rel.encode())
         h.update(f.read_bytes())
