@@ -64,7 +64,7 @@ class SensorConfig:
 
     granular_relative_scatter: float = 0.15
     granular_corner_frequency: float = 1.0
-    free_force_rms: float = 0.01
+    free_force_rms: float = 0.002
     electronic_noise: float = 5e-4
     lap_disturbance: float = 0.03
     lap_harmonics: int = 3
