@@ -57,8 +57,11 @@ DEFAULT_PLOW_MASSES = (0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0)
 FREE_SCENES = ("free_growth", "free_flat")
 STAGE_SCENES = ("imposed_flat", "rippled_horizontal")
 
-#: Take stability's validity domain from the campaign's own velocity and wavenumber ranges.
-USE_CAMPAIGN_DOMAIN = True
+#: Take stability's validity domain from the campaign's own velocity and wavenumber ranges. Off:
+#: on the shipped example those ranges reach k ~ 1.6 m-1, where the long-wave branch is unstable
+#: and then decides v_c (every mass >= 0.5 kg came out "unstable at the lowest velocity"); the
+#: paper's domain gives v_c(m) its power law. The ranges are recorded in summary.json instead.
+USE_CAMPAIGN_DOMAIN = False
 
 # Test-only hook: the analysis of the run file named $WASHFIT_TEST_KILL_RUN kills its worker
 # process (os._exit) the first time, tracked by the marker file $WASHFIT_TEST_KILL_MARKER. It lets
@@ -394,6 +397,12 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
     else:
         _stage(stages, "stability", out_dir, lambda: _stability(fit.constants, good, out_dir),
                stale=("stability.json",))
+        inputs = stability_inputs(good)
+        stages["stability"].update(
+            plow_masses=inputs["plow_masses"], velocities=inputs["velocities"],
+            campaign_ranges=inputs["domain"],
+            domain=("the campaign's ranges" if USE_CAMPAIGN_DOMAIN and inputs["domain"]
+                    else "washfit.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)"))
 
     summary = outputs.build_summary(
         campaign_dir=campaign_dir, out_dir=out_dir, entries=entries, stages=stages,
