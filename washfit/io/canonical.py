@@ -234,14 +234,14 @@ def build_dataset(raw):
         for c in ("force_a", "force_b"):
             if c in physical:
                 data[c] = moved(physical[c], c)
-    if "stage_command" in physical and schema.load_schema("run_properties")["x-scenes"][scene]["rig"] == "stage":
-        data["plow_height"] = moved(physical["stage_command"], "stage_command")
+    rig = schema.load_schema("run_properties")["x-scenes"][scene]["rig"]
     if "angle" in physical:
         data["angle"] = moved(physical["angle"], "angle")
-        if "arm_length" in props and "plow_height" not in data:
-            data["plow_height"] = float(props["arm_length"]) * np.sin(data["angle"])
-    if "plow_height" not in data and "stage_command" in physical:
+    if rig == "stage":
         data["plow_height"] = moved(physical["stage_command"], "stage_command")
+    else:
+        # y = arm_length sin(angle) (+ a constant the rig does not record).
+        data["plow_height"] = float(props["arm_length"]) * np.sin(data["angle"])
     for c, var, sign, offset_key in (("telemeter_front", "bed_ahead", 1.0, "telemeter_front_offset"),
                                      ("telemeter_rear", "bed_behind", -1.0, "telemeter_rear_offset")):
         if c not in physical:

@@ -26,13 +26,32 @@ __all__ = ["read_tdms", "read_tdms_raw", "GROUP"]
 GROUP = "daq"
 
 
-class _Collect(logging.Handler):
+class _Collect(logging.Filter):
+    """Swallow npTDMS's warnings (it prints them itself) and keep them: they become QC flags."""
+
     def __init__(self):
-        super().__init__(logging.WARNING)
+        super().__init__()
         self.messages = []
 
-    def emit(self, record):
-        self.messages.append(record.getMessage())
+    def filter(self, record):
+        if record.levelno >= logging.WARNING:
+            self.messages.append(record.getMessage())
+        return False
+
+
+def _trailing_bytes(data):
+    """Bytes after the last complete TDMS segment lead-in chain (a cut inside a lead-in)."""
+    pos = 0
+    while pos + 28 <= len(data):
+        if data[pos:pos + 4] != b"TDSm":
+            return 0  # npTDMS reports a broken chain itself
+        toc = int.from_bytes(data[pos + 4:pos + 8], "little", signed=True)
+        order = "big" if toc & (1 << 6) else "little"
+        next_offset = int.from_bytes(data[pos + 12:pos + 20], order)
+        if next_offset == 0xFFFFFFFFFFFFFFFF:
+            return 0
+        pos += 28 + next_offset
+    return max(0, len(data) - pos)
 
 
 def _plain(value):
@@ -72,11 +91,12 @@ def read_tdms_raw(path):
         raise RunFormatError(path, f"is not a TDMS file: it should start with 'TDSm', found {describe_unknown(data)}")
     digest = hashlib.sha256(data).hexdigest()
 
-    logger = logging.getLogger("nptdms")
+    from nptdms.log import log_manager
+
     handler = _Collect()
-    logger.addHandler(handler)
-    previous = logger.propagate
-    logger.propagate = False  # npTDMS's own warnings become our flags, not log noise
+    loggers = list(log_manager.loggers.values())
+    for lg in loggers:
+        lg.addFilter(handler)
     try:
         tdms = TdmsFile.read(io.BytesIO(data))
         status = tdms.file_status
@@ -84,8 +104,8 @@ def read_tdms_raw(path):
         raise RunFormatError(path, f"cannot be parsed as TDMS (corrupt or truncated inside its metadata, "
                                    f"{len(data)} bytes): {type(exc).__name__}: {exc}") from None
     finally:
-        logger.removeHandler(handler)
-        logger.propagate = previous
+        for lg in loggers:
+            lg.removeFilter(handler)
 
     properties = {str(k): _plain(v) for k, v in tdms.properties.items()}
     groups = {g.name: g for g in tdms.groups()}
@@ -122,7 +142,7 @@ def read_tdms_raw(path):
         lengths[name] = values.size
 
     cropped = 0
-    if status.incomplete_final_segment or handler.messages:
+    if status.incomplete_final_segment or handler.messages or _trailing_bytes(data):
         flags.append("truncated")
     if lengths:
         common = min(lengths.values())
@@ -138,8 +158,11 @@ def read_tdms_raw(path):
             flags.append("cropped")
             volts = {k: v[:common] for k, v in volts.items()}
         if common == 0:
-            raise RunFormatError(path, f"has no samples (truncated after its metadata: {len(data)} bytes)",
-                                 field=GROUP)
+            empty = [k for k, v in lengths.items() if v == 0]
+            raise RunFormatError(
+                path, f"truncated: channel(s) {', '.join(empty)} have 0 samples while others have up to "
+                      f"{max(expected.values())} (file ends at byte {len(data)}); nothing common to crop to",
+                field=GROUP)
     return RawRun(path=path, reader="tdms", properties=properties, headers=headers, volts=volts,
                   sha256=digest, problems=problems, qc_flags=flags, cropped_samples=int(cropped))
 
