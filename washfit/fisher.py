@@ -245,7 +245,8 @@ def accuracy_study(n_campaigns=200, seed=0, truth=None, design=None, rel_noise=0
     -------
     pandas.DataFrame
         One row per (campaign, tier, constant): campaign, tier, name, truth, value, stderr,
-        error, z, crb.
+        error, z, crb. With the fast tier, tier "fast_phase" rows give C0 and v0 from the
+        paper's phase-crossing ω_c (interpolated arg H = π) for comparison.
     """
     from washfit.laws import fit_campaign
 
@@ -262,12 +263,17 @@ def accuracy_study(n_campaigns=200, seed=0, truth=None, design=None, rel_noise=0
                 fit = fit_campaign(runs, tier=tier, profile=False)
             except FitError:
                 continue
-            for name in ("B0", "C0", "v0", "P", "chi", "mu", "rho"):
-                e = fit.constants[name]
+            entries = [(tier, n, fit.constants[n]) for n in ("B0", "C0", "v0", "P", "chi", "mu", "rho")]
+            if tier == "fast":
+                # The paper's own route: omega_c from the phase crossing arg H = pi.
+                law = fit.constants["laws"]["omega_c_phase_law"]
+                entries += [("fast_phase", n, {"value": law.get(n), "stderr": law.get(f"{n}_stderr")})
+                            for n in ("C0", "v0")]
+            for tr, name, e in entries:
                 val, se = e["value"], e["stderr"]
                 err = np.nan if val is None else val - t_all[name]
                 z = err / se if (se and val is not None) else np.nan
-                rows.append((i, tier, name, t_all[name], val, se, err, z, bound[name]))
+                rows.append((i, tr, name, t_all[name], val, se, err, z, bound[name]))
     return pd.DataFrame(rows, columns=["campaign", "tier", "name", "truth", "value", "stderr",
                                        "error", "z", "crb"])
 
