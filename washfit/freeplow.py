@@ -20,7 +20,9 @@ errors off the line fitted to the later ones, keeping at least ``min_laps`` laps
 free_flat: the dominant wavenumber is the peak of the periodogram |A_j|^2 of the last beds over
 the modes of a wavenumber band (default the laws' domain, 10-125 m-1: lap-periodic track
 unevenness and the model's long-wave branch lie below it); the bed "grew" when the band's rms
-height of the last bed exceeds that of the first one.
+height still grows exponentially over the second half of the laps (slope of ln rms more than
+``GREW_Z`` = 2 standard errors above 0); a bed that decays, or that the plow's force noise keeps
+at a stationary roughness, "decayed".
 
 :func:`growth_table` and :func:`wavenumber_table` compare measured sigma with sigma_th(k) (the
 paper's Fig. 8) and k_exp with k_th (Fig. 9).
@@ -52,6 +54,11 @@ TRANSIENT_CRITERION = (
     "earliest remaining lap is dropped while its ln amplitude lies more than {z:g} standard errors off "
     "the line fitted to the later laps, keeping at least {min_laps} laps"
 )
+
+
+#: free_flat: "grew" when the band's rms grows over the second half of the laps by more than this
+#: many standard errors.
+GREW_Z = 2.0
 
 
 class FreePlowError(WashfitError, ValueError):
@@ -485,15 +492,22 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
             out["growth"] = "grew" if out["sigma"] > 0 else "decayed"
     else:
         rms = np.sqrt(np.sum(np.abs(Ap[:, band]) ** 2, axis=1) / 2.0)
-        out["growth"] = "grew" if rms[-1] > rms[0] else "decayed"
         out["rms_first"], out["rms_last"] = float(rms[0]), float(rms[-1])
+        out["rms"] = [float(r) for r in rms]
+        # A forced but stable bed also roughens at first, then saturates: only growth that is
+        # still exponential over the second half of the laps counts as "grew".
+        bi = series[pvar]["bed"]
+        half = rms.size // 2
+        rel = np.full(rms.shape, 1.0 / math.sqrt(2 * band.size))  # chi-square spread of a band power
         try:
-            bi = series[pvar]["bed"]
-            rel = np.full(rms.shape, 1.0 / math.sqrt(2 * band.size))  # chi-square spread of a band power
-            fr = fit_growth(bi, rms, rms * rel, skip=skip, transient_z=transient_z, min_laps=min_laps)
+            fr = fit_growth(bi[half:], rms[half:], (rms * rel)[half:], skip=0, transient_z=np.inf,
+                            min_laps=min(min_laps, max(rms.size - half, 2)))
             out["sigma_rms"], out["sigma_rms_stderr"] = fr["sigma"], fr["sigma_stderr"]
+            out["growth"] = "grew" if fr["sigma"] > GREW_Z * fr["sigma_stderr"] else "decayed"
         except FreePlowError:
             out["sigma_rms"] = out["sigma_rms_stderr"] = float("nan")
+            out["growth"] = "grew" if rms[-1] > rms[0] else "decayed"
+            flags.append("growth_from_first_and_last_lap_only")
         if jd in (band[0], band[-1]):
             flags.append("k_dominant_at_band_edge")
     return out
