@@ -309,7 +309,7 @@ class FastDemodulator:
     n_segments : int, default 16
         Segments for the batch-means error estimate. [1]
     block : int, optional
-        Block length of the matrix product (default: 2048, less for short records). [1]
+        Block length of the matrix product (default: 4096, less for short records). [1]
 
     Raises
     ------
@@ -330,7 +330,7 @@ class FastDemodulator:
         self.t0 = float(t0)
         self.n_channels = int(n_channels)
         if block is None:
-            block = 2048
+            block = 4096
             while block > 16 and self.n_use < 64 * block:
                 block //= 2
         self.block = int(block)
@@ -338,23 +338,40 @@ class FastDemodulator:
         self._d = self.omega * self.dt  # phase step per sample [rad]
         th = self._d * np.arange(self.block, dtype=float)
         self._phasor = np.stack([np.ones(self.block), np.cos(th), -np.sin(th)], axis=1)
+        self._colsum = self._phasor.sum(axis=0)
         self._starts, self._lengths, self._sums, self._sq = [], [], [], []
         self._nan_idx = [[] for _ in range(self.n_channels)]
         # Σx² (a second pass over each chunk) is only needed for the white-noise fallback.
         self._need_sq = self.n_segments < 4
+        self._ref = [None] * self.n_channels
         self.pos = 0
 
     def _piece_sums(self, row, ci, start):
-        """Block sums [Σx, Σx cos, -Σx sin] (local phase) and Σx² of one channel's piece."""
+        """Block sums [Σx', Σx' cos, -Σx' sin] (local phase) and Σx'² of one channel's piece.
+
+        x' = x - ref, ref a provisional offset (mean of the channel's first finite samples):
+        the offset's share of each block is removed from the sums with the phasor's own column
+        sums, so that the float64 rounding of the block phases never multiplies a large offset
+        (a 1e-9 sine on a 1e3 offset stays exact) and no extra pass over the data is needed.
+        """
         m = row.shape[0]
         nb = m // self.block
+        if self._ref[ci] is None:
+            finite = row[np.isfinite(row)][:1024]
+            self._ref[ci] = float(np.mean(finite, dtype=np.float64)) if finite.size else 0.0
+        ref = self._ref[ci]
         if row.dtype != np.float64:
-            row = row.astype(np.float64)  # in-cache copy of one chunk: float32 sums drift
+            row = row.astype(np.float64)  # one cache-sized chunk: float64 sums for float32 data
         parts, qs = [], []
         if nb:
             xb = row[: nb * self.block].reshape(nb, self.block)
             s = xb @ self._phasor  # one small matrix product per chunk
-            q = np.einsum("bj,bj->b", xb, xb) if self._need_sq else np.zeros(nb)
+            s -= ref * self._colsum
+            if self._need_sq:
+                xr = xb - ref
+                q = np.einsum("bj,bj->b", xr, xr)
+            else:
+                q = np.zeros(nb)
             bad = ~np.isfinite(s[:, 0])
             for bi in np.flatnonzero(bad):
                 s[bi], q[bi] = self._masked(xb[bi], self._phasor, ci, start + bi * self.block)
@@ -363,8 +380,9 @@ class FastDemodulator:
         tail = row[nb * self.block:]
         if tail.size:
             ph = self._phasor[: tail.size]
-            s = tail @ ph
-            q = tail @ tail if self._need_sq else 0.0
+            tr = tail - ref
+            s = tr @ ph
+            q = tr @ tr if self._need_sq else 0.0
             if not np.isfinite(s[0]):
                 s, q = self._masked(tail, ph, ci, start + nb * self.block)
             parts.append(s[None, :])
@@ -377,7 +395,7 @@ class FastDemodulator:
                 f"channel {ci}: infinite sample at index {start + np.flatnonzero(np.isinf(row))[0]}"
             )
         nan = np.isnan(row)
-        clean = np.where(nan, 0.0, row)
+        clean = np.where(nan, 0.0, row - self._ref[ci])
         self._nan_idx[ci].append(start + np.flatnonzero(nan))
         return clean @ ph, clean @ clean
 
@@ -483,7 +501,9 @@ class FastDemodulator:
             n_masked = max(n_masked, idx.size)
             th = np.remainder(d * idx, _TWO_PI)
             v = np.stack([np.ones(idx.size), np.cos(th), np.sin(th)], axis=1)
-            sidx = np.minimum((idx * nseg) // self.n_use, nseg - 1)
+            order = np.argsort(starts, kind="stable")
+            blk = order[np.searchsorted(starts[order], idx, side="right") - 1]
+            sidx = seg[blk]  # the segment of the block that holds the sample
             outer = v[:, :, None] * v[:, None, :]
             for k in range(nseg):
                 sel = sidx == k
@@ -634,26 +654,48 @@ class _Design:
             self.groups[("harm", h)] = [len(self.columns), len(self.columns) + 1]
             self.columns += [("harm_cos", h), ("harm_sin", h)]
         self.max_drift = max_drift
+        self._cache = None
 
     def chunk(self, a, b):
+        if self._cache is not None and self._cache[0] == (a, b):
+            return self._cache[1]
         n = np.arange(a, b, dtype=float)
         th = np.remainder(self.d * n, _TWO_PI)
         out = np.empty((b - a, len(self.columns)))
         out[:, 0] = 1.0
-        out[:, 1] = np.cos(th)
-        out[:, 2] = np.sin(th)
+        z = np.exp(1j * th)
+        out[:, 1] = z.real
+        out[:, 2] = z.imag
         if self.max_drift:
             u = 2.0 * n / max(self.n_use - 1, 1) - 1.0
             leg = np.polynomial.legendre.legvander(u, self.max_drift)
             out[:, 3: 3 + self.max_drift] = leg[:, 1:]
-        k = 3 + self.max_drift
-        lap = None if self.lap_phase is None else self.lap_phase[a:b]
-        for name, j in self.columns[k:]:
-            base = lap if name.startswith("lap") else th
-            arg = j * base
-            out[:, k] = np.cos(arg) if name.endswith("cos") else np.sin(arg)
-            k += 1
+        # Harmonics by repeated multiplication of e^{iθ}: one exp per base, not one per column.
+        for prefix, base in (("lap", self.lap_phase), ("harm", None)):
+            where = {j: k for k, (name, j) in enumerate(self.columns)
+                     if name == f"{prefix}_cos"}
+            if not where:
+                continue
+            zb = z if base is None else np.exp(1j * base[a:b])
+            p = np.ones(b - a, dtype=complex)
+            for j in range(1, max(where) + 1):
+                p *= zb
+                if j in where:
+                    out[:, where[j]] = p.real
+                    out[:, where[j] + 1] = p.imag
+        if self.n_use <= _CHUNK:
+            self._cache = ((a, b), out)
         return out
+
+
+def _phasors(a, b, dt, freqs):
+    """exp(-i ω_f dt n) for n in [a, b), by a product of two small tables (no N × F exps)."""
+    q = 64
+    m = b - a
+    nq = -(-m // q)
+    coarse = np.exp(-1j * np.remainder(np.outer((a + q * np.arange(nq)) * dt, freqs), _TWO_PI))
+    fine = np.exp(-1j * np.outer(np.arange(q) * dt, freqs))
+    return (coarse[:, None, :] * fine[None, :, :]).reshape(nq * q, -1)[:m]
 
 
 def _select(gram, bvec, yy, n, design, forced, criterion, active):
@@ -878,8 +920,7 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
             b = min(a + _CHUNK, n_use)
             r = y[:, a:b] - beta.T @ design.chunk(a, b)[:, cols].T
             r[:, ~valid[a:b]] = 0.0
-            ph = np.exp(-1j * np.remainder(np.outer(np.arange(a, b) * dt, freqs), _TWO_PI))
-            rdft += r @ ph
+            rdft += r @ _phasors(a, b, dt, freqs)
         dens = (rdft @ rdft.conj().T) / freqs.size / n_valid  # white-equivalent (cross) variance
         model["noise"] = f"residual density in {freqs.size} bins next to omega"
     else:
@@ -964,10 +1005,19 @@ def refine_omega(x, omega, dt, span=1.0):
     from scipy.optimize import minimize_scalar
 
     x = np.asarray(x, dtype=np.float64)
-    res = _TWO_PI / (x.shape[-1] * dt)
+    if x.ndim != 1 or not np.all(np.isfinite(x)):
+        raise DemodulationError("refine_omega needs one channel without NaN samples")
+    whole_period_samples(x.size, omega, dt)  # at least one period
+    res = _TWO_PI / (x.size * dt)
+    n = np.arange(x.size, dtype=float)
+    xc = x - x.mean()
 
     def neg(w):
-        return -float(np.abs(demodulate_fast(x, w, dt, whole_periods=False).amplitude))
+        # Energy of the three-parameter fit (= Σx² − RSS): maximal at the true ω of a tone.
+        th = np.remainder(w * dt * n, _TWO_PI)
+        design = np.stack([np.ones_like(th), np.cos(th), np.sin(th)], axis=1)
+        beta, *_ = np.linalg.lstsq(design, xc, rcond=None)
+        return -float(beta @ (design.T @ xc))
 
     out = minimize_scalar(neg, bounds=(omega - span * res, omega + span * res), method="bounded",
                           options={"xatol": res * 1e-6})
