@@ -264,7 +264,8 @@ def make_run(scene="imposed_flat", *, duration=2.0, drop_properties=(), drop_cha
     dt = 1.0 / fs
     n = int(round(duration * fs))
     t_common = np.arange(n) * dt
-    sig_props = dict(default_properties(scene), **{k: v for k, v in props.items()
+    sig_scene = scene if scene in SCENES else "imposed_flat"  # an unknown scene records imposed_flat's signals
+    sig_props = dict(default_properties(sig_scene), **{k: v for k, v in props.items()
                                                   if isinstance(v, (int, float)) and not isinstance(v, bool)})
     v = float(sig_props["velocity"]) if float(sig_props["velocity"]) > 0 else 0.3
     sig_props["velocity"] = v
@@ -276,17 +277,17 @@ def make_run(scene="imposed_flat", *, duration=2.0, drop_properties=(), drop_cha
     for name, cprops in channels.items():
         t0 = float(start_offsets.get(name, 0.0))
         t = t0 + t_common
-        sig = truth(scene, sig_props, t, first_pulse, phase)
+        sig = truth(sig_scene, sig_props, t, first_pulse, phase)
         if name in ("force_a", "force_b"):
             phys = (0.6 if name == "force_a" else 0.4) * sig["lift"]
         elif name == "stage_command":
             phys = sig["plow_height"]
         elif name == "telemeter_front":
             d = float(sig_props["telemeter_front_offset"])
-            phys = D0 - truth(scene, sig_props, t + d / v, first_pulse, phase)["bed_ahead"]
+            phys = D0 - truth(sig_scene, sig_props, t + d / v, first_pulse, phase)["bed_ahead"]
         elif name == "telemeter_rear":
             d = float(sig_props["telemeter_rear_offset"])
-            phys = D0 - truth(scene, sig_props, t - d / v, first_pulse, phase)["bed_behind"]
+            phys = D0 - truth(sig_scene, sig_props, t - d / v, first_pulse, phase)["bed_behind"]
         elif name == "angle":
             phys = sig["angle"]
         elif name == "lap_index":
@@ -319,7 +320,7 @@ def make_run(scene="imposed_flat", *, duration=2.0, drop_properties=(), drop_cha
         channels.pop(name, None)
         volts.pop(name, None)
     return {"properties": props, "channels": channels, "time": t_common, "volts": volts,
-            "truth": truth(scene, sig_props, t_common, first_pulse, phase)}
+            "truth": truth(sig_scene, sig_props, t_common, first_pulse, phase)}
 
 
 def write_tdms_run(path, scene="imposed_flat", *, segments=1, run=None, lengths=None, **kwargs):

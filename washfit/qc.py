@@ -58,7 +58,7 @@ def describe_state(channel, state, values, error_level=None):
                else " (every sample missing)")
         return f"channel '{channel}': expected a signal, found no valid sample in {v.size}{why}"
     finite = v[np.isfinite(v)]
-    return (f"channel '{channel}': expected a varying signal, found a constant {finite[0]!r} "
+    return (f"channel '{channel}': expected a varying signal, found a constant {float(finite[0])!r} "
             f"over {finite.size} valid samples (dead or disconnected sensor?)")
 
 

@@ -385,8 +385,8 @@ def _array_problems(ds):
             dt = np.diff(t)
             if np.any(dt <= 0):
                 i = int(np.argmax(dt <= 0))
-                out.append(f"coordinate 'time': expected strictly increasing, found t[{i + 1}] = {t[i + 1]!r} "
-                           f"after t[{i}] = {t[i]!r}")
+                out.append(f"coordinate 'time': expected strictly increasing, found t[{i + 1}] = {float(t[i + 1])!r} "
+                           f"after t[{i}] = {float(t[i])!r}")
             else:
                 step = (t[-1] - t[0]) / (t.size - 1)
                 dev = float(np.max(np.abs(dt - step)))
@@ -405,7 +405,7 @@ def _array_problems(ds):
         elif isinstance(length, (int, float)) and not isinstance(length, bool) and length > 0 and x.size:
             if x.min() < 0 or x.max() >= length:
                 out.append(f"coordinate 'x': expected 0 <= x < track_length = {length} [m], "
-                           f"found range [{x.min()!r}, {x.max()!r}]")
+                           f"found range [{float(x.min())!r}, {float(x.max())!r}]")
     if "lap" in ds.coords and np.issubdtype(ds["lap"].dtype, np.integer) and ds["lap"].size:
         lap = np.asarray(ds["lap"].values)
         d = np.diff(lap)

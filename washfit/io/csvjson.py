@@ -104,18 +104,18 @@ def read_csv_raw(path):
         raise RunFormatError(path, f"expected at least 2 rows of samples, found {t.size}", field="time")
     if not np.all(np.isfinite(t)):
         i = int(np.argmax(~np.isfinite(t)))
-        raise RunFormatError(path, f"expected finite times, found {t[i]!r} at data row {i + 1}", field="time")
+        raise RunFormatError(path, f"expected finite times, found {float(t[i])!r} at data row {i + 1}", field="time")
     dt = np.diff(t)
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))
-        raise RunFormatError(path, f"expected strictly increasing time, found t = {t[i + 1]!r} s at data row "
-                                   f"{i + 2} after t = {t[i]!r} s", field="time")
+        raise RunFormatError(path, f"expected strictly increasing time, found t = {float(t[i + 1])!r} s at data row "
+                                   f"{i + 2} after t = {float(t[i])!r} s", field="time")
     step = (t[-1] - t[0]) / (t.size - 1)
     grid = t[0] + step * np.arange(t.size)
     dev = np.abs(t - grid)
     if dev.max() > 0.25 * step:
         i = int(np.argmax(dev))
-        raise RunFormatError(path, f"expected uniform sampling (step {step:.6g} s), found t = {t[i]!r} s at data "
+        raise RunFormatError(path, f"expected uniform sampling (step {step:.6g} s), found t = {float(t[i])!r} s at data "
                                    f"row {i + 1}, {dev[i]:.3g} s off the grid (a gap or a jump)", field="time")
 
     channels_meta = meta.get("channels", {})

@@ -1,0 +1,73 @@
+"""washfit.atomic: a failed write leaves the previous file intact and no temporary file behind."""
+
+import json
+
+import pytest
+import xarray as xr
+
+import rigfiles
+from washfit import atomic
+from washfit.io import read_run, write_run
+
+
+def _leftovers(folder):
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
+
+
+def test_failed_json_write_keeps_the_previous_file(tmp_path):
+    path = tmp_path / "constants.json"
+    atomic.write_json(path, {"B0": 560.0})
+    with pytest.raises(TypeError):
+        atomic.write_json(path, {"B0": object()})
+    assert json.loads(path.read_text()) == {"B0": 560.0}
+    assert _leftovers(tmp_path) == []
+
+
+def test_exception_inside_atomic_path_keeps_the_previous_file(tmp_path):
+    path = tmp_path / "report.html"
+    atomic.write_text(path, "old report")
+    with pytest.raises(RuntimeError, match="producer died"):
+        with atomic.atomic_path(path) as tmp:
+            tmp.write_text("half a new rep")
+            raise RuntimeError("producer died")
+    assert path.read_text() == "old report"
+    assert _leftovers(tmp_path) == []
+
+
+def test_success_replaces_and_nan_becomes_null(tmp_path):
+    path = tmp_path / "x.json"
+    atomic.write_json(path, {"a": float("nan")})
+    atomic.write_json(path, {"a": 1})
+    assert json.loads(path.read_text()) == {"a": 1}
+    atomic.write_json(path, {"a": float("nan")})
+    assert json.loads(path.read_text()) == {"a": None}
+
+
+def test_failed_netcdf_write_keeps_the_previous_run(tmp_path, monkeypatch):
+    raw = rigfiles.write_tdms_run(tmp_path / "r.tdms")
+    ds = read_run(raw)
+    out = tmp_path / "out"
+    path = write_run(ds, out / "r.nc")
+    before = path.read_bytes()
+
+    def broken(self, target, *args, **kwargs):
+        # Write part of a file, then fail, as a full disk would.
+        with open(target, "wb") as fh:
+            fh.write(b"\x89HDF\r\n\x1a\n partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", broken)
+    changed = ds.copy()
+    changed.attrs["operator"] = "someone else"
+    with pytest.raises(OSError, match="No space left"):
+        write_run(changed, path)
+    monkeypatch.undo()
+    assert path.read_bytes() == before
+    assert _leftovers(out) == []
+    assert "operator" not in read_run(path).attrs
+
+
+def test_write_into_a_missing_folder_creates_it(tmp_path):
+    path = tmp_path / "a" / "b" / "c.txt"
+    atomic.write_bytes(path, b"x")
+    assert path.read_bytes() == b"x"

@@ -1,0 +1,84 @@
+"""Campaign folders: which files are runs, and reading them leaves the folder byte-for-byte unchanged."""
+
+import hashlib
+import os
+
+import pytest
+
+import rigfiles
+from washfit.errors import RunFormatError, WashfitError
+from washfit.io import list_runs, read_campaign, read_run, run_files, sha256, write_run
+
+
+def _snapshot(folder):
+    """Every entry under folder (files, folders) with its bytes' sha256, size and mtime."""
+    out = {}
+    for root, dirs, files in os.walk(folder):
+        for name in dirs + files:
+            p = os.path.join(root, name)
+            st = os.stat(p)
+            digest = hashlib.sha256(open(p, "rb").read()).hexdigest() if os.path.isfile(p) else None
+            out[os.path.relpath(p, folder)] = (digest, st.st_size, st.st_mtime_ns, st.st_mode)
+    return out
+
+
+@pytest.fixture
+def campaign(tmp_path):
+    folder = tmp_path / "campaign"
+    folder.mkdir()
+    rigfiles.write_tdms_run(folder / "a_imposed.tdms", "imposed_flat")
+    rigfiles.write_csv_run(folder / "b_rippled.csv", "rippled_horizontal")
+    rigfiles.write_tdms_run(folder / "c_growth.tdms", "free_growth", duration=1.0)
+    rigfiles.write_csv_run(folder / "d_nosidecar.csv", "imposed_flat", sidecar=False)
+    (folder / "e_broken.tdms").write_bytes(b"TDSm" + bytes(40))
+    (folder / "truth.json").write_text("{}")
+    (folder / "notes.txt").write_text("lab notes")
+    (folder / ".hidden.tdms").write_bytes(b"")
+    (folder / "sub").mkdir()
+    rigfiles.write_tdms_run(folder / "sub" / "nested.tdms", "imposed_flat")
+    write_run(read_run(folder / "a_imposed.tdms"), folder / "f_converted.nc")
+    return folder
+
+
+def test_list_runs(campaign):
+    names = [p.name for p in list_runs(campaign)]
+    assert names == ["a_imposed.tdms", "b_rippled.csv", "c_growth.tdms", "d_nosidecar.csv",
+                     "e_broken.tdms", "f_converted.nc"]
+    assert [p.name for p in run_files(campaign / "b_rippled.csv")] == ["b_rippled.csv", "b_rippled.json"]
+    with pytest.raises(RunFormatError, match="not a folder"):
+        list_runs(campaign / "a_imposed.tdms")
+
+
+def test_read_campaign_leaves_the_folder_unchanged(campaign):
+    before = _snapshot(campaign)
+    results = read_campaign(campaign)
+    after = _snapshot(campaign)
+    assert after == before  # same entries, same bytes, same mtimes: nothing written, nothing new
+
+    by_name = {p.name: r for p, r in results}
+    assert by_name["a_imposed.tdms"].attrs["scene"] == "imposed_flat"
+    assert by_name["b_rippled.csv"].attrs["reader"] == "csv"
+    assert by_name["c_growth.tdms"].attrs["scene"] == "free_growth"
+    assert by_name["f_converted.nc"].attrs["raw_source_file"] == "a_imposed.tdms"
+    # The bad runs are reported, not raised.
+    assert isinstance(by_name["d_nosidecar.csv"], RunFormatError)
+    assert "no JSON sidecar" in str(by_name["d_nosidecar.csv"])
+    assert isinstance(by_name["e_broken.tdms"], WashfitError)
+    assert "e_broken.tdms" in str(by_name["e_broken.tdms"])
+    # Provenance: the hash of the file as it is on disk.
+    assert by_name["a_imposed.tdms"].attrs["source_sha256"] == sha256(campaign / "a_imposed.tdms")
+
+
+def test_read_only_folder_and_files(campaign):
+    # Raw files in a read-only folder (an archive, a mounted share) read the same.
+    if os.geteuid() == 0:
+        pytest.skip("root ignores file permissions")
+    for p in campaign.iterdir():
+        if p.is_file():
+            p.chmod(0o444)
+    campaign.chmod(0o555)
+    try:
+        results = read_campaign(campaign)
+        assert sum(not isinstance(r, Exception) for _, r in results) == 4
+    finally:
+        campaign.chmod(0o755)

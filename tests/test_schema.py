@@ -1,0 +1,141 @@
+"""The data schema: loaded from data_schema/, every problem listed, valid again after netCDF."""
+
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import rigfiles
+from washfit import glossary, schema
+from washfit.cli import main
+from washfit.errors import SchemaError
+from washfit.io import read_run, write_run
+
+
+@pytest.fixture
+def ds(tmp_path):
+    return read_run(rigfiles.write_tdms_run(tmp_path / "r.tdms", "imposed_flat",
+                                            operator="ada", settings_version=3))
+
+
+def test_schema_files_are_the_source(tmp_path):
+    import washfit
+
+    assert schema.SCHEMA_DIR == __import__("pathlib").Path(washfit.__file__).parents[1] / "data_schema"
+    props = schema.load_schema("run_properties")
+    assert set(props["properties"]["scene"]["enum"]) == set(rigfiles.SCENES)
+    assert (schema.SCHEMA_DIR / "README.md").read_text().count("jsonschema") >= 2
+
+
+def test_units_agree_with_the_glossary():
+    for name in ("lift", "plow_height", "bed_ahead", "bed_behind"):
+        assert schema.variable_spec(name)["units"] == glossary.symbol(name).unit
+    props = schema.load_schema("run_properties")["properties"]
+    for name in ("velocity", "plowed_mass", "plow_mass"):
+        assert props[name]["x-unit"] == glossary.symbol(name).unit
+
+
+@pytest.mark.parametrize("scene", rigfiles.SCENES)
+def test_netcdf_round_trip_is_identical_and_valid(tmp_path, scene):
+    raw = rigfiles.write_csv_run(tmp_path / f"{scene}.csv", scene, operator="ada",
+                                 fixture={"nested": [1, 2]})
+    ds = read_run(raw)
+    assert json.loads(ds.attrs["fixture"]) == {"nested": [1, 2]}  # structures as JSON strings
+    path = write_run(ds, tmp_path / "out" / f"{scene}.nc")
+    back = xr.open_dataset(path, decode_times=False).load()
+    assert schema.dataset_problems(back) == []
+    xr.testing.assert_identical(back.drop_attrs(), ds.drop_attrs())
+    for key, value in ds.attrs.items():
+        assert back.attrs[key] == value, key
+    again = read_run(path)
+    assert schema.dataset_problems(again) == []
+    assert again.attrs["reader"] == "netcdf" and again.attrs["raw_reader"] == "csv"
+    # A second round trip changes nothing but the provenance of the file read.
+    path2 = write_run(again, tmp_path / "out2" / f"{scene}.nc")
+    third = read_run(path2)
+    xr.testing.assert_identical(third.drop_attrs(), ds.drop_attrs())
+    assert third.attrs["raw_source_file"] == f"{scene}.csv"
+
+
+def test_every_dataset_problem_is_listed(ds):
+    bad = ds.copy()
+    bad["lift"].attrs["units"] = "kN"
+    bad = bad.drop_vars("bed_behind")
+    bad["x"] = bad["x"] + 10.0
+    bad.attrs["velocity"] = -1.0
+    bad.attrs["qc_flags"] = "not json"
+    bad.attrs["created"] = "yesterday"
+    del bad.attrs["source_sha256"]
+    t = bad["time"].values.copy()
+    t[5] = t[4]
+    bad = bad.assign_coords(time=("time", t, bad["time"].attrs))
+    problems = schema.dataset_problems(bad)
+    text = "\n".join(problems)
+    assert "variable 'lift' attr 'units': expected 'N', found 'kN'" in text
+    assert "variable 'bed_behind': expected present (needed by scene 'imposed_flat'), found missing" in text
+    assert "coordinate 'x': expected 0 <= x < track_length = 5.0 [m]" in text
+    assert "attr 'velocity': expected > 0 [m s-1], found -1.0" in text
+    assert "attr 'qc_flags': expected a JSON list string, found unparsable text" in text
+    assert "attr 'created': expected an ISO 8601 time, found 'yesterday'" in text
+    assert "attr 'source_sha256': expected present, found missing" in text
+    assert "coordinate 'time': expected strictly increasing" in text
+    assert len(problems) == 8, problems
+    with pytest.raises(SchemaError) as info:
+        schema.check_dataset(bad, source="mine")
+    assert info.value.problems == problems
+
+
+def test_attrs_must_be_netcdf_types(ds):
+    bad = ds.copy()
+    bad.attrs["laps_seen"] = [1, 2, 3]
+    bad.attrs["ok"] = True
+    problems = schema.dataset_problems(bad)
+    assert any("attr 'laps_seen': expected a string or number" in p for p in problems)
+    assert any("attr 'ok': expected a string or number, found True" in p for p in problems)
+
+
+def test_dtype_and_dims_are_checked(ds):
+    bad = ds.copy()
+    bad["lift"] = bad["lift"].astype(np.float32)
+    bad["lap"] = bad["lap"].astype(np.int64)
+    text = "\n".join(schema.dataset_problems(bad))
+    assert "variable 'lift' dtype: expected 'float64', found 'float32'" in text
+    assert "coordinate 'lap' dtype: expected 'int32', found 'int64'" in text
+
+
+def test_write_run_refuses_an_invalid_dataset(ds, tmp_path):
+    bad = ds.copy()
+    bad["plow_height"].attrs["units"] = "mm"
+    with pytest.raises(SchemaError, match="variable 'plow_height' attr 'units'"):
+        write_run(bad, tmp_path / "bad.nc")
+    assert not (tmp_path / "bad.nc").exists()
+    assert list(tmp_path.glob(".bad.nc*")) == []
+
+
+def test_validate_cli_lists_every_problem(tmp_path, capsys):
+    good = rigfiles.write_tdms_run(tmp_path / "good.tdms")
+    bad = rigfiles.write_csv_run(tmp_path / "bad.csv", velocity=0.0, track_length=-5.0,
+                                 drop_properties=("campaign",))
+    assert main(["validate", str(good)]) == 0
+    assert main(["validate", str(good), str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert "good.tdms: ok" in out
+    assert "bad.csv: INVALID, 3 problem(s)" in out
+    assert "property 'velocity': expected > 0 [m s-1], found 0" in out
+    assert "property 'track_length': expected > 0 [m], found -5.0" in out
+    assert "property 'campaign': expected present, found missing" in out
+    assert main(["validate", str(tmp_path)]) == 1
+
+
+def test_inspect_and_convert_cli(tmp_path, capsys):
+    raw = rigfiles.write_tdms_run(tmp_path / "r.tdms", dropouts=[("telemeter_rear", 0.5, 0.55)])
+    assert main(["inspect", str(raw)]) == 0
+    out = capsys.readouterr().out
+    assert "scene imposed_flat" in out and "2000 at 1000 Hz = 2 s" in out
+    assert "masked_telemeter_rear" in out and "masked samples 50" in out
+    assert "velocity" in out and "bed_behind" in out
+    assert main(["convert", str(raw), "--out", str(tmp_path / "nc")]) == 0
+    ds = read_run(tmp_path / "nc" / "r.nc")
+    assert ds.attrs["raw_source_file"] == "r.tdms"
+    assert main(["convert", str(tmp_path / "missing.tdms"), "--out", str(tmp_path / "nc")]) == 1
