@@ -56,6 +56,7 @@ __all__ = [
     "demodulate_chunks",
     "refine_omega",
     "crb_stderr",
+    "lap_confusion",
     "demodulate_xr",
 ]
 
@@ -753,7 +754,8 @@ def _select(gram, bvec, yy, n, design, forced, criterion, active):
 
 def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
                         max_drift_degree=3, max_lap_harmonics=10, max_excitation_harmonics=3,
-                        criterion="bic", n_noise_bins=10, whole_periods=True):
+                        criterion="bic", n_noise_bins=10, whole_periods=True,
+                        signal_is_lap_harmonic=False):
     """Accurate tier: sine fit with nuisance regressors chosen by an information criterion.
 
     All channels share one design (so their errors' cross-covariance, needed by ratios such as
@@ -789,6 +791,9 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
         DFT bins on each side of ω used for the residual noise density. [1]
     whole_periods : bool, default True
         Use the largest whole number of periods from the start.
+    signal_is_lap_harmonic : bool, default False
+        The excitation is itself a lap harmonic (rippled_horizontal: ω = v k with k = 2πj/L): that
+        harmonic is not tried as a nuisance and not flagged.
 
     Returns
     -------
@@ -844,7 +849,18 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
         jmax = int(min(max_lap_harmonics, math.floor(0.95 * nyq / lap_omega)))
         lap_js = list(range(1, jmax + 1))
         j0 = int(round(omega / lap_omega))
+        if signal_is_lap_harmonic:
+            # The excitation itself repeats every lap (a ripple shaped on the circular track):
+            # its lap harmonic is the signal, not a nuisance.
+            if j0 < 1 or abs(omega - j0 * lap_omega) > 1e-6 * omega:
+                raise DemodulationError(
+                    f"signal_is_lap_harmonic: omega = {omega:.6g} rad/s is not a multiple of the "
+                    f"lap frequency {lap_omega:.6g} rad/s"
+                )
+            lap_js = [j for j in lap_js if j != j0]
         for j in (j0 - 1, j0, j0 + 1):
+            if signal_is_lap_harmonic and j == j0:
+                continue
             if j >= 1 and abs(omega - j * lap_omega) < res:
                 flags.append("confounded_lap_harmonic")
                 if j not in lap_js:
@@ -1094,3 +1110,31 @@ def demodulate_xr(obj, omega, tier="fast", dim="time", lap_phase=None, **kwargs)
     out.attrs.update(omega=r.omega, n_periods=r.n_periods, n_samples=r.n_samples,
                      tier=r.tier, flags=";".join(r.flags))
     return out
+
+
+def lap_confusion(omega, lap_omega, duration):
+    """Whether ω lies within the frequency resolution 2π/T of a lap harmonic j ω_lap (j ≥ 1).
+
+    Parameters
+    ----------
+    omega : float
+        Excitation angular frequency. [rad s-1]
+    lap_omega : float
+        Lap angular frequency 2π v / L. [rad s-1]
+    duration : float
+        Record length T. [s]
+
+    Returns
+    -------
+    int or None
+        The confounded harmonic j, or None.
+
+    Raises
+    ------
+    DemodulationError
+        When `lap_omega` or `duration` is not positive.
+    """
+    if not (lap_omega > 0 and duration > 0):
+        raise DemodulationError("lap_confusion needs a positive lap frequency and duration")
+    j = max(1, int(round(omega / lap_omega)))
+    return j if abs(omega - j * lap_omega) < _TWO_PI / duration else None

@@ -25,7 +25,7 @@ from washfit import lockin
 from washfit.errors import DemodulationError, WashfitError
 from washfit.glossary import G as GRAVITY
 
-__all__ = ["ROW_KEYS", "WARN_FLAGS", "ratio", "analyze_run"]
+__all__ = ["ROW_KEYS", "WARN_FLAGS", "ratio", "analyze_run", "rows_to_dataset"]
 
 #: Keys of every row (runs.csv columns, CONTRACT.md); missing values are NaN or "".
 ROW_KEYS = [
@@ -152,18 +152,22 @@ def _time_axis(ds, run):
     return t, dt
 
 
-def _joint(ds, names, omega, dt, t0, tier, lap_phase, lap_omega):
+def _joint(ds, names, omega, dt, t0, tier, lap_phase, lap_omega, lap_signal=False):
     x = np.stack([np.asarray(ds[n].values, dtype=np.float64) for n in names])
     if tier == "accurate":
         return lockin.demodulate_accurate(x, omega, dt, t0=t0, lap_phase=lap_phase,
-                                          lap_omega=lap_omega)
-    return lockin.demodulate_fast(x, omega, dt, t0=t0)
+                                          lap_omega=lap_omega, signal_is_lap_harmonic=lap_signal)
+    res = lockin.demodulate_fast(x, omega, dt, t0=t0)
+    if lap_omega and not lap_signal and lockin.lap_confusion(omega, lap_omega, res.n_samples * dt):
+        # The fast tier fits no lap terms, but the metadata tell when it cannot be trusted.
+        res.flags = sorted(set(res.flags) | {"confounded_lap_harmonic"})
+    return res
 
 
 def _channel_flags(res, names):
     flags = [f for f in res.flags if f != "no_signal"]
     for name, s in zip(names, np.ravel(res.snr)):
-        if not s >= lockin.NO_SIGNAL_SNR:
+        if np.isfinite(s) and s < lockin.NO_SIGNAL_SNR:
             flags.append(f"no_signal_{name}")
     return flags
 
@@ -261,7 +265,10 @@ def _analyze_stage(ds, row, flags, scene, tier, refine, run):
         lap_omega = 2.0 * math.pi * v / length
 
     names = ["lift", ref]
-    res = _joint(ds, names, omega, dt, t[0], tier, lap_phase, lap_omega)
+    # A ripple shaped on the circular track repeats every lap: k = 2πj/L is its lap harmonic.
+    lap_signal = (scene == "rippled_horizontal" and lap_omega is not None
+                  and abs(omega / lap_omega - round(omega / lap_omega)) < 1e-6 * omega / lap_omega)
+    res = _joint(ds, names, omega, dt, t[0], tier, lap_phase, lap_omega, lap_signal)
     flags += _channel_flags(res, names)
     row["n_periods"] = res.n_periods
     row["nuisance"] = ",".join(res.model.get("terms", []))
@@ -298,3 +305,44 @@ def _analyze_stage(ds, row, flags, scene, tier, refine, run):
                 row["chi_phase_stderr"] = chi_err / abs(chi) if abs(chi) > 0 else math.inf
                 row["chi_re"], row["chi_im"] = chi.real, chi.imag
     return _finish(row, flags)
+
+
+def rows_to_dataset(rows):
+    """Per-run results as an xarray Dataset with dimension ``run`` (for netCDF on disk).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows from :func:`analyze_run`.
+
+    Returns
+    -------
+    xarray.Dataset
+        One variable per key, dimension ``run`` (indexed by run_id); text columns as strings,
+        units from the glossary where the key is a glossary name.
+
+    Raises
+    ------
+    ValueError
+        When `rows` is empty.
+    """
+    import pandas as pd
+
+    from washfit.glossary import SYMBOLS
+
+    if not rows:
+        raise ValueError("rows_to_dataset: no rows")
+    frame = pd.DataFrame(list(rows))
+    for col in frame.columns:
+        if frame[col].dtype == object:
+            frame[col] = frame[col].fillna("").astype(str)
+    ds = frame.rename_axis("run").to_xarray()
+    units = {"H_re": "N m-1", "H_im": "N m-1", "H_stderr": "N m-1", "G_re": "N m-1",
+             "G_im": "N m-1", "G_stderr": "N m-1", "chi_stderr": "1", "chi_phase": "rad",
+             "chi_phase_stderr": "rad", "mean_lift": "N", "mean_lift_stderr": "N",
+             "wavenumber": "m-1"}
+    for name in ds.data_vars:
+        unit = units.get(name) or (SYMBOLS[name].unit if name in SYMBOLS else None)
+        if unit:
+            ds[name].attrs["units"] = unit
+    return ds
