@@ -319,7 +319,8 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
         truth.update({"sigma": float(sigma_paper(k, spec.plow_mass, v, const)), "sigma_delay": sd,
                       "phase_drift_per_lap": drift, "mode": j, "wavenumber": k,
                       "amplitude_per_lap": amps.tolist(),
-                      "sigma_simulated": float(np.mean(np.diff(np.log(amps))[3:]))})
+                      "sigma_simulated": (float(np.mean(np.diff(np.log(amps))[3:])) if laps > 3
+                                          else float("nan"))})
     ks = track_modes(L, 10.0, 125.0)  # the paper's k domain (PHYSICS-NOTES)
     sig = sigma_paper(ks, spec.plow_mass, v, const)
     best = int(np.argmax(sig))
