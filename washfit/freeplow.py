@@ -19,8 +19,8 @@ errors off the line fitted to the later ones, keeping at least ``min_laps`` laps
 
 free_flat: the dominant wavenumber is the peak of the periodogram |A_j|^2 of the last beds over
 the modes of a wavenumber band (default the laws' domain, 10-125 m-1: lap-periodic track
-unevenness and the model's long-wave branch lie below it); the bed "grew" when the band's rms
-height still grows exponentially over the second half of the laps (slope of ln rms more than
+unevenness and the model's long-wave branch lie below it); the bed "grew" when the rms height
+of the pattern's band (k_dominant +- 25 %) still grows exponentially over the second half of the laps (slope of ln rms more than
 ``GREW_Z`` = 2 standard errors above 0); a bed that decays, or that the plow's force noise keeps
 at a stationary roughness, "decayed".
 
@@ -59,6 +59,8 @@ TRANSIENT_CRITERION = (
 #: free_flat: "grew" when the band's rms grows over the second half of the laps by more than this
 #: many standard errors.
 GREW_Z = 2.0
+#: free_flat: half-width of the pattern's band around k_dominant, relative. [1]
+PATTERN_BAND = 0.25
 
 
 class FreePlowError(WashfitError, ValueError):
@@ -196,7 +198,7 @@ def _wls(n, y, w):
     return slope, icpt, 1.0 / Sxx, 1.0 / W, nb, redchi
 
 
-def fit_growth(index, amplitude, amplitude_stderr, skip=1, transient_z=3.0, min_laps=4):
+def fit_growth(index, amplitude, amplitude_stderr, skip=1, transient_z=3.0, min_laps=4, floor=True):
     """Growth rate per lap from amplitudes lap by lap, leaving out the release transient.
 
     Fit: ln |A_n| = a + sigma n, weights (|A_n| / s_n)^2 (s_n the per-component standard error:
@@ -223,6 +225,9 @@ def fit_growth(index, amplitude, amplitude_stderr, skip=1, transient_z=3.0, min_
         Threshold of the transient test. [1]
     min_laps : int, optional
         Fewest points of the fit. [1]
+    floor : bool, optional
+        Never scale the errors below the given ones (default). False: the errors follow the
+        residuals alone (for amplitudes whose given errors are only rough weights).
 
     Returns
     -------
@@ -256,7 +261,7 @@ def fit_growth(index, amplitude, amplitude_stderr, skip=1, transient_z=3.0, min_
             break
         start += 1
     sl, ic, vs, vw, nb, rc = _wls(n[start:], y[start:], w[start:])
-    scale = max(rc, 1.0) if math.isfinite(rc) else 1.0
+    scale = (max(rc, 1.0) if floor else rc) if math.isfinite(rc) else 1.0
     return {"sigma": float(sl), "sigma_stderr": float(math.sqrt(vs * scale)), "intercept": float(ic),
             "redchi": rc, "used": n[start:].astype(int).tolist(), "transient": n[:start].astype(int).tolist(),
             "criterion": crit}
@@ -328,7 +333,9 @@ def bed_series(ds, k_range=(10.0, 125.0), n_bins=None, min_coverage=0.9):
         if var not in ds.data_vars:
             continue
         laps, prof, cov = lap_profiles(x, ds[var].values, lap, L, n_bins=n_bins, min_coverage=min_coverage)
-        laps, prof, cov = laps[laps >= 1], prof[laps >= 1], cov[laps >= 1]
+        if ds.attrs.get("reader") != "profile_scan":
+            # Lap 0 of a record is the stretch before the first pulse: never a whole lap.
+            laps, prof, cov = laps[laps >= 1], prof[laps >= 1], cov[laps >= 1]
         if laps.size == 0:
             continue
         k, A = mode_amplitudes(prof, L)
@@ -491,6 +498,8 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
         if math.isfinite(out["sigma"]):
             out["growth"] = "grew" if out["sigma"] > 0 else "decayed"
     else:
+        # The pattern's own band (k_dominant +- 25 %): far modes that decay would mask its growth.
+        band = band[np.abs(k[band] - k[jd]) <= PATTERN_BAND * k[jd]]
         rms = np.sqrt(np.sum(np.abs(Ap[:, band]) ** 2, axis=1) / 2.0)
         out["rms_first"], out["rms_last"] = float(rms[0]), float(rms[-1])
         out["rms"] = [float(r) for r in rms]
@@ -498,10 +507,12 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
         # still exponential over the second half of the laps counts as "grew".
         bi = series[pvar]["bed"]
         half = rms.size // 2
-        rel = np.full(rms.shape, 1.0 / math.sqrt(2 * band.size))  # chi-square spread of a band power
+        # Lap rms values of one evolving bed are not independent draws: equal weights, and the
+        # error from the residuals about the line.
+        rel = np.full(rms.shape, 1.0 / math.sqrt(2 * band.size))
         try:
             fr = fit_growth(bi[half:], rms[half:], (rms * rel)[half:], skip=0, transient_z=np.inf,
-                            min_laps=min(min_laps, max(rms.size - half, 2)))
+                            min_laps=min(min_laps, max(rms.size - half, 3)), floor=False)
             out["sigma_rms"], out["sigma_rms_stderr"] = fr["sigma"], fr["sigma_stderr"]
             out["growth"] = "grew" if fr["sigma"] > GREW_Z * fr["sigma_stderr"] else "decayed"
         except FreePlowError:
