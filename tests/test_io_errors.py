@@ -276,3 +276,24 @@ def test_sidecar_path_reads_the_csv(tmp_path):
     path = rigfiles.write_csv_run(tmp_path / "r.csv")
     ds = read_run(path.with_suffix(".json"))
     assert ds.attrs["source_file"] == "r.csv" and ds.attrs["sidecar_file"] == "r.json"
+
+
+def test_tdms_timestamps_and_text_channels(tmp_path):
+    run = rigfiles.make_run("imposed_flat")
+    run["properties"]["started"] = np.datetime64("2026-03-04T05:06:07.123456", "us")
+    path = rigfiles.write_tdms_run(tmp_path / "r.tdms", run=run)
+    ds = read_run(path)
+    assert ds.attrs["started"] == "2026-03-04T05:06:07.123456+00:00"
+
+
+def test_foreign_netcdf_lists_what_is_missing(tmp_path):
+    import xarray as xr
+
+    path = tmp_path / "foreign.nc"
+    xr.Dataset({"temp": ("t", np.arange(5.0))}).to_netcdf(path)
+    with pytest.raises(SchemaError) as info:
+        read_run(path)
+    text = "\n".join(info.value.problems)
+    assert "coordinate 'time'" in text or "dimension 'time'" in text
+    assert "attr 'scene': expected present, found missing" in text
+    assert "attr 'velocity': expected present, found missing" in text

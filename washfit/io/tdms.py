@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import io
 import logging
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,8 @@ __all__ = ["read_tdms", "read_tdms_raw", "GROUP"]
 
 #: The group every channel of the rig is in.
 GROUP = "daq"
+
+_NPTDMS_LOCK = threading.Lock()
 
 
 class _Collect(logging.Filter):
@@ -55,6 +58,9 @@ def _trailing_bytes(data):
 
 
 def _plain(value):
+    if isinstance(value, np.datetime64):
+        # TDMS timestamps are UTC; .item() would give integer nanoseconds.
+        return np.datetime_as_string(value, unit="us") + "+00:00"
     if isinstance(value, np.generic):
         return value.item()
     return value
@@ -94,18 +100,20 @@ def read_tdms_raw(path):
     from nptdms.log import log_manager
 
     handler = _Collect()
-    loggers = list(log_manager.loggers.values())
-    for lg in loggers:
-        lg.addFilter(handler)
-    try:
-        tdms = TdmsFile.read(io.BytesIO(data))
-        status = tdms.file_status
-    except Exception as exc:  # npTDMS raises many types on corrupt input
-        raise RunFormatError(path, f"cannot be parsed as TDMS (corrupt or truncated inside its metadata, "
-                                   f"{len(data)} bytes): {type(exc).__name__}: {exc}") from None
-    finally:
+    # npTDMS's loggers are shared: one parse at a time, so that each run gets its own warnings.
+    with _NPTDMS_LOCK:
+        loggers = list(log_manager.loggers.values())
         for lg in loggers:
-            lg.removeFilter(handler)
+            lg.addFilter(handler)
+        try:
+            tdms = TdmsFile.read(io.BytesIO(data))
+            status = tdms.file_status
+        except Exception as exc:  # npTDMS raises many types on corrupt input
+            raise RunFormatError(path, f"cannot be parsed as TDMS (corrupt or truncated inside its metadata, "
+                                       f"{len(data)} bytes): {type(exc).__name__}: {exc}") from None
+        finally:
+            for lg in loggers:
+                lg.removeFilter(handler)
 
     properties = {str(k): _plain(v) for k, v in tdms.properties.items()}
     groups = {g.name: g for g in tdms.groups()}
