@@ -279,3 +279,17 @@ def test_save_roundtrip(tmp_path, quiet_runs, tier):
     else:
         p = lmfit.Parameters().loads(fit.fits["constants_fast"])
         assert p["B0"].value == pytest.approx(fit.value("B0"))
+
+
+def test_global_fit_with_G_runs():
+    runs = synthetic_runs(rel_noise=1e-5, chi_stderr=1e-6, mu_rel=1e-6, seed=24)
+    fit = fit_campaign(runs, tier="accurate", use_g=True)
+    c = fit.constants
+    assert c["method"]["G_runs_in_fit"] is True
+    assert c["fit_statistics"]["n_g_runs"] == (runs["scene"] == "rippled_horizontal").sum()
+    for name in ("B0", "C0", "v0", "P"):
+        assert c[name]["value"] == pytest.approx(TRUTH[name], rel=2e-4), name
+    assert "not independent" in c["g_check"]["note"]
+    # G adds information: the stderr of B0 shrinks against the H-only fit
+    h_only = fit_campaign(runs, tier="accurate").constants
+    assert c["B0"]["stderr"] < h_only["B0"]["stderr"]

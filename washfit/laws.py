@@ -632,13 +632,17 @@ def _identifiability(jac, names):
     return [n for n, c in zip(names, null) if abs(c) > 0.1]
 
 
-def global_fit(h_runs, profile=True, start=None):
+def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None):
     """One weighted lmfit fit of every H run for (B0, C0, v0, P), analytic Jacobian.
 
     Parameters
     ----------
     h_runs : pandas.DataFrame
         The H rows (see :func:`select_runs`).
+    g_runs : pandas.DataFrame, optional
+        G rows to fit together with H (G = b + i(c ω − P v/(χ ω)) with χ fixed at `chi`).
+    chi : float, optional
+        Imprint ratio for the G rows (required with `g_runs`; its error is not propagated). [1]
     profile : bool
         Also compute the profile-likelihood interval of v0 (lmfit ``conf_interval``).
     start : dict, optional
@@ -668,6 +672,17 @@ def global_fit(h_runs, profile=True, start=None):
     if 2 * w.size < 5:
         raise FitError(f"global fit: {w.size} H run(s) cannot determine B0, C0, v0 and P")
     p0 = dict(start) if start else _profile_v0_grid(w, v, M, H, se)
+    is_g = np.zeros(w.size, dtype=bool)
+    if g_runs is not None and len(g_runs):
+        if chi is None or not np.isfinite(chi) or chi <= 0:
+            raise FitError("global fit with G runs needs a finite, positive chi")
+        w, v, M = (np.concatenate([a, g_runs[c].to_numpy(float)]) for a, c in
+                   ((w, "omega"), (v, "velocity"), (M, "plowed_mass")))
+        H = np.concatenate([H, g_runs["G_re"].to_numpy(float) + 1j * g_runs["G_im"].to_numpy(float)])
+        se = np.concatenate([se, check_stderr(g_runs["G_stderr"], "G_stderr")])
+        is_g = np.concatenate([is_g, np.ones(len(g_runs), dtype=bool)])
+        single_v = np.unique(np.round(v, 12)).size < 2
+    chi = 1.0 if chi is None else float(chi)
     model = HLawModel()
     params = model.make_params(**p0)
     if single_v:
@@ -676,8 +691,8 @@ def global_fit(h_runs, profile=True, start=None):
         reason = ("the campaign has a single velocity: v0 and C0 cannot be separated "
                   "(c = C0 <M> P v/(v+v0)^2 fixes only C0/(v+v0)^2)")
         null["v0"] = null["C0"] = reason
-    res = model.fit(flatten_complex(H), params, omega=w, velocity=v, plowed_mass=M,
-                    weights=component_weights(se, "H_stderr"), scale_covar=False,
+    res = model.fit(flatten_complex(H), params, omega=w, velocity=v, plowed_mass=M, is_g=is_g,
+                    chi=chi, weights=component_weights(se, "H_stderr"), scale_covar=False,
                     fit_kws={"Dfun": HLawModel.dfun})
     if not res.success:
         raise FitError(f"global fit did not converge: {res.message}")
@@ -685,7 +700,7 @@ def global_fit(h_runs, profile=True, start=None):
     vals = {k: res.params[k].value for k in _GLOBAL}
     if np.any(v + vals["v0"] <= 0):
         raise FitError(f"global fit: v + v0 <= 0 for some runs (v0 = {vals['v0']:.4g} m/s)")
-    jac = HLawModel.dfun(res.params, None, component_weights(se), w, v, M)  # sign irrelevant: JᵀJ
+    jac = HLawModel.dfun(res.params, None, component_weights(se), w, v, M, is_g, chi)
     for n in _identifiability(jac, names):
         null.setdefault(n, "collinear design: the runs do not separate this constant from the "
                            "others (near-singular Fisher information)")
@@ -729,6 +744,7 @@ def global_fit(h_runs, profile=True, start=None):
             "correlation": {"names": names, "matrix": corr.tolist()}, "chisqr": float(res.chisqr),
             "redchi": float(res.redchi) if nfree > 0 else None, "nfree": int(nfree),
             "ndata": int(res.ndata), "stderr_scale": s, "null": null, "profile_v0": prof,
+            "n_g_runs": int(is_g.sum()),
             "record": res}
 
 
@@ -899,7 +915,7 @@ def _params_json(values, stderr, units=None):
     return p.dumps()
 
 
-def fit_campaign(runs, tier="accurate", profile=True):
+def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
     """Fit the campaign's lift-force laws: B0, C0, v0, P, χ, μ, ρ with uncertainties.
 
     Parameters
@@ -911,6 +927,9 @@ def fit_campaign(runs, tier="accurate", profile=True):
         one global weighted fit of every H run (analytic Jacobian) with a v0 profile interval.
     profile : bool
         Accurate tier: compute the v0 profile-likelihood interval (a few extra fits).
+    use_g : bool
+        Accurate tier: fit the rippled_horizontal G runs together with H (χ fixed at its
+        telemeter value). Off by default, so that the G check stays an independent test.
 
     Returns
     -------
@@ -936,6 +955,7 @@ def fit_campaign(runs, tier="accurate", profile=True):
     nM = sel["H"]["plowed_mass"].map(_key).nunique()
     nv = sel["H"]["velocity"].map(_key).nunique()
     method, stats_, corr, profile_v0 = {}, {}, None, None
+    use = False
     cov_names, cov = (), None
     if tier == "fast":
         vals = {"B0": blaw["B0"], "C0": wlaw.get("C0"), "v0": wlaw.get("v0")}
@@ -969,12 +989,17 @@ def fit_campaign(runs, tier="accurate", profile=True):
             corr = {"names": ["C0", "v0"], "matrix": [[1.0, r], [r, 1.0]]}
         records["constants_fast"] = _params_json(vals, se)
     else:
-        gf = global_fit(sel["H"], profile=profile)
+        use = use_g and len(sel["G"]) > 0 and chi.get("chi") is not None
+        gf = global_fit(sel["H"], profile=profile, g_runs=sel["G"] if use else None,
+                        chi=chi.get("chi") if use else None)
         vals, se, nulls = dict(gf["values"]), dict(gf["stderr"]), dict(gf["null"])
         records["global"] = gf.pop("record")
         m = "global weighted lmfit fit of every H run, H = -B0 v + i(P v/w - C0 <M> P v w/(v+v0)^2)"
+        if use:
+            m += "; and every G run, G = B0 v + i(C0 <M> P v w/(v+v0)^2 - P v/(chi w)), chi fixed"
         method = {k: m for k in _GLOBAL}
-        stats_ = {k: gf[k] for k in ("chisqr", "redchi", "nfree", "ndata", "stderr_scale")}
+        stats_ = {k: gf[k] for k in ("chisqr", "redchi", "nfree", "ndata", "stderr_scale",
+                                     "n_g_runs")}
         stats_["n_groups"] = int(len(groups))
         stats_["n_runs"] = int(len(sel["H"]))
         corr = gf["correlation"]
@@ -1013,6 +1038,8 @@ def fit_campaign(runs, tier="accurate", profile=True):
         gcov[:-1, :-1] = cov
         gcov[-1, -1] = const["chi"]["stderr"] ** 2
     gdf, gsum = g_check(sel["G"], gvals, gcov, gnames)
+    if use:
+        gsum["note"] = "the G runs were part of the global fit: this check is not independent"
     laws = {"b_vs_mass": blaw["mass_test"], "c_vs_mass": cmass,
             "chi_vs_velocity": chi.get("velocity_test"), "chi_vs_wavenumber": chi.get("wavenumber_test"),
             "omega_c_law": {k: _f(wlaw.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr", "redchi")}
@@ -1028,7 +1055,8 @@ def fit_campaign(runs, tier="accurate", profile=True):
     const.update({
         "tier": tier,
         "method": {"tier": tier, "groups": "closed-form WLS" if tier == "fast" else "lmfit HModel",
-                   "stderr": "from the runs' stderr, scaled by max(1, sqrt(redchi))"},
+                   "stderr": "from the runs' stderr, scaled by max(1, sqrt(redchi))",
+                   "G_runs_in_fit": bool(use)},
         "fit_statistics": stats_ | {"chi_redchi": _f(chi.get("redchi")), "n_velocities": int(nv),
                                     "n_masses": int(nM)},
         "correlation": corr,

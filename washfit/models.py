@@ -150,8 +150,8 @@ def G_law(omega, velocity, plowed_mass, chi, B0, C0, v0, P):
     return G_model(omega, B0 * velocity, c, P, chi, velocity)
 
 
-def H_law_jacobian(omega, velocity, plowed_mass, B0, C0, v0, P):
-    """Derivatives of the flattened :func:`H_law` with respect to (B0, C0, v0, P).
+def H_law_jacobian(omega, velocity, plowed_mass, B0, C0, v0, P, is_g=None, chi=1.0):
+    """Derivatives of the flattened campaign model with respect to (B0, C0, v0, P).
 
     Parameters
     ----------
@@ -159,6 +159,10 @@ def H_law_jacobian(omega, velocity, plowed_mass, B0, C0, v0, P):
         Design of each run. [rad s-1], [m s-1], [kg]
     B0, C0, v0, P : float
         Where to evaluate. [kg m-1 s-1], [m2 kg-1], [m s-1], [N m-2]
+    is_g : array_like of bool, optional
+        Runs that measure G (rippled_horizontal) rather than H; None for all H.
+    chi : float
+        Imprint ratio used by the G runs. [1]
 
     Returns
     -------
@@ -176,6 +180,12 @@ def H_law_jacobian(omega, velocity, plowed_mass, B0, C0, v0, P):
     jac[n:, 1] = -P * g
     jac[n:, 2] = 2.0 * C0 * P * g / s
     jac[n:, 3] = v / w - C0 * g
+    if is_g is not None:
+        # G = b + i(c ω − P v/(χ ω)) is −H with P v/ω divided by χ.
+        k = np.asarray(is_g, dtype=bool)
+        jac[n:, 3] = np.where(k, v / (chi * w), v / w) - C0 * g
+        sign = np.where(k, -1.0, 1.0)
+        jac *= np.concatenate([sign, sign])[:, None]
     return jac
 
 
@@ -320,8 +330,12 @@ def _G_flat(omega, b, c, P, chi, v):
     return flatten_complex(G_model(omega, b, c, P, chi, v))
 
 
-def _H_law_flat(omega, velocity, plowed_mass, B0, C0, v0, P):
-    return flatten_complex(H_law(omega, velocity, plowed_mass, B0, C0, v0, P))
+def _H_law_flat(omega, velocity, plowed_mass, B0, C0, v0, P, is_g=None, chi=1.0):
+    H = H_law(omega, velocity, plowed_mass, B0, C0, v0, P)
+    if is_g is not None:
+        H = np.where(np.asarray(is_g, dtype=bool),
+                     G_law(omega, velocity, plowed_mass, chi, B0, C0, v0, P), H)
+    return flatten_complex(H)
 
 
 def _as_flat_data(data):
@@ -422,16 +436,18 @@ class GModel(lmfit.Model):
 
 
 class HLawModel(lmfit.Model):
-    """lmfit model of every H run of a campaign with the laws (B0, C0, v0, P), flattened.
+    """lmfit model of every H (and optionally G) run of a campaign with the laws, flattened.
 
-    Independent variables ``omega`` [rad s-1], ``velocity`` [m s-1], ``plowed_mass`` [kg].
-    Fit it with ``fit_kws={"Dfun": model.dfun}`` to use the analytic Jacobian.
+    Independent variables ``omega`` [rad s-1], ``velocity`` [m s-1], ``plowed_mass`` [kg],
+    ``is_g`` (bool per run, None for H only) and ``chi`` [1] (used by the G runs); lmfit's
+    ``fit`` wants all five.  Parameters B0, C0, v0, P.  Fit it with
+    ``fit_kws={"Dfun": HLawModel.dfun}`` to use the analytic Jacobian.
     """
 
     _names = ("B0", "C0", "v0", "P")
 
     def __init__(self, **kwargs):
-        kwargs.setdefault("independent_vars", ["omega", "velocity", "plowed_mass"])
+        kwargs.setdefault("independent_vars", ["omega", "velocity", "plowed_mass", "is_g", "chi"])
         super().__init__(_H_law_flat, **kwargs)
         self.set_param_hint("B0", value=560.0)
         self.set_param_hint("C0", value=0.087)
@@ -439,7 +455,7 @@ class HLawModel(lmfit.Model):
         self.set_param_hint("P", value=890.0)
 
     @staticmethod
-    def dfun(params, data, weights, omega, velocity, plowed_mass, **kwargs):
+    def dfun(params, data, weights, omega, velocity, plowed_mass, is_g=None, chi=1.0, **kwargs):
         """Analytic Jacobian of lmfit's residual ``(data − model) · weights``.
 
         Parameters
@@ -450,13 +466,17 @@ class HLawModel(lmfit.Model):
             As passed by lmfit.
         omega, velocity, plowed_mass : numpy.ndarray
             Independent variables. [rad s-1], [m s-1], [kg]
+        is_g : numpy.ndarray of bool or None
+            G runs.
+        chi : float
+            Imprint ratio of the G runs. [1]
 
         Returns
         -------
         numpy.ndarray, shape (2 n, n_varying)
         """
         vals = {k: params[k].value for k in HLawModel._names}
-        jac = H_law_jacobian(omega, velocity, plowed_mass, **vals)
+        jac = H_law_jacobian(omega, velocity, plowed_mass, **vals, is_g=is_g, chi=chi)
         cols = [i for i, k in enumerate(HLawModel._names) if params[k].vary and not params[k].expr]
         jac = -jac[:, cols]  # lmfit's Model residual is data - model
         if weights is not None:
