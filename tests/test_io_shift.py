@@ -98,3 +98,22 @@ def test_reader_takes_the_telemeter_offset_out_at_k125(tmp_path):
     chi = _phasor(ds["bed_behind"].values, t, omega) / _phasor(ds["plow_height"].values, t, omega)
     assert abs(np.angle(chi)) < 1e-3
     assert abs(chi) == pytest.approx(rigfiles.CONSTANTS["chi"], rel=1e-4)
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(delay=st.floats(-300.0, 300.0, allow_nan=False), cycles=st.floats(0.001, 0.3),
+       phase=st.floats(-3.14, 3.14))
+def test_shift_matches_the_analytic_delay_for_any_delay(delay, cycles, phase):
+    n = 1200
+    j = np.arange(n, dtype=float)
+    omega = 2 * np.pi * cycles  # rad per sample
+    y = shift_samples(np.cos(omega * j + phase), delay)
+    ok = np.isfinite(y)
+    # NaN only where the taps leave the record: |delay| plus the interpolator's 2 * HALF_WIDTH - 1.
+    assert (~ok).sum() <= abs(delay) + 2 * HALF_WIDTH
+    assert ok[300 + HALF_WIDTH + 1:n - 300 - HALF_WIDTH - 1].all()
+    if ok.any():
+        np.testing.assert_allclose(y[ok], np.cos(omega * (j[ok] - delay) + phase), atol=1e-4)

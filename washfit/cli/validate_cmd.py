@@ -34,6 +34,8 @@ def run(args):
         p = Path(p)
         files.extend(list_runs(p) if p.is_dir() else [p])
     bad = 0
+    if not files:
+        print("no run files found in " + ", ".join(map(str, args.paths)))
     for path in files:
         try:
             read_run(path)
