@@ -169,7 +169,7 @@ def fisher_information(omega, velocity, plowed_mass, stderr, B0, C0, v0, P):
     return J.T @ J
 
 
-def crb(runs, truth=None):
+def crb(runs, truth=None, use_g=False):
     """Cramér–Rao bounds (1σ) of B0, C0, v0, P, χ, μ, ρ for a runs table's design and stderr.
 
     Parameters
@@ -178,6 +178,9 @@ def crb(runs, truth=None):
         A runs table (H rows with H_stderr; χ rows with chi_stderr; mu rows with mu_stderr).
     truth : dict, optional
         Constants where the bound is evaluated (default :data:`PAPER_TRUTH`).
+    use_g : bool
+        Include the G rows (rippled_horizontal, χ known) in the Fisher information, as
+        ``fit_campaign(..., use_g=True)`` does.
 
     Returns
     -------
@@ -194,6 +197,13 @@ def crb(runs, truth=None):
     h = runs[np.isfinite(runs["H_re"]) & (runs["H_stderr"] > 0)]
     F = fisher_information(h["omega"], h["velocity"], h["plowed_mass"], h["H_stderr"],
                            t["B0"], t["C0"], t["v0"], P)
+    if use_g and "G_re" in runs:
+        g = runs[np.isfinite(runs["G_re"]) & (runs["G_stderr"] > 0)]
+        se = g["G_stderr"].to_numpy(float)
+        J = H_law_jacobian(g["omega"], g["velocity"], g["plowed_mass"], t["B0"], t["C0"],
+                           t["v0"], P, is_g=np.ones(len(g), bool), chi=t["chi"]) \
+            / np.concatenate([se, se])[:, None]
+        F = F + J.T @ J
     try:
         cov = np.linalg.inv(F)
     except np.linalg.LinAlgError:

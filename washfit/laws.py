@@ -157,7 +157,8 @@ def select_runs(runs):
     -------
     dict of pandas.DataFrame
         ``H`` (finite H, omega, velocity, plowed_mass, H_stderr > 0), ``G`` (same for G),
-        ``chi`` (imposed_flat runs with finite chi and chi_stderr > 0), ``mu`` (finite mu).
+        ``chi`` (imposed_flat runs with finite chi and chi_stderr > 0), ``mu`` (finite mu);
+        and ``n_ok``, the number of rows with status ok or warn.
 
     Raises
     ------
@@ -170,7 +171,7 @@ def select_runs(runs):
     missing = [c for c in need if c not in runs.columns]
     if missing:
         raise FitError(f"runs table: missing column(s) {', '.join(missing)}")
-    df = runs[runs["status"].astype(str).isin(_OK)].copy()
+    df = runs[runs["status"].astype(str).str.strip().str.lower().isin(_OK)].copy()
     for c in df.columns:
         if c not in ("run_id", "scene", "status", "reason", "flags", "growth"):
             df[c] = pd.to_numeric(df[c], errors="coerce")
@@ -201,6 +202,7 @@ def select_runs(runs):
         m &= df["chi_stderr"].to_numpy(float) > 0
     out["chi"] = df[m].copy()
     out["mu"] = df[_pos("mu")].copy()
+    out["n_ok"] = len(df)
     return out
 
 
@@ -655,7 +657,7 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None):
         ``values``, ``stderr`` (unscaled covariance times the scale factor max(1, sqrt(redchi))),
         ``covar``, ``correlation`` (names + matrix), ``chisqr``, ``redchi``, ``nfree``, ``ndata``,
         ``stderr_scale``, ``null`` (name -> reason for undetermined parameters), ``profile_v0``,
-        ``record`` (ModelResult JSON).
+        ``n_g_runs``, ``record`` (the lmfit ModelResult; ``.dumps()`` gives its JSON).
 
     Raises
     ------
@@ -1058,7 +1060,10 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
                    "stderr": "from the runs' stderr, scaled by max(1, sqrt(redchi))",
                    "G_runs_in_fit": bool(use)},
         "fit_statistics": stats_ | {"chi_redchi": _f(chi.get("redchi")), "n_velocities": int(nv),
-                                    "n_masses": int(nM)},
+                                    "n_masses": int(nM),
+                                    "n_rows": {"input": int(len(runs)),
+                                               "ok_or_warn": int(sel["n_ok"]),
+                                               **{k: int(len(sel[k])) for k in ("H", "G", "chi", "mu")}}},
         "correlation": corr,
         "laws": laws,
         "g_check": gsum,
