@@ -117,7 +117,7 @@ def test_errors_name_the_run():
         fp.analyze_free_run(ds)
     ds = _run(n_laps=3)
     r = fp.analyze_free_run(ds)
-    assert "too_few_laps" in r["flags"] and math.isnan(r["sigma"])
+    assert "too_few_laps" in r["flags"] and r["status"] == "warn" and math.isnan(r["sigma"])
     ds = _run()
     del ds.attrs["excitation_wavenumber"]
     with pytest.raises(fp.FreePlowError, match="excitation_wavenumber"):
@@ -222,7 +222,9 @@ def simulated(tmp_path_factory):
         {"scene": "free_growth", "velocity": 0.8, "plow_mass": 0.25, "modes": [20], "n_laps": 14},
         {"scene": "free_growth", "velocity": 1.2, "plow_mass": 0.25, "modes": [24, 32], "n_laps": 14},
         {"scene": "free_growth", "velocity": 1.0, "plow_mass": 0.5, "modes": [16], "n_laps": 14},
-        {"scene": "free_growth", "velocity": 1.5, "plow_mass": 0.1, "modes": [40], "n_laps": 14},
+        {"scene": "free_growth", "velocity": 1.5, "plow_mass": 0.1, "modes": [40], "n_laps": 14, "format": "csv"},
+        {"scene": "free_flat", "velocity": 1.2, "plow_mass": 0.25, "n_laps": 24},
+        {"scene": "free_flat", "velocity": 0.6, "plow_mass": 0.25, "n_laps": 16},
     ]
     out = tmp_path_factory.mktemp("freesim")
     truth = simulate_campaign(cfg, out, seed=11)
@@ -237,6 +239,8 @@ def test_measured_sigma_agrees_with_theory_on_simulated_runs(simulated):
     rows = []
     for path in list_runs(out):
         ds = read_run(path)
+        if ds.attrs["scene"] != "free_growth":
+            continue
         r = fp.analyze_free_run(ds)
         tr = runs[ds.attrs["run_id"]]
         k = float(ds.attrs["excitation_wavenumber"])
@@ -269,3 +273,25 @@ def test_wavenumber_table_against_fastest_mode():
     np.testing.assert_allclose(tab["ratio"], tab["k_exp"] / tab["k_th"])
     with pytest.raises(fp.FreePlowError, match="rho"):
         fp.wavenumber_table(rows, {n: {"value": x} for n, x in PAPER.items() if n != "rho"})
+
+
+def test_free_flat_on_simulated_runs(simulated):
+    from washfit.io import list_runs, read_run
+
+    out, truth = simulated
+    runs = truth["runs"] if "runs" in truth else truth
+    seen = 0
+    for path in list_runs(out):
+        ds = read_run(path)
+        if ds.attrs["scene"] != "free_flat":
+            continue
+        seen += 1
+        r = fp.analyze_free_run(ds)
+        tr = runs[ds.attrs["run_id"]]
+        assert r["growth"] == tr["growth"], (ds.attrs["run_id"], r["sigma_rms"], r["sigma_rms_stderr"])
+        if tr["growth"] == "grew":
+            # the simulator's own periodogram of the exact final bed
+            assert r["k_dominant"] == pytest.approx(tr["k_dominant_simulated"], rel=1e-9)
+            s_th = float(st.growth_rate(r["k_dominant"], 0.25, ds.attrs["velocity"], **PAPER))
+            assert abs(r["sigma"] - s_th) < 0.01
+    assert seen == 2

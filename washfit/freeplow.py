@@ -388,7 +388,7 @@ def _band(k, k_range):
 
 
 def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_laps=4, n_last=1,
-                     n_bins=None, min_coverage=0.9):
+                     n_bins=None, min_coverage=0.9, periodogram=False):
     """Growth rate and emerging wavenumber of a free-plow run (free_growth or free_flat).
 
     Parameters
@@ -412,17 +412,21 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
         Bins per lap of the profiles. [1]
     min_coverage : float, optional
         Share of a lap's bins that must hold data for it to count. [1]
+    periodogram : bool, optional
+        Add the last beds' periodogram (``periodogram_k`` [m-1], ``periodogram_power`` [m2]).
 
     Returns
     -------
     dict
+        A runs.csv row's free-plow part: ``status`` ("ok", or "warn" with a ``reason``),
         ``sigma`` [1], ``sigma_stderr`` [1], ``k_dominant`` [m-1], ``growth`` ("grew" /
         "decayed"), ``n_laps`` (complete laps), ``laps_used`` (bed indices of the fit),
         ``amplitude`` (|A| per bed index, list, None where missing) [m], ``amplitude_bed``
         (their indices), ``wavenumber`` (analysed mode) [m-1], ``sigma_angle``,
         ``sigma_angle_stderr`` (from the plow height), ``transient_laps``, ``criterion``,
-        ``source``, ``flags`` (list of str) and for free_flat ``sigma_rms`` (growth of the band's
-        rms height) and ``periodogram`` ({"k", "power"} of the last beds).
+        ``source``, ``flags`` (";"-joined) and for free_flat ``sigma_rms``, ``sigma_rms_stderr``
+        (growth of the pattern band's rms height over the second half of the laps), ``rms``
+        (per bed) [m]. Lists are JSON-able (None for missing values).
 
     Raises
     ------
@@ -452,7 +456,8 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
     power = np.sum(np.abs(Ap[-n_last:, band]) ** 2, axis=0)
     jd = band[int(np.argmax(power))]
     out["k_dominant"] = float(k[jd])
-    out["periodogram"] = {"k": k[band].tolist(), "power": power.tolist(), "source": pvar}
+    if periodogram:
+        out["periodogram_k"], out["periodogram_power"] = k[band].tolist(), power.tolist()
 
     if scene == "free_growth":
         k0 = _attr(ds, "excitation_wavenumber")
@@ -499,6 +504,7 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
             out["growth"] = "grew" if out["sigma"] > 0 else "decayed"
     else:
         # The pattern's own band (k_dominant +- 25 %): far modes that decay would mask its growth.
+        edge = jd in (band[0], band[-1])
         band = band[np.abs(k[band] - k[jd]) <= PATTERN_BAND * k[jd]]
         rms = np.sqrt(np.sum(np.abs(Ap[:, band]) ** 2, axis=1) / 2.0)
         out["rms_first"], out["rms_last"] = float(rms[0]), float(rms[-1])
@@ -519,8 +525,14 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
             out["sigma_rms"] = out["sigma_rms_stderr"] = float("nan")
             out["growth"] = "grew" if rms[-1] > rms[0] else "decayed"
             flags.append("growth_from_first_and_last_lap_only")
-        if jd in (band[0], band[-1]):
+        if edge:
             flags.append("k_dominant_at_band_edge")
+    out["status"] = "warn" if flags else "ok"
+    out.setdefault("reason", "; ".join(flags))
+    out["flags"] = ";".join(flags)
+    for key, val in list(out.items()):
+        if isinstance(val, list):
+            out[key] = [None if isinstance(e, float) and not math.isfinite(e) else e for e in val]
     return out
 
 
