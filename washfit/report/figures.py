@@ -230,8 +230,8 @@ def plot_chi(results):
     k, v = _col(rows, "wavenumber")[ok], _col(rows, "velocity")[ok]
     chi_fit, chi_err = constant_value(res.constants, "chi"), constant_stderr(res.constants, "chi")
     with _rc():
-        fig = _new_figure()
-        axes = fig.subplots(1, 2, sharey=True)
+        fig = _new_figure(_TALL)
+        axes = fig.subplots(2, 1, sharey=True)
         for ax, x, other, oname, panel in ((axes[0], k, v, "velocity", "b"),
                                            (axes[1], v, k, "k", "c")):
             levels = _groups_of(other)
@@ -249,13 +249,14 @@ def plot_chi(results):
             ax.axhline(0.9, color="0.45", lw=1, ls="--", label="paper χ = 0.9")
             ax.set_xlabel(label("k") if panel == "b" else label("velocity"))
             ax.set_title(f"({panel})", loc="left")
-        axes[0].set_ylabel(label("chi") + r" $= h_n/y$")
+        for ax in axes:
+            ax.set_ylabel(label("chi") + r" $= h_n/y$")
         lo = np.nanmin(chi - np.nan_to_num(err))
         hi = np.nanmax(chi + np.nan_to_num(err))
-        pad = max(0.05, 0.15 * (hi - lo))
+        pad = max(0.002, 0.2 * (hi - lo))
         axes[0].set_ylim(min(lo, 0.9) - pad, max(hi, 0.9) + pad)
         for ax in axes:
-            _legend_below(fig, ax, ncol=2)
+            _legend_below(fig, ax, ncol=3)
     caption = (f"Imprint ratio χ = h_n/y of {len(chi)} imposed_flat runs against the wavenumber k "
                f"(b) and the velocity v (c); error bars are 1σ. Solid line: the campaign's χ"
                f"{' = ' + _fmt(chi_fit, chi_err) if chi_fit is not None else ' (not determined)'}; "
@@ -338,7 +339,7 @@ def plot_H_group(results, plowed_mass, velocity):
         ax1, ax2 = fig.subplots(2, 1, sharex=True)
         absH, argH = np.abs(H), _arg_pi(H)
         _errorbar(ax1, omega, absH, err, 0, f"measured ({len(H)} runs)")
-        _errorbar(ax2, omega, argH, err / np.maximum(absH, 1e-300), 0, "measured")
+        _errorbar(ax2, omega, argH, err / np.maximum(absH, 1e-300), 0, None)
         parts = []
         if fit is not None:
             b, c, P, row = fit
@@ -721,6 +722,10 @@ def sigma_curve(constants, k, m, v):
     return s, ""
 
 
+def _first(a):
+    return float(np.ravel(a)[0]) if a is not None else np.nan
+
+
 def plot_sigma(results, plow_mass=None, velocities=None):
     """Fig. 8: growth rate σ against λ for several v, predicted (lines) and measured (points).
 
@@ -818,18 +823,30 @@ def plot_sigma(results, plow_mass=None, velocities=None):
         ys = [s] if have_points else []
         ys += [c[1][np.isfinite(c[1])] for c in curves.values()]
         ally = np.concatenate(ys) if ys else np.array([0.0])
-        lo, hi = np.percentile(ally, 1), np.max(ally)
-        span = max(hi - lo, 0.02)
-        ax.set_ylim(max(lo, hi - 4 * span) - 0.1 * span, hi + 0.15 * span)
+        hi = max(float(np.max(ally)), 0.0)
+        # The curves dive at short λ; scale to the measured points (or the curves' bulk).
+        base = float(np.min(s - np.nan_to_num(se))) if have_points else float(np.percentile(ally, 20))
+        base = min(base, 0.0)
+        span = max(hi - base, 0.02)
+        ax.set_ylim(base - 0.35 * span, hi + 0.2 * span)
         _legend_below(fig, ax, ncol=2)
     npts = int(ok.sum()) if have_points else 0
+    cmp_text = ""
+    if curves and npts:
+        pred = np.array([_first(sigma_curve(res.constants, np.array([k_]), m_, v_)[0])
+                         for k_, m_, v_ in zip(kk, mm, vm)])
+        d = (s - pred)[np.isfinite(pred)]
+        if len(d):
+            cmp_text = (f" Measured minus predicted at the runs' k: mean {np.mean(d):+.3f}, RMS "
+                        f"{math.sqrt(np.mean(d ** 2)):.3f} (the curves carry the uncertainty of the "
+                        f"fitted constants, the points only their own).")
     caption = (f"Growth rate per passage σ = ln|h_n/h_(n−1)| against the wavelength λ = 2π/k for the "
                f"plow mass m = {plow_mass:.3g} kg. "
                + ("Lines: the model's σ(k) (washfit.stability, eq. growth) with the campaign's "
                   "constants. " if curves else f"No predicted curves: {why_no_curve}. ")
                + (f"Open symbols: {npts} free_growth runs (1σ)." if npts else "No measured points: "
                   "the campaign has no free_growth run with a measured σ.")
-               + " Above v_c a band of λ grows (σ > 0).")
+               + cmp_text + " Above v_c a band of λ grows (σ > 0).")
     return FigureResult(key, title, fig, caption)
 
 
@@ -893,6 +910,7 @@ def plot_critical_velocity(results):
                        f"from {lo:.3g} to {hi:.3g} kg (the paper: exponent 0.35). ")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        _plain_log_ticks(ax, m[ok], vc[ok])
         ax.set_xlabel(label("plow_mass"))
         ax.set_ylabel(label("v_c"))
         _legend_below(fig, ax, ncol=3)
@@ -902,6 +920,23 @@ def plot_critical_velocity(results):
                f"covariance). {law}Domain: v in {_rng(dom.get('velocity'))} m s-1, k in "
                f"{_rng(dom.get('wavenumber'))} m-1; open symbols are extrapolations.")
     return FigureResult(key, title, fig, caption)
+
+
+def _plain_log_ticks(ax, x, y):
+    """Log axes labelled 0.1, 0.2, 0.5, 1 ... instead of powers of ten."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator, StrMethodFormatter
+
+    nice = np.array([a * 10.0 ** e for e in range(-4, 5) for a in (1, 2, 5)])
+    for axis, vals in ((ax.xaxis, x), (ax.yaxis, y)):
+        lo, hi = float(np.min(vals)) / 1.6, float(np.max(vals)) * 1.6
+        ticks = nice[(nice >= lo) & (nice <= hi)]
+        if len(ticks) < 3:
+            fine = np.array([a * 10.0 ** e for e in range(-4, 5) for a in (1, 1.5, 2, 3, 5, 7)])
+            ticks = fine[(fine >= lo) & (fine <= hi)]
+        axis.set_major_locator(FixedLocator(ticks))
+        axis.set_major_formatter(StrMethodFormatter("{x:g}"))
+        axis.set_minor_locator(NullLocator())
+        axis.set_minor_formatter(NullFormatter())
 
 
 def _flt(x):
@@ -1004,9 +1039,14 @@ def plot_k_comparison(results):
         ax.set_xlabel(r"$k_{th}$ [m-1]")
         ax.set_ylabel(r"$k_{exp}$ [m-1]")
         ax.legend(loc="upper left", framealpha=0.85)
+    st = res.stability or {}
+    L = _flt(st.get("track_length"))
+    L = L if np.isfinite(L) and L > 0 else 5.0
+    dk = (kexp[fin] - kth[fin]) / (2 * np.pi / L)
     caption = (f"Dominant wavenumber k_exp of {int(fin.sum())} free_flat runs whose bed grew, against "
-               f"the predicted fastest-growing track mode k_th (k = 2πj/L) at the run's m and v. "
-               f"Line: k_exp = k_th. Track modes are spaced 2π/L apart, so points scatter by one mode.")
+               f"the predicted fastest-growing track mode k_th (k = 2πj/L, L = {L:.3g} m) at the run's m "
+               f"and v. Line: k_exp = k_th. Measured minus predicted: {np.mean(dk):+.1f} track modes on "
+               f"average (RMS {math.sqrt(np.mean(dk ** 2)):.1f}; one mode is 2π/L = {2 * np.pi / L:.3g} m-1).")
     return FigureResult(key, title, fig, caption)
 
 

@@ -53,7 +53,9 @@ def _table_lines(table):
     cols = [str(c) for c in table.columns]
     rows = [[str(x) for x in r] for r in table.rows]
     n = len(cols)
-    widths = [max([len(cols[j])] + [len(r[j]) for r in rows if j < len(r)]) for j in range(n)]
+    # Headers may wrap at spaces: a column is as wide as its cells and its longest header word.
+    widths = [max([max((len(w) for w in cols[j].split()), default=1)]
+                  + [len(r[j]) for r in rows if j < len(r)]) for j in range(n)]
     budget = _CHARS - 2 * (n - 1)
     # Shrink the widest columns until the table fits; cells then wrap onto several lines.
     while sum(widths) > budget and max(widths) > 6:

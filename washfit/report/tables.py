@@ -352,7 +352,7 @@ def stability_section(res):
                          _pm(e.get("k_star"), e.get("k_star_stderr")), _s(e.get("k_star_track")),
                          _s(e.get("v_c_track")), _s(e.get("jerk_wavelength"), 3),
                          _s(e.get("status")) or ("extrapolated" if e.get("extrapolated") else ""),
-                         _s(e.get("reason"))])
+                         "" if e.get("reason") == "v_c inside the domain" else _s(e.get("reason"))])
             flagged = bool(e.get("extrapolated")) or e.get("v_c") is None or \
                 e.get("status") not in (None, "inside")
             cls.append("extrap" if flagged else "")
@@ -443,6 +443,18 @@ def _H_residuals(res):
     return out
 
 
+def _flags(value):
+    """runs.csv flags (";"-joined, or a JSON list) as "a, b"."""
+    text = "" if value is None or (isinstance(value, float) and not math.isfinite(value)) else str(value)
+    text = text.strip()
+    if text.startswith("["):
+        try:
+            return ", ".join(str(x) for x in json.loads(text))
+        except ValueError:
+            pass
+    return ", ".join(x.strip() for x in text.split(";") if x.strip())
+
+
 def quality_section(res):
     """Section 5: per-run quality (SNR, flags, residuals) and per-group fit statistics."""
     sec = Section("quality", "Per-run quality")
@@ -459,7 +471,7 @@ def quality_section(res):
     for i, row in enumerate(r.itertuples()):
         rid = str(getattr(row, "run_id", ""))
         st = str(getattr(row, "status", ""))
-        flags = str(getattr(row, "flags", "") or "").replace(";", ", ")
+        flags = _flags(getattr(row, "flags", ""))
         res_cell = ""
         if rid in zH:
             res_cell = f"H: {zH[rid]:.2f}"
