@@ -46,7 +46,9 @@ def test_reader_compliance(tmp_path, reader, scene):
     t = ds["time"].values
     assert np.all(np.diff(t) > 0)
     np.testing.assert_allclose(np.diff(t), 1e-3, rtol=1e-9)
-    assert ds.attrs["sample_rate"] == pytest.approx(1000.0, rel=1e-9)
+    assert ds.attrs["sample_rate"] == 1000.0
+    # Every reader puts the same run on the same time grid.
+    np.testing.assert_allclose(t, np.arange(t.size) * 1e-3, rtol=0, atol=1e-12)
 
     # Provenance.
     assert ds.attrs["reader"] == reader

@@ -174,6 +174,11 @@ def build_dataset(raw):
         t_raw = np.asarray(raw.time, dtype=float)
         dt = (t_raw[-1] - t_raw[0]) / (n - 1)
         t0 = t_raw[0]
+        # A text export rounds its times: when they agree with the sample rate, use its exact step
+        # (the same grid as the TDMS file of the same run).
+        nominal = 1.0 / float(props["sample_rate"])
+        if abs(dt - nominal) <= 1e-6 * nominal:
+            dt = nominal
         starts = {c: t0 for c in names}
     else:
         dt = raw.headers[ref].increment
@@ -189,9 +194,10 @@ def build_dataset(raw):
     time = t0 + dt * np.arange(n)
     rate = 1.0 / dt
     if not math.isclose(rate, float(props["sample_rate"]), rel_tol=1e-6):
+        # The channels' timing is authoritative; keep what the property said.
         flags.append("sample_rate_mismatch")
         props["sample_rate_property"] = props["sample_rate"]
-    props["sample_rate"] = rate
+        props["sample_rate"] = rate
 
     # Calibrate, mask telemeter error levels, check the signals.
     physical, masked_total = {}, 0

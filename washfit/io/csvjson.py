@@ -142,8 +142,7 @@ def read_csv_raw(path):
         if not isinstance(props, dict):
             problems.append(f"channel '{name}' properties: expected an object, found {type(props).__name__}")
             continue
-        header, probs = ChannelHeader.from_properties(name, props, need_timing=False,
-                                                      required=schema.channel_spec(name) is not None)
+        header, probs = ChannelHeader.from_properties(name, props, need_timing=False)
         problems.extend(probs)
         if header is None:
             continue

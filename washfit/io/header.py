@@ -129,7 +129,7 @@ class ChannelHeader:
     extra: dict = field(default_factory=dict)
 
     @classmethod
-    def from_properties(cls, name, props, need_timing=False, required=False):
+    def from_properties(cls, name, props, need_timing=False):
         """Build a header from a channel's properties, collecting every problem.
 
         Parameters
@@ -140,9 +140,12 @@ class ChannelHeader:
             The channel's properties (TDMS channel properties or the sidecar's entry).
         need_timing : bool, default False
             Require ``wf_increment`` and ``wf_start_offset``.
-        required : bool, default False
-            The scene needs this channel: an unknown or wrong physical unit is a problem, not a
-            flag.
+
+        Notes
+        -----
+        For a channel of the rig (``washfit.schema.channel_spec``) an unknown physical unit, or
+        one of another dimension than the schema's, is a problem; an extra channel with an
+        unknown unit is kept in the unit it has (the reader flags it).
 
         Returns
         -------

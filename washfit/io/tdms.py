@@ -140,8 +140,7 @@ def read_tdms_raw(path):
         if not (np.issubdtype(values.dtype, np.number) or values.dtype == bool):
             flags.append(f"skipped_channel_{name}")
             continue
-        header, probs = ChannelHeader.from_properties(name, props, need_timing=True,
-                                                      required=schema.channel_spec(name) is not None)
+        header, probs = ChannelHeader.from_properties(name, props, need_timing=True)
         problems.extend(probs)
         if header is None or header.rate is None or header.start is None:
             continue
