@@ -238,9 +238,16 @@ def test_long_wave_branch_is_detected_not_allowed_to_decide_v_c():
     r = st.critical_velocity(m, **PAPER, domain={"velocity": [0.2, 2.0], "wavenumber": [0.5, 125]})
     assert r["status"] == "edge" and r["on_edge"] and r["v_c"] == 0.2
     rep = st.stability_report({n: {"value": x} for n, x in PAPER.items()}, [m])
-    (od,) = rep["outside_domain"]
-    assert od["branch"] == "long_wave" and od["velocity_below"] == pytest.approx(0.5427, abs=1e-4)
-    assert od["in_velocity_domain"]
+    od = {e["branch"]: e for e in rep["outside_domain"]}
+    assert set(od) == {"long_wave", "short_wave", "low_velocity"}
+    lw = od["long_wave"]
+    assert lw["velocity_below"] == pytest.approx(0.5427, abs=1e-4) and lw["in_velocity_domain"]
+    # grid resolution 2 %: the first stretch ends at the closed-form threshold
+    assert lw["velocity_ranges"][0][1] == pytest.approx(0.5427, rel=0.02)
+    # and the band that makes v_c reaches below k = 10 just above v_c
+    assert 1.6247 < lw["velocity_ranges"][1][0] < 1.7
+    assert not od["short_wave"]["in_velocity_domain"] and not od["low_velocity"]["in_velocity_domain"]
+    assert od["low_velocity"]["velocity_range"][1] < 0.2
     assert rep["critical_velocity"][0]["v_c"] == pytest.approx(1.6247, rel=1e-4)
 
 

@@ -49,6 +49,7 @@ __all__ = [
     "track_modes",
     "critical_velocity",
     "long_wave_velocity",
+    "outside_domain",
     "jerk_wavelength",
     "power_law",
     "parse_constants",
@@ -594,6 +595,70 @@ def critical_velocity(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, track_le
     return out
 
 
+def outside_domain(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, v_min=1e-3, n_grid=400, g=G):
+    """Instabilities the model predicts outside the validity domain, for one plow mass.
+
+    Three branches are looked for on a log grid of v from `v_min` to the domain's top velocity:
+    ``long_wave`` (sigma > 0 for some k below the domain's k range), ``short_wave`` (above it) and
+    ``low_velocity`` (sigma > 0 inside the k range at velocities below the domain's). None of them
+    decides v_c; each is reported with the velocities where it is present.
+
+    Parameters
+    ----------
+    plow_mass : float
+        Plow mass. [kg]
+    B0, C0, v0, chi, mu, rho : float
+        Constants. [kg m-1 s-1], [m2 kg-1], [m s-1], [1], [1], [kg m-2]
+    domain : Domain or dict, optional
+        Validity domain.
+    v_min : float, optional
+        Lowest velocity looked at. [m s-1]
+    n_grid : int, optional
+        Velocities of the grid. [1]
+    g : float, optional
+        Gravity. [m s-2]
+
+    Returns
+    -------
+    list of dict
+        One per branch present: ``branch``, ``velocity_ranges`` (the [lo, hi] stretches of the grid
+        where it is present) and ``velocity_range`` (the lowest of them) [m s-1],
+        ``wavenumber_range`` (the k interval searched) [m-1], ``in_velocity_domain`` (bool: present
+        at velocities of the domain), ``note``.
+
+    Raises
+    ------
+    StabilityError
+        On invalid constants or domain.
+    """
+    dom = Domain.from_any(domain)
+    (vlo, vhi), (klo, khi) = dom.velocity, dom.wavenumber
+    v = np.geomspace(min(v_min, vlo / 10), vhi, int(n_grid))
+    a0, a1, a2 = instability_polynomial(plow_mass, v, B0, C0, v0, chi, mu, rho, g)
+    q1, q2 = klo ** 2, khi ** 2
+    found = []
+    # q in (0, q1): the sup includes the k -> 0 limit a0 (sigma ~ k^2 E(0) > 0 there).
+    below = np.maximum(_max_on_interval(a0, a1, a2, 0.0, q1)[0], a0)
+    above = _max_on_interval(a0, a1, a2, q2, np.inf)[0]
+    inside = _max_on_interval(a0, a1, a2, q1, q2)[0]
+    for name, val, mask, krange, what in (
+        ("long_wave", below, np.ones_like(v, bool), [0.0, klo], f"k < {klo:g} m-1"),
+        ("short_wave", above, np.ones_like(v, bool), [khi, None], f"k > {khi:g} m-1"),
+        ("low_velocity", inside, v < vlo, [klo, khi], f"v < {vlo:g} m/s inside k = {klo:g}-{khi:g} m-1"),
+    ):
+        hit = (val > 0) & mask
+        if hit.any():
+            # Contiguous stretches of the grid (a branch may vanish and reappear with v).
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], hit.astype(int), [0]])))
+            ranges = [[float(v[a]), float(v[b - 1])] for a, b in zip(edges[::2], edges[1::2])]
+            txt = ", ".join(f"{a:.3g}-{b:.3g}" for a, b in ranges)
+            found.append({"branch": name, "velocity_range": ranges[0], "velocity_ranges": ranges,
+                          "wavenumber_range": krange, "in_velocity_domain": bool(np.any(hit & (v >= vlo))),
+                          "note": (f"the model gives sigma > 0 for {what} at v = {txt} m/s, "
+                                   "where the laws of b and c were not measured; not used for v_c")})
+    return found
+
+
 # --------------------------------------------------------------------------------------------
 # jerk equation, power law
 
@@ -1043,14 +1108,11 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
 
     # Instability outside the declared domain: reported, never allowed to decide v_c.
     for i, m in enumerate(masses):
-        vlw = float(r["v_long_wave"][i])
-        if vlw > 0:
-            rep["outside_domain"].append({
-                "plow_mass": m, "branch": "long_wave", "velocity_below": vlw,
-                "in_velocity_domain": vlw > dom.velocity[0],
-                "note": (f"the model gives sigma > 0 as k -> 0 for v < {vlw:.3g} m/s (long waves, k below "
-                         f"{dom.wavenumber[0]} m-1, where the laws were not measured); ignored for v_c"),
-            })
+        for e in outside_domain(m, *cargs, domain=dom, g=g):
+            e = {"plow_mass": m, **e}
+            if e["branch"] == "long_wave":
+                e["velocity_below"] = _f(r["v_long_wave"][i])
+            rep["outside_domain"].append(e)
     pl_samples = unc["samples"] if unc is not None else None
     if len(masses) >= 3:
         pl = power_law(M, *cargs, domain=dom, include_extrapolated=False, samples=pl_samples, g=g)
