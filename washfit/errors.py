@@ -100,3 +100,7 @@ class RunSchemaError(SchemaError, RunFormatError):
         lines = "\n".join(f"  - {p}" for p in self.problems)
         # Both parents' __init__ take other signatures: set the message directly.
         ValueError.__init__(self, f"{self.path}: {len(self.problems)} problem(s):\n{lines}")
+
+    def __reduce__(self):
+        # Picklable (process pools, dask) although args holds only the message.
+        return (type(self), (self.path, self.problems))

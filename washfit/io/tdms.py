@@ -126,7 +126,6 @@ def read_tdms_raw(path):
 
     headers, volts, problems, flags = {}, {}, [], []
     lengths = {}
-    from washfit import schema
 
     for ch in groups[GROUP].channels():
         name = ch.name
