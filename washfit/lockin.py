@@ -28,6 +28,8 @@ Two tiers trade speed for accuracy:
 Flags (strings in :attr:`LockinResult.flags`): ``few_periods`` (fewer than
 :data:`FEW_PERIODS` periods), ``confounded_lap_harmonic`` (ω within the frequency resolution of a
 lap harmonic: the harmonic is forced into the accurate model so the covariance shows it),
+``near_nyquist`` (ω within the frequency resolution of Nyquist: its quadrature is poorly
+determined, and the covariance shows it),
 ``unidentifiable`` (the excitation cannot be told apart from a nuisance term: amplitude NaN,
 stderr inf), ``masked_samples`` (NaN samples left out), ``no_signal`` (a channel's SNR at ω is
 below :data:`NO_SIGNAL_SNR`), ``white_noise_stderr`` (too few noise bins or segments: the
@@ -554,6 +556,8 @@ class FastDemodulator:
             model["noise"] = "white-noise residual variance"
         if self.n_periods < FEW_PERIODS:
             flags.append("few_periods")
+        if 2 * (math.pi / self.dt - self.omega) < _TWO_PI / (self.n_use * self.dt):
+            flags.append("near_nyquist")
         return _finish(amp_rel, cov, self.omega, self.t0, lead, n_periods=self.n_periods,
                        n_samples=int(n_tot.min()), n_masked=int(n_masked), tier="fast",
                        flags=flags, model=model)
@@ -866,6 +870,8 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
                 if j not in lap_js:
                     lap_js.append(j)
                 forced.append(("lap", j))
+    if 2 * (nyq - omega) < res:
+        flags.append("near_nyquist")  # ω and its alias -ω + 2π/dt are not resolved
     harm_hs = [h for h in range(2, int(max_excitation_harmonics) + 1) if h * omega < 0.95 * nyq]
     max_drift = int(max_drift_degree)
     if n_periods < FEW_PERIODS:
