@@ -110,3 +110,25 @@ def test_cli_simulate(tmp_path, capsys):
     bad.write_text('[[group]]\nscene = "imposed_flat"\n')
     assert main(["simulate", str(bad), "--out", str(tmp_path / "x")]) == 1
     assert "velocity" in capsys.readouterr().err
+
+
+def test_paper_campaign_config_models_the_papers_figures():
+    cfg = load_config(ROOT / "synthetic_data" / "paper_campaign.toml")
+    runs = cfg.runs
+    flat = [r for r in runs if r.scene == "imposed_flat"]
+    assert len({r.velocity for r in flat if r.plowed_mass == 0.58}) >= 6      # Fig. 5b
+    assert len({r.plowed_mass for r in flat if r.velocity == 0.5}) >= 4       # Fig. 6a
+    growth = [r for r in runs if r.scene == "free_growth"]
+    s = [sigma_paper(r.wavenumber, r.plow_mass, r.velocity) for r in growth]
+    assert min(s) < 0 < max(s)                                                # Fig. 8
+    assert len({r.plow_mass for r in runs if r.scene == "free_flat"}) >= 4   # Fig. 9
+
+
+def test_partial_rerun_keeps_the_other_runs_truth(tmp_path):
+    a, b = "IF-M0.58-v1.00-k003.14", "FG-m0.25-v0.80-j20"
+    simulate_campaign(CONFIG, tmp_path, only=[a, b])
+    simulate_campaign(CONFIG, tmp_path, only=[b])
+    truth = json.loads((tmp_path / "truth.json").read_text())
+    assert sorted(truth["runs"]) == sorted([a, b])
+    shipped = json.loads((SHIPPED / "truth.json").read_text())["runs"]
+    assert truth["runs"][a] == shipped[a]

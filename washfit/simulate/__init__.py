@@ -217,7 +217,8 @@ def simulate_campaign(config, out_dir, seed=None, only=None, progress=None):
     seed : int, optional
         Campaign seed; default ``[campaign] seed`` of the config.
     only : iterable of str, optional
-        Simulate only these run_ids (truth.json then lists only them).
+        Simulate only these run_ids; the truth of the folder's other runs (same campaign and seed)
+        is kept in truth.json.
     progress : callable, optional
         Called as progress(i, n, run_id) after each run.
 
@@ -251,6 +252,18 @@ def simulate_campaign(config, out_dir, seed=None, only=None, progress=None):
         log.debug("simulated %s (%s, %d samples)", spec.run_id, spec.scene, run.truth["n_samples"])
         if progress:
             progress(i + 1, len(specs), spec.run_id)
+    previous = {}
+    if only is not None and (out / "truth.json").exists():
+        # a partial rerun into a campaign folder keeps the other runs' truth
+        import json
+
+        try:
+            old = json.loads((out / "truth.json").read_text())
+            if old.get("campaign") == cfg.name and old.get("seed") == seed:
+                previous = old.get("runs", {})
+        except (OSError, ValueError):
+            previous = {}
+    runs_truth = {**previous, **runs_truth}
     truth = {"campaign": cfg.name, "seed": seed, "generator": SIMULATOR,
              "config": Path(cfg.source).name if cfg.source != "<dict>" else None,
              "constants": cfg.constants.as_dict(),

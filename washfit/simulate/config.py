@@ -6,6 +6,19 @@ A campaign config has the sections ``[campaign]`` (name, seed), ``[truth]`` (the
 runs sharing scene, velocity and mass, expanded into one run per frequency or track mode) and
 ``[[run]]`` (one run, every field explicit). See ``synthetic_data/example_campaign.toml``.
 Errors name the file and the field (``ConfigError``).
+
+``[[group]]`` fields: ``scene``; ``velocity`` [m s-1]; ``plowed_mass`` [kg] (stage scenes) or
+``plow_mass`` [kg] (free scenes, <M> = m / mu); the frequencies as one of ``omega_over_omega_c``
+(multiples of (v + v0) / sqrt(C0 <M>)), ``wavenumbers`` [m-1] or ``modes`` (track modes j,
+k = 2 pi j / L); ``snap`` ("laps", the imposed_flat default: records of whole laps and whole
+periods with k at least two frequency resolutions off every lap harmonic; "mode", the default of
+the scenes whose bed must close on the track; "half_mode"; "none"); ``amplitude`` [m];
+``format`` ("tdms" or "csv", or a list cycled over the group's runs); ``sample_rate`` [Hz];
+``n_periods``, ``duration`` [s] (stage scenes); ``n_laps``, ``internal_rate`` [Hz], ``method``
+(free scenes); ``prefix`` of the run_ids; ``count`` (free_flat runs). ``[defaults]`` holds
+``sample_rate``, ``format``, ``min_periods``, ``min_duration``, ``max_duration``, ``amplitude``,
+``ripple_amplitude``, ``n_laps``, ``internal_rate``, ``method``. ``[[run]]`` takes the fields of
+:class:`RunSpec` directly.
 """
 
 from __future__ import annotations
@@ -374,7 +387,7 @@ def _expand_group(g, i, const, rig, defaults, src):
     return runs
 
 
-def _explicit_run(r, i, const, defaults, src):
+def _explicit_run(r, i, const, rig, defaults, src):
     where = f"{src}: [[run]] #{i + 1}"
     known = {f.name for f in fields(RunSpec)}
     unknown = sorted(set(r) - known)
@@ -390,9 +403,15 @@ def _explicit_run(r, i, const, defaults, src):
     if d["scene"].startswith("free"):
         d["plowed_mass"] = _num(d, "plow_mass", where) / const.mu
         d.setdefault("n_laps", defaults["n_laps"])
-        d["duration"] = d["n_laps"] * 5.0 / _num(d, "velocity", where)
+        d["duration"] = d["n_laps"] * rig.track_length / _num(d, "velocity", where)
     for key in ("velocity", "duration", "sample_rate"):
         _num(d, key, where)
+    if d["scene"] != "free_flat":
+        _num(d, "wavenumber", where)
+    if not d["scene"].startswith("free"):
+        _num(d, "plowed_mass", where)
+    if d["format"] not in FORMATS:
+        raise ConfigError(f"{where}: format must be one of {FORMATS}, got {d['format']!r}")
     return RunSpec(**d)
 
 
@@ -452,7 +471,7 @@ def load_config(config):
     for i, g in enumerate(cfg.get("group", [])):
         runs.extend(_expand_group(g, i, const, rig, defaults, src))
     for i, r in enumerate(cfg.get("run", [])):
-        runs.append(_explicit_run(r, i, const, defaults, src))
+        runs.append(_explicit_run(r, i, const, rig, defaults, src))
     ids = [r.run_id for r in runs]
     dup = sorted({x for x in ids if ids.count(x) > 1})
     if dup:

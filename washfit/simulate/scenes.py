@@ -331,7 +331,9 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
     inside = (2 * np.pi * jj / L >= 10.0) & (2 * np.pi * jj / L <= 125.0)
     jdom = int(jj[inside][np.argmax(spec_final[inside])])
     truth.update({"k_star_track": float(ks[best]), "sigma_max_track": float(sig[best]),
-                  "growth": "grew" if sig[best] > 0 else "decayed",
                   "k_dominant_simulated": 2 * np.pi * jdom / L})
+    # free_growth: did the shaped ripple grow; free_flat: is the bed unstable at this (m, v)
+    top = truth["sigma"] if spec.scene == "free_growth" else sig[best]
+    truth["growth"] = "grew" if top > 0 else "decayed"
     return PhysicalRecord(time=t, plow_height=y, bed_front=bed_front, bed_rear=bed_rear,
                           pulse_times=_pulses(rig.start_position, v, spec.duration, L), truth=truth)
