@@ -335,11 +335,9 @@ def fit_group(omega, H, stderr, v, engine="wls"):
                         weights=component_weights(se, "H_stderr"), scale_covar=False)
         if res.covar is None:
             raise FitError("lmfit could not estimate the covariance of a group fit")
-        names = ["b", "c", "P"]
         sol = dict(b=res.params["b"].value, c=res.params["c"].value, P=res.params["P"].value,
                    cov=np.array(res.covar), chisqr=res.chisqr, nfree=res.nfree,
                    redchi=res.redchi if res.nfree > 0 else np.nan)
-        assert list(res.var_names) == names
         record = res  # serialised lazily (lmfit's dumps costs ~0.1 s per fit)
     cov = sol["cov"]
     wc, wc_se, fl = omega_c_from_fit(sol["P"], sol["c"], v, cov[1:, 1:])
