@@ -32,13 +32,14 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from pathlib import Path
 
 import numpy as np
 
 __all__ = [
     "SCENES", "CONSTANTS", "CHANNELS", "default_properties", "default_channels", "truth",
-    "transfer_truth", "make_run", "write_tdms_run", "write_csv_run", "write_run",
+    "transfer_truth", "make_run", "write_tdms_run", "write_tdms_interleaved", "write_csv_run", "write_run",
 ]
 
 SCENES = ("imposed_flat", "rippled_horizontal", "free_growth", "free_flat")
@@ -364,6 +365,65 @@ def write_tdms_run(path, scene="imposed_flat", *, segments=1, run=None, lengths=
                 objects.append(ChannelObject("daq", name, chunk,
                                              properties=run["channels"][name] if s == 0 else {}))
             writer.write_segment(objects)
+    return path
+
+
+def _tdms_string(text):
+    raw = text.encode("utf-8")
+    return struct.pack("<I", len(raw)) + raw
+
+
+def _tdms_properties(props):
+    out = struct.pack("<I", len(props))
+    for key, value in props.items():
+        out += _tdms_string(str(key))
+        if isinstance(value, bool):
+            out += struct.pack("<IB", 0x21, int(value))
+        elif isinstance(value, int):
+            out += struct.pack("<Ii", 3, value)
+        elif isinstance(value, float):
+            out += struct.pack("<Id", 10, value)
+        else:
+            out += struct.pack("<I", 0x20) + _tdms_string(str(value))
+    return out
+
+
+def write_tdms_interleaved(path, scene="imposed_flat", *, run=None, **kwargs):
+    """Write a run as one TDMS segment with interleaved float64 data, as DAQmx logging does.
+
+    npTDMS writes only contiguous data, so this writer builds the segment by hand (TDMS 2.0:
+    lead-in, metadata with root, group and channel objects, then one row of all channels per
+    sample).
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination ``.tdms``.
+    scene : str, default "imposed_flat"
+        Scene.
+    run : dict, optional
+        A :func:`make_run` result to write instead of making one.
+    **kwargs
+        Passed to :func:`make_run`.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    path = Path(path)
+    run = run or make_run(scene, **kwargs)
+    names = list(run["volts"])
+    n = len(run["volts"][names[0]])
+    meta = struct.pack("<I", 2 + len(names))
+    meta += _tdms_string("/") + struct.pack("<I", 0xFFFFFFFF) + _tdms_properties(run["properties"])
+    meta += _tdms_string("/'daq'") + struct.pack("<I", 0xFFFFFFFF) + _tdms_properties({})
+    for name in names:
+        meta += _tdms_string(f"/'daq'/'{name}'") + struct.pack("<IIIQ", 20, 10, 1, n)
+        meta += _tdms_properties(run["channels"][name])
+    data = np.column_stack([run["volts"][k] for k in names]).astype("<f8").tobytes()
+    toc = (1 << 1) | (1 << 2) | (1 << 3) | (1 << 5)  # metadata, new object list, raw data, interleaved
+    lead = b"TDSm" + struct.pack("<IIQQ", toc, 4713, len(meta) + len(data), len(meta))
+    path.write_bytes(lead + meta + data)
     return path
 
 

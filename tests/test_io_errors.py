@@ -297,3 +297,14 @@ def test_foreign_netcdf_lists_what_is_missing(tmp_path):
     assert "coordinate 'time'" in text or "dimension 'time'" in text
     assert "attr 'scene': expected present, found missing" in text
     assert "attr 'velocity': expected present, found missing" in text
+
+
+def test_run_schema_error_survives_pickling(tmp_path):
+    # Process pools and dask send exceptions between processes.
+    import pickle
+
+    path = rigfiles.write_tdms_run(tmp_path / "r.tdms", velocity=-1.0)
+    with pytest.raises(RunSchemaError) as info:
+        read_run(path)
+    back = pickle.loads(pickle.dumps(info.value))
+    assert back.problems == info.value.problems and str(back) == str(info.value)

@@ -27,11 +27,14 @@ def _offsets(size, meta_end):
     return sorted(set(range(0, 64)) | set(range(64, meta_end, 11)) | set(range(meta_end, size, 43)))
 
 
-@pytest.mark.parametrize("segments", [1, 8])
-def test_truncation_sweep(tmp_path, segments):
-    full_path = rigfiles.write_tdms_run(tmp_path / "full.tdms", "imposed_flat", duration=0.3,
-                                        first_pulse=0.05, telemeter_rear_offset=0.01,
-                                        telemeter_front_offset=0.01, segments=segments)
+@pytest.mark.parametrize("layout", ["contiguous", "8 segments", "interleaved"])
+def test_truncation_sweep(tmp_path, layout):
+    kwargs = dict(duration=0.3, first_pulse=0.05, telemeter_rear_offset=0.01, telemeter_front_offset=0.01)
+    if layout == "interleaved":
+        full_path = rigfiles.write_tdms_interleaved(tmp_path / "full.tdms", "imposed_flat", **kwargs)
+    else:
+        full_path = rigfiles.write_tdms_run(tmp_path / "full.tdms", "imposed_flat",
+                                            segments=8 if layout == "8 segments" else 1, **kwargs)
     data = full_path.read_bytes()
     full = read_run(full_path)
     ends = _segment_ends(data)
@@ -63,6 +66,20 @@ def test_truncation_sweep(tmp_path, segments):
             assert cut in ends, f"cut at byte {cut} read without a truncation flag"
             outcomes["boundary"] += 1
     assert outcomes["error"] > 0 and outcomes["cropped"] > 0
+
+
+def test_interleaved_truncation_counts_the_lost_samples(tmp_path):
+    path = rigfiles.write_tdms_interleaved(tmp_path / "full.tdms", "imposed_flat")
+    data = path.read_bytes()
+    n_channels = 6
+    cut = tmp_path / "cut.tdms"
+    # Cut `lost` whole rows of samples, then give back `extra` bytes: a partial row is dropped.
+    for lost, extra in ((1, 3), (2, 0), (100, 17)):
+        cut.write_bytes(data[:len(data) - 8 * n_channels * lost + extra])
+        ds = read_run(cut)
+        assert ds.sizes["time"] == 2000 - lost
+        assert ds.attrs["qc_cropped_samples"] == lost
+        assert {"truncated", "cropped"} <= set(json.loads(ds.attrs["qc_flags"]))
 
 
 def test_ragged_channels_are_cropped_and_counted(tmp_path):
