@@ -365,3 +365,40 @@ def test_cli_writes_stability_json(tmp_path, capsys):
     bad.write_text("{not json")
     assert main(["stability", "--constants", str(bad), "--plow-mass", "1", "--out", str(out)]) == 1
     assert "bad.json" in capsys.readouterr().err
+
+
+def test_fast_tier_correlation_without_P_and_null_entries():
+    c = _constants(corr={"names": ["C0", "v0"], "matrix": [[1.0, 0.9], [0.9, 1.0]]})
+    pc = st.parse_constants(c)
+    assert pc["basis"] == st.CONSTANT_NAMES and pc["correlated"]
+    i, j = st.CONSTANT_NAMES.index("C0"), st.CONSTANT_NAMES.index("v0")
+    assert pc["covariance"][i, j] == pytest.approx(0.9 * 0.004 * 0.01)
+    c2 = _constants(corr={"names": ["B0", "C0"], "matrix": [[1.0, None], [None, 1.0]]})
+    pc2 = st.parse_constants(c2)
+    assert pc2["covariance"][0, 1] == 0.0
+    rep = st.stability_report(c2, [0.25], n_samples=50)
+    assert rep["critical_velocity"][0]["v_c_stderr"] > 0
+
+
+from hypothesis import given, settings, strategies as hs  # noqa: E402
+
+_pos = hs.floats(min_value=-6, max_value=6).map(lambda e: 10.0 ** e)
+
+
+@settings(max_examples=300, deadline=None)
+@given(k=_pos, m=_pos, v=_pos, B0=_pos, C0=_pos, chi=hs.floats(min_value=1e-3, max_value=1.0),
+       rho=_pos, mu=hs.floats(min_value=0.05, max_value=2.0), v0=hs.floats(min_value=0.0, max_value=1.0))
+def test_sigma_properties(k, m, v, B0, C0, chi, rho, mu, v0):
+    c = dict(B0=B0, C0=C0, v0=v0, chi=chi, mu=mu, rho=rho)
+    s = st.growth_rate(np.array([0.0, k, -k]), m, v, **c)
+    assert s[0] == 0.0 and s[1] == s[2] and np.isfinite(s[1])
+    a0, a1, a2 = st.instability_polynomial(m, v, **c)
+    E = a0 + k * k * (a1 + a2 * k * k)
+    # the sign of sigma is the sign of E wherever E is not lost to rounding
+    scale = abs(a0) + abs(a1) * k * k + abs(a2) * k ** 4
+    if abs(E) > 1e-10 * scale:
+        assert np.sign(s[1]) == np.sign(E)
+    # against the 80-digit reference wherever the parameters keep it cheap
+    if 1e-3 < k < 1e4 and 1e-3 < v < 1e3 and 1e-3 < m < 1e3:
+        ref = sigma_decimal(k, m, v, **c)
+        assert s[1] == pytest.approx(ref, rel=1e-9, abs=1e-300)

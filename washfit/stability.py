@@ -810,8 +810,12 @@ def _find_correlation(constants):
     for c in cands:
         if isinstance(c, dict) and "names" in c and "matrix" in c:
             names = list(c["names"])
-            M = np.asarray(c["matrix"], dtype=float)
-            if M.shape == (len(names), len(names)):
+            try:
+                # null entries (a correlation the fit could not give) count as 0
+                M = np.array([[0.0 if r is None else float(r) for r in row] for row in c["matrix"]])
+            except (TypeError, ValueError):
+                continue
+            if M.shape == (len(names), len(names)) and np.all(np.isfinite(M)):
                 return names, M
         elif isinstance(c, dict) and c and all(isinstance(v, dict) for v in c.values()):
             names = sorted(set(c) | {k for v in c.values() for k in v})
@@ -1137,12 +1141,14 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
         for i, m in enumerate(masses):
             for jv, v in enumerate(vels):
                 e = {"plow_mass": m, "velocity": v, "k_star": _f(fm["k_star"][i, jv]),
-                     "k_star_stderr": _f(kse["linear"][i, jv]) if kse is not None else None,
+                     "k_star_stderr": (_f(kse["linear"][i, jv]) if kse is not None and not fm["on_edge"][i, jv]
+                                       else None),
                      "sigma_star": _f(fm["sigma_star"][i, jv]), "k_star_track": _f(fm["k_star_track"][i, jv]),
                      "sigma_track": _f(fm["sigma_track"][i, jv]), "on_edge": bool(fm["on_edge"][i, jv]),
                      "extrapolated": not (dom.velocity[0] <= v <= dom.velocity[1]),
                      "jerk_wavelength": _f(jerk_wavelength(m, v, c["chi"], c["mu"], c["rho"], g)) if v > 0 else None}
                 if kse is not None:
-                    e["k_star_stderr_sampled"] = _f(kse["sampled"][i, jv])
+                    # A maximum pinned at the range's edge has no meaningful spread.
+                    e["k_star_stderr_sampled"] = None if e["on_edge"] else _f(kse["sampled"][i, jv])
                 rep["fastest_modes"].append(e)
     return rep
