@@ -3,7 +3,6 @@ effects against their parameters, files against ACQUISITION.md (read back with n
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 

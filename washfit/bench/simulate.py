@@ -12,7 +12,6 @@ Times depend on the machine and its load: printed, never asserted.
 
 from __future__ import annotations
 
-import json
 import tempfile
 import time
 from pathlib import Path

@@ -13,6 +13,7 @@ EXAMPLE = "washfit simulate synthetic_data/example_campaign.toml --out synthetic
 
 
 def register(subparsers):
+    """Add ``washfit simulate`` to the command line."""
     parser = subparsers.add_parser(
         "simulate", help="write a synthetic campaign (raw runs + truth.json) from a TOML config",
         description="Simulate the rig's four scenes from a campaign config (TOML) and write the runs "
@@ -31,6 +32,7 @@ def register(subparsers):
 
 
 def run(args):
+    """Simulate the campaign; return 0 (errors are raised as ConfigError / OSError)."""
     from washfit.simulate import simulate_campaign
 
     tty = sys.stderr.isatty() and not args.quiet

@@ -38,9 +38,10 @@ import numpy as np
 from washfit.atomic import write_json
 from washfit.errors import ConfigError
 from washfit.simulate import channels, scenes, sensors, writers
-from washfit.simulate.config import CampaignConfig, RunSpec, load_config
+from washfit.simulate.config import CampaignConfig, RunSpec, SensorConfig, load_config
 
 __all__ = ["simulate_run", "simulate_campaign", "write_simulated_run", "load_config", "run_properties",
+           "CampaignConfig", "RunSpec", "SensorConfig",
            "SimulatedRun"]
 
 log = logging.getLogger(__name__)

@@ -16,6 +16,12 @@ DAQ grid is interpolated from it afterwards). The ODE is turned into an exact di
 per-lap gain error on a mode is about (omega dt)^2 / 12; ``"zoh"`` is exact for inputs constant
 between steps. Each lap is one ``scipy.signal.lfilter`` call whose state is carried to the next
 lap: a Python loop over laps, none over samples.
+
+Measured (``washfit bench simulate``; m = 0.25 kg, v = 1.2 m/s, k = 30.2 m-1, omega = 36 rad/s):
+the foh per-lap sigma error is -1.1e-2 at 100 Hz, -2.8e-3 at 200 Hz, -5e-4 at 500 Hz, -2e-4 at
+1 kHz, ~1e-4 at 2 kHz (the floor of the per-lap DFT measurement); zoh is +1e-3 at 100 Hz and at
+the same floor from 200 Hz on. The cost is ~20 ms per 150 000 steps, so the simulator integrates
+at 2 kHz by default and interpolates (cubic spline) to the DAQ rate.
 """
 
 from __future__ import annotations
