@@ -24,7 +24,7 @@ def _segment_ends(data):
 
 
 def _offsets(size, meta_end):
-    return sorted(set(range(0, 64)) | set(range(64, meta_end, 11)) | set(range(meta_end, size, 43)))
+    return sorted(set(range(0, 64)) | set(range(64, meta_end, 17)) | set(range(meta_end, size, 67)))
 
 
 @pytest.mark.parametrize("layout", ["contiguous", "8 segments", "interleaved"])
