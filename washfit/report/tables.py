@@ -6,7 +6,6 @@ classes such as ``"warn"``), so the two renderers show the same content.
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
 import platform
@@ -354,7 +353,7 @@ def stability_section(res):
                          _s(e.get("status")) or ("extrapolated" if e.get("extrapolated") else ""),
                          "" if e.get("reason") == "v_c inside the domain" else _s(e.get("reason"))])
             flagged = bool(e.get("extrapolated")) or e.get("v_c") is None or \
-                e.get("status") not in (None, "inside")
+                e.get("status") not in (None, "inside") or bool(e.get("k_star_on_edge"))
             cls.append("extrap" if flagged else "")
         sec.tables.append(Table("Critical velocity and fastest-growing mode per plow mass", cols, rows,
                                 row_class=cls,
@@ -497,18 +496,20 @@ def quality_section(res):
 # ----------------------------------------------------------------------------- provenance
 
 
-_LIBS = ("numpy", "scipy", "pandas", "lmfit", "xarray", "netCDF4", "matplotlib", "nptdms", "jinja2",
+_LIBS = ("numpy", "scipy", "pandas", "lmfit", "xarray", "netCDF4", "matplotlib", "npTDMS", "Jinja2",
          "dask", "distributed")
 
 
 def _lib_versions():
+    # Distribution metadata: no import of heavy optional libraries (dask) just to read a version.
+    from importlib import metadata
+
     out = {}
     for name in _LIBS:
         try:
-            mod = importlib.import_module(name)
-        except ImportError:
+            out[name.lower()] = metadata.version(name)
+        except metadata.PackageNotFoundError:
             continue
-        out[name] = str(getattr(mod, "__version__", "?"))
     return out
 
 
@@ -523,28 +524,37 @@ def provenance_section(res):
         cmd = " ".join(shlex.quote(str(x)) for x in cmd)
     sec.lines.append(f"Command line: {cmd}" if cmd else "Command line: not recorded in summary.json.")
     versions = _get(s, "versions", default={})
-    rows = []
-    if isinstance(versions, dict):
-        rows += [[k, _s(v), "analysis (summary.json)"] for k, v in sorted(versions.items())]
-    rows.append(["washfit", washfit.__version__, "report"])
-    rows += [[k, v, "report"] for k, v in _lib_versions().items()]
-    rows.append(["python", platform.python_version(), "report"])
-    sec.tables.append(Table("Versions", ["package", "version", "used by"], rows))
-    # Input hashes: summary's runs, or a separate {path: sha256} mapping.
+    versions = {str(k).lower(): v for k, v in versions.items()} if isinstance(versions, dict) else {}
+    mine = {"washfit": washfit.__version__, **_lib_versions(), "python": platform.python_version()}
+    names = list(dict.fromkeys(["washfit", "python"] + sorted(set(versions) | set(mine))))
+    rows = [[n, _s(versions.get(n)), _s(mine.get(n))] for n in names]
+    sec.tables.append(Table("Versions", ["package", "analysis (summary.json)", "this report"], rows,
+                            note="" if versions else "summary.json records no versions of the analysis."))
+    # Input hashes: every input file (a CSV run's JSON sidecar too), with the run it belongs to.
     hrows = []
+    owner = {}
     for r in _summary_runs(res):
-        sha = _get(r, "sha256", "hash")
-        if sha:
-            hrows.append([_s(r.get("path")), _s(r.get("run_id")), str(sha)])
+        for pth in (r.get("inputs") or {}) if isinstance(r.get("inputs"), dict) else ():
+            owner[pth] = r.get("run_id")
+        if r.get("path") is not None:
+            owner.setdefault(r.get("path"), r.get("run_id"))
+    hashes = _get(s, "inputs", "sha256", "hashes")
+    if isinstance(hashes, dict) and hashes:
+        hrows = [[str(k), _s(owner.get(k)), str(v)] for k, v in sorted(hashes.items())]
+    elif isinstance(hashes, list):
+        hrows = [[_s(h.get("path")), _s(h.get("run_id")), _s(h.get("sha256"))]
+                 for h in hashes if isinstance(h, dict)]
     if not hrows:
-        hashes = _get(s, "sha256", "inputs", "hashes", default={})
-        if isinstance(hashes, dict):
-            hrows = [[k, "", str(v)] for k, v in sorted(hashes.items())]
-        elif isinstance(hashes, list):
-            hrows = [[_s(h.get("path")), _s(h.get("run_id")), _s(h.get("sha256"))]
-                     for h in hashes if isinstance(h, dict)]
+        hrows = [[_s(r.get("path")), _s(r.get("run_id")), str(_get(r, "sha256", "hash"))]
+                 for r in _summary_runs(res) if _get(r, "sha256", "hash")]
     if hrows:
-        sec.tables.append(Table("Input files (sha256)", ["file", "run", "sha256"], hrows))
+        from pathlib import PurePath
+
+        if all(not r[1] or PurePath(r[0]).stem == r[1] for r in hrows):
+            # Run ids are the file names: the column would only repeat them.
+            sec.tables.append(Table("Input files (sha256)", ["file", "sha256"], [[r[0], r[2]] for r in hrows]))
+        else:
+            sec.tables.append(Table("Input files (sha256)", ["file", "run", "sha256"], hrows))
     else:
         sec.lines.append("No input hashes recorded.")
     if res.problems:
