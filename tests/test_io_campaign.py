@@ -82,3 +82,24 @@ def test_read_only_folder_and_files(campaign):
         assert sum(not isinstance(r, Exception) for _, r in results) == 4
     finally:
         campaign.chmod(0o755)
+
+
+def test_a_stale_tdms_index_next_to_the_file_is_ignored(tmp_path):
+    # npTDMS given a path would read RUN.tdms_index for the metadata; washfit parses the data file
+    # itself, so a stale or foreign index can neither mislead nor be (re)written.
+    path = rigfiles.write_tdms_run(tmp_path / "r.tdms")
+    other = rigfiles.write_tdms_run(tmp_path / "other.tdms", duration=0.5)
+    index = tmp_path / "r.tdms_index"
+    index.write_bytes(b"TDSh" + other.read_bytes()[4:200])
+    before = _snapshot(tmp_path)
+    ds = read_run(path)
+    assert ds.sizes["time"] == 2000
+    assert _snapshot(tmp_path) == before
+
+
+def test_excel_style_csv(tmp_path):
+    # A UTF-8 byte-order mark and CRLF line ends, as spreadsheet exports write them.
+    path = rigfiles.write_csv_run(tmp_path / "r.csv")
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes().replace(b"\n", b"\r\n"))
+    ds = read_run(path)
+    assert ds.sizes["time"] == 2000 and "lift" in ds
