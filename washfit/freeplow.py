@@ -50,9 +50,10 @@ __all__ = [
 
 #: The transient criterion, in words (also in every result).
 TRANSIENT_CRITERION = (
-    "laps before the first complete lap and the first {skip} complete lap(s) are left out; then the "
-    "earliest remaining lap is dropped while its ln amplitude lies more than {z:g} standard errors off "
-    "the line fitted to the later laps, keeping at least {min_laps} laps"
+    "incomplete laps and the first {skip} bed(s) of the series (h_0, the shaped bed the plow was "
+    "released on) are left out; then the earliest remaining bed is dropped while its ln amplitude lies "
+    "more than {z:g} standard errors off the line fitted to the later ones, keeping at least "
+    "{min_laps} beds"
 )
 
 
