@@ -69,19 +69,27 @@ def test_read_campaign_leaves_the_folder_unchanged(campaign):
     assert by_name["a_imposed.tdms"].attrs["source_sha256"] == sha256(campaign / "a_imposed.tdms")
 
 
-def test_read_only_folder_and_files(campaign):
-    # Raw files in a read-only folder (an archive, a mounted share) read the same.
-    if os.geteuid() == 0:
-        pytest.skip("root ignores file permissions")
-    for p in campaign.iterdir():
-        if p.is_file():
-            p.chmod(0o444)
-    campaign.chmod(0o555)
-    try:
-        results = read_campaign(campaign)
-        assert sum(not isinstance(r, Exception) for _, r in results) == 4
-    finally:
-        campaign.chmod(0o755)
+def test_raw_files_are_opened_read_only(campaign, monkeypatch):
+    # Every open() of a file in the campaign is a read; nothing else opens them (npTDMS and
+    # netCDF4 parse bytes washfit read itself).
+    import builtins
+
+    real_open = builtins.open
+    opened = []
+
+    def spy(file, mode="r", *args, **kwargs):
+        if str(campaign) in str(file):
+            opened.append((str(file), mode))
+        return real_open(file, mode, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "open", spy)
+    results = read_campaign(campaign)
+    monkeypatch.undo()
+    assert sum(not isinstance(r, Exception) for _, r in results) == 4
+    assert opened, "the spy saw no open()"
+    assert all(set(mode) <= {"r", "b", "t"} for _, mode in opened), opened
+    names = {os.path.basename(f) for f, _ in opened}
+    assert {"a_imposed.tdms", "b_rippled.csv", "b_rippled.json", "f_converted.nc"} <= names
 
 
 def test_a_stale_tdms_index_next_to_the_file_is_ignored(tmp_path):
