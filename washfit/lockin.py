@@ -341,6 +341,7 @@ class FastDemodulator:
         self._d = self.omega * self.dt  # phase step per sample [rad]
         th = self._d * np.arange(self.block, dtype=float)
         self._phasor = np.stack([np.ones(self.block), np.cos(th), -np.sin(th)], axis=1)
+        self._phasor_t = np.ascontiguousarray(self._phasor.T)
         self._colsum = self._phasor.sum(axis=0)
         self._starts, self._lengths, self._sums, self._sq = [], [], [], []
         self._nan_idx = [[] for _ in range(self.n_channels)]
@@ -368,7 +369,9 @@ class FastDemodulator:
         parts, qs = [], []
         if nb:
             xb = row[: nb * self.block].reshape(nb, self.block)
-            s = xb @ self._phasor  # one small matrix product per chunk
+            # One small matrix product per chunk, as (3, B) @ (B, nb): BLAS streams the block
+            # without packing it (measured faster than (nb, B) @ (B, 3)).
+            s = (self._phasor_t @ xb.T).T.copy()
             s -= ref * self._colsum
             if self._need_sq:
                 xr = xb - ref
