@@ -294,3 +294,27 @@ def test_xarray_wrapper_matches_numpy_kernel():
     bad = da.assign_coords(time=np.r_[t[:-1], t[-1] + 1.0])
     with pytest.raises(DemodulationError, match="uniformly"):
         L.demodulate_xr(bad, omega)
+
+
+# ------------------------------------------------------------------ properties (hypothesis)
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(mag=st.floats(1e-6, 1e6), phase=st.floats(-np.pi, np.pi),
+       periods=st.floats(1.2, 300.0), offset=st.floats(-1e3, 1e3),
+       n=st.integers(64, 20000), t0=st.floats(-100.0, 1e4))
+def test_noiseless_sine_recovered_exactly(mag, phase, periods, offset, n, t0):
+    dt = 1e-3
+    omega = 2 * np.pi * periods / (n * dt)
+    if omega >= 0.9 * np.pi / dt:
+        return
+    A = mag * np.exp(1j * phase)
+    t = t0 + np.arange(n) * dt
+    x = np.real(A * np.exp(1j * omega * t)) + offset
+    for tier in TIERS:
+        r = L.demodulate(x, omega, dt, t0=t0, tier=tier)
+        # float64 rounding of ω t (|t| up to 1e4 s) and of the offset bound the error.
+        tol = 1e-9 * (mag + abs(offset)) + 1e-12 * mag * omega * (abs(t0) + n * dt)
+        assert abs(r.amplitude - A) < tol
