@@ -155,6 +155,17 @@ def test_pdf_pages_and_reproducible_bytes(built):
     n = _pdf_pages(pdf)
     # Title page + at least one page per text section (5) + one page per figure.
     assert n >= 1 + 5 + N_FIGURES
+    # The page count is the title page, each section's pages and one page per figure.
+    from washfit.report.pdf import _paginate, _section_lines
+    from washfit.report.tables import build_sections
+
+    secs = build_sections(load_results(out))
+    assert n == 1 + N_FIGURES + sum(len(_paginate(_section_lines(sec))) for sec in secs.values())
+    if shutil.which("pdftotext"):
+        # Text is real text (Type 42 fonts): the footers number the pages 1..n.
+        txt = subprocess.run(["pdftotext", "-", "-"], input=pdf, capture_output=True).stdout.decode()
+        assert f"page 1 of {n}" in txt and f"page {n} of {n}" in txt
+        assert "Constants of the lift-force laws" in txt
     # Rebuild in another process (another hash seed) through the CLI: identical bytes.
     env = dict(os.environ, PYTHONHASHSEED="12345")
     html1, pdf1 = text.encode("utf-8"), pdf

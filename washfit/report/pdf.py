@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import textwrap
 
+import matplotlib
+
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
@@ -245,7 +247,8 @@ def write_pdf(results, path, figures=None):
         # A campaign with very many figures left out: keep the title page to one page.
         title_pages = title_pages[:1]
     number = 0
-    with PdfPages(path, metadata=pdf_metadata()) as pdf:
+    # TrueType (Type 42) fonts keep the PDF's text selectable and searchable.
+    with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(path, metadata=pdf_metadata()) as pdf:
         def emit(fig):
             nonlocal number
             number += 1
