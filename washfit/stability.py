@@ -1067,7 +1067,9 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
     r = critical_velocity(M, *cargs, domain=dom, track_length=track_length, extrapolate=True, g=g)
 
     unc = None
-    if pc["covariance"] is not None and np.any(pc["covariance"] != 0):
+    if pc["covariance"] is None or not np.any(pc["covariance"] != 0):
+        rep["notes"].append("the constants carry no standard errors: v_c_stderr and k_star_stderr are null")
+    else:
         def fun(**cc):
             sh = np.shape(cc["B0"])
             cc = {k: np.asarray(v)[..., None] for k, v in cc.items()}
