@@ -308,3 +308,10 @@ def test_run_schema_error_survives_pickling(tmp_path):
         read_run(path)
     back = pickle.loads(pickle.dumps(info.value))
     assert back.problems == info.value.problems and str(back) == str(info.value)
+
+
+def test_a_property_named_like_a_washfit_attr_is_kept(tmp_path):
+    ds = read_run(rigfiles.write_tdms_run(tmp_path / "r.tdms", reader="J. Doe", created="2026-01-01"))
+    assert ds.attrs["reader"] == "tdms" and ds.attrs["property_reader"] == "J. Doe"
+    assert ds.attrs["property_created"] == "2026-01-01"
+    assert "renamed_property_reader" in json.loads(ds.attrs["qc_flags"])

@@ -298,8 +298,7 @@ def build_dataset(raw):
         variables[var] = ("time", np.asarray(values, dtype=np.float64),
                           {"units": unit, "long_name": f"extra channel {channel}", "symbol": channel})
 
-    attrs = {str(k): attr_value(v) for k, v in props.items()}
-    attrs.update({
+    provenance = {
         "calibrations": json.dumps({c: raw.headers[c].calibration() for c in names}, sort_keys=True),
         "qc_flags": json.dumps(list(dict.fromkeys(flags))),
         "qc_masked_samples": int(masked_total),
@@ -309,8 +308,17 @@ def build_dataset(raw):
         "reader": raw.reader,
         "washfit_version": washfit.__version__,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-    })
-    attrs.update({k: attr_value(v) for k, v in raw.extra_attrs.items()})
+    }
+    provenance.update({k: attr_value(v) for k, v in raw.extra_attrs.items()})
+    attrs = {}
+    for key, value in props.items():
+        # A run property named like one of washfit's own attrs is kept, under another name.
+        name = f"property_{key}" if key in provenance else str(key)
+        if name != key:
+            flags.append(f"renamed_property_{key}")
+        attrs[name] = attr_value(value)
+    provenance["qc_flags"] = json.dumps(list(dict.fromkeys(flags)))
+    attrs.update(provenance)
     ds = xr.Dataset(variables, coords=coords, attrs=attrs)
     problems = schema.dataset_problems(ds)
     if problems:
