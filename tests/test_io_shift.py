@@ -17,7 +17,8 @@ def _phasor(y, t, omega):
 
 
 @pytest.mark.parametrize("k, v, fs, d", [
-    (125.0, 2.0, 1000.0, 0.05),     # the brief's case: omega = 250 rad/s, 0.04 cycles/sample
+    (125.0, 2.0, 1000.0, 0.0537),   # the brief's case: omega = 250 rad/s, 0.04 cycles/sample, 26.85 samples
+    (125.0, 2.0, 1000.0, 0.05),     # 25 samples exactly: an exact integer shift
     (125.0, 2.0, 1000.0, -0.0437),  # an advance (rear telemeter)
     (125.0, 0.2, 1000.0, 0.05),
     (20.0, 0.3, 1000.0, 0.05),      # 1 rad of phase at stake if the shift were ignored
