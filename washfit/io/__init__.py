@@ -4,6 +4,22 @@
 (``washfit.io.csvjson``) or washfit's own netCDF (``washfit.io.netcdf``) into the canonical run
 dataset (SI units, dim ``time``, coords ``time``/``x``/``lap``, provenance and QC in the attrs; see
 ``data_schema/``). Raw files are opened read-only and nothing is written next to them.
+
+QC flags (the JSON list in the ``qc_flags`` attr):
+
+- ``truncated``: the TDMS file ends inside a segment (or inside a segment's lead-in);
+  ``cropped``: channels were cut to their common length, ``qc_cropped_samples`` says by how many.
+- ``masked_<channel>``: telemeter samples at the error level are NaN (``qc_masked_samples``).
+- ``nonfinite_<channel>``: NaN/inf samples in the file itself (empty CSV cells).
+- ``constant_<channel>``, ``all_nan_<channel>``: a channel the scene does not need carries no
+  signal (one the scene needs makes the run fail instead).
+- ``no_lap_pulse``: no rising edge in ``lap_index``: ``lap`` is 0 and ``x`` counts from the
+  first sample.
+- ``sample_rate_mismatch``: the channels' timing disagrees with the ``sample_rate`` property
+  (kept as ``sample_rate_property``; ``sample_rate`` is the timing's).
+- ``unknown_unit_<channel>``, ``uncalibrated_<channel>`` (CSV column without sidecar entry),
+  ``skipped_channel_<channel>`` (non-numeric TDMS channel), ``wf_increment_mismatch_<channel>``,
+  ``no_column_<channel>``, ``renamed_property_<name>``: extras the reader carried as best it could.
 """
 
 from __future__ import annotations
