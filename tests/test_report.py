@@ -272,3 +272,31 @@ def test_bad_folder_is_a_clear_error(tmp_path):
     with pytest.raises(WashfitError, match="not a results folder"):
         load_results(tmp_path / "nope")
     assert main(["report", str(tmp_path / "nope")]) == 1
+
+
+def test_figures_from_a_folder_with_runs_only(built, tmp_path):
+    full_out, _, _ = built
+    out = tmp_path / "runs_only"
+    out.mkdir()
+    shutil.copy(full_out / "runs.csv", out / "runs.csv")
+    # Usable from Python on a results folder (a path, not loaded tables).
+    results = figures.all_figures(out)
+    by = {r.key: r for r in results}
+    # Per-run data alone: chi, the sigma points (no curves: no constants) and k_exp vs k_th.
+    assert {k for k, r in by.items() if r.ok} == {"fig4_chi", "fig8_sigma", "fig9_k"}
+    assert by["fig5a_H"].reason == "no per-group fits (groups.csv not found in the results folder)"
+    assert by["fig9_v_c"].reason.startswith("no stability predictions")
+    for r in results:
+        assert r.ok or (r.reason and "\n" not in r.reason and r.figure is None)
+    assert "the campaign's χ (not determined)" in by["fig4_chi"].caption
+    assert "No predicted curves: no constants (constants.json not found" in by["fig8_sigma"].caption
+
+
+def test_empty_results_folder_still_gives_a_report(tmp_path):
+    html_path, pdf_path = build_report(tmp_path)
+    text = html_path.read_text()
+    page = _parse(text)
+    assert page.figures == []
+    assert text.count("Left out:") == 8  # 4b/c, 5a, 5b, 6, 7, 8, 9 top, 9 bottom
+    assert "runs.csv not found in the results folder" in text
+    assert _pdf_pages(pdf_path.read_bytes()) >= 6

@@ -459,7 +459,7 @@ def plot_omega_c(results):
                 vv = np.linspace(-v0 if v0 > 0 else 0, v.max() * 1.08, 100)
                 ax.plot(vv, (vv + v0) / math.sqrt(C0 * m), color=color, lw=1.1)
         if C0 and v0 is not None:
-            ax.plot([-v0], [0], marker="|", ms=14, color="k", ls="none",
+            ax.plot([-v0], [0], marker="o", ms=7, mfc="white", mec="k", mew=1.5, ls="none", clip_on=False,
                     label=f"$-v_0$, $v_0$ = {_fmt(v0, v0_err)} m s-1")
             ax.axhline(0, color="0.5", lw=0.6)
             ax.axvline(0, color="0.5", lw=0.6)
@@ -1043,7 +1043,9 @@ def plot_k_comparison(results):
     L = _flt(st.get("track_length"))
     L = L if np.isfinite(L) and L > 0 else 5.0
     dk = (kexp[fin] - kth[fin]) / (2 * np.pi / L)
-    caption = (f"Dominant wavenumber k_exp of {int(fin.sum())} free_flat runs whose bed grew, against "
+    nrun = int(fin.sum())
+    caption = (f"Dominant wavenumber k_exp of {nrun} free_flat run{'s' if nrun != 1 else ''} whose bed "
+               f"grew, against "
                f"the predicted fastest-growing track mode k_th (k = 2πj/L, L = {L:.3g} m) at the run's m "
                f"and v. Line: k_exp = k_th. Measured minus predicted: {np.mean(dk):+.1f} track modes on "
                f"average (RMS {math.sqrt(np.mean(dk ** 2)):.1f}; one mode is 2π/L = {2 * np.pi / L:.3g} m-1).")
