@@ -315,3 +315,17 @@ def test_a_property_named_like_a_washfit_attr_is_kept(tmp_path):
     assert ds.attrs["reader"] == "tdms" and ds.attrs["property_reader"] == "J. Doe"
     assert ds.attrs["property_created"] == "2026-01-01"
     assert "renamed_property_reader" in json.loads(ds.attrs["qc_flags"])
+
+
+def test_csv_time_and_property_problems_together(tmp_path):
+    path = rigfiles.write_csv_run(tmp_path / "r.csv", velocity="fast")
+    lines = path.read_text().splitlines()
+    lines[101], lines[102] = lines[102], lines[101]
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(RunSchemaError) as info:
+        read_run(path)
+    assert info.value.problems == [
+        "column 'time': expected strictly increasing time, found t = 0.1 s at data row 102 after t = 0.101 s",
+        "property 'velocity': expected a number, found 'fast' (string)",
+    ]
+    assert info.value.field == "time"

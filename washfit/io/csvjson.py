@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit.errors import RunFormatError
+from washfit.errors import RunFormatError, RunSchemaError
 from washfit.io._files import read_bytes
 from washfit.io.canonical import build_dataset
 from washfit.io.header import ChannelHeader, RawRun
@@ -61,6 +61,25 @@ def _parse_csv(path, data):
     return frame
 
 
+def _time_problem(t):
+    """What is wrong with a CSV time column (None when it is strictly increasing and uniform)."""
+    if not np.all(np.isfinite(t)):
+        i = int(np.argmax(~np.isfinite(t)))
+        return f"expected finite times, found {float(t[i])!r} at data row {i + 1}"
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        i = int(np.argmax(dt <= 0))
+        return (f"expected strictly increasing time, found t = {float(t[i + 1])!r} s at data row {i + 2} "
+                f"after t = {float(t[i])!r} s")
+    step = (t[-1] - t[0]) / (t.size - 1)
+    dev = np.abs(t - (t[0] + step * np.arange(t.size)))
+    if dev.max() > 0.25 * step:
+        i = int(np.argmax(dev))
+        return (f"expected uniform sampling (step {step:.6g} s), found t = {float(t[i])!r} s at data row "
+                f"{i + 1}, {dev[i]:.3g} s off the grid (a gap or a jump)")
+    return None
+
+
 def read_csv_raw(path):
     """Read a CSV + JSON run into a :class:`~washfit.io.header.RawRun` (no calibration yet).
 
@@ -102,21 +121,7 @@ def read_csv_raw(path):
     t = frame["time"].to_numpy(dtype=np.float64)
     if t.size < 2:
         raise RunFormatError(path, f"expected at least 2 rows of samples, found {t.size}", field="time")
-    if not np.all(np.isfinite(t)):
-        i = int(np.argmax(~np.isfinite(t)))
-        raise RunFormatError(path, f"expected finite times, found {float(t[i])!r} at data row {i + 1}", field="time")
-    dt = np.diff(t)
-    if np.any(dt <= 0):
-        i = int(np.argmax(dt <= 0))
-        raise RunFormatError(path, f"expected strictly increasing time, found t = {float(t[i + 1])!r} s at data row "
-                                   f"{i + 2} after t = {float(t[i])!r} s", field="time")
-    step = (t[-1] - t[0]) / (t.size - 1)
-    grid = t[0] + step * np.arange(t.size)
-    dev = np.abs(t - grid)
-    if dev.max() > 0.25 * step:
-        i = int(np.argmax(dev))
-        raise RunFormatError(path, f"expected uniform sampling (step {step:.6g} s), found t = {float(t[i])!r} s at data "
-                                   f"row {i + 1}, {dev[i]:.3g} s off the grid (a gap or a jump)", field="time")
+    time_problem = _time_problem(t)
 
     channels_meta = meta.get("channels", {})
     problems, headers, volts, flags = [], {}, {}, []
@@ -147,6 +152,7 @@ def read_csv_raw(path):
         if header is None:
             continue
         inc = header.increment
+        step = (t[-1] - t[0]) / (t.size - 1)
         if inc is not None and abs(inc - step) > 1e-3 * step:
             flags.append(f"wf_increment_mismatch_{name}")
         headers[name] = header
@@ -155,6 +161,14 @@ def read_csv_raw(path):
         if name not in columns and schema.channel_spec(name) is not None:
             flags.append(f"no_column_{name}")
     properties = {k: v for k, v in meta.items() if k != "channels"}
+    if time_problem is not None:
+        # No dataset without a time base; report the properties' problems with it, all at once.
+        others = problems + schema.property_problems(properties)
+        if not others:
+            raise RunFormatError(path, time_problem, field="time")
+        exc = RunSchemaError(path, [f"column 'time': {time_problem}"] + others)
+        exc.field = "time"
+        raise exc
     return RawRun(path=path, reader="csv", properties=properties, headers=headers, volts=volts, time=t,
                   sha256=hashlib.sha256(data).hexdigest(), problems=problems, qc_flags=flags,
                   extra_attrs={"sidecar_file": side.name,
