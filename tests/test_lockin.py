@@ -277,12 +277,13 @@ def test_xarray_wrapper_matches_numpy_kernel():
     amps = np.array([0.3 + 0.1j, -2.0j, 1.0])
     data = np.real(amps[:, None] * np.exp(1j * omega * t)) + 0.01 * np.random.default_rng(
         3).standard_normal((3, t.size))
-    da = xr.DataArray(data, dims=("channel", "time"), coords={"time": t, "channel": ["a", "b", "c"]},
+    names = ["a", "b", "c"]
+    da = xr.DataArray(data, dims=("channel", "time"), coords={"time": t, "channel": names},
                       attrs={"units": "N"})
     for tier in TIERS:
         out = L.demodulate_xr(da, omega, tier=tier)
         ref = L.demodulate(data, omega, dt, t0=t[0], tier=tier)
-        expected = xr.DataArray(ref.amplitude, dims=("channel",), coords={"channel": ["a", "b", "c"]})
+        expected = xr.DataArray(ref.amplitude, dims=("channel",), coords={"channel": names})
         xr.testing.assert_allclose(out["amplitude"], expected)
         assert out["amplitude"].attrs["units"] == "N"
         assert out.attrs["tier"] == tier

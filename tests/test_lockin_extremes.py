@@ -59,7 +59,8 @@ def test_nan_gaps(tier):
     x[rng.random(x.size) < 0.05] = np.nan
     r = L.demodulate(x, 2 * np.pi * 7.3, DT, t0=t[0], tier=tier)
     assert abs(r.amplitude - (0.3 - 0.4j)) < 1e-12
-    assert "masked_samples" in r.flags and r.n_masked == int(np.isnan(x[: r.n_samples + r.n_masked]).sum())
+    assert "masked_samples" in r.flags
+    assert r.n_masked == int(np.isnan(x[: r.n_samples + r.n_masked]).sum())
     # With noise, the gaps cost what the lost samples carried, no more.
     noise = 0.1 * rng.standard_normal(x.size)
     full = L.demodulate(record()[0] + noise, 2 * np.pi * 7.3, DT, tier=tier)

@@ -77,7 +77,8 @@ def test_ratio_uses_the_cross_covariance():
         value, se = ratio(res, 2 * i, 2 * i + 1)
         d = value - H
         zs += [d.real / se, d.imag / se]
-        se_naive = math.hypot(np.ravel(res.stderr)[2 * i], abs(value) * np.ravel(res.stderr)[2 * i + 1]) / abs(amp[2 * i + 1])
+        se_f, se_y = np.ravel(res.stderr)[2 * i], np.ravel(res.stderr)[2 * i + 1]
+        se_naive = math.hypot(se_f, abs(value) * se_y) / abs(amp[2 * i + 1])
         naive += [d.real / se_naive, d.imag / se_naive]
     rms = float(np.sqrt(np.mean(np.square(zs))))
     assert 0.9 < rms < 1.1

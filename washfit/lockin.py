@@ -437,7 +437,8 @@ class FastDemodulator:
         for a, ln in zip(starts, lengths):
             nb = ln // self.block
             bstarts.append(a + self.block * np.arange(nb + (ln % self.block > 0)))
-            blens.append(np.r_[np.full(nb, self.block), [ln % self.block] if ln % self.block else []])
+            rest = [ln % self.block] if ln % self.block else []
+            blens.append(np.r_[np.full(nb, self.block), rest])
         sums = np.empty((self.n_channels, sum(b.size for b in bstarts), 3))
         sq = np.empty(sums.shape[:2])
         for ci in range(self.n_channels):
@@ -550,7 +551,10 @@ class FastDemodulator:
             flags.append("white_noise_stderr")
             if not self._need_sq:
                 raise DemodulationError(
-                    "too few segments for the error estimate: pass n_segments >= 4 or fewer"
+                    f"the {nseg} segments of the error estimate cannot resolve omega = "
+                    f"{self.omega:.6g} rad/s from its alias (too close to Nyquist "
+                    f"{math.pi / self.dt:.6g} rad/s for segments of {self.n_use // nseg} samples): "
+                    "use the accurate tier or pass n_segments < 4"
                 )
             rss = np.maximum(sqseg.sum(axis=1) - np.einsum("ck,ck->c", beta, btot), 0.0)
             sigma2 = rss / np.maximum(n_tot - 3, 1)
@@ -833,7 +837,8 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
         if lap_omega is None:
             ok = np.isfinite(lap_phase)
             un = np.unwrap(lap_phase[ok])
-            lap_omega = abs(un[-1] - un[0]) / (dt * (np.flatnonzero(ok)[-1] - np.flatnonzero(ok)[0]))
+            where = np.flatnonzero(ok)
+            lap_omega = abs(un[-1] - un[0]) / (dt * (where[-1] - where[0]))
     valid = np.all(np.isfinite(y), axis=0)
     if lap_phase is not None:
         valid &= np.isfinite(lap_phase)
@@ -905,8 +910,9 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
     c = y.shape[0]
     lap_used = sorted(k[1] for k in chosen if k[0] == "lap")
     harm_used = sorted(k[1] for k in chosen if k[0] == "harm")
-    model = {"terms": ["offset"] + ([f"drift{drift}"] if drift else []) + [f"lap{j}" for j in lap_used]
-             + [f"harm{h}" for h in harm_used],
+    terms = (["offset"] + ([f"drift{drift}"] if drift else []) + [f"lap{j}" for j in lap_used]
+             + [f"harm{h}" for h in harm_used])
+    model = {"terms": terms,
              "drift_degree": drift, "lap_harmonics": lap_used, "excitation_harmonics": harm_used,
              "criterion": criterion, "criterion_value": crit, "condition": cond}
     if not cond < 1e12:

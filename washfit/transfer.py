@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from washfit import lockin
-from washfit.errors import DemodulationError, WashfitError
+from washfit.errors import DemodulationError
 from washfit.glossary import G as GRAVITY
 
 __all__ = ["ROW_KEYS", "WARN_FLAGS", "ratio", "analyze_run", "rows_to_dataset"]
