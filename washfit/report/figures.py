@@ -890,9 +890,9 @@ def plot_critical_velocity(results):
         ax = fig.add_subplot()
         inside = ok & ~ex
         if inside.any():
-            _errorbar(ax, m[inside], vc[inside], ve[inside], 0, "v_c, inside the domain")
+            _errorbar(ax, m[inside], vc[inside], ve[inside], 0, "$v_c$, inside the domain")
         if (ok & ex).any():
-            _errorbar(ax, m[ok & ex], vc[ok & ex], ve[ok & ex], 1, "v_c, extrapolated", filled=False)
+            _errorbar(ax, m[ok & ex], vc[ok & ex], ve[ok & ex], 1, "$v_c$, extrapolated", filled=False)
         law = ""
         if np.isfinite(expo):
             rng = pl.get("mass_range") or [np.nanmin(m[ok]), np.nanmax(m[ok])]
@@ -926,13 +926,14 @@ def _plain_log_ticks(ax, x, y):
     """Log axes labelled 0.1, 0.2, 0.5, 1 ... instead of powers of ten."""
     from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator, StrMethodFormatter
 
-    nice = np.array([a * 10.0 ** e for e in range(-4, 5) for a in (1, 2, 5)])
+    sets = [(1, 2, 5), (1, 1.5, 2, 3, 5, 7), tuple(range(1, 10))]
     for axis, vals in ((ax.xaxis, x), (ax.yaxis, y)):
-        lo, hi = float(np.min(vals)) / 1.6, float(np.max(vals)) * 1.6
-        ticks = nice[(nice >= lo) & (nice <= hi)]
-        if len(ticks) < 3:
-            fine = np.array([a * 10.0 ** e for e in range(-4, 5) for a in (1, 1.5, 2, 3, 5, 7)])
-            ticks = fine[(fine >= lo) & (fine <= hi)]
+        lo, hi = float(np.min(vals)) / 1.1, float(np.max(vals)) * 1.1
+        for mant in sets:
+            nice = np.array([a * 10.0 ** e for e in range(-4, 5) for a in mant])
+            ticks = nice[(nice >= lo) & (nice <= hi)]
+            if len(ticks) >= 4:
+                break
         axis.set_major_locator(FixedLocator(ticks))
         axis.set_major_formatter(StrMethodFormatter("{x:g}"))
         axis.set_minor_locator(NullLocator())
