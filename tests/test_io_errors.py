@@ -329,3 +329,15 @@ def test_csv_time_and_property_problems_together(tmp_path):
         "property 'velocity': expected a number, found 'fast' (string)",
     ]
     assert info.value.field == "time"
+
+
+def test_property_header_and_signal_problems_together(tmp_path):
+    run = rigfiles.make_run("imposed_flat", velocity=-0.3, drop_channels=("force_b",))
+    run["volts"]["stage_command"][:] = 0.25
+    with pytest.raises(RunSchemaError) as info:
+        read_run(rigfiles.write_tdms_run(tmp_path / "r.tdms", run=run))
+    problems = info.value.problems
+    assert len(problems) == 3, problems
+    assert problems[0] == "property 'velocity': expected > 0 [m s-1], found -0.3"
+    assert problems[1] == "channel 'force_b': expected present (needed by scene 'imposed_flat'), found missing"
+    assert problems[2].startswith("channel 'stage_command': expected a varying signal, found a constant 0.00025")

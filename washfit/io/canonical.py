@@ -158,15 +158,13 @@ def build_dataset(raw):
     for name in needed:
         if name not in raw.headers and not any(p.startswith(f"channel '{name}'") for p in problems):
             problems.append(f"channel '{name}': expected present (needed by scene '{scene}'), found missing")
-    if problems:
-        _fail(raw, problems)
-
-    velocity = float(props["velocity"])
-    track_length = float(props["track_length"])
+    # Go on with the channels even when properties are wrong, to report everything at once.
     names = list(raw.volts)
     n = len(raw.volts[names[0]]) if names else 0
     if n < 2:
-        _fail(raw, [f"channels: expected at least 2 samples, found {n}"])
+        _fail(raw, problems + [f"channels: expected at least 2 samples, found {n}"])
+    rate_prop = props.get("sample_rate")
+    rate_ok = isinstance(rate_prop, (int, float)) and not isinstance(rate_prop, bool) and rate_prop > 0
 
     # Time grid: from the reference channel (the plow height's), others moved onto it.
     ref = next((c for c in ("stage_command", "angle", "force_a") if c in raw.headers), names[0])
@@ -176,8 +174,8 @@ def build_dataset(raw):
         t0 = t_raw[0]
         # A text export rounds its times: when they agree with the sample rate, use its exact step
         # (the same grid as the TDMS file of the same run).
-        nominal = 1.0 / float(props["sample_rate"])
-        if abs(dt - nominal) <= 1e-6 * nominal:
+        nominal = 1.0 / float(rate_prop) if rate_ok else None
+        if nominal and abs(dt - nominal) <= 1e-6 * nominal:
             dt = nominal
         starts = {c: t0 for c in names}
     else:
@@ -189,11 +187,9 @@ def build_dataset(raw):
             if abs(inc - dt) > 1e-9 * dt:
                 problems.append(f"channel '{c}' property 'wf_increment': expected {dt!r} s like channel "
                                 f"'{ref}', found {inc!r}")
-    if problems:
-        _fail(raw, problems)
     time = t0 + dt * np.arange(n)
     rate = 1.0 / dt
-    if not math.isclose(rate, float(props["sample_rate"]), rel_tol=1e-6):
+    if rate_ok and not math.isclose(rate, float(rate_prop), rel_tol=1e-6):
         # The channels' timing is authoritative; keep what the property said.
         flags.append("sample_rate_mismatch")
         props["sample_rate_property"] = props["sample_rate"]
@@ -223,6 +219,8 @@ def build_dataset(raw):
                 flags.append(f"{kind}_{c}")
     if problems:
         _fail(raw, problems)
+    velocity = float(props["velocity"])
+    track_length = float(props["track_length"])
 
     def moved(values, channel, delay_s=0.0):
         # Delay onto the reference grid: y(t) = values(t - delay_s), plus the channel's own start.
