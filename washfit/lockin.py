@@ -71,7 +71,7 @@ FEW_PERIODS = 4.0
 NO_SIGNAL_SNR = 3.0
 
 _TWO_PI = 2.0 * math.pi
-_CHUNK = 1 << 16  # samples per channel per matrix product: keeps the block in the L2 cache
+_CHUNK = 1 << 18  # samples per channel per matrix product: 2 MB, inside the 4 MB L2 cache
 
 
 @dataclasses.dataclass
