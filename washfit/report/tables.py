@@ -15,7 +15,7 @@ import numpy as np
 
 import washfit
 from washfit.glossary import SYMBOLS
-from washfit.report.figures import _arg_pi, _close, _col, _fmt, _H_model  # noqa: F401
+from washfit.report.figures import _close, _col, _fmt, _H_model
 from washfit.report.load import constant_stderr, constant_value, correlation_matrix
 
 __all__ = ["Table", "Section", "PAPER", "build_sections", "paper_comparison"]
