@@ -169,6 +169,7 @@ def test_good_and_broken_runs_reported_rest_analysed(campaign, serial_out):
             assert sha == hashlib.sha256((campaign / f).read_bytes()).hexdigest()
     assert set(by_path["run_04.csv"]["inputs"]) == {"run_04.csv", "run_04.json"}  # the sidecar too
     assert set(summary["inputs"]) == {p.name for p in campaign.iterdir()} - {"notes.txt"}
+    assert summary["ignored_files"] == ["notes.txt"]
     for stage in ("scan", "hash", "runs", "runs_csv", "laws", "stability", "report"):
         assert summary["stages"][stage]["status"] in ("done", "skipped", "failed")
         assert summary["stages"][stage]["status"] == "done" or summary["stages"][stage]["reason"]
@@ -365,3 +366,30 @@ def test_progress_bar_only_on_a_terminal():
         bar.close()
     assert plain.getvalue() == ""
     assert tty.getvalue().endswith("\n") and "3/3" in tty.getvalue() and "\r" in tty.getvalue()
+
+
+def test_analyze_with_no_arguments_runs_the_shipped_example(tmp_path, monkeypatch):
+    """``washfit analyze`` alone: the example campaign into out/example_campaign, truth recovered."""
+    from washfit.campaign import default_campaign_dir
+
+    example = default_campaign_dir()
+    if not (example / "truth.json").exists():
+        pytest.skip("the example campaign is not in this checkout")
+    monkeypatch.chdir(tmp_path)
+    before = snapshot(example)
+    code = main(["analyze", "--tier", "fast", "--no-report", "--quiet", "--fail-on", "never"])
+    assert code == 0
+    assert snapshot(example) == before
+    out = tmp_path / "out" / "example_campaign"
+    summary, runs = load(out)
+    assert summary["counts"]["total"] == len(runs) == len(
+        [p for p in example.iterdir() if p.suffix in (".tdms", ".csv", ".nc")])
+    truth = json.loads((example / "truth.json").read_text())["constants"]
+    constants = json.loads((out / "constants.json").read_text())
+    for name in ("B0", "chi", "mu", "rho"):
+        c = constants[name]
+        assert c is not None and c.get("value") is not None, name
+        # within 4 standard errors of the simulator's truth (fixed seed: deterministic)
+        assert abs(c["value"] - truth[name]) < 4 * c["stderr"], (name, c, truth[name])
+    stability = json.loads((out / "stability.json").read_text())
+    assert {"domain", "critical_velocity", "power_law"} <= set(stability)

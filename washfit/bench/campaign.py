@@ -5,14 +5,15 @@ Measures, on a simulated campaign of about 60 runs and 80 MB (or a folder given 
 
 - ``bare read``: a Python process that imports the libraries washfit uses and reads every raw
   file (npTDMS for TDMS, pandas + json for CSV + sidecar, netCDF4 for netCDF);
-- ``washfit analyze --tier fast`` (serial), whose per-run stage the issue expects to be bound by
+- ``washfit analyze --tier fast --no-report`` (serial), which the issue expects to be bound by
   reading the files (target: at most 3x the bare read);
-- the same with ``--executor processes --workers 2`` (target: at least 1.6x faster);
-- ``--tier accurate`` (serial): the extra cost of the accurate tier.
+- the same with ``--executor processes --workers 2`` (target: at least 1.6x faster), and both
+  again with ``--tier accurate`` (its extra cost);
+- optionally (``--with-report``) the report stage, which is the report issue's cost.
 
 Wall times of the whole command and of its per-run stage (from summary.json) are both reported;
-the best of ``--repeat`` runs is kept. Times depend on the machine and its load: they are printed,
-never asserted.
+the best of ``--repeat`` runs is kept, with the machine's load average (a shared machine cannot
+show a parallel speed-up). Times are printed, never asserted.
 """
 
 from __future__ import annotations
@@ -63,6 +64,8 @@ def register(subparsers):
     parser.add_argument("--repeat", type=int, default=2, help="best of N (default 2)")
     parser.add_argument("--workers", type=int, default=2, help="workers of the parallel run (default 2)")
     parser.add_argument("--keep", type=Path, metavar="DIR", help="keep the simulated campaign here")
+    parser.add_argument("--with-report", action="store_true",
+                        help="also time the report stage (HTML + PDF) once")
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
     parser.set_defaults(func=run)
 
@@ -148,11 +151,11 @@ def simulate_bench_campaign(folder, n_runs=60, megabytes=80.0, seed=1):
 def _bench_config(n_runs, megabytes, duration=40.0):
     # Stage scenes only (the free plow's integration would measure the simulator, not the
     # analysis): 4/5 imposed_flat at four omega/omega_c, 1/5 rippled_horizontal, over a grid of
-    # plowed masses and velocities; all TDMS. The sample rate sets the size: 6 float64 channels.
+    # plowed masses and velocities; all TDMS. The sample rate sets the size: 6 float32 channels.
     ratios = [0.5, 0.8, 1.25, 2.0]
     n_if_groups = max(1, round(n_runs * 0.8 / len(ratios)))
     n_rh = max(0, n_runs - n_if_groups * len(ratios))
-    rate = max(50.0, round(megabytes * 1e6 / (n_runs * duration * 6 * 8)))
+    rate = max(50.0, round(megabytes * 1e6 / (n_runs * duration * 6 * 4)))
     masses = [0.3, 0.45, 0.6, 0.8]
     velocities = [0.2, 0.3, 0.45, 0.6]
     groups = []
@@ -171,50 +174,65 @@ def run(args):
     """Run the benchmark; print the table; return 0."""
     from washfit.io import list_runs
 
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="washfit-bench-campaign-") as tmp:
         tmp = Path(tmp)
         if args.campaign is not None:
             folder = args.campaign
         else:
             folder = args.keep or tmp / "campaign"
-            print(f"simulating {args.runs} runs (~{args.megabytes:.0f} MB) into {folder} ...", flush=True)
-            simulate_bench_campaign(folder, args.runs, args.megabytes)
+            if not (Path(folder).is_dir() and list_runs(folder)):
+                print(f"simulating {args.runs} runs (~{args.megabytes:.0f} MB) into {folder} ...",
+                      flush=True)
+                simulate_bench_campaign(folder, args.runs, args.megabytes)
         files = [str(p) for p in list_runs(folder)]
         size = sum(os.path.getsize(f) for f in files) / 1e6
-        print(f"campaign: {len(files)} runs, {size:.1f} MB", flush=True)
+        print(f"campaign: {len(files)} runs, {size:.1f} MB; load average {load_before[0]:.2f} "
+              f"on {os.cpu_count()} CPUs", flush=True)
         bare, _ = measure([sys.executable, "-c", BARE_READ, *files], args.repeat)
-        fast_wall, fast_stage, fast_summary = _analyze(folder, tmp / "fast", args.repeat, "--tier", "fast")
-        par_wall, par_stage, _ = _analyze(folder, tmp / "par", args.repeat, "--tier", "fast",
-                                          "--executor", "processes", "--workers", str(args.workers))
-        acc_wall, acc_stage, acc_summary = _analyze(folder, tmp / "acc", args.repeat, "--tier", "accurate")
+        par = ["--executor", "processes", "--workers", str(args.workers)]
+        rows = {}
+        for tier in ("fast", "accurate"):
+            for label, extra in (("serial", []), (f"processes x{args.workers}", par)):
+                wall, stage, summary = _analyze(folder, tmp / f"{tier}-{len(extra)}", args.repeat,
+                                                "--tier", tier, "--no-report", *extra)
+                rows[(tier, label)] = (wall, stage, summary)
+                print(f"  {tier:8s} {label:14s} {wall:7.2f} s (per-run stage {stage:.2f} s)", flush=True)
+        report_s = None
+        if args.with_report:
+            _, _, summary = _analyze(folder, tmp / "report", 1, "--tier", "fast")
+            report_s = summary["stages"]["report"]["elapsed"]
+    load_after = os.getloadavg()
+    fs, fp = rows[("fast", "serial")], rows[("fast", f"processes x{args.workers}")]
+    as_, ap = rows[("accurate", "serial")], rows[("accurate", f"processes x{args.workers}")]
     res = {
-        "runs": len(files), "megabytes": size, "cpus": os.cpu_count(),
+        "runs": len(files), "megabytes": size, "cpus": os.cpu_count(), "workers": args.workers,
+        "load_average_before": load_before[0], "load_average_after": load_after[0],
         "bare_read_s": bare,
-        "fast_serial_wall_s": fast_wall, "fast_serial_runs_stage_s": fast_stage,
-        "fast_parallel_wall_s": par_wall, "fast_parallel_runs_stage_s": par_stage,
-        "accurate_serial_wall_s": acc_wall, "accurate_serial_runs_stage_s": acc_stage,
-        "fast_over_bare_wall": fast_wall / bare,
-        "speedup_wall": fast_wall / par_wall, "speedup_runs_stage": fast_stage / par_stage,
-        "accurate_over_fast_wall": acc_wall / fast_wall,
-        "accurate_over_fast_runs_stage": acc_stage / fast_stage,
-        "stages_fast": {k: round(v.get("elapsed", 0.0), 3) for k, v in fast_summary["stages"].items()},
-        "stages_accurate": {k: round(v.get("elapsed", 0.0), 3) for k, v in acc_summary["stages"].items()},
-        "workers": args.workers,
+        "times_s": {f"{t} {l}": {"wall": v[0], "runs_stage": v[1],
+                                 "stages": {k: s.get("elapsed", 0.0) for k, s in v[2]["stages"].items()}}
+                    for (t, l), v in rows.items()},
+        "fast_over_bare_wall": fs[0] / bare,
+        "fast_runs_stage_over_bare": fs[1] / bare,
+        "speedup_fast_wall": fs[0] / fp[0], "speedup_fast_runs_stage": fs[1] / fp[1],
+        "speedup_accurate_wall": as_[0] / ap[0], "speedup_accurate_runs_stage": as_[1] / ap[1],
+        "accurate_over_fast_wall": as_[0] / fs[0], "accurate_extra_s": as_[0] - fs[0],
+        "report_stage_s": report_s,
     }
-    print(f"""
-| measurement                                   | wall [s] | per-run stage [s] |
-|-----------------------------------------------|---------:|------------------:|
-| bare process: imports + read every file       | {bare:8.2f} |                   |
-| analyze --tier fast, serial                   | {fast_wall:8.2f} | {fast_stage:17.2f} |
-| analyze --tier fast, processes x{args.workers}             | {par_wall:8.2f} | {par_stage:17.2f} |
-| analyze --tier accurate, serial               | {acc_wall:8.2f} | {acc_stage:17.2f} |
+    lines = [
+        "| measurement | wall [s] | per-run stage [s] |",
+        "|---|---:|---:|",
+        f"| bare process: imports + read every file | {bare:.2f} | |",
+    ]
+    for (t, l), v in rows.items():
+        lines.append(f"| analyze --tier {t} --no-report, {l} | {v[0]:.2f} | {v[1]:.2f} |")
+    print("\n" + "\n".join(lines) + f"""
 
-fast / bare read (whole command): {res['fast_over_bare_wall']:.2f}x   (target <= 3x)
-speed-up with {args.workers} workers: {res['speedup_wall']:.2f}x whole command, {res['speedup_runs_stage']:.2f}x per-run stage   (target >= 1.6x)
-accurate / fast: {res['accurate_over_fast_wall']:.2f}x whole command, {res['accurate_over_fast_runs_stage']:.2f}x per-run stage
-stages (fast, serial) [s]: {res['stages_fast']}
-stages (accurate, serial) [s]: {res['stages_accurate']}
-""")
+{len(files)} runs, {size:.1f} MB, {os.cpu_count()} CPUs, load average {load_before[0]:.2f} before, {load_after[0]:.2f} after
+fast / bare read: {res['fast_over_bare_wall']:.2f}x whole command, {res['fast_runs_stage_over_bare']:.2f}x per-run stage alone   (target <= 3x)
+speed-up with {args.workers} workers: fast {res['speedup_fast_wall']:.2f}x whole command ({res['speedup_fast_runs_stage']:.2f}x per-run stage); accurate {res['speedup_accurate_wall']:.2f}x ({res['speedup_accurate_runs_stage']:.2f}x)   (target >= 1.6x)
+accurate tier's extra cost: {res['accurate_extra_s']:.2f} s ({res['accurate_over_fast_wall']:.2f}x the fast tier), serial
+""" + (f"report stage (HTML + PDF): {report_s:.2f} s\n" if report_s is not None else ""))
     if args.json:
         from washfit.atomic import write_json
 

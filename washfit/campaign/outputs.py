@@ -16,7 +16,8 @@
     of the analysis that produced the result); ``stages``: per stage (scan, hash, runs, runs_csv,
     laws, stability, report) its ``status`` (done / skipped / failed), ``elapsed`` [s] and a
     ``reason`` when not done; ``settings``, ``command``, ``versions`` (washfit, Python, libraries,
-    platform), ``inputs`` ({path: sha256} of every input file), ``campaign``, ``campaign_dir``,
+    platform), ``inputs`` ({path: sha256} of every input file), ``ignored_files`` (files of the
+    folder that are not part of a run, e.g. notes or truth.json), ``campaign``, ``campaign_dir``,
     ``out_dir``, ``started``, ``elapsed_total`` [s].
 """
 
@@ -156,7 +157,8 @@ def versions():
     return out
 
 
-def build_summary(campaign_dir, out_dir, entries, stages, settings, command, started, elapsed):
+def build_summary(campaign_dir, out_dir, entries, stages, settings, command, started, elapsed,
+                  ignored=()):
     """Assemble the summary.json content (see the module docstring).
 
     Parameters
@@ -175,6 +177,8 @@ def build_summary(campaign_dir, out_dir, entries, stages, settings, command, sta
         ISO time of the start. [-]
     elapsed : float
         Wall time so far. [s]
+    ignored : list of str
+        Files of the campaign folder that are not part of a run. [-]
 
     Returns
     -------
@@ -199,7 +203,7 @@ def build_summary(campaign_dir, out_dir, entries, stages, settings, command, sta
         "campaign": campaign_dir.name, "campaign_dir": str(campaign_dir), "out_dir": str(out_dir),
         "counts": counts, "runs": runs, "stages": stages, "settings": settings,
         "command": list(command) if command else None, "versions": versions(), "inputs": inputs,
-        "started": started, "elapsed_total": elapsed,
+        "ignored_files": list(ignored), "started": started, "elapsed_total": elapsed,
     }
 
 

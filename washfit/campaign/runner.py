@@ -409,6 +409,7 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
         settings={"tier": tier, "executor": executor, "workers": workers, "scheduler": scheduler,
                   "force": bool(force), "report": bool(report)},
         command=command, started=started, elapsed=time.perf_counter() - t_start,
+        ignored=_ignored_files(campaign_dir, entries),
     )
     stages["report"] = {"status": "pending"}
     outputs.write_summary(out_dir / "summary.json", summary)
@@ -436,6 +437,14 @@ def _check_folders(campaign_dir, out_dir):
         )
     out_dir.mkdir(parents=True, exist_ok=True)  # OSError: the environment's, raised as is
     return campaign_dir, out_dir
+
+
+def _ignored_files(campaign_dir, entries):
+    # Files of the folder that are not part of any run (notes, truth.json, a misnamed run): listed
+    # so that a user sees what was left out.
+    used = {f for e in entries for f in e["inputs"]} | {e["path"] for e in entries}
+    return sorted(p.name for p in campaign_dir.iterdir()
+                  if not p.name.startswith(".") and p.name not in used)
 
 
 def _failed_result(reason):
