@@ -258,17 +258,28 @@ def _estimates(constants, rep):
 def _route_stages(datasets, demod_tier, fit_tiers, v_c_samples=200, trace=False):
     """Demodulate every dataset at one tier, then fit at each fit tier; time every stage.
 
-    With `trace` (tracemalloc running), also the peak traced memory of the demodulation and of
-    each fit, every peak counting what is held at the time (the datasets, the runs table). [MB]
+    `datasets` may be an iterable of run paths: each is then read and analysed one at a time
+    (as ``washfit analyze`` does, memory bounded by one run). With `trace` (tracemalloc
+    running), also the peak traced memory of the demodulation and of each fit, each peak counting
+    what is held at the time (the runs table). [MB]
     """
     import pandas as pd
 
+    from washfit.io import read_run
     from washfit.laws import fit_campaign
     from washfit.stability import stability_report
     from washfit.transfer import analyze_run
 
     t0 = time.perf_counter()
-    rows = [analyze_run(ds, tier=demod_tier) for ds in datasets]
+    rows = []
+    for ds in datasets:
+        if isinstance(ds, (str, Path)):
+            try:
+                ds = read_run(ds)
+            except Exception:  # as _read_all: a refused run is left out
+                continue
+        rows.append(analyze_run(ds, tier=demod_tier))
+        del ds
     t_demod = time.perf_counter() - t0
     table = pd.DataFrame(rows)
     peak_demod = tracemalloc.get_traced_memory()[1] / 1e6 if trace else math.nan
@@ -345,14 +356,16 @@ def run_campaign(noise, seed, workdir, measure_memory=False, config=None):
                 results[(demod, ft)] = dict(f, t_demod=t_demod, table=table)
         memory = {}
         if measure_memory:
-            # A second, traced pass (tracing slows allocation-heavy code: not in the timed one).
+            # A second, traced pass (tracing slows allocation-heavy code: not in the timed one),
+            # reading and analysing one run at a time as washfit analyze does.
             del datasets
+            from washfit.io import list_runs
+
+            paths = list_runs(folder)
             for demod in ("fast", "accurate"):
                 tracemalloc.start()
                 try:
-                    ds = _read_all(folder)
-                    _, _, traced = _route_stages(ds, demod, ("fast", "accurate"), trace=True)
-                    del ds
+                    _, _, traced = _route_stages(paths, demod, ("fast", "accurate"), trace=True)
                 finally:
                     tracemalloc.stop()
                 for ft, f in traced.items():
@@ -814,7 +827,7 @@ def bench_tiers(n_campaigns=20, noise_levels=NOISE_LEVELS, out_dir="reports", qu
                 print("bench tiers: scaling ...", file=sys.stderr, flush=True)
             if quick:
                 scale = scaling(tmp, sample_rates=(100, 400, 1600), run_scales=(1, 2), speedup_scale=1,
-                                speedup_rate=200.0, workers=workers, repeat=2)
+                                speedup_rate=100.0, workers=workers, repeat=1)
             else:
                 scale = scaling(tmp, workers=workers)
     table = summarize(records)
