@@ -276,6 +276,19 @@ def test_dask_localcluster_identical_to_serial_with_a_worker_dying(campaign, ser
     _same_campaign_results(out, dout)
 
 
+def test_dask_on_a_running_scheduler_identical_to_serial(campaign, serial_out, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    out, code = serial_out
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=":0") as cluster:
+        dout = tmp_path / "dask"
+        assert analyze(campaign, dout, "--executor", "dask", "--scheduler",
+                       cluster.scheduler_address) == code
+        with distributed.Client(cluster) as client:  # still up: washfit closes only its own clusters
+            assert client.submit(sum, [1, 2]).result() == 3
+    assert (dout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
+
+
 def _comparable(summary):
     return [(r["path"], r["run_id"], r["status"], r["reason"], r["sha256"]) for r in summary["runs"]]
 
@@ -304,7 +317,7 @@ def test_unwritable_output_stops_with_a_clear_message(campaign, tmp_path, capsys
     blocker.write_text("")
     assert analyze(campaign, blocker / "out") == 1  # cannot create a folder below a file
     err = capsys.readouterr().err
-    assert "cannot write the results" in err and "Traceback" not in err
+    assert str(blocker) in err and "campaign stopped" in err and "Traceback" not in err
 
 
 def test_disk_full_stops_with_a_clear_message_and_keeps_previous_results(campaign, serial_out,

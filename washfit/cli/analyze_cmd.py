@@ -71,6 +71,8 @@ def run(args):
         return 2
     campaign_dir = args.campaign_dir if args.campaign_dir is not None else default_campaign_dir()
     out_dir = args.out if args.out is not None else Path("out") / Path(campaign_dir).resolve().name
+    if args.workers and args.executor == "serial":
+        log.warning("--workers applies to --executor processes or dask; running serially")
     progress = None if not args.quiet else False
     try:
         result = analyze_campaign(
@@ -82,11 +84,11 @@ def run(args):
         print(f"washfit analyze: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
-        # The environment's (permission denied, disk full, a folder vanished): stop, clearly.
-        where = f" {exc.filename}" if exc.filename else ""
-        print(f"washfit analyze: error: cannot write the results{where}: "
-              f"{exc.strerror or exc}. Nothing in the campaign folder was changed; fix the "
-              f"output folder ({out_dir}) and run again (finished runs are cached).", file=sys.stderr)
+        # The environment's (permission denied, disk full, a folder that vanished): stop, clearly.
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"washfit analyze: error: {where}{exc.strerror or exc}. The campaign stopped; nothing "
+              f"in the campaign folder was changed. Fix this (the output folder is {out_dir}) and "
+              "run again: runs already analysed are cached.", file=sys.stderr)
         return 1
     _print_summary(result.summary)
     return result.exit_status(args.fail_on)
