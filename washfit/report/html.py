@@ -15,7 +15,7 @@ import jinja2
 import washfit
 from washfit.report.figures import all_figures
 from washfit.report.load import as_results
-from washfit.report.tables import _status_counts, build_sections
+from washfit.report.tables import _status_counts, build_sections, key_results
 
 __all__ = ["render_html", "figure_png", "MAX_WIDTH_PX"]
 
@@ -116,6 +116,7 @@ def render_html(results, figures=None):
         version=washfit.__version__,
         campaign=str(campaign),
         counts=_status_counts(res),
+        key_lines=key_results(res),
         toc=toc,
         sections=sections,
         figures=figs,

@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 import washfit
 from washfit.report.figures import all_figures
 from washfit.report.load import as_results
-from washfit.report.tables import _status_counts, build_sections
+from washfit.report.tables import _status_counts, build_sections, key_results
 
 __all__ = ["write_pdf", "A4", "pdf_metadata"]
 
@@ -179,6 +179,8 @@ def _title_lines(res, sections, figures, page_of):
     if counts:
         out.append((f"Runs: {counts['ok']} ok, {counts['warn']} with warnings, {counts['failed']} failed",
                     "p"))
+    for line in key_results(res):
+        out += [(x, "p") for x in _wrap(line, int(_CHARS * 0.95))]
     out.append(("", ""))
     out.append(("Contents", "h2"))
     for key, title in page_of["order"]:

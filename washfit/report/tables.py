@@ -336,7 +336,7 @@ def stability_section(res):
         return sec
     dom = st.get("domain") or {}
     v, k = dom.get("velocity"), dom.get("wavenumber")
-    sec.lines.append(f"Validity domain: v in {_s(v)} m s-1, k in {_s(k)} m-1 (where the laws of b and c "
+    sec.lines.append(f"Validity domain: v = {_range(v)} m s-1, k = {_range(k)} m-1 (where the laws of b and c "
                      f"were measured). Results outside it are extrapolations and are flagged.")
     status = st.get("status")
     if status and status != "ok":
@@ -365,7 +365,7 @@ def stability_section(res):
     if isinstance(pl, dict) and pl:
         if pl.get("exponent") is not None:
             sec.lines.append(f"Power law v_c ∝ m^e: e = {_fmt(_num(pl.get('exponent')), _num(pl.get('exponent_stderr')))}"
-                             f" over m in {_s(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
+                             f" for m = {_range(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
                              + (f" With the extrapolated masses: e = {_s(pl.get('exponent_with_extrapolated'), 3)}."
                                 if pl.get("exponent_with_extrapolated") is not None else ""))
         elif pl.get("reason"):
@@ -392,6 +392,13 @@ def stability_section(res):
     for note in st.get("notes") or []:
         sec.lines.append(f"Note: {note}")
     return sec
+
+
+def _range(r):
+    """[lo, hi] as "lo–hi"."""
+    if isinstance(r, (list, tuple)) and len(r) == 2:
+        return f"{_s(r[0], 3)}–{_s(r[1], 3)}"
+    return _s(r) or "(not given)"
 
 
 def _pm(v, e):
@@ -563,6 +570,44 @@ def provenance_section(res):
     if res.out_dir is not None:
         sec.lines.append(f"Results folder: {res.out_dir.name}")
     return sec
+
+
+def key_results(res):
+    """A few lines for the top of the report: the constants and v_c(m) against the paper.
+
+    Parameters
+    ----------
+    res : Results
+        Loaded results.
+
+    Returns
+    -------
+    list of str
+    """
+    out = []
+    parts = []
+    for name in ("B0", "C0", "v0", "chi", "mu", "rho"):
+        val, err = constant_value(res.constants, name), constant_stderr(res.constants, name)
+        if val is None:
+            continue
+        pv, pe, unit, _ = PAPER[name]
+        u = "" if unit == "1" else f" {unit}"
+        parts.append(f"{_UNICODE[name]} = {_fmt(val, err)}{u} (paper {_fmt(pv, pe) if pe else f'{pv:.3g}'})")
+    if parts:
+        out.append("Constants: " + "; ".join(parts) + ".")
+    elif res.constants is None:
+        out.append(f"No constants: {res.why_missing('constants')}.")
+    st = res.stability or {}
+    pl = st.get("power_law") if isinstance(st.get("power_law"), dict) else {}
+    if pl.get("exponent") is not None:
+        out.append(f"Critical velocity v_c ∝ m^({_fmt(_num(pl['exponent']), _num(pl.get('exponent_stderr')))}) "
+                   f"for m = {_range(pl.get('mass_range'))} kg (paper: exponent 0.35 for 0.1–2 kg).")
+    ents = [e for e in st.get("critical_velocity") or [] if isinstance(e, dict) and e.get("v_c") is not None]
+    if ents:
+        out.append("v_c: " + ", ".join(f"{_s(e['plow_mass'], 3)} kg → {_pm(e['v_c'], e.get('v_c_stderr'))} m s-1"
+                                         + (" (extrapolated)" if e.get("extrapolated") else "")
+                                         for e in ents[:6]) + ("…" if len(ents) > 6 else "") + ".")
+    return out
 
 
 def build_sections(res):
