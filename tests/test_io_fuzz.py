@@ -31,7 +31,7 @@ def _check(path, field):
         assert field in str(exc), (field, str(exc))
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(key=st.sampled_from(PROPERTY_KEYS), value=JSON_VALUES)
 def test_any_property_value(base, key, value):
     path, meta = base
@@ -41,7 +41,7 @@ def test_any_property_value(base, key, value):
     _check(path, key)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(channel=st.sampled_from(["force_a", "stage_command", "telemeter_rear", "lap_index"]),
        key=st.sampled_from(CHANNEL_KEYS), value=JSON_VALUES)
 def test_any_channel_property_value(base, channel, key, value):

@@ -104,7 +104,7 @@ def test_reader_takes_the_telemeter_offset_out_at_k125(tmp_path):
 from hypothesis import given, settings, strategies as st  # noqa: E402
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(delay=st.floats(-300.0, 300.0, allow_nan=False), cycles=st.floats(0.001, 0.3),
        phase=st.floats(-3.14, 3.14))
 def test_shift_matches_the_analytic_delay_for_any_delay(delay, cycles, phase):

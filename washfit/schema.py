@@ -277,8 +277,20 @@ def property_problems(properties):
     out = []
     for err in _sorted_errors(_validator("run_properties").iter_errors(props)):
         out.extend(_message(err, scene=scene))
+    out.extend(_nonfinite_problems(props, "property"))
     # jsonschema reports each missing property once per 'required' list: keep one line each.
     return list(dict.fromkeys(out))
+
+
+def _nonfinite_problems(props, noun):
+    # JSON Schema's range keywords let NaN through (every comparison with NaN is false).
+    spec = load_schema("run_properties")["properties"]
+    out = []
+    for key, value in props.items():
+        if key in spec and spec[key].get("type") == "number" and isinstance(value, float) and not math.isfinite(value):
+            unit = spec[key].get("x-unit")
+            out.append(f"{noun} '{key}': expected a finite number{f' [{unit}]' if unit else ''}, found {value!r}")
+    return out
 
 
 def channel_header_problems(name, props, need_error_level=None, need_timing=False):
@@ -460,6 +472,7 @@ def dataset_problems(ds):
     out = []
     for err in _sorted_errors(_validator("run_dataset").iter_errors(doc)):
         out.extend(_message(err, scene=scene))
+    out.extend(_nonfinite_problems(doc["attrs"], "attr"))
     out.extend(_array_problems(ds))
     # The same problem may be reached through two schema branches: report it once.
     return list(dict.fromkeys(out))

@@ -208,8 +208,12 @@ def build_dataset(raw):
         if mask.any():
             flags.append(f"masked_{c}")
             masked_total += int(mask.sum())
-        with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore", over="ignore"):
             values = h.to_physical(np.where(mask | bad, np.nan, volts))
+        if np.isinf(values).any():
+            problems.append(f"channel '{c}': expected finite values from calibration_slope {h.slope!r} and "
+                            f"calibration_offset {h.offset!r}, found {int(np.isinf(values).sum())} infinite")
+            continue
         physical[c] = values
         kind = qc.signal_state(values)
         if kind != "ok":
@@ -224,9 +228,12 @@ def build_dataset(raw):
 
     def moved(values, channel, delay_s=0.0):
         # Delay onto the reference grid: y(t) = values(t - delay_s), plus the channel's own start.
-        delay = (delay_s + (starts[channel] - t0)) / dt
+        with np.errstate(over="ignore"):
+            delay = (delay_s + (starts[channel] - t0)) / dt
         if abs(delay) < 1e-9:
             return values
+        if not abs(delay) < n:  # shifted past the record (or an absurd velocity): nothing left
+            return np.full(n, np.nan)
         return shift_samples(values, delay)
 
     data = {}
@@ -254,10 +261,13 @@ def build_dataset(raw):
         if np.any(np.isfinite(h)):
             h = h - np.nanmean(h)
         # bed_ahead(t) = h_front(t - d_front / v); bed_behind(t) = h_rear(t + d_rear / v).
-        data[var] = moved(h, c, sign * float(props[offset_key]) / velocity)
+        with np.errstate(over="ignore"):
+            shift_s = sign * float(props[offset_key]) / velocity
+        data[var] = moved(h, c, shift_s)
         if c in varying and not np.any(np.isfinite(data[var])):
-            shift = float(props[offset_key]) / velocity
-            problems.append(f"variable '{var}': expected valid samples after the telemeter shift of {shift:.4g} s, "
+            shift = abs(shift_s)
+            problems.append(f"variable '{var}': expected valid samples after the telemeter shift of {shift:.4g} s "
+                            f"({offset_key} = {props[offset_key]} m / velocity = {velocity} m s-1), "
                             f"found none (record of {n} samples = {n * dt:.4g} s)")
     if problems:
         _fail(raw, problems)
