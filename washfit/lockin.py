@@ -72,6 +72,7 @@ NO_SIGNAL_SNR = 3.0
 
 _TWO_PI = 2.0 * math.pi
 _CHUNK = 1 << 18  # samples per channel per matrix product: 2 MB, inside the 4 MB L2 cache
+_DESIGN_CHUNK = 1 << 14  # samples per chunk of the accurate tier's design (~30 regressors)
 
 
 @dataclasses.dataclass
@@ -669,19 +670,24 @@ class _Design:
         self._cache = None
 
     def chunk(self, a, b):
+        """Design rows for samples [a, b): an (b - a, p) view of a row-major (p, b - a) array."""
         if self._cache is not None and self._cache[0] == (a, b):
             return self._cache[1]
         n = np.arange(a, b, dtype=float)
         th = np.remainder(self.d * n, _TWO_PI)
-        out = np.empty((b - a, len(self.columns)))
-        out[:, 0] = 1.0
+        out = np.empty((len(self.columns), b - a))  # one contiguous row per regressor
+        out[0] = 1.0
         z = np.exp(1j * th)
-        out[:, 1] = z.real
-        out[:, 2] = z.imag
+        out[1] = z.real
+        out[2] = z.imag
         if self.max_drift:
             u = 2.0 * n / max(self.n_use - 1, 1) - 1.0
-            leg = np.polynomial.legendre.legvander(u, self.max_drift)
-            out[:, 3: 3 + self.max_drift] = leg[:, 1:]
+            # Legendre recurrence, row by row.
+            p0, p1 = np.ones_like(u), u
+            out[3] = u
+            for deg in range(2, self.max_drift + 1):
+                p0, p1 = p1, ((2 * deg - 1) * u * p1 - (deg - 1) * p0) / deg
+                out[2 + deg] = p1
         # Harmonics by repeated multiplication of e^{iθ}: one exp per base, not one per column.
         for prefix, base in (("lap", self.lap_phase), ("harm", None)):
             where = {j: k for k, (name, j) in enumerate(self.columns)
@@ -693,9 +699,10 @@ class _Design:
             for j in range(1, max(where) + 1):
                 p *= zb
                 if j in where:
-                    out[:, where[j]] = p.real
-                    out[:, where[j] + 1] = p.imag
-        if self.n_use <= _CHUNK:
+                    out[where[j]] = p.real
+                    out[where[j] + 1] = p.imag
+        out = out.T
+        if self.n_use <= _DESIGN_CHUNK:
             self._cache = ((a, b), out)
         return out
 
@@ -893,8 +900,8 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
 
     gram = np.zeros((p_all, p_all))
     bvec = np.zeros((p_all, y.shape[0]))
-    for a in range(0, n_use, _CHUNK):
-        b = min(a + _CHUNK, n_use)
+    for a in range(0, n_use, _DESIGN_CHUNK):
+        b = min(a + _DESIGN_CHUNK, n_use)
         xd = design.chunk(a, b)
         xd[~valid[a:b]] = 0.0
         gram += xd.T @ xd
@@ -947,8 +954,8 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
     if len(freqs) >= 4:
         freqs = np.array(freqs)
         rdft = np.zeros((c, freqs.size), dtype=complex)
-        for a in range(0, n_use, _CHUNK):
-            b = min(a + _CHUNK, n_use)
+        for a in range(0, n_use, _DESIGN_CHUNK):
+            b = min(a + _DESIGN_CHUNK, n_use)
             r = y[:, a:b] - beta.T @ design.chunk(a, b)[:, cols].T
             r[:, ~valid[a:b]] = 0.0
             rdft += r @ _phasors(a, b, dt, freqs)
@@ -956,8 +963,8 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
         model["noise"] = f"residual density in {freqs.size} bins next to omega"
     else:
         r2 = np.zeros((c, c))
-        for a in range(0, n_use, _CHUNK):
-            b = min(a + _CHUNK, n_use)
+        for a in range(0, n_use, _DESIGN_CHUNK):
+            b = min(a + _DESIGN_CHUNK, n_use)
             r = y[:, a:b] - beta.T @ design.chunk(a, b)[:, cols].T
             r[:, ~valid[a:b]] = 0.0
             r2 += r @ r.T
