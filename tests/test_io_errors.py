@@ -341,3 +341,19 @@ def test_property_header_and_signal_problems_together(tmp_path):
     assert problems[0] == "property 'velocity': expected > 0 [m s-1], found -0.3"
     assert problems[1] == "channel 'force_b': expected present (needed by scene 'imposed_flat'), found missing"
     assert problems[2].startswith("channel 'stage_command': expected a varying signal, found a constant 0.00025")
+
+
+@pytest.mark.parametrize("overrides, expected", [
+    (dict(track_length=float("nan")), "property 'track_length': expected a finite number [m], found nan"),
+    (dict(telemeter_rear_offset=1.0),
+     "variable 'bed_behind': expected valid samples after the telemeter shift of 3.333 s "
+     "(telemeter_rear_offset = 1.0 m / velocity = 0.3 m s-1)"),
+    (dict(velocity=5e-324), "variable 'bed_behind': expected valid samples after the telemeter shift of inf s"),
+    (dict(channel_overrides={"force_a": {"calibration_slope": 1.7e308}}),
+     "channel 'force_a': expected finite values from calibration_slope 1.7e+308"),
+])
+def test_found_by_fuzzing(tmp_path, overrides, expected):
+    path = rigfiles.write_csv_run(tmp_path / "r.csv", duration=0.5, **overrides)
+    with pytest.raises(RunSchemaError) as info:
+        read_run(path)
+    assert any(p.startswith(expected) for p in info.value.problems), info.value.problems
