@@ -266,10 +266,15 @@ def make_run(scene="imposed_flat", *, duration=2.0, drop_properties=(), drop_cha
     n = int(round(duration * fs))
     t_common = np.arange(n) * dt
     sig_scene = scene if scene in SCENES else "imposed_flat"  # an unknown scene records imposed_flat's signals
-    sig_props = dict(default_properties(sig_scene), **{k: v for k, v in props.items()
-                                                  if isinstance(v, (int, float)) and not isinstance(v, bool)})
-    v = float(sig_props["velocity"]) if float(sig_props["velocity"]) > 0 else 0.3
-    sig_props["velocity"] = v
+    # The signals follow the properties where those are sane; invalid ones (written to test the
+    # reader's errors) leave the default signals.
+    sig_props = default_properties(sig_scene)
+    for k, val in props.items():
+        if isinstance(val, (int, float)) and not isinstance(val, bool) and math.isfinite(val):
+            if k in ("velocity", "track_length") and not 1e-3 <= val <= 1e3:
+                continue
+            sig_props[k] = val
+    v = float(sig_props["velocity"])
     length = float(sig_props["track_length"])
     channels = default_channels(scene)
     start_offsets = dict(start_offsets or {})
