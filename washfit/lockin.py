@@ -431,7 +431,9 @@ class FastDemodulator:
             return
         xs = xs[:, :room]
         m = xs.shape[1]
-        step = max(self.block, (_CHUNK // self.block) * self.block)
+        # Narrower inputs are widened to float64 piece by piece: keep source + copy in cache.
+        chunk_len = _CHUNK if xs.dtype.itemsize >= 8 else _CHUNK // 2
+        step = max(self.block, (chunk_len // self.block) * self.block)
         starts = self.pos + np.arange(0, m, step)
         lengths = np.minimum(step, m - (starts - self.pos))
         bstarts, blens = [], []
