@@ -18,7 +18,9 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
-__all__ = ["EXECUTORS", "MAX_ATTEMPTS", "Task", "InfrastructureFailure", "run_tasks"]
+from washfit.errors import WashfitError
+
+__all__ = ["EXECUTORS", "MAX_ATTEMPTS", "Task", "InfrastructureFailure", "ExecutorError", "run_tasks"]
 
 log = logging.getLogger(__name__)
 
@@ -26,6 +28,10 @@ EXECUTORS = ("serial", "processes", "dask")
 
 #: Attempts per task when its worker dies (the first one included).
 MAX_ATTEMPTS = 3
+
+
+class ExecutorError(WashfitError):
+    """The executor itself cannot run (its worker processes die before running anything)."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +93,10 @@ def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_res
         For an unknown executor or a scheduler given with another executor.
     ImportError
         For ``dask`` when dask.distributed is not installed (with the install hint).
+    ExecutorError
+        When local worker processes keep dying before running any task.
+    OSError
+        When the dask scheduler at `scheduler` cannot be reached.
     """
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}")
@@ -128,28 +138,41 @@ def _run_processes(fn, tasks, workers, on_result):
     killed = [0] * len(tasks)  # all deaths of a pool while this task was in it
     queue = list(range(len(tasks)))[::-1]  # a stack: pop() gives task order
     suspects = []
+    idle_breaks = 0
     pool = ProcessPoolExecutor(max_workers=workers)
     running = {}
     try:
         while queue or suspects or running:
             source, limit = (suspects, 1) if suspects else (queue, workers)
+            broken = False
             while source and len(running) < limit:
                 i = source.pop()
-                running[pool.submit(fn, *tasks[i].args)] = i
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            broken = []
-            for fut in done:
+                try:
+                    running[pool.submit(fn, *tasks[i].args)] = i
+                except BrokenProcessPool:  # a worker died since the last wait: never started
+                    source.append(i)
+                    broken = True
+                    break
+            if not broken:
+                wait(running, return_when=FIRST_COMPLETED)
+            dead = []
+            for fut in [f for f in running if f.done()]:
                 i = running.pop(fut)
                 try:
                     results[i] = fut.result()
                 except BrokenProcessPool:
-                    broken.append(i)
+                    dead.append(i)
                     continue
                 on_result(i, results[i])
-            if not broken:
+            if not (broken or dead):
                 continue
-            dead = broken + list(running.values())
+            # Every task still in flight died with the pool.
+            dead += list(running.values())
             running.clear()
+            idle_breaks = 0 if dead else idle_breaks + 1
+            if idle_breaks > MAX_ATTEMPTS:
+                raise ExecutorError("the worker processes keep dying before they run anything; "
+                                    "try --executor serial")
             pool.shutdown(wait=True, cancel_futures=True)
             for i in dead:
                 killed[i] += 1
