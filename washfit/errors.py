@@ -37,8 +37,13 @@ class RunFormatError(WashfitError, ValueError):
     def __init__(self, path, message, field=None):
         self.path = str(path)
         self.field = field
+        self.message = message
         where = f"{self.path}" + (f" [{field}]" if field else "")
         super().__init__(f"{where}: {message}")
+
+    def __reduce__(self):
+        # Picklable, so that process pools and dask workers can return it.
+        return (type(self), (self.path, self.message, self.field))
 
 
 class SchemaError(WashfitError, ValueError):
@@ -59,6 +64,9 @@ class SchemaError(WashfitError, ValueError):
         head = f"{source}: " if source else ""
         lines = "\n".join(f"  - {p}" for p in self.problems)
         super().__init__(f"{head}{len(self.problems)} schema problem(s):\n{lines}")
+
+    def __reduce__(self):
+        return (type(self), (self.problems, self.source))
 
 
 class DemodulationError(WashfitError, ValueError):
