@@ -338,7 +338,8 @@ class FastDemodulator:
             while block > 16 and self.n_use < 64 * block:
                 block //= 2
         self.block = int(block)
-        self.n_segments = int(max(1, min(n_segments, math.floor(self.n_periods))))
+        # Each batch-means segment must hold well over a period for its own fit to be sound.
+        self.n_segments = int(max(1, min(n_segments, math.floor(self.n_periods / 1.5))))
         self._d = self.omega * self.dt  # phase step per sample [rad]
         th = self._d * np.arange(self.block, dtype=float)
         self._phasor = np.stack([np.ones(self.block), np.cos(th), -np.sin(th)], axis=1)
@@ -347,7 +348,7 @@ class FastDemodulator:
         self._starts, self._lengths, self._sums, self._sq = [], [], [], []
         self._nan_idx = [[] for _ in range(self.n_channels)]
         # Σx² (a second pass over each chunk) is only needed for the white-noise fallback.
-        self._need_sq = self.n_segments < 4
+        self._need_sq = self.n_segments < 4 or self.n_use <= _CHUNK
         self._ref = [None] * self.n_channels
         self.pos = 0
 
@@ -491,6 +492,9 @@ class FastDemodulator:
         # Segments for batch means: consecutive blocks, cut by sample index.
         nseg = self.n_segments
         seg = np.minimum((starts * nseg) // self.n_use, nseg - 1).astype(int)
+        # Blocks are coarser than segments in short records: drop the empty ones.
+        used, seg = np.unique(seg, return_inverse=True)
+        nseg = used.size
         seg_a = np.full(nseg, np.iinfo(np.int64).max)
         seg_b = np.zeros(nseg, dtype=np.int64)
         np.minimum.at(seg_a, seg, starts)
@@ -542,7 +546,7 @@ class FastDemodulator:
         tr = ginv[:, 1, 1] + ginv[:, 2, 2]
         model = {"terms": ["offset"], "drift_degree": 0, "lap_harmonics": [],
                  "excitation_harmonics": [], "criterion": None, "block": self.block}
-        seg_ok = nseg >= 4 and _normalized_cond(gram) < 1e8
+        seg_ok = nseg >= 4 and np.all(n_valid > 3) and _normalized_cond(gram) < 1e8
         if seg_ok:
             bs = np.linalg.solve(gram, bvec[..., None])[..., 0]  # (C, J, 3)
             aseg = bs[:, :, 1] - 1j * bs[:, :, 2]
