@@ -92,6 +92,17 @@ def test_streaming_equals_whole_array():
     np.testing.assert_allclose(streamed.amplitude, whole.amplitude, rtol=0, atol=1e-13)
     # Blocks (hence batch-means segments) start where the chunks do: same scale, other draw.
     np.testing.assert_allclose(streamed.stderr, whole.stderr, rtol=0.3)
+    # NaN gaps that straddle chunk boundaries.
+    x[:, 4090:4100] = np.nan
+    x[1, 30000:30500] = np.nan
+    whole = L.demodulate_fast(x, omega, dt)
+    pieces, a = [], 0
+    for s in sizes:
+        pieces.append(x[:, a:a + s])
+        a += s
+    streamed = L.demodulate_chunks(pieces, omega, dt, n_samples=x.shape[1], n_channels=2)
+    np.testing.assert_allclose(streamed.amplitude, whole.amplitude, rtol=0, atol=1e-13)
+    assert streamed.n_masked == whole.n_masked == 510
 
 
 def test_refine_omega_from_reference_channel():
@@ -101,6 +112,8 @@ def test_refine_omega_from_reference_channel():
     y = sine(1e-3, omega_true, t) + 1e-7 * np.random.default_rng(0).standard_normal(t.size)
     w = L.refine_omega(y, 6.0, dt)
     assert abs(w - omega_true) < 1e-5
+    y[1000:3000] = np.nan  # telemeter dropouts in a reference channel
+    assert abs(L.refine_omega(y, 6.0, dt) - omega_true) < 1e-5
     r = L.demodulate_fast(y, w, dt)
     assert abs(abs(r.amplitude) - 1e-3) < 1e-8
 

@@ -1028,7 +1028,7 @@ def refine_omega(x, omega, dt, span=1.0):
     Parameters
     ----------
     x : array_like, shape (N,)
-        Reference channel (e.g. the stage command). [channel unit]
+        Reference channel (e.g. the stage command); NaN samples are left out. [channel unit]
     omega : float
         Nominal angular frequency (from the metadata). [rad s-1]
     dt : float
@@ -1049,12 +1049,15 @@ def refine_omega(x, omega, dt, span=1.0):
     from scipy.optimize import minimize_scalar
 
     x = np.asarray(x, dtype=np.float64)
-    if x.ndim != 1 or not np.all(np.isfinite(x)):
-        raise DemodulationError("refine_omega needs one channel without NaN samples")
+    if x.ndim != 1:
+        raise DemodulationError("refine_omega needs one channel")
+    ok = np.isfinite(x)
+    if ok.sum() < 8:
+        raise DemodulationError("refine_omega: fewer than 8 valid samples")
     whole_period_samples(x.size, omega, dt)  # at least one period
     res = _TWO_PI / (x.size * dt)
-    n = np.arange(x.size, dtype=float)
-    xc = x - x.mean()
+    n = np.flatnonzero(ok).astype(float)  # NaN samples are left out
+    xc = x[ok] - x[ok].mean()
 
     def neg(w):
         # Energy of the three-parameter fit (= Σx² − RSS): maximal at the true ω of a tone.

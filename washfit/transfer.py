@@ -252,11 +252,7 @@ def _analyze_stage(ds, row, flags, scene, tier, refine, run):
             raise DemodulationError(f"run {run}: variable {name!r} is missing (scene {scene})")
     row["omega_nominal"] = omega
     if refine:
-        y = np.asarray(ds[ref].values, dtype=np.float64)
-        ok = np.isfinite(y)
-        if not ok.all():
-            raise DemodulationError(f"run {run}: cannot refine omega from {ref} with NaN samples")
-        omega = lockin.refine_omega(y, omega, dt)
+        omega = lockin.refine_omega(np.asarray(ds[ref].values, dtype=np.float64), omega, dt)
     row["omega"] = omega
     lap_phase = lap_omega = None
     if "x" in ds.coords and "track_length" in ds.attrs:
