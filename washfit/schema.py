@@ -38,8 +38,16 @@ __all__ = [
     "SCENES",
 ]
 
+def _schema_dir():
+    # The source tree keeps the schema at the repository root (data_schema/); a wheel installs the
+    # same folder as the package data `washfit.data_schema` (see pyproject.toml).
+    here = Path(__file__).resolve().parents[1] / "data_schema"
+    installed = Path(__file__).resolve().parent / "data_schema"
+    return here if here.is_dir() or not installed.is_dir() else installed
+
+
 #: Folder holding the schema files (repository root, next to the package).
-SCHEMA_DIR = Path(__file__).resolve().parents[1] / "data_schema"
+SCHEMA_DIR = _schema_dir()
 
 
 @functools.lru_cache(maxsize=None)
