@@ -215,6 +215,8 @@ def test_second_run_does_no_per_run_work(campaign, serial_out, monkeypatch):
     assert summary["counts"]["from_cache"] == 8
     assert all(r["cached"] for r in summary["runs"])
     assert (out / "runs.csv").read_bytes() == first
+    # nor campaign-level work: laws, stability and report are those of the last run
+    assert all(summary["stages"][s].get("cached") for s in ("laws", "stability", "report"))
 
 
 def test_rerun_redoes_only_what_changed(campaign, tmp_path):
@@ -229,6 +231,7 @@ def test_rerun_redoes_only_what_changed(campaign, tmp_path):
     summary, runs = load(out)
     assert [r["cached"] for r in summary["runs"]] == [True, False]
     assert runs.set_index("run_id").loc["R01", "wavenumber"] == 8.0
+    assert not summary["stages"]["laws"].get("cached")  # the campaign stages redone too
     sidecar_run = folder / "run_02.csv"
     write_imposed_csv(sidecar_run, "R02", 6.0, seed=2)
     analyze(folder, out)

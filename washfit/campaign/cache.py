@@ -158,3 +158,35 @@ class RunCache:
             When the cache folder cannot be written (permission, disk full).
         """
         write_json(self._path(key), {"key": key, "result": result})
+
+    def get_campaign(self, key):
+        """Return the record of the campaign stages last computed under `key`, or None.
+
+        Parameters
+        ----------
+        key : str
+            Hash of runs.csv, the settings and the code. [-]
+
+        Returns
+        -------
+        dict or None
+            ``{"files": [...], "stages": {...}}``.
+        """
+        try:
+            with open(self.folder.parent / "campaign.json", encoding="utf-8") as fh:
+                entry = json.load(fh)
+        except (OSError, ValueError):
+            return None
+        if entry.get("key") != key:
+            return None
+        return entry.get("record")
+
+    def put_campaign(self, key, record):
+        """Store the record of the campaign stages under `key` atomically.
+
+        Raises
+        ------
+        OSError
+            When the cache folder cannot be written.
+        """
+        write_json(self.folder.parent / "campaign.json", {"key": key, "record": record})

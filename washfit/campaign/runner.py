@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 import logging
 import math
 import os
@@ -388,8 +389,51 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
     table = outputs.write_runs_csv(out_dir / "runs.csv", [e["result"]["row"] for e in entries])
     stages["runs_csv"] = {"status": "done", "elapsed": time.perf_counter() - t0}
 
-    # Campaign stages.
-    good = table[table["status"].isin(["ok", "warn"])].reset_index(drop=True)
+    # Campaign stages; skipped when runs.csv, the settings and the code are those of the last
+    # run and its outputs are all there (a rerun redoes only what changed).
+    stage_key = _campaign_key(out_dir / "runs.csv", {
+        "tier": tier, "report": bool(report), "executor": executor, "workers": workers,
+        "scheduler": scheduler})
+    previous = None if force else cache.get_campaign(stage_key)
+    reused = previous is not None and all((out_dir / f).exists() for f in previous["files"])
+    if reused:
+        for name, stage in previous["stages"].items():
+            stages[name] = {**stage, "cached": True}
+    else:
+        good = table[table["status"].isin(["ok", "warn"])].reset_index(drop=True)
+        _campaign_stages(stages, good, tier, out_dir)
+    summary = outputs.build_summary(
+        campaign_dir=campaign_dir, out_dir=out_dir, entries=entries, stages=stages,
+        settings={"tier": tier, "executor": executor, "workers": workers, "scheduler": scheduler,
+                  "force": bool(force), "report": bool(report)},
+        command=command, started=started, elapsed=time.perf_counter() - t_start,
+        ignored=_ignored_files(campaign_dir, entries),
+    )
+    if not reused:
+        stages["report"] = {"status": "pending"}
+    outputs.write_summary(out_dir / "summary.json", summary)
+    if reused:
+        pass
+    elif report:
+        _stage(stages, "report", out_dir, lambda: _report(out_dir), stale=("report.html", "report.pdf"))
+    else:
+        _remove(out_dir, _STAGE_FILES["report"])  # a previous report would show other results
+        stages["report"] = {"status": "skipped", "elapsed": 0.0,
+                            "reason": "not asked for (--no-report); build it with washfit report OUT_DIR"}
+    if not reused:
+        files = [f for name, fs in _STAGE_FILES.items() if stages[name]["status"] == "done" for f in fs]
+        cache.put_campaign(stage_key, {"files": files, "stages": {
+            n: stages[n] for n in _STAGE_FILES}})
+    summary["elapsed_total"] = time.perf_counter() - t_start
+    outputs.write_summary(out_dir / "summary.json", summary)
+    return CampaignResult(out_dir=out_dir, summary=summary)
+
+
+_STAGE_FILES = {"laws": ("constants.json", "groups.csv", "gcheck.csv"), "stability": ("stability.json",),
+                "report": ("report.html", "report.pdf")}
+
+
+def _campaign_stages(stages, good, tier, out_dir):
     fit = _stage(stages, "laws", out_dir, lambda: _laws(good, tier, out_dir),
                  stale=("constants.json", "groups.csv", "gcheck.csv"))
     if fit is None:
@@ -404,23 +448,20 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
             domain=("the campaign's ranges" if USE_CAMPAIGN_DOMAIN and inputs["domain"]
                     else "washfit.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)"))
 
-    summary = outputs.build_summary(
-        campaign_dir=campaign_dir, out_dir=out_dir, entries=entries, stages=stages,
-        settings={"tier": tier, "executor": executor, "workers": workers, "scheduler": scheduler,
-                  "force": bool(force), "report": bool(report)},
-        command=command, started=started, elapsed=time.perf_counter() - t_start,
-        ignored=_ignored_files(campaign_dir, entries),
-    )
-    stages["report"] = {"status": "pending"}
-    outputs.write_summary(out_dir / "summary.json", summary)
-    if report:
-        _stage(stages, "report", out_dir, lambda: _report(out_dir), stale=("report.html", "report.pdf"))
-    else:
-        stages["report"] = {"status": "skipped", "elapsed": 0.0,
-                            "reason": "not asked for (--no-report); build it with washfit report OUT_DIR"}
-    summary["elapsed_total"] = time.perf_counter() - t_start
-    outputs.write_summary(out_dir / "summary.json", summary)
-    return CampaignResult(out_dir=out_dir, summary=summary)
+
+
+def _campaign_key(runs_csv, settings):
+    # Everything the campaign stages depend on: the runs table, the settings (the report shows
+    # them), all of washfit's code.
+    import washfit
+
+    h = hashlib.sha256(Path(runs_csv).read_bytes())
+    h.update(json.dumps({**settings, "version": __version__}, sort_keys=True).encode())
+    root = Path(washfit.__file__).resolve().parent
+    for f in sorted(root.rglob("*.py")) + sorted(root.rglob("templates/*")):
+        h.update(f.relative_to(root).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
 
 
 def _check_folders(campaign_dir, out_dir):
