@@ -509,10 +509,10 @@ def _code_fingerprint():
     root = Path(washfit.__file__).resolve().parent
     h = hashlib.sha256(__version__.encode())
     files = [(f"washfit/{f.relative_to(root).as_posix()}", f) for f in root.rglob("*.py")]
-    schema = root.parent / "data_schema"
-    if schema.is_dir():
-        files += [(f"data_schema/{f.relative_to(schema).as_posix()}", f)
-                  for f in schema.rglob("*") if f.is_file()]
+    for schema in (root / "data_schema", root.parent / "data_schema"):  # wheel, source tree
+        if schema.is_dir():
+            files += [(f"data_schema/{f.relative_to(schema).as_posix()}", f)
+                      for f in schema.rglob("*") if f.is_file() and f.suffix != ".py"]
     for rel, f in sorted(files):
         if rel.startswith("washfit/") and rel[len("washfit/"):].startswith(_NOT_PER_RUN):
             continue
