@@ -190,3 +190,44 @@ def test_example_campaign_against_simulator_truth():
         assert 0.6 < rms < 1.5, (tier, rms)
         assert max(np.abs(values)) < 4.5
     assert max(np.abs(chi_z)) < 4.5 and max(np.abs(phase_z)) < 4.5
+
+
+def test_simulated_campaign_with_strong_drift_and_lap_disturbance(tmp_path):
+    # The simulator's own rig effects, turned up: the accurate tier models them (tighter errors
+    # that still cover the truth); a ripple sitting next to a disturbed lap harmonic is flagged
+    # and its error includes the inseparable disturbance instead of a confident wrong number.
+    tomllib = pytest.importorskip("tomllib")
+    simulate = pytest.importorskip("washfit.simulate")
+    io = pytest.importorskip("washfit.io")
+    cfg = tomllib.loads((EXAMPLE.parent / "example_campaign.toml").read_text())
+    cfg["campaign"]["name"] = "disturbed"
+    cfg["sensors"].update(lap_disturbance=0.5, sand_loss_rate=0.003,
+                          granular_relative_scatter=0.02)
+    cfg["group"] = [
+        {"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58,
+         "omega_over_omega_c": [0.333, 0.5, 0.75, 1.0, 1.4, 2.0, 3.0], "snap": "laps"},
+        {"scene": "rippled_horizontal", "velocity": 0.6, "plowed_mass": 0.58,
+         "omega_over_omega_c": [0.3, 0.5, 0.75, 1.0, 2.0]},
+    ]
+    simulate.simulate_campaign(cfg, tmp_path, seed=3)
+    truth = json.loads((tmp_path / "truth.json").read_text())["runs"]
+    zs, ratio_se, flagged = [], [], 0
+    for path in io.list_runs(tmp_path):
+        ds = io.read_run(path)
+        tr = truth[ds.attrs["run_id"]]
+        key = "H" if ds.attrs["scene"] == "imposed_flat" else "G"
+        true = complex(tr[f"{key}_re"], tr[f"{key}_im"])
+        acc, fast = analyze_run(ds, "accurate"), analyze_run(ds, "fast")
+        d = complex(acc[f"{key}_re"], acc[f"{key}_im"]) - true
+        zs += [d.real / acc[f"{key}_stderr"], d.imag / acc[f"{key}_stderr"]]
+        if key == "H":
+            ratio_se.append(acc["H_stderr"] / fast["H_stderr"])
+        else:
+            j = round(ds.attrs["excitation_wavenumber"] * 5.0 / (2 * np.pi))
+            if j <= 4:  # next to the disturbed harmonics 1..3
+                assert "lap_disturbance_at_signal" in acc["flags"] and acc["status"] == "warn"
+                flagged += 1
+    assert flagged >= 1
+    assert max(np.abs(zs)) < 4
+    assert 0.4 < float(np.sqrt(np.mean(np.square(zs)))) < 1.5
+    assert float(np.median(ratio_se)) < 0.5  # modelling the nuisance pays

@@ -44,6 +44,9 @@ WARN_FLAGS = {
     "white_noise_stderr": "noise density near omega not measurable: white-noise errors",
     "cropped": "the raw file was truncated and cropped",
     "no_bed_behind": "no rear telemeter: chi not measured",
+    "lap_disturbance_at_signal": "the track's lap disturbance at the ripple's own lap harmonic "
+                                 "cannot be separated from the response: its size, from the "
+                                 "neighbouring harmonics, is in G's error",
 }
 
 _STAGE_SCENES = ("imposed_flat", "rippled_horizontal")
@@ -172,6 +175,23 @@ def _channel_flags(res, names):
     return flags
 
 
+def _disturbance_at_signal(res, g, j0):
+    """Per-component error of G from the track's lap disturbance at the ripple's own harmonic.
+
+    A ripple shaped on the circular track is the lap harmonic j0 of the bed, so a lap-periodic
+    force disturbance at j0 adds to f_l exactly like the response and no fit can separate them
+    in one run. Its size is estimated from the neighbouring harmonics j0 ± 1, as the lift's lap
+    content there that the bed's own content (times G) does not explain.
+    """
+    amps = res.model.get("lap_amplitudes", {})
+    bed = abs(complex(np.ravel(res.amplitude)[1]))
+    power = [abs(complex(amps[j][0]) - g * complex(amps[j][1])) ** 2 if j in amps else 0.0
+             for j in (j0 - 1, j0 + 1) if j >= 1]
+    if not power or bed == 0:
+        return 0.0
+    return math.sqrt(float(np.mean(power)) / 2.0) / bed
+
+
 def _mean_lift(ds, res, omega, t, n_use):
     """Mean lift over the whole periods used, with a batch-means standard error."""
     f = np.asarray(ds["lift"].values[:n_use], dtype=np.float64)
@@ -275,6 +295,12 @@ def _analyze_stage(ds, row, flags, scene, tier, refine, run):
         return _finish(row, flags, "the excitation cannot be told apart from a lap harmonic in "
                                    "this run (unidentifiable)")
     value, stderr = ratio(res)
+    if lap_signal and tier == "accurate":
+        extra = _disturbance_at_signal(res, value, round(omega / lap_omega))
+        row["lap_disturbance_stderr"] = extra
+        if extra > 0.3 * stderr:  # it changes the error bar by more than ~5 %
+            flags.append("lap_disturbance_at_signal")
+        stderr = math.hypot(stderr, extra)
     key = "H" if scene == "imposed_flat" else "G"
     row[f"{key}_re"], row[f"{key}_im"], row[f"{key}_stderr"] = value.real, value.imag, stderr
 
