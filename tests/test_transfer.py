@@ -211,7 +211,7 @@ def test_simulated_campaign_with_strong_drift_and_lap_disturbance(tmp_path):
     ]
     simulate.simulate_campaign(cfg, tmp_path, seed=3)
     truth = json.loads((tmp_path / "truth.json").read_text())["runs"]
-    zs, ratio_se, flagged = [], [], 0
+    zs, zs_fast, ratio_se, flagged = [], [], [], 0
     for path in io.list_runs(tmp_path):
         ds = io.read_run(path)
         tr = truth[ds.attrs["run_id"]]
@@ -220,14 +220,17 @@ def test_simulated_campaign_with_strong_drift_and_lap_disturbance(tmp_path):
         acc, fast = analyze_run(ds, "accurate"), analyze_run(ds, "fast")
         d = complex(acc[f"{key}_re"], acc[f"{key}_im"]) - true
         zs += [d.real / acc[f"{key}_stderr"], d.imag / acc[f"{key}_stderr"]]
+        d = complex(fast[f"{key}_re"], fast[f"{key}_im"]) - true
+        zs_fast += [d.real / fast[f"{key}_stderr"], d.imag / fast[f"{key}_stderr"]]
         if key == "H":
             ratio_se.append(acc["H_stderr"] / fast["H_stderr"])
         else:
             j = round(ds.attrs["excitation_wavenumber"] * 5.0 / (2 * np.pi))
             if j <= 4:  # next to the disturbed harmonics 1..3
-                assert "lap_disturbance_at_signal" in acc["flags"] and acc["status"] == "warn"
+                for row in (acc, fast):
+                    assert "lap_disturbance_at_signal" in row["flags"] and row["status"] == "warn"
                 flagged += 1
     assert flagged >= 1
-    assert max(np.abs(zs)) < 4
+    assert max(np.abs(zs)) < 4 and max(np.abs(zs_fast)) < 4
     assert 0.4 < float(np.sqrt(np.mean(np.square(zs)))) < 1.5
     assert float(np.median(ratio_se)) < 0.5  # modelling the nuisance pays

@@ -192,6 +192,31 @@ def _disturbance_at_signal(res, g, j0):
     return math.sqrt(float(np.mean(power)) / 2.0) / bed
 
 
+def _disturbance_fast(ds, names, g, j0, lap_omega, dt, t0, res):
+    """As :func:`_disturbance_at_signal`, from fast demodulations at the harmonics j0 ± 1.
+
+    The noise share of the neighbours' content (known from their covariance) is taken out, so
+    that a quiet track adds nothing.
+    """
+    x = np.stack([np.asarray(ds[n].values, dtype=np.float64) for n in names])
+    bed = abs(complex(np.ravel(res.amplitude)[1]))
+    power = []
+    for j in (j0 - 1, j0 + 1):
+        if j < 1:
+            continue
+        try:
+            r = lockin.demodulate_fast(x, j * lap_omega, dt, t0=t0)
+        except DemodulationError:
+            continue
+        f, h = np.ravel(r.amplitude)
+        c = r.cov
+        noise = (c[0, 0].real + abs(g) ** 2 * c[1, 1].real - 2 * (np.conj(g) * c[0, 1]).real)
+        power.append(max(abs(f - g * h) ** 2 - noise, 0.0))
+    if not power or bed == 0:
+        return 0.0
+    return math.sqrt(float(np.mean(power)) / 2.0) / bed
+
+
 def _mean_lift(ds, res, omega, t, n_use):
     """Mean lift over the whole periods used, with a batch-means standard error."""
     f = np.asarray(ds["lift"].values[:n_use], dtype=np.float64)
@@ -295,8 +320,12 @@ def _analyze_stage(ds, row, flags, scene, tier, refine, run):
         return _finish(row, flags, "the excitation cannot be told apart from a lap harmonic in "
                                    "this run (unidentifiable)")
     value, stderr = ratio(res)
-    if lap_signal and tier == "accurate":
-        extra = _disturbance_at_signal(res, value, round(omega / lap_omega))
+    if lap_signal:
+        j0 = round(omega / lap_omega)
+        if tier == "accurate":
+            extra = _disturbance_at_signal(res, value, j0)
+        else:
+            extra = _disturbance_fast(ds, names, value, j0, lap_omega, dt, t[0], res)
         row["lap_disturbance_stderr"] = extra
         if extra > 0.3 * stderr:  # it changes the error bar by more than ~5 %
             flags.append("lap_disturbance_at_signal")
