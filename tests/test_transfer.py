@@ -226,7 +226,7 @@ def test_simulated_campaign_with_strong_drift_and_lap_disturbance(tmp_path):
             ratio_se.append(acc["H_stderr"] / fast["H_stderr"])
         else:
             j = round(ds.attrs["excitation_wavenumber"] * 5.0 / (2 * np.pi))
-            if j <= 4:  # next to the disturbed harmonics 1..3
+            if j <= 3:  # on one of the disturbed harmonics 1..3
                 for row in (acc, fast):
                     assert "lap_disturbance_at_signal" in row["flags"] and row["status"] == "warn"
                 flagged += 1

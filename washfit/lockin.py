@@ -980,10 +980,12 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
     cov = tr * dens
     # Fitted lap harmonics, per channel, as complex amplitudes on the lap phase (Re(L e^{ijθ})):
     # a ratio of channels can use them (e.g. the disturbance next to a ripple's own harmonic).
-    model["lap_amplitudes"] = {
-        j: beta[cols.index(design.groups[("lap", j)][0])]
-        - 1j * beta[cols.index(design.groups[("lap", j)][1])] for j in lap_used
-    }
+    model["lap_amplitudes"] = {}
+    model["lap_covariance"] = {}  # E[δL_c δL_d*] of those amplitudes (noise density near ω)
+    for j in lap_used:
+        ic, is_ = (cols.index(k) for k in design.groups[("lap", j)])
+        model["lap_amplitudes"][j] = beta[ic] - 1j * beta[is_]
+        model["lap_covariance"][j] = (ginv[ic, ic] + ginv[is_, is_]) * dens
     return _finish(amp_rel, cov, omega, t0, lead, n_periods=n_periods, n_samples=n_valid,
                    n_masked=n_masked, tier="accurate", flags=flags, model=model)
 

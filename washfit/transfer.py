@@ -175,46 +175,75 @@ def _channel_flags(res, names):
     return flags
 
 
-def _disturbance_at_signal(res, g, j0):
+#: Mean of |F - G h|² / its noise over the neighbouring lap harmonics above which the track's
+#: disturbance counts as detected (P ≈ 0.017 for noise alone: the mean of two Exp(1)).
+DISTURBANCE_THRESHOLD = 3.0
+
+
+def _disturbance(neighbours, g, bed):
     """Per-component error of G from the track's lap disturbance at the ripple's own harmonic.
 
     A ripple shaped on the circular track is the lap harmonic j0 of the bed, so a lap-periodic
     force disturbance at j0 adds to f_l exactly like the response and no fit can separate them
-    in one run. Its size is estimated from the neighbouring harmonics j0 ± 1, as the lift's lap
-    content there that the bed's own content (times G) does not explain.
+    in one run. Its size is estimated from the neighbouring harmonics j0 ± 1: the lift's lap
+    content there that the bed's own content (times G) does not explain, less its noise, and only
+    when it is significant (:data:`DISTURBANCE_THRESHOLD`).
+
+    Parameters
+    ----------
+    neighbours : list of (complex, complex, numpy.ndarray)
+        Lift and bed amplitudes at each neighbour and their 2 × 2 circular covariance.
+    g : complex
+        G at the ripple. [N m-1]
+    bed : float
+        |h| of the ripple. [m]
     """
-    amps = res.model.get("lap_amplitudes", {})
-    bed = abs(complex(np.ravel(res.amplitude)[1]))
-    power = [abs(complex(amps[j][0]) - g * complex(amps[j][1])) ** 2 if j in amps else 0.0
-             for j in (j0 - 1, j0 + 1) if j >= 1]
-    if not power or bed == 0:
+    if not neighbours or bed == 0:
         return 0.0
-    return math.sqrt(float(np.mean(power)) / 2.0) / bed
+    power, noise = [], []
+    for f, h, c in neighbours:
+        power.append(abs(f - g * h) ** 2)
+        noise.append(max(c[0, 0].real + abs(g) ** 2 * c[1, 1].real
+                         - 2 * (np.conj(g) * c[0, 1]).real, 0.0))
+    power, noise = np.array(power), np.array(noise)
+    if not np.all(noise > 0) or np.mean(power / noise) < DISTURBANCE_THRESHOLD:
+        return 0.0
+    return math.sqrt(max(float(np.mean(power - noise)), 0.0) / 2.0) / bed
+
+
+def _disturbance_at_signal(res, g, j0):
+    """:func:`_disturbance` from the accurate tier's fitted lap harmonics j0 ± 1."""
+    amps = res.model.get("lap_amplitudes", {})
+    covs = res.model.get("lap_covariance", {})
+    # A neighbour the criterion left out is below detection: it adds nothing.
+    neighbours = [(complex(amps[j][0]), complex(amps[j][1]), covs[j])
+                  for j in (j0 - 1, j0 + 1) if j in amps]
+    return _disturbance(neighbours, g, abs(complex(np.ravel(res.amplitude)[1])))
 
 
 def _disturbance_fast(ds, names, g, j0, lap_omega, dt, t0, res):
-    """As :func:`_disturbance_at_signal`, from fast demodulations at the harmonics j0 ± 1.
-
-    The noise share of the neighbours' content (known from their covariance) is taken out, so
-    that a quiet track adds nothing.
-    """
+    """:func:`_disturbance` from fast demodulations at the lap harmonics j0 ± 1."""
     x = np.stack([np.asarray(ds[n].values, dtype=np.float64) for n in names])
-    bed = abs(complex(np.ravel(res.amplitude)[1]))
-    power = []
+    # Whole laps (every lap harmonic orthogonal to every other), the ripple itself taken out
+    # (so that it does not leak into the neighbours' batch-means segments).
+    laps = math.floor(x.shape[1] * dt * lap_omega / (2 * math.pi) + 1e-9)
+    if laps < 1:
+        return 0.0
+    n = min(x.shape[1], int(round(laps * 2 * math.pi / (lap_omega * dt))))
+    t = t0 + dt * np.arange(n)
+    amp = np.ravel(res.amplitude)
+    x = x[:, :n] - np.real(amp[:, None] * np.exp(1j * np.remainder(j0 * lap_omega * t, 2 * math.pi)))
+    neighbours = []
     for j in (j0 - 1, j0 + 1):
         if j < 1:
             continue
         try:
-            r = lockin.demodulate_fast(x, j * lap_omega, dt, t0=t0)
+            r = lockin.demodulate_fast(x, j * lap_omega, dt, t0=t0, whole_periods=False)
         except DemodulationError:
             continue
         f, h = np.ravel(r.amplitude)
-        c = r.cov
-        noise = (c[0, 0].real + abs(g) ** 2 * c[1, 1].real - 2 * (np.conj(g) * c[0, 1]).real)
-        power.append(max(abs(f - g * h) ** 2 - noise, 0.0))
-    if not power or bed == 0:
-        return 0.0
-    return math.sqrt(float(np.mean(power)) / 2.0) / bed
+        neighbours.append((complex(f), complex(h), r.cov))
+    return _disturbance(neighbours, g, abs(complex(amp[1])))
 
 
 def _mean_lift(ds, res, omega, t, n_use):
