@@ -13,6 +13,12 @@ and the row holds the per-component standard error E|δR|²/2 (circular errors, 
 Scenes: ``imposed_flat`` (H = lift/plow_height, χ = bed_behind/plow_height, mean lift, μ),
 ``rippled_horizontal`` (G = lift/bed_ahead, mean lift, μ), ``free_growth`` and ``free_flat``
 (delegated to :func:`washfit.freeplow.analyze_free_run`).
+
+A ripple shaped on the circular track is itself a lap harmonic (k = 2πj/L): its harmonic is
+the signal, not a nuisance, and a lap-periodic force disturbance at that same harmonic cannot be
+told apart from the response. When the neighbouring harmonics j ± 1 show a significant
+disturbance, its estimated size is added to G's error (extra ``lap_disturbance_stderr``) and the
+run is flagged ``lap_disturbance_at_signal``.
 """
 
 from __future__ import annotations
