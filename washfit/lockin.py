@@ -15,8 +15,9 @@ Two tiers trade speed for accuracy:
     are then rotated by their start phase (float64), so the estimate is exact, streamable in chunks
     (:class:`FastDemodulator`) and runs near memory speed. Its standard error comes from the
     scatter of the estimates of ``J`` consecutive segments (batch means), which measures the noise
-    density *at ω* whatever its colour; below a few periods it falls back to the white-noise
-    formula and flags ``few_periods``.
+    density *at ω* whatever its colour (each segment holds at least 1.5 periods; with fewer than
+    four such segments, i.e. below six periods, it falls back to the white-noise formula and flags
+    ``white_noise_stderr``).
 
 ``accurate``
     A least-squares sine fit with nuisance regressors chosen by an information criterion (BIC by

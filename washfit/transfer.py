@@ -238,7 +238,8 @@ def _disturbance_fast(ds, names, g, j0, lap_omega, dt, t0, res):
     n = min(x.shape[1], int(round(laps * 2 * math.pi / (lap_omega * dt))))
     t = t0 + dt * np.arange(n)
     amp = np.ravel(res.amplitude)
-    x = x[:, :n] - np.real(amp[:, None] * np.exp(1j * np.remainder(j0 * lap_omega * t, 2 * math.pi)))
+    ripple = np.exp(1j * np.remainder(j0 * lap_omega * t, 2 * math.pi))
+    x = x[:, :n] - np.real(amp[:, None] * ripple)
     neighbours = []
     for j in (j0 - 1, j0 + 1):
         if j < 1:
