@@ -89,21 +89,15 @@ def test_integer_adc_codes_demodulate_as_their_values(tier):
     assert abs(a.amplitude / 3000 - A0) < 1e-4  # quantisation, averaged
 
 
-LOCKIN_BUG_SHORT = pytest.mark.xfail(
-    strict=True, reason="lockin fast tier: a clean record of >= 4 periods but fewer than "
-    "48 samples is refused with 'a channel has fewer than 3 valid (non-NaN) samples' (its 16 "
-    "batch-means segments hold < 3 samples each; expected: the value with the white-noise error "
-    "and its flag, as below 4 periods) -- reported")
-
 # (case, n samples, periods in the record, tier, expectation)
 TINY = [
     ("4_samples_1.2_periods", 4, 1.2, "fast", "few_periods"),
     ("4_samples_1.2_periods", 4, 1.2, "accurate", "error"),
-    ("8_samples_3.5_periods", 8, 3.5, "fast", "error"),
+    ("8_samples_3.5_periods", 8, 3.5, "fast", "few_periods"),
     ("8_samples_3.5_periods", 8, 3.5, "accurate", "error"),
-    pytest.param("16_samples_5_periods", 16, 5.0, "fast", "exact", marks=LOCKIN_BUG_SHORT),
+    ("16_samples_5_periods", 16, 5.0, "fast", "exact"),
     ("16_samples_5_periods", 16, 5.0, "accurate", "exact"),
-    pytest.param("40_samples_12_periods", 40, 12.0, "fast", "exact", marks=LOCKIN_BUG_SHORT),
+    ("40_samples_12_periods", 40, 12.0, "fast", "exact"),
     ("40_samples_12_periods", 40, 12.0, "accurate", "exact"),
 ]
 

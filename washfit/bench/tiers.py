@@ -468,8 +468,8 @@ def _best(fn, repeat):
     return best
 
 
-def scaling(workdir, sample_rates=(100, 200, 400, 800, 1600, 3200), run_scales=(1, 2, 4),
-            speedup_scale=2, speedup_rate=400.0, workers=2, repeat=3, seed=7):
+def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 2, 4, 8),
+            speedup_scale=2, speedup_rate=800.0, workers=2, repeat=3, seed=7):
     """Time against samples per run and against runs per campaign; speed-up of `workers`.
 
     Parameters
@@ -762,7 +762,7 @@ def plot(table, path):
 # ----------------------------------------------------------------------------- the bench
 
 
-def bench_tiers(n_campaigns=20, noise_levels=NOISE_LEVELS, out_dir="reports", quick=False, seed=1000,
+def bench_tiers(n_campaigns=30, noise_levels=NOISE_LEVELS, out_dir="reports", quick=False, seed=1000,
                 memory_campaigns=1, with_scaling=True, workers=2, progress=True):
     """Run the whole tier bench and write its table, plot and JSON into `out_dir`.
 
@@ -868,7 +868,7 @@ def register(subparsers):
     p.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR",
                    help="output folder (default reports/)")
     p.add_argument("--campaigns", type=int, default=None, metavar="N",
-                   help="campaigns per noise level (default 20; 3 with --quick)")
+                   help="campaigns per noise level (default 30; 3 with --quick)")
     p.add_argument("--noise", type=float, nargs="+", default=None, metavar="LEVEL",
                    help=f"granular relative scatter levels (default {' '.join(map(str, NOISE_LEVELS))}; "
                         "0.15 with --quick)")
@@ -880,8 +880,9 @@ def register(subparsers):
 
 def run(args):
     """Run ``washfit bench tiers`` from parsed arguments; print the Markdown; return 0."""
-    quick = bool(getattr(args, "quick", False))
-    n = getattr(args, "campaigns", None) or (3 if quick else 20)
+    # ``washfit bench --quick`` (the bench command's own flag, dest bench_quick) means the same
+    quick = bool(getattr(args, "quick", False) or getattr(args, "bench_quick", False))
+    n = getattr(args, "campaigns", None) or (3 if quick else 30)
     noise = getattr(args, "noise", None) or ([0.15] if quick else list(NOISE_LEVELS))
     for x in noise:
         if not (math.isfinite(x) and x > 0):
