@@ -9,6 +9,8 @@ Measures, on a simulated campaign of about 60 runs and 80 MB (or a folder given 
   reading the files (target: at most 3x the bare read);
 - the same with ``--executor processes --workers 2`` (target: at least 1.6x faster), and both
   again with ``--tier accurate`` (its extra cost);
+- peak resident memory of the fast tier on a quarter of the runs and on all of them (serial), and
+  of the main process and largest worker with 2 workers: memory is one run at a time per worker;
 - optionally (``--with-report``) the report stage, which is the report issue's cost.
 
 Wall times of the whole command and of its per-run stage (from summary.json) are both reported;
@@ -48,6 +50,84 @@ for name in sys.argv[1:]:
             total += sum(v[:].size for v in ds.variables.values())
 print(total)
 """
+
+
+# `washfit analyze` in a process that reports its own peak RSS and its largest child's (workers).
+PEAK_RSS = r"""
+import resource, sys
+from washfit.cli import main
+code = main(sys.argv[1:])
+own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+print(f"PEAK_RSS_KB {own} {kids}", file=sys.stderr)
+sys.exit(code)
+"""
+
+
+def peak_rss(folder, out, *extra):
+    """Peak resident memory of ``washfit analyze`` on `folder`: (main process, largest worker) [MB].
+
+    Parameters
+    ----------
+    folder, out : pathlib.Path
+        Campaign and output folders. [-]
+    *extra : str
+        More ``washfit analyze`` options. [-]
+
+    Returns
+    -------
+    (float, float)
+        Peak RSS of the main process and of its largest child process. [MB]
+
+    Raises
+    ------
+    RuntimeError
+        When the command fails.
+    """
+    cmd = [sys.executable, "-c", PEAK_RSS, "analyze", str(folder), "--out", str(out), "--force",
+           "--quiet", "--fail-on", "never", "--no-report", *extra]
+    _, proc = measure(cmd, 1)
+    own, kids = next(line.split()[1:] for line in proc.stderr.splitlines()
+                     if line.startswith("PEAK_RSS_KB"))
+    return int(own) / 1024, int(kids) / 1024
+
+
+def _burn(n):
+    # Pure-Python CPU work: what the machine's cores give in parallel right now.
+    total = 0
+    for i in range(n):
+        total += i * i
+    return total
+
+
+def machine_speedup(workers=2, n=3_000_000, tasks=8):
+    """Speed-up of `workers` processes over one on pure CPU work, as this machine gives it now.
+
+    On a shared machine this, not the core count, bounds any parallel speed-up.
+
+    Parameters
+    ----------
+    workers : int
+        Processes. [-]
+    n : int
+        Loop length of one task. [-]
+    tasks : int
+        Number of tasks. [-]
+
+    Returns
+    -------
+    float
+        Serial time over parallel time. [1]
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    t0 = time.perf_counter()
+    for _ in range(tasks):
+        _burn(n)
+    t1 = time.perf_counter()
+    with ProcessPoolExecutor(workers) as pool:
+        list(pool.map(_burn, [n] * tasks))
+    return (t1 - t0) / (time.perf_counter() - t1)
 
 
 def register(subparsers):
@@ -191,6 +271,7 @@ def run(args):
               f"on {os.cpu_count()} CPUs", flush=True)
         bare, _ = measure([sys.executable, "-c", BARE_READ, *files], args.repeat)
         par = ["--executor", "processes", "--workers", str(args.workers)]
+        calib = [machine_speedup(args.workers)]
         rows = {}
         for tier in ("fast", "accurate"):
             for label, extra in (("serial", []), (f"processes x{args.workers}", par)):
@@ -198,10 +279,23 @@ def run(args):
                                                 "--tier", tier, "--no-report", *extra)
                 rows[(tier, label)] = (wall, stage, summary)
                 print(f"  {tier:8s} {label:14s} {wall:7.2f} s (per-run stage {stage:.2f} s)", flush=True)
+        # Memory: a quarter of the campaign against all of it (bounded by one run per worker).
+        quarter = tmp / "quarter"
+        quarter.mkdir()
+        for f in files[: max(1, len(files) // 4)]:
+            os.symlink(f, quarter / Path(f).name)
+        rss = {
+            "serial, 1/4 of the runs": peak_rss(quarter, tmp / "rss-q", "--tier", "fast"),
+            "serial, all runs": peak_rss(folder, tmp / "rss-a", "--tier", "fast"),
+            f"processes x{args.workers}, all runs": peak_rss(folder, tmp / "rss-p", "--tier", "fast", *par),
+        }
+        for label, (own, kids) in rss.items():
+            print(f"  peak RSS, fast {label}: main {own:.0f} MB, largest worker {kids:.0f} MB", flush=True)
         report_s = None
         if args.with_report:
             _, _, summary = _analyze(folder, tmp / "report", 1, "--tier", "fast")
             report_s = summary["stages"]["report"]["elapsed"]
+        calib.append(machine_speedup(args.workers))
     load_after = os.getloadavg()
     fs, fp = rows[("fast", "serial")], rows[("fast", f"processes x{args.workers}")]
     as_, ap = rows[("accurate", "serial")], rows[("accurate", f"processes x{args.workers}")]
@@ -218,6 +312,9 @@ def run(args):
         "speedup_accurate_wall": as_[0] / ap[0], "speedup_accurate_runs_stage": as_[1] / ap[1],
         "accurate_over_fast_wall": as_[0] / fs[0], "accurate_extra_s": as_[0] - fs[0],
         "report_stage_s": report_s,
+        "machine_speedup": calib,
+        "peak_rss_mb": {k: {"main": v[0], "largest_worker": v[1]} for k, v in rss.items()},
+        "largest_run_mb": max(os.path.getsize(f) for f in files) / 1e6,
     }
     lines = [
         "| measurement | wall [s] | per-run stage [s] |",
@@ -230,8 +327,11 @@ def run(args):
 
 {len(files)} runs, {size:.1f} MB, {os.cpu_count()} CPUs, load average {load_before[0]:.2f} before, {load_after[0]:.2f} after
 fast / bare read: {res['fast_over_bare_wall']:.2f}x whole command, {res['fast_runs_stage_over_bare']:.2f}x per-run stage alone   (target <= 3x)
+the machine's own speed-up with {args.workers} processes on pure CPU work: {calib[0]:.2f}x before, {calib[1]:.2f}x after
 speed-up with {args.workers} workers: fast {res['speedup_fast_wall']:.2f}x whole command ({res['speedup_fast_runs_stage']:.2f}x per-run stage); accurate {res['speedup_accurate_wall']:.2f}x ({res['speedup_accurate_runs_stage']:.2f}x)   (target >= 1.6x)
 accurate tier's extra cost: {res['accurate_extra_s']:.2f} s ({res['accurate_over_fast_wall']:.2f}x the fast tier), serial
+peak RSS (fast tier; largest run file {res['largest_run_mb']:.1f} MB): """ + "; ".join(
+        f"{k}: main {v[0]:.0f} MB, worker {v[1]:.0f} MB" for k, v in rss.items()) + """
 """ + (f"report stage (HTML + PDF): {report_s:.2f} s\n" if report_s is not None else ""))
     if args.json:
         from washfit.atomic import write_json
