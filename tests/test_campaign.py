@@ -409,3 +409,15 @@ def test_analyze_with_no_arguments_runs_the_shipped_example(tmp_path, monkeypatc
         assert abs(c["value"] - truth[name]) < 4 * c["stderr"], (name, c, truth[name])
     stability = json.loads((out / "stability.json").read_text())
     assert {"domain", "critical_velocity", "power_law"} <= set(stability)
+
+
+def test_bench_campaign_config_is_the_issues_size():
+    """``washfit bench campaign`` simulates ~60 runs / 80 MB (6 float32 channels per sample)."""
+    from washfit.bench.campaign import _bench_config
+    from washfit.simulate.config import load_config
+
+    config = load_config(_bench_config(60, 80.0))
+    assert len(config.runs) == 60
+    megabytes = sum(r.duration * r.sample_rate for r in config.runs) * 6 * 4 / 1e6
+    assert 75 < megabytes < 85
+    assert {r.scene for r in config.runs} == {"imposed_flat", "rippled_horizontal"}
