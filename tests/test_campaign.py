@@ -421,3 +421,32 @@ def test_bench_campaign_config_is_the_issues_size():
     megabytes = sum(r.duration * r.sample_rate for r in config.runs) * 6 * 4 / 1e6
     assert 75 < megabytes < 85
     assert {r.scene for r in config.runs} == {"imposed_flat", "rippled_horizontal"}
+
+
+def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cached(tmp_path,
+                                                                                 monkeypatch):
+    import washfit.transfer
+
+    folder = tmp_path / "c"
+    folder.mkdir()
+    for i, k in enumerate(GOOD_K[:2]):
+        write_imposed_run(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
+    real = washfit.transfer.analyze_run
+
+    def buggy(ds, tier="accurate"):
+        if ds.attrs["run_id"] == "R01":
+            raise TypeError("unsupported operand")
+        return real(ds, tier=tier)
+
+    monkeypatch.setattr(washfit.transfer, "analyze_run", buggy)
+    out = tmp_path / "out"
+    assert analyze(folder, out) == 1
+    summary, _ = load(out)
+    r0, r1 = summary["runs"]
+    assert r0["status"] in ("ok", "warn") and "traceback" not in r0
+    assert r1["status"] == "failed" and "unexpected error" in r1["reason"] and "TypeError" in r1["reason"]
+    assert "buggy" in r1["traceback"]
+    monkeypatch.setattr(washfit.transfer, "analyze_run", real)  # the bug is fixed
+    assert analyze(folder, out) == 0
+    summary, _ = load(out)
+    assert [r["cached"] for r in summary["runs"]] == [True, False]

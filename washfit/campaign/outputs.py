@@ -12,8 +12,9 @@
     ``counts`` ({ok, warn, failed, total, analysed, from_cache}); ``runs``: one entry per run file
     with ``path`` (relative to the campaign folder), ``run_id`` (null when the file is unreadable),
     ``scene``, ``status``, ``reason``, ``sha256`` (of the run file), ``inputs`` ({path: sha256} of
-    the run file and, for a CSV, its JSON sidecar), ``cached`` and ``elapsed`` ({read, analyze} [s],
-    of the analysis that produced the result); ``stages``: per stage (scan, hash, runs, runs_csv,
+    the run file and, for a CSV, its JSON sidecar), ``cached``, ``elapsed`` ({read, analyze} [s],
+    of the analysis that produced the result) and, after an unexpected error (a bug), its
+    ``traceback``; ``stages``: per stage (scan, hash, runs, runs_csv,
     laws, stability, report) its ``status`` (done / skipped / failed), ``elapsed`` [s] and a
     ``reason`` when not done; ``settings``, ``command``, ``versions`` (washfit, Python, libraries,
     platform), ``inputs`` ({path: sha256} of every input file), ``ignored_files`` (files of the
@@ -196,6 +197,8 @@ def build_summary(campaign_dir, out_dir, entries, stages, settings, command, sta
             "sha256": next(iter(e["inputs"].values()), None), "inputs": dict(e["inputs"]),
             "cached": bool(e["cached"]), "elapsed": r.get("elapsed"),
         })
+        if r.get("traceback"):
+            runs[-1]["traceback"] = r["traceback"]
     counts["total"] = len(entries)
     counts["from_cache"] = sum(1 for e in entries if e["cached"])
     counts["analysed"] = counts["total"] - counts["from_cache"]

@@ -116,15 +116,18 @@ def analyze_one(path, campaign_dir, tier):
     prefix = str(campaign_dir).rstrip(os.sep) + os.sep
     elapsed = {"read": 0.0, "analyze": 0.0}
 
-    def finish(row, status, reason, cacheable=True, skipped=None):
+    def finish(row, status, reason, cacheable=True, skipped=None, trace=None):
         row = dict(row)
         row["status"] = status
         row["reason"] = reason.replace(prefix, "")
-        return {
+        out = {
             "row": row, "status": status, "reason": row["reason"],
             "run_id": row.get("run_id") or None, "scene": row.get("scene") or None,
             "elapsed": elapsed, "cacheable": cacheable, "skipped": skipped,
         }
+        if trace:  # an unexpected error (a bug): the traceback, for summary.json and --verbose
+            out["traceback"] = trace
+        return out
 
     try:
         from washfit.io import read_run
@@ -144,9 +147,8 @@ def analyze_one(path, campaign_dir, tier):
                       cacheable=False)
     except Exception as exc:  # a bug in a reader must not stop the campaign
         elapsed["read"] = time.perf_counter() - t0
-        log.debug("reading %s failed:\n%s", path, traceback.format_exc())
         return finish({}, "failed", f"{path}: unexpected error while reading "
-                      f"({type(exc).__name__}: {exc})", cacheable=False)
+                      f"({type(exc).__name__}: {exc})", cacheable=False, trace=traceback.format_exc())
     elapsed["read"] = time.perf_counter() - t0
     base = _row_from_attrs(ds.attrs)
 
@@ -163,9 +165,9 @@ def analyze_one(path, campaign_dir, tier):
         return finish(base, "failed", f"{base.get('run_id') or path}: {exc}")
     except Exception as exc:
         elapsed["analyze"] = time.perf_counter() - t0
-        log.debug("analysing %s failed:\n%s", path, traceback.format_exc())
         return finish(base, "failed", f"{base.get('run_id') or path}: unexpected error in the "
-                      f"analysis ({type(exc).__name__}: {exc})", cacheable=False)
+                      f"analysis ({type(exc).__name__}: {exc})", cacheable=False,
+                      trace=traceback.format_exc())
     finally:
         del ds  # one run in memory at a time
     elapsed["analyze"] = time.perf_counter() - t0

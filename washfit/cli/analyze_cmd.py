@@ -105,6 +105,8 @@ def _print_summary(summary):
     for r in summary["runs"]:
         if r["status"] == "failed":
             log.warning("failed: %s: %s", r["path"], r["reason"])
+            if r.get("traceback"):
+                log.debug("%s", r["traceback"])
         elif r["status"] == "warn":
             log.info("warn: %s: %s", r["path"], r["reason"])
         else:
