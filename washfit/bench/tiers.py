@@ -530,6 +530,9 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
     xs = [r["n_samples"] for r in out["samples"]]
     out["samples_slope"] = {k: _slope(xs, [r[f"{k}_s"] for r in out["samples"]])
                             for k in ("read", "fast", "accurate")}
+    # per-run overheads flatten the small end: the slope of the three largest sizes too
+    out["samples_slope_large"] = {k: _slope(xs[-3:], [r[f"{k}_s"] for r in out["samples"][-3:]])
+                                  for k in ("read", "fast", "accurate")}
     for scale in run_scales:
         folder = workdir / f"scale{scale}"
         simulate_campaign(bench_config(0.15, seed, scale=scale), folder)
@@ -553,15 +556,23 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
         folder = workdir / "speedup"
         simulate_campaign(bench_config(0.15, seed, sample_rate=speedup_rate, scale=speedup_scale), folder)
         sp = {"n_runs": len(list_runs(folder)), "sample_rate": float(speedup_rate), "workers": int(workers),
-              "tier": "accurate"}
-        for name, kw in (("serial", {"executor": "serial"}),
-                         ("parallel", {"executor": "processes", "workers": workers})):
-            t0 = time.perf_counter()
-            res = analyze_campaign(folder, workdir / f"out-{name}", tier="accurate", force=True,
-                                   progress=False, report=False, **kw)
-            sp[f"{name}_wall_s"] = time.perf_counter() - t0
-            sp[f"{name}_runs_stage_s"] = float(res.summary["stages"]["runs"]["elapsed"])
-            shutil.rmtree(workdir / f"out-{name}", ignore_errors=True)
+              "tier": "accurate", "repeat": int(max(1, repeat)), "load_average": []}
+        runs = (("serial", {"executor": "serial"}),
+                ("parallel", {"executor": "processes", "workers": workers}))
+        # Alternate serial and parallel, best of `repeat` each: a shared machine's load comes and
+        # goes, and the best times are the least disturbed.
+        for _ in range(max(1, repeat)):
+            if hasattr(os, "getloadavg"):
+                sp["load_average"].append(round(os.getloadavg()[0], 2))
+            for name, kw in runs:
+                t0 = time.perf_counter()
+                res = analyze_campaign(folder, workdir / f"out-{name}", tier="accurate", force=True,
+                                       progress=False, report=False, **kw)
+                wall = time.perf_counter() - t0
+                stage = float(res.summary["stages"]["runs"]["elapsed"])
+                sp[f"{name}_wall_s"] = min(sp.get(f"{name}_wall_s", math.inf), wall)
+                sp[f"{name}_runs_stage_s"] = min(sp.get(f"{name}_runs_stage_s", math.inf), stage)
+                shutil.rmtree(workdir / f"out-{name}", ignore_errors=True)
         sp["speedup_wall"] = sp["serial_wall_s"] / sp["parallel_wall_s"]
         sp["speedup_runs_stage"] = sp["serial_runs_stage_s"] / sp["parallel_runs_stage_s"]
         out["speedup"] = sp
@@ -660,6 +671,21 @@ def markdown(table, scale=None, machine=None, settings=None):
                 cells.append(f"{_fmt(r['rms_over_crb'], '.2f')}× · {_fmt(r['coverage'], '.2f')} "
                              f"({_fmt(100 * r['rel_rms'], '.2g')}%)")
             w(f"| {route} | " + " | ".join(cells) + " |\n")
+        ratios = []
+        for demod in ("fast", "accurate"):
+            two = g[(g["demod"] == demod) & (g["fit"] == "fast")].set_index("constant")["rms"]
+            glob = g[(g["demod"] == demod) & (g["fit"] == "accurate")].set_index("constant")["rms"]
+            ratios.append(f"{demod} demodulation: " + ", ".join(
+                f"{n} {_fmt(two[n] / glob[n], '.2f')}×" for n in ("C0", "v0", "v_c")))
+        fits = {}
+        for ft in ("fast", "accurate"):
+            sel = g[g["fit"] == ft]
+            a = sel[sel["demod"] == "fast"].set_index("constant")["rms"]
+            b = sel[sel["demod"] == "accurate"].set_index("constant")["rms"]
+            fits[ft] = ", ".join(f"{n} {_fmt(a[n] / b[n], '.2f')}×" for n in ("B0", "C0", "v0", "rho"))
+        w("\nRMS error of the two-stage fit over the global fit — " + "; ".join(ratios)
+          + ". RMS error of the fast demodulation over the accurate one — two-stage fit: "
+          + fits["fast"] + "; global fit: " + fits["accurate"] + ".\n")
         w("\nBias (mean error) in units of its own standard error across campaigns "
           "(|t| > 3 is a significant bias):\n\n")
         w("| route | " + " | ".join(CONSTANTS) + " |\n|---|" + "---:|" * len(CONSTANTS) + "\n")
@@ -674,9 +700,13 @@ def markdown(table, scale=None, machine=None, settings=None):
         w("\n## Scaling\n\n")
         if scale.get("samples"):
             s = scale["samples_slope"]
+            s2 = scale.get("samples_slope_large", {})
             w(f"Time of one imposed_flat run against its samples (best of the repeats): log-log slope "
               f"read {_fmt(s['read'], '.2f')}, fast {_fmt(s['fast'], '.2f')}, accurate "
-              f"{_fmt(s['accurate'], '.2f')}.\n\n| samples | read [s] | analyze fast [s] | analyze accurate [s] |\n"
+              f"{_fmt(s['accurate'], '.2f')} over all sizes; over the three largest: read "
+              f"{_fmt(s2.get('read'), '.2f')}, fast {_fmt(s2.get('fast'), '.2f')}, accurate "
+              f"{_fmt(s2.get('accurate'), '.2f')} (fixed per-run costs flatten the small end).\n\n"
+              "| samples | read [s] | analyze fast [s] | analyze accurate [s] |\n"
               "|---:|---:|---:|---:|\n")
             for r in scale["samples"]:
                 w(f"| {r['n_samples']} | {r['read_s']:.4f} | {r['fast_s']:.4f} | {r['accurate_s']:.4f} |\n")
@@ -689,8 +719,9 @@ def markdown(table, scale=None, machine=None, settings=None):
                 w(f"| {r['n_runs']} | {r['fast_s']:.2f} | {r['accurate_s']:.2f} |\n")
         sp = scale.get("speedup")
         if sp:
-            w(f"\n`washfit analyze --tier {sp['tier']}` on {sp['n_runs']} runs at {sp['sample_rate']:.0f} Hz: "
-              f"serial {sp['serial_wall_s']:.2f} s (per-run stage {sp['serial_runs_stage_s']:.2f} s), "
+            w(f"\n`washfit analyze --tier {sp['tier']}` on {sp['n_runs']} runs at {sp['sample_rate']:.0f} Hz "
+              f"(best of {sp.get('repeat', 1)}, alternated; 1-min load average before each pair "
+              f"{sp.get('load_average')}): serial {sp['serial_wall_s']:.2f} s (per-run stage {sp['serial_runs_stage_s']:.2f} s), "
               f"{sp['workers']} worker processes {sp['parallel_wall_s']:.2f} s "
               f"({sp['parallel_runs_stage_s']:.2f} s): speed-up {sp['speedup_wall']:.2f}× whole call, "
               f"{sp['speedup_runs_stage']:.2f}× per-run stage.\n")
@@ -701,6 +732,14 @@ def markdown(table, scale=None, machine=None, settings=None):
           f"scipy {machine['scipy']}, lmfit {machine['lmfit']}, washfit {machine['washfit']}. "
           "The machine was shared with other jobs: times are indicative.\n")
     return out.getvalue()
+
+
+def _minor_label(y, _pos):
+    # label the 2, 3 and 5 of each decade: log axes spanning less than a decade stay readable
+    if y <= 0:
+        return ""
+    lead = round(y / 10 ** math.floor(math.log10(y)), 6)
+    return f"{y:g}" if lead in (2.0, 3.0, 5.0) else ""
 
 
 def plot(table, path):
@@ -721,6 +760,7 @@ def plot(table, path):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     from washfit.atomic import atomic_path
 
@@ -738,8 +778,10 @@ def plot(table, path):
             crb = g["crb"].mean() / abs(g["truth"].mean()) * 100
             ax.axhline(crb, color=colours[ci], lw=0.8, ls="--")
         ax.set_title(f"{n} [{_UNITS[n]}]", fontsize=10)
-        ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+        ax.yaxis.set_minor_formatter(FuncFormatter(_minor_label))
+        ax.set_xlim(0, None)
         ax.set_xlabel("wall time per campaign [s]")
         ax.set_ylabel("RMS error [% of truth]")
         ax.grid(True, which="both", alpha=0.3)
@@ -749,8 +791,11 @@ def plot(table, path):
         ax.plot([], [], mk, color="0.3", label=route, mfc="none" if route in ("fast", "accurate+twostage") else "0.3")
     for ci, noise in enumerate(noises):
         ax.plot([], [], "-", color=colours[ci], label=f"noise {noise:.2f} (dashed: CRB)")
-    ax.legend(loc="center", fontsize=9, frameon=False,
+    ax.legend(loc="upper center", fontsize=9, frameon=False,
               title="route (open: two-stage fit)\ncolour: noise level")
+    ax.text(0.5, 0.02, "CRB of B0, C0, v0, P from the true per-run noise;\nof χ and μ from the runs' "
+            "reported errors\n(accurate demodulation); ρ and v_c by the delta method",
+            transform=ax.transAxes, ha="center", va="bottom", fontsize=8, color="0.3")
     fig.suptitle("washfit tiers: RMS error against wall time per campaign (simulated, known truth)")
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
@@ -762,7 +807,7 @@ def plot(table, path):
 # ----------------------------------------------------------------------------- the bench
 
 
-def bench_tiers(n_campaigns=30, noise_levels=NOISE_LEVELS, out_dir="reports", quick=False, seed=1000,
+def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", quick=False, seed=1000,
                 memory_campaigns=1, with_scaling=True, workers=2, progress=True):
     """Run the whole tier bench and write its table, plot and JSON into `out_dir`.
 
@@ -868,7 +913,7 @@ def register(subparsers):
     p.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR",
                    help="output folder (default reports/)")
     p.add_argument("--campaigns", type=int, default=None, metavar="N",
-                   help="campaigns per noise level (default 30; 3 with --quick)")
+                   help="campaigns per noise level (default 50; 3 with --quick)")
     p.add_argument("--noise", type=float, nargs="+", default=None, metavar="LEVEL",
                    help=f"granular relative scatter levels (default {' '.join(map(str, NOISE_LEVELS))}; "
                         "0.15 with --quick)")
@@ -882,7 +927,7 @@ def run(args):
     """Run ``washfit bench tiers`` from parsed arguments; print the Markdown; return 0."""
     # ``washfit bench --quick`` (the bench command's own flag, dest bench_quick) means the same
     quick = bool(getattr(args, "quick", False) or getattr(args, "bench_quick", False))
-    n = getattr(args, "campaigns", None) or (3 if quick else 30)
+    n = getattr(args, "campaigns", None) or (3 if quick else 50)
     noise = getattr(args, "noise", None) or ([0.15] if quick else list(NOISE_LEVELS))
     for x in noise:
         if not (math.isfinite(x) and x > 0):
