@@ -192,6 +192,16 @@ def _run_processes(fn, tasks, workers, on_result):
     return results
 
 
+def _quiet_dask_logs():
+    # distributed configures its loggers at INFO when imported (cluster start-up, every
+    # connection); a campaign's user wants warnings only, unless asked for debug output.
+    if logging.getLogger().getEffectiveLevel() <= logging.DEBUG:
+        return
+    for name in list(logging.root.manager.loggerDict):
+        if name.split(".")[0] in ("distributed", "dask", "tornado", "bokeh"):
+            logging.getLogger(name).setLevel(logging.WARNING)
+
+
 def _run_dask(fn, tasks, workers, scheduler, on_result):
     try:
         from distributed import Client, LocalCluster, as_completed
@@ -200,6 +210,7 @@ def _run_dask(fn, tasks, workers, scheduler, on_result):
             "--executor dask needs dask.distributed: pip install 'washfit[dask]'"
         ) from exc
 
+    _quiet_dask_logs()
     cluster = None
     if scheduler:
         client = Client(scheduler)
@@ -209,6 +220,7 @@ def _run_dask(fn, tasks, workers, scheduler, on_result):
             dashboard_address=":0", silence_logs=logging.CRITICAL,
         )
         client = Client(cluster)
+    _quiet_dask_logs()
     results = [None] * len(tasks)
     try:
         # The per-run function never raises for data problems, so `retries` (and the scheduler's
