@@ -255,7 +255,9 @@ def test_processes_identical_to_serial_and_survive_a_dying_worker(campaign, seri
     monkeypatch.setenv("WASHFIT_TEST_KILL_RUN", "run_02.tdms")
     monkeypatch.setenv("WASHFIT_TEST_KILL_MARKER", str(marker))
     pout = tmp_path / "processes"
+    before = snapshot(campaign)
     assert analyze(campaign, pout, "--executor", "processes", "--workers", "2") == code
+    assert snapshot(campaign) == before
     assert marker.exists(), "the worker analysing run_02 should have died once"
     assert (pout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
     summary, _ = load(pout)
@@ -272,7 +274,9 @@ def test_dask_localcluster_identical_to_serial_with_a_worker_dying(campaign, ser
     monkeypatch.setenv("WASHFIT_TEST_KILL_RUN", "run_01.tdms")
     monkeypatch.setenv("WASHFIT_TEST_KILL_MARKER", str(marker))
     dout = tmp_path / "dask"
+    before = snapshot(campaign)
     assert analyze(campaign, dout, "--executor", "dask", "--workers", "2") == code
+    assert snapshot(campaign) == before
     assert marker.exists(), "the worker analysing run_01 should have died once"
     assert (dout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
     assert _comparable(load(dout)[0]) == _comparable(load(out)[0])
