@@ -657,8 +657,9 @@ def markdown(table, scale=None, machine=None, settings=None):
       "peak memory [MB] | failed runs |\n|---:|---|---|---|---:|---:|---:|---:|---:|\n")
     first = table[table["constant"] == CONSTANTS[0]]
     for _, r in first.iterrows():
-        w(f"| {r['noise']:.2f} | {r['route']} | {r['demod']} | {r['fit']} | {_fmt(r['time_per_campaign'], '.2f')} | "
-          f"{_fmt(r['time_demod'], '.2f')} | {_fmt(r['time_fit'], '.3f')} | {_fmt(r['peak_memory'], '.1f')} | "
+        w(f"| {r['noise']:.2f} | {r['route']} | {r['demod']} | {r['fit']} | "
+          f"{_fmt(r['time_per_campaign'], '.2f')} | {_fmt(r['time_demod'], '.2f')} | "
+          f"{_fmt(r['time_fit'], '.3f')} | {_fmt(r['peak_memory'], '.1f')} | "
           f"{_fmt(r['failed_runs'], '.1f')} |\n")
     for noise, g in table.groupby("noise", sort=True):
         w(f"\n## Accuracy at noise {noise:.2f}\n\n")
@@ -721,7 +722,8 @@ def markdown(table, scale=None, machine=None, settings=None):
         if sp:
             w(f"\n`washfit analyze --tier {sp['tier']}` on {sp['n_runs']} runs at {sp['sample_rate']:.0f} Hz "
               f"(best of {sp.get('repeat', 1)}, alternated; 1-min load average before each pair "
-              f"{sp.get('load_average')}): serial {sp['serial_wall_s']:.2f} s (per-run stage {sp['serial_runs_stage_s']:.2f} s), "
+              f"{sp.get('load_average')}): serial {sp['serial_wall_s']:.2f} s "
+              f"(per-run stage {sp['serial_runs_stage_s']:.2f} s), "
               f"{sp['workers']} worker processes {sp['parallel_wall_s']:.2f} s "
               f"({sp['parallel_runs_stage_s']:.2f} s): speed-up {sp['speedup_wall']:.2f}× whole call, "
               f"{sp['speedup_runs_stage']:.2f}× per-run stage.\n")
@@ -788,7 +790,8 @@ def plot(table, path):
     ax = axes.flat[-1]
     ax.axis("off")
     for route, mk in markers.items():
-        ax.plot([], [], mk, color="0.3", label=route, mfc="none" if route in ("fast", "accurate+twostage") else "0.3")
+        open_ = route in ("fast", "accurate+twostage")
+        ax.plot([], [], mk, color="0.3", label=route, mfc="none" if open_ else "0.3")
     for ci, noise in enumerate(noises):
         ax.plot([], [], "-", color=colours[ci], label=f"noise {noise:.2f} (dashed: CRB)")
     ax.legend(loc="upper center", fontsize=9, frameon=False,
@@ -909,7 +912,8 @@ def register(subparsers):
         description=__doc__.split("\n\n")[0],
     )
     p.add_argument("--quick", action="store_true",
-                   help="3 campaigns at one noise level, small scaling study (< 2 min); writes bench_tiers_quick.*")
+                   help="3 campaigns at one noise level, small scaling study (< 2 min); "
+                        "writes bench_tiers_quick.*")
     p.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR",
                    help="output folder (default reports/)")
     p.add_argument("--campaigns", type=int, default=None, metavar="N",
