@@ -2,7 +2,8 @@
 
 Exit status: 0 when no run failed (see ``--fail-on``), 1 when some did or when the environment
 stopped the campaign (output folder not writable, disk full), 2 for a usage error (bad option, no
-such campaign folder, output folder inside the campaign folder).
+such campaign folder or no runs in it, output folder inside the campaign folder, --executor dask
+without dask.distributed installed).
 """
 
 from __future__ import annotations
@@ -87,6 +88,9 @@ def run(args):
             command=list(sys.argv), report=args.report,
         )
     except CampaignError as exc:
+        print(f"washfit analyze: error: {exc}", file=sys.stderr)
+        return 2
+    except ImportError as exc:  # --executor dask without dask.distributed installed
         print(f"washfit analyze: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
