@@ -26,15 +26,19 @@ process only.
 
    (``--nthreads 1``: one run at a time per worker process, which bounds memory; use as many
    worker processes as cores.) ``dask ssh machine-a machine-b machine-c`` starts the same over SSH
-   from one machine (the first host runs the scheduler).
-2. On a batch system (SLURM, PBS, SGE, LSF), dask-jobqueue starts workers as jobs; start a
-   scheduler in Python and pass its address::
+   from one machine (the first host runs the scheduler; needs ``pip install asyncssh``).
+2. On a batch system (SLURM, PBS, SGE, LSF), dask-jobqueue (``pip install dask-jobqueue``) starts
+   the workers as batch jobs; the cluster lives as long as the Python process that made it, so run
+   the campaign from the same script, on the login node or in a small job of its own::
 
        from dask_jobqueue import SLURMCluster
-       cluster = SLURMCluster(cores=8, processes=8, memory="16GB", walltime="02:00:00")
-       cluster.scale(jobs=4)
-       print(cluster.scheduler_address)   # give it to --scheduler, or call analyze_campaign
-                                          # with scheduler=cluster.scheduler_address
+       from washfit.campaign import analyze_campaign
+
+       with SLURMCluster(cores=8, processes=8, memory="16GB", walltime="02:00:00") as cluster:
+           cluster.scale(jobs=4)                  # 4 jobs x 8 worker processes
+           result = analyze_campaign("/shared/campaign", "/shared/out/campaign",
+                                     executor="dask", scheduler=cluster.scheduler_address)
+       print(result.summary["counts"])
 
 Tasks have explicit keys derived from the run's sha256 and the settings. A task catches the errors
 of its run (reported as a failed run); dask retries a task only when its worker dies, and a run
