@@ -7,7 +7,8 @@
 - demodulation linear and shift-covariant (random signals and coefficients; tests/test_lockin.py
   checks one fixed case of each, tests/test_lockin.py::test_noiseless_sine_recovered_exactly
   exact recovery of noiseless sines);
-- results independent of the file format (TDMS vs CSV + JSON of the same simulated run) and of
+- results independent of the file format (TDMS vs CSV + JSON of the same simulated run, and the
+  canonical netCDF written from the TDMS) and of
   the executor (serial vs processes on a tiny simulated campaign; tests/test_campaign.py compares
   serial, processes and dask on its TDMS fixture campaign).
 
@@ -213,6 +214,8 @@ def test_results_independent_of_the_file_format(tmp_path_factory, v, ratio, seed
     from washfit.simulate import simulate_campaign
     from washfit.transfer import analyze_run
 
+    from washfit.io import write_run
+
     rows = {}
     for fmt in ("tdms", "csv"):
         folder = tmp_path_factory.mktemp(fmt)
@@ -221,6 +224,20 @@ def test_results_independent_of_the_file_format(tmp_path_factory, v, ratio, seed
         assert {p.suffix for p in paths} == {f".{fmt}"}
         for tier in L.TIERS:
             rows[fmt, tier] = {r["run_id"]: r for r in (analyze_run(read_run(p), tier=tier) for p in paths)}
+        if fmt == "tdms":
+            # washfit's own netCDF of the same datasets: the very same numbers
+            nc = tmp_path_factory.mktemp("nc")
+            for p in paths:
+                write_run(read_run(p), nc / f"{p.stem}.nc")
+            for tier in L.TIERS:
+                got = {r["run_id"]: r
+                       for r in (analyze_run(read_run(p), tier=tier) for p in list_runs(nc))}
+                for rid, r in got.items():
+                    ref = rows["tdms", tier][rid]
+                    for key in ("status", "flags", "nuisance"):
+                        assert r[key] == ref[key], key
+                    for key in NUMERIC:
+                        assert r[key] == pytest.approx(ref[key], rel=1e-12, abs=1e-15, nan_ok=True), key
     for tier in L.TIERS:
         a, b = rows["tdms", tier], rows["csv", tier]
         assert a.keys() == b.keys() and len(a) == 2
