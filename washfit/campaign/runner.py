@@ -455,11 +455,19 @@ def _campaign_stages(stages, good, tier, out_dir):
 def _campaign_key(runs_csv, settings):
     # Everything the campaign stages depend on: the runs table, the settings (the report shows
     # them), all of washfit's code.
+    h = hashlib.sha256(Path(runs_csv).read_bytes())
+    h.update(json.dumps({**settings, "version": __version__, "code": _all_code_fingerprint()},
+                        sort_keys=True).encode())
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def _all_code_fingerprint():
+    # Once per process, like _code_fingerprint.
     import washfit
 
-    h = hashlib.sha256(Path(runs_csv).read_bytes())
-    h.update(json.dumps({**settings, "version": __version__}, sort_keys=True).encode())
     root = Path(washfit.__file__).resolve().parent
+    h = hashlib.sha256()
     for f in sorted(root.rglob("*.py")) + sorted(root.rglob("templates/*")):
         h.update(f.relative_to(root).as_posix().encode())
         h.update(f.read_bytes())
