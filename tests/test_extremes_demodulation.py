@@ -136,9 +136,6 @@ def test_almost_all_nan_record_is_flagged_or_refused_never_nan(tier):
 EMPTY = [("empty_1d", (0,)), ("empty_channels", (2, 0))]
 
 
-@pytest.mark.xfail(strict=True, reason="lockin._as_channels: an empty record raises numpy's "
-                   "ValueError 'cannot reshape array of size 0' instead of a DemodulationError "
-                   "-- reported")
 @pytest.mark.parametrize("tier", TIERS)
 @pytest.mark.parametrize("case,shape", EMPTY, ids=[c[0] for c in EMPTY])
 def test_empty_record_is_a_clear_error(tier, case, shape):

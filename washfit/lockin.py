@@ -263,6 +263,10 @@ def _as_channels(x):
         raise DemodulationError("demodulation needs an array of samples, got a scalar")
     if not (np.issubdtype(x.dtype, np.floating) or np.issubdtype(x.dtype, np.integer)):
         raise DemodulationError(f"samples must be real numbers, got dtype {x.dtype}")
+    if x.size == 0:
+        # reshape(-1, 0) cannot infer the channel count; and nothing to fit either way.
+        raise DemodulationError(
+            f"demodulation needs samples, got an empty record of shape {x.shape}")
     lead = x.shape[:-1]
     return x.reshape(-1, x.shape[-1]), lead
 
@@ -605,7 +609,8 @@ def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, blo
     Raises
     ------
     DemodulationError
-        Fewer than one period, ω at or above Nyquist (or unresolvable from it), infinite samples.
+        An empty record, fewer than one period, ω at or above Nyquist (or unresolvable from it),
+        infinite samples.
     """
     xc, lead = _as_channels(x)
     demod = FastDemodulator(omega, dt, xc.shape[1], n_channels=xc.shape[0], t0=t0,
@@ -828,8 +833,8 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
     Raises
     ------
     DemodulationError
-        Fewer than one period, ω at or above Nyquist, fewer valid samples than regressors, a bad
-        criterion or lap phase.
+        An empty record, fewer than one period, ω at or above Nyquist, fewer valid samples than
+        regressors, a bad criterion or lap phase.
     """
     omega, dt = _check_omega_dt(omega, dt)
     if criterion not in ("bic", "aic"):
