@@ -67,10 +67,12 @@ def main(argv=None):
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    logging.basicConfig(
-        level=logging.WARNING if getattr(args, "quiet", False) else
-        (logging.DEBUG if getattr(args, "verbose", False) else logging.INFO),
-        format="%(levelname)s: %(message)s",
+    # Libraries (fontTools, distributed) log at INFO by the hundred: only washfit's own logger
+    # follows --quiet/--verbose, every other one stays at WARNING.
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
+    logging.getLogger("washfit").setLevel(
+        logging.WARNING if getattr(args, "quiet", False) else
+        (logging.DEBUG if getattr(args, "verbose", False) else logging.INFO)
     )
     try:
         return int(args.func(args) or 0)

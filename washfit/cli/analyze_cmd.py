@@ -17,8 +17,6 @@ from washfit.campaign.runner import FAIL_ON, TIERS, CampaignError, analyze_campa
 
 log = logging.getLogger("washfit.campaign")
 
-_NOISY_LOGGERS = ("fontTools", "matplotlib", "PIL", "distributed", "asyncio", "tornado")
-
 
 def register(subparsers):
     """Add the ``analyze`` subcommand."""
@@ -74,10 +72,6 @@ def run(args):
         return 2
     campaign_dir = args.campaign_dir if args.campaign_dir is not None else default_campaign_dir()
     out_dir = args.out if args.out is not None else Path("out") / Path(campaign_dir).resolve().name
-    # The root logger is at INFO for washfit's messages; libraries that log their internals at
-    # INFO (fontTools subsetting the PDF's fonts: hundreds of lines) are kept to warnings.
-    for name in _NOISY_LOGGERS:
-        logging.getLogger(name).setLevel(logging.WARNING)
     if args.workers and args.executor == "serial":
         log.warning("--workers applies to --executor processes or dask; running serially")
     progress = None if not args.quiet else False
