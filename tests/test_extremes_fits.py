@@ -91,13 +91,7 @@ def test_single_and_two_point_campaigns(n_runs):
         fit_campaign(runs, tier="accurate", profile=False)
 
 
-FISHER_BUG = pytest.mark.xfail(
-    strict=True, reason="fisher.crb: a rank-deficient Fisher matrix that np.linalg.inv does not "
-    "reject gives negative variances and sqrt -> NaN with a RuntimeWarning; expected FitError "
-    "'singular' (check the condition number or the sign of the diagonal) -- reported")
-
-
-@pytest.mark.parametrize("n_runs", [1, pytest.param(2, marks=FISHER_BUG), 3])
+@pytest.mark.parametrize("n_runs", [1, 2, 3])
 def test_cramer_rao_bound_of_too_small_a_design_is_a_clear_error(n_runs):
     # 4 constants (B0, C0, v0, P) from 2 n_runs real numbers of one (v, <M>): never determined
     with pytest.raises(FitError, match="singular"):

@@ -169,6 +169,35 @@ def fisher_information(omega, velocity, plowed_mass, stderr, B0, C0, v0, P):
     return J.T @ J
 
 
+#: Smallest singular value, relative to the largest, of the column-scaled weighted Jacobian
+#: for the design to count as determining every constant (as the global fit's own test).
+_RANK_RTOL = 1e-7
+
+
+def _inverse_fisher(J, names):
+    """(JᵀJ)⁻¹ of a weighted Jacobian, or a FitError when the design is (near) rank-deficient.
+
+    np.linalg.inv accepts many numerically singular matrices and returns negative variances;
+    the rank is judged instead from the singular values of J with its columns scaled to unit
+    norm, so the constants' units do not matter.
+    """
+    J = np.asarray(J, float)
+    sc = np.sqrt(np.sum(J**2, axis=0))
+    if J.shape[0] < J.shape[1] or not np.all(np.isfinite(J)) or np.any(sc == 0):
+        dead = [n for n, c in zip(names, sc) if c == 0]
+        raise FitError(f"singular Fisher information: {J.shape[0]} real data cannot determine "
+                       f"{', '.join(names)}" + (f" ({', '.join(dead)} not in the model's "
+                                                "response)" if dead else ""))
+    _, sv, vt = np.linalg.svd(J / sc, full_matrices=False)
+    if not sv[-1] > _RANK_RTOL * sv[0]:
+        null = [n for n, c in zip(names, vt[-1]) if abs(c) > 0.1]
+        raise FitError(f"singular Fisher information (condition number {sv[0] / sv[-1]:.3g} of "
+                       f"the scaled Jacobian): unidentifiable design, the runs cannot separate "
+                       f"{', '.join(null)}")
+    vs = vt.T / sv
+    return (vs @ vs.T) / np.outer(sc, sc)
+
+
 def crb(runs, truth=None, use_g=False):
     """Cramér–Rao bounds (1σ) of B0, C0, v0, P, χ, μ, ρ for a runs table's design and stderr.
 
@@ -190,25 +219,24 @@ def crb(runs, truth=None, use_g=False):
     Raises
     ------
     FitError
-        When the Fisher information is singular (the design cannot determine the constants).
+        When the Fisher information is singular or nearly so (the design cannot determine
+        B0, C0, v0 and P separately, e.g. a single (v, ⟨M⟩) group); the message names the
+        constants in the undetermined direction.
     """
     t = dict(PAPER_TRUTH if truth is None else truth)
     P = truth_P(t)
     h = runs[np.isfinite(runs["H_re"]) & (runs["H_stderr"] > 0)]
-    F = fisher_information(h["omega"], h["velocity"], h["plowed_mass"], h["H_stderr"],
-                           t["B0"], t["C0"], t["v0"], P)
+    se = h["H_stderr"].to_numpy(float)
+    J = H_law_jacobian(h["omega"], h["velocity"], h["plowed_mass"], t["B0"], t["C0"], t["v0"],
+                       P) / np.concatenate([se, se])[:, None]
     if use_g and "G_re" in runs:
         g = runs[np.isfinite(runs["G_re"]) & (runs["G_stderr"] > 0)]
         se = g["G_stderr"].to_numpy(float)
-        J = H_law_jacobian(g["omega"], g["velocity"], g["plowed_mass"], t["B0"], t["C0"],
-                           t["v0"], P, is_g=np.ones(len(g), bool), chi=t["chi"]) \
+        Jg = H_law_jacobian(g["omega"], g["velocity"], g["plowed_mass"], t["B0"], t["C0"],
+                            t["v0"], P, is_g=np.ones(len(g), bool), chi=t["chi"]) \
             / np.concatenate([se, se])[:, None]
-        F = F + J.T @ J
-    try:
-        cov = np.linalg.inv(F)
-    except np.linalg.LinAlgError:
-        raise FitError("singular Fisher information: the design cannot determine B0, C0, v0, P") \
-            from None
+        J = np.vstack([J, Jg])
+    cov = _inverse_fisher(J, ("B0", "C0", "v0", "P"))
     out = dict(zip(("B0", "C0", "v0", "P"), np.sqrt(np.diag(cov))))
 
     def _mean_bound(col):
