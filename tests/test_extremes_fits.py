@@ -113,9 +113,6 @@ def test_non_finite_rows_are_left_out_not_propagated(tier):
         assert got[name]["value"] == pytest.approx(ref[name]["value"], rel=1e-9), name
 
 
-@pytest.mark.xfail(strict=True, reason="laws.fit_campaign: a measured chi of exactly 0 raises "
-                   "ZeroDivisionError in rho = P/(mu g chi) (and its relative error); expected rho "
-                   "null with the reason -- reported")
 @pytest.mark.parametrize("tier", TIERS)
 def test_chi_exactly_zero_gives_rho_null_with_a_reason(tier):
     runs = quiet()

@@ -1,4 +1,4 @@
-"""fisher.crb judges the rank of the design from the scaled Jacobian, not from np.linalg.inv."""
+"""fisher.crb judges the design's rank from the scaled Jacobian; chi = 0 leaves rho and G undefined."""
 
 from __future__ import annotations
 
@@ -31,3 +31,18 @@ def test_bound_is_the_inverse_fisher_information_of_a_sound_design(use_g):
             assert got[name] < r
         else:
             assert got[name] == pytest.approx(r, rel=1e-9)
+
+
+@pytest.mark.parametrize("tier", ["fast", "accurate"])
+def test_chi_zero_with_g_runs_leaves_g_out_and_rho_null(tier):
+    # chi divides in rho = P/(mu g chi) and in G = b + i(c w - P v/(chi w)): neither computed
+    from washfit.laws import fit_campaign
+
+    runs = synthetic_runs(rel_noise=1e-6, chi_stderr=1e-7, mu_rel=1e-7, seed=1)
+    runs["chi"] = np.where(runs["scene"] == "imposed_flat", 0.0, np.nan)
+    fit = fit_campaign(runs, tier=tier, profile=False, use_g=True)
+    c = fit.constants
+    assert c["chi"]["value"] == 0.0
+    assert c["P"]["value"] == pytest.approx(truth_P(PAPER_TRUTH), rel=1e-4)
+    assert c["rho"]["value"] is None and "chi = 0" in c["rho"]["reason"]
+    assert len(fit.g_check) == 0

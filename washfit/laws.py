@@ -778,6 +778,10 @@ def g_check(g_runs, values, covar=None, names=()):
            ("B0", "C0", "v0", "P", "chi")):
         return pd.DataFrame(columns=cols), {
             "reason": "G cannot be predicted: B0, C0, v0, P or chi is undetermined"}
+    if not values["chi"] > 0:
+        return pd.DataFrame(columns=cols), {
+            "reason": f"G cannot be predicted: G = b + i(c w - P v/(chi w)) needs chi > 0, "
+                      f"measured chi = {values['chi']:.3g}"}
     w, v, M = (g_runs[c].to_numpy(float) for c in ("omega", "velocity", "plowed_mass"))
     Gp = G_law(w, v, M, values["chi"], values["B0"], values["C0"], values["v0"], values["P"])
     var_re = var_im = 0.0
@@ -989,7 +993,8 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
             corr = {"names": ["C0", "v0"], "matrix": [[1.0, r], [r, 1.0]]}
         records["constants_fast"] = _params_json(vals, se)
     else:
-        use = use_g and len(sel["G"]) > 0 and chi.get("chi") is not None
+        # G = b + i(c w - P v/(chi w)) divides by chi: a chi of 0 (or below) cannot take part.
+        use = use_g and len(sel["G"]) > 0 and chi.get("chi") is not None and chi["chi"] > 0
         gf = global_fit(sel["H"], profile=profile, g_runs=sel["G"] if use else None,
                         chi=chi.get("chi") if use else None)
         vals, se, nulls = dict(gf["values"]), dict(gf["stderr"]), dict(gf["null"])
@@ -1019,16 +1024,24 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
     const["mu"] = (_entry("mu", mu["mu"], mu.get("mu_stderr"),
                           "mean of the runs' mean lift / (<M> g)")
                    if mu.get("mu") is not None else _null("mu", mu["reason"]))
-    if all(const[k]["value"] is not None for k in ("P", "mu", "chi")):
-        P_, m_, c_ = (const[k]["value"] for k in ("P", "mu", "chi"))
-        rel = [const[k]["stderr"] / const[k]["value"] for k in ("P", "mu", "chi")
-               if const[k]["stderr"] is not None]
-        rho = P_ / (m_ * GRAVITY * c_)
-        const["rho"] = _entry("rho", rho, rho * math.sqrt(sum(r * r for r in rel)),
-                              "rho = P/(mu g chi), errors of P, mu, chi independent")
-    else:
-        miss = [k for k in ("P", "mu", "chi") if const[k]["value"] is None]
+    miss = [k for k in ("P", "mu", "chi") if const[k]["value"] is None]
+    # mu and chi divide: a measured value of 0 (or below, unphysical) leaves rho undefined.
+    bad = [f"{k} = {const[k]['value']:.3g}" for k in ("mu", "chi")
+           if k not in miss and not const[k]["value"] > 0]
+    if miss:
         const["rho"] = _null("rho", f"rho = P/(mu g chi) needs {', '.join(miss)}, undetermined")
+    elif bad:
+        const["rho"] = _null("rho", f"rho = P/(mu g chi) is undefined: measured {', '.join(bad)} "
+                                    "(must be positive)")
+    else:
+        P_, m_, c_ = (const[k]["value"] for k in ("P", "mu", "chi"))
+        rho = P_ / (m_ * GRAVITY * c_)
+        # Delta method in absolute form for P (P = 0 is allowed), relative for mu and chi.
+        se_ = {k: const[k]["stderr"] or 0.0 for k in ("P", "mu", "chi")}
+        rho_se = math.hypot(se_["P"] / (m_ * GRAVITY * c_), rho * se_["mu"] / m_,
+                            rho * se_["chi"] / c_)
+        const["rho"] = _entry("rho", rho, rho_se,
+                              "rho = P/(mu g chi), errors of P, mu, chi independent")
     # G check from the constants.
     gvals = {k: const[k]["value"] for k in ("B0", "C0", "v0", "P", "chi")}
     gnames, gcov = (), None
