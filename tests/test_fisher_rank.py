@@ -1,4 +1,4 @@
-"""fisher.crb judges the design's rank from the scaled Jacobian; chi = 0 leaves rho and G undefined."""
+"""fisher.crb judges the rank from the scaled Jacobian; chi = 0 leaves rho and G undefined."""
 
 from __future__ import annotations
 
