@@ -58,11 +58,6 @@ def _free_config(v, rate, internal, modes=(24,), n_laps=8, **truth):
                        "n_laps": n_laps, "sample_rate": rate, "internal_rate": internal}]}
 
 
-@pytest.mark.xfail(strict=True, reason="simulate: a free run whose integration step is too coarse "
-                   "for its excitation (v = 5 m/s, k = 30 m-1 at 100 Hz: omega dt = 1.5 rad) is "
-                   "written silently with sigma per lap +0.95 instead of -0.07; expected a "
-                   "ConfigError naming internal_rate (or a step raised to keep omega dt small) -- "
-                   "reported")
 def test_too_coarse_a_free_plow_step_is_refused_or_refined():
     cfg = _free_config(5.0, 100.0, 100.0)
     try:

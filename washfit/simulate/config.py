@@ -19,6 +19,13 @@ the scenes whose bed must close on the track; "half_mode"; "none"); ``amplitude`
 ``sample_rate``, ``format``, ``min_periods``, ``min_duration``, ``max_duration``, ``amplitude``,
 ``ripple_amplitude``, ``n_laps``, ``internal_rate``, ``method``. ``[[run]]`` takes the fields of
 :class:`RunSpec` directly.
+
+Free runs: the integration step must keep the per-lap growth error of the analysed modes (the
+shaped mode of a free_growth run; the track modes of 10-125 m-1 of a free_flat run) within
+``freeplow.STEP_TOLERANCE`` = 1e-3 (foh's error is (omega dt)^2 / 12, so omega dt <= 0.11 rad).
+An ``internal_rate`` given in the config that misses it is a ConfigError naming the rate needed;
+when none is given the step rate is 2 kHz, raised (to a multiple of 100 Hz) as far as needed.
+A free_growth mode above 0.4 of the DAQ rate is a ConfigError naming ``sample_rate``.
 """
 
 from __future__ import annotations
@@ -31,7 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from washfit.errors import ConfigError
-from washfit.simulate.truth import Constants, omega_c
+from washfit.simulate.freeplow import STEP_TOLERANCE, lap_gain_error, samples_per_lap
+from washfit.simulate.truth import Constants, omega_c, track_modes
 
 __all__ = ["SensorConfig", "RigConfig", "RunSpec", "CampaignConfig", "load_config", "SCENES"]
 
@@ -175,7 +183,8 @@ class RunSpec:
     n_laps : int
         Laps of a free run. [1]
     internal_rate : float
-        Integration step rate of a free run (at least the DAQ rate). [Hz]
+        Integration step rate of a free run (at least the DAQ rate; checked or chosen by the
+        config, see the module docstring). [Hz]
     method : str
         Discretisation of the free plow ("foh", "zoh").
     """
@@ -225,8 +234,46 @@ class CampaignConfig:
 
 
 _DEFAULTS = {"sample_rate": 100.0, "format": "tdms", "min_periods": 8, "min_duration": 30.0,
-             "amplitude": 0.002, "ripple_amplitude": 0.001, "n_laps": 25, "internal_rate": 2000.0,
+             "amplitude": 0.002, "ripple_amplitude": 0.001, "n_laps": 25, "internal_rate": None,
              "method": "foh", "max_duration": 300.0}
+
+#: Free-plow step rate when the config gives none (raised as far as the step check needs). [Hz]
+AUTO_INTERNAL_RATE = 2000.0
+METHODS = ("foh", "zoh", "bilinear", "euler", "backward_diff", "impulse")
+
+
+def _free_step(where, scene, m, v, k, fs, internal_rate, method, const, L):
+    """The free run's step rate: checked (given) or chosen (None) against STEP_TOLERANCE. [Hz]"""
+    if method not in METHODS:
+        raise ConfigError(f"{where}: method must be one of {METHODS}, got {method!r}")
+    if scene == "free_growth":
+        ks = np.array([k])
+        if v * k / (2 * math.pi) > 0.4 * fs:
+            raise ConfigError(f"{where}: the shaped mode k = {k:.1f} m-1 at v = {v} m/s is "
+                              f"{v * k / 2 / math.pi:.1f} Hz, too close to Nyquist at sample_rate "
+                              f"{fs} Hz (keep it below 0.4 of the rate)")
+    else:
+        ks = track_modes(L, 10.0, 125.0)  # where free_flat runs are analysed (the paper's domain)
+    given = internal_rate is not None
+    if given:
+        internal_rate = _num({"internal_rate": internal_rate}, "internal_rate", where)
+    rate = float(internal_rate) if given else AUTO_INTERNAL_RATE
+    for _ in range(8):  # the error is second order in dt: one or two refinements suffice
+        dt = L / v / samples_per_lap(L, v, max(rate, fs))
+        err = np.abs(lap_gain_error(m, v, ks, dt, const, method))
+        if err.max() <= STEP_TOLERANCE:
+            return rate
+        needed = 100.0 * math.ceil(max(rate, fs) * math.sqrt(err.max() / STEP_TOLERANCE) * 1.05 / 100.0)
+        if given:
+            kw = ks[int(np.argmax(err))]
+            raise ConfigError(
+                f"{where}: internal_rate {internal_rate:g} Hz is too coarse for this {scene} run: "
+                f"omega dt = {v * kw * dt:.2f} rad at k = {kw:.1f} m-1 makes the growth per lap "
+                f"wrong by {err.max():.1e} (> {STEP_TOLERANCE:g}); use internal_rate >= "
+                f"{needed:.0f} Hz")
+        rate = needed
+    raise ConfigError(f"{where}: no integration step rate up to {rate:g} Hz keeps the growth per lap "
+                      f"within {STEP_TOLERANCE:g}; set internal_rate")
 
 
 def _section(cfg, name, cls, src):
@@ -360,11 +407,13 @@ def _expand_group(g, i, const, rig, defaults, src):
             tag = "flat" if scene == "free_flat" else f"j{round(kk * L / (2 * math.pi)):02d}"
             rid = f"{prefix}-m{m:.2f}-v{v:.2f}-{tag}" + (f"-{n + 1}" if scene == "free_flat" else "")
             amp = 0.0 if scene == "free_flat" else float(g.get("amplitude", defaults["ripple_amplitude"]))
+            method = str(g.get("method", defaults["method"]))
+            rate = _free_step(f"{where} ({rid})", scene, m, v, kk, fs,
+                              g.get("internal_rate", defaults["internal_rate"]), method, const, L)
             runs.append(RunSpec(
                 run_id=rid, scene=scene, velocity=v, duration=laps * L / v, sample_rate=fs, format=fmt,
                 plowed_mass=M, plow_mass=m, amplitude=amp, wavenumber=kk, n_laps=laps,
-                internal_rate=float(g.get("internal_rate", defaults["internal_rate"])),
-                method=str(g.get("method", defaults["method"]))))
+                internal_rate=rate, method=method))
         else:
             if not k > 0:
                 raise ConfigError(f"{where}: wavenumber {k!r} must be > 0")
@@ -412,6 +461,12 @@ def _explicit_run(r, i, const, rig, defaults, src):
         _num(d, "plowed_mass", where)
     if d["format"] not in FORMATS:
         raise ConfigError(f"{where}: format must be one of {FORMATS}, got {d['format']!r}")
+    if d["scene"].startswith("free"):
+        d.setdefault("method", defaults["method"])
+        d["internal_rate"] = _free_step(
+            f"{where} ({d['run_id']})", d["scene"], _num(d, "plow_mass", where), float(d["velocity"]),
+            float(d.get("wavenumber", float("nan"))), float(d["sample_rate"]),
+            d.get("internal_rate", defaults["internal_rate"]), d["method"], const, rig.track_length)
     return RunSpec(**d)
 
 

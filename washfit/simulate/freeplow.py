@@ -22,6 +22,13 @@ the foh per-lap sigma error is -1.1e-2 at 100 Hz, -2.8e-3 at 200 Hz, -5e-4 at 50
 1 kHz, ~1e-4 at 2 kHz (the floor of the per-lap DFT measurement); zoh is +1e-3 at 100 Hz and at
 the same floor from 200 Hz on. The cost is ~20 ms per 150 000 steps, so the simulator integrates
 at 2 kHz by default and interpolates (cubic spline) to the DAQ rate.
+
+Step check (:func:`lap_gain_error`): the discretisation error of a mode's per-lap gain is
+ln|H_d(e^{i omega dt})| - ln|F(i omega)| exactly (H_d the discrete filter, F the ODE's response);
+for foh it is -(omega dt)^2 / 12 to 1 % up to omega dt = 1.5 rad (measured: -1.08e-2 at
+omega dt = 0.36, -0.19 at 1.5), and foh never adds growth (the error is <= 0 up to the grid's
+Nyquist). The config refuses a free run whose error exceeds :data:`STEP_TOLERANCE` per lap on the
+modes it is analysed at (see ``washfit.simulate.config``).
 """
 
 from __future__ import annotations
@@ -31,7 +38,12 @@ from scipy import signal
 
 from washfit.simulate.truth import PAPER_CONSTANTS, free_plow_polynomials
 
-__all__ = ["samples_per_lap", "discretise", "integrate_free_plow", "lap_amplitudes"]
+__all__ = ["samples_per_lap", "discretise", "integrate_free_plow", "lap_amplitudes", "lap_gain_error",
+           "STEP_TOLERANCE"]
+
+#: Largest accepted discretisation error of a mode's growth per lap (1e-3: 2.5 % of amplitude
+#: over 25 laps, a tenth of the smallest |sigma| the example campaign resolves). [1]
+STEP_TOLERANCE = 1e-3
 
 
 def samples_per_lap(track_length, velocity, rate):
@@ -81,6 +93,40 @@ def discretise(plow_mass, velocity, dt, const=PAPER_CONSTANTS, method="foh"):
         bd = np.atleast_1d(np.squeeze(bd))
         out.append((bd / ad[0], ad / ad[0]))
     return tuple(out)
+
+
+def lap_gain_error(plow_mass, velocity, wavenumber, dt, const=PAPER_CONSTANTS, method="foh"):
+    """Discretisation error of the per-lap growth of the modes k: ln|H_d| - ln|F|. [1]
+
+    H_d is the discrete filter of :func:`discretise` at e^{i v k dt}, F the free plow's
+    continuous response at i v k; their log-ratio is what the integrated sigma per lap is off by.
+
+    Parameters
+    ----------
+    plow_mass : float
+        Plow mass m. [kg]
+    velocity : float
+        Plow velocity v. [m s-1]
+    wavenumber : float or array_like
+        Wavenumbers k. [m-1]
+    dt : float
+        Integration step. [s]
+    const : Constants
+        Model constants.
+    method : str
+        ``cont2discrete`` method.
+
+    Returns
+    -------
+    ndarray
+        Error per lap at each k (about -(v k dt)^2 / 12 for foh). [1]
+    """
+    w = velocity * np.atleast_1d(np.asarray(wavenumber, dtype=float))
+    (bh, ah), _ = discretise(plow_mass, velocity, dt, const, method)
+    _, hd = signal.freqz(bh, ah, worN=w * dt)
+    num, _, den = free_plow_polynomials(plow_mass, velocity, const)
+    exact = np.abs(np.polyval(num, 1j * w) / np.polyval(den, 1j * w))
+    return np.log(np.abs(hd)) - np.log(exact)
 
 
 def integrate_free_plow(h0, plow_mass, velocity, track_length, n_laps, force=None,
