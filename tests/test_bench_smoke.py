@@ -25,7 +25,7 @@ def quick(tmp_path_factory):
 def test_quick_writes_its_own_files_and_never_the_full_runs(quick):
     names = sorted(p.name for p in quick.iterdir())
     assert names == ["bench_tiers_quick.csv", "bench_tiers_quick.json", "bench_tiers_quick.md",
-                     "bench_tiers_quick.png"]
+                     "bench_tiers_quick.png", "bench_tiers_quick_campaigns.csv"]
     assert (quick / "bench_tiers_quick.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -51,7 +51,8 @@ def test_errors_and_bounds_are_finite_and_coverage_a_fraction(quick):
 
 
 def test_fitted_constants_near_truth(quick):
-    rec = pd.DataFrame(json.loads((quick / "bench_tiers_quick.json").read_text())["campaigns"])
+    rec = pd.read_csv(quick / "bench_tiers_quick_campaigns.csv")
+    assert len(rec) == 3 * len(tiers.ROUTES)
     truth = {"B0": 560.0, "C0": 0.087, "v0": 0.10, "chi": 0.9, "mu": 0.56, "rho": 180.0}
     for name, value in truth.items():
         assert np.allclose(rec[f"{name}_truth"], value)

@@ -35,9 +35,9 @@ runs (log-log slopes, expected about 1) and the speed-up of 2 worker processes o
 measured and written down (with the machine: CPUs, CPU model, load, versions), never asserted.
 
 Outputs (in ``--out``, default ``reports/``): ``bench_tiers.csv`` (one row per noise level, route
-and constant), ``bench_tiers.md`` (the tables), ``bench_tiers.png`` (error against time, one
-point per route and noise level), ``bench_tiers.json`` (everything, with the scaling and the
-machine). ``--quick`` writes ``bench_tiers_quick.*`` instead, so that a quick look never
+and constant), ``bench_tiers_campaigns.csv`` (one row per campaign and route: estimates, errors,
+truth, bounds, times), ``bench_tiers.md`` (the tables), ``bench_tiers.png`` (error against time,
+one point per route and noise level), ``bench_tiers.json`` (settings, machine, scaling, table). ``--quick`` writes ``bench_tiers_quick.*`` instead, so that a quick look never
 overwrites the full run's results.
 """
 
@@ -891,13 +891,14 @@ def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", qu
                                    if hasattr(os, "getloadavg") else None)
     stem = "bench_tiers_quick" if quick else "bench_tiers"
     paths = {"csv": out_dir / f"{stem}.csv", "md": out_dir / f"{stem}.md", "png": out_dir / f"{stem}.png",
-             "json": out_dir / f"{stem}.json"}
+             "json": out_dir / f"{stem}.json", "campaigns": out_dir / f"{stem}_campaigns.csv"}
     write_text(paths["csv"], table.to_csv(index=False, float_format="%.6g"))
+    # every campaign's estimates, errors, truth and bounds: the table can be recomputed from it
+    write_text(paths["campaigns"], pd.DataFrame(records).to_csv(index=False, float_format="%.10g"))
     write_text(paths["md"], markdown(table, scale, machine, settings))
     plot(table, paths["png"])
     write_json(paths["json"], {"settings": settings, "machine": machine, "scaling": scale,
-                               "table": json.loads(table.to_json(orient="records")),
-                               "campaigns": json.loads(pd.DataFrame(records).to_json(orient="records"))})
+                               "table": json.loads(table.to_json(orient="records"))})
     return {"table": table, "records": records, "scaling": scale, "machine": machine, "paths": paths,
             "settings": settings}
 
