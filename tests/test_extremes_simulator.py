@@ -129,14 +129,14 @@ def test_plowed_masses_from_1g_give_the_truth(tmp_path, mass):
     assert abs(complex(row["H_re"], row["H_im"]) - H) < 5 * row["H_stderr"]
 
 
-@pytest.mark.xfail(strict=True, reason="simulate/io: the force channels clip silently at the ADC's "
-                   "+-10 V (mean lift of <M> = 5 kg is 27 N at ~1 N/V); the run is read without a "
-                   "flag and analysed to H = -0.41-0.14j (truth about -168) with status 'warn'; "
-                   "expected a ConfigError, or a 'saturated' QC flag and a failed row -- reported")
 def test_saturating_force_channels_are_refused_or_flagged(tmp_path):
+    # <M> = 5 kg: a mean lift of 27 N at ~1 N/V is beyond the ADC's +-10 V
+    from washfit.errors import WashfitError
+
     try:
         row, _ = _stage(tmp_path, plowed_mass=5.0)
-    except ConfigError:
+    except (ConfigError, WashfitError) as exc:
+        assert "10 V" in str(exc) or "saturat" in str(exc) or "rail" in str(exc), str(exc)
         return
     assert row["status"] == "failed" or "saturated" in row["flags"]
 

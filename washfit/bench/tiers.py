@@ -145,7 +145,7 @@ def bench_config(noise=0.15, seed=1, sample_rate=100.0, min_duration=10.0, n_ome
             groups.append({"scene": "imposed_flat", "velocity": 0.5, "plowed_mass": M + dm,
                            "omega_over_omega_c": [1 / 3, 0.75, 1.5, 3.0]})
     groups.append({"scene": "rippled_horizontal", "velocity": 1.5, "plowed_mass": 1.0,
-                   "modes": [6, 13, 19]})
+                   "modes": [6, 9, 13]})
     return {"campaign": {"name": "bench_tiers", "seed": int(seed)},
             "sensors": {"granular_relative_scatter": float(noise)},
             "defaults": {"sample_rate": float(sample_rate), "min_duration": float(min_duration),
@@ -652,6 +652,8 @@ def markdown(table, scale=None, machine=None, settings=None):
           f"{PLOW_MASS} kg. Errors against the simulator's truth; CRB = Cramér–Rao bound of the "
           "design at the truth (1 = efficient); coverage = fraction of campaigns whose reported "
           "±1σ interval holds the truth (0.68 when calibrated).\n\n")
+        if settings.get("command"):
+            w(f"Command: `{settings['command']}` ({settings.get('elapsed_s', 0) / 60:.1f} min).\n\n")
     w("## Speed per campaign\n\n")
     w("| noise | route | demod | fit | time / campaign [s] | demod [s] | fit + v_c [s] | "
       "peak memory [MB] | failed runs |\n|---:|---|---|---|---:|---:|---:|---:|---:|\n")
@@ -811,7 +813,7 @@ def plot(table, path):
 
 
 def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", quick=False, seed=1000,
-                memory_campaigns=1, with_scaling=True, workers=2, progress=True):
+                memory_campaigns=1, with_scaling=True, workers=2, progress=True, command=None):
     """Run the whole tier bench and write its table, plot and JSON into `out_dir`.
 
     Parameters
@@ -834,6 +836,8 @@ def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", qu
         Workers of the speed-up measurement. [1]
     progress : bool
         Print one line per campaign on stderr. [-]
+    command : str, optional
+        The command line, recorded in the outputs. [-]
 
     Returns
     -------
@@ -886,7 +890,8 @@ def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", qu
                           "ω_c/3–3 ω_c) and <M> = 0.3, 1.0 kg (v = 0.5 m/s, 4 frequencies); "
                           "rippled_horizontal at <M> = 1 kg, v = 1.5 m/s (3 modes); 100 Hz, "
                           "records ≥ 10 s of whole laps",
-                "elapsed_s": time.perf_counter() - t_start, "quick": bool(quick)}
+                "elapsed_s": time.perf_counter() - t_start, "quick": bool(quick),
+                "command": command}
     machine["load_average_end"] = ([round(x, 2) for x in os.getloadavg()]
                                    if hasattr(os, "getloadavg") else None)
     stem = "bench_tiers_quick" if quick else "bench_tiers"
@@ -942,7 +947,8 @@ def run(args):
     res = bench_tiers(n_campaigns=n, noise_levels=noise, out_dir=getattr(args, "out", Path("reports")),
                       quick=quick, seed=getattr(args, "seed", 1000),
                       with_scaling=not getattr(args, "no_scaling", False),
-                      workers=getattr(args, "workers", 2))
+                      workers=getattr(args, "workers", 2),
+                      command=" ".join(["washfit"] + sys.argv[1:]) if sys.argv else None)
     print(res["paths"]["md"].read_text(encoding="utf-8"))
     print("written: " + ", ".join(str(p) for p in res["paths"].values()))
     return 0
