@@ -16,6 +16,9 @@ so sigma = 1/2 log1p(k^2 E / D): exactly 0 at k = 0, no cancellation left, and t
 the sign of a concave quadratic in q = k^2. That makes the critical velocity (the lowest v at which
 max_k sigma > 0 inside a domain of k) a root of a closed-form function of v, and the onset
 wavenumber at v_c the vertex of that quadratic, q* = (2 beta - (1 - chi^2) gamma^2) / 2.
+Near v_c that maximum is O(chi^2) while a0, a1 q and q^2 are O(1) (gamma is O(chi)): v_c and k*
+use E(q)/chi^2 in completed-square form instead (:func:`_instability_max`), so chi -> 0 keeps
+full accuracy.
 
 Everything is divided by alpha (the quantities t1 = gamma k^2 / alpha, t2 = beta k / alpha,
 t3 = k^3 / alpha are dimensionless) and rescaled by max(1, t1, t2, t3), so neither v -> 0 (alpha
@@ -224,9 +227,12 @@ def growth_rate(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     eps, bp, gp, chi = _scaled(plow_mass, velocity, B0, C0, v0, chi, mu, rho, g)
     k, eps, bp, gp, chi = np.broadcast_arrays(k, eps, bp, gp, chi)
     u1, u2, u3, inv_s = _t_terms(k, eps, bp, gp)
-    # (chi^2 N - D) / (alpha s)^2 and D / (alpha s)^2
+    # (chi^2 N - D) / (alpha s)^2 = chi^2 u2^2 - (u2 - u3)^2 + (1 - chi)(2 chi u1/s - (1 + chi) u1^2),
+    # the first difference factored so that neither chi -> 1 (it is O(1 - chi)) nor chi -> 0
+    # (O(chi^2), u1 being O(chi) too) is left to the rounding of O(1) terms.
     one_m_chi = 1.0 - chi
-    num = one_m_chi * (2.0 * chi * u1 * inv_s - (1.0 + chi) * (u1 * u1 + u2 * u2)) + u3 * (2.0 * u2 - u3)
+    num = ((u3 - one_m_chi * u2) * ((1.0 + chi) * u2 - u3)
+           + one_m_chi * u1 * (2.0 * chi * inv_s - (1.0 + chi) * u1))
     den = (chi * inv_s - u1) ** 2 + (u2 - u3) ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
         r = num / den
@@ -272,6 +278,47 @@ def instability_polynomial(plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     a1 = 2.0 * bp * eps - (1.0 - chi) * (1.0 + chi) * gp * gp
     a2 = -eps * eps
     return np.broadcast_arrays(a0, a1, a2)
+
+
+def _scaled_quadratic(plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
+    """(eps, bp, gt, chi) with gt = gp / chi: what :func:`_instability_max` needs."""
+    eps, bp, gp, chi = _scaled(plow_mass, velocity, B0, C0, v0, chi, mu, rho, g)
+    return np.broadcast_arrays(eps, bp, gp / chi, chi)
+
+
+def _instability_at(eps, bp, gt, chi, q):
+    """E(q) / (alpha chi)^2, with E of :func:`instability_polynomial`, at q = k^2.
+
+    E = chi^2 bp^2 - (bp - eps q)^2 + (1 - chi) chi^2 gt (2 - (1 + chi) gt q), gp = chi gt. Both
+    parts carry chi^2 explicitly (the difference of squares is factored), so dividing it out
+    leaves nothing that cancels as chi -> 0 or chi -> 1; a0 + a1 q + a2 q^2 instead sums O(1)
+    terms to an O(chi^2) result.
+    """
+    with np.errstate(invalid="ignore", over="ignore"):
+        d = (eps * q - (1.0 - chi) * bp) * ((1.0 + chi) * bp - eps * q) / (chi * chi)
+        return d + (1.0 - chi) * gt * (2.0 - (1.0 + chi) * gt * q)
+
+
+def _instability_max(eps, bp, gt, chi, q1, q2):
+    """max of E(q) / (alpha chi)^2 over q in [q1, q2], where it is reached, and the free vertex.
+
+    With q0 = bp/eps and delta = q - q0 the scaled quadratic is A - B delta - (eps delta/chi)^2,
+    A = bp^2 + (1 - chi)(2 gt - (1 + chi) gt^2 q0), B = (1 - chi^2) gt^2: its vertex value
+    A + (B chi / (2 eps))^2 is evaluated in that completed-square form (no cancellation but the
+    physical one in A, whose sign change is v_c); a clipped maximum by :func:`_instability_at`.
+    """
+    eps, bp, gt, chi, q1, q2 = np.broadcast_arrays(eps, bp, gt, chi, q1, q2)
+    a1 = 2.0 * bp * eps - (1.0 - chi) * (1.0 + chi) * (chi * gt) ** 2
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        qv = np.where(eps > 0, a1 / (2.0 * eps * eps), np.where(a1 > 0, np.inf, -np.inf))
+        q = np.clip(qv, q1, q2)
+        at_vertex = (q == qv) & np.isfinite(qv)
+        q0 = bp / eps
+        A = bp * bp + (1.0 - chi) * gt * (2.0 - (1.0 + chi) * gt * q0)
+        top = A + ((1.0 - chi) * (1.0 + chi) * gt * gt * chi / (2.0 * eps)) ** 2
+        val = np.where(at_vertex, top, _instability_at(eps, bp, gt, chi, q))
+    val = np.where(np.isfinite(q), val, np.where(a1 > 0, np.inf, -np.inf))
+    return val, q, qv
 
 
 def _max_on_interval(a0, a1, a2, q1, q2):
@@ -451,17 +498,14 @@ def long_wave_velocity(plow_mass, B0, C0, v0, chi, mu, rho, g=G):
 
 
 def _F(v, m, c, q1, q2, g):
-    """max over q in [q1, q2] of E(q)/alpha^2, divided by eps^2 q2^2 to keep it O(1)."""
-    a0, a1, a2 = instability_polynomial(m, v, c[0], c[1], c[2], c[3], c[4], c[5], g)
-    val, q, qv = _max_on_interval(a0, a1, a2, q1, q2)
-    return val, q, qv
+    """max over q in [q1, q2] of E(q)/(alpha chi)^2 (sign of max sigma), where, and the vertex."""
+    return _instability_max(*_scaled_quadratic(m, v, *c, g), q1, q2)
 
 
 def _Ftrack(v, m, c, kj, g):
-    """max over the track modes kj of E(kj^2) and the best mode's index."""
-    a0, a1, a2 = instability_polynomial(m, v, c[0], c[1], c[2], c[3], c[4], c[5], g)
-    q = kj ** 2
-    vals = a0[..., None] + q * (a1[..., None] + a2[..., None] * q)
+    """max over the track modes kj of E(kj^2)/(alpha chi)^2 and the best mode's index."""
+    eps, bp, gt, chi = (x[..., None] for x in _scaled_quadratic(m, v, *c, g))
+    vals = _instability_at(eps, bp, gt, chi, kj ** 2)
     i = np.argmax(vals, axis=-1)
     return np.take_along_axis(vals, i[..., None], -1)[..., 0], i
 
@@ -565,8 +609,7 @@ def critical_velocity(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, track_le
         extrap = use
     found = np.isfinite(vc)
     vsafe = np.where(found, vc, vlo)
-    a0, a1, a2 = instability_polynomial(m, vsafe, *c, g=g)
-    _, qs, qv = _max_on_interval(a0, a1, a2, q1, q2)
+    _, qs, qv = _F(vsafe, m, c, q1, q2, g)
     with np.errstate(invalid="ignore"):
         k_free = np.where(found & (qv > 0), np.sqrt(np.where(qv > 0, qv, 0.0)), np.nan)
     k_star = np.where(found, np.sqrt(qs), np.nan)
@@ -634,13 +677,13 @@ def outside_domain(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, v_min=1e-3,
     dom = Domain.from_any(domain)
     (vlo, vhi), (klo, khi) = dom.velocity, dom.wavenumber
     v = np.geomspace(min(v_min, vlo / 10), vhi, int(n_grid))
-    a0, a1, a2 = instability_polynomial(plow_mass, v, B0, C0, v0, chi, mu, rho, g)
+    sq = _scaled_quadratic(plow_mass, v, B0, C0, v0, chi, mu, rho, g)
     q1, q2 = klo ** 2, khi ** 2
     found = []
-    # q in (0, q1): the sup includes the k -> 0 limit a0 (sigma ~ k^2 E(0) > 0 there).
-    below = np.maximum(_max_on_interval(a0, a1, a2, 0.0, q1)[0], a0)
-    above = _max_on_interval(a0, a1, a2, q2, np.inf)[0]
-    inside = _max_on_interval(a0, a1, a2, q1, q2)[0]
+    # q in (0, q1): the sup includes the k -> 0 limit E(0) (sigma ~ k^2 E(0) > 0 there).
+    below = np.maximum(_instability_max(*sq, 0.0, q1)[0], _instability_at(*sq, 0.0))
+    above = _instability_max(*sq, q2, np.inf)[0]
+    inside = _instability_max(*sq, q1, q2)[0]
     for name, val, mask, krange, what in (
         ("long_wave", below, np.ones_like(v, bool), [0.0, klo], f"k < {klo:g} m-1"),
         ("short_wave", above, np.ones_like(v, bool), [khi, None], f"k > {khi:g} m-1"),
