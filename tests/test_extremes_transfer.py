@@ -135,9 +135,6 @@ def test_chi_to_zero_is_a_measured_zero_with_finite_errors(tier):
     assert math.isfinite(row["chi_phase_stderr"]) and row["chi_phase_stderr"] > 0.1
 
 
-@pytest.mark.xfail(strict=True, reason="transfer.py sets chi_phase_stderr = inf when |chi| == 0 "
-                   "exactly (noiseless rear telemeter): a silent inf in runs.csv; expected NaN "
-                   "with a flag (or a finite bound) -- reported")
 @pytest.mark.parametrize("tier", TIERS)
 def test_exactly_zero_imprint_gives_no_infinity(tier):
     row = analyze_run(stage_dataset(chi=0.0, height_noise=0.0, seed=6), tier=tier)

@@ -50,6 +50,7 @@ WARN_FLAGS = {
     "white_noise_stderr": "noise density near omega not measurable: white-noise errors",
     "cropped": "the raw file was truncated and cropped",
     "no_bed_behind": "no rear telemeter: chi not measured",
+    "chi_phase_undefined": "chi is exactly 0: its phase is undefined (chi_phase NaN)",
     "lap_disturbance_at_signal": "the track's lap disturbance at the ripple's own lap harmonic "
                                  "cannot be separated from the response: its size, from the "
                                  "neighbouring harmonics, is in G's error",
@@ -388,8 +389,14 @@ def _analyze_stage(ds, row, flags, scene, tier, refine, run):
                 chi, chi_err = ratio(rc)
                 row["chi"] = abs(chi)
                 row["chi_stderr"] = chi_err
-                row["chi_phase"] = math.atan2(chi.imag, chi.real)
-                row["chi_phase_stderr"] = chi_err / abs(chi) if abs(chi) > 0 else math.inf
+                if abs(chi) > 0:
+                    row["chi_phase"] = math.atan2(chi.imag, chi.real)
+                    row["chi_phase_stderr"] = chi_err / abs(chi)
+                else:
+                    # No imprint at all (e.g. a noiseless rear telemeter): the phase of 0 is
+                    # undefined, not 0 ± inf.
+                    row["chi_phase"] = row["chi_phase_stderr"] = math.nan
+                    flags.append("chi_phase_undefined")
                 row["chi_re"], row["chi_im"] = chi.real, chi.imag
     return _finish(row, flags)
 
