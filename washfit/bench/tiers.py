@@ -105,7 +105,8 @@ def bench_config(noise=0.15, seed=1, sample_rate=100.0, min_duration=10.0, n_ome
     Like the paper's design (and :func:`washfit.fisher.paper_design`): five velocities at
     ⟨M⟩ = 0.58 kg (`n_omega` frequencies from ω_c/3 to 3 ω_c), two more masses at v = 0.5 m/s
     (4 frequencies each) and a G group (3 track modes at ⟨M⟩ = 1 kg, v = 1.5 m/s): 36 runs with
-    the defaults, records of whole laps of at least 10 s at 100 Hz.
+    the defaults, records of whole laps of at least 10 s at 100 Hz; force sensors read at 3 N/V so
+    that the noisiest campaigns stay inside the ADC's ±10 V.
 
     Parameters
     ----------
@@ -148,6 +149,9 @@ def bench_config(noise=0.15, seed=1, sample_rate=100.0, min_duration=10.0, n_ome
                    "modes": [6, 9, 13]})
     return {"campaign": {"name": "bench_tiers", "seed": int(seed)},
             "sensors": {"granular_relative_scatter": float(noise)},
+            # force amplifiers at 3 N/V (the rig's ~1 N/V would clip the high-noise campaigns'
+            # force records at the ADC's +-10 V; quantisation stays far below the noise)
+            "rig": {"calibrations": {"force_a": {"slope": 3.0}, "force_b": {"slope": 3.0}}},
             "defaults": {"sample_rate": float(sample_rate), "min_duration": float(min_duration),
                          "min_periods": 8},
             "group": groups}
@@ -514,7 +518,7 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
                "defaults": {"sample_rate": float(rate)},
                "run": [{"run_id": f"IF-rate{int(rate)}", "scene": "imposed_flat", "velocity": 0.6,
                         "plowed_mass": 0.58, "duration": 40.0, "amplitude": 0.002,
-                        "wavenumber": 2 * math.pi * 21.5 / 5.0}]}
+                        "wavenumber": 2 * math.pi * 4.5 / 5.0}]}  # omega ~ omega_c: far from the ADC rail
         folder = workdir / f"rate{int(rate)}"
         simulate_campaign(cfg, folder)
         path = list_runs(folder)[0]
@@ -889,7 +893,7 @@ def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", qu
                 "design": "imposed_flat at v = 0.2, 0.3, 0.5, 0.8, 1.2 m/s (<M> = 0.58 kg, 5 frequencies "
                           "ω_c/3–3 ω_c) and <M> = 0.3, 1.0 kg (v = 0.5 m/s, 4 frequencies); "
                           "rippled_horizontal at <M> = 1 kg, v = 1.5 m/s (3 modes); 100 Hz, "
-                          "records ≥ 10 s of whole laps",
+                          "records ≥ 10 s of whole laps; force sensors at 3 N/V",
                 "elapsed_s": time.perf_counter() - t_start, "quick": bool(quick),
                 "command": command}
     machine["load_average_end"] = ([round(x, 2) for x in os.getloadavg()]
