@@ -70,3 +70,137 @@ def test_free_growth_mode_near_the_daq_nyquist_names_sample_rate():
     # j = 60 at 1.2 m/s is 14.4 Hz; at a 30 Hz DAQ that is 0.48 of the rate
     with pytest.raises(ConfigError, match="sample_rate"):
         load_config(_free(modes=(60,), rate=30.0))
+
+
+# ------------------------------------------------------------------------- the ADC's +-10 V
+def _stage_run(**group):
+    g = {"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58, "omega_over_omega_c": [1.0]}
+    g.update(group)
+    cfg = {"campaign": {"name": "adc", "seed": 5}, "group": [g]}
+    return simulate_run(load_config(cfg).runs[0], cfg)
+
+
+@pytest.mark.parametrize("group,channel", [({"plowed_mass": 5.0}, "force_a"),
+                                           ({"amplitude": 0.011}, "stage_command")])
+def test_a_run_beyond_the_adc_range_is_refused_before_any_file(tmp_path, group, channel):
+    from washfit.simulate import simulate_campaign
+
+    g = {"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58, "omega_over_omega_c": [1.0]}
+    with pytest.raises(ConfigError, match=f"channel '{channel}' would reach .* beyond the ADC range"):
+        simulate_campaign({"group": [{**g, **group}]}, tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_noise_peaks_at_the_rails_are_refused_when_rendered():
+    # mean force_a 8.6 V + 2 V of electronic noise: the mean is in range, the noise's tails are not
+    with pytest.raises(ConfigError, match=r"run IF-M3\.00.*channel 'force_a' reaches \+1\d\.\d+ V"):
+        cfg = {"campaign": {"name": "adc", "seed": 5}, "sensors": {"electronic_noise": 0.5},
+               "group": [{"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 3.0,
+                          "omega_over_omega_c": [1.0]}]}
+        simulate_run(load_config(cfg).runs[0], cfg)
+
+
+@pytest.mark.parametrize("fmt", ["tdms", "csv"])
+def test_reader_fails_a_needed_channel_at_the_rails(tmp_path, fmt):
+    from washfit.errors import RunSchemaError
+    from washfit.io import read_run
+    from washfit.simulate import write_simulated_run
+    from washfit.simulate.sensors import quantise
+
+    run = _stage_run(format=fmt)
+    # the force as a mis-set gain would record it: 4x, clipped by the 16-bit ADC
+    run.volts["force_a"] = quantise(4.0 * run.volts["force_a"].astype(float), 16).astype(np.float32)
+    clipped = int(np.sum(run.volts["force_a"] >= 10 - 1e-3))
+    assert 0 < clipped < run.volts["force_a"].size
+    path = write_simulated_run(run, tmp_path)[0]
+    with pytest.raises(RunSchemaError, match=rf"channel 'force_a'.* {clipped} of "
+                                             rf"{run.volts['force_a'].size} .* at the rail \+10 V"):
+        read_run(path)
+
+
+def test_reader_flags_and_counts_an_extra_channel_at_the_rails(tmp_path):
+    from washfit.io import read_run
+    from washfit.qc import qc_flags
+    from washfit.simulate import write_simulated_run
+
+    run = _stage_run()
+    n = run.volts["force_a"].size
+    temp = np.linspace(-12.0, 3.0, n).clip(-10.0, 10.0).astype(np.float32)  # clipped below -10 V
+    run.volts["temperature"] = temp
+    run.channel_properties["temperature"] = {"calibration_slope": 10.0, "calibration_offset": 20.0,
+                                             "physical_unit": "degC"}
+    ds = read_run(write_simulated_run(run, tmp_path)[0])
+    assert "saturated_temperature" in qc_flags(ds)
+    assert ds.attrs["qc_saturated_samples"] == int(np.sum(temp <= -10 + 1e-3)) > 0
+    assert "saturated_force_a" not in qc_flags(ds)
+
+
+def test_telemeter_error_level_at_10V_is_masked_not_saturated(tmp_path):
+    from washfit.io import read_run
+    from washfit.qc import qc_flags
+    from washfit.simulate import write_simulated_run
+
+    cfg = {"campaign": {"name": "adc", "seed": 5}, "sensors": {"dropout_rate": 2.0},
+           "group": [{"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58,
+                      "omega_over_omega_c": [1.0]}]}
+    run = simulate_run(load_config(cfg).runs[0], cfg)
+    assert run.truth["dropped_samples"]["telemeter_rear"] > 0
+    ds = read_run(write_simulated_run(run, tmp_path)[0])
+    assert ds.attrs["qc_masked_samples"] > 0 and ds.attrs["qc_saturated_samples"] == 0
+    assert not [f for f in qc_flags(ds) if f.startswith("saturated")]
+
+
+# ------------------------------------------------------------------------- a ripple outgrowing the rig
+def _growing(n_laps=20, **rig):
+    cfg = {"campaign": {"name": "grow", "seed": 1},
+           "group": [{"scene": "free_growth", "velocity": 1.5, "plow_mass": 0.1, "modes": [40],
+                      "n_laps": n_laps}]}
+    if rig:
+        cfg["rig"] = rig
+    return cfg, simulate_run(load_config(cfg).runs[0], cfg)
+
+
+def _check_stopped(run, cause, n_laps=20):
+    L, v = 5.0, 1.5
+    keep = run.spec.n_laps
+    assert 2 <= keep < n_laps
+    assert run.properties["n_laps"] == keep and run.properties["n_laps_requested"] == n_laps
+    assert run.properties["simulator_stopped"].startswith(f"stopped after lap {keep} of {n_laps}: ")
+    assert cause in run.properties["simulator_stopped"]
+    # whole laps only, every sample finite and inside the ADC range
+    assert run.truth["n_samples"] == math.ceil(keep * L / v * 100.0 - 1e-6)
+    for name, volts in run.volts.items():
+        assert np.isfinite(volts).all() and np.abs(volts).max() < 10 - 1e-3, name
+    # the next lap would have broken the limit: the ripple's growth says by how much
+    amps = np.asarray(run.truth["amplitude_per_lap"])
+    assert amps[-1] * math.exp(run.truth["sigma_delay"]) > amps[-1] * 1.2
+    return keep
+
+
+def test_a_ripple_outgrowing_the_telemeters_stops_the_run_at_the_last_whole_lap(tmp_path):
+    from washfit.io import read_run
+    from washfit.simulate import write_simulated_run
+
+    _, run = _growing()
+    keep = _check_stopped(run, "beyond the ADC range")
+    # the bed's amplitude at the stop is near the telemeters' +-4 cm range (0.004 m/V)
+    assert 0.01 < run.truth["amplitude_per_lap"][-1] < 0.04
+    ds = read_run(write_simulated_run(run, tmp_path)[0])
+    assert int(ds.attrs["n_laps"]) == keep and int(ds.attrs["n_laps_requested"]) == 20
+    assert "stopped after lap" in ds.attrs["simulator_stopped"]
+
+
+def test_a_tip_beyond_the_arm_stops_the_run_and_never_writes_nan_angles():
+    # a wide-range rig (1 m/V): only the arm (0.5 m) limits the tip
+    wide = {"calibrations": {c: {"slope": 1.0} for c in ("telemeter_front", "telemeter_rear", "angle")}}
+    _, run = _growing(**wide)
+    _check_stopped(run, "the ripple outgrew the arm")
+    assert np.abs(run.physical.plow_height).max() < 0.5
+
+
+def test_a_run_outgrowing_the_rig_within_two_laps_is_a_config_error():
+    cfg = {"campaign": {"name": "grow", "seed": 1},
+           "group": [{"scene": "free_growth", "velocity": 1.5, "plow_mass": 0.1, "modes": [40],
+                      "n_laps": 10, "amplitude": 0.03}]}
+    with pytest.raises(ConfigError, match=r"FG-m0\.10-v1\.50-j40.*fewer than 2 whole laps"):
+        simulate_run(load_config(cfg).runs[0], cfg)

@@ -1,14 +1,24 @@
-"""Quality checks of a run's signals: dead channels (all missing, constant) and their messages.
+"""Quality checks of a run's signals: dead channels (all missing, constant), clipped channels
+(samples at the ADC's rails) and their messages.
 
-Used by the readers (``washfit.io``) on every channel after calibration: a channel the scene needs
-to carry a signal fails the run; any other dead channel only sets a QC flag.
+Used by the readers (``washfit.io``) on every channel: a channel the scene needs to carry a signal
+fails the run when it is dead or when any of its samples sits at a rail of the ADC (the signal was
+clipped there, so its amplitude and phase are wrong); any other such channel only sets a QC flag.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["signal_state", "describe_state", "qc_flags"]
+__all__ = ["signal_state", "describe_state", "qc_flags", "saturated_mask", "describe_saturation",
+           "ADC_FULL_SCALE", "RAIL_TOLERANCE"]
+
+#: Input range of the rig's DAQ (NI USB-6259, +-10 V): a signal beyond it reads as the rail. [V]
+ADC_FULL_SCALE = 10.0
+
+#: Samples within this of a rail count as clipped: 3 LSB of a 16-bit ADC over +-10 V, since the
+#: top code is one LSB below +10 V. [V]
+RAIL_TOLERANCE = 1e-3
 
 
 def signal_state(values):
@@ -60,6 +70,58 @@ def describe_state(channel, state, values, error_level=None):
     finite = v[np.isfinite(v)]
     return (f"channel '{channel}': expected a varying signal, found a constant {float(finite[0])!r} "
             f"over {finite.size} valid samples (dead or disconnected sensor?)")
+
+
+def saturated_mask(volts, full_scale=ADC_FULL_SCALE, tolerance=RAIL_TOLERANCE):
+    """Samples at (or beyond) a rail of the ADC: the signal was clipped there.
+
+    Parameters
+    ----------
+    volts : array_like
+        Raw samples; NaN samples are not saturated. [V]
+    full_scale : float, default ADC_FULL_SCALE
+        The rails are at +-full_scale. [V]
+    tolerance : float, default RAIL_TOLERANCE
+        Distance from a rail within which a sample counts as clipped. [V]
+
+    Returns
+    -------
+    numpy.ndarray of bool
+    """
+    v = np.asarray(volts, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return np.abs(v) >= full_scale - tolerance
+
+
+def describe_saturation(channel, volts, mask, full_scale=ADC_FULL_SCALE):
+    """A problem line for a channel the scene needs whose signal clipped at the ADC's rails.
+
+    Parameters
+    ----------
+    channel : str
+        Channel name.
+    volts : array_like
+        Raw samples. [V]
+    mask : array_like of bool
+        What :func:`saturated_mask` returned.
+    full_scale : float, default ADC_FULL_SCALE
+        The rails. [V]
+
+    Returns
+    -------
+    str
+    """
+    v = np.asarray(volts, dtype=float)
+    m = np.asarray(mask, dtype=bool)
+    rails = []
+    if np.any(m & (v > 0)):
+        rails.append(f"+{full_scale:g} V")
+    if np.any(m & (v < 0)):
+        rails.append(f"-{full_scale:g} V")
+    return (f"channel '{channel}': expected samples within the ADC range +-{full_scale:g} V, found "
+            f"{int(m.sum())} of {v.size} ({100.0 * m.sum() / max(v.size, 1):.3g} %) at the rail "
+            f"{' and '.join(rails)} (saturated: the signal clipped, so its amplitude and phase are "
+            f"wrong; lower the gain or the load)")
 
 
 def qc_flags(ds):

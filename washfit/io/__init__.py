@@ -10,6 +10,12 @@ QC flags (the JSON list in the ``qc_flags`` attr):
 - ``truncated``: the TDMS file ends inside a segment (or inside a segment's lead-in);
   ``cropped``: channels were cut to their common length, ``qc_cropped_samples`` says by how many.
 - ``masked_<channel>``: telemeter samples at the error level are NaN (``qc_masked_samples``).
+- ``saturated_<channel>``: samples at the ADC's +-10 V rails (within 1 mV; ``washfit.qc``) in a
+  channel the scene does not need, counted in ``qc_saturated_samples``. A channel the scene needs
+  with any such sample fails the run (RunSchemaError naming the channel, the count and the rail):
+  a clipped force or height has the wrong amplitude and phase, and masking the clipped samples
+  would bias the demodulation towards the unclipped half-periods. Error-level samples are not
+  counted (the telemeters' error level may sit at +10 V).
 - ``nonfinite_<channel>``: NaN/inf samples in the file itself (empty CSV cells).
 - ``constant_<channel>``, ``all_nan_<channel>``: a channel the scene does not need carries no
   signal (one the scene needs makes the run fail instead).

@@ -196,7 +196,7 @@ def build_dataset(raw):
         props["sample_rate"] = rate
 
     # Calibrate, mask telemeter error levels, check the signals.
-    physical, masked_total = {}, 0
+    physical, masked_total, saturated_total = {}, 0, 0
     varying = set(schema.scene_varying_channels(scene))
     for c in names:
         h = raw.headers[c]
@@ -208,6 +208,15 @@ def build_dataset(raw):
         if mask.any():
             flags.append(f"masked_{c}")
             masked_total += int(mask.sum())
+        # A clipped signal (at the ADC's rails, not the telemeters' error level) is wrong, not
+        # missing: a channel the scene needs fails the run, any other is flagged.
+        clipped = qc.saturated_mask(volts) & ~mask if c != "lap_index" else np.zeros(volts.shape, bool)
+        if clipped.any():
+            if c in needed:
+                problems.append(qc.describe_saturation(c, volts, clipped))
+            else:
+                flags.append(f"saturated_{c}")
+                saturated_total += int(clipped.sum())
         with np.errstate(invalid="ignore", over="ignore"):
             values = h.to_physical(np.where(mask | bad, np.nan, volts))
         if np.isinf(values).any():
@@ -311,6 +320,7 @@ def build_dataset(raw):
         "qc_flags": json.dumps(list(dict.fromkeys(flags))),
         "qc_masked_samples": int(masked_total),
         "qc_cropped_samples": int(raw.cropped_samples),
+        "qc_saturated_samples": int(saturated_total),
         "source_file": raw.path.name,
         "source_sha256": raw.sha256,
         "reader": raw.reader,

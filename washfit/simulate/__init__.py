@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import logging
 import zlib
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -140,7 +140,12 @@ def simulate_run(spec, config, seed=None):
     Raises
     ------
     ConfigError
-        When the config is invalid or `spec` names no run of it.
+        When the config is invalid or `spec` names no run of it, or when a stage run's signals
+        leave what the rig records (a channel at the ADC's rails). A free run whose growing ripple
+        would take a channel to the rails (or the tip beyond the arm) is instead stopped after the
+        last whole lap before it: its ``n_laps`` is the laps recorded, ``n_laps_requested`` and
+        ``simulator_stopped`` (run properties and truth) say what was asked and why; fewer than 2
+        such laps is a ConfigError.
     """
     cfg = load_config(config)
     seed = cfg.seed if seed is None else int(seed)
@@ -160,7 +165,29 @@ def simulate_run(spec, config, seed=None):
         rec = scenes.rippled_horizontal(spec, rig, sens, const, rng, track, *rough)
     else:
         rec = scenes.free_plow(spec, rig, sens, const, rng, track, rough[0])
-    volts, props, dropped = channels.render_channels(rec, spec.scene, rig, sens, rng)
+    free = spec.scene.startswith("free")
+    try:
+        volts, props, dropped = channels.render_channels(rec, spec.scene, rig, sens, rng, run_id=spec.run_id,
+                                                         velocity=spec.velocity if free else None)
+    except channels.OutOfRangeError as exc:
+        if not free:
+            raise ConfigError(f"{cfg.source}: {exc}; lower plowed_mass, amplitude or the noise, or "
+                              f"change [rig] calibrations") from None
+        # a growing free run is stopped after the last whole lap the rig records in range
+        keep = int(exc.time * spec.velocity // rig.track_length)
+        if keep < 2:
+            raise ConfigError(f"{cfg.source}: {exc}; fewer than 2 whole laps before it: lower the "
+                              f"amplitude, bed_roughness or the noise") from None
+        short = replace(spec, n_laps=keep, duration=keep * rig.track_length / spec.velocity)
+        run = simulate_run(short, cfg, seed)
+        # (a shorter run has other noise draws: it may stop earlier still, for its own reason)
+        reason = run.truth.get("stopped_reason", str(exc))
+        note = f"stopped after lap {run.spec.n_laps} of {spec.n_laps}: {reason}"
+        log.warning("%s", note)
+        run.properties["n_laps_requested"] = int(spec.n_laps)
+        run.properties["simulator_stopped"] = note
+        run.truth.update(n_laps_requested=int(spec.n_laps), stopped_reason=reason, stopped=note)
+        return run
     truth = {"scene": spec.scene, "velocity": spec.velocity, "duration": float(rec.time.size / spec.sample_rate),
              "sample_rate": spec.sample_rate, "n_samples": int(rec.time.size)}
     if spec.scene.startswith("free"):

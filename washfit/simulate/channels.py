@@ -2,21 +2,46 @@
 
 volts = (physical - offset) / slope, so that a reader's physical = slope * volts + offset gives
 the signal back. The telemeters measure a distance: distance = standoff - h.
+
+A signal that leaves what the rig can record is never written clipped or as NaN:
+:class:`OutOfRangeError` (a ConfigError naming the run, the channel, the time and, for a free run,
+the lap) is raised when a free plow's tip is higher than its arm is long (the ripple outgrew the
+arm, and the linear model long before) or any channel's analog voltage reaches the ADC's rails
+(``washfit.qc``: +-10 V less its 1 mV tolerance; a reader fails such a run). ``simulate_run``
+refuses a stage run with it, and stops a free run after the last whole lap before it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from washfit import qc
+from washfit.errors import ConfigError
 from washfit.simulate import sensors
 
-__all__ = ["CHANNEL_ORDER", "render_channels"]
+__all__ = ["CHANNEL_ORDER", "render_channels", "OutOfRangeError"]
 
 CHANNEL_ORDER = ("force_a", "force_b", "stage_command", "telemeter_front", "telemeter_rear",
                  "angle", "lap_index")
 
 
-def render_channels(record, scene, rig, sens, rng):
+class OutOfRangeError(ConfigError):
+    """A simulated signal leaves what the rig records, first at sample `index` (time `time` [s])."""
+
+    def __init__(self, message, index, time):
+        super().__init__(message)
+        self.index = int(index)
+        self.time = float(time)
+
+
+def _lap(record, i, velocity, track_length):
+    """' (lap N)' of a free run's sample i (its laps start at t = 0), '' for a stage run."""
+    if velocity is None:
+        return ""
+    return f" (lap {int(velocity * float(record.time[i]) // track_length) + 1})"
+
+
+def render_channels(record, scene, rig, sens, rng, run_id="run", velocity=None):
     """Voltages of every channel the scene records.
 
     Parameters
@@ -31,6 +56,10 @@ def render_channels(record, scene, rig, sens, rng):
         Electronic noise, quantisation, dropouts.
     rng : numpy.random.Generator
         Random source of the run.
+    run_id : str
+        Named in the errors.
+    velocity : float, optional
+        Plow velocity of a free run (the errors then name the lap). [m s-1]
 
     Returns
     -------
@@ -41,10 +70,16 @@ def render_channels(record, scene, rig, sens, rng):
         error_level for the telemeters)}.
     n_dropped : dict
         {telemeter: number of samples at the error level}.
+
+    Raises
+    ------
+    ConfigError
+        When a free plow's tip height exceeds its arm length, or a channel's voltage reaches the
+        ADC's rails (the run is not what the rig could record).
     """
     n = record.time.size
     fs = 1.0 / (record.time[1] - record.time[0]) if n > 1 else 1.0
-    phys = {}
+    phys, arm = {}, None
     if scene in ("imposed_flat", "rippled_horizontal"):
         phys["force_a"] = rig.load_share * record.lift
         phys["force_b"] = (1 - rig.load_share) * record.lift
@@ -52,8 +87,18 @@ def render_channels(record, scene, rig, sens, rng):
     phys["telemeter_front"] = rig.standoff_front - record.bed_front
     phys["telemeter_rear"] = rig.standoff_rear - record.bed_rear
     if scene.startswith("free"):
-        phys["angle"] = np.arcsin(record.plow_height / rig.arm_length)
+        over = np.abs(record.plow_height) >= rig.arm_length
+        ratio = record.plow_height / rig.arm_length
+        if over.any():
+            i = int(np.argmax(over))
+            arm = (i, f"run {run_id}: the free plow's tip height reached {record.plow_height[i]:+.3g} m, "
+                      f"beyond the arm_length {rig.arm_length} m, at t = {record.time[i]:.4g} s"
+                      f"{_lap(record, i, velocity, rig.track_length)}: the ripple outgrew the arm (and "
+                      f"the linear model long before)")
+            ratio = np.clip(ratio, -1.0, 1.0)  # no NaN angle; the run is refused or stopped below
+        phys["angle"] = np.arcsin(ratio)
     volts, props, dropped = {}, {}, {}
+    clip = None
     for name in CHANNEL_ORDER:
         if name == "lap_index":
             v = sensors.lap_pulse(record.time, record.pulse_times, fs)
@@ -65,6 +110,12 @@ def render_channels(record, scene, rig, sens, rng):
         if sens.electronic_noise > 0:
             v = v + sens.electronic_noise * rng.standard_normal(n)
         cal = rig.calibrations[name]
+        rail = qc.saturated_mask(v) if name != "lap_index" else np.zeros(n, dtype=bool)
+        if rail.any():
+            # the earliest clip over all channels is reported (the draws keep their order)
+            i = int(np.argmax(rail))
+            if clip is None or i < clip[0]:
+                clip = (i, name, float(v[np.argmax(np.abs(v))]), int(rail.sum()), cal)
         if "error_level" in cal:
             mask = sensors.dropout_mask(rng, n, fs, sens.dropout_rate, sens.dropout_duration)
             # the sensor's error output, digitised within a few millivolts of it
@@ -77,4 +128,16 @@ def render_channels(record, scene, rig, sens, rng):
         if "error_level" in cal:
             p["error_level"] = float(cal["error_level"])
         props[name] = p
+    # the earliest of the two problems is the one a stopped free run must end before
+    if clip is not None and (arm is None or clip[0] < arm[0]):
+        i, name, worst, count, cal = clip
+        unit = cal["physical_unit"]
+        raise OutOfRangeError(
+            f"run {run_id}: channel '{name}' reaches {worst:+.4g} V, beyond the ADC range "
+            f"+-{qc.ADC_FULL_SCALE:g} V ({count} of {n} samples would clip, first at t = "
+            f"{record.time[i]:.4g} s{_lap(record, i, velocity, rig.track_length)}); its "
+            f"calibration_slope {cal['slope']!r} {unit}/V records "
+            f"+-{qc.ADC_FULL_SCALE * abs(cal['slope']):.3g} {unit} about {cal['offset']!r}", i, record.time[i])
+    if arm is not None:
+        raise OutOfRangeError(arm[1], arm[0], record.time[arm[0]])
     return volts, props, dropped

@@ -37,9 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
+from washfit import qc
 from washfit.errors import ConfigError
 from washfit.simulate.freeplow import STEP_TOLERANCE, lap_gain_error, samples_per_lap
-from washfit.simulate.truth import Constants, omega_c, track_modes
+from washfit.simulate.truth import Constants, omega_c, track_modes, transfer_G, transfer_H
 
 __all__ = ["SensorConfig", "RigConfig", "RunSpec", "CampaignConfig", "load_config", "SCENES"]
 
@@ -470,6 +471,43 @@ def _explicit_run(r, i, const, rig, defaults, src):
     return RunSpec(**d)
 
 
+def _check_adc_range(spec, const, rig, sens, src):
+    """Refuse a stage run whose expected force or stage signal reaches the ADC's rails.
+
+    The deterministic part only (mean lift mu g <M>, the excitation's |H| A_y or |G| A_h, the
+    track's unevenness at its peak), so that a campaign fails before any file is written; the
+    noise's peaks, and the free runs' growth, are checked sample by sample when the run is
+    rendered (``washfit.simulate.channels``).
+    """
+    if spec.scene not in ("imposed_flat", "rippled_horizontal"):
+        return
+    w = spec.velocity * spec.wavenumber
+    tf = transfer_H if spec.scene == "imposed_flat" else transfer_G
+    swing = abs(complex(tf(w, spec.velocity, spec.plowed_mass, const))) * spec.amplitude
+    # the lap disturbance's harmonics fall as 1/j with total rms lap_disturbance (sensors.py)
+    j = np.arange(1, int(sens.lap_harmonics) + 1)
+    track = sens.lap_disturbance * np.sum(1 / j) / np.sqrt(np.sum(1 / j**2) / 2) if j.size else 0.0
+    mean = const.mu * const.g * spec.plowed_mass
+    limit = qc.ADC_FULL_SCALE - qc.RAIL_TOLERANCE
+    expected = {"force_a": (rig.load_share * mean, rig.load_share * (swing + track)),
+                "force_b": ((1 - rig.load_share) * mean, (1 - rig.load_share) * (swing + track))}
+    if spec.scene == "imposed_flat":
+        expected["stage_command"] = (0.0, spec.amplitude)
+    for name, (centre, amp) in expected.items():
+        cal = rig.calibrations[name]
+        peak = max(abs((centre + amp - cal["offset"]) / cal["slope"]),
+                   abs((centre - amp - cal["offset"]) / cal["slope"]))
+        if peak >= limit:
+            what = ("plowed_mass" if name != "stage_command" and mean > amp else "amplitude")
+            raise ConfigError(
+                f"{src}: run {spec.run_id}: channel '{name}' would reach {peak:.3g} V, beyond the "
+                f"ADC range +-{qc.ADC_FULL_SCALE:g} V (expected {centre:.3g} +- {amp:.3g} "
+                f"{cal['physical_unit']} at calibration_slope {cal['slope']!r} "
+                f"{cal['physical_unit']}/V): the file would be clipped; lower {what} "
+                f"(plowed_mass {spec.plowed_mass:g} kg, amplitude {spec.amplitude:g} m) or change "
+                f"[rig] calibrations.{name}")
+
+
 def load_config(config):
     """Read and validate a simulator campaign config.
 
@@ -527,6 +565,8 @@ def load_config(config):
         runs.extend(_expand_group(g, i, const, rig, defaults, src))
     for i, r in enumerate(cfg.get("run", [])):
         runs.append(_explicit_run(r, i, const, rig, defaults, src))
+    for r in runs:
+        _check_adc_range(r, const, rig, sensors, src)
     ids = [r.run_id for r in runs]
     dup = sorted({x for x in ids if ids.count(x) > 1})
     if dup:
