@@ -257,6 +257,11 @@ def crb_stderr(noise_std, n_samples, omega=None, dt=None, psd=None):
     return math.sqrt(2.0 * var / float(n_samples))
 
 
+#: Lap harmonics on each side of ω fitted by the accurate tier when the record resolves the lap
+#: lines (two laps or more). [1]
+NEAR_LAP_LINES = 2
+
+
 def _as_channels(x):
     x = np.asarray(x)
     if x.ndim == 0:
@@ -818,7 +823,8 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
     criterion : {"bic", "aic"}
         Information criterion.
     n_noise_bins : int, default 10
-        DFT bins on each side of ω used for the residual noise density. [1]
+        DFT bins on each side of ω used for the residual noise density; over two laps or more,
+        bins on a lap harmonic are skipped (a lap-periodic line is not noise at ω). [1]
     whole_periods : bool, default True
         Use the largest whole number of periods from the start.
     signal_is_lap_harmonic : bool, default False
@@ -873,7 +879,7 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
 
     nyq = math.pi / dt
     res = _TWO_PI / (n_use * dt)  # frequency resolution of the record [rad s-1]
-    lap_js, forced = [], []
+    lap_js, forced, lines = [], [], False
     if lap_omega is not None and lap_omega > 0:
         if lap_phase is None:
             lap_phase = np.remainder(lap_omega * dt * np.arange(n_use), _TWO_PI)
@@ -897,6 +903,17 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
                 if j not in lap_js:
                     lap_js.append(j)
                 forced.append(("lap", j))
+        lines = lap_omega >= 2.0 * res
+        if lines:
+            # Over two laps or more, a lap-periodic channel (the bed's roughness under a
+            # telemeter) is a comb of lines, not noise: the ones next to ω are candidates of the
+            # model too, so that masked samples or a record of not-quite-whole laps cannot leak
+            # them into ω; and no line counts in the noise density (below).
+            for j in range(max(1, j0 - NEAR_LAP_LINES), j0 + NEAR_LAP_LINES + 1):
+                if (signal_is_lap_harmonic and j == j0) or j * lap_omega >= 0.95 * nyq:
+                    continue
+                if j not in lap_js:
+                    lap_js.append(j)
     if 2 * (nyq - omega) < res:
         flags.append("near_nyquist")  # ω and its alias -ω + 2π/dt are not resolved
     harm_hs = [h for h in range(2, int(max_excitation_harmonics) + 1) if h * omega < 0.95 * nyq]
@@ -961,6 +978,8 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
                 continue
             if min(abs(w - f) for f in fitted) < res:
                 continue
+            if lines and abs(w / lap_omega - round(w / lap_omega)) * lap_omega < res:
+                continue  # a lap line, fitted or not, is not noise at ω (see above)
             freqs.append(w)
             got += 1
     if len(freqs) >= 4:
