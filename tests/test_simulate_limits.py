@@ -46,7 +46,7 @@ def test_lap_gain_error_is_the_integrated_growth_error(rate, method):
 
 
 def test_too_coarse_an_internal_rate_names_the_rate_that_works():
-    with pytest.raises(ConfigError, match=r"internal_rate 200 Hz is too coarse.*internal_rate >= (\d+)") as exc:
+    with pytest.raises(ConfigError, match=r"internal_rate 200 Hz is too coarse.*internal_rate >= \d+") as exc:
         load_config(_free(internal=200.0))
     needed = float(exc.value.args[0].rsplit(">= ", 1)[1].split()[0])
     cfg = _free(internal=needed, n_laps=12)

@@ -137,7 +137,8 @@ def render_channels(record, scene, rig, sens, rng, run_id="run", velocity=None):
             f"+-{qc.ADC_FULL_SCALE:g} V ({count} of {n} samples would clip, first at t = "
             f"{record.time[i]:.4g} s{_lap(record, i, velocity, rig.track_length)}); its "
             f"calibration_slope {cal['slope']!r} {unit}/V records "
-            f"+-{qc.ADC_FULL_SCALE * abs(cal['slope']):.3g} {unit} about {cal['offset']!r}", i, record.time[i])
+            f"+-{qc.ADC_FULL_SCALE * abs(cal['slope']):.3g} {unit} about {cal['offset']!r}",
+            i, record.time[i])
     if arm is not None:
         raise OutOfRangeError(arm[1], arm[0], record.time[arm[0]])
     return volts, props, dropped
