@@ -42,7 +42,7 @@ def runs(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("tier", ["accurate"])
+@pytest.mark.parametrize("tier", ["fast", "accurate"])
 def test_chi_stderr_is_calibrated_over_seeds(runs, tier):
     z, zphase = [], []
     for ds, truth in runs:

@@ -279,7 +279,11 @@ def _as_channels(x):
 def _finish(amp_rel, cov, omega, t0, lead, **kw):
     """Rotate to absolute time, derive stderr and SNR, and package a LockinResult."""
     rot = np.exp(-1j * np.remainder(omega * float(t0), _TWO_PI))
-    amp = amp_rel * rot
+    return _package(amp_rel * rot, cov, omega, lead, **kw)
+
+
+def _package(amp, cov, omega, lead, **kw):
+    """stderr and SNR of absolute-time amplitudes with their covariance, as a LockinResult."""
     var = np.real(np.diagonal(cov)).copy()
     var[var < 0] = 0.0
     rms = np.sqrt(var)
@@ -587,7 +591,8 @@ class FastDemodulator:
                        flags=flags, model=model)
 
 
-def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, block=None):
+def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, block=None,
+                    lap_omega=None, n_noise_bins=10):
     """Fast tier: whole-period three-parameter sine fit (≡ single-bin DFT) of each channel.
 
     Parameters
@@ -606,6 +611,14 @@ def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, blo
         Segments for the batch-means error estimate. [1]
     block : int, optional
         Block length of the matrix product. [1]
+    lap_omega : float, optional
+        Lap angular frequency 2π v / L. When the record holds two laps or more, the errors come
+        from the residual's DFT bins next to ω with the lap lines left out
+        (:func:`noise_frequencies`) instead of batch means: segments shorter than a lap would
+        count a lap-periodic signal (the bed's roughness) as noise, which over the whole
+        record does not reach ω. [rad s-1]
+    n_noise_bins : int, default 10
+        Bins on each side of ω for that estimate. [1]
 
     Returns
     -------
@@ -621,7 +634,45 @@ def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, blo
     demod = FastDemodulator(omega, dt, xc.shape[1], n_channels=xc.shape[0], t0=t0,
                             whole_periods=whole_periods, n_segments=n_segments, block=block)
     demod.update(xc)
-    return demod.result(lead)
+    res = demod.result(lead)
+    n_use = demod.n_use
+    if lap_omega is None or not lap_omega >= 2.0 * _TWO_PI / (n_use * demod.dt):
+        return res
+    freqs = noise_frequencies(demod.omega, demod.dt, n_use, (), n_noise_bins, lap_omega)
+    if freqs.size < 4:
+        return res
+    return _fast_line_aware(xc[:, :n_use], res, demod, freqs, lead)
+
+
+def _fast_line_aware(x, res, demod, freqs, lead):
+    """The fast fit's result with its covariance from the residual density at `freqs`."""
+    c, n = x.shape
+    th = np.remainder(demod._d * np.arange(n) + demod.omega * demod.t0, _TWO_PI)
+    amp = np.ravel(res.amplitude)
+    rdft = np.zeros((c, freqs.size), dtype=complex)
+    tr = np.zeros(c)
+    n_valid = np.zeros(c)
+    for ci in range(c):
+        row = np.asarray(x[ci], dtype=np.float64)
+        ok = np.isfinite(row)
+        # The offset's normal equation: the LS offset is the mean of x minus the fitted sine.
+        r = row - (amp[ci] * np.exp(1j * th)).real
+        r = np.where(ok, r - np.mean(r[ok]), 0.0)
+        for a in range(0, n, _DESIGN_CHUNK):
+            b = min(a + _DESIGN_CHUNK, n)
+            rdft[ci] += r[a:b] @ _phasors(a, b, demod.dt, freqs)
+        cs = np.stack([np.ones(int(ok.sum())), np.cos(th[ok]), np.sin(th[ok])], axis=1)
+        ginv = np.linalg.inv(cs.T @ cs)
+        tr[ci] = ginv[1, 1] + ginv[2, 2]
+        n_valid[ci] = ok.sum()
+    dens = (rdft @ rdft.conj().T) / freqs.size / np.sqrt(np.outer(n_valid, n_valid))
+    cov = np.sqrt(np.outer(tr, tr)) * dens
+    model = dict(res.model, noise=f"residual density in {freqs.size} bins next to omega "
+                                  "(lap lines left out)")
+    flags = [f for f in res.flags if f not in ("no_signal", "white_noise_stderr")]
+    return _package(amp, cov, res.omega, lead, n_periods=res.n_periods,
+                    n_samples=res.n_samples, n_masked=res.n_masked, tier="fast", flags=flags,
+                    model=model)
 
 
 def demodulate_chunks(chunks, omega, dt, n_samples, n_channels=1, t0=0.0, **kwargs):
@@ -722,6 +773,54 @@ class _Design:
         if self.n_use <= _DESIGN_CHUNK:
             self._cache = ((a, b), out)
         return out
+
+
+def noise_frequencies(omega, dt, n_samples, fitted=(), n_bins=10, lap_omega=None):
+    """The DFT bins next to ω whose residual gives the noise density at ω.
+
+    Bins ω ± m·2π/(N dt), m >= 2, inside (0, Nyquist), at least a resolution away from every
+    fitted frequency and, when `lap_omega` is given, from every lap harmonic: over two laps or
+    more a lap-periodic signal (e.g. the bed's roughness under a telemeter) is a comb of lines
+    that, over the record, does not reach ω, so it is not noise there.
+
+    Parameters
+    ----------
+    omega : float
+        Angular frequency of the signal. [rad s-1]
+    dt : float
+        Sample interval. [s]
+    n_samples : int
+        Samples of the record (its resolution is 2π/(N dt)). [1]
+    fitted : sequence of float
+        Frequencies fitted as nuisance terms. [rad s-1]
+    n_bins : int
+        Bins wanted on each side. [1]
+    lap_omega : float, optional
+        Lap angular frequency, to leave the lap lines out. [rad s-1]
+
+    Returns
+    -------
+    numpy.ndarray
+        The bins' angular frequencies. [rad s-1]
+    """
+    nyq = math.pi / dt
+    res = _TWO_PI / (n_samples * dt)
+    fitted = [0.0, nyq] + list(fitted)
+    freqs = []
+    for side in (1, -1):
+        m, got = 2, 0
+        while got < n_bins and m < 10 * n_bins + 10:
+            w = omega + side * m * res
+            m += 1
+            if not (res < w < nyq - res):
+                continue
+            if min(abs(w - f) for f in fitted) < res:
+                continue
+            if lap_omega and abs(w / lap_omega - round(w / lap_omega)) * lap_omega < res:
+                continue
+            freqs.append(w)
+            got += 1
+    return np.array(freqs)
 
 
 def _phasors(a, b, dt, freqs):
@@ -967,23 +1066,10 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
     tr = ginv[1, 1] + ginv[2, 2]
 
     # Residual DFT in the bins next to ω, away from every fitted frequency.
-    fitted = [0.0, nyq] + [j * lap_omega for j in lap_used] + [h * omega for h in harm_used]
-    freqs = []
-    for side in (1, -1):
-        m, got = 2, 0
-        while got < n_noise_bins and m < 10 * n_noise_bins + 10:
-            w = omega + side * m * res
-            m += 1
-            if not (res < w < nyq - res):
-                continue
-            if min(abs(w - f) for f in fitted) < res:
-                continue
-            if lines and abs(w / lap_omega - round(w / lap_omega)) * lap_omega < res:
-                continue  # a lap line, fitted or not, is not noise at ω (see above)
-            freqs.append(w)
-            got += 1
+    fitted = [j * lap_omega for j in lap_used] + [h * omega for h in harm_used]
+    freqs = noise_frequencies(omega, dt, n_use, fitted, n_noise_bins,
+                              lap_omega if lines else None)
     if len(freqs) >= 4:
-        freqs = np.array(freqs)
         rdft = np.zeros((c, freqs.size), dtype=complex)
         for a in range(0, n_use, _DESIGN_CHUNK):
             b = min(a + _DESIGN_CHUNK, n_use)
@@ -1048,7 +1134,8 @@ def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
         An unknown tier, or as the tier's function.
     """
     if tier == "fast":
-        keep = {k: v for k, v in kwargs.items() if k in ("whole_periods", "n_segments", "block")}
+        keep = {k: v for k, v in kwargs.items()
+                if k in ("whole_periods", "n_segments", "block", "lap_omega", "n_noise_bins")}
         return demodulate_fast(x, omega, dt, t0=t0, **keep)
     if tier == "accurate":
         return demodulate_accurate(x, omega, dt, t0=t0, **kwargs)

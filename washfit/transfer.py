@@ -167,7 +167,7 @@ def _joint(ds, names, omega, dt, t0, tier, lap_phase, lap_omega, lap_signal=Fals
     if tier == "accurate":
         return lockin.demodulate_accurate(x, omega, dt, t0=t0, lap_phase=lap_phase,
                                           lap_omega=lap_omega, signal_is_lap_harmonic=lap_signal)
-    res = lockin.demodulate_fast(x, omega, dt, t0=t0)
+    res = lockin.demodulate_fast(x, omega, dt, t0=t0, lap_omega=None if lap_signal else lap_omega)
     if lap_omega and not lap_signal and lockin.lap_confusion(omega, lap_omega, res.n_samples * dt):
         # The fast tier fits no lap terms, but the metadata tell when it cannot be trusted.
         res.flags = sorted(set(res.flags) | {"confounded_lap_harmonic"})
