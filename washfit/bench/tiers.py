@@ -472,8 +472,18 @@ def _best(fn, repeat):
     return best
 
 
+def _wait_for_quiet(max_wait, poll=5.0):
+    """Wait (at most `max_wait` s) until the 1-min load average leaves a core free for a worker."""
+    if not max_wait or not hasattr(os, "getloadavg"):
+        return
+    limit = max((os.cpu_count() or 1) - 0.7, 0.5)
+    t0 = time.perf_counter()
+    while os.getloadavg()[0] > limit and time.perf_counter() - t0 < max_wait:
+        time.sleep(poll)
+
+
 def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 2, 4, 8),
-            speedup_scale=2, speedup_rate=800.0, workers=2, repeat=3, seed=7):
+            speedup_scale=2, speedup_rate=800.0, workers=2, repeat=3, seed=7, quiet_wait=120.0):
     """Time against samples per run and against runs per campaign; speed-up of `workers`.
 
     Parameters
@@ -494,6 +504,9 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
         Best of `repeat` for the per-run timings. [1]
     seed : int
         Simulator seed. [1]
+    quiet_wait : float
+        Before each serial/parallel pair, wait up to this long for the machine's load to leave a
+        core free (a shared machine); 0 does not wait. [s]
 
     Returns
     -------
@@ -543,7 +556,7 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
         rec = {"scale": int(scale)}
         for demod, ft in (("fast", "fast"), ("accurate", "accurate")):
             best = math.inf
-            for _ in range(max(1, repeat - 1)):
+            for _ in range(max(1, repeat)):
                 t0 = time.perf_counter()
                 datasets = _read_all(folder)
                 _route_stages(datasets, demod, (ft,), v_c_samples=20)
@@ -560,12 +573,14 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
         folder = workdir / "speedup"
         simulate_campaign(bench_config(0.15, seed, sample_rate=speedup_rate, scale=speedup_scale), folder)
         sp = {"n_runs": len(list_runs(folder)), "sample_rate": float(speedup_rate), "workers": int(workers),
-              "tier": "accurate", "repeat": int(max(1, repeat)), "load_average": []}
+              "tier": "accurate", "repeat": int(max(1, repeat)), "load_average": [],
+              "quiet_wait_s": float(quiet_wait or 0)}
         runs = (("serial", {"executor": "serial"}),
                 ("parallel", {"executor": "processes", "workers": workers}))
         # Alternate serial and parallel, best of `repeat` each: a shared machine's load comes and
         # goes, and the best times are the least disturbed.
         for _ in range(max(1, repeat)):
+            _wait_for_quiet(quiet_wait)
             if hasattr(os, "getloadavg"):
                 sp["load_average"].append(round(os.getloadavg()[0], 2))
             for name, kw in runs:
@@ -726,8 +741,10 @@ def markdown(table, scale=None, machine=None, settings=None):
                 w(f"| {r['n_runs']} | {r['fast_s']:.2f} | {r['accurate_s']:.2f} |\n")
         sp = scale.get("speedup")
         if sp:
+            waited = (f", each pair after waiting up to {sp['quiet_wait_s']:.0f} s for a free core"
+                      if sp.get("quiet_wait_s") else "")
             w(f"\n`washfit analyze --tier {sp['tier']}` on {sp['n_runs']} runs at {sp['sample_rate']:.0f} Hz "
-              f"(best of {sp.get('repeat', 1)}, alternated; 1-min load average before each pair "
+              f"(best of {sp.get('repeat', 1)}, alternated{waited}; 1-min load average before each pair "
               f"{sp.get('load_average')}): serial {sp['serial_wall_s']:.2f} s "
               f"(per-run stage {sp['serial_runs_stage_s']:.2f} s), "
               f"{sp['workers']} worker processes {sp['parallel_wall_s']:.2f} s "
@@ -883,7 +900,7 @@ def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", qu
                 print("bench tiers: scaling ...", file=sys.stderr, flush=True)
             if quick:
                 scale = scaling(tmp, sample_rates=(100, 400, 1600), run_scales=(1, 2), speedup_scale=1,
-                                speedup_rate=100.0, workers=workers, repeat=1)
+                                speedup_rate=100.0, workers=workers, repeat=1, quiet_wait=0)
             else:
                 scale = scaling(tmp, workers=workers)
     table = summarize(records)
