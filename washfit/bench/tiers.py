@@ -936,7 +936,11 @@ def register(subparsers):
     """Add ``washfit bench tiers``."""
     p = subparsers.add_parser(
         "tiers", help="every tier and route against known truth: time, memory, error, CRB, coverage",
-        description=__doc__.split("\n\n")[0],
+        description="Speed against accuracy of every tier and route (demodulation fast|accurate x fit "
+                    "fast|accurate) on simulated campaigns with known truth: wall time and peak memory "
+                    "per campaign, RMS error and bias of B0, C0, v0, chi, mu, rho and v_c, RMS error "
+                    "over the Cramer-Rao bound, coverage of the 1-sigma intervals; scaling with samples "
+                    "and runs, speed-up of 2 workers. Writes bench_tiers.{csv,md,png,json} to --out.",
     )
     p.add_argument("--quick", action="store_true",
                    help="3 campaigns at one noise level, small scaling study (< 2 min); "
