@@ -708,6 +708,11 @@ def markdown(table, scale=None, machine=None, settings=None):
         w("\nRMS error of the two-stage fit over the global fit — " + "; ".join(ratios)
           + ". RMS error of the fast demodulation over the accurate one — two-stage fit: "
           + fits["fast"] + "; global fit: " + fits["accurate"] + ".\n")
+        w("\nRMS of the z-scores (error / reported stderr; 1 when the errors are calibrated):\n\n")
+        w("| route | " + " | ".join(CONSTANTS) + " |\n|---|" + "---:|" * len(CONSTANTS) + "\n")
+        for route, gr in g.groupby("route", sort=False):
+            cells = [_fmt(gr[gr["constant"] == n].iloc[0]["rms_z"], ".2f") for n in CONSTANTS]
+            w(f"| {route} | " + " | ".join(cells) + " |\n")
         w("\nBias (mean error) in units of its own standard error across campaigns "
           "(|t| > 3 is a significant bias):\n\n")
         w("| route | " + " | ".join(CONSTANTS) + " |\n|---|" + "---:|" * len(CONSTANTS) + "\n")
