@@ -54,7 +54,10 @@ def build_report(out_dir, html_name="report.html", pdf_name="report.pdf"):
     out_dir = Path(out_dir)
     res = load_results(out_dir)
     html_path, pdf_path = out_dir / html_name, out_dir / pdf_name
-    write_text(html_path, render_html(res, figures=all_figures(res)))
+    # One set of figures for both: the HTML renders them to PNG as they are, then the PDF re-lays
+    # them onto A4 pages (which changes them, hence this order).
+    figures = all_figures(res)
+    write_text(html_path, render_html(res, figures=figures))
     with atomic_path(pdf_path) as tmp:
-        write_pdf(res, tmp, figures=all_figures(res))
+        write_pdf(res, tmp, figures=figures)
     return html_path, pdf_path

@@ -205,8 +205,8 @@ def write_pdf(results, path, figures=None):
     path : str or path-like
         Destination file.
     figures : list of FigureResult, optional
-        Default :func:`washfit.report.figures.all_figures` (the figures are re-laid onto A4
-        pages, so pass fresh ones, not those already embedded elsewhere).
+        Default :func:`washfit.report.figures.all_figures`. The figures are re-laid onto A4
+        pages, which changes them: render them elsewhere (e.g. the HTML) before this, not after.
 
     Returns
     -------
