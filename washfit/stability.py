@@ -153,6 +153,24 @@ def _scaled(plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     return eps, bp, gp, chi
 
 
+def _two_prod(a, b):
+    """p = fl(a b) and its rounding error e (p + e = a b exactly; Dekker's splitting)."""
+    p = a * b
+    sa, sb = 134217729.0 * a, 134217729.0 * b  # 2^27 + 1
+    ah, bh = sa - (sa - a), sb - (sb - b)
+    al, bl = a - ah, b - bh
+    e = ((ah * bh - p) + ah * bl + al * bh) + al * bl
+    return p, np.where(np.isfinite(e), e, 0.0)
+
+
+def _b_minus_e_k2(b, e, k):
+    """b - e k^2 to about one rounding of the result, however close e k^2 is to b."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        qh, ql = _two_prod(k, k)
+        p, pe = _two_prod(e, qh)
+        return ((b - p) - pe) - e * ql
+
+
 def _t_terms(k, eps, bp, gp):
     """u_i = t_i / s for t1 = gp k^2, t2 = bp k, t3 = eps k^3, s = max(1, t1, t2, t3), and 1/s.
 
@@ -231,9 +249,15 @@ def growth_rate(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     # the first difference factored so that neither chi -> 1 (it is O(1 - chi)) nor chi -> 0
     # (O(chi^2), u1 being O(chi) too) is left to the rounding of O(1) terms.
     one_m_chi = 1.0 - chi
-    num = ((u3 - one_m_chi * u2) * ((1.0 + chi) * u2 - u3)
-           + one_m_chi * u1 * (2.0 * chi * inv_s - (1.0 + chi) * u1))
-    den = (chi * inv_s - u1) ** 2 + (u2 - u3) ** 2
+    # u2 - u3 = k (bp - eps k^2)/s is O(chi) at the peak of a small chi: its products exact.
+    with np.errstate(over="ignore", invalid="ignore"):
+        d = k * _b_minus_e_k2(bp, eps, k) * inv_s
+    d = np.where(np.isfinite(d), d, u2 - u3)
+    small = chi < 0.5  # chi u2 -/+ d there; near chi = 1 the forms keep 1 - chi explicit
+    f1 = np.where(small, chi * u2 - d, u3 - one_m_chi * u2)
+    f2 = np.where(small, chi * u2 + d, (1.0 + chi) * u2 - u3)
+    num = f1 * f2 + one_m_chi * u1 * (2.0 * chi * inv_s - (1.0 + chi) * u1)
+    den = (chi * inv_s - u1) ** 2 + d ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
         r = num / den
         near = r > -0.5
@@ -243,7 +267,7 @@ def growth_rate(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
         if np.any(far):
             # Far from 1 the ratio itself is accurate; log of moduli avoids 1 + r cancelling.
             zn = np.hypot(inv_s[far] - u1[far], u2[far])
-            zd = np.hypot(chi[far] * inv_s[far] - u1[far], u2[far] - u3[far])
+            zd = np.hypot(chi[far] * inv_s[far] - u1[far], d[far])
             out[far] = np.log(chi[far]) + np.log(zn) - np.log(zd)
     out[k == 0] = 0.0
     return out[()] if out.ndim == 0 else out
