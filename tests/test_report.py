@@ -300,3 +300,26 @@ def test_empty_results_folder_still_gives_a_report(tmp_path):
     assert text.count("Left out:") == 8  # 4b/c, 5a, 5b, 6, 7, 8, 9 top, 9 bottom
     assert "runs.csv not found in the results folder" in text
     assert _pdf_pages(pdf_path.read_bytes()) >= 6
+
+
+def test_report_stage_pending_is_this_report():
+    # `washfit analyze` writes summary.json with the report stage "pending" just before it
+    # builds the report; the report names itself instead of showing "pending".
+    from washfit.report.load import Results
+    from washfit.report.tables import campaign_section
+
+    def stage_table(report_stage):
+        summary = {"stages": {"laws": {"status": "done", "elapsed": 1.25}, "report": report_stage},
+                   "elapsed_total": 4.5}
+        sec = campaign_section(Results(summary=summary))
+        (tab,) = [t for t in sec.tables if t.title == "Time per stage"]
+        return {r[0]: r for r in tab.rows}, tab.note
+
+    rows, note = stage_table({"status": "pending"})
+    assert rows["report"][1:3] == ["built by this run", ""]
+    assert rows["laws"][1:3] == ["done", "1.25"]
+    assert note == "Total wall time 4.5 s before the report."
+    # Rebuilt later by `washfit report`: summary.json holds the finished stage as it is.
+    rows, note = stage_table({"status": "done", "elapsed": 12.5})
+    assert rows["report"][1:3] == ["done", "12.5"]
+    assert note == "Total wall time 4.5 s."

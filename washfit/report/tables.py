@@ -198,15 +198,23 @@ def campaign_section(res):
     el = _get(s, "elapsed", "elapsed_s", "timings", "times", "stage_times")
     if isinstance(stages, dict) and stages:
         rows, cls = [], []
+        # `washfit analyze` writes summary.json with the report stage "pending" just before it
+        # builds this report, and rewrites it afterwards: "pending" here means "this report".
+        rep = stages.get("report")
+        this_run = isinstance(rep, dict) and rep.get("status") == "pending"
         for k, v in stages.items():
             v = v if isinstance(v, dict) else {"elapsed": v}
             st = str(v.get("status", ""))
+            if k == "report" and this_run:
+                st = "built by this run"
             rows.append([k, st, _s(v.get("elapsed"), 3), _s(v.get("reason"))])
             cls.append("fail" if st == "failed" else ("warn" if st == "skipped" else ""))
         tot = _get(s, "elapsed_total")
+        note = ""
+        if tot is not None:
+            note = f"Total wall time {_s(tot, 3)} s" + (" before the report." if this_run else ".")
         sec.tables.append(Table("Time per stage", ["stage", "status", "elapsed [s]", "reason"], rows,
-                                row_class=cls,
-                                note=f"Total wall time {_s(tot, 3)} s." if tot is not None else ""))
+                                row_class=cls, note=note))
     elif isinstance(el, dict) and el:
         rows = [[k, _s(v, 3)] for k, v in el.items()]
         sec.tables.append(Table("Time per stage", ["stage", "elapsed [s]"], rows))
