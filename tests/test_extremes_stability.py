@@ -31,6 +31,10 @@ def max_sigma(m, v, c, k_range=DOMAIN.wavenumber, n=4001, k_hint=None):
     k = np.linspace(*k_range, n)
     if k_hint is not None and np.isfinite(k_hint):
         k = np.concatenate([k, np.clip(np.linspace(0.98 * k_hint, 1.02 * k_hint, 20001), *k_range)])
+    # As chi -> 0 the peak narrows to a relative width ~chi around k^2 = B0/(m v), where
+    # beta k - k^3 = 0 (and it moves with v): its ulps are swept, no grid can hit it.
+    kc = math.sqrt(c["B0"] / (m * v))
+    k = np.concatenate([k, np.clip(kc + np.arange(-64, 65) * np.spacing(kc), *k_range)])
     return float(np.max(S.growth_rate(k, m, v, **c)))
 
 
@@ -64,14 +68,6 @@ def test_critical_velocity_over_five_decades_of_mass(m):
         assert max_sigma(m, vc * (1 + 1e-6), PAPER, k_hint=k_star) > 0
 
 
-CHI_BUG = pytest.mark.xfail(
-    strict=True, reason="stability.critical_velocity: as chi -> 0 the maximum of the quadratic "
-    "E(q) = a0 + a1 q + a2 q^2 (O(chi^2)) sinks below the rounding of its O(1) terms: at chi = 1e-6 "
-    "v_c = 2.0198 is off by more than 1e-6 (max sigma < 0 at 1.000001 v_c), at chi = 1e-8 v_c = "
-    "1.29 'inside' and at 1e-12 0.21 'inside' are spurious (max sigma -1 and -19 just above). "
-    "Write E = chi^2 bp^2 + 2 chi (1 - chi) gp - (1 - chi^2) gp^2 q - (bp - eps q)^2 and scale out "
-    "chi^2 -- reported")
-
 # (case, constant changes, expectation)
 EDGES = [
     ("v_plus_v0_is_0_at_the_domain_edge", dict(v0=-0.2), "error"),
@@ -79,8 +75,9 @@ EDGES = [
     ("chi_is_1", dict(chi=1.0), "edge"),
     ("chi_1e-2", dict(chi=1e-2), "finite"),
     ("chi_1e-3", dict(chi=1e-3), "finite"),
-    pytest.param("chi_1e-6", dict(chi=1e-6), "finite", marks=CHI_BUG, id="chi_1e-6"),
-    pytest.param("chi_1e-12", dict(chi=1e-12), "finite", marks=CHI_BUG, id="chi_1e-12"),
+    ("chi_1e-6", dict(chi=1e-6), "finite"),
+    ("chi_1e-8", dict(chi=1e-8), "finite"),
+    ("chi_1e-12", dict(chi=1e-12), "finite"),
     ("B0_to_0", dict(B0=1e-12), "finite"),
     ("C0_to_0", dict(C0=1e-12), "finite"),
     ("all_scaled_1e6", dict(B0=560e6, C0=0.087e-6, rho=180e6), "finite"),
