@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import importlib
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,7 +30,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from washfit.glossary import label, symbol
-from washfit.report.load import as_results, constant_stderr, constant_value
+from washfit.report.load import _flt, as_results, constant_stderr, constant_value
 
 __all__ = [
     "FigureResult",
@@ -110,8 +111,25 @@ def _rc():
     return matplotlib.rc_context(_RC)
 
 
+@contextmanager
+def _drawing(figsize=FIGSIZE):
+    """A new figure, drawn (inside the ``with``) under the report's rc settings."""
+    with _rc():
+        yield _new_figure(figsize)
+
+
 def _missing(key, title, reason):
     return FigureResult(key=key, title=title, reason=reason)
+
+
+#: What each result file holds, for the line that says why a figure is left out.
+_HOLDS = {"runs": "per-run results", "groups": "per-group fits", "gcheck": "G check",
+          "constants": "constants", "stability": "stability predictions"}
+
+
+def _absent(res, attr, why=None):
+    """'no per-group fits (groups.csv not found ...)': result `attr` is missing, and why."""
+    return f"no {_HOLDS[attr]} ({why or res.why_missing(attr)})"
 
 
 def _col(df, name):
@@ -178,6 +196,36 @@ def _errorbar(ax, x, y, yerr, i, lab, filled=True, xerr=None):
     return color
 
 
+def _errorbar_polar(ax_abs, ax_arg, omega, z, err, i, lab, arg=np.angle):
+    """|z| on `ax_abs` and arg z on `ax_arg`; arg's error is err/|z| (circular errors)."""
+    absz = np.abs(z)
+    color = _errorbar(ax_abs, omega, absz, err, i, lab)
+    _errorbar(ax_arg, omega, arg(z), err / np.maximum(absz, 1e-300), i, None)
+    return color
+
+
+def _plot_polar(ax_abs, ax_arg, omega, z, arg=np.angle, **kw):
+    """A curve z(ω) as |z| on `ax_abs` and arg z on `ax_arg`."""
+    ax_abs.plot(omega, np.abs(z), **kw)
+    ax_arg.plot(omega, arg(z), **kw)
+
+
+def _polar_axes(ax_abs, ax_arg, name, z, err, ticks, tick_labels, arg_lim, arg_ref):
+    """Labels and limits of a transfer function `name` (``"H"``, ``"G"``) shown as |z|, arg z.
+
+    |z| from 0 with room above the error bars; arg z with ticks at `ticks` π, a dotted line at
+    `arg_ref`.
+    """
+    ax_arg.axhline(arg_ref, color="0.6", lw=0.8, ls=":")
+    ax_abs.set_ylabel(f"$|{name}|${_unit(name)}")
+    ax_arg.set_ylabel(f"arg ${name}$ [rad]")
+    ax_arg.set_yticks(np.pi * np.array(ticks))
+    ax_arg.set_yticklabels(tick_labels)
+    ax_arg.set_ylim(*arg_lim)
+    ax_arg.set_xlabel(label("omega"))
+    ax_abs.set_ylim(0, 1.3 * float(np.nanmax(np.abs(z) + np.nan_to_num(err))))
+
+
 def _legend_below(fig, axes, ncol=3):
     """One legend under the bottom axes of `axes` (never over the data).
 
@@ -220,7 +268,7 @@ def plot_chi(results):
     key, title = "fig4_chi", "Fig. 4b, c — imprint ratio χ against k and v"
     res = as_results(results)
     if res.runs is None:
-        return _missing(key, title, f"no per-run results ({res.why_missing('runs')})")
+        return _missing(key, title, _absent(res, "runs"))
     rows = _usable(res.runs, "imposed_flat")
     chi = _col(rows, "chi")
     if rows is None or not np.any(np.isfinite(chi)):
@@ -229,8 +277,7 @@ def plot_chi(results):
     chi, err = chi[ok], _col(rows, "chi_stderr")[ok]
     k, v = _col(rows, "wavenumber")[ok], _col(rows, "velocity")[ok]
     chi_fit, chi_err = constant_value(res.constants, "chi"), constant_stderr(res.constants, "chi")
-    with _rc():
-        fig = _new_figure(_TALL)
+    with _drawing(_TALL) as fig:
         axes = fig.subplots(2, 1, sharey=True)
         for ax, x, other, oname, panel in ((axes[0], k, v, "velocity", "b"),
                                            (axes[1], v, k, "k", "c")):
@@ -315,7 +362,7 @@ def plot_H_group(results, plowed_mass, velocity):
     res = as_results(results)
     rows = _usable(res.runs, "imposed_flat")
     if rows is None:
-        return _missing(key, title, f"no per-run results ({res.why_missing('runs')})")
+        return _missing(key, title, _absent(res, "runs"))
     sel = _close(_col(rows, "plowed_mass"), plowed_mass) & _close(_col(rows, "velocity"), velocity)
     rows = rows[sel]
     H = _col(rows, "H_re") + 1j * _col(rows, "H_im")
@@ -334,19 +381,15 @@ def plot_H_group(results, plowed_mass, velocity):
             b, c, P = (float(row[n]) for n in ("b", "c", "P"))
             if all(np.isfinite([b, c, P])):
                 fit = (b, c, P, row)
-    with _rc():
-        fig = _new_figure(_TALL)
+    with _drawing(_TALL) as fig:
         ax1, ax2 = fig.subplots(2, 1, sharex=True)
-        absH, argH = np.abs(H), _arg_pi(H)
-        _errorbar(ax1, omega, absH, err, 0, f"measured ({len(H)} runs)")
-        _errorbar(ax2, omega, argH, err / np.maximum(absH, 1e-300), 0, None)
+        _errorbar_polar(ax1, ax2, omega, H, err, 0, f"measured ({len(H)} runs)", arg=_arg_pi)
         parts = []
         if fit is not None:
             b, c, P, row = fit
             w = np.linspace(0.6 * omega.min(), 1.15 * omega.max(), 400)
-            Hm = _H_model(w, b, c, P, velocity)
-            ax1.plot(w, np.abs(Hm), color="k", lw=1.3, label="fit, eq. (H)")
-            ax2.plot(w, _arg_pi(Hm), color="k", lw=1.3, label="fit, eq. (H)")
+            _plot_polar(ax1, ax2, w, _H_model(w, b, c, P, velocity), arg=_arg_pi, color="k", lw=1.3,
+                        label="fit, eq. (H)")
             if c > 0 and P > 0:
                 wc = math.sqrt(P * velocity / c)
                 for ax in (ax1, ax2):
@@ -359,16 +402,11 @@ def plot_H_group(results, plowed_mass, velocity):
                              f"P = {_fmt(P, row.get('P_stderr'))} N m-2"))
         else:
             parts.append("no fitted curve: the group has no fit in groups.csv")
-        ax2.axhline(np.pi, color="0.6", lw=0.8, ls=":")
-        ax1.set_ylabel(f"$|H|${_unit('H')}")
-        ax2.set_ylabel(r"arg $H$ [rad]")
-        ax2.set_yticks(np.pi * np.array([0.5, 0.75, 1, 1.25, 1.5]))
-        ax2.set_yticklabels(["π/2", "3π/4", "π", "5π/4", "3π/2"])
+        argH = _arg_pi(H)
         lo, hi = float(np.nanmin(argH)), float(np.nanmax(argH))
-        ax2.set_ylim(min(lo, np.pi / 2) - 0.1, max(hi, 3 * np.pi / 2) + 0.1)
-        ax2.set_xlabel(label("omega"))
-        top = float(np.nanmax(absH + np.nan_to_num(err)))
-        ax1.set_ylim(0, 1.3 * top)
+        _polar_axes(ax1, ax2, "H", H, err, [0.5, 0.75, 1, 1.25, 1.5],
+                    ["π/2", "3π/4", "π", "5π/4", "3π/2"],
+                    (min(lo, np.pi / 2) - 0.1, max(hi, 3 * np.pi / 2) + 0.1), np.pi)
         _legend_below(fig, [ax1, ax2], ncol=3)
         ax1.set_title(f"⟨M⟩ = {plowed_mass:.3g} kg, v = {velocity:.3g} m/s", loc="left")
     caption = (f"Transfer function H = f_l/y of {len(H)} imposed_flat runs at ⟨M⟩ = "
@@ -400,10 +438,9 @@ def plot_H(results, max_groups=MAX_GROUPS):
     res = as_results(results)
     groups = _H_groups(res)
     if groups is None:
-        why = res.why_missing("groups") if res.groups is None else \
-            "groups.csv lacks plowed_mass, velocity, b, c or P"
+        why = None if res.groups is None else "groups.csv lacks plowed_mass, velocity, b, c or P"
         return [_missing("fig5a_H", "Fig. 5a — transfer function H per (⟨M⟩, v) group",
-                         f"no per-group fits ({why})")]
+                         _absent(res, "groups", why))]
     out = [plot_H_group(res, float(r.plowed_mass), float(r.velocity))
            for r in groups.head(max_groups).itertuples()]
     if len(groups) > max_groups and out:
@@ -436,7 +473,7 @@ def plot_omega_c(results):
     res = as_results(results)
     g = res.groups
     if g is None:
-        return _missing(key, title, f"no per-group fits ({res.why_missing('groups')})")
+        return _missing(key, title, _absent(res, "groups"))
     wc, v, M = _col(g, "omega_c"), _col(g, "velocity"), _col(g, "plowed_mass")
     ok = np.isfinite(wc) & np.isfinite(v) & np.isfinite(M)
     if not np.any(ok):
@@ -446,8 +483,7 @@ def plot_omega_c(results):
     C0, v0 = constant_value(res.constants, "C0"), constant_value(res.constants, "v0")
     v0_err = constant_stderr(res.constants, "v0")
     masses = _groups_of(M, max_distinct=10) or sorted(set(np.round(M, 3)))
-    with _rc():
-        fig = _new_figure()
+    with _drawing() as fig:
         ax = fig.add_subplot()
         for i, m in enumerate(masses):
             sel = _close(M, m, rel=1e-2)
@@ -503,7 +539,7 @@ def plot_b_c(results):
     res = as_results(results)
     g = res.groups
     if g is None:
-        return _missing(key, title, f"no per-group fits ({res.why_missing('groups')})")
+        return _missing(key, title, _absent(res, "groups"))
     b, c = _col(g, "b"), _col(g, "c")
     M, v = _col(g, "plowed_mass"), _col(g, "velocity")
     ok = np.isfinite(b) & np.isfinite(c) & np.isfinite(M) & np.isfinite(v)
@@ -517,8 +553,7 @@ def plot_b_c(results):
     Ms = _groups_of(M, max_distinct=100) or []
     v_ref = max(vs, key=lambda x: (np.sum(_close(v, x)), x))
     M_ref = max(Ms, key=lambda x: (np.sum(_close(M, x)), x))
-    with _rc():
-        fig = _new_figure((7.2, 6.2))
+    with _drawing((7.2, 6.2)) as fig:
         (a, bb), (cc, d) = fig.subplots(2, 2)
         selv = _close(v, v_ref)
         _errorbar(a, M[selv], b[selv], be[selv], 0, f"v = {v_ref:.3g} m s-1")
@@ -598,7 +633,7 @@ def plot_G(results):
     if gc is None:
         why = ((res.constants or {}).get("g_check") or {}).get("reason") \
             if isinstance((res.constants or {}).get("g_check"), dict) else None
-        return _missing(key, title, f"no G check ({why or res.why_missing('gcheck')})")
+        return _missing(key, title, _absent(res, "gcheck", why))
     G = _col(gc, "G_re") + 1j * _col(gc, "G_im")
     Gp = _col(gc, "G_pred_re") + 1j * _col(gc, "G_pred_im")
     omega, err, z = _col(gc, "omega"), _col(gc, "G_stderr"), _col(gc, "z")
@@ -621,33 +656,21 @@ def plot_G(results):
     keys = sorted({(round(a, 6), round(b, 6)) for a, b in zip(M, v) if np.isfinite(a) and np.isfinite(b)})
     if not keys:
         keys = [(np.nan, np.nan)]
-    with _rc():
-        fig = _new_figure(_TALL)
+    with _drawing(_TALL) as fig:
         ax1, ax2 = fig.subplots(2, 1, sharex=True)
         for i, (m, vv) in enumerate(keys[:8]):
             sel = (_close(M, m) & _close(v, vv)) if np.isfinite(m) else np.ones(len(G), bool)
             lab = f"⟨M⟩ = {m:.3g} kg, v = {vv:.3g} m s-1" if np.isfinite(m) else "measured"
-            color = _errorbar(ax1, omega[sel], np.abs(G[sel]), err[sel], i, lab)
-            _errorbar(ax2, omega[sel], np.angle(G[sel]), err[sel] / np.maximum(np.abs(G[sel]), 1e-300),
-                      i, None)
+            color = _errorbar_polar(ax1, ax2, omega[sel], G[sel], err[sel], i, lab)
             if have_law and np.isfinite(m):
                 w = np.linspace(0.6 * omega[sel].min(), 1.15 * omega[sel].max(), 300)
-                Gm = _G_model(w, *consts, m, vv)
-                ax1.plot(w, np.abs(Gm), color=color, lw=1.2)
-                ax2.plot(w, np.angle(Gm), color=color, lw=1.2)
+                _plot_polar(ax1, ax2, w, _G_model(w, *consts, m, vv), color=color, lw=1.2)
             elif np.any(np.isfinite(Gp[sel])):
                 o = np.argsort(omega[sel])
-                ax1.plot(omega[sel][o], np.abs(Gp[sel][o]), color=color, lw=1.2)
-                ax2.plot(omega[sel][o], np.angle(Gp[sel][o]), color=color, lw=1.2)
+                _plot_polar(ax1, ax2, omega[sel][o], Gp[sel][o], color=color, lw=1.2)
         ax1.plot([], [], color="k", lw=1.2, label="predicted from b and c")
-        ax1.set_ylabel(f"$|G|${_unit('G')}")
-        ax2.set_ylabel(r"arg $G$ [rad]")
-        ax2.set_yticks(np.pi * np.array([-0.5, -0.25, 0, 0.25, 0.5]))
-        ax2.set_yticklabels(["−π/2", "−π/4", "0", "π/4", "π/2"])
-        ax2.set_ylim(-np.pi / 2 - 0.15, np.pi / 2 + 0.15)
-        ax2.axhline(0, color="0.6", lw=0.8, ls=":")
-        ax2.set_xlabel(label("omega"))
-        ax1.set_ylim(0, 1.3 * float(np.nanmax(np.abs(G) + np.nan_to_num(err))))
+        _polar_axes(ax1, ax2, "G", G, err, [-0.5, -0.25, 0, 0.25, 0.5],
+                    ["−π/2", "−π/4", "0", "π/4", "π/2"], (-np.pi / 2 - 0.15, np.pi / 2 + 0.15), 0)
         _legend_below(fig, [ax1, ax2], ncol=2)
     zf = z[np.isfinite(z)]
     stat = (f" Normalised residuals z of the {len(zf)} runs: RMS {math.sqrt(np.mean(zf ** 2)):.2f}, "
@@ -677,15 +700,21 @@ def _stability_module():
     return mod, ""
 
 
-def _stability_values(mod, constants):
-    """The six constants σ needs, from constants.json via washfit.stability; or (None, reason)."""
+def _stability_values(constants):
+    """washfit.stability and the six constants σ needs (from constants.json through it).
+
+    Returns (module, values, "") or (None, None, reason).
+    """
+    mod, why = _stability_module()
+    if mod is None:
+        return None, None, why
     try:
         pc = mod.parse_constants(constants)
     except Exception as exc:  # noqa: BLE001 - the curve is optional; its failure is reported
-        return None, f"the constants cannot be used for σ: {exc}"
+        return None, None, f"the constants cannot be used for σ: {exc}"
     if pc["missing"]:
-        return None, "σ needs " + ", ".join(f"{n} ({r})" for n, r in pc["missing"].items())
-    return pc["values"], ""
+        return None, None, "σ needs " + ", ".join(f"{n} ({r})" for n, r in pc["missing"].items())
+    return mod, pc["values"], ""
 
 
 def sigma_curve(constants, k, m, v):
@@ -709,11 +738,8 @@ def sigma_curve(constants, k, m, v):
     str
         The reason when None.
     """
-    mod, why = _stability_module()
+    mod, vals, why = _stability_values(constants)
     if mod is None:
-        return None, why
-    vals, why = _stability_values(mod, constants)
-    if vals is None:
         return None, why
     try:
         s = np.asarray(mod.growth_rate(k, m, v, **vals), float)
@@ -776,7 +802,7 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     velocities = sorted(float(x) for x in velocities)
     curves, why_no_curve = {}, ""
     if res.constants is None:
-        why_no_curve = f"no constants ({res.why_missing('constants')})"
+        why_no_curve = _absent(res, "constants")
     else:
         lam = np.linspace(0.03, 0.9, 400)
         for vv in velocities:
@@ -788,8 +814,7 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     if not have_points and not curves:
         return _missing(key, title, "no free_growth run with a measured σ, and no predicted curve: "
                         + (why_no_curve or "no constants"))
-    with _rc():
-        fig = _new_figure()
+    with _drawing() as fig:
         ax = fig.add_subplot()
         for i, vv in enumerate(velocities):
             color = _COLORS[i % 10]
@@ -874,7 +899,7 @@ def plot_critical_velocity(results):
     res = as_results(results)
     st = res.stability
     if st is None:
-        return _missing(key, title, f"no stability predictions ({res.why_missing('stability')})")
+        return _missing(key, title, _absent(res, "stability"))
     entries = [e for e in st.get("critical_velocity") or [] if isinstance(e, dict)]
     m = np.array([_flt(e.get("plow_mass")) for e in entries])
     vc = np.array([_flt(e.get("v_c")) for e in entries])
@@ -885,8 +910,7 @@ def plot_critical_velocity(results):
         return _missing(key, title, "stability.json has no finite v_c (no instability in the domain)")
     pl = st.get("power_law") or {}
     expo, expo_err = _flt(pl.get("exponent")), _flt(pl.get("exponent_stderr"))
-    with _rc():
-        fig = _new_figure()
+    with _drawing() as fig:
         ax = fig.add_subplot()
         inside = ok & ~ex
         if inside.any():
@@ -940,12 +964,10 @@ def _plain_log_ticks(ax, x, y):
         axis.set_minor_formatter(NullFormatter())
 
 
-def _flt(x):
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return np.nan
-    return x
+def _track_length(stability):
+    """Track length L of stability.json, else the rig's 5 m. [m]"""
+    L = _flt((stability or {}).get("track_length"))
+    return L if np.isfinite(L) and L > 0 else 5.0
 
 
 def _rng(r):
@@ -961,17 +983,13 @@ def _k_theory(res, m, v):
         if col in rows.columns and np.any(np.isfinite(_col(rows, col))):
             return col, None
     if res.constants is None:
-        return None, f"no constants ({res.why_missing('constants')}) to predict k_th"
-    mod, why = _stability_module()
+        return None, _absent(res, "constants") + " to predict k_th"
+    mod, vals, why = _stability_values(res.constants)
     if mod is None:
-        return None, why
-    vals, why = _stability_values(mod, res.constants)
-    if vals is None:
         return None, why
     st = res.stability or {}
     krange = (st.get("domain") or {}).get("wavenumber") or (10.0, 125.0)
-    L = _flt(st.get("track_length"))
-    L = L if np.isfinite(L) and L > 0 else 5.0
+    L = _track_length(st)
     try:
         fm = mod.fastest_mode(np.asarray(m, float), np.asarray(v, float), **vals,
                               k_range=tuple(float(x) for x in krange), track_length=L)
@@ -1004,7 +1022,7 @@ def plot_k_comparison(results):
     res = as_results(results)
     rows = _usable(res.runs, "free_flat")
     if rows is None:
-        return _missing(key, title, f"no per-run results ({res.why_missing('runs')})")
+        return _missing(key, title, _absent(res, "runs"))
     kexp = _col(rows, "k_dominant")
     if "growth" in rows.columns:
         grew = rows["growth"].astype(str).to_numpy() != "decayed"
@@ -1024,8 +1042,7 @@ def plot_k_comparison(results):
     fin = np.isfinite(kth)
     if not fin.any():
         return _missing(key, title, "k_th is not finite for any free_flat run (stable everywhere)")
-    with _rc():
-        fig = _new_figure((5.6, 4.8))
+    with _drawing((5.6, 4.8)) as fig:
         ax = fig.add_subplot()
         masses = _groups_of(m[fin], 8) or [None]
         for i, mm in enumerate(masses):
@@ -1040,9 +1057,7 @@ def plot_k_comparison(results):
         ax.set_xlabel(r"$k_{th}$ [m-1]")
         ax.set_ylabel(r"$k_{exp}$ [m-1]")
         ax.legend(loc="upper left", framealpha=0.85)
-    st = res.stability or {}
-    L = _flt(st.get("track_length"))
-    L = L if np.isfinite(L) and L > 0 else 5.0
+    L = _track_length(res.stability)
     dk = (kexp[fin] - kth[fin]) / (2 * np.pi / L)
     nrun = int(fin.sum())
     caption = (f"Dominant wavenumber k_exp of {nrun} free_flat run{'s' if nrun != 1 else ''} whose bed "

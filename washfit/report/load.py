@@ -157,11 +157,16 @@ def as_results(results):
     return load_results(results)
 
 
-def _finite(x):
+def _flt(x):
+    """`x` as a float, NaN when it is not a number."""
     try:
-        x = float(x)
+        return float(x)
     except (TypeError, ValueError):
-        return None
+        return math.nan
+
+
+def _finite(x):
+    x = _flt(x)
     return x if math.isfinite(x) else None
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import washfit
 from washfit.glossary import SYMBOLS
 from washfit.report.figures import _close, _col, _fmt, _H_model
-from washfit.report.load import constant_stderr, constant_value, correlation_matrix
+from washfit.report.load import _flt, constant_stderr, constant_value, correlation_matrix
 
 __all__ = ["Table", "Section", "PAPER", "build_sections", "paper_comparison"]
 
@@ -372,7 +372,7 @@ def stability_section(res):
     pl = st.get("power_law")
     if isinstance(pl, dict) and pl:
         if pl.get("exponent") is not None:
-            sec.lines.append(f"Power law v_c ∝ m^e: e = {_fmt(_num(pl.get('exponent')), _num(pl.get('exponent_stderr')))}"
+            sec.lines.append(f"Power law v_c ∝ m^e: e = {_fmt(_flt(pl.get('exponent')), _flt(pl.get('exponent_stderr')))}"
                              f" for m = {_range(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
                              + (f" With the extrapolated masses: e = {_s(pl.get('exponent_with_extrapolated'), 3)}."
                                 if pl.get("exponent_with_extrapolated") is not None else ""))
@@ -410,17 +410,10 @@ def _range(r):
 
 
 def _pm(v, e):
-    v, e = _num(v), _num(e)
+    v, e = _flt(v), _flt(e)
     if not math.isfinite(v):
         return ""
     return _fmt(v, e) if math.isfinite(e) and e > 0 else f"{v:.4g}"
-
-
-def _num(x):
-    try:
-        return float(x)
-    except (TypeError, ValueError):
-        return float("nan")
 
 
 _COLUMN_UNITS = {"plow_mass": "kg", "v_c": "m s-1", "v_c_stderr": "m s-1", "k_star": "m-1",
@@ -608,7 +601,7 @@ def key_results(res):
     st = res.stability or {}
     pl = st.get("power_law") if isinstance(st.get("power_law"), dict) else {}
     if pl.get("exponent") is not None:
-        out.append(f"Critical velocity v_c ∝ m^({_fmt(_num(pl['exponent']), _num(pl.get('exponent_stderr')))}) "
+        out.append(f"Critical velocity v_c ∝ m^({_fmt(_flt(pl['exponent']), _flt(pl.get('exponent_stderr')))}) "
                    f"for m = {_range(pl.get('mass_range'))} kg (paper: exponent 0.35 for 0.1–2 kg).")
     ents = [e for e in st.get("critical_velocity") or [] if isinstance(e, dict) and e.get("v_c") is not None]
     if ents:
