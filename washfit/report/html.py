@@ -15,7 +15,7 @@ import jinja2
 import washfit
 from washfit.report.figures import all_figures
 from washfit.report.load import as_results
-from washfit.report.tables import _status_counts, build_sections, key_results
+from washfit.report.tables import _status_counts, build_sections, campaign_name, key_results
 
 __all__ = ["render_html", "figure_png", "MAX_WIDTH_PX"]
 
@@ -108,13 +108,11 @@ def render_html(results, figures=None):
         {"key": "quality", "title": sections["quality"].title, "children": []},
         {"key": "provenance", "title": sections["provenance"].title, "children": []},
     ]
-    s = res.summary or {}
-    campaign = s.get("campaign") or s.get("campaign_dir") or s.get("input") or ""
     template = _environment().get_template("report.html.j2")
     return template.render(
         title="washfit campaign report",
         version=washfit.__version__,
-        campaign=str(campaign),
+        campaign=str(campaign_name(res)),
         counts=_status_counts(res),
         key_lines=key_results(res),
         toc=toc,

@@ -184,12 +184,7 @@ def constant_value(constants, name):
     -------
     float or None
     """
-    if not constants:
-        return None
-    entry = constants.get(name)
-    if isinstance(entry, dict):
-        return _finite(entry.get("value"))
-    return _finite(entry)
+    return _constant_field(constants, name, "value", bare=True)
 
 
 def constant_stderr(constants, name):
@@ -206,12 +201,15 @@ def constant_stderr(constants, name):
     -------
     float or None
     """
-    if not constants:
-        return None
-    entry = constants.get(name)
+    return _constant_field(constants, name, "stderr")
+
+
+def _constant_field(constants, name, key, bare=False):
+    # constants.json holds {name: {"value", "stderr", ...}}; a bare number (`bare`) is a value.
+    entry = (constants or {}).get(name)
     if isinstance(entry, dict):
-        return _finite(entry.get("stderr"))
-    return None
+        return _finite(entry.get(key))
+    return _finite(entry) if bare else None
 
 
 def _find_key(obj, predicate, depth=0):

@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 import washfit
 from washfit.report.figures import all_figures
 from washfit.report.load import as_results
-from washfit.report.tables import _status_counts, build_sections, key_results
+from washfit.report.tables import _status_counts, build_sections, campaign_name, key_results
 
 __all__ = ["write_pdf", "A4", "pdf_metadata"]
 
@@ -170,9 +170,8 @@ def _place_figure(result):
 
 
 def _title_lines(res, sections, figures, page_of):
-    s = res.summary or {}
     out = [("washfit campaign report", "h1")]
-    camp = s.get("campaign") or s.get("campaign_dir") or s.get("input")
+    camp = campaign_name(res)
     if camp:
         out.append((f"Campaign: {camp}", "p"))
     counts = _status_counts(res)

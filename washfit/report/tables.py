@@ -125,6 +125,23 @@ def _status_counts(res):
     return None
 
 
+def campaign_name(res):
+    """The campaign's name as summary.json records it, or "".
+
+    Parameters
+    ----------
+    res : Results
+        Loaded results.
+
+    Returns
+    -------
+    str
+        summary.json's ``campaign`` (else ``campaign_dir``, else ``input``); "" when none is set.
+    """
+    s = res.summary or {}
+    return s.get("campaign") or s.get("campaign_dir") or s.get("input") or ""
+
+
 def _summary_runs(res):
     runs = _get(res.summary, "runs", default=[])
     return [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
