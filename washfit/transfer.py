@@ -301,7 +301,9 @@ def analyze_run(ds, tier="accurate", refine=False):
     row = _empty_row(ds)
     row["tier"] = tier
     scene = row["scene"]
-    flags = [f for f in _qc_flags(ds) if f == "cropped"]
+    # Every QC flag of the loader goes into the row (the report's per-run quality shows them);
+    # only those in WARN_FLAGS change the status.
+    flags = _qc_flags(ds)
     if scene in _FREE_SCENES:
         try:
             from washfit.freeplow import analyze_free_run
@@ -311,6 +313,7 @@ def analyze_run(ds, tier="accurate", refine=False):
             return _finish(row, flags, "free-plow analysis not available")
         out = dict(analyze_free_run(ds))
         merged = {**row, **out}
+        merged["flags"] = ";".join(sorted(set(flags) | set(filter(None, str(out.get("flags", "")).split(";")))))
         if not merged.get("status"):
             merged["status"] = "ok"
         return merged
