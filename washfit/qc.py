@@ -139,6 +139,9 @@ def qc_flags(ds):
     import json
 
     text = ds.attrs.get("qc_flags", "[]")
+    if isinstance(text, (list, tuple, np.ndarray)):
+        # a dataset built in memory may carry the list itself rather than its JSON text
+        return [str(f) for f in text]
     try:
         flags = json.loads(text)
     except (TypeError, ValueError):

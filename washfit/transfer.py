@@ -30,6 +30,7 @@ import numpy as np
 from washfit import lockin
 from washfit.errors import DemodulationError
 from washfit.glossary import G as GRAVITY
+from washfit.qc import qc_flags
 
 __all__ = ["ROW_KEYS", "WARN_FLAGS", "ratio", "analyze_run", "rows_to_dataset"]
 
@@ -112,17 +113,6 @@ def _empty_row(ds):
         except (KeyError, TypeError, ValueError):
             pass
     return row
-
-
-def _qc_flags(ds):
-    import json
-
-    raw = ds.attrs.get("qc_flags", "[]")
-    try:
-        flags = json.loads(raw) if isinstance(raw, str) else list(raw)
-    except ValueError:
-        flags = []
-    return [str(f) for f in flags]
 
 
 def _finish(row, flags, failure=None):
@@ -303,7 +293,7 @@ def analyze_run(ds, tier="accurate", refine=False):
     scene = row["scene"]
     # Every QC flag of the loader goes into the row (the report's per-run quality shows them);
     # only those in WARN_FLAGS change the status.
-    flags = _qc_flags(ds)
+    flags = qc_flags(ds)
     if scene in _FREE_SCENES:
         try:
             from washfit.freeplow import analyze_free_run

@@ -32,6 +32,8 @@ def summary_lines(ds):
     """
     import numpy as np
 
+    from washfit.qc import qc_flags
+
     a = ds.attrs
     t = ds["time"].values
     n = t.size
@@ -57,7 +59,7 @@ def summary_lines(ds):
         else:
             rng = "all missing"
         lines.append(f"    {name:16s} [{ds[name].attrs.get('units', '?')}] {rng}, {int((~ok).sum())} missing")
-    flags = json.loads(a.get("qc_flags", "[]"))
+    flags = qc_flags(ds)
     lines.append(f"  QC flags: {', '.join(flags) if flags else 'none'}; masked samples "
                  f"{a.get('qc_masked_samples')}, cropped samples {a.get('qc_cropped_samples')}")
     return lines
