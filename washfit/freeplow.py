@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from washfit.checks import positive_float
 from washfit.errors import WashfitError
 
 __all__ = [
@@ -109,9 +110,7 @@ def lap_profiles(x, h, lap, track_length, n_bins=None, min_coverage=0.9):
     lap = np.asarray(lap).ravel().astype(np.int64)
     if not (x.size == h.size == lap.size):
         raise FreePlowError(f"x, signal and lap differ in length ({x.size}, {h.size}, {lap.size})")
-    L = float(track_length)
-    if not (math.isfinite(L) and L > 0):
-        raise FreePlowError(f"track_length: must be > 0, got {track_length!r}")
+    L = positive_float(track_length, "track_length", FreePlowError)
     ok = np.isfinite(h) & np.isfinite(x)
     if not ok.any():
         return np.zeros(0, int), np.zeros((0, n_bins or 1)), np.zeros(0)

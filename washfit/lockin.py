@@ -44,6 +44,7 @@ import math
 
 import numpy as np
 
+from washfit.checks import positive_float
 from washfit.errors import DemodulationError
 
 __all__ = [
@@ -130,11 +131,10 @@ class LockinResult:
 
 def _check_omega_dt(omega, dt):
     omega = float(omega)
-    dt = float(dt)
-    if not (math.isfinite(dt) and dt > 0):
-        raise DemodulationError(f"sample interval dt must be a positive number, got {dt!r}")
-    if not (math.isfinite(omega) and omega > 0):
-        raise DemodulationError(f"angular frequency omega must be a positive number, got {omega!r}")
+    dt = positive_float(float(dt), "dt", DemodulationError,
+                        "sample interval dt must be a positive number, got {value!r}")
+    positive_float(omega, "omega", DemodulationError,
+                   "angular frequency omega must be a positive number, got {value!r}")
     nyquist = math.pi / dt
     if omega >= nyquist:
         raise DemodulationError(

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from washfit.checks import positive_float
 from washfit.errors import StabilityError
 from washfit.glossary import G
 
@@ -382,9 +383,7 @@ def track_modes(track_length, k_range):
     StabilityError
         When the track length is not positive or no mode lies in the range.
     """
-    L = float(track_length)
-    if not (math.isfinite(L) and L > 0):
-        raise StabilityError(f"track_length: must be > 0, got {track_length!r}")
+    L = positive_float(track_length, "track_length", StabilityError)
     lo, hi = k_range
     j = np.arange(max(1, math.ceil(lo * L / (2 * np.pi) - 1e-9)), math.floor(hi * L / (2 * np.pi) + 1e-9) + 1)
     if j.size == 0:
@@ -1105,8 +1104,7 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
     dom = Domain.from_any(domain)
     masses = [float(m) for m in np.atleast_1d(np.asarray(plow_masses, dtype=float))]
     for m in masses:
-        if not (math.isfinite(m) and m > 0):
-            raise StabilityError(f"plow_mass: must be > 0, got {m!r}")
+        positive_float(m, "plow_mass", StabilityError)
     vels = [] if velocities is None else [float(v) for v in np.atleast_1d(np.asarray(velocities, float))]
     pc = parse_constants(constants, g)
     rep = {"domain": dom.as_dict(), "track_length": float(track_length), "critical_velocity": [],
