@@ -551,6 +551,15 @@ def _constant_values(constants):
     return pc["values"]
 
 
+def _scene_rows(runs, scene, keep):
+    # The runs.csv rows of one scene that `keep` (a row mask) accepts; None when there are none.
+    if runs is None or len(runs) == 0 or "scene" not in runs:
+        return None
+    r = runs[runs["scene"] == scene].copy()
+    r = r[keep(r)]
+    return None if r.empty else r
+
+
 def growth_table(runs, constants, domain=None):
     """Measured growth rates against the theory sigma_th(k) (the paper's Fig. 8).
 
@@ -584,11 +593,9 @@ def growth_table(runs, constants, domain=None):
     c = _constant_values(constants)
     cols = ["run_id", "velocity", "plow_mass", "wavenumber", "wavelength", "sigma", "sigma_stderr",
             "sigma_th", "residual", "z", "in_domain"]
-    if runs is None or len(runs) == 0 or "scene" not in runs:
-        return pd.DataFrame(columns=cols)
-    r = runs[runs["scene"] == "free_growth"].copy()
-    r = r[np.isfinite(r["sigma"].astype(float)) & (r["wavenumber"].astype(float) > 0)]
-    if r.empty:
+    r = _scene_rows(runs, "free_growth",
+                    lambda r: np.isfinite(r["sigma"].astype(float)) & (r["wavenumber"].astype(float) > 0))
+    if r is None:
         return pd.DataFrame(columns=cols)
     k = r["wavenumber"].to_numpy(float)
     v = r["velocity"].to_numpy(float)
@@ -638,11 +645,8 @@ def wavenumber_table(runs, constants, domain=None, track_length=5.0):
     c = _constant_values(constants)
     cols = ["run_id", "velocity", "plow_mass", "k_exp", "k_th", "k_th_track", "sigma_th_star",
             "unstable_th", "growth", "ratio", "k_th_on_edge"]
-    if runs is None or len(runs) == 0 or "scene" not in runs:
-        return pd.DataFrame(columns=cols)
-    r = runs[runs["scene"] == "free_flat"].copy()
-    r = r[np.isfinite(r["k_dominant"].astype(float))]
-    if r.empty:
+    r = _scene_rows(runs, "free_flat", lambda r: np.isfinite(r["k_dominant"].astype(float)))
+    if r is None:
         return pd.DataFrame(columns=cols)
     fm = fastest_mode(r["plow_mass"].to_numpy(float), r["velocity"].to_numpy(float), **c,
                       k_range=dom.wavenumber, track_length=track_length)

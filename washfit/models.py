@@ -338,9 +338,12 @@ def _H_law_flat(omega, velocity, plowed_mass, B0, C0, v0, P, is_g=None, chi=1.0)
     return flatten_complex(H)
 
 
-def _as_flat_data(data):
+def _as_complex_data(data):
+    # guess() takes complex data or lmfit's flattened form; the solvers want it complex
     data = np.asarray(data)
-    return flatten_complex(data) if np.iscomplexobj(data) else data.astype(float).ravel()
+    flat = flatten_complex(data) if np.iscomplexobj(data) else data.astype(float).ravel()
+    n = flat.size // 2
+    return flat[:n] + 1j * flat[n:]
 
 
 class HModel(lmfit.Model):
@@ -381,10 +384,8 @@ class HModel(lmfit.Model):
         FitError
             With fewer than two distinct frequencies.
         """
-        flat = _as_flat_data(data)
-        n = flat.size // 2
-        H = flat[:n] + 1j * flat[n:]
-        se = np.ones(n) if stderr is None else stderr
+        H = _as_complex_data(data)
+        se = np.ones(H.size) if stderr is None else stderr
         sol = wls_H(omega, H, se, v)
         return self.make_params(b=sol["b"], c=sol["c"], P=sol["P"])
 
@@ -427,11 +428,9 @@ class GModel(lmfit.Model):
         FitError
             With fewer than two distinct frequencies.
         """
-        flat = _as_flat_data(data)
-        n = flat.size // 2
-        G = flat[:n] + 1j * flat[n:]
+        G = _as_complex_data(data)
         # −G = −b + i (P' v/ω − c ω) with P' = P/χ: the H solver applies unchanged.
-        sol = wls_H(omega, -G, np.ones(n), v)
+        sol = wls_H(omega, -G, np.ones(G.size), v)
         return self.make_params(b=sol["b"], c=sol["c"], P=sol["P"] * chi, chi=chi)
 
 
