@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import importlib
-
 from washfit.bench import BENCHES
+from washfit.cli._plugins import register_modules
 
 
 def register(subparsers):
@@ -13,12 +12,5 @@ def register(subparsers):
         description="Benchmarks on synthetic data with known truth: time, memory, error, efficiency.",
     )
     sub = parser.add_subparsers(dest="bench", metavar="NAME")
-    for name in BENCHES:
-        try:
-            module = importlib.import_module(f"washfit.bench.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"washfit.bench.{name}":
-                continue
-            raise
-        module.register(sub)
+    register_modules(sub, "washfit.bench", BENCHES)
     parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])
