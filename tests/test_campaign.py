@@ -248,39 +248,36 @@ def test_rerun_redoes_only_what_changed(campaign, tmp_path):
     assert load(out)[0]["counts"]["analysed"] == 3
 
 
-def test_processes_identical_to_serial_and_survive_a_dying_worker(campaign, serial_out, tmp_path,
-                                                                   monkeypatch):
+def _identical_with_a_dying_worker(campaign, serial_out, tmp_path, monkeypatch, executor, killed):
+    # One worker dies once while analysing `killed`; the campaign is left untouched and every
+    # output matches the serial run's. Returns the summary.
     out, code = serial_out
     marker = tmp_path / "killed"
-    monkeypatch.setenv("WASHFIT_TEST_KILL_RUN", "run_02.tdms")
+    monkeypatch.setenv("WASHFIT_TEST_KILL_RUN", killed)
     monkeypatch.setenv("WASHFIT_TEST_KILL_MARKER", str(marker))
-    pout = tmp_path / "processes"
+    eout = tmp_path / executor
     before = snapshot(campaign)
-    assert analyze(campaign, pout, "--executor", "processes", "--workers", "2") == code
+    assert analyze(campaign, eout, "--executor", executor, "--workers", "2") == code
     assert snapshot(campaign) == before
-    assert marker.exists(), "the worker analysing run_02 should have died once"
-    assert (pout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
-    summary, _ = load(pout)
-    assert summary["counts"]["analysed"] == 8
+    assert marker.exists(), f"the worker analysing {killed} should have died once"
+    assert (eout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
+    summary, _ = load(eout)
     assert _comparable(summary) == _comparable(load(out)[0])
-    _same_campaign_results(out, pout)
+    _same_campaign_results(out, eout)
+    return summary
+
+
+def test_processes_identical_to_serial_and_survive_a_dying_worker(campaign, serial_out, tmp_path,
+                                                                   monkeypatch):
+    summary = _identical_with_a_dying_worker(campaign, serial_out, tmp_path, monkeypatch,
+                                             "processes", "run_02.tdms")
+    assert summary["counts"]["analysed"] == 8
 
 
 def test_dask_localcluster_identical_to_serial_with_a_worker_dying(campaign, serial_out, tmp_path,
                                                                     monkeypatch):
     pytest.importorskip("distributed")
-    out, code = serial_out
-    marker = tmp_path / "killed"
-    monkeypatch.setenv("WASHFIT_TEST_KILL_RUN", "run_01.tdms")
-    monkeypatch.setenv("WASHFIT_TEST_KILL_MARKER", str(marker))
-    dout = tmp_path / "dask"
-    before = snapshot(campaign)
-    assert analyze(campaign, dout, "--executor", "dask", "--workers", "2") == code
-    assert snapshot(campaign) == before
-    assert marker.exists(), "the worker analysing run_01 should have died once"
-    assert (dout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
-    assert _comparable(load(dout)[0]) == _comparable(load(out)[0])
-    _same_campaign_results(out, dout)
+    _identical_with_a_dying_worker(campaign, serial_out, tmp_path, monkeypatch, "dask", "run_01.tdms")
 
 
 def test_dask_on_a_running_scheduler_identical_to_serial(campaign, serial_out, tmp_path):

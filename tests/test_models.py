@@ -61,6 +61,18 @@ def test_law_jacobian_matches_finite_differences():
         np.testing.assert_allclose(J[:, j], num, rtol=1e-6, atol=1e-9 * np.abs(num).max())
 
 
+def _check_dfun(model, pars, data, wt, kw):
+    # HLawModel.dfun against central differences of lmfit's own residual, column by column
+    J = HLawModel.dfun(pars, data, wt, **kw)
+    for j, name in enumerate(THETA):
+        h = 1e-6 * THETA[name]
+        pu, pd_ = pars.copy(), pars.copy()
+        pu[name].value += h
+        pd_[name].value -= h
+        num = (model._residual(pu, data, wt, **kw) - model._residual(pd_, data, wt, **kw)) / (2 * h)
+        np.testing.assert_allclose(J[:, j], num, rtol=1e-5, atol=1e-8 * np.abs(num).max())
+
+
 def test_dfun_is_the_jacobian_of_lmfits_residual():
     # lmfit's Model residual is (data - model) * weights: the sign matters for convergence.
     rng = np.random.default_rng(4)
@@ -71,26 +83,12 @@ def test_dfun_is_the_jacobian_of_lmfits_residual():
     model = HLawModel()
     pars = model.make_params(**THETA)
     kw = dict(omega=w, velocity=v, plowed_mass=M)
-    J = HLawModel.dfun(pars, data, wt, **kw)
-    for j, name in enumerate(THETA):
-        h = 1e-6 * THETA[name]
-        pu, pd_ = pars.copy(), pars.copy()
-        pu[name].value += h
-        pd_[name].value -= h
-        num = (model._residual(pu, data, wt, **kw) - model._residual(pd_, data, wt, **kw)) / (2 * h)
-        np.testing.assert_allclose(J[:, j], num, rtol=1e-5, atol=1e-8 * np.abs(num).max())
+    _check_dfun(model, pars, data, wt, kw)
     # mixed H and G runs
     is_g = np.arange(n) % 3 == 0
     kw_g = dict(kw, is_g=is_g, chi=0.9)
     data_g = flatten_complex(np.where(is_g, G_law(w, v, M, 0.9, **THETA), H_law(w, v, M, **THETA)))
-    Jg = HLawModel.dfun(pars, data_g, wt, **kw_g)
-    for j, name in enumerate(THETA):
-        h = 1e-6 * THETA[name]
-        pu, pd_ = pars.copy(), pars.copy()
-        pu[name].value += h
-        pd_[name].value -= h
-        num = (model._residual(pu, data_g, wt, **kw_g) - model._residual(pd_, data_g, wt, **kw_g)) / (2 * h)
-        np.testing.assert_allclose(Jg[:, j], num, rtol=1e-5, atol=1e-8 * np.abs(num).max())
+    _check_dfun(model, pars, data_g, wt, kw_g)
     assert np.allclose(model._residual(pars, data_g, wt, **kw_g), 0)
     # with a fixed parameter, only the varying columns come back, in lmfit's order
     pars["v0"].vary = False
