@@ -19,15 +19,20 @@ PAPER = dict(B0=560.0, C0=0.087, v0=0.10, chi=0.9, mu=0.56, rho=180.0)
 L = 5.0
 
 
+def _lap_clock(v, n_laps, fs, lead):
+    """Lap period T [s], time t [s] from `lead` laps before the first pulse, lap counter, x [m]."""
+    T = L / v
+    t = np.arange(-lead * T, n_laps * T, 1 / fs)
+    lap = np.floor(t / T).astype(int) + 1
+    lap[lap < 0] = 0
+    return T, t, lap, np.mod(v * t, L)
+
+
 def _run(sigma=0.05, n_laps=15, v=1.0, fs=200.0, j=24, A0=1e-3, noise=3e-5, rough=2e-5, seed=0,
          transient=1.0, rear_gain=1.0, dropout=0.0, scene="free_growth", sources=("bed_ahead", "bed_behind", "plow_height")):
     """A canonical free run: bed h_n = A0 e^{sigma n} cos(k x + phi) (x transient at n = 1) + roughness."""
     rng = np.random.default_rng(seed)
-    T = L / v
-    t = np.arange(-0.4 * T, n_laps * T, 1 / fs)
-    lap = np.floor(t / T).astype(int) + 1
-    lap[lap < 0] = 0
-    x = np.mod(v * t, L)
+    T, t, lap, x = _lap_clock(v, n_laps, fs, lead=0.4)
     k0 = 2 * np.pi * j / L
     # Roughness: a fixed random profile per bed, evolving with the bed index.
     jj = np.arange(1, 200)
@@ -129,11 +134,7 @@ def test_errors_name_the_run():
 def _flat_run(v, n_laps=20, seed=0, fs=100.0, rough=3e-4, noise=2e-5):
     """Beds from a rough start, every track mode growing by its sigma_th(k) per lap."""
     rng = np.random.default_rng(seed)
-    T = L / v
-    t = np.arange(-0.3 * T, n_laps * T, 1 / fs)
-    lap = np.floor(t / T).astype(int) + 1
-    lap[lap < 0] = 0
-    x = np.mod(v * t, L)
+    T, t, lap, x = _lap_clock(v, n_laps, fs, lead=0.3)
     jj = np.arange(1, 200)
     kk = 2 * np.pi * jj / L
     sig = st.growth_rate(kk, 0.25, v, **PAPER)

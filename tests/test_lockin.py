@@ -78,17 +78,19 @@ def test_fast_tier_equals_single_bin_dft_on_whole_periods():
     assert abs(r.amplitude - dft) < 1e-12
 
 
+def _split(x, sizes):
+    # consecutive chunks of x along its last axis, of the given lengths
+    edges = np.cumsum([0] + list(sizes))
+    return [x[:, a:b] for a, b in zip(edges[:-1], edges[1:])]
+
+
 def test_streaming_equals_whole_array():
     rng = np.random.default_rng(2)
     dt, omega = 1e-3, 13.0
     x = rng.standard_normal((2, 50001)) + sine(0.3, omega, np.arange(50001) * dt)
     whole = L.demodulate_fast(x, omega, dt)
     sizes = [1, 4095, 4097, 10000, 7, 40000]
-    pieces, a = [], 0
-    for s in sizes:
-        pieces.append(x[:, a:a + s])
-        a += s
-    streamed = L.demodulate_chunks(pieces, omega, dt, n_samples=x.shape[1], n_channels=2)
+    streamed = L.demodulate_chunks(_split(x, sizes), omega, dt, n_samples=x.shape[1], n_channels=2)
     np.testing.assert_allclose(streamed.amplitude, whole.amplitude, rtol=0, atol=1e-13)
     # Blocks (hence batch-means segments) start where the chunks do: same scale, other draw.
     np.testing.assert_allclose(streamed.stderr, whole.stderr, rtol=0.3)
@@ -96,11 +98,7 @@ def test_streaming_equals_whole_array():
     x[:, 4090:4100] = np.nan
     x[1, 30000:30500] = np.nan
     whole = L.demodulate_fast(x, omega, dt)
-    pieces, a = [], 0
-    for s in sizes:
-        pieces.append(x[:, a:a + s])
-        a += s
-    streamed = L.demodulate_chunks(pieces, omega, dt, n_samples=x.shape[1], n_channels=2)
+    streamed = L.demodulate_chunks(_split(x, sizes), omega, dt, n_samples=x.shape[1], n_channels=2)
     np.testing.assert_allclose(streamed.amplitude, whole.amplitude, rtol=0, atol=1e-13)
     assert streamed.n_masked == whole.n_masked == 510
 
