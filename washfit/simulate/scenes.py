@@ -107,6 +107,22 @@ class _Rough:
         return sensors.periodic_interp(x, self.cum, self.L) + laps * self.per_lap
 
 
+def _phase(spec, rng):
+    # the run's phase as configured, else drawn (one draw from the run's random source)
+    return spec.phase if np.isfinite(spec.phase) else rng.uniform(0, 2 * np.pi)
+
+
+def _stage_excitation(spec, rig, rng):
+    """DAQ time grid t [s], v [m s-1], amplitude A [m], k [m-1], omega = v k [rad s-1], phase
+    phi [rad] and the lead-in t_pre [s] before the record of a stage scene."""
+    t = _grid(spec)
+    v, A, k = spec.velocity, spec.amplitude, spec.wavenumber
+    w = v * k
+    phi = _phase(spec, rng)
+    t_pre = max(2.0, 2 * rig.telemeter_rear_offset / v)
+    return t, v, A, k, w, phi, t_pre
+
+
 def _stage_common(spec, rig, sens, const, rng, track, y, ydot, y_int, h_fn, h_slope, h_int, t_pre, t):
     """Lift on the stage from y (and its derivative/integral) and the bed met h."""
     v = spec.velocity
@@ -147,11 +163,7 @@ def imposed_flat(spec, rig, sens, const, rng, track, rough_front, rough_rear):
     -------
     PhysicalRecord
     """
-    t = _grid(spec)
-    v, A, k = spec.velocity, spec.amplitude, spec.wavenumber
-    w = v * k
-    phi = spec.phase if np.isfinite(spec.phase) else rng.uniform(0, 2 * np.pi)
-    t_pre = max(2.0, 2 * rig.telemeter_rear_offset / v)
+    t, v, A, k, w, phi, t_pre = _stage_excitation(spec, rig, rng)
     y = A * np.cos(w * t + phi)
     ydot = -A * w * np.sin(w * t + phi)
     y_int = A / w * (np.sin(w * t + phi) - np.sin(-w * t_pre + phi))
@@ -195,11 +207,7 @@ def rippled_horizontal(spec, rig, sens, const, rng, track, rough_front, rough_re
     -------
     PhysicalRecord
     """
-    t = _grid(spec)
-    v, A, k = spec.velocity, spec.amplitude, spec.wavenumber
-    w = v * k
-    phi = spec.phase if np.isfinite(spec.phase) else rng.uniform(0, 2 * np.pi)
-    t_pre = max(2.0, 2 * rig.telemeter_rear_offset / v)
+    t, v, A, k, w, phi, t_pre = _stage_excitation(spec, rig, rng)
     rf = _Rough(rough_front, rig.track_length)
     zero = np.zeros_like(t)
 
@@ -266,7 +274,7 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
     n = freeplow.samples_per_lap(L, v, rate)
     dt = T / n
     x_lap = rig.start_position + np.arange(n) * v * dt
-    phi = spec.phase if np.isfinite(spec.phase) else rng.uniform(0, 2 * np.pi)
+    phi = _phase(spec, rng)
     rf = _Rough(rough_front, L)
     k = spec.wavenumber
 
