@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["positive_float"]
+__all__ = ["positive_float", "finite_or_none"]
 
 
 def positive_float(value, name, error, message="{name}: must be > 0, got {value!r}"):
@@ -36,3 +36,26 @@ def positive_float(value, name, error, message="{name}: must be > 0, got {value!
     if not (math.isfinite(x) and x > 0):
         raise error(message.format(name=name, value=value))
     return x
+
+
+def finite_or_none(x):
+    """`x` as a float, or None when it is None, NaN or infinite (a JSON-ready number).
+
+    Parameters
+    ----------
+    x : float or None
+        The number. [any unit]
+
+    Returns
+    -------
+    float or None
+
+    Raises
+    ------
+    TypeError, ValueError
+        When `x` is not a number at all (from ``float``).
+    """
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None

@@ -28,6 +28,7 @@ import pandas as pd
 from scipy import stats
 
 from washfit import atomic
+from washfit.checks import finite_or_none
 from washfit.errors import FitError
 from washfit.glossary import G as GRAVITY
 from washfit.glossary import SYMBOLS
@@ -73,12 +74,7 @@ ALPHA = 0.01
 
 
 # ----------------------------------------------------------------------------- small helpers
-def _f(x):
-    """float, or None for NaN/inf/None (JSON-ready)."""
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
+_f = finite_or_none  # float, or None for NaN/inf/None (JSON-ready)
 
 
 def _entry(name, value, stderr, method, reason=None, **extra):

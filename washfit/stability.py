@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from washfit.checks import positive_float
+from washfit.checks import finite_or_none, positive_float
 from washfit.errors import StabilityError
 from washfit.glossary import G
 
@@ -1056,11 +1056,7 @@ def propagate(fun, basis, values, covariance, n_samples=400, seed=0, rel_step=1e
 # the report
 
 
-def _f(x):
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
+_f = finite_or_none
 
 
 def stability_report(constants, plow_masses, velocities=None, domain=None, track_length=5.0,

@@ -21,8 +21,6 @@ __all__ = ["CACHE_FORMAT", "file_sha256", "run_inputs", "cache_key", "RunCache"]
 #: Bumped when the layout of a cache entry changes, so old entries are ignored.
 CACHE_FORMAT = 1
 
-_CHUNK = 1 << 20
-
 
 def file_sha256(path):
     """Return the hex sha256 of a file, read in 1 MiB chunks (bounded memory).
@@ -42,17 +40,9 @@ def file_sha256(path):
     OSError
         When the file cannot be read.
     """
-    try:  # one implementation of provenance hashes, when washfit.io provides it
-        from washfit.io import sha256 as _io_sha256
-    except ImportError:
-        _io_sha256 = None
-    if _io_sha256 is not None:
-        return _io_sha256(path)
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(_CHUNK), b""):
-            h.update(block)
-    return h.hexdigest()
+    from washfit.io import sha256  # one implementation of provenance hashes
+
+    return sha256(path)
 
 
 def run_inputs(path):
