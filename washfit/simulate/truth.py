@@ -19,6 +19,11 @@ import numpy as np
 
 from washfit.glossary import G as GRAVITY
 
+# Deliberately no import of washfit.models (H, G, the laws) or washfit.stability (sigma, track
+# modes): these functions are the truth the analysis is tested against, so they are written
+# again, from the equations, on their own (if they called the analysis code, a bug there would be
+# in the truth too and every test comparing the two would pass).
+
 __all__ = [
     "Constants",
     "PAPER_CONSTANTS",
