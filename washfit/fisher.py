@@ -19,7 +19,7 @@ import pandas as pd
 
 from washfit.errors import FitError
 from washfit.glossary import G as GRAVITY
-from washfit.models import G_law, H_law, H_law_jacobian
+from washfit.models import G_law, H_law, H_law_jacobian, omega_c_law
 
 __all__ = [
     "PAPER_TRUTH",
@@ -77,12 +77,12 @@ def paper_design(velocities=(0.2, 0.3, 0.5, 0.8, 1.2), mass_at_velocities=0.58,
     pairs += [(m, velocity_at_masses) for m in masses if (m, velocity_at_masses) not in pairs]
     rows = []
     for M, v in pairs:
-        wc = (v + t["v0"]) / math.sqrt(t["C0"] * M)
+        wc = omega_c_law(v, M, t["C0"], t["v0"])
         for w in np.geomspace(wc / span, wc * span, n_omega):
             rows.append(("imposed_flat", M, v, w))
     if g_group is not None:
         M, v = g_group
-        wc = (v + t["v0"]) / math.sqrt(t["C0"] * M)
+        wc = omega_c_law(v, M, t["C0"], t["v0"])
         for w in np.geomspace(wc / span, wc * span, g_n_omega):
             rows.append(("rippled_horizontal", M, v, w))
     return pd.DataFrame(rows, columns=["scene", "plowed_mass", "velocity", "omega"])

@@ -27,6 +27,7 @@ __all__ = [
     "H_law",
     "H_law_jacobian",
     "G_law",
+    "omega_c_law",
     "flatten_complex",
     "component_weights",
     "check_stderr",
@@ -92,6 +93,28 @@ def G_model(omega, b, c, P, chi, v):
 
 def _c_law(velocity, plowed_mass, C0, v0, P):
     return C0 * plowed_mass * P * velocity / (velocity + v0) ** 2
+
+
+def omega_c_law(velocity, plowed_mass, C0, v0):
+    """Crossover angular frequency of the campaign laws, ω_c = (v + v0) / (C0 ⟨M⟩)^{1/2}.
+
+    Parameters
+    ----------
+    velocity : float or array_like
+        Plow velocity. [m s-1]
+    plowed_mass : float or array_like
+        Mean plowed mass ⟨M⟩. [kg]
+    C0 : float
+        Constant of the damping law. [m2 kg-1]
+    v0 : float
+        Velocity offset of the damping law. [m s-1]
+
+    Returns
+    -------
+    float or numpy.ndarray
+        ω_c. [rad s-1]
+    """
+    return (np.asarray(velocity, dtype=float) + v0) / np.sqrt(C0 * np.asarray(plowed_mass, dtype=float))
 
 
 def H_law(omega, velocity, plowed_mass, B0, C0, v0, P):
