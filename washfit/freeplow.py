@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from washfit.checks import positive_float
+from washfit.checks import finite_or_none, positive_float
 from washfit.errors import WashfitError
 
 __all__ = [
@@ -481,7 +481,7 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
         beds, amp, err = s["bed"], np.abs(s["A"][:, j0]), _noise_at(s["A"], j0)
         out["source"] = "plow_height"
     out["amplitude_bed"] = [int(b) for b in beds]
-    out["amplitude"] = [float(a) if math.isfinite(a) else None for a in amp]
+    out["amplitude"] = [finite_or_none(a) for a in amp]
     try:
         fit = fit_growth(beds, amp, err, skip=skip, transient_z=transient_z, min_laps=min_laps)
         out.update(sigma=fit["sigma"], sigma_stderr=fit["sigma_stderr"], laps_used=fit["used"],

@@ -911,7 +911,7 @@ def _params_json(values, stderr, units=None):
             continue
         p.add(k, value=float(val), vary=False)
         se = stderr.get(k)
-        p[k].stderr = float(se) if se is not None and np.isfinite(se) else None
+        p[k].stderr = finite_or_none(se)
     return p.dumps()
 
 

@@ -854,13 +854,7 @@ def _value(entry):
         v, s = entry.get("value"), entry.get("stderr")
     else:
         v, s = entry, None
-    v = None if v is None else float(v)
-    s = None if s is None else float(s)
-    if v is not None and not math.isfinite(v):
-        v = None
-    if s is not None and not math.isfinite(s):
-        s = None
-    return v, s
+    return finite_or_none(v), finite_or_none(s)
 
 
 def _find_correlation(constants):
