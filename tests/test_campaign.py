@@ -17,6 +17,7 @@ import pytest
 from nptdms import ChannelObject, RootObject, TdmsWriter
 
 from washfit.cli import main
+from washfit.simulate.truth import transfer_H
 
 pytest.importorskip("washfit.io", reason="the campaign runner reads runs with washfit.io")
 
@@ -27,10 +28,8 @@ P = MU * G * RHO * CHI
 
 
 def h_true(omega, v=VELOCITY, m=M_PLOWED):
-    """H(omega) of the paper's model. [N m-1]"""
-    b = B0 * v
-    c = C0 * m * P * v / (v + V0) ** 2
-    return -b + 1j * (P * v / omega - c * omega)
+    """H(omega) of the paper's model (the simulator's truth, whose constants are the above). [N m-1]"""
+    return transfer_H(omega, v, m)
 
 
 def imposed_run(run_id, k, seed, velocity=VELOCITY, rate=200.0, duration=30.0, amplitude=2e-3,
