@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 from nptdms import TdmsFile
+from sigma_reference import sigma_naive
 
 from washfit.errors import ConfigError
 from washfit.simulate import load_config, simulate_campaign, simulate_run
@@ -21,11 +22,7 @@ L = 5.0
 
 def _paper_sigma_formula(k, m, v, c=PAPER_CONSTANTS):
     # eq. growth exactly as printed in the paper
-    a = c.mu * c.g * c.rho / (m * v**2)
-    b = c.B0 / (m * v)
-    g = c.C0 * c.g * c.rho * c.chi / (v + c.v0) ** 2
-    return 0.5 * np.log(((a - g * k**2) ** 2 + (b * k) ** 2)
-                        / ((a * c.chi - g * k**2) ** 2 + (b * k - k**3) ** 2)) + np.log(c.chi)
+    return sigma_naive(k, m, v, c.B0, c.C0, c.v0, c.chi, c.mu, c.rho, c.g)
 
 
 def _config(scene_groups, sensors=None, fmt="tdms", seed=7):

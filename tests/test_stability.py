@@ -2,11 +2,11 @@
 
 import json
 import math
-from decimal import Decimal, localcontext
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq, minimize_scalar
+from sigma_reference import sigma_decimal, sigma_naive
 
 from washfit import stability as st
 from washfit.cli import main
@@ -14,28 +14,6 @@ from washfit.errors import StabilityError
 from washfit.glossary import G
 
 PAPER = dict(B0=560.0, C0=0.087, v0=0.10, chi=0.9, mu=0.56, rho=180.0)
-
-
-def sigma_decimal(k, m, v, B0, C0, v0, chi, mu, rho, g=G, digits=80):
-    """eq. growth as the paper writes it, in 80-digit decimal arithmetic (the reference)."""
-    with localcontext() as ctx:
-        ctx.prec = digits
-        k, m, v, B0, C0, v0, chi, mu, rho, g = (Decimal(float(x)) for x in (k, m, v, B0, C0, v0, chi, mu, rho, g))
-        a = mu * g * rho / (m * v * v)
-        b = B0 / (m * v)
-        c = C0 * g * rho * chi / ((v + v0) ** 2)
-        N = (a - c * k * k) ** 2 + (b * k) ** 2
-        D = (a * chi - c * k * k) ** 2 + (b * k - k ** 3) ** 2
-        return float(((N / D).ln()) / 2 + chi.ln())
-
-
-def sigma_naive(k, m, v, B0, C0, v0, chi, mu, rho, g=G):
-    a = mu * g * rho / (m * v * v)
-    b = B0 / (m * v)
-    c = C0 * g * rho * chi / (v + v0) ** 2
-    N = (a - c * k * k) ** 2 + (b * k) ** 2
-    D = (a * chi - c * k * k) ** 2 + (b * k - k ** 3) ** 2
-    return 0.5 * np.log(N / D) + np.log(chi)
 
 
 # ---------------------------------------------------------------- sigma(k) at the extremes

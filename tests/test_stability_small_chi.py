@@ -7,6 +7,7 @@ from fractions import Fraction as Fr
 
 import numpy as np
 import pytest
+from sigma_reference import sigma_decimal
 
 from washfit import stability as S
 from washfit.glossary import G
@@ -55,20 +56,6 @@ def test_critical_velocity_matches_exact_reference_as_chi_goes_to_0(m, chi):
         assert exact_max_E(m, float(v), **c)[0] < 0
 
 
-def sigma_decimal(k, m, v, B0, C0, v0, chi, mu, rho, g=G, digits=120):
-    """eq. growth as the paper writes it, in high-precision decimal arithmetic of the floats."""
-    from decimal import Decimal, localcontext
-
-    with localcontext() as ctx:
-        ctx.prec = digits
-        k, m, v, B0, C0, v0, chi, mu, rho, g = (Decimal(float(x)) for x in
-                                                 (k, m, v, B0, C0, v0, chi, mu, rho, g))
-        a, b, c = mu * g * rho / (m * v * v), B0 / (m * v), C0 * g * rho * chi / ((v + v0) ** 2)
-        N = (a - c * k * k) ** 2 + (b * k) ** 2
-        D = (a * chi - c * k * k) ** 2 + (b * k - k ** 3) ** 2
-        return float(((N / D).ln()) / 2 + chi.ln())
-
-
 @pytest.mark.parametrize("chi,rtol", [(1e-3, 1e-8), (1e-6, 1e-8), (1e-8, 1e-6), (1e-12, None)])
 def test_sigma_at_the_narrow_peak_of_a_small_chi(chi, rtol):
     # at 1 -+ 1e-6 of v_c the unstable window is ~1e-9 (chi = 1e-6) to a few ulps (1e-12) wide
@@ -81,7 +68,7 @@ def test_sigma_at_the_narrow_peak_of_a_small_chi(chi, rtol):
                        100.0, 125.0 ** 2, G)[1])
         ks = q ** 0.5 + np.arange(-12, 13) * np.spacing(q ** 0.5)
         got = S.growth_rate(ks, m, v, **c)
-        ref = np.array([sigma_decimal(k, m, v, **c) for k in ks])
+        ref = np.array([sigma_decimal(k, m, v, **c, digits=120) for k in ks])
         assert np.sign(ref.max()) == sign
         if rtol is not None:
             np.testing.assert_array_equal(np.sign(got), np.sign(ref))
