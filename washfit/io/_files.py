@@ -89,6 +89,27 @@ def sniff(head):
     return "unknown"
 
 
+def refuse_lfs_pointer(path, data, what):
+    """Raise when a file holds a Git LFS pointer instead of its data.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file (named in the message).
+    data : bytes
+        Its bytes (or at least the first 32).
+    what : str
+        The format expected, e.g. "TDMS".
+
+    Raises
+    ------
+    RunFormatError
+        When `data` is a Git LFS pointer file.
+    """
+    if data.startswith(_LFS):
+        raise RunFormatError(path, f"is a Git LFS pointer, not the {what} data: fetch it with `git lfs pull`")
+
+
 def describe_unknown(head):
     """A short, printable description of a file's first bytes for error messages."""
     text = head[:16]

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from washfit.errors import RunFormatError, RunSchemaError
-from washfit.io._files import read_bytes
+from washfit.io._files import read_bytes, refuse_lfs_pointer
 from washfit.io.canonical import build_dataset
 from washfit.io.header import ChannelHeader, RawRun
 
@@ -111,8 +111,7 @@ def read_csv_raw(path):
     if not isinstance(meta, dict):
         raise RunFormatError(side, f"expected a JSON object of run properties, found {type(meta).__name__}")
     data = read_bytes(path)
-    if data.startswith(b"version https://git-lfs"):
-        raise RunFormatError(path, "is a Git LFS pointer, not the CSV data: fetch it with `git lfs pull`")
+    refuse_lfs_pointer(path, data, "CSV")
     frame = _parse_csv(path, data)
     columns = [str(c).strip() for c in frame.columns]
     frame.columns = columns

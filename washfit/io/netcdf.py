@@ -17,7 +17,7 @@ import xarray as xr
 from washfit import schema
 from washfit.atomic import atomic_path
 from washfit.errors import RunFormatError, SchemaError
-from washfit.io._files import describe_unknown, read_bytes, sniff
+from washfit.io._files import describe_unknown, read_bytes, refuse_lfs_pointer, sniff
 from washfit.io.canonical import attr_value
 
 __all__ = ["read_netcdf", "write_netcdf"]
@@ -51,9 +51,8 @@ def read_netcdf(path):
 
     path = Path(path)
     data = read_bytes(path)
+    refuse_lfs_pointer(path, data, "netCDF")
     kind = sniff(data[:32])
-    if kind == "lfs":
-        raise RunFormatError(path, "is a Git LFS pointer, not the netCDF data: fetch it with `git lfs pull`")
     if kind != "netcdf":
         raise RunFormatError(path, f"is not a netCDF file, found {describe_unknown(data) if data else 'an empty file'}")
     try:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from washfit.errors import RunFormatError
-from washfit.io._files import describe_unknown, read_bytes, sniff
+from washfit.io._files import describe_unknown, read_bytes, refuse_lfs_pointer, sniff
 from washfit.io.canonical import build_dataset
 from washfit.io.header import ChannelHeader, RawRun
 
@@ -88,9 +88,8 @@ def read_tdms_raw(path):
 
     path = Path(path)
     data = read_bytes(path)
+    refuse_lfs_pointer(path, data, "TDMS")
     kind = sniff(data[:32])
-    if kind == "lfs":
-        raise RunFormatError(path, "is a Git LFS pointer, not the TDMS data: fetch it with `git lfs pull`")
     if kind == "empty":
         raise RunFormatError(path, "is empty (0 bytes), not a TDMS file")
     if kind != "tdms":
