@@ -50,12 +50,17 @@ def header_unit(name):
     for pat in _UNIT_PATTERNS:
         mt = pat.search(name.strip())
         if mt:
-            u = mt.group(1).strip()
-            if u in LENGTH_UNITS:
-                return LENGTH_UNITS[u]
-            if u.lower() in LENGTH_UNITS:
-                return LENGTH_UNITS[u.lower()]
+            factor = _length_factor(mt.group(1).strip())
+            if factor is not None:
+                return factor
     return None
+
+
+def _length_factor(u):
+    # metres per unit `u` (as written, else lower-case), None when unknown
+    if u in LENGTH_UNITS:
+        return LENGTH_UNITS[u]
+    return LENGTH_UNITS.get(u.lower())
 
 
 def _unit(path, value, field):
@@ -63,11 +68,9 @@ def _unit(path, value, field):
         return None
     if isinstance(value, (int, float)):
         return float(value)
-    u = str(value).strip()
-    if u in LENGTH_UNITS:
-        return LENGTH_UNITS[u]
-    if u.lower() in LENGTH_UNITS:
-        return LENGTH_UNITS[u.lower()]
+    factor = _length_factor(str(value).strip())
+    if factor is not None:
+        return factor
     raise RunFormatError(path, f"unknown length unit {value!r} (use one of {', '.join(LENGTH_UNITS)})", field)
 
 

@@ -95,6 +95,17 @@ def cache_key(shas, settings):
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
+def _entry(path, key):
+    # The JSON entry at `path` when it is readable and stored under `key`: a damaged or stale
+    # entry is recomputed, not trusted.
+    try:
+        with open(path, encoding="utf-8") as fh:
+            entry = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return entry if entry.get("key") == key else None
+
+
 class RunCache:
     """The folder of cached per-run results.
 
@@ -122,13 +133,8 @@ class RunCache:
         -------
         dict or None
         """
-        try:
-            with open(self._path(key), encoding="utf-8") as fh:
-                entry = json.load(fh)
-        except (OSError, ValueError):
-            # A damaged entry is recomputed, not trusted.
-            return None
-        if entry.get("key") != key or "result" not in entry:
+        entry = _entry(self._path(key), key)
+        if entry is None or "result" not in entry:
             return None
         return entry["result"]
 
@@ -162,14 +168,8 @@ class RunCache:
         dict or None
             ``{"files": [...], "stages": {...}}``.
         """
-        try:
-            with open(self.folder.parent / "campaign.json", encoding="utf-8") as fh:
-                entry = json.load(fh)
-        except (OSError, ValueError):
-            return None
-        if entry.get("key") != key:
-            return None
-        return entry.get("record")
+        entry = _entry(self.folder.parent / "campaign.json", key)
+        return None if entry is None else entry.get("record")
 
     def put_campaign(self, key, record):
         """Store the record of the campaign stages under `key` atomically.
