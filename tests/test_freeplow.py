@@ -169,7 +169,7 @@ def test_profile_scans_read_and_analysed_like_the_record(tmp_path):
     ds, k_expected = _flat_run(1.2, n_laps=12)
     x = (np.arange(400) + 0.5) * L / 400
     # Beds after laps 1..12 sampled on the scanner's grid, in mm and micrometres.
-    from washfit.freeplow import lap_profiles, mode_amplitudes
+    from washfit.freeplow import lap_profiles
     laps, prof, _ = lap_profiles(ds["x"].values, ds["bed_behind"].values, ds["lap"].values, L, n_bins=400)
     paths = []
     scan_dir = tmp_path / "scans"

@@ -158,7 +158,7 @@ def test_accurate_tier_white_noise_efficiency():
     omega = 2 * np.pi * 1.37
     A = 0.3 - 0.1j
     t = np.arange(n) * dt
-    errs, errs_fast = [], []
+    errs = []
     for _ in range(150):
         x = sine(A, omega, t) + sigma * rng.standard_normal(n)
         errs.append(L.demodulate_accurate(x, omega, dt).amplitude - A)

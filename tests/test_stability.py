@@ -1,7 +1,6 @@
 """washfit.stability: sigma(k) at the extremes, k*, v_c in its domain, the paper's claims."""
 
 import json
-import math
 
 import numpy as np
 import pytest

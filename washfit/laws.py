@@ -16,7 +16,6 @@ A constant the campaign's design cannot determine is reported as ``null`` with t
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -36,8 +35,6 @@ from washfit.models import (
     G_law,
     HLawModel,
     HModel,
-    H_law,
-    H_law_jacobian,
     check_stderr,
     component_weights,
     flatten_complex,

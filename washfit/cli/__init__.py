@@ -7,11 +7,11 @@ Each subcommand module defines ``register(subparsers)``, which adds its parser a
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
 import sys
 
 from washfit import __version__
+from washfit.cli._plugins import register_modules
 from washfit.errors import WashfitError
 
 __all__ = ["main"]
@@ -42,14 +42,7 @@ def build_parser():
     )
     parser.add_argument("--version", action="version", version=f"washfit {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in _COMMANDS:
-        try:
-            module = importlib.import_module(f"washfit.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"washfit.cli.{name}":
-                continue
-            raise
-        module.register(sub)
+    register_modules(sub, "washfit.cli", _COMMANDS)
     return parser
 
 
