@@ -1,4 +1,4 @@
-"""Smoke test of ``washfit bench tiers --quick``: the table's columns, finite errors, constants
+"""Smoke test of ``washfit bench --quick`` (= ``washfit bench tiers --quick``): the table's columns, finite errors, constants
 near the simulator's truth. No timing assertions (speed is measured by the bench, not tested)."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from washfit.cli import main
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench")
-    code = main(["bench", "tiers", "--quick", "--out", str(out)])
+    code = main(["bench", "--quick", "--out", str(out)])
     assert code == 0
     return out
 

@@ -247,7 +247,11 @@ def _bench_config(n_runs, megabytes, duration=40.0):
         groups.append({"scene": "rippled_horizontal", "plowed_mass": 0.6, "velocity": 0.3,
                        "modes": [20 + 3 * j for j in range(n_rh)], "sample_rate": rate,
                        "duration": duration})
-    return {"campaign": {"name": "bench_campaign", "seed": 1}, "group": groups}
+    # Force sensors at 3 N/V (as in washfit bench tiers): the granular noise of the rippled runs
+    # at high omega would clip a 1 N/V channel at the ADC's +-10 V, which the simulator refuses.
+    return {"campaign": {"name": "bench_campaign", "seed": 1},
+            "rig": {"calibrations": {"force_a": {"slope": 3.0}, "force_b": {"slope": 3.0}}},
+            "group": groups}
 
 
 def run(args):
@@ -267,6 +271,7 @@ def run(args):
                 simulate_bench_campaign(folder, args.runs, args.megabytes)
         files = [str(p) for p in list_runs(folder)]
         size = sum(os.path.getsize(f) for f in files) / 1e6
+        largest_mb = max(os.path.getsize(f) for f in files) / 1e6
         print(f"campaign: {len(files)} runs, {size:.1f} MB; load average {load_before[0]:.2f} "
               f"on {os.cpu_count()} CPUs", flush=True)
         bare, _ = measure([sys.executable, "-c", BARE_READ, *files], args.repeat)
@@ -314,7 +319,8 @@ def run(args):
         "report_stage_s": report_s,
         "machine_speedup": calib,
         "peak_rss_mb": {k: {"main": v[0], "largest_worker": v[1]} for k, v in rss.items()},
-        "largest_run_mb": max(os.path.getsize(f) for f in files) / 1e6,
+        # Measured while the campaign existed: a simulated one is gone with the temporary folder.
+        "largest_run_mb": largest_mb,
     }
     lines = [
         "| measurement | wall [s] | per-run stage [s] |",
