@@ -84,7 +84,9 @@ def write_csv(path, run_properties, volts, channel_props, sample_rate):
     cols = np.column_stack([t] + [np.asarray(volts[c], dtype=np.float64) for c in names]) + 0.0
     buf = io.StringIO()
     buf.write(",".join(["time"] + names) + "\n")
-    fmt = ["%.9g"] + ["%.6f"] * len(names)
+    # %.17g: the 16-bit codes (and any float64) round-trip exactly, so a CSV export holds the
+    # same numbers as the TDMS file of the same run.
+    fmt = ["%.9g"] + ["%.17g"] * len(names)
     np.savetxt(buf, cols, fmt=fmt, delimiter=",")
     write_text(path, buf.getvalue())
     side = dict(run_properties)
