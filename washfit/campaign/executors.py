@@ -9,18 +9,29 @@ Only those are retried, a bounded number of times; a run that kills its worker e
 back as an :class:`InfrastructureFailure` and the campaign carries on with the others.
 
 Memory: each worker holds one run at a time; results are small dicts gathered as they finish.
+
+Threads: numpy's and scipy's OpenBLAS start one thread per core in every process that loads
+them. With N workers on N cores that is N x N threads, and OpenBLAS's threads spin while they
+wait, so two workers on two cores ran slower than one process (measured: a 60-run campaign's
+per-run stage 2.95 s serial, 3.50 s with 2 workers). Every worker therefore runs with one native
+thread (:func:`limit_native_threads`): the parallelism is across runs, not inside them. dask's
+workers started by a nanny (a ``LocalCluster``'s, ``dask worker``'s) get the same from
+distributed's default ``nanny.pre-spawn-environ`` (OPENBLAS/OMP/MKL_NUM_THREADS = 1).
 """
 
 from __future__ import annotations
 
+import ctypes
 import logging
+import os
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
 from washfit.errors import WashfitError
 
-__all__ = ["EXECUTORS", "MAX_ATTEMPTS", "Task", "InfrastructureFailure", "ExecutorError", "run_tasks"]
+__all__ = ["EXECUTORS", "MAX_ATTEMPTS", "Task", "InfrastructureFailure", "ExecutorError", "run_tasks",
+           "limit_native_threads"]
 
 log = logging.getLogger(__name__)
 
@@ -28,6 +39,65 @@ EXECUTORS = ("serial", "processes", "dask")
 
 #: Attempts per task when its worker dies (the first one included).
 MAX_ATTEMPTS = 3
+
+
+#: Environment variables through which the native thread pools (OpenMP, OpenBLAS, MKL, BLIS,
+#: Apple Accelerate, numexpr) read their size when they are loaded.
+THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+              "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+
+# Setters of the OpenBLAS builds numpy and scipy ship (scipy-openblas, 64- and 32-bit
+# integer interfaces) and of a plain system OpenBLAS.
+_OPENBLAS_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_", "openblas_set_num_threads")
+
+
+def limit_native_threads(n=1):
+    """Limit the native thread pools of this process to `n` threads.
+
+    Sets :data:`THREAD_ENV` (read by libraries loaded from now on, and inherited by child
+    processes) and resizes every OpenBLAS already loaded in this process (numpy and scipy each
+    load their own copy, which read the environment only when they were loaded). Used as the
+    initializer of the ``processes`` executor's workers: forked workers inherit numpy already
+    loaded, so the environment alone would come too late.
+
+    Parameters
+    ----------
+    n : int
+        Threads per pool. [-]
+
+    Returns
+    -------
+    int
+        How many loaded OpenBLAS libraries were resized. [-]
+    """
+    for name in THREAD_ENV:
+        os.environ[name] = str(int(n))
+    resized = 0
+    for path in _loaded_openblas():
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in _OPENBLAS_SETTERS:
+            setter = getattr(lib, name, None)
+            if setter is not None:
+                setter.argtypes, setter.restype = [ctypes.c_int], None
+                setter(int(n))
+                resized += 1
+                break
+    return resized
+
+
+def _loaded_openblas():
+    # The shared libraries mapped into this process (Linux); elsewhere only the environment acts.
+    try:
+        with open("/proc/self/maps") as fh:
+            fields = [line.split(None, 5) for line in fh]
+    except OSError:
+        return []
+    paths = {f[5].strip() for f in fields if len(f) == 6}
+    return sorted(p for p in paths if "openblas" in os.path.basename(p).lower() and ".so" in p)
 
 
 class ExecutorError(WashfitError):
@@ -127,6 +197,10 @@ def _run_serial(fn, tasks, on_result):
     return results
 
 
+def _new_pool(workers):
+    return ProcessPoolExecutor(max_workers=workers, initializer=limit_native_threads, initargs=(1,))
+
+
 def _run_processes(fn, tasks, workers, on_result):
     # At most `workers` tasks are in flight: memory stays at one run per worker. When a worker
     # dies the pool breaks and every task in flight dies with it, so which one killed it is
@@ -139,7 +213,7 @@ def _run_processes(fn, tasks, workers, on_result):
     queue = list(range(len(tasks)))[::-1]  # a stack: pop() gives task order
     suspects = []
     idle_breaks = 0
-    pool = ProcessPoolExecutor(max_workers=workers)
+    pool = _new_pool(workers)
     running = {}
     try:
         while queue or suspects or running:
@@ -186,7 +260,7 @@ def _run_processes(fn, tasks, workers, on_result):
                 elif i not in suspects:
                     suspects.insert(0, i)
             log.warning("a worker process died; retrying the runs it may have been analysing")
-            pool = ProcessPoolExecutor(max_workers=workers)
+            pool = _new_pool(workers)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
     return results

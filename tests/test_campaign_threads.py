@@ -1,0 +1,77 @@
+"""The executors' workers run with one native (BLAS/OpenMP) thread each.
+
+With N workers on N cores, OpenBLAS's default of one thread per core in every worker gave N x N
+spinning threads, and 2 workers ran slower than one process. These tests read the thread count
+back from the OpenBLAS libraries loaded inside the workers.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+
+import numpy as np
+import pytest
+import scipy.linalg  # noqa: F401  (scipy loads its own OpenBLAS: the workers must limit both)
+
+from washfit.campaign.executors import Task, _loaded_openblas, limit_native_threads, run_tasks
+
+_GETTERS = ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads",
+            "openblas_get_num_threads64_", "openblas_get_num_threads")
+
+
+def blas_threads():
+    """{library file name: its current thread count} of every OpenBLAS loaded in this process. [-]"""
+    out = {}
+    for path in _loaded_openblas():
+        lib = ctypes.CDLL(path)
+        for name in _GETTERS:
+            getter = getattr(lib, name, None)
+            if getter is not None:
+                getter.restype = ctypes.c_int
+                out[os.path.basename(path)] = getter()
+                break
+    return out
+
+
+def probe(i):
+    """What a worker sees: its pid, the thread env variables, its OpenBLAS thread counts, a result."""
+    a = np.arange(16.0).reshape(4, 4) + np.eye(4) * i
+    return {"pid": os.getpid(), "env": {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS",
+                                                                          "OMP_NUM_THREADS",
+                                                                          "MKL_NUM_THREADS")},
+            "blas": blas_threads(), "trace": float(np.trace(a @ a))}
+
+
+def _expected_trace(i):
+    a = np.arange(16.0).reshape(4, 4) + np.eye(4) * i
+    return float(np.trace(a @ a))
+
+
+@pytest.mark.skipif(not _loaded_openblas(), reason="numpy here is not linked to OpenBLAS")
+def test_process_workers_run_one_blas_thread_each_and_keep_results():
+    tasks = [Task(f"probe-{i}", (i,)) for i in range(6)]
+    results = run_tasks(probe, tasks, executor="processes", workers=2)
+    assert [r["trace"] for r in results] == [_expected_trace(i) for i in range(6)]
+    assert all(r["pid"] != os.getpid() for r in results)
+    for r in results:
+        assert r["env"] == {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+        # numpy's and scipy's copies, both loaded before the fork, both resized.
+        assert len(r["blas"]) == len(blas_threads()) >= 1
+        assert set(r["blas"].values()) == {1}
+
+
+@pytest.mark.skipif(not _loaded_openblas(), reason="numpy here is not linked to OpenBLAS")
+def test_limit_native_threads_resizes_every_loaded_openblas():
+    # In a worker of its own, so that this test process keeps its thread pools.
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1) as pool:
+        resized, after = pool.submit(_limit_in_worker, 1).result()
+    assert resized == len(blas_threads()) == len(after) >= 1
+    assert set(after.values()) == {1}
+
+
+def _limit_in_worker(n):
+    resized = limit_native_threads(n)
+    return resized, blas_threads()
