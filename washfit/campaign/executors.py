@@ -202,11 +202,14 @@ def _new_pool(workers):
 
 
 def _run_processes(fn, tasks, workers, on_result):
-    # At most `workers` tasks are in flight: memory stays at one run per worker. When a worker
-    # dies the pool breaks and every task in flight dies with it, so which one killed it is
-    # unknown: those tasks become suspects and are rerun one at a time in a fresh pool. A suspect
-    # that kills its worker while alone is charged; after MAX_ATTEMPTS - 1 such deaths it is given
-    # up as an InfrastructureFailure, and innocent neighbours are never charged.
+    # At most 2 x `workers` tasks are in flight: a task is only its arguments (a path) until a
+    # worker runs it, so memory stays at one run per worker, and a worker that finishes finds
+    # its next task already queued instead of idling while this process collects the result
+    # and submits another. When a worker dies the pool breaks and every task in flight dies
+    # with it, so which one killed it is unknown: those tasks become suspects and are rerun one
+    # at a time in a fresh pool. A suspect that kills its worker while alone is charged; after
+    # MAX_ATTEMPTS - 1 such deaths it is given up as an InfrastructureFailure, and innocent
+    # neighbours are never charged.
     results = [None] * len(tasks)
     deaths = [0] * len(tasks)  # deaths while running alone: surely this task's
     killed = [0] * len(tasks)  # all deaths of a pool while this task was in it
@@ -217,7 +220,7 @@ def _run_processes(fn, tasks, workers, on_result):
     running = {}
     try:
         while queue or suspects or running:
-            source, limit = (suspects, 1) if suspects else (queue, workers)
+            source, limit = (suspects, 1) if suspects else (queue, 2 * workers)
             broken = False
             while source and len(running) < limit:
                 i = source.pop()
