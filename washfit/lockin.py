@@ -558,6 +558,7 @@ class FastDemodulator:
         # White-noise residual variance, Σr² = Σx² − βᵀb for the LS fit.
         ginv = np.linalg.inv(gtot)
         tr = ginv[:, 1, 1] + ginv[:, 2, 2]
+        self._tr = tr  # kept for the line-aware noise estimate of demodulate_fast
         model = {"terms": ["offset"], "drift_degree": 0, "lap_harmonics": [],
                  "excitation_harmonics": [], "criterion": None, "block": self.block}
         seg_ok = nseg >= 4 and np.all(n_valid > 3) and _normalized_cond(gram) < 1e8
@@ -645,29 +646,72 @@ def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, blo
 
 
 def _fast_line_aware(x, res, demod, freqs, lead):
-    """The fast fit's result with its covariance from the residual density at `freqs`."""
+    """The fast fit's result with its covariance from the residual density at `freqs`.
+
+    The residual's DFT at the noise bins uses the demodulator's block machinery: the record,
+    reshaped into blocks of B samples, less the fitted sine (a rank-2 product of each block's
+    rotated amplitude with cos/sin of the in-block phase) and its mean, times one precomputed
+    (2F, B) [cos; -sin] phasor table (one real matrix product per cache-sized piece), each
+    block's sums then rotated to its start. Exact for any frequency, with no N × F phasors.
+    """
     c, n = x.shape
-    th = np.remainder(demod._d * np.arange(n) + demod.omega * demod.t0, _TWO_PI)
+    bl, d, dt = demod.block, demod._d, demod.dt
+    freqs = np.asarray(freqs, dtype=float)
+    nf = freqs.size
     amp = np.ravel(res.amplitude)
-    rdft = np.zeros((c, freqs.size), dtype=complex)
-    tr = np.zeros(c)
+    j = np.arange(bl, dtype=float)
+    ph = np.remainder(np.outer(j * dt, freqs), _TWO_PI)
+    # (2F, B) [cos; -sin] rows: (2F, B) @ (B, blocks) streams the data unpacked, as in
+    # FastDemodulator (measured ~10x faster than (blocks, B) @ (B, 2F)).
+    table = np.ascontiguousarray(np.concatenate([np.cos(ph), -np.sin(ph)], axis=1).T)
+    sine = (np.cos(d * j), -np.sin(d * j))  # Re(A e^{idj}) = Re A sine[0] + Im A sine[1]
+    nb = -(-n // bl)
+    starts = bl * np.arange(nb)
+    rot = np.exp(-1j * np.remainder(np.outer(starts * dt, freqs), _TWO_PI))  # (nb, F)
+    phase = np.exp(1j * np.remainder(d * starts + demod.omega * demod.t0, _TWO_PI))
+    rows = max(1, _CHUNK // bl)  # blocks per cache-sized piece
+    buf = np.empty((rows, bl))
+    rdft = np.zeros((c, nf), dtype=complex)
     n_valid = np.zeros(c)
+
+    def residual(ci, b0):
+        """x - fitted sine over blocks [b0, b0 + rows), zero-padded past the end, in buf."""
+        b1 = min(b0 + rows, nb)
+        m = min(b1 * bl, n) - b0 * bl
+        flat = buf[: b1 - b0].reshape(-1)
+        ab = amp[ci] * phase[b0:b1]
+        out = buf[: b1 - b0]
+        np.multiply(ab.real[:, None], sine[0], out=out)
+        out += ab.imag[:, None] * sine[1]
+        np.subtract(x[ci, b0 * bl: b0 * bl + m], flat[:m], out=flat[:m])
+        flat[m:] = 0.0
+        return out, flat[:m]
+
     for ci in range(c):
-        row = np.asarray(x[ci], dtype=np.float64)
-        ok = np.isfinite(row)
         # The offset's normal equation: the LS offset is the mean of x minus the fitted sine.
-        r = row - (amp[ci] * np.exp(1j * th)).real
-        r = np.where(ok, r - np.mean(r[ok]), 0.0)
-        for a in range(0, n, _DESIGN_CHUNK):
-            b = min(a + _DESIGN_CHUNK, n)
-            rdft[ci] += r[a:b] @ _phasors(a, b, demod.dt, freqs)
-        cs = np.stack([np.ones(int(ok.sum())), np.cos(th[ok]), np.sin(th[ok])], axis=1)
-        ginv = np.linalg.inv(cs.T @ cs)
-        tr[ci] = ginv[1, 1] + ginv[2, 2]
-        n_valid[ci] = ok.sum()
-    dens = (rdft @ rdft.conj().T) / freqs.size / np.sqrt(np.outer(n_valid, n_valid))
+        # It is taken out sample by sample (a first pass for the mean): at bins this close to
+        # DFT bins the DFT of a constant is ill-conditioned (its closed form, _exp_sum, is off
+        # by ~1e-5 relative on a 1M-sample record), so the offset must not reach the product.
+        total = 0.0
+        for b0 in range(0, nb, rows):
+            _, live = residual(ci, b0)
+            ok = np.isfinite(live)
+            n_ok = int(ok.sum())
+            n_valid[ci] += n_ok
+            total += float(live.sum() if n_ok == live.size else live[ok].sum())
+        off = total / n_valid[ci]
+        for b0 in range(0, nb, rows):
+            out, live = residual(ci, b0)
+            live -= off
+            bad = ~np.isfinite(live)
+            if bad.any():
+                live[bad] = 0.0
+            s = table @ out.T  # (2F, blocks)
+            rdft[ci] += np.einsum("fb,bf->f", s[:nf] + 1j * s[nf:], rot[b0: b0 + rows])
+    tr = demod._tr
+    dens = (rdft @ rdft.conj().T) / nf / np.sqrt(np.outer(n_valid, n_valid))
     cov = np.sqrt(np.outer(tr, tr)) * dens
-    model = dict(res.model, noise=f"residual density in {freqs.size} bins next to omega "
+    model = dict(res.model, noise=f"residual density in {nf} bins next to omega "
                                   "(lap lines left out)")
     flags = [f for f in res.flags if f not in ("no_signal", "white_noise_stderr")]
     return _package(amp, cov, res.omega, lead, n_periods=res.n_periods,
