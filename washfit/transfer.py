@@ -347,6 +347,9 @@ def _analyze_stage(ds, row, flags, scene, tier, refine, run):
     row.update(F_re=amp[0].real, F_im=amp[0].imag, F_stderr=err[0], snr=snr[0],
                ref_re=amp[1].real, ref_im=amp[1].imag, ref_stderr=err[1], snr_reference=snr[1])
     if "unidentifiable" in res.flags:
+        # The lock-in's inf stderr means "no estimate": the row says so with NaN and the
+        # reason, never a silent inf in runs.csv.
+        row["F_stderr"] = row["ref_stderr"] = math.nan
         return _finish(row, flags, "the excitation cannot be told apart from a lap harmonic in "
                                    "this run (unidentifiable)")
     value, stderr = ratio(res)
