@@ -75,3 +75,27 @@ def test_limit_native_threads_resizes_every_loaded_openblas():
 def _limit_in_worker(n):
     resized = limit_native_threads(n)
     return resized, blas_threads()
+
+
+def _slow_square(i):
+    import time
+
+    time.sleep(0.05)
+    return i * i
+
+
+def test_background_runs_in_a_thread_of_this_process_while_workers_work_and_results_unchanged():
+    import threading
+
+    seen = []
+
+    def background():
+        seen.append((os.getpid(), threading.current_thread() is threading.main_thread()))
+
+    tasks = [Task(f"sq-{i}", (i,)) for i in range(8)]
+    assert run_tasks(_slow_square, tasks, executor="processes", workers=2,
+                     background=background) == [i * i for i in range(8)]
+    assert seen == [(os.getpid(), False)]  # once, in this process, not in the main thread
+    seen.clear()
+    assert run_tasks(_slow_square, tasks[:2], executor="serial", background=background) == [0, 1]
+    assert seen == []  # serial: nothing runs beside the runs

@@ -24,6 +24,7 @@ from __future__ import annotations
 import ctypes
 import logging
 import os
+import threading
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -133,7 +134,8 @@ class InfrastructureFailure:
     reason: str
 
 
-def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_result=None):
+def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_result=None,
+              background=None):
     """Run ``fn(*task.args)`` for every task and return the results in task order.
 
     Parameters
@@ -151,6 +153,13 @@ def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_res
     on_result : callable, optional
         Called as ``on_result(index, result)`` in this process as each task finishes (in
         completion order), e.g. to cache the result and advance a progress bar. [-]
+    background : callable, optional
+        Called without arguments in a thread of this process while the workers run
+        (``processes``, ``dask``; ignored by ``serial``), e.g. to import the modules of the
+        stages that follow instead of importing them after the workers are done. Started once
+        the local workers are forked (a fork while it holds an import lock would deadlock the
+        child) and joined before any new pool is forked and before returning; its exceptions
+        are ignored (the stage that needs the import meets the error itself). [-]
 
     Returns
     -------
@@ -178,8 +187,8 @@ def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_res
     if executor == "serial":
         return _run_serial(fn, tasks, on_result)
     if executor == "processes":
-        return _run_processes(fn, tasks, workers or _cpus(), on_result)
-    return _run_dask(fn, tasks, workers or _cpus(), scheduler, on_result)
+        return _run_processes(fn, tasks, workers or _cpus(), on_result, background)
+    return _run_dask(fn, tasks, workers or _cpus(), scheduler, on_result, background)
 
 
 def _cpus():
@@ -197,11 +206,33 @@ def _run_serial(fn, tasks, on_result):
     return results
 
 
+class _Background:
+    """`fn` in a daemon thread, started at most once; exceptions logged at debug level."""
+
+    def __init__(self, fn):
+        self.fn, self.thread = fn, None
+
+    def start(self):
+        if self.fn is not None and self.thread is None:
+            self.thread = threading.Thread(target=self._run, name="washfit-background", daemon=True)
+            self.thread.start()
+
+    def _run(self):
+        try:
+            self.fn()
+        except Exception:
+            log.debug("background work failed", exc_info=True)
+
+    def join(self):
+        if self.thread is not None:
+            self.thread.join()
+
+
 def _new_pool(workers):
     return ProcessPoolExecutor(max_workers=workers, initializer=limit_native_threads, initargs=(1,))
 
 
-def _run_processes(fn, tasks, workers, on_result):
+def _run_processes(fn, tasks, workers, on_result, background=None):
     # At most 2 x `workers` tasks are in flight: a task is only its arguments (a path) until a
     # worker runs it, so memory stays at one run per worker, and a worker that finishes finds
     # its next task already queued instead of idling while this process collects the result
@@ -217,6 +248,7 @@ def _run_processes(fn, tasks, workers, on_result):
     suspects = []
     idle_breaks = 0
     pool = _new_pool(workers)
+    background = _Background(background)
     running = {}
     try:
         while queue or suspects or running:
@@ -230,6 +262,8 @@ def _run_processes(fn, tasks, workers, on_result):
                     source.append(i)
                     broken = True
                     break
+            if running:  # the pool's workers are forked at its first submit
+                background.start()
             if not broken:
                 wait(running, return_when=FIRST_COMPLETED)
             dead = []
@@ -263,9 +297,11 @@ def _run_processes(fn, tasks, workers, on_result):
                 elif i not in suspects:
                     suspects.insert(0, i)
             log.warning("a worker process died; retrying the runs it may have been analysing")
+            background.join()  # no fork while it may hold an import lock
             pool = _new_pool(workers)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+        background.join()
     return results
 
 
@@ -279,7 +315,7 @@ def _quiet_dask_logs():
             logging.getLogger(name).setLevel(logging.WARNING)
 
 
-def _run_dask(fn, tasks, workers, scheduler, on_result):
+def _run_dask(fn, tasks, workers, scheduler, on_result, background=None):
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -299,6 +335,7 @@ def _run_dask(fn, tasks, workers, scheduler, on_result):
         client = Client(cluster)
     _quiet_dask_logs()
     results = [None] * len(tasks)
+    background = _Background(background)  # dask's local workers are spawned, not forked
     try:
         # The per-run function never raises for data problems, so `retries` (and the scheduler's
         # own rescheduling of tasks whose worker died, up to distributed.scheduler.allowed-failures)
@@ -308,6 +345,7 @@ def _run_dask(fn, tasks, workers, scheduler, on_result):
             for task in tasks
         ]
         index = {f.key: i for i, f in enumerate(futures)}
+        background.start()
         for fut in as_completed(futures):
             i = index[fut.key]
             try:
@@ -323,6 +361,7 @@ def _run_dask(fn, tasks, workers, scheduler, on_result):
             fut.release()
             on_result(i, results[i])
     finally:
+        background.join()
         client.close()
         if cluster is not None:
             cluster.close()

@@ -366,7 +366,7 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
 
     try:
         run_tasks(analyze_one, tasks, executor=executor, workers=workers, scheduler=scheduler,
-                  on_result=on_result)
+                  on_result=on_result, background=_import_campaign_stages)
     finally:
         bar.close()
     skipped = sorted({e["result"].get("skipped") for e in entries if e["result"].get("skipped")})
@@ -450,6 +450,14 @@ def _campaign_stages(stages, good, tier, out_dir):
             domain=("the campaign's ranges" if USE_CAMPAIGN_DOMAIN and inputs["domain"]
                     else "washfit.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)"))
 
+
+
+def _import_campaign_stages():
+    # Run by the executor in a thread while the workers analyse the runs: importing lmfit and
+    # scipy.stats for the laws stage takes ~0.9 s of CPU, which otherwise runs after the
+    # workers are done, alone on one core.
+    import washfit.laws  # noqa: F401
+    import washfit.stability  # noqa: F401
 
 
 def _campaign_key(runs_csv, settings):
