@@ -61,6 +61,10 @@ def _throughput(n, repeat):
     ref = _best(lambda: x.sum(), repeat)
     out["memory_reference_sum"] = n / ref
     out["fast_float64"] = n / _best(lambda: L.demodulate_fast(x, omega, dt), repeat)
+    # What transfer.analyze_run uses: noise density from the DFT bins next to omega, skipping the
+    # lap harmonics (one extra pass over the record).
+    out["fast_line_aware"] = n / _best(lambda: L.demodulate_fast(x, omega, dt, lap_omega=0.377),
+                                       repeat)
     x32 = x.astype(np.float32)
     out["fast_float32"] = n / _best(lambda: L.demodulate_fast(x32, omega, dt), repeat)
     xc = rng.standard_normal((8, n // 8))
@@ -178,7 +182,9 @@ def run(args):
     print(f"lock-in throughput, {tp['samples']:.3g} samples, samples/s per channel "
           f"(machine load {r['machine']['load_average'][0]:.2f} on {r['machine']['cpus']} cpus):")
     for key, label in (("memory_reference_sum", "memory reference (x.sum())"),
-                       ("fast_float64", "fast, float64"), ("fast_float32", "fast, float32"),
+                       ("fast_float64", "fast, float64"),
+                       ("fast_line_aware", "fast, float64, lap-aware noise (as in runs)"),
+                       ("fast_float32", "fast, float32"),
                        ("fast_8_channels_per_channel", "fast, 8 channels (per channel)"),
                        ("fast_streamed_1M_chunks", "fast, streamed in 1M chunks"),
                        ("naive_x_at_exp", "naive x @ exp(-1j w t)"),
