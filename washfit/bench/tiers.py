@@ -642,6 +642,15 @@ def _fmt(x, spec=".3g"):
     return format(x, spec)
 
 
+def _route_table(g, cell):
+    # One Markdown table of a noise level: a row per route, a column per constant, cell(row).
+    lines = ["| route | " + " | ".join(CONSTANTS) + " |\n|---|" + "---:|" * len(CONSTANTS) + "\n"]
+    for route, gr in g.groupby("route", sort=False):
+        cells = [cell(gr[gr["constant"] == n].iloc[0]) for n in CONSTANTS]
+        lines.append(f"| {route} | " + " | ".join(cells) + " |\n")
+    return "".join(lines)
+
+
 def markdown(table, scale=None, machine=None, settings=None):
     """The bench's Markdown: speed table, accuracy tables per noise level, scaling, machine.
 
@@ -685,14 +694,8 @@ def markdown(table, scale=None, machine=None, settings=None):
     for noise, g in table.groupby("noise", sort=True):
         w(f"\n## Accuracy at noise {noise:.2f}\n\n")
         w("Each cell: RMS error / CRB · coverage of ±1σ (relative RMS error in %).\n\n")
-        w("| route | " + " | ".join(CONSTANTS) + " |\n|---|" + "---:|" * len(CONSTANTS) + "\n")
-        for route, gr in g.groupby("route", sort=False):
-            cells = []
-            for n in CONSTANTS:
-                r = gr[gr["constant"] == n].iloc[0]
-                cells.append(f"{_fmt(r['rms_over_crb'], '.2f')}× · {_fmt(r['coverage'], '.2f')} "
-                             f"({_fmt(100 * r['rel_rms'], '.2g')}%)")
-            w(f"| {route} | " + " | ".join(cells) + " |\n")
+        w(_route_table(g, lambda r: f"{_fmt(r['rms_over_crb'], '.2f')}× · "
+                                    f"{_fmt(r['coverage'], '.2f')} ({_fmt(100 * r['rel_rms'], '.2g')}%)"))
         ratios = []
         for demod in ("fast", "accurate"):
             two = g[(g["demod"] == demod) & (g["fit"] == "fast")].set_index("constant")["rms"]
@@ -709,20 +712,12 @@ def markdown(table, scale=None, machine=None, settings=None):
           + ". RMS error of the fast demodulation over the accurate one — two-stage fit: "
           + fits["fast"] + "; global fit: " + fits["accurate"] + ".\n")
         w("\nRMS of the z-scores (error / reported stderr; 1 when the errors are calibrated):\n\n")
-        w("| route | " + " | ".join(CONSTANTS) + " |\n|---|" + "---:|" * len(CONSTANTS) + "\n")
-        for route, gr in g.groupby("route", sort=False):
-            cells = [_fmt(gr[gr["constant"] == n].iloc[0]["rms_z"], ".2f") for n in CONSTANTS]
-            w(f"| {route} | " + " | ".join(cells) + " |\n")
+        w(_route_table(g, lambda r: _fmt(r["rms_z"], ".2f")))
         w("\nBias (mean error) in units of its own standard error across campaigns "
           "(|t| > 3 is a significant bias):\n\n")
-        w("| route | " + " | ".join(CONSTANTS) + " |\n|---|" + "---:|" * len(CONSTANTS) + "\n")
-        for route, gr in g.groupby("route", sort=False):
-            cells = []
-            for n in CONSTANTS:
-                r = gr[gr["constant"] == n].iloc[0]
-                t = r["bias"] / r["bias_stderr"] if r["bias_stderr"] and r["bias_stderr"] > 0 else math.nan
-                cells.append(_fmt(t, "+.1f"))
-            w(f"| {route} | " + " | ".join(cells) + " |\n")
+        w(_route_table(g, lambda r: _fmt(r["bias"] / r["bias_stderr"]
+                                         if r["bias_stderr"] and r["bias_stderr"] > 0 else math.nan,
+                                         "+.1f")))
     if scale:
         w("\n## Scaling\n\n")
         if scale.get("samples"):
