@@ -71,3 +71,15 @@ def test_write_into_a_missing_folder_creates_it(tmp_path):
     path = tmp_path / "a" / "b" / "c.txt"
     atomic.write_bytes(path, b"x")
     assert path.read_bytes() == b"x"
+
+
+def test_written_files_get_the_umask_mode_not_mkstemps_0600(tmp_path):
+    # A fresh process, so that the umask washfit reads at import is the one set here.
+    import subprocess
+    import sys
+
+    target = tmp_path / "shared.json"
+    code = ("import os; os.umask(0o027); from washfit.atomic import write_json; "
+            f"write_json({str(target)!r}, {{'a': 1}})")
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert oct(target.stat().st_mode & 0o777) == oct(0o640)

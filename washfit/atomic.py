@@ -62,10 +62,19 @@ def atomic_path(path, suffix=None):
         raise
 
 
-def _default_mode():
-    umask = os.umask(0)
+def _read_umask():
+    # os.umask can only be read by setting it; do that once, at import, before the campaign runner
+    # starts threads: a umask of 0 for a moment would leak into files another thread creates.
+    umask = os.umask(0o022)
     os.umask(umask)
-    return 0o666 & ~umask
+    return umask
+
+
+_UMASK = _read_umask()
+
+
+def _default_mode():
+    return 0o666 & ~_UMASK
 
 
 def _fsync_dir(folder):
