@@ -38,8 +38,18 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
-    "SCENES", "CONSTANTS", "CHANNELS", "default_properties", "default_channels", "truth",
-    "transfer_truth", "make_run", "write_tdms_run", "write_tdms_interleaved", "write_csv_run", "write_run",
+    "CHANNELS",
+    "CONSTANTS",
+    "SCENES",
+    "default_channels",
+    "default_properties",
+    "make_run",
+    "transfer_truth",
+    "truth",
+    "write_csv_run",
+    "write_run",
+    "write_tdms_interleaved",
+    "write_tdms_run",
 ]
 
 SCENES = ("imposed_flat", "rippled_horizontal", "free_growth", "free_flat")

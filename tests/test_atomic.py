@@ -3,9 +3,9 @@
 import json
 
 import pytest
+import rigfiles
 import xarray as xr
 
-import rigfiles
 from washfit import atomic
 from washfit.io import read_run, write_run
 
@@ -26,10 +26,9 @@ def test_failed_json_write_keeps_the_previous_file(tmp_path):
 def test_exception_inside_atomic_path_keeps_the_previous_file(tmp_path):
     path = tmp_path / "report.html"
     atomic.write_text(path, "old report")
-    with pytest.raises(RuntimeError, match="producer died"):
-        with atomic.atomic_path(path) as tmp:
-            tmp.write_text("half a new rep")
-            raise RuntimeError("producer died")
+    with pytest.raises(RuntimeError, match="producer died"), atomic.atomic_path(path) as tmp:
+        tmp.write_text("half a new rep")
+        raise RuntimeError("producer died")
     assert path.read_text() == "old report"
     assert _leftovers(tmp_path) == []
 

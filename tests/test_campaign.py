@@ -206,7 +206,7 @@ def test_second_run_does_no_per_run_work(campaign, serial_out, monkeypatch):
     def must_not_run(*args, **kwargs):
         raise AssertionError(f"per-run work redone for {args[0]}")
 
-    import washfit.campaign.runner as runner
+    from washfit.campaign import runner
     monkeypatch.setattr(runner, "analyze_one", must_not_run)
     assert analyze(campaign, out) == 1
     summary, _ = load(out)

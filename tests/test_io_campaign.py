@@ -4,8 +4,8 @@ import hashlib
 import os
 
 import pytest
-
 import rigfiles
+
 from washfit.errors import RunFormatError, WashfitError
 from washfit.io import list_runs, read_campaign, read_run, run_files, sha256, write_run
 

@@ -5,8 +5,8 @@ import json
 
 import numpy as np
 import pytest
-
 import rigfiles
+
 from washfit import schema
 from washfit.io import read_run, sha256, write_run
 

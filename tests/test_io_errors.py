@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 import pytest
-
 import rigfiles
+
 from washfit.errors import RunFormatError, RunSchemaError, SchemaError
 from washfit.io import read_run
 

@@ -3,9 +3,10 @@
 import json
 
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
-
 import rigfiles
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
 from washfit.errors import WashfitError
 from washfit.io import read_run
 

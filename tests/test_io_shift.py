@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 import rigfiles
+
 from washfit.io import read_run
 from washfit.io.shift import HALF_WIDTH, fractional_delay_kernel, shift_record, shift_samples
 
@@ -101,7 +101,8 @@ def test_reader_takes_the_telemeter_offset_out_at_k125(tmp_path):
     assert abs(chi) == pytest.approx(rigfiles.CONSTANTS["chi"], rel=1e-4)
 
 
-from hypothesis import given, settings, strategies as st  # noqa: E402
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)

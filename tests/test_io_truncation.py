@@ -5,8 +5,8 @@ import struct
 
 import numpy as np
 import pytest
-
 import rigfiles
+
 from washfit import schema
 from washfit.errors import RunFormatError, WashfitError
 from washfit.io import read_run
@@ -24,7 +24,7 @@ def _segment_ends(data):
 
 
 def _offsets(size, meta_end):
-    return sorted(set(range(0, 64)) | set(range(64, meta_end, 17)) | set(range(meta_end, size, 67)))
+    return sorted(set(range(64)) | set(range(64, meta_end, 17)) | set(range(meta_end, size, 67)))
 
 
 @pytest.mark.parametrize("layout", ["contiguous", "8 segments", "interleaved"])

@@ -8,6 +8,7 @@ Gaussian complex noise with per-component stderr 15 % of |H|).
 import numpy as np
 import pytest
 
+from washfit.errors import FitError
 from washfit.fisher import (
     PAPER_TRUTH,
     accuracy_study,
@@ -19,7 +20,6 @@ from washfit.fisher import (
     truth_P,
 )
 from washfit.laws import fit_campaign
-from washfit.errors import FitError
 
 N_CAMPAIGNS = 160  # RMS estimated to ~5.6 %; ~20 s for both tiers
 

@@ -7,11 +7,10 @@ import math
 import numpy as np
 import pytest
 import xarray as xr
+from _lockin_data import ar1, ar1_white_equiv
 
 from washfit import lockin as L
 from washfit.errors import DemodulationError
-
-from _lockin_data import ar1, ar1_white_equiv
 
 TIERS = L.TIERS
 
@@ -310,7 +309,8 @@ def test_xarray_wrapper_matches_numpy_kernel():
 
 # ------------------------------------------------------------------ properties (hypothesis)
 
-from hypothesis import given, settings, strategies as st  # noqa: E402
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 
 @settings(max_examples=40, deadline=None)

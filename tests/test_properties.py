@@ -35,8 +35,8 @@ PROPS = settings(max_examples=25, deadline=None, derandomize=True)
 FEW = settings(max_examples=4, deadline=None, derandomize=True,
                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
-pos = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)  # noqa: E731
-log_uniform = lambda lo, hi: st.floats(math.log(lo), math.log(hi)).map(math.exp)  # noqa: E731
+pos = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+log_uniform = lambda lo, hi: st.floats(math.log(lo), math.log(hi)).map(math.exp)
 
 constants = st.fixed_dictionaries({
     "B0": log_uniform(1.0, 1e5), "C0": log_uniform(1e-4, 10.0), "v0": log_uniform(1e-3, 1.0),
@@ -210,11 +210,9 @@ NUMERIC = ("H_re", "H_im", "G_re", "G_im", "chi", "chi_phase", "mean_lift", "mu"
 @FEW
 @given(v=st.sampled_from([0.3, 0.6, 1.2]), ratio=pos(0.4, 2.5), seed=st.integers(0, 1000))
 def test_results_independent_of_the_file_format(tmp_path_factory, v, ratio, seed):
-    from washfit.io import list_runs, read_run
+    from washfit.io import list_runs, read_run, write_run
     from washfit.simulate import simulate_campaign
     from washfit.transfer import analyze_run
-
-    from washfit.io import write_run
 
     rows = {}
     for fmt in ("tdms", "csv"):

@@ -101,7 +101,7 @@ def test_html_is_self_contained_and_every_figure_has_a_caption(built):
     for t, a in page.tags:
         for attr in ("src", "href", "action", "srcset"):
             val = a.get(attr) or ""
-            assert not re.match(r"\s*(https?:|//|file:|ftp:)", val, re.I), (t, attr, val)
+            assert not re.match(r"\s*(https?:|//|file:|ftp:)", val, re.IGNORECASE), (t, attr, val)
     # Links are in-page anchors that resolve.
     hrefs = [a["href"] for t, a in page.tags if t == "a"]
     assert hrefs and all(h.startswith("#") and h[1:] in page.ids for h in hrefs)

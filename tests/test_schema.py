@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 import pytest
+import rigfiles
 import xarray as xr
 
-import rigfiles
 from washfit import glossary, schema
 from washfit.cli import main
 from washfit.errors import SchemaError

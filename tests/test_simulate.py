@@ -14,8 +14,14 @@ from sigma_reference import sigma_naive
 from washfit.errors import ConfigError
 from washfit.simulate import load_config, simulate_campaign, simulate_run
 from washfit.simulate.freeplow import integrate_free_plow, lap_amplitudes, samples_per_lap
-from washfit.simulate.truth import (PAPER_CONSTANTS, omega_c, sigma_delay, sigma_paper, transfer_G,
-                                    transfer_H)
+from washfit.simulate.truth import (
+    PAPER_CONSTANTS,
+    omega_c,
+    sigma_delay,
+    sigma_paper,
+    transfer_G,
+    transfer_H,
+)
 
 L = 5.0
 

@@ -13,8 +13,13 @@ import pytest
 
 from washfit.errors import ConfigError
 from washfit.simulate import load_config, simulate_run
-from washfit.simulate.freeplow import (STEP_TOLERANCE, integrate_free_plow, lap_amplitudes,
-                                       lap_gain_error, samples_per_lap)
+from washfit.simulate.freeplow import (
+    STEP_TOLERANCE,
+    integrate_free_plow,
+    lap_amplitudes,
+    lap_gain_error,
+    samples_per_lap,
+)
 from washfit.simulate.truth import sigma_delay
 
 L = 5.0

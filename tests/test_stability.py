@@ -279,7 +279,7 @@ def _constants(stderr=True, corr=None):
 def test_linear_and_sampled_uncertainty_agree_for_small_errors():
     pc = st.parse_constants(_constants())
     cov = pc["covariance"] * 0.01  # 10x smaller errors: linear regime
-    fun = lambda **c: st.critical_velocity(np.array([[0.25, 1.0]]), **{k: np.asarray(v)[..., None] for k, v in c.items()})["v_c"]  # noqa: E731
+    fun = lambda **c: st.critical_velocity(np.array([[0.25, 1.0]]), **{k: np.asarray(v)[..., None] for k, v in c.items()})["v_c"]
     u = st.propagate(fun, pc["basis"], pc["basis_values"], cov, n_samples=2000, seed=3)
     np.testing.assert_allclose(u["sampled"].ravel(), u["linear"].ravel(), rtol=0.06)
     # Only B0 uncertain: the linear error is |dv_c/dB0| sd(B0), the derivative from two solves.
@@ -357,7 +357,8 @@ def test_fast_tier_correlation_without_P_and_null_entries():
     assert rep["critical_velocity"][0]["v_c_stderr"] > 0
 
 
-from hypothesis import given, settings, strategies as hs  # noqa: E402
+from hypothesis import given, settings
+from hypothesis import strategies as hs
 
 _pos = hs.floats(min_value=-6, max_value=6).map(lambda e: 10.0 ** e)
 

@@ -30,7 +30,7 @@ def exact_max_E(m, v, B0, C0, v0, chi, mu, rho):
 
 
 def exact_vc(m, c, lo, hi, n=60):
-    f = lambda v: exact_max_E(m, v, **c)[0]  # noqa: E731
+    f = lambda v: exact_max_E(m, v, **c)[0]
     assert f(lo) <= 0 < f(hi)
     lo, hi = Fr(lo), Fr(hi)
     for _ in range(n):

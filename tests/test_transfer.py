@@ -10,12 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+from _lockin_data import stage_run
 
 from washfit import lockin as L
 from washfit.errors import DemodulationError
 from washfit.transfer import ROW_KEYS, analyze_run, ratio, rows_to_dataset
-
-from _lockin_data import stage_run
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "synthetic_data" / "example_campaign"
 

@@ -8,10 +8,9 @@ import math
 
 import numpy as np
 import pandas as pd
+from _lockin_data import stage_run
 
 from washfit.transfer import analyze_run
-
-from _lockin_data import stage_run
 
 
 def test_unidentifiable_row_has_nan_not_inf_and_says_why():

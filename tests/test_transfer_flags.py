@@ -1,8 +1,9 @@
 """The loader's QC flags reach the run's row (the report's per-run quality lists them)."""
 
+from rigfiles import write_tdms_run
+
 import washfit.io
 from washfit.transfer import analyze_run
-from rigfiles import write_tdms_run
 
 
 def test_masked_telemeter_samples_are_flagged_in_the_row(tmp_path):

@@ -13,7 +13,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_bytes", "write_text", "write_json"]
+__all__ = ["atomic_path", "write_bytes", "write_json", "write_text"]
 
 
 @contextlib.contextmanager
@@ -102,9 +102,8 @@ def write_bytes(path, data):
     OSError
         When the write fails; the previous file is then intact.
     """
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(data)
 
 
 def write_text(path, text, encoding="utf-8"):

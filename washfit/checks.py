@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["positive_float", "finite_or_none"]
+__all__ = ["finite_or_none", "positive_float"]
 
 
 def positive_float(value, name, error, message="{name}: must be > 0, got {value!r}"):

@@ -7,13 +7,13 @@ determine a constant) is a :class:`WashfitError`, whose message names the file a
 from __future__ import annotations
 
 __all__ = [
-    "WashfitError",
-    "RunFormatError",
-    "SchemaError",
+    "ConfigError",
     "DemodulationError",
     "FitError",
-    "ConfigError",
+    "RunFormatError",
     "RunSchemaError",
+    "SchemaError",
+    "WashfitError",
 ]
 
 

@@ -23,13 +23,13 @@ from washfit.models import G_law, H_law, H_law_jacobian, omega_c_law
 
 __all__ = [
     "PAPER_TRUTH",
-    "truth_P",
-    "paper_design",
-    "synthetic_runs",
-    "fisher_information",
-    "crb",
     "accuracy_study",
+    "crb",
+    "fisher_information",
+    "paper_design",
     "summarize_accuracy",
+    "synthetic_runs",
+    "truth_P",
 ]
 
 #: The paper's constants (CONTRACT.md). [B0 kg m-1 s-1, C0 m2 kg-1, v0 m s-1, mu 1, chi 1, rho kg m-2]

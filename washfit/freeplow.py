@@ -38,15 +38,15 @@ from washfit.checks import finite_or_none, positive_float
 from washfit.errors import WashfitError
 
 __all__ = [
+    "TRANSIENT_CRITERION",
     "FreePlowError",
+    "analyze_free_run",
+    "bed_series",
+    "fit_growth",
+    "growth_table",
     "lap_profiles",
     "mode_amplitudes",
-    "fit_growth",
-    "bed_series",
-    "analyze_free_run",
-    "growth_table",
     "wavenumber_table",
-    "TRANSIENT_CRITERION",
 ]
 
 #: The transient criterion, in words (also in every result).

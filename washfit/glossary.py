@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Symbol", "SYMBOLS", "G", "symbol", "label"]
+__all__ = ["SYMBOLS", "G", "Symbol", "label", "symbol"]
 
 #: Standard gravity. [m s-2]
 G = 9.81

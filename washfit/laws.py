@@ -29,8 +29,8 @@ from scipy import stats
 from washfit import atomic
 from washfit.checks import finite_or_none
 from washfit.errors import FitError
-from washfit.glossary import G as GRAVITY
 from washfit.glossary import SYMBOLS
+from washfit.glossary import G as GRAVITY
 from washfit.models import (
     G_law,
     HLawModel,
@@ -42,23 +42,23 @@ from washfit.models import (
 )
 
 __all__ = [
-    "TIERS",
     "CONSTANTS",
+    "TIERS",
     "CampaignFit",
     "LazyFits",
+    "fit_b_law",
     "fit_campaign",
-    "select_runs",
+    "fit_chi",
     "fit_group",
     "fit_groups",
+    "fit_mu",
+    "fit_omega_c_law",
+    "g_check",
+    "global_fit",
     "omega_c_from_fit",
     "phase_crossing",
-    "fit_b_law",
-    "fit_omega_c_law",
+    "select_runs",
     "test_c_mass",
-    "fit_chi",
-    "fit_mu",
-    "global_fit",
-    "g_check",
 ]
 
 TIERS = ("fast", "accurate")
@@ -522,7 +522,7 @@ def test_c_mass(groups):
     z = (p_ - 1) / sp
     pv = float(2 * stats.norm.sf(abs(z)))
     return {"exponent": _f(p_), "stderr": _f(sp), "z_vs_1": _f(z), "p_value": pv,
-            "consistent_with_1": bool(pv >= ALPHA), "n_groups": int(len(g))}
+            "consistent_with_1": bool(pv >= ALPHA), "n_groups": len(g)}
 
 
 def fit_chi(chi_runs):
@@ -979,7 +979,7 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
                   "P": "weighted mean of the groups' P"}
         method["v0"] = method["C0"]
         stats_ = {"b_law_redchi": blaw["redchi"], "omega_c_law_redchi": wlaw.get("redchi"),
-                  "n_groups": int(len(groups))}
+                  "n_groups": len(groups)}
         if "cov" in wlaw:
             cc = wlaw["cov"]
             r = cc[0, 1] / math.sqrt(cc[0, 0] * cc[1, 1])
@@ -998,8 +998,8 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
         method = {k: m for k in _GLOBAL}
         stats_ = {k: gf[k] for k in ("chisqr", "redchi", "nfree", "ndata", "stderr_scale",
                                      "n_g_runs")}
-        stats_["n_groups"] = int(len(groups))
-        stats_["n_runs"] = int(len(sel["H"]))
+        stats_["n_groups"] = len(groups)
+        stats_["n_runs"] = len(sel["H"])
         corr = gf["correlation"]
         profile_v0 = gf["profile_v0"]
         cov_names, cov = gf["names"], gf["covar"]
@@ -1065,9 +1065,9 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
                    "G_runs_in_fit": bool(use)},
         "fit_statistics": stats_ | {"chi_redchi": _f(chi.get("redchi")), "n_velocities": int(nv),
                                     "n_masses": int(nM),
-                                    "n_rows": {"input": int(len(runs)),
+                                    "n_rows": {"input": len(runs),
                                                "ok_or_warn": int(sel["n_ok"]),
-                                               **{k: int(len(sel[k])) for k in ("H", "G", "chi", "mu")}}},
+                                               **{k: len(sel[k]) for k in ("H", "G", "chi", "mu")}}},
         "correlation": corr,
         "laws": laws,
         "g_check": gsum,

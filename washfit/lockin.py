@@ -48,20 +48,20 @@ from washfit.checks import positive_float
 from washfit.errors import DemodulationError
 
 __all__ = [
-    "LockinResult",
-    "FastDemodulator",
-    "TIERS",
     "FEW_PERIODS",
     "NO_SIGNAL_SNR",
-    "whole_period_samples",
+    "TIERS",
+    "FastDemodulator",
+    "LockinResult",
+    "crb_stderr",
     "demodulate",
-    "demodulate_fast",
     "demodulate_accurate",
     "demodulate_chunks",
-    "refine_omega",
-    "crb_stderr",
-    "lap_confusion",
+    "demodulate_fast",
     "demodulate_xr",
+    "lap_confusion",
+    "refine_omega",
+    "whole_period_samples",
 ]
 
 TIERS = ("fast", "accurate")

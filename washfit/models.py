@@ -22,18 +22,18 @@ import numpy as np
 from washfit.errors import FitError
 
 __all__ = [
-    "H_model",
+    "GModel",
+    "G_law",
     "G_model",
+    "HLawModel",
+    "HModel",
     "H_law",
     "H_law_jacobian",
-    "G_law",
-    "omega_c_law",
-    "flatten_complex",
-    "component_weights",
+    "H_model",
     "check_stderr",
-    "HModel",
-    "GModel",
-    "HLawModel",
+    "component_weights",
+    "flatten_complex",
+    "omega_c_law",
     "wls_H",
 ]
 

@@ -10,8 +10,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["signal_state", "describe_state", "qc_flags", "saturated_mask", "describe_saturation",
-           "ADC_FULL_SCALE", "RAIL_TOLERANCE"]
+__all__ = [
+    "ADC_FULL_SCALE",
+    "RAIL_TOLERANCE",
+    "describe_saturation",
+    "describe_state",
+    "qc_flags",
+    "saturated_mask",
+    "signal_state",
+]
 
 #: Input range of the rig's DAQ (NI USB-6259, +-10 V): a signal beyond it reads as the rail. [V]
 ADC_FULL_SCALE = 10.0

@@ -22,20 +22,20 @@ import numpy as np
 from washfit.errors import SchemaError
 
 __all__ = [
-    "SCHEMA_DIR",
-    "load_schema",
-    "scene_channels",
-    "scene_varying_channels",
-    "scene_variables",
-    "channel_spec",
-    "variable_spec",
-    "property_problems",
-    "channel_header_problems",
-    "describe",
-    "dataset_problems",
-    "check_properties",
-    "check_dataset",
     "SCENES",
+    "SCHEMA_DIR",
+    "channel_header_problems",
+    "channel_spec",
+    "check_dataset",
+    "check_properties",
+    "dataset_problems",
+    "describe",
+    "load_schema",
+    "property_problems",
+    "scene_channels",
+    "scene_variables",
+    "scene_varying_channels",
+    "variable_spec",
 ]
 
 def _schema_dir():
@@ -50,7 +50,7 @@ def _schema_dir():
 SCHEMA_DIR = _schema_dir()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_schema(name):
     """Load one schema file of ``data_schema/``.
 
@@ -76,7 +76,7 @@ def load_schema(name):
         return json.load(fh)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _validator(name):
     import jsonschema
     from referencing import Registry, Resource

@@ -47,18 +47,18 @@ from washfit.glossary import G
 __all__ = [
     "CONSTANT_NAMES",
     "Domain",
+    "critical_velocity",
+    "fastest_mode",
     "growth_rate",
     "instability_polynomial",
-    "fastest_mode",
-    "track_modes",
-    "critical_velocity",
+    "jerk_wavelength",
     "long_wave_velocity",
     "outside_domain",
-    "jerk_wavelength",
-    "power_law",
     "parse_constants",
+    "power_law",
     "propagate",
     "stability_report",
+    "track_modes",
 ]
 
 #: The constants sigma depends on, in this order wherever a vector of them is used.
@@ -613,7 +613,7 @@ def critical_velocity(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, track_le
     # Validate once (also raises for v + v0 = 0 anywhere on the grid, which cannot occur for v0 >= 0).
     _scaled(m, dom.velocity[0], *c)
     q1, q2 = dom.wavenumber[0] ** 2, dom.wavenumber[1] ** 2
-    ex = lambda a: a[..., None] if np.ndim(a) else a  # noqa: E731
+    ex = lambda a: a[..., None] if np.ndim(a) else a
 
     def fun(v):
         mm = m[..., None] if v.ndim > len(shape) else m

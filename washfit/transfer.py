@@ -32,7 +32,7 @@ from washfit.errors import DemodulationError
 from washfit.glossary import G as GRAVITY
 from washfit.qc import qc_flags
 
-__all__ = ["ROW_KEYS", "WARN_FLAGS", "ratio", "analyze_run", "rows_to_dataset"]
+__all__ = ["ROW_KEYS", "WARN_FLAGS", "analyze_run", "ratio", "rows_to_dataset"]
 
 #: Keys of every row (runs.csv columns, CONTRACT.md); missing values are NaN or "".
 ROW_KEYS = [
@@ -45,7 +45,7 @@ _TEXT_KEYS = {"run_id", "scene", "status", "reason", "flags", "growth"}
 
 #: Flags that make a run's status "warn".
 WARN_FLAGS = {
-    "few_periods": "fewer than {n} periods of the excitation".format(n=int(lockin.FEW_PERIODS)),
+    "few_periods": f"fewer than {int(lockin.FEW_PERIODS)} periods of the excitation",
     "confounded_lap_harmonic": "the excitation lies within the frequency resolution of a lap "
                                "harmonic (the two cannot be told apart in one run)",
     "white_noise_stderr": "noise density near omega not measurable: white-noise errors",

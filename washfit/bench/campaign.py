@@ -28,7 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["register", "run", "bare_read_script", "measure"]
+__all__ = ["bare_read_script", "measure", "register", "run"]
 
 BARE_READ = r"""
 import json, sys

@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-__all__ = ["register", "bench", "run"]
+__all__ = ["bench", "register", "run"]
 
 
 def register(subparsers):

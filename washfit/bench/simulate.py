@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["register", "run", "time_free_run", "step_trade"]
+__all__ = ["register", "run", "step_trade", "time_free_run"]
 
 
 def register(subparsers):

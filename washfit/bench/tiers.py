@@ -58,22 +58,22 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
-    "ROUTES",
-    "ROUTE_NAMES",
     "CONSTANTS",
     "NOISE_LEVELS",
     "PLOW_MASS",
-    "register",
-    "run",
+    "ROUTES",
+    "ROUTE_NAMES",
     "bench_config",
-    "truth_bounds",
-    "run_campaign",
-    "summarize",
-    "scaling",
+    "bench_tiers",
     "machine_info",
     "markdown",
     "plot",
-    "bench_tiers",
+    "register",
+    "run",
+    "run_campaign",
+    "scaling",
+    "summarize",
+    "truth_bounds",
 ]
 
 log = logging.getLogger("washfit.bench.tiers")
@@ -385,7 +385,7 @@ def run_campaign(noise, seed, workdir, measure_memory=False, config=None):
                "demod": route[0], "fit": route[1], "time_read": t_read, "time_demod": r["t_demod"],
                "time_fit": r["t_fit"], "time_stability": r["t_stability"],
                "time_total": t_read + r["t_demod"] + r["t_fit"] + r["t_stability"],
-               "peak_memory": memory.get(route, math.nan), "n_runs": int(len(table)),
+               "peak_memory": memory.get(route, math.nan), "n_runs": len(table),
                "n_failed": int((table["status"] == "failed").sum()), "error": r["error"] or ""}
         for n in CONSTANTS + ("P",):
             val, se = r["estimates"][n]
@@ -436,7 +436,7 @@ def summarize(records):
             rows.append({
                 "noise": float(noise), "route": route, "demod": g["demod"].iloc[0],
                 "fit": g["fit"].iloc[0], "constant": n, "unit": _UNITS[n],
-                "truth": float(np.nanmean(tru)), "n_campaigns": int(len(g)), "n_estimated": int(e.size),
+                "truth": float(np.nanmean(tru)), "n_campaigns": len(g), "n_estimated": int(e.size),
                 "rms": rms, "bias": float(e.mean()) if e.size else math.nan,
                 "bias_stderr": float(e.std(ddof=1) / math.sqrt(e.size)) if e.size > 1 else math.nan,
                 "rel_rms": rms / abs(float(np.nanmean(tru))) if e.size else math.nan,

@@ -16,7 +16,7 @@ from pathlib import Path
 from washfit import __version__
 from washfit.atomic import write_json
 
-__all__ = ["CACHE_FORMAT", "file_sha256", "run_inputs", "cache_key", "RunCache"]
+__all__ = ["CACHE_FORMAT", "RunCache", "cache_key", "file_sha256", "run_inputs"]
 
 #: Bumped when the layout of a cache entry changes, so old entries are ignored.
 CACHE_FORMAT = 1

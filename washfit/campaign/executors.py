@@ -31,8 +31,15 @@ from dataclasses import dataclass
 
 from washfit.errors import WashfitError
 
-__all__ = ["EXECUTORS", "MAX_ATTEMPTS", "Task", "InfrastructureFailure", "ExecutorError", "run_tasks",
-           "limit_native_threads"]
+__all__ = [
+    "EXECUTORS",
+    "MAX_ATTEMPTS",
+    "ExecutorError",
+    "InfrastructureFailure",
+    "Task",
+    "limit_native_threads",
+    "run_tasks",
+]
 
 log = logging.getLogger(__name__)
 

@@ -34,8 +34,15 @@ import pandas as pd
 from washfit import __version__
 from washfit.atomic import _jsonable, write_json, write_text
 
-__all__ = ["RUNS_COLUMNS", "normalize", "runs_table", "write_runs_csv", "build_summary",
-           "write_summary", "versions"]
+__all__ = [
+    "RUNS_COLUMNS",
+    "build_summary",
+    "normalize",
+    "runs_table",
+    "versions",
+    "write_runs_csv",
+    "write_summary",
+]
 
 #: The columns every runs.csv starts with, in this order (issue 7).
 RUNS_COLUMNS = [

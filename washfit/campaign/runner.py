@@ -37,8 +37,8 @@ from washfit.campaign.progress import Progress
 from washfit.errors import WashfitError
 
 __all__ = [
-    "TIERS",
     "FAIL_ON",
+    "TIERS",
     "CampaignError",
     "CampaignResult",
     "analyze_campaign",
@@ -456,7 +456,7 @@ def _import_campaign_stages():
     # Run by the executor in a thread while the workers analyse the runs: importing lmfit and
     # scipy.stats for the laws stage takes ~0.9 s of CPU, which otherwise runs after the
     # workers are done, alone on one core.
-    import washfit.laws  # noqa: F401
+    import washfit.laws
     import washfit.stability  # noqa: F401
 
 

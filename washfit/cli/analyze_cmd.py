@@ -13,7 +13,13 @@ import sys
 from pathlib import Path
 
 from washfit.campaign.executors import EXECUTORS
-from washfit.campaign.runner import FAIL_ON, TIERS, CampaignError, analyze_campaign, default_campaign_dir
+from washfit.campaign.runner import (
+    FAIL_ON,
+    TIERS,
+    CampaignError,
+    analyze_campaign,
+    default_campaign_dir,
+)
 
 log = logging.getLogger("washfit.campaign")
 

@@ -41,9 +41,20 @@ from washfit.io.netcdf import read_netcdf, write_netcdf
 from washfit.io.tdms import read_tdms
 
 __all__ = [
-    "read_run", "read_campaign", "list_runs", "write_run", "sha256", "run_files",
-    "read_tdms", "read_csv", "read_netcdf", "ChannelHeader", "RawRun", "build_dataset",
-    "to_udunits", "READERS",
+    "READERS",
+    "ChannelHeader",
+    "RawRun",
+    "build_dataset",
+    "list_runs",
+    "read_campaign",
+    "read_csv",
+    "read_netcdf",
+    "read_run",
+    "read_tdms",
+    "run_files",
+    "sha256",
+    "to_udunits",
+    "write_run",
 ]
 
 #: Reader per file suffix.

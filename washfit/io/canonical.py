@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import math
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import numpy as np
 import xarray as xr
@@ -20,7 +20,7 @@ from washfit import qc, schema
 from washfit.errors import RunSchemaError, SchemaError
 from washfit.io.shift import shift_samples
 
-__all__ = ["build_dataset", "lap_crossings", "lap_and_position", "attr_value", "LAP_THRESHOLD", "KNOWN_CHANNELS"]
+__all__ = ["KNOWN_CHANNELS", "LAP_THRESHOLD", "attr_value", "build_dataset", "lap_and_position", "lap_crossings"]
 
 #: Level the lap pulse crosses on its rising edge. [V]
 LAP_THRESHOLD = 2.5
@@ -325,7 +325,7 @@ def build_dataset(raw):
         "source_sha256": raw.sha256,
         "reader": raw.reader,
         "washfit_version": washfit.__version__,
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
     }
     provenance.update({k: attr_value(v) for k, v in raw.extra_attrs.items()})
     attrs = {}

@@ -17,7 +17,7 @@ import numpy as np
 
 from washfit import schema
 
-__all__ = ["ChannelHeader", "RawRun", "to_udunits", "UNITS", "ERROR_LEVEL_TOLERANCE"]
+__all__ = ["ERROR_LEVEL_TOLERANCE", "UNITS", "ChannelHeader", "RawRun", "to_udunits"]
 
 #: Half-width of the band around a telemeter's error level read as "no reading": the rig
 #: digitises the level within a few millivolts of its nominal value. [V]

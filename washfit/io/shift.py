@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["fractional_delay_kernel", "shift_samples", "shift_record", "HALF_WIDTH", "KAISER_BETA"]
+__all__ = ["HALF_WIDTH", "KAISER_BETA", "fractional_delay_kernel", "shift_record", "shift_samples"]
 
 #: Half-length of the interpolator: 2 * HALF_WIDTH taps. [samples]
 HALF_WIDTH = 8

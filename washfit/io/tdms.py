@@ -21,7 +21,7 @@ from washfit.io._files import describe_unknown, read_bytes, refuse_lfs_pointer, 
 from washfit.io.canonical import build_dataset
 from washfit.io.header import ChannelHeader, RawRun
 
-__all__ = ["read_tdms", "read_tdms_raw", "GROUP"]
+__all__ = ["GROUP", "read_tdms", "read_tdms_raw"]
 
 #: The group every channel of the rig is in.
 GROUP = "daq"

@@ -20,7 +20,7 @@ from pathlib import Path
 from washfit.atomic import atomic_path, write_text
 from washfit.report.load import ReportInputError, Results, load_results
 
-__all__ = ["build_report", "load_results", "Results", "ReportInputError"]
+__all__ = ["ReportInputError", "Results", "build_report", "load_results"]
 
 
 def build_report(out_dir, html_name="report.html", pdf_name="report.pdf"):

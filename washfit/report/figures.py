@@ -33,18 +33,18 @@ from washfit.glossary import label, symbol
 from washfit.report.load import _flt, as_results, constant_stderr, constant_value
 
 __all__ = [
+    "FIGSIZE",
     "FigureResult",
-    "plot_chi",
+    "all_figures",
+    "plot_G",
     "plot_H",
     "plot_H_group",
-    "plot_omega_c",
     "plot_b_c",
-    "plot_G",
-    "plot_sigma",
+    "plot_chi",
     "plot_critical_velocity",
     "plot_k_comparison",
-    "all_figures",
-    "FIGSIZE",
+    "plot_omega_c",
+    "plot_sigma",
 ]
 
 #: Default figure size. [inch]

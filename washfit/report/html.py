@@ -17,7 +17,7 @@ from washfit.report.figures import all_figures
 from washfit.report.load import as_results
 from washfit.report.tables import _status_counts, build_sections, campaign_name, key_results
 
-__all__ = ["render_html", "figure_png", "MAX_WIDTH_PX"]
+__all__ = ["MAX_WIDTH_PX", "figure_png", "render_html"]
 
 #: Figures are rendered at most this wide (the page is ~1000 px wide), which caps their size. [px]
 MAX_WIDTH_PX = 900

@@ -17,8 +17,15 @@ import pandas as pd
 
 from washfit.errors import WashfitError
 
-__all__ = ["Results", "load_results", "as_results", "constant_value", "constant_stderr",
-           "correlation_matrix", "FILES"]
+__all__ = [
+    "FILES",
+    "Results",
+    "as_results",
+    "constant_stderr",
+    "constant_value",
+    "correlation_matrix",
+    "load_results",
+]
 
 #: The result files the report reads, by attribute of :class:`Results`.
 FILES = {

@@ -10,7 +10,6 @@ from __future__ import annotations
 import textwrap
 
 import matplotlib
-
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
@@ -20,7 +19,7 @@ from washfit.report.figures import all_figures
 from washfit.report.load import as_results
 from washfit.report.tables import _status_counts, build_sections, campaign_name, key_results
 
-__all__ = ["write_pdf", "A4", "pdf_metadata"]
+__all__ = ["A4", "pdf_metadata", "write_pdf"]
 
 #: Page size, portrait. [inch]
 A4 = (8.27, 11.69)

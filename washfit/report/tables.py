@@ -18,7 +18,7 @@ from washfit.glossary import SYMBOLS
 from washfit.report.figures import _close, _col, _fmt, _H_model
 from washfit.report.load import _flt, constant_stderr, constant_value, correlation_matrix
 
-__all__ = ["Table", "Section", "PAPER", "build_sections", "paper_comparison"]
+__all__ = ["PAPER", "Section", "Table", "build_sections", "paper_comparison"]
 
 #: The paper's values (value, stderr or None, unit) and where they come from.
 PAPER = {
@@ -301,9 +301,7 @@ def _flat_scalars(d, prefix="", out=None, depth=0):
         key = f"{prefix}{k}"
         if isinstance(v, dict):
             _flat_scalars(v, key + ".", out, depth + 1)
-        elif isinstance(v, (str, int, float, bool)) or v is None:
-            out[key] = v
-        elif isinstance(v, list) and len(v) <= 6 and all(isinstance(x, (str, int, float)) for x in v):
+        elif isinstance(v, (str, int, float, bool)) or v is None or isinstance(v, list) and len(v) <= 6 and all(isinstance(x, (str, int, float)) for x in v):
             out[key] = v
     return out
 

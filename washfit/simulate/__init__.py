@@ -40,9 +40,17 @@ from washfit.errors import ConfigError
 from washfit.simulate import channels, scenes, sensors, writers
 from washfit.simulate.config import CampaignConfig, RunSpec, SensorConfig, load_config
 
-__all__ = ["simulate_run", "simulate_campaign", "write_simulated_run", "load_config", "run_properties",
-           "CampaignConfig", "RunSpec", "SensorConfig",
-           "SimulatedRun"]
+__all__ = [
+    "CampaignConfig",
+    "RunSpec",
+    "SensorConfig",
+    "SimulatedRun",
+    "load_config",
+    "run_properties",
+    "simulate_campaign",
+    "simulate_run",
+    "write_simulated_run",
+]
 
 log = logging.getLogger(__name__)
 

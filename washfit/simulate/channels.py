@@ -19,7 +19,7 @@ from washfit import qc
 from washfit.errors import ConfigError
 from washfit.simulate import sensors
 
-__all__ = ["CHANNEL_ORDER", "render_channels", "OutOfRangeError"]
+__all__ = ["CHANNEL_ORDER", "OutOfRangeError", "render_channels"]
 
 CHANNEL_ORDER = ("force_a", "force_b", "stage_command", "telemeter_front", "telemeter_rear",
                  "angle", "lap_index")

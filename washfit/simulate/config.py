@@ -42,7 +42,7 @@ from washfit.errors import ConfigError
 from washfit.simulate.freeplow import STEP_TOLERANCE, lap_gain_error, samples_per_lap
 from washfit.simulate.truth import Constants, omega_c, track_modes, transfer_G, transfer_H
 
-__all__ = ["SensorConfig", "RigConfig", "RunSpec", "CampaignConfig", "load_config", "SCENES"]
+__all__ = ["SCENES", "CampaignConfig", "RigConfig", "RunSpec", "SensorConfig", "load_config"]
 
 SCENES = ("imposed_flat", "rippled_horizontal", "free_growth", "free_flat")
 FORMATS = ("tdms", "csv")

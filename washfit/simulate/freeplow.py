@@ -38,8 +38,14 @@ from scipy import signal
 
 from washfit.simulate.truth import PAPER_CONSTANTS, free_plow_polynomials
 
-__all__ = ["samples_per_lap", "discretise", "integrate_free_plow", "lap_amplitudes", "lap_gain_error",
-           "STEP_TOLERANCE"]
+__all__ = [
+    "STEP_TOLERANCE",
+    "discretise",
+    "integrate_free_plow",
+    "lap_amplitudes",
+    "lap_gain_error",
+    "samples_per_lap",
+]
 
 #: Largest accepted discretisation error of a mode's growth per lap (1e-3: 2.5 % of amplitude
 #: over 25 laps, a tenth of the smallest |sigma| the example campaign resolves). [1]

@@ -23,10 +23,16 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from washfit.simulate import freeplow, sensors
-from washfit.simulate.truth import (lift_coefficients, sigma_delay, sigma_paper, track_modes,
-                                    transfer_G, transfer_H)
+from washfit.simulate.truth import (
+    lift_coefficients,
+    sigma_delay,
+    sigma_paper,
+    track_modes,
+    transfer_G,
+    transfer_H,
+)
 
-__all__ = ["PhysicalRecord", "imposed_flat", "rippled_horizontal", "free_plow", "Track"]
+__all__ = ["PhysicalRecord", "Track", "free_plow", "imposed_flat", "rippled_horizontal"]
 
 
 @dataclass

@@ -17,12 +17,12 @@ __all__ = [
     "ar1_coefficient",
     "ar1_psd",
     "coloured_noise",
+    "dropout_mask",
     "lap_disturbance_profile",
-    "rough_profile",
+    "lap_pulse",
     "periodic_interp",
     "quantise",
-    "dropout_mask",
-    "lap_pulse",
+    "rough_profile",
 ]
 
 

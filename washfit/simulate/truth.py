@@ -25,17 +25,17 @@ from washfit.glossary import G as GRAVITY
 # in the truth too and every test comparing the two would pass).
 
 __all__ = [
-    "Constants",
     "PAPER_CONSTANTS",
-    "lift_coefficients",
-    "omega_c",
-    "transfer_H",
-    "transfer_G",
+    "Constants",
     "free_plow_polynomials",
     "free_plow_response",
-    "sigma_paper",
+    "lift_coefficients",
+    "omega_c",
     "sigma_delay",
+    "sigma_paper",
     "track_modes",
+    "transfer_G",
+    "transfer_H",
 ]
 
 

@@ -13,7 +13,7 @@ from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
 from washfit.atomic import atomic_path, write_json, write_text
 
-__all__ = ["write_tdms", "write_csv"]
+__all__ = ["write_csv", "write_tdms"]
 
 
 def _channel_props(props, sample_rate):
@@ -48,9 +48,8 @@ def write_tdms(path, run_properties, volts, channel_props, sample_rate):
     for name, data in volts.items():
         objects.append(ChannelObject("daq", name, np.asarray(data, dtype=np.float32),
                                      properties=_channel_props(channel_props[name], sample_rate)))
-    with atomic_path(path) as tmp:
-        with TdmsWriter(str(tmp)) as writer:
-            writer.write_segment(objects)
+    with atomic_path(path) as tmp, TdmsWriter(str(tmp)) as writer:
+        writer.write_segment(objects)
 
 
 def write_csv(path, run_properties, volts, channel_props, sample_rate):
