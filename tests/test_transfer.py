@@ -14,6 +14,7 @@ from _lockin_data import stage_run
 
 from washfit import lockin as L
 from washfit.errors import DemodulationError
+from washfit.tiers import TierError
 from washfit.transfer import ROW_KEYS, analyze_run, ratio, rows_to_dataset
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "synthetic_data" / "example_campaign"
@@ -111,7 +112,7 @@ def test_bad_runs_give_failed_rows_naming_the_problem():
     odd = ds.copy()
     odd.attrs["scene"] = "moon_walk"
     assert analyze_run(odd)["status"] == "failed"
-    with pytest.raises(DemodulationError, match="tier"):
+    with pytest.raises(TierError, match="unknown tier 'turbo'"):
         analyze_run(ds, tier="turbo")
     row = analyze_run(ds.drop_vars("bed_behind"))
     assert row["status"] == "warn" and "no_bed_behind" in row["flags"]

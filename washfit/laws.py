@@ -40,6 +40,7 @@ from washfit.models import (
     flatten_complex,
     wls_H,
 )
+from washfit.tiers import TIERS, resolve_tier
 
 __all__ = [
     "CONSTANTS",
@@ -61,10 +62,11 @@ __all__ = [
     "test_c_mass",
 ]
 
-TIERS = ("fast", "accurate")
 #: The constants of constants.json, in order.
 CONSTANTS = ("B0", "C0", "v0", "chi", "mu", "rho", "P")
 _GLOBAL = ("B0", "C0", "v0", "P")
+#: constants.json's method.groups, per group engine.
+_GROUP_METHOD = {"wls": "closed-form WLS", "lmfit": "lmfit HModel"}
 _OK = ("ok", "warn")
 #: Significance level of the law tests (b vs ⟨M⟩, χ vs v and k, c ∝ ⟨M⟩).
 ALPHA = 0.01
@@ -919,9 +921,10 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
     ----------
     runs : pandas.DataFrame
         The runs table (runs.csv columns); only rows with status "ok" or "warn" are used.
-    tier : {"fast", "accurate"}
+    tier : str or washfit.tiers.Tier
         ``fast``: closed-form group fits and two-stage laws. ``accurate``: lmfit group fits and
-        one global weighted fit of every H run (analytic Jacobian) with a v0 profile interval.
+        one global weighted fit of every H run (analytic Jacobian) with a v0 profile interval
+        (the tier's ``group_engine`` and ``laws_route``). [-]
     profile : bool
         Accurate tier: compute the v0 profile-likelihood interval (a few extra fits).
     use_g : bool
@@ -936,13 +939,12 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
     ------
     FitError
         When the table has no usable H run or lacks needed columns, or the fits fail.
-    ValueError
-        When `tier` is unknown.
+    washfit.tiers.TierError
+        When `tier` is unknown (a ValueError).
     """
-    if tier not in TIERS:
-        raise ValueError(f"tier must be one of {TIERS}, got {tier!r}")
+    tier = resolve_tier(tier)
     sel = select_runs(runs)
-    groups, records = fit_groups(sel["H"], engine="lmfit" if tier == "accurate" else "wls")
+    groups, records = fit_groups(sel["H"], engine=tier.group_engine)
     chi = fit_chi(sel["chi"])
     mu = fit_mu(sel["mu"])
     blaw = fit_b_law(groups)
@@ -954,7 +956,7 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
     method, stats_, corr, profile_v0 = {}, {}, None, None
     use = False
     cov_names, cov = (), None
-    if tier == "fast":
+    if tier.laws_route == "two_stage":
         vals = {"B0": blaw["B0"], "C0": wlaw.get("C0"), "v0": wlaw.get("v0")}
         se = {"B0": blaw["B0_stderr"], "C0": wlaw.get("C0_stderr"), "v0": wlaw.get("v0_stderr")}
         gP = groups[np.isfinite(groups["P"]) & (groups["P_stderr"] > 0)]
@@ -1059,8 +1061,8 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
                              "reason": "the campaign has a single plowed mass: c proportional to "
                                        "<M> cannot be tested"}
     const.update({
-        "tier": tier,
-        "method": {"tier": tier, "groups": "closed-form WLS" if tier == "fast" else "lmfit HModel",
+        "tier": tier.name,
+        "method": {"tier": tier.name, "groups": _GROUP_METHOD[tier.group_engine],
                    "stderr": "from the runs' stderr, scaled by max(1, sqrt(redchi))",
                    "G_runs_in_fit": bool(use)},
         "fit_statistics": stats_ | {"chi_redchi": _f(chi.get("redchi")), "n_velocities": int(nv),
@@ -1073,4 +1075,4 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
         "g_check": gsum,
     })
     return CampaignFit(constants=_clean(const), groups=groups,
-                       g_check=gdf, fits=LazyFits(records), tier=tier)
+                       g_check=gdf, fits=LazyFits(records), tier=tier.name)

@@ -46,6 +46,7 @@ import numpy as np
 
 from washfit.checks import positive_float
 from washfit.errors import DemodulationError
+from washfit.tiers import TIERS, resolve_tier
 
 __all__ = [
     "FEW_PERIODS",
@@ -63,8 +64,6 @@ __all__ = [
     "refine_omega",
     "whole_period_samples",
 ]
-
-TIERS = ("fast", "accurate")
 
 #: Below this many periods a result is flagged ``few_periods``.
 FEW_PERIODS = 4.0
@@ -1150,7 +1149,7 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
 
 
 def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
-    """Complex amplitude of each channel at ω with the chosen tier.
+    """Complex amplitude of each channel at ω by the tier's demodulation route.
 
     Parameters
     ----------
@@ -1162,11 +1161,15 @@ def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
         Sample interval. [s]
     t0 : float, default 0
         Time of the first sample. [s]
-    tier : {"fast", "accurate"}
-        Speed against accuracy.
+    tier : str or washfit.tiers.Tier
+        ``"fast"`` or ``"accurate"`` (resolved by :func:`washfit.tiers.resolve_tier`; its
+        ``demodulation`` route is taken). [-]
     **kwargs
-        Passed to :func:`demodulate_fast` or :func:`demodulate_accurate` (the fast tier ignores
-        the accurate tier's nuisance options).
+        Passed to :func:`demodulate_fast` or :func:`demodulate_accurate`. The fast route ignores
+        the accurate tier's nuisance options; given ``lap_omega`` it flags
+        ``confounded_lap_harmonic`` from the metadata (:func:`lap_confusion`: it fits no lap
+        terms), and with ``signal_is_lap_harmonic`` it neither flags that nor leaves the lap
+        lines out of its noise estimate (the signal is one of them).
 
     Returns
     -------
@@ -1174,16 +1177,28 @@ def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
 
     Raises
     ------
+    washfit.tiers.TierError
+        An unknown tier.
     DemodulationError
-        An unknown tier, or as the tier's function.
+        As the tier's function.
     """
-    if tier == "fast":
-        keep = {k: v for k, v in kwargs.items()
-                if k in ("whole_periods", "n_segments", "block", "lap_omega", "n_noise_bins")}
-        return demodulate_fast(x, omega, dt, t0=t0, **keep)
-    if tier == "accurate":
+    route = resolve_tier(tier).demodulation
+    if route == "accurate":
         return demodulate_accurate(x, omega, dt, t0=t0, **kwargs)
-    raise DemodulationError(f"unknown tier {tier!r}: use one of {', '.join(TIERS)}")
+    return _demodulate_fast_route(x, omega, dt, t0, **kwargs)
+
+
+def _demodulate_fast_route(x, omega, dt, t0, lap_omega=None, signal_is_lap_harmonic=False,
+                           **kwargs):
+    """The fast tier as :func:`demodulate` runs it (lap metadata used for flags and noise)."""
+    keep = {k: v for k, v in kwargs.items()
+            if k in ("whole_periods", "n_segments", "block", "n_noise_bins")}
+    res = demodulate_fast(x, omega, dt, t0=t0,
+                          lap_omega=None if signal_is_lap_harmonic else lap_omega, **keep)
+    if (lap_omega and not signal_is_lap_harmonic
+            and lap_confusion(omega, lap_omega, res.n_samples * float(dt))):
+        res.flags = sorted(set(res.flags) | {"confounded_lap_harmonic"})
+    return res
 
 
 def refine_omega(x, omega, dt, span=1.0):

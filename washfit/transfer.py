@@ -28,9 +28,11 @@ import math
 import numpy as np
 
 from washfit import lockin
+from washfit.clock import RunClock
 from washfit.errors import DemodulationError
 from washfit.glossary import G as GRAVITY
 from washfit.qc import qc_flags
+from washfit.tiers import resolve_tier
 
 __all__ = ["ROW_KEYS", "WARN_FLAGS", "analyze_run", "ratio", "rows_to_dataset"]
 
@@ -152,16 +154,12 @@ def _time_axis(ds, run):
     return t, dt
 
 
-def _joint(ds, names, omega, dt, t0, tier, lap_phase, lap_omega, lap_signal=False):
+def _joint(ds, names, clock, tier, lap_signal=False):
+    """Joint demodulation of channels `names` on the run's clock by the tier's route."""
     x = np.stack([np.asarray(ds[n].values, dtype=np.float64) for n in names])
-    if tier == "accurate":
-        return lockin.demodulate_accurate(x, omega, dt, t0=t0, lap_phase=lap_phase,
-                                          lap_omega=lap_omega, signal_is_lap_harmonic=lap_signal)
-    res = lockin.demodulate_fast(x, omega, dt, t0=t0, lap_omega=None if lap_signal else lap_omega)
-    if lap_omega and not lap_signal and lockin.lap_confusion(omega, lap_omega, res.n_samples * dt):
-        # The fast tier fits no lap terms, but the metadata tell when it cannot be trusted.
-        res.flags = sorted(set(res.flags) | {"confounded_lap_harmonic"})
-    return res
+    return lockin.demodulate(x, clock.omega, clock.dt, t0=clock.t0, tier=tier,
+                             lap_phase=clock.lap_phase, lap_omega=clock.lap_omega,
+                             signal_is_lap_harmonic=lap_signal)
 
 
 def _channel_flags(res, names):
@@ -218,8 +216,9 @@ def _disturbance_at_signal(res, g, j0):
     return _disturbance(neighbours, g, abs(complex(np.ravel(res.amplitude)[1])))
 
 
-def _disturbance_fast(ds, names, g, j0, lap_omega, dt, t0, res):
+def _disturbance_fast(ds, names, g, clock, res):
     """:func:`_disturbance` from fast demodulations at the lap harmonics j0 ± 1."""
+    j0, lap_omega, dt, t0 = clock.lap_harmonic, clock.lap_omega, clock.dt, clock.t0
     x = np.stack([np.asarray(ds[n].values, dtype=np.float64) for n in names])
     # Whole laps (every lap harmonic orthogonal to every other), the ripple itself taken out
     # (so that it does not leak into the neighbours' batch-means segments).
@@ -244,8 +243,10 @@ def _disturbance_fast(ds, names, g, j0, lap_omega, dt, t0, res):
     return _disturbance(neighbours, g, abs(complex(amp[1])))
 
 
-def _mean_lift(ds, res, omega, t, n_use):
+def _mean_lift(ds, res, clock):
     """Mean lift over the whole periods used, with a batch-means standard error."""
+    omega, t = clock.omega, clock.t
+    n_use = lockin.whole_period_samples(t.size, omega, clock.dt)[0]
     f = np.asarray(ds["lift"].values[:n_use], dtype=np.float64)
     amp = complex(np.ravel(res.amplitude)[0])
     r = f - np.real(amp * np.exp(1j * np.remainder(omega * t[:n_use], 2 * math.pi)))
@@ -266,8 +267,8 @@ def analyze_run(ds, tier="accurate", refine=False):
         Canonical run dataset (CONTRACT.md): ``time`` coordinate [s], ``x`` [m], variables
         ``lift`` [N], ``plow_height`` [m], ``bed_ahead`` / ``bed_behind`` [m]; attrs ``scene``,
         ``velocity``, ``excitation_wavenumber``, ``track_length``, ``plowed_mass`` ...
-    tier : {"fast", "accurate"}, default "accurate"
-        Lock-in tier (:mod:`washfit.lockin`).
+    tier : str or washfit.tiers.Tier, default "accurate"
+        ``"fast"`` or ``"accurate"``: its demodulation route (:mod:`washfit.lockin`). [-]
     refine : bool, default False
         Refine ω from the reference channel (plow_height or bed_ahead) instead of v k.
 
@@ -283,13 +284,12 @@ def analyze_run(ds, tier="accurate", refine=False):
 
     Raises
     ------
-    DemodulationError
+    washfit.tiers.TierError
         When `tier` is unknown. Problems of the run itself give a "failed" row instead.
     """
-    if tier not in lockin.TIERS:
-        raise DemodulationError(f"unknown tier {tier!r}: use one of {', '.join(lockin.TIERS)}")
+    tier = resolve_tier(tier)
     row = _empty_row(ds)
-    row["tier"] = tier
+    row["tier"] = tier.name
     scene = row["scene"]
     # Every QC flag of the loader goes into the row (the report's per-run quality shows them);
     # only those in WARN_FLAGS change the status.
@@ -316,30 +316,34 @@ def analyze_run(ds, tier="accurate", refine=False):
         return _finish(row, flags, str(exc))
 
 
-def _analyze_stage(ds, row, flags, scene, tier, refine, run):
+def _run_clock(ds, scene, ref, refine, run):
+    """The run's :class:`~washfit.clock.RunClock` from its time axis and properties."""
     v = _prop(ds, "velocity", run)
     k = _prop(ds, "excitation_wavenumber", run)
     t, dt = _time_axis(ds, run)
-    omega = v * k
-    ref = "plow_height" if scene == "imposed_flat" else "bed_ahead"
+    omega = nominal = v * k
     for name in ("lift", ref):
         if name not in ds:
             raise DemodulationError(f"run {run}: variable {name!r} is missing (scene {scene})")
-    row["omega_nominal"] = omega
     if refine:
         omega = lockin.refine_omega(np.asarray(ds[ref].values, dtype=np.float64), omega, dt)
-    row["omega"] = omega
     lap_phase = lap_omega = None
     if "x" in ds.coords and "track_length" in ds.attrs:
         length = _prop(ds, "track_length", run)
         lap_phase = 2.0 * math.pi * np.asarray(ds["x"].values, dtype=np.float64) / length
         lap_omega = 2.0 * math.pi * v / length
-
-    names = ["lift", ref]
     # A ripple shaped on the circular track repeats every lap: k = 2πj/L is its lap harmonic.
-    lap_signal = (scene == "rippled_horizontal" and lap_omega is not None
-                  and abs(omega / lap_omega - round(omega / lap_omega)) < 1e-6 * omega / lap_omega)
-    res = _joint(ds, names, omega, dt, t[0], tier, lap_phase, lap_omega, lap_signal)
+    lap_signal = scene == "rippled_horizontal" and RunClock.is_lap_harmonic(omega, lap_omega)
+    return RunClock(t=t, dt=dt, omega=omega, omega_nominal=nominal, lap_phase=lap_phase,
+                    lap_omega=lap_omega, lap_signal=lap_signal)
+
+
+def _analyze_stage(ds, row, flags, scene, tier, refine, run):
+    ref = "plow_height" if scene == "imposed_flat" else "bed_ahead"
+    clock = _run_clock(ds, scene, ref, refine, run)
+    row["omega_nominal"], row["omega"] = clock.omega_nominal, clock.omega
+    names = ["lift", ref]
+    res = _joint(ds, names, clock, tier, clock.lap_signal)
     flags += _channel_flags(res, names)
     row["n_periods"] = res.n_periods
     row["nuisance"] = ",".join(res.model.get("terms", []))
@@ -353,48 +357,60 @@ def _analyze_stage(ds, row, flags, scene, tier, refine, run):
         return _finish(row, flags, "the excitation cannot be told apart from a lap harmonic in "
                                    "this run (unidentifiable)")
     value, stderr = ratio(res)
-    if lap_signal:
-        j0 = round(omega / lap_omega)
-        if tier == "accurate":
-            extra = _disturbance_at_signal(res, value, j0)
-        else:
-            extra = _disturbance_fast(ds, names, value, j0, lap_omega, dt, t[0], res)
-        row["lap_disturbance_stderr"] = extra
-        if extra > 0.3 * stderr:  # it changes the error bar by more than ~5 %
-            flags.append("lap_disturbance_at_signal")
-        stderr = math.hypot(stderr, extra)
+    if clock.lap_signal:
+        stderr = _with_lap_disturbance(ds, names, value, stderr, clock, tier, res, row, flags)
     key = "H" if scene == "imposed_flat" else "G"
     row[f"{key}_re"], row[f"{key}_im"], row[f"{key}_stderr"] = value.real, value.imag, stderr
+    _lift_and_mu(ds, res, clock, row)
+    if scene == "imposed_flat":
+        _imprint(ds, clock, tier, row, flags)
+    return _finish(row, flags)
 
-    n_use = lockin.whole_period_samples(t.size, omega, dt)[0]
-    mean, mean_err = _mean_lift(ds, res, omega, t, n_use)
+
+def _with_lap_disturbance(ds, names, value, stderr, clock, tier, res, row, flags):
+    """G's stderr with the track's lap disturbance at the ripple's own harmonic added."""
+    if tier.demodulation == "accurate":
+        extra = _disturbance_at_signal(res, value, clock.lap_harmonic)
+    else:
+        extra = _disturbance_fast(ds, names, value, clock, res)
+    row["lap_disturbance_stderr"] = extra
+    if extra > 0.3 * stderr:  # it changes the error bar by more than ~5 %
+        flags.append("lap_disturbance_at_signal")
+    return math.hypot(stderr, extra)
+
+
+def _lift_and_mu(ds, res, clock, row):
+    """Mean lift over the whole periods used and μ = ⟨f_l⟩ / (⟨M⟩ g) into the row."""
+    mean, mean_err = _mean_lift(ds, res, clock)
     row["mean_lift"], row["mean_lift_stderr"] = mean, mean_err
     mass = ds.attrs.get("plowed_mass")
     if isinstance(mass, (int, float, np.number)) and mass > 0:
         row["mu"] = mean / (float(mass) * GRAVITY)
         row["mu_stderr"] = mean_err / (float(mass) * GRAVITY)
 
-    if scene == "imposed_flat":
-        if "bed_behind" not in ds:
-            flags.append("no_bed_behind")
-        else:
-            names = ["bed_behind", "plow_height"]
-            rc = _joint(ds, names, omega, dt, t[0], tier, lap_phase, lap_omega)
-            flags += [f for f in _channel_flags(rc, names) if f != "no_signal_bed_behind"]
-            if "unidentifiable" not in rc.flags:
-                chi, chi_err = ratio(rc)
-                row["chi"] = abs(chi)
-                row["chi_stderr"] = chi_err
-                if abs(chi) > 0:
-                    row["chi_phase"] = math.atan2(chi.imag, chi.real)
-                    row["chi_phase_stderr"] = chi_err / abs(chi)
-                else:
-                    # No imprint at all (e.g. a noiseless rear telemeter): the phase of 0 is
-                    # undefined, not 0 ± inf.
-                    row["chi_phase"] = row["chi_phase_stderr"] = math.nan
-                    flags.append("chi_phase_undefined")
-                row["chi_re"], row["chi_im"] = chi.real, chi.imag
-    return _finish(row, flags)
+
+def _imprint(ds, clock, tier, row, flags):
+    """χ = bed_behind / plow_height (imposed_flat) and its phase into the row."""
+    if "bed_behind" not in ds:
+        flags.append("no_bed_behind")
+        return
+    names = ["bed_behind", "plow_height"]
+    rc = _joint(ds, names, clock, tier)
+    flags += [f for f in _channel_flags(rc, names) if f != "no_signal_bed_behind"]
+    if "unidentifiable" in rc.flags:
+        return
+    chi, chi_err = ratio(rc)
+    row["chi"] = abs(chi)
+    row["chi_stderr"] = chi_err
+    if abs(chi) > 0:
+        row["chi_phase"] = math.atan2(chi.imag, chi.real)
+        row["chi_phase_stderr"] = chi_err / abs(chi)
+    else:
+        # No imprint at all (e.g. a noiseless rear telemeter): the phase of 0 is
+        # undefined, not 0 ± inf.
+        row["chi_phase"] = row["chi_phase_stderr"] = math.nan
+        flags.append("chi_phase_undefined")
+    row["chi_re"], row["chi_im"] = chi.real, chi.imag
 
 
 def rows_to_dataset(rows):

@@ -35,6 +35,7 @@ from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
 from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
 from washfit.campaign.progress import Progress
 from washfit.errors import WashfitError
+from washfit.tiers import TIERS, resolve_tier
 
 __all__ = [
     "FAIL_ON",
@@ -49,7 +50,6 @@ __all__ = [
 
 log = logging.getLogger("washfit.campaign")
 
-TIERS = ("fast", "accurate")
 FAIL_ON = ("failed", "warn", "never")
 
 #: Plow masses for stability.json when the campaign has no free-plow runs. [kg]
@@ -301,8 +301,7 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
     ValueError
         For an unknown tier or executor.
     """
-    if tier not in TIERS:
-        raise ValueError(f"unknown tier {tier!r}; choose one of {', '.join(TIERS)}")
+    tier = resolve_tier(tier).name  # validated once here; the stages resolve the name again
     t_start = time.perf_counter()
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     campaign_dir, out_dir = _check_folders(campaign_dir, out_dir)
