@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from washfit import atomic
+from washfit import atomic, schema
 from washfit.checks import finite_or_none
 from washfit.errors import FitError
 from washfit.glossary import SYMBOLS
@@ -192,7 +192,7 @@ def select_runs(runs):
         if m.any():
             m &= df[f"{name}_stderr"].to_numpy(float) > 0
         out[name] = df[m].copy()
-    m = _pos("chi", "chi_stderr") & (df["scene"] == "imposed_flat").to_numpy()
+    m = _pos("chi", "chi_stderr") & df["scene"].isin(schema.scenes_yielding("chi")).to_numpy()
     if m.any():
         m &= df["chi_stderr"].to_numpy(float) > 0
     out["chi"] = df[m].copy()

@@ -11,9 +11,13 @@ expected and what was found.
 
 from __future__ import annotations
 
+import contextlib
+import copy
 import functools
 import json
 import math
+import os
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 
@@ -23,7 +27,9 @@ from washfit.errors import SchemaError
 
 __all__ = [
     "SCENES",
+    "SCENE_REGISTRY_ENV",
     "SCHEMA_DIR",
+    "Scene",
     "channel_header_problems",
     "channel_spec",
     "check_dataset",
@@ -32,9 +38,17 @@ __all__ = [
     "describe",
     "load_schema",
     "property_problems",
+    "scene",
     "scene_channels",
+    "scene_names",
+    "scene_registry_path",
     "scene_variables",
     "scene_varying_channels",
+    "scenes",
+    "scenes_feeding",
+    "scenes_routed",
+    "scenes_yielding",
+    "use_scene_registry",
     "variable_spec",
 ]
 
@@ -50,14 +64,17 @@ def _schema_dir():
 SCHEMA_DIR = _schema_dir()
 
 
-@functools.cache
 def load_schema(name):
-    """Load one schema file of ``data_schema/``.
+    """Load one schema file of ``data_schema/``, with what the scene registry adds to it.
+
+    ``run_properties`` gets the scene enum and each scene's required properties (``allOf`` /
+    ``if`` / ``then``), ``run_dataset`` each scene's required variables, from the registry
+    (:func:`scene_registry_path`); ``scenes`` is the registry's own schema.
 
     Parameters
     ----------
     name : str
-        ``"run_properties"`` or ``"run_dataset"`` (the file ``<name>.schema.json``).
+        ``"run_properties"``, ``"run_dataset"`` or ``"scenes"`` (the file ``<name>.schema.json``).
 
     Returns
     -------
@@ -68,7 +85,16 @@ def load_schema(name):
     ------
     FileNotFoundError
         When the schema folder is missing (washfit not run from its source tree).
+    SchemaError
+        When the scene registry breaks ``scenes.schema.json`` or names unknown channels/variables.
     """
+    if name in ("run_properties", "run_dataset"):
+        return _schema_with_scenes(name, str(scene_registry_path()))
+    return _schema_file(name)
+
+
+@functools.cache
+def _schema_file(name):
     path = SCHEMA_DIR / f"{name}.schema.json"
     if not path.is_file():
         raise FileNotFoundError(f"washfit's data schema {path} is missing")
@@ -77,7 +103,27 @@ def load_schema(name):
 
 
 @functools.cache
-def _validator(name):
+def _schema_with_scenes(name, registry):
+    schema = copy.deepcopy(_schema_file(name))
+    found = _registry(registry)
+    if name == "run_properties":
+        schema["properties"]["scene"]["enum"] = list(found)
+        schema["allOf"] = [_if_scene(s.name, {"required": list(s.required_properties)}) for s in found.values()]
+    else:
+        schema["allOf"] = [_if_scene(s.name, {"properties": {"data_vars": {"required": list(s.variables)}}},
+                                     inside="attrs") for s in found.values()]
+    return schema
+
+
+def _if_scene(scene, then, inside=None):
+    cond = {"properties": {"scene": {"const": scene}}, "required": ["scene"]}
+    if inside:
+        cond = {"properties": {inside: cond}, "required": [inside]}
+    return {"if": cond, "then": then}
+
+
+@functools.cache
+def _validator(name, scenes_file=None):
     import jsonschema
     from referencing import Registry, Resource
 
@@ -91,12 +137,201 @@ def _validator(name):
     return cls(schema, registry=registry, format_checker=cls.FORMAT_CHECKER)
 
 
-def _scenes():
-    return load_schema("run_properties")["x-scenes"]
+def _live_validator(name):
+    # Keyed by the registry in use, so that a registry swapped in (use_scene_registry) is seen.
+    return _validator(name, str(scene_registry_path()))
 
 
-#: The scenes the rig knows.
-SCENES = tuple(load_schema("run_properties")["properties"]["scene"]["enum"])
+# ---------------------------------------------------------------------------------------------
+# The scene registry (data_schema/scenes.json)
+
+#: Environment variable naming another scene registry file (read at every call, so that worker
+#: processes started under :func:`use_scene_registry` see the same one).
+SCENE_REGISTRY_ENV = "WASHFIT_SCENE_REGISTRY"
+
+
+def scene_registry_path():
+    """The scene registry in use: ``$WASHFIT_SCENE_REGISTRY``, else ``data_schema/scenes.json``."""
+    env = os.environ.get(SCENE_REGISTRY_ENV)
+    return Path(env) if env else SCHEMA_DIR / "scenes.json"
+
+
+@contextlib.contextmanager
+def use_scene_registry(path):
+    """Use another scene registry file within a ``with`` block (and in processes started in it).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A file of the form of ``data_schema/scenes.schema.json``.
+
+    Raises
+    ------
+    SchemaError
+        On entry, when the file breaks the registry's schema.
+    """
+    old = os.environ.get(SCENE_REGISTRY_ENV)
+    os.environ[SCENE_REGISTRY_ENV] = str(Path(path).resolve())
+    try:
+        scenes()  # refuse a bad registry at once, naming the file
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(SCENE_REGISTRY_ENV, None)
+        else:
+            os.environ[SCENE_REGISTRY_ENV] = old
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One scene of the registry (``data_schema/scenes.json``; fields as in its schema).
+
+    ``rig`` is "stage" or "arm"; ``route`` the per-run analysis ("transfer" or "freeplow");
+    ``reference`` the canonical variable the transfer ratios are taken against (None for none),
+    recorded on ``reference_channel``; ``time_channel`` the channel whose timing is the time grid;
+    ``ratios`` what its runs.csv rows yield; ``stages`` the campaign stages that read them;
+    ``simulate`` how washfit.simulate makes one (generator, run_id_prefix, snap, amplitude,
+    whole_laps).
+    """
+
+    name: str
+    description: str
+    rig: str
+    required_properties: tuple
+    channels: tuple
+    varying_channels: tuple
+    time_channel: str
+    variables: tuple
+    reference: str | None
+    reference_channel: str | None
+    route: str
+    ratios: tuple
+    stages: tuple
+    simulate: dict = field(compare=False)
+
+    @property
+    def excited(self):
+        """Whether a run has an excitation (amplitude and wavenumber k; free_flat has none)."""
+        return "excitation_wavenumber" in self.required_properties
+
+    def feeds(self, stage):
+        """Whether the campaign stage `stage` reads this scene's rows."""
+        return stage in self.stages
+
+
+@functools.cache
+def _registry(path):
+    import jsonschema
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = json.load(fh)
+    except (OSError, ValueError) as exc:
+        raise SchemaError([f"scene registry: cannot read it ({exc})"], source=path) from None
+    problems = [f"{'/'.join(map(str, e.absolute_path)) or 'registry'}: {e.message}"
+                for e in sorted(jsonschema.Draft202012Validator(_schema_file("scenes")).iter_errors(doc),
+                             key=lambda e: list(map(str, e.absolute_path)))]
+    if problems:
+        raise SchemaError(problems, source=path)
+    channels = _schema_file("run_properties")["x-channels"]
+    variables = _schema_file("run_dataset")["properties"]["data_vars"]["properties"]
+    found = {}
+    for name, spec in doc["scenes"].items():
+        problems += _scene_problems(name, spec, channels, variables)
+        found[name] = Scene(name=name, **{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
+    if problems:
+        raise SchemaError(problems, source=path)
+    return found
+
+
+def _scene_problems(name, spec, channels, variables):
+    out = [f"scenes/{name}/channels: unknown channel {c!r} (not in run_properties x-channels)"
+           for c in spec["channels"] if c not in channels]
+    out += [f"scenes/{name}/variables: unknown variable {v!r} (not in run_dataset data_vars)"
+            for v in spec["variables"] if v not in variables]
+    for key in ("varying_channels", "time_channel", "reference_channel"):
+        values = spec[key] if isinstance(spec[key], list) else [spec[key]] if spec[key] else []
+        out += [f"scenes/{name}/{key}: {c!r} is not one of its channels" for c in values if c not in spec["channels"]]
+    if spec["reference"] is not None and spec["reference"] not in spec["variables"]:
+        out.append(f"scenes/{name}/reference: {spec['reference']!r} is not one of its variables")
+    return out
+
+
+def scenes():
+    """Every scene of the registry, in its order.
+
+    Returns
+    -------
+    tuple of Scene
+
+    Raises
+    ------
+    SchemaError
+        When the registry file breaks ``scenes.schema.json`` (naming the file and the field).
+    """
+    return tuple(_registry(str(scene_registry_path())).values())
+
+
+def scene_names():
+    """Names of the registry's scenes, in its order (tuple of str)."""
+    return tuple(s.name for s in scenes())
+
+
+def scene(name):
+    """The registry's record of one scene.
+
+    Parameters
+    ----------
+    name : str
+        Scene name (the run property ``scene``).
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    KeyError
+        When `name` is not a scene of the registry (the message lists those that are).
+    """
+    return _lookup(name)
+
+
+def _lookup(name):
+    found = _registry(str(scene_registry_path()))
+    if name not in found:
+        raise KeyError(f"unknown scene {name!r}: the scene registry {scene_registry_path()} has {', '.join(found)}")
+    return found[name]
+
+
+def scenes_feeding(stage):
+    """Names of the scenes whose runs the campaign stage `stage` reads (e.g. "laws", "stability").
+
+    Returns
+    -------
+    tuple of str
+        In the registry's order; empty for a stage no scene feeds.
+    """
+    return tuple(s.name for s in scenes() if stage in s.stages)
+
+
+def scenes_yielding(ratio):
+    """Names of the scenes whose runs yield the quantity `ratio` (e.g. "H", "chi", "G", "sigma").
+
+    Returns
+    -------
+    tuple of str
+    """
+    return tuple(s.name for s in scenes() if ratio in s.ratios)
+
+
+def scenes_routed(route):
+    """Names of the scenes whose runs are analysed by `route` ("transfer" or "freeplow")."""
+    return tuple(s.name for s in scenes() if s.route == route)
+
+
+#: The scenes of the shipped registry, as of import (call :func:`scene_names` for the one in use).
+SCENES = tuple(_registry(str(SCHEMA_DIR / "scenes.json")))
 
 
 def scene_channels(scene):
@@ -105,7 +340,7 @@ def scene_channels(scene):
     Parameters
     ----------
     scene : str
-        One of :data:`SCENES`.
+        One of :func:`scene_names`.
 
     Returns
     -------
@@ -116,7 +351,7 @@ def scene_channels(scene):
     KeyError
         When `scene` is unknown.
     """
-    return list(_scenes()[scene]["channels"])
+    return list(_lookup(scene).channels)
 
 
 def scene_varying_channels(scene):
@@ -127,7 +362,7 @@ def scene_varying_channels(scene):
     KeyError
         When `scene` is unknown.
     """
-    return list(_scenes()[scene]["varying_channels"])
+    return list(_lookup(scene).varying_channels)
 
 
 def scene_variables(scene):
@@ -138,7 +373,7 @@ def scene_variables(scene):
     KeyError
         When `scene` is unknown.
     """
-    return list(load_schema("run_dataset")["x-scene-variables"][scene])
+    return list(_lookup(scene).variables)
 
 
 def channel_spec(name):
@@ -283,7 +518,7 @@ def property_problems(properties):
     props = {k: _plain(v) for k, v in dict(properties).items()}
     scene = props.get("scene") if isinstance(props.get("scene"), str) else None
     out = []
-    for err in _sorted_errors(_validator("run_properties").iter_errors(props)):
+    for err in _sorted_errors(_live_validator("run_properties").iter_errors(props)):
         out.extend(_message(err, scene=scene))
     out.extend(_nonfinite_problems(props, "property"))
     # jsonschema reports each missing property once per 'required' list: keep one line each.
@@ -478,7 +713,7 @@ def dataset_problems(ds):
     doc = describe(ds)
     scene = doc["attrs"].get("scene") if isinstance(doc["attrs"].get("scene"), str) else None
     out = []
-    for err in _sorted_errors(_validator("run_dataset").iter_errors(doc)):
+    for err in _sorted_errors(_live_validator("run_dataset").iter_errors(doc)):
         out.extend(_message(err, scene=scene))
     out.extend(_nonfinite_problems(doc["attrs"], "attr"))
     out.extend(_array_problems(ds))

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from washfit import lockin
+from washfit import lockin, schema
 from washfit.clock import RunClock
 from washfit.errors import DemodulationError
 from washfit.glossary import G as GRAVITY
@@ -58,9 +58,6 @@ WARN_FLAGS = {
                                  "cannot be separated from the response: its size, from the "
                                  "neighbouring harmonics, is in G's error",
 }
-
-_STAGE_SCENES = ("imposed_flat", "rippled_horizontal")
-_FREE_SCENES = ("free_growth", "free_flat")
 
 
 def ratio(result, num=0, den=1):
@@ -294,7 +291,8 @@ def analyze_run(ds, tier="accurate", refine=False):
     # Every QC flag of the loader goes into the row (the report's per-run quality shows them);
     # only those in WARN_FLAGS change the status.
     flags = qc_flags(ds)
-    if scene in _FREE_SCENES:
+    route = schema.scene(scene).route if scene in schema.scene_names() else None
+    if route == "freeplow":
         try:
             from washfit.freeplow import analyze_free_run
         except ModuleNotFoundError as exc:
@@ -307,7 +305,7 @@ def analyze_run(ds, tier="accurate", refine=False):
         if not merged.get("status"):
             merged["status"] = "ok"
         return merged
-    if scene not in _STAGE_SCENES:
+    if route != "transfer":
         return _finish(row, flags, f"unknown scene {scene!r}")
     run = row["run_id"] or ds.attrs.get("source_file", "?")
     try:
@@ -333,13 +331,16 @@ def _run_clock(ds, scene, ref, refine, run):
         lap_phase = 2.0 * math.pi * np.asarray(ds["x"].values, dtype=np.float64) / length
         lap_omega = 2.0 * math.pi * v / length
     # A ripple shaped on the circular track repeats every lap: k = 2πj/L is its lap harmonic.
-    lap_signal = scene == "rippled_horizontal" and RunClock.is_lap_harmonic(omega, lap_omega)
+    # a ripple shaped on the track (G's reference) repeats every lap (scenes.json ratios)
+    lap_signal = "G" in schema.scene(scene).ratios and RunClock.is_lap_harmonic(omega, lap_omega)
     return RunClock(t=t, dt=dt, omega=omega, omega_nominal=nominal, lap_phase=lap_phase,
                     lap_omega=lap_omega, lap_signal=lap_signal)
 
 
 def _analyze_stage(ds, row, flags, scene, tier, refine, run):
-    ref = "plow_height" if scene == "imposed_flat" else "bed_ahead"
+    sc = schema.scene(scene)
+    ref = sc.reference
+    key = "H" if "H" in sc.ratios else "G"  # the ratio against the reference (scenes.json)
     clock = _run_clock(ds, scene, ref, refine, run)
     row["omega_nominal"], row["omega"] = clock.omega_nominal, clock.omega
     names = ["lift", ref]
@@ -359,10 +360,9 @@ def _analyze_stage(ds, row, flags, scene, tier, refine, run):
     value, stderr = ratio(res)
     if clock.lap_signal:
         stderr = _with_lap_disturbance(ds, names, value, stderr, clock, tier, res, row, flags)
-    key = "H" if scene == "imposed_flat" else "G"
     row[f"{key}_re"], row[f"{key}_im"], row[f"{key}_stderr"] = value.real, value.imag, stderr
     _lift_and_mu(ds, res, clock, row)
-    if scene == "imposed_flat":
+    if "chi" in sc.ratios:
         _imprint(ds, clock, tier, row, flags)
     return _finish(row, flags)
 

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from washfit import __version__
+from washfit.schema import scenes_feeding, scenes_routed
 from washfit.campaign import outputs
 from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
 from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
@@ -54,9 +55,6 @@ FAIL_ON = ("failed", "warn", "never")
 
 #: Plow masses for stability.json when the campaign has no free-plow runs. [kg]
 DEFAULT_PLOW_MASSES = (0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0)
-
-FREE_SCENES = ("free_growth", "free_flat")
-STAGE_SCENES = ("imposed_flat", "rippled_horizontal")
 
 #: Take stability's validity domain from the campaign's own velocity and wavenumber ranges. Off:
 #: on the shipped example those ranges reach k ~ 1.6 m-1, where the long-wave branch is unstable
@@ -610,8 +608,10 @@ def stability_inputs(table):
         return sorted({float(x) for x in rows[col] if isinstance(x, (int, float)) and math.isfinite(x) and x > 0})
 
     scene = table["scene"] if "scene" in table else None
-    free = table[scene.isin(FREE_SCENES)] if scene is not None else table.iloc[:0]
-    stage = table[scene.isin(STAGE_SCENES)] if scene is not None else table.iloc[:0]
+    # Plow masses and k* velocities from the scenes feeding stability (the free plow's), the
+    # domain from those the transfer functions (hence the laws) come from (scenes.json).
+    free = table[scene.isin(scenes_feeding("stability"))] if scene is not None else table.iloc[:0]
+    stage = table[scene.isin(scenes_routed("transfer"))] if scene is not None else table.iloc[:0]
     masses = sorted(set(DEFAULT_PLOW_MASSES) | set(finite("plow_mass", free)))
     v, k = finite("velocity", stage), finite("wavenumber", stage)
     domain = None

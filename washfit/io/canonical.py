@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 from datetime import UTC, datetime
 
 import numpy as np
@@ -130,6 +131,10 @@ def _fail(raw, problems):
 def build_dataset(raw):
     """Turn a reader's :class:`~washfit.io.header.RawRun` into the canonical run dataset.
 
+    The steps: the scene's registry record (:func:`washfit.schema.scene`), the time grid, the
+    calibrated channels and their checks, the canonical variables, the laps, the extra channels,
+    the attrs; every problem of a step is collected before the run fails, to report all at once.
+
     Parameters
     ----------
     raw : washfit.io.header.RawRun
@@ -138,7 +143,7 @@ def build_dataset(raw):
     Returns
     -------
     xarray.Dataset
-        The canonical run dataset (see CONTRACT.md and ``data_schema/run_dataset.schema.json``).
+        The canonical run dataset (see ``data_schema/run_dataset.schema.json``).
 
     Raises
     ------
@@ -149,25 +154,67 @@ def build_dataset(raw):
     """
     props = dict(raw.properties)
     problems = list(raw.problems) + schema.property_problems(props)
-    scene = props.get("scene")
     flags = list(raw.qc_flags)
-    if scene not in schema.SCENES:
+    scene = props.get("scene")
+    if scene not in schema.scene_names():
         # property_problems already names the unknown scene; nothing scene-specific can be checked.
         _fail(raw, problems)
-    needed = schema.scene_channels(scene)
-    for name in needed:
-        if name not in raw.headers and not any(p.startswith(f"channel '{name}'") for p in problems):
-            problems.append(f"channel '{name}': expected present (needed by scene '{scene}'), found missing")
+    sc = schema.scene(scene)
+    problems += _missing_channels(raw, sc, problems)
     # Go on with the channels even when properties are wrong, to report everything at once.
     names = list(raw.volts)
     n = len(raw.volts[names[0]]) if names else 0
     if n < 2:
         _fail(raw, problems + [f"channels: expected at least 2 samples, found {n}"])
+    grid = _time_grid(raw, props, sc, names, n, problems, flags)
+    physical, masked, saturated = _calibrate(raw, sc, names, problems, flags)
+    if problems:
+        _fail(raw, problems)
+    data = _canonical_signals(props, sc, physical, grid, problems)
+    if problems:
+        _fail(raw, problems)
+    lap, x = _laps(props, physical, grid, flags)
+    extras = _extra_channels(raw, names, physical, grid, flags)
+    ds = _assemble(raw, props, grid, lap, x, data, extras, flags, (masked, saturated))
+    problems = schema.dataset_problems(ds)
+    if problems:
+        raise SchemaError(problems, source=str(raw.path))
+    return ds
+
+
+def _missing_channels(raw, sc, problems):
+    return [f"channel '{name}': expected present (needed by scene '{sc.name}'), found missing"
+            for name in sc.channels
+            if name not in raw.headers and not any(p.startswith(f"channel '{name}'") for p in problems)]
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """The dataset's time grid: samples `time` = t0 + dt i, and each channel's own start. [s]"""
+
+    time: np.ndarray
+    t0: float
+    dt: float
+    starts: dict
+
+    def moved(self, values, channel, delay_s=0.0):
+        """`values` of `channel` on the grid, delayed by `delay_s`: y(t) = values(t - delay_s)."""
+        n = self.time.size
+        with np.errstate(over="ignore"):
+            delay = (delay_s + (self.starts[channel] - self.t0)) / self.dt
+        if abs(delay) < 1e-9:
+            return values
+        if not abs(delay) < n:  # shifted past the record (or an absurd velocity): nothing left
+            return np.full(n, np.nan)
+        return shift_samples(values, delay)
+
+
+def _time_grid(raw, props, sc, names, n, problems, flags):
+    """The grid of the scene's time channel (the plow height's); a text export's own times."""
     rate_prop = props.get("sample_rate")
     rate_ok = isinstance(rate_prop, (int, float)) and not isinstance(rate_prop, bool) and rate_prop > 0
-
-    # Time grid: from the reference channel (the plow height's), others moved onto it.
-    ref = next((c for c in ("stage_command", "angle", "force_a") if c in raw.headers), names[0])
+    ref = sc.time_channel if sc.time_channel in raw.headers else \
+        next((c for c in ("stage_command", "angle", "force_a") if c in raw.headers), names[0])
     if raw.time is not None:
         t_raw = np.asarray(raw.time, dtype=float)
         dt = (t_raw[-1] - t_raw[0]) / (n - 1)
@@ -187,17 +234,18 @@ def build_dataset(raw):
             if abs(inc - dt) > 1e-9 * dt:
                 problems.append(f"channel '{c}' property 'wf_increment': expected {dt!r} s like channel "
                                 f"'{ref}', found {inc!r}")
-    time = t0 + dt * np.arange(n)
     rate = 1.0 / dt
     if rate_ok and not math.isclose(rate, float(rate_prop), rel_tol=1e-6):
         # The channels' timing is authoritative; keep what the property said.
         flags.append("sample_rate_mismatch")
         props["sample_rate_property"] = props["sample_rate"]
         props["sample_rate"] = rate
+    return _Grid(time=t0 + dt * np.arange(n), t0=t0, dt=dt, starts=starts)
 
-    # Calibrate, mask telemeter error levels, check the signals.
+
+def _calibrate(raw, sc, names, problems, flags):
+    """Volts to SI, telemeter error levels to NaN, the signal checks; (physical, masked, saturated)."""
     physical, masked_total, saturated_total = {}, 0, 0
-    varying = set(schema.scene_varying_channels(scene))
     for c in names:
         h = raw.headers[c]
         volts = np.asarray(raw.volts[c], dtype=float)
@@ -212,7 +260,7 @@ def build_dataset(raw):
         # missing: a channel the scene needs fails the run, any other is flagged.
         clipped = qc.saturated_mask(volts) & ~mask if c != "lap_index" else np.zeros(volts.shape, bool)
         if clipped.any():
-            if c in needed:
+            if c in sc.channels:
                 problems.append(qc.describe_saturation(c, volts, clipped))
             else:
                 flags.append(f"saturated_{c}")
@@ -226,42 +274,33 @@ def build_dataset(raw):
         physical[c] = values
         kind = qc.signal_state(values)
         if kind != "ok":
-            if c in varying:
+            if c in sc.varying_channels:
                 problems.append(qc.describe_state(c, kind, values, error_level=h.error_level))
             else:
                 flags.append(f"{kind}_{c}")
-    if problems:
-        _fail(raw, problems)
-    velocity = float(props["velocity"])
-    track_length = float(props["track_length"])
+    return physical, masked_total, saturated_total
 
-    def moved(values, channel, delay_s=0.0):
-        # Delay onto the reference grid: y(t) = values(t - delay_s), plus the channel's own start.
-        with np.errstate(over="ignore"):
-            delay = (delay_s + (starts[channel] - t0)) / dt
-        if abs(delay) < 1e-9:
-            return values
-        if not abs(delay) < n:  # shifted past the record (or an absurd velocity): nothing left
-            return np.full(n, np.nan)
-        return shift_samples(values, delay)
 
+def _canonical_signals(props, sc, physical, grid, problems):
+    """Lift, forces, angle, plow height and the beds ahead of / behind the tip, on the grid."""
     data = {}
     if "force_a" in physical and "force_b" in physical:
-        fa, fb = moved(physical["force_a"], "force_a"), moved(physical["force_b"], "force_b")
+        fa, fb = grid.moved(physical["force_a"], "force_a"), grid.moved(physical["force_b"], "force_b")
         data["lift"] = fa + fb
         data["force_a"], data["force_b"] = fa, fb
     else:
         for c in ("force_a", "force_b"):
             if c in physical:
-                data[c] = moved(physical[c], c)
-    rig = schema.load_schema("run_properties")["x-scenes"][scene]["rig"]
+                data[c] = grid.moved(physical[c], c)
     if "angle" in physical:
-        data["angle"] = moved(physical["angle"], "angle")
-    if rig == "stage":
-        data["plow_height"] = moved(physical["stage_command"], "stage_command")
+        data["angle"] = grid.moved(physical["angle"], "angle")
+    if sc.rig == "stage":
+        data["plow_height"] = grid.moved(physical["stage_command"], "stage_command")
     else:
         # y = arm_length sin(angle) (+ a constant the rig does not record).
         data["plow_height"] = float(props["arm_length"]) * np.sin(data["angle"])
+    velocity = float(props["velocity"])
+    n = grid.time.size
     for c, var, sign, offset_key in (("telemeter_front", "bed_ahead", 1.0, "telemeter_front_offset"),
                                      ("telemeter_rear", "bed_behind", -1.0, "telemeter_rear_offset")):
         if c not in physical:
@@ -272,26 +311,28 @@ def build_dataset(raw):
         # bed_ahead(t) = h_front(t - d_front / v); bed_behind(t) = h_rear(t + d_rear / v).
         with np.errstate(over="ignore"):
             shift_s = sign * float(props[offset_key]) / velocity
-        data[var] = moved(h, c, shift_s)
-        if c in varying and not np.any(np.isfinite(data[var])):
-            shift = abs(shift_s)
-            problems.append(f"variable '{var}': expected valid samples after the telemeter shift of {shift:.4g} s "
-                            f"({offset_key} = {props[offset_key]} m / velocity = {velocity} m s-1), "
-                            f"found none (record of {n} samples = {n * dt:.4g} s)")
-    if problems:
-        _fail(raw, problems)
+        data[var] = grid.moved(h, c, shift_s)
+        if c in sc.varying_channels and not np.any(np.isfinite(data[var])):
+            problems.append(f"variable '{var}': expected valid samples after the telemeter shift of "
+                            f"{abs(shift_s):.4g} s ({offset_key} = {props[offset_key]} m / velocity = "
+                            f"{velocity} m s-1), found none (record of {n} samples = {n * grid.dt:.4g} s)")
+    return data
 
-    # Lap number and track position from the lap pulses.
+
+def _laps(props, physical, grid, flags):
+    """Lap number and track position from the lap pulses."""
     if "lap_index" in physical:
-        lap_time = starts["lap_index"] + dt * np.arange(n)
+        lap_time = grid.starts["lap_index"] + grid.dt * np.arange(grid.time.size)
         crossings = lap_crossings(physical["lap_index"], lap_time)
     else:
         crossings = np.empty(0)
     if crossings.size == 0:
         flags.append("no_lap_pulse")
-    lap, x = lap_and_position(time, crossings, velocity, track_length)
+    return lap_and_position(grid.time, crossings, float(props["velocity"]), float(props["track_length"]))
 
-    # Extra channels, in physical units under their own names.
+
+def _extra_channels(raw, names, physical, grid, flags):
+    """Channels the rig does not know, in physical units under their own names."""
     extras = {}
     for c in names:
         if c in KNOWN_CHANNELS:
@@ -300,10 +341,14 @@ def build_dataset(raw):
         if h.si_unit is None:
             flags.append(f"unknown_unit_{c}")
         var = c if c not in _CANONICAL and c not in ("time", "x", "lap") else f"{c}_channel"
-        extras[var] = (moved(physical[c], c), h.si_unit or h.physical_unit, c)
+        extras[var] = (grid.moved(physical[c], c), h.si_unit or h.physical_unit, c)
+    return extras
 
+
+def _assemble(raw, props, grid, lap, x, data, extras, flags, counts):
+    """The dataset: coords, canonical then extra variables, run properties and provenance attrs."""
     coords = {
-        "time": ("time", time, _var_attrs("time")),
+        "time": ("time", grid.time, _var_attrs("time")),
         "x": ("time", x.astype(np.float64), _var_attrs("x")),
         "lap": ("time", lap, _var_attrs("lap")),
     }
@@ -314,13 +359,13 @@ def build_dataset(raw):
     for var, (values, unit, channel) in extras.items():
         variables[var] = ("time", np.asarray(values, dtype=np.float64),
                           {"units": unit, "long_name": f"extra channel {channel}", "symbol": channel})
-
+    masked, saturated = counts
     provenance = {
-        "calibrations": json.dumps({c: raw.headers[c].calibration() for c in names}, sort_keys=True),
+        "calibrations": json.dumps({c: raw.headers[c].calibration() for c in raw.volts}, sort_keys=True),
         "qc_flags": json.dumps(list(dict.fromkeys(flags))),
-        "qc_masked_samples": int(masked_total),
+        "qc_masked_samples": int(masked),
         "qc_cropped_samples": int(raw.cropped_samples),
-        "qc_saturated_samples": int(saturated_total),
+        "qc_saturated_samples": int(saturated),
         "source_file": raw.path.name,
         "source_sha256": raw.sha256,
         "reader": raw.reader,
@@ -337,11 +382,7 @@ def build_dataset(raw):
         attrs[name] = attr_value(value)
     provenance["qc_flags"] = json.dumps(list(dict.fromkeys(flags)))
     attrs.update(provenance)
-    ds = xr.Dataset(variables, coords=coords, attrs=attrs)
-    problems = schema.dataset_problems(ds)
-    if problems:
-        raise SchemaError(problems, source=str(raw.path))
-    return ds
+    return xr.Dataset(variables, coords=coords, attrs=attrs)
 
 
 def _var_attrs(name):

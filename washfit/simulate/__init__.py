@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from washfit import schema
 from washfit.atomic import write_json
 from washfit.errors import ConfigError
 from washfit.simulate import channels, scenes, sensors, writers
@@ -115,13 +116,14 @@ def run_properties(spec, cfg, seed):
          "telemeter_front_offset": float(rig.telemeter_front_offset),
          "telemeter_rear_offset": float(rig.telemeter_rear_offset),
          "sample_rate": float(spec.sample_rate)}
-    if spec.scene.startswith("free"):
+    sc = schema.scene(spec.scene)
+    if sc.rig == "arm":
         p["plow_mass"] = float(spec.plow_mass)
         p["arm_length"] = float(rig.arm_length)
         p["n_laps"] = int(spec.n_laps)
     else:
         p["plowed_mass"] = float(spec.plowed_mass)
-    if spec.scene != "free_flat":
+    if sc.excited:
         p["excitation_amplitude"] = float(spec.amplitude)
         p["excitation_wavenumber"] = float(spec.wavenumber)
     p["simulator"] = SIMULATOR
@@ -157,59 +159,79 @@ def simulate_run(spec, config, seed=None):
     """
     cfg = load_config(config)
     seed = cfg.seed if seed is None else int(seed)
-    if isinstance(spec, str):
-        found = [r for r in cfg.runs if r.run_id == spec]
-        if not found:
-            raise ConfigError(f"{cfg.source}: no run with run_id {spec!r}")
-        spec = found[0]
+    spec = _find_spec(spec, cfg)
     rng = _rng(seed, 1, zlib.crc32(spec.run_id.encode()))
-    track = _track(cfg, seed)
-    sens, rig, const = cfg.sensors, cfg.rig, cfg.constants
-    rough = [sensors.rough_profile(rng, sens.bed_roughness, sens.roughness_length, rig.track_length)
-             for _ in range(2)]
-    if spec.scene == "imposed_flat":
-        rec = scenes.imposed_flat(spec, rig, sens, const, rng, track, *rough)
-    elif spec.scene == "rippled_horizontal":
-        rec = scenes.rippled_horizontal(spec, rig, sens, const, rng, track, *rough)
-    else:
-        rec = scenes.free_plow(spec, rig, sens, const, rng, track, rough[0])
-    free = spec.scene.startswith("free")
+    rec = _physical_record(spec, cfg, seed, rng)
+    free = schema.scene(spec.scene).rig == "arm"
     try:
-        volts, props, dropped = channels.render_channels(rec, spec.scene, rig, sens, rng, run_id=spec.run_id,
+        volts, props, dropped = channels.render_channels(rec, spec.scene, cfg.rig, cfg.sensors, rng,
+                                                         run_id=spec.run_id,
                                                          velocity=spec.velocity if free else None)
     except channels.OutOfRangeError as exc:
         if not free:
             raise ConfigError(f"{cfg.source}: {exc}; lower plowed_mass, amplitude or the noise, or "
                               f"change [rig] calibrations") from None
-        # a growing free run is stopped after the last whole lap the rig records in range
-        keep = int(exc.time * spec.velocity // rig.track_length)
-        if keep < 2:
-            raise ConfigError(f"{cfg.source}: {exc}; fewer than 2 whole laps before it: lower the "
-                              f"amplitude, bed_roughness or the noise") from None
-        short = replace(spec, n_laps=keep, duration=keep * rig.track_length / spec.velocity)
-        run = simulate_run(short, cfg, seed)
-        # (a shorter run has other noise draws: it may stop earlier still, for its own reason)
-        reason = run.truth.get("stopped_reason", str(exc))
-        note = f"stopped after lap {run.spec.n_laps} of {spec.n_laps}: {reason}"
-        log.warning("%s", note)
-        run.properties["n_laps_requested"] = int(spec.n_laps)
-        run.properties["simulator_stopped"] = note
-        run.truth.update(n_laps_requested=int(spec.n_laps), stopped_reason=reason, stopped=note)
-        return run
+        return _stopped_run(spec, cfg, seed, exc)
+    truth = _run_truth(spec, rec, free)
+    truth["dropped_samples"] = dropped
+    truth["lap_passages"] = rec.pulse_times.tolist()
+    return SimulatedRun(spec, run_properties(spec, cfg, seed), volts, props, truth, rec)
+
+
+def _find_spec(spec, cfg):
+    if not isinstance(spec, str):
+        return spec
+    found = [r for r in cfg.runs if r.run_id == spec]
+    if not found:
+        raise ConfigError(f"{cfg.source}: no run with run_id {spec!r}")
+    return found[0]
+
+
+def _physical_record(spec, cfg, seed, rng):
+    """The run's physics, by the scene's generator in :mod:`.scenes` (scenes.json ``simulate``)."""
+    track = _track(cfg, seed)
+    sens, rig, const = cfg.sensors, cfg.rig, cfg.constants
+    # both profiles are drawn for every scene, so that the draws after them keep their order
+    rough = [sensors.rough_profile(rng, sens.bed_roughness, sens.roughness_length, rig.track_length)
+             for _ in range(2)]
+    generator = getattr(scenes, schema.scene(spec.scene).simulate["generator"])
+    if generator is scenes.free_plow:
+        return generator(spec, rig, sens, const, rng, track, rough[0])
+    return generator(spec, rig, sens, const, rng, track, *rough)
+
+
+def _stopped_run(spec, cfg, seed, exc):
+    """A growing free run stopped after the last whole lap the rig records in range."""
+    rig = cfg.rig
+    keep = int(exc.time * spec.velocity // rig.track_length)
+    if keep < 2:
+        raise ConfigError(f"{cfg.source}: {exc}; fewer than 2 whole laps before it: lower the "
+                          f"amplitude, bed_roughness or the noise") from None
+    short = replace(spec, n_laps=keep, duration=keep * rig.track_length / spec.velocity)
+    run = simulate_run(short, cfg, seed)
+    # (a shorter run has other noise draws: it may stop earlier still, for its own reason)
+    reason = run.truth.get("stopped_reason", str(exc))
+    note = f"stopped after lap {run.spec.n_laps} of {spec.n_laps}: {reason}"
+    log.warning("%s", note)
+    run.properties["n_laps_requested"] = int(spec.n_laps)
+    run.properties["simulator_stopped"] = note
+    run.truth.update(n_laps_requested=int(spec.n_laps), stopped_reason=reason, stopped=note)
+    return run
+
+
+def _run_truth(spec, rec, free):
     truth = {"scene": spec.scene, "velocity": spec.velocity, "duration": float(rec.time.size / spec.sample_rate),
              "sample_rate": spec.sample_rate, "n_samples": int(rec.time.size)}
-    if spec.scene.startswith("free"):
+    if free:
         truth["plow_mass"] = spec.plow_mass
     truth["plowed_mass"] = spec.plowed_mass
     if np.isfinite(spec.wavenumber):
         truth["wavenumber"] = spec.wavenumber
         truth["omega"] = spec.velocity * spec.wavenumber
-        if not spec.scene.startswith("free"):
+        if not free:
             truth["n_periods"] = truth["omega"] * truth["duration"] / (2 * np.pi)
     truth.update(rec.truth)
-    truth["dropped_samples"] = dropped
-    truth["lap_passages"] = rec.pulse_times.tolist()
-    return SimulatedRun(spec, run_properties(spec, cfg, seed), volts, props, truth, rec)
+    return truth
 
 
 def write_simulated_run(run, out_dir):

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from washfit import qc
+from washfit import qc, schema
 from washfit.errors import ConfigError
 from washfit.simulate import sensors
 
@@ -80,13 +80,14 @@ def render_channels(record, scene, rig, sens, rng, run_id="run", velocity=None):
     n = record.time.size
     fs = 1.0 / (record.time[1] - record.time[0]) if n > 1 else 1.0
     phys, arm = {}, None
-    if scene in ("imposed_flat", "rippled_horizontal"):
+    rig_kind = schema.scene(scene).rig
+    if rig_kind == "stage":
         phys["force_a"] = rig.load_share * record.lift
         phys["force_b"] = (1 - rig.load_share) * record.lift
         phys["stage_command"] = record.plow_height
     phys["telemeter_front"] = rig.standoff_front - record.bed_front
     phys["telemeter_rear"] = rig.standoff_rear - record.bed_rear
-    if scene.startswith("free"):
+    if rig_kind == "arm":
         over = np.abs(record.plow_height) >= rig.arm_length
         ratio = record.plow_height / rig.arm_length
         if over.any():

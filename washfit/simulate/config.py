@@ -37,14 +37,16 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit import qc
+from washfit import qc, schema
 from washfit.errors import ConfigError
 from washfit.simulate.freeplow import STEP_TOLERANCE, lap_gain_error, samples_per_lap
 from washfit.simulate.truth import Constants, omega_c, track_modes, transfer_G, transfer_H
 
 __all__ = ["SCENES", "CampaignConfig", "RigConfig", "RunSpec", "SensorConfig", "load_config"]
 
-SCENES = ("imposed_flat", "rippled_horizontal", "free_growth", "free_flat")
+#: The scenes of the shipped registry (data_schema/scenes.json); the config checks against the one
+#: in use (washfit.schema.scene_names()).
+SCENES = schema.SCENES
 FORMATS = ("tdms", "csv")
 
 
@@ -247,7 +249,7 @@ def _free_step(where, scene, m, v, k, fs, internal_rate, method, const, L):
     """The free run's step rate: checked (given) or chosen (None) against STEP_TOLERANCE. [Hz]"""
     if method not in METHODS:
         raise ConfigError(f"{where}: method must be one of {METHODS}, got {method!r}")
-    if scene == "free_growth":
+    if schema.scene(scene).excited:
         ks = np.array([k])
         if v * k / (2 * math.pi) > 0.4 * fs:
             raise ConfigError(f"{where}: the shaped mode k = {k:.1f} m-1 at v = {v} m/s is "
@@ -359,8 +361,9 @@ def _whole_laps(k, v, L, defaults):
 def _expand_group(g, i, const, rig, defaults, src):
     where = f"{src}: [[group]] #{i + 1}"
     scene = g.get("scene")
-    if scene not in SCENES:
-        raise ConfigError(f"{where}: scene must be one of {SCENES}, got {scene!r}")
+    if scene not in schema.scene_names():
+        raise ConfigError(f"{where}: scene must be one of {schema.scene_names()}, got {scene!r}")
+    sc = schema.scene(scene)
     known = {"scene", "velocity", "plowed_mass", "plow_mass", "amplitude", "wavenumbers",
              "omega_over_omega_c", "modes", "snap", "format", "sample_rate", "n_laps", "n_periods",
              "prefix", "internal_rate", "method", "count", "duration"}
@@ -375,7 +378,7 @@ def _expand_group(g, i, const, rig, defaults, src):
     for f in fmts:
         if f not in FORMATS:
             raise ConfigError(f"{where}: format must be one of {FORMATS}, got {f!r}")
-    free = scene.startswith("free")
+    free = sc.rig == "arm"
     if free:
         m = _num(g, "plow_mass", where)
         M = m / const.mu
@@ -390,13 +393,12 @@ def _expand_group(g, i, const, rig, defaults, src):
         ks = [r * wc / v for r in g["omega_over_omega_c"]]
     elif "modes" in g:
         ks = [2 * math.pi * int(j) / L for j in g["modes"]]
-    elif scene == "free_flat":
+    elif not sc.excited:
         ks = [float("nan")] * int(g.get("count", 1))
     else:
         raise ConfigError(f"{where}: give one of 'wavenumbers', 'omega_over_omega_c', 'modes'")
-    snap = g.get("snap", "mode" if scene in ("rippled_horizontal", "free_growth") else "laps")
-    prefix = g.get("prefix", {"imposed_flat": "IF", "rippled_horizontal": "RH", "free_growth": "FG",
-                              "free_flat": "FF"}[scene])
+    snap = g.get("snap", sc.simulate["snap"])
+    prefix = g.get("prefix", sc.simulate["run_id_prefix"])
     runs = []
     for n, k in enumerate(ks):
         fmt = fmts[n % len(fmts)]
@@ -404,10 +406,10 @@ def _expand_group(g, i, const, rig, defaults, src):
             laps = int(g.get("n_laps", defaults["n_laps"]))
             if laps < 2:
                 raise ConfigError(f"{where}: n_laps must be >= 2, got {laps}")
-            kk = k if scene == "free_flat" else _snap(k, snap if snap != "none" else "mode", L, where)
-            tag = "flat" if scene == "free_flat" else f"j{round(kk * L / (2 * math.pi)):02d}"
-            rid = f"{prefix}-m{m:.2f}-v{v:.2f}-{tag}" + (f"-{n + 1}" if scene == "free_flat" else "")
-            amp = 0.0 if scene == "free_flat" else float(g.get("amplitude", defaults["ripple_amplitude"]))
+            kk = _snap(k, snap if snap != "none" else "mode", L, where) if sc.excited else k
+            tag = f"j{round(kk * L / (2 * math.pi)):02d}" if sc.excited else "flat"
+            rid = f"{prefix}-m{m:.2f}-v{v:.2f}-{tag}" + ("" if sc.excited else f"-{n + 1}")
+            amp = float(g.get("amplitude", defaults[sc.simulate["amplitude"]])) if sc.excited else 0.0
             method = str(g.get("method", defaults["method"]))
             rate = _free_step(f"{where} ({rid})", scene, m, v, kk, fs,
                               g.get("internal_rate", defaults["internal_rate"]), method, const, L)
@@ -418,7 +420,7 @@ def _expand_group(g, i, const, rig, defaults, src):
         else:
             if not k > 0:
                 raise ConfigError(f"{where}: wavenumber {k!r} must be > 0")
-            if snap == "laps" and scene == "imposed_flat":
+            if snap == "laps" and sc.simulate["whole_laps"]:
                 kk, dur = _whole_laps(k, v, L, defaults)
             else:
                 kk = _snap(k, snap, L, where)
@@ -429,7 +431,7 @@ def _expand_group(g, i, const, rig, defaults, src):
             if omega / (2 * math.pi) > 0.4 * fs:
                 raise ConfigError(f"{where}: excitation {omega / 2 / math.pi:.2f} Hz is too close to "
                                   f"Nyquist at sample_rate {fs} Hz")
-            amp_default = defaults["amplitude"] if scene == "imposed_flat" else defaults["ripple_amplitude"]
+            amp_default = defaults[sc.simulate["amplitude"]]
             rid = f"{prefix}-M{M:.2f}-v{v:.2f}-k{kk:06.2f}"
             runs.append(RunSpec(run_id=rid, scene=scene, velocity=v, duration=min(dur, defaults["max_duration"]),
                                 sample_rate=fs, format=fmt, plowed_mass=M,
@@ -443,26 +445,27 @@ def _explicit_run(r, i, const, rig, defaults, src):
     unknown = sorted(set(r) - known)
     if unknown:
         raise ConfigError(f"{where}: unknown field(s) {unknown}")
-    if r.get("scene") not in SCENES:
-        raise ConfigError(f"{where}: scene must be one of {SCENES}, got {r.get('scene')!r}")
+    if r.get("scene") not in schema.scene_names():
+        raise ConfigError(f"{where}: scene must be one of {schema.scene_names()}, got {r.get('scene')!r}")
+    sc = schema.scene(r["scene"])
     if "run_id" not in r:
         raise ConfigError(f"{where}: field 'run_id' is required")
     d = dict(r)
     d.setdefault("sample_rate", defaults["sample_rate"])
     d.setdefault("format", defaults["format"])
-    if d["scene"].startswith("free"):
+    if sc.rig == "arm":
         d["plowed_mass"] = _num(d, "plow_mass", where) / const.mu
         d.setdefault("n_laps", defaults["n_laps"])
         d["duration"] = d["n_laps"] * rig.track_length / _num(d, "velocity", where)
     for key in ("velocity", "duration", "sample_rate"):
         _num(d, key, where)
-    if d["scene"] != "free_flat":
+    if sc.excited:
         _num(d, "wavenumber", where)
-    if not d["scene"].startswith("free"):
+    if sc.rig != "arm":
         _num(d, "plowed_mass", where)
     if d["format"] not in FORMATS:
         raise ConfigError(f"{where}: format must be one of {FORMATS}, got {d['format']!r}")
-    if d["scene"].startswith("free"):
+    if sc.rig == "arm":
         d.setdefault("method", defaults["method"])
         d["internal_rate"] = _free_step(
             f"{where} ({d['run_id']})", d["scene"], _num(d, "plow_mass", where), float(d["velocity"]),
@@ -479,10 +482,13 @@ def _check_adc_range(spec, const, rig, sens, src):
     noise's peaks, and the free runs' growth, are checked sample by sample when the run is
     rendered (``washfit.simulate.channels``).
     """
-    if spec.scene not in ("imposed_flat", "rippled_horizontal"):
+    sc = schema.scene(spec.scene)
+    if sc.rig != "stage":
         return
     w = spec.velocity * spec.wavenumber
-    tf = transfer_H if spec.scene == "imposed_flat" else transfer_G
+    # the force follows the stage (H) when the stage moves the blade, else the ripple (G)
+    moving = sc.reference == "plow_height"
+    tf = transfer_H if moving else transfer_G
     swing = abs(complex(tf(w, spec.velocity, spec.plowed_mass, const))) * spec.amplitude
     # the lap disturbance's harmonics fall as 1/j with total rms lap_disturbance (sensors.py)
     j = np.arange(1, int(sens.lap_harmonics) + 1)
@@ -491,7 +497,7 @@ def _check_adc_range(spec, const, rig, sens, src):
     limit = qc.ADC_FULL_SCALE - qc.RAIL_TOLERANCE
     expected = {"force_a": (rig.load_share * mean, rig.load_share * (swing + track)),
                 "force_b": ((1 - rig.load_share) * mean, (1 - rig.load_share) * (swing + track))}
-    if spec.scene == "imposed_flat":
+    if moving:
         expected["stage_command"] = (0.0, spec.amplitude)
     for name, (centre, amp) in expected.items():
         cal = rig.calibrations[name]

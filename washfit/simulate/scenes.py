@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from washfit import schema
 from washfit.simulate import freeplow, sensors
 from washfit.simulate.truth import (
     lift_coefficients,
@@ -284,23 +285,17 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
     rf = _Rough(rough_front, L)
     k = spec.wavenumber
 
+    shaped = schema.scene(spec.scene).excited
+
     def h_init(x):
         out = rf.h(x)
-        if spec.scene == "free_growth" and spec.amplitude > 0:
+        if shaped and spec.amplitude > 0:
             out = out + spec.amplitude * np.cos(k * x + phi)
         return out
 
     laps = int(spec.n_laps)
     t_int = np.arange(laps * n) * dt
-    force = track.force(rig.start_position + v * t_int)
-    if sens.free_force_rms > 0:
-        a = sensors.ar1_coefficient(sens.granular_corner_frequency, 1 / dt)
-        e = rng.standard_normal(t_int.size) * sens.free_force_rms * np.sqrt(1 - a * a)
-        from scipy.signal import lfilter
-        force = force + lfilter([1.0], [1.0, -a], e, zi=[a * rng.standard_normal() * sens.free_force_rms])[0]
-    if sens.sand_loss_rate > 0:
-        # sand lost at the edges: dM' = -q, i.e. a force ramp -mu g q t on the plow
-        force = force - const.mu * const.g * sens.sand_loss_rate * t_int
+    force = _free_force(t_int, dt, v, rig, sens, const, rng, track)
     y_int, beds = freeplow.integrate_free_plow(h_init(x_lap), spec.plow_mass, v, L, laps, force=force,
                                                const=const, method=spec.method)
     t = _grid(spec)
@@ -326,7 +321,30 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
     bed_rear = bed_at(x - rig.telemeter_rear_offset, ahead=False)
     truth = {"plow_mass": spec.plow_mass, "samples_per_lap": n, "integration_step": dt,
              "method": spec.method}
-    if spec.scene == "free_growth":
+    truth.update(_free_truth(spec, beds, shaped, L, const))
+    return PhysicalRecord(time=t, plow_height=y, bed_front=bed_front, bed_rear=bed_rear,
+                          pulse_times=_pulses(rig.start_position, v, spec.duration, L), truth=truth)
+
+
+def _free_force(t_int, dt, v, rig, sens, const, rng, track):
+    """Force on the free plow besides the sand's: the track's, granular noise, sand loss. [N]"""
+    force = track.force(rig.start_position + v * t_int)
+    if sens.free_force_rms > 0:
+        a = sensors.ar1_coefficient(sens.granular_corner_frequency, 1 / dt)
+        e = rng.standard_normal(t_int.size) * sens.free_force_rms * np.sqrt(1 - a * a)
+        from scipy.signal import lfilter
+        force = force + lfilter([1.0], [1.0, -a], e, zi=[a * rng.standard_normal() * sens.free_force_rms])[0]
+    if sens.sand_loss_rate > 0:
+        # sand lost at the edges: dM' = -q, i.e. a force ramp -mu g q t on the plow
+        force = force - const.mu * const.g * sens.sand_loss_rate * t_int
+    return force
+
+
+def _free_truth(spec, beds, shaped, L, const):
+    """Truth of a free run: the shaped mode's growth, the fastest track mode, the dominant one."""
+    v, k, laps = spec.velocity, spec.wavenumber, int(spec.n_laps)
+    truth = {}
+    if shaped:
         j = int(round(k * L / (2 * np.pi)))
         sd, drift = sigma_delay(k, spec.plow_mass, v, L, const)
         amps = np.abs(freeplow.lap_amplitudes(beds, j))
@@ -347,7 +365,6 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
     truth.update({"k_star_track": float(ks[best]), "sigma_max_track": float(sig[best]),
                   "k_dominant_simulated": 2 * np.pi * jdom / L})
     # free_growth: did the shaped ripple grow; free_flat: is the bed unstable at this (m, v)
-    top = truth["sigma"] if spec.scene == "free_growth" else sig[best]
+    top = truth["sigma"] if shaped else sig[best]
     truth["growth"] = "grew" if top > 0 else "decayed"
-    return PhysicalRecord(time=t, plow_height=y, bed_front=bed_front, bed_rear=bed_rear,
-                          pulse_times=_pulses(rig.start_position, v, spec.duration, L), truth=truth)
+    return truth
