@@ -30,12 +30,12 @@ from pathlib import Path
 import numpy as np
 
 from washfit import __version__
-from washfit.schema import scenes_feeding, scenes_routed
 from washfit.campaign import outputs
 from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
 from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
 from washfit.campaign.progress import Progress
 from washfit.errors import WashfitError
+from washfit.schema import scenes_feeding, scenes_routed
 from washfit.tiers import TIERS, resolve_tier
 
 __all__ = [
