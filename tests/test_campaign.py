@@ -19,8 +19,6 @@ from nptdms import ChannelObject, RootObject, TdmsWriter
 from washfit.cli import main
 from washfit.simulate.truth import transfer_H
 
-pytest.importorskip("washfit.io", reason="the campaign runner reads runs with washfit.io")
-
 # The paper's constants (CONTRACT.md) and one (<M>, v) group.
 MU, CHI, RHO, B0, C0, V0, G = 0.56, 0.9, 180.0, 560.0, 0.087, 0.10, 9.81
 M_PLOWED, VELOCITY = 0.58, 0.3

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from report_data import INJECTION, make_results
 
+from washfit import stability
 from washfit.cli import main
 from washfit.errors import WashfitError
 from washfit.report import build_report, figures, load_results
@@ -242,7 +243,6 @@ def test_sigma_curves_come_from_the_stability_module(built):
     out, _, _ = built
     res = load_results(out)
     r = figures.plot_sigma(res)
-    stability = pytest.importorskip("washfit.stability")
     assert "Lines: the model's σ(k)" in r.caption
     c = json.loads((out / "constants.json").read_text())
     # The fixture's rho is null: stability derives it from P, mu and chi.

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from washfit import io
 from washfit.cli import main
 from washfit.simulate import load_config, simulate_campaign, simulate_run
 from washfit.simulate.truth import omega_c, sigma_paper
@@ -65,7 +66,6 @@ def test_example_campaign_covers_the_papers_experiments():
 
 
 def test_example_runs_read_through_washfit_io():
-    io = pytest.importorskip("washfit.io")
     paths = io.list_runs(SHIPPED)
     truth = json.loads((SHIPPED / "truth.json").read_text())["runs"]
     assert len(paths) == len(truth)
@@ -76,7 +76,6 @@ def test_example_runs_read_through_washfit_io():
 
 
 def test_read_run_round_trip_recovers_the_physical_signals(tmp_path):
-    io = pytest.importorskip("washfit.io")
     cfg = load_config(CONFIG)
     off = cfg.sensors.off()
     import dataclasses

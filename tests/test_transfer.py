@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 import xarray as xr
 from _lockin_data import stage_run
 
+from washfit import io, simulate
 from washfit import lockin as L
 from washfit.errors import DemodulationError
 from washfit.tiers import TierError
@@ -161,7 +163,6 @@ def test_rows_to_dataset_round_trips_netcdf(tmp_path):
 
 @pytest.mark.skipif(not (EXAMPLE / "truth.json").exists(), reason="no example campaign")
 def test_example_campaign_against_simulator_truth():
-    io = pytest.importorskip("washfit.io")
     truth = json.loads((EXAMPLE / "truth.json").read_text())["runs"]
     zs = {"fast": [], "accurate": []}
     chi_z, phase_z = [], []
@@ -196,9 +197,6 @@ def test_simulated_campaign_with_strong_drift_and_lap_disturbance(tmp_path):
     # The simulator's own rig effects, turned up: the accurate tier models them (tighter errors
     # that still cover the truth); a ripple sitting next to a disturbed lap harmonic is flagged
     # and its error includes the inseparable disturbance instead of a confident wrong number.
-    tomllib = pytest.importorskip("tomllib")
-    simulate = pytest.importorskip("washfit.simulate")
-    io = pytest.importorskip("washfit.io")
     cfg = tomllib.loads((EXAMPLE.parent / "example_campaign.toml").read_text())
     cfg["campaign"]["name"] = "disturbed"
     cfg["sensors"].update(lap_disturbance=0.5, sand_loss_rate=0.003,

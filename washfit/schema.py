@@ -33,7 +33,6 @@ __all__ = [
     "channel_header_problems",
     "channel_spec",
     "check_dataset",
-    "check_properties",
     "dataset_problems",
     "describe",
     "load_schema",
@@ -572,26 +571,6 @@ def channel_header_problems(name, props, need_error_level=None, need_timing=Fals
             if key not in props:
                 out.append(f"channel '{name}' property '{key}': expected present, found missing")
     return list(dict.fromkeys(out))
-
-
-def check_properties(properties, source=None):
-    """Raise when a set of run properties breaks the schema.
-
-    Parameters
-    ----------
-    properties : dict
-        Run properties.
-    source : str, optional
-        The file they come from, for the message.
-
-    Raises
-    ------
-    SchemaError
-        Listing every problem.
-    """
-    problems = property_problems(properties)
-    if problems:
-        raise SchemaError(problems, source=source)
 
 
 # ---------------------------------------------------------------------------------------------

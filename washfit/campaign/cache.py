@@ -58,19 +58,9 @@ def run_inputs(path):
     list of pathlib.Path
         Existing input files, the run file first.
     """
-    try:  # washfit.io knows which files make a run
-        from washfit.io import run_files
-    except ImportError:
-        run_files = None
-    if run_files is not None:
-        return [Path(p) for p in run_files(path)]
-    path = Path(path)
-    files = [path]
-    if path.suffix.lower() == ".csv":
-        sidecar = path.with_suffix(".json")
-        if sidecar.is_file():
-            files.append(sidecar)
-    return files
+    from washfit.io import run_files  # washfit.io knows which files make a run
+
+    return [Path(p) for p in run_files(path)]
 
 
 def cache_key(shas, settings):

@@ -8,7 +8,7 @@ cache (:mod:`washfit.campaign.cache`), send the misses to the executor, then the
 :func:`washfit.laws.fit_campaign` (constants.json, groups.csv, gcheck.csv, fits/),
 :func:`washfit.stability.stability_report` (stability.json) and
 :func:`washfit.report.build_report` (report.html, report.pdf), with runs.csv and summary.json
-from :mod:`washfit.campaign.outputs`. A stage whose module or data is missing is recorded as
+from :mod:`washfit.campaign.outputs`. A stage whose data cannot give its result is recorded as
 skipped, with the reason, in summary.json. Every output is written atomically; the campaign
 folder is only read.
 """
@@ -21,7 +21,6 @@ import json
 import logging
 import math
 import os
-import sys
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -35,8 +34,10 @@ from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
 from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
 from washfit.campaign.progress import Progress
 from washfit.errors import WashfitError
+from washfit.io import list_runs, read_run
 from washfit.schema import scenes_feeding, scenes_routed
 from washfit.tiers import TIERS, resolve_tier
+from washfit.transfer import analyze_run
 
 __all__ = [
     "FAIL_ON",
@@ -56,11 +57,6 @@ FAIL_ON = ("failed", "warn", "never")
 #: Plow masses for stability.json when the campaign has no free-plow runs. [kg]
 DEFAULT_PLOW_MASSES = (0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0)
 
-#: Take stability's validity domain from the campaign's own velocity and wavenumber ranges. Off:
-#: on the shipped example those ranges reach k ~ 1.6 m-1, where the long-wave branch is unstable
-#: and then decides v_c (every mass >= 0.5 kg came out "unstable at the lowest velocity"); the
-#: paper's domain gives v_c(m) its power law. The ranges are recorded in summary.json instead.
-USE_CAMPAIGN_DOMAIN = False
 
 # Test-only hook: the analysis of the run file named $WASHFIT_TEST_KILL_RUN kills its worker
 # process (os._exit) the first time, tracked by the marker file $WASHFIT_TEST_KILL_MARKER. It lets
@@ -107,31 +103,25 @@ def analyze_one(path, campaign_dir, tier):
     dict
         ``row`` (the runs.csv row), ``status``, ``reason``, ``run_id``, ``scene``, ``elapsed``
         ({"read", "analyze"} [s]), ``cacheable`` (False when the outcome may change without the
-        input changing: a missing module, an unexpected error) and ``skipped`` (the stage that
-        could not run, or None).
+        input changing: an unexpected error).
     """
     _test_kill_hook(path)
     prefix = str(campaign_dir).rstrip(os.sep) + os.sep
     elapsed = {"read": 0.0, "analyze": 0.0}
 
-    def finish(row, status, reason, cacheable=True, skipped=None, trace=None):
+    def finish(row, status, reason, cacheable=True, trace=None):
         row = dict(row)
         row["status"] = status
         row["reason"] = reason.replace(prefix, "")
         out = {
             "row": row, "status": status, "reason": row["reason"],
             "run_id": row.get("run_id") or None, "scene": row.get("scene") or None,
-            "elapsed": elapsed, "cacheable": cacheable, "skipped": skipped,
+            "elapsed": elapsed, "cacheable": cacheable,
         }
         if trace:  # an unexpected error (a bug): the traceback, for summary.json and --verbose
             out["traceback"] = trace
         return out
 
-    try:
-        from washfit.io import read_run
-    except ImportError as exc:
-        return finish({}, "failed", f"not read: washfit.io is not available ({exc})",
-                      cacheable=False, skipped="read")
     t0 = time.perf_counter()
     try:
         ds = read_run(path)
@@ -150,11 +140,6 @@ def analyze_one(path, campaign_dir, tier):
     elapsed["read"] = time.perf_counter() - t0
     base = _row_from_attrs(ds.attrs)
 
-    try:
-        from washfit.transfer import analyze_run
-    except ImportError as exc:
-        return finish(base, "warn", f"read but not analysed: washfit.transfer is not available ({exc})",
-                      cacheable=False, skipped="analyze")
     t0 = time.perf_counter()
     try:
         row = analyze_run(ds, tier=tier)
@@ -307,10 +292,6 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
 
     # Scan.
     t0 = time.perf_counter()
-    try:
-        from washfit.io import list_runs
-    except ImportError as exc:
-        raise CampaignError(f"cannot list the runs of {campaign_dir}: washfit.io is not available ({exc})")
     paths = [Path(p) for p in list_runs(campaign_dir)]
     if not paths:
         raise CampaignError(
@@ -366,9 +347,8 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
                   on_result=on_result, background=_import_campaign_stages)
     finally:
         bar.close()
-    skipped = sorted({e["result"].get("skipped") for e in entries if e["result"].get("skipped")})
     stages["runs"] = {
-        "status": "done" if not skipped else "skipped",
+        "status": "done",
         "elapsed": time.perf_counter() - t0,
         "executor": executor, "workers": workers, "scheduler": scheduler,
         "analysed": len(tasks), "from_cache": len(paths) - len(tasks),
@@ -377,9 +357,6 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
             "analyze": sum(e["result"]["elapsed"]["analyze"] for e in entries if not e["cached"]),
         },
     }
-    if skipped:
-        stages["runs"]["reason"] = "; ".join(
-            sorted({e["result"]["reason"] for e in entries if e["result"].get("skipped")}))
 
     # runs.csv.
     t0 = time.perf_counter()
@@ -444,8 +421,9 @@ def _campaign_stages(stages, good, tier, out_dir):
         stages["stability"].update(
             plow_masses=inputs["plow_masses"], velocities=inputs["velocities"],
             campaign_ranges=inputs["domain"],
-            domain=("the campaign's ranges" if USE_CAMPAIGN_DOMAIN and inputs["domain"]
-                    else "washfit.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)"))
+            # The campaign's own ranges reach k ~ 1.6 m-1 on the shipped example, where the long-wave
+            # branch is unstable and would decide v_c; the paper's domain gives v_c(m) its power law.
+            domain="washfit.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)")
 
 
 
@@ -505,8 +483,7 @@ def _ignored_files(campaign_dir, entries):
 
 def _failed_result(reason):
     return {"row": {"run_id": "", "scene": ""}, "status": "failed", "reason": reason, "run_id": None,
-            "scene": None, "elapsed": {"read": 0.0, "analyze": 0.0}, "cacheable": False,
-            "skipped": None}
+            "scene": None, "elapsed": {"read": 0.0, "analyze": 0.0}, "cacheable": False}
 
 
 # Modules that cannot change a per-run result (campaign-level stages, the command line, tools).
@@ -537,14 +514,10 @@ def _code_fingerprint():
 
 
 def _stage(stages, name, out_dir, fn, stale=()):
-    """Run a campaign stage; record done / skipped (module or data missing) / failed (a bug)."""
+    """Run a campaign stage; record done / skipped (the data cannot give it) / failed (a bug)."""
     t0 = time.perf_counter()
     try:
         value = fn()
-    except ImportError as exc:
-        _skip(stages, name, f"washfit.{name} is not available ({exc})", out_dir, stale)
-        stages[name]["elapsed"] = time.perf_counter() - t0
-        return None
     except WashfitError as exc:
         # The campaign's data cannot give this result (e.g. no imposed_flat runs): not a fault.
         _skip(stages, name, str(exc), out_dir, stale)
@@ -625,8 +598,9 @@ def _stability(constants, good, out_dir):
     from washfit.stability import stability_report
 
     inputs = stability_inputs(good)
+    # domain=None: the paper's (see the note at the stability stage in analyze_campaign).
     report = stability_report(constants, inputs["plow_masses"], velocities=inputs["velocities"],
-                              domain=inputs["domain"] if USE_CAMPAIGN_DOMAIN else None)
+                              domain=None)
     write_json(out_dir / "stability.json", report)
     return report
 
@@ -636,7 +610,3 @@ def _report(out_dir):
 
     return build_report(out_dir)
 
-
-def python_version():
-    """Return the running Python's version string."""
-    return sys.version.split()[0]

@@ -581,27 +581,3 @@ def load_config(config):
         raise ConfigError(f"{src}: no [[group]] or [[run]]: nothing to simulate")
     return CampaignConfig(name=name, seed=int(seed), constants=const, rig=rig, sensors=sensors,
                           runs=tuple(runs), source=src)
-
-
-def track_harmonic_distance(k, duration, velocity, track_length):
-    """Distance of k to the nearest lap harmonic 2 pi j / L in units of the run's resolution. [1]
-
-    Parameters
-    ----------
-    k : float
-        Wavenumber. [m-1]
-    duration : float
-        Record length. [s]
-    velocity : float
-        v. [m s-1]
-    track_length : float
-        L. [m]
-
-    Returns
-    -------
-    float
-        |k - 2 pi j / L| / (2 pi / (v duration)).
-    """
-    step = 2 * np.pi / track_length
-    j = max(1, round(k / step))
-    return abs(k - j * step) / (2 * np.pi / (velocity * duration))

@@ -28,7 +28,6 @@ __all__ = [
     "PAPER_CONSTANTS",
     "Constants",
     "free_plow_polynomials",
-    "free_plow_response",
     "lift_coefficients",
     "omega_c",
     "sigma_delay",
@@ -212,28 +211,6 @@ def free_plow_polynomials(plow_mass, velocity, const=PAPER_CONSTANTS):
     num_f = np.array([1.0, 0.0], dtype=float)
     den = np.array([m, c, b, const.chi * Q], dtype=float)
     return num_h, num_f, den
-
-
-def free_plow_response(s, plow_mass, velocity, const=PAPER_CONSTANTS):
-    """The free plow's transfer function Y/H_{n-1} at complex frequency s. [1]
-
-    Parameters
-    ----------
-    s : complex or array_like
-        Laplace variable (i omega for a steady mode). [s-1]
-    plow_mass : float
-        Plow mass. [kg]
-    velocity : float
-        Plow velocity. [m s-1]
-    const : Constants
-        Model constants.
-
-    Returns
-    -------
-    complex or ndarray
-    """
-    num, _, den = free_plow_polynomials(plow_mass, velocity, const)
-    return np.polyval(num, s) / np.polyval(den, s)
 
 
 def sigma_paper(k, plow_mass, velocity, const=PAPER_CONSTANTS):
