@@ -28,7 +28,7 @@ def stage_run(scene="imposed_flat", H=-150 + 80j, chi=0.9, G=160 - 60j, v=0.3, k
               track_length=5.0, seed=0, nan_frac=0.0):
     """A canonical dataset of a stage scene with known H (or G) and chi."""
     rng = np.random.default_rng(seed)
-    n = int(round(duration * fs))
+    n = round(duration * fs)
     t = t0 + np.arange(n) / fs
     omega = v * k
     ya = amp * np.exp(1j * phase)

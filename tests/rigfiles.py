@@ -273,7 +273,7 @@ def make_run(scene="imposed_flat", *, duration=2.0, drop_properties=(), drop_cha
     if not fs > 0:
         fs = 1000.0
     dt = 1.0 / fs
-    n = int(round(duration * fs))
+    n = round(duration * fs)
     t_common = np.arange(n) * dt
     sig_scene = scene if scene in SCENES else "imposed_flat"  # an unknown scene records imposed_flat's signals
     # The signals follow the properties where those are sane; invalid ones (written to test the

@@ -206,7 +206,7 @@ def test_second_run_does_no_per_run_work(campaign, serial_out, monkeypatch):
 
     from washfit.campaign import runner
     monkeypatch.setattr(runner, "analyze_one", must_not_run)
-    assert analyze(campaign, out) == 1
+    assert analyze(campaign, out, report=True) == 1  # the settings of serial_out
     summary, _ = load(out)
     assert summary["counts"]["analysed"] == 0
     assert summary["counts"]["from_cache"] == 8
@@ -348,7 +348,7 @@ def test_a_run_that_always_kills_its_worker_is_reported_and_the_rest_analysed(ca
     monkeypatch.setenv("WASHFIT_TEST_KILL_MARKER", "always")
     pout = tmp_path / "processes"
     assert analyze(campaign, pout, "--executor", "processes", "--workers", "2") == 1
-    summary, runs = load(pout)
+    summary, _runs = load(pout)
     serial = {r["path"]: r for r in load(out)[0]["runs"]}
     for r in summary["runs"]:
         if r["path"] == "run_02.tdms":

@@ -30,7 +30,7 @@ def stage_dataset(H=H0, chi=0.9, v=0.3, j=16.5, fs=200.0, laps=3, A=1e-3, mass=0
     """An imposed_flat canonical dataset: y = Re(A e^{i(ωt + 0.3)}), lift = μ g M + Re(H Y e^{iωt})."""
     rng = np.random.default_rng(seed)
     k = 2 * math.pi * j / L
-    n = int(round(laps * L / v * fs))
+    n = round(laps * L / v * fs)
     t = np.arange(n) / fs
     w = v * k
     ph = np.exp(1j * np.remainder(w * t, 2 * math.pi))

@@ -32,7 +32,7 @@ def _run(sigma=0.05, n_laps=15, v=1.0, fs=200.0, j=24, A0=1e-3, noise=3e-5, roug
          transient=1.0, rear_gain=1.0, dropout=0.0, scene="free_growth", sources=("bed_ahead", "bed_behind", "plow_height")):
     """A canonical free run: bed h_n = A0 e^{sigma n} cos(k x + phi) (x transient at n = 1) + roughness."""
     rng = np.random.default_rng(seed)
-    T, t, lap, x = _lap_clock(v, n_laps, fs, lead=0.4)
+    _T, t, lap, x = _lap_clock(v, n_laps, fs, lead=0.4)
     k0 = 2 * np.pi * j / L
     # Roughness: a fixed random profile per bed, evolving with the bed index.
     jj = np.arange(1, 200)
@@ -134,7 +134,7 @@ def test_errors_name_the_run():
 def _flat_run(v, n_laps=20, seed=0, fs=100.0, rough=3e-4, noise=2e-5):
     """Beds from a rough start, every track mode growing by its sigma_th(k) per lap."""
     rng = np.random.default_rng(seed)
-    T, t, lap, x = _lap_clock(v, n_laps, fs, lead=0.3)
+    _T, t, lap, x = _lap_clock(v, n_laps, fs, lead=0.3)
     jj = np.arange(1, 200)
     kk = 2 * np.pi * jj / L
     sig = st.growth_rate(kk, 0.25, v, **PAPER)
@@ -236,7 +236,7 @@ def test_measured_sigma_agrees_with_theory_on_simulated_runs(simulated):
     from washfit.io import list_runs, read_run
 
     out, truth = simulated
-    runs = truth["runs"] if "runs" in truth else truth
+    runs = truth.get("runs", truth)
     rows = []
     for path in list_runs(out):
         ds = read_run(path)
@@ -280,7 +280,7 @@ def test_free_flat_on_simulated_runs(simulated):
     from washfit.io import list_runs, read_run
 
     out, truth = simulated
-    runs = truth["runs"] if "runs" in truth else truth
+    runs = truth.get("runs", truth)
     seen = 0
     for path in list_runs(out):
         ds = read_run(path)

@@ -2,6 +2,7 @@
 
 import hashlib
 import os
+from pathlib import Path
 
 import pytest
 import rigfiles
@@ -17,7 +18,7 @@ def _snapshot(folder):
         for name in dirs + files:
             p = os.path.join(root, name)
             st = os.stat(p)
-            digest = hashlib.sha256(open(p, "rb").read()).hexdigest() if os.path.isfile(p) else None
+            digest = hashlib.sha256(Path(p).read_bytes()).hexdigest() if os.path.isfile(p) else None
             out[os.path.relpath(p, folder)] = (digest, st.st_size, st.st_mtime_ns, st.st_mode)
     return out
 

@@ -346,8 +346,8 @@ def test_property_header_and_signal_problems_together(tmp_path):
 @pytest.mark.parametrize("overrides, expected", [
     (dict(track_length=float("nan")), "property 'track_length': expected a finite number [m], found nan"),
     (dict(telemeter_rear_offset=1.0),
-     "variable 'bed_behind': expected valid samples after the telemeter shift of 3.333 s "
-     "(telemeter_rear_offset = 1.0 m / velocity = 0.3 m s-1)"),
+     ("variable 'bed_behind': expected valid samples after the telemeter shift of 3.333 s "
+      "(telemeter_rear_offset = 1.0 m / velocity = 0.3 m s-1)")),
     (dict(velocity=5e-324), "variable 'bed_behind': expected valid samples after the telemeter shift of inf s"),
     (dict(channel_overrides={"force_a": {"calibration_slope": 1.7e308, "calibration_offset": 1.7e308}}),
      "channel 'force_a': expected finite values from calibration_slope 1.7e+308"),

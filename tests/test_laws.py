@@ -266,7 +266,7 @@ def test_save_roundtrip(tmp_path, quiet_runs, tier):
     groups = pd.read_csv(out / "groups.csv")
     np.testing.assert_allclose(groups["b"], fit.groups["b"])
     assert len(pd.read_csv(out / "gcheck.csv")) == len(fit.g_check)
-    assert set(p.name for p in (out / "fits").iterdir()) == {f"{k}.json" for k in fit.fits}
+    assert {p.name for p in (out / "fits").iterdir()} == {f"{k}.json" for k in fit.fits}
     assert all(p.exists() for p in written)
     assert not list(out.glob(".*tmp"))  # no temporary files left
     if tier == "accurate":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -80,7 +81,7 @@ def test_fast_tier_equals_single_bin_dft_on_whole_periods():
 def _split(x, sizes):
     # consecutive chunks of x along its last axis, of the given lengths
     edges = np.cumsum([0] + list(sizes))
-    return [x[:, a:b] for a, b in zip(edges[:-1], edges[1:])]
+    return [x[:, a:b] for a, b in itertools.pairwise(edges)]
 
 
 def test_streaming_equals_whole_array():

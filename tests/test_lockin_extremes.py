@@ -102,7 +102,7 @@ ERRORS = [
 @pytest.mark.parametrize("tier", TIERS)
 @pytest.mark.parametrize("name,kw,match", ERRORS, ids=[e[0] for e in ERRORS])
 def test_clear_errors(tier, name, kw, match):
-    x, t = record()
+    x, _t = record()
     args = {"omega": 2 * np.pi * 7.3, "dt": DT}
     args.update(kw)
     with pytest.raises(DemodulationError, match=match):

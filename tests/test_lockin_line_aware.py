@@ -14,7 +14,7 @@ from washfit import lockin as L
 
 def _reference_cov(x, res, omega, dt, t0, lap_omega):
     """cov from an explicit N × F DFT of the residual (the definition, no block tricks)."""
-    c, n_all = x.shape
+    _c, n_all = x.shape
     n = L.whole_period_samples(n_all, omega, dt)[0]
     freqs = L.noise_frequencies(omega, dt, n, (), 10, lap_omega)
     k = np.arange(n)

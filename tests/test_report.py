@@ -164,14 +164,15 @@ def test_pdf_pages_and_reproducible_bytes(built):
     assert n == 1 + N_FIGURES + sum(len(_paginate(_section_lines(sec))) for sec in secs.values())
     if shutil.which("pdftotext"):
         # Text is real text (Type 42 fonts): the footers number the pages 1..n.
-        txt = subprocess.run(["pdftotext", "-", "-"], input=pdf, capture_output=True).stdout.decode()
+        txt = subprocess.run(["pdftotext", "-", "-"], input=pdf, capture_output=True,
+                             check=True).stdout.decode()
         assert f"page 1 of {n}" in txt and f"page {n} of {n}" in txt
         assert "Constants of the lift-force laws" in txt
     # Rebuild in another process (another hash seed) through the CLI: identical bytes.
     env = dict(os.environ, PYTHONHASHSEED="12345")
     html1, pdf1 = text.encode("utf-8"), pdf
     r = subprocess.run([sys.executable, "-m", "washfit", "report", str(out)], capture_output=True,
-                       text=True, env=env, timeout=120)
+                       text=True, env=env, timeout=120, check=False)
     assert r.returncode == 0, r.stderr
     assert (out / "report.html").read_bytes() == html1
     assert (out / "report.pdf").read_bytes() == pdf1
@@ -179,7 +180,7 @@ def test_pdf_pages_and_reproducible_bytes(built):
 
 
 def test_missing_data_is_replaced_by_its_reason(built, tmp_path):
-    full_out, full_text, full_pdf = built
+    full_out, _full_text, full_pdf = built
     out = tmp_path / "partial"
     shutil.copytree(full_out, out)
     (out / "gcheck.csv").unlink()
@@ -213,7 +214,7 @@ def test_fitted_curves_follow_the_model(built):
     g = res.groups.set_index(["plowed_mass", "velocity"]).loc[(0.58, 0.3)]
     r = figures.plot_H_group(res, 0.58, 0.3)
     ax1, ax2 = r.figure.axes
-    fit1, fit2 = ([ln for ln in ax.lines if ln.get_label() == "fit, eq. (H)"][0] for ax in (ax1, ax2))
+    fit1, fit2 = (next(ln for ln in ax.lines if ln.get_label() == "fit, eq. (H)") for ax in (ax1, ax2))
     w, absH = fit1.get_data()
     # |H| is minimal (= b) at omega_c = (P v / c)^1/2, where arg H crosses pi.
     i = int(np.argmin(absH))

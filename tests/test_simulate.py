@@ -3,6 +3,7 @@ effects against their parameters, files against ACQUISITION.md (read back with n
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -193,7 +194,7 @@ def test_free_growth_file_sigma_from_angle_sensor(tmp_path):
     pulses = np.asarray(tr["lap_passages"])
     w = tr["omega"]
     amps = []
-    for a, b in zip(pulses[:-1], pulses[1:]):
+    for a, b in itertools.pairwise(pulses):
         sel = (t >= a) & (t < b)
         amps.append(abs(_amplitude(t[sel], y[sel], w)))
     per_lap = np.diff(np.log(amps))[3:]

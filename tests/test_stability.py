@@ -118,7 +118,7 @@ def test_fastest_mode_against_dense_grid_and_track_quantisation():
     v = np.array([0.8, 1.2, 1.8])
     r = st.fastest_mode(m, v, **PAPER, track_length=5.0)
     for i in range(3):
-        res = minimize_scalar(lambda k: -st.growth_rate(k, m[i], v[i], **PAPER), bounds=(10, 125),
+        res = minimize_scalar(lambda k, i=i: -st.growth_rate(k, m[i], v[i], **PAPER), bounds=(10, 125),
                               method="bounded", options={"xatol": 1e-12})
         assert r["k_star"][i] == pytest.approx(res.x, rel=1e-6)
         assert r["sigma_star"][i] >= -res.fun - 1e-15

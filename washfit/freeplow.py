@@ -118,7 +118,7 @@ def lap_profiles(x, h, lap, track_length, n_bins=None, min_coverage=0.9):
     nl = int(lap.max() - lap0 + 1)
     if n_bins is None:
         per_lap = ok.sum() / max(len(np.unique(lap[ok])), 1)
-        n_bins = int(min(4096, 2 ** max(4, int(math.floor(math.log2(max(per_lap / 2, 16)))))))
+        n_bins = int(min(4096, 2 ** max(4, math.floor(math.log2(max(per_lap / 2, 16))))))
     b = np.floor(np.mod(x[ok], L) / L * n_bins).astype(np.int64) % n_bins
     idx = (lap[ok] - lap0) * n_bins + b
     cnt = np.bincount(idx, minlength=nl * n_bins).reshape(nl, n_bins)
@@ -463,7 +463,7 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
         k0 = _attr(ds, "excitation_wavenumber")
         if not k0 or not math.isfinite(k0) or k0 <= 0:
             raise FreePlowError(f"{_src(ds)}: free_growth needs the property 'excitation_wavenumber'")
-        j0 = int(round(k0 * L / (2 * np.pi)))
+        j0 = round(k0 * L / (2 * np.pi))
         if abs(j0 * 2 * np.pi / L - k0) > 1e-6 * k0:
             flags.append("wavenumber_not_a_track_mode")
         if j0 >= k.size or j0 < 1:

@@ -175,7 +175,7 @@ def whole_period_samples(n_samples, omega, dt):
             f"the record of {n_samples} samples ({n_samples * dt:.6g} s) holds {periods:.3g} "
             f"period(s) of omega = {omega:.6g} rad/s: at least one whole period is needed"
         )
-    n_use = min(int(round(whole * _TWO_PI / (omega * dt))), int(n_samples))
+    n_use = min(round(whole * _TWO_PI / (omega * dt)), int(n_samples))
     return n_use, n_use * dt * omega / _TWO_PI
 
 
@@ -1027,7 +1027,7 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
             lap_phase = np.remainder(lap_omega * dt * np.arange(n_use), _TWO_PI)
         jmax = int(min(max_lap_harmonics, math.floor(0.95 * nyq / lap_omega)))
         lap_js = list(range(1, jmax + 1))
-        j0 = int(round(omega / lap_omega))
+        j0 = round(omega / lap_omega)
         if signal_is_lap_harmonic:
             # The excitation itself repeats every lap (a ripple shaped on the circular track):
             # its lap harmonic is the signal, not a nuisance.
@@ -1346,5 +1346,5 @@ def lap_confusion(omega, lap_omega, duration):
     """
     if not (lap_omega > 0 and duration > 0):
         raise DemodulationError("lap_confusion needs a positive lap frequency and duration")
-    j = max(1, int(round(omega / lap_omega)))
+    j = max(1, round(omega / lap_omega))
     return j if abs(omega - j * lap_omega) < _TWO_PI / duration else None

@@ -628,18 +628,18 @@ def _array_problems(ds):
                     out.append(f"coordinate 'time': expected uniform sampling (step {step!r} s), "
                                f"found steps deviating by up to {dev:.3g} s")
                 rate = ds.attrs.get("sample_rate")
-                if isinstance(_plain(rate), (int, float)) and not isinstance(rate, bool) and rate > 0:
-                    if abs(1.0 / step - rate) > 1e-6 * rate:
-                        out.append(f"attr 'sample_rate': expected 1 / time step = {1.0 / step!r} Hz, found {rate!r}")
+                if (isinstance(_plain(rate), (int, float)) and not isinstance(rate, bool) and rate > 0
+                        and abs(1.0 / step - rate) > 1e-6 * rate):
+                    out.append(f"attr 'sample_rate': expected 1 / time step = {1.0 / step!r} Hz, found {rate!r}")
     if "x" in ds.coords and np.issubdtype(ds["x"].dtype, np.floating):
         x = np.asarray(ds["x"].values)
         length = _plain(ds.attrs.get("track_length"))
         if not np.all(np.isfinite(x)):
             out.append(f"coordinate 'x': expected finite values, found {int(np.sum(~np.isfinite(x)))} non-finite")
-        elif isinstance(length, (int, float)) and not isinstance(length, bool) and length > 0 and x.size:
-            if x.min() < 0 or x.max() >= length:
-                out.append(f"coordinate 'x': expected 0 <= x < track_length = {length} [m], "
-                           f"found range [{float(x.min())!r}, {float(x.max())!r}]")
+        elif (isinstance(length, (int, float)) and not isinstance(length, bool) and length > 0 and x.size
+              and (x.min() < 0 or x.max() >= length)):
+            out.append(f"coordinate 'x': expected 0 <= x < track_length = {length} [m], "
+                       f"found range [{float(x.min())!r}, {float(x.max())!r}]")
     if "lap" in ds.coords and np.issubdtype(ds["lap"].dtype, np.integer) and ds["lap"].size:
         lap = np.asarray(ds["lap"].values)
         d = np.diff(lap)

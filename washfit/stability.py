@@ -651,7 +651,7 @@ def critical_velocity(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, track_le
             return _Ftrack(v, mm, cc, kj, g)[0]
 
         hi = vhi * extrapolation_limit if extrapolate else vhi
-        vt, stt = _lowest_root(ftrack, vlo, hi, shape, n_grid=160)
+        vt, _stt = _lowest_root(ftrack, vlo, hi, shape, n_grid=160)
         out["v_c_track"] = vt
         vts = np.where(np.isfinite(vt), vt, vlo)
         _, it = _Ftrack(vts, m, c, kj, g)

@@ -222,7 +222,7 @@ def _disturbance_fast(ds, names, g, clock, res):
     laps = math.floor(x.shape[1] * dt * lap_omega / (2 * math.pi) + 1e-9)
     if laps < 1:
         return 0.0
-    n = min(x.shape[1], int(round(laps * 2 * math.pi / (lap_omega * dt))))
+    n = min(x.shape[1], round(laps * 2 * math.pi / (lap_omega * dt)))
     t = t0 + dt * np.arange(n)
     amp = np.ravel(res.amplitude)
     ripple = np.exp(1j * np.remainder(j0 * lap_omega * t, 2 * math.pi))

@@ -178,7 +178,7 @@ def measure(cmd, repeat, cwd=None):
     best, proc = float("inf"), None
     for _ in range(max(repeat, 1)):
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, check=False)  # 1 is ok
         dt = time.perf_counter() - t0
         if proc.returncode not in (0, 1):
             raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")

@@ -12,6 +12,7 @@ Times depend on the machine and its load: printed, never asserted.
 
 from __future__ import annotations
 
+import functools
 import tempfile
 import time
 from pathlib import Path
@@ -118,8 +119,8 @@ def step_trade(rates=(100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0), methods=("fo
             for rate in rates:
                 n = samples_per_lap(L, v, rate)
                 h0 = 1e-3 * np.cos(k * np.arange(n) * L / n)
-                sec, (_, beds) = _best(lambda: integrate_free_plow(h0, m, v, L, n_laps, method=method),
-                                       repeat)
+                sec, (_, beds) = _best(functools.partial(integrate_free_plow, h0, m, v, L, n_laps,
+                                                         method=method), repeat)
                 s = float(np.mean(np.diff(np.log(np.abs(lap_amplitudes(beds, j))))[3:]))
                 rows.append({"plow_mass": m, "velocity": v, "mode": j, "method": method, "rate": rate,
                              "omega_dt": v * k * L / v / n, "sigma_sim": s, "sigma_delay": sd,

@@ -43,6 +43,7 @@ overwrites the full run's results.
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import logging
@@ -56,6 +57,8 @@ import tracemalloc
 from pathlib import Path
 
 import numpy as np
+
+from washfit.errors import WashfitError
 
 __all__ = [
     "CONSTANTS",
@@ -244,7 +247,7 @@ def _read_all(folder):
     for path in list_runs(folder):
         try:
             out.append(read_run(path))
-        except Exception as exc:  # a run the reader refuses is a failed run, not a stopped bench
+        except (WashfitError, OSError) as exc:  # a refused run is left out, said; a reader bug stops
             log.warning("%s: %s", path.name, exc)
     return out
 
@@ -280,7 +283,8 @@ def _route_stages(datasets, demod_tier, fit_tiers, v_c_samples=200, trace=False)
         if isinstance(ds, (str, Path)):
             try:
                 ds = read_run(ds)
-            except Exception:  # as _read_all: a refused run is left out
+            except (WashfitError, OSError) as exc:  # as _read_all: a refused run is left out, said
+                log.warning("%s: %s", Path(ds).name, exc)
                 continue
         rows.append(analyze_run(ds, tier=demod_tier))
         del ds
@@ -295,7 +299,7 @@ def _route_stages(datasets, demod_tier, fit_tiers, v_c_samples=200, trace=False)
         try:
             fit = fit_campaign(table, tier=ft, profile=False)
             consts, err = fit.constants, None
-        except Exception as exc:  # a route that fails is scored as failed, the bench goes on
+        except Exception as exc:  # noqa: BLE001  a route that fails is scored failed, with its error
             consts, err = {}, f"{type(exc).__name__}: {exc}"
         t_fit = time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -303,7 +307,7 @@ def _route_stages(datasets, demod_tier, fit_tiers, v_c_samples=200, trace=False)
         if consts:
             try:
                 rep = stability_report(consts, [PLOW_MASS], n_samples=v_c_samples)
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001  as the fit: scored failed, with its error
                 err = f"stability: {type(exc).__name__}: {exc}"
         t_stab = time.perf_counter() - t0
         peak = max(peak_demod, tracemalloc.get_traced_memory()[1] / 1e6) if trace else math.nan
@@ -537,9 +541,9 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
         path = list_runs(folder)[0]
         ds = read_run(path)
         rec = {"sample_rate": float(rate), "n_samples": int(ds.sizes["time"]),
-               "read_s": _best(lambda: read_run(path), repeat)}
+               "read_s": _best(functools.partial(read_run, path), repeat)}
         for tier in ("fast", "accurate"):
-            rec[f"{tier}_s"] = _best(lambda: analyze_run(ds, tier=tier), repeat)
+            rec[f"{tier}_s"] = _best(functools.partial(analyze_run, ds, tier=tier), repeat)
         out["samples"].append(rec)
         shutil.rmtree(folder, ignore_errors=True)
         log.info("scaling: %d samples: read %.3f s, fast %.3f s, accurate %.3f s", rec["n_samples"],

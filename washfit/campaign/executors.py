@@ -359,7 +359,7 @@ def _run_dask(fn, tasks, workers, scheduler, on_result, background=None):
                 # If the worker holding a finished result died before we gathered it, the
                 # scheduler recomputes the task and result() waits for it.
                 results[i] = fut.result()
-            except Exception as exc:  # KilledWorker, CancelledError, a lost scheduler
+            except Exception as exc:  # noqa: BLE001  KilledWorker, CancelledError, a lost scheduler: fn itself never raises
                 results[i] = InfrastructureFailure(
                     f"dask could not run this run's task ({type(exc).__name__}: {exc}); "
                     "it was not analysed"

@@ -54,7 +54,7 @@ class Progress:
             return
         self._last = now
         frac = min(self.done / self.total, 1.0)
-        bar = "#" * int(round(24 * frac))
+        bar = "#" * round(24 * frac)
         elapsed = now - self._t0
         eta = elapsed / self.done * (self.total - self.done) if self.done else 0.0
         line = (f"{self.label} [{bar:<24}] {self.done}/{self.total} "

@@ -28,16 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit import __version__
+# io and transfer as modules, not their functions: the tests replace io.read_run and
+# transfer.analyze_run to inject faults.
+from washfit import __version__, io, transfer
 from washfit.campaign import outputs
 from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
 from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
 from washfit.campaign.progress import Progress
 from washfit.errors import WashfitError
-from washfit.io import list_runs, read_run
 from washfit.schema import scenes_feeding, scenes_routed
 from washfit.tiers import TIERS, resolve_tier
-from washfit.transfer import analyze_run
 
 __all__ = [
     "FAIL_ON",
@@ -124,7 +124,7 @@ def analyze_one(path, campaign_dir, tier):
 
     t0 = time.perf_counter()
     try:
-        ds = read_run(path)
+        ds = io.read_run(path)
     except WashfitError as exc:
         elapsed["read"] = time.perf_counter() - t0
         return finish({}, "failed", str(exc))
@@ -133,7 +133,7 @@ def analyze_one(path, campaign_dir, tier):
         # Permissions and the like can be fixed without changing the file: do not cache.
         return finish({}, "failed", f"{path}: cannot read the file: {exc.strerror or exc}",
                       cacheable=False)
-    except Exception as exc:  # a bug in a reader must not stop the campaign
+    except Exception as exc:  # noqa: BLE001  a reader bug must not stop the campaign; traceback kept
         elapsed["read"] = time.perf_counter() - t0
         return finish({}, "failed", f"{path}: unexpected error while reading "
                       f"({type(exc).__name__}: {exc})", cacheable=False, trace=traceback.format_exc())
@@ -142,11 +142,11 @@ def analyze_one(path, campaign_dir, tier):
 
     t0 = time.perf_counter()
     try:
-        row = analyze_run(ds, tier=tier)
+        row = transfer.analyze_run(ds, tier=tier)
     except WashfitError as exc:
         elapsed["analyze"] = time.perf_counter() - t0
         return finish(base, "failed", f"{base.get('run_id') or path}: {exc}")
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001  as for the reader: a failed row with the traceback
         elapsed["analyze"] = time.perf_counter() - t0
         return finish(base, "failed", f"{base.get('run_id') or path}: unexpected error in the "
                       f"analysis ({type(exc).__name__}: {exc})", cacheable=False,
@@ -292,7 +292,7 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
 
     # Scan.
     t0 = time.perf_counter()
-    paths = [Path(p) for p in list_runs(campaign_dir)]
+    paths = [Path(p) for p in io.list_runs(campaign_dir)]
     if not paths:
         raise CampaignError(
             f"{campaign_dir}: no run files (*.tdms, *.csv with a *.json sidecar, *.nc) in this folder"
@@ -525,7 +525,7 @@ def _stage(stages, name, out_dir, fn, stale=()):
         return None
     except OSError:
         raise  # the environment's: stop
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001  a bug in one stage: recorded failed, later stages run
         log.error("stage %s failed: %s: %s", name, type(exc).__name__, exc)
         log.debug("%s", traceback.format_exc())
         _remove(out_dir, stale)
@@ -580,7 +580,7 @@ def stability_inputs(table):
             return []
         return sorted({float(x) for x in rows[col] if isinstance(x, (int, float)) and math.isfinite(x) and x > 0})
 
-    scene = table["scene"] if "scene" in table else None
+    scene = table.get("scene", None)
     # Plow masses and k* velocities from the scenes feeding stability (the free plow's), the
     # domain from those the transfer functions (hence the laws) come from (scenes.json).
     free = table[scene.isin(scenes_feeding("stability"))] if scene is not None else table.iloc[:0]

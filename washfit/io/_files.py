@@ -84,7 +84,7 @@ def sniff(head):
         return "tdms"
     if head.startswith(_LFS):
         return "lfs"
-    if head.startswith(b"\x89HDF\r\n\x1a\n") or head.startswith(b"CDF"):
+    if head.startswith((b"\x89HDF\r\n\x1a\n", b"CDF")):
         return "netcdf"
     return "unknown"
 

@@ -46,7 +46,7 @@ def _parse_csv(path, data):
         # A non-numeric cell: name the column where possible.
         try:
             raw = pd.read_csv(io.BytesIO(data), dtype=str, skipinitialspace=True)
-        except Exception:
+        except Exception:  # noqa: BLE001  pandas' parser errors have many types; named in the message
             raise RunFormatError(path, f"is not a readable CSV table: {exc}") from None
         for col in raw.columns:
             converted = pd.to_numeric(raw[col], errors="coerce")
@@ -56,7 +56,7 @@ def _parse_csv(path, data):
                 raise RunFormatError(path, f"expected numbers, found {raw[col].iloc[row]!r} at data row {row + 1}",
                                      field=str(col)) from None
         raise RunFormatError(path, f"is not a readable CSV table: {exc}") from None
-    except Exception as exc:  # pandas' parser errors (ragged rows, bad quoting, empty file)
+    except Exception as exc:  # noqa: BLE001  pandas' parser errors (ragged rows, bad quoting, empty file)
         raise RunFormatError(path, f"is not a readable CSV table: {type(exc).__name__}: {exc}") from None
     return frame
 

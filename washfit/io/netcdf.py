@@ -57,14 +57,14 @@ def read_netcdf(path):
         raise RunFormatError(path, f"is not a netCDF file, found {describe_unknown(data) if data else 'an empty file'}")
     try:
         nc = netCDF4.Dataset(path.name, mode="r", memory=data)
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001  netCDF4/HDF5 raise many types on corrupt input
         raise RunFormatError(path, f"cannot be opened as netCDF: {type(exc).__name__}: {exc}") from None
     try:
         store = xr.backends.NetCDF4DataStore(nc)
         # Closing the xarray dataset closes the store and the in-memory netCDF4 handle.
         with xr.open_dataset(store, decode_times=False, decode_timedelta=False) as ds:
             ds = ds.load()
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001  xarray's decoders, likewise: re-raised naming the file
         with contextlib.suppress(Exception):
             nc.close()
         raise RunFormatError(path, f"cannot be decoded as a dataset: {type(exc).__name__}: {exc}") from None

@@ -107,7 +107,7 @@ def read_tdms_raw(path):
         try:
             tdms = TdmsFile.read(io.BytesIO(data))
             status = tdms.file_status
-        except Exception as exc:  # npTDMS raises many types on corrupt input
+        except Exception as exc:  # noqa: BLE001  npTDMS raises many types on corrupt input
             raise RunFormatError(path, f"cannot be parsed as TDMS (corrupt or truncated inside its metadata, "
                                        f"{len(data)} bytes): {type(exc).__name__}: {exc}") from None
         finally:
@@ -131,7 +131,7 @@ def read_tdms_raw(path):
         props = {str(k): _plain(v) for k, v in ch.properties.items()}
         try:
             values = ch[:]
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001  likewise, for a channel's data
             raise RunFormatError(path, f"data cannot be read ({type(exc).__name__}: {exc})",
                                  field=f"{GROUP}/{name}") from None
         values = np.asarray(values)
@@ -153,10 +153,10 @@ def read_tdms_raw(path):
         common = min(lengths.values())
         expected = dict(lengths)
         if status.channel_statuses:
-            for name in lengths:
+            for name, n in lengths.items():
                 st = status.channel_statuses.get(f"/'{GROUP}'/'{name}'")
                 if st is not None:
-                    expected[name] = lengths[name] + max(0, st.expected_length - st.read_length)
+                    expected[name] = n + max(0, st.expected_length - st.read_length)
         longest = max(expected.values())
         if longest > common:
             cropped = longest - common

@@ -53,7 +53,7 @@ def figure_png(fig, max_width_px=MAX_WIDTH_PX, dpi=_DPI):
     dpi = min(dpi, max_width_px / w_in)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
-    width, height = int(round(w_in * dpi)), int(round(h_in * dpi))
+    width, height = round(w_in * dpi), round(h_in * dpi)
     return buf.getvalue(), width, height
 
 

@@ -92,10 +92,10 @@ def render_channels(record, scene, rig, sens, rng, run_id="run", velocity=None):
         ratio = record.plow_height / rig.arm_length
         if over.any():
             i = int(np.argmax(over))
-            arm = (i, f"run {run_id}: the free plow's tip height reached {record.plow_height[i]:+.3g} m, "
+            arm = (i, (f"run {run_id}: the free plow's tip height reached {record.plow_height[i]:+.3g} m, "
                       f"beyond the arm_length {rig.arm_length} m, at t = {record.time[i]:.4g} s"
                       f"{_lap(record, i, velocity, rig.track_length)}: the ripple outgrew the arm (and "
-                      f"the linear model long before)")
+                      f"the linear model long before)"))
             ratio = np.clip(ratio, -1.0, 1.0)  # no NaN angle; the run is refused or stopped below
         phys["angle"] = np.arcsin(ratio)
     volts, props, dropped = {}, {}, {}

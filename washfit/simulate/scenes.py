@@ -170,7 +170,7 @@ def imposed_flat(spec, rig, sens, const, rng, track, rough_front, rough_rear):
     -------
     PhysicalRecord
     """
-    t, v, A, k, w, phi, t_pre = _stage_excitation(spec, rig, rng)
+    t, v, A, _k, w, phi, t_pre = _stage_excitation(spec, rig, rng)
     y = A * np.cos(w * t + phi)
     ydot = -A * w * np.sin(w * t + phi)
     y_int = A / w * (np.sin(w * t + phi) - np.sin(-w * t_pre + phi))
@@ -303,7 +303,7 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
     t_all = np.concatenate([t_int, [laps * n * dt]])
     y_all = np.concatenate([y_int, [y_int[-1]]])
     spline = CubicSpline(t_all, y_all)
-    same = n == int(round(T * spec.sample_rate)) and abs(n - T * spec.sample_rate) < 1e-9
+    same = n == round(T * spec.sample_rate) and abs(n - T * spec.sample_rate) < 1e-9
     y = y_int[: t.size] if same else spline(t)
     x = rig.start_position + v * t
 
@@ -345,7 +345,7 @@ def _free_truth(spec, beds, shaped, L, const):
     v, k, laps = spec.velocity, spec.wavenumber, int(spec.n_laps)
     truth = {}
     if shaped:
-        j = int(round(k * L / (2 * np.pi)))
+        j = round(k * L / (2 * np.pi))
         sd, drift = sigma_delay(k, spec.plow_mass, v, L, const)
         amps = np.abs(freeplow.lap_amplitudes(beds, j))
         truth.update({"sigma": float(sigma_paper(k, spec.plow_mass, v, const)), "sigma_delay": sd,
