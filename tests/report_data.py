@@ -1,7 +1,7 @@
 """A results folder written by hand from the paper's model, for the report tests.
 
 Values follow the paper's constants (μ = 0.56, χ = 0.9, B0 = 560, C0 = 0.087, v0 = 0.10, ρ = 180)
-with a little seeded noise, in the formats of issue 7 and CONTRACT.md. One run is named
+with a little seeded noise, in the formats of issue 7 and docs/contract.md. One run is named
 ``<script>alert(1)</script>`` to prove that the HTML escapes what comes from lab files.
 """
 
@@ -31,7 +31,7 @@ def G_true(omega, M, v):
 
 
 def sigma_true(k, m, v):
-    # PHYSICS-NOTES eq. growth (as written; fine away from k -> 0 for a fixture).
+    # docs/physics.md, eq. growth (as written; fine away from k -> 0 for a fixture).
     a = MU * G * RHO / (m * v ** 2)
     bt = B0 / (m * v)
     gm = C0 * G * RHO * CHI / (v + V0) ** 2

@@ -54,7 +54,7 @@ __all__ = [
 
 SCENES = ("imposed_flat", "rippled_horizontal", "free_growth", "free_flat")
 
-#: The paper's constants (CONTRACT.md), truth of the analytic signals.
+#: The paper's constants (docs/physics.md), truth of the analytic signals.
 CONSTANTS = {"mu": 0.56, "chi": 0.9, "B0": 560.0, "C0": 0.087, "v0": 0.10, "rho": 180.0, "g": 9.81}
 
 #: Growth rate per lap of the free_growth signal. [1]

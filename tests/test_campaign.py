@@ -1,7 +1,7 @@
 """``washfit analyze``: good and broken runs, resumption, executors giving identical results.
 
 The raw runs are small TDMS files written here with npTDMS, following
-/work/shared/rig/ACQUISITION.md, with lift forces from the paper's model (H = -b + i(Pv/w - c w)).
+data_schema/ACQUISITION.md, with lift forces from the paper's model (H = -b + i(Pv/w - c w)).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from nptdms import ChannelObject, RootObject, TdmsWriter
 from washfit.cli import main
 from washfit.simulate.truth import transfer_H
 
-# The paper's constants (CONTRACT.md) and one (<M>, v) group.
+# The paper's constants (docs/physics.md) and one (<M>, v) group.
 MU, CHI, RHO, B0, C0, V0, G = 0.56, 0.9, 180.0, 560.0, 0.087, 0.10, 9.81
 M_PLOWED, VELOCITY = 0.58, 0.3
 P = MU * G * RHO * CHI
@@ -74,7 +74,7 @@ def imposed_run(run_id, k, seed, velocity=VELOCITY, rate=200.0, duration=30.0, a
 
 
 def write_imposed_run(path, run_id, k, seed, **kwargs):
-    """Write an imposed_flat run as TDMS (ACQUISITION.md); `drop` leaves root properties out."""
+    """Write an imposed_flat run as TDMS (data_schema/ACQUISITION.md); `drop` leaves root properties out."""
     props, channels = imposed_run(run_id, k, seed, **kwargs)
     objects = [RootObject(properties=props)]
     objects += [ChannelObject("daq", name, volts, properties=cprops)
@@ -84,7 +84,7 @@ def write_imposed_run(path, run_id, k, seed, **kwargs):
 
 
 def write_imposed_csv(path, run_id, k, seed, **kwargs):
-    """Write an imposed_flat run as CSV + JSON sidecar (ACQUISITION.md)."""
+    """Write an imposed_flat run as CSV + JSON sidecar (data_schema/ACQUISITION.md)."""
     props, channels = imposed_run(run_id, k, seed, **kwargs)
     n = len(next(iter(channels.values()))[0])
     table = {"time": np.arange(n) / props["sample_rate"]}

@@ -1,7 +1,7 @@
 """Reports: self-contained HTML, reproducible PDF, figures from the saved results (issue 8).
 
 The results folder is written by hand from the paper's model (tests/report_data.py), in the
-formats of issue 7 / CONTRACT.md, with a run named ``<script>alert(1)</script>``.
+formats of issue 7 / docs/contract.md, with a run named ``<script>alert(1)</script>``.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Tests of the synthetic rig (washfit.simulate): physics against the paper's formulas, sensor
-effects against their parameters, files against ACQUISITION.md (read back with npTDMS)."""
+effects against their parameters, files against data_schema/ACQUISITION.md (read back with npTDMS)."""
 
 from __future__ import annotations
 
@@ -73,7 +73,7 @@ def test_truth_matches_paper_formulas():
     # omega_c: H real there, and equal to (v + v0) / sqrt(C0 <M>)
     wc = omega_c(0.3, 0.58)
     assert abs(transfer_H(wc, 0.3, 0.58).imag) < 1e-9 * c.B0
-    assert wc == pytest.approx(1.78, abs=0.01)  # CONTRACT.md: ~1.8 rad/s
+    assert wc == pytest.approx(1.78, abs=0.01)  # (0.3 + 0.10) / sqrt(0.087 * 0.58) = 1.781 rad/s
     G = transfer_G(2.0, 1.5, 1.0)
     assert G.real == pytest.approx(c.B0 * 1.5)
 

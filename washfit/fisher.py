@@ -5,7 +5,7 @@ Fisher information F = Jᵀ J of the weighted Jacobian J_ij = ∂H_ij/∂θ_j / 
 its inverse bounds the covariance of any unbiased estimator.  χ and μ are weighted means of
 independent runs (bound 1/sqrt(Σ 1/σ²)); ρ = P/(μ g χ) follows by the delta method.
 
-:func:`synthetic_runs` makes a runs table (CONTRACT.md columns) from a known truth and a design
+:func:`synthetic_runs` makes a runs table (docs/contract.md columns) from a known truth and a design
 like the paper's, and :func:`accuracy_study` fits many of them with both tiers and compares each
 constant's RMS error with its bound.
 """
@@ -32,7 +32,7 @@ __all__ = [
     "truth_P",
 ]
 
-#: The paper's constants (CONTRACT.md). [B0 kg m-1 s-1, C0 m2 kg-1, v0 m s-1, mu 1, chi 1, rho kg m-2]
+#: The paper's constants (docs/physics.md). [B0 kg m-1 s-1, C0 m2 kg-1, v0 m s-1, mu 1, chi 1, rho kg m-2]
 PAPER_TRUTH = {"B0": 560.0, "C0": 0.087, "v0": 0.10, "mu": 0.56, "chi": 0.9, "rho": 180.0}
 
 

@@ -1,6 +1,6 @@
 """The lift-force laws of a campaign: b, c, ω_c per group, then B0, C0, v0, P, χ, μ, ρ.
 
-Two tiers (PHYSICS-NOTES.md for the physics):
+Two tiers (docs/physics.md for the physics):
 
 - ``fast``: per (⟨M⟩, v) group the closed-form weighted least squares of
   H(ω) = −b + i (P v/ω − c ω) (the model is linear in b, c, P), ω_c = (P v/c)^{1/2}; then the laws
@@ -146,7 +146,7 @@ def select_runs(runs):
     Parameters
     ----------
     runs : pandas.DataFrame
-        The runs.csv table (CONTRACT.md columns).
+        The runs.csv table (docs/contract.md columns).
 
     Returns
     -------
@@ -361,7 +361,7 @@ def fit_groups(h_runs, engine="wls"):
     Returns
     -------
     (pandas.DataFrame, dict)
-        The groups table (CONTRACT.md columns, plus n_omega and flags) and the lmfit records.
+        The groups table (docs/contract.md columns, plus n_omega and flags) and the lmfit records.
 
     Raises
     ------

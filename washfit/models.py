@@ -1,6 +1,6 @@
 """Model functions of the lift-force transfer functions, and their lmfit models.
 
-The paper's linear response of the lift force (PHYSICS-NOTES.md):
+The paper's linear response of the lift force (docs/physics.md):
 
 - flat bed, imposed height y:   H(ω) = f_l / y       = −b + i (P v / ω − c ω)
 - rippled bed, y = 0:           G(ω) = f_l / h_{n−1} =  b + i (c ω − P v / (χ ω))

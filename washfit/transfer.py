@@ -8,7 +8,7 @@ the channels' cross-covariance:
 
     δR = (δN − R δD) / D,   E|δR|² = (Γ_NN + |R|² Γ_DD − 2 Re(R* Γ_ND)) / |D|²,
 
-and the row holds the per-component standard error E|δR|²/2 (circular errors, CONTRACT.md).
+and the row holds the per-component standard error √(E|δR|²/2) (circular errors, docs/contract.md).
 
 Scenes: ``imposed_flat`` (H = lift/plow_height, χ = bed_behind/plow_height, mean lift, μ),
 ``rippled_horizontal`` (G = lift/bed_ahead, mean lift, μ), ``free_growth`` and ``free_flat``
@@ -36,7 +36,7 @@ from washfit.tiers import resolve_tier
 
 __all__ = ["ROW_KEYS", "WARN_FLAGS", "analyze_run", "ratio", "rows_to_dataset"]
 
-#: Keys of every row (runs.csv columns, CONTRACT.md); missing values are NaN or "".
+#: Keys of every row (runs.csv columns, docs/contract.md); missing values are NaN or "".
 ROW_KEYS = [
     "run_id", "scene", "status", "reason", "flags", "velocity", "plowed_mass", "plow_mass",
     "wavenumber", "omega", "n_periods", "H_re", "H_im", "H_stderr", "G_re", "G_im", "G_stderr",
@@ -261,7 +261,7 @@ def analyze_run(ds, tier="accurate", refine=False):
     Parameters
     ----------
     ds : xarray.Dataset
-        Canonical run dataset (CONTRACT.md): ``time`` coordinate [s], ``x`` [m], variables
+        Canonical run dataset (data_schema/run_dataset.schema.json): ``time`` coordinate [s], ``x`` [m], variables
         ``lift`` [N], ``plow_height`` [m], ``bed_ahead`` / ``bed_behind`` [m]; attrs ``scene``,
         ``velocity``, ``excitation_wavenumber``, ``track_length``, ``plowed_mass`` ...
     tier : str or washfit.tiers.Tier, default "accurate"

@@ -1,6 +1,6 @@
 """Synthetic rig: a forward simulator of the four scenes with known truth.
 
-Writes runs in the rig's own format (``shared/rig/ACQUISITION.md``: TDMS or CSV + JSON) from a
+Writes runs in the rig's own format (``data_schema/ACQUISITION.md``: TDMS or CSV + JSON) from a
 truth (mu, chi, rho, B0, C0, v0) and rig and sensor parameters, plus a ``truth.json`` holding
 the constants and, per run, the exact H, G, chi or sigma.
 
@@ -94,7 +94,7 @@ def _track(cfg, seed):
 
 
 def run_properties(spec, cfg, seed):
-    """The run properties of `spec` as the rig writes them (ACQUISITION.md), plus extras.
+    """The run properties of `spec` as the rig writes them (data_schema/ACQUISITION.md), plus extras.
 
     Parameters
     ----------

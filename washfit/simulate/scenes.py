@@ -353,7 +353,7 @@ def _free_truth(spec, beds, shaped, L, const):
                       "amplitude_per_lap": amps.tolist(),
                       "sigma_simulated": (float(np.mean(np.diff(np.log(amps))[3:])) if laps > 3
                                           else float("nan"))})
-    ks = track_modes(L, 10.0, 125.0)  # the paper's k domain (PHYSICS-NOTES)
+    ks = track_modes(L, 10.0, 125.0)  # the paper's k domain (docs/physics.md)
     sig = sigma_paper(ks, spec.plow_mass, v, const)
     best = int(np.argmax(sig))
     # dominant mode of the noiseless final bed inside the paper's k domain (10-125 m-1): below

@@ -4,7 +4,7 @@ Everything here is a pure function of numbers or numpy arrays. These are *truth*
 to ``truth.json`` next to the simulated runs; the analysis modules (``washfit.stability``, the
 fits) compute their own estimates independently and are checked against these.
 
-The model (PHYSICS-NOTES.md, CONTRACT.md): P = mu g rho chi, b = B0 v,
+The model (docs/physics.md): P = mu g rho chi, b = B0 v,
 c = C0 <M> P v / (v + v0)^2, H = -b + i (P v / omega - c omega),
 G = b + i (c omega - mu g rho v / omega), and the free plow
 m y''' + c y'' + b y' + chi mu g rho v y = mu g rho v h + b h' + c h'' (+ f'),
