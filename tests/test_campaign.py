@@ -204,9 +204,12 @@ def test_second_run_does_no_per_run_work(campaign, serial_out, monkeypatch):
     def must_not_run(*args, **kwargs):
         raise AssertionError(f"per-run work redone for {args[0]}")
 
+    # Other tests rerun serial_out's folder with other settings (--no-report): a run with
+    # serial_out's settings first makes this test independent of their order.
+    analyze(campaign, out, report=True)
     from washfit.campaign import runner
     monkeypatch.setattr(runner, "analyze_one", must_not_run)
-    assert analyze(campaign, out, report=True) == 1  # the settings of serial_out
+    assert analyze(campaign, out, report=True) == 1
     summary, _ = load(out)
     assert summary["counts"]["analysed"] == 0
     assert summary["counts"]["from_cache"] == 8
