@@ -8,10 +8,11 @@ with a little seeded noise, in the formats of issue 7 and docs/contract.md. One 
 from __future__ import annotations
 
 import hashlib
-import json
 
 import numpy as np
 import pandas as pd
+
+from washfit.results import Constants, StabilityReport, Summary
 
 MU, CHI, B0, C0, V0, RHO, G = 0.56, 0.9, 560.0, 0.087, 0.10, 180.0, 9.81
 P = MU * G * RHO * CHI
@@ -129,29 +130,35 @@ def make_results(out, seed=1, injection=True):
         "rho": {"value": None, "stderr": None, "unit": "kg m-2",
                 "reason": "no run weighed the plowed mass"},
         "P": {"value": P * 1.004, "stderr": 9.0, "unit": "N m-2"},
-        "fit": {"tier": "accurate", "method": "global weighted least squares (lmfit)",
-                "redchi": 1.07, "n_runs": 48, "correlations": {"names": names, "matrix": corr}},
+        "tier": "accurate",
+        "method": {"tier": "accurate", "groups": "lmfit HModel"},
+        "fit_statistics": {"redchi": 1.07, "n_runs": 48},
+        "correlation": {"names": names, "matrix": corr},
     }
-    (out / "constants.json").write_text(json.dumps(constants, indent=2))
+    # Written through the results layer, in the one layout washfit analyze writes.
+    Constants.from_json(constants).write(out / "constants.json")
     masses = [0.1, 0.25, 0.5, 1.0, 2.0]
     crit = [dict(plow_mass=mm, v_c=1.7 * mm ** 0.35, v_c_stderr=0.03 * 1.7 * mm ** 0.35,
                  k_star=30.0 * (0.25 / mm) ** 0.2, k_star_track=2 * np.pi * round(30 * (0.25 / mm) ** 0.2 * L / (2 * np.pi)) / L,
                  extrapolated=bool(1.7 * mm ** 0.35 > 2.0)) for mm in masses]
-    stability = {"domain": {"velocity": [0.2, 2.0], "wavenumber": [10.0, 125.0]},
-                 "critical_velocity": crit,
-                 "power_law": {"exponent": 0.352, "exponent_stderr": 0.01, "mass_range": [0.1, 1.0]}}
-    (out / "stability.json").write_text(json.dumps(stability, indent=2))
+    StabilityReport(status="ok", domain={"velocity": [0.2, 2.0], "wavenumber": [10.0, 125.0]},
+                    track_length=L, critical_velocity=crit,
+                    power_law={"exponent": 0.352, "exponent_stderr": 0.01, "mass_range": [0.1, 1.0]},
+                    ).write(out / "stability.json")
     for r in runs:
         summary_runs.append({"path": f"raw/{r['run_id']}.tdms", "run_id": r["run_id"], "status": r["status"],
                              "reason": r["reason"], "sha256": hashlib.sha256(r["run_id"].encode()).hexdigest()})
     summary_runs.append({"path": "raw/notes.csv", "run_id": None, "status": "failed",
                          "reason": "CSV without its JSON sidecar"})
-    summary = {"counts": {"ok": sum(r["status"] == "ok" for r in runs),
-                          "warn": sum(r["status"] == "warn" for r in runs),
-                          "failed": 1 + sum(r["status"] == "failed" for r in runs)},
-               "runs": summary_runs, "elapsed": {"read": 3.2, "demodulate": 1.1, "fit": 0.4, "stability": 0.2},
-               "versions": {"washfit": "0.1.0", "numpy": np.__version__},
-               "tier": "accurate", "executor": "serial",
-               "command_line": "washfit analyze synthetic_data/example --out out"}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    stages = {name: {"status": "done", "elapsed": t}
+              for name, t in (("runs", 3.2), ("laws", 0.4), ("stability", 0.2))}
+    Summary(counts={"ok": sum(r["status"] == "ok" for r in runs),
+                    "warn": sum(r["status"] == "warn" for r in runs),
+                    "failed": 1 + sum(r["status"] == "failed" for r in runs)},
+            runs=summary_runs, stages=stages,
+            inputs={r["path"]: r["sha256"] for r in summary_runs if r.get("sha256")},
+            versions={"washfit": "0.1.0", "numpy": np.__version__},
+            settings={"tier": "accurate", "executor": "serial"},
+            command=["washfit", "analyze", "synthetic_data/example", "--out", "out"],
+            ).write(out / "summary.json")
     return out

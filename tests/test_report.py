@@ -27,6 +27,7 @@ from washfit.errors import WashfitError
 from washfit.report import build_report, figures, load_results
 from washfit.report.html import MAX_WIDTH_PX
 from washfit.report.tables import _H_residuals, paper_comparison
+from washfit.results import Constants, Summary
 
 # Figures the fixture has data for: 4b/c, six Fig. 5a groups, 5b, 6, 7, 8, 9 top, 9 bottom.
 N_FIGURES = 1 + 6 + 6
@@ -123,7 +124,7 @@ def test_html_shows_campaign_constants_and_provenance(built):
     # The failed run's reason, the orphan file's reason, the settings and the stage times.
     assert "telemeter_rear: all samples at the error level" in text
     assert "CSV without its JSON sidecar" in text
-    assert "demodulate" in text and "accurate" in text
+    assert "Time per stage" in text and "accurate" in text
     # Constants beside the paper's values; rho null with its reason; correlations shown.
     assert "no run weighed the plowed mass" in text
     assert "+0.93" in text
@@ -137,7 +138,7 @@ def test_paper_comparison_numbers():
     consts = {"v0": {"value": 0.104, "stderr": 0.006, "unit": "m s-1"},
               "B0": {"value": 565.0, "stderr": 6.0, "unit": "kg m-1 s-1"},
               "chi": {"value": 0.75, "stderr": 0.01, "unit": "1"}}
-    rows, cls = paper_comparison(consts)
+    rows, cls = paper_comparison(Constants.from_json(consts))
     by = {r[0]: (r, c) for r, c in zip(rows, cls)}
     # v0: (0.104 - 0.10) / hypot(0.006, 0.01) = 0.34 sigma; B0: 5/6 = 0.83 sigma (paper: no error).
     assert by["v0"][0][5] == "+0.3σ" and by["v0"][0][2] == "0.1040 ± 0.0060"
@@ -145,7 +146,7 @@ def test_paper_comparison_numbers():
     # chi: (0.75 - 0.9) / hypot(0.01, 0.05) = -2.9 sigma: not flagged; C0 absent: a dash and why.
     assert by["chi"][0][5] == "-2.9σ" and by["chi"][1] == ""
     assert by["C0"][0][2] == "—" and "not in constants.json" in by["C0"][0][6]
-    rows, cls = paper_comparison({"chi": {"value": 0.6, "stderr": 0.01}})
+    rows, cls = paper_comparison(Constants.from_json({"chi": {"value": 0.6, "stderr": 0.01}}))
     assert cls[[r[0] for r in rows].index("chi")] == "warn"  # 5.9 sigma off
 
 
@@ -310,8 +311,8 @@ def test_report_stage_pending_is_this_report():
     from washfit.report.tables import campaign_section
 
     def stage_table(report_stage):
-        summary = {"stages": {"laws": {"status": "done", "elapsed": 1.25}, "report": report_stage},
-                   "elapsed_total": 4.5}
+        summary = Summary(stages={"laws": {"status": "done", "elapsed": 1.25}, "report": report_stage},
+                          elapsed_total=4.5)
         sec = campaign_section(Results(summary=summary))
         (tab,) = [t for t in sec.tables if t.title == "Time per stage"]
         return {r[0]: r for r in tab.rows}, tab.note

@@ -13,7 +13,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_bytes", "write_json", "write_text"]
+__all__ = ["atomic_path", "jsonable", "write_bytes", "write_json", "write_text"]
 
 
 @contextlib.contextmanager
@@ -132,21 +132,33 @@ def write_json(path, obj, **kwargs):
     """
     kwargs.setdefault("indent", 2)
     kwargs.setdefault("sort_keys", True)
-    text = json.dumps(_jsonable(obj), allow_nan=False, **kwargs) + "\n"
+    text = json.dumps(jsonable(obj), allow_nan=False, **kwargs) + "\n"
     write_text(path, text)
 
 
-def _jsonable(obj):
+def jsonable(obj):
+    """Return `obj` as plain JSON values: numpy scalars and arrays as Python ones, NaN and
+    infinities as None, paths as str, tuples as lists (dict keys as str).
+
+    Parameters
+    ----------
+    obj : object
+        Nested dicts, lists, numbers, strings, numpy values, paths. [-]
+
+    Returns
+    -------
+    object
+    """
     import math
 
     import numpy as np
 
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return [_jsonable(v) for v in obj.tolist()]
+        return [jsonable(v) for v in obj.tolist()]
     if isinstance(obj, np.generic):
         obj = obj.item()
     if isinstance(obj, float) and not math.isfinite(obj):

@@ -541,10 +541,9 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
 
 
 def _constant_values(constants):
-    from washfit.stability import CONSTANT_NAMES, parse_constants
+    # Read through the one constants reader (plain numbers are values without error).
+    from washfit.stability import parse_constants
 
-    if all(isinstance(constants.get(n), (int, float)) for n in CONSTANT_NAMES):
-        return {n: float(constants[n]) for n in CONSTANT_NAMES}
     pc = parse_constants(constants)
     if pc["missing"]:
         raise FreePlowError("constants: cannot compute sigma_th, missing " + ", ".join(pc["missing"]))

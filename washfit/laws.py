@@ -40,6 +40,7 @@ from washfit.models import (
     flatten_complex,
     wls_H,
 )
+from washfit.results import Constants
 from washfit.tiers import TIERS, resolve_tier
 
 __all__ = [
@@ -865,13 +866,18 @@ class CampaignFit:
     fits: Mapping = field(default_factory=LazyFits)
     tier: str = "accurate"
 
+    @property
+    def record(self):
+        """The constants as the results layer's record (:class:`washfit.results.Constants`)."""
+        return Constants.from_json(self.constants)
+
     def value(self, name):
         """Value of constant `name` (None when undetermined)."""
-        return self.constants[name]["value"]
+        return self.record.value(name)
 
     def stderr(self, name):
         """Standard error of constant `name` (None when undetermined)."""
-        return self.constants[name]["stderr"]
+        return self.record.stderr(name)
 
     def save(self, out_dir):
         """Write constants.json, groups.csv, gcheck.csv and fits/*.json atomically.
@@ -893,7 +899,7 @@ class CampaignFit:
         """
         out = Path(out_dir)
         written = [out / "constants.json", out / "groups.csv", out / "gcheck.csv"]
-        atomic.write_json(written[0], self.constants)
+        self.record.write(written[0])
         atomic.write_text(written[1], self.groups.to_csv(index=False))
         atomic.write_text(written[2], self.g_check.to_csv(index=False))
         for name, text in self.fits.items():

@@ -43,6 +43,7 @@ import numpy as np
 from washfit.checks import finite_or_none, positive_float
 from washfit.errors import StabilityError
 from washfit.glossary import G
+from washfit.results import Constants, ResultsError
 
 __all__ = [
     "CONSTANT_NAMES",
@@ -847,62 +848,19 @@ def power_law(plow_masses, B0, C0, v0, chi, mu, rho, domain=None, include_extrap
 # constants, uncertainty
 
 
-def _value(entry):
-    if entry is None:
-        return None, None
-    if isinstance(entry, dict):
-        v, s = entry.get("value"), entry.get("stderr")
-    else:
-        v, s = entry, None
-    return finite_or_none(v), finite_or_none(s)
-
-
-def _find_correlation(constants):
-    """Look for a correlation matrix in the usual places of a constants.json."""
-    cands = []
-    for key in ("correlation", "correlations", "correl"):
-        cands.append(constants.get(key))
-    for sub in ("fit", "method", "fit_statistics", "statistics", "global_fit", "provenance"):
-        d = constants.get(sub)
-        if isinstance(d, dict):
-            for key in ("correlation", "correlations", "correl"):
-                cands.append(d.get(key))
-    for c in cands:
-        if isinstance(c, dict) and "names" in c and "matrix" in c:
-            names = list(c["names"])
-            try:
-                # null entries (a correlation the fit could not give) count as 0
-                M = np.array([[0.0 if r is None else float(r) for r in row] for row in c["matrix"]])
-            except (TypeError, ValueError):
-                continue
-            if M.shape == (len(names), len(names)) and np.all(np.isfinite(M)):
-                return names, M
-        elif isinstance(c, dict) and c and all(isinstance(v, dict) for v in c.values()):
-            names = sorted(set(c) | {k for v in c.values() for k in v})
-            M = np.eye(len(names))
-            for a, row in c.items():
-                for b, r in row.items():
-                    if r is not None and a != b:
-                        i, j = names.index(a), names.index(b)
-                        M[i, j] = M[j, i] = float(r)
-            return names, M
-    return None, None
-
-
 def parse_constants(constants, g=G):
     """Read a constants.json dict into values, standard errors and a covariance.
 
-    Accepts ``{"B0": {"value": .., "stderr": .., "unit": ..}, ...}`` (plain numbers too). rho
-    missing but P, mu and chi known gives rho = P / (mu g chi). A correlation matrix is taken from
-    ``correlation``/``correlations`` (``{"names": [...], "matrix": [[...]]}`` or nested dicts
-    ``{a: {b: r}}``), at top level or under ``fit``/``method``/``fit_statistics``. When the
-    correlations involve P (the global fit of H determines B0, C0, v0 and P, not rho), the
-    uncertainty is propagated in the parameters (B0, C0, v0, P, chi, mu).
+    Reads through :class:`washfit.results.Constants` (plain numbers count as values without
+    error). rho missing but P, mu and chi known gives rho = P / (mu g chi). The correlation
+    matrix is the record's ``correlation``. When the correlations involve P (the global fit of H
+    determines B0, C0, v0 and P, not rho), the uncertainty is propagated in the parameters
+    (B0, C0, v0, P, chi, mu).
 
     Parameters
     ----------
-    constants : dict
-        The constants.json content.
+    constants : dict or washfit.results.Constants
+        The constants.json content. [-]
     g : float, optional
         Gravity. [m s-2]
 
@@ -919,25 +877,27 @@ def parse_constants(constants, g=G):
     StabilityError
         When `constants` is not a dict.
     """
-    if not isinstance(constants, dict):
+    if isinstance(constants, dict):
+        try:
+            constants = Constants.from_json(constants, source="constants")
+        except ResultsError as exc:
+            raise StabilityError(str(exc)) from None
+    elif not isinstance(constants, Constants):
         raise StabilityError(f"constants: expected the constants.json dict, got {type(constants).__name__}")
     vals, errs, missing, notes = {}, {}, {}, []
     for name in CONSTANT_NAMES + ("P",):
-        entry = constants.get(name)
-        v, s = _value(entry)
-        vals[name], errs[name] = v, s
-        if v is None and name != "P":
-            reason = None
-            if isinstance(entry, dict):
-                reason = entry.get("reason")
-            missing[name] = reason or ("absent from the constants" if name not in constants else "null")
+        vals[name], errs[name] = constants.value(name), constants.stderr(name)
+        if vals[name] is None and name != "P":
+            entry = constants.estimates.get(name)
+            missing[name] = (entry.reason if entry is not None else None) or (
+                "absent from the constants" if entry is None else "null")
     if vals["rho"] is None and None not in (vals["P"], vals["mu"], vals["chi"]):
         vals["rho"] = vals["P"] / (vals["mu"] * g * vals["chi"])
         parts = [(errs[n] / vals[n]) ** 2 for n in ("P", "mu", "chi") if errs[n] is not None and vals[n]]
         errs["rho"] = abs(vals["rho"]) * math.sqrt(sum(parts)) if parts else None
         notes.append("rho = P / (mu g chi) from the constants P, mu and chi")
         missing.pop("rho", None)
-    names, R = _find_correlation(constants)
+    names, R = constants.basis_correlation()
     use_P = names is not None and "P" in names and vals["P"] is not None
     basis = ("B0", "C0", "v0", "P", "chi", "mu") if use_P else CONSTANT_NAMES
     bvals = [vals[n] for n in basis]

@@ -20,13 +20,14 @@ show a parallel speed-up). Times are printed, never asserted.
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from washfit.results import Summary
 
 __all__ = ["bare_read_script", "measure", "register", "run"]
 
@@ -192,9 +193,9 @@ def _analyze(folder, out, repeat, *extra):
     best_wall, best_stage, summary = float("inf"), float("inf"), None
     for _ in range(max(repeat, 1)):
         wall, _ = measure(cmd, 1)
-        summary = json.loads((Path(out) / "summary.json").read_text())
+        summary = Summary.read(Path(out) / "summary.json")
         best_wall = min(best_wall, wall)
-        best_stage = min(best_stage, summary["stages"]["runs"]["elapsed"])
+        best_stage = min(best_stage, summary.stages["runs"]["elapsed"])
     return best_wall, best_stage, summary
 
 
@@ -299,7 +300,7 @@ def run(args):
         report_s = None
         if args.with_report:
             _, _, summary = _analyze(folder, tmp / "report", 1, "--tier", "fast")
-            report_s = summary["stages"]["report"]["elapsed"]
+            report_s = summary.stages["report"]["elapsed"]
         calib.append(machine_speedup(args.workers))
     load_after = os.getloadavg()
     fs, fp = rows[("fast", "serial")], rows[("fast", f"processes x{args.workers}")]

@@ -253,10 +253,10 @@ def _read_all(folder):
 
 
 def _estimates(constants, rep):
-    est = {}
-    for n in ("B0", "C0", "v0", "chi", "mu", "rho", "P"):
-        e = constants.get(n) or {}
-        est[n] = (e.get("value"), e.get("stderr"))
+    from washfit.results import CONSTANT_NAMES, Constants
+
+    c = constants if isinstance(constants, Constants) else Constants.from_json(constants)
+    est = {n: (c.value(n), c.stderr(n)) for n in CONSTANT_NAMES}
     cv = (rep or {}).get("critical_velocity") or [{}]
     est["v_c"] = (cv[0].get("v_c"), cv[0].get("v_c_stderr"))
     return est
@@ -592,7 +592,7 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
                 res = analyze_campaign(folder, workdir / f"out-{name}", tier="accurate", force=True,
                                        progress=False, report=False, **kw)
                 wall = time.perf_counter() - t0
-                stage = float(res.summary["stages"]["runs"]["elapsed"])
+                stage = float(res.summary.stages["runs"]["elapsed"])
                 sp[f"{name}_wall_s"] = min(sp.get(f"{name}_wall_s", math.inf), wall)
                 sp[f"{name}_runs_stage_s"] = min(sp.get(f"{name}_runs_stage_s", math.inf), stage)
                 shutil.rmtree(workdir / f"out-{name}", ignore_errors=True)

@@ -5,7 +5,7 @@ Python use::
     from washfit.campaign import analyze_campaign
     result = analyze_campaign("synthetic_data/example_campaign", "out/example", tier="fast",
                               executor="processes", workers=2)
-    result.summary["counts"]        # {"ok": ..., "warn": ..., "failed": ...}
+    result.summary.counts        # {"ok": ..., "warn": ..., "failed": ...}
 
 Running a campaign on several machines
 --------------------------------------
@@ -38,7 +38,7 @@ process only.
            cluster.scale(jobs=4)                  # 4 jobs x 8 worker processes
            result = analyze_campaign("/shared/campaign", "/shared/out/campaign",
                                      executor="dask", scheduler=cluster.scheduler_address)
-       print(result.summary["counts"])
+       print(result.summary.counts)
 
 Tasks have explicit keys derived from the run's sha256 and the settings. A task catches the errors
 of its run (reported as a failed run); dask retries a task only when its worker dies, and a run

@@ -25,14 +25,11 @@
 from __future__ import annotations
 
 import json
-import math
-import numbers
 import platform
 
-import pandas as pd
-
 from washfit import __version__
-from washfit.atomic import _jsonable, write_json, write_text
+from washfit.atomic import jsonable
+from washfit.results import RUNS_COLUMNS, Summary, runs_frame, write_runs
 
 __all__ = [
     "RUNS_COLUMNS",
@@ -41,23 +38,7 @@ __all__ = [
     "runs_table",
     "versions",
     "write_runs_csv",
-    "write_summary",
 ]
-
-#: The columns every runs.csv starts with, in this order (issue 7).
-RUNS_COLUMNS = [
-    "run_id", "scene", "status", "velocity", "plowed_mass", "plow_mass", "wavenumber", "omega",
-    "H_re", "H_im", "H_stderr", "G_re", "G_im", "G_stderr", "chi", "chi_stderr", "sigma",
-    "sigma_stderr", "k_dominant",
-]
-# Then the rest of the contract's per-run keys, then extras alphabetically, then the file.
-_CONTRACT_COLUMNS = [
-    "reason", "flags", "n_periods", "chi_phase", "chi_phase_stderr", "mean_lift", "mu", "snr",
-    "growth",
-]
-_LAST = ["file"]
-_TEXT = {"run_id", "scene", "status", "reason", "flags", "growth", "file"}
-
 
 def normalize(result):
     """Return `result` as plain JSON values, as the cache stores it.
@@ -78,18 +59,18 @@ def normalize(result):
     result = dict(result)
     row = {}
     for k, v in dict(result.get("row") or {}).items():
-        v = _jsonable(v)
+        v = jsonable(v)
         if isinstance(v, (list, dict)):
             v = json.dumps(v, sort_keys=True, allow_nan=False)
         elif isinstance(v, complex):
             v = str(v)
         row[str(k)] = v
     result["row"] = row
-    return json.loads(json.dumps(_jsonable(result), allow_nan=False))
+    return json.loads(json.dumps(jsonable(result), allow_nan=False))
 
 
 def runs_table(rows):
-    """Build the runs table from normalized rows, with :data:`RUNS_COLUMNS` first.
+    """Build the runs table from normalized rows (see :func:`washfit.results.runs_frame`).
 
     Parameters
     ----------
@@ -99,27 +80,8 @@ def runs_table(rows):
     Returns
     -------
     pandas.DataFrame
-        Numeric columns float64 (int64 when every value is an integer), text columns str with
-        "" for missing.
     """
-    keys = set().union(*[r.keys() for r in rows]) if rows else set()
-    extras = sorted(keys - set(RUNS_COLUMNS) - set(_CONTRACT_COLUMNS) - set(_LAST))
-    columns = RUNS_COLUMNS + [c for c in _CONTRACT_COLUMNS if c in keys or c in ("reason", "flags")]
-    columns += extras + _LAST
-    data = {}
-    for col in columns:
-        values = [r.get(col) for r in rows]
-        present = [v for v in values if v is not None and v != ""]
-        numeric = bool(present) and all(
-            isinstance(v, numbers.Real) and not isinstance(v, bool) for v in present)
-        if col in _TEXT or not (numeric or not present):
-            data[col] = pd.Series(["" if v is None else str(v) for v in values], dtype=object)
-        elif present and len(present) == len(values) and all(isinstance(v, int) for v in present):
-            data[col] = pd.Series(values, dtype="int64")
-        else:
-            data[col] = pd.Series([math.nan if v is None or v == "" else float(v) for v in values],
-                                  dtype="float64")
-    return pd.DataFrame(data, columns=columns)
+    return runs_frame(rows)
 
 
 def write_runs_csv(path, rows):
@@ -141,9 +103,7 @@ def write_runs_csv(path, rows):
     OSError
         When the file cannot be written; a previous runs.csv is then intact.
     """
-    table = runs_table(rows)
-    write_text(path, table.to_csv(index=False, lineterminator="\n"))
-    return table
+    return write_runs(path, rows)
 
 
 def versions():
@@ -190,7 +150,8 @@ def build_summary(campaign_dir, out_dir, entries, stages, settings, command, sta
 
     Returns
     -------
-    dict
+    washfit.results.Summary
+        Its ``stages`` is `stages` itself (not a copy): stages recorded later show in it.
     """
     runs, inputs = [], {}
     counts = {"ok": 0, "warn": 0, "failed": 0}
@@ -209,20 +170,9 @@ def build_summary(campaign_dir, out_dir, entries, stages, settings, command, sta
     counts["total"] = len(entries)
     counts["from_cache"] = sum(1 for e in entries if e["cached"])
     counts["analysed"] = counts["total"] - counts["from_cache"]
-    return {
-        "campaign": campaign_dir.name, "campaign_dir": str(campaign_dir), "out_dir": str(out_dir),
-        "counts": counts, "runs": runs, "stages": stages, "settings": settings,
-        "command": list(command) if command else None, "versions": versions(), "inputs": inputs,
-        "ignored_files": list(ignored), "started": started, "elapsed_total": elapsed,
-    }
-
-
-def write_summary(path, summary):
-    """Write summary.json atomically.
-
-    Raises
-    ------
-    OSError
-        When the file cannot be written.
-    """
-    write_json(path, summary)
+    return Summary(
+        campaign=campaign_dir.name, campaign_dir=str(campaign_dir), out_dir=str(out_dir),
+        counts=counts, runs=runs, stages=stages, settings=settings,
+        command=list(command) if command else None, versions=versions(), inputs=inputs,
+        ignored_files=list(ignored), started=started, elapsed_total=elapsed,
+    )

@@ -36,6 +36,8 @@ from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
 from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
 from washfit.campaign.progress import Progress
 from washfit.errors import WashfitError
+from washfit.report.load import Results, load_results
+from washfit.results import Constants, StabilityReport, Summary
 from washfit.schema import scenes_feeding, scenes_routed
 from washfit.tiers import TIERS, resolve_tier
 
@@ -200,12 +202,36 @@ class CampaignResult:
     ----------
     out_dir : pathlib.Path
         Output folder. [-]
-    summary : dict
-        The content of summary.json. [-]
+    summary : washfit.results.Summary
+        What summary.json holds. [-]
+    constants : washfit.results.Constants or None
+        constants.json, when the laws stage ran now (None when skipped or reused). [-]
+    stability : washfit.results.StabilityReport or None
+        stability.json, when the stability stage ran now. [-]
+    tables : dict
+        The tables written now: ``runs`` (runs.csv) and, when the laws stage ran, ``groups``
+        and ``gcheck``. [-]
     """
 
     out_dir: Path
-    summary: dict = field(default_factory=dict)
+    summary: Summary = field(default_factory=Summary)
+    constants: Constants | None = None
+    stability: StabilityReport | None = None
+    tables: dict = field(default_factory=dict)
+
+    def results(self):
+        """The campaign's results for the report, from memory (from disk when the campaign
+        stages were reused from the last run).
+
+        Returns
+        -------
+        washfit.report.Results
+        """
+        if self.constants is None and "groups" not in self.tables and \
+                self.summary.stages.get("laws", {}).get("cached"):
+            return load_results(self.out_dir)
+        return Results(out_dir=self.out_dir, summary=self.summary, constants=self.constants,
+                       stability=self.stability, **self.tables)
 
     def exit_status(self, fail_on="failed"):
         """Return the command's exit code for the given ``--fail-on`` policy (see :func:`exit_status`)."""
@@ -217,7 +243,7 @@ def exit_status(summary, fail_on="failed"):
 
     Parameters
     ----------
-    summary : dict
+    summary : washfit.results.Summary or dict
         summary.json content. [-]
     fail_on : {"failed", "warn", "never"}
         1 when some run failed (``failed``), failed or warned (``warn``); never 1 (``never``).
@@ -236,8 +262,10 @@ def exit_status(summary, fail_on="failed"):
         raise ValueError(f"unknown --fail-on {fail_on!r}; choose one of {', '.join(FAIL_ON)}")
     if fail_on == "never":
         return 0
-    counts = summary["counts"]
-    failed = counts["failed"] + sum(1 for s in summary["stages"].values() if s["status"] == "failed")
+    if isinstance(summary, dict):
+        summary = Summary.from_json(summary)
+    counts = summary.counts
+    failed = counts["failed"] + sum(1 for s in summary.stages.values() if s["status"] == "failed")
     if failed or (fail_on == "warn" and counts["warn"]):
         return 1
     return 0
@@ -289,8 +317,46 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     campaign_dir, out_dir = _check_folders(campaign_dir, out_dir)
     stages = {}
+    paths = _scan(campaign_dir, stages)
+    cache = RunCache(out_dir)
+    entries, tasks, task_index = _look_up(paths, campaign_dir, cache, tier, force, stages)
+    _analyze_runs(entries, tasks, task_index, cache, stages, executor=executor, workers=workers,
+                  scheduler=scheduler, progress=progress)
+    table = _write_runs_csv(entries, out_dir, stages)
+    settings = {"tier": tier, "executor": executor, "workers": workers, "scheduler": scheduler,
+                "force": bool(force), "report": bool(report)}
 
-    # Scan.
+    def summary():
+        return outputs.build_summary(
+            campaign_dir=campaign_dir, out_dir=out_dir, entries=entries, stages=stages,
+            settings=settings, command=command, started=started,
+            elapsed=time.perf_counter() - t_start, ignored=_ignored_files(campaign_dir, entries))
+
+    # Campaign stages; skipped when runs.csv, the settings and the code are those of the last
+    # run and its outputs are all there (a rerun redoes only what changed).
+    stage_key = _campaign_key(out_dir / "runs.csv", {
+        "tier": tier, "report": bool(report), "executor": executor, "workers": workers,
+        "scheduler": scheduler})
+    previous = None if force else cache.get_campaign(stage_key)
+    if previous is not None and all((out_dir / f).exists() for f in previous["files"]):
+        for name, stage in previous["stages"].items():
+            stages[name] = {**stage, "cached": True}
+        records = {}
+    else:
+        good = table[table["status"].isin(["ok", "warn"])].reset_index(drop=True)
+        records = _campaign_stages(stages, good, tier, out_dir)
+        _report_stage(stages, out_dir, report, lambda: Results(
+            out_dir=out_dir, runs=table, summary=summary(), **records))
+        files = [f for name, fs in _STAGE_FILES.items() if stages[name]["status"] == "done" for f in fs]
+        cache.put_campaign(stage_key, {"files": files, "stages": {n: stages[n] for n in _STAGE_FILES}})
+    final = summary()
+    final.write(out_dir / "summary.json")
+    return CampaignResult(out_dir=out_dir, summary=final, constants=records.pop("constants", None),
+                          stability=records.pop("stability", None), tables={"runs": table, **records})
+
+
+def _scan(campaign_dir, stages):
+    # The run files of the folder, in list_runs' order.
     t0 = time.perf_counter()
     paths = [Path(p) for p in io.list_runs(campaign_dir)]
     if not paths:
@@ -298,37 +364,42 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
             f"{campaign_dir}: no run files (*.tdms, *.csv with a *.json sidecar, *.nc) in this folder"
         )
     stages["scan"] = {"status": "done", "elapsed": time.perf_counter() - t0, "n_files": len(paths)}
+    return paths
 
-    # Hash, look up.
+
+def _rel(path, campaign_dir):
+    return path.relative_to(campaign_dir).as_posix() if path.is_relative_to(campaign_dir) else str(path)
+
+
+def _look_up(paths, campaign_dir, cache, tier, force, stages):
+    # Hash every run's inputs; a cached result fills its entry, a miss becomes a task.
     t0 = time.perf_counter()
     settings = {"tier": tier, "code": _code_fingerprint()}
-    cache = RunCache(out_dir)
     entries, tasks, task_index = [], [], []
     for i, path in enumerate(paths):
-        rel = path.relative_to(campaign_dir).as_posix() if path.is_relative_to(campaign_dir) else str(path)
+        rel = _rel(path, campaign_dir)
         entry = {"path": rel, "inputs": {}, "cached": False}
+        entries.append(entry)
         try:
             for f in run_inputs(path):
-                frel = f.relative_to(campaign_dir).as_posix() if f.is_relative_to(campaign_dir) else str(f)
-                entry["inputs"][frel] = file_sha256(f)
+                entry["inputs"][_rel(f, campaign_dir)] = file_sha256(f)
         except OSError as exc:
             entry["result"] = _failed_result(f"{rel}: cannot read the file: {exc.strerror or exc}")
-            entries.append(entry)
             continue
-        key = cache_key(list(entry["inputs"].values()), settings)
-        entry["key"] = key
+        entry["key"] = key = cache_key(list(entry["inputs"].values()), settings)
         cached = None if force else cache.get(key)
         if cached is not None:
-            entry["result"] = cached
-            entry["cached"] = True
+            entry["result"], entry["cached"] = cached, True
         else:
             task_key = "washfit-run-" + hashlib.sha256((key + rel).encode()).hexdigest()[:24]
             tasks.append(Task(task_key, (str(path), str(campaign_dir), tier)))
             task_index.append(i)
-        entries.append(entry)
     stages["hash"] = {"status": "done", "elapsed": time.perf_counter() - t0}
+    return entries, tasks, task_index
 
-    # Per-run work.
+
+def _analyze_runs(entries, tasks, task_index, cache, stages, executor, workers, scheduler, progress):
+    # The per-run work on the executor; each result is normalized, cached and put in its entry.
     t0 = time.perf_counter()
     bar = Progress(len(tasks), label=f"analyse ({executor})", enabled=progress)
 
@@ -347,62 +418,37 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
                   on_result=on_result, background=_import_campaign_stages)
     finally:
         bar.close()
+    fresh = [e["result"]["elapsed"] for e in entries if not e["cached"]]
     stages["runs"] = {
         "status": "done",
         "elapsed": time.perf_counter() - t0,
         "executor": executor, "workers": workers, "scheduler": scheduler,
-        "analysed": len(tasks), "from_cache": len(paths) - len(tasks),
-        "worker_time": {
-            "read": sum(e["result"]["elapsed"]["read"] for e in entries if not e["cached"]),
-            "analyze": sum(e["result"]["elapsed"]["analyze"] for e in entries if not e["cached"]),
-        },
+        "analysed": len(tasks), "from_cache": len(entries) - len(tasks),
+        "worker_time": {k: sum(el[k] for el in fresh) for k in ("read", "analyze")},
     }
 
-    # runs.csv.
+
+def _write_runs_csv(entries, out_dir, stages):
     t0 = time.perf_counter()
     for entry in entries:
         entry["result"]["row"]["file"] = entry["path"]
     table = outputs.write_runs_csv(out_dir / "runs.csv", [e["result"]["row"] for e in entries])
     stages["runs_csv"] = {"status": "done", "elapsed": time.perf_counter() - t0}
+    return table
 
-    # Campaign stages; skipped when runs.csv, the settings and the code are those of the last
-    # run and its outputs are all there (a rerun redoes only what changed).
-    stage_key = _campaign_key(out_dir / "runs.csv", {
-        "tier": tier, "report": bool(report), "executor": executor, "workers": workers,
-        "scheduler": scheduler})
-    previous = None if force else cache.get_campaign(stage_key)
-    reused = previous is not None and all((out_dir / f).exists() for f in previous["files"])
-    if reused:
-        for name, stage in previous["stages"].items():
-            stages[name] = {**stage, "cached": True}
+
+def _report_stage(stages, out_dir, report, results):
+    # The report from the records in memory (`results()`, called once the report stage is
+    # pending, which the report shows), or, when not asked for, none at all:
+    # a previous report would show other results.
+    if report:
+        stages["report"] = {"status": "pending"}  # what the report itself shows for its stage
+        _stage(stages, "report", out_dir, lambda: _report(out_dir, results()),
+               stale=("report.html", "report.pdf"))
     else:
-        good = table[table["status"].isin(["ok", "warn"])].reset_index(drop=True)
-        _campaign_stages(stages, good, tier, out_dir)
-    summary = outputs.build_summary(
-        campaign_dir=campaign_dir, out_dir=out_dir, entries=entries, stages=stages,
-        settings={"tier": tier, "executor": executor, "workers": workers, "scheduler": scheduler,
-                  "force": bool(force), "report": bool(report)},
-        command=command, started=started, elapsed=time.perf_counter() - t_start,
-        ignored=_ignored_files(campaign_dir, entries),
-    )
-    if not reused:
-        stages["report"] = {"status": "pending"}
-    outputs.write_summary(out_dir / "summary.json", summary)
-    if reused:
-        pass
-    elif report:
-        _stage(stages, "report", out_dir, lambda: _report(out_dir), stale=("report.html", "report.pdf"))
-    else:
-        _remove(out_dir, _STAGE_FILES["report"])  # a previous report would show other results
+        _remove(out_dir, _STAGE_FILES["report"])
         stages["report"] = {"status": "skipped", "elapsed": 0.0,
                             "reason": "not asked for (--no-report); build it with washfit report OUT_DIR"}
-    if not reused:
-        files = [f for name, fs in _STAGE_FILES.items() if stages[name]["status"] == "done" for f in fs]
-        cache.put_campaign(stage_key, {"files": files, "stages": {
-            n: stages[n] for n in _STAGE_FILES}})
-    summary["elapsed_total"] = time.perf_counter() - t_start
-    outputs.write_summary(out_dir / "summary.json", summary)
-    return CampaignResult(out_dir=out_dir, summary=summary)
 
 
 _STAGE_FILES = {"laws": ("constants.json", "groups.csv", "gcheck.csv"), "stability": ("stability.json",),
@@ -410,21 +456,31 @@ _STAGE_FILES = {"laws": ("constants.json", "groups.csv", "gcheck.csv"), "stabili
 
 
 def _campaign_stages(stages, good, tier, out_dir):
+    # The laws and stability stages; returns the records they produced (for the report), with
+    # the groups and G-check tables.
     fit = _stage(stages, "laws", out_dir, lambda: _laws(good, tier, out_dir),
                  stale=("constants.json", "groups.csv", "gcheck.csv"))
     if fit is None:
         _skip(stages, "stability", "no constants (the laws stage did not run)", out_dir, ("stability.json",))
-    else:
-        _stage(stages, "stability", out_dir, lambda: _stability(fit.constants, good, out_dir),
-               stale=("stability.json",))
-        inputs = stability_inputs(good)
-        stages["stability"].update(
-            plow_masses=inputs["plow_masses"], velocities=inputs["velocities"],
-            campaign_ranges=inputs["domain"],
-            # The campaign's own ranges reach k ~ 1.6 m-1 on the shipped example, where the long-wave
-            # branch is unstable and would decide v_c; the paper's domain gives v_c(m) its power law.
-            domain="washfit.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)")
+        return {}
+    records = {"constants": fit.record, "groups": _table_or_none(fit.groups),
+               "gcheck": _table_or_none(fit.g_check)}
+    rep = _stage(stages, "stability", out_dir, lambda: _stability(fit.record, good, out_dir),
+                 stale=("stability.json",))
+    if isinstance(rep, StabilityReport):
+        records["stability"] = rep
+    inputs = stability_inputs(good)
+    stages["stability"].update(
+        plow_masses=inputs["plow_masses"], velocities=inputs["velocities"],
+        campaign_ranges=inputs["domain"],
+        # The campaign's own ranges reach k ~ 1.6 m-1 on the shipped example, where the long-wave
+        # branch is unstable and would decide v_c; the paper's domain gives v_c(m) its power law.
+        domain="washfit.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)")
+    return records
 
+
+def _table_or_none(df):
+    return None if df is None or df.empty else df
 
 
 def _import_campaign_stages():
@@ -594,19 +650,18 @@ def stability_inputs(table):
 
 
 def _stability(constants, good, out_dir):
-    from washfit.atomic import write_json
     from washfit.stability import stability_report
 
     inputs = stability_inputs(good)
-    # domain=None: the paper's (see the note at the stability stage in analyze_campaign).
-    report = stability_report(constants, inputs["plow_masses"], velocities=inputs["velocities"],
-                              domain=None)
-    write_json(out_dir / "stability.json", report)
+    # domain=None: the paper's (see the note at the stability stage in _campaign_stages).
+    report = StabilityReport.from_json(stability_report(
+        constants, inputs["plow_masses"], velocities=inputs["velocities"], domain=None))
+    report.write(out_dir / "stability.json")
     return report
 
 
-def _report(out_dir):
+def _report(out_dir, results):
     from washfit.report import build_report
 
-    return build_report(out_dir)
+    return build_report(out_dir, results=results)
 

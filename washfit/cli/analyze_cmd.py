@@ -105,8 +105,8 @@ def run(args):
 
 
 def _print_summary(summary):
-    counts = summary["counts"]
-    for r in summary["runs"]:
+    counts = summary.counts
+    for r in summary.runs:
         if r["status"] == "failed":
             log.warning("failed: %s: %s", r["path"], r["reason"])
             if r.get("traceback"):
@@ -115,11 +115,11 @@ def _print_summary(summary):
             log.info("warn: %s: %s", r["path"], r["reason"])
         else:
             log.debug("ok: %s", r["path"])
-    for name, stage in summary["stages"].items():
+    for name, stage in summary.stages.items():
         if stage["status"] != "done":
             log.info("stage %s %s: %s", name, stage["status"], stage.get("reason", ""))
     log.info(
         "%d runs: %d ok, %d warn, %d failed (%d analysed, %d from the cache) in %.1f s -> %s",
         counts["total"], counts["ok"], counts["warn"], counts["failed"], counts["analysed"],
-        counts["from_cache"], summary["elapsed_total"], summary["out_dir"],
+        counts["from_cache"], summary.elapsed_total, summary.out_dir,
     )

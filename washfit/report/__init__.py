@@ -23,15 +23,18 @@ from washfit.report.load import ReportInputError, Results, load_results
 __all__ = ["ReportInputError", "Results", "build_report", "load_results"]
 
 
-def build_report(out_dir, html_name="report.html", pdf_name="report.pdf"):
-    """Build ``report.html`` and ``report.pdf`` in `out_dir` from its saved results.
+def build_report(out_dir, html_name="report.html", pdf_name="report.pdf", results=None):
+    """Build ``report.html`` and ``report.pdf`` in `out_dir` from the campaign's results.
 
     Parameters
     ----------
     out_dir : str or path-like
-        A results folder written by ``washfit analyze``.
+        A results folder written by ``washfit analyze``. [-]
     html_name, pdf_name : str
-        File names of the two reports inside `out_dir`.
+        File names of the two reports inside `out_dir`. [-]
+    results : Results, optional
+        The results in memory (``washfit analyze`` passes its records); default: read from
+        `out_dir` with :func:`load_results`. [-]
 
     Returns
     -------
@@ -52,7 +55,7 @@ def build_report(out_dir, html_name="report.html", pdf_name="report.pdf"):
     from washfit.report.pdf import write_pdf
 
     out_dir = Path(out_dir)
-    res = load_results(out_dir)
+    res = results if results is not None else load_results(out_dir)
     html_path, pdf_path = out_dir / html_name, out_dir / pdf_name
     # One set of figures for both: the HTML renders them to PNG as they are, then the PDF re-lays
     # them onto A4 pages (which changes them, hence this order).

@@ -30,7 +30,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from washfit.glossary import label, symbol
-from washfit.report.load import _flt, as_results, constant_stderr, constant_value
+from washfit.report.load import as_results, constant_stderr, constant_value, to_float
 
 __all__ = [
     "FIGSIZE",
@@ -631,8 +631,7 @@ def plot_G(results):
     res = as_results(results)
     gc = res.gcheck
     if gc is None:
-        why = ((res.constants or {}).get("g_check") or {}).get("reason") \
-            if isinstance((res.constants or {}).get("g_check"), dict) else None
+        why = None if res.constants is None else res.constants.g_check.get("reason")
         return _missing(key, title, _absent(res, "gcheck", why))
     G = _col(gc, "G_re") + 1j * _col(gc, "G_im")
     Gp = _col(gc, "G_pred_re") + 1j * _col(gc, "G_pred_im")
@@ -833,7 +832,7 @@ def plot_sigma(results, plow_mass=None, velocities=None):
                 _errorbar(ax, 2 * np.pi / kk[other], s[other], se[other], 9,
                           f"other plow masses ({int(other.sum())} runs)", filled=False)
         ax.axhline(0, color="k", lw=0.8)
-        kr = ((res.stability or {}).get("domain") or {}).get("wavenumber") or [10.0, 125.0]
+        kr = _k_range(res.stability)
         lam_lo, lam_hi = 2 * np.pi / float(kr[1]), 2 * np.pi / float(kr[0])
         xmax = 0.9 if curves else 1.1 * float(np.max(2 * np.pi / kk))
         xmin = 0.03 if curves else 0.9 * float(np.min(2 * np.pi / kk))
@@ -900,16 +899,16 @@ def plot_critical_velocity(results):
     st = res.stability
     if st is None:
         return _missing(key, title, _absent(res, "stability"))
-    entries = [e for e in st.get("critical_velocity") or [] if isinstance(e, dict)]
-    m = np.array([_flt(e.get("plow_mass")) for e in entries])
-    vc = np.array([_flt(e.get("v_c")) for e in entries])
-    ve = np.array([_flt(e.get("v_c_stderr")) for e in entries])
+    entries = [e for e in st.critical_velocity if isinstance(e, dict)]
+    m = np.array([to_float(e.get("plow_mass")) for e in entries])
+    vc = np.array([to_float(e.get("v_c")) for e in entries])
+    ve = np.array([to_float(e.get("v_c_stderr")) for e in entries])
     ex = np.array([bool(e.get("extrapolated")) for e in entries])
     ok = np.isfinite(m) & np.isfinite(vc) & (m > 0) & (vc > 0)
     if not np.any(ok):
         return _missing(key, title, "stability.json has no finite v_c (no instability in the domain)")
-    pl = st.get("power_law") or {}
-    expo, expo_err = _flt(pl.get("exponent")), _flt(pl.get("exponent_stderr"))
+    pl = st.power_law or {}
+    expo, expo_err = to_float(pl.get("exponent")), to_float(pl.get("exponent_stderr"))
     with _drawing() as fig:
         ax = fig.add_subplot()
         inside = ok & ~ex
@@ -921,7 +920,7 @@ def plot_critical_velocity(results):
         if np.isfinite(expo):
             rng = pl.get("mass_range") or [np.nanmin(m[ok]), np.nanmax(m[ok])]
             lo, hi = float(rng[0]), float(rng[-1])
-            pre = _flt(pl.get("prefactor", pl.get("amplitude")))
+            pre = to_float(pl.get("prefactor", pl.get("amplitude")))
             fitsel = ok & (m >= lo * (1 - 1e-9)) & (m <= hi * (1 + 1e-9))
             if not np.isfinite(pre) and fitsel.any():
                 # The prefactor through the points (log-space mean) at the stored exponent.
@@ -938,7 +937,7 @@ def plot_critical_velocity(results):
         ax.set_xlabel(label("plow_mass"))
         ax.set_ylabel(label("v_c"))
         _legend_below(fig, ax, ncol=3)
-    dom = st.get("domain") or {}
+    dom = st.domain or {}
     caption = (f"Critical velocity v_c, the lowest v at which σ > 0 for some k of the domain, against "
                f"the plow mass m ({int(ok.sum())} masses; 1σ error bars from the constants' "
                f"covariance). {law}Domain: v in {_rng(dom.get('velocity'))} m s-1, k in "
@@ -966,14 +965,20 @@ def _plain_log_ticks(ax, x, y):
 
 def _track_length(stability):
     """Track length L of stability.json, else the rig's 5 m. [m]"""
-    L = _flt((stability or {}).get("track_length"))
+    L = to_float(None if stability is None else stability.track_length)
     return L if np.isfinite(L) and L > 0 else 5.0
+
+
+def _k_range(stability):
+    """The wavenumber domain of stability.json, else washfit.stability's default. [m-1]"""
+    dom = {} if stability is None else (stability.domain or {})
+    return dom.get("wavenumber") or [10.0, 125.0]
 
 
 def _rng(r):
     if not r or len(r) < 2:
         return "(not given)"
-    return f"[{_flt(r[0]):.3g}, {_flt(r[1]):.3g}]"
+    return f"[{to_float(r[0]):.3g}, {to_float(r[1]):.3g}]"
 
 
 def _k_theory(res, m, v):
@@ -987,9 +992,8 @@ def _k_theory(res, m, v):
     mod, vals, why = _stability_values(res.constants)
     if mod is None:
         return None, why
-    st = res.stability or {}
-    krange = (st.get("domain") or {}).get("wavenumber") or (10.0, 125.0)
-    L = _track_length(st)
+    krange = _k_range(res.stability)
+    L = _track_length(res.stability)
     try:
         fm = mod.fastest_mode(np.asarray(m, float), np.asarray(v, float), **vals,
                               k_range=tuple(float(x) for x in krange), track_length=L)

@@ -15,7 +15,7 @@ import jinja2
 import washfit
 from washfit.report.figures import all_figures
 from washfit.report.load import as_results
-from washfit.report.tables import _status_counts, build_sections, campaign_name, key_results
+from washfit.report.tables import build_sections, campaign_name, key_results, status_counts
 
 __all__ = ["MAX_WIDTH_PX", "figure_png", "render_html"]
 
@@ -113,7 +113,7 @@ def render_html(results, figures=None):
         title="washfit campaign report",
         version=washfit.__version__,
         campaign=str(campaign_name(res)),
-        counts=_status_counts(res),
+        counts=status_counts(res),
         key_lines=key_results(res),
         toc=toc,
         sections=sections,

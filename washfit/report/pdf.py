@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 import washfit
 from washfit.report.figures import all_figures
 from washfit.report.load import as_results
-from washfit.report.tables import _status_counts, build_sections, campaign_name, key_results
+from washfit.report.tables import build_sections, campaign_name, key_results, status_counts
 
 __all__ = ["A4", "pdf_metadata", "write_pdf"]
 
@@ -173,7 +173,7 @@ def _title_lines(res, sections, figures, page_of):
     camp = campaign_name(res)
     if camp:
         out.append((f"Campaign: {camp}", "p"))
-    counts = _status_counts(res)
+    counts = status_counts(res)
     if counts:
         out.append((f"Runs: {counts['ok']} ok, {counts['warn']} with warnings, {counts['failed']} failed",
                     "p"))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import shlex
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,9 +17,10 @@ import numpy as np
 import washfit
 from washfit.glossary import SYMBOLS
 from washfit.report.figures import _close, _col, _fmt, _H_model
-from washfit.report.load import _flt, constant_stderr, constant_value, correlation_matrix
+from washfit.report.load import constant_stderr, constant_value, correlation_matrix, to_float
 
-__all__ = ["PAPER", "Section", "Table", "build_sections", "paper_comparison"]
+__all__ = ["PAPER", "Section", "Table", "build_sections", "campaign_name", "key_results", "paper_comparison",
+           "status_counts"]
 
 #: The paper's values (value, stderr or None, unit) and where they come from.
 PAPER = {
@@ -99,26 +101,24 @@ def _s(x, digits=4):
     return str(x)
 
 
-def _get(d, *names, default=None):
-    """The first of `names` present in dict `d` (None-safe)."""
-    if not isinstance(d, dict):
-        return default
-    for n in names:
-        if n in d and d[n] is not None:
-            return d[n]
-    return default
-
-
 # ----------------------------------------------------------------------------- campaign
 
 
-def _status_counts(res):
-    s = res.summary or {}
-    counts = _get(s, "counts")
-    if isinstance(counts, dict):
-        return {k: counts.get(k, 0) for k in ("ok", "warn", "failed")}
-    if all(k in s for k in ("ok", "warn", "failed")):
-        return {k: s[k] for k in ("ok", "warn", "failed")}
+def status_counts(res):
+    """Runs per status: summary.json's counts, else runs.csv's, else None.
+
+    Parameters
+    ----------
+    res : Results
+        The campaign's results. [-]
+
+    Returns
+    -------
+    dict or None
+        ``{"ok", "warn", "failed"}`` -> number of runs.
+    """
+    if res.summary is not None:
+        return {k: res.summary.counts.get(k, 0) for k in ("ok", "warn", "failed")}
     if res.runs is not None and "status" in res.runs.columns:
         vc = res.runs["status"].value_counts()
         return {k: int(vc.get(k, 0)) for k in ("ok", "warn", "failed")}
@@ -131,46 +131,71 @@ def campaign_name(res):
     Parameters
     ----------
     res : Results
-        Loaded results.
+        The campaign's results. [-]
 
     Returns
     -------
     str
-        summary.json's ``campaign`` (else ``campaign_dir``, else ``input``); "" when none is set.
+        summary.json's ``campaign`` (else ``campaign_dir``); "" when none is set.
     """
-    s = res.summary or {}
-    return s.get("campaign") or s.get("campaign_dir") or s.get("input") or ""
+    s = res.summary
+    return "" if s is None else (s.campaign or s.campaign_dir or "")
 
 
 def _summary_runs(res):
-    runs = _get(res.summary, "runs", default=[])
-    return [r for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
+    return [] if res.summary is None else [r for r in res.summary.runs if isinstance(r, dict)]
 
 
 def campaign_section(res):
     """Section 1: the campaign (runs by scene and status, warnings/failures, settings, times)."""
     sec = Section("campaign", "Campaign")
-    s = res.summary or {}
-    name = _get(s, "campaign", "campaign_dir", "input", "campaign_folder")
+    name = campaign_name(res)
     if name:
         sec.lines.append(f"Campaign: {name}")
-    counts = _status_counts(res)
+    counts = status_counts(res)
     if counts:
         total = sum(int(v or 0) for v in counts.values())
         sec.lines.append(f"{total} run(s): {counts['ok']} ok, {counts['warn']} with warnings, "
                          f"{counts['failed']} failed.")
     else:
         sec.lines.append("No run counts: " + res.why_missing("summary") + ".")
-    # Runs by scene and status.
     if res.runs is not None and {"scene", "status"}.issubset(res.runs.columns):
-        tab = res.runs.assign(scene=res.runs["scene"].replace("", "(unknown)"))
-        pv = tab.groupby(["scene", "status"]).size().unstack(fill_value=0)
-        cols = [c for c in ("ok", "warn", "failed") if c in pv.columns] + \
-            sorted(c for c in pv.columns if c not in ("ok", "warn", "failed"))
-        rows = [[sc] + [str(int(pv.loc[sc, c])) for c in cols] + [str(int(pv.loc[sc].sum()))]
-                for sc in sorted(pv.index)]
-        sec.tables.append(Table("Runs by scene and status", ["scene"] + cols + ["total"], rows))
-    # Every warning and failure with its reason: summary (includes unreadable files) + runs.csv.
+        sec.tables.append(_scene_table(res.runs))
+    problems = _problems_table(res)
+    if problems is not None:
+        sec.tables.append(problems)
+    else:
+        sec.lines.append("No run has a warning or failed.")
+    settings = _settings_table(res)
+    if settings is not None:
+        sec.tables.append(settings)
+    if res.summary is not None and res.summary.stages:
+        sec.tables.append(_stage_table(res.summary))
+    else:
+        sec.lines.append("No stage times recorded" + ("" if res.summary else
+                                                     f" ({res.why_missing('summary')})") + ".")
+    per_run = [r.get("elapsed") for r in _summary_runs(res) if isinstance(r.get("elapsed"), dict)]
+    if per_run:
+        keys = sorted({k for e in per_run for k in e})
+        tot = {k: sum(float(e.get(k) or 0) for e in per_run) for k in keys}
+        sec.lines.append("Per-run work (summed over runs, including cached results' original cost): "
+                         + ", ".join(f"{k} {tot[k]:.3g} s" for k in keys) + ".")
+    return sec
+
+
+def _scene_table(runs):
+    tab = runs.assign(scene=runs["scene"].replace("", "(unknown)"))
+    pv = tab.groupby(["scene", "status"]).size().unstack(fill_value=0)
+    cols = [c for c in ("ok", "warn", "failed") if c in pv.columns] + \
+        sorted(c for c in pv.columns if c not in ("ok", "warn", "failed"))
+    rows = [[sc] + [str(int(pv.loc[sc, c])) for c in cols] + [str(int(pv.loc[sc].sum()))]
+            for sc in sorted(pv.index)]
+    return Table("Runs by scene and status", ["scene"] + cols + ["total"], rows)
+
+
+def _problems_table(res):
+    # Every warning and failure with its reason: summary.json's (it includes unreadable files),
+    # then runs.csv's for runs the summary does not list.
     rows, cls, seen = [], [], set()
     for r in _summary_runs(res):
         st = str(r.get("status", ""))
@@ -188,63 +213,39 @@ def campaign_section(res):
                 flags = getattr(r, "flags", "") or ""
                 rows.append(["", rid, st, "; ".join(x for x in (reason, flags) if x)])
                 cls.append("fail" if st == "failed" else "warn")
-    if rows:
-        sec.tables.append(Table("Warnings and failures", ["file", "run", "status", "reason"], rows,
-                                row_class=cls))
-    else:
-        sec.lines.append("No run has a warning or failed.")
-    # Settings and tier.
-    settings = {}
-    for k in ("tier", "executor", "workers", "scheduler", "fail_on", "force"):
-        if k in s:
-            settings[k] = s[k]
-    if isinstance(s.get("settings"), dict):
-        settings.update(s["settings"])
-    if "tier" not in settings and res.constants:
-        t = _get(res.constants, "tier") or _get(_get(res.constants, "fit", "method", "meta",
-                                                     default={}), "tier")
-        if t:
-            settings["tier"] = t
-    if s.get("started"):
-        settings["started"] = s["started"]
-    if settings:
-        sec.tables.append(Table("Settings", ["setting", "value"],
-                                [[k, _s(v)] for k, v in sorted(settings.items())]))
-    # Time per stage: summary["stages"] ({stage: {status, elapsed, reason}}) or a plain mapping.
-    stages = _get(s, "stages")
-    el = _get(s, "elapsed", "elapsed_s", "timings", "times", "stage_times")
-    if isinstance(stages, dict) and stages:
-        rows, cls = [], []
-        # `washfit analyze` writes summary.json with the report stage "pending" just before it
-        # builds this report, and rewrites it afterwards: "pending" here means "this report".
-        rep = stages.get("report")
-        this_run = isinstance(rep, dict) and rep.get("status") == "pending"
-        for k, v in stages.items():
-            v = v if isinstance(v, dict) else {"elapsed": v}
-            st = str(v.get("status", ""))
-            if k == "report" and this_run:
-                st = "built by this run"
-            rows.append([k, st, _s(v.get("elapsed"), 3), _s(v.get("reason"))])
-            cls.append("fail" if st == "failed" else ("warn" if st == "skipped" else ""))
-        tot = _get(s, "elapsed_total")
-        note = ""
-        if tot is not None:
-            note = f"Total wall time {_s(tot, 3)} s" + (" before the report." if this_run else ".")
-        sec.tables.append(Table("Time per stage", ["stage", "status", "elapsed [s]", "reason"], rows,
-                                row_class=cls, note=note))
-    elif isinstance(el, dict) and el:
-        rows = [[k, _s(v, 3)] for k, v in el.items()]
-        sec.tables.append(Table("Time per stage", ["stage", "elapsed [s]"], rows))
-    else:
-        sec.lines.append("No stage times recorded" + ("" if res.summary else
-                                                     f" ({res.why_missing('summary')})") + ".")
-    per_run = [r.get("elapsed") for r in _summary_runs(res) if isinstance(r.get("elapsed"), dict)]
-    if per_run:
-        keys = sorted({k for e in per_run for k in e})
-        tot = {k: sum(float(e.get(k) or 0) for e in per_run) for k in keys}
-        sec.lines.append("Per-run work (summed over runs, including cached results' original cost): "
-                         + ", ".join(f"{k} {tot[k]:.3g} s" for k in keys) + ".")
-    return sec
+    if not rows:
+        return None
+    return Table("Warnings and failures", ["file", "run", "status", "reason"], rows, row_class=cls)
+
+
+def _settings_table(res):
+    settings = dict(res.summary.settings) if res.summary is not None else {}
+    if "tier" not in settings and res.constants is not None and res.constants.tier:
+        settings["tier"] = res.constants.tier
+    if res.summary is not None and res.summary.started:
+        settings["started"] = res.summary.started
+    if not settings:
+        return None
+    return Table("Settings", ["setting", "value"], [[k, _s(v)] for k, v in sorted(settings.items())])
+
+
+def _stage_table(summary):
+    # `washfit analyze` builds this report while its own stage is "pending": "pending" here
+    # means "this report".
+    rows, cls = [], []
+    rep = summary.stages.get("report")
+    this_run = isinstance(rep, dict) and rep.get("status") == "pending"
+    for k, v in sorted(summary.stages.items()):  # as summary.json lists them (key-sorted)
+        st = str(v.get("status", ""))
+        if k == "report" and this_run:
+            st = "built by this run"
+        rows.append([k, st, _s(v.get("elapsed"), 3), _s(v.get("reason"))])
+        cls.append("fail" if st == "failed" else ("warn" if st == "skipped" else ""))
+    note = ""
+    if summary.elapsed_total is not None:
+        note = f"Total wall time {_s(summary.elapsed_total, 3)} s" + (" before the report." if this_run else ".")
+    return Table("Time per stage", ["stage", "status", "elapsed [s]", "reason"], rows,
+                 row_class=cls, note=note)
 
 
 # ----------------------------------------------------------------------------- constants
@@ -255,8 +256,8 @@ def paper_comparison(constants):
 
     Parameters
     ----------
-    constants : dict or None
-        The constants.json content.
+    constants : washfit.results.Constants or None
+        The campaign's constants. [-]
 
     Returns
     -------
@@ -267,15 +268,14 @@ def paper_comparison(constants):
     """
     rows, cls = [], []
     for name in CONSTANTS:
-        entry = (constants or {}).get(name)
+        entry = None if constants is None else constants.estimates.get(name)
         val, err = constant_value(constants, name), constant_stderr(constants, name)
-        unit = entry.get("unit") if isinstance(entry, dict) and entry.get("unit") else SYMBOLS[name].unit
+        unit = entry.unit if entry is not None and entry.unit else SYMBOLS[name].unit
         pv, pe, _, src = PAPER[name]
         paper = _fmt(pv, pe) if pe else f"{pv:.3g}"
         note, dev, c = "", "", ""
         if val is None:
-            reason = entry.get("reason") if isinstance(entry, dict) else None
-            note = reason or ("not in constants.json" if entry is None else "not determined")
+            note = "not in constants.json" if entry is None else (entry.reason or "not determined")
             cell = "—"
         else:
             cell = _fmt(val, err)
@@ -317,20 +317,20 @@ def constants_section(res):
         ["name", "symbol", "campaign (±1σ)", "unit", "paper", "deviation", "note"], rows,
         note="Deviation: (campaign − paper) in units of the combined 1σ where the paper gives an "
              "uncertainty, else in percent. Rows more than 3σ off are highlighted.", row_class=cls))
-    if res.constants:
+    if res.constants is not None:
         mrows = []
         for name in CONSTANTS:
-            e = res.constants.get(name)
-            if isinstance(e, dict) and (e.get("method") or e.get("profile_interval")):
+            e = res.constants.estimates.get(name)
+            if e is not None and (e.method or e.profile_interval):
                 extra = ""
-                pi = e.get("profile_interval")
+                pi = e.profile_interval
                 if isinstance(pi, dict):
                     extra = "; profile interval " + ", ".join(f"{k} {_s(v)}" for k, v in sorted(pi.items())
                                                               if not isinstance(v, (dict, list)))
-                mrows.append([name, _s(e.get("method")) + extra])
+                mrows.append([name, _s(e.method) + extra])
         if mrows:
             sec.tables.append(Table("Method per constant", ["name", "method"], mrows))
-        meta = {k: v for k, v in res.constants.items() if k not in CONSTANTS}
+        meta = {k: v for k, v in res.constants.to_json().items() if k not in CONSTANTS}
         flat = _flat_scalars(meta)
         flat = {k: v for k, v in flat.items() if "correl" not in k.lower()}
         if flat:
@@ -357,14 +357,13 @@ def stability_section(res):
     if st is None:
         sec.lines.append(f"No stability predictions: {res.why_missing('stability')}.")
         return sec
-    dom = st.get("domain") or {}
+    dom = st.domain or {}
     v, k = dom.get("velocity"), dom.get("wavenumber")
     sec.lines.append(f"Validity domain: v = {_range(v)} m s-1, k = {_range(k)} m-1 (where the laws of b and c "
                      f"were measured). Results outside it are extrapolations and are flagged.")
-    status = st.get("status")
-    if status and status != "ok":
-        sec.lines.append(f"Status: {status}" + (f" — {st.get('reason')}" if st.get("reason") else ""))
-    entries = [e for e in st.get("critical_velocity") or [] if isinstance(e, dict)]
+    if st.status and st.status != "ok":
+        sec.lines.append(f"Status: {st.status}" + (f" — {st.reason}" if st.reason else ""))
+    entries = [e for e in st.critical_velocity if isinstance(e, dict)]
     if entries:
         cols = ["plow_mass [kg]", "v_c [m s-1]", "k* [m-1]", "k* track [m-1]", "v_c track [m s-1]",
                 "λ jerk [m]", "status", "note"]
@@ -384,23 +383,23 @@ def stability_section(res):
                                      "instability inside the domain. ± is 1σ from the constants' covariance."))
     else:
         sec.lines.append("stability.json lists no critical velocity.")
-    pl = st.get("power_law")
+    pl = st.power_law
     if isinstance(pl, dict) and pl:
         if pl.get("exponent") is not None:
-            sec.lines.append(f"Power law v_c ∝ m^e: e = {_fmt(_flt(pl.get('exponent')), _flt(pl.get('exponent_stderr')))}"
+            sec.lines.append(f"Power law v_c ∝ m^e: e = {_fmt(to_float(pl.get('exponent')), to_float(pl.get('exponent_stderr')))}"
                              f" for m = {_range(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
                              + (f" With the extrapolated masses: e = {_s(pl.get('exponent_with_extrapolated'), 3)}."
                                 if pl.get("exponent_with_extrapolated") is not None else ""))
         elif pl.get("reason"):
             sec.lines.append(f"No power law: {pl['reason']}.")
-    od = [e for e in st.get("outside_domain") or [] if isinstance(e, dict)]
+    od = [e for e in st.outside_domain if isinstance(e, dict)]
     if od:
         sec.tables.append(Table("Instabilities outside the domain (not used for v_c)",
                                 ["plow_mass [kg]", "branch", "below v [m s-1]", "note"],
                                 [[_s(e.get("plow_mass")), _s(e.get("branch")), _s(e.get("velocity_below")),
                                   _s(e.get("note"))] for e in od],
                                 row_class=["extrap"] * len(od)))
-    fm = [e for e in st.get("fastest_modes") or [] if isinstance(e, dict)]
+    fm = [e for e in st.fastest_modes if isinstance(e, dict)]
     if fm:
         sec.tables.append(Table(
             "Fastest-growing mode k*(m, v)",
@@ -412,7 +411,7 @@ def stability_section(res):
               ", ".join(x for x, f in (("extrapolated", e.get("extrapolated")), ("on edge", e.get("on_edge")))
                         if f) or _s(e.get("reason"))] for e in fm],
             row_class=["extrap" if e.get("extrapolated") or e.get("on_edge") else "" for e in fm]))
-    for note in st.get("notes") or []:
+    for note in st.notes:
         sec.lines.append(f"Note: {note}")
     return sec
 
@@ -425,7 +424,7 @@ def _range(r):
 
 
 def _pm(v, e):
-    v, e = _flt(v), _flt(e)
+    v, e = to_float(v), to_float(e)
     if not math.isfinite(v):
         return ""
     return _fmt(v, e) if math.isfinite(e) and e > 0 else f"{v:.4g}"
@@ -539,15 +538,10 @@ def _lib_versions():
 def provenance_section(res):
     """Section 6: versions, command line, input hashes, and the files the report could not use."""
     sec = Section("provenance", "Provenance")
-    s = res.summary or {}
-    cmd = _get(s, "command_line", "command", "argv", "cmdline")
-    if isinstance(cmd, list):
-        import shlex
-
-        cmd = " ".join(shlex.quote(str(x)) for x in cmd)
+    s = res.summary
+    cmd = None if s is None or not s.command else " ".join(shlex.quote(str(x)) for x in s.command)
     sec.lines.append(f"Command line: {cmd}" if cmd else "Command line: not recorded in summary.json.")
-    versions = _get(s, "versions", default={})
-    versions = {str(k).lower(): v for k, v in versions.items()} if isinstance(versions, dict) else {}
+    versions = {str(k).lower(): v for k, v in (s.versions if s is not None else {}).items()}
     mine = {"washfit": washfit.__version__, **_lib_versions(), "python": platform.python_version()}
     names = list(dict.fromkeys(["washfit", "python"] + sorted(set(versions) | set(mine))))
     rows = [[n, _s(versions.get(n)), _s(mine.get(n))] for n in names]
@@ -561,15 +555,8 @@ def provenance_section(res):
             owner[pth] = r.get("run_id")
         if r.get("path") is not None:
             owner.setdefault(r.get("path"), r.get("run_id"))
-    hashes = _get(s, "inputs", "sha256", "hashes")
-    if isinstance(hashes, dict) and hashes:
-        hrows = [[str(k), _s(owner.get(k)), str(v)] for k, v in sorted(hashes.items())]
-    elif isinstance(hashes, list):
-        hrows = [[_s(h.get("path")), _s(h.get("run_id")), _s(h.get("sha256"))]
-                 for h in hashes if isinstance(h, dict)]
-    if not hrows:
-        hrows = [[_s(r.get("path")), _s(r.get("run_id")), str(_get(r, "sha256", "hash"))]
-                 for r in _summary_runs(res) if _get(r, "sha256", "hash")]
+    hashes = s.inputs if s is not None else {}
+    hrows = [[str(k), _s(owner.get(k)), str(v)] for k, v in sorted(hashes.items())]
     if hrows:
         from pathlib import PurePath
 
@@ -613,12 +600,13 @@ def key_results(res):
         out.append("Constants: " + "; ".join(parts) + ".")
     elif res.constants is None:
         out.append(f"No constants: {res.why_missing('constants')}.")
-    st = res.stability or {}
-    pl = st.get("power_law") if isinstance(st.get("power_law"), dict) else {}
+    st = res.stability
+    pl = st.power_law if st is not None else {}
     if pl.get("exponent") is not None:
-        out.append(f"Critical velocity v_c ∝ m^({_fmt(_flt(pl['exponent']), _flt(pl.get('exponent_stderr')))}) "
+        out.append(f"Critical velocity v_c ∝ m^({_fmt(to_float(pl['exponent']), to_float(pl.get('exponent_stderr')))}) "
                    f"for m = {_range(pl.get('mass_range'))} kg (paper: exponent 0.35 for 0.1–2 kg).")
-    ents = [e for e in st.get("critical_velocity") or [] if isinstance(e, dict) and e.get("v_c") is not None]
+    ents = [e for e in (st.critical_velocity if st is not None else [])
+            if isinstance(e, dict) and e.get("v_c") is not None]
     if ents:
         out.append("v_c: " + ", ".join(f"{_s(e['plow_mass'], 3)} kg → {_pm(e['v_c'], e.get('v_c_stderr'))} m s-1"
                                          + (" (extrapolated)" if e.get("extrapolated") else "")
