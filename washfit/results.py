@@ -29,8 +29,8 @@ import json
 import math
 import numbers
 from dataclasses import dataclass, field, fields
-from typing import ClassVar
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pandas as pd
