@@ -280,7 +280,7 @@ def test_results_independent_of_the_executor(tmp_path):
     for ex, kw in (("serial", {}), ("processes", {"workers": 2})):
         res = analyze_campaign(tmp_path / "camp", tmp_path / ex, tier="fast", executor=ex,
                                progress=False, report=False, **kw)
-        assert res.summary["counts"]["failed"] == 0
+        assert res.summary.counts["failed"] == 0
         out[ex] = (pd.read_csv(tmp_path / ex / "runs.csv"),
                    json.loads((tmp_path / ex / "constants.json").read_text()))
     (rs, cs), (rp, cp) = out["serial"], out["processes"]
