@@ -496,50 +496,10 @@ class FastDemodulator:
             )
         lead = (self.n_channels,) if lead is None else tuple(lead)
         starts = np.concatenate(self._starts)
-        lengths = np.concatenate(self._lengths)
-        sums = np.concatenate(self._sums, axis=1)  # (C, K, 3)
-        sq = np.concatenate(self._sq, axis=1)  # (C, K)
-        d = self._d
-        rot = np.exp(-1j * np.remainder(d * starts, _TWO_PI))
-        z = (sums[:, :, 1] + 1j * sums[:, :, 2]) * rot  # Σ x e^{-iθ} per block, θ = d n
-        # Segments for batch means: consecutive blocks, cut by sample index.
-        nseg = self.n_segments
-        seg = np.minimum((starts * nseg) // self.n_use, nseg - 1).astype(int)
-        # Blocks are coarser than segments in short records: drop the empty ones.
-        used, seg = np.unique(seg, return_inverse=True)
-        nseg = used.size
-        seg_a = np.full(nseg, np.iinfo(np.int64).max)
-        seg_b = np.zeros(nseg, dtype=np.int64)
-        np.minimum.at(seg_a, seg, starts)
-        np.maximum.at(seg_b, seg, starts + lengths)
-        c = self.n_channels
-        bvec = np.zeros((c, nseg, 3))
-        for k, col in enumerate((sums[:, :, 0], z.real, -z.imag)):
-            for ci in range(c):
-                bvec[ci, :, k] = np.bincount(seg, weights=col[ci], minlength=nseg)
-        sqseg = np.stack([np.bincount(seg, weights=sq[ci], minlength=nseg) for ci in range(c)])
-        gram = np.broadcast_to(_gram_3p(d, seg_a, seg_b - seg_a), (c, nseg, 3, 3)).copy()
-        n_valid = np.tile((seg_b - seg_a).astype(float), (c, 1))
-        n_masked = 0
-        for ci in range(c):
-            if not self._nan_idx[ci]:
-                continue
-            idx = np.concatenate(self._nan_idx[ci])
-            n_masked = max(n_masked, idx.size)
-            th = np.remainder(d * idx, _TWO_PI)
-            v = np.stack([np.ones(idx.size), np.cos(th), np.sin(th)], axis=1)
-            order = np.argsort(starts, kind="stable")
-            blk = order[np.searchsorted(starts[order], idx, side="right") - 1]
-            sidx = seg[blk]  # the segment of the block that holds the sample
-            outer = v[:, :, None] * v[:, None, :]
-            for k in range(nseg):
-                sel = sidx == k
-                if sel.any():
-                    gram[ci, k] -= outer[sel].sum(axis=0)
-                    n_valid[ci, k] -= sel.sum()
-        flags = []
-        if n_masked:
-            flags.append("masked_samples")
+        seg, seg_a, seg_b = self._segments(starts, np.concatenate(self._lengths))
+        bvec, sqseg, gram, n_valid = self._segment_sums(starts, seg, seg_a, seg_b)
+        n_masked = self._take_out_masked(gram, n_valid, starts, seg)
+        flags = ["masked_samples"] if n_masked else []
         gtot = gram.sum(axis=1)  # (C, 3, 3)
         btot = bvec.sum(axis=1)  # (C, 3)
         if np.any(n_valid.sum(axis=1) < 3):
@@ -554,33 +514,18 @@ class FastDemodulator:
         beta = np.linalg.solve(gtot, btot[..., None])[..., 0]  # (C, 3)
         amp_rel = beta[:, 1] - 1j * beta[:, 2]
         n_tot = n_valid.sum(axis=1)
-        # White-noise residual variance, Σr² = Σx² − βᵀb for the LS fit.
         ginv = np.linalg.inv(gtot)
         tr = ginv[:, 1, 1] + ginv[:, 2, 2]
         self._tr = tr  # kept for the line-aware noise estimate of demodulate_fast
         model = {"terms": ["offset"], "drift_degree": 0, "lap_harmonics": [],
                  "excitation_harmonics": [], "criterion": None, "block": self.block}
-        seg_ok = nseg >= 4 and np.all(n_valid > 3) and _normalized_cond(gram) < 1e8
-        if seg_ok:
-            bs = np.linalg.solve(gram, bvec[..., None])[..., 0]  # (C, J, 3)
-            aseg = bs[:, :, 1] - 1j * bs[:, :, 2]
-            dev = (aseg - amp_rel[:, None]) * np.sqrt(n_valid)  # unit-variance weights
-            # Batch means: var of a segment's estimate × its samples = N × var of the whole.
-            cov = (dev @ dev.conj().T) / (nseg - 1) / np.sqrt(np.outer(n_tot, n_tot))
+        nseg = seg_a.size
+        if nseg >= 4 and np.all(n_valid > 3) and _normalized_cond(gram) < 1e8:
+            cov = _batch_means_cov(gram, bvec, n_valid, amp_rel, n_tot)
             model["noise"] = f"batch means over {nseg} segments"
         else:
             flags.append("white_noise_stderr")
-            if not self._need_sq:
-                raise DemodulationError(
-                    f"the {nseg} segments of the error estimate cannot resolve omega = "
-                    f"{self.omega:.6g} rad/s from its alias (too close to Nyquist "
-                    f"{math.pi / self.dt:.6g} rad/s for segments of {self.n_use // nseg} samples): "
-                    "use the accurate tier or pass n_segments < 4"
-                )
-            rss = np.maximum(sqseg.sum(axis=1) - np.einsum("ck,ck->c", beta, btot), 0.0)
-            sigma2 = rss / np.maximum(n_tot - 3, 1)
-            # Residual cross-covariance is not kept by the stream: channels assumed independent.
-            cov = np.diag(sigma2 * tr).astype(complex)
+            cov = self._white_cov(sqseg, beta, btot, n_tot, tr, nseg)
             model["noise"] = "white-noise residual variance"
         if self.n_periods < FEW_PERIODS:
             flags.append("few_periods")
@@ -589,6 +534,85 @@ class FastDemodulator:
         return _finish(amp_rel, cov, self.omega, self.t0, lead, n_periods=self.n_periods,
                        n_samples=int(n_tot.min()), n_masked=int(n_masked), tier="fast",
                        flags=flags, model=model)
+
+    def _segments(self, starts, lengths):
+        """Batch-means segment of each block (consecutive blocks, cut by sample index).
+
+        Returns the segment index per block and each segment's first and past-last sample.
+        """
+        nseg = self.n_segments
+        seg = np.minimum((starts * nseg) // self.n_use, nseg - 1).astype(int)
+        # Blocks are coarser than segments in short records: drop the empty ones.
+        used, seg = np.unique(seg, return_inverse=True)
+        nseg = used.size
+        seg_a = np.full(nseg, np.iinfo(np.int64).max)
+        seg_b = np.zeros(nseg, dtype=np.int64)
+        np.minimum.at(seg_a, seg, starts)
+        np.maximum.at(seg_b, seg, starts + lengths)
+        return seg, seg_a, seg_b
+
+    def _segment_sums(self, starts, seg, seg_a, seg_b):
+        """Per channel and segment: the normal equations' right side, Σx'², Gram and samples."""
+        sums = np.concatenate(self._sums, axis=1)  # (C, K, 3)
+        sq = np.concatenate(self._sq, axis=1)  # (C, K)
+        rot = np.exp(-1j * np.remainder(self._d * starts, _TWO_PI))
+        z = (sums[:, :, 1] + 1j * sums[:, :, 2]) * rot  # Σ x e^{-iθ} per block, θ = d n
+        c, nseg = self.n_channels, seg_a.size
+        bvec = np.zeros((c, nseg, 3))
+        for k, col in enumerate((sums[:, :, 0], z.real, -z.imag)):
+            for ci in range(c):
+                bvec[ci, :, k] = np.bincount(seg, weights=col[ci], minlength=nseg)
+        sqseg = np.stack([np.bincount(seg, weights=sq[ci], minlength=nseg) for ci in range(c)])
+        gram = np.broadcast_to(_gram_3p(self._d, seg_a, seg_b - seg_a), (c, nseg, 3, 3)).copy()
+        n_valid = np.tile((seg_b - seg_a).astype(float), (c, 1))
+        return bvec, sqseg, gram, n_valid
+
+    def _take_out_masked(self, gram, n_valid, starts, seg):
+        """Remove the NaN samples' regressor rows from each segment's Gram matrix and count.
+
+        Returns the largest number of NaN samples of a channel.
+        """
+        n_masked = 0
+        for ci in range(self.n_channels):
+            if not self._nan_idx[ci]:
+                continue
+            idx = np.concatenate(self._nan_idx[ci])
+            n_masked = max(n_masked, idx.size)
+            th = np.remainder(self._d * idx, _TWO_PI)
+            v = np.stack([np.ones(idx.size), np.cos(th), np.sin(th)], axis=1)
+            order = np.argsort(starts, kind="stable")
+            blk = order[np.searchsorted(starts[order], idx, side="right") - 1]
+            sidx = seg[blk]  # the segment of the block that holds the sample
+            outer = v[:, :, None] * v[:, None, :]
+            for k in range(n_valid.shape[1]):
+                sel = sidx == k
+                if sel.any():
+                    gram[ci, k] -= outer[sel].sum(axis=0)
+                    n_valid[ci, k] -= sel.sum()
+        return n_masked
+
+    def _white_cov(self, sqseg, beta, btot, n_tot, tr, nseg):
+        """White-noise covariance from the residual variance Σr² = Σx² − βᵀb of the LS fit."""
+        if not self._need_sq:
+            raise DemodulationError(
+                f"the {nseg} segments of the error estimate cannot resolve omega = "
+                f"{self.omega:.6g} rad/s from its alias (too close to Nyquist "
+                f"{math.pi / self.dt:.6g} rad/s for segments of {self.n_use // nseg} samples): "
+                "use the accurate tier or pass n_segments < 4"
+            )
+        rss = np.maximum(sqseg.sum(axis=1) - np.einsum("ck,ck->c", beta, btot), 0.0)
+        sigma2 = rss / np.maximum(n_tot - 3, 1)
+        # Residual cross-covariance is not kept by the stream: channels assumed independent.
+        return np.diag(sigma2 * tr).astype(complex)
+
+
+def _batch_means_cov(gram, bvec, n_valid, amp_rel, n_tot):
+    """Circular covariance of the whole record's amplitudes from its segments' scatter."""
+    bs = np.linalg.solve(gram, bvec[..., None])[..., 0]  # (C, J, 3)
+    aseg = bs[:, :, 1] - 1j * bs[:, :, 2]
+    dev = (aseg - amp_rel[:, None]) * np.sqrt(n_valid)  # unit-variance weights
+    # Batch means: var of a segment's estimate × its samples = N × var of the whole.
+    return (dev @ dev.conj().T) / (n_valid.shape[1] - 1) / np.sqrt(np.outer(n_tot, n_tot))
 
 
 def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, block=None,
@@ -987,6 +1011,54 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
     omega, dt = _check_omega_dt(omega, dt)
     if criterion not in ("bic", "aic"):
         raise DemodulationError(f"criterion must be 'bic' or 'aic', got {criterion!r}")
+    rec = _accurate_record(x, omega, dt, whole_periods, lap_phase, lap_omega)
+    design, forced, lines = _accurate_design(rec, omega, dt, max_drift_degree, max_lap_harmonics,
+                                             max_excitation_harmonics, signal_is_lap_harmonic)
+    y, valid = rec.y, rec.valid
+    gram, bvec = _chunk_sums(design, valid, lambda a, b, xd: xd.T @ xd,
+                             lambda a, b, xd: xd.T @ y[:, a:b].T)
+    yy = np.einsum("cn,cn->c", y, y)
+    cols, chosen, drift, crit = _select(gram, bvec, yy, rec.n_valid, design, forced, criterion,
+                                        yy > 0)
+    g = gram[np.ix_(cols, cols)]
+    scale = np.sqrt(np.diag(g))
+    gn = g / np.outer(scale, scale)
+    model = _accurate_model(chosen, drift, criterion, crit, float(np.linalg.cond(gn)))
+    if not model["condition"] < 1e12:
+        return _unidentifiable(rec, omega, model)
+    ginv = np.linalg.inv(gn) / np.outer(scale, scale)
+    beta = ginv @ bvec[cols]  # (p, C)
+    amp_rel = beta[1] - 1j * beta[2]
+    fitted = ([j * rec.lap_omega for j in model["lap_harmonics"]]
+              + [h * omega for h in model["excitation_harmonics"]])
+    freqs = noise_frequencies(omega, dt, rec.n_use, fitted, n_noise_bins,
+                              rec.lap_omega if lines else None)
+    dens = _residual_density(design, rec, beta, cols, freqs, dt, model)
+    cov = (ginv[1, 1] + ginv[2, 2]) * dens
+    _lap_amplitudes(model, design, cols, beta, ginv, dens)
+    return _finish(amp_rel, cov, omega, t0, rec.lead, n_periods=rec.n_periods,
+                   n_samples=rec.n_valid, n_masked=rec.n_masked, tier="accurate",
+                   flags=rec.flags, model=model)
+
+
+@dataclasses.dataclass
+class _Record:
+    """The accurate tier's input, cut to whole periods, centred, NaN samples zeroed."""
+
+    y: np.ndarray  # (C, n_use) float64, channel means taken out, 0 where not valid
+    valid: np.ndarray  # (n_use,) bool: finite in every channel (and in the lap phase)
+    lead: tuple
+    n_use: int
+    n_periods: float
+    n_valid: int
+    n_masked: int
+    lap_phase: np.ndarray | None
+    lap_omega: float | None
+    flags: list
+
+
+def _accurate_record(x, omega, dt, whole_periods, lap_phase, lap_omega):
+    """Check and centre the samples; the lap phase cut to match, its frequency estimated."""
     xc, lead = _as_channels(x)
     n_all = xc.shape[1]
     if whole_periods:
@@ -1011,137 +1083,158 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
         valid &= np.isfinite(lap_phase)
     n_valid = int(valid.sum())
     n_masked = n_use - n_valid
-    flags = ["masked_samples"] if n_masked else []
     if n_valid < 8:
         raise DemodulationError(f"only {n_valid} valid samples: too few to fit")
     y[:, ~valid] = 0.0
     mean = y.sum(axis=1) / n_valid
     y -= mean[:, None]  # centring first keeps tiny amplitudes on large offsets exact
     y[:, ~valid] = 0.0
+    return _Record(y, valid, lead, n_use, n_periods, n_valid, n_masked, lap_phase, lap_omega,
+                   ["masked_samples"] if n_masked else [])
 
+
+def _accurate_design(rec, omega, dt, max_drift_degree, max_lap_harmonics,
+                     max_excitation_harmonics, signal_is_lap_harmonic):
+    """Candidate regressors, the terms forced into the model, and whether lap lines resolve."""
     nyq = math.pi / dt
-    res = _TWO_PI / (n_use * dt)  # frequency resolution of the record [rad s-1]
+    res = _TWO_PI / (rec.n_use * dt)  # frequency resolution of the record [rad s-1]
     lap_js, forced, lines = [], [], False
-    if lap_omega is not None and lap_omega > 0:
-        if lap_phase is None:
-            lap_phase = np.remainder(lap_omega * dt * np.arange(n_use), _TWO_PI)
-        jmax = int(min(max_lap_harmonics, math.floor(0.95 * nyq / lap_omega)))
-        lap_js = list(range(1, jmax + 1))
-        j0 = round(omega / lap_omega)
-        if signal_is_lap_harmonic:
-            # The excitation itself repeats every lap (a ripple shaped on the circular track):
-            # its lap harmonic is the signal, not a nuisance.
-            if j0 < 1 or abs(omega - j0 * lap_omega) > 1e-6 * omega:
-                raise DemodulationError(
-                    f"signal_is_lap_harmonic: omega = {omega:.6g} rad/s is not a multiple of the "
-                    f"lap frequency {lap_omega:.6g} rad/s"
-                )
-            lap_js = [j for j in lap_js if j != j0]
-        for j in (j0 - 1, j0, j0 + 1):
-            if signal_is_lap_harmonic and j == j0:
-                continue
-            if j >= 1 and abs(omega - j * lap_omega) < res:
-                flags.append("confounded_lap_harmonic")
-                if j not in lap_js:
-                    lap_js.append(j)
-                forced.append(("lap", j))
-        lines = lap_omega >= 2.0 * res
-        if lines:
-            # Over two laps or more, a lap-periodic channel (the bed's roughness under a
-            # telemeter) is a comb of lines, not noise: the ones next to ω are candidates of the
-            # model too, so that masked samples or a record of not-quite-whole laps cannot leak
-            # them into ω; and no line counts in the noise density (below).
-            for j in range(max(1, j0 - NEAR_LAP_LINES), j0 + NEAR_LAP_LINES + 1):
-                if (signal_is_lap_harmonic and j == j0) or j * lap_omega >= 0.95 * nyq:
-                    continue
-                if j not in lap_js:
-                    lap_js.append(j)
+    if rec.lap_omega is not None and rec.lap_omega > 0:
+        if rec.lap_phase is None:
+            rec.lap_phase = np.remainder(rec.lap_omega * dt * np.arange(rec.n_use), _TWO_PI)
+        lap_js, forced, lines = _lap_candidates(omega, rec.lap_omega, nyq, res,
+                                                max_lap_harmonics, signal_is_lap_harmonic,
+                                                rec.flags)
     if 2 * (nyq - omega) < res:
-        flags.append("near_nyquist")  # ω and its alias -ω + 2π/dt are not resolved
+        rec.flags.append("near_nyquist")  # ω and its alias -ω + 2π/dt are not resolved
     harm_hs = [h for h in range(2, int(max_excitation_harmonics) + 1) if h * omega < 0.95 * nyq]
     max_drift = int(max_drift_degree)
-    if n_periods < FEW_PERIODS:
-        flags.append("few_periods")
+    if rec.n_periods < FEW_PERIODS:
+        rec.flags.append("few_periods")
         if max_drift >= 1:
             forced.append(("drift", 1))  # a slow sine and a trend trade off: show it
-    design = _Design(n_use, omega * dt, lap_phase, max_drift, lap_js, harm_hs)
+    design = _Design(rec.n_use, omega * dt, rec.lap_phase, max_drift, lap_js, harm_hs)
     p_all = len(design.columns)
-    if n_valid <= p_all + 2:
-        raise DemodulationError(f"{n_valid} valid samples cannot fit {p_all} regressors")
+    if rec.n_valid <= p_all + 2:
+        raise DemodulationError(f"{rec.n_valid} valid samples cannot fit {p_all} regressors")
+    return design, forced, lines
 
-    gram = np.zeros((p_all, p_all))
-    bvec = np.zeros((p_all, y.shape[0]))
-    for a in range(0, n_use, _DESIGN_CHUNK):
-        b = min(a + _DESIGN_CHUNK, n_use)
+
+def _lap_candidates(omega, lap_omega, nyq, res, max_lap_harmonics, signal_is_lap_harmonic,
+                    flags):
+    """Lap harmonics to try, those forced in (confounded with ω), and whether lines resolve."""
+    jmax = int(min(max_lap_harmonics, math.floor(0.95 * nyq / lap_omega)))
+    lap_js = list(range(1, jmax + 1))
+    forced = []
+    j0 = round(omega / lap_omega)
+    if signal_is_lap_harmonic:
+        # The excitation itself repeats every lap (a ripple shaped on the circular track):
+        # its lap harmonic is the signal, not a nuisance.
+        if j0 < 1 or abs(omega - j0 * lap_omega) > 1e-6 * omega:
+            raise DemodulationError(
+                f"signal_is_lap_harmonic: omega = {omega:.6g} rad/s is not a multiple of the "
+                f"lap frequency {lap_omega:.6g} rad/s"
+            )
+        lap_js = [j for j in lap_js if j != j0]
+    for j in (j0 - 1, j0, j0 + 1):
+        if signal_is_lap_harmonic and j == j0:
+            continue
+        if j >= 1 and abs(omega - j * lap_omega) < res:
+            flags.append("confounded_lap_harmonic")
+            if j not in lap_js:
+                lap_js.append(j)
+            forced.append(("lap", j))
+    lines = lap_omega >= 2.0 * res
+    if lines:
+        # Over two laps or more, a lap-periodic channel (the bed's roughness under a
+        # telemeter) is a comb of lines, not noise: the ones next to ω are candidates of the
+        # model too, so that masked samples or a record of not-quite-whole laps cannot leak
+        # them into ω; and no line counts in the noise density (below).
+        for j in range(max(1, j0 - NEAR_LAP_LINES), j0 + NEAR_LAP_LINES + 1):
+            if (signal_is_lap_harmonic and j == j0) or j * lap_omega >= 0.95 * nyq:
+                continue
+            if j not in lap_js:
+                lap_js.append(j)
+    return lap_js, forced, lines
+
+
+def _chunk_sums(design, valid, *terms):
+    """Σ over the design's chunks of each ``term(a, b, xd)``: the accurate tier's one chunk loop.
+
+    ``xd`` holds the design rows of samples [a, b), zeroed where a sample is not valid, so that
+    a masked sample contributes nothing to any sum (the record's own samples are zero there).
+    """
+    sums = [0.0] * len(terms)
+    for a in range(0, design.n_use, _DESIGN_CHUNK):
+        b = min(a + _DESIGN_CHUNK, design.n_use)
         xd = design.chunk(a, b)
         xd[~valid[a:b]] = 0.0
-        gram += xd.T @ xd
-        bvec += xd.T @ y[:, a:b].T
-    yy = np.einsum("cn,cn->c", y, y)
-    active = yy > 0
-    cols, chosen, drift, crit = _select(gram, bvec, yy, n_valid, design, forced, criterion, active)
+        for i, term in enumerate(terms):
+            sums[i] = sums[i] + term(a, b, xd)
+    return sums
 
-    g = gram[np.ix_(cols, cols)]
-    scale = np.sqrt(np.diag(g))
-    gn = g / np.outer(scale, scale)
-    cond = float(np.linalg.cond(gn))
-    c = y.shape[0]
+
+def _accurate_model(chosen, drift, criterion, crit, cond):
+    """The ``model`` dict of the terms the criterion chose."""
     lap_used = sorted(k[1] for k in chosen if k[0] == "lap")
     harm_used = sorted(k[1] for k in chosen if k[0] == "harm")
     terms = (["offset"] + ([f"drift{drift}"] if drift else []) + [f"lap{j}" for j in lap_used]
              + [f"harm{h}" for h in harm_used])
-    model = {"terms": terms,
-             "drift_degree": drift, "lap_harmonics": lap_used, "excitation_harmonics": harm_used,
-             "criterion": criterion, "criterion_value": crit, "condition": cond}
-    if not cond < 1e12:
-        flags.append("unidentifiable")
-        model["noise"] = "not estimated"
-        amp = np.full(c, np.nan + 1j * np.nan)
-        cov = np.diag(np.full(c, np.inf)).astype(complex)
-        res_ = LockinResult(amplitude=amp.reshape(lead), stderr=np.full(lead, np.inf),
-                            cov=cov, snr=np.full(lead, np.nan), omega=omega, n_periods=n_periods,
-                            n_samples=n_valid, n_masked=n_masked, tier="accurate",
-                            flags=sorted(set(flags)), model=model)
-        return res_
-    ginv = np.linalg.inv(gn) / np.outer(scale, scale)
-    beta = ginv @ bvec[cols]  # (p, C)
-    amp_rel = beta[1] - 1j * beta[2]
-    tr = ginv[1, 1] + ginv[2, 2]
+    return {"terms": terms,
+            "drift_degree": drift, "lap_harmonics": lap_used, "excitation_harmonics": harm_used,
+            "criterion": criterion, "criterion_value": crit, "condition": cond}
 
-    # Residual DFT in the bins next to ω, away from every fitted frequency.
-    fitted = [j * lap_omega for j in lap_used] + [h * omega for h in harm_used]
-    freqs = noise_frequencies(omega, dt, n_use, fitted, n_noise_bins,
-                              lap_omega if lines else None)
+
+def _unidentifiable(rec, omega, model):
+    """The result when ω cannot be told apart from a nuisance term: NaN amplitude, inf stderr."""
+    rec.flags.append("unidentifiable")
+    model["noise"] = "not estimated"
+    c = rec.y.shape[0]
+    amp = np.full(c, np.nan + 1j * np.nan)
+    cov = np.diag(np.full(c, np.inf)).astype(complex)
+    return LockinResult(amplitude=amp.reshape(rec.lead), stderr=np.full(rec.lead, np.inf),
+                        cov=cov, snr=np.full(rec.lead, np.nan), omega=omega,
+                        n_periods=rec.n_periods, n_samples=rec.n_valid, n_masked=rec.n_masked,
+                        tier="accurate", flags=sorted(set(rec.flags)), model=model)
+
+
+def _residual_density(design, rec, beta, cols, freqs, dt, model):
+    """White-equivalent (cross) noise variance of the residual, in the bins `freqs` next to ω.
+
+    With fewer than four bins, the white-noise residual variance (flagged).
+    """
+    y = rec.y
+
+    def residual(a, b, xd):
+        return y[:, a:b] - beta.T @ xd[:, cols].T  # zero at masked samples: both terms are
+
     if len(freqs) >= 4:
-        rdft = np.zeros((c, freqs.size), dtype=complex)
-        for a in range(0, n_use, _DESIGN_CHUNK):
-            b = min(a + _DESIGN_CHUNK, n_use)
-            r = y[:, a:b] - beta.T @ design.chunk(a, b)[:, cols].T
-            r[:, ~valid[a:b]] = 0.0
-            rdft += r @ _phasors(a, b, dt, freqs)
-        dens = (rdft @ rdft.conj().T) / freqs.size / n_valid  # white-equivalent (cross) variance
+        rdft, = _chunk_sums(design, rec.valid,
+                            lambda a, b, xd: residual(a, b, xd) @ _phasors(a, b, dt, freqs))
         model["noise"] = f"residual density in {freqs.size} bins next to omega"
-    else:
-        r2 = np.zeros((c, c))
-        for a in range(0, n_use, _DESIGN_CHUNK):
-            b = min(a + _DESIGN_CHUNK, n_use)
-            r = y[:, a:b] - beta.T @ design.chunk(a, b)[:, cols].T
-            r[:, ~valid[a:b]] = 0.0
-            r2 += r @ r.T
-        dens = (r2 / max(n_valid - len(cols), 1)).astype(complex)
-        flags.append("white_noise_stderr")
-        model["noise"] = "white-noise residual variance"
-    cov = tr * dens
-    # Fitted lap harmonics, per channel, as complex amplitudes on the lap phase (Re(L e^{ijθ})):
-    # a ratio of channels can use them (e.g. the disturbance next to a ripple's own harmonic).
+        return (rdft @ rdft.conj().T) / freqs.size / rec.n_valid
+    def residual_gram(a, b, xd):
+        r = residual(a, b, xd)
+        return r @ r.T
+
+    r2, = _chunk_sums(design, rec.valid, residual_gram)
+    rec.flags.append("white_noise_stderr")
+    model["noise"] = "white-noise residual variance"
+    return (r2 / max(rec.n_valid - len(cols), 1)).astype(complex)
+
+
+def _lap_amplitudes(model, design, cols, beta, ginv, dens):
+    """Fitted lap harmonics per channel, as complex amplitudes on the lap phase (Re(L e^{ijθ})).
+
+    A ratio of channels can use them (e.g. the disturbance next to a ripple's own harmonic);
+    their covariance E[δL_c δL_d*] uses the noise density near ω.
+    """
     model["lap_amplitudes"] = {}
-    model["lap_covariance"] = {}  # E[δL_c δL_d*] of those amplitudes (noise density near ω)
-    for j in lap_used:
+    model["lap_covariance"] = {}
+    for j in model["lap_harmonics"]:
         ic, is_ = (cols.index(k) for k in design.groups[("lap", j)])
         model["lap_amplitudes"][j] = beta[ic] - 1j * beta[is_]
         model["lap_covariance"][j] = (ginv[ic, ic] + ginv[is_, is_]) * dens
-    return _finish(amp_rel, cov, omega, t0, lead, n_periods=n_periods, n_samples=n_valid,
-                   n_masked=n_masked, tier="accurate", flags=flags, model=model)
 
 
 # --------------------------------------------------------------------------------------------
