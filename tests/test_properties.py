@@ -23,7 +23,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from washfit import lockin as L
@@ -151,6 +151,7 @@ DT = 1e-3
 @given(seed=st.integers(0, 2**31 - 1), a=pos(-1e3, 1e3), b=pos(-1e3, 1e3),
        periods=pos(1.5, 200.0), n=st.integers(256, 6000))
 def test_fast_demodulation_is_linear(seed, a, b, periods, n):
+    assume(periods < 0.45 * n)  # omega below Nyquist (periods = n / 2 is Nyquist: an error)
     rng = np.random.default_rng(seed)
     x, y = rng.standard_normal((2, n))
     omega = 2 * math.pi * periods / (n * DT)
