@@ -446,24 +446,7 @@ def fastest_mode(plow_mass, velocity, B0, C0, v0, chi, mu, rho, k_range=(10.0, 1
     i = np.argmax(s, axis=1)
     k_star = kg[i].copy()
     s_star = s[np.arange(n), i].copy()
-    a = kg[np.maximum(i - 1, 0)]
-    b = kg[np.minimum(i + 1, kg.size - 1)]
-    # Golden-section search on [a, b], all cases at once; 60 steps shrink the bracket 3e12-fold.
-    r = (math.sqrt(5.0) - 1.0) / 2.0
-    c, d = b - r * (b - a), a + r * (b - a)
-    fc, fd = sig(c), sig(d)
-    for _ in range(60):
-        left = fc > fd
-        b = np.where(left, d, b)
-        a = np.where(left, a, c)
-        c_new = np.where(left, b - r * (b - a), d)
-        d_new = np.where(left, c, a + r * (b - a))
-        f_new = sig(np.where(left, c_new, d_new))
-        fc, fd = np.where(left, f_new, fd), np.where(left, fc, f_new)
-        c, d = c_new, d_new
-        if np.all(b - a <= 1e-12 * b):
-            break
-    km = 0.5 * (a + b)
+    km = _golden_max(sig, kg[np.maximum(i - 1, 0)], kg[np.minimum(i + 1, kg.size - 1)])
     sm = sig(km)
     better = sm > s_star
     k_star = np.where(better, km, k_star)
@@ -479,6 +462,29 @@ def fastest_mode(plow_mass, velocity, B0, C0, v0, chi, mu, rho, k_range=(10.0, 1
         out["k_star_track"] = kj[ij].reshape(shape)
         out["sigma_track"] = sj[np.arange(n), ij].reshape(shape)
     return out
+
+
+def _golden_max(sig, a, b):
+    """Maximiser of `sig` on each bracket [a, b] by golden-section search, all cases at once.
+
+    60 steps shrink the bracket 3e12-fold; it stops earlier once every bracket is below 1e-12
+    relative. Returns the brackets' midpoints. [m-1]
+    """
+    r = (math.sqrt(5.0) - 1.0) / 2.0
+    c, d = b - r * (b - a), a + r * (b - a)
+    fc, fd = sig(c), sig(d)
+    for _ in range(60):
+        left = fc > fd
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        c_new = np.where(left, b - r * (b - a), d)
+        d_new = np.where(left, c, a + r * (b - a))
+        f_new = sig(np.where(left, c_new, d_new))
+        fc, fd = np.where(left, f_new, fd), np.where(left, fc, f_new)
+        c, d = c_new, d_new
+        if np.all(b - a <= 1e-12 * b):
+            break
+    return 0.5 * (a + b)
 
 
 # --------------------------------------------------------------------------------------------
@@ -614,7 +620,6 @@ def critical_velocity(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, track_le
     # Validate once (also raises for v + v0 = 0 anywhere on the grid, which cannot occur for v0 >= 0).
     _scaled(m, dom.velocity[0], *c)
     q1, q2 = dom.wavenumber[0] ** 2, dom.wavenumber[1] ** 2
-    ex = lambda a: a[..., None] if np.ndim(a) else a
 
     def fun(v):
         mm = m[..., None] if v.ndim > len(shape) else m
@@ -631,6 +636,18 @@ def critical_velocity(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, track_le
         vc = np.where(use, vc2, vc)
         status = np.where(use, "extrapolated", status).astype(object)
         extrap = use
+    out = {"v_c": vc, "status": status, "extrapolated": extrap, "on_edge": st == 1,
+           **_onset_mode(vc, vlo, m, c, q1, q2, g),
+           "v_long_wave": np.broadcast_to(long_wave_velocity(m, *c, g), shape)}
+    if track_length is not None:
+        hi = vhi * extrapolation_limit if extrapolate else vhi
+        out.update(_track_critical_velocity(m, c, shape, track_length, dom, hi, g))
+    return out
+
+
+def _onset_mode(vc, vlo, m, c, q1, q2, g):
+    """The onset wavenumber at v_c (k_star), whether it is pinned at the k range's edge, and
+    the quadratic's free vertex (k_star_free), NaN where no v_c was found."""
     found = np.isfinite(vc)
     vsafe = np.where(found, vc, vlo)
     _, qs, qv = _F(vsafe, m, c, q1, q2, g)
@@ -638,28 +655,24 @@ def critical_velocity(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, track_le
         k_free = np.where(found & (qv > 0), np.sqrt(np.where(qv > 0, qv, 0.0)), np.nan)
     k_star = np.where(found, np.sqrt(qs), np.nan)
     k_edge = found & ((qs <= q1 * (1 + 1e-12)) | (qs >= q2 * (1 - 1e-12)))
-    out = {
-        "v_c": vc, "status": status, "extrapolated": extrap, "on_edge": st == 1,
-        "k_star": k_star, "k_star_on_edge": k_edge, "k_star_free": k_free,
-        "v_long_wave": np.broadcast_to(long_wave_velocity(m, c[0], c[1], c[2], c[3], c[4], c[5], g), shape),
-    }
-    if track_length is not None:
-        _, kj = track_modes(track_length, dom.wavenumber)
+    return {"k_star": k_star, "k_star_on_edge": k_edge, "k_star_free": k_free}
 
-        def ftrack(v):
-            mm = m[..., None] if v.ndim > len(shape) else m
-            cc = [x[..., None] if v.ndim > len(shape) else x for x in c]
-            return _Ftrack(v, mm, cc, kj, g)[0]
 
-        hi = vhi * extrapolation_limit if extrapolate else vhi
-        vt, _stt = _lowest_root(ftrack, vlo, hi, shape, n_grid=160)
-        out["v_c_track"] = vt
-        vts = np.where(np.isfinite(vt), vt, vlo)
-        _, it = _Ftrack(vts, m, c, kj, g)
-        out["k_star_track"] = np.where(np.isfinite(vt), kj[it], np.nan)
-        out["v_c_track_extrapolated"] = np.isfinite(vt) & (vt > vhi)
-    del ex
-    return out
+def _track_critical_velocity(m, c, shape, track_length, dom, hi, g):
+    """v_c of the track's modes k = 2 pi j / L (searched up to `hi`) and its onset mode."""
+    _, kj = track_modes(track_length, dom.wavenumber)
+    vlo, vhi = dom.velocity
+
+    def ftrack(v):
+        mm = m[..., None] if v.ndim > len(shape) else m
+        cc = [x[..., None] if v.ndim > len(shape) else x for x in c]
+        return _Ftrack(v, mm, cc, kj, g)[0]
+
+    vt, _ = _lowest_root(ftrack, vlo, hi, shape, n_grid=160)
+    vts = np.where(np.isfinite(vt), vt, vlo)
+    _, it = _Ftrack(vts, m, c, kj, g)
+    return {"v_c_track": vt, "k_star_track": np.where(np.isfinite(vt), kj[it], np.nan),
+            "v_c_track_extrapolated": np.isfinite(vt) & (vt > vhi)}
 
 
 def outside_domain(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, v_min=1e-3, n_grid=400, g=G):
@@ -1064,69 +1077,18 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
                               for n in CONSTANT_NAMES},
            "status": "ok", "reason": ""}
     if pc["missing"]:
-        why = "; ".join(f"{n}: {r}" for n, r in pc["missing"].items())
-        rep["status"] = "undetermined"
-        rep["reason"] = f"stability needs B0, C0, v0, chi, mu and rho; missing: {why}"
-        for m in masses:
-            rep["critical_velocity"].append({"plow_mass": m, "v_c": None, "v_c_stderr": None, "k_star": None,
-                                             "k_star_track": None, "extrapolated": False,
-                                             "status": "undetermined", "reason": rep["reason"]})
-        rep["power_law"]["reason"] = rep["reason"]
-        for m in masses:
-            for v in vels:
-                rep["fastest_modes"].append({"plow_mass": m, "velocity": v, "k_star": None, "reason": rep["reason"]})
-        return rep
+        return _undetermined_report(rep, pc["missing"], masses, vels)
     c = pc["values"]
     cargs = [c[n] for n in CONSTANT_NAMES]
     M = np.asarray(masses)
     r = critical_velocity(M, *cargs, domain=dom, track_length=track_length, extrapolate=True, g=g)
-
     unc = None
     if pc["covariance"] is None or not np.any(pc["covariance"] != 0):
         rep["notes"].append("the constants carry no standard errors: v_c_stderr and k_star_stderr are null")
     else:
-        def fun(**cc):
-            sh = np.shape(cc["B0"])
-            cc = {k: np.asarray(v)[..., None] for k, v in cc.items()}
-            rr = critical_velocity(M.reshape((1,) * len(sh) + (-1,)), **cc, domain=dom, extrapolate=True, g=g)
-            # Samples pinned at the domain's edge carry no information on v_c's spread.
-            v = np.where(rr["status"] == "edge", np.nan, rr["v_c"])
-            return np.stack([v, rr["k_star"]], axis=-2)
-        unc = propagate(fun, pc["basis"], pc["basis_values"], pc["covariance"], n_samples=n_samples,
-                        seed=seed, g=g)
-
+        unc = _v_c_uncertainty(M, pc, dom, n_samples, seed, g)
     for i, m in enumerate(masses):
-        st = str(r["status"][i])
-        e = {"plow_mass": m, "v_c": _f(r["v_c"][i]), "v_c_stderr": None, "k_star": _f(r["k_star"][i]),
-             "k_star_stderr": None, "k_star_track": _f(r["k_star_track"][i]),
-             "v_c_track": _f(r["v_c_track"][i]), "extrapolated": bool(r["extrapolated"][i]),
-             "status": st, "on_edge": bool(r["on_edge"][i]), "k_star_on_edge": bool(r["k_star_on_edge"][i]),
-             "k_star_free": _f(r["k_star_free"][i]), "v_long_wave": _f(r["v_long_wave"][i]),
-             "jerk_wavelength": None}
-        if e["v_c"] is not None:
-            e["jerk_wavelength"] = _f(jerk_wavelength(m, e["v_c"], c["chi"], c["mu"], c["rho"], g))
-        if unc is not None and st in ("inside", "extrapolated"):
-            e["v_c_stderr"] = _f(unc["linear"][0, i])
-            # A mode pinned at the k range's edge has no spread: say so rather than print 0.
-            e["k_star_stderr"] = None if e["k_star_on_edge"] else _f(unc["linear"][1, i])
-            e["v_c_stderr_sampled"] = _f(unc["sampled"][0, i])
-            e["k_star_stderr_sampled"] = None if e["k_star_on_edge"] else _f(unc["sampled"][1, i])
-            e["fraction_samples_with_v_c"] = _f(unc["fraction_finite"][0, i])
-        notes = {
-            "inside": "v_c inside the domain",
-            "edge": (f"already unstable at the domain's lowest velocity {dom.velocity[0]} m/s: "
-                     f"v_c <= {dom.velocity[0]} m/s, not determined"),
-            "extrapolated": (f"no instability for v <= {dom.velocity[1]} m/s; the model's v_c lies above the "
-                             "domain: an extrapolation of the laws"),
-            "stable": f"no instability up to {10 * dom.velocity[1]} m/s in k = {dom.wavenumber} m-1",
-        }
-        e["reason"] = notes[st]
-        if e["k_star_on_edge"]:
-            e["reason"] += (f"; the onset mode is pinned at the k range's edge (free maximum at "
-                            f"k = {e['k_star_free']:.3g} m-1, outside the domain)" if e["k_star_free"] else
-                            "; the onset mode is pinned at the k range's edge")
-        rep["critical_velocity"].append(e)
-
+        rep["critical_velocity"].append(_critical_entry(i, m, r, unc, c, dom, g))
     # Instability outside the declared domain: reported, never allowed to decide v_c.
     for i, m in enumerate(masses):
         for e in outside_domain(m, *cargs, domain=dom, g=g):
@@ -1134,8 +1096,8 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
             if e["branch"] == "long_wave":
                 e["velocity_below"] = _f(r["v_long_wave"][i])
             rep["outside_domain"].append(e)
-    pl_samples = unc["samples"] if unc is not None else None
     if len(masses) >= 3:
+        pl_samples = unc["samples"] if unc is not None else None
         pl = power_law(M, *cargs, domain=dom, include_extrapolated=False, samples=pl_samples, g=g)
         ple = power_law(M, *cargs, domain=dom, include_extrapolated=True, g=g)
         pl["exponent_with_extrapolated"] = ple["exponent"]
@@ -1143,29 +1105,102 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
         rep["power_law"] = pl
     else:
         rep["power_law"]["reason"] = "a power law needs at least 3 plow masses"
-
     if vels:
-        MM, VV = np.meshgrid(M, np.asarray(vels), indexing="ij")
-        fm = fastest_mode(MM, VV, *cargs, k_range=dom.wavenumber, track_length=track_length, g=g)
-        kse = None
-        if unc is not None:
-            def kfun(**cc):
-                cc = {k: np.asarray(x)[..., None, None] for k, x in cc.items()}
-                return fastest_mode(MM, VV, **cc, k_range=dom.wavenumber, n_grid=96, g=g)["k_star"]
-
-            kse = propagate(kfun, pc["basis"], pc["basis_values"], pc["covariance"],
-                            n_samples=n_samples, seed=seed, g=g)
-        for i, m in enumerate(masses):
-            for jv, v in enumerate(vels):
-                e = {"plow_mass": m, "velocity": v, "k_star": _f(fm["k_star"][i, jv]),
-                     "k_star_stderr": (_f(kse["linear"][i, jv]) if kse is not None and not fm["on_edge"][i, jv]
-                                       else None),
-                     "sigma_star": _f(fm["sigma_star"][i, jv]), "k_star_track": _f(fm["k_star_track"][i, jv]),
-                     "sigma_track": _f(fm["sigma_track"][i, jv]), "on_edge": bool(fm["on_edge"][i, jv]),
-                     "extrapolated": not (dom.velocity[0] <= v <= dom.velocity[1]),
-                     "jerk_wavelength": _f(jerk_wavelength(m, v, c["chi"], c["mu"], c["rho"], g)) if v > 0 else None}
-                if kse is not None:
-                    # A maximum pinned at the range's edge has no meaningful spread.
-                    e["k_star_stderr_sampled"] = None if e["on_edge"] else _f(kse["sampled"][i, jv])
-                rep["fastest_modes"].append(e)
+        rep["fastest_modes"] = _fastest_mode_entries(M, vels, pc, dom, track_length, unc is not None,
+                                                     n_samples, seed, g)
     return rep
+
+
+def _undetermined_report(rep, missing, masses, vels):
+    """stability.json when a constant is null: every v_c and k* null, with the reason."""
+    why = "; ".join(f"{n}: {r}" for n, r in missing.items())
+    rep["status"] = "undetermined"
+    rep["reason"] = f"stability needs B0, C0, v0, chi, mu and rho; missing: {why}"
+    for m in masses:
+        rep["critical_velocity"].append({"plow_mass": m, "v_c": None, "v_c_stderr": None, "k_star": None,
+                                         "k_star_track": None, "extrapolated": False,
+                                         "status": "undetermined", "reason": rep["reason"]})
+    rep["power_law"]["reason"] = rep["reason"]
+    for m in masses:
+        for v in vels:
+            rep["fastest_modes"].append({"plow_mass": m, "velocity": v, "k_star": None, "reason": rep["reason"]})
+    return rep
+
+
+def _v_c_uncertainty(M, pc, dom, n_samples, seed, g):
+    """Linear and sampled spread of v_c and k* at onset per mass (:func:`propagate`)."""
+    def fun(**cc):
+        sh = np.shape(cc["B0"])
+        cc = {k: np.asarray(v)[..., None] for k, v in cc.items()}
+        rr = critical_velocity(M.reshape((1,) * len(sh) + (-1,)), **cc, domain=dom, extrapolate=True, g=g)
+        # Samples pinned at the domain's edge carry no information on v_c's spread.
+        v = np.where(rr["status"] == "edge", np.nan, rr["v_c"])
+        return np.stack([v, rr["k_star"]], axis=-2)
+
+    return propagate(fun, pc["basis"], pc["basis_values"], pc["covariance"], n_samples=n_samples,
+                     seed=seed, g=g)
+
+
+def _critical_entry(i, m, r, unc, c, dom, g):
+    """The critical_velocity entry of mass `m` (index `i` of :func:`critical_velocity`'s arrays)."""
+    st = str(r["status"][i])
+    e = {"plow_mass": m, "v_c": _f(r["v_c"][i]), "v_c_stderr": None, "k_star": _f(r["k_star"][i]),
+         "k_star_stderr": None, "k_star_track": _f(r["k_star_track"][i]),
+         "v_c_track": _f(r["v_c_track"][i]), "extrapolated": bool(r["extrapolated"][i]),
+         "status": st, "on_edge": bool(r["on_edge"][i]), "k_star_on_edge": bool(r["k_star_on_edge"][i]),
+         "k_star_free": _f(r["k_star_free"][i]), "v_long_wave": _f(r["v_long_wave"][i]),
+         "jerk_wavelength": None}
+    if e["v_c"] is not None:
+        e["jerk_wavelength"] = _f(jerk_wavelength(m, e["v_c"], c["chi"], c["mu"], c["rho"], g))
+    if unc is not None and st in ("inside", "extrapolated"):
+        e["v_c_stderr"] = _f(unc["linear"][0, i])
+        # A mode pinned at the k range's edge has no spread: say so rather than print 0.
+        e["k_star_stderr"] = None if e["k_star_on_edge"] else _f(unc["linear"][1, i])
+        e["v_c_stderr_sampled"] = _f(unc["sampled"][0, i])
+        e["k_star_stderr_sampled"] = None if e["k_star_on_edge"] else _f(unc["sampled"][1, i])
+        e["fraction_samples_with_v_c"] = _f(unc["fraction_finite"][0, i])
+    notes = {
+        "inside": "v_c inside the domain",
+        "edge": (f"already unstable at the domain's lowest velocity {dom.velocity[0]} m/s: "
+                 f"v_c <= {dom.velocity[0]} m/s, not determined"),
+        "extrapolated": (f"no instability for v <= {dom.velocity[1]} m/s; the model's v_c lies above the "
+                         "domain: an extrapolation of the laws"),
+        "stable": f"no instability up to {10 * dom.velocity[1]} m/s in k = {dom.wavenumber} m-1",
+    }
+    e["reason"] = notes[st]
+    if e["k_star_on_edge"]:
+        e["reason"] += (f"; the onset mode is pinned at the k range's edge (free maximum at "
+                        f"k = {e['k_star_free']:.3g} m-1, outside the domain)" if e["k_star_free"] else
+                        "; the onset mode is pinned at the k range's edge")
+    return e
+
+
+def _fastest_mode_entries(M, vels, pc, dom, track_length, with_errors, n_samples, seed, g):
+    """The fastest_modes entries: k*(m, v) for every mass and velocity, with their spread."""
+    c = pc["values"]
+    cargs = [c[n] for n in CONSTANT_NAMES]
+    MM, VV = np.meshgrid(M, np.asarray(vels), indexing="ij")
+    fm = fastest_mode(MM, VV, *cargs, k_range=dom.wavenumber, track_length=track_length, g=g)
+    kse = None
+    if with_errors:
+        def kfun(**cc):
+            cc = {k: np.asarray(x)[..., None, None] for k, x in cc.items()}
+            return fastest_mode(MM, VV, **cc, k_range=dom.wavenumber, n_grid=96, g=g)["k_star"]
+
+        kse = propagate(kfun, pc["basis"], pc["basis_values"], pc["covariance"],
+                        n_samples=n_samples, seed=seed, g=g)
+    out = []
+    for i, m in enumerate(M.tolist()):
+        for jv, v in enumerate(vels):
+            e = {"plow_mass": m, "velocity": v, "k_star": _f(fm["k_star"][i, jv]),
+                 "k_star_stderr": (_f(kse["linear"][i, jv]) if kse is not None and not fm["on_edge"][i, jv]
+                                   else None),
+                 "sigma_star": _f(fm["sigma_star"][i, jv]), "k_star_track": _f(fm["k_star_track"][i, jv]),
+                 "sigma_track": _f(fm["sigma_track"][i, jv]), "on_edge": bool(fm["on_edge"][i, jv]),
+                 "extrapolated": not (dom.velocity[0] <= v <= dom.velocity[1]),
+                 "jerk_wavelength": _f(jerk_wavelength(m, v, c["chi"], c["mu"], c["rho"], g)) if v > 0 else None}
+            if kse is not None:
+                # A maximum pinned at the range's edge has no meaningful spread.
+                e["k_star_stderr_sampled"] = None if e["on_edge"] else _f(kse["sampled"][i, jv])
+            out.append(e)
+    return out
