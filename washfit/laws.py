@@ -658,26 +658,9 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None):
     FitError
         With fewer runs than parameters, or when the fit fails.
     """
-    w = h_runs["omega"].to_numpy(float)
-    v = h_runs["velocity"].to_numpy(float)
-    M = h_runs["plowed_mass"].to_numpy(float)
-    H = h_runs["H_re"].to_numpy(float) + 1j * h_runs["H_im"].to_numpy(float)
-    se = check_stderr(h_runs["H_stderr"], "H_stderr")
+    w, v, M, H, se, is_g, p0 = _global_data(h_runs, start, g_runs, chi)
     null = {}
     single_v = np.unique(np.round(v, 12)).size < 2
-    if 2 * w.size < 5:
-        raise FitError(f"global fit: {w.size} H run(s) cannot determine B0, C0, v0 and P")
-    p0 = dict(start) if start else _profile_v0_grid(w, v, M, H, se)
-    is_g = np.zeros(w.size, dtype=bool)
-    if g_runs is not None and len(g_runs):
-        if chi is None or not np.isfinite(chi) or chi <= 0:
-            raise FitError("global fit with G runs needs a finite, positive chi")
-        w, v, M = (np.concatenate([a, g_runs[c].to_numpy(float)]) for a, c in
-                   ((w, "omega"), (v, "velocity"), (M, "plowed_mass")))
-        H = np.concatenate([H, g_runs["G_re"].to_numpy(float) + 1j * g_runs["G_im"].to_numpy(float)])
-        se = np.concatenate([se, check_stderr(g_runs["G_stderr"], "G_stderr")])
-        is_g = np.concatenate([is_g, np.ones(len(g_runs), dtype=bool)])
-        single_v = np.unique(np.round(v, 12)).size < 2
     chi = 1.0 if chi is None else float(chi)
     model = HLawModel()
     params = model.make_params(**p0)
@@ -710,6 +693,44 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None):
     s = _scale_factor(res.chisqr, nfree)
     sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * s
     stderr = dict(zip(names, sd))
+    _undetermined(null, vals, stderr, names)
+    corr = cov / np.outer(np.sqrt(np.diag(cov)), np.sqrt(np.diag(cov)))
+    prof = None
+    if profile and "v0" in names and "v0" not in null:
+        prof = _profile_v0(res, vals["v0"])
+    return {"values": vals, "stderr": stderr, "covar": cov * s**2, "names": names,
+            "correlation": {"names": names, "matrix": corr.tolist()}, "chisqr": float(res.chisqr),
+            "redchi": float(res.redchi) if nfree > 0 else None, "nfree": int(nfree),
+            "ndata": int(res.ndata), "stderr_scale": s, "null": null, "profile_v0": prof,
+            "n_g_runs": int(is_g.sum()),
+            "record": res}
+
+
+def _global_data(h_runs, start, g_runs, chi):
+    """The global fit's data: ω, v, ⟨M⟩, H (then G), stderr, is-G mask, starting point."""
+    w = h_runs["omega"].to_numpy(float)
+    v = h_runs["velocity"].to_numpy(float)
+    M = h_runs["plowed_mass"].to_numpy(float)
+    H = h_runs["H_re"].to_numpy(float) + 1j * h_runs["H_im"].to_numpy(float)
+    se = check_stderr(h_runs["H_stderr"], "H_stderr")
+    if 2 * w.size < 5:
+        raise FitError(f"global fit: {w.size} H run(s) cannot determine B0, C0, v0 and P")
+    # The start comes from the H runs alone (the model is linear in the others at fixed v0).
+    p0 = dict(start) if start else _profile_v0_grid(w, v, M, H, se)
+    is_g = np.zeros(w.size, dtype=bool)
+    if g_runs is not None and len(g_runs):
+        if chi is None or not np.isfinite(chi) or chi <= 0:
+            raise FitError("global fit with G runs needs a finite, positive chi")
+        w, v, M = (np.concatenate([a, g_runs[c].to_numpy(float)]) for a, c in
+                   ((w, "omega"), (v, "velocity"), (M, "plowed_mass")))
+        H = np.concatenate([H, g_runs["G_re"].to_numpy(float) + 1j * g_runs["G_im"].to_numpy(float)])
+        se = np.concatenate([se, check_stderr(g_runs["G_stderr"], "G_stderr")])
+        is_g = np.concatenate([is_g, np.ones(len(g_runs), dtype=bool)])
+    return w, v, M, H, se, is_g, p0
+
+
+def _undetermined(null, vals, stderr, names):
+    """Add to `null` the constants the global fit's design does not determine, with reasons."""
     for n in ("B0", "P"):
         if n in stderr and n not in null and not stderr[n] < abs(vals[n]):
             null[n] = (f"not determined by the design: its standard error ({stderr[n]:.3g}) is "
@@ -723,25 +744,20 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None):
         if zc < 3:
             null["v0"] = (f"C0 is not significantly positive (C0/stderr = {zc:.2g}): the damping c is "
                           "compatible with 0, so v0 is not determined")
-    corr = cov / np.outer(np.sqrt(np.diag(cov)), np.sqrt(np.diag(cov)))
-    prof = None
-    if profile and "v0" in names and "v0" not in null:
-        try:
-            ci = lmfit.conf_interval(res, res, p_names=["v0"], sigmas=[1, 2])
-            pts = sorted(ci["v0"], key=lambda t: t[1])
-            lo = [val for p, val in pts if val < vals["v0"]]
-            hi = [val for p, val in pts if val > vals["v0"]]
-            # conf_interval lists the limits from the widest below to the widest above.
-            prof = {"2sigma": [lo[0], hi[-1]], "1sigma": [lo[-1], hi[0]],
-                    "method": "lmfit.conf_interval (F-test profile of chi-square)"}
-        except Exception as exc:  # noqa: BLE001 - an interval that fails is reported, not fatal
-            prof = {"reason": f"profile interval failed: {exc}"}
-    return {"values": vals, "stderr": stderr, "covar": cov * s**2, "names": names,
-            "correlation": {"names": names, "matrix": corr.tolist()}, "chisqr": float(res.chisqr),
-            "redchi": float(res.redchi) if nfree > 0 else None, "nfree": int(nfree),
-            "ndata": int(res.ndata), "stderr_scale": s, "null": null, "profile_v0": prof,
-            "n_g_runs": int(is_g.sum()),
-            "record": res}
+
+
+def _profile_v0(res, v0):
+    """The 1σ and 2σ profile-likelihood interval of v0 (or the reason it failed)."""
+    try:
+        ci = lmfit.conf_interval(res, res, p_names=["v0"], sigmas=[1, 2])
+        pts = sorted(ci["v0"], key=lambda t: t[1])
+        lo = [val for p, val in pts if val < v0]
+        hi = [val for p, val in pts if val > v0]
+        # conf_interval lists the limits from the widest below to the widest above.
+        return {"2sigma": [lo[0], hi[-1]], "1sigma": [lo[-1], hi[0]],
+                "method": "lmfit.conf_interval (F-test profile of chi-square)"}
+    except Exception as exc:  # noqa: BLE001 - an interval that fails is reported, not fatal
+        return {"reason": f"profile interval failed: {exc}"}
 
 
 # ----------------------------------------------------------------------------- G check
@@ -955,106 +971,143 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
     mu = fit_mu(sel["mu"])
     blaw = fit_b_law(groups)
     wlaw = fit_omega_c_law(groups)
-    wlaw_phase = fit_omega_c_law(groups, "omega_c_phase")
-    cmass = test_c_mass(groups)
-    nM = sel["H"]["plowed_mass"].map(_key).nunique()
-    nv = sel["H"]["velocity"].map(_key).nunique()
-    method, stats_, corr, profile_v0 = {}, {}, None, None
-    use = False
-    cov_names, cov = (), None
     if tier.laws_route == "two_stage":
-        vals = {"B0": blaw["B0"], "C0": wlaw.get("C0"), "v0": wlaw.get("v0")}
-        se = {"B0": blaw["B0_stderr"], "C0": wlaw.get("C0_stderr"), "v0": wlaw.get("v0_stderr")}
-        gP = groups[np.isfinite(groups["P"]) & (groups["P_stderr"] > 0)]
-        if len(gP):
-            wt = 1 / gP["P_stderr"].to_numpy(float) ** 2
-            Pm = float(np.sum(wt * gP["P"]) / wt.sum())
-            chi2P = float(np.sum(wt * (gP["P"] - Pm) ** 2))
-            vals["P"] = Pm
-            se["P"] = _scale_factor(chi2P, len(gP) - 1) / math.sqrt(wt.sum())
-        else:
-            vals["P"], se["P"] = None, None
-        nulls = {}
-        if vals["C0"] is None:
-            nulls["C0"] = nulls["v0"] = wlaw["reason"]
-        elif vals["C0"] < 3 * se["C0"]:
-            nulls["v0"] = (f"C0 is not significantly positive (C0/stderr = {vals['C0'] / se['C0']:.2g}):"
-                           " the damping c is compatible with 0, so v0 is not determined")
-        if vals["P"] is None:
-            nulls["P"] = "no group with two or more frequencies: P is not determined"
-        method = {"B0": "weighted line b = B0 v through the origin over the groups",
-                  "C0": "weighted line omega_c sqrt(<M>) = (v + v0)/sqrt(C0) over the groups",
-                  "P": "weighted mean of the groups' P"}
-        method["v0"] = method["C0"]
-        stats_ = {"b_law_redchi": blaw["redchi"], "omega_c_law_redchi": wlaw.get("redchi"),
-                  "n_groups": len(groups)}
-        if "cov" in wlaw:
-            cc = wlaw["cov"]
-            r = cc[0, 1] / math.sqrt(cc[0, 0] * cc[1, 1])
-            corr = {"names": ["C0", "v0"], "matrix": [[1.0, r], [r, 1.0]]}
-        records["constants_fast"] = _params_json(vals, se)
+        law = _two_stage_laws(groups, blaw, wlaw, records)
     else:
-        # G = b + i(c w - P v/(chi w)) divides by chi: a chi of 0 (or below) cannot take part.
-        use = use_g and len(sel["G"]) > 0 and chi.get("chi") is not None and chi["chi"] > 0
-        gf = global_fit(sel["H"], profile=profile, g_runs=sel["G"] if use else None,
-                        chi=chi.get("chi") if use else None)
-        vals, se, nulls = dict(gf["values"]), dict(gf["stderr"]), dict(gf["null"])
-        records["global"] = gf.pop("record")
-        m = "global weighted lmfit fit of every H run, H = -B0 v + i(P v/w - C0 <M> P v w/(v+v0)^2)"
-        if use:
-            m += "; and every G run, G = B0 v + i(C0 <M> P v w/(v+v0)^2 - P v/(chi w)), chi fixed"
-        method = {k: m for k in _GLOBAL}
-        stats_ = {k: gf[k] for k in ("chisqr", "redchi", "nfree", "ndata", "stderr_scale",
-                                     "n_g_runs")}
-        stats_["n_groups"] = len(groups)
-        stats_["n_runs"] = len(sel["H"])
-        corr = gf["correlation"]
-        profile_v0 = gf["profile_v0"]
-        cov_names, cov = gf["names"], gf["covar"]
+        law = _global_laws(sel, groups, chi, profile, use_g, records)
+    const = _law_constants(law, chi, mu)
+    gdf, gsum = _g_check_of(sel["G"], const, law)
+    const.update(_fit_provenance(runs, sel, groups, tier, law, chi, blaw, wlaw, gsum))
+    return CampaignFit(constants=_clean(const), groups=groups,
+                       g_check=gdf, fits=LazyFits(records), tier=tier.name)
+
+
+def _law(vals, se, nulls, method, stats_, corr=None, profile_v0=None, cov_names=(), cov=None,
+         use_g=False):
+    """What a laws route hands on: values, errors, reasons, method, statistics, covariance."""
+    return {"vals": vals, "se": se, "nulls": nulls, "method": method, "stats": stats_,
+            "corr": corr, "profile_v0": profile_v0, "cov_names": cov_names, "cov": cov,
+            "use_g": use_g}
+
+
+def _two_stage_laws(groups, blaw, wlaw, records):
+    """Fast route: B0, C0, v0 from weighted lines through the groups, P their weighted mean."""
+    vals = {"B0": blaw["B0"], "C0": wlaw.get("C0"), "v0": wlaw.get("v0")}
+    se = {"B0": blaw["B0_stderr"], "C0": wlaw.get("C0_stderr"), "v0": wlaw.get("v0_stderr")}
+    gP = groups[np.isfinite(groups["P"]) & (groups["P_stderr"] > 0)]
+    if len(gP):
+        wt = 1 / gP["P_stderr"].to_numpy(float) ** 2
+        Pm = float(np.sum(wt * gP["P"]) / wt.sum())
+        chi2P = float(np.sum(wt * (gP["P"] - Pm) ** 2))
+        vals["P"] = Pm
+        se["P"] = _scale_factor(chi2P, len(gP) - 1) / math.sqrt(wt.sum())
+    else:
+        vals["P"], se["P"] = None, None
+    nulls = {}
+    if vals["C0"] is None:
+        nulls["C0"] = nulls["v0"] = wlaw["reason"]
+    elif vals["C0"] < 3 * se["C0"]:
+        nulls["v0"] = (f"C0 is not significantly positive (C0/stderr = {vals['C0'] / se['C0']:.2g}):"
+                       " the damping c is compatible with 0, so v0 is not determined")
+    if vals["P"] is None:
+        nulls["P"] = "no group with two or more frequencies: P is not determined"
+    method = {"B0": "weighted line b = B0 v through the origin over the groups",
+              "C0": "weighted line omega_c sqrt(<M>) = (v + v0)/sqrt(C0) over the groups",
+              "P": "weighted mean of the groups' P"}
+    method["v0"] = method["C0"]
+    stats_ = {"b_law_redchi": blaw["redchi"], "omega_c_law_redchi": wlaw.get("redchi"),
+              "n_groups": len(groups)}
+    corr = None
+    if "cov" in wlaw:
+        cc = wlaw["cov"]
+        r = cc[0, 1] / math.sqrt(cc[0, 0] * cc[1, 1])
+        corr = {"names": ["C0", "v0"], "matrix": [[1.0, r], [r, 1.0]]}
+    records["constants_fast"] = _params_json(vals, se)
+    return _law(vals, se, nulls, method, stats_, corr)
+
+
+def _global_laws(sel, groups, chi, profile, use_g, records):
+    """Accurate route: one global weighted fit of every H run (and the G runs with `use_g`)."""
+    # G = b + i(c w - P v/(chi w)) divides by chi: a chi of 0 (or below) cannot take part.
+    use = use_g and len(sel["G"]) > 0 and chi.get("chi") is not None and chi["chi"] > 0
+    gf = global_fit(sel["H"], profile=profile, g_runs=sel["G"] if use else None,
+                    chi=chi.get("chi") if use else None)
+    records["global"] = gf.pop("record")
+    m = "global weighted lmfit fit of every H run, H = -B0 v + i(P v/w - C0 <M> P v w/(v+v0)^2)"
+    if use:
+        m += "; and every G run, G = B0 v + i(C0 <M> P v w/(v+v0)^2 - P v/(chi w)), chi fixed"
+    stats_ = {k: gf[k] for k in ("chisqr", "redchi", "nfree", "ndata", "stderr_scale",
+                                 "n_g_runs")}
+    stats_["n_groups"] = len(groups)
+    stats_["n_runs"] = len(sel["H"])
+    return _law(dict(gf["values"]), dict(gf["stderr"]), dict(gf["null"]),
+                {k: m for k in _GLOBAL}, stats_, gf["correlation"], gf["profile_v0"],
+                gf["names"], gf["covar"], use)
+
+
+def _law_constants(law, chi, mu):
+    """The constants' entries (B0, C0, v0, P from the route; chi, mu measured; rho derived)."""
     const = {}
+    vals, se, nulls = law["vals"], law["se"], law["nulls"]
     for k in _GLOBAL:
         if k in nulls or vals.get(k) is None:
             const[k] = _null(k, nulls.get(k, "not determined"))
         else:
-            const[k] = _entry(k, vals[k], se.get(k), method[k])
-    if profile_v0 and const["v0"]["value"] is not None:
-        const["v0"]["profile_interval"] = profile_v0
+            const[k] = _entry(k, vals[k], se.get(k), law["method"][k])
+    if law["profile_v0"] and const["v0"]["value"] is not None:
+        const["v0"]["profile_interval"] = law["profile_v0"]
     const["chi"] = (_entry("chi", chi["chi"], chi["chi_stderr"],
                            "weighted mean of the imposed_flat runs' telemeter ratio")
                     if chi.get("chi") is not None else _null("chi", chi["reason"]))
     const["mu"] = (_entry("mu", mu["mu"], mu.get("mu_stderr"),
                           "mean of the runs' mean lift / (<M> g)")
                    if mu.get("mu") is not None else _null("mu", mu["reason"]))
+    const["rho"] = _rho_entry(const)
+    return const
+
+
+def _rho_entry(const):
+    """rho = P/(mu g chi) with its error, or null with the reason."""
     miss = [k for k in ("P", "mu", "chi") if const[k]["value"] is None]
     # mu and chi divide: a measured value of 0 (or below, unphysical) leaves rho undefined.
     bad = [f"{k} = {const[k]['value']:.3g}" for k in ("mu", "chi")
            if k not in miss and not const[k]["value"] > 0]
     if miss:
-        const["rho"] = _null("rho", f"rho = P/(mu g chi) needs {', '.join(miss)}, undetermined")
-    elif bad:
-        const["rho"] = _null("rho", f"rho = P/(mu g chi) is undefined: measured {', '.join(bad)} "
-                                    "(must be positive)")
-    else:
-        P_, m_, c_ = (const[k]["value"] for k in ("P", "mu", "chi"))
-        rho = P_ / (m_ * GRAVITY * c_)
-        # Delta method in absolute form for P (P = 0 is allowed), relative for mu and chi.
-        se_ = {k: const[k]["stderr"] or 0.0 for k in ("P", "mu", "chi")}
-        rho_se = math.hypot(se_["P"] / (m_ * GRAVITY * c_), rho * se_["mu"] / m_,
-                            rho * se_["chi"] / c_)
-        const["rho"] = _entry("rho", rho, rho_se,
-                              "rho = P/(mu g chi), errors of P, mu, chi independent")
-    # G check from the constants.
+        return _null("rho", f"rho = P/(mu g chi) needs {', '.join(miss)}, undetermined")
+    if bad:
+        return _null("rho", f"rho = P/(mu g chi) is undefined: measured {', '.join(bad)} "
+                            "(must be positive)")
+    P_, m_, c_ = (const[k]["value"] for k in ("P", "mu", "chi"))
+    rho = P_ / (m_ * GRAVITY * c_)
+    # Delta method in absolute form for P (P = 0 is allowed), relative for mu and chi.
+    se_ = {k: const[k]["stderr"] or 0.0 for k in ("P", "mu", "chi")}
+    rho_se = math.hypot(se_["P"] / (m_ * GRAVITY * c_), rho * se_["mu"] / m_,
+                        rho * se_["chi"] / c_)
+    return _entry("rho", rho, rho_se, "rho = P/(mu g chi), errors of P, mu, chi independent")
+
+
+def _g_check_of(g_runs, const, law):
+    """The G check from the constants, with the global fit's covariance when there is one."""
     gvals = {k: const[k]["value"] for k in ("B0", "C0", "v0", "P", "chi")}
     gnames, gcov = (), None
+    cov = law["cov"]
     if cov is not None and all(gvals[k] is not None for k in gvals):
-        gnames = list(cov_names) + ["chi"]
+        gnames = list(law["cov_names"]) + ["chi"]
         gcov = np.zeros((len(gnames), len(gnames)))
         gcov[:-1, :-1] = cov
         gcov[-1, -1] = const["chi"]["stderr"] ** 2
-    gdf, gsum = g_check(sel["G"], gvals, gcov, gnames)
-    if use:
+    gdf, gsum = g_check(g_runs, gvals, gcov, gnames)
+    if law["use_g"]:
         gsum["note"] = "the G runs were part of the global fit: this check is not independent"
-    laws = {"b_vs_mass": blaw["mass_test"], "c_vs_mass": cmass,
+    return gdf, gsum
+
+
+def _fit_provenance(runs, sel, groups, tier, law, chi, blaw, wlaw, gsum):
+    """constants.json's tier, method, fit statistics, correlation, law tests and G check."""
+    wlaw_phase = fit_omega_c_law(groups, "omega_c_phase")
+    nM = sel["H"]["plowed_mass"].map(_key).nunique()
+    nv = sel["H"]["velocity"].map(_key).nunique()
+    laws = {"b_vs_mass": blaw["mass_test"], "c_vs_mass": test_c_mass(groups),
             "chi_vs_velocity": chi.get("velocity_test"), "chi_vs_wavenumber": chi.get("wavenumber_test"),
             "omega_c_law": {k: _f(wlaw.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr", "redchi")}
             | ({"reason": wlaw["reason"]} if "reason" in wlaw else {}),
@@ -1066,19 +1119,17 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
         laws["c_vs_mass"] = {"exponent": None, "stderr": None,
                              "reason": "the campaign has a single plowed mass: c proportional to "
                                        "<M> cannot be tested"}
-    const.update({
+    return {
         "tier": tier.name,
         "method": {"tier": tier.name, "groups": _GROUP_METHOD[tier.group_engine],
                    "stderr": "from the runs' stderr, scaled by max(1, sqrt(redchi))",
-                   "G_runs_in_fit": bool(use)},
-        "fit_statistics": stats_ | {"chi_redchi": _f(chi.get("redchi")), "n_velocities": int(nv),
-                                    "n_masses": int(nM),
-                                    "n_rows": {"input": len(runs),
-                                               "ok_or_warn": int(sel["n_ok"]),
-                                               **{k: len(sel[k]) for k in ("H", "G", "chi", "mu")}}},
-        "correlation": corr,
+                   "G_runs_in_fit": bool(law["use_g"])},
+        "fit_statistics": law["stats"] | {"chi_redchi": _f(chi.get("redchi")), "n_velocities": int(nv),
+                                          "n_masses": int(nM),
+                                          "n_rows": {"input": len(runs),
+                                                     "ok_or_warn": int(sel["n_ok"]),
+                                                     **{k: len(sel[k]) for k in ("H", "G", "chi", "mu")}}},
+        "correlation": law["corr"],
         "laws": laws,
         "g_check": gsum,
-    })
-    return CampaignFit(constants=_clean(const), groups=groups,
-                       g_check=gdf, fits=LazyFits(records), tier=tier.name)
+    }
