@@ -459,19 +459,33 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
     if periodogram:
         out["periodogram_k"], out["periodogram_power"] = k[band].tolist(), power.tolist()
 
-    if scene == "free_growth":
-        k0 = _attr(ds, "excitation_wavenumber")
-        if not k0 or not math.isfinite(k0) or k0 <= 0:
-            raise FreePlowError(f"{_src(ds)}: free_growth needs the property 'excitation_wavenumber'")
-        j0 = round(k0 * L / (2 * np.pi))
-        if abs(j0 * 2 * np.pi / L - k0) > 1e-6 * k0:
-            flags.append("wavenumber_not_a_track_mode")
-        if j0 >= k.size or j0 < 1:
-            raise FreePlowError(f"{_src(ds)}: shaped mode k = {k0} m-1 beyond the profiles' resolution")
-    else:
-        j0 = jd
+    j0 = _shaped_mode(ds, k, L, flags) if scene == "free_growth" else jd
     out["wavenumber"] = float(k[j0])
+    _mode_growth(ds, out, series, j0, skip, transient_z, min_laps)
+    if scene == "free_growth":
+        if math.isfinite(out["sigma"]):
+            out["growth"] = "grew" if out["sigma"] > 0 else "decayed"
+    else:
+        _pattern_growth(out, series[pvar], k, band, jd, min_laps)
+    return _free_row(out)
 
+
+def _shaped_mode(ds, k, L, flags):
+    """The track mode j0 of a free_growth run's shaped ripple (k = 2 pi j0 / L)."""
+    k0 = _attr(ds, "excitation_wavenumber")
+    if not k0 or not math.isfinite(k0) or k0 <= 0:
+        raise FreePlowError(f"{_src(ds)}: free_growth needs the property 'excitation_wavenumber'")
+    j0 = round(k0 * L / (2 * np.pi))
+    if abs(j0 * 2 * np.pi / L - k0) > 1e-6 * k0:
+        flags.append("wavenumber_not_a_track_mode")
+    if j0 >= k.size or j0 < 1:
+        raise FreePlowError(f"{_src(ds)}: shaped mode k = {k0} m-1 beyond the profiles' resolution")
+    return j0
+
+
+def _mode_growth(ds, out, series, j0, skip, transient_z, min_laps):
+    """σ of mode j0 from the telemeters (else the plow height), and from the plow height alone."""
+    flags = out["flags"]
     comb = _combine_telemeters(series, j0)
     if comb is not None:
         beds, amp, err = comb
@@ -499,34 +513,39 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
         except FreePlowError:
             pass
 
-    if scene == "free_growth":
-        if math.isfinite(out["sigma"]):
-            out["growth"] = "grew" if out["sigma"] > 0 else "decayed"
-    else:
-        # The pattern's own band (k_dominant +- 25 %): far modes that decay would mask its growth.
-        edge = jd in (band[0], band[-1])
-        band = band[np.abs(k[band] - k[jd]) <= PATTERN_BAND * k[jd]]
-        rms = np.sqrt(np.sum(np.abs(Ap[:, band]) ** 2, axis=1) / 2.0)
-        out["rms_first"], out["rms_last"] = float(rms[0]), float(rms[-1])
-        out["rms"] = [float(r) for r in rms]
-        # A forced but stable bed also roughens at first, then saturates: only growth that is
-        # still exponential over the second half of the laps counts as "grew".
-        bi = series[pvar]["bed"]
-        half = rms.size // 2
-        # Lap rms values of one evolving bed are not independent draws: equal weights, and the
-        # error from the residuals about the line.
-        rel = np.full(rms.shape, 1.0 / math.sqrt(2 * band.size))
-        try:
-            fr = fit_growth(bi[half:], rms[half:], (rms * rel)[half:], skip=0, transient_z=np.inf,
-                            min_laps=min(min_laps, max(rms.size - half, 3)), floor=False)
-            out["sigma_rms"], out["sigma_rms_stderr"] = fr["sigma"], fr["sigma_stderr"]
-            out["growth"] = "grew" if fr["sigma"] > GREW_Z * fr["sigma_stderr"] else "decayed"
-        except FreePlowError:
-            out["sigma_rms"] = out["sigma_rms_stderr"] = float("nan")
-            out["growth"] = "grew" if rms[-1] > rms[0] else "decayed"
-            flags.append("growth_from_first_and_last_lap_only")
-        if edge:
-            flags.append("k_dominant_at_band_edge")
+
+def _pattern_growth(out, s, k, band, jd, min_laps):
+    """free_flat: growth of the pattern band's rms height over the second half of the laps."""
+    flags = out["flags"]
+    # The pattern's own band (k_dominant +- 25 %): far modes that decay would mask its growth.
+    edge = jd in (band[0], band[-1])
+    band = band[np.abs(k[band] - k[jd]) <= PATTERN_BAND * k[jd]]
+    rms = np.sqrt(np.sum(np.abs(s["A"][:, band]) ** 2, axis=1) / 2.0)
+    out["rms_first"], out["rms_last"] = float(rms[0]), float(rms[-1])
+    out["rms"] = [float(r) for r in rms]
+    # A forced but stable bed also roughens at first, then saturates: only growth that is
+    # still exponential over the second half of the laps counts as "grew".
+    bi = s["bed"]
+    half = rms.size // 2
+    # Lap rms values of one evolving bed are not independent draws: equal weights, and the
+    # error from the residuals about the line.
+    rel = np.full(rms.shape, 1.0 / math.sqrt(2 * band.size))
+    try:
+        fr = fit_growth(bi[half:], rms[half:], (rms * rel)[half:], skip=0, transient_z=np.inf,
+                        min_laps=min(min_laps, max(rms.size - half, 3)), floor=False)
+        out["sigma_rms"], out["sigma_rms_stderr"] = fr["sigma"], fr["sigma_stderr"]
+        out["growth"] = "grew" if fr["sigma"] > GREW_Z * fr["sigma_stderr"] else "decayed"
+    except FreePlowError:
+        out["sigma_rms"] = out["sigma_rms_stderr"] = float("nan")
+        out["growth"] = "grew" if rms[-1] > rms[0] else "decayed"
+        flags.append("growth_from_first_and_last_lap_only")
+    if edge:
+        flags.append("k_dominant_at_band_edge")
+
+
+def _free_row(out):
+    """Status, reason and flags from the flags; non-finite list entries as None (JSON)."""
+    flags = out["flags"]
     out["status"] = "warn" if flags else "ok"
     out.setdefault("reason", "; ".join(flags))
     out["flags"] = ";".join(flags)
