@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from washfit import schema
 from washfit.errors import RunFormatError, RunSchemaError
 from washfit.io._files import read_bytes, refuse_lfs_pointer
 from washfit.io.canonical import build_dataset
@@ -100,16 +101,7 @@ def read_csv_raw(path):
     """
     path = Path(path)
     side = sidecar_path(path)
-    if not side.is_file():
-        raise RunFormatError(path, f"has no JSON sidecar: expected {side.name} next to it with the run "
-                                   "properties and the channels' calibration", field="sidecar")
-    side_bytes = read_bytes(side)
-    try:
-        meta = json.loads(side_bytes.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise RunFormatError(side, f"is not valid JSON: {exc}") from None
-    if not isinstance(meta, dict):
-        raise RunFormatError(side, f"expected a JSON object of run properties, found {type(meta).__name__}")
+    meta, side_bytes = _read_sidecar(path, side)
     data = read_bytes(path)
     refuse_lfs_pointer(path, data, "CSV")
     frame = _parse_csv(path, data)
@@ -121,15 +113,46 @@ def read_csv_raw(path):
     if t.size < 2:
         raise RunFormatError(path, f"expected at least 2 rows of samples, found {t.size}", field="time")
     time_problem = _time_problem(t)
+    headers, volts, problems, flags = _channels(frame, meta, side, t)
+    properties = {k: v for k, v in meta.items() if k != "channels"}
+    if time_problem is not None:
+        # No dataset without a time base; report the properties' problems with it, all at once.
+        others = problems + schema.property_problems(properties)
+        if not others:
+            raise RunFormatError(path, time_problem, field="time")
+        exc = RunSchemaError(path, [f"column 'time': {time_problem}"] + others)
+        exc.field = "time"
+        raise exc
+    return RawRun(path=path, reader="csv", properties=properties, headers=headers, volts=volts, time=t,
+                  sha256=hashlib.sha256(data).hexdigest(), problems=problems, qc_flags=flags,
+                  extra_attrs={"sidecar_file": side.name,
+                               "sidecar_sha256": hashlib.sha256(side_bytes).hexdigest()})
 
+
+def _read_sidecar(path, side):
+    """The sidecar's run properties (a JSON object) and its bytes."""
+    if not side.is_file():
+        raise RunFormatError(path, f"has no JSON sidecar: expected {side.name} next to it with the run "
+                                   "properties and the channels' calibration", field="sidecar")
+    side_bytes = read_bytes(side)
+    try:
+        meta = json.loads(side_bytes.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise RunFormatError(side, f"is not valid JSON: {exc}") from None
+    if not isinstance(meta, dict):
+        raise RunFormatError(side, f"expected a JSON object of run properties, found {type(meta).__name__}")
+    return meta, side_bytes
+
+
+def _channels(frame, meta, side, t):
+    """Headers and volts of the CSV's columns from the sidecar's 'channels'; (headers, volts, problems, flags)."""
     channels_meta = meta.get("channels", {})
     problems, headers, volts, flags = [], {}, {}, []
     if not isinstance(channels_meta, dict):
         problems.append(f"sidecar property 'channels': expected an object {{name: {{channel properties}}}}, "
                         f"found {type(channels_meta).__name__}")
         channels_meta = {}
-    from washfit import schema
-
+    columns = list(frame.columns)
     for name in columns:
         if name == "time":
             continue
@@ -138,11 +161,9 @@ def read_csv_raw(path):
             if schema.channel_spec(name) is not None:
                 problems.append(f"channel '{name}': expected its properties under 'channels' in {side.name}, "
                                 "found none")
-            else:
-                flags.append(f"uncalibrated_{name}")
-                props = {"calibration_slope": 1.0, "calibration_offset": 0.0, "physical_unit": "V"}
-            if props is None:
                 continue
+            flags.append(f"uncalibrated_{name}")
+            props = {"calibration_slope": 1.0, "calibration_offset": 0.0, "physical_unit": "V"}
         if not isinstance(props, dict):
             problems.append(f"channel '{name}' properties: expected an object, found {type(props).__name__}")
             continue
@@ -159,19 +180,7 @@ def read_csv_raw(path):
     for name in channels_meta:
         if name not in columns and schema.channel_spec(name) is not None:
             flags.append(f"no_column_{name}")
-    properties = {k: v for k, v in meta.items() if k != "channels"}
-    if time_problem is not None:
-        # No dataset without a time base; report the properties' problems with it, all at once.
-        others = problems + schema.property_problems(properties)
-        if not others:
-            raise RunFormatError(path, time_problem, field="time")
-        exc = RunSchemaError(path, [f"column 'time': {time_problem}"] + others)
-        exc.field = "time"
-        raise exc
-    return RawRun(path=path, reader="csv", properties=properties, headers=headers, volts=volts, time=t,
-                  sha256=hashlib.sha256(data).hexdigest(), problems=problems, qc_flags=flags,
-                  extra_attrs={"sidecar_file": side.name,
-                               "sidecar_sha256": hashlib.sha256(side_bytes).hexdigest()})
+    return headers, volts, problems, flags
 
 
 def read_csv(path):

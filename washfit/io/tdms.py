@@ -84,8 +84,6 @@ def read_tdms_raw(path):
         When the file is not a TDMS file (random bytes, a Git LFS pointer, empty), cannot be
         parsed (cut inside its metadata), has no ``daq`` group or no samples.
     """
-    from nptdms import TdmsFile
-
     path = Path(path)
     data = read_bytes(path)
     refuse_lfs_pointer(path, data, "TDMS")
@@ -95,7 +93,26 @@ def read_tdms_raw(path):
     if kind != "tdms":
         raise RunFormatError(path, f"is not a TDMS file: it should start with 'TDSm', found {describe_unknown(data)}")
     digest = hashlib.sha256(data).hexdigest()
+    tdms, status, warned = _parse(path, data)
+    properties = {str(k): _plain(v) for k, v in tdms.properties.items()}
+    groups = {g.name: g for g in tdms.groups()}
+    if GROUP not in groups:
+        found = ", ".join(repr(g) for g in groups) or "none"
+        msg = (f"expected a group '{GROUP}' holding the channels, found groups: {found}")
+        if not properties and not groups:
+            msg += f" (no complete TDMS metadata in {len(data)} bytes: truncated?)"
+        raise RunFormatError(path, msg, field=GROUP)
+    headers, volts, problems, flags = _channels(path, groups[GROUP])
+    if status.incomplete_final_segment or warned or _trailing_bytes(data):
+        flags.append("truncated")
+    volts, cropped = _crop(path, data, status, volts, flags)
+    return RawRun(path=path, reader="tdms", properties=properties, headers=headers, volts=volts,
+                  sha256=digest, problems=problems, qc_flags=flags, cropped_samples=int(cropped))
 
+
+def _parse(path, data):
+    """npTDMS's file, its status and whether npTDMS warned (of a truncated file)."""
+    from nptdms import TdmsFile
     from nptdms.log import log_manager
 
     handler = _Collect()
@@ -113,20 +130,13 @@ def read_tdms_raw(path):
         finally:
             for lg in loggers:
                 lg.removeFilter(handler)
+    return tdms, status, bool(handler.messages)
 
-    properties = {str(k): _plain(v) for k, v in tdms.properties.items()}
-    groups = {g.name: g for g in tdms.groups()}
-    if GROUP not in groups:
-        found = ", ".join(repr(g) for g in groups) or "none"
-        msg = (f"expected a group '{GROUP}' holding the channels, found groups: {found}")
-        if not properties and not groups:
-            msg += f" (no complete TDMS metadata in {len(data)} bytes: truncated?)"
-        raise RunFormatError(path, msg, field=GROUP)
 
+def _channels(path, group):
+    """Headers and volts of the group's numeric channels; (headers, volts, problems, flags)."""
     headers, volts, problems, flags = {}, {}, [], []
-    lengths = {}
-
-    for ch in groups[GROUP].channels():
+    for ch in group.channels():
         name = ch.name
         props = {str(k): _plain(v) for k, v in ch.properties.items()}
         try:
@@ -144,11 +154,13 @@ def read_tdms_raw(path):
             continue
         headers[name] = header
         volts[name] = values.astype(np.float64, copy=False)
-        lengths[name] = values.size
+    return headers, volts, problems, flags
 
+
+def _crop(path, data, status, volts, flags):
+    """Channels cut to their common length when the file was truncated; (volts, cropped)."""
+    lengths = {k: v.size for k, v in volts.items()}
     cropped = 0
-    if status.incomplete_final_segment or handler.messages or _trailing_bytes(data):
-        flags.append("truncated")
     if lengths:
         common = min(lengths.values())
         expected = dict(lengths)
@@ -168,8 +180,7 @@ def read_tdms_raw(path):
                 path, f"truncated: channel(s) {', '.join(empty)} have 0 samples while others have up to "
                       f"{max(expected.values())} (file ends at byte {len(data)}); nothing common to crop to",
                 field=GROUP)
-    return RawRun(path=path, reader="tdms", properties=properties, headers=headers, volts=volts,
-                  sha256=digest, problems=problems, qc_flags=flags, cropped_samples=int(cropped))
+    return volts, cropped
 
 
 def read_tdms(path):

@@ -79,6 +79,18 @@ def render_channels(record, scene, rig, sens, rng, run_id="run", velocity=None):
     """
     n = record.time.size
     fs = 1.0 / (record.time[1] - record.time[0]) if n > 1 else 1.0
+    phys, arm = _physical(record, scene, rig, run_id, velocity)
+    volts, props, dropped, clip = _digitise(phys, record, rig, sens, rng, fs)
+    # the earliest of the two problems is the one a stopped free run must end before
+    if clip is not None and (arm is None or clip[0] < arm[0]):
+        raise _clip_error(clip, record, run_id, velocity, rig, n)
+    if arm is not None:
+        raise OutOfRangeError(arm[1], arm[0], record.time[arm[0]])
+    return volts, props, dropped
+
+
+def _physical(record, scene, rig, run_id, velocity):
+    """The channels' physical signals by the scene's rig; (phys, arm problem or None)."""
     phys, arm = {}, None
     rig_kind = schema.scene(scene).rig
     if rig_kind == "stage":
@@ -98,6 +110,12 @@ def render_channels(record, scene, rig, sens, rng, run_id="run", velocity=None):
                       f"the linear model long before)"))
             ratio = np.clip(ratio, -1.0, 1.0)  # no NaN angle; the run is refused or stopped below
         phys["angle"] = np.arcsin(ratio)
+    return phys, arm
+
+
+def _digitise(phys, record, rig, sens, rng, fs):
+    """Volts of each channel (noise, dropouts, quantisation); the earliest clip, or None."""
+    n = record.time.size
     volts, props, dropped = {}, {}, {}
     clip = None
     for name in CHANNEL_ORDER:
@@ -129,17 +147,16 @@ def render_channels(record, scene, rig, sens, rng, run_id="run", velocity=None):
         if "error_level" in cal:
             p["error_level"] = float(cal["error_level"])
         props[name] = p
-    # the earliest of the two problems is the one a stopped free run must end before
-    if clip is not None and (arm is None or clip[0] < arm[0]):
-        i, name, worst, count, cal = clip
-        unit = cal["physical_unit"]
-        raise OutOfRangeError(
-            f"run {run_id}: channel '{name}' reaches {worst:+.4g} V, beyond the ADC range "
-            f"+-{qc.ADC_FULL_SCALE:g} V ({count} of {n} samples would clip, first at t = "
-            f"{record.time[i]:.4g} s{_lap(record, i, velocity, rig.track_length)}); its "
-            f"calibration_slope {cal['slope']!r} {unit}/V records "
-            f"+-{qc.ADC_FULL_SCALE * abs(cal['slope']):.3g} {unit} about {cal['offset']!r}",
-            i, record.time[i])
-    if arm is not None:
-        raise OutOfRangeError(arm[1], arm[0], record.time[arm[0]])
-    return volts, props, dropped
+    return volts, props, dropped, clip
+
+
+def _clip_error(clip, record, run_id, velocity, rig, n):
+    i, name, worst, count, cal = clip
+    unit = cal["physical_unit"]
+    return OutOfRangeError(
+        f"run {run_id}: channel '{name}' reaches {worst:+.4g} V, beyond the ADC range "
+        f"+-{qc.ADC_FULL_SCALE:g} V ({count} of {n} samples would clip, first at t = "
+        f"{record.time[i]:.4g} s{_lap(record, i, velocity, rig.track_length)}); its "
+        f"calibration_slope {cal['slope']!r} {unit}/V records "
+        f"+-{qc.ADC_FULL_SCALE * abs(cal['slope']):.3g} {unit} about {cal['offset']!r}",
+        i, record.time[i])
