@@ -31,6 +31,7 @@ from matplotlib.figure import Figure
 
 from washfit.glossary import label, symbol
 from washfit.report.load import as_results, constant_stderr, constant_value, to_float
+from washfit.schema import scenes_yielding
 
 __all__ = [
     "FIGSIZE",
@@ -139,11 +140,11 @@ def _col(df, name):
     return pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=float)
 
 
-def _usable(runs, scene):
-    """Rows of `runs` of `scene` that were not failed."""
+def _usable(runs, scenes):
+    """Rows of `runs` of one of `scenes` (names, from the scene registry) that were not failed."""
     if runs is None or "scene" not in runs.columns:
         return None
-    sel = runs["scene"].astype(str) == scene
+    sel = runs["scene"].astype(str).isin(scenes)
     if "status" in runs.columns:
         sel &= runs["status"].astype(str) != "failed"
     return runs[sel]
@@ -269,7 +270,7 @@ def plot_chi(results):
     res = as_results(results)
     if res.runs is None:
         return _missing(key, title, _absent(res, "runs"))
-    rows = _usable(res.runs, "imposed_flat")
+    rows = _usable(res.runs, scenes_yielding("chi"))
     chi = _col(rows, "chi")
     if rows is None or not np.any(np.isfinite(chi)):
         return _missing(key, title, "the campaign has no imposed_flat run with a measured χ")
@@ -360,7 +361,7 @@ def plot_H_group(results, plowed_mass, velocity):
     key = f"fig5a_H_M{plowed_mass:.3g}_v{velocity:.3g}".replace(".", "p")
     title = f"Fig. 5a — transfer function H, ⟨M⟩ = {plowed_mass:.3g} kg, v = {velocity:.3g} m/s"
     res = as_results(results)
-    rows = _usable(res.runs, "imposed_flat")
+    rows = _usable(res.runs, scenes_yielding("H"))
     if rows is None:
         return _missing(key, title, _absent(res, "runs"))
     sel = _close(_col(rows, "plowed_mass"), plowed_mass) & _close(_col(rows, "velocity"), velocity)
@@ -778,7 +779,7 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     """
     key, title = "fig8_sigma", "Fig. 8 — growth rate σ against λ"
     res = as_results(results)
-    rows = _usable(res.runs, "free_growth")
+    rows = _usable(res.runs, scenes_yielding("sigma"))
     s = _col(rows, "sigma")
     kk = _col(rows, "wavenumber")
     if rows is not None and not np.any(np.isfinite(kk)):
@@ -1024,7 +1025,7 @@ def plot_k_comparison(results):
     """
     key, title = "fig9_k", "Fig. 9 (bottom) — measured against predicted wavenumber"
     res = as_results(results)
-    rows = _usable(res.runs, "free_flat")
+    rows = _usable(res.runs, scenes_yielding("k_dominant"))
     if rows is None:
         return _missing(key, title, _absent(res, "runs"))
     kexp = _col(rows, "k_dominant")
