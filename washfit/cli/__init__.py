@@ -23,6 +23,7 @@ _COMMANDS = [
     "validate_cmd",
     "simulate_cmd",
     "analyze_cmd",
+    "profiles_cmd",
     "stability_cmd",
     "report_cmd",
     "bench_cmd",
