@@ -39,7 +39,7 @@ SERIES_UNITS = {
 }
 SERIES_COLUMNS = list(SERIES_UNITS)
 #: Most points of a profile kept for the report. [1]
-MAX_PROFILE_POINTS = 1024
+MAX_PROFILE_POINTS = 512
 
 
 def scans_frame(results):
@@ -177,5 +177,6 @@ def write_outputs(out_dir, scans, series, summary, spectra):
     write_text(paths[0], _csv(scans))
     write_text(paths[1], _csv(series))
     write_json(paths[2], summary)
-    write_json(paths[3], spectra)
+    # Compact: arrays of numbers for the figures, not for reading by eye.
+    write_json(paths[3], spectra, indent=None, separators=(",", ":"))
     return paths

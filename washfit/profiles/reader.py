@@ -29,7 +29,8 @@ __all__ = ["SPREADSHEET_SUFFIXES", "TABLE_SUFFIXES", "RawTable", "read_table"]
 TABLE_SUFFIXES = (".txt", ".csv", ".tsv", ".dat", ".asc", ".prn")
 #: Spreadsheet suffixes: refused (export as CSV/TXT), or ignored as twins of a text scan.
 SPREADSHEET_SUFFIXES = (".xlsx", ".xlsm", ".xls", ".ods")
-_NA = ["nan", "NaN", "NAN", "na", "NA", "n/a", "N/A", "-", "--", ""]
+# Missing-value spellings: pandas' defaults (the fast path parses with them).
+_NA = ["nan", "NaN", "NAN", "-nan", "-NaN", "NA", "n/a", "N/A", "null", "NULL", ""]
 _COMMENT = ("#", "%", "//")
 _DELIMS = {"tab": "\t", "semicolon": ";", "comma": ",", "whitespace": None}
 _NUMBER = re.compile(r"^[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?$|^[+-]?(nan|inf)$", re.IGNORECASE)
@@ -171,25 +172,30 @@ def _line_number(lines, start, k):
     return len(lines)
 
 
-def _check_fields(path, lines, start, data, delim, n):
-    """Refuse a ragged line (other than `n` fields), naming it."""
+def _fields_agree(body, delim, n):
+    """Fast check that every line has `n` fields (False: look line by line)."""
     sep = _DELIMS[delim]
+    nlines = body.count("\n") + (0 if body.endswith("\n") else 1)
     if sep is not None:
-        ok = "\n".join(data).count(sep) == (n - 1) * len(data)
-        counts = None if ok else [ln.count(sep) + 1 for ln in data]
-    else:
-        ok = len(" ".join(data).split()) == n * len(data)
-        counts = None if ok else [len(ln.split()) for ln in data]
-    if counts is None:
+        return body.count(sep) == (n - 1) * nlines
+    return len(body.split()) == n * nlines
+
+
+def _check_fields(path, lines, start, delim, n):
+    """Refuse a ragged line (other than `n` fields), naming it."""
+    data = _data_lines(lines, start)
+    sep = _DELIMS[delim]
+    counts = [ln.count(sep) + 1 if sep else len(ln.split()) for ln in data]
+    bad = next((k for k, c in enumerate(counts) if c != n), None)
+    if bad is None:
         return
-    bad = next(k for k, c in enumerate(counts) if c != n)
     lineno = _line_number(lines, start, bad)
     raise RunFormatError(path, f"line {lineno}: {counts[bad]} field(s) where the table has {n} "
                                f"({delim}-separated): {data[bad].strip()[:60]!r}")
 
 
-def _bad_cell(path, lines, start, data, delim, dec):
-    for k, ln in enumerate(data):
+def _bad_cell(path, lines, start, delim, dec):
+    for k, ln in enumerate(_data_lines(lines, start)):
         for c in _split(ln, delim)[:2]:
             c = c.strip()
             if c in _NA:
@@ -200,6 +206,59 @@ def _bad_cell(path, lines, start, data, delim, dec):
                 lineno = _line_number(lines, start, k)
                 return RunFormatError(path, f"line {lineno}: not a number: {c!r} in {ln.strip()[:60]!r}")
     return RunFormatError(path, "a value is not a number")  # pragma: no cover
+
+
+def _read_text(path):
+    try:
+        with open(path, "rb") as fh:
+            text = _decode(path, fh.read())
+    except FileNotFoundError:
+        raise RunFormatError(path, "no such profile scan file") from None
+    except IsADirectoryError:
+        raise RunFormatError(path, "a folder, not a scan file") from None
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return text
+
+
+def _body(text, start):
+    # The text from line `start` on, without splitting the whole file.
+    off = 0
+    for _ in range(start):
+        off = text.index("\n", off) + 1
+    return text[off:]
+
+
+_COMMENT_LINE = re.compile(r"^[ \t]*(#|%|//)", re.MULTILINE)
+
+
+def _parse(path, text, start, delim, dec, n):
+    """The first two columns of the data lines, through pandas' C parser."""
+    import pandas as pd
+
+    body = _body(text, start)
+    lines = None
+    if ("#" in body or "%" in body or "//" in body) and _COMMENT_LINE.search(body):
+        lines = text.split("\n")
+        body = "\n".join(_data_lines(lines, start))
+    if not _fields_agree(body, delim, n):
+        lines = lines or text.split("\n")
+        _check_fields(path, lines, start, delim, n)
+    sep = _DELIMS[delim] if delim != "whitespace" else r"\s+"
+    try:
+        frame = pd.read_csv(io.StringIO(body), sep=sep, header=None, decimal=dec, dtype=float,
+                            engine="c")
+    except (ValueError, pd.errors.ParserError):
+        lines = lines or text.split("\n")
+        _check_fields(path, lines, start, delim, n)
+        raise _bad_cell(path, lines, start, delim, dec) from None
+    a = frame.to_numpy(dtype=float)[:, :2]
+    bad = np.flatnonzero(~np.isfinite(a[:, 0]))
+    if bad.size:
+        lineno = _line_number(lines or text.split("\n"), start, int(bad[0]))
+        raise RunFormatError(path, f"line {lineno}: the position is missing or not finite "
+                                   f"({bad.size} row(s) like it)", "position")
+    return a
 
 
 def read_table(path):
@@ -220,36 +279,15 @@ def read_table(path):
         When the file is missing, a spreadsheet, binary, has no two numeric columns, has a ragged
         line or a cell that is not a number (the line is named), or a missing position.
     """
-    import pandas as pd
-
     path = Path(path)
     if path.suffix.lower() in SPREADSHEET_SUFFIXES:
         raise RunFormatError(path, f"a spreadsheet ({path.suffix}) is not read: export the sheet as CSV "
                                    "or TXT (two columns: position, height) and give that file instead")
-    try:
-        with open(path, "rb") as fh:
-            text = _decode(path, fh.read())
-    except FileNotFoundError:
-        raise RunFormatError(path, "no such profile scan file") from None
-    except IsADirectoryError:
-        raise RunFormatError(path, "a folder, not a scan file") from None
-    lines = text.splitlines()
-    start, delim, dec, n, header = _locate(path, lines)
-    data = _data_lines(lines, start)
-    _check_fields(path, lines, start, data, delim, n)
-    sep = _DELIMS[delim] if delim != "whitespace" else r"\s+"
-    try:
-        frame = pd.read_csv(io.StringIO("\n".join(data)), sep=sep, header=None, usecols=[0, 1],
-                            decimal=dec, na_values=_NA, keep_default_na=False, dtype=float,
-                            engine="c", skipinitialspace=True)
-    except (ValueError, pd.errors.ParserError):
-        raise _bad_cell(path, lines, start, data, delim, dec) from None
-    a = frame.to_numpy(dtype=float)
-    bad = np.flatnonzero(~np.isfinite(a[:, 0]))
-    if bad.size:
-        lineno = _line_number(lines, start, int(bad[0]))
-        raise RunFormatError(path, f"line {lineno}: the position is missing or not finite "
-                                   f"({bad.size} row(s) like it)", "position")
+    text = _read_text(path)
+    # The header and the first data line lie in the first lines: split only those.
+    head = text.split("\n") if len(text) <= 8192 else text[:8192].split("\n")[:-1]
+    start, delim, dec, n, header = _locate(path, head)
+    a = _parse(path, text, start, delim, dec, n)
     pu = header_unit(header[0]) if header else None
     hu = header_unit(header[1]) if header and len(header) > 1 else None
     return RawTable(path=path, position=a[:, 0], height=a[:, 1], header=header,

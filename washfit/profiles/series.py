@@ -122,10 +122,16 @@ def local_floors(A, width=NEIGHBOURS):
     p = np.abs(A) ** 2
     n = p.size
     out = np.full(n, np.nan)
-    for j in range(1, n):
-        nb = [i for i in range(j - width, j + width + 1) if i != j and 1 <= i < n]
-        if nb:
-            out[j] = math.sqrt(np.median(p[nb]) / (2 * math.log(2)))
+    if n < 3:
+        return out
+    j = np.arange(1, n)
+    off = np.concatenate([np.arange(-width, 0), np.arange(1, width + 1)])
+    # Neighbours beyond either end are reflected back into 1 .. n-1 (a few modes at the ends).
+    idx = j[:, None] + off[None, :]
+    idx = np.where(idx < 1, 2 - idx, idx)
+    idx = np.where(idx > n - 1, 2 * (n - 1) - idx, idx)
+    idx = np.clip(idx, 1, n - 1)
+    out[1:] = np.sqrt(np.median(p[idx], axis=1) / (2 * math.log(2)))
     return out
 
 
