@@ -121,17 +121,16 @@ def _base_row(entry):
     return row
 
 
-def _check_heights(path, figs, height_unit):
+def _check_heights(path, figs, scan):
     lam = 2 * math.pi / figs["dominant_wavenumber"]
     rms = figs["band_rms"]
     if rms <= MAX_RMS_OVER_WAVELENGTH * lam:
         return
-    f = 1e-3 if rms * 1e-3 <= MAX_RMS_OVER_WAVELENGTH * lam else 1e-6
+    g = 1e-3 if rms * 1e-3 <= MAX_RMS_OVER_WAVELENGTH * lam else 1e-6
     raise RunFormatError(path, f"band rms {rms:.4g} m is more than {MAX_RMS_OVER_WAVELENGTH:.0%} of the "
-                               f"dominant wavelength {lam:.4g} m: heights in the wrong unit (read as "
-                               f"{height_unit})? {unit_name(f) if f == 1e-3 else 'µm'} smaller they "
-                               f"would give {rms * f:.4g} m; fix the header or give --height-unit",
-                         "height unit")
+                               f"dominant wavelength {lam:.4g} m: heights in the wrong unit? Read as "
+                               f"{scan.height_unit}; in {unit_name(scan.height_factor * g)} they would give "
+                               f"{rms * g:.4g} m: fix the header or give --height-unit", "height unit")
 
 
 def _no_band(path, k, band, scan):
@@ -158,7 +157,7 @@ def _measure(entry, settings, row):
     figs = mode_figures(k, A, settings.band)
     if figs is None:
         raise _no_band(entry.path, k, settings.band, scan)
-    _check_heights(entry.path, figs, scan.height_unit)
+    _check_heights(entry.path, figs, scan)
     jump, jumped = seam_jump(scan.x, scan.h, scan.track_length, figs["band_rms"])
     flags = list(scan.flags)
     for name in ("near_tie", "dominant_at_band_edge"):

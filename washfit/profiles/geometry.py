@@ -47,6 +47,8 @@ class Scan:
     position_unit, height_unit : str
         Units read, with where they came from ("mm (header)", "m (given)").
     flags : list of str
+    height_factor : float
+        Metres per unit of the height column. [m]
     """
 
     x: np.ndarray
@@ -56,6 +58,7 @@ class Scan:
     position_unit: str
     height_unit: str
     flags: list = field(default_factory=list)
+    height_factor: float = 1.0
 
 
 def unit_factor(path, value, what):
@@ -168,8 +171,8 @@ def _track_length(table, f, source, L, span, step):
                                        f"{_alternatives(span, step, f)}", "position unit")
         return L_inf
     if span * f > L * (1 + TRACK_TOLERANCE) or (span + step) * f < 0.5 * L:
-        what = "more" if span * f > L else "less than half"
-        raise RunFormatError(path, f"positions span {span * f:.6g} m (unit {source}), {what} than the "
+        what = "more than" if span * f > L else "less than half of"
+        raise RunFormatError(path, f"positions span {span * f:.6g} m (unit {source}), {what} the "
                                    f"track length {L:.6g} m (tolerance {TRACK_TOLERANCE:.1%}); "
                                    f"{_alternatives(span, step, f, L)}", "position unit")
     return L
@@ -213,4 +216,4 @@ def to_scan(table, position_unit=None, height_unit=None, track_length=None):
     if np.any(np.diff(xr) < 0):
         flags.append("rows_not_sorted")
     return Scan(x=x, h=table.height * hf, track_length=L, spacing=step * pf, position_unit=psrc,
-                height_unit=hsrc, flags=flags + hflags)
+                height_unit=hsrc, flags=flags + hflags, height_factor=hf)

@@ -31,14 +31,19 @@ _TOP, _BOTTOM, _LEFT = 0.95, 0.05, 0.07
 _COLOR = {"warn": "#8a5a00", "fail": "#b00020", "extrap": "#5b2a9a", "": "black"}
 
 
-def pdf_metadata():
+def pdf_metadata(title="washfit campaign report"):
     """PDF document info without dates, so that output is reproducible.
+
+    Parameters
+    ----------
+    title : str, optional
+        The document's title.
 
     Returns
     -------
     dict
     """
-    return {"Title": "washfit campaign report", "Creator": f"washfit {washfit.__version__}",
+    return {"Title": title, "Creator": f"washfit {washfit.__version__}",
             "CreationDate": None, "ModDate": None}
 
 
@@ -128,8 +133,8 @@ def _page():
     return fig
 
 
-def _footer(fig, number, total):
-    fig.text(0.5, 0.022, f"washfit {washfit.__version__} campaign report — page {number} of {total}",
+def _footer(fig, number, total, name="campaign report"):
+    fig.text(0.5, 0.022, f"washfit {washfit.__version__} {name} — page {number} of {total}",
              ha="center", va="bottom", fontsize=7, color="#777777", family="DejaVu Sans")
 
 
