@@ -116,9 +116,27 @@ def test_modes_agree_with_an_independent_fft_of_the_uniform_grid(tmp_path):
     band = (k >= 10) & (k <= 125)
     j = int(np.flatnonzero(band)[np.argmax(np.abs(A[band]))])
     assert row["dominant_mode"] == j == 17
-    assert row["band_rms"] == pytest.approx(math.sqrt(np.sum(np.abs(A[band]) ** 2) / 2), rel=5e-4)
-    assert row["dominant_amplitude"] == pytest.approx(abs(A[j]), rel=5e-4)
-    assert row["total_rms"] == pytest.approx(np.std(h), rel=5e-3)
+    # A uniform closed lap is analysed by its own DFT: the same numbers to rounding.
+    assert row["band_rms"] == pytest.approx(math.sqrt(np.sum(np.abs(A[band]) ** 2) / 2), rel=1e-6)
+    assert row["dominant_amplitude"] == pytest.approx(abs(A[j]), rel=1e-6)
+    assert row["total_rms"] == pytest.approx(np.std(h), rel=1e-6)
+
+
+@pytest.mark.parametrize("n", [3000, 17000])
+def test_binned_scans_agree_with_the_dft(n):
+    # The same lap with 3 % of its samples missing is binned: dominant mode identical, band rms
+    # within 0.3 % (3000 points, 2-3 samples per bin) and 0.05 % (17 000 points).
+    spec = ScanSeriesSpec(n_points=n, mode=13, amplitude0=4e-4, sigma=0.0)
+    x, h = scan_heights(spec, 0, np.random.default_rng(8))
+    k, A, _, cov = scan_modes(x, h, spec.track_length)
+    assert cov == 1.0
+    keep = np.random.default_rng(9).random(n) > 0.03
+    kb, Ab, _, covb = scan_modes(x[keep], h[keep], spec.track_length)
+    assert covb > 0.9 and kb.size < k.size          # the binned path
+    direct, binned = mode_figures(k, A, (10.0, 125.0)), mode_figures(kb, Ab, (10.0, 125.0))
+    assert direct["dominant_mode"] == binned["dominant_mode"] == 13
+    tol = 3e-3 if n < 5000 else 5e-4
+    assert binned["band_rms"] == pytest.approx(direct["band_rms"], rel=tol)
 
 
 def _series_folder(tmp_path, name="exp", **kw):

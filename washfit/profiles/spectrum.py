@@ -1,9 +1,10 @@
 """The track's own modes of one closed-lap scan, and the figures of scans.csv (pure numpy).
 
-One scan is one closed lap, so its natural basis is the track's modes k_j = 2πj/L: the scan is
-binned over [0, L) (:func:`washfit.freeplow.lap_profiles`: order-free, gaps filled by periodic
-interpolation and reported as coverage) and Fourier-analysed over the whole lap
-(:func:`washfit.freeplow.mode_amplitudes`): no window and no detrend, which would break the
+One scan is one closed lap, so its natural basis is the track's modes k_j = 2πj/L: a scan on a
+uniform grid of the whole lap is Fourier-analysed as it is; any other is binned over [0, L)
+(:func:`washfit.freeplow.lap_profiles`: order-free, gaps filled by periodic interpolation and
+reported as coverage) and Fourier-analysed over the whole lap
+(:func:`washfit.freeplow.mode_amplitudes`). No window and no detrend, which would break the
 periodicity. With h(x) = Re Σ A_j e^{i k_j x}, the mean square height of mode j is |A_j|²/2.
 
 Definitions (all heights in m):
@@ -30,9 +31,11 @@ import numpy as np
 
 from washfit.freeplow import lap_profiles, mode_amplitudes
 
-__all__ = ["NEAR_TIE", "SEAM_BAND_SHARE", "SEAM_CUTS", "SEAM_SAMPLES", "SEAM_Z", "band_indices", "mode_figures",
-           "scan_modes", "seam_jump"]
+__all__ = ["NEAR_TIE", "SEAM_BAND_SHARE", "SEAM_CUTS", "SEAM_SAMPLES", "SEAM_Z", "UNIFORM_TOLERANCE",
+           "band_indices", "mode_figures", "scan_modes", "seam_jump"]
 
+#: Largest offset of a sample from the uniform grid for a direct DFT, in spacings. [1]
+UNIFORM_TOLERANCE = 0.05
 #: Second mode's power over the peak's at or above which the peak is a near tie. [1]
 NEAR_TIE = 0.8
 #: Samples on each side of the seam for its straight lines. [1]
@@ -45,8 +48,23 @@ SEAM_Z = 5.0
 SEAM_BAND_SHARE = 0.2
 
 
+def _uniform_order(x, h, track_length):
+    """Sample order when the scan is a complete uniform grid of the lap, else None."""
+    n = x.size
+    if n < 16 or not np.isfinite(h).all():
+        return None
+    o = np.argsort(x, kind="stable")
+    dx = float(track_length) / n
+    off = x[o] - (x[o[0]] + dx * np.arange(n))
+    return o if x[o[0]] < dx and np.max(np.abs(off)) <= UNIFORM_TOLERANCE * dx else None
+
+
 def scan_modes(x, h, track_length, n_bins=None):
     """Complex amplitudes of the track modes of one closed-lap scan.
+
+    A scan that samples the whole lap on a uniform grid (N points L/N apart, within
+    :data:`UNIFORM_TOLERANCE` of a spacing, no gap) is Fourier-analysed directly: its DFT is
+    exactly the track's modes. Any other (gaps, uneven or partial sampling) is binned first.
 
     Parameters
     ----------
@@ -57,23 +75,33 @@ def scan_modes(x, h, track_length, n_bins=None):
     track_length : float
         L. [m]
     n_bins : int, optional
-        Bins over the lap (default as :func:`washfit.freeplow.lap_profiles`). [1]
+        Bins over the lap when binning (default as :func:`washfit.freeplow.lap_profiles`). [1]
 
     Returns
     -------
     k : numpy.ndarray
-        k_j = 2πj/L, j = 0 .. n_bins/2. [m-1]
+        k_j = 2πj/L. [m-1]
     A : numpy.ndarray of complex
         A_j. [m]
     profile : numpy.ndarray
-        The binned profile (bin centres (i + ½) L / n_bins). [m]
+        The profile the modes come from (the sorted samples, or the bins), evenly spaced from
+        x = 0. [m]
     coverage : float
-        Share of the bins holding a finite height. [1]
+        Share of the track holding a finite height. [1]
     """
     x = np.asarray(x, dtype=float)
     h = np.asarray(h, dtype=float)
     if not np.isfinite(h).any():
         return np.zeros(1), np.zeros(1, complex), np.zeros(0), 0.0
+    o = None if n_bins is not None else _uniform_order(x, h, track_length)
+    if o is not None:
+        n = x.size
+        A = np.fft.rfft(h[o]) * (2.0 / n)
+        A[0] *= 0.5
+        if n % 2 == 0:
+            A[-1] *= 0.5
+        k = 2 * np.pi * np.arange(A.size) / float(track_length)
+        return k, A * np.exp(-1j * k * x[o[0]]), h[o], 1.0
     _, prof, cov = lap_profiles(x, h, np.zeros(x.size, np.int64), track_length, n_bins=n_bins,
                                 min_coverage=0.0)
     k, A = mode_amplitudes(prof, track_length)
