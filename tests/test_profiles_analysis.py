@@ -259,6 +259,7 @@ def test_usage_errors_exit_2(tmp_path, capsys):
     assert _run(d, "--out", tmp_path / "o", "--band", "125", "10") == 2
     assert _run(d, "--out", tmp_path / "o", "--lap-pattern", "(") == 2
     assert _run(d, "--out", tmp_path / "o", "--position-unit", "furlong") == 2
+    assert _run(d, "--out", d / "exp" / "out") == 2          # never beside the raw scans
     empty = tmp_path / "empty"
     empty.mkdir()
     (empty / "README.md").write_text("nothing")

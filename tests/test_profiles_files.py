@@ -261,7 +261,7 @@ def test_series_from_subfolders(tmp_path):
 
 
 def test_manifest_columns_and_others_carried(tmp_path):
-    _touch(tmp_path / "raw", "a.txt", "b.txt", "c.txt")
+    _touch(tmp_path / "raw", "a.txt", "b.txt", "c.txt", "d.txt")
     m = tmp_path / "scans.csv"
     m.write_text("file,lap,series,velocity [m s-1],plow_mass [kg],height_unit,operator\n"
                  "raw/a.txt,5,E1,1.5,0.25,um,ana\nraw/b.txt,80,E1,1.5,0.25,um,ana\n"
@@ -274,6 +274,7 @@ def test_manifest_columns_and_others_carried(tmp_path):
         assert e["raw/a.txt"].meta["height_unit"] == "um"
         assert "line 4: lap 'eighty' is not a whole number" in e["raw/c.txt"].refused
         assert "no such file 'raw/missing.txt'" in e["raw/missing.txt"].refused
+    assert dict(naming.discover([tmp_path]).ignored) == {"raw/d.txt": "not listed in the manifest"}
     bad = tmp_path / "bad.csv"
     bad.write_text("file,lap\n")
     assert naming.discover([bad]).entries == []

@@ -81,9 +81,14 @@ def run(args):
     band = tuple(args.band) if args.band else DEFAULT_BAND
     if band[0] >= band[1]:
         return _usage(f"--band: KMIN must be below KMAX, got {band[0]:g} {band[1]:g}")
+    out = args.out.expanduser().resolve()
     for p in args.inputs:
         if not p.exists():
             return _usage(f"{p}: no such file or folder")
+        folder = p.resolve() if p.is_dir() else p.resolve().parent
+        if out == folder or out.is_relative_to(folder):
+            return _usage(f"{args.out}: the output folder lies inside the input folder {folder}; washfit "
+                          "never writes next to raw scans: choose --out elsewhere")
     settings = Settings(band=band, position_unit=args.position_unit, height_unit=args.height_unit,
                         track_length=args.track_length)
     try:

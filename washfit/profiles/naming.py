@@ -225,6 +225,15 @@ def _classify(p, disc, pattern, root, stems):
     disc.entries.append(ScanEntry(p, rel, series, lap, refused=why or ""))
 
 
+def _not_listed(folder, disc):
+    # Scan-like files under a manifest's folder that no manifest lists: named, not read.
+    listed = {e.path.resolve() for e in disc.entries} | {Path(m).resolve() for m in disc.manifests}
+    for q in sorted(folder.rglob("*")):
+        if (q.is_file() and not q.name.startswith(".") and q.resolve() not in listed
+                and q.suffix.lower() in TABLE_SUFFIXES + SPREADSHEET_SUFFIXES):
+            disc.ignored.append((q.relative_to(folder).as_posix(), "not listed in the manifest"))
+
+
 def _refuse_duplicates(entries):
     seen = {}
     for e in entries:
@@ -273,6 +282,7 @@ def discover(inputs, lap_pattern=None):
             if manifests:
                 for m in manifests:
                     _read_manifest(m, disc)
+                _not_listed(p, disc)
             else:
                 _folder_files(p, disc, lap_pattern, p)
         elif is_manifest(p):
