@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from washfit.errors import RunFormatError
 from washfit.profiles import naming
@@ -278,3 +280,24 @@ def test_manifest_columns_and_others_carried(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("file,lap\n")
     assert naming.discover([bad]).entries == []
+
+
+# ----------------------------------------------------------------------------- fuzz
+
+_CELLS = st.one_of(st.sampled_from(["0", "1.5", "-2,5", "nan", "", "1e-3", "x", "[mm]", "1.2.3", "  "]),
+                   st.text(alphabet="0123456789.,;-e \t", max_size=6))
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(lines=st.lists(st.lists(_CELLS, min_size=1, max_size=4), min_size=0, max_size=8),
+       sep=st.sampled_from(["\t", ";", ",", " "]))
+def test_any_table_gives_a_scan_or_a_run_format_error_naming_the_file(tmp_path_factory, lines, sep):
+    f = tmp_path_factory.mktemp("fz") / "Vuelta1.txt"
+    f.write_text("\n".join(sep.join(cells) for cells in lines))
+    try:
+        t = read_table(f)
+        to_scan(t, position_unit="mm", height_unit="mm")
+    except RunFormatError as exc:
+        assert str(f) in str(exc)
+    else:
+        assert t.position.size == t.height.size and np.isfinite(t.position).all()

@@ -330,5 +330,10 @@ def simulate_campaign(config, out_dir, seed=None, only=None, progress=None):
              "rig": {k: v for k, v in asdict(cfg.rig).items()},
              "sensors": asdict(cfg.sensors),
              "runs": runs_truth}
+    if cfg.scans:
+        from washfit.simulate.scans import write_scan_campaign
+
+        # Own seeds (spawn key 13): adding scans never changes the runs.
+        truth["scans"] = write_scan_campaign(out, cfg.scans, seed=seed, subfolder="scans", truth=None)
     write_json(out / "truth.json", truth)
     return truth

@@ -18,7 +18,10 @@ the scenes whose bed must close on the track; "half_mode"; "none"); ``amplitude`
 (free scenes); ``prefix`` of the run_ids; ``count`` (free_flat runs). ``[defaults]`` holds
 ``sample_rate``, ``format``, ``min_periods``, ``min_duration``, ``max_duration``, ``amplitude``,
 ``ripple_amplitude``, ``n_laps``, ``internal_rate``, ``method``. ``[[run]]`` takes the fields of
-:class:`RunSpec` directly.
+:class:`RunSpec` directly. ``[[scans]]`` (optional; none by default) adds a series of lab profile
+scans with known wavelength and growth (the fields of
+:class:`washfit.simulate.scans.ScanSeriesSpec`), written under ``scans/`` with a
+``scans_manifest.csv``.
 
 Free runs: the integration step must keep the per-lap growth error of the analysed modes (the
 shaped mode of a free_growth run; the track modes of 10-125 m-1 of a free_flat run) within
@@ -225,6 +228,8 @@ class CampaignConfig:
     runs : tuple of RunSpec
     source : str
         Where the config came from.
+    scans : tuple of washfit.simulate.scans.ScanSeriesSpec
+        Lab profile scan series (``[[scans]]``).
     """
 
     name: str
@@ -234,6 +239,7 @@ class CampaignConfig:
     sensors: SensorConfig
     runs: tuple
     source: str = "<dict>"
+    scans: tuple = ()
 
 
 _DEFAULTS = {"sample_rate": 100.0, "format": "tdms", "min_periods": 8, "min_duration": 30.0,
@@ -545,7 +551,8 @@ def load_config(config):
             raise ConfigError(f"{src}: cannot read the config ({exc.strerror})") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{src}: not valid TOML ({exc})") from None
-    unknown = sorted(set(cfg) - {"campaign", "truth", "rig", "sensors", "defaults", "group", "run"})
+    unknown = sorted(set(cfg) - {"campaign", "truth", "rig", "sensors", "defaults", "group", "run",
+                                  "scans"})
     if unknown:
         raise ConfigError(f"{src}: unknown section(s) {unknown}")
     camp = cfg.get("campaign", {})
@@ -577,7 +584,10 @@ def load_config(config):
     dup = sorted({x for x in ids if ids.count(x) > 1})
     if dup:
         raise ConfigError(f"{src}: duplicate run_id(s) {dup}")
-    if not runs:
-        raise ConfigError(f"{src}: no [[group]] or [[run]]: nothing to simulate")
+    from washfit.simulate.scans import scan_specs
+
+    scans = scan_specs(cfg.get("scans", []), rig.track_length, src)
+    if not runs and not scans:
+        raise ConfigError(f"{src}: no [[group]], [[run]] or [[scans]]: nothing to simulate")
     return CampaignConfig(name=name, seed=int(seed), constants=const, rig=rig, sensors=sensors,
-                          runs=tuple(runs), source=src)
+                          runs=tuple(runs), source=src, scans=scans)

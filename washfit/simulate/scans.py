@@ -17,15 +17,16 @@ Deterministic for a given seed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
 from washfit.atomic import write_json, write_text
+from washfit.errors import ConfigError
 
 __all__ = ["LAYOUTS", "ROUGHNESS_KMAX", "ScanSeriesSpec", "format_scan", "scan_heights",
-           "write_scan_series"]
+           "scan_specs", "write_scan_campaign", "write_scan_series"]
 
 #: Highest wavenumber of the simulated bed roughness. [m-1]
 ROUGHNESS_KMAX = 400.0
@@ -160,6 +161,60 @@ def format_scan(x, h, layout):
     return "\n".join(head + rows) + "\n"
 
 
+def _scan_spec(table, i, track_length, src):
+    where = f"{src}: [[scans]] #{i + 1}"
+    known = {f.name for f in fields(ScanSeriesSpec)} - {"extra"}
+    unknown = sorted(set(table) - known)
+    if unknown:
+        raise ConfigError(f"{where}: unknown field(s) {unknown}; known: {sorted(known)}")
+    kw = {"track_length": track_length, **table}
+    if "series" not in kw:
+        raise ConfigError(f"{where}: 'series' (the experiment's name and folder) is required")
+    if kw.get("layout", "tab_m_mm") not in LAYOUTS:
+        raise ConfigError(f"{where}: layout {kw['layout']!r} is not one of {sorted(LAYOUTS)}")
+    laps = kw.get("laps", ScanSeriesSpec.laps)
+    if (not isinstance(laps, (list, tuple)) or not laps or any(not isinstance(n, int) or n < 0 for n in laps)
+            or list(laps) != sorted(set(laps))):
+        raise ConfigError(f"{where}: laps must be increasing whole numbers >= 0, got {laps!r}")
+    kw["laps"] = tuple(laps)
+    kw["unevenness"] = tuple(tuple(u) for u in kw.get("unevenness", ScanSeriesSpec.unevenness))
+    n = kw.get("n_points", ScanSeriesSpec.n_points)
+    mode = kw.get("mode", ScanSeriesSpec.mode)
+    if not (isinstance(n, int) and n >= 64 and isinstance(mode, int) and 1 <= mode < n // 2):
+        raise ConfigError(f"{where}: n_points must be an integer >= 64 and mode in 1 .. n_points/2")
+    return ScanSeriesSpec(**kw)
+
+
+def scan_specs(tables, track_length, src="<dict>"):
+    """The ``[[scans]]`` tables of a simulator campaign config, validated.
+
+    Parameters
+    ----------
+    tables : list of dict
+        One table per series: the fields of :class:`ScanSeriesSpec` (``series`` required;
+        ``unevenness`` as a list of [j, amplitude, phase]).
+    track_length : float
+        Default L (the rig's). [m]
+    src : str
+        The config's name, for messages.
+
+    Returns
+    -------
+    tuple of ScanSeriesSpec
+
+    Raises
+    ------
+    ConfigError
+        When a field is unknown or out of range, or two series share a name.
+    """
+    specs = tuple(_scan_spec(dict(t), i, track_length, src) for i, t in enumerate(tables))
+    names = [s.series for s in specs]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError(f"{src}: [[scans]] series named twice: {dup}")
+    return specs
+
+
 def write_scan_series(folder, spec, seed=0, manifest_rows=None):
     """Write one series' scans into `folder`/`spec.series` and return its truth.
 
@@ -210,8 +265,9 @@ def _name(f):
     return {1.0: "m", 1e-3: "mm", 1e-6: "um"}[f]
 
 
-def write_scan_campaign(folder, specs, seed=0, manifest="scans_manifest.csv"):
-    """Write several series, a manifest (``manifest``, None for none) and ``scans_truth.json``.
+def write_scan_campaign(folder, specs, seed=0, manifest="scans_manifest.csv", subfolder=None,
+                        truth="scans_truth.json"):
+    """Write several series, a manifest (``manifest``, None for none) and their truth.
 
     Parameters
     ----------
@@ -220,6 +276,10 @@ def write_scan_campaign(folder, specs, seed=0, manifest="scans_manifest.csv"):
     seed : int, optional
     manifest : str or None, optional
         File name of the manifest written in `folder`.
+    subfolder : str, optional
+        Folder below `folder` that holds the series' folders (the manifest names it).
+    truth : str or None, optional
+        File name of the truth written in `folder` (None: not written).
 
     Returns
     -------
@@ -233,10 +293,18 @@ def write_scan_campaign(folder, specs, seed=0, manifest="scans_manifest.csv"):
     """
     import pandas as pd
 
-    rows, truth = [], []
+    folder = Path(folder)
+    rows, out = [], []
     for i, spec in enumerate(specs):
-        truth.append(write_scan_series(folder, spec, seed=seed + i, manifest_rows=rows))
+        res = write_scan_series(folder / (subfolder or ""), spec, seed=seed + i, manifest_rows=rows)
+        if subfolder:
+            res["files"] = [f"{subfolder}/{f}" for f in res["files"]]
+        out.append(res)
+    if subfolder:
+        for r in rows:
+            r["file"] = f"{subfolder}/{r['file']}"
     if manifest:
-        write_text(Path(folder) / manifest, pd.DataFrame(rows).to_csv(index=False))
-    write_json(Path(folder) / "scans_truth.json", {"series": truth, "seed": seed})
-    return truth
+        write_text(folder / manifest, pd.DataFrame(rows).to_csv(index=False))
+    if truth:
+        write_json(folder / truth, {"series": out, "seed": seed})
+    return out
