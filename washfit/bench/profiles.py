@@ -45,6 +45,11 @@ def bench(n_scans=100, n_points=17000, repeat=3, folder=None):
         ``analyse_seconds`` (read + scans + series), ``command_seconds`` (without the report),
         ``modes_seconds`` (arrays in memory), ``scans``, ``points``, ``bytes`` (of the files), and
         ``sigma_mode_error`` (mean |σ − truth| / stderr over the series). [s], [1], [B]
+
+    Raises
+    ------
+    OSError
+        When the temporary folder cannot be written.
     """
     import numpy as np
 

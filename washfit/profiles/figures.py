@@ -50,6 +50,11 @@ def plot_series(name, record, band, row=None):
     Returns
     -------
     FigureResult
+
+    Raises
+    ------
+    KeyError
+        When `record` lacks ``first`` or ``last``.
     """
     title = f"Series {name}: first and last scan"
     first, last = record["first"], record["last"]
@@ -101,6 +106,11 @@ def plot_sigma_against(series, x="velocity"):
     Returns
     -------
     FigureResult
+
+    Raises
+    ------
+    KeyError
+        When `x` is neither column.
     """
     other = "plow_mass" if x == "velocity" else "velocity"
     xl = {"velocity": "velocity v [m s$^{-1}$]", "plow_mass": "plow mass m [kg]"}
@@ -153,6 +163,11 @@ def plot_wavelength(series):
     Returns
     -------
     FigureResult
+
+    Raises
+    ------
+    None
+        Missing data give a figure left out with its reason.
     """
     key, title = "wavelength_velocity", "Dominant wavelength against velocity"
     if series is None or len(series) == 0:
@@ -192,6 +207,11 @@ def all_figures(series, spectra):
     Returns
     -------
     list of FigureResult
+
+    Raises
+    ------
+    None
+        Missing data give figures left out with their reasons.
     """
     band = spectra.get("band", (10.0, 125.0))
     rows = {str(r["series"]): r for _, r in series.iterrows()} if series is not None else {}

@@ -101,6 +101,11 @@ def is_manifest(path):
     Returns
     -------
     bool
+
+    Raises
+    ------
+    None
+        An unreadable file is not a manifest (False).
     """
     path = Path(path)
     if path.suffix.lower() != ".csv" or not path.is_file():

@@ -52,6 +52,11 @@ def scans_frame(results):
     Returns
     -------
     pandas.DataFrame
+
+    Raises
+    ------
+    KeyError
+        When a row lacks ``status``.
     """
     import pandas as pd
 
@@ -85,6 +90,11 @@ def series_frame(rows, results=()):
     Returns
     -------
     pandas.DataFrame
+
+    Raises
+    ------
+    KeyError
+        When a row lacks ``series``.
     """
     import pandas as pd
 
@@ -136,6 +146,11 @@ def spectra_record(series_rows, results, band):
     dict
         ``band`` [m-1] and ``series``: name -> {fixed_modes, first, last} with x [m], height [m],
         k [m-1], amplitude [m] up to 1.5 KMAX.
+
+    Raises
+    ------
+    KeyError
+        When a series row has no usable scan among `results`.
     """
     by = {}
     for r in results:

@@ -127,6 +127,11 @@ def profiles_sections(res):
     Returns
     -------
     dict of str to washfit.report.tables.Section
+
+    Raises
+    ------
+    KeyError
+        When series.csv or scans.csv lacks one of its columns.
     """
     s = res.summary
     c = s.get("counts", {})
@@ -179,6 +184,11 @@ def render_profiles_html(res, figures):
     Returns
     -------
     str
+
+    Raises
+    ------
+    jinja2.TemplateError
+        When the template is broken (a packaging error, not a user error).
     """
     from washfit.report.html import _environment, figure_png
 
@@ -213,6 +223,11 @@ def write_profiles_pdf(res, path, figures):
     -------
     int
         Pages written. [1]
+
+    Raises
+    ------
+    OSError
+        When `path` cannot be written.
     """
     import matplotlib
     from matplotlib.backends.backend_pdf import PdfPages

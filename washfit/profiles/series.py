@@ -95,6 +95,11 @@ def band_signal(A, idx, s):
         (Σ |A_j|²/2 − n s²)^½, NaN when the floor holds it all. [m]
     stderr : float
         From var(Σ|A_j|²/2) = s² Σ max(|A_j|² − 2s², 0) + n s⁴. [m]
+
+    Raises
+    ------
+    IndexError
+        When `idx` holds a mode beyond `A`.
     """
     a2 = np.abs(A[idx]) ** 2
     P = a2.sum() / 2.0 - idx.size * s * s
@@ -118,6 +123,11 @@ def local_floors(A, width=NEIGHBOURS):
     -------
     numpy.ndarray
         s_j (NaN for j = 0). [m]
+
+    Raises
+    ------
+    ValueError
+        When `width` is negative.
     """
     p = np.abs(A) ** 2
     n = p.size
@@ -149,6 +159,11 @@ def fixed_modes(amplitudes, j_max):
     -------
     list of int
         The fixed modes j.
+
+    Raises
+    ------
+    ValueError
+        When `amplitudes` is empty.
     """
     n = min(min(a.size for a in amplitudes), j_max + 1)
     A = np.array([a[:n] for a in amplitudes])

@@ -88,6 +88,11 @@ def scan_modes(x, h, track_length, n_bins=None):
         x = 0. [m]
     coverage : float
         Share of the track holding a finite height. [1]
+
+    Raises
+    ------
+    washfit.freeplow.FreePlowError
+        When `x` and `h` differ in length or the track length is not positive.
     """
     x = np.asarray(x, dtype=float)
     h = np.asarray(h, dtype=float)
@@ -121,6 +126,11 @@ def band_indices(k, band):
     Returns
     -------
     numpy.ndarray of int
+
+    Raises
+    ------
+    ValueError
+        When `band` is not two numbers.
     """
     lo, hi = band
     return np.flatnonzero((k >= lo * (1 - 1e-9)) & (k <= hi * (1 + 1e-9)) & (k > 0))
@@ -149,6 +159,11 @@ def mode_figures(k, A, band):
         ``band_rms``, ``total_rms``, ``unevenness_rms`` [m], ``second_mode`` [1],
         ``second_power_ratio`` [1], ``near_tie`` (bool), ``noise_floor`` s [m],
         ``dominant_at_band_edge`` (bool), ``n_band_modes`` [1]; None when no mode lies in the band.
+
+    Raises
+    ------
+    IndexError
+        When `k` and `A` differ in length.
     """
     idx = band_indices(k, band)
     if idx.size == 0:
@@ -216,6 +231,11 @@ def seam_jump(x, h, track_length, band_rms=float("nan")):
         h(0⁺) − h(L⁻), NaN when fewer than 64 samples. [m]
     flagged : bool
         |jump| > SEAM_Z interior spreads and > SEAM_BAND_SHARE × band_rms.
+
+    Raises
+    ------
+    ValueError
+        When `x` and `h` differ in length.
     """
     x = np.asarray(x, dtype=float)
     h = np.asarray(h, dtype=float)

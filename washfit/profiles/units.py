@@ -34,6 +34,11 @@ def length_factor(unit):
     -------
     float or None
         Metres per unit. [m]
+
+    Raises
+    ------
+    None
+        Unknown units give None, never an error.
     """
     u = str(unit).strip()
     if u in LENGTH_UNITS:
@@ -53,6 +58,11 @@ def unit_name(factor):
     -------
     str
         The name, or the factor written as ``"x 0.0001 m"`` when it is not a named unit.
+
+    Raises
+    ------
+    TypeError
+        When `factor` is not a number.
     """
     for f, name in _NAMES.items():
         if abs(factor - f) <= 1e-12 * f:
@@ -72,6 +82,11 @@ def header_unit(name):
     -------
     float or None
         Metres per unit. [m]
+
+    Raises
+    ------
+    None
+        A header without a unit gives None.
     """
     for pat in _UNIT_PATTERNS:
         mt = pat.search(str(name).strip())

@@ -79,6 +79,11 @@ def analyze_scans(disc, settings):
     series_rows : list of dict
     notes : list of str
         Series without a growth rate, and why.
+
+    Raises
+    ------
+    OSError
+        When a scan file exists but cannot be opened (a bad file only fails its scan).
     """
     results = [analysis.analyze_scan(e, settings) for e in disc.entries]
     groups = {}

@@ -116,6 +116,11 @@ def scan_heights(spec, lap, rng):
         Positions i L / N. [m]
     h : numpy.ndarray
         Heights. [m]
+
+    Raises
+    ------
+    IndexError
+        When `spec.mode` or an unevenness mode exceeds n_points / 2.
     """
     n, L = spec.n_points, spec.track_length
     nm = n // 2 + 1
@@ -147,6 +152,11 @@ def format_scan(x, h, layout):
     Returns
     -------
     str
+
+    Raises
+    ------
+    KeyError
+        When `layout` is not one of LAYOUTS.
     """
     lay = LAYOUTS[layout] if isinstance(layout, str) else layout
     xs = x / lay["pu"]
