@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
 from html.parser import HTMLParser
 
+import jsonschema
 import numpy as np
 import pytest
 
 from washfit.profiles import figures
 from washfit.profiles.report import build_profiles_report, load_profiles
 from washfit.profiles.workflow import run_profiles
+from washfit.results import ProfileSpectra, ProfilesSummary, read_profile_table, schema_path
 from washfit.simulate.scans import ScanSeriesSpec, write_scan_campaign
 
 
@@ -70,9 +73,9 @@ def test_figures_draw_the_saved_numbers(built):
     ax = f.figure.axes[0]
     drawn = np.concatenate([c.lines[0].get_ydata() for c in ax.containers[::2]])
     np.testing.assert_allclose(np.sort(drawn), np.sort(ser["sigma_mode"].to_numpy()))
-    g = figures.plot_series("fast", res.spectra["series"]["fast"], res.spectra["band"], ser.loc["fast"])
+    g = figures.plot_series("fast", res.spectra.series["fast"], res.spectra.band, ser.loc["fast"])
     ax_s = g.figure.axes[1]
-    L = res.spectra["series"]["fast"]["first"]["track_length"]
+    L = res.spectra.series["fast"]["first"]["track_length"]
     vlines = sorted(round(line.get_xdata()[0] * L / (2 * np.pi)) for line in ax_s.lines
                     if len(line.get_xdata()) == 2 and line.get_xdata()[0] == line.get_xdata()[1])
     assert vlines == [int(j) for j in ser.loc["fast", "fixed_modes"].split(";")] == [1, 3]
@@ -87,3 +90,30 @@ def test_a_figure_without_its_data_says_why(built):
     assert not r.ok and "same plow mass (0.25)" in r.reason
     r = figures.plot_wavelength(res.series.assign(velocity=np.nan))
     assert not r.ok and "velocity [m s-1]" in r.reason
+
+
+@pytest.mark.parametrize("name, record", [("profiles", ProfilesSummary), ("profiles_spectra", ProfileSpectra)])
+def test_outputs_validate_against_their_schema_and_round_trip(built, name, record, tmp_path):
+    out, _ = built
+    schema = json.loads(schema_path(name).read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    data = json.loads((out / f"{name}.json").read_text())
+    v = jsonschema.Draft202012Validator(schema)
+    assert [f"{list(e.path)}: {e.message}" for e in v.iter_errors(data)] == []
+    required = schema["required"][0]
+    assert not v.is_valid({k: x for k, x in data.items() if k != required})
+    assert not v.is_valid({**data, required: 12345})
+    rec = record.read(out / f"{name}.json")
+    assert rec.extra == {}
+    rec.write(tmp_path / f"{name}.json")
+    assert (tmp_path / f"{name}.json").read_text() == (out / f"{name}.json").read_text()
+
+
+def test_tables_read_back_as_written(built):
+    out, run = built
+    scans = read_profile_table(out / "scans.csv")
+    assert list(scans.columns) == list(run.scans.columns)
+    assert scans["flags"].map(type).eq(str).all() and scans["reason"].map(type).eq(str).all()
+    np.testing.assert_allclose(scans["band_rms"], run.scans["band_rms"], rtol=1e-7)
+    series = read_profile_table(out / "series.csv")
+    assert list(series["series"]) == list(run.series["series"])

@@ -12,6 +12,13 @@ record                        file                schema
 :class:`Summary`              ``summary.json``    ``data_schema/summary.schema.json``
 ============================  ==================  =====================================
 
+and of the lab profile scans (``washfit profiles``, and ``washfit analyze`` for a campaign folder
+holding a scan manifest): ``scans.csv`` and ``series.csv`` (:func:`scans_table`,
+:func:`series_table`; columns :data:`SCAN_COLUMNS`, :data:`SERIES_COLUMNS` first, units in
+:data:`SCAN_UNITS`, :data:`SERIES_UNITS`), ``profiles.json`` (:class:`ProfilesSummary`,
+``data_schema/profiles.schema.json``) and ``profiles_spectra.json`` (:class:`ProfileSpectra`,
+``data_schema/profiles_spectra.schema.json``).
+
 Every record has ``to_json()`` (the plain dict written, keys as in the file) and
 ``from_json(data, source=...)`` (raises :class:`ResultsError` naming the file and the field when a
 required key is missing or has the wrong type), plus ``read(path)`` / ``write(path)`` (atomic).
@@ -41,17 +48,27 @@ from washfit.errors import WashfitError
 __all__ = [
     "CONSTANT_NAMES",
     "RUNS_COLUMNS",
+    "SCAN_COLUMNS",
+    "SCAN_UNITS",
+    "SERIES_COLUMNS",
+    "SERIES_UNITS",
     "Constants",
     "Correlation",
     "Estimate",
+    "ProfileSpectra",
+    "ProfilesSummary",
     "ResultsError",
     "RunRow",
     "StabilityReport",
     "Summary",
+    "read_profile_table",
     "read_runs",
     "rows_from_frame",
     "runs_frame",
+    "scans_table",
     "schema_path",
+    "series_table",
+    "write_profile_table",
 ]
 
 #: The constants of constants.json, in order.
@@ -731,3 +748,201 @@ def read_runs(path):
         if col in df.columns and col != "file":
             df[col] = df[col].fillna("")
     return df
+
+
+# ------------------------------------------------------------------------------ washfit profiles
+
+#: scans.csv (``washfit profiles``, one row per scan): column -> unit ("1" dimensionless, "" text).
+SCAN_UNITS = {
+    "file": "", "series": "", "lap": "1", "status": "", "reason": "", "track_length": "m",
+    "dominant_mode": "1", "dominant_wavenumber": "m-1", "dominant_wavelength": "m",
+    "dominant_amplitude": "m", "band_rms": "m", "total_rms": "m", "unevenness_rms": "m",
+    "second_mode": "1", "near_tie": "", "seam_jump": "m", "coverage": "1", "flags": "",
+    "velocity": "m s-1", "plow_mass": "kg", "noise_floor": "m", "second_power_ratio": "1",
+    "n_band_modes": "1", "n_points": "1", "position_unit": "", "height_unit": "",
+}
+#: series.csv (one row per series of two scans or more): column -> unit.
+SERIES_UNITS = {
+    "series": "", "velocity": "m s-1", "plow_mass": "kg", "first_lap": "1", "last_lap": "1",
+    "n_scans": "1", "sigma_band": "1", "sigma_band_stderr": "1", "sigma_mode": "1",
+    "sigma_mode_stderr": "1", "wavelength_first": "m", "wavelength_last": "m", "fixed_modes": "",
+    "flags": "", "dominant_mode": "1", "dominant_wavenumber": "m-1", "n_failed": "1",
+    "track_length": "m",
+}
+#: Their columns, in order (manifest columns carried through follow them).
+SCAN_COLUMNS, SERIES_COLUMNS = list(SCAN_UNITS), list(SERIES_UNITS)
+_SCAN_INTS = ("lap", "dominant_mode", "second_mode", "n_band_modes", "n_points")
+_PROFILE_TEXT = ("file", "series", "status", "reason", "flags", "fixed_modes", "position_unit",
+                 "height_unit")
+
+
+def scans_table(rows):
+    """Build scans.csv's table from rows (dicts), fixed columns first, then the others in order.
+
+    Parameters
+    ----------
+    rows : list of dict
+        One per scan: the keys of :data:`SCAN_UNITS` (missing ones empty) and manifest columns. [-]
+
+    Returns
+    -------
+    pandas.DataFrame
+        Whole-number columns as nullable integers, ``flags`` "" when empty.
+
+    Raises
+    ------
+    ValueError
+        When a whole-number column holds a fraction.
+    """
+    extra = []
+    for r in rows:
+        extra += [k for k in r if k not in SCAN_UNITS and k not in extra]
+    frame = pd.DataFrame([{c: r.get(c) for c in SCAN_COLUMNS + extra} for r in rows],
+                         columns=SCAN_COLUMNS + extra)
+    for c in _SCAN_INTS:
+        frame[c] = pd.to_numeric(frame[c]).astype("Int64")
+    frame["flags"] = frame["flags"].fillna("")
+    return frame
+
+
+def series_table(rows):
+    """Build series.csv's table from rows (dicts): :data:`SERIES_COLUMNS`, then the others.
+
+    Parameters
+    ----------
+    rows : list of dict
+        One per series (:func:`washfit.profiles.series.analyze_series`, plus manifest columns). [-]
+
+    Returns
+    -------
+    pandas.DataFrame
+
+    Raises
+    ------
+    ValueError
+        Never for rows of the documented keys (pandas' errors pass through otherwise).
+    """
+    extra = []
+    for r in rows:
+        extra += [k for k in r if k not in SERIES_UNITS and k not in extra]
+    return pd.DataFrame(rows, columns=SERIES_COLUMNS + extra)
+
+
+def write_profile_table(path, frame):
+    """Write scans.csv or series.csv atomically (8 significant digits).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+    frame : pandas.DataFrame
+
+    Raises
+    ------
+    OSError
+        When the file cannot be written; a previous file is then intact.
+    """
+    write_text(path, frame.to_csv(index=False, float_format="%.8g", lineterminator="\n"))
+
+
+def read_profile_table(path):
+    """Read scans.csv or series.csv: text columns str ("" for empty), numbers float or int.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    pandas.DataFrame
+        Empty (no columns) when the file holds no row and no header.
+
+    Raises
+    ------
+    OSError
+        When the file cannot be read.
+    ValueError
+        When it is not a CSV table.
+    """
+    path = Path(path)
+    if path.stat().st_size <= 1:
+        return pd.DataFrame()
+    frame = pd.read_csv(path, dtype={c: str for c in _PROFILE_TEXT})
+    for col in _PROFILE_TEXT:
+        if col in frame.columns:
+            frame[col] = frame[col].fillna("")
+    return frame
+
+
+@dataclass
+class ProfilesSummary(_Record):
+    """profiles.json: what ``washfit profiles`` read, found and decided.
+
+    Attributes
+    ----------
+    washfit_version : str
+    inputs, manifests : list of str
+        What was given, and the manifests read. [-]
+    counts : dict
+        ok, warn, failed scans. [-]
+    files : list of dict
+        Per scan: file, series, lap, status, reason, sha256. [-]
+    ignored : list of dict
+        Files not read: file, reason. [-]
+    notes : list of str
+        Series without a growth rate, and why. [-]
+    settings : dict
+        band [m-1], units, track_length [m], n_bins, min_coverage, lap_pattern. [-]
+    criteria : dict
+        Each criterion in words. [-]
+    units : dict
+        scans.csv and series.csv: column -> unit. [-]
+    out_dir : str
+    """
+
+    washfit_version: str = ""
+    inputs: list = field(default_factory=list)
+    manifests: list = field(default_factory=list)
+    counts: dict = field(default_factory=dict)
+    files: list = field(default_factory=list)
+    ignored: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+    settings: dict = field(default_factory=dict)
+    criteria: dict = field(default_factory=dict)
+    units: dict = field(default_factory=dict)
+    out_dir: str = ""
+    extra: dict = field(default_factory=dict)
+
+    FILE: ClassVar[str] = "profiles.json"
+    _REQUIRED: ClassVar[dict] = {"counts": dict, "files": list, "ignored": list, "settings": dict,
+                                 "units": dict}
+
+
+@dataclass
+class ProfileSpectra(_Record):
+    """profiles_spectra.json: per series its first and last profile and mode spectrum (the report's).
+
+    Attributes
+    ----------
+    band : list of float
+        (KMIN, KMAX). [m-1]
+    series : dict
+        Name -> {fixed_modes, first, last}; a scan: file, lap, track_length [m], x [m],
+        height [m], k [m-1], amplitude [m], dominant_mode, noise_floor [m].
+    """
+
+    band: list = field(default_factory=list)
+    series: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+    FILE: ClassVar[str] = "profiles_spectra.json"
+    _REQUIRED: ClassVar[dict] = {"band": list, "series": dict}
+
+    def write(self, path):
+        """Write compact JSON atomically (arrays for the figures, not for reading by eye).
+
+        Raises
+        ------
+        OSError
+            When the file cannot be written; a previous file is then intact.
+        """
+        write_json(path, self.to_json(), indent=None, separators=(",", ":"))

@@ -71,7 +71,7 @@ def scans_stage(campaign_dir, out_dir):
     run = run_profiles(manifests, out_dir, report=False)
     s = run.summary
     files = [m.relative_to(campaign_dir).as_posix() for m in manifests]
-    files += [f["file"] for f in s["files"]]
+    files += [f["file"] for f in s.files]
     return {"status": "done", "elapsed": time.perf_counter() - t0, "manifests": files[:len(manifests)],
-            "counts": s["counts"], "n_series": len(run.series), "files": files,
-            "failed": [{"file": f["file"], "reason": f["reason"]} for f in s["files"] if f["status"] == "failed"]}
+            "counts": s.counts, "n_series": len(run.series), "files": files,
+            "failed": [{"file": f["file"], "reason": f["reason"]} for f in s.files if f["status"] == "failed"]}

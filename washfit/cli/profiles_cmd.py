@@ -107,15 +107,15 @@ def run(args):
 
 def _print(result):
     s = result.summary
-    for f in s["files"]:
+    for f in s.files:
         if f["status"] == "failed":
             log.warning("failed: %s: %s", f["file"], f["reason"])
         elif f["status"] == "warn":
             log.info("warn: %s: %s", f["file"], f["reason"])
-    for f in s["ignored"]:
+    for f in s.ignored:
         log.info("ignored: %s: %s", f["file"], f["reason"])
-    for note in s["notes"]:
+    for note in s.notes:
         log.info("%s", note)
-    c = s["counts"]
+    c = s.counts
     log.info("%d scans: %d ok, %d warn, %d failed; %d series with a growth rate -> %s",
-             sum(c.values()), c["ok"], c["warn"], c["failed"], len(result.series), s["out_dir"])
+             sum(c.values()), c["ok"], c["warn"], c["failed"], len(result.series), s.out_dir)

@@ -201,7 +201,7 @@ def all_figures(series, spectra):
     ----------
     series : pandas.DataFrame
         series.csv.
-    spectra : dict
+    spectra : washfit.results.ProfileSpectra
         profiles_spectra.json.
 
     Returns
@@ -213,8 +213,8 @@ def all_figures(series, spectra):
     None
         Missing data give figures left out with their reasons.
     """
-    band = spectra.get("band", (10.0, 125.0))
-    rows = {str(r["series"]): r for _, r in series.iterrows()} if series is not None else {}
-    out = [plot_series(name, rec, band, rows.get(str(name))) for name, rec in spectra.get("series", {}).items()]
+    band = spectra.band or (10.0, 125.0)
+    rows = {str(r["series"]): r for _, r in series.iterrows()} if series is not None and len(series) else {}
+    out = [plot_series(name, rec, band, rows.get(str(name))) for name, rec in spectra.series.items()]
     return out + [plot_sigma_against(series, "velocity"), plot_sigma_against(series, "plow_mass"),
                   plot_wavelength(series)]

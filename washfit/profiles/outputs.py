@@ -1,7 +1,10 @@
-"""The files ``washfit profiles`` writes: scans.csv, series.csv, profiles.json, profiles_spectra.json.
+"""The files ``washfit profiles`` writes, through the results layer (:mod:`washfit.results`).
 
-Every file is written atomically (:mod:`washfit.atomic`). Units are SI, as listed in
-:data:`SCAN_UNITS` and :data:`SERIES_UNITS` (also in profiles.json under ``units``).
+scans.csv and series.csv (:func:`washfit.results.scans_table`, :func:`~washfit.results.series_table`),
+profiles.json (:class:`washfit.results.ProfilesSummary`), profiles_spectra.json
+(:class:`washfit.results.ProfileSpectra`). Every file is written atomically. Units are SI, as
+listed in :data:`washfit.results.SCAN_UNITS` and :data:`~washfit.results.SERIES_UNITS` (also in
+profiles.json under ``units``).
 """
 
 from __future__ import annotations
@@ -10,34 +13,26 @@ import math
 
 import numpy as np
 
-from washfit.atomic import write_json, write_text
+from washfit.results import (
+    SCAN_COLUMNS,
+    SCAN_UNITS,
+    SERIES_COLUMNS,
+    SERIES_UNITS,
+    ProfileSpectra,
+    ProfilesSummary,
+    scans_table,
+    series_table,
+    write_profile_table,
+)
 
-__all__ = ["SCANS_CSV", "SCAN_COLUMNS", "SCAN_UNITS", "SERIES_COLUMNS", "SERIES_CSV", "SERIES_UNITS",
-           "SPECTRA_JSON", "SUMMARY_JSON", "scans_frame", "series_frame", "spectra_record",
-           "write_outputs"]
+__all__ = ["OUTPUT_FILES", "SCANS_CSV", "SCAN_COLUMNS", "SCAN_UNITS", "SERIES_COLUMNS", "SERIES_CSV",
+           "SERIES_UNITS", "SPECTRA_JSON", "SUMMARY_JSON", "scans_frame", "series_frame",
+           "spectra_record", "write_outputs"]
 
 SCANS_CSV, SERIES_CSV = "scans.csv", "series.csv"
-SUMMARY_JSON, SPECTRA_JSON = "profiles.json", "profiles_spectra.json"
-
-#: scans.csv: column -> unit ("1" dimensionless, "" for text).
-SCAN_UNITS = {
-    "file": "", "series": "", "lap": "1", "status": "", "reason": "", "track_length": "m",
-    "dominant_mode": "1", "dominant_wavenumber": "m-1", "dominant_wavelength": "m",
-    "dominant_amplitude": "m", "band_rms": "m", "total_rms": "m", "unevenness_rms": "m",
-    "second_mode": "1", "near_tie": "", "seam_jump": "m", "coverage": "1", "flags": "",
-    "velocity": "m s-1", "plow_mass": "kg", "noise_floor": "m", "second_power_ratio": "1",
-    "n_band_modes": "1", "n_points": "1", "position_unit": "", "height_unit": "",
-}
-SCAN_COLUMNS = list(SCAN_UNITS)
-#: series.csv: column -> unit.
-SERIES_UNITS = {
-    "series": "", "velocity": "m s-1", "plow_mass": "kg", "first_lap": "1", "last_lap": "1",
-    "n_scans": "1", "sigma_band": "1", "sigma_band_stderr": "1", "sigma_mode": "1",
-    "sigma_mode_stderr": "1", "wavelength_first": "m", "wavelength_last": "m", "fixed_modes": "",
-    "flags": "", "dominant_mode": "1", "dominant_wavenumber": "m-1", "n_failed": "1",
-    "track_length": "m",
-}
-SERIES_COLUMNS = list(SERIES_UNITS)
+SUMMARY_JSON, SPECTRA_JSON = ProfilesSummary.FILE, ProfileSpectra.FILE
+#: What washfit profiles writes besides the report.
+OUTPUT_FILES = (SCANS_CSV, SERIES_CSV, SUMMARY_JSON, SPECTRA_JSON)
 #: Most points of a profile kept for the report. [1]
 MAX_PROFILE_POINTS = 512
 
@@ -55,26 +50,15 @@ def scans_frame(results):
 
     Raises
     ------
-    KeyError
-        When a row lacks ``status``.
+    ValueError
+        When a whole-number column holds a fraction (a bug, not a user error).
     """
-    import pandas as pd
-
-    rows, extra_cols = [], []
+    rows = []
     for r in results:
         row = {c: r.row.get(c) for c in SCAN_COLUMNS}
-        for key, val in r.row.get("_extra", {}).items():
-            if key not in SCAN_UNITS:
-                row[key] = val
-                if key not in extra_cols:
-                    extra_cols.append(key)
+        row.update({k: v for k, v in r.row.get("_extra", {}).items() if k not in SCAN_UNITS})
         rows.append(row)
-    frame = pd.DataFrame(rows, columns=SCAN_COLUMNS + extra_cols)
-    frame["lap"] = frame["lap"].astype("Int64")
-    for c in ("dominant_mode", "second_mode", "n_band_modes", "n_points"):
-        frame[c] = pd.to_numeric(frame[c]).astype("Int64")
-    frame["flags"] = frame["flags"].fillna("")
-    return frame
+    return scans_table(rows)
 
 
 def series_frame(rows, results=()):
@@ -96,22 +80,18 @@ def series_frame(rows, results=()):
     KeyError
         When a row lacks ``series``.
     """
-    import pandas as pd
-
     extra = {}
     for r in results:
         for key, val in r.row.get("_extra", {}).items():
             extra.setdefault(r.row["series"], {}).setdefault(key, set()).add(str(val))
-    out, cols = [], list(SERIES_COLUMNS)
+    out = []
     for row in rows:
         row = dict(row)
         for key, vals in extra.get(row["series"], {}).items():
             if len(vals) == 1 and key not in SERIES_UNITS:
                 row[key] = next(iter(vals))
-                if key not in cols:
-                    cols.append(key)
         out.append(row)
-    return pd.DataFrame(out, columns=cols)
+    return series_table(out)
 
 
 def _thin(profile):
@@ -143,7 +123,7 @@ def spectra_record(series_rows, results, band):
 
     Returns
     -------
-    dict
+    washfit.results.ProfileSpectra
         ``band`` [m-1] and ``series``: name -> {fixed_modes, first, last} with x [m], height [m],
         k [m-1], amplitude [m] up to 1.5 KMAX.
 
@@ -162,11 +142,7 @@ def spectra_record(series_rows, results, band):
         fixed = [int(j) for j in row["fixed_modes"].split(";") if j]
         out[row["series"]] = {"fixed_modes": fixed, "first": _scan_record(scans[0], 1.5 * band[1]),
                               "last": _scan_record(scans[-1], 1.5 * band[1])}
-    return {"band": list(band), "series": out}
-
-
-def _csv(frame):
-    return frame.to_csv(index=False, float_format="%.8g")
+    return ProfileSpectra(band=[float(b) for b in band], series=out)
 
 
 def write_outputs(out_dir, scans, series, summary, spectra):
@@ -176,7 +152,8 @@ def write_outputs(out_dir, scans, series, summary, spectra):
     ----------
     out_dir : pathlib.Path
     scans, series : pandas.DataFrame
-    summary, spectra : dict
+    summary : washfit.results.ProfilesSummary
+    spectra : washfit.results.ProfileSpectra
 
     Returns
     -------
@@ -188,10 +165,9 @@ def write_outputs(out_dir, scans, series, summary, spectra):
         When a file cannot be written (the previous one is then intact).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = [out_dir / SCANS_CSV, out_dir / SERIES_CSV, out_dir / SUMMARY_JSON, out_dir / SPECTRA_JSON]
-    write_text(paths[0], _csv(scans))
-    write_text(paths[1], _csv(series))
-    write_json(paths[2], summary)
-    # Compact: arrays of numbers for the figures, not for reading by eye.
-    write_json(paths[3], spectra, indent=None, separators=(",", ":"))
+    paths = [out_dir / f for f in OUTPUT_FILES]
+    write_profile_table(paths[0], scans)
+    write_profile_table(paths[1], series)
+    summary.write(paths[2])
+    spectra.write(paths[3])
     return paths

@@ -10,7 +10,6 @@ recomputed: the report reads scans.csv, series.csv, profiles.json and profiles_s
 from __future__ import annotations
 
 import base64
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ import washfit
 from washfit.atomic import atomic_path, write_text
 from washfit.profiles.outputs import SCANS_CSV, SERIES_CSV, SERIES_UNITS, SPECTRA_JSON, SUMMARY_JSON
 from washfit.report.tables import Section, Table, _flags, _s
+from washfit.results import ProfileSpectra, ProfilesSummary, read_profile_table
 
 __all__ = ["ProfilesResults", "build_profiles_report", "load_profiles", "profiles_sections"]
 
@@ -33,14 +33,15 @@ class ProfilesResults:
     ----------
     folder : pathlib.Path
     scans, series : pandas.DataFrame
-    summary, spectra : dict
+    summary : washfit.results.ProfilesSummary
+    spectra : washfit.results.ProfileSpectra
     """
 
     folder: Path
     scans: object
     series: object
-    summary: dict
-    spectra: dict
+    summary: ProfilesSummary
+    spectra: ProfileSpectra
 
 
 def load_profiles(folder):
@@ -67,20 +68,11 @@ def load_profiles(folder):
     for name in (SCANS_CSV, SUMMARY_JSON):
         if not (folder / name).is_file():
             raise ReportInputError(f"{folder}: no {name} (not a washfit profiles output folder)")
-
-    def csv(name):
-        f = folder / name
-        text = {"flags": str, "reason": str, "fixed_modes": str, "file": str, "series": str}
-        frame = pd.read_csv(f, dtype=text) if f.is_file() and f.stat().st_size > 1 else pd.DataFrame()
-        for col in ("flags", "reason", "fixed_modes"):
-            if col in frame:
-                frame[col] = frame[col].fillna("")
-        return frame
-
+    series = read_profile_table(folder / SERIES_CSV) if (folder / SERIES_CSV).is_file() else pd.DataFrame()
     spectra = folder / SPECTRA_JSON
-    return ProfilesResults(folder, csv(SCANS_CSV), csv(SERIES_CSV),
-                           json.loads((folder / SUMMARY_JSON).read_text()),
-                           json.loads(spectra.read_text()) if spectra.is_file() else {})
+    return ProfilesResults(folder, read_profile_table(folder / SCANS_CSV), series,
+                           ProfilesSummary.read(folder / SUMMARY_JSON),
+                           ProfileSpectra.read(spectra) if spectra.is_file() else ProfileSpectra())
 
 
 def _pm(v, e, digits=3):
@@ -134,28 +126,28 @@ def profiles_sections(res):
         When series.csv or scans.csv lacks one of its columns.
     """
     s = res.summary
-    c = s.get("counts", {})
+    c = s.counts
     main = Section("scans", "Series and scans", lines=[
         (f"{sum(c.values())} scans: {c.get('ok', 0)} ok, {c.get('warn', 0)} with warnings, "
-        f"{c.get('failed', 0)} failed; {len(res.series)} series with a growth rate.")] + list(s.get("notes", [])))
+        f"{c.get('failed', 0)} failed; {len(res.series)} series with a growth rate.")] + list(s.notes))
     if len(res.series):
         main.tables.append(_series_table(res))
     if len(res.scans):
         main.tables.append(_scans_table(res))
-    ign = s.get("ignored", [])
+    ign = s.ignored
     if ign:
         main.tables.append(Table("Files ignored", ["file", "why"], [[f["file"], f["reason"]] for f in ign]))
     defs = Section("definitions", "Definitions and criteria", lines=[
         "Modes are the track's own, k_j = 2πj/L over one closed lap: no window, no detrend.",
     ])
     defs.tables.append(Table("Criteria", ["what", "criterion"],
-                             [[k, v] for k, v in sorted(s.get("criteria", {}).items())]))
+                             [[k, v] for k, v in sorted(s.criteria.items())]))
     prov = Section("provenance", "Provenance", lines=[
-        (f"washfit {s.get('washfit_version', washfit.__version__)}; inputs: {', '.join(s.get('inputs', []))}; "
-        f"manifests: {', '.join(s.get('manifests', [])) or 'none'}."),
-        "Settings: " + ", ".join(f"{k} = {v}" for k, v in sorted(s.get("settings", {}).items())) + "."])
+        (f"washfit {s.washfit_version or washfit.__version__}; inputs: {', '.join(s.inputs)}; "
+         f"manifests: {', '.join(s.manifests) or 'none'}."),
+        "Settings: " + ", ".join(f"{k} = {v}" for k, v in sorted(s.settings.items())) + "."])
     prov.tables.append(Table("Input files", ["file", "status", "sha256"],
-                             [[f["file"], f["status"], f["sha256"] or ""] for f in s.get("files", [])]))
+                             [[f["file"], f["status"], f["sha256"] or ""] for f in s.files]))
     return {"scans": main, "definitions": defs, "provenance": prov}
 
 
@@ -204,9 +196,9 @@ def render_profiles_html(res, figures):
            {"key": "figures", "title": "Figures", "children": figs},
            {"key": "definitions", "title": sections["definitions"].title, "children": []},
            {"key": "provenance", "title": sections["provenance"].title, "children": []}]
-    c = res.summary.get("counts")
+    c = res.summary.counts
     return _environment().get_template("profiles.html.j2").render(
-        title=TITLE, version=washfit.__version__, inputs=", ".join(res.summary.get("inputs", [])),
+        title=TITLE, version=washfit.__version__, inputs=", ".join(res.summary.inputs),
         counts=c, key_lines=_key_lines(res), toc=toc, sections=sections, figures=figs)
 
 
@@ -237,7 +229,7 @@ def write_profiles_pdf(res, path, figures):
     sections = profiles_sections(res)
     first = [sections["scans"]]
     after = [sections["definitions"], sections["provenance"]]
-    title = [(TITLE, "h1"), (f"Inputs: {', '.join(res.summary.get('inputs', []))}", "p")]
+    title = [(TITLE, "h1"), (f"Inputs: {', '.join(res.summary.inputs)}", "p")]
     title += [(x, "p") for line in _key_lines(res) for x in pdf._wrap(line, 100)]
     missing = [f for f in figures if not f.ok]
     if missing:
@@ -265,13 +257,16 @@ def write_profiles_pdf(res, path, figures):
     return n
 
 
-def build_profiles_report(folder, html_name="report.html", pdf_name="report.pdf"):
+def build_profiles_report(folder, html_name="report.html", pdf_name="report.pdf", results=None):
     """Build report.html and report.pdf in a ``washfit profiles`` output folder, atomically.
 
     Parameters
     ----------
     folder : path-like
     html_name, pdf_name : str
+    results : ProfilesResults, optional
+        The results in memory (``washfit profiles`` passes its records); default: read from
+        `folder` with :func:`load_profiles`.
 
     Returns
     -------
@@ -287,7 +282,7 @@ def build_profiles_report(folder, html_name="report.html", pdf_name="report.pdf"
     from washfit.profiles.figures import all_figures
 
     folder = Path(folder)
-    res = load_profiles(folder)
+    res = results if results is not None else load_profiles(folder)
     figures = all_figures(res.series, res.spectra)
     html_path, pdf_path = folder / html_name, folder / pdf_name
     write_text(html_path, render_profiles_html(res, figures))

@@ -15,6 +15,7 @@ from pathlib import Path
 import washfit
 from washfit.profiles import analysis, naming, outputs, series, spectrum
 from washfit.profiles.geometry import TRACK_RANGE, TRACK_TOLERANCE
+from washfit.results import ProfileSpectra, ProfilesSummary
 
 __all__ = ["ProfilesRun", "analyze_scans", "run_profiles"]
 
@@ -29,17 +30,17 @@ class ProfilesRun:
     ----------
     scans, series : pandas.DataFrame
         scans.csv and series.csv.
-    summary : dict
+    summary : washfit.results.ProfilesSummary
         profiles.json.
-    spectra : dict
+    spectra : washfit.results.ProfileSpectra
         profiles_spectra.json (the report's profiles and spectra).
     results : list of ScanResult
     """
 
     scans: object
     series: object
-    summary: dict
-    spectra: dict
+    summary: ProfilesSummary
+    spectra: ProfileSpectra
     results: list
 
     @property
@@ -109,12 +110,13 @@ def _summary(disc, results, notes, settings, inputs, lap_pattern):
         files.append({"file": r.row["file"], "series": r.row["series"], "lap": r.row["lap"],
                       "status": r.row["status"], "reason": r.row["reason"], "sha256": sha})
     st = asdict(settings)
+    st["band"] = [float(b) for b in settings.band]
     st["lap_pattern"] = lap_pattern
-    return {"washfit_version": washfit.__version__, "inputs": [str(p) for p in inputs],
-            "manifests": disc.manifests, "counts": counts, "files": files,
-            "ignored": [{"file": f, "reason": why} for f, why in disc.ignored], "notes": notes,
-            "settings": st, "criteria": _criteria(settings),
-            "units": {"scans.csv": outputs.SCAN_UNITS, "series.csv": outputs.SERIES_UNITS}}
+    return ProfilesSummary(
+        washfit_version=washfit.__version__, inputs=[str(p) for p in inputs], manifests=disc.manifests,
+        counts=counts, files=files, ignored=[{"file": f, "reason": why} for f, why in disc.ignored],
+        notes=notes, settings=st, criteria=_criteria(settings),
+        units={"scans.csv": outputs.SCAN_UNITS, "series.csv": outputs.SERIES_UNITS})
 
 
 def run_profiles(inputs, out_dir, settings=None, lap_pattern=None, report=True, dry_check=False):
@@ -155,12 +157,14 @@ def run_profiles(inputs, out_dir, settings=None, lap_pattern=None, report=True, 
     scans = outputs.scans_frame(results)
     ser = outputs.series_frame(rows, results)
     summary = _summary(disc, results, notes, settings, inputs, lap_pattern)
-    summary["out_dir"] = str(out_dir)
+    summary.out_dir = str(out_dir)
     spectra = outputs.spectra_record(rows, results, settings.band)
     outputs.write_outputs(out_dir, scans, ser, summary, spectra)
     run = ProfilesRun(scans, ser, summary, spectra, results)
     if report:
         from washfit.profiles.report import build_profiles_report
 
+        # From the files just written (small): the same bytes as `washfit profiles` rebuilding it
+        # later, which in-memory tables (not rounded to the CSV's 8 digits) would not give.
         build_profiles_report(out_dir)
     return run
