@@ -5,6 +5,8 @@ The pipeline's stages, one module each::
     io/         read the rig's raw runs (TDMS, CSV + JSON, netCDF) into canonical datasets
     schema      the data schema (``data_schema/``) and its validator
     simulate/   forward simulator of the four scenes, with known truth
+    tiers       the analysis tier resolved once into its routes (lockin, laws)
+    clock       a run's timing (RunClock) shared by its demodulations
     lockin      complex amplitudes at the excitation frequency (fast / accurate tiers)
     transfer    per-run transfer functions H, G and the imprint ratio chi
     models      lmfit models of H(omega) and G(omega)
