@@ -17,6 +17,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from washfit import schema
 from washfit.errors import FitError
 from washfit.glossary import G as GRAVITY
 from washfit.models import G_law, H_law, H_law_jacobian, omega_c_law
@@ -124,7 +125,7 @@ def synthetic_runs(truth=None, design=None, rel_noise=0.15, chi_stderr=0.02, mu_
     n = len(d)
     w, v, M = (d[c].to_numpy(float) for c in ("omega", "velocity", "plowed_mass"))
     scene = d["scene"].to_numpy() if "scene" in d else np.full(n, "imposed_flat")
-    isH = scene == "imposed_flat"
+    isH = np.isin(scene, schema.scenes_yielding("H"))
     Ht = H_law(w, v, M, t["B0"], t["C0"], t["v0"], P)
     Gt = G_law(w, v, M, t["chi"], t["B0"], t["C0"], t["v0"], P)
     X = np.where(isH, Ht, Gt)
@@ -246,7 +247,7 @@ def crb(runs, truth=None, use_g=False):
         s = s[np.isfinite(s) & (s > 0)]
         return 1 / math.sqrt(np.sum(1 / s**2)) if s.size else np.nan
 
-    chi_rows = runs[(runs["scene"] == "imposed_flat") & np.isfinite(runs["chi"])]
+    chi_rows = runs[runs["scene"].isin(schema.scenes_yielding("chi")) & np.isfinite(runs["chi"])]
     out["chi"] = _mean_bound("chi_stderr") if len(chi_rows) else np.nan
     if len(chi_rows):
         s = chi_rows["chi_stderr"].to_numpy(float)

@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from washfit import schema
 from washfit.checks import finite_or_none, positive_float
 from washfit.errors import WashfitError
 
@@ -459,10 +460,12 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
     if periodogram:
         out["periodogram_k"], out["periodogram_power"] = k[band].tolist(), power.tolist()
 
-    j0 = _shaped_mode(ds, k, L, flags) if scene == "free_growth" else jd
+    # a scene with an excitation (free_growth) grows from its shaped mode (scenes.json)
+    shaped = scene in schema.scene_names() and schema.scene(scene).excited
+    j0 = _shaped_mode(ds, k, L, flags) if shaped else jd
     out["wavenumber"] = float(k[j0])
     _mode_growth(ds, out, series, j0, skip, transient_z, min_laps)
-    if scene == "free_growth":
+    if shaped:
         if math.isfinite(out["sigma"]):
             out["growth"] = "grew" if out["sigma"] > 0 else "decayed"
     else:
@@ -569,11 +572,11 @@ def _constant_values(constants):
     return pc["values"]
 
 
-def _scene_rows(runs, scene, keep):
-    # The runs.csv rows of one scene that `keep` (a row mask) accepts; None when there are none.
+def _scene_rows(runs, scenes, keep):
+    # The runs.csv rows of `scenes` (names) that `keep` (a row mask) accepts; None when there are none.
     if runs is None or len(runs) == 0 or "scene" not in runs:
         return None
-    r = runs[runs["scene"] == scene].copy()
+    r = runs[runs["scene"].isin(scenes)].copy()
     r = r[keep(r)]
     return None if r.empty else r
 
@@ -611,7 +614,7 @@ def growth_table(runs, constants, domain=None):
     c = _constant_values(constants)
     cols = ["run_id", "velocity", "plow_mass", "wavenumber", "wavelength", "sigma", "sigma_stderr",
             "sigma_th", "residual", "z", "in_domain"]
-    r = _scene_rows(runs, "free_growth",
+    r = _scene_rows(runs, schema.scenes_yielding("sigma"),
                     lambda r: np.isfinite(r["sigma"].astype(float)) & (r["wavenumber"].astype(float) > 0))
     if r is None:
         return pd.DataFrame(columns=cols)
@@ -663,7 +666,7 @@ def wavenumber_table(runs, constants, domain=None, track_length=5.0):
     c = _constant_values(constants)
     cols = ["run_id", "velocity", "plow_mass", "k_exp", "k_th", "k_th_track", "sigma_th_star",
             "unstable_th", "growth", "ratio", "k_th_on_edge"]
-    r = _scene_rows(runs, "free_flat", lambda r: np.isfinite(r["k_dominant"].astype(float)))
+    r = _scene_rows(runs, schema.scenes_yielding("k_dominant"), lambda r: np.isfinite(r["k_dominant"].astype(float)))
     if r is None:
         return pd.DataFrame(columns=cols)
     fm = fastest_mode(r["plow_mass"].to_numpy(float), r["velocity"].to_numpy(float), **c,
