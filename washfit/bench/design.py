@@ -1,0 +1,263 @@
+"""``washfit bench design``: do the designed runs buy what the design predicts?
+
+Each of ``--campaigns`` simulated campaigns (the paper's design, :func:`washfit.fisher.paper_design`:
+5 velocities at ⟨M⟩ = 0.58 kg and 4 masses at 0.5 m/s, 6 frequencies a group, and 6 G runs; the
+paper's constants as truth; per-component noise 15 % of |H|, as the simulator's granular scatter)
+is fitted by the pipeline's global fit (``fit_campaign``, accurate tier). From those fitted
+constants and the campaign's measured per-run noise, :func:`washfit.design.plan` chooses N runs
+for each target; N more runs on the paper's grid (spread over its groups and frequencies) are the
+comparison. Both sets are simulated with fresh noise, each added to the campaign, refitted, and
+the target's error against the truth is collected. Reported per target: the RMS error before,
+after the designed runs and after the grid runs; the ratio of the two reductions of the RMS error;
+and the RMS of the predicted stderr (the design's Cramér–Rao prediction at the fitted constants)
+against the realised RMS error, with bootstrap 95 % intervals over the campaigns.
+
+The runs table is simulated at the table level (:func:`washfit.fisher.synthetic_runs`: Gaussian
+complex noise of the stated stderr), the route the tier bench found calibrated end to end
+(RMS error / Cramér–Rao bound 0.92–1.03 for the global fit, ``reports/bench_tiers.md``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from washfit import atomic
+
+#: Targets of the bench (v_c and k_star at PLOW_MASS).
+TARGETS = ("v_c", "v0")
+PLOW_MASS = 0.25
+#: The rig's feasible grid the design chooses from.
+VELOCITIES = (0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0)
+MASSES = (0.3, 0.58, 1.0, 1.5)
+
+
+def register(subparsers):
+    p = subparsers.add_parser("design", help="designed runs against runs on the paper's grid")
+    p.add_argument("--campaigns", type=int, default=200, help="simulated campaigns (default 200)")
+    p.add_argument("--runs", type=int, default=12, help="runs added to each campaign (default 12)")
+    p.add_argument("--seed", type=int, default=17, help="seed of the campaigns")
+    p.add_argument("--out", default="reports", help="folder of bench_design.{json,md,csv,png}")
+    p.set_defaults(func=run)
+
+
+def _constants(runs, tier="accurate"):
+    from washfit.laws import fit_campaign
+
+    c = fit_campaign(runs, tier=tier, profile=False).constants
+    vals = {n: c[n]["value"] for n in ("B0", "C0", "v0", "P", "chi", "mu", "rho")}
+    return vals
+
+
+def _target(name, vals):
+    from washfit.design import target_value
+
+    if any(vals[n] is None for n in ("B0", "C0", "v0", "P", "chi", "mu")):
+        return math.nan
+    try:
+        return target_value(name, vals, plow_mass=PLOW_MASS)
+    except Exception:  # noqa: BLE001 - an unphysical refit counts as a failed campaign
+        return math.nan
+
+
+def _grid_runs(base, n):
+    """n runs on the paper's grid: evenly spread over its H rows (groups and frequencies)."""
+    h = base[base["scene"] == "imposed_flat"].reset_index(drop=True)
+    idx = np.round(np.linspace(0, len(h) - 1, n)).astype(int)
+    return h.iloc[idx][["scene", "plowed_mass", "velocity", "omega"]].reset_index(drop=True)
+
+
+def _add(runs, extra, tag):
+    extra = extra.copy()
+    extra["run_id"] = [f"{tag}{i:03d}" for i in range(len(extra))]
+    return pd.concat([runs, extra], ignore_index=True)
+
+
+def one_campaign(i, rng, n_runs, truth, base_design):
+    """Errors and predictions of every target on one simulated campaign (a list of dicts)."""
+    from washfit import design as d
+    from washfit.fisher import synthetic_runs
+
+    runs = synthetic_runs(truth, base_design, seed=rng)
+    vals = _constants(runs)
+    if any(vals[n] is None for n in d.BASIS):
+        return []
+    rel = float(np.median(d.relative_noise(runs, vals)))
+    chi_se = float(np.nanmedian(runs["chi_stderr"]))
+    mu_se = float(np.nanmedian(runs["mu_stderr"]))
+    F0, _ = d.campaign_information(runs, vals)
+    cand = d.candidate_grid(VELOCITIES, MASSES, vals["C0"], vals["v0"])
+    # runs the simulator would refuse (a force channel at the ADC's rails) are not candidates
+    cand = cand[d.force_peak(cand, vals, rel) < d.lift_limit()].reset_index(drop=True)
+    infos = d.run_information(cand, vals, rel, chi_se, mu_se)
+    grid = _grid_runs(base_design, n_runs)
+    Fg = F0 + d.run_information(grid, vals, rel, chi_se, mu_se).sum(axis=0)
+    base_t = {t: _target(t, vals) for t in TARGETS}
+    truth_t = {t: _target(t, dict(truth, P=truth["mu"] * 9.80665 * truth["rho"] * truth["chi"]))
+               for t in TARGETS}
+    g_runs = synthetic_runs(truth, grid, seed=rng)
+    g_vals = _constants(_add(runs, g_runs, "grid"))
+    rows = []
+    for t in TARGETS:
+        try:
+            p = d.plan(F0, cand, infos, vals, t, n_runs, plow_mass=PLOW_MASS)
+        except d.DesignError:
+            continue
+        extra = synthetic_runs(truth, p["runs"][["scene", "plowed_mass", "velocity", "omega"]],
+                               seed=rng)
+        d_vals = _constants(_add(runs, extra, "design"))
+        grad = p["gradients"][t]
+        rows.append({
+            "campaign": i, "target": t, "truth": truth_t[t],
+            "error_base": base_t[t] - truth_t[t],
+            "error_design": _target(t, d_vals) - truth_t[t],
+            "error_grid": _target(t, g_vals) - truth_t[t],
+            "pred_base": p["targets"][t]["stderr_now"],
+            "pred_design": p["targets"][t]["stderr_after"],
+            "pred_grid": d.predicted_stderr(Fg, grad),
+            "rel_noise": rel,
+            "design_support": len(np.unique(p["indices"])),
+            "design_runs": "; ".join(f"v={r.velocity:g} M={r.plowed_mass:g} w/wc={r.omega_over_omega_c:.2f}"
+                                     for r in p["runs"].itertuples()),
+        })
+    return rows
+
+
+def _rms(x):
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x**2))) if x.size else math.nan
+
+
+def summarize(df, n_boot=2000, seed=0):
+    """Per target: RMS errors, the reduction ratio and predicted/realised, with bootstrap CIs."""
+    rng = np.random.default_rng(seed)
+    out = {}
+    for t, g in df.groupby("target", sort=False):
+        g = g[np.isfinite(g[["error_base", "error_design", "error_grid"]]).all(axis=1)]
+        e = g[["error_base", "error_design", "error_grid"]].to_numpy(float)
+        p = g[["pred_base", "pred_design", "pred_grid"]].to_numpy(float)
+
+        def stats(ix, e=e, p=p):
+            rb, rd, rg = np.sqrt(np.mean(e[ix] ** 2, axis=0))
+            pb, pd_, pg = np.sqrt(np.mean(p[ix] ** 2, axis=0))
+            return np.array([rb, rd, rg, (rb - rd) / (rb - rg), rd / pd_, rg / pg, rb / pb,
+                             pb, pd_, pg])
+
+        n = len(g)
+        est = stats(np.arange(n))
+        boot = np.array([stats(rng.integers(0, n, n)) for _ in range(n_boot)])
+        lo, hi = np.nanpercentile(boot, [2.5, 97.5], axis=0)
+        names = ["rms_base", "rms_design", "rms_grid", "reduction_ratio", "realised_over_predicted_design",
+                 "realised_over_predicted_grid", "realised_over_predicted_base", "pred_base",
+                 "pred_design", "pred_grid"]
+        out[t] = {"n_campaigns": n, "truth": float(g["truth"].iloc[0]),
+                  **{k: float(v) for k, v in zip(names, est)},
+                  "ci95": {k: [float(a), float(b)] for k, a, b in zip(names, lo, hi)},
+                  "median_support_points": float(np.median(g["design_support"]))}
+    return out
+
+
+def bench(n_campaigns=200, n_runs=12, seed=17, progress=None):
+    """Run the bench; return (per-campaign DataFrame, summary dict)."""
+    from washfit.fisher import PAPER_TRUTH, paper_design
+
+    truth = dict(PAPER_TRUTH)
+    base_design = paper_design(truth=truth)
+    rng = np.random.default_rng(seed)
+    rows = []
+    t0 = time.perf_counter()
+    for i in range(n_campaigns):
+        rows += one_campaign(i, rng, n_runs, truth, base_design)
+        if progress:
+            progress(i + 1, n_campaigns)
+    df = pd.DataFrame(rows)
+    summ = {"n_campaigns": n_campaigns, "n_runs_added": n_runs, "seed": seed,
+            "plow_mass": PLOW_MASS, "base_runs": len(base_design),
+            "seconds": time.perf_counter() - t0, "targets": summarize(df),
+            "noise": "per-component stderr 15 % of |H| per run (the simulator's granular scatter); "
+                     "the design uses each campaign's measured median stderr/|H|",
+            "between_run_spread": "not included: the simulated runs have none beyond their own "
+                                  "stderr, and the predicted stderr is the Cramér–Rao one of the "
+                                  "runs' measured stderr",
+            "candidates": {"velocities": list(VELOCITIES), "plowed_masses": list(MASSES),
+                           "omega_over_omega_c": "16 log-spaced over 1/4..4, each snapped between lap "
+                                                 "harmonics on a whole-lap record"}}
+    return df, summ
+
+
+def _pct(s, key):
+    return f"{100 * s[key] / s['truth']:.2f} %"
+
+
+def markdown(summ):
+    """The bench's table in Markdown."""
+    n = summ["n_runs_added"]
+    lines = ["# washfit bench design\n",
+             (f"{summ['n_campaigns']} simulated campaigns of the paper's design "
+              f"({summ['base_runs']} runs, the paper's constants, noise 15 % of |H|); to each, {n} "
+              f"designed runs or {n} runs on the paper's grid are added and the campaign refitted "
+              f"(global fit). v_c at m = {summ['plow_mass']} kg. 95 % bootstrap intervals over the "
+              "campaigns in brackets.\n"),
+             ("| target | RMS error before | after N designed | after N on the grid | "
+              "reduction of the RMS error, designed / grid | realised RMS / predicted stderr "
+              "(designed) | (grid) | (before) |"),
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for t, s in summ["targets"].items():
+        ci = s["ci95"]
+        red, rp = ci["reduction_ratio"], ci["realised_over_predicted_design"]
+        lines.append(
+            f"| {t} | {_pct(s, 'rms_base')} | {_pct(s, 'rms_design')} | {_pct(s, 'rms_grid')} | "
+            f"{s['reduction_ratio']:.2f} [{red[0]:.2f}, {red[1]:.2f}] | "
+            f"{s['realised_over_predicted_design']:.3f} [{rp[0]:.2f}, {rp[1]:.2f}] | "
+            f"{s['realised_over_predicted_grid']:.3f} | {s['realised_over_predicted_base']:.3f} |")
+    lines.append(f"\nTime: {summ['seconds']:.0f} s. Predicted variance: {summ['between_run_spread']}.")
+    return "\n".join(lines) + "\n"
+
+
+def plot(df, summ, path):
+    """Realised error against predicted stderr, before / designed / grid, per target."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ts = list(summ["targets"])
+    fig, axes = plt.subplots(1, len(ts), figsize=(5.2 * len(ts), 4.2), squeeze=False)
+    for ax, t in zip(axes[0], ts):
+        g = df[df["target"] == t]
+        s = summ["targets"][t]
+        tr = s["truth"]
+        for key, col, lab in (("base", "0.5", "before"), ("grid", "tab:blue", "+ N on the paper's grid"),
+                              ("design", "tab:red", "+ N designed")):
+            ax.hist(100 * g[f"error_{key}"] / tr, bins=30, histtype="step", color=col,
+                    label=f"{lab}: RMS {100 * s[f'rms_{key}'] / tr:.1f} % (predicted {100 * s[f'pred_{key}'] / tr:.1f} %)")
+        ax.set_xlabel(f"error of {t} [% of the truth]")
+        ax.set_ylabel("campaigns")
+        ax.set_title(f"{t}: reduction designed/grid = {s['reduction_ratio']:.2f}")
+        ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    with atomic.atomic_path(Path(path), suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None})
+    plt.close(fig)
+
+
+def run(args):
+    def progress(i, n):
+        if i % 20 == 0 or i == n:
+            print(f"  {i}/{n} campaigns", flush=True)
+
+    df, summ = bench(args.campaigns, args.runs, args.seed, progress=progress)
+    out = Path(args.out)
+    atomic.write_text(out / "bench_design_campaigns.csv", df.to_csv(index=False))
+    atomic.write_json(out / "bench_design.json", summ)
+    md = markdown(summ)
+    atomic.write_text(out / "bench_design.md", md)
+    plot(df, summ, out / "bench_design.png")
+    print(md)
+    print(f"wrote {out}/bench_design.{{json,md,png}} and bench_design_campaigns.csv")
+    return 0
