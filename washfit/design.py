@@ -36,7 +36,7 @@ import pandas as pd
 
 from washfit.errors import WashfitError
 from washfit.glossary import G as GRAVITY
-from washfit.models import H_law, H_law_jacobian, omega_c_law
+from washfit.models import G_law, H_law, H_law_jacobian, omega_c_law
 
 __all__ = [
     "BASIS",
@@ -339,6 +339,11 @@ def relative_noise(runs, values):
     return h["H_stderr"].to_numpy(float) / np.abs(Hm)
 
 
+def _modulus(w, v, M, is_g, x):
+    """|H| of the H runs and |G| of the G runs predicted by the constants x. [N m-1]"""
+    return np.where(is_g, np.abs(G_law(w, v, M, x[4], *x[:4])), np.abs(H_law(w, v, M, *x[:4])))
+
+
 def _h_rows(runs):
     ok = runs["status"].isin(["ok", "warn"]) if "status" in runs else np.ones(len(runs), bool)
     return runs[ok & (runs["scene"] == "imposed_flat") & np.isfinite(runs["H_re"])
@@ -394,8 +399,7 @@ def run_information(design, values, rel_noise, chi_stderr=None, mu_stderr=None,
         raise DesignError(f"relative noise must be finite and > 0, got {np.unique(r)[:5]}")
     n = w.size
     J = H_law_jacobian(w, v, M, *x[:4], is_g=is_g, chi=x[4])
-    Hm = H_law(w, v, M, *x[:4])  # |G| = |H| with P/χ for P: close enough for its size
-    se = r * np.abs(Hm)
+    se = r * _modulus(w, v, M, is_g, x)
     Jr, Ji = J[:n] / se[:, None], J[n:] / se[:, None]
     info = np.zeros((n, 6, 6))
     info[:, :4, :4] = Jr[:, :, None] * Jr[:, None, :] + Ji[:, :, None] * Ji[:, None, :]
@@ -441,7 +445,8 @@ def campaign_information(runs, values, use_g=False, between_run_spread=0.0):
         if not sel.any():
             continue
         d = runs[sel]
-        Hm = np.abs(H_law(d["omega"], d["velocity"], d["plowed_mass"], *x[:4]))
+        Hm = _modulus(d["omega"].to_numpy(float), d["velocity"].to_numpy(float),
+                      d["plowed_mass"].to_numpy(float), np.full(len(d), col == "G"), x)
         rel = d[f"{col}_stderr"].to_numpy(float) / Hm
         per[sel] = run_information(d, values, rel, between_run_spread=between_run_spread)
     for col, i in (("chi", 4), ("mu", 5)):

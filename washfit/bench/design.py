@@ -77,10 +77,14 @@ def _add(runs, extra, tag):
     return pd.concat([runs, extra], ignore_index=True)
 
 
-def one_campaign(i, rng, n_runs, truth, base_design):
-    """Errors and predictions of every target on one simulated campaign (a list of dicts)."""
+def one_campaign(i, rng, n_runs, truth, base_design, targets=TARGETS, with_grid=True):
+    """Errors and predictions of each target on one simulated campaign (a list of dicts).
+
+    Without `with_grid` the grid runs are neither simulated nor fitted (their errors are NaN;
+    their predicted stderr is still given).
+    """
     from washfit import design as d
-    from washfit.fisher import synthetic_runs
+    from washfit.fisher import synthetic_runs, truth_P
 
     runs = synthetic_runs(truth, base_design, seed=rng)
     vals = _constants(runs)
@@ -96,13 +100,13 @@ def one_campaign(i, rng, n_runs, truth, base_design):
     infos = d.run_information(cand, vals, rel, chi_se, mu_se)
     grid = _grid_runs(base_design, n_runs)
     Fg = F0 + d.run_information(grid, vals, rel, chi_se, mu_se).sum(axis=0)
-    base_t = {t: _target(t, vals) for t in TARGETS}
-    truth_t = {t: _target(t, dict(truth, P=truth["mu"] * 9.80665 * truth["rho"] * truth["chi"]))
-               for t in TARGETS}
-    g_runs = synthetic_runs(truth, grid, seed=rng)
-    g_vals = _constants(_add(runs, g_runs, "grid"))
+    base_t = {t: _target(t, vals) for t in targets}
+    truth_t = {t: _target(t, dict(truth, P=truth_P(truth))) for t in targets}
+    g_vals = None
+    if with_grid:
+        g_vals = _constants(_add(runs, synthetic_runs(truth, grid, seed=rng), "grid"))
     rows = []
-    for t in TARGETS:
+    for t in targets:
         try:
             p = d.plan(F0, cand, infos, vals, t, n_runs, plow_mass=PLOW_MASS)
         except d.DesignError:
@@ -115,7 +119,7 @@ def one_campaign(i, rng, n_runs, truth, base_design):
             "campaign": i, "target": t, "truth": truth_t[t],
             "error_base": base_t[t] - truth_t[t],
             "error_design": _target(t, d_vals) - truth_t[t],
-            "error_grid": _target(t, g_vals) - truth_t[t],
+            "error_grid": _target(t, g_vals) - truth_t[t] if g_vals else math.nan,
             "pred_base": p["targets"][t]["stderr_now"],
             "pred_design": p["targets"][t]["stderr_after"],
             "pred_grid": d.predicted_stderr(Fg, grad),

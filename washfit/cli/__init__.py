@@ -25,6 +25,7 @@ _COMMANDS = [
     "analyze_cmd",
     "profiles_cmd",
     "stability_cmd",
+    "design_cmd",
     "report_cmd",
     "bench_cmd",
 ]

@@ -1,0 +1,219 @@
+"""washfit.design: whole-lap records, Fisher information, targets, the optimal choice, the TOML."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from washfit import design as d
+from washfit import design_config as dc
+from washfit.fisher import PAPER_TRUTH, crb, paper_design, synthetic_runs, truth_P
+from washfit.lockin import lap_confusion
+
+TRUTH = dict(PAPER_TRUTH, P=truth_P(PAPER_TRUTH))
+
+
+@pytest.mark.parametrize("v", [0.2, 0.37, 0.5, 1.2, 2.0])
+@pytest.mark.parametrize("k", [0.9, 1.2566370614359172, 3.3, 6.283185307179586, 12.0, 40.0])
+def test_whole_lap_record_is_between_harmonics_on_whole_laps(v, k):
+    L = 5.0
+    r = d.whole_lap_record(k, v, L, min_periods=8, min_duration=20.0)
+    lap_omega = 2 * math.pi * v / L
+    assert r["duration"] == pytest.approx(r["n_laps"] * L / v, rel=1e-15)
+    assert r["duration"] >= 20.0 - 1e-9 and r["n_periods"] >= 8
+    # whole periods: omega T = 2 pi n
+    assert r["omega"] * r["duration"] / (2 * math.pi) == pytest.approx(r["n_periods"], rel=1e-12)
+    assert r["harmonic_distance"] >= 2
+    assert lap_confusion(r["omega"], lap_omega, r["duration"]) is None
+    j, j1 = r["between"]
+    assert j * 2 * math.pi / L < r["wavenumber"] < j1 * 2 * math.pi / L
+    # the excitation moves by at most one lap harmonic spacing from the one asked for
+    assert abs(r["wavenumber"] - k) <= 2 * math.pi / L
+
+
+def test_whole_lap_record_refuses_a_bad_velocity():
+    with pytest.raises(d.DesignError, match="velocity"):
+        d.whole_lap_record(3.0, 0.0, 5.0)
+
+
+def test_campaign_information_gives_the_cramer_rao_bounds_of_fisher_crb():
+    runs = synthetic_runs(seed=4)
+    F, per = d.campaign_information(runs, TRUTH)
+    assert np.allclose(per.sum(axis=0), F)
+    bound = crb(runs)
+    for name in ("B0", "C0", "v0", "P", "chi", "mu"):
+        _, g = d.target_gradient(name, TRUTH)
+        assert d.predicted_stderr(F, g) == pytest.approx(bound[name], rel=1e-9), name
+
+
+def test_run_information_of_a_design_is_its_campaigns():
+    # a candidate's information at rel noise r equals that of the same run in a runs table
+    runs = synthetic_runs(seed=5, rel_noise=0.15)
+    h = runs[runs["scene"] == "imposed_flat"].iloc[:7]
+    info = d.run_information(h, TRUTH, 0.15, chi_stderr=0.02, mu_stderr=0.02 * 0.56)
+    _, per = d.campaign_information(h, TRUTH)
+    assert np.allclose(info, per, rtol=1e-12, atol=0)
+
+
+def test_v_c_gradient_is_the_linear_change_of_v_c():
+    val, g = d.target_gradient("v_c", TRUTH, plow_mass=0.25)
+    assert val == pytest.approx(0.980, abs=2e-3)  # README: 0.980 m/s at 0.25 kg
+    rng = np.random.default_rng(0)
+    x = np.array([TRUTH[n] for n in d.BASIS])
+    for _ in range(3):
+        dx = x * 1e-4 * rng.standard_normal(6)
+        moved = dict(zip(d.BASIS, x + dx))
+        got = d.target_value("v_c", moved, plow_mass=0.25) - val
+        assert got == pytest.approx(g @ dx, rel=2e-3)
+
+
+def test_k_star_gradient_is_the_linear_change_of_k_star():
+    val, g = d.target_gradient("k_star", TRUTH, plow_mass=0.25)
+    x = np.array([TRUTH[n] for n in d.BASIS])
+    dx = x * 1e-4 * np.array([1, -1, 1, 1, -1, 1])
+    got = d.target_value("k_star", dict(zip(d.BASIS, x + dx)), plow_mass=0.25) - val
+    assert got == pytest.approx(g @ dx, rel=2e-3)
+
+
+def test_v_c_outside_the_domain_is_refused():
+    # m = 2 kg: no instability below 2 m/s (README), so v_c's variance cannot be linearised
+    with pytest.raises(d.DesignError, match="not inside"):
+        d.target_gradient("v_c", TRUTH, plow_mass=2.0)
+    with pytest.raises(d.DesignError, match="plow mass"):
+        d.target_gradient("v_c", TRUTH)
+
+
+def test_information_shares_are_nonnegative_and_sum_to_one():
+    runs = synthetic_runs(seed=6)
+    F, per = d.campaign_information(runs, TRUTH)
+    for name in ("B0", "v0", "v_c"):
+        _, g = d.target_gradient(name, TRUTH, plow_mass=0.25)
+        s = d.information_shares(per, F, g)
+        assert s.min() >= -1e-12 and s.sum() == pytest.approx(1.0, rel=1e-9)
+
+
+def _small_problem():
+    runs = synthetic_runs(seed=7)
+    F0, _ = d.campaign_information(runs, TRUTH)
+    cand = d.candidate_grid([0.2, 0.8, 1.6], [0.3, 1.5], TRUTH["C0"], TRUTH["v0"],
+                            omega_ratios=[0.4, 1.0, 2.5])
+    infos = d.run_information(cand, TRUTH, 0.15, 0.02, 0.0112)
+    return F0, cand, infos
+
+
+@pytest.mark.parametrize("target", ["v0", "v_c"])
+def test_exchange_finds_the_brute_force_optimum(target):
+    F0, _, infos = _small_problem()
+    _, g = d.target_gradient(target, TRUTH, plow_mass=0.25)
+    n = 3
+    best = min(d.predicted_stderr(F0 + infos[list(c)].sum(axis=0), g)
+               for c in itertools.combinations_with_replacement(range(len(infos)), n))
+    idx = d.choose_runs(F0, infos, n, G=g[:, None])
+    got = d.predicted_stderr(F0 + infos[idx].sum(axis=0), g)
+    assert got == pytest.approx(best, rel=1e-6)
+    # and it beats every candidate repeated n times, and the greedy choice alone
+    greedy = d.choose_runs(F0, infos, n, G=g[:, None], exchange=False)
+    assert got <= d.predicted_stderr(F0 + infos[greedy].sum(axis=0), g) * (1 + 1e-12)
+
+
+def test_max_repeats_and_d_criterion():
+    F0, _, infos = _small_problem()
+    idx = d.choose_runs(F0, infos, 6, kind="D", max_repeats=1)
+    assert len(set(idx.tolist())) == 6
+    dets = [np.linalg.slogdet(F0 + infos[list(c)].sum(axis=0))[1]
+            for c in itertools.combinations(range(len(infos)), 2)]
+    two = d.choose_runs(F0, infos, 2, kind="D", max_repeats=1)
+    assert np.linalg.slogdet(F0 + infos[two].sum(axis=0))[1] == pytest.approx(max(dets), rel=1e-9)
+
+
+def test_plan_orders_the_runs_by_what_they_buy():
+    F0, cand, infos = _small_problem()
+    p = d.plan(F0, cand, infos, TRUTH, "v_c:1,v0:2", 5, plow_mass=0.25)
+    assert list(p["targets"]) == ["v_c", "v0"]
+    for t in ("v_c", "v0"):
+        after = p["runs"][f"{t}_stderr_after"].to_numpy()
+        assert after[-1] == pytest.approx(p["targets"][t]["stderr_after"])
+        assert p["targets"][t]["stderr_after"] < p["targets"][t]["stderr_now"]
+    with pytest.raises(d.DesignError, match="target must be one of"):
+        d.plan(F0, cand, infos, TRUTH, "sigma", 2)
+
+
+def test_force_peak_keeps_the_simulators_runs_below_the_rails():
+    # the paper's grid at 1.5 kg and 3 omega_c clips in the simulator (noise rms ~ 8 N)
+    c = pd.DataFrame({"scene": ["imposed_flat"] * 2, "velocity": [0.3, 1.2],
+                      "plowed_mass": [0.58, 1.5], "omega": [1.6, 15.4566],
+                      "duration": [50.0, 33.33]})
+    pk = d.force_peak(c, TRUTH, 0.15)
+    assert pk[0] < d.lift_limit() < pk[1]
+    assert d.lift_limit() == pytest.approx((10 - 1e-3) * 0.9985 / 0.52 - 0.012 / 0.52, rel=1e-3)
+
+
+def test_designed_config_reads_back_and_simulates_between_harmonics(tmp_path):
+    import washfit.io
+    from washfit.simulate import simulate_campaign
+    from washfit.simulate.config import load_config
+    from washfit.transfer import analyze_run
+
+    runs = synthetic_runs(seed=8)
+    F0, _ = d.campaign_information(runs, TRUTH)
+    cand = d.candidate_grid([1.2, 2.0], [0.3, 0.58], TRUTH["C0"], TRUTH["v0"],
+                            omega_ratios=[0.5, 1.0, 2.0], min_duration=10.0)
+    cand = cand[d.force_peak(cand, TRUTH, 0.15) < d.lift_limit()].reset_index(drop=True)
+    infos = d.run_information(cand, TRUTH, 0.15, 0.02, 0.0112)
+    p = d.plan(F0, cand, infos, TRUTH, "v0", 2, plow_mass=0.25)
+    text = dc.config_text(p["runs"], p["targets"], TRUTH, name="next", seed=3)
+    path = tmp_path / "next.toml"
+    path.write_text(text)
+    cfg = load_config(path)
+    assert [r.run_id for r in cfg.runs] == [dc.run_id(i, r) for i, r in p["runs"].iterrows()]
+    for spec, (_, row) in zip(cfg.runs, p["runs"].iterrows()):
+        assert spec.wavenumber == row["wavenumber"] and spec.duration == row["duration"]
+        assert spec.velocity == row["velocity"] and spec.plowed_mass == row["plowed_mass"]
+    assert "# run 1 of 2" in text and "between lap harmonics" in text
+    simulate_campaign(path, tmp_path / "sim", only=[cfg.runs[0].run_id])
+    ds = washfit.io.read_run(next((tmp_path / "sim").glob("*.tdms")))
+    row = analyze_run(ds, tier="fast")
+    assert "confounded_lap_harmonic" not in (row.get("flags") or "")
+    H = complex(row["H_re"], row["H_im"])
+    from washfit.models import H_law
+    s = cfg.runs[0]
+    Ht = complex(H_law(s.velocity * s.wavenumber, s.velocity, s.plowed_mass,
+                       *(TRUTH[n] for n in ("B0", "C0", "v0", "P")))[()])
+    assert abs(H - Ht) < 5 * row["H_stderr"]
+
+
+def test_empty_feasible_grid_is_an_error():
+    with pytest.raises(d.DesignError, match="no feasible run"):
+        d.candidate_grid([0.5], [0.58], TRUTH["C0"], TRUTH["v0"], omega_range=(1e3, 2e3))
+
+
+def test_missing_constant_is_named():
+    with pytest.raises(d.DesignError, match="rho|chi|missing"):
+        d.target_gradient("v_c", {k: v for k, v in TRUTH.items() if k != "chi"}, plow_mass=0.25)
+
+
+@pytest.mark.slow
+def test_predicted_stderr_matches_the_realised_rms_error():
+    # 40 table-level campaigns of the paper's design + 12 runs designed for v_c (the bench's
+    # route; 200 campaigns and both targets in `washfit bench design`): the RMS error over 40
+    # campaigns has ~11 % sampling error, so 0.75-1.3 is about a ±2.5 sigma band
+    from washfit.bench.design import one_campaign
+
+    rng = np.random.default_rng(123)
+    base = paper_design(truth=PAPER_TRUTH)
+    rows = []
+    for i in range(40):
+        rows += one_campaign(i, rng, 12, dict(PAPER_TRUTH), base, targets=("v_c",),
+                             with_grid=False)
+    g = pd.DataFrame(rows)
+    assert len(g) == 40
+    realised = math.sqrt(np.mean(g["error_design"] ** 2))
+    predicted = math.sqrt(np.mean(g["pred_design"] ** 2))
+    assert 0.75 < realised / predicted < 1.3
+    # the designed runs shrink the error: realised, and predicted more than the grid's
+    assert realised < math.sqrt(np.mean(g["error_base"] ** 2))
+    assert np.all(g["pred_design"] < g["pred_grid"])

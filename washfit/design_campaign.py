@@ -1,0 +1,334 @@
+"""A design from an analysed campaign: its constants, its runs' measured noise, its information.
+
+The glue between ``washfit analyze``'s outputs (``constants.json``, ``runs.csv``) and the pure
+functions of :mod:`washfit.design`: used by ``washfit design`` and by the report's section on
+where the campaign's information lies and what the next runs would buy.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from washfit import design as d
+from washfit import design_config as dc
+from washfit.glossary import G as GRAVITY
+
+__all__ = ["campaign_noise", "constants_values", "design_from_outputs", "information_table",
+           "load_campaign", "next_runs_table"]
+
+#: What the predicted variance does and does not include, said wherever a prediction is shown.
+SPREAD_NOTE = ("Cramér–Rao stderr of the campaign's global model at its fitted constants, from "
+               "the runs' measured stderr; a between-run spread of the laws is {spread}")
+
+
+def load_campaign(out_dir):
+    """The runs table and the constants of a ``washfit analyze`` output folder.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        The folder (``runs.csv`` and ``constants.json``).
+
+    Returns
+    -------
+    runs : pandas.DataFrame
+    constants : dict
+
+    Raises
+    ------
+    washfit.design.DesignError
+        When a file is missing or unreadable (the message names it).
+    """
+    out = Path(out_dir)
+    cpath, rpath = out / "constants.json", out / "runs.csv"
+    try:
+        constants = json.loads(cpath.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise d.DesignError(f"{cpath}: no such file (run `washfit analyze` first)") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise d.DesignError(f"{cpath}: not a JSON constants file ({exc})") from None
+    try:
+        runs = pd.read_csv(rpath)
+    except FileNotFoundError:
+        raise d.DesignError(f"{rpath}: no such file (run `washfit analyze` first)") from None
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise d.DesignError(f"{rpath}: not a readable runs table ({exc})") from None
+    missing = [c for c in ("scene", "velocity", "plowed_mass", "omega", "H_re", "H_im", "H_stderr")
+               if c not in runs]
+    if missing:
+        raise d.DesignError(f"{rpath}: column(s) {missing} missing")
+    return runs, constants
+
+
+def constants_values(constants):
+    """B0, C0, v0, P, chi, mu, rho from a constants.json dict (P from ρ, μ, χ when absent).
+
+    Raises
+    ------
+    washfit.design.DesignError
+        When a constant is null (with the reason the fit gave).
+    """
+    vals, why = {}, {}
+    for n in ("B0", "C0", "v0", "P", "chi", "mu", "rho"):
+        e = constants.get(n)
+        v = e.get("value") if isinstance(e, dict) else e
+        vals[n] = None if v is None else float(v)
+        if v is None:
+            why[n] = (e or {}).get("reason", "absent") if isinstance(e, dict) or e is None else "null"
+    if vals["P"] is None and None not in (vals["rho"], vals["mu"], vals["chi"]):
+        vals["P"] = vals["mu"] * GRAVITY * vals["rho"] * vals["chi"]
+        why.pop("P", None)
+    bad = {n: r for n, r in why.items() if n in d.BASIS}
+    if bad:
+        raise d.DesignError("the campaign does not determine " + "; ".join(
+            f"{n} ({r})" for n, r in bad.items()) + ": a design needs every constant's value")
+    if vals["rho"] is None:
+        vals["rho"] = vals["P"] / (vals["mu"] * GRAVITY * vals["chi"])
+    return vals
+
+
+def campaign_noise(runs, values):
+    """The campaign's measured per-run noise: median stderr/|H|, and one run's χ and μ stderr.
+
+    Returns
+    -------
+    dict
+        ``rel_noise`` [1], ``rel_noise_range`` (10th and 90th percentiles) [1], ``chi_stderr``,
+        ``mu_stderr`` [1] (None when the table has none), ``n_runs`` [1].
+    """
+    r = d.relative_noise(runs, values)
+    out = {"rel_noise": float(np.median(r)),
+           "rel_noise_range": [float(x) for x in np.percentile(r, [10, 90])], "n_runs": int(r.size)}
+    for col in ("chi_stderr", "mu_stderr"):
+        s = runs[col].to_numpy(float) if col in runs else np.array([])
+        s = s[np.isfinite(s) & (s > 0)]
+        out[col] = float(np.median(s)) if s.size else None
+    return out
+
+
+def _between_run_spread(constants):
+    """The laws' relative between-run spread of H, when the analysis estimated one (else 0)."""
+    for key in ("between_run_spread", "random_effects"):
+        e = constants.get(key)
+        if isinstance(e, dict):
+            for k in ("H_relative", "relative", "value"):
+                if isinstance(e.get(k), (int, float)) and math.isfinite(e[k]):
+                    return float(e[k])
+        elif isinstance(e, (int, float)) and math.isfinite(e):
+            return float(e)
+    return 0.0
+
+
+def _setup(runs, constants, use_g=None):
+    vals = constants_values(constants)
+    noise = campaign_noise(runs, vals)
+    spread = _between_run_spread(constants)
+    if use_g is None:
+        use_g = bool((constants.get("method") or {}).get("G_runs_in_fit", False))
+    F0, per = d.campaign_information(runs, vals, use_g=use_g, between_run_spread=spread)
+    note = SPREAD_NOTE.format(spread=(f"included ({spread:.3g} of |H| per component, in "
+                                      "quadrature)") if spread else "not included (none estimated)")
+    return vals, noise, spread, F0, per, use_g, note
+
+
+def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_flat",
+                        velocities=(0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0), masses=None,
+                        default_masses=(0.3, 0.58, 1.0, 1.5), omega_range=None,
+                        max_duration=300.0, min_duration=30.0, kind="c", max_repeats=None,
+                        sample_rate=100.0, track_length=5.0, amplitude=0.002,
+                        duration_exponent=0.0):
+    """Design the next runs of an analysed campaign and render them as a TOML config.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        ``washfit analyze`` output folder.
+    target : str
+        Target(s), see :func:`washfit.design.parse_targets`.
+    n_runs : int
+        Runs to add. [1]
+    plow_mass : float, optional
+        Plow mass of v_c and k_star. [kg]
+    scene : {"imposed_flat", "rippled_horizontal"}
+        Scene of the runs.
+    velocities, masses : sequence of float, optional
+        The feasible grid (masses default to the campaign's and `default_masses`). [m s-1], [kg]
+    default_masses : sequence of float
+        Masses added to the campaign's when `masses` is None. [kg]
+    omega_range : (float, float), optional
+        Excitations the stage can impose. [rad s-1]
+    max_duration, min_duration : float
+        Record length limits. [s]
+    kind : {"c", "D"}
+        Criterion.
+    max_repeats : int, optional
+        Most times one candidate may be chosen.
+    sample_rate : float
+        DAQ rate. [Hz]
+    track_length : float
+        Track length. [m]
+    amplitude : float
+        Stage amplitude A_y. [m]
+    duration_exponent : float
+        stderr ∝ (T_ref/T)^e, T_ref the campaign's median record length. [1]
+
+    Returns
+    -------
+    dict
+        ``runs`` (DataFrame), ``targets``, ``toml`` (str), ``summary`` (lines to print),
+        ``noise``, ``note``.
+
+    Raises
+    ------
+    washfit.design.DesignError
+        On missing files or constants, an empty feasible grid, G runs that the campaign's fit
+        does not use, or a target that cannot be linearised.
+    """
+    runs, constants = load_campaign(out_dir)
+    vals, noise, spread, F0, _, use_g, note = _setup(runs, constants)
+    if scene == "rippled_horizontal" and not use_g:
+        raise d.DesignError("rippled_horizontal runs inform the constants only when the analysis "
+                            "fits G with H; this campaign's fit did not (constants.json method."
+                            "G_runs_in_fit is false): design imposed_flat runs instead")
+    if masses is None:
+        own = runs.loc[runs["scene"] == "imposed_flat", "plowed_mass"].to_numpy(float)
+        masses = sorted({round(float(m), 6) for m in own[np.isfinite(own)]} | set(default_masses))
+    cand = d.candidate_grid(velocities, masses, vals["C0"], vals["v0"], omega_range=omega_range,
+                            scene=scene, track_length=track_length, sample_rate=sample_rate,
+                            max_duration=max_duration, min_duration=min_duration)
+    peak = d.force_peak(cand, vals, noise["rel_noise"], amplitude=amplitude, sample_rate=sample_rate)
+    keep = peak < d.lift_limit()
+    if not keep.any():
+        raise d.DesignError("no feasible run: every candidate's lift would reach the force "
+                            "sensors' range (lower --amplitude or the masses)")
+    cand = cand[keep].reset_index(drop=True)
+    ref = None
+    if duration_exponent:
+        n = runs["n_periods"].to_numpy(float) if "n_periods" in runs else np.array([])
+        T = 2 * np.pi * n / runs["omega"].to_numpy(float) if n.size else np.array([])
+        T = T[np.isfinite(T)]
+        ref = float(np.median(T)) if T.size else None
+        if ref is None:
+            raise d.DesignError("--noise-duration-exponent needs the runs' n_periods in runs.csv")
+    infos = d.run_information(cand, vals, noise["rel_noise"], noise["chi_stderr"],
+                              noise["mu_stderr"], between_run_spread=spread,
+                              duration_exponent=duration_exponent, reference_duration=ref)
+    p = d.plan(F0, cand, infos, vals, target, n_runs, plow_mass=plow_mass, kind=kind,
+               max_repeats=max_repeats)
+    lo, hi = noise["rel_noise_range"]
+    header = [(f"from {Path(out_dir) / 'constants.json'} and {noise['n_runs']} runs of "
+              f"{Path(out_dir) / 'runs.csv'}"),
+              f"noise of a new run: the campaign's median stderr/|H| {noise['rel_noise']:.3f} per "
+              f"component (10-90 %: {lo:.3f}-{hi:.3f})"
+              + (f", scaled as (T_ref/T)^{duration_exponent:g}" if duration_exponent else
+                 ", whatever the record's length"),
+              note + ".",
+              (f"criterion {kind}; {len(cand)} feasible candidates "
+              f"(v {min(velocities):g}-{max(velocities):g} m/s, <M> {min(masses):g}-{max(masses):g} kg)")]
+    text = dc.config_text(p["runs"], p["targets"], vals, name=f"{Path(out_dir).name}_next",
+                          track_length=track_length, sample_rate=sample_rate,
+                          amplitude=amplitude, header=header)
+    summary = []
+    for t, e in p["targets"].items():
+        at = f" at m = {plow_mass:g} kg" if t in ("v_c", "k_star") else ""
+        summary.append(f"{t}{at} = {e['value']:.5g} {e['unit']}: predicted stderr now "
+                       f"{e['stderr_now']:.4g}, after {n_runs} runs {e['stderr_after']:.4g} "
+                       f"({e['stderr_now'] / e['stderr_after']:.2f}x smaller)")
+    summary.append(note)
+    return {"runs": p["runs"], "targets": p["targets"], "toml": text, "summary": summary,
+            "noise": noise, "note": note}
+
+
+def information_table(runs, constants, names=("B0", "C0", "v0", "P", "chi", "mu"),
+                      plow_mass=None):
+    """Share of the campaign's information on each constant carried by each run.
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        The runs table.
+    constants : dict
+        constants.json.
+    names : sequence of str
+        Constants (and v_c, k_star with `plow_mass`).
+    plow_mass : float, optional
+        Plow mass of v_c and k_star. [kg]
+
+    Returns
+    -------
+    pandas.DataFrame
+        run_id, scene, velocity, plowed_mass, omega, and one share column per name (summing to 1
+        over the runs). [1]
+
+    Raises
+    ------
+    washfit.design.DesignError
+        When a constant is undetermined.
+    """
+    vals, _, _, F, per, _, _ = _setup(runs, constants)
+    out = runs[["run_id", "scene", "velocity", "plowed_mass", "omega"]].copy()
+    for n in names:
+        try:
+            _, g = d.target_gradient(n, vals, plow_mass)
+        except d.DesignError:
+            continue
+        out[n] = d.information_shares(per, F, g)
+    return out
+
+
+def next_runs_table(runs, constants, targets=("B0", "C0", "v0", "v_c"), plow_mass=0.25,
+                    n_runs=(6, 12), **grid):
+    """What the next runs would buy: each target's predicted stderr now and after N designed runs.
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        The runs table.
+    constants : dict
+        constants.json.
+    targets : sequence of str
+        Targets (v_c and k_star at `plow_mass`).
+    plow_mass : float
+        Plow mass of v_c and k_star. [kg]
+    n_runs : sequence of int
+        Numbers of added runs to show. [1]
+    **grid
+        Passed to :func:`washfit.design.candidate_grid` (velocities, plowed_masses, ...).
+
+    Returns
+    -------
+    rows : list of dict
+        target, value, unit, stderr_now, and for each N ``stderr_after_N`` and ``runs_N`` (the
+        designed runs in words).
+    note : str
+        What the prediction includes.
+    """
+    vals, noise, spread, F0, _, _, note = _setup(runs, constants)
+    g = {"velocities": (0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0), "plowed_masses": (0.3, 0.58, 1.0, 1.5)}
+    g.update(grid)
+    cand = d.candidate_grid(g.pop("velocities"), g.pop("plowed_masses"), vals["C0"], vals["v0"], **g)
+    cand = cand[d.force_peak(cand, vals, noise["rel_noise"]) < d.lift_limit()].reset_index(drop=True)
+    infos = d.run_information(cand, vals, noise["rel_noise"], noise["chi_stderr"],
+                              noise["mu_stderr"], between_run_spread=spread)
+    rows = []
+    for t in targets:
+        try:
+            row = None
+            for n in n_runs:
+                p = d.plan(F0, cand, infos, vals, t, n, plow_mass=plow_mass)
+                e = p["targets"][t]
+                if row is None:
+                    row = {"target": t, "value": e["value"], "unit": e["unit"],
+                           "stderr_now": e["stderr_now"]}
+                row[f"stderr_after_{n}"] = e["stderr_after"]
+                counts = p["runs"].groupby(["velocity", "plowed_mass"]).size()
+                row[f"runs_{n}"] = ", ".join(f"{c}× (v {v:g}, <M> {m:g})" for (v, m), c in counts.items())
+            rows.append(row)
+        except d.DesignError as exc:
+            rows.append({"target": t, "reason": str(exc)})
+    return rows, note
