@@ -304,7 +304,8 @@ def next_runs_table(runs, constants, targets=("B0", "C0", "v0", "v_c"), plow_mas
     -------
     rows : list of dict
         target, value, unit, stderr_now, and for each N ``stderr_after_N`` and ``runs_N`` (the
-        designed runs in words).
+        designed runs in words): the first N runs of one design of max(n_runs) runs, ordered so
+        that each next run buys the most (or ``reason`` when the target cannot be designed for).
     note : str
         What the prediction includes.
     """
@@ -316,19 +317,20 @@ def next_runs_table(runs, constants, targets=("B0", "C0", "v0", "v_c"), plow_mas
     infos = d.run_information(cand, vals, noise["rel_noise"], noise["chi_stderr"],
                               noise["mu_stderr"], between_run_spread=spread)
     rows = []
+    n_max = max(n_runs)
     for t in targets:
         try:
-            row = None
-            for n in n_runs:
-                p = d.plan(F0, cand, infos, vals, t, n, plow_mass=plow_mass)
-                e = p["targets"][t]
-                if row is None:
-                    row = {"target": t, "value": e["value"], "unit": e["unit"],
-                           "stderr_now": e["stderr_now"]}
-                row[f"stderr_after_{n}"] = e["stderr_after"]
-                counts = p["runs"].groupby(["velocity", "plowed_mass"]).size()
-                row[f"runs_{n}"] = ", ".join(f"{c}× (v {v:g}, <M> {m:g})" for (v, m), c in counts.items())
-            rows.append(row)
+            # One design of the most runs; its runs come in the order that buys most first, so
+            # its first n are what n runs would buy (within a few % of an n-run design's own).
+            p = d.plan(F0, cand, infos, vals, t, n_max, plow_mass=plow_mass)
         except d.DesignError as exc:
             rows.append({"target": t, "reason": str(exc)})
+            continue
+        e = p["targets"][t]
+        row = {"target": t, "value": e["value"], "unit": e["unit"], "stderr_now": e["stderr_now"]}
+        for n in n_runs:
+            row[f"stderr_after_{n}"] = float(p["runs"][f"{t}_stderr_after"].iloc[n - 1])
+            counts = p["runs"].iloc[:n].groupby(["velocity", "plowed_mass"]).size()
+            row[f"runs_{n}"] = ", ".join(f"{c}× (v {v:g}, <M> {m:g})" for (v, m), c in counts.items())
+        rows.append(row)
     return rows, note

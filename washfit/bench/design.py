@@ -149,20 +149,26 @@ def summarize(df, n_boot=2000, seed=0):
         def stats(ix, e=e, p=p):
             rb, rd, rg = np.sqrt(np.mean(e[ix] ** 2, axis=0))
             pb, pd_, pg = np.sqrt(np.mean(p[ix] ** 2, axis=0))
-            return np.array([rb, rd, rg, (rb - rd) / (rb - rg), rd / pd_, rg / pg, rb / pb,
-                             pb, pd_, pg])
+            return np.array([rb, rd, rg, rb - rd, rb - rg, (rb - rd) - 1.5 * (rb - rg),
+                             (rb - rd) / (rb - rg), rg / rd, rd / pd_, rg / pg, rb / pb,
+                             pb, pd_, pg, (pb - pd_) / (pb - pg)])
 
         n = len(g)
         est = stats(np.arange(n))
         boot = np.array([stats(rng.integers(0, n, n)) for _ in range(n_boot)])
         lo, hi = np.nanpercentile(boot, [2.5, 97.5], axis=0)
-        names = ["rms_base", "rms_design", "rms_grid", "reduction_ratio", "realised_over_predicted_design",
-                 "realised_over_predicted_grid", "realised_over_predicted_base", "pred_base",
-                 "pred_design", "pred_grid"]
+        names = ["rms_base", "rms_design", "rms_grid", "reduction_design", "reduction_grid",
+                 "reduction_excess", "reduction_ratio", "rms_grid_over_design",
+                 "realised_over_predicted_design", "realised_over_predicted_grid",
+                 "realised_over_predicted_base", "pred_base", "pred_design", "pred_grid",
+                 "predicted_reduction_ratio"]
         out[t] = {"n_campaigns": n, "truth": float(g["truth"].iloc[0]),
                   **{k: float(v) for k, v in zip(names, est)},
                   "ci95": {k: [float(a), float(b)] for k, a, b in zip(names, lo, hi)},
-                  "median_support_points": float(np.median(g["design_support"]))}
+                  "median_support_points": float(np.median(g["design_support"])),
+                  "criterion_reduction": bool(lo[names.index("reduction_excess")] > 0),
+                  "criterion_prediction": bool(abs(est[names.index("realised_over_predicted_design")]
+                                                   - 1) <= 0.15)}
     return out
 
 
@@ -199,7 +205,7 @@ def _pct(s, key):
 
 
 def markdown(summ):
-    """The bench's table in Markdown."""
+    """The bench's tables in Markdown."""
     n = summ["n_runs_added"]
     lines = ["# washfit bench design\n",
              (f"{summ['n_campaigns']} simulated campaigns of the paper's design "
@@ -208,17 +214,30 @@ def markdown(summ):
               f"(global fit). v_c at m = {summ['plow_mass']} kg. 95 % bootstrap intervals over the "
               "campaigns in brackets.\n"),
              ("| target | RMS error before | after N designed | after N on the grid | "
-              "reduction of the RMS error, designed / grid | realised RMS / predicted stderr "
-              "(designed) | (grid) | (before) |"),
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+              "RMS reduction designed / grid (predicted) | ΔRMS_designed − 1.5 ΔRMS_grid | "
+              "RMS after grid / after designed | realised RMS / predicted stderr: designed | "
+              "grid | before |"),
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for t, s in summ["targets"].items():
         ci = s["ci95"]
-        red, rp = ci["reduction_ratio"], ci["realised_over_predicted_design"]
+
+        def _ci(k, f=".2f", ci=ci):
+            return f"[{ci[k][0]:{f}}, {ci[k][1]:{f}}]"
+
+        ex = 100 * s["reduction_excess"] / s["truth"]
+        exci = [100 * x / s["truth"] for x in ci["reduction_excess"]]
         lines.append(
             f"| {t} | {_pct(s, 'rms_base')} | {_pct(s, 'rms_design')} | {_pct(s, 'rms_grid')} | "
-            f"{s['reduction_ratio']:.2f} [{red[0]:.2f}, {red[1]:.2f}] | "
-            f"{s['realised_over_predicted_design']:.3f} [{rp[0]:.2f}, {rp[1]:.2f}] | "
+            f"{s['reduction_ratio']:.1f} {_ci('reduction_ratio', '.1f')} "
+            f"({s['predicted_reduction_ratio']:.2f}) | {ex:+.2f} % [{exci[0]:+.2f}, {exci[1]:+.2f}] | "
+            f"{s['rms_grid_over_design']:.2f} {_ci('rms_grid_over_design')} | "
+            f"{s['realised_over_predicted_design']:.3f} {_ci('realised_over_predicted_design')} | "
             f"{s['realised_over_predicted_grid']:.3f} | {s['realised_over_predicted_base']:.3f} |")
+    lines.append(
+        "\nThe ratio of the two reductions is a ratio of small differences (the grid's runs shrink "
+        "the error by a few tenths of a percent), so its interval is wide; the column "
+        "ΔRMS_designed − 1.5 ΔRMS_grid > 0 is the issue's test of 'at least 1.5x more', "
+        "in % of the truth.")
     lines.append(f"\nTime: {summ['seconds']:.0f} s. Predicted variance: {summ['between_run_spread']}.")
     return "\n".join(lines) + "\n"
 
@@ -242,7 +261,8 @@ def plot(df, summ, path):
                     label=f"{lab}: RMS {100 * s[f'rms_{key}'] / tr:.1f} % (predicted {100 * s[f'pred_{key}'] / tr:.1f} %)")
         ax.set_xlabel(f"error of {t} [% of the truth]")
         ax.set_ylabel("campaigns")
-        ax.set_title(f"{t}: reduction designed/grid = {s['reduction_ratio']:.2f}")
+        ax.set_title(f"{t}: RMS {100 * s['rms_base'] / tr:.1f} % -> {100 * s['rms_design'] / tr:.1f} % "
+                     f"(designed), {100 * s['rms_grid'] / tr:.1f} % (grid)", fontsize=9)
         ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     with atomic.atomic_path(Path(path), suffix=".png") as tmp:
