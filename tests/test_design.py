@@ -217,3 +217,66 @@ def test_predicted_stderr_matches_the_realised_rms_error():
     # the designed runs shrink the error: realised, and predicted more than the grid's
     assert realised < math.sqrt(np.mean(g["error_base"] ** 2))
     assert np.all(g["pred_design"] < g["pred_grid"])
+
+
+@pytest.fixture(scope="module")
+def analysed(tmp_path_factory):
+    """A results folder as `washfit analyze` leaves it: runs.csv and the fit's constants.json."""
+    from washfit.laws import fit_campaign
+
+    out = tmp_path_factory.mktemp("analysed")
+    runs = synthetic_runs(seed=11)
+    runs.to_csv(out / "runs.csv", index=False)
+    fit_campaign(runs, tier="accurate", profile=False).save(out)
+    return out
+
+
+def test_cli_design_writes_a_config_and_prints_now_and_after(analysed, tmp_path, capsys):
+    from washfit.cli import main
+    from washfit.simulate.config import load_config
+
+    out = tmp_path / "next.toml"
+    code = main(["design", str(analysed), "--target", "v_c", "--plow-mass", "0.25", "--runs", "4",
+                 "--out", str(out), "--velocities", "0.5", "1.2", "--max-repeats", "2"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "v_c at m = 0.25 kg" in text and "predicted stderr now" in text
+    assert "between-run spread of the laws is not included" in text
+    cfg = load_config(out)
+    assert len(cfg.runs) == 4 and {r.velocity for r in cfg.runs} <= {0.5, 1.2}
+    settings = [(r.velocity, r.plowed_mass, r.wavenumber) for r in cfg.runs]
+    assert max(settings.count(s) for s in settings) <= 2
+    line = next(x for x in out.read_text().splitlines() if x.startswith("# target v_c"))
+    now, after = (float(x.split()[0]) for x in line.split("now ")[1].split(", after these runs "))
+    assert after < now
+
+
+def test_cli_design_errors_name_the_file_and_the_option(tmp_path, analysed, capsys):
+    from washfit.cli import main
+
+    assert main(["design", str(tmp_path), "--target", "v0", "--runs", "2",
+                 "--out", str(tmp_path / "x.toml")]) == 1
+    assert f"{tmp_path / 'constants.json'}: no such file" in capsys.readouterr().err
+    assert main(["design", str(analysed), "--target", "k_star", "--runs", "2",
+                 "--out", str(tmp_path / "x.toml")]) == 1
+    assert "--plow-mass" in capsys.readouterr().err
+    assert main(["design", str(analysed), "--target", "v0", "--runs", "2", "--scene",
+                 "rippled_horizontal", "--out", str(tmp_path / "x.toml")]) == 1
+    assert "G_runs_in_fit" in capsys.readouterr().err
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_report_design_section_shares_add_up(analysed):
+    from washfit.report.design_section import design_section
+    from washfit.report.load import load_results
+
+    sec = design_section(load_results(analysed))
+    shares, top, nxt = sec.tables
+    cols = shares.columns[4:]
+    assert "v0" in cols and "B0" in cols
+    for j, _ in enumerate(cols):
+        assert sum(float(r[4 + j]) for r in shares.rows) == pytest.approx(100.0, abs=0.1 * len(shares.rows))
+    assert len(top.rows) == len(cols)
+    # v_c at 0.25 kg is not in this folder's stability (no stability.json): B0, C0, v0 only
+    assert [r[0] for r in nxt.rows] == ["B0", "C0", "v0"]
+    assert "not included" in nxt.note

@@ -13,6 +13,7 @@ The pipeline's stages, one module each::
     laws        fits of the lift-force laws across a campaign (B0, C0, v0, chi, mu, rho)
     stability   growth rate sigma(k), critical velocity v_c, fastest mode k*
     freeplow    growth rates and emerging wavelengths from free-plow runs
+    design      which runs to do next: c/D-optimal choice over a feasible grid
     campaign    ``washfit analyze``: batch analysis, caching, executors
     report/     HTML and PDF reports with the paper's figures
     bench       speed against accuracy, measured

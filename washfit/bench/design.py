@@ -255,15 +255,18 @@ def plot(df, summ, path):
         g = df[df["target"] == t]
         s = summ["targets"][t]
         tr = s["truth"]
+        span = float(np.nanmax(np.abs(100 * g[["error_base", "error_design", "error_grid"]] / tr)))
+        bins = np.linspace(-span, span, 31)  # one set of bins for the three histograms
         for key, col, lab in (("base", "0.5", "before"), ("grid", "tab:blue", "+ N on the paper's grid"),
                               ("design", "tab:red", "+ N designed")):
-            ax.hist(100 * g[f"error_{key}"] / tr, bins=30, histtype="step", color=col,
+            ax.hist(100 * g[f"error_{key}"] / tr, bins=bins, histtype="step", color=col, lw=1.4,
                     label=f"{lab}: RMS {100 * s[f'rms_{key}'] / tr:.1f} % (predicted {100 * s[f'pred_{key}'] / tr:.1f} %)")
         ax.set_xlabel(f"error of {t} [% of the truth]")
         ax.set_ylabel("campaigns")
         ax.set_title(f"{t}: RMS {100 * s['rms_base'] / tr:.1f} % -> {100 * s['rms_design'] / tr:.1f} % "
                      f"(designed), {100 * s['rms_grid'] / tr:.1f} % (grid)", fontsize=9)
-        ax.legend(fontsize=7, loc="upper left")
+        ax.set_ylim(0, ax.get_ylim()[1] * 1.35)  # room for the legend above the histograms
+        ax.legend(fontsize=7, loc="upper left", frameon=False)
     fig.tight_layout()
     with atomic.atomic_path(Path(path), suffix=".png") as tmp:
         fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None})
