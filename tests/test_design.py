@@ -280,3 +280,16 @@ def test_report_design_section_shares_add_up(analysed):
     # v_c at 0.25 kg is not in this folder's stability (no stability.json): B0, C0, v0 only
     assert [r[0] for r in nxt.rows] == ["B0", "C0", "v0"]
     assert "not included" in nxt.note
+
+
+def test_scenes_and_records_follow_the_scene_registry():
+    from washfit import schema
+
+    assert set(d.design_scenes()) == set(schema.scenes_feeding("fisher"))
+    # a shaped ripple must close on the track: the registry's rippled_horizontal is no whole_laps
+    c = d.candidate_grid([1.5], [1.0], TRUTH["C0"], TRUTH["v0"], scene="rippled_horizontal")
+    j = c["wavenumber"] * 5.0 / (2 * math.pi)
+    assert np.allclose(j, np.round(j)) and (c["harmonic_distance"] == 0).all()
+    assert dc.run_id(0, c.iloc[0]).startswith("DZ01-RH-")
+    with pytest.raises(d.DesignError, match="fisher"):
+        d.run_information(c.assign(scene="free_flat"), TRUTH, 0.15)

@@ -34,19 +34,20 @@ import math
 import numpy as np
 import pandas as pd
 
+from washfit import schema
 from washfit.errors import WashfitError
 from washfit.glossary import G as GRAVITY
 from washfit.models import G_law, H_law, H_law_jacobian, omega_c_law
 
 __all__ = [
     "BASIS",
-    "SCENES",
     "TARGETS",
     "DesignError",
     "campaign_information",
     "candidate_grid",
     "choose_runs",
     "criterion",
+    "design_scenes",
     "force_peak",
     "information_shares",
     "lift_limit",
@@ -66,9 +67,33 @@ __all__ = [
 BASIS = ("B0", "C0", "v0", "P", "chi", "mu")
 #: Targets a design can minimise the variance of (v_c and k_star at a plow mass).
 TARGETS = ("B0", "C0", "v0", "v_c", "k_star")
-#: Scenes a design can choose: H runs (imposed_flat) and G runs (rippled_horizontal, which
-#: inform the constants only when the analysis fits G with H, ``use_g``).
-SCENES = ("imposed_flat", "rippled_horizontal")
+
+
+def design_scenes():
+    """Scenes a design can choose: those the scene registry feeds to the ``fisher`` stage.
+
+    In the shipped registry: imposed_flat (H, χ, μ) and rippled_horizontal (G, which informs the
+    constants only when the analysis fits G with H, ``use_g``).
+    """
+    return schema.scenes_feeding("fisher")
+
+
+def _yields(scene, ratio):
+    """Whether a scene's runs yield `ratio` ("H", "G", "chi", "mu"), per the scene registry."""
+    return ratio in schema.scene(scene).ratios
+
+
+def _kinds(scenes):
+    """Per row: is it a G run, and does it measure χ (both from the scene registry)."""
+    names = np.asarray(scenes, dtype=object)
+    uniq = set(names.tolist())
+    bad = sorted(n for n in uniq if n not in design_scenes())
+    if bad:
+        raise DesignError(f"scene(s) {bad}: a design chooses among {design_scenes()} (the scene "
+                          "registry's scenes feeding the fisher stage)")
+    is_g = np.array([_yields(n, "G") for n in names], bool)
+    has_chi = np.array([_yields(n, "chi") for n in names], bool)
+    return is_g, has_chi
 
 
 class DesignError(WashfitError, ValueError):
@@ -163,8 +188,9 @@ def candidate_grid(velocities, plowed_masses, C0, v0, omega_ratios=None, omega_r
         Wanted ω/ω_c (default 16 log-spaced over 1/4 .. 4). [1]
     omega_range : (float, float), optional
         Absolute limits of ω the rig can impose (e.g. the stage's bandwidth). [rad s-1]
-    scene : {"imposed_flat", "rippled_horizontal"}
-        Scene of the runs.
+    scene : str
+        Scene of the runs, one of :func:`design_scenes`; its registry entry says whether its
+        record is whole laps between lap harmonics (``simulate.whole_laps``) or a track mode.
     track_length : float
         Track length L. [m]
     sample_rate : float
@@ -188,8 +214,9 @@ def candidate_grid(velocities, plowed_masses, C0, v0, omega_ratios=None, omega_r
     DesignError
         On an unknown scene, a non-positive velocity or mass, or when no run is feasible.
     """
-    if scene not in SCENES:
-        raise DesignError(f"scene must be one of {SCENES}, got {scene!r}")
+    if scene not in design_scenes():
+        raise DesignError(f"scene must be one of {design_scenes()}, got {scene!r}")
+    whole_laps = bool(schema.scene(scene).simulate.get("whole_laps"))
     ratios = np.geomspace(0.25, 4.0, 16) if omega_ratios is None else np.asarray(omega_ratios, float)
     lo, hi = (0.0, math.inf) if omega_range is None else (float(omega_range[0]), float(omega_range[1]))
     if not 0 <= lo < hi:
@@ -203,7 +230,7 @@ def candidate_grid(velocities, plowed_masses, C0, v0, omega_ratios=None, omega_r
             for r in ratios:
                 k = r * wc / v
                 rec = (whole_lap_record(k, v, track_length, min_periods, min_duration)
-                       if scene == "imposed_flat" else
+                       if whole_laps else
                        _mode_record(k, v, track_length, min_periods, min_duration))
                 w = rec["omega"]
                 key = (round(v, 9), round(M, 9), round(w, 9))
@@ -333,7 +360,7 @@ def relative_noise(runs, values):
     """
     h = _h_rows(runs)
     if not len(h):
-        raise DesignError("the runs table has no usable imposed_flat run with H and H_stderr")
+        raise DesignError("the runs table has no usable run with H and H_stderr")
     x = _theta(values)
     Hm = H_law(h["omega"], h["velocity"], h["plowed_mass"], *x[:4])
     return h["H_stderr"].to_numpy(float) / np.abs(Hm)
@@ -346,7 +373,7 @@ def _modulus(w, v, M, is_g, x):
 
 def _h_rows(runs):
     ok = runs["status"].isin(["ok", "warn"]) if "status" in runs else np.ones(len(runs), bool)
-    return runs[ok & (runs["scene"] == "imposed_flat") & np.isfinite(runs["H_re"])
+    return runs[ok & runs["scene"].isin(schema.scenes_yielding("H")) & np.isfinite(runs["H_re"])
                 & (runs["H_stderr"] > 0)]
 
 
@@ -364,7 +391,7 @@ def run_information(design, values, rel_noise, chi_stderr=None, mu_stderr=None,
     rel_noise : float or array_like
         Per-component stderr of H (or G) over |H| for one record. [1]
     chi_stderr, mu_stderr : float, optional
-        Stderr of one imposed_flat run's χ and μ (None: the run adds no information on them). [1]
+        Stderr of one run's χ (scenes yielding chi) and μ (None: no information on them). [1]
     between_run_spread : float
         Relative between-run spread of H per component (random effects), added in quadrature. [1]
     duration_exponent : float
@@ -384,11 +411,7 @@ def run_information(design, values, rel_noise, chi_stderr=None, mu_stderr=None,
     """
     x = _theta(values)
     w, v, M = (design[c].to_numpy(float) for c in ("omega", "velocity", "plowed_mass"))
-    scene = design["scene"].to_numpy()
-    bad = sorted(set(scene) - set(SCENES))
-    if bad:
-        raise DesignError(f"scene(s) {bad}: a design knows {SCENES}")
-    is_g = scene == "rippled_horizontal"
+    is_g, has_chi = _kinds(design["scene"].to_numpy())
     r = np.broadcast_to(np.asarray(rel_noise, float), w.shape)
     if duration_exponent:
         if reference_duration is None:
@@ -403,9 +426,8 @@ def run_information(design, values, rel_noise, chi_stderr=None, mu_stderr=None,
     Jr, Ji = J[:n] / se[:, None], J[n:] / se[:, None]
     info = np.zeros((n, 6, 6))
     info[:, :4, :4] = Jr[:, :, None] * Jr[:, None, :] + Ji[:, :, None] * Ji[:, None, :]
-    flat = ~is_g
     if chi_stderr:
-        info[flat, 4, 4] = 1.0 / chi_stderr**2
+        info[has_chi, 4, 4] = 1.0 / chi_stderr**2
     if mu_stderr:
         info[:, 5, 5] = 1.0 / mu_stderr**2
     return info
@@ -421,7 +443,7 @@ def campaign_information(runs, values, use_g=False, between_run_spread=0.0):
     values : dict
         The constants where it is evaluated. [their units]
     use_g : bool
-        Count the rippled_horizontal G rows (as ``fit_campaign(use_g=True)`` does).
+        Count the G rows (rippled_horizontal; as ``fit_campaign(use_g=True)`` does).
     between_run_spread : float
         Relative between-run spread of H per component, added in quadrature. [1]
 
@@ -437,10 +459,11 @@ def campaign_information(runs, values, use_g=False, between_run_spread=0.0):
     per = np.zeros((n, 6, 6))
     ok = (runs["status"].isin(["ok", "warn"]) if "status" in runs else pd.Series(True, runs.index)).to_numpy()
     scene = runs["scene"].to_numpy()
-    for sc, col in (("imposed_flat", "H"), ("rippled_horizontal", "G")):
-        if sc == "rippled_horizontal" and not use_g or f"{col}_re" not in runs:
+    for col in ("H", "G"):
+        if col == "G" and not use_g or f"{col}_re" not in runs:
             continue
-        sel = ok & (scene == sc) & np.isfinite(runs[f"{col}_re"].to_numpy(float)) \
+        fed = [n for n in schema.scenes_yielding(col) if n in design_scenes()]
+        sel = ok & np.isin(scene, fed) & np.isfinite(runs[f"{col}_re"].to_numpy(float)) \
             & (runs[f"{col}_stderr"].to_numpy(float) > 0)
         if not sel.any():
             continue
@@ -455,7 +478,7 @@ def campaign_information(runs, values, use_g=False, between_run_spread=0.0):
         s = runs[f"{col}_stderr"].to_numpy(float)
         use = ok & np.isfinite(runs[col].to_numpy(float)) & np.isfinite(s) & (s > 0)
         if col == "chi":
-            use &= scene == "imposed_flat"
+            use &= np.isin(scene, schema.scenes_yielding("chi"))
         per[use, i, i] += 1.0 / s[use] ** 2
     return per.sum(axis=0), per
 

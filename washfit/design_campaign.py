@@ -16,6 +16,7 @@ import pandas as pd
 
 from washfit import design as d
 from washfit import design_config as dc
+from washfit import schema
 from washfit.glossary import G as GRAVITY
 
 __all__ = ["campaign_noise", "constants_values", "design_from_outputs", "information_table",
@@ -154,8 +155,8 @@ def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_
         Runs to add. [1]
     plow_mass : float, optional
         Plow mass of v_c and k_star. [kg]
-    scene : {"imposed_flat", "rippled_horizontal"}
-        Scene of the runs.
+    scene : str
+        Scene of the runs (:func:`washfit.design.design_scenes`).
     velocities, masses : sequence of float, optional
         The feasible grid (masses default to the campaign's and `default_masses`). [m s-1], [kg]
     default_masses : sequence of float
@@ -191,12 +192,12 @@ def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_
     """
     runs, constants = load_campaign(out_dir)
     vals, noise, spread, F0, _, use_g, note = _setup(runs, constants)
-    if scene == "rippled_horizontal" and not use_g:
-        raise d.DesignError("rippled_horizontal runs inform the constants only when the analysis "
-                            "fits G with H; this campaign's fit did not (constants.json method."
-                            "G_runs_in_fit is false): design imposed_flat runs instead")
+    if "G" in schema.scene(scene).ratios and not use_g:
+        raise d.DesignError(f"{scene} runs (G) inform the constants only when the analysis fits G "
+                            "with H; this campaign's fit did not (constants.json method."
+                            "G_runs_in_fit is false): design runs of a scene yielding H instead")
     if masses is None:
-        own = runs.loc[runs["scene"] == "imposed_flat", "plowed_mass"].to_numpy(float)
+        own = runs.loc[runs["scene"].isin(d.design_scenes()), "plowed_mass"].to_numpy(float)
         masses = sorted({round(float(m), 6) for m in own[np.isfinite(own)]} | set(default_masses))
     cand = d.candidate_grid(velocities, masses, vals["C0"], vals["v0"], omega_range=omega_range,
                             scene=scene, track_length=track_length, sample_rate=sample_rate,

@@ -11,12 +11,17 @@ from __future__ import annotations
 
 import math
 
+from washfit import schema
+
 __all__ = ["config_text", "run_id"]
 
 
 def run_id(i, row, prefix="DZ"):
-    """A campaign-unique run_id naming the run's order and setting (``DZ03-IF-M1.50-v1.20-k012.21``)."""
-    tag = "IF" if row["scene"] == "imposed_flat" else "RH"
+    """A campaign-unique run_id naming the run's order and setting (``DZ03-IF-M1.50-v1.20-k012.21``).
+
+    The scene's tag is its run_id prefix in the scene registry (``simulate.run_id_prefix``).
+    """
+    tag = schema.scene(row["scene"]).simulate.get("run_id_prefix", row["scene"])
     return f"{prefix}{i + 1:02d}-{tag}-M{row['plowed_mass']:.2f}-v{row['velocity']:.2f}-k{row['wavenumber']:06.2f}"
 
 
@@ -29,7 +34,7 @@ def _run_comment(i, n, row, targets, track_length):
     f = row["omega"] / (2 * math.pi)
     lines = [(f"# run {i + 1} of {n}: {row['scene']}, v = {row['velocity']:g} m/s, "
              f"<M> = {row['plowed_mass']:g} kg of sand in front of the blade")]
-    if row["scene"] == "imposed_flat":
+    if schema.scene(row["scene"]).simulate.get("whole_laps"):
         j, j1 = int(row["harmonic_j"]), int(row["harmonic_j_next"])
         lines.append(f"#   stage: omega = {row['omega']:.4f} rad/s ({f:.4f} Hz, period {1 / f:.3f} s, "
                      f"{row['omega_over_omega_c']:.2f} omega_c), k = {row['wavenumber']:.4f} 1/m")
@@ -72,9 +77,9 @@ def config_text(runs, targets, constants, name="next_runs", seed=0, track_length
     sample_rate : float
         DAQ rate. [Hz]
     amplitude : float
-        Stage amplitude A_y of imposed_flat runs. [m]
+        Stage amplitude A_y (scenes whose registry ``simulate.amplitude`` is "amplitude"). [m]
     ripple_amplitude : float
-        Ripple amplitude A_h of rippled_horizontal runs. [m]
+        Ripple amplitude A_h (those whose is "ripple_amplitude"). [m]
     fmt : {"tdms", "csv"}
         File format the simulator writes.
     header : sequence of str
@@ -102,7 +107,9 @@ def config_text(runs, targets, constants, name="next_runs", seed=0, track_length
             "[defaults]", f"sample_rate = {_num(sample_rate)}   # [Hz]", f'format = "{fmt}"', ""]
     for i, row in runs.reset_index(drop=True).iterrows():
         out += _run_comment(i, len(runs), row, targets, track_length)
-        amp = amplitude if row["scene"] == "imposed_flat" else ripple_amplitude
+        # which amplitude a scene takes: the registry's simulate.amplitude ([defaults] key)
+        key = schema.scene(row["scene"]).simulate.get("amplitude", "amplitude")
+        amp = ripple_amplitude if key == "ripple_amplitude" else amplitude
         out += ["[[run]]", f'run_id = "{run_id(i, row)}"', f'scene = "{row["scene"]}"',
                 f"velocity = {_num(row['velocity'])}   # [m s-1]",
                 f"plowed_mass = {_num(row['plowed_mass'])}   # [kg]",

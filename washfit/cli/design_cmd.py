@@ -34,8 +34,10 @@ def register(subparsers):
                    help="plow mass m of v_c and k_star [kg]")
     p.add_argument("--runs", type=int, required=True, metavar="N", help="runs to add")
     p.add_argument("--out", required=True, metavar="NEXT.toml", help="the designed campaign config")
-    p.add_argument("--scene", default="imposed_flat", choices=("imposed_flat", "rippled_horizontal"),
-                   help="scene of the runs (default imposed_flat)")
+    p.add_argument("--scene", default="imposed_flat", metavar="S",
+                   help="scene of the runs: one the scene registry feeds to the fisher stage "
+                        "(default imposed_flat; rippled_horizontal counts only when the campaign "
+                        "fits G with H)")
     p.add_argument("--velocities", nargs="+", type=float, default=None, metavar="V",
                    help=f"velocities the rig may run [m s-1] (default {' '.join(map(str, VELOCITIES))})")
     p.add_argument("--masses", nargs="+", type=float, default=None, metavar="M",
