@@ -717,6 +717,29 @@ def order_by_gain(F0, infos, G=None, kind="c"):
     return np.asarray(order, int)
 
 
+def _solve(F, g):
+    """u = F⁻¹ g on the parameters g depends on, or None when F does not determine g.
+
+    Parameters with no information at all (a campaign without χ or μ measurements) are left
+    out when the target does not depend on them; the rank of the rest is judged on the
+    unit-scaled matrix, as ``fisher.crb`` does.
+    """
+    d = np.diag(F)
+    need = (d > 0) | (g != 0)
+    if np.any((g != 0) & ~(d > 0)):
+        return None
+    idx = np.flatnonzero(need)
+    Fs = F[np.ix_(idx, idx)]
+    s = np.sqrt(np.diag(Fs))
+    A = Fs / np.outer(s, s)
+    w = np.linalg.eigvalsh(0.5 * (A + A.T))
+    if not w[0] > 1e-12 * w[-1]:
+        return None
+    u = np.zeros_like(g, dtype=float)
+    u[idx] = np.linalg.solve(A, g[idx] / s) / s
+    return u
+
+
 def predicted_stderr(F, g):
     """Cramér–Rao stderr sqrt(gᵀ F⁻¹ g) of a target (inf when F cannot determine it).
 
@@ -732,12 +755,10 @@ def predicted_stderr(F, g):
     float
         Predicted 1σ. [the target's unit]
     """
-    s = np.sqrt(np.where(np.diag(F) > 0, np.diag(F), 1.0))
-    try:
-        x = np.linalg.solve(F / np.outer(s, s), g / s)
-    except np.linalg.LinAlgError:
+    u = _solve(F, np.asarray(g, float))
+    if u is None:
         return math.inf
-    v = float((g / s) @ x)
+    v = float(g @ u)
     return math.sqrt(v) if v > 0 and math.isfinite(v) else math.inf
 
 
@@ -759,9 +780,15 @@ def information_shares(per_run, F, g):
     -------
     numpy.ndarray, shape (n,)
         Shares. [1]
+
+    Raises
+    ------
+    DesignError
+        When F does not determine the target (the shares are then undefined).
     """
-    s = np.sqrt(np.where(np.diag(F) > 0, np.diag(F), 1.0))
-    u = np.linalg.solve(F / np.outer(s, s), g / s) / s  # F⁻¹ g
+    u = _solve(F, np.asarray(g, float))
+    if u is None:
+        raise DesignError("the campaign's information does not determine this target")
     q = np.einsum("i,nij,j->n", u, per_run, u)
     return q / float(g @ u)
 

@@ -59,8 +59,7 @@ def load_campaign(out_dir):
         raise d.DesignError(f"{rpath}: no such file (run `washfit analyze` first)") from None
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
         raise d.DesignError(f"{rpath}: not a readable runs table ({exc})") from None
-    missing = [c for c in ("scene", "velocity", "plowed_mass", "omega", "H_re", "H_im", "H_stderr")
-               if c not in runs]
+    missing = [c for c in _COLUMNS if c not in runs]
     if missing:
         raise d.DesignError(f"{rpath}: column(s) {missing} missing")
     return runs, constants
@@ -125,7 +124,13 @@ def _between_run_spread(constants):
     return 0.0
 
 
+_COLUMNS = ("scene", "velocity", "plowed_mass", "omega", "H_re", "H_im", "H_stderr")
+
+
 def _setup(runs, constants, use_g=None):
+    missing = [c for c in _COLUMNS if c not in runs]
+    if missing:
+        raise d.DesignError(f"the runs table has no column(s) {missing}: no run measured H")
     vals = constants_values(constants)
     noise = campaign_noise(runs, vals)
     spread = _between_run_spread(constants)
@@ -276,9 +281,9 @@ def information_table(runs, constants, names=("B0", "C0", "v0", "P", "chi", "mu"
     for n in names:
         try:
             _, g = d.target_gradient(n, vals, plow_mass)
+            out[n] = d.information_shares(per, F, g)
         except d.DesignError:
-            continue
-        out[n] = d.information_shares(per, F, g)
+            continue  # a constant the campaign does not determine has no shares to show
     return out
 
 

@@ -97,7 +97,7 @@ def design_section(res):
 
     sec = Section("design", "Design: where the information lies, and what the next runs would buy")
     if res.runs is None or res.constants is None:
-        sec.lines.append("Left out: " + "; ".join(
+        sec.lines.append("No design: " + "; ".join(
             res.why_missing(a) for a in ("runs", "constants") if getattr(res, a) is None) + ".")
         return sec
     m = _plow_mass(res)
@@ -107,9 +107,12 @@ def design_section(res):
         rows, note = next_runs_table(res.runs, res.constants,
                                      TARGETS if m else TARGETS[:3], plow_mass=m, n_runs=N_RUNS)
     except DesignError as exc:
-        sec.lines.append(f"Left out: {exc}.")
+        sec.lines.append(f"No design: {exc}.")
         return sec
     cols = [c for c in names if c in info]
+    if not cols:
+        sec.lines.append("No design: the campaign's information determines none of the constants.")
+        return sec
     sec.lines.append(
         "From the campaign's Fisher information at its fitted constants: each run's share of the "
         "information on each constant, and the predicted standard error of each target after "

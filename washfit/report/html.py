@@ -105,6 +105,7 @@ def render_html(results, figures=None):
         {"key": "constants", "title": sections["constants"].title, "children": []},
         {"key": "figures", "title": "Figures", "children": figs},
         {"key": "stability", "title": sections["stability"].title, "children": []},
+        {"key": "design", "title": sections["design"].title, "children": []},
         {"key": "quality", "title": sections["quality"].title, "children": []},
         {"key": "provenance", "title": sections["provenance"].title, "children": []},
     ]

@@ -625,12 +625,15 @@ def build_sections(res):
     Returns
     -------
     dict
-        key -> Section for campaign, constants, stability, quality, provenance.
+        key -> Section for campaign, constants, stability, design, quality, provenance.
     """
+    from washfit.report.design_section import design_section  # it builds on this module
+
     return {
         "campaign": campaign_section(res),
         "constants": constants_section(res),
         "stability": stability_section(res),
+        "design": design_section(res),
         "quality": quality_section(res),
         "provenance": provenance_section(res),
     }
