@@ -42,6 +42,9 @@ def register(subparsers):
     p.add_argument("--runs", type=int, default=12, help="runs added to each campaign (default 12)")
     p.add_argument("--seed", type=int, default=17, help="seed of the campaigns")
     p.add_argument("--out", default="reports", help="folder of bench_design.{json,md,csv,png}")
+    p.add_argument("--end-to-end", type=int, default=0, metavar="K",
+                   help="also K campaigns through the simulator's files and the lock-in "
+                        "(bench_design_e2e.{json,md,csv}; about 15 s a campaign)")
     p.set_defaults(func=run)
 
 
@@ -287,4 +290,146 @@ def run(args):
     plot(df, summ, out / "bench_design.png")
     print(md)
     print(f"wrote {out}/bench_design.{{json,md,png}} and bench_design_campaigns.csv")
+    if args.end_to_end:
+        edf, es = end_to_end(args.end_to_end, args.runs, progress=progress)
+        atomic.write_text(out / "bench_design_e2e.csv", edf.to_csv(index=False))
+        atomic.write_json(out / "bench_design_e2e.json", es)
+        emd = markdown_e2e(es)
+        atomic.write_text(out / "bench_design_e2e.md", emd)
+        print(emd)
     return 0
+
+
+# ----------------------------------------------------------------------------- end to end
+def _analyse_folder(folder):
+    """Every run file of a folder read and demodulated (fast tier): a runs table."""
+    from washfit.io import read_run
+    from washfit.transfer import analyze_run
+
+    rows = []
+    for path in sorted(Path(folder).iterdir()):
+        if path.suffix in (".tdms", ".csv"):
+            rows.append(analyze_run(read_run(path), tier="fast"))
+    return pd.DataFrame(rows)
+
+
+def _explicit(specs, prefix):
+    """RunSpecs (or design rows) as [[run]] tables of a config dict."""
+    out = []
+    for i, s in enumerate(specs):
+        out.append({"run_id": f"{prefix}{i + 1:02d}-v{s['velocity']:.2f}-M{s['plowed_mass']:.2f}",
+                    "scene": s["scene"], "velocity": float(s["velocity"]),
+                    "plowed_mass": float(s["plowed_mass"]), "wavenumber": float(s["wavenumber"]),
+                    "duration": float(s["duration"]), "amplitude": 0.002})
+    return out
+
+
+def _confounded(table):
+    return int(table["flags"].fillna("").str.contains("confounded_lap_harmonic").sum())
+
+
+def end_to_end_campaign(i, seed, n_runs, workdir):
+    """One campaign through the simulator's files, the lock-in and the fits (a dict)."""
+    from dataclasses import asdict
+
+    from washfit import design as d
+    from washfit.bench.tiers import bench_config
+    from washfit.fisher import PAPER_TRUTH, truth_P
+    from washfit.simulate import simulate_campaign
+    from washfit.simulate.config import load_config
+
+    base_cfg = bench_config(noise=0.15, seed=seed)
+    cfg = load_config(base_cfg)
+    folder = Path(workdir) / f"c{i:03d}"
+    simulate_campaign(base_cfg, folder / "base")
+    runs = _analyse_folder(folder / "base")
+    vals = _constants(runs)
+    truth = dict(PAPER_TRUTH, P=truth_P(PAPER_TRUTH))
+    noise = float(np.median(d.relative_noise(runs, vals)))
+    chi_se, mu_se = (float(np.nanmedian(runs[c])) for c in ("chi_stderr", "mu_stderr"))
+    F0, _ = d.campaign_information(runs, vals)
+    cand = d.candidate_grid(VELOCITIES, MASSES, vals["C0"], vals["v0"], min_duration=10.0)
+    cand = cand[d.force_peak(cand, vals, noise) < d.lift_limit(cfg.rig)].reset_index(drop=True)
+    infos = d.run_information(cand, vals, noise, chi_se, mu_se)
+    p = d.plan(F0, cand, infos, vals, "v_c", n_runs, plow_mass=PLOW_MASS)
+    h_specs = [asdict(r) for r in cfg.runs if r.scene == "imposed_flat"]
+    grid = [h_specs[j] for j in np.round(np.linspace(0, len(h_specs) - 1, n_runs)).astype(int)]
+    gdf = pd.DataFrame(grid).assign(omega=lambda x: x["velocity"] * x["wavenumber"])
+    Fg = F0 + d.run_information(gdf, vals, noise, chi_se, mu_se).sum(axis=0)
+    out = {"campaign": i, "target": "v_c", "truth": _target("v_c", truth), "rel_noise_base": noise,
+           "pred_grid": d.predicted_stderr(Fg, p["gradients"]["v_c"]),
+           "design_support": len(np.unique(p["indices"])),
+           "confounded_base": _confounded(runs), "pred_base": p["targets"]["v_c"]["stderr_now"],
+           "pred_design": p["targets"]["v_c"]["stderr_after"],
+           "error_base": _target("v_c", vals) - _target("v_c", truth)}
+    for key, specs in (("design", p["runs"].to_dict("records")), ("grid", grid)):
+        extra_cfg = {k: v for k, v in base_cfg.items() if k != "group"}
+        extra_cfg["campaign"] = {"name": f"bench_design_{key}", "seed": int(seed) + 7919}
+        extra_cfg["run"] = _explicit(specs, "DZ" if key == "design" else "GR")
+        simulate_campaign(extra_cfg, folder / key)
+        extra = _analyse_folder(folder / key)
+        both = pd.concat([runs, extra], ignore_index=True)
+        out[f"error_{key}"] = _target("v_c", _constants(both)) - out["truth"]
+        out[f"confounded_{key}"] = _confounded(extra)
+        ok = extra[extra["scene"] == "imposed_flat"]
+        out[f"rel_noise_{key}"] = float(np.median(d.relative_noise(ok, truth)))
+    return out
+
+
+def end_to_end(n_campaigns=8, n_runs=12, seed=4242, progress=None):
+    """K campaigns through the simulator's files and the pipeline; (DataFrame, summary)."""
+    import shutil
+    import tempfile
+
+    work = Path(tempfile.mkdtemp(prefix="washfit-bench-design-"))
+    rows = []
+    t0 = time.perf_counter()
+    try:
+        for i in range(n_campaigns):
+            rows.append(end_to_end_campaign(i, seed + i, n_runs, work))
+            shutil.rmtree(work / f"c{i:03d}", ignore_errors=True)
+            if progress:
+                progress(i + 1, n_campaigns)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    df = pd.DataFrame(rows)
+    tr = float(df["truth"].iloc[0])
+    summ = {"n_campaigns": n_campaigns, "n_runs_added": n_runs, "seed": seed,
+            "seconds": time.perf_counter() - t0, "target": f"v_c at m = {PLOW_MASS} kg",
+            "truth": tr,
+            **{f"rms_{k}_pct": 100 * _rms(df[f"error_{k}"]) / tr for k in ("base", "design", "grid")},
+            **{f"pred_{k}_pct": 100 * _rms(df[f"pred_{k}"]) / tr for k in ("base", "design")},
+            **{f"median_rel_noise_{k}": float(df[f"rel_noise_{k}"].median())
+               for k in ("base", "design", "grid")},
+            **{f"confounded_{k}": int(df[f"confounded_{k}"].sum()) for k in ("base", "design", "grid")},
+            "runs_base_per_campaign": 36, "summary": summarize(df)["v_c"]}
+    return df, summ
+
+
+def markdown_e2e(s):
+    """The end-to-end check in Markdown."""
+    n = s["n_runs_added"]
+    return "\n".join([
+        "## End to end (simulator files, fast lock-in, global fit)\n",
+        (f"{s['n_campaigns']} campaigns of `washfit bench tiers`' design ({s['runs_base_per_campaign']} "
+         f"runs as TDMS files, noise 15 % of |H|, force sensors at 3 N/V) analysed as `washfit "
+         f"analyze --tier fast` does per run and fitted globally; {n} runs designed for "
+         f"{s['target']} from each campaign's own fit, or {n} of its own runs repeated, written as "
+         f"[[run]] configs, simulated with a new seed, analysed and refitted: the designed runs "
+         "through the real files and lock-in, not the table-level noise model.\n"),
+        "| | before | + designed | + grid |", "|---|---:|---:|---:|",
+        (f"| RMS error of v_c | {s['rms_base_pct']:.2f} % | {s['rms_design_pct']:.2f} % | "
+         f"{s['rms_grid_pct']:.2f} % |"),
+        f"| predicted stderr (RMS) | {s['pred_base_pct']:.2f} % | {s['pred_design_pct']:.2f} % | |",
+        (f"| median H_stderr / true abs(H) of the runs | {s['median_rel_noise_base']:.3f} (fitted abs(H)) | "
+         f"{s['median_rel_noise_design']:.3f} | {s['median_rel_noise_grid']:.3f} |"),
+        (f"| runs flagged confounded_lap_harmonic | {s['confounded_base']} | "
+         f"{s['confounded_design']} | {s['confounded_grid']} |"),
+        (f"\nRealised RMS / predicted stderr after the designed runs: "
+         f"{s['summary']['realised_over_predicted_design']:.3f} "
+         f"[{s['summary']['ci95']['realised_over_predicted_design'][0]:.2f}, "
+         f"{s['summary']['ci95']['realised_over_predicted_design'][1]:.2f}]; "
+         f"ΔRMS designed − 1.5 ΔRMS grid: {100 * s['summary']['reduction_excess'] / s['truth']:+.2f} % "
+         f"[{100 * s['summary']['ci95']['reduction_excess'][0] / s['truth']:+.2f}, "
+         f"{100 * s['summary']['ci95']['reduction_excess'][1] / s['truth']:+.2f}] (95 % bootstrap)."),
+        f"\nTime: {s['seconds']:.0f} s.\n"])
