@@ -241,7 +241,7 @@ def test_cli_design_writes_a_config_and_prints_now_and_after(analysed, tmp_path,
     assert code == 0
     text = capsys.readouterr().out
     assert "v_c at m = 0.25 kg" in text and "predicted stderr now" in text
-    assert "between-run spread of the laws is not included" in text
+    assert "run-to-run spread of the laws is not included" in text
     cfg = load_config(out)
     assert len(cfg.runs) == 4 and {r.velocity for r in cfg.runs} <= {0.5, 1.2}
     settings = [(r.velocity, r.plowed_mass, r.wavenumber) for r in cfg.runs]
@@ -293,3 +293,39 @@ def test_scenes_and_records_follow_the_scene_registry():
     assert dc.run_id(0, c.iloc[0]).startswith("DZ01-RH-")
     with pytest.raises(d.DesignError, match="fisher"):
         d.run_information(c.assign(scene="free_flat"), TRUTH, 0.15)
+
+
+def test_run_to_run_spread_adds_the_fits_per_run_variances():
+    # issue 14's random effects: Re H gets b^2 tau_B0^2, Im H (Im H)^2 tau_P^2 + (c w)^2 tau_C0^2
+    runs = synthetic_runs(seed=12)
+    h = runs[runs["scene"] == "imposed_flat"].iloc[:9].reset_index(drop=True)
+    tau = {"B0": 0.1, "C0": 0.08, "P": 0.05, "chi": 0.05, "mu": 0.01}
+    with_ = d.run_information(h, TRUTH, 0.15, 0.02, 0.0112, spreads=tau)
+    without = d.run_information(h, TRUTH, 0.15, 0.02, 0.0112)
+    v, w, M = h["velocity"].to_numpy(), h["omega"].to_numpy(), h["plowed_mass"].to_numpy()
+    from washfit.models import H_law
+    H = H_law(w, v, M, *(TRUTH[n] for n in ("B0", "C0", "v0", "P")))
+    s2 = (0.15 * np.abs(H)) ** 2
+    # B0 enters Re H only (dRe H/dB0 = -v)
+    assert np.allclose(with_[:, 0, 0], v**2 / (s2 + (TRUTH["B0"] * v * 0.1) ** 2), rtol=1e-12)
+    assert np.allclose(with_[:, 4, 4], 1 / (0.02**2 + 0.05**2), rtol=1e-12)
+    c = TRUTH["C0"] * M * TRUTH["P"] * v / (v + TRUTH["v0"]) ** 2
+    im_var = s2 + (H.imag * 0.05) ** 2 + (c * w * 0.08) ** 2
+    assert np.allclose(with_[:, 3, 3], (v / w - TRUTH["C0"] * M * v * w / (v + TRUTH["v0"]) ** 2) ** 2
+                       / im_var, rtol=1e-10)
+    F0, _ = d.campaign_information(runs, TRUTH)
+    F1, _ = d.campaign_information(runs, TRUTH, spreads=tau)
+    _, g = d.target_gradient("v_c", TRUTH, plow_mass=0.25)
+    assert d.predicted_stderr(F1, g) > d.predicted_stderr(F0, g)
+    assert all(np.all(np.diag(a) <= np.diag(b) + 1e-15) for a, b in zip(with_, without))
+
+
+def test_spreads_are_read_from_the_constants_as_the_fit_writes_them():
+    from washfit.design_campaign import run_spreads
+
+    c = {"B0": {"value": 560.0, "spread": {"value": 56.0, "stderr": 5.0, "unit": "kg m-1 s-1"}},
+         "C0": {"value": 0.087}, "P": {"value": 900.0, "spread": {"value": 0.0, "stderr": None}},
+         "chi": {"value": 0.9, "spread": {"value": 0.05, "stderr": 0.01, "unit": "1"}},
+         "mu": {"value": None, "reason": "no mean lift"}}
+    assert run_spreads(c) == pytest.approx({"B0": 0.1, "P": 0.0, "chi": 0.05})
+    assert run_spreads({}) == {}

@@ -21,8 +21,11 @@ orthogonal to the track's unevenness and at least two resolutions from it.
 The noise of a new run is the campaign's own: the per-component stderr over |H| of its runs
 (:func:`relative_noise`), optionally scaled with duration as (T_ref/T)^e. washfit's simulator
 scales its granular noise per record (e = 0: a longer record buys nothing); white force noise
-would be e = 1/2. The between-run spread of the laws (random effects) is added in quadrature when
-given (``between_run_spread``), and every result says whether it was.
+would be e = 1/2. The sand's run-to-run spread (random effects, as the laws' fit models it: each
+run's b, c and P are the campaign's times (1 + u), u ~ N(0, τ²)) is added when given
+(``spreads``): Re H gets the variance b² τ_B0², Im H gets (Im H)² τ_P² + (c ω)² τ_C0², and a run's
+χ and μ their spreads τ_χ², τ_μ². Such variance does not average down within a run: only more
+runs shrink it. Every result says whether it was included.
 
 Functions are pure (numpy in, numpy or pandas out); nothing here fits or writes files.
 """
@@ -377,8 +380,18 @@ def _h_rows(runs):
                 & (runs["H_stderr"] > 0)]
 
 
+def _effects(w, v, M, is_g, x, spreads):
+    """Extra per-component variances (Re, Im) of each run from the run-to-run random effects."""
+    if not spreads:
+        return 0.0, 0.0
+    tB, tC, tP = (float(spreads.get(k) or 0.0) for k in ("B0", "C0", "P"))
+    c = x[1] * M * x[3] * v / (v + x[2]) ** 2
+    resp = np.where(is_g, G_law(w, v, M, x[4], *x[:4]), H_law(w, v, M, *x[:4]))
+    return (x[0] * v * tB) ** 2, (resp.imag * tP) ** 2 + (c * w * tC) ** 2
+
+
 def run_information(design, values, rel_noise, chi_stderr=None, mu_stderr=None,
-                    between_run_spread=0.0, duration_exponent=0.0, reference_duration=None):
+                    spreads=None, duration_exponent=0.0, reference_duration=None):
     """Fisher information of each run of a design, in the basis :data:`BASIS`.
 
     Parameters
@@ -392,8 +405,9 @@ def run_information(design, values, rel_noise, chi_stderr=None, mu_stderr=None,
         Per-component stderr of H (or G) over |H| for one record. [1]
     chi_stderr, mu_stderr : float, optional
         Stderr of one run's χ (scenes yielding chi) and μ (None: no information on them). [1]
-    between_run_spread : float
-        Relative between-run spread of H per component (random effects), added in quadrature. [1]
+    spreads : dict, optional
+        Run-to-run random effects: relative τ of ``B0``, ``C0``, ``P`` [1] and the absolute
+        spreads of ``chi`` and ``mu`` [1] (None or missing keys: none).
     duration_exponent : float
         e in stderr ∝ (reference_duration / duration)^e (0: independent of the record length). [1]
     reference_duration : float, optional
@@ -417,23 +431,25 @@ def run_information(design, values, rel_noise, chi_stderr=None, mu_stderr=None,
         if reference_duration is None:
             raise DesignError("duration_exponent needs reference_duration")
         r = r * (reference_duration / design["duration"].to_numpy(float)) ** duration_exponent
-    r = np.hypot(r, between_run_spread)
     if not np.all(np.isfinite(r) & (r > 0)):
         raise DesignError(f"relative noise must be finite and > 0, got {np.unique(r)[:5]}")
     n = w.size
     J = H_law_jacobian(w, v, M, *x[:4], is_g=is_g, chi=x[4])
-    se = r * _modulus(w, v, M, is_g, x)
-    Jr, Ji = J[:n] / se[:, None], J[n:] / se[:, None]
+    var = (r * _modulus(w, v, M, is_g, x)) ** 2
+    extra_re, extra_im = _effects(w, v, M, is_g, x, spreads)
+    Jr = J[:n] / np.sqrt(var + extra_re)[:, None]
+    Ji = J[n:] / np.sqrt(var + extra_im)[:, None]
     info = np.zeros((n, 6, 6))
     info[:, :4, :4] = Jr[:, :, None] * Jr[:, None, :] + Ji[:, :, None] * Ji[:, None, :]
+    sp = spreads or {}
     if chi_stderr:
-        info[has_chi, 4, 4] = 1.0 / chi_stderr**2
+        info[has_chi, 4, 4] = 1.0 / (chi_stderr**2 + float(sp.get("chi") or 0.0) ** 2)
     if mu_stderr:
-        info[:, 5, 5] = 1.0 / mu_stderr**2
+        info[:, 5, 5] = 1.0 / (mu_stderr**2 + float(sp.get("mu") or 0.0) ** 2)
     return info
 
 
-def campaign_information(runs, values, use_g=False, between_run_spread=0.0):
+def campaign_information(runs, values, use_g=False, spreads=None):
     """Fisher information of a campaign's runs (each with its own measured stderr).
 
     Parameters
@@ -444,8 +460,8 @@ def campaign_information(runs, values, use_g=False, between_run_spread=0.0):
         The constants where it is evaluated. [their units]
     use_g : bool
         Count the G rows (rippled_horizontal; as ``fit_campaign(use_g=True)`` does).
-    between_run_spread : float
-        Relative between-run spread of H per component, added in quadrature. [1]
+    spreads : dict, optional
+        Run-to-run random effects (see :func:`run_information`).
 
     Returns
     -------
@@ -471,7 +487,7 @@ def campaign_information(runs, values, use_g=False, between_run_spread=0.0):
         Hm = _modulus(d["omega"].to_numpy(float), d["velocity"].to_numpy(float),
                       d["plowed_mass"].to_numpy(float), np.full(len(d), col == "G"), x)
         rel = d[f"{col}_stderr"].to_numpy(float) / Hm
-        per[sel] = run_information(d, values, rel, between_run_spread=between_run_spread)
+        per[sel] = run_information(d, values, rel, spreads=spreads)
     for col, i in (("chi", 4), ("mu", 5)):
         if f"{col}_stderr" not in runs:
             continue
@@ -479,7 +495,8 @@ def campaign_information(runs, values, use_g=False, between_run_spread=0.0):
         use = ok & np.isfinite(runs[col].to_numpy(float)) & np.isfinite(s) & (s > 0)
         if col == "chi":
             use &= np.isin(scene, schema.scenes_yielding("chi"))
-        per[use, i, i] += 1.0 / s[use] ** 2
+        tau = float((spreads or {}).get(col) or 0.0)
+        per[use, i, i] += 1.0 / (s[use] ** 2 + tau**2)
     return per.sum(axis=0), per
 
 

@@ -20,11 +20,11 @@ from washfit import schema
 from washfit.glossary import G as GRAVITY
 
 __all__ = ["campaign_noise", "constants_values", "design_from_outputs", "information_table",
-           "load_campaign", "next_runs_table"]
+           "load_campaign", "next_runs_table", "run_spreads"]
 
 #: What the predicted variance does and does not include, said wherever a prediction is shown.
 SPREAD_NOTE = ("Cramér–Rao stderr of the campaign's global model at its fitted constants, from "
-               "the runs' measured stderr; a between-run spread of the laws is {spread}")
+               "the runs' measured stderr; the sand's run-to-run spread of the laws is {spread}")
 
 
 def load_campaign(out_dir):
@@ -111,17 +111,41 @@ def campaign_noise(runs, values):
     return out
 
 
-def _between_run_spread(constants):
-    """The laws' relative between-run spread of H, when the analysis estimated one (else 0)."""
-    for key in ("between_run_spread", "random_effects"):
-        e = constants.get(key)
-        if isinstance(e, dict):
-            for k in ("H_relative", "relative", "value"):
-                if isinstance(e.get(k), (int, float)) and math.isfinite(e[k]):
-                    return float(e[k])
-        elif isinstance(e, (int, float)) and math.isfinite(e):
-            return float(e)
-    return 0.0
+def run_spreads(constants):
+    """The sand's run-to-run spreads as the laws' fit reports them (each constant's ``spread``).
+
+    Parameters
+    ----------
+    constants : dict
+        constants.json (a constant's entry may carry ``"spread": {"value", "stderr", "unit"}``,
+        the run-to-run standard deviation of that constant).
+
+    Returns
+    -------
+    dict
+        Relative τ of B0, C0, P [1] and absolute spreads of chi, mu [1], for the constants that
+        carry one; empty when the fit estimated none.
+    """
+    out = {}
+    for name in ("B0", "C0", "P", "chi", "mu"):
+        e = constants.get(name)
+        sp = e.get("spread") if isinstance(e, dict) else None
+        val = sp.get("value") if isinstance(sp, dict) else None
+        if not isinstance(val, (int, float)) or not math.isfinite(val) or val < 0:
+            continue
+        if name in ("chi", "mu"):
+            out[name] = float(val)
+        elif e.get("value"):
+            out[name] = float(val) / abs(float(e["value"]))
+    return out
+
+
+def _spread_note(spreads):
+    if not spreads:
+        return "not included (the fit estimated none)"
+    parts = [f"tau_{k} = {v:.3g}" + ("" if k in ("chi", "mu") else " (relative)")
+             for k, v in spreads.items()]
+    return "included, as the fit estimated it: " + ", ".join(parts)
 
 
 _COLUMNS = ("scene", "velocity", "plowed_mass", "omega", "H_re", "H_im", "H_stderr")
@@ -133,12 +157,11 @@ def _setup(runs, constants, use_g=None):
         raise d.DesignError(f"the runs table has no column(s) {missing}: no run measured H")
     vals = constants_values(constants)
     noise = campaign_noise(runs, vals)
-    spread = _between_run_spread(constants)
+    spread = run_spreads(constants)
     if use_g is None:
         use_g = bool((constants.get("method") or {}).get("G_runs_in_fit", False))
-    F0, per = d.campaign_information(runs, vals, use_g=use_g, between_run_spread=spread)
-    note = SPREAD_NOTE.format(spread=(f"included ({spread:.3g} of |H| per component, in "
-                                      "quadrature)") if spread else "not included (none estimated)")
+    F0, per = d.campaign_information(runs, vals, use_g=use_g, spreads=spread)
+    note = SPREAD_NOTE.format(spread=_spread_note(spread))
     return vals, noise, spread, F0, per, use_g, note
 
 
@@ -222,7 +245,7 @@ def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_
         if ref is None:
             raise d.DesignError("--noise-duration-exponent needs the runs' n_periods in runs.csv")
     infos = d.run_information(cand, vals, noise["rel_noise"], noise["chi_stderr"],
-                              noise["mu_stderr"], between_run_spread=spread,
+                              noise["mu_stderr"], spreads=spread,
                               duration_exponent=duration_exponent, reference_duration=ref)
     p = d.plan(F0, cand, infos, vals, target, n_runs, plow_mass=plow_mass, kind=kind,
                max_repeats=max_repeats)
@@ -321,7 +344,7 @@ def next_runs_table(runs, constants, targets=("B0", "C0", "v0", "v_c"), plow_mas
     cand = d.candidate_grid(g.pop("velocities"), g.pop("plowed_masses"), vals["C0"], vals["v0"], **g)
     cand = cand[d.force_peak(cand, vals, noise["rel_noise"]) < d.lift_limit()].reset_index(drop=True)
     infos = d.run_information(cand, vals, noise["rel_noise"], noise["chi_stderr"],
-                              noise["mu_stderr"], between_run_spread=spread)
+                              noise["mu_stderr"], spreads=spread)
     rows = []
     n_max = max(n_runs)
     for t in targets:
