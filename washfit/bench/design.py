@@ -194,9 +194,9 @@ def bench(n_campaigns=200, n_runs=12, seed=17, progress=None):
             "seconds": time.perf_counter() - t0, "targets": summarize(df),
             "noise": "per-component stderr 15 % of |H| per run (the simulator's granular scatter); "
                      "the design uses each campaign's measured median stderr/|H|",
-            "between_run_spread": "not included: the simulated runs have none beyond their own "
-                                  "stderr, and the predicted stderr is the Cramér–Rao one of the "
-                                  "runs' measured stderr",
+            "between_run_spread": "the sand's run-to-run spread is not included: the simulated "
+                                  "runs have none beyond their own stderr, and the predicted "
+                                  "stderr is the Cramér–Rao one of the runs' measured stderr",
             "candidates": {"velocities": list(VELOCITIES), "plowed_masses": list(MASSES),
                            "omega_over_omega_c": "16 log-spaced over 1/4..4, each snapped between lap "
                                                  "harmonics on a whole-lap record"}}
