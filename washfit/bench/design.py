@@ -296,6 +296,7 @@ def run(args):
         atomic.write_json(out / "bench_design_e2e.json", es)
         emd = markdown_e2e(es)
         atomic.write_text(out / "bench_design_e2e.md", emd)
+        atomic.write_text(out / "bench_design.md", md + "\n" + emd)
         print(emd)
     return 0
 
