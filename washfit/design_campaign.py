@@ -7,17 +7,16 @@ where the campaign's information lies and what the next runs would buy.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from washfit import design as d
 from washfit import design_config as dc
 from washfit import schema
 from washfit.glossary import G as GRAVITY
+from washfit.results import Constants, ResultsError, StabilityReport, read_runs
 
 __all__ = ["campaign_noise", "constants_values", "design_from_outputs", "information_table",
            "load_campaign", "next_runs_table", "run_spreads"]
@@ -27,63 +26,73 @@ SPREAD_NOTE = ("Cramér–Rao stderr of the campaign's global model at its fitte
                "the runs' measured stderr; the sand's run-to-run spread of the laws is {spread}")
 
 
+def _record(constants):
+    """A :class:`washfit.results.Constants` from the record itself or the constants.json dict."""
+    return constants if isinstance(constants, Constants) else Constants.from_json(constants)
+
+
 def load_campaign(out_dir):
-    """The runs table and the constants of a ``washfit analyze`` output folder.
+    """The runs table, constants and stability of a ``washfit analyze`` output folder.
 
     Parameters
     ----------
     out_dir : str or path-like
-        The folder (``runs.csv`` and ``constants.json``).
+        The folder (``runs.csv`` and ``constants.json``; ``stability.json`` if there).
 
     Returns
     -------
     runs : pandas.DataFrame
-    constants : dict
+    constants : washfit.results.Constants
+    stability : washfit.results.StabilityReport or None
 
     Raises
     ------
     washfit.design.DesignError
-        When a file is missing or unreadable (the message names it).
+        When runs.csv or constants.json is missing or unreadable (the message names it).
+    washfit.results.ResultsError
+        When a file is not of its record's form (the file and the field named).
     """
     out = Path(out_dir)
-    cpath, rpath = out / "constants.json", out / "runs.csv"
+    cpath, rpath, spath = out / "constants.json", out / "runs.csv", out / "stability.json"
     try:
-        constants = json.loads(cpath.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise d.DesignError(f"{cpath}: no such file (run `washfit analyze` first)") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise d.DesignError(f"{cpath}: not a JSON constants file ({exc})") from None
-    try:
-        runs = pd.read_csv(rpath)
-    except FileNotFoundError:
-        raise d.DesignError(f"{rpath}: no such file (run `washfit analyze` first)") from None
-    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        constants = Constants.read(cpath)
+        runs = read_runs(rpath)
+    except FileNotFoundError as exc:
+        raise d.DesignError(f"{exc.filename}: no such file (run `washfit analyze` first)") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        if isinstance(exc, ResultsError):
+            raise
         raise d.DesignError(f"{rpath}: not a readable runs table ({exc})") from None
     missing = [c for c in _COLUMNS if c not in runs]
     if missing:
         raise d.DesignError(f"{rpath}: column(s) {missing} missing")
-    return runs, constants
+    stability = StabilityReport.read(spath) if spath.exists() else None
+    return runs, constants, stability
 
 
 def constants_values(constants):
-    """B0, C0, v0, P, chi, mu, rho from a constants.json dict (P from ρ, μ, χ when absent).
+    """B0, C0, v0, P, chi, mu, rho of a campaign (P from ρ, μ, χ when absent).
+
+    Parameters
+    ----------
+    constants : washfit.results.Constants or dict
+        The campaign's constants (the record, or the constants.json dict).
+
+    Returns
+    -------
+    dict
+        name -> value. [their units]
 
     Raises
     ------
     washfit.design.DesignError
         When a constant is null (with the reason the fit gave).
     """
-    vals, why = {}, {}
-    for n in ("B0", "C0", "v0", "P", "chi", "mu", "rho"):
-        e = constants.get(n)
-        v = e.get("value") if isinstance(e, dict) else e
-        vals[n] = None if v is None else float(v)
-        if v is None:
-            why[n] = (e or {}).get("reason", "absent") if isinstance(e, dict) or e is None else "null"
+    c = _record(constants)
+    vals = {n: c.value(n) for n in ("B0", "C0", "v0", "P", "chi", "mu", "rho")}
     if vals["P"] is None and None not in (vals["rho"], vals["mu"], vals["chi"]):
         vals["P"] = vals["mu"] * GRAVITY * vals["rho"] * vals["chi"]
-        why.pop("P", None)
-    bad = {n: r for n, r in why.items() if n in d.BASIS}
+    bad = {n: c.reason(n) for n in d.BASIS if vals[n] is None}
     if bad:
         raise d.DesignError("the campaign does not determine " + "; ".join(
             f"{n} ({r})" for n, r in bad.items()) + ": a design needs every constant's value")
@@ -116,9 +125,9 @@ def run_spreads(constants):
 
     Parameters
     ----------
-    constants : dict
-        constants.json (a constant's entry may carry ``"spread": {"value", "stderr", "unit"}``,
-        the run-to-run standard deviation of that constant).
+    constants : washfit.results.Constants or dict
+        The constants (an entry may carry ``"spread": {"value", "stderr", "unit"}``, the
+        run-to-run standard deviation of that constant).
 
     Returns
     -------
@@ -126,17 +135,18 @@ def run_spreads(constants):
         Relative τ of B0, C0, P [1] and absolute spreads of chi, mu [1], for the constants that
         carry one; empty when the fit estimated none.
     """
+    c = _record(constants)
     out = {}
     for name in ("B0", "C0", "P", "chi", "mu"):
-        e = constants.get(name)
-        sp = e.get("spread") if isinstance(e, dict) else None
+        e = c.estimates.get(name)
+        sp = e.extra.get("spread") if e is not None else None
         val = sp.get("value") if isinstance(sp, dict) else None
         if not isinstance(val, (int, float)) or not math.isfinite(val) or val < 0:
             continue
         if name in ("chi", "mu"):
             out[name] = float(val)
-        elif e.get("value"):
-            out[name] = float(val) / abs(float(e["value"]))
+        elif e.value:
+            out[name] = float(val) / abs(float(e.value))
     return out
 
 
@@ -159,7 +169,7 @@ def _setup(runs, constants, use_g=None):
     noise = campaign_noise(runs, vals)
     spread = run_spreads(constants)
     if use_g is None:
-        use_g = bool((constants.get("method") or {}).get("G_runs_in_fit", False))
+        use_g = bool(_record(constants).method.get("G_runs_in_fit", False))
     F0, per = d.campaign_information(runs, vals, use_g=use_g, spreads=spread)
     note = SPREAD_NOTE.format(spread=_spread_note(spread))
     return vals, noise, spread, F0, per, use_g, note
@@ -218,8 +228,10 @@ def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_
         On missing files or constants, an empty feasible grid, G runs that the campaign's fit
         does not use, or a target that cannot be linearised.
     """
-    runs, constants = load_campaign(out_dir)
+    runs, constants, stability = load_campaign(out_dir)
     vals, noise, spread, F0, _, use_g, note = _setup(runs, constants)
+    # v_c and k* inside the domain the campaign's stability stage used
+    domain = (stability.domain or None) if stability is not None else None
     if "G" in schema.scene(scene).ratios and not use_g:
         raise d.DesignError(f"{scene} runs (G) inform the constants only when the analysis fits G "
                             "with H; this campaign's fit did not (constants.json method."
@@ -247,8 +259,8 @@ def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_
     infos = d.run_information(cand, vals, noise["rel_noise"], noise["chi_stderr"],
                               noise["mu_stderr"], spreads=spread,
                               duration_exponent=duration_exponent, reference_duration=ref)
-    p = d.plan(F0, cand, infos, vals, target, n_runs, plow_mass=plow_mass, kind=kind,
-               max_repeats=max_repeats)
+    p = d.plan(F0, cand, infos, vals, target, n_runs, plow_mass=plow_mass, domain=domain,
+               kind=kind, max_repeats=max_repeats)
     lo, hi = noise["rel_noise_range"]
     header = [(f"from {Path(out_dir) / 'constants.json'} and {noise['n_runs']} runs of "
               f"{Path(out_dir) / 'runs.csv'}"),
@@ -274,19 +286,21 @@ def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_
 
 
 def information_table(runs, constants, names=("B0", "C0", "v0", "P", "chi", "mu"),
-                      plow_mass=None):
+                      plow_mass=None, domain=None):
     """Share of the campaign's information on each constant carried by each run.
 
     Parameters
     ----------
     runs : pandas.DataFrame
         The runs table.
-    constants : dict
-        constants.json.
+    constants : washfit.results.Constants or dict
+        The campaign's constants.
     names : sequence of str
         Constants (and v_c, k_star with `plow_mass`).
     plow_mass : float, optional
         Plow mass of v_c and k_star. [kg]
+    domain : dict, optional
+        Validity domain of v_c (stability.json's; default 0.2-2 m/s, 10-125 m-1).
 
     Returns
     -------
@@ -303,7 +317,7 @@ def information_table(runs, constants, names=("B0", "C0", "v0", "P", "chi", "mu"
     out = runs[["run_id", "scene", "velocity", "plowed_mass", "omega"]].copy()
     for n in names:
         try:
-            _, g = d.target_gradient(n, vals, plow_mass)
+            _, g = d.target_gradient(n, vals, plow_mass, domain)
             out[n] = d.information_shares(per, F, g)
         except d.DesignError:
             continue  # a constant the campaign does not determine has no shares to show
@@ -311,21 +325,23 @@ def information_table(runs, constants, names=("B0", "C0", "v0", "P", "chi", "mu"
 
 
 def next_runs_table(runs, constants, targets=("B0", "C0", "v0", "v_c"), plow_mass=0.25,
-                    n_runs=(6, 12), **grid):
+                    n_runs=(6, 12), domain=None, **grid):
     """What the next runs would buy: each target's predicted stderr now and after N designed runs.
 
     Parameters
     ----------
     runs : pandas.DataFrame
         The runs table.
-    constants : dict
-        constants.json.
+    constants : washfit.results.Constants or dict
+        The campaign's constants.
     targets : sequence of str
         Targets (v_c and k_star at `plow_mass`).
     plow_mass : float
         Plow mass of v_c and k_star. [kg]
     n_runs : sequence of int
         Numbers of added runs to show. [1]
+    domain : dict, optional
+        Validity domain of v_c (stability.json's).
     **grid
         Passed to :func:`washfit.design.candidate_grid` (velocities, plowed_masses, ...).
 
@@ -351,7 +367,7 @@ def next_runs_table(runs, constants, targets=("B0", "C0", "v0", "v_c"), plow_mas
         try:
             # One design of the most runs; its runs come in the order that buys most first, so
             # its first n are what n runs would buy (within a few % of an n-run design's own).
-            p = d.plan(F0, cand, infos, vals, t, n_max, plow_mass=plow_mass)
+            p = d.plan(F0, cand, infos, vals, t, n_max, plow_mass=plow_mass, domain=domain)
         except d.DesignError as exc:
             rows.append({"target": t, "reason": str(exc)})
             continue

@@ -20,7 +20,7 @@ N_RUNS = (6, 12)
 def _plow_mass(res):
     """The plow mass of v_c and k*: 0.25 kg (the paper's example) if the campaign's stability
     has it inside the domain, else the first mass whose v_c lies inside."""
-    ents = [e for e in ((res.stability or {}).get("critical_velocity") or [])
+    ents = [e for e in (res.stability.critical_velocity if res.stability is not None else [])
             if isinstance(e, dict) and e.get("status") == "inside"]
     masses = [float(e["plow_mass"]) for e in ents if e.get("plow_mass")]
     if not masses:
@@ -102,10 +102,11 @@ def design_section(res):
         return sec
     m = _plow_mass(res)
     names = NAMES + (("v_c",) if m else ())
+    domain = (res.stability.domain or None) if res.stability is not None else None
     try:
-        info = information_table(res.runs, res.constants, names, plow_mass=m)
-        rows, note = next_runs_table(res.runs, res.constants,
-                                     TARGETS if m else TARGETS[:3], plow_mass=m, n_runs=N_RUNS)
+        info = information_table(res.runs, res.constants, names, plow_mass=m, domain=domain)
+        rows, note = next_runs_table(res.runs, res.constants, TARGETS if m else TARGETS[:3],
+                                     plow_mass=m, n_runs=N_RUNS, domain=domain)
     except DesignError as exc:
         sec.lines.append(f"No design: {exc}.")
         return sec
