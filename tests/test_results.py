@@ -146,3 +146,14 @@ def test_report_from_memory_equals_report_from_disk(campaign_out):
     assert build_sections(memory) == build_sections(disk)
     # The whole page without figures (the figures come from the same tables).
     assert render_html(memory, figures=[]) == render_html(disk, figures=[])
+
+
+def test_sigma_figure_never_guesses_mu():
+    # No free_growth run and mu undetermined: Fig. 8 is left out with the reason (it used to
+    # draw curves for a plow mass of 0.56 x 0.3 kg, from a mu of 0.56 it made up).
+    from washfit.report import Results, figures
+
+    consts = Constants.from_json({"mu": {"value": None, "stderr": None, "unit": "1",
+                                         "reason": "no run measured the lift"}})
+    r = figures.plot_sigma(Results(constants=consts))
+    assert r.figure is None and "μ is undetermined (no run measured the lift)" in r.reason

@@ -19,7 +19,6 @@ can be saved with ``result.figure.savefig("fig.png")`` from a script or a notebo
 
 from __future__ import annotations
 
-import importlib
 import math
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -29,7 +28,9 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from washfit import stability
 from washfit.glossary import label, symbol
+from washfit.models import G_law, H_model
 from washfit.report.load import as_results, constant_stderr, constant_value, to_float
 from washfit.schema import scenes_yielding
 
@@ -133,7 +134,7 @@ def _absent(res, attr, why=None):
     return f"no {_HOLDS[attr]} ({why or res.why_missing(attr)})"
 
 
-def _col(df, name):
+def column(df, name):
     """Column `name` as float array (NaN where absent or not a number)."""
     if df is None or name not in df.columns:
         return np.full(0 if df is None else len(df), np.nan)
@@ -150,7 +151,7 @@ def _usable(runs, scenes):
     return runs[sel]
 
 
-def _fmt(x, err=None, digits=2):
+def format_value(x, err=None, digits=2):
     """'1.23 ± 0.04' with the value rounded to the error's first significant digits."""
     if x is None or not np.isfinite(x):
         return "n/a"
@@ -180,7 +181,7 @@ def _groups_of(values, max_distinct=6, rel=1e-3):
     return out
 
 
-def _close(a, b, rel=1e-3):
+def close_to(a, b, rel=1e-3):
     return np.abs(a - b) <= rel * np.maximum(np.abs(b), 1e-12)
 
 
@@ -271,12 +272,12 @@ def plot_chi(results):
     if res.runs is None:
         return _missing(key, title, _absent(res, "runs"))
     rows = _usable(res.runs, scenes_yielding("chi"))
-    chi = _col(rows, "chi")
+    chi = column(rows, "chi")
     if rows is None or not np.any(np.isfinite(chi)):
         return _missing(key, title, "the campaign has no imposed_flat run with a measured χ")
     ok = np.isfinite(chi)
-    chi, err = chi[ok], _col(rows, "chi_stderr")[ok]
-    k, v = _col(rows, "wavenumber")[ok], _col(rows, "velocity")[ok]
+    chi, err = chi[ok], column(rows, "chi_stderr")[ok]
+    k, v = column(rows, "wavenumber")[ok], column(rows, "velocity")[ok]
     chi_fit, chi_err = constant_value(res.constants, "chi"), constant_stderr(res.constants, "chi")
     with _drawing(_TALL) as fig:
         axes = fig.subplots(2, 1, sharey=True)
@@ -287,11 +288,11 @@ def plot_chi(results):
                 _errorbar(ax, x, chi, err, 0, f"{len(chi)} runs")
             else:
                 for i, lev in enumerate(levels):
-                    sel = _close(other, lev)
+                    sel = close_to(other, lev)
                     lab = f"{symbol(oname).tex} = {lev:.3g} {symbol(oname).unit}"
                     _errorbar(ax, x[sel], chi[sel], err[sel], i, lab)
             if chi_fit is not None:
-                ax.axhline(chi_fit, color="k", lw=1.2, label=f"campaign χ = {_fmt(chi_fit, chi_err)}")
+                ax.axhline(chi_fit, color="k", lw=1.2, label=f"campaign χ = {format_value(chi_fit, chi_err)}")
                 if chi_err:
                     ax.axhspan(chi_fit - chi_err, chi_fit + chi_err, color="k", alpha=0.08, lw=0)
             ax.axhline(0.9, color="0.45", lw=1, ls="--", label="paper χ = 0.9")
@@ -307,16 +308,12 @@ def plot_chi(results):
             _legend_below(fig, ax, ncol=3)
     caption = (f"Imprint ratio χ = h_n/y of {len(chi)} imposed_flat runs against the wavenumber k "
                f"(b) and the velocity v (c); error bars are 1σ. Solid line: the campaign's χ"
-               f"{' = ' + _fmt(chi_fit, chi_err) if chi_fit is not None else ' (not determined)'}; "
+               f"{' = ' + format_value(chi_fit, chi_err) if chi_fit is not None else ' (not determined)'}; "
                f"dashed: the paper's 0.9 ± 0.05. The paper finds χ independent of k and v.")
     return FigureResult(key, title, fig, caption)
 
 
 # --------------------------------------------------------------------------- Fig. 5a
-
-
-def _H_model(omega, b, c, P, v):
-    return -b + 1j * (P * v / omega - c * omega)
 
 
 def _arg_pi(z):
@@ -364,10 +361,10 @@ def plot_H_group(results, plowed_mass, velocity):
     rows = _usable(res.runs, scenes_yielding("H"))
     if rows is None:
         return _missing(key, title, _absent(res, "runs"))
-    sel = _close(_col(rows, "plowed_mass"), plowed_mass) & _close(_col(rows, "velocity"), velocity)
+    sel = close_to(column(rows, "plowed_mass"), plowed_mass) & close_to(column(rows, "velocity"), velocity)
     rows = rows[sel]
-    H = _col(rows, "H_re") + 1j * _col(rows, "H_im")
-    omega, err = _col(rows, "omega"), _col(rows, "H_stderr")
+    H = column(rows, "H_re") + 1j * column(rows, "H_im")
+    omega, err = column(rows, "omega"), column(rows, "H_stderr")
     ok = np.isfinite(H) & np.isfinite(omega) & (omega > 0)
     if not np.any(ok):
         return _missing(key, title, "no imposed_flat run of this group has a measured H")
@@ -375,8 +372,8 @@ def plot_H_group(results, plowed_mass, velocity):
     fit = None
     groups = _H_groups(res)
     if groups is not None:
-        gsel = _close(groups["plowed_mass"].to_numpy(float), plowed_mass) & \
-            _close(groups["velocity"].to_numpy(float), velocity)
+        gsel = close_to(groups["plowed_mass"].to_numpy(float), plowed_mass) & \
+            close_to(groups["velocity"].to_numpy(float), velocity)
         if gsel.any():
             row = groups[gsel].iloc[0]
             b, c, P = (float(row[n]) for n in ("b", "c", "P"))
@@ -389,7 +386,7 @@ def plot_H_group(results, plowed_mass, velocity):
         if fit is not None:
             b, c, P, row = fit
             w = np.linspace(0.6 * omega.min(), 1.15 * omega.max(), 400)
-            _plot_polar(ax1, ax2, w, _H_model(w, b, c, P, velocity), arg=_arg_pi, color="k", lw=1.3,
+            _plot_polar(ax1, ax2, w, H_model(w, b, c, P, velocity), arg=_arg_pi, color="k", lw=1.3,
                         label="fit, eq. (H)")
             if c > 0 and P > 0:
                 wc = math.sqrt(P * velocity / c)
@@ -398,9 +395,9 @@ def plot_H_group(results, plowed_mass, velocity):
                 ax1.plot([], [], color="0.35", ls="--", label=f"$\\omega_c$ = {wc:.3g} rad s-1")
                 parts.append(f"dashed: ω_c = (Pv/c)^1/2 = {wc:.3g} rad/s")
             parts.insert(0, (f"solid: H = −b + i(Pv/ω − cω) with the group's fit "
-                             f"b = {_fmt(b, row.get('b_stderr'))} kg s-2, "
-                             f"c = {_fmt(c, row.get('c_stderr'))} kg s-1, "
-                             f"P = {_fmt(P, row.get('P_stderr'))} N m-2"))
+                             f"b = {format_value(b, row.get('b_stderr'))} kg s-2, "
+                             f"c = {format_value(c, row.get('c_stderr'))} kg s-1, "
+                             f"P = {format_value(P, row.get('P_stderr'))} N m-2"))
         else:
             parts.append("no fitted curve: the group has no fit in groups.csv")
         argH = _arg_pi(H)
@@ -475,19 +472,19 @@ def plot_omega_c(results):
     g = res.groups
     if g is None:
         return _missing(key, title, _absent(res, "groups"))
-    wc, v, M = _col(g, "omega_c"), _col(g, "velocity"), _col(g, "plowed_mass")
+    wc, v, M = column(g, "omega_c"), column(g, "velocity"), column(g, "plowed_mass")
     ok = np.isfinite(wc) & np.isfinite(v) & np.isfinite(M)
     if not np.any(ok):
         return _missing(key, title, "groups.csv has no finite ω_c")
-    wc, v, M, err = wc[ok], v[ok], M[ok], _col(g, "omega_c_stderr")[ok]
-    wph, wph_err = _col(g, "omega_c_phase")[ok], _col(g, "omega_c_phase_stderr")[ok]
+    wc, v, M, err = wc[ok], v[ok], M[ok], column(g, "omega_c_stderr")[ok]
+    wph, wph_err = column(g, "omega_c_phase")[ok], column(g, "omega_c_phase_stderr")[ok]
     C0, v0 = constant_value(res.constants, "C0"), constant_value(res.constants, "v0")
     v0_err = constant_stderr(res.constants, "v0")
     masses = _groups_of(M, max_distinct=10) or sorted(set(np.round(M, 3)))
     with _drawing() as fig:
         ax = fig.add_subplot()
         for i, m in enumerate(masses):
-            sel = _close(M, m, rel=1e-2)
+            sel = close_to(M, m, rel=1e-2)
             color = _errorbar(ax, v[sel], wc[sel], err[sel], i, f"⟨M⟩ = {m:.3g} kg, from (Pv/c)$^{{1/2}}$")
             if np.any(np.isfinite(wph[sel])):
                 ax.errorbar(v[sel] * 1.01, wph[sel], yerr=np.nan_to_num(wph_err[sel]), fmt="x",
@@ -497,15 +494,15 @@ def plot_omega_c(results):
                 ax.plot(vv, (vv + v0) / math.sqrt(C0 * m), color=color, lw=1.1)
         if C0 and v0 is not None:
             ax.plot([-v0], [0], marker="o", ms=7, mfc="white", mec="k", mew=1.5, ls="none", clip_on=False,
-                    label=f"$-v_0$, $v_0$ = {_fmt(v0, v0_err)} m s-1")
+                    label=f"$-v_0$, $v_0$ = {format_value(v0, v0_err)} m s-1")
             ax.axhline(0, color="0.5", lw=0.6)
             ax.axvline(0, color="0.5", lw=0.6)
         ax.set_xlabel(label("velocity"))
         ax.set_ylabel(label("omega_c"))
         ax.set_ylim(bottom=0)
         _legend_below(fig, ax, ncol=2)
-    line = (f"lines: ω_c = (v + v0)/(C0⟨M⟩)^1/2 with the campaign's v0 = {_fmt(v0, v0_err)} m s-1 and "
-            f"C0 = {_fmt(C0, constant_stderr(res.constants, 'C0'))} m2 kg-1; they cross ω_c = 0 at "
+    line = (f"lines: ω_c = (v + v0)/(C0⟨M⟩)^1/2 with the campaign's v0 = {format_value(v0, v0_err)} m s-1 and "
+            f"C0 = {format_value(C0, constant_stderr(res.constants, 'C0'))} m2 kg-1; they cross ω_c = 0 at "
             f"v = −v0 (paper: v0 = 0.10 ± 0.01 m s-1)") if C0 and v0 is not None else \
         "no line: v0 or C0 not determined by the campaign"
     caption = (f"Crossover frequency ω_c, where H is real and |H| minimal, against v for "
@@ -541,22 +538,22 @@ def plot_b_c(results):
     g = res.groups
     if g is None:
         return _missing(key, title, _absent(res, "groups"))
-    b, c = _col(g, "b"), _col(g, "c")
-    M, v = _col(g, "plowed_mass"), _col(g, "velocity")
+    b, c = column(g, "b"), column(g, "c")
+    M, v = column(g, "plowed_mass"), column(g, "velocity")
     ok = np.isfinite(b) & np.isfinite(c) & np.isfinite(M) & np.isfinite(v)
     if not np.any(ok):
         return _missing(key, title, "groups.csv has no group with finite b and c")
     b, c, M, v = b[ok], c[ok], M[ok], v[ok]
-    be, ce = _col(g, "b_stderr")[ok], _col(g, "c_stderr")[ok]
+    be, ce = column(g, "b_stderr")[ok], column(g, "c_stderr")[ok]
     B0, C0, v0, P = (constant_value(res.constants, n) for n in ("B0", "C0", "v0", "P"))
     # The velocity with the most distinct masses (the paper: v = 0.5) and vice versa (M = 1 kg).
     vs = _groups_of(v, max_distinct=100) or []
     Ms = _groups_of(M, max_distinct=100) or []
-    v_ref = max(vs, key=lambda x: (np.sum(_close(v, x)), x))
-    M_ref = max(Ms, key=lambda x: (np.sum(_close(M, x)), x))
+    v_ref = max(vs, key=lambda x: (np.sum(close_to(v, x)), x))
+    M_ref = max(Ms, key=lambda x: (np.sum(close_to(M, x)), x))
     with _drawing((7.2, 6.2)) as fig:
         (a, bb), (cc, d) = fig.subplots(2, 2)
-        selv = _close(v, v_ref)
+        selv = close_to(v, v_ref)
         _errorbar(a, M[selv], b[selv], be[selv], 0, f"v = {v_ref:.3g} m s-1")
         _errorbar(cc, M[selv], c[selv], ce[selv], 0, f"v = {v_ref:.3g} m s-1")
         mgrid = np.linspace(0, max(M.max() * 1.1, 1e-3), 50)
@@ -566,7 +563,7 @@ def plot_b_c(results):
             cc.plot(mgrid, C0 * mgrid * P * v_ref / (v_ref + v0) ** 2, "k-", lw=1.1,
                     label=r"$c = C_0\langle M\rangle P v/(v+v_0)^2$")
         for i, m in enumerate(Ms[:8]):
-            selm = _close(M, m)
+            selm = close_to(M, m)
             _errorbar(bb, v[selm], b[selm], be[selm], i, f"⟨M⟩ = {m:.3g} kg")
             if m == M_ref or len(Ms) <= 4:
                 _errorbar(d, v[selm], c[selm], ce[selm], i, f"⟨M⟩ = {m:.3g} kg")
@@ -590,11 +587,11 @@ def plot_b_c(results):
                         "dependence", transform=ax.transAxes, ha="center", va="center",
                         fontsize=8.5, color="0.3")
     laws = []
-    laws.append(f"b = B0 v with B0 = {_fmt(B0, constant_stderr(res.constants, 'B0'))} kg m-1 s-1"
+    laws.append(f"b = B0 v with B0 = {format_value(B0, constant_stderr(res.constants, 'B0'))} kg m-1 s-1"
                 if B0 is not None else "B0 not determined")
-    laws.append(f"c = C0⟨M⟩Pv/(v + v0)² with C0 = {_fmt(C0, constant_stderr(res.constants, 'C0'))} "
-                f"m2 kg-1, v0 = {_fmt(v0, constant_stderr(res.constants, 'v0'))} m s-1, "
-                f"P = {_fmt(P, constant_stderr(res.constants, 'P'))} N m-2"
+    laws.append(f"c = C0⟨M⟩Pv/(v + v0)² with C0 = {format_value(C0, constant_stderr(res.constants, 'C0'))} "
+                f"m2 kg-1, v0 = {format_value(v0, constant_stderr(res.constants, 'v0'))} m s-1, "
+                f"P = {format_value(P, constant_stderr(res.constants, 'P'))} N m-2"
                 if None not in (C0, v0, P) else "the c law is not drawn (C0, v0 or P not determined)")
     caption = (f"Coefficients b (top) and c (bottom) of each (⟨M⟩, v) group's fit, against ⟨M⟩ at "
                f"v = {v_ref:.3g} m s-1 (a, c) and against v (b, d); 1σ error bars. Solid lines: "
@@ -605,10 +602,10 @@ def plot_b_c(results):
 # --------------------------------------------------------------------------- Fig. 7
 
 
-def _G_model(omega, B0, C0, v0, P, chi, M, v):
-    b = B0 * v
-    c = C0 * M * P * v / (v + v0) ** 2
-    return b + 1j * (c * omega - P * v / (chi * omega))
+def _G_curve(omega, consts, M, v):
+    # consts: B0, C0, v0, P, chi (as plot_G collects them); washfit.models' law, not a copy.
+    B0, C0, v0, P, chi = consts
+    return G_law(omega, v, M, chi, B0, C0, v0, P)
 
 
 def plot_G(results):
@@ -634,16 +631,16 @@ def plot_G(results):
     if gc is None:
         why = None if res.constants is None else res.constants.g_check.get("reason")
         return _missing(key, title, _absent(res, "gcheck", why))
-    G = _col(gc, "G_re") + 1j * _col(gc, "G_im")
-    Gp = _col(gc, "G_pred_re") + 1j * _col(gc, "G_pred_im")
-    omega, err, z = _col(gc, "omega"), _col(gc, "G_stderr"), _col(gc, "z")
+    G = column(gc, "G_re") + 1j * column(gc, "G_im")
+    Gp = column(gc, "G_pred_re") + 1j * column(gc, "G_pred_im")
+    omega, err, z = column(gc, "omega"), column(gc, "G_stderr"), column(gc, "z")
     ok = np.isfinite(G) & np.isfinite(omega) & (omega > 0)
     if not np.any(ok):
         return _missing(key, title, "gcheck.csv has no run with a measured G")
     gc = gc[ok].reset_index(drop=True)
     G, Gp, omega, err, z = G[ok], Gp[ok], omega[ok], err[ok], z[ok]
     # Group by (<M>, v): from gcheck itself when it has the columns, else from runs.csv.
-    M, v = _col(gc, "plowed_mass"), _col(gc, "velocity")
+    M, v = column(gc, "plowed_mass"), column(gc, "velocity")
     if not np.any(np.isfinite(M)) and res.runs is not None and "run_id" in gc.columns:
         lut = res.runs.set_index("run_id")
         ids = gc["run_id"].astype(str)
@@ -659,12 +656,12 @@ def plot_G(results):
     with _drawing(_TALL) as fig:
         ax1, ax2 = fig.subplots(2, 1, sharex=True)
         for i, (m, vv) in enumerate(keys[:8]):
-            sel = (_close(M, m) & _close(v, vv)) if np.isfinite(m) else np.ones(len(G), bool)
+            sel = (close_to(M, m) & close_to(v, vv)) if np.isfinite(m) else np.ones(len(G), bool)
             lab = f"⟨M⟩ = {m:.3g} kg, v = {vv:.3g} m s-1" if np.isfinite(m) else "measured"
             color = _errorbar_polar(ax1, ax2, omega[sel], G[sel], err[sel], i, lab)
             if have_law and np.isfinite(m):
                 w = np.linspace(0.6 * omega[sel].min(), 1.15 * omega[sel].max(), 300)
-                _plot_polar(ax1, ax2, w, _G_model(w, *consts, m, vv), color=color, lw=1.2)
+                _plot_polar(ax1, ax2, w, _G_curve(w, consts, m, vv), color=color, lw=1.2)
             elif np.any(np.isfinite(Gp[sel])):
                 o = np.argsort(omega[sel])
                 _plot_polar(ax1, ax2, omega[sel][o], Gp[sel][o], color=color, lw=1.2)
@@ -688,26 +685,12 @@ def plot_G(results):
 # --------------------------------------------------------------------------- Fig. 8
 
 
-def _stability_module():
-    """washfit.stability, imported lazily, or (None, reason)."""
-    try:
-        mod = importlib.import_module("washfit.stability")
-    except ImportError as exc:
-        return None, f"washfit.stability is not available ({exc})"
-    for name in ("parse_constants", "growth_rate", "fastest_mode"):
-        if not callable(getattr(mod, name, None)):
-            return None, f"washfit.stability has no {name}()"
-    return mod, ""
-
-
 def _stability_values(constants):
     """washfit.stability and the six constants σ needs (from constants.json through it).
 
     Returns (module, values, "") or (None, None, reason).
     """
-    mod, why = _stability_module()
-    if mod is None:
-        return None, None, why
+    mod = stability
     try:
         pc = mod.parse_constants(constants)
     except Exception as exc:  # noqa: BLE001 - the curve is optional; its failure is reported
@@ -780,24 +763,28 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     key, title = "fig8_sigma", "Fig. 8 — growth rate σ against λ"
     res = as_results(results)
     rows = _usable(res.runs, scenes_yielding("sigma"))
-    s = _col(rows, "sigma")
-    kk = _col(rows, "wavenumber")
+    s = column(rows, "sigma")
+    kk = column(rows, "wavenumber")
     if rows is not None and not np.any(np.isfinite(kk)):
-        kk = _col(rows, "k_dominant")
+        kk = column(rows, "k_dominant")
     ok = np.isfinite(s) & np.isfinite(kk) & (kk > 0)
     have_points = bool(np.any(ok))
     if have_points:
         s, kk = s[ok], kk[ok]
-        se, vm, mm = _col(rows, "sigma_stderr")[ok], _col(rows, "velocity")[ok], _col(rows, "plow_mass")[ok]
-    mu = constant_value(res.constants, "mu") or 0.56
+        se, vm, mm = column(rows, "sigma_stderr")[ok], column(rows, "velocity")[ok], column(rows, "plow_mass")[ok]
     if plow_mass is None:
         if have_points and np.any(np.isfinite(mm)):
             vals, counts = np.unique(mm[np.isfinite(mm)], return_counts=True)
             plow_mass = float(vals[np.argmax(counts)])
-        else:
-            plow_mass = mu * 0.3
+        elif constant_value(res.constants, "mu") is not None:
+            plow_mass = constant_value(res.constants, "mu") * 0.3
+        else:  # no measured mass and no mu: no mass to draw the curves for (no guessed mu)
+            return _missing(key, title, "no free_growth run with a measured σ and a plow mass, and "
+                            "μ is undetermined (" + (res.constants.reason("mu") if res.constants
+                                                     is not None else _absent(res, "constants"))
+                            + "): no plow mass to draw σ(λ) for")
     if velocities is None:
-        velocities = (_groups_of(vm[_close(mm, plow_mass, 1e-2)], 8) if have_points else None) or \
+        velocities = (_groups_of(vm[close_to(mm, plow_mass, 1e-2)], 8) if have_points else None) or \
             [0.4, 0.6, 0.8, 1.0, 1.2]
     velocities = sorted(float(x) for x in velocities)
     curves, why_no_curve = {}, ""
@@ -823,12 +810,12 @@ def plot_sigma(results, plow_mass=None, velocities=None):
                 fin = np.isfinite(sc)
                 ax.plot(lam[fin], sc[fin], color=color, lw=1.2, label=f"v = {vv:.3g} m s-1, eq. (growth)")
             if have_points:
-                sel = _close(vm, vv, 1e-2) & _close(mm, plow_mass, 1e-2)
+                sel = close_to(vm, vv, 1e-2) & close_to(mm, plow_mass, 1e-2)
                 if sel.any():
                     _errorbar(ax, 2 * np.pi / kk[sel], s[sel], se[sel], i, f"v = {vv:.3g} m s-1, measured",
                               filled=False)
         if have_points:
-            other = ~_close(mm, plow_mass, 1e-2)
+            other = ~close_to(mm, plow_mass, 1e-2)
             if other.any():
                 _errorbar(ax, 2 * np.pi / kk[other], s[other], se[other], 9,
                           f"other plow masses ({int(other.sum())} runs)", filled=False)
@@ -930,7 +917,7 @@ def plot_critical_velocity(results):
                 mg = np.geomspace(lo, hi, 50)
                 ax.plot(mg, pre * mg ** expo, "k-", lw=1.2,
                         label=f"$v_c \\propto m^{{{expo:.3g}}}$ (± {expo_err:.2g})")
-                law = (f"Line: the power law v_c = {pre:.3g}·m^{_fmt(expo, expo_err)} fitted over m "
+                law = (f"Line: the power law v_c = {pre:.3g}·m^{format_value(expo, expo_err)} fitted over m "
                        f"from {lo:.3g} to {hi:.3g} kg (the paper: exponent 0.35). ")
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -986,7 +973,7 @@ def _k_theory(res, m, v):
     """k_th per free_flat run: a column of runs.csv, else washfit.stability's best track mode."""
     rows = res.runs
     for col in ("k_th", "k_star_track", "k_star"):
-        if col in rows.columns and np.any(np.isfinite(_col(rows, col))):
+        if col in rows.columns and np.any(np.isfinite(column(rows, col))):
             return col, None
     if res.constants is None:
         return None, _absent(res, "constants") + " to predict k_th"
@@ -1028,7 +1015,7 @@ def plot_k_comparison(results):
     rows = _usable(res.runs, scenes_yielding("k_dominant"))
     if rows is None:
         return _missing(key, title, _absent(res, "runs"))
-    kexp = _col(rows, "k_dominant")
+    kexp = column(rows, "k_dominant")
     if "growth" in rows.columns:
         grew = rows["growth"].astype(str).to_numpy() != "decayed"
     else:
@@ -1038,12 +1025,12 @@ def plot_k_comparison(results):
         return _missing(key, title, "no free_flat run whose bed grew with a measured dominant "
                         "wavenumber")
     rows, kexp = rows[ok], kexp[ok]
-    m, v = _col(rows, "plow_mass"), _col(rows, "velocity")
+    m, v = column(rows, "plow_mass"), column(rows, "velocity")
     kth, why = _k_theory(res, m, v)
     if kth is None:
         return _missing(key, title, f"k_th not available: {why}")
     if isinstance(kth, str):
-        kth = _col(rows, kth)
+        kth = column(rows, kth)
     fin = np.isfinite(kth)
     if not fin.any():
         return _missing(key, title, "k_th is not finite for any free_flat run (stable everywhere)")
@@ -1051,7 +1038,7 @@ def plot_k_comparison(results):
         ax = fig.add_subplot()
         masses = _groups_of(m[fin], 8) or [None]
         for i, mm in enumerate(masses):
-            sel = fin & (_close(m, mm, 1e-2) if mm is not None else True)
+            sel = fin & (close_to(m, mm, 1e-2) if mm is not None else True)
             _errorbar(ax, kth[sel], kexp[sel], None, i,
                       f"m = {mm:.3g} kg" if mm is not None else "free_flat runs")
         lim = [0, 1.1 * max(np.nanmax(kth[fin]), np.nanmax(kexp[fin]))]

@@ -16,7 +16,8 @@ import numpy as np
 
 import washfit
 from washfit.glossary import SYMBOLS
-from washfit.report.figures import _close, _col, _fmt, _H_model
+from washfit.models import H_model
+from washfit.report.figures import close_to, column, format_value
 from washfit.report.load import constant_stderr, constant_value, correlation_matrix, to_float
 
 __all__ = ["PAPER", "Section", "Table", "build_sections", "campaign_name", "key_results", "paper_comparison",
@@ -272,13 +273,13 @@ def paper_comparison(constants):
         val, err = constant_value(constants, name), constant_stderr(constants, name)
         unit = entry.unit if entry is not None and entry.unit else SYMBOLS[name].unit
         pv, pe, _, src = PAPER[name]
-        paper = _fmt(pv, pe) if pe else f"{pv:.3g}"
+        paper = format_value(pv, pe) if pe else f"{pv:.3g}"
         note, dev, c = "", "", ""
         if val is None:
             note = "not in constants.json" if entry is None else (entry.reason or "not determined")
             cell = "—"
         else:
-            cell = _fmt(val, err)
+            cell = format_value(val, err)
             tot = math.hypot(err or 0.0, pe or 0.0)
             if tot > 0:
                 z = (val - pv) / tot
@@ -386,7 +387,7 @@ def stability_section(res):
     pl = st.power_law
     if isinstance(pl, dict) and pl:
         if pl.get("exponent") is not None:
-            sec.lines.append(f"Power law v_c ∝ m^e: e = {_fmt(to_float(pl.get('exponent')), to_float(pl.get('exponent_stderr')))}"
+            sec.lines.append(f"Power law v_c ∝ m^e: e = {format_value(to_float(pl.get('exponent')), to_float(pl.get('exponent_stderr')))}"
                              f" for m = {_range(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
                              + (f" With the extrapolated masses: e = {_s(pl.get('exponent_with_extrapolated'), 3)}."
                                 if pl.get("exponent_with_extrapolated") is not None else ""))
@@ -427,7 +428,7 @@ def _pm(v, e):
     v, e = to_float(v), to_float(e)
     if not math.isfinite(v):
         return ""
-    return _fmt(v, e) if math.isfinite(e) and e > 0 else f"{v:.4g}"
+    return format_value(v, e) if math.isfinite(e) and e > 0 else f"{v:.4g}"
 
 
 _COLUMN_UNITS = {"plow_mass": "kg", "v_c": "m s-1", "v_c_stderr": "m s-1", "k_star": "m-1",
@@ -451,15 +452,15 @@ def _H_residuals(res):
     g, r = res.groups, res.runs
     if g is None or r is None or not {"b", "c", "P", "plowed_mass", "velocity"}.issubset(g.columns):
         return out
-    M, v = _col(r, "plowed_mass"), _col(r, "velocity")
-    H = _col(r, "H_re") + 1j * _col(r, "H_im")
-    w, e = _col(r, "omega"), _col(r, "H_stderr")
+    M, v = column(r, "plowed_mass"), column(r, "velocity")
+    H = column(r, "H_re") + 1j * column(r, "H_im")
+    w, e = column(r, "omega"), column(r, "H_stderr")
     for row in g.itertuples():
-        sel = _close(M, row.plowed_mass) & _close(v, row.velocity) & np.isfinite(H) & (w > 0) & (e > 0)
+        sel = close_to(M, row.plowed_mass) & close_to(v, row.velocity) & np.isfinite(H) & (w > 0) & (e > 0)
         if not np.isfinite([row.b, row.c, row.P]).all():
             continue
         for i in np.flatnonzero(sel):
-            d = (H[i] - _H_model(w[i], row.b, row.c, row.P, row.velocity)) / e[i]
+            d = (H[i] - H_model(w[i], row.b, row.c, row.P, row.velocity)) / e[i]
             out[str(r["run_id"].iloc[i])] = math.sqrt((d.real ** 2 + d.imag ** 2) / 2)
     return out
 
@@ -486,8 +487,8 @@ def quality_section(res):
     zH = _H_residuals(res)
     zG = {}
     if res.gcheck is not None and "run_id" in res.gcheck.columns:
-        zG = dict(zip(res.gcheck["run_id"].astype(str), _col(res.gcheck, "z")))
-    snr, nper = _col(r, "snr"), _col(r, "n_periods")
+        zG = dict(zip(res.gcheck["run_id"].astype(str), column(res.gcheck, "z")))
+    snr, nper = column(r, "snr"), column(r, "n_periods")
     rows, cls = [], []
     for i, row in enumerate(r.itertuples()):
         rid = str(getattr(row, "run_id", ""))
@@ -595,7 +596,7 @@ def key_results(res):
             continue
         pv, pe, unit, _ = PAPER[name]
         u = "" if unit == "1" else f" {unit}"
-        parts.append(f"{_UNICODE[name]} = {_fmt(val, err)}{u} (paper {_fmt(pv, pe) if pe else f'{pv:.3g}'})")
+        parts.append(f"{_UNICODE[name]} = {format_value(val, err)}{u} (paper {format_value(pv, pe) if pe else f'{pv:.3g}'})")
     if parts:
         out.append("Constants: " + "; ".join(parts) + ".")
     elif res.constants is None:
@@ -603,7 +604,7 @@ def key_results(res):
     st = res.stability
     pl = st.power_law if st is not None else {}
     if pl.get("exponent") is not None:
-        out.append(f"Critical velocity v_c ∝ m^({_fmt(to_float(pl['exponent']), to_float(pl.get('exponent_stderr')))}) "
+        out.append(f"Critical velocity v_c ∝ m^({format_value(to_float(pl['exponent']), to_float(pl.get('exponent_stderr')))}) "
                    f"for m = {_range(pl.get('mass_range'))} kg (paper: exponent 0.35 for 0.1–2 kg).")
     ents = [e for e in (st.critical_velocity if st is not None else [])
             if isinstance(e, dict) and e.get("v_c") is not None]
