@@ -14,10 +14,11 @@ k = 2 pi j / L); ``snap`` ("laps", the imposed_flat default: records of whole la
 periods with k at least two frequency resolutions off every lap harmonic; "mode", the default of
 the scenes whose bed must close on the track; "half_mode"; "none"); ``amplitude`` [m];
 ``format`` ("tdms" or "csv", or a list cycled over the group's runs); ``sample_rate`` [Hz];
-``n_periods``, ``duration`` [s] (stage scenes); ``n_laps``, ``internal_rate`` [Hz], ``method``
-(free scenes); ``prefix`` of the run_ids; ``count`` (free_flat runs). ``[defaults]`` holds
-``sample_rate``, ``format``, ``min_periods``, ``min_duration``, ``max_duration``, ``amplitude``,
-``ripple_amplitude``, ``n_laps``, ``internal_rate``, ``method``. ``[[run]]`` takes the fields of
+``n_periods``, ``duration`` [s] (stage scenes); ``n_laps``, ``internal_rate`` [Hz], ``method``,
+``saturation_amplitude`` [m] (free scenes; 0 = the linear model); ``prefix`` of the run_ids;
+``count`` (free_flat runs). ``[defaults]`` holds ``sample_rate``, ``format``, ``min_periods``,
+``min_duration``, ``max_duration``, ``amplitude``, ``ripple_amplitude``, ``n_laps``,
+``internal_rate``, ``method``, ``saturation_amplitude``. ``[[run]]`` takes the fields of
 :class:`RunSpec` directly. ``[[scans]]`` (optional; none by default) adds a series of lab profile
 scans with known wavelength and growth (the fields of
 :class:`washfit.simulate.scans.ScanSeriesSpec`), written under ``scans/`` with a
@@ -193,6 +194,9 @@ class RunSpec:
         config, see the module docstring). [Hz]
     method : str
         Discretisation of the free plow ("foh", "zoh").
+    saturation_amplitude : float
+        Free scenes: the imprint saturates as A_s tanh(chi y / A_s) (see
+        ``washfit.simulate.freeplow.imprint``); 0, the default, is the paper's linear model. [m]
     """
 
     run_id: str
@@ -209,6 +213,7 @@ class RunSpec:
     n_laps: int = 0
     internal_rate: float = 2000.0
     method: str = "foh"
+    saturation_amplitude: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -244,7 +249,7 @@ class CampaignConfig:
 
 _DEFAULTS = {"sample_rate": 100.0, "format": "tdms", "min_periods": 8, "min_duration": 30.0,
              "amplitude": 0.002, "ripple_amplitude": 0.001, "n_laps": 25, "internal_rate": None,
-             "method": "foh", "max_duration": 300.0}
+             "method": "foh", "max_duration": 300.0, "saturation_amplitude": 0.0}
 
 #: Free-plow step rate when the config gives none (raised as far as the step check needs). [Hz]
 AUTO_INTERNAL_RATE = 2000.0
@@ -372,7 +377,7 @@ def _expand_group(g, i, const, rig, defaults, src):
     sc = schema.scene(scene)
     known = {"scene", "velocity", "plowed_mass", "plow_mass", "amplitude", "wavenumbers",
              "omega_over_omega_c", "modes", "snap", "format", "sample_rate", "n_laps", "n_periods",
-             "prefix", "internal_rate", "method", "count", "duration"}
+             "prefix", "internal_rate", "method", "count", "duration", "saturation_amplitude"}
     unknown = sorted(set(g) - known)
     if unknown:
         raise ConfigError(f"{where}: unknown field(s) {unknown}")
@@ -419,10 +424,13 @@ def _expand_group(g, i, const, rig, defaults, src):
             method = str(g.get("method", defaults["method"]))
             rate = _free_step(f"{where} ({rid})", scene, m, v, kk, fs,
                               g.get("internal_rate", defaults["internal_rate"]), method, const, L)
+            sat = _num(g, "saturation_amplitude", where, defaults["saturation_amplitude"], positive=False)
+            if sat < 0:
+                raise ConfigError(f"{where}: field 'saturation_amplitude' must be >= 0, got {sat!r}")
             runs.append(RunSpec(
                 run_id=rid, scene=scene, velocity=v, duration=laps * L / v, sample_rate=fs, format=fmt,
                 plowed_mass=M, plow_mass=m, amplitude=amp, wavenumber=kk, n_laps=laps,
-                internal_rate=rate, method=method))
+                internal_rate=rate, method=method, saturation_amplitude=sat))
         else:
             if not k > 0:
                 raise ConfigError(f"{where}: wavenumber {k!r} must be > 0")
@@ -473,6 +481,9 @@ def _explicit_run(r, i, const, rig, defaults, src):
         raise ConfigError(f"{where}: format must be one of {FORMATS}, got {d['format']!r}")
     if sc.rig == "arm":
         d.setdefault("method", defaults["method"])
+        d.setdefault("saturation_amplitude", defaults["saturation_amplitude"])
+        if _num(d, "saturation_amplitude", where, positive=False) < 0:
+            raise ConfigError(f"{where}: field 'saturation_amplitude' must be >= 0, got {d['saturation_amplitude']!r}")
         d["internal_rate"] = _free_step(
             f"{where} ({d['run_id']})", d["scene"], _num(d, "plow_mass", where), float(d["velocity"]),
             float(d.get("wavenumber", float("nan"))), float(d["sample_rate"]),

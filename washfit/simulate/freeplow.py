@@ -23,6 +23,13 @@ the foh per-lap sigma error is -1.1e-2 at 100 Hz, -2.8e-3 at 200 Hz, -5e-4 at 50
 the same floor from 200 Hz on. The cost is ~20 ms per 150 000 steps, so the simulator integrates
 at 2 kHz by default and interpolates (cubic spline) to the DAQ rate.
 
+Saturation (:func:`imprint`): real ripples stop growing. With ``saturation_amplitude`` A_s > 0
+the bed a passage leaves is h_n = A_s tanh(chi y_n / A_s) instead of chi y_n: the imprint of a
+crest cannot stand further than A_s from the mean level (sand avalanches off it). The plow itself
+stays linear. A mode of amplitude a then loses gain by the tanh's describing function,
+N(a) ~ 1 - (chi a / A_s)^2 / 4 for small a, and stops growing where N(a) e^sigma = 1, at about
+a = 2 A_s sqrt(sigma) / chi. A_s = 0 (the default) is the linear model, to the bit.
+
 Step check (:func:`lap_gain_error`): the discretisation error of a mode's per-lap gain is
 ln|H_d(e^{i omega dt})| - ln|F(i omega)| exactly (H_d the discrete filter, F the ODE's response);
 for foh it is -(omega dt)^2 / 12 to 1 % up to omega dt = 1.5 rad (measured: -1.08e-2 at
@@ -40,7 +47,9 @@ from washfit.simulate.truth import PAPER_CONSTANTS, free_plow_polynomials
 
 __all__ = [
     "STEP_TOLERANCE",
+    "discrete_growth",
     "discretise",
+    "imprint",
     "integrate_free_plow",
     "lap_amplitudes",
     "lap_gain_error",
@@ -135,8 +144,94 @@ def lap_gain_error(plow_mass, velocity, wavenumber, dt, const=PAPER_CONSTANTS, m
     return np.log(np.abs(hd)) - np.log(exact)
 
 
+def imprint(y, chi, saturation=0.0):
+    """The bed a passage leaves behind the plow: chi y, or A_s tanh(chi y / A_s). [m]
+
+    Parameters
+    ----------
+    y : array_like
+        Tip height relative to its flat-bed equilibrium. [m]
+    chi : float
+        Imprint ratio. [1]
+    saturation : float, optional
+        Saturation amplitude A_s; 0 keeps the linear imprint chi y. [m]
+
+    Returns
+    -------
+    ndarray
+        Bed height. [m]
+
+    Raises
+    ------
+    ValueError
+        When `saturation` is negative or not finite.
+    """
+    y = np.asarray(y, dtype=float)
+    a_s = float(saturation)
+    if not (np.isfinite(a_s) and a_s >= 0):
+        raise ValueError(f"saturation must be a finite number >= 0, got {saturation!r}")
+    if a_s == 0:
+        return chi * y
+    return a_s * np.tanh(chi * y / a_s)
+
+
+def discrete_growth(plow_mass, velocity, wavenumber, track_length, dt, const=PAPER_CONSTANTS,
+                    method="foh"):
+    """Exact per-lap growth of a track mode in the simulator's discrete delay system. [1]
+
+    The integrated system is y = chi H_d[y] delayed by N = T / dt steps (H_d the discrete filter of
+    :func:`discretise`); a mode z^i, z = e^{s dt}, solves chi H_d(z) z^{-N} = 1. Newton's method
+    from the continuous root (``truth.sigma_delay``). This is the truth a growth measurement of a
+    simulated linear run is compared with: it differs from ``sigma_delay`` by the step's error,
+    ~ -(v k dt)^2 / 12 per lap.
+
+    Parameters
+    ----------
+    plow_mass : float
+        Plow mass m. [kg]
+    velocity : float
+        Plow velocity v. [m s-1]
+    wavenumber : float
+        Track mode k = 2 pi j / L. [m-1]
+    track_length : float
+        Track length L. [m]
+    dt : float
+        Integration step (T / dt an integer). [s]
+    const : Constants
+        Model constants.
+    method : str
+        ``cont2discrete`` method.
+
+    Returns
+    -------
+    sigma : float
+        Re(s) T. [1]
+    drift : float
+        Im(s) T - 2 pi j. [rad]
+    """
+    from washfit.simulate.truth import sigma_delay
+
+    T = track_length / velocity
+    j2pi = velocity * wavenumber * T
+    (bh, ah), _ = discretise(plow_mass, velocity, dt, const, method)
+    sd, drift = sigma_delay(wavenumber, plow_mass, velocity, track_length, const)
+    s = (sd + 1j * (drift + j2pi)) / T
+
+    def g(s):
+        zi = np.exp(-s * dt)
+        return np.log(const.chi * np.polyval(bh[::-1], zi) / np.polyval(ah[::-1], zi)) - s * T + 1j * j2pi
+
+    for _ in range(30):
+        h = 1e-7 * max(1.0, abs(s))
+        step = g(s) / ((g(s + h) - g(s - h)) / (2 * h))
+        s = s - step
+        if abs(step) < 1e-14 * max(1.0, abs(s)):
+            break
+    return float(s.real * T), float(s.imag * T - j2pi)
+
+
 def integrate_free_plow(h0, plow_mass, velocity, track_length, n_laps, force=None,
-                        const=PAPER_CONSTANTS, method="foh"):
+                        const=PAPER_CONSTANTS, method="foh", saturation=0.0):
     """Integrate the free plow over `n_laps` laps of the periodic track.
 
     Parameters
@@ -157,6 +252,8 @@ def integrate_free_plow(h0, plow_mass, velocity, track_length, n_laps, force=Non
         Model constants.
     method : str
         Discretisation (see module docstring).
+    saturation : float, optional
+        Saturation amplitude A_s of the imprint (:func:`imprint`); 0 = linear. [m]
 
     Returns
     -------
@@ -192,7 +289,7 @@ def integrate_free_plow(h0, plow_mass, velocity, track_length, n_laps, force=Non
         sl = slice(lap * n, (lap + 1) * n)
         y_h, zi = signal.lfilter(bh, ah, u, zi=zi)
         y[sl] = y_h + y_f[sl]
-        u = const.chi * y[sl]
+        u = imprint(y[sl], const.chi, saturation)
         beds[lap + 1] = u
     return y, beds
 

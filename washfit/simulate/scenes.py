@@ -297,7 +297,8 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
     t_int = np.arange(laps * n) * dt
     force = _free_force(t_int, dt, v, rig, sens, const, rng, track)
     y_int, beds = freeplow.integrate_free_plow(h_init(x_lap), spec.plow_mass, v, L, laps, force=force,
-                                               const=const, method=spec.method)
+                                               const=const, method=spec.method,
+                                               saturation=spec.saturation_amplitude)
     t = _grid(spec)
     # DAQ grid from the integration grid (cubic: error ~ (omega dt)^4, far below the noise)
     t_all = np.concatenate([t_int, [laps * n * dt]])
@@ -314,13 +315,15 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
         made = q >= rig.start_position
         out = h_init(p)
         tq = (q[made] - rig.start_position) / v
-        out[made] = const.chi * spline(tq)
+        out[made] = freeplow.imprint(spline(tq), const.chi, spec.saturation_amplitude)
         return out
 
     bed_front = bed_at(x + rig.telemeter_front_offset, ahead=True)
     bed_rear = bed_at(x - rig.telemeter_rear_offset, ahead=False)
     truth = {"plow_mass": spec.plow_mass, "samples_per_lap": n, "integration_step": dt,
              "method": spec.method}
+    if spec.saturation_amplitude > 0:  # (absent for the linear model: its truth is unchanged)
+        truth["saturation_amplitude"] = spec.saturation_amplitude
     truth.update(_free_truth(spec, beds, shaped, L, const))
     return PhysicalRecord(time=t, plow_height=y, bed_front=bed_front, bed_rear=bed_rear,
                           pulse_times=_pulses(rig.start_position, v, spec.duration, L), truth=truth)

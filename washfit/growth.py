@@ -1,0 +1,505 @@
+"""Growth of a free run's track modes, lap by lap: sigma over the linear regime only.
+
+Pure numpy, no dataset: the inputs are a record's samples (track position, lap, height) or complex
+mode amplitudes per lap.
+
+Amplitudes (:func:`window_amplitudes`). A track mode of the free plow is an eigenmode of the
+lap-to-lap delay system, h(xi) ~ e^{s xi / v} along the unwrapped path xi = n L + x: within one
+lap it grows by e^sigma and its phase advances by the mode's drift (up to 0.45 rad per lap at
+k = 40 m-1, v = 1.2 m/s). Over one lap it is therefore not periodic, and a one-lap DFT leaks it
+(through the seam) into its neighbours and its own mirror -j, which beat with it: measured on the
+noiseless simulator, the one-lap ln-ratio of the shaped mode wobbles by up to 2e-3 per lap and is
+biased by -3.5e-4 (m = 0.25 kg, v = 1.2 m/s, j = 32). Here each amplitude is taken over two
+consecutive laps (n, n+1) joined along xi, with a periodic Hann window of two laps: the window's
+zeros fall on the track modes, and its side lobes fall as 1/dk^3, so the leakage drops to the
+discretisation error of the simulator (about 3e-5 per lap, same case). For a pure eigenmode the
+ratio of consecutive windows is exactly lambda = e^{sigma + i drift}.
+
+Growth (:func:`ar1_fit`). Each mode's amplitudes follow a complex AR(1) process,
+Z_n = lambda Z_{n-1} + e_n, where e_n is what the force noise puts into the mode during a lap (and
+the telemeter's noise). lambda is the least-squares ratio sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2,
+sigma = ln |lambda| and the error comes from the residuals e_n (no noise floor from neighbouring
+modes, none imposed from outside): a bed that relaxes from a small initial roughness up to the
+floor its force noise sustains has |Z_n| rising over the first laps and |lambda| < 1, and is told
+apart from an exponential instability (|lambda| > 1) by this fit, where the slope of ln |Z|
+would call it growth.
+
+Linear regime (:func:`linear_window`). Real growth saturates. The window is found from the data
+by a test of departure from one exponential: over a window, Z_n = (lambda + mu t_n) Z_{n-1}
+(t_n the centred lap index) is fitted and z = Re(mu / lambda) / stderr is the trend of the
+growth rate in standard errors; the window is the longest run of consecutive amplitudes, starting
+within the first :data:`MAX_START` ones, with |z| <= :data:`WINDOW_Z`. The start, end, z and the
+criterion are recorded per run.
+
+Verdict (:func:`verdict`): "grew" when sigma - Z sigma_stderr > 0, "decayed" when
+sigma + Z sigma_stderr < 0, else "undetermined", with Z = :data:`VERDICT_Z` = 2; it can never
+contradict sigma +- its stderr.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "MAX_START",
+    "MIN_PAIRS",
+    "NOISE_SHARES",
+    "PROCESS_CORRELATION",
+    "VERDICT_Z",
+    "WINDOW_CRITERION",
+    "WINDOW_OVERLAP_CORRELATION",
+    "WINDOW_Z",
+    "ar1_fit",
+    "growth_of_mode",
+    "linear_window",
+    "trend_test",
+    "unwrap_position",
+    "verdict",
+    "window_amplitudes",
+]
+
+#: Largest |z| of the growth-rate trend inside the linear window. [1]
+WINDOW_Z = 2.5
+#: The window starts within the first MAX_START amplitudes (after the release). [1]
+MAX_START = 3
+#: Fewest ratios (consecutive amplitude pairs) a window holds. [1]
+MIN_PAIRS = 4
+#: Standard errors of sigma that make a verdict "grew" or "decayed". [1]
+VERDICT_Z = 2.0
+
+WINDOW_CRITERION = (
+    "two-lap Hann-windowed mode amplitudes Z_n; per window Z_n = (lambda + mu t_n) Z_(n-1) is "
+    "fitted and z = Re(mu/lambda)/stderr; the linear window is the longest run of consecutive "
+    "amplitudes starting within the first {max_start} with |z| <= {z:g} (at least {min_pairs} "
+    "ratios); sigma = ln|lambda| of a complex AR(1) fit over it, stderr from its residuals"
+)
+
+
+def unwrap_position(x, lap, track_length):
+    """Continuous path coordinate xi = n L + x and a lap number consistent with it.
+
+    The lap counter of a record comes from the interpolated pulse times, x from one pulse and
+    the velocity; at a lap's boundary the two can disagree by a sample (a sample at x = L - 1 mm
+    counted in the next lap), which would put that sample one lap off. xi is unwrapped from x
+    alone, and its lap numbers are aligned with the record's by the most common offset.
+
+    Parameters
+    ----------
+    x : array_like
+        Track position of each sample, in [0, L), in time order. [m]
+    lap : array_like of int
+        The record's lap number of each sample. [1]
+    track_length : float
+        Track length L. [m]
+
+    Returns
+    -------
+    xi : numpy.ndarray
+        Path coordinate, lap_x * L + x. [m]
+    lap_x : numpy.ndarray of int
+        Lap number from xi. [1]
+
+    Raises
+    ------
+    ValueError
+        When x and lap differ in length.
+    """
+    x = np.asarray(x, dtype=float)
+    lap = np.asarray(lap).astype(np.int64)
+    if x.size != lap.size:
+        raise ValueError(f"x ({x.size}) and lap ({lap.size}) differ in length")
+    L = float(track_length)
+    if x.size == 0:
+        return x.copy(), lap.copy()
+    wraps = np.concatenate([[0], np.cumsum(np.diff(x) < -0.5 * L)])
+    vals, counts = np.unique(lap - wraps, return_counts=True)
+    lap_x = wraps + vals[np.argmax(counts)]
+    return lap_x * L + x, lap_x
+
+
+def window_amplitudes(xi, h, track_length, modes, log_lam=None, first_lap=None, min_coverage=0.9,
+                      window_laps=2):
+    """Complex amplitudes of track modes over each pair of consecutive laps (two-lap Hann window).
+
+    Window n holds the samples with xi in [n L, (n + 2) L), weighted by sin^2(pi (xi - n L) / 2L);
+    the missing samples (NaN) have no weight. With at most 8 modes the amplitudes are a weighted
+    least-squares fit of a constant and a cosine and a sine per mode (a telemeter dropout then
+    costs no leakage); with more, a weighted DFT of the samples about their weighted mean.
+
+    Parameters
+    ----------
+    xi : array_like
+        Path coordinate of each sample (:func:`unwrap_position`). [m]
+    h : array_like
+        Signal (NaN = missing). [m]
+    track_length : float
+        Track length L. [m]
+    modes : array_like of int
+        Track modes j (k = 2 pi j / L). [1]
+    log_lam : array_like of complex, optional
+        ln lambda = sigma + i drift per lap of each mode: the window then fits the eigenmode's
+        own shape Re(a e^{(ln lambda / L + i k) u}) instead of a steady cos(k u), so that the
+        ratio of consecutive windows is lambda exactly, whatever the sampling, and the leakage
+        of the neighbours (other sigma and drift) falls further. [1]
+    first_lap : int, optional
+        First window's lap (default the first lap of xi). [1]
+    min_coverage : float, optional
+        Share of a window's expected samples that must hold data. [1]
+    window_laps : {2, 1}, optional
+        2: the two-lap Hann window; 1: one lap, unweighted (only with `log_lam`, when the basis
+        has the mode's own shape and the lap's seam no longer leaks it). [1]
+
+    Returns
+    -------
+    lap : numpy.ndarray of int
+        First lap n of each window kept. [1]
+    Z : numpy.ndarray of complex, shape (n_windows, n_modes)
+        Amplitudes, scaled so that a steady ripple a cos(k x + phi) gives a e^{i phi}. [m]
+
+    Raises
+    ------
+    ValueError
+        When xi and h differ in length or the track length is not positive.
+    """
+    xi = np.asarray(xi, dtype=float)
+    h = np.asarray(h, dtype=float)
+    if xi.size != h.size:
+        raise ValueError(f"xi ({xi.size}) and h ({h.size}) differ in length")
+    L = float(track_length)
+    if not L > 0:
+        raise ValueError(f"track_length must be > 0, got {track_length!r}")
+    k = 2 * np.pi * np.atleast_1d(np.asarray(modes, dtype=float)) / L
+    s = 1j * k
+    if log_lam is not None:
+        s = s + np.broadcast_to(np.asarray(log_lam, dtype=complex), k.shape) / L
+    n_of = np.floor(xi / L).astype(np.int64)
+    lo = int(n_of.min()) if first_lap is None else int(first_lap)
+    per_lap = np.bincount(n_of - n_of.min()).max() if xi.size else 0
+    laps, out = [], []
+    W = int(window_laps)
+    for n in range(lo, int(n_of.max()) - W + 2 if xi.size else lo):
+        sel = (n_of >= n) & (n_of < n + W)
+        have = sel & np.isfinite(h)
+        if have.sum() < min_coverage * W * per_lap or (n_of[have] == n).sum() < min_coverage * per_lap:
+            continue
+        u = xi[have] - n * L
+        w = np.sin(np.pi * u / (2 * L)) ** 2 if W == 2 else np.ones(u.size)
+        out.append(_fit_window(u, h[have], w, s))
+        laps.append(n)
+    return np.asarray(laps, dtype=np.int64), np.asarray(out, dtype=complex).reshape(len(out), k.size)
+
+
+def _fit_window(u, h, w, s):
+    # Amplitudes a of Re(a e^{s u}) in one window (see window_amplitudes); s = i k (+ ln lambda / L).
+    if s.size <= 8:
+        E = np.exp(np.outer(u, s))
+        X = np.column_stack([np.ones(u.size), E.real, E.imag])
+        Xw = X * w[:, None]
+        c = np.linalg.solve(Xw.T @ X, Xw.T @ h)
+        return c[1:1 + s.size] - 1j * c[1 + s.size:]
+    hm = h - np.sum(w * h) / np.sum(w)
+    return (2.0 / np.sum(w)) * (np.exp(-np.outer(s, u)) @ (w * hm))
+
+
+def _consecutive(index, Z):
+    """Split a series into runs of consecutive windows (index step 1); the longest run."""
+    idx = np.asarray(index, float)
+    if idx.size == 0:
+        return idx, np.asarray(Z)
+    breaks = np.flatnonzero(np.abs(np.diff(idx) - 1.0) > 1e-9) + 1
+    runs = np.split(np.arange(idx.size), breaks)
+    best = max(runs, key=len)
+    return idx[best], np.asarray(Z)[best]
+
+
+#: Grid of the telemeter-noise share f of the residual variance (profile likelihood). [1]
+NOISE_SHARES = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, 24)])
+
+
+#: Correlation of the telemeter noise of two consecutive windows: they share one lap, and for
+#: noise white along the track sum sin^2 cos^2 / sum sin^4 over it is 1/3. [1]
+WINDOW_OVERLAP_CORRELATION = 1.0 / 3.0
+
+
+#: Autocorrelation (lags 1, 2) of u_n = Z_n - lambda Z_{n-1} for force noise injected evenly
+#: along the track: u_n collects the injections of laps n - 1, n and n + 1 with the weights
+#: K(t) = integral of the window over (t, t + L); the lags' overlaps of K, computed once
+#: (numerically, to 1e-6) with lambda ~ 1 within a lap. [1]
+PROCESS_CORRELATION = (0.33560, 0.00618)
+
+
+def _band_cov(n, lam, share, rho=WINDOW_OVERLAP_CORRELATION):
+    """Covariance (up to scale) of u_n = Z_n - lambda Z_{n-1} for process + telemeter noise.
+
+    Z_n = A_n + w_n: the telemeter part w (variance f s^2, E[w_{n+1} w_n*] = rho f s^2 between
+    overlapping windows) gives Var u_n = f (1 + |lambda|^2 - 2 rho Re lambda),
+    E[u_{n+1} u_n*] = f (rho (1 + |lambda|^2) - lambda), E[u_{n+2} u_n*] = -rho lambda f; the
+    force noise's part ((1 - f) s^2) has the correlations :data:`PROCESS_CORRELATION`.
+    """
+    p1, p2 = PROCESS_CORRELATION
+    V = np.diag(np.full(n, (1 - share) + share * (1 + abs(lam) ** 2 - 2 * rho * lam.real))).astype(complex)
+    lags = ((1, (1 - share) * p1 + share * (rho * (1 + abs(lam) ** 2) - lam)),
+            (2, (1 - share) * p2 - rho * lam * share))
+    for lag, c in lags:
+        if lag >= n:
+            break
+        i = np.arange(n - lag)
+        V[i + lag, i] = c
+        V[i, i + lag] = np.conj(c)
+    return V
+
+
+def _gls(X, y, lam, share, rho):
+    """Complex GLS of y = X beta + u with Cov u = s^2 V(lambda, share): beta, cov, loglik, s2."""
+    n = y.size
+    V = _band_cov(n, lam, share, rho)
+    try:
+        Vi_X = np.linalg.solve(V, X)
+        Vi_y = np.linalg.solve(V, y)
+        _, logdet = np.linalg.slogdet(V)
+        A = X.conj().T @ Vi_X
+        beta = np.linalg.solve(A, X.conj().T @ Vi_y)
+        Ai = np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        return None
+    r = y - X @ beta
+    s2 = float(np.real(r.conj() @ np.linalg.solve(V, r))) / max(n - X.shape[1], 1)
+    if not s2 > 0:
+        s2 = float(np.finfo(float).tiny)
+    ll = -n * math.log(s2) - float(np.real(logdet))
+    return beta, s2 * Ai, ll, s2
+
+
+def _fit(X, y, z0, share=None, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
+    """GLS fit: best (beta, cov, share, s2) over the noise-share grid, at a given share, or with
+    the telemeter noise's variance known (then the share follows from the residuals)."""
+    lam0 = complex(np.sum(y * np.conj(z0)) / np.sum(np.abs(z0) ** 2))
+
+    def at(f):
+        lam, res = lam0, None
+        for _ in range(3):  # V depends on lambda: iterate (converges in two steps)
+            res = _gls(X, y, lam, f, rho)
+            if res is None:
+                return None
+            lam = complex(res[0][0])
+        return res[0], res[1], res[2], f, res[3]
+
+    if noise_var is not None and np.isfinite(noise_var) and noise_var >= 0:
+        f, res = 0.5, None
+        for _ in range(20):  # fixed point f = r / s^2(f): s^2 is the total residual variance
+            res = at(f)
+            if res is None:
+                return None
+            f_new = min(float(noise_var) / res[4], 1.0)
+            if abs(f_new - f) < 1e-3:
+                break
+            f = f_new
+        res = at(f)
+        if res is None:
+            return None
+        return res[0], res[1], f, res[4]
+    best = None
+    for f in (NOISE_SHARES if share is None else [share]):
+        res = at(f)
+        if res is not None and (best is None or res[2] > best[2]):
+            best = res
+    if best is None:
+        return None
+    return best[0], best[1], best[3], best[4]
+
+
+def ar1_fit(Z, share=None, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
+    """Complex AR(1) fit with telemeter noise of one mode's consecutive amplitudes.
+
+    Model: Z_n = A_n + w_n (telemeter noise, variance f s^2 per complex amplitude) and
+    A_n = lambda A_{n-1} + e_n (what the force noise puts into the mode in a lap, (1 - f) s^2).
+    lambda is the generalised-least-squares ratio with the residuals' tridiagonal covariance;
+    f is chosen on a grid by the profile likelihood (:data:`NOISE_SHARES`), s^2 from the
+    residuals. With f = 0 it is the ordinary least-squares ratio sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2.
+    (The telemeter noise in the regressor Z_{n-1} is neglected: a bias of order f s^2 / |Z|^2.)
+
+    Parameters
+    ----------
+    Z : array_like of complex, shape (n,)
+        Consecutive amplitudes of one mode. [m]
+    share : float, optional
+        Fix the telemeter-noise share f instead of choosing it. [1]
+
+    Returns
+    -------
+    dict
+        ``sigma`` = ln|lambda| [1], ``sigma_stderr`` [1], ``drift`` = arg lambda [rad],
+        ``drift_stderr`` [rad], ``lam`` (complex) [1], ``noise_share`` (f) [1], ``noise`` (rms
+        of the residual per component, s / sqrt 2) [m], ``n_pairs`` [1]. NaN where fewer than
+        two ratios.
+
+    Raises
+    ------
+    ValueError
+        When Z is not one-dimensional.
+    """
+    Z = np.asarray(Z, dtype=complex)
+    if Z.ndim != 1:
+        raise ValueError("Z must be one-dimensional")
+    nan = float("nan")
+    out = {"sigma": nan, "sigma_stderr": nan, "drift": nan, "drift_stderr": nan, "lam": complex(nan, nan),
+           "noise_share": nan, "noise": nan, "n_pairs": max(Z.size - 1, 0)}
+    z0, z1 = Z[:-1], Z[1:]
+    if z0.size < 2 or not np.all(np.isfinite(Z)) or not np.sum(np.abs(z0) ** 2) > 0:
+        return out
+    fit = _fit(z0[:, None], z1, z0, share, rho, noise_var)
+    if fit is None:
+        return out
+    beta, cov, f, s2 = fit
+    lam = complex(beta[0])
+    if abs(lam) == 0:
+        return out
+    # a circular complex error of variance v moves ln|lambda| by Re(d / lambda): variance v / 2|lambda|^2
+    se = math.sqrt(max(float(np.real(cov[0, 0])), 0.0) / 2.0) / abs(lam)
+    out.update(sigma=math.log(abs(lam)), sigma_stderr=se, drift=math.atan2(lam.imag, lam.real),
+               drift_stderr=se, lam=lam, noise_share=float(f), noise=math.sqrt(s2 / 2.0))
+    return out
+
+
+def trend_test(Z, share=None, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
+    """Departure from one exponential: the trend of the per-lap growth over a window.
+
+    Fits Z_n = (lambda + mu t_n) Z_{n-1}, t_n the lap index centred on the window, by the GLS of
+    :func:`ar1_fit` (same noise model); d sigma / dn = Re(mu / lambda).
+
+    Parameters
+    ----------
+    Z : array_like of complex, shape (n,)
+        Consecutive amplitudes of one mode. [m]
+    share : float, optional
+        Telemeter-noise share f (default: chosen by the profile likelihood). [1]
+
+    Returns
+    -------
+    z : float
+        Re(mu / lambda) in standard errors (NaN with fewer than 4 ratios). [1]
+    slope : float
+        Re(mu / lambda), the change of sigma per lap. [1]
+    """
+    Z = np.asarray(Z, dtype=complex)
+    n = Z.size - 1
+    nan = (float("nan"), float("nan"))
+    if n < 4 or not np.all(np.isfinite(Z)):
+        return nan
+    z0, z1 = Z[:-1], Z[1:]
+    t = np.arange(n) - (n - 1) / 2.0
+    fit = _fit(np.column_stack([z0, t * z0]), z1, z0, share, rho, noise_var)
+    if fit is None:
+        return nan
+    (lam, mu), cov, _, _ = fit
+    if abs(lam) == 0:
+        return nan
+    # g = Re(mu / lambda); gradient (-mu / lambda^2, 1 / lambda); Var Re(a^H d) = a^H C a / 2
+    a = np.array([-mu / lam ** 2, 1.0 / lam])
+    var = 0.5 * float(np.real(a @ cov @ a.conj()))
+    slope = float(np.real(mu / lam))
+    return (slope / math.sqrt(var) if var > 0 else nan[0]), slope
+
+
+def linear_window(Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS, rho=WINDOW_OVERLAP_CORRELATION,
+                  noise_var=None):
+    """The longest window of consecutive amplitudes that one exponential describes.
+
+    Parameters
+    ----------
+    Z : array_like of complex, shape (n,)
+        Consecutive amplitudes of one mode. [m]
+    max_start : int, optional
+        The window starts at one of the first `max_start` amplitudes. [1]
+    z_max : float, optional
+        Largest accepted |z| of :func:`trend_test`. [1]
+    min_pairs : int, optional
+        Fewest ratios of a window. [1]
+
+    Returns
+    -------
+    start, stop : int
+        The window is Z[start:stop] (stop exclusive); (0, n) when no window passes (then
+        ``passed`` is False and the whole series is used). [1]
+    z : float
+        The trend statistic over the chosen window. [1]
+    passed : bool
+        Whether the window passed the test.
+    """
+    Z = np.asarray(Z, dtype=complex)
+    n = Z.size
+    best = None
+    for a in range(min(max_start, max(n - min_pairs, 1))):
+        for b in range(n, a + min_pairs, -1):  # longest first
+            z, _ = trend_test(Z[a:b], rho=rho, noise_var=noise_var)
+            if not math.isfinite(z) or abs(z) <= z_max:
+                if best is None or (b - a) > (best[1] - best[0]):
+                    best = (a, b, z)
+                break
+    if best is None:
+        z, _ = trend_test(Z, rho=rho, noise_var=noise_var)
+        return 0, n, z, False
+    return best[0], best[1], best[2], True
+
+
+def verdict(sigma, sigma_stderr, z=VERDICT_Z):
+    """'grew', 'decayed' or 'undetermined' from sigma +- z standard errors.
+
+    Parameters
+    ----------
+    sigma : float
+        Growth per lap. [1]
+    sigma_stderr : float
+        Its standard error. [1]
+    z : float, optional
+        Standard errors needed. [1]
+
+    Returns
+    -------
+    str
+        "" when sigma is not finite.
+    """
+    if not math.isfinite(sigma):
+        return ""
+    if not math.isfinite(sigma_stderr):
+        return "undetermined"
+    if sigma - z * sigma_stderr > 0:
+        return "grew"
+    if sigma + z * sigma_stderr < 0:
+        return "decayed"
+    return "undetermined"
+
+
+def growth_of_mode(index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS,
+                   rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
+    """sigma of one mode over its linear window, with the window and the verdict.
+
+    Parameters
+    ----------
+    index : array_like of float
+        Index of the amplitudes (window's first lap, or bed index); consecutive ones differ by 1. [1]
+    Z : array_like of complex
+        Amplitudes of the mode. [m]
+    max_start, z_max, min_pairs
+        As :func:`linear_window`.
+
+    Returns
+    -------
+    dict
+        :func:`ar1_fit`'s keys, plus ``window`` ([first, last] window centre used) [1],
+        ``window_z`` [1], ``window_passed`` (bool), ``growth`` (the verdict), ``criterion``.
+        sigma is NaN when fewer than ``min_pairs`` + 1 consecutive amplitudes exist.
+    """
+    idx, Z = _consecutive(index, Z)
+    crit = WINDOW_CRITERION.format(max_start=max_start, z=z_max, min_pairs=min_pairs)
+    if Z.size < min_pairs + 1:
+        out = ar1_fit(Z[:0])
+        out.update(window=[], window_z=float("nan"), window_passed=False, growth="", criterion=crit)
+        return out
+    a, b, z, ok = linear_window(Z, max_start, z_max, min_pairs, rho, noise_var)
+    out = ar1_fit(Z[a:b], rho=rho, noise_var=noise_var)
+    out.update(window=[float(idx[a]), float(idx[b - 1])], window_z=float(z), window_passed=bool(ok),
+               growth=verdict(out["sigma"], out["sigma_stderr"]), criterion=crit)
+    return out
