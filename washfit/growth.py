@@ -43,9 +43,12 @@ import math
 import numpy as np
 
 __all__ = [
+    "GAP_TOLERANCE",
+    "MAX_MISSING",
     "MAX_START",
     "MIN_PAIRS",
     "NOISE_SHARES",
+    "NUISANCE_HARMONICS",
     "PROCESS_CORRELATION",
     "VERDICT_Z",
     "WINDOW_CRITERION",
@@ -54,6 +57,8 @@ __all__ = [
     "ar1_fit",
     "growth_of_mode",
     "linear_window",
+    "record_growth",
+    "start_sigma",
     "trend_test",
     "unwrap_position",
     "verdict",
@@ -73,7 +78,9 @@ WINDOW_CRITERION = (
     "two-lap Hann-windowed mode amplitudes Z_n; per window Z_n = (lambda + mu t_n) Z_(n-1) is "
     "fitted and z = Re(mu/lambda)/stderr; the linear window is the longest run of consecutive "
     "amplitudes starting within the first {max_start} with |z| <= {z:g} (at least {min_pairs} "
-    "ratios); sigma = ln|lambda| of a complex AR(1) fit over it, stderr from its residuals"
+    "ratios); sigma = ln|lambda| of a complex AR(1) fit with telemeter noise over it (when the "
+    "window ends before the record, growth saturates: sigma of the trend fit at the window's "
+    "first ratio)"
 )
 
 
@@ -120,7 +127,7 @@ def unwrap_position(x, lap, track_length):
 
 
 def window_amplitudes(xi, h, track_length, modes, log_lam=None, first_lap=None, min_coverage=0.9,
-                      window_laps=2):
+                      window_laps=2, return_missing=False):
     """Complex amplitudes of track modes over each pair of consecutive laps (two-lap Hann window).
 
     Window n holds the samples with xi in [n L, (n + 2) L), weighted by sin^2(pi (xi - n L) / 2L);
@@ -150,6 +157,8 @@ def window_amplitudes(xi, h, track_length, modes, log_lam=None, first_lap=None, 
     window_laps : {2, 1}, optional
         2: the two-lap Hann window; 1: one lap, unweighted (only with `log_lam`, when the basis
         has the mode's own shape and the lap's seam no longer leaks it). [1]
+    return_missing : bool, optional
+        Also return each window's missing share of its weight (telemeter dropouts). [1]
 
     Returns
     -------
@@ -157,6 +166,8 @@ def window_amplitudes(xi, h, track_length, modes, log_lam=None, first_lap=None, 
         First lap n of each window kept. [1]
     Z : numpy.ndarray of complex, shape (n_windows, n_modes)
         Amplitudes, scaled so that a steady ripple a cos(k x + phi) gives a e^{i phi}. [m]
+    missing : numpy.ndarray
+        With `return_missing`: share of each window's weight on missing samples. [1]
 
     Raises
     ------
@@ -177,29 +188,50 @@ def window_amplitudes(xi, h, track_length, modes, log_lam=None, first_lap=None, 
     n_of = np.floor(xi / L).astype(np.int64)
     lo = int(n_of.min()) if first_lap is None else int(first_lap)
     per_lap = np.bincount(n_of - n_of.min()).max() if xi.size else 0
-    laps, out = [], []
+    laps, out, missing = [], [], []
     W = int(window_laps)
     for n in range(lo, int(n_of.max()) - W + 2 if xi.size else lo):
         sel = (n_of >= n) & (n_of < n + W)
         have = sel & np.isfinite(h)
         if have.sum() < min_coverage * W * per_lap or (n_of[have] == n).sum() < min_coverage * per_lap:
             continue
+        u_all = xi[sel] - n * L
         u = xi[have] - n * L
         w = np.sin(np.pi * u / (2 * L)) ** 2 if W == 2 else np.ones(u.size)
-        out.append(_fit_window(u, h[have], w, s))
+        w_all = np.sin(np.pi * u_all / (2 * L)) ** 2 if W == 2 else np.ones(u_all.size)
+        out.append(_fit_window(u, h[have], w, s, L))
+        missing.append(1.0 - np.sum(w) / np.sum(w_all))
         laps.append(n)
-    return np.asarray(laps, dtype=np.int64), np.asarray(out, dtype=complex).reshape(len(out), k.size)
+    Z = np.asarray(out, dtype=complex).reshape(len(out), k.size)
+    if return_missing:
+        return np.asarray(laps, dtype=np.int64), Z, np.asarray(missing)
+    return np.asarray(laps, dtype=np.int64), Z
 
 
-def _fit_window(u, h, w, s):
+#: Slow content fitted with the modes in every window (the mean level, its drift with the sand
+#: lost, the track's unevenness at the first lap harmonics): with a telemeter dropout in a
+#: window it would otherwise leak into the modes (1 % of a 1 mm ripple, measured). [1]
+NUISANCE_HARMONICS = 3
+
+
+def _nuisance(u, L):
+    cols = [np.ones(u.size), u / L - 1.0]
+    for m in range(1, NUISANCE_HARMONICS + 1):
+        cols += [np.cos(2 * np.pi * m * u / L), np.sin(2 * np.pi * m * u / L)]
+    return np.column_stack(cols)
+
+
+def _fit_window(u, h, w, s, L):
     # Amplitudes a of Re(a e^{s u}) in one window (see window_amplitudes); s = i k (+ ln lambda / L).
+    N = _nuisance(u, L)
     if s.size <= 8:
         E = np.exp(np.outer(u, s))
-        X = np.column_stack([np.ones(u.size), E.real, E.imag])
+        X = np.column_stack([N, E.real, E.imag])
         Xw = X * w[:, None]
-        c = np.linalg.solve(Xw.T @ X, Xw.T @ h)
-        return c[1:1 + s.size] - 1j * c[1 + s.size:]
-    hm = h - np.sum(w * h) / np.sum(w)
+        c = np.linalg.solve(Xw.T @ X, Xw.T @ h)[N.shape[1]:]
+        return c[:s.size] - 1j * c[s.size:]
+    Nw = N * w[:, None]
+    hm = h - N @ np.linalg.solve(Nw.T @ N, Nw.T @ h)
     return (2.0 / np.sum(w)) * (np.exp(-np.outer(s, u)) @ (w * hm))
 
 
@@ -500,6 +532,181 @@ def growth_of_mode(index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_
         return out
     a, b, z, ok = linear_window(Z, max_start, z_max, min_pairs, rho, noise_var)
     out = ar1_fit(Z[a:b], rho=rho, noise_var=noise_var)
+    saturates = ok and b < Z.size
+    if saturates:
+        # The growth departs from one exponential after the window: what is left of that departure
+        # inside it (below the test's threshold) would bias sigma low. sigma is the trend fit's
+        # value at the window's first ratio, the smallest amplitude (the most linear lap).
+        st = start_sigma(Z[a:b], rho=rho, noise_var=noise_var)
+        if math.isfinite(st[0]) and math.isfinite(st[1]):
+            out.update(sigma=st[0], sigma_stderr=st[1])
     out.update(window=[float(idx[a]), float(idx[b - 1])], window_z=float(z), window_passed=bool(ok),
-               growth=verdict(out["sigma"], out["sigma_stderr"]), criterion=crit)
+               saturates=bool(saturates), growth=verdict(out["sigma"], out["sigma_stderr"]),
+               criterion=crit)
     return out
+
+
+def start_sigma(Z, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
+    """sigma at the first ratio of a window from the trend fit Z_n = (lambda + mu t_n) Z_{n-1}.
+
+    Parameters
+    ----------
+    Z : array_like of complex
+        Consecutive amplitudes of one mode. [m]
+    rho, noise_var
+        Noise model (see :func:`ar1_fit`).
+
+    Returns
+    -------
+    sigma, sigma_stderr : float
+        ln|lambda| at t = 0 (the first ratio) and its standard error (NaN with < 4 ratios). [1]
+    """
+    Z = np.asarray(Z, dtype=complex)
+    n = Z.size - 1
+    if n < 4 or not np.all(np.isfinite(Z)):
+        return float("nan"), float("nan")
+    z0, z1 = Z[:-1], Z[1:]
+    fit = _fit(np.column_stack([z0, np.arange(n) * z0]), z1, z0, None, rho, noise_var)
+    if fit is None or abs(fit[0][0]) == 0:
+        return float("nan"), float("nan")
+    lam = complex(fit[0][0])
+    return math.log(abs(lam)), math.sqrt(max(float(np.real(fit[1][0, 0])), 0.0) / 2.0) / abs(lam)
+
+
+#: A window whose telemeter missed more than this share of its weight (a dropout) is replaced by
+#: the other telemeter's view of the same beds when that one is complete: the slow and
+#: unfitted content of the bed leaks into the modes through a gap (0.9 % of the amplitude for
+#: a 0.57 s dropout, measured). [1]
+GAP_TOLERANCE = 0.002
+#: A window missing more than this share of its weight is left out when no other view of its
+#: beds is complete (it would be an outlier of the series). [1]
+MAX_MISSING = 0.01
+
+
+def _combine(parts, n_modes):
+    """One amplitude series from the telemeters' series (dicts bed index -> (Z row, missing)).
+
+    The front telemeter sees each bed one lap after the rear one: where both saw a bed
+    completely, their difference is telemeter noise alone (the force noise is in the bed, the
+    same in both). Returns the bed indices, the combined Z, the noise variance of a combined
+    amplitude (E|w|^2, from the differences; None with one telemeter) and the lag-1 correlation
+    of that noise between consecutive windows (None with one telemeter).
+    """
+    parts = {p: {i: v for i, v in d.items() if v[1] <= MAX_MISSING} for p, d in parts.items()}
+    names = [p for p in parts if parts[p]]
+    if not names:
+        return np.zeros(0), np.zeros((0, n_modes), complex), None, None
+    if len(names) == 1:
+        d = parts[names[0]]
+        idx = np.array(sorted(d))
+        return idx, np.array([d[i][0] for i in idx]).reshape(idx.size, n_modes), None, None
+    r, f = parts[names[0]], parts[names[1]]
+    clean = [i for i in sorted(set(r) & set(f)) if max(r[i][1], f[i][1]) <= GAP_TOLERANCE]
+    if len(clean) < 3:
+        d = r if len(r) >= len(f) else f
+        idx = np.array(sorted(d))
+        return idx, np.array([d[i][0] for i in idx]).reshape(idx.size, n_modes), None, None
+    Zr = np.array([r[i][0] for i in clean])
+    Zf = np.array([f[i][0] for i in clean])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.nanmedian(np.abs(Zr) / np.abs(Zf), axis=0)  # the sensors' gain ratio, per mode
+    g = np.where(np.isfinite(g) & (g > 0), g, 1.0)
+    idx = np.array(sorted(set(r) | set(f)))
+    rows = []
+    for i in idx:
+        a, b = r.get(i), f.get(i)
+        if a is not None and b is not None and max(a[1], b[1]) <= GAP_TOLERANCE:
+            rows.append((a[0] + g * b[0]) / 2)
+        elif a is not None and (b is None or a[1] <= b[1]):
+            rows.append(a[0])
+        else:
+            rows.append(g * b[0])
+    Z = np.array(rows).reshape(idx.size, n_modes)
+    D = Zr - g * Zf
+    noise_var = np.mean(np.abs(D) ** 2, axis=0) / 4.0  # of the average of two independent sensors
+    ci = np.asarray(clean, float)
+    cons = np.flatnonzero(np.diff(ci) == 1)
+    den = np.sum(np.abs(D) ** 2, axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = np.real(np.sum(D[cons + 1] * np.conj(D[cons]), axis=0)) / den * len(clean) / max(cons.size, 1)
+    rho = np.clip(np.where(np.isfinite(rho), rho, WINDOW_OVERLAP_CORRELATION), 0.0, 0.9)
+    return idx, Z, noise_var, rho
+
+
+def record_growth(x, lap, signals, track_length, modes, extra_modes=3, min_bed=1, passes=2,
+                  **window):
+    """Growth of track modes from a free run's samples: amplitudes, AR(1) fits, linear windows.
+
+    Parameters
+    ----------
+    x : array_like
+        Track position of each sample, in [0, L). [m]
+    lap : array_like of int
+        The record's lap number of each sample. [1]
+    signals : dict
+        name -> (h, offset): the samples of a bed signal [m] and the offset of its bed index
+        against the lap (front telemeter -1: in lap n it sees h_{n-1}; rear 0). At most two.
+    track_length : float
+        Track length L. [m]
+    modes : array_like of int
+        Track modes to analyse. [1]
+    extra_modes : int, optional
+        With one or two modes, the neighbours j +- 1..extra_modes are fitted with them (so that
+        a dropout leaks none of them into the mode). [1]
+    min_bed : int, optional
+        Windows whose first bed index is below this are left out (h_0, the bed the plow was
+        released on, is not the plow's output). [1]
+    passes : int, optional
+        1: steady-mode basis only; 2 (default): refit in each mode's own basis with the first
+        pass's lambda. [1]
+    **window
+        ``max_start``, ``z_max``, ``min_pairs`` of :func:`linear_window`.
+
+    Returns
+    -------
+    dict
+        ``bed`` (window index: bed index of the window's first bed + 1/2) [1], ``Z`` (n, n_modes)
+        [m], ``modes``, ``fits`` (one :func:`growth_of_mode` dict per mode, plus ``noise_var``
+        [m2] and ``noise_rho`` [1] when two telemeters gave the telemeter noise).
+
+    Raises
+    ------
+    ValueError
+        When the inputs disagree in length or the track length is not positive.
+    """
+    modes = np.atleast_1d(np.asarray(modes)).astype(np.int64)
+    L = float(track_length)
+    xi, _ = unwrap_position(x, lap, L)
+    fit_modes = modes
+    if modes.size <= 2 and extra_modes:
+        near = {int(j + d) for j in modes for d in range(-extra_modes, extra_modes + 1)}
+        fit_modes = np.array(sorted(m for m in near if m >= 1))
+    pick = np.searchsorted(fit_modes, modes)
+    log_lam = None
+    res = None
+    for _ in range(max(1, int(passes))):
+        parts = {}
+        for name, (h, off) in signals.items():
+            laps, Z, miss = window_amplitudes(xi, h, L, fit_modes, log_lam=log_lam, return_missing=True)
+            bed = laps + int(off)
+            keep = bed >= min_bed
+            parts[name] = {float(b) + 0.5: (z[pick], m) for b, z, m in zip(bed[keep], Z[keep], miss[keep])}
+        idx, Z, nv, rho = _combine(parts, modes.size)
+        fits = []
+        for i in range(modes.size):
+            kw = dict(window)
+            if nv is not None:
+                kw.update(noise_var=float(nv[i]), rho=float(rho[i]))
+            fi = growth_of_mode(idx, Z[:, i], **kw)
+            if nv is not None:
+                fi.update(noise_var=float(nv[i]), noise_rho=float(rho[i]))
+            fits.append(fi)
+        res = {"bed": idx, "Z": Z, "modes": modes, "fits": fits}
+        lam = np.array([f["lam"] for f in fits], complex)
+        if not np.all(np.isfinite(lam)) or np.any(lam == 0):
+            break
+        ll = np.log(lam)
+        # the neighbours fitted with a mode share its lambda (they only absorb leakage)
+        log_lam = ll[np.clip(np.searchsorted(modes, fit_modes), 0, modes.size - 1)] \
+            if fit_modes.size != modes.size else ll
+    return res

@@ -195,7 +195,7 @@ class RunSpec:
     method : str
         Discretisation of the free plow ("foh", "zoh").
     saturation_amplitude : float
-        Free scenes: the imprint saturates as A_s tanh(chi y / A_s) (see
+        Free scenes: the imprint saturates at A_s, chi y / (1 + |chi y / A_s|^4)^(1/4) (see
         ``washfit.simulate.freeplow.imprint``); 0, the default, is the paper's linear model. [m]
     """
 

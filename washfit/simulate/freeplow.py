@@ -24,11 +24,13 @@ the same floor from 200 Hz on. The cost is ~20 ms per 150 000 steps, so the simu
 at 2 kHz by default and interpolates (cubic spline) to the DAQ rate.
 
 Saturation (:func:`imprint`): real ripples stop growing. With ``saturation_amplitude`` A_s > 0
-the bed a passage leaves is h_n = A_s tanh(chi y_n / A_s) instead of chi y_n: the imprint of a
-crest cannot stand further than A_s from the mean level (sand avalanches off it). The plow itself
-stays linear. A mode of amplitude a then loses gain by the tanh's describing function,
-N(a) ~ 1 - (chi a / A_s)^2 / 4 for small a, and stops growing where N(a) e^sigma = 1, at about
-a = 2 A_s sqrt(sigma) / chi. A_s = 0 (the default) is the linear model, to the bit.
+the bed a passage leaves is h_n = chi y_n / (1 + |chi y_n / A_s|^4)^(1/4) instead of chi y_n:
+the imprint of a crest cannot stand further than A_s from the mean level (sand avalanches off
+it). The plow itself stays linear. A mode of amplitude a loses gain by the clip's describing
+function, N(a) = 1 - (5/32) (chi a / A_s)^4 for small a (1.6e-5 per lap at chi a = A_s / 10, so
+the early laps are linear to the precision of a growth fit), and stops growing where
+N(a) e^sigma = 1, at chi a ~ A_s (32 sigma / 5)^(1/4) (0.77 A_s at sigma = 0.056). A_s = 0 (the
+default) is the linear model, to the bit.
 
 Step check (:func:`lap_gain_error`): the discretisation error of a mode's per-lap gain is
 ln|H_d(e^{i omega dt})| - ln|F(i omega)| exactly (H_d the discrete filter, F the ODE's response);
@@ -145,7 +147,7 @@ def lap_gain_error(plow_mass, velocity, wavenumber, dt, const=PAPER_CONSTANTS, m
 
 
 def imprint(y, chi, saturation=0.0):
-    """The bed a passage leaves behind the plow: chi y, or A_s tanh(chi y / A_s). [m]
+    """The bed a passage leaves behind the plow: chi y, or chi y / (1 + |chi y / A_s|^4)^(1/4). [m]
 
     Parameters
     ----------
@@ -172,7 +174,8 @@ def imprint(y, chi, saturation=0.0):
         raise ValueError(f"saturation must be a finite number >= 0, got {saturation!r}")
     if a_s == 0:
         return chi * y
-    return a_s * np.tanh(chi * y / a_s)
+    h = chi * y
+    return h / np.sqrt(np.sqrt(1.0 + (h / a_s) ** 4))
 
 
 def discrete_growth(plow_mass, velocity, wavenumber, track_length, dt, const=PAPER_CONSTANTS,
