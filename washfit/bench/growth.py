@@ -36,6 +36,7 @@ def register(subparsers):
     p.add_argument("--seed", type=int, default=15, help="seed (default 15)")
     p.add_argument("--out", default="reports", help="folder of the results (default reports/)")
     p.set_defaults(func=run)
+    register_ladder(subparsers)
 
 
 def _config(v, j, sat, amp):
@@ -176,3 +177,165 @@ def run(args):
 
 if __name__ == "__main__":  # pragma: no cover
     print(json.dumps(bench(16), indent=1))
+
+
+# ---------------------------------------------------------------------------------------------
+# washfit bench ladder: coverage of the measured v_c's interval over simulated ladders
+
+#: Ladder design: plow masses [kg], rungs per ladder, rung spacing [m s-1].
+LADDER_MASSES = (0.15, 0.25, 0.5)
+LADDER_RUNGS = 5
+LADDER_STEP = 0.1
+
+
+def register_ladder(subparsers):
+    p = subparsers.add_parser("ladder", help="coverage of the measured v_c interval over simulated ladders")
+    p.add_argument("--ladders", type=int, default=60, help="simulated ladders (default 60)")
+    p.add_argument("--seed", type=int, default=16, help="seed (default 16)")
+    p.add_argument("--out", default="reports", help="folder of the results (default reports/)")
+    p.set_defaults(func=run_ladder)
+
+
+def mode_critical_velocity(plow_mass, mode, cfg, lo=0.3, hi=2.5):
+    """The true v_c of one track mode in the simulator's discrete system (brentq). [m s-1]"""
+    from scipy.optimize import brentq
+
+    from washfit.simulate.freeplow import discrete_growth, samples_per_lap
+
+    L = cfg.rig.track_length
+    k = 2 * math.pi * mode / L
+    rate = 2000.0
+
+    def f(v):
+        n = samples_per_lap(L, v, rate)
+        return discrete_growth(plow_mass, v, k, L, L / v / n, cfg.constants)[0]
+
+    return brentq(f, lo, hi, xtol=1e-9)
+
+
+def mode_critical_velocity_sign(plow_mass, mode, velocity, cfg):
+    """Exact growth per lap of a track mode at (m, v) (the continuous delay system). [1]"""
+    from washfit.simulate.truth import sigma_delay
+
+    L = cfg.rig.track_length
+    return sigma_delay(2 * math.pi * mode / L, plow_mass, velocity, L, cfg.constants)[0]
+
+
+def fastest_track_mode(plow_mass, velocity, cfg):
+    """The track mode of largest exact growth at (m, v), over 10-125 m-1. [1]"""
+    from washfit.simulate.truth import sigma_delay, track_modes
+
+    L = cfg.rig.track_length
+    ks = track_modes(L, 10.0, 125.0)
+    sig = [sigma_delay(k, plow_mass, velocity, L, cfg.constants)[0] for k in ks]
+    return int(round(ks[int(np.argmax(sig))] * L / (2 * math.pi)))
+
+
+def bench_ladder(n_ladders=60, seed=16):
+    """Simulate `n_ladders` ladders of free_growth runs; coverage of [v_c_low, v_c_high].
+
+    Each ladder: one plow mass of :data:`LADDER_MASSES`, the track mode fastest at its v_c,
+    :data:`LADDER_RUNGS` velocities :data:`LADDER_STEP` apart with a random offset around the
+    mode's true v_c, one 25-lap run per rung.
+
+    Returns
+    -------
+    dict
+        Coverage of the 1-sigma interval (overall and per mass), RMS error of v_c [m s-1], mean
+        half-width [m s-1], statuses, time per run [s].
+    """
+    from washfit import growth
+    from washfit.io import read_run
+    from washfit.ladder import ladder_critical_velocity
+    from washfit.simulate import simulate_run, write_simulated_run
+
+    rng = np.random.default_rng(seed)
+    base = _config(1.0, 24, 0.0, 1e-3)
+    truth = {}
+    for m in LADDER_MASSES:
+        # the first velocity of a 0.01 m/s grid where a track mode of 10-125 m-1 grows, and that mode
+        for v in np.arange(0.3, 2.5, 0.01):
+            j = fastest_track_mode(m, v, base)
+            if mode_critical_velocity_sign(m, j, v, base) > 0:
+                break
+        truth[m] = (j, mode_critical_velocity(m, j, base, lo=v - 0.3, hi=v + 0.01))
+    rows = []
+    t0 = time.perf_counter()
+    n_runs = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(n_ladders):
+            m = LADDER_MASSES[i % len(LADDER_MASSES)]
+            j, vc = truth[m]
+            start = vc - LADDER_STEP * (LADDER_RUNGS // 2) - rng.uniform(0, LADDER_STEP)
+            vs = np.round(start + LADDER_STEP * np.arange(LADDER_RUNGS), 4)
+            sig, err = [], []
+            for r, v in enumerate(vs):
+                cfg = _config(float(v), j, 0.0, 1e-3)
+                cfg = type(cfg)(**{**cfg.__dict__, "runs": tuple(
+                    type(cfg.runs[0])(**{**cfg.runs[0].__dict__, "plow_mass": m, "plowed_mass": m / cfg.constants.mu})
+                    for _ in (0,))})
+                run = simulate_run(cfg.runs[0], cfg, seed=seed * 1000003 + i * 101 + r)
+                path = write_simulated_run(run, tmp)[0]
+                ds = read_run(str(path))
+                s = {"bed_ahead": (ds["bed_ahead"].values, -1), "bed_behind": (ds["bed_behind"].values, 0)}
+                f = growth.record_growth(ds["x"].values, ds["lap"].values, s, cfg.rig.track_length, [j])["fits"][0]
+                sig.append(f["sigma"])
+                err.append(f["sigma_stderr"])
+                path.unlink()
+                n_runs += 1
+            rec = ladder_critical_velocity(vs, sig, err)
+            lo = rec["v_c_low"] if math.isfinite(rec["v_c_low"]) else -math.inf
+            hi = rec["v_c_high"] if math.isfinite(rec["v_c_high"]) else math.inf
+            rows.append({"plow_mass": m, "mode": j, "truth": vc, "v_c": rec["v_c"], "low": rec["v_c_low"],
+                         "high": rec["v_c_high"], "status": rec["status"], "method": rec["method"],
+                         "covered": bool(lo <= vc <= hi)})
+    elapsed = time.perf_counter() - t0
+
+    def score(rr):
+        meas = [r for r in rr if r["status"] == "measured"]
+        err = np.array([r["v_c"] - r["truth"] for r in meas])
+        half = np.array([(r["high"] - r["low"]) / 2 for r in meas])
+        cov = float(np.mean([r["covered"] for r in meas])) if meas else float("nan")
+        return {"n": len(rr), "n_measured": len(meas), "coverage_1sigma": cov,
+                "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / max(len(meas), 1)) if meas else float("nan"),
+                "rms_error": float(np.sqrt(np.mean(err ** 2))) if meas else float("nan"),
+                "mean_half_width": float(np.nanmean(half)) if meas else float("nan"),
+                "bias": float(np.mean(err)) if meas else float("nan")}
+
+    return {"n_ladders": n_ladders, "seed": seed, "rungs": LADDER_RUNGS, "step": LADDER_STEP,
+            "seconds_per_run": elapsed / max(n_runs, 1),
+            "truth": {str(m): {"mode": j, "v_c": vc} for m, (j, vc) in truth.items()},
+            "all": score(rows), "per_mass": {str(m): score([r for r in rows if r["plow_mass"] == m])
+                                             for m in LADDER_MASSES},
+            "ladders": rows}
+
+
+def markdown_ladder(r):
+    """The ladder bench's result as Markdown."""
+    lines = [f"# Measured v_c: interval coverage over {r['n_ladders']} simulated ladders "
+             f"({r['rungs']} rungs {r['step']} m/s apart, one 25-lap free_growth run each, seed {r['seed']})",
+             "", "Truth: the zero of the exact discrete growth of the ladder's mode. Interval: "
+             "washfit.ladder (quadratic interpolation, errors propagated + interpolation spread).", "",
+             "| m [kg] | mode j | true v_c [m/s] | coverage (1 sigma) | RMS error [m/s] | mean half-width [m/s] | bias [m/s] |",
+             "|---:|---:|---:|---:|---:|---:|---:|"]
+    for m, s in r["per_mass"].items():
+        t = r["truth"][m]
+        lines.append(f"| {m} | {t['mode']} | {t['v_c']:.4f} | {s['coverage_1sigma']:.2f} | {s['rms_error']:.1e} | "
+                     f"{s['mean_half_width']:.1e} | {s['bias']:+.1e} |")
+    s = r["all"]
+    lines.append(f"| all | | | {s['coverage_1sigma']:.2f} ± {s['coverage_binomial_stderr']:.2f} | "
+                 f"{s['rms_error']:.1e} | {s['mean_half_width']:.1e} | {s['bias']:+.1e} |")
+    lines += ["", f"Measured ladders: {s['n_measured']} of {s['n']}. Time per run: {r['seconds_per_run']:.2f} s."]
+    return "\n".join(lines) + "\n"
+
+
+def run_ladder(args):
+    from washfit.atomic import write_json, write_text
+
+    r = bench_ladder(args.ladders, args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "bench_ladder.json", r)
+    write_text(out / "bench_ladder.md", markdown_ladder(r))
+    print(markdown_ladder(r))
+    return 0
