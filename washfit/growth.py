@@ -269,8 +269,12 @@ def _band_cov(n, lam, share, rho=WINDOW_OVERLAP_CORRELATION):
     overlapping windows) gives Var u_n = f (1 + |lambda|^2 - 2 rho Re lambda),
     E[u_{n+1} u_n*] = f (rho (1 + |lambda|^2) - lambda), E[u_{n+2} u_n*] = -rho lambda f; the
     force noise's part ((1 - f) s^2) has the correlations :data:`PROCESS_CORRELATION`.
+    rho None: a series of independent windows (both noises white, no overlap).
     """
-    p1, p2 = PROCESS_CORRELATION
+    if rho is None:  # a plain series (no overlapping windows): white process and telemeter noise
+        rho, (p1, p2) = 0.0, (0.0, 0.0)
+    else:
+        p1, p2 = PROCESS_CORRELATION
     V = np.diag(np.full(n, (1 - share) + share * (1 + abs(lam) ** 2 - 2 * rho * lam.real))).astype(complex)
     lags = ((1, (1 - share) * p1 + share * (rho * (1 + abs(lam) ** 2) - lam)),
             (2, (1 - share) * p2 - rho * lam * share))

@@ -112,23 +112,19 @@ def _interp(v, s, e, i):
     return line, curve, spread, method
 
 
-def _root(f, lo, hi, n=400):
-    """Lowest zero of f on [lo, hi] from a grid and bisection; NaN when f does not change sign."""
+def _root(f, lo, hi, n=33):
+    """Lowest zero of f on [lo, hi]: a grid finds the first sign change, brentq the zero; NaN
+    when f does not change sign on the grid."""
+    from scipy.optimize import brentq
+
     x = np.linspace(lo, hi, n)
     y = f(x)
-    ch = np.flatnonzero(np.sign(y[:-1]) != np.sign(y[1:]))
     if y[0] == 0:
         return float(lo)
+    ch = np.flatnonzero(np.sign(y[:-1]) != np.sign(y[1:]))
     if ch.size == 0:
         return float("nan")
-    a, b = x[ch[0]], x[ch[0] + 1]
-    for _ in range(60):
-        m = 0.5 * (a + b)
-        if np.sign(f(np.array([m]))[0]) == np.sign(f(np.array([a]))[0]):
-            a = m
-        else:
-            b = m
-    return float(0.5 * (a + b))
+    return float(brentq(lambda t: float(f(np.array([t]))[0]), x[ch[0]], x[ch[0] + 1], xtol=1e-12))
 
 
 def _bound(v, s, e, n):

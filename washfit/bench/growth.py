@@ -228,7 +228,7 @@ def fastest_track_mode(plow_mass, velocity, cfg):
     L = cfg.rig.track_length
     ks = track_modes(L, 10.0, 125.0)
     sig = [sigma_delay(k, plow_mass, velocity, L, cfg.constants)[0] for k in ks]
-    return int(round(ks[int(np.argmax(sig))] * L / (2 * math.pi)))
+    return round(ks[int(np.argmax(sig))] * L / (2 * math.pi))
 
 
 def bench_ladder(n_ladders=60, seed=16):
@@ -312,10 +312,10 @@ def bench_ladder(n_ladders=60, seed=16):
 
 def markdown_ladder(r):
     """The ladder bench's result as Markdown."""
-    lines = [f"# Measured v_c: interval coverage over {r['n_ladders']} simulated ladders "
-             f"({r['rungs']} rungs {r['step']} m/s apart, one 25-lap free_growth run each, seed {r['seed']})",
-             "", "Truth: the zero of the exact discrete growth of the ladder's mode. Interval: "
-             "washfit.ladder (quadratic interpolation, errors propagated + interpolation spread).", "",
+    lines = [(f"# Measured v_c: interval coverage over {r['n_ladders']} simulated ladders "
+             f"({r['rungs']} rungs {r['step']} m/s apart, one 25-lap free_growth run each, seed {r['seed']})"),
+             "", ("Truth: the zero of the exact discrete growth of the ladder's mode. Interval: "
+             "washfit.ladder (quadratic interpolation, errors propagated + interpolation spread)."), "",
              "| m [kg] | mode j | true v_c [m/s] | coverage (1 sigma) | RMS error [m/s] | mean half-width [m/s] | bias [m/s] |",
              "|---:|---:|---:|---:|---:|---:|---:|"]
     for m, s in r["per_mass"].items():

@@ -1,0 +1,154 @@
+"""washfit.growth: windowed mode amplitudes, the AR(1) fit with telemeter noise, linear window, verdict."""
+
+import math
+
+import numpy as np
+import pytest
+
+from washfit import growth as gr
+from washfit.io.canonical import lap_and_position
+from washfit.simulate.freeplow import discrete_growth, integrate_free_plow, samples_per_lap
+from washfit.simulate.truth import PAPER_CONSTANTS
+
+L = 5.0
+
+
+def _eigen_record(sigma, drift, j, v=1.2, fs=100.0, n_laps=12, a0=1e-3, phase=0.4):
+    """Samples of an exact eigenmode h = Re(a0 e^{(ln lam / L + i k) xi}) over n_laps laps."""
+    T = L / v
+    t = np.arange(int(n_laps * T * fs)) / fs
+    pulses = np.arange(1, n_laps) * T - 0.37 * T  # the tip starts 0.37 lap before the origin
+    lap, x = lap_and_position(t, pulses, v, L)
+    xi = v * t + 0.63 * L  # the path coordinate from the lap origin (x = 0 at the pulses)
+    s = (sigma + 1j * drift) / L + 2j * np.pi * j / L
+    return x, lap, (a0 * np.exp(1j * phase) * np.exp(s * xi)).real
+
+
+def test_exact_eigenmode_gives_lambda_to_rounding():
+    # 416.67 samples per lap (not an integer): the windows in the mode's own basis still give
+    # the ratio lambda exactly.
+    x, lap, h = _eigen_record(0.0345, -0.4466, 32)
+    res = gr.record_growth(x, lap, {"bed_behind": (h, 0)}, L, [32], min_bed=1)
+    f = res["fits"][0]
+    assert f["sigma"] == pytest.approx(0.0345, abs=1e-9)
+    assert f["drift"] == pytest.approx(-0.4466, abs=1e-9)
+    assert f["growth"] == "grew" and f["window_passed"]
+
+
+def test_two_lap_window_removes_the_one_lap_seam_bias():
+    """Noiseless simulator beds (m = 0.25 kg, v = 1.2 m/s, j = 32): the one-lap DFT's per-lap
+    ln-ratio is off the exact growth by up to ~1e-3 and by -3e-4 on average over 20 laps; the
+    windows in the mode's basis by < 1e-5."""
+    v, j, m = 1.2, 32, 0.25
+    k = 2 * np.pi * j / L
+    n = samples_per_lap(L, v, 2000.0)
+    xs = np.arange(n) * L / n
+    _, beds = integrate_free_plow(1e-3 * np.cos(k * xs), m, v, L, 22)
+    truth, _ = discrete_growth(m, v, k, L, L / v / n, PAPER_CONSTANTS)
+    one_lap = np.abs(2.0 / n * beds[1:] @ np.exp(-1j * k * xs))
+    old = np.mean(np.diff(np.log(one_lap)))
+    assert abs(old - truth) > 1.5e-4
+    # the beds as one record along the path (sample i of lap n at xi = n L + x_i)
+    xi = (np.arange(1, 23)[:, None] * L + xs[None, :]).ravel()
+    x = np.mod(xi, L)
+    lap = np.floor(xi / L).astype(int)
+    res = gr.record_growth(x, lap, {"bed_behind": (beds[1:].ravel(), 0)}, L, [j])
+    assert abs(res["fits"][0]["sigma"] - truth) < 1e-5
+
+
+def _ar1(lam, n, q, r=0.0, z0=0.0, rng=None):
+    """Z_n = A_n + w_n, A_n = lam A_{n-1} + e_n, circular complex noises of variance q and r."""
+    A = np.empty(n, complex)
+    A[0] = z0
+    e = np.sqrt(q / 2) * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    for i in range(1, n):
+        A[i] = lam * A[i - 1] + e[i]
+    return A + np.sqrt(r / 2) * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+
+
+@pytest.mark.slow
+def test_ar1_errors_cover_the_truth_68_percent():
+    """400 noise-driven series (|lambda| = 0.95, 80 ratios): the 1-sigma interval of sigma holds
+    the truth 68 +- 5 % of the time (process noise only, no window overlap: rho=None)."""
+    rng = np.random.default_rng(7)
+    lam = 0.95 * np.exp(0.3j)
+    hits = []
+    for _ in range(400):
+        Z = _ar1(lam, 81, 1.0, z0=3.0, rng=rng)
+        f = gr.ar1_fit(Z, share=0.0, rho=None)
+        hits.append(abs(f["sigma"] - math.log(0.95)) <= f["sigma_stderr"])
+    # the overlap correlations of the two-lap windows are 0 here: pass them as such
+    assert 0.63 <= np.mean(hits) <= 0.73
+
+
+def test_relaxation_to_a_floor_is_not_growth():
+    """A bed below v_c started smoother than the floor its force noise sustains: |Z| rises over
+    the first laps (an exponential fit of ln|Z| calls it growth), the AR(1) fit says |lambda| < 1."""
+    rng = np.random.default_rng(3)
+    lam = math.exp(-0.07) * np.exp(-0.2j)
+    Z = _ar1(lam, 40, q=1.0, z0=0.05, rng=rng)
+    early = np.polyfit(np.arange(8), np.log(np.abs(Z[:8])), 1)[0]
+    assert early > 0.05  # what the old slope fit would have reported as growth
+    f = gr.ar1_fit(Z, share=0.0, rho=None)
+    assert f["sigma"] < 0 and gr.verdict(f["sigma"], f["sigma_stderr"]) in ("decayed", "undetermined")
+    assert abs(f["sigma"] + 0.07) < 3 * f["sigma_stderr"]
+
+
+def test_trend_test_finds_saturation_and_passes_one_exponential():
+    rng = np.random.default_rng(5)
+    n = np.arange(30)
+    steady = 1e-3 * np.exp((0.05 + 0.2j) * n) * (1 + 1e-4 * rng.standard_normal(30))
+    z_steady, _ = gr.trend_test(steady, share=1.0)
+    sigma_n = 0.05 - 0.002 * n  # growth slowing by 0.002 per lap
+    sat = 1e-3 * np.exp(np.cumsum(sigma_n + 0.2j)) * (1 + 1e-4 * rng.standard_normal(30))
+    z_sat, slope = gr.trend_test(sat, share=1.0)
+    assert abs(z_steady) < 3
+    assert z_sat < -10 and slope == pytest.approx(-0.002, rel=0.1)
+    # slowing from the first lap on: no window of >= 4 ratios is one exponential
+    assert gr.linear_window(sat)[3] is False
+    assert gr.linear_window(steady)[:2] == (0, 30)
+
+
+def test_saturating_window_reports_sigma_at_its_start():
+    rng = np.random.default_rng(11)
+    n = np.arange(26)
+    sigma_n = 0.05 - 2e-4 * np.maximum(n - 8, 0) ** 2  # linear for 8 laps, then saturating
+    Z = 1e-3 * np.exp(np.cumsum(sigma_n + 0.2j)) * (1 + 2e-5 * rng.standard_normal(26))
+    f = gr.growth_of_mode(np.arange(26.0), Z)
+    assert f["saturates"] and f["window"][1] < 25
+    assert abs(f["sigma"] - 0.05) < max(3 * f["sigma_stderr"], 2e-4)
+
+
+@pytest.mark.parametrize("sigma,se,want", [(0.01, 0.001, "grew"), (-0.01, 0.001, "decayed"),
+                                           (0.001, 0.001, "undetermined"), (-0.001, 0.001, "undetermined"),
+                                           (float("nan"), 0.1, ""), (0.1, float("nan"), "undetermined")])
+def test_verdict_follows_sigma_and_its_error(sigma, se, want):
+    assert gr.verdict(sigma, se) == want
+
+
+def test_unwrap_position_puts_boundary_samples_in_their_lap():
+    x = np.array([4.98, 4.99, 0.0, 0.01, 4.99, 0.005])
+    lap = np.array([3, 4, 4, 4, 4, 5])  # the record's counter one sample early at the first wrap
+    xi, lx = gr.unwrap_position(x, lap, 5.0)
+    assert lx.tolist() == [3, 3, 4, 4, 4, 5]
+    assert np.all(np.diff(xi) > 0)
+
+
+def test_window_amplitudes_report_missing_weight():
+    x, lap, h = _eigen_record(0.0, 0.0, 20, n_laps=5)
+    xi, _ = gr.unwrap_position(x, lap, L)
+    h = h.copy()
+    mid = np.flatnonzero((xi > 2.5 * L) & (xi < 2.5 * L + 0.05))
+    h[mid] = np.nan
+    laps, Z, miss = gr.window_amplitudes(xi, h, L, [20], return_missing=True)
+    assert miss.max() > 0.002 and np.count_nonzero(miss) == 2  # the two windows holding lap 2
+    np.testing.assert_allclose(np.abs(Z[:, 0]), 1e-3, rtol=1e-3)
+
+
+def test_bad_inputs_raise():
+    with pytest.raises(ValueError, match="differ in length"):
+        gr.unwrap_position([0.0, 1.0], [0], 5.0)
+    with pytest.raises(ValueError, match="track_length"):
+        gr.window_amplitudes([0.0], [0.0], 0.0, [1])
+    with pytest.raises(ValueError, match="one-dimensional"):
+        gr.ar1_fit(np.ones((2, 2)))

@@ -1,0 +1,90 @@
+"""Simulator: the saturating free plow and noise-driven free_flat beds."""
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from washfit import growth as gr
+from washfit.errors import ConfigError
+from washfit.io import read_run
+from washfit.simulate import load_config, simulate_run, write_simulated_run
+from washfit.simulate.freeplow import imprint, integrate_free_plow, lap_amplitudes, samples_per_lap
+from washfit.simulate.truth import sigma_delay
+
+ROOT = Path(__file__).resolve().parents[1]
+L = 5.0
+
+
+def _base():
+    with open(ROOT / "synthetic_data" / "example_campaign.toml", "rb") as fh:
+        return tomllib.load(fh)
+
+
+def test_imprint_zero_saturation_is_the_linear_model_bit_for_bit():
+    y = np.random.default_rng(0).standard_normal(1000) * 1e-3
+    assert np.array_equal(imprint(y, 0.9), 0.9 * y)
+    h = imprint(y, 0.9, 2e-3)
+    assert np.all(np.abs(h) < 2e-3) and np.all(np.sign(h) == np.sign(y))
+    with pytest.raises(ValueError, match="saturation"):
+        imprint(y, 0.9, -1.0)
+
+
+def test_saturating_ripple_stops_growing_where_the_describing_function_says():
+    """m = 0.25 kg, v = 1.2 m/s, j = 24 (sigma = 0.0563): from 1 mm with A_s = 4 mm the ripple
+    grows at first by sigma per lap and stops near chi a = A_s (32 sigma / 5)^(1/4)."""
+    v, j, m, a_s = 1.2, 24, 0.25, 4e-3
+    k = 2 * np.pi * j / L
+    n = samples_per_lap(L, v, 2000.0)
+    x = np.arange(n) * L / n
+    _, beds = integrate_free_plow(1e-3 * np.cos(k * x), m, v, L, 120, saturation=a_s)
+    a = np.abs(lap_amplitudes(beds, j))
+    g = np.diff(np.log(a))
+    sigma = sigma_delay(k, m, v, L)[0]
+    assert g[1] == pytest.approx(sigma, abs=2e-3)  # linear at first ((5/32)(0.225)^4 = 4e-4)
+    assert abs(g[-1]) < 2e-3  # stopped
+    predicted = a_s * (32 * sigma / 5) ** 0.25  # the bed's amplitude chi a
+    assert a[-1] == pytest.approx(predicted, rel=0.15)
+    _, lin = integrate_free_plow(1e-3 * np.cos(k * x), m, v, L, 120)
+    assert np.array_equal(integrate_free_plow(1e-3 * np.cos(k * x), m, v, L, 120, saturation=0.0)[1], lin)
+
+
+def test_saturation_amplitude_in_the_config():
+    cfg = _base()
+    cfg["defaults"]["saturation_amplitude"] = 0.005
+    cfg["group"] = [dict(scene="free_growth", velocity=1.2, plow_mass=0.25, modes=[24], n_laps=5),
+                    dict(scene="free_flat", velocity=1.2, plow_mass=0.25, n_laps=5, saturation_amplitude=0.002)]
+    runs = load_config(cfg).runs
+    assert [r.saturation_amplitude for r in runs] == [0.005, 0.002]
+    cfg["group"][1]["saturation_amplitude"] = -1.0
+    with pytest.raises(ConfigError, match="saturation_amplitude"):
+        load_config(cfg)
+    assert all(r.saturation_amplitude == 0.0 for r in load_config(_base()).runs)  # the default
+
+
+def _floor(force, rough, tmp_path, laps=24, seed=1):
+    cfg = _base()
+    cfg["sensors"].update(free_force_rms=force, bed_roughness=rough)
+    cfg["group"] = [dict(scene="free_flat", velocity=0.6, plow_mass=0.25, n_laps=laps)]
+    cfg = load_config(cfg)
+    path = write_simulated_run(simulate_run(cfg.runs[0], cfg, seed=seed), tmp_path)[0]
+    ds = read_run(str(path))
+    xi, _ = gr.unwrap_position(ds["x"].values, ds["lap"].values, L)
+    _, Z = gr.window_amplitudes(xi, ds["bed_behind"].values, L, np.arange(8, 100))
+    return np.sqrt(np.mean(np.abs(Z[:-1]) ** 2, axis=1))  # rms over the band, per window
+
+
+def test_below_v_c_the_bed_settles_at_a_floor_set_by_the_force_noise(tmp_path):
+    """v = 0.6 m/s, m = 0.25 kg (every mode decays): without force noise the initial roughness
+    decays lap after lap; with it the band's rms settles at a floor proportional to the force's
+    rms and independent of the initial roughness."""
+    quiet = _floor(0.0, 5e-5, tmp_path)
+    assert quiet[-1] < 0.4 * quiet[1]
+    f1 = _floor(0.02, 5e-5, tmp_path)
+    f1_smooth = _floor(0.02, 5e-6, tmp_path)
+    f2 = _floor(0.04, 5e-6, tmp_path)
+    late = slice(12, None)
+    assert np.mean(f1_smooth[late]) == pytest.approx(np.mean(f1[late]), rel=0.1)
+    assert np.mean(f2[late]) / np.mean(f1_smooth[late]) == pytest.approx(2.0, rel=0.1)
+    assert f1_smooth[1] < 0.95 * np.mean(f1_smooth[late])  # a smooth start relaxes *up* to it
