@@ -140,7 +140,7 @@ def test_window_amplitudes_report_missing_weight():
     h = h.copy()
     mid = np.flatnonzero((xi > 2.5 * L) & (xi < 2.5 * L + 0.05))
     h[mid] = np.nan
-    laps, Z, miss = gr.window_amplitudes(xi, h, L, [20], return_missing=True)
+    _, Z, miss = gr.window_amplitudes(xi, h, L, [20], return_missing=True)
     assert miss.max() > 0.002 and np.count_nonzero(miss) == 2  # the two windows holding lap 2
     np.testing.assert_allclose(np.abs(Z[:, 0]), 1e-3, rtol=1e-3)
 

@@ -51,7 +51,7 @@ def test_a_ladder_that_never_crosses_gives_a_bound():
 
 
 def test_the_fastest_run_of_a_rung_counts():
-    v, s, e, n = best_per_velocity([1.0, 1.0, 0.9, 1.0], [0.01, 0.03, -0.02, np.nan], [1e-3] * 4)
+    v, s, _, n = best_per_velocity([1.0, 1.0, 0.9, 1.0], [0.01, 0.03, -0.02, np.nan], [1e-3] * 4)
     assert v.tolist() == [0.9, 1.0] and s.tolist() == [-0.02, 0.03] and n.tolist() == [1, 2]
 
 

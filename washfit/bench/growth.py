@@ -24,7 +24,7 @@ import numpy as np
 #: The trial cases: (velocity [m s-1], track mode j, saturation amplitude [m], initial ripple [m]).
 CASES = (
     (0.8, 20, 0.0, 1e-3), (0.8, 28, 0.0, 1e-3), (1.2, 16, 0.0, 1e-3), (1.2, 24, 0.0, 1e-3),
-    (1.2, 32, 0.0, 1e-3), (1.2, 24, 0.01, 1e-3), (1.2, 32, 0.01, 1e-3), (1.0, 28, 0.01, 1e-3),
+    (1.2, 32, 0.0, 1e-3), (1.2, 24, 0.01, 5e-4), (1.2, 32, 0.01, 5e-4), (1.2, 16, 0.01, 5e-4),
 )
 PLOW_MASS = 0.25
 N_LAPS = 25
