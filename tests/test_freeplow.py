@@ -78,21 +78,22 @@ def test_growth_rate_recovered(sigma):
     if sigma:
         assert r["growth"] == ("grew" if sigma > 0 else "decayed")
     assert r["n_laps"] == 15
-    # amplitude per bed: h_0 (seen ahead in lap 1) .. h_15; the shaped bed is A0
-    assert r["amplitude_bed"] == list(range(16))
-    assert r["amplitude"][0] == pytest.approx(1e-3, rel=0.05)
+    # amplitudes per two-lap window (beds n, n+1 at n + 1/2) from beds 1..15 (h_0 is not the
+    # plow's output); the window starts at 1.5 and holds every one (no departure from one exponential)
+    assert r["amplitude_bed"] == [b + 0.5 for b in range(1, 15)]
+    assert r["growth_window_first"] == 1.5 and r["growth_window_last"] == 14.5
+    assert r["amplitude"][0] == pytest.approx(1e-3 * np.exp(1.5 * sigma), rel=0.05)
     json.dumps(r)  # JSON-able as is
 
 
 def test_transient_left_out_by_the_stated_criterion():
+    """A bed h_1 1.5x too high (a release transient): the windows holding it leave the linear
+    window (its test of departure from one exponential), and sigma is right without them."""
     ds = _run(sigma=0.03, transient=1.5)
     r = fp.analyze_free_run(ds)
-    assert 1 in r["transient_laps"] and r["laps_used"][0] >= 2
+    assert r["growth_window_first"] >= 2.5
     assert r["sigma"] == pytest.approx(0.03, abs=4 * r["sigma_stderr"])
-    assert "standard errors" in r["criterion"]
-    # Without the test (z = inf) the transient lap biases the fit: the criterion matters.
-    b = fp.analyze_free_run(ds, skip=0, transient_z=np.inf)
-    assert abs(b["sigma"] - 0.03) > 0.008 and abs(r["sigma"] - 0.03) < 0.002
+    assert "|z| <=" in r["criterion"]
 
 
 def test_dropouts_and_unequal_telemeter_gains():
@@ -106,14 +107,20 @@ def test_angle_sensor_alone():
     assert r["sigma"] == pytest.approx(-0.02, abs=4 * r["sigma_stderr"])
 
 
-def test_stderr_is_calibrated_over_seeds():
+@pytest.mark.slow
+def test_stderr_is_calibrated_over_simulated_runs(tmp_path):
+    """24 simulated free_growth runs (m = 0.25 kg, v = 1.2 m/s, j = 24, the example's sensors):
+    RMS of (sigma - exact discrete growth) / stderr within 0.6-1.5 (the bench over 240 runs and
+    8 cases: reports/bench_growth.md)."""
+    from washfit.bench.growth import _config, trial
+
+    cfg = _config(1.2, 24, 0.0, 1e-3)
     z = []
     for seed in range(24):
-        r = fp.analyze_free_run(_run(sigma=0.02, rough=6e-5, noise=1e-4, seed=100 + seed, n_laps=12,
-                                     sources=("bed_ahead", "bed_behind")))
-        z.append((r["sigma"] - 0.02) / r["sigma_stderr"])
+        r = trial(cfg, 700 + seed, tmp_path)
+        z.append((r["sigma"] - r["truth"]) / r["sigma_stderr"])
     rms = float(np.sqrt(np.mean(np.square(z))))
-    assert 0.5 < rms < 1.6, rms
+    assert 0.6 < rms < 1.5, rms
 
 
 def test_errors_name_the_run():
@@ -289,7 +296,10 @@ def test_free_flat_on_simulated_runs(simulated):
         seen += 1
         r = fp.analyze_free_run(ds)
         tr = runs[ds.attrs["run_id"]]
-        assert r["growth"] == tr["growth"], (ds.attrs["run_id"], r["sigma_rms"], r["sigma_rms_stderr"])
+        # the verdict never contradicts the truth: a decaying bed may be "undetermined" (a
+        # stationary floor measured over 20 laps), never "grew"
+        allowed = {"grew": ("grew",), "decayed": ("decayed", "undetermined")}[tr["growth"]]
+        assert r["growth"] in allowed, (ds.attrs["run_id"], r["sigma"], r["sigma_stderr"])
         if tr["growth"] == "grew":
             # the simulator's own periodogram of the exact final bed
             assert r["k_dominant"] == pytest.approx(tr["k_dominant_simulated"], rel=1e-9)

@@ -5,24 +5,27 @@ On the canonical dataset (see :mod:`washfit.io`) the bed is seen in the plow tip
 front telemeter (``bed_ahead`` = h_{n-1} during lap n), the rear one (``bed_behind`` = h_n) and,
 through the arm, the plow height (``plow_height`` = y_n, h_n = chi y_n).
 
-Per lap, each signal is averaged into bins of track position and Fourier-analysed over the whole
-lap: on a complete lap the modes k = 2 pi j / L are exactly orthogonal, so the ripple's complex
-amplitude at the shaped mode is one DFT bin (corrected for the bin average and centre), and the
-neighbouring modes give the noise level at that k (bed roughness and sensor noise: what a lap's
-amplitude is uncertain by).
+Growth (both scenes, :mod:`washfit.growth`): each mode's complex amplitude is taken over every
+pair of consecutive laps (a two-lap Hann window in the mode's own basis: the one-lap DFT leaked
+the growing, drifting mode through the lap's seam, a bias of up to -3.5e-4 per lap), the front
+and rear telemeters combined (their difference on the beds both saw is the telemeter noise), and
+the series fitted as a complex AR(1) process with telemeter noise over its linear window, found
+from the data by a test of departure from one exponential (recorded per run:
+``growth_window_first``, ``growth_window_last``, ``growth_window_z``, ``growth_saturates``).
+The verdict ``growth`` is "grew" / "decayed" / "undetermined" from sigma +- 2 stderr.
+Measured over 240 simulated runs (``washfit bench growth``): 1-sigma coverage 0.70.
 
-free_growth: sigma is the slope of ln |A| against the bed index (h_n has index n), from a
-weighted straight-line fit. The transient criterion (see :func:`fit_growth`): the first
-``skip`` complete laps are always left out (the plow's release: the paper's "a lap or two");
-further leading laps are dropped while the earliest one lies more than ``transient_z`` standard
-errors off the line fitted to the later ones, keeping at least ``min_laps`` laps.
+free_growth: sigma of the shaped mode. free_flat: every mode within k_dominant +- 35 % is fitted
+over the dominant mode's window and sigma is that of the fastest one
+(:func:`washfit.growth.fastest_measured_mode`); a bed that relaxes up to the floor its force noise
+sustains has |lambda| < 1 there. The dominant wavenumber is the peak of the periodogram |A_j|^2
+of the last beds over the modes of a wavenumber band (default the laws' domain, 10-125 m-1:
+lap-periodic track unevenness and the model's long-wave branch lie below it), from lap profiles
+(bins of track position, one DFT per lap); the pattern band's rms growth over the second half of
+the laps is kept as ``sigma_rms`` and ``growth_rms``.
 
-free_flat: the dominant wavenumber is the peak of the periodogram |A_j|^2 of the last beds over
-the modes of a wavenumber band (default the laws' domain, 10-125 m-1: lap-periodic track
-unevenness and the model's long-wave branch lie below it); the bed "grew" when the rms height
-of the pattern's band (k_dominant +- 25 %) still grows exponentially over the second half of the laps (slope of ln rms more than
-``GREW_Z`` = 2 standard errors above 0); a bed that decays, or that the plow's force noise keeps
-at a stationary roughness, "decayed".
+The previous estimator (one-lap DFT, slope of ln |A|, noise from the neighbouring modes, which
+carry the ripple's own seam leakage) stays available as :func:`fit_growth`.
 
 :func:`growth_table` and :func:`wavenumber_table` compare measured sigma with sigma_th(k) (the
 paper's Fig. 8) and k_exp with k_th (Fig. 9).
@@ -34,7 +37,7 @@ import math
 
 import numpy as np
 
-from washfit import schema
+from washfit import growth, schema
 from washfit.checks import finite_or_none, positive_float
 from washfit.errors import WashfitError
 
@@ -64,6 +67,8 @@ TRANSIENT_CRITERION = (
 GREW_Z = 2.0
 #: free_flat: half-width of the pattern's band around k_dominant, relative. [1]
 PATTERN_BAND = 0.25
+#: free_flat: the fastest mode is sought within k_dominant +- this share of it. [1]
+FASTEST_BAND = 0.35
 
 
 class FreePlowError(WashfitError, ValueError):
@@ -171,15 +176,6 @@ def mode_amplitudes(profiles, track_length):
     # Bins are centred at (m + 1/2) dx and average over dx: undo both.
     F = F * np.exp(-0.5j * k * dx) / np.sinc(k * dx / (2 * np.pi))
     return k, F
-
-
-def _noise_at(A, j0, width=4):
-    """Per-component standard error at mode j0 from the neighbouring modes' mean power."""
-    n = A.shape[-1]
-    nb = [j for j in range(j0 - width, j0 + width + 1) if j != j0 and 1 <= j < n]
-    if not nb:
-        return np.full(A.shape[0], np.nan)
-    return np.sqrt(np.mean(np.abs(A[:, nb]) ** 2, axis=1) / 2.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -347,49 +343,13 @@ def bed_series(ds, k_range=(10.0, 125.0), n_bins=None, min_coverage=0.9):
     return out
 
 
-def _combine_telemeters(series, j0):
-    """One ln-amplitude series per bed index from the front and rear telemeters at mode j0.
-
-    The rear's gain may differ from the front's: its log offset is estimated on the beds both saw
-    and taken out before averaging.
-    """
-    parts = {}
-    for var in ("bed_ahead", "bed_behind"):
-        if var in series:
-            s = series[var]
-            A = s["A"][:, j0]
-            parts[var] = (s["bed"], np.abs(A), _noise_at(s["A"], j0))
-    if not parts:
-        return None
-    beds = np.unique(np.concatenate([p[0] for p in parts.values()]))
-    lnA = np.full((len(parts), beds.size), np.nan)
-    var = np.full_like(lnA, np.nan)
-    for r, (b, a, e) in enumerate(parts.values()):
-        i = np.searchsorted(beds, b)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            lnA[r, i] = np.where(a > 0, np.log(np.where(a > 0, a, 1.0)), np.nan)
-            var[r, i] = (e / a) ** 2
-    if lnA.shape[0] == 2:
-        both = np.isfinite(lnA).all(axis=0) & np.isfinite(var).all(axis=0)
-        if both.any():
-            # Median: robust to a bed where one sensor glitched.
-            lnA[1] += np.median(lnA[0, both] - lnA[1, both])
-    w = np.where(np.isfinite(var) & np.isfinite(lnA) & (var > 0), 1.0 / np.where(var > 0, var, 1.0), 0.0)
-    W = w.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ln = np.where(W > 0, np.nansum(np.where(w > 0, w * lnA, 0.0), axis=0) / np.where(W > 0, W, 1.0), np.nan)
-        rel = np.where(W > 0, 1.0 / np.sqrt(np.where(W > 0, W, 1.0)), np.nan)
-    amp = np.exp(ln)
-    return beds, amp, amp * rel
-
-
 def _band(k, k_range):
     lo, hi = k_range
     return np.flatnonzero((k >= lo * (1 - 1e-9)) & (k <= hi * (1 + 1e-9)) & (k > 0))
 
 
-def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_laps=4, n_last=1,
-                     n_bins=None, min_coverage=0.9, periodogram=False):
+def analyze_free_run(ds, k_range=(10.0, 125.0), min_laps=4, n_last=1, n_bins=None, min_coverage=0.9,
+                     periodogram=False):
     """Growth rate and emerging wavenumber of a free-plow run (free_growth or free_flat).
 
     Parameters
@@ -401,12 +361,8 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
         :func:`washfit.profiles.read_profile_scans` are accepted too.
     k_range : tuple of float, optional
         Wavenumber band of the free_flat periodogram. [m-1]
-    skip : int, optional
-        Complete laps always left out of the growth fit (release transient). [1]
-    transient_z : float, optional
-        Threshold of the transient test (see :func:`fit_growth`). [1]
     min_laps : int, optional
-        Fewest laps of a growth fit. [1]
+        Fewest laps of the pattern band's rms fit (free_flat). [1]
     n_last : int, optional
         free_flat: number of last beds whose periodograms are summed for k_dominant. [1]
     n_bins : int, optional
@@ -421,13 +377,15 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
     dict
         A runs.csv row's free-plow part: ``status`` ("ok", or "warn" with a ``reason``),
         ``sigma`` [1], ``sigma_stderr`` [1], ``k_dominant`` [m-1], ``growth`` ("grew" /
-        "decayed"), ``n_laps`` (complete laps), ``laps_used`` (bed indices of the fit),
-        ``amplitude`` (|A| per bed index, list, None where missing) [m], ``amplitude_bed``
-        (their indices), ``wavenumber`` (analysed mode) [m-1], ``sigma_angle``,
-        ``sigma_angle_stderr`` (from the plow height), ``transient_laps``, ``criterion``,
-        ``source``, ``flags`` (";"-joined) and for free_flat ``sigma_rms``, ``sigma_rms_stderr``
-        (growth of the pattern band's rms height over the second half of the laps), ``rms``
-        (per bed) [m]. Lists are JSON-able (None for missing values).
+        "decayed" / "undetermined"), ``n_laps`` (complete laps), ``amplitude`` (|Z| per
+        two-lap window, list, None where missing) [m], ``amplitude_bed`` (window centres, bed
+        index + 1/2) [1], ``wavenumber`` (analysed mode) [m-1], ``growth_window_first``,
+        ``growth_window_last`` (the linear window) [1], ``growth_window_z`` [1],
+        ``growth_saturates``, ``growth_drift`` (phase advance per lap) [rad],
+        ``growth_noise_share`` [1], ``sigma_angle``, ``sigma_angle_stderr`` (from the plow
+        height), ``criterion``, ``source``, ``flags`` (";"-joined) and for free_flat
+        ``k_fastest`` [m-1], ``sigma_rms``, ``sigma_rms_stderr``, ``growth_rms``, ``rms`` (per
+        bed) [m]. Lists are JSON-able (None for missing values).
 
     Raises
     ------
@@ -444,8 +402,7 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
     flags = []
     out = {"scene": scene, "n_laps": n_laps, "flags": flags, "sigma": float("nan"),
            "sigma_stderr": float("nan"), "k_dominant": float("nan"), "growth": "",
-           "laps_used": [], "amplitude": [], "amplitude_bed": [], "transient_laps": [],
-           "criterion": TRANSIENT_CRITERION.format(skip=skip, z=transient_z, min_laps=min_laps),
+           "amplitude": [], "amplitude_bed": [], "criterion": "",
            "sigma_angle": float("nan"), "sigma_angle_stderr": float("nan"), "wavenumber": float("nan")}
 
     band = _band(k, k_range)
@@ -462,15 +419,90 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), skip=1, transient_z=3.0, min_lap
 
     # a scene with an excitation (free_growth) grows from its shaped mode (scenes.json)
     shaped = scene in schema.scene_names() and schema.scene(scene).excited
-    j0 = _shaped_mode(ds, k, L, flags) if shaped else jd
-    out["wavenumber"] = float(k[j0])
-    _mode_growth(ds, out, series, j0, skip, transient_z, min_laps)
     if shaped:
-        if math.isfinite(out["sigma"]):
-            out["growth"] = "grew" if out["sigma"] > 0 else "decayed"
+        j0 = _shaped_mode(ds, k, L, flags)
+        _shaped_growth(ds, out, j0, L)
     else:
         _pattern_growth(out, series[pvar], k, band, jd, min_laps)
+        _flat_growth(ds, out, band, jd, L)
+    _angle_growth(ds, out, L)
     return _free_row(out)
+
+
+def _growth_signals(ds):
+    """The bed signals of a free run for :func:`washfit.growth.record_growth`, and their source."""
+    sig = {v: (np.asarray(ds[v].values, float), SOURCES[v]) for v in ("bed_ahead", "bed_behind")
+           if v in ds.data_vars}
+    if not sig and "plow_height" in ds.data_vars:
+        sig = {"plow_height": (np.asarray(ds["plow_height"].values, float), 0)}
+    return sig, "+".join(sig)
+
+
+def _record(out, fit, res, i):
+    """Copy one mode's growth fit (and its amplitude series) into the row."""
+    out.update(sigma=fit["sigma"], sigma_stderr=fit["sigma_stderr"], growth=fit["growth"],
+               growth_drift=fit["drift"], growth_noise_share=fit["noise_share"],
+               growth_window_first=fit["window"][0] if fit["window"] else float("nan"),
+               growth_window_last=fit["window"][1] if fit["window"] else float("nan"),
+               growth_window_z=fit["window_z"], growth_saturates=bool(fit.get("saturates", False)),
+               criterion=fit["criterion"])
+    out["amplitude_bed"] = [float(b) for b in res["bed"]]
+    out["amplitude"] = [finite_or_none(a) for a in np.abs(res["Z"][:, i])]
+    if not fit["window_passed"] and fit["window"]:
+        out["flags"].append("no_linear_growth_window")
+
+
+def _shaped_growth(ds, out, j0, L):
+    """free_growth: sigma of the shaped mode j0 over its linear window (washfit.growth)."""
+    sig, out["source"] = _growth_signals(ds)
+    out["wavenumber"] = float(2 * np.pi * j0 / L)
+    res = growth.record_growth(_coord(ds, "x"), _coord(ds, "lap"), sig, L, [j0],
+                               min_bed=0 if ds.attrs.get("reader") == "profile_scan" else 1)
+    fit = res["fits"][0]
+    if not math.isfinite(fit["sigma"]):
+        out["flags"].append("too_few_laps")
+        out["reason"] = (f"{_src(ds)}: {res['bed'].size} consecutive mode amplitudes; the growth fit "
+                         f"needs {growth.MIN_PAIRS + 1}")
+    _record(out, fit, res, 0)
+
+
+def _flat_growth(ds, out, band, jd, L):
+    """free_flat: every band mode's sigma over the dominant mode's linear window; the fastest."""
+    sig, out["source"] = _growth_signals(ds)
+    k = 2 * np.pi * np.asarray(band) / L
+    # The fastest mode is sought near the pattern that emerged (k_dominant +- FASTEST_BAND): a
+    # bed near or above v_c shows its fastest modes (their floor 1 / (1 - |lambda|^2), or their
+    # growth, is the largest); far modes decay and cost time (a DFT per mode and window).
+    modes = np.asarray(band)[np.abs(k - 2 * np.pi * jd / L) <= FASTEST_BAND * 2 * np.pi * jd / L]
+    res = growth.record_growth(_coord(ds, "x"), _coord(ds, "lap"), sig, L, modes, extra_modes=0,
+                               shared_window=int(np.flatnonzero(modes == jd)[0]),
+                               min_bed=0 if ds.attrs.get("reader") == "profile_scan" else 1)
+    s = np.array([f["sigma"] for f in res["fits"]])
+    e = np.array([f["sigma_stderr"] for f in res["fits"]])
+    jf, _, _ = growth.fastest_measured_mode(modes, s, e)
+    if jf < 0:
+        out["flags"].append("too_few_laps")
+        out["reason"] = f"{_src(ds)}: no mode's growth could be fitted"
+        return
+    i = int(np.flatnonzero(modes == jf)[0])
+    _record(out, res["fits"][i], res, i)
+    out.update(wavenumber=float(2 * np.pi * jf / L), k_fastest=float(2 * np.pi * jf / L))
+
+
+def _angle_growth(ds, out, L):
+    """sigma of the analysed mode from the plow height alone (the arm's angle), when telemeters
+    gave the row's sigma."""
+    if "plow_height" not in ds.data_vars or out.get("source") == "plow_height":
+        return
+    k = out.get("wavenumber")
+    if not k or not math.isfinite(k):
+        return
+    j = round(k * L / (2 * np.pi))
+    res = growth.record_growth(_coord(ds, "x"), _coord(ds, "lap"),
+                               {"plow_height": (np.asarray(ds["plow_height"].values, float), 0)}, L, [j])
+    f = res["fits"][0]
+    out["sigma_angle"], out["sigma_angle_stderr"] = f["sigma"], f["sigma_stderr"]
+    out["amplitude_angle"] = [finite_or_none(a) for a in np.abs(res["Z"][:, 0])]
 
 
 def _shaped_mode(ds, k, L, flags):
@@ -484,37 +516,6 @@ def _shaped_mode(ds, k, L, flags):
     if j0 >= k.size or j0 < 1:
         raise FreePlowError(f"{_src(ds)}: shaped mode k = {k0} m-1 beyond the profiles' resolution")
     return j0
-
-
-def _mode_growth(ds, out, series, j0, skip, transient_z, min_laps):
-    """σ of mode j0 from the telemeters (else the plow height), and from the plow height alone."""
-    flags = out["flags"]
-    comb = _combine_telemeters(series, j0)
-    if comb is not None:
-        beds, amp, err = comb
-        out["source"] = "+".join(v for v in ("bed_ahead", "bed_behind") if v in series)
-    else:
-        s = series["plow_height"]
-        beds, amp, err = s["bed"], np.abs(s["A"][:, j0]), _noise_at(s["A"], j0)
-        out["source"] = "plow_height"
-    out["amplitude_bed"] = [int(b) for b in beds]
-    out["amplitude"] = [finite_or_none(a) for a in amp]
-    try:
-        fit = fit_growth(beds, amp, err, skip=skip, transient_z=transient_z, min_laps=min_laps)
-        out.update(sigma=fit["sigma"], sigma_stderr=fit["sigma_stderr"], laps_used=fit["used"],
-                   transient_laps=fit["transient"], redchi=fit["redchi"])
-    except FreePlowError as exc:
-        flags.append("too_few_laps")
-        out["reason"] = f"{_src(ds)}: {exc}"
-    if "plow_height" in series and comb is not None:
-        s = series["plow_height"]
-        try:
-            fa = fit_growth(s["bed"], np.abs(s["A"][:, j0]), _noise_at(s["A"], j0), skip=skip,
-                            transient_z=transient_z, min_laps=min_laps)
-            out["sigma_angle"], out["sigma_angle_stderr"] = fa["sigma"], fa["sigma_stderr"]
-            out["amplitude_angle"] = [float(a) for a in np.abs(s["A"][:, j0])]
-        except FreePlowError:
-            pass
 
 
 def _pattern_growth(out, s, k, band, jd, min_laps):
@@ -537,10 +538,10 @@ def _pattern_growth(out, s, k, band, jd, min_laps):
         fr = fit_growth(bi[half:], rms[half:], (rms * rel)[half:], skip=0, transient_z=np.inf,
                         min_laps=min(min_laps, max(rms.size - half, 3)), floor=False)
         out["sigma_rms"], out["sigma_rms_stderr"] = fr["sigma"], fr["sigma_stderr"]
-        out["growth"] = "grew" if fr["sigma"] > GREW_Z * fr["sigma_stderr"] else "decayed"
+        out["growth_rms"] = "grew" if fr["sigma"] > GREW_Z * fr["sigma_stderr"] else "decayed"
     except FreePlowError:
         out["sigma_rms"] = out["sigma_rms_stderr"] = float("nan")
-        out["growth"] = "grew" if rms[-1] > rms[0] else "decayed"
+        out["growth_rms"] = "grew" if rms[-1] > rms[0] else "decayed"
         flags.append("growth_from_first_and_last_lap_only")
     if edge:
         flags.append("k_dominant_at_band_edge")

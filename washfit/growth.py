@@ -55,6 +55,7 @@ __all__ = [
     "WINDOW_OVERLAP_CORRELATION",
     "WINDOW_Z",
     "ar1_fit",
+    "fastest_measured_mode",
     "growth_of_mode",
     "linear_window",
     "record_growth",
@@ -323,13 +324,16 @@ def _fit(X, y, z0, share=None, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
         return res[0], res[1], res[2], f, res[3]
 
     if noise_var is not None and np.isfinite(noise_var) and noise_var >= 0:
-        f, res = 0.5, None
-        for _ in range(20):  # fixed point f = r / s^2(f): s^2 is the total residual variance
+        u = y - X @ np.linalg.lstsq(X, y, rcond=None)[0]
+        f = min(float(noise_var) / max(float(np.mean(np.abs(u) ** 2)), 1e-300), 1.0)
+        res = None
+        for _ in range(8):  # fixed point f = r / s^2(f): s^2 is the total residual variance
             res = at(f)
             if res is None:
                 return None
             f_new = min(float(noise_var) / res[4], 1.0)
-            if abs(f_new - f) < 1e-3:
+            if abs(f_new - f) < 1e-2:
+                f = f_new
                 break
             f = f_new
         res = at(f)
@@ -583,7 +587,8 @@ def start_sigma(Z, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
 #: a 0.57 s dropout, measured). [1]
 GAP_TOLERANCE = 0.002
 #: A window missing more than this share of its weight is left out when no other view of its
-#: beds is complete (it would be an outlier of the series). [1]
+#: beds is complete (it would be an outlier of the series), unless that would leave out more than
+#: a fifth of the windows. [1]
 MAX_MISSING = 0.01
 
 
@@ -596,7 +601,11 @@ def _combine(parts, n_modes):
     amplitude (E|w|^2, from the differences; None with one telemeter) and the lag-1 correlation
     of that noise between consecutive windows (None with one telemeter).
     """
-    parts = {p: {i: v for i, v in d.items() if v[1] <= MAX_MISSING} for p, d in parts.items()}
+    kept = {p: {i: v for i, v in d.items() if v[1] <= MAX_MISSING} for p, d in parts.items()}
+    # (a record whose telemeters drop out all the time keeps its windows: dropping most of them
+    # would leave no series to fit)
+    if sum(map(len, kept.values())) >= 0.8 * sum(map(len, parts.values())):
+        parts = kept
     names = [p for p in parts if parts[p]]
     if not names:
         return np.zeros(0), np.zeros((0, n_modes), complex), None, None
@@ -637,8 +646,84 @@ def _combine(parts, n_modes):
     return idx, Z, noise_var, rho
 
 
+def _mode_fits(idx, Z, nv, rho, shared_window, window):
+    """growth_of_mode per mode; with `shared_window`, that mode's window for every mode."""
+    def noise(i):
+        return {} if nv is None else {"noise_var": float(nv[i]), "rho": float(rho[i])}
+
+    fits = [None] * Z.shape[1]
+    if shared_window is not None:
+        ref = growth_of_mode(idx, Z[:, shared_window], **window, **noise(shared_window))
+        fits[shared_window] = ref
+    for i in range(Z.shape[1]):
+        if fits[i] is not None:
+            continue
+        if shared_window is None or not ref["window"]:
+            fits[i] = growth_of_mode(idx, Z[:, i], **window, **noise(i))
+            continue
+        keep = (idx >= ref["window"][0] - 1e-9) & (idx <= ref["window"][1] + 1e-9)
+        kw = noise(i)
+        f = ar1_fit(Z[keep, i], rho=kw.get("rho", WINDOW_OVERLAP_CORRELATION), noise_var=kw.get("noise_var"))
+        f.update(window=ref["window"], window_z=float("nan"), window_passed=ref["window_passed"],
+                 saturates=False, growth=verdict(f["sigma"], f["sigma_stderr"]), criterion=ref["criterion"])
+        fits[i] = f
+    for i, f in enumerate(fits):
+        if nv is not None:
+            f.update(noise_var=float(nv[i]), noise_rho=float(rho[i]))
+    return fits
+
+
+def fastest_measured_mode(modes, sigma, sigma_stderr, half_width=2):
+    """The fastest-growing mode of a band of measured growth rates, and its own sigma.
+
+    The mode is located on sigma averaged with its `half_width` neighbours on each side
+    (weights 1 / stderr^2), which divides the noise of the choice by ~sqrt(2 half_width + 1);
+    its sigma and stderr are then the mode's own (the average would be biased low by the
+    curvature of sigma(k) at its top: -1.5e-3 per lap at m = 0.25 kg, v = 1.2 m/s over five
+    modes). The choice still favours a mode whose noise was up: by a few tenths of its stderr
+    when every mode decays alike (a stationary bed below v_c), nothing when the bed grows.
+
+    Parameters
+    ----------
+    modes : array_like of int
+        Consecutive track modes. [1]
+    sigma, sigma_stderr : array_like
+        Their growth per lap and its stderr. [1]
+    half_width : int, optional
+        Neighbours averaged on each side to locate the mode. [1]
+
+    Returns
+    -------
+    mode : int
+        The fastest mode (-1 when no sigma is finite). [1]
+    sigma, sigma_stderr : float
+        Its growth per lap and stderr. [1]
+
+    Raises
+    ------
+    ValueError
+        When the inputs differ in length.
+    """
+    modes = np.asarray(modes)
+    s = np.asarray(sigma, float)
+    e = np.asarray(sigma_stderr, float)
+    if not (modes.size == s.size == e.size):
+        raise ValueError("modes, sigma and sigma_stderr differ in length")
+    w = np.where(np.isfinite(s) & np.isfinite(e) & (e > 0), 1.0 / np.where(e > 0, e, 1.0) ** 2, 0.0)
+    sw = np.where(w > 0, s, 0.0) * w
+    ker = np.ones(2 * int(half_width) + 1)
+    W = np.convolve(w, ker, mode="same")
+    S = np.convolve(sw, ker, mode="same")
+    ok = (W > 0) & (w > 0)
+    if not ok.any():
+        return -1, float("nan"), float("nan")
+    avg = np.where(ok, S / np.where(ok, W, 1.0), -np.inf)
+    i = int(np.argmax(avg))
+    return int(modes[i]), float(s[i]), float(e[i])
+
+
 def record_growth(x, lap, signals, track_length, modes, extra_modes=3, min_bed=1, passes=2,
-                  **window):
+                  shared_window=None, **window):
     """Growth of track modes from a free run's samples: amplitudes, AR(1) fits, linear windows.
 
     Parameters
@@ -663,6 +748,9 @@ def record_growth(x, lap, signals, track_length, modes, extra_modes=3, min_bed=1
     passes : int, optional
         1: steady-mode basis only; 2 (default): refit in each mode's own basis with the first
         pass's lambda. [1]
+    shared_window : int, optional
+        Index (in `modes`) of the mode whose linear window every mode is fitted over (a flat
+        bed's band: the search is made once, on its dominant mode). [1]
     **window
         ``max_start``, ``z_max``, ``min_pairs`` of :func:`linear_window`.
 
@@ -696,20 +784,13 @@ def record_growth(x, lap, signals, track_length, modes, extra_modes=3, min_bed=1
             keep = bed >= min_bed
             parts[name] = {float(b) + 0.5: (z[pick], m) for b, z, m in zip(bed[keep], Z[keep], miss[keep])}
         idx, Z, nv, rho = _combine(parts, modes.size)
-        fits = []
-        for i in range(modes.size):
-            kw = dict(window)
-            if nv is not None:
-                kw.update(noise_var=float(nv[i]), rho=float(rho[i]))
-            fi = growth_of_mode(idx, Z[:, i], **kw)
-            if nv is not None:
-                fi.update(noise_var=float(nv[i]), noise_rho=float(rho[i]))
-            fits.append(fi)
+        fits = _mode_fits(idx, Z, nv, rho, shared_window, window)
         res = {"bed": idx, "Z": Z, "modes": modes, "fits": fits}
         lam = np.array([f["lam"] for f in fits], complex)
-        if not np.all(np.isfinite(lam)) or np.any(lam == 0):
+        good = np.isfinite(lam) & (lam != 0)
+        if not good.any():
             break
-        ll = np.log(lam)
+        ll = np.where(good, np.log(np.where(good, lam, 1.0)), 0.0)
         # the neighbours fitted with a mode share its lambda (they only absorb leakage)
         log_lam = ll[np.clip(np.searchsorted(modes, fit_modes), 0, modes.size - 1)] \
             if fit_modes.size != modes.size else ll
