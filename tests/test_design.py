@@ -263,6 +263,12 @@ def test_cli_design_errors_name_the_file_and_the_option(tmp_path, analysed, caps
     assert main(["design", str(analysed), "--target", "v0", "--runs", "2", "--scene",
                  "rippled_horizontal", "--out", str(tmp_path / "x.toml")]) == 1
     assert "G_runs_in_fit" in capsys.readouterr().err
+    assert main(["design", str(analysed), "--target", "v0", "--runs", "2", "--scene", "sandpit",
+                 "--out", str(tmp_path / "x.toml")]) == 1
+    assert "fisher stage" in capsys.readouterr().err
+    assert main(["design", str(analysed), "--target", "v0", "--runs", "0",
+                 "--out", str(tmp_path / "x.toml")]) == 1
+    assert "at least 1" in capsys.readouterr().err
     assert not (tmp_path / "x.toml").exists()
 
 
@@ -329,3 +335,14 @@ def test_spreads_are_read_from_the_constants_as_the_fit_writes_them():
          "mu": {"value": None, "reason": "no mean lift"}}
     assert run_spreads(c) == pytest.approx({"B0": 0.1, "P": 0.0, "chi": 0.05})
     assert run_spreads({}) == {}
+
+
+def test_duration_exponent_scales_the_information_with_the_record_length():
+    c = d.candidate_grid([0.5], [0.58], TRUTH["C0"], TRUTH["v0"], omega_ratios=[0.5, 2.0])
+    flat = d.run_information(c, TRUTH, 0.15, 0.02, 0.0112)
+    white = d.run_information(c, TRUTH, 0.15, 0.02, 0.0112, duration_exponent=0.5,
+                              reference_duration=40.0)
+    ratio = c["duration"].to_numpy() / 40.0  # information ∝ 1/stderr² ∝ T
+    assert np.allclose(white[:, :4, :4], flat[:, :4, :4] * ratio[:, None, None], rtol=1e-12)
+    with pytest.raises(d.DesignError, match="reference_duration"):
+        d.run_information(c, TRUTH, 0.15, duration_exponent=0.5)

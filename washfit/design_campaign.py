@@ -232,6 +232,9 @@ def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_
     vals, noise, spread, F0, _, use_g, note = _setup(runs, constants)
     # v_c and k* inside the domain the campaign's stability stage used
     domain = (stability.domain or None) if stability is not None else None
+    if scene not in d.design_scenes():
+        raise d.DesignError(f"--scene {scene!r}: a design chooses among {d.design_scenes()} (the "
+                            "scene registry's scenes feeding the fisher stage)")
     if "G" in schema.scene(scene).ratios and not use_g:
         raise d.DesignError(f"{scene} runs (G) inform the constants only when the analysis fits G "
                             "with H; this campaign's fit did not (constants.json method."
