@@ -36,7 +36,7 @@ from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
 from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
 from washfit.campaign.progress import Progress
 from washfit.errors import WashfitError
-from washfit.report.load import Results, load_results
+from washfit.report.load import Results, load_results, load_scans
 from washfit.results import Constants, StabilityReport, Summary
 from washfit.schema import scenes_feeding, scenes_routed
 from washfit.tiers import TIERS, resolve_tier
@@ -231,7 +231,7 @@ class CampaignResult:
                 self.summary.stages.get("laws", {}).get("cached"):
             return load_results(self.out_dir)
         return Results(out_dir=self.out_dir, summary=self.summary, constants=self.constants,
-                       stability=self.stability, **self.tables)
+                       stability=self.stability, scans=load_scans(self.out_dir), **self.tables)
 
     def exit_status(self, fail_on="failed"):
         """Return the command's exit code for the given ``--fail-on`` policy (see :func:`exit_status`)."""
@@ -247,7 +247,8 @@ def exit_status(summary, fail_on="failed"):
         summary.json content. [-]
     fail_on : {"failed", "warn", "never"}
         1 when some run failed (``failed``), failed or warned (``warn``); never 1 (``never``).
-        A campaign stage that failed with an unexpected error counts as a failed run. [-]
+        A campaign stage that failed with an unexpected error counts as a failed run, and a lab
+        profile scan of the scans stage as a run. [-]
 
     Returns
     -------
@@ -265,8 +266,10 @@ def exit_status(summary, fail_on="failed"):
     if isinstance(summary, dict):
         summary = Summary.from_json(summary)
     counts = summary.counts
-    failed = counts["failed"] + sum(1 for s in summary.stages.values() if s["status"] == "failed")
-    if failed or (fail_on == "warn" and counts["warn"]):
+    scans = summary.stages.get("scans", {}).get("counts", {})  # the lab profile scans, if any
+    failed = counts["failed"] + scans.get("failed", 0)
+    failed += sum(1 for s in summary.stages.values() if s["status"] == "failed")
+    if failed or (fail_on == "warn" and counts["warn"] + scans.get("warn", 0)):
         return 1
     return 0
 
@@ -323,6 +326,7 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
     _analyze_runs(entries, tasks, task_index, cache, stages, executor=executor, workers=workers,
                   scheduler=scheduler, progress=progress)
     table = _write_runs_csv(entries, out_dir, stages)
+    scan_files = _scans_stage(campaign_dir, out_dir, stages)
     settings = {"tier": tier, "executor": executor, "workers": workers, "scheduler": scheduler,
                 "force": bool(force), "report": bool(report)}
 
@@ -330,13 +334,14 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
         return outputs.build_summary(
             campaign_dir=campaign_dir, out_dir=out_dir, entries=entries, stages=stages,
             settings=settings, command=command, started=started,
-            elapsed=time.perf_counter() - t_start, ignored=_ignored_files(campaign_dir, entries))
+            elapsed=time.perf_counter() - t_start,
+            ignored=_ignored_files(campaign_dir, entries, scan_files))
 
-    # Campaign stages; skipped when runs.csv, the settings and the code are those of the last
-    # run and its outputs are all there (a rerun redoes only what changed).
+    # Campaign stages; skipped when runs.csv, the scans' results, the settings and the code are
+    # those of the last run and its outputs are all there (a rerun redoes only what changed).
     stage_key = _campaign_key(out_dir / "runs.csv", {
         "tier": tier, "report": bool(report), "executor": executor, "workers": workers,
-        "scheduler": scheduler})
+        "scheduler": scheduler, "scans": _scans_digest(out_dir, stages)})
     previous = None if force else cache.get_campaign(stage_key)
     if previous is not None and all((out_dir / f).exists() for f in previous["files"]):
         for name, stage in previous["stages"].items():
@@ -346,7 +351,7 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
         good = table[table["status"].isin(["ok", "warn"])].reset_index(drop=True)
         records = _campaign_stages(stages, good, tier, out_dir)
         _report_stage(stages, out_dir, report, lambda: Results(
-            out_dir=out_dir, runs=table, summary=summary(), **records))
+            out_dir=out_dir, runs=table, summary=summary(), scans=load_scans(out_dir), **records))
         files = [f for name, fs in _STAGE_FILES.items() if stages[name]["status"] == "done" for f in fs]
         cache.put_campaign(stage_key, {"files": files, "stages": {n: stages[n] for n in _STAGE_FILES}})
     final = summary()
@@ -360,8 +365,12 @@ def _scan(campaign_dir, stages):
     t0 = time.perf_counter()
     paths = [Path(p) for p in io.list_runs(campaign_dir)]
     if not paths:
+        from washfit.campaign.scans import scan_manifests
+
+        hint = ("; it holds scan manifests only: use washfit profiles"
+                if scan_manifests(campaign_dir) else "")
         raise CampaignError(
-            f"{campaign_dir}: no run files (*.tdms, *.csv with a *.json sidecar, *.nc) in this folder"
+            f"{campaign_dir}: no run files (*.tdms, *.csv with a *.json sidecar, *.nc) in this folder{hint}"
         )
     stages["scan"] = {"status": "done", "elapsed": time.perf_counter() - t0, "n_files": len(paths)}
     return paths
@@ -529,10 +538,42 @@ def _check_folders(campaign_dir, out_dir):
     return campaign_dir, out_dir
 
 
-def _ignored_files(campaign_dir, entries):
+def _scans_stage(campaign_dir, out_dir, stages):
+    """The lab profile scans of the folder's scan manifests (none: nothing, stale outputs gone)."""
+    from washfit.campaign.scans import SCAN_FILES, scans_stage
+
+    t0 = time.perf_counter()
+    try:
+        record = scans_stage(campaign_dir, out_dir)
+    except WashfitError as exc:  # a manifest that cannot be read: the scans fail, not the runs
+        log.warning("scans: failed: %s", exc)
+        _remove(out_dir, SCAN_FILES)
+        stages["scans"] = {"status": "failed", "reason": str(exc), "elapsed": time.perf_counter() - t0}
+        return []
+    if record is None:
+        _remove(out_dir, SCAN_FILES)  # a previous run's scans would show other results
+        return []
+    for f in record["failed"]:
+        log.warning("failed: %s: %s", f["file"], f["reason"])
+    stages["scans"] = record
+    return record["files"]
+
+
+def _scans_digest(out_dir, stages):
+    # What the report shows of the scans: their tables' bytes (None when there are none).
+    if stages.get("scans", {}).get("status") != "done":
+        return None
+    h = hashlib.sha256()
+    for name in ("scans.csv", "series.csv"):
+        h.update((out_dir / name).read_bytes())
+    return h.hexdigest()
+
+
+def _ignored_files(campaign_dir, entries, scan_files=()):
     # Files of the folder that are not part of any run (notes, truth.json, a misnamed run): listed
-    # so that a user sees what was left out.
+    # so that a user sees what was left out. Scan manifests and the folders of their scans are used.
     used = {f for e in entries for f in e["inputs"]} | {e["path"] for e in entries}
+    used |= {Path(f).parts[0] for f in scan_files}
     return sorted(p.name for p in campaign_dir.iterdir()
                   if not p.name.startswith(".") and p.name not in used)
 
@@ -544,7 +585,8 @@ def _failed_result(reason):
 
 # Modules that cannot change a per-run result (campaign-level stages, the command line, tools).
 _NOT_PER_RUN = ("cli/", "bench/", "report/", "simulate/", "laws.py", "stability.py", "fisher.py",
-                "campaign/progress.py", "campaign/executors.py", "campaign/cache.py")
+                "campaign/progress.py", "campaign/executors.py", "campaign/cache.py", "profiles/",
+                "campaign/scans.py")
 
 
 @functools.lru_cache(maxsize=1)

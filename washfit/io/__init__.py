@@ -73,8 +73,9 @@ def list_runs(folder):
     -------
     list of pathlib.Path
         ``*.tdms``, ``*.csv`` (with or without their ``.json`` sidecar: read_run reports a missing
-        one) and ``*.nc``. JSON files (sidecars, ``truth.json``), hidden and temporary files and
-        anything else are not runs.
+        one) and ``*.nc``. JSON files (sidecars, ``truth.json``), scan manifests (a ``*.csv``
+        without a sidecar whose header has ``file`` and ``lap``: ``washfit profiles`` reads
+        them), hidden and temporary files and anything else are not runs.
 
     Raises
     ------
@@ -86,9 +87,19 @@ def list_runs(folder):
         raise RunFormatError(folder, "is not a folder of runs")
     return sorted(
         (p for p in folder.iterdir()
-         if p.is_file() and not p.name.startswith(".") and p.suffix.lower() in READERS),
+         if p.is_file() and not p.name.startswith(".") and p.suffix.lower() in READERS
+         and not _scan_manifest(p)),
         key=lambda p: p.name,
     )
+
+
+def _scan_manifest(path):
+    # A lab scan manifest (washfit.profiles) beside the runs; a CSV with a sidecar is a run.
+    if path.suffix.lower() != ".csv" or sidecar_path(path).exists():
+        return False
+    from washfit.profiles.naming import is_manifest
+
+    return is_manifest(path)
 
 
 def run_files(path):

@@ -78,7 +78,8 @@ def plot_series(name, record, band, row=None):
         ax_s.set_xlabel("wavenumber k = 2πj/L [m$^{-1}$]")
         ax_s.set_ylabel("mode amplitude |A$_j$| [mm]")
         ax_s.set_xlim(0, k[-1] if k.size else band[1])
-        ax_p.legend(loc="upper right", ncol=2, frameon=False)
+        # Above the axes: a profile fills its panel, a legend inside would hide some of it.
+        ax_p.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=2, frameon=False, borderaxespad=0.2)
         _legend_below(fig, [ax_s], ncol=3)
     cap = (f"Top: the bed after lap {first['lap']} and after lap {last['lap']} ({first['file']}, "
            f"{last['file']}). Bottom: their track modes (open circles: each scan's dominant mode; "

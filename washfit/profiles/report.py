@@ -100,7 +100,7 @@ def _scans_table(res):
     rows, cls = [], []
     for _, r in res.scans.iterrows():
         f, ser = str(r["file"]), str(r["series"])
-        rows.append([f[len(ser) + 1:] if f.startswith(ser + "/") else f, ser, _s(r["lap"]), str(r["status"]),
+        rows.append([Path(f).name if Path(f).parent.name == ser else f, ser, _s(r["lap"]), str(r["status"]),
                      _s(r["dominant_mode"]), _s(r["dominant_wavelength"]), _s(r["dominant_amplitude"] * 1e3),
                      _s(r["band_rms"] * 1e3), _s(r["coverage"], 3), _flags(r["flags"]),
                      r["reason"] if r["status"] == "failed" else ""])
@@ -221,40 +221,22 @@ def write_profiles_pdf(res, path, figures):
     OSError
         When `path` cannot be written.
     """
-    import matplotlib
-    from matplotlib.backends.backend_pdf import PdfPages
-
     from washfit.report import pdf
 
     sections = profiles_sections(res)
-    first = [sections["scans"]]
-    after = [sections["definitions"], sections["provenance"]]
-    title = [(TITLE, "h1"), (f"Inputs: {', '.join(res.summary.inputs)}", "p")]
-    title += [(x, "p") for line in _key_lines(res) for x in pdf._wrap(line, 100)]
-    missing = [f for f in figures if not f.ok]
-    if missing:
-        title += [("", ""), ("Figures left out", "h3")] + [(f"- {f.title}: {f.reason}", "p") for f in missing]
-    pages = [pdf._paginate(title)[:1]] + [pdf._paginate(pdf._section_lines(s)) for s in first]
-    tail = [pdf._paginate(pdf._section_lines(s)) for s in after]
-    drawn = [f for f in figures if f.ok]
-    total = sum(len(p) for p in pages + tail) + len(drawn)
-    n = 0
-    with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(path, metadata=pdf.pdf_metadata(TITLE)) as out:
-        def emit(fig):
-            nonlocal n
-            n += 1
-            pdf._footer(fig, n, total, "profiles report")
-            out.savefig(fig)
+    parts = [sections["scans"], *figures, sections["definitions"], sections["provenance"]]
 
-        for group in pages:
-            for p in group:
-                emit(pdf._draw_text_page(p))
-        for f in drawn:
-            emit(pdf._place_figure(f))
-        for group in tail:
-            for p in group:
-                emit(pdf._draw_text_page(p))
-    return n
+    def title_lines(page_of):
+        out = [(TITLE, "h1"), (f"Inputs: {', '.join(res.summary.inputs)}", "p")]
+        out += [(x, "p") for line in _key_lines(res) for x in pdf._wrap(line, 100)]
+        out += [("", ""), ("Contents", "h2")]
+        out += [(f"{t[:90]:<92}{page_of[k]:>4}", "toc") for k, t in page_of["order"]]
+        missing = [f for f in figures if not f.ok]
+        if missing:
+            out += [("", ""), ("Figures left out", "h3")] + [(f"- {f.title}: {f.reason}", "p") for f in missing]
+        return out
+
+    return pdf.write_parts(path, parts, title_lines, title=TITLE, name="profiles report")
 
 
 def build_profiles_report(folder, html_name="report.html", pdf_name="report.pdf", results=None):

@@ -60,7 +60,17 @@ def build_report(out_dir, html_name="report.html", pdf_name="report.pdf", result
     # One set of figures for both: the HTML renders them to PNG as they are, then the PDF re-lays
     # them onto A4 pages (which changes them, hence this order).
     figures = all_figures(res)
-    write_text(html_path, render_html(res, figures=figures))
+    scan_figures = _scan_figures(res)
+    write_text(html_path, render_html(res, figures=figures, scan_figures=scan_figures))
     with atomic_path(pdf_path) as tmp:
-        write_pdf(res, tmp, figures=figures)
+        write_pdf(res, tmp, figures=figures, scan_figures=scan_figures)
     return html_path, pdf_path
+
+
+def _scan_figures(res):
+    # The lab profile scans' figures (washfit.profiles.figures), when the campaign has scans.
+    if getattr(res, "scans", None) is None:
+        return []
+    from washfit.profiles.figures import all_figures as scan_figures
+
+    return scan_figures(res.scans.series, res.scans.spectra)

@@ -68,7 +68,19 @@ def _environment():
     )
 
 
-def render_html(results, figures=None):
+def _entries(figures):
+    figs = []
+    for f in figures:
+        entry = {"key": f.key, "title": f.title, "ok": f.ok, "caption": f.caption, "reason": f.reason}
+        if f.ok:
+            png, w, h = figure_png(f.figure)
+            entry.update(src="data:image/png;base64," + base64.b64encode(png).decode("ascii"),
+                         width=w, height=h)
+        figs.append(entry)
+    return figs
+
+
+def render_html(results, figures=None, scan_figures=()):
     """The report as one HTML string.
 
     Parameters
@@ -77,6 +89,8 @@ def render_html(results, figures=None):
         Loaded results or a results folder.
     figures : list of FigureResult, optional
         Figures to embed; default :func:`washfit.report.figures.all_figures`.
+    scan_figures : list of FigureResult, optional
+        The lab profile scans' figures, shown with their section.
 
     Returns
     -------
@@ -91,14 +105,8 @@ def render_html(results, figures=None):
     """
     res = as_results(results)
     figures = all_figures(res) if figures is None else figures
-    figs = []
-    for f in figures:
-        entry = {"key": f.key, "title": f.title, "ok": f.ok, "caption": f.caption, "reason": f.reason}
-        if f.ok:
-            png, w, h = figure_png(f.figure)
-            entry.update(src="data:image/png;base64," + base64.b64encode(png).decode("ascii"),
-                         width=w, height=h)
-        figs.append(entry)
+    figs = _entries(figures)
+    scan_figs = _entries(scan_figures)
     sections = build_sections(res)
     toc = [
         {"key": "campaign", "title": sections["campaign"].title, "children": []},
@@ -106,6 +114,8 @@ def render_html(results, figures=None):
         {"key": "figures", "title": "Figures", "children": figs},
         {"key": "stability", "title": sections["stability"].title, "children": []},
         {"key": "design", "title": sections["design"].title, "children": []},
+        *([{"key": "scans", "title": sections["scans"].title, "children": scan_figs}]
+          if "scans" in sections else []),
         {"key": "quality", "title": sections["quality"].title, "children": []},
         {"key": "provenance", "title": sections["provenance"].title, "children": []},
     ]
@@ -119,4 +129,6 @@ def render_html(results, figures=None):
         toc=toc,
         sections=sections,
         figures=figs,
+        scans=sections.get("scans"),
+        scan_figures=scan_figs,
     )

@@ -56,6 +56,9 @@ class Results:
         ``stability.json``.
     summary : washfit.results.Summary or None
         ``summary.json``.
+    scans : washfit.profiles.report.ProfilesResults or None
+        The lab profile scans (``scans.csv``, ``series.csv``, ``profiles.json``), when the
+        campaign folder held a scan manifest.
     problems : dict
         File name -> one-line reason, for every file that is missing or unreadable.
     """
@@ -67,6 +70,7 @@ class Results:
     constants: Constants | None = None
     stability: StabilityReport | None = None
     summary: Summary | None = None
+    scans: object = None
     problems: dict = field(default_factory=dict)
 
     def why_missing(self, attr):
@@ -128,7 +132,34 @@ def load_results(out_dir):
             res.problems[name] = f"{name} has no rows"
             value = None
         setattr(res, attr, value)
+    res.scans = load_scans(out_dir, res.problems)
     return res
+
+
+def load_scans(out_dir, problems=None):
+    """The lab profile scans of a results folder, or None when it has none.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        A results folder. [-]
+    problems : dict, optional
+        Where an unreadable scans file is recorded (file name -> reason). [-]
+
+    Returns
+    -------
+    washfit.profiles.report.ProfilesResults or None
+    """
+    if not (Path(out_dir) / "scans.csv").is_file():
+        return None
+    from washfit.profiles.report import load_profiles
+
+    try:
+        return load_profiles(out_dir)
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
+        if problems is not None:
+            problems["scans.csv"] = f"the scans could not be read: {str(exc).splitlines()[0]}"
+        return None
 
 
 class ReportInputError(WashfitError, ValueError):

@@ -17,9 +17,9 @@ from matplotlib.figure import Figure
 import washfit
 from washfit.report.figures import all_figures
 from washfit.report.load import as_results
-from washfit.report.tables import build_sections, campaign_name, key_results, status_counts
+from washfit.report.tables import Section, build_sections, campaign_name, key_results, status_counts
 
-__all__ = ["A4", "pdf_metadata", "write_pdf"]
+__all__ = ["A4", "pdf_metadata", "write_parts", "write_pdf"]
 
 #: Page size, portrait. [inch]
 A4 = (8.27, 11.69)
@@ -198,7 +198,62 @@ def _title_lines(res, sections, figures, page_of):
     return out
 
 
-def write_pdf(results, path, figures=None):
+def write_parts(path, parts, title_lines, title="washfit campaign report", name="campaign report"):
+    """Write a report's pages: a title page, then each part (a section's text pages, a figure).
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination file (written directly: wrap in ``washfit.atomic.atomic_path``).
+    parts : list of Section or FigureResult
+        In page order; figures that were not drawn are left out.
+    title_lines : callable
+        ``title_lines(page_of)`` -> (text, style) lines of the title page, given ``page_of``: part
+        key -> page number, and ``page_of["order"]``: (key, title) of every part.
+    title : str, optional
+        The PDF's title (metadata).
+    name : str, optional
+        The document's name in the page footers.
+
+    Returns
+    -------
+    int
+        Number of pages written. [1]
+
+    Raises
+    ------
+    OSError
+        When `path` cannot be written.
+    """
+    parts = [p for p in parts if isinstance(p, Section) or p.ok]
+    pages = [_paginate(_section_lines(p)) if isinstance(p, Section) else [p] for p in parts]
+    # Page numbers (the title page is page 1; the contents fit on it).
+    page_of, order, n = {}, [], 2
+    for p, pg in zip(parts, pages):
+        page_of[p.key] = n
+        order.append((p.key, p.title))
+        n += len(pg)
+    total = n - 1
+    page_of["order"] = order
+    # A report with very many figures left out: keep the title page to one page.
+    title_page = _paginate(title_lines(page_of))[0]
+    number = 0
+    # TrueType (Type 42) fonts keep the PDF's text selectable and searchable.
+    with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(path, metadata=pdf_metadata(title)) as pdf:
+        def emit(fig):
+            nonlocal number
+            number += 1
+            _footer(fig, number, total, name)
+            pdf.savefig(fig)
+
+        emit(_draw_text_page(title_page))
+        for p, pg in zip(parts, pages):
+            for page in pg:
+                emit(_draw_text_page(page) if isinstance(p, Section) else _place_figure(page))
+    return number
+
+
+def write_pdf(results, path, figures=None, scan_figures=()):
     """Write the PDF report to `path` (directly: wrap in ``washfit.atomic.atomic_path``).
 
     Parameters
@@ -210,6 +265,8 @@ def write_pdf(results, path, figures=None):
     figures : list of FigureResult, optional
         Default :func:`washfit.report.figures.all_figures`. The figures are re-laid onto A4
         pages, which changes them: render them elsewhere (e.g. the HTML) before this, not after.
+    scan_figures : list of FigureResult, optional
+        The lab profile scans' figures (:mod:`washfit.profiles.figures`), after their section.
 
     Returns
     -------
@@ -226,47 +283,9 @@ def write_pdf(results, path, figures=None):
     res = as_results(results)
     figures = all_figures(res) if figures is None else figures
     sections = build_sections(res)
-    before = [sections["campaign"], sections["constants"]]
-    after = [sections["stability"], sections["design"], sections["quality"], sections["provenance"]]
-    text_before = [_paginate(_section_lines(s)) for s in before]
-    text_after = [_paginate(_section_lines(s)) for s in after]
-    drawn = [f for f in figures if f.ok]
-    # Page numbers (the title page is page 1; the contents fit on it).
-    page_of, order, n = {}, [], 2
-    for s, pages in zip(before, text_before):
-        page_of[s.key] = n
-        order.append((s.key, s.title))
-        n += len(pages)
-    for f in drawn:
-        page_of[f.key] = n
-        order.append((f.key, f.title))
-        n += 1
-    for s, pages in zip(after, text_after):
-        page_of[s.key] = n
-        order.append((s.key, s.title))
-        n += len(pages)
-    total = n - 1
-    page_of["order"] = order
-    title_pages = _paginate(_title_lines(res, sections, figures, page_of))
-    if len(title_pages) > 1:
-        # A campaign with very many figures left out: keep the title page to one page.
-        title_pages = title_pages[:1]
-    number = 0
-    # TrueType (Type 42) fonts keep the PDF's text selectable and searchable.
-    with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(path, metadata=pdf_metadata()) as pdf:
-        def emit(fig):
-            nonlocal number
-            number += 1
-            _footer(fig, number, total)
-            pdf.savefig(fig)
-
-        emit(_draw_text_page(title_pages[0]))
-        for pages in text_before:
-            for p in pages:
-                emit(_draw_text_page(p))
-        for f in drawn:
-            emit(_place_figure(f))
-        for pages in text_after:
-            for p in pages:
-                emit(_draw_text_page(p))
-    return number
+    parts = [sections["campaign"], sections["constants"], *figures, sections["stability"],
+             sections["design"]]
+    if "scans" in sections:
+        parts += [sections["scans"], *scan_figures]
+    parts += [sections["quality"], sections["provenance"]]
+    return write_parts(path, parts, lambda page_of: _title_lines(res, sections, figures, page_of))

@@ -626,11 +626,12 @@ def build_sections(res):
     Returns
     -------
     dict
-        key -> Section for campaign, constants, stability, design, quality, provenance.
+        key -> Section for campaign, constants, stability, design, quality, provenance, and
+        ``scans`` (the lab profile scans) when the results hold scans.
     """
     from washfit.report.design_section import design_section  # it builds on this module
 
-    return {
+    out = {
         "campaign": campaign_section(res),
         "constants": constants_section(res),
         "stability": stability_section(res),
@@ -638,3 +639,11 @@ def build_sections(res):
         "quality": quality_section(res),
         "provenance": provenance_section(res),
     }
+    if getattr(res, "scans", None) is not None:
+        from washfit.profiles.report import profiles_sections
+
+        sec = profiles_sections(res.scans)["scans"]
+        out["scans"] = Section("scans", "Lab profile scans", lines=[
+            ("The scans listed in the campaign folder's scan manifest, analysed as washfit profiles "
+            "does (scans.csv, series.csv, profiles.json).")] + sec.lines, tables=sec.tables)
+    return out
