@@ -523,6 +523,13 @@ class StabilityReport(_Record):
         Remarks on how the constants were used. [-]
     constants_used : dict
         Name -> {value, stderr, unit}. [-]
+    measured_critical_velocity : list of dict
+        Per plow mass: v_c measured on the free runs' velocity ladder, with its 1-sigma interval
+        (:func:`washfit.freeruns.measured_critical_velocity`). [-]
+    measured_wavenumbers : list of dict
+        Per free_flat run: k_exp against the predicted k_th on the track's modes. [-]
+    campaign_range : dict or None
+        ``velocity`` [m s⁻¹] and ``omega`` [rad s⁻¹] ranges the campaign measured the laws in. [-]
     """
 
     status: str = "ok"
@@ -535,6 +542,9 @@ class StabilityReport(_Record):
     outside_domain: list = field(default_factory=list)
     notes: list = field(default_factory=list)
     constants_used: dict = field(default_factory=dict)
+    measured_critical_velocity: list = field(default_factory=list)
+    measured_wavenumbers: list = field(default_factory=list)
+    campaign_range: dict | None = None
     extra: dict = field(default_factory=dict)
 
     FILE: ClassVar[str] = "stability.json"

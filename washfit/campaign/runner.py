@@ -470,8 +470,14 @@ def _campaign_stages(stages, good, tier, out_dir):
     fit = _stage(stages, "laws", out_dir, lambda: _laws(good, tier, out_dir),
                  stale=("constants.json", "groups.csv", "gcheck.csv"))
     if fit is None:
-        _skip(stages, "stability", "no constants (the laws stage did not run)", out_dir, ("stability.json",))
-        return {}
+        free = good[good["scene"].isin(scenes_feeding("stability"))] if "scene" in good else good.iloc[:0]
+        if free.empty:
+            _skip(stages, "stability", "no constants (the laws stage did not run)", out_dir, ("stability.json",))
+            return {}
+        # free runs without stage runs: the measured v_c(m), no prediction
+        rep = _stage(stages, "stability", out_dir, lambda: _stability(None, good, out_dir),
+                     stale=("stability.json",))
+        return {"stability": rep} if isinstance(rep, StabilityReport) else {}
     records = {"constants": fit.record, "groups": _table_or_none(fit.groups),
                "gcheck": _table_or_none(fit.g_check)}
     rep = _stage(stages, "stability", out_dir, lambda: _stability(fit.record, good, out_dir),
@@ -696,10 +702,35 @@ def _stability(constants, good, out_dir):
 
     inputs = stability_inputs(good)
     # domain=None: the paper's (see the note at the stability stage in _campaign_stages).
-    report = StabilityReport.from_json(stability_report(
-        constants, inputs["plow_masses"], velocities=inputs["velocities"], domain=None))
+    # Without constants (no stage runs) every prediction is null with its reason, and the free
+    # runs' measurement stands alone.
+    data = stability_report(constants if constants is not None else {}, inputs["plow_masses"],
+                            velocities=inputs["velocities"], domain=None)
+    report = StabilityReport.from_json(_with_measurements(data, good))
     report.write(out_dir / "stability.json")
     return report
+
+
+def _with_measurements(data, good):
+    """stability.json's prediction with the free runs' measurement and the campaign's range."""
+    from washfit import freeruns
+    from washfit.stability import fastest_mode, parse_constants
+
+    rng = freeruns.campaign_range(good, tuple(scenes_routed("transfer")))
+    for e in data["critical_velocity"]:
+        e["campaign_validity"] = freeruns.campaign_validity(e.get("v_c"), e.get("k_star"), rng)
+    data["campaign_range"] = rng
+    data["measured_critical_velocity"] = freeruns.measured_critical_velocity(
+        good, tuple(scenes_feeding("stability")))
+    k_th = None
+    if data.get("status") == "ok":
+        values = parse_constants(data["constants_used"])["values"]
+
+        def k_th(m, v):
+            return float(fastest_mode(m, v, **values, track_length=data["track_length"])["k_star_track"])
+
+    data["measured_wavenumbers"] = freeruns.measured_wavenumbers(good, k_th)
+    return data
 
 
 def _report(out_dir, results):

@@ -1,0 +1,82 @@
+"""washfit.freeruns and stability.json: measured v_c(m), k_exp against k_th, the campaign's range."""
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import jsonschema
+import pandas as pd
+import pytest
+
+from washfit import freeruns
+from washfit.bench.growth import mode_critical_velocity
+from washfit.simulate import load_config, simulate_campaign
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _table():
+    return pd.DataFrame({
+        "run_id": ["a", "b", "c", "d", "e", "s"],
+        "scene": ["free_growth", "free_growth", "free_growth", "free_flat", "free_growth", "imposed_flat"],
+        "status": ["ok", "ok", "warn", "ok", "failed", "ok"],
+        "plow_mass": [0.25, 0.25, 0.25, 0.25, 0.25, float("nan")],
+        "velocity": [0.8, 0.9, 1.0, 1.1, 1.2, 0.6],
+        "sigma": [-0.04, -0.02, 0.005, 0.03, 0.9, float("nan")],
+        "sigma_stderr": [1e-4, 1e-4, 1e-4, 1e-3, 1e-4, float("nan")],
+        "k_dominant": [float("nan")] * 3 + [30.0, float("nan"), float("nan")],
+        "growth": ["decayed", "decayed", "grew", "grew", "grew", ""],
+        "omega": [float("nan")] * 5 + [6.0],
+    })
+
+
+def test_measured_v_c_from_the_ladder_leaves_failed_runs_out():
+    (rec,) = freeruns.measured_critical_velocity(_table())
+    assert rec["plow_mass"] == 0.25 and rec["status"] == "measured" and rec["n_runs"] == 4
+    assert 0.9 < rec["v_c"] < 1.0 and rec["v_c_low"] < rec["v_c"] < rec["v_c_high"]
+    assert 1.2 not in rec["velocities"]  # the failed run is not a rung
+
+
+def test_campaign_validity_says_by_how_much():
+    rng = freeruns.campaign_range(_table())
+    assert rng == {"velocity": [0.6, 0.6], "omega": [6.0, 6.0]}
+    v = freeruns.campaign_validity(0.98, 32.0, {"velocity": [0.3, 1.0], "omega": [0.5, 10.0]})
+    assert v["inside_campaign"] is False and v["omega_star"] == pytest.approx(31.36)
+    assert "3.1x the largest omega measured" in v["campaign_reason"]
+    ok = freeruns.campaign_validity(0.5, 10.0, {"velocity": [0.3, 1.0], "omega": [0.5, 10.0]})
+    assert ok["inside_campaign"] is True and "inside" in ok["campaign_reason"]
+    none = freeruns.campaign_validity(0.5, 10.0, None)
+    assert none["inside_campaign"] is None and "no stage runs" in none["campaign_reason"]
+
+
+def test_k_exp_against_k_th():
+    (w,) = freeruns.measured_wavenumbers(_table(), k_th=lambda m, v: 31.4)
+    assert w["run_id"] == "d" and w["k_exp"] == 30.0 and w["ratio"] == pytest.approx(30.0 / 31.4)
+    (w,) = freeruns.measured_wavenumbers(_table())
+    assert w["k_th_track"] is None and w["ratio"] is None
+
+
+@pytest.mark.slow
+def test_free_runs_alone_give_a_measured_v_c_and_no_prediction(tmp_path):
+    """Four free_growth runs (j = 25, m = 0.25 kg) on a ladder around the mode's true v_c and no
+    stage run: stability.json holds the measurement (its interval around the truth), every
+    prediction null with the reason, and it follows its schema."""
+    from washfit.campaign import analyze_campaign
+
+    with open(ROOT / "synthetic_data" / "example_campaign.toml", "rb") as fh:
+        cfg = tomllib.load(fh)
+    cfg["group"] = [dict(scene="free_growth", velocity=v, plow_mass=0.25, modes=[25], n_laps=14)
+                    for v in (0.88, 0.95, 1.02, 1.09)]
+    camp = tmp_path / "camp"
+    simulate_campaign(cfg, camp)
+    truth = mode_critical_velocity(0.25, 25, load_config(cfg))
+    out = tmp_path / "out"
+    analyze_campaign(camp, out, report=False)
+    st = json.loads((out / "stability.json").read_text())
+    jsonschema.validate(st, json.loads((ROOT / "data_schema" / "stability.schema.json").read_text()))
+    assert st["status"] == "undetermined" and all(e["v_c"] is None for e in st["critical_velocity"])
+    (m,) = st["measured_critical_velocity"]
+    assert m["status"] == "measured" and m["n_runs"] == 4
+    assert abs(m["v_c"] - truth) < 3 * (m["v_c_high"] - m["v_c_low"]) / 2 + 1e-4
+    assert math.isfinite(truth) and 0.95 < truth < 1.02
