@@ -346,3 +346,20 @@ def test_duration_exponent_scales_the_information_with_the_record_length():
     assert np.allclose(white[:, :4, :4], flat[:, :4, :4] * ratio[:, None, None], rtol=1e-12)
     with pytest.raises(d.DesignError, match="reference_duration"):
         d.run_information(c, TRUTH, 0.15, duration_exponent=0.5)
+
+
+@pytest.mark.parametrize("seed", [1, 3])
+def test_stderr_now_is_the_global_fits_stderr(seed):
+    # the design's "now" is the Cramér–Rao stderr at the fitted constants: the global fit's own
+    # covariance, without the fit's Birge scale max(1, sqrt(redchi)) (seed 3: redchi > 1)
+    from washfit.design_campaign import constants_values, run_spreads
+    from washfit.laws import fit_campaign
+
+    runs = synthetic_runs(seed=seed)
+    c = fit_campaign(runs, tier="accurate", profile=False).constants
+    vals = constants_values(c)
+    F, _ = d.campaign_information(runs, vals, spreads=run_spreads(c))
+    scale = c["fit_statistics"].get("stderr_scale") or 1.0
+    for n in ("B0", "C0", "v0", "P"):
+        _, g = d.target_gradient(n, vals)
+        assert d.predicted_stderr(F, g) * scale == pytest.approx(c[n]["stderr"], rel=0.05), n
