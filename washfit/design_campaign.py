@@ -139,8 +139,11 @@ def run_spreads(constants):
     out = {}
     for name in ("B0", "C0", "P", "chi", "mu"):
         e = c.estimates.get(name)
-        sp = e.extra.get("spread") if e is not None else None
-        val = sp.get("value") if isinstance(sp, dict) else None
+        if e is None:
+            continue
+        # a Spread record where the results layer models it, else the raw {"value", ...} entry
+        sp = getattr(e, "spread", None) or e.extra.get("spread")
+        val = sp.get("value") if isinstance(sp, dict) else getattr(sp, "value", None)
         if not isinstance(val, (int, float)) or not math.isfinite(val) or val < 0:
             continue
         if name in ("chi", "mu"):
