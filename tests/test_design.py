@@ -241,7 +241,11 @@ def test_cli_design_writes_a_config_and_prints_now_and_after(analysed, tmp_path,
     assert code == 0
     text = capsys.readouterr().out
     assert "v_c at m = 0.25 kg" in text and "predicted stderr now" in text
-    assert "run-to-run spread of the laws is not included" in text
+    from washfit.design_campaign import load_campaign, run_spreads
+    spreads = run_spreads(load_campaign(analysed)[1])
+    # the fit may or may not estimate the sand's spread: the output says which
+    assert ("spread of the laws is included" in text) == bool(spreads)
+    assert ("spread of the laws is not included" in text) == (not spreads)
     cfg = load_config(out)
     assert len(cfg.runs) == 4 and {r.velocity for r in cfg.runs} <= {0.5, 1.2}
     settings = [(r.velocity, r.plowed_mass, r.wavenumber) for r in cfg.runs]
