@@ -289,7 +289,7 @@ def test_report_design_section_shares_add_up(analysed):
     assert len(top.rows) == len(cols)
     # v_c at 0.25 kg is not in this folder's stability (no stability.json): B0, C0, v0 only
     assert [r[0] for r in nxt.rows] == ["B0", "C0", "v0"]
-    assert "not included" in nxt.note
+    assert "spread of the laws is" in nxt.note  # says whether the prediction includes it
 
 
 def test_scenes_and_records_follow_the_scene_registry():
