@@ -170,3 +170,21 @@ class RunCache:
             When the cache folder cannot be written.
         """
         write_json(self.folder.parent / "campaign.json", {"key": key, "record": record})
+
+    def last_campaign(self):
+        """Return the key and record of the campaign stages last computed, whatever their key.
+
+        Returns
+        -------
+        key : str or None
+            None when there is no readable record. [-]
+        record : dict
+            ``{"files", "stages", "report_key", ...}``; empty when there is none. [-]
+        """
+        try:
+            entry = json.loads((self.folder.parent / "campaign.json").read_text())
+        except (OSError, ValueError):
+            return None, {}
+        if not isinstance(entry, dict) or not isinstance(entry.get("record"), dict):
+            return None, {}
+        return entry.get("key"), entry["record"]

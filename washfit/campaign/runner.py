@@ -15,6 +15,7 @@ folder is only read.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -34,6 +35,7 @@ from washfit import __version__, io, transfer
 from washfit.campaign import outputs
 from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
 from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
+from washfit.campaign.lock import output_lock
 from washfit.campaign.progress import Progress
 from washfit.errors import WashfitError
 from washfit.report.load import Results, load_results, load_scans
@@ -309,6 +311,8 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
     ------
     CampaignError
         When the folder does not exist, holds no runs, or `out_dir` lies inside it.
+    washfit.campaign.lock.FolderBusy
+        When another ``washfit analyze`` holds `out_dir` (the message names it).
     OSError
         When `out_dir` cannot be written (permission denied, disk full): an error of the
         environment, which stops the campaign.
@@ -319,6 +323,14 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
     t_start = time.perf_counter()
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     campaign_dir, out_dir = _check_folders(campaign_dir, out_dir)
+    with output_lock(out_dir, command):
+        return _analyze_locked(campaign_dir, out_dir, tier, executor, workers, scheduler, force,
+                               progress, command, report, t_start, started)
+
+
+def _analyze_locked(campaign_dir, out_dir, tier, executor, workers, scheduler, force, progress,
+                    command, report, t_start, started):
+    # analyze_campaign's work, with the output folder's lock held.
     stages = {}
     paths = _scan(campaign_dir, stages)
     cache = RunCache(out_dir)
@@ -337,23 +349,33 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
             elapsed=time.perf_counter() - t_start,
             ignored=_ignored_files(campaign_dir, entries, scan_files))
 
-    # Campaign stages; skipped when runs.csv, the scans' results, the settings and the code are
-    # those of the last run and its outputs are all there (a rerun redoes only what changed).
-    stage_key = _campaign_key(out_dir / "runs.csv", {
-        "tier": tier, "report": bool(report), "executor": executor, "workers": workers,
-        "scheduler": scheduler, "scans": _scans_digest(out_dir, stages)})
-    previous = None if force else cache.get_campaign(stage_key)
-    if previous is not None and all((out_dir / f).exists() for f in previous["files"]):
-        for name, stage in previous["stages"].items():
-            stages[name] = {**stage, "cached": True}
-        records = {}
+    # Campaign stages; skipped when runs.csv, the scans' results, the tier and the code are those
+    # of the last run and its outputs are all there (a rerun redoes only what changed). Executor,
+    # worker count and --no-report change no result, so they are not part of the key.
+    stage_key = _campaign_key(out_dir / "runs.csv", {"tier": tier,
+                                                      "scans": _scans_digest(out_dir, stages)})
+    last_key, last = (None, {}) if force else cache.last_campaign()
+    records = {}
+    if last_key == stage_key and all((out_dir / f).exists() for f in last.get("files", ())):
+        for name in ("laws", "stability"):
+            stages[name] = {**last["stages"][name], "cached": True}
+
+        def results():
+            return dataclasses.replace(load_results(out_dir), runs=table, summary=summary(),
+                                       scans=load_scans(out_dir))
     else:
         good = table[table["status"].isin(["ok", "warn"])].reset_index(drop=True)
         records = _campaign_stages(stages, good, tier, out_dir)
-        _report_stage(stages, out_dir, report, lambda: Results(
-            out_dir=out_dir, runs=table, summary=summary(), scans=load_scans(out_dir), **records))
-        files = [f for name, fs in _STAGE_FILES.items() if stages[name]["status"] == "done" for f in fs]
-        cache.put_campaign(stage_key, {"files": files, "stages": {n: stages[n] for n in _STAGE_FILES}})
+
+        def results():
+            return Results(out_dir=out_dir, runs=table, summary=summary(),
+                           scans=load_scans(out_dir), **records)
+    report_key = _report_stage(stages, out_dir, report, results, stage_key, last)
+    files = [f for name in ("laws", "stability") if stages[name]["status"] == "done"
+             for f in _STAGE_FILES[name]]
+    cache.put_campaign(stage_key, {"files": files, "report_key": report_key,
+                                   "report_stage": stages["report"] if report_key else None,
+                                   "stages": {n: stages[n] for n in ("laws", "stability")}})
     final = summary()
     final.write(out_dir / "summary.json")
     return CampaignResult(out_dir=out_dir, summary=final, constants=records.pop("constants", None),
@@ -446,20 +468,34 @@ def _write_runs_csv(entries, out_dir, stages):
     return table
 
 
-def _report_stage(stages, out_dir, report, results):
-    # The report from the records in memory (`results()`, called once the report stage is
-    # pending, which the report shows), or, when not asked for, none at all:
-    # a previous report would show other results.
+def _report_stage(stages, out_dir, report, results, stage_key, last):
+    # The report from the records (`results()`, called once the report stage is pending, which
+    # the report shows). Returns the stage key of the results report.html now shows (None: none).
+    built_from = last.get("report_key")
+    present = all((out_dir / f).exists() for f in _STAGE_FILES["report"])
+    if report and present and built_from == stage_key:
+        stages["report"] = {**(last.get("report_stage") or {"status": "done"}), "cached": True}
+        return stage_key
     if report:
         stages["report"] = {"status": "pending"}  # what the report itself shows for its stage
-        _stage(stages, "report", out_dir, lambda: _report(out_dir, results()),
-               stale=("report.html", "report.pdf"))
-    else:
-        _remove(out_dir, _STAGE_FILES["report"])
-        stages["report"] = {"status": "skipped", "elapsed": 0.0,
-                            "reason": "not asked for (--no-report); build it with washfit report OUT_DIR"}
+        done = _stage(stages, "report", out_dir, lambda: _report(out_dir, results()),
+                      stale=("report.html", "report.pdf"))
+        return stage_key if done else None
+    # --no-report leaves a previous report in place; when it shows other results it is stale.
+    reason = "not asked for (--no-report); build it with washfit report OUT_DIR"
+    stages["report"] = {"status": "skipped", "elapsed": 0.0, "reason": reason}
+    if present and built_from != stage_key:
+        stages["report"]["stale"] = True
+        stages["report"]["reason"] = (
+            "not asked for (--no-report): the report.html and report.pdf there show earlier "
+            "results (stale); rebuild them with washfit report OUT_DIR")
+        log.warning("%s: report.html is stale (built from earlier results); rebuild it with "
+                    "washfit report %s", out_dir, out_dir)
+    return built_from if present else None
 
 
+_STAGE_WORDS = {"laws": "fitting the lift-force laws", "stability": "v_c and k* per plow mass",
+                "report": "drawing the figures, writing report.html and report.pdf"}
 _STAGE_FILES = {"laws": ("constants.json", "groups.csv", "gcheck.csv"), "stability": ("stability.json",),
                 "report": ("report.html", "report.pdf")}
 
@@ -619,6 +655,7 @@ def _code_fingerprint():
 
 def _stage(stages, name, out_dir, fn, stale=()):
     """Run a campaign stage; record done / skipped (the data cannot give it) / failed (a bug)."""
+    log.info("%s: %s ...", name, _STAGE_WORDS.get(name, "running"))  # no silent seconds
     t0 = time.perf_counter()
     try:
         value = fn()

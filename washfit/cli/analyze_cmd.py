@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from washfit.campaign.executors import EXECUTORS
+from washfit.campaign.lock import FolderBusy
 from washfit.campaign.runner import (
     FAIL_ON,
     TIERS,
@@ -85,11 +86,14 @@ def run(args):
         result = analyze_campaign(
             campaign_dir, out_dir, tier=args.tier, executor=args.executor, workers=args.workers,
             scheduler=args.scheduler, force=args.force, progress=progress,
-            command=list(sys.argv), report=args.report,
+            command=rerun_command(args, campaign_dir, out_dir), report=args.report,
         )
     except CampaignError as exc:
         print(f"washfit analyze: error: {exc}", file=sys.stderr)
         return 2
+    except FolderBusy as exc:  # another analyze writes this output folder: nothing was touched
+        print(f"washfit analyze: error: {exc}", file=sys.stderr)
+        return 1
     except ImportError as exc:  # --executor dask without dask.distributed installed
         print(f"washfit analyze: error: {exc}", file=sys.stderr)
         return 2
@@ -102,6 +106,36 @@ def run(args):
         return 1
     _print_summary(result.summary)
     return result.exit_status(args.fail_on)
+
+
+def rerun_command(args, campaign_dir, out_dir):
+    """The ``washfit analyze`` command line that redoes this analysis from any folder.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options. [-]
+    campaign_dir, out_dir : pathlib.Path
+        The folders (made absolute). [-]
+
+    Returns
+    -------
+    list of str
+        ``["washfit", "analyze", CAMPAIGN_DIR, "--out", OUT_DIR, "--tier", ...]``; shlex.join
+        of it is what summary.json and the report show.
+    """
+    cmd = ["washfit", "analyze", str(Path(campaign_dir).resolve()), "--out",
+           str(Path(out_dir).resolve()), "--tier", args.tier]
+    if args.executor != "serial":
+        cmd += ["--executor", args.executor]
+    if args.workers:
+        cmd += ["--workers", str(args.workers)]
+    if args.scheduler:
+        cmd += ["--scheduler", args.scheduler]
+    cmd += ["--force"] * bool(args.force) + ["--no-report"] * (not args.report)
+    if args.fail_on != "failed":
+        cmd += ["--fail-on", args.fail_on]
+    return cmd
 
 
 def _print_summary(summary):
@@ -123,3 +157,39 @@ def _print_summary(summary):
         counts["total"], counts["ok"], counts["warn"], counts["failed"], counts["analysed"],
         counts["from_cache"], summary.elapsed_total, summary.out_dir,
     )
+    for line in headline(summary.out_dir):
+        log.info("%s", line)
+
+
+def headline(out_dir):
+    """The closing lines of ``washfit analyze``: the headline constants and where the report is.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        The output folder. [-]
+
+    Returns
+    -------
+    list of str
+        ``B0 = ... ± ... kg m-1 s-1, ...`` (when constants.json exists), then the report's path
+        or why there is none.
+    """
+    from washfit.results import Constants
+
+    out_dir = Path(out_dir)
+    lines = []
+    try:
+        est = Constants.read(out_dir / "constants.json").estimates
+    except (OSError, ValueError):
+        est = {}
+    parts = [f"{n} = {e.value:.4g} ± {e.stderr:.2g} {e.unit}" if e.stderr is not None
+             else f"{n} = {e.value:.4g} {e.unit}"
+             for n, e in est.items() if n in ("B0", "C0", "v0", "chi") and e.value is not None]
+    if parts:
+        lines.append("constants: " + ", ".join(p.replace(" 1", "") if p.endswith(" 1") else p
+                                               for p in parts))
+    html = out_dir / "report.html"
+    lines.append(f"report: {html}" if html.exists() else
+                 f"no report (build it with: washfit report {out_dir})")
+    return lines

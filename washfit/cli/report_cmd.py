@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import logging
+import sys
+from pathlib import Path
 
 __all__ = ["register", "run"]
 
@@ -41,7 +43,8 @@ def run(args):
     Returns
     -------
     int
-        0 on success.
+        0 on success, 2 when OUT_DIR holds no washfit results or is a campaign folder (nothing is
+        then written).
 
     Raises
     ------
@@ -50,6 +53,10 @@ def run(args):
     """
     from washfit.report import build_report, load_results
 
+    refusal = results_folder_problem(args.out_dir)
+    if refusal:
+        print(f"washfit report: error: {refusal}", file=sys.stderr)
+        return 2
     res = load_results(args.out_dir)
     for name, why in sorted(res.problems.items()):
         log.warning("%s", why)
@@ -57,3 +64,37 @@ def run(args):
     print(html_path)
     print(pdf_path)
     return 0
+
+
+def results_folder_problem(out_dir):
+    """Why `out_dir` is not a folder of washfit results to report on, or None when it is one.
+
+    A folder holding raw runs is a campaign folder, never written into; one holding neither
+    runs.csv nor summary.json holds no washfit results.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        The folder given to ``washfit report``. [-]
+
+    Returns
+    -------
+    str or None
+    """
+    from washfit import io
+
+    out_dir = Path(out_dir)
+    if not out_dir.is_dir():
+        return None  # load_results names it
+    missing = [n for n in ("runs.csv", "summary.json") if not (out_dir / n).is_file()]
+    if not missing:
+        return None
+    ours = {"runs.csv", "groups.csv", "gcheck.csv", "runs.nc", "scans.csv", "series.csv"}
+    raw = [p for p in io.list_runs(out_dir) if p.name not in ours]
+    if raw:
+        return (f"{out_dir} is a campaign folder ({len(raw)} raw run file(s), e.g. "
+                f"{raw[0].name}) and holds no {' or '.join(missing)}; washfit never writes into "
+                f"a campaign folder. Analyse it with washfit analyze {out_dir} --out OUT_DIR")
+    return (f"{out_dir} holds no washfit results: {' and '.join(missing)} "
+            f"{'is' if len(missing) == 1 else 'are'} missing (give the output folder of "
+            "washfit analyze)")
