@@ -133,7 +133,7 @@ def test_inspect_and_convert_cli(tmp_path, capsys):
     assert main(["inspect", str(raw)]) == 0
     out = capsys.readouterr().out
     assert "scene imposed_flat" in out and "2000 at 1000 Hz = 2 s" in out
-    assert "masked_telemeter_rear" in out and "masked samples 50" in out
+    assert "masked_telemeter_rear" in out and "missing samples: 50 at the telemeters' error level" in out
     assert "velocity" in out and "bed_behind" in out
     assert main(["convert", str(raw), "--out", str(tmp_path / "nc")]) == 0
     ds = read_run(tmp_path / "nc" / "r.nc")

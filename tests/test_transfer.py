@@ -56,7 +56,7 @@ def test_rippled_horizontal_recovers_G(tier):
     row = analyze_run(ds, tier=tier)
     assert row["status"] == "ok", row["reason"]
     assert "confounded_lap_harmonic" not in row["flags"]
-    assert "masked_samples" in row["flags"]
+    assert "masked_samples" in row["notes"] and "masked_samples" not in row["flags"]  # a note
     assert z(complex(row["G_re"], row["G_im"]), G, row["G_stderr"]) < 4
     assert math.isnan(row["H_re"]) and math.isnan(row["chi"])
 

@@ -12,13 +12,21 @@ import numpy as np
 
 __all__ = [
     "ADC_FULL_SCALE",
+    "NOTE_FLAGS",
     "RAIL_TOLERANCE",
     "describe_saturation",
     "describe_state",
     "qc_flags",
     "saturated_mask",
     "signal_state",
+    "split_notes",
 ]
+
+#: Flags that carry information but no doubt about a result: they go to runs.csv's ``notes``
+#: column, not ``flags`` (telemeter samples at the sensor's error level masked as missing, the
+#: demodulation leaving masked samples out, the timing taken from the channels rather than from
+#: a disagreeing sample_rate property, empty cells of a CSV export).
+NOTE_FLAGS = ("masked_samples", "masked_", "sample_rate_mismatch", "nonfinite_")
 
 #: Input range of the rig's DAQ (NI USB-6259, +-10 V): a signal beyond it reads as the rail. [V]
 ADC_FULL_SCALE = 10.0
@@ -154,3 +162,23 @@ def qc_flags(ds):
     except (TypeError, ValueError):
         return []
     return [str(f) for f in flags] if isinstance(flags, list) else []
+
+
+def split_notes(flags):
+    """Split a run's flags into warnings-worth flags and informational notes.
+
+    Parameters
+    ----------
+    flags : iterable of str
+        QC and analysis flags. [-]
+
+    Returns
+    -------
+    flags : list of str
+        Sorted, without the notes. [-]
+    notes : list of str
+        Sorted: those equal to or starting with an entry of :data:`NOTE_FLAGS`. [-]
+    """
+    flags = sorted(set(flags))
+    notes = [f for f in flags if f.startswith(NOTE_FLAGS)]
+    return [f for f in flags if f not in notes], notes

@@ -82,12 +82,12 @@ RUNS_COLUMNS = [
 ]
 # Then the rest of the contract's per-run keys, then extras alphabetically, then the file.
 _CONTRACT_COLUMNS = [
-    "reason", "flags", "n_periods", "chi_phase", "chi_phase_stderr", "mean_lift", "mu", "snr",
+    "reason", "flags", "notes", "n_periods", "chi_phase", "chi_phase_stderr", "mean_lift", "mu", "snr",
     "growth",
 ]
 _LAST = ["file"]
 #: runs.csv columns that are text (empty string when missing), whatever they hold.
-TEXT_COLUMNS = ("run_id", "scene", "status", "reason", "flags", "growth", "file")
+TEXT_COLUMNS = ("run_id", "scene", "status", "reason", "flags", "notes", "growth", "file")
 
 
 class ResultsError(WashfitError, ValueError):
@@ -679,7 +679,7 @@ def runs_frame(rows):
     rows = [r.to_dict() if isinstance(r, RunRow) else r for r in rows]
     keys = set().union(*[r.keys() for r in rows]) if rows else set()
     extras = sorted(keys - set(RUNS_COLUMNS) - set(_CONTRACT_COLUMNS) - set(_LAST))
-    columns = RUNS_COLUMNS + [c for c in _CONTRACT_COLUMNS if c in keys or c in ("reason", "flags")]
+    columns = RUNS_COLUMNS + [c for c in _CONTRACT_COLUMNS if c in keys or c in ("reason", "flags", "notes")]
     columns += extras + _LAST
     return pd.DataFrame({c: _column(c, [r.get(c) for r in rows]) for c in columns}, columns=columns)
 

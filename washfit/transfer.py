@@ -31,19 +31,19 @@ from washfit import lockin, schema
 from washfit.clock import RunClock
 from washfit.errors import DemodulationError
 from washfit.glossary import G as GRAVITY
-from washfit.qc import qc_flags
+from washfit.qc import qc_flags, split_notes
 from washfit.tiers import resolve_tier
 
 __all__ = ["ROW_KEYS", "WARN_FLAGS", "analyze_run", "ratio", "rows_to_dataset"]
 
 #: Keys of every row (runs.csv columns, docs/contract.md); missing values are NaN or "".
 ROW_KEYS = [
-    "run_id", "scene", "status", "reason", "flags", "velocity", "plowed_mass", "plow_mass",
+    "run_id", "scene", "status", "reason", "flags", "notes", "velocity", "plowed_mass", "plow_mass",
     "wavenumber", "omega", "n_periods", "H_re", "H_im", "H_stderr", "G_re", "G_im", "G_stderr",
     "chi", "chi_stderr", "chi_phase", "chi_phase_stderr", "mean_lift", "mu", "snr", "sigma",
     "sigma_stderr", "k_dominant", "growth",
 ]
-_TEXT_KEYS = {"run_id", "scene", "status", "reason", "flags", "growth"}
+_TEXT_KEYS = {"run_id", "scene", "status", "reason", "flags", "notes", "growth"}
 
 #: Flags that make a run's status "warn".
 WARN_FLAGS = {
@@ -118,8 +118,8 @@ def _finish(row, flags, failure=None):
     for key, value in row.items():
         if isinstance(value, np.generic):
             row[key] = value.item()  # plain Python numbers in the row (JSON, CSV)
-    flags = sorted(set(flags))
-    row["flags"] = ";".join(flags)
+    flags, notes = split_notes(flags)
+    row["flags"], row["notes"] = ";".join(flags), ";".join(notes)
     if failure:
         row["status"], row["reason"] = "failed", failure
         return row
@@ -301,7 +301,8 @@ def analyze_run(ds, tier="accurate", refine=False):
             return _finish(row, flags, "free-plow analysis not available")
         out = dict(analyze_free_run(ds))
         merged = {**row, **out}
-        merged["flags"] = ";".join(sorted(set(flags) | set(filter(None, str(out.get("flags", "")).split(";")))))
+        kept, notes = split_notes(set(flags) | set(filter(None, str(out.get("flags", "")).split(";"))))
+        merged["flags"], merged["notes"] = ";".join(kept), ";".join(notes)
         if not merged.get("status"):
             merged["status"] = "ok"
         return merged

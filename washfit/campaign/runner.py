@@ -406,7 +406,7 @@ def _look_up(paths, campaign_dir, cache, tier, force, stages):
     # Hash every run's inputs; a cached result fills its entry, a miss becomes a task.
     t0 = time.perf_counter()
     settings = {"tier": tier, "code": _code_fingerprint()}
-    entries, tasks, task_index = [], [], []
+    entries, tasks, task_index, seen = [], [], [], {}
     for i, path in enumerate(paths):
         rel = _rel(path, campaign_dir)
         entry = {"path": rel, "inputs": {}, "cached": False}
@@ -416,6 +416,13 @@ def _look_up(paths, campaign_dir, cache, tier, force, stages):
                 entry["inputs"][_rel(f, campaign_dir)] = file_sha256(f)
         except OSError as exc:
             entry["result"] = _failed_result(f"{rel}: cannot read the file: {exc.strerror or exc}")
+            continue
+        same = seen.setdefault(tuple(entry["inputs"].values()), rel)
+        if same != rel:  # a copy of a run under another name: analysed once, never weighed twice
+            entry["duplicate_of"] = same
+            entry["result"] = _failed_result(
+                f"{rel}: duplicate of {same} (same content, sha256 "
+                f"{next(iter(entry['inputs'].values()))[:12]}...): analysed once, as {same}")
             continue
         entry["key"] = key = cache_key(list(entry["inputs"].values()), settings)
         cached = None if force else cache.get(key)
@@ -461,11 +468,42 @@ def _analyze_runs(entries, tasks, task_index, cache, stages, executor, workers, 
 
 def _write_runs_csv(entries, out_dir, stages):
     t0 = time.perf_counter()
+    _mark_duplicates(entries)
     for entry in entries:
         entry["result"]["row"]["file"] = entry["path"]
     table = outputs.write_runs_csv(out_dir / "runs.csv", [e["result"]["row"] for e in entries])
     stages["runs_csv"] = {"status": "done", "elapsed": time.perf_counter() - t0}
     return table
+
+
+def _mark_duplicates(entries):
+    # Copies take their original's identity (failed, flag "duplicate_file"); two different files
+    # claiming one run_id are both flagged "run_id_not_unique" and warned about, never dropped.
+    by_path = {e["path"]: e for e in entries}
+    for e in entries:
+        if "duplicate_of" in e:
+            orig = by_path[e["duplicate_of"]]["result"]["row"]
+            e["result"]["row"].update(run_id=orig.get("run_id", ""), scene=orig.get("scene", ""),
+                                      status="failed", reason=e["result"]["reason"],
+                                      flags="duplicate_file")
+            e["result"].update(run_id=orig.get("run_id") or None, scene=orig.get("scene") or None)
+    ids = {}
+    for e in entries:
+        rid = e["result"]["row"].get("run_id")
+        if rid and "duplicate_of" not in e:
+            ids.setdefault(rid, []).append(e)
+    for rid, group in ids.items():
+        if len(group) < 2:
+            continue
+        names = ", ".join(g["path"] for g in group)
+        for g in group:
+            res, row = g["result"], g["result"]["row"]
+            row["flags"] = ";".join(sorted(set(filter(None, str(row.get("flags") or "").split(";")))
+                                           | {"run_id_not_unique"}))
+            why = f"run_id {rid} is claimed by {len(group)} files of different content ({names})"
+            if res.get("status") == "ok":
+                res["status"] = row["status"] = "warn"
+            res["reason"] = row["reason"] = "; ".join(filter(None, [row.get("reason"), why]))
 
 
 def _report_stage(stages, out_dir, report, results, stage_key, last):

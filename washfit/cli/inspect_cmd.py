@@ -51,6 +51,7 @@ def summary_lines(ds):
         if k not in skip:
             lines.append(f"    {k:24s} {v}")
     lines.append("  variables:")
+    missing = {}
     for name in ds.data_vars:
         values = ds[name].values
         ok = np.isfinite(values)
@@ -58,11 +59,25 @@ def summary_lines(ds):
             rng = f"[{values[ok].min():.4g}, {values[ok].max():.4g}]"
         else:
             rng = "all missing"
-        lines.append(f"    {name:16s} [{ds[name].attrs.get('units', '?')}] {rng}, {int((~ok).sum())} missing")
+        missing[name] = int((~ok).sum())
+        lines.append(f"    {name:16s} [{ds[name].attrs.get('units', '?')}] {rng}, {missing[name]} missing")
     flags = qc_flags(ds)
-    lines.append(f"  QC flags: {', '.join(flags) if flags else 'none'}; masked samples "
-                 f"{a.get('qc_masked_samples')}, cropped samples {a.get('qc_cropped_samples')}")
+    lines.append(f"  QC flags: {', '.join(flags) if flags else 'none'}; cropped samples "
+                 f"{a.get('qc_cropped_samples')}")
+    lines.append(_missing_line(a.get("qc_masked_samples"), missing))
     return lines
+
+
+def _missing_line(masked, missing):
+    # The raw count and the variables' counts differ for a reason a user must be told: a
+    # telemeter moved into the plow tip's frame (16-tap fractional delay) loses the samples at the
+    # record's ends and the taps around each masked one.
+    shifted = [f"{n} {missing[n]}" for n in ("bed_ahead", "bed_behind") if missing.get(n)]
+    text = f"  missing samples: {masked} at the telemeters' error level in the raw file"
+    if shifted:
+        text += (f"; after the move into the plow tip's frame {', '.join(shifted)} (the record's "
+                 "ends and the filter's taps around each masked sample)")
+    return text
 
 
 def run(args):
