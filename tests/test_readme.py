@@ -13,7 +13,7 @@ def quick_start_commands():
     """The command lines of the README's ``## Quick start`` code block."""
     text = (ROOT / "README.md").read_text()
     section = text.split("\n## Quick start", 1)[1].split("\n## ", 1)[0]
-    block = re.search(r"```bash\n(.*?)```", section, re.S).group(1)
+    block = re.search(r"```bash\n(.*?)```", section, re.DOTALL).group(1)
     return [line for line in block.splitlines() if line.strip()]
 
 
