@@ -198,11 +198,11 @@ def test_missing_data_is_replaced_by_its_reason(built, tmp_path):
     assert "Left out: no G check (gcheck.csv not found in the results folder)" in text
     assert "Left out: no stability predictions (stability.json not found in the results folder)" in text
     # Fig. 8 keeps its measured points but says why its curves are missing.
-    sig = [f for f in page.figures if f["id"] == "fig8_sigma"]
+    sig = [f for f in page.figures if f["id"] == "fig9_sigma"]
     assert sig and "No predicted curves: no constants (constants.json could not be read" in sig[0]["caption"]
     # 5b, 6 lose their law lines, not their points; 7, 9 top are gone.
     ids = {f["id"] for f in page.figures}
-    assert "fig7_G" not in ids and "fig9_v_c" not in ids and "fig5b_omega_c" in ids
+    assert "fig7_G" not in ids and "fig10_v_c" not in ids and "fig5b_omega_c" in ids
     assert len(page.figures) == N_FIGURES - 2
     assert "constants.json could not be read" in text
     # Two figure pages fewer, and the stability section shrinks to a line.
@@ -285,13 +285,13 @@ def test_figures_from_a_folder_with_runs_only(built, tmp_path):
     results = figures.all_figures(out)
     by = {r.key: r for r in results}
     # Per-run data alone: chi, the sigma points (no curves: no constants) and k_exp vs k_th.
-    assert {k for k, r in by.items() if r.ok} == {"fig4_chi", "fig8_sigma", "fig9_k"}
+    assert {k for k, r in by.items() if r.ok} == {"fig4_chi", "fig9_sigma", "fig10_k"}
     assert by["fig5a_H"].reason == "no per-group fits (groups.csv not found in the results folder)"
-    assert by["fig9_v_c"].reason.startswith("no stability predictions")
+    assert by["fig10_v_c"].reason.startswith("no stability predictions")
     for r in results:
         assert r.ok or (r.reason and "\n" not in r.reason and r.figure is None)
     assert "the campaign's χ (not determined)" in by["fig4_chi"].caption
-    assert "No predicted curves: no constants (constants.json not found" in by["fig8_sigma"].caption
+    assert "No predicted curves: no constants (constants.json not found" in by["fig9_sigma"].caption
 
 
 def test_empty_results_folder_still_gives_a_report(tmp_path):
@@ -299,7 +299,7 @@ def test_empty_results_folder_still_gives_a_report(tmp_path):
     text = html_path.read_text()
     page = _parse(text)
     assert page.figures == []
-    assert text.count("Left out:") == 8  # 4b/c, 5a, 5b, 6, 7, 8, 9 top, 9 bottom
+    assert text.count("Left out:") == 9  # 4b/c, 5a, 5b, 6, 7, 8, 9, 10 top, 10 bottom
     assert "runs.csv not found in the results folder" in text
     assert _pdf_pages(pdf_path.read_bytes()) >= 6
 

@@ -28,7 +28,7 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from washfit import stability
+from washfit import growth, stability
 from washfit.glossary import label, symbol
 from washfit.models import G_law, H_model
 from washfit.report.load import as_results, constant_stderr, constant_value, to_float
@@ -685,6 +685,78 @@ def plot_G(results):
 # --------------------------------------------------------------------------- Fig. 8
 
 
+def _series(row, name):
+    """A list column of runs.csv (written as its JSON text) as a float array."""
+    import json
+
+    v = row.get(name)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        vals = list(v)
+    else:
+        try:
+            vals = json.loads(str(v).replace("None", "null").replace("nan", "null"))
+        except ValueError:
+            return np.zeros(0)
+    return np.array([np.nan if x is None else float(x) for x in vals], dtype=float)
+
+
+def plot_growth_series(results, max_runs=8):
+    """Fig. 8 (the paper's Fig. 8): ripple amplitude h_n against rotations, with the fitted
+    exponential over each run's linear window.
+
+    Parameters
+    ----------
+    results : Results or str or path-like
+        Loaded results or a results folder.
+    max_runs : int, optional
+        At most this many free_growth runs (the fastest growing first). [1]
+
+    Returns
+    -------
+    FigureResult
+
+    Raises
+    ------
+    washfit.errors.WashfitError
+        When `results` is a path that is not a folder.
+    """
+    key, title = "fig8_growth", "Fig. 8 — ripple amplitude against rotations, with the fitted window"
+    res = as_results(results)
+    rows = _usable(res.runs, ("free_growth",))
+    if rows is None or rows.empty or "amplitude" not in rows:
+        return _missing(key, title, "no free_growth run with per-rotation amplitudes")
+    rows = rows[np.isfinite(column(rows, "sigma"))].sort_values("sigma", ascending=False).head(max_runs)
+    if rows.empty:
+        return _missing(key, title, "no free_growth run with a measured σ")
+    with _drawing() as fig:
+        ax = fig.add_subplot()
+        for i, (_, r) in enumerate(rows.iterrows()):
+            n, a = _series(r, "amplitude_bed"), _series(r, "amplitude")
+            if n.size == 0 or n.size != a.size:
+                continue
+            color = _COLORS[i % 10]
+            lab = (f"{r['run_id']}: σ = {format_value(to_float(r['sigma']), to_float(r['sigma_stderr']))}")
+            ax.plot(n, a * 1e3, "o", ms=3, mfc="none", color=color)
+            lo, hi = to_float(r.get("growth_window_first")), to_float(r.get("growth_window_last"))
+            w = (n >= lo - 1e-9) & (n <= hi + 1e-9) & np.isfinite(a) & (a > 0)
+            if w.any():
+                sig = to_float(r["sigma"])
+                c0 = float(np.mean(np.log(a[w]) - sig * n[w]))
+                nn = np.linspace(lo, hi, 50)
+                ax.plot(nn, np.exp(c0 + sig * nn) * 1e3, "-", color=color, lw=1.4, label=lab)
+        ax.set_yscale("log")
+        ax.set_xlabel("rotation n (two-lap window centre)")
+        ax.set_ylabel("ripple amplitude |h_n| [mm]")
+        _legend_below(fig, ax, ncol=2)
+    caption = (f"Reproduces the paper's Fig. 8. The shaped mode's amplitude per rotation for "
+               f"{len(rows)} free_growth runs (symbols: every two-lap window; lines: the exponential "
+               f"e^(σ n) over the run's linear window, found from the data by washfit.growth's test of "
+               f"departure from one exponential, |z| <= {growth.WINDOW_Z:g}; the paper fits the first ten "
+               f"rotations because growth saturates later).")
+    return FigureResult(key, title, fig, caption)
+
+
+
 def _stability_values(constants):
     """washfit.stability and the six constants σ needs (from constants.json through it).
 
@@ -731,12 +803,50 @@ def sigma_curve(constants, k, m, v):
     return s, ""
 
 
+def sigma_band(constants, k, m, v):
+    """1-sigma of σ(k) from the constants' covariance (linear propagation, washfit.stability).
+
+    Parameters
+    ----------
+    constants : dict or washfit.results.Constants
+        The constants.json content.
+    k : numpy.ndarray
+        Wavenumbers. [m-1]
+    m : float
+        Plow mass. [kg]
+    v : float
+        Velocity. [m s-1]
+
+    Returns
+    -------
+    numpy.ndarray or None
+        The standard deviation of σ at each k, None when the constants carry no covariance. [1]
+    """
+    mod, _, _ = _stability_values(constants)
+    if mod is None:
+        return None
+    pc = mod.parse_constants(constants)
+    if pc["covariance"] is None or not np.any(pc["covariance"]):
+        return None
+    k = np.asarray(k, float)
+
+    def fun(**c):
+        return mod.growth_rate(k[None, :], m, v, **{n: np.asarray(x, float)[:, None] for n, x in c.items()})
+
+    try:
+        return np.asarray(mod.propagate(fun, pc["basis"], pc["basis_values"], pc["covariance"],
+                                        n_samples=2)["linear"], float)
+    except Exception:  # noqa: BLE001 - the band is optional; the curve stays
+        return None
+
+
 def _first(a):
     return float(np.ravel(a)[0]) if a is not None else np.nan
 
 
 def plot_sigma(results, plow_mass=None, velocities=None):
-    """Fig. 8: growth rate σ against λ for several v, predicted (lines) and measured (points).
+    """Fig. 9 (the paper's Fig. 9): growth rate σ against λ for several v, predicted (lines with
+    their 1σ band from the constants' covariance) and measured (points).
 
     The curves come from :mod:`washfit.stability` with the campaign's constants; the points are
     the ``free_growth`` runs' σ at their shaped wavelength.
@@ -760,7 +870,7 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     washfit.errors.WashfitError
         When `results` is a path that is not a folder.
     """
-    key, title = "fig8_sigma", "Fig. 8 — growth rate σ against λ"
+    key, title = "fig9_sigma", "Fig. 9 — growth rate σ against λ (the paper's Fig. 9)"
     res = as_results(results)
     rows = _usable(res.runs, scenes_yielding("sigma"))
     s = column(rows, "sigma")
@@ -797,7 +907,7 @@ def plot_sigma(results, plow_mass=None, velocities=None):
             if sc is None:
                 why_no_curve = why
                 break
-            curves[vv] = (lam, sc)
+            curves[vv] = (lam, sc, sigma_band(res.constants, 2 * np.pi / lam, plow_mass, vv))
     if not have_points and not curves:
         return _missing(key, title, "no free_growth run with a measured σ, and no predicted curve: "
                         + (why_no_curve or "no constants"))
@@ -806,9 +916,12 @@ def plot_sigma(results, plow_mass=None, velocities=None):
         for i, vv in enumerate(velocities):
             color = _COLORS[i % 10]
             if vv in curves:
-                lam, sc = curves[vv]
+                lam, sc, band = curves[vv]
                 fin = np.isfinite(sc)
                 ax.plot(lam[fin], sc[fin], color=color, lw=1.2, label=f"v = {vv:.3g} m s-1, eq. (growth)")
+                if band is not None:
+                    fb = fin & np.isfinite(band)
+                    ax.fill_between(lam[fb], (sc - band)[fb], (sc + band)[fb], color=color, alpha=0.18, lw=0)
             if have_points:
                 sel = close_to(vm, vv, 1e-2) & close_to(mm, plow_mass, 1e-2)
                 if sel.any():
@@ -855,7 +968,8 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     caption = (f"Growth rate per passage σ = ln|h_n/h_(n−1)| against the wavelength λ = 2π/k for the "
                f"plow mass m = {plow_mass:.3g} kg. "
                + ("Lines: the model's σ(k) (washfit.stability, eq. growth) with the campaign's "
-                  "constants. " if curves else f"No predicted curves: {why_no_curve}. ")
+                  "constants; shaded: their 1σ band from the constants' covariance. " if curves
+                  else f"No predicted curves: {why_no_curve}. ")
                + (f"Open symbols: {npts} free_growth runs (1σ)." if npts else "No measured points: "
                   "the campaign has no free_growth run with a measured σ.")
                + cmp_text + " Above v_c a band of λ grows (σ > 0).")
@@ -866,7 +980,8 @@ def plot_sigma(results, plow_mass=None, velocities=None):
 
 
 def plot_critical_velocity(results):
-    """Fig. 9 (top): critical velocity v_c against the plow mass m, with its power law.
+    """Fig. 10 top (the paper's): v_c against m, measured on the free runs' velocity ladders
+    (circles, 1σ intervals) against the predicted curve and its 1σ band.
 
     Parameters
     ----------
@@ -882,7 +997,7 @@ def plot_critical_velocity(results):
     washfit.errors.WashfitError
         When `results` is a path that is not a folder.
     """
-    key, title = "fig9_v_c", "Fig. 9 (top) — critical velocity v_c against plow mass m"
+    key, title = "fig10_v_c", "Fig. 10 (top) — critical velocity v_c against plow mass m, measured and predicted"
     res = as_results(results)
     st = res.stability
     if st is None:
@@ -893,17 +1008,26 @@ def plot_critical_velocity(results):
     ve = np.array([to_float(e.get("v_c_stderr")) for e in entries])
     ex = np.array([bool(e.get("extrapolated")) for e in entries])
     ok = np.isfinite(m) & np.isfinite(vc) & (m > 0) & (vc > 0)
-    if not np.any(ok):
-        return _missing(key, title, "stability.json has no finite v_c (no instability in the domain)")
+    meas = [e for e in (st.measured_critical_velocity or []) if isinstance(e, dict)]
+    mm = np.array([to_float(e.get(k)) for e in meas for k in ("v_c", "v_c_low", "v_c_high")])
+    if not np.any(ok) and not np.any(np.isfinite(mm)):
+        return _missing(key, title, "stability.json has no finite v_c, predicted or measured (no "
+                        "instability in the domain, and no free run ladder that crosses)")
     pl = st.power_law or {}
     expo, expo_err = to_float(pl.get("exponent")), to_float(pl.get("exponent_stderr"))
     with _drawing() as fig:
         ax = fig.add_subplot()
         inside = ok & ~ex
-        if inside.any():
-            _errorbar(ax, m[inside], vc[inside], ve[inside], 0, "$v_c$, inside the domain")
+        order = np.argsort(m)
+        o = order[ok[order]]
+        ax.plot(m[o], vc[o], color=_COLORS[0], lw=1.0, label="predicted $v_c$ (constants)")
+        band = np.isfinite(ve[o])
+        if band.any():
+            ax.fill_between(m[o][band], (vc - ve)[o][band], (vc + ve)[o][band], color=_COLORS[0],
+                            alpha=0.18, lw=0, label="predicted, 1σ")
         if (ok & ex).any():
-            _errorbar(ax, m[ok & ex], vc[ok & ex], ve[ok & ex], 1, "$v_c$, extrapolated", filled=False)
+            ax.plot(m[ok & ex], vc[ok & ex], "s", mfc="none", color=_COLORS[1], label="predicted, extrapolated")
+        n_meas = _plot_measured_v_c(ax, meas)
         law = ""
         if np.isfinite(expo):
             rng = pl.get("mass_range") or [np.nanmin(m[ok]), np.nanmax(m[ok])]
@@ -921,16 +1045,39 @@ def plot_critical_velocity(results):
                        f"from {lo:.3g} to {hi:.3g} kg (the paper: exponent 0.35). ")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        _plain_log_ticks(ax, m[ok], vc[ok])
+        mx = np.array([to_float(e.get("plow_mass")) for e in meas for _ in range(3)])
+        fin = np.isfinite(mm) & np.isfinite(mx)
+        _plain_log_ticks(ax, np.concatenate([m[ok], mx[fin]]), np.concatenate([vc[ok], mm[fin]]))
         ax.set_xlabel(label("plow_mass"))
         ax.set_ylabel(label("v_c"))
         _legend_below(fig, ax, ncol=3)
     dom = st.domain or {}
-    caption = (f"Critical velocity v_c, the lowest v at which σ > 0 for some k of the domain, against "
-               f"the plow mass m ({int(ok.sum())} masses; 1σ error bars from the constants' "
-               f"covariance). {law}Domain: v in {_rng(dom.get('velocity'))} m s-1, k in "
-               f"{_rng(dom.get('wavenumber'))} m-1; open symbols are extrapolations.")
+    caption = (f"Reproduces the paper's Fig. 10 (top). Circles: v_c measured on the free runs' "
+               f"velocity ladders ({n_meas} plow masses; bars: the 1σ interval of washfit.ladder; "
+               f"triangles: bounds of ladders that never cross). Line and band: the predicted v_c, "
+               f"the lowest v at which σ > 0 for some k of the domain, with its 1σ from the "
+               f"constants' covariance ({int(inside.sum())} masses inside the domain). {law}Domain: v "
+               f"in {_rng(dom.get('velocity'))} m s-1, k in {_rng(dom.get('wavenumber'))} m-1; open "
+               f"squares are extrapolations.")
     return FigureResult(key, title, fig, caption)
+
+
+def _plot_measured_v_c(ax, meas):
+    """Measured v_c (circles with their interval) and the bounds of ladders that never cross."""
+    n = 0
+    for e in meas:
+        m, v = to_float(e.get("plow_mass")), to_float(e.get("v_c"))
+        lo, hi = to_float(e.get("v_c_low")), to_float(e.get("v_c_high"))
+        lab = "measured $v_c$ (free runs)" if n == 0 else None
+        if np.isfinite(v):
+            yerr = [[v - lo if np.isfinite(lo) else 0.0], [hi - v if np.isfinite(hi) else 0.0]]
+            ax.errorbar([m], [v], yerr=yerr, fmt="o", color="k", mfc="k", ms=6, capsize=3, label=lab, zorder=5)
+            n += 1
+        elif np.isfinite(lo):
+            ax.plot([m], [lo], "^", color="k", mfc="none", label="measured: $v_c$ above", zorder=5)
+        elif np.isfinite(hi):
+            ax.plot([m], [hi], "v", color="k", mfc="none", label="measured: $v_c$ below", zorder=5)
+    return n
 
 
 def _plain_log_ticks(ax, x, y):
@@ -991,7 +1138,7 @@ def _k_theory(res, m, v):
 
 
 def plot_k_comparison(results):
-    """Fig. 9 (bottom): measured dominant wavenumber k_exp against the predicted k_th.
+    """Fig. 10 bottom (the paper's): measured dominant wavenumber k_exp against the predicted k_th.
 
     k_exp is the ``free_flat`` runs' dominant wavenumber; k_th the fastest-growing track mode
     from a ``k_th``/``k_star`` column of runs.csv, else from :mod:`washfit.stability`.
@@ -1010,7 +1157,7 @@ def plot_k_comparison(results):
     washfit.errors.WashfitError
         When `results` is a path that is not a folder.
     """
-    key, title = "fig9_k", "Fig. 9 (bottom) — measured against predicted wavenumber"
+    key, title = "fig10_k", "Fig. 10 (bottom) — measured against predicted wavenumber (the paper's Fig. 10)"
     res = as_results(results)
     rows = _usable(res.runs, scenes_yielding("k_dominant"))
     if rows is None:
@@ -1083,7 +1230,7 @@ def all_figures(results):
     res = as_results(results)
     out = [plot_chi(res)]
     out += plot_H(res)
-    out += [plot_omega_c(res), plot_b_c(res), plot_G(res), plot_sigma(res),
+    out += [plot_omega_c(res), plot_b_c(res), plot_G(res), plot_growth_series(res), plot_sigma(res),
             plot_critical_velocity(res), plot_k_comparison(res)]
     return out
 
