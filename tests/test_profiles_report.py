@@ -117,3 +117,14 @@ def test_tables_read_back_as_written(built):
     np.testing.assert_allclose(scans["band_rms"], run.scans["band_rms"], rtol=1e-7)
     series = read_profile_table(out / "series.csv")
     assert list(series["series"]) == list(run.series["series"])
+
+
+def test_washfit_report_rebuilds_a_profiles_folder(built, capsys):
+    from washfit.cli import main
+
+    out, _ = built
+    pdf = (out / "report.pdf").read_bytes()
+    (out / "report.pdf").unlink()
+    assert main(["report", str(out)]) == 0
+    assert str(out / "report.pdf") in capsys.readouterr().out
+    assert (out / "report.pdf").read_bytes() == pdf

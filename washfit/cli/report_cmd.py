@@ -1,4 +1,8 @@
-"""``washfit report OUT_DIR``: rebuild report.html and report.pdf from saved results."""
+"""``washfit report OUT_DIR``: rebuild report.html and report.pdf from saved results.
+
+OUT_DIR is a folder of ``washfit analyze`` or of ``washfit profiles`` (profiles.json and no
+summary.json): each gets its own report.
+"""
 
 from __future__ import annotations
 
@@ -24,7 +28,8 @@ def register(subparsers):
         help="rebuild report.html and report.pdf from a results folder (no recomputation)",
         description="Rebuild report.html and report.pdf in OUT_DIR from the results `washfit analyze` "
                     "saved there (runs.csv, groups.csv, gcheck.csv, constants.json, stability.json, "
-                    "summary.json). Missing files leave their figures and tables out, with the reason.",
+                    "summary.json), or the results of `washfit profiles` (scans.csv, series.csv, "
+                    "profiles.json). Missing files leave their figures and tables out, with the reason.",
     )
     p.add_argument("out_dir", metavar="OUT_DIR", help="results folder written by `washfit analyze`")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
@@ -44,7 +49,7 @@ def run(args):
     -------
     int
         0 on success, 2 when OUT_DIR holds no washfit results or is a campaign folder (nothing is
-        then written).
+        then written). A ``washfit profiles`` folder gets the profiles report.
 
     Raises
     ------
@@ -53,6 +58,13 @@ def run(args):
     """
     from washfit.report import build_report, load_results
 
+    folder = Path(args.out_dir)
+    if (folder / "profiles.json").is_file() and not (folder / "summary.json").is_file():
+        from washfit.profiles.report import build_profiles_report
+
+        for path in build_profiles_report(folder):
+            print(path)
+        return 0
     refusal = results_folder_problem(args.out_dir)
     if refusal:
         print(f"washfit report: error: {refusal}", file=sys.stderr)
