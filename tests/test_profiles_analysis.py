@@ -302,3 +302,18 @@ def test_bench_profiles_measures_the_truth():
     assert r["scans"] == 4 and r["points"] == 3000
     assert r["sigma_mode_error"] < 3      # mean |σ - truth| / stderr over the two series
     assert r["analyse_seconds"] > 0 and r["bytes"] > 4 * 3000 * 10
+
+
+def test_inspect_and_validate_know_a_scan(tmp_path, capsys):
+    spec = ScanSeriesSpec(n_points=3000, mode=11, sigma=0.0)
+    x, h = scan_heights(spec, 0, np.random.default_rng(4))
+    good, bad = tmp_path / "Vuelta5.txt", tmp_path / "Vuelta6.dat"
+    good.write_text(format_scan(x, h, "tab_m_mm"))
+    bad.write_text(format_scan(x, h, "whitespace_noheader_mm_um"))
+    assert main(["inspect", str(good)]) == 0
+    out = capsys.readouterr().out
+    assert "lab profile scan Vuelta5.txt" in out and "tab-separated" in out and "lap      5" in out
+    assert "dominant j = 11 (λ = 0.4055 m" in out
+    assert main(["validate", str(good), str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert f"{good}: ok" in out and f"{bad}: INVALID" in out and "unit of the position column is unknown" in out

@@ -1,4 +1,8 @@
-"""``washfit inspect RUN...``: a run's properties, channels, duration and QC flags."""
+"""``washfit inspect RUN...``: a run's properties, channels, duration and QC flags.
+
+A lab profile scan (a position-height table, see :mod:`washfit.profiles`) is described as a scan:
+its layout, units, lap and dominant mode.
+"""
 
 from __future__ import annotations
 
@@ -91,9 +95,17 @@ def run(args):
 
     from washfit.errors import WashfitError
     from washfit.io import read_run
+    from washfit.profiles.inspect import is_scan_file, scan_lines
 
     status = 0
     for path in args.runs:
+        if is_scan_file(path) and not args.json:
+            try:
+                print("\n".join(scan_lines(path)))
+            except WashfitError as exc:
+                print(f"{path}: cannot be read as a lab profile scan:\n{exc}", file=sys.stderr)
+                status = 1
+            continue
         try:
             ds = read_run(path)
         except WashfitError as exc:

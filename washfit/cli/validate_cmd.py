@@ -17,6 +17,20 @@ def register(subparsers):
     parser.set_defaults(func=run)
 
 
+def _validate_scan(path):
+    # A lab profile scan: readable, units and geometry plausible (see washfit.profiles).
+    from washfit.errors import RunFormatError
+    from washfit.profiles.analysis import analyze_scan
+    from washfit.profiles.naming import discover
+
+    disc = discover([path])
+    if not disc.entries:
+        raise RunFormatError(path, f"not read as a scan: {disc.ignored[0][1] if disc.ignored else 'no lap'}")
+    row = analyze_scan(disc.entries[0]).row
+    if row["status"] == "failed":
+        raise RunFormatError(path, f"lab profile scan: {row['reason']}")
+
+
 def run(args):
     """Validate; exit 0 when every run is valid, 1 otherwise.
 
@@ -36,9 +50,14 @@ def run(args):
     bad = 0
     if not files:
         print("no run files found in " + ", ".join(map(str, args.paths)))
+    from washfit.profiles.inspect import is_scan_file
+
     for path in files:
         try:
-            read_run(path)
+            if is_scan_file(path):
+                _validate_scan(path)
+            else:
+                read_run(path)
         except WashfitError as exc:
             bad += 1
             problems = getattr(exc, "problems", None)
