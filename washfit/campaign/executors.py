@@ -29,6 +29,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
+from washfit.campaign.choices import EXECUTORS
 from washfit.errors import WashfitError
 
 __all__ = [
@@ -43,7 +44,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-EXECUTORS = ("serial", "processes", "dask")
 
 #: Attempts per task when its worker dies (the first one included).
 MAX_ATTEMPTS = 3

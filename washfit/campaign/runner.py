@@ -34,6 +34,7 @@ import numpy as np
 from washfit import __version__, io, transfer
 from washfit.campaign import outputs
 from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
+from washfit.campaign.choices import FAIL_ON
 from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
 from washfit.campaign.lock import output_lock
 from washfit.campaign.progress import Progress
@@ -55,8 +56,6 @@ __all__ = [
 ]
 
 log = logging.getLogger("washfit.campaign")
-
-FAIL_ON = ("failed", "warn", "never")
 
 #: Plow masses for stability.json when the campaign has no free-plow runs. [kg]
 DEFAULT_PLOW_MASSES = (0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0)

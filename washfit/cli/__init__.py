@@ -31,8 +31,14 @@ _COMMANDS = [
 ]
 
 
-def build_parser():
+def build_parser(command=None):
     """Build the argument parser with every available subcommand.
+
+    Parameters
+    ----------
+    command : str, optional
+        The command about to run; a command with a heavy parser (``bench``) is registered in full
+        only when it is this one, as a name and help line otherwise. [-]
 
     Returns
     -------
@@ -44,7 +50,7 @@ def build_parser():
     )
     parser.add_argument("--version", action="version", version=f"washfit {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    register_modules(sub, "washfit.cli", _COMMANDS)
+    register_modules(sub, "washfit.cli", _COMMANDS, command=command)
     return parser
 
 
@@ -57,7 +63,10 @@ def main(argv=None):
         0 on success, 1 when the work found problems (failed runs, invalid files), 2 on a usage
         error.
     """
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # The top-level parser has no option taking a value: the first word is the command.
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

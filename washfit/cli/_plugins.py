@@ -7,8 +7,12 @@ import importlib
 __all__ = ["register_modules"]
 
 
-def register_modules(subparsers, package, names):
+def register_modules(subparsers, package, names, command=None):
     """Call ``register(subparsers)`` of each module ``package.name`` that exists.
+
+    A module that also defines ``register_stub(subparsers)`` (a command whose own parser imports
+    heavy modules, such as ``bench``) registers only that stub, a name and a help line, unless its
+    command is the one about to run: ``washfit --help`` then imports none of them.
 
     Parameters
     ----------
@@ -18,6 +22,8 @@ def register_modules(subparsers, package, names):
         Dotted package name, e.g. ``"washfit.cli"``.
     names : iterable of str
         Module names in the package, in the order their commands are listed.
+    command : str, optional
+        The command about to run (the first word after ``washfit``), if any. [-]
 
     Raises
     ------
@@ -32,4 +38,8 @@ def register_modules(subparsers, package, names):
             if exc.name == f"{package}.{name}":
                 continue
             raise
-        module.register(subparsers)
+        stub = getattr(module, "register_stub", None)
+        if stub is not None and name.removesuffix("_cmd") != command:
+            stub(subparsers)
+        else:
+            module.register(subparsers)

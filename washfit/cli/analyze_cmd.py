@@ -12,15 +12,8 @@ import logging
 import sys
 from pathlib import Path
 
-from washfit.campaign.executors import EXECUTORS
+from washfit.campaign.choices import EXECUTORS, FAIL_ON, TIERS
 from washfit.campaign.lock import FolderBusy
-from washfit.campaign.runner import (
-    FAIL_ON,
-    TIERS,
-    CampaignError,
-    analyze_campaign,
-    default_campaign_dir,
-)
 
 log = logging.getLogger("washfit.campaign")
 
@@ -74,6 +67,8 @@ def _positive_int(text):
 
 def run(args):
     """Run ``washfit analyze``; return the exit status."""
+    from washfit.campaign.runner import CampaignError, analyze_campaign, default_campaign_dir
+
     if args.scheduler and args.executor != "dask":
         print("washfit analyze: error: --scheduler needs --executor dask", file=sys.stderr)
         return 2

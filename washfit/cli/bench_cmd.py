@@ -9,10 +9,18 @@ from __future__ import annotations
 from washfit.bench import BENCHES
 from washfit.cli._plugins import register_modules
 
+_HELP = "measure speed against accuracy (see washfit bench --help)"
+
+
+def register_stub(subparsers):
+    """Add ``bench`` as a name and help line only: its benchmarks import numpy and pandas."""
+    subparsers.add_parser("bench", help=_HELP)
+
 
 def register(subparsers):
+    """Add the ``bench`` subcommand and one subcommand per benchmark module."""
     parser = subparsers.add_parser(
-        "bench", help="measure speed against accuracy (see washfit bench --help)",
+        "bench", help=_HELP,
         description="Benchmarks on synthetic data with known truth: time, memory, error, efficiency.",
     )
     # dest differs from `tiers --quick`, so the two flags never shadow each other.
