@@ -669,68 +669,10 @@ def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, blo
 
 
 def _fast_line_aware(x, res, demod, freqs, lead):
-    """The fast fit's result with its covariance from the residual density at `freqs`.
-
-    The residual's DFT at the noise bins uses the demodulator's block machinery: the record,
-    reshaped into blocks of B samples, less the fitted sine (a rank-2 product of each block's
-    rotated amplitude with cos/sin of the in-block phase) and its mean, times one precomputed
-    (2F, B) [cos; -sin] phasor table (one real matrix product per cache-sized piece), each
-    block's sums then rotated to its start. Exact for any frequency, with no N × F phasors.
-    """
-    c, n = x.shape
-    bl, d, dt = demod.block, demod._d, demod.dt
-    freqs = np.asarray(freqs, dtype=float)
-    nf = freqs.size
+    """The fast fit's result with its covariance from the residual density at `freqs`."""
     amp = np.ravel(res.amplitude)
-    j = np.arange(bl, dtype=float)
-    ph = np.remainder(np.outer(j * dt, freqs), _TWO_PI)
-    # (2F, B) [cos; -sin] rows: (2F, B) @ (B, blocks) streams the data unpacked, as in
-    # FastDemodulator (measured ~10x faster than (blocks, B) @ (B, 2F)).
-    table = np.ascontiguousarray(np.concatenate([np.cos(ph), -np.sin(ph)], axis=1).T)
-    sine = (np.cos(d * j), -np.sin(d * j))  # Re(A e^{idj}) = Re A sine[0] + Im A sine[1]
-    nb = -(-n // bl)
-    starts = bl * np.arange(nb)
-    rot = np.exp(-1j * np.remainder(np.outer(starts * dt, freqs), _TWO_PI))  # (nb, F)
-    phase = np.exp(1j * np.remainder(d * starts + demod.omega * demod.t0, _TWO_PI))
-    rows = max(1, _CHUNK // bl)  # blocks per cache-sized piece
-    buf = np.empty((rows, bl))
-    rdft = np.zeros((c, nf), dtype=complex)
-    n_valid = np.zeros(c)
-
-    def residual(ci, b0):
-        """x - fitted sine over blocks [b0, b0 + rows), zero-padded past the end, in buf."""
-        b1 = min(b0 + rows, nb)
-        m = min(b1 * bl, n) - b0 * bl
-        flat = buf[: b1 - b0].reshape(-1)
-        ab = amp[ci] * phase[b0:b1]
-        out = buf[: b1 - b0]
-        np.multiply(ab.real[:, None], sine[0], out=out)
-        out += ab.imag[:, None] * sine[1]
-        np.subtract(x[ci, b0 * bl: b0 * bl + m], flat[:m], out=flat[:m])
-        flat[m:] = 0.0
-        return out, flat[:m]
-
-    for ci in range(c):
-        # The offset's normal equation: the LS offset is the mean of x minus the fitted sine.
-        # It is taken out sample by sample (a first pass for the mean): at bins this close to
-        # DFT bins the DFT of a constant is ill-conditioned (its closed form, _exp_sum, is off
-        # by ~1e-5 relative on a 1M-sample record), so the offset must not reach the product.
-        total = 0.0
-        for b0 in range(0, nb, rows):
-            _, live = residual(ci, b0)
-            ok = np.isfinite(live)
-            n_ok = int(ok.sum())
-            n_valid[ci] += n_ok
-            total += float(live.sum() if n_ok == live.size else live[ok].sum())
-        off = total / n_valid[ci]
-        for b0 in range(0, nb, rows):
-            out, live = residual(ci, b0)
-            live -= off
-            bad = ~np.isfinite(live)
-            if bad.any():
-                live[bad] = 0.0
-            s = table @ out.T  # (2F, blocks)
-            rdft[ci] += np.einsum("fb,bf->f", s[:nf] + 1j * s[nf:], rot[b0: b0 + rows])
+    rdft, n_valid = _noise_bin_dft(x, amp, demod, np.asarray(freqs, dtype=float))
+    nf = rdft.shape[1]
     tr = demod._tr
     dens = (rdft @ rdft.conj().T) / nf / np.sqrt(np.outer(n_valid, n_valid))
     cov = np.sqrt(np.outer(tr, tr)) * dens
@@ -740,6 +682,163 @@ def _fast_line_aware(x, res, demod, freqs, lead):
     return _package(amp, cov, res.omega, lead, n_periods=res.n_periods,
                     n_samples=res.n_samples, n_masked=res.n_masked, tier="fast", flags=flags,
                     model=model)
+
+
+#: Longest block of the noise-bin DFT; its (2(P+1), B) table stays in the L1/L2 cache. [1]
+_LINE_BLOCK = 2048
+#: Truncation allowed in the Taylor series of each bin's in-block phasor (relative). [1]
+_TAYLOR_TOL = 1e-14
+_TAYLOR_MAX = 16
+
+
+def _taylor_blocks(n, dt, dmax, n_freqs):
+    """Block length B and order P of the noise-bin DFT, the cheapest with a cut series.
+
+    (δ_max dt (B-1)/2)^(P+1)/(P+1)! <= _TAYLOR_TOL; the cost counted is the data's product,
+    2(P+1) per sample, and the per-block work on every bin, measured ~400 F per block in the
+    same unit (a short record needs few long blocks of high order).
+    """
+    best = None
+    bl = 1
+    while bl <= max(1, min(_LINE_BLOCK, n)):
+        theta = dmax * dt * (bl - 1) / 2.0
+        p = next((p for p in range(1, _TAYLOR_MAX + 1)
+                  if theta ** (p + 1) / math.factorial(p + 1) <= _TAYLOR_TOL), None)
+        if p is not None:
+            cost = n * 2 * (p + 1) + -(-n // bl) * 400 * n_freqs
+            if best is None or cost < best[0]:
+                best = (cost, bl, p)
+        bl *= 2
+    return best[1], best[2]
+
+
+class _BinMoments:
+    """Block moments of the noise-bin DFT: Σ_n r_n e^{-iω_f n dt} without N × F phasors.
+
+    Every bin ω_f = ω + δ_f lies a few resolutions from ω. In a block of B samples centred on
+    c_k (n = c_k + u, v = u / ((B-1)/2)), e^{-iω_f n dt} = e^{-iω_f c_k dt} e^{-iω u dt}
+    Σ_q (-iδ_f (B-1)/2 dt)^q v^q / q!, the series cut where it is below 1e-15 relative. The
+    data enter only through the P+1 moments Σ_u x e^{-iωu dt} v^q of each block, one small
+    matrix product ((2(P+1), B) @ (B, blocks), streamed like FastDemodulator's); the fitted sine
+    and the offset, whose moments are the same in every full block up to its phase, are taken
+    out of the moments in closed form, never sample by sample. Measured 4-5x faster than the
+    (2F, B) phasor product of the sample-by-sample residual it replaces, equal to 1e-12.
+    """
+
+    def __init__(self, n, dt, omega, t0, freqs):
+        self.n, self.dt, self.omega, self.t0, self.freqs = n, dt, omega, t0, freqs
+        self.d = omega * dt
+        delta = freqs - omega
+        self.bl, p = _taylor_blocks(n, dt, float(np.abs(delta).max()), freqs.size)
+        self.nb = -(-n // self.bl)  # the last block may be partial
+        self.half = half = (self.bl - 1) / 2.0
+        u = np.arange(self.bl) - half
+        self.vq = (u / half if half else np.zeros(1))[None, :] ** np.arange(p + 1)[:, None]
+        self.e1 = np.exp(-1j * self.d * u)
+        self.table = np.ascontiguousarray(np.concatenate([self.vq * self.e1.real,
+                                                          self.vq * self.e1.imag]))
+        fact = np.array([math.factorial(q) for q in range(p + 1)], dtype=float)
+        self.coef = (-1j * delta[:, None] * half * dt) ** np.arange(p + 1) / fact  # (F, P+1)
+        # e^{-iω_f c_k dt} as e^{-iω c_k dt} e^{-iδ_f c_k dt}: the data and the fitted sine
+        # (e^{iω c_k dt}, as FastDemodulator phases it) share one rounding of the large phase.
+        gd = _exact_phasors(self.d, self.bl * np.arange(self.nb) + half)
+        self.rot = np.conj(gd) * _block_phasors(-delta * dt, self.bl, half, self.nb)  # (F, nb)
+        self.g = gd * np.exp(1j * np.remainder(omega * t0, _TWO_PI))  # e^{i(ω c_k dt + ω t0)}
+
+    def model_moments(self, length):
+        """Σ_u v^q, Σ_u v^q e^{-iωu dt}, Σ_u v^q e^{-2iωu dt} over a block's first `length`."""
+        vq, e1 = self.vq[:, :length], self.e1[:length]
+        return vq.sum(axis=1), (vq * e1).sum(axis=1), (vq * e1 * e1).sum(axis=1)
+
+    def sine(self, amp, idx):
+        """The fitted sine Re(A e^{i(ω n dt + ω t0)}) at sample indices `idx`."""
+        return np.real(amp * np.exp(1j * np.remainder(self.d * idx + self.omega * self.t0,
+                                                      _TWO_PI)))
+
+    def direct(self, r, idx):
+        """Σ r_n e^{-iω_f n dt} over the samples `idx`, sample by sample (the NaN samples)."""
+        return np.exp(-1j * np.remainder(np.outer(self.freqs, idx * self.dt), _TWO_PI)) @ r
+
+    def moments(self, row, ref):
+        """Block moments of row - ref (NaN samples as 0), Σ(row - ref), NaN sample indices."""
+        bl, nb, n = self.bl, self.nb, self.n
+        mom = np.empty((self.table.shape[0], nb))
+        total, masked = 0.0, []
+        rows = max(1, _CHUNK // bl)
+        for b0 in range(0, nb, rows):
+            b1 = min(nb, b0 + rows)
+            # ref out sample by sample (in cache): a large offset never meets the phasors.
+            xb = np.subtract(row[b0 * bl: min(n, b1 * bl)], ref, dtype=np.float64)
+            if xb.size < (b1 - b0) * bl:  # the partial last block, zero-padded
+                xb = np.concatenate([xb, np.zeros((b1 - b0) * bl - xb.size)])
+            xb = xb.reshape(-1, bl)
+            m = self.table @ xb.T
+            bad = np.flatnonzero(~np.isfinite(m[0]))
+            if bad.size:
+                sub = xb[bad]
+                nan = np.isnan(sub)
+                sub[nan] = 0.0
+                xb[bad] = sub
+                m[:, bad] = self.table @ sub.T
+                masked.append((((b0 + bad) * bl)[:, None] + np.arange(bl))[nan])
+            mom[:, b0:b1] = m
+            total += float(xb.sum())
+        return mom, total, np.concatenate(masked).astype(float) if masked else np.zeros(0)
+
+    def channel(self, row, amp, ref):
+        """(R_f, valid samples) of one channel: r = row - fitted sine - offset, 0 at NaN."""
+        p1 = self.vq.shape[0]
+        mom, total, masked = self.moments(row, ref)
+        m0, m1, m2 = self.model_moments(self.bl)
+        t0, t1, t2 = self.model_moments(self.n - (self.nb - 1) * self.bl)  # the last block's
+        n_ok = self.n - masked.size
+        ag = amp * self.g
+        # The offset's normal equation: the mean of x - sine over the valid samples.
+        s_valid = (np.real(ag[:-1].sum() * np.conj(m1[0]) + ag[-1] * np.conj(t1[0]))
+                   - self.sine(amp, masked).sum())
+        off = (total - s_valid) / n_ok  # relative to ref
+        mr = mom[:p1] + 1j * mom[p1:]
+        mr[:, :-1] -= (np.outer(0.5 * m0, ag[:-1]) + np.outer(0.5 * m2, np.conj(ag[:-1]))
+                       + off * m1[:, None])
+        mr[:, -1] -= 0.5 * (t0 * ag[-1] + t2 * np.conj(ag[-1])) + off * t1
+        rdft = np.einsum("fk,fk->f", self.rot, self.coef @ mr)
+        # The closed form took sine + offset out of the NaN samples too: put it back.
+        return rdft + self.direct(self.sine(amp, masked) + off, masked), n_ok
+
+
+def _exact_phasors(step, idx):
+    """e^{i step idx} to a few ulp for idx up to 2^27 (integers or half-integers).
+
+    step = hi + lo with hi on 25 bits, so that hi · idx is exact and cos/sin reduce it exactly;
+    lo · idx is small. A rounded step · idx would be off by ~1e-16 |step · idx| rad, which at
+    2M samples moves the fitted sine's leakage into the noise bins by 1e-10 relative.
+    """
+    _, e = math.frexp(step)
+    hi = math.ldexp(round(math.ldexp(step, 25 - e)), e - 25)
+    return np.exp(1j * (hi * idx)) * np.exp(1j * ((step - hi) * idx))
+
+
+def _block_phasors(step, bl, half, nb):
+    """e^{i step (k B + half)} for k < nb, (len(step), nb), from two small tables of exps."""
+    q = 64
+    nq = -(-nb // q)
+    coarse = np.exp(1j * np.remainder(np.outer(step, (q * bl) * np.arange(nq) + half), _TWO_PI))
+    fine = np.exp(1j * np.remainder(np.outer(step, bl * np.arange(q)), _TWO_PI))
+    return (coarse[:, :, None] * fine[:, None, :]).reshape(len(step), nq * q)[:, :nb]
+
+
+def _noise_bin_dft(x, amp, demod, freqs):
+    """Residual DFT at `freqs` per channel, (C, F), and each channel's valid samples, (C,)."""
+    c, n = x.shape
+    if freqs.size == 0:
+        return np.zeros((c, 0), dtype=complex), np.full(c, float(n))
+    bins = _BinMoments(n, demod.dt, demod.omega, demod.t0, freqs)
+    rdft = np.empty((c, freqs.size), dtype=complex)
+    n_valid = np.empty(c)
+    for ci in range(c):
+        ref = demod._ref[ci] if demod._ref[ci] is not None else 0.0
+        rdft[ci], n_valid[ci] = bins.channel(x[ci], amp[ci], ref)
+    return rdft, n_valid
 
 
 def demodulate_chunks(chunks, omega, dt, n_samples, n_channels=1, t0=0.0, **kwargs):
