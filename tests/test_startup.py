@@ -73,3 +73,29 @@ def test_analyze_choices_are_the_runners():
     assert choices.FAIL_ON is runner.FAIL_ON
     with pytest.raises(ValueError, match="fail-on"):
         runner.exit_status({}, "bogus")
+
+
+def test_native_thread_pools_default_to_one_and_respect_the_user():
+    from washfit.campaign.executors import THREAD_ENV
+    from washfit.cli import native_threads_default
+
+    env = {"OPENBLAS_NUM_THREADS": "4"}
+    native_threads_default(env)
+    assert env["OPENBLAS_NUM_THREADS"] == "4"
+    assert all(env[name] == "1" for name in THREAD_ENV if name != "OPENBLAS_NUM_THREADS")
+
+
+def test_a_command_runs_with_one_native_thread_before_numpy_loads(tmp_path):
+    # numpy's OpenBLAS reads its pool size when it loads: the command line must set it first.
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    env["PYTHONPATH"] = str(ROOT)
+    code = ("import sys\nfrom washfit.cli import main\nmain(['validate', sys.argv[1]])\n"
+            "import ctypes, numpy\nfrom washfit.campaign.executors import _loaded_openblas\n"
+            "lib = ctypes.CDLL(_loaded_openblas()[0])\n"
+            "get = next(getattr(lib, n) for n in ('scipy_openblas_get_num_threads64_',\n"
+            "           'scipy_openblas_get_num_threads', 'openblas_get_num_threads64_',\n"
+            "           'openblas_get_num_threads') if hasattr(lib, n))\n"
+            "print(get())")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "none.tdms")], env=env,
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert out.stdout.strip().splitlines()[-1] == "1", out.stderr

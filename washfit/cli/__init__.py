@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 
 from washfit import __version__
@@ -78,6 +79,7 @@ def main(argv=None):
         logging.WARNING if getattr(args, "quiet", False) else
         (logging.DEBUG if getattr(args, "verbose", False) else logging.INFO)
     )
+    native_threads_default()
     try:
         return int(args.func(args) or 0)
     except WashfitError as exc:
@@ -86,6 +88,27 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def native_threads_default(environ=None):
+    """One thread per native pool (OpenBLAS, OpenMP, MKL) unless the user set its variable.
+
+    washfit's work is many small products per run, parallel across runs (``--executor
+    processes`` / ``dask`` workers already run one thread each). A serial run with OpenBLAS's
+    default pool on a loaded 2-core machine was measured 1.4x slower on the fast tier and 2-3x
+    on the accurate one (threads contending for cores), with byte-identical outputs. Set before
+    numpy is imported, which the command line defers to the subcommand.
+
+    Parameters
+    ----------
+    environ : MutableMapping, optional
+        Environment to set (default ``os.environ``). [-]
+    """
+    from washfit.campaign.executors import THREAD_ENV
+
+    environ = os.environ if environ is None else environ
+    for name in THREAD_ENV:
+        environ.setdefault(name, "1")
 
 
 if __name__ == "__main__":  # pragma: no cover
