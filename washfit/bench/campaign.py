@@ -276,6 +276,7 @@ def run(args):
         print(f"campaign: {len(files)} runs, {size:.1f} MB; load average {load_before[0]:.2f} "
               f"on {os.cpu_count()} CPUs", flush=True)
         bare, _ = measure([sys.executable, "-c", BARE_READ, *files], args.repeat)
+        print(f"  bare read               {bare:7.2f} s", flush=True)
         par = ["--executor", "processes", "--workers", str(args.workers)]
         calib = [machine_speedup(args.workers)]
         rows = {}
@@ -310,7 +311,7 @@ def run(args):
         "load_average_before": load_before[0], "load_average_after": load_after[0],
         "bare_read_s": bare,
         "times_s": {f"{t} {l}": {"wall": v[0], "runs_stage": v[1],
-                                 "stages": {k: s.get("elapsed", 0.0) for k, s in v[2]["stages"].items()}}
+                                 "stages": {k: s.get("elapsed", 0.0) for k, s in v[2].stages.items()}}
                     for (t, l), v in rows.items()},
         "fast_over_bare_wall": fs[0] / bare,
         "fast_runs_stage_over_bare": fs[1] / bare,
