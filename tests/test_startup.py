@@ -99,3 +99,9 @@ def test_a_command_runs_with_one_native_thread_before_numpy_loads(tmp_path):
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "none.tdms")], env=env,
                          capture_output=True, text=True, timeout=120, check=False)
     assert out.stdout.strip().splitlines()[-1] == "1", out.stderr
+    # bench's parser imports numpy while the command line is built: set before that too.
+    bench = code.replace("main(['validate', sys.argv[1]])", "main(['bench', '--bogus'])")
+    out = subprocess.run([sys.executable, "-c", bench.replace("main(", "try: main(", 1)
+                          .replace("])\n", "])\nexcept SystemExit: pass\n", 1)],
+                         env=env, capture_output=True, text=True, timeout=120, check=False)
+    assert out.stdout.strip().splitlines()[-1] == "1", out.stderr

@@ -64,6 +64,7 @@ def main(argv=None):
         0 on success, 1 when the work found problems (failed runs, invalid files), 2 on a usage
         error.
     """
+    native_threads_default()  # before any subcommand's parser imports numpy (bench's do)
     argv = sys.argv[1:] if argv is None else list(argv)
     # The top-level parser has no option taking a value: the first word is the command.
     command = next((a for a in argv if not a.startswith("-")), None)
@@ -79,7 +80,6 @@ def main(argv=None):
         logging.WARNING if getattr(args, "quiet", False) else
         (logging.DEBUG if getattr(args, "verbose", False) else logging.INFO)
     )
-    native_threads_default()
     try:
         return int(args.func(args) or 0)
     except WashfitError as exc:
