@@ -17,8 +17,22 @@ The pipeline's stages, one module each::
     campaign    ``washfit analyze``: batch analysis, caching, executors
     report/     HTML and PDF reports with the paper's figures
     bench       speed against accuracy, measured
+    results     typed records of the output files; results_xarray: ``open_results(OUT_DIR)``
+    datadict    the data dictionary: unit and meaning of every output column and key
+
+``washfit.open_results(OUT_DIR)`` opens an output folder: ``.runs`` an xarray Dataset indexed by
+run_id with units and long names, ``.constants``, ``.stability``, ``.summary`` records.
 """
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__"]
+__all__ = ["__version__", "open_results"]
+
+
+def __getattr__(name):
+    # open_results imports xarray and pandas: only when asked for, not on `import washfit`.
+    if name == "open_results":
+        from washfit.results_xarray import open_results
+
+        return open_results
+    raise AttributeError(f"module 'washfit' has no attribute {name!r}")

@@ -41,6 +41,7 @@ from washfit.campaign.progress import Progress
 from washfit.errors import WashfitError
 from washfit.report.load import Results, load_results, load_scans
 from washfit.results import Constants, StabilityReport, Summary
+from washfit.results_xarray import write_runs_nc
 from washfit.schema import scenes_feeding, scenes_routed
 from washfit.tiers import TIERS, resolve_tier
 
@@ -471,6 +472,7 @@ def _write_runs_csv(entries, out_dir, stages):
     for entry in entries:
         entry["result"]["row"]["file"] = entry["path"]
     table = outputs.write_runs_csv(out_dir / "runs.csv", [e["result"]["row"] for e in entries])
+    write_runs_nc(out_dir / "runs.nc", table)  # the same table as xarray, units on every variable
     stages["runs_csv"] = {"status": "done", "elapsed": time.perf_counter() - t0}
     return table
 

@@ -300,17 +300,29 @@ def plot_chi(results):
             ax.set_title(f"({panel})", loc="left")
         for ax in axes:
             ax.set_ylabel(label("chi") + r" $= h_n/y$")
+        for ax in axes:  # the paper's 0.9 ± 0.05: the scale on which its χ is "constant"
+            ax.axhspan(0.85, 0.95, color="0.45", alpha=0.10, lw=0, label="paper's ± 0.05")
         lo = np.nanmin(chi - np.nan_to_num(err))
         hi = np.nanmax(chi + np.nan_to_num(err))
-        pad = max(0.002, 0.2 * (hi - lo))
-        axes[0].set_ylim(min(lo, 0.9) - pad, max(hi, 0.9) + pad)
+        lo, hi = min(lo, 0.85), max(hi, 0.95)
+        axes[0].set_ylim(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
         for ax in axes:
             _legend_below(fig, ax, ncol=3)
     caption = (f"Imprint ratio χ = h_n/y of {len(chi)} imposed_flat runs against the wavenumber k "
                f"(b) and the velocity v (c); error bars are 1σ. Solid line: the campaign's χ"
                f"{' = ' + format_value(chi_fit, chi_err) if chi_fit is not None else ' (not determined)'}; "
-               f"dashed: the paper's 0.9 ± 0.05. The paper finds χ independent of k and v.")
+               f"dashed and shaded: the paper's 0.9 ± 0.05. The paper finds χ independent of k "
+               f"and v.{_bar_size(err)}")
     return FigureResult(key, title, fig, caption)
+
+
+def _bar_size(err):
+    # On the paper's ±0.05 scale error bars of 1e-5 are smaller than the markers: say how small.
+    e = err[np.isfinite(err)]
+    if not e.size:
+        return ""
+    return (f" The runs' error bars (median {np.median(e):.2g}, largest {np.max(e):.2g}) are "
+            f"drawn; below about 10⁻³ they are hidden by the markers at this scale.")
 
 
 # --------------------------------------------------------------------------- Fig. 5a
@@ -608,6 +620,14 @@ def _G_curve(omega, consts, M, v):
     return G_law(omega, v, M, chi, B0, C0, v0, P)
 
 
+def _predicted_label(n_groups, m, v):
+    # Each curve carries its own legend entry in its own colour (a black proxy line did not match
+    # the coloured curves).
+    if n_groups > 1 and np.isfinite(m):
+        return f"predicted from b and c (⟨M⟩ = {m:.3g} kg, v = {v:.3g} m s-1)"
+    return "predicted from b and c"
+
+
 def plot_G(results):
     """Fig. 7: G = f_l/h_{n−1} against ω with the prediction from b and c alone.
 
@@ -661,11 +681,12 @@ def plot_G(results):
             color = _errorbar_polar(ax1, ax2, omega[sel], G[sel], err[sel], i, lab)
             if have_law and np.isfinite(m):
                 w = np.linspace(0.6 * omega[sel].min(), 1.15 * omega[sel].max(), 300)
-                _plot_polar(ax1, ax2, w, _G_curve(w, consts, m, vv), color=color, lw=1.2)
+                _plot_polar(ax1, ax2, w, _G_curve(w, consts, m, vv), color=color, lw=1.2,
+                            label=_predicted_label(len(keys), m, vv))
             elif np.any(np.isfinite(Gp[sel])):
                 o = np.argsort(omega[sel])
-                _plot_polar(ax1, ax2, omega[sel][o], Gp[sel][o], color=color, lw=1.2)
-        ax1.plot([], [], color="k", lw=1.2, label="predicted from b and c")
+                _plot_polar(ax1, ax2, omega[sel][o], Gp[sel][o], color=color, lw=1.2,
+                            label=_predicted_label(len(keys), m, vv))
         _polar_axes(ax1, ax2, "G", G, err, [-0.5, -0.25, 0, 0.25, 0.5],
                     ["−π/2", "−π/4", "0", "π/4", "π/2"], (-np.pi / 2 - 0.15, np.pi / 2 + 0.15), 0)
         _legend_below(fig, [ax1, ax2], ncol=2)

@@ -1,0 +1,183 @@
+"""washfit's data dictionary: the unit and meaning of every column and key it writes.
+
+One source of truth, kept as data in ``data_schema/``: ``columns.json`` for the CSV outputs
+(runs.csv, groups.csv, gcheck.csv and the profile scans' scans.csv, series.csv: per column its
+unit, kind and long_name) and the JSON Schemas of constants.json, stability.json and summary.json
+(the ``description`` of each key, unit in square brackets). The tests check both against real
+outputs (a column written but not documented fails, so does one documented and never written)
+and check the README's table against :func:`markdown`; ``python -m washfit.datadict --write
+README.md`` renders it there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import sys
+from pathlib import Path
+
+__all__ = ["CSV_FILES", "JSON_FILES", "column", "columns", "json_keys", "markdown", "sync_readme"]
+
+#: The CSV outputs the dictionary covers, in the README's order.
+CSV_FILES = ("runs.csv", "groups.csv", "gcheck.csv", "scans.csv", "series.csv")
+#: The JSON outputs (their schemas are data_schema/<name>.schema.json).
+JSON_FILES = ("constants.json", "stability.json", "summary.json")
+#: Markers of the generated block in the README.
+BEGIN, END = "<!-- data dictionary: begin (python -m washfit.datadict --write README.md) -->", \
+    "<!-- data dictionary: end -->"
+
+
+def _data_file(name):
+    root = Path(__file__).resolve().parent
+    for folder in (root / "data_schema", root.parent / "data_schema"):  # wheel, source tree
+        if (folder / name).is_file():
+            return folder / name
+    raise FileNotFoundError(f"{name}: not found in washfit/data_schema or data_schema")
+
+
+@functools.lru_cache(maxsize=1)
+def columns():
+    """Return the column dictionary of the CSV outputs.
+
+    Returns
+    -------
+    dict
+        File name (:data:`CSV_FILES`) -> column -> ``{"unit", "kind", "long_name"}``; unit a
+        UDUNITS string ("1" dimensionless, "" text), kind "number", "text" or "list" (a JSON
+        list in one cell). [-]
+
+    Raises
+    ------
+    FileNotFoundError
+        When data_schema/columns.json is not installed.
+    """
+    data = json.loads(_data_file("columns.json").read_text(encoding="utf-8"))
+    return {f: data[f] for f in CSV_FILES}
+
+
+def column(file, name):
+    """Return the entry of one column.
+
+    Parameters
+    ----------
+    file : str
+        A name of :data:`CSV_FILES`. [-]
+    name : str
+        The column. [-]
+
+    Returns
+    -------
+    dict
+        ``{"unit", "kind", "long_name"}``.
+
+    Raises
+    ------
+    KeyError
+        When the column is not in the dictionary (naming the file and the column).
+    """
+    try:
+        return columns()[file][name]
+    except KeyError:
+        raise KeyError(f"{file}: column {name!r} is not in data_schema/columns.json") from None
+
+
+def json_keys(file):
+    """Return the top-level keys of a JSON output with their descriptions, from its schema.
+
+    Parameters
+    ----------
+    file : str
+        A name of :data:`JSON_FILES`. [-]
+
+    Returns
+    -------
+    dict
+        Key -> description ("" when the schema gives none). [-]
+
+    Raises
+    ------
+    FileNotFoundError
+        When the schema is not installed.
+    """
+    schema = json.loads(_data_file(file.replace(".json", ".schema.json")).read_text(encoding="utf-8"))
+    return {k: v.get("description", "") for k, v in schema.get("properties", {}).items()}
+
+
+def _cell(text):
+    # Markdown table cell: a pipe would split it, <M> would be taken for an HTML tag.
+    return (str(text).replace("|", "\\|").replace("\n", " ").replace("<", "&lt;")
+            .replace(">", "&gt;"))
+
+
+def markdown():
+    """Render the dictionary as the README's tables (one per file).
+
+    Returns
+    -------
+    str
+        Markdown between :data:`BEGIN` and :data:`END`, both included.
+    """
+    out = [BEGIN, ""]
+    for f, cols in columns().items():
+        out += [f"**`{f}`**", "", "| column | unit | meaning |", "|---|---|---|"]
+        out += [f"| `{c}` | {_cell(e['unit'] or '—')} | {_cell(e['long_name'])} |" for c, e in cols.items()]
+        out.append("")
+    for f in JSON_FILES:
+        out += [f"**`{f}`** (`data_schema/{f.replace('.json', '.schema.json')}`)", "",
+                "| key | meaning [unit] |", "|---|---|"]
+        out += [f"| `{k}` | {_cell(d)} |" for k, d in json_keys(f).items()]
+        out.append("")
+    out.append(END)
+    return "\n".join(out)
+
+
+def sync_readme(path, write=False):
+    """Check (or rewrite) the README's data-dictionary block against :func:`markdown`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The README. [-]
+    write : bool
+        Replace the block when it differs (atomically). [-]
+
+    Returns
+    -------
+    bool
+        True when the block was already up to date.
+
+    Raises
+    ------
+    ValueError
+        When the README has no block between :data:`BEGIN` and :data:`END`.
+    """
+    from washfit.atomic import write_text
+
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    if BEGIN not in text or END not in text:
+        raise ValueError(f"{path}: no data dictionary block ({BEGIN} ... {END})")
+    head, rest = text.split(BEGIN, 1)
+    tail = rest.split(END, 1)[1]
+    new = head + markdown() + tail
+    if new != text and write:
+        write_text(path, new)
+    return new == text
+
+
+def main(argv=None):
+    """``python -m washfit.datadict [--write README.md]``: print the tables or update the README."""
+    p = argparse.ArgumentParser(prog="python -m washfit.datadict", description=__doc__.splitlines()[0])
+    p.add_argument("--write", metavar="README", help="replace the README's block")
+    args = p.parse_args(argv)
+    if args.write:
+        same = sync_readme(args.write, write=True)
+        print(f"{args.write}: {'up to date' if same else 'data dictionary rewritten'}")
+    else:
+        print(markdown())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
