@@ -10,8 +10,9 @@ import pytest
 
 from washfit.errors import FitError
 from washfit.fisher import PAPER_TRUTH, paper_design, synthetic_runs, truth_P
+from washfit.fitmodels import HLawModel, HModel
 from washfit.laws import CONSTANTS, fit_campaign, g_check, phase_crossing, select_runs
-from washfit.models import H_model, HLawModel, HModel
+from washfit.models import H_model
 
 TRUTH = dict(PAPER_TRUTH, P=truth_P(PAPER_TRUTH))
 UNITS = {"B0": "kg m-1 s-1", "C0": "m2 kg-1", "v0": "m s-1", "chi": "1", "mu": "1",

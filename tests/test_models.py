@@ -5,15 +5,13 @@ import numpy as np
 import pytest
 
 from washfit.errors import FitError
+from washfit.fitmodels import GModel, HLawModel, HModel
 from washfit.models import (
     G_law,
     G_model,
-    GModel,
     H_law,
     H_law_jacobian,
     H_model,
-    HLawModel,
-    HModel,
     component_weights,
     flatten_complex,
     wls_H,

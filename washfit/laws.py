@@ -29,12 +29,11 @@ from scipy import stats
 from washfit import atomic, schema
 from washfit.checks import finite_or_none
 from washfit.errors import FitError
+from washfit.fitmodels import HLawModel, HModel
 from washfit.glossary import SYMBOLS
 from washfit.glossary import G as GRAVITY
 from washfit.models import (
     G_law,
-    HLawModel,
-    HModel,
     check_stderr,
     component_weights,
     flatten_complex,
@@ -292,7 +291,7 @@ def fit_group(omega, H, stderr, v, engine="wls"):
     v : float
         Velocity of the group. [m s-1]
     engine : {"wls", "lmfit"}
-        Closed form, or lmfit's :class:`~washfit.models.HModel` (same numbers, plus a record).
+        Closed form, or lmfit's :class:`~washfit.fitmodels.HModel` (same numbers, plus a record).
 
     Returns
     -------
