@@ -262,14 +262,7 @@ def run(args):
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="washfit-bench-campaign-") as tmp:
         tmp = Path(tmp)
-        if args.campaign is not None:
-            folder = args.campaign
-        else:
-            folder = args.keep or tmp / "campaign"
-            if not (Path(folder).is_dir() and list_runs(folder)):
-                print(f"simulating {args.runs} runs (~{args.megabytes:.0f} MB) into {folder} ...",
-                      flush=True)
-                simulate_bench_campaign(folder, args.runs, args.megabytes)
+        folder = _campaign_folder(args, tmp)
         files = [str(p) for p in list_runs(folder)]
         size = sum(os.path.getsize(f) for f in files) / 1e6
         largest_mb = max(os.path.getsize(f) for f in files) / 1e6
@@ -279,35 +272,74 @@ def run(args):
         print(f"  bare read               {bare:7.2f} s", flush=True)
         par = ["--executor", "processes", "--workers", str(args.workers)]
         calib = [machine_speedup(args.workers)]
-        rows = {}
-        for tier in ("fast", "accurate"):
-            for label, extra in (("serial", []), (f"processes x{args.workers}", par)):
-                wall, stage, summary = _analyze(folder, tmp / f"{tier}-{len(extra)}", args.repeat,
-                                                "--tier", tier, "--no-report", *extra)
-                rows[(tier, label)] = (wall, stage, summary)
-                print(f"  {tier:8s} {label:14s} {wall:7.2f} s (per-run stage {stage:.2f} s)", flush=True)
-        # Memory: a quarter of the campaign against all of it (bounded by one run per worker).
-        quarter = tmp / "quarter"
-        quarter.mkdir()
-        for f in files[: max(1, len(files) // 4)]:
-            os.symlink(f, quarter / Path(f).name)
-        rss = {
-            "serial, 1/4 of the runs": peak_rss(quarter, tmp / "rss-q", "--tier", "fast"),
-            "serial, all runs": peak_rss(folder, tmp / "rss-a", "--tier", "fast"),
-            f"processes x{args.workers}, all runs": peak_rss(folder, tmp / "rss-p", "--tier", "fast", *par),
-        }
-        for label, (own, kids) in rss.items():
-            print(f"  peak RSS, fast {label}: main {own:.0f} MB, largest worker {kids:.0f} MB", flush=True)
+        rows = _time_tiers(folder, tmp, args.repeat, args.workers, par)
+        rss = _peak_rss_all(folder, files, tmp, args.workers, par)
         report_s = None
         if args.with_report:
             _, _, summary = _analyze(folder, tmp / "report", 1, "--tier", "fast")
             report_s = summary.stages["report"]["elapsed"]
         calib.append(machine_speedup(args.workers))
     load_after = os.getloadavg()
-    fs, fp = rows[("fast", "serial")], rows[("fast", f"processes x{args.workers}")]
-    as_, ap = rows[("accurate", "serial")], rows[("accurate", f"processes x{args.workers}")]
-    res = {
-        "runs": len(files), "megabytes": size, "cpus": os.cpu_count(), "workers": args.workers,
+    res = _results(rows, rss, files, size, largest_mb, bare, calib, report_s, args.workers,
+                   load_before, load_after)
+    _print_summary(res, rows, rss, len(files), size, bare, calib, args.workers, load_before,
+                   load_after, report_s)
+    if args.json:
+        from washfit.atomic import write_json
+
+        write_json(args.json, res)
+    return 0
+
+
+def _campaign_folder(args, tmp):
+    """The campaign to time: --campaign, or --keep / a simulated one (simulated when empty)."""
+    from washfit.io import list_runs
+
+    if args.campaign is not None:
+        return args.campaign
+    folder = args.keep or tmp / "campaign"
+    if not (Path(folder).is_dir() and list_runs(folder)):
+        print(f"simulating {args.runs} runs (~{args.megabytes:.0f} MB) into {folder} ...",
+              flush=True)
+        simulate_bench_campaign(folder, args.runs, args.megabytes)
+    return folder
+
+
+def _time_tiers(folder, tmp, repeat, workers, par):
+    """Wall and per-run-stage time of each tier, serial and with `workers` processes."""
+    rows = {}
+    for tier in ("fast", "accurate"):
+        for label, extra in (("serial", []), (f"processes x{workers}", par)):
+            wall, stage, summary = _analyze(folder, tmp / f"{tier}-{len(extra)}", repeat,
+                                            "--tier", tier, "--no-report", *extra)
+            rows[(tier, label)] = (wall, stage, summary)
+            print(f"  {tier:8s} {label:14s} {wall:7.2f} s (per-run stage {stage:.2f} s)", flush=True)
+    return rows
+
+
+def _peak_rss_all(folder, files, tmp, workers, par):
+    """Peak RSS: a quarter of the campaign against all of it (bounded by one run per worker)."""
+    quarter = tmp / "quarter"
+    quarter.mkdir()
+    for f in files[: max(1, len(files) // 4)]:
+        os.symlink(f, quarter / Path(f).name)
+    rss = {
+        "serial, 1/4 of the runs": peak_rss(quarter, tmp / "rss-q", "--tier", "fast"),
+        "serial, all runs": peak_rss(folder, tmp / "rss-a", "--tier", "fast"),
+        f"processes x{workers}, all runs": peak_rss(folder, tmp / "rss-p", "--tier", "fast", *par),
+    }
+    for label, (own, kids) in rss.items():
+        print(f"  peak RSS, fast {label}: main {own:.0f} MB, largest worker {kids:.0f} MB", flush=True)
+    return rss
+
+
+def _results(rows, rss, files, size, largest_mb, bare, calib, report_s, workers, load_before,
+             load_after):
+    """The JSON record of the bench (--json)."""
+    fs, fp = rows[("fast", "serial")], rows[("fast", f"processes x{workers}")]
+    as_, ap = rows[("accurate", "serial")], rows[("accurate", f"processes x{workers}")]
+    return {
+        "runs": len(files), "megabytes": size, "cpus": os.cpu_count(), "workers": workers,
         "load_average_before": load_before[0], "load_average_after": load_after[0],
         "bare_read_s": bare,
         "times_s": {f"{t} {l}": {"wall": v[0], "runs_stage": v[1],
@@ -324,6 +356,11 @@ def run(args):
         # Measured while the campaign existed: a simulated one is gone with the temporary folder.
         "largest_run_mb": largest_mb,
     }
+
+
+def _print_summary(res, rows, rss, n_files, size, bare, calib, workers, load_before, load_after,
+                   report_s):
+    """The bench's table and summary lines on stdout."""
     lines = [
         "| measurement | wall [s] | per-run stage [s] |",
         "|---|---:|---:|",
@@ -333,16 +370,11 @@ def run(args):
         lines.append(f"| analyze --tier {t} --no-report, {l} | {v[0]:.2f} | {v[1]:.2f} |")
     print("\n" + "\n".join(lines) + f"""
 
-{len(files)} runs, {size:.1f} MB, {os.cpu_count()} CPUs, load average {load_before[0]:.2f} before, {load_after[0]:.2f} after
+{n_files} runs, {size:.1f} MB, {os.cpu_count()} CPUs, load average {load_before[0]:.2f} before, {load_after[0]:.2f} after
 fast / bare read: {res['fast_over_bare_wall']:.2f}x whole command, {res['fast_runs_stage_over_bare']:.2f}x per-run stage alone   (target <= 3x)
-the machine's own speed-up with {args.workers} processes on pure CPU work: {calib[0]:.2f}x before, {calib[1]:.2f}x after
-speed-up with {args.workers} workers: fast {res['speedup_fast_wall']:.2f}x whole command ({res['speedup_fast_runs_stage']:.2f}x per-run stage); accurate {res['speedup_accurate_wall']:.2f}x ({res['speedup_accurate_runs_stage']:.2f}x)   (target >= 1.6x)
+the machine's own speed-up with {workers} processes on pure CPU work: {calib[0]:.2f}x before, {calib[1]:.2f}x after
+speed-up with {workers} workers: fast {res['speedup_fast_wall']:.2f}x whole command ({res['speedup_fast_runs_stage']:.2f}x per-run stage); accurate {res['speedup_accurate_wall']:.2f}x ({res['speedup_accurate_runs_stage']:.2f}x)   (target >= 1.6x)
 accurate tier's extra cost: {res['accurate_extra_s']:.2f} s ({res['accurate_over_fast_wall']:.2f}x the fast tier), serial
 peak RSS (fast tier; largest run file {res['largest_run_mb']:.1f} MB): """ + "; ".join(
         f"{k}: main {v[0]:.0f} MB, worker {v[1]:.0f} MB" for k, v in rss.items()) + """
 """ + (f"report stage (HTML + PDF): {report_s:.2f} s\n" if report_s is not None else ""))
-    if args.json:
-        from washfit.atomic import write_json
-
-        write_json(args.json, res)
-    return 0

@@ -362,43 +362,52 @@ def run_campaign(noise, seed, workdir, measure_memory=False, config=None):
             tables[demod] = table
             for ft, f in fits.items():
                 results[(demod, ft)] = dict(f, t_demod=t_demod, table=table)
-        memory = {}
-        if measure_memory:
-            # A second, traced pass (tracing slows allocation-heavy code: not in the timed one),
-            # reading and analysing one run at a time as washfit analyze does.
-            del datasets
-            from washfit.io import list_runs
-
-            paths = list_runs(folder)
-            for demod in ("fast", "accurate"):
-                tracemalloc.start()
-                try:
-                    _, _, traced = _route_stages(paths, demod, ("fast", "accurate"), trace=True)
-                finally:
-                    tracemalloc.stop()
-                for ft, f in traced.items():
-                    memory[(demod, ft)] = f["peak_memory"]
+        del datasets
+        memory = _traced_memory(folder) if measure_memory else {}
         tv, bound = truth_bounds(truth, tables["accurate"])
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    records = []
-    for route in ROUTES:
-        r = results[route]
-        table = r["table"]
-        rec = {"noise": float(noise), "seed": int(seed), "route": ROUTE_NAMES[route],
-               "demod": route[0], "fit": route[1], "time_read": t_read, "time_demod": r["t_demod"],
-               "time_fit": r["t_fit"], "time_stability": r["t_stability"],
-               "time_total": t_read + r["t_demod"] + r["t_fit"] + r["t_stability"],
-               "peak_memory": memory.get(route, math.nan), "n_runs": len(table),
-               "n_failed": int((table["status"] == "failed").sum()), "error": r["error"] or ""}
-        for n in CONSTANTS + ("P",):
-            val, se = r["estimates"][n]
-            rec[n] = math.nan if val is None else float(val)
-            rec[f"{n}_stderr"] = math.nan if se is None else float(se)
-            rec[f"{n}_truth"] = tv[n]
-            rec[f"{n}_crb"] = bound[n]
-        records.append(rec)
-    return records
+    return [_route_record(noise, seed, route, results[route], t_read, memory, tv, bound)
+            for route in ROUTES]
+
+
+def _traced_memory(folder):
+    """Peak traced memory of each route [MB], from a second pass over `folder`'s runs.
+
+    Tracing slows allocation-heavy code, so it is not the timed pass; runs are read and analysed
+    one at a time, as washfit analyze does.
+    """
+    from washfit.io import list_runs
+
+    paths = list_runs(folder)
+    memory = {}
+    for demod in ("fast", "accurate"):
+        tracemalloc.start()
+        try:
+            _, _, traced = _route_stages(paths, demod, ("fast", "accurate"), trace=True)
+        finally:
+            tracemalloc.stop()
+        for ft, f in traced.items():
+            memory[(demod, ft)] = f["peak_memory"]
+    return memory
+
+
+def _route_record(noise, seed, route, r, t_read, memory, tv, bound):
+    """One route's record of one campaign: timings, failures, estimates against truth and CRB."""
+    table = r["table"]
+    rec = {"noise": float(noise), "seed": int(seed), "route": ROUTE_NAMES[route],
+           "demod": route[0], "fit": route[1], "time_read": t_read, "time_demod": r["t_demod"],
+           "time_fit": r["t_fit"], "time_stability": r["t_stability"],
+           "time_total": t_read + r["t_demod"] + r["t_fit"] + r["t_stability"],
+           "peak_memory": memory.get(route, math.nan), "n_runs": len(table),
+           "n_failed": int((table["status"] == "failed").sum()), "error": r["error"] or ""}
+    for n in CONSTANTS + ("P",):
+        val, se = r["estimates"][n]
+        rec[n] = math.nan if val is None else float(val)
+        rec[f"{n}_stderr"] = math.nan if se is None else float(se)
+        rec[f"{n}_truth"] = tv[n]
+        rec[f"{n}_crb"] = bound[n]
+    return rec
 
 
 # ----------------------------------------------------------------------------- aggregation
@@ -521,15 +530,24 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
         :func:`washfit.campaign.analyze_campaign` (whole call and its per-run stage) and their
         ratios.
     """
+    workdir = Path(workdir)
+    out = {**_scaling_samples(workdir, sample_rates, repeat, seed),
+           **_scaling_runs(workdir, run_scales, repeat, seed)}
+    if speedup_scale:
+        out["speedup"] = _speedup(workdir, speedup_scale, speedup_rate, workers, repeat, seed,
+                                  quiet_wait)
+    return out
+
+
+def _scaling_samples(workdir, sample_rates, repeat, seed):
+    """Read and per-tier analysis time of one 40 s imposed_flat run against its sample count."""
     import shutil
 
-    from washfit.campaign import analyze_campaign
     from washfit.io import list_runs, read_run
     from washfit.simulate import simulate_campaign
     from washfit.transfer import analyze_run
 
-    workdir = Path(workdir)
-    out = {"samples": [], "runs": []}
+    out = {"samples": []}
     for rate in sample_rates:
         cfg = {"campaign": {"name": "bench_scaling", "seed": seed},
                "defaults": {"sample_rate": float(rate)},
@@ -554,6 +572,16 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
     # per-run overheads flatten the small end: the slope of the three largest sizes too
     out["samples_slope_large"] = {k: _slope(xs[-3:], [r[f"{k}_s"] for r in out["samples"][-3:]])
                                   for k in ("read", "fast", "accurate")}
+    return out
+
+
+def _scaling_runs(workdir, run_scales, repeat, seed):
+    """Read + demodulation + fit time of a whole campaign against its number of runs."""
+    import shutil
+
+    from washfit.simulate import simulate_campaign
+
+    out = {"runs": []}
     for scale in run_scales:
         folder = workdir / f"scale{scale}"
         simulate_campaign(bench_config(0.15, seed, scale=scale), folder)
@@ -573,36 +601,45 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
                  rec["accurate_s"])
     xr_ = [r["n_runs"] for r in out["runs"]]
     out["runs_slope"] = {k: _slope(xr_, [r[f"{k}_s"] for r in out["runs"]]) for k in ("fast", "accurate")}
-    if speedup_scale:
-        folder = workdir / "speedup"
-        simulate_campaign(bench_config(0.15, seed, sample_rate=speedup_rate, scale=speedup_scale), folder)
-        sp = {"n_runs": len(list_runs(folder)), "sample_rate": float(speedup_rate), "workers": int(workers),
-              "tier": "accurate", "repeat": int(max(1, repeat)), "load_average": [],
-              "quiet_wait_s": float(quiet_wait or 0)}
-        runs = (("serial", {"executor": "serial"}),
-                ("parallel", {"executor": "processes", "workers": workers}))
-        # Alternate serial and parallel, best of `repeat` each: a shared machine's load comes and
-        # goes, and the best times are the least disturbed.
-        for _ in range(max(1, repeat)):
-            _wait_for_quiet(quiet_wait)
-            if hasattr(os, "getloadavg"):
-                sp["load_average"].append(round(os.getloadavg()[0], 2))
-            for name, kw in runs:
-                t0 = time.perf_counter()
-                res = analyze_campaign(folder, workdir / f"out-{name}", tier="accurate", force=True,
-                                       progress=False, report=False, **kw)
-                wall = time.perf_counter() - t0
-                stage = float(res.summary.stages["runs"]["elapsed"])
-                sp[f"{name}_wall_s"] = min(sp.get(f"{name}_wall_s", math.inf), wall)
-                sp[f"{name}_runs_stage_s"] = min(sp.get(f"{name}_runs_stage_s", math.inf), stage)
-                shutil.rmtree(workdir / f"out-{name}", ignore_errors=True)
-        sp["speedup_wall"] = sp["serial_wall_s"] / sp["parallel_wall_s"]
-        sp["speedup_runs_stage"] = sp["serial_runs_stage_s"] / sp["parallel_runs_stage_s"]
-        out["speedup"] = sp
-        shutil.rmtree(folder, ignore_errors=True)
-        log.info("scaling: %d workers: %.2fx (whole call), %.2fx (per-run stage)", workers,
-                 sp["speedup_wall"], sp["speedup_runs_stage"])
     return out
+
+
+def _speedup(workdir, speedup_scale, speedup_rate, workers, repeat, seed, quiet_wait):
+    """Serial against `workers` processes: wall time of analyze_campaign and of its per-run stage."""
+    import shutil
+
+    from washfit.campaign import analyze_campaign
+    from washfit.io import list_runs
+    from washfit.simulate import simulate_campaign
+
+    folder = workdir / "speedup"
+    simulate_campaign(bench_config(0.15, seed, sample_rate=speedup_rate, scale=speedup_scale), folder)
+    sp = {"n_runs": len(list_runs(folder)), "sample_rate": float(speedup_rate), "workers": int(workers),
+          "tier": "accurate", "repeat": int(max(1, repeat)), "load_average": [],
+          "quiet_wait_s": float(quiet_wait or 0)}
+    runs = (("serial", {"executor": "serial"}),
+            ("parallel", {"executor": "processes", "workers": workers}))
+    # Alternate serial and parallel, best of `repeat` each: a shared machine's load comes and
+    # goes, and the best times are the least disturbed.
+    for _ in range(max(1, repeat)):
+        _wait_for_quiet(quiet_wait)
+        if hasattr(os, "getloadavg"):
+            sp["load_average"].append(round(os.getloadavg()[0], 2))
+        for name, kw in runs:
+            t0 = time.perf_counter()
+            res = analyze_campaign(folder, workdir / f"out-{name}", tier="accurate", force=True,
+                                   progress=False, report=False, **kw)
+            wall = time.perf_counter() - t0
+            stage = float(res.summary.stages["runs"]["elapsed"])
+            sp[f"{name}_wall_s"] = min(sp.get(f"{name}_wall_s", math.inf), wall)
+            sp[f"{name}_runs_stage_s"] = min(sp.get(f"{name}_runs_stage_s", math.inf), stage)
+            shutil.rmtree(workdir / f"out-{name}", ignore_errors=True)
+    sp["speedup_wall"] = sp["serial_wall_s"] / sp["parallel_wall_s"]
+    sp["speedup_runs_stage"] = sp["serial_runs_stage_s"] / sp["parallel_runs_stage_s"]
+    shutil.rmtree(folder, ignore_errors=True)
+    log.info("scaling: %d workers: %.2fx (whole call), %.2fx (per-run stage)", workers,
+             sp["speedup_wall"], sp["speedup_runs_stage"])
+    return sp
 
 
 # ----------------------------------------------------------------------------- machine, outputs
@@ -674,7 +711,18 @@ def markdown(table, scale=None, machine=None, settings=None):
     str
     """
     out = io.StringIO()
-    w = out.write
+    _md_intro(out.write, settings)
+    _md_speed(out.write, table)
+    for noise, g in table.groupby("noise", sort=True):
+        _md_accuracy(out.write, noise, g)
+    if scale:
+        _md_scaling(out.write, scale)
+    if machine:
+        _md_machine(out.write, machine)
+    return out.getvalue()
+
+
+def _md_intro(w, settings):
     w("# washfit bench tiers: speed against accuracy\n\n")
     if settings:
         w(f"{settings.get('n_campaigns', '?')} simulated campaigns per noise level "
@@ -686,6 +734,9 @@ def markdown(table, scale=None, machine=None, settings=None):
           "±1σ interval holds the truth (0.68 when calibrated).\n\n")
         if settings.get("command"):
             w(f"Command: `{settings['command']}` ({settings.get('elapsed_s', 0) / 60:.1f} min).\n\n")
+
+
+def _md_speed(w, table):
     w("## Speed per campaign\n\n")
     w("| noise | route | demod | fit | time / campaign [s] | demod [s] | fit + v_c [s] | "
       "peak memory [MB] | failed runs |\n|---:|---|---|---|---:|---:|---:|---:|---:|\n")
@@ -695,72 +746,78 @@ def markdown(table, scale=None, machine=None, settings=None):
           f"{_fmt(r['time_per_campaign'], '.2f')} | {_fmt(r['time_demod'], '.2f')} | "
           f"{_fmt(r['time_fit'], '.3f')} | {_fmt(r['peak_memory'], '.1f')} | "
           f"{_fmt(r['failed_runs'], '.1f')} |\n")
-    for noise, g in table.groupby("noise", sort=True):
-        w(f"\n## Accuracy at noise {noise:.2f}\n\n")
-        w("Each cell: RMS error / CRB · coverage of ±1σ (relative RMS error in %).\n\n")
-        w(_route_table(g, lambda r: f"{_fmt(r['rms_over_crb'], '.2f')}× · "
-                                    f"{_fmt(r['coverage'], '.2f')} ({_fmt(100 * r['rel_rms'], '.2g')}%)"))
-        ratios = []
-        for demod in ("fast", "accurate"):
-            two = g[(g["demod"] == demod) & (g["fit"] == "fast")].set_index("constant")["rms"]
-            glob = g[(g["demod"] == demod) & (g["fit"] == "accurate")].set_index("constant")["rms"]
-            ratios.append(f"{demod} demodulation: " + ", ".join(
-                f"{n} {_fmt(two[n] / glob[n], '.2f')}×" for n in ("C0", "v0", "v_c")))
-        fits = {}
-        for ft in ("fast", "accurate"):
-            sel = g[g["fit"] == ft]
-            a = sel[sel["demod"] == "fast"].set_index("constant")["rms"]
-            b = sel[sel["demod"] == "accurate"].set_index("constant")["rms"]
-            fits[ft] = ", ".join(f"{n} {_fmt(a[n] / b[n], '.2f')}×" for n in ("B0", "C0", "v0", "rho"))
-        w("\nRMS error of the two-stage fit over the global fit — " + "; ".join(ratios)
-          + ". RMS error of the fast demodulation over the accurate one — two-stage fit: "
-          + fits["fast"] + "; global fit: " + fits["accurate"] + ".\n")
-        w("\nRMS of the z-scores (error / reported stderr; 1 when the errors are calibrated):\n\n")
-        w(_route_table(g, lambda r: _fmt(r["rms_z"], ".2f")))
-        w("\nBias (mean error) in units of its own standard error across campaigns "
-          "(|t| > 3 is a significant bias):\n\n")
-        w(_route_table(g, lambda r: _fmt(r["bias"] / r["bias_stderr"]
-                                         if r["bias_stderr"] and r["bias_stderr"] > 0 else math.nan,
-                                         "+.1f")))
-    if scale:
-        w("\n## Scaling\n\n")
-        if scale.get("samples"):
-            s = scale["samples_slope"]
-            s2 = scale.get("samples_slope_large", {})
-            w(f"Time of one imposed_flat run against its samples (best of the repeats): log-log slope "
-              f"read {_fmt(s['read'], '.2f')}, fast {_fmt(s['fast'], '.2f')}, accurate "
-              f"{_fmt(s['accurate'], '.2f')} over all sizes; over the three largest: read "
-              f"{_fmt(s2.get('read'), '.2f')}, fast {_fmt(s2.get('fast'), '.2f')}, accurate "
-              f"{_fmt(s2.get('accurate'), '.2f')} (fixed per-run costs flatten the small end).\n\n"
-              "| samples | read [s] | analyze fast [s] | analyze accurate [s] |\n"
-              "|---:|---:|---:|---:|\n")
-            for r in scale["samples"]:
-                w(f"| {r['n_samples']} | {r['read_s']:.4f} | {r['fast_s']:.4f} | {r['accurate_s']:.4f} |\n")
-        if scale.get("runs"):
-            s = scale["runs_slope"]
-            w(f"\nTime of a campaign (read + demodulation + fit) against its runs: log-log slope fast "
-              f"{_fmt(s['fast'], '.2f')}, accurate {_fmt(s['accurate'], '.2f')}.\n\n"
-              "| runs | fast [s] | accurate [s] |\n|---:|---:|---:|\n")
-            for r in scale["runs"]:
-                w(f"| {r['n_runs']} | {r['fast_s']:.2f} | {r['accurate_s']:.2f} |\n")
-        sp = scale.get("speedup")
-        if sp:
-            waited = (f", each pair after waiting up to {sp['quiet_wait_s']:.0f} s for a free core"
-                      if sp.get("quiet_wait_s") else "")
-            w(f"\n`washfit analyze --tier {sp['tier']}` on {sp['n_runs']} runs at {sp['sample_rate']:.0f} Hz "
-              f"(best of {sp.get('repeat', 1)}, alternated{waited}; 1-min load average before each pair "
-              f"{sp.get('load_average')}): serial {sp['serial_wall_s']:.2f} s "
-              f"(per-run stage {sp['serial_runs_stage_s']:.2f} s), "
-              f"{sp['workers']} worker processes {sp['parallel_wall_s']:.2f} s "
-              f"({sp['parallel_runs_stage_s']:.2f} s): speed-up {sp['speedup_wall']:.2f}× whole call, "
-              f"{sp['speedup_runs_stage']:.2f}× per-run stage.\n")
-    if machine:
-        w(f"\n## Machine\n\n{machine['nproc']} usable CPUs ({machine['cpu_count']} online), "
-          f"{machine['cpu_model']}; load average at the start {machine.get('load_average')}; "
-          f"{machine['platform']}; Python {machine['python']}, numpy {machine['numpy']}, "
-          f"scipy {machine['scipy']}, lmfit {machine['lmfit']}, washfit {machine['washfit']}. "
-          "The machine was shared with other jobs: times are indicative.\n")
-    return out.getvalue()
+
+
+def _md_accuracy(w, noise, g):
+    """One noise level's accuracy tables (RMS / CRB and coverage, z-scores, bias)."""
+    w(f"\n## Accuracy at noise {noise:.2f}\n\n")
+    w("Each cell: RMS error / CRB · coverage of ±1σ (relative RMS error in %).\n\n")
+    w(_route_table(g, lambda r: f"{_fmt(r['rms_over_crb'], '.2f')}× · "
+                                f"{_fmt(r['coverage'], '.2f')} ({_fmt(100 * r['rel_rms'], '.2g')}%)"))
+    ratios = []
+    for demod in ("fast", "accurate"):
+        two = g[(g["demod"] == demod) & (g["fit"] == "fast")].set_index("constant")["rms"]
+        glob = g[(g["demod"] == demod) & (g["fit"] == "accurate")].set_index("constant")["rms"]
+        ratios.append(f"{demod} demodulation: " + ", ".join(
+            f"{n} {_fmt(two[n] / glob[n], '.2f')}×" for n in ("C0", "v0", "v_c")))
+    fits = {}
+    for ft in ("fast", "accurate"):
+        sel = g[g["fit"] == ft]
+        a = sel[sel["demod"] == "fast"].set_index("constant")["rms"]
+        b = sel[sel["demod"] == "accurate"].set_index("constant")["rms"]
+        fits[ft] = ", ".join(f"{n} {_fmt(a[n] / b[n], '.2f')}×" for n in ("B0", "C0", "v0", "rho"))
+    w("\nRMS error of the two-stage fit over the global fit — " + "; ".join(ratios)
+      + ". RMS error of the fast demodulation over the accurate one — two-stage fit: "
+      + fits["fast"] + "; global fit: " + fits["accurate"] + ".\n")
+    w("\nRMS of the z-scores (error / reported stderr; 1 when the errors are calibrated):\n\n")
+    w(_route_table(g, lambda r: _fmt(r["rms_z"], ".2f")))
+    w("\nBias (mean error) in units of its own standard error across campaigns "
+      "(|t| > 3 is a significant bias):\n\n")
+    w(_route_table(g, lambda r: _fmt(r["bias"] / r["bias_stderr"]
+                                     if r["bias_stderr"] and r["bias_stderr"] > 0 else math.nan,
+                                     "+.1f")))
+
+
+def _md_scaling(w, scale):
+    w("\n## Scaling\n\n")
+    if scale.get("samples"):
+        s = scale["samples_slope"]
+        s2 = scale.get("samples_slope_large", {})
+        w(f"Time of one imposed_flat run against its samples (best of the repeats): log-log slope "
+          f"read {_fmt(s['read'], '.2f')}, fast {_fmt(s['fast'], '.2f')}, accurate "
+          f"{_fmt(s['accurate'], '.2f')} over all sizes; over the three largest: read "
+          f"{_fmt(s2.get('read'), '.2f')}, fast {_fmt(s2.get('fast'), '.2f')}, accurate "
+          f"{_fmt(s2.get('accurate'), '.2f')} (fixed per-run costs flatten the small end).\n\n"
+          "| samples | read [s] | analyze fast [s] | analyze accurate [s] |\n"
+          "|---:|---:|---:|---:|\n")
+        for r in scale["samples"]:
+            w(f"| {r['n_samples']} | {r['read_s']:.4f} | {r['fast_s']:.4f} | {r['accurate_s']:.4f} |\n")
+    if scale.get("runs"):
+        s = scale["runs_slope"]
+        w(f"\nTime of a campaign (read + demodulation + fit) against its runs: log-log slope fast "
+          f"{_fmt(s['fast'], '.2f')}, accurate {_fmt(s['accurate'], '.2f')}.\n\n"
+          "| runs | fast [s] | accurate [s] |\n|---:|---:|---:|\n")
+        for r in scale["runs"]:
+            w(f"| {r['n_runs']} | {r['fast_s']:.2f} | {r['accurate_s']:.2f} |\n")
+    sp = scale.get("speedup")
+    if sp:
+        waited = (f", each pair after waiting up to {sp['quiet_wait_s']:.0f} s for a free core"
+                  if sp.get("quiet_wait_s") else "")
+        w(f"\n`washfit analyze --tier {sp['tier']}` on {sp['n_runs']} runs at {sp['sample_rate']:.0f} Hz "
+          f"(best of {sp.get('repeat', 1)}, alternated{waited}; 1-min load average before each pair "
+          f"{sp.get('load_average')}): serial {sp['serial_wall_s']:.2f} s "
+          f"(per-run stage {sp['serial_runs_stage_s']:.2f} s), "
+          f"{sp['workers']} worker processes {sp['parallel_wall_s']:.2f} s "
+          f"({sp['parallel_runs_stage_s']:.2f} s): speed-up {sp['speedup_wall']:.2f}× whole call, "
+          f"{sp['speedup_runs_stage']:.2f}× per-run stage.\n")
+
+
+def _md_machine(w, machine):
+    w(f"\n## Machine\n\n{machine['nproc']} usable CPUs ({machine['cpu_count']} online), "
+      f"{machine['cpu_model']}; load average at the start {machine.get('load_average')}; "
+      f"{machine['platform']}; Python {machine['python']}, numpy {machine['numpy']}, "
+      f"scipy {machine['scipy']}, lmfit {machine['lmfit']}, washfit {machine['washfit']}. "
+      "The machine was shared with other jobs: times are indicative.\n")
 
 
 def _minor_label(y, _pos):
@@ -877,36 +934,16 @@ def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", qu
     """
     import pandas as pd
 
-    from washfit.atomic import write_json, write_text
-
     if n_campaigns < 1 or not noise_levels:
         raise ValueError("bench_tiers: needs at least one campaign and one noise level")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     machine = machine_info()
     t_start = time.perf_counter()
-    records = []
-    seeds = []
     with tempfile.TemporaryDirectory(prefix="washfit-bench-tiers-") as tmp:
-        for j, noise in enumerate(noise_levels):
-            for i in range(n_campaigns):
-                s = seed + 100 * j + i
-                seeds.append(s)
-                t0 = time.perf_counter()
-                recs = run_campaign(noise, s, tmp, measure_memory=i < memory_campaigns)
-                records.extend(recs)
-                if progress:
-                    print(f"bench tiers: noise {noise:.2f} campaign {i + 1}/{n_campaigns} (seed {s}): "
-                          f"{time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
-        scale = None
-        if with_scaling:
-            if progress:
-                print("bench tiers: scaling ...", file=sys.stderr, flush=True)
-            if quick:
-                scale = scaling(tmp, sample_rates=(100, 400, 1600), run_scales=(1, 2), speedup_scale=1,
-                                speedup_rate=100.0, workers=workers, repeat=1, quiet_wait=0)
-            else:
-                scale = scaling(tmp, workers=workers)
+        records, seeds = _all_campaigns(n_campaigns, noise_levels, seed, tmp, memory_campaigns,
+                                        progress)
+        scale = _bench_scaling(tmp, quick, workers, progress) if with_scaling else None
     table = summarize(records)
     n_runs = int(pd.DataFrame(records)["n_runs"].iloc[0])
     settings = {"n_campaigns": n_campaigns, "noise_levels": [float(x) for x in noise_levels],
@@ -919,7 +956,43 @@ def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", qu
                 "command": command}
     machine["load_average_end"] = ([round(x, 2) for x in os.getloadavg()]
                                    if hasattr(os, "getloadavg") else None)
-    stem = "bench_tiers_quick" if quick else "bench_tiers"
+    paths = _write_bench(out_dir, "bench_tiers_quick" if quick else "bench_tiers", table, records,
+                         scale, machine, settings)
+    return {"table": table, "records": records, "scaling": scale, "machine": machine, "paths": paths,
+            "settings": settings}
+
+
+def _all_campaigns(n_campaigns, noise_levels, seed, tmp, memory_campaigns, progress):
+    """Every campaign's route records, and the seeds used (campaign i of noise j: seed + 100 j + i)."""
+    records, seeds = [], []
+    for j, noise in enumerate(noise_levels):
+        for i in range(n_campaigns):
+            s = seed + 100 * j + i
+            seeds.append(s)
+            t0 = time.perf_counter()
+            records.extend(run_campaign(noise, s, tmp, measure_memory=i < memory_campaigns))
+            if progress:
+                print(f"bench tiers: noise {noise:.2f} campaign {i + 1}/{n_campaigns} (seed {s}): "
+                      f"{time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+    return records, seeds
+
+
+def _bench_scaling(tmp, quick, workers, progress):
+    """:func:`scaling`, small with `quick`."""
+    if progress:
+        print("bench tiers: scaling ...", file=sys.stderr, flush=True)
+    if quick:
+        return scaling(tmp, sample_rates=(100, 400, 1600), run_scales=(1, 2), speedup_scale=1,
+                       speedup_rate=100.0, workers=workers, repeat=1, quiet_wait=0)
+    return scaling(tmp, workers=workers)
+
+
+def _write_bench(out_dir, stem, table, records, scale, machine, settings):
+    """Write the bench's CSV, per-campaign CSV, Markdown, PNG and JSON; return their paths."""
+    import pandas as pd
+
+    from washfit.atomic import write_json, write_text
+
     paths = {"csv": out_dir / f"{stem}.csv", "md": out_dir / f"{stem}.md", "png": out_dir / f"{stem}.png",
              "json": out_dir / f"{stem}.json", "campaigns": out_dir / f"{stem}_campaigns.csv"}
     write_text(paths["csv"], table.to_csv(index=False, float_format="%.6g"))
@@ -929,8 +1002,7 @@ def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", qu
     plot(table, paths["png"])
     write_json(paths["json"], {"settings": settings, "machine": machine, "scaling": scale,
                                "table": json.loads(table.to_json(orient="records"))})
-    return {"table": table, "records": records, "scaling": scale, "machine": machine, "paths": paths,
-            "settings": settings}
+    return paths
 
 
 # ----------------------------------------------------------------------------- command line
