@@ -17,12 +17,12 @@ ROOT = Path(__file__).resolve().parents[1] / "washfit"
 #: A new module must be placed here (docs/architecture.md says where).
 LAYERS = {
     "base": {"washfit", "washfit.__init__", "errors", "glossary", "checks", "atomic", "schema", "qc",
-             "clock", "tiers", "profiles", "results"},
+             "clock", "tiers", "results"},
     "input": {"io", "simulate"},
     "analysis": {"lockin", "models", "fitmodels", "transfer", "freeplow", "stability", "laws",
                  "fisher", "growth", "meta", "randeff"},
     "output": {"report", "design", "design_campaign", "design_config"},
-    "pipeline": {"campaign"},
+    "pipeline": {"campaign", "profiles"},
     "tools": {"bench", "cli", "__main__"},
 }
 ORDER = list(LAYERS)
