@@ -20,7 +20,7 @@ LAYERS = {
              "clock", "tiers", "results"},
     "input": {"io", "simulate"},
     "analysis": {"lockin", "models", "fitmodels", "transfer", "freeplow", "stability", "laws",
-                 "fisher", "growth", "meta", "randeff"},
+                 "fisher", "growth", "ladder", "meta", "randeff"},
     "output": {"report", "design", "design_campaign", "design_config"},
     "pipeline": {"campaign", "profiles"},
     "tools": {"bench", "cli", "__main__"},
