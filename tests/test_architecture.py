@@ -18,26 +18,31 @@ ROOT = Path(__file__).resolve().parents[1] / "washfit"
 LAYERS = {
     "base": {"washfit", "washfit.__init__", "errors", "glossary", "checks", "atomic", "schema", "qc",
              "clock", "tiers", "results"},
-    "input": {"io", "simulate"},
+    "input": {"io", "simulate", "profiles.naming", "profiles.reader", "profiles.units"},
     "analysis": {"lockin", "models", "fitmodels", "transfer", "freeplow", "stability", "laws",
-                 "fisher", "growth", "ladder", "meta", "randeff"},
-    "output": {"report", "design", "design_campaign", "design_config"},
-    "pipeline": {"campaign", "profiles"},
+                 "fisher", "growth", "ladder", "meta", "randeff", "profiles"},
+    "output": {"report", "design", "design_campaign", "design_config", "profiles.figures",
+               "profiles.report"},
+    "pipeline": {"campaign", "profiles.workflow"},
     "tools": {"bench", "cli", "__main__"},
 }
 ORDER = list(LAYERS)
 
 
 def _top(module):
-    """washfit.io.tdms -> io; washfit -> washfit."""
+    """washfit.io.tdms -> io.tdms; washfit -> washfit (the layer is looked up by prefix)."""
     parts = module.split(".")
-    return parts[1] if len(parts) > 1 else "washfit"
+    return ".".join(parts[1:]) if len(parts) > 1 else "washfit"
 
 
 def _layer(top):
-    for name, members in LAYERS.items():
-        if top in members:
-            return name
+    # The longest listed prefix decides: washfit.profiles spans layers (its readers are input, its
+    # report is output), so some entries name a submodule ("profiles.report").
+    parts = top.split(".")
+    for n in range(len(parts), 0, -1):
+        for name, members in LAYERS.items():
+            if ".".join(parts[:n]) in members:
+                return name
     return None
 
 
@@ -99,10 +104,14 @@ def test_the_model_functions_import_no_lmfit_and_no_other_stage():
 
 
 def test_the_readers_and_the_simulator_do_not_know_each_other_nor_the_analysis():
-    analysis = [f"washfit.{m}" for m in LAYERS["analysis"]]
-    assert _offending("washfit.io", ["washfit.simulate", *analysis]) == []
-    # The simulator's truth is computed independently of the code it checks.
-    assert _offending("washfit.simulate", ["washfit.io", *analysis]) == []
+    # The simulator's truth is computed independently of the code it checks. A submodule listed in
+    # a lower layer (profiles.naming, an input) is not the analysis.
+    for prefix, other in (("washfit.io", "simulate"), ("washfit.simulate", "io")):
+        bad = [f"{path.name}:{line}: {module} imports {name}"
+               for module, path in MODULES if module == prefix or module.startswith(prefix + ".")
+               for name, line in _imports(path) if name.startswith("washfit.")
+               and (_top(name).split(".")[0] == other or _layer(_top(name)) == "analysis")]
+        assert bad == []
 
 
 def test_the_rule_checker_sees_a_violation(tmp_path):
