@@ -20,7 +20,7 @@ LAYERS = {
              "clock", "tiers", "results"},
     "input": {"io", "simulate", "profiles.naming", "profiles.reader", "profiles.units"},
     "analysis": {"lockin", "models", "fitmodels", "transfer", "freeplow", "stability", "laws",
-                 "fisher", "growth", "ladder", "meta", "randeff", "profiles"},
+                 "fisher", "growth", "ladder", "freeruns", "meta", "randeff", "profiles"},
     "output": {"report", "design", "design_campaign", "design_config", "profiles.figures",
                "profiles.report"},
     "pipeline": {"campaign", "profiles.workflow"},
