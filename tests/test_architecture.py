@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1] / "washfit"
 #: A new module must be placed here (docs/architecture.md says where).
 LAYERS = {
     "base": {"washfit", "washfit.__init__", "errors", "glossary", "checks", "atomic", "schema", "qc",
-             "clock", "tiers", "results"},
+             "clock", "tiers", "results", "datadict", "results_xarray"},
     "input": {"io", "simulate", "profiles.naming", "profiles.reader", "profiles.units"},
     "analysis": {"lockin", "models", "fitmodels", "transfer", "freeplow", "stability", "laws",
                  "fisher", "growth", "ladder", "freeruns", "meta", "randeff", "profiles"},
@@ -77,6 +77,8 @@ def test_every_module_has_a_layer():
 @pytest.mark.parametrize("module, path", MODULES, ids=[m for m, _ in MODULES])
 def test_no_module_imports_a_higher_layer(module, path):
     mine = _layer(_top(module))
+    if mine is None:
+        pytest.fail(f"{module} has no layer: place it in LAYERS and docs/architecture.md")
     bad = []
     for name, line in _imports(path):
         if not name.startswith("washfit"):
