@@ -62,7 +62,14 @@ def test_example_campaign_covers_the_papers_experiments():
     for r in growth:  # truth sigma is the paper's eq. growth
         assert r["sigma"] == pytest.approx(float(sigma_paper(r["wavenumber"], r["plow_mass"], r["velocity"])))
     flats = [r["growth"] for r in truth.values() if r["scene"] == "free_flat"]
-    assert sorted(flats) == ["decayed", "grew"]
+    assert sorted(flats) == ["decayed", "grew", "grew", "grew"]
+    # velocity ladders (the paper's Fig. 10): per plow mass, shaped runs on both sides of zero growth
+    masses = {r["plow_mass"] for r in growth}
+    assert masses == {0.15, 0.25, 0.5}
+    for m in masses:
+        s = [r["sigma_delay"] for r in growth if r["plow_mass"] == m]
+        assert len({r["velocity"] for r in growth if r["plow_mass"] == m}) >= 4
+        assert min(s) < 0 < max(s), m
 
 
 def test_example_runs_read_through_washfit_io():

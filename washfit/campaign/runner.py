@@ -42,6 +42,7 @@ from washfit.errors import WashfitError
 from washfit.report.load import Results, load_results, load_scans
 from washfit.results import Constants, StabilityReport, Summary
 from washfit.results_xarray import write_runs_nc
+from washfit.schema import scene as scene_entry
 from washfit.schema import scenes_feeding, scenes_routed
 from washfit.tiers import TIERS, resolve_tier
 
@@ -751,7 +752,7 @@ def stability_inputs(table):
     -------
     dict
         ``plow_masses`` (the free runs' masses and a default log-spaced set 0.1-2 kg, so that the
-        power law v_c(m) has a range) [kg], ``velocities`` (the free runs' velocities, for k*)
+        power law v_c(m) has a range) [kg], ``velocities`` (the free_flat runs' velocities, for k*)
         [m s-1], ``domain`` (the velocity and wavenumber ranges of the stage runs the laws were
         fitted on, or None for the stability module's default when they span no range).
     """
@@ -770,7 +771,12 @@ def stability_inputs(table):
     domain = None
     if len(v) > 1 and len(k) > 1:
         domain = {"velocity": [v[0], v[-1]], "wavenumber": [k[0], k[-1]]}
-    return {"plow_masses": masses, "velocities": finite("velocity", free) or None, "domain": domain}
+    # k*(m, v) at the velocities of the free runs whose pattern emerges by itself (free_flat,
+    # the scenes without an excitation): those k_exp are compared with k_th. A velocity ladder of
+    # shaped runs would multiply the table (and its Monte-Carlo errors: 4 s, 600 MB for 13
+    # velocities x 9 masses) without a measured k to compare with.
+    emerging = free[[not scene_entry(s).excited for s in free["scene"]]] if len(free) else free
+    return {"plow_masses": masses, "velocities": finite("velocity", emerging) or None, "domain": domain}
 
 
 def _stability(constants, good, out_dir):

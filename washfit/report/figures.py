@@ -1185,7 +1185,7 @@ def plot_k_comparison(results):
         return _missing(key, title, _absent(res, "runs"))
     kexp = column(rows, "k_dominant")
     if "growth" in rows.columns:
-        grew = rows["growth"].astype(str).to_numpy() != "decayed"
+        grew = np.isin(rows["growth"].astype(str).to_numpy(), ["grew", ""])  # not decayed or undetermined
     else:
         grew = np.ones(len(rows), bool)
     ok = np.isfinite(kexp) & grew
