@@ -4,9 +4,11 @@ Each trial simulates one free_growth run (the rig's TDMS file, read back through
 measures sigma of the shaped mode with :func:`washfit.growth.record_growth` (the linear window
 found from the data) and compares it with the exact per-lap growth of the simulator's discrete
 delay system (:func:`washfit.simulate.freeplow.discrete_growth`). Cases: linear (the paper's
-model) and saturating (``saturation_amplitude``), below and above v_c, at m = 0.25 kg. The
-previous estimator (one-lap DFT, ln|A| line fit, noise from the neighbouring modes; still
-``washfit.freeplow.fit_growth``) is scored on the same runs.
+model) and saturating (``saturation_amplitude``), below and above v_c, at m = 0.25 kg. (The
+previous estimator, one-lap DFT with a ln|A| line and the noise from the neighbouring modes, was
+scored on the same design before it was replaced: RMS z 0.17-0.43 and coverage 1.00 on the linear
+cases, i.e. errors 2-6x too large; the "old" columns of the JSON now repeat the new estimator,
+which washfit.freeplow.analyze_free_run uses.)
 
 Results: ``reports/bench_growth.json`` and ``reports/bench_growth.md``.
 """
@@ -152,11 +154,10 @@ def markdown(r):
 
     for c in r["cases"]:
         lines.append(f"| {c['velocity']} | {c['mode']} | {c['saturation_amplitude']:g} | "
-                     f"{c['truth_sigma']:+.4f} | {cell(c['new'])} | {cell(c['old'])} | "
-                     f"{c['window_last_bed_median']:.1f} |")
+                     f"{c['truth_sigma']:+.4f} | {cell(c['new'])} | {c['window_last_bed_median']:.1f} |")
     for name in ("linear", "saturating", "all"):
         s = r[name]
-        lines.append(f"| {name} | | | | {cell(s['new'])} (n = {s['new']['n']}) | {cell(s['old'])} | |")
+        lines.append(f"| {name} | | | | {cell(s['new'])} (n = {s['new']['n']}) | |")
     lines += ["", (f"Coverage's binomial standard error over all runs: "
               f"{r['all']['new']['coverage_binomial_stderr']:.3f}. Time per run (simulate, write, read, "
               f"both analyses): {r['seconds_per_run']:.2f} s.")]
