@@ -91,7 +91,7 @@ def test_open_results_runs_dataset_with_units(example_out):
     runs = read_runs(out / "runs.csv")
     ds = res.runs
     assert list(ds["run_id"].values) == list(runs["run_id"])
-    assert ds.sizes["run_id"] == len(runs) == 42
+    assert ds.sizes["run_id"] == len(runs) == 55
     for name, var in {**ds.data_vars, **ds.coords}.items():
         assert "units" in var.attrs and var.attrs.get("long_name"), name
     assert ds["velocity"].attrs["units"] == "m s-1" and ds["H_re"].attrs["units"] == "N m-1"

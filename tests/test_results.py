@@ -74,7 +74,7 @@ def test_records_in_memory_equal_the_files(campaign_out):
     assert result.constants == Constants.read(out / "constants.json")
     assert result.stability == StabilityReport.read(out / "stability.json")
     assert result.summary == Summary.read(out / "summary.json")
-    assert result.summary.counts["failed"] == 1 and result.summary.counts["total"] == 43
+    assert result.summary.counts["failed"] == 1 and result.summary.counts["total"] == 56
 
 
 def test_constants_reader_values_and_correlation(campaign_out):
@@ -127,7 +127,7 @@ def test_run_rows_round_trip_through_the_table_and_the_file(campaign_out, tmp_pa
     out, _ = campaign_out
     table = read_runs(out / "runs.csv")
     rows = rows_from_frame(table)
-    assert len(rows) == 43 and all(isinstance(r, RunRow) for r in rows)
+    assert len(rows) == 56 and all(isinstance(r, RunRow) for r in rows)
     failed = [r for r in rows if r.status == "failed"]
     assert [r.file for r in failed] == ["ZZ-garbage.tdms"] and failed[0].reason
     again = runs_frame(rows)
