@@ -65,7 +65,8 @@ def test_constants_format(quiet_runs, tier):
     np.testing.assert_allclose(corr, corr.T, atol=1e-12)
     np.testing.assert_allclose(np.diag(corr), 1.0, atol=1e-12)
     if tier == "accurate":
-        assert c["correlation"]["names"] == ["B0", "C0", "v0", "P"]
+        # the global fit's four, and chi, mu with their covariance through the runs' sand
+        assert c["correlation"]["names"] == ["B0", "C0", "v0", "P", "chi", "mu"]
         lo, hi = c["v0"]["profile_interval"]["1sigma"]
         assert lo < c["v0"]["value"] < hi
 
@@ -294,3 +295,14 @@ def test_global_fit_with_G_runs():
     # G adds information: the stderr of B0 shrinks against the H-only fit
     h_only = fit_campaign(runs, tier="accurate").constants
     assert c["B0"]["stderr"] < h_only["B0"]["stderr"]
+
+
+def test_weighted_pooling_b_law_is_the_same_problem_in_both_tiers():
+    # b = B0 v involves Re H only: with inverse-variance weights the two-stage line over the
+    # groups' b and the global fit solve the same linear least squares
+    runs = synthetic_runs(rel_noise=0.15, seed=31)
+    fast = fit_campaign(runs, tier="fast", pooling="weighted").constants
+    acc = fit_campaign(runs, tier="accurate", profile=False, pooling="weighted").constants
+    assert fast["B0"]["value"] == pytest.approx(acc["B0"]["value"], rel=1e-6)
+    assert "spread" not in fast["B0"] and "spread" not in acc["chi"]
+    assert acc["method"]["pooling"] == "weighted"

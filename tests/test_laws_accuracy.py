@@ -82,7 +82,9 @@ def test_two_stage_route_is_worse_on_C0_and_v0(summary, name):
     assert phase > fast  # the paper's phase-crossing omega_c is worse still
 
 
-def test_b_law_identical_in_both_tiers(summary):
-    # b = B0 v only involves Re H: both tiers solve the same linear problem.
+def test_b_law_alike_in_both_tiers(summary):
+    # b = B0 v only involves Re H. With inverse-variance weights both tiers solve the same linear
+    # problem (test_laws: identical values); with random effects the two-stage route also pools
+    # its groups' b with a between-group tau2 (REML, usually 0 here), so they agree closely.
     assert summary.loc[("fast", "B0"), "rms_error"] == pytest.approx(
-        summary.loc[("accurate", "B0"), "rms_error"], rel=1e-6)
+        summary.loc[("accurate", "B0"), "rms_error"], rel=0.03)

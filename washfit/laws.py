@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from washfit import atomic, schema
+from washfit import atomic, meta, randeff, schema
 from washfit.checks import finite_or_none
 from washfit.errors import FitError
 from washfit.fitmodels import HLawModel, HModel
@@ -39,7 +39,7 @@ from washfit.models import (
     flatten_complex,
     wls_H,
 )
-from washfit.results import Constants
+from washfit.results import Constants, Spread
 from washfit.tiers import TIERS, resolve_tier
 
 __all__ = [
@@ -70,6 +70,10 @@ _GROUP_METHOD = {"wls": "closed-form WLS", "lmfit": "lmfit HModel"}
 _OK = ("ok", "warn")
 #: Significance level of the law tests (b vs ⟨M⟩, χ vs v and k, c ∝ ⟨M⟩).
 ALPHA = 0.01
+#: How aggregates over runs and groups are pooled: "random_effects" (τ² by REML, washfit.meta and
+#: washfit.randeff; the default) or "weighted" (inverse-variance weights and the Birge scale
+#: max(1, sqrt(redchi)), washfit's route before the sand's run-to-run spread was modelled).
+POOLINGS = ("random_effects", "weighted")
 
 
 # ----------------------------------------------------------------------------- small helpers
@@ -137,6 +141,34 @@ def _scale_factor(chisqr, nfree):
     if nfree <= 0:
         return 1.0
     return max(1.0, math.sqrt(chisqr / nfree))
+
+
+def _pooled_fit(X, y, se, pooling):
+    """Linear fit y = X β over runs or groups: (β, cov, redchi, heterogeneity or None).
+
+    "weighted": inverse-variance weights, covariance times the Birge scale². "random_effects":
+    ``washfit.meta.pool`` (REML τ² between the groups, plain random-effects stderr), which
+    needs at least one degree of freedom; with none it is the weighted fit, unscaled.
+    """
+    X = np.asarray(X, float).reshape(len(y), -1)
+    y, se = np.asarray(y, float), np.asarray(se, float)
+    Xw = X / se[:, None]
+    coef, *_ = np.linalg.lstsq(Xw, y / se, rcond=None)
+    cov = np.linalg.inv(Xw.T @ Xw)
+    r = y / se - Xw @ coef
+    nfree = y.size - X.shape[1]
+    redchi = float(r @ r) / nfree if nfree > 0 else None
+    if pooling == "weighted" or nfree <= 0:
+        return coef, cov * _scale_factor(float(r @ r), nfree) ** 2, redchi, None
+    # stderr "re": the groups' errors already carry the runs' sand (run_effects, estimated from
+    # every run), so a Hartung-Knapp factor from a few groups would put t tails on top of it
+    p = meta.pool(y, se, X, stderr="re")
+    return p.estimate, p.cov, redchi, p.heterogeneity()
+
+
+def _check_pooling(pooling):
+    if pooling not in POOLINGS:
+        raise ValueError(f"pooling must be one of {POOLINGS}, got {pooling!r}")
 
 
 # ----------------------------------------------------------------------------- run selection
@@ -277,7 +309,7 @@ def phase_crossing(omega, H, stderr):
     return float("nan"), float("nan"), "no_phase_crossing"
 
 
-def fit_group(omega, H, stderr, v, engine="wls"):
+def fit_group(omega, H, stderr, v, engine="wls", stderr_im=None):
     """Fit one (⟨M⟩, v) group's H(ω) for b, c, P and derive ω_c both ways.
 
     Parameters
@@ -292,6 +324,9 @@ def fit_group(omega, H, stderr, v, engine="wls"):
         Velocity of the group. [m s-1]
     engine : {"wls", "lmfit"}
         Closed form, or lmfit's :class:`~washfit.fitmodels.HModel` (same numbers, plus a record).
+    stderr_im : array_like, optional
+        Standard error of the imaginary parts when it differs from `stderr` (which then applies to
+        the real parts): the runs' random effects add different variances to the two. [N m-1]
 
     Returns
     -------
@@ -309,10 +344,11 @@ def fit_group(omega, H, stderr, v, engine="wls"):
     w = np.asarray(omega, float)
     H = np.asarray(H, complex)
     se = check_stderr(stderr, "H_stderr")
+    se_im = se if stderr_im is None else check_stderr(stderr_im, "H_stderr")
     row = dict(n_omega=int(np.unique(w).size))
     flags = []
     try:
-        sol = wls_H(w, H, se, v)
+        sol = wls_H(w, H, se, v, stderr_im=se_im)
     except FitError as exc:
         if "single frequency" not in str(exc) and "too close" not in str(exc):
             raise
@@ -327,7 +363,7 @@ def fit_group(omega, H, stderr, v, engine="wls"):
         model = HModel()
         params = model.make_params(b=sol["b"], c=sol["c"], P=sol["P"])
         res = model.fit(flatten_complex(H), params, omega=w, v=v,
-                        weights=component_weights(se, "H_stderr"), scale_covar=False)
+                        weights=np.concatenate([1 / se, 1 / se_im]), scale_covar=False)
         if res.covar is None:
             raise FitError("lmfit could not estimate the covariance of a group fit")
         sol = dict(b=res.params["b"].value, c=res.params["c"].value, P=res.params["P"].value,
@@ -348,7 +384,7 @@ def fit_group(omega, H, stderr, v, engine="wls"):
     return row, record
 
 
-def fit_groups(h_runs, engine="wls"):
+def fit_groups(h_runs, engine="wls", run_effects=None):
     """Fit every (plowed_mass, velocity) group of the H runs.
 
     Parameters
@@ -357,6 +393,9 @@ def fit_groups(h_runs, engine="wls"):
         Rows with finite H (see :func:`select_runs`).
     engine : {"wls", "lmfit"}
         See :func:`fit_group`.
+    run_effects : dict, optional
+        The campaign's run-to-run random effects (:func:`run_effects`): each run's H components
+        then count with their variance plus the sand's, so that b, c and P of a group carry it.
 
     Returns
     -------
@@ -373,10 +412,12 @@ def fit_groups(h_runs, engine="wls"):
     keyM = h_runs["plowed_mass"].map(_key)
     keyv = h_runs["velocity"].map(_key)
     rows, records = [], {}
+    se_re, se_im = _effective_stderr(h_runs, run_effects)
     for (M, v), g in h_runs.groupby([keyM, keyv], sort=True):
         H = g["H_re"].to_numpy(float) + 1j * g["H_im"].to_numpy(float)
-        row, rec = fit_group(g["omega"].to_numpy(float), H, g["H_stderr"].to_numpy(float),
-                             float(g["velocity"].mean()), engine=engine)
+        at = h_runs.index.get_indexer(g.index)
+        row, rec = fit_group(g["omega"].to_numpy(float), H, se_re[at],
+                             float(g["velocity"].mean()), engine=engine, stderr_im=se_im[at])
         row = dict(plowed_mass=float(g["plowed_mass"].mean()), velocity=float(g["velocity"].mean()),
                    n_runs=len(g), **row)
         rows.append(row)
@@ -388,35 +429,88 @@ def fit_groups(h_runs, engine="wls"):
     return pd.DataFrame(rows)[cols], records
 
 
+def _effective_stderr(h_runs, run_effects):
+    """Per-run standard errors of Re H and Im H with the sand's run-to-run variance added."""
+    se = h_runs["H_stderr"].to_numpy(float)
+    if not run_effects or not run_effects.get("values"):
+        return se, se
+    w, v, M = (h_runs[c].to_numpy(float) for c in ("omega", "velocity", "plowed_mass"))
+    A = randeff.effect_coefficients(w, v, M, **run_effects["values"])
+    extra = A @ np.array([run_effects["tau2"][k] for k in randeff.RUN_EFFECTS])
+    n = w.size
+    return np.sqrt(se**2 + extra[:n]), np.sqrt(se**2 + extra[n:])
+
+
+def run_effects(h_runs, pooling="random_effects"):
+    """The campaign's run-to-run random effects on B0, C0 and P from every H run.
+
+    :func:`washfit.randeff.global_random_effects` started from the v0-grid's best point (the
+    two-stage route uses it for its groups' weights and for the spreads of B0, C0 and P).
+
+    Parameters
+    ----------
+    h_runs : pandas.DataFrame
+        The H rows (see :func:`select_runs`).
+    pooling : {"random_effects", "weighted"}
+        "weighted" returns None (no random effects).
+
+    Returns
+    -------
+    dict or None
+        ``values`` (B0, C0, v0, P where linearised), ``tau2`` {B0, C0, P} [1], ``tau2_covar``,
+        ``covar``, ``names``, ``heterogeneity``; or ``{"values": None, "reason": ...}`` when the
+        design cannot carry the model (then no run effect is applied).
+    """
+    _check_pooling(pooling)
+    if pooling == "weighted":
+        return None
+    try:
+        w, v, M = (h_runs[c].to_numpy(float) for c in ("omega", "velocity", "plowed_mass"))
+        H = h_runs["H_re"].to_numpy(float) + 1j * h_runs["H_im"].to_numpy(float)
+        se = check_stderr(h_runs["H_stderr"], "H_stderr")
+        if 2 * w.size < 8:
+            raise FitError(f"{w.size} H run(s) cannot determine B0, C0, v0, P and their spread")
+        vary = ("B0", "C0", "P") if np.unique(np.round(v, 12)).size < 2 else _GLOBAL
+        start = _profile_v0_grid(w, v, M, H, se)
+        if len(vary) == 3:
+            start["v0"] = 0.0
+        return randeff.global_random_effects(w, v, M, H, se, start=start, vary=vary)
+    except (FitError, ValueError, np.linalg.LinAlgError) as exc:
+        return {"values": None, "reason": f"run-to-run effects not estimated: {exc}"}
+
+
 # ----------------------------------------------------------------------------- campaign laws
-def _slope_test(x, y, se, name, what):
-    """Weighted line y = a + s x: slope, stderr, z, p, verdict. None-valued with reason if impossible."""
+def _slope_test(x, y, se, name, what, pooling="random_effects"):
+    """Line y = a + s x (pooled): slope, stderr, z, p, verdict. None-valued with reason if impossible."""
     x = np.asarray(x, float)
     if np.unique(np.round(x, 12)).size < 2 or x.size < 3:
         return {"slope": None, "stderr": None, "p_value": None,
                 "reason": f"needs at least 3 points at 2 or more distinct {name}; the campaign has "
                           f"{x.size} point(s) at {np.unique(x).size} {name}: {what} cannot be tested"}
-    coef, cov, chisqr, nfree = _wls_line(x - x.mean(), y, se)
-    s = _scale_factor(chisqr, nfree)
-    slope, sse = coef[1], math.sqrt(cov[1, 1]) * s
+    _wls_line(x - x.mean(), y, se)  # its FitError names a collinear design
+    coef, cov, _, _ = _pooled_fit(np.column_stack([np.ones_like(x), x - x.mean()]), y, se, pooling)
+    slope, sse = coef[1], math.sqrt(cov[1, 1])
     z = slope / sse
     p = float(2 * stats.norm.sf(abs(z)))
     return {"slope": _f(slope), "stderr": _f(sse), "z": _f(z), "p_value": p,
             "significant": bool(p < ALPHA), "n_points": int(x.size)}
 
 
-def fit_b_law(groups):
+def fit_b_law(groups, pooling="random_effects"):
     """b = B0 v through the origin, and the test that b/v does not depend on ⟨M⟩.
 
     Parameters
     ----------
     groups : pandas.DataFrame
         The groups table.
+    pooling : {"random_effects", "weighted"}
+        How the groups are pooled (:data:`POOLINGS`).
 
     Returns
     -------
     dict
-        ``B0``, ``B0_stderr`` [kg m-1 s-1], ``redchi``, and ``mass_test`` (slope of b/v against
+        ``B0``, ``B0_stderr`` [kg m-1 s-1], ``redchi``, ``heterogeneity`` (None when weighted),
+        and ``mass_test`` (slope of b/v against
         ⟨M⟩ [kg m-1 s-1 kg-1] with its significance, or a reason).
 
     Raises
@@ -428,16 +522,16 @@ def fit_b_law(groups):
     if len(g) == 0:
         raise FitError("no group with a finite b: B0 cannot be fitted")
     v, b, se = (g[c].to_numpy(float) for c in ("velocity", "b", "b_stderr"))
-    coef, cov, chisqr, nfree = _wls_line(v, b, se, through_origin=True)
-    s = _scale_factor(chisqr, nfree)
-    out = {"B0": coef[0], "B0_stderr": math.sqrt(cov[0, 0]) * s,
-           "redchi": chisqr / nfree if nfree > 0 else None, "n_groups": len(g)}
+    _wls_line(v, b, se, through_origin=True)  # its FitError names a degenerate design
+    coef, cov, redchi, het = _pooled_fit(v, b, se, pooling)
+    out = {"B0": coef[0], "B0_stderr": math.sqrt(cov[0, 0]), "redchi": redchi,
+           "n_groups": len(g), "heterogeneity": het}
     out["mass_test"] = _slope_test(g["plowed_mass"], b / v, se / v, "masses",
-                                   "the independence of b on <M>")
+                                   "the independence of b on <M>", pooling)
     return out
 
 
-def fit_omega_c_law(groups, column="omega_c"):
+def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
     """ω_c ⟨M⟩^{1/2} = (v + v0)/C0^{1/2}: a weighted line in v gives C0 and v0.
 
     Parameters
@@ -446,6 +540,8 @@ def fit_omega_c_law(groups, column="omega_c"):
         The groups table.
     column : {"omega_c", "omega_c_phase"}
         Which ω_c to use: from the (b, c, P) fit or the paper's phase crossing.
+    pooling : {"random_effects", "weighted"}
+        How the groups are pooled (:data:`POOLINGS`).
 
     Returns
     -------
@@ -469,12 +565,12 @@ def fit_omega_c_law(groups, column="omega_c"):
     sq = np.sqrt(g["plowed_mass"].to_numpy(float))
     y = g[column].to_numpy(float) * sq
     se = g[f"{column}_stderr"].to_numpy(float) * sq
+    vg = g["velocity"].to_numpy(float)
     try:
-        coef, cov, chisqr, nfree = _wls_line(g["velocity"].to_numpy(float), y, se)
+        _wls_line(vg, y, se)
     except FitError as exc:
         return {"C0": None, "v0": None, "reason": str(exc)}
-    s = _scale_factor(chisqr, nfree)
-    cov = cov * s**2
+    coef, cov, redchi, het = _pooled_fit(np.column_stack([np.ones_like(vg), vg]), y, se, pooling)
     a, beta = coef
     if beta <= 0:
         return {"C0": None, "v0": None,
@@ -482,13 +578,13 @@ def fit_omega_c_law(groups, column="omega_c"):
     J = np.array([[0.0, -2 / beta**3], [1 / beta, -a / beta**2]])
     c2 = J @ cov @ J.T
     out = {"C0": 1 / beta**2, "v0": a / beta, "C0_stderr": math.sqrt(c2[0, 0]),
-           "v0_stderr": math.sqrt(c2[1, 1]), "cov": c2,
-           "redchi": chisqr / nfree if nfree > 0 else None, "n_groups": len(g),
+           "v0_stderr": math.sqrt(c2[1, 1]), "cov": c2, "redchi": redchi, "heterogeneity": het,
+           "n_groups": len(g),
            "n_groups_c_not_significant": int(weak.sum())}
     return out
 
 
-def test_c_mass(groups):
+def test_c_mass(groups, pooling="random_effects"):
     """Test c ∝ ⟨M⟩: the common exponent p of c = A_v ⟨M⟩^p over velocities with ≥ 2 masses.
 
     Parameters
@@ -514,31 +610,50 @@ def test_c_mass(groups):
                         + [(g["kv"] == v).to_numpy(float) for v in keep])
     y = np.log(g["c"].to_numpy(float))
     se = (g["c_stderr"] / g["c"]).to_numpy(float)
-    Xw, yw = X / se[:, None], y / se
-    coef, *_ = np.linalg.lstsq(Xw, yw, rcond=None)
-    cov = np.linalg.inv(Xw.T @ Xw)
-    r = yw - Xw @ coef
-    nfree = len(g) - X.shape[1]
-    s = _scale_factor(float(r @ r), nfree)
-    p_, sp = coef[0], math.sqrt(cov[0, 0]) * s
+    coef, cov, _, _ = _pooled_fit(X, y, se, pooling)
+    p_, sp = coef[0], math.sqrt(cov[0, 0])
     z = (p_ - 1) / sp
     pv = float(2 * stats.norm.sf(abs(z)))
     return {"exponent": _f(p_), "stderr": _f(sp), "z_vs_1": _f(z), "p_value": pv,
             "consistent_with_1": bool(pv >= ALPHA), "n_groups": len(g)}
 
 
-def fit_chi(chi_runs):
-    """χ as the weighted mean of the imposed_flat runs, with its dependence on v and k tested.
+def _pooled_mean(x, se, pooling):
+    """Mean of per-run values: {value, stderr, redchi, spread, spread_stderr, heterogeneity}.
+
+    "random_effects": :func:`washfit.randeff.pool_runs` (REML τ², the spread τ between runs).
+    "weighted": inverse-variance mean, stderr times the Birge scale; no spread.
+    """
+    w = 1 / se**2
+    m = float(np.sum(w * x) / w.sum())
+    nfree = x.size - 1
+    chisqr = float(np.sum(w * (x - m) ** 2))
+    out = {"redchi": chisqr / nfree if nfree > 0 else None}
+    if pooling == "weighted":
+        return out | {"value": m, "stderr": _scale_factor(chisqr, nfree) / math.sqrt(w.sum()),
+                      "spread": None, "spread_stderr": None, "heterogeneity": None,
+                      "weights": w / w.sum()}
+    r = randeff.pool_runs(x, se)
+    return out | {k: r[k] for k in ("value", "stderr", "spread", "spread_stderr",
+                                    "heterogeneity", "weights")}
+
+
+def fit_chi(chi_runs, pooling="random_effects"):
+    """χ as the pooled mean of the imposed_flat runs, with its dependence on v and k tested.
 
     Parameters
     ----------
     chi_runs : pandas.DataFrame
         Rows with finite chi and chi_stderr (see :func:`select_runs`).
+    pooling : {"random_effects", "weighted"}
+        How the runs are pooled (:data:`POOLINGS`).
 
     Returns
     -------
     dict
-        ``chi``, ``chi_stderr`` [1] (scaled up by sqrt(redchi) when > 1), ``redchi``, ``n_runs``,
+        ``chi``, ``chi_stderr`` [1], ``redchi``, ``n_runs``, ``spread`` and ``spread_stderr``
+        (the runs' standard deviation τ [1], None when weighted), ``heterogeneity`` (Cochran's Q,
+        p-value, I², τ²), ``phase`` (the check that arg χ = 0, :func:`washfit.randeff.phase_check`),
         ``velocity_test`` and ``wavenumber_test`` (slopes [s m-1] and [m] with significance), or
         ``chi`` None with a reason.
     """
@@ -546,45 +661,53 @@ def fit_chi(chi_runs):
         return {"chi": None, "reason": "no imposed_flat run with a finite chi and chi_stderr"}
     x = chi_runs["chi"].to_numpy(float)
     se = chi_runs["chi_stderr"].to_numpy(float)
-    w = 1 / se**2
-    m = np.sum(w * x) / w.sum()
-    chisqr = float(np.sum(w * (x - m) ** 2))
-    nfree = x.size - 1
-    s = _scale_factor(chisqr, nfree)
+    pm = _pooled_mean(x, se, pooling)
     v = chi_runs["velocity"].to_numpy(float)
     if "wavenumber" in chi_runs and np.all(np.isfinite(chi_runs["wavenumber"])):
         k = chi_runs["wavenumber"].to_numpy(float)
     else:
         k = chi_runs["omega"].to_numpy(float) / v
-    return {"chi": m, "chi_stderr": s / math.sqrt(w.sum()),
-            "redchi": chisqr / nfree if nfree > 0 else None, "n_runs": int(x.size),
-            "velocity_test": _slope_test(v, x, se, "velocities", "the dependence of chi on v"),
-            "wavenumber_test": _slope_test(k, x, se, "wavenumbers", "the dependence of chi on k")}
+    phase = ({"mean": None, "reason": "the runs table has no chi_phase, chi_phase_stderr"}
+             if "chi_phase" not in chi_runs or "chi_phase_stderr" not in chi_runs else
+             randeff.phase_check(chi_runs["chi_phase"].to_numpy(float),
+                                 chi_runs["chi_phase_stderr"].to_numpy(float), ALPHA))
+    return {"chi": pm["value"], "chi_stderr": pm["stderr"], "redchi": pm["redchi"],
+            "weights": dict(zip(chi_runs["run_id"], pm["weights"])) if "run_id" in chi_runs else {},
+            "n_runs": int(x.size), "spread": pm["spread"], "spread_stderr": pm["spread_stderr"],
+            "heterogeneity": pm["heterogeneity"], "phase": phase,
+            "velocity_test": _slope_test(v, x, se, "velocities", "the dependence of chi on v",
+                                         pooling),
+            "wavenumber_test": _slope_test(k, x, se, "wavenumbers", "the dependence of chi on k",
+                                           pooling)}
 
 
-def fit_mu(mu_runs):
-    """μ as the (weighted, when mu_stderr is given) mean of the runs' ⟨f_l⟩/(⟨M⟩ g).
+def fit_mu(mu_runs, pooling="random_effects"):
+    """μ as the (pooled, when mu_stderr is given) mean of the runs' ⟨f_l⟩/(⟨M⟩ g).
 
     Parameters
     ----------
     mu_runs : pandas.DataFrame
         Rows with finite mu.
+    pooling : {"random_effects", "weighted"}
+        How the runs are pooled when they carry mu_stderr (:data:`POOLINGS`).
 
     Returns
     -------
     dict
-        ``mu``, ``mu_stderr`` [1], ``n_runs``, ``weighted``; or ``mu`` None with a reason.
+        ``mu``, ``mu_stderr`` [1], ``n_runs``, ``weighted``, and with mu_stderr ``spread``,
+        ``spread_stderr`` [1] and ``heterogeneity``; or ``mu`` None with a reason.
     """
     if len(mu_runs) == 0:
         return {"mu": None, "reason": "no run with a finite mu (mean lift over the weighed plowed mass)"}
     x = mu_runs["mu"].to_numpy(float)
     if "mu_stderr" in mu_runs and np.all(np.isfinite(mu_runs["mu_stderr"])) \
             and np.all(mu_runs["mu_stderr"] > 0):
-        w = 1 / mu_runs["mu_stderr"].to_numpy(float) ** 2
-        m = np.sum(w * x) / w.sum()
-        nfree = x.size - 1
-        s = _scale_factor(float(np.sum(w * (x - m) ** 2)), nfree)
-        return {"mu": m, "mu_stderr": s / math.sqrt(w.sum()), "n_runs": int(x.size), "weighted": True}
+        pm = _pooled_mean(x, mu_runs["mu_stderr"].to_numpy(float), pooling)
+        return {"mu": pm["value"], "mu_stderr": pm["stderr"], "n_runs": int(x.size),
+                "weighted": True, "spread": pm["spread"], "spread_stderr": pm["spread_stderr"],
+                "heterogeneity": pm["heterogeneity"],
+                "weights": dict(zip(mu_runs["run_id"], pm["weights"]))
+                if "run_id" in mu_runs else {}}
     if x.size < 2:
         return {"mu": float(x[0]), "mu_stderr": None, "n_runs": 1, "weighted": False,
                 "note": "a single run and no mu_stderr: no standard error"}
@@ -627,7 +750,19 @@ def _identifiability(jac, names):
     return [n for n, c in zip(names, null) if abs(c) > 0.1]
 
 
-def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None):
+def _global_effects(w, v, M, H, se, vals, names, is_g, chi, null, nfree):
+    """The global fit's run-to-run effects, or {"values": None, "reason"} where they cannot be had."""
+    if nfree <= 0 or any(n in null for n in names):
+        return {"values": None, "reason": "run-to-run effects not estimated: the design does not "
+                                          "determine every constant (or has no degree of freedom)"}
+    try:
+        return randeff.global_random_effects(w, v, M, H, se, start=vals, vary=names,
+                                             is_g=is_g if is_g.any() else None, chi=chi)
+    except (FitError, ValueError, np.linalg.LinAlgError) as exc:
+        return {"values": None, "reason": f"run-to-run effects not estimated: {exc}"}
+
+
+def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling="random_effects"):
     """One weighted lmfit fit of every H run for (B0, C0, v0, P), analytic Jacobian.
 
     Parameters
@@ -643,11 +778,19 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None):
     start : dict, optional
         Starting values; by default the best point of a v0 grid (the model is linear in the
         others at fixed v0), so no starting guess in the user's units is needed.
+    pooling : {"random_effects", "weighted"}
+        "random_effects": after the weighted lmfit fit, the runs' random effects on B0, C0 and P
+        (:func:`washfit.randeff.global_random_effects`: τ² by REML, constants refitted, covariance
+        with the sand's spread in it, no Birge scale). "weighted": the lmfit fit, covariance times
+        the Birge scale.
 
     Returns
     -------
     dict
-        ``values``, ``stderr`` (unscaled covariance times the scale factor max(1, sqrt(redchi))),
+        ``values``, ``stderr`` (with "weighted": unscaled covariance times the scale factor
+        max(1, sqrt(redchi)); with "random_effects" the random-effects covariance), ``run_effects``
+        (τ² of B0, C0, P relative [1], its covariance, Cochran's Q of the weighted fit; None when
+        weighted),
         ``covar``, ``correlation`` (names + matrix), ``chisqr``, ``redchi``, ``nfree``, ``ndata``,
         ``stderr_scale``, ``null`` (name -> reason for undetermined parameters), ``profile_v0``,
         ``n_g_runs``, ``record`` (the lmfit ModelResult; ``.dumps()`` gives its JSON).
@@ -690,6 +833,13 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None):
                        "constants)") from None
     nfree = res.nfree
     s = _scale_factor(res.chisqr, nfree)
+    effects = None
+    if pooling != "weighted":
+        effects = _global_effects(w, v, M, H, se, vals, names, is_g, chi, null, nfree)
+        effects["run_ids"] = list(h_runs["run_id"]) + (
+            list(g_runs["run_id"]) if g_runs is not None and len(g_runs) else [])
+        if effects.get("values") is not None:
+            vals, cov, s = dict(effects["values"]), effects.pop("covar"), 1.0
     sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * s
     stderr = dict(zip(names, sd))
     _undetermined(null, vals, stderr, names)
@@ -701,7 +851,7 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None):
             "correlation": {"names": names, "matrix": corr.tolist()}, "chisqr": float(res.chisqr),
             "redchi": float(res.redchi) if nfree > 0 else None, "nfree": int(nfree),
             "ndata": int(res.ndata), "stderr_scale": s, "null": null, "profile_v0": prof,
-            "n_g_runs": int(is_g.sum()),
+            "n_g_runs": int(is_g.sum()), "run_effects": effects,
             "record": res}
 
 
@@ -760,7 +910,7 @@ def _profile_v0(res, v0):
 
 
 # ----------------------------------------------------------------------------- G check
-def g_check(g_runs, values, covar=None, names=()):
+def g_check(g_runs, values, covar=None, names=(), tau2=None):
     """G predicted from b = B0 v, c (the law) and P/χ against the measured G (the paper's Fig. 7).
 
     Parameters
@@ -773,6 +923,9 @@ def g_check(g_runs, values, covar=None, names=()):
         Covariance of the parameters `names` (propagated into the prediction's uncertainty).
     names : sequence of str
         Order of `covar`.
+    tau2 : dict, optional
+        Relative run-to-run variances {B0, C0, P} of the sand (:func:`run_effects`): a G run is a
+        single run, so its prediction's uncertainty includes the sand's spread. [1]
 
     Returns
     -------
@@ -809,6 +962,12 @@ def g_check(g_runs, values, covar=None, names=()):
         var_re = np.einsum("in,ij,jn->n", J.real, C, J.real)
         var_im = np.einsum("in,ij,jn->n", J.imag, C, J.imag)
     se = g_runs["G_stderr"].to_numpy(float)
+    if tau2:
+        # one run's own sand: its b, c, P deviate from the laws' by the spread (randeff)
+        A = randeff.effect_coefficients(w, v, M, values["B0"], values["C0"], values["v0"],
+                                        values["P"], is_g=np.ones(w.size, bool), chi=values["chi"])
+        extra = A @ np.array([tau2[k] for k in randeff.RUN_EFFECTS])
+        var_re, var_im = var_re + extra[:w.size], var_im + extra[w.size:]
     zr = (g_runs["G_re"].to_numpy(float) - Gp.real) / np.sqrt(se**2 + var_re)
     zi = (g_runs["G_im"].to_numpy(float) - Gp.imag) / np.sqrt(se**2 + var_im)
     df = pd.DataFrame({"run_id": g_runs["run_id"].to_numpy(), "omega": w, "velocity": v,
@@ -821,7 +980,9 @@ def g_check(g_runs, values, covar=None, names=()):
     return df[cols], {"chisqr": chisqr, "ndata": nd, "redchi": chisqr / nd,
                       "p_value": float(stats.chi2.sf(chisqr, nd)),
                       "method": "G = b + i(c w - P v/(chi w)) with b, c from the fitted laws; "
-                                "z includes the prediction's propagated uncertainty"}
+                                "z includes the prediction's propagated uncertainty"
+                                + (" and the sand's run-to-run spread of b, c, P (one run)"
+                                   if tau2 else "")}
 
 
 # ----------------------------------------------------------------------------- result object
@@ -935,7 +1096,90 @@ def _params_json(values, stderr, units=None):
     return p.dumps()
 
 
-def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
+_STDERR_METHOD = {
+    "random_effects": "random effects: each run (or group) counts with its variance plus the "
+                      "between-run variance tau2 (REML), which is in the stderr; spread = tau",
+    "weighted": "from the runs' stderr, scaled by max(1, sqrt(redchi))"}
+
+
+def _sub_covariance(names, cov, want, stderr):
+    """Covariance of `want` from (names, cov); a name outside it is independent with `stderr`."""
+    names = list(names)
+    C = np.zeros((len(want), len(want)))
+    for i, a in enumerate(want):
+        for j, b in enumerate(want):
+            if cov is not None and a in names and b in names:
+                C[i, j] = cov[names.index(a), names.index(b)]
+            elif i == j:
+                C[i, j] = stderr.get(a, 0.0) ** 2
+    return C
+
+
+def _full_covariance(names, cov, corr, effects, chi, mu):
+    """The global fit's covariance extended by χ and μ, with their covariance through the sand.
+
+    The sand of a run moves its χ (or μ) and its P together (:func:`washfit.randeff.shared_run_
+    covariance`), so the constants of one campaign are correlated with its χ and μ when the
+    runs' spread is not 0. Returns (names, cov, correlation record); unchanged without χ or μ.
+    """
+    extra = [(n, r) for n, r in (("chi", chi), ("mu", mu))
+             if r.get(n) is not None and r.get(f"{n}_stderr")]
+    if cov is None or not extra:
+        return names, cov, corr
+    names = list(names)
+    k = len(names)
+    full = np.zeros((k + len(extra), k + len(extra)))
+    full[:k, :k] = cov
+    usable = bool(effects) and effects.get("gain") is not None
+    for j, (n, r) in enumerate(extra):
+        full[k + j, k + j] = r[f"{n}_stderr"] ** 2
+        if usable and (r.get("spread") or 0) > 0:
+            cross = randeff.shared_run_covariance(effects["gain"], effects["model_im"],
+                                                  effects["run_ids"], r.get("weights") or {},
+                                                  r[n], r["spread"] ** 2)
+            full[:k, k + j] = full[k + j, :k] = cross
+    names += [n for n, _ in extra]
+    sd = np.sqrt(np.diag(full))
+    R = full / np.outer(sd, sd)
+    return names, full, {"names": names, "matrix": R.tolist()}
+
+
+def _tau2(effects):
+    """{B0, C0, P} relative τ² of the run-to-run effects, or None."""
+    return effects.get("tau2") if effects and effects.get("values") is not None else None
+
+
+def _add_spreads(const, effects, chi, mu):
+    """Each constant's ``spread`` {value, stderr, unit}: the sand's run-to-run standard deviation."""
+    t2 = _tau2(effects)
+    if t2 is not None:
+        tcov = np.asarray(effects["tau2_covar"], float)
+        for i, k in enumerate(randeff.RUN_EFFECTS):
+            e = const[k]
+            if e["value"] is None:
+                continue
+            sp, sp_se = randeff.relative_spread(e["value"], e["stderr"], t2[k], tcov[i, i])
+            e["spread"] = Spread(sp, _f(sp_se), e["unit"],
+                                 "run-to-run standard deviation: relative random effect of every "
+                                 "H run (REML) times the value").to_json()
+    for name, res in (("chi", chi), ("mu", mu)):
+        if const[name]["value"] is not None and res.get("spread") is not None:
+            const[name]["spread"] = Spread(
+                float(res["spread"]), _f(res.get("spread_stderr")), const[name]["unit"],
+                "run-to-run standard deviation tau of the runs' values (REML)").to_json()
+
+
+def _heterogeneity(effects, chi, mu, blaw, wlaw):
+    """The heterogeneity tests of every pool (Cochran's Q, p-value, I², τ²), by aggregate."""
+    out = {"chi": chi.get("heterogeneity"), "mu": mu.get("heterogeneity"),
+           "b_law": blaw.get("heterogeneity"), "omega_c_law": wlaw.get("heterogeneity")}
+    if effects:
+        out["runs_H"] = ({"reason": effects["reason"]} if effects.get("values") is None else
+                         effects["heterogeneity"] | {"tau2_relative": effects["tau2"]})
+    return out
+
+
+def fit_campaign(runs, tier="accurate", profile=True, use_g=False, pooling="random_effects"):
     """Fit the campaign's lift-force laws: B0, C0, v0, P, χ, μ, ρ with uncertainties.
 
     Parameters
@@ -951,6 +1195,10 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
     use_g : bool
         Accurate tier: fit the rippled_horizontal G runs together with H (χ fixed at its
         telemeter value). Off by default, so that the G check stays an independent test.
+    pooling : {"random_effects", "weighted"}
+        How every aggregate over runs and groups is pooled (:data:`POOLINGS`): by default with
+        the sand's run-to-run random effects (``spread`` of χ, μ, B0, C0, P in constants.json);
+        "weighted" is the inverse-variance route with Birge-scaled errors. [-]
 
     Returns
     -------
@@ -964,42 +1212,46 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False):
         When `tier` is unknown (a ValueError).
     """
     tier = resolve_tier(tier)
+    _check_pooling(pooling)
     sel = select_runs(runs)
-    groups, records = fit_groups(sel["H"], engine=tier.group_engine)
-    chi = fit_chi(sel["chi"])
-    mu = fit_mu(sel["mu"])
-    blaw = fit_b_law(groups)
-    wlaw = fit_omega_c_law(groups)
+    effects = run_effects(sel["H"], pooling)
+    groups, records = fit_groups(sel["H"], engine=tier.group_engine, run_effects=effects)
+    chi = fit_chi(sel["chi"], pooling)
+    mu = fit_mu(sel["mu"], pooling)
+    blaw = fit_b_law(groups, pooling)
+    wlaw = fit_omega_c_law(groups, pooling=pooling)
     if tier.laws_route == "two_stage":
-        law = _two_stage_laws(groups, blaw, wlaw, records)
+        law = _two_stage_laws(groups, blaw, wlaw, records, pooling)
     else:
-        law = _global_laws(sel, groups, chi, profile, use_g, records)
+        law = _global_laws(sel, groups, chi, mu, profile, use_g, records, pooling)
+    # the global fit's own run effects (with the G runs when they take part), else the H runs'
+    law["effects"] = law["effects"] or effects
+    law["pooling"] = pooling
     const = _law_constants(law, chi, mu)
     gdf, gsum = _g_check_of(sel["G"], const, law)
-    const.update(_fit_provenance(runs, sel, groups, tier, law, chi, blaw, wlaw, gsum))
+    const.update(_fit_provenance(runs, sel, groups, tier, law, chi, mu, blaw, wlaw, gsum))
     return CampaignFit(constants=_clean(const), groups=groups,
                        g_check=gdf, fits=LazyFits(records), tier=tier.name)
 
 
 def _law(vals, se, nulls, method, stats_, corr=None, profile_v0=None, cov_names=(), cov=None,
-         use_g=False):
+         use_g=False, effects=None):
     """What a laws route hands on: values, errors, reasons, method, statistics, covariance."""
     return {"vals": vals, "se": se, "nulls": nulls, "method": method, "stats": stats_,
             "corr": corr, "profile_v0": profile_v0, "cov_names": cov_names, "cov": cov,
-            "use_g": use_g}
+            "use_g": use_g, "effects": effects}
 
 
-def _two_stage_laws(groups, blaw, wlaw, records):
-    """Fast route: B0, C0, v0 from weighted lines through the groups, P their weighted mean."""
+def _two_stage_laws(groups, blaw, wlaw, records, pooling="random_effects"):
+    """Fast route: B0, C0, v0 from (pooled) lines through the groups, P their pooled mean."""
     vals = {"B0": blaw["B0"], "C0": wlaw.get("C0"), "v0": wlaw.get("v0")}
     se = {"B0": blaw["B0_stderr"], "C0": wlaw.get("C0_stderr"), "v0": wlaw.get("v0_stderr")}
     gP = groups[np.isfinite(groups["P"]) & (groups["P_stderr"] > 0)]
     if len(gP):
-        wt = 1 / gP["P_stderr"].to_numpy(float) ** 2
-        Pm = float(np.sum(wt * gP["P"]) / wt.sum())
-        chi2P = float(np.sum(wt * (gP["P"] - Pm) ** 2))
-        vals["P"] = Pm
-        se["P"] = _scale_factor(chi2P, len(gP) - 1) / math.sqrt(wt.sum())
+        Pg = gP["P"].to_numpy(float)
+        coef, covP, _, _ = _pooled_fit(np.ones(Pg.size), Pg, gP["P_stderr"].to_numpy(float),
+                                       pooling)
+        vals["P"], se["P"] = float(coef[0]), math.sqrt(covP[0, 0])
     else:
         vals["P"], se["P"] = None, None
     nulls = {}
@@ -1010,9 +1262,10 @@ def _two_stage_laws(groups, blaw, wlaw, records):
                        " the damping c is compatible with 0, so v0 is not determined")
     if vals["P"] is None:
         nulls["P"] = "no group with two or more frequencies: P is not determined"
-    method = {"B0": "weighted line b = B0 v through the origin over the groups",
-              "C0": "weighted line omega_c sqrt(<M>) = (v + v0)/sqrt(C0) over the groups",
-              "P": "weighted mean of the groups' P"}
+    how = "random-effects (REML)" if pooling == "random_effects" else "weighted"
+    method = {"B0": f"{how} line b = B0 v through the origin over the groups",
+              "C0": f"{how} line omega_c sqrt(<M>) = (v + v0)/sqrt(C0) over the groups",
+              "P": f"{how} mean of the groups' P"}
     method["v0"] = method["C0"]
     stats_ = {"b_law_redchi": blaw["redchi"], "omega_c_law_redchi": wlaw.get("redchi"),
               "n_groups": len(groups)}
@@ -1025,12 +1278,12 @@ def _two_stage_laws(groups, blaw, wlaw, records):
     return _law(vals, se, nulls, method, stats_, corr)
 
 
-def _global_laws(sel, groups, chi, profile, use_g, records):
-    """Accurate route: one global weighted fit of every H run (and the G runs with `use_g`)."""
+def _global_laws(sel, groups, chi, mu, profile, use_g, records, pooling="random_effects"):
+    """Accurate route: one global fit of every H run (and the G runs with `use_g`)."""
     # G = b + i(c w - P v/(chi w)) divides by chi: a chi of 0 (or below) cannot take part.
     use = use_g and len(sel["G"]) > 0 and chi.get("chi") is not None and chi["chi"] > 0
     gf = global_fit(sel["H"], profile=profile, g_runs=sel["G"] if use else None,
-                    chi=chi.get("chi") if use else None)
+                    chi=chi.get("chi") if use else None, pooling=pooling)
     records["global"] = gf.pop("record")
     m = "global weighted lmfit fit of every H run, H = -B0 v + i(P v/w - C0 <M> P v w/(v+v0)^2)"
     if use:
@@ -1039,9 +1292,12 @@ def _global_laws(sel, groups, chi, profile, use_g, records):
                                  "n_g_runs")}
     stats_["n_groups"] = len(groups)
     stats_["n_runs"] = len(sel["H"])
+    effects = gf["run_effects"]
+    names, cov, corr = _full_covariance(gf["names"], gf["covar"], gf["correlation"], effects,
+                                        chi, mu)
     return _law(dict(gf["values"]), dict(gf["stderr"]), dict(gf["null"]),
-                {k: m for k in _GLOBAL}, stats_, gf["correlation"], gf["profile_v0"],
-                gf["names"], gf["covar"], use)
+                {k: m for k in _GLOBAL}, stats_, corr, gf["profile_v0"], names, cov, use,
+                effects)
 
 
 def _law_constants(law, chi, mu):
@@ -1055,17 +1311,20 @@ def _law_constants(law, chi, mu):
             const[k] = _entry(k, vals[k], se.get(k), law["method"][k])
     if law["profile_v0"] and const["v0"]["value"] is not None:
         const["v0"]["profile_interval"] = law["profile_v0"]
+    mean_of = ("random-effects mean (REML tau2)" if law["pooling"] == "random_effects" else
+               "weighted mean")
     const["chi"] = (_entry("chi", chi["chi"], chi["chi_stderr"],
-                           "weighted mean of the imposed_flat runs' telemeter ratio")
+                           f"{mean_of} of the imposed_flat runs' telemeter ratio")
                     if chi.get("chi") is not None else _null("chi", chi["reason"]))
     const["mu"] = (_entry("mu", mu["mu"], mu.get("mu_stderr"),
-                          "mean of the runs' mean lift / (<M> g)")
+                          f"{mean_of} of the runs' mean lift / (<M> g)")
                    if mu.get("mu") is not None else _null("mu", mu["reason"]))
-    const["rho"] = _rho_entry(const)
+    const["rho"] = _rho_entry(const, law["cov_names"], law["cov"])
+    _add_spreads(const, law["effects"], chi, mu)
     return const
 
 
-def _rho_entry(const):
+def _rho_entry(const, cov_names=(), cov=None):
     """rho = P/(mu g chi) with its error, or null with the reason."""
     miss = [k for k in ("P", "mu", "chi") if const[k]["value"] is None]
     # mu and chi divide: a measured value of 0 (or below, unphysical) leaves rho undefined.
@@ -1080,9 +1339,12 @@ def _rho_entry(const):
     rho = P_ / (m_ * GRAVITY * c_)
     # Delta method in absolute form for P (P = 0 is allowed), relative for mu and chi.
     se_ = {k: const[k]["stderr"] or 0.0 for k in ("P", "mu", "chi")}
-    rho_se = math.hypot(se_["P"] / (m_ * GRAVITY * c_), rho * se_["mu"] / m_,
-                        rho * se_["chi"] / c_)
-    return _entry("rho", rho, rho_se, "rho = P/(mu g chi), errors of P, mu, chi independent")
+    grad = np.array([1 / (m_ * GRAVITY * c_), -rho / m_, -rho / c_])
+    C = _sub_covariance(cov_names, cov, ("P", "mu", "chi"), se_)
+    rho_se = math.sqrt(max(float(grad @ C @ grad), 0.0))
+    return _entry("rho", rho, rho_se, "rho = P/(mu g chi), delta method with "
+                  + ("the covariance of P, mu, chi (shared runs)" if "chi" in cov_names
+                     else "errors of P, mu, chi independent"))
 
 
 def _g_check_of(g_runs, const, law):
@@ -1091,29 +1353,29 @@ def _g_check_of(g_runs, const, law):
     gnames, gcov = (), None
     cov = law["cov"]
     if cov is not None and all(gvals[k] is not None for k in gvals):
-        gnames = list(law["cov_names"]) + ["chi"]
-        gcov = np.zeros((len(gnames), len(gnames)))
-        gcov[:-1, :-1] = cov
-        gcov[-1, -1] = const["chi"]["stderr"] ** 2
-    gdf, gsum = g_check(g_runs, gvals, gcov, gnames)
+        names = law["cov_names"]
+        gnames = [n for n in names if n != "mu"] + ([] if "chi" in names else ["chi"])
+        gcov = _sub_covariance(names, cov, gnames, {"chi": const["chi"]["stderr"] or 0.0})
+    gdf, gsum = g_check(g_runs, gvals, gcov, gnames, tau2=_tau2(law["effects"]))
     if law["use_g"]:
         gsum["note"] = "the G runs were part of the global fit: this check is not independent"
     return gdf, gsum
 
 
-def _fit_provenance(runs, sel, groups, tier, law, chi, blaw, wlaw, gsum):
+def _fit_provenance(runs, sel, groups, tier, law, chi, mu, blaw, wlaw, gsum):
     """constants.json's tier, method, fit statistics, correlation, law tests and G check."""
-    wlaw_phase = fit_omega_c_law(groups, "omega_c_phase")
+    wlaw_phase = fit_omega_c_law(groups, "omega_c_phase", pooling=law["pooling"])
     nM = sel["H"]["plowed_mass"].map(_key).nunique()
     nv = sel["H"]["velocity"].map(_key).nunique()
-    laws = {"b_vs_mass": blaw["mass_test"], "c_vs_mass": test_c_mass(groups),
+    laws = {"b_vs_mass": blaw["mass_test"], "c_vs_mass": test_c_mass(groups, law["pooling"]),
             "chi_vs_velocity": chi.get("velocity_test"), "chi_vs_wavenumber": chi.get("wavenumber_test"),
             "omega_c_law": {k: _f(wlaw.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr", "redchi")}
             | ({"reason": wlaw["reason"]} if "reason" in wlaw else {}),
             "omega_c_phase_law": {k: _f(wlaw_phase.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr")}
             | ({"reason": wlaw_phase["reason"]} if "reason" in wlaw_phase else {}),
             "b_law": {"B0": _f(blaw["B0"]), "B0_stderr": _f(blaw["B0_stderr"]),
-                      "redchi": _f(blaw["redchi"])}}
+                      "redchi": _f(blaw["redchi"])},
+            "chi_phase": chi.get("phase")}
     if nM < 2:
         laws["c_vs_mass"] = {"exponent": None, "stderr": None,
                              "reason": "the campaign has a single plowed mass: c proportional to "
@@ -1121,9 +1383,11 @@ def _fit_provenance(runs, sel, groups, tier, law, chi, blaw, wlaw, gsum):
     return {
         "tier": tier.name,
         "method": {"tier": tier.name, "groups": _GROUP_METHOD[tier.group_engine],
-                   "stderr": "from the runs' stderr, scaled by max(1, sqrt(redchi))",
+                   "stderr": _STDERR_METHOD[law["pooling"]], "pooling": law["pooling"],
                    "G_runs_in_fit": bool(law["use_g"])},
         "fit_statistics": law["stats"] | {"chi_redchi": _f(chi.get("redchi")), "n_velocities": int(nv),
+                                          "heterogeneity": _heterogeneity(law["effects"], chi, mu,
+                                                                          blaw, wlaw),
                                           "n_masses": int(nM),
                                           "n_rows": {"input": len(runs),
                                                      "ok_or_warn": int(sel["n_ok"]),

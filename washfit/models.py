@@ -275,7 +275,7 @@ def component_weights(stderr, field="stderr"):
     return np.concatenate([1.0 / se, 1.0 / se])
 
 
-def wls_H(omega, H, stderr, v):
+def wls_H(omega, H, stderr, v, stderr_im=None):
     """Closed-form weighted least squares of H(ω) = −b + i (P v/ω − c ω) for (b, c, P).
 
     The real part gives b alone; the imaginary part is linear in (P, c).  Columns are scaled
@@ -291,6 +291,10 @@ def wls_H(omega, H, stderr, v):
         Per-component standard error of H. [N m-1]
     v : float
         Plow velocity of the group. [m s-1]
+    stderr_im : array_like, optional
+        Standard error of the imaginary parts when it differs from the real parts' (`stderr`
+        then applies to the real parts only; the run-to-run random effects of ``washfit.randeff``
+        add different variances to the two). [N m-1]
 
     Returns
     -------
@@ -306,6 +310,7 @@ def wls_H(omega, H, stderr, v):
     w = np.asarray(omega, dtype=float).ravel()
     H = np.asarray(H, dtype=complex).ravel()
     se = check_stderr(stderr, "H_stderr")
+    se_im = se if stderr_im is None else check_stderr(stderr_im, "H_stderr")
     if not (np.all(np.isfinite(w)) and np.all(w > 0)):
         raise FitError("omega: every excitation frequency must be finite and positive")
     if not np.all(np.isfinite(H)):
@@ -316,8 +321,8 @@ def wls_H(omega, H, stderr, v):
     wt = 1.0 / se**2
     b = -np.sum(wt * H.real) / np.sum(wt)
     var_b = 1.0 / np.sum(wt)
-    X = np.column_stack([v / w, -w]) / se[:, None]
-    y = H.imag / se
+    X = np.column_stack([v / w, -w]) / se_im[:, None]
+    y = H.imag / se_im
     scale = np.sqrt(np.sum(X**2, axis=0))
     Xs = X / scale
     sol, _, rank, sv = np.linalg.lstsq(Xs, y, rcond=None)

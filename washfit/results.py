@@ -59,6 +59,7 @@ __all__ = [
     "ProfilesSummary",
     "ResultsError",
     "RunRow",
+    "Spread",
     "StabilityReport",
     "Summary",
     "read_profile_table",
@@ -245,6 +246,56 @@ def _dump(value):
 # ------------------------------------------------------------------------------ constants.json
 
 @dataclass
+class Spread:
+    """The sand's run-to-run standard deviation of a constant (an estimate's ``spread``).
+
+    Not the error of the mean (the estimate's ``stderr``): what one run scatters by around the
+    population value, as the paper's χ = 0.9 ± 0.05 (``washfit.randeff``).
+
+    Attributes
+    ----------
+    value : float
+        Between-run standard deviation τ (>= 0). [unit of the constant]
+    stderr : float or None
+        Its standard error (None when τ = 0, a boundary estimate). [unit of the constant]
+    unit : str
+        The constant's unit. [-]
+    note : str or None
+        How it was estimated. [-]
+    """
+
+    value: float
+    stderr: float | None
+    unit: str = ""
+    note: str | None = None
+
+    def to_json(self):
+        """Return ``{"value", "stderr", "unit"[, "note"]}``."""
+        out = {"value": self.value, "stderr": self.stderr, "unit": self.unit}
+        if self.note is not None:
+            out["note"] = self.note
+        return out
+
+    @classmethod
+    def from_json(cls, data, source="constants.json"):
+        """Build from one ``spread`` object.
+
+        Raises
+        ------
+        ResultsError
+            When it is not an object, or its value is not a finite number >= 0.
+        """
+        data = _object(data, source)
+        value = _finite(data.get("value"))
+        if value is None or value < 0:
+            raise ResultsError(f"{source}: field 'spread.value' must be a finite number >= 0")
+        if data.get("stderr") is not None and _finite(data.get("stderr")) is None:
+            raise ResultsError(f"{source}: field 'spread.stderr' must be a finite number or null")
+        return cls(value=value, stderr=_finite(data.get("stderr")),
+                   unit=str(data.get("unit") or ""), note=data.get("note"))
+
+
+@dataclass
 class Estimate:
     """One constant of constants.json.
 
@@ -262,6 +313,8 @@ class Estimate:
         A remark on a determined value. [-]
     profile_interval : dict or None
         v0 only: the profile-likelihood interval. [m s⁻¹]
+    spread : Spread or None
+        The sand's run-to-run standard deviation (χ, μ, B0, C0, P with random-effects pooling). [unit]
     """
 
     value: float | None
@@ -271,9 +324,10 @@ class Estimate:
     reason: str | None = None
     note: str | None = None
     profile_interval: dict | None = None
+    spread: Spread | None = None
     extra: dict = field(default_factory=dict)
 
-    _OPTIONAL: ClassVar[tuple] = ("method", "reason", "note", "profile_interval")
+    _OPTIONAL: ClassVar[tuple] = ("method", "reason", "note", "profile_interval", "spread")
 
     def to_json(self):
         """Return the entry as written (optional keys only when set).
@@ -283,7 +337,8 @@ class Estimate:
         dict
         """
         out = {**self.extra, "value": self.value, "stderr": self.stderr, "unit": self.unit}
-        out.update({k: getattr(self, k) for k in self._OPTIONAL if getattr(self, k) is not None})
+        out.update({k: _dump(getattr(self, k)) for k in self._OPTIONAL
+                    if getattr(self, k) is not None})
         return out
 
     @classmethod
@@ -304,9 +359,11 @@ class Estimate:
             if data.get(key) is not None and _finite(data.get(key)) is None:
                 raise ResultsError(f"{source}: field {key!r} must be a finite number or null")
         known = ("value", "stderr", "unit") + cls._OPTIONAL
+        spread = data.get("spread")
         return cls(value=_finite(data.get("value")), stderr=_finite(data.get("stderr")),
                    unit=str(data.get("unit") or ""),
-                   **{k: data.get(k) for k in cls._OPTIONAL},
+                   **{k: data.get(k) for k in cls._OPTIONAL if k != "spread"},
+                   spread=None if spread is None else Spread.from_json(spread, source),
                    extra={k: v for k, v in data.items() if k not in known})
 
 

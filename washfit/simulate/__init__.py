@@ -2,7 +2,8 @@
 
 Writes runs in the rig's own format (``data_schema/ACQUISITION.md``: TDMS or CSV + JSON) from a
 truth (mu, chi, rho, B0, C0, v0) and rig and sensor parameters, plus a ``truth.json`` holding
-the constants and, per run, the exact H, G, chi or sigma.
+the constants and, per run, the exact H, G, chi or sigma. With ``[sand_variation]`` each run
+draws its own constants around the truth (the population), recorded per run in truth.json.
 
 The model is linear, as the paper's is: small heights, the lift laws of eq_lift_1/eq_lift_2, the
 mass balance eq_Mdot and the imprint eq_chi; the free plow's arm is taken as horizontal in the
@@ -161,7 +162,9 @@ def simulate_run(spec, config, seed=None):
     seed = cfg.seed if seed is None else int(seed)
     spec = _find_spec(spec, cfg)
     rng = _rng(seed, 1, zlib.crc32(spec.run_id.encode()))
-    rec = _physical_record(spec, cfg, seed, rng)
+    # the run's own sand (the population truth itself when [sand_variation] is off)
+    const = cfg.sand.draw(cfg.constants, _rng(seed, 2, zlib.crc32(spec.run_id.encode())))
+    rec = _physical_record(spec, cfg, seed, rng, const)
     free = schema.scene(spec.scene).rig == "arm"
     try:
         volts, props, dropped = channels.render_channels(rec, spec.scene, cfg.rig, cfg.sensors, rng,
@@ -175,6 +178,8 @@ def simulate_run(spec, config, seed=None):
     truth = _run_truth(spec, rec, free)
     truth["dropped_samples"] = dropped
     truth["lap_passages"] = rec.pulse_times.tolist()
+    if cfg.sand.enabled:
+        truth["sand"] = const.as_dict()  # this run's draw (its H, G, chi, ... above use it)
     return SimulatedRun(spec, run_properties(spec, cfg, seed), volts, props, truth, rec)
 
 
@@ -187,10 +192,10 @@ def _find_spec(spec, cfg):
     return found[0]
 
 
-def _physical_record(spec, cfg, seed, rng):
+def _physical_record(spec, cfg, seed, rng, const):
     """The run's physics, by the scene's generator in :mod:`.scenes` (scenes.json ``simulate``)."""
     track = _track(cfg, seed)
-    sens, rig, const = cfg.sensors, cfg.rig, cfg.constants
+    sens, rig = cfg.sensors, cfg.rig
     # both profiles are drawn for every scene, so that the draws after them keep their order
     rough = [sensors.rough_profile(rng, sens.bed_roughness, sens.roughness_length, rig.track_length)
              for _ in range(2)]
@@ -335,5 +340,13 @@ def simulate_campaign(config, out_dir, seed=None, only=None, progress=None):
 
         # Own seeds (spawn key 13): adding scans never changes the runs.
         truth["scans"] = write_scan_campaign(out, cfg.scans, seed=seed, subfolder="scans", truth=None)
+    if cfg.sand.enabled:
+        # only when on, so that a campaign without it keeps its truth.json byte for byte
+        truth["sand_variation"] = {
+            "standard_deviation": asdict(cfg.sand),
+            "population": cfg.constants.as_dict(),
+            "note": "each run's constants are drawn around the population values (runs.*.sand); "
+                    "a campaign's constants estimate the population means, the spread their "
+                    "run-to-run standard deviation"}
     write_json(out / "truth.json", truth)
     return truth

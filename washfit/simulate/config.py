@@ -2,7 +2,8 @@
 
 A campaign config has the sections ``[campaign]`` (name, seed), ``[truth]`` (the constants),
 ``[rig]`` (geometry, calibrations), ``[sensors]`` (each effect's parameter; 0 switches it off),
-``[defaults]`` (sample rate, format, record lengths) and any number of ``[[group]]`` (a family of
+``[defaults]`` (sample rate, format, record lengths), ``[sand_variation]`` (the sand's run-to-run
+standard deviations, :class:`SandVariation`; absent or 0 = every run sees the truth) and any number of ``[[group]]`` (a family of
 runs sharing scene, velocity and mass, expanded into one run per frequency or track mode) and
 ``[[run]]`` (one run, every field explicit). See ``synthetic_data/example_campaign.toml``.
 Errors name the file and the field (``ConfigError``).
@@ -46,7 +47,8 @@ from washfit.errors import ConfigError
 from washfit.simulate.freeplow import STEP_TOLERANCE, lap_gain_error, samples_per_lap
 from washfit.simulate.truth import Constants, omega_c, track_modes, transfer_G, transfer_H
 
-__all__ = ["SCENES", "CampaignConfig", "RigConfig", "RunSpec", "SensorConfig", "load_config"]
+__all__ = ["SCENES", "CampaignConfig", "RigConfig", "RunSpec", "SandVariation", "SensorConfig",
+           "load_config"]
 
 #: The scenes of the shipped registry (data_schema/scenes.json); the config checks against the one
 #: in use (washfit.schema.scene_names()).
@@ -108,6 +110,76 @@ class SensorConfig:
         return replace(self, granular_relative_scatter=0.0, free_force_rms=0.0, electronic_noise=0.0,
                        lap_disturbance=0.0, sand_loss_rate=0.0, quantization_bits=0,
                        dropout_rate=0.0, bed_roughness=0.0)
+
+
+@dataclass(frozen=True)
+class SandVariation:
+    """The sand's run-to-run variation: each run draws its own constants around the truth.
+
+    Packing, moisture and the plowed mound change from run to run (the paper's χ = 0.9 ± 0.05 and
+    "typical uncertainty of 10 %" on b and c are such spreads). Each field is the standard
+    deviation of one run's draw (normal, independent across constants and runs, centred on the
+    ``[truth]`` value, which is then the population mean); 0 switches it off and is the default.
+    A run's draw comes from its own random stream (``SeedSequence(seed, spawn_key=(2,
+    crc32(run_id)))``), so switching it on changes no other draw of the run.
+
+    Attributes
+    ----------
+    B0_relative : float
+        Standard deviation of B0 per run, as a fraction of B0. [1]
+    C0_relative : float
+        Standard deviation of C0 per run, as a fraction of C0. [1]
+    rho_relative : float
+        Standard deviation of ρ per run, as a fraction of ρ. [1]
+    chi : float
+        Standard deviation of χ per run. [1]
+    mu : float
+        Standard deviation of μ per run. [1]
+    """
+
+    B0_relative: float = 0.0
+    C0_relative: float = 0.0
+    rho_relative: float = 0.0
+    chi: float = 0.0
+    mu: float = 0.0
+
+    @property
+    def enabled(self):
+        """True when any standard deviation is positive."""
+        return any(getattr(self, f.name) > 0 for f in fields(self))
+
+    def relative_sd(self, const):
+        """Each varied constant's relative standard deviation per run: {name: sd / value}. [1]"""
+        return {"B0": self.B0_relative, "C0": self.C0_relative, "rho": self.rho_relative,
+                "chi": self.chi / const.chi, "mu": self.mu / const.mu}
+
+    def draw(self, const, rng):
+        """One run's constants: each varied one times (1 + relative sd × a standard normal).
+
+        Parameters
+        ----------
+        const : Constants
+            The population values (the config's ``[truth]``).
+        rng : numpy.random.Generator
+            The run's own sand stream.
+
+        Returns
+        -------
+        Constants
+            `const` itself when the variation is off (no number is drawn).
+        """
+        if not self.enabled:
+            return const
+        z = rng.standard_normal(5)  # always five draws, in this order, whichever are on
+        rel = self.relative_sd(const)
+        new = {k: float(getattr(const, k) * (1.0 + rel[k] * zk)) for k, zk in zip(SAND_ORDER, z)}
+        return replace(const, **new)
+
+
+#: Order of the five standard normals of a run's sand draw.
+SAND_ORDER = ("B0", "C0", "rho", "chi", "mu")
+#: A draw must stay physical (positive, χ <= 1) out to this many standard deviations. [1]
+SAND_MARGIN = 5.0
 
 
 @dataclass(frozen=True)
@@ -235,6 +307,8 @@ class CampaignConfig:
         Where the config came from.
     scans : tuple of washfit.simulate.scans.ScanSeriesSpec
         Lab profile scan series (``[[scans]]``).
+    sand : SandVariation
+        The sand's run-to-run variation (off by default).
     """
 
     name: str
@@ -245,6 +319,7 @@ class CampaignConfig:
     runs: tuple
     source: str = "<dict>"
     scans: tuple = ()
+    sand: SandVariation = SandVariation()
 
 
 _DEFAULTS = {"sample_rate": 100.0, "format": "tdms", "min_periods": 8, "min_duration": 30.0,
@@ -563,7 +638,7 @@ def load_config(config):
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{src}: not valid TOML ({exc})") from None
     unknown = sorted(set(cfg) - {"campaign", "truth", "rig", "sensors", "defaults", "group", "run",
-                                  "scans"})
+                                 "scans", "sand_variation"})
     if unknown:
         raise ConfigError(f"{src}: unknown section(s) {unknown}")
     camp = cfg.get("campaign", {})
@@ -579,6 +654,7 @@ def load_config(config):
         raise ConfigError(f"{src}: [truth] chi must be in (0, 1], got {const.chi!r}")
     rig = _section(cfg, "rig", RigConfig, src)
     sensors = _section(cfg, "sensors", SensorConfig, src)
+    sand = _sand_section(cfg, const, src)
     defaults = dict(_DEFAULTS)
     extra = sorted(set(cfg.get("defaults", {})) - set(_DEFAULTS))
     if extra:
@@ -601,4 +677,20 @@ def load_config(config):
     if not runs and not scans:
         raise ConfigError(f"{src}: no [[group]], [[run]] or [[scans]]: nothing to simulate")
     return CampaignConfig(name=name, seed=int(seed), constants=const, rig=rig, sensors=sensors,
-                          runs=tuple(runs), source=src, scans=scans)
+                          runs=tuple(runs), source=src, scans=scans, sand=sand)
+
+
+def _sand_section(cfg, const, src):
+    """``[sand_variation]``, checked so that a draw stays physical out to SAND_MARGIN sd."""
+    sand = _section(cfg, "sand_variation", SandVariation, src)
+    for name, rel in sand.relative_sd(const).items():
+        key = name if name in ("chi", "mu") else f"{name}_relative"
+        if SAND_MARGIN * rel >= 1:
+            raise ConfigError(f"{src}: [sand_variation] {key} = {getattr(sand, key)!r} is too wide: "
+                              f"{SAND_MARGIN:g} standard deviations below the truth would make "
+                              f"{name} negative")
+    if const.chi + SAND_MARGIN * sand.chi > 1:
+        raise ConfigError(f"{src}: [sand_variation] chi = {sand.chi!r} is too wide for [truth] chi = "
+                          f"{const.chi!r}: {SAND_MARGIN:g} standard deviations above it exceed "
+                          f"chi = 1 (a run's imprint cannot be deeper than the plow's dip)")
+    return sand
