@@ -31,7 +31,13 @@ from matplotlib.figure import Figure
 from washfit import growth, stability
 from washfit.glossary import label, symbol
 from washfit.models import G_law, H_model
-from washfit.report.load import as_results, constant_stderr, constant_value, to_float
+from washfit.report.load import (
+    as_results,
+    constant_spread,
+    constant_stderr,
+    constant_value,
+    to_float,
+)
 from washfit.schema import scenes_yielding
 
 __all__ = [
@@ -279,6 +285,9 @@ def plot_chi(results):
     chi, err = chi[ok], column(rows, "chi_stderr")[ok]
     k, v = column(rows, "wavenumber")[ok], column(rows, "velocity")[ok]
     chi_fit, chi_err = constant_value(res.constants, "chi"), constant_stderr(res.constants, "chi")
+    spread = constant_spread(res.constants, "chi")
+    # where one run is expected: its own sand (the spread) and the mean's error
+    one_run = math.hypot(spread, chi_err or 0.0) if spread and chi_fit is not None else None
     with _drawing(_TALL) as fig:
         axes = fig.subplots(2, 1, sharey=True)
         for ax, x, other, oname, panel in ((axes[0], k, v, "velocity", "b"),
@@ -295,6 +304,9 @@ def plot_chi(results):
                 ax.axhline(chi_fit, color="k", lw=1.2, label=f"campaign χ = {format_value(chi_fit, chi_err)}")
                 if chi_err:
                     ax.axhspan(chi_fit - chi_err, chi_fit + chi_err, color="k", alpha=0.08, lw=0)
+                if one_run:
+                    ax.axhspan(chi_fit - one_run, chi_fit + one_run, color="tab:orange", alpha=0.12,
+                               lw=0, label=f"one run: ± {one_run:.2g} (spread between runs)")
             ax.axhline(0.9, color="0.45", lw=1, ls="--", label="paper χ = 0.9")
             ax.set_xlabel(label("k") if panel == "b" else label("velocity"))
             ax.set_title(f"({panel})", loc="left")
@@ -304,6 +316,8 @@ def plot_chi(results):
             ax.axhspan(0.85, 0.95, color="0.45", alpha=0.10, lw=0, label="paper's ± 0.05")
         lo = np.nanmin(chi - np.nan_to_num(err))
         hi = np.nanmax(chi + np.nan_to_num(err))
+        if one_run:
+            lo, hi = min(lo, chi_fit - one_run), max(hi, chi_fit + one_run)
         lo, hi = min(lo, 0.85), max(hi, 0.95)
         axes[0].set_ylim(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
         for ax in axes:
@@ -312,7 +326,10 @@ def plot_chi(results):
                f"(b) and the velocity v (c); error bars are 1σ. Solid line: the campaign's χ"
                f"{' = ' + format_value(chi_fit, chi_err) if chi_fit is not None else ' (not determined)'}; "
                f"dashed and shaded: the paper's 0.9 ± 0.05. The paper finds χ independent of k "
-               f"and v.{_bar_size(err)}")
+               f"and v.{_bar_size(err)}"
+               + (f" Shaded orange: where one run's χ is expected, ± {one_run:.2g} = √(spread² + "
+                  f"stderr²), with the sand's run-to-run spread {spread:.2g} (random effects, "
+                  f"REML)." if one_run else ""))
     return FigureResult(key, title, fig, caption)
 
 

@@ -240,6 +240,26 @@ def constant_stderr(constants, name):
     return None if constants is None else constants.stderr(name)
 
 
+def constant_spread(constants, name):
+    """The sand's run-to-run spread of constant `name` (its ``spread``), None when absent or 0.
+
+    Parameters
+    ----------
+    constants : washfit.results.Constants or None
+        The campaign's constants. [-]
+    name : str
+        Glossary name. [-]
+
+    Returns
+    -------
+    float or None
+        The between-run standard deviation. [unit of the constant]
+    """
+    e = None if constants is None else constants.estimates.get(name)
+    sp = None if e is None else e.spread
+    return sp.value if sp is not None and sp.value > 0 else None
+
+
 def correlation_matrix(constants):
     """The correlation matrix of the fitted constants as a square DataFrame, or None.
 

@@ -18,7 +18,13 @@ import washfit
 from washfit.glossary import SYMBOLS
 from washfit.models import H_model
 from washfit.report.figures import close_to, column, format_value
-from washfit.report.load import constant_stderr, constant_value, correlation_matrix, to_float
+from washfit.report.load import (
+    constant_spread,
+    constant_stderr,
+    constant_value,
+    correlation_matrix,
+    to_float,
+)
 
 __all__ = ["PAPER", "Section", "Table", "build_sections", "campaign_name", "key_results", "paper_comparison",
            "status_counts"]
@@ -288,8 +294,10 @@ def paper_comparison(constants):
                     c = "warn"
             else:
                 dev = f"{100 * (val - pv) / pv:+.1f}%"
+        sp = constant_spread(constants, name) if val is not None else None
+        spread = f"run-to-run spread ± {format_value(sp)}" if sp else ""
         rows.append([name, _UNICODE[name], cell, unit, paper, dev,
-                     "; ".join(x for x in (note, src if val is not None else "") if x)])
+                     "; ".join(x for x in (note, spread, src if val is not None else "") if x)])
         cls.append(c)
     return rows, cls
 
@@ -590,17 +598,26 @@ def key_results(res):
     """
     out = []
     parts = []
+    spreads = False
     for name in ("B0", "C0", "v0", "chi", "mu", "rho"):
         val, err = constant_value(res.constants, name), constant_stderr(res.constants, name)
         if val is None:
             continue
         pv, pe, unit, _ = PAPER[name]
         u = "" if unit == "1" else f" {unit}"
-        parts.append(f"{_UNICODE[name]} = {format_value(val, err)}{u} (paper {format_value(pv, pe) if pe else f'{pv:.3g}'})")
+        sp = constant_spread(res.constants, name)
+        spreads = spreads or sp is not None
+        cell = (f"{format_value(val, sp)}{u} (mean ± {format_value(err) if err else 'n/a'})" if sp else
+                f"{format_value(val, err)}{u}")
+        parts.append(f"{_UNICODE[name]} = {cell} (paper {format_value(pv, pe) if pe else f'{pv:.3g}'})")
     if parts:
         out.append("Constants: " + "; ".join(parts) + ".")
     elif res.constants is None:
         out.append(f"No constants: {res.why_missing('constants')}.")
+    if spreads:
+        out.append("x ± s (mean ± e): s is the sand's run-to-run spread, what one run scatters by "
+                   "(as the paper writes χ = 0.9 ± 0.05); e is the standard error of the campaign's "
+                   "mean over its runs.")
     st = res.stability
     pl = st.power_law if st is not None else {}
     if pl.get("exponent") is not None:
