@@ -910,108 +910,138 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     """
     key, title = "fig9_sigma", "Fig. 9 — growth rate σ against λ (the paper's Fig. 9)"
     res = as_results(results)
+    pts = _sigma_points(res)
+    if plow_mass is None:
+        plow_mass = _sigma_plow_mass(res, pts)
+        if plow_mass is None:  # no measured mass and no mu: no mass to draw the curves for
+            return _missing(key, title, "no free_growth run with a measured σ and a plow mass, and "
+                            "μ is undetermined (" + (res.constants.reason("mu") if res.constants
+                                                     is not None else _absent(res, "constants"))
+                            + "): no plow mass to draw σ(λ) for")
+    if velocities is None:
+        velocities = (_groups_of(pts["v"][close_to(pts["m"], plow_mass, 1e-2)], 8) if pts else None) \
+            or [0.4, 0.6, 0.8, 1.0, 1.2]
+    velocities = sorted(float(x) for x in velocities)
+    curves, why_no_curve = _sigma_curves(res, plow_mass, velocities)
+    if not pts and not curves:
+        return _missing(key, title, "no free_growth run with a measured σ, and no predicted curve: "
+                        + (why_no_curve or "no constants"))
+    with _drawing() as fig:
+        _draw_sigma(fig, res, pts, curves, plow_mass, velocities)
+    caption = _sigma_caption(res, pts, curves, plow_mass, why_no_curve)
+    return FigureResult(key, title, fig, caption)
+
+
+def _sigma_points(res):
+    # The measured free-growth points of Fig. 9 as arrays (s, se, k, v, m), or {} when none.
     rows = _usable(res.runs, scenes_yielding("sigma"))
     s = column(rows, "sigma")
     kk = column(rows, "wavenumber")
     if rows is not None and not np.any(np.isfinite(kk)):
         kk = column(rows, "k_dominant")
     ok = np.isfinite(s) & np.isfinite(kk) & (kk > 0)
-    have_points = bool(np.any(ok))
-    if have_points:
-        s, kk = s[ok], kk[ok]
-        se, vm, mm = column(rows, "sigma_stderr")[ok], column(rows, "velocity")[ok], column(rows, "plow_mass")[ok]
-    if plow_mass is None:
-        if have_points and np.any(np.isfinite(mm)):
-            vals, counts = np.unique(mm[np.isfinite(mm)], return_counts=True)
-            plow_mass = float(vals[np.argmax(counts)])
-        elif constant_value(res.constants, "mu") is not None:
-            plow_mass = constant_value(res.constants, "mu") * 0.3
-        else:  # no measured mass and no mu: no mass to draw the curves for (no guessed mu)
-            return _missing(key, title, "no free_growth run with a measured σ and a plow mass, and "
-                            "μ is undetermined (" + (res.constants.reason("mu") if res.constants
-                                                     is not None else _absent(res, "constants"))
-                            + "): no plow mass to draw σ(λ) for")
-    if velocities is None:
-        velocities = (_groups_of(vm[close_to(mm, plow_mass, 1e-2)], 8) if have_points else None) or \
-            [0.4, 0.6, 0.8, 1.0, 1.2]
-    velocities = sorted(float(x) for x in velocities)
-    curves, why_no_curve = {}, ""
+    if not np.any(ok):
+        return {}
+    return {"s": s[ok], "k": kk[ok], "se": column(rows, "sigma_stderr")[ok],
+            "v": column(rows, "velocity")[ok], "m": column(rows, "plow_mass")[ok]}
+
+
+def _sigma_plow_mass(res, pts):
+    # The most common measured plow mass, else μ times the paper's <M> = 0.3 kg, else None.
+    if pts and np.any(np.isfinite(pts["m"])):
+        vals, counts = np.unique(pts["m"][np.isfinite(pts["m"])], return_counts=True)
+        return float(vals[np.argmax(counts)])
+    mu = constant_value(res.constants, "mu")
+    return None if mu is None else mu * 0.3
+
+
+def _sigma_curves(res, plow_mass, velocities):
+    # {v: (λ, σ, band)} from the constants, and the reason when a curve cannot be drawn.
     if res.constants is None:
-        why_no_curve = _absent(res, "constants")
-    else:
-        lam = np.linspace(0.03, 0.9, 400)
-        for vv in velocities:
-            sc, why = sigma_curve(res.constants, 2 * np.pi / lam, plow_mass, vv)
-            if sc is None:
-                why_no_curve = why
-                break
-            curves[vv] = (lam, sc, sigma_band(res.constants, 2 * np.pi / lam, plow_mass, vv))
-    if not have_points and not curves:
-        return _missing(key, title, "no free_growth run with a measured σ, and no predicted curve: "
-                        + (why_no_curve or "no constants"))
-    with _drawing() as fig:
-        ax = fig.add_subplot()
-        for i, vv in enumerate(velocities):
-            color = _COLORS[i % 10]
-            if vv in curves:
-                lam, sc, band = curves[vv]
-                fin = np.isfinite(sc)
-                ax.plot(lam[fin], sc[fin], color=color, lw=1.2, label=f"v = {vv:.3g} m s-1, eq. (growth)")
-                if band is not None:
-                    fb = fin & np.isfinite(band)
-                    ax.fill_between(lam[fb], (sc - band)[fb], (sc + band)[fb], color=color, alpha=0.18, lw=0)
-            if have_points:
-                sel = close_to(vm, vv, 1e-2) & close_to(mm, plow_mass, 1e-2)
-                if sel.any():
-                    _errorbar(ax, 2 * np.pi / kk[sel], s[sel], se[sel], i, f"v = {vv:.3g} m s-1, measured",
-                              filled=False)
-        if have_points:
-            other = ~close_to(mm, plow_mass, 1e-2)
-            if other.any():
-                _errorbar(ax, 2 * np.pi / kk[other], s[other], se[other], 9,
-                          f"other plow masses ({int(other.sum())} runs)", filled=False)
-        ax.axhline(0, color="k", lw=0.8)
-        kr = _k_range(res.stability)
-        lam_lo, lam_hi = 2 * np.pi / float(kr[1]), 2 * np.pi / float(kr[0])
-        xmax = 0.9 if curves else 1.1 * float(np.max(2 * np.pi / kk))
-        xmin = 0.03 if curves else 0.9 * float(np.min(2 * np.pi / kk))
-        if xmin < lam_lo:
-            ax.axvspan(xmin, lam_lo, color="0.88", lw=0, zorder=0)
-        if xmax > lam_hi:
-            ax.axvspan(lam_hi, xmax, color="0.88", lw=0, zorder=0,
-                       label=f"outside the laws' domain k = {float(kr[0]):.3g}–{float(kr[1]):.3g} m-1")
-        ax.set_xlim(xmin, xmax)
-        ax.set_xlabel(label("wavelength"))
-        ax.set_ylabel(label("sigma") + " per passage")
-        ys = [s] if have_points else []
-        ys += [c[1][np.isfinite(c[1])] for c in curves.values()]
-        ally = np.concatenate(ys) if ys else np.array([0.0])
-        hi = max(float(np.max(ally)), 0.0)
-        # The curves dive at short λ; scale to the measured points (or the curves' bulk).
-        base = float(np.min(s - np.nan_to_num(se))) if have_points else float(np.percentile(ally, 20))
-        base = min(base, 0.0)
-        span = max(hi - base, 0.02)
-        ax.set_ylim(base - 0.35 * span, hi + 0.2 * span)
-        _legend_below(fig, ax, ncol=2)
-    npts = int(ok.sum()) if have_points else 0
+        return {}, _absent(res, "constants")
+    curves, lam = {}, np.linspace(0.03, 0.9, 400)
+    for vv in velocities:
+        sc, why = sigma_curve(res.constants, 2 * np.pi / lam, plow_mass, vv)
+        if sc is None:
+            return curves, why
+        curves[vv] = (lam, sc, sigma_band(res.constants, 2 * np.pi / lam, plow_mass, vv))
+    return curves, ""
+
+
+def _draw_sigma(fig, res, pts, curves, plow_mass, velocities):
+    ax = fig.add_subplot()
+    for i, vv in enumerate(velocities):
+        color = _COLORS[i % 10]
+        if vv in curves:
+            lam, sc, band = curves[vv]
+            fin = np.isfinite(sc)
+            ax.plot(lam[fin], sc[fin], color=color, lw=1.2, label=f"v = {vv:.3g} m s-1, eq. (growth)")
+            if band is not None:
+                fb = fin & np.isfinite(band)
+                ax.fill_between(lam[fb], (sc - band)[fb], (sc + band)[fb], color=color, alpha=0.18, lw=0)
+        if pts:
+            sel = close_to(pts["v"], vv, 1e-2) & close_to(pts["m"], plow_mass, 1e-2)
+            if sel.any():
+                _errorbar(ax, 2 * np.pi / pts["k"][sel], pts["s"][sel], pts["se"][sel], i,
+                          f"v = {vv:.3g} m s-1, measured", filled=False)
+    if pts:
+        other = ~close_to(pts["m"], plow_mass, 1e-2)
+        if other.any():
+            _errorbar(ax, 2 * np.pi / pts["k"][other], pts["s"][other], pts["se"][other], 9,
+                      f"other plow masses ({int(other.sum())} runs)", filled=False)
+    ax.axhline(0, color="k", lw=0.8)
+    _sigma_domain(ax, res, pts, curves)
+    ax.set_xlabel(label("wavelength"))
+    ax.set_ylabel(label("sigma") + " per passage")
+    ax.set_ylim(*_sigma_ylim(pts, curves))
+    _legend_below(fig, ax, ncol=2)
+
+
+def _sigma_domain(ax, res, pts, curves):
+    # Grey where λ lies outside the k range the laws were measured in; sets the x range.
+    kr = _k_range(res.stability)
+    lam_lo, lam_hi = 2 * np.pi / float(kr[1]), 2 * np.pi / float(kr[0])
+    xmax = 0.9 if curves else 1.1 * float(np.max(2 * np.pi / pts["k"]))
+    xmin = 0.03 if curves else 0.9 * float(np.min(2 * np.pi / pts["k"]))
+    if xmin < lam_lo:
+        ax.axvspan(xmin, lam_lo, color="0.88", lw=0, zorder=0)
+    if xmax > lam_hi:
+        ax.axvspan(lam_hi, xmax, color="0.88", lw=0, zorder=0,
+                   label=f"outside the laws' domain k = {float(kr[0]):.3g}–{float(kr[1]):.3g} m-1")
+    ax.set_xlim(xmin, xmax)
+
+
+def _sigma_ylim(pts, curves):
+    ys = [pts["s"]] if pts else []
+    ys += [c[1][np.isfinite(c[1])] for c in curves.values()]
+    ally = np.concatenate(ys) if ys else np.array([0.0])
+    hi = max(float(np.max(ally)), 0.0)
+    # The curves dive at short λ; scale to the measured points (or the curves' bulk).
+    base = float(np.min(pts["s"] - np.nan_to_num(pts["se"]))) if pts else float(np.percentile(ally, 20))
+    base = min(base, 0.0)
+    span = max(hi - base, 0.02)
+    return base - 0.35 * span, hi + 0.2 * span
+
+
+def _sigma_caption(res, pts, curves, plow_mass, why_no_curve):
+    npts = len(pts["s"]) if pts else 0
     cmp_text = ""
     if curves and npts:
         pred = np.array([_first(sigma_curve(res.constants, np.array([k_]), m_, v_)[0])
-                         for k_, m_, v_ in zip(kk, mm, vm)])
-        d = (s - pred)[np.isfinite(pred)]
+                         for k_, m_, v_ in zip(pts["k"], pts["m"], pts["v"])])
+        d = (pts["s"] - pred)[np.isfinite(pred)]
         if len(d):
             cmp_text = (f" Measured minus predicted at the runs' k: mean {np.mean(d):+.3f}, RMS "
                         f"{math.sqrt(np.mean(d ** 2)):.3f} (the curves carry the uncertainty of the "
                         f"fitted constants, the points only their own).")
-    caption = (f"Growth rate per passage σ = ln|h_n/h_(n−1)| against the wavelength λ = 2π/k for the "
-               f"plow mass m = {plow_mass:.3g} kg. "
-               + ("Lines: the model's σ(k) (washfit.stability, eq. growth) with the campaign's "
-                  "constants; shaded: their 1σ band from the constants' covariance. " if curves
-                  else f"No predicted curves: {why_no_curve}. ")
-               + (f"Open symbols: {npts} free_growth runs (1σ)." if npts else "No measured points: "
-                  "the campaign has no free_growth run with a measured σ.")
-               + cmp_text + " Above v_c a band of λ grows (σ > 0).")
-    return FigureResult(key, title, fig, caption)
+    return (f"Growth rate per passage σ = ln|h_n/h_(n−1)| against the wavelength λ = 2π/k for the "
+            f"plow mass m = {plow_mass:.3g} kg. "
+            + ("Lines: the model's σ(k) (washfit.stability, eq. growth) with the campaign's "
+               "constants; shaded: their 1σ band from the constants' covariance. " if curves
+               else f"No predicted curves: {why_no_curve}. ")
+            + (f"Open symbols: {npts} free_growth runs (1σ)." if npts else "No measured points: "
+               "the campaign has no free_growth run with a measured σ.")
+            + cmp_text + " Above v_c a band of λ grows (σ > 0).")
 
 
 # --------------------------------------------------------------------------- Fig. 9
