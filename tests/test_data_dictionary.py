@@ -141,3 +141,17 @@ def test_profile_outputs_written_are_the_documented_columns(tmp_path):
         documented = list(datadict.columns()[name])
         # The fixed columns first, in the documented order; manifest columns carried through follow.
         assert written[:len(documented)] == documented, name
+
+
+def test_report_provenance_is_a_short_grouped_table_in_words(example_out):
+    from washfit.report.tables import provenance_rows
+
+    c = Constants.read(example_out["accurate"] / "constants.json")
+    rows = provenance_rows(c)
+    groups = [r[0] for r in rows if r[0]]
+    assert groups == ["Route", "Data", "Fit", "Laws", "G check"]
+    assert len(rows) <= 16 and all(len(r) == 3 and r[2] for r in rows)
+    assert not any("." in r[1] and " " not in r[1] for r in rows)  # no dotted keys
+    data = json.loads((example_out["accurate"] / "constants.json").read_text())
+    fs = data["fit_statistics"]
+    assert f"{fs['n_runs']} runs in {fs['n_groups']}" in dict((r[1], r[2]) for r in rows)["runs fitted"]

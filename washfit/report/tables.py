@@ -302,16 +302,64 @@ def paper_comparison(constants):
     return rows, cls
 
 
-def _flat_scalars(d, prefix="", out=None, depth=0):
-    out = {} if out is None else out
-    if not isinstance(d, dict) or depth > 3:
-        return out
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            _flat_scalars(v, key + ".", out, depth + 1)
-        elif isinstance(v, (str, int, float, bool)) or v is None or isinstance(v, list) and len(v) <= 6 and all(isinstance(x, (str, int, float)) for x in v):
-            out[key] = v
+def _get(d, *keys):
+    for k in keys:
+        d = d.get(k) if isinstance(d, dict) else None
+    return d
+
+
+def _test_words(test, what):
+    # A law test as a sentence: the slope (or exponent) and whether the data reject the law.
+    if not isinstance(test, dict):
+        return None
+    if "consistent_with_1" in test:
+        verdict = "consistent with 1" if test.get("consistent_with_1") else "not consistent with 1"
+        return [what, (f"exponent {_s(test.get('exponent'))} ± {_s(test.get('stderr'))}: {verdict} "
+                       f"(p = {_s(test.get('p_value'))}, {test.get('n_groups', '?')} groups)")]
+    verdict = "significant" if test.get("significant") else "not significant"
+    return [what, (f"slope {_s(test.get('slope'))} ± {_s(test.get('stderr'))}: {verdict} "
+                   f"(p = {_s(test.get('p_value'))}, {test.get('n_points', '?')} points)")]
+
+
+def provenance_rows(constants):
+    """The constants' provenance as a short table in words, grouped (route, data, fit, laws, G).
+
+    Parameters
+    ----------
+    constants : washfit.results.Constants
+        The campaign's constants. [-]
+
+    Returns
+    -------
+    list of list of str
+        Rows ``[group, what, value]``; the group is named on its first row only.
+    """
+    m, fs, gc, laws = constants.method, constants.fit_statistics, constants.g_check, constants.laws
+    rows = {
+        "Route": [["tier", _s(constants.tier or m.get("tier"))],
+                  ["group fits", _s(m.get("groups"))],
+                  ["standard errors", _s(m.get("stderr"))],
+                  ["G runs in the fit", "yes" if m.get("G_runs_in_fit") else "no"]],
+        "Data": [["runs fitted", (f"{_s(fs.get('n_runs'))} runs in {_s(fs.get('n_groups'))} "
+                                  f"(⟨M⟩, v) groups: {_s(fs.get('n_masses'))} masses, "
+                                  f"{_s(fs.get('n_velocities'))} velocities")],
+                 ["data points, free parameters", f"{_s(fs.get('ndata'))}, {_s(fs.get('nfree'))}"]],
+        "Fit": [["reduced χ²", _s(fs.get("redchi"))],
+                ["error scale applied", _s(fs.get("stderr_scale"))]],
+        "Laws": [r for r in (_test_words(_get(laws, "b_vs_mass"), "b against ⟨M⟩ (b = B0 v: none)"),
+                             _test_words(_get(laws, "c_vs_mass"), "c ∝ ⟨M⟩^α"),
+                             _test_words(_get(laws, "chi_vs_velocity"), "χ against v (none)"),
+                             _test_words(_get(laws, "chi_vs_wavenumber"), "χ against k (none)"))
+                 if r],
+        "G check": ([["G predicted against measured",
+                      (f"reduced χ² {_s(gc.get('redchi'))} over {_s(gc.get('ndata'))} points, "
+                       f"p = {_s(gc.get('p_value'))}")]] if gc.get("ndata") else
+                    [["G predicted against measured", _s(gc.get("reason") or "no G runs")]]),
+    }
+    out = []
+    for group, items in rows.items():
+        items = [i for i in items if i[1] not in ("", "—", "None")]
+        out += [[group if j == 0 else "", *item] for j, item in enumerate(items)]
     return out
 
 
@@ -339,12 +387,12 @@ def constants_section(res):
                 mrows.append([name, _s(e.method) + extra])
         if mrows:
             sec.tables.append(Table("Method per constant", ["name", "method"], mrows))
-        meta = {k: v for k, v in res.constants.to_json().items() if k not in CONSTANTS}
-        flat = _flat_scalars(meta)
-        flat = {k: v for k, v in flat.items() if "correl" not in k.lower()}
-        if flat:
-            sec.tables.append(Table("How they were obtained", ["item", "value"],
-                                    [[k, _s(v)] for k, v in sorted(flat.items())]))
+        prov = provenance_rows(res.constants)
+        if prov:
+            sec.tables.append(Table(
+                "How they were obtained", ["", "what", "value"], prov,
+                note="Every figure in full: constants.json (its keys in the README's data "
+                     "dictionary)."))
         corr = correlation_matrix(res.constants)
         if corr is not None:
             names = list(corr.index)
