@@ -154,4 +154,4 @@ def test_report_provenance_is_a_short_grouped_table_in_words(example_out):
     assert not any("." in r[1] and " " not in r[1] for r in rows)  # no dotted keys
     data = json.loads((example_out["accurate"] / "constants.json").read_text())
     fs = data["fit_statistics"]
-    assert f"{fs['n_runs']} runs in {fs['n_groups']}" in dict((r[1], r[2]) for r in rows)["runs fitted"]
+    assert f"{fs['n_runs']} runs in {fs['n_groups']}" in {r[1]: r[2] for r in rows}["runs fitted"]
