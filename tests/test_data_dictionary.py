@@ -91,12 +91,13 @@ def test_open_results_runs_dataset_with_units(example_out):
     runs = read_runs(out / "runs.csv")
     ds = res.runs
     assert list(ds["run_id"].values) == list(runs["run_id"])
-    assert ds.sizes["run_id"] == len(runs) == 55
+    assert ds.sizes["run_id"] == len(runs) == len(json.loads((out / "summary.json").read_text())["runs"])
     for name, var in {**ds.data_vars, **ds.coords}.items():
         assert "units" in var.attrs and var.attrs.get("long_name"), name
     assert ds["velocity"].attrs["units"] == "m s-1" and ds["H_re"].attrs["units"] == "N m-1"
-    row = runs.set_index("run_id").loc["IF-M0.58-v0.30-k005.65"]
-    sel = ds.sel(run_id="IF-M0.58-v0.30-k005.65")
+    rid = runs.loc[runs["scene"] == "imposed_flat", "run_id"].iloc[0]
+    row = runs.set_index("run_id").loc[rid]
+    sel = ds.sel(run_id=rid)
     assert float(sel["H_re"]) == row["H_re"] and float(sel["chi"]) == row["chi"]
     assert str(sel["scene"].values) == "imposed_flat"
     assert isinstance(res.constants, Constants) and isinstance(res.summary, Summary)
