@@ -164,16 +164,21 @@ def markdown(r):
     return "\n".join(lines) + "\n"
 
 
-def run(args):
+def _write(out, stem, r, text):
+    # One bench's results: stem.json (the numbers) and stem.md (the table), printed too.
     from washfit.atomic import write_json, write_text
 
-    r = bench(args.runs, args.seed)
-    out = Path(args.out)
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "bench_growth.json", r)
-    write_text(out / "bench_growth.md", markdown(r))
-    print(markdown(r))
+    write_json(out / f"{stem}.json", r)
+    write_text(out / f"{stem}.md", text)
+    print(text)
     return 0
+
+
+def run(args):
+    r = bench(args.runs, args.seed)
+    return _write(args.out, "bench_growth", r, markdown(r))
 
 
 if __name__ == "__main__":  # pragma: no cover
@@ -331,12 +336,5 @@ def markdown_ladder(r):
 
 
 def run_ladder(args):
-    from washfit.atomic import write_json, write_text
-
     r = bench_ladder(args.ladders, args.seed)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "bench_ladder.json", r)
-    write_text(out / "bench_ladder.md", markdown_ladder(r))
-    print(markdown_ladder(r))
-    return 0
+    return _write(args.out, "bench_ladder", r, markdown_ladder(r))
