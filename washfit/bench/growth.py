@@ -137,6 +137,10 @@ def bench(n_runs=240, seed=15):
             "saturating": {"new": _score(sat), "old": _score(sat, "old_sigma", "old_stderr")}}
 
 
+def _num(x, fmt):
+    return "–" if x is None else format(x, fmt)
+
+
 def markdown(r):
     """The bench's result as a Markdown table."""
     lines = [(f"# Free-growth sigma: coverage over {r['n_runs']} simulated runs (m = {r['plow_mass']} kg, "
@@ -144,17 +148,22 @@ def markdown(r):
              ("Truth: the exact per-lap growth of the simulator's discrete delay system. New: "
              "washfit.growth (two-lap windows in the mode's own basis, AR(1) + telemeter noise, "
              "linear window). Old: one-lap DFT, ln|A| line, noise from the neighbouring modes."), "",
+             # No "old" column: the JSON's old entries now repeat the new estimator (docstring).
              ("| v [m/s] | j | A_s [m] | sigma | new: coverage · RMS z · RMS error · mean stderr | "
-             "old: coverage · RMS z · RMS error · mean stderr | window ends (median bed) |"),
-             "|---:|---:|---:|---:|---|---|---:|"]
+             "window ends (median bed) |"),
+             "|---:|---:|---:|---:|---|---:|"]
 
     def cell(s):
+        keys = ("coverage_1sigma", "rms_z", "rms_error", "mean_stderr")
+        if s is None or any(s.get(k) is None for k in keys):
+            return "–"  # no run of this case gave a value (a bench of very few runs)
         return (f"{s['coverage_1sigma']:.2f} · {s['rms_z']:.2f} · {s['rms_error']:.1e} · "
                 f"{s['mean_stderr']:.1e}")
 
     for c in r["cases"]:
         lines.append(f"| {c['velocity']} | {c['mode']} | {c['saturation_amplitude']:g} | "
-                     f"{c['truth_sigma']:+.4f} | {cell(c['new'])} | {c['window_last_bed_median']:.1f} |")
+                     f"{_num(c['truth_sigma'], '+.4f')} | {cell(c['new'])} | "
+                     f"{_num(c['window_last_bed_median'], '.1f')} |")
     for name in ("linear", "saturating", "all"):
         s = r[name]
         lines.append(f"| {name} | | | | {cell(s['new'])} (n = {s['new']['n']}) | |")
