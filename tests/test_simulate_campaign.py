@@ -8,7 +8,9 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
+from nptdms import TdmsFile
 
 from washfit import io
 from washfit.cli import main
@@ -25,9 +27,61 @@ def _digest(folder):
             if p.is_file() and not p.name.startswith(".")}
 
 
-def test_example_campaign_regenerates_byte_for_byte(tmp_path):
+def _same_numbers(a, b, path):
+    """JSON trees equal, floats to 1e-6 relative (libm and SIMD kernels differ by CPU)."""
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), path
+        for k in a:
+            _same_numbers(a[k], b[k], f"{path}/{k}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same_numbers(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) or isinstance(b, float):
+        assert a == pytest.approx(b, rel=1e-6, abs=1e-12), path
+    else:
+        assert a == b, path
+
+
+def _same_tdms(a, b):
+    """Channels equal to within one ADC step on at most 1 % of the samples.
+
+    The rig's 16-bit quantisation rounds the simulated volts; on another CPU the float
+    arithmetic before it differs in the last bits, which flips the odd sample lying on a
+    rounding boundary by exactly one step (seen: Intel Xeon vs AMD EPYC, same numpy).
+    """
+    ta, tb = TdmsFile.read(a), TdmsFile.read(b)
+    assert [g.name for g in ta.groups()] == [g.name for g in tb.groups()], a.name
+    _same_numbers(dict(ta.properties), dict(tb.properties), a.name)
+    for group in ta.groups():
+        for ch in group.channels():
+            other = tb[group.name][ch.name]
+            where = f"{a.name}/{group.name}/{ch.name}"
+            _same_numbers(dict(ch.properties), dict(other.properties), where)
+            x, y = ch[:], other[:]
+            assert x.shape == y.shape and x.dtype == y.dtype, where
+            if x.dtype.kind != "f":
+                assert np.array_equal(x, y), where
+                continue
+            levels = np.unique(x)
+            step = np.min(np.diff(levels)) if levels.size > 1 else 0.0
+            off = x != y
+            assert np.all(np.abs(x - y) <= step * 1.001), where
+            assert off.mean() <= 1e-2, (where, off.mean())  # seen: at most 0.1 %
+
+
+def test_example_campaign_regenerates_from_its_config(tmp_path):
     simulate_campaign(CONFIG, tmp_path)
-    assert _digest(tmp_path) == _digest(SHIPPED)
+    shipped, made = _digest(SHIPPED), _digest(tmp_path)
+    assert made.keys() == shipped.keys()
+    for name in sorted(n for n in shipped if made[n] != shipped[n]):
+        a, b = SHIPPED / name, tmp_path / name
+        if a.suffix == ".tdms":
+            _same_tdms(a, b)
+        elif a.suffix == ".json":
+            _same_numbers(json.loads(a.read_text()), json.loads(b.read_text()), name)
+        else:
+            pd.testing.assert_frame_equal(pd.read_csv(a), pd.read_csv(b), rtol=1e-6)
 
 
 def test_example_campaign_size_and_formats():
