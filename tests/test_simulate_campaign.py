@@ -164,7 +164,7 @@ def test_cli_simulate(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == [
         "FF-m0.25-v1.20-flat-1.tdms", "IF-M0.30-v0.60-k002.01.csv", "IF-M0.30-v0.60-k002.01.json",
         "truth.json"]
-    assert (out / "FF-m0.25-v1.20-flat-1.tdms").read_bytes() == (SHIPPED / "FF-m0.25-v1.20-flat-1.tdms").read_bytes()
+    _same_tdms(out / "FF-m0.25-v1.20-flat-1.tdms", SHIPPED / "FF-m0.25-v1.20-flat-1.tdms")
     assert "wrote 2 runs" in capsys.readouterr().out
     bad = tmp_path / "bad.toml"
     bad.write_text('[[group]]\nscene = "imposed_flat"\n')
