@@ -17,7 +17,7 @@ __all__ = ["atomic_path", "jsonable", "write_bytes", "write_json", "write_text"]
 
 
 @contextlib.contextmanager
-def atomic_path(path, suffix=None):
+def atomic_path(path, suffix=None, durable=True):
     """Yield a temporary path next to `path`; on success move it over `path`.
 
     Use it for writers that insist on opening the file themselves (netCDF4, matplotlib, npTDMS).
@@ -29,6 +29,11 @@ def atomic_path(path, suffix=None):
     suffix : str, optional
         Suffix of the temporary file (some writers choose the format from it). Defaults to the
         destination's suffix.
+    durable : bool
+        Flush the file and its folder entry to disk (fsync) before returning. False for files
+        whose loss in a power cut costs only a recomputation (cache entries): the rename stays
+        atomic for every reader, and an fsync costs ~10-20 ms on a busy disk, a thousand times
+        per campaign.
 
     Yields
     ------
@@ -50,12 +55,14 @@ def atomic_path(path, suffix=None):
     tmp = Path(tmp)
     try:
         yield tmp
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
+        if durable:
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
         # mkstemp creates the file 0600; give it the mode a plain open() would have had.
         os.chmod(tmp, _default_mode())
         os.replace(tmp, path)
-        _fsync_dir(path.parent)
+        if durable:
+            _fsync_dir(path.parent)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp.unlink()
@@ -87,7 +94,7 @@ def _fsync_dir(folder):
             os.close(fd)
 
 
-def write_bytes(path, data):
+def write_bytes(path, data, durable=True):
     """Write `data` to `path` atomically.
 
     Parameters
@@ -96,17 +103,19 @@ def write_bytes(path, data):
         Destination.
     data : bytes
         Content.
+    durable : bool
+        fsync the file and its folder (see :func:`atomic_path`).
 
     Raises
     ------
     OSError
         When the write fails; the previous file is then intact.
     """
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+    with atomic_path(path, durable=durable) as tmp, open(tmp, "wb") as fh:
         fh.write(data)
 
 
-def write_text(path, text, encoding="utf-8"):
+def write_text(path, text, encoding="utf-8", durable=True):
     """Write `text` to `path` atomically (see :func:`write_bytes`).
 
     Raises
@@ -114,10 +123,10 @@ def write_text(path, text, encoding="utf-8"):
     OSError
         When the write fails; the previous file is then intact.
     """
-    write_bytes(path, text.encode(encoding))
+    write_bytes(path, text.encode(encoding), durable=durable)
 
 
-def write_json(path, obj, **kwargs):
+def write_json(path, obj, durable=True, **kwargs):
     """Write `obj` as indented, key-sorted JSON to `path` atomically.
 
     NaN and infinities are written as ``null`` (JSON has neither), so files stay readable by any
@@ -133,7 +142,7 @@ def write_json(path, obj, **kwargs):
     kwargs.setdefault("indent", 2)
     kwargs.setdefault("sort_keys", True)
     text = json.dumps(jsonable(obj), allow_nan=False, **kwargs) + "\n"
-    write_text(path, text)
+    write_text(path, text, durable=durable)
 
 
 def jsonable(obj):

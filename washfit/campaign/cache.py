@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 
 from washfit import __version__
@@ -143,7 +144,22 @@ class RunCache:
         OSError
             When the cache folder cannot be written (permission, disk full).
         """
-        write_json(self._path(key), {"key": key, "result": result})
+        # Without fsync: an entry lost or torn in a power cut is unreadable or keyed otherwise,
+        # hence recomputed (`_entry`); two fsyncs per run cost 20 ms each in the main process.
+        write_json(self._path(key), {"key": key, "result": result}, durable=False)
+
+    def is_empty(self):
+        """Return True when the cache holds no per-run entry (a first analysis into the folder).
+
+        Returns
+        -------
+        bool
+        """
+        try:
+            with os.scandir(self.folder) as it:
+                return not any(e.name.endswith(".json") for e in it)
+        except OSError:  # no cache folder yet
+            return True
 
     def get_campaign(self, key):
         """Return the record of the campaign stages last computed under `key`, or None.

@@ -4,7 +4,9 @@ Per run (in a worker, one run at a time): read the raw file with :func:`washfit.
 analyse it with :func:`washfit.transfer.analyze_run`, return one ``runs.csv`` row with its status.
 A bad run is a row with ``status = "failed"`` and a reason, never an exception, so one bad run
 never stops a campaign. In the main process: hash every input (sha256), look the run up in the
-cache (:mod:`washfit.campaign.cache`), send the misses to the executor, then the campaign stages:
+cache (:mod:`washfit.campaign.cache`), send the misses to the executor (with ``--force`` or an
+empty cache nothing can be looked up: the workers hash, and copies are found afterwards), then
+the campaign stages:
 :func:`washfit.laws.fit_campaign` (constants.json, groups.csv, gcheck.csv, fits/),
 :func:`washfit.stability.stability_report` (stability.json) and
 :func:`washfit.report.build_report` (report.html, report.pdf), with runs.csv and summary.json
@@ -91,7 +93,7 @@ def default_campaign_dir():
 # Per run (runs in a worker)
 # --------------------------------------------------------------------------------------------
 
-def analyze_one(path, campaign_dir, tier):
+def analyze_one(path, campaign_dir, tier, hash_inputs=False):
     """Read and analyse one run; never raises for a problem of the run.
 
     Parameters
@@ -102,17 +104,22 @@ def analyze_one(path, campaign_dir, tier):
         The campaign folder (to shorten paths in reasons). [-]
     tier : {"fast", "accurate"}
         Analysis tier. [-]
+    hash_inputs : bool
+        Also hash the run's input files here, in the worker (a first analysis or ``--force``:
+        there is no cache entry to look up, so the main process need not hash them first). [-]
 
     Returns
     -------
     dict
         ``row`` (the runs.csv row), ``status``, ``reason``, ``run_id``, ``scene``, ``elapsed``
-        ({"read", "analyze"} [s]), ``cacheable`` (False when the outcome may change without the
-        input changing: an unexpected error).
+        ({"read", "analyze"} and, with `hash_inputs`, "hash" [s]), ``cacheable`` (False when the
+        outcome may change without the input changing: an unexpected error) and, with
+        `hash_inputs`, ``inputs`` ({path relative to the campaign folder: sha256}).
     """
     _test_kill_hook(path)
     prefix = str(campaign_dir).rstrip(os.sep) + os.sep
     elapsed = {"read": 0.0, "analyze": 0.0}
+    inputs = None
 
     def finish(row, status, reason, cacheable=True, trace=None):
         row = dict(row)
@@ -125,8 +132,20 @@ def analyze_one(path, campaign_dir, tier):
         }
         if trace:  # an unexpected error (a bug): the traceback, for summary.json and --verbose
             out["traceback"] = trace
+        if inputs is not None:
+            out["inputs"] = inputs
         return out
 
+    if hash_inputs:
+        t0 = time.perf_counter()
+        try:
+            inputs = _hash_inputs(Path(path), Path(campaign_dir))
+        except OSError as exc:
+            inputs = {}
+            return finish({}, "failed", f"{_rel(Path(path), Path(campaign_dir))}: cannot read the "
+                          f"file: {exc.strerror or exc}", cacheable=False)
+        finally:
+            elapsed["hash"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     try:
         ds = io.read_run(path)
@@ -335,9 +354,11 @@ def _analyze_locked(campaign_dir, out_dir, tier, executor, workers, scheduler, f
     stages = {}
     paths = _scan(campaign_dir, stages)
     cache = RunCache(out_dir)
-    entries, tasks, task_index = _look_up(paths, campaign_dir, cache, tier, force, stages)
+    entries, tasks, task_index, run_settings = _look_up(paths, campaign_dir, cache, tier, force, stages)
     _analyze_runs(entries, tasks, task_index, cache, stages, executor=executor, workers=workers,
-                  scheduler=scheduler, progress=progress)
+                  scheduler=scheduler, progress=progress, settings=run_settings)
+    if stages["hash"]["in_workers"]:
+        _after_runs(entries, campaign_dir)
     table = _write_runs_csv(entries, out_dir, stages)
     scan_files = _scans_stage(campaign_dir, out_dir, stages)
     settings = {"tier": tier, "executor": executor, "workers": workers, "scheduler": scheduler,
@@ -403,27 +424,36 @@ def _rel(path, campaign_dir):
     return path.relative_to(campaign_dir).as_posix() if path.is_relative_to(campaign_dir) else str(path)
 
 
+def _hash_inputs(path, campaign_dir):
+    # {path relative to the campaign folder: sha256} of the files a run consists of.
+    return {_rel(f, campaign_dir): file_sha256(f) for f in run_inputs(path)}
+
+
 def _look_up(paths, campaign_dir, cache, tier, force, stages):
-    # Hash every run's inputs; a cached result fills its entry, a miss becomes a task.
+    # Hash every run's inputs; a cached result fills its entry, a miss becomes a task. With
+    # nothing to look up (--force, or no cache entry yet: a first analysis) the workers hash
+    # instead, in parallel (a 4.4 GB campaign took 11 s to hash here, alone on one core, before
+    # any worker started), and copies are found when the hashes come back (_after_runs).
     t0 = time.perf_counter()
     settings = {"tier": tier, "code": _code_fingerprint()}
+    in_workers = bool(force) or cache.is_empty()
     entries, tasks, task_index, seen = [], [], [], {}
     for i, path in enumerate(paths):
         rel = _rel(path, campaign_dir)
         entry = {"path": rel, "inputs": {}, "cached": False}
         entries.append(entry)
+        if in_workers:
+            tasks.append(Task(_task_key(settings, rel, path), (str(path), str(campaign_dir), tier, True)))
+            task_index.append(i)
+            continue
         try:
-            for f in run_inputs(path):
-                entry["inputs"][_rel(f, campaign_dir)] = file_sha256(f)
+            entry["inputs"] = _hash_inputs(path, campaign_dir)
         except OSError as exc:
             entry["result"] = _failed_result(f"{rel}: cannot read the file: {exc.strerror or exc}")
             continue
         same = seen.setdefault(tuple(entry["inputs"].values()), rel)
         if same != rel:  # a copy of a run under another name: analysed once, never weighed twice
-            entry["duplicate_of"] = same
-            entry["result"] = _failed_result(
-                f"{rel}: duplicate of {same} (same content, sha256 "
-                f"{next(iter(entry['inputs'].values()))[:12]}...): analysed once, as {same}")
+            _make_duplicate(entry, same)
             continue
         entry["key"] = key = cache_key(list(entry["inputs"].values()), settings)
         cached = None if force else cache.get(key)
@@ -433,11 +463,48 @@ def _look_up(paths, campaign_dir, cache, tier, force, stages):
             task_key = "washfit-run-" + hashlib.sha256((key + rel).encode()).hexdigest()[:24]
             tasks.append(Task(task_key, (str(path), str(campaign_dir), tier)))
             task_index.append(i)
-    stages["hash"] = {"status": "done", "elapsed": time.perf_counter() - t0}
-    return entries, tasks, task_index
+    stages["hash"] = {"status": "done", "elapsed": time.perf_counter() - t0,
+                      "in_workers": in_workers}
+    return entries, tasks, task_index, settings
 
 
-def _analyze_runs(entries, tasks, task_index, cache, stages, executor, workers, scheduler, progress):
+def _task_key(settings, rel, path):
+    # A task key before the run's sha256 is known: its path, size and modification time, and
+    # the settings (unique within a campaign, stable while the file is unchanged).
+    try:
+        st = os.stat(path)
+        stamp = [st.st_size, st.st_mtime_ns]
+    except OSError:
+        stamp = None
+    blob = json.dumps([rel, stamp, settings], sort_keys=True).encode()
+    return "washfit-run-" + hashlib.sha256(blob).hexdigest()[:24]
+
+
+def _make_duplicate(entry, same):
+    entry["duplicate_of"] = same
+    entry["result"] = _failed_result(
+        f"{entry['path']}: duplicate of {same} (same content, sha256 "
+        f"{next(iter(entry['inputs'].values()))[:12]}...): analysed once, as {same}")
+    entry.pop("key", None)
+
+
+def _after_runs(entries, campaign_dir):
+    # With the hashing in the workers: hash here what no worker did (its worker died), then mark
+    # the copies of a run as _look_up would have (the first in list_runs order is the original).
+    seen = {}
+    for e in entries:
+        if not e["inputs"]:
+            try:
+                e["inputs"] = _hash_inputs(campaign_dir / e["path"], campaign_dir)
+            except OSError:
+                continue
+        same = seen.setdefault(tuple(e["inputs"].values()), e["path"])
+        if same != e["path"] and "duplicate_of" not in e:
+            _make_duplicate(e, same)
+
+
+def _analyze_runs(entries, tasks, task_index, cache, stages, executor, workers, scheduler, progress,
+                  settings):
     # The per-run work on the executor; each result is normalized, cached and put in its entry.
     t0 = time.perf_counter()
     bar = Progress(len(tasks), label=f"analyse ({executor})", enabled=progress)
@@ -446,9 +513,13 @@ def _analyze_runs(entries, tasks, task_index, cache, stages, executor, workers, 
         entry = entries[task_index[j]]
         if isinstance(result, InfrastructureFailure):
             result = _failed_result(f"{entry['path']}: {result.reason}")
+        inputs = result.pop("inputs", None)
+        if inputs:  # hashed by the worker
+            entry["inputs"] = inputs
+            entry["key"] = cache_key(list(inputs.values()), settings)
         result = outputs.normalize(result)
         entry["result"] = result
-        if result.get("cacheable"):
+        if result.get("cacheable") and entry.get("key"):
             cache.put(entry["key"], result)
         bar.update(1, note=result.get("run_id") or entry["path"])
 
@@ -463,7 +534,7 @@ def _analyze_runs(entries, tasks, task_index, cache, stages, executor, workers, 
         "elapsed": time.perf_counter() - t0,
         "executor": executor, "workers": workers, "scheduler": scheduler,
         "analysed": len(tasks), "from_cache": len(entries) - len(tasks),
-        "worker_time": {k: sum(el[k] for el in fresh) for k in ("read", "analyze")},
+        "worker_time": {k: sum(el.get(k, 0.0) for el in fresh) for k in ("hash", "read", "analyze")},
     }
 
 
