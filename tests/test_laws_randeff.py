@@ -121,9 +121,11 @@ def test_g_check_counts_one_runs_sand():
 
 
 @pytest.mark.slow
-def test_shared_sand_correlates_P_with_chi_as_reported():
+@pytest.mark.parametrize("tier", ["accurate", "fast"])
+def test_shared_sand_correlates_P_with_chi_as_reported(tier):
     # each run's chi draw is in its P as well (P = mu g rho chi): over campaigns the errors of P
-    # and chi are correlated; the reported correlation (constants.json) matches the measured one
+    # and chi are correlated; the reported correlation (constants.json) matches the measured one,
+    # in the global fit and in the two-stage route (its P's gain over the runs' Im H)
     rng = np.random.default_rng(31)
     t = PAPER_TRUTH
     errs, reported = [], []
@@ -139,7 +141,7 @@ def test_shared_sand_correlates_P_with_chi_as_reported():
         runs.loc[h, "H_re"], runs.loc[h, "H_im"], runs.loc[h, "H_stderr"] = Hm.real, Hm.imag, se
         runs.loc[h, "chi"] = t["chi"] + dchi + 0.002 * rng.standard_normal(n)
         runs.loc[h, "chi_stderr"] = 0.002
-        c = fit_campaign(runs, tier="accurate", profile=False).constants
+        c = fit_campaign(runs, tier=tier, profile=False).constants
         errs.append((c["P"]["value"] - truth_P(t), c["chi"]["value"] - t["chi"]))
         names = c["correlation"]["names"]
         reported.append(c["correlation"]["matrix"][names.index("P")][names.index("chi")])
@@ -168,3 +170,27 @@ def test_spread_goes_through_the_results_layer_and_its_schema():
     assert not jsonschema.Draft202012Validator(schema).is_valid(bad)
     with pytest.raises(ResultsError, match="spread.value"):
         Constants.from_json(bad)
+
+
+def test_two_stage_groups_carry_the_runs_sand():
+    # b enters Re H alone, so with the runs' random effects in the groups' errors and no extra
+    # variance between the groups the two-stage line b = B0 v is the global fit's B0, error and
+    # all; a REML tau2 between the groups on top would move it (and over-cover: laws.CARRIED)
+    from washfit.laws import CARRIED
+
+    rng = np.random.default_rng(5)
+    runs = _sand_runs(rng)
+    acc = fit_campaign(runs, tier="accurate", profile=False).constants
+    fast = fit_campaign(runs, tier="fast", profile=False).constants
+    assert fast["B0"]["value"] == pytest.approx(acc["B0"]["value"], rel=1e-6)
+    assert fast["B0"]["stderr"] == pytest.approx(acc["B0"]["stderr"], rel=1e-4)
+    het = fast["fit_statistics"]["heterogeneity"]["b_law"]
+    assert het["tau2"] == 0 and het["tau2_method"] == "fixed" and het["Q"] > 0
+    assert "tau2 0 between groups" in fast["B0"]["method"] and CARRIED == "carried"
+    # the correlation of P with chi and mu through the shared runs, as the global fit has it
+    names_f, R_f = fast["correlation"]["names"], np.array(fast["correlation"]["matrix"])
+    names_a, R_a = acc["correlation"]["names"], np.array(acc["correlation"]["matrix"])
+    for other in ("chi", "mu"):
+        r_f = R_f[names_f.index("P"), names_f.index(other)]
+        r_a = R_a[names_a.index("P"), names_a.index(other)]
+        assert r_f == pytest.approx(r_a, abs=0.03), other

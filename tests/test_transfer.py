@@ -232,3 +232,32 @@ def test_simulated_campaign_with_strong_drift_and_lap_disturbance(tmp_path):
     assert max(np.abs(zs)) < 4 and max(np.abs(zs_fast)) < 4
     assert 0.4 < float(np.sqrt(np.mean(np.square(zs)))) < 1.5
     assert float(np.median(ratio_se)) < 0.5  # modelling the nuisance pays
+
+
+def _ar1_plus_white(rng, n, a, white):
+    from scipy import signal
+
+    e = rng.standard_normal(n)
+    x0 = rng.standard_normal() / math.sqrt(1 - a * a)
+    x, _ = signal.lfilter([1.0], [1.0, -a], e, zi=[a * x0])
+    return x + white * rng.standard_normal(n)
+
+
+def test_mean_lift_stderr_counts_the_granular_noise_correlation():
+    # low-pass granular noise (AR(1), corner 1 Hz at 100 Hz: a = 0.939) plus white electronic
+    # noise, 10 s records: the mean's error must be calibrated, |z| = |mean| / stderr with the
+    # median of |t_15| (0.69, the error has 15 degrees of freedom); plain batch means of 16
+    # segments (the former estimate) are too small, so their |z| runs high
+    from washfit.transfer import _mean_stderr
+
+    rng = np.random.default_rng(21)
+    a = math.exp(-2 * math.pi / 100)
+    z_new, z_old = [], []
+    for _ in range(1000):
+        x = _ar1_plus_white(rng, 1000, a, 0.3)
+        z_new.append(x.mean() / _mean_stderr(x - x.mean()))
+        b = np.array([s.mean() for s in np.array_split(x, 16)])
+        z_old.append(x.mean() / (b.std(ddof=1) / 4))
+    med_new, med_old = np.median(np.abs(z_new)), np.median(np.abs(z_old))
+    assert 0.64 < med_new < 0.75, med_new
+    assert med_old > 0.75, med_old

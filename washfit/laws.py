@@ -43,6 +43,7 @@ from washfit.results import Constants, Spread
 from washfit.tiers import TIERS, resolve_tier
 
 __all__ = [
+    "CARRIED",
     "CONSTANTS",
     "TIERS",
     "CampaignFit",
@@ -56,6 +57,7 @@ __all__ = [
     "fit_omega_c_law",
     "g_check",
     "global_fit",
+    "group_pooling",
     "omega_c_from_fit",
     "phase_crossing",
     "select_runs",
@@ -74,6 +76,14 @@ ALPHA = 0.01
 #: washfit.randeff; the default) or "weighted" (inverse-variance weights and the Birge scale
 #: max(1, sqrt(redchi)), washfit's route before the sand's run-to-run spread was modelled).
 POOLINGS = ("random_effects", "weighted")
+#: Group-level pooling of the "random_effects" route once the runs' random effects are in the
+#: groups' errors (:func:`fit_groups` with `run_effects`): the sand is a per-run effect, so the
+#: groups scatter by their errors and nothing more; τ² between groups is held at 0 (no Birge
+#: scale either), Cochran's Q, its p-value and I² are still recorded. A REML τ² between 5-7
+#: groups on top of the runs' own is positive about half the time when the model holds, and
+#: made the two-stage C0 and v0 over-cover: 0.78 and 0.81, RMS z 0.88 and 0.81, on 120
+#: sand-free campaigns; 0.73 and 0.77, RMS z 0.92 and 0.86 with it held at 0.
+CARRIED = "carried"
 
 
 # ----------------------------------------------------------------------------- small helpers
@@ -149,6 +159,7 @@ def _pooled_fit(X, y, se, pooling):
     "weighted": inverse-variance weights, covariance times the Birge scale². "random_effects":
     ``washfit.meta.pool`` (REML τ² between the groups, plain random-effects stderr), which
     needs at least one degree of freedom; with none it is the weighted fit, unscaled.
+    :data:`CARRIED`: the same with τ² = 0 (the runs' random effects are in `se`), unscaled.
     """
     X = np.asarray(X, float).reshape(len(y), -1)
     y, se = np.asarray(y, float), np.asarray(se, float)
@@ -160,10 +171,34 @@ def _pooled_fit(X, y, se, pooling):
     redchi = float(r @ r) / nfree if nfree > 0 else None
     if pooling == "weighted" or nfree <= 0:
         return coef, cov * _scale_factor(float(r @ r), nfree) ** 2, redchi, None
+    if pooling == CARRIED:
+        p = meta.pool(y, se, X, method="fixed", stderr="re")
+        return p.estimate, p.cov, redchi, p.heterogeneity()
     # stderr "re": the groups' errors already carry the runs' sand (run_effects, estimated from
     # every run), so a Hartung-Knapp factor from a few groups would put t tails on top of it
     p = meta.pool(y, se, X, stderr="re")
     return p.estimate, p.cov, redchi, p.heterogeneity()
+
+
+def group_pooling(pooling, effects):
+    """How the groups are pooled: :data:`CARRIED` when the runs' random effects are in their errors.
+
+    Parameters
+    ----------
+    pooling : {"random_effects", "weighted"}
+        The campaign's pooling (:data:`POOLINGS`).
+    effects : dict or None
+        :func:`run_effects` of the campaign.
+
+    Returns
+    -------
+    str
+        `pooling`, or :data:`CARRIED` for "random_effects" with estimated run effects (without
+        them the groups get a REML τ² of their own).
+    """
+    if pooling == "random_effects" and effects and effects.get("values") is not None:
+        return CARRIED
+    return pooling
 
 
 def _check_pooling(pooling):
@@ -503,8 +538,9 @@ def fit_b_law(groups, pooling="random_effects"):
     ----------
     groups : pandas.DataFrame
         The groups table.
-    pooling : {"random_effects", "weighted"}
-        How the groups are pooled (:data:`POOLINGS`).
+    pooling : {"random_effects", "weighted", "carried"}
+        How the groups are pooled (:data:`POOLINGS`, or :data:`CARRIED` when the runs' random
+        effects are in the groups' errors, :func:`group_pooling`).
 
     Returns
     -------
@@ -540,8 +576,9 @@ def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
         The groups table.
     column : {"omega_c", "omega_c_phase"}
         Which ω_c to use: from the (b, c, P) fit or the paper's phase crossing.
-    pooling : {"random_effects", "weighted"}
-        How the groups are pooled (:data:`POOLINGS`).
+    pooling : {"random_effects", "weighted", "carried"}
+        How the groups are pooled (:data:`POOLINGS`, or :data:`CARRIED` when the runs' random
+        effects are in the groups' errors, :func:`group_pooling`).
 
     Returns
     -------
@@ -591,6 +628,8 @@ def test_c_mass(groups, pooling="random_effects"):
     ----------
     groups : pandas.DataFrame
         The groups table.
+    pooling : {"random_effects", "weighted", "carried"}
+        How the groups are pooled (see :func:`fit_b_law`).
 
     Returns
     -------
@@ -1216,17 +1255,19 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False, pooling="rand
     sel = select_runs(runs)
     effects = run_effects(sel["H"], pooling)
     groups, records = fit_groups(sel["H"], engine=tier.group_engine, run_effects=effects)
+    gpool = group_pooling(pooling, effects)
     chi = fit_chi(sel["chi"], pooling)
     mu = fit_mu(sel["mu"], pooling)
-    blaw = fit_b_law(groups, pooling)
-    wlaw = fit_omega_c_law(groups, pooling=pooling)
+    blaw = fit_b_law(groups, gpool)
+    wlaw = fit_omega_c_law(groups, pooling=gpool)
     if tier.laws_route == "two_stage":
-        law = _two_stage_laws(groups, blaw, wlaw, records, pooling)
+        law = _two_stage_laws(groups, blaw, wlaw, records, gpool)
+        _two_stage_covariance(law, sel["H"], groups, effects, chi, mu)
     else:
         law = _global_laws(sel, groups, chi, mu, profile, use_g, records, pooling)
     # the global fit's own run effects (with the G runs when they take part), else the H runs'
     law["effects"] = law["effects"] or effects
-    law["pooling"] = pooling
+    law["pooling"], law["group_pooling"] = pooling, gpool
     const = _law_constants(law, chi, mu)
     gdf, gsum = _g_check_of(sel["G"], const, law)
     const.update(_fit_provenance(runs, sel, groups, tier, law, chi, mu, blaw, wlaw, gsum))
@@ -1249,11 +1290,11 @@ def _two_stage_laws(groups, blaw, wlaw, records, pooling="random_effects"):
     gP = groups[np.isfinite(groups["P"]) & (groups["P_stderr"] > 0)]
     if len(gP):
         Pg = gP["P"].to_numpy(float)
-        coef, covP, _, _ = _pooled_fit(np.ones(Pg.size), Pg, gP["P_stderr"].to_numpy(float),
-                                       pooling)
+        coef, covP, _, hetP = _pooled_fit(np.ones(Pg.size), Pg, gP["P_stderr"].to_numpy(float),
+                                          pooling)
         vals["P"], se["P"] = float(coef[0]), math.sqrt(covP[0, 0])
     else:
-        vals["P"], se["P"] = None, None
+        vals["P"], se["P"], hetP = None, None, None
     nulls = {}
     if vals["C0"] is None:
         nulls["C0"] = nulls["v0"] = wlaw["reason"]
@@ -1262,7 +1303,8 @@ def _two_stage_laws(groups, blaw, wlaw, records, pooling="random_effects"):
                        " the damping c is compatible with 0, so v0 is not determined")
     if vals["P"] is None:
         nulls["P"] = "no group with two or more frequencies: P is not determined"
-    how = "random-effects (REML)" if pooling == "random_effects" else "weighted"
+    how = {"random_effects": "random-effects (REML)", CARRIED: "random-effects (the runs' sand in "
+           "the groups' errors, tau2 0 between groups)"}.get(pooling, "weighted")
     method = {"B0": f"{how} line b = B0 v through the origin over the groups",
               "C0": f"{how} line omega_c sqrt(<M>) = (v + v0)/sqrt(C0) over the groups",
               "P": f"{how} mean of the groups' P"}
@@ -1275,7 +1317,79 @@ def _two_stage_laws(groups, blaw, wlaw, records, pooling="random_effects"):
         r = cc[0, 1] / math.sqrt(cc[0, 0] * cc[1, 1])
         corr = {"names": ["C0", "v0"], "matrix": [[1.0, r], [r, 1.0]]}
     records["constants_fast"] = _params_json(vals, se)
-    return _law(vals, se, nulls, method, stats_, corr)
+    out = _law(vals, se, nulls, method, stats_, corr)
+    out["P_heterogeneity"], out["cov_lines"] = hetP, wlaw.get("cov")
+    return out
+
+
+def _p_gain(h_runs, groups, effects, law):
+    """dP/d(Im H_i) of the two-stage P over the H runs, and each run's model Im H.
+
+    A group's P is linear in its runs' Im H (the closed-form WLS of Im H = P v/ω − c ω, which
+    b does not enter), and the two-stage P a weighted mean of the groups' P.
+    """
+    _, se_im = _effective_stderr(h_runs, effects)
+    w = h_runs["omega"].to_numpy(float)
+    gain, model_im = np.zeros(len(h_runs)), np.full(len(h_runs), np.nan)
+    het = law.get("P_heterogeneity") or {}
+    tau2 = float(het.get("tau2") or 0.0)
+    key = list(zip(groups["plowed_mass"].map(_key), groups["velocity"].map(_key)))
+    ok = np.isfinite(groups["P"]) & (groups["P_stderr"] > 0)
+    wg = np.where(ok, 1 / (groups["P_stderr"].to_numpy(float) ** 2 + tau2), 0.0)
+    wg = wg / wg.sum()
+    for (M, v), g in h_runs.groupby([h_runs["plowed_mass"].map(_key),
+                                      h_runs["velocity"].map(_key)], sort=True):
+        at = h_runs.index.get_indexer(g.index)
+        if (M, v) not in key:
+            continue
+        gi = key.index((M, v))
+        X = np.column_stack([float(g["velocity"].mean()) / w[at], -w[at]]) / se_im[at, None]
+        try:
+            G = np.linalg.solve(X.T @ X, X.T / se_im[at])  # rows P, c: d(P, c)/d Im H
+        except np.linalg.LinAlgError:
+            continue
+        row = groups.iloc[gi]
+        gain[at] = wg[gi] * G[0]
+        model_im[at] = row["P"] * row["velocity"] / w[at] - row["c"] * w[at]
+    return gain, model_im
+
+
+def _two_stage_covariance(law, h_runs, groups, effects, chi, mu):
+    """The two-stage route's covariance of P with χ and μ through the runs' shared sand.
+
+    A run's sand moves its χ (or μ) and its P together (:func:`washfit.randeff.shared_run_
+    covariance`, the global route's formula, here with the two-stage P's gain). C0 and v0 keep
+    their covariance from the ω_c line; the covariances of B0 (Re H only), C0 and v0 with χ and
+    μ are 0 to first order (a run's sand on P moves its P and c together, not ω_c), and those
+    between the lines and P are not carried (independent, as before).
+    """
+    if law["vals"].get("P") is None or "P" in law["nulls"]:
+        return
+    extra = [(n, r) for n, r in (("chi", chi), ("mu", mu))
+             if r.get(n) is not None and r.get(f"{n}_stderr")]
+    lines = law.get("cov_lines") is not None and law["vals"].get("C0") is not None
+    names = (["C0", "v0"] if lines else []) + ["P"]
+    names += [n for n, _ in extra]
+    sd = {**{k: law["se"][k] for k in ("C0", "v0", "P") if k in names}, **{
+        n: r[f"{n}_stderr"] for n, r in extra}}
+    cov = np.diag([sd[n] ** 2 for n in names])
+    if lines:
+        cov[:2, :2] = law["cov_lines"]
+    crossed = False
+    if any((r.get("spread") or 0) > 0 for _, r in extra):
+        gain, model_im = _p_gain(h_runs, groups, effects, law)
+        full_gain = np.concatenate([np.zeros_like(gain), gain])[None, :]
+        ip = names.index("P")
+        for n, r in extra:
+            if (r.get("spread") or 0) > 0:
+                c = randeff.shared_run_covariance(full_gain, model_im, list(h_runs["run_id"]),
+                                                  r.get("weights") or {}, r[n], r["spread"] ** 2)
+                cov[ip, names.index(n)] = cov[names.index(n), ip] = float(c[0])
+                crossed = True
+    sdv = np.sqrt(np.diag(cov))
+    law["cov_names"], law["cov"] = names, cov
+    if crossed or law["corr"]:
+        law["corr"] = {"names": names, "matrix": (cov / np.outer(sdv, sdv)).tolist()}
 
 
 def _global_laws(sel, groups, chi, mu, profile, use_g, records, pooling="random_effects"):
@@ -1364,10 +1478,10 @@ def _g_check_of(g_runs, const, law):
 
 def _fit_provenance(runs, sel, groups, tier, law, chi, mu, blaw, wlaw, gsum):
     """constants.json's tier, method, fit statistics, correlation, law tests and G check."""
-    wlaw_phase = fit_omega_c_law(groups, "omega_c_phase", pooling=law["pooling"])
+    wlaw_phase = fit_omega_c_law(groups, "omega_c_phase", pooling=law["group_pooling"])
     nM = sel["H"]["plowed_mass"].map(_key).nunique()
     nv = sel["H"]["velocity"].map(_key).nunique()
-    laws = {"b_vs_mass": blaw["mass_test"], "c_vs_mass": test_c_mass(groups, law["pooling"]),
+    laws = {"b_vs_mass": blaw["mass_test"], "c_vs_mass": test_c_mass(groups, law["group_pooling"]),
             "chi_vs_velocity": chi.get("velocity_test"), "chi_vs_wavenumber": chi.get("wavenumber_test"),
             "omega_c_law": {k: _f(wlaw.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr", "redchi")}
             | ({"reason": wlaw["reason"]} if "reason" in wlaw else {}),

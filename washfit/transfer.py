@@ -241,18 +241,43 @@ def _disturbance_fast(ds, names, g, clock, res):
 
 
 def _mean_lift(ds, res, clock):
-    """Mean lift over the whole periods used, with a batch-means standard error."""
+    """Mean lift over the whole periods used, with a prewhitened batch-means standard error."""
     omega, t = clock.omega, clock.t
     n_use = lockin.whole_period_samples(t.size, omega, clock.dt)[0]
     f = np.asarray(ds["lift"].values[:n_use], dtype=np.float64)
     amp = complex(np.ravel(res.amplitude)[0])
     r = f - np.real(amp * np.exp(1j * np.remainder(omega * t[:n_use], 2 * math.pi)))
-    ok = np.isfinite(r)
-    mean = float(r[ok].mean())
-    seg = np.array_split(np.flatnonzero(ok), 16)
-    means = np.array([r[s].mean() for s in seg if s.size])
-    err = float(means.std(ddof=1) / math.sqrt(means.size)) if means.size > 1 else math.nan
-    return mean, err
+    r = r[np.isfinite(r)]
+    mean = float(r.mean())
+    return mean, _mean_stderr(r - mean)
+
+
+#: Batches of the mean's error estimate (15 degrees of freedom). [1]
+_MEAN_BATCHES = 16
+#: Largest prewhitening coefficient (1/(1 - a) stays below 100). [1]
+_MAX_AR = 0.99
+
+
+def _mean_stderr(d):
+    """Standard error of the mean of a correlated residual `d` (mean 0): prewhitened batch means.
+
+    The granular force noise is low-pass (a correlation time of ~0.16 s at the simulator's 1 Hz
+    corner): plain batch means of a 10 s record are four correlation times long, and their
+    scatter misses the correlation between neighbouring batches (on 1080 simulated runs μ's RMS
+    z was 1.10, and 1.27 on pure AR(1) noise of 1000 samples). The residual is prewhitened,
+    w_t = d_t − a d_{t−1} with a = γ(2)/γ(1) (AR(1) noise plus white noise, the electronic one,
+    has autocovariances γ(l) ∝ a^l for l >= 1, so the ratio is right where the lag-1
+    autocorrelation is not), its batch means taken, and the variance scaled back by
+    1/(1 − a)² (Andrews & Monahan 1992). Measured on the same runs: RMS z 1.02.
+    """
+    n = d.size
+    if n < 2 * _MEAN_BATCHES + 3:
+        return math.nan if n < 2 else float(d.std(ddof=1) / math.sqrt(n))
+    g1, g2 = float(d[1:] @ d[:-1]), float(d[2:] @ d[:-2])
+    a = min(max(g2 / g1, 0.0), _MAX_AR) if g1 > 0 else 0.0
+    w = d[1:] - a * d[:-1]
+    means = np.array([s.mean() for s in np.array_split(w, _MEAN_BATCHES)])
+    return float(means.std(ddof=1) / math.sqrt(means.size) / (1 - a))
 
 
 def analyze_run(ds, tier="accurate", refine=False):

@@ -39,6 +39,11 @@ __all__ = ["SAND", "bench_randeff", "campaign_records", "markdown", "register", 
 
 log = logging.getLogger("washfit.bench.randeff")
 
+#: Seed offset of the campaigns without variation. The sand has its own random stream, so a
+#: campaign with and one without it drawn from the same seed share every noise draw (their
+#: standardised H errors correlate at 0.999999): the two conditions would be one sample of the
+#: noise, not two. The campaigns without variation use seeds seed + OFF_SEED_OFFSET + i.
+OFF_SEED_OFFSET = 1_000_000
 #: The sand's run-to-run standard deviations of the "with variation" campaigns.
 SAND = {"B0_relative": 0.05, "C0_relative": 0.08, "rho_relative": 0.03, "chi": 0.02, "mu": 0.02}
 #: Constants scored.
@@ -176,7 +181,9 @@ def markdown(summary, settings):
     n = settings["n_campaigns"]
     head = (f"# washfit bench randeff ({n} campaigns with sand variation, {n} without)")
     setup = (f"Sand variation per run: {', '.join(f'{k} {v:g}' for k, v in SAND.items())}; granular "
-             f"noise {settings['noise']:g} of |H|; demodulation: fast tier; machine load "
+             f"noise {settings['noise']:g} of |H|; demodulation: fast tier; seeds "
+             f"{settings.get('seed', '?')}+i with variation, {settings.get('seed_off', '?')}+i without "
+             f"(independent noise); machine load "
              f"{settings.get('load', 'n/a')}; {settings.get('seconds', 0):.0f} s.")
     cell = ("Cell: 1σ coverage · RMS z (calibrated: 0.68 · 1.00; binomial sd of a coverage over "
             f"{n} campaigns {math.sqrt(0.683 * 0.317 / max(n, 1)):.3f}).")
@@ -227,8 +234,9 @@ def bench_randeff(n_campaigns=100, out_dir="reports", quick=False, seed=5000, no
     quick : bool
         Write ``bench_randeff_quick.*`` (the smoke test's short run).
     seed : int
-        First seed; campaign i uses seed + i in both conditions (paired designs, independent
-        noise and sand). [1]
+        First seed: campaign i with variation uses seed + i, without it seed + OFF_SEED_OFFSET
+        + i (independent noise in the two conditions; the routes are compared on the same
+        campaigns). [1]
     noise : float
         Granular relative scatter. [1]
     command : str, optional
@@ -256,14 +264,15 @@ def bench_randeff(n_campaigns=100, out_dir="reports", quick=False, seed=5000, no
     work = tempfile.mkdtemp(prefix="washfit-bench-randeff-")
     try:
         for i in range(n_campaigns):
-            for sand in (SAND, None):
-                recs += campaign_records(seed + i, sand, work, noise)
+            recs += campaign_records(seed + i, SAND, work, noise)
+            recs += campaign_records(seed + OFF_SEED_OFFSET + i, None, work, noise)
             log.info("campaign %d/%d", i + 1, n_campaigns)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     frame = pd.DataFrame(recs)
     summary = summarize(frame)
     settings = {"n_campaigns": n_campaigns, "noise": noise, "sand": SAND, "seed": seed,
+                "seed_off": seed + OFF_SEED_OFFSET,
                 "seconds": time.perf_counter() - t0, "load": " ".join(f"{x:.1f}" for x in os.getloadavg()),
                 "command": command, "machine": machine_info()}
     out = Path(out_dir)
