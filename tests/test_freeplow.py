@@ -173,9 +173,10 @@ def test_free_flat_dominant_mode_and_growth(v, grew):
 # ---------------------------------------------------------------- profile scans
 
 def test_profile_scans_read_and_analysed_like_the_record(tmp_path):
-    ds, k_expected = _flat_run(1.2, n_laps=12)
+    # 20 laps: over 12, one telemeter's scans left sigma = 0.03 +- 0.024 (undetermined)
+    ds, k_expected = _flat_run(1.2, n_laps=20)
     x = (np.arange(400) + 0.5) * L / 400
-    # Beds after laps 1..12 sampled on the scanner's grid, in mm and micrometres.
+    # Beds after laps 1..20 sampled on the scanner's grid, in mm and micrometres.
     from washfit.freeplow import lap_profiles
     laps, prof, _ = lap_profiles(ds["x"].values, ds["bed_behind"].values, ds["lap"].values, L, n_bins=400)
     paths = []
@@ -190,7 +191,7 @@ def test_profile_scans_read_and_analysed_like_the_record(tmp_path):
         paths.append(f)
     scans = read_profile_scans(scan_dir, velocity=1.2, plow_mass=0.25)
     assert scans.attrs["track_length"] == pytest.approx(L)
-    assert sorted(set(scans["lap"].values.tolist())) == list(range(1, 13))
+    assert sorted(set(scans["lap"].values.tolist())) == list(range(1, 21))
     r = fp.analyze_free_run(scans)
     assert r["k_dominant"] == pytest.approx(k_expected)
     assert r["growth"] == "grew"

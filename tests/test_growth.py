@@ -17,7 +17,7 @@ def _eigen_record(sigma, drift, j, v=1.2, fs=100.0, n_laps=12, a0=1e-3, phase=0.
     """Samples of an exact eigenmode h = Re(a0 e^{(ln lam / L + i k) xi}) over n_laps laps."""
     T = L / v
     t = np.arange(int(n_laps * T * fs)) / fs
-    pulses = np.arange(1, n_laps) * T - 0.37 * T  # the tip starts 0.37 lap before the origin
+    pulses = np.arange(1, n_laps + 1) * T - 0.37 * T  # the tip starts 0.37 lap before the origin
     lap, x = lap_and_position(t, pulses, v, L)
     xi = v * t + 0.63 * L  # the path coordinate from the lap origin (x = 0 at the pulses)
     s = (sigma + 1j * drift) / L + 2j * np.pi * j / L
@@ -69,15 +69,14 @@ def _ar1(lam, n, q, r=0.0, z0=0.0, rng=None):
 @pytest.mark.slow
 def test_ar1_errors_cover_the_truth_68_percent():
     """400 noise-driven series (|lambda| = 0.95, 80 ratios): the 1-sigma interval of sigma holds
-    the truth 68 +- 5 % of the time (process noise only, no window overlap: rho=None)."""
+    the truth 68 +- 5 % of the time (the sandwich error on a plain AR(1) series)."""
     rng = np.random.default_rng(7)
     lam = 0.95 * np.exp(0.3j)
     hits = []
     for _ in range(400):
         Z = _ar1(lam, 81, 1.0, z0=3.0, rng=rng)
-        f = gr.ar1_fit(Z, share=0.0, rho=None)
+        f = gr.ar1_fit(Z)
         hits.append(abs(f["sigma"] - math.log(0.95)) <= f["sigma_stderr"])
-    # the overlap correlations of the two-lap windows are 0 here: pass them as such
     assert 0.63 <= np.mean(hits) <= 0.73
 
 
@@ -89,7 +88,7 @@ def test_relaxation_to_a_floor_is_not_growth():
     Z = _ar1(lam, 40, q=1.0, z0=0.05, rng=rng)
     early = np.polyfit(np.arange(8), np.log(np.abs(Z[:8])), 1)[0]
     assert early > 0.05  # what the old slope fit would have reported as growth
-    f = gr.ar1_fit(Z, share=0.0, rho=None)
+    f = gr.ar1_fit(Z)
     assert f["sigma"] < 0 and gr.verdict(f["sigma"], f["sigma_stderr"]) in ("decayed", "undetermined")
     assert abs(f["sigma"] + 0.07) < 3 * f["sigma_stderr"]
 
@@ -98,10 +97,10 @@ def test_trend_test_finds_saturation_and_passes_one_exponential():
     rng = np.random.default_rng(5)
     n = np.arange(30)
     steady = 1e-3 * np.exp((0.05 + 0.2j) * n) * (1 + 1e-4 * rng.standard_normal(30))
-    z_steady, _ = gr.trend_test(steady, share=1.0)
+    z_steady, _ = gr.trend_test(steady)
     sigma_n = 0.05 - 0.002 * n  # growth slowing by 0.002 per lap
     sat = 1e-3 * np.exp(np.cumsum(sigma_n + 0.2j)) * (1 + 1e-4 * rng.standard_normal(30))
-    z_sat, slope = gr.trend_test(sat, share=1.0)
+    z_sat, slope = gr.trend_test(sat)
     assert abs(z_steady) < 3
     assert z_sat < -10 and slope == pytest.approx(-0.002, rel=0.1)
     # slowing from the first lap on: no window of >= 4 ratios is one exponential
@@ -126,11 +125,40 @@ def test_verdict_follows_sigma_and_its_error(sigma, se, want):
     assert gr.verdict(sigma, se) == want
 
 
-def test_unwrap_position_puts_boundary_samples_in_their_lap():
-    x = np.array([4.98, 4.99, 0.0, 0.01, 4.99, 0.005])
-    lap = np.array([3, 4, 4, 4, 4, 5])  # the record's counter one sample early at the first wrap
-    xi, lx = gr.unwrap_position(x, lap, 5.0)
-    assert lx.tolist() == [3, 3, 4, 4, 4, 5]
+def test_reader_puts_a_sample_on_a_pulse_in_the_lap_its_position_says():
+    """A lap of exactly 625 samples (v = 0.8 m/s, L = 5 m, 100 Hz) puts a sample on every pulse;
+    pulse times off by +-1e-9 s (the pulse channel's quantisation) used to put that sample in
+    lap n with x = L - 1e-15 m, or in lap n - 1 with x = 0: lap L + x stepped back by L."""
+    v, fs = 0.8, 100.0
+    t = np.arange(int(8 * L / v * fs)) / fs
+    exact = 0.5 + np.arange(8) * L / v  # every pulse of the record
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        pulses = exact + rng.choice([-1e-9, 1e-9], exact.size)
+        lap, x = lap_and_position(t, pulses, v, L)
+        xi = lap * L + x
+        assert np.all(np.diff(xi) > 0.5 * v / fs)  # one step of v dt per sample, never back
+        on = np.searchsorted(t, exact - 1e-6)  # the samples on the pulses
+        # the sample on pulse k sits at xi = k L (lap k, x = 0, or lap k - 1, x = L - 1e-9 m)
+        np.testing.assert_allclose(xi[on], np.arange(1, 9) * L, atol=1e-8)
+        assert set(lap[on] - np.arange(1, 9)) <= {0, -1}
+    # and the counter is unchanged away from the pulses
+    lap, x = lap_and_position(t, exact + 0.3 / fs, v, L)
+    np.testing.assert_array_equal(lap, np.searchsorted(exact + 0.3 / fs, t, side="right"))
+
+
+def test_simulated_free_run_lap_and_position_agree():
+    """A simulated free_growth run read back: lap L + x increases through every boundary."""
+    from washfit.io import read_run
+    from washfit.simulate import simulate_run, write_simulated_run
+    from washfit.simulate.config import load_config
+
+    cfg = load_config({"campaign": {"name": "t", "seed": 1}, "defaults": {"n_laps": 6},
+                       "group": [{"scene": "free_growth", "velocity": 0.8, "plow_mass": 0.25, "modes": [20]}]})
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        ds = read_run(str(write_simulated_run(simulate_run(cfg.runs[0], cfg, seed=3), tmp)[0]))
+    xi, _ = gr.unwrap_position(ds["x"].values, ds["lap"].values, L)
     assert np.all(np.diff(xi) > 0)
 
 
@@ -152,3 +180,11 @@ def test_bad_inputs_raise():
         gr.window_amplitudes([0.0], [0.0], 0.0, [1])
     with pytest.raises(ValueError, match="one-dimensional"):
         gr.ar1_fit(np.ones((2, 2)))
+
+
+def test_fastest_mode_of_a_band_narrower_than_its_average():
+    # three modes, a five-mode average: once a broadcasting error (convolve's 'same' output
+    # takes the longer input's length)
+    j, s, e = gr.fastest_measured_mode([20, 21, 22], [-0.03, -0.02, -0.005], [1e-3, 1e-3, 1e-3])
+    assert (j, s, e) == (22, -0.005, 1e-3)
+    assert gr.fastest_measured_mode([20], [-0.02], [1e-3])[0] == 20

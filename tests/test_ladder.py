@@ -58,3 +58,22 @@ def test_the_fastest_run_of_a_rung_counts():
 def test_lengths_must_agree():
     with pytest.raises(ValueError, match="differ in length"):
         ladder_critical_velocity([1.0, 2.0], [0.1], [0.1, 0.1])
+
+
+def test_interval_holds_the_true_v_c_68_percent_of_the_time():
+    """400 ladders of five rungs 0.1 m/s apart on a curved sigma(v) with Gaussian errors of
+    5e-3 (v_c known to ~0.02 m/s, a fifth of the rung spacing): the 1-sigma interval holds the
+    true zero 68 +- 5 % of the time."""
+    rng = np.random.default_rng(4)
+    vc, e = 1.0, 5e-3
+
+    def sigma(v):
+        return 0.25 * (v - vc) - 0.3 * (v - vc) ** 2
+
+    hits = []
+    for _ in range(400):
+        v = vc - 0.2 - rng.uniform(0, 0.1) + 0.1 * np.arange(5)
+        rec = ladder_critical_velocity(v, sigma(v) + e * rng.standard_normal(5), np.full(5, e))
+        assert rec["status"] == "measured"
+        hits.append(rec["v_c_low"] <= vc <= rec["v_c_high"])
+    assert 0.63 <= np.mean(hits) <= 0.73

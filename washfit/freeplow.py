@@ -13,11 +13,12 @@ the series fitted as a complex AR(1) process with telemeter noise over its linea
 from the data by a test of departure from one exponential (recorded per run:
 ``growth_window_first``, ``growth_window_last``, ``growth_window_z``, ``growth_saturates``).
 The verdict ``growth`` is "grew" / "decayed" / "undetermined" from sigma +- 2 stderr.
-Measured over 240 simulated runs (``washfit bench growth``): 1-sigma coverage 0.70.
+Measured over 240 simulated runs (``washfit bench growth``): 1-sigma coverage 0.72 (linear 0.72,
+saturating 0.71).
 
-free_growth: sigma of the shaped mode. free_flat: every mode within k_dominant +- 35 % is fitted
-over the dominant mode's window and sigma is that of the fastest one
-(:func:`washfit.growth.fastest_measured_mode`); a bed that relaxes up to the floor its force noise
+free_growth: sigma of the shaped mode. free_flat: every track mode of the band (the laws'
+domain, 10-125 m-1) is fitted over the dominant mode's window and sigma is that of the fastest
+one (:func:`washfit.growth.fastest_measured_mode`); a bed that relaxes up to the floor its force noise
 sustains has |lambda| < 1 there. The dominant wavenumber is the peak of the periodogram |A_j|^2
 of the last beds over the modes of a wavenumber band (default the laws' domain, 10-125 m-1:
 lap-periodic track unevenness and the model's long-wave branch lie below it), from lap profiles
@@ -67,8 +68,6 @@ TRANSIENT_CRITERION = (
 GREW_Z = 2.0
 #: free_flat: half-width of the pattern's band around k_dominant, relative. [1]
 PATTERN_BAND = 0.25
-#: free_flat: the fastest mode is sought within k_dominant +- this share of it. [1]
-FASTEST_BAND = 0.35
 
 
 class FreePlowError(WashfitError, ValueError):
@@ -469,11 +468,13 @@ def _shaped_growth(ds, out, j0, L):
 def _flat_growth(ds, out, band, jd, L):
     """free_flat: every band mode's sigma over the dominant mode's linear window; the fastest."""
     sig, out["source"] = _growth_signals(ds)
-    k = 2 * np.pi * np.asarray(band) / L
-    # The fastest mode is sought near the pattern that emerged (k_dominant +- FASTEST_BAND): a
-    # bed near or above v_c shows its fastest modes (their floor 1 / (1 - |lambda|^2), or their
-    # growth, is the largest); far modes decay and cost time (a DFT per mode and window).
-    modes = np.asarray(band)[np.abs(k - 2 * np.pi * jd / L) <= FASTEST_BAND * 2 * np.pi * jd / L]
+    # Every track mode of the band is searched. The dominant mode of the last bed is the largest
+    # one, not necessarily the fastest (below v_c its level is the floor the force noise and
+    # the initial roughness sustain, which depends on their spectra too), and a search cut at
+    # k_dominant +- 35 % favoured the modes at its edges (their neighbour average is one-sided).
+    # With the windows' sums taken by powers (growth._exp_sums) the whole band costs about
+    # twice the cut one: 1.3 against 0.7 s for 25 laps at 0.8 m/s (load 8, measured).
+    modes = np.asarray(band)
     res = growth.record_growth(_coord(ds, "x"), _coord(ds, "lap"), sig, L, modes, extra_modes=0,
                                shared_window=int(np.flatnonzero(modes == jd)[0]),
                                min_bed=0 if ds.attrs.get("reader") == "profile_scan" else 1)

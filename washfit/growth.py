@@ -17,9 +17,10 @@ ratio of consecutive windows is exactly lambda = e^{sigma + i drift}.
 
 Growth (:func:`ar1_fit`). Each mode's amplitudes follow a complex AR(1) process,
 Z_n = lambda Z_{n-1} + e_n, where e_n is what the force noise puts into the mode during a lap (and
-the telemeter's noise). lambda is the least-squares ratio sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2,
+the telemeters' noise). lambda is the least-squares ratio sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2,
 sigma = ln |lambda| and the error comes from the residuals e_n (no noise floor from neighbouring
-modes, none imposed from outside): a bed that relaxes from a small initial roughness up to the
+modes, none imposed from outside) as a Newey-West error with their pooled lag-1
+correlation (consecutive windows share a lap): a bed that relaxes from a small initial roughness up to the
 floor its force noise sustains has |Z_n| rising over the first laps and |lambda| < 1, and is told
 apart from an exponential instability (|lambda| > 1) by this fit, where the slope of ln |Z|
 would call it growth.
@@ -29,7 +30,20 @@ by a test of departure from one exponential: over a window, Z_n = (lambda + mu t
 (t_n the centred lap index) is fitted and z = Re(mu / lambda) / stderr is the trend of the
 growth rate in standard errors; the window is the longest run of consecutive amplitudes, starting
 within the first :data:`MAX_START` ones, with |z| <= :data:`WINDOW_Z`. The start, end, z and the
-criterion are recorded per run.
+criterion are recorded per run. When the window ends before the record (the run saturates),
+sigma is the trend fit's value at the window's first ratio rather than its mean: the ratio
+weighs each lap by |Z|^2, so the window's mean growth is that of its last, largest laps, where
+what is left of the departure sits.
+
+Why the test is this strict (|z| <= 1.25, not 2-3): a departure's bias on the window's sigma is
+about 1.7 z_trend of sigma's own standard error for a linear slowing, and more for saturation,
+which sets in as a power of the amplitude (measured on the saturating runs of ``washfit bench
+growth``, m = 0.25 kg, v = 1.2 m/s, j = 24: over the whole record z_trend ~ -2 while sigma was
+3.7 standard errors low; over the first 12 laps 0.4 low). The price is a shorter window on some
+linear runs (a larger error, still calibrated). Over 480 simulated runs (the bench's design and
+seed, twice its length) the 1-sigma coverage was 0.67 on linear and 0.71 on saturating runs with
+WINDOW_Z = 1.25, 0.65 and 0.67 with 1.5; the previous estimator (GLS with a parametric noise
+model, WINDOW_Z = 2.5) had 0.73 and 0.54.
 
 Verdict (:func:`verdict`): "grew" when sigma - Z sigma_stderr > 0, "decayed" when
 sigma + Z sigma_stderr < 0, else "undetermined", with Z = :data:`VERDICT_Z` = 2; it can never
@@ -47,12 +61,10 @@ __all__ = [
     "MAX_MISSING",
     "MAX_START",
     "MIN_PAIRS",
-    "NOISE_SHARES",
     "NUISANCE_HARMONICS",
-    "PROCESS_CORRELATION",
+    "SANDWICH_LAGS",
     "VERDICT_Z",
     "WINDOW_CRITERION",
-    "WINDOW_OVERLAP_CORRELATION",
     "WINDOW_Z",
     "ar1_fit",
     "fastest_measured_mode",
@@ -66,8 +78,9 @@ __all__ = [
     "window_amplitudes",
 ]
 
-#: Largest |z| of the growth-rate trend inside the linear window. [1]
-WINDOW_Z = 2.5
+#: Largest |z| of the growth-rate trend inside the linear window (see the module docstring for
+#: why it is this strict). [1]
+WINDOW_Z = 1.25
 #: The window starts within the first MAX_START amplitudes (after the release). [1]
 MAX_START = 3
 #: Fewest ratios (consecutive amplitude pairs) a window holds. [1]
@@ -79,19 +92,18 @@ WINDOW_CRITERION = (
     "two-lap Hann-windowed mode amplitudes Z_n; per window Z_n = (lambda + mu t_n) Z_(n-1) is "
     "fitted and z = Re(mu/lambda)/stderr; the linear window is the longest run of consecutive "
     "amplitudes starting within the first {max_start} with |z| <= {z:g} (at least {min_pairs} "
-    "ratios); sigma = ln|lambda| of a complex AR(1) fit with telemeter noise over it (when the "
-    "window ends before the record, growth saturates: sigma of the trend fit at the window's "
+    "ratios); sigma = ln|lambda| of a complex AR(1) least-squares fit over it, its error a "
+    "Newey-West error with one lag (when the window ends before the record, growth saturates: sigma of the trend fit at the window's "
     "first ratio)"
 )
 
 
 def unwrap_position(x, lap, track_length):
-    """Continuous path coordinate xi = n L + x and a lap number consistent with it.
+    """Continuous path coordinate xi = n L + x from a record's lap counter and track position.
 
-    The lap counter of a record comes from the interpolated pulse times, x from one pulse and
-    the velocity; at a lap's boundary the two can disagree by a sample (a sample at x = L - 1 mm
-    counted in the next lap), which would put that sample one lap off. xi is unwrapped from x
-    alone, and its lap numbers are aligned with the record's by the most common offset.
+    The reader puts every sample in the lap its x puts it in (also at a pulse,
+    :func:`washfit.io.canonical.lap_and_position`), so xi = lap L + x increases through the lap
+    boundaries.
 
     Parameters
     ----------
@@ -105,9 +117,9 @@ def unwrap_position(x, lap, track_length):
     Returns
     -------
     xi : numpy.ndarray
-        Path coordinate, lap_x * L + x. [m]
-    lap_x : numpy.ndarray of int
-        Lap number from xi. [1]
+        Path coordinate, lap * L + x. [m]
+    lap : numpy.ndarray of int
+        The lap numbers (int64). [1]
 
     Raises
     ------
@@ -118,13 +130,7 @@ def unwrap_position(x, lap, track_length):
     lap = np.asarray(lap).astype(np.int64)
     if x.size != lap.size:
         raise ValueError(f"x ({x.size}) and lap ({lap.size}) differ in length")
-    L = float(track_length)
-    if x.size == 0:
-        return x.copy(), lap.copy()
-    wraps = np.concatenate([[0], np.cumsum(np.diff(x) < -0.5 * L)])
-    vals, counts = np.unique(lap - wraps, return_counts=True)
-    lap_x = wraps + vals[np.argmax(counts)]
-    return lap_x * L + x, lap_x
+    return lap * float(track_length) + x, lap
 
 
 def window_amplitudes(xi, h, track_length, modes, log_lam=None, first_lap=None, min_coverage=0.9,
@@ -233,7 +239,28 @@ def _fit_window(u, h, w, s, L):
         return c[:s.size] - 1j * c[s.size:]
     Nw = N * w[:, None]
     hm = h - N @ np.linalg.solve(Nw.T @ N, Nw.T @ h)
-    return (2.0 / np.sum(w)) * (np.exp(-np.outer(s, u)) @ (w * hm))
+    return (2.0 / np.sum(w)) * _exp_sums(s, u, w * hm)
+
+
+def _exp_sums(s, u, c):
+    """sum_i c_i e^{-s_j u_i} for every s_j.
+
+    A record's samples lie on an even grid of u (gaps allowed): there the sums are a polynomial in
+    z_j = e^{-s_j du}, evaluated with the powers of z_j (one complex product per mode and grid
+    point instead of one exponential: a whole band of modes costs a fifth as much; the powers'
+    rounding grows as the grid's length times 1e-16). Otherwise, the exponentials.
+    """
+    if u.size > 2:
+        du = float(np.median(np.diff(u)))
+        if du > 0:
+            i = np.rint((u - u[0]) / du)
+            if np.max(np.abs(u - u[0] - i * du)) <= 1e-6 * du and i[-1] < 4 * u.size:
+                grid = np.bincount(i.astype(np.int64), weights=c)
+                powers = np.empty((s.size, grid.size), dtype=complex)
+                powers[:, 0] = 1.0
+                powers[:, 1:] = np.exp(-s * du)[:, None]
+                return np.exp(-s * u[0]) * (np.cumprod(powers, axis=1) @ grid)
+    return np.exp(-np.outer(s, u)) @ c
 
 
 def _consecutive(index, Z):
@@ -247,133 +274,77 @@ def _consecutive(index, Z):
     return idx[best], np.asarray(Z)[best]
 
 
-#: Grid of the telemeter-noise share f of the residual variance (profile likelihood). [1]
-NOISE_SHARES = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, 24)])
+#: Lags of the residuals' autocovariance in the error of sigma (Newey-West, Bartlett weights):
+#: consecutive two-lap windows share a lap, so their residuals are correlated; those two or more
+#: windows apart share none. [1]
+SANDWICH_LAGS = 1
 
 
-#: Correlation of the telemeter noise of two consecutive windows: they share one lap, and for
-#: noise white along the track sum sin^2 cos^2 / sum sin^4 over it is 1/3. [1]
-WINDOW_OVERLAP_CORRELATION = 1.0 / 3.0
+def _ols(X, y, lags=SANDWICH_LAGS):
+    """Complex least squares y = X beta + u with an autocorrelation-consistent covariance of beta.
 
-
-#: Autocorrelation (lags 1, 2) of u_n = Z_n - lambda Z_{n-1} for force noise injected evenly
-#: along the track: u_n collects the injections of laps n - 1, n and n + 1 with the weights
-#: K(t) = integral of the window over (t, t + L); the lags' overlaps of K, computed once
-#: (numerically, to 1e-6) with lambda ~ 1 within a lap. [1]
-PROCESS_CORRELATION = (0.33560, 0.00618)
-
-
-def _band_cov(n, lam, share, rho=WINDOW_OVERLAP_CORRELATION):
-    """Covariance (up to scale) of u_n = Z_n - lambda Z_{n-1} for process + telemeter noise.
-
-    Z_n = A_n + w_n: the telemeter part w (variance f s^2, E[w_{n+1} w_n*] = rho f s^2 between
-    overlapping windows) gives Var u_n = f (1 + |lambda|^2 - 2 rho Re lambda),
-    E[u_{n+1} u_n*] = f (rho (1 + |lambda|^2) - lambda), E[u_{n+2} u_n*] = -rho lambda f; the
-    force noise's part ((1 - f) s^2) has the correlations :data:`PROCESS_CORRELATION`.
-    rho None: a series of independent windows (both noises white, no overlap).
+    cov = A M A, A = (X^H X)^-1, M = sum over |l| <= lags of w_l g_l sum_n conj(X_n) X_(n-l)^T
+    with the residuals' autocovariances g_l pooled over the window and Bartlett weights
+    w_l = 1 - |l| / (lags + 1) (Newey-West with pooled autocovariances: a growing mode puts most
+    of the weight on its last laps, where per-term scores would rest on a few residuals). It
+    takes the residuals' variance and their correlation between neighbouring windows from the
+    data, whatever their mix of force and telemeter noise. A parametric model of that mix
+    (force noise injected evenly along the track, telemeter noise white along it) predicted a
+    lag-1 residual correlation of +0.13 to +0.27 on the simulated runs of ``washfit bench
+    growth``; the residuals had -0.01 to -0.35, and its errors covered 0.73 of 300 linear runs.
+    Returns (beta, cov, s2) or None when X^H X is singular.
     """
-    if rho is None:  # a plain series (no overlapping windows): white process and telemeter noise
-        rho, (p1, p2) = 0.0, (0.0, 0.0)
-    else:
-        p1, p2 = PROCESS_CORRELATION
-    V = np.diag(np.full(n, (1 - share) + share * (1 + abs(lam) ** 2 - 2 * rho * lam.real))).astype(complex)
-    lags = ((1, (1 - share) * p1 + share * (rho * (1 + abs(lam) ** 2) - lam)),
-            (2, (1 - share) * p2 - rho * lam * share))
-    for lag, c in lags:
-        if lag >= n:
-            break
-        i = np.arange(n - lag)
-        V[i + lag, i] = c
-        V[i, i + lag] = np.conj(c)
-    return V
-
-
-def _gls(X, y, lam, share, rho):
-    """Complex GLS of y = X beta + u with Cov u = s^2 V(lambda, share): beta, cov, loglik, s2."""
-    n = y.size
-    V = _band_cov(n, lam, share, rho)
+    n, p = X.shape
+    XtX = X.conj().T @ X
     try:
-        Vi_X = np.linalg.solve(V, X)
-        Vi_y = np.linalg.solve(V, y)
-        _, logdet = np.linalg.slogdet(V)
-        A = X.conj().T @ Vi_X
-        beta = np.linalg.solve(A, X.conj().T @ Vi_y)
-        Ai = np.linalg.inv(A)
+        A = np.linalg.inv(XtX)
     except np.linalg.LinAlgError:
         return None
-    r = y - X @ beta
-    s2 = float(np.real(r.conj() @ np.linalg.solve(V, r))) / max(n - X.shape[1], 1)
-    if not s2 > 0:
-        s2 = float(np.finfo(float).tiny)
-    ll = -n * math.log(s2) - float(np.real(logdet))
-    return beta, s2 * Ai, ll, s2
-
-
-def _fit(X, y, z0, share=None, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
-    """GLS fit: best (beta, cov, share, s2) over the noise-share grid, at a given share, or with
-    the telemeter noise's variance known (then the share follows from the residuals)."""
-    lam0 = complex(np.sum(y * np.conj(z0)) / np.sum(np.abs(z0) ** 2))
-
-    def at(f):
-        lam, res = lam0, None
-        for _ in range(3):  # V depends on lambda: iterate (converges in two steps)
-            res = _gls(X, y, lam, f, rho)
-            if res is None:
-                return None
-            lam = complex(res[0][0])
-        return res[0], res[1], res[2], f, res[3]
-
-    if noise_var is not None and np.isfinite(noise_var) and noise_var >= 0:
-        u = y - X @ np.linalg.lstsq(X, y, rcond=None)[0]
-        f = min(float(noise_var) / max(float(np.mean(np.abs(u) ** 2)), 1e-300), 1.0)
-        res = None
-        for _ in range(8):  # fixed point f = r / s^2(f): s^2 is the total residual variance
-            res = at(f)
-            if res is None:
-                return None
-            f_new = min(float(noise_var) / res[4], 1.0)
-            if abs(f_new - f) < 1e-2:
-                f = f_new
-                break
-            f = f_new
-        res = at(f)
-        if res is None:
-            return None
-        return res[0], res[1], f, res[4]
-    best = None
-    for f in (NOISE_SHARES if share is None else [share]):
-        res = at(f)
-        if res is not None and (best is None or res[2] > best[2]):
-            best = res
-    if best is None:
+    if not np.all(np.isfinite(A)):
         return None
-    return best[0], best[1], best[3], best[4]
+    beta = A @ (X.conj().T @ y)
+    u = y - X @ beta
+    dof = max(n - p, 1)
+    s2 = float(np.sum(np.abs(u) ** 2)) / dof
+    M = XtX * s2
+    for lag in range(1, min(int(lags), n - 1) + 1):
+        g = np.sum(u[lag:] * np.conj(u[:-lag])) / dof
+        G = X[lag:].conj().T @ X[:-lag]
+        M = M + (1.0 - lag / (lags + 1.0)) * (g * G + np.conj(g) * G.conj().T)
+    return beta, A @ M @ A, s2
 
 
-def ar1_fit(Z, share=None, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
-    """Complex AR(1) fit with telemeter noise of one mode's consecutive amplitudes.
+def _log_growth(lam, var_lam):
+    # a circular complex error of variance v moves ln|lambda| by Re(d / lambda): variance v / 2|lambda|^2
+    return math.log(abs(lam)), math.sqrt(max(float(np.real(var_lam)), 0.0) / 2.0) / abs(lam)
 
-    Model: Z_n = A_n + w_n (telemeter noise, variance f s^2 per complex amplitude) and
-    A_n = lambda A_{n-1} + e_n (what the force noise puts into the mode in a lap, (1 - f) s^2).
-    lambda is the generalised-least-squares ratio with the residuals' tridiagonal covariance;
-    f is chosen on a grid by the profile likelihood (:data:`NOISE_SHARES`), s^2 from the
-    residuals. With f = 0 it is the ordinary least-squares ratio sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2.
-    (The telemeter noise in the regressor Z_{n-1} is neglected: a bias of order f s^2 / |Z|^2.)
+
+def ar1_fit(Z, noise_var=None, lags=SANDWICH_LAGS):
+    """Complex AR(1) fit of one mode's consecutive amplitudes: lambda, sigma and their errors.
+
+    Model: Z_n = lambda Z_{n-1} + u_n, u_n what the force noise put into the mode during the lap
+    plus the telemeter noise of the two windows. lambda is the least-squares ratio
+    sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2 and its error the Newey-West error of :func:`_ols` (the
+    residuals' own variance and lag-1 correlation). (The telemeter noise in the regressor
+    Z_{n-1} is neglected: a bias of order E|w|^2 / |Z|^2.)
 
     Parameters
     ----------
     Z : array_like of complex, shape (n,)
         Consecutive amplitudes of one mode. [m]
-    share : float, optional
-        Fix the telemeter-noise share f instead of choosing it. [1]
+    noise_var : float, optional
+        Telemeter-noise variance of an amplitude (from two telemeters), only to report its share
+        of the residual variance. [m2]
+    lags : int, optional
+        Lags of the Newey-West error. [1]
 
     Returns
     -------
     dict
         ``sigma`` = ln|lambda| [1], ``sigma_stderr`` [1], ``drift`` = arg lambda [rad],
-        ``drift_stderr`` [rad], ``lam`` (complex) [1], ``noise_share`` (f) [1], ``noise`` (rms
-        of the residual per component, s / sqrt 2) [m], ``n_pairs`` [1]. NaN where fewer than
-        two ratios.
+        ``drift_stderr`` [rad], ``lam`` (complex) [1], ``noise_share`` (telemeter share of the
+        residual variance, NaN without `noise_var`) [1], ``noise`` (rms of the residual per
+        component) [m], ``n_pairs`` [1]. NaN where fewer than two ratios.
 
     Raises
     ------
@@ -389,32 +360,46 @@ def ar1_fit(Z, share=None, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
     z0, z1 = Z[:-1], Z[1:]
     if z0.size < 2 or not np.all(np.isfinite(Z)) or not np.sum(np.abs(z0) ** 2) > 0:
         return out
-    fit = _fit(z0[:, None], z1, z0, share, rho, noise_var)
-    if fit is None:
+    fit = _ols(z0[:, None], z1, lags)
+    if fit is None or abs(fit[0][0]) == 0:
         return out
-    beta, cov, f, s2 = fit
+    beta, cov, s2 = fit
     lam = complex(beta[0])
-    if abs(lam) == 0:
-        return out
-    # a circular complex error of variance v moves ln|lambda| by Re(d / lambda): variance v / 2|lambda|^2
-    se = math.sqrt(max(float(np.real(cov[0, 0])), 0.0) / 2.0) / abs(lam)
-    out.update(sigma=math.log(abs(lam)), sigma_stderr=se, drift=math.atan2(lam.imag, lam.real),
-               drift_stderr=se, lam=lam, noise_share=float(f), noise=math.sqrt(s2 / 2.0))
+    sigma, se = _log_growth(lam, cov[0, 0])
+    share = nan
+    if noise_var is not None and np.isfinite(noise_var) and s2 > 0:
+        share = min(float(noise_var) / s2, 1.0)
+    out.update(sigma=sigma, sigma_stderr=se, drift=math.atan2(lam.imag, lam.real), drift_stderr=se,
+               lam=lam, noise_share=share, noise=math.sqrt(s2 / 2.0))
     return out
 
 
-def trend_test(Z, share=None, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
+def _trend_fit(Z, centre, lags=SANDWICH_LAGS):
+    """Z_n = (lambda + mu t_n) Z_{n-1} by :func:`_ols`; t_n the ratio's index, centred or from 0."""
+    Z = np.asarray(Z, dtype=complex)
+    n = Z.size - 1
+    if n < 4 or not np.all(np.isfinite(Z)):
+        return None
+    z0, z1 = Z[:-1], Z[1:]
+    t = np.arange(n) - ((n - 1) / 2.0 if centre else 0.0)
+    fit = _ols(np.column_stack([z0, t * z0]), z1, lags)
+    if fit is None or abs(fit[0][0]) == 0:
+        return None
+    return fit
+
+
+def trend_test(Z, lags=SANDWICH_LAGS):
     """Departure from one exponential: the trend of the per-lap growth over a window.
 
-    Fits Z_n = (lambda + mu t_n) Z_{n-1}, t_n the lap index centred on the window, by the GLS of
-    :func:`ar1_fit` (same noise model); d sigma / dn = Re(mu / lambda).
+    Fits Z_n = (lambda + mu t_n) Z_{n-1}, t_n the lap index centred on the window, by least
+    squares with the Newey-West error of :func:`ar1_fit`; d sigma / dn = Re(mu / lambda).
 
     Parameters
     ----------
     Z : array_like of complex, shape (n,)
         Consecutive amplitudes of one mode. [m]
-    share : float, optional
-        Telemeter-noise share f (default: chosen by the profile likelihood). [1]
+    lags : int, optional
+        Lags of the Newey-West error. [1]
 
     Returns
     -------
@@ -423,28 +408,18 @@ def trend_test(Z, share=None, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
     slope : float
         Re(mu / lambda), the change of sigma per lap. [1]
     """
-    Z = np.asarray(Z, dtype=complex)
-    n = Z.size - 1
-    nan = (float("nan"), float("nan"))
-    if n < 4 or not np.all(np.isfinite(Z)):
-        return nan
-    z0, z1 = Z[:-1], Z[1:]
-    t = np.arange(n) - (n - 1) / 2.0
-    fit = _fit(np.column_stack([z0, t * z0]), z1, z0, share, rho, noise_var)
+    fit = _trend_fit(Z, True, lags)
     if fit is None:
-        return nan
-    (lam, mu), cov, _, _ = fit
-    if abs(lam) == 0:
-        return nan
+        return float("nan"), float("nan")
+    (lam, mu), cov, _ = fit
     # g = Re(mu / lambda); gradient (-mu / lambda^2, 1 / lambda); Var Re(a^H d) = a^H C a / 2
     a = np.array([-mu / lam ** 2, 1.0 / lam])
     var = 0.5 * float(np.real(a @ cov @ a.conj()))
     slope = float(np.real(mu / lam))
-    return (slope / math.sqrt(var) if var > 0 else nan[0]), slope
+    return (slope / math.sqrt(var) if var > 0 else float("nan")), slope
 
 
-def linear_window(Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS, rho=WINDOW_OVERLAP_CORRELATION,
-                  noise_var=None):
+def linear_window(Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS):
     """The longest window of consecutive amplitudes that one exponential describes.
 
     Parameters
@@ -473,13 +448,13 @@ def linear_window(Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS, r
     best = None
     for a in range(min(max_start, max(n - min_pairs, 1))):
         for b in range(n, a + min_pairs, -1):  # longest first
-            z, _ = trend_test(Z[a:b], rho=rho, noise_var=noise_var)
+            z, _ = trend_test(Z[a:b])
             if not math.isfinite(z) or abs(z) <= z_max:
                 if best is None or (b - a) > (best[1] - best[0]):
                     best = (a, b, z)
                 break
     if best is None:
-        z, _ = trend_test(Z, rho=rho, noise_var=noise_var)
+        z, _ = trend_test(Z)
         return 0, n, z, False
     return best[0], best[1], best[2], True
 
@@ -512,8 +487,7 @@ def verdict(sigma, sigma_stderr, z=VERDICT_Z):
     return "undetermined"
 
 
-def growth_of_mode(index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS,
-                   rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
+def growth_of_mode(index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS, noise_var=None):
     """sigma of one mode over its linear window, with the window and the verdict.
 
     Parameters
@@ -524,28 +498,33 @@ def growth_of_mode(index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_
         Amplitudes of the mode. [m]
     max_start, z_max, min_pairs
         As :func:`linear_window`.
+    noise_var : float, optional
+        Telemeter-noise variance of an amplitude (reported as a share only). [m2]
 
     Returns
     -------
     dict
         :func:`ar1_fit`'s keys, plus ``window`` ([first, last] window centre used) [1],
-        ``window_z`` [1], ``window_passed`` (bool), ``growth`` (the verdict), ``criterion``.
-        sigma is NaN when fewer than ``min_pairs`` + 1 consecutive amplitudes exist.
+        ``window_z`` [1], ``window_passed`` (bool), ``saturates`` (bool), ``growth`` (the
+        verdict), ``criterion``. sigma is NaN when fewer than ``min_pairs`` + 1 consecutive
+        amplitudes exist.
     """
     idx, Z = _consecutive(index, Z)
     crit = WINDOW_CRITERION.format(max_start=max_start, z=z_max, min_pairs=min_pairs)
     if Z.size < min_pairs + 1:
         out = ar1_fit(Z[:0])
-        out.update(window=[], window_z=float("nan"), window_passed=False, growth="", criterion=crit)
+        out.update(window=[], window_z=float("nan"), window_passed=False, saturates=False, growth="",
+                   criterion=crit)
         return out
-    a, b, z, ok = linear_window(Z, max_start, z_max, min_pairs, rho, noise_var)
-    out = ar1_fit(Z[a:b], rho=rho, noise_var=noise_var)
+    a, b, z, ok = linear_window(Z, max_start, z_max, min_pairs)
+    out = ar1_fit(Z[a:b], noise_var=noise_var)
     saturates = ok and b < Z.size
     if saturates:
-        # The growth departs from one exponential after the window: what is left of that departure
-        # inside it (below the test's threshold) would bias sigma low. sigma is the trend fit's
-        # value at the window's first ratio, the smallest amplitude (the most linear lap).
-        st = start_sigma(Z[a:b], rho=rho, noise_var=noise_var)
+        # The growth departs from one exponential after the window; what is left of that departure
+        # inside it (below the test's threshold) would bias sigma low, and most in the largest
+        # amplitudes, which weigh most in the ratio. sigma is the trend fit's value at the
+        # window's first ratio, the smallest amplitude (the most linear lap).
+        st = start_sigma(Z[a:b])
         if math.isfinite(st[0]) and math.isfinite(st[1]):
             out.update(sigma=st[0], sigma_stderr=st[1])
     out.update(window=[float(idx[a]), float(idx[b - 1])], window_z=float(z), window_passed=bool(ok),
@@ -554,32 +533,25 @@ def growth_of_mode(index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_
     return out
 
 
-def start_sigma(Z, rho=WINDOW_OVERLAP_CORRELATION, noise_var=None):
+def start_sigma(Z, lags=SANDWICH_LAGS):
     """sigma at the first ratio of a window from the trend fit Z_n = (lambda + mu t_n) Z_{n-1}.
 
     Parameters
     ----------
     Z : array_like of complex
         Consecutive amplitudes of one mode. [m]
-    rho, noise_var
-        Noise model (see :func:`ar1_fit`).
+    lags : int, optional
+        Lags of the Newey-West error. [1]
 
     Returns
     -------
     sigma, sigma_stderr : float
         ln|lambda| at t = 0 (the first ratio) and its standard error (NaN with < 4 ratios). [1]
     """
-    Z = np.asarray(Z, dtype=complex)
-    n = Z.size - 1
-    if n < 4 or not np.all(np.isfinite(Z)):
+    fit = _trend_fit(Z, False, lags)
+    if fit is None:
         return float("nan"), float("nan")
-    z0, z1 = Z[:-1], Z[1:]
-    fit = _fit(np.column_stack([z0, np.arange(n) * z0]), z1, z0, None, rho, noise_var)
-    if fit is None or abs(fit[0][0]) == 0:
-        return float("nan"), float("nan")
-    lam = complex(fit[0][0])
-    return math.log(abs(lam)), math.sqrt(max(float(np.real(fit[1][0, 0])), 0.0) / 2.0) / abs(lam)
-
+    return _log_growth(complex(fit[0][0]), fit[1][0, 0])
 
 #: A window whose telemeter missed more than this share of its weight (a dropout) is replaced by
 #: the other telemeter's view of the same beds when that one is complete: the slow and
@@ -598,8 +570,8 @@ def _combine(parts, n_modes):
     The front telemeter sees each bed one lap after the rear one: where both saw a bed
     completely, their difference is telemeter noise alone (the force noise is in the bed, the
     same in both). Returns the bed indices, the combined Z, the noise variance of a combined
-    amplitude (E|w|^2, from the differences; None with one telemeter) and the lag-1 correlation
-    of that noise between consecutive windows (None with one telemeter).
+    amplitude (E|w|^2, from the differences; None with one telemeter), reported as its share of
+    the residual variance.
     """
     kept = {p: {i: v for i, v in d.items() if v[1] <= MAX_MISSING} for p, d in parts.items()}
     # (a record whose telemeters drop out all the time keeps its windows: dropping most of them
@@ -608,17 +580,17 @@ def _combine(parts, n_modes):
         parts = kept
     names = [p for p in parts if parts[p]]
     if not names:
-        return np.zeros(0), np.zeros((0, n_modes), complex), None, None
+        return np.zeros(0), np.zeros((0, n_modes), complex), None
     if len(names) == 1:
         d = parts[names[0]]
         idx = np.array(sorted(d))
-        return idx, np.array([d[i][0] for i in idx]).reshape(idx.size, n_modes), None, None
+        return idx, np.array([d[i][0] for i in idx]).reshape(idx.size, n_modes), None
     r, f = parts[names[0]], parts[names[1]]
     clean = [i for i in sorted(set(r) & set(f)) if max(r[i][1], f[i][1]) <= GAP_TOLERANCE]
     if len(clean) < 3:
         d = r if len(r) >= len(f) else f
         idx = np.array(sorted(d))
-        return idx, np.array([d[i][0] for i in idx]).reshape(idx.size, n_modes), None, None
+        return idx, np.array([d[i][0] for i in idx]).reshape(idx.size, n_modes), None
     Zr = np.array([r[i][0] for i in clean])
     Zf = np.array([f[i][0] for i in clean])
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -637,19 +609,13 @@ def _combine(parts, n_modes):
     Z = np.array(rows).reshape(idx.size, n_modes)
     D = Zr - g * Zf
     noise_var = np.mean(np.abs(D) ** 2, axis=0) / 4.0  # of the average of two independent sensors
-    ci = np.asarray(clean, float)
-    cons = np.flatnonzero(np.diff(ci) == 1)
-    den = np.sum(np.abs(D) ** 2, axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rho = np.real(np.sum(D[cons + 1] * np.conj(D[cons]), axis=0)) / den * len(clean) / max(cons.size, 1)
-    rho = np.clip(np.where(np.isfinite(rho), rho, WINDOW_OVERLAP_CORRELATION), 0.0, 0.9)
-    return idx, Z, noise_var, rho
+    return idx, Z, noise_var
 
 
-def _mode_fits(idx, Z, nv, rho, shared_window, window):
+def _mode_fits(idx, Z, nv, shared_window, window):
     """growth_of_mode per mode; with `shared_window`, that mode's window for every mode."""
     def noise(i):
-        return {} if nv is None else {"noise_var": float(nv[i]), "rho": float(rho[i])}
+        return {} if nv is None else {"noise_var": float(nv[i])}
 
     fits = [None] * Z.shape[1]
     if shared_window is not None:
@@ -662,14 +628,13 @@ def _mode_fits(idx, Z, nv, rho, shared_window, window):
             fits[i] = growth_of_mode(idx, Z[:, i], **window, **noise(i))
             continue
         keep = (idx >= ref["window"][0] - 1e-9) & (idx <= ref["window"][1] + 1e-9)
-        kw = noise(i)
-        f = ar1_fit(Z[keep, i], rho=kw.get("rho", WINDOW_OVERLAP_CORRELATION), noise_var=kw.get("noise_var"))
+        f = ar1_fit(Z[keep, i], **noise(i))
         f.update(window=ref["window"], window_z=float("nan"), window_passed=ref["window_passed"],
                  saturates=False, growth=verdict(f["sigma"], f["sigma_stderr"]), criterion=ref["criterion"])
         fits[i] = f
     for i, f in enumerate(fits):
         if nv is not None:
-            f.update(noise_var=float(nv[i]), noise_rho=float(rho[i]))
+            f.update(noise_var=float(nv[i]))
     return fits
 
 
@@ -711,7 +676,8 @@ def fastest_measured_mode(modes, sigma, sigma_stderr, half_width=2):
         raise ValueError("modes, sigma and sigma_stderr differ in length")
     w = np.where(np.isfinite(s) & np.isfinite(e) & (e > 0), 1.0 / np.where(e > 0, e, 1.0) ** 2, 0.0)
     sw = np.where(w > 0, s, 0.0) * w
-    ker = np.ones(2 * int(half_width) + 1)
+    # (a kernel longer than the band would make convolve's 'same' output the kernel's length)
+    ker = np.ones(2 * min(int(half_width), (s.size - 1) // 2) + 1)
     W = np.convolve(w, ker, mode="same")
     S = np.convolve(sw, ker, mode="same")
     ok = (W > 0) & (w > 0)
@@ -759,7 +725,7 @@ def record_growth(x, lap, signals, track_length, modes, extra_modes=3, min_bed=1
     dict
         ``bed`` (window index: bed index of the window's first bed + 1/2) [1], ``Z`` (n, n_modes)
         [m], ``modes``, ``fits`` (one :func:`growth_of_mode` dict per mode, plus ``noise_var``
-        [m2] and ``noise_rho`` [1] when two telemeters gave the telemeter noise).
+        [m2] when two telemeters gave the telemeter noise).
 
     Raises
     ------
@@ -783,8 +749,8 @@ def record_growth(x, lap, signals, track_length, modes, extra_modes=3, min_bed=1
             bed = laps + int(off)
             keep = bed >= min_bed
             parts[name] = {float(b) + 0.5: (z[pick], m) for b, z, m in zip(bed[keep], Z[keep], miss[keep])}
-        idx, Z, nv, rho = _combine(parts, modes.size)
-        fits = _mode_fits(idx, Z, nv, rho, shared_window, window)
+        idx, Z, nv = _combine(parts, modes.size)
+        fits = _mode_fits(idx, Z, nv, shared_window, window)
         res = {"bed": idx, "Z": Z, "modes": modes, "fits": fits}
         lam = np.array([f["lam"] for f in fits], complex)
         good = np.isfinite(lam) & (lam != 0)

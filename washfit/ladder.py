@@ -14,9 +14,11 @@ The rule (:func:`ladder_critical_velocity`):
    three or more velocities, else the straight line. v_c is its zero inside the bracket.
 3. The 1-sigma interval [v_c_low, v_c_high] holds the v where |sigma(v)| <= s(v), with
    s(v)^2 = the measured errors propagated through the interpolation + the interpolation's own
-   error, estimated by the next order (cubic through both neighbours of the bracket minus the
-   quadratic; quadratic minus line with one neighbour): an inverse-regression interval
-   (Fieller's construction).
+   squared error, estimated by the next order (d = cubic through both neighbours of the bracket
+   minus the quadratic; quadratic minus line with one neighbour) as d^2 less d's own noise
+   variance (the rungs' errors propagated into d), floored at 0: an inverse-regression interval
+   (Fieller's construction). (With d^2 whole the rungs' noise counted twice and the interval
+   held the true v_c 0.80 of the time over 60 simulated ladders, against 0.68 for 1 sigma.)
 4. A ladder that never crosses gives a bound, not a value: every sigma < 0 -> v_c above the top
    rung (status "above_ladder", v_c_low = the top velocity when its sigma + stderr < 0, else the
    highest velocity whose sigma + stderr < 0); every sigma >= 0 -> "below_ladder", v_c_high the
@@ -34,8 +36,8 @@ __all__ = ["LADDER_RULE", "best_per_velocity", "ladder_critical_velocity"]
 LADDER_RULE = (
     "bracket: lowest consecutive velocities with sigma < 0 <= sigma; sigma(v) interpolated by the "
     "quadratic through the bracket and its nearest neighbour (a line with two velocities); v_c its "
-    "zero; 1-sigma interval where |sigma(v)| <= s(v), s^2 = propagated errors + (next order - "
-    "interpolant)^2; a ladder that never crosses gives a bound (no extrapolation)"
+    "zero; 1-sigma interval where |sigma(v)| <= s(v), s^2 = propagated errors + max(d^2 - var d, 0), "
+    "d = next order - interpolant; a ladder that never crosses gives a bound (no extrapolation)"
 )
 
 
@@ -102,9 +104,24 @@ def _interp(v, s, e, i):
         return s[pts] @ _lagrange(v, pts, x)
 
     def spread(x):
-        stat2 = (e[pts] ** 2) @ _lagrange(v, pts, x) ** 2
-        model = 0.0 if ref is None else curve(x) - s[ref] @ _lagrange(v, ref, x)
-        return np.sqrt(stat2 + model ** 2)
+        W = _lagrange(v, pts, x)
+        stat2 = (e[pts] ** 2) @ W ** 2
+        if ref is None:
+            return np.sqrt(stat2)
+        # next order minus the interpolant: d = sum_i s_i D_i(x) over the points of both; its
+        # own noise sum_i e_i^2 D_i^2 is taken off d^2 (what is left estimates the
+        # interpolation's squared bias; adding d^2 whole counted the rungs' noise twice)
+        union = sorted(set(pts) | set(ref))
+        D = np.zeros((len(union), np.size(x)))
+        Wr = _lagrange(v, ref, x)
+        for a, c in enumerate(union):
+            if c in pts:
+                D[a] += W[pts.index(c)]
+            if c in ref:
+                D[a] -= Wr[ref.index(c)]
+        d = s[union] @ D
+        noise2 = (e[union] ** 2) @ D ** 2
+        return np.sqrt(stat2 + np.maximum(d ** 2 - noise2, 0.0))
 
     def line(x):
         return s[bracket] @ _lagrange(v, bracket, x)

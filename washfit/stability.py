@@ -1184,8 +1184,13 @@ def _fastest_mode_entries(M, vels, pc, dom, track_length, with_errors, n_samples
     kse = None
     if with_errors:
         def kfun(**cc):
-            cc = {k: np.asarray(x)[..., None, None] for k, x in cc.items()}
-            return fastest_mode(MM, VV, **cc, k_range=dom.wavenumber, n_grid=96, g=g)["k_star"]
+            # one velocity at a time: all at once, the (samples x masses x velocities x grid)
+            # arrays and their temporaries took 692 MB for 10 masses and 13 velocities; one at a
+            # time 121 MB and 0.7x the time (8.3-9.9 s against 5.8-6.7 s, interleaved at load 10),
+            # the same report to the byte
+            cc = {k: np.asarray(x)[..., None] for k, x in cc.items()}
+            return np.stack([fastest_mode(M[None, :], v, **cc, k_range=dom.wavenumber, n_grid=96, g=g)["k_star"]
+                             for v in vels], axis=-1)
 
         kse = propagate(kfun, pc["basis"], pc["basis_values"], pc["covariance"],
                         n_samples=n_samples, seed=seed, g=g)

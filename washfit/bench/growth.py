@@ -4,11 +4,11 @@ Each trial simulates one free_growth run (the rig's TDMS file, read back through
 measures sigma of the shaped mode with :func:`washfit.growth.record_growth` (the linear window
 found from the data) and compares it with the exact per-lap growth of the simulator's discrete
 delay system (:func:`washfit.simulate.freeplow.discrete_growth`). Cases: linear (the paper's
-model) and saturating (``saturation_amplitude``), below and above v_c, at m = 0.25 kg. (The
-previous estimator, one-lap DFT with a ln|A| line and the noise from the neighbouring modes, was
-scored on the same design before it was replaced: RMS z 0.17-0.43 and coverage 1.00 on the linear
-cases, i.e. errors 2-6x too large; the "old" columns of the JSON now repeat the new estimator,
-which washfit.freeplow.analyze_free_run uses.)
+model) and saturating (``saturation_amplitude``), below and above v_c, at m = 0.25 kg. Earlier
+estimators scored on the same design (:data:`PREVIOUS`): the one-lap DFT with a ln|A| line and
+the noise from the neighbouring modes (RMS z 0.17-0.43, coverage 1.00 on the linear cases:
+errors 2-6x too large), then the GLS AR(1) with a parametric noise model and a trend test at
+|z| <= 2.5 (coverage 0.78 linear, 0.58 saturating).
 
 Results: ``reports/bench_growth.json`` and ``reports/bench_growth.md``.
 """
@@ -30,6 +30,10 @@ CASES = (
 )
 PLOW_MASS = 0.25
 N_LAPS = 25
+#: The previous estimator's 1-sigma coverage on this design (240 runs, seed 15; commit 65fc314,
+#: reports/bench_growth.json there): GLS AR(1) with a parametric noise model, |z| <= 2.5. [1]
+PREVIOUS = {"estimator": "GLS AR(1), parametric force/telemeter noise model, trend test |z| <= 2.5",
+            "commit": "65fc314", "coverage_1sigma": {"linear": 0.78, "saturating": 0.58, "all": 0.70}}
 
 
 def register(subparsers):
@@ -54,15 +58,8 @@ def _config(v, j, sat, amp):
     return load_config(cfg)
 
 
-def _old_sigma(ds, j):
-    from washfit.freeplow import analyze_free_run
-
-    out = analyze_free_run(ds)
-    return out["sigma"], out["sigma_stderr"]
-
-
 def trial(cfg, seed, workdir):
-    """One simulated run: measured and true sigma (new and old estimator). [1]"""
+    """One simulated run: measured and true sigma. [1]"""
     from washfit import growth
     from washfit.io import read_run
     from washfit.simulate import simulate_run, write_simulated_run
@@ -80,10 +77,9 @@ def trial(cfg, seed, workdir):
     sig = {"bed_ahead": (ds["bed_ahead"].values, -1), "bed_behind": (ds["bed_behind"].values, 0)}
     res = growth.record_growth(ds["x"].values, ds["lap"].values, sig, L, [j])
     f = res["fits"][0]
-    old, old_se = _old_sigma(ds, j)
     path.unlink()
     return {"sigma": f["sigma"], "sigma_stderr": f["sigma_stderr"], "truth": truth,
-            "window": f["window"], "window_z": f["window_z"], "old_sigma": old, "old_stderr": old_se,
+            "window": f["window"], "window_z": f["window_z"], "saturates": f["saturates"],
             "growth": f["growth"]}
 
 
@@ -108,7 +104,7 @@ def bench(n_runs=240, seed=15):
     -------
     dict
         Per case and overall: coverage of the 1-sigma interval, RMS of z = error / stderr, RMS
-        error, mean stderr, bias, for the new and the old estimator; time per run [s].
+        error, mean stderr, bias; the previous estimator's coverage; time per run [s].
     """
     configs = [_config(*c) for c in CASES]
     rows = {i: [] for i in range(len(CASES))}
@@ -124,17 +120,18 @@ def bench(n_runs=240, seed=15):
         rr = rows[c]
         cases.append({"velocity": v, "mode": j, "saturation_amplitude": sat, "initial_amplitude": amp,
                       "truth_sigma": rr[0]["truth"] if rr else None,
-                      "new": _score(rr), "old": _score(rr, "old_sigma", "old_stderr"),
+                      "new": _score(rr), "saturating_windows": sum(bool(r["saturates"]) for r in rr),
                       "window_last_bed_median": float(np.median([r["window"][1] for r in rr if r["window"]]))
                       if rr else None})
     everything = [r for rr in rows.values() for r in rr]
     lin = [r for c, rr in rows.items() for r in rr if CASES[c][2] == 0]
     sat = [r for c, rr in rows.items() for r in rr if CASES[c][2] > 0]
-    return {"n_runs": n_runs, "seed": seed, "seconds_per_run": elapsed / max(n_runs, 1),
+    from washfit.growth import WINDOW_Z
+
+    return {"n_runs": n_runs, "seed": seed, "seconds_per_run": elapsed / max(n_runs, 1), "window_z": WINDOW_Z,
             "plow_mass": PLOW_MASS, "n_laps": N_LAPS, "cases": cases,
-            "all": {"new": _score(everything), "old": _score(everything, "old_sigma", "old_stderr")},
-            "linear": {"new": _score(lin), "old": _score(lin, "old_sigma", "old_stderr")},
-            "saturating": {"new": _score(sat), "old": _score(sat, "old_sigma", "old_stderr")}}
+            "all": {"new": _score(everything)}, "linear": {"new": _score(lin)},
+            "saturating": {"new": _score(sat)}, "previous": PREVIOUS}
 
 
 def _num(x, fmt):
@@ -145,13 +142,13 @@ def markdown(r):
     """The bench's result as a Markdown table."""
     lines = [(f"# Free-growth sigma: coverage over {r['n_runs']} simulated runs (m = {r['plow_mass']} kg, "
              f"{r['n_laps']} laps, seed {r['seed']})"), "",
-             ("Truth: the exact per-lap growth of the simulator's discrete delay system. New: "
-             "washfit.growth (two-lap windows in the mode's own basis, AR(1) + telemeter noise, "
-             "linear window). Old: one-lap DFT, ln|A| line, noise from the neighbouring modes."), "",
-             # No "old" column: the JSON's old entries now repeat the new estimator (docstring).
-             ("| v [m/s] | j | A_s [m] | sigma | new: coverage · RMS z · RMS error · mean stderr | "
-             "window ends (median bed) |"),
-             "|---:|---:|---:|---:|---|---:|"]
+             ("Truth: the exact per-lap growth of the simulator's discrete delay system. Estimator: "
+             "washfit.growth (two-lap windows in the mode's own basis, least-squares AR(1) ratio with "
+             "a Newey-West error, linear window by the trend test |z| <= "
+             f"{r.get('window_z', 1.25):g}, sigma at the window's start when it saturates)."), "",
+             ("| v [m/s] | j | A_s [m] | sigma | coverage · RMS z · RMS error · mean stderr | "
+             "window ends (median bed) | windows cut |"),
+             "|---:|---:|---:|---:|---|---:|---:|"]
 
     def cell(s):
         keys = ("coverage_1sigma", "rms_z", "rms_error", "mean_stderr")
@@ -163,13 +160,19 @@ def markdown(r):
     for c in r["cases"]:
         lines.append(f"| {c['velocity']} | {c['mode']} | {c['saturation_amplitude']:g} | "
                      f"{_num(c['truth_sigma'], '+.4f')} | {cell(c['new'])} | "
-                     f"{_num(c['window_last_bed_median'], '.1f')} |")
+                     f"{_num(c['window_last_bed_median'], '.1f')} | {c.get('saturating_windows', '–')} |")
     for name in ("linear", "saturating", "all"):
         s = r[name]
-        lines.append(f"| {name} | | | | {cell(s['new'])} (n = {s['new']['n']}) | |")
+        lines.append(f"| {name} | | | | {cell(s['new'])} (n = {s['new']['n']}) | | |")
     lines += ["", (f"Coverage's binomial standard error over all runs: "
               f"{r['all']['new']['coverage_binomial_stderr']:.3f}. Time per run (simulate, write, read, "
-              f"both analyses): {r['seconds_per_run']:.2f} s.")]
+              f"analyse): {r['seconds_per_run']:.2f} s.")]
+    prev = r.get("previous")
+    if prev:
+        cv = prev["coverage_1sigma"]
+        lines += ["", (f"Previous estimator ({prev['estimator']}; commit {prev['commit']}), same design: "
+                       f"coverage {cv['linear']:.2f} linear, {cv['saturating']:.2f} saturating, "
+                       f"{cv['all']:.2f} all.")]
     return "\n".join(lines) + "\n"
 
 

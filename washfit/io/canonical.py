@@ -109,18 +109,37 @@ def lap_and_position(time, crossings, velocity, track_length):
     Returns
     -------
     lap : numpy.ndarray of int32
-        0 before the first pulse, +1 at each pulse. [1]
+        0 before the first pulse, +1 at each pulse; a sample within one sample period of a
+        pulse is counted on the side its x puts it (see below). [1]
     x : numpy.ndarray of float64
         v (t - t_pulse) mod L from the first pulse (from the first sample when there is none),
         in [0, L). [m]
+
+    Notes
+    -----
+    When a lap lasts a whole number of samples, or every few laps when it does not, a sample
+    falls on a pulse. The pulse's interpolated time is then off by the quantisation of the
+    pulse channel (~1e-6 s), and the counter and x (taken from the first pulse) can put that
+    sample on opposite sides of the pulse: lap n with x = L - 1e-15 m, or lap n - 1 with x = 0.
+    For such ties (a disagreement within one sample period of a pulse) x decides, so that
+    lap L + x increases with time through every lap boundary.
     """
     t = np.asarray(time, dtype=float)
     c = np.asarray(crossings, dtype=float)
     lap = np.searchsorted(c, t, side="right").astype(np.int32)
     t_ref = c[0] if c.size else t[0]
-    x = np.mod(velocity * (t - t_ref), track_length)
+    L = float(track_length)
+    x = np.mod(velocity * (t - t_ref), L)
     # mod can round up to L itself for tiny negative arguments.
-    x[x >= track_length] = 0.0
+    x[x >= L] = 0.0
+    if c.size and t.size > 1:
+        tol = float(np.median(np.diff(t)))
+        prev = c[np.clip(lap - 1, 0, c.size - 1)]
+        nxt = c[np.clip(lap, 0, c.size - 1)]
+        late = (lap > 0) & (t - prev < tol) & (x > 0.5 * L)  # just after a pulse, x at the lap's end
+        early = (lap < c.size) & (nxt - t < tol) & (x < 0.5 * L)  # just before one, x at the start
+        lap[late] -= 1
+        lap[early] += 1
     return lap, x
 
 
