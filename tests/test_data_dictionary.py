@@ -74,10 +74,23 @@ def test_entries_have_a_unit_a_kind_and_a_meaning():
 def test_json_keys_are_described_and_written(example_out, name):
     keys = datadict.json_keys(name)
     assert all(keys.values()), [k for k, d in keys.items() if not d]
+    # The keys inside them too (counts.ok, runs[].path, (estimate).value, ...).
+    nested = datadict.json_keys(name, nested=True)
+    assert set(keys) <= set(nested) and len(nested) > len(keys)
+    assert [k for k, d in nested.items() if not d] == [], f"{name}: nested keys without a description"
     data = json.loads((example_out["accurate"] / name).read_text())
     # additionalProperties is false in each schema (tests/test_results.py validates the files):
     # every key written is one of these; the required ones are always written.
     assert set(data) <= set(keys)
+
+
+def test_nested_keys_are_paths_of_the_schema():
+    keys = datadict.json_keys("summary.json", nested=True)
+    # An object's keys, a list item's keys, a shared definition's keys once under its name.
+    assert {"counts.duplicates", "runs[].path", "runs[].elapsed.read", "(stage).status"} <= set(keys)
+    assert "stages.*.status" not in keys
+    assert keys["runs[].elapsed.read"] == "reading the file [s]"
+    assert "(estimate).value" in datadict.json_keys("constants.json", nested=True)
 
 
 def test_readme_table_is_the_rendered_dictionary():

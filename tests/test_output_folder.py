@@ -119,6 +119,9 @@ def test_duplicate_files_analysed_once_and_run_id_clashes_flagged(campaign, tmp_
     assert (clash["status"] == "warn").all() and clash["reason"].str.contains("other.tdms").all()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["counts"]["failed"] == 1
+    # The copy is counted as a duplicate, not as analysed: 9 files, 8 analysed.
+    assert summary["counts"]["duplicates"] == 1
+    assert summary["counts"]["analysed"] == summary["counts"]["total"] - 1 == 8
     # The copy never weighs in the fits: one group of 7 distinct files, plus other.tdms.
     groups = pd.read_csv(out / "groups.csv")
     assert groups["n_runs"].sum() == 8

@@ -82,18 +82,23 @@ def column(file, name):
         raise KeyError(f"{file}: column {name!r} is not in data_schema/columns.json") from None
 
 
-def json_keys(file):
-    """Return the top-level keys of a JSON output with their descriptions, from its schema.
+def json_keys(file, nested=False):
+    """Return the keys of a JSON output with their descriptions, from its schema.
 
     Parameters
     ----------
     file : str
         A name of :data:`JSON_FILES`. [-]
+    nested : bool, default False
+        Also the keys inside the top-level ones, as paths: ``counts.ok`` (an object's key),
+        ``runs[].path`` (in each item of a list), ``stages.*.status`` (in each value of a map).
+        The keys of a shared definition of the schema (``$defs``), such as constants.json's
+        estimate, are listed once under its name: ``(estimate).value``. [-]
 
     Returns
     -------
     dict
-        Key -> description ("" when the schema gives none). [-]
+        Key or path -> description ("" when the schema gives none), in the schema's order. [-]
 
     Raises
     ------
@@ -101,7 +106,60 @@ def json_keys(file):
         When the schema is not installed.
     """
     schema = json.loads(_data_file(file.replace(".json", ".schema.json")).read_text(encoding="utf-8"))
-    return {k: v.get("description", "") for k, v in schema.get("properties", {}).items()}
+    if not nested:
+        return {k: v.get("description", "") for k, v in schema.get("properties", {}).items()}
+    out = {}
+    _keys_of(schema, schema, "", out, set())
+    return out
+
+
+def _resolve(node, root):
+    # A "$ref": "#/$defs/name" replaced by its target (one level), and the name.
+    ref = node.get("$ref", "") if isinstance(node, dict) else ""
+    if not ref.startswith("#/"):
+        return node, None
+    target = root
+    for part in ref[2:].split("/"):
+        target = target[part]
+    return target, ref.rsplit("/", 1)[-1]
+
+
+def _keys_of(node, root, path, out, listed):
+    # The keys an object of schema `node` may hold, under `path`, into `out` (path -> description).
+    for key, sub in node.get("properties", {}).items():
+        p = f"{path}.{key}" if path else key
+        target, _ = _resolve(sub, root)
+        out[p] = sub.get("description") or target.get("description", "")
+        _inside(sub, root, p, out, listed)
+
+
+def _inside(node, root, path, out, listed):
+    # What a value of schema `node` holds: an object's keys, a list's items, a map's values.
+    # A shared definition's keys are listed once, under its name.
+    target, name = _resolve(node, root)
+    if name is not None:
+        if name in listed or not _has_keys(target):
+            return
+        listed.add(name)
+        path = f"({name})"
+    _keys_of(target, root, path, out, listed)
+    if isinstance(target.get("items"), dict):
+        _inside(target["items"], root, path + "[]", out, listed)
+    values = [target.get("additionalProperties"), *target.get("patternProperties", {}).values()]
+    for sub in values:
+        if isinstance(sub, dict):
+            _inside(sub, root, path + ".*", out, listed)
+    for sub in target.get("anyOf", []) + target.get("oneOf", []):
+        _inside(sub, root, path, out, listed)
+
+
+def _has_keys(node):
+    # Whether a schema describes an object with named keys somewhere inside.
+    if not isinstance(node, dict):
+        return False
+    return bool(node.get("properties")) or any(
+        _has_keys(node.get(k)) for k in ("items", "additionalProperties")) or any(
+        _has_keys(s) for s in node.get("anyOf", []) + node.get("oneOf", []))
 
 
 def _cell(text):
@@ -126,7 +184,7 @@ def markdown():
     for f in JSON_FILES:
         out += [f"**`{f}`** (`data_schema/{f.replace('.json', '.schema.json')}`)", "",
                 "| key | meaning [unit] |", "|---|---|"]
-        out += [f"| `{k}` | {_cell(d)} |" for k, d in json_keys(f).items()]
+        out += [f"| `{k}` | {_cell(d)} |" for k, d in json_keys(f, nested=True).items()]
         out.append("")
     out.append(END)
     return "\n".join(out)

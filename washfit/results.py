@@ -619,7 +619,7 @@ class Summary(_Record):
     campaign, campaign_dir, out_dir : str
         The campaign's name and the folders. [-]
     counts : dict
-        ok, warn, failed, total, analysed, from_cache. [-]
+        ok, warn, failed, total, analysed, from_cache, duplicates. [-]
     runs : list of dict
         Per run file: path, run_id, scene, status, reason, sha256, inputs, cached, elapsed. [-]
     stages : dict

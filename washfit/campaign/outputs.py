@@ -9,7 +9,7 @@
     ``pandas.read_csv(out / "runs.csv")``.
 
 ``summary.json``
-    ``counts`` ({ok, warn, failed, total, analysed, from_cache}); ``runs``: one entry per run file
+    ``counts`` ({ok, warn, failed, total, analysed, from_cache, duplicates}); ``runs``: one entry per run file
     with ``path`` (relative to the campaign folder), ``run_id`` (null when the file is unreadable),
     ``scene``, ``status``, ``reason``, ``sha256`` (of the run file), ``inputs`` ({path: sha256} of
     the run file and, for a CSV, its JSON sidecar), ``cached``, ``elapsed`` ({read, analyze} [s],
@@ -169,7 +169,9 @@ def build_summary(campaign_dir, out_dir, entries, stages, settings, command, sta
             runs[-1]["traceback"] = r["traceback"]
     counts["total"] = len(entries)
     counts["from_cache"] = sum(1 for e in entries if e["cached"])
-    counts["analysed"] = counts["total"] - counts["from_cache"]
+    # A copy of another run file (same sha256) is analysed once, as that file: not again.
+    counts["duplicates"] = sum(1 for e in entries if "duplicate_of" in e)
+    counts["analysed"] = counts["total"] - counts["from_cache"] - counts["duplicates"]
     return Summary(
         campaign=campaign_dir.name, campaign_dir=str(campaign_dir), out_dir=str(out_dir),
         counts=counts, runs=runs, stages=stages, settings=settings,

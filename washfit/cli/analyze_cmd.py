@@ -147,10 +147,12 @@ def _print_summary(summary):
     for name, stage in summary.stages.items():
         if stage["status"] != "done":
             log.info("stage %s %s: %s", name, stage["status"], stage.get("reason", ""))
+    dups = counts.get("duplicates", 0)
     log.info(
-        "%d runs: %d ok, %d warn, %d failed (%d analysed, %d from the cache) in %.1f s -> %s",
+        "%d runs: %d ok, %d warn, %d failed (%d analysed, %d from the cache%s) in %.1f s -> %s",
         counts["total"], counts["ok"], counts["warn"], counts["failed"], counts["analysed"],
-        counts["from_cache"], summary.elapsed_total, summary.out_dir,
+        counts["from_cache"], f", {dups} duplicate{'s' if dups != 1 else ''}" if dups else "",
+        summary.elapsed_total, summary.out_dir,
     )
     for line in headline(summary.out_dir):
         log.info("%s", line)

@@ -11,6 +11,7 @@ Modules::
     tables    the report's tables (shared by HTML and PDF)
     html      the HTML page (Jinja2, autoescaped, figures as PNG data URIs)
     pdf       the PDF (matplotlib PdfPages, reproducible bytes)
+    render    each figure laid out once, its PNG and PDF page from that layout; worker processes
 """
 
 from __future__ import annotations
@@ -23,8 +24,11 @@ from washfit.report.load import ReportInputError, Results, load_results
 __all__ = ["ReportInputError", "Results", "build_report", "load_results"]
 
 
-def build_report(out_dir, html_name="report.html", pdf_name="report.pdf", results=None):
+def build_report(out_dir, html_name="report.html", pdf_name="report.pdf", results=None, workers=None):
     """Build ``report.html`` and ``report.pdf`` in `out_dir` from the campaign's results.
+
+    Each figure is laid out once; its PNG (in the HTML) and its PDF page come from that layout
+    (:mod:`washfit.report.render`).
 
     Parameters
     ----------
@@ -35,6 +39,10 @@ def build_report(out_dir, html_name="report.html", pdf_name="report.pdf", result
     results : Results, optional
         The results in memory (``washfit analyze`` passes its records); default: read from
         `out_dir` with :func:`load_results`. [-]
+    workers : int, optional
+        Worker processes drawing the figures' PNGs while this process writes the PDF; 0: none.
+        Default :func:`washfit.report.render.default_workers` (the usable CPUs less one, at most
+        3). The reports are the same bytes for any value. [1]
 
     Returns
     -------
@@ -50,20 +58,32 @@ def build_report(out_dir, html_name="report.html", pdf_name="report.pdf", result
     """
     # Imported here so that `import washfit.report` stays light. The figures draw on Agg
     # canvases of their own (no pyplot), so no GUI backend is ever touched.
-    from washfit.report.figures import all_figures
+    from washfit.report.figures import figure_builders
     from washfit.report.html import render_html
     from washfit.report.pdf import write_pdf
+    from washfit.report.render import Drawing, default_workers
+    from washfit.report.tables import build_sections
 
     out_dir = Path(out_dir)
     res = results if results is not None else load_results(out_dir)
     html_path, pdf_path = out_dir / html_name, out_dir / pdf_name
-    # One set of figures for both: the HTML renders them to PNG as they are, then the PDF re-lays
-    # them onto A4 pages (which changes them, hence this order).
-    figures = all_figures(res)
-    scan_figures = _scan_figures(res)
-    write_text(html_path, render_html(res, figures=figures, scan_figures=scan_figures))
-    with atomic_path(pdf_path) as tmp:
-        write_pdf(res, tmp, figures=figures, scan_figures=scan_figures)
+    builders = figure_builders()
+    scans = getattr(res, "scans", None) is not None
+    if scans:
+        builders.append(_scan_figures)
+    workers = default_workers() if workers is None else int(workers)
+    with Drawing(res, builders, workers, text=build_sections) as drawing:
+        figures = [f for g in drawing.groups[:len(figure_builders())] for f in g]
+        scan_figures = drawing.groups[-1] if scans else []
+        sections = drawing.text()
+        # The PDF first: its text pages are written while the workers render the PNGs, and each
+        # figure is frozen in its (one) layout before its page.
+        with atomic_path(pdf_path) as tmp:
+            write_pdf(res, tmp, figures=figures, scan_figures=scan_figures, sections=sections,
+                      prepare=drawing.freeze)
+        pngs = drawing.pngs()
+    write_text(html_path, render_html(res, figures=figures, scan_figures=scan_figures,
+                                      sections=sections, pngs=pngs))
     return html_path, pdf_path
 
 

@@ -44,6 +44,7 @@ __all__ = [
     "FIGSIZE",
     "FigureResult",
     "all_figures",
+    "figure_builders",
     "plot_G",
     "plot_H",
     "plot_H_group",
@@ -288,18 +289,20 @@ def plot_chi(results):
     spread = constant_spread(res.constants, "chi")
     # where one run is expected: its own sand (the spread) and the mean's error
     one_run = math.hypot(spread, chi_err or 0.0) if spread and chi_fit is not None else None
+    zooms = []
     with _drawing(_TALL) as fig:
         axes = fig.subplots(2, 1, sharey=True)
         for ax, x, other, oname, panel in ((axes[0], k, v, "velocity", "b"),
                                            (axes[1], v, k, "k", "c")):
             levels = _groups_of(other)
             if levels is None or len(levels) == 1:
-                _errorbar(ax, x, chi, err, 0, f"{len(chi)} runs")
+                series = [(np.ones(len(x), bool), 0, f"{len(chi)} runs")]
             else:
-                for i, lev in enumerate(levels):
-                    sel = close_to(other, lev)
-                    lab = f"{symbol(oname).tex} = {lev:.3g} {symbol(oname).unit}"
-                    _errorbar(ax, x[sel], chi[sel], err[sel], i, lab)
+                series = [(close_to(other, lev), i, f"{symbol(oname).tex} = {lev:.3g} {symbol(oname).unit}")
+                          for i, lev in enumerate(levels)]
+            for sel, i, lab in series:
+                _errorbar(ax, x[sel], chi[sel], err[sel], i, lab)
+            zooms.append((ax, x, series))
             if chi_fit is not None:
                 ax.axhline(chi_fit, color="k", lw=1.2, label=f"campaign χ = {format_value(chi_fit, chi_err)}")
                 if chi_err:
@@ -320,26 +323,82 @@ def plot_chi(results):
             lo, hi = min(lo, chi_fit - one_run), max(hi, chi_fit + one_run)
         lo, hi = min(lo, 0.85), max(hi, 0.95)
         axes[0].set_ylim(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
+        ref = chi_fit if chi_fit is not None else float(np.median(chi))
+        zoomed = [_chi_zoom(ax, x, chi, err, series, ref, chi_err) for ax, x, series in zooms]
         for ax in axes:
             _legend_below(fig, ax, ncol=3)
     caption = (f"Imprint ratio χ = h_n/y of {len(chi)} imposed_flat runs against the wavenumber k "
                f"(b) and the velocity v (c); error bars are 1σ. Solid line: the campaign's χ"
                f"{' = ' + format_value(chi_fit, chi_err) if chi_fit is not None else ' (not determined)'}; "
                f"dashed and shaded: the paper's 0.9 ± 0.05. The paper finds χ independent of k "
-               f"and v.{_bar_size(err)}"
+               f"and v.{_bar_size(err, zoomed and all(zoomed))}"
                + (f" Shaded orange: where one run's χ is expected, ± {one_run:.2g} = √(spread² + "
                   f"stderr²), with the sand's run-to-run spread {spread:.2g} (random effects, "
                   f"REML)." if one_run else ""))
     return FigureResult(key, title, fig, caption)
 
 
-def _bar_size(err):
-    # On the paper's ±0.05 scale error bars of 1e-5 are smaller than the markers: say how small.
+def _bar_size(err, zoomed=False):
+    # On the paper's ±0.05 scale error bars of 1e-5 are smaller than the markers: say how small,
+    # and where they are shown.
     e = err[np.isfinite(err)]
     if not e.size:
         return ""
-    return (f" The runs' error bars (median {np.median(e):.2g}, largest {np.max(e):.2g}) are "
-            f"drawn; below about 10⁻³ they are hidden by the markers at this scale.")
+    if zoomed:
+        where = " The insets zoom on the runs: χ less the campaign's χ, with their error bars."
+    elif np.median(e) < 1e-3:
+        where = " Below about 10⁻³ they are hidden by the markers at this scale."
+    else:
+        where = ""
+    return f" The runs' error bars: median {np.median(e):.2g}, largest {np.max(e):.2g}.{where}"
+
+
+#: Unicode superscripts for the zoom's scale (no mathtext: it is slow to lay out).
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _chi_zoom(ax, x, chi, err, series, ref, ref_err):
+    """An inset of `ax` zoomed on the runs: χ − `ref` with its error bars, when they are too small
+    to see on the paper's scale. As wide as `ax` (each run above its point), in the half of the
+    axes (top or bottom) with no run.
+
+    Returns True when the inset is drawn.
+    """
+    e = np.nan_to_num(err)
+    dev = chi - ref
+    reach = float(np.max(np.abs(dev) + e)) if dev.size else 0.0
+    y0, y1 = ax.get_ylim()
+    if not reach > 0 or np.median(e) > 0.01 * (y1 - y0):
+        return False  # nothing to zoom on, or the error bars show already
+    frac = (chi - y0) / (y1 - y0)
+    if not np.any(frac + e / (y1 - y0) > 0.55):
+        box = [0.0, 0.58, 1.0, 0.38]
+    elif not np.any(frac - e / (y1 - y0) < 0.45):
+        box = [0.0, 0.04, 1.0, 0.38]
+    else:
+        return False  # runs in both halves: no room that hides none of them
+    p = math.floor(math.log10(reach))
+    scale = 10.0 ** p
+    ins = ax.inset_axes(box)
+    ins.patch.set_alpha(0.7)  # the paper's band shows through
+    for sel, i, _ in series:
+        color = _COLORS[i % len(_COLORS)]
+        ins.errorbar(x[sel], dev[sel] / scale, yerr=e[sel] / scale, fmt=_MARKERS[i % len(_MARKERS)],
+                     color=color, mfc=color, ecolor=color, elinewidth=0.8, markersize=3,
+                     linestyle="none")
+    ins.axhline(0.0, color="k", lw=1.0)
+    if ref_err:
+        ins.axhspan(-ref_err / scale, ref_err / scale, color="k", alpha=0.08, lw=0)
+    ins.set_xlim(ax.get_xlim())
+    ins.set_ylim(-1.15 * reach / scale, 1.15 * reach / scale)
+    # Across the whole axes (the runs stand above their points), its scale on the right.
+    ins.tick_params(labelsize=7, labelbottom=False)
+    ins.yaxis.tick_right()
+    ins.yaxis.set_label_position("right")
+    ins.set_ylabel(f"χ − {ref:.6g} [10{str(p).translate(_SUPERSCRIPT)}]", fontsize=7)
+    ins.text(0.01, 0.97, "zoom: 1σ error bars", transform=ins.transAxes, fontsize=7, va="top",
+             ha="left", color="0.3")
+    return True
 
 
 # --------------------------------------------------------------------------- Fig. 5a
@@ -1296,9 +1355,22 @@ def all_figures(results):
         When `results` is a path that is not a folder.
     """
     res = as_results(results)
-    out = [plot_chi(res)]
-    out += plot_H(res)
-    out += [plot_omega_c(res), plot_b_c(res), plot_G(res), plot_growth_series(res), plot_sigma(res),
-            plot_critical_velocity(res), plot_k_comparison(res)]
-    return out
+    return [f for build in figure_builders() for f in build(res)]
+
+
+def figure_builders():
+    """The report's figure functions in the paper's order, each ``f(results) -> [FigureResult]``.
+
+    Returns
+    -------
+    list of callable
+        Each takes loaded :class:`~washfit.report.load.Results` and returns a list of figures
+        (Fig. 5a one per group, the others one each).
+    """
+    def one(plot):
+        return lambda res: [plot(res)]
+
+    return [one(plot_chi), plot_H, one(plot_omega_c), one(plot_b_c), one(plot_G),
+            one(plot_growth_series), one(plot_sigma), one(plot_critical_velocity),
+            one(plot_k_comparison)]
 

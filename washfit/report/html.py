@@ -68,19 +68,19 @@ def _environment():
     )
 
 
-def _entries(figures):
+def _entries(figures, pngs=None):
     figs = []
     for f in figures:
         entry = {"key": f.key, "title": f.title, "ok": f.ok, "caption": f.caption, "reason": f.reason}
         if f.ok:
-            png, w, h = figure_png(f.figure)
+            png, w, h = pngs[id(f)] if pngs and id(f) in pngs else figure_png(f.figure)
             entry.update(src="data:image/png;base64," + base64.b64encode(png).decode("ascii"),
                          width=w, height=h)
         figs.append(entry)
     return figs
 
 
-def render_html(results, figures=None, scan_figures=()):
+def render_html(results, figures=None, scan_figures=(), sections=None, pngs=None):
     """The report as one HTML string.
 
     Parameters
@@ -91,6 +91,11 @@ def render_html(results, figures=None, scan_figures=()):
         Figures to embed; default :func:`washfit.report.figures.all_figures`.
     scan_figures : list of FigureResult, optional
         The lab profile scans' figures, shown with their section.
+    sections : dict of Section, optional
+        The report's text (:func:`washfit.report.tables.build_sections`), when already built.
+    pngs : dict, optional
+        ``id(FigureResult) -> (png, width, height)`` of figures already rendered
+        (:func:`washfit.report.render.render_pngs`); the others are rendered here.
 
     Returns
     -------
@@ -105,9 +110,9 @@ def render_html(results, figures=None, scan_figures=()):
     """
     res = as_results(results)
     figures = all_figures(res) if figures is None else figures
-    figs = _entries(figures)
-    scan_figs = _entries(scan_figures)
-    sections = build_sections(res)
+    figs = _entries(figures, pngs)
+    scan_figs = _entries(scan_figures, pngs)
+    sections = build_sections(res) if sections is None else sections
     toc = [
         {"key": "campaign", "title": sections["campaign"].title, "children": []},
         {"key": "constants", "title": sections["constants"].title, "children": []},

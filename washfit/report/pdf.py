@@ -152,22 +152,35 @@ def _draw_text_page(lines):
 
 
 def _place_figure(result):
-    """Re-lay `result.figure` onto an A4 page: title, the figure, its caption."""
+    """Put `result.figure` onto an A4 page: title, the figure, its caption.
+
+    The figure keeps the layout it was rendered with (the HTML's PNG; laid out here once when it
+    was not rendered), at its own size. Only a figure too large for the page is laid out again
+    into the page's figure box.
+    """
+    from washfit.report.render import freeze_layout, place_on_page
+
     fig = result.figure
-    w, h = fig.get_size_inches()
-    width_frac = 0.88
-    hfrac = min(0.70, h * (A4[0] * width_frac / w) / A4[1])
-    top = 0.93
-    fig.set_size_inches(*A4)
-    engine = fig.get_layout_engine()
-    if engine is not None and hasattr(engine, "set"):
-        engine.set(rect=(0.06, top - hfrac, width_frac, hfrac))
+    top, width_frac, max_h = 0.93, 0.88, 0.70
+    hfrac = place_on_page(freeze_layout(fig), A4, top, max_h) if _fits(fig, width_frac, max_h) else None
+    if hfrac is None:
+        w, h = fig.get_size_inches()
+        hfrac = min(max_h, h * (A4[0] * width_frac / w) / A4[1])
+        fig.set_size_inches(*A4)
+        if fig.get_layout_engine() is not None:  # constrained layout, frozen or not, anew
+            fig.set_layout_engine("constrained", rect=(0.06, top - hfrac, width_frac, hfrac))
     fig.text(0.06, 0.955, result.title, fontsize=12, weight="bold", family="DejaVu Sans", va="baseline")
     y = top - hfrac - 0.025
     for line in _wrap(result.caption, 105):
         fig.text(0.07, y, line, fontsize=9, family="DejaVu Sans", va="top")
         y -= 1.35 * 9 / 72 / A4[1]
     return fig
+
+
+def _fits(fig, width_frac, max_h):
+    # Whether the figure at its own size fits the page's figure box (else it is laid out anew).
+    w, h = fig.get_size_inches()
+    return w <= width_frac * A4[0] and h <= max_h * A4[1]
 
 
 # ----------------------------------------------------------------------------- document
@@ -198,7 +211,8 @@ def _title_lines(res, sections, figures, page_of):
     return out
 
 
-def write_parts(path, parts, title_lines, title="washfit campaign report", name="campaign report"):
+def write_parts(path, parts, title_lines, title="washfit campaign report", name="campaign report",
+                prepare=None):
     """Write a report's pages: a title page, then each part (a section's text pages, a figure).
 
     Parameters
@@ -214,6 +228,9 @@ def write_parts(path, parts, title_lines, title="washfit campaign report", name=
         The PDF's title (metadata).
     name : str, optional
         The document's name in the page footers.
+    prepare : callable, optional
+        Called with each figure (FigureResult) just before its page, e.g. to give it its layout
+        (:meth:`washfit.report.render.Drawing.freeze`).
 
     Returns
     -------
@@ -249,11 +266,14 @@ def write_parts(path, parts, title_lines, title="washfit campaign report", name=
         emit(_draw_text_page(title_page))
         for p, pg in zip(parts, pages):
             for page in pg:
-                emit(_draw_text_page(page) if isinstance(p, Section) else _place_figure(page))
+                if isinstance(p, Section):
+                    emit(_draw_text_page(page))
+                else:
+                    emit(_place_figure(prepare(page) if prepare else page))
     return number
 
 
-def write_pdf(results, path, figures=None, scan_figures=()):
+def write_pdf(results, path, figures=None, scan_figures=(), sections=None, prepare=None):
     """Write the PDF report to `path` (directly: wrap in ``washfit.atomic.atomic_path``).
 
     Parameters
@@ -263,10 +283,15 @@ def write_pdf(results, path, figures=None, scan_figures=()):
     path : str or path-like
         Destination file.
     figures : list of FigureResult, optional
-        Default :func:`washfit.report.figures.all_figures`. The figures are re-laid onto A4
-        pages, which changes them: render them elsewhere (e.g. the HTML) before this, not after.
+        Default :func:`washfit.report.figures.all_figures`. Each is moved onto an A4 page with
+        the layout it has (:mod:`washfit.report.render`), which changes the figure: render it
+        elsewhere (e.g. the HTML) before this, not after.
     scan_figures : list of FigureResult, optional
         The lab profile scans' figures (:mod:`washfit.profiles.figures`), after their section.
+    sections : dict of Section, optional
+        The report's text (:func:`washfit.report.tables.build_sections`), when already built.
+    prepare : callable, optional
+        Called with each figure before its page (see :func:`write_parts`).
 
     Returns
     -------
@@ -282,10 +307,11 @@ def write_pdf(results, path, figures=None, scan_figures=()):
     """
     res = as_results(results)
     figures = all_figures(res) if figures is None else figures
-    sections = build_sections(res)
+    sections = build_sections(res) if sections is None else sections
     parts = [sections["campaign"], sections["constants"], *figures, sections["stability"],
              sections["design"]]
     if "scans" in sections:
         parts += [sections["scans"], *scan_figures]
     parts += [sections["quality"], sections["provenance"]]
-    return write_parts(path, parts, lambda page_of: _title_lines(res, sections, figures, page_of))
+    return write_parts(path, parts, lambda page_of: _title_lines(res, sections, figures, page_of),
+                       prepare=prepare)

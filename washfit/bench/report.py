@@ -1,0 +1,279 @@
+"""``washfit bench report``: what the report stage costs, against the analysis, on the example.
+
+Each repeat is a fresh process (imports count as a user sees them) that runs, on the shipped
+example campaign (or ``--campaign``):
+
+1. ``washfit analyze --force --no-report``: the analysis (scan, hash, runs, laws, stability),
+   wall and CPU time, and its stages' times from summary.json;
+2. the report stage as ``washfit analyze`` runs it: the imports it adds, then
+   :func:`washfit.report.build_report` on the results just written with the default worker
+   count, and again with no worker process (the order of the two alternates between repeats),
+   wall time and CPU time of this process and of its workers; the report stage's time is the
+   imports' plus the build's;
+3. once, where the report's time goes: drawing the figures, their PNGs (which lay them out),
+   the PDF's text and figure pages and the fonts' embedding (TrueType Type 42, which keeps the
+   PDF's text searchable, against Type 3).
+
+The reports built with and without workers are checked to be the same bytes. The medians over ``--repeat``
+are reported with the machine's load average; on a shared machine wall times depend on the
+load, CPU times less so. Times are printed, never asserted.
+
+Results: ``reports/bench_report.json`` and ``reports/bench_report.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["bench", "markdown", "register", "run"]
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "synthetic_data" / "example_campaign"
+
+# One repeat, in a fresh process: analysis, then the report with and without workers.
+_DRIVER = r"""
+import hashlib, json, os, sys, time
+from pathlib import Path
+
+def clock():
+    t = os.times()
+    return time.perf_counter(), t.user + t.system, t.children_user + t.children_system
+
+def since(start):
+    now = clock()
+    return {"wall": now[0] - start[0], "cpu": now[1] - start[1], "workers_cpu": now[2] - start[2]}
+
+campaign, out, order = sys.argv[1], Path(sys.argv[2]), json.loads(sys.argv[3])
+from washfit.cli import main
+start = clock()
+code = main(["analyze", campaign, "--out", str(out), "--force", "--quiet", "--no-report",
+             "--fail-on", "never"])
+rec = {"code": code, "analysis": since(start)}
+rec["stages"] = {k: v.get("elapsed") for k, v in
+                 json.loads((out / "summary.json").read_text())["stages"].items()}
+start = clock()
+# What the report stage imports (matplotlib, the figures, the design section's simulator).
+import washfit.design_campaign, washfit.simulate
+from washfit.report import build_report, figures, html, pdf, render, tables
+rec["report_imports"] = since(start)
+rec["default_workers"] = render.default_workers()
+for name in order:
+    start = clock()
+    build_report(out, workers=None if name == "default" else 0)
+    rec[name] = since(start)
+    rec[name]["sha256"] = hashlib.sha256((out / "report.pdf").read_bytes()
+                                         + (out / "report.html").read_bytes()).hexdigest()
+print("BENCH_JSON " + json.dumps(rec))
+"""
+
+# Where the report's time goes (one process, serial): CPU and wall of each part.
+_PARTS = r"""
+import json, os, sys, time
+import matplotlib
+from matplotlib.backends.backend_pdf import PdfPages
+from washfit.report import pdf as P
+from washfit.report.figures import all_figures
+from washfit.report.load import load_results
+from washfit.report.render import render_png
+from washfit.report.tables import build_sections, Section
+
+def timed(fn, *a):
+    t0, c0 = time.perf_counter(), time.process_time()
+    r = fn(*a)
+    return r, {"wall": time.perf_counter() - t0, "cpu": time.process_time() - c0}
+
+out = sys.argv[1]
+import washfit.report.figures  # imports are not a part
+res = load_results(out)
+rec = {}
+figs, rec["draw the figures"] = timed(all_figures, res)
+figs = [f for f in figs if f.ok]
+sections, rec["build the text"] = timed(build_sections, res)
+_, rec["PNGs (lays each figure out)"] = timed(lambda: [render_png(f.figure) for f in figs])
+pages = [pg for s in sections.values() for pg in P._paginate(P._section_lines(s))]
+for fonttype in (42, 3):
+    path = os.path.join(out, f"parts_{fonttype}.pdf")
+    with matplotlib.rc_context({"pdf.fonttype": fonttype}):
+        pdf = PdfPages(path)
+        _, text = timed(lambda: [pdf.savefig(P._draw_text_page(pg)) for pg in pages])
+        if fonttype == 42:
+            _, rec["PDF figure pages"] = timed(lambda: [pdf.savefig(P._place_figure(f)) for f in figs])
+            rec["PDF text pages"] = text
+        _, rec[f"PDF fonts embedded, Type {fonttype}" + (" (text pages only)" if fonttype == 3 else "")] = timed(pdf.close)
+    if fonttype == 3:
+        rec["PDF text pages, Type 3"] = text
+rec["_counts"] = {"figures": len(figs), "text_pages": len(pages),
+                  "text_lines": sum(len(pg) for pg in pages)}
+print("BENCH_JSON " + json.dumps(rec))
+"""
+
+
+def register(subparsers):
+    """Add ``washfit bench report``."""
+    p = subparsers.add_parser(
+        "report", help="the report stage against the analysis on the example campaign",
+        description=__doc__.split("\n\n")[0],
+    )
+    p.add_argument("--campaign", type=Path, default=EXAMPLE, metavar="DIR",
+                   help="campaign folder (default: the shipped example campaign)")
+    p.add_argument("--repeat", type=int, default=3, help="repeats, each a fresh process (default 3)")
+    p.add_argument("--out", default="reports", help="folder of the results (default reports/)")
+    p.set_defaults(func=run)
+
+
+def _child(script, *args):
+    # A fresh Python running `script`, its one BENCH_JSON line parsed.
+    proc = subprocess.run([sys.executable, "-c", script, *map(str, args)], capture_output=True,
+                          text=True, check=False)
+    lines = [x for x in proc.stdout.splitlines() if x.startswith("BENCH_JSON ")]
+    if proc.returncode != 0 or not lines:
+        raise RuntimeError(f"bench report: the child process failed:\n{proc.stderr[-2000:]}")
+    return json.loads(lines[-1][len("BENCH_JSON "):])
+
+
+def _median(recs, key, field):
+    return float(np.median([r[key][field] for r in recs]))
+
+
+def bench(campaign=EXAMPLE, repeat=3):
+    """Measure the analysis and the report stage on `campaign`, `repeat` times.
+
+    Parameters
+    ----------
+    campaign : path-like
+        A campaign folder. [-]
+    repeat : int
+        Repeats, each in a fresh process. [1]
+
+    Returns
+    -------
+    dict
+        Per repeat and as medians: wall and CPU times [s] of the analysis and of the report with
+        the default workers and with none; the report's parts [s]; the load average before and
+        after; whether every report was the same bytes.
+
+    Raises
+    ------
+    RuntimeError
+        When a child process fails.
+    """
+    campaign = Path(campaign).resolve()
+    load0 = os.getloadavg()
+    recs = []
+    with tempfile.TemporaryDirectory(prefix="washfit-bench-report-") as tmp:
+        out = Path(tmp) / "out"
+        for i in range(int(repeat)):
+            order = ["default", "serial"] if i % 2 == 0 else ["serial", "default"]
+            recs.append(_child(_DRIVER, campaign, out, json.dumps(order)))
+            print(f"repeat {i + 1}: analysis {recs[-1]['analysis']['wall']:.1f} s, report imports "
+                  f"{recs[-1]['report_imports']['wall']:.1f} s + build {recs[-1]['default']['wall']:.1f} s "
+                  f"(no worker: {recs[-1]['serial']['wall']:.1f} s)", file=sys.stderr)
+        parts = _child(_PARTS, out)
+    # Within a repeat (the same results) the two reports must be the same bytes; across
+    # repeats summary.json's times differ, and so do the reports.
+    same = all(r["default"]["sha256"] == r["serial"]["sha256"] for r in recs)
+    for rec in recs:  # the report stage: its imports, then the build
+        for key in ("default", "serial"):
+            rec[f"{key}_stage"] = {f: rec["report_imports"][f] + rec[key][f]
+                                   for f in ("wall", "cpu", "workers_cpu")}
+    med = {key: {f: _median(recs, key, f) for f in ("wall", "cpu", "workers_cpu")}
+           for key in ("analysis", "report_imports", "default_stage", "serial_stage")}
+    return {
+        "campaign": str(campaign), "repeat": int(repeat), "cpus": os.cpu_count(),
+        "default_workers": recs[0]["default_workers"],
+        "load_before": list(load0), "load_after": list(os.getloadavg()),
+        "median": med,
+        "report_over_analysis_wall": med["default_stage"]["wall"] / med["analysis"]["wall"],
+        "report_over_analysis_cpu": med["default_stage"]["cpu"] / med["analysis"]["cpu"],
+        "serial_report_over_analysis_wall": med["serial_stage"]["wall"] / med["analysis"]["wall"],
+        "serial_report_over_analysis_cpu": med["serial_stage"]["cpu"] / med["analysis"]["cpu"],
+        "same_bytes": same, "repeats": recs, "parts": parts,
+    }
+
+
+def markdown(r):
+    """The results as Markdown.
+
+    Parameters
+    ----------
+    r : dict
+        From :func:`bench`.
+
+    Returns
+    -------
+    str
+    """
+    m = r["median"]
+    w = r["default_workers"]
+
+    def row(name, key):
+        x = m[key]
+        extra = f"{x['workers_cpu']:.2f}" if key == "default_stage" and w else "–"
+        return f"| {name} | {x['wall']:.2f} | {x['cpu']:.2f} | {extra} |"
+
+    load = ", ".join(f"{x:.1f}" for x in r["load_before"]) + " → " + ", ".join(
+        f"{x:.1f}" for x in r["load_after"])
+    lines = [
+        "# washfit bench report",
+        "",
+        (f"The report stage against the analysis on `{Path(r['campaign']).name}`, medians of "
+         f"{r['repeat']} fresh processes ({r['cpus']} CPUs; load average {load})."),
+        "",
+        "| stage | wall [s] | CPU of this process [s] | CPU of the workers [s] |",
+        "|---|---|---|---|",
+        row("analysis (`washfit analyze --no-report`)", "analysis"),
+        row(f"report stage, default ({w} worker{'s' if w != 1 else ''})", "default_stage"),
+        row("report stage, no worker", "serial_stage"),
+        row("of which the report's imports", "report_imports"),
+        "",
+        ("The report stage is its imports (matplotlib, the report's modules) plus the build "
+         "(`washfit.report.build_report`)."),
+        "",
+        (f"Report over analysis: wall {r['report_over_analysis_wall']:.2f}×, CPU of the main process "
+         f"{r['report_over_analysis_cpu']:.2f}× (no worker: wall "
+         f"{r['serial_report_over_analysis_wall']:.2f}×, CPU {r['serial_report_over_analysis_cpu']:.2f}×). "
+         f"With and without workers, the reports were the same bytes: "
+         f"{'yes' if r['same_bytes'] else 'NO'}."),
+        "",
+        "## Where the report's time goes (one process, no worker)",
+        "",
+        "| part | wall [s] | CPU [s] |",
+        "|---|---|---|",
+    ]
+    for name, x in r["parts"].items():
+        if not name.startswith("_"):
+            lines.append(f"| {name} | {x['wall']:.2f} | {x['cpu']:.2f} |")
+    c = r["parts"]["_counts"]
+    lines += ["", (f"{c['figures']} figures, {c['text_pages']} text pages ({c['text_lines']} lines). "
+                   "No figure is saved with a tight bounding box (constrained layout places them).")]
+    return "\n".join(lines) + "\n"
+
+
+def run(args):
+    """Run the bench and write ``bench_report.json`` and ``bench_report.md`` into ``args.out``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``campaign``, ``repeat``, ``out``.
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    RuntimeError
+        When a child process fails.
+    """
+    from washfit.bench.growth import _write
+
+    r = bench(args.campaign, args.repeat)
+    return _write(args.out, "bench_report", r, markdown(r))
