@@ -82,3 +82,29 @@ def test_written_files_get_the_umask_mode_not_mkstemps_0600(tmp_path):
             f"write_json({str(target)!r}, {{'a': 1}})")
     subprocess.run([sys.executable, "-c", code], check=True)
     assert oct(target.stat().st_mode & 0o777) == oct(0o640)
+
+
+def test_only_durable_writes_fsync(tmp_path, monkeypatch):
+    import os
+
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(fd), real(fd)))
+    atomic.write_json(tmp_path / "a.json", {"a": 1})
+    assert len(synced) == 2  # the file and its folder
+    atomic.write_json(tmp_path / "b.json", {"b": 1}, durable=False)
+    assert len(synced) == 2
+    assert json.loads((tmp_path / "b.json").read_text()) == {"b": 1}
+
+
+def test_a_cache_entry_left_empty_or_cut_is_recomputed_not_trusted(tmp_path):
+    from washfit.campaign.cache import RunCache
+
+    cache = RunCache(tmp_path)
+    cache.put("k1", {"H": 1.5})
+    assert cache.get("k1") == {"H": 1.5}
+    entry = cache.folder / "k1.json"
+    text = entry.read_text()
+    for damaged in ("", text[: len(text) // 2]):  # what a power cut may leave of an unsynced file
+        entry.write_text(damaged)
+        assert cache.get("k1") is None

@@ -16,9 +16,12 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from washfit import lazy_dask
 from washfit.atomic import atomic_path
 from washfit.datadict import columns
 from washfit.results import Constants, ResultsError, StabilityReport, Summary, read_runs
+
+lazy_dask.install()  # xarray skips importing dask until dask is imported
 
 __all__ = ["CampaignResults", "open_results", "runs_dataset", "table_dataset", "write_runs_nc"]
 

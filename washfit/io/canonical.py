@@ -17,9 +17,11 @@ import numpy as np
 import xarray as xr
 
 import washfit
-from washfit import qc, schema
+from washfit import lazy_dask, qc, schema
 from washfit.errors import RunSchemaError, SchemaError
 from washfit.io.shift import shift_samples
+
+lazy_dask.install()  # xarray skips importing dask until dask is imported
 
 __all__ = ["KNOWN_CHANNELS", "LAP_THRESHOLD", "attr_value", "build_dataset", "lap_and_position", "lap_crossings"]
 

@@ -14,11 +14,13 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from washfit import schema
+from washfit import lazy_dask, schema
 from washfit.atomic import atomic_path
 from washfit.errors import RunFormatError, SchemaError
 from washfit.io._files import describe_unknown, read_bytes, refuse_lfs_pointer, sniff
 from washfit.io.canonical import attr_value
+
+lazy_dask.install()  # xarray skips importing dask until dask is imported
 
 __all__ = ["read_netcdf", "write_netcdf"]
 
