@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-RUN = sorted((ROOT / "synthetic_data" / "example_campaign").glob("*.tdms"))[0]
+RUN = min((ROOT / "synthetic_data" / "example_campaign").glob("*.tdms"))
 
 SCRIPT = r"""
 import sys
