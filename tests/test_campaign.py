@@ -424,6 +424,27 @@ def test_bench_campaign_config_is_the_issues_size():
     assert {r.scene for r in config.runs} == {"imposed_flat", "rippled_horizontal"}
 
 
+def test_bench_campaigns_bare_read_reads_every_sample_and_reports_its_imports(tmp_path):
+    """The baseline of ``washfit bench campaign``: what it read and which packages it imported."""
+    import subprocess
+    import sys
+
+    from nptdms import TdmsFile
+
+    from washfit.bench.campaign import BARE_READ, imported
+
+    files = sorted(Path(__file__).resolve().parents[1].glob("synthetic_data/example_campaign/IF-*.tdms"))[:2]
+    proc = subprocess.run([sys.executable, "-c", BARE_READ, *map(str, files)], capture_output=True,
+                          text=True, check=True)
+    samples = sum(ch[:].size for f in files for g in TdmsFile.read(f).groups() for ch in g.channels())
+    assert int(proc.stdout.split()[0]) == samples
+    got = imported(proc)
+    # The libraries washfit analyze loads (lmfit brings matplotlib and scipy.stats), and not
+    # scipy.signal, which the analysis never imports.
+    assert {"jsonschema", "lmfit", "netCDF4", "nptdms", "numpy", "pandas", "scipy.stats", "xarray"} <= set(got)
+    assert "scipy.signal" not in got and "washfit" not in got
+
+
 def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cached(tmp_path,
                                                                                  monkeypatch):
     import washfit.transfer

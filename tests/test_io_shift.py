@@ -119,3 +119,37 @@ def test_shift_matches_the_analytic_delay_for_any_delay(delay, cycles, phase):
     assert ok[300 + HALF_WIDTH + 1:n - 300 - HALF_WIDTH - 1].all()
     if ok.any():
         np.testing.assert_allclose(y[ok], np.cos(omega * (j[ok] - delay) + phase), atol=1e-4)
+
+
+def _per_tap_reference(x, delay, half_width=HALF_WIDTH):
+    # The implementation before issue 18 (one pass per tap over the whole record): the chunked
+    # one must give the same bits, so that every run's numbers stay as they were.
+    x = np.asarray(x, dtype=float)
+    n, whole = x.size, int(np.floor(delay))
+    frac = float(delay - whole)
+    y = np.full(n, np.nan)
+    taps = fractional_delay_kernel(frac, half_width)
+    lo, hi = max(0, whole + half_width), min(n, n + whole - half_width + 1)
+    if hi <= lo:
+        return y
+    acc = np.zeros(hi - lo)
+    start = lo - whole
+    for i, m in enumerate(range(-half_width + 1, half_width + 1)):
+        acc += taps[i] * x[start - m:start - m + (hi - lo)]
+    y[lo:hi] = acc
+    return y
+
+
+@pytest.mark.parametrize("n", [40, 1000, 70001])  # 70001: three chunks, the last one partial
+def test_chunked_interpolator_gives_the_per_tap_loops_bits(n):
+    rng = np.random.default_rng(n)
+    x = 1e3 + rng.standard_normal(n)
+    x[rng.integers(0, n, 3)] = np.nan
+    for delay in (0.3, -2.7, 5.5, 13.99, n - 20.25):
+        np.testing.assert_array_equal(shift_samples(x, delay), _per_tap_reference(x, delay))
+
+
+def test_cached_kernel_cannot_be_changed_by_a_caller():
+    taps = fractional_delay_kernel(0.25)
+    taps[:] = 0.0
+    assert fractional_delay_kernel(0.25).sum() == pytest.approx(1.0)

@@ -139,3 +139,25 @@ def test_inspect_and_convert_cli(tmp_path, capsys):
     ds = read_run(tmp_path / "nc" / "r.nc")
     assert ds.attrs["raw_source_file"] == "r.tdms"
     assert main(["convert", str(tmp_path / "missing.tdms"), "--out", str(tmp_path / "nc")]) == 1
+
+
+@pytest.mark.parametrize("scene", rigfiles.SCENES)
+def test_the_scenes_own_validator_finds_what_the_whole_schema_finds(scene, tmp_path):
+    # Properties and datasets are checked against their scene's if/then only (issue 18): every
+    # other scene's `if` fails, so the errors must be those of the whole schema.
+    props = rigfiles.default_properties(scene)
+    broken = [props, {**props, "velocity": -1.0}, {k: v for k, v in props.items() if k != "plow_mass"},
+              {**props, "excitation_wavenumber": "x", "track_length": 0}]
+    for p in broken:
+        def errors(validator, p=p):
+            return [(list(e.absolute_path), e.validator, e.message, "then" in e.schema_path)
+                    for e in schema._sorted_errors(validator.iter_errors(p))]
+        assert errors(schema._live_validator("run_properties", scene)) == \
+            errors(schema._live_validator("run_properties"))
+    run = read_run(rigfiles.write_tdms_run(tmp_path / "r.tdms", scene))
+    doc = schema.describe(run.drop_vars(list(run.data_vars)[:1]))
+    whole = list(schema._live_validator("run_dataset").iter_errors(doc))
+    own = list(schema._live_validator("run_dataset", scene).iter_errors(doc))
+    assert [(e.message, "then" in e.schema_path) for e in schema._sorted_errors(own)] == \
+        [(e.message, "then" in e.schema_path) for e in schema._sorted_errors(whole)]
+    assert whole  # the dropped variable is reported

@@ -122,7 +122,7 @@ def _if_scene(scene, then, inside=None):
 
 
 @functools.cache
-def _validator(name, scenes_file=None):
+def _validator(name, scenes_file=None, scene=None):
     import jsonschema
     from referencing import Registry, Resource
 
@@ -132,13 +132,38 @@ def _validator(name, scenes_file=None):
         (props["$id"], Resource.from_contents(props)),
     ])
     schema = load_schema(name)
+    if scene is not None:
+        # Only `scene`'s if/then: every other scene's `if` fails on this instance, so it adds no
+        # error; evaluating them was half of a run's schema check.
+        schema = dict(schema, allOf=[b for b in schema["allOf"] if _branch_scene(b) == scene])
     cls = jsonschema.validators.validator_for(schema)
     return cls(schema, registry=registry, format_checker=cls.FORMAT_CHECKER)
 
 
-def _live_validator(name):
-    # Keyed by the registry in use, so that a registry swapped in (use_scene_registry) is seen.
-    return _validator(name, str(scene_registry_path()))
+def _branch_scene(branch):
+    cond = branch["if"]
+    if "attrs" in cond["properties"]:  # run_dataset's: the scene is an attr
+        cond = cond["properties"]["attrs"]
+    return cond["properties"]["scene"]["const"]
+
+
+def _live_validator(name, scene=None):
+    """The validator of schema `name`; with `scene` (the instance's scene) only its if/then.
+
+    Keyed by the registry in use, so that a registry swapped in (use_scene_registry) is seen. A
+    scene that is not a string of the registry gets the whole schema (its enum reports it).
+    """
+    registry = str(scene_registry_path())
+    if not isinstance(scene, str) or scene not in _registry(registry):
+        scene = None
+    return _validator(name, registry, scene)
+
+
+@functools.cache
+def _channel_validator(scenes_file):
+    import jsonschema
+
+    return jsonschema.Draft202012Validator(load_schema("run_properties")["x-channel-properties"])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -517,7 +542,7 @@ def property_problems(properties):
     props = {k: _plain(v) for k, v in dict(properties).items()}
     scene = props.get("scene") if isinstance(props.get("scene"), str) else None
     out = []
-    for err in _sorted_errors(_live_validator("run_properties").iter_errors(props)):
+    for err in _sorted_errors(_live_validator("run_properties", scene).iter_errors(props)):
         out.extend(_message(err, scene=scene))
     out.extend(_nonfinite_problems(props, "property"))
     # jsonschema reports each missing property once per 'required' list: keep one line each.
@@ -553,12 +578,9 @@ def channel_header_problems(name, props, need_error_level=None, need_timing=Fals
     -------
     list of str
     """
-    import jsonschema
-
-    schema = load_schema("run_properties")["x-channel-properties"]
     props = {k: _plain(v) for k, v in dict(props).items()}
     out = []
-    for err in _sorted_errors(jsonschema.Draft202012Validator(schema).iter_errors(props)):
+    for err in _sorted_errors(_channel_validator(str(scene_registry_path())).iter_errors(props)):
         for line in _message(err, noun=f"channel '{name}' property"):
             out.append(line.replace("property '", f"channel '{name}' property '", 1) if line.startswith("property '") else line)
     if need_error_level is None:
@@ -692,7 +714,7 @@ def dataset_problems(ds):
     doc = describe(ds)
     scene = doc["attrs"].get("scene") if isinstance(doc["attrs"].get("scene"), str) else None
     out = []
-    for err in _sorted_errors(_live_validator("run_dataset").iter_errors(doc)):
+    for err in _sorted_errors(_live_validator("run_dataset", scene).iter_errors(doc)):
         out.extend(_message(err, scene=scene))
     out.extend(_nonfinite_problems(doc["attrs"], "attr"))
     out.extend(_array_problems(ds))

@@ -3,10 +3,13 @@
 Measures, on a simulated campaign of about 60 runs and 80 MB (or a folder given with
 ``--campaign``), each in a fresh process so that imports count as a user sees them:
 
-- ``bare read``: a Python process that imports the libraries washfit uses and reads every raw
-  file (npTDMS for TDMS, pandas + json for CSV + sidecar, netCDF4 for netCDF);
-- ``washfit analyze --tier fast --no-report`` (serial), which the issue expects to be bound by
-  reading the files (target: at most 3x the bare read);
+- ``bare read``: a Python process that imports the libraries ``washfit analyze`` loads and reads
+  every raw file (npTDMS for TDMS, pandas + json for CSV + sidecar, netCDF4 for netCDF); the
+  third-party packages each process imported are recorded, so that the two lists can be compared
+  (they are the same on the bench campaign: the bare read does not import scipy.signal, 0.2 s,
+  which ``washfit analyze`` never uses);
+- ``washfit analyze --tier fast --no-report`` (serial), which issue 18 expects to be bound by
+  reading the files (target: at most 1.5x the bare read; the accurate tier 2.5x);
 - the same with ``--executor processes --workers 2`` (target: at least 1.6x faster), and both
   again with ``--tier accurate`` (its extra cost);
 - peak resident memory of the fast tier on a quarter of the runs and on all of them (serial), and
@@ -31,10 +34,25 @@ from washfit.results import Summary
 
 __all__ = ["bare_read_script", "measure", "register", "run"]
 
-BARE_READ = r"""
+# The third-party packages a process imported (top level, and scipy's subpackages, which load
+# lazily and cost most of scipy), printed at its end: the bench compares the two processes'.
+IMPORTED = r"""
+def _imported():
+    import sys
+    names = set()
+    for m in list(sys.modules):
+        top = m.split(".")[0]
+        if top in sys.stdlib_module_names or top.startswith("_") or top == "washfit":
+            continue
+        names.add(".".join(m.split(".")[:2]) if top == "scipy" and m.count(".") >= 1 and
+                  not m.split(".")[1].startswith("_") else top)
+    return " ".join(sorted(names))
+"""
+
+BARE_READ = IMPORTED + r"""
 import json, sys
 from pathlib import Path
-import numpy, scipy, scipy.signal, pandas, lmfit, xarray, netCDF4, matplotlib, nptdms
+import numpy, scipy, pandas, lmfit, xarray, netCDF4, matplotlib, nptdms, jsonschema
 total = 0
 for name in sys.argv[1:]:
     p = Path(name)
@@ -50,19 +68,38 @@ for name in sys.argv[1:]:
         with netCDF4.Dataset(p) as ds:
             total += sum(v[:].size for v in ds.variables.values())
 print(total)
+print("IMPORTED", _imported(), file=sys.stderr)
 """
 
 
 # `washfit analyze` in a process that reports its own peak RSS and its largest child's (workers).
-PEAK_RSS = r"""
+PEAK_RSS = IMPORTED + r"""
 import resource, sys
 from washfit.cli import main
 code = main(sys.argv[1:])
 own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
 print(f"PEAK_RSS_KB {own} {kids}", file=sys.stderr)
+print("IMPORTED", _imported(), file=sys.stderr)
 sys.exit(code)
 """
+
+
+def imported(proc):
+    """The packages a bench process (bare read or :func:`peak_rss`'s) reported importing.
+
+    Parameters
+    ----------
+    proc : subprocess.CompletedProcess
+        The finished process. [-]
+
+    Returns
+    -------
+    list of str
+        Third-party top-level packages and scipy subpackages, sorted; empty when not reported.
+    """
+    return next((line.split()[1:] for line in proc.stderr.splitlines()
+                 if line.startswith("IMPORTED")), [])
 
 
 def peak_rss(folder, out, *extra):
@@ -188,15 +225,16 @@ def measure(cmd, repeat, cwd=None):
 
 
 def _analyze(folder, out, repeat, *extra):
-    cmd = [sys.executable, "-m", "washfit", "analyze", str(folder), "--out", str(out), "--force",
+    # Through PEAK_RSS (washfit.cli.main, as `python -m washfit` runs it) to learn its imports.
+    cmd = [sys.executable, "-c", PEAK_RSS, "analyze", str(folder), "--out", str(out), "--force",
            "--quiet", "--fail-on", "never", *extra]
     best_wall, best_stage, summary = float("inf"), float("inf"), None
     for _ in range(max(repeat, 1)):
-        wall, _ = measure(cmd, 1)
+        wall, proc = measure(cmd, 1)
         summary = Summary.read(Path(out) / "summary.json")
         best_wall = min(best_wall, wall)
         best_stage = min(best_stage, summary.stages["runs"]["elapsed"])
-    return best_wall, best_stage, summary
+    return best_wall, best_stage, summary, imported(proc)
 
 
 def simulate_bench_campaign(folder, n_runs=60, megabytes=80.0, seed=1):
@@ -268,7 +306,7 @@ def run(args):
         largest_mb = max(os.path.getsize(f) for f in files) / 1e6
         print(f"campaign: {len(files)} runs, {size:.1f} MB; load average {load_before[0]:.2f} "
               f"on {os.cpu_count()} CPUs", flush=True)
-        bare, _ = measure([sys.executable, "-c", BARE_READ, *files], args.repeat)
+        bare, bare_proc = measure([sys.executable, "-c", BARE_READ, *files], args.repeat)
         print(f"  bare read               {bare:7.2f} s", flush=True)
         par = ["--executor", "processes", "--workers", str(args.workers)]
         calib = [machine_speedup(args.workers)]
@@ -276,12 +314,13 @@ def run(args):
         rss = _peak_rss_all(folder, files, tmp, args.workers, par)
         report_s = None
         if args.with_report:
-            _, _, summary = _analyze(folder, tmp / "report", 1, "--tier", "fast")
+            _, _, summary, _ = _analyze(folder, tmp / "report", 1, "--tier", "fast")
             report_s = summary.stages["report"]["elapsed"]
         calib.append(machine_speedup(args.workers))
     load_after = os.getloadavg()
     res = _results(rows, rss, files, size, largest_mb, bare, calib, report_s, args.workers,
                    load_before, load_after)
+    res["imported"] = _imports_compared(imported(bare_proc), rows)
     _print_summary(res, rows, rss, len(files), size, bare, calib, args.workers, load_before,
                    load_after, report_s)
     if args.json:
@@ -310,9 +349,9 @@ def _time_tiers(folder, tmp, repeat, workers, par):
     rows = {}
     for tier in ("fast", "accurate"):
         for label, extra in (("serial", []), (f"processes x{workers}", par)):
-            wall, stage, summary = _analyze(folder, tmp / f"{tier}-{len(extra)}", repeat,
-                                            "--tier", tier, "--no-report", *extra)
-            rows[(tier, label)] = (wall, stage, summary)
+            wall, stage, summary, imports = _analyze(folder, tmp / f"{tier}-{len(extra)}", repeat,
+                                                     "--tier", tier, "--no-report", *extra)
+            rows[(tier, label)] = (wall, stage, summary, imports)
             print(f"  {tier:8s} {label:14s} {wall:7.2f} s (per-run stage {stage:.2f} s)", flush=True)
     return rows
 
@@ -333,6 +372,16 @@ def _peak_rss_all(folder, files, tmp, workers, par):
     return rss
 
 
+def _imports_compared(bare, rows):
+    """What the bare read imported against each serial tier (is the baseline the same imports?)."""
+    out = {"bare_read": bare}
+    for tier in ("fast", "accurate"):
+        got = rows[(tier, "serial")][3]
+        out[tier] = {"only_in_analyze": sorted(set(got) - set(bare)),
+                     "only_in_bare_read": sorted(set(bare) - set(got))}
+    return out
+
+
 def _results(rows, rss, files, size, largest_mb, bare, calib, report_s, workers, load_before,
              load_after):
     """The JSON record of the bench (--json)."""
@@ -347,6 +396,7 @@ def _results(rows, rss, files, size, largest_mb, bare, calib, report_s, workers,
                     for (t, l), v in rows.items()},
         "fast_over_bare_wall": fs[0] / bare,
         "fast_runs_stage_over_bare": fs[1] / bare,
+        "accurate_over_bare_wall": as_[0] / bare,
         "speedup_fast_wall": fs[0] / fp[0], "speedup_fast_runs_stage": fs[1] / fp[1],
         "speedup_accurate_wall": as_[0] / ap[0], "speedup_accurate_runs_stage": as_[1] / ap[1],
         "accurate_over_fast_wall": as_[0] / fs[0], "accurate_extra_s": as_[0] - fs[0],
@@ -371,7 +421,9 @@ def _print_summary(res, rows, rss, n_files, size, bare, calib, workers, load_bef
     print("\n" + "\n".join(lines) + f"""
 
 {n_files} runs, {size:.1f} MB, {os.cpu_count()} CPUs, load average {load_before[0]:.2f} before, {load_after[0]:.2f} after
-fast / bare read: {res['fast_over_bare_wall']:.2f}x whole command, {res['fast_runs_stage_over_bare']:.2f}x per-run stage alone   (target <= 3x)
+fast / bare read: {res['fast_over_bare_wall']:.2f}x whole command, {res['fast_runs_stage_over_bare']:.2f}x per-run stage alone   (target <= 1.5x)
+accurate / bare read: {res['accurate_over_bare_wall']:.2f}x whole command   (target <= 2.5x)
+imported by analyze and not by the bare read: fast {' '.join(res['imported']['fast']['only_in_analyze']) or '-'}; accurate {' '.join(res['imported']['accurate']['only_in_analyze']) or '-'}; by the bare read only: {' '.join(res['imported']['fast']['only_in_bare_read']) or '-'}
 the machine's own speed-up with {workers} processes on pure CPU work: {calib[0]:.2f}x before, {calib[1]:.2f}x after
 speed-up with {workers} workers: fast {res['speedup_fast_wall']:.2f}x whole command ({res['speedup_fast_runs_stage']:.2f}x per-run stage); accurate {res['speedup_accurate_wall']:.2f}x ({res['speedup_accurate_runs_stage']:.2f}x)   (target >= 1.6x)
 accurate tier's extra cost: {res['accurate_extra_s']:.2f} s ({res['accurate_over_fast_wall']:.2f}x the fast tier), serial

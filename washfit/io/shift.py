@@ -9,6 +9,8 @@ samples around it, never the whole record; samples whose neighbours fall outside
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = ["HALF_WIDTH", "KAISER_BETA", "fractional_delay_kernel", "shift_record", "shift_samples"]
@@ -17,6 +19,8 @@ __all__ = ["HALF_WIDTH", "KAISER_BETA", "fractional_delay_kernel", "shift_record
 HALF_WIDTH = 8
 #: Kaiser window shape parameter of the interpolator. [1]
 KAISER_BETA = 10.0
+#: Output samples accumulated at a time: the 2 * HALF_WIDTH products stay in the L2 cache. [1]
+_SHIFT_CHUNK = 1 << 15
 
 
 def fractional_delay_kernel(frac, half_width=HALF_WIDTH, beta=KAISER_BETA):
@@ -46,11 +50,20 @@ def fractional_delay_kernel(frac, half_width=HALF_WIDTH, beta=KAISER_BETA):
         raise ValueError(f"fractional delay must be in [0, 1), got {frac}")
     if half_width < 1:
         raise ValueError(f"half_width must be >= 1, got {half_width}")
+    return _kernel(float(frac), int(half_width), float(beta)).copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _kernel(frac, half_width, beta):
+    # np.i0 is slow (a Python-level series) and a campaign repeats few delays (one per telemeter
+    # and velocity): computed once per delay, read-only so that no caller can change it.
     m = np.arange(-half_width + 1, half_width + 1, dtype=float)
     u = m - frac
     window = np.i0(beta * np.sqrt(np.clip(1.0 - (u / half_width) ** 2, 0.0, None))) / np.i0(beta)
     taps = np.sinc(u) * window
-    return taps / taps.sum()
+    taps = taps / taps.sum()
+    taps.flags.writeable = False
+    return taps
 
 
 def shift_samples(x, delay, half_width=HALF_WIDTH, beta=KAISER_BETA):
@@ -97,19 +110,33 @@ def shift_samples(x, delay, half_width=HALF_WIDTH, beta=KAISER_BETA):
         if hi > lo:
             y[lo:hi] = x[lo - whole:hi - whole]
         return y
-    taps = fractional_delay_kernel(frac, half_width, beta)
+    if not 0.0 <= frac < 1.0 or half_width < 1:
+        fractional_delay_kernel(frac, half_width, beta)  # raises the common message
+    taps = _kernel(frac, int(half_width), float(beta))
     # y[j] = sum_m taps[m] x[j - whole - m], m = -half_width+1 .. half_width; valid where
     # 0 <= j - whole - half_width and j - whole + half_width - 1 < n.
     lo = max(0, whole + half_width)
     hi = min(n, n + whole - half_width + 1)
-    if hi <= lo:
-        return y
-    acc = np.zeros(hi - lo)
-    start = lo - whole
-    for i, m in enumerate(range(-half_width + 1, half_width + 1)):
-        acc += taps[i] * x[start - m:start - m + (hi - lo)]
-    y[lo:hi] = acc
+    if hi > lo:
+        _fir(x, taps, lo - whole, y[lo:hi], half_width)
     return y
+
+
+def _fir(x, taps, start, out, half_width):
+    """out[j] = sum_m taps[m] x[start + j - m], summed in the order of m, chunk by chunk.
+
+    The same products added in the same order as one pass per tap over the whole record (so the
+    same bits), but on cache-sized pieces and without a temporary array per tap.
+    """
+    prod = np.empty(min(out.size, _SHIFT_CHUNK))
+    for a in range(0, out.size, _SHIFT_CHUNK):
+        acc = out[a:a + _SHIFT_CHUNK]
+        acc[:] = 0.0
+        tmp = prod[:acc.size]
+        for i, m in enumerate(range(-half_width + 1, half_width + 1)):
+            s = start + a - m
+            np.multiply(x[s:s + acc.size], taps[i], out=tmp)
+            acc += tmp
 
 
 def shift_record(x, time_shift, sample_rate, half_width=HALF_WIDTH, beta=KAISER_BETA):
