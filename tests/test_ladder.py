@@ -75,5 +75,8 @@ def test_interval_holds_the_true_v_c_68_percent_of_the_time():
         v = vc - 0.2 - rng.uniform(0, 0.1) + 0.1 * np.arange(5)
         rec = ladder_critical_velocity(v, sigma(v) + e * rng.standard_normal(5), np.full(5, e))
         assert rec["status"] == "measured"
-        hits.append(rec["v_c_low"] <= vc <= rec["v_c_high"])
+        # a side the rule leaves unbounded (NaN: the interval reaches past the neighbour rung)
+        lo = rec["v_c_low"] if np.isfinite(rec["v_c_low"]) else -np.inf
+        hi = rec["v_c_high"] if np.isfinite(rec["v_c_high"]) else np.inf
+        hits.append(lo <= vc <= hi)
     assert 0.63 <= np.mean(hits) <= 0.73

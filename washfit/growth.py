@@ -19,8 +19,8 @@ Growth (:func:`ar1_fit`). Each mode's amplitudes follow a complex AR(1) process,
 Z_n = lambda Z_{n-1} + e_n, where e_n is what the force noise puts into the mode during a lap (and
 the telemeters' noise). lambda is the least-squares ratio sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2,
 sigma = ln |lambda| and the error comes from the residuals e_n (no noise floor from neighbouring
-modes, none imposed from outside) as a Newey-West error with their pooled lag-1
-correlation (consecutive windows share a lap): a bed that relaxes from a small initial roughness up to the
+modes, none imposed from outside) as a Newey-West error with their pooled lag-1 correlation
+(consecutive windows share a lap): a bed that relaxes from a small initial roughness up to the
 floor its force noise sustains has |Z_n| rising over the first laps and |lambda| < 1, and is told
 apart from an exponential instability (|lambda| > 1) by this fit, where the slope of ln |Z|
 would call it growth.
@@ -35,15 +35,16 @@ sigma is the trend fit's value at the window's first ratio rather than its mean:
 weighs each lap by |Z|^2, so the window's mean growth is that of its last, largest laps, where
 what is left of the departure sits.
 
-Why the test is this strict (|z| <= 1.25, not 2-3): a departure's bias on the window's sigma is
-about 1.7 z_trend of sigma's own standard error for a linear slowing, and more for saturation,
-which sets in as a power of the amplitude (measured on the saturating runs of ``washfit bench
-growth``, m = 0.25 kg, v = 1.2 m/s, j = 24: over the whole record z_trend ~ -2 while sigma was
-3.7 standard errors low; over the first 12 laps 0.4 low). The price is a shorter window on some
-linear runs (a larger error, still calibrated). Over 480 simulated runs (the bench's design and
-seed, twice its length) the 1-sigma coverage was 0.67 on linear and 0.71 on saturating runs with
-WINDOW_Z = 1.25, 0.65 and 0.67 with 1.5; the previous estimator (GLS with a parametric noise
-model, WINDOW_Z = 2.5) had 0.73 and 0.54.
+Why the test is this strict (|z| <= 1.25, not 2-3): with equal weights, a linear slowing biases
+the window's sigma by about 1.7 z_trend of sigma's own standard error, and saturation, which
+sets in as a power of the amplitude in the laps that weigh most, by more (measured on the
+saturating runs of ``washfit bench growth``, m = 0.25 kg, v = 1.2 m/s, j = 24: over the whole
+record z_trend ~ -2 while sigma was 3.7 standard errors low; over the first 12 laps 0.4 low).
+The price: the test also cuts 4-5 of 30 linear runs per case (a shorter window, a larger error).
+1-sigma coverage, ``washfit bench growth`` (240 runs): 0.72 linear, 0.71 saturating, 0.57-0.90
+per case; over 480 runs (same design and seed) 0.67 and 0.71, and 0.65 and 0.67 with
+WINDOW_Z = 1.5. The previous estimator (GLS with a parametric noise model, WINDOW_Z = 2.5) had
+0.78 and 0.58 on the bench.
 
 Verdict (:func:`verdict`): "grew" when sigma - Z sigma_stderr > 0, "decayed" when
 sigma + Z sigma_stderr < 0, else "undetermined", with Z = :data:`VERDICT_Z` = 2; it can never
