@@ -99,3 +99,13 @@ def test_background_runs_in_a_thread_of_this_process_while_workers_work_and_resu
     seen.clear()
     assert run_tasks(_slow_square, tasks[:2], executor="serial", background=background) == [0, 1]
     assert seen == []  # serial: nothing runs beside the runs
+
+
+@pytest.mark.parametrize("executor", ["serial", "processes"])
+def test_results_consumed_by_on_result_are_not_kept_twice(executor):
+    # keep=False (the campaign runner's): every result reaches on_result once, none is held after
+    got = {}
+    tasks = [Task(f"sq-{i}", (i,)) for i in range(5)]
+    out = run_tasks(_slow_square, tasks, executor=executor, workers=2,
+                    on_result=got.__setitem__, keep=False)
+    assert out == [None] * 5 and got == {i: i * i for i in range(5)}

@@ -140,6 +140,27 @@ def test_variance_components_recover_two_known_components():
     assert got0[1] < 0.3
 
 
+def _dense_reml_parts(y, v, X, A, tau2):
+    """The REML projection P formed as an n x n matrix (the former code): the oracle."""
+    w = 1 / (v + A @ tau2)
+    W = np.diag(w)
+    P = W - W @ X @ np.linalg.inv(X.T @ W @ X) @ X.T @ W
+    return np.diag(P), P @ y, 0.5 * (A.T @ (P**2) @ A)
+
+
+@pytest.mark.parametrize("n, p, m", [(12, 1, 1), (300, 4, 3), (41, 2, 2)])
+def test_reml_parts_without_the_n_by_n_projection_equal_the_dense_form(n, p, m):
+    rng = np.random.default_rng(n)
+    X = rng.normal(size=(n, p))
+    A = rng.uniform(0, 2, size=(n, m))
+    v = rng.uniform(0.5, 2, n)
+    y = rng.normal(size=n) * np.sqrt(v + A @ np.full(m, 0.3))
+    tau2 = rng.uniform(0, 0.5, m)
+    for got, want in zip(meta._reml_parts(y, v, X, A, tau2), _dense_reml_parts(y, v, X, A, tau2),
+                         strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14 * np.max(np.abs(want)))
+
+
 @pytest.mark.parametrize("bad", [
     dict(y=[1.0, 2.0], se=[1.0, 0.0]),
     dict(y=[1.0, np.nan], se=[1.0, 1.0]),

@@ -345,9 +345,8 @@ def variance_components(y, se, X=None, A=None, start=None, tol=1e-10):
     t = (np.full(m, exc / max(float(A.mean(axis=0).sum()), 1e-300)) if start is None
          else np.clip(np.asarray(start, float), 0, None))
     for _ in range(_MAX_ITER):
-        Pm, Pr = _reml_p(y, v, X, A, t)
-        score = 0.5 * (A.T @ (Pr**2 - np.diag(Pm)))
-        info = 0.5 * (A.T @ (Pm**2) @ A)
+        diag_p, Pr, info = _reml_parts(y, v, X, A, t)
+        score = 0.5 * (A.T @ (Pr**2 - diag_p))
         free = (t > 0) | (score > 0)
         step = np.zeros(m)
         if free.any():
@@ -358,8 +357,7 @@ def variance_components(y, se, X=None, A=None, start=None, tol=1e-10):
         t = new
         if done:
             break
-    Pm, _ = _reml_p(y, v, X, A, t)
-    info = 0.5 * (A.T @ (Pm**2) @ A)
+    _, _, info = _reml_parts(y, v, X, A, t)
     cov = np.full((m, m), np.nan)
     pos = t > 0
     if pos.any():
@@ -370,15 +368,25 @@ def variance_components(y, se, X=None, A=None, start=None, tol=1e-10):
     return t, cov
 
 
-def _reml_p(y, v, X, A, tau2):
-    """The REML projection P = V⁻¹ − V⁻¹X(XᵀV⁻¹X)⁻¹XᵀV⁻¹ and P y, at τ²."""
+def _reml_parts(y, v, X, A, tau2):
+    """diag(P), P y and the restricted information ½ Aᵀ (P∘P) A at τ², without forming P.
+
+    P = W − B C Bᵀ (W = V⁻¹ diagonal, B = W X scaled, C = (XᵀWX)⁻¹ scaled) is n × n: 20 MB for
+    the 1600 components of an 800-run campaign's global fit, and Aᵀ(P∘P)A costs n² m. With
+    D_k = diag(A[:, k]) and h = diag(B C Bᵀ), Aᵀ(P∘P)A_kl = tr(P D_k P D_l)
+    = Σ a_k a_l w² − 2 Σ a_k a_l w h + tr(C G_k C G_l), G_k = Bᵀ D_k B: O(n p² m) time and
+    O(n p) memory (agrees with the dense form to 1e-15 relative).
+    """
     w = 1 / (v + A @ tau2)
     _, Ai, r = _wls(y, X, w)
     sc = np.sqrt(np.sum(w[:, None] * X**2, axis=0))
-    Xw = (X / sc) * w[:, None]
-    Ais = Ai * np.outer(sc, sc)
-    Pm = np.diag(w) - Xw @ Ais @ Xw.T
-    return Pm, w * r
+    B = (X / sc) * w[:, None]
+    C = Ai * np.outer(sc, sc)
+    h = np.einsum("ij,ij->i", B @ C, B)
+    CG = np.matmul(C, np.einsum("ik,ip,iq->kpq", A, B, B))
+    Aw = A * w[:, None]
+    info = Aw.T @ Aw - 2 * (Aw * h[:, None]).T @ A + np.einsum("kpq,lqp->kl", CG, CG)
+    return w - h, w * r, 0.5 * info
 
 
 def tau2_reml(y, se, X=None):

@@ -8,7 +8,8 @@ the infrastructure: a worker process that died (killed, out of memory, a crash i
 Only those are retried, a bounded number of times; a run that kills its worker every time comes
 back as an :class:`InfrastructureFailure` and the campaign carries on with the others.
 
-Memory: each worker holds one run at a time; results are small dicts gathered as they finish.
+Memory: each worker holds one run at a time; results are small dicts gathered as they finish
+(the campaign runner keeps only its own normalized copy of each: ``keep=False``).
 
 Threads: numpy's and scipy's OpenBLAS start one thread per core in every process that loads
 them. With N workers on N cores that is N x N threads, and OpenBLAS's threads spin while they
@@ -142,7 +143,7 @@ class InfrastructureFailure:
 
 
 def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_result=None,
-              background=None):
+              background=None, keep=True):
     """Run ``fn(*task.args)`` for every task and return the results in task order.
 
     Parameters
@@ -167,11 +168,15 @@ def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_res
         the local workers are forked (a fork while it holds an import lock would deadlock the
         child) and joined before any new pool is forked and before returning; its exceptions
         are ignored (the stage that needs the import meets the error itself). [-]
+    keep : bool
+        Return the results. False: `on_result` consumes each one and the list holds None, so
+        that a campaign's results are not held twice (the caller keeps its own small records). [-]
 
     Returns
     -------
     list
-        ``fn``'s return values, or :class:`InfrastructureFailure` for tasks that could not run.
+        ``fn``'s return values, or :class:`InfrastructureFailure` for tasks that could not run
+        (None everywhere when not `keep`).
 
     Raises
     ------
@@ -192,10 +197,22 @@ def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_res
     if not tasks:
         return []
     if executor == "serial":
-        return _run_serial(fn, tasks, on_result)
+        return _run_serial(fn, tasks, _consume(on_result, keep))
     if executor == "processes":
-        return _run_processes(fn, tasks, workers or _cpus(), on_result, background)
-    return _run_dask(fn, tasks, workers or _cpus(), scheduler, on_result, background)
+        return _run_processes(fn, tasks, workers or _cpus(), _consume(on_result, keep), background)
+    return _run_dask(fn, tasks, workers or _cpus(), scheduler, _consume(on_result, keep), background)
+
+
+def _consume(on_result, keep):
+    # on_result returning what the executor stores: the result, or None once consumed.
+    if keep:
+        def call(i, result):
+            on_result(i, result)
+            return result
+    else:
+        def call(i, result):
+            on_result(i, result)
+    return call
 
 
 def _cpus():
@@ -207,9 +224,7 @@ def _cpus():
 def _run_serial(fn, tasks, on_result):
     results = []
     for i, task in enumerate(tasks):
-        result = fn(*task.args)
-        on_result(i, result)
-        results.append(result)
+        results.append(on_result(i, fn(*task.args)))
     return results
 
 
@@ -281,7 +296,7 @@ def _run_processes(fn, tasks, workers, on_result, background=None):
                 except BrokenProcessPool:
                     dead.append(i)
                     continue
-                on_result(i, results[i])
+                results[i] = on_result(i, results[i])
             if not (broken or dead):
                 continue
             # Every task still in flight died with the pool.
@@ -300,7 +315,7 @@ def _run_processes(fn, tasks, workers, on_result, background=None):
                     results[i] = InfrastructureFailure(
                         f"the worker process died each time it analysed this run ({killed[i]} "
                         "times: killed, out of memory, or a crash in a library); it was not analysed")
-                    on_result(i, results[i])
+                    results[i] = on_result(i, results[i])
                 elif i not in suspects:
                     suspects.insert(0, i)
             log.warning("a worker process died; retrying the runs it may have been analysing")
@@ -366,7 +381,7 @@ def _run_dask(fn, tasks, workers, scheduler, on_result, background=None):
                 )
                 log.warning("%s: %s", tasks[i].key, results[i].reason)
             fut.release()
-            on_result(i, results[i])
+            results[i] = on_result(i, results[i])
     finally:
         background.join()
         client.close()

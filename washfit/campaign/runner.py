@@ -525,7 +525,7 @@ def _analyze_runs(entries, tasks, task_index, cache, stages, executor, workers, 
 
     try:
         run_tasks(analyze_one, tasks, executor=executor, workers=workers, scheduler=scheduler,
-                  on_result=on_result, background=_import_campaign_stages)
+                  on_result=on_result, background=_import_campaign_stages, keep=False)
     finally:
         bar.close()
     fresh = [e["result"]["elapsed"] for e in entries if not e["cached"]]
