@@ -109,3 +109,9 @@ def test_results_consumed_by_on_result_are_not_kept_twice(executor):
     out = run_tasks(_slow_square, tasks, executor=executor, workers=2,
                     on_result=got.__setitem__, keep=False)
     assert out == [None] * 5 and got == {i: i * i for i in range(5)}
+
+
+def test_localcluster_workers_one_blas_thread_and_glibc_malloc_left_alone():
+    # distributed's default MALLOC_TRIM_THRESHOLD_ made the per-run analysis 2-3x slower
+    tasks = [Task("blas", ("OPENBLAS_NUM_THREADS",)), Task("trim", ("MALLOC_TRIM_THRESHOLD_",))]
+    assert run_tasks(os.getenv, tasks, executor="dask", workers=1) == ["1", None]

@@ -17,7 +17,9 @@ wait, so two workers on two cores ran slower than one process (measured: a 60-ru
 per-run stage 2.95 s serial, 3.50 s with 2 workers). Every worker therefore runs with one native
 thread (:func:`limit_native_threads`): the parallelism is across runs, not inside them. dask's
 workers started by a nanny (a ``LocalCluster``'s, ``dask worker``'s) get the same from
-distributed's default ``nanny.pre-spawn-environ`` (OPENBLAS/OMP/MKL_NUM_THREADS = 1).
+distributed's default ``nanny.pre-spawn-environ`` (OPENBLAS/OMP/MKL_NUM_THREADS = 1). That default
+also sets ``MALLOC_TRIM_THRESHOLD_=65536``, which made the per-run analysis 2.3-3.3x slower; the
+``LocalCluster`` washfit starts goes without it (see the README for a cluster of your own).
 """
 
 from __future__ import annotations
@@ -350,10 +352,18 @@ def _run_dask(fn, tasks, workers, scheduler, on_result, background=None):
     if scheduler:
         client = Client(scheduler)
     else:
-        cluster = LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True,
-            dashboard_address=":0", silence_logs=logging.CRITICAL,
-        )
+        import dask
+
+        # distributed's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which turns
+        # off glibc's dynamic mmap threshold: every numpy temporary above 128 kB is then mapped
+        # and page-faulted afresh, and the per-run analysis ran 2.3-3.3x slower (15 runs of
+        # 4.7 MB: 14.3-17.8 s against 5.3-6.1 s; the LocalCluster's per-run stage 2.9x the
+        # process pool's). Our own cluster does without it (a value set in the environment wins).
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+            cluster = LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True,
+                dashboard_address=":0", silence_logs=logging.CRITICAL,
+            )
         client = Client(cluster)
     _quiet_dask_logs()
     results = [None] * len(tasks)
