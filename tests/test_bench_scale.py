@@ -62,3 +62,11 @@ def test_slope_of_a_power_law():
     assert scale.fit_slope([1, 2, 4, 8], [3 * x**1.5 for x in [1, 2, 4, 8]]) == pytest.approx(1.5)
     with pytest.raises(ValueError):
         scale.fit_slope([1, 1], [1, 2])
+
+
+def test_pages_rewritten_from_the_json_are_the_bench_own(quick, tmp_path):
+    out, _ = quick
+    assert main(["bench", "scale", "--quick", "--from-json", str(out / "bench_scale_quick.json"),
+                 "--out", str(tmp_path)]) == 0
+    for name in ("bench_scale_quick.md", "bench_scale_quick.json"):
+        assert (tmp_path / name).read_text() == (out / name).read_text()

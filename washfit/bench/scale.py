@@ -278,7 +278,8 @@ def summarize(res):
     Returns
     -------
     dict
-        Per executor: ``slope_wall``, ``slope_runs_stage`` (against bytes) [1],
+        Per executor: ``slope_wall``, ``slope_runs_stage`` (against bytes) and
+        ``slope_wall_upper`` (the wall time's, all sizes but the smallest; None with < 3) [1],
         ``fixed_s`` and ``s_per_gb`` of the affine fit of the wall time, ``rss_main_mb`` per size,
         ``rss_growth_mb_per_1000_runs``, ``serial_fraction`` per size, ``speedup_wall`` and
         ``speedup_runs_stage`` (1 worker over ``workers``, largest size); and
@@ -297,6 +298,8 @@ def summarize(res):
         one, par = res["one_worker"][ex], m[-1]
         out["executors"][ex] = {
             "slope_wall": fit_slope(gb, wall), "slope_runs_stage": fit_slope(gb, stage),
+            # without the smallest size, where the fixed cost weighs most (None: < 3 sizes)
+            "slope_wall_upper": fit_slope(gb[1:], wall[1:]) if len(gb) > 2 else None,
             "fixed_s": fixed, "s_per_gb": per_gb,
             "rss_main_mb": rss, "rss_growth_mb_per_1000_runs": 1000 * _affine(runs, rss)[1],
             "serial_fraction": [r["serial_fraction"] for r in m],
@@ -337,21 +340,25 @@ def markdown(res, meta):
          "| main peak RSS [MB] | largest worker [MB] | load |"),
         "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    rows = [(s, r) for s in res["sizes"] for r in s["measurements"].values()]
-    rows += [(res["sizes"][-1], r) for r in res["one_worker"].values()]
+    exs = res["executors"]  # in the order measured (the JSON's keys are sorted)
+    rows = [(s, s["measurements"][ex]) for s in res["sizes"] for ex in exs]
+    rows += [(res["sizes"][-1], res["one_worker"][ex]) for ex in exs]
     for s, r in rows:
         lines.append(
             f"| {s['runs']} | {s['bytes'] / 1e9:.2f} | {r['executor']} | {r['workers']} | "
             f"{r['wall_s']:.1f} | {r['runs_stage_s']:.1f} | {r['serial_s']:.1f} | "
             f"{100 * r['serial_fraction']:.1f} | {r['peak_rss_main_mb']:.0f} | "
             f"{r['peak_rss_largest_child_mb']:.0f} | {r['load_before']:.1f}-{r['load_after']:.1f} |")
-    lines += ["", ("| executor | log-log slope, wall (target 0.9-1.1) | slope, per-run stage | "
+    lines += ["", ("| executor | log-log slope, wall (target 0.9-1.1) | slope, wall, all but the "
+                   "smallest size | slope, per-run stage | "
                    "affine fit of the wall time | main RSS growth per 1000 runs | serial part, "
                    f"largest size (target < 15 %) | speed-up 1 -> {w} workers, wall (per-run stage) |"),
-              "|---|---:|---:|---|---:|---:|---|"]
-    for ex, e in sm["executors"].items():
+              "|---|---:|---:|---:|---|---:|---:|---|"]
+    for ex in exs:
+        e = sm["executors"][ex]
+        upper = "-" if e.get("slope_wall_upper") is None else f"{e['slope_wall_upper']:.3f}"
         lines.append(
-            f"| {ex} | {e['slope_wall']:.3f} | {e['slope_runs_stage']:.3f} | "
+            f"| {ex} | {e['slope_wall']:.3f} | {upper} | {e['slope_runs_stage']:.3f} | "
             f"{e['fixed_s']:.1f} s + {e['s_per_gb']:.1f} s/GB | "
             f"{e['rss_growth_mb_per_1000_runs']:+.0f} MB | {100 * e['serial_fraction'][-1]:.1f} % | "
             f"{e['speedup_wall']:.2f}x ({e['speedup_runs_stage']:.2f}x) |")
@@ -366,7 +373,8 @@ def markdown(res, meta):
 
 def _stage_line(res):
     parts = []
-    for ex, r in res["sizes"][-1]["measurements"].items():
+    for ex in res["executors"]:
+        r = res["sizes"][-1]["measurements"][ex]
         st = {k: v for k, v in r["stages_s"].items() if k != "runs"}
         st["start-up and summary (outside the stages)"] = r["outside_stages_s"]
         parts.append(f"{ex}: " + ", ".join(f"{k} {v:.2f}" for k, v in st.items() if v >= 0.005))
@@ -393,6 +401,9 @@ def register(subparsers):
                    help="simulate the campaign into DIR and keep it (reused when it holds runs)")
     p.add_argument("--quick", action="store_true",
                    help="10 runs of 50 kB, sizes 5 and 10; writes bench_scale_quick.*")
+    p.add_argument("--from-json", type=Path, default=None, metavar="FILE",
+                   help="recompute the summary and rewrite the pages from a JSON this bench wrote "
+                        "(no measurement)")
     p.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR",
                    help="folder of bench_scale.{json,md} (default reports/)")
     p.set_defaults(func=run)
@@ -413,14 +424,21 @@ def run(args):
     """Run the benchmark; print its table; write bench_scale[_quick].{json,md}; return 0."""
     from washfit.atomic import write_json, write_text
 
-    runs, sizes, mb = _settings(args)
-    base = args.tmp or Path(tempfile.gettempdir())
-    with tempfile.TemporaryDirectory(prefix="washfit-bench-scale-", dir=base) as tmp:
-        tmp = Path(tmp)
-        files, meta = _campaign(args.keep or tmp / "campaign", runs, mb)
-        res = bench_scale(files, tmp, sizes, tuple(args.executors), args.workers,
-                          calibrate=300_000 if args.quick else 3_000_000)
-    res["campaign"] = meta
+    if args.from_json is not None:
+        import json
+
+        res = json.loads(args.from_json.read_text())
+        res["summary"] = summarize(res)
+        meta = res["campaign"]
+    else:
+        runs, sizes, mb = _settings(args)
+        base = args.tmp or Path(tempfile.gettempdir())
+        with tempfile.TemporaryDirectory(prefix="washfit-bench-scale-", dir=base) as tmp:
+            tmp = Path(tmp)
+            files, meta = _campaign(args.keep or tmp / "campaign", runs, mb)
+            res = bench_scale(files, tmp, sizes, tuple(args.executors), args.workers,
+                              calibrate=300_000 if args.quick else 3_000_000)
+        res["campaign"] = meta
     stem = "bench_scale_quick" if args.quick else "bench_scale"
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(args.out / f"{stem}.json", res)
