@@ -115,3 +115,16 @@ def test_localcluster_workers_one_blas_thread_and_glibc_malloc_left_alone():
     # distributed's default MALLOC_TRIM_THRESHOLD_ made the per-run analysis 2-3x slower
     tasks = [Task("blas", ("OPENBLAS_NUM_THREADS",)), Task("trim", ("MALLOC_TRIM_THRESHOLD_",))]
     assert run_tasks(os.getenv, tasks, executor="dask", workers=1) == ["1", None]
+
+
+def test_dask_keeps_a_bounded_window_of_tasks_and_the_task_order(monkeypatch):
+    # 9 tasks through a window of 4 (one worker thread): each result in its task's place
+    from washfit.campaign import executors
+
+    monkeypatch.setattr(executors, "DASK_WINDOW", 1)
+    names = ["OPENBLAS_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS"] * 3
+    tasks = [Task(f"env-{i}", (n,)) for i, n in enumerate(names)]
+    seen = []
+    out = run_tasks(os.getenv, tasks, executor="dask", workers=1,
+                    on_result=lambda i, r: seen.append(i))
+    assert out == ["1", None, "1"] * 3 and sorted(seen) == list(range(9))

@@ -339,6 +339,22 @@ def _quiet_dask_logs():
             logging.getLogger(name).setLevel(logging.WARNING)
 
 
+#: Fewest dask tasks kept in flight (see :func:`_dask_window`).
+DASK_WINDOW = 64
+
+
+def _dask_window(client):
+    # Tasks in flight at a time: 4 per worker thread the cluster has now, at least DASK_WINDOW
+    # (a cluster that grows later still finds work queued). Submitting every run at once made
+    # the main process, which holds a LocalCluster's scheduler, grow ~25 kB a run while the
+    # runs were analysed (250 -> 272 MB peak for 125 -> 1000 runs).
+    try:
+        threads = sum(client.nthreads().values())
+    except Exception:  # noqa: BLE001  a scheduler that cannot say: the floor
+        threads = 0
+    return max(DASK_WINDOW, 4 * threads)
+
+
 def _run_dask(fn, tasks, workers, scheduler, on_result, background=None):
     try:
         from distributed import Client, LocalCluster, as_completed
@@ -372,14 +388,23 @@ def _run_dask(fn, tasks, workers, scheduler, on_result, background=None):
         # The per-run function never raises for data problems, so `retries` (and the scheduler's
         # own rescheduling of tasks whose worker died, up to distributed.scheduler.allowed-failures)
         # only ever act on faults of the infrastructure.
-        futures = [
-            client.submit(fn, *task.args, key=task.key, retries=MAX_ATTEMPTS - 1, pure=False)
-            for task in tasks
-        ]
-        index = {f.key: i for i, f in enumerate(futures)}
+        window = _dask_window(client)
+        queue = list(range(len(tasks)))[::-1]  # a stack: pop() gives task order
+        index = {}
+
+        def submit():
+            i = queue.pop()
+            fut = client.submit(fn, *tasks[i].args, key=tasks[i].key, retries=MAX_ATTEMPTS - 1,
+                                pure=False)
+            index[fut.key] = i
+            return fut
+
+        pending = as_completed([submit() for _ in range(min(window, len(queue)))])
         background.start()
-        for fut in as_completed(futures):
-            i = index[fut.key]
+        for fut in pending:
+            i = index.pop(fut.key)
+            if queue:  # the next task before this result is handled: no worker idles meanwhile
+                pending.add(submit())
             try:
                 # If the worker holding a finished result died before we gathered it, the
                 # scheduler recomputes the task and result() waits for it.
