@@ -246,8 +246,9 @@ def _ar1_plus_white(rng, n, a, white):
 def test_mean_lift_stderr_counts_the_granular_noise_correlation():
     # low-pass granular noise (AR(1), corner 1 Hz at 100 Hz: a = 0.939) plus white electronic
     # noise, 10 s records: the mean's error must be calibrated, |z| = |mean| / stderr with the
-    # median of |t_15| (0.69, the error has 15 degrees of freedom); plain batch means of 16
-    # segments (the former estimate) are too small, so their |z| runs high
+    # median of |t_15| / sqrt(15/13) (0.64: the error has 15 degrees of freedom and is scaled to
+    # an RMS z of 1); plain batch means of 16 segments (the former estimate) are too small, so
+    # their |z| runs high
     from washfit.transfer import _mean_stderr
 
     rng = np.random.default_rng(21)
@@ -259,5 +260,6 @@ def test_mean_lift_stderr_counts_the_granular_noise_correlation():
         b = np.array([s.mean() for s in np.array_split(x, 16)])
         z_old.append(x.mean() / (b.std(ddof=1) / 4))
     med_new, med_old = np.median(np.abs(z_new)), np.median(np.abs(z_old))
-    assert 0.64 < med_new < 0.75, med_new
+    assert 0.59 < med_new < 0.70, med_new
+    assert 0.9 < math.sqrt(np.mean(np.square(z_new))) < 1.1
     assert med_old > 0.75, med_old

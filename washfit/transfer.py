@@ -268,7 +268,12 @@ def _mean_stderr(d):
     w_t = d_t − a d_{t−1} with a = γ(2)/γ(1) (AR(1) noise plus white noise, the electronic one,
     has autocovariances γ(l) ∝ a^l for l >= 1, so the ratio is right where the lag-1
     autocorrelation is not), its batch means taken, and the variance scaled back by
-    1/(1 − a)² (Andrews & Monahan 1992). Measured on the same runs: RMS z 1.02.
+    1/(1 − a)² (Andrews & Monahan 1992). The batch means give the variance from ν = 15 degrees
+    of freedom, so e/ŝ has t_ν tails and E[e²/ŝ²] = ν/(ν − 2): the error returned is ŝ
+    √(ν/(ν − 2)), whose square is the mean squared error (per-run RMS z 1), as the random-effects
+    pool of the runs' μ assumes of a known variance (with ŝ alone REML read the t tails as a
+    spread: median τ 0.0023 on 160 sand-free campaigns, 0 with the factor; coverage of the
+    campaign's μ 0.66 · RMS z 1.09 against 0.68 · 1.04).
     """
     n = d.size
     if n < 2 * _MEAN_BATCHES + 3:
@@ -277,7 +282,8 @@ def _mean_stderr(d):
     a = min(max(g2 / g1, 0.0), _MAX_AR) if g1 > 0 else 0.0
     w = d[1:] - a * d[:-1]
     means = np.array([s.mean() for s in np.array_split(w, _MEAN_BATCHES)])
-    return float(means.std(ddof=1) / math.sqrt(means.size) / (1 - a))
+    dof = means.size - 1
+    return float(means.std(ddof=1) / math.sqrt(means.size) / (1 - a) * math.sqrt(dof / (dof - 2)))
 
 
 def analyze_run(ds, tier="accurate", refine=False):
