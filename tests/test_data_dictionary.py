@@ -74,11 +74,14 @@ def test_entries_have_a_unit_a_kind_and_a_meaning():
 def test_json_keys_are_described_and_written(example_out, name):
     keys = datadict.json_keys(name)
     assert all(keys.values()), [k for k, d in keys.items() if not d]
+    data = json.loads((example_out["accurate"] / name).read_text())
     # The keys inside them too (counts.ok, runs[].path, (estimate).value, ...).
     nested = datadict.json_keys(name, nested=True)
     assert set(keys) <= set(nested) and len(nested) > len(keys)
     assert [k for k, d in nested.items() if not d] == [], f"{name}: nested keys without a description"
-    data = json.loads((example_out["accurate"] / name).read_text())
+    # Every key the example writes, at any depth, is one of them (maps' keys are data).
+    assert datadict.undocumented_keys(name, data) == [], \
+        f"{name}: written but not described in data_schema/{name.replace('.json', '.schema.json')}"
     # additionalProperties is false in each schema (tests/test_results.py validates the files):
     # every key written is one of these; the required ones are always written.
     assert set(data) <= set(keys)
@@ -91,6 +94,15 @@ def test_nested_keys_are_paths_of_the_schema():
     assert "stages.*.status" not in keys
     assert keys["runs[].elapsed.read"] == "reading the file [s]"
     assert "(estimate).value" in datadict.json_keys("constants.json", nested=True)
+
+
+def test_undocumented_keys_are_found_at_any_depth():
+    data = {"counts": {"ok": 1, "extra": 2}, "runs": [{"path": "a", "colour": "red"}],
+            "stages": {"scan": {"status": "done", "mood": "good"}},
+            "settings": {"tier": "fast", "colour": "red"}, "whatever": 1}
+    # counts, a run and the top level are closed (additionalProperties false): validation
+    # refuses their unknown keys; stages is a map, whose keys are data.
+    assert datadict.undocumented_keys("summary.json", data) == ["(stage).mood", "settings.colour"]
 
 
 def test_readme_table_is_the_rendered_dictionary():

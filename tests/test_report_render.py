@@ -9,12 +9,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
-from matplotlib.layout_engine import PlaceHolderLayoutEngine
 from report_data import make_results
 
 from washfit.report import build_report, figures, load_results
 from washfit.report.pdf import A4, _place_figure
-from washfit.report.render import apply_layout, layout_of, render_png
+from washfit.report.render import Drawing, apply_layout, layout_of, render_png
+from washfit.report.tables import build_sections
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,8 @@ def _inches(fig):
 def test_frozen_layout_renders_the_same_png(results):
     fig = figures.plot_b_c(load_results(results)).figure
     first = render_png(fig)
-    assert isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine)  # constrained layout off
+    # No engine at all (a placeholder would make savefig draw the figure twice).
+    assert fig.get_layout_engine() is None
     # Drawn again without a layout engine run, the figure is the same image.
     assert render_png(fig).png == first.png
 
@@ -80,3 +81,21 @@ def test_workers_change_no_byte_of_the_reports(results, tmp_path):
     serial = [(results / f).read_bytes() for f in ("report.html", "report.pdf")]
     build_report(results, workers=2)
     assert [(results / f).read_bytes() for f in ("report.html", "report.pdf")] == serial
+
+
+def test_workers_send_the_pngs_and_layouts_this_process_would_make(results):
+    res = load_results(results)
+    builders = figures.figure_builders()[:3]  # Fig. 4, the Fig. 5a groups, Fig. 5b
+    with Drawing(res, builders, 0, text=build_sections) as here:
+        assert here.workers == 0
+        pngs = here.pngs()
+        local = {f.key: pngs[id(f)].png for f in here.figures if f.ok}
+        text = here.text()
+    with Drawing(res, builders, 2, text=build_sections) as there:
+        assert there.workers == 2  # forked: this is the path under test
+        pngs = there.pngs()
+        remote = {f.key: pngs[id(f)].png for f in there.figures if f.ok}
+        assert there.text() == text
+        boxes = [layout_of(f.figure) for f in there.figures if f.ok]
+    assert remote == local and len(local) >= 3
+    assert boxes == [layout_of(f.figure) for f in here.figures if f.ok]

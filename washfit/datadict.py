@@ -17,7 +17,8 @@ import json
 import sys
 from pathlib import Path
 
-__all__ = ["CSV_FILES", "JSON_FILES", "column", "columns", "json_keys", "markdown", "sync_readme"]
+__all__ = ["CSV_FILES", "JSON_FILES", "column", "columns", "json_keys", "markdown", "sync_readme",
+           "undocumented_keys"]
 
 #: The CSV outputs the dictionary covers, in the README's order.
 CSV_FILES = ("runs.csv", "groups.csv", "gcheck.csv", "scans.csv", "series.csv")
@@ -151,6 +152,60 @@ def _inside(node, root, path, out, listed):
             _inside(sub, root, path + ".*", out, listed)
     for sub in target.get("anyOf", []) + target.get("oneOf", []):
         _inside(sub, root, path, out, listed)
+
+
+def undocumented_keys(file, data):
+    """Return the keys of `data` (a JSON output, loaded) that its schema does not describe.
+
+    Parameters
+    ----------
+    file : str
+        A name of :data:`JSON_FILES`. [-]
+    data : dict
+        The file's content. [-]
+
+    Returns
+    -------
+    list of str
+        Paths, as :func:`json_keys` with ``nested=True`` writes them (``runs[].path``), of the
+        keys written in an object whose schema names no such key, or names it without a
+        description; a key of a map (an object whose keys are data, such as ``stages``) is not
+        one. Empty when every key is described. [-]
+
+    Raises
+    ------
+    FileNotFoundError
+        When the schema is not installed.
+    """
+    schema = json.loads(_data_file(file.replace(".json", ".schema.json")).read_text(encoding="utf-8"))
+    out = []
+    _check(data, schema, schema, "", out)
+    return sorted(set(out))
+
+
+def _check(data, node, root, path, out):
+    # Walk `data` along its schema `node`, collecting the paths of undescribed keys into `out`.
+    target, name = _resolve(node, root)
+    path = f"({name})" if name is not None and _has_keys(target) else path
+    if isinstance(data, dict):
+        props, extra = target.get("properties", {}), target.get("additionalProperties")
+        for key, value in data.items():
+            p = f"{path}.{key}" if path else key
+            if key in props:
+                sub, _ = _resolve(props[key], root)
+                if not (props[key].get("description") or sub.get("description")):
+                    out.append(p)
+                _check(value, props[key], root, p, out)
+            elif isinstance(extra, dict):
+                _check(value, extra, root, f"{path}.*", out)
+            elif extra is not False:  # false: the schema's validation refuses the key anyway
+                out.append(p)
+    elif isinstance(data, list) and isinstance(target.get("items"), dict):
+        for value in data:
+            _check(value, target["items"], root, path + "[]", out)
+    for sub in target.get("anyOf", []) + target.get("oneOf", []):
+        if _has_keys(_resolve(sub, root)[0]):
+            _check(data, sub, root, path, out)
 
 
 def _has_keys(node):

@@ -6,13 +6,14 @@ example campaign (or ``--campaign``):
 1. ``washfit analyze --force --no-report``: the analysis (scan, hash, runs, laws, stability),
    wall and CPU time, and its stages' times from summary.json;
 2. the report stage as ``washfit analyze`` runs it: the imports it adds, then
-   :func:`washfit.report.build_report` on the results just written with the default worker
-   count, and again with no worker process (the order of the two alternates between repeats),
+   :func:`washfit.report.build_report` on the results just written with one worker process,
+   and again with none (the order of the two alternates between repeats; the default picks a
+   worker only when the load average leaves a CPU idle, and is recorded),
    wall time and CPU time of this process and of its workers; the report stage's time is the
    imports' plus the build's;
 3. once, where the report's time goes: drawing the figures, their PNGs (which lay them out),
-   the PDF's text and figure pages and the fonts' embedding (TrueType Type 42, which keeps the
-   PDF's text searchable, against Type 3).
+   the PDF's text and figure pages and the fonts' embedding, with TrueType (Type 42) fonts as the
+   report has them and with Type 3 fonts.
 
 The reports built with and without workers are checked to be the same bytes. The medians over ``--repeat``
 are reported with the machine's load average; on a shared machine wall times depend on the
@@ -65,7 +66,7 @@ rec["report_imports"] = since(start)
 rec["default_workers"] = render.default_workers()
 for name in order:
     start = clock()
-    build_report(out, workers=None if name == "default" else 0)
+    build_report(out, workers=1 if name == "worker" else 0)
     rec[name] = since(start)
     rec[name]["sha256"] = hashlib.sha256((out / "report.pdf").read_bytes()
                                          + (out / "report.html").read_bytes()).hexdigest()
@@ -98,16 +99,16 @@ sections, rec["build the text"] = timed(build_sections, res)
 _, rec["PNGs (lays each figure out)"] = timed(lambda: [render_png(f.figure) for f in figs])
 pages = [pg for s in sections.values() for pg in P._paginate(P._section_lines(s))]
 for fonttype in (42, 3):
-    path = os.path.join(out, f"parts_{fonttype}.pdf")
+    if fonttype != 42:  # the figures again, as the report has them before its PDF
+        figs = [f for f in all_figures(res) if f.ok]
+        [render_png(f.figure) for f in figs]
     with matplotlib.rc_context({"pdf.fonttype": fonttype}):
-        pdf = PdfPages(path)
-        _, text = timed(lambda: [pdf.savefig(P._draw_text_page(pg)) for pg in pages])
-        if fonttype == 42:
-            _, rec["PDF figure pages"] = timed(lambda: [pdf.savefig(P._place_figure(f)) for f in figs])
-            rec["PDF text pages"] = text
-        _, rec[f"PDF fonts embedded, Type {fonttype}" + (" (text pages only)" if fonttype == 3 else "")] = timed(pdf.close)
-    if fonttype == 3:
-        rec["PDF text pages, Type 3"] = text
+        pdf = PdfPages(os.path.join(out, f"parts_{fonttype}.pdf"))
+        _, rec[f"PDF text pages, Type {fonttype}"] = timed(
+            lambda: [pdf.savefig(P._draw_text_page(pg)) for pg in pages])
+        _, rec[f"PDF figure pages, Type {fonttype}"] = timed(
+            lambda: [pdf.savefig(P._place_figure(f)) for f in figs])
+        _, rec[f"PDF fonts embedded, Type {fonttype}"] = timed(pdf.close)
 rec["_counts"] = {"figures": len(figs), "text_pages": len(pages),
                   "text_lines": sum(len(pg) for pg in pages)}
 print("BENCH_JSON " + json.dumps(rec))
@@ -155,7 +156,7 @@ def bench(campaign=EXAMPLE, repeat=3):
     -------
     dict
         Per repeat and as medians: wall and CPU times [s] of the analysis and of the report with
-        the default workers and with none; the report's parts [s]; the load average before and
+        one worker process and with none; the report's parts [s]; the load average before and
         after; whether every report was the same bytes.
 
     Raises
@@ -169,28 +170,28 @@ def bench(campaign=EXAMPLE, repeat=3):
     with tempfile.TemporaryDirectory(prefix="washfit-bench-report-") as tmp:
         out = Path(tmp) / "out"
         for i in range(int(repeat)):
-            order = ["default", "serial"] if i % 2 == 0 else ["serial", "default"]
+            order = ["worker", "serial"] if i % 2 == 0 else ["serial", "worker"]
             recs.append(_child(_DRIVER, campaign, out, json.dumps(order)))
             print(f"repeat {i + 1}: analysis {recs[-1]['analysis']['wall']:.1f} s, report imports "
-                  f"{recs[-1]['report_imports']['wall']:.1f} s + build {recs[-1]['default']['wall']:.1f} s "
-                  f"(no worker: {recs[-1]['serial']['wall']:.1f} s)", file=sys.stderr)
+                  f"{recs[-1]['report_imports']['wall']:.1f} s + build {recs[-1]['worker']['wall']:.1f} s "
+                  f"with a worker, {recs[-1]['serial']['wall']:.1f} s without", file=sys.stderr)
         parts = _child(_PARTS, out)
     # Within a repeat (the same results) the two reports must be the same bytes; across
     # repeats summary.json's times differ, and so do the reports.
-    same = all(r["default"]["sha256"] == r["serial"]["sha256"] for r in recs)
+    same = all(r["worker"]["sha256"] == r["serial"]["sha256"] for r in recs)
     for rec in recs:  # the report stage: its imports, then the build
-        for key in ("default", "serial"):
+        for key in ("worker", "serial"):
             rec[f"{key}_stage"] = {f: rec["report_imports"][f] + rec[key][f]
                                    for f in ("wall", "cpu", "workers_cpu")}
     med = {key: {f: _median(recs, key, f) for f in ("wall", "cpu", "workers_cpu")}
-           for key in ("analysis", "report_imports", "default_stage", "serial_stage")}
+           for key in ("analysis", "report_imports", "worker_stage", "serial_stage")}
     return {
         "campaign": str(campaign), "repeat": int(repeat), "cpus": os.cpu_count(),
-        "default_workers": recs[0]["default_workers"],
+        "default_workers": [r["default_workers"] for r in recs],
         "load_before": list(load0), "load_after": list(os.getloadavg()),
         "median": med,
-        "report_over_analysis_wall": med["default_stage"]["wall"] / med["analysis"]["wall"],
-        "report_over_analysis_cpu": med["default_stage"]["cpu"] / med["analysis"]["cpu"],
+        "worker_report_over_analysis_wall": med["worker_stage"]["wall"] / med["analysis"]["wall"],
+        "worker_report_over_analysis_cpu": med["worker_stage"]["cpu"] / med["analysis"]["cpu"],
         "serial_report_over_analysis_wall": med["serial_stage"]["wall"] / med["analysis"]["wall"],
         "serial_report_over_analysis_cpu": med["serial_stage"]["cpu"] / med["analysis"]["cpu"],
         "same_bytes": same, "repeats": recs, "parts": parts,
@@ -210,11 +211,10 @@ def markdown(r):
     str
     """
     m = r["median"]
-    w = r["default_workers"]
 
     def row(name, key):
         x = m[key]
-        extra = f"{x['workers_cpu']:.2f}" if key == "default_stage" and w else "–"
+        extra = f"{x['workers_cpu']:.2f}" if key == "worker_stage" else "–"
         return f"| {name} | {x['wall']:.2f} | {x['cpu']:.2f} | {extra} |"
 
     load = ", ".join(f"{x:.1f}" for x in r["load_before"]) + " → " + ", ".join(
@@ -228,16 +228,18 @@ def markdown(r):
         "| stage | wall [s] | CPU of this process [s] | CPU of the workers [s] |",
         "|---|---|---|---|",
         row("analysis (`washfit analyze --no-report`)", "analysis"),
-        row(f"report stage, default ({w} worker{'s' if w != 1 else ''})", "default_stage"),
+        row("report stage, one worker process", "worker_stage"),
         row("report stage, no worker", "serial_stage"),
         row("of which the report's imports", "report_imports"),
         "",
         ("The report stage is its imports (matplotlib, the report's modules) plus the build "
          "(`washfit.report.build_report`)."),
         "",
-        (f"Report over analysis: wall {r['report_over_analysis_wall']:.2f}×, CPU of the main process "
-         f"{r['report_over_analysis_cpu']:.2f}× (no worker: wall "
-         f"{r['serial_report_over_analysis_wall']:.2f}×, CPU {r['serial_report_over_analysis_cpu']:.2f}×). "
+        (f"Report over analysis, no worker: wall {r['serial_report_over_analysis_wall']:.2f}×, CPU "
+         f"{r['serial_report_over_analysis_cpu']:.2f}×; one worker: wall "
+         f"{r['worker_report_over_analysis_wall']:.2f}×, CPU of the main process "
+         f"{r['worker_report_over_analysis_cpu']:.2f}×. At that load the default started "
+         f"{', '.join(map(str, r['default_workers']))} worker(s) in the repeats. "
          f"With and without workers, the reports were the same bytes: "
          f"{'yes' if r['same_bytes'] else 'NO'}."),
         "",

@@ -158,7 +158,7 @@ def _place_figure(result):
     was not rendered), at its own size. Only a figure too large for the page is laid out again
     into the page's figure box.
     """
-    from washfit.report.render import freeze_layout, place_on_page
+    from washfit.report.render import freeze_layout, place_on_page, was_frozen
 
     fig = result.figure
     top, width_frac, max_h = 0.93, 0.88, 0.70
@@ -167,7 +167,7 @@ def _place_figure(result):
         w, h = fig.get_size_inches()
         hfrac = min(max_h, h * (A4[0] * width_frac / w) / A4[1])
         fig.set_size_inches(*A4)
-        if fig.get_layout_engine() is not None:  # constrained layout, frozen or not, anew
+        if fig.get_layout_engine() is not None or was_frozen(fig):  # constrained layout, anew
             fig.set_layout_engine("constrained", rect=(0.06, top - hfrac, width_frac, hfrac))
     fig.text(0.06, 0.955, result.title, fontsize=12, weight="bold", family="DejaVu Sans", va="baseline")
     y = top - hfrac - 0.025

@@ -1,11 +1,13 @@
 """Each figure of a report laid out once: its PNG and its PDF page come from that one layout.
 
-A report figure uses constrained layout, which matplotlib runs again on every ``savefig`` (a
-layout pass costs as much as drawing the figure). :func:`render_png` renders a figure's PNG,
-which lays the figure out at the PNG's resolution, then freezes that layout
-(:func:`freeze_layout`); the PDF then places the same figure, at the same size, onto its A4 page
-(:func:`place_on_page`) by moving its axes, without a second layout. The PDF page therefore shows
-the figure exactly as the HTML does.
+A report figure uses constrained layout: on every ``savefig`` of a figure with a layout engine
+(any, even matplotlib's placeholder) matplotlib first draws the whole figure with rendering off
+to lay it out, then draws it again, and the layout draw costs as much as the real one.
+:func:`render_png` renders a figure's PNG, which lays the figure out at the PNG's resolution,
+then freezes that layout (:func:`freeze_layout`: the axes keep their positions, the engine is
+removed); the PDF then places the same figure, at the same size, onto its A4 page
+(:func:`place_on_page`) by moving its axes, and draws it once. The PDF page therefore shows the
+figure exactly as the HTML does: three draws per figure instead of four.
 
 :class:`Drawing` does this for a whole report, optionally with worker processes: the workers
 (forked, so nothing is imported again) draw the figures, render their PNGs and send back each
@@ -19,6 +21,9 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import sys
+import threading
+import weakref
 from concurrent.futures import ProcessPoolExecutor
 from typing import NamedTuple
 
@@ -36,6 +41,7 @@ __all__ = [
     "layout_of",
     "place_on_page",
     "render_png",
+    "was_frozen",
 ]
 
 log = logging.getLogger(__name__)
@@ -58,7 +64,7 @@ class Rendered(NamedTuple):
 
 
 def freeze_layout(fig):
-    """Keep `fig`'s current axes positions: no layout engine runs on later draws.
+    """Keep `fig`'s current axes positions: no layout engine runs on later draws (it is removed).
 
     When the figure's layout engine has not run since the figure was made (it was never drawn),
     it runs once here, at the figure's own resolution.
@@ -75,13 +81,38 @@ def freeze_layout(fig):
     """
     if _has_layout(fig):
         fig.draw_without_rendering()
-        fig.set_layout_engine("none")
+        _freeze(fig)
     return fig
 
 
 def _has_layout(fig):
     engine = fig.get_layout_engine()
     return engine is not None and not isinstance(engine, PlaceHolderLayoutEngine)
+
+
+#: Figures whose layout engine was removed by a freeze (they were laid out by one).
+_FROZEN = weakref.WeakSet()
+
+
+def _freeze(fig):
+    # No layout engine at all, not even matplotlib's placeholder: with any engine set, savefig
+    # draws the whole figure once more (renderer disabled) before drawing it.
+    fig.set_layout_engine(None)
+    _FROZEN.add(fig)
+
+
+def was_frozen(fig):
+    """Whether `fig`'s layout engine was removed by :func:`freeze_layout` or a PNG render.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+
+    Returns
+    -------
+    bool
+    """
+    return fig in _FROZEN
 
 
 def render_png(fig):
@@ -104,7 +135,7 @@ def render_png(fig):
     png, width, height = figure_png(fig)
     # savefig ran the layout engine at the PNG's resolution: that layout is the one kept.
     if _has_layout(fig):
-        fig.set_layout_engine("none")
+        _freeze(fig)
     return Rendered(png, width, height)
 
 
@@ -184,28 +215,38 @@ def apply_layout(fig, boxes):
         ax._set_position(Bbox.from_extents(*original), which="original")
         ax._set_position(Bbox.from_extents(*active), which="active")
     if _has_layout(fig):
-        fig.set_layout_engine("none")
+        _freeze(fig)
     return True
 
 
 def default_workers():
-    """Worker processes worth starting for a report: the CPUs this process may use, less one.
+    """Worker processes worth starting for a report: the idle CPUs, less one for this process.
 
-    This process keeps one CPU for the PDF; at most 3 workers, 0 (none) on one CPU or where
-    processes cannot be forked.
+    This process keeps one CPU for the PDF; at most 3 workers, and no more than the CPUs the
+    load average leaves idle (on a busy machine a worker only competes with this process: the
+    report then took as long or longer with one, ``washfit bench report``). None (0) on one CPU,
+    off Linux (the workers are forked, which only Linux does safely with these libraries), in a
+    daemon process (which may not have children) and while other threads run in this process
+    (a fork copies none of them, nor what locks they hold).
 
     Returns
     -------
     int
         Workers. [1]
     """
-    if "fork" not in multiprocessing.get_all_start_methods():
+    if not _can_fork() or threading.active_count() > 1:
         return 0
     try:
         cpus = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
         cpus = os.cpu_count() or 1
-    return max(0, min(cpus - 1, 3))
+    idle = int(cpus - os.getloadavg()[0])
+    return max(0, min(cpus - 1, 3, idle))
+
+
+def _can_fork():
+    return (sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+            and not multiprocessing.current_process().daemon)
 
 
 # What the forked workers draw: (results, builders), set before the pool forks them.
@@ -247,6 +288,8 @@ class Drawing:
 
     Attributes
     ----------
+    workers : int
+        Worker processes started (0 where they cannot be: see :func:`default_workers`). [1]
     groups : list of list of FigureResult
         Each builder's figures (drawn in this process).
     figures : list of FigureResult
@@ -255,14 +298,20 @@ class Drawing:
 
     def __init__(self, res, builders, workers=0, text=None):
         global _JOB
-        self._pool, self._futures, self._text = None, [], None
+        self._pool, self._futures, self._text, self.workers = None, [], None, 0
         self._res, self._text_fn = res, text
-        if workers > 0 and len(builders) > 1 and "fork" in multiprocessing.get_all_start_methods():
+        if workers > 0 and len(builders) > 1 and _can_fork():
             _JOB = (res, builders, text)
-            self._pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"))
-            if text is not None:
-                self._text = self._pool.submit(_text_task)
-            self._futures = [self._pool.submit(_render_task, k) for k in range(len(builders))]
+            try:
+                self._pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"))
+                if text is not None:
+                    self._text = self._pool.submit(_text_task)
+                self._futures = [self._pool.submit(_render_task, k) for k in range(len(builders))]
+                self.workers = workers
+            except (OSError, RuntimeError) as exc:  # no processes to be had: all of it here
+                log.debug("report workers not started (%s); drawing here", exc)
+                self.__exit__(None, None, None)
+                self._futures, self._text, self.workers = [], None, 0
         self.groups = [build(res) for build in builders]
         self.figures = [f for g in self.groups for f in g]
         self._where = {id(f): (k, j) for k, g in enumerate(self.groups) for j, f in enumerate(g)}
