@@ -379,6 +379,10 @@ def _chi_zoom(ax, x, chi, err, series, ref, ref_err):
         return False  # runs in both halves: no room that hides none of them
     p = math.floor(math.log10(reach))
     scale = 10.0 ** p
+    # The main axis' ticks beside the inset would read as the inset's values: keep the others.
+    lo, hi = y0 + box[1] * (y1 - y0), y0 + (box[1] + box[3]) * (y1 - y0)
+    ax.set_yticks([t for t in ax.get_yticks() if y0 <= t <= y1 and not lo <= t <= hi])
+    ax.set_ylim(y0, y1)
     ins = ax.inset_axes(box)
     ins.patch.set_alpha(0.7)  # the paper's band shows through
     for sel, i, _ in series:
