@@ -122,12 +122,35 @@ def peak_rss(folder, out, *extra):
     RuntimeError
         When the command fails.
     """
+    return measured_analyze(folder, out, *extra)[1:]
+
+
+def measured_analyze(folder, out, *extra):
+    """One ``washfit analyze --force --no-report`` of `folder` in a fresh process, measured.
+
+    Parameters
+    ----------
+    folder, out : pathlib.Path
+        Campaign and output folders. [-]
+    *extra : str
+        More ``washfit analyze`` options. [-]
+
+    Returns
+    -------
+    (float, float, float)
+        Wall time [s], peak RSS of the main process and of its largest child process [MB].
+
+    Raises
+    ------
+    RuntimeError
+        When the command fails.
+    """
     cmd = [sys.executable, "-c", PEAK_RSS, "analyze", str(folder), "--out", str(out), "--force",
            "--quiet", "--fail-on", "never", "--no-report", *extra]
-    _, proc = measure(cmd, 1)
+    wall, proc = measure(cmd, 1)
     own, kids = next(line.split()[1:] for line in proc.stderr.splitlines()
                      if line.startswith("PEAK_RSS_KB"))
-    return int(own) / 1024, int(kids) / 1024
+    return wall, int(own) / 1024, int(kids) / 1024
 
 
 def _burn(n):

@@ -30,12 +30,11 @@ import hashlib
 import math
 import os
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-from washfit.bench.campaign import PEAK_RSS, machine_speedup, measure
+from washfit.bench.campaign import machine_speedup, measured_analyze
 
 __all__ = ["bench_scale", "fit_slope", "register", "run", "scale_config", "simulate_scale_campaign"]
 
@@ -184,20 +183,16 @@ def _analyze(folder, out, executor, workers):
     """One ``washfit analyze`` in a fresh process: wall, peak RSS, stages, runs.csv digest."""
     from washfit.results import Summary
 
-    cmd = [sys.executable, "-c", PEAK_RSS, "analyze", str(folder), "--out", str(out), "--force",
-           "--quiet", "--fail-on", "never", "--no-report", "--tier", "fast",
-           "--executor", executor, "--workers", str(workers)]
     load = os.getloadavg()[0]
-    wall, proc = measure(cmd, 1)
-    own, kids = next(line.split()[1:] for line in proc.stderr.splitlines()
-                     if line.startswith("PEAK_RSS_KB"))
+    wall, own, kids = measured_analyze(folder, out, "--tier", "fast", "--executor", executor,
+                                       "--workers", str(workers))
     summary = Summary.read(Path(out) / "summary.json")
     stages = {k: float(s.get("elapsed", 0.0)) for k, s in summary.stages.items()}
     runs_stage = stages["runs"]
     rec = {"executor": executor, "workers": workers, "wall_s": wall, "runs_stage_s": runs_stage,
            "serial_s": wall - runs_stage, "serial_fraction": (wall - runs_stage) / wall,
            "stages_s": stages, "outside_stages_s": wall - sum(stages.values()),
-           "peak_rss_main_mb": int(own) / 1024, "peak_rss_largest_child_mb": int(kids) / 1024,
+           "peak_rss_main_mb": own, "peak_rss_largest_child_mb": kids,
            "counts": dict(summary.counts), "load_before": load, "load_after": os.getloadavg()[0],
            "runs_csv_sha256": hashlib.sha256((Path(out) / "runs.csv").read_bytes()).hexdigest()}
     shutil.rmtree(out)
