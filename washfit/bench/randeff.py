@@ -35,7 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SAND", "bench_randeff", "campaign_records", "markdown", "register", "run", "summarize"]
+__all__ = ["SAND", "bench_randeff", "campaign_records", "markdown", "pool_tables", "register", "run",
+           "summarize"]
 
 log = logging.getLogger("washfit.bench.randeff")
 
@@ -180,11 +181,15 @@ def markdown(summary, settings):
     """The bench's Markdown: coverage · RMS z per route and constant, RMS ratio, spreads."""
     n = settings["n_campaigns"]
     head = (f"# washfit bench randeff ({n} campaigns with sand variation, {n} without)")
-    setup = (f"Sand variation per run: {', '.join(f'{k} {v:g}' for k, v in SAND.items())}; granular "
-             f"noise {settings['noise']:g} of |H|; demodulation: fast tier; seeds "
-             f"{settings.get('seed', '?')}+i with variation, {settings.get('seed_off', '?')}+i without "
-             f"(independent noise); machine load "
-             f"{settings.get('load', 'n/a')}; {settings.get('seconds', 0):.0f} s.")
+    if "sources" in settings:  # pooled stored tables (pool_tables)
+        origin = (f"pooled from {len(settings['sources'])} stored runs of the bench: "
+                  + "; ".join(settings["sources"]) + ".")
+    else:
+        origin = (f"seeds {settings.get('seed', '?')}+i with variation, "
+                  f"{settings.get('seed_off', '?')}+i without (independent noise); machine load "
+                  f"{settings.get('load', 'n/a')}; {settings.get('seconds', 0):.0f} s.")
+    setup = (f"Sand variation per run: {', '.join(f'{k} {v:g}' for k, v in settings.get('sand', SAND).items())}; granular "
+             f"noise {settings['noise']:g} of |H|; demodulation: fast tier; {origin}")
     cell = ("Cell: 1σ coverage · RMS z (calibrated: 0.68 · 1.00; binomial sd of a coverage over "
             f"{n} campaigns {math.sqrt(0.683 * 0.317 / max(n, 1)):.3f}).")
     lines = [head, "", setup, "", cell, ""]
@@ -286,6 +291,77 @@ def bench_randeff(n_campaigns=100, out_dir="reports", quick=False, seed=5000, no
     return {"summary": summary, "paths": paths}
 
 
+def pool_tables(csv_paths, out_dir="reports"):
+    """Score stored runs of the bench together: one table over all their campaigns.
+
+    One run of 100 campaigns places a coverage within ±0.047 (1 sd); pooling independent seed
+    sets narrows it (0.019 over 600).
+
+    Parameters
+    ----------
+    csv_paths : sequence of path-like
+        ``bench_randeff.csv`` files of :func:`bench_randeff` runs on different seeds. [-]
+    out_dir : path-like
+        Output folder of ``bench_randeff_pooled.{md,json}``. [-]
+
+    Returns
+    -------
+    dict
+        ``summary`` (pandas.DataFrame, :func:`summarize` over every campaign), ``paths`` {md, json}.
+
+    Raises
+    ------
+    ConfigError
+        Fewer than one file, a file without the bench's columns, a campaign (seed and sand) in
+        two files (one noise sample counted twice), or unequal numbers of campaigns with and
+        without sand.
+    OSError
+        When a file cannot be read or the output cannot be written.
+    """
+    import pandas as pd
+
+    from washfit import atomic
+    from washfit.errors import ConfigError
+
+    if not csv_paths:
+        raise ConfigError("--pool needs at least one bench_randeff.csv")
+    frames, settings = [], []
+    for path in csv_paths:
+        f = pd.read_csv(path)
+        missing = {"seed", "sand", "fit", "pooling", "name", "z"} - set(f.columns)
+        if missing:
+            raise ConfigError(f"{path}: not a bench_randeff.csv (no column {', '.join(sorted(missing))})")
+        frames.append(f.assign(_source=str(path)))
+        meta = Path(path).with_suffix(".json")
+        settings.append(json.loads(meta.read_text(encoding="utf-8"))["settings"] if meta.exists() else {})
+    noises = {s.get("noise") for s in settings} - {None}
+    sands = {json.dumps(s.get("sand"), sort_keys=True) for s in settings if s.get("sand")}
+    if len(noises) > 1 or len(sands) > 1:
+        raise ConfigError("the files come from benches with different noise or sand settings: "
+                          f"noise {sorted(noises)}, sand {sorted(sands)}")
+    frame = pd.concat(frames, ignore_index=True)
+    owners = frame.groupby(["seed", "sand"])["_source"].nunique()
+    if (owners > 1).any():
+        seed, sand = owners[owners > 1].index[0]
+        raise ConfigError(f"campaign seed {seed} (sand {sand}) is in more than one of the files: "
+                          "pool runs on different seeds only")
+    n = frame.groupby("sand")["seed"].nunique()
+    if n.nunique() != 1:
+        raise ConfigError(f"unequal numbers of campaigns per condition: {n.to_dict()}")
+    summary = summarize(frame.drop(columns="_source"))
+    sources = [f"{p} ({f[f['sand'] == 'on']['seed'].nunique()} + {f[f['sand'] == 'off']['seed'].nunique()})"
+               for p, f in zip(csv_paths, frames)]
+    settings = {"n_campaigns": int(n.iloc[0]), "noise": noises.pop() if noises else math.nan,
+                "sand": json.loads(sands.pop()) if sands else SAND, "sources": sources}
+    out = Path(out_dir)
+    paths = {"md": out / "bench_randeff_pooled.md", "json": out / "bench_randeff_pooled.json"}
+    atomic.write_text(paths["md"], markdown(summary, settings))
+    atomic.write_text(paths["json"], json.dumps(
+        {"settings": settings, "summary": json.loads(summary.to_json(orient="records"))},
+        indent=1, default=str) + "\n")
+    return {"summary": summary, "paths": paths}
+
+
 def register(subparsers):
     """Add ``washfit bench randeff``."""
     p = subparsers.add_parser(
@@ -300,11 +376,19 @@ def register(subparsers):
     p.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR",
                    help="output folder (default reports/)")
     p.add_argument("--seed", type=int, default=5000, help="first seed (default 5000)")
+    p.add_argument("--pool", type=Path, nargs="+", metavar="CSV",
+                   help="simulate nothing: score stored bench_randeff.csv files of runs on "
+                        "different seeds together; writes bench_randeff_pooled.{md,json} to --out")
     p.set_defaults(func=run)
 
 
 def run(args):
     """Run ``washfit bench randeff`` from parsed arguments; print the Markdown; return 0."""
+    if args.pool:
+        res = pool_tables(args.pool, args.out)
+        print(res["paths"]["md"].read_text(encoding="utf-8"))
+        print("written: " + ", ".join(str(p) for p in res["paths"].values()))
+        return 0
     n = args.campaigns or (2 if args.quick else 100)
     if n < 1:
         from washfit.errors import ConfigError

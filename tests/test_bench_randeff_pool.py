@@ -1,0 +1,76 @@
+"""washfit bench randeff --pool: stored tables of runs on different seeds scored as one."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from washfit.bench.randeff import ROUTES, SCORED, pool_tables
+from washfit.cli import main
+from washfit.errors import ConfigError
+
+
+def _table(seeds, rng, noise=0.15):
+    # Records shaped like campaign_records': one row per (campaign, route, constant)
+    rows = []
+    for sand, offset in (("on", 0), ("off", 1_000_000)):
+        for seed in seeds:
+            for fit, pooling in ROUTES:
+                for name in SCORED:
+                    z = rng.standard_normal()
+                    rows.append({"seed": seed + offset, "sand": sand, "fit": fit, "pooling": pooling,
+                                 "name": name, "value": 1.0 + 0.1 * z, "stderr": 0.1, "truth": 1.0,
+                                 "z": z, "spread": 0.0, "spread_truth": 0.0, "error": "",
+                                 "time_fit": 0.1})
+    return pd.DataFrame(rows)
+
+
+def _write(folder, frame, noise=0.15):
+    folder.mkdir()
+    frame.to_csv(folder / "bench_randeff.csv", index=False)
+    (folder / "bench_randeff.json").write_text(json.dumps({"settings": {"noise": noise}}))
+    return folder / "bench_randeff.csv"
+
+
+def test_pooled_coverage_is_over_every_campaign(tmp_path, capsys):
+    rng = np.random.default_rng(3)
+    a, b = _table(range(100, 130), rng), _table(range(200, 250), rng)
+    paths = [_write(tmp_path / "a", a), _write(tmp_path / "b", b)]
+    assert main(["bench", "randeff", "--pool", *map(str, paths), "--out", str(tmp_path)]) == 0
+    summary = pd.DataFrame(json.loads((tmp_path / "bench_randeff_pooled.json").read_text())["summary"])
+    both = pd.concat([a, b])
+    for (sand, fit, pooling, name), g in both.groupby(["sand", "fit", "pooling", "name"]):
+        row = summary[(summary["sand"] == sand) & (summary["fit"] == fit)
+                      & (summary["pooling"] == pooling) & (summary["name"] == name)].iloc[0]
+        assert row["n"] == 80
+        assert row["coverage"] == pytest.approx(np.mean(np.abs(g["z"]) < 1))
+        assert row["rms_z"] == pytest.approx(np.sqrt(np.mean(g["z"] ** 2)))
+    md = (tmp_path / "bench_randeff_pooled.md").read_text()
+    assert "80 campaigns with sand variation, 80 without" in md and "(30 + 30)" in md
+    assert "bench_randeff_pooled.md" in capsys.readouterr().out
+
+
+def test_pool_refuses_a_campaign_counted_twice(tmp_path):
+    rng = np.random.default_rng(4)
+    paths = [_write(tmp_path / "a", _table(range(100, 110), rng)),
+             _write(tmp_path / "b", _table(range(105, 115), rng))]
+    with pytest.raises(ConfigError, match="seed 105 .* more than one"):
+        pool_tables(paths, tmp_path)
+
+
+def test_pool_refuses_mixed_settings_and_foreign_files(tmp_path):
+    rng = np.random.default_rng(5)
+    paths = [_write(tmp_path / "a", _table(range(100, 110), rng)),
+             _write(tmp_path / "b", _table(range(200, 210), rng), noise=0.3)]
+    with pytest.raises(ConfigError, match="different noise"):
+        pool_tables(paths, tmp_path)
+    other = tmp_path / "other.csv"
+    pd.DataFrame({"seed": [1], "z": [0.0]}).to_csv(other, index=False)
+    with pytest.raises(ConfigError, match="other.csv: not a bench_randeff.csv"):
+        pool_tables([other], tmp_path)
+    one_sided = _table(range(300, 305), rng)
+    one_sided = one_sided[~((one_sided["sand"] == "off") & (one_sided["seed"] == 1_000_300))]
+    with pytest.raises(ConfigError, match="unequal numbers"):
+        pool_tables([_write(tmp_path / "c", one_sided)], tmp_path)
+    assert not (tmp_path / "bench_randeff_pooled.md").exists()
