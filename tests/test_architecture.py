@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parents[1] / "washfit"
 #: A new module must be placed here (docs/architecture.md says where).
 LAYERS = {
     "base": {"washfit", "washfit.__init__", "errors", "glossary", "checks", "atomic", "schema", "qc",
+             "distributions", "brent",
              "clock", "tiers", "results", "datadict", "results_xarray", "lazy_dask"},
     "input": {"io", "simulate", "profiles.naming", "profiles.reader", "profiles.units"},
     "analysis": {"lockin", "models", "fitmodels", "transfer", "freeplow", "stability", "laws",

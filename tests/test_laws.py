@@ -306,3 +306,29 @@ def test_weighted_pooling_b_law_is_the_same_problem_in_both_tiers():
     assert fast["B0"]["value"] == pytest.approx(acc["B0"]["value"], rel=1e-6)
     assert "spread" not in fast["B0"] and "spread" not in acc["chi"]
     assert acc["method"]["pooling"] == "weighted"
+
+
+def test_fast_record_is_lmfit_parameters_json_without_lmfit():
+    # laws._params_json writes what lmfit.Parameters.dumps writes, less lmfit's default symbols
+    import subprocess
+    import sys
+
+    from washfit.laws import _params_json
+
+    values = {"B0": 553.19, "C0": 0.1023, "v0": 0.1231, "P": float("nan"), "chi": None}
+    stderr = {"B0": 24.4, "C0": 0.0132, "v0": None}
+    ours = lmfit.Parameters().loads(_params_json(values, stderr))
+    ref = lmfit.Parameters()
+    for k in ("B0", "C0", "v0"):
+        ref.add(k, value=values[k], vary=False)
+        ref[k].stderr = stderr[k]
+    theirs = lmfit.Parameters().loads(ref.dumps())
+    assert list(ours) == list(theirs) == ["B0", "C0", "v0"]
+    for k in ours:
+        assert ours[k].__getstate__() == theirs[k].__getstate__()
+    assert json.loads(_params_json(values, stderr))["params"] == json.loads(ref.dumps())["params"]
+    # the fast tier's laws stage imports neither lmfit nor scipy.stats / scipy.optimize
+    code = ("import sys, washfit.laws, washfit.stability, washfit.campaign.runner; "
+            "print(sorted(m for m in ('lmfit', 'scipy.stats', 'scipy.optimize') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

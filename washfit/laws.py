@@ -16,20 +16,18 @@ A constant the campaign's design cannot determine is reported as ``null`` with t
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import lmfit
 import numpy as np
 import pandas as pd
-from scipy import stats
 
-from washfit import atomic, meta, randeff, schema
+from washfit import atomic, distributions, meta, randeff, schema
 from washfit.checks import finite_or_none
 from washfit.errors import FitError
-from washfit.fitmodels import HLawModel, HModel
 from washfit.glossary import SYMBOLS
 from washfit.glossary import G as GRAVITY
 from washfit.models import (
@@ -428,6 +426,8 @@ def fit_group(omega, H, stderr, v, engine="wls", stderr_im=None):
         return row, None
     record = None
     if engine == "lmfit":
+        from washfit.fitmodels import HModel
+
         model = HModel()
         params = model.make_params(b=sol["b"], c=sol["c"], P=sol["P"])
         res = model.fit(flatten_complex(H), params, omega=w, v=v,
@@ -566,7 +566,7 @@ def _slope_test(x, y, se, name, what, pooling="random_effects", dof=None):
                                   dof)
     slope, sse = coef[1], math.sqrt(cov[1, 1])
     z = slope / sse
-    p = float(2 * stats.norm.sf(abs(z)))
+    p = 2 * distributions.norm_sf(abs(z))
     return {"slope": _f(slope), "stderr": _f(sse), "z": _f(z), "p_value": p,
             "significant": bool(p < ALPHA), "n_points": int(x.size)}
 
@@ -692,7 +692,7 @@ def test_c_mass(groups, pooling="random_effects"):
     coef, cov, _, _ = _pooled_fit(X, y, se, pooling)
     p_, sp = coef[0], math.sqrt(cov[0, 0])
     z = (p_ - 1) / sp
-    pv = float(2 * stats.norm.sf(abs(z)))
+    pv = 2 * distributions.norm_sf(abs(z))
     return {"exponent": _f(p_), "stderr": _f(sp), "z_vs_1": _f(z), "p_value": pv,
             "consistent_with_1": bool(pv >= ALPHA), "n_groups": len(g)}
 
@@ -886,6 +886,8 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
     null = {}
     single_v = np.unique(np.round(v, 12)).size < 2
     chi = 1.0 if chi is None else float(chi)
+    from washfit.fitmodels import HLawModel
+
     model = HLawModel()
     params = model.make_params(**p0)
     if single_v:
@@ -993,6 +995,8 @@ def _undetermined(null, vals, stderr, names):
 def _profile_v0(res, v0):
     """The 1σ and 2σ profile-likelihood interval of v0 (or the reason it failed)."""
     try:
+        import lmfit
+
         ci = lmfit.conf_interval(res, res, p_names=["v0"], sigmas=[1, 2])
         pts = sorted(ci["v0"], key=lambda t: t[1])
         lo = [val for p, val in pts if val < v0]
@@ -1073,7 +1077,7 @@ def g_check(g_runs, values, covar=None, names=(), tau2=None):
     chisqr = float(np.sum(zr**2 + zi**2))
     nd = 2 * len(df)
     return df[cols], {"chisqr": chisqr, "ndata": nd, "redchi": chisqr / nd,
-                      "p_value": float(stats.chi2.sf(chisqr, nd)),
+                      "p_value": distributions.chi2_sf(chisqr, nd),
                       "method": "G = b + i(c w - P v/(chi w)) with b, c from the fitted laws; "
                                 "z includes the prediction's propagated uncertainty"
                                 + (" and the sand's run-to-run spread of b, c, P (one run)"
@@ -1181,14 +1185,23 @@ class CampaignFit:
 
 
 def _params_json(values, stderr, units=None):
-    p = lmfit.Parameters()
+    """Fixed values and stderr as lmfit ``Parameters`` JSON, written without importing lmfit.
+
+    The fast tier fits in closed form: importing lmfit (and scipy.stats with it, ~0.9 s) only to
+    serialise its numbers would cost more than its laws stage. The record is what
+    ``Parameters.dumps`` writes, less the interpreter's default symbols (lmfit's scipy
+    functions, pickled), which ``Parameters().loads`` provides itself (tests/test_laws.py).
+    """
+    params = []
     for k, val in values.items():
         if val is None or not np.isfinite(val):
             continue
-        p.add(k, value=float(val), vary=False)
-        se = stderr.get(k)
-        p[k].stderr = finite_or_none(se)
-    return p.dumps()
+        v = float(val)
+        # Parameter.__getstate__: name, value, vary, expr, min, max, brute_step, stderr,
+        # correl, init_value, user_data
+        params.append([k, v, False, None, -math.inf, math.inf, None,
+                       finite_or_none(stderr.get(k)), None, v, None])
+    return json.dumps({"unique_symbols": {p[0]: p[1] for p in params}, "params": params})
 
 
 _STDERR_METHOD = {

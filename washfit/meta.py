@@ -89,7 +89,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, stats
+
+from washfit import distributions
+from washfit.brent import brentq
 
 __all__ = [
     "HK_MAX_DF",
@@ -112,7 +114,7 @@ STDERR_METHODS = ("re", "hk", "mhk")
 #: Below this many degrees of freedom (k − p) the default stderr is the modified Hartung–Knapp one.
 HK_MAX_DF = 30
 #: Standard normal quantile of a 1σ interval's upper end (Φ(1)).
-_ONE_SIGMA = float(stats.norm.cdf(1.0))
+_ONE_SIGMA = distributions.norm_cdf(1.0)
 _MAX_ITER = 200
 
 
@@ -324,7 +326,7 @@ def cochran_q(y, se, X=None, dof=None):
     _, _, r = _wls(y, X, 1 / v)
     Q = float(np.sum(r**2 / v))
     df = y.size - X.shape[1]
-    p = float(stats.chi2.sf(Q, df)) if df > 0 else float("nan")
+    p = distributions.chi2_sf(Q, df) if df > 0 else float("nan")
     I2 = max(0.0, (Q - df) / Q) if Q > 0 else 0.0
     return Q, df, p, I2
 
@@ -387,7 +389,7 @@ def _root_q(y, v, X, target):
         if hi > 1e300:
             return float("inf")
     f = lambda lt: _q_gen(y, v, X, math.exp(lt)) - target
-    return math.exp(optimize.brentq(f, math.log(lo), math.log(hi), xtol=1e-10, rtol=1e-12))
+    return math.exp(brentq(f, math.log(lo), math.log(hi), xtol=1e-10, rtol=1e-12))
 
 
 def tau2_pm(y, se, X=None, dof=None):
@@ -549,8 +551,8 @@ def _tau_interval(y, v, X, df, level=0.6827):
     if df <= 0:
         return (float("nan"), float("nan"))
     a = (1 - level) / 2
-    lo2 = _root_q(y, v, X, float(stats.chi2.ppf(1 - a, df)))
-    hi2 = _root_q(y, v, X, float(stats.chi2.ppf(a, df)))
+    lo2 = _root_q(y, v, X, distributions.chi2_ppf(1 - a, df))
+    hi2 = _root_q(y, v, X, distributions.chi2_ppf(a, df))
     return (math.sqrt(lo2), math.sqrt(hi2))
 
 
@@ -608,7 +610,7 @@ def pool(y, se, X=None, method="reml", stderr=None, dof=None):
     beta, cov, r = _wls(y, X, w)
     q = float(np.sum(w * r**2) / df) if df > 0 else float("nan")
     if stderr in ("hk", "mhk") and df > 0:
-        t1 = float(stats.t.ppf(_ONE_SIGMA, df))
+        t1 = distributions.t_ppf(_ONE_SIGMA, df)
         cov = cov * (q if stderr == "hk" else max(1.0, q)) * t1**2
     Q, _, pval, I2 = cochran_q(y, sev, X)
     t2se = float("nan")

@@ -34,9 +34,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats
 
-from washfit import meta
+from washfit import distributions, meta
 from washfit.errors import FitError
 from washfit.models import H_law_jacobian
 
@@ -199,7 +198,7 @@ def global_random_effects(omega, velocity, plowed_mass, H, stderr, start, vary=_
             "tau2": dict(zip(RUN_EFFECTS, tau2.tolist())), "tau2_covar": tcov,
             "chisqr": float(np.sum(r**2 / var)), "nfree": int(df),
             "heterogeneity": {"Q": Q, "df": int(df),
-                              "p_value": float(stats.chi2.sf(Q, df)) if df > 0 else None,
+                              "p_value": distributions.chi2_sf(Q, df) if df > 0 else None,
                               "I2": max(0.0, (Q - df) / Q) if Q > 0 else 0.0,
                               "model": "per-run relative random effects on B0, C0, P (FO "
                                        "linearisation), tau2 by REML",
@@ -336,7 +335,7 @@ def phase_check(phase, stderr, alpha=0.01, dof=None):
     d = np.angle(np.exp(1j * (ph[ok] - ref))) + ref
     r = pool_runs(d, se[ok], dof=None if nu is None else nu[ok])
     z = r["value"] / r["stderr"]
-    p = float(2 * stats.norm.sf(abs(z)))
+    p = 2 * distributions.norm_sf(abs(z))
     return {"mean": r["value"], "stderr": r["stderr"], "unit": "rad", "z": z, "p_value": p,
             "spread": r["spread"], "consistent_with_zero": bool(p >= alpha),
             "flag": "" if p >= alpha else "chi_phase_not_zero", "n_runs": r["n_runs"],

@@ -547,7 +547,9 @@ def _analyze_runs(entries, tasks, task_index, cache, stages, executor, workers, 
 
     try:
         run_tasks(analyze_one, tasks, executor=executor, workers=workers, scheduler=scheduler,
-                  on_result=on_result, background=_import_campaign_stages, keep=False)
+                  on_result=on_result,
+                  background=functools.partial(_import_campaign_stages, settings.get("tier")),
+                  keep=False)
     finally:
         bar.close()
     fresh = [e["result"]["elapsed"] for e in entries if not e["cached"]]
@@ -667,12 +669,16 @@ def _table_or_none(df):
     return None if df is None or df.empty else df
 
 
-def _import_campaign_stages():
-    # Run by the executor in a thread while the workers analyse the runs: importing lmfit and
-    # scipy.stats for the laws stage takes ~0.9 s of CPU, which otherwise runs after the
-    # workers are done, alone on one core.
+def _import_campaign_stages(tier=None):
+    # Run by the executor in a thread while the workers analyse the runs: importing lmfit (and
+    # scipy.stats with it) for an lmfit tier's laws stage takes ~0.9 s of CPU, which otherwise
+    # runs after the workers are done, alone on one core. The fast tier's laws need neither.
     import washfit.laws
-    import washfit.stability  # noqa: F401
+    import washfit.stability
+
+    t = TIERS.get(tier) if isinstance(tier, str) else tier
+    if t is None or t.group_engine == "lmfit" or t.laws_route == "global":
+        import washfit.fitmodels  # noqa: F401
 
 
 def _campaign_key(runs_csv, settings):

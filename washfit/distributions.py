@@ -1,0 +1,106 @@
+"""The few distribution functions washfit's pools and tests need, without scipy.stats.
+
+Importing ``scipy.stats`` costs ~0.5 s of start-up (its distributions are built, and their
+docstrings processed, at import); these are the same ``scipy.special`` kernels that
+``scipy.stats``' ``norm``, ``chi2`` and ``t`` call for these quantities, so the values are the
+same floats (tests/test_distributions.py compares them bit for bit). Scalars in, floats out.
+"""
+
+from __future__ import annotations
+
+import math
+
+from scipy import special
+
+__all__ = ["chi2_ppf", "chi2_sf", "norm_cdf", "norm_sf", "t_ppf"]
+
+
+def norm_cdf(x):
+    """Standard normal CDF Φ(x) (``scipy.stats.norm.cdf``). [1]
+
+    Parameters
+    ----------
+    x : float
+        Argument. [1]
+
+    Returns
+    -------
+    float
+    """
+    return float(special.ndtr(x))
+
+
+def norm_sf(x):
+    """Standard normal survival function 1 − Φ(x) (``scipy.stats.norm.sf``). [1]
+
+    Parameters
+    ----------
+    x : float
+        Argument. [1]
+
+    Returns
+    -------
+    float
+    """
+    return float(special.ndtr(-x))
+
+
+def chi2_sf(x, df):
+    """χ² survival function P(X > x) with `df` degrees of freedom (``scipy.stats.chi2.sf``). [1]
+
+    Parameters
+    ----------
+    x : float
+        Argument (1 at and below 0, the support's edge, as ``scipy.stats``). [1]
+    df : float
+        Degrees of freedom, > 0. [1]
+
+    Returns
+    -------
+    float
+    """
+    if math.isnan(x) or math.isnan(df) or not df > 0:
+        return math.nan
+    return 1.0 if x <= 0 else float(special.chdtrc(df, x))
+
+
+def chi2_ppf(q, df):
+    """χ² quantile: x with P(X ≤ x) = q (``scipy.stats.chi2.ppf``). [1]
+
+    Parameters
+    ----------
+    q : float
+        Probability in [0, 1]. [1]
+    df : float
+        Degrees of freedom, > 0. [1]
+
+    Returns
+    -------
+    float
+    """
+    if math.isnan(q) or not df > 0 or not 0 <= q <= 1:
+        return math.nan
+    if q == 0 or q == 1:
+        return 0.0 if q == 0 else math.inf
+    return float(2 * special.gammaincinv(df / 2, q))
+
+
+def t_ppf(q, df):
+    """Student-t quantile with `df` degrees of freedom (``scipy.stats.t.ppf``). [1]
+
+    Parameters
+    ----------
+    q : float
+        Probability in [0, 1]. [1]
+    df : float
+        Degrees of freedom, > 0. [1]
+
+    Returns
+    -------
+    float
+    """
+    if math.isnan(q) or not df > 0 or not 0 <= q <= 1:
+        return math.nan
+    if q == 0 or q == 1:
+        return -math.inf if q == 0 else math.inf
+    return float(special.stdtrit(df, q))
