@@ -188,3 +188,51 @@ def test_fastest_mode_of_a_band_narrower_than_its_average():
     j, s, e = gr.fastest_measured_mode([20, 21, 22], [-0.03, -0.02, -0.005], [1e-3, 1e-3, 1e-3])
     assert (j, s, e) == (22, -0.005, 1e-3)
     assert gr.fastest_measured_mode([20], [-0.02], [1e-3])[0] == 20
+
+
+def _lap_and_position_every_sample(time, crossings, velocity, track_length):
+    # lap_and_position before the tie test looked only near pulses: the reference
+    t = np.asarray(time, dtype=float)
+    c = np.asarray(crossings, dtype=float)
+    lap = np.searchsorted(c, t, side="right").astype(np.int32)
+    t_ref = c[0] if c.size else t[0]
+    L = float(track_length)
+    x = np.mod(velocity * (t - t_ref), L)
+    x[x >= L] = 0.0
+    if c.size and t.size > 1:
+        tol = float(np.median(np.diff(t)))
+        prev = c[np.clip(lap - 1, 0, c.size - 1)]
+        nxt = c[np.clip(lap, 0, c.size - 1)]
+        late = (lap > 0) & (t - prev < tol) & (x > 0.5 * L)
+        early = (lap < c.size) & (nxt - t < tol) & (x < 0.5 * L)
+        lap[late] -= 1
+        lap[early] += 1
+    return lap, x
+
+
+def test_lap_ties_looked_at_near_pulses_only_are_the_same():
+    rng = np.random.default_rng(8)
+    cases = 0
+    for _ in range(300):
+        fs = rng.choice([50.0, 100.0, 1000.0, 1234.5])
+        n = int(rng.integers(2, 4000))
+        t = rng.uniform(-5, 5) + np.arange(n) / fs
+        v, L = rng.uniform(0.1, 2), rng.uniform(0.5, 5)
+        period = L / v
+        c = t[0] + rng.uniform(-period, period) + period * np.arange(int((t[-1] - t[0]) / period) + 3)
+        # ties: some pulses moved onto a sample, or a hair off it, as the quantised channel puts them
+        on = rng.random(c.size) < 0.5
+        k = np.clip(np.searchsorted(t, c[on]), 0, n - 1)
+        c[on] = t[k] + rng.choice([0.0, 1e-9, -1e-9, 1e-15], size=k.size)
+        c = np.sort(c)
+        if rng.random() < 0.1:
+            c = np.concatenate([c, c[:1] + 0.2 / fs])[np.argsort(np.concatenate([c, c[:1] + 0.2 / fs]))]
+        got, want = lap_and_position(t, c, v, L), _lap_and_position_every_sample(t, c, v, L)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+        cases += int(np.any(want[0] != np.searchsorted(c, t, side="right")))
+    assert cases > 20  # the tie correction was exercised
+    # decreasing or repeated times: every sample is looked at, as before
+    t = np.array([0.0, 0.01, 0.01, 0.005, 0.02])
+    for a, b in zip(lap_and_position(t, [0.01], 1.0, 1.0), _lap_and_position_every_sample(t, [0.01], 1.0, 1.0)):
+        np.testing.assert_array_equal(a, b)

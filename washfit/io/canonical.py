@@ -135,14 +135,32 @@ def lap_and_position(time, crossings, velocity, track_length):
     # mod can round up to L itself for tiny negative arguments.
     x[x >= L] = 0.0
     if c.size and t.size > 1:
-        tol = float(np.median(np.diff(t)))
-        prev = c[np.clip(lap - 1, 0, c.size - 1)]
-        nxt = c[np.clip(lap, 0, c.size - 1)]
-        late = (lap > 0) & (t - prev < tol) & (x > 0.5 * L)  # just after a pulse, x at the lap's end
-        early = (lap < c.size) & (nxt - t < tol) & (x < 0.5 * L)  # just before one, x at the start
-        lap[late] -= 1
-        lap[early] += 1
+        dt = np.diff(t)
+        tol = float(np.median(dt))
+        # Only samples within tol of a pulse can be ties: on increasing times, look at those
+        # (a window of 2 tol each side, the same test then decides); else at every sample.
+        idx = _near(t, c, 2 * tol) if dt.min() > 0 else slice(None)
+        li, ti, xi = lap[idx], t[idx], x[idx]
+        prev = c[np.clip(li - 1, 0, c.size - 1)]
+        nxt = c[np.clip(li, 0, c.size - 1)]
+        late = (li > 0) & (ti - prev < tol) & (xi > 0.5 * L)  # just after a pulse, x at the lap's end
+        early = (li < c.size) & (nxt - ti < tol) & (xi < 0.5 * L)  # just before one, x at the start
+        li[late] -= 1
+        li[early] += 1
+        lap[idx] = li
     return lap, x
+
+
+def _near(t, c, width):
+    """Indices of the (increasing) times `t` within `width` of any of the times `c`."""
+    lo = np.searchsorted(t, c - width, side="left")
+    hi = np.searchsorted(t, c + width, side="right")
+    n = np.maximum(hi - lo, 0)
+    if not n.sum():
+        return np.zeros(0, dtype=np.intp)
+    # the ranges [lo, hi) concatenated, then each index once (two pulses may share samples)
+    starts = np.repeat(lo - np.concatenate([[0], np.cumsum(n)[:-1]]), n)
+    return np.unique(np.arange(n.sum()) + starts)
 
 
 def _fail(raw, problems):
