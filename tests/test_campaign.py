@@ -439,10 +439,20 @@ def test_bench_campaigns_bare_read_reads_every_sample_and_reports_its_imports(tm
     samples = sum(ch[:].size for f in files for g in TdmsFile.read(f).groups() for ch in g.channels())
     assert int(proc.stdout.split()[0]) == samples
     got = imported(proc)
-    # The libraries washfit analyze loads (lmfit brings matplotlib and scipy.stats), and not
-    # scipy.signal, which the analysis never imports.
+    # Unset, every library washfit may load (lmfit brings scipy.stats), and not scipy.signal,
+    # which the analysis never imports.
     assert {"jsonschema", "lmfit", "netCDF4", "nptdms", "numpy", "pandas", "scipy.stats", "xarray"} <= set(got)
     assert "scipy.signal" not in got and "washfit" not in got
+    # With a tier's imports (as its run reported them): those, and what reading needs
+    from washfit.bench.campaign import IMPORTS_ENV
+
+    env = {**os.environ, IMPORTS_ENV: "numpy xarray scipy.special no_such_package"}
+    proc = subprocess.run([sys.executable, "-c", BARE_READ, *map(str, files)], capture_output=True,
+                          text=True, check=True, env=env)
+    assert int(proc.stdout.split()[0]) == samples
+    got = set(imported(proc))
+    assert {"numpy", "xarray", "scipy.special", "nptdms"} <= got
+    assert not got & {"lmfit", "scipy.stats", "matplotlib", "netCDF4"}
 
 
 def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cached(tmp_path,

@@ -3,11 +3,13 @@
 Measures, on a simulated campaign of about 60 runs and 80 MB (or a folder given with
 ``--campaign``), each in a fresh process so that imports count as a user sees them:
 
-- ``bare read``: a Python process that imports the libraries ``washfit analyze`` loads and reads
-  every raw file (npTDMS for TDMS, pandas + json for CSV + sidecar, netCDF4 for netCDF); the
-  third-party packages each process imported are recorded, so that the two lists can be compared
-  (they are the same on the bench campaign: the bare read does not import scipy.signal, 0.2 s,
-  which ``washfit analyze`` never uses);
+- ``bare read``: a Python process that imports the libraries a tier's ``washfit analyze`` loaded
+  (the third-party packages its timed run reported, :data:`IMPORTS_ENV`) and reads every raw
+  file (npTDMS for TDMS, pandas + json for CSV + sidecar, netCDF4 for netCDF): each tier is
+  compared with the floor of its own imports (the fast tier loads neither lmfit nor scipy.stats,
+  the accurate tier both). The bare read with every library washfit may load (numpy, scipy,
+  pandas, lmfit, xarray, netCDF4, matplotlib, npTDMS, jsonschema), the baseline of earlier
+  versions, is timed too;
 - ``washfit analyze --tier fast --no-report`` (serial), which issue 18 expects to be bound by
   reading the files (target: at most 1.5x the bare read; the accurate tier 2.5x);
 - the same with ``--executor processes --workers 2`` (target: at least 1.6x faster), and both
@@ -49,22 +51,35 @@ def _imported():
     return " ".join(sorted(names))
 """
 
+#: Environment variable of the bare read: the packages to import (space-separated, as
+#: :func:`imported` lists them); unset, :data:`ALL_LIBRARIES`.
+IMPORTS_ENV = "WASHFIT_BENCH_IMPORTS"
+#: Every library washfit may load: the bare read's imports before it matched each tier's.
+ALL_LIBRARIES = "numpy scipy pandas lmfit xarray netCDF4 matplotlib nptdms jsonschema"
+
 BARE_READ = IMPORTED + r"""
-import json, sys
+import importlib, json, os, sys
 from pathlib import Path
-import numpy, scipy, pandas, lmfit, xarray, netCDF4, matplotlib, nptdms, jsonschema
+for _name in os.environ.get("WASHFIT_BENCH_IMPORTS", "").split() or """ + repr(ALL_LIBRARIES.split()) + r""":
+    try:
+        importlib.import_module(_name)
+    except Exception:  # a package another one vendors, not importable alone: its parent loads it
+        pass
 total = 0
 for name in sys.argv[1:]:
     p = Path(name)
     if p.suffix == ".tdms":
+        import nptdms
         f = nptdms.TdmsFile.read(p)
         total += sum(ch[:].size for g in f.groups() for ch in g.channels())
     elif p.suffix == ".csv":
+        import pandas
         total += pandas.read_csv(p).size
         side = p.with_suffix(".json")
         if side.exists():
             json.loads(side.read_text())
     elif p.suffix == ".nc":
+        import netCDF4
         with netCDF4.Dataset(p) as ds:
             total += sum(v[:].size for v in ds.variables.values())
 print(total)
@@ -216,7 +231,7 @@ def bare_read_script():
     return BARE_READ
 
 
-def measure(cmd, repeat, cwd=None):
+def measure(cmd, repeat, cwd=None, env=None):
     """Run `cmd` `repeat` times; return the best wall time and the last completed process.
 
     Parameters
@@ -225,6 +240,10 @@ def measure(cmd, repeat, cwd=None):
         Command. [-]
     repeat : int
         Repetitions. [-]
+    cwd : path-like, optional
+        Working directory. [-]
+    env : dict, optional
+        Variables added to this process's environment. [-]
 
     Returns
     -------
@@ -239,7 +258,8 @@ def measure(cmd, repeat, cwd=None):
     best, proc = float("inf"), None
     for _ in range(max(repeat, 1)):
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, check=False)  # 1 is ok
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, check=False,  # 1 is ok
+                              env=None if env is None else {**os.environ, **env})
         dt = time.perf_counter() - t0
         if proc.returncode not in (0, 1):
             raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
@@ -329,11 +349,10 @@ def run(args):
         largest_mb = max(os.path.getsize(f) for f in files) / 1e6
         print(f"campaign: {len(files)} runs, {size:.1f} MB; load average {load_before[0]:.2f} "
               f"on {os.cpu_count()} CPUs", flush=True)
-        bare, bare_proc = measure([sys.executable, "-c", BARE_READ, *files], args.repeat)
-        print(f"  bare read               {bare:7.2f} s", flush=True)
         par = ["--executor", "processes", "--workers", str(args.workers)]
         calib = [machine_speedup(args.workers)]
         rows = _time_tiers(folder, tmp, args.repeat, args.workers, par)
+        bare = _bare_reads(files, rows, args.repeat)
         rss = _peak_rss_all(folder, files, tmp, args.workers, par)
         report_s = None
         if args.with_report:
@@ -343,7 +362,7 @@ def run(args):
     load_after = os.getloadavg()
     res = _results(rows, rss, files, size, largest_mb, bare, calib, report_s, args.workers,
                    load_before, load_after)
-    res["imported"] = _imports_compared(imported(bare_proc), rows)
+    res["imported"] = _imports_compared(bare, rows)
     _print_summary(res, rows, rss, len(files), size, bare, calib, args.workers, load_before,
                    load_after, report_s)
     if args.json:
@@ -395,13 +414,26 @@ def _peak_rss_all(folder, files, tmp, workers, par):
     return rss
 
 
+def _bare_reads(files, rows, repeat):
+    """The bare read with each serial tier's imports, and with every library: {label: (s, imports)}."""
+    out = {}
+    for label, imports in (("fast", rows[("fast", "serial")][3]),
+                           ("accurate", rows[("accurate", "serial")][3]), ("all", None)):
+        env = None if imports is None else {IMPORTS_ENV: " ".join(imports)}
+        wall, proc = measure([sys.executable, "-c", BARE_READ, *files], repeat, env=env)
+        out[label] = (wall, imported(proc))
+        what = "every library" if imports is None else f"the {label} tier's imports"
+        print(f"  bare read, {what:26s} {wall:7.2f} s", flush=True)
+    return out
+
+
 def _imports_compared(bare, rows):
-    """What the bare read imported against each serial tier (is the baseline the same imports?)."""
-    out = {"bare_read": bare}
+    """What each bare read imported against its serial tier (is the baseline the same imports?)."""
+    out = {"bare_read": bare["all"][1]}
     for tier in ("fast", "accurate"):
-        got = rows[(tier, "serial")][3]
-        out[tier] = {"only_in_analyze": sorted(set(got) - set(bare)),
-                     "only_in_bare_read": sorted(set(bare) - set(got))}
+        got, base = rows[(tier, "serial")][3], bare[tier][1]
+        out[tier] = {"only_in_analyze": sorted(set(got) - set(base)),
+                     "only_in_bare_read": sorted(set(base) - set(got))}
     return out
 
 
@@ -413,13 +445,15 @@ def _results(rows, rss, files, size, largest_mb, bare, calib, report_s, workers,
     return {
         "runs": len(files), "megabytes": size, "cpus": os.cpu_count(), "workers": workers,
         "load_average_before": load_before[0], "load_average_after": load_after[0],
-        "bare_read_s": bare,
+        "bare_read_s": {k: v[0] for k, v in bare.items()},
         "times_s": {f"{t} {l}": {"wall": v[0], "runs_stage": v[1],
                                  "stages": {k: s.get("elapsed", 0.0) for k, s in v[2].stages.items()}}
                     for (t, l), v in rows.items()},
-        "fast_over_bare_wall": fs[0] / bare,
-        "fast_runs_stage_over_bare": fs[1] / bare,
-        "accurate_over_bare_wall": as_[0] / bare,
+        "fast_over_bare_wall": fs[0] / bare["fast"][0],
+        "fast_runs_stage_over_bare": fs[1] / bare["fast"][0],
+        "accurate_over_bare_wall": as_[0] / bare["accurate"][0],
+        "over_bare_all_libraries_wall": {"fast": fs[0] / bare["all"][0],
+                                         "accurate": as_[0] / bare["all"][0]},
         "speedup_fast_wall": fs[0] / fp[0], "speedup_fast_runs_stage": fs[1] / fp[1],
         "speedup_accurate_wall": as_[0] / ap[0], "speedup_accurate_runs_stage": as_[1] / ap[1],
         "accurate_over_fast_wall": as_[0] / fs[0], "accurate_extra_s": as_[0] - fs[0],
@@ -437,16 +471,19 @@ def _print_summary(res, rows, rss, n_files, size, bare, calib, workers, load_bef
     lines = [
         "| measurement | wall [s] | per-run stage [s] |",
         "|---|---:|---:|",
-        f"| bare process: imports + read every file | {bare:.2f} | |",
+        f"| bare process: the fast tier's imports + read every file | {bare['fast'][0]:.2f} | |",
+        f"| bare process: the accurate tier's imports + read every file | {bare['accurate'][0]:.2f} | |",
+        f"| bare process: every library washfit may load + read every file | {bare['all'][0]:.2f} | |",
     ]
     for (t, l), v in rows.items():
         lines.append(f"| analyze --tier {t} --no-report, {l} | {v[0]:.2f} | {v[1]:.2f} |")
     print("\n" + "\n".join(lines) + f"""
 
 {n_files} runs, {size:.1f} MB, {os.cpu_count()} CPUs, load average {load_before[0]:.2f} before, {load_after[0]:.2f} after
-fast / bare read: {res['fast_over_bare_wall']:.2f}x whole command, {res['fast_runs_stage_over_bare']:.2f}x per-run stage alone   (target <= 1.5x)
-accurate / bare read: {res['accurate_over_bare_wall']:.2f}x whole command   (target <= 2.5x)
-imported by analyze and not by the bare read: fast {' '.join(res['imported']['fast']['only_in_analyze']) or '-'}; accurate {' '.join(res['imported']['accurate']['only_in_analyze']) or '-'}; by the bare read only: {' '.join(res['imported']['fast']['only_in_bare_read']) or '-'}
+fast / bare read with its imports: {res['fast_over_bare_wall']:.2f}x whole command, {res['fast_runs_stage_over_bare']:.2f}x per-run stage alone   (target <= 1.5x)
+accurate / bare read with its imports: {res['accurate_over_bare_wall']:.2f}x whole command   (target <= 2.5x)
+against the bare read with every library: fast {res['over_bare_all_libraries_wall']['fast']:.2f}x, accurate {res['over_bare_all_libraries_wall']['accurate']:.2f}x
+imported by analyze and not by its bare read: fast {' '.join(res['imported']['fast']['only_in_analyze']) or '-'}; accurate {' '.join(res['imported']['accurate']['only_in_analyze']) or '-'}; by the bare reads only: fast {' '.join(res['imported']['fast']['only_in_bare_read']) or '-'}; accurate {' '.join(res['imported']['accurate']['only_in_bare_read']) or '-'}
 the machine's own speed-up with {workers} processes on pure CPU work: {calib[0]:.2f}x before, {calib[1]:.2f}x after
 speed-up with {workers} workers: fast {res['speedup_fast_wall']:.2f}x whole command ({res['speedup_fast_runs_stage']:.2f}x per-run stage); accurate {res['speedup_accurate_wall']:.2f}x ({res['speedup_accurate_runs_stage']:.2f}x)   (target >= 1.6x)
 accurate tier's extra cost: {res['accurate_extra_s']:.2f} s ({res['accurate_over_fast_wall']:.2f}x the fast tier), serial
