@@ -31,16 +31,8 @@ def norm_cdf(x):
 
 
 def norm_sf(x):
-    """Standard normal survival function 1 − Φ(x) (``scipy.stats.norm.sf``). [1]
-
-    Parameters
-    ----------
-    x : float
-        Argument. [1]
-
-    Returns
-    -------
-    float
+    """Standard normal survival function 1 − Φ(x) = Φ(−x) (``scipy.stats.norm.sf``), x as
+    :func:`norm_cdf`. [1]
     """
     return float(special.ndtr(-x))
 
@@ -78,11 +70,7 @@ def chi2_ppf(q, df):
     -------
     float
     """
-    if math.isnan(q) or not df > 0 or not 0 <= q <= 1:
-        return math.nan
-    if q == 0 or q == 1:
-        return 0.0 if q == 0 else math.inf
-    return float(2 * special.gammaincinv(df / 2, q))
+    return _quantile(q, df, 0.0, math.inf, lambda: 2 * special.gammaincinv(df / 2, q))
 
 
 def t_ppf(q, df):
@@ -90,17 +78,20 @@ def t_ppf(q, df):
 
     Parameters
     ----------
-    q : float
-        Probability in [0, 1]. [1]
-    df : float
-        Degrees of freedom, > 0. [1]
+    q, df : float
+        As :func:`chi2_ppf`: probability in [0, 1], degrees of freedom > 0. [1]
 
     Returns
     -------
     float
     """
+    return _quantile(q, df, -math.inf, math.inf, lambda: special.stdtrit(df, q))
+
+
+def _quantile(q, df, at_0, at_1, kernel):
+    # scipy.stats' ppf: NaN outside the domain, the support's ends at q = 0 and 1, else the kernel
     if math.isnan(q) or not df > 0 or not 0 <= q <= 1:
         return math.nan
     if q == 0 or q == 1:
-        return -math.inf if q == 0 else math.inf
-    return float(special.stdtrit(df, q))
+        return at_0 if q == 0 else at_1
+    return float(kernel())
