@@ -328,7 +328,10 @@ def test_fast_record_is_lmfit_parameters_json_without_lmfit():
         assert ours[k].__getstate__() == theirs[k].__getstate__()
     assert json.loads(_params_json(values, stderr))["params"] == json.loads(ref.dumps())["params"]
     # the fast tier's laws stage imports neither lmfit nor scipy.stats / scipy.optimize
-    code = ("import sys, washfit.laws, washfit.stability, washfit.campaign.runner; "
-            "print(sorted(m for m in ('lmfit', 'scipy.stats', 'scipy.optimize') if m in sys.modules))")
+    # and the runner's background import brings lmfit in for the accurate tier only
+    code = ("import sys; from washfit.campaign import runner; h = ('lmfit', 'scipy.stats', "
+            "'scipy.optimize'); runner._import_campaign_stages('fast'); "
+            "print(sorted(m for m in h if m in sys.modules)); "
+            "runner._import_campaign_stages('accurate'); print(sorted(m for m in h if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
+    assert out.stdout.split("\n")[:2] == ["[]", "['lmfit', 'scipy.optimize', 'scipy.stats']"]

@@ -676,7 +676,7 @@ def _import_campaign_stages(tier=None):
     import washfit.laws
     import washfit.stability
 
-    t = TIERS.get(tier) if isinstance(tier, str) else tier
+    t = resolve_tier(tier) if tier is not None else None
     if t is None or t.group_engine == "lmfit" or t.laws_route == "global":
         import washfit.fitmodels  # noqa: F401
 
