@@ -74,3 +74,36 @@ def test_pool_refuses_mixed_settings_and_foreign_files(tmp_path):
     with pytest.raises(ConfigError, match="unequal numbers"):
         pool_tables([_write(tmp_path / "c", one_sided)], tmp_path)
     assert not (tmp_path / "bench_randeff_pooled.md").exists()
+
+
+def _fixed(seeds, zs):
+    # every (route, constant) of campaign i gets z = zs[i]
+    rows = []
+    for sand, offset in (("on", 0), ("off", 1_000_000)):
+        for seed, z in zip(seeds, zs):
+            for fit, pooling in ROUTES:
+                for name in SCORED:
+                    rows.append({"seed": seed + offset, "sand": sand, "fit": fit, "pooling": pooling,
+                                 "name": name, "value": 1.0 + z, "stderr": 1.0, "truth": 1.0, "z": z,
+                                 "spread": 0.0, "spread_truth": 0.0, "error": "", "time_fit": 0.1})
+    return pd.DataFrame(rows)
+
+
+def test_per_set_cells_outside_the_windows_against_the_binomial():
+    from scipy import stats
+
+    from washfit.bench.randeff import per_set_windows
+
+    narrow = _fixed(range(30), [0.1] * 30)  # coverage 1, RMS z 0.1: both out
+    calibrated = _fixed(range(100, 150), [0.5, -0.5] * 17 + [1.6, -1.6] * 8)  # 0.68 · 0.995: in
+    w = per_set_windows([narrow, calibrated])
+    assert w["cells"] == 2 * 2 * len(SCORED)
+    assert w["coverage_outside"] == w["rms_z_outside"] == 2 * len(SCORED)
+    p = stats.norm.cdf(1) - stats.norm.cdf(-1)
+
+    def outside(n):
+        k = np.arange(n + 1)
+        return stats.binom.pmf(k, n, p)[np.abs(k / n - p) > 0.05].sum()
+
+    assert w["expected_outside"] == pytest.approx(2 * len(SCORED) * (outside(30) + outside(50)), abs=0.01)
+    assert w["campaigns_per_set"] == [30, 50]

@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SAND", "bench_randeff", "campaign_records", "markdown", "pool_tables", "register", "run",
-           "summarize"]
+__all__ = ["SAND", "bench_randeff", "campaign_records", "markdown", "per_set_windows", "pool_tables",
+           "register", "run", "summarize"]
 
 log = logging.getLogger("washfit.bench.randeff")
 
@@ -53,6 +53,8 @@ SCORED = ("B0", "C0", "v0", "P", "chi", "mu", "rho")
 ROUTES = (("accurate", "random_effects"), ("accurate", "weighted"),
           ("fast", "random_effects"), ("fast", "weighted"))
 _SPREAD = ("B0", "C0", "P", "chi", "mu")
+#: The issue's windows: 1σ coverage 0.683 ± 0.05, RMS z 0.85–1.15.
+COVERAGE_WINDOW, RMS_Z_WINDOW = 0.05, (0.85, 1.15)
 
 
 def true_spreads(constants, sand):
@@ -212,6 +214,15 @@ def markdown(summary, settings):
                         & (summary["pooling"] == "random_effects")].set_index("name")
             lines.append(f"| {sand} | {tier} | " + " | ".join(
                 f"{g.loc[n, 'rms_ratio']:.3f}" if n in g.index else "" for n in names) + " |")
+    if settings.get("per_set"):
+        w = settings["per_set"]
+        lo, hi = w["campaigns_per_set"]
+        each = f"{lo}" if lo == hi else f"{lo}–{hi}"
+        lines += ["", f"## The stored runs one by one ({w['route']})", "",
+                  (f"Of the {w['cells']} (run, sand, constant) cells ({each} campaigns each), "
+                   f"{w['coverage_outside']} have a coverage outside 0.683 ± {COVERAGE_WINDOW} (a "
+                   f"calibrated estimator puts {w['expected_outside']:.1f} there by chance) and "
+                   f"{w['rms_z_outside']} an RMS z outside {RMS_Z_WINDOW[0]}–{RMS_Z_WINDOW[1]}.")]
     lines += ["", "## Spread (the sand's run-to-run standard deviation): mean (median) reported vs true",
               "",
               "| fit | sand | " + " | ".join(_SPREAD) + " |", "|---|---|" + "---:|" * len(_SPREAD)]
@@ -352,7 +363,8 @@ def pool_tables(csv_paths, out_dir="reports"):
     sources = [f"{p} ({f[f['sand'] == 'on']['seed'].nunique()} + {f[f['sand'] == 'off']['seed'].nunique()})"
                for p, f in zip(csv_paths, frames)]
     settings = {"n_campaigns": int(n.iloc[0]), "noise": noises.pop() if noises else math.nan,
-                "sand": json.loads(sands.pop()) if sands else SAND, "sources": sources}
+                "sand": json.loads(sands.pop()) if sands else SAND, "sources": sources,
+                "per_set": per_set_windows([f.drop(columns="_source") for f in frames])}
     out = Path(out_dir)
     paths = {"md": out / "bench_randeff_pooled.md", "json": out / "bench_randeff_pooled.json"}
     atomic.write_text(paths["md"], markdown(summary, settings))
@@ -360,6 +372,46 @@ def pool_tables(csv_paths, out_dir="reports"):
         {"settings": settings, "summary": json.loads(summary.to_json(orient="records"))},
         indent=1, default=str) + "\n")
     return {"summary": summary, "paths": paths}
+
+
+def per_set_windows(frames, fit="accurate", pooling="random_effects"):
+    """How many (set, sand, constant) cells of one route fall outside the issue's windows.
+
+    A calibrated estimator's coverage over n campaigns is binomial(n, 0.683)/n: the count it
+    puts outside 0.683 ± 0.05 by chance alone is given beside the one found.
+
+    Parameters
+    ----------
+    frames : sequence of pandas.DataFrame
+        Each one run of the bench (:func:`campaign_records` rows). [-]
+    fit, pooling : str
+        The route counted. [-]
+
+    Returns
+    -------
+    dict
+        ``route``, ``cells``, ``coverage_outside``, ``rms_z_outside``, ``expected_outside``
+        (the calibrated estimator's mean count), ``campaigns_per_set`` (their range). [1]
+    """
+    from washfit.distributions import norm_cdf
+
+    p = norm_cdf(1.0) - norm_cdf(-1.0)
+    cells = outside = rms_out = 0
+    expected, sizes = 0.0, []
+    for f in frames:
+        s = summarize(f)
+        s = s[(s["fit"] == fit) & (s["pooling"] == pooling)]
+        for _, r in s.iterrows():
+            n = int(r["n"])
+            cells += 1
+            sizes.append(n)
+            outside += int(abs(r["coverage"] - p) > COVERAGE_WINDOW)
+            rms_out += int(not RMS_Z_WINDOW[0] <= r["rms_z"] <= RMS_Z_WINDOW[1])
+            expected += sum(math.comb(n, k) * p**k * (1 - p) ** (n - k)
+                            for k in range(n + 1) if abs(k / n - p) > COVERAGE_WINDOW)
+    return {"route": f"{fit}, {pooling}", "cells": cells, "coverage_outside": outside,
+            "rms_z_outside": rms_out, "expected_outside": round(expected, 2),
+            "campaigns_per_set": [min(sizes), max(sizes)] if sizes else []}
 
 
 def register(subparsers):
