@@ -128,3 +128,22 @@ def test_dask_keeps_a_bounded_window_of_tasks_and_the_task_order(monkeypatch):
     out = run_tasks(os.getenv, tasks, executor="dask", workers=1,
                     on_result=lambda i, r: seen.append(i))
     assert out == ["1", None, "1"] * 3 and sorted(seen) == list(range(9))
+
+
+def test_a_bug_in_the_background_work_is_said_and_never_fatal(caplog):
+    def buggy():
+        raise AttributeError("'tuple' object has no attribute 'get'")
+
+    def missing():
+        raise ImportError("no module named lmfit")
+
+    tasks = [Task(f"sq-{i}", (i,)) for i in range(4)]
+    with caplog.at_level("DEBUG", logger="washfit"):
+        assert run_tasks(_slow_square, tasks, executor="processes", workers=2,
+                         background=buggy) == [0, 1, 4, 9]
+        assert run_tasks(_slow_square, tasks, executor="processes", workers=2,
+                         background=missing) == [0, 1, 4, 9]
+    levels = {r.levelname for r in caplog.records if "background" in r.getMessage()}
+    warned = [r for r in caplog.records if r.levelname == "WARNING"]
+    assert levels == {"WARNING", "DEBUG"} and len(warned) == 1
+    assert "a washfit bug" in warned[0].getMessage() and "tuple" in warned[0].exc_text

@@ -169,7 +169,8 @@ def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_res
         stages that follow instead of importing them after the workers are done. Started once
         the local workers are forked (a fork while it holds an import lock would deadlock the
         child) and joined before any new pool is forked and before returning; its exceptions
-        are ignored (the stage that needs the import meets the error itself). [-]
+        are not raised: an ImportError is logged at debug level (the stage that needs the import
+        meets the error itself), any other at warning level (a bug). [-]
     keep : bool
         Return the results. False: `on_result` consumes each one and the list holds None, so
         that a campaign's results are not held twice (the caller keeps its own small records). [-]
@@ -244,8 +245,11 @@ class _Background:
     def _run(self):
         try:
             self.fn()
-        except Exception:
-            log.debug("background work failed", exc_info=True)
+        except ImportError:  # the stage that needs the module meets the error itself
+            log.debug("background import failed", exc_info=True)
+        except Exception:  # a bug in the background work: said, never fatal
+            log.warning("background work failed (a washfit bug; the results are not affected)",
+                        exc_info=True)
 
     def join(self):
         if self.thread is not None:
