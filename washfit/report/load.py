@@ -263,17 +263,7 @@ def estimated_spread(constants, name):
 def constant_spread(constants, name):
     """The sand's run-to-run spread of constant `name` (its ``spread``), None when absent or 0.
 
-    Parameters
-    ----------
-    constants : washfit.results.Constants or None
-        The campaign's constants. [-]
-    name : str
-        Glossary name. [-]
-
-    Returns
-    -------
-    float or None
-        The between-run standard deviation. [unit of the constant]
+    Parameters and return as :func:`estimated_spread`, which also gives an estimated 0.
     """
     sp = estimated_spread(constants, name)
     return sp if sp is not None and sp > 0 else None
