@@ -60,7 +60,7 @@ ALL_LIBRARIES = "numpy scipy pandas lmfit xarray netCDF4 matplotlib nptdms jsons
 BARE_READ = IMPORTED + r"""
 import importlib, json, os, sys
 from pathlib import Path
-for _name in os.environ.get("WASHFIT_BENCH_IMPORTS", "").split() or """ + repr(ALL_LIBRARIES.split()) + r""":
+for _name in os.environ.get(""" + repr(IMPORTS_ENV) + r""", "").split() or """ + repr(ALL_LIBRARIES.split()) + r""":
     try:
         importlib.import_module(_name)
     except Exception:  # a package another one vendors, not importable alone: its parent loads it

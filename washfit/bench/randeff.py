@@ -342,7 +342,7 @@ def pool_tables(csv_paths, out_dir="reports"):
         missing = {"seed", "sand", "fit", "pooling", "name", "z"} - set(f.columns)
         if missing:
             raise ConfigError(f"{path}: not a bench_randeff.csv (no column {', '.join(sorted(missing))})")
-        frames.append(f.assign(_source=str(path)))
+        frames.append(f)
         meta = Path(path).with_suffix(".json")
         settings.append(json.loads(meta.read_text(encoding="utf-8"))["settings"] if meta.exists() else {})
     noises = {s.get("noise") for s in settings} - {None}
@@ -350,7 +350,8 @@ def pool_tables(csv_paths, out_dir="reports"):
     if len(noises) > 1 or len(sands) > 1:
         raise ConfigError("the files come from benches with different noise or sand settings: "
                           f"noise {sorted(noises)}, sand {sorted(sands)}")
-    frame = pd.concat(frames, ignore_index=True)
+    frame = pd.concat([f.assign(_source=str(p)) for p, f in zip(csv_paths, frames)],
+                      ignore_index=True)
     owners = frame.groupby(["seed", "sand"])["_source"].nunique()
     if (owners > 1).any():
         seed, sand = owners[owners > 1].index[0]
@@ -364,7 +365,7 @@ def pool_tables(csv_paths, out_dir="reports"):
                for p, f in zip(csv_paths, frames)]
     settings = {"n_campaigns": int(n.iloc[0]), "noise": noises.pop() if noises else math.nan,
                 "sand": json.loads(sands.pop()) if sands else SAND, "sources": sources,
-                "per_set": per_set_windows([f.drop(columns="_source") for f in frames])}
+                "per_set": per_set_windows(frames)}
     out = Path(out_dir)
     paths = {"md": out / "bench_randeff_pooled.md", "json": out / "bench_randeff_pooled.json"}
     atomic.write_text(paths["md"], markdown(summary, settings))
