@@ -731,8 +731,8 @@ class _BinMoments:
     Every bin ω_f = ω + δ_f lies a few resolutions from ω. In a block of B samples centred on
     c_k (n = c_k + u, v = u / ((B-1)/2)), e^{-iω_f n dt} = e^{-iω_f c_k dt} e^{-iω u dt}
     Σ_q (-iδ_f (B-1)/2 dt)^q v^q / q!, the series cut where it is below 1e-15 relative. The
-    data enter only through the P+1 moments Σ_u x e^{-iωu dt} v^q of each block, one small
-    matrix product ((2(P+1), B) @ (B, blocks), streamed like FastDemodulator's); the fitted sine
+    data enter only through the P+1 moments Σ_u x e^{-iωu dt} v^q of each block and its sum, one
+    small matrix product ((blocks, B) @ (B, 2(P+1) + 1), streamed in cache-sized chunks); the fitted sine
     and the offset, whose moments are the same in every full block up to its phase, are taken
     out of the moments in closed form, never sample by sample. Measured 4-5x faster than the
     (2F, B) phasor product of the sample-by-sample residual it replaces, equal to 1e-12.
@@ -748,8 +748,13 @@ class _BinMoments:
         u = np.arange(self.bl) - half
         self.vq = (u / half if half else np.zeros(1))[None, :] ** np.arange(p + 1)[:, None]
         self.e1 = np.exp(-1j * self.d * u)
+        # (B, 2(P+1) + 1): the moments' real and imaginary rows and a row of ones, whose
+        # product is each block's sum (one pass fewer over the block). As (blocks, B) @
+        # (B, 2P+3) the lap-aware fast fit of 2^25 samples ran 1.09-1.10x faster (medians of
+        # six interleaved A/B runs) than with (2P+3, B) @ (B, blocks) and a separate sum.
         self.table = np.ascontiguousarray(np.concatenate([self.vq * self.e1.real,
-                                                          self.vq * self.e1.imag]))
+                                                          self.vq * self.e1.imag,
+                                                          np.ones((1, self.bl))]).T)
         fact = np.array([math.factorial(q) for q in range(p + 1)], dtype=float)
         self.coef = (-1j * delta[:, None] * half * dt) ** np.arange(p + 1) / fact  # (F, P+1)
         # e^{-iω_f c_k dt} as e^{-iω c_k dt} e^{-iδ_f c_k dt}: the data and the fitted sine
@@ -775,8 +780,8 @@ class _BinMoments:
     def moments(self, row, ref):
         """Block moments of row - ref (NaN samples as 0), Σ(row - ref), NaN sample indices."""
         bl, nb, n = self.bl, self.nb, self.n
-        mom = np.empty((self.table.shape[0], nb))
-        total, masked = 0.0, []
+        mom = np.empty((nb, self.table.shape[1]))  # the last column: the block sums
+        masked = []
         rows = max(1, _CHUNK // bl)
         for b0 in range(0, nb, rows):
             b1 = min(nb, b0 + rows)
@@ -785,18 +790,17 @@ class _BinMoments:
             if xb.size < (b1 - b0) * bl:  # the partial last block, zero-padded
                 xb = np.concatenate([xb, np.zeros((b1 - b0) * bl - xb.size)])
             xb = xb.reshape(-1, bl)
-            m = self.table @ xb.T
-            bad = np.flatnonzero(~np.isfinite(m[0]))
+            m = np.matmul(xb, self.table, out=mom[b0:b1])
+            bad = np.flatnonzero(~np.isfinite(m[:, -1]))
             if bad.size:
                 sub = xb[bad]
                 nan = np.isnan(sub)
                 sub[nan] = 0.0
-                xb[bad] = sub
-                m[:, bad] = self.table @ sub.T
+                m[bad] = sub @ self.table
                 masked.append((((b0 + bad) * bl)[:, None] + np.arange(bl))[nan])
-            mom[:, b0:b1] = m
-            total += float(xb.sum())
-        return mom, total, np.concatenate(masked).astype(float) if masked else np.zeros(0)
+        total = float(mom[:, -1].sum())
+        return (mom[:, :-1].T, total,
+                np.concatenate(masked).astype(float) if masked else np.zeros(0))
 
     def channel(self, row, amp, ref):
         """(R_f, valid samples) of one channel: r = row - fitted sine - offset, 0 at NaN."""
