@@ -326,8 +326,7 @@ def markdown(res, meta):
         "# washfit bench scale",
         "",
         (f"A simulated campaign of {meta['runs']} runs, {meta['bytes'] / 1e9:.2f} GB of TDMS "
-         f"(~{meta['megabytes_per_run']} MB a run; simulated in {meta['simulate_s']:.0f} s, deleted "
-         f"after), analysed with `washfit analyze --tier fast --no-report` in a fresh process per "
+         f"(~{meta['megabytes_per_run']} MB a run; {_origin(meta)}), analysed with `washfit analyze --tier fast --no-report` in a fresh process per "
          f"measurement, on {meta['cpus']} CPUs shared with other work (load average beside each "
          f"row); commit {meta.get('commit') or '?'}. Serial = wall time outside the per-run stage."),
         "",
@@ -364,6 +363,13 @@ def markdown(res, meta):
                f"{'yes' if sm['runs_csv_identical'] else 'NO'}."), "",
               "Serial stages of the largest size (seconds): " + _stage_line(res), ""]
     return "\n".join(lines)
+
+
+def _origin(meta):
+    # Older JSONs (no "simulated"): simulated by the bench into its temporary folder.
+    how = ("simulated beforehand into the --keep folder, found there"
+           if not meta.get("simulated", True) else f"simulated in {meta['simulate_s']:.0f} s")
+    return how + (", kept" if meta.get("kept") else ", deleted after")
 
 
 def _stage_line(res):
@@ -430,7 +436,7 @@ def run(args):
         base = args.tmp or Path(tempfile.gettempdir())
         with tempfile.TemporaryDirectory(prefix="washfit-bench-scale-", dir=base) as tmp:
             tmp = Path(tmp)
-            files, meta = _campaign(args.keep or tmp / "campaign", runs, mb)
+            files, meta = _campaign(args.keep or tmp / "campaign", runs, mb, kept=bool(args.keep))
             res = bench_scale(files, tmp, sizes, tuple(args.executors), args.workers,
                               calibrate=300_000 if args.quick else 3_000_000)
         res["campaign"] = meta
@@ -443,19 +449,21 @@ def run(args):
     return 0
 
 
-def _campaign(folder, runs, mb):
+def _campaign(folder, runs, mb, kept=False):
     """The run files of the scale campaign in `folder` (simulated unless it already holds them)."""
     from washfit.io import list_runs
 
     t0 = time.perf_counter()
     files = list_runs(folder)[:runs] if Path(folder).is_dir() else []
-    if len(files) < runs:
+    simulated = len(files) < runs
+    if simulated:
         free = _check_space(Path(folder).parent, runs, mb)
         print(f"{Path(folder).parent}: {free / 1e9:.0f} GB free; simulating {runs} runs of "
               f"~{mb} MB ...", flush=True)
         files = simulate_scale_campaign(folder, runs, mb, progress=_sim_progress)
     meta = {"runs": len(files), "bytes": sum(os.path.getsize(f) for f in files),
             "megabytes_per_run": mb, "simulate_s": time.perf_counter() - t0,
+            "simulated": simulated, "kept": kept,
             "cpus": os.cpu_count(), "commit": _commit()}
     print(f"campaign: {len(files)} runs, {meta['bytes'] / 1e9:.2f} GB ({meta['simulate_s']:.0f} s "
           "to simulate or find)", flush=True)
