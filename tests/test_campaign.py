@@ -482,3 +482,26 @@ def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cache
     assert analyze(folder, out) == 0
     summary, _ = load(out)
     assert [r["cached"] for r in summary["runs"]] == [True, False]
+
+
+def test_results_held_by_the_main_process_share_their_strings():
+    # The main process holds every run's result until runs.csv and summary.json are written:
+    # column names and repeated values are one object each, whatever the result's origin (a
+    # worker's result through normalize, a cached one through interned).
+    import json
+
+    from washfit.campaign.outputs import interned, normalize
+
+    def result(i):
+        return {"status": "ok", "scene": "imposed_" + "flat", "reason": "",
+                "row": {"run_id": f"R{i}", "H_" + "re": 0.5 + i, "flags": "masked_" + "samples",
+                        "per_lap": [1.0, 2.0]}}
+
+    fresh = [normalize(result(i)) for i in range(2)]
+    cached = [interned(json.loads(json.dumps(r))) for r in fresh]
+    for a, b in (fresh, cached, (fresh[0], cached[1])):
+        assert a["scene"] is b["scene"] and a["row"]["flags"] is b["row"]["flags"]
+        ka = {k: k for k in a["row"]}
+        assert all(k is ka[k] for k in b["row"])
+    assert cached == fresh
+    assert fresh[1]["row"]["per_lap"] == "[1.0, 2.0]" and fresh[1]["row"]["H_re"] == 1.5

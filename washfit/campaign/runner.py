@@ -480,7 +480,7 @@ def _look_up(paths, campaign_dir, cache, tier, force, stages):
         entry["key"] = key = cache_key(list(entry["inputs"].values()), settings)
         cached = None if force else cache.get(key)
         if cached is not None:
-            entry["result"], entry["cached"] = cached, True
+            entry["result"], entry["cached"] = outputs.interned(cached), True
         else:
             task_key = "washfit-run-" + hashlib.sha256((key + rel).encode()).hexdigest()[:24]
             tasks.append(Task(task_key, (str(path), str(campaign_dir), tier)))
