@@ -730,12 +730,13 @@ class _BinMoments:
 
     Every bin ω_f = ω + δ_f lies a few resolutions from ω. In a block of B samples centred on
     c_k (n = c_k + u, v = u / ((B-1)/2)), e^{-iω_f n dt} = e^{-iω_f c_k dt} e^{-iω u dt}
-    Σ_q (-iδ_f (B-1)/2 dt)^q v^q / q!, the series cut where it is below 1e-15 relative. The
-    data enter only through the P+1 moments Σ_u x e^{-iωu dt} v^q of each block and its sum, one
-    small matrix product ((blocks, B) @ (B, 2(P+1) + 1), streamed in cache-sized chunks); the fitted sine
-    and the offset, whose moments are the same in every full block up to its phase, are taken
-    out of the moments in closed form, never sample by sample. Measured 4-5x faster than the
-    (2F, B) phasor product of the sample-by-sample residual it replaces, equal to 1e-12.
+    Σ_q (-iδ_f (B-1)/2 dt)^q v^q / q!, the series cut where it is below 1e-14 relative
+    (:data:`_TAYLOR_TOL`). The data enter only through the P+1 moments Σ_u x e^{-iωu dt} v^q
+    of each block and its sum, one small matrix product ((blocks, B) @ (B, 2(P+1) + 1),
+    streamed in cache-sized chunks); the fitted sine and the offset, whose moments are the same
+    in every full block up to its phase, are taken out of the moments in closed form, never
+    sample by sample. Measured 4-5x faster than the (2F, B) phasor product of the
+    sample-by-sample residual it replaces, equal to 1e-12.
     """
 
     def __init__(self, n, dt, omega, t0, freqs):

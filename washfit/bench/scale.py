@@ -326,8 +326,8 @@ def markdown(res, meta):
         "# washfit bench scale",
         "",
         (f"A simulated campaign of {meta['runs']} runs, {meta['bytes'] / 1e9:.2f} GB of TDMS "
-         f"(~{meta['megabytes_per_run']} MB a run; {_origin(meta)}), analysed with `washfit analyze --tier fast --no-report` in a fresh process per "
-         f"measurement, on {meta['cpus']} CPUs shared with other work (load average beside each "
+         f"(~{meta['megabytes_per_run']} MB a run; {_origin(meta)}), analysed with `washfit "
+         f"analyze --tier fast --no-report` in a fresh process per measurement, on {meta['cpus']} CPUs shared with other work (load average beside each "
          f"row); commit {meta.get('commit') or '?'}. Serial = wall time outside the per-run stage."),
         "",
         ("| runs | GB | executor | workers | wall [s] | per-run stage [s] | serial [s] | serial [%] "
