@@ -283,6 +283,20 @@ def test_save_roundtrip(tmp_path, quiet_runs, tier):
         assert p["B0"].value == pytest.approx(fit.value("B0"))
 
 
+def test_save_writes_lmfits_own_json_with_each_callable_encoded_once(tmp_path, quiet_runs):
+    # save() reuses one encoding per callable of the fits' symbol tables (dill's lookups cost
+    # ~60 ms a Parameters): the files must hold exactly what lmfit's own dumps writes.
+    fit = fit_campaign(quiet_runs, tier="accurate")
+    plain = {k: v.dumps() for k, v in fit.fits._items.items()}  # lmfit's path, no reuse
+    encode = lmfit.parameter.encode4js
+    fit.save(tmp_path)
+    assert lmfit.parameter.encode4js is encode  # lmfit's own encoder is back
+    assert len(plain) >= 3
+    for name, text in plain.items():
+        assert (tmp_path / "fits" / f"{name}.json").read_text() == text + "\n", name
+    assert '"__class__": "Callable"' in plain["global"]
+
+
 def test_global_fit_with_G_runs():
     runs = synthetic_runs(rel_noise=1e-5, chi_stderr=1e-6, mu_rel=1e-6, seed=24)
     fit = fit_campaign(runs, tier="accurate", use_g=True)

@@ -16,8 +16,10 @@ A constant the campaign's design cannot determine is reported as ``null`` with t
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -1089,7 +1091,8 @@ class LazyFits(Mapping):
     """Name -> lmfit JSON string, serialising each lmfit result only when first read.
 
     lmfit's ``ModelResult.dumps`` pickles its symbol table and costs ~0.1 s per fit, far more
-    than the fits themselves; a campaign only pays it when the JSON is read or saved.
+    than the fits themselves; a campaign only pays it when the JSON is read or saved, and
+    :meth:`CampaignFit.save` encodes each of the symbols once for all its fits.
     """
 
     def __init__(self, items=None):
@@ -1177,11 +1180,44 @@ class CampaignFit:
         self.record.write(written[0])
         atomic.write_text(written[1], self.groups.to_csv(index=False))
         atomic.write_text(written[2], self.g_check.to_csv(index=False))
-        for name, text in self.fits.items():
-            p = out / "fits" / f"{name}.json"
-            atomic.write_text(p, text if text.endswith("\n") else text + "\n")
-            written.append(p)
+        with _callables_encoded_once():
+            for name, text in self.fits.items():
+                p = out / "fits" / f"{name}.json"
+                atomic.write_text(p, text if text.endswith("\n") else text + "\n")
+                written.append(p)
         return written
+
+
+@contextlib.contextmanager
+def _callables_encoded_once():
+    """lmfit's JSON encoding of each callable computed once while the block runs.
+
+    ``Parameters.dumps`` encodes its interpreter's symbols (scipy.special's erf, wofz, ...: the
+    same objects in every fit) with dill, whose pickler looks each ufunc up in every loaded
+    module: ~60 ms a ``Parameters``, two per fit, 1.7 s of the 14 fits' 2.2 s laws stage on the
+    bench campaign. One object's encoding does not change while nothing is imported, so reusing
+    it writes the same bytes. Without lmfit loaded (no lmfit result to dump) this does nothing.
+    """
+    parameter = sys.modules.get("lmfit.parameter")
+    encode = getattr(parameter, "encode4js", None)
+    if encode is None:
+        yield
+        return
+    memo = {}
+
+    def once(obj):
+        if not callable(obj):
+            return encode(obj)
+        hit = memo.get(id(obj))
+        if hit is None:
+            hit = memo[id(obj)] = (obj, encode(obj))  # obj held: its id stays its own
+        return dict(hit[1])
+
+    parameter.encode4js = once
+    try:
+        yield
+    finally:
+        parameter.encode4js = encode
 
 
 def _params_json(values, stderr, units=None):
