@@ -77,7 +77,10 @@ _CHUNK = 1 << 18  # samples per channel per matrix product: 2 MB, inside the 4 M
 _DESIGN_CHUNK = 1 << 14  # samples per chunk of the accurate tier's design (~30 regressors)
 # A run's accurate demodulations (lift/reference, then bed_behind/plow_height) share one clock,
 # hence one design: up to this many bytes of it are kept from one to the next (per thread).
-_DESIGN_KEEP_BYTES = 64 << 20
+# 256 MB holds 30 regressors of 1.1 M samples; the 850 MB bench's runs (0.5 M samples, 110-127
+# MB designs) took 0.48-0.53 s each kept against 0.63-0.77 s rebuilt at every pass (same
+# results), for a worker peak of 340 MB instead of 200 MB.
+_DESIGN_KEEP_BYTES = 256 << 20
 _LAST_DESIGN = threading.local()
 
 
