@@ -46,7 +46,7 @@ def reference_noise_dft(x, amp, demod, freqs):
         out = buf[: b1 - b0]
         np.multiply(ab.real[:, None], sine[0], out=out)
         out += ab.imag[:, None] * sine[1]
-        np.subtract(x[ci, b0 * bl: b0 * bl + m], flat[:m], out=flat[:m])
+        np.subtract(x[ci, b0 * bl : b0 * bl + m], flat[:m], out=flat[:m])
         flat[m:] = 0.0
         return out, flat[:m]
 
@@ -70,5 +70,5 @@ def reference_noise_dft(x, amp, demod, freqs):
             if bad.any():
                 live[bad] = 0.0
             s = table @ out.T  # (2F, blocks)
-            rdft[ci] += np.einsum("fb,bf->f", s[:nf] + 1j * s[nf:], rot[b0: b0 + rows])
+            rdft[ci] += np.einsum("fb,bf->f", s[:nf] + 1j * s[nf:], rot[b0 : b0 + rows])
     return rdft, n_valid

@@ -22,10 +22,28 @@ def ar1_white_equiv(a, sigma_e, omega, dt):
     return sigma_e**2 / abs(1 - a * np.exp(-1j * omega * dt)) ** 2
 
 
-def stage_run(scene="imposed_flat", H=-150 + 80j, chi=0.9, G=160 - 60j, v=0.3, k=20.0,
-              fs=500.0, duration=60.0, amp=1e-3, phase=0.3, plowed_mass=0.58, mu=0.56,
-              force_noise=0.02, height_noise=5e-7, drift=0.0, lap_amp=0.0, t0=1.25,
-              track_length=5.0, seed=0, nan_frac=0.0):
+def stage_run(
+    scene="imposed_flat",
+    H=-150 + 80j,
+    chi=0.9,
+    G=160 - 60j,
+    v=0.3,
+    k=20.0,
+    fs=500.0,
+    duration=60.0,
+    amp=1e-3,
+    phase=0.3,
+    plowed_mass=0.58,
+    mu=0.56,
+    force_noise=0.02,
+    height_noise=5e-7,
+    drift=0.0,
+    lap_amp=0.0,
+    t0=1.25,
+    track_length=5.0,
+    seed=0,
+    nan_frac=0.0,
+):
     """A canonical dataset of a stage scene with known H (or G) and chi."""
     rng = np.random.default_rng(seed)
     n = round(duration * fs)
@@ -35,8 +53,9 @@ def stage_run(scene="imposed_flat", H=-150 + 80j, chi=0.9, G=160 - 60j, v=0.3, k
     ph = np.exp(1j * omega * t)
     x = np.mod(v * (t - t0 - 0.7), track_length)
     lap = np.floor((v * (t - t0 - 0.7)) / track_length).astype(np.int32) + 1
-    lapdist = lap_amp * (np.cos(2 * np.pi * x / track_length + 0.4)
-                         + 0.5 * np.sin(2 * 2 * np.pi * x / track_length))
+    lapdist = lap_amp * (
+        np.cos(2 * np.pi * x / track_length + 0.4) + 0.5 * np.sin(2 * 2 * np.pi * x / track_length)
+    )
     drift_term = drift * (t - t[0]) / duration
     mean_lift = mu * plowed_mass * 9.81
     data = {}
@@ -51,8 +70,9 @@ def stage_run(scene="imposed_flat", H=-150 + 80j, chi=0.9, G=160 - 60j, v=0.3, k
         f = np.real(G * ya * ph)
         data["plow_height"] = np.zeros(n)
         data["bed_ahead"] = h + 2e-6 * rng.standard_normal(n)
-    data["lift"] = (mean_lift + f + lapdist + drift_term
-                    + ar1(rng, n, 0.6, force_noise * np.sqrt(1 - 0.36)))
+    data["lift"] = (
+        mean_lift + f + lapdist + drift_term + ar1(rng, n, 0.6, force_noise * np.sqrt(1 - 0.36))
+    )
     if nan_frac:
         for name in ("bed_ahead", "bed_behind"):
             if name in data:
@@ -61,12 +81,28 @@ def stage_run(scene="imposed_flat", H=-150 + 80j, chi=0.9, G=160 - 60j, v=0.3, k
     units = {"lift": "N", "plow_height": "m", "bed_ahead": "m", "bed_behind": "m"}
     ds = xr.Dataset(
         {name: ("time", val, {"units": units[name]}) for name, val in data.items()},
-        coords={"time": ("time", t, {"units": "s"}), "x": ("time", x, {"units": "m"}),
-                "lap": ("time", lap)},
+        coords={
+            "time": ("time", t, {"units": "s"}),
+            "x": ("time", x, {"units": "m"}),
+            "lap": ("time", lap),
+        },
     )
-    ds.attrs.update(run_id=f"{scene}_{seed}", campaign="test", scene=scene, velocity=v,
-                    track_length=track_length, plow_width=0.145, plow_angle=45.0,
-                    telemeter_front_offset=0.05, telemeter_rear_offset=0.05, sample_rate=fs,
-                    plowed_mass=plowed_mass, excitation_amplitude=amp, excitation_wavenumber=k,
-                    qc_flags=json.dumps([]), qc_masked_samples=0, qc_cropped_samples=0)
+    ds.attrs.update(
+        run_id=f"{scene}_{seed}",
+        campaign="test",
+        scene=scene,
+        velocity=v,
+        track_length=track_length,
+        plow_width=0.145,
+        plow_angle=45.0,
+        telemeter_front_offset=0.05,
+        telemeter_rear_offset=0.05,
+        sample_rate=fs,
+        plowed_mass=plowed_mass,
+        excitation_amplitude=amp,
+        excitation_wavenumber=k,
+        qc_flags=json.dumps([]),
+        qc_masked_samples=0,
+        qc_cropped_samples=0,
+    )
     return ds

@@ -67,18 +67,44 @@ D0 = 0.15
 CHANNELS = {
     "force_a": {"calibration_slope": 2.0, "calibration_offset": 0.1, "physical_unit": "Newtons"},
     "force_b": {"calibration_slope": 2.5, "calibration_offset": -0.05, "physical_unit": "Newtons"},
-    "stage_command": {"calibration_slope": 1e-3, "calibration_offset": 0.0, "physical_unit": "Meters"},
-    "telemeter_front": {"calibration_slope": 0.01, "calibration_offset": 0.1, "physical_unit": "Meters",
-                        "error_level": 10.0},
-    "telemeter_rear": {"calibration_slope": 0.01, "calibration_offset": 0.1, "physical_unit": "Meters",
-                       "error_level": 10.0},
+    "stage_command": {
+        "calibration_slope": 1e-3,
+        "calibration_offset": 0.0,
+        "physical_unit": "Meters",
+    },
+    "telemeter_front": {
+        "calibration_slope": 0.01,
+        "calibration_offset": 0.1,
+        "physical_unit": "Meters",
+        "error_level": 10.0,
+    },
+    "telemeter_rear": {
+        "calibration_slope": 0.01,
+        "calibration_offset": 0.1,
+        "physical_unit": "Meters",
+        "error_level": 10.0,
+    },
     "angle": {"calibration_slope": 0.01, "calibration_offset": 0.0, "physical_unit": "Radians"},
     "lap_index": {"calibration_slope": 1.0, "calibration_offset": 0.0, "physical_unit": "Volts"},
 }
 
 _SCENE_CHANNELS = {
-    "imposed_flat": ["force_a", "force_b", "stage_command", "telemeter_front", "telemeter_rear", "lap_index"],
-    "rippled_horizontal": ["force_a", "force_b", "stage_command", "telemeter_front", "telemeter_rear", "lap_index"],
+    "imposed_flat": [
+        "force_a",
+        "force_b",
+        "stage_command",
+        "telemeter_front",
+        "telemeter_rear",
+        "lap_index",
+    ],
+    "rippled_horizontal": [
+        "force_a",
+        "force_b",
+        "stage_command",
+        "telemeter_front",
+        "telemeter_rear",
+        "lap_index",
+    ],
     "free_growth": ["angle", "telemeter_front", "telemeter_rear", "lap_index"],
     "free_flat": ["angle", "telemeter_front", "telemeter_rear", "lap_index"],
 }
@@ -101,15 +127,27 @@ def default_properties(scene="imposed_flat", **overrides):
     dict
     """
     props = {
-        "run_id": f"test_{scene}", "campaign": "tests", "scene": scene,
-        "velocity": 0.3, "track_length": 5.0, "plow_width": 0.145, "plow_angle": 45.0,
-        "telemeter_front_offset": 0.05, "telemeter_rear_offset": 0.04, "sample_rate": 1000.0,
+        "run_id": f"test_{scene}",
+        "campaign": "tests",
+        "scene": scene,
+        "velocity": 0.3,
+        "track_length": 5.0,
+        "plow_width": 0.145,
+        "plow_angle": 45.0,
+        "telemeter_front_offset": 0.05,
+        "telemeter_rear_offset": 0.04,
+        "sample_rate": 1000.0,
     }
     if scene in ("imposed_flat", "rippled_horizontal"):
         props.update(plowed_mass=0.58, excitation_amplitude=1e-3, excitation_wavenumber=20.0)
     elif scene == "free_growth":
-        props.update(velocity=1.0, plow_mass=0.25, arm_length=0.5, excitation_amplitude=1e-3,
-                     excitation_wavenumber=2 * math.pi * 16 / 5.0)
+        props.update(
+            velocity=1.0,
+            plow_mass=0.25,
+            arm_length=0.5,
+            excitation_amplitude=1e-3,
+            excitation_wavenumber=2 * math.pi * 16 / 5.0,
+        )
     elif scene == "free_flat":
         props.update(velocity=1.0, plow_mass=0.25, arm_length=0.5)
     props.update(overrides)
@@ -191,12 +229,21 @@ def truth(scene, properties, time, first_pulse=0.25, phase=0.3):
         z = a * np.exp(1j * (tr["omega"] * tau + phase))
         if scene == "imposed_flat":
             y = z.real
-            out.update(plow_height=y, bed_ahead=np.zeros_like(t), bed_behind=chi * y,
-                       lift=tr["mean_lift"] + (tr["H"] * z).real)
+            out.update(
+                plow_height=y,
+                bed_ahead=np.zeros_like(t),
+                bed_behind=chi * y,
+                lift=tr["mean_lift"] + (tr["H"] * z).real,
+            )
         else:
-            out.update(plow_height=np.zeros_like(t), bed_ahead=z.real, bed_behind=np.zeros_like(t),
-                       lift=tr["mean_lift"] + (tr["G"] * z).real)
+            out.update(
+                plow_height=np.zeros_like(t),
+                bed_ahead=z.real,
+                bed_behind=np.zeros_like(t),
+                lift=tr["mean_lift"] + (tr["G"] * z).real,
+            )
     else:
+
         def height(tt):
             tt = tt - first_pulse
             if scene == "free_growth":
@@ -209,8 +256,12 @@ def truth(scene, properties, time, first_pulse=0.25, phase=0.3):
             return y
 
         y = height(t)
-        out.update(plow_height=y, bed_behind=chi * y, bed_ahead=chi * height(t - length / v),
-                   angle=np.arcsin(y / float(properties["arm_length"])))
+        out.update(
+            plow_height=y,
+            bed_behind=chi * y,
+            bed_ahead=chi * height(t - length / v),
+            angle=np.arcsin(y / float(properties["arm_length"])),
+        )
     out["x"] = np.mod(v * tau, length)
     period = length / v
     out["lap"] = np.where(tau >= 0, np.floor(tau / period) + 1, 0).astype(np.int32)
@@ -224,9 +275,22 @@ def _lap_pulse(t, first_pulse, period, dt, width=0.02):
     return 5.0 * (rise - fall)
 
 
-def make_run(scene="imposed_flat", *, duration=2.0, drop_properties=(), drop_channels=(),
-             channel_overrides=None, extra_channels=None, dropouts=(), start_offsets=None,
-             noise=0.0, seed=0, first_pulse=0.25, phase=0.3, **property_overrides):
+def make_run(
+    scene="imposed_flat",
+    *,
+    duration=2.0,
+    drop_properties=(),
+    drop_channels=(),
+    channel_overrides=None,
+    extra_channels=None,
+    dropouts=(),
+    start_offsets=None,
+    noise=0.0,
+    seed=0,
+    first_pulse=0.25,
+    phase=0.3,
+    **property_overrides,
+):
     """Properties, channel properties and volts of a run (what the writers write).
 
     Parameters
@@ -269,13 +333,19 @@ def make_run(scene="imposed_flat", *, duration=2.0, drop_properties=(), drop_cha
     props = default_properties(scene, **property_overrides)
     for key in drop_properties:
         props.pop(key, None)
-    fs = float(props.get("sample_rate", 1000.0)) if isinstance(props.get("sample_rate"), (int, float)) else 1000.0
+    fs = (
+        float(props.get("sample_rate", 1000.0))
+        if isinstance(props.get("sample_rate"), (int, float))
+        else 1000.0
+    )
     if not fs > 0:
         fs = 1000.0
     dt = 1.0 / fs
     n = round(duration * fs)
     t_common = np.arange(n) * dt
-    sig_scene = scene if scene in SCENES else "imposed_flat"  # an unknown scene records imposed_flat's signals
+    sig_scene = (
+        scene if scene in SCENES else "imposed_flat"
+    )  # an unknown scene records imposed_flat's signals
     # The signals follow the properties where those are sane; invalid ones (written to test the
     # reader's errors) leave the default signals.
     sig_props = default_properties(sig_scene)
@@ -318,8 +388,14 @@ def make_run(scene="imposed_flat", *, duration=2.0, drop_properties=(), drop_cha
         if values is None:
             values = np.sin(2 * math.pi * 3.0 * t_common)
         volts[name] = np.broadcast_to(np.asarray(values, dtype=float), (n,)).copy()
-        cprops = {"calibration_slope": 1.0, "calibration_offset": 0.0, "physical_unit": "Volts",
-                  "wf_increment": dt, "wf_start_offset": 0.0, "unit_string": "V"}
+        cprops = {
+            "calibration_slope": 1.0,
+            "calibration_offset": 0.0,
+            "physical_unit": "Volts",
+            "wf_increment": dt,
+            "wf_start_offset": 0.0,
+            "unit_string": "V",
+        }
         cprops.update(spec)
         channels[name] = cprops
     for name, start, stop in dropouts:
@@ -335,8 +411,13 @@ def make_run(scene="imposed_flat", *, duration=2.0, drop_properties=(), drop_cha
     for name in drop_channels:
         channels.pop(name, None)
         volts.pop(name, None)
-    return {"properties": props, "channels": channels, "time": t_common, "volts": volts,
-            "truth": truth(sig_scene, sig_props, t_common, first_pulse, phase)}
+    return {
+        "properties": props,
+        "channels": channels,
+        "time": t_common,
+        "volts": volts,
+        "truth": truth(sig_scene, sig_props, t_common, first_pulse, phase),
+    }
 
 
 def write_tdms_run(path, scene="imposed_flat", *, segments=1, run=None, lengths=None, **kwargs):
@@ -377,8 +458,11 @@ def write_tdms_run(path, scene="imposed_flat", *, segments=1, run=None, lengths=
                 objects += [RootObject(properties=run["properties"]), GroupObject("daq")]
             for name, values in volts.items():
                 chunk = values[lo:hi]
-                objects.append(ChannelObject("daq", name, chunk,
-                                             properties=run["channels"][name] if s == 0 else {}))
+                objects.append(
+                    ChannelObject(
+                        "daq", name, chunk, properties=run["channels"][name] if s == 0 else {}
+                    )
+                )
             writer.write_segment(objects)
     return path
 
@@ -436,7 +520,9 @@ def write_tdms_interleaved(path, scene="imposed_flat", *, run=None, **kwargs):
         meta += _tdms_string(f"/'daq'/'{name}'") + struct.pack("<IIIQ", 20, 10, 1, n)
         meta += _tdms_properties(run["channels"][name])
     data = np.column_stack([run["volts"][k] for k in names]).astype("<f8").tobytes()
-    toc = (1 << 1) | (1 << 2) | (1 << 3) | (1 << 5)  # metadata, new object list, raw data, interleaved
+    toc = (
+        (1 << 1) | (1 << 2) | (1 << 3) | (1 << 5)
+    )  # metadata, new object list, raw data, interleaved
     lead = b"TDSm" + struct.pack("<IIQQ", toc, 4713, len(meta) + len(data), len(meta))
     path.write_bytes(lead + meta + data)
     return path

@@ -16,14 +16,49 @@ ROOT = Path(__file__).resolve().parents[1] / "washfit"
 #: Layers, lowest first: a module may import washfit modules of its own layer or lower ones.
 #: A new module must be placed here (docs/architecture.md says where).
 LAYERS = {
-    "base": {"washfit", "washfit.__init__", "errors", "glossary", "checks", "atomic", "schema", "qc",
-             "distributions", "brent",
-             "clock", "tiers", "results", "datadict", "results_xarray", "lazy_dask"},
+    "base": {
+        "washfit",
+        "washfit.__init__",
+        "errors",
+        "glossary",
+        "checks",
+        "atomic",
+        "schema",
+        "qc",
+        "distributions",
+        "brent",
+        "clock",
+        "tiers",
+        "results",
+        "datadict",
+        "results_xarray",
+        "lazy_dask",
+    },
     "input": {"io", "simulate", "profiles.naming", "profiles.reader", "profiles.units"},
-    "analysis": {"lockin", "models", "fitmodels", "transfer", "freeplow", "stability", "laws",
-                 "fisher", "growth", "ladder", "freeruns", "meta", "randeff", "profiles"},
-    "output": {"report", "design", "design_campaign", "design_config", "profiles.figures",
-               "profiles.report"},
+    "analysis": {
+        "lockin",
+        "models",
+        "fitmodels",
+        "transfer",
+        "freeplow",
+        "stability",
+        "laws",
+        "fisher",
+        "growth",
+        "ladder",
+        "freeruns",
+        "meta",
+        "randeff",
+        "profiles",
+    },
+    "output": {
+        "report",
+        "design",
+        "design_campaign",
+        "design_config",
+        "profiles.figures",
+        "profiles.report",
+    },
     "pipeline": {"campaign", "profiles.workflow"},
     "tools": {"bench", "cli", "__main__"},
 }
@@ -110,10 +145,14 @@ def test_the_readers_and_the_simulator_do_not_know_each_other_nor_the_analysis()
     # The simulator's truth is computed independently of the code it checks. A submodule listed in
     # a lower layer (profiles.naming, an input) is not the analysis.
     for prefix, other in (("washfit.io", "simulate"), ("washfit.simulate", "io")):
-        bad = [f"{path.name}:{line}: {module} imports {name}"
-               for module, path in MODULES if module == prefix or module.startswith(prefix + ".")
-               for name, line in _imports(path) if name.startswith("washfit.")
-               and (_top(name).split(".")[0] == other or _layer(_top(name)) == "analysis")]
+        bad = [
+            f"{path.name}:{line}: {module} imports {name}"
+            for module, path in MODULES
+            if module == prefix or module.startswith(prefix + ".")
+            for name, line in _imports(path)
+            if name.startswith("washfit.")
+            and (_top(name).split(".")[0] == other or _layer(_top(name)) == "analysis")
+        ]
         assert bad == []
 
 

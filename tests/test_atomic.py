@@ -78,8 +78,10 @@ def test_written_files_get_the_umask_mode_not_mkstemps_0600(tmp_path):
     import sys
 
     target = tmp_path / "shared.json"
-    code = ("import os; os.umask(0o027); from washfit.atomic import write_json; "
-            f"write_json({str(target)!r}, {{'a': 1}})")
+    code = (
+        "import os; os.umask(0o027); from washfit.atomic import write_json; "
+        f"write_json({str(target)!r}, {{'a': 1}})"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
     assert oct(target.stat().st_mode & 0o777) == oct(0o640)
 

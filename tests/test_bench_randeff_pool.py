@@ -19,10 +19,23 @@ def _table(seeds, rng, noise=0.15):
             for fit, pooling in ROUTES:
                 for name in SCORED:
                     z = rng.standard_normal()
-                    rows.append({"seed": seed + offset, "sand": sand, "fit": fit, "pooling": pooling,
-                                 "name": name, "value": 1.0 + 0.1 * z, "stderr": 0.1, "truth": 1.0,
-                                 "z": z, "spread": 0.0, "spread_truth": 0.0, "error": "",
-                                 "time_fit": 0.1})
+                    rows.append(
+                        {
+                            "seed": seed + offset,
+                            "sand": sand,
+                            "fit": fit,
+                            "pooling": pooling,
+                            "name": name,
+                            "value": 1.0 + 0.1 * z,
+                            "stderr": 0.1,
+                            "truth": 1.0,
+                            "z": z,
+                            "spread": 0.0,
+                            "spread_truth": 0.0,
+                            "error": "",
+                            "time_fit": 0.1,
+                        }
+                    )
     return pd.DataFrame(rows)
 
 
@@ -38,11 +51,17 @@ def test_pooled_coverage_is_over_every_campaign(tmp_path, capsys):
     a, b = _table(range(100, 130), rng), _table(range(200, 250), rng)
     paths = [_write(tmp_path / "a", a), _write(tmp_path / "b", b)]
     assert main(["bench", "randeff", "--pool", *map(str, paths), "--out", str(tmp_path)]) == 0
-    summary = pd.DataFrame(json.loads((tmp_path / "bench_randeff_pooled.json").read_text())["summary"])
+    summary = pd.DataFrame(
+        json.loads((tmp_path / "bench_randeff_pooled.json").read_text())["summary"]
+    )
     both = pd.concat([a, b])
     for (sand, fit, pooling, name), g in both.groupby(["sand", "fit", "pooling", "name"]):
-        row = summary[(summary["sand"] == sand) & (summary["fit"] == fit)
-                      & (summary["pooling"] == pooling) & (summary["name"] == name)].iloc[0]
+        row = summary[
+            (summary["sand"] == sand)
+            & (summary["fit"] == fit)
+            & (summary["pooling"] == pooling)
+            & (summary["name"] == name)
+        ].iloc[0]
         assert row["n"] == 80
         assert row["coverage"] == pytest.approx(np.mean(np.abs(g["z"]) < 1))
         assert row["rms_z"] == pytest.approx(np.sqrt(np.mean(g["z"] ** 2)))
@@ -53,16 +72,20 @@ def test_pooled_coverage_is_over_every_campaign(tmp_path, capsys):
 
 def test_pool_refuses_a_campaign_counted_twice(tmp_path):
     rng = np.random.default_rng(4)
-    paths = [_write(tmp_path / "a", _table(range(100, 110), rng)),
-             _write(tmp_path / "b", _table(range(105, 115), rng))]
+    paths = [
+        _write(tmp_path / "a", _table(range(100, 110), rng)),
+        _write(tmp_path / "b", _table(range(105, 115), rng)),
+    ]
     with pytest.raises(ConfigError, match="seed 105 .* more than one"):
         pool_tables(paths, tmp_path)
 
 
 def test_pool_refuses_mixed_settings_and_foreign_files(tmp_path):
     rng = np.random.default_rng(5)
-    paths = [_write(tmp_path / "a", _table(range(100, 110), rng)),
-             _write(tmp_path / "b", _table(range(200, 210), rng), noise=0.3)]
+    paths = [
+        _write(tmp_path / "a", _table(range(100, 110), rng)),
+        _write(tmp_path / "b", _table(range(200, 210), rng), noise=0.3),
+    ]
     with pytest.raises(ConfigError, match="different noise"):
         pool_tables(paths, tmp_path)
     other = tmp_path / "other.csv"
@@ -83,9 +106,23 @@ def _fixed(seeds, zs):
         for seed, z in zip(seeds, zs):
             for fit, pooling in ROUTES:
                 for name in SCORED:
-                    rows.append({"seed": seed + offset, "sand": sand, "fit": fit, "pooling": pooling,
-                                 "name": name, "value": 1.0 + z, "stderr": 1.0, "truth": 1.0, "z": z,
-                                 "spread": 0.0, "spread_truth": 0.0, "error": "", "time_fit": 0.1})
+                    rows.append(
+                        {
+                            "seed": seed + offset,
+                            "sand": sand,
+                            "fit": fit,
+                            "pooling": pooling,
+                            "name": name,
+                            "value": 1.0 + z,
+                            "stderr": 1.0,
+                            "truth": 1.0,
+                            "z": z,
+                            "spread": 0.0,
+                            "spread_truth": 0.0,
+                            "error": "",
+                            "time_fit": 0.1,
+                        }
+                    )
     return pd.DataFrame(rows)
 
 
@@ -105,5 +142,7 @@ def test_per_set_cells_outside_the_windows_against_the_binomial():
         k = np.arange(n + 1)
         return stats.binom.pmf(k, n, p)[np.abs(k / n - p) > 0.05].sum()
 
-    assert w["expected_outside"] == pytest.approx(2 * len(SCORED) * (outside(30) + outside(50)), abs=0.01)
+    assert w["expected_outside"] == pytest.approx(
+        2 * len(SCORED) * (outside(30) + outside(50)), abs=0.01
+    )
     assert w["campaigns_per_set"] == [30, 50]

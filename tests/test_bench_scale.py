@@ -66,7 +66,19 @@ def test_slope_of_a_power_law():
 
 def test_pages_rewritten_from_the_json_are_the_bench_own(quick, tmp_path):
     out, _ = quick
-    assert main(["bench", "scale", "--quick", "--from-json", str(out / "bench_scale_quick.json"),
-                 "--out", str(tmp_path)]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "scale",
+                "--quick",
+                "--from-json",
+                str(out / "bench_scale_quick.json"),
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     for name in ("bench_scale_quick.md", "bench_scale_quick.json"):
         assert (tmp_path / name).read_text() == (out / name).read_text()

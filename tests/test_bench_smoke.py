@@ -24,16 +24,37 @@ def quick(tmp_path_factory):
 
 def test_quick_writes_its_own_files_and_never_the_full_runs(quick):
     names = sorted(p.name for p in quick.iterdir())
-    assert names == ["bench_tiers_quick.csv", "bench_tiers_quick.json", "bench_tiers_quick.md",
-                     "bench_tiers_quick.png", "bench_tiers_quick_campaigns.csv"]
+    assert names == [
+        "bench_tiers_quick.csv",
+        "bench_tiers_quick.json",
+        "bench_tiers_quick.md",
+        "bench_tiers_quick.png",
+        "bench_tiers_quick_campaigns.csv",
+    ]
     assert (quick / "bench_tiers_quick.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_table_columns_routes_and_constants(quick):
     t = pd.read_csv(quick / "bench_tiers_quick.csv")
-    for col in ("noise", "route", "demod", "fit", "constant", "unit", "truth", "n_campaigns", "rms",
-                "bias", "crb", "rms_over_crb", "coverage", "rms_z", "time_per_campaign",
-                "peak_memory", "failed_runs"):
+    for col in (
+        "noise",
+        "route",
+        "demod",
+        "fit",
+        "constant",
+        "unit",
+        "truth",
+        "n_campaigns",
+        "rms",
+        "bias",
+        "crb",
+        "rms_over_crb",
+        "coverage",
+        "rms_z",
+        "time_per_campaign",
+        "peak_memory",
+        "failed_runs",
+    ):
         assert col in t.columns, col
     assert set(t["route"]) == set(tiers.ROUTE_NAMES.values())
     assert set(t["constant"]) == set(tiers.CONSTANTS)
@@ -44,7 +65,15 @@ def test_table_columns_routes_and_constants(quick):
 
 def test_errors_and_bounds_are_finite_and_coverage_a_fraction(quick):
     t = pd.read_csv(quick / "bench_tiers_quick.csv")
-    for col in ("rms", "bias", "crb", "rms_over_crb", "coverage", "time_per_campaign", "peak_memory"):
+    for col in (
+        "rms",
+        "bias",
+        "crb",
+        "rms_over_crb",
+        "coverage",
+        "time_per_campaign",
+        "peak_memory",
+    ):
         assert np.isfinite(t[col]).all(), col
     assert ((t["coverage"] >= 0) & (t["coverage"] <= 1)).all()
     assert (t["crb"] > 0).all() and (t["peak_memory"] > 0).all()
@@ -70,8 +99,16 @@ def test_fitted_constants_near_truth(quick):
 
 def test_markdown_has_the_tables_scaling_and_machine(quick):
     md = (quick / "bench_tiers_quick.md").read_text()
-    for piece in ("## Speed per campaign", "## Accuracy at noise 0.15", "## Scaling", "## Machine",
-                  "log-log slope", "speed-up", "CPUs", "numpy"):
+    for piece in (
+        "## Speed per campaign",
+        "## Accuracy at noise 0.15",
+        "## Scaling",
+        "## Machine",
+        "log-log slope",
+        "speed-up",
+        "CPUs",
+        "numpy",
+    ):
         assert piece in md, piece
     for route in tiers.ROUTE_NAMES.values():
         assert f"| {route} |" in md

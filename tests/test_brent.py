@@ -29,7 +29,9 @@ def test_same_float_as_scipy(tols):
         a, b = -5.0, 5.0
         if math.copysign(1, f(a)) == math.copysign(1, f(b)):
             continue
-        assert brentq(f, a, b, xtol=xtol, rtol=rtol) == optimize.brentq(f, a, b, xtol=xtol, rtol=rtol)
+        assert brentq(f, a, b, xtol=xtol, rtol=rtol) == optimize.brentq(
+            f, a, b, xtol=xtol, rtol=rtol
+        )
         n += 1
     assert n > 1000
 

@@ -30,8 +30,9 @@ def h_true(omega, v=VELOCITY, m=M_PLOWED):
     return transfer_H(omega, v, m)
 
 
-def imposed_run(run_id, k, seed, velocity=VELOCITY, rate=200.0, duration=30.0, amplitude=2e-3,
-                drop=()):
+def imposed_run(
+    run_id, k, seed, velocity=VELOCITY, rate=200.0, duration=30.0, amplitude=2e-3, drop=()
+):
     """Run properties and {channel: (volts, channel properties)} of an imposed_flat run."""
     rng = np.random.default_rng(seed)
     n = int(rate * duration)
@@ -42,16 +43,27 @@ def imposed_run(run_id, k, seed, velocity=VELOCITY, rate=200.0, duration=30.0, a
     lift = MU * M_PLOWED * G + (H * amplitude * np.exp(1j * omega * t)).real
     lift = lift + 0.01 * rng.standard_normal(n)
     d_front = d_rear = 0.05
-    h_rear = CHI * amplitude * np.cos(omega * (t - d_rear / velocity)) + 2e-5 * rng.standard_normal(n)
+    h_rear = CHI * amplitude * np.cos(omega * (t - d_rear / velocity)) + 2e-5 * rng.standard_normal(
+        n
+    )
     h_front = 2e-5 * rng.standard_normal(n)
     x = (velocity * (t - 1.0)) % 5.0
     lap = np.where(x < velocity * 0.05, 5.0, 0.0)
     lap[t < 1.0] = 0.0
     props = {
-        "run_id": run_id, "campaign": "testcampaign", "scene": "imposed_flat",
-        "velocity": velocity, "track_length": 5.0, "plow_width": 0.145, "plow_angle": 45.0,
-        "telemeter_front_offset": d_front, "telemeter_rear_offset": d_rear, "sample_rate": rate,
-        "plowed_mass": M_PLOWED, "excitation_amplitude": amplitude, "excitation_wavenumber": float(k),
+        "run_id": run_id,
+        "campaign": "testcampaign",
+        "scene": "imposed_flat",
+        "velocity": velocity,
+        "track_length": 5.0,
+        "plow_width": 0.145,
+        "plow_angle": 45.0,
+        "telemeter_front_offset": d_front,
+        "telemeter_rear_offset": d_rear,
+        "sample_rate": rate,
+        "plowed_mass": M_PLOWED,
+        "excitation_amplitude": amplitude,
+        "excitation_wavenumber": float(k),
     }
     for key in drop:
         props.pop(key)
@@ -65,8 +77,14 @@ def imposed_run(run_id, k, seed, velocity=VELOCITY, rate=200.0, duration=30.0, a
     }
     channels = {}
     for name, (volts, slope, offset, unit) in cal.items():
-        cprops = {"wf_increment": 1.0 / rate, "wf_start_offset": 0.0, "unit_string": "V",
-                  "calibration_slope": slope, "calibration_offset": offset, "physical_unit": unit}
+        cprops = {
+            "wf_increment": 1.0 / rate,
+            "wf_start_offset": 0.0,
+            "unit_string": "V",
+            "calibration_slope": slope,
+            "calibration_offset": offset,
+            "physical_unit": unit,
+        }
         if name.startswith("telemeter"):
             cprops["error_level"] = 10.0
         channels[name] = (np.asarray(volts, dtype=np.float64), cprops)
@@ -77,8 +95,10 @@ def write_imposed_run(path, run_id, k, seed, **kwargs):
     """Write an imposed_flat run as TDMS (data_schema/ACQUISITION.md); `drop` leaves root properties out."""
     props, channels = imposed_run(run_id, k, seed, **kwargs)
     objects = [RootObject(properties=props)]
-    objects += [ChannelObject("daq", name, volts, properties=cprops)
-                for name, (volts, cprops) in channels.items()]
+    objects += [
+        ChannelObject("daq", name, volts, properties=cprops)
+        for name, (volts, cprops) in channels.items()
+    ]
     with TdmsWriter(str(path)) as writer:
         writer.write_segment(objects)
 
@@ -118,13 +138,27 @@ BROKEN = {"run_90_garbage.tdms", "run_91_novelocity.tdms", "run_92_nosidecar.csv
 
 def snapshot(folder):
     """Every file below `folder` with its bytes and modification time."""
-    return {p.relative_to(folder).as_posix(): (p.read_bytes(), p.stat().st_mtime_ns)
-            for p in sorted(folder.rglob("*"))}
+    return {
+        p.relative_to(folder).as_posix(): (p.read_bytes(), p.stat().st_mtime_ns)
+        for p in sorted(folder.rglob("*"))
+    }
 
 
 def analyze(campaign_dir, out, *extra, report=False):
     more = [] if report else ["--no-report"]
-    return main(["analyze", str(campaign_dir), "--out", str(out), "--tier", "fast", "--quiet", *more, *extra])
+    return main(
+        [
+            "analyze",
+            str(campaign_dir),
+            "--out",
+            str(out),
+            "--tier",
+            "fast",
+            "--quiet",
+            *more,
+            *extra,
+        ]
+    )
 
 
 def load(out):
@@ -154,12 +188,15 @@ def test_good_and_broken_runs_reported_rest_analysed(campaign, serial_out):
         assert entry["status"] == "failed" and entry["reason"], entry
         assert str(campaign) not in entry["reason"]  # paths shortened to the campaign folder
     assert "velocity" in by_path["run_91_novelocity.tdms"]["reason"]
-    assert "sidecar" in by_path["run_92_nosidecar.csv"]["reason"].lower() or \
-        "json" in by_path["run_92_nosidecar.csv"]["reason"].lower()
+    assert (
+        "sidecar" in by_path["run_92_nosidecar.csv"]["reason"].lower()
+        or "json" in by_path["run_92_nosidecar.csv"]["reason"].lower()
+    )
     assert by_path["run_91_novelocity.tdms"]["run_id"] in (None, "R91")
     assert by_path["run_00.tdms"]["run_id"] == "R00"
     # every input hashed, sha256 as in the file
     import hashlib
+
     for name, entry in by_path.items():
         assert entry["sha256"] == hashlib.sha256((campaign / name).read_bytes()).hexdigest()
         for f, sha in entry["inputs"].items():
@@ -172,9 +209,12 @@ def test_good_and_broken_runs_reported_rest_analysed(campaign, serial_out):
         assert summary["stages"][stage]["status"] == "done" or summary["stages"][stage]["reason"]
     assert summary["versions"]["washfit"]
     report = summary["stages"]["report"]
-    assert (report["status"] == "done") == ((out / "report.html").exists() and (out / "report.pdf").exists())
+    assert (report["status"] == "done") == (
+        (out / "report.html").exists() and (out / "report.pdf").exists()
+    )
     # runs.csv: one row per file, the issue's columns, values from the files
     from washfit.campaign.outputs import RUNS_COLUMNS
+
     assert list(runs.columns[: len(RUNS_COLUMNS)]) == RUNS_COLUMNS
     assert len(runs) == 8
     assert list(runs["file"]) == sorted(by_path)  # list_runs order
@@ -208,6 +248,7 @@ def test_second_run_does_no_per_run_work(campaign, serial_out, monkeypatch):
     # serial_out's settings first makes this test independent of their order.
     analyze(campaign, out, report=True)
     from washfit.campaign import runner
+
     monkeypatch.setattr(runner, "analyze_one", must_not_run)
     assert analyze(campaign, out, report=True) == 1
     summary, _ = load(out)
@@ -267,34 +308,46 @@ def _identical_with_a_dying_worker(campaign, serial_out, tmp_path, monkeypatch, 
     return summary
 
 
-def test_processes_identical_to_serial_and_survive_a_dying_worker(campaign, serial_out, tmp_path,
-                                                                   monkeypatch):
-    summary = _identical_with_a_dying_worker(campaign, serial_out, tmp_path, monkeypatch,
-                                             "processes", "run_02.tdms")
+def test_processes_identical_to_serial_and_survive_a_dying_worker(
+    campaign, serial_out, tmp_path, monkeypatch
+):
+    summary = _identical_with_a_dying_worker(
+        campaign, serial_out, tmp_path, monkeypatch, "processes", "run_02.tdms"
+    )
     assert summary["counts"]["analysed"] == 8
 
 
-def test_dask_localcluster_identical_to_serial_with_a_worker_dying(campaign, serial_out, tmp_path,
-                                                                    monkeypatch):
+def test_dask_localcluster_identical_to_serial_with_a_worker_dying(
+    campaign, serial_out, tmp_path, monkeypatch
+):
     pytest.importorskip("distributed")
-    _identical_with_a_dying_worker(campaign, serial_out, tmp_path, monkeypatch, "dask", "run_01.tdms")
+    _identical_with_a_dying_worker(
+        campaign, serial_out, tmp_path, monkeypatch, "dask", "run_01.tdms"
+    )
 
 
 def test_dask_on_a_running_scheduler_identical_to_serial(campaign, serial_out, tmp_path):
     distributed = pytest.importorskip("distributed")
     out, code = serial_out
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=":0") as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=":0"
+    ) as cluster:
         dout = tmp_path / "dask"
-        assert analyze(campaign, dout, "--executor", "dask", "--scheduler",
-                       cluster.scheduler_address) == code
-        with distributed.Client(cluster) as client:  # still up: washfit closes only its own clusters
+        assert (
+            analyze(campaign, dout, "--executor", "dask", "--scheduler", cluster.scheduler_address)
+            == code
+        )
+        with distributed.Client(
+            cluster
+        ) as client:  # still up: washfit closes only its own clusters
             assert client.submit(sum, [1, 2]).result() == 3
     assert (dout / "runs.csv").read_bytes() == (out / "runs.csv").read_bytes()
 
 
 def _comparable(summary):
-    return [(r["path"], r["run_id"], r["status"], r["reason"], r["sha256"]) for r in summary["runs"]]
+    return [
+        (r["path"], r["run_id"], r["status"], r["reason"], r["sha256"]) for r in summary["runs"]
+    ]
 
 
 def _same_campaign_results(a, b):
@@ -324,8 +377,9 @@ def test_unwritable_output_stops_with_a_clear_message(campaign, tmp_path, capsys
     assert str(blocker) in err and "campaign stopped" in err and "Traceback" not in err
 
 
-def test_disk_full_stops_with_a_clear_message_and_keeps_previous_results(campaign, serial_out,
-                                                                         tmp_path, monkeypatch, capsys):
+def test_disk_full_stops_with_a_clear_message_and_keeps_previous_results(
+    campaign, serial_out, tmp_path, monkeypatch, capsys
+):
     out = tmp_path / "out"
     assert analyze(campaign, out) == 1
     previous = (out / "runs.csv").read_bytes()
@@ -344,8 +398,9 @@ def test_disk_full_stops_with_a_clear_message_and_keeps_previous_results(campaig
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
 
 
-def test_a_run_that_always_kills_its_worker_is_reported_and_the_rest_analysed(campaign, serial_out,
-                                                                             tmp_path, monkeypatch):
+def test_a_run_that_always_kills_its_worker_is_reported_and_the_rest_analysed(
+    campaign, serial_out, tmp_path, monkeypatch
+):
     out, _ = serial_out
     monkeypatch.setenv("WASHFIT_TEST_KILL_RUN", "run_02.tdms")
     monkeypatch.setenv("WASHFIT_TEST_KILL_MARKER", "always")
@@ -357,7 +412,10 @@ def test_a_run_that_always_kills_its_worker_is_reported_and_the_rest_analysed(ca
         if r["path"] == "run_02.tdms":
             assert r["status"] == "failed" and "worker process died" in r["reason"]
         else:  # innocent neighbours of the dying run were not charged
-            assert (r["status"], r["reason"]) == (serial[r["path"]]["status"], serial[r["path"]]["reason"])
+            assert (r["status"], r["reason"]) == (
+                serial[r["path"]]["status"],
+                serial[r["path"]]["reason"],
+            )
     # an infrastructure failure is not cached: the next run tries again
     monkeypatch.delenv("WASHFIT_TEST_KILL_RUN")
     assert analyze(campaign, pout, "--executor", "processes", "--workers", "2") == 1
@@ -399,8 +457,11 @@ def test_analyze_with_no_arguments_runs_the_shipped_example(tmp_path, monkeypatc
     assert snapshot(example) == before
     out = tmp_path / "out" / "example_campaign"
     summary, runs = load(out)
-    assert summary["counts"]["total"] == len(runs) == len(
-        [p for p in example.iterdir() if p.suffix in (".tdms", ".csv", ".nc")])
+    assert (
+        summary["counts"]["total"]
+        == len(runs)
+        == len([p for p in example.iterdir() if p.suffix in (".tdms", ".csv", ".nc")])
+    )
     truth = json.loads((example / "truth.json").read_text())["constants"]
     constants = json.loads((out / "constants.json").read_text())
     for name in ("B0", "chi", "mu", "rho"):
@@ -433,30 +494,53 @@ def test_bench_campaigns_bare_read_reads_every_sample_and_reports_its_imports(tm
 
     from washfit.bench.campaign import BARE_READ, imported
 
-    files = sorted(Path(__file__).resolve().parents[1].glob("synthetic_data/example_campaign/IF-*.tdms"))[:2]
-    proc = subprocess.run([sys.executable, "-c", BARE_READ, *map(str, files)], capture_output=True,
-                          text=True, check=True)
-    samples = sum(ch[:].size for f in files for g in TdmsFile.read(f).groups() for ch in g.channels())
+    files = sorted(
+        Path(__file__).resolve().parents[1].glob("synthetic_data/example_campaign/IF-*.tdms")
+    )[:2]
+    proc = subprocess.run(
+        [sys.executable, "-c", BARE_READ, *map(str, files)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    samples = sum(
+        ch[:].size for f in files for g in TdmsFile.read(f).groups() for ch in g.channels()
+    )
     assert int(proc.stdout.split()[0]) == samples
     got = imported(proc)
     # Unset, every library washfit may load (lmfit brings scipy.stats), and not scipy.signal,
     # which the analysis never imports.
-    assert {"jsonschema", "lmfit", "netCDF4", "nptdms", "numpy", "pandas", "scipy.stats", "xarray"} <= set(got)
+    assert {
+        "jsonschema",
+        "lmfit",
+        "netCDF4",
+        "nptdms",
+        "numpy",
+        "pandas",
+        "scipy.stats",
+        "xarray",
+    } <= set(got)
     assert "scipy.signal" not in got and "washfit" not in got
     # With a tier's imports (as its run reported them): those, and what reading needs
     from washfit.bench.campaign import IMPORTS_ENV
 
     env = {**os.environ, IMPORTS_ENV: "numpy xarray scipy.special no_such_package"}
-    proc = subprocess.run([sys.executable, "-c", BARE_READ, *map(str, files)], capture_output=True,
-                          text=True, check=True, env=env)
+    proc = subprocess.run(
+        [sys.executable, "-c", BARE_READ, *map(str, files)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=env,
+    )
     assert int(proc.stdout.split()[0]) == samples
     got = set(imported(proc))
     assert {"numpy", "xarray", "scipy.special", "nptdms"} <= got
     assert not got & {"lmfit", "scipy.stats", "matplotlib", "netCDF4"}
 
 
-def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cached(tmp_path,
-                                                                                 monkeypatch):
+def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cached(
+    tmp_path, monkeypatch
+):
     import washfit.transfer
 
     folder = tmp_path / "c"
@@ -476,7 +560,11 @@ def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cache
     summary, _ = load(out)
     r0, r1 = summary["runs"]
     assert r0["status"] in ("ok", "warn") and "traceback" not in r0
-    assert r1["status"] == "failed" and "unexpected error" in r1["reason"] and "TypeError" in r1["reason"]
+    assert (
+        r1["status"] == "failed"
+        and "unexpected error" in r1["reason"]
+        and "TypeError" in r1["reason"]
+    )
     assert "buggy" in r1["traceback"]
     monkeypatch.setattr(washfit.transfer, "analyze_run", real)  # the bug is fixed
     assert analyze(folder, out) == 0
@@ -493,9 +581,17 @@ def test_results_held_by_the_main_process_share_their_strings():
     from washfit.campaign.outputs import interned, normalize
 
     def result(i):
-        return {"status": "ok", "scene": "imposed_" + "flat", "reason": "",
-                "row": {"run_id": f"R{i}", "H_" + "re": 0.5 + i, "flags": "masked_" + "samples",
-                        "per_lap": [1.0, 2.0]}}
+        return {
+            "status": "ok",
+            "scene": "imposed_" + "flat",
+            "reason": "",
+            "row": {
+                "run_id": f"R{i}",
+                "H_" + "re": 0.5 + i,
+                "flags": "masked_" + "samples",
+                "per_lap": [1.0, 2.0],
+            },
+        }
 
     fresh = [normalize(result(i)) for i in range(2)]
     cached = [interned(json.loads(json.dumps(r))) for r in fresh]

@@ -16,8 +16,12 @@ import scipy.linalg  # noqa: F401  (scipy loads its own OpenBLAS: the workers mu
 
 from washfit.campaign.executors import Task, _loaded_openblas, limit_native_threads, run_tasks
 
-_GETTERS = ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads",
-            "openblas_get_num_threads64_", "openblas_get_num_threads")
+_GETTERS = (
+    "scipy_openblas_get_num_threads64_",
+    "scipy_openblas_get_num_threads",
+    "openblas_get_num_threads64_",
+    "openblas_get_num_threads",
+)
 
 
 def blas_threads():
@@ -37,10 +41,15 @@ def blas_threads():
 def probe(i):
     """What a worker sees: its pid, the thread env variables, its OpenBLAS thread counts, a result."""
     a = np.arange(16.0).reshape(4, 4) + np.eye(4) * i
-    return {"pid": os.getpid(), "env": {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS",
-                                                                          "OMP_NUM_THREADS",
-                                                                          "MKL_NUM_THREADS")},
-            "blas": blas_threads(), "trace": float(np.trace(a @ a))}
+    return {
+        "pid": os.getpid(),
+        "env": {
+            k: os.environ.get(k)
+            for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+        },
+        "blas": blas_threads(),
+        "trace": float(np.trace(a @ a)),
+    }
 
 
 def _expected_trace(i):
@@ -55,7 +64,11 @@ def test_process_workers_run_one_blas_thread_each_and_keep_results():
     assert [r["trace"] for r in results] == [_expected_trace(i) for i in range(6)]
     assert all(r["pid"] != os.getpid() for r in results)
     for r in results:
-        assert r["env"] == {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+        assert r["env"] == {
+            "OPENBLAS_NUM_THREADS": "1",
+            "OMP_NUM_THREADS": "1",
+            "MKL_NUM_THREADS": "1",
+        }
         # numpy's and scipy's copies, both loaded before the fork, both resized.
         assert len(r["blas"]) == len(blas_threads()) >= 1
         assert set(r["blas"].values()) == {1}
@@ -93,8 +106,9 @@ def test_background_runs_in_a_thread_of_this_process_while_workers_work_and_resu
         seen.append((os.getpid(), threading.current_thread() is threading.main_thread()))
 
     tasks = [Task(f"sq-{i}", (i,)) for i in range(8)]
-    assert run_tasks(_slow_square, tasks, executor="processes", workers=2,
-                     background=background) == [i * i for i in range(8)]
+    assert run_tasks(
+        _slow_square, tasks, executor="processes", workers=2, background=background
+    ) == [i * i for i in range(8)]
     assert seen == [(os.getpid(), False)]  # once, in this process, not in the main thread
     seen.clear()
     assert run_tasks(_slow_square, tasks[:2], executor="serial", background=background) == [0, 1]
@@ -106,8 +120,9 @@ def test_results_consumed_by_on_result_are_not_kept_twice(executor):
     # keep=False (the campaign runner's): every result reaches on_result once, none is held after
     got = {}
     tasks = [Task(f"sq-{i}", (i,)) for i in range(5)]
-    out = run_tasks(_slow_square, tasks, executor=executor, workers=2,
-                    on_result=got.__setitem__, keep=False)
+    out = run_tasks(
+        _slow_square, tasks, executor=executor, workers=2, on_result=got.__setitem__, keep=False
+    )
     assert out == [None] * 5 and got == {i: i * i for i in range(5)}
 
 
@@ -125,8 +140,9 @@ def test_dask_keeps_a_bounded_window_of_tasks_and_the_task_order(monkeypatch):
     names = ["OPENBLAS_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS"] * 3
     tasks = [Task(f"env-{i}", (n,)) for i, n in enumerate(names)]
     seen = []
-    out = run_tasks(os.getenv, tasks, executor="dask", workers=1,
-                    on_result=lambda i, r: seen.append(i))
+    out = run_tasks(
+        os.getenv, tasks, executor="dask", workers=1, on_result=lambda i, r: seen.append(i)
+    )
     assert out == ["1", None, "1"] * 3 and sorted(seen) == list(range(9))
 
 
@@ -139,10 +155,12 @@ def test_a_bug_in_the_background_work_is_said_and_never_fatal(caplog):
 
     tasks = [Task(f"sq-{i}", (i,)) for i in range(4)]
     with caplog.at_level("DEBUG", logger="washfit"):
-        assert run_tasks(_slow_square, tasks, executor="processes", workers=2,
-                         background=buggy) == [0, 1, 4, 9]
-        assert run_tasks(_slow_square, tasks, executor="processes", workers=2,
-                         background=missing) == [0, 1, 4, 9]
+        assert run_tasks(
+            _slow_square, tasks, executor="processes", workers=2, background=buggy
+        ) == [0, 1, 4, 9]
+        assert run_tasks(
+            _slow_square, tasks, executor="processes", workers=2, background=missing
+        ) == [0, 1, 4, 9]
     levels = {r.levelname for r in caplog.records if "background" in r.getMessage()}
     warned = [r for r in caplog.records if r.levelname == "WARNING"]
     assert levels == {"WARNING", "DEBUG"} and len(warned) == 1

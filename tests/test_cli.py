@@ -20,6 +20,7 @@ def test_no_command_is_a_usage_error():
 
 
 def test_module_entry_point_runs():
-    out = subprocess.run([sys.executable, "-m", "washfit", "--version"], capture_output=True, text=True,
-                         check=False)
+    out = subprocess.run(
+        [sys.executable, "-m", "washfit", "--version"], capture_output=True, text=True, check=False
+    )
     assert out.returncode == 0 and washfit.__version__ in out.stdout

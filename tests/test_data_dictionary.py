@@ -44,10 +44,12 @@ def _written(outs, name):
 def test_every_column_written_is_documented_and_every_documented_one_written(example_out, name):
     written = _written(example_out.values(), name)
     documented = list(datadict.columns()[name])
-    assert [c for c in written if c not in documented] == [], \
+    assert [c for c in written if c not in documented] == [], (
         f"{name}: written but not in data_schema/columns.json (add unit, kind, long_name)"
-    assert [c for c in documented if c not in written] == [], \
+    )
+    assert [c for c in documented if c not in written] == [], (
         f"{name}: in data_schema/columns.json but never written by the example campaign"
+    )
 
 
 def test_profile_tables_are_documented_with_their_code_units():
@@ -57,7 +59,8 @@ def test_profile_tables_are_documented_with_their_code_units():
         doc = datadict.columns()[name]
         assert list(doc) == list(units), name  # the fixed columns, in the written order
         assert {c: e["unit"] for c, e in doc.items()} == {
-            c: ("" if doc[c]["kind"] == "text" else u) for c, u in units.items()}, name
+            c: ("" if doc[c]["kind"] == "text" else u) for c, u in units.items()
+        }, name
 
 
 def test_entries_have_a_unit_a_kind_and_a_meaning():
@@ -78,10 +81,13 @@ def test_json_keys_are_described_and_written(example_out, name):
     # The keys inside them too (counts.ok, runs[].path, (estimate).value, ...).
     nested = datadict.json_keys(name, nested=True)
     assert set(keys) <= set(nested) and len(nested) > len(keys)
-    assert [k for k, d in nested.items() if not d] == [], f"{name}: nested keys without a description"
+    assert [k for k, d in nested.items() if not d] == [], (
+        f"{name}: nested keys without a description"
+    )
     # Every key the example writes, at any depth, is one of them (maps' keys are data).
-    assert datadict.undocumented_keys(name, data) == [], \
+    assert datadict.undocumented_keys(name, data) == [], (
         f"{name}: written but not described in data_schema/{name.replace('.json', '.schema.json')}"
+    )
     # additionalProperties is false in each schema (tests/test_results.py validates the files):
     # every key written is one of these; the required ones are always written.
     assert set(data) <= set(keys)
@@ -90,24 +96,31 @@ def test_json_keys_are_described_and_written(example_out, name):
 def test_nested_keys_are_paths_of_the_schema():
     keys = datadict.json_keys("summary.json", nested=True)
     # An object's keys, a list item's keys, a shared definition's keys once under its name.
-    assert {"counts.duplicates", "runs[].path", "runs[].elapsed.read", "(stage).status"} <= set(keys)
+    assert {"counts.duplicates", "runs[].path", "runs[].elapsed.read", "(stage).status"} <= set(
+        keys
+    )
     assert "stages.*.status" not in keys
     assert keys["runs[].elapsed.read"] == "reading the file [s]"
     assert "(estimate).value" in datadict.json_keys("constants.json", nested=True)
 
 
 def test_undocumented_keys_are_found_at_any_depth():
-    data = {"counts": {"ok": 1, "extra": 2}, "runs": [{"path": "a", "colour": "red"}],
-            "stages": {"scan": {"status": "done", "mood": "good"}},
-            "settings": {"tier": "fast", "colour": "red"}, "whatever": 1}
+    data = {
+        "counts": {"ok": 1, "extra": 2},
+        "runs": [{"path": "a", "colour": "red"}],
+        "stages": {"scan": {"status": "done", "mood": "good"}},
+        "settings": {"tier": "fast", "colour": "red"},
+        "whatever": 1,
+    }
     # counts, a run and the top level are closed (additionalProperties false): validation
     # refuses their unknown keys; stages is a map, whose keys are data.
     assert datadict.undocumented_keys("summary.json", data) == ["(stage).mood", "settings.colour"]
 
 
 def test_readme_table_is_the_rendered_dictionary():
-    assert datadict.sync_readme(ROOT / "README.md"), \
+    assert datadict.sync_readme(ROOT / "README.md"), (
         "README's data dictionary is out of date: python -m washfit.datadict --write README.md"
+    )
 
 
 def test_open_results_runs_dataset_with_units(example_out):
@@ -116,7 +129,11 @@ def test_open_results_runs_dataset_with_units(example_out):
     runs = read_runs(out / "runs.csv")
     ds = res.runs
     assert list(ds["run_id"].values) == list(runs["run_id"])
-    assert ds.sizes["run_id"] == len(runs) == len(json.loads((out / "summary.json").read_text())["runs"])
+    assert (
+        ds.sizes["run_id"]
+        == len(runs)
+        == len(json.loads((out / "summary.json").read_text())["runs"])
+    )
     for name, var in {**ds.data_vars, **ds.coords}.items():
         assert "units" in var.attrs and var.attrs.get("long_name"), name
     assert ds["velocity"].attrs["units"] == "m s-1" and ds["H_re"].attrs["units"] == "N m-1"
@@ -126,8 +143,10 @@ def test_open_results_runs_dataset_with_units(example_out):
     assert float(sel["H_re"]) == row["H_re"] and float(sel["chi"]) == row["chi"]
     assert str(sel["scene"].values) == "imposed_flat"
     assert isinstance(res.constants, Constants) and isinstance(res.summary, Summary)
-    assert res.constants.estimates["B0"].value == json.loads(
-        (out / "constants.json").read_text())["B0"]["value"]
+    assert (
+        res.constants.estimates["B0"].value
+        == json.loads((out / "constants.json").read_text())["B0"]["value"]
+    )
     assert res.groups.sizes["group"] == len(pd.read_csv(out / "groups.csv"))
 
 
@@ -146,7 +165,9 @@ def test_runs_nc_beside_runs_csv_matches_it(example_out):
             np.testing.assert_array_equal(got, runs[col].to_numpy(dtype=float), err_msg=col)
         else:
             assert [str(x) for x in got] == [("" if pd.isna(x) else str(x)) for x in runs[col]], col
-        assert nc[col].attrs["units"] == datadict.column("runs.csv", col)["unit"] or kind != "number"
+        assert (
+            nc[col].attrs["units"] == datadict.column("runs.csv", col)["unit"] or kind != "number"
+        )
 
 
 def test_open_results_names_what_is_missing(tmp_path):
@@ -158,15 +179,24 @@ def test_profile_outputs_written_are_the_documented_columns(tmp_path):
     from washfit.profiles.workflow import run_profiles
     from washfit.simulate.scans import ScanSeriesSpec, write_scan_campaign
 
-    specs = [ScanSeriesSpec(series="a", velocity=0.8, plow_mass=0.25, mode=9, sigma=0.02,
-                            laps=(5, 12), n_points=3000)]
+    specs = [
+        ScanSeriesSpec(
+            series="a",
+            velocity=0.8,
+            plow_mass=0.25,
+            mode=9,
+            sigma=0.02,
+            laps=(5, 12),
+            n_points=3000,
+        )
+    ]
     write_scan_campaign(tmp_path / "in", specs, seed=2)
     run_profiles([tmp_path / "in"], tmp_path / "out", report=False)
     for name in ("scans.csv", "series.csv"):
         written = list(pd.read_csv(tmp_path / "out" / name, nrows=0).columns)
         documented = list(datadict.columns()[name])
         # The fixed columns first, in the documented order; manifest columns carried through follow.
-        assert written[:len(documented)] == documented, name
+        assert written[: len(documented)] == documented, name
 
 
 def test_report_provenance_is_a_short_grouped_table_in_words(example_out):

@@ -99,8 +99,9 @@ def test_information_shares_are_nonnegative_and_sum_to_one():
 def _small_problem():
     runs = synthetic_runs(seed=7)
     F0, _ = d.campaign_information(runs, TRUTH)
-    cand = d.candidate_grid([0.2, 0.8, 1.6], [0.3, 1.5], TRUTH["C0"], TRUTH["v0"],
-                            omega_ratios=[0.4, 1.0, 2.5])
+    cand = d.candidate_grid(
+        [0.2, 0.8, 1.6], [0.3, 1.5], TRUTH["C0"], TRUTH["v0"], omega_ratios=[0.4, 1.0, 2.5]
+    )
     infos = d.run_information(cand, TRUTH, 0.15, 0.02, 0.0112)
     return F0, cand, infos
 
@@ -110,8 +111,10 @@ def test_exchange_finds_the_brute_force_optimum(target):
     F0, _, infos = _small_problem()
     _, g = d.target_gradient(target, TRUTH, plow_mass=0.25)
     n = 3
-    best = min(d.predicted_stderr(F0 + infos[list(c)].sum(axis=0), g)
-               for c in itertools.combinations_with_replacement(range(len(infos)), n))
+    best = min(
+        d.predicted_stderr(F0 + infos[list(c)].sum(axis=0), g)
+        for c in itertools.combinations_with_replacement(range(len(infos)), n)
+    )
     idx = d.choose_runs(F0, infos, n, G=g[:, None])
     got = d.predicted_stderr(F0 + infos[idx].sum(axis=0), g)
     assert got == pytest.approx(best, rel=1e-6)
@@ -124,8 +127,10 @@ def test_max_repeats_and_d_criterion():
     F0, _, infos = _small_problem()
     idx = d.choose_runs(F0, infos, 6, kind="D", max_repeats=1)
     assert len(set(idx.tolist())) == 6
-    dets = [np.linalg.slogdet(F0 + infos[list(c)].sum(axis=0))[1]
-            for c in itertools.combinations(range(len(infos)), 2)]
+    dets = [
+        np.linalg.slogdet(F0 + infos[list(c)].sum(axis=0))[1]
+        for c in itertools.combinations(range(len(infos)), 2)
+    ]
     two = d.choose_runs(F0, infos, 2, kind="D", max_repeats=1)
     assert np.linalg.slogdet(F0 + infos[two].sum(axis=0))[1] == pytest.approx(max(dets), rel=1e-9)
 
@@ -144,9 +149,15 @@ def test_plan_orders_the_runs_by_what_they_buy():
 
 def test_force_peak_keeps_the_simulators_runs_below_the_rails():
     # the paper's grid at 1.5 kg and 3 omega_c clips in the simulator (noise rms ~ 8 N)
-    c = pd.DataFrame({"scene": ["imposed_flat"] * 2, "velocity": [0.3, 1.2],
-                      "plowed_mass": [0.58, 1.5], "omega": [1.6, 15.4566],
-                      "duration": [50.0, 33.33]})
+    c = pd.DataFrame(
+        {
+            "scene": ["imposed_flat"] * 2,
+            "velocity": [0.3, 1.2],
+            "plowed_mass": [0.58, 1.5],
+            "omega": [1.6, 15.4566],
+            "duration": [50.0, 33.33],
+        }
+    )
     pk = d.force_peak(c, TRUTH, 0.15)
     assert pk[0] < d.lift_limit() < pk[1]
     assert d.lift_limit() == pytest.approx((10 - 1e-3) * 0.9985 / 0.52 - 0.012 / 0.52, rel=1e-3)
@@ -160,8 +171,14 @@ def test_designed_config_reads_back_and_simulates_between_harmonics(tmp_path):
 
     runs = synthetic_runs(seed=8)
     F0, _ = d.campaign_information(runs, TRUTH)
-    cand = d.candidate_grid([1.2, 2.0], [0.3, 0.58], TRUTH["C0"], TRUTH["v0"],
-                            omega_ratios=[0.5, 1.0, 2.0], min_duration=10.0)
+    cand = d.candidate_grid(
+        [1.2, 2.0],
+        [0.3, 0.58],
+        TRUTH["C0"],
+        TRUTH["v0"],
+        omega_ratios=[0.5, 1.0, 2.0],
+        min_duration=10.0,
+    )
     cand = cand[d.force_peak(cand, TRUTH, 0.15) < d.lift_limit()].reset_index(drop=True)
     infos = d.run_information(cand, TRUTH, 0.15, 0.02, 0.0112)
     p = d.plan(F0, cand, infos, TRUTH, "v0", 2, plow_mass=0.25)
@@ -180,9 +197,16 @@ def test_designed_config_reads_back_and_simulates_between_harmonics(tmp_path):
     assert "confounded_lap_harmonic" not in (row.get("flags") or "")
     H = complex(row["H_re"], row["H_im"])
     from washfit.models import H_law
+
     s = cfg.runs[0]
-    Ht = complex(H_law(s.velocity * s.wavenumber, s.velocity, s.plowed_mass,
-                       *(TRUTH[n] for n in ("B0", "C0", "v0", "P")))[()])
+    Ht = complex(
+        H_law(
+            s.velocity * s.wavenumber,
+            s.velocity,
+            s.plowed_mass,
+            *(TRUTH[n] for n in ("B0", "C0", "v0", "P")),
+        )[()]
+    )
     assert abs(H - Ht) < 5 * row["H_stderr"]
 
 
@@ -207,8 +231,7 @@ def test_predicted_stderr_matches_the_realised_rms_error():
     base = paper_design(truth=PAPER_TRUTH)
     rows = []
     for i in range(40):
-        rows += one_campaign(i, rng, 12, dict(PAPER_TRUTH), base, targets=("v_c",),
-                             with_grid=False)
+        rows += one_campaign(i, rng, 12, dict(PAPER_TRUTH), base, targets=("v_c",), with_grid=False)
     g = pd.DataFrame(rows)
     assert len(g) == 40
     realised = math.sqrt(np.mean(g["error_design"] ** 2))
@@ -236,12 +259,30 @@ def test_cli_design_writes_a_config_and_prints_now_and_after(analysed, tmp_path,
     from washfit.simulate.config import load_config
 
     out = tmp_path / "next.toml"
-    code = main(["design", str(analysed), "--target", "v_c", "--plow-mass", "0.25", "--runs", "4",
-                 "--out", str(out), "--velocities", "0.5", "1.2", "--max-repeats", "2"])
+    code = main(
+        [
+            "design",
+            str(analysed),
+            "--target",
+            "v_c",
+            "--plow-mass",
+            "0.25",
+            "--runs",
+            "4",
+            "--out",
+            str(out),
+            "--velocities",
+            "0.5",
+            "1.2",
+            "--max-repeats",
+            "2",
+        ]
+    )
     assert code == 0
     text = capsys.readouterr().out
     assert "v_c at m = 0.25 kg" in text and "predicted stderr now" in text
     from washfit.design_campaign import load_campaign, run_spreads
+
     spreads = run_spreads(load_campaign(analysed)[1])
     # the fit may or may not estimate the sand's spread: the output says which
     assert ("spread of the laws is included" in text) == bool(spreads)
@@ -258,20 +299,89 @@ def test_cli_design_writes_a_config_and_prints_now_and_after(analysed, tmp_path,
 def test_cli_design_errors_name_the_file_and_the_option(tmp_path, analysed, capsys):
     from washfit.cli import main
 
-    assert main(["design", str(tmp_path), "--target", "v0", "--runs", "2",
-                 "--out", str(tmp_path / "x.toml")]) == 1
+    assert (
+        main(
+            [
+                "design",
+                str(tmp_path),
+                "--target",
+                "v0",
+                "--runs",
+                "2",
+                "--out",
+                str(tmp_path / "x.toml"),
+            ]
+        )
+        == 1
+    )
     assert f"{tmp_path / 'constants.json'}: no such file" in capsys.readouterr().err
-    assert main(["design", str(analysed), "--target", "k_star", "--runs", "2",
-                 "--out", str(tmp_path / "x.toml")]) == 1
+    assert (
+        main(
+            [
+                "design",
+                str(analysed),
+                "--target",
+                "k_star",
+                "--runs",
+                "2",
+                "--out",
+                str(tmp_path / "x.toml"),
+            ]
+        )
+        == 1
+    )
     assert "--plow-mass" in capsys.readouterr().err
-    assert main(["design", str(analysed), "--target", "v0", "--runs", "2", "--scene",
-                 "rippled_horizontal", "--out", str(tmp_path / "x.toml")]) == 1
+    assert (
+        main(
+            [
+                "design",
+                str(analysed),
+                "--target",
+                "v0",
+                "--runs",
+                "2",
+                "--scene",
+                "rippled_horizontal",
+                "--out",
+                str(tmp_path / "x.toml"),
+            ]
+        )
+        == 1
+    )
     assert "G_runs_in_fit" in capsys.readouterr().err
-    assert main(["design", str(analysed), "--target", "v0", "--runs", "2", "--scene", "sandpit",
-                 "--out", str(tmp_path / "x.toml")]) == 1
+    assert (
+        main(
+            [
+                "design",
+                str(analysed),
+                "--target",
+                "v0",
+                "--runs",
+                "2",
+                "--scene",
+                "sandpit",
+                "--out",
+                str(tmp_path / "x.toml"),
+            ]
+        )
+        == 1
+    )
     assert "fisher stage" in capsys.readouterr().err
-    assert main(["design", str(analysed), "--target", "v0", "--runs", "0",
-                 "--out", str(tmp_path / "x.toml")]) == 1
+    assert (
+        main(
+            [
+                "design",
+                str(analysed),
+                "--target",
+                "v0",
+                "--runs",
+                "0",
+                "--out",
+                str(tmp_path / "x.toml"),
+            ]
+        )
+        == 1
+    )
     assert "at least 1" in capsys.readouterr().err
     assert not (tmp_path / "x.toml").exists()
 
@@ -285,7 +395,9 @@ def test_report_design_section_shares_add_up(analysed):
     cols = shares.columns[4:]
     assert "v0" in cols and "B0" in cols
     for j, _ in enumerate(cols):
-        assert sum(float(r[4 + j]) for r in shares.rows) == pytest.approx(100.0, abs=0.1 * len(shares.rows))
+        assert sum(float(r[4 + j]) for r in shares.rows) == pytest.approx(
+            100.0, abs=0.1 * len(shares.rows)
+        )
     assert len(top.rows) == len(cols)
     # v_c at 0.25 kg is not in this folder's stability (no stability.json): B0, C0, v0 only
     assert [r[0] for r in nxt.rows] == ["B0", "C0", "v0"]
@@ -314,6 +426,7 @@ def test_run_to_run_spread_adds_the_fits_per_run_variances():
     without = d.run_information(h, TRUTH, 0.15, 0.02, 0.0112)
     v, w, M = h["velocity"].to_numpy(), h["omega"].to_numpy(), h["plowed_mass"].to_numpy()
     from washfit.models import H_law
+
     H = H_law(w, v, M, *(TRUTH[n] for n in ("B0", "C0", "v0", "P")))
     s2 = (0.15 * np.abs(H)) ** 2
     # B0 enters Re H only (dRe H/dB0 = -v)
@@ -321,8 +434,11 @@ def test_run_to_run_spread_adds_the_fits_per_run_variances():
     assert np.allclose(with_[:, 4, 4], 1 / (0.02**2 + 0.05**2), rtol=1e-12)
     c = TRUTH["C0"] * M * TRUTH["P"] * v / (v + TRUTH["v0"]) ** 2
     im_var = s2 + (H.imag * 0.05) ** 2 + (c * w * 0.08) ** 2
-    assert np.allclose(with_[:, 3, 3], (v / w - TRUTH["C0"] * M * v * w / (v + TRUTH["v0"]) ** 2) ** 2
-                       / im_var, rtol=1e-10)
+    assert np.allclose(
+        with_[:, 3, 3],
+        (v / w - TRUTH["C0"] * M * v * w / (v + TRUTH["v0"]) ** 2) ** 2 / im_var,
+        rtol=1e-10,
+    )
     F0, _ = d.campaign_information(runs, TRUTH)
     F1, _ = d.campaign_information(runs, TRUTH, spreads=tau)
     _, g = d.target_gradient("v_c", TRUTH, plow_mass=0.25)
@@ -333,10 +449,13 @@ def test_run_to_run_spread_adds_the_fits_per_run_variances():
 def test_spreads_are_read_from_the_constants_as_the_fit_writes_them():
     from washfit.design_campaign import run_spreads
 
-    c = {"B0": {"value": 560.0, "spread": {"value": 56.0, "stderr": 5.0, "unit": "kg m-1 s-1"}},
-         "C0": {"value": 0.087}, "P": {"value": 900.0, "spread": {"value": 0.0, "stderr": None}},
-         "chi": {"value": 0.9, "spread": {"value": 0.05, "stderr": 0.01, "unit": "1"}},
-         "mu": {"value": None, "reason": "no mean lift"}}
+    c = {
+        "B0": {"value": 560.0, "spread": {"value": 56.0, "stderr": 5.0, "unit": "kg m-1 s-1"}},
+        "C0": {"value": 0.087},
+        "P": {"value": 900.0, "spread": {"value": 0.0, "stderr": None}},
+        "chi": {"value": 0.9, "spread": {"value": 0.05, "stderr": 0.01, "unit": "1"}},
+        "mu": {"value": None, "reason": "no mean lift"},
+    }
     assert run_spreads(c) == pytest.approx({"B0": 0.1, "P": 0.0, "chi": 0.05})
     assert run_spreads({}) == {}
 
@@ -344,8 +463,9 @@ def test_spreads_are_read_from_the_constants_as_the_fit_writes_them():
 def test_duration_exponent_scales_the_information_with_the_record_length():
     c = d.candidate_grid([0.5], [0.58], TRUTH["C0"], TRUTH["v0"], omega_ratios=[0.5, 2.0])
     flat = d.run_information(c, TRUTH, 0.15, 0.02, 0.0112)
-    white = d.run_information(c, TRUTH, 0.15, 0.02, 0.0112, duration_exponent=0.5,
-                              reference_duration=40.0)
+    white = d.run_information(
+        c, TRUTH, 0.15, 0.02, 0.0112, duration_exponent=0.5, reference_duration=40.0
+    )
     ratio = c["duration"].to_numpy() / 40.0  # information ∝ 1/stderr² ∝ T
     assert np.allclose(white[:, :4, :4], flat[:, :4, :4] * ratio[:, None, None], rtol=1e-12)
     with pytest.raises(d.DesignError, match="reference_duration"):

@@ -10,7 +10,9 @@ from washfit import distributions as d
 
 
 def test_normal_bit_for_bit():
-    for x in np.concatenate([np.linspace(-40, 40, 4001), [0.0, -0.0, 1.0, 1e-300, np.inf, -np.inf]]):
+    for x in np.concatenate(
+        [np.linspace(-40, 40, 4001), [0.0, -0.0, 1.0, 1e-300, np.inf, -np.inf]]
+    ):
         assert d.norm_cdf(x) == float(stats.norm.cdf(x))
         assert d.norm_sf(x) == float(stats.norm.sf(x))
 
@@ -33,8 +35,14 @@ def test_t_bit_for_bit():
 
 
 def test_outside_the_domain_as_scipy():
-    for f, args in [(d.chi2_sf, (1.0, 0)), (d.chi2_sf, (math.nan, 3)), (d.chi2_ppf, (1.5, 3)),
-                    (d.chi2_ppf, (0.5, -1)), (d.t_ppf, (-0.1, 3)), (d.t_ppf, (0.5, 0))]:
+    for f, args in [
+        (d.chi2_sf, (1.0, 0)),
+        (d.chi2_sf, (math.nan, 3)),
+        (d.chi2_ppf, (1.5, 3)),
+        (d.chi2_ppf, (0.5, -1)),
+        (d.t_ppf, (-0.1, 3)),
+        (d.t_ppf, (0.5, 0)),
+    ]:
         assert math.isnan(f(*args))
     assert math.isnan(float(stats.chi2.ppf(1.5, 3))) and math.isnan(float(stats.t.ppf(0.5, 0)))
     assert d.chi2_sf(-2.0, 4) == float(stats.chi2.sf(-2.0, 4)) == 1.0

@@ -45,8 +45,12 @@ def assert_recovers(fit, truth, z_max=6.0):
         e = fit.constants[name]
         assert e["value"] is not None, (name, e.get("reason"))
         assert math.isfinite(e["value"]) and e["stderr"] is not None and e["stderr"] > 0, name
-        assert abs(e["value"] - t[name]) < z_max * e["stderr"] + 1e-9 * abs(t[name]), \
-            (name, e["value"], t[name], e["stderr"])
+        assert abs(e["value"] - t[name]) < z_max * e["stderr"] + 1e-9 * abs(t[name]), (
+            name,
+            e["value"],
+            t[name],
+            e["stderr"],
+        )
 
 
 # (case, truth changes, design keywords)

@@ -26,7 +26,9 @@ L = 5.0
 def lap_sigma(m, v, j, rate, method="foh", laps=12):
     k = 2 * math.pi * j / L
     n = samples_per_lap(L, v, rate)
-    _, beds = integrate_free_plow(1e-3 * np.cos(k * np.arange(n) * L / n), m, v, L, laps, method=method)
+    _, beds = integrate_free_plow(
+        1e-3 * np.cos(k * np.arange(n) * L / n), m, v, L, laps, method=method
+    )
     assert np.isfinite(beds).all()
     amps = np.abs(lap_amplitudes(beds, j))
     return float(np.mean(np.diff(np.log(amps))[3:])), sigma_delay(k, m, v, L)[0]
@@ -52,10 +54,22 @@ def test_stiff_free_plow_keeps_the_lap_growth_rate(case, m, v, j, rate, method, 
 
 
 def _free_config(v, rate, internal, modes=(24,), n_laps=8, **truth):
-    return {"campaign": {"name": "stiff", "seed": 2}, "truth": truth,
-            "sensors": {"free_force_rms": 0.0, "bed_roughness": 0.0, "lap_disturbance": 0.0},
-            "group": [{"scene": "free_growth", "velocity": v, "plow_mass": 0.25, "modes": list(modes),
-                       "n_laps": n_laps, "sample_rate": rate, "internal_rate": internal}]}
+    return {
+        "campaign": {"name": "stiff", "seed": 2},
+        "truth": truth,
+        "sensors": {"free_force_rms": 0.0, "bed_roughness": 0.0, "lap_disturbance": 0.0},
+        "group": [
+            {
+                "scene": "free_growth",
+                "velocity": v,
+                "plow_mass": 0.25,
+                "modes": list(modes),
+                "n_laps": n_laps,
+                "sample_rate": rate,
+                "internal_rate": internal,
+            }
+        ],
+    }
 
 
 def test_too_coarse_a_free_plow_step_is_refused_or_refined():
@@ -66,7 +80,10 @@ def test_too_coarse_a_free_plow_step_is_refused_or_refined():
         assert "internal_rate" in str(exc) or "sample_rate" in str(exc)
         return
     t = run.truth
-    assert abs(t["sigma_simulated"] - t["sigma_delay"]) < 0.01, (t["sigma_simulated"], t["sigma_delay"])
+    assert abs(t["sigma_simulated"] - t["sigma_delay"]) < 0.01, (
+        t["sigma_simulated"],
+        t["sigma_delay"],
+    )
 
 
 @pytest.mark.parametrize("chi", [1.0, 0.5, 1e-6])
@@ -95,12 +112,24 @@ def _stage(tmp_path, **group):
 
 def test_v_towards_zero_gives_a_capped_record_with_enough_periods(tmp_path):
     row, _ = _stage(tmp_path, velocity=1e-3)
-    cfg = load_config({"group": [{"scene": "imposed_flat", "velocity": 1e-3, "plowed_mass": 0.58,
-                                  "omega_over_omega_c": [1.0]}]})
+    cfg = load_config(
+        {
+            "group": [
+                {
+                    "scene": "imposed_flat",
+                    "velocity": 1e-3,
+                    "plowed_mass": 0.58,
+                    "omega_over_omega_c": [1.0],
+                }
+            ]
+        }
+    )
     assert cfg.runs[0].duration <= 300.0
     assert row["status"] in ("ok", "warn") and row["n_periods"] >= 8
     H_true = complex(-560 * 1e-3, 0.0)  # at omega_c, H = -b (the imaginary part vanishes)
-    assert abs(complex(row["H_re"], row["H_im"]) - H_true) < 5 * row["H_stderr"] + 0.05 * abs(H_true)
+    assert abs(complex(row["H_re"], row["H_im"]) - H_true) < 5 * row["H_stderr"] + 0.05 * abs(
+        H_true
+    )
 
 
 @pytest.mark.parametrize("fraction", [0.81, 1.0, 1.5])
@@ -108,8 +137,19 @@ def test_excitation_at_or_near_nyquist_is_a_config_error(fraction):
     # the simulator keeps 20 % below Nyquist (0.4 of the sample rate)
     k = fraction * math.pi * 100.0 / 0.3  # omega = fraction * Nyquist at 100 Hz
     with pytest.raises(ConfigError, match="Nyquist"):
-        load_config({"group": [{"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58,
-                                "wavenumbers": [k], "snap": "none"}]})
+        load_config(
+            {
+                "group": [
+                    {
+                        "scene": "imposed_flat",
+                        "velocity": 0.3,
+                        "plowed_mass": 0.58,
+                        "wavenumbers": [k],
+                        "snap": "none",
+                    }
+                ]
+            }
+        )
 
 
 def test_sub_lsb_excitation_gives_a_failed_row_not_a_number(tmp_path):

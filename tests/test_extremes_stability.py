@@ -59,8 +59,11 @@ def test_critical_velocity_over_five_decades_of_mass(m):
     if status == "inside":
         assert lo < vc <= hi and not bool(r["extrapolated"])
         # the definition: max_k σ crosses zero at v_c (to the root finder's 1e-13, far below 1e-6)
-        assert (max_sigma(m, vc * (1 - 1e-6), PAPER, k_hint=k_star) < 0
-                < max_sigma(m, vc * (1 + 1e-6), PAPER, k_hint=k_star))
+        assert (
+            max_sigma(m, vc * (1 - 1e-6), PAPER, k_hint=k_star)
+            < 0
+            < max_sigma(m, vc * (1 + 1e-6), PAPER, k_hint=k_star)
+        )
     elif status == "edge":
         assert vc == lo and bool(r["on_edge"])
     else:
@@ -105,7 +108,11 @@ def test_critical_velocity_at_the_edges_of_the_constants(case, change, expect):
     assert math.isfinite(vc) and math.isfinite(float(r["k_star"]))
     ks = float(r["k_star"])
     if status == "inside":
-        assert max_sigma(m, vc * (1 - 1e-6), c, k_hint=ks) < 0 < max_sigma(m, vc * (1 + 1e-6), c, k_hint=ks)
+        assert (
+            max_sigma(m, vc * (1 - 1e-6), c, k_hint=ks)
+            < 0
+            < max_sigma(m, vc * (1 + 1e-6), c, k_hint=ks)
+        )
     else:  # extrapolated: unstable just above it
         assert max_sigma(m, vc * (1 + 1e-6), c, k_hint=ks) > 0
     if case == "all_scaled_1e6":
@@ -128,8 +135,9 @@ def _constants(rel_err):
 
 @pytest.mark.parametrize("rel_err", [1e-12, 0.01, 0.5, 5.0])
 def test_stability_json_is_strict_json_at_extreme_masses_velocities_and_errors(rel_err):
-    rep = S.stability_report(_constants(rel_err), [1e-3, 0.25, 100.0], velocities=[1e-3, 1.0, 50.0],
-                             n_samples=60)
+    rep = S.stability_report(
+        _constants(rel_err), [1e-3, 0.25, 100.0], velocities=[1e-3, 1.0, 50.0], n_samples=60
+    )
     json.dumps(rep, allow_nan=False)  # no NaN or inf anywhere: None with a reason instead
     for e in rep["critical_velocity"]:
         assert e["status"] in STATUSES and e["reason"]

@@ -24,9 +24,24 @@ H0 = -150.0 + 80.0j
 G_ = 9.81
 
 
-def stage_dataset(H=H0, chi=0.9, v=0.3, j=16.5, fs=200.0, laps=3, A=1e-3, mass=0.58, mu=0.56,
-                  offset=None, force_noise=0.01, height_noise=1e-6, lift_scale=1.0, seed=0,
-                  dtype=np.float64, bed_behind=True):
+def stage_dataset(
+    H=H0,
+    chi=0.9,
+    v=0.3,
+    j=16.5,
+    fs=200.0,
+    laps=3,
+    A=1e-3,
+    mass=0.58,
+    mu=0.56,
+    offset=None,
+    force_noise=0.01,
+    height_noise=1e-6,
+    lift_scale=1.0,
+    seed=0,
+    dtype=np.float64,
+    bed_behind=True,
+):
     """An imposed_flat canonical dataset: y = Re(A e^{i(ωt + 0.3)}), lift = μ g M + Re(H Y e^{iωt})."""
     rng = np.random.default_rng(seed)
     k = 2 * math.pi * j / L
@@ -43,10 +58,19 @@ def stage_dataset(H=H0, chi=0.9, v=0.3, j=16.5, fs=200.0, laps=3, A=1e-3, mass=0
     }
     if bed_behind:
         data["bed_behind"] = np.real(chi * Y * ph) + height_noise * rng.standard_normal(n)
-    ds = xr.Dataset({name: ("time", a.astype(dtype)) for name, a in data.items()},
-                    coords={"time": t, "x": ("time", np.mod(1.0 + v * t, L))})
-    ds.attrs.update(scene="imposed_flat", velocity=float(v), excitation_wavenumber=float(k),
-                    track_length=L, plowed_mass=float(mass), run_id=f"X-{seed}", qc_flags="[]")
+    ds = xr.Dataset(
+        {name: ("time", a.astype(dtype)) for name, a in data.items()},
+        coords={"time": t, "x": ("time", np.mod(1.0 + v * t, L))},
+    )
+    ds.attrs.update(
+        scene="imposed_flat",
+        velocity=float(v),
+        excitation_wavenumber=float(k),
+        track_length=L,
+        plowed_mass=float(mass),
+        run_id=f"X-{seed}",
+        qc_flags="[]",
+    )
     return ds
 
 
@@ -71,8 +95,11 @@ CASES = [
     ("chi_to_1", dict(chi=1.0), "ok"),
     ("chi_1e-3", dict(chi=1e-3), "ok"),
     ("omega_near_nyquist", dict(j=1500.5), "ok"),  # 0.9 of Nyquist at 200 Hz, between lap harmonics
-    ("tiny_heights_large_mean_lift", dict(A=1e-9, height_noise=1e-15, force_noise=1e-9,
-                                          offset=1e3), "ok"),
+    (
+        "tiny_heights_large_mean_lift",
+        dict(A=1e-9, height_noise=1e-15, force_noise=1e-9, offset=1e3),
+        "ok",
+    ),
     ("lift_scaled_1e6", dict(lift_scale=1e6), "ok"),
     ("lift_scaled_1e-6", dict(lift_scale=1e-6), "ok"),
     ("heights_scaled_1e-6", dict(A=1e-9, height_noise=1e-12, force_noise=1e-8), "ok"),
@@ -110,9 +137,13 @@ def test_transfer_extremes(tier, case, kw, expect):
     assert abs(row["chi"] - chi) < 5 * row["chi_stderr"] + 1e-12
     mass, mu = kw.get("mass", 0.58), 0.56
     expected_mean = kw.get("offset", mu * G_ * mass) * scale
-    assert abs(row["mean_lift"] - expected_mean) < 5 * row["mean_lift_stderr"] + 1e-12 * abs(expected_mean)
+    assert abs(row["mean_lift"] - expected_mean) < 5 * row["mean_lift_stderr"] + 1e-12 * abs(
+        expected_mean
+    )
     if "offset" not in kw:
-        assert row["mu"] == pytest.approx(mu * scale, rel=1e-3 + 5 * row["mean_lift_stderr"] / expected_mean)
+        assert row["mu"] == pytest.approx(
+            mu * scale, rel=1e-3 + 5 * row["mean_lift_stderr"] / expected_mean
+        )
 
 
 @pytest.mark.parametrize("tier", TIERS)

@@ -22,8 +22,16 @@ def test_bound_is_the_inverse_fisher_information_of_a_sound_design(use_g):
     runs = synthetic_runs(seed=3)
     t = PAPER_TRUTH
     h = runs[np.isfinite(runs["H_re"])]
-    F = fisher_information(h["omega"], h["velocity"], h["plowed_mass"], h["H_stderr"],
-                           t["B0"], t["C0"], t["v0"], truth_P(t))
+    F = fisher_information(
+        h["omega"],
+        h["velocity"],
+        h["plowed_mass"],
+        h["H_stderr"],
+        t["B0"],
+        t["C0"],
+        t["v0"],
+        truth_P(t),
+    )
     got = crb(runs, use_g=use_g)
     ref = np.sqrt(np.diag(np.linalg.inv(F)))
     for name, r in zip(("B0", "C0", "v0", "P"), ref):

@@ -28,8 +28,22 @@ def _lap_clock(v, n_laps, fs, lead):
     return T, t, lap, np.mod(v * t, L)
 
 
-def _run(sigma=0.05, n_laps=15, v=1.0, fs=200.0, j=24, A0=1e-3, noise=3e-5, rough=2e-5, seed=0,
-         transient=1.0, rear_gain=1.0, dropout=0.0, scene="free_growth", sources=("bed_ahead", "bed_behind", "plow_height")):
+def _run(
+    sigma=0.05,
+    n_laps=15,
+    v=1.0,
+    fs=200.0,
+    j=24,
+    A0=1e-3,
+    noise=3e-5,
+    rough=2e-5,
+    seed=0,
+    transient=1.0,
+    rear_gain=1.0,
+    dropout=0.0,
+    scene="free_growth",
+    sources=("bed_ahead", "bed_behind", "plow_height"),
+):
     """A canonical free run: bed h_n = A0 e^{sigma n} cos(k x + phi) (x transient at n = 1) + roughness."""
     rng = np.random.default_rng(seed)
     _T, t, lap, x = _lap_clock(v, n_laps, fs, lead=0.4)
@@ -57,15 +71,24 @@ def _run(sigma=0.05, n_laps=15, v=1.0, fs=200.0, j=24, A0=1e-3, noise=3e-5, roug
             if name in data:
                 starts = rng.choice(t.size, int(dropout * t.size / 20), replace=False)
                 for s0 in starts:
-                    data[name][s0:s0 + 20] = np.nan
-    ds = xr.Dataset({k: ("time", v_, {"units": "m"}) for k, v_ in data.items()},
-                    coords={"time": t, "x": ("time", x), "lap": ("time", lap.astype(np.int32))},
-                    attrs={"scene": scene, "track_length": L, "velocity": v, "plow_mass": 0.25,
-                           "excitation_wavenumber": k0, "run_id": f"synthetic-{seed}"})
+                    data[name][s0 : s0 + 20] = np.nan
+    ds = xr.Dataset(
+        {k: ("time", v_, {"units": "m"}) for k, v_ in data.items()},
+        coords={"time": t, "x": ("time", x), "lap": ("time", lap.astype(np.int32))},
+        attrs={
+            "scene": scene,
+            "track_length": L,
+            "velocity": v,
+            "plow_mass": 0.25,
+            "excitation_wavenumber": k0,
+            "run_id": f"synthetic-{seed}",
+        },
+    )
     return ds
 
 
 # ---------------------------------------------------------------- free_growth on built datasets
+
 
 @pytest.mark.parametrize("sigma", [0.05, -0.04, 0.0])
 def test_growth_rate_recovered(sigma):
@@ -138,6 +161,7 @@ def test_errors_name_the_run():
 
 # ---------------------------------------------------------------- free_flat on built datasets
 
+
 def _flat_run(v, n_laps=20, seed=0, fs=100.0, rough=3e-4, noise=2e-5):
     """Beds from a rough start, every track mode growing by its sigma_th(k) per lap."""
     rng = np.random.default_rng(seed)
@@ -145,13 +169,24 @@ def _flat_run(v, n_laps=20, seed=0, fs=100.0, rough=3e-4, noise=2e-5):
     jj = np.arange(1, 200)
     kk = 2 * np.pi * jj / L
     sig = st.growth_rate(kk, 0.25, v, **PAPER)
-    c0 = rough * (rng.standard_normal(jj.size) + 1j * rng.standard_normal(jj.size)) / math.sqrt(jj.size)
+    c0 = (
+        rough
+        * (rng.standard_normal(jj.size) + 1j * rng.standard_normal(jj.size))
+        / math.sqrt(jj.size)
+    )
     phase = np.exp(1j * kk[None, :] * x[:, None])
     h = np.real((c0[None, :] * np.exp(sig[None, :] * lap[:, None]) * phase).sum(axis=1))
-    ds = xr.Dataset({"bed_behind": ("time", h + noise * rng.standard_normal(t.size))},
-                    coords={"time": t, "x": ("time", x), "lap": ("time", lap.astype(np.int32))},
-                    attrs={"scene": "free_flat", "track_length": L, "velocity": v, "plow_mass": 0.25,
-                           "run_id": f"flat-{v}"})
+    ds = xr.Dataset(
+        {"bed_behind": ("time", h + noise * rng.standard_normal(t.size))},
+        coords={"time": t, "x": ("time", x), "lap": ("time", lap.astype(np.int32))},
+        attrs={
+            "scene": "free_flat",
+            "track_length": L,
+            "velocity": v,
+            "plow_mass": 0.25,
+            "run_id": f"flat-{v}",
+        },
+    )
     amp_final = np.abs(c0) * np.exp(sig * n_laps)
     band = (kk >= 10) & (kk <= 125)
     return ds, kk[band][np.argmax(amp_final[band])]
@@ -164,7 +199,9 @@ def test_free_flat_dominant_mode_and_growth(v, grew):
     assert r["growth"] == ("grew" if grew else "decayed")
     if grew:  # a decayed bed ends at the noise floor: its "dominant" mode is noise
         assert r["k_dominant"] == pytest.approx(k_expected)
-        assert r["sigma"] == pytest.approx(float(st.growth_rate(k_expected, 0.25, v, **PAPER)), abs=0.01)
+        assert r["sigma"] == pytest.approx(
+            float(st.growth_rate(k_expected, 0.25, v, **PAPER)), abs=0.01
+        )
     else:
         assert r["sigma_rms"] < 0
     json.dumps(r)
@@ -172,13 +209,17 @@ def test_free_flat_dominant_mode_and_growth(v, grew):
 
 # ---------------------------------------------------------------- profile scans
 
+
 def test_profile_scans_read_and_analysed_like_the_record(tmp_path):
     # 20 laps: over 12, one telemeter's scans left sigma = 0.03 +- 0.024 (undetermined)
     ds, k_expected = _flat_run(1.2, n_laps=20)
     x = (np.arange(400) + 0.5) * L / 400
     # Beds after laps 1..20 sampled on the scanner's grid, in mm and micrometres.
     from washfit.freeplow import lap_profiles
-    laps, prof, _ = lap_profiles(ds["x"].values, ds["bed_behind"].values, ds["lap"].values, L, n_bins=400)
+
+    laps, prof, _ = lap_profiles(
+        ds["x"].values, ds["bed_behind"].values, ds["lap"].values, L, n_bins=400
+    )
     paths = []
     scan_dir = tmp_path / "scans"
     scan_dir.mkdir()
@@ -186,7 +227,9 @@ def test_profile_scans_read_and_analysed_like_the_record(tmp_path):
         if n < 1:
             continue
         f = scan_dir / f"scan_lap{n:02d}.csv"
-        lines = ["# laser scan", "position [mm],height (um)"] + [f"{a * 1e3:.4f},{b * 1e6:.5f}" for a, b in zip(x, p)]
+        lines = ["# laser scan", "position [mm],height (um)"] + [
+            f"{a * 1e3:.4f},{b * 1e6:.5f}" for a, b in zip(x, p)
+        ]
         f.write_text("\n".join(lines) + "\n")
         paths.append(f)
     scans = read_profile_scans(scan_dir, velocity=1.2, plow_mass=0.25)
@@ -201,7 +244,11 @@ def test_profile_scans_read_and_analysed_like_the_record(tmp_path):
 
 def test_profile_units_from_header_or_flags(tmp_path):
     assert header_unit("x [mm]") == 1e-3 and header_unit("height (µm)") == 1e-6
-    assert header_unit("h_cm") == 1e-2 and header_unit("z / um") == 1e-6 and header_unit("position in m") == 1.0
+    assert (
+        header_unit("h_cm") == 1e-2
+        and header_unit("z / um") == 1e-6
+        and header_unit("position in m") == 1.0
+    )
     assert header_unit("height") is None
     f = tmp_path / "lap1.txt"
     f.write_text("x\th\n0\t1\n1\t2\n2\tnan\n")
@@ -220,6 +267,7 @@ def test_profile_units_from_header_or_flags(tmp_path):
 
 # ---------------------------------------------------------------- simulated runs through the loader
 
+
 @pytest.fixture(scope="module")
 def simulated(tmp_path_factory):
     from washfit.simulate import simulate_campaign
@@ -229,9 +277,22 @@ def simulated(tmp_path_factory):
     cfg["campaign"]["name"] = "freeplow_test"
     cfg["group"] = [
         {"scene": "free_growth", "velocity": 0.8, "plow_mass": 0.25, "modes": [20], "n_laps": 14},
-        {"scene": "free_growth", "velocity": 1.2, "plow_mass": 0.25, "modes": [24, 32], "n_laps": 14},
+        {
+            "scene": "free_growth",
+            "velocity": 1.2,
+            "plow_mass": 0.25,
+            "modes": [24, 32],
+            "n_laps": 14,
+        },
         {"scene": "free_growth", "velocity": 1.0, "plow_mass": 0.5, "modes": [16], "n_laps": 14},
-        {"scene": "free_growth", "velocity": 1.5, "plow_mass": 0.1, "modes": [40], "n_laps": 14, "format": "csv"},
+        {
+            "scene": "free_growth",
+            "velocity": 1.5,
+            "plow_mass": 0.1,
+            "modes": [40],
+            "n_laps": 14,
+            "format": "csv",
+        },
         {"scene": "free_flat", "velocity": 1.2, "plow_mass": 0.25, "n_laps": 24},
         {"scene": "free_flat", "velocity": 0.6, "plow_mass": 0.25, "n_laps": 16},
     ]
@@ -257,9 +318,17 @@ def test_measured_sigma_agrees_with_theory_on_simulated_runs(simulated):
         assert abs(r["sigma"] - s_th) < 0.01, (ds.attrs["run_id"], r["sigma"], s_th)
         assert abs(r["sigma"] - tr["sigma"]) < 0.01
         assert r["growth"] == ("grew" if s_th > 0 else "decayed")
-        rows.append({"run_id": ds.attrs["run_id"], "scene": "free_growth", "velocity": ds.attrs["velocity"],
-                     "plow_mass": ds.attrs["plow_mass"], "wavenumber": k, "sigma": r["sigma"],
-                     "sigma_stderr": r["sigma_stderr"]})
+        rows.append(
+            {
+                "run_id": ds.attrs["run_id"],
+                "scene": "free_growth",
+                "velocity": ds.attrs["velocity"],
+                "plow_mass": ds.attrs["plow_mass"],
+                "wavenumber": k,
+                "sigma": r["sigma"],
+                "sigma_stderr": r["sigma_stderr"],
+            }
+        )
     assert len(rows) == 5
     tab = fp.growth_table(pd.DataFrame(rows), {n: {"value": x} for n, x in PAPER.items()})
     assert len(tab) == 5 and tab["in_domain"].all()
@@ -268,11 +337,33 @@ def test_measured_sigma_agrees_with_theory_on_simulated_runs(simulated):
 
 
 def test_wavenumber_table_against_fastest_mode():
-    rows = pd.DataFrame([
-        {"run_id": "a", "scene": "free_flat", "velocity": 1.2, "plow_mass": 0.25, "k_dominant": 30.16, "growth": "grew"},
-        {"run_id": "b", "scene": "free_flat", "velocity": 1.6, "plow_mass": 0.5, "k_dominant": 18.85, "growth": "grew"},
-        {"run_id": "c", "scene": "imposed_flat", "velocity": 1.0, "plow_mass": np.nan, "k_dominant": np.nan},
-    ])
+    rows = pd.DataFrame(
+        [
+            {
+                "run_id": "a",
+                "scene": "free_flat",
+                "velocity": 1.2,
+                "plow_mass": 0.25,
+                "k_dominant": 30.16,
+                "growth": "grew",
+            },
+            {
+                "run_id": "b",
+                "scene": "free_flat",
+                "velocity": 1.6,
+                "plow_mass": 0.5,
+                "k_dominant": 18.85,
+                "growth": "grew",
+            },
+            {
+                "run_id": "c",
+                "scene": "imposed_flat",
+                "velocity": 1.0,
+                "plow_mass": np.nan,
+                "k_dominant": np.nan,
+            },
+        ]
+    )
     tab = fp.wavenumber_table(rows, PAPER)
     assert list(tab["run_id"]) == ["a", "b"]
     fm = st.fastest_mode([0.25, 0.5], [1.2, 1.6], **PAPER, track_length=5.0)

@@ -17,18 +17,27 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _table():
-    return pd.DataFrame({
-        "run_id": ["a", "b", "c", "d", "e", "s"],
-        "scene": ["free_growth", "free_growth", "free_growth", "free_flat", "free_growth", "imposed_flat"],
-        "status": ["ok", "ok", "warn", "ok", "failed", "ok"],
-        "plow_mass": [0.25, 0.25, 0.25, 0.25, 0.25, float("nan")],
-        "velocity": [0.8, 0.9, 1.0, 1.1, 1.2, 0.6],
-        "sigma": [-0.04, -0.02, 0.005, 0.03, 0.9, float("nan")],
-        "sigma_stderr": [1e-4, 1e-4, 1e-4, 1e-3, 1e-4, float("nan")],
-        "k_dominant": [float("nan")] * 3 + [30.0, float("nan"), float("nan")],
-        "growth": ["decayed", "decayed", "grew", "grew", "grew", ""],
-        "omega": [float("nan")] * 5 + [6.0],
-    })
+    return pd.DataFrame(
+        {
+            "run_id": ["a", "b", "c", "d", "e", "s"],
+            "scene": [
+                "free_growth",
+                "free_growth",
+                "free_growth",
+                "free_flat",
+                "free_growth",
+                "imposed_flat",
+            ],
+            "status": ["ok", "ok", "warn", "ok", "failed", "ok"],
+            "plow_mass": [0.25, 0.25, 0.25, 0.25, 0.25, float("nan")],
+            "velocity": [0.8, 0.9, 1.0, 1.1, 1.2, 0.6],
+            "sigma": [-0.04, -0.02, 0.005, 0.03, 0.9, float("nan")],
+            "sigma_stderr": [1e-4, 1e-4, 1e-4, 1e-3, 1e-4, float("nan")],
+            "k_dominant": [float("nan")] * 3 + [30.0, float("nan"), float("nan")],
+            "growth": ["decayed", "decayed", "grew", "grew", "grew", ""],
+            "omega": [float("nan")] * 5 + [6.0],
+        }
+    )
 
 
 def test_measured_v_c_from_the_ladder_leaves_failed_runs_out():
@@ -66,15 +75,19 @@ def test_free_runs_alone_give_a_measured_v_c_and_no_prediction(tmp_path):
 
     with open(ROOT / "synthetic_data" / "example_campaign.toml", "rb") as fh:
         cfg = tomllib.load(fh)
-    cfg["group"] = [dict(scene="free_growth", velocity=v, plow_mass=0.25, modes=[25], n_laps=14)
-                    for v in (0.88, 0.95, 1.02, 1.09)]
+    cfg["group"] = [
+        dict(scene="free_growth", velocity=v, plow_mass=0.25, modes=[25], n_laps=14)
+        for v in (0.88, 0.95, 1.02, 1.09)
+    ]
     camp = tmp_path / "camp"
     simulate_campaign(cfg, camp)
     truth = mode_critical_velocity(0.25, 25, load_config(cfg))
     out = tmp_path / "out"
     analyze_campaign(camp, out, report=False)
     st = json.loads((out / "stability.json").read_text())
-    jsonschema.validate(st, json.loads((ROOT / "data_schema" / "stability.schema.json").read_text()))
+    jsonschema.validate(
+        st, json.loads((ROOT / "data_schema" / "stability.schema.json").read_text())
+    )
     assert st["status"] == "undetermined" and all(e["v_c"] is None for e in st["critical_velocity"])
     (m,) = st["measured_critical_velocity"]
     assert m["status"] == "measured" and m["n_runs"] == 4

@@ -89,7 +89,10 @@ def test_relaxation_to_a_floor_is_not_growth():
     early = np.polyfit(np.arange(8), np.log(np.abs(Z[:8])), 1)[0]
     assert early > 0.05  # what the old slope fit would have reported as growth
     f = gr.ar1_fit(Z)
-    assert f["sigma"] < 0 and gr.verdict(f["sigma"], f["sigma_stderr"]) in ("decayed", "undetermined")
+    assert f["sigma"] < 0 and gr.verdict(f["sigma"], f["sigma_stderr"]) in (
+        "decayed",
+        "undetermined",
+    )
     assert abs(f["sigma"] + 0.07) < 3 * f["sigma_stderr"]
 
 
@@ -118,9 +121,17 @@ def test_saturating_window_reports_sigma_at_its_start():
     assert abs(f["sigma"] - 0.05) < max(3 * f["sigma_stderr"], 2e-4)
 
 
-@pytest.mark.parametrize("sigma,se,want", [(0.01, 0.001, "grew"), (-0.01, 0.001, "decayed"),
-                                           (0.001, 0.001, "undetermined"), (-0.001, 0.001, "undetermined"),
-                                           (float("nan"), 0.1, ""), (0.1, float("nan"), "undetermined")])
+@pytest.mark.parametrize(
+    "sigma,se,want",
+    [
+        (0.01, 0.001, "grew"),
+        (-0.01, 0.001, "decayed"),
+        (0.001, 0.001, "undetermined"),
+        (-0.001, 0.001, "undetermined"),
+        (float("nan"), 0.1, ""),
+        (0.1, float("nan"), "undetermined"),
+    ],
+)
 def test_verdict_follows_sigma_and_its_error(sigma, se, want):
     assert gr.verdict(sigma, se) == want
 
@@ -153,9 +164,15 @@ def test_simulated_free_run_lap_and_position_agree():
     from washfit.simulate import simulate_run, write_simulated_run
     from washfit.simulate.config import load_config
 
-    cfg = load_config({"campaign": {"name": "t", "seed": 1}, "defaults": {"n_laps": 6},
-                       "group": [{"scene": "free_growth", "velocity": 0.8, "plow_mass": 0.25, "modes": [20]}]})
+    cfg = load_config(
+        {
+            "campaign": {"name": "t", "seed": 1},
+            "defaults": {"n_laps": 6},
+            "group": [{"scene": "free_growth", "velocity": 0.8, "plow_mass": 0.25, "modes": [20]}],
+        }
+    )
     import tempfile
+
     with tempfile.TemporaryDirectory() as tmp:
         ds = read_run(str(write_simulated_run(simulate_run(cfg.runs[0], cfg, seed=3), tmp)[0]))
     xi, _ = gr.unwrap_position(ds["x"].values, ds["lap"].values, L)
@@ -219,14 +236,20 @@ def test_lap_ties_looked_at_near_pulses_only_are_the_same():
         t = rng.uniform(-5, 5) + np.arange(n) / fs
         v, L = rng.uniform(0.1, 2), rng.uniform(0.5, 5)
         period = L / v
-        c = t[0] + rng.uniform(-period, period) + period * np.arange(int((t[-1] - t[0]) / period) + 3)
+        c = (
+            t[0]
+            + rng.uniform(-period, period)
+            + period * np.arange(int((t[-1] - t[0]) / period) + 3)
+        )
         # ties: some pulses moved onto a sample, or a hair off it, as the quantised channel puts them
         on = rng.random(c.size) < 0.5
         k = np.clip(np.searchsorted(t, c[on]), 0, n - 1)
         c[on] = t[k] + rng.choice([0.0, 1e-9, -1e-9, 1e-15], size=k.size)
         c = np.sort(c)
         if rng.random() < 0.1:
-            c = np.concatenate([c, c[:1] + 0.2 / fs])[np.argsort(np.concatenate([c, c[:1] + 0.2 / fs]))]
+            c = np.concatenate([c, c[:1] + 0.2 / fs])[
+                np.argsort(np.concatenate([c, c[:1] + 0.2 / fs]))
+            ]
         got, want = lap_and_position(t, c, v, L), _lap_and_position_every_sample(t, c, v, L)
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])
@@ -234,5 +257,7 @@ def test_lap_ties_looked_at_near_pulses_only_are_the_same():
     assert cases > 20  # the tie correction was exercised
     # decreasing or repeated times: every sample is looked at, as before
     t = np.array([0.0, 0.01, 0.01, 0.005, 0.02])
-    for a, b in zip(lap_and_position(t, [0.01], 1.0, 1.0), _lap_and_position_every_sample(t, [0.01], 1.0, 1.0)):
+    for a, b in zip(
+        lap_and_position(t, [0.01], 1.0, 1.0), _lap_and_position_every_sample(t, [0.01], 1.0, 1.0)
+    ):
         np.testing.assert_array_equal(a, b)

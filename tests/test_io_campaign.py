@@ -43,9 +43,18 @@ def campaign(tmp_path):
 
 def test_list_runs(campaign):
     names = [p.name for p in list_runs(campaign)]
-    assert names == ["a_imposed.tdms", "b_rippled.csv", "c_growth.tdms", "d_nosidecar.csv",
-                     "e_broken.tdms", "f_converted.nc"]
-    assert [p.name for p in run_files(campaign / "b_rippled.csv")] == ["b_rippled.csv", "b_rippled.json"]
+    assert names == [
+        "a_imposed.tdms",
+        "b_rippled.csv",
+        "c_growth.tdms",
+        "d_nosidecar.csv",
+        "e_broken.tdms",
+        "f_converted.nc",
+    ]
+    assert [p.name for p in run_files(campaign / "b_rippled.csv")] == [
+        "b_rippled.csv",
+        "b_rippled.json",
+    ]
     with pytest.raises(RunFormatError, match="not a folder"):
         list_runs(campaign / "a_imposed.tdms")
 
@@ -127,8 +136,14 @@ def test_analyze_one_hashes_each_input_as_a_fresh_sha256_does(tmp_path, monkeypa
     bad = folder / "c.tdms"
     bad.write_bytes(b"TDSm" + bytes(40))
     disk = []
-    monkeypatch.setattr(runner, "_hash_inputs", lambda p, c: disk.append(p.name) or {
-        f.relative_to(c).as_posix(): sha256(f) for f in map(Path, run_files(p))})
+    monkeypatch.setattr(
+        runner,
+        "_hash_inputs",
+        lambda p, c: (
+            disk.append(p.name)
+            or {f.relative_to(c).as_posix(): sha256(f) for f in map(Path, run_files(p))}
+        ),
+    )
     for path in (tdms, csv, bad):
         got = runner.analyze_one(str(path), str(folder), "fast", hash_inputs=True)["inputs"]
         assert got == {Path(f).name: sha256(f) for f in run_files(path)}

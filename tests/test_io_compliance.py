@@ -10,8 +10,15 @@ import rigfiles
 from washfit import schema
 from washfit.io import read_run, sha256, write_run
 
-SI = {"lift": "N", "force_a": "N", "force_b": "N", "plow_height": "m", "angle": "rad",
-      "bed_ahead": "m", "bed_behind": "m"}
+SI = {
+    "lift": "N",
+    "force_a": "N",
+    "force_b": "N",
+    "plow_height": "m",
+    "angle": "rad",
+    "bed_ahead": "m",
+    "bed_behind": "m",
+}
 
 
 def _make(tmp_path, reader, scene):

@@ -27,8 +27,9 @@ def test_random_bytes_are_not_tdms(tmp_path):
 
 def test_git_lfs_pointer_is_named(tmp_path):
     path = tmp_path / "run.tdms"
-    path.write_text("version https://git-lfs.github.com/spec/v1\noid sha256:"
-                    + "0" * 64 + "\nsize 123456\n")
+    path.write_text(
+        "version https://git-lfs.github.com/spec/v1\noid sha256:" + "0" * 64 + "\nsize 123456\n"
+    )
     with pytest.raises(RunFormatError, match="Git LFS pointer.*git lfs pull"):
         read_run(path)
 
@@ -61,8 +62,12 @@ def test_tdms_without_daq_group(tmp_path):
 
     path = tmp_path / "other.tdms"
     with TdmsWriter(str(path)) as w:
-        w.write_segment([RootObject(properties={"scene": "imposed_flat"}),
-                         ChannelObject("acq", "force_a", np.zeros(10))])
+        w.write_segment(
+            [
+                RootObject(properties={"scene": "imposed_flat"}),
+                ChannelObject("acq", "force_a", np.zeros(10)),
+            ]
+        )
     with pytest.raises(RunFormatError, match="group 'daq'.*'acq'") as info:
         read_run(path)
     assert info.value.field == "daq"
@@ -83,7 +88,10 @@ def test_csv_non_monotonic_time(tmp_path):
     lines = path.read_text().splitlines()
     lines[101], lines[102] = lines[102], lines[101]  # data rows 101 and 102 swapped
     path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(RunFormatError, match="strictly increasing time, found t = 0.1 s at data row 102 after t = 0.101 s") as info:
+    with pytest.raises(
+        RunFormatError,
+        match="strictly increasing time, found t = 0.1 s at data row 102 after t = 0.101 s",
+    ) as info:
         read_run(path)
     assert info.value.field == "time"
 
@@ -121,8 +129,13 @@ def test_csv_sidecar_not_json(tmp_path):
 
 @pytest.mark.parametrize("writer", [rigfiles.write_tdms_run, rigfiles.write_csv_run])
 def test_every_property_problem_is_listed(tmp_path, writer):
-    path = writer(tmp_path / ("bad" + (".tdms" if writer is rigfiles.write_tdms_run else ".csv")),
-                  velocity=-0.3, sample_rate=0.0, plow_angle="steep", drop_properties=("plowed_mass",))
+    path = writer(
+        tmp_path / ("bad" + (".tdms" if writer is rigfiles.write_tdms_run else ".csv")),
+        velocity=-0.3,
+        sample_rate=0.0,
+        plow_angle="steep",
+        drop_properties=("plowed_mass",),
+    )
     with pytest.raises(RunSchemaError) as info:
         read_run(path)
     problems = _problems(info)
@@ -130,7 +143,10 @@ def test_every_property_problem_is_listed(tmp_path, writer):
     assert "property 'velocity': expected > 0 [m s-1], found -0.3" in text
     assert "property 'sample_rate': expected > 0 [Hz], found 0" in text
     assert "property 'plow_angle': expected a number, found 'steep'" in text
-    assert "property 'plowed_mass': expected present (needed by scene 'imposed_flat'), found missing" in text
+    assert (
+        "property 'plowed_mass': expected present (needed by scene 'imposed_flat'), found missing"
+        in text
+    )
     assert len(problems) == 4
     assert isinstance(info.value, SchemaError) and isinstance(info.value, RunFormatError)
     assert str(path) in str(info.value)
@@ -138,25 +154,43 @@ def test_every_property_problem_is_listed(tmp_path, writer):
 
 def test_unknown_scene(tmp_path):
     path = rigfiles.write_tdms_run(tmp_path / "r.tdms", scene="imposed_wavy")
-    with pytest.raises(RunSchemaError, match="property 'scene': expected one of 'imposed_flat'.*found 'imposed_wavy'"):
+    with pytest.raises(
+        RunSchemaError,
+        match="property 'scene': expected one of 'imposed_flat'.*found 'imposed_wavy'",
+    ):
         read_run(path)
 
 
 def test_missing_channel_and_bad_header_together(tmp_path):
-    path = rigfiles.write_tdms_run(tmp_path / "r.tdms", drop_channels=("stage_command",),
-                                   channel_overrides={"telemeter_rear": {"error_level": None},
-                                                      "force_a": {"physical_unit": "Meters"}})
+    path = rigfiles.write_tdms_run(
+        tmp_path / "r.tdms",
+        drop_channels=("stage_command",),
+        channel_overrides={
+            "telemeter_rear": {"error_level": None},
+            "force_a": {"physical_unit": "Meters"},
+        },
+    )
     with pytest.raises(RunSchemaError) as info:
         read_run(path)
     text = "\n".join(_problems(info))
-    assert "channel 'stage_command': expected present (needed by scene 'imposed_flat'), found missing" in text
+    assert (
+        "channel 'stage_command': expected present (needed by scene 'imposed_flat'), found missing"
+        in text
+    )
     assert "channel 'telemeter_rear' property 'error_level': expected present" in text
-    assert "channel 'force_a' property 'physical_unit': expected a unit convertible to 'N', found 'Meters'" in text
+    assert (
+        "channel 'force_a' property 'physical_unit': expected a unit convertible to 'N', found 'Meters'"
+        in text
+    )
 
 
 def test_zero_calibration_slope(tmp_path):
-    path = rigfiles.write_csv_run(tmp_path / "r.csv", channel_overrides={"force_b": {"calibration_slope": 0}})
-    with pytest.raises(RunSchemaError, match="channel 'force_b' property 'calibration_slope': expected a non-zero"):
+    path = rigfiles.write_csv_run(
+        tmp_path / "r.csv", channel_overrides={"force_b": {"calibration_slope": 0}}
+    )
+    with pytest.raises(
+        RunSchemaError, match="channel 'force_b' property 'calibration_slope': expected a non-zero"
+    ):
         read_run(path)
 
 
@@ -171,7 +205,10 @@ def test_all_nan_and_constant_needed_signals(tmp_path):
     with pytest.raises(RunSchemaError) as info:
         read_run(path)
     text = "\n".join(_problems(info))
-    assert "channel 'telemeter_rear': expected a signal, found no valid sample in 2000 (every sample at the error level 10.0 V" in text
+    assert (
+        "channel 'telemeter_rear': expected a signal, found no valid sample in 2000 (every sample at the error level 10.0 V"
+        in text
+    )
     assert "channel 'stage_command': expected a varying signal, found a constant 0.00025" in text
 
 
@@ -179,13 +216,20 @@ def test_nan_samples_in_csv_make_an_all_nan_error(tmp_path):
     run = rigfiles.make_run("rippled_horizontal")
     run["volts"]["telemeter_front"][:] = np.nan
     path = rigfiles.write_csv_run(tmp_path / "r.csv", run=run)
-    with pytest.raises(RunSchemaError, match="channel 'telemeter_front': expected a signal, found no valid sample"):
+    with pytest.raises(
+        RunSchemaError, match="channel 'telemeter_front': expected a signal, found no valid sample"
+    ):
         read_run(path)
 
 
 def test_record_shorter_than_the_telemeter_shift(tmp_path):
-    path = rigfiles.write_tdms_run(tmp_path / "short.tdms", duration=0.1, telemeter_rear_offset=0.05)
-    with pytest.raises(RunSchemaError, match="variable 'bed_behind': expected valid samples after the telemeter shift"):
+    path = rigfiles.write_tdms_run(
+        tmp_path / "short.tdms", duration=0.1, telemeter_rear_offset=0.05
+    )
+    with pytest.raises(
+        RunSchemaError,
+        match="variable 'bed_behind': expected valid samples after the telemeter shift",
+    ):
         read_run(path)
 
 
@@ -194,8 +238,11 @@ def test_error_level_samples_are_masked_before_the_shift(tmp_path):
     # gap by at most 2 * HALF_WIDTH - 1 samples.
     from washfit.io.shift import HALF_WIDTH
 
-    path = rigfiles.write_tdms_run(tmp_path / "drop.tdms", dropouts=[("telemeter_rear", 0.5, 0.6)],
-                                   telemeter_rear_offset=0.0401)
+    path = rigfiles.write_tdms_run(
+        tmp_path / "drop.tdms",
+        dropouts=[("telemeter_rear", 0.5, 0.6)],
+        telemeter_rear_offset=0.0401,
+    )
     ds = read_run(path)
     assert "masked_telemeter_rear" in json.loads(ds.attrs["qc_flags"])
     assert ds.attrs["qc_masked_samples"] == 100
@@ -219,17 +266,25 @@ def test_error_level_samples_are_masked_before_the_shift(tmp_path):
 
 @pytest.mark.parametrize("suffix", [".tdms", ".csv"])
 def test_extra_properties_and_channels_are_carried(tmp_path, suffix):
-    path = rigfiles.write_run(tmp_path / f"x{suffix}", "imposed_flat", operator="ada", humidity=0.41,
-                              extra_channels={"temperature": {"physical_unit": "Deg C", "calibration_slope": 10.0,
-                                                              "volts": 2.2},
-                                              "lift": {"physical_unit": "mV"}})
+    path = rigfiles.write_run(
+        tmp_path / f"x{suffix}",
+        "imposed_flat",
+        operator="ada",
+        humidity=0.41,
+        extra_channels={
+            "temperature": {"physical_unit": "Deg C", "calibration_slope": 10.0, "volts": 2.2},
+            "lift": {"physical_unit": "mV"},
+        },
+    )
     ds = read_run(path)
     assert ds.attrs["operator"] == "ada" and ds.attrs["humidity"] == 0.41
     assert ds["temperature"].attrs["units"] == "degC"
     np.testing.assert_allclose(ds["temperature"].values, 22.0)
     # An extra channel named like a canonical variable is kept under another name, in SI.
     assert ds["lift_channel"].attrs["units"] == "V"
-    np.testing.assert_allclose(ds["lift_channel"].values, 1e-3 * np.sin(2 * np.pi * 3.0 * ds["time"].values), atol=1e-12)
+    np.testing.assert_allclose(
+        ds["lift_channel"].values, 1e-3 * np.sin(2 * np.pi * 3.0 * ds["time"].values), atol=1e-12
+    )
     assert "temperature" in json.loads(ds.attrs["calibrations"])
 
 
@@ -239,7 +294,9 @@ def test_labview_units_to_si(tmp_path):
     run["channels"]["stage_command"].update(physical_unit="Millimeters", calibration_slope=1.0)
     path = rigfiles.write_tdms_run(tmp_path / "mm.tdms", run=run)
     ds = read_run(path)
-    np.testing.assert_allclose(ds["plow_height"].values, 1e-3 * run["volts"]["stage_command"], rtol=1e-12)
+    np.testing.assert_allclose(
+        ds["plow_height"].values, 1e-3 * run["volts"]["stage_command"], rtol=1e-12
+    )
     run = rigfiles.make_run("free_flat")
     run["channels"]["angle"].update(physical_unit="Degrees", calibration_slope=1.0)
     ds = read_run(rigfiles.write_tdms_run(tmp_path / "deg.tdms", run=run))
@@ -267,8 +324,12 @@ def test_sample_rate_property_disagreeing_with_wf_increment(tmp_path):
 
 
 def test_different_wf_increments_are_refused(tmp_path):
-    path = rigfiles.write_tdms_run(tmp_path / "r.tdms", channel_overrides={"force_b": {"wf_increment": 2e-3}})
-    with pytest.raises(RunSchemaError, match="channel 'force_b' property 'wf_increment': expected 0.001"):
+    path = rigfiles.write_tdms_run(
+        tmp_path / "r.tdms", channel_overrides={"force_b": {"wf_increment": 2e-3}}
+    )
+    with pytest.raises(
+        RunSchemaError, match="channel 'force_b' property 'wf_increment': expected 0.001"
+    ):
         read_run(path)
 
 
@@ -311,7 +372,9 @@ def test_run_schema_error_survives_pickling(tmp_path):
 
 
 def test_a_property_named_like_a_washfit_attr_is_kept(tmp_path):
-    ds = read_run(rigfiles.write_tdms_run(tmp_path / "r.tdms", reader="J. Doe", created="2026-01-01"))
+    ds = read_run(
+        rigfiles.write_tdms_run(tmp_path / "r.tdms", reader="J. Doe", created="2026-01-01")
+    )
     assert ds.attrs["reader"] == "tdms" and ds.attrs["property_reader"] == "J. Doe"
     assert ds.attrs["property_created"] == "2026-01-01"
     assert "renamed_property_reader" in json.loads(ds.attrs["qc_flags"])
@@ -339,19 +402,43 @@ def test_property_header_and_signal_problems_together(tmp_path):
     problems = info.value.problems
     assert len(problems) == 3, problems
     assert problems[0] == "property 'velocity': expected > 0 [m s-1], found -0.3"
-    assert problems[1] == "channel 'force_b': expected present (needed by scene 'imposed_flat'), found missing"
-    assert problems[2].startswith("channel 'stage_command': expected a varying signal, found a constant 0.00025")
+    assert (
+        problems[1]
+        == "channel 'force_b': expected present (needed by scene 'imposed_flat'), found missing"
+    )
+    assert problems[2].startswith(
+        "channel 'stage_command': expected a varying signal, found a constant 0.00025"
+    )
 
 
-@pytest.mark.parametrize("overrides, expected", [
-    (dict(track_length=float("nan")), "property 'track_length': expected a finite number [m], found nan"),
-    (dict(telemeter_rear_offset=1.0),
-     ("variable 'bed_behind': expected valid samples after the telemeter shift of 3.333 s "
-      "(telemeter_rear_offset = 1.0 m / velocity = 0.3 m s-1)")),
-    (dict(velocity=5e-324), "variable 'bed_behind': expected valid samples after the telemeter shift of inf s"),
-    (dict(channel_overrides={"force_a": {"calibration_slope": 1.7e308, "calibration_offset": 1.7e308}}),
-     "channel 'force_a': expected finite values from calibration_slope 1.7e+308"),
-])
+@pytest.mark.parametrize(
+    "overrides, expected",
+    [
+        (
+            dict(track_length=float("nan")),
+            "property 'track_length': expected a finite number [m], found nan",
+        ),
+        (
+            dict(telemeter_rear_offset=1.0),
+            (
+                "variable 'bed_behind': expected valid samples after the telemeter shift of 3.333 s "
+                "(telemeter_rear_offset = 1.0 m / velocity = 0.3 m s-1)"
+            ),
+        ),
+        (
+            dict(velocity=5e-324),
+            "variable 'bed_behind': expected valid samples after the telemeter shift of inf s",
+        ),
+        (
+            dict(
+                channel_overrides={
+                    "force_a": {"calibration_slope": 1.7e308, "calibration_offset": 1.7e308}
+                }
+            ),
+            "channel 'force_a': expected finite values from calibration_slope 1.7e+308",
+        ),
+    ],
+)
 def test_found_by_fuzzing(tmp_path, overrides, expected):
     path = rigfiles.write_csv_run(tmp_path / "r.csv", duration=0.5, **overrides)
     with pytest.raises(RunSchemaError) as info:

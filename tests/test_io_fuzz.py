@@ -11,11 +11,22 @@ from washfit.errors import WashfitError
 from washfit.io import read_run
 
 JSON_VALUES = st.one_of(
-    st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow_nan=True, allow_infinity=False),
-    st.text(max_size=5), st.lists(st.integers(), max_size=2), st.dictionaries(st.text(max_size=2), st.integers(), max_size=1),
+    st.none(),
+    st.booleans(),
+    st.integers(-10, 10),
+    st.floats(allow_nan=True, allow_infinity=False),
+    st.text(max_size=5),
+    st.lists(st.integers(), max_size=2),
+    st.dictionaries(st.text(max_size=2), st.integers(), max_size=1),
 )
 PROPERTY_KEYS = sorted(rigfiles.default_properties("imposed_flat"))
-CHANNEL_KEYS = ["calibration_slope", "calibration_offset", "physical_unit", "error_level", "wf_increment"]
+CHANNEL_KEYS = [
+    "calibration_slope",
+    "calibration_offset",
+    "physical_unit",
+    "error_level",
+    "wf_increment",
+]
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +43,12 @@ def _check(path, field):
         assert field in str(exc), (field, str(exc))
 
 
-@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
 @given(key=st.sampled_from(PROPERTY_KEYS), value=JSON_VALUES)
 def test_any_property_value(base, key, value):
     path, meta = base
@@ -42,9 +58,17 @@ def test_any_property_value(base, key, value):
     _check(path, key)
 
 
-@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(channel=st.sampled_from(["force_a", "stage_command", "telemeter_rear", "lap_index"]),
-       key=st.sampled_from(CHANNEL_KEYS), value=JSON_VALUES)
+@settings(
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+@given(
+    channel=st.sampled_from(["force_a", "stage_command", "telemeter_rear", "lap_index"]),
+    key=st.sampled_from(CHANNEL_KEYS),
+    value=JSON_VALUES,
+)
 def test_any_channel_property_value(base, channel, key, value):
     path, meta = base
     meta = json.loads(json.dumps(meta))

@@ -16,15 +16,23 @@ def _phasor(y, t, omega):
     return complex(re, im)
 
 
-@pytest.mark.parametrize("k, v, fs, d", [
-    (125.0, 2.0, 1000.0, 0.0537),   # the brief's case: omega = 250 rad/s, 0.04 cycles/sample, 26.85 samples
-    (125.0, 2.0, 1000.0, 0.05),     # 25 samples exactly: an exact integer shift
-    (125.0, 2.0, 1000.0, -0.0437),  # an advance (rear telemeter)
-    (125.0, 0.2, 1000.0, 0.05),
-    (20.0, 0.3, 1000.0, 0.05),      # 1 rad of phase at stake if the shift were ignored
-    (125.0, 2.0, 250.0, 0.0512),    # 0.16 cycles/sample
-    (60.0, 1.3, 2000.0, 0.0333),
-])
+@pytest.mark.parametrize(
+    "k, v, fs, d",
+    [
+        (
+            125.0,
+            2.0,
+            1000.0,
+            0.0537,
+        ),  # the brief's case: omega = 250 rad/s, 0.04 cycles/sample, 26.85 samples
+        (125.0, 2.0, 1000.0, 0.05),  # 25 samples exactly: an exact integer shift
+        (125.0, 2.0, 1000.0, -0.0437),  # an advance (rear telemeter)
+        (125.0, 0.2, 1000.0, 0.05),
+        (20.0, 0.3, 1000.0, 0.05),  # 1 rad of phase at stake if the shift were ignored
+        (125.0, 2.0, 250.0, 0.0512),  # 0.16 cycles/sample
+        (60.0, 1.3, 2000.0, 0.0333),
+    ],
+)
 def test_shift_phase_error_below_1_mrad(k, v, fs, d):
     omega = k * v
     t = np.arange(8000) / fs
@@ -69,11 +77,11 @@ def test_nan_stays_local():
     bad = np.isnan(y)
     # A delay of 12.4 samples: the first 12 + HALF_WIDTH outputs need samples before the record;
     # the end is covered. Each NaN spoils the 2 * HALF_WIDTH outputs whose taps reach it.
-    assert bad[:12 + HALF_WIDTH].all() and not bad[-HALF_WIDTH:].any()
-    interior = bad[12 + HALF_WIDTH:]
+    assert bad[: 12 + HALF_WIDTH].all() and not bad[-HALF_WIDTH:].any()
+    interior = bad[12 + HALF_WIDTH :]
     assert interior.sum() == 2 * HALF_WIDTH + (10 + 2 * HALF_WIDTH - 1)
     # An advance loses the end instead.
-    assert np.isnan(shift_samples(x, -3.5)[-(3 + HALF_WIDTH):]).all()
+    assert np.isnan(shift_samples(x, -3.5)[-(3 + HALF_WIDTH) :]).all()
     # Away from the gaps the values are right.
     ok = ~bad
     np.testing.assert_allclose(y[ok], np.sin(2 * np.pi * 5 * (t[ok] - 0.0124)), atol=1e-6)
@@ -82,8 +90,12 @@ def test_nan_stays_local():
 def test_reader_takes_the_telemeter_offset_out_at_k125(tmp_path):
     # rippled_horizontal at k = 125 1/m, v = 2 m/s, fs = 1 kHz, front telemeter 5.37 cm ahead:
     # without the shift the phase error would be k d = 6.7 rad.
-    props = dict(velocity=2.0, excitation_wavenumber=125.0, telemeter_front_offset=0.0537,
-                 telemeter_rear_offset=0.0411)
+    props = dict(
+        velocity=2.0,
+        excitation_wavenumber=125.0,
+        telemeter_front_offset=0.0537,
+        telemeter_rear_offset=0.0411,
+    )
     path = rigfiles.write_tdms_run(tmp_path / "r.tdms", "rippled_horizontal", duration=1.0, **props)
     ds = read_run(path)
     truth = rigfiles.make_run("rippled_horizontal", duration=1.0, **props)["truth"]
@@ -106,8 +118,11 @@ from hypothesis import strategies as st
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)
-@given(delay=st.floats(-300.0, 300.0, allow_nan=False), cycles=st.floats(0.001, 0.3),
-       phase=st.floats(-3.14, 3.14))
+@given(
+    delay=st.floats(-300.0, 300.0, allow_nan=False),
+    cycles=st.floats(0.001, 0.3),
+    phase=st.floats(-3.14, 3.14),
+)
 def test_shift_matches_the_analytic_delay_for_any_delay(delay, cycles, phase):
     n = 1200
     j = np.arange(n, dtype=float)
@@ -116,7 +131,7 @@ def test_shift_matches_the_analytic_delay_for_any_delay(delay, cycles, phase):
     ok = np.isfinite(y)
     # NaN only where the taps leave the record: |delay| plus the interpolator's 2 * HALF_WIDTH - 1.
     assert (~ok).sum() <= abs(delay) + 2 * HALF_WIDTH
-    assert ok[300 + HALF_WIDTH + 1:n - 300 - HALF_WIDTH - 1].all()
+    assert ok[300 + HALF_WIDTH + 1 : n - 300 - HALF_WIDTH - 1].all()
     if ok.any():
         np.testing.assert_allclose(y[ok], np.cos(omega * (j[ok] - delay) + phase), atol=1e-4)
 
@@ -135,7 +150,7 @@ def _per_tap_reference(x, delay, half_width=HALF_WIDTH):
     acc = np.zeros(hi - lo)
     start = lo - whole
     for i, m in enumerate(range(-half_width + 1, half_width + 1)):
-        acc += taps[i] * x[start - m:start - m + (hi - lo)]
+        acc += taps[i] * x[start - m : start - m + (hi - lo)]
     y[lo:hi] = acc
     return y
 

@@ -16,8 +16,8 @@ def _segment_ends(data):
     """Byte offsets where the TDMS segments of a complete file end (lead-in: 28 bytes)."""
     ends, pos = [], 0
     while pos + 28 <= len(data):
-        assert data[pos:pos + 4] == b"TDSm"
-        next_offset = struct.unpack("<Q", data[pos + 12:pos + 20])[0]
+        assert data[pos : pos + 4] == b"TDSm"
+        next_offset = struct.unpack("<Q", data[pos + 12 : pos + 20])[0]
         pos += 28 + next_offset
         ends.append(pos)
     return ends
@@ -29,12 +29,20 @@ def _offsets(size, meta_end):
 
 @pytest.mark.parametrize("layout", ["contiguous", "8 segments", "interleaved"])
 def test_truncation_sweep(tmp_path, layout):
-    kwargs = dict(duration=0.3, first_pulse=0.05, telemeter_rear_offset=0.01, telemeter_front_offset=0.01)
+    kwargs = dict(
+        duration=0.3, first_pulse=0.05, telemeter_rear_offset=0.01, telemeter_front_offset=0.01
+    )
     if layout == "interleaved":
-        full_path = rigfiles.write_tdms_interleaved(tmp_path / "full.tdms", "imposed_flat", **kwargs)
+        full_path = rigfiles.write_tdms_interleaved(
+            tmp_path / "full.tdms", "imposed_flat", **kwargs
+        )
     else:
-        full_path = rigfiles.write_tdms_run(tmp_path / "full.tdms", "imposed_flat",
-                                            segments=8 if layout == "8 segments" else 1, **kwargs)
+        full_path = rigfiles.write_tdms_run(
+            tmp_path / "full.tdms",
+            "imposed_flat",
+            segments=8 if layout == "8 segments" else 1,
+            **kwargs,
+        )
     data = full_path.read_bytes()
     full = read_run(full_path)
     ends = _segment_ends(data)
@@ -75,7 +83,7 @@ def test_interleaved_truncation_counts_the_lost_samples(tmp_path):
     cut = tmp_path / "cut.tdms"
     # Cut `lost` whole rows of samples, then give back `extra` bytes: a partial row is dropped.
     for lost, extra in ((1, 3), (2, 0), (100, 17)):
-        cut.write_bytes(data[:len(data) - 8 * n_channels * lost + extra])
+        cut.write_bytes(data[: len(data) - 8 * n_channels * lost + extra])
         ds = read_run(cut)
         assert ds.sizes["time"] == 2000 - lost
         assert ds.attrs["qc_cropped_samples"] == lost
@@ -83,8 +91,12 @@ def test_interleaved_truncation_counts_the_lost_samples(tmp_path):
 
 
 def test_ragged_channels_are_cropped_and_counted(tmp_path):
-    path = rigfiles.write_tdms_run(tmp_path / "ragged.tdms", "imposed_flat", duration=1.0,
-                                   lengths={"force_b": 900, "lap_index": 950})
+    path = rigfiles.write_tdms_run(
+        tmp_path / "ragged.tdms",
+        "imposed_flat",
+        duration=1.0,
+        lengths={"force_b": 900, "lap_index": 950},
+    )
     ds = read_run(path)
     assert ds.sizes["time"] == 900
     assert "cropped" in json.loads(ds.attrs["qc_flags"])

@@ -45,7 +45,11 @@ def test_a_ladder_that_never_crosses_gives_a_bound():
     assert below["status"] == "above_ladder" and below["method"] == "bound"
     assert np.isnan(below["v_c"]) and below["v_c_low"] == 0.6 and np.isnan(below["v_c_high"])
     above = ladder_critical_velocity([1.2, 1.3], [0.02, 0.05], [0.001, 0.001])
-    assert above["status"] == "below_ladder" and above["v_c_high"] == 1.2 and np.isnan(above["v_c_low"])
+    assert (
+        above["status"] == "below_ladder"
+        and above["v_c_high"] == 1.2
+        and np.isnan(above["v_c_low"])
+    )
     one = ladder_critical_velocity([1.0], [0.1], [0.01])
     assert one["status"] == "too_few_velocities" and "two" in one["reason"]
 

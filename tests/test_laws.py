@@ -15,8 +15,15 @@ from washfit.laws import CONSTANTS, fit_campaign, g_check, phase_crossing, selec
 from washfit.models import H_model
 
 TRUTH = dict(PAPER_TRUTH, P=truth_P(PAPER_TRUTH))
-UNITS = {"B0": "kg m-1 s-1", "C0": "m2 kg-1", "v0": "m s-1", "chi": "1", "mu": "1",
-         "rho": "kg m-2", "P": "N m-2"}
+UNITS = {
+    "B0": "kg m-1 s-1",
+    "C0": "m2 kg-1",
+    "v0": "m s-1",
+    "chi": "1",
+    "mu": "1",
+    "rho": "kg m-2",
+    "P": "N m-2",
+}
 TIERS = ("fast", "accurate")
 
 
@@ -273,7 +280,8 @@ def test_save_roundtrip(tmp_path, quiet_runs, tier):
     assert not list(out.glob(".*tmp"))  # no temporary files left
     if tier == "accurate":
         rec = lmfit.model.ModelResult(HLawModel(), lmfit.Parameters()).loads(
-            (out / "fits" / "global.json").read_text())
+            (out / "fits" / "global.json").read_text()
+        )
         assert rec.params["v0"].value == pytest.approx(fit.value("v0"), rel=1e-12)
         name = next(k for k in fit.fits if k.startswith("group_"))
         grp = lmfit.model.ModelResult(HModel(), lmfit.Parameters()).loads(fit.fits[name])
@@ -343,9 +351,11 @@ def test_fast_record_is_lmfit_parameters_json_without_lmfit():
     assert json.loads(_params_json(values, stderr))["params"] == json.loads(ref.dumps())["params"]
     # the fast tier's laws stage imports neither lmfit nor scipy.stats / scipy.optimize
     # and the runner's background import brings lmfit in for the accurate tier only
-    code = ("import sys; from washfit.campaign import runner; h = ('lmfit', 'scipy.stats', "
-            "'scipy.optimize'); runner._import_campaign_stages('fast'); "
-            "print(sorted(m for m in h if m in sys.modules)); "
-            "runner._import_campaign_stages('accurate'); print(sorted(m for m in h if m in sys.modules))")
+    code = (
+        "import sys; from washfit.campaign import runner; h = ('lmfit', 'scipy.stats', "
+        "'scipy.optimize'); runner._import_campaign_stages('fast'); "
+        "print(sorted(m for m in h if m in sys.modules)); "
+        "runner._import_campaign_stages('accurate'); print(sorted(m for m in h if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split("\n")[:2] == ["[]", "['lmfit', 'scipy.optimize', 'scipy.stats']"]

@@ -39,6 +39,7 @@ def test_fisher_inverse_is_the_fit_covariance_on_exact_data():
     h = runs[runs["scene"] == "imposed_flat"].copy()
     t = PAPER_TRUTH
     from washfit.models import H_law
+
     H = H_law(h["omega"], h["velocity"], h["plowed_mass"], t["B0"], t["C0"], t["v0"], truth_P(t))
     h["H_re"], h["H_im"] = H.real, H.imag
     fit = fit_campaign(h, tier="accurate", profile=False)
@@ -52,8 +53,16 @@ def test_fisher_inverse_is_the_fit_covariance_on_exact_data():
 def test_fisher_singular_design_raises():
     d = paper_design(velocities=(0.5,), masses=(0.58,))
     runs = synthetic_runs(design=d, seed=2)
-    F = fisher_information(runs["omega"][:6], runs["velocity"][:6], runs["plowed_mass"][:6],
-                           runs["H_stderr"][:6], 560, 0.087, 0.1, 890)
+    F = fisher_information(
+        runs["omega"][:6],
+        runs["velocity"][:6],
+        runs["plowed_mass"][:6],
+        runs["H_stderr"][:6],
+        560,
+        0.087,
+        0.1,
+        890,
+    )
     assert np.linalg.cond(F) > 1e12  # one (v, <M>): C0 and v0 are degenerate
     with pytest.raises(FitError, match="singular"):
         crb(runs.iloc[:6].assign(H_stderr=runs["H_stderr"][:6]))
@@ -87,4 +96,5 @@ def test_b_law_alike_in_both_tiers(summary):
     # problem (test_laws: identical values); with random effects the two-stage route also pools
     # its groups' b with a between-group tau2 (REML, usually 0 here), so they agree closely.
     assert summary.loc[("fast", "B0"), "rms_error"] == pytest.approx(
-        summary.loc[("accurate", "B0"), "rms_error"], rel=0.03)
+        summary.loc[("accurate", "B0"), "rms_error"], rel=0.03
+    )

@@ -17,9 +17,17 @@ def _chi_runs(rng, n=30, spread=0.02):
     x = 0.9 + spread * rng.standard_normal(n) + se * rng.standard_normal(n)
     import pandas as pd
 
-    return pd.DataFrame({"chi": x, "chi_stderr": se, "velocity": rng.uniform(0.2, 1.2, n),
-                         "wavenumber": rng.uniform(10, 120, n), "omega": 1.0,
-                         "chi_phase": 1e-4 * rng.standard_normal(n), "chi_phase_stderr": 1e-4})
+    return pd.DataFrame(
+        {
+            "chi": x,
+            "chi_stderr": se,
+            "velocity": rng.uniform(0.2, 1.2, n),
+            "wavenumber": rng.uniform(10, 120, n),
+            "omega": 1.0,
+            "chi_phase": 1e-4 * rng.standard_normal(n),
+            "chi_phase_stderr": 1e-4,
+        }
+    )
 
 
 @pytest.mark.slow
@@ -62,7 +70,9 @@ def _sand_runs(rng, sd=(0.05, 0.08, 0.05), rel_noise=0.05, chi_spread=0.02):
     se = rel_noise * np.abs(Ht)
     Hm = Ht + se * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
     runs.loc[h, "H_re"], runs.loc[h, "H_im"], runs.loc[h, "H_stderr"] = Hm.real, Hm.imag, se
-    runs.loc[h, "chi"] = t["chi"] + chi_spread * rng.standard_normal(n) + 0.002 * rng.standard_normal(n)
+    runs.loc[h, "chi"] = (
+        t["chi"] + chi_spread * rng.standard_normal(n) + 0.002 * rng.standard_normal(n)
+    )
     runs.loc[h, "chi_stderr"] = 0.002
     return runs
 
@@ -107,12 +117,23 @@ def test_g_check_counts_one_runs_sand():
     w = rng.uniform(5, 40, n)
     v, M = np.full(n, 1.5), np.full(n, 1.0)
     u = 0.1 * rng.standard_normal((3, n))
-    G = G_law(w, v, M, t["chi"], t["B0"] * (1 + u[0]), t["C0"] * (1 + u[1]), t["v0"], t["P"] * (1 + u[2]))
+    G = G_law(
+        w, v, M, t["chi"], t["B0"] * (1 + u[0]), t["C0"] * (1 + u[1]), t["v0"], t["P"] * (1 + u[2])
+    )
     se = 0.01 * np.abs(G)
     import pandas as pd
 
-    runs = pd.DataFrame({"run_id": [f"g{i}" for i in range(n)], "omega": w, "velocity": v,
-                         "plowed_mass": M, "G_re": G.real, "G_im": G.imag, "G_stderr": se})
+    runs = pd.DataFrame(
+        {
+            "run_id": [f"g{i}" for i in range(n)],
+            "omega": w,
+            "velocity": v,
+            "plowed_mass": M,
+            "G_re": G.real,
+            "G_im": G.imag,
+            "G_stderr": se,
+        }
+    )
     vals = {k: t[k] for k in ("B0", "C0", "v0", "P", "chi")}
     _, without = g_check(runs, vals)
     _, with_sand = g_check(runs, vals, tau2={"B0": 0.01, "C0": 0.01, "P": 0.01})

@@ -29,8 +29,13 @@ print(before, chunked.chunks, np.isnan(masked).tolist(), len(ds.data_vars) > 0)
 
 def test_reading_and_writing_import_no_dask_yet_dask_arrays_still_work(tmp_path):
     pytest.importorskip("dask.array")
-    out = subprocess.run([sys.executable, "-c", SCRIPT, str(RUN), str(tmp_path)], capture_output=True,
-                         text=True, check=True, cwd=ROOT).stdout.split("\n")[0]
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(RUN), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    ).stdout.split("\n")[0]
     # No dask module before dask is imported; after, xarray sees chunks and unmasks a masked
     # dask array (its record of dask resolved then), and writes a chunked dataset.
     assert out == "[] ((2, 2),) [False, True, False, False] True"

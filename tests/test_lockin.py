@@ -182,8 +182,14 @@ def disturbed_runs():
     A, a, se = 0.2 * np.exp(0.7j), 0.6, 0.05
     out = {"fast": [], "accurate": [], "fast_se": [], "accurate_se": [], "terms": []}
     for _ in range(300):
-        x = (sine(A, omega, t) + 0.3 * np.cos(lap_phase) + 0.2 * np.sin(2 * lap_phase + 1)
-             + 0.15 * np.cos(3 * lap_phase) + 0.5 * (t / duration) ** 2 + ar1(rng, n, a, se))
+        x = (
+            sine(A, omega, t)
+            + 0.3 * np.cos(lap_phase)
+            + 0.2 * np.sin(2 * lap_phase + 1)
+            + 0.15 * np.cos(3 * lap_phase)
+            + 0.5 * (t / duration) ** 2
+            + ar1(rng, n, a, se)
+        )
         rf = L.demodulate_fast(x, omega, dt)
         ra = L.demodulate_accurate(x, omega, dt, lap_phase=lap_phase, lap_omega=w_lap)
         out["fast"].append(rf.amplitude - A)
@@ -242,8 +248,12 @@ def _fresh_accurate(*args, **kwargs):
 
 
 def _same_result(a, b):
-    return (a.amplitude.tobytes() == b.amplitude.tobytes() and a.cov.tobytes() == b.cov.tobytes()
-            and a.flags == b.flags and repr(a.model) == repr(b.model))
+    return (
+        a.amplitude.tobytes() == b.amplitude.tobytes()
+        and a.cov.tobytes() == b.cov.tobytes()
+        and a.flags == b.flags
+        and repr(a.model) == repr(b.model)
+    )
 
 
 @pytest.mark.parametrize("keep_bytes", [0, L._DESIGN_KEEP_BYTES])
@@ -259,8 +269,12 @@ def test_accurate_demodulations_sharing_a_clock_equal_fresh_ones(monkeypatch, ke
     lap_phase = np.mod(w_lap * t + 0.2, 2 * np.pi)
     omega = 9.5 * w_lap
     first = sine(0.3, omega, t) + 0.2 * np.cos(2 * lap_phase) + 0.1 * rng.standard_normal(n)
-    second = np.stack([sine(0.1j, omega, t) + 0.3 * np.sin(lap_phase) + 0.1 * rng.standard_normal(n),
-                       sine(1.0, omega, t) + 0.05 * rng.standard_normal(n)])
+    second = np.stack(
+        [
+            sine(0.1j, omega, t) + 0.3 * np.sin(lap_phase) + 0.1 * rng.standard_normal(n),
+            sine(1.0, omega, t) + 0.05 * rng.standard_normal(n),
+        ]
+    )
     masked = second.copy()
     masked[0, 1000:1300] = np.nan
     kw = {"lap_phase": lap_phase, "lap_omega": w_lap}
@@ -275,7 +289,9 @@ def test_accurate_demodulations_sharing_a_clock_equal_fresh_ones(monkeypatch, ke
     lap_phase += 0.5  # in place: the kept design no longer matches
     got = L.demodulate_accurate(second, omega, dt, **kw)
     assert _same_result(got, _fresh_accurate(second, omega, dt, **kw))
-    assert not _same_result(got, _fresh_accurate(second, omega, dt, lap_phase=moved, lap_omega=w_lap))
+    assert not _same_result(
+        got, _fresh_accurate(second, omega, dt, lap_phase=moved, lap_omega=w_lap)
+    )
 
 
 # ------------------------------------------------------------------ flags the covariance shows
@@ -329,10 +345,12 @@ def test_xarray_wrapper_matches_numpy_kernel():
     t = 0.5 + np.arange(12000) * dt
     amps = np.array([0.3 + 0.1j, -2.0j, 1.0])
     data = np.real(amps[:, None] * np.exp(1j * omega * t)) + 0.01 * np.random.default_rng(
-        3).standard_normal((3, t.size))
+        3
+    ).standard_normal((3, t.size))
     names = ["a", "b", "c"]
-    da = xr.DataArray(data, dims=("channel", "time"), coords={"time": t, "channel": names},
-                      attrs={"units": "N"})
+    da = xr.DataArray(
+        data, dims=("channel", "time"), coords={"time": t, "channel": names}, attrs={"units": "N"}
+    )
     for tier in TIERS:
         out = L.demodulate_xr(da, omega, tier=tier)
         ref = L.demodulate(data, omega, dt, t0=t[0], tier=tier)
@@ -357,9 +375,14 @@ from hypothesis import strategies as st
 
 
 @settings(max_examples=40, deadline=None)
-@given(mag=st.floats(1e-6, 1e6), phase=st.floats(-np.pi, np.pi),
-       periods=st.floats(1.2, 300.0), offset=st.floats(-1e3, 1e3),
-       n=st.integers(64, 20000), t0=st.floats(-100.0, 1e4))
+@given(
+    mag=st.floats(1e-6, 1e6),
+    phase=st.floats(-np.pi, np.pi),
+    periods=st.floats(1.2, 300.0),
+    offset=st.floats(-1e3, 1e3),
+    n=st.integers(64, 20000),
+    t0=st.floats(-100.0, 1e4),
+)
 def test_noiseless_sine_recovered_exactly(mag, phase, periods, offset, n, t0):
     dt = 1e-3
     omega = 2 * np.pi * periods / (n * dt)

@@ -9,8 +9,23 @@ from washfit.cli import main
 
 def test_bench_lockin_quick_writes_measured_figures(tmp_path, capsys):
     out = tmp_path / "lockin.json"
-    assert main(["bench", "lockin", "--samples", "262144", "--repeat", "1", "--trials", "60",
-                 "--json", str(out)]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "lockin",
+                "--samples",
+                "262144",
+                "--repeat",
+                "1",
+                "--trials",
+                "60",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "samples/s per channel" in text and "rms/CRB" in text
     r = json.loads(out.read_text())

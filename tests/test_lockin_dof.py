@@ -31,8 +31,9 @@ def test_noise_dof_is_the_scatter_of_the_error_estimate(route):
         elif route == "noise_bins":  # three laps: the residual density in the bins next to ω
             r = lockin.demodulate_fast(x, OMEGA, DT, lap_omega=2 * math.pi / (N * DT / 3.2))
         else:
-            r = lockin.demodulate_accurate(x, OMEGA, DT, max_drift_degree=0, max_lap_harmonics=0,
-                                           max_excitation_harmonics=0)
+            r = lockin.demodulate_accurate(
+                x, OMEGA, DT, max_drift_degree=0, max_lap_harmonics=0, max_excitation_harmonics=0
+            )
         dofs.add(r.noise_dof)
         s2.append(ratio(r)[1] ** 2)  # the ratio's error: a combination of the two channels
     assert len(dofs) == 1

@@ -36,18 +36,26 @@ def _reference_cov(x, res, omega, dt, t0, lap_omega):
     return np.sqrt(np.outer(tr, tr)) * dens
 
 
-@pytest.mark.parametrize("n, dt, omega, lap_omega, offset, nan_fraction, block", [
-    (40_003, 1e-3, 37.3, 2.1, 1e3, 0.0, None),      # large offset, odd length
-    (30_011, 1e-2, 12.345, 1.234, 1.0, 0.01, None),  # NaN samples
-    (20_000, 2e-3, 1500.0, 3.0, -7.0, 0.0, 333),     # near Nyquist-ish, odd block
-])
-def test_line_aware_cov_equals_the_explicit_residual_dft(n, dt, omega, lap_omega, offset,
-                                                          nan_fraction, block):
+@pytest.mark.parametrize(
+    "n, dt, omega, lap_omega, offset, nan_fraction, block",
+    [
+        (40_003, 1e-3, 37.3, 2.1, 1e3, 0.0, None),  # large offset, odd length
+        (30_011, 1e-2, 12.345, 1.234, 1.0, 0.01, None),  # NaN samples
+        (20_000, 2e-3, 1500.0, 3.0, -7.0, 0.0, 333),  # near Nyquist-ish, odd block
+    ],
+)
+def test_line_aware_cov_equals_the_explicit_residual_dft(
+    n, dt, omega, lap_omega, offset, nan_fraction, block
+):
     rng = np.random.default_rng(11)
     t0 = 0.37
     t = t0 + dt * np.arange(n)
-    x = (offset + np.cos(omega * t + 0.4)[None] * np.array([[1.0], [0.3]])
-         + 0.3 * np.cos(3 * lap_omega * t) + 0.05 * rng.standard_normal((2, n)))
+    x = (
+        offset
+        + np.cos(omega * t + 0.4)[None] * np.array([[1.0], [0.3]])
+        + 0.3 * np.cos(3 * lap_omega * t)
+        + 0.05 * rng.standard_normal((2, n))
+    )
     if nan_fraction:
         x[rng.random(x.shape) < nan_fraction] = np.nan
     res = L.demodulate_fast(x, omega, dt, t0=t0, lap_omega=lap_omega, block=block)

@@ -30,23 +30,32 @@ def _both(x, t0=0.0):
     n = demod.n_use
     freqs = L.noise_frequencies(demod.omega, DT, n, (), 10, LAP)
     amp = np.ravel(res.amplitude)
-    return (reference_noise_dft(x[:, :n], amp, demod, freqs),
-            L._noise_bin_dft(x[:, :n], amp, demod, freqs), demod, amp, freqs)
+    return (
+        reference_noise_dft(x[:, :n], amp, demod, freqs),
+        L._noise_bin_dft(x[:, :n], amp, demod, freqs),
+        demod,
+        amp,
+        freqs,
+    )
 
 
 def _density(r):
     return r @ r.conj().T
 
 
-@pytest.mark.parametrize("case", [
-    dict(n=40_000),
-    dict(n=40_000, channels=3, t0=12.3),
-    dict(n=100_000, offset=1e3),
-    dict(n=100_000, offset=1e6),
-    dict(n=200_000, channels=2, nan=50),
-    dict(n=100_000, offset=5.0, dtype=np.float32),
-    dict(n=1 << 20),
-], ids=lambda c: "-".join(f"{k}{v}" for k, v in c.items()))
+@pytest.mark.parametrize(
+    "case",
+    [
+        dict(n=40_000),
+        dict(n=40_000, channels=3, t0=12.3),
+        dict(n=100_000, offset=1e3),
+        dict(n=100_000, offset=1e6),
+        dict(n=200_000, channels=2, nan=50),
+        dict(n=100_000, offset=5.0, dtype=np.float32),
+        dict(n=1 << 20),
+    ],
+    ids=lambda c: "-".join(f"{k}{v}" for k, v in c.items()),
+)
 def test_covariance_equals_the_previous_implementation(case):
     rng = np.random.default_rng(7)
     t0 = case.pop("t0", 0.0)
@@ -65,10 +74,16 @@ def test_noise_bins_against_extended_precision():
     ld = np.longdouble
     n = np.arange(demod.n_use, dtype=ld)
     ph = ld(demod._d) * n
-    r = x[0, : demod.n_use].astype(ld) - (ld(amp[0].real) * np.cos(ph) - ld(amp[0].imag) * np.sin(ph))
+    r = x[0, : demod.n_use].astype(ld) - (
+        ld(amp[0].real) * np.cos(ph) - ld(amp[0].imag) * np.sin(ph)
+    )
     r -= r.mean()
-    truth = np.array([complex((r * np.cos(ld(f) * ld(DT) * n)).sum(),
-                              -(r * np.sin(ld(f) * ld(DT) * n)).sum()) for f in freqs])
+    truth = np.array(
+        [
+            complex((r * np.cos(ld(f) * ld(DT) * n)).sum(), -(r * np.sin(ld(f) * ld(DT) * n)).sum())
+            for f in freqs
+        ]
+    )
     assert np.abs(r1[0] - truth).max() <= 1e-11 * np.abs(truth).max()
 
 

@@ -66,8 +66,9 @@ def test_reml_is_the_restricted_likelihood_maximum(line):
     se = rng.uniform(0.2, 1.5, k)
     y = 1.0 + 2.0 * x + rng.normal(0, np.sqrt(se**2 + 0.8**2))
     X = np.column_stack([np.ones(k), x]) if line else np.ones((k, 1))
-    best = optimize.minimize_scalar(_restricted_nll, bounds=(0, 50), args=(y, se, X),
-                                    method="bounded", options={"xatol": 1e-10})
+    best = optimize.minimize_scalar(
+        _restricted_nll, bounds=(0, 50), args=(y, se, X), method="bounded", options={"xatol": 1e-10}
+    )
     got = meta.tau2_reml(y, se, X)
     assert got > 0
     assert got == pytest.approx(best.x, rel=1e-5)
@@ -156,16 +157,20 @@ def test_reml_parts_without_the_n_by_n_projection_equal_the_dense_form(n, p, m):
     v = rng.uniform(0.5, 2, n)
     y = rng.normal(size=n) * np.sqrt(v + A @ np.full(m, 0.3))
     tau2 = rng.uniform(0, 0.5, m)
-    for got, want in zip(meta._reml_parts(y, v, X, A, tau2), _dense_reml_parts(y, v, X, A, tau2),
-                         strict=True):
+    for got, want in zip(
+        meta._reml_parts(y, v, X, A, tau2), _dense_reml_parts(y, v, X, A, tau2), strict=True
+    ):
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14 * np.max(np.abs(want)))
 
 
-@pytest.mark.parametrize("bad", [
-    dict(y=[1.0, 2.0], se=[1.0, 0.0]),
-    dict(y=[1.0, np.nan], se=[1.0, 1.0]),
-    dict(y=[1.0, 2.0, 3.0], se=[1.0, 1.0]),
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(y=[1.0, 2.0], se=[1.0, 0.0]),
+        dict(y=[1.0, np.nan], se=[1.0, 1.0]),
+        dict(y=[1.0, 2.0, 3.0], se=[1.0, 1.0]),
+    ],
+)
 def test_bad_input_is_refused(bad):
     with pytest.raises(ValueError):
         meta.pool(bad["y"], bad["se"])

@@ -119,7 +119,11 @@ def test_global_fit_without_sand_reports_no_spread_with_dof():
         sig = 0.15 * np.abs(H0)
         H = H0 + sig * (rng.standard_normal(w.size) + 1j * rng.standard_normal(w.size))
         s = sig * np.sqrt(rng.chisquare(nu, w.size) / nu)
-        for key, se, dof in (("known", sig, None), ("new", s, np.full(w.size, nu)), ("old", s, None)):
+        for key, se, dof in (
+            ("known", sig, None),
+            ("new", s, np.full(w.size, nu)),
+            ("old", s, None),
+        ):
             t2 = randeff.global_random_effects(w, v, M, H, se, start=TRUTH, dof=dof)["tau2"]["B0"]
             b[key].append(math.sqrt(t2))
     pos = {k: np.mean(np.array(x) > 0) for k, x in b.items()}

@@ -41,9 +41,12 @@ def test_G_model_matches_the_paper():
     # law forms agree with the per-group forms
     M = 0.58
     c = THETA["C0"] * M * THETA["P"] * V / (V + THETA["v0"]) ** 2
-    np.testing.assert_allclose(H_law(w, V, M, **THETA), H_model(w, THETA["B0"] * V, c, THETA["P"], V))
-    np.testing.assert_allclose(G_law(w, V, M, 0.9, **THETA),
-                               G_model(w, THETA["B0"] * V, c, THETA["P"], 0.9, V))
+    np.testing.assert_allclose(
+        H_law(w, V, M, **THETA), H_model(w, THETA["B0"] * V, c, THETA["P"], V)
+    )
+    np.testing.assert_allclose(
+        G_law(w, V, M, 0.9, **THETA), G_model(w, THETA["B0"] * V, c, THETA["P"], 0.9, V)
+    )
 
 
 def test_law_jacobian_matches_finite_differences():
@@ -55,7 +58,9 @@ def test_law_jacobian_matches_finite_differences():
         up, dn = dict(THETA), dict(THETA)
         up[name] += h
         dn[name] -= h
-        num = (flatten_complex(H_law(w, v, M, **up)) - flatten_complex(H_law(w, v, M, **dn))) / (2 * h)
+        num = (flatten_complex(H_law(w, v, M, **up)) - flatten_complex(H_law(w, v, M, **dn))) / (
+            2 * h
+        )
         np.testing.assert_allclose(J[:, j], num, rtol=1e-6, atol=1e-9 * np.abs(num).max())
 
 
@@ -118,8 +123,9 @@ def test_hmodel_guess_and_fit_agree_with_closed_form():
     sol = wls_H(w, H, se, V)
     model = HModel()
     guess = model.guess(H, omega=w, v=V, stderr=se)
-    res = model.fit(flatten_complex(H), guess, omega=w, v=V, weights=component_weights(se),
-                    scale_covar=False)
+    res = model.fit(
+        flatten_complex(H), guess, omega=w, v=V, weights=component_weights(se), scale_covar=False
+    )
     for i, k in enumerate(("b", "c", "P")):
         assert res.params[k].value == pytest.approx(sol[k], rel=1e-7)
         assert res.params[k].stderr == pytest.approx(np.sqrt(sol["cov"][i, i]), rel=1e-5)
@@ -151,8 +157,12 @@ def test_wls_stderr_calibrated_monte_carlo():
     for _ in range(400):
         H = Ht + se * (rng.standard_normal(6) + 1j * rng.standard_normal(6))
         s = wls_H(w, H, se, V)
-        z.append([(s[k] - t) / np.sqrt(s["cov"][i, i]) for i, (k, t) in
-                  enumerate((("b", B), ("c", C), ("P", P)))])
+        z.append(
+            [
+                (s[k] - t) / np.sqrt(s["cov"][i, i])
+                for i, (k, t) in enumerate((("b", B), ("c", C), ("P", P)))
+            ]
+        )
     rms = np.sqrt(np.mean(np.square(z), axis=0))
     assert np.all((rms > 0.9) & (rms < 1.1)), rms
 

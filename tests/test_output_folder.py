@@ -49,15 +49,33 @@ def _stages(out):
 
 
 def _snapshot(out):
-    return {n: (out / n).read_bytes() for n in ("runs.csv", "constants.json", "stability.json",
-                                                  "groups.csv")}
+    return {
+        n: (out / n).read_bytes()
+        for n in ("runs.csv", "constants.json", "stability.json", "groups.csv")
+    }
 
 
 def test_executor_change_reuses_every_stage_with_identical_results(campaign, built, tmp_path):
     out = _copy(built, tmp_path)
     first, report = _snapshot(out), (out / "report.html").stat().st_mtime_ns
-    assert main(["analyze", str(campaign), "--out", str(out), "--tier", "fast", "-q",
-                 "--executor", "processes", "--workers", "2"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                str(campaign),
+                "--out",
+                str(out),
+                "--tier",
+                "fast",
+                "-q",
+                "--executor",
+                "processes",
+                "--workers",
+                "2",
+            ]
+        )
+        == 0
+    )
     stages = _stages(out)
     assert stages["runs"]["analysed"] == 0 and stages["runs"]["from_cache"] == 7
     assert all(stages[s].get("cached") for s in ("laws", "stability", "report")), stages
@@ -68,17 +86,22 @@ def test_executor_change_reuses_every_stage_with_identical_results(campaign, bui
     assert main(shlex.split(shlex.join(cmd))[1:] + ["-q"]) == 0 and _snapshot(out) == first
 
 
-def test_no_report_keeps_the_report_and_marks_it_stale_when_inputs_change(campaign, built,
-                                                                           tmp_path):
+def test_no_report_keeps_the_report_and_marks_it_stale_when_inputs_change(
+    campaign, built, tmp_path
+):
     camp = tmp_path / "camp"
     shutil.copytree(campaign, camp)
     out = _copy(built, tmp_path)
     html = (out / "report.html").read_bytes()
-    assert main(["analyze", str(camp), "--out", str(out), "--tier", "fast", "-q", "--no-report"]) == 0
+    assert (
+        main(["analyze", str(camp), "--out", str(out), "--tier", "fast", "-q", "--no-report"]) == 0
+    )
     assert (out / "report.html").read_bytes() == html and (out / "report.pdf").exists()
     assert not _stages(out)["report"].get("stale")  # same inputs: the report still shows them
     (camp / "IF-M0.58-v0.30-k018.22.tdms").unlink()
-    assert main(["analyze", str(camp), "--out", str(out), "--tier", "fast", "-q", "--no-report"]) == 0
+    assert (
+        main(["analyze", str(camp), "--out", str(out), "--tier", "fast", "-q", "--no-report"]) == 0
+    )
     stage = _stages(out)["report"]
     assert (out / "report.html").read_bytes() == html
     assert stage["status"] == "skipped" and stage["stale"] and "stale" in stage["reason"]
@@ -97,7 +120,10 @@ def test_second_analyze_on_one_folder_is_refused_naming_the_first(campaign, tmp_
     assert "another washfit analyze is writing this output folder" in err
     assert "washfit analyze elsewhere" in err and "process" in err
     assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]  # nothing written
-    assert main(["analyze", str(campaign), "--out", str(out), "-q", "--no-report", "--tier", "fast"]) == 0
+    assert (
+        main(["analyze", str(campaign), "--out", str(out), "-q", "--no-report", "--tier", "fast"])
+        == 0
+    )
 
 
 def test_duplicate_files_analysed_once_and_run_id_clashes_flagged(campaign, tmp_path):
@@ -106,7 +132,9 @@ def test_duplicate_files_analysed_once_and_run_id_clashes_flagged(campaign, tmp_
     shutil.copy(camp / "IF-M0.58-v0.30-k003.14.tdms", camp / "copy.tdms")
     write_imposed_run(camp / "other.tdms", "IF-M0.58-v0.30-k005.65", 5.0, seed=3)
     out = tmp_path / "out"
-    assert main(["analyze", str(camp), "--out", str(out), "-q", "--no-report", "--tier", "fast"]) == 1
+    assert (
+        main(["analyze", str(camp), "--out", str(out), "-q", "--no-report", "--tier", "fast"]) == 1
+    )
     import pandas as pd
 
     runs = pd.read_csv(out / "runs.csv", keep_default_na=False).set_index("file")
@@ -150,8 +178,10 @@ def test_closing_lines_name_the_constants_and_the_report(campaign, built, tmp_pa
     caplog.clear()
     fresh = tmp_path / "fresh"
     with caplog.at_level(logging.INFO, logger="washfit"):
-        assert main(["analyze", str(campaign), "--out", str(fresh), "--tier", "fast",
-                     "--no-report"]) == 0
+        assert (
+            main(["analyze", str(campaign), "--out", str(fresh), "--tier", "fast", "--no-report"])
+            == 0
+        )
     lines = [r.getMessage() for r in caplog.records]
     for words in ("laws: fitting", "stability: v_c"):  # every campaign stage says it started
         assert any(m.startswith(words) for m in lines), words

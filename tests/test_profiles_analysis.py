@@ -29,19 +29,48 @@ from washfit.simulate.scans import (
     write_scan_campaign,
 )
 
-ISSUE_SCAN_COLUMNS = ["file", "series", "lap", "status", "reason", "track_length", "dominant_mode",
-                      "dominant_wavenumber", "dominant_wavelength", "dominant_amplitude", "band_rms",
-                      "total_rms", "unevenness_rms", "second_mode", "near_tie", "seam_jump", "coverage",
-                      "flags"]
-ISSUE_SERIES_COLUMNS = ["series", "velocity", "plow_mass", "first_lap", "last_lap", "n_scans", "sigma_band",
-                        "sigma_band_stderr", "sigma_mode", "sigma_mode_stderr", "wavelength_first",
-                        "wavelength_last", "fixed_modes", "flags"]
+ISSUE_SCAN_COLUMNS = [
+    "file",
+    "series",
+    "lap",
+    "status",
+    "reason",
+    "track_length",
+    "dominant_mode",
+    "dominant_wavenumber",
+    "dominant_wavelength",
+    "dominant_amplitude",
+    "band_rms",
+    "total_rms",
+    "unevenness_rms",
+    "second_mode",
+    "near_tie",
+    "seam_jump",
+    "coverage",
+    "flags",
+]
+ISSUE_SERIES_COLUMNS = [
+    "series",
+    "velocity",
+    "plow_mass",
+    "first_lap",
+    "last_lap",
+    "n_scans",
+    "sigma_band",
+    "sigma_band_stderr",
+    "sigma_mode",
+    "sigma_mode_stderr",
+    "wavelength_first",
+    "wavelength_last",
+    "fixed_modes",
+    "flags",
+]
 
 
 def _run(*args):
     try:
         return main(["profiles", *map(str, args), "--quiet"])
-    except SystemExit as exc:      # argparse's usage errors
+    except SystemExit as exc:  # argparse's usage errors
         return exc.code
 
 
@@ -57,9 +86,19 @@ def _csv(path):
 def campaign(tmp_path_factory):
     """Six series, one per layout, laps 5 and 12, modes 8-13, σ 0.03-0.08 per lap."""
     root = tmp_path_factory.mktemp("scans")
-    specs = [ScanSeriesSpec(series=f"v{0.5 + 0.5 * i:.1f}", layout=lay, mode=9 + i, sigma=0.03 + 0.01 * i,
-                            velocity=0.5 + 0.5 * i, laps=(5, 12), n_points=6000, extra={"operator": "sim"})
-             for i, lay in enumerate(sorted(LAYOUTS))]
+    specs = [
+        ScanSeriesSpec(
+            series=f"v{0.5 + 0.5 * i:.1f}",
+            layout=lay,
+            mode=9 + i,
+            sigma=0.03 + 0.01 * i,
+            velocity=0.5 + 0.5 * i,
+            laps=(5, 12),
+            n_points=6000,
+            extra={"operator": "sim"},
+        )
+        for i, lay in enumerate(sorted(LAYOUTS))
+    ]
     truth = write_scan_campaign(root / "in", specs, seed=11)
     code = _run(root / "in", "--out", root / "out", "--no-report")
     return root, truth, code
@@ -79,27 +118,35 @@ def test_known_wavelength_and_growth_in_every_layout(campaign):
         assert (s["first_lap"], s["last_lap"], s["n_scans"]) == (5, 12, 2)
         assert s["velocity"] == t["velocity"] and s["plow_mass"] == t["plow_mass"]
         for col in ("sigma_band", "sigma_mode"):
-            assert abs(s[col] - t["sigma"]) < 4 * s[f"{col}_stderr"], (t["series"], col, s[col], t["sigma"])
+            assert abs(s[col] - t["sigma"]) < 4 * s[f"{col}_stderr"], (
+                t["series"],
+                col,
+                s[col],
+                t["sigma"],
+            )
             # Two scans 7 laps apart, ripple 50 roughness floors high: σ to about ±0.003 per lap.
             assert 0.0005 < s[f"{col}_stderr"] < 0.005
-        assert s["fixed_modes"] == "1;3"             # the simulated track unevenness
+        assert s["fixed_modes"] == "1;3"  # the simulated track unevenness
         assert s["wavelength_last"] == pytest.approx(t["wavelength"])
-        assert s["operator"] == "sim"                 # a manifest column carried through
+        assert s["operator"] == "sim"  # a manifest column carried through
 
 
 def test_columns_are_the_issue_s_in_order_and_units_documented(campaign):
     root, _, _ = campaign
     scans = _csv(root / "out" / "scans.csv")
     series = _csv(root / "out" / "series.csv")
-    assert list(scans.columns[:len(ISSUE_SCAN_COLUMNS)]) == ISSUE_SCAN_COLUMNS
-    assert list(series.columns[:len(ISSUE_SERIES_COLUMNS)]) == ISSUE_SERIES_COLUMNS
+    assert list(scans.columns[: len(ISSUE_SCAN_COLUMNS)]) == ISSUE_SCAN_COLUMNS
+    assert list(series.columns[: len(ISSUE_SERIES_COLUMNS)]) == ISSUE_SERIES_COLUMNS
     assert scans.columns[-1] == "operator" and list(scans.columns[:-1]) == SCAN_COLUMNS
     summary = json.loads((root / "out" / "profiles.json").read_text())
     assert set(summary["units"]["scans.csv"]) == set(SCAN_COLUMNS)
     assert set(summary["units"]["series.csv"]) == set(SERIES_COLUMNS)
     assert summary["units"]["scans.csv"]["dominant_wavenumber"] == "m-1"
-    assert summary["counts"] == {"ok": int((scans.status == "ok").sum()), "warn": int((scans.status == "warn").sum()),
-                                 "failed": 0}
+    assert summary["counts"] == {
+        "ok": int((scans.status == "ok").sum()),
+        "warn": int((scans.status == "warn").sum()),
+        "failed": 0,
+    }
 
 
 def test_modes_agree_with_an_independent_fft_of_the_uniform_grid(tmp_path):
@@ -109,7 +156,12 @@ def test_modes_agree_with_an_independent_fft_of_the_uniform_grid(tmp_path):
     f = tmp_path / "exp" / "Vuelta3.txt"
     f.parent.mkdir()
     f.write_text(format_scan(x, h, "tab_m_mm"))
-    assert _run(f.parent, "--out", tmp_path / "out", "--no-report", "--track-length", spec.track_length) == 0
+    assert (
+        _run(
+            f.parent, "--out", tmp_path / "out", "--no-report", "--track-length", spec.track_length
+        )
+        == 0
+    )
     row = _csv(tmp_path / "out" / "scans.csv").iloc[0]
     A = np.fft.rfft(np.round(h * 1e8) / 1e8) * 2 / h.size
     k = 2 * np.pi * np.arange(A.size) / spec.track_length
@@ -132,7 +184,7 @@ def test_binned_scans_agree_with_the_dft(n):
     assert cov == 1.0
     keep = np.random.default_rng(9).random(n) > 0.03
     kb, Ab, _, covb = scan_modes(x[keep], h[keep], spec.track_length)
-    assert covb > 0.9 and kb.size < k.size          # the binned path
+    assert covb > 0.9 and kb.size < k.size  # the binned path
     direct, binned = mode_figures(k, A, (10.0, 125.0)), mode_figures(kb, Ab, (10.0, 125.0))
     assert direct["dominant_mode"] == binned["dominant_mode"] == 13
     tol = 3e-3 if n < 5000 else 5e-4
@@ -172,12 +224,19 @@ def test_gaps_are_coverage_and_refused_below_the_limit(tmp_path):
     assert _run(bad, "--out", tmp_path / "ob", "--no-report") == 1
     s = _csv(tmp_path / "ob" / "scans.csv")
     assert (s["status"] == "failed").all()
-    assert s["reason"].str.contains(r"coverage \d+\.\d%: only that share of the track holds heights.*limit is 90%").all()
+    assert (
+        s["reason"]
+        .str.contains(
+            r"coverage \d+\.\d%: only that share of the track holds heights.*limit is 90%"
+        )
+        .all()
+    )
 
 
 def test_near_tie_and_second_mode(tmp_path):
-    spec = ScanSeriesSpec(n_points=4000, sigma=0.0, mode=11, amplitude0=3e-4,
-                          unevenness=((14, 2.9e-4, 0.2),))
+    spec = ScanSeriesSpec(
+        n_points=4000, sigma=0.0, mode=11, amplitude0=3e-4, unevenness=((14, 2.9e-4, 0.2),)
+    )
     x, h = scan_heights(spec, 0, np.random.default_rng(1))
     k, A, _, _ = scan_modes(x, h, spec.track_length)
     fig = mode_figures(k, A, (10.0, 125.0))
@@ -195,12 +254,16 @@ def test_a_seam_jump_is_flagged(tmp_path):
     d = tmp_path / "exp"
     d.mkdir()
     (d / "Vuelta1.txt").write_text(format_scan(x, h, "tab_m_mm"))
-    (d / "Vuelta2.txt").write_text(format_scan(x, h + 5e-4 * x / spec.track_length, "tab_m_mm"))  # drift
+    (d / "Vuelta2.txt").write_text(
+        format_scan(x, h + 5e-4 * x / spec.track_length, "tab_m_mm")
+    )  # drift
     assert _run(d, "--out", tmp_path / "out", "--no-report") == 0
     s = _csv(tmp_path / "out" / "scans.csv").set_index("lap")
     # Bed roughness alone moves the measured step by ~1e-4 m: not flagged; a 0.5 mm drift is.
     assert "seam_jump" not in s.loc[1, "flags"] and abs(s.loc[1, "seam_jump"]) < 1.5e-4
-    assert "seam_jump" in s.loc[2, "flags"] and s.loc[2, "seam_jump"] == pytest.approx(-5e-4, abs=1.5e-4)
+    assert "seam_jump" in s.loc[2, "flags"] and s.loc[2, "seam_jump"] == pytest.approx(
+        -5e-4, abs=1.5e-4
+    )
 
 
 def test_lap_numbers_as_given_and_saturation_flagged(tmp_path):
@@ -219,7 +282,9 @@ def test_lap_numbers_as_given_and_saturation_flagged(tmp_path):
 
 def test_a_dominant_fixed_mode_is_called_unevenness(tmp_path):
     # Track unevenness at mode 12 stronger than a ripple that does not grow.
-    d = _series_folder(tmp_path, sigma=0.0, amplitude0=1e-4, unevenness=((1, 1e-3, 0.0), (12, 5e-4, 1.0)))
+    d = _series_folder(
+        tmp_path, sigma=0.0, amplitude0=1e-4, unevenness=((1, 1e-3, 0.0), (12, 5e-4, 1.0))
+    )
     assert _run(d, "--out", tmp_path / "out", "--no-report") == 0
     s = _csv(tmp_path / "out" / "series.csv").iloc[0]
     assert s["dominant_mode"] == 12 and s["fixed_modes"].split(";") == ["1", "11", "12"]
@@ -227,8 +292,13 @@ def test_a_dominant_fixed_mode_is_called_unevenness(tmp_path):
 
 
 def _digest(folder):
-    return {p.relative_to(folder).as_posix(): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
-            for p in sorted(folder.rglob("*"))}
+    return {
+        p.relative_to(folder).as_posix(): (
+            hashlib.sha256(p.read_bytes()).hexdigest(),
+            p.stat().st_mtime_ns,
+        )
+        for p in sorted(folder.rglob("*"))
+    }
 
 
 def test_bad_files_fail_alone_and_raw_files_are_untouched(tmp_path):
@@ -243,14 +313,28 @@ def test_bad_files_fail_alone_and_raw_files_are_untouched(tmp_path):
     assert _run(d, "--out", tmp_path / "out") == 1
     assert _digest(d) == before
     s = _csv(tmp_path / "out" / "scans.csv").set_index("file")
-    assert set(s.index) == {"Vuelta5.txt", "Vuelta9.txt", "Vuelta14.txt", "Vuelta14_2.txt", "Vuelta20.txt"}
-    assert s.loc["Vuelta14_2.txt", "status"] == "failed" and "two candidate" in s.loc["Vuelta14_2.txt", "reason"]
-    assert s.loc["Vuelta20.txt", "status"] == "failed" and "line 3: 3 field(s)" in s.loc["Vuelta20.txt", "reason"]
+    assert set(s.index) == {
+        "Vuelta5.txt",
+        "Vuelta9.txt",
+        "Vuelta14.txt",
+        "Vuelta14_2.txt",
+        "Vuelta20.txt",
+    }
+    assert (
+        s.loc["Vuelta14_2.txt", "status"] == "failed"
+        and "two candidate" in s.loc["Vuelta14_2.txt", "reason"]
+    )
+    assert (
+        s.loc["Vuelta20.txt", "status"] == "failed"
+        and "line 3: 3 field(s)" in s.loc["Vuelta20.txt", "reason"]
+    )
     summary = json.loads((tmp_path / "out" / "profiles.json").read_text())
     assert {f["file"] for f in summary["ignored"]} == {"Vuelta9_filtered.txt", "Vuelta9.xlsx"}
     ser = _csv(tmp_path / "out" / "series.csv").iloc[0]
     assert ser["n_scans"] == 3 and ser["n_failed"] == 2 and "scans_failed" in ser["flags"]
-    assert (tmp_path / "out" / "report.html").is_file() and (tmp_path / "out" / "report.pdf").is_file()
+    assert (tmp_path / "out" / "report.html").is_file() and (
+        tmp_path / "out" / "report.pdf"
+    ).is_file()
 
 
 def test_usage_errors_exit_2(tmp_path, capsys):
@@ -259,7 +343,7 @@ def test_usage_errors_exit_2(tmp_path, capsys):
     assert _run(d, "--out", tmp_path / "o", "--band", "125", "10") == 2
     assert _run(d, "--out", tmp_path / "o", "--lap-pattern", "(") == 2
     assert _run(d, "--out", tmp_path / "o", "--position-unit", "furlong") == 2
-    assert _run(d, "--out", d / "exp" / "out") == 2          # never beside the raw scans
+    assert _run(d, "--out", d / "exp" / "out") == 2  # never beside the raw scans
     empty = tmp_path / "empty"
     empty.mkdir()
     (empty / "README.md").write_text("nothing")
@@ -276,8 +360,15 @@ def _in_memory_series(spec, seed):
         x, h = scan_heights(spec, lap, rng)
         k, A, prof, _cov = scan_modes(x, h, spec.track_length)
         f = mode_figures(k, A, (10.0, 125.0))
-        row = dict(f, lap=lap, status="ok", track_length=spec.track_length, velocity=1.0, plow_mass=0.25,
-                   dominant_wavelength=2 * math.pi / f["dominant_wavenumber"])
+        row = dict(
+            f,
+            lap=lap,
+            status="ok",
+            track_length=spec.track_length,
+            velocity=1.0,
+            plow_mass=0.25,
+            dominant_wavelength=2 * math.pi / f["dominant_wavenumber"],
+        )
         res.append(ScanResult(row, k, A, prof))
     return analyze_series("mc", res, (10.0, 125.0))
 
@@ -287,8 +378,15 @@ def _in_memory_series(spec, seed):
 def test_error_bars_cover_the_truth(roughness):
     # 300 two-scan series: z = (σ - truth) / stderr should be N(0, 1): 68 % within ±1.
     spec = ScanSeriesSpec(n_points=4000, laps=(5, 12), mode=10, sigma=0.05, roughness=roughness)
-    z = np.array([[(r["sigma_band"] - 0.05) / r["sigma_band_stderr"], (r["sigma_mode"] - 0.05) / r["sigma_mode_stderr"]]
-                  for r in (_in_memory_series(spec, s) for s in range(300))])
+    z = np.array(
+        [
+            [
+                (r["sigma_band"] - 0.05) / r["sigma_band_stderr"],
+                (r["sigma_mode"] - 0.05) / r["sigma_mode_stderr"],
+            ]
+            for r in (_in_memory_series(spec, s) for s in range(300))
+        ]
+    )
     cover = np.mean(np.abs(z) < 1, axis=0)
     assert np.all((cover > 0.62) & (cover < 0.80)), cover
     assert np.all(np.abs(z.mean(axis=0)) < 0.2), z.mean(axis=0)
@@ -300,7 +398,7 @@ def test_bench_profiles_measures_the_truth():
 
     r = bench(n_scans=4, n_points=3000, repeat=1)
     assert r["scans"] == 4 and r["points"] == 3000
-    assert r["sigma_mode_error"] < 3      # mean |σ - truth| / stderr over the two series
+    assert r["sigma_mode_error"] < 3  # mean |σ - truth| / stderr over the two series
     assert r["analyse_seconds"] > 0 and r["bytes"] > 4 * 3000 * 10
 
 
@@ -316,4 +414,8 @@ def test_inspect_and_validate_know_a_scan(tmp_path, capsys):
     assert "dominant j = 11 (λ = 0.4055 m" in out
     assert main(["validate", str(good), str(bad)]) == 1
     out = capsys.readouterr().out
-    assert f"{good}: ok" in out and f"{bad}: INVALID" in out and "unit of the position column is unknown" in out
+    assert (
+        f"{good}: ok" in out
+        and f"{bad}: INVALID" in out
+        and "unit of the position column is unknown" in out
+    )

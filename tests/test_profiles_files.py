@@ -36,10 +36,15 @@ def test_every_layout_reads_back_in_metres(tmp_path, layout):
     f.write_text(format_scan(x, h, layout), encoding="utf-8")
     lay = LAYOUTS[layout]
     t = read_table(f)
-    units = {} if lay["header"] and "centred" not in lay["header"] else {
-        "position_unit": lay["pu"], "height_unit": lay["hu"]}
+    units = (
+        {}
+        if lay["header"] and "centred" not in lay["header"]
+        else {"position_unit": lay["pu"], "height_unit": lay["hu"]}
+    )
     s = to_scan(t, **units)
-    assert t.delimiter == {"\t": "tab", ";": "semicolon", ",": "comma"}.get(lay["sep"], "whitespace")
+    assert t.delimiter == {"\t": "tab", ";": "semicolon", ",": "comma"}.get(
+        lay["sep"], "whitespace"
+    )
     assert t.decimal == lay["dec"]
     assert (t.header is None) == (lay["header"] is None)
     # Written to 1 µm in position and 10 nm in height.
@@ -49,8 +54,12 @@ def test_every_layout_reads_back_in_metres(tmp_path, layout):
 
 
 def test_header_units_in_their_usual_spellings(tmp_path):
-    for head, pu, hu in [("position [m]\theight [mm]", 1.0, 1e-3), ("X(mm)\tZ(µm)", 1e-3, 1e-6),
-                         ("x / mm\tz / um", 1e-3, 1e-6), ("x_m\th_mm", 1.0, 1e-3)]:
+    for head, pu, hu in [
+        ("position [m]\theight [mm]", 1.0, 1e-3),
+        ("X(mm)\tZ(µm)", 1e-3, 1e-6),
+        ("x / mm\tz / um", 1e-3, 1e-6),
+        ("x_m\th_mm", 1.0, 1e-3),
+    ]:
         f = tmp_path / "s.txt"
         f.write_text(f"{head}\n0\t1\n1\t2\n")
         t = read_table(f)
@@ -93,14 +102,18 @@ def test_a_cell_that_is_not_a_number_is_named(tmp_path):
         read_table(f)
     g = tmp_path / "g.csv"
     g.write_text("x [mm],h [mm]\n0,1\nnan,2\n")
-    with pytest.raises(RunFormatError, match=r"g.csv \[position\]: line 3: the position is missing"):
+    with pytest.raises(
+        RunFormatError, match=r"g.csv \[position\]: line 3: the position is missing"
+    ):
         read_table(g)
 
 
 def test_spreadsheets_binary_and_empty_files_are_refused_with_the_fix(tmp_path):
     x = tmp_path / "Vuelta5.xlsx"
     x.write_bytes(b"PK\x03\x04 not really a workbook")
-    with pytest.raises(RunFormatError, match=r"spreadsheet \(.xlsx\) is not read: export the sheet as CSV or TXT"):
+    with pytest.raises(
+        RunFormatError, match=r"spreadsheet \(.xlsx\) is not read: export the sheet as CSV or TXT"
+    ):
         read_table(x)
     b = tmp_path / "b.dat"
     b.write_bytes(b"\x00\x01\x02" * 10)
@@ -142,8 +155,11 @@ def test_header_mm_over_a_metre_span_names_both_figures(tmp_path):
     assert "inferred track length 0.00446 m" in msg and "0.3-100 m" in msg
     assert "mm (header 'X(mm)')" in msg and "in m they would make a 4.46 m track" in msg
     # With the track length given, both numbers again.
-    with pytest.raises(RunFormatError, match=r"positions span 0.004458.* m .*less than half of the track "
-                                             r"length 4.46 m.*in m they would make a 4.46 m track"):
+    with pytest.raises(
+        RunFormatError,
+        match=r"positions span 0.004458.* m .*less than half of the track "
+        r"length 4.46 m.*in m they would make a 4.46 m track",
+    ):
         to_scan(t, track_length=L)
     # The fix the message names works.
     assert to_scan(t, position_unit="m").track_length == pytest.approx(L)
@@ -156,8 +172,11 @@ def test_track_length_tolerance_is_relative(tmp_path):
     s = to_scan(t, track_length=4.46)
     assert s.track_length == 4.46 and s.x.max() < 4.46
     # ...one 1 % over is refused, naming both figures.
-    with pytest.raises(RunFormatError, match=r"positions span 4.461 m .* more than the track length 4.416 m "
-                                             r"\(tolerance 0.1%\)"):
+    with pytest.raises(
+        RunFormatError,
+        match=r"positions span 4.461 m .* more than the track length 4.416 m "
+        r"\(tolerance 0.1%\)",
+    ):
         to_scan(t, track_length=4.416)
 
 
@@ -172,7 +191,9 @@ def test_a_position_unit_named_nowhere(tmp_path):
     # A given track length that only millimetres fit: deduced, and flagged.
     s = to_scan(t, height_unit="um", track_length=L)
     assert s.position_unit.startswith("mm") and "position_unit_from_track_length" in s.flags
-    with pytest.raises(RunFormatError, match=r"\[height unit\].*unit of the height column is unknown"):
+    with pytest.raises(
+        RunFormatError, match=r"\[height unit\].*unit of the height column is unknown"
+    ):
         to_scan(t, position_unit="mm")
 
 
@@ -211,8 +232,15 @@ def _by_file(disc):
 
 def test_the_issue_folder_is_never_renumbered(tmp_path):
     d = tmp_path / "v1.5"
-    _touch(d, "Vuelta5.txt", "Vuelta80.txt", "Vuelta80_filtered.txt", "Vuelta80_2.txt", "Vuelta80.xlsx",
-           "notes.md")
+    _touch(
+        d,
+        "Vuelta5.txt",
+        "Vuelta80.txt",
+        "Vuelta80_filtered.txt",
+        "Vuelta80_2.txt",
+        "Vuelta80.xlsx",
+        "notes.md",
+    )
     disc = naming.discover([d])
     e = _by_file(disc)
     assert (e["Vuelta5.txt"].lap, e["Vuelta80.txt"].lap) == (5, 80)
@@ -245,7 +273,9 @@ def test_a_lone_spreadsheet_is_refused_with_the_export_fix(tmp_path):
 
 def test_lap_pattern_replaces_the_default(tmp_path):
     d = tmp_path / "exp"
-    _touch(d, "2024-05-03_run7_after80.txt", "2024-05-03_run7_after5.txt", "2024-05-03_run7_raw.txt")
+    _touch(
+        d, "2024-05-03_run7_after80.txt", "2024-05-03_run7_after5.txt", "2024-05-03_run7_raw.txt"
+    )
     disc = naming.discover([d], lap_pattern=r"after(?P<lap>\d+)$")
     assert sorted(e.lap for e in disc.entries) == [5, 80]
     assert [f for f, _ in disc.ignored] == ["2024-05-03_run7_raw.txt"]
@@ -258,16 +288,22 @@ def test_series_from_subfolders(tmp_path):
     _touch(tmp_path / "in" / "v1.0", "Vuelta5.txt", "Vuelta80.txt")
     disc = naming.discover([tmp_path / "in"])
     assert sorted((e.series, e.lap) for e in disc.entries) == [
-        ("v0.5", 5), ("v0.5", 80), ("v1.0", 5), ("v1.0", 80)]
+        ("v0.5", 5),
+        ("v0.5", 80),
+        ("v1.0", 5),
+        ("v1.0", 80),
+    ]
     assert all(not e.refused for e in disc.entries)
 
 
 def test_manifest_columns_and_others_carried(tmp_path):
     _touch(tmp_path / "raw", "a.txt", "b.txt", "c.txt", "d.txt")
     m = tmp_path / "scans.csv"
-    m.write_text("file,lap,series,velocity [m s-1],plow_mass [kg],height_unit,operator\n"
-                 "raw/a.txt,5,E1,1.5,0.25,um,ana\nraw/b.txt,80,E1,1.5,0.25,um,ana\n"
-                 "raw/c.txt,eighty,E2,1,0.25,,bo\nraw/missing.txt,3,E2,1,0.25,,bo\n")
+    m.write_text(
+        "file,lap,series,velocity [m s-1],plow_mass [kg],height_unit,operator\n"
+        "raw/a.txt,5,E1,1.5,0.25,um,ana\nraw/b.txt,80,E1,1.5,0.25,um,ana\n"
+        "raw/c.txt,eighty,E2,1,0.25,,bo\nraw/missing.txt,3,E2,1,0.25,,bo\n"
+    )
     assert naming.is_manifest(m) and not naming.is_manifest(tmp_path / "raw" / "a.txt")
     for disc in (naming.discover([m]), naming.discover([tmp_path])):
         e = _by_file(disc)
@@ -284,13 +320,17 @@ def test_manifest_columns_and_others_carried(tmp_path):
 
 # ----------------------------------------------------------------------------- fuzz
 
-_CELLS = st.one_of(st.sampled_from(["0", "1.5", "-2,5", "nan", "", "1e-3", "x", "[mm]", "1.2.3", "  "]),
-                   st.text(alphabet="0123456789.,;-e \t", max_size=6))
+_CELLS = st.one_of(
+    st.sampled_from(["0", "1.5", "-2,5", "nan", "", "1e-3", "x", "[mm]", "1.2.3", "  "]),
+    st.text(alphabet="0123456789.,;-e \t", max_size=6),
+)
 
 
 @settings(max_examples=150, deadline=None, derandomize=True)
-@given(lines=st.lists(st.lists(_CELLS, min_size=1, max_size=4), min_size=0, max_size=8),
-       sep=st.sampled_from(["\t", ";", ",", " "]))
+@given(
+    lines=st.lists(st.lists(_CELLS, min_size=1, max_size=4), min_size=0, max_size=8),
+    sep=st.sampled_from(["\t", ";", ",", " "]),
+)
 def test_any_table_gives_a_scan_or_a_run_format_error_naming_the_file(tmp_path_factory, lines, sep):
     f = tmp_path_factory.mktemp("fz") / "Vuelta1.txt"
     f.write_text("\n".join(sep.join(cells) for cells in lines))

@@ -22,10 +22,16 @@ from washfit.simulate.scans import ScanSeriesSpec, write_scan_campaign
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     root = tmp_path_factory.mktemp("prof")
-    specs = [ScanSeriesSpec(series=name, velocity=v, plow_mass=m, mode=j, sigma=s, laps=laps, n_points=3000)
-             for name, v, m, j, s, laps in [("a<b>", 0.8, 0.25, 9, 0.02, (5, 12)),
-                                             ("fast", 1.6, 0.25, 12, 0.05, (5, 80)),
-                                             ("heavy", 1.6, 0.5, 11, 0.03, (5, 12))]]
+    specs = [
+        ScanSeriesSpec(
+            series=name, velocity=v, plow_mass=m, mode=j, sigma=s, laps=laps, n_points=3000
+        )
+        for name, v, m, j, s, laps in [
+            ("a<b>", 0.8, 0.25, 9, 0.02, (5, 12)),
+            ("fast", 1.6, 0.25, 12, 0.05, (5, 80)),
+            ("heavy", 1.6, 0.5, 11, 0.03, (5, 12)),
+        ]
+    ]
     write_scan_campaign(root / "in", specs, seed=2)
     run = run_profiles([root / "in"], root / "out")
     return root / "out", run
@@ -41,13 +47,18 @@ def test_html_is_self_contained_escaped_and_captions_every_figure(built):
     parser = HTMLParser()
     parser.feed(text)
     imgs = re.findall(r'<img src="data:image/png;base64,', text)
-    assert len(imgs) == 3 + 3            # one per series, σ(v), σ(m), λ(v)
+    assert len(imgs) == 3 + 3  # one per series, σ(v), σ(m), λ(v)
     assert text.count("<figcaption>") == len(imgs)
-    assert "<b>" not in text and "a&lt;b&gt;" in text      # a lab's folder name is text, not markup
+    assert "<b>" not in text and "a&lt;b&gt;" in text  # a lab's folder name is text, not markup
     assert 'href="http' not in text and "<script" not in text
-    for col in ("Series (series.csv)", "Scans (scans.csv)", "Definitions and criteria", "Provenance"):
+    for col in (
+        "Series (series.csv)",
+        "Scans (scans.csv)",
+        "Definitions and criteria",
+        "Provenance",
+    ):
         assert col in text
-    assert "likely saturated: σ is a lower bound" in text      # the series 'fast', laps 5-80
+    assert "likely saturated: σ is a lower bound" in text  # the series 'fast', laps 5-80
 
 
 def test_pdf_pages_text_and_reproducible_bytes(built):
@@ -57,7 +68,9 @@ def test_pdf_pages_text_and_reproducible_bytes(built):
     n = _pages(pdf)
     assert n >= 1 + 6 + 2
     if shutil.which("pdftotext"):
-        txt = subprocess.run(["pdftotext", "-", "-"], input=pdf, capture_output=True, check=True).stdout.decode()
+        txt = subprocess.run(
+            ["pdftotext", "-", "-"], input=pdf, capture_output=True, check=True
+        ).stdout.decode()
         assert f"profiles report — page 1 of {n}" in txt and f"page {n} of {n}" in txt
         assert "Growth rate σ against velocity" in txt
     html = (out / "report.html").read_bytes()
@@ -76,8 +89,11 @@ def test_figures_draw_the_saved_numbers(built):
     g = figures.plot_series("fast", res.spectra.series["fast"], res.spectra.band, ser.loc["fast"])
     ax_s = g.figure.axes[1]
     L = res.spectra.series["fast"]["first"]["track_length"]
-    vlines = sorted(round(line.get_xdata()[0] * L / (2 * np.pi)) for line in ax_s.lines
-                    if len(line.get_xdata()) == 2 and line.get_xdata()[0] == line.get_xdata()[1])
+    vlines = sorted(
+        round(line.get_xdata()[0] * L / (2 * np.pi))
+        for line in ax_s.lines
+        if len(line.get_xdata()) == 2 and line.get_xdata()[0] == line.get_xdata()[1]
+    )
     assert vlines == [int(j) for j in ser.loc["fast", "fixed_modes"].split(";")] == [1, 3]
     assert "0.05" in g.caption or "σ per lap" in g.caption
 
@@ -92,7 +108,9 @@ def test_a_figure_without_its_data_says_why(built):
     assert not r.ok and "velocity [m s-1]" in r.reason
 
 
-@pytest.mark.parametrize("name, record", [("profiles", ProfilesSummary), ("profiles_spectra", ProfileSpectra)])
+@pytest.mark.parametrize(
+    "name, record", [("profiles", ProfilesSummary), ("profiles_spectra", ProfileSpectra)]
+)
 def test_outputs_validate_against_their_schema_and_round_trip(built, name, record, tmp_path):
     out, _ = built
     schema = json.loads(schema_path(name).read_text())

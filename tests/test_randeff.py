@@ -46,8 +46,15 @@ def _campaign(rng, sd, noise=0.05, repeat=4):
     w, v, M = _design(repeat)
     n = w.size
     u = {k: rng.normal(0, s, n) for k, s in zip(randeff.RUN_EFFECTS, sd)}
-    H = H_law(w, v, M, TRUTH["B0"] * (1 + u["B0"]), TRUTH["C0"] * (1 + u["C0"]), TRUTH["v0"],
-              TRUTH["P"] * (1 + u["P"]))
+    H = H_law(
+        w,
+        v,
+        M,
+        TRUTH["B0"] * (1 + u["B0"]),
+        TRUTH["C0"] * (1 + u["C0"]),
+        TRUTH["v0"],
+        TRUTH["P"] * (1 + u["P"]),
+    )
     se = noise * np.abs(H)
     return w, v, M, H + se * (rng.normal(size=n) + 1j * rng.normal(size=n)), se
 

@@ -135,9 +135,11 @@ def test_html_shows_campaign_constants_and_provenance(built):
 
 
 def test_paper_comparison_numbers():
-    consts = {"v0": {"value": 0.104, "stderr": 0.006, "unit": "m s-1"},
-              "B0": {"value": 565.0, "stderr": 6.0, "unit": "kg m-1 s-1"},
-              "chi": {"value": 0.75, "stderr": 0.01, "unit": "1"}}
+    consts = {
+        "v0": {"value": 0.104, "stderr": 0.006, "unit": "m s-1"},
+        "B0": {"value": 565.0, "stderr": 6.0, "unit": "kg m-1 s-1"},
+        "chi": {"value": 0.75, "stderr": 0.01, "unit": "1"},
+    }
     rows, cls = paper_comparison(Constants.from_json(consts))
     by = {r[0]: (r, c) for r, c in zip(rows, cls)}
     # v0: (0.104 - 0.10) / hypot(0.006, 0.01) = 0.34 sigma; B0: 5/6 = 0.83 sigma (paper: no error).
@@ -165,15 +167,22 @@ def test_pdf_pages_and_reproducible_bytes(built):
     assert n == 1 + N_FIGURES + sum(len(_paginate(_section_lines(sec))) for sec in secs.values())
     if shutil.which("pdftotext"):
         # Text is real text (Type 42 fonts): the footers number the pages 1..n.
-        txt = subprocess.run(["pdftotext", "-", "-"], input=pdf, capture_output=True,
-                             check=True).stdout.decode()
+        txt = subprocess.run(
+            ["pdftotext", "-", "-"], input=pdf, capture_output=True, check=True
+        ).stdout.decode()
         assert f"page 1 of {n}" in txt and f"page {n} of {n}" in txt
         assert "Constants of the lift-force laws" in txt
     # Rebuild in another process (another hash seed) through the CLI: identical bytes.
     env = dict(os.environ, PYTHONHASHSEED="12345")
     html1, pdf1 = text.encode("utf-8"), pdf
-    r = subprocess.run([sys.executable, "-m", "washfit", "report", str(out)], capture_output=True,
-                       text=True, env=env, timeout=120, check=False)
+    r = subprocess.run(
+        [sys.executable, "-m", "washfit", "report", str(out)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+        check=False,
+    )
     assert r.returncode == 0, r.stderr
     assert (out / "report.html").read_bytes() == html1
     assert (out / "report.pdf").read_bytes() == pdf1
@@ -196,10 +205,17 @@ def test_missing_data_is_replaced_by_its_reason(built, tmp_path):
     text = html_path.read_text()
     page = _parse(text)
     assert "Left out: no G check (gcheck.csv not found in the results folder)" in text
-    assert "Left out: no stability predictions (stability.json not found in the results folder)" in text
+    assert (
+        "Left out: no stability predictions (stability.json not found in the results folder)"
+        in text
+    )
     # Fig. 8 keeps its measured points but says why its curves are missing.
     sig = [f for f in page.figures if f["id"] == "fig9_sigma"]
-    assert sig and "No predicted curves: no constants (constants.json could not be read" in sig[0]["caption"]
+    assert (
+        sig
+        and "No predicted curves: no constants (constants.json could not be read"
+        in sig[0]["caption"]
+    )
     # 5b, 6 lose their law lines, not their points; 7, 9 top are gone.
     ids = {f["id"] for f in page.figures}
     assert "fig7_G" not in ids and "fig10_v_c" not in ids and "fig5b_omega_c" in ids
@@ -215,7 +231,9 @@ def test_fitted_curves_follow_the_model(built):
     g = res.groups.set_index(["plowed_mass", "velocity"]).loc[(0.58, 0.3)]
     r = figures.plot_H_group(res, 0.58, 0.3)
     ax1, ax2 = r.figure.axes
-    fit1, fit2 = (next(ln for ln in ax.lines if ln.get_label() == "fit, eq. (H)") for ax in (ax1, ax2))
+    fit1, fit2 = (
+        next(ln for ln in ax.lines if ln.get_label() == "fit, eq. (H)") for ax in (ax1, ax2)
+    )
     w, absH = fit1.get_data()
     # |H| is minimal (= b) at omega_c = (P v / c)^1/2, where arg H crosses pi.
     i = int(np.argmin(absH))
@@ -256,8 +274,9 @@ def test_sigma_curves_come_from_the_stability_module(built):
     k = 2 * np.pi / lam
     # Eq. growth as printed in the paper (fine away from k -> 0).
     a, b, g = mu * 9.81 * rho / (m * v**2), B0 / (m * v), C0 * 9.81 * rho * chi / (v + v0) ** 2
-    ref = 0.5 * np.log(((a - g * k**2) ** 2 + (b * k) ** 2)
-                       / ((a * chi - g * k**2) ** 2 + (b * k - k**3) ** 2)) + np.log(chi)
+    ref = 0.5 * np.log(
+        ((a - g * k**2) ** 2 + (b * k) ** 2) / ((a * chi - g * k**2) ** 2 + (b * k - k**3) ** 2)
+    ) + np.log(chi)
     np.testing.assert_allclose(sig, ref, rtol=1e-8, atol=1e-12)
     assert stability.growth_rate is not None
 
@@ -311,8 +330,10 @@ def test_report_stage_pending_is_this_report():
     from washfit.report.tables import campaign_section
 
     def stage_table(report_stage):
-        summary = Summary(stages={"laws": {"status": "done", "elapsed": 1.25}, "report": report_stage},
-                          elapsed_total=4.5)
+        summary = Summary(
+            stages={"laws": {"status": "done", "elapsed": 1.25}, "report": report_stage},
+            elapsed_total=4.5,
+        )
         sec = campaign_section(Results(summary=summary))
         (tab,) = [t for t in sec.tables if t.title == "Time per stage"]
         return {r[0]: r for r in tab.rows}, tab.note

@@ -33,8 +33,11 @@ def _small_bars(out):
 
 def test_fig4_insets_show_every_runs_error_bar_and_hide_no_run(tmp_path):
     res = _small_bars(tmp_path / "out")
-    runs = res.runs[(res.runs["scene"] == "imposed_flat") & (res.runs["status"] != "failed")
-                    & np.isfinite(res.runs["chi"])]
+    runs = res.runs[
+        (res.runs["scene"] == "imposed_flat")
+        & (res.runs["status"] != "failed")
+        & np.isfinite(res.runs["chi"])
+    ]
     chi, err = runs["chi"].to_numpy(float), runs["chi_stderr"].to_numpy(float)
     ref = res.constants.value("chi")
     r = figures.plot_chi(res)
@@ -48,7 +51,9 @@ def test_fig4_insets_show_every_runs_error_bar_and_hide_no_run(tmp_path):
         scale = 1.15 * reach / ins.get_ylim()[1]  # the inset shows (χ − ref) / scale
         got = _bars(ins)
         # One bar per run, at its χ, as long as its error (unit of the inset's scale).
-        np.testing.assert_allclose(np.sort(got[:, 0] * scale + ref), np.sort(chi), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            np.sort(got[:, 0] * scale + ref), np.sort(chi), rtol=0, atol=1e-12
+        )
         np.testing.assert_allclose(np.sort(got[:, 1] * scale), np.sort(err), rtol=1e-9)
         assert abs(ins.get_ylim()[0]) * scale >= reach  # every bar inside the zoom
         # The inset covers no run of the main panel: all runs lie in the other half.

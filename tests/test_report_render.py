@@ -26,8 +26,12 @@ def results(tmp_path_factory):
 def _inches(fig):
     # Every axes' box in inches: (x0, y0, width, height).
     w, h = fig.get_size_inches()
-    return np.array([[b.x0 * w, b.y0 * h, b.width * w, b.height * h]
-                     for b in (ax.get_position(original=True) for ax in fig.axes)])
+    return np.array(
+        [
+            [b.x0 * w, b.y0 * h, b.width * w, b.height * h]
+            for b in (ax.get_position(original=True) for ax in fig.axes)
+        ]
+    )
 
 
 def test_frozen_layout_renders_the_same_png(results):
@@ -116,10 +120,19 @@ def _pdf_bytes(fig):
     return buf.getvalue()
 
 
-_LINES = [("Constants", "h2"), ("A paragraph with χ² ≈ 1.02 ± 0.03 and σ [s-1].", "p"), ("", ""),
-          ("Table 1", "h3"), ("name    value  [unit]", "th"), ("-" * 20, "rule"),
-          ("chi     0.912  [-]", "warn"), ("v_c     0.451  [m s-1]", "fail"),
-          ("cost $5 and $6$ here", "p"), ("a note in italics", "note"), ("toc line   3", "toc")]
+_LINES = [
+    ("Constants", "h2"),
+    ("A paragraph with χ² ≈ 1.02 ± 0.03 and σ [s-1].", "p"),
+    ("", ""),
+    ("Table 1", "h3"),
+    ("name    value  [unit]", "th"),
+    ("-" * 20, "rule"),
+    ("chi     0.912  [-]", "warn"),
+    ("v_c     0.451  [m s-1]", "fail"),
+    ("cost $5 and $6$ here", "p"),
+    ("a note in italics", "note"),
+    ("toc line   3", "toc"),
+]
 
 
 def test_text_page_is_the_page_text_artists_draw(monkeypatch):
@@ -148,7 +161,7 @@ def test_text_page_is_the_page_text_artists_draw(monkeypatch):
     page = P._draw_text_page(_LINES)
     assert _pdf_bytes(page) == _pdf_bytes(ref)
     # "$6$" is mathtext: drawn by a Text (one draw_text call for the whole line)
-    assert sorted(drawn[:len(drawn) // 2]) == sorted(t for t, _ in _LINES if t)
+    assert sorted(drawn[: len(drawn) // 2]) == sorted(t for t, _ in _LINES if t)
 
 
 def test_lean_font_subsets_keep_the_glyphs_and_drop_layout_tables():
@@ -206,18 +219,31 @@ def test_lean_layout_is_matplotlibs_layout_on_every_line(results):
 
     secs = build_sections(load_results(results))
     lines = [(t, st) for s in secs.values() for t, st in P._section_lines(s) if t]
-    tricky = ["e\u0301t\u00e9 \u03c7\u00b2", "a\u200db\u00adc", "x", "ab", "0.1 \u4e00 2", "\u2264 \u00b1 \u2014"]
+    tricky = [
+        "e\u0301t\u00e9 \u03c7\u00b2",
+        "a\u200db\u00adc",
+        "x",
+        "ab",
+        "0.1 \u4e00 2",
+        "\u2264 \u00b1 \u2014",
+    ]
     lines += [(t, st) for t in tricky for st in ("th", "p", "note")]
     styles, mono = set(), 0
     for text, style in lines:
         st = P._STYLE.get(style, {"fontsize": P._FONT, "family": P._MONO})
-        prop = FontProperties(family=st["family"], weight=st.get("weight", "normal"),
-                              style=st.get("style", "normal"), size=st["fontsize"])
+        prop = FontProperties(
+            family=st["family"],
+            weight=st.get("weight", "normal"),
+            style=st.get("style", "normal"),
+            size=st["fontsize"],
+        )
         font = get_font(fontManager._find_fonts_by_props(prop))
         font.clear()
         font.set_size(prop.get_size_in_points(), 72)
         mono += P._monospaced_layout(text, font) is not None
-        assert _items(P._layout_unloaded(text, font)) == _items(_text_helpers.layout(text, font)), text
+        assert _items(P._layout_unloaded(text, font)) == _items(_text_helpers.layout(text, font)), (
+            text
+        )
         styles.add(style)
     assert mono > len(lines) / 2 and {"th", "p", "h2", "h3"} <= styles  # both paths were taken
 

@@ -38,7 +38,9 @@ def campaign_out(tmp_path_factory):
     shutil.copytree(default_campaign_dir(), folder)
     (folder / "ZZ-garbage.tdms").write_bytes(np.random.default_rng(3).bytes(4000))
     out = tmp_path_factory.mktemp("out") / "out"
-    result = analyze_campaign(folder, out, tier="fast", report=False, command=["washfit", "analyze"])
+    result = analyze_campaign(
+        folder, out, tier="fast", report=False, command=["washfit", "analyze"]
+    )
     return out, result
 
 
@@ -48,8 +50,10 @@ def test_real_outputs_validate_against_their_schema(campaign_out, name):
     schema = json.loads(schema_path(name).read_text())
     jsonschema.Draft202012Validator.check_schema(schema)
     data = json.loads((out / f"{name}.json").read_text())
-    errors = [f"{list(e.path)}: {e.message}" for e in
-              jsonschema.Draft202012Validator(schema).iter_errors(data)]
+    errors = [
+        f"{list(e.path)}: {e.message}"
+        for e in jsonschema.Draft202012Validator(schema).iter_errors(data)
+    ]
     assert errors == []
     # The schema is not vacuous: a missing required key and a wrong type are both caught.
     required = schema["required"][0]
@@ -91,20 +95,28 @@ def test_constants_reader_values_and_correlation(campaign_out):
 
 
 def test_a_bare_number_is_a_value_and_a_null_entry_undetermined():
-    c = Constants.from_json({"B0": 560.0, "v0": None,
-                             "C0": {"value": None, "stderr": None, "unit": "m2 kg-1", "reason": "why"}})
+    c = Constants.from_json(
+        {
+            "B0": 560.0,
+            "v0": None,
+            "C0": {"value": None, "stderr": None, "unit": "m2 kg-1", "reason": "why"},
+        }
+    )
     assert (c.value("B0"), c.stderr("B0")) == (560.0, None)
     assert c.value("v0") is None and c.reason("v0") == "not determined"
     assert c.reason("C0") == "why" and c.reason("B0") == ""
 
 
-@pytest.mark.parametrize("data, match", [
-    ([1, 2], "expected a JSON object"),
-    ({"B0": "large"}, "B0"),
-    ({"B0": {"value": "1.0", "stderr": None}}, "'value' must be a finite number"),
-    ({"correlation": {"names": ["B0", "C0"], "matrix": [[1.0]]}}, "'matrix' must be 2 x 2"),
-    ({"laws": [1]}, "'laws'"),
-])
+@pytest.mark.parametrize(
+    "data, match",
+    [
+        ([1, 2], "expected a JSON object"),
+        ({"B0": "large"}, "B0"),
+        ({"B0": {"value": "1.0", "stderr": None}}, "'value' must be a finite number"),
+        ({"correlation": {"names": ["B0", "C0"], "matrix": [[1.0]]}}, "'matrix' must be 2 x 2"),
+        ({"laws": [1]}, "'laws'"),
+    ],
+)
 def test_malformed_constants_name_the_file_and_field(data, match):
     with pytest.raises(ResultsError, match=match) as info:
         Constants.from_json(data, source="lab/constants.json")
@@ -153,7 +165,8 @@ def test_sigma_figure_never_guesses_mu():
     # draw curves for a plow mass of 0.56 x 0.3 kg, from a mu of 0.56 it made up).
     from washfit.report import Results, figures
 
-    consts = Constants.from_json({"mu": {"value": None, "stderr": None, "unit": "1",
-                                         "reason": "no run measured the lift"}})
+    consts = Constants.from_json(
+        {"mu": {"value": None, "stderr": None, "unit": "1", "reason": "no run measured the lift"}}
+    )
     r = figures.plot_sigma(Results(constants=consts))
     assert r.figure is None and "μ is undetermined (no run measured the lift)" in r.reason

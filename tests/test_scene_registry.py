@@ -45,8 +45,11 @@ def _registry_with(tmp_path, **scenes):
 def _toy():
     doc = json.loads((schema.SCHEMA_DIR / "scenes.json").read_text(encoding="utf-8"))
     toy = copy.deepcopy(doc["scenes"]["imposed_flat"])
-    toy.update(description="toy: imposed_flat under another name, feeding only the per-run stage",
-               ratios=["H"], stages=["transfer"])
+    toy.update(
+        description="toy: imposed_flat under another name, feeding only the per-run stage",
+        ratios=["H"],
+        stages=["transfer"],
+    )
     toy["simulate"]["run_id_prefix"] = "TOY"
     return toy
 
@@ -56,29 +59,42 @@ def test_the_registry_is_what_the_schemas_and_api_say():
     assert schema.load_schema("run_properties")["properties"]["scene"]["enum"] == list(SHIPPED)
     imposed = schema.scene("imposed_flat")
     assert (imposed.rig, imposed.route, imposed.reference, imposed.time_channel) == (
-        "stage", "transfer", "plow_height", "stage_command")
+        "stage",
+        "transfer",
+        "plow_height",
+        "stage_command",
+    )
     assert schema.scene("rippled_horizontal").reference == "bed_ahead"
     assert not schema.scene("free_flat").excited and schema.scene("free_growth").excited
     assert schema.scenes_feeding("stability") == ("free_growth", "free_flat")
     assert schema.scenes_feeding("gcheck") == ("rippled_horizontal",)
     assert schema.scenes_yielding("chi") == ("imposed_flat",)
     assert schema.scenes_routed("transfer") == ("imposed_flat", "rippled_horizontal")
-    assert schema.scene_variables("free_flat") == ["plow_height", "angle", "bed_ahead", "bed_behind"]
+    assert schema.scene_variables("free_flat") == [
+        "plow_height",
+        "angle",
+        "bed_ahead",
+        "bed_behind",
+    ]
     with pytest.raises(KeyError, match="unknown scene 'nope'.*imposed_flat"):
         schema.scene("nope")
     # each scene's required properties reach the run properties' validation
     props = rigfiles.default_properties("free_flat")
     del props["arm_length"]
     assert schema.property_problems(props) == [
-        "property 'arm_length': expected present (needed by scene 'free_flat'), found missing"]
+        "property 'arm_length': expected present (needed by scene 'free_flat'), found missing"
+    ]
 
 
-@pytest.mark.parametrize(("field", "value", "says"), [
-    ("channels", ["force_a", "laser_x"], "unknown channel 'laser_x'"),
-    ("variables", ["lift", "torque"], "unknown variable 'torque'"),
-    ("reference", "bed_ahead", "reference: 'bed_ahead' is not one of its variables"),
-    ("route", "magic", "'magic' is not one of"),
-])
+@pytest.mark.parametrize(
+    ("field", "value", "says"),
+    [
+        ("channels", ["force_a", "laser_x"], "unknown channel 'laser_x'"),
+        ("variables", ["lift", "torque"], "unknown variable 'torque'"),
+        ("reference", "bed_ahead", "reference: 'bed_ahead' is not one of its variables"),
+        ("route", "magic", "'magic' is not one of"),
+    ],
+)
 def test_a_bad_registry_is_refused_naming_file_and_field(tmp_path, field, value, says):
     bad = _toy()
     bad[field] = value
@@ -94,9 +110,12 @@ TOY_PROPERTIES = {"plowed_mass": 0.58, "excitation_amplitude": 1e-3, "excitation
 
 
 def test_a_toy_scene_needs_only_the_registry(tmp_path):
-    raw = rigfiles.write_tdms_run(tmp_path / "toy.tdms", "toy_stage", duration=6.0, noise=1e-4, seed=3,
-                                  **TOY_PROPERTIES)
-    twin = rigfiles.write_tdms_run(tmp_path / "twin.tdms", "imposed_flat", duration=6.0, noise=1e-4, seed=3)
+    raw = rigfiles.write_tdms_run(
+        tmp_path / "toy.tdms", "toy_stage", duration=6.0, noise=1e-4, seed=3, **TOY_PROPERTIES
+    )
+    twin = rigfiles.write_tdms_run(
+        tmp_path / "twin.tdms", "imposed_flat", duration=6.0, noise=1e-4, seed=3
+    )
     with pytest.raises(RunSchemaError, match="toy_stage"):
         read_run(raw)  # not a scene of the shipped registry
     with schema.use_scene_registry(_registry_with(tmp_path, toy_stage=_toy())):
@@ -113,14 +132,28 @@ def test_a_toy_scene_needs_only_the_registry(tmp_path):
         assert np.isnan(row["chi"]) and np.isfinite(ref["chi"])  # chi is not among its ratios
         # the campaign's stages select by the registry: a toy row feeds neither stability's
         # plow masses nor the laws' chi
-        table = pd.DataFrame([
-            {"scene": "toy_stage", "plow_mass": 7.0, "velocity": 0.3, "wavenumber": 20.0},
-            {"scene": "free_flat", "plow_mass": 0.25, "velocity": 1.0, "wavenumber": np.nan}])
+        table = pd.DataFrame(
+            [
+                {"scene": "toy_stage", "plow_mass": 7.0, "velocity": 0.3, "wavenumber": 20.0},
+                {"scene": "free_flat", "plow_mass": 0.25, "velocity": 1.0, "wavenumber": np.nan},
+            ]
+        )
         assert 7.0 not in stability_inputs(table)["plow_masses"]
         # and the simulator makes one from the registry's simulate entry
-        cfg = load_config({"campaign": {"name": "toy", "seed": 1},
-                           "group": [{"scene": "toy_stage", "velocity": 0.3, "plowed_mass": 0.58,
-                                      "wavenumbers": [20.0], "format": "csv"}]})
+        cfg = load_config(
+            {
+                "campaign": {"name": "toy", "seed": 1},
+                "group": [
+                    {
+                        "scene": "toy_stage",
+                        "velocity": 0.3,
+                        "plowed_mass": 0.58,
+                        "wavenumbers": [20.0],
+                        "format": "csv",
+                    }
+                ],
+            }
+        )
         run = simulate_run(cfg.runs[0], cfg)
         assert run.spec.run_id.startswith("TOY-") and run.properties["scene"] == "toy_stage"
         files = write_simulated_run(run, tmp_path / "sim")

@@ -15,14 +15,19 @@ from washfit.io import read_run, write_run
 
 @pytest.fixture
 def ds(tmp_path):
-    return read_run(rigfiles.write_tdms_run(tmp_path / "r.tdms", "imposed_flat",
-                                            operator="ada", settings_version=3))
+    return read_run(
+        rigfiles.write_tdms_run(
+            tmp_path / "r.tdms", "imposed_flat", operator="ada", settings_version=3
+        )
+    )
 
 
 def test_schema_files_are_the_source(tmp_path):
     import washfit
 
-    assert schema.SCHEMA_DIR == __import__("pathlib").Path(washfit.__file__).parents[1] / "data_schema"
+    assert (
+        schema.SCHEMA_DIR == __import__("pathlib").Path(washfit.__file__).parents[1] / "data_schema"
+    )
     props = schema.load_schema("run_properties")
     assert set(props["properties"]["scene"]["enum"]) == set(rigfiles.SCENES)
     assert (schema.SCHEMA_DIR / "README.md").read_text().count("jsonschema") >= 2
@@ -38,8 +43,9 @@ def test_units_agree_with_the_glossary():
 
 @pytest.mark.parametrize("scene", rigfiles.SCENES)
 def test_netcdf_round_trip_is_identical_and_valid(tmp_path, scene):
-    raw = rigfiles.write_csv_run(tmp_path / f"{scene}.csv", scene, operator="ada",
-                                 fixture={"nested": [1, 2]})
+    raw = rigfiles.write_csv_run(
+        tmp_path / f"{scene}.csv", scene, operator="ada", fixture={"nested": [1, 2]}
+    )
     ds = read_run(raw)
     assert json.loads(ds.attrs["fixture"]) == {"nested": [1, 2]}  # structures as JSON strings
     path = write_run(ds, tmp_path / "out" / f"{scene}.nc")
@@ -73,7 +79,10 @@ def test_every_dataset_problem_is_listed(ds):
     problems = schema.dataset_problems(bad)
     text = "\n".join(problems)
     assert "variable 'lift' attr 'units': expected 'N', found 'kN'" in text
-    assert "variable 'bed_behind': expected present (needed by scene 'imposed_flat'), found missing" in text
+    assert (
+        "variable 'bed_behind': expected present (needed by scene 'imposed_flat'), found missing"
+        in text
+    )
     assert "coordinate 'x': expected 0 <= x < track_length = 5.0 [m]" in text
     assert "attr 'velocity': expected > 0 [m s-1], found -1.0" in text
     assert "attr 'qc_flags': expected a JSON list string, found unparsable text" in text
@@ -115,8 +124,9 @@ def test_write_run_refuses_an_invalid_dataset(ds, tmp_path):
 
 def test_validate_cli_lists_every_problem(tmp_path, capsys):
     good = rigfiles.write_tdms_run(tmp_path / "good.tdms")
-    bad = rigfiles.write_csv_run(tmp_path / "bad.csv", velocity=0.0, track_length=-5.0,
-                                 drop_properties=("campaign",))
+    bad = rigfiles.write_csv_run(
+        tmp_path / "bad.csv", velocity=0.0, track_length=-5.0, drop_properties=("campaign",)
+    )
     assert main(["validate", str(good)]) == 0
     assert main(["validate", str(good), str(bad)]) == 1
     out = capsys.readouterr().out
@@ -133,7 +143,10 @@ def test_inspect_and_convert_cli(tmp_path, capsys):
     assert main(["inspect", str(raw)]) == 0
     out = capsys.readouterr().out
     assert "scene imposed_flat" in out and "2000 at 1000 Hz = 2 s" in out
-    assert "masked_telemeter_rear" in out and "missing samples: 50 at the telemeters' error level" in out
+    assert (
+        "masked_telemeter_rear" in out
+        and "missing samples: 50 at the telemeters' error level" in out
+    )
     assert "velocity" in out and "bed_behind" in out
     assert main(["convert", str(raw), "--out", str(tmp_path / "nc")]) == 0
     ds = read_run(tmp_path / "nc" / "r.nc")
@@ -146,37 +159,55 @@ def test_the_scenes_own_validator_finds_what_the_whole_schema_finds(scene, tmp_p
     # Properties and datasets are checked against their scene's if/then only (issue 18): every
     # other scene's `if` fails, so the errors must be those of the whole schema.
     props = rigfiles.default_properties(scene)
-    broken = [props, {**props, "velocity": -1.0}, {k: v for k, v in props.items() if k != "plow_mass"},
-              {**props, "excitation_wavenumber": "x", "track_length": 0}]
+    broken = [
+        props,
+        {**props, "velocity": -1.0},
+        {k: v for k, v in props.items() if k != "plow_mass"},
+        {**props, "excitation_wavenumber": "x", "track_length": 0},
+    ]
     for p in broken:
+
         def errors(validator, p=p):
-            return [(list(e.absolute_path), e.validator, e.message, "then" in e.schema_path)
-                    for e in schema._sorted_errors(validator.iter_errors(p))]
-        assert errors(schema._live_validator("run_properties", scene)) == \
-            errors(schema._live_validator("run_properties"))
+            return [
+                (list(e.absolute_path), e.validator, e.message, "then" in e.schema_path)
+                for e in schema._sorted_errors(validator.iter_errors(p))
+            ]
+
+        assert errors(schema._live_validator("run_properties", scene)) == errors(
+            schema._live_validator("run_properties")
+        )
     run = read_run(rigfiles.write_tdms_run(tmp_path / "r.tdms", scene))
     doc = schema.describe(run.drop_vars(list(run.data_vars)[:1]))
     whole = list(schema._live_validator("run_dataset").iter_errors(doc))
     own = list(schema._live_validator("run_dataset", scene).iter_errors(doc))
-    assert [(e.message, "then" in e.schema_path) for e in schema._sorted_errors(own)] == \
-        [(e.message, "then" in e.schema_path) for e in schema._sorted_errors(whole)]
+    assert [(e.message, "then" in e.schema_path) for e in schema._sorted_errors(own)] == [
+        (e.message, "then" in e.schema_path) for e in schema._sorted_errors(whole)
+    ]
     assert whole  # the dropped variable is reported
 
 
 def test_channel_header_problems_memo_tells_equal_values_of_other_types_apart():
     # The memo of checked headers is keyed on type and repr: 1, 1.0 and True (equal and of one
     # hash in Python) and 0.0 / -0.0 each get their own problems, as a fresh check gives them.
-    base = {"calibration_offset": 0.0, "physical_unit": "Newtons", "wf_increment": 1e-3,
-            "wf_start_offset": 0.0}
+    base = {
+        "calibration_offset": 0.0,
+        "physical_unit": "Newtons",
+        "wf_increment": 1e-3,
+        "wf_start_offset": 0.0,
+    }
     slopes = [1.0, 1, True, 0.0, -0.0, 0, False]
     fresh = []
     for slope in slopes:
         schema._HEADER_PROBLEMS.clear()
-        fresh.append(schema.channel_header_problems("force_a", {**base, "calibration_slope": slope}))
+        fresh.append(
+            schema.channel_header_problems("force_a", {**base, "calibration_slope": slope})
+        )
     assert fresh[0] == fresh[1] == [] and fresh[2] and fresh[3] and fresh[2] != fresh[3]
     schema._HEADER_PROBLEMS.clear()
     for _ in range(2):  # the second pass from the memo
-        got = [schema.channel_header_problems("force_a", {**base, "calibration_slope": s})
-               for s in slopes]
+        got = [
+            schema.channel_header_problems("force_a", {**base, "calibration_slope": s})
+            for s in slopes
+        ]
         assert got == fresh
     assert len(schema._HEADER_PROBLEMS) == len(slopes)

@@ -33,16 +33,26 @@ def _paper_sigma_formula(k, m, v, c=PAPER_CONSTANTS):
 
 
 def _config(scene_groups, sensors=None, fmt="tdms", seed=7):
-    cfg = {"campaign": {"name": "t", "seed": seed}, "group": scene_groups,
-           "defaults": {"format": fmt}}
+    cfg = {
+        "campaign": {"name": "t", "seed": seed},
+        "group": scene_groups,
+        "defaults": {"format": fmt},
+    }
     if sensors is not None:
         cfg["sensors"] = sensors
     return cfg
 
 
-OFF = {"granular_relative_scatter": 0.0, "free_force_rms": 0.0, "electronic_noise": 0.0,
-       "lap_disturbance": 0.0, "sand_loss_rate": 0.0, "quantization_bits": 0, "dropout_rate": 0.0,
-       "bed_roughness": 0.0}
+OFF = {
+    "granular_relative_scatter": 0.0,
+    "free_force_rms": 0.0,
+    "electronic_noise": 0.0,
+    "lap_disturbance": 0.0,
+    "sand_loss_rate": 0.0,
+    "quantization_bits": 0,
+    "dropout_rate": 0.0,
+    "bed_roughness": 0.0,
+}
 
 
 def _read_physical(path):
@@ -65,10 +75,13 @@ def _amplitude(t, x, omega):
 
 # ---------------------------------------------------------------- truth formulas
 
+
 def test_truth_matches_paper_formulas():
     k = np.linspace(5, 125, 50)
     for m, v in [(0.1, 0.5), (0.25, 1.2), (2.0, 2.0)]:
-        np.testing.assert_allclose(sigma_paper(k, m, v), _paper_sigma_formula(k, m, v), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            sigma_paper(k, m, v), _paper_sigma_formula(k, m, v), rtol=1e-9, atol=1e-12
+        )
     c = PAPER_CONSTANTS
     # omega_c: H real there, and equal to (v + v0) / sqrt(C0 <M>)
     wc = omega_c(0.3, 0.58)
@@ -81,13 +94,13 @@ def test_truth_matches_paper_formulas():
 # ---------------------------------------------------------------- free plow vs sigma(k)
 
 SIGMA_CASES = [  # (m, v, j): both sides of threshold
-    (0.25, 0.8, 24),   # stable
-    (0.25, 1.2, 24),   # unstable, near k*
-    (0.25, 1.2, 16),   # unstable
-    (0.1, 0.6, 20),    # stable, light plow
-    (1.0, 1.0, 15),    # stable, heavy plow
-    (0.25, 1.0, 24),   # marginal (sigma ~ +0.005)
-    (0.5, 1.6, 20),    # unstable, heavier plow
+    (0.25, 0.8, 24),  # stable
+    (0.25, 1.2, 24),  # unstable, near k*
+    (0.25, 1.2, 16),  # unstable
+    (0.1, 0.6, 20),  # stable, light plow
+    (1.0, 1.0, 15),  # stable, heavy plow
+    (0.25, 1.0, 24),  # marginal (sigma ~ +0.005)
+    (0.5, 1.6, 20),  # unstable, heavier plow
 ]
 
 
@@ -127,9 +140,19 @@ def test_integrator_step_is_second_order():
 
 # ---------------------------------------------------------------- stage scenes, noiseless
 
+
 def test_imposed_flat_noiseless_file_gives_exact_H_and_chi(tmp_path):
-    cfg = _config([{"scene": "imposed_flat", "velocity": 0.6, "plowed_mass": 0.58,
-                    "omega_over_omega_c": [0.5, 2.0]}], sensors=OFF)
+    cfg = _config(
+        [
+            {
+                "scene": "imposed_flat",
+                "velocity": 0.6,
+                "plowed_mass": 0.58,
+                "omega_over_omega_c": [0.5, 2.0],
+            }
+        ],
+        sensors=OFF,
+    )
     truth = simulate_campaign(cfg, tmp_path)
     for rid, tr in truth["runs"].items():
         t, ch, props, _ = _read_physical(tmp_path / f"{rid}.tdms")
@@ -149,8 +172,12 @@ def test_imposed_flat_noiseless_file_gives_exact_H_and_chi(tmp_path):
 def test_imposed_flat_mass_balance_is_integrated_not_steady():
     # the lift carries mu g dM with dM = -rho v chi int y dt from the start of motion: its
     # quadrature part is the P v / omega term of H
-    cfg = load_config(_config([{"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58,
-                                "wavenumbers": [3.0]}], sensors=OFF))
+    cfg = load_config(
+        _config(
+            [{"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58, "wavenumbers": [3.0]}],
+            sensors=OFF,
+        )
+    )
     run = simulate_run(cfg.runs[0], cfg)
     rec, tr = run.physical, run.truth
     c = PAPER_CONSTANTS
@@ -166,8 +193,10 @@ def test_imposed_flat_mass_balance_is_integrated_not_steady():
 
 
 def test_rippled_horizontal_noiseless_file_gives_exact_G(tmp_path):
-    cfg = _config([{"scene": "rippled_horizontal", "velocity": 1.5, "plowed_mass": 1.0,
-                    "modes": [5, 13]}], sensors=OFF)
+    cfg = _config(
+        [{"scene": "rippled_horizontal", "velocity": 1.5, "plowed_mass": 1.0, "modes": [5, 13]}],
+        sensors=OFF,
+    )
     truth = simulate_campaign(cfg, tmp_path)
     for rid, tr in truth["runs"].items():
         t, ch, props, _ = _read_physical(tmp_path / f"{rid}.tdms")
@@ -184,11 +213,14 @@ def test_rippled_horizontal_noiseless_file_gives_exact_G(tmp_path):
 
 # ---------------------------------------------------------------- free scenes, files
 
+
 def test_free_growth_file_sigma_from_angle_sensor(tmp_path):
-    cfg = _config([{"scene": "free_growth", "velocity": 1.2, "plow_mass": 0.25, "modes": [24],
-                    "n_laps": 20}], sensors=OFF)
+    cfg = _config(
+        [{"scene": "free_growth", "velocity": 1.2, "plow_mass": 0.25, "modes": [24], "n_laps": 20}],
+        sensors=OFF,
+    )
     truth = simulate_campaign(cfg, tmp_path)
-    (rid, tr), = truth["runs"].items()
+    ((rid, tr),) = truth["runs"].items()
     t, ch, props, _ = _read_physical(tmp_path / f"{rid}.tdms")
     y = props["arm_length"] * np.sin(ch["angle"])
     pulses = np.asarray(tr["lap_passages"])
@@ -212,9 +244,14 @@ def test_free_growth_file_sigma_from_angle_sensor(tmp_path):
 
 
 def test_free_flat_truth_direction():
-    cfg = load_config(_config([
-        {"scene": "free_flat", "velocity": 1.2, "plow_mass": 0.25, "n_laps": 10},
-        {"scene": "free_flat", "velocity": 0.6, "plow_mass": 0.25, "n_laps": 10}]))
+    cfg = load_config(
+        _config(
+            [
+                {"scene": "free_flat", "velocity": 1.2, "plow_mass": 0.25, "n_laps": 10},
+                {"scene": "free_flat", "velocity": 0.6, "plow_mass": 0.25, "n_laps": 10},
+            ]
+        )
+    )
     grew = simulate_run(cfg.runs[0], cfg).truth
     decayed = simulate_run(cfg.runs[1], cfg).truth
     assert grew["growth"] == "grew" and grew["sigma_max_track"] > 0
@@ -224,9 +261,23 @@ def test_free_flat_truth_direction():
 
 # ---------------------------------------------------------------- sensor effects
 
+
 def _one_imposed(sensors, seed=3, k=4.0):
-    cfg = load_config(_config([{"scene": "imposed_flat", "velocity": 0.6, "plowed_mass": 0.58,
-                                "wavenumbers": [k], "snap": "none"}], sensors=sensors, seed=seed))
+    cfg = load_config(
+        _config(
+            [
+                {
+                    "scene": "imposed_flat",
+                    "velocity": 0.6,
+                    "plowed_mass": 0.58,
+                    "wavenumbers": [k],
+                    "snap": "none",
+                }
+            ],
+            sensors=sensors,
+            seed=seed,
+        )
+    )
     return simulate_run(cfg.runs[0], cfg)
 
 
@@ -245,13 +296,19 @@ def test_granular_noise_gives_the_papers_scatter():
     dphi = np.std(np.angle(est / H))
     assert 0.11 < rel < 0.20
     assert 0.11 < dphi < 0.20
-    assert np.sqrt(np.mean(np.abs(est - H) ** 2) / 2) == pytest.approx(run.truth["H_stderr_expected"], rel=0.25)
+    assert np.sqrt(np.mean(np.abs(est - H) ** 2) / 2) == pytest.approx(
+        run.truth["H_stderr_expected"], rel=0.25
+    )
 
 
 def test_each_effect_is_off_able_and_does_what_it_says():
     base = _one_imposed(OFF)
-    for name, value in [("granular_relative_scatter", 0.15), ("lap_disturbance", 0.03),
-                        ("sand_loss_rate", 1e-4), ("bed_roughness", 5e-5)]:
+    for name, value in [
+        ("granular_relative_scatter", 0.15),
+        ("lap_disturbance", 0.03),
+        ("sand_loss_rate", 1e-4),
+        ("bed_roughness", 5e-5),
+    ]:
         on = _one_imposed({**OFF, name: value})
         diff = on.physical.lift - base.physical.lift
         assert np.std(diff) > 0, name
@@ -259,7 +316,9 @@ def test_each_effect_is_off_able_and_does_what_it_says():
             slope = np.polyfit(on.physical.time, diff, 1)[0]
             assert slope == pytest.approx(-0.56 * 9.81 * 1e-4, rel=1e-6)
     # electronic noise, quantisation and dropouts only touch the volts
-    on = _one_imposed({**OFF, "electronic_noise": 1e-3, "quantization_bits": 16, "dropout_rate": 0.5})
+    on = _one_imposed(
+        {**OFF, "electronic_noise": 1e-3, "quantization_bits": 16, "dropout_rate": 0.5}
+    )
     np.testing.assert_array_equal(on.physical.lift, base.physical.lift)
     dv = on.volts["stage_command"].astype(float) - base.volts["stage_command"].astype(float)
     assert np.std(dv) == pytest.approx(1e-3, rel=0.15)
@@ -268,11 +327,34 @@ def test_each_effect_is_off_able_and_does_what_it_says():
 def test_lap_disturbance_is_phase_locked_to_the_track():
     res = []
     for v in (0.3, 1.0):
-        cfg_on = load_config(_config([{"scene": "imposed_flat", "velocity": v, "plowed_mass": 0.58,
-                                       "wavenumbers": [4.0], "snap": "none"}],
-                                     sensors={**OFF, "lap_disturbance": 0.05}))
-        cfg_off = load_config(_config([{"scene": "imposed_flat", "velocity": v, "plowed_mass": 0.58,
-                                        "wavenumbers": [4.0], "snap": "none"}], sensors=OFF))
+        cfg_on = load_config(
+            _config(
+                [
+                    {
+                        "scene": "imposed_flat",
+                        "velocity": v,
+                        "plowed_mass": 0.58,
+                        "wavenumbers": [4.0],
+                        "snap": "none",
+                    }
+                ],
+                sensors={**OFF, "lap_disturbance": 0.05},
+            )
+        )
+        cfg_off = load_config(
+            _config(
+                [
+                    {
+                        "scene": "imposed_flat",
+                        "velocity": v,
+                        "plowed_mass": 0.58,
+                        "wavenumbers": [4.0],
+                        "snap": "none",
+                    }
+                ],
+                sensors=OFF,
+            )
+        )
         on, off = simulate_run(cfg_on.runs[0], cfg_on), simulate_run(cfg_off.runs[0], cfg_off)
         d = on.physical.lift - off.physical.lift
         x = np.mod(1.0 + v * on.physical.time, L)
@@ -305,33 +387,58 @@ def test_quantisation_dropouts_and_lap_pulse():
     t, lap = run.physical.time, run.volts["lap_index"].astype(float)
     up = np.flatnonzero((lap[:-1] < 2.5) & (lap[1:] >= 2.5))
     tc = t[up] + (2.5 - lap[up]) / (lap[up + 1] - lap[up]) * (t[1] - t[0])
-    np.testing.assert_allclose(tc, run.physical.pulse_times, atol=1e-3 * (t[1] - t[0]))  # noise-limited
+    np.testing.assert_allclose(
+        tc, run.physical.pulse_times, atol=1e-3 * (t[1] - t[0])
+    )  # noise-limited
     xr = np.mod(1.0 + 0.6 * tc, L)
     np.testing.assert_allclose(np.minimum(xr, L - xr), 0, atol=1e-5)
 
 
 def test_imposed_runs_avoid_lap_harmonics_and_hold_enough_periods():
-    cfg = load_config(_config([{"scene": "imposed_flat", "velocity": v, "plowed_mass": 0.58,
-                                "omega_over_omega_c": [0.333, 0.6, 1.0, 1.8, 3.0]}
-                               for v in (0.3, 0.6, 1.0)]))
+    cfg = load_config(
+        _config(
+            [
+                {
+                    "scene": "imposed_flat",
+                    "velocity": v,
+                    "plowed_mass": 0.58,
+                    "omega_over_omega_c": [0.333, 0.6, 1.0, 1.8, 3.0],
+                }
+                for v in (0.3, 0.6, 1.0)
+            ]
+        )
+    )
     for r in cfg.runs:
         n_laps = r.duration * r.velocity / L
         assert abs(n_laps - round(n_laps)) < 1e-9 and round(n_laps) >= 4
         periods = r.velocity * r.wavenumber * r.duration / (2 * math.pi)
         assert periods >= 8 - 1e-9 and abs(periods - round(periods)) < 1e-6
         # distance to the nearest lap harmonic, in frequency resolutions
-        dist = abs(r.wavenumber - round(r.wavenumber * L / (2 * np.pi)) * 2 * np.pi / L) * r.velocity * r.duration / (2 * np.pi)
+        dist = (
+            abs(r.wavenumber - round(r.wavenumber * L / (2 * np.pi)) * 2 * np.pi / L)
+            * r.velocity
+            * r.duration
+            / (2 * np.pi)
+        )
         assert dist >= 2 - 1e-6
 
 
 # ---------------------------------------------------------------- determinism, formats
 
+
 def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path):
-    groups = [{"scene": "imposed_flat", "velocity": 0.6, "plowed_mass": 0.58, "wavenumbers": [4.0],
-               "format": "csv"},
-              {"scene": "rippled_horizontal", "velocity": 1.5, "plowed_mass": 1.0, "modes": [6]},
-              {"scene": "free_growth", "velocity": 1.2, "plow_mass": 0.25, "modes": [24], "n_laps": 5},
-              {"scene": "free_flat", "velocity": 1.2, "plow_mass": 0.25, "n_laps": 5}]
+    groups = [
+        {
+            "scene": "imposed_flat",
+            "velocity": 0.6,
+            "plowed_mass": 0.58,
+            "wavenumbers": [4.0],
+            "format": "csv",
+        },
+        {"scene": "rippled_horizontal", "velocity": 1.5, "plowed_mass": 1.0, "modes": [6]},
+        {"scene": "free_growth", "velocity": 1.2, "plow_mass": 0.25, "modes": [24], "n_laps": 5},
+        {"scene": "free_flat", "velocity": 1.2, "plow_mass": 0.25, "n_laps": 5},
+    ]
     cfg = _config(groups)
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     simulate_campaign(cfg, a)
@@ -346,46 +453,78 @@ def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path):
             assert (a / n).read_bytes() != (c / n).read_bytes(), n
     side = json.loads((a / f"{load_config(cfg).runs[0].run_id}.json").read_text())
     assert side["scene"] == "imposed_flat" and set(side["channels"]) == {
-        "force_a", "force_b", "stage_command", "telemeter_front", "telemeter_rear", "lap_index"}
+        "force_a",
+        "force_b",
+        "stage_command",
+        "telemeter_front",
+        "telemeter_rear",
+        "lap_index",
+    }
     assert side["channels"]["telemeter_rear"]["error_level"] == 10.0
     header = (a / f"{load_config(cfg).runs[0].run_id}.csv").read_text().splitlines()[0]
     assert header.split(",")[0] == "time"
 
 
 def test_tdms_layout_follows_acquisition_md(tmp_path):
-    cfg = _config([{"scene": "free_growth", "velocity": 0.8, "plow_mass": 0.25, "modes": [20],
-                    "n_laps": 3}])
+    cfg = _config(
+        [{"scene": "free_growth", "velocity": 0.8, "plow_mass": 0.25, "modes": [20], "n_laps": 3}]
+    )
     simulate_campaign(cfg, tmp_path)
     (path,) = tmp_path.glob("*.tdms")
     f = TdmsFile.read(path)
     props = dict(f.properties)
-    for key in ("run_id", "campaign", "scene", "velocity", "track_length", "plow_width", "plow_angle",
-                "telemeter_front_offset", "telemeter_rear_offset", "sample_rate", "plow_mass",
-                "arm_length", "excitation_amplitude", "excitation_wavenumber"):
+    for key in (
+        "run_id",
+        "campaign",
+        "scene",
+        "velocity",
+        "track_length",
+        "plow_width",
+        "plow_angle",
+        "telemeter_front_offset",
+        "telemeter_rear_offset",
+        "sample_rate",
+        "plow_mass",
+        "arm_length",
+        "excitation_amplitude",
+        "excitation_wavenumber",
+    ):
         assert key in props, key
     assert [g.name for g in f.groups()] == ["daq"]
     names = [c.name for c in f["daq"].channels()]
     assert names == ["telemeter_front", "telemeter_rear", "angle", "lap_index"]
     for c in f["daq"].channels():
         assert c.data.dtype == np.float32
-        for key in ("wf_increment", "wf_start_offset", "unit_string", "calibration_slope",
-                    "calibration_offset", "physical_unit"):
+        for key in (
+            "wf_increment",
+            "wf_start_offset",
+            "unit_string",
+            "calibration_slope",
+            "calibration_offset",
+            "physical_unit",
+        ):
             assert key in c.properties, (c.name, key)
         assert c.properties["wf_increment"] == pytest.approx(0.01)
 
 
 # ---------------------------------------------------------------- config errors
 
-@pytest.mark.parametrize("mutate,field", [
-    (lambda c: c.setdefault("sensors", {}).update(granular_noise=0.1), "granular_noise"),
-    (lambda c: c["group"][0].update(scene="imposed_wavy"), "scene"),
-    (lambda c: c["group"][0].pop("velocity"), "velocity"),
-    (lambda c: c["group"][0].update(velocity=-1.0), "velocity"),
-    (lambda c: c.setdefault("truth", {}).update(chi=1.5), "chi"),
-    (lambda c: c["group"][0].update(format="hdf5"), "format"),
-])
+
+@pytest.mark.parametrize(
+    "mutate,field",
+    [
+        (lambda c: c.setdefault("sensors", {}).update(granular_noise=0.1), "granular_noise"),
+        (lambda c: c["group"][0].update(scene="imposed_wavy"), "scene"),
+        (lambda c: c["group"][0].pop("velocity"), "velocity"),
+        (lambda c: c["group"][0].update(velocity=-1.0), "velocity"),
+        (lambda c: c.setdefault("truth", {}).update(chi=1.5), "chi"),
+        (lambda c: c["group"][0].update(format="hdf5"), "format"),
+    ],
+)
 def test_config_errors_name_the_file_and_field(tmp_path, mutate, field):
-    cfg = _config([{"scene": "imposed_flat", "velocity": 0.6, "plowed_mass": 0.58, "wavenumbers": [4.0]}])
+    cfg = _config(
+        [{"scene": "imposed_flat", "velocity": 0.6, "plowed_mass": 0.58, "wavenumbers": [4.0]}]
+    )
     mutate(cfg)
     with pytest.raises(ConfigError, match=field):
         load_config(cfg)

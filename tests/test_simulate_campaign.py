@@ -23,8 +23,11 @@ SHIPPED = ROOT / "synthetic_data" / "example_campaign"
 
 
 def _digest(folder):
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())
-            if p.is_file() and not p.name.startswith(".")}
+    return {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.iterdir())
+        if p.is_file() and not p.name.startswith(".")
+    }
 
 
 def _same_numbers(a, b, path):
@@ -105,7 +108,7 @@ def test_example_campaign_covers_the_papers_experiments():
     for r in flat:
         groups.setdefault((r["plowed_mass"], r["velocity"]), []).append(r)
     assert len({v for m, v in groups if m == 0.58}) >= 3  # omega_c(v)
-    assert len({m for m, v in groups if v == 0.6}) >= 3    # c proportional to <M>
+    assert len({m for m, v in groups if v == 0.6}) >= 3  # c proportional to <M>
     for (m, v), rs in groups.items():
         ratio = np.array([r["omega"] for r in rs]) / omega_c(v, m)
         assert len(rs) >= 5 and ratio.min() < 0.45 and ratio.max() > 2.5, (m, v)
@@ -114,7 +117,9 @@ def test_example_campaign_covers_the_papers_experiments():
     growth = [r for r in truth.values() if r["scene"] == "free_growth"]
     assert any(r["sigma"] > 0 for r in growth) and any(r["sigma"] < 0 for r in growth)
     for r in growth:  # truth sigma is the paper's eq. growth
-        assert r["sigma"] == pytest.approx(float(sigma_paper(r["wavenumber"], r["plow_mass"], r["velocity"])))
+        assert r["sigma"] == pytest.approx(
+            float(sigma_paper(r["wavenumber"], r["plow_mass"], r["velocity"]))
+        )
     flats = [r["growth"] for r in truth.values() if r["scene"] == "free_flat"]
     assert sorted(flats) == ["decayed", "grew", "grew", "grew"]
     # velocity ladders (the paper's Fig. 10): per plow mass, shaped runs on both sides of zero growth
@@ -159,11 +164,27 @@ def test_read_run_round_trip_recovers_the_physical_signals(tmp_path):
 
 def test_cli_simulate(tmp_path, capsys):
     out = tmp_path / "camp"
-    assert main(["simulate", str(CONFIG), "--out", str(out), "--run", "FF-m0.25-v1.20-flat-1",
-                 "--run", "IF-M0.30-v0.60-k002.01"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                str(CONFIG),
+                "--out",
+                str(out),
+                "--run",
+                "FF-m0.25-v1.20-flat-1",
+                "--run",
+                "IF-M0.30-v0.60-k002.01",
+            ]
+        )
+        == 0
+    )
     assert sorted(p.name for p in out.iterdir()) == [
-        "FF-m0.25-v1.20-flat-1.tdms", "IF-M0.30-v0.60-k002.01.csv", "IF-M0.30-v0.60-k002.01.json",
-        "truth.json"]
+        "FF-m0.25-v1.20-flat-1.tdms",
+        "IF-M0.30-v0.60-k002.01.csv",
+        "IF-M0.30-v0.60-k002.01.json",
+        "truth.json",
+    ]
     _same_tdms(out / "FF-m0.25-v1.20-flat-1.tdms", SHIPPED / "FF-m0.25-v1.20-flat-1.tdms")
     assert "wrote 2 runs" in capsys.readouterr().out
     bad = tmp_path / "bad.toml"
@@ -176,12 +197,12 @@ def test_paper_campaign_config_models_the_papers_figures():
     cfg = load_config(ROOT / "synthetic_data" / "paper_campaign.toml")
     runs = cfg.runs
     flat = [r for r in runs if r.scene == "imposed_flat"]
-    assert len({r.velocity for r in flat if r.plowed_mass == 0.58}) >= 6      # Fig. 5b
-    assert len({r.plowed_mass for r in flat if r.velocity == 0.5}) >= 4       # Fig. 6a
+    assert len({r.velocity for r in flat if r.plowed_mass == 0.58}) >= 6  # Fig. 5b
+    assert len({r.plowed_mass for r in flat if r.velocity == 0.5}) >= 4  # Fig. 6a
     growth = [r for r in runs if r.scene == "free_growth"]
     s = [sigma_paper(r.wavenumber, r.plow_mass, r.velocity) for r in growth]
-    assert min(s) < 0 < max(s)                                                # Fig. 8
-    assert len({r.plow_mass for r in runs if r.scene == "free_flat"}) >= 4   # Fig. 9
+    assert min(s) < 0 < max(s)  # Fig. 8
+    assert len({r.plow_mass for r in runs if r.scene == "free_flat"}) >= 4  # Fig. 9
 
 
 def test_partial_rerun_keeps_the_other_runs_truth(tmp_path):

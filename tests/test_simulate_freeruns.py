@@ -47,14 +47,18 @@ def test_saturating_ripple_stops_growing_where_the_describing_function_says():
     predicted = a_s * (32 * sigma / 5) ** 0.25  # the bed's amplitude chi a
     assert a[-1] == pytest.approx(predicted, rel=0.15)
     _, lin = integrate_free_plow(1e-3 * np.cos(k * x), m, v, L, 120)
-    assert np.array_equal(integrate_free_plow(1e-3 * np.cos(k * x), m, v, L, 120, saturation=0.0)[1], lin)
+    assert np.array_equal(
+        integrate_free_plow(1e-3 * np.cos(k * x), m, v, L, 120, saturation=0.0)[1], lin
+    )
 
 
 def test_saturation_amplitude_in_the_config():
     cfg = _base()
     cfg["defaults"]["saturation_amplitude"] = 0.005
-    cfg["group"] = [dict(scene="free_growth", velocity=1.2, plow_mass=0.25, modes=[24], n_laps=5),
-                    dict(scene="free_flat", velocity=1.2, plow_mass=0.25, n_laps=5, saturation_amplitude=0.002)]
+    cfg["group"] = [
+        dict(scene="free_growth", velocity=1.2, plow_mass=0.25, modes=[24], n_laps=5),
+        dict(scene="free_flat", velocity=1.2, plow_mass=0.25, n_laps=5, saturation_amplitude=0.002),
+    ]
     runs = load_config(cfg).runs
     assert [r.saturation_amplitude for r in runs] == [0.005, 0.002]
     cfg["group"][1]["saturation_amplitude"] = -1.0

@@ -42,16 +42,20 @@ def test_lap_gain_error_is_the_integrated_growth_error(rate, method):
     m, v, j = 0.25, 1.2, 24
     k = 2 * math.pi * j / L
     n = samples_per_lap(L, v, rate)
-    _, beds = integrate_free_plow(1e-3 * np.cos(k * np.arange(n) * L / n), m, v, L, 12, method=method)
+    _, beds = integrate_free_plow(
+        1e-3 * np.cos(k * np.arange(n) * L / n), m, v, L, 12, method=method
+    )
     sim = float(np.mean(np.diff(np.log(np.abs(lap_amplitudes(beds, j))))[3:]))
     err = float(lap_gain_error(m, v, k, L / v / n, method=method)[0])
     assert abs((sim - sigma_delay(k, m, v, L)[0]) - err) < 1e-3, (sim, err)
     if method == "foh":
-        assert err == pytest.approx(-(v * k * L / v / n) ** 2 / 12, rel=0.02)
+        assert err == pytest.approx(-((v * k * L / v / n) ** 2) / 12, rel=0.02)
 
 
 def test_too_coarse_an_internal_rate_names_the_rate_that_works():
-    with pytest.raises(ConfigError, match=r"internal_rate 200 Hz is too coarse.*internal_rate >= \d+") as exc:
+    with pytest.raises(
+        ConfigError, match=r"internal_rate 200 Hz is too coarse.*internal_rate >= \d+"
+    ) as exc:
         load_config(_free(internal=200.0))
     needed = float(exc.value.args[0].rsplit(">= ", 1)[1].split()[0])
     cfg = _free(internal=needed, n_laps=12)
@@ -65,7 +69,9 @@ def test_default_internal_rate_is_raised_to_keep_the_growth_error_small(v, scene
     spec = load_config(_free(v=v, scene=scene)).runs[0]
     assert spec.internal_rate >= 2000.0
     dt = L / v / samples_per_lap(L, v, spec.internal_rate)
-    ks = np.array([spec.wavenumber]) if scene == "free_growth" else 2 * np.pi * np.arange(8, 100) / L
+    ks = (
+        np.array([spec.wavenumber]) if scene == "free_growth" else 2 * np.pi * np.arange(8, 100) / L
+    )
     assert np.abs(lap_gain_error(0.25, v, ks, dt)).max() <= STEP_TOLERANCE
     if scene == "free_flat" and v == 5.0:
         assert spec.internal_rate > 2000.0  # 2 kHz alone would be 8e-3 per lap at k = 125 m-1
@@ -85,13 +91,16 @@ def _stage_run(**group):
     return simulate_run(load_config(cfg).runs[0], cfg)
 
 
-@pytest.mark.parametrize("group,channel", [({"plowed_mass": 5.0}, "force_a"),
-                                           ({"amplitude": 0.011}, "stage_command")])
+@pytest.mark.parametrize(
+    "group,channel", [({"plowed_mass": 5.0}, "force_a"), ({"amplitude": 0.011}, "stage_command")]
+)
 def test_a_run_beyond_the_adc_range_is_refused_before_any_file(tmp_path, group, channel):
     from washfit.simulate import simulate_campaign
 
     g = {"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58, "omega_over_omega_c": [1.0]}
-    with pytest.raises(ConfigError, match=f"channel '{channel}' would reach .* beyond the ADC range"):
+    with pytest.raises(
+        ConfigError, match=f"channel '{channel}' would reach .* beyond the ADC range"
+    ):
         simulate_campaign({"group": [{**g, **group}]}, tmp_path)
     assert list(tmp_path.iterdir()) == []
 
@@ -99,9 +108,18 @@ def test_a_run_beyond_the_adc_range_is_refused_before_any_file(tmp_path, group, 
 def test_noise_peaks_at_the_rails_are_refused_when_rendered():
     # mean force_a 8.6 V + 2 V of electronic noise: the mean is in range, the noise's tails are not
     with pytest.raises(ConfigError, match=r"run IF-M3\.00.*channel 'force_a' reaches \+1\d\.\d+ V"):
-        cfg = {"campaign": {"name": "adc", "seed": 5}, "sensors": {"electronic_noise": 0.5},
-               "group": [{"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 3.0,
-                          "omega_over_omega_c": [1.0]}]}
+        cfg = {
+            "campaign": {"name": "adc", "seed": 5},
+            "sensors": {"electronic_noise": 0.5},
+            "group": [
+                {
+                    "scene": "imposed_flat",
+                    "velocity": 0.3,
+                    "plowed_mass": 3.0,
+                    "omega_over_omega_c": [1.0],
+                }
+            ],
+        }
         simulate_run(load_config(cfg).runs[0], cfg)
 
 
@@ -118,8 +136,11 @@ def test_reader_fails_a_needed_channel_at_the_rails(tmp_path, fmt):
     clipped = int(np.sum(run.volts["force_a"] >= 10 - 1e-3))
     assert 0 < clipped < run.volts["force_a"].size
     path = write_simulated_run(run, tmp_path)[0]
-    with pytest.raises(RunSchemaError, match=rf"channel 'force_a'.* {clipped} of "
-                                             rf"{run.volts['force_a'].size} .* at the rail \+10 V"):
+    with pytest.raises(
+        RunSchemaError,
+        match=rf"channel 'force_a'.* {clipped} of "
+        rf"{run.volts['force_a'].size} .* at the rail \+10 V",
+    ):
         read_run(path)
 
 
@@ -132,8 +153,11 @@ def test_reader_flags_and_counts_an_extra_channel_at_the_rails(tmp_path):
     n = run.volts["force_a"].size
     temp = np.linspace(-12.0, 3.0, n).clip(-10.0, 10.0).astype(np.float32)  # clipped below -10 V
     run.volts["temperature"] = temp
-    run.channel_properties["temperature"] = {"calibration_slope": 10.0, "calibration_offset": 20.0,
-                                             "physical_unit": "degC"}
+    run.channel_properties["temperature"] = {
+        "calibration_slope": 10.0,
+        "calibration_offset": 20.0,
+        "physical_unit": "degC",
+    }
     ds = read_run(write_simulated_run(run, tmp_path)[0])
     assert "saturated_temperature" in qc_flags(ds)
     assert ds.attrs["qc_saturated_samples"] == int(np.sum(temp <= -10 + 1e-3)) > 0
@@ -145,9 +169,18 @@ def test_telemeter_error_level_at_10V_is_masked_not_saturated(tmp_path):
     from washfit.qc import qc_flags
     from washfit.simulate import write_simulated_run
 
-    cfg = {"campaign": {"name": "adc", "seed": 5}, "sensors": {"dropout_rate": 2.0},
-           "group": [{"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58,
-                      "omega_over_omega_c": [1.0]}]}
+    cfg = {
+        "campaign": {"name": "adc", "seed": 5},
+        "sensors": {"dropout_rate": 2.0},
+        "group": [
+            {
+                "scene": "imposed_flat",
+                "velocity": 0.3,
+                "plowed_mass": 0.58,
+                "omega_over_omega_c": [1.0],
+            }
+        ],
+    }
     run = simulate_run(load_config(cfg).runs[0], cfg)
     assert run.truth["dropped_samples"]["telemeter_rear"] > 0
     ds = read_run(write_simulated_run(run, tmp_path)[0])
@@ -157,9 +190,18 @@ def test_telemeter_error_level_at_10V_is_masked_not_saturated(tmp_path):
 
 # ------------------------------------------------------------------------- a ripple outgrowing the rig
 def _growing(n_laps=20, **rig):
-    cfg = {"campaign": {"name": "grow", "seed": 1},
-           "group": [{"scene": "free_growth", "velocity": 1.5, "plow_mass": 0.1, "modes": [40],
-                      "n_laps": n_laps}]}
+    cfg = {
+        "campaign": {"name": "grow", "seed": 1},
+        "group": [
+            {
+                "scene": "free_growth",
+                "velocity": 1.5,
+                "plow_mass": 0.1,
+                "modes": [40],
+                "n_laps": n_laps,
+            }
+        ],
+    }
     if rig:
         cfg["rig"] = rig
     return cfg, simulate_run(load_config(cfg).runs[0], cfg)
@@ -197,15 +239,27 @@ def test_a_ripple_outgrowing_the_telemeters_stops_the_run_at_the_last_whole_lap(
 
 def test_a_tip_beyond_the_arm_stops_the_run_and_never_writes_nan_angles():
     # a wide-range rig (1 m/V): only the arm (0.5 m) limits the tip
-    wide = {"calibrations": {c: {"slope": 1.0} for c in ("telemeter_front", "telemeter_rear", "angle")}}
+    wide = {
+        "calibrations": {c: {"slope": 1.0} for c in ("telemeter_front", "telemeter_rear", "angle")}
+    }
     _, run = _growing(**wide)
     _check_stopped(run, "the ripple outgrew the arm")
     assert np.abs(run.physical.plow_height).max() < 0.5
 
 
 def test_a_run_outgrowing_the_rig_within_two_laps_is_a_config_error():
-    cfg = {"campaign": {"name": "grow", "seed": 1},
-           "group": [{"scene": "free_growth", "velocity": 1.5, "plow_mass": 0.1, "modes": [40],
-                      "n_laps": 10, "amplitude": 0.03}]}
+    cfg = {
+        "campaign": {"name": "grow", "seed": 1},
+        "group": [
+            {
+                "scene": "free_growth",
+                "velocity": 1.5,
+                "plow_mass": 0.1,
+                "modes": [40],
+                "n_laps": 10,
+                "amplitude": 0.03,
+            }
+        ],
+    }
     with pytest.raises(ConfigError, match=r"FG-m0\.10-v1\.50-j40.*fewer than 2 whole laps"):
         simulate_run(load_config(cfg).runs[0], cfg)

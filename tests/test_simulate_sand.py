@@ -55,8 +55,13 @@ def test_draws_have_the_configured_spread():
     sand = SandVariation(**SAND)
     rng = np.random.default_rng(7)
     d = [sand.draw(PAPER_CONSTANTS, rng) for _ in range(4000)]
-    for name, sd in (("B0", 0.05 * 560.0), ("C0", 0.08 * 0.087), ("rho", 0.03 * 180.0),
-                     ("chi", 0.02), ("mu", 0.01)):
+    for name, sd in (
+        ("B0", 0.05 * 560.0),
+        ("C0", 0.08 * 0.087),
+        ("rho", 0.03 * 180.0),
+        ("chi", 0.02),
+        ("mu", 0.01),
+    ):
         x = np.array([getattr(c, name) for c in d])
         assert abs(x.mean() - getattr(PAPER_CONSTANTS, name)) < 4 * sd / np.sqrt(x.size)
         assert x.std(ddof=1) == pytest.approx(sd, rel=0.05)
@@ -75,13 +80,16 @@ def test_truth_json_records_population_and_each_draw(tmp_path):
     assert truth["runs"][ids[0]]["sand"] == on_disk["runs"][ids[0]]["sand"]
 
 
-@pytest.mark.parametrize("sand, match", [
-    ({"chi": 0.03}, "chi = 0.03 is too wide"),
-    ({"B0_relative": 0.25}, "B0_relative"),
-    ({"mu": -0.01}, "mu must be >= 0"),
-    ({"v0": 0.01}, "unknown field"),
-    ({"chi": "0.02"}, "must be a number"),
-])
+@pytest.mark.parametrize(
+    "sand, match",
+    [
+        ({"chi": 0.03}, "chi = 0.03 is too wide"),
+        ({"B0_relative": 0.25}, "B0_relative"),
+        ({"mu": -0.01}, "mu must be >= 0"),
+        ({"v0": 0.01}, "unknown field"),
+        ({"chi": "0.02"}, "must be a number"),
+    ],
+)
 def test_bad_sand_section_names_the_field(sand, match):
     with pytest.raises(ConfigError, match=match) as exc:
         load_config(_cfg(sand))

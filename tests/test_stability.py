@@ -17,9 +17,12 @@ PAPER = dict(B0=560.0, C0=0.087, v0=0.10, chi=0.9, mu=0.56, rho=180.0)
 
 # ---------------------------------------------------------------- sigma(k) at the extremes
 
+
 @pytest.mark.parametrize("m,v", [(0.25, 1.2), (0.1, 0.3), (2.0, 2.0), (0.001, 0.2), (100.0, 5.0)])
 def test_sigma_matches_high_precision_reference_over_all_k(m, v):
-    ks = np.concatenate([np.geomspace(1e-9, 1e-1, 9), np.geomspace(1, 125, 12), np.geomspace(1e3, 1e6, 4)])
+    ks = np.concatenate(
+        [np.geomspace(1e-9, 1e-1, 9), np.geomspace(1, 125, 12), np.geomspace(1e3, 1e6, 4)]
+    )
     got = st.growth_rate(ks, m, v, **PAPER)
     ref = np.array([sigma_decimal(k, m, v, **PAPER) for k in ks])
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0)
@@ -30,7 +33,9 @@ def test_sigma_is_exactly_zero_at_k_zero_and_even():
     assert np.all(st.growth_rate(0.0, ms, vs, **PAPER) == 0.0)
     assert np.all(st.growth_rate(0.0, 0.25, 0.8, **{**PAPER, "chi": 1.0}) == 0.0)
     k = np.geomspace(1e-3, 1e3, 50)
-    np.testing.assert_array_equal(st.growth_rate(-k, 0.25, 0.8, **PAPER), st.growth_rate(k, 0.25, 0.8, **PAPER))
+    np.testing.assert_array_equal(
+        st.growth_rate(-k, 0.25, 0.8, **PAPER), st.growth_rate(k, 0.25, 0.8, **PAPER)
+    )
 
 
 def test_naive_formula_loses_small_k_that_the_rewrite_keeps():
@@ -51,7 +56,9 @@ def test_sigma_large_k_finite_and_asymptotic():
     assert np.all(np.isfinite(s))
     # sigma -> ln(chi gamma / k) once k^3 dominates (relative corrections ~ beta / k^2).
     np.testing.assert_allclose(s, np.log(chi * gamma / ks), rtol=1e-12)
-    np.testing.assert_allclose(st.growth_rate(1e6, m, v, **PAPER), sigma_decimal(1e6, m, v, **PAPER), rtol=1e-12)
+    np.testing.assert_allclose(
+        st.growth_rate(1e6, m, v, **PAPER), sigma_decimal(1e6, m, v, **PAPER), rtol=1e-12
+    )
 
 
 @pytest.mark.parametrize("chi", [1.0, 1 - 1e-15, 1 - 1e-9, 1 - 1e-4, 1e-3, 1.2])
@@ -89,10 +96,17 @@ def test_v_plus_v0_towards_zero_gives_ln_chi():
         st.growth_rate(10.0, 0.25, 1.0, **c)
 
 
-@pytest.mark.parametrize("bad,match", [
-    (dict(plow_mass=-1.0), "plow_mass"), (dict(chi=0.0), "chi"), (dict(velocity=np.nan), "velocity"),
-    (dict(k=np.inf), "k"), (dict(rho=-3.0), "rho"), (dict(mu=0.0), "mu"),
-])
+@pytest.mark.parametrize(
+    "bad,match",
+    [
+        (dict(plow_mass=-1.0), "plow_mass"),
+        (dict(chi=0.0), "chi"),
+        (dict(velocity=np.nan), "velocity"),
+        (dict(k=np.inf), "k"),
+        (dict(rho=-3.0), "rho"),
+        (dict(mu=0.0), "mu"),
+    ],
+)
 def test_sigma_rejects_bad_inputs(bad, match):
     kw = dict(k=10.0, plow_mass=0.25, velocity=1.0, **PAPER)
     kw.update(bad)
@@ -106,20 +120,25 @@ def test_sign_of_quadratic_is_sign_of_sigma():
     v = rng.uniform(0.05, 3, 400)
     k = rng.uniform(0.5, 200, 400)
     a0, a1, a2 = st.instability_polynomial(m, v, **PAPER)
-    E = a0 + a1 * k ** 2 + a2 * k ** 4
+    E = a0 + a1 * k**2 + a2 * k**4
     s = st.growth_rate(k, m, v, **PAPER)
     assert np.array_equal(np.sign(E), np.sign(s))
 
 
 # ---------------------------------------------------------------- fastest mode, track
 
+
 def test_fastest_mode_against_dense_grid_and_track_quantisation():
     m = np.array([0.1, 0.25, 1.0])
     v = np.array([0.8, 1.2, 1.8])
     r = st.fastest_mode(m, v, **PAPER, track_length=5.0)
     for i in range(3):
-        res = minimize_scalar(lambda k, i=i: -st.growth_rate(k, m[i], v[i], **PAPER), bounds=(10, 125),
-                              method="bounded", options={"xatol": 1e-12})
+        res = minimize_scalar(
+            lambda k, i=i: -st.growth_rate(k, m[i], v[i], **PAPER),
+            bounds=(10, 125),
+            method="bounded",
+            options={"xatol": 1e-12},
+        )
         assert r["k_star"][i] == pytest.approx(res.x, rel=1e-6)
         assert r["sigma_star"][i] >= -res.fun - 1e-15
         kg = 2 * np.pi * np.arange(8, 100) / 5.0
@@ -135,7 +154,11 @@ def test_fastest_mode_against_dense_grid_and_track_quantisation():
 def test_fastest_mode_flags_the_range_edge():
     # The long-wave branch at v = 0.25 m/s peaks near k = 2.5 m-1: positive, outside the domain.
     free = st.fastest_mode(1.0, 0.25, **PAPER, k_range=(0.01, 125))
-    assert free["k_star"] == pytest.approx(2.484, abs=1e-3) and free["sigma_star"] > 0 and not free["on_edge"]
+    assert (
+        free["k_star"] == pytest.approx(2.484, abs=1e-3)
+        and free["sigma_star"] > 0
+        and not free["on_edge"]
+    )
     r = st.fastest_mode(1.0, 0.25, **PAPER, k_range=(0.01, 2.0))
     assert r["on_edge"] and r["k_star"] == pytest.approx(2.0)
     inside = st.fastest_mode(1.0, 0.25, **PAPER)
@@ -152,16 +175,23 @@ def test_track_modes_in_range():
 
 # ---------------------------------------------------------------- critical velocity
 
+
 def _vc_independent(m, lo=0.2, hi=2.0, klo=10, khi=125):
     """v_c from sigma itself: max over a fine k grid + optimiser, brentq in v."""
+
     def smax(v):
         kg = np.geomspace(klo, khi, 2001)
         s = st.growth_rate(kg, m, v, **PAPER)
         i = np.argmax(s)
         a, b = kg[max(i - 1, 0)], kg[min(i + 1, kg.size - 1)]
-        res = minimize_scalar(lambda k: -st.growth_rate(k, m, v, **PAPER), bounds=(a, b),
-                              method="bounded", options={"xatol": 1e-12})
+        res = minimize_scalar(
+            lambda k: -st.growth_rate(k, m, v, **PAPER),
+            bounds=(a, b),
+            method="bounded",
+            options={"xatol": 1e-12},
+        )
         return max(-res.fun, s[i])
+
     vg = np.linspace(lo, hi, 40)
     f = np.array([smax(v) for v in vg])
     i = np.argmax(f > 0)
@@ -189,11 +219,19 @@ def test_contract_values_of_v_c_and_the_2kg_extrapolation():
     assert e["status"] == "extrapolated" and e["extrapolated"]
     assert e["v_c"] == pytest.approx(2.2095, rel=1e-4)
     # ... and the onset mode is pinned at k = 10: its free maximum (7.9 m-1) is outside the domain.
-    assert e["k_star_on_edge"] and e["k_star"] == pytest.approx(10.0) and e["k_star_free"] == pytest.approx(7.93, abs=0.01)
+    assert (
+        e["k_star_on_edge"]
+        and e["k_star"] == pytest.approx(10.0)
+        and e["k_star_free"] == pytest.approx(7.93, abs=0.01)
+    )
     # Track modes: the best of k = 2 pi j / 5 m sets in at or just above the continuous v_c.
     assert np.all(r["v_c_track"][:4] >= r["v_c"][:4] * (1 - 1e-12))
     assert np.all(r["v_c_track"][:4] <= r["v_c"][:4] * 1.002)
-    np.testing.assert_allclose(r["k_star_track"][:4] * 5.0 / (2 * np.pi), np.round(r["k_star_track"][:4] * 5.0 / (2 * np.pi)), atol=1e-9)
+    np.testing.assert_allclose(
+        r["k_star_track"][:4] * 5.0 / (2 * np.pi),
+        np.round(r["k_star_track"][:4] * 5.0 / (2 * np.pi)),
+        atol=1e-9,
+    )
 
 
 def test_onset_wavenumber_is_where_sigma_touches_zero():
@@ -223,7 +261,9 @@ def test_long_wave_branch_is_detected_not_allowed_to_decide_v_c():
     assert lw["velocity_ranges"][0][1] == pytest.approx(0.5427, rel=0.02)
     # and the band that makes v_c reaches below k = 10 just above v_c
     assert 1.6247 < lw["velocity_ranges"][1][0] < 1.7
-    assert not od["short_wave"]["in_velocity_domain"] and not od["low_velocity"]["in_velocity_domain"]
+    assert (
+        not od["short_wave"]["in_velocity_domain"] and not od["low_velocity"]["in_velocity_domain"]
+    )
     assert od["low_velocity"]["velocity_range"][1] < 0.2
     assert rep["critical_velocity"][0]["v_c"] == pytest.approx(1.6247, rel=1e-4)
 
@@ -241,12 +281,15 @@ def test_vectorised_over_constants_samples():
     B0 = np.array([500.0, 560.0, 620.0])
     r = st.critical_velocity(0.25, B0=B0, **{k: v for k, v in PAPER.items() if k != "B0"})
     for b, vc in zip(B0, r["v_c"]):
-        assert vc == pytest.approx(float(st.critical_velocity(0.25, **{**PAPER, "B0": b})["v_c"]), rel=1e-12)
+        assert vc == pytest.approx(
+            float(st.critical_velocity(0.25, **{**PAPER, "B0": b})["v_c"]), rel=1e-12
+        )
     # b destabilises at the onset mode (+2 beta k^2 in E beats -(1 - chi^2) beta^2): v_c falls with B0.
     assert r["v_c"][0] > r["v_c"][1] > r["v_c"][2]
 
 
 # ---------------------------------------------------------------- the paper's claims
+
 
 def test_paper_power_law_and_jerk_wavelength():
     masses = np.geomspace(0.1, 2.0, 16)
@@ -267,10 +310,18 @@ def test_paper_power_law_and_jerk_wavelength():
 
 # ---------------------------------------------------------------- uncertainty, report, CLI
 
+
 def _constants(stderr=True, corr=None):
     sd = dict(B0=20.0, C0=0.004, v0=0.01, chi=0.02, mu=0.01, rho=6.0)
-    c = {n: {"value": PAPER[n], "stderr": sd[n] if stderr else None, "unit": st._UNITS[n]} for n in PAPER}
-    c["P"] = {"value": PAPER["mu"] * G * PAPER["rho"] * PAPER["chi"], "stderr": 25.0, "unit": "N m-2"}
+    c = {
+        n: {"value": PAPER[n], "stderr": sd[n] if stderr else None, "unit": st._UNITS[n]}
+        for n in PAPER
+    }
+    c["P"] = {
+        "value": PAPER["mu"] * G * PAPER["rho"] * PAPER["chi"],
+        "stderr": 25.0,
+        "unit": "N m-2",
+    }
     if corr is not None:
         c["correlation"] = corr
     return c
@@ -279,21 +330,30 @@ def _constants(stderr=True, corr=None):
 def test_linear_and_sampled_uncertainty_agree_for_small_errors():
     pc = st.parse_constants(_constants())
     cov = pc["covariance"] * 0.01  # 10x smaller errors: linear regime
-    fun = lambda **c: st.critical_velocity(np.array([[0.25, 1.0]]), **{k: np.asarray(v)[..., None] for k, v in c.items()})["v_c"]
+    fun = lambda **c: st.critical_velocity(
+        np.array([[0.25, 1.0]]), **{k: np.asarray(v)[..., None] for k, v in c.items()}
+    )["v_c"]
     u = st.propagate(fun, pc["basis"], pc["basis_values"], cov, n_samples=2000, seed=3)
     np.testing.assert_allclose(u["sampled"].ravel(), u["linear"].ravel(), rtol=0.06)
     # Only B0 uncertain: the linear error is |dv_c/dB0| sd(B0), the derivative from two solves.
     C = np.zeros((6, 6))
-    C[0, 0] = 20.0 ** 2
+    C[0, 0] = 20.0**2
     u1 = st.propagate(fun, pc["basis"], pc["basis_values"], C, n_samples=10)
-    d = (st.critical_velocity(0.25, **{**PAPER, "B0": 561.0})["v_c"] - st.critical_velocity(0.25, **{**PAPER, "B0": 559.0})["v_c"]) / 2
+    d = (
+        st.critical_velocity(0.25, **{**PAPER, "B0": 561.0})["v_c"]
+        - st.critical_velocity(0.25, **{**PAPER, "B0": 559.0})["v_c"]
+    ) / 2
     assert u1["linear"].ravel()[0] == pytest.approx(abs(d) * 20.0, rel=1e-4)
 
 
 def test_report_format_and_correlations_in_P_basis(tmp_path):
-    corr = {"names": ["B0", "C0", "v0", "P"],
-            "matrix": [[1, 0.2, 0.1, 0.0], [0.2, 1, 0.9, 0.3], [0.1, 0.9, 1, 0.2], [0.0, 0.3, 0.2, 1]]}
-    rep = st.stability_report(_constants(corr=corr), [0.1, 0.25, 0.5, 1.0, 2.0], velocities=[1.2], n_samples=200)
+    corr = {
+        "names": ["B0", "C0", "v0", "P"],
+        "matrix": [[1, 0.2, 0.1, 0.0], [0.2, 1, 0.9, 0.3], [0.1, 0.9, 1, 0.2], [0.0, 0.3, 0.2, 1]],
+    }
+    rep = st.stability_report(
+        _constants(corr=corr), [0.1, 0.25, 0.5, 1.0, 2.0], velocities=[1.2], n_samples=200
+    )
     assert rep["domain"] == {"velocity": [0.2, 2.0], "wavenumber": [10.0, 125.0]}
     assert rep["status"] == "ok"
     for e in rep["critical_velocity"]:
@@ -301,20 +361,34 @@ def test_report_format_and_correlations_in_P_basis(tmp_path):
             assert key in e
     e = {x["plow_mass"]: x for x in rep["critical_velocity"]}
     assert e[0.25]["v_c"] == pytest.approx(0.9801, rel=1e-4) and not e[0.25]["extrapolated"]
-    assert 0 < e[0.25]["v_c_stderr"] < 0.3 and e[0.25]["v_c_stderr_sampled"] == pytest.approx(e[0.25]["v_c_stderr"], rel=0.25)
+    assert 0 < e[0.25]["v_c_stderr"] < 0.3 and e[0.25]["v_c_stderr_sampled"] == pytest.approx(
+        e[0.25]["v_c_stderr"], rel=0.25
+    )
     assert e[2.0]["extrapolated"] and e[2.0]["v_c"] > 2.0 and e[2.0]["k_star_stderr"] is None
     pl = rep["power_law"]
-    assert pl["mass_range"] == [0.1, 1.0] and 0.35 < pl["exponent"] < 0.39 and pl["exponent_stderr"] > 0
+    assert (
+        pl["mass_range"] == [0.1, 1.0]
+        and 0.35 < pl["exponent"] < 0.39
+        and pl["exponent_stderr"] > 0
+    )
     assert rep["fastest_modes"][1]["k_star"] == pytest.approx(30.68, abs=0.05)
     from washfit.atomic import write_json
+
     write_json(tmp_path / "s.json", rep)  # JSON-clean (no NaN, numpy types)
-    assert json.loads((tmp_path / "s.json").read_text())["critical_velocity"][1]["status"] == "inside"
+    assert (
+        json.loads((tmp_path / "s.json").read_text())["critical_velocity"][1]["status"] == "inside"
+    )
 
 
 def test_report_with_null_constant_says_why():
     c = _constants()
     c["v0"] = None
-    c["C0"] = {"value": None, "stderr": None, "unit": "m2 kg-1", "reason": "single velocity: v0 and C0 not separable"}
+    c["C0"] = {
+        "value": None,
+        "stderr": None,
+        "unit": "m2 kg-1",
+        "reason": "single velocity: v0 and C0 not separable",
+    }
     rep = st.stability_report(c, [0.25, 0.5])
     assert rep["status"] == "undetermined"
     assert "v0" in rep["reason"] and "not separable" in rep["reason"]
@@ -332,8 +406,23 @@ def test_cli_writes_stability_json(tmp_path, capsys):
     cf = tmp_path / "constants.json"
     cf.write_text(json.dumps(_constants()))
     out = tmp_path / "stability.json"
-    rc = main(["stability", "--constants", str(cf), "--plow-mass", "0.25", "0.5", "1", "--velocity", "1.2",
-               "--out", str(out), "--samples", "50"])
+    rc = main(
+        [
+            "stability",
+            "--constants",
+            str(cf),
+            "--plow-mass",
+            "0.25",
+            "0.5",
+            "1",
+            "--velocity",
+            "1.2",
+            "--out",
+            str(out),
+            "--samples",
+            "50",
+        ]
+    )
     assert rc == 0
     d = json.loads(out.read_text())
     assert d["critical_velocity"][0]["v_c"] == pytest.approx(0.9801, rel=1e-4)
@@ -360,12 +449,21 @@ def test_fast_tier_correlation_without_P_and_null_entries():
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
-_pos = hs.floats(min_value=-6, max_value=6).map(lambda e: 10.0 ** e)
+_pos = hs.floats(min_value=-6, max_value=6).map(lambda e: 10.0**e)
 
 
 @settings(max_examples=300, deadline=None)
-@given(k=_pos, m=_pos, v=_pos, B0=_pos, C0=_pos, chi=hs.floats(min_value=1e-3, max_value=1.0),
-       rho=_pos, mu=hs.floats(min_value=0.05, max_value=2.0), v0=hs.floats(min_value=0.0, max_value=1.0))
+@given(
+    k=_pos,
+    m=_pos,
+    v=_pos,
+    B0=_pos,
+    C0=_pos,
+    chi=hs.floats(min_value=1e-3, max_value=1.0),
+    rho=_pos,
+    mu=hs.floats(min_value=0.05, max_value=2.0),
+    v0=hs.floats(min_value=0.0, max_value=1.0),
+)
 def test_sigma_properties(k, m, v, B0, C0, chi, rho, mu, v0):
     c = dict(B0=B0, C0=C0, v0=v0, chi=chi, mu=mu, rho=rho)
     s = st.growth_rate(np.array([0.0, k, -k]), m, v, **c)
@@ -373,7 +471,7 @@ def test_sigma_properties(k, m, v, B0, C0, chi, rho, mu, v0):
     a0, a1, a2 = st.instability_polynomial(m, v, **c)
     E = a0 + k * k * (a1 + a2 * k * k)
     # the sign of sigma is the sign of E wherever E is not lost to rounding
-    scale = abs(a0) + abs(a1) * k * k + abs(a2) * k ** 4
+    scale = abs(a0) + abs(a1) * k * k + abs(a2) * k**4
     if abs(E) > 1e-10 * scale:
         assert np.sign(s[1]) == np.sign(E)
     # against the 80-digit reference wherever the parameters keep it cheap

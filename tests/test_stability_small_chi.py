@@ -64,9 +64,17 @@ def test_sigma_at_the_narrow_peak_of_a_small_chi(chi, rtol):
     vc = float(S.critical_velocity(m, **c, extrapolate=True)["v_c"])
     for f, sign in ((1 - 1e-6, -1), (1 + 1e-6, 1)):
         v = vc * f
-        q = float(S._F(np.float64(v), np.float64(m), [np.float64(c[n]) for n in S.CONSTANT_NAMES],
-                       100.0, 125.0 ** 2, G)[1])
-        ks = q ** 0.5 + np.arange(-12, 13) * np.spacing(q ** 0.5)
+        q = float(
+            S._F(
+                np.float64(v),
+                np.float64(m),
+                [np.float64(c[n]) for n in S.CONSTANT_NAMES],
+                100.0,
+                125.0**2,
+                G,
+            )[1]
+        )
+        ks = q**0.5 + np.arange(-12, 13) * np.spacing(q**0.5)
         got = S.growth_rate(ks, m, v, **c)
         ref = np.array([sigma_decimal(k, m, v, **c, digits=120) for k in ks])
         assert np.sign(ref.max()) == sign

@@ -51,9 +51,10 @@ def test_a_tier_object_and_its_name_give_the_same_row(name):
 
 
 def test_the_fit_route_follows_the_tier_object():
-    rows = [analyze_run(stage_run("imposed_flat", v=v, k=k, seed=i, duration=40.0),
-                        tier="fast")
-            for i, (v, k) in enumerate((v, k) for v in (0.3, 0.6) for k in (8.0, 15.0, 30.0))]
+    rows = [
+        analyze_run(stage_run("imposed_flat", v=v, k=k, seed=i, duration=40.0), tier="fast")
+        for i, (v, k) in enumerate((v, k) for v in (0.3, 0.6) for k in (8.0, 15.0, 30.0))
+    ]
     runs = pd.DataFrame(rows)
     # A tier that demodulates fast but fits by the accurate routes takes the accurate fits.
     hybrid = Tier("hybrid", demodulation="fast", group_engine="lmfit", laws_route="global")
@@ -90,7 +91,8 @@ def test_run_clock_lap_harmonic_test():
     assert not RunClock.is_lap_harmonic(7.01 * w_lap, w_lap)
     assert not RunClock.is_lap_harmonic(7 * w_lap, None)
     t = 1.25 + 1e-3 * np.arange(10)
-    clock = RunClock(t=t, dt=1e-3, omega=7 * w_lap, omega_nominal=7 * w_lap, lap_omega=w_lap,
-                     lap_signal=True)
+    clock = RunClock(
+        t=t, dt=1e-3, omega=7 * w_lap, omega_nominal=7 * w_lap, lap_omega=w_lap, lap_signal=True
+    )
     assert clock.t0 == 1.25 and clock.n_samples == 10 and clock.lap_harmonic == 7
     assert RunClock(t=t, dt=1e-3, omega=1.0, omega_nominal=1.0).lap_harmonic is None

@@ -29,8 +29,9 @@ def z(est, true, se):
 @pytest.mark.parametrize("tier", L.TIERS)
 def test_imposed_flat_recovers_H_chi_mu(tier):
     H, chi = -150 + 80j, 0.9
-    ds = stage_run("imposed_flat", H=H, chi=chi, k=15.5 * 2 * np.pi / 5.0, seed=1,
-                   lap_amp=0.02, drift=0.05)
+    ds = stage_run(
+        "imposed_flat", H=H, chi=chi, k=15.5 * 2 * np.pi / 5.0, seed=1, lap_amp=0.02, drift=0.05
+    )
     row = analyze_run(ds, tier=tier)
     assert set(ROW_KEYS) <= set(row)
     assert row["status"] == "ok", row["reason"]
@@ -51,8 +52,9 @@ def test_imposed_flat_recovers_H_chi_mu(tier):
 def test_rippled_horizontal_recovers_G(tier):
     G = 160 - 60j
     # A ripple shaped on the circular track: k = 2πj/L exactly, which is not a confusion.
-    ds = stage_run("rippled_horizontal", G=G, k=16 * 2 * np.pi / 5.0, seed=2, nan_frac=0.02,
-                   lap_amp=0.02)
+    ds = stage_run(
+        "rippled_horizontal", G=G, k=16 * 2 * np.pi / 5.0, seed=2, nan_frac=0.02, lap_amp=0.02
+    )
     row = analyze_run(ds, tier=tier)
     assert row["status"] == "ok", row["reason"]
     assert "confounded_lap_harmonic" not in row["flags"]
@@ -70,8 +72,11 @@ def test_ratio_uses_the_cross_covariance():
     H, Hc, Ay = -150 + 20j, -150.0, 1e-3  # the lift follows the actual stage position
     common = 2e-4 * rng.standard_normal((500, n))
     y = np.real(Ay * np.exp(1j * omega * t)) + common
-    f = np.real(H * Ay * np.exp(1j * omega * t)) + Hc.real * common + 0.005 * rng.standard_normal(
-        (500, n))
+    f = (
+        np.real(H * Ay * np.exp(1j * omega * t))
+        + Hc.real * common
+        + 0.005 * rng.standard_normal((500, n))
+    )
     res = L.demodulate_fast(np.stack([f, y], axis=1), omega, dt)
     zs, naive = [], []
     amp = np.ravel(res.amplitude)
@@ -199,13 +204,21 @@ def test_simulated_campaign_with_strong_drift_and_lap_disturbance(tmp_path):
     # and its error includes the inseparable disturbance instead of a confident wrong number.
     cfg = tomllib.loads((EXAMPLE.parent / "example_campaign.toml").read_text())
     cfg["campaign"]["name"] = "disturbed"
-    cfg["sensors"].update(lap_disturbance=0.5, sand_loss_rate=0.003,
-                          granular_relative_scatter=0.02)
+    cfg["sensors"].update(lap_disturbance=0.5, sand_loss_rate=0.003, granular_relative_scatter=0.02)
     cfg["group"] = [
-        {"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58,
-         "omega_over_omega_c": [0.333, 0.5, 0.75, 1.0, 1.4, 2.0, 3.0], "snap": "laps"},
-        {"scene": "rippled_horizontal", "velocity": 0.6, "plowed_mass": 0.58,
-         "omega_over_omega_c": [0.3, 0.5, 0.75, 1.0, 2.0]},
+        {
+            "scene": "imposed_flat",
+            "velocity": 0.3,
+            "plowed_mass": 0.58,
+            "omega_over_omega_c": [0.333, 0.5, 0.75, 1.0, 1.4, 2.0, 3.0],
+            "snap": "laps",
+        },
+        {
+            "scene": "rippled_horizontal",
+            "velocity": 0.6,
+            "plowed_mass": 0.58,
+            "omega_over_omega_c": [0.3, 0.5, 0.75, 1.0, 2.0],
+        },
     ]
     simulate.simulate_campaign(cfg, tmp_path, seed=3)
     truth = json.loads((tmp_path / "truth.json").read_text())["runs"]

@@ -24,8 +24,15 @@ def _config():
     with open(EXAMPLE, "rb") as f:
         cfg = {k: v for k, v in tomllib.load(f).items() if k != "group"}
     cfg = copy.deepcopy(cfg)
-    cfg["group"] = [{"scene": "imposed_flat", "velocity": 0.6, "plowed_mass": 0.58,
-                     "omega_over_omega_c": [0.5, 3.0], "snap": "laps"}]
+    cfg["group"] = [
+        {
+            "scene": "imposed_flat",
+            "velocity": 0.6,
+            "plowed_mass": 0.58,
+            "omega_over_omega_c": [0.5, 3.0],
+            "snap": "laps",
+        }
+    ]
     return cfg
 
 
@@ -48,8 +55,10 @@ def test_chi_stderr_is_calibrated_over_seeds(runs, tier):
     for ds, truth in runs:
         row = analyze_run(ds, tier=tier)
         assert row["status"] in ("ok", "warn"), row["reason"]
-        z += [(row["chi_re"] - truth["chi"]) / row["chi_stderr"],
-              (row["chi_im"] - 0.0) / row["chi_stderr"]]
+        z += [
+            (row["chi_re"] - truth["chi"]) / row["chi_stderr"],
+            (row["chi_im"] - 0.0) / row["chi_stderr"],
+        ]
         zphase.append((row["chi_phase"] - truth["chi_phase"]) / row["chi_phase_stderr"])
     z, zphase = np.array(z), np.array(zphase)
     assert z.size == 4 * N_SEEDS

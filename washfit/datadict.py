@@ -17,16 +17,26 @@ import json
 import sys
 from pathlib import Path
 
-__all__ = ["CSV_FILES", "JSON_FILES", "column", "columns", "json_keys", "markdown", "sync_readme",
-           "undocumented_keys"]
+__all__ = [
+    "CSV_FILES",
+    "JSON_FILES",
+    "column",
+    "columns",
+    "json_keys",
+    "markdown",
+    "sync_readme",
+    "undocumented_keys",
+]
 
 #: The CSV outputs the dictionary covers, in the README's order.
 CSV_FILES = ("runs.csv", "groups.csv", "gcheck.csv", "scans.csv", "series.csv")
 #: The JSON outputs (their schemas are data_schema/<name>.schema.json).
 JSON_FILES = ("constants.json", "stability.json", "summary.json")
 #: Markers of the generated block in the README.
-BEGIN, END = "<!-- data dictionary: begin (python -m washfit.datadict --write README.md) -->", \
-    "<!-- data dictionary: end -->"
+BEGIN, END = (
+    "<!-- data dictionary: begin (python -m washfit.datadict --write README.md) -->",
+    "<!-- data dictionary: end -->",
+)
 
 
 def _data_file(name):
@@ -106,7 +116,9 @@ def json_keys(file, nested=False):
     FileNotFoundError
         When the schema is not installed.
     """
-    schema = json.loads(_data_file(file.replace(".json", ".schema.json")).read_text(encoding="utf-8"))
+    schema = json.loads(
+        _data_file(file.replace(".json", ".schema.json")).read_text(encoding="utf-8")
+    )
     if not nested:
         return {k: v.get("description", "") for k, v in schema.get("properties", {}).items()}
     out = {}
@@ -177,7 +189,9 @@ def undocumented_keys(file, data):
     FileNotFoundError
         When the schema is not installed.
     """
-    schema = json.loads(_data_file(file.replace(".json", ".schema.json")).read_text(encoding="utf-8"))
+    schema = json.loads(
+        _data_file(file.replace(".json", ".schema.json")).read_text(encoding="utf-8")
+    )
     out = []
     _check(data, schema, schema, "", out)
     return sorted(set(out))
@@ -212,15 +226,18 @@ def _has_keys(node):
     # Whether a schema describes an object with named keys somewhere inside.
     if not isinstance(node, dict):
         return False
-    return bool(node.get("properties")) or any(
-        _has_keys(node.get(k)) for k in ("items", "additionalProperties")) or any(
-        _has_keys(s) for s in node.get("anyOf", []) + node.get("oneOf", []))
+    return (
+        bool(node.get("properties"))
+        or any(_has_keys(node.get(k)) for k in ("items", "additionalProperties"))
+        or any(_has_keys(s) for s in node.get("anyOf", []) + node.get("oneOf", []))
+    )
 
 
 def _cell(text):
     # Markdown table cell: a pipe would split it, <M> would be taken for an HTML tag.
-    return (str(text).replace("|", "\\|").replace("\n", " ").replace("<", "&lt;")
-            .replace(">", "&gt;"))
+    return (
+        str(text).replace("|", "\\|").replace("\n", " ").replace("<", "&lt;").replace(">", "&gt;")
+    )
 
 
 def markdown():
@@ -234,11 +251,18 @@ def markdown():
     out = [BEGIN, ""]
     for f, cols in columns().items():
         out += [f"**`{f}`**", "", "| column | unit | meaning |", "|---|---|---|"]
-        out += [f"| `{c}` | {_cell(e['unit'] or '—')} | {_cell(e['long_name'])} |" for c, e in cols.items()]
+        out += [
+            f"| `{c}` | {_cell(e['unit'] or '—')} | {_cell(e['long_name'])} |"
+            for c, e in cols.items()
+        ]
         out.append("")
     for f in JSON_FILES:
-        out += [f"**`{f}`** (`data_schema/{f.replace('.json', '.schema.json')}`)", "",
-                "| key | meaning [unit] |", "|---|---|"]
+        out += [
+            f"**`{f}`** (`data_schema/{f.replace('.json', '.schema.json')}`)",
+            "",
+            "| key | meaning [unit] |",
+            "|---|---|",
+        ]
         out += [f"| `{k}` | {_cell(d)} |" for k, d in json_keys(f, nested=True).items()]
         out.append("")
     out.append(END)
@@ -281,7 +305,9 @@ def sync_readme(path, write=False):
 
 def main(argv=None):
     """``python -m washfit.datadict [--write README.md]``: print the tables or update the README."""
-    p = argparse.ArgumentParser(prog="python -m washfit.datadict", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="python -m washfit.datadict", description=__doc__.splitlines()[0]
+    )
     p.add_argument("--write", metavar="README", help="replace the README's block")
     args = p.parse_args(argv)
     if args.write:

@@ -92,8 +92,10 @@ def _kinds(scenes):
     uniq = set(names.tolist())
     bad = sorted(n for n in uniq if n not in design_scenes())
     if bad:
-        raise DesignError(f"scene(s) {bad}: a design chooses among {design_scenes()} (the scene "
-                          "registry's scenes feeding the fisher stage)")
+        raise DesignError(
+            f"scene(s) {bad}: a design chooses among {design_scenes()} (the scene "
+            "registry's scenes feeding the fisher stage)"
+        )
     is_g = np.array([_yields(n, "G") for n in names], bool)
     has_chi = np.array([_yields(n, "chi") for n in names], bool)
     return is_g, has_chi
@@ -104,8 +106,9 @@ class DesignError(WashfitError, ValueError):
 
 
 # ----------------------------------------------------------------------------- candidates
-def whole_lap_record(wavenumber, velocity, track_length, min_periods=8, min_duration=30.0,
-                     min_laps=4, guard=2):
+def whole_lap_record(
+    wavenumber, velocity, track_length, min_periods=8, min_duration=30.0, min_laps=4, guard=2
+):
     """An excitation near `wavenumber` on a record of whole laps, between lap harmonics.
 
     Parameters
@@ -137,30 +140,44 @@ def whole_lap_record(wavenumber, velocity, track_length, min_periods=8, min_dura
     DesignError
         When an input is not finite and positive.
     """
-    for name, x in (("wavenumber", wavenumber), ("velocity", velocity),
-                    ("track_length", track_length)):
+    for name, x in (
+        ("wavenumber", wavenumber),
+        ("velocity", velocity),
+        ("track_length", track_length),
+    ):
         if not (math.isfinite(x) and x > 0):
             raise DesignError(f"{name}: must be finite and > 0, got {x!r}")
     lap = track_length / velocity
     step = 2 * math.pi / track_length
     # laps for the shortest record, for the fewest periods (k L / 2π periods a lap), and enough
     # bins per lap (N >= 2 guard) that a bin between harmonics exists at all
-    n_lap = max(int(min_laps), 2 * int(guard), math.ceil(min_duration / lap - 1e-9),
-                math.ceil(min_periods * 2 * math.pi / (wavenumber * track_length) - 1e-9))
+    n_lap = max(
+        int(min_laps),
+        2 * int(guard),
+        math.ceil(min_duration / lap - 1e-9),
+        math.ceil(min_periods * 2 * math.pi / (wavenumber * track_length) - 1e-9),
+    )
     while True:
         ideal = wavenumber * n_lap / step  # periods in n_lap laps
         lo, hi = max(1, math.floor(ideal) - n_lap), math.ceil(ideal) + n_lap
-        cands = [n for n in range(lo, hi + 1)
-                 if guard <= n % n_lap <= n_lap - guard and n >= min_periods]
+        cands = [
+            n for n in range(lo, hi + 1) if guard <= n % n_lap <= n_lap - guard and n >= min_periods
+        ]
         if cands:
             n = min(cands, key=lambda m: (abs(m - ideal), m))
             break
         n_lap += 1
     k = n * step / n_lap
     r = n % n_lap
-    return {"wavenumber": k, "omega": k * velocity, "n_laps": n_lap, "n_periods": n,
-            "duration": n_lap * lap, "harmonic_distance": float(min(r, n_lap - r)),
-            "between": (n // n_lap, n // n_lap + 1)}
+    return {
+        "wavenumber": k,
+        "omega": k * velocity,
+        "n_laps": n_lap,
+        "n_periods": n,
+        "duration": n_lap * lap,
+        "harmonic_distance": float(min(r, n_lap - r)),
+        "between": (n // n_lap, n // n_lap + 1),
+    }
 
 
 def _mode_record(wavenumber, velocity, track_length, min_periods, min_duration):
@@ -169,14 +186,31 @@ def _mode_record(wavenumber, velocity, track_length, min_periods, min_duration):
     j = max(1, round(wavenumber / step))
     lap = track_length / velocity
     n_lap = max(1, math.ceil(min_duration / lap - 1e-9), math.ceil(min_periods / j - 1e-9))
-    return {"wavenumber": j * step, "omega": j * step * velocity, "n_laps": n_lap,
-            "n_periods": j * n_lap, "duration": n_lap * lap, "harmonic_distance": 0.0,
-            "between": (j, j)}
+    return {
+        "wavenumber": j * step,
+        "omega": j * step * velocity,
+        "n_laps": n_lap,
+        "n_periods": j * n_lap,
+        "duration": n_lap * lap,
+        "harmonic_distance": 0.0,
+        "between": (j, j),
+    }
 
 
-def candidate_grid(velocities, plowed_masses, C0, v0, omega_ratios=None, omega_range=None,
-                   scene="imposed_flat", track_length=5.0, sample_rate=100.0, max_duration=300.0,
-                   min_periods=8, min_duration=30.0):
+def candidate_grid(
+    velocities,
+    plowed_masses,
+    C0,
+    v0,
+    omega_ratios=None,
+    omega_range=None,
+    scene="imposed_flat",
+    track_length=5.0,
+    sample_rate=100.0,
+    max_duration=300.0,
+    min_periods=8,
+    min_duration=30.0,
+):
     """The feasible runs a design chooses from: (v, ⟨M⟩) pairs × excitations near ω/ω_c ratios.
 
     Parameters
@@ -220,36 +254,77 @@ def candidate_grid(velocities, plowed_masses, C0, v0, omega_ratios=None, omega_r
     if scene not in design_scenes():
         raise DesignError(f"scene must be one of {design_scenes()}, got {scene!r}")
     whole_laps = bool(schema.scene(scene).simulate.get("whole_laps"))
-    ratios = np.geomspace(0.25, 4.0, 16) if omega_ratios is None else np.asarray(omega_ratios, float)
-    lo, hi = (0.0, math.inf) if omega_range is None else (float(omega_range[0]), float(omega_range[1]))
+    ratios = (
+        np.geomspace(0.25, 4.0, 16) if omega_ratios is None else np.asarray(omega_ratios, float)
+    )
+    lo, hi = (
+        (0.0, math.inf) if omega_range is None else (float(omega_range[0]), float(omega_range[1]))
+    )
     if not 0 <= lo < hi:
         raise DesignError(f"omega_range: need 0 <= low < high, got {omega_range!r}")
     rows, seen = [], set()
     for v in velocities:
         for M in plowed_masses:
             if not (v > 0 and M > 0):
-                raise DesignError(f"velocity and plowed_mass must be > 0, got v = {v!r}, <M> = {M!r}")
+                raise DesignError(
+                    f"velocity and plowed_mass must be > 0, got v = {v!r}, <M> = {M!r}"
+                )
             wc = float(omega_c_law(v, M, C0, v0))
             for r in ratios:
                 k = r * wc / v
-                rec = (whole_lap_record(k, v, track_length, min_periods, min_duration)
-                       if whole_laps else
-                       _mode_record(k, v, track_length, min_periods, min_duration))
+                rec = (
+                    whole_lap_record(k, v, track_length, min_periods, min_duration)
+                    if whole_laps
+                    else _mode_record(k, v, track_length, min_periods, min_duration)
+                )
                 w = rec["omega"]
                 key = (round(v, 9), round(M, 9), round(w, 9))
-                if (key in seen or not lo <= w <= hi or rec["duration"] > max_duration * (1 + 1e-9)
-                        or w / (2 * math.pi) > 0.4 * sample_rate):
+                if (
+                    key in seen
+                    or not lo <= w <= hi
+                    or rec["duration"] > max_duration * (1 + 1e-9)
+                    or w / (2 * math.pi) > 0.4 * sample_rate
+                ):
                     continue
                 seen.add(key)
-                rows.append((scene, float(v), float(M), w, rec["wavenumber"], w / wc, rec["n_laps"],
-                             rec["n_periods"], rec["duration"], rec["harmonic_distance"],
-                             rec["between"][0], rec["between"][1]))
+                rows.append(
+                    (
+                        scene,
+                        float(v),
+                        float(M),
+                        w,
+                        rec["wavenumber"],
+                        w / wc,
+                        rec["n_laps"],
+                        rec["n_periods"],
+                        rec["duration"],
+                        rec["harmonic_distance"],
+                        rec["between"][0],
+                        rec["between"][1],
+                    )
+                )
     if not rows:
-        raise DesignError("no feasible run: every candidate is outside omega_range, too close to "
-                          "Nyquist or longer than max_duration")
-    return pd.DataFrame(rows, columns=["scene", "velocity", "plowed_mass", "omega", "wavenumber",
-                                       "omega_over_omega_c", "n_laps", "n_periods", "duration",
-                                       "harmonic_distance", "harmonic_j", "harmonic_j_next"])
+        raise DesignError(
+            "no feasible run: every candidate is outside omega_range, too close to "
+            "Nyquist or longer than max_duration"
+        )
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "scene",
+            "velocity",
+            "plowed_mass",
+            "omega",
+            "wavenumber",
+            "omega_over_omega_c",
+            "n_laps",
+            "n_periods",
+            "duration",
+            "harmonic_distance",
+            "harmonic_j",
+            "harmonic_j_next",
+        ],
+    )
 
 
 # ----------------------------------------------------------------------------- information
@@ -279,8 +354,17 @@ def lift_limit(rig=None):
     return out
 
 
-def force_peak(candidates, values, rel_noise, amplitude=0.002, sample_rate=100.0,
-               corner_frequency=1.0, lap_disturbance=0.03, lap_harmonics=3, n_sigma=5.0):
+def force_peak(
+    candidates,
+    values,
+    rel_noise,
+    amplitude=0.002,
+    sample_rate=100.0,
+    corner_frequency=1.0,
+    lap_disturbance=0.03,
+    lap_harmonics=3,
+    n_sigma=5.0,
+):
     """Expected largest lift of each candidate run: mean + swing + track + n_sigma noise rms.
 
     The noise follows the simulator's granular model (``washfit.simulate``): low-pass (AR(1))
@@ -317,8 +401,9 @@ def force_peak(candidates, values, rel_noise, amplitude=0.002, sample_rate=100.0
     from washfit.simulate.sensors import ar1_coefficient, ar1_psd
 
     x = _theta(values)
-    w, v, M, T = (candidates[c].to_numpy(float) for c in ("omega", "velocity", "plowed_mass",
-                                                            "duration"))
+    w, v, M, T = (
+        candidates[c].to_numpy(float) for c in ("omega", "velocity", "plowed_mass", "duration")
+    )
     swing = np.abs(H_law(w, v, M, *x[:4])) * amplitude
     se = rel_noise * swing
     a = ar1_coefficient(corner_frequency, sample_rate)
@@ -333,11 +418,13 @@ def _theta(values):
     try:
         x = np.array([float(values[n]) for n in BASIS])
     except (KeyError, TypeError) as exc:
-        raise DesignError(f"the design needs the constants {', '.join(BASIS)}; missing or null: "
-                          f"{exc}") from None
+        raise DesignError(
+            f"the design needs the constants {', '.join(BASIS)}; missing or null: {exc}"
+        ) from None
     if not np.all(np.isfinite(x)) or x[3] <= 0 or x[4] <= 0 or x[5] <= 0:
-        raise DesignError(f"the constants must be finite with P, chi, mu > 0, got "
-                          f"{dict(zip(BASIS, x.tolist()))}")
+        raise DesignError(
+            f"the constants must be finite with P, chi, mu > 0, got {dict(zip(BASIS, x.tolist()))}"
+        )
     return x
 
 
@@ -376,8 +463,12 @@ def _modulus(w, v, M, is_g, x):
 
 def _h_rows(runs):
     ok = runs["status"].isin(["ok", "warn"]) if "status" in runs else np.ones(len(runs), bool)
-    return runs[ok & runs["scene"].isin(schema.scenes_yielding("H")) & np.isfinite(runs["H_re"])
-                & (runs["H_stderr"] > 0)]
+    return runs[
+        ok
+        & runs["scene"].isin(schema.scenes_yielding("H"))
+        & np.isfinite(runs["H_re"])
+        & (runs["H_stderr"] > 0)
+    ]
 
 
 def _effects(w, v, M, is_g, x, spreads):
@@ -390,8 +481,16 @@ def _effects(w, v, M, is_g, x, spreads):
     return (x[0] * v * tB) ** 2, (resp.imag * tP) ** 2 + (c * w * tC) ** 2
 
 
-def run_information(design, values, rel_noise, chi_stderr=None, mu_stderr=None,
-                    spreads=None, duration_exponent=0.0, reference_duration=None):
+def run_information(
+    design,
+    values,
+    rel_noise,
+    chi_stderr=None,
+    mu_stderr=None,
+    spreads=None,
+    duration_exponent=0.0,
+    reference_duration=None,
+):
     """Fisher information of each run of a design, in the basis :data:`BASIS`.
 
     Parameters
@@ -473,19 +572,30 @@ def campaign_information(runs, values, use_g=False, spreads=None):
     x = _theta(values)
     n = len(runs)
     per = np.zeros((n, 6, 6))
-    ok = (runs["status"].isin(["ok", "warn"]) if "status" in runs else pd.Series(True, runs.index)).to_numpy()
+    ok = (
+        runs["status"].isin(["ok", "warn"]) if "status" in runs else pd.Series(True, runs.index)
+    ).to_numpy()
     scene = runs["scene"].to_numpy()
     for col in ("H", "G"):
         if col == "G" and not use_g or f"{col}_re" not in runs:
             continue
         fed = [n for n in schema.scenes_yielding(col) if n in design_scenes()]
-        sel = ok & np.isin(scene, fed) & np.isfinite(runs[f"{col}_re"].to_numpy(float)) \
+        sel = (
+            ok
+            & np.isin(scene, fed)
+            & np.isfinite(runs[f"{col}_re"].to_numpy(float))
             & (runs[f"{col}_stderr"].to_numpy(float) > 0)
+        )
         if not sel.any():
             continue
         d = runs[sel]
-        Hm = _modulus(d["omega"].to_numpy(float), d["velocity"].to_numpy(float),
-                      d["plowed_mass"].to_numpy(float), np.full(len(d), col == "G"), x)
+        Hm = _modulus(
+            d["omega"].to_numpy(float),
+            d["velocity"].to_numpy(float),
+            d["plowed_mass"].to_numpy(float),
+            np.full(len(d), col == "G"),
+            x,
+        )
         rel = d[f"{col}_stderr"].to_numpy(float) / Hm
         per[sel] = run_information(d, values, rel, spreads=spreads)
     for col, i in (("chi", 4), ("mu", 5)):
@@ -565,14 +675,20 @@ def target_gradient(name, values, plow_mass=None, domain=None, rel_step=1e-6):
     f, r = _stability_target(name, X, plow_mass, domain)
     st = r["status"][0]
     if st != "inside":
-        raise DesignError(f"target {name} at m = {plow_mass} kg: v_c is not inside the validity "
-                          f"domain (status {st!r}); its variance cannot be linearised")
+        raise DesignError(
+            f"target {name} at m = {plow_mass} kg: v_c is not inside the validity "
+            f"domain (status {st!r}); its variance cannot be linearised"
+        )
     if name == "k_star" and bool(r["k_star_on_edge"][0]):
-        raise DesignError(f"target k_star at m = {plow_mass} kg is pinned at an end of the "
-                          "domain's k range: it has no spread to shrink")
+        raise DesignError(
+            f"target k_star at m = {plow_mass} kg is pinned at an end of the "
+            "domain's k range: it has no spread to shrink"
+        )
     if not np.all(np.isfinite(f)):
-        raise DesignError(f"target {name} at m = {plow_mass} kg leaves the domain within a "
-                          f"relative step {rel_step} of the constants")
+        raise DesignError(
+            f"target {name} at m = {plow_mass} kg leaves the domain within a "
+            f"relative step {rel_step} of the constants"
+        )
     g = np.array([(f[1 + 2 * i] - f[2 + 2 * i]) / (2 * h[i]) for i in range(6)])
     return float(f[0]), g
 
@@ -623,8 +739,9 @@ def criterion(F, G=None, kind="c"):
     return np.where(val > 0, val, np.inf)
 
 
-def choose_runs(F0, infos, n_runs, G=None, kind="c", max_repeats=None, exchange=True,
-                max_passes=10):
+def choose_runs(
+    F0, infos, n_runs, G=None, kind="c", max_repeats=None, exchange=True, max_passes=10
+):
     """The n_runs candidates (repeats allowed) minimising the criterion of F0 + Σ I.
 
     Greedy: each run in turn is the candidate that lowers the criterion most; then a Fedorov
@@ -676,8 +793,10 @@ def choose_runs(F0, infos, n_runs, G=None, kind="c", max_repeats=None, exchange=
             crit = np.where(count >= max_repeats, np.inf, crit)
         i = int(np.argmin(crit))
         if not np.isfinite(crit[i]):
-            raise DesignError("no candidate run makes the target's variance finite: the design "
-                              "cannot determine it")
+            raise DesignError(
+                "no candidate run makes the target's variance finite: the design "
+                "cannot determine it"
+            )
         chosen.append(i)
         count[i] += 1
         F = F + Is[i]
@@ -689,8 +808,9 @@ def choose_runs(F0, infos, n_runs, G=None, kind="c", max_repeats=None, exchange=
                 Fm = F - Is[chosen[p]]
                 crit = criterion(Fm + Is, Gs, kind)
                 if max_repeats is not None:
-                    crit = np.where((count >= max_repeats) & (np.arange(len(infos)) != chosen[p]),
-                                    np.inf, crit)
+                    crit = np.where(
+                        (count >= max_repeats) & (np.arange(len(infos)) != chosen[p]), np.inf, crit
+                    )
                 i = int(np.argmin(crit))
                 if crit[i] < best * (1 - 1e-9):
                     count[chosen[p]] -= 1
@@ -842,8 +962,10 @@ def parse_targets(spec):
     out = {}
     for name, w in items:
         if name not in TARGETS:
-            raise DesignError(f"target must be one of {TARGETS} (or a weighted set like "
-                              f"'v_c:2,v0:1'), got {name!r}")
+            raise DesignError(
+                f"target must be one of {TARGETS} (or a weighted set like "
+                f"'v_c:2,v0:1'), got {name!r}"
+            )
         if not (math.isfinite(w) and w > 0):
             raise DesignError(f"target weight of {name}: must be > 0, got {w!r}")
         out[name] = out.get(name, 0.0) + w
@@ -852,8 +974,18 @@ def parse_targets(spec):
     return out
 
 
-def plan(F0, candidates, infos, values, targets, n_runs, plow_mass=None, domain=None, kind="c",
-         max_repeats=None):
+def plan(
+    F0,
+    candidates,
+    infos,
+    values,
+    targets,
+    n_runs,
+    plow_mass=None,
+    domain=None,
+    kind="c",
+    max_repeats=None,
+):
     """Choose the next runs and say what each buys.
 
     Parameters
@@ -897,10 +1029,15 @@ def plan(F0, candidates, infos, values, targets, n_runs, plow_mass=None, domain=
     for name, w in tw.items():
         val, g = target_gradient(name, values, plow_mass, domain)
         grads[name] = g
-        tinfo[name] = {"value": val, "weight": w, "unit": _UNITS[name],
-                       "stderr_now": predicted_stderr(F0, g)}
-    G = np.column_stack([math.sqrt(w) * grads[n] / max(abs(tinfo[n]["value"]), 1e-300)
-                         for n, w in tw.items()])
+        tinfo[name] = {
+            "value": val,
+            "weight": w,
+            "unit": _UNITS[name],
+            "stderr_now": predicted_stderr(F0, g),
+        }
+    G = np.column_stack(
+        [math.sqrt(w) * grads[n] / max(abs(tinfo[n]["value"]), 1e-300) for n, w in tw.items()]
+    )
     idx = choose_runs(F0, infos, n_runs, G=G, kind=kind, max_repeats=max_repeats)
     order = order_by_gain(F0, infos[idx], G, kind)
     idx = idx[order]

@@ -18,12 +18,21 @@ from washfit import schema
 from washfit.glossary import G as GRAVITY
 from washfit.results import Constants, ResultsError, StabilityReport, read_runs
 
-__all__ = ["campaign_noise", "constants_values", "design_from_outputs", "information_table",
-           "load_campaign", "next_runs_table", "run_spreads"]
+__all__ = [
+    "campaign_noise",
+    "constants_values",
+    "design_from_outputs",
+    "information_table",
+    "load_campaign",
+    "next_runs_table",
+    "run_spreads",
+]
 
 #: What the predicted variance does and does not include, said wherever a prediction is shown.
-SPREAD_NOTE = ("Cramér–Rao stderr of the campaign's global model at its fitted constants, from "
-               "the runs' measured stderr; the sand's run-to-run spread of the laws is {spread}")
+SPREAD_NOTE = (
+    "Cramér–Rao stderr of the campaign's global model at its fitted constants, from "
+    "the runs' measured stderr; the sand's run-to-run spread of the laws is {spread}"
+)
 
 
 def _record(constants):
@@ -94,8 +103,11 @@ def constants_values(constants):
         vals["P"] = vals["mu"] * GRAVITY * vals["rho"] * vals["chi"]
     bad = {n: c.reason(n) for n in d.BASIS if vals[n] is None}
     if bad:
-        raise d.DesignError("the campaign does not determine " + "; ".join(
-            f"{n} ({r})" for n, r in bad.items()) + ": a design needs every constant's value")
+        raise d.DesignError(
+            "the campaign does not determine "
+            + "; ".join(f"{n} ({r})" for n, r in bad.items())
+            + ": a design needs every constant's value"
+        )
     if vals["rho"] is None:
         vals["rho"] = vals["P"] / (vals["mu"] * GRAVITY * vals["chi"])
     return vals
@@ -111,8 +123,11 @@ def campaign_noise(runs, values):
         ``mu_stderr`` [1] (None when the table has none), ``n_runs`` [1].
     """
     r = d.relative_noise(runs, values)
-    out = {"rel_noise": float(np.median(r)),
-           "rel_noise_range": [float(x) for x in np.percentile(r, [10, 90])], "n_runs": int(r.size)}
+    out = {
+        "rel_noise": float(np.median(r)),
+        "rel_noise_range": [float(x) for x in np.percentile(r, [10, 90])],
+        "n_runs": int(r.size),
+    }
     for col in ("chi_stderr", "mu_stderr"):
         s = runs[col].to_numpy(float) if col in runs else np.array([])
         s = s[np.isfinite(s) & (s > 0)]
@@ -156,8 +171,10 @@ def run_spreads(constants):
 def _spread_note(spreads):
     if not spreads:
         return "not included (the fit estimated none)"
-    parts = [f"tau_{k} = {v:.3g}" + ("" if k in ("chi", "mu") else " (relative)")
-             for k, v in spreads.items()]
+    parts = [
+        f"tau_{k} = {v:.3g}" + ("" if k in ("chi", "mu") else " (relative)")
+        for k, v in spreads.items()
+    ]
     return "included, as the fit estimated it: " + ", ".join(parts)
 
 
@@ -178,12 +195,25 @@ def _setup(runs, constants, use_g=None):
     return vals, noise, spread, F0, per, use_g, note
 
 
-def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_flat",
-                        velocities=(0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0), masses=None,
-                        default_masses=(0.3, 0.58, 1.0, 1.5), omega_range=None,
-                        max_duration=300.0, min_duration=30.0, kind="c", max_repeats=None,
-                        sample_rate=100.0, track_length=5.0, amplitude=0.002,
-                        duration_exponent=0.0):
+def design_from_outputs(
+    out_dir,
+    target,
+    n_runs,
+    plow_mass=None,
+    scene="imposed_flat",
+    velocities=(0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0),
+    masses=None,
+    default_masses=(0.3, 0.58, 1.0, 1.5),
+    omega_range=None,
+    max_duration=300.0,
+    min_duration=30.0,
+    kind="c",
+    max_repeats=None,
+    sample_rate=100.0,
+    track_length=5.0,
+    amplitude=0.002,
+    duration_exponent=0.0,
+):
     """Design the next runs of an analysed campaign and render them as a TOML config.
 
     Parameters
@@ -236,23 +266,40 @@ def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_
     # v_c and k* inside the domain the campaign's stability stage used
     domain = (stability.domain or None) if stability is not None else None
     if scene not in d.design_scenes():
-        raise d.DesignError(f"--scene {scene!r}: a design chooses among {d.design_scenes()} (the "
-                            "scene registry's scenes feeding the fisher stage)")
+        raise d.DesignError(
+            f"--scene {scene!r}: a design chooses among {d.design_scenes()} (the "
+            "scene registry's scenes feeding the fisher stage)"
+        )
     if "G" in schema.scene(scene).ratios and not use_g:
-        raise d.DesignError(f"{scene} runs (G) inform the constants only when the analysis fits G "
-                            "with H; this campaign's fit did not (constants.json method."
-                            "G_runs_in_fit is false): design runs of a scene yielding H instead")
+        raise d.DesignError(
+            f"{scene} runs (G) inform the constants only when the analysis fits G "
+            "with H; this campaign's fit did not (constants.json method."
+            "G_runs_in_fit is false): design runs of a scene yielding H instead"
+        )
     if masses is None:
         own = runs.loc[runs["scene"].isin(d.design_scenes()), "plowed_mass"].to_numpy(float)
         masses = sorted({round(float(m), 6) for m in own[np.isfinite(own)]} | set(default_masses))
-    cand = d.candidate_grid(velocities, masses, vals["C0"], vals["v0"], omega_range=omega_range,
-                            scene=scene, track_length=track_length, sample_rate=sample_rate,
-                            max_duration=max_duration, min_duration=min_duration)
-    peak = d.force_peak(cand, vals, noise["rel_noise"], amplitude=amplitude, sample_rate=sample_rate)
+    cand = d.candidate_grid(
+        velocities,
+        masses,
+        vals["C0"],
+        vals["v0"],
+        omega_range=omega_range,
+        scene=scene,
+        track_length=track_length,
+        sample_rate=sample_rate,
+        max_duration=max_duration,
+        min_duration=min_duration,
+    )
+    peak = d.force_peak(
+        cand, vals, noise["rel_noise"], amplitude=amplitude, sample_rate=sample_rate
+    )
     keep = peak < d.lift_limit()
     if not keep.any():
-        raise d.DesignError("no feasible run: every candidate's lift would reach the force "
-                            "sensors' range (lower --amplitude or the masses)")
+        raise d.DesignError(
+            "no feasible run: every candidate's lift would reach the force "
+            "sensors' range (lower --amplitude or the masses)"
+        )
     cand = cand[keep].reset_index(drop=True)
     ref = None
     if duration_exponent:
@@ -262,37 +309,79 @@ def design_from_outputs(out_dir, target, n_runs, plow_mass=None, scene="imposed_
         ref = float(np.median(T)) if T.size else None
         if ref is None:
             raise d.DesignError("--noise-duration-exponent needs the runs' n_periods in runs.csv")
-    infos = d.run_information(cand, vals, noise["rel_noise"], noise["chi_stderr"],
-                              noise["mu_stderr"], spreads=spread,
-                              duration_exponent=duration_exponent, reference_duration=ref)
-    p = d.plan(F0, cand, infos, vals, target, n_runs, plow_mass=plow_mass, domain=domain,
-               kind=kind, max_repeats=max_repeats)
+    infos = d.run_information(
+        cand,
+        vals,
+        noise["rel_noise"],
+        noise["chi_stderr"],
+        noise["mu_stderr"],
+        spreads=spread,
+        duration_exponent=duration_exponent,
+        reference_duration=ref,
+    )
+    p = d.plan(
+        F0,
+        cand,
+        infos,
+        vals,
+        target,
+        n_runs,
+        plow_mass=plow_mass,
+        domain=domain,
+        kind=kind,
+        max_repeats=max_repeats,
+    )
     lo, hi = noise["rel_noise_range"]
-    header = [(f"from {Path(out_dir) / 'constants.json'} and {noise['n_runs']} runs of "
-              f"{Path(out_dir) / 'runs.csv'}"),
-              f"noise of a new run: the campaign's median stderr/|H| {noise['rel_noise']:.3f} per "
-              f"component (10-90 %: {lo:.3f}-{hi:.3f})"
-              + (f", scaled as (T_ref/T)^{duration_exponent:g}" if duration_exponent else
-                 ", whatever the record's length"),
-              note + ".",
-              (f"criterion {kind}; {len(cand)} feasible candidates "
-              f"(v {min(velocities):g}-{max(velocities):g} m/s, <M> {min(masses):g}-{max(masses):g} kg)")]
-    text = dc.config_text(p["runs"], p["targets"], vals, name=f"{Path(out_dir).name}_next",
-                          track_length=track_length, sample_rate=sample_rate,
-                          amplitude=amplitude, header=header)
+    header = [
+        (
+            f"from {Path(out_dir) / 'constants.json'} and {noise['n_runs']} runs of "
+            f"{Path(out_dir) / 'runs.csv'}"
+        ),
+        f"noise of a new run: the campaign's median stderr/|H| {noise['rel_noise']:.3f} per "
+        f"component (10-90 %: {lo:.3f}-{hi:.3f})"
+        + (
+            f", scaled as (T_ref/T)^{duration_exponent:g}"
+            if duration_exponent
+            else ", whatever the record's length"
+        ),
+        note + ".",
+        (
+            f"criterion {kind}; {len(cand)} feasible candidates "
+            f"(v {min(velocities):g}-{max(velocities):g} m/s, <M> {min(masses):g}-{max(masses):g} kg)"
+        ),
+    ]
+    text = dc.config_text(
+        p["runs"],
+        p["targets"],
+        vals,
+        name=f"{Path(out_dir).name}_next",
+        track_length=track_length,
+        sample_rate=sample_rate,
+        amplitude=amplitude,
+        header=header,
+    )
     summary = []
     for t, e in p["targets"].items():
         at = f" at m = {plow_mass:g} kg" if t in ("v_c", "k_star") else ""
-        summary.append(f"{t}{at} = {e['value']:.5g} {e['unit']}: predicted stderr now "
-                       f"{e['stderr_now']:.4g}, after {n_runs} runs {e['stderr_after']:.4g} "
-                       f"({e['stderr_now'] / e['stderr_after']:.2f}x smaller)")
+        summary.append(
+            f"{t}{at} = {e['value']:.5g} {e['unit']}: predicted stderr now "
+            f"{e['stderr_now']:.4g}, after {n_runs} runs {e['stderr_after']:.4g} "
+            f"({e['stderr_now'] / e['stderr_after']:.2f}x smaller)"
+        )
     summary.append(note)
-    return {"runs": p["runs"], "targets": p["targets"], "toml": text, "summary": summary,
-            "noise": noise, "note": note}
+    return {
+        "runs": p["runs"],
+        "targets": p["targets"],
+        "toml": text,
+        "summary": summary,
+        "noise": noise,
+        "note": note,
+    }
 
 
-def information_table(runs, constants, names=("B0", "C0", "v0", "P", "chi", "mu"),
-                      plow_mass=None, domain=None):
+def information_table(
+    runs, constants, names=("B0", "C0", "v0", "P", "chi", "mu"), plow_mass=None, domain=None
+):
     """Share of the campaign's information on each constant carried by each run.
 
     Parameters
@@ -330,8 +419,15 @@ def information_table(runs, constants, names=("B0", "C0", "v0", "P", "chi", "mu"
     return out
 
 
-def next_runs_table(runs, constants, targets=("B0", "C0", "v0", "v_c"), plow_mass=0.25,
-                    n_runs=(6, 12), domain=None, **grid):
+def next_runs_table(
+    runs,
+    constants,
+    targets=("B0", "C0", "v0", "v_c"),
+    plow_mass=0.25,
+    n_runs=(6, 12),
+    domain=None,
+    **grid,
+):
     """What the next runs would buy: each target's predicted stderr now and after N designed runs.
 
     Parameters
@@ -363,10 +459,15 @@ def next_runs_table(runs, constants, targets=("B0", "C0", "v0", "v_c"), plow_mas
     vals, noise, spread, F0, _, _, note = _setup(runs, constants)
     g = {"velocities": (0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0), "plowed_masses": (0.3, 0.58, 1.0, 1.5)}
     g.update(grid)
-    cand = d.candidate_grid(g.pop("velocities"), g.pop("plowed_masses"), vals["C0"], vals["v0"], **g)
-    cand = cand[d.force_peak(cand, vals, noise["rel_noise"]) < d.lift_limit()].reset_index(drop=True)
-    infos = d.run_information(cand, vals, noise["rel_noise"], noise["chi_stderr"],
-                              noise["mu_stderr"], spreads=spread)
+    cand = d.candidate_grid(
+        g.pop("velocities"), g.pop("plowed_masses"), vals["C0"], vals["v0"], **g
+    )
+    cand = cand[d.force_peak(cand, vals, noise["rel_noise"]) < d.lift_limit()].reset_index(
+        drop=True
+    )
+    infos = d.run_information(
+        cand, vals, noise["rel_noise"], noise["chi_stderr"], noise["mu_stderr"], spreads=spread
+    )
     rows = []
     n_max = max(n_runs)
     for t in targets:
@@ -382,6 +483,8 @@ def next_runs_table(runs, constants, targets=("B0", "C0", "v0", "v_c"), plow_mas
         for n in n_runs:
             row[f"stderr_after_{n}"] = float(p["runs"][f"{t}_stderr_after"].iloc[n - 1])
             counts = p["runs"].iloc[:n].groupby(["velocity", "plowed_mass"]).size()
-            row[f"runs_{n}"] = ", ".join(f"{c}× (v {v:g}, <M> {m:g})" for (v, m), c in counts.items())
+            row[f"runs_{n}"] = ", ".join(
+                f"{c}× (v {v:g}, <M> {m:g})" for (v, m), c in counts.items()
+            )
         rows.append(row)
     return rows, note

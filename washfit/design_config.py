@@ -32,29 +32,54 @@ def _num(x):
 
 def _run_comment(i, n, row, targets, track_length):
     f = row["omega"] / (2 * math.pi)
-    lines = [(f"# run {i + 1} of {n}: {row['scene']}, v = {row['velocity']:g} m/s, "
-             f"<M> = {row['plowed_mass']:g} kg of sand in front of the blade")]
+    lines = [
+        (
+            f"# run {i + 1} of {n}: {row['scene']}, v = {row['velocity']:g} m/s, "
+            f"<M> = {row['plowed_mass']:g} kg of sand in front of the blade"
+        )
+    ]
     if schema.scene(row["scene"]).simulate.get("whole_laps"):
         j, j1 = int(row["harmonic_j"]), int(row["harmonic_j_next"])
-        lines.append(f"#   stage: omega = {row['omega']:.4f} rad/s ({f:.4f} Hz, period {1 / f:.3f} s, "
-                     f"{row['omega_over_omega_c']:.2f} omega_c), k = {row['wavenumber']:.4f} 1/m")
-        lines.append(f"#   between lap harmonics j = {j} and {j1} (2 pi j / {track_length:g} m), "
-                     f"{row['harmonic_distance']:.0f} frequency resolutions from the nearest")
+        lines.append(
+            f"#   stage: omega = {row['omega']:.4f} rad/s ({f:.4f} Hz, period {1 / f:.3f} s, "
+            f"{row['omega_over_omega_c']:.2f} omega_c), k = {row['wavenumber']:.4f} 1/m"
+        )
+        lines.append(
+            f"#   between lap harmonics j = {j} and {j1} (2 pi j / {track_length:g} m), "
+            f"{row['harmonic_distance']:.0f} frequency resolutions from the nearest"
+        )
     else:
-        lines.append(f"#   shaped ripple: track mode j = {int(row['harmonic_j'])}, k = "
-                     f"{row['wavenumber']:.4f} 1/m, omega = {row['omega']:.4f} rad/s ({f:.4f} Hz)")
-    lines.append(f"#   record: {int(row['n_laps'])} whole laps = {row['duration']:.2f} s, "
-                 f"{int(row['n_periods'])} excitation periods")
-    buys = ", ".join(f"{t} stderr -> {row[f'{t}_stderr_after']:.4g} {u['unit']}"
-                     for t, u in targets.items() if f"{t}_stderr_after" in row)
+        lines.append(
+            f"#   shaped ripple: track mode j = {int(row['harmonic_j'])}, k = "
+            f"{row['wavenumber']:.4f} 1/m, omega = {row['omega']:.4f} rad/s ({f:.4f} Hz)"
+        )
+    lines.append(
+        f"#   record: {int(row['n_laps'])} whole laps = {row['duration']:.2f} s, "
+        f"{int(row['n_periods'])} excitation periods"
+    )
+    buys = ", ".join(
+        f"{t} stderr -> {row[f'{t}_stderr_after']:.4g} {u['unit']}"
+        for t, u in targets.items()
+        if f"{t}_stderr_after" in row
+    )
     if buys:
         lines.append(f"#   with this run and those above: {buys}")
     return lines
 
 
-def config_text(runs, targets, constants, name="next_runs", seed=0, track_length=5.0,
-                sample_rate=100.0, amplitude=0.002, ripple_amplitude=0.001, fmt="tdms",
-                header=()):
+def config_text(
+    runs,
+    targets,
+    constants,
+    name="next_runs",
+    seed=0,
+    track_length=5.0,
+    sample_rate=100.0,
+    amplitude=0.002,
+    ripple_amplitude=0.001,
+    fmt="tdms",
+    header=(),
+):
     """The TOML text of a designed campaign.
 
     Parameters
@@ -92,28 +117,55 @@ def config_text(runs, targets, constants, name="next_runs", seed=0, track_length
     """
     out = [f"# {len(runs)} runs designed by `washfit design` for the campaign's next session."]
     for t, e in targets.items():
-        out.append(f"# target {t} = {e['value']:.5g} {e['unit']}: predicted stderr now "
-                   f"{e['stderr_now']:.4g}, after these runs {e['stderr_after']:.4g} {e['unit']}")
+        out.append(
+            f"# target {t} = {e['value']:.5g} {e['unit']}: predicted stderr now "
+            f"{e['stderr_now']:.4g}, after these runs {e['stderr_after']:.4g} {e['unit']}"
+        )
     out += [f"# {h}" for h in header]
     total = float(runs["duration"].sum())
-    out += [f"# total recording time {total:.0f} s ({total / 60:.1f} min), not counting set-up.",
-            "# Simulate them with: washfit simulate THIS_FILE --out DIR", "",
-            "[campaign]", f'name = "{name}"', f"seed = {int(seed)}", "",
-            "[truth]   # the campaign's fitted constants: the simulator's truth; the rig ignores this"]
-    for k, unit in (("mu", "1"), ("chi", "1"), ("B0", "kg m-1 s-1"), ("C0", "m2 kg-1"),
-                    ("v0", "m s-1"), ("rho", "kg m-2")):
+    out += [
+        f"# total recording time {total:.0f} s ({total / 60:.1f} min), not counting set-up.",
+        "# Simulate them with: washfit simulate THIS_FILE --out DIR",
+        "",
+        "[campaign]",
+        f'name = "{name}"',
+        f"seed = {int(seed)}",
+        "",
+        "[truth]   # the campaign's fitted constants: the simulator's truth; the rig ignores this",
+    ]
+    for k, unit in (
+        ("mu", "1"),
+        ("chi", "1"),
+        ("B0", "kg m-1 s-1"),
+        ("C0", "m2 kg-1"),
+        ("v0", "m s-1"),
+        ("rho", "kg m-2"),
+    ):
         out.append(f"{k} = {_num(constants[k])}   # [{unit}]")
-    out += ["", "[rig]", f"track_length = {_num(track_length)}   # [m]", "",
-            "[defaults]", f"sample_rate = {_num(sample_rate)}   # [Hz]", f'format = "{fmt}"', ""]
+    out += [
+        "",
+        "[rig]",
+        f"track_length = {_num(track_length)}   # [m]",
+        "",
+        "[defaults]",
+        f"sample_rate = {_num(sample_rate)}   # [Hz]",
+        f'format = "{fmt}"',
+        "",
+    ]
     for i, row in runs.reset_index(drop=True).iterrows():
         out += _run_comment(i, len(runs), row, targets, track_length)
         # which amplitude a scene takes: the registry's simulate.amplitude ([defaults] key)
         key = schema.scene(row["scene"]).simulate.get("amplitude", "amplitude")
         amp = ripple_amplitude if key == "ripple_amplitude" else amplitude
-        out += ["[[run]]", f'run_id = "{run_id(i, row)}"', f'scene = "{row["scene"]}"',
-                f"velocity = {_num(row['velocity'])}   # [m s-1]",
-                f"plowed_mass = {_num(row['plowed_mass'])}   # [kg]",
-                f"wavenumber = {_num(row['wavenumber'])}   # [m-1]",
-                f"duration = {_num(row['duration'])}   # [s]",
-                f"amplitude = {_num(amp)}   # [m]", ""]
+        out += [
+            "[[run]]",
+            f'run_id = "{run_id(i, row)}"',
+            f'scene = "{row["scene"]}"',
+            f"velocity = {_num(row['velocity'])}   # [m s-1]",
+            f"plowed_mass = {_num(row['plowed_mass'])}   # [kg]",
+            f"wavenumber = {_num(row['wavenumber'])}   # [m-1]",
+            f"duration = {_num(row['duration'])}   # [s]",
+            f"amplitude = {_num(amp)}   # [m]",
+            "",
+        ]
     return "\n".join(out)

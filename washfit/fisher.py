@@ -42,9 +42,17 @@ def truth_P(truth):
     return truth["mu"] * GRAVITY * truth["rho"] * truth["chi"]
 
 
-def paper_design(velocities=(0.2, 0.3, 0.5, 0.8, 1.2), mass_at_velocities=0.58,
-                 masses=(0.3, 0.58, 1.0, 1.5), velocity_at_masses=0.5, n_omega=6, span=3.0,
-                 truth=None, g_group=(1.0, 1.5), g_n_omega=6):
+def paper_design(
+    velocities=(0.2, 0.3, 0.5, 0.8, 1.2),
+    mass_at_velocities=0.58,
+    masses=(0.3, 0.58, 1.0, 1.5),
+    velocity_at_masses=0.5,
+    n_omega=6,
+    span=3.0,
+    truth=None,
+    g_group=(1.0, 1.5),
+    g_n_omega=6,
+):
     """A design like the paper's: several v at one ⟨M⟩, several ⟨M⟩ at one v.
 
     Parameters
@@ -89,8 +97,9 @@ def paper_design(velocities=(0.2, 0.3, 0.5, 0.8, 1.2), mass_at_velocities=0.58,
     return pd.DataFrame(rows, columns=["scene", "plowed_mass", "velocity", "omega"])
 
 
-def synthetic_runs(truth=None, design=None, rel_noise=0.15, chi_stderr=0.02, mu_rel=0.02,
-                   seed=None):
+def synthetic_runs(
+    truth=None, design=None, rel_noise=0.15, chi_stderr=0.02, mu_rel=0.02, seed=None
+):
     """A runs table from known truth with Gaussian complex noise at the paper's level.
 
     Per run the per-component standard error is ``rel_noise |H_true|`` (15 % of |H| is a 15 %
@@ -134,17 +143,31 @@ def synthetic_runs(truth=None, design=None, rel_noise=0.15, chi_stderr=0.02, mu_
     chi = t["chi"] + chi_stderr * rng.standard_normal(n)
     mu = t["mu"] * (1 + mu_rel * rng.standard_normal(n))
     nan = np.full(n, np.nan)
-    return pd.DataFrame({
-        "run_id": [f"syn{i:04d}" for i in range(n)],
-        "scene": scene, "status": "ok", "reason": "", "flags": "",
-        "velocity": v, "plowed_mass": M, "plow_mass": nan, "wavenumber": w / v, "omega": w,
-        "H_re": np.where(isH, Xm.real, np.nan), "H_im": np.where(isH, Xm.imag, np.nan),
-        "H_stderr": np.where(isH, se, np.nan),
-        "G_re": np.where(~isH, Xm.real, np.nan), "G_im": np.where(~isH, Xm.imag, np.nan),
-        "G_stderr": np.where(~isH, se, np.nan),
-        "chi": np.where(isH, chi, np.nan), "chi_stderr": np.where(isH, chi_stderr, np.nan),
-        "mean_lift": mu * M * GRAVITY, "mu": mu, "mu_stderr": mu_rel * t["mu"],
-    })
+    return pd.DataFrame(
+        {
+            "run_id": [f"syn{i:04d}" for i in range(n)],
+            "scene": scene,
+            "status": "ok",
+            "reason": "",
+            "flags": "",
+            "velocity": v,
+            "plowed_mass": M,
+            "plow_mass": nan,
+            "wavenumber": w / v,
+            "omega": w,
+            "H_re": np.where(isH, Xm.real, np.nan),
+            "H_im": np.where(isH, Xm.imag, np.nan),
+            "H_stderr": np.where(isH, se, np.nan),
+            "G_re": np.where(~isH, Xm.real, np.nan),
+            "G_im": np.where(~isH, Xm.imag, np.nan),
+            "G_stderr": np.where(~isH, se, np.nan),
+            "chi": np.where(isH, chi, np.nan),
+            "chi_stderr": np.where(isH, chi_stderr, np.nan),
+            "mean_lift": mu * M * GRAVITY,
+            "mu": mu,
+            "mu_stderr": mu_rel * t["mu"],
+        }
+    )
 
 
 def fisher_information(omega, velocity, plowed_mass, stderr, B0, C0, v0, P):
@@ -165,8 +188,10 @@ def fisher_information(omega, velocity, plowed_mass, stderr, B0, C0, v0, P):
         F in the order B0, C0, v0, P.
     """
     se = np.asarray(stderr, float)
-    J = H_law_jacobian(omega, velocity, plowed_mass, B0, C0, v0, P) \
+    J = (
+        H_law_jacobian(omega, velocity, plowed_mass, B0, C0, v0, P)
         / np.concatenate([se, se])[:, None]
+    )
     return J.T @ J
 
 
@@ -186,15 +211,19 @@ def _inverse_fisher(J, names):
     sc = np.sqrt(np.sum(J**2, axis=0))
     if J.shape[0] < J.shape[1] or not np.all(np.isfinite(J)) or np.any(sc == 0):
         dead = [n for n, c in zip(names, sc) if c == 0]
-        raise FitError(f"singular Fisher information: {J.shape[0]} real data cannot determine "
-                       f"{', '.join(names)}" + (f" ({', '.join(dead)} not in the model's "
-                                                "response)" if dead else ""))
+        raise FitError(
+            f"singular Fisher information: {J.shape[0]} real data cannot determine "
+            f"{', '.join(names)}"
+            + (f" ({', '.join(dead)} not in the model's response)" if dead else "")
+        )
     _, sv, vt = np.linalg.svd(J / sc, full_matrices=False)
     if not sv[-1] > _RANK_RTOL * sv[0]:
         null = [n for n, c in zip(names, vt[-1]) if abs(c) > 0.1]
-        raise FitError(f"singular Fisher information (condition number {sv[0] / sv[-1]:.3g} of "
-                       f"the scaled Jacobian): unidentifiable design, the runs cannot separate "
-                       f"{', '.join(null)}")
+        raise FitError(
+            f"singular Fisher information (condition number {sv[0] / sv[-1]:.3g} of "
+            f"the scaled Jacobian): unidentifiable design, the runs cannot separate "
+            f"{', '.join(null)}"
+        )
     vs = vt.T / sv
     return (vs @ vs.T) / np.outer(sc, sc)
 
@@ -228,14 +257,27 @@ def crb(runs, truth=None, use_g=False):
     P = truth_P(t)
     h = runs[np.isfinite(runs["H_re"]) & (runs["H_stderr"] > 0)]
     se = h["H_stderr"].to_numpy(float)
-    J = H_law_jacobian(h["omega"], h["velocity"], h["plowed_mass"], t["B0"], t["C0"], t["v0"],
-                       P) / np.concatenate([se, se])[:, None]
+    J = (
+        H_law_jacobian(h["omega"], h["velocity"], h["plowed_mass"], t["B0"], t["C0"], t["v0"], P)
+        / np.concatenate([se, se])[:, None]
+    )
     if use_g and "G_re" in runs:
         g = runs[np.isfinite(runs["G_re"]) & (runs["G_stderr"] > 0)]
         se = g["G_stderr"].to_numpy(float)
-        Jg = H_law_jacobian(g["omega"], g["velocity"], g["plowed_mass"], t["B0"], t["C0"],
-                            t["v0"], P, is_g=np.ones(len(g), bool), chi=t["chi"]) \
+        Jg = (
+            H_law_jacobian(
+                g["omega"],
+                g["velocity"],
+                g["plowed_mass"],
+                t["B0"],
+                t["C0"],
+                t["v0"],
+                P,
+                is_g=np.ones(len(g), bool),
+                chi=t["chi"],
+            )
             / np.concatenate([se, se])[:, None]
+        )
         J = np.vstack([J, Jg])
     cov = _inverse_fisher(J, ("B0", "C0", "v0", "P"))
     out = dict(zip(("B0", "C0", "v0", "P"), np.sqrt(np.diag(cov))))
@@ -253,13 +295,21 @@ def crb(runs, truth=None, use_g=False):
         s = chi_rows["chi_stderr"].to_numpy(float)
         out["chi"] = 1 / math.sqrt(np.sum(1 / s**2))
     out["mu"] = _mean_bound("mu_stderr")
-    out["rho"] = t["rho"] * math.sqrt((out["P"] / P) ** 2 + (out["mu"] / t["mu"]) ** 2
-                                      + (out["chi"] / t["chi"]) ** 2)
+    out["rho"] = t["rho"] * math.sqrt(
+        (out["P"] / P) ** 2 + (out["mu"] / t["mu"]) ** 2 + (out["chi"] / t["chi"]) ** 2
+    )
     return pd.Series(out)
 
 
-def accuracy_study(n_campaigns=200, seed=0, truth=None, design=None, rel_noise=0.15,
-                   tiers=("fast", "accurate"), runs_factory=None):
+def accuracy_study(
+    n_campaigns=200,
+    seed=0,
+    truth=None,
+    design=None,
+    rel_noise=0.15,
+    tiers=("fast", "accurate"),
+    runs_factory=None,
+):
     """Fit many synthetic campaigns with known truth and collect each constant's error.
 
     Parameters
@@ -294,27 +344,35 @@ def accuracy_study(n_campaigns=200, seed=0, truth=None, design=None, rel_noise=0
     rng = np.random.default_rng(seed)
     rows = []
     for i in range(n_campaigns):
-        runs = (runs_factory(i, rng) if runs_factory is not None
-                else synthetic_runs(t, design, rel_noise=rel_noise, seed=rng))
+        runs = (
+            runs_factory(i, rng)
+            if runs_factory is not None
+            else synthetic_runs(t, design, rel_noise=rel_noise, seed=rng)
+        )
         bound = crb(runs, t)
         for tier in tiers:
             try:
                 fit = fit_campaign(runs, tier=tier, profile=False)
             except FitError:
                 continue
-            entries = [(tier, n, fit.constants[n]) for n in ("B0", "C0", "v0", "P", "chi", "mu", "rho")]
+            entries = [
+                (tier, n, fit.constants[n]) for n in ("B0", "C0", "v0", "P", "chi", "mu", "rho")
+            ]
             if tier == "fast":
                 # The paper's own route: omega_c from the phase crossing arg H = pi.
                 law = fit.constants["laws"]["omega_c_phase_law"]
-                entries += [("fast_phase", n, {"value": law.get(n), "stderr": law.get(f"{n}_stderr")})
-                            for n in ("C0", "v0")]
+                entries += [
+                    ("fast_phase", n, {"value": law.get(n), "stderr": law.get(f"{n}_stderr")})
+                    for n in ("C0", "v0")
+                ]
             for tr, name, e in entries:
                 val, se = e["value"], e["stderr"]
                 err = np.nan if val is None else val - t_all[name]
                 z = err / se if (se and val is not None) else np.nan
                 rows.append((i, tr, name, t_all[name], val, se, err, z, bound[name]))
-    return pd.DataFrame(rows, columns=["campaign", "tier", "name", "truth", "value", "stderr",
-                                       "error", "z", "crb"])
+    return pd.DataFrame(
+        rows, columns=["campaign", "tier", "name", "truth", "value", "stderr", "error", "z", "crb"]
+    )
 
 
 def summarize_accuracy(study):
@@ -330,12 +388,19 @@ def summarize_accuracy(study):
     pandas.DataFrame
         Index (tier, name); columns n, rms_error, crb, ratio (RMS error / CRB), rms_z, bias.
     """
+
     def _agg(g):
         e = g["error"].dropna()
-        return pd.Series({"n": e.size, "rms_error": float(np.sqrt(np.mean(e**2))),
-                          "crb": float(np.sqrt(np.mean(g["crb"] ** 2))),
-                          "rms_z": float(np.sqrt(np.nanmean(g["z"] ** 2))),
-                          "bias": float(e.mean())})
+        return pd.Series(
+            {
+                "n": e.size,
+                "rms_error": float(np.sqrt(np.mean(e**2))),
+                "crb": float(np.sqrt(np.mean(g["crb"] ** 2))),
+                "rms_z": float(np.sqrt(np.nanmean(g["z"] ** 2))),
+                "bias": float(e.mean()),
+            }
+        )
+
     out = study.groupby(["tier", "name"]).apply(_agg, include_groups=False)
     out["ratio"] = out["rms_error"] / out["crb"]
     return out

@@ -133,7 +133,7 @@ def lap_profiles(x, h, lap, track_length, n_bins=None, min_coverage=0.9):
     laps = np.arange(lap0, lap0 + nl)[keep]
     cnt, tot = cnt[keep], tot[keep]
     prof = np.empty(cnt.shape)
-    centres = (np.arange(n_bins) + 0.5)
+    centres = np.arange(n_bins) + 0.5
     for i in range(cnt.shape[0]):
         have = cnt[i] > 0
         p = np.zeros(n_bins)
@@ -243,13 +243,14 @@ def fit_growth(index, amplitude, amplitude_stderr, skip=1, transient_z=3.0, min_
     n, a, s = n[good], a[good], s[good]
     crit = TRANSIENT_CRITERION.format(skip=skip, z=transient_z, min_laps=min_laps)
     if n.size - skip < min_laps:
-        raise FreePlowError(f"{n.size} usable laps; the growth fit needs {skip} + {min_laps} "
-                            f"(criterion: {crit})")
+        raise FreePlowError(
+            f"{n.size} usable laps; the growth fit needs {skip} + {min_laps} (criterion: {crit})"
+        )
     y = np.log(a)
     w = (a / s) ** 2
     start = skip
     while n.size - start > min_laps:
-        sl, ic, vs, vw, nb, rc = _wls(n[start + 1:], y[start + 1:], w[start + 1:])
+        sl, ic, vs, vw, nb, rc = _wls(n[start + 1 :], y[start + 1 :], w[start + 1 :])
         scale = max(rc, 1.0) if math.isfinite(rc) else 1.0
         pred_var = (vw + vs * (n[start] - nb) ** 2) * scale
         z = (y[start] - ic - sl * n[start]) / math.sqrt(scale / w[start] + pred_var)
@@ -258,9 +259,15 @@ def fit_growth(index, amplitude, amplitude_stderr, skip=1, transient_z=3.0, min_
         start += 1
     sl, ic, vs, vw, nb, rc = _wls(n[start:], y[start:], w[start:])
     scale = (max(rc, 1.0) if floor else rc) if math.isfinite(rc) else 1.0
-    return {"sigma": float(sl), "sigma_stderr": float(math.sqrt(vs * scale)), "intercept": float(ic),
-            "redchi": rc, "used": n[start:].astype(int).tolist(), "transient": n[:start].astype(int).tolist(),
-            "criterion": crit}
+    return {
+        "sigma": float(sl),
+        "sigma_stderr": float(math.sqrt(vs * scale)),
+        "intercept": float(ic),
+        "redchi": rc,
+        "used": n[start:].astype(int).tolist(),
+        "transient": n[:start].astype(int).tolist(),
+        "criterion": crit,
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -328,7 +335,9 @@ def bed_series(ds, k_range=(10.0, 125.0), n_bins=None, min_coverage=0.9):
     for var, off in SOURCES.items():
         if var not in ds.data_vars:
             continue
-        laps, prof, cov = lap_profiles(x, ds[var].values, lap, L, n_bins=n_bins, min_coverage=min_coverage)
+        laps, prof, cov = lap_profiles(
+            x, ds[var].values, lap, L, n_bins=n_bins, min_coverage=min_coverage
+        )
         if ds.attrs.get("reader") != "profile_scan":
             # Lap 0 of a record is the stretch before the first pulse: never a whole lap.
             laps, prof, cov = laps[laps >= 1], prof[laps >= 1], cov[laps >= 1]
@@ -337,8 +346,10 @@ def bed_series(ds, k_range=(10.0, 125.0), n_bins=None, min_coverage=0.9):
         k, A = mode_amplitudes(prof, L)
         out[var] = {"lap": laps, "bed": laps + off, "k": k, "A": A, "coverage": cov}
     if not out:
-        raise FreePlowError(f"{_src(ds)}: no complete lap of bed_ahead, bed_behind or plow_height "
-                            f"(coverage >= {min_coverage:.0%} of the track)")
+        raise FreePlowError(
+            f"{_src(ds)}: no complete lap of bed_ahead, bed_behind or plow_height "
+            f"(coverage >= {min_coverage:.0%} of the track)"
+        )
     return out
 
 
@@ -347,8 +358,15 @@ def _band(k, k_range):
     return np.flatnonzero((k >= lo * (1 - 1e-9)) & (k <= hi * (1 + 1e-9)) & (k > 0))
 
 
-def analyze_free_run(ds, k_range=(10.0, 125.0), min_laps=4, n_last=1, n_bins=None, min_coverage=0.9,
-                     periodogram=False):
+def analyze_free_run(
+    ds,
+    k_range=(10.0, 125.0),
+    min_laps=4,
+    n_last=1,
+    n_bins=None,
+    min_coverage=0.9,
+    periodogram=False,
+):
     """Growth rate and emerging wavenumber of a free-plow run (free_growth or free_flat).
 
     Parameters
@@ -399,10 +417,21 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), min_laps=4, n_last=1, n_bins=Non
     k = any_s["k"]
     n_laps = int(max(len(s["lap"]) for s in series.values()))
     flags = []
-    out = {"scene": scene, "n_laps": n_laps, "flags": flags, "sigma": float("nan"),
-           "sigma_stderr": float("nan"), "k_dominant": float("nan"), "growth": "",
-           "amplitude": [], "amplitude_bed": [], "criterion": "",
-           "sigma_angle": float("nan"), "sigma_angle_stderr": float("nan"), "wavenumber": float("nan")}
+    out = {
+        "scene": scene,
+        "n_laps": n_laps,
+        "flags": flags,
+        "sigma": float("nan"),
+        "sigma_stderr": float("nan"),
+        "k_dominant": float("nan"),
+        "growth": "",
+        "amplitude": [],
+        "amplitude_bed": [],
+        "criterion": "",
+        "sigma_angle": float("nan"),
+        "sigma_angle_stderr": float("nan"),
+        "wavenumber": float("nan"),
+    }
 
     band = _band(k, k_range)
     if band.size == 0:
@@ -430,8 +459,11 @@ def analyze_free_run(ds, k_range=(10.0, 125.0), min_laps=4, n_last=1, n_bins=Non
 
 def _growth_signals(ds):
     """The bed signals of a free run for :func:`washfit.growth.record_growth`, and their source."""
-    sig = {v: (np.asarray(ds[v].values, float), SOURCES[v]) for v in ("bed_ahead", "bed_behind")
-           if v in ds.data_vars}
+    sig = {
+        v: (np.asarray(ds[v].values, float), SOURCES[v])
+        for v in ("bed_ahead", "bed_behind")
+        if v in ds.data_vars
+    }
     if not sig and "plow_height" in ds.data_vars:
         sig = {"plow_height": (np.asarray(ds["plow_height"].values, float), 0)}
     return sig, "+".join(sig)
@@ -439,12 +471,18 @@ def _growth_signals(ds):
 
 def _record(out, fit, res, i):
     """Copy one mode's growth fit (and its amplitude series) into the row."""
-    out.update(sigma=fit["sigma"], sigma_stderr=fit["sigma_stderr"], growth=fit["growth"],
-               growth_drift=fit["drift"], growth_noise_share=fit["noise_share"],
-               growth_window_first=fit["window"][0] if fit["window"] else float("nan"),
-               growth_window_last=fit["window"][1] if fit["window"] else float("nan"),
-               growth_window_z=fit["window_z"], growth_saturates=bool(fit.get("saturates", False)),
-               criterion=fit["criterion"])
+    out.update(
+        sigma=fit["sigma"],
+        sigma_stderr=fit["sigma_stderr"],
+        growth=fit["growth"],
+        growth_drift=fit["drift"],
+        growth_noise_share=fit["noise_share"],
+        growth_window_first=fit["window"][0] if fit["window"] else float("nan"),
+        growth_window_last=fit["window"][1] if fit["window"] else float("nan"),
+        growth_window_z=fit["window_z"],
+        growth_saturates=bool(fit.get("saturates", False)),
+        criterion=fit["criterion"],
+    )
     out["amplitude_bed"] = [float(b) for b in res["bed"]]
     out["amplitude"] = [finite_or_none(a) for a in np.abs(res["Z"][:, i])]
     if not fit["window_passed"] and fit["window"]:
@@ -455,13 +493,21 @@ def _shaped_growth(ds, out, j0, L):
     """free_growth: sigma of the shaped mode j0 over its linear window (washfit.growth)."""
     sig, out["source"] = _growth_signals(ds)
     out["wavenumber"] = float(2 * np.pi * j0 / L)
-    res = growth.record_growth(_coord(ds, "x"), _coord(ds, "lap"), sig, L, [j0],
-                               min_bed=0 if ds.attrs.get("reader") == "profile_scan" else 1)
+    res = growth.record_growth(
+        _coord(ds, "x"),
+        _coord(ds, "lap"),
+        sig,
+        L,
+        [j0],
+        min_bed=0 if ds.attrs.get("reader") == "profile_scan" else 1,
+    )
     fit = res["fits"][0]
     if not math.isfinite(fit["sigma"]):
         out["flags"].append("too_few_laps")
-        out["reason"] = (f"{_src(ds)}: {res['bed'].size} consecutive mode amplitudes; the growth fit "
-                         f"needs {growth.MIN_PAIRS + 1}")
+        out["reason"] = (
+            f"{_src(ds)}: {res['bed'].size} consecutive mode amplitudes; the growth fit "
+            f"needs {growth.MIN_PAIRS + 1}"
+        )
     _record(out, fit, res, 0)
 
 
@@ -475,9 +521,16 @@ def _flat_growth(ds, out, band, jd, L):
     # With the windows' sums taken by powers (growth._exp_sums) the whole band costs about
     # twice the cut one: 1.3 against 0.7 s for 25 laps at 0.8 m/s (load 8, measured).
     modes = np.asarray(band)
-    res = growth.record_growth(_coord(ds, "x"), _coord(ds, "lap"), sig, L, modes, extra_modes=0,
-                               shared_window=int(np.flatnonzero(modes == jd)[0]),
-                               min_bed=0 if ds.attrs.get("reader") == "profile_scan" else 1)
+    res = growth.record_growth(
+        _coord(ds, "x"),
+        _coord(ds, "lap"),
+        sig,
+        L,
+        modes,
+        extra_modes=0,
+        shared_window=int(np.flatnonzero(modes == jd)[0]),
+        min_bed=0 if ds.attrs.get("reader") == "profile_scan" else 1,
+    )
     s = np.array([f["sigma"] for f in res["fits"]])
     e = np.array([f["sigma_stderr"] for f in res["fits"]])
     jf, _, _ = growth.fastest_measured_mode(modes, s, e)
@@ -499,8 +552,13 @@ def _angle_growth(ds, out, L):
     if not k or not math.isfinite(k):
         return
     j = round(k * L / (2 * np.pi))
-    res = growth.record_growth(_coord(ds, "x"), _coord(ds, "lap"),
-                               {"plow_height": (np.asarray(ds["plow_height"].values, float), 0)}, L, [j])
+    res = growth.record_growth(
+        _coord(ds, "x"),
+        _coord(ds, "lap"),
+        {"plow_height": (np.asarray(ds["plow_height"].values, float), 0)},
+        L,
+        [j],
+    )
     f = res["fits"][0]
     out["sigma_angle"], out["sigma_angle_stderr"] = f["sigma"], f["sigma_stderr"]
     out["amplitude_angle"] = [finite_or_none(a) for a in np.abs(res["Z"][:, 0])]
@@ -536,8 +594,15 @@ def _pattern_growth(out, s, k, band, jd, min_laps):
     # error from the residuals about the line.
     rel = np.full(rms.shape, 1.0 / math.sqrt(2 * band.size))
     try:
-        fr = fit_growth(bi[half:], rms[half:], (rms * rel)[half:], skip=0, transient_z=np.inf,
-                        min_laps=min(min_laps, max(rms.size - half, 3)), floor=False)
+        fr = fit_growth(
+            bi[half:],
+            rms[half:],
+            (rms * rel)[half:],
+            skip=0,
+            transient_z=np.inf,
+            min_laps=min(min_laps, max(rms.size - half, 3)),
+            floor=False,
+        )
         out["sigma_rms"], out["sigma_rms_stderr"] = fr["sigma"], fr["sigma_stderr"]
         out["growth_rms"] = "grew" if fr["sigma"] > GREW_Z * fr["sigma_stderr"] else "decayed"
     except FreePlowError:
@@ -570,7 +635,9 @@ def _constant_values(constants):
 
     pc = parse_constants(constants)
     if pc["missing"]:
-        raise FreePlowError("constants: cannot compute sigma_th, missing " + ", ".join(pc["missing"]))
+        raise FreePlowError(
+            "constants: cannot compute sigma_th, missing " + ", ".join(pc["missing"])
+        )
     return pc["values"]
 
 
@@ -614,10 +681,24 @@ def growth_table(runs, constants, domain=None):
 
     dom = Domain.from_any(domain)
     c = _constant_values(constants)
-    cols = ["run_id", "velocity", "plow_mass", "wavenumber", "wavelength", "sigma", "sigma_stderr",
-            "sigma_th", "residual", "z", "in_domain"]
-    r = _scene_rows(runs, schema.scenes_yielding("sigma"),
-                    lambda r: np.isfinite(r["sigma"].astype(float)) & (r["wavenumber"].astype(float) > 0))
+    cols = [
+        "run_id",
+        "velocity",
+        "plow_mass",
+        "wavenumber",
+        "wavelength",
+        "sigma",
+        "sigma_stderr",
+        "sigma_th",
+        "residual",
+        "z",
+        "in_domain",
+    ]
+    r = _scene_rows(
+        runs,
+        schema.scenes_yielding("sigma"),
+        lambda r: np.isfinite(r["sigma"].astype(float)) & (r["wavenumber"].astype(float) > 0),
+    )
     if r is None:
         return pd.DataFrame(columns=cols)
     k = r["wavenumber"].to_numpy(float)
@@ -629,8 +710,12 @@ def growth_table(runs, constants, domain=None):
     se = r["sigma_stderr"].to_numpy(float)
     with np.errstate(divide="ignore", invalid="ignore"):
         r["z"] = np.where(se > 0, r["residual"] / np.where(se > 0, se, 1.0), np.nan)
-    r["in_domain"] = ((v >= dom.velocity[0]) & (v <= dom.velocity[1]) & (k >= dom.wavenumber[0])
-                      & (k <= dom.wavenumber[1]))
+    r["in_domain"] = (
+        (v >= dom.velocity[0])
+        & (v <= dom.velocity[1])
+        & (k >= dom.wavenumber[0])
+        & (k <= dom.wavenumber[1])
+    )
     return r[cols].reset_index(drop=True)
 
 
@@ -666,13 +751,33 @@ def wavenumber_table(runs, constants, domain=None, track_length=5.0):
 
     dom = Domain.from_any(domain)
     c = _constant_values(constants)
-    cols = ["run_id", "velocity", "plow_mass", "k_exp", "k_th", "k_th_track", "sigma_th_star",
-            "unstable_th", "growth", "ratio", "k_th_on_edge"]
-    r = _scene_rows(runs, schema.scenes_yielding("k_dominant"), lambda r: np.isfinite(r["k_dominant"].astype(float)))
+    cols = [
+        "run_id",
+        "velocity",
+        "plow_mass",
+        "k_exp",
+        "k_th",
+        "k_th_track",
+        "sigma_th_star",
+        "unstable_th",
+        "growth",
+        "ratio",
+        "k_th_on_edge",
+    ]
+    r = _scene_rows(
+        runs,
+        schema.scenes_yielding("k_dominant"),
+        lambda r: np.isfinite(r["k_dominant"].astype(float)),
+    )
     if r is None:
         return pd.DataFrame(columns=cols)
-    fm = fastest_mode(r["plow_mass"].to_numpy(float), r["velocity"].to_numpy(float), **c,
-                      k_range=dom.wavenumber, track_length=track_length)
+    fm = fastest_mode(
+        r["plow_mass"].to_numpy(float),
+        r["velocity"].to_numpy(float),
+        **c,
+        k_range=dom.wavenumber,
+        track_length=track_length,
+    )
     r["k_exp"] = r["k_dominant"].astype(float)
     r["k_th"] = fm["k_star"]
     r["k_th_track"] = fm["k_star_track"]

@@ -22,7 +22,12 @@ import numpy as np
 
 from washfit.ladder import ladder_critical_velocity
 
-__all__ = ["campaign_range", "campaign_validity", "measured_critical_velocity", "measured_wavenumbers"]
+__all__ = [
+    "campaign_range",
+    "campaign_validity",
+    "measured_critical_velocity",
+    "measured_wavenumbers",
+]
 
 
 def _finite(x):
@@ -67,10 +72,17 @@ def measured_critical_velocity(runs, free_scenes=("free_growth", "free_flat")):
     masses = sorted({m for m in (_finite(x) for x in r["plow_mass"]) if m and m > 0})
     for m in masses:
         sel = r[np.isclose(r["plow_mass"].astype(float), m, rtol=1e-9, atol=0.0)]
-        rec = ladder_critical_velocity(sel["velocity"].astype(float).to_numpy(),
-                                       sel["sigma"].astype(float).to_numpy(),
-                                       sel["sigma_stderr"].astype(float).to_numpy())
-        out.append({"plow_mass": m, **{k: (_finite(v) if isinstance(v, float) else v) for k, v in rec.items()}})
+        rec = ladder_critical_velocity(
+            sel["velocity"].astype(float).to_numpy(),
+            sel["sigma"].astype(float).to_numpy(),
+            sel["sigma_stderr"].astype(float).to_numpy(),
+        )
+        out.append(
+            {
+                "plow_mass": m,
+                **{k: (_finite(v) if isinstance(v, float) else v) for k, v in rec.items()},
+            }
+        )
     return out
 
 
@@ -100,9 +112,18 @@ def measured_wavenumbers(runs, k_th=None):
         m, v = _finite(row.get("plow_mass")), _finite(row.get("velocity"))
         k_exp = _finite(row.get("k_dominant"))
         kt = _finite(k_th(m, v)) if (k_th is not None and m and v) else None
-        out.append({"run_id": str(row.get("run_id", "")), "plow_mass": m, "velocity": v, "k_exp": k_exp,
-                    "k_fastest": _finite(row.get("k_fastest")), "growth": str(row.get("growth", "") or ""),
-                    "k_th_track": kt, "ratio": (k_exp / kt) if (k_exp and kt) else None})
+        out.append(
+            {
+                "run_id": str(row.get("run_id", "")),
+                "plow_mass": m,
+                "velocity": v,
+                "k_exp": k_exp,
+                "k_fastest": _finite(row.get("k_fastest")),
+                "growth": str(row.get("growth", "") or ""),
+                "k_th_track": kt,
+                "ratio": (k_exp / kt) if (k_exp and kt) else None,
+            }
+        )
     return out
 
 
@@ -152,21 +173,43 @@ def campaign_validity(v_c, k_star, rng):
     """
     if rng is None or v_c is None or k_star is None:
         why = "no stage runs: the campaign measured no range" if rng is None else "no predicted v_c"
-        return {"inside_campaign": None, "omega_star": None, "omega_over_campaign_max": None,
-                "velocity_over_campaign_max": None, "campaign_reason": why}
+        return {
+            "inside_campaign": None,
+            "omega_star": None,
+            "omega_over_campaign_max": None,
+            "velocity_over_campaign_max": None,
+            "campaign_reason": why,
+        }
     w = float(v_c) * float(k_star)
     (v_lo, v_hi), (w_lo, w_hi) = rng["velocity"], rng["omega"]
     out_v = not (v_lo <= v_c <= v_hi)
     out_w = not (w_lo <= w <= w_hi)
     parts = []
     if out_v:
-        parts.append(f"v_c = {v_c:.3g} m/s is {v_c / v_hi:.2g}x the largest velocity measured ({v_hi:.3g} m/s)"
-                     if v_c > v_hi else f"v_c = {v_c:.3g} m/s is below the smallest velocity measured ({v_lo:.3g} m/s)")
+        parts.append(
+            f"v_c = {v_c:.3g} m/s is {v_c / v_hi:.2g}x the largest velocity measured ({v_hi:.3g} m/s)"
+            if v_c > v_hi
+            else f"v_c = {v_c:.3g} m/s is below the smallest velocity measured ({v_lo:.3g} m/s)"
+        )
     if out_w:
-        parts.append(f"omega = k* v_c = {w:.3g} rad/s is {w / w_hi:.2g}x the largest omega measured ({w_hi:.3g} rad/s)"
-                     if w > w_hi else f"omega = k* v_c = {w:.3g} rad/s is below the smallest omega measured "
-                     f"({w_lo:.3g} rad/s)")
-    reason = "; ".join(parts) if parts else (f"inside the campaign's range (v {v_lo:.3g}-{v_hi:.3g} m/s, "
-                                             f"omega {w_lo:.3g}-{w_hi:.3g} rad/s)")
-    return {"inside_campaign": not (out_v or out_w), "omega_star": w, "omega_over_campaign_max": w / w_hi,
-            "velocity_over_campaign_max": float(v_c) / v_hi, "campaign_reason": reason}
+        parts.append(
+            f"omega = k* v_c = {w:.3g} rad/s is {w / w_hi:.2g}x the largest omega measured ({w_hi:.3g} rad/s)"
+            if w > w_hi
+            else f"omega = k* v_c = {w:.3g} rad/s is below the smallest omega measured "
+            f"({w_lo:.3g} rad/s)"
+        )
+    reason = (
+        "; ".join(parts)
+        if parts
+        else (
+            f"inside the campaign's range (v {v_lo:.3g}-{v_hi:.3g} m/s, "
+            f"omega {w_lo:.3g}-{w_hi:.3g} rad/s)"
+        )
+    )
+    return {
+        "inside_campaign": not (out_v or out_w),
+        "omega_star": w,
+        "omega_over_campaign_max": w / w_hi,
+        "velocity_over_campaign_max": float(v_c) / v_hi,
+        "campaign_reason": reason,
+    }

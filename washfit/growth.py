@@ -134,8 +134,17 @@ def unwrap_position(x, lap, track_length):
     return lap * float(track_length) + x, lap
 
 
-def window_amplitudes(xi, h, track_length, modes, log_lam=None, first_lap=None, min_coverage=0.9,
-                      window_laps=2, return_missing=False):
+def window_amplitudes(
+    xi,
+    h,
+    track_length,
+    modes,
+    log_lam=None,
+    first_lap=None,
+    min_coverage=0.9,
+    window_laps=2,
+    return_missing=False,
+):
     """Complex amplitudes of track modes over each pair of consecutive laps (two-lap Hann window).
 
     Window n holds the samples with xi in [n L, (n + 2) L), weighted by sin^2(pi (xi - n L) / 2L);
@@ -201,7 +210,10 @@ def window_amplitudes(xi, h, track_length, modes, log_lam=None, first_lap=None, 
     for n in range(lo, int(n_of.max()) - W + 2 if xi.size else lo):
         sel = (n_of >= n) & (n_of < n + W)
         have = sel & np.isfinite(h)
-        if have.sum() < min_coverage * W * per_lap or (n_of[have] == n).sum() < min_coverage * per_lap:
+        if (
+            have.sum() < min_coverage * W * per_lap
+            or (n_of[have] == n).sum() < min_coverage * per_lap
+        ):
             continue
         u_all = xi[sel] - n * L
         u = xi[have] - n * L
@@ -236,8 +248,8 @@ def _fit_window(u, h, w, s, L):
         E = np.exp(np.outer(u, s))
         X = np.column_stack([N, E.real, E.imag])
         Xw = X * w[:, None]
-        c = np.linalg.solve(Xw.T @ X, Xw.T @ h)[N.shape[1]:]
-        return c[:s.size] - 1j * c[s.size:]
+        c = np.linalg.solve(Xw.T @ X, Xw.T @ h)[N.shape[1] :]
+        return c[: s.size] - 1j * c[s.size :]
     Nw = N * w[:, None]
     hm = h - N @ np.linalg.solve(Nw.T @ N, Nw.T @ h)
     return (2.0 / np.sum(w)) * _exp_sums(s, u, w * hm)
@@ -356,8 +368,16 @@ def ar1_fit(Z, noise_var=None, lags=SANDWICH_LAGS):
     if Z.ndim != 1:
         raise ValueError("Z must be one-dimensional")
     nan = float("nan")
-    out = {"sigma": nan, "sigma_stderr": nan, "drift": nan, "drift_stderr": nan, "lam": complex(nan, nan),
-           "noise_share": nan, "noise": nan, "n_pairs": max(Z.size - 1, 0)}
+    out = {
+        "sigma": nan,
+        "sigma_stderr": nan,
+        "drift": nan,
+        "drift_stderr": nan,
+        "lam": complex(nan, nan),
+        "noise_share": nan,
+        "noise": nan,
+        "n_pairs": max(Z.size - 1, 0),
+    }
     z0, z1 = Z[:-1], Z[1:]
     if z0.size < 2 or not np.all(np.isfinite(Z)) or not np.sum(np.abs(z0) ** 2) > 0:
         return out
@@ -370,8 +390,15 @@ def ar1_fit(Z, noise_var=None, lags=SANDWICH_LAGS):
     share = nan
     if noise_var is not None and np.isfinite(noise_var) and s2 > 0:
         share = min(float(noise_var) / s2, 1.0)
-    out.update(sigma=sigma, sigma_stderr=se, drift=math.atan2(lam.imag, lam.real), drift_stderr=se,
-               lam=lam, noise_share=share, noise=math.sqrt(s2 / 2.0))
+    out.update(
+        sigma=sigma,
+        sigma_stderr=se,
+        drift=math.atan2(lam.imag, lam.real),
+        drift_stderr=se,
+        lam=lam,
+        noise_share=share,
+        noise=math.sqrt(s2 / 2.0),
+    )
     return out
 
 
@@ -414,7 +441,7 @@ def trend_test(Z, lags=SANDWICH_LAGS):
         return float("nan"), float("nan")
     (lam, mu), cov, _ = fit
     # g = Re(mu / lambda); gradient (-mu / lambda^2, 1 / lambda); Var Re(a^H d) = a^H C a / 2
-    a = np.array([-mu / lam ** 2, 1.0 / lam])
+    a = np.array([-mu / lam**2, 1.0 / lam])
     var = 0.5 * float(np.real(a @ cov @ a.conj()))
     slope = float(np.real(mu / lam))
     return (slope / math.sqrt(var) if var > 0 else float("nan")), slope
@@ -488,7 +515,9 @@ def verdict(sigma, sigma_stderr, z=VERDICT_Z):
     return "undetermined"
 
 
-def growth_of_mode(index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS, noise_var=None):
+def growth_of_mode(
+    index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS, noise_var=None
+):
     """sigma of one mode over its linear window, with the window and the verdict.
 
     Parameters
@@ -514,8 +543,14 @@ def growth_of_mode(index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_
     crit = WINDOW_CRITERION.format(max_start=max_start, z=z_max, min_pairs=min_pairs)
     if Z.size < min_pairs + 1:
         out = ar1_fit(Z[:0])
-        out.update(window=[], window_z=float("nan"), window_passed=False, saturates=False, growth="",
-                   criterion=crit)
+        out.update(
+            window=[],
+            window_z=float("nan"),
+            window_passed=False,
+            saturates=False,
+            growth="",
+            criterion=crit,
+        )
         return out
     a, b, z, ok = linear_window(Z, max_start, z_max, min_pairs)
     out = ar1_fit(Z[a:b], noise_var=noise_var)
@@ -528,9 +563,14 @@ def growth_of_mode(index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_
         st = start_sigma(Z[a:b])
         if math.isfinite(st[0]) and math.isfinite(st[1]):
             out.update(sigma=st[0], sigma_stderr=st[1])
-    out.update(window=[float(idx[a]), float(idx[b - 1])], window_z=float(z), window_passed=bool(ok),
-               saturates=bool(saturates), growth=verdict(out["sigma"], out["sigma_stderr"]),
-               criterion=crit)
+    out.update(
+        window=[float(idx[a]), float(idx[b - 1])],
+        window_z=float(z),
+        window_passed=bool(ok),
+        saturates=bool(saturates),
+        growth=verdict(out["sigma"], out["sigma_stderr"]),
+        criterion=crit,
+    )
     return out
 
 
@@ -553,6 +593,7 @@ def start_sigma(Z, lags=SANDWICH_LAGS):
     if fit is None:
         return float("nan"), float("nan")
     return _log_growth(complex(fit[0][0]), fit[1][0, 0])
+
 
 #: A window whose telemeter missed more than this share of its weight (a dropout) is replaced by
 #: the other telemeter's view of the same beds when that one is complete: the slow and
@@ -615,6 +656,7 @@ def _combine(parts, n_modes):
 
 def _mode_fits(idx, Z, nv, shared_window, window):
     """growth_of_mode per mode; with `shared_window`, that mode's window for every mode."""
+
     def noise(i):
         return {} if nv is None else {"noise_var": float(nv[i])}
 
@@ -630,8 +672,14 @@ def _mode_fits(idx, Z, nv, shared_window, window):
             continue
         keep = (idx >= ref["window"][0] - 1e-9) & (idx <= ref["window"][1] + 1e-9)
         f = ar1_fit(Z[keep, i], **noise(i))
-        f.update(window=ref["window"], window_z=float("nan"), window_passed=ref["window_passed"],
-                 saturates=False, growth=verdict(f["sigma"], f["sigma_stderr"]), criterion=ref["criterion"])
+        f.update(
+            window=ref["window"],
+            window_z=float("nan"),
+            window_passed=ref["window_passed"],
+            saturates=False,
+            growth=verdict(f["sigma"], f["sigma_stderr"]),
+            criterion=ref["criterion"],
+        )
         fits[i] = f
     for i, f in enumerate(fits):
         if nv is not None:
@@ -689,8 +737,18 @@ def fastest_measured_mode(modes, sigma, sigma_stderr, half_width=2):
     return int(modes[i]), float(s[i]), float(e[i])
 
 
-def record_growth(x, lap, signals, track_length, modes, extra_modes=3, min_bed=1, passes=2,
-                  shared_window=None, **window):
+def record_growth(
+    x,
+    lap,
+    signals,
+    track_length,
+    modes,
+    extra_modes=3,
+    min_bed=1,
+    passes=2,
+    shared_window=None,
+    **window,
+):
     """Growth of track modes from a free run's samples: amplitudes, AR(1) fits, linear windows.
 
     Parameters
@@ -746,10 +804,14 @@ def record_growth(x, lap, signals, track_length, modes, extra_modes=3, min_bed=1
     for _ in range(max(1, int(passes))):
         parts = {}
         for name, (h, off) in signals.items():
-            laps, Z, miss = window_amplitudes(xi, h, L, fit_modes, log_lam=log_lam, return_missing=True)
+            laps, Z, miss = window_amplitudes(
+                xi, h, L, fit_modes, log_lam=log_lam, return_missing=True
+            )
             bed = laps + int(off)
             keep = bed >= min_bed
-            parts[name] = {float(b) + 0.5: (z[pick], m) for b, z, m in zip(bed[keep], Z[keep], miss[keep])}
+            parts[name] = {
+                float(b) + 0.5: (z[pick], m) for b, z, m in zip(bed[keep], Z[keep], miss[keep])
+            }
         idx, Z, nv = _combine(parts, modes.size)
         fits = _mode_fits(idx, Z, nv, shared_window, window)
         res = {"bed": idx, "Z": Z, "modes": modes, "fits": fits}
@@ -759,6 +821,9 @@ def record_growth(x, lap, signals, track_length, modes, extra_modes=3, min_bed=1
             break
         ll = np.where(good, np.log(np.where(good, lam, 1.0)), 0.0)
         # the neighbours fitted with a mode share its lambda (they only absorb leakage)
-        log_lam = ll[np.clip(np.searchsorted(modes, fit_modes), 0, modes.size - 1)] \
-            if fit_modes.size != modes.size else ll
+        log_lam = (
+            ll[np.clip(np.searchsorted(modes, fit_modes), 0, modes.size - 1)]
+            if fit_modes.size != modes.size
+            else ll
+        )
     return res

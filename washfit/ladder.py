@@ -66,7 +66,10 @@ def best_per_velocity(velocity, sigma, sigma_stderr, decimals=6):
     ok = np.isfinite(v) & np.isfinite(s) & np.isfinite(e) & (e > 0)
     v, s, e = v[ok], s[ok], e[ok]
     vs = np.unique(v)
-    out = [(vv, *max(zip(s[v == vv], e[v == vv]), key=lambda t: t[0]), int(np.sum(v == vv))) for vv in vs]
+    out = [
+        (vv, *max(zip(s[v == vv], e[v == vv]), key=lambda t: t[0]), int(np.sum(v == vv)))
+        for vv in vs
+    ]
     if not out:
         z = np.zeros(0)
         return z, z, z, np.zeros(0, int)
@@ -107,7 +110,7 @@ def _interp(v, s, e, i):
 
     def spread(x):
         W = _lagrange(v, pts, x)
-        stat2 = (e[pts] ** 2) @ W ** 2
+        stat2 = (e[pts] ** 2) @ W**2
         if ref is None:
             return np.sqrt(stat2)
         # next order minus the interpolant: d = sum_i s_i D_i(x) over the points of both; its
@@ -122,8 +125,8 @@ def _interp(v, s, e, i):
             if c in ref:
                 D[a] -= Wr[ref.index(c)]
         d = s[union] @ D
-        noise2 = (e[union] ** 2) @ D ** 2
-        return np.sqrt(stat2 + np.maximum(d ** 2 - noise2, 0.0))
+        noise2 = (e[union] ** 2) @ D**2
+        return np.sqrt(stat2 + np.maximum(d**2 - noise2, 0.0))
 
     def line(x):
         return s[bracket] @ _lagrange(v, bracket, x)
@@ -148,18 +151,27 @@ def _root(f, lo, hi, n=33):
 
 def _bound(v, s, e, n):
     """The record of a ladder that never crosses zero growth."""
-    rec = {"v_c": float("nan"), "v_c_low": float("nan"), "v_c_high": float("nan"),
-           "method": "bound", "n_runs": int(n.sum())}
+    rec = {
+        "v_c": float("nan"),
+        "v_c_low": float("nan"),
+        "v_c_high": float("nan"),
+        "method": "bound",
+        "n_runs": int(n.sum()),
+    }
     if np.all(s < 0):
         sure = np.flatnonzero(s + e < 0)
-        rec.update(status="above_ladder",
-                   reason=f"every rung decays (sigma < 0 up to v = {v[-1]:g} m/s): v_c lies above it")
+        rec.update(
+            status="above_ladder",
+            reason=f"every rung decays (sigma < 0 up to v = {v[-1]:g} m/s): v_c lies above it",
+        )
         if sure.size:
             rec["v_c_low"] = float(v[sure[-1]])
     else:
         sure = np.flatnonzero(s - e > 0)
-        rec.update(status="below_ladder",
-                   reason=f"every rung grows (sigma >= 0 from v = {v[0]:g} m/s): v_c lies below it")
+        rec.update(
+            status="below_ladder",
+            reason=f"every rung grows (sigma >= 0 from v = {v[0]:g} m/s): v_c lies below it",
+        )
         if sure.size:
             rec["v_c_high"] = float(v[sure[0]])
     return rec
@@ -192,13 +204,27 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr):
     """
     vel, sig, err = (np.atleast_1d(np.asarray(a, float)) for a in (velocity, sigma, sigma_stderr))
     if not (vel.size == sig.size == err.size):
-        raise ValueError(f"velocity, sigma, sigma_stderr differ in length ({vel.size}, {sig.size}, {err.size})")
+        raise ValueError(
+            f"velocity, sigma, sigma_stderr differ in length ({vel.size}, {sig.size}, {err.size})"
+        )
     v, s, e, n = best_per_velocity(vel, sig, err)
-    base = {"velocities": v.tolist(), "sigma": s.tolist(), "sigma_stderr": e.tolist(), "rule": LADDER_RULE}
+    base = {
+        "velocities": v.tolist(),
+        "sigma": s.tolist(),
+        "sigma_stderr": e.tolist(),
+        "rule": LADDER_RULE,
+    }
     if v.size < 2:
-        return {**base, "v_c": float("nan"), "v_c_low": float("nan"), "v_c_high": float("nan"),
-                "method": "", "status": "too_few_velocities", "n_runs": int(n.sum()),
-                "reason": f"{v.size} velocity with a measured growth rate; a ladder needs two"}
+        return {
+            **base,
+            "v_c": float("nan"),
+            "v_c_low": float("nan"),
+            "v_c_high": float("nan"),
+            "method": "",
+            "status": "too_few_velocities",
+            "n_runs": int(n.sum()),
+            "reason": f"{v.size} velocity with a measured growth rate; a ladder needs two",
+        }
     up = np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))
     if up.size == 0:
         return {**base, **_bound(v, s, e, n)}
@@ -211,6 +237,13 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr):
     lo_edge, hi_edge = v[max(i - 1, 0)], v[min(i + 2, v.size - 1)]
     lo = _root(lambda x: curve(x) + spread(x), lo_edge, vc)
     hi = _root(lambda x: curve(x) - spread(x), vc, hi_edge)
-    return {**base, "v_c": vc, "v_c_low": lo, "v_c_high": hi, "method": method, "status": "measured",
-            "n_runs": int(n.sum()),
-            "reason": f"sigma changes sign between v = {v[i]:g} and {v[i + 1]:g} m/s"}
+    return {
+        **base,
+        "v_c": vc,
+        "v_c_low": lo,
+        "v_c_high": hi,
+        "method": method,
+        "status": "measured",
+        "n_runs": int(n.sum()),
+        "reason": f"sigma changes sign between v = {v[i]:g} and {v[i + 1]:g} m/s",
+    }

@@ -93,8 +93,12 @@ _f = finite_or_none  # float, or None for NaN/inf/None (JSON-ready)
 def _entry(name, value, stderr, method, reason=None, **extra):
     value, stderr = _f(value), _f(stderr)
     if value is None:
-        e = {"value": None, "stderr": None, "unit": SYMBOLS[name].unit,
-             "reason": reason or "not determined"}
+        e = {
+            "value": None,
+            "stderr": None,
+            "unit": SYMBOLS[name].unit,
+            "reason": reason or "not determined",
+        }
     else:
         e = {"value": value, "stderr": stderr, "unit": SYMBOLS[name].unit, "method": method}
         if reason:
@@ -284,8 +288,13 @@ def select_runs(runs):
         return m
 
     design = _pos("omega", "velocity", "plowed_mass")
-    design &= (df["omega"].to_numpy(float) > 0) & (df["velocity"].to_numpy(float) > 0) \
-        & (df["plowed_mass"].to_numpy(float) > 0) if design.any() else design
+    design &= (
+        (df["omega"].to_numpy(float) > 0)
+        & (df["velocity"].to_numpy(float) > 0)
+        & (df["plowed_mass"].to_numpy(float) > 0)
+        if design.any()
+        else design
+    )
     out = {}
     for name in ("H", "G"):
         m = design & _pos(f"{name}_re", f"{name}_im", f"{name}_stderr")
@@ -422,9 +431,20 @@ def fit_group(omega, H, stderr, v, engine="wls", stderr_im=None):
             raise
         wt = 1 / se**2
         b = -np.sum(wt * H.real) / wt.sum()
-        row.update(b=b, b_stderr=1 / math.sqrt(wt.sum()), c=np.nan, c_stderr=np.nan, P=np.nan,
-                   P_stderr=np.nan, omega_c=np.nan, omega_c_stderr=np.nan, omega_c_phase=np.nan,
-                   omega_c_phase_stderr=np.nan, redchi=np.nan, flags="single_frequency")
+        row.update(
+            b=b,
+            b_stderr=1 / math.sqrt(wt.sum()),
+            c=np.nan,
+            c_stderr=np.nan,
+            P=np.nan,
+            P_stderr=np.nan,
+            omega_c=np.nan,
+            omega_c_stderr=np.nan,
+            omega_c_phase=np.nan,
+            omega_c_phase_stderr=np.nan,
+            redchi=np.nan,
+            flags="single_frequency",
+        )
         return row, None
     record = None
     if engine == "lmfit":
@@ -432,13 +452,25 @@ def fit_group(omega, H, stderr, v, engine="wls", stderr_im=None):
 
         model = HModel()
         params = model.make_params(b=sol["b"], c=sol["c"], P=sol["P"])
-        res = model.fit(flatten_complex(H), params, omega=w, v=v,
-                        weights=np.concatenate([1 / se, 1 / se_im]), scale_covar=False)
+        res = model.fit(
+            flatten_complex(H),
+            params,
+            omega=w,
+            v=v,
+            weights=np.concatenate([1 / se, 1 / se_im]),
+            scale_covar=False,
+        )
         if res.covar is None:
             raise FitError("lmfit could not estimate the covariance of a group fit")
-        sol = dict(b=res.params["b"].value, c=res.params["c"].value, P=res.params["P"].value,
-                   cov=np.array(res.covar), chisqr=res.chisqr, nfree=res.nfree,
-                   redchi=res.redchi if res.nfree > 0 else np.nan)
+        sol = dict(
+            b=res.params["b"].value,
+            c=res.params["c"].value,
+            P=res.params["P"].value,
+            cov=np.array(res.covar),
+            chisqr=res.chisqr,
+            nfree=res.nfree,
+            redchi=res.redchi if res.nfree > 0 else np.nan,
+        )
         record = res  # serialised lazily (lmfit's dumps costs ~0.1 s per fit)
     cov = sol["cov"]
     wc, wc_se, fl = omega_c_from_fit(sol["P"], sol["c"], v, cov[1:, 1:])
@@ -447,10 +479,20 @@ def fit_group(omega, H, stderr, v, engine="wls", stderr_im=None):
     wp, wp_se, fl = phase_crossing(w, H, se)
     if fl:
         flags.append(fl)
-    row.update(b=sol["b"], b_stderr=math.sqrt(cov[0, 0]), c=sol["c"], c_stderr=math.sqrt(cov[1, 1]),
-               P=sol["P"], P_stderr=math.sqrt(cov[2, 2]), omega_c=wc, omega_c_stderr=wc_se,
-               omega_c_phase=wp, omega_c_phase_stderr=wp_se, redchi=sol["redchi"],
-               flags=";".join(flags))
+    row.update(
+        b=sol["b"],
+        b_stderr=math.sqrt(cov[0, 0]),
+        c=sol["c"],
+        c_stderr=math.sqrt(cov[1, 1]),
+        P=sol["P"],
+        P_stderr=math.sqrt(cov[2, 2]),
+        omega_c=wc,
+        omega_c_stderr=wc_se,
+        omega_c_phase=wp,
+        omega_c_phase_stderr=wp_se,
+        redchi=sol["redchi"],
+        flags=";".join(flags),
+    )
     return row, record
 
 
@@ -486,16 +528,41 @@ def fit_groups(h_runs, engine="wls", run_effects=None):
     for (M, v), g in h_runs.groupby([keyM, keyv], sort=True):
         H = g["H_re"].to_numpy(float) + 1j * g["H_im"].to_numpy(float)
         at = h_runs.index.get_indexer(g.index)
-        row, rec = fit_group(g["omega"].to_numpy(float), H, se_re[at],
-                             float(g["velocity"].mean()), engine=engine, stderr_im=se_im[at])
-        row = dict(plowed_mass=float(g["plowed_mass"].mean()), velocity=float(g["velocity"].mean()),
-                   n_runs=len(g), **row)
+        row, rec = fit_group(
+            g["omega"].to_numpy(float),
+            H,
+            se_re[at],
+            float(g["velocity"].mean()),
+            engine=engine,
+            stderr_im=se_im[at],
+        )
+        row = dict(
+            plowed_mass=float(g["plowed_mass"].mean()),
+            velocity=float(g["velocity"].mean()),
+            n_runs=len(g),
+            **row,
+        )
         rows.append(row)
         if rec is not None:
             records[f"group_M{M:g}_v{v:g}"] = rec
-    cols = ["plowed_mass", "velocity", "n_runs", "b", "b_stderr", "c", "c_stderr", "P", "P_stderr",
-            "omega_c", "omega_c_stderr", "omega_c_phase", "omega_c_phase_stderr", "redchi",
-            "n_omega", "flags"]
+    cols = [
+        "plowed_mass",
+        "velocity",
+        "n_runs",
+        "b",
+        "b_stderr",
+        "c",
+        "c_stderr",
+        "P",
+        "P_stderr",
+        "omega_c",
+        "omega_c_stderr",
+        "omega_c_phase",
+        "omega_c_phase_stderr",
+        "redchi",
+        "n_omega",
+        "flags",
+    ]
     return pd.DataFrame(rows)[cols], records
 
 
@@ -549,8 +616,9 @@ def run_effects(h_runs, pooling="random_effects"):
         start = _profile_v0_grid(w, v, M, H, se)
         if len(vary) == 3:
             start["v0"] = 0.0
-        return randeff.global_random_effects(w, v, M, H, se, start=start, vary=vary,
-                                             dof=_stderr_dof(h_runs, "H_stderr"))
+        return randeff.global_random_effects(
+            w, v, M, H, se, start=start, vary=vary, dof=_stderr_dof(h_runs, "H_stderr")
+        )
     except (FitError, ValueError, np.linalg.LinAlgError) as exc:
         return {"values": None, "reason": f"run-to-run effects not estimated: {exc}"}
 
@@ -560,17 +628,28 @@ def _slope_test(x, y, se, name, what, pooling="random_effects", dof=None):
     """Line y = a + s x (pooled): slope, stderr, z, p, verdict. None-valued with reason if impossible."""
     x = np.asarray(x, float)
     if np.unique(np.round(x, 12)).size < 2 or x.size < 3:
-        return {"slope": None, "stderr": None, "p_value": None,
-                "reason": f"needs at least 3 points at 2 or more distinct {name}; the campaign has "
-                          f"{x.size} point(s) at {np.unique(x).size} {name}: {what} cannot be tested"}
+        return {
+            "slope": None,
+            "stderr": None,
+            "p_value": None,
+            "reason": f"needs at least 3 points at 2 or more distinct {name}; the campaign has "
+            f"{x.size} point(s) at {np.unique(x).size} {name}: {what} cannot be tested",
+        }
     _wls_line(x - x.mean(), y, se)  # its FitError names a collinear design
-    coef, cov, _, _ = _pooled_fit(np.column_stack([np.ones_like(x), x - x.mean()]), y, se, pooling,
-                                  dof)
+    coef, cov, _, _ = _pooled_fit(
+        np.column_stack([np.ones_like(x), x - x.mean()]), y, se, pooling, dof
+    )
     slope, sse = coef[1], math.sqrt(cov[1, 1])
     z = slope / sse
     p = 2 * distributions.norm_sf(abs(z))
-    return {"slope": _f(slope), "stderr": _f(sse), "z": _f(z), "p_value": p,
-            "significant": bool(p < ALPHA), "n_points": int(x.size)}
+    return {
+        "slope": _f(slope),
+        "stderr": _f(sse),
+        "z": _f(z),
+        "p_value": p,
+        "significant": bool(p < ALPHA),
+        "n_points": int(x.size),
+    }
 
 
 def fit_b_law(groups, pooling="random_effects"):
@@ -602,10 +681,16 @@ def fit_b_law(groups, pooling="random_effects"):
     v, b, se = (g[c].to_numpy(float) for c in ("velocity", "b", "b_stderr"))
     _wls_line(v, b, se, through_origin=True)  # its FitError names a degenerate design
     coef, cov, redchi, het = _pooled_fit(v, b, se, pooling)
-    out = {"B0": coef[0], "B0_stderr": math.sqrt(cov[0, 0]), "redchi": redchi,
-           "n_groups": len(g), "heterogeneity": het}
-    out["mass_test"] = _slope_test(g["plowed_mass"], b / v, se / v, "masses",
-                                   "the independence of b on <M>", pooling)
+    out = {
+        "B0": coef[0],
+        "B0_stderr": math.sqrt(cov[0, 0]),
+        "redchi": redchi,
+        "n_groups": len(g),
+        "heterogeneity": het,
+    }
+    out["mass_test"] = _slope_test(
+        g["plowed_mass"], b / v, se / v, "masses", "the independence of b on <M>", pooling
+    )
     return out
 
 
@@ -634,13 +719,19 @@ def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
     g = groups[ok & ~weak]
     nv = np.unique(g["velocity"].map(_key)).size
     if nv == 0:
-        return {"C0": None, "v0": None,
-                "reason": f"no group has a defined {column} (c compatible with 0 or negative, a "
-                          "single frequency, or no phase crossing): C0 and v0 are not determined"}
+        return {
+            "C0": None,
+            "v0": None,
+            "reason": f"no group has a defined {column} (c compatible with 0 or negative, a "
+            "single frequency, or no phase crossing): C0 and v0 are not determined",
+        }
     if nv < 2:
-        return {"C0": None, "v0": None,
-                "reason": f"a single velocity with a defined {column}: one velocity cannot "
-                          "separate v0 from C0 (omega_c = (v + v0)/sqrt(C0 <M>))"}
+        return {
+            "C0": None,
+            "v0": None,
+            "reason": f"a single velocity with a defined {column}: one velocity cannot "
+            "separate v0 from C0 (omega_c = (v + v0)/sqrt(C0 <M>))",
+        }
     sq = np.sqrt(g["plowed_mass"].to_numpy(float))
     y = g[column].to_numpy(float) * sq
     se = g[f"{column}_stderr"].to_numpy(float) * sq
@@ -652,14 +743,24 @@ def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
     coef, cov, redchi, het = _pooled_fit(np.column_stack([np.ones_like(vg), vg]), y, se, pooling)
     a, beta = coef
     if beta <= 0:
-        return {"C0": None, "v0": None,
-                "reason": f"omega_c sqrt(<M>) does not grow with v (slope {beta:.3g}): no C0"}
+        return {
+            "C0": None,
+            "v0": None,
+            "reason": f"omega_c sqrt(<M>) does not grow with v (slope {beta:.3g}): no C0",
+        }
     J = np.array([[0.0, -2 / beta**3], [1 / beta, -a / beta**2]])
     c2 = J @ cov @ J.T
-    out = {"C0": 1 / beta**2, "v0": a / beta, "C0_stderr": math.sqrt(c2[0, 0]),
-           "v0_stderr": math.sqrt(c2[1, 1]), "cov": c2, "redchi": redchi, "heterogeneity": het,
-           "n_groups": len(g),
-           "n_groups_c_not_significant": int(weak.sum())}
+    out = {
+        "C0": 1 / beta**2,
+        "v0": a / beta,
+        "C0_stderr": math.sqrt(c2[0, 0]),
+        "v0_stderr": math.sqrt(c2[1, 1]),
+        "cov": c2,
+        "redchi": redchi,
+        "heterogeneity": het,
+        "n_groups": len(g),
+        "n_groups_c_not_significant": int(weak.sum()),
+    }
     return out
 
 
@@ -684,19 +785,29 @@ def test_c_mass(groups, pooling="random_effects"):
     keep = [v for v, gg in g.groupby("kv") if gg["kM"].nunique() >= 2]
     g = g[g["kv"].isin(keep)]
     if len(keep) == 0:
-        return {"exponent": None, "stderr": None,
-                "reason": "no velocity has groups at two or more plowed masses (with c > 0): "
-                          "c proportional to <M> cannot be tested"}
-    X = np.column_stack([np.log(g["plowed_mass"].to_numpy(float))]
-                        + [(g["kv"] == v).to_numpy(float) for v in keep])
+        return {
+            "exponent": None,
+            "stderr": None,
+            "reason": "no velocity has groups at two or more plowed masses (with c > 0): "
+            "c proportional to <M> cannot be tested",
+        }
+    X = np.column_stack(
+        [np.log(g["plowed_mass"].to_numpy(float))] + [(g["kv"] == v).to_numpy(float) for v in keep]
+    )
     y = np.log(g["c"].to_numpy(float))
     se = (g["c_stderr"] / g["c"]).to_numpy(float)
     coef, cov, _, _ = _pooled_fit(X, y, se, pooling)
     p_, sp = coef[0], math.sqrt(cov[0, 0])
     z = (p_ - 1) / sp
     pv = 2 * distributions.norm_sf(abs(z))
-    return {"exponent": _f(p_), "stderr": _f(sp), "z_vs_1": _f(z), "p_value": pv,
-            "consistent_with_1": bool(pv >= ALPHA), "n_groups": len(g)}
+    return {
+        "exponent": _f(p_),
+        "stderr": _f(sp),
+        "z_vs_1": _f(z),
+        "p_value": pv,
+        "consistent_with_1": bool(pv >= ALPHA),
+        "n_groups": len(g),
+    }
 
 
 def _pooled_mean(x, se, pooling, dof=None):
@@ -712,12 +823,18 @@ def _pooled_mean(x, se, pooling, dof=None):
     chisqr = float(np.sum(w * (x - m) ** 2))
     out = {"redchi": chisqr / nfree if nfree > 0 else None}
     if pooling == "weighted":
-        return out | {"value": m, "stderr": _scale_factor(chisqr, nfree) / math.sqrt(w.sum()),
-                      "spread": None, "spread_stderr": None, "heterogeneity": None,
-                      "weights": w / w.sum()}
+        return out | {
+            "value": m,
+            "stderr": _scale_factor(chisqr, nfree) / math.sqrt(w.sum()),
+            "spread": None,
+            "spread_stderr": None,
+            "heterogeneity": None,
+            "weights": w / w.sum(),
+        }
     r = randeff.pool_runs(x, se, dof=dof)
-    return out | {k: r[k] for k in ("value", "stderr", "spread", "spread_stderr",
-                                    "heterogeneity", "weights")}
+    return out | {
+        k: r[k] for k in ("value", "stderr", "spread", "spread_stderr", "heterogeneity", "weights")
+    }
 
 
 def fit_chi(chi_runs, pooling="random_effects"):
@@ -750,19 +867,33 @@ def fit_chi(chi_runs, pooling="random_effects"):
         k = chi_runs["wavenumber"].to_numpy(float)
     else:
         k = chi_runs["omega"].to_numpy(float) / v
-    phase = ({"mean": None, "reason": "the runs table has no chi_phase, chi_phase_stderr"}
-             if "chi_phase" not in chi_runs or "chi_phase_stderr" not in chi_runs else
-             randeff.phase_check(chi_runs["chi_phase"].to_numpy(float),
-                                 chi_runs["chi_phase_stderr"].to_numpy(float), ALPHA,
-                                 dof=dof))
-    return {"chi": pm["value"], "chi_stderr": pm["stderr"], "redchi": pm["redchi"],
-            "weights": dict(zip(chi_runs["run_id"], pm["weights"])) if "run_id" in chi_runs else {},
-            "n_runs": int(x.size), "spread": pm["spread"], "spread_stderr": pm["spread_stderr"],
-            "heterogeneity": pm["heterogeneity"], "phase": phase,
-            "velocity_test": _slope_test(v, x, se, "velocities", "the dependence of chi on v",
-                                         pooling, dof),
-            "wavenumber_test": _slope_test(k, x, se, "wavenumbers", "the dependence of chi on k",
-                                           pooling, dof)}
+    phase = (
+        {"mean": None, "reason": "the runs table has no chi_phase, chi_phase_stderr"}
+        if "chi_phase" not in chi_runs or "chi_phase_stderr" not in chi_runs
+        else randeff.phase_check(
+            chi_runs["chi_phase"].to_numpy(float),
+            chi_runs["chi_phase_stderr"].to_numpy(float),
+            ALPHA,
+            dof=dof,
+        )
+    )
+    return {
+        "chi": pm["value"],
+        "chi_stderr": pm["stderr"],
+        "redchi": pm["redchi"],
+        "weights": dict(zip(chi_runs["run_id"], pm["weights"])) if "run_id" in chi_runs else {},
+        "n_runs": int(x.size),
+        "spread": pm["spread"],
+        "spread_stderr": pm["spread_stderr"],
+        "heterogeneity": pm["heterogeneity"],
+        "phase": phase,
+        "velocity_test": _slope_test(
+            v, x, se, "velocities", "the dependence of chi on v", pooling, dof
+        ),
+        "wavenumber_test": _slope_test(
+            k, x, se, "wavenumbers", "the dependence of chi on k", pooling, dof
+        ),
+    }
 
 
 def fit_mu(mu_runs, pooling="random_effects"):
@@ -782,21 +913,41 @@ def fit_mu(mu_runs, pooling="random_effects"):
         ``spread_stderr`` [1] and ``heterogeneity``; or ``mu`` None with a reason.
     """
     if len(mu_runs) == 0:
-        return {"mu": None, "reason": "no run with a finite mu (mean lift over the weighed plowed mass)"}
+        return {
+            "mu": None,
+            "reason": "no run with a finite mu (mean lift over the weighed plowed mass)",
+        }
     x = mu_runs["mu"].to_numpy(float)
-    if "mu_stderr" in mu_runs and np.all(np.isfinite(mu_runs["mu_stderr"])) \
-            and np.all(mu_runs["mu_stderr"] > 0):
+    if (
+        "mu_stderr" in mu_runs
+        and np.all(np.isfinite(mu_runs["mu_stderr"]))
+        and np.all(mu_runs["mu_stderr"] > 0)
+    ):
         pm = _pooled_mean(x, mu_runs["mu_stderr"].to_numpy(float), pooling)
-        return {"mu": pm["value"], "mu_stderr": pm["stderr"], "n_runs": int(x.size),
-                "weighted": True, "spread": pm["spread"], "spread_stderr": pm["spread_stderr"],
-                "heterogeneity": pm["heterogeneity"],
-                "weights": dict(zip(mu_runs["run_id"], pm["weights"]))
-                if "run_id" in mu_runs else {}}
+        return {
+            "mu": pm["value"],
+            "mu_stderr": pm["stderr"],
+            "n_runs": int(x.size),
+            "weighted": True,
+            "spread": pm["spread"],
+            "spread_stderr": pm["spread_stderr"],
+            "heterogeneity": pm["heterogeneity"],
+            "weights": dict(zip(mu_runs["run_id"], pm["weights"])) if "run_id" in mu_runs else {},
+        }
     if x.size < 2:
-        return {"mu": float(x[0]), "mu_stderr": None, "n_runs": 1, "weighted": False,
-                "note": "a single run and no mu_stderr: no standard error"}
-    return {"mu": float(x.mean()), "mu_stderr": float(x.std(ddof=1) / math.sqrt(x.size)),
-            "n_runs": int(x.size), "weighted": False}
+        return {
+            "mu": float(x[0]),
+            "mu_stderr": None,
+            "n_runs": 1,
+            "weighted": False,
+            "note": "a single run and no mu_stderr: no standard error",
+        }
+    return {
+        "mu": float(x.mean()),
+        "mu_stderr": float(x.std(ddof=1) / math.sqrt(x.size)),
+        "n_runs": int(x.size),
+        "weighted": False,
+    }
 
 
 # ----------------------------------------------------------------------------- global fit
@@ -805,8 +956,12 @@ def _profile_v0_grid(w, v, M, H, se, n=240):
     wt = 1 / se**2
     B0 = -np.sum(wt * H.real * v) / np.sum(wt * v**2)
     vmin, vmax = v.min(), v.max()
-    grid = np.concatenate([-vmin * (1 - np.geomspace(1e-3, 1, n // 3)),
-                           np.geomspace(1e-3 * vmax, 20 * vmax, n - n // 3)])
+    grid = np.concatenate(
+        [
+            -vmin * (1 - np.geomspace(1e-3, 1, n // 3)),
+            np.geomspace(1e-3 * vmax, 20 * vmax, n - n // 3),
+        ]
+    )
     best = None
     for v0 in np.sort(grid):
         X = np.column_stack([v / w, -M * v * w / (v + v0) ** 2]) / se[:, None]
@@ -837,11 +992,24 @@ def _identifiability(jac, names):
 def _global_effects(w, v, M, H, se, vals, names, is_g, chi, null, nfree, dof=None):
     """The global fit's run-to-run effects, or {"values": None, "reason"} where they cannot be had."""
     if nfree <= 0 or any(n in null for n in names):
-        return {"values": None, "reason": "run-to-run effects not estimated: the design does not "
-                                          "determine every constant (or has no degree of freedom)"}
+        return {
+            "values": None,
+            "reason": "run-to-run effects not estimated: the design does not "
+            "determine every constant (or has no degree of freedom)",
+        }
     try:
-        return randeff.global_random_effects(w, v, M, H, se, start=vals, vary=names,
-                                             is_g=is_g if is_g.any() else None, chi=chi, dof=dof)
+        return randeff.global_random_effects(
+            w,
+            v,
+            M,
+            H,
+            se,
+            start=vals,
+            vary=names,
+            is_g=is_g if is_g.any() else None,
+            chi=chi,
+            dof=dof,
+        )
     except (FitError, ValueError, np.linalg.LinAlgError) as exc:
         return {"values": None, "reason": f"run-to-run effects not estimated: {exc}"}
 
@@ -895,12 +1063,23 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
     if single_v:
         # c depends on v0 only through (v + v0)^2: fix it, and report C0 and v0 as undetermined.
         params["v0"].set(value=0.0, vary=False)
-        reason = ("the campaign has a single velocity: v0 and C0 cannot be separated "
-                  "(c = C0 <M> P v/(v+v0)^2 fixes only C0/(v+v0)^2)")
+        reason = (
+            "the campaign has a single velocity: v0 and C0 cannot be separated "
+            "(c = C0 <M> P v/(v+v0)^2 fixes only C0/(v+v0)^2)"
+        )
         null["v0"] = null["C0"] = reason
-    res = model.fit(flatten_complex(H), params, omega=w, velocity=v, plowed_mass=M, is_g=is_g,
-                    chi=chi, weights=component_weights(se, "H_stderr"), scale_covar=False,
-                    fit_kws={"Dfun": HLawModel.dfun})
+    res = model.fit(
+        flatten_complex(H),
+        params,
+        omega=w,
+        velocity=v,
+        plowed_mass=M,
+        is_g=is_g,
+        chi=chi,
+        weights=component_weights(se, "H_stderr"),
+        scale_covar=False,
+        fit_kws={"Dfun": HLawModel.dfun},
+    )
     if not res.success:
         raise FitError(f"global fit did not converge: {res.message}")
     names = list(res.var_names)
@@ -909,22 +1088,28 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
         raise FitError(f"global fit: v + v0 <= 0 for some runs (v0 = {vals['v0']:.4g} m/s)")
     jac = HLawModel.dfun(res.params, None, component_weights(se), w, v, M, is_g, chi)
     for n in _identifiability(jac, names):
-        null.setdefault(n, "collinear design: the runs do not separate this constant from the "
-                           "others (near-singular Fisher information)")
+        null.setdefault(
+            n,
+            "collinear design: the runs do not separate this constant from the "
+            "others (near-singular Fisher information)",
+        )
     fisher = jac.T @ jac
     try:
         cov = np.linalg.inv(fisher)
     except np.linalg.LinAlgError:
-        raise FitError("global fit: singular Fisher information (design cannot determine the "
-                       "constants)") from None
+        raise FitError(
+            "global fit: singular Fisher information (design cannot determine the constants)"
+        ) from None
     nfree = res.nfree
     s = _scale_factor(res.chisqr, nfree)
     effects = None
     if pooling != "weighted":
-        effects = _global_effects(w, v, M, H, se, vals, names, is_g, chi, null, nfree,
-                                  _global_dof(h_runs, g_runs, w.size))
+        effects = _global_effects(
+            w, v, M, H, se, vals, names, is_g, chi, null, nfree, _global_dof(h_runs, g_runs, w.size)
+        )
         effects["run_ids"] = list(h_runs["run_id"]) + (
-            list(g_runs["run_id"]) if g_runs is not None and len(g_runs) else [])
+            list(g_runs["run_id"]) if g_runs is not None and len(g_runs) else []
+        )
         if effects.get("values") is not None:
             vals, cov, s = dict(effects["values"]), effects.pop("covar"), 1.0
     sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * s
@@ -934,12 +1119,23 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
     prof = None
     if profile and "v0" in names and "v0" not in null:
         prof = _profile_v0(res, vals["v0"])
-    return {"values": vals, "stderr": stderr, "covar": cov * s**2, "names": names,
-            "correlation": {"names": names, "matrix": corr.tolist()}, "chisqr": float(res.chisqr),
-            "redchi": float(res.redchi) if nfree > 0 else None, "nfree": int(nfree),
-            "ndata": int(res.ndata), "stderr_scale": s, "null": null, "profile_v0": prof,
-            "n_g_runs": int(is_g.sum()), "run_effects": effects,
-            "record": res}
+    return {
+        "values": vals,
+        "stderr": stderr,
+        "covar": cov * s**2,
+        "names": names,
+        "correlation": {"names": names, "matrix": corr.tolist()},
+        "chisqr": float(res.chisqr),
+        "redchi": float(res.redchi) if nfree > 0 else None,
+        "nfree": int(nfree),
+        "ndata": int(res.ndata),
+        "stderr_scale": s,
+        "null": null,
+        "profile_v0": prof,
+        "n_g_runs": int(is_g.sum()),
+        "run_effects": effects,
+        "record": res,
+    }
 
 
 def _global_data(h_runs, start, g_runs, chi):
@@ -957,9 +1153,13 @@ def _global_data(h_runs, start, g_runs, chi):
     if g_runs is not None and len(g_runs):
         if chi is None or not np.isfinite(chi) or chi <= 0:
             raise FitError("global fit with G runs needs a finite, positive chi")
-        w, v, M = (np.concatenate([a, g_runs[c].to_numpy(float)]) for a, c in
-                   ((w, "omega"), (v, "velocity"), (M, "plowed_mass")))
-        H = np.concatenate([H, g_runs["G_re"].to_numpy(float) + 1j * g_runs["G_im"].to_numpy(float)])
+        w, v, M = (
+            np.concatenate([a, g_runs[c].to_numpy(float)])
+            for a, c in ((w, "omega"), (v, "velocity"), (M, "plowed_mass"))
+        )
+        H = np.concatenate(
+            [H, g_runs["G_re"].to_numpy(float) + 1j * g_runs["G_im"].to_numpy(float)]
+        )
         se = np.concatenate([se, check_stderr(g_runs["G_stderr"], "G_stderr")])
         is_g = np.concatenate([is_g, np.ones(len(g_runs), dtype=bool)])
     return w, v, M, H, se, is_g, p0
@@ -973,16 +1173,19 @@ def _global_dof(h_runs, g_runs, n):
     if all(p is None for p in parts):
         return None
     rows = (h_runs, g_runs)
-    return np.concatenate([np.full(len(r), np.nan) if p is None else p
-                           for p, r in zip(parts, rows)])[:n]
+    return np.concatenate(
+        [np.full(len(r), np.nan) if p is None else p for p, r in zip(parts, rows)]
+    )[:n]
 
 
 def _undetermined(null, vals, stderr, names):
     """Add to `null` the constants the global fit's design does not determine, with reasons."""
     for n in ("B0", "P"):
         if n in stderr and n not in null and not stderr[n] < abs(vals[n]):
-            null[n] = (f"not determined by the design: its standard error ({stderr[n]:.3g}) is "
-                       f"not smaller than its value ({vals[n]:.3g})")
+            null[n] = (
+                f"not determined by the design: its standard error ({stderr[n]:.3g}) is "
+                f"not smaller than its value ({vals[n]:.3g})"
+            )
     if "P" in null:
         # c = C0 <M> P v/(v+v0)^2: without P, C0 and v0 are only known in combination with it.
         for n in ("C0", "v0"):
@@ -990,8 +1193,10 @@ def _undetermined(null, vals, stderr, names):
     if "C0" in names and "v0" in names and "v0" not in null:
         zc = vals["C0"] / stderr["C0"]
         if zc < 3:
-            null["v0"] = (f"C0 is not significantly positive (C0/stderr = {zc:.2g}): the damping c is "
-                          "compatible with 0, so v0 is not determined")
+            null["v0"] = (
+                f"C0 is not significantly positive (C0/stderr = {zc:.2g}): the damping c is "
+                "compatible with 0, so v0 is not determined"
+            )
 
 
 def _profile_v0(res, v0):
@@ -1004,8 +1209,11 @@ def _profile_v0(res, v0):
         lo = [val for p, val in pts if val < v0]
         hi = [val for p, val in pts if val > v0]
         # conf_interval lists the limits from the widest below to the widest above.
-        return {"2sigma": [lo[0], hi[-1]], "1sigma": [lo[-1], hi[0]],
-                "method": "lmfit.conf_interval (F-test profile of chi-square)"}
+        return {
+            "2sigma": [lo[0], hi[-1]],
+            "1sigma": [lo[-1], hi[0]],
+            "method": "lmfit.conf_interval (F-test profile of chi-square)",
+        }
     except Exception as exc:  # noqa: BLE001 - an interval that fails is reported, not fatal
         return {"reason": f"profile interval failed: {exc}"}
 
@@ -1035,18 +1243,34 @@ def g_check(g_runs, values, covar=None, names=(), tau2=None):
         z = sqrt((z_re² + z_im²)/2) (RMS of the two components' residuals in σ, ~1 when G follows
         the laws); and the summary: chisqr, ndata (2 per run), p_value.
     """
-    cols = ["run_id", "omega", "velocity", "plowed_mass", "G_re", "G_im", "G_stderr", "G_pred_re",
-            "G_pred_im", "z_re", "z_im", "z"]
+    cols = [
+        "run_id",
+        "omega",
+        "velocity",
+        "plowed_mass",
+        "G_re",
+        "G_im",
+        "G_stderr",
+        "G_pred_re",
+        "G_pred_im",
+        "z_re",
+        "z_im",
+        "z",
+    ]
     if len(g_runs) == 0:
         return pd.DataFrame(columns=cols), {"reason": "no rippled_horizontal run with a finite G"}
-    if any(values.get(k) is None or not np.isfinite(values.get(k)) for k in
-           ("B0", "C0", "v0", "P", "chi")):
+    if any(
+        values.get(k) is None or not np.isfinite(values.get(k))
+        for k in ("B0", "C0", "v0", "P", "chi")
+    ):
         return pd.DataFrame(columns=cols), {
-            "reason": "G cannot be predicted: B0, C0, v0, P or chi is undetermined"}
+            "reason": "G cannot be predicted: B0, C0, v0, P or chi is undetermined"
+        }
     if not values["chi"] > 0:
         return pd.DataFrame(columns=cols), {
             "reason": f"G cannot be predicted: G = b + i(c w - P v/(chi w)) needs chi > 0, "
-                      f"measured chi = {values['chi']:.3g}"}
+            f"measured chi = {values['chi']:.3g}"
+        }
     w, v, M = (g_runs[c].to_numpy(float) for c in ("omega", "velocity", "plowed_mass"))
     Gp = G_law(w, v, M, values["chi"], values["B0"], values["C0"], values["v0"], values["P"])
     var_re = var_im = 0.0
@@ -1065,25 +1289,48 @@ def g_check(g_runs, values, covar=None, names=(), tau2=None):
     se = g_runs["G_stderr"].to_numpy(float)
     if tau2:
         # one run's own sand: its b, c, P deviate from the laws' by the spread (randeff)
-        A = randeff.effect_coefficients(w, v, M, values["B0"], values["C0"], values["v0"],
-                                        values["P"], is_g=np.ones(w.size, bool), chi=values["chi"])
+        A = randeff.effect_coefficients(
+            w,
+            v,
+            M,
+            values["B0"],
+            values["C0"],
+            values["v0"],
+            values["P"],
+            is_g=np.ones(w.size, bool),
+            chi=values["chi"],
+        )
         extra = A @ np.array([tau2[k] for k in randeff.RUN_EFFECTS])
-        var_re, var_im = var_re + extra[:w.size], var_im + extra[w.size:]
+        var_re, var_im = var_re + extra[: w.size], var_im + extra[w.size :]
     zr = (g_runs["G_re"].to_numpy(float) - Gp.real) / np.sqrt(se**2 + var_re)
     zi = (g_runs["G_im"].to_numpy(float) - Gp.imag) / np.sqrt(se**2 + var_im)
-    df = pd.DataFrame({"run_id": g_runs["run_id"].to_numpy(), "omega": w, "velocity": v,
-                       "plowed_mass": M, "G_re": g_runs["G_re"].to_numpy(float),
-                       "G_im": g_runs["G_im"].to_numpy(float), "G_stderr": se,
-                       "G_pred_re": Gp.real, "G_pred_im": Gp.imag, "z_re": zr, "z_im": zi,
-                       "z": np.sqrt((zr**2 + zi**2) / 2)})
+    df = pd.DataFrame(
+        {
+            "run_id": g_runs["run_id"].to_numpy(),
+            "omega": w,
+            "velocity": v,
+            "plowed_mass": M,
+            "G_re": g_runs["G_re"].to_numpy(float),
+            "G_im": g_runs["G_im"].to_numpy(float),
+            "G_stderr": se,
+            "G_pred_re": Gp.real,
+            "G_pred_im": Gp.imag,
+            "z_re": zr,
+            "z_im": zi,
+            "z": np.sqrt((zr**2 + zi**2) / 2),
+        }
+    )
     chisqr = float(np.sum(zr**2 + zi**2))
     nd = 2 * len(df)
-    return df[cols], {"chisqr": chisqr, "ndata": nd, "redchi": chisqr / nd,
-                      "p_value": distributions.chi2_sf(chisqr, nd),
-                      "method": "G = b + i(c w - P v/(chi w)) with b, c from the fitted laws; "
-                                "z includes the prediction's propagated uncertainty"
-                                + (" and the sand's run-to-run spread of b, c, P (one run)"
-                                   if tau2 else "")}
+    return df[cols], {
+        "chisqr": chisqr,
+        "ndata": nd,
+        "redchi": chisqr / nd,
+        "p_value": distributions.chi2_sf(chisqr, nd),
+        "method": "G = b + i(c w - P v/(chi w)) with b, c from the fitted laws; "
+        "z includes the prediction's propagated uncertainty"
+        + (" and the sand's run-to-run spread of b, c, P (one run)" if tau2 else ""),
+    }
 
 
 # ----------------------------------------------------------------------------- result object
@@ -1235,15 +1482,29 @@ def _params_json(values, stderr, units=None):
         v = float(val)
         # Parameter.__getstate__: name, value, vary, expr, min, max, brute_step, stderr,
         # correl, init_value, user_data
-        params.append([k, v, False, None, -math.inf, math.inf, None,
-                       finite_or_none(stderr.get(k)), None, v, None])
+        params.append(
+            [
+                k,
+                v,
+                False,
+                None,
+                -math.inf,
+                math.inf,
+                None,
+                finite_or_none(stderr.get(k)),
+                None,
+                v,
+                None,
+            ]
+        )
     return json.dumps({"unique_symbols": {p[0]: p[1] for p in params}, "params": params})
 
 
 _STDERR_METHOD = {
     "random_effects": "random effects: each run (or group) counts with its variance plus the "
-                      "between-run variance tau2 (REML), which is in the stderr; spread = tau",
-    "weighted": "from the runs' stderr, scaled by max(1, sqrt(redchi))"}
+    "between-run variance tau2 (REML), which is in the stderr; spread = tau",
+    "weighted": "from the runs' stderr, scaled by max(1, sqrt(redchi))",
+}
 
 
 def _sub_covariance(names, cov, want, stderr):
@@ -1266,8 +1527,11 @@ def _full_covariance(names, cov, corr, effects, chi, mu):
     covariance`), so the constants of one campaign are correlated with its χ and μ when the
     runs' spread is not 0. Returns (names, cov, correlation record); unchanged without χ or μ.
     """
-    extra = [(n, r) for n, r in (("chi", chi), ("mu", mu))
-             if r.get(n) is not None and r.get(f"{n}_stderr")]
+    extra = [
+        (n, r)
+        for n, r in (("chi", chi), ("mu", mu))
+        if r.get(n) is not None and r.get(f"{n}_stderr")
+    ]
     if cov is None or not extra:
         return names, cov, corr
     names = list(names)
@@ -1278,9 +1542,14 @@ def _full_covariance(names, cov, corr, effects, chi, mu):
     for j, (n, r) in enumerate(extra):
         full[k + j, k + j] = r[f"{n}_stderr"] ** 2
         if usable and (r.get("spread") or 0) > 0:
-            cross = randeff.shared_run_covariance(effects["gain"], effects["model_im"],
-                                                  effects["run_ids"], r.get("weights") or {},
-                                                  r[n], r["spread"] ** 2)
+            cross = randeff.shared_run_covariance(
+                effects["gain"],
+                effects["model_im"],
+                effects["run_ids"],
+                r.get("weights") or {},
+                r[n],
+                r["spread"] ** 2,
+            )
             full[:k, k + j] = full[k + j, :k] = cross
     names += [n for n, _ in extra]
     return names, full, {"names": names, "matrix": _correlation(full).tolist()}
@@ -1301,23 +1570,37 @@ def _add_spreads(const, effects, chi, mu):
             if e["value"] is None:
                 continue
             sp, sp_se = randeff.relative_spread(e["value"], e["stderr"], t2[k], tcov[i, i])
-            e["spread"] = Spread(sp, _f(sp_se), e["unit"],
-                                 "run-to-run standard deviation: relative random effect of every "
-                                 "H run (REML) times the value").to_json()
+            e["spread"] = Spread(
+                sp,
+                _f(sp_se),
+                e["unit"],
+                "run-to-run standard deviation: relative random effect of every "
+                "H run (REML) times the value",
+            ).to_json()
     for name, res in (("chi", chi), ("mu", mu)):
         if const[name]["value"] is not None and res.get("spread") is not None:
             const[name]["spread"] = Spread(
-                float(res["spread"]), _f(res.get("spread_stderr")), const[name]["unit"],
-                "run-to-run standard deviation tau of the runs' values (REML)").to_json()
+                float(res["spread"]),
+                _f(res.get("spread_stderr")),
+                const[name]["unit"],
+                "run-to-run standard deviation tau of the runs' values (REML)",
+            ).to_json()
 
 
 def _heterogeneity(effects, chi, mu, blaw, wlaw):
     """The heterogeneity tests of every pool (Cochran's Q, p-value, I², τ²), by aggregate."""
-    out = {"chi": chi.get("heterogeneity"), "mu": mu.get("heterogeneity"),
-           "b_law": blaw.get("heterogeneity"), "omega_c_law": wlaw.get("heterogeneity")}
+    out = {
+        "chi": chi.get("heterogeneity"),
+        "mu": mu.get("heterogeneity"),
+        "b_law": blaw.get("heterogeneity"),
+        "omega_c_law": wlaw.get("heterogeneity"),
+    }
     if effects:
-        out["runs_H"] = ({"reason": effects["reason"]} if effects.get("values") is None else
-                         effects["heterogeneity"] | {"tau2_relative": effects["tau2"]})
+        out["runs_H"] = (
+            {"reason": effects["reason"]}
+            if effects.get("values") is None
+            else effects["heterogeneity"] | {"tau2_relative": effects["tau2"]}
+        )
     return out
 
 
@@ -1374,16 +1657,38 @@ def fit_campaign(runs, tier="accurate", profile=True, use_g=False, pooling="rand
     const = _law_constants(law, chi, mu)
     gdf, gsum = _g_check_of(sel["G"], const, law)
     const.update(_fit_provenance(runs, sel, groups, tier, law, chi, mu, blaw, wlaw, gsum))
-    return CampaignFit(constants=_clean(const), groups=groups,
-                       g_check=gdf, fits=LazyFits(records), tier=tier.name)
+    return CampaignFit(
+        constants=_clean(const), groups=groups, g_check=gdf, fits=LazyFits(records), tier=tier.name
+    )
 
 
-def _law(vals, se, nulls, method, stats_, corr=None, profile_v0=None, cov_names=(), cov=None,
-         use_g=False, effects=None):
+def _law(
+    vals,
+    se,
+    nulls,
+    method,
+    stats_,
+    corr=None,
+    profile_v0=None,
+    cov_names=(),
+    cov=None,
+    use_g=False,
+    effects=None,
+):
     """What a laws route hands on: values, errors, reasons, method, statistics, covariance."""
-    return {"vals": vals, "se": se, "nulls": nulls, "method": method, "stats": stats_,
-            "corr": corr, "profile_v0": profile_v0, "cov_names": cov_names, "cov": cov,
-            "use_g": use_g, "effects": effects}
+    return {
+        "vals": vals,
+        "se": se,
+        "nulls": nulls,
+        "method": method,
+        "stats": stats_,
+        "corr": corr,
+        "profile_v0": profile_v0,
+        "cov_names": cov_names,
+        "cov": cov,
+        "use_g": use_g,
+        "effects": effects,
+    }
 
 
 def _two_stage_laws(groups, blaw, wlaw, records, pooling="random_effects"):
@@ -1393,8 +1698,9 @@ def _two_stage_laws(groups, blaw, wlaw, records, pooling="random_effects"):
     gP = groups[np.isfinite(groups["P"]) & (groups["P_stderr"] > 0)]
     if len(gP):
         Pg = gP["P"].to_numpy(float)
-        coef, covP, _, hetP = _pooled_fit(np.ones(Pg.size), Pg, gP["P_stderr"].to_numpy(float),
-                                          pooling)
+        coef, covP, _, hetP = _pooled_fit(
+            np.ones(Pg.size), Pg, gP["P_stderr"].to_numpy(float), pooling
+        )
         vals["P"], se["P"] = float(coef[0]), math.sqrt(covP[0, 0])
     else:
         vals["P"], se["P"], hetP = None, None, None
@@ -1402,18 +1708,27 @@ def _two_stage_laws(groups, blaw, wlaw, records, pooling="random_effects"):
     if vals["C0"] is None:
         nulls["C0"] = nulls["v0"] = wlaw["reason"]
     elif vals["C0"] < 3 * se["C0"]:
-        nulls["v0"] = (f"C0 is not significantly positive (C0/stderr = {vals['C0'] / se['C0']:.2g}):"
-                       " the damping c is compatible with 0, so v0 is not determined")
+        nulls["v0"] = (
+            f"C0 is not significantly positive (C0/stderr = {vals['C0'] / se['C0']:.2g}):"
+            " the damping c is compatible with 0, so v0 is not determined"
+        )
     if vals["P"] is None:
         nulls["P"] = "no group with two or more frequencies: P is not determined"
-    how = {"random_effects": "random-effects (REML)", CARRIED: "random-effects (the runs' sand in "
-           "the groups' errors, tau2 0 between groups)"}.get(pooling, "weighted")
-    method = {"B0": f"{how} line b = B0 v through the origin over the groups",
-              "C0": f"{how} line omega_c sqrt(<M>) = (v + v0)/sqrt(C0) over the groups",
-              "P": f"{how} mean of the groups' P"}
+    how = {
+        "random_effects": "random-effects (REML)",
+        CARRIED: "random-effects (the runs' sand in the groups' errors, tau2 0 between groups)",
+    }.get(pooling, "weighted")
+    method = {
+        "B0": f"{how} line b = B0 v through the origin over the groups",
+        "C0": f"{how} line omega_c sqrt(<M>) = (v + v0)/sqrt(C0) over the groups",
+        "P": f"{how} mean of the groups' P",
+    }
     method["v0"] = method["C0"]
-    stats_ = {"b_law_redchi": blaw["redchi"], "omega_c_law_redchi": wlaw.get("redchi"),
-              "n_groups": len(groups)}
+    stats_ = {
+        "b_law_redchi": blaw["redchi"],
+        "omega_c_law_redchi": wlaw.get("redchi"),
+        "n_groups": len(groups),
+    }
     corr = None
     if "cov" in wlaw:
         cc = wlaw["cov"]
@@ -1440,8 +1755,9 @@ def _p_gain(h_runs, groups, effects, law):
     ok = np.isfinite(groups["P"]) & (groups["P_stderr"] > 0)
     wg = np.where(ok, 1 / (groups["P_stderr"].to_numpy(float) ** 2 + tau2), 0.0)
     wg = wg / wg.sum()
-    for (M, v), g in h_runs.groupby([h_runs["plowed_mass"].map(_key),
-                                      h_runs["velocity"].map(_key)], sort=True):
+    for (M, v), g in h_runs.groupby(
+        [h_runs["plowed_mass"].map(_key), h_runs["velocity"].map(_key)], sort=True
+    ):
         at = h_runs.index.get_indexer(g.index)
         if (M, v) not in key:
             continue
@@ -1468,13 +1784,18 @@ def _two_stage_covariance(law, h_runs, groups, effects, chi, mu):
     """
     if law["vals"].get("P") is None or "P" in law["nulls"]:
         return
-    extra = [(n, r) for n, r in (("chi", chi), ("mu", mu))
-             if r.get(n) is not None and r.get(f"{n}_stderr")]
+    extra = [
+        (n, r)
+        for n, r in (("chi", chi), ("mu", mu))
+        if r.get(n) is not None and r.get(f"{n}_stderr")
+    ]
     lines = law.get("cov_lines") is not None and law["vals"].get("C0") is not None
     names = (["C0", "v0"] if lines else []) + ["P"]
     names += [n for n, _ in extra]
-    sd = {**{k: law["se"][k] for k in ("C0", "v0", "P") if k in names}, **{
-        n: r[f"{n}_stderr"] for n, r in extra}}
+    sd = {
+        **{k: law["se"][k] for k in ("C0", "v0", "P") if k in names},
+        **{n: r[f"{n}_stderr"] for n, r in extra},
+    }
     cov = np.diag([sd[n] ** 2 for n in names])
     if lines:
         cov[:2, :2] = law["cov_lines"]
@@ -1485,8 +1806,14 @@ def _two_stage_covariance(law, h_runs, groups, effects, chi, mu):
         ip = names.index("P")
         for n, r in extra:
             if (r.get("spread") or 0) > 0:
-                c = randeff.shared_run_covariance(full_gain, model_im, list(h_runs["run_id"]),
-                                                  r.get("weights") or {}, r[n], r["spread"] ** 2)
+                c = randeff.shared_run_covariance(
+                    full_gain,
+                    model_im,
+                    list(h_runs["run_id"]),
+                    r.get("weights") or {},
+                    r[n],
+                    r["spread"] ** 2,
+                )
                 cov[ip, names.index(n)] = cov[names.index(n), ip] = float(c[0])
                 crossed = True
     law["cov_names"], law["cov"] = names, cov
@@ -1498,22 +1825,37 @@ def _global_laws(sel, groups, chi, mu, profile, use_g, records, pooling="random_
     """Accurate route: one global fit of every H run (and the G runs with `use_g`)."""
     # G = b + i(c w - P v/(chi w)) divides by chi: a chi of 0 (or below) cannot take part.
     use = use_g and len(sel["G"]) > 0 and chi.get("chi") is not None and chi["chi"] > 0
-    gf = global_fit(sel["H"], profile=profile, g_runs=sel["G"] if use else None,
-                    chi=chi.get("chi") if use else None, pooling=pooling)
+    gf = global_fit(
+        sel["H"],
+        profile=profile,
+        g_runs=sel["G"] if use else None,
+        chi=chi.get("chi") if use else None,
+        pooling=pooling,
+    )
     records["global"] = gf.pop("record")
     m = "global weighted lmfit fit of every H run, H = -B0 v + i(P v/w - C0 <M> P v w/(v+v0)^2)"
     if use:
         m += "; and every G run, G = B0 v + i(C0 <M> P v w/(v+v0)^2 - P v/(chi w)), chi fixed"
-    stats_ = {k: gf[k] for k in ("chisqr", "redchi", "nfree", "ndata", "stderr_scale",
-                                 "n_g_runs")}
+    stats_ = {k: gf[k] for k in ("chisqr", "redchi", "nfree", "ndata", "stderr_scale", "n_g_runs")}
     stats_["n_groups"] = len(groups)
     stats_["n_runs"] = len(sel["H"])
     effects = gf["run_effects"]
-    names, cov, corr = _full_covariance(gf["names"], gf["covar"], gf["correlation"], effects,
-                                        chi, mu)
-    return _law(dict(gf["values"]), dict(gf["stderr"]), dict(gf["null"]),
-                {k: m for k in _GLOBAL}, stats_, corr, gf["profile_v0"], names, cov, use,
-                effects)
+    names, cov, corr = _full_covariance(
+        gf["names"], gf["covar"], gf["correlation"], effects, chi, mu
+    )
+    return _law(
+        dict(gf["values"]),
+        dict(gf["stderr"]),
+        dict(gf["null"]),
+        {k: m for k in _GLOBAL},
+        stats_,
+        corr,
+        gf["profile_v0"],
+        names,
+        cov,
+        use,
+        effects,
+    )
 
 
 def _law_constants(law, chi, mu):
@@ -1527,14 +1869,24 @@ def _law_constants(law, chi, mu):
             const[k] = _entry(k, vals[k], se.get(k), law["method"][k])
     if law["profile_v0"] and const["v0"]["value"] is not None:
         const["v0"]["profile_interval"] = law["profile_v0"]
-    mean_of = ("random-effects mean (REML tau2)" if law["pooling"] == "random_effects" else
-               "weighted mean")
-    const["chi"] = (_entry("chi", chi["chi"], chi["chi_stderr"],
-                           f"{mean_of} of the imposed_flat runs' telemeter ratio")
-                    if chi.get("chi") is not None else _null("chi", chi["reason"]))
-    const["mu"] = (_entry("mu", mu["mu"], mu.get("mu_stderr"),
-                          f"{mean_of} of the runs' mean lift / (<M> g)")
-                   if mu.get("mu") is not None else _null("mu", mu["reason"]))
+    mean_of = (
+        "random-effects mean (REML tau2)" if law["pooling"] == "random_effects" else "weighted mean"
+    )
+    const["chi"] = (
+        _entry(
+            "chi",
+            chi["chi"],
+            chi["chi_stderr"],
+            f"{mean_of} of the imposed_flat runs' telemeter ratio",
+        )
+        if chi.get("chi") is not None
+        else _null("chi", chi["reason"])
+    )
+    const["mu"] = (
+        _entry("mu", mu["mu"], mu.get("mu_stderr"), f"{mean_of} of the runs' mean lift / (<M> g)")
+        if mu.get("mu") is not None
+        else _null("mu", mu["reason"])
+    )
     const["rho"] = _rho_entry(const, law["cov_names"], law["cov"])
     _add_spreads(const, law["effects"], chi, mu)
     return const
@@ -1544,13 +1896,17 @@ def _rho_entry(const, cov_names=(), cov=None):
     """rho = P/(mu g chi) with its error, or null with the reason."""
     miss = [k for k in ("P", "mu", "chi") if const[k]["value"] is None]
     # mu and chi divide: a measured value of 0 (or below, unphysical) leaves rho undefined.
-    bad = [f"{k} = {const[k]['value']:.3g}" for k in ("mu", "chi")
-           if k not in miss and not const[k]["value"] > 0]
+    bad = [
+        f"{k} = {const[k]['value']:.3g}"
+        for k in ("mu", "chi")
+        if k not in miss and not const[k]["value"] > 0
+    ]
     if miss:
         return _null("rho", f"rho = P/(mu g chi) needs {', '.join(miss)}, undetermined")
     if bad:
-        return _null("rho", f"rho = P/(mu g chi) is undefined: measured {', '.join(bad)} "
-                            "(must be positive)")
+        return _null(
+            "rho", f"rho = P/(mu g chi) is undefined: measured {', '.join(bad)} (must be positive)"
+        )
     P_, m_, c_ = (const[k]["value"] for k in ("P", "mu", "chi"))
     rho = P_ / (m_ * GRAVITY * c_)
     # Delta method in absolute form for P (P = 0 is allowed), relative for mu and chi.
@@ -1558,9 +1914,17 @@ def _rho_entry(const, cov_names=(), cov=None):
     grad = np.array([1 / (m_ * GRAVITY * c_), -rho / m_, -rho / c_])
     C = _sub_covariance(cov_names, cov, ("P", "mu", "chi"), se_)
     rho_se = math.sqrt(max(float(grad @ C @ grad), 0.0))
-    return _entry("rho", rho, rho_se, "rho = P/(mu g chi), delta method with "
-                  + ("the covariance of P, mu, chi (shared runs)" if "chi" in cov_names
-                     else "errors of P, mu, chi independent"))
+    return _entry(
+        "rho",
+        rho,
+        rho_se,
+        "rho = P/(mu g chi), delta method with "
+        + (
+            "the covariance of P, mu, chi (shared runs)"
+            if "chi" in cov_names
+            else "errors of P, mu, chi independent"
+        ),
+    )
 
 
 def _g_check_of(g_runs, const, law):
@@ -1583,31 +1947,54 @@ def _fit_provenance(runs, sel, groups, tier, law, chi, mu, blaw, wlaw, gsum):
     wlaw_phase = fit_omega_c_law(groups, "omega_c_phase", pooling=law["group_pooling"])
     nM = sel["H"]["plowed_mass"].map(_key).nunique()
     nv = sel["H"]["velocity"].map(_key).nunique()
-    laws = {"b_vs_mass": blaw["mass_test"], "c_vs_mass": test_c_mass(groups, law["group_pooling"]),
-            "chi_vs_velocity": chi.get("velocity_test"), "chi_vs_wavenumber": chi.get("wavenumber_test"),
-            "omega_c_law": {k: _f(wlaw.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr", "redchi")}
-            | ({"reason": wlaw["reason"]} if "reason" in wlaw else {}),
-            "omega_c_phase_law": {k: _f(wlaw_phase.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr")}
-            | ({"reason": wlaw_phase["reason"]} if "reason" in wlaw_phase else {}),
-            "b_law": {"B0": _f(blaw["B0"]), "B0_stderr": _f(blaw["B0_stderr"]),
-                      "redchi": _f(blaw["redchi"])},
-            "chi_phase": chi.get("phase")}
+    laws = {
+        "b_vs_mass": blaw["mass_test"],
+        "c_vs_mass": test_c_mass(groups, law["group_pooling"]),
+        "chi_vs_velocity": chi.get("velocity_test"),
+        "chi_vs_wavenumber": chi.get("wavenumber_test"),
+        "omega_c_law": {
+            k: _f(wlaw.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr", "redchi")
+        }
+        | ({"reason": wlaw["reason"]} if "reason" in wlaw else {}),
+        "omega_c_phase_law": {
+            k: _f(wlaw_phase.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr")
+        }
+        | ({"reason": wlaw_phase["reason"]} if "reason" in wlaw_phase else {}),
+        "b_law": {
+            "B0": _f(blaw["B0"]),
+            "B0_stderr": _f(blaw["B0_stderr"]),
+            "redchi": _f(blaw["redchi"]),
+        },
+        "chi_phase": chi.get("phase"),
+    }
     if nM < 2:
-        laws["c_vs_mass"] = {"exponent": None, "stderr": None,
-                             "reason": "the campaign has a single plowed mass: c proportional to "
-                                       "<M> cannot be tested"}
+        laws["c_vs_mass"] = {
+            "exponent": None,
+            "stderr": None,
+            "reason": "the campaign has a single plowed mass: c proportional to "
+            "<M> cannot be tested",
+        }
     return {
         "tier": tier.name,
-        "method": {"tier": tier.name, "groups": _GROUP_METHOD[tier.group_engine],
-                   "stderr": _STDERR_METHOD[law["pooling"]], "pooling": law["pooling"],
-                   "G_runs_in_fit": bool(law["use_g"])},
-        "fit_statistics": law["stats"] | {"chi_redchi": _f(chi.get("redchi")), "n_velocities": int(nv),
-                                          "heterogeneity": _heterogeneity(law["effects"], chi, mu,
-                                                                          blaw, wlaw),
-                                          "n_masses": int(nM),
-                                          "n_rows": {"input": len(runs),
-                                                     "ok_or_warn": int(sel["n_ok"]),
-                                                     **{k: len(sel[k]) for k in ("H", "G", "chi", "mu")}}},
+        "method": {
+            "tier": tier.name,
+            "groups": _GROUP_METHOD[tier.group_engine],
+            "stderr": _STDERR_METHOD[law["pooling"]],
+            "pooling": law["pooling"],
+            "G_runs_in_fit": bool(law["use_g"]),
+        },
+        "fit_statistics": law["stats"]
+        | {
+            "chi_redchi": _f(chi.get("redchi")),
+            "n_velocities": int(nv),
+            "heterogeneity": _heterogeneity(law["effects"], chi, mu, blaw, wlaw),
+            "n_masses": int(nM),
+            "n_rows": {
+                "input": len(runs),
+                "ok_or_warn": int(sel["n_ok"]),
+                **{k: len(sel[k]) for k in ("H", "G", "chi", "mu")},
+            },
+        },
         "correlation": law["corr"],
         "laws": laws,
         "g_check": gsum,

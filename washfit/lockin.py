@@ -144,10 +144,18 @@ class LockinResult:
 
 def _check_omega_dt(omega, dt):
     omega = float(omega)
-    dt = positive_float(float(dt), "dt", DemodulationError,
-                        "sample interval dt must be a positive number, got {value!r}")
-    positive_float(omega, "omega", DemodulationError,
-                   "angular frequency omega must be a positive number, got {value!r}")
+    dt = positive_float(
+        float(dt),
+        "dt",
+        DemodulationError,
+        "sample interval dt must be a positive number, got {value!r}",
+    )
+    positive_float(
+        omega,
+        "omega",
+        DemodulationError,
+        "angular frequency omega must be a positive number, got {value!r}",
+    )
     nyquist = math.pi / dt
     if omega >= nyquist:
         raise DemodulationError(
@@ -284,7 +292,8 @@ def _as_channels(x):
     if x.size == 0:
         # reshape(-1, 0) cannot infer the channel count; and nothing to fit either way.
         raise DemodulationError(
-            f"demodulation needs samples, got an empty record of shape {x.shape}")
+            f"demodulation needs samples, got an empty record of shape {x.shape}"
+        )
     lead = x.shape[:-1]
     return x.reshape(-1, x.shape[-1]), lead
 
@@ -308,8 +317,13 @@ def _package(amp, cov, omega, lead, **kw):
     if np.any(snr[~np.isnan(snr)] < NO_SIGNAL_SNR):
         flags.append("no_signal")
     return LockinResult(
-        amplitude=amp.reshape(lead), stderr=(rms / math.sqrt(2.0)).reshape(lead), cov=cov,
-        snr=snr.reshape(lead), omega=omega, flags=sorted(set(flags)), **kw,
+        amplitude=amp.reshape(lead),
+        stderr=(rms / math.sqrt(2.0)).reshape(lead),
+        cov=cov,
+        snr=snr.reshape(lead),
+        omega=omega,
+        flags=sorted(set(flags)),
+        **kw,
     )
 
 
@@ -348,8 +362,17 @@ class FastDemodulator:
         When the record holds less than one period, or ω is at or above Nyquist.
     """
 
-    def __init__(self, omega, dt, n_samples, n_channels=1, t0=0.0, whole_periods=True,
-                 n_segments=16, block=None):
+    def __init__(
+        self,
+        omega,
+        dt,
+        n_samples,
+        n_channels=1,
+        t0=0.0,
+        whole_periods=True,
+        n_segments=16,
+        block=None,
+    ):
         self.omega, self.dt = _check_omega_dt(omega, dt)
         if whole_periods:
             self.n_use, self.n_periods = whole_period_samples(n_samples, omega, dt)
@@ -412,7 +435,7 @@ class FastDemodulator:
                 s[bi], q[bi] = self._masked(xb[bi], self._phasor, ci, start + bi * self.block)
             parts.append(s)
             qs.append(q)
-        tail = row[nb * self.block:]
+        tail = row[nb * self.block :]
         if tail.size:
             ph = self._phasor[: tail.size]
             tr = tail - ref
@@ -476,9 +499,9 @@ class FastDemodulator:
             row = xs[ci]
             k = 0
             for a, ln in zip(starts, lengths):
-                s, q = self._piece_sums(row[a - self.pos: a - self.pos + ln], ci, a)
-                sums[ci, k: k + s.shape[0]] = s
-                sq[ci, k: k + s.shape[0]] = q
+                s, q = self._piece_sums(row[a - self.pos : a - self.pos + ln], ci, a)
+                sums[ci, k : k + s.shape[0]] = s
+                sq[ci, k : k + s.shape[0]] = q
                 k += s.shape[0]
         self._starts.append(np.concatenate(bstarts).astype(np.int64))
         self._lengths.append(np.concatenate(blens).astype(np.int64))
@@ -531,8 +554,14 @@ class FastDemodulator:
         ginv = np.linalg.inv(gtot)
         tr = ginv[:, 1, 1] + ginv[:, 2, 2]
         self._tr = tr  # kept for the line-aware noise estimate of demodulate_fast
-        model = {"terms": ["offset"], "drift_degree": 0, "lap_harmonics": [],
-                 "excitation_harmonics": [], "criterion": None, "block": self.block}
+        model = {
+            "terms": ["offset"],
+            "drift_degree": 0,
+            "lap_harmonics": [],
+            "excitation_harmonics": [],
+            "criterion": None,
+            "block": self.block,
+        }
         nseg = seg_a.size
         if nseg >= 4 and np.all(n_valid > 3) and _normalized_cond(gram) < 1e8:
             cov = _batch_means_cov(gram, bvec, n_valid, amp_rel, n_tot)
@@ -547,9 +576,20 @@ class FastDemodulator:
             flags.append("few_periods")
         if 2 * (math.pi / self.dt - self.omega) < _TWO_PI / (self.n_use * self.dt):
             flags.append("near_nyquist")
-        return _finish(amp_rel, cov, self.omega, self.t0, lead, n_periods=self.n_periods,
-                       n_samples=int(n_tot.min()), n_masked=int(n_masked), tier="fast",
-                       flags=flags, model=model, noise_dof=dof)
+        return _finish(
+            amp_rel,
+            cov,
+            self.omega,
+            self.t0,
+            lead,
+            n_periods=self.n_periods,
+            n_samples=int(n_tot.min()),
+            n_masked=int(n_masked),
+            tier="fast",
+            flags=flags,
+            model=model,
+            noise_dof=dof,
+        )
 
     def _segments(self, starts, lengths):
         """Batch-means segment of each block (consecutive blocks, cut by sample index).
@@ -631,8 +671,17 @@ def _batch_means_cov(gram, bvec, n_valid, amp_rel, n_tot):
     return (dev @ dev.conj().T) / (n_valid.shape[1] - 1) / np.sqrt(np.outer(n_tot, n_tot))
 
 
-def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, block=None,
-                    lap_omega=None, n_noise_bins=10):
+def demodulate_fast(
+    x,
+    omega,
+    dt,
+    t0=0.0,
+    whole_periods=True,
+    n_segments=16,
+    block=None,
+    lap_omega=None,
+    n_noise_bins=10,
+):
     """Fast tier: whole-period three-parameter sine fit (≡ single-bin DFT) of each channel.
 
     Parameters
@@ -671,8 +720,16 @@ def demodulate_fast(x, omega, dt, t0=0.0, whole_periods=True, n_segments=16, blo
         infinite samples.
     """
     xc, lead = _as_channels(x)
-    demod = FastDemodulator(omega, dt, xc.shape[1], n_channels=xc.shape[0], t0=t0,
-                            whole_periods=whole_periods, n_segments=n_segments, block=block)
+    demod = FastDemodulator(
+        omega,
+        dt,
+        xc.shape[1],
+        n_channels=xc.shape[0],
+        t0=t0,
+        whole_periods=whole_periods,
+        n_segments=n_segments,
+        block=block,
+    )
     demod.update(xc)
     res = demod.result(lead)
     n_use = demod.n_use
@@ -692,12 +749,23 @@ def _fast_line_aware(x, res, demod, freqs, lead):
     tr = demod._tr
     dens = (rdft @ rdft.conj().T) / nf / np.sqrt(np.outer(n_valid, n_valid))
     cov = np.sqrt(np.outer(tr, tr)) * dens
-    model = dict(res.model, noise=f"residual density in {nf} bins next to omega "
-                                  "(lap lines left out)")
+    model = dict(
+        res.model, noise=f"residual density in {nf} bins next to omega (lap lines left out)"
+    )
     flags = [f for f in res.flags if f not in ("no_signal", "white_noise_stderr")]
-    return _package(amp, cov, res.omega, lead, n_periods=res.n_periods,
-                    n_samples=res.n_samples, n_masked=res.n_masked, tier="fast", flags=flags,
-                    model=model, noise_dof=2.0 * nf)
+    return _package(
+        amp,
+        cov,
+        res.omega,
+        lead,
+        n_periods=res.n_periods,
+        n_samples=res.n_samples,
+        n_masked=res.n_masked,
+        tier="fast",
+        flags=flags,
+        model=model,
+        noise_dof=2.0 * nf,
+    )
 
 
 #: Longest block of the noise-bin DFT; its (2(P+1), B) table stays in the L1/L2 cache. [1]
@@ -718,8 +786,14 @@ def _taylor_blocks(n, dt, dmax, n_freqs):
     bl = 1
     while bl <= max(1, min(_LINE_BLOCK, n)):
         theta = dmax * dt * (bl - 1) / 2.0
-        p = next((p for p in range(1, _TAYLOR_MAX + 1)
-                  if theta ** (p + 1) / math.factorial(p + 1) <= _TAYLOR_TOL), None)
+        p = next(
+            (
+                p
+                for p in range(1, _TAYLOR_MAX + 1)
+                if theta ** (p + 1) / math.factorial(p + 1) <= _TAYLOR_TOL
+            ),
+            None,
+        )
         if p is not None:
             cost = n * 2 * (p + 1) + -(-n // bl) * 400 * n_freqs
             if best is None or cost < best[0]:
@@ -756,9 +830,11 @@ class _BinMoments:
         # product is each block's sum (one pass fewer over the block). As (blocks, B) @
         # (B, 2P+3) the lap-aware fast fit of 2^25 samples ran 1.09-1.10x faster (medians of
         # six interleaved A/B runs) than with (2P+3, B) @ (B, blocks) and a separate sum.
-        self.table = np.ascontiguousarray(np.concatenate([self.vq * self.e1.real,
-                                                          self.vq * self.e1.imag,
-                                                          np.ones((1, self.bl))]).T)
+        self.table = np.ascontiguousarray(
+            np.concatenate(
+                [self.vq * self.e1.real, self.vq * self.e1.imag, np.ones((1, self.bl))]
+            ).T
+        )
         fact = np.array([math.factorial(q) for q in range(p + 1)], dtype=float)
         self.coef = (-1j * delta[:, None] * half * dt) ** np.arange(p + 1) / fact  # (F, P+1)
         # e^{-iω_f c_k dt} as e^{-iω c_k dt} e^{-iδ_f c_k dt}: the data and the fitted sine
@@ -774,8 +850,9 @@ class _BinMoments:
 
     def sine(self, amp, idx):
         """The fitted sine Re(A e^{i(ω n dt + ω t0)}) at sample indices `idx`."""
-        return np.real(amp * np.exp(1j * np.remainder(self.d * idx + self.omega * self.t0,
-                                                      _TWO_PI)))
+        return np.real(
+            amp * np.exp(1j * np.remainder(self.d * idx + self.omega * self.t0, _TWO_PI))
+        )
 
     def direct(self, r, idx):
         """Σ r_n e^{-iω_f n dt} over the samples `idx`, sample by sample (the NaN samples)."""
@@ -790,7 +867,7 @@ class _BinMoments:
         for b0 in range(0, nb, rows):
             b1 = min(nb, b0 + rows)
             # ref out sample by sample (in cache): a large offset never meets the phasors.
-            xb = np.subtract(row[b0 * bl: min(n, b1 * bl)], ref, dtype=np.float64)
+            xb = np.subtract(row[b0 * bl : min(n, b1 * bl)], ref, dtype=np.float64)
             if xb.size < (b1 - b0) * bl:  # the partial last block, zero-padded
                 xb = np.concatenate([xb, np.zeros((b1 - b0) * bl - xb.size)])
             xb = xb.reshape(-1, bl)
@@ -803,8 +880,11 @@ class _BinMoments:
                 m[bad] = sub @ self.table
                 masked.append((((b0 + bad) * bl)[:, None] + np.arange(bl))[nan])
         total = float(mom[:, -1].sum())
-        return (mom[:, :-1].T, total,
-                np.concatenate(masked).astype(float) if masked else np.zeros(0))
+        return (
+            mom[:, :-1].T,
+            total,
+            np.concatenate(masked).astype(float) if masked else np.zeros(0),
+        )
 
     def channel(self, row, amp, ref):
         """(R_f, valid samples) of one channel: r = row - fitted sine - offset, 0 at NaN."""
@@ -815,12 +895,15 @@ class _BinMoments:
         n_ok = self.n - masked.size
         ag = amp * self.g
         # The offset's normal equation: the mean of x - sine over the valid samples.
-        s_valid = (np.real(ag[:-1].sum() * np.conj(m1[0]) + ag[-1] * np.conj(t1[0]))
-                   - self.sine(amp, masked).sum())
+        s_valid = (
+            np.real(ag[:-1].sum() * np.conj(m1[0]) + ag[-1] * np.conj(t1[0]))
+            - self.sine(amp, masked).sum()
+        )
         off = (total - s_valid) / n_ok  # relative to ref
         mr = mom[:p1] + 1j * mom[p1:]
-        mr[:, :-1] -= (np.outer(0.5 * m0, ag[:-1]) + np.outer(0.5 * m2, np.conj(ag[:-1]))
-                       + off * m1[:, None])
+        mr[:, :-1] -= (
+            np.outer(0.5 * m0, ag[:-1]) + np.outer(0.5 * m2, np.conj(ag[:-1])) + off * m1[:, None]
+        )
         mr[:, -1] -= 0.5 * (t0 * ag[-1] + t2 * np.conj(ag[-1])) + off * t1
         rdft = np.einsum("fk,fk->f", self.rot, self.coef @ mr)
         # The closed form took sine + offset out of the NaN samples too: put it back.
@@ -930,10 +1013,14 @@ class _Design:
     def same_as(self, other):
         """True when `other` has the same regressors at every sample (same values, bit for bit)."""
         mine = self._lap_copy if self._lap_copy is not None else self.lap_phase
-        return (self.n_use == other.n_use and self.d == other.d and self.columns == other.columns
-                and self.max_drift == other.max_drift
-                and (mine is None) == (other.lap_phase is None)
-                and (mine is None or np.array_equal(mine, other.lap_phase, equal_nan=True)))
+        return (
+            self.n_use == other.n_use
+            and self.d == other.d
+            and self.columns == other.columns
+            and self.max_drift == other.max_drift
+            and (mine is None) == (other.lap_phase is None)
+            and (mine is None or np.array_equal(mine, other.lap_phase, equal_nan=True))
+        )
 
     def gram(self, valid):
         """The Gram matrix over the `valid` samples kept by :meth:`keep_gram`, or None."""
@@ -965,8 +1052,7 @@ class _Design:
                 out[2 + deg] = p1
         # Harmonics by repeated multiplication of e^{iθ}: one exp per base, not one per column.
         for prefix, base in (("lap", self.lap_phase), ("harm", None)):
-            where = {j: k for k, (name, j) in enumerate(self.columns)
-                     if name == f"{prefix}_cos"}
+            where = {j: k for k, (name, j) in enumerate(self.columns) if name == f"{prefix}_cos"}
             if not where:
                 continue
             zb = z if base is None else np.exp(1j * base[a:b])
@@ -1132,10 +1218,21 @@ def _select(gram, bvec, yy, n, design, forced, criterion, active):
     return cols, chosen, drift, best
 
 
-def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
-                        max_drift_degree=3, max_lap_harmonics=10, max_excitation_harmonics=3,
-                        criterion="bic", n_noise_bins=10, whole_periods=True,
-                        signal_is_lap_harmonic=False):
+def demodulate_accurate(
+    x,
+    omega,
+    dt,
+    t0=0.0,
+    lap_phase=None,
+    lap_omega=None,
+    max_drift_degree=3,
+    max_lap_harmonics=10,
+    max_excitation_harmonics=3,
+    criterion="bic",
+    n_noise_bins=10,
+    whole_periods=True,
+    signal_is_lap_harmonic=False,
+):
     """Accurate tier: sine fit with nuisance regressors chosen by an information criterion.
 
     All channels share one design (so their errors' cross-covariance, needed by ratios such as
@@ -1191,19 +1288,28 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
     if criterion not in ("bic", "aic"):
         raise DemodulationError(f"criterion must be 'bic' or 'aic', got {criterion!r}")
     rec = _accurate_record(x, omega, dt, whole_periods, lap_phase, lap_omega)
-    design, forced, lines = _accurate_design(rec, omega, dt, max_drift_degree, max_lap_harmonics,
-                                             max_excitation_harmonics, signal_is_lap_harmonic)
+    design, forced, lines = _accurate_design(
+        rec,
+        omega,
+        dt,
+        max_drift_degree,
+        max_lap_harmonics,
+        max_excitation_harmonics,
+        signal_is_lap_harmonic,
+    )
     y, valid = rec.y, rec.valid
     gram = design.gram(valid)
     if gram is None:
-        gram, bvec = _chunk_sums(design, valid, lambda a, b, xd: xd.T @ xd,
-                                 lambda a, b, xd: xd.T @ y[:, a:b].T)
+        gram, bvec = _chunk_sums(
+            design, valid, lambda a, b, xd: xd.T @ xd, lambda a, b, xd: xd.T @ y[:, a:b].T
+        )
         design.keep_gram(valid, gram)
     else:
-        bvec, = _chunk_sums(design, valid, lambda a, b, xd: xd.T @ y[:, a:b].T)
+        (bvec,) = _chunk_sums(design, valid, lambda a, b, xd: xd.T @ y[:, a:b].T)
     yy = np.einsum("cn,cn->c", y, y)
-    cols, chosen, drift, crit = _select(gram, bvec, yy, rec.n_valid, design, forced, criterion,
-                                        yy > 0)
+    cols, chosen, drift, crit = _select(
+        gram, bvec, yy, rec.n_valid, design, forced, criterion, yy > 0
+    )
     g = gram[np.ix_(cols, cols)]
     scale = np.sqrt(np.diag(g))
     gn = g / np.outer(scale, scale)
@@ -1213,16 +1319,29 @@ def demodulate_accurate(x, omega, dt, t0=0.0, lap_phase=None, lap_omega=None,
     ginv = np.linalg.inv(gn) / np.outer(scale, scale)
     beta = ginv @ bvec[cols]  # (p, C)
     amp_rel = beta[1] - 1j * beta[2]
-    fitted = ([j * rec.lap_omega for j in model["lap_harmonics"]]
-              + [h * omega for h in model["excitation_harmonics"]])
-    freqs = noise_frequencies(omega, dt, rec.n_use, fitted, n_noise_bins,
-                              rec.lap_omega if lines else None)
+    fitted = [j * rec.lap_omega for j in model["lap_harmonics"]] + [
+        h * omega for h in model["excitation_harmonics"]
+    ]
+    freqs = noise_frequencies(
+        omega, dt, rec.n_use, fitted, n_noise_bins, rec.lap_omega if lines else None
+    )
     dens, dof = _residual_density(design, rec, beta, cols, freqs, dt, model)
     cov = (ginv[1, 1] + ginv[2, 2]) * dens
     _lap_amplitudes(model, design, cols, beta, ginv, dens)
-    return _finish(amp_rel, cov, omega, t0, rec.lead, n_periods=rec.n_periods,
-                   n_samples=rec.n_valid, n_masked=rec.n_masked, tier="accurate",
-                   flags=rec.flags, model=model, noise_dof=dof)
+    return _finish(
+        amp_rel,
+        cov,
+        omega,
+        t0,
+        rec.lead,
+        n_periods=rec.n_periods,
+        n_samples=rec.n_valid,
+        n_masked=rec.n_masked,
+        tier="accurate",
+        flags=rec.flags,
+        model=model,
+        noise_dof=dof,
+    )
 
 
 @dataclasses.dataclass
@@ -1273,12 +1392,29 @@ def _accurate_record(x, omega, dt, whole_periods, lap_phase, lap_omega):
     mean = y.sum(axis=1) / n_valid
     y -= mean[:, None]  # centring first keeps tiny amplitudes on large offsets exact
     y[:, ~valid] = 0.0
-    return _Record(y, valid, lead, n_use, n_periods, n_valid, n_masked, lap_phase, lap_omega,
-                   ["masked_samples"] if n_masked else [])
+    return _Record(
+        y,
+        valid,
+        lead,
+        n_use,
+        n_periods,
+        n_valid,
+        n_masked,
+        lap_phase,
+        lap_omega,
+        ["masked_samples"] if n_masked else [],
+    )
 
 
-def _accurate_design(rec, omega, dt, max_drift_degree, max_lap_harmonics,
-                     max_excitation_harmonics, signal_is_lap_harmonic):
+def _accurate_design(
+    rec,
+    omega,
+    dt,
+    max_drift_degree,
+    max_lap_harmonics,
+    max_excitation_harmonics,
+    signal_is_lap_harmonic,
+):
     """Candidate regressors, the terms forced into the model, and whether lap lines resolve."""
     nyq = math.pi / dt
     res = _TWO_PI / (rec.n_use * dt)  # frequency resolution of the record [rad s-1]
@@ -1286,9 +1422,9 @@ def _accurate_design(rec, omega, dt, max_drift_degree, max_lap_harmonics,
     if rec.lap_omega is not None and rec.lap_omega > 0:
         if rec.lap_phase is None:
             rec.lap_phase = np.remainder(rec.lap_omega * dt * np.arange(rec.n_use), _TWO_PI)
-        lap_js, forced, lines = _lap_candidates(omega, rec.lap_omega, nyq, res,
-                                                max_lap_harmonics, signal_is_lap_harmonic,
-                                                rec.flags)
+        lap_js, forced, lines = _lap_candidates(
+            omega, rec.lap_omega, nyq, res, max_lap_harmonics, signal_is_lap_harmonic, rec.flags
+        )
     if 2 * (nyq - omega) < res:
         rec.flags.append("near_nyquist")  # ω and its alias -ω + 2π/dt are not resolved
     harm_hs = [h for h in range(2, int(max_excitation_harmonics) + 1) if h * omega < 0.95 * nyq]
@@ -1297,16 +1433,16 @@ def _accurate_design(rec, omega, dt, max_drift_degree, max_lap_harmonics,
         rec.flags.append("few_periods")
         if max_drift >= 1:
             forced.append(("drift", 1))  # a slow sine and a trend trade off: show it
-    design = _shared_design(_Design(rec.n_use, omega * dt, rec.lap_phase, max_drift, lap_js,
-                                    harm_hs))
+    design = _shared_design(
+        _Design(rec.n_use, omega * dt, rec.lap_phase, max_drift, lap_js, harm_hs)
+    )
     p_all = len(design.columns)
     if rec.n_valid <= p_all + 2:
         raise DemodulationError(f"{rec.n_valid} valid samples cannot fit {p_all} regressors")
     return design, forced, lines
 
 
-def _lap_candidates(omega, lap_omega, nyq, res, max_lap_harmonics, signal_is_lap_harmonic,
-                    flags):
+def _lap_candidates(omega, lap_omega, nyq, res, max_lap_harmonics, signal_is_lap_harmonic, flags):
     """Lap harmonics to try, those forced in (confounded with ω), and whether lines resolve."""
     jmax = int(min(max_lap_harmonics, math.floor(0.95 * nyq / lap_omega)))
     lap_js = list(range(1, jmax + 1))
@@ -1366,11 +1502,21 @@ def _accurate_model(chosen, drift, criterion, crit, cond):
     """The ``model`` dict of the terms the criterion chose."""
     lap_used = sorted(k[1] for k in chosen if k[0] == "lap")
     harm_used = sorted(k[1] for k in chosen if k[0] == "harm")
-    terms = (["offset"] + ([f"drift{drift}"] if drift else []) + [f"lap{j}" for j in lap_used]
-             + [f"harm{h}" for h in harm_used])
-    return {"terms": terms,
-            "drift_degree": drift, "lap_harmonics": lap_used, "excitation_harmonics": harm_used,
-            "criterion": criterion, "criterion_value": crit, "condition": cond}
+    terms = (
+        ["offset"]
+        + ([f"drift{drift}"] if drift else [])
+        + [f"lap{j}" for j in lap_used]
+        + [f"harm{h}" for h in harm_used]
+    )
+    return {
+        "terms": terms,
+        "drift_degree": drift,
+        "lap_harmonics": lap_used,
+        "excitation_harmonics": harm_used,
+        "criterion": criterion,
+        "criterion_value": crit,
+        "condition": cond,
+    }
 
 
 def _unidentifiable(rec, omega, model):
@@ -1380,10 +1526,19 @@ def _unidentifiable(rec, omega, model):
     c = rec.y.shape[0]
     amp = np.full(c, np.nan + 1j * np.nan)
     cov = np.diag(np.full(c, np.inf)).astype(complex)
-    return LockinResult(amplitude=amp.reshape(rec.lead), stderr=np.full(rec.lead, np.inf),
-                        cov=cov, snr=np.full(rec.lead, np.nan), omega=omega,
-                        n_periods=rec.n_periods, n_samples=rec.n_valid, n_masked=rec.n_masked,
-                        tier="accurate", flags=sorted(set(rec.flags)), model=model)
+    return LockinResult(
+        amplitude=amp.reshape(rec.lead),
+        stderr=np.full(rec.lead, np.inf),
+        cov=cov,
+        snr=np.full(rec.lead, np.nan),
+        omega=omega,
+        n_periods=rec.n_periods,
+        n_samples=rec.n_valid,
+        n_masked=rec.n_masked,
+        tier="accurate",
+        flags=sorted(set(rec.flags)),
+        model=model,
+    )
 
 
 def _residual_density(design, rec, beta, cols, freqs, dt, model):
@@ -1398,15 +1553,17 @@ def _residual_density(design, rec, beta, cols, freqs, dt, model):
         return y[:, a:b] - beta.T @ xd[:, cols].T  # zero at masked samples: both terms are
 
     if len(freqs) >= 4:
-        rdft, = _chunk_sums(design, rec.valid,
-                            lambda a, b, xd: residual(a, b, xd) @ _phasors(a, b, dt, freqs))
+        (rdft,) = _chunk_sums(
+            design, rec.valid, lambda a, b, xd: residual(a, b, xd) @ _phasors(a, b, dt, freqs)
+        )
         model["noise"] = f"residual density in {freqs.size} bins next to omega"
         return (rdft @ rdft.conj().T) / freqs.size / rec.n_valid, 2.0 * freqs.size
+
     def residual_gram(a, b, xd):
         r = residual(a, b, xd)
         return r @ r.T
 
-    r2, = _chunk_sums(design, rec.valid, residual_gram)
+    (r2,) = _chunk_sums(design, rec.valid, residual_gram)
     rec.flags.append("white_noise_stderr")
     model["noise"] = "white-noise residual variance"
     nfree = max(rec.n_valid - len(cols), 1)
@@ -1471,15 +1628,23 @@ def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
     return _demodulate_fast_route(x, omega, dt, t0, **kwargs)
 
 
-def _demodulate_fast_route(x, omega, dt, t0, lap_omega=None, signal_is_lap_harmonic=False,
-                           **kwargs):
+def _demodulate_fast_route(
+    x, omega, dt, t0, lap_omega=None, signal_is_lap_harmonic=False, **kwargs
+):
     """The fast tier as :func:`demodulate` runs it (lap metadata used for flags and noise)."""
-    keep = {k: v for k, v in kwargs.items()
-            if k in ("whole_periods", "n_segments", "block", "n_noise_bins")}
-    res = demodulate_fast(x, omega, dt, t0=t0,
-                          lap_omega=None if signal_is_lap_harmonic else lap_omega, **keep)
-    if (lap_omega and not signal_is_lap_harmonic
-            and lap_confusion(omega, lap_omega, res.n_samples * float(dt))):
+    keep = {
+        k: v
+        for k, v in kwargs.items()
+        if k in ("whole_periods", "n_segments", "block", "n_noise_bins")
+    }
+    res = demodulate_fast(
+        x, omega, dt, t0=t0, lap_omega=None if signal_is_lap_harmonic else lap_omega, **keep
+    )
+    if (
+        lap_omega
+        and not signal_is_lap_harmonic
+        and lap_confusion(omega, lap_omega, res.n_samples * float(dt))
+    ):
         res.flags = sorted(set(res.flags) | {"confounded_lap_harmonic"})
     return res
 
@@ -1528,8 +1693,12 @@ def refine_omega(x, omega, dt, span=1.0):
         beta, *_ = np.linalg.lstsq(design, xc, rcond=None)
         return -float(beta @ (design.T @ xc))
 
-    out = minimize_scalar(neg, bounds=(omega - span * res, omega + span * res), method="bounded",
-                          options={"xatol": res * 1e-6})
+    out = minimize_scalar(
+        neg,
+        bounds=(omega - span * res, omega + span * res),
+        method="bounded",
+        options={"xatol": res * 1e-6},
+    )
     return float(out.x)
 
 
@@ -1569,8 +1738,11 @@ def demodulate_xr(obj, omega, tier="fast", dim="time", lap_phase=None, **kwargs)
     import xarray as xr
 
     if isinstance(obj, xr.Dataset):
-        return {name: demodulate_xr(obj[name], omega, tier=tier, dim=dim, lap_phase=lap_phase,
-                                    **kwargs) for name in obj.data_vars if dim in obj[name].dims}
+        return {
+            name: demodulate_xr(obj[name], omega, tier=tier, dim=dim, lap_phase=lap_phase, **kwargs)
+            for name in obj.data_vars
+            if dim in obj[name].dims
+        }
     t = np.asarray(obj[dim].values, dtype=np.float64)
     if t.size < 2:
         raise DemodulationError(f"coordinate {dim!r} needs at least two samples")
@@ -1592,16 +1764,22 @@ def demodulate_xr(obj, omega, tier="fast", dim="time", lap_phase=None, **kwargs)
     if lap_phase is not None:
         args.append(lap_phase)
         core.append([dim])
-    amp, err, snr = xr.apply_ufunc(kernel, *args, input_core_dims=core,
-                                   output_core_dims=[[], [], []], keep_attrs=False)
+    amp, err, snr = xr.apply_ufunc(
+        kernel, *args, input_core_dims=core, output_core_dims=[[], [], []], keep_attrs=False
+    )
     r = meta["result"]
     out = xr.Dataset({"amplitude": amp, "stderr": err, "snr": snr})
     units = obj.attrs.get("units")
     if units:
         out["amplitude"].attrs["units"] = units
         out["stderr"].attrs["units"] = units
-    out.attrs.update(omega=r.omega, n_periods=r.n_periods, n_samples=r.n_samples,
-                     tier=r.tier, flags=";".join(r.flags))
+    out.attrs.update(
+        omega=r.omega,
+        n_periods=r.n_periods,
+        n_samples=r.n_samples,
+        tier=r.tier,
+        flags=";".join(r.flags),
+    )
     return out
 
 

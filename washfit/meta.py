@@ -180,11 +180,20 @@ class Pooled:
 
     def heterogeneity(self):
         """The heterogeneity record {Q, df, p_value, I2, tau2, tau, method, within_dof} (JSON-ready)."""
-        return {"Q": float(self.Q), "df": int(self.df), "p_value": float(self.p_value),
-                "I2": float(self.I2), "tau2": float(self.tau2), "tau": float(self.tau),
-                "tau_interval_68": [float(t) for t in self.tau_interval], "k": int(self.k),
-                "tau2_method": self.method, "stderr_method": self.stderr_method,
-                "hartung_knapp_q": float(self.hk_factor), "within_dof": self.within_dof}
+        return {
+            "Q": float(self.Q),
+            "df": int(self.df),
+            "p_value": float(self.p_value),
+            "I2": float(self.I2),
+            "tau2": float(self.tau2),
+            "tau": float(self.tau),
+            "tau_interval_68": [float(t) for t in self.tau_interval],
+            "k": int(self.k),
+            "tau2_method": self.method,
+            "stderr_method": self.stderr_method,
+            "hartung_knapp_q": float(self.hk_factor),
+            "within_dof": self.within_dof,
+        }
 
 
 def _dof_array(dof, size):
@@ -222,8 +231,10 @@ def dof_factor(dof, size=None):
     nu = _dof_array(dof, size)
     known = ~np.isfinite(nu)
     if np.any(nu[~known] <= 2):
-        raise ValueError("a variance estimated from <= 2 degrees of freedom has no finite t "
-                         "variance: dof must be > 2 (or NaN/inf when known)")
+        raise ValueError(
+            "a variance estimated from <= 2 degrees of freedom has no finite t "
+            "variance: dof must be > 2 (or NaN/inf when known)"
+        )
     f = np.where(known, 1.0, nu / np.where(known, 3.0, nu - 2))
     return float(f) if f.ndim == 0 else f
 
@@ -471,8 +482,11 @@ def variance_components(y, se, X=None, A=None, start=None, tol=1e-10, dof=None):
     # moment start: the excess mean square, shared out over the components
     _, _, r0 = _wls(y, X, 1 / v)
     exc = max(0.0, float(np.mean(r0**2 - v)))
-    t = (np.full(m, exc / max(float(A.mean(axis=0).sum()), 1e-300)) if start is None
-         else np.clip(np.asarray(start, float), 0, None))
+    t = (
+        np.full(m, exc / max(float(A.mean(axis=0).sum()), 1e-300))
+        if start is None
+        else np.clip(np.asarray(start, float), 0, None)
+    )
     for _ in range(_MAX_ITER):
         diag_p, Pr, info = _reml_parts(y, v, X, A, t)
         score = 0.5 * (A.T @ (Pr**2 - diag_p))
@@ -618,10 +632,23 @@ def pool(y, se, X=None, method="reml", stderr=None, dof=None):
         if t2cov is None:  # the information at this τ² (one scoring step from it, cheap)
             _, t2cov = variance_components(y, sev, X, start=[tau2])  # PM/DL: at their τ²
         t2se = float(math.sqrt(t2cov[0, 0])) if np.isfinite(t2cov[0, 0]) else float("nan")
-    return Pooled(estimate=beta, cov=cov, stderr=np.sqrt(np.diag(cov)), tau2=float(tau2),
-                  tau2_stderr=t2se, tau_interval=_tau_interval(y, v, X, df), Q=Q, df=int(df),
-                  p_value=pval, I2=I2, hk_factor=q, k=int(k), method=method, stderr_method=stderr,
-                  within_dof=median_dof(dof))
+    return Pooled(
+        estimate=beta,
+        cov=cov,
+        stderr=np.sqrt(np.diag(cov)),
+        tau2=float(tau2),
+        tau2_stderr=t2se,
+        tau_interval=_tau_interval(y, v, X, df),
+        Q=Q,
+        df=int(df),
+        p_value=pval,
+        I2=I2,
+        hk_factor=q,
+        k=int(k),
+        method=method,
+        stderr_method=stderr,
+        within_dof=median_dof(dof),
+    )
 
 
 def median_dof(dof):

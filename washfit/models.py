@@ -110,7 +110,9 @@ def omega_c_law(velocity, plowed_mass, C0, v0):
     float or numpy.ndarray
         ω_c. [rad s-1]
     """
-    return (np.asarray(velocity, dtype=float) + v0) / np.sqrt(C0 * np.asarray(plowed_mass, dtype=float))
+    return (np.asarray(velocity, dtype=float) + v0) / np.sqrt(
+        C0 * np.asarray(plowed_mass, dtype=float)
+    )
 
 
 def H_law(omega, velocity, plowed_mass, B0, C0, v0, P):
@@ -247,8 +249,10 @@ def check_stderr(stderr, field="stderr"):
     se = np.asarray(stderr, dtype=float).ravel()
     bad = ~(np.isfinite(se) & (se > 0))
     if bad.any():
-        raise FitError(f"{field}: {bad.sum()} of {se.size} standard errors are not finite and "
-                       f"positive (first bad value {se[bad][0]!r}); a weighted fit needs them all")
+        raise FitError(
+            f"{field}: {bad.sum()} of {se.size} standard errors are not finite and "
+            f"positive (first bad value {se[bad][0]!r}); a weighted fit needs them all"
+        )
     return se
 
 
@@ -316,8 +320,10 @@ def wls_H(omega, H, stderr, v, stderr_im=None):
     if not np.all(np.isfinite(H)):
         raise FitError("H_re/H_im: non-finite transfer function values")
     if np.unique(w).size < 2:
-        raise FitError(f"omega: {w.size} run(s) at a single frequency {w[0]:.6g} rad/s cannot "
-                       "separate c from P (H needs at least two distinct frequencies)")
+        raise FitError(
+            f"omega: {w.size} run(s) at a single frequency {w[0]:.6g} rad/s cannot "
+            "separate c from P (H needs at least two distinct frequencies)"
+        )
     wt = 1.0 / se**2
     b = -np.sum(wt * H.real) / np.sum(wt)
     var_b = 1.0 / np.sum(wt)
@@ -327,8 +333,10 @@ def wls_H(omega, H, stderr, v, stderr_im=None):
     Xs = X / scale
     sol, _, rank, sv = np.linalg.lstsq(Xs, y, rcond=None)
     if rank < 2 or sv[-1] / sv[0] < 1e-12:
-        raise FitError("omega: the frequencies are too close together to separate c from P "
-                       f"(condition number {sv[0] / max(sv[-1], 1e-300):.3g})")
+        raise FitError(
+            "omega: the frequencies are too close together to separate c from P "
+            f"(condition number {sv[0] / max(sv[-1], 1e-300):.3g})"
+        )
     covs = np.linalg.inv(Xs.T @ Xs)
     P, c = sol / scale
     cov_pc = covs / np.outer(scale, scale)
@@ -341,8 +349,9 @@ def wls_H(omega, H, stderr, v, stderr_im=None):
     chisqr = float(resid @ resid)
     nfree = 2 * w.size - 3
     redchi = chisqr / nfree if nfree > 0 else float("nan")
-    return dict(b=float(b), c=float(c), P=float(P), cov=cov, chisqr=chisqr, nfree=nfree,
-                redchi=redchi)
+    return dict(
+        b=float(b), c=float(c), P=float(P), cov=cov, chisqr=chisqr, nfree=nfree, redchi=redchi
+    )
 
 
 # ------------------------------------------------------------------- flattened, for washfit.fitmodels
@@ -359,6 +368,7 @@ def _G_flat(omega, b, c, P, chi, v):
 def _H_law_flat(omega, velocity, plowed_mass, B0, C0, v0, P, is_g=None, chi=1.0):
     H = H_law(omega, velocity, plowed_mass, B0, C0, v0, P)
     if is_g is not None:
-        H = np.where(np.asarray(is_g, dtype=bool),
-                     G_law(omega, velocity, plowed_mass, chi, B0, C0, v0, P), H)
+        H = np.where(
+            np.asarray(is_g, dtype=bool), G_law(omega, velocity, plowed_mass, chi, B0, C0, v0, P), H
+        )
     return flatten_complex(H)

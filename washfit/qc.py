@@ -79,12 +79,17 @@ def describe_state(channel, state, values, error_level=None):
     """
     v = np.asarray(values, dtype=float)
     if state == "all_nan":
-        why = (f" (every sample at the error level {error_level} V or missing)" if error_level is not None
-               else " (every sample missing)")
+        why = (
+            f" (every sample at the error level {error_level} V or missing)"
+            if error_level is not None
+            else " (every sample missing)"
+        )
         return f"channel '{channel}': expected a signal, found no valid sample in {v.size}{why}"
     finite = v[np.isfinite(v)]
-    return (f"channel '{channel}': expected a varying signal, found a constant {float(finite[0])!r} "
-            f"over {finite.size} valid samples (dead or disconnected sensor?)")
+    return (
+        f"channel '{channel}': expected a varying signal, found a constant {float(finite[0])!r} "
+        f"over {finite.size} valid samples (dead or disconnected sensor?)"
+    )
 
 
 def saturated_mask(volts, full_scale=ADC_FULL_SCALE, tolerance=RAIL_TOLERANCE):
@@ -133,10 +138,12 @@ def describe_saturation(channel, volts, mask, full_scale=ADC_FULL_SCALE):
         rails.append(f"+{full_scale:g} V")
     if np.any(m & (v < 0)):
         rails.append(f"-{full_scale:g} V")
-    return (f"channel '{channel}': expected samples within the ADC range +-{full_scale:g} V, found "
-            f"{int(m.sum())} of {v.size} ({100.0 * m.sum() / max(v.size, 1):.3g} %) at the rail "
-            f"{' and '.join(rails)} (saturated: the signal clipped, so its amplitude and phase are "
-            f"wrong; lower the gain or the load)")
+    return (
+        f"channel '{channel}': expected samples within the ADC range +-{full_scale:g} V, found "
+        f"{int(m.sum())} of {v.size} ({100.0 * m.sum() / max(v.size, 1):.3g} %) at the rail "
+        f"{' and '.join(rails)} (saturated: the signal clipped, so its amplitude and phase are "
+        f"wrong; lower the gain or the load)"
+    )
 
 
 def qc_flags(ds):

@@ -111,8 +111,9 @@ def _gauss_newton(w, v, M, y, var, theta, vary, is_g, chi, n_iter=30):
         Jw = (J / sc) * np.sqrt(wt)[:, None]
         sol, _, rank, sv = np.linalg.lstsq(Jw, r * np.sqrt(wt), rcond=None)
         if rank < len(cols) or sv[-1] < 1e-10 * sv[0]:
-            raise FitError("run-to-run effects: collinear design (the runs do not separate the "
-                           "constants)")
+            raise FitError(
+                "run-to-run effects: collinear design (the runs do not separate the constants)"
+            )
         step = sol / sc
         for i, k in enumerate(vary):
             theta[k] += step[i]
@@ -123,8 +124,9 @@ def _gauss_newton(w, v, M, y, var, theta, vary, is_g, chi, n_iter=30):
     return theta, J, y - f
 
 
-def global_random_effects(omega, velocity, plowed_mass, H, stderr, start, vary=_NAMES, is_g=None,
-                          chi=1.0, dof=None):
+def global_random_effects(
+    omega, velocity, plowed_mass, H, stderr, start, vary=_NAMES, is_g=None, chi=1.0, dof=None
+):
     """The global fit with per-run random effects on B0, C0 and P (module docstring).
 
     Parameters
@@ -190,19 +192,31 @@ def global_random_effects(omega, velocity, plowed_mass, H, stderr, start, vary=_
     try:
         cov = np.linalg.inv(J.T @ (J / var[:, None]))
     except np.linalg.LinAlgError:
-        raise FitError("global fit: singular Fisher information with the run-to-run effects") from None
+        raise FitError(
+            "global fit: singular Fisher information with the run-to-run effects"
+        ) from None
     f, _ = _model(w, v, M, *(theta[k] for k in _NAMES), g, chi)
-    return {"values": theta, "covar": cov, "names": vary,
-            # how each run's components move the constants: d theta / d y (p x 2n)
-            "gain": cov @ (J.T / var), "model_im": f[w.size:],
-            "tau2": dict(zip(RUN_EFFECTS, tau2.tolist())), "tau2_covar": tcov,
-            "chisqr": float(np.sum(r**2 / var)), "nfree": int(df),
-            "heterogeneity": {"Q": Q, "df": int(df),
-                              "p_value": distributions.chi2_sf(Q, df) if df > 0 else None,
-                              "I2": max(0.0, (Q - df) / Q) if Q > 0 else 0.0,
-                              "model": "per-run relative random effects on B0, C0, P (FO "
-                                       "linearisation), tau2 by REML",
-                              "within_dof": meta.median_dof(dof)}}
+    return {
+        "values": theta,
+        "covar": cov,
+        "names": vary,
+        # how each run's components move the constants: d theta / d y (p x 2n)
+        "gain": cov @ (J.T / var),
+        "model_im": f[w.size :],
+        "tau2": dict(zip(RUN_EFFECTS, tau2.tolist())),
+        "tau2_covar": tcov,
+        "chisqr": float(np.sum(r**2 / var)),
+        "nfree": int(df),
+        "heterogeneity": {
+            "Q": Q,
+            "df": int(df),
+            "p_value": distributions.chi2_sf(Q, df) if df > 0 else None,
+            "I2": max(0.0, (Q - df) / Q) if Q > 0 else 0.0,
+            "model": "per-run relative random effects on B0, C0, P (FO "
+            "linearisation), tau2 by REML",
+            "within_dof": meta.median_dof(dof),
+        },
+    }
 
 
 def shared_run_covariance(gain, model_im, h_ids, pooled, value, tau2):
@@ -236,7 +250,7 @@ def shared_run_covariance(gain, model_im, h_ids, pooled, value, tau2):
     h = np.array([pooled.get(r, 0.0) for r in h_ids])
     if not (tau2 > 0 and value and np.any(h)):
         return np.zeros(gain.shape[0])
-    return gain[:, n:2 * n] @ (np.asarray(model_im, float)[:n] * h) * tau2 / value
+    return gain[:, n : 2 * n] @ (np.asarray(model_im, float)[:n] * h) * tau2 / value
 
 
 def relative_spread(value, value_stderr, tau2, tau2_var):
@@ -292,11 +306,16 @@ def pool_runs(x, stderr, method="reml", dof=None):
     p = meta.pool(x, stderr, method=method, dof=dof)
     s = np.asarray(stderr, float)
     w = 1 / (s**2 * meta.dof_factor(dof, s.size) + p.tau2)
-    return {"value": float(p.estimate[0]), "stderr": float(p.stderr[0]), "spread": p.tau,
-            "weights": w / w.sum(),
-            "spread_stderr": None if p.tau2 == 0 else p.tau_stderr,
-            "spread_interval_68": list(p.tau_interval), "heterogeneity": p.heterogeneity(),
-            "n_runs": p.k}
+    return {
+        "value": float(p.estimate[0]),
+        "stderr": float(p.stderr[0]),
+        "spread": p.tau,
+        "weights": w / w.sum(),
+        "spread_stderr": None if p.tau2 == 0 else p.tau_stderr,
+        "spread_interval_68": list(p.tau_interval),
+        "heterogeneity": p.heterogeneity(),
+        "n_runs": p.k,
+    }
 
 
 def phase_check(phase, stderr, alpha=0.01, dof=None):
@@ -327,17 +346,28 @@ def phase_check(phase, stderr, alpha=0.01, dof=None):
     nu = None if dof is None else np.broadcast_to(np.asarray(dof, dtype=float), ph.shape)
     ok = np.isfinite(ph) & np.isfinite(se) & (se > 0)
     if ok.sum() < 2:
-        return {"mean": None, "stderr": None,
-                "reason": f"{int(ok.sum())} run(s) with a finite chi_phase and chi_phase_stderr: "
-                          "the phase of chi cannot be checked"}
+        return {
+            "mean": None,
+            "stderr": None,
+            "reason": f"{int(ok.sum())} run(s) with a finite chi_phase and chi_phase_stderr: "
+            "the phase of chi cannot be checked",
+        }
     # a sign error puts the phases near ±π: wrap about their circular mean, not about 0
     ref = math.atan2(np.sum(np.sin(ph[ok]) / se[ok] ** 2), np.sum(np.cos(ph[ok]) / se[ok] ** 2))
     d = np.angle(np.exp(1j * (ph[ok] - ref))) + ref
     r = pool_runs(d, se[ok], dof=None if nu is None else nu[ok])
     z = r["value"] / r["stderr"]
     p = 2 * distributions.norm_sf(abs(z))
-    return {"mean": r["value"], "stderr": r["stderr"], "unit": "rad", "z": z, "p_value": p,
-            "spread": r["spread"], "consistent_with_zero": bool(p >= alpha),
-            "flag": "" if p >= alpha else "chi_phase_not_zero", "n_runs": r["n_runs"],
-            "method": "random-effects mean of the imposed_flat runs' arg chi; flagged when "
-                      f"p < {alpha:g} against 0 (the paper: no phase lag)"}
+    return {
+        "mean": r["value"],
+        "stderr": r["stderr"],
+        "unit": "rad",
+        "z": z,
+        "p_value": p,
+        "spread": r["spread"],
+        "consistent_with_zero": bool(p >= alpha),
+        "flag": "" if p >= alpha else "chi_phase_not_zero",
+        "n_runs": r["n_runs"],
+        "method": "random-effects mean of the imposed_flat runs' arg chi; flagged when "
+        f"p < {alpha:g} against 0 (the paper: no phase lag)",
+    }

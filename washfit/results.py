@@ -77,13 +77,37 @@ CONSTANT_NAMES = ("B0", "C0", "v0", "chi", "mu", "rho", "P")
 
 #: The columns every runs.csv starts with, in this order (issue 7).
 RUNS_COLUMNS = [
-    "run_id", "scene", "status", "velocity", "plowed_mass", "plow_mass", "wavenumber", "omega",
-    "H_re", "H_im", "H_stderr", "G_re", "G_im", "G_stderr", "chi", "chi_stderr", "sigma",
-    "sigma_stderr", "k_dominant",
+    "run_id",
+    "scene",
+    "status",
+    "velocity",
+    "plowed_mass",
+    "plow_mass",
+    "wavenumber",
+    "omega",
+    "H_re",
+    "H_im",
+    "H_stderr",
+    "G_re",
+    "G_im",
+    "G_stderr",
+    "chi",
+    "chi_stderr",
+    "sigma",
+    "sigma_stderr",
+    "k_dominant",
 ]
 # Then the rest of the contract's per-run keys, then extras alphabetically, then the file.
 _CONTRACT_COLUMNS = [
-    "reason", "flags", "notes", "n_periods", "chi_phase", "chi_phase_stderr", "mean_lift", "mu", "snr",
+    "reason",
+    "flags",
+    "notes",
+    "n_periods",
+    "chi_phase",
+    "chi_phase_stderr",
+    "mean_lift",
+    "mu",
+    "snr",
     "growth",
 ]
 _LAST = ["file"]
@@ -121,6 +145,7 @@ def schema_path(name):
 
 
 # ------------------------------------------------------------------------------ shared helpers
+
 
 def _finite(x):
     # A JSON number as float, None for null / NaN / anything that is not a number.
@@ -245,6 +270,7 @@ def _dump(value):
 
 # ------------------------------------------------------------------------------ constants.json
 
+
 @dataclass
 class Spread:
     """The sand's run-to-run standard deviation of a constant (an estimate's ``spread``).
@@ -291,8 +317,12 @@ class Spread:
             raise ResultsError(f"{source}: field 'spread.value' must be a finite number >= 0")
         if data.get("stderr") is not None and _finite(data.get("stderr")) is None:
             raise ResultsError(f"{source}: field 'spread.stderr' must be a finite number or null")
-        return cls(value=value, stderr=_finite(data.get("stderr")),
-                   unit=str(data.get("unit") or ""), note=data.get("note"))
+        return cls(
+            value=value,
+            stderr=_finite(data.get("stderr")),
+            unit=str(data.get("unit") or ""),
+            note=data.get("note"),
+        )
 
 
 @dataclass
@@ -337,8 +367,9 @@ class Estimate:
         dict
         """
         out = {**self.extra, "value": self.value, "stderr": self.stderr, "unit": self.unit}
-        out.update({k: _dump(getattr(self, k)) for k in self._OPTIONAL
-                    if getattr(self, k) is not None})
+        out.update(
+            {k: _dump(getattr(self, k)) for k in self._OPTIONAL if getattr(self, k) is not None}
+        )
         return out
 
     @classmethod
@@ -360,11 +391,14 @@ class Estimate:
                 raise ResultsError(f"{source}: field {key!r} must be a finite number or null")
         known = ("value", "stderr", "unit") + cls._OPTIONAL
         spread = data.get("spread")
-        return cls(value=_finite(data.get("value")), stderr=_finite(data.get("stderr")),
-                   unit=str(data.get("unit") or ""),
-                   **{k: data.get(k) for k in cls._OPTIONAL if k != "spread"},
-                   spread=None if spread is None else Spread.from_json(spread, source),
-                   extra={k: v for k, v in data.items() if k not in known})
+        return cls(
+            value=_finite(data.get("value")),
+            stderr=_finite(data.get("stderr")),
+            unit=str(data.get("unit") or ""),
+            **{k: data.get(k) for k in cls._OPTIONAL if k != "spread"},
+            spread=None if spread is None else Spread.from_json(spread, source),
+            extra={k: v for k, v in data.items() if k not in known},
+        )
 
 
 @dataclass
@@ -398,10 +432,13 @@ class Correlation:
         data = _object(data, source)
         names = _need(data, "names", list, source)
         matrix = _need(data, "matrix", list, source)
-        if len(matrix) != len(names) or any(not isinstance(r, list) or len(r) != len(names)
-                                            for r in matrix):
-            raise ResultsError(f"{source}: field 'matrix' must be {len(names)} x {len(names)} "
-                               f"(one row and column per name)")
+        if len(matrix) != len(names) or any(
+            not isinstance(r, list) or len(r) != len(names) for r in matrix
+        ):
+            raise ResultsError(
+                f"{source}: field 'matrix' must be {len(names)} x {len(names)} "
+                f"(one row and column per name)"
+            )
         return cls(names=[str(n) for n in names], matrix=matrix)
 
     def array(self):
@@ -411,8 +448,9 @@ class Correlation:
         -------
         numpy.ndarray
         """
-        return np.array([[0.0 if r is None else float(r) for r in row] for row in self.matrix],
-                        dtype=float).reshape(len(self.names), len(self.names))
+        return np.array(
+            [[0.0 if r is None else float(r) for r in row] for row in self.matrix], dtype=float
+        ).reshape(len(self.names), len(self.names))
 
     def frame(self):
         """The matrix as a square DataFrame indexed by name (null entries NaN).
@@ -421,8 +459,9 @@ class Correlation:
         -------
         pandas.DataFrame
         """
-        mat = np.array([[np.nan if r is None else float(r) for r in row] for row in self.matrix],
-                       dtype=float).reshape(len(self.names), len(self.names))
+        mat = np.array(
+            [[np.nan if r is None else float(r) for r in row] for row in self.matrix], dtype=float
+        ).reshape(len(self.names), len(self.names))
         return pd.DataFrame(mat, index=list(self.names), columns=list(self.names))
 
 
@@ -499,10 +538,16 @@ class Constants(_Record):
         -------
         dict
         """
-        out = {**self.extra, **{n: e.to_json() for n, e in self.estimates.items()},
-               "correlation": None if self.correlation is None else self.correlation.to_json(),
-               "fit_statistics": self.fit_statistics, "g_check": self.g_check, "laws": self.laws,
-               "method": self.method, "tier": self.tier}
+        out = {
+            **self.extra,
+            **{n: e.to_json() for n, e in self.estimates.items()},
+            "correlation": None if self.correlation is None else self.correlation.to_json(),
+            "fit_statistics": self.fit_statistics,
+            "g_check": self.g_check,
+            "laws": self.laws,
+            "method": self.method,
+            "tier": self.tier,
+        }
         return jsonable(out)
 
     @classmethod
@@ -527,17 +572,24 @@ class Constants(_Record):
         """
         source = source or cls.FILE
         data = _object(data, source)
-        est = {n: Estimate.from_json(data[n], f"{source}: {n}") for n in CONSTANT_NAMES if n in data}
+        est = {
+            n: Estimate.from_json(data[n], f"{source}: {n}") for n in CONSTANT_NAMES if n in data
+        }
         corr = data.get("correlation")
         sections = {}
         for key in ("fit_statistics", "g_check", "laws", "method"):
             value = data.get(key) or {}
             sections[key] = dict(_object(value, f"{source}: field {key!r}"))
         rest = set(CONSTANT_NAMES) | {"correlation", "tier"} | set(sections)
-        return cls(estimates=est,
-                   correlation=None if corr is None else Correlation.from_json(corr, f"{source}: correlation"),
-                   tier=data.get("tier"), extra={k: v for k, v in data.items() if k not in rest},
-                   **sections)
+        return cls(
+            estimates=est,
+            correlation=None
+            if corr is None
+            else Correlation.from_json(corr, f"{source}: correlation"),
+            tier=data.get("tier"),
+            extra={k: v for k, v in data.items() if k not in rest},
+            **sections,
+        )
 
     def basis_correlation(self):
         """Names and matrix (floats, null as 0) of the correlation, or (None, None) when absent.
@@ -553,6 +605,7 @@ class Constants(_Record):
 
 
 # ------------------------------------------------------------------------------ stability.json
+
 
 @dataclass
 class StabilityReport(_Record):
@@ -610,6 +663,7 @@ class StabilityReport(_Record):
 
 # ------------------------------------------------------------------------------ summary.json
 
+
 @dataclass
 class Summary(_Record):
     """summary.json: what ``washfit analyze`` did (see :mod:`washfit.campaign.outputs`).
@@ -661,6 +715,7 @@ class Summary(_Record):
 
 # ------------------------------------------------------------------------------ runs.csv
 
+
 @dataclass
 class RunRow:
     """One row of runs.csv: a run's identity, status and per-run results.
@@ -703,8 +758,11 @@ class RunRow:
         RunRow
         """
         text = {k: "" if _blank(row.get(k)) else str(row.get(k)) for k in cls._TEXT_FIELDS}
-        values = {str(k): (None if _blank(v) else _scalar(v)) for k, v in row.items()
-                  if k not in cls._TEXT_FIELDS}
+        values = {
+            str(k): (None if _blank(v) else _scalar(v))
+            for k, v in row.items()
+            if k not in cls._TEXT_FIELDS
+        }
         return cls(**text, values=values)
 
     def __getitem__(self, key):
@@ -736,7 +794,9 @@ def runs_frame(rows):
     rows = [r.to_dict() if isinstance(r, RunRow) else r for r in rows]
     keys = set().union(*[r.keys() for r in rows]) if rows else set()
     extras = sorted(keys - set(RUNS_COLUMNS) - set(_CONTRACT_COLUMNS) - set(_LAST))
-    columns = RUNS_COLUMNS + [c for c in _CONTRACT_COLUMNS if c in keys or c in ("reason", "flags", "notes")]
+    columns = RUNS_COLUMNS + [
+        c for c in _CONTRACT_COLUMNS if c in keys or c in ("reason", "flags", "notes")
+    ]
     columns += extras + _LAST
     return pd.DataFrame({c: _column(c, [r.get(c) for r in rows]) for c in columns}, columns=columns)
 
@@ -744,12 +804,15 @@ def runs_frame(rows):
 def _column(col, values):
     present = [v for v in values if v is not None and v != ""]
     numeric = bool(present) and all(
-        isinstance(v, numbers.Real) and not isinstance(v, bool) for v in present)
+        isinstance(v, numbers.Real) and not isinstance(v, bool) for v in present
+    )
     if col in TEXT_COLUMNS or not (numeric or not present):
         return pd.Series(["" if v is None else str(v) for v in values], dtype=object)
     if present and len(present) == len(values) and all(isinstance(v, int) for v in present):
         return pd.Series(values, dtype="int64")
-    return pd.Series([math.nan if v is None or v == "" else float(v) for v in values], dtype="float64")
+    return pd.Series(
+        [math.nan if v is None or v == "" else float(v) for v in values], dtype="float64"
+    )
 
 
 def rows_from_frame(table):
@@ -821,26 +884,67 @@ def read_runs(path):
 
 #: scans.csv (``washfit profiles``, one row per scan): column -> unit ("1" dimensionless, "" text).
 SCAN_UNITS = {
-    "file": "", "series": "", "lap": "1", "status": "", "reason": "", "track_length": "m",
-    "dominant_mode": "1", "dominant_wavenumber": "m-1", "dominant_wavelength": "m",
-    "dominant_amplitude": "m", "band_rms": "m", "total_rms": "m", "unevenness_rms": "m",
-    "second_mode": "1", "near_tie": "", "seam_jump": "m", "coverage": "1", "flags": "",
-    "velocity": "m s-1", "plow_mass": "kg", "noise_floor": "m", "second_power_ratio": "1",
-    "n_band_modes": "1", "n_points": "1", "position_unit": "", "height_unit": "",
+    "file": "",
+    "series": "",
+    "lap": "1",
+    "status": "",
+    "reason": "",
+    "track_length": "m",
+    "dominant_mode": "1",
+    "dominant_wavenumber": "m-1",
+    "dominant_wavelength": "m",
+    "dominant_amplitude": "m",
+    "band_rms": "m",
+    "total_rms": "m",
+    "unevenness_rms": "m",
+    "second_mode": "1",
+    "near_tie": "",
+    "seam_jump": "m",
+    "coverage": "1",
+    "flags": "",
+    "velocity": "m s-1",
+    "plow_mass": "kg",
+    "noise_floor": "m",
+    "second_power_ratio": "1",
+    "n_band_modes": "1",
+    "n_points": "1",
+    "position_unit": "",
+    "height_unit": "",
 }
 #: series.csv (one row per series of two scans or more): column -> unit.
 SERIES_UNITS = {
-    "series": "", "velocity": "m s-1", "plow_mass": "kg", "first_lap": "1", "last_lap": "1",
-    "n_scans": "1", "sigma_band": "1", "sigma_band_stderr": "1", "sigma_mode": "1",
-    "sigma_mode_stderr": "1", "wavelength_first": "m", "wavelength_last": "m", "fixed_modes": "",
-    "flags": "", "dominant_mode": "1", "dominant_wavenumber": "m-1", "n_failed": "1",
+    "series": "",
+    "velocity": "m s-1",
+    "plow_mass": "kg",
+    "first_lap": "1",
+    "last_lap": "1",
+    "n_scans": "1",
+    "sigma_band": "1",
+    "sigma_band_stderr": "1",
+    "sigma_mode": "1",
+    "sigma_mode_stderr": "1",
+    "wavelength_first": "m",
+    "wavelength_last": "m",
+    "fixed_modes": "",
+    "flags": "",
+    "dominant_mode": "1",
+    "dominant_wavenumber": "m-1",
+    "n_failed": "1",
     "track_length": "m",
 }
 #: Their columns, in order (manifest columns carried through follow them).
 SCAN_COLUMNS, SERIES_COLUMNS = list(SCAN_UNITS), list(SERIES_UNITS)
 _SCAN_INTS = ("lap", "dominant_mode", "second_mode", "n_band_modes", "n_points")
-_PROFILE_TEXT = ("file", "series", "status", "reason", "flags", "fixed_modes", "position_unit",
-                 "height_unit")
+_PROFILE_TEXT = (
+    "file",
+    "series",
+    "status",
+    "reason",
+    "flags",
+    "fixed_modes",
+    "position_unit",
+    "height_unit",
+)
 
 
 def scans_table(rows):
@@ -864,8 +968,9 @@ def scans_table(rows):
     extra = []
     for r in rows:
         extra += [k for k in r if k not in SCAN_UNITS and k not in extra]
-    frame = pd.DataFrame([{c: r.get(c) for c in SCAN_COLUMNS + extra} for r in rows],
-                         columns=SCAN_COLUMNS + extra)
+    frame = pd.DataFrame(
+        [{c: r.get(c) for c in SCAN_COLUMNS + extra} for r in rows], columns=SCAN_COLUMNS + extra
+    )
     for c in _SCAN_INTS:
         frame[c] = pd.to_numeric(frame[c]).astype("Int64")
     frame["flags"] = frame["flags"].fillna("")
@@ -980,8 +1085,13 @@ class ProfilesSummary(_Record):
     extra: dict = field(default_factory=dict)
 
     FILE: ClassVar[str] = "profiles.json"
-    _REQUIRED: ClassVar[dict] = {"counts": dict, "files": list, "ignored": list, "settings": dict,
-                                 "units": dict}
+    _REQUIRED: ClassVar[dict] = {
+        "counts": dict,
+        "files": list,
+        "ignored": list,
+        "settings": dict,
+        "units": dict,
+    }
 
 
 @dataclass

@@ -57,8 +57,13 @@ def _variable(values, entry):
     if kind == "number":
         data = pd.to_numeric(pd.Series(values), errors="coerce").to_numpy(dtype=np.float64)
     else:  # text and JSON lists stay text ("" when missing)
-        data = np.array(["" if (v is None or (isinstance(v, float) and np.isnan(v))) else str(v)
-                         for v in values], dtype=object)
+        data = np.array(
+            [
+                "" if (v is None or (isinstance(v, float) and np.isnan(v))) else str(v)
+                for v in values
+            ],
+            dtype=object,
+        )
     attrs = {"long_name": entry["long_name"], "units": unit if kind == "number" else ""}
     if kind == "list":
         attrs["comment"] = f"a JSON list per run, elements in [{unit}]"
@@ -89,7 +94,9 @@ def table_dataset(table, file, dim):
     known = columns()[file]
     unknown = [c for c in table.columns if c not in known]
     if unknown:
-        raise ResultsError(f"{file}: column(s) {', '.join(unknown)} not in data_schema/columns.json")
+        raise ResultsError(
+            f"{file}: column(s) {', '.join(unknown)} not in data_schema/columns.json"
+        )
     data_vars = {}
     for col in table.columns:
         values, attrs = _variable(table[col].tolist(), known[col])
@@ -122,8 +129,10 @@ def runs_dataset(table):
     index = [f if (not r or dup) else r for r, f, dup in zip(ids, files, taken, strict=True)]
     ds = table_dataset(table.drop(columns="run_id"), "runs.csv", "run_id")
     attrs = {**columns()["runs.csv"]["run_id"], "units": ""}
-    attrs = {"long_name": attrs["long_name"] + "; the file's name where it is empty or not unique",
-             "units": ""}
+    attrs = {
+        "long_name": attrs["long_name"] + "; the file's name where it is empty or not unique",
+        "units": "",
+    }
     return ds.assign_coords(run_id=("run_id", np.array(index, dtype=object), attrs))
 
 
@@ -180,13 +189,20 @@ def open_results(out_dir):
     out_dir = Path(out_dir)
     runs_csv = out_dir / "runs.csv"
     if not runs_csv.is_file():
-        raise ResultsError(f"{out_dir}: no runs.csv here; give the output folder of washfit analyze")
+        raise ResultsError(
+            f"{out_dir}: no runs.csv here; give the output folder of washfit analyze"
+        )
     table = read_runs(runs_csv)
     tables = {n: _optional(read_runs, out_dir / f"{n}.csv") for n in ("groups", "gcheck")}
     return CampaignResults(
-        out_dir=out_dir, runs=runs_dataset(table),
-        groups=None if tables["groups"] is None else table_dataset(tables["groups"], "groups.csv", "group"),
-        gcheck=None if tables["gcheck"] is None else table_dataset(tables["gcheck"], "gcheck.csv", "row"),
+        out_dir=out_dir,
+        runs=runs_dataset(table),
+        groups=None
+        if tables["groups"] is None
+        else table_dataset(tables["groups"], "groups.csv", "group"),
+        gcheck=None
+        if tables["gcheck"] is None
+        else table_dataset(tables["gcheck"], "gcheck.csv", "row"),
         constants=_optional(Constants.read, out_dir / "constants.json"),
         stability=_optional(StabilityReport.read, out_dir / "stability.json"),
         summary=_optional(Summary.read, out_dir / "summary.json"),

@@ -51,6 +51,7 @@ __all__ = [
     "variable_spec",
 ]
 
+
 def _schema_dir():
     # The source tree keeps the schema at the repository root (data_schema/); a wheel installs the
     # same folder as the package data `washfit.data_schema` (see pyproject.toml).
@@ -107,10 +108,18 @@ def _schema_with_scenes(name, registry):
     found = _registry(registry)
     if name == "run_properties":
         schema["properties"]["scene"]["enum"] = list(found)
-        schema["allOf"] = [_if_scene(s.name, {"required": list(s.required_properties)}) for s in found.values()]
+        schema["allOf"] = [
+            _if_scene(s.name, {"required": list(s.required_properties)}) for s in found.values()
+        ]
     else:
-        schema["allOf"] = [_if_scene(s.name, {"properties": {"data_vars": {"required": list(s.variables)}}},
-                                     inside="attrs") for s in found.values()]
+        schema["allOf"] = [
+            _if_scene(
+                s.name,
+                {"properties": {"data_vars": {"required": list(s.variables)}}},
+                inside="attrs",
+            )
+            for s in found.values()
+        ]
     return schema
 
 
@@ -127,10 +136,12 @@ def _validator(name, scenes_file=None, scene=None):
     from referencing import Registry, Resource
 
     props = load_schema("run_properties")
-    registry = Registry().with_resources([
-        ("run_properties.schema.json", Resource.from_contents(props)),
-        (props["$id"], Resource.from_contents(props)),
-    ])
+    registry = Registry().with_resources(
+        [
+            ("run_properties.schema.json", Resource.from_contents(props)),
+            (props["$id"], Resource.from_contents(props)),
+        ]
+    )
     schema = load_schema(name)
     if scene is not None:
         # Only `scene`'s if/then: every other scene's `if` fails on this instance, so it adds no
@@ -252,9 +263,13 @@ def _registry(path):
             doc = json.load(fh)
     except (OSError, ValueError) as exc:
         raise SchemaError([f"scene registry: cannot read it ({exc})"], source=path) from None
-    problems = [f"{'/'.join(map(str, e.absolute_path)) or 'registry'}: {e.message}"
-                for e in sorted(jsonschema.Draft202012Validator(_schema_file("scenes")).iter_errors(doc),
-                             key=lambda e: list(map(str, e.absolute_path)))]
+    problems = [
+        f"{'/'.join(map(str, e.absolute_path)) or 'registry'}: {e.message}"
+        for e in sorted(
+            jsonschema.Draft202012Validator(_schema_file("scenes")).iter_errors(doc),
+            key=lambda e: list(map(str, e.absolute_path)),
+        )
+    ]
     if problems:
         raise SchemaError(problems, source=path)
     channels = _schema_file("run_properties")["x-channels"]
@@ -262,20 +277,32 @@ def _registry(path):
     found = {}
     for name, spec in doc["scenes"].items():
         problems += _scene_problems(name, spec, channels, variables)
-        found[name] = Scene(name=name, **{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
+        found[name] = Scene(
+            name=name, **{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()}
+        )
     if problems:
         raise SchemaError(problems, source=path)
     return found
 
 
 def _scene_problems(name, spec, channels, variables):
-    out = [f"scenes/{name}/channels: unknown channel {c!r} (not in run_properties x-channels)"
-           for c in spec["channels"] if c not in channels]
-    out += [f"scenes/{name}/variables: unknown variable {v!r} (not in run_dataset data_vars)"
-            for v in spec["variables"] if v not in variables]
+    out = [
+        f"scenes/{name}/channels: unknown channel {c!r} (not in run_properties x-channels)"
+        for c in spec["channels"]
+        if c not in channels
+    ]
+    out += [
+        f"scenes/{name}/variables: unknown variable {v!r} (not in run_dataset data_vars)"
+        for v in spec["variables"]
+        if v not in variables
+    ]
     for key in ("varying_channels", "time_channel", "reference_channel"):
         values = spec[key] if isinstance(spec[key], list) else [spec[key]] if spec[key] else []
-        out += [f"scenes/{name}/{key}: {c!r} is not one of its channels" for c in values if c not in spec["channels"]]
+        out += [
+            f"scenes/{name}/{key}: {c!r} is not one of its channels"
+            for c in values
+            if c not in spec["channels"]
+        ]
     if spec["reference"] is not None and spec["reference"] not in spec["variables"]:
         out.append(f"scenes/{name}/reference: {spec['reference']!r} is not one of its variables")
     return out
@@ -324,7 +351,9 @@ def scene(name):
 def _lookup(name):
     found = _registry(str(scene_registry_path()))
     if name not in found:
-        raise KeyError(f"unknown scene {name!r}: the scene registry {scene_registry_path()} has {', '.join(found)}")
+        raise KeyError(
+            f"unknown scene {name!r}: the scene registry {scene_registry_path()} has {', '.join(found)}"
+        )
     return found[name]
 
 
@@ -414,10 +443,16 @@ def variable_spec(name):
         ``{"units": ..., "long_name": ..., "symbol": ...}``.
     """
     ds = load_schema("run_dataset")
-    spec = ds["properties"]["data_vars"]["properties"].get(name) or ds["properties"]["coords"]["properties"].get(name)
+    spec = ds["properties"]["data_vars"]["properties"].get(name) or ds["properties"]["coords"][
+        "properties"
+    ].get(name)
     if spec is None:
         return None
-    return {"units": spec["x-units"], "long_name": spec["x-long_name"], "symbol": spec.get("x-symbol", name)}
+    return {
+        "units": spec["x-units"],
+        "long_name": spec["x-long_name"],
+        "symbol": spec.get("x-symbol", name),
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -464,9 +499,15 @@ def _message(error, prefix_path=(), noun="property", scene=None):
     """Turn a jsonschema error into 'where: expected ..., found ...'."""
     v, val = error.validator, error.validator_value
     path = list(prefix_path) + list(error.absolute_path)
-    where = _where(path) if prefix_path or path[:1] in (["data_vars"], ["coords"], ["attrs"], ["dims"]) else None
+    where = (
+        _where(path)
+        if prefix_path or path[:1] in (["data_vars"], ["coords"], ["attrs"], ["dims"])
+        else None
+    )
     if v == "required":
-        missing = [p for p in val if not isinstance(error.instance, dict) or p not in error.instance]
+        missing = [
+            p for p in val if not isinstance(error.instance, dict) or p not in error.instance
+        ]
         base = list(path)
         out = []
         for name in missing:
@@ -554,9 +595,16 @@ def _nonfinite_problems(props, noun):
     spec = load_schema("run_properties")["properties"]
     out = []
     for key, value in props.items():
-        if key in spec and spec[key].get("type") == "number" and isinstance(value, float) and not math.isfinite(value):
+        if (
+            key in spec
+            and spec[key].get("type") == "number"
+            and isinstance(value, float)
+            and not math.isfinite(value)
+        ):
             unit = spec[key].get("x-unit")
-            out.append(f"{noun} '{key}': expected a finite number{f' [{unit}]' if unit else ''}, found {value!r}")
+            out.append(
+                f"{noun} '{key}': expected a finite number{f' [{unit}]' if unit else ''}, found {value!r}"
+            )
     return out
 
 
@@ -613,12 +661,18 @@ def _header_problems(registry, name, props, need_error_level, need_timing):
     out = []
     for err in _sorted_errors(_channel_validator(registry).iter_errors(props)):
         for line in _message(err, noun=f"channel '{name}' property"):
-            out.append(line.replace("property '", f"channel '{name}' property '", 1) if line.startswith("property '") else line)
+            out.append(
+                line.replace("property '", f"channel '{name}' property '", 1)
+                if line.startswith("property '")
+                else line
+            )
     if need_error_level is None:
         spec = channel_spec(name)
         need_error_level = bool(spec and spec["needs_error_level"])
     if need_error_level and "error_level" not in props:
-        out.append(f"channel '{name}' property 'error_level': expected present (a telemeter's no-reading voltage), found missing")
+        out.append(
+            f"channel '{name}' property 'error_level': expected present (a telemeter's no-reading voltage), found missing"
+        )
     if need_timing:
         for key in ("wf_increment", "wf_start_offset"):
             if key not in props:
@@ -667,52 +721,81 @@ def _array_problems(ds):
         if not np.issubdtype(t.dtype, np.floating):
             pass  # reported by the schema (dtype)
         elif not np.all(np.isfinite(t)):
-            out.append(f"coordinate 'time': expected finite values, found {int(np.sum(~np.isfinite(t)))} non-finite")
+            out.append(
+                f"coordinate 'time': expected finite values, found {int(np.sum(~np.isfinite(t)))} non-finite"
+            )
         else:
             dt = np.diff(t)
             if np.any(dt <= 0):
                 i = int(np.argmax(dt <= 0))
-                out.append(f"coordinate 'time': expected strictly increasing, found t[{i + 1}] = {float(t[i + 1])!r} "
-                           f"after t[{i}] = {float(t[i])!r}")
+                out.append(
+                    f"coordinate 'time': expected strictly increasing, found t[{i + 1}] = {float(t[i + 1])!r} "
+                    f"after t[{i}] = {float(t[i])!r}"
+                )
             else:
                 step = (t[-1] - t[0]) / (t.size - 1)
                 dev = float(np.max(np.abs(dt - step)))
                 if dev > 1e-6 * step + 1e-12 * max(abs(t[0]), abs(t[-1])):
-                    out.append(f"coordinate 'time': expected uniform sampling (step {step!r} s), "
-                               f"found steps deviating by up to {dev:.3g} s")
+                    out.append(
+                        f"coordinate 'time': expected uniform sampling (step {step!r} s), "
+                        f"found steps deviating by up to {dev:.3g} s"
+                    )
                 rate = ds.attrs.get("sample_rate")
-                if (isinstance(_plain(rate), (int, float)) and not isinstance(rate, bool) and rate > 0
-                        and abs(1.0 / step - rate) > 1e-6 * rate):
-                    out.append(f"attr 'sample_rate': expected 1 / time step = {1.0 / step!r} Hz, found {rate!r}")
+                if (
+                    isinstance(_plain(rate), (int, float))
+                    and not isinstance(rate, bool)
+                    and rate > 0
+                    and abs(1.0 / step - rate) > 1e-6 * rate
+                ):
+                    out.append(
+                        f"attr 'sample_rate': expected 1 / time step = {1.0 / step!r} Hz, found {rate!r}"
+                    )
     if "x" in ds.coords and np.issubdtype(ds["x"].dtype, np.floating):
         x = np.asarray(ds["x"].values)
         length = _plain(ds.attrs.get("track_length"))
         if not np.all(np.isfinite(x)):
-            out.append(f"coordinate 'x': expected finite values, found {int(np.sum(~np.isfinite(x)))} non-finite")
-        elif (isinstance(length, (int, float)) and not isinstance(length, bool) and length > 0 and x.size
-              and (x.min() < 0 or x.max() >= length)):
-            out.append(f"coordinate 'x': expected 0 <= x < track_length = {length} [m], "
-                       f"found range [{float(x.min())!r}, {float(x.max())!r}]")
+            out.append(
+                f"coordinate 'x': expected finite values, found {int(np.sum(~np.isfinite(x)))} non-finite"
+            )
+        elif (
+            isinstance(length, (int, float))
+            and not isinstance(length, bool)
+            and length > 0
+            and x.size
+            and (x.min() < 0 or x.max() >= length)
+        ):
+            out.append(
+                f"coordinate 'x': expected 0 <= x < track_length = {length} [m], "
+                f"found range [{float(x.min())!r}, {float(x.max())!r}]"
+            )
     if "lap" in ds.coords and np.issubdtype(ds["lap"].dtype, np.integer) and ds["lap"].size:
         lap = np.asarray(ds["lap"].values)
         d = np.diff(lap)
         if lap.min() < 0 or np.any((d != 0) & (d != 1)):
-            out.append("coordinate 'lap': expected 0, 1, 2, ... counting up by one at each lap pulse, "
-                       f"found values from {int(lap.min())} to {int(lap.max())} with steps {sorted(set(d.tolist()))[:5]}")
+            out.append(
+                "coordinate 'lap': expected 0, 1, 2, ... counting up by one at each lap pulse, "
+                f"found values from {int(lap.min())} to {int(lap.max())} with steps {sorted(set(d.tolist()))[:5]}"
+            )
     for name in ds.data_vars:
         values = ds[name].values
         if np.issubdtype(values.dtype, np.floating) and np.any(np.isinf(values)):
-            out.append(f"variable '{name}': expected finite values or NaN, found {int(np.sum(np.isinf(values)))} infinite")
+            out.append(
+                f"variable '{name}': expected finite values or NaN, found {int(np.sum(np.isinf(values)))} infinite"
+            )
     for key, kind in (("calibrations", dict), ("qc_flags", list)):
         text = ds.attrs.get(key)
         if isinstance(text, str):
             try:
                 value = json.loads(text)
             except ValueError as exc:
-                out.append(f"attr '{key}': expected a JSON {kind.__name__} string, found unparsable text ({exc})")
+                out.append(
+                    f"attr '{key}': expected a JSON {kind.__name__} string, found unparsable text ({exc})"
+                )
                 continue
             if not isinstance(value, kind):
-                out.append(f"attr '{key}': expected a JSON {kind.__name__}, found {type(value).__name__}")
+                out.append(
+                    f"attr '{key}': expected a JSON {kind.__name__}, found {type(value).__name__}"
+                )
             elif kind is list and not all(isinstance(f, str) for f in value):
                 out.append(f"attr '{key}': expected a JSON list of strings, found {text[:60]}")
     created = ds.attrs.get("created")

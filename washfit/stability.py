@@ -65,8 +65,15 @@ __all__ = [
 #: The constants sigma depends on, in this order wherever a vector of them is used.
 CONSTANT_NAMES = ("B0", "C0", "v0", "chi", "mu", "rho")
 
-_UNITS = {"B0": "kg m-1 s-1", "C0": "m2 kg-1", "v0": "m s-1", "chi": "1", "mu": "1",
-          "rho": "kg m-2", "P": "N m-2"}
+_UNITS = {
+    "B0": "kg m-1 s-1",
+    "C0": "m2 kg-1",
+    "v0": "m s-1",
+    "chi": "1",
+    "mu": "1",
+    "rho": "kg m-2",
+    "P": "N m-2",
+}
 
 #: The paper's exponent of v_c(m) (Fig. 9), for comparison only.
 PAPER_EXPONENT = 0.35
@@ -109,9 +116,13 @@ class Domain:
             return domain
         if isinstance(domain, dict):
             d = cls()
-            return cls(velocity=tuple(domain.get("velocity", d.velocity)),
-                       wavenumber=tuple(domain.get("wavenumber", d.wavenumber)))
-        raise StabilityError(f"domain: expected None, a Domain or a dict, got {type(domain).__name__}")
+            return cls(
+                velocity=tuple(domain.get("velocity", d.velocity)),
+                wavenumber=tuple(domain.get("wavenumber", d.wavenumber)),
+            )
+        raise StabilityError(
+            f"domain: expected None, a Domain or a dict, got {type(domain).__name__}"
+        )
 
     def as_dict(self):
         return {"velocity": list(self.velocity), "wavenumber": list(self.wavenumber)}
@@ -139,8 +150,9 @@ def _scaled(plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G, check=True):
     inner loops, on constants :func:`critical_velocity` checked once and velocities of its grid.
     """
     if not check:
-        m, v, B0, C0, v0, chi, mu, rho = (np.asarray(x, dtype=float) for x in
-                                          (plow_mass, velocity, B0, C0, v0, chi, mu, rho))
+        m, v, B0, C0, v0, chi, mu, rho = (
+            np.asarray(x, dtype=float) for x in (plow_mass, velocity, B0, C0, v0, chi, mu, rho)
+        )
     else:
         m = _check("plow_mass", plow_mass)
         v = _check("velocity", velocity)
@@ -153,9 +165,9 @@ def _scaled(plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G, check=True):
     w = v + v0
     if np.any((w == 0) & (v > 0)):
         raise StabilityError("velocity + v0 = 0: the damping law c = C0 ... v/(v + v0)^2 diverges")
-    P1 = mu * g * rho                     # mu g rho [N m-2 / 1]
-    eps = m * v * v / P1                  # 1/alpha
-    bp = B0 * v / P1                      # beta/alpha
+    P1 = mu * g * rho  # mu g rho [N m-2 / 1]
+    eps = m * v * v / P1  # 1/alpha
+    bp = B0 * v / P1  # beta/alpha
     with np.errstate(divide="ignore", invalid="ignore"):
         gp = np.where(v > 0, C0 * chi * m * (v / np.where(w == 0, 1.0, w)) ** 2 / mu, 0.0)
     return eps, bp, gp, chi
@@ -265,7 +277,7 @@ def growth_rate(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     f1 = np.where(small, chi * u2 - d, u3 - one_m_chi * u2)
     f2 = np.where(small, chi * u2 + d, (1.0 + chi) * u2 - u3)
     num = f1 * f2 + one_m_chi * u1 * (2.0 * chi * inv_s - (1.0 + chi) * u1)
-    den = (chi * inv_s - u1) ** 2 + d ** 2
+    den = (chi * inv_s - u1) ** 2 + d**2
     with np.errstate(divide="ignore", invalid="ignore"):
         r = num / den
         near = r > -0.5
@@ -356,7 +368,9 @@ def _instability_max(eps, bp, gt, chi, q1, q2):
 def _max_on_interval(a0, a1, a2, q1, q2):
     """max of a0 + a1 q + a2 q^2 over q in [q1, q2] (a2 <= 0) and where it is reached."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        qv = np.where(a2 < 0, -a1 / (2.0 * np.where(a2 < 0, a2, -1.0)), np.where(a1 > 0, np.inf, -np.inf))
+        qv = np.where(
+            a2 < 0, -a1 / (2.0 * np.where(a2 < 0, a2, -1.0)), np.where(a1 > 0, np.inf, -np.inf)
+        )
     q = np.clip(qv, q1, q2)
     with np.errstate(invalid="ignore", over="ignore"):
         val = a0 + q * (a1 + a2 * q)
@@ -392,14 +406,28 @@ def track_modes(track_length, k_range):
     """
     L = positive_float(track_length, "track_length", StabilityError)
     lo, hi = k_range
-    j = np.arange(max(1, math.ceil(lo * L / (2 * np.pi) - 1e-9)), math.floor(hi * L / (2 * np.pi) + 1e-9) + 1)
+    j = np.arange(
+        max(1, math.ceil(lo * L / (2 * np.pi) - 1e-9)), math.floor(hi * L / (2 * np.pi) + 1e-9) + 1
+    )
     if j.size == 0:
         raise StabilityError(f"no track mode 2 pi j / {L} m lies in k = [{lo}, {hi}] m-1")
     return j, 2 * np.pi * j / L
 
 
-def fastest_mode(plow_mass, velocity, B0, C0, v0, chi, mu, rho, k_range=(10.0, 125.0),
-                 track_length=None, n_grid=256, g=G):
+def fastest_mode(
+    plow_mass,
+    velocity,
+    B0,
+    C0,
+    v0,
+    chi,
+    mu,
+    rho,
+    k_range=(10.0, 125.0),
+    track_length=None,
+    n_grid=256,
+    g=G,
+):
     """Fastest-growing wavenumber k*(m, v) in a range, continuous and on the track.
 
     The continuous maximum: sigma on a log-spaced grid brackets the best point, then a bounded
@@ -437,8 +465,9 @@ def fastest_mode(plow_mass, velocity, B0, C0, v0, chi, mu, rho, k_range=(10.0, 1
     lo, hi = (float(x) for x in k_range)
     if not (0 < lo < hi and math.isfinite(hi)):
         raise StabilityError(f"k_range: need 0 < low < high, got {k_range!r}")
-    args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in
-                                 (plow_mass, velocity, B0, C0, v0, chi, mu, rho)))
+    args = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (plow_mass, velocity, B0, C0, v0, chi, mu, rho))
+    )
     shape = args[0].shape
     flat = [a.ravel() for a in args]
     col = [a[:, None] for a in flat]
@@ -458,8 +487,11 @@ def fastest_mode(plow_mass, velocity, B0, C0, v0, chi, mu, rho, k_range=(10.0, 1
     k_star = np.where(better, km, k_star)
     s_star = np.where(better, sm, s_star)
     on_edge = (k_star <= lo * (1 + 1e-6)) | (k_star >= hi * (1 - 1e-6))
-    out = {"k_star": k_star.reshape(shape), "sigma_star": s_star.reshape(shape),
-           "on_edge": on_edge.reshape(shape)}
+    out = {
+        "k_star": k_star.reshape(shape),
+        "sigma_star": s_star.reshape(shape),
+        "on_edge": on_edge.reshape(shape),
+    }
     if track_length is not None:
         j, kj = track_modes(track_length, (lo, hi))
         sj = sig(kj[None, :])
@@ -529,7 +561,7 @@ def long_wave_velocity(plow_mass, B0, C0, v0, chi, mu, rho, g=G):
     if np.any(chi >= 1):
         return np.zeros(np.broadcast(m, chi).shape)
     with np.errstate(divide="ignore"):
-        w2 = 2 * chi ** 2 * mu * C0 * g ** 2 * rho ** 2 * m / ((1 + chi) * B0 ** 2)
+        w2 = 2 * chi**2 * mu * C0 * g**2 * rho**2 * m / ((1 + chi) * B0**2)
     return np.maximum(np.sqrt(w2) - v0, 0.0)
 
 
@@ -541,7 +573,7 @@ def _F(v, m, c, q1, q2, g):
 def _Ftrack(v, m, c, kj, g):
     """max over the track modes kj of E(kj^2)/(alpha chi)^2 and the best mode's index."""
     eps, bp, gt, chi = (x[..., None] for x in _scaled_quadratic(m, v, *c, g, check=False))
-    vals = _instability_at(eps, bp, gt, chi, kj ** 2)
+    vals = _instability_at(eps, bp, gt, chi, kj**2)
     i = np.argmax(vals, axis=-1)
     return np.take_along_axis(vals, i[..., None], -1)[..., 0], i
 
@@ -572,8 +604,20 @@ def _lowest_root(fun, lo, hi, shape, n_grid=96, tol=1e-13):
     return vc, status
 
 
-def critical_velocity(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, track_length=None,
-                      extrapolate=False, extrapolation_limit=10.0, g=G):
+def critical_velocity(
+    plow_mass,
+    B0,
+    C0,
+    v0,
+    chi,
+    mu,
+    rho,
+    domain=None,
+    track_length=None,
+    extrapolate=False,
+    extrapolation_limit=10.0,
+    g=G,
+):
     """Critical velocity v_c(m): the lowest v of the domain at which max_k sigma > 0.
 
     sigma > 0 exactly where E(k^2) > 0 (see the module's docstring), a concave quadratic in k^2,
@@ -642,9 +686,14 @@ def critical_velocity(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, track_le
         vc = np.where(use, vc2, vc)
         status = np.where(use, "extrapolated", status).astype(object)
         extrap = use
-    out = {"v_c": vc, "status": status, "extrapolated": extrap, "on_edge": st == 1,
-           **_onset_mode(vc, vlo, m, c, q1, q2, g),
-           "v_long_wave": np.broadcast_to(long_wave_velocity(m, *c, g), shape)}
+    out = {
+        "v_c": vc,
+        "status": status,
+        "extrapolated": extrap,
+        "on_edge": st == 1,
+        **_onset_mode(vc, vlo, m, c, q1, q2, g),
+        "v_long_wave": np.broadcast_to(long_wave_velocity(m, *c, g), shape),
+    }
     if track_length is not None:
         hi = vhi * extrapolation_limit if extrapolate else vhi
         out.update(_track_critical_velocity(m, c, shape, track_length, dom, hi, g))
@@ -677,8 +726,11 @@ def _track_critical_velocity(m, c, shape, track_length, dom, hi, g):
     vt, _ = _lowest_root(ftrack, vlo, hi, shape, n_grid=160)
     vts = np.where(np.isfinite(vt), vt, vlo)
     _, it = _Ftrack(vts, m, c, kj, g)
-    return {"v_c_track": vt, "k_star_track": np.where(np.isfinite(vt), kj[it], np.nan),
-            "v_c_track_extrapolated": np.isfinite(vt) & (vt > vhi)}
+    return {
+        "v_c_track": vt,
+        "k_star_track": np.where(np.isfinite(vt), kj[it], np.nan),
+        "v_c_track_extrapolated": np.isfinite(vt) & (vt > vhi),
+    }
 
 
 def outside_domain(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, v_min=1e-3, n_grid=400, g=G):
@@ -721,7 +773,7 @@ def outside_domain(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, v_min=1e-3,
     (vlo, vhi), (klo, khi) = dom.velocity, dom.wavenumber
     v = np.geomspace(min(v_min, vlo / 10), vhi, int(n_grid))
     sq = _scaled_quadratic(plow_mass, v, B0, C0, v0, chi, mu, rho, g)
-    q1, q2 = klo ** 2, khi ** 2
+    q1, q2 = klo**2, khi**2
     found = []
     # q in (0, q1): the sup includes the k -> 0 limit E(0) (sigma ~ k^2 E(0) > 0 there).
     below = np.maximum(_instability_max(*sq, 0.0, q1)[0], _instability_at(*sq, 0.0))
@@ -730,7 +782,13 @@ def outside_domain(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, v_min=1e-3,
     for name, val, mask, krange, what in (
         ("long_wave", below, np.ones_like(v, bool), [0.0, klo], f"k < {klo:g} m-1"),
         ("short_wave", above, np.ones_like(v, bool), [khi, None], f"k > {khi:g} m-1"),
-        ("low_velocity", inside, v < vlo, [klo, khi], f"v < {vlo:g} m/s inside k = {klo:g}-{khi:g} m-1"),
+        (
+            "low_velocity",
+            inside,
+            v < vlo,
+            [klo, khi],
+            f"v < {vlo:g} m/s inside k = {klo:g}-{khi:g} m-1",
+        ),
     ):
         hit = (val > 0) & mask
         if hit.any():
@@ -738,10 +796,19 @@ def outside_domain(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, v_min=1e-3,
             edges = np.flatnonzero(np.diff(np.concatenate([[0], hit.astype(int), [0]])))
             ranges = [[float(v[a]), float(v[b - 1])] for a, b in zip(edges[::2], edges[1::2])]
             txt = ", ".join(f"{a:.3g}-{b:.3g}" for a, b in ranges)
-            found.append({"branch": name, "velocity_range": ranges[0], "velocity_ranges": ranges,
-                          "wavenumber_range": krange, "in_velocity_domain": bool(np.any(hit & (v >= vlo))),
-                          "note": (f"the model gives sigma > 0 for {what} at v = {txt} m/s, "
-                                   "where the laws of b and c were not measured; not used for v_c")})
+            found.append(
+                {
+                    "branch": name,
+                    "velocity_range": ranges[0],
+                    "velocity_ranges": ranges,
+                    "wavenumber_range": krange,
+                    "in_velocity_domain": bool(np.any(hit & (v >= vlo))),
+                    "note": (
+                        f"the model gives sigma > 0 for {what} at v = {txt} m/s, "
+                        "where the laws of b and c were not measured; not used for v_c"
+                    ),
+                }
+            )
     return found
 
 
@@ -775,8 +842,13 @@ def jerk_wavelength(plow_mass, velocity, chi, mu, rho, g=G):
     """
     m = _check("plow_mass", plow_mass, strict=True)
     v = _check("velocity", velocity, strict=True)
-    K = np.cbrt(_check("mu", mu, strict=True) * g * _check("rho", rho, strict=True)
-                * _check("chi", chi, strict=True) / (m * v * v))
+    K = np.cbrt(
+        _check("mu", mu, strict=True)
+        * g
+        * _check("rho", rho, strict=True)
+        * _check("chi", chi, strict=True)
+        / (m * v * v)
+    )
     return 4 * np.pi / (np.sqrt(3.0) * K)
 
 
@@ -790,8 +862,19 @@ def _fit_power(m, vc):
     return coef[1], math.sqrt(cov[1, 1]), math.exp(coef[0])
 
 
-def power_law(plow_masses, B0, C0, v0, chi, mu, rho, domain=None, include_extrapolated=False,
-              samples=None, g=G):
+def power_law(
+    plow_masses,
+    B0,
+    C0,
+    v0,
+    chi,
+    mu,
+    rho,
+    domain=None,
+    include_extrapolated=False,
+    samples=None,
+    g=G,
+):
     """Fit v_c(m) = A m^p over a set of masses.
 
     Parameters
@@ -830,32 +913,65 @@ def power_law(plow_masses, B0, C0, v0, chi, mu, rho, domain=None, include_extrap
     ok = r["status"] == "inside"
     if include_extrapolated:
         ok = ok | (r["status"] == "extrapolated")
-    why = {"edge": "unstable already at the domain's lowest velocity (v_c not determined)",
-           "extrapolated": "v_c lies above the domain's velocities (extrapolation)",
-           "stable": "no instability found", "inside": ""}
-    excluded = [{"plow_mass": float(mm), "reason": why[str(s)], "status": str(s)}
-                for mm, s, o in zip(m, r["status"], ok) if not o]
-    out = {"mass_range": [float(m[ok].min()), float(m[ok].max())] if ok.any() else None,
-           "n_masses": int(ok.sum()), "masses_excluded": excluded,
-           "includes_extrapolated": bool(include_extrapolated and np.any(r["status"] == "extrapolated")),
-           "paper_exponent": PAPER_EXPONENT, "exponent": None, "exponent_stderr": None,
-           "exponent_fit_stderr": None, "prefactor": None, "local_exponent": None}
+    why = {
+        "edge": "unstable already at the domain's lowest velocity (v_c not determined)",
+        "extrapolated": "v_c lies above the domain's velocities (extrapolation)",
+        "stable": "no instability found",
+        "inside": "",
+    }
+    excluded = [
+        {"plow_mass": float(mm), "reason": why[str(s)], "status": str(s)}
+        for mm, s, o in zip(m, r["status"], ok)
+        if not o
+    ]
+    out = {
+        "mass_range": [float(m[ok].min()), float(m[ok].max())] if ok.any() else None,
+        "n_masses": int(ok.sum()),
+        "masses_excluded": excluded,
+        "includes_extrapolated": bool(
+            include_extrapolated and np.any(r["status"] == "extrapolated")
+        ),
+        "paper_exponent": PAPER_EXPONENT,
+        "exponent": None,
+        "exponent_stderr": None,
+        "exponent_fit_stderr": None,
+        "prefactor": None,
+        "local_exponent": None,
+    }
     if ok.sum() < 3:
-        out["reason"] = f"only {int(ok.sum())} mass(es) with a v_c in the domain; a power law needs 3"
+        out["reason"] = (
+            f"only {int(ok.sum())} mass(es) with a v_c in the domain; a power law needs 3"
+        )
         return out
     p, pse, A = _fit_power(m[ok], r["v_c"][ok])
     lm, lv = np.log(m[ok]), np.log(r["v_c"][ok])
     loc = np.diff(lv) / np.diff(lm)
-    out.update(exponent=float(p), exponent_fit_stderr=float(pse), prefactor=float(A),
-               local_exponent=[float(loc.min()), float(loc.max())])
-    total = pse ** 2
+    out.update(
+        exponent=float(p),
+        exponent_fit_stderr=float(pse),
+        prefactor=float(A),
+        local_exponent=[float(loc.min()), float(loc.max())],
+    )
+    total = pse**2
     if samples is not None:
         S = {k: np.asarray(samples[k], float)[:, None] for k in CONSTANT_NAMES}
-        rs = critical_velocity(m[ok][None, :], S["B0"], S["C0"], S["v0"], S["chi"], S["mu"], S["rho"],
-                               domain=domain, extrapolate=include_extrapolated, g=g)
+        rs = critical_velocity(
+            m[ok][None, :],
+            S["B0"],
+            S["C0"],
+            S["v0"],
+            S["chi"],
+            S["mu"],
+            S["rho"],
+            domain=domain,
+            extrapolate=include_extrapolated,
+            g=g,
+        )
         good = np.all(np.isfinite(rs["v_c"]) & (rs["status"] != "edge"), axis=1)
         if good.sum() >= 3:
-            ps = [np.polyfit(np.log(m[ok]), np.log(rs["v_c"][i]), 1)[0] for i in np.flatnonzero(good)]
+            ps = [
+                np.polyfit(np.log(m[ok]), np.log(rs["v_c"][i]), 1)[0] for i in np.flatnonzero(good)
+            ]
             out["exponent_propagated_stderr"] = float(np.std(ps, ddof=1))
             out["n_samples_used"] = int(good.sum())
             total += out["exponent_propagated_stderr"] ** 2
@@ -902,17 +1018,22 @@ def parse_constants(constants, g=G):
         except ResultsError as exc:
             raise StabilityError(str(exc)) from None
     elif not isinstance(constants, Constants):
-        raise StabilityError(f"constants: expected the constants.json dict, got {type(constants).__name__}")
+        raise StabilityError(
+            f"constants: expected the constants.json dict, got {type(constants).__name__}"
+        )
     vals, errs, missing, notes = {}, {}, {}, []
     for name in CONSTANT_NAMES + ("P",):
         vals[name], errs[name] = constants.value(name), constants.stderr(name)
         if vals[name] is None and name != "P":
             entry = constants.estimates.get(name)
             missing[name] = (entry.reason if entry is not None else None) or (
-                "absent from the constants" if entry is None else "null")
+                "absent from the constants" if entry is None else "null"
+            )
     if vals["rho"] is None and None not in (vals["P"], vals["mu"], vals["chi"]):
         vals["rho"] = vals["P"] / (vals["mu"] * g * vals["chi"])
-        parts = [(errs[n] / vals[n]) ** 2 for n in ("P", "mu", "chi") if errs[n] is not None and vals[n]]
+        parts = [
+            (errs[n] / vals[n]) ** 2 for n in ("P", "mu", "chi") if errs[n] is not None and vals[n]
+        ]
         errs["rho"] = abs(vals["rho"]) * math.sqrt(sum(parts)) if parts else None
         notes.append("rho = P / (mu g chi) from the constants P, mu and chi")
         missing.pop("rho", None)
@@ -930,14 +1051,23 @@ def parse_constants(constants, g=G):
                     if i != j and a in names and b in names:
                         Rb[i, j] = R[names.index(a), names.index(b)]
         else:
-            notes.append("no correlation matrix in the constants: uncertainties propagated as independent")
+            notes.append(
+                "no correlation matrix in the constants: uncertainties propagated as independent"
+            )
         cov = Rb * np.outer(sd, sd)
         for n in basis:
             if errs[n] is None:
                 notes.append(f"{n} has no stderr: treated as exact")
-    return {"values": {n: vals[n] for n in CONSTANT_NAMES}, "stderr": {n: errs[n] for n in CONSTANT_NAMES},
-            "missing": missing, "notes": notes, "basis": basis, "basis_values": bvals,
-            "covariance": cov, "correlated": names is not None}
+    return {
+        "values": {n: vals[n] for n in CONSTANT_NAMES},
+        "stderr": {n: errs[n] for n in CONSTANT_NAMES},
+        "missing": missing,
+        "notes": notes,
+        "basis": basis,
+        "basis_values": bvals,
+        "covariance": cov,
+        "correlated": names is not None,
+    }
 
 
 def _to_constants(basis, x, g=G):
@@ -1018,11 +1148,17 @@ def propagate(fun, basis, values, covariance, n_samples=400, seed=0, rel_step=1e
     fin = np.isfinite(fs)
     nfin = fin.sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean = np.where(nfin > 0, np.nansum(np.where(fin, fs, 0.0), axis=0) / np.maximum(nfin, 1), np.nan)
+        mean = np.where(
+            nfin > 0, np.nansum(np.where(fin, fs, 0.0), axis=0) / np.maximum(nfin, 1), np.nan
+        )
         var = np.nansum(np.where(fin, (fs - mean) ** 2, 0.0), axis=0) / np.maximum(nfin - 1, 1)
     sampled = np.where(nfin > 1, np.sqrt(var), np.nan)
-    return {"linear": lin, "sampled": sampled, "fraction_finite": nfin / max(n_samples, 1),
-            "samples": cs}
+    return {
+        "linear": lin,
+        "sampled": sampled,
+        "fraction_finite": nfin / max(n_samples, 1),
+        "samples": cs,
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -1032,8 +1168,16 @@ def propagate(fun, basis, values, covariance, n_samples=400, seed=0, rel_step=1e
 _f = finite_or_none
 
 
-def stability_report(constants, plow_masses, velocities=None, domain=None, track_length=5.0,
-                     n_samples=400, seed=0, g=G):
+def stability_report(
+    constants,
+    plow_masses,
+    velocities=None,
+    domain=None,
+    track_length=5.0,
+    n_samples=400,
+    seed=0,
+    g=G,
+):
     """The stability predictions of a campaign: the content of ``stability.json``.
 
     Parameters
@@ -1074,14 +1218,27 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
     masses = [float(m) for m in np.atleast_1d(np.asarray(plow_masses, dtype=float))]
     for m in masses:
         positive_float(m, "plow_mass", StabilityError)
-    vels = [] if velocities is None else [float(v) for v in np.atleast_1d(np.asarray(velocities, float))]
+    vels = (
+        []
+        if velocities is None
+        else [float(v) for v in np.atleast_1d(np.asarray(velocities, float))]
+    )
     pc = parse_constants(constants, g)
-    rep = {"domain": dom.as_dict(), "track_length": float(track_length), "critical_velocity": [],
-           "power_law": {"exponent": None, "exponent_stderr": None, "mass_range": None},
-           "fastest_modes": [], "outside_domain": [], "notes": list(pc["notes"]),
-           "constants_used": {n: {"value": pc["values"][n], "stderr": pc["stderr"][n], "unit": _UNITS[n]}
-                              for n in CONSTANT_NAMES},
-           "status": "ok", "reason": ""}
+    rep = {
+        "domain": dom.as_dict(),
+        "track_length": float(track_length),
+        "critical_velocity": [],
+        "power_law": {"exponent": None, "exponent_stderr": None, "mass_range": None},
+        "fastest_modes": [],
+        "outside_domain": [],
+        "notes": list(pc["notes"]),
+        "constants_used": {
+            n: {"value": pc["values"][n], "stderr": pc["stderr"][n], "unit": _UNITS[n]}
+            for n in CONSTANT_NAMES
+        },
+        "status": "ok",
+        "reason": "",
+    }
     if pc["missing"]:
         return _undetermined_report(rep, pc["missing"], masses, vels)
     c = pc["values"]
@@ -1090,7 +1247,9 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
     r = critical_velocity(M, *cargs, domain=dom, track_length=track_length, extrapolate=True, g=g)
     unc = None
     if pc["covariance"] is None or not np.any(pc["covariance"] != 0):
-        rep["notes"].append("the constants carry no standard errors: v_c_stderr and k_star_stderr are null")
+        rep["notes"].append(
+            "the constants carry no standard errors: v_c_stderr and k_star_stderr are null"
+        )
     else:
         unc = _v_c_uncertainty(M, pc, dom, n_samples, seed, g)
     for i, m in enumerate(masses):
@@ -1112,8 +1271,9 @@ def stability_report(constants, plow_masses, velocities=None, domain=None, track
     else:
         rep["power_law"]["reason"] = "a power law needs at least 3 plow masses"
     if vels:
-        rep["fastest_modes"] = _fastest_mode_entries(M, vels, pc, dom, track_length, unc is not None,
-                                                     n_samples, seed, g)
+        rep["fastest_modes"] = _fastest_mode_entries(
+            M, vels, pc, dom, track_length, unc is not None, n_samples, seed, g
+        )
     return rep
 
 
@@ -1123,39 +1283,64 @@ def _undetermined_report(rep, missing, masses, vels):
     rep["status"] = "undetermined"
     rep["reason"] = f"stability needs B0, C0, v0, chi, mu and rho; missing: {why}"
     for m in masses:
-        rep["critical_velocity"].append({"plow_mass": m, "v_c": None, "v_c_stderr": None, "k_star": None,
-                                         "k_star_track": None, "extrapolated": False,
-                                         "status": "undetermined", "reason": rep["reason"]})
+        rep["critical_velocity"].append(
+            {
+                "plow_mass": m,
+                "v_c": None,
+                "v_c_stderr": None,
+                "k_star": None,
+                "k_star_track": None,
+                "extrapolated": False,
+                "status": "undetermined",
+                "reason": rep["reason"],
+            }
+        )
     rep["power_law"]["reason"] = rep["reason"]
     for m in masses:
         for v in vels:
-            rep["fastest_modes"].append({"plow_mass": m, "velocity": v, "k_star": None, "reason": rep["reason"]})
+            rep["fastest_modes"].append(
+                {"plow_mass": m, "velocity": v, "k_star": None, "reason": rep["reason"]}
+            )
     return rep
 
 
 def _v_c_uncertainty(M, pc, dom, n_samples, seed, g):
     """Linear and sampled spread of v_c and k* at onset per mass (:func:`propagate`)."""
+
     def fun(**cc):
         sh = np.shape(cc["B0"])
         cc = {k: np.asarray(v)[..., None] for k, v in cc.items()}
-        rr = critical_velocity(M.reshape((1,) * len(sh) + (-1,)), **cc, domain=dom, extrapolate=True, g=g)
+        rr = critical_velocity(
+            M.reshape((1,) * len(sh) + (-1,)), **cc, domain=dom, extrapolate=True, g=g
+        )
         # Samples pinned at the domain's edge carry no information on v_c's spread.
         v = np.where(rr["status"] == "edge", np.nan, rr["v_c"])
         return np.stack([v, rr["k_star"]], axis=-2)
 
-    return propagate(fun, pc["basis"], pc["basis_values"], pc["covariance"], n_samples=n_samples,
-                     seed=seed, g=g)
+    return propagate(
+        fun, pc["basis"], pc["basis_values"], pc["covariance"], n_samples=n_samples, seed=seed, g=g
+    )
 
 
 def _critical_entry(i, m, r, unc, c, dom, g):
     """The critical_velocity entry of mass `m` (index `i` of :func:`critical_velocity`'s arrays)."""
     st = str(r["status"][i])
-    e = {"plow_mass": m, "v_c": _f(r["v_c"][i]), "v_c_stderr": None, "k_star": _f(r["k_star"][i]),
-         "k_star_stderr": None, "k_star_track": _f(r["k_star_track"][i]),
-         "v_c_track": _f(r["v_c_track"][i]), "extrapolated": bool(r["extrapolated"][i]),
-         "status": st, "on_edge": bool(r["on_edge"][i]), "k_star_on_edge": bool(r["k_star_on_edge"][i]),
-         "k_star_free": _f(r["k_star_free"][i]), "v_long_wave": _f(r["v_long_wave"][i]),
-         "jerk_wavelength": None}
+    e = {
+        "plow_mass": m,
+        "v_c": _f(r["v_c"][i]),
+        "v_c_stderr": None,
+        "k_star": _f(r["k_star"][i]),
+        "k_star_stderr": None,
+        "k_star_track": _f(r["k_star_track"][i]),
+        "v_c_track": _f(r["v_c_track"][i]),
+        "extrapolated": bool(r["extrapolated"][i]),
+        "status": st,
+        "on_edge": bool(r["on_edge"][i]),
+        "k_star_on_edge": bool(r["k_star_on_edge"][i]),
+        "k_star_free": _f(r["k_star_free"][i]),
+        "v_long_wave": _f(r["v_long_wave"][i]),
+        "jerk_wavelength": None,
+    }
     if e["v_c"] is not None:
         e["jerk_wavelength"] = _f(jerk_wavelength(m, e["v_c"], c["chi"], c["mu"], c["rho"], g))
     if unc is not None and st in ("inside", "extrapolated"):
@@ -1167,17 +1352,24 @@ def _critical_entry(i, m, r, unc, c, dom, g):
         e["fraction_samples_with_v_c"] = _f(unc["fraction_finite"][0, i])
     notes = {
         "inside": "v_c inside the domain",
-        "edge": (f"already unstable at the domain's lowest velocity {dom.velocity[0]} m/s: "
-                 f"v_c <= {dom.velocity[0]} m/s, not determined"),
-        "extrapolated": (f"no instability for v <= {dom.velocity[1]} m/s; the model's v_c lies above the "
-                         "domain: an extrapolation of the laws"),
+        "edge": (
+            f"already unstable at the domain's lowest velocity {dom.velocity[0]} m/s: "
+            f"v_c <= {dom.velocity[0]} m/s, not determined"
+        ),
+        "extrapolated": (
+            f"no instability for v <= {dom.velocity[1]} m/s; the model's v_c lies above the "
+            "domain: an extrapolation of the laws"
+        ),
         "stable": f"no instability up to {10 * dom.velocity[1]} m/s in k = {dom.wavenumber} m-1",
     }
     e["reason"] = notes[st]
     if e["k_star_on_edge"]:
-        e["reason"] += (f"; the onset mode is pinned at the k range's edge (free maximum at "
-                        f"k = {e['k_star_free']:.3g} m-1, outside the domain)" if e["k_star_free"] else
-                        "; the onset mode is pinned at the k range's edge")
+        e["reason"] += (
+            f"; the onset mode is pinned at the k range's edge (free maximum at "
+            f"k = {e['k_star_free']:.3g} m-1, outside the domain)"
+            if e["k_star_free"]
+            else "; the onset mode is pinned at the k range's edge"
+        )
     return e
 
 
@@ -1189,27 +1381,53 @@ def _fastest_mode_entries(M, vels, pc, dom, track_length, with_errors, n_samples
     fm = fastest_mode(MM, VV, *cargs, k_range=dom.wavenumber, track_length=track_length, g=g)
     kse = None
     if with_errors:
+
         def kfun(**cc):
             # one velocity at a time: all at once, the (samples x masses x velocities x grid)
             # arrays and their temporaries took 692 MB for 10 masses and 13 velocities; one at a
             # time 121 MB and 0.7x the time (8.3-9.9 s against 5.8-6.7 s, interleaved at load 10),
             # the same report to the byte
             cc = {k: np.asarray(x)[..., None] for k, x in cc.items()}
-            return np.stack([fastest_mode(M[None, :], v, **cc, k_range=dom.wavenumber, n_grid=96, g=g)["k_star"]
-                             for v in vels], axis=-1)
+            return np.stack(
+                [
+                    fastest_mode(M[None, :], v, **cc, k_range=dom.wavenumber, n_grid=96, g=g)[
+                        "k_star"
+                    ]
+                    for v in vels
+                ],
+                axis=-1,
+            )
 
-        kse = propagate(kfun, pc["basis"], pc["basis_values"], pc["covariance"],
-                        n_samples=n_samples, seed=seed, g=g)
+        kse = propagate(
+            kfun,
+            pc["basis"],
+            pc["basis_values"],
+            pc["covariance"],
+            n_samples=n_samples,
+            seed=seed,
+            g=g,
+        )
     out = []
     for i, m in enumerate(M.tolist()):
         for jv, v in enumerate(vels):
-            e = {"plow_mass": m, "velocity": v, "k_star": _f(fm["k_star"][i, jv]),
-                 "k_star_stderr": (_f(kse["linear"][i, jv]) if kse is not None and not fm["on_edge"][i, jv]
-                                   else None),
-                 "sigma_star": _f(fm["sigma_star"][i, jv]), "k_star_track": _f(fm["k_star_track"][i, jv]),
-                 "sigma_track": _f(fm["sigma_track"][i, jv]), "on_edge": bool(fm["on_edge"][i, jv]),
-                 "extrapolated": not (dom.velocity[0] <= v <= dom.velocity[1]),
-                 "jerk_wavelength": _f(jerk_wavelength(m, v, c["chi"], c["mu"], c["rho"], g)) if v > 0 else None}
+            e = {
+                "plow_mass": m,
+                "velocity": v,
+                "k_star": _f(fm["k_star"][i, jv]),
+                "k_star_stderr": (
+                    _f(kse["linear"][i, jv])
+                    if kse is not None and not fm["on_edge"][i, jv]
+                    else None
+                ),
+                "sigma_star": _f(fm["sigma_star"][i, jv]),
+                "k_star_track": _f(fm["k_star_track"][i, jv]),
+                "sigma_track": _f(fm["sigma_track"][i, jv]),
+                "on_edge": bool(fm["on_edge"][i, jv]),
+                "extrapolated": not (dom.velocity[0] <= v <= dom.velocity[1]),
+                "jerk_wavelength": _f(jerk_wavelength(m, v, c["chi"], c["mu"], c["rho"], g))
+                if v > 0
+                else None,
+            }
             if kse is not None:
                 # A maximum pinned at the range's edge has no meaningful spread.
                 e["k_star_stderr_sampled"] = None if e["on_edge"] else _f(kse["sampled"][i, jv])

@@ -61,8 +61,9 @@ class Tier:
 
 _TIERS = {
     "fast": Tier("fast", demodulation="fast", group_engine="wls", laws_route="two_stage"),
-    "accurate": Tier("accurate", demodulation="accurate", group_engine="lmfit",
-                     laws_route="global"),
+    "accurate": Tier(
+        "accurate", demodulation="accurate", group_engine="lmfit", laws_route="global"
+    ),
 }
 
 #: Names of the tiers, fastest first.

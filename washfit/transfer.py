@@ -48,11 +48,38 @@ __all__ = ["ROW_KEYS", "WARN_FLAGS", "analyze_run", "ratio", "rows_to_dataset"]
 
 #: Keys of every row (runs.csv columns, docs/contract.md); missing values are NaN or "".
 ROW_KEYS = [
-    "run_id", "scene", "status", "reason", "flags", "notes", "velocity", "plowed_mass", "plow_mass",
-    "wavenumber", "omega", "n_periods", "H_re", "H_im", "H_stderr", "H_stderr_dof", "G_re", "G_im",
-    "G_stderr", "G_stderr_dof", "chi", "chi_stderr", "chi_stderr_dof", "chi_phase",
-    "chi_phase_stderr", "mean_lift", "mu", "snr", "sigma",
-    "sigma_stderr", "k_dominant", "growth",
+    "run_id",
+    "scene",
+    "status",
+    "reason",
+    "flags",
+    "notes",
+    "velocity",
+    "plowed_mass",
+    "plow_mass",
+    "wavenumber",
+    "omega",
+    "n_periods",
+    "H_re",
+    "H_im",
+    "H_stderr",
+    "H_stderr_dof",
+    "G_re",
+    "G_im",
+    "G_stderr",
+    "G_stderr_dof",
+    "chi",
+    "chi_stderr",
+    "chi_stderr_dof",
+    "chi_phase",
+    "chi_phase_stderr",
+    "mean_lift",
+    "mu",
+    "snr",
+    "sigma",
+    "sigma_stderr",
+    "k_dominant",
+    "growth",
 ]
 _TEXT_KEYS = {"run_id", "scene", "status", "reason", "flags", "notes", "growth"}
 
@@ -60,14 +87,14 @@ _TEXT_KEYS = {"run_id", "scene", "status", "reason", "flags", "notes", "growth"}
 WARN_FLAGS = {
     "few_periods": f"fewer than {int(lockin.FEW_PERIODS)} periods of the excitation",
     "confounded_lap_harmonic": "the excitation lies within the frequency resolution of a lap "
-                               "harmonic (the two cannot be told apart in one run)",
+    "harmonic (the two cannot be told apart in one run)",
     "white_noise_stderr": "noise density near omega not measurable: white-noise errors",
     "cropped": "the raw file was truncated and cropped",
     "no_bed_behind": "no rear telemeter: chi not measured",
     "chi_phase_undefined": "chi is exactly 0: its phase is undefined (chi_phase NaN)",
     "lap_disturbance_at_signal": "the track's lap disturbance at the ripple's own lap harmonic "
-                                 "cannot be separated from the response: its size, from the "
-                                 "neighbouring harmonics, is in G's error",
+    "cannot be separated from the response: its size, from the "
+    "neighbouring harmonics, is in G's error",
 }
 
 
@@ -106,8 +133,9 @@ def ratio(result, num=0, den=1):
         )
     r = n / d
     g = result.cov
-    var = (g[num, num].real + abs(r) ** 2 * g[den, den].real
-           - 2.0 * (np.conj(r) * g[num, den]).real) / abs(d) ** 2
+    var = (
+        g[num, num].real + abs(r) ** 2 * g[den, den].real - 2.0 * (np.conj(r) * g[num, den]).real
+    ) / abs(d) ** 2
     return r, math.sqrt(max(var, 0.0) / 2.0)
 
 
@@ -116,8 +144,12 @@ def _empty_row(ds):
     a = ds.attrs
     row["run_id"] = str(a.get("run_id", ""))
     row["scene"] = str(a.get("scene", ""))
-    for key, name in (("velocity", "velocity"), ("plowed_mass", "plowed_mass"),
-                      ("plow_mass", "plow_mass"), ("excitation_wavenumber", "wavenumber")):
+    for key, name in (
+        ("velocity", "velocity"),
+        ("plowed_mass", "plowed_mass"),
+        ("plow_mass", "plow_mass"),
+        ("excitation_wavenumber", "wavenumber"),
+    ):
         try:
             row[name] = float(a[key])
         except (KeyError, TypeError, ValueError):
@@ -135,8 +167,11 @@ def _finish(row, flags, failure=None):
         row["status"], row["reason"] = "failed", failure
         return row
     warn = [WARN_FLAGS[f] for f in flags if f in WARN_FLAGS]
-    warn += [f"no signal at omega in {f[len('no_signal_'):]}" for f in flags
-             if f.startswith("no_signal_")]
+    warn += [
+        f"no signal at omega in {f[len('no_signal_') :]}"
+        for f in flags
+        if f.startswith("no_signal_")
+    ]
     row["status"] = "warn" if warn else "ok"
     row["reason"] = "; ".join(warn)
     return row
@@ -165,9 +200,16 @@ def _time_axis(ds, run):
 def _joint(ds, names, clock, tier, lap_signal=False):
     """Joint demodulation of channels `names` on the run's clock by the tier's route."""
     x = np.stack([np.asarray(ds[n].values, dtype=np.float64) for n in names])
-    return lockin.demodulate(x, clock.omega, clock.dt, t0=clock.t0, tier=tier,
-                             lap_phase=clock.lap_phase, lap_omega=clock.lap_omega,
-                             signal_is_lap_harmonic=lap_signal)
+    return lockin.demodulate(
+        x,
+        clock.omega,
+        clock.dt,
+        t0=clock.t0,
+        tier=tier,
+        lap_phase=clock.lap_phase,
+        lap_omega=clock.lap_omega,
+        signal_is_lap_harmonic=lap_signal,
+    )
 
 
 def _channel_flags(res, names):
@@ -206,8 +248,9 @@ def _disturbance(neighbours, g, bed):
     power, noise = [], []
     for f, h, c in neighbours:
         power.append(abs(f - g * h) ** 2)
-        noise.append(max(c[0, 0].real + abs(g) ** 2 * c[1, 1].real
-                         - 2 * (np.conj(g) * c[0, 1]).real, 0.0))
+        noise.append(
+            max(c[0, 0].real + abs(g) ** 2 * c[1, 1].real - 2 * (np.conj(g) * c[0, 1]).real, 0.0)
+        )
     power, noise = np.array(power), np.array(noise)
     if not np.all(noise > 0) or np.mean(power / noise) < DISTURBANCE_THRESHOLD:
         return 0.0
@@ -219,8 +262,9 @@ def _disturbance_at_signal(res, g, j0):
     amps = res.model.get("lap_amplitudes", {})
     covs = res.model.get("lap_covariance", {})
     # A neighbour the criterion left out is below detection: it adds nothing.
-    neighbours = [(complex(amps[j][0]), complex(amps[j][1]), covs[j])
-                  for j in (j0 - 1, j0 + 1) if j in amps]
+    neighbours = [
+        (complex(amps[j][0]), complex(amps[j][1]), covs[j]) for j in (j0 - 1, j0 + 1) if j in amps
+    ]
     return _disturbance(neighbours, g, abs(complex(np.ravel(res.amplitude)[1])))
 
 
@@ -343,7 +387,9 @@ def analyze_run(ds, tier="accurate", refine=False):
             return _finish(row, flags, "free-plow analysis not available")
         out = dict(analyze_free_run(ds))
         merged = {**row, **out}
-        kept, notes = split_notes(set(flags) | set(filter(None, str(out.get("flags", "")).split(";"))))
+        kept, notes = split_notes(
+            set(flags) | set(filter(None, str(out.get("flags", "")).split(";")))
+        )
         merged["flags"], merged["notes"] = ";".join(kept), ";".join(notes)
         if not merged.get("status"):
             merged["status"] = "ok"
@@ -376,8 +422,15 @@ def _run_clock(ds, scene, ref, refine, run):
     # A ripple shaped on the circular track repeats every lap: k = 2πj/L is its lap harmonic.
     # a ripple shaped on the track (G's reference) repeats every lap (scenes.json ratios)
     lap_signal = "G" in schema.scene(scene).ratios and RunClock.is_lap_harmonic(omega, lap_omega)
-    return RunClock(t=t, dt=dt, omega=omega, omega_nominal=nominal, lap_phase=lap_phase,
-                    lap_omega=lap_omega, lap_signal=lap_signal)
+    return RunClock(
+        t=t,
+        dt=dt,
+        omega=omega,
+        omega_nominal=nominal,
+        lap_phase=lap_phase,
+        lap_omega=lap_omega,
+        lap_signal=lap_signal,
+    )
 
 
 def _analyze_stage(ds, row, flags, scene, tier, refine, run):
@@ -392,19 +445,31 @@ def _analyze_stage(ds, row, flags, scene, tier, refine, run):
     row["n_periods"] = res.n_periods
     row["nuisance"] = ",".join(res.model.get("terms", []))
     amp, err, snr = np.ravel(res.amplitude), np.ravel(res.stderr), np.ravel(res.snr)
-    row.update(F_re=amp[0].real, F_im=amp[0].imag, F_stderr=err[0], snr=snr[0],
-               ref_re=amp[1].real, ref_im=amp[1].imag, ref_stderr=err[1], snr_reference=snr[1])
+    row.update(
+        F_re=amp[0].real,
+        F_im=amp[0].imag,
+        F_stderr=err[0],
+        snr=snr[0],
+        ref_re=amp[1].real,
+        ref_im=amp[1].imag,
+        ref_stderr=err[1],
+        snr_reference=snr[1],
+    )
     if "unidentifiable" in res.flags:
         # The lock-in's inf stderr means "no estimate": the row says so with NaN and the
         # reason, never a silent inf in runs.csv.
         row["F_stderr"] = row["ref_stderr"] = math.nan
-        return _finish(row, flags, "the excitation cannot be told apart from a lap harmonic in "
-                                   "this run (unidentifiable)")
+        return _finish(
+            row,
+            flags,
+            "the excitation cannot be told apart from a lap harmonic in this run (unidentifiable)",
+        )
     value, stderr = ratio(res)
     dof = res.noise_dof
     if clock.lap_signal:
-        stderr, dof = _with_lap_disturbance(ds, names, value, stderr, dof, clock, tier, res, row,
-                                            flags)
+        stderr, dof = _with_lap_disturbance(
+            ds, names, value, stderr, dof, clock, tier, res, row, flags
+        )
     row[f"{key}_re"], row[f"{key}_im"], row[f"{key}_stderr"] = value.real, value.imag, stderr
     row[f"{key}_stderr_dof"] = dof
     _lift_and_mu(ds, res, clock, row)
@@ -501,10 +566,23 @@ def rows_to_dataset(rows):
         if frame[col].dtype == object:
             frame[col] = frame[col].fillna("").astype(str)
     ds = frame.rename_axis("run").to_xarray()
-    units = {"H_re": "N m-1", "H_im": "N m-1", "H_stderr": "N m-1", "G_re": "N m-1",
-             "G_im": "N m-1", "G_stderr": "N m-1", "chi_stderr": "1", "chi_phase": "rad",
-             "chi_phase_stderr": "rad", "mean_lift": "N", "mean_lift_stderr": "N",
-             "wavenumber": "m-1", "H_stderr_dof": "1", "G_stderr_dof": "1", "chi_stderr_dof": "1"}
+    units = {
+        "H_re": "N m-1",
+        "H_im": "N m-1",
+        "H_stderr": "N m-1",
+        "G_re": "N m-1",
+        "G_im": "N m-1",
+        "G_stderr": "N m-1",
+        "chi_stderr": "1",
+        "chi_phase": "rad",
+        "chi_phase_stderr": "rad",
+        "mean_lift": "N",
+        "mean_lift_stderr": "N",
+        "wavenumber": "m-1",
+        "H_stderr_dof": "1",
+        "G_stderr_dof": "1",
+        "chi_stderr_dof": "1",
+    }
     for name in ds.data_vars:
         unit = units.get(name) or (SYMBOLS[name].unit if name in SYMBOLS else None)
         if unit:

@@ -4,5 +4,16 @@ One module per benchmark in this package; each defines ``register(subparsers)`` 
 subcommand under ``washfit bench``. A module that does not exist yet is skipped.
 """
 
-BENCHES = ["lockin", "simulate", "stability", "campaign", "tiers", "profiles", "design", "growth", "randeff", "scale",
-           "report"]
+BENCHES = [
+    "lockin",
+    "simulate",
+    "stability",
+    "campaign",
+    "tiers",
+    "profiles",
+    "design",
+    "growth",
+    "randeff",
+    "scale",
+    "report",
+]

@@ -57,10 +57,16 @@ IMPORTS_ENV = "WASHFIT_BENCH_IMPORTS"
 #: Every library washfit may load: the bare read's imports before it matched each tier's.
 ALL_LIBRARIES = "numpy scipy pandas lmfit xarray netCDF4 matplotlib nptdms jsonschema"
 
-BARE_READ = IMPORTED + r"""
+BARE_READ = (
+    IMPORTED
+    + r"""
 import importlib, json, os, sys
 from pathlib import Path
-for _name in os.environ.get(""" + repr(IMPORTS_ENV) + r""", "").split() or """ + repr(ALL_LIBRARIES.split()) + r""":
+for _name in os.environ.get("""
+    + repr(IMPORTS_ENV)
+    + r""", "").split() or """
+    + repr(ALL_LIBRARIES.split())
+    + r""":
     try:
         importlib.import_module(_name)
     except Exception:  # a package another one vendors, not importable alone: its parent loads it
@@ -85,10 +91,13 @@ for name in sys.argv[1:]:
 print(total)
 print("IMPORTED", _imported(), file=sys.stderr)
 """
+)
 
 
 # `washfit analyze` in a process that reports its own peak RSS and its largest child's (workers).
-PEAK_RSS = IMPORTED + r"""
+PEAK_RSS = (
+    IMPORTED
+    + r"""
 import resource, sys
 from washfit.cli import main
 code = main(sys.argv[1:])
@@ -98,6 +107,7 @@ print(f"PEAK_RSS_KB {own} {kids}", file=sys.stderr)
 print("IMPORTED", _imported(), file=sys.stderr)
 sys.exit(code)
 """
+)
 
 
 def imported(proc):
@@ -113,8 +123,9 @@ def imported(proc):
     list of str
         Third-party top-level packages and scipy subpackages, sorted; empty when not reported.
     """
-    return next((line.split()[1:] for line in proc.stderr.splitlines()
-                 if line.startswith("IMPORTED")), [])
+    return next(
+        (line.split()[1:] for line in proc.stderr.splitlines() if line.startswith("IMPORTED")), []
+    )
 
 
 def peak_rss(folder, out, *extra):
@@ -160,11 +171,25 @@ def measured_analyze(folder, out, *extra):
     RuntimeError
         When the command fails.
     """
-    cmd = [sys.executable, "-c", PEAK_RSS, "analyze", str(folder), "--out", str(out), "--force",
-           "--quiet", "--fail-on", "never", "--no-report", *extra]
+    cmd = [
+        sys.executable,
+        "-c",
+        PEAK_RSS,
+        "analyze",
+        str(folder),
+        "--out",
+        str(out),
+        "--force",
+        "--quiet",
+        "--fail-on",
+        "never",
+        "--no-report",
+        *extra,
+    ]
     wall, proc = measure(cmd, 1)
-    own, kids = next(line.split()[1:] for line in proc.stderr.splitlines()
-                     if line.startswith("PEAK_RSS_KB"))
+    own, kids = next(
+        line.split()[1:] for line in proc.stderr.splitlines() if line.startswith("PEAK_RSS_KB")
+    )
     return wall, int(own) / 1024, int(kids) / 1024
 
 
@@ -209,19 +234,31 @@ def machine_speedup(workers=2, n=3_000_000, tasks=8):
 def register(subparsers):
     """Add ``washfit bench campaign``."""
     parser = subparsers.add_parser(
-        "campaign", help="campaign analysis against reading the files; 2-worker speed-up",
+        "campaign",
+        help="campaign analysis against reading the files; 2-worker speed-up",
         description=__doc__.split("\n\n")[0],
     )
-    parser.add_argument("--campaign", type=Path, metavar="DIR",
-                        help="an existing campaign folder (default: simulate one)")
+    parser.add_argument(
+        "--campaign",
+        type=Path,
+        metavar="DIR",
+        help="an existing campaign folder (default: simulate one)",
+    )
     parser.add_argument("--runs", type=int, default=60, help="runs to simulate (default 60)")
-    parser.add_argument("--megabytes", type=float, default=80.0,
-                        help="approximate size of the simulated campaign (default 80)")
+    parser.add_argument(
+        "--megabytes",
+        type=float,
+        default=80.0,
+        help="approximate size of the simulated campaign (default 80)",
+    )
     parser.add_argument("--repeat", type=int, default=2, help="best of N (default 2)")
-    parser.add_argument("--workers", type=int, default=2, help="workers of the parallel run (default 2)")
+    parser.add_argument(
+        "--workers", type=int, default=2, help="workers of the parallel run (default 2)"
+    )
     parser.add_argument("--keep", type=Path, metavar="DIR", help="keep the simulated campaign here")
-    parser.add_argument("--with-report", action="store_true",
-                        help="also time the report stage (HTML + PDF) once")
+    parser.add_argument(
+        "--with-report", action="store_true", help="also time the report stage (HTML + PDF) once"
+    )
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
     parser.set_defaults(func=run)
 
@@ -258,19 +295,39 @@ def measure(cmd, repeat, cwd=None, env=None):
     best, proc = float("inf"), None
     for _ in range(max(repeat, 1)):
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, check=False,  # 1 is ok
-                              env=None if env is None else {**os.environ, **env})
+        proc = subprocess.run(
+            cmd,
+            capture_output=True,
+            text=True,
+            cwd=cwd,
+            check=False,  # 1 is ok
+            env=None if env is None else {**os.environ, **env},
+        )
         dt = time.perf_counter() - t0
         if proc.returncode not in (0, 1):
-            raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+            raise RuntimeError(
+                f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}"
+            )
         best = min(best, dt)
     return best, proc
 
 
 def _analyze(folder, out, repeat, *extra):
     # Through PEAK_RSS (washfit.cli.main, as `python -m washfit` runs it) to learn its imports.
-    cmd = [sys.executable, "-c", PEAK_RSS, "analyze", str(folder), "--out", str(out), "--force",
-           "--quiet", "--fail-on", "never", *extra]
+    cmd = [
+        sys.executable,
+        "-c",
+        PEAK_RSS,
+        "analyze",
+        str(folder),
+        "--out",
+        str(out),
+        "--force",
+        "--quiet",
+        "--fail-on",
+        "never",
+        *extra,
+    ]
     best_wall, best_stage, summary = float("inf"), float("inf"), None
     for _ in range(max(repeat, 1)):
         wall, proc = measure(cmd, 1)
@@ -322,18 +379,34 @@ def _bench_config(n_runs, megabytes, duration=40.0):
     velocities = [0.2, 0.3, 0.45, 0.6]
     groups = []
     for i in range(n_if_groups):
-        groups.append({"scene": "imposed_flat", "plowed_mass": masses[i % len(masses)],
-                       "velocity": velocities[(i // len(masses)) % len(velocities)],
-                       "omega_over_omega_c": ratios, "sample_rate": rate, "duration": duration})
+        groups.append(
+            {
+                "scene": "imposed_flat",
+                "plowed_mass": masses[i % len(masses)],
+                "velocity": velocities[(i // len(masses)) % len(velocities)],
+                "omega_over_omega_c": ratios,
+                "sample_rate": rate,
+                "duration": duration,
+            }
+        )
     if n_rh:
-        groups.append({"scene": "rippled_horizontal", "plowed_mass": 0.6, "velocity": 0.3,
-                       "modes": [20 + 3 * j for j in range(n_rh)], "sample_rate": rate,
-                       "duration": duration})
+        groups.append(
+            {
+                "scene": "rippled_horizontal",
+                "plowed_mass": 0.6,
+                "velocity": 0.3,
+                "modes": [20 + 3 * j for j in range(n_rh)],
+                "sample_rate": rate,
+                "duration": duration,
+            }
+        )
     # Force sensors at 3 N/V (as in washfit bench tiers): the granular noise of the rippled runs
     # at high omega would clip a 1 N/V channel at the ADC's +-10 V, which the simulator refuses.
-    return {"campaign": {"name": "bench_campaign", "seed": 1},
-            "rig": {"calibrations": {"force_a": {"slope": 3.0}, "force_b": {"slope": 3.0}}},
-            "group": groups}
+    return {
+        "campaign": {"name": "bench_campaign", "seed": 1},
+        "rig": {"calibrations": {"force_a": {"slope": 3.0}, "force_b": {"slope": 3.0}}},
+        "group": groups,
+    }
 
 
 def run(args):
@@ -347,8 +420,11 @@ def run(args):
         files = [str(p) for p in list_runs(folder)]
         size = sum(os.path.getsize(f) for f in files) / 1e6
         largest_mb = max(os.path.getsize(f) for f in files) / 1e6
-        print(f"campaign: {len(files)} runs, {size:.1f} MB; load average {load_before[0]:.2f} "
-              f"on {os.cpu_count()} CPUs", flush=True)
+        print(
+            f"campaign: {len(files)} runs, {size:.1f} MB; load average {load_before[0]:.2f} "
+            f"on {os.cpu_count()} CPUs",
+            flush=True,
+        )
         par = ["--executor", "processes", "--workers", str(args.workers)]
         calib = [machine_speedup(args.workers)]
         rows = _time_tiers(folder, tmp, args.repeat, args.workers, par)
@@ -360,11 +436,33 @@ def run(args):
             report_s = summary.stages["report"]["elapsed"]
         calib.append(machine_speedup(args.workers))
     load_after = os.getloadavg()
-    res = _results(rows, rss, files, size, largest_mb, bare, calib, report_s, args.workers,
-                   load_before, load_after)
+    res = _results(
+        rows,
+        rss,
+        files,
+        size,
+        largest_mb,
+        bare,
+        calib,
+        report_s,
+        args.workers,
+        load_before,
+        load_after,
+    )
     res["imported"] = _imports_compared(bare, rows)
-    _print_summary(res, rows, rss, len(files), size, bare, calib, args.workers, load_before,
-                   load_after, report_s)
+    _print_summary(
+        res,
+        rows,
+        rss,
+        len(files),
+        size,
+        bare,
+        calib,
+        args.workers,
+        load_before,
+        load_after,
+        report_s,
+    )
     if args.json:
         from washfit.atomic import write_json
 
@@ -380,8 +478,9 @@ def _campaign_folder(args, tmp):
         return args.campaign
     folder = args.keep or tmp / "campaign"
     if not (Path(folder).is_dir() and list_runs(folder)):
-        print(f"simulating {args.runs} runs (~{args.megabytes:.0f} MB) into {folder} ...",
-              flush=True)
+        print(
+            f"simulating {args.runs} runs (~{args.megabytes:.0f} MB) into {folder} ...", flush=True
+        )
         simulate_bench_campaign(folder, args.runs, args.megabytes)
     return folder
 
@@ -391,10 +490,13 @@ def _time_tiers(folder, tmp, repeat, workers, par):
     rows = {}
     for tier in ("fast", "accurate"):
         for label, extra in (("serial", []), (f"processes x{workers}", par)):
-            wall, stage, summary, imports = _analyze(folder, tmp / f"{tier}-{len(extra)}", repeat,
-                                                     "--tier", tier, "--no-report", *extra)
+            wall, stage, summary, imports = _analyze(
+                folder, tmp / f"{tier}-{len(extra)}", repeat, "--tier", tier, "--no-report", *extra
+            )
             rows[(tier, label)] = (wall, stage, summary, imports)
-            print(f"  {tier:8s} {label:14s} {wall:7.2f} s (per-run stage {stage:.2f} s)", flush=True)
+            print(
+                f"  {tier:8s} {label:14s} {wall:7.2f} s (per-run stage {stage:.2f} s)", flush=True
+            )
     return rows
 
 
@@ -410,15 +512,20 @@ def _peak_rss_all(folder, files, tmp, workers, par):
         f"processes x{workers}, all runs": peak_rss(folder, tmp / "rss-p", "--tier", "fast", *par),
     }
     for label, (own, kids) in rss.items():
-        print(f"  peak RSS, fast {label}: main {own:.0f} MB, largest worker {kids:.0f} MB", flush=True)
+        print(
+            f"  peak RSS, fast {label}: main {own:.0f} MB, largest worker {kids:.0f} MB", flush=True
+        )
     return rss
 
 
 def _bare_reads(files, rows, repeat):
     """The bare read with each serial tier's imports, and with every library: {label: (s, imports)}."""
     out = {}
-    for label, imports in (("fast", rows[("fast", "serial")][3]),
-                           ("accurate", rows[("accurate", "serial")][3]), ("all", None)):
+    for label, imports in (
+        ("fast", rows[("fast", "serial")][3]),
+        ("accurate", rows[("accurate", "serial")][3]),
+        ("all", None),
+    ):
         env = None if imports is None else {IMPORTS_ENV: " ".join(imports)}
         wall, proc = measure([sys.executable, "-c", BARE_READ, *files], repeat, env=env)
         out[label] = (wall, imported(proc))
@@ -432,31 +539,48 @@ def _imports_compared(bare, rows):
     out = {"bare_read": bare["all"][1]}
     for tier in ("fast", "accurate"):
         got, base = rows[(tier, "serial")][3], bare[tier][1]
-        out[tier] = {"only_in_analyze": sorted(set(got) - set(base)),
-                     "only_in_bare_read": sorted(set(base) - set(got))}
+        out[tier] = {
+            "only_in_analyze": sorted(set(got) - set(base)),
+            "only_in_bare_read": sorted(set(base) - set(got)),
+        }
     return out
 
 
-def _results(rows, rss, files, size, largest_mb, bare, calib, report_s, workers, load_before,
-             load_after):
+def _results(
+    rows, rss, files, size, largest_mb, bare, calib, report_s, workers, load_before, load_after
+):
     """The JSON record of the bench (--json)."""
     fs, fp = rows[("fast", "serial")], rows[("fast", f"processes x{workers}")]
     as_, ap = rows[("accurate", "serial")], rows[("accurate", f"processes x{workers}")]
     return {
-        "runs": len(files), "megabytes": size, "cpus": os.cpu_count(), "workers": workers,
-        "load_average_before": load_before[0], "load_average_after": load_after[0],
+        "runs": len(files),
+        "megabytes": size,
+        "cpus": os.cpu_count(),
+        "workers": workers,
+        "load_average_before": load_before[0],
+        "load_average_after": load_after[0],
         "bare_read_s": {k: v[0] for k, v in bare.items()},
-        "times_s": {f"{t} {l}": {"wall": v[0], "runs_stage": v[1],
-                                 "stages": {k: s.get("elapsed", 0.0) for k, s in v[2].stages.items()}}
-                    for (t, l), v in rows.items()},
+        "times_s": {
+            f"{t} {l}": {
+                "wall": v[0],
+                "runs_stage": v[1],
+                "stages": {k: s.get("elapsed", 0.0) for k, s in v[2].stages.items()},
+            }
+            for (t, l), v in rows.items()
+        },
         "fast_over_bare_wall": fs[0] / bare["fast"][0],
         "fast_runs_stage_over_bare": fs[1] / bare["fast"][0],
         "accurate_over_bare_wall": as_[0] / bare["accurate"][0],
-        "over_bare_all_libraries_wall": {"fast": fs[0] / bare["all"][0],
-                                         "accurate": as_[0] / bare["all"][0]},
-        "speedup_fast_wall": fs[0] / fp[0], "speedup_fast_runs_stage": fs[1] / fp[1],
-        "speedup_accurate_wall": as_[0] / ap[0], "speedup_accurate_runs_stage": as_[1] / ap[1],
-        "accurate_over_fast_wall": as_[0] / fs[0], "accurate_extra_s": as_[0] - fs[0],
+        "over_bare_all_libraries_wall": {
+            "fast": fs[0] / bare["all"][0],
+            "accurate": as_[0] / bare["all"][0],
+        },
+        "speedup_fast_wall": fs[0] / fp[0],
+        "speedup_fast_runs_stage": fs[1] / fp[1],
+        "speedup_accurate_wall": as_[0] / ap[0],
+        "speedup_accurate_runs_stage": as_[1] / ap[1],
+        "accurate_over_fast_wall": as_[0] / fs[0],
+        "accurate_extra_s": as_[0] - fs[0],
         "report_stage_s": report_s,
         "machine_speedup": calib,
         "peak_rss_mb": {k: {"main": v[0], "largest_worker": v[1]} for k, v in rss.items()},
@@ -465,8 +589,9 @@ def _results(rows, rss, files, size, largest_mb, bare, calib, report_s, workers,
     }
 
 
-def _print_summary(res, rows, rss, n_files, size, bare, calib, workers, load_before, load_after,
-                   report_s):
+def _print_summary(
+    res, rows, rss, n_files, size, bare, calib, workers, load_before, load_after, report_s
+):
     """The bench's table and summary lines on stdout."""
     lines = [
         "| measurement | wall [s] | per-run stage [s] |",
@@ -477,16 +602,22 @@ def _print_summary(res, rows, rss, n_files, size, bare, calib, workers, load_bef
     ]
     for (t, l), v in rows.items():
         lines.append(f"| analyze --tier {t} --no-report, {l} | {v[0]:.2f} | {v[1]:.2f} |")
-    print("\n" + "\n".join(lines) + f"""
+    print(
+        "\n"
+        + "\n".join(lines)
+        + f"""
 
 {n_files} runs, {size:.1f} MB, {os.cpu_count()} CPUs, load average {load_before[0]:.2f} before, {load_after[0]:.2f} after
-fast / bare read with its imports: {res['fast_over_bare_wall']:.2f}x whole command, {res['fast_runs_stage_over_bare']:.2f}x per-run stage alone   (target <= 1.5x)
-accurate / bare read with its imports: {res['accurate_over_bare_wall']:.2f}x whole command   (target <= 2.5x)
-against the bare read with every library: fast {res['over_bare_all_libraries_wall']['fast']:.2f}x, accurate {res['over_bare_all_libraries_wall']['accurate']:.2f}x
-imported by analyze and not by its bare read: fast {' '.join(res['imported']['fast']['only_in_analyze']) or '-'}; accurate {' '.join(res['imported']['accurate']['only_in_analyze']) or '-'}; by the bare reads only: fast {' '.join(res['imported']['fast']['only_in_bare_read']) or '-'}; accurate {' '.join(res['imported']['accurate']['only_in_bare_read']) or '-'}
+fast / bare read with its imports: {res["fast_over_bare_wall"]:.2f}x whole command, {res["fast_runs_stage_over_bare"]:.2f}x per-run stage alone   (target <= 1.5x)
+accurate / bare read with its imports: {res["accurate_over_bare_wall"]:.2f}x whole command   (target <= 2.5x)
+against the bare read with every library: fast {res["over_bare_all_libraries_wall"]["fast"]:.2f}x, accurate {res["over_bare_all_libraries_wall"]["accurate"]:.2f}x
+imported by analyze and not by its bare read: fast {" ".join(res["imported"]["fast"]["only_in_analyze"]) or "-"}; accurate {" ".join(res["imported"]["accurate"]["only_in_analyze"]) or "-"}; by the bare reads only: fast {" ".join(res["imported"]["fast"]["only_in_bare_read"]) or "-"}; accurate {" ".join(res["imported"]["accurate"]["only_in_bare_read"]) or "-"}
 the machine's own speed-up with {workers} processes on pure CPU work: {calib[0]:.2f}x before, {calib[1]:.2f}x after
-speed-up with {workers} workers: fast {res['speedup_fast_wall']:.2f}x whole command ({res['speedup_fast_runs_stage']:.2f}x per-run stage); accurate {res['speedup_accurate_wall']:.2f}x ({res['speedup_accurate_runs_stage']:.2f}x)   (target >= 1.6x)
-accurate tier's extra cost: {res['accurate_extra_s']:.2f} s ({res['accurate_over_fast_wall']:.2f}x the fast tier), serial
-peak RSS (fast tier; largest run file {res['largest_run_mb']:.1f} MB): """ + "; ".join(
-        f"{k}: main {v[0]:.0f} MB, worker {v[1]:.0f} MB" for k, v in rss.items()) + """
-""" + (f"report stage (HTML + PDF): {report_s:.2f} s\n" if report_s is not None else ""))
+speed-up with {workers} workers: fast {res["speedup_fast_wall"]:.2f}x whole command ({res["speedup_fast_runs_stage"]:.2f}x per-run stage); accurate {res["speedup_accurate_wall"]:.2f}x ({res["speedup_accurate_runs_stage"]:.2f}x)   (target >= 1.6x)
+accurate tier's extra cost: {res["accurate_extra_s"]:.2f} s ({res["accurate_over_fast_wall"]:.2f}x the fast tier), serial
+peak RSS (fast tier; largest run file {res["largest_run_mb"]:.1f} MB): """
+        + "; ".join(f"{k}: main {v[0]:.0f} MB, worker {v[1]:.0f} MB" for k, v in rss.items())
+        + """
+"""
+        + (f"report stage (HTML + PDF): {report_s:.2f} s\n" if report_s is not None else "")
+    )

@@ -42,9 +42,14 @@ def register(subparsers):
     p.add_argument("--runs", type=int, default=12, help="runs added to each campaign (default 12)")
     p.add_argument("--seed", type=int, default=17, help="seed of the campaigns")
     p.add_argument("--out", default="reports", help="folder of bench_design.{json,md,csv,png}")
-    p.add_argument("--end-to-end", type=int, default=0, metavar="K",
-                   help="also K campaigns through the simulator's files and the lock-in "
-                        "(bench_design_e2e.{json,md,csv}; about 15 s a campaign)")
+    p.add_argument(
+        "--end-to-end",
+        type=int,
+        default=0,
+        metavar="K",
+        help="also K campaigns through the simulator's files and the lock-in "
+        "(bench_design_e2e.{json,md,csv}; about 15 s a campaign)",
+    )
     p.set_defaults(func=run)
 
 
@@ -114,23 +119,30 @@ def one_campaign(i, rng, n_runs, truth, base_design, targets=TARGETS, with_grid=
             p = d.plan(F0, cand, infos, vals, t, n_runs, plow_mass=PLOW_MASS)
         except d.DesignError:
             continue
-        extra = synthetic_runs(truth, p["runs"][["scene", "plowed_mass", "velocity", "omega"]],
-                               seed=rng)
+        extra = synthetic_runs(
+            truth, p["runs"][["scene", "plowed_mass", "velocity", "omega"]], seed=rng
+        )
         d_vals = _constants(_add(runs, extra, "design"))
         grad = p["gradients"][t]
-        rows.append({
-            "campaign": i, "target": t, "truth": truth_t[t],
-            "error_base": base_t[t] - truth_t[t],
-            "error_design": _target(t, d_vals) - truth_t[t],
-            "error_grid": _target(t, g_vals) - truth_t[t] if g_vals else math.nan,
-            "pred_base": p["targets"][t]["stderr_now"],
-            "pred_design": p["targets"][t]["stderr_after"],
-            "pred_grid": d.predicted_stderr(Fg, grad),
-            "rel_noise": rel,
-            "design_support": len(np.unique(p["indices"])),
-            "design_runs": "; ".join(f"v={r.velocity:g} M={r.plowed_mass:g} w/wc={r.omega_over_omega_c:.2f}"
-                                     for r in p["runs"].itertuples()),
-        })
+        rows.append(
+            {
+                "campaign": i,
+                "target": t,
+                "truth": truth_t[t],
+                "error_base": base_t[t] - truth_t[t],
+                "error_design": _target(t, d_vals) - truth_t[t],
+                "error_grid": _target(t, g_vals) - truth_t[t] if g_vals else math.nan,
+                "pred_base": p["targets"][t]["stderr_now"],
+                "pred_design": p["targets"][t]["stderr_after"],
+                "pred_grid": d.predicted_stderr(Fg, grad),
+                "rel_noise": rel,
+                "design_support": len(np.unique(p["indices"])),
+                "design_runs": "; ".join(
+                    f"v={r.velocity:g} M={r.plowed_mass:g} w/wc={r.omega_over_omega_c:.2f}"
+                    for r in p["runs"].itertuples()
+                ),
+            }
+        )
     return rows
 
 
@@ -152,26 +164,58 @@ def summarize(df, n_boot=2000, seed=0):
         def stats(ix, e=e, p=p):
             rb, rd, rg = np.sqrt(np.mean(e[ix] ** 2, axis=0))
             pb, pd_, pg = np.sqrt(np.mean(p[ix] ** 2, axis=0))
-            return np.array([rb, rd, rg, rb - rd, rb - rg, (rb - rd) - 1.5 * (rb - rg),
-                             (rb - rd) / (rb - rg), rg / rd, rd / pd_, rg / pg, rb / pb,
-                             pb, pd_, pg, (pb - pd_) / (pb - pg)])
+            return np.array(
+                [
+                    rb,
+                    rd,
+                    rg,
+                    rb - rd,
+                    rb - rg,
+                    (rb - rd) - 1.5 * (rb - rg),
+                    (rb - rd) / (rb - rg),
+                    rg / rd,
+                    rd / pd_,
+                    rg / pg,
+                    rb / pb,
+                    pb,
+                    pd_,
+                    pg,
+                    (pb - pd_) / (pb - pg),
+                ]
+            )
 
         n = len(g)
         est = stats(np.arange(n))
         boot = np.array([stats(rng.integers(0, n, n)) for _ in range(n_boot)])
         lo, hi = np.nanpercentile(boot, [2.5, 97.5], axis=0)
-        names = ["rms_base", "rms_design", "rms_grid", "reduction_design", "reduction_grid",
-                 "reduction_excess", "reduction_ratio", "rms_grid_over_design",
-                 "realised_over_predicted_design", "realised_over_predicted_grid",
-                 "realised_over_predicted_base", "pred_base", "pred_design", "pred_grid",
-                 "predicted_reduction_ratio"]
-        out[t] = {"n_campaigns": n, "truth": float(g["truth"].iloc[0]),
-                  **{k: float(v) for k, v in zip(names, est)},
-                  "ci95": {k: [float(a), float(b)] for k, a, b in zip(names, lo, hi)},
-                  "median_support_points": float(np.median(g["design_support"])),
-                  "criterion_reduction": bool(lo[names.index("reduction_excess")] > 0),
-                  "criterion_prediction": bool(abs(est[names.index("realised_over_predicted_design")]
-                                                   - 1) <= 0.15)}
+        names = [
+            "rms_base",
+            "rms_design",
+            "rms_grid",
+            "reduction_design",
+            "reduction_grid",
+            "reduction_excess",
+            "reduction_ratio",
+            "rms_grid_over_design",
+            "realised_over_predicted_design",
+            "realised_over_predicted_grid",
+            "realised_over_predicted_base",
+            "pred_base",
+            "pred_design",
+            "pred_grid",
+            "predicted_reduction_ratio",
+        ]
+        out[t] = {
+            "n_campaigns": n,
+            "truth": float(g["truth"].iloc[0]),
+            **{k: float(v) for k, v in zip(names, est)},
+            "ci95": {k: [float(a), float(b)] for k, a, b in zip(names, lo, hi)},
+            "median_support_points": float(np.median(g["design_support"])),
+            "criterion_reduction": bool(lo[names.index("reduction_excess")] > 0),
+            "criterion_prediction": bool(
+                abs(est[names.index("realised_over_predicted_design")] - 1) <= 0.15
+            ),
+        }
     return out
 
 
@@ -189,17 +233,26 @@ def bench(n_campaigns=200, n_runs=12, seed=17, progress=None):
         if progress:
             progress(i + 1, n_campaigns)
     df = pd.DataFrame(rows)
-    summ = {"n_campaigns": n_campaigns, "n_runs_added": n_runs, "seed": seed,
-            "plow_mass": PLOW_MASS, "base_runs": len(base_design),
-            "seconds": time.perf_counter() - t0, "targets": summarize(df),
-            "noise": "per-component stderr 15 % of |H| per run (the simulator's granular scatter); "
-                     "the design uses each campaign's measured median stderr/|H|",
-            "between_run_spread": "the sand's run-to-run spread is not included: the simulated "
-                                  "runs have none beyond their own stderr, and the predicted "
-                                  "stderr is the Cramér–Rao one of the runs' measured stderr",
-            "candidates": {"velocities": list(VELOCITIES), "plowed_masses": list(MASSES),
-                           "omega_over_omega_c": "16 log-spaced over 1/4..4, each snapped between lap "
-                                                 "harmonics on a whole-lap record"}}
+    summ = {
+        "n_campaigns": n_campaigns,
+        "n_runs_added": n_runs,
+        "seed": seed,
+        "plow_mass": PLOW_MASS,
+        "base_runs": len(base_design),
+        "seconds": time.perf_counter() - t0,
+        "targets": summarize(df),
+        "noise": "per-component stderr 15 % of |H| per run (the simulator's granular scatter); "
+        "the design uses each campaign's measured median stderr/|H|",
+        "between_run_spread": "the sand's run-to-run spread is not included: the simulated "
+        "runs have none beyond their own stderr, and the predicted "
+        "stderr is the Cramér–Rao one of the runs' measured stderr",
+        "candidates": {
+            "velocities": list(VELOCITIES),
+            "plowed_masses": list(MASSES),
+            "omega_over_omega_c": "16 log-spaced over 1/4..4, each snapped between lap "
+            "harmonics on a whole-lap record",
+        },
+    }
     return df, summ
 
 
@@ -210,17 +263,23 @@ def _pct(s, key):
 def markdown(summ):
     """The bench's tables in Markdown."""
     n = summ["n_runs_added"]
-    lines = ["# washfit bench design\n",
-             (f"{summ['n_campaigns']} simulated campaigns of the paper's design "
-              f"({summ['base_runs']} runs, the paper's constants, noise 15 % of |H|); to each, {n} "
-              f"designed runs or {n} runs on the paper's grid are added and the campaign refitted "
-              f"(global fit). v_c at m = {summ['plow_mass']} kg. 95 % bootstrap intervals over the "
-              "campaigns in brackets.\n"),
-             ("| target | RMS error before | after N designed | after N on the grid | "
-              "RMS reduction designed / grid (predicted) | ΔRMS_designed − 1.5 ΔRMS_grid | "
-              "RMS after grid / after designed | realised RMS / predicted stderr: designed | "
-              "grid | before |"),
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "# washfit bench design\n",
+        (
+            f"{summ['n_campaigns']} simulated campaigns of the paper's design "
+            f"({summ['base_runs']} runs, the paper's constants, noise 15 % of |H|); to each, {n} "
+            f"designed runs or {n} runs on the paper's grid are added and the campaign refitted "
+            f"(global fit). v_c at m = {summ['plow_mass']} kg. 95 % bootstrap intervals over the "
+            "campaigns in brackets.\n"
+        ),
+        (
+            "| target | RMS error before | after N designed | after N on the grid | "
+            "RMS reduction designed / grid (predicted) | ΔRMS_designed − 1.5 ΔRMS_grid | "
+            "RMS after grid / after designed | realised RMS / predicted stderr: designed | "
+            "grid | before |"
+        ),
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for t, s in summ["targets"].items():
         ci = s["ci95"]
 
@@ -235,13 +294,17 @@ def markdown(summ):
             f"({s['predicted_reduction_ratio']:.2f}) | {ex:+.2f} % [{exci[0]:+.2f}, {exci[1]:+.2f}] | "
             f"{s['rms_grid_over_design']:.2f} {_ci('rms_grid_over_design')} | "
             f"{s['realised_over_predicted_design']:.3f} {_ci('realised_over_predicted_design')} | "
-            f"{s['realised_over_predicted_grid']:.3f} | {s['realised_over_predicted_base']:.3f} |")
+            f"{s['realised_over_predicted_grid']:.3f} | {s['realised_over_predicted_base']:.3f} |"
+        )
     lines.append(
         "\nThe ratio of the two reductions is a ratio of small differences (the grid's runs shrink "
         "the error by a few tenths of a percent), so its interval is wide; the column "
         "ΔRMS_designed − 1.5 ΔRMS_grid > 0 is the issue's test of 'at least 1.5x more', "
-        "in % of the truth.")
-    lines.append(f"\nTime: {summ['seconds']:.0f} s. Predicted variance: {summ['between_run_spread']}.")
+        "in % of the truth."
+    )
+    lines.append(
+        f"\nTime: {summ['seconds']:.0f} s. Predicted variance: {summ['between_run_spread']}."
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -260,14 +323,26 @@ def plot(df, summ, path):
         tr = s["truth"]
         span = float(np.nanmax(np.abs(100 * g[["error_base", "error_design", "error_grid"]] / tr)))
         bins = np.linspace(-span, span, 31)  # one set of bins for the three histograms
-        for key, col, lab in (("base", "0.5", "before"), ("grid", "tab:blue", "+ N on the paper's grid"),
-                              ("design", "tab:red", "+ N designed")):
-            ax.hist(100 * g[f"error_{key}"] / tr, bins=bins, histtype="step", color=col, lw=1.4,
-                    label=f"{lab}: RMS {100 * s[f'rms_{key}'] / tr:.1f} % (predicted {100 * s[f'pred_{key}'] / tr:.1f} %)")
+        for key, col, lab in (
+            ("base", "0.5", "before"),
+            ("grid", "tab:blue", "+ N on the paper's grid"),
+            ("design", "tab:red", "+ N designed"),
+        ):
+            ax.hist(
+                100 * g[f"error_{key}"] / tr,
+                bins=bins,
+                histtype="step",
+                color=col,
+                lw=1.4,
+                label=f"{lab}: RMS {100 * s[f'rms_{key}'] / tr:.1f} % (predicted {100 * s[f'pred_{key}'] / tr:.1f} %)",
+            )
         ax.set_xlabel(f"error of {t} [% of the truth]")
         ax.set_ylabel("campaigns")
-        ax.set_title(f"{t}: RMS {100 * s['rms_base'] / tr:.1f} % -> {100 * s['rms_design'] / tr:.1f} % "
-                     f"(designed), {100 * s['rms_grid'] / tr:.1f} % (grid)", fontsize=9)
+        ax.set_title(
+            f"{t}: RMS {100 * s['rms_base'] / tr:.1f} % -> {100 * s['rms_design'] / tr:.1f} % "
+            f"(designed), {100 * s['rms_grid'] / tr:.1f} % (grid)",
+            fontsize=9,
+        )
         ax.set_ylim(0, ax.get_ylim()[1] * 1.35)  # room for the legend above the histograms
         ax.legend(fontsize=7, loc="upper left", frameon=False)
     fig.tight_layout()
@@ -318,10 +393,17 @@ def _explicit(specs, prefix):
     """RunSpecs (or design rows) as [[run]] tables of a config dict."""
     out = []
     for i, s in enumerate(specs):
-        out.append({"run_id": f"{prefix}{i + 1:02d}-v{s['velocity']:.2f}-M{s['plowed_mass']:.2f}",
-                    "scene": s["scene"], "velocity": float(s["velocity"]),
-                    "plowed_mass": float(s["plowed_mass"]), "wavenumber": float(s["wavenumber"]),
-                    "duration": float(s["duration"]), "amplitude": 0.002})
+        out.append(
+            {
+                "run_id": f"{prefix}{i + 1:02d}-v{s['velocity']:.2f}-M{s['plowed_mass']:.2f}",
+                "scene": s["scene"],
+                "velocity": float(s["velocity"]),
+                "plowed_mass": float(s["plowed_mass"]),
+                "wavenumber": float(s["wavenumber"]),
+                "duration": float(s["duration"]),
+                "amplitude": 0.002,
+            }
+        )
     return out
 
 
@@ -357,12 +439,18 @@ def end_to_end_campaign(i, seed, n_runs, workdir):
     grid = [h_specs[j] for j in np.round(np.linspace(0, len(h_specs) - 1, n_runs)).astype(int)]
     gdf = pd.DataFrame(grid).assign(omega=lambda x: x["velocity"] * x["wavenumber"])
     Fg = F0 + d.run_information(gdf, vals, noise, chi_se, mu_se).sum(axis=0)
-    out = {"campaign": i, "target": "v_c", "truth": _target("v_c", truth), "rel_noise_base": noise,
-           "pred_grid": d.predicted_stderr(Fg, p["gradients"]["v_c"]),
-           "design_support": len(np.unique(p["indices"])),
-           "confounded_base": _confounded(runs), "pred_base": p["targets"]["v_c"]["stderr_now"],
-           "pred_design": p["targets"]["v_c"]["stderr_after"],
-           "error_base": _target("v_c", vals) - _target("v_c", truth)}
+    out = {
+        "campaign": i,
+        "target": "v_c",
+        "truth": _target("v_c", truth),
+        "rel_noise_base": noise,
+        "pred_grid": d.predicted_stderr(Fg, p["gradients"]["v_c"]),
+        "design_support": len(np.unique(p["indices"])),
+        "confounded_base": _confounded(runs),
+        "pred_base": p["targets"]["v_c"]["stderr_now"],
+        "pred_design": p["targets"]["v_c"]["stderr_after"],
+        "error_base": _target("v_c", vals) - _target("v_c", truth),
+    }
     for key, specs in (("design", p["runs"].to_dict("records")), ("grid", grid)):
         extra_cfg = {k: v for k, v in base_cfg.items() if k != "group"}
         extra_cfg["campaign"] = {"name": f"bench_design_{key}", "seed": int(seed) + 7919}
@@ -395,42 +483,64 @@ def end_to_end(n_campaigns=8, n_runs=12, seed=4242, progress=None):
         shutil.rmtree(work, ignore_errors=True)
     df = pd.DataFrame(rows)
     tr = float(df["truth"].iloc[0])
-    summ = {"n_campaigns": n_campaigns, "n_runs_added": n_runs, "seed": seed,
-            "seconds": time.perf_counter() - t0, "target": f"v_c at m = {PLOW_MASS} kg",
-            "truth": tr,
-            **{f"rms_{k}_pct": 100 * _rms(df[f"error_{k}"]) / tr for k in ("base", "design", "grid")},
-            **{f"pred_{k}_pct": 100 * _rms(df[f"pred_{k}"]) / tr for k in ("base", "design")},
-            **{f"median_rel_noise_{k}": float(df[f"rel_noise_{k}"].median())
-               for k in ("base", "design", "grid")},
-            **{f"confounded_{k}": int(df[f"confounded_{k}"].sum()) for k in ("base", "design", "grid")},
-            "runs_base_per_campaign": 36, "summary": summarize(df)["v_c"]}
+    summ = {
+        "n_campaigns": n_campaigns,
+        "n_runs_added": n_runs,
+        "seed": seed,
+        "seconds": time.perf_counter() - t0,
+        "target": f"v_c at m = {PLOW_MASS} kg",
+        "truth": tr,
+        **{f"rms_{k}_pct": 100 * _rms(df[f"error_{k}"]) / tr for k in ("base", "design", "grid")},
+        **{f"pred_{k}_pct": 100 * _rms(df[f"pred_{k}"]) / tr for k in ("base", "design")},
+        **{
+            f"median_rel_noise_{k}": float(df[f"rel_noise_{k}"].median())
+            for k in ("base", "design", "grid")
+        },
+        **{f"confounded_{k}": int(df[f"confounded_{k}"].sum()) for k in ("base", "design", "grid")},
+        "runs_base_per_campaign": 36,
+        "summary": summarize(df)["v_c"],
+    }
     return df, summ
 
 
 def markdown_e2e(s):
     """The end-to-end check in Markdown."""
     n = s["n_runs_added"]
-    return "\n".join([
-        "## End to end (simulator files, fast lock-in, global fit)\n",
-        (f"{s['n_campaigns']} campaigns of `washfit bench tiers`' design ({s['runs_base_per_campaign']} "
-         f"runs as TDMS files, noise 15 % of |H|, force sensors at 3 N/V) analysed as `washfit "
-         f"analyze --tier fast` does per run and fitted globally; {n} runs designed for "
-         f"{s['target']} from each campaign's own fit, or {n} of its own runs repeated, written as "
-         f"[[run]] configs, simulated with a new seed, analysed and refitted: the designed runs "
-         "through the real files and lock-in, not the table-level noise model.\n"),
-        "| | before | + designed | + grid |", "|---|---:|---:|---:|",
-        (f"| RMS error of v_c | {s['rms_base_pct']:.2f} % | {s['rms_design_pct']:.2f} % | "
-         f"{s['rms_grid_pct']:.2f} % |"),
-        f"| predicted stderr (RMS) | {s['pred_base_pct']:.2f} % | {s['pred_design_pct']:.2f} % | |",
-        (f"| median H_stderr / true abs(H) of the runs | {s['median_rel_noise_base']:.3f} (fitted abs(H)) | "
-         f"{s['median_rel_noise_design']:.3f} | {s['median_rel_noise_grid']:.3f} |"),
-        (f"| runs flagged confounded_lap_harmonic | {s['confounded_base']} | "
-         f"{s['confounded_design']} | {s['confounded_grid']} |"),
-        (f"\nRealised RMS / predicted stderr after the designed runs: "
-         f"{s['summary']['realised_over_predicted_design']:.3f} "
-         f"[{s['summary']['ci95']['realised_over_predicted_design'][0]:.2f}, "
-         f"{s['summary']['ci95']['realised_over_predicted_design'][1]:.2f}]; "
-         f"ΔRMS designed − 1.5 ΔRMS grid: {100 * s['summary']['reduction_excess'] / s['truth']:+.2f} % "
-         f"[{100 * s['summary']['ci95']['reduction_excess'][0] / s['truth']:+.2f}, "
-         f"{100 * s['summary']['ci95']['reduction_excess'][1] / s['truth']:+.2f}] (95 % bootstrap)."),
-        f"\nTime: {s['seconds']:.0f} s.\n"])
+    return "\n".join(
+        [
+            "## End to end (simulator files, fast lock-in, global fit)\n",
+            (
+                f"{s['n_campaigns']} campaigns of `washfit bench tiers`' design ({s['runs_base_per_campaign']} "
+                f"runs as TDMS files, noise 15 % of |H|, force sensors at 3 N/V) analysed as `washfit "
+                f"analyze --tier fast` does per run and fitted globally; {n} runs designed for "
+                f"{s['target']} from each campaign's own fit, or {n} of its own runs repeated, written as "
+                f"[[run]] configs, simulated with a new seed, analysed and refitted: the designed runs "
+                "through the real files and lock-in, not the table-level noise model.\n"
+            ),
+            "| | before | + designed | + grid |",
+            "|---|---:|---:|---:|",
+            (
+                f"| RMS error of v_c | {s['rms_base_pct']:.2f} % | {s['rms_design_pct']:.2f} % | "
+                f"{s['rms_grid_pct']:.2f} % |"
+            ),
+            f"| predicted stderr (RMS) | {s['pred_base_pct']:.2f} % | {s['pred_design_pct']:.2f} % | |",
+            (
+                f"| median H_stderr / true abs(H) of the runs | {s['median_rel_noise_base']:.3f} (fitted abs(H)) | "
+                f"{s['median_rel_noise_design']:.3f} | {s['median_rel_noise_grid']:.3f} |"
+            ),
+            (
+                f"| runs flagged confounded_lap_harmonic | {s['confounded_base']} | "
+                f"{s['confounded_design']} | {s['confounded_grid']} |"
+            ),
+            (
+                f"\nRealised RMS / predicted stderr after the designed runs: "
+                f"{s['summary']['realised_over_predicted_design']:.3f} "
+                f"[{s['summary']['ci95']['realised_over_predicted_design'][0]:.2f}, "
+                f"{s['summary']['ci95']['realised_over_predicted_design'][1]:.2f}]; "
+                f"ΔRMS designed − 1.5 ΔRMS grid: {100 * s['summary']['reduction_excess'] / s['truth']:+.2f} % "
+                f"[{100 * s['summary']['ci95']['reduction_excess'][0] / s['truth']:+.2f}, "
+                f"{100 * s['summary']['ci95']['reduction_excess'][1] / s['truth']:+.2f}] (95 % bootstrap)."
+            ),
+            f"\nTime: {s['seconds']:.0f} s.\n",
+        ]
+    )

@@ -25,8 +25,12 @@ __all__ = ["bench", "register", "run"]
 
 def register(subparsers):
     p = subparsers.add_parser("lockin", help="lock-in tiers: throughput and efficiency vs the CRB")
-    p.add_argument("--samples", type=float, default=2**25,
-                   help="samples of the throughput record (default 2^25)")
+    p.add_argument(
+        "--samples",
+        type=float,
+        default=2**25,
+        help="samples of the throughput record (default 2^25)",
+    )
     p.add_argument("--repeat", type=int, default=5, help="repetitions; the best is reported")
     p.add_argument("--trials", type=int, default=400, help="Monte-Carlo trials per case")
     p.add_argument("--quick", action="store_true", help="small sizes, for a look (seconds)")
@@ -63,8 +67,9 @@ def _throughput(n, repeat):
     out["fast_float64"] = n / _best(lambda: L.demodulate_fast(x, omega, dt), repeat)
     # What transfer.analyze_run uses: noise density from the DFT bins next to omega, skipping the
     # lap harmonics (one extra pass over the record).
-    out["fast_line_aware"] = n / _best(lambda: L.demodulate_fast(x, omega, dt, lap_omega=0.377),
-                                       repeat)
+    out["fast_line_aware"] = n / _best(
+        lambda: L.demodulate_fast(x, omega, dt, lap_omega=0.377), repeat
+    )
     x32 = x.astype(np.float32)
     out["fast_float32"] = n / _best(lambda: L.demodulate_fast(x32, omega, dt), repeat)
     xc = rng.standard_normal((8, n // 8))
@@ -73,7 +78,7 @@ def _throughput(n, repeat):
     def streamed():
         d = L.FastDemodulator(omega, dt, n)
         for a in range(0, n, 1 << 20):
-            d.update(x[a:a + (1 << 20)])
+            d.update(x[a : a + (1 << 20)])
         d.result()
 
     out["fast_streamed_1M_chunks"] = n / _best(streamed, repeat)
@@ -82,9 +87,10 @@ def _throughput(n, repeat):
     out["naive_x_at_exp"] = m / _best(lambda: x[:m] @ np.exp(-1j * omega * t), max(1, repeat // 2))
     ma = min(n, 1 << 19)
     lap = np.remainder(0.377 * t[:ma], 2 * np.pi)
-    out["accurate"] = ma / _best(lambda: L.demodulate_accurate(x[:ma], omega, dt, lap_phase=lap,
-                                                                 lap_omega=0.377),
-                                  max(1, repeat // 2))
+    out["accurate"] = ma / _best(
+        lambda: L.demodulate_accurate(x[:ma], omega, dt, lap_phase=lap, lap_omega=0.377),
+        max(1, repeat // 2),
+    )
     out["accurate_samples"] = ma
     return out
 
@@ -104,8 +110,9 @@ def _efficiency(trials):
     crb = L.crb_stderr(sigma, fast.n_samples)
     res["white"] = {
         "fast": _stats(fast.amplitude - A, fast.stderr, crb),
-        "accurate": _stats(np.array([r.amplitude for r in acc]) - A,
-                           np.array([r.stderr for r in acc]), crb),
+        "accurate": _stats(
+            np.array([r.amplitude for r in acc]) - A, np.array([r.stderr for r in acc]), crb
+        ),
     }
     # Drift + lap disturbance + AR(1) noise.
     fs, duration, v, length = 100.0, 40.0, 0.3, 5.0
@@ -117,8 +124,14 @@ def _efficiency(trials):
     A, a, se = 0.2 * np.exp(0.7j), 0.6, 0.05
     ef, sf, ea, sa = [], [], [], []
     for _ in range(trials):
-        x = (np.real(A * np.exp(1j * omega * t)) + 0.3 * np.cos(lap) + 0.2 * np.sin(2 * lap + 1)
-             + 0.15 * np.cos(3 * lap) + 0.5 * (t / duration) ** 2 + _ar1(rng, n, a, se))
+        x = (
+            np.real(A * np.exp(1j * omega * t))
+            + 0.3 * np.cos(lap)
+            + 0.2 * np.sin(2 * lap + 1)
+            + 0.15 * np.cos(3 * lap)
+            + 0.5 * (t / duration) ** 2
+            + _ar1(rng, n, a, se)
+        )
         rf = L.demodulate_fast(x, omega, dt)
         ra = L.demodulate_accurate(x, omega, dt, lap_phase=lap, lap_omega=w_lap)
         ef.append(rf.amplitude - A)
@@ -139,9 +152,13 @@ def _stats(err, stderr, crb):
     stderr = np.ravel(stderr)
     rms = float(np.sqrt(np.mean(np.abs(err) ** 2) / 2))
     cover = float(np.mean(np.r_[np.abs(err.real) < stderr, np.abs(err.imag) < stderr]))
-    return {"rms_over_crb": rms / crb, "bias_over_crb": float(abs(np.mean(err)) / crb),
-            "stderr_over_crb": float(np.mean(stderr) / crb), "coverage_1sigma": cover,
-            "trials": int(err.size)}
+    return {
+        "rms_over_crb": rms / crb,
+        "bias_over_crb": float(abs(np.mean(err)) / crb),
+        "stderr_over_crb": float(np.mean(stderr) / crb),
+        "coverage_1sigma": cover,
+        "trials": int(err.size),
+    }
 
 
 def bench(samples=2**25, repeat=5, trials=400):
@@ -167,9 +184,13 @@ def bench(samples=2**25, repeat=5, trials=400):
     return {
         "throughput": _throughput(int(samples), repeat),
         "efficiency": _efficiency(int(trials)),
-        "machine": {"platform": platform.platform(), "processor": platform.processor(),
-                    "cpus": os.cpu_count(), "numpy": np.__version__,
-                    "load_average": list(os.getloadavg())},
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor(),
+            "cpus": os.cpu_count(),
+            "numpy": np.__version__,
+            "load_average": list(os.getloadavg()),
+        },
     }
 
 
@@ -179,25 +200,33 @@ def run(args):
         samples, repeat, trials = min(samples, 2**22), min(repeat, 2), min(trials, 100)
     r = bench(samples, repeat, trials)
     tp = r["throughput"]
-    print(f"lock-in throughput, {tp['samples']:.3g} samples, samples/s per channel "
-          f"(machine load {r['machine']['load_average'][0]:.2f} on {r['machine']['cpus']} cpus):")
-    for key, label in (("memory_reference_sum", "memory reference (x.sum())"),
-                       ("fast_float64", "fast, float64"),
-                       ("fast_line_aware", "fast, float64, lap-aware noise (as in runs)"),
-                       ("fast_float32", "fast, float32"),
-                       ("fast_8_channels_per_channel", "fast, 8 channels (per channel)"),
-                       ("fast_streamed_1M_chunks", "fast, streamed in 1M chunks"),
-                       ("naive_x_at_exp", "naive x @ exp(-1j w t)"),
-                       ("accurate", f"accurate ({tp['accurate_samples']} samples, BIC search)")):
+    print(
+        f"lock-in throughput, {tp['samples']:.3g} samples, samples/s per channel "
+        f"(machine load {r['machine']['load_average'][0]:.2f} on {r['machine']['cpus']} cpus):"
+    )
+    for key, label in (
+        ("memory_reference_sum", "memory reference (x.sum())"),
+        ("fast_float64", "fast, float64"),
+        ("fast_line_aware", "fast, float64, lap-aware noise (as in runs)"),
+        ("fast_float32", "fast, float32"),
+        ("fast_8_channels_per_channel", "fast, 8 channels (per channel)"),
+        ("fast_streamed_1M_chunks", "fast, streamed in 1M chunks"),
+        ("naive_x_at_exp", "naive x @ exp(-1j w t)"),
+        ("accurate", f"accurate ({tp['accurate_samples']} samples, BIC search)"),
+    ):
         print(f"  {label:<42s} {tp[key]:10.3g}")
-    print(f"  fast / naive: {tp['fast_float64'] / tp['naive_x_at_exp']:.0f}x; "
-          f"fast / memory reference: {tp['fast_float64'] / tp['memory_reference_sum']:.2f}")
+    print(
+        f"  fast / naive: {tp['fast_float64'] / tp['naive_x_at_exp']:.0f}x; "
+        f"fast / memory reference: {tp['fast_float64'] / tp['memory_reference_sum']:.2f}"
+    )
     print("efficiency (rms error per component / Cramer-Rao bound; coverage of 1-sigma):")
     for case, tiers in r["efficiency"].items():
         for tier, s in tiers.items():
-            print(f"  {case:<20s} {tier:<9s} rms/CRB {s['rms_over_crb']:6.3f}  bias/CRB "
-                  f"{s['bias_over_crb']:6.3f}  stderr/CRB {s['stderr_over_crb']:6.3f}  "
-                  f"coverage {s['coverage_1sigma']:.3f}  ({s['trials']} trials)")
+            print(
+                f"  {case:<20s} {tier:<9s} rms/CRB {s['rms_over_crb']:6.3f}  bias/CRB "
+                f"{s['bias_over_crb']:6.3f}  stderr/CRB {s['stderr_over_crb']:6.3f}  "
+                f"coverage {s['coverage_1sigma']:.3f}  ({s['trials']} trials)"
+            )
     if args.json:
         from washfit.atomic import write_json
 

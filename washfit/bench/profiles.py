@@ -19,8 +19,11 @@ __all__ = ["bench", "register", "run"]
 
 def register(subparsers):
     """Add ``washfit bench profiles``."""
-    p = subparsers.add_parser("profiles", help="speed of washfit profiles (100 scans of 17 k points)",
-                              description=__doc__.split("\n\n")[0])
+    p = subparsers.add_parser(
+        "profiles",
+        help="speed of washfit profiles (100 scans of 17 k points)",
+        description=__doc__.split("\n\n")[0],
+    )
     p.add_argument("--scans", type=int, default=100, help="number of scans (default 100)")
     p.add_argument("--points", type=int, default=17000, help="points per scan (default 17000)")
     p.add_argument("--repeat", type=int, default=3, help="repetitions, best kept (default 3)")
@@ -60,28 +63,52 @@ def bench(n_scans=100, n_points=17000, repeat=3, folder=None):
 
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         tmp = Path(tmp)
-        specs = [ScanSeriesSpec(series=f"s{i:03d}", laps=(5, 80), mode=8 + i % 20, sigma=0.01 + 0.0005 * i,
-                                n_points=n_points, amplitude0=2e-5) for i in range(max(1, n_scans // 2))]
+        specs = [
+            ScanSeriesSpec(
+                series=f"s{i:03d}",
+                laps=(5, 80),
+                mode=8 + i % 20,
+                sigma=0.01 + 0.0005 * i,
+                n_points=n_points,
+                amplitude0=2e-5,
+            )
+            for i in range(max(1, n_scans // 2))
+        ]
         truth = write_scan_campaign(tmp / "in", specs, seed=7)
         size = sum(f.stat().st_size for f in (tmp / "in").rglob("*.txt"))
         st = Settings()
-        t_an, (results, rows, _) = _best(lambda: analyze_scans(naming.discover([tmp / "in"]), st), repeat)
+        t_an, (results, rows, _) = _best(
+            lambda: analyze_scans(naming.discover([tmp / "in"]), st), repeat
+        )
         t_cmd, _ = _best(lambda: run_profiles([tmp / "in"], tmp / "out", st, report=False), repeat)
         rng = np.random.default_rng(1)
         arrays = [scan_heights(specs[0], 5, rng) for _ in range(n_scans)]
         L = specs[0].track_length
-        t_modes, _ = _best(lambda: [spectrum.mode_figures(*spectrum.scan_modes(x, h, L)[:2], st.band)
-                                    for x, h in arrays], repeat)
+        t_modes, _ = _best(
+            lambda: [
+                spectrum.mode_figures(*spectrum.scan_modes(x, h, L)[:2], st.band) for x, h in arrays
+            ],
+            repeat,
+        )
     z = [abs(r["sigma_mode"] - t["sigma"]) / r["sigma_mode_stderr"] for r, t in zip(rows, truth)]
-    return {"scans": len(results), "points": n_points, "bytes": size, "analyse_seconds": t_an,
-            "command_seconds": t_cmd, "modes_seconds": t_modes, "sigma_mode_error": float(np.mean(z))}
+    return {
+        "scans": len(results),
+        "points": n_points,
+        "bytes": size,
+        "analyse_seconds": t_an,
+        "command_seconds": t_cmd,
+        "modes_seconds": t_modes,
+        "sigma_mode_error": float(np.mean(z)),
+    }
 
 
 def run(args):
     """Print the bench's figures; return 0."""
     r = bench(args.scans, args.points, args.repeat)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"{r['scans']} scans of {r['points']} points ({r['bytes'] / 1e6:.1f} MB of text), load {load:.2f}:")
+    print(
+        f"{r['scans']} scans of {r['points']} points ({r['bytes'] / 1e6:.1f} MB of text), load {load:.2f}:"
+    )
     print(f"  read + analyse scans and series: {r['analyse_seconds']:.2f} s (target <= 2 s)")
     print(f"  whole command without the report: {r['command_seconds']:.2f} s")
     print(f"  track modes and figures alone (arrays in memory): {r['modes_seconds'] * 1e3:.0f} ms")

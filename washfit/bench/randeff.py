@@ -35,8 +35,17 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SAND", "bench_randeff", "campaign_records", "markdown", "per_set_windows", "pool_tables",
-           "register", "run", "summarize"]
+__all__ = [
+    "SAND",
+    "bench_randeff",
+    "campaign_records",
+    "markdown",
+    "per_set_windows",
+    "pool_tables",
+    "register",
+    "run",
+    "summarize",
+]
 
 log = logging.getLogger("washfit.bench.randeff")
 
@@ -50,8 +59,12 @@ SAND = {"B0_relative": 0.05, "C0_relative": 0.08, "rho_relative": 0.03, "chi": 0
 #: Constants scored.
 SCORED = ("B0", "C0", "v0", "P", "chi", "mu", "rho")
 #: Routes: (fit tier, pooling).
-ROUTES = (("accurate", "random_effects"), ("accurate", "weighted"),
-          ("fast", "random_effects"), ("fast", "weighted"))
+ROUTES = (
+    ("accurate", "random_effects"),
+    ("accurate", "weighted"),
+    ("fast", "random_effects"),
+    ("fast", "weighted"),
+)
 _SPREAD = ("B0", "C0", "P", "chi", "mu")
 #: The issue's windows: 1σ coverage 0.683 ± 0.05, RMS z 0.85–1.15.
 COVERAGE_WINDOW, RMS_Z_WINDOW = 0.05, (0.85, 1.15)
@@ -63,10 +76,18 @@ def true_spreads(constants, sand):
     P = μ g ρ χ: independent normal draws give P a relative variance of the sum of the three
     (to first order).
     """
-    rel_p = math.sqrt((sand["mu"] / constants["mu"]) ** 2 + sand["rho_relative"] ** 2
-                      + (sand["chi"] / constants["chi"]) ** 2)
-    return {"B0": sand["B0_relative"] * constants["B0"], "C0": sand["C0_relative"] * constants["C0"],
-            "P": rel_p * constants["P"], "chi": sand["chi"], "mu": sand["mu"]}
+    rel_p = math.sqrt(
+        (sand["mu"] / constants["mu"]) ** 2
+        + sand["rho_relative"] ** 2
+        + (sand["chi"] / constants["chi"]) ** 2
+    )
+    return {
+        "B0": sand["B0_relative"] * constants["B0"],
+        "C0": sand["C0_relative"] * constants["C0"],
+        "P": rel_p * constants["P"],
+        "chi": sand["chi"],
+        "mu": sand["mu"],
+    }
 
 
 def campaign_records(seed, sand, workdir, noise=0.15):
@@ -112,7 +133,10 @@ def campaign_records(seed, sand, workdir, noise=0.15):
     for tier, pooling in ROUTES:
         t0 = time.perf_counter()
         try:
-            consts, err = fit_campaign(table, tier=tier, profile=False, pooling=pooling).constants, ""
+            consts, err = (
+                fit_campaign(table, tier=tier, profile=False, pooling=pooling).constants,
+                "",
+            )
         except Exception as exc:  # noqa: BLE001 - a route that fails is scored as failed
             consts, err = {}, f"{type(exc).__name__}: {exc}"
         dt = time.perf_counter() - t0
@@ -121,13 +145,23 @@ def campaign_records(seed, sand, workdir, noise=0.15):
             val, se = e.get("value"), e.get("stderr")
             z = (val - pop[name]) / se if (val is not None and se) else math.nan
             sp = (e.get("spread") or {}).get("value")
-            out.append({"seed": int(seed), "sand": "on" if sand else "off", "fit": tier,
-                        "pooling": pooling, "name": name,
-                        "value": math.nan if val is None else float(val),
-                        "stderr": math.nan if se is None else float(se), "truth": float(pop[name]),
-                        "z": float(z), "spread": math.nan if sp is None else float(sp),
-                        "spread_truth": spread_truth.get(name, math.nan), "error": err,
-                        "time_fit": dt})
+            out.append(
+                {
+                    "seed": int(seed),
+                    "sand": "on" if sand else "off",
+                    "fit": tier,
+                    "pooling": pooling,
+                    "name": name,
+                    "value": math.nan if val is None else float(val),
+                    "stderr": math.nan if se is None else float(se),
+                    "truth": float(pop[name]),
+                    "z": float(z),
+                    "spread": math.nan if sp is None else float(sp),
+                    "spread_truth": spread_truth.get(name, math.nan),
+                    "error": err,
+                    "time_fit": dt,
+                }
+            )
     return out
 
 
@@ -153,14 +187,17 @@ def summarize(frame):
         z = g["z"][np.isfinite(g["z"])]
         e = g["err"][np.isfinite(g["err"])]
         sp = g["spread"][np.isfinite(g["spread"])]
-        return {"n": int(z.size), "coverage": float(np.mean(np.abs(z) < 1)) if z.size else math.nan,
-                "rms_z": float(np.sqrt(np.mean(z**2))) if z.size else math.nan,
-                "mean_z": float(z.mean()) if z.size else math.nan,
-                "rms_error": float(np.sqrt(np.mean(e**2))) if e.size else math.nan,
-                "mean_spread": float(sp.mean()) if sp.size else math.nan,
-                "median_spread": float(sp.median()) if sp.size else math.nan,
-                "spread_truth": float(g["spread_truth"].iloc[0]),
-                "truth": float(g["truth"].iloc[0])}
+        return {
+            "n": int(z.size),
+            "coverage": float(np.mean(np.abs(z) < 1)) if z.size else math.nan,
+            "rms_z": float(np.sqrt(np.mean(z**2))) if z.size else math.nan,
+            "mean_z": float(z.mean()) if z.size else math.nan,
+            "rms_error": float(np.sqrt(np.mean(e**2))) if e.size else math.nan,
+            "mean_spread": float(sp.mean()) if sp.size else math.nan,
+            "median_spread": float(sp.median()) if sp.size else math.nan,
+            "spread_truth": float(g["spread_truth"].iloc[0]),
+            "truth": float(g["truth"].iloc[0]),
+        }
 
     rows = []
     keys = ["sand", "fit", "pooling", "name"]
@@ -170,8 +207,10 @@ def summarize(frame):
 
     s = pd.DataFrame(rows)
     ref = s[s["pooling"] == "weighted"].set_index(["sand", "fit", "name"])["rms_error"]
-    s["rms_ratio"] = [r["rms_error"] / ref.get((r["sand"], r["fit"], r["name"]), math.nan)
-                      for _, r in s.iterrows()]
+    s["rms_ratio"] = [
+        r["rms_error"] / ref.get((r["sand"], r["fit"], r["name"]), math.nan)
+        for _, r in s.iterrows()
+    ]
     return s
 
 
@@ -182,63 +221,110 @@ def _cell(r):
 def markdown(summary, settings):
     """The bench's Markdown: coverage · RMS z per route and constant, RMS ratio, spreads."""
     n = settings["n_campaigns"]
-    head = (f"# washfit bench randeff ({n} campaigns with sand variation, {n} without)")
+    head = f"# washfit bench randeff ({n} campaigns with sand variation, {n} without)"
     if "sources" in settings:  # pooled stored tables (pool_tables)
-        origin = (f"pooled from {len(settings['sources'])} stored runs of the bench: "
-                  + "; ".join(settings["sources"]) + ".")
+        origin = (
+            f"pooled from {len(settings['sources'])} stored runs of the bench: "
+            + "; ".join(settings["sources"])
+            + "."
+        )
     else:
-        origin = (f"seeds {settings.get('seed', '?')}+i with variation, "
-                  f"{settings.get('seed_off', '?')}+i without (independent noise); machine load "
-                  f"{settings.get('load', 'n/a')}; {settings.get('seconds', 0):.0f} s.")
-    setup = (f"Sand variation per run: {', '.join(f'{k} {v:g}' for k, v in settings.get('sand', SAND).items())}; granular "
-             f"noise {settings['noise']:g} of |H|; demodulation: fast tier; {origin}")
-    cell = ("Cell: 1σ coverage · RMS z (calibrated: 0.68 · 1.00; binomial sd of a coverage over "
-            f"{n} campaigns {math.sqrt(0.683 * 0.317 / max(n, 1)):.3f}).")
+        origin = (
+            f"seeds {settings.get('seed', '?')}+i with variation, "
+            f"{settings.get('seed_off', '?')}+i without (independent noise); machine load "
+            f"{settings.get('load', 'n/a')}; {settings.get('seconds', 0):.0f} s."
+        )
+    setup = (
+        f"Sand variation per run: {', '.join(f'{k} {v:g}' for k, v in settings.get('sand', SAND).items())}; granular "
+        f"noise {settings['noise']:g} of |H|; demodulation: fast tier; {origin}"
+    )
+    cell = (
+        "Cell: 1σ coverage · RMS z (calibrated: 0.68 · 1.00; binomial sd of a coverage over "
+        f"{n} campaigns {math.sqrt(0.683 * 0.317 / max(n, 1)):.3f})."
+    )
     lines = [head, "", setup, "", cell, ""]
     names = list(SCORED)
     for sand in ("on", "off"):
-        lines += [f"## sand variation {sand}", "",
-                  "| fit | pooling | " + " | ".join(names) + " |",
-                  "|---|---|" + "---:|" * len(names)]
+        lines += [
+            f"## sand variation {sand}",
+            "",
+            "| fit | pooling | " + " | ".join(names) + " |",
+            "|---|---|" + "---:|" * len(names),
+        ]
         for tier, pooling in ROUTES:
-            g = summary[(summary["sand"] == sand) & (summary["fit"] == tier)
-                        & (summary["pooling"] == pooling)].set_index("name")
-            lines.append(f"| {tier} | {pooling} | "
-                         + " | ".join(_cell(g.loc[n]) if n in g.index else "" for n in names) + " |")
+            g = summary[
+                (summary["sand"] == sand)
+                & (summary["fit"] == tier)
+                & (summary["pooling"] == pooling)
+            ].set_index("name")
+            lines.append(
+                f"| {tier} | {pooling} | "
+                + " | ".join(_cell(g.loc[n]) if n in g.index else "" for n in names)
+                + " |"
+            )
         lines.append("")
-    lines += ["## RMS error of the random-effects route over the weighted one (same campaigns)", "",
-              "| sand | fit | " + " | ".join(names) + " |", "|---|---|" + "---:|" * len(names)]
+    lines += [
+        "## RMS error of the random-effects route over the weighted one (same campaigns)",
+        "",
+        "| sand | fit | " + " | ".join(names) + " |",
+        "|---|---|" + "---:|" * len(names),
+    ]
     for sand in ("off", "on"):
         for tier in ("accurate", "fast"):
-            g = summary[(summary["sand"] == sand) & (summary["fit"] == tier)
-                        & (summary["pooling"] == "random_effects")].set_index("name")
-            lines.append(f"| {sand} | {tier} | " + " | ".join(
-                f"{g.loc[n, 'rms_ratio']:.3f}" if n in g.index else "" for n in names) + " |")
+            g = summary[
+                (summary["sand"] == sand)
+                & (summary["fit"] == tier)
+                & (summary["pooling"] == "random_effects")
+            ].set_index("name")
+            lines.append(
+                f"| {sand} | {tier} | "
+                + " | ".join(f"{g.loc[n, 'rms_ratio']:.3f}" if n in g.index else "" for n in names)
+                + " |"
+            )
     if settings.get("per_set"):
         w = settings["per_set"]
         lo, hi = w["campaigns_per_set"]
         each = f"{lo}" if lo == hi else f"{lo}–{hi}"
-        lines += ["", f"## The stored runs one by one ({w['route']})", "",
-                  (f"Of the {w['cells']} (run, sand, constant) cells ({each} campaigns each), "
-                   f"{w['coverage_outside']} have a coverage outside 0.683 ± {COVERAGE_WINDOW} (a "
-                   f"calibrated estimator puts {w['expected_outside']:.1f} there by chance) and "
-                   f"{w['rms_z_outside']} an RMS z outside {RMS_Z_WINDOW[0]}–{RMS_Z_WINDOW[1]}.")]
-    lines += ["", "## Spread (the sand's run-to-run standard deviation): mean (median) reported vs true",
-              "",
-              "| fit | sand | " + " | ".join(_SPREAD) + " |", "|---|---|" + "---:|" * len(_SPREAD)]
+        lines += [
+            "",
+            f"## The stored runs one by one ({w['route']})",
+            "",
+            (
+                f"Of the {w['cells']} (run, sand, constant) cells ({each} campaigns each), "
+                f"{w['coverage_outside']} have a coverage outside 0.683 ± {COVERAGE_WINDOW} (a "
+                f"calibrated estimator puts {w['expected_outside']:.1f} there by chance) and "
+                f"{w['rms_z_outside']} an RMS z outside {RMS_Z_WINDOW[0]}–{RMS_Z_WINDOW[1]}."
+            ),
+        ]
+    lines += [
+        "",
+        "## Spread (the sand's run-to-run standard deviation): mean (median) reported vs true",
+        "",
+        "| fit | sand | " + " | ".join(_SPREAD) + " |",
+        "|---|---|" + "---:|" * len(_SPREAD),
+    ]
     for tier in ("accurate", "fast"):
         for sand in ("on", "off"):
-            g = summary[(summary["sand"] == sand) & (summary["fit"] == tier)
-                        & (summary["pooling"] == "random_effects")].set_index("name")
-            lines.append(f"| {tier} | {sand} | " + " | ".join(
-                f"{g.loc[n, 'mean_spread']:.3g} ({g.loc[n, 'median_spread']:.3g}); true "
-                f"{g.loc[n, 'spread_truth']:.3g}" for n in _SPREAD)
-                + " |")
+            g = summary[
+                (summary["sand"] == sand)
+                & (summary["fit"] == tier)
+                & (summary["pooling"] == "random_effects")
+            ].set_index("name")
+            lines.append(
+                f"| {tier} | {sand} | "
+                + " | ".join(
+                    f"{g.loc[n, 'mean_spread']:.3g} ({g.loc[n, 'median_spread']:.3g}); true "
+                    f"{g.loc[n, 'spread_truth']:.3g}"
+                    for n in _SPREAD
+                )
+                + " |"
+            )
     return "\n".join(lines) + "\n"
 
 
-def bench_randeff(n_campaigns=100, out_dir="reports", quick=False, seed=5000, noise=0.15,
-                  command=None):
+def bench_randeff(
+    n_campaigns=100, out_dir="reports", quick=False, seed=5000, noise=0.15, command=None
+):
     """Run the bench: `n_campaigns` with sand variation and `n_campaigns` without.
 
     Parameters
@@ -287,18 +373,31 @@ def bench_randeff(n_campaigns=100, out_dir="reports", quick=False, seed=5000, no
         shutil.rmtree(work, ignore_errors=True)
     frame = pd.DataFrame(recs)
     summary = summarize(frame)
-    settings = {"n_campaigns": n_campaigns, "noise": noise, "sand": SAND, "seed": seed,
-                "seed_off": seed + OFF_SEED_OFFSET,
-                "seconds": time.perf_counter() - t0, "load": " ".join(f"{x:.1f}" for x in os.getloadavg()),
-                "command": command, "machine": machine_info()}
+    settings = {
+        "n_campaigns": n_campaigns,
+        "noise": noise,
+        "sand": SAND,
+        "seed": seed,
+        "seed_off": seed + OFF_SEED_OFFSET,
+        "seconds": time.perf_counter() - t0,
+        "load": " ".join(f"{x:.1f}" for x in os.getloadavg()),
+        "command": command,
+        "machine": machine_info(),
+    }
     out = Path(out_dir)
     stem = "bench_randeff_quick" if quick else "bench_randeff"
     paths = {"csv": out / f"{stem}.csv", "md": out / f"{stem}.md", "json": out / f"{stem}.json"}
     atomic.write_text(paths["csv"], frame.to_csv(index=False))
     atomic.write_text(paths["md"], markdown(summary, settings))
-    atomic.write_text(paths["json"], json.dumps(
-        {"settings": settings, "summary": json.loads(summary.to_json(orient="records"))},
-        indent=1, default=str) + "\n")
+    atomic.write_text(
+        paths["json"],
+        json.dumps(
+            {"settings": settings, "summary": json.loads(summary.to_json(orient="records"))},
+            indent=1,
+            default=str,
+        )
+        + "\n",
+    )
     return {"summary": summary, "paths": paths}
 
 
@@ -341,37 +440,58 @@ def pool_tables(csv_paths, out_dir="reports"):
         f = pd.read_csv(path)
         missing = {"seed", "sand", "fit", "pooling", "name", "z"} - set(f.columns)
         if missing:
-            raise ConfigError(f"{path}: not a bench_randeff.csv (no column {', '.join(sorted(missing))})")
+            raise ConfigError(
+                f"{path}: not a bench_randeff.csv (no column {', '.join(sorted(missing))})"
+            )
         frames.append(f)
         meta = Path(path).with_suffix(".json")
-        settings.append(json.loads(meta.read_text(encoding="utf-8"))["settings"] if meta.exists() else {})
+        settings.append(
+            json.loads(meta.read_text(encoding="utf-8"))["settings"] if meta.exists() else {}
+        )
     noises = {s.get("noise") for s in settings} - {None}
     sands = {json.dumps(s.get("sand"), sort_keys=True) for s in settings if s.get("sand")}
     if len(noises) > 1 or len(sands) > 1:
-        raise ConfigError("the files come from benches with different noise or sand settings: "
-                          f"noise {sorted(noises)}, sand {sorted(sands)}")
-    frame = pd.concat([f.assign(_source=str(p)) for p, f in zip(csv_paths, frames)],
-                      ignore_index=True)
+        raise ConfigError(
+            "the files come from benches with different noise or sand settings: "
+            f"noise {sorted(noises)}, sand {sorted(sands)}"
+        )
+    frame = pd.concat(
+        [f.assign(_source=str(p)) for p, f in zip(csv_paths, frames)], ignore_index=True
+    )
     owners = frame.groupby(["seed", "sand"])["_source"].nunique()
     if (owners > 1).any():
         seed, sand = owners[owners > 1].index[0]
-        raise ConfigError(f"campaign seed {seed} (sand {sand}) is in more than one of the files: "
-                          "pool runs on different seeds only")
+        raise ConfigError(
+            f"campaign seed {seed} (sand {sand}) is in more than one of the files: "
+            "pool runs on different seeds only"
+        )
     n = frame.groupby("sand")["seed"].nunique()
     if n.nunique() != 1:
         raise ConfigError(f"unequal numbers of campaigns per condition: {n.to_dict()}")
     summary = summarize(frame.drop(columns="_source"))
-    sources = [f"{p} ({f[f['sand'] == 'on']['seed'].nunique()} + {f[f['sand'] == 'off']['seed'].nunique()})"
-               for p, f in zip(csv_paths, frames)]
-    settings = {"n_campaigns": int(n.iloc[0]), "noise": noises.pop() if noises else math.nan,
-                "sand": json.loads(sands.pop()) if sands else SAND, "sources": sources,
-                "per_set": per_set_windows(frames)}
+    sources = [
+        f"{p} ({f[f['sand'] == 'on']['seed'].nunique()} + {f[f['sand'] == 'off']['seed'].nunique()})"
+        for p, f in zip(csv_paths, frames)
+    ]
+    settings = {
+        "n_campaigns": int(n.iloc[0]),
+        "noise": noises.pop() if noises else math.nan,
+        "sand": json.loads(sands.pop()) if sands else SAND,
+        "sources": sources,
+        "per_set": per_set_windows(frames),
+    }
     out = Path(out_dir)
     paths = {"md": out / "bench_randeff_pooled.md", "json": out / "bench_randeff_pooled.json"}
     atomic.write_text(paths["md"], markdown(summary, settings))
-    atomic.write_text(paths["json"], json.dumps(
-        {"settings": settings, "summary": json.loads(summary.to_json(orient="records"))},
-        indent=1, default=str) + "\n")
+    atomic.write_text(
+        paths["json"],
+        json.dumps(
+            {"settings": settings, "summary": json.loads(summary.to_json(orient="records"))},
+            indent=1,
+            default=str,
+        )
+        + "\n",
+    )
     return {"summary": summary, "paths": paths}
 
 
@@ -408,30 +528,57 @@ def per_set_windows(frames, fit="accurate", pooling="random_effects"):
             sizes.append(n)
             outside += int(abs(r["coverage"] - p) > COVERAGE_WINDOW)
             rms_out += int(not RMS_Z_WINDOW[0] <= r["rms_z"] <= RMS_Z_WINDOW[1])
-            expected += sum(math.comb(n, k) * p**k * (1 - p) ** (n - k)
-                            for k in range(n + 1) if abs(k / n - p) > COVERAGE_WINDOW)
-    return {"route": f"{fit}, {pooling}", "cells": cells, "coverage_outside": outside,
-            "rms_z_outside": rms_out, "expected_outside": round(expected, 2),
-            "campaigns_per_set": [min(sizes), max(sizes)] if sizes else []}
+            expected += sum(
+                math.comb(n, k) * p**k * (1 - p) ** (n - k)
+                for k in range(n + 1)
+                if abs(k / n - p) > COVERAGE_WINDOW
+            )
+    return {
+        "route": f"{fit}, {pooling}",
+        "cells": cells,
+        "coverage_outside": outside,
+        "rms_z_outside": rms_out,
+        "expected_outside": round(expected, 2),
+        "campaigns_per_set": [min(sizes), max(sizes)] if sizes else [],
+    }
 
 
 def register(subparsers):
     """Add ``washfit bench randeff``."""
     p = subparsers.add_parser(
-        "randeff", help="coverage of the error bars with and without the sand's run-to-run variation",
+        "randeff",
+        help="coverage of the error bars with and without the sand's run-to-run variation",
         description="Simulated campaigns with and without run-to-run sand variation, fitted with "
-                    "random-effects and weighted pooling: 1-sigma coverage, RMS z and RMS error of "
-                    "B0, C0, v0, P, chi, mu, rho; spreads against the truth. Writes "
-                    "bench_randeff.{csv,md,json} to --out.")
-    p.add_argument("--campaigns", type=int, default=None, metavar="N",
-                   help="campaigns per condition (default 100; 2 with --quick)")
-    p.add_argument("--quick", action="store_true", help="2 + 2 campaigns; writes bench_randeff_quick.*")
-    p.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR",
-                   help="output folder (default reports/)")
+        "random-effects and weighted pooling: 1-sigma coverage, RMS z and RMS error of "
+        "B0, C0, v0, P, chi, mu, rho; spreads against the truth. Writes "
+        "bench_randeff.{csv,md,json} to --out.",
+    )
+    p.add_argument(
+        "--campaigns",
+        type=int,
+        default=None,
+        metavar="N",
+        help="campaigns per condition (default 100; 2 with --quick)",
+    )
+    p.add_argument(
+        "--quick", action="store_true", help="2 + 2 campaigns; writes bench_randeff_quick.*"
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("reports"),
+        metavar="DIR",
+        help="output folder (default reports/)",
+    )
     p.add_argument("--seed", type=int, default=5000, help="first seed (default 5000)")
-    p.add_argument("--pool", type=Path, nargs="+", metavar="CSV",
-                   help="simulate nothing: score stored bench_randeff.csv files of runs on "
-                        "different seeds together; writes bench_randeff_pooled.{md,json} to --out")
+    p.add_argument(
+        "--pool",
+        type=Path,
+        nargs="+",
+        metavar="CSV",
+        help="simulate nothing: score stored bench_randeff.csv files of runs on "
+        "different seeds together; writes bench_randeff_pooled.{md,json} to --out",
+    )
     p.set_defaults(func=run)
 
 
@@ -447,8 +594,13 @@ def run(args):
         from washfit.errors import ConfigError
 
         raise ConfigError(f"--campaigns must be >= 1, got {n}")
-    res = bench_randeff(n, args.out, quick=args.quick, seed=args.seed,
-                        command=" ".join(["washfit"] + sys.argv[1:]) if sys.argv else None)
+    res = bench_randeff(
+        n,
+        args.out,
+        quick=args.quick,
+        seed=args.seed,
+        command=" ".join(["washfit"] + sys.argv[1:]) if sys.argv else None,
+    )
     print(res["paths"]["md"].read_text(encoding="utf-8"))
     print("written: " + ", ".join(str(p) for p in res["paths"].values()))
     return 0

@@ -121,24 +121,33 @@ print("BENCH_JSON " + json.dumps(rec))
 def register(subparsers):
     """Add ``washfit bench report``."""
     p = subparsers.add_parser(
-        "report", help="the report stage against the analysis on the example campaign",
+        "report",
+        help="the report stage against the analysis on the example campaign",
         description=__doc__.split("\n\n")[0],
     )
-    p.add_argument("--campaign", type=Path, default=EXAMPLE, metavar="DIR",
-                   help="campaign folder (default: the shipped example campaign)")
-    p.add_argument("--repeat", type=int, default=3, help="repeats, each a fresh process (default 3)")
+    p.add_argument(
+        "--campaign",
+        type=Path,
+        default=EXAMPLE,
+        metavar="DIR",
+        help="campaign folder (default: the shipped example campaign)",
+    )
+    p.add_argument(
+        "--repeat", type=int, default=3, help="repeats, each a fresh process (default 3)"
+    )
     p.add_argument("--out", default="reports", help="folder of the results (default reports/)")
     p.set_defaults(func=run)
 
 
 def _child(script, *args):
     # A fresh Python running `script`, its one BENCH_JSON line parsed.
-    proc = subprocess.run([sys.executable, "-c", script, *map(str, args)], capture_output=True,
-                          text=True, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", script, *map(str, args)], capture_output=True, text=True, check=False
+    )
     lines = [x for x in proc.stdout.splitlines() if x.startswith("BENCH_JSON ")]
     if proc.returncode != 0 or not lines:
         raise RuntimeError(f"bench report: the child process failed:\n{proc.stderr[-2000:]}")
-    return json.loads(lines[-1][len("BENCH_JSON "):])
+    return json.loads(lines[-1][len("BENCH_JSON ") :])
 
 
 def _median(recs, key, field):
@@ -175,29 +184,40 @@ def bench(campaign=EXAMPLE, repeat=3):
         for i in range(int(repeat)):
             order = ["worker", "serial"] if i % 2 == 0 else ["serial", "worker"]
             recs.append(_child(_DRIVER, campaign, out, json.dumps(order)))
-            print(f"repeat {i + 1}: analysis {recs[-1]['analysis']['wall']:.1f} s, report imports "
-                  f"{recs[-1]['report_imports']['wall']:.1f} s + build {recs[-1]['worker']['wall']:.1f} s "
-                  f"with a worker, {recs[-1]['serial']['wall']:.1f} s without", file=sys.stderr)
+            print(
+                f"repeat {i + 1}: analysis {recs[-1]['analysis']['wall']:.1f} s, report imports "
+                f"{recs[-1]['report_imports']['wall']:.1f} s + build {recs[-1]['worker']['wall']:.1f} s "
+                f"with a worker, {recs[-1]['serial']['wall']:.1f} s without",
+                file=sys.stderr,
+            )
         parts = _child(_PARTS, out)
     # Within a repeat (the same results) the two reports must be the same bytes; across
     # repeats summary.json's times differ, and so do the reports.
     same = all(r["worker"]["sha256"] == r["serial"]["sha256"] for r in recs)
     for rec in recs:  # the report stage: its imports, then the build
         for key in ("worker", "serial"):
-            rec[f"{key}_stage"] = {f: rec["report_imports"][f] + rec[key][f]
-                                   for f in ("wall", "cpu", "workers_cpu")}
-    med = {key: {f: _median(recs, key, f) for f in ("wall", "cpu", "workers_cpu")}
-           for key in ("analysis", "report_imports", "worker_stage", "serial_stage")}
+            rec[f"{key}_stage"] = {
+                f: rec["report_imports"][f] + rec[key][f] for f in ("wall", "cpu", "workers_cpu")
+            }
+    med = {
+        key: {f: _median(recs, key, f) for f in ("wall", "cpu", "workers_cpu")}
+        for key in ("analysis", "report_imports", "worker_stage", "serial_stage")
+    }
     return {
-        "campaign": str(campaign), "repeat": int(repeat), "cpus": os.cpu_count(),
+        "campaign": str(campaign),
+        "repeat": int(repeat),
+        "cpus": os.cpu_count(),
         "default_workers": [r["default_workers"] for r in recs],
-        "load_before": list(load0), "load_after": list(os.getloadavg()),
+        "load_before": list(load0),
+        "load_after": list(os.getloadavg()),
         "median": med,
         "worker_report_over_analysis_wall": med["worker_stage"]["wall"] / med["analysis"]["wall"],
         "worker_report_over_analysis_cpu": med["worker_stage"]["cpu"] / med["analysis"]["cpu"],
         "serial_report_over_analysis_wall": med["serial_stage"]["wall"] / med["analysis"]["wall"],
         "serial_report_over_analysis_cpu": med["serial_stage"]["cpu"] / med["analysis"]["cpu"],
-        "same_bytes": same, "repeats": recs, "parts": parts,
+        "same_bytes": same,
+        "repeats": recs,
+        "parts": parts,
     }
 
 
@@ -220,13 +240,18 @@ def markdown(r):
         extra = f"{x['workers_cpu']:.2f}" if key == "worker_stage" else "–"
         return f"| {name} | {x['wall']:.2f} | {x['cpu']:.2f} | {extra} |"
 
-    load = ", ".join(f"{x:.1f}" for x in r["load_before"]) + " → " + ", ".join(
-        f"{x:.1f}" for x in r["load_after"])
+    load = (
+        ", ".join(f"{x:.1f}" for x in r["load_before"])
+        + " → "
+        + ", ".join(f"{x:.1f}" for x in r["load_after"])
+    )
     lines = [
         "# washfit bench report",
         "",
-        (f"The report stage against the analysis on `{Path(r['campaign']).name}`, medians of "
-         f"{r['repeat']} fresh processes ({r['cpus']} CPUs; load average {load})."),
+        (
+            f"The report stage against the analysis on `{Path(r['campaign']).name}`, medians of "
+            f"{r['repeat']} fresh processes ({r['cpus']} CPUs; load average {load})."
+        ),
         "",
         "| stage | wall [s] | CPU of this process [s] | CPU of the workers [s] |",
         "|---|---|---|---|",
@@ -235,16 +260,20 @@ def markdown(r):
         row("report stage, no worker", "serial_stage"),
         row("of which the report's imports", "report_imports"),
         "",
-        ("The report stage is its imports (matplotlib, the report's modules) plus the build "
-         "(`washfit.report.build_report`)."),
+        (
+            "The report stage is its imports (matplotlib, the report's modules) plus the build "
+            "(`washfit.report.build_report`)."
+        ),
         "",
-        (f"Report over analysis, no worker: wall {r['serial_report_over_analysis_wall']:.2f}×, CPU "
-         f"{r['serial_report_over_analysis_cpu']:.2f}×; one worker: wall "
-         f"{r['worker_report_over_analysis_wall']:.2f}×, CPU of the main process "
-         f"{r['worker_report_over_analysis_cpu']:.2f}×. At that load the default started "
-         f"{', '.join(map(str, r['default_workers']))} worker(s) in the repeats. "
-         f"With and without workers, the reports were the same bytes: "
-         f"{'yes' if r['same_bytes'] else 'NO'}."),
+        (
+            f"Report over analysis, no worker: wall {r['serial_report_over_analysis_wall']:.2f}×, CPU "
+            f"{r['serial_report_over_analysis_cpu']:.2f}×; one worker: wall "
+            f"{r['worker_report_over_analysis_wall']:.2f}×, CPU of the main process "
+            f"{r['worker_report_over_analysis_cpu']:.2f}×. At that load the default started "
+            f"{', '.join(map(str, r['default_workers']))} worker(s) in the repeats. "
+            f"With and without workers, the reports were the same bytes: "
+            f"{'yes' if r['same_bytes'] else 'NO'}."
+        ),
         "",
         "## Where the report's time goes (one process, no worker)",
         "",
@@ -255,8 +284,13 @@ def markdown(r):
         if not name.startswith("_"):
             lines.append(f"| {name} | {x['wall']:.2f} | {x['cpu']:.2f} |")
     c = r["parts"]["_counts"]
-    lines += ["", (f"{c['figures']} figures, {c['text_pages']} text pages ({c['text_lines']} lines). "
-                   "No figure is saved with a tight bounding box (constrained layout places them).")]
+    lines += [
+        "",
+        (
+            f"{c['figures']} figures, {c['text_pages']} text pages ({c['text_lines']} lines). "
+            "No figure is saved with a tight bounding box (constrained layout places them)."
+        ),
+    ]
     return "\n".join(lines) + "\n"
 
 

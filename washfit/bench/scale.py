@@ -75,23 +75,40 @@ def scale_config(n_runs, megabytes_per_run=3.0):
         When `n_runs` < 1 or `megabytes_per_run` <= 0.
     """
     if n_runs < 1 or not megabytes_per_run > 0:
-        raise ValueError(f"n_runs must be >= 1 and megabytes_per_run > 0, got {n_runs}, "
-                         f"{megabytes_per_run}")
+        raise ValueError(
+            f"n_runs must be >= 1 and megabytes_per_run > 0, got {n_runs}, {megabytes_per_run}"
+        )
     rate = max(50.0, round(megabytes_per_run * 1e6 / (_DURATION * _BYTES_PER_SECOND)))
     groups = []
     for b in range(math.ceil(n_runs / BLOCK)):
         cell = b % (len(_MASSES) * len(_VELOCITIES))
-        groups.append({"scene": "imposed_flat", "prefix": f"S{b:04d}-IF",
-                       "plowed_mass": _MASSES[cell % len(_MASSES)],
-                       "velocity": _VELOCITIES[cell // len(_MASSES)],
-                       "omega_over_omega_c": list(_RATIOS), "sample_rate": rate})
-        groups.append({"scene": "rippled_horizontal", "prefix": f"S{b:04d}-RH", "plowed_mass": 0.6,
-                       "velocity": 0.3, "modes": [_MODES[b % len(_MODES)]], "sample_rate": rate})
+        groups.append(
+            {
+                "scene": "imposed_flat",
+                "prefix": f"S{b:04d}-IF",
+                "plowed_mass": _MASSES[cell % len(_MASSES)],
+                "velocity": _VELOCITIES[cell // len(_MASSES)],
+                "omega_over_omega_c": list(_RATIOS),
+                "sample_rate": rate,
+            }
+        )
+        groups.append(
+            {
+                "scene": "rippled_horizontal",
+                "prefix": f"S{b:04d}-RH",
+                "plowed_mass": 0.6,
+                "velocity": 0.3,
+                "modes": [_MODES[b % len(_MODES)]],
+                "sample_rate": rate,
+            }
+        )
     # Force sensors at 3 N/V, as washfit bench campaign: the rippled runs' granular noise would
     # clip a 1 N/V channel at the ADC's +-10 V.
-    return {"campaign": {"name": "bench_scale", "seed": 18},
-            "rig": {"calibrations": {"force_a": {"slope": 3.0}, "force_b": {"slope": 3.0}}},
-            "group": groups}
+    return {
+        "campaign": {"name": "bench_scale", "seed": 18},
+        "rig": {"calibrations": {"force_a": {"slope": 3.0}, "force_b": {"slope": 3.0}}},
+        "group": groups,
+    }
 
 
 def simulate_scale_campaign(folder, n_runs, megabytes_per_run=3.0, progress=None):
@@ -146,11 +163,12 @@ def fit_slope(x, y):
         With fewer than two distinct x or a value <= 0.
     """
     if len(set(x)) < 2 or min(x) <= 0 or min(y) <= 0:
-        raise ValueError(f"a log-log slope needs two distinct positive x and positive y, got {x}, {y}")
+        raise ValueError(
+            f"a log-log slope needs two distinct positive x and positive y, got {x}, {y}"
+        )
     lx, ly = [math.log(v) for v in x], [math.log(v) for v in y]
     mx, my = sum(lx) / len(lx), sum(ly) / len(ly)
-    return (sum((a - mx) * (b - my) for a, b in zip(lx, ly))
-            / sum((a - mx) ** 2 for a in lx))
+    return sum((a - mx) * (b - my) for a, b in zip(lx, ly)) / sum((a - mx) ** 2 for a in lx)
 
 
 def _affine(x, y):
@@ -165,9 +183,11 @@ def _check_space(tmp, n_runs, megabytes_per_run):
     need = n_runs * megabytes_per_run * 1e6 * 1.2 + 1e9  # + the outputs and the others' work
     free = shutil.disk_usage(tmp).free
     if free < need:
-        raise SystemExit(f"washfit bench scale: {tmp} has {free / 1e9:.1f} GB free; "
-                         f"{n_runs} runs of {megabytes_per_run} MB need {need / 1e9:.1f} GB "
-                         "(use --tmp DIR, fewer --runs or a smaller --megabytes-per-run)")
+        raise SystemExit(
+            f"washfit bench scale: {tmp} has {free / 1e9:.1f} GB free; "
+            f"{n_runs} runs of {megabytes_per_run} MB need {need / 1e9:.1f} GB "
+            "(use --tmp DIR, fewer --runs or a smaller --megabytes-per-run)"
+        )
     return free
 
 
@@ -184,25 +204,39 @@ def _analyze(folder, out, executor, workers):
     from washfit.results import Summary
 
     load = os.getloadavg()[0]
-    wall, own, kids = measured_analyze(folder, out, "--tier", "fast", "--executor", executor,
-                                       "--workers", str(workers))
+    wall, own, kids = measured_analyze(
+        folder, out, "--tier", "fast", "--executor", executor, "--workers", str(workers)
+    )
     summary = Summary.read(Path(out) / "summary.json")
     stages = {k: float(s.get("elapsed", 0.0)) for k, s in summary.stages.items()}
     runs_stage = stages["runs"]
-    rec = {"executor": executor, "workers": workers, "wall_s": wall, "runs_stage_s": runs_stage,
-           "serial_s": wall - runs_stage, "serial_fraction": (wall - runs_stage) / wall,
-           "stages_s": stages, "outside_stages_s": wall - sum(stages.values()),
-           "peak_rss_main_mb": own, "peak_rss_largest_child_mb": kids,
-           "counts": dict(summary.counts), "load_before": load, "load_after": os.getloadavg()[0],
-           "runs_csv_sha256": hashlib.sha256((Path(out) / "runs.csv").read_bytes()).hexdigest()}
+    rec = {
+        "executor": executor,
+        "workers": workers,
+        "wall_s": wall,
+        "runs_stage_s": runs_stage,
+        "serial_s": wall - runs_stage,
+        "serial_fraction": (wall - runs_stage) / wall,
+        "stages_s": stages,
+        "outside_stages_s": wall - sum(stages.values()),
+        "peak_rss_main_mb": own,
+        "peak_rss_largest_child_mb": kids,
+        "counts": dict(summary.counts),
+        "load_before": load,
+        "load_after": os.getloadavg()[0],
+        "runs_csv_sha256": hashlib.sha256((Path(out) / "runs.csv").read_bytes()).hexdigest(),
+    }
     shutil.rmtree(out)
     return rec
 
 
 def _print_measure(n, rec):
-    print(f"  {n:5d} runs  {rec['executor']:9s} x{rec['workers']}  wall {rec['wall_s']:7.2f} s  "
-          f"per-run stage {rec['runs_stage_s']:7.2f} s  serial {100 * rec['serial_fraction']:4.1f} %  "
-          f"main RSS {rec['peak_rss_main_mb']:5.0f} MB  load {rec['load_before']:.1f}", flush=True)
+    print(
+        f"  {n:5d} runs  {rec['executor']:9s} x{rec['workers']}  wall {rec['wall_s']:7.2f} s  "
+        f"per-run stage {rec['runs_stage_s']:7.2f} s  serial {100 * rec['serial_fraction']:4.1f} %  "
+        f"main RSS {rec['peak_rss_main_mb']:5.0f} MB  load {rec['load_before']:.1f}",
+        flush=True,
+    )
 
 
 def bench_scale(files, tmp, sizes, executors=("processes", "dask"), workers=2, calibrate=3_000_000):
@@ -256,8 +290,13 @@ def bench_scale(files, tmp, sizes, executors=("processes", "dask"), workers=2, c
         one[ex] = _analyze(folders[largest], tmp / f"out-{largest}-{ex}-1", ex, 1)
         _print_measure(largest, one[ex])
     calib.append(machine_speedup(workers, n=calibrate))
-    res = {"workers": workers, "executors": list(executors), "sizes": per_size,
-           "one_worker": one, "machine_speedup": calib}
+    res = {
+        "workers": workers,
+        "executors": list(executors),
+        "sizes": per_size,
+        "one_worker": one,
+        "machine_speedup": calib,
+    }
     res["summary"] = summarize(res)
     return res
 
@@ -292,11 +331,14 @@ def summarize(res):
         fixed, per_gb = _affine(gb, wall)
         one, par = res["one_worker"][ex], m[-1]
         out["executors"][ex] = {
-            "slope_wall": fit_slope(gb, wall), "slope_runs_stage": fit_slope(gb, stage),
+            "slope_wall": fit_slope(gb, wall),
+            "slope_runs_stage": fit_slope(gb, stage),
             # without the smallest size, where the fixed cost weighs most (None: < 3 sizes)
             "slope_wall_upper": fit_slope(gb[1:], wall[1:]) if len(gb) > 2 else None,
-            "fixed_s": fixed, "s_per_gb": per_gb,
-            "rss_main_mb": rss, "rss_growth_mb_per_1000_runs": 1000 * _affine(runs, rss)[1],
+            "fixed_s": fixed,
+            "s_per_gb": per_gb,
+            "rss_main_mb": rss,
+            "rss_growth_mb_per_1000_runs": 1000 * _affine(runs, rss)[1],
             "serial_fraction": [r["serial_fraction"] for r in m],
             "speedup_wall": one["wall_s"] / par["wall_s"],
             "speedup_runs_stage": one["runs_stage_s"] / par["runs_stage_s"],
@@ -325,13 +367,17 @@ def markdown(res, meta):
     lines = [
         "# washfit bench scale",
         "",
-        (f"A simulated campaign of {meta['runs']} runs, {meta['bytes'] / 1e9:.2f} GB of TDMS "
-         f"(~{meta['megabytes_per_run']} MB a run; {_origin(meta)}), analysed with `washfit "
-         f"analyze --tier fast --no-report` in a fresh process per measurement, on {meta['cpus']} CPUs shared with other work (load average beside each "
-         f"row); commit {meta.get('commit') or '?'}. Serial = wall time outside the per-run stage."),
+        (
+            f"A simulated campaign of {meta['runs']} runs, {meta['bytes'] / 1e9:.2f} GB of TDMS "
+            f"(~{meta['megabytes_per_run']} MB a run; {_origin(meta)}), analysed with `washfit "
+            f"analyze --tier fast --no-report` in a fresh process per measurement, on {meta['cpus']} CPUs shared with other work (load average beside each "
+            f"row); commit {meta.get('commit') or '?'}. Serial = wall time outside the per-run stage."
+        ),
         "",
-        ("| runs | GB | executor | workers | wall [s] | per-run stage [s] | serial [s] | serial [%] "
-         "| main peak RSS [MB] | largest worker [MB] | load |"),
+        (
+            "| runs | GB | executor | workers | wall [s] | per-run stage [s] | serial [s] | serial [%] "
+            "| main peak RSS [MB] | largest worker [MB] | load |"
+        ),
         "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     exs = res["executors"]  # in the order measured (the JSON's keys are sorted)
@@ -342,12 +388,18 @@ def markdown(res, meta):
             f"| {s['runs']} | {s['bytes'] / 1e9:.2f} | {r['executor']} | {r['workers']} | "
             f"{r['wall_s']:.1f} | {r['runs_stage_s']:.1f} | {r['serial_s']:.1f} | "
             f"{100 * r['serial_fraction']:.1f} | {r['peak_rss_main_mb']:.0f} | "
-            f"{r['peak_rss_largest_child_mb']:.0f} | {r['load_before']:.1f}-{r['load_after']:.1f} |")
-    lines += ["", ("| executor | log-log slope, wall (target 0.9-1.1) | slope, wall, all but the "
-                   "smallest size | slope, per-run stage | "
-                   "affine fit of the wall time | main RSS growth per 1000 runs | serial part, "
-                   f"largest size (target < 15 %) | speed-up 1 -> {w} workers, wall (per-run stage) |"),
-              "|---|---:|---:|---:|---|---:|---:|---|"]
+            f"{r['peak_rss_largest_child_mb']:.0f} | {r['load_before']:.1f}-{r['load_after']:.1f} |"
+        )
+    lines += [
+        "",
+        (
+            "| executor | log-log slope, wall (target 0.9-1.1) | slope, wall, all but the "
+            "smallest size | slope, per-run stage | "
+            "affine fit of the wall time | main RSS growth per 1000 runs | serial part, "
+            f"largest size (target < 15 %) | speed-up 1 -> {w} workers, wall (per-run stage) |"
+        ),
+        "|---|---:|---:|---:|---|---:|---:|---|",
+    ]
     for ex in exs:
         e = sm["executors"][ex]
         upper = "-" if e.get("slope_wall_upper") is None else f"{e['slope_wall_upper']:.3f}"
@@ -355,20 +407,33 @@ def markdown(res, meta):
             f"| {ex} | {e['slope_wall']:.3f} | {upper} | {e['slope_runs_stage']:.3f} | "
             f"{e['fixed_s']:.1f} s + {e['s_per_gb']:.1f} s/GB | "
             f"{e['rss_growth_mb_per_1000_runs']:+.0f} MB | {100 * e['serial_fraction'][-1]:.1f} % | "
-            f"{e['speedup_wall']:.2f}x ({e['speedup_runs_stage']:.2f}x) |")
+            f"{e['speedup_wall']:.2f}x ({e['speedup_runs_stage']:.2f}x) |"
+        )
     calib = res["machine_speedup"]
-    lines += ["", (f"The machine's own speed-up with {w} processes on pure CPU work: "
-                   f"{calib[0]:.2f}x before, {calib[1]:.2f}x after."),
-              ("runs.csv identical across executors and worker counts at every size: "
-               f"{'yes' if sm['runs_csv_identical'] else 'NO'}."), "",
-              "Serial stages of the largest size (seconds): " + _stage_line(res), ""]
+    lines += [
+        "",
+        (
+            f"The machine's own speed-up with {w} processes on pure CPU work: "
+            f"{calib[0]:.2f}x before, {calib[1]:.2f}x after."
+        ),
+        (
+            "runs.csv identical across executors and worker counts at every size: "
+            f"{'yes' if sm['runs_csv_identical'] else 'NO'}."
+        ),
+        "",
+        "Serial stages of the largest size (seconds): " + _stage_line(res),
+        "",
+    ]
     return "\n".join(lines)
 
 
 def _origin(meta):
     # Older JSONs (no "simulated"): simulated by the bench into its temporary folder.
-    how = ("simulated beforehand into the --keep folder, found there"
-           if not meta.get("simulated", True) else f"simulated in {meta['simulate_s']:.0f} s")
+    how = (
+        "simulated beforehand into the --keep folder, found there"
+        if not meta.get("simulated", True)
+        else f"simulated in {meta['simulate_s']:.0f} s"
+    )
     return how + (", kept" if meta.get("kept") else ", deleted after")
 
 
@@ -385,28 +450,70 @@ def _stage_line(res):
 def register(subparsers):
     """Add ``washfit bench scale``."""
     p = subparsers.add_parser(
-        "scale", help="a 1000-run, several-GB campaign on 2 workers: time, memory, serial part",
+        "scale",
+        help="a 1000-run, several-GB campaign on 2 workers: time, memory, serial part",
         description=__doc__.split("\n\n")[0],
     )
     p.add_argument("--runs", type=int, default=None, help="runs to simulate (default 1000)")
-    p.add_argument("--sizes", type=int, nargs="+", default=None, metavar="N",
-                   help="campaign sizes analysed (default 125 250 500 1000)")
-    p.add_argument("--megabytes-per-run", type=float, default=None, metavar="MB",
-                   help="approximate size of one run (default 3)")
-    p.add_argument("--workers", type=int, default=2, help="workers of the parallel runs (default 2)")
-    p.add_argument("--executors", nargs="+", default=["processes", "dask"],
-                   choices=["processes", "dask"], help="executors (default both)")
-    p.add_argument("--tmp", type=Path, default=None, metavar="DIR",
-                   help="where the campaign is simulated (default the system's temporary folder)")
-    p.add_argument("--keep", type=Path, default=None, metavar="DIR",
-                   help="simulate the campaign into DIR and keep it (reused when it holds runs)")
-    p.add_argument("--quick", action="store_true",
-                   help="10 runs of 50 kB, sizes 5 and 10; writes bench_scale_quick.*")
-    p.add_argument("--from-json", type=Path, default=None, metavar="FILE",
-                   help="recompute the summary and rewrite the pages from a JSON this bench wrote "
-                        "(no measurement)")
-    p.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR",
-                   help="folder of bench_scale.{json,md} (default reports/)")
+    p.add_argument(
+        "--sizes",
+        type=int,
+        nargs="+",
+        default=None,
+        metavar="N",
+        help="campaign sizes analysed (default 125 250 500 1000)",
+    )
+    p.add_argument(
+        "--megabytes-per-run",
+        type=float,
+        default=None,
+        metavar="MB",
+        help="approximate size of one run (default 3)",
+    )
+    p.add_argument(
+        "--workers", type=int, default=2, help="workers of the parallel runs (default 2)"
+    )
+    p.add_argument(
+        "--executors",
+        nargs="+",
+        default=["processes", "dask"],
+        choices=["processes", "dask"],
+        help="executors (default both)",
+    )
+    p.add_argument(
+        "--tmp",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="where the campaign is simulated (default the system's temporary folder)",
+    )
+    p.add_argument(
+        "--keep",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="simulate the campaign into DIR and keep it (reused when it holds runs)",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="10 runs of 50 kB, sizes 5 and 10; writes bench_scale_quick.*",
+    )
+    p.add_argument(
+        "--from-json",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="recompute the summary and rewrite the pages from a JSON this bench wrote "
+        "(no measurement)",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("reports"),
+        metavar="DIR",
+        help="folder of bench_scale.{json,md} (default reports/)",
+    )
     p.set_defaults(func=run)
 
 
@@ -416,8 +523,10 @@ def _settings(args):
     sizes = tuple(args.sizes or (QUICK["sizes"] if q else (125, 250, 500, 1000)))
     mb = args.megabytes_per_run or (QUICK["megabytes_per_run"] if q else 3.0)
     if max(sizes) > runs or min(sizes) < 1 or len(set(sizes)) < 2:
-        raise SystemExit(f"washfit bench scale: --sizes {sizes} must be two or more distinct "
-                         f"sizes between 1 and --runs {runs}")
+        raise SystemExit(
+            f"washfit bench scale: --sizes {sizes} must be two or more distinct "
+            f"sizes between 1 and --runs {runs}"
+        )
     return runs, sizes, mb
 
 
@@ -437,8 +546,14 @@ def run(args):
         with tempfile.TemporaryDirectory(prefix="washfit-bench-scale-", dir=base) as tmp:
             tmp = Path(tmp)
             files, meta = _campaign(args.keep or tmp / "campaign", runs, mb, kept=bool(args.keep))
-            res = bench_scale(files, tmp, sizes, tuple(args.executors), args.workers,
-                              calibrate=300_000 if args.quick else 3_000_000)
+            res = bench_scale(
+                files,
+                tmp,
+                sizes,
+                tuple(args.executors),
+                args.workers,
+                calibrate=300_000 if args.quick else 3_000_000,
+            )
         res["campaign"] = meta
     stem = "bench_scale_quick" if args.quick else "bench_scale"
     args.out.mkdir(parents=True, exist_ok=True)
@@ -458,15 +573,27 @@ def _campaign(folder, runs, mb, kept=False):
     simulated = len(files) < runs
     if simulated:
         free = _check_space(Path(folder).parent, runs, mb)
-        print(f"{Path(folder).parent}: {free / 1e9:.0f} GB free; simulating {runs} runs of "
-              f"~{mb} MB ...", flush=True)
+        print(
+            f"{Path(folder).parent}: {free / 1e9:.0f} GB free; simulating {runs} runs of "
+            f"~{mb} MB ...",
+            flush=True,
+        )
         files = simulate_scale_campaign(folder, runs, mb, progress=_sim_progress)
-    meta = {"runs": len(files), "bytes": sum(os.path.getsize(f) for f in files),
-            "megabytes_per_run": mb, "simulate_s": time.perf_counter() - t0,
-            "simulated": simulated, "kept": kept,
-            "cpus": os.cpu_count(), "commit": _commit()}
-    print(f"campaign: {len(files)} runs, {meta['bytes'] / 1e9:.2f} GB ({meta['simulate_s']:.0f} s "
-          "to simulate or find)", flush=True)
+    meta = {
+        "runs": len(files),
+        "bytes": sum(os.path.getsize(f) for f in files),
+        "megabytes_per_run": mb,
+        "simulate_s": time.perf_counter() - t0,
+        "simulated": simulated,
+        "kept": kept,
+        "cpus": os.cpu_count(),
+        "commit": _commit(),
+    }
+    print(
+        f"campaign: {len(files)} runs, {meta['bytes'] / 1e9:.2f} GB ({meta['simulate_s']:.0f} s "
+        "to simulate or find)",
+        flush=True,
+    )
     return files, meta
 
 
@@ -480,6 +607,10 @@ def _commit():
     import subprocess
 
     root = Path(__file__).resolve().parents[2]
-    proc = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
-                          capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     return proc.stdout.strip() or None

@@ -25,8 +25,10 @@ __all__ = ["register", "run", "step_trade", "time_free_run"]
 def register(subparsers):
     """Add ``washfit bench simulate``."""
     parser = subparsers.add_parser(
-        "simulate", help="simulator speed (30-lap free run at 1 kHz) and integrator step trade",
-        description=__doc__.split("\n\n")[0])
+        "simulate",
+        help="simulator speed (30-lap free run at 1 kHz) and integrator step trade",
+        description=__doc__.split("\n\n")[0],
+    )
     parser.add_argument("--repeat", type=int, default=3, help="repetitions, best kept (default 3)")
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
     parser.set_defaults(func=run)
@@ -72,19 +74,43 @@ def time_free_run(repeat=3, rate=1000.0, velocity=1.0, n_laps=30, plow_mass=0.25
     k = 2 * np.pi * mode / L
     h0 = 1e-3 * np.cos(k * np.arange(n) * L / n)
     t_int, _ = _best(lambda: integrate_free_plow(h0, plow_mass, velocity, L, n_laps), repeat)
-    cfg = load_config({"campaign": {"name": "bench", "seed": 1},
-                       "group": [{"scene": "free_growth", "velocity": velocity, "plow_mass": plow_mass,
-                                  "modes": [mode], "n_laps": n_laps, "sample_rate": rate,
-                                  "internal_rate": rate}]})
+    cfg = load_config(
+        {
+            "campaign": {"name": "bench", "seed": 1},
+            "group": [
+                {
+                    "scene": "free_growth",
+                    "velocity": velocity,
+                    "plow_mass": plow_mass,
+                    "modes": [mode],
+                    "n_laps": n_laps,
+                    "sample_rate": rate,
+                    "internal_rate": rate,
+                }
+            ],
+        }
+    )
     t_run, simrun = _best(lambda: simulate_run(cfg.runs[0], cfg), repeat)
     with tempfile.TemporaryDirectory() as tmp:
         t_write, _ = _best(lambda: write_simulated_run(simrun, tmp), repeat)
-    return {"steps": n * n_laps, "rate": rate, "velocity": velocity, "n_laps": n_laps,
-            "integrate_s": t_int, "whole_run_s": t_run, "write_s": t_write}
+    return {
+        "steps": n * n_laps,
+        "rate": rate,
+        "velocity": velocity,
+        "n_laps": n_laps,
+        "integrate_s": t_int,
+        "whole_run_s": t_run,
+        "write_s": t_write,
+    }
 
 
-def step_trade(rates=(100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0), methods=("foh", "zoh"),
-               cases=((0.25, 1.2, 24), (0.25, 0.8, 24), (1.0, 1.0, 15)), n_laps=30, repeat=3):
+def step_trade(
+    rates=(100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0),
+    methods=("foh", "zoh"),
+    cases=((0.25, 1.2, 24), (0.25, 0.8, 24), (1.0, 1.0, 15)),
+    n_laps=30,
+    repeat=3,
+):
     """Per-lap growth error and time of the free-plow integration against its step.
 
     Parameters
@@ -119,34 +145,58 @@ def step_trade(rates=(100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0), methods=("fo
             for rate in rates:
                 n = samples_per_lap(L, v, rate)
                 h0 = 1e-3 * np.cos(k * np.arange(n) * L / n)
-                sec, (_, beds) = _best(functools.partial(integrate_free_plow, h0, m, v, L, n_laps,
-                                                         method=method), repeat)
+                sec, (_, beds) = _best(
+                    functools.partial(integrate_free_plow, h0, m, v, L, n_laps, method=method),
+                    repeat,
+                )
                 s = float(np.mean(np.diff(np.log(np.abs(lap_amplitudes(beds, j))))[3:]))
-                rows.append({"plow_mass": m, "velocity": v, "mode": j, "method": method, "rate": rate,
-                             "omega_dt": v * k * L / v / n, "sigma_sim": s, "sigma_delay": sd,
-                             "sigma_paper": sp, "err_delay": s - sd, "err_paper": s - sp,
-                             "seconds": sec})
+                rows.append(
+                    {
+                        "plow_mass": m,
+                        "velocity": v,
+                        "mode": j,
+                        "method": method,
+                        "rate": rate,
+                        "omega_dt": v * k * L / v / n,
+                        "sigma_sim": s,
+                        "sigma_delay": sd,
+                        "sigma_paper": sp,
+                        "err_delay": s - sd,
+                        "err_paper": s - sp,
+                        "seconds": sec,
+                    }
+                )
     return rows
 
 
 def run(args):
     """Run the benchmark and print its tables."""
     speed = time_free_run(args.repeat)
-    print(f"30-lap free run, {speed['rate']:.0f} Hz, v = {speed['velocity']} m/s "
-          f"({speed['steps']} steps):")
+    print(
+        f"30-lap free run, {speed['rate']:.0f} Hz, v = {speed['velocity']} m/s "
+        f"({speed['steps']} steps):"
+    )
     print(f"  integration (lfilter per lap) {speed['integrate_s'] * 1e3:8.1f} ms")
-    print(f"  whole run (+ sensors, channels) {speed['whole_run_s'] * 1e3:6.1f} ms   (target < 5 s)")
+    print(
+        f"  whole run (+ sensors, channels) {speed['whole_run_s'] * 1e3:6.1f} ms   (target < 5 s)"
+    )
     print(f"  TDMS write                    {speed['write_s'] * 1e3:8.1f} ms")
     rows = step_trade(repeat=args.repeat)
     print("\nstep vs accuracy: mean per-lap sigma (laps 4-30) - exact delay-system sigma")
-    print(f"{'m':>5} {'v':>4} {'j':>3} {'method':>6} {'rate Hz':>8} {'omega dt':>9} {'err vs exact':>13} "
-          f"{'err vs paper':>13} {'ms':>7}")
+    print(
+        f"{'m':>5} {'v':>4} {'j':>3} {'method':>6} {'rate Hz':>8} {'omega dt':>9} {'err vs exact':>13} "
+        f"{'err vs paper':>13} {'ms':>7}"
+    )
     for r in rows:
-        print(f"{r['plow_mass']:5.2f} {r['velocity']:4.1f} {r['mode']:3d} {r['method']:>6} {r['rate']:8.0f} "
-              f"{r['omega_dt']:9.4f} {r['err_delay']:13.2e} {r['err_paper']:13.2e} {r['seconds'] * 1e3:7.2f}")
-    print("\nfoh: error ~ -(omega dt)^2/12 per lap (the linear interpolation of each lap's input);"
-          " zoh: about half, opposite sign; eq. growth itself differs from the exact delay system by"
-          " |sigma_delay - sigma_paper| (see 'err vs paper' at small steps).")
+        print(
+            f"{r['plow_mass']:5.2f} {r['velocity']:4.1f} {r['mode']:3d} {r['method']:>6} {r['rate']:8.0f} "
+            f"{r['omega_dt']:9.4f} {r['err_delay']:13.2e} {r['err_paper']:13.2e} {r['seconds'] * 1e3:7.2f}"
+        )
+    print(
+        "\nfoh: error ~ -(omega dt)^2/12 per lap (the linear interpolation of each lap's input);"
+        " zoh: about half, opposite sign; eq. growth itself differs from the exact delay system by"
+        " |sigma_delay - sigma_paper| (see 'err vs paper' at small steps)."
+    )
     if args.json:
         from washfit.atomic import write_json
 

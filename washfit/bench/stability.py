@@ -41,9 +41,11 @@ def bench(n_masses=100, repeat=5):
     # Accuracy: the scalar closed-form F(v) solved by brentq at 1e-15 for a few masses.
     errs = []
     for i in np.linspace(0, n_masses - 1, 5).astype(int):
+
         def F(v, mm=m[i]):
             a0, a1, a2 = st.instability_polynomial(mm, v, **PAPER)
-            return float(st._max_on_interval(a0, a1, a2, 100.0, 125.0 ** 2)[0])
+            return float(st._max_on_interval(a0, a1, a2, 100.0, 125.0**2)[0])
+
         lo = r["v_c"][i] * 0.95
         vb = brentq(F, lo, r["v_c"][i] * 1.05, xtol=1e-15, rtol=1e-15)
         errs.append(abs(r["v_c"][i] / vb - 1))
@@ -56,8 +58,12 @@ def bench(n_masses=100, repeat=5):
 
 def run(args):
     r = bench(args.masses, args.repeat)
-    print(f"v_c for {r['n_masses']} masses: {r['v_c_seconds'] * 1e3:.2f} ms "
-          f"(with the track's modes: {r['v_c_with_track_seconds'] * 1e3:.2f} ms; target < 1000 ms)")
+    print(
+        f"v_c for {r['n_masses']} masses: {r['v_c_seconds'] * 1e3:.2f} ms "
+        f"(with the track's modes: {r['v_c_with_track_seconds'] * 1e3:.2f} ms; target < 1000 ms)"
+    )
     print(f"v_c vs scipy brentq: max relative difference {r['v_c_max_rel_diff_vs_brentq']:.1e}")
-    print(f"fastest mode (grid + bounded optimiser): {r['fastest_mode_seconds_per_case'] * 1e3:.2f} ms per (m, v)")
+    print(
+        f"fastest mode (grid + bounded optimiser): {r['fastest_mode_seconds_per_case'] * 1e3:.2f} ms per (m, v)"
+    )
     return 0

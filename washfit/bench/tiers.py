@@ -84,8 +84,12 @@ log = logging.getLogger("washfit.bench.tiers")
 #: (demodulation tier, fit tier) of every route, in the tables' order.
 ROUTES = (("fast", "fast"), ("fast", "accurate"), ("accurate", "fast"), ("accurate", "accurate"))
 #: Short name of each route.
-ROUTE_NAMES = {("fast", "fast"): "fast", ("fast", "accurate"): "fast+global",
-               ("accurate", "fast"): "accurate+twostage", ("accurate", "accurate"): "accurate"}
+ROUTE_NAMES = {
+    ("fast", "fast"): "fast",
+    ("fast", "accurate"): "fast+global",
+    ("accurate", "fast"): "accurate+twostage",
+    ("accurate", "accurate"): "accurate",
+}
 #: Constants scored against the truth (v_c at :data:`PLOW_MASS`).
 CONSTANTS = ("B0", "C0", "v0", "chi", "mu", "rho", "v_c")
 #: Granular relative scatter of H per run (the paper's level is 0.15). [1]
@@ -95,8 +99,16 @@ VELOCITIES = (0.2, 0.3, 0.5, 0.8, 1.2)
 #: Plow mass of the scored critical velocity. [kg]
 PLOW_MASS = 0.25
 
-_UNITS = {"B0": "kg m-1 s-1", "C0": "m2 kg-1", "v0": "m s-1", "chi": "1", "mu": "1",
-          "rho": "kg m-2", "v_c": "m s-1", "P": "N m-2"}
+_UNITS = {
+    "B0": "kg m-1 s-1",
+    "C0": "m2 kg-1",
+    "v0": "m s-1",
+    "chi": "1",
+    "mu": "1",
+    "rho": "kg m-2",
+    "v_c": "m s-1",
+    "P": "N m-2",
+}
 
 
 # ----------------------------------------------------------------------------- the campaigns
@@ -137,34 +149,55 @@ def bench_config(noise=0.15, seed=1, sample_rate=100.0, min_duration=10.0, n_ome
         When `n_omega` < 3 or `scale` < 1.
     """
     if n_omega < 3 or scale < 1:
-        raise ValueError(f"bench_config: n_omega must be >= 3 and scale >= 1, got {n_omega}, {scale}")
+        raise ValueError(
+            f"bench_config: n_omega must be >= 3 and scale >= 1, got {n_omega}, {scale}"
+        )
     ratios = [float(r) for r in np.geomspace(1 / 3, 3.0, n_omega).round(3)]
     groups = []
     for s in range(scale):
         dm = 0.02 * s  # a new plowed mass per copy: new run_ids, the same laws
         for v in VELOCITIES:
-            groups.append({"scene": "imposed_flat", "velocity": v, "plowed_mass": 0.58 + dm,
-                           "omega_over_omega_c": ratios})
+            groups.append(
+                {
+                    "scene": "imposed_flat",
+                    "velocity": v,
+                    "plowed_mass": 0.58 + dm,
+                    "omega_over_omega_c": ratios,
+                }
+            )
         for M in (0.3, 1.0):
-            groups.append({"scene": "imposed_flat", "velocity": 0.5, "plowed_mass": M + dm,
-                           "omega_over_omega_c": [1 / 3, 0.75, 1.5, 3.0]})
-    groups.append({"scene": "rippled_horizontal", "velocity": 1.5, "plowed_mass": 1.0,
-                   "modes": [6, 9, 13]})
-    return {"campaign": {"name": "bench_tiers", "seed": int(seed)},
-            "sensors": {"granular_relative_scatter": float(noise)},
-            # force amplifiers at 3 N/V (the rig's ~1 N/V would clip the high-noise campaigns'
-            # force records at the ADC's +-10 V; quantisation stays far below the noise)
-            "rig": {"calibrations": {"force_a": {"slope": 3.0}, "force_b": {"slope": 3.0}}},
-            "defaults": {"sample_rate": float(sample_rate), "min_duration": float(min_duration),
-                         "min_periods": 8},
-            "group": groups}
+            groups.append(
+                {
+                    "scene": "imposed_flat",
+                    "velocity": 0.5,
+                    "plowed_mass": M + dm,
+                    "omega_over_omega_c": [1 / 3, 0.75, 1.5, 3.0],
+                }
+            )
+    groups.append(
+        {"scene": "rippled_horizontal", "velocity": 1.5, "plowed_mass": 1.0, "modes": [6, 9, 13]}
+    )
+    return {
+        "campaign": {"name": "bench_tiers", "seed": int(seed)},
+        "sensors": {"granular_relative_scatter": float(noise)},
+        # force amplifiers at 3 N/V (the rig's ~1 N/V would clip the high-noise campaigns'
+        # force records at the ADC's +-10 V; quantisation stays far below the noise)
+        "rig": {"calibrations": {"force_a": {"slope": 3.0}, "force_b": {"slope": 3.0}}},
+        "defaults": {
+            "sample_rate": float(sample_rate),
+            "min_duration": float(min_duration),
+            "min_periods": 8,
+        },
+        "group": groups,
+    }
 
 
 def _critical_velocity(values, plow_mass=PLOW_MASS):
     from washfit import stability
 
-    r = stability.critical_velocity(plow_mass, *(values[n] for n in stability.CONSTANT_NAMES),
-                                    extrapolate=True)
+    r = stability.critical_velocity(
+        plow_mass, *(values[n] for n in stability.CONSTANT_NAMES), extrapolate=True
+    )
     return float(np.ravel(r["v_c"])[0])
 
 
@@ -196,8 +229,11 @@ def truth_bounds(truth, runs=None):
     c = dict(truth["constants"])
     tv = {n: float(c[n]) for n in ("B0", "C0", "v0", "chi", "mu", "rho", "P")}
     tv["v_c"] = _critical_velocity(tv)
-    h = [r for r in truth["runs"].values()
-         if r.get("scene") == "imposed_flat" and r.get("H_stderr_expected", 0) > 0]
+    h = [
+        r
+        for r in truth["runs"].values()
+        if r.get("scene") == "imposed_flat" and r.get("H_stderr_expected", 0) > 0
+    ]
     if not h:
         raise FitError("truth.json: no imposed_flat run with H_stderr_expected > 0 (noise 0?)")
     w = np.array([r["omega"] for r in h])
@@ -208,8 +244,9 @@ def truth_bounds(truth, runs=None):
     try:
         cov4 = np.linalg.inv(F)
     except np.linalg.LinAlgError:
-        raise FitError("singular Fisher information: the bench design cannot determine the constants") \
-            from None
+        raise FitError(
+            "singular Fisher information: the bench design cannot determine the constants"
+        ) from None
     bound = dict(zip(("B0", "C0", "v0", "P"), np.sqrt(np.diag(cov4))))
 
     def _mean_bound(col):
@@ -218,12 +255,15 @@ def truth_bounds(truth, runs=None):
         sel = runs[(runs["scene"] == "imposed_flat") & runs["status"].isin(("ok", "warn"))]
         s = sel[col].to_numpy(float)
         s = s[np.isfinite(s) & (s > 0)]
-        return 1.0 / math.sqrt(np.sum(1.0 / s ** 2)) if s.size else math.nan
+        return 1.0 / math.sqrt(np.sum(1.0 / s**2)) if s.size else math.nan
 
     bound["chi"] = _mean_bound("chi_stderr")
     bound["mu"] = _mean_bound("mu_stderr")
-    bound["rho"] = tv["rho"] * math.sqrt((bound["P"] / tv["P"]) ** 2 + (bound["mu"] / tv["mu"]) ** 2
-                                         + (bound["chi"] / tv["chi"]) ** 2)
+    bound["rho"] = tv["rho"] * math.sqrt(
+        (bound["P"] / tv["P"]) ** 2
+        + (bound["mu"] / tv["mu"]) ** 2
+        + (bound["chi"] / tv["chi"]) ** 2
+    )
     cov = np.zeros((6, 6))
     cov[:4, :4] = cov4
     cov[4, 4] = bound["chi"] ** 2 if math.isfinite(bound["chi"]) else 0.0
@@ -231,8 +271,9 @@ def truth_bounds(truth, runs=None):
     basis = ("B0", "C0", "v0", "P", "chi", "mu")
 
     def vc_fun(**cc):
-        r = stability.critical_velocity(PLOW_MASS, *(np.asarray(cc[n]) for n in stability.CONSTANT_NAMES),
-                                        extrapolate=True)
+        r = stability.critical_velocity(
+            PLOW_MASS, *(np.asarray(cc[n]) for n in stability.CONSTANT_NAMES), extrapolate=True
+        )
         return r["v_c"]
 
     p = stability.propagate(vc_fun, basis, [tv[n] for n in basis], cov, n_samples=2)
@@ -247,7 +288,10 @@ def _read_all(folder):
     for path in list_runs(folder):
         try:
             out.append(read_run(path))
-        except (WashfitError, OSError) as exc:  # a refused run is left out, said; a reader bug stops
+        except (
+            WashfitError,
+            OSError,
+        ) as exc:  # a refused run is left out, said; a reader bug stops
             log.warning("%s: %s", path.name, exc)
     return out
 
@@ -311,8 +355,13 @@ def _route_stages(datasets, demod_tier, fit_tiers, v_c_samples=200, trace=False)
                 err = f"stability: {type(exc).__name__}: {exc}"
         t_stab = time.perf_counter() - t0
         peak = max(peak_demod, tracemalloc.get_traced_memory()[1] / 1e6) if trace else math.nan
-        fits[ft] = {"estimates": _estimates(consts, rep), "t_fit": t_fit, "t_stability": t_stab,
-                    "error": err, "peak_memory": peak}
+        fits[ft] = {
+            "estimates": _estimates(consts, rep),
+            "t_fit": t_fit,
+            "t_stability": t_stab,
+            "error": err,
+            "peak_memory": peak,
+        }
     return table, t_demod, fits
 
 
@@ -367,8 +416,10 @@ def run_campaign(noise, seed, workdir, measure_memory=False, config=None):
         tv, bound = truth_bounds(truth, tables["accurate"])
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    return [_route_record(noise, seed, route, results[route], t_read, memory, tv, bound)
-            for route in ROUTES]
+    return [
+        _route_record(noise, seed, route, results[route], t_read, memory, tv, bound)
+        for route in ROUTES
+    ]
 
 
 def _traced_memory(folder):
@@ -395,12 +446,22 @@ def _traced_memory(folder):
 def _route_record(noise, seed, route, r, t_read, memory, tv, bound):
     """One route's record of one campaign: timings, failures, estimates against truth and CRB."""
     table = r["table"]
-    rec = {"noise": float(noise), "seed": int(seed), "route": ROUTE_NAMES[route],
-           "demod": route[0], "fit": route[1], "time_read": t_read, "time_demod": r["t_demod"],
-           "time_fit": r["t_fit"], "time_stability": r["t_stability"],
-           "time_total": t_read + r["t_demod"] + r["t_fit"] + r["t_stability"],
-           "peak_memory": memory.get(route, math.nan), "n_runs": len(table),
-           "n_failed": int((table["status"] == "failed").sum()), "error": r["error"] or ""}
+    rec = {
+        "noise": float(noise),
+        "seed": int(seed),
+        "route": ROUTE_NAMES[route],
+        "demod": route[0],
+        "fit": route[1],
+        "time_read": t_read,
+        "time_demod": r["t_demod"],
+        "time_fit": r["t_fit"],
+        "time_stability": r["t_stability"],
+        "time_total": t_read + r["t_demod"] + r["t_fit"] + r["t_stability"],
+        "peak_memory": memory.get(route, math.nan),
+        "n_runs": len(table),
+        "n_failed": int((table["status"] == "failed").sum()),
+        "error": r["error"] or "",
+    }
     for n in CONSTANTS + ("P",):
         val, se = r["estimates"][n]
         rec[n] = math.nan if val is None else float(val)
@@ -444,24 +505,38 @@ def summarize(records):
             e = err[ok]
             zok = ok & np.isfinite(se) & (se > 0)
             z = err[zok] / se[zok]
-            rms = float(np.sqrt(np.mean(e ** 2))) if e.size else math.nan
-            cr = float(np.sqrt(np.nanmean(crb ** 2))) if np.isfinite(crb).any() else math.nan
-            rows.append({
-                "noise": float(noise), "route": route, "demod": g["demod"].iloc[0],
-                "fit": g["fit"].iloc[0], "constant": n, "unit": _UNITS[n],
-                "truth": float(np.nanmean(tru)), "n_campaigns": len(g), "n_estimated": int(e.size),
-                "rms": rms, "bias": float(e.mean()) if e.size else math.nan,
-                "bias_stderr": float(e.std(ddof=1) / math.sqrt(e.size)) if e.size > 1 else math.nan,
-                "rel_rms": rms / abs(float(np.nanmean(tru))) if e.size else math.nan,
-                "crb": cr, "rms_over_crb": rms / cr if cr and math.isfinite(cr) and cr > 0 else math.nan,
-                "coverage": float(np.mean(np.abs(z) < 1)) if z.size else math.nan,
-                "rms_z": float(np.sqrt(np.mean(z ** 2))) if z.size else math.nan,
-                "time_per_campaign": float(g["time_total"].median()),
-                "time_demod": float(g["time_demod"].median()),
-                "time_fit": float((g["time_fit"] + g["time_stability"]).median()),
-                "peak_memory": float(g["peak_memory"].max()) if g["peak_memory"].notna().any() else math.nan,
-                "failed_runs": float(g["n_failed"].mean()),
-            })
+            rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
+            cr = float(np.sqrt(np.nanmean(crb**2))) if np.isfinite(crb).any() else math.nan
+            rows.append(
+                {
+                    "noise": float(noise),
+                    "route": route,
+                    "demod": g["demod"].iloc[0],
+                    "fit": g["fit"].iloc[0],
+                    "constant": n,
+                    "unit": _UNITS[n],
+                    "truth": float(np.nanmean(tru)),
+                    "n_campaigns": len(g),
+                    "n_estimated": int(e.size),
+                    "rms": rms,
+                    "bias": float(e.mean()) if e.size else math.nan,
+                    "bias_stderr": float(e.std(ddof=1) / math.sqrt(e.size))
+                    if e.size > 1
+                    else math.nan,
+                    "rel_rms": rms / abs(float(np.nanmean(tru))) if e.size else math.nan,
+                    "crb": cr,
+                    "rms_over_crb": rms / cr if cr and math.isfinite(cr) and cr > 0 else math.nan,
+                    "coverage": float(np.mean(np.abs(z) < 1)) if z.size else math.nan,
+                    "rms_z": float(np.sqrt(np.mean(z**2))) if z.size else math.nan,
+                    "time_per_campaign": float(g["time_total"].median()),
+                    "time_demod": float(g["time_demod"].median()),
+                    "time_fit": float((g["time_fit"] + g["time_stability"]).median()),
+                    "peak_memory": float(g["peak_memory"].max())
+                    if g["peak_memory"].notna().any()
+                    else math.nan,
+                    "failed_runs": float(g["n_failed"].mean()),
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -495,8 +570,17 @@ def _wait_for_quiet(max_wait, poll=5.0):
         time.sleep(poll)
 
 
-def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 2, 4, 8),
-            speedup_scale=2, speedup_rate=800.0, workers=2, repeat=3, seed=7, quiet_wait=120.0):
+def scaling(
+    workdir,
+    sample_rates=(100, 400, 1600, 6400, 25600),
+    run_scales=(1, 2, 4, 8),
+    speedup_scale=2,
+    speedup_rate=800.0,
+    workers=2,
+    repeat=3,
+    seed=7,
+    quiet_wait=120.0,
+):
     """Time against samples per run and against runs per campaign; speed-up of `workers`.
 
     Parameters
@@ -531,11 +615,14 @@ def scaling(workdir, sample_rates=(100, 400, 1600, 6400, 25600), run_scales=(1, 
         ratios.
     """
     workdir = Path(workdir)
-    out = {**_scaling_samples(workdir, sample_rates, repeat, seed),
-           **_scaling_runs(workdir, run_scales, repeat, seed)}
+    out = {
+        **_scaling_samples(workdir, sample_rates, repeat, seed),
+        **_scaling_runs(workdir, run_scales, repeat, seed),
+    }
     if speedup_scale:
-        out["speedup"] = _speedup(workdir, speedup_scale, speedup_rate, workers, repeat, seed,
-                                  quiet_wait)
+        out["speedup"] = _speedup(
+            workdir, speedup_scale, speedup_rate, workers, repeat, seed, quiet_wait
+        )
     return out
 
 
@@ -549,29 +636,50 @@ def _scaling_samples(workdir, sample_rates, repeat, seed):
 
     out = {"samples": []}
     for rate in sample_rates:
-        cfg = {"campaign": {"name": "bench_scaling", "seed": seed},
-               "defaults": {"sample_rate": float(rate)},
-               "run": [{"run_id": f"IF-rate{int(rate)}", "scene": "imposed_flat", "velocity": 0.6,
-                        "plowed_mass": 0.58, "duration": 40.0, "amplitude": 0.002,
-                        "wavenumber": 2 * math.pi * 4.5 / 5.0}]}  # omega ~ omega_c: far from the ADC rail
+        cfg = {
+            "campaign": {"name": "bench_scaling", "seed": seed},
+            "defaults": {"sample_rate": float(rate)},
+            "run": [
+                {
+                    "run_id": f"IF-rate{int(rate)}",
+                    "scene": "imposed_flat",
+                    "velocity": 0.6,
+                    "plowed_mass": 0.58,
+                    "duration": 40.0,
+                    "amplitude": 0.002,
+                    "wavenumber": 2 * math.pi * 4.5 / 5.0,
+                }
+            ],
+        }  # omega ~ omega_c: far from the ADC rail
         folder = workdir / f"rate{int(rate)}"
         simulate_campaign(cfg, folder)
         path = list_runs(folder)[0]
         ds = read_run(path)
-        rec = {"sample_rate": float(rate), "n_samples": int(ds.sizes["time"]),
-               "read_s": _best(functools.partial(read_run, path), repeat)}
+        rec = {
+            "sample_rate": float(rate),
+            "n_samples": int(ds.sizes["time"]),
+            "read_s": _best(functools.partial(read_run, path), repeat),
+        }
         for tier in ("fast", "accurate"):
             rec[f"{tier}_s"] = _best(functools.partial(analyze_run, ds, tier=tier), repeat)
         out["samples"].append(rec)
         shutil.rmtree(folder, ignore_errors=True)
-        log.info("scaling: %d samples: read %.3f s, fast %.3f s, accurate %.3f s", rec["n_samples"],
-                 rec["read_s"], rec["fast_s"], rec["accurate_s"])
+        log.info(
+            "scaling: %d samples: read %.3f s, fast %.3f s, accurate %.3f s",
+            rec["n_samples"],
+            rec["read_s"],
+            rec["fast_s"],
+            rec["accurate_s"],
+        )
     xs = [r["n_samples"] for r in out["samples"]]
-    out["samples_slope"] = {k: _slope(xs, [r[f"{k}_s"] for r in out["samples"]])
-                            for k in ("read", "fast", "accurate")}
+    out["samples_slope"] = {
+        k: _slope(xs, [r[f"{k}_s"] for r in out["samples"]]) for k in ("read", "fast", "accurate")
+    }
     # per-run overheads flatten the small end: the slope of the three largest sizes too
-    out["samples_slope_large"] = {k: _slope(xs[-3:], [r[f"{k}_s"] for r in out["samples"][-3:]])
-                                  for k in ("read", "fast", "accurate")}
+    out["samples_slope_large"] = {
+        k: _slope(xs[-3:], [r[f"{k}_s"] for r in out["samples"][-3:]])
+        for k in ("read", "fast", "accurate")
+    }
     return out
 
 
@@ -597,10 +705,16 @@ def _scaling_runs(workdir, run_scales, repeat, seed):
             rec[f"{ROUTE_NAMES[(demod, ft)]}_s"] = best
         out["runs"].append(rec)
         shutil.rmtree(folder, ignore_errors=True)
-        log.info("scaling: %d runs: fast %.2f s, accurate %.2f s", rec["n_runs"], rec["fast_s"],
-                 rec["accurate_s"])
+        log.info(
+            "scaling: %d runs: fast %.2f s, accurate %.2f s",
+            rec["n_runs"],
+            rec["fast_s"],
+            rec["accurate_s"],
+        )
     xr_ = [r["n_runs"] for r in out["runs"]]
-    out["runs_slope"] = {k: _slope(xr_, [r[f"{k}_s"] for r in out["runs"]]) for k in ("fast", "accurate")}
+    out["runs_slope"] = {
+        k: _slope(xr_, [r[f"{k}_s"] for r in out["runs"]]) for k in ("fast", "accurate")
+    }
     return out
 
 
@@ -613,12 +727,22 @@ def _speedup(workdir, speedup_scale, speedup_rate, workers, repeat, seed, quiet_
     from washfit.simulate import simulate_campaign
 
     folder = workdir / "speedup"
-    simulate_campaign(bench_config(0.15, seed, sample_rate=speedup_rate, scale=speedup_scale), folder)
-    sp = {"n_runs": len(list_runs(folder)), "sample_rate": float(speedup_rate), "workers": int(workers),
-          "tier": "accurate", "repeat": int(max(1, repeat)), "load_average": [],
-          "quiet_wait_s": float(quiet_wait or 0)}
-    runs = (("serial", {"executor": "serial"}),
-            ("parallel", {"executor": "processes", "workers": workers}))
+    simulate_campaign(
+        bench_config(0.15, seed, sample_rate=speedup_rate, scale=speedup_scale), folder
+    )
+    sp = {
+        "n_runs": len(list_runs(folder)),
+        "sample_rate": float(speedup_rate),
+        "workers": int(workers),
+        "tier": "accurate",
+        "repeat": int(max(1, repeat)),
+        "load_average": [],
+        "quiet_wait_s": float(quiet_wait or 0),
+    }
+    runs = (
+        ("serial", {"executor": "serial"}),
+        ("parallel", {"executor": "processes", "workers": workers}),
+    )
     # Alternate serial and parallel, best of `repeat` each: a shared machine's load comes and
     # goes, and the best times are the least disturbed.
     for _ in range(max(1, repeat)):
@@ -627,8 +751,15 @@ def _speedup(workdir, speedup_scale, speedup_rate, workers, repeat, seed, quiet_
             sp["load_average"].append(round(os.getloadavg()[0], 2))
         for name, kw in runs:
             t0 = time.perf_counter()
-            res = analyze_campaign(folder, workdir / f"out-{name}", tier="accurate", force=True,
-                                   progress=False, report=False, **kw)
+            res = analyze_campaign(
+                folder,
+                workdir / f"out-{name}",
+                tier="accurate",
+                force=True,
+                progress=False,
+                report=False,
+                **kw,
+            )
             wall = time.perf_counter() - t0
             stage = float(res.summary.stages["runs"]["elapsed"])
             sp[f"{name}_wall_s"] = min(sp.get(f"{name}_wall_s", math.inf), wall)
@@ -637,8 +768,12 @@ def _speedup(workdir, speedup_scale, speedup_rate, workers, repeat, seed, quiet_
     sp["speedup_wall"] = sp["serial_wall_s"] / sp["parallel_wall_s"]
     sp["speedup_runs_stage"] = sp["serial_runs_stage_s"] / sp["parallel_runs_stage_s"]
     shutil.rmtree(folder, ignore_errors=True)
-    log.info("scaling: %d workers: %.2fx (whole call), %.2fx (per-run stage)", workers,
-             sp["speedup_wall"], sp["speedup_runs_stage"])
+    log.info(
+        "scaling: %d workers: %.2fx (whole call), %.2fx (per-run stage)",
+        workers,
+        sp["speedup_wall"],
+        sp["speedup_runs_stage"],
+    )
     return sp
 
 
@@ -670,11 +805,20 @@ def machine_info():
         usable = len(os.sched_getaffinity(0))
     except AttributeError:
         usable = os.cpu_count()
-    return {"nproc": usable, "cpu_count": os.cpu_count(), "cpu_model": model or "unknown",
-            "load_average": [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None,
-            "platform": platform.platform(), "python": platform.python_version(),
-            "numpy": np.__version__, "scipy": scipy.__version__, "lmfit": lmfit.__version__,
-            "washfit": washfit.__version__}
+    return {
+        "nproc": usable,
+        "cpu_count": os.cpu_count(),
+        "cpu_model": model or "unknown",
+        "load_average": [round(x, 2) for x in os.getloadavg()]
+        if hasattr(os, "getloadavg")
+        else None,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "lmfit": lmfit.__version__,
+        "washfit": washfit.__version__,
+    }
 
 
 def _fmt(x, spec=".3g"):
@@ -725,57 +869,90 @@ def markdown(table, scale=None, machine=None, settings=None):
 def _md_intro(w, settings):
     w("# washfit bench tiers: speed against accuracy\n\n")
     if settings:
-        w(f"{settings.get('n_campaigns', '?')} simulated campaigns per noise level "
-          f"({settings.get('n_runs', '?')} runs each: {settings.get('design', '')}); "
-          f"seeds {settings.get('seeds', '')}; noise = the granular relative scatter of each run's H "
-          "(the paper's level is 0.15). v_c at m = "
-          f"{PLOW_MASS} kg. Errors against the simulator's truth; CRB = Cramér–Rao bound of the "
-          "design at the truth (1 = efficient); coverage = fraction of campaigns whose reported "
-          "±1σ interval holds the truth (0.68 when calibrated).\n\n")
+        w(
+            f"{settings.get('n_campaigns', '?')} simulated campaigns per noise level "
+            f"({settings.get('n_runs', '?')} runs each: {settings.get('design', '')}); "
+            f"seeds {settings.get('seeds', '')}; noise = the granular relative scatter of each run's H "
+            "(the paper's level is 0.15). v_c at m = "
+            f"{PLOW_MASS} kg. Errors against the simulator's truth; CRB = Cramér–Rao bound of the "
+            "design at the truth (1 = efficient); coverage = fraction of campaigns whose reported "
+            "±1σ interval holds the truth (0.68 when calibrated).\n\n"
+        )
         if settings.get("command"):
-            w(f"Command: `{settings['command']}` ({settings.get('elapsed_s', 0) / 60:.1f} min).\n\n")
+            w(
+                f"Command: `{settings['command']}` ({settings.get('elapsed_s', 0) / 60:.1f} min).\n\n"
+            )
 
 
 def _md_speed(w, table):
     w("## Speed per campaign\n\n")
-    w("| noise | route | demod | fit | time / campaign [s] | demod [s] | fit + v_c [s] | "
-      "peak memory [MB] | failed runs |\n|---:|---|---|---|---:|---:|---:|---:|---:|\n")
+    w(
+        "| noise | route | demod | fit | time / campaign [s] | demod [s] | fit + v_c [s] | "
+        "peak memory [MB] | failed runs |\n|---:|---|---|---|---:|---:|---:|---:|---:|\n"
+    )
     first = table[table["constant"] == CONSTANTS[0]]
     for _, r in first.iterrows():
-        w(f"| {r['noise']:.2f} | {r['route']} | {r['demod']} | {r['fit']} | "
-          f"{_fmt(r['time_per_campaign'], '.2f')} | {_fmt(r['time_demod'], '.2f')} | "
-          f"{_fmt(r['time_fit'], '.3f')} | {_fmt(r['peak_memory'], '.1f')} | "
-          f"{_fmt(r['failed_runs'], '.1f')} |\n")
+        w(
+            f"| {r['noise']:.2f} | {r['route']} | {r['demod']} | {r['fit']} | "
+            f"{_fmt(r['time_per_campaign'], '.2f')} | {_fmt(r['time_demod'], '.2f')} | "
+            f"{_fmt(r['time_fit'], '.3f')} | {_fmt(r['peak_memory'], '.1f')} | "
+            f"{_fmt(r['failed_runs'], '.1f')} |\n"
+        )
 
 
 def _md_accuracy(w, noise, g):
     """One noise level's accuracy tables (RMS / CRB and coverage, z-scores, bias)."""
     w(f"\n## Accuracy at noise {noise:.2f}\n\n")
     w("Each cell: RMS error / CRB · coverage of ±1σ (relative RMS error in %).\n\n")
-    w(_route_table(g, lambda r: f"{_fmt(r['rms_over_crb'], '.2f')}× · "
-                                f"{_fmt(r['coverage'], '.2f')} ({_fmt(100 * r['rel_rms'], '.2g')}%)"))
+    w(
+        _route_table(
+            g,
+            lambda r: (
+                f"{_fmt(r['rms_over_crb'], '.2f')}× · "
+                f"{_fmt(r['coverage'], '.2f')} ({_fmt(100 * r['rel_rms'], '.2g')}%)"
+            ),
+        )
+    )
     ratios = []
     for demod in ("fast", "accurate"):
         two = g[(g["demod"] == demod) & (g["fit"] == "fast")].set_index("constant")["rms"]
         glob = g[(g["demod"] == demod) & (g["fit"] == "accurate")].set_index("constant")["rms"]
-        ratios.append(f"{demod} demodulation: " + ", ".join(
-            f"{n} {_fmt(two[n] / glob[n], '.2f')}×" for n in ("C0", "v0", "v_c")))
+        ratios.append(
+            f"{demod} demodulation: "
+            + ", ".join(f"{n} {_fmt(two[n] / glob[n], '.2f')}×" for n in ("C0", "v0", "v_c"))
+        )
     fits = {}
     for ft in ("fast", "accurate"):
         sel = g[g["fit"] == ft]
         a = sel[sel["demod"] == "fast"].set_index("constant")["rms"]
         b = sel[sel["demod"] == "accurate"].set_index("constant")["rms"]
         fits[ft] = ", ".join(f"{n} {_fmt(a[n] / b[n], '.2f')}×" for n in ("B0", "C0", "v0", "rho"))
-    w("\nRMS error of the two-stage fit over the global fit — " + "; ".join(ratios)
-      + ". RMS error of the fast demodulation over the accurate one — two-stage fit: "
-      + fits["fast"] + "; global fit: " + fits["accurate"] + ".\n")
+    w(
+        "\nRMS error of the two-stage fit over the global fit — "
+        + "; ".join(ratios)
+        + ". RMS error of the fast demodulation over the accurate one — two-stage fit: "
+        + fits["fast"]
+        + "; global fit: "
+        + fits["accurate"]
+        + ".\n"
+    )
     w("\nRMS of the z-scores (error / reported stderr; 1 when the errors are calibrated):\n\n")
     w(_route_table(g, lambda r: _fmt(r["rms_z"], ".2f")))
-    w("\nBias (mean error) in units of its own standard error across campaigns "
-      "(|t| > 3 is a significant bias):\n\n")
-    w(_route_table(g, lambda r: _fmt(r["bias"] / r["bias_stderr"]
-                                     if r["bias_stderr"] and r["bias_stderr"] > 0 else math.nan,
-                                     "+.1f")))
+    w(
+        "\nBias (mean error) in units of its own standard error across campaigns "
+        "(|t| > 3 is a significant bias):\n\n"
+    )
+    w(
+        _route_table(
+            g,
+            lambda r: _fmt(
+                r["bias"] / r["bias_stderr"]
+                if r["bias_stderr"] and r["bias_stderr"] > 0
+                else math.nan,
+                "+.1f",
+            ),
+        )
+    )
 
 
 def _md_scaling(w, scale):
@@ -783,41 +960,54 @@ def _md_scaling(w, scale):
     if scale.get("samples"):
         s = scale["samples_slope"]
         s2 = scale.get("samples_slope_large", {})
-        w(f"Time of one imposed_flat run against its samples (best of the repeats): log-log slope "
-          f"read {_fmt(s['read'], '.2f')}, fast {_fmt(s['fast'], '.2f')}, accurate "
-          f"{_fmt(s['accurate'], '.2f')} over all sizes; over the three largest: read "
-          f"{_fmt(s2.get('read'), '.2f')}, fast {_fmt(s2.get('fast'), '.2f')}, accurate "
-          f"{_fmt(s2.get('accurate'), '.2f')} (fixed per-run costs flatten the small end).\n\n"
-          "| samples | read [s] | analyze fast [s] | analyze accurate [s] |\n"
-          "|---:|---:|---:|---:|\n")
+        w(
+            f"Time of one imposed_flat run against its samples (best of the repeats): log-log slope "
+            f"read {_fmt(s['read'], '.2f')}, fast {_fmt(s['fast'], '.2f')}, accurate "
+            f"{_fmt(s['accurate'], '.2f')} over all sizes; over the three largest: read "
+            f"{_fmt(s2.get('read'), '.2f')}, fast {_fmt(s2.get('fast'), '.2f')}, accurate "
+            f"{_fmt(s2.get('accurate'), '.2f')} (fixed per-run costs flatten the small end).\n\n"
+            "| samples | read [s] | analyze fast [s] | analyze accurate [s] |\n"
+            "|---:|---:|---:|---:|\n"
+        )
         for r in scale["samples"]:
-            w(f"| {r['n_samples']} | {r['read_s']:.4f} | {r['fast_s']:.4f} | {r['accurate_s']:.4f} |\n")
+            w(
+                f"| {r['n_samples']} | {r['read_s']:.4f} | {r['fast_s']:.4f} | {r['accurate_s']:.4f} |\n"
+            )
     if scale.get("runs"):
         s = scale["runs_slope"]
-        w(f"\nTime of a campaign (read + demodulation + fit) against its runs: log-log slope fast "
-          f"{_fmt(s['fast'], '.2f')}, accurate {_fmt(s['accurate'], '.2f')}.\n\n"
-          "| runs | fast [s] | accurate [s] |\n|---:|---:|---:|\n")
+        w(
+            f"\nTime of a campaign (read + demodulation + fit) against its runs: log-log slope fast "
+            f"{_fmt(s['fast'], '.2f')}, accurate {_fmt(s['accurate'], '.2f')}.\n\n"
+            "| runs | fast [s] | accurate [s] |\n|---:|---:|---:|\n"
+        )
         for r in scale["runs"]:
             w(f"| {r['n_runs']} | {r['fast_s']:.2f} | {r['accurate_s']:.2f} |\n")
     sp = scale.get("speedup")
     if sp:
-        waited = (f", each pair after waiting up to {sp['quiet_wait_s']:.0f} s for a free core"
-                  if sp.get("quiet_wait_s") else "")
-        w(f"\n`washfit analyze --tier {sp['tier']}` on {sp['n_runs']} runs at {sp['sample_rate']:.0f} Hz "
-          f"(best of {sp.get('repeat', 1)}, alternated{waited}; 1-min load average before each pair "
-          f"{sp.get('load_average')}): serial {sp['serial_wall_s']:.2f} s "
-          f"(per-run stage {sp['serial_runs_stage_s']:.2f} s), "
-          f"{sp['workers']} worker processes {sp['parallel_wall_s']:.2f} s "
-          f"({sp['parallel_runs_stage_s']:.2f} s): speed-up {sp['speedup_wall']:.2f}× whole call, "
-          f"{sp['speedup_runs_stage']:.2f}× per-run stage.\n")
+        waited = (
+            f", each pair after waiting up to {sp['quiet_wait_s']:.0f} s for a free core"
+            if sp.get("quiet_wait_s")
+            else ""
+        )
+        w(
+            f"\n`washfit analyze --tier {sp['tier']}` on {sp['n_runs']} runs at {sp['sample_rate']:.0f} Hz "
+            f"(best of {sp.get('repeat', 1)}, alternated{waited}; 1-min load average before each pair "
+            f"{sp.get('load_average')}): serial {sp['serial_wall_s']:.2f} s "
+            f"(per-run stage {sp['serial_runs_stage_s']:.2f} s), "
+            f"{sp['workers']} worker processes {sp['parallel_wall_s']:.2f} s "
+            f"({sp['parallel_runs_stage_s']:.2f} s): speed-up {sp['speedup_wall']:.2f}× whole call, "
+            f"{sp['speedup_runs_stage']:.2f}× per-run stage.\n"
+        )
 
 
 def _md_machine(w, machine):
-    w(f"\n## Machine\n\n{machine['nproc']} usable CPUs ({machine['cpu_count']} online), "
-      f"{machine['cpu_model']}; load average at the start {machine.get('load_average')}; "
-      f"{machine['platform']}; Python {machine['python']}, numpy {machine['numpy']}, "
-      f"scipy {machine['scipy']}, lmfit {machine['lmfit']}, washfit {machine['washfit']}. "
-      "The machine was shared with other jobs: times are indicative.\n")
+    w(
+        f"\n## Machine\n\n{machine['nproc']} usable CPUs ({machine['cpu_count']} online), "
+        f"{machine['cpu_model']}; load average at the start {machine.get('load_average')}; "
+        f"{machine['platform']}; Python {machine['python']}, numpy {machine['numpy']}, "
+        f"scipy {machine['scipy']}, lmfit {machine['lmfit']}, washfit {machine['washfit']}. "
+        "The machine was shared with other jobs: times are indicative.\n"
+    )
 
 
 def _minor_label(y, _pos):
@@ -859,8 +1049,14 @@ def plot(table, path):
         for ci, noise in enumerate(noises):
             g = sub[sub["noise"] == noise]
             for _, r in g.iterrows():
-                ax.plot(r["time_per_campaign"], 100 * r["rel_rms"], markers.get(r["route"], "x"),
-                        color=colours[ci], ms=7, mfc="none" if r["fit"] == "fast" else colours[ci])
+                ax.plot(
+                    r["time_per_campaign"],
+                    100 * r["rel_rms"],
+                    markers.get(r["route"], "x"),
+                    color=colours[ci],
+                    ms=7,
+                    mfc="none" if r["fit"] == "fast" else colours[ci],
+                )
             crb = g["crb"].mean() / abs(g["truth"].mean()) * 100
             ax.axhline(crb, color=colours[ci], lw=0.8, ls="--")
         ax.set_title(f"{n} [{_UNITS[n]}]", fontsize=10)
@@ -878,11 +1074,23 @@ def plot(table, path):
         ax.plot([], [], mk, color="0.3", label=route, mfc="none" if open_ else "0.3")
     for ci, noise in enumerate(noises):
         ax.plot([], [], "-", color=colours[ci], label=f"noise {noise:.2f} (dashed: CRB)")
-    ax.legend(loc="upper center", fontsize=9, frameon=False,
-              title="route (open: two-stage fit)\ncolour: noise level")
-    ax.text(0.5, 0.02, "CRB of B0, C0, v0, P from the true per-run noise;\nof χ and μ from the runs' "
-            "reported errors\n(accurate demodulation); ρ and v_c by the delta method",
-            transform=ax.transAxes, ha="center", va="bottom", fontsize=8, color="0.3")
+    ax.legend(
+        loc="upper center",
+        fontsize=9,
+        frameon=False,
+        title="route (open: two-stage fit)\ncolour: noise level",
+    )
+    ax.text(
+        0.5,
+        0.02,
+        "CRB of B0, C0, v0, P from the true per-run noise;\nof χ and μ from the runs' "
+        "reported errors\n(accurate demodulation); ρ and v_c by the delta method",
+        transform=ax.transAxes,
+        ha="center",
+        va="bottom",
+        fontsize=8,
+        color="0.3",
+    )
     fig.suptitle("washfit tiers: RMS error against wall time per campaign (simulated, known truth)")
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
@@ -894,8 +1102,18 @@ def plot(table, path):
 # ----------------------------------------------------------------------------- the bench
 
 
-def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", quick=False, seed=1000,
-                memory_campaigns=1, with_scaling=True, workers=2, progress=True, command=None):
+def bench_tiers(
+    n_campaigns=50,
+    noise_levels=NOISE_LEVELS,
+    out_dir="reports",
+    quick=False,
+    seed=1000,
+    memory_campaigns=1,
+    with_scaling=True,
+    workers=2,
+    progress=True,
+    command=None,
+):
     """Run the whole tier bench and write its table, plot and JSON into `out_dir`.
 
     Parameters
@@ -941,25 +1159,46 @@ def bench_tiers(n_campaigns=50, noise_levels=NOISE_LEVELS, out_dir="reports", qu
     machine = machine_info()
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="washfit-bench-tiers-") as tmp:
-        records, seeds = _all_campaigns(n_campaigns, noise_levels, seed, tmp, memory_campaigns,
-                                        progress)
+        records, seeds = _all_campaigns(
+            n_campaigns, noise_levels, seed, tmp, memory_campaigns, progress
+        )
         scale = _bench_scaling(tmp, quick, workers, progress) if with_scaling else None
     table = summarize(records)
     n_runs = int(pd.DataFrame(records)["n_runs"].iloc[0])
-    settings = {"n_campaigns": n_campaigns, "noise_levels": [float(x) for x in noise_levels],
-                "seeds": f"{min(seeds)}–{max(seeds)}", "n_runs": n_runs, "plow_mass": PLOW_MASS,
-                "design": "imposed_flat at v = 0.2, 0.3, 0.5, 0.8, 1.2 m/s (<M> = 0.58 kg, 5 frequencies "
-                          "ω_c/3–3 ω_c) and <M> = 0.3, 1.0 kg (v = 0.5 m/s, 4 frequencies); "
-                          "rippled_horizontal at <M> = 1 kg, v = 1.5 m/s (3 modes); 100 Hz, "
-                          "records ≥ 10 s of whole laps; force sensors at 3 N/V",
-                "elapsed_s": time.perf_counter() - t_start, "quick": bool(quick),
-                "command": command}
-    machine["load_average_end"] = ([round(x, 2) for x in os.getloadavg()]
-                                   if hasattr(os, "getloadavg") else None)
-    paths = _write_bench(out_dir, "bench_tiers_quick" if quick else "bench_tiers", table, records,
-                         scale, machine, settings)
-    return {"table": table, "records": records, "scaling": scale, "machine": machine, "paths": paths,
-            "settings": settings}
+    settings = {
+        "n_campaigns": n_campaigns,
+        "noise_levels": [float(x) for x in noise_levels],
+        "seeds": f"{min(seeds)}–{max(seeds)}",
+        "n_runs": n_runs,
+        "plow_mass": PLOW_MASS,
+        "design": "imposed_flat at v = 0.2, 0.3, 0.5, 0.8, 1.2 m/s (<M> = 0.58 kg, 5 frequencies "
+        "ω_c/3–3 ω_c) and <M> = 0.3, 1.0 kg (v = 0.5 m/s, 4 frequencies); "
+        "rippled_horizontal at <M> = 1 kg, v = 1.5 m/s (3 modes); 100 Hz, "
+        "records ≥ 10 s of whole laps; force sensors at 3 N/V",
+        "elapsed_s": time.perf_counter() - t_start,
+        "quick": bool(quick),
+        "command": command,
+    }
+    machine["load_average_end"] = (
+        [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None
+    )
+    paths = _write_bench(
+        out_dir,
+        "bench_tiers_quick" if quick else "bench_tiers",
+        table,
+        records,
+        scale,
+        machine,
+        settings,
+    )
+    return {
+        "table": table,
+        "records": records,
+        "scaling": scale,
+        "machine": machine,
+        "paths": paths,
+        "settings": settings,
+    }
 
 
 def _all_campaigns(n_campaigns, noise_levels, seed, tmp, memory_campaigns, progress):
@@ -972,8 +1211,12 @@ def _all_campaigns(n_campaigns, noise_levels, seed, tmp, memory_campaigns, progr
             t0 = time.perf_counter()
             records.extend(run_campaign(noise, s, tmp, measure_memory=i < memory_campaigns))
             if progress:
-                print(f"bench tiers: noise {noise:.2f} campaign {i + 1}/{n_campaigns} (seed {s}): "
-                      f"{time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+                print(
+                    f"bench tiers: noise {noise:.2f} campaign {i + 1}/{n_campaigns} (seed {s}): "
+                    f"{time.perf_counter() - t0:.1f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
     return records, seeds
 
 
@@ -982,8 +1225,16 @@ def _bench_scaling(tmp, quick, workers, progress):
     if progress:
         print("bench tiers: scaling ...", file=sys.stderr, flush=True)
     if quick:
-        return scaling(tmp, sample_rates=(100, 400, 1600), run_scales=(1, 2), speedup_scale=1,
-                       speedup_rate=100.0, workers=workers, repeat=1, quiet_wait=0)
+        return scaling(
+            tmp,
+            sample_rates=(100, 400, 1600),
+            run_scales=(1, 2),
+            speedup_scale=1,
+            speedup_rate=100.0,
+            workers=workers,
+            repeat=1,
+            quiet_wait=0,
+        )
     return scaling(tmp, workers=workers)
 
 
@@ -993,15 +1244,27 @@ def _write_bench(out_dir, stem, table, records, scale, machine, settings):
 
     from washfit.atomic import write_json, write_text
 
-    paths = {"csv": out_dir / f"{stem}.csv", "md": out_dir / f"{stem}.md", "png": out_dir / f"{stem}.png",
-             "json": out_dir / f"{stem}.json", "campaigns": out_dir / f"{stem}_campaigns.csv"}
+    paths = {
+        "csv": out_dir / f"{stem}.csv",
+        "md": out_dir / f"{stem}.md",
+        "png": out_dir / f"{stem}.png",
+        "json": out_dir / f"{stem}.json",
+        "campaigns": out_dir / f"{stem}_campaigns.csv",
+    }
     write_text(paths["csv"], table.to_csv(index=False, float_format="%.6g"))
     # every campaign's estimates, errors, truth and bounds: the table can be recomputed from it
     write_text(paths["campaigns"], pd.DataFrame(records).to_csv(index=False, float_format="%.10g"))
     write_text(paths["md"], markdown(table, scale, machine, settings))
     plot(table, paths["png"])
-    write_json(paths["json"], {"settings": settings, "machine": machine, "scaling": scale,
-                               "table": json.loads(table.to_json(orient="records"))})
+    write_json(
+        paths["json"],
+        {
+            "settings": settings,
+            "machine": machine,
+            "scaling": scale,
+            "table": json.loads(table.to_json(orient="records")),
+        },
+    )
     return paths
 
 
@@ -1011,25 +1274,47 @@ def _write_bench(out_dir, stem, table, records, scale, machine, settings):
 def register(subparsers):
     """Add ``washfit bench tiers``."""
     p = subparsers.add_parser(
-        "tiers", help="every tier and route against known truth: time, memory, error, CRB, coverage",
+        "tiers",
+        help="every tier and route against known truth: time, memory, error, CRB, coverage",
         description="Speed against accuracy of every tier and route (demodulation fast|accurate x fit "
-                    "fast|accurate) on simulated campaigns with known truth: wall time and peak memory "
-                    "per campaign, RMS error and bias of B0, C0, v0, chi, mu, rho and v_c, RMS error "
-                    "over the Cramer-Rao bound, coverage of the 1-sigma intervals; scaling with samples "
-                    "and runs, speed-up of 2 workers. Writes bench_tiers.{csv,md,png,json} to --out.",
+        "fast|accurate) on simulated campaigns with known truth: wall time and peak memory "
+        "per campaign, RMS error and bias of B0, C0, v0, chi, mu, rho and v_c, RMS error "
+        "over the Cramer-Rao bound, coverage of the 1-sigma intervals; scaling with samples "
+        "and runs, speed-up of 2 workers. Writes bench_tiers.{csv,md,png,json} to --out.",
     )
-    p.add_argument("--quick", action="store_true",
-                   help="3 campaigns at one noise level, small scaling study (< 2 min); "
-                        "writes bench_tiers_quick.*")
-    p.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR",
-                   help="output folder (default reports/)")
-    p.add_argument("--campaigns", type=int, default=None, metavar="N",
-                   help="campaigns per noise level (default 50; 3 with --quick)")
-    p.add_argument("--noise", type=float, nargs="+", default=None, metavar="LEVEL",
-                   help=f"granular relative scatter levels (default {' '.join(map(str, NOISE_LEVELS))}; "
-                        "0.15 with --quick)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="3 campaigns at one noise level, small scaling study (< 2 min); "
+        "writes bench_tiers_quick.*",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("reports"),
+        metavar="DIR",
+        help="output folder (default reports/)",
+    )
+    p.add_argument(
+        "--campaigns",
+        type=int,
+        default=None,
+        metavar="N",
+        help="campaigns per noise level (default 50; 3 with --quick)",
+    )
+    p.add_argument(
+        "--noise",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="LEVEL",
+        help=f"granular relative scatter levels (default {' '.join(map(str, NOISE_LEVELS))}; "
+        "0.15 with --quick)",
+    )
     p.add_argument("--seed", type=int, default=1000, help="base seed (default 1000)")
-    p.add_argument("--workers", type=int, default=2, help="workers of the speed-up measurement (default 2)")
+    p.add_argument(
+        "--workers", type=int, default=2, help="workers of the speed-up measurement (default 2)"
+    )
     p.add_argument("--no-scaling", action="store_true", help="skip the scaling study")
     p.set_defaults(func=run)
 
@@ -1045,11 +1330,16 @@ def run(args):
             from washfit.errors import ConfigError
 
             raise ConfigError(f"--noise: levels must be positive numbers, got {x!r}")
-    res = bench_tiers(n_campaigns=n, noise_levels=noise, out_dir=getattr(args, "out", Path("reports")),
-                      quick=quick, seed=getattr(args, "seed", 1000),
-                      with_scaling=not getattr(args, "no_scaling", False),
-                      workers=getattr(args, "workers", 2),
-                      command=" ".join(["washfit"] + sys.argv[1:]) if sys.argv else None)
+    res = bench_tiers(
+        n_campaigns=n,
+        noise_levels=noise,
+        out_dir=getattr(args, "out", Path("reports")),
+        quick=quick,
+        seed=getattr(args, "seed", 1000),
+        with_scaling=not getattr(args, "no_scaling", False),
+        workers=getattr(args, "workers", 2),
+        command=" ".join(["washfit"] + sys.argv[1:]) if sys.argv else None,
+    )
     print(res["paths"]["md"].read_text(encoding="utf-8"))
     print("written: " + ", ".join(str(p) for p in res["paths"].values()))
     return 0
@@ -1059,6 +1349,13 @@ def run_quick(args=None):
     """``washfit bench --quick``: the quick tier bench into reports/ (or ``args.out``); return 0."""
     import argparse
 
-    ns = argparse.Namespace(quick=True, out=getattr(args, "out", None) or Path("reports"), campaigns=None,
-                            noise=None, seed=1000, workers=2, no_scaling=False)
+    ns = argparse.Namespace(
+        quick=True,
+        out=getattr(args, "out", None) or Path("reports"),
+        campaigns=None,
+        noise=None,
+        seed=1000,
+        workers=2,
+        no_scaling=False,
+    )
     return run(ns)

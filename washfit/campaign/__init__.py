@@ -47,8 +47,14 @@ whose worker keeps dying is reported as failed while the others carry on.
 
 # The runner (numpy, pandas, xarray, lmfit) is imported on first use of one of its names, so
 # that ``washfit analyze --help`` can read the option values in washfit.campaign.choices without it.
-_RUNNER_NAMES = ("CampaignError", "CampaignResult", "analyze_campaign", "analyze_one",
-                 "default_campaign_dir", "exit_status")
+_RUNNER_NAMES = (
+    "CampaignError",
+    "CampaignResult",
+    "analyze_campaign",
+    "analyze_one",
+    "default_campaign_dir",
+    "exit_status",
+)
 
 
 def __getattr__(name):

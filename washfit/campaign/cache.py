@@ -80,7 +80,12 @@ def cache_key(shas, settings):
         Hex sha256 of the canonical JSON of inputs, settings, washfit version and cache format.
     """
     blob = json.dumps(
-        {"inputs": list(shas), "settings": settings, "washfit": __version__, "format": CACHE_FORMAT},
+        {
+            "inputs": list(shas),
+            "settings": settings,
+            "washfit": __version__,
+            "format": CACHE_FORMAT,
+        },
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()

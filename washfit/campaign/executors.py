@@ -54,13 +54,23 @@ MAX_ATTEMPTS = 3
 
 #: Environment variables through which the native thread pools (OpenMP, OpenBLAS, MKL, BLIS,
 #: Apple Accelerate, numexpr) read their size when they are loaded.
-THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
-              "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+THREAD_ENV = (
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "BLIS_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+)
 
 # Setters of the OpenBLAS builds numpy and scipy ship (scipy-openblas, 64- and 32-bit
 # integer interfaces) and of a plain system OpenBLAS.
-_OPENBLAS_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                     "openblas_set_num_threads64_", "openblas_set_num_threads")
+_OPENBLAS_SETTERS = (
+    "scipy_openblas_set_num_threads64_",
+    "scipy_openblas_set_num_threads",
+    "openblas_set_num_threads64_",
+    "openblas_set_num_threads",
+)
 
 
 def limit_native_threads(n=1):
@@ -144,8 +154,16 @@ class InfrastructureFailure:
     reason: str
 
 
-def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_result=None,
-              background=None, keep=True):
+def run_tasks(
+    fn,
+    tasks,
+    executor="serial",
+    workers=None,
+    scheduler=None,
+    on_result=None,
+    background=None,
+    keep=True,
+):
     """Run ``fn(*task.args)`` for every task and return the results in task order.
 
     Parameters
@@ -203,25 +221,32 @@ def run_tasks(fn, tasks, executor="serial", workers=None, scheduler=None, on_res
         return _run_serial(fn, tasks, _consume(on_result, keep))
     if executor == "processes":
         return _run_processes(fn, tasks, workers or _cpus(), _consume(on_result, keep), background)
-    return _run_dask(fn, tasks, workers or _cpus(), scheduler, _consume(on_result, keep), background)
+    return _run_dask(
+        fn, tasks, workers or _cpus(), scheduler, _consume(on_result, keep), background
+    )
 
 
 def _consume(on_result, keep):
     # on_result returning what the executor stores: the result, or None once consumed.
     if keep:
+
         def call(i, result):
             on_result(i, result)
             return result
     else:
+
         def call(i, result):
             on_result(i, result)
+
     return call
 
 
 def _cpus():
     import os
 
-    return max(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1, 1)
+    return max(
+        len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1, 1
+    )
 
 
 def _run_serial(fn, tasks, on_result):
@@ -248,8 +273,10 @@ class _Background:
         except ImportError:  # the stage that needs the module meets the error itself
             log.debug("background import failed", exc_info=True)
         except Exception:  # a bug in the background work: said, never fatal
-            log.warning("background work failed (a washfit bug; the results are not affected)",
-                        exc_info=True)
+            log.warning(
+                "background work failed (a washfit bug; the results are not affected)",
+                exc_info=True,
+            )
 
     def join(self):
         if self.thread is not None:
@@ -310,8 +337,10 @@ def _run_processes(fn, tasks, workers, on_result, background=None):
             running.clear()
             idle_breaks = 0 if dead else idle_breaks + 1
             if idle_breaks > MAX_ATTEMPTS:
-                raise ExecutorError("the worker processes keep dying before they run anything; "
-                                    "try --executor serial")
+                raise ExecutorError(
+                    "the worker processes keep dying before they run anything; "
+                    "try --executor serial"
+                )
             pool.shutdown(wait=True, cancel_futures=True)
             for i in dead:
                 killed[i] += 1
@@ -320,7 +349,8 @@ def _run_processes(fn, tasks, workers, on_result, background=None):
                 if deaths[i] >= MAX_ATTEMPTS - 1:
                     results[i] = InfrastructureFailure(
                         f"the worker process died each time it analysed this run ({killed[i]} "
-                        "times: killed, out of memory, or a crash in a library); it was not analysed")
+                        "times: killed, out of memory, or a crash in a library); it was not analysed"
+                    )
                     results[i] = on_result(i, results[i])
                 elif i not in suspects:
                     suspects.insert(0, i)
@@ -381,8 +411,11 @@ def _run_dask(fn, tasks, workers, scheduler, on_result, background=None):
         # process pool's). Our own cluster does without it (a value set in the environment wins).
         with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
             cluster = LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True,
-                dashboard_address=":0", silence_logs=logging.CRITICAL,
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                silence_logs=logging.CRITICAL,
             )
         client = Client(cluster)
     _quiet_dask_logs()
@@ -398,8 +431,9 @@ def _run_dask(fn, tasks, workers, scheduler, on_result, background=None):
 
         def submit():
             i = queue.pop()
-            fut = client.submit(fn, *tasks[i].args, key=tasks[i].key, retries=MAX_ATTEMPTS - 1,
-                                pure=False)
+            fut = client.submit(
+                fn, *tasks[i].args, key=tasks[i].key, retries=MAX_ATTEMPTS - 1, pure=False
+            )
             index[fut.key] = i
             return fut
 

@@ -58,8 +58,12 @@ def output_lock(out_dir, command=None):
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             raise FolderBusy(_busy_message(path)) from None
-        holder = {"pid": os.getpid(), "host": socket.gethostname(),
-                  "command": " ".join(command or []), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        holder = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "command": " ".join(command or []),
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        }
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps(holder).encode(), 0)
         yield path
@@ -72,7 +76,11 @@ def _busy_message(path):
         holder = json.loads(path.read_text())
     except (OSError, ValueError):
         holder = {}
-    who = (f"process {holder.get('pid', '?')} on {holder.get('host', '?')}, started "
-           f"{holder.get('started', '?')}: {holder.get('command') or 'washfit analyze'}")
-    return (f"{path.parent}: another washfit analyze is writing this output folder ({who}); "
-            "wait for it to finish or choose another --out")
+    who = (
+        f"process {holder.get('pid', '?')} on {holder.get('host', '?')}, started "
+        f"{holder.get('started', '?')}: {holder.get('command') or 'washfit analyze'}"
+    )
+    return (
+        f"{path.parent}: another washfit analyze is writing this output folder ({who}); "
+        "wait for it to finish or choose another --out"
+    )

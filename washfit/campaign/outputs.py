@@ -42,6 +42,7 @@ __all__ = [
     "write_runs_csv",
 ]
 
+
 def normalize(result):
     """Return `result` as plain JSON values, as the cache stores it.
 
@@ -142,9 +143,24 @@ def versions():
     """
     from importlib import metadata
 
-    out = {"washfit": __version__, "python": platform.python_version(), "platform": platform.platform()}
-    for dist in ("numpy", "scipy", "pandas", "xarray", "lmfit", "netCDF4", "matplotlib", "npTDMS",
-                 "Jinja2", "dask", "distributed"):
+    out = {
+        "washfit": __version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+    }
+    for dist in (
+        "numpy",
+        "scipy",
+        "pandas",
+        "xarray",
+        "lmfit",
+        "netCDF4",
+        "matplotlib",
+        "npTDMS",
+        "Jinja2",
+        "dask",
+        "distributed",
+    ):
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
@@ -152,8 +168,9 @@ def versions():
     return out
 
 
-def build_summary(campaign_dir, out_dir, entries, stages, settings, command, started, elapsed,
-                  ignored=()):
+def build_summary(
+    campaign_dir, out_dir, entries, stages, settings, command, started, elapsed, ignored=()
+):
     """Assemble the summary.json content (see the module docstring).
 
     Parameters
@@ -186,12 +203,19 @@ def build_summary(campaign_dir, out_dir, entries, stages, settings, command, sta
         r = e["result"]
         counts[r["status"]] += 1
         inputs.update(e["inputs"])
-        runs.append({
-            "path": e["path"], "run_id": r.get("run_id"), "scene": r.get("scene"),
-            "status": r["status"], "reason": r.get("reason") or "",
-            "sha256": next(iter(e["inputs"].values()), None), "inputs": dict(e["inputs"]),
-            "cached": bool(e["cached"]), "elapsed": r.get("elapsed"),
-        })
+        runs.append(
+            {
+                "path": e["path"],
+                "run_id": r.get("run_id"),
+                "scene": r.get("scene"),
+                "status": r["status"],
+                "reason": r.get("reason") or "",
+                "sha256": next(iter(e["inputs"].values()), None),
+                "inputs": dict(e["inputs"]),
+                "cached": bool(e["cached"]),
+                "elapsed": r.get("elapsed"),
+            }
+        )
         if r.get("traceback"):
             runs[-1]["traceback"] = r["traceback"]
     counts["total"] = len(entries)
@@ -200,8 +224,17 @@ def build_summary(campaign_dir, out_dir, entries, stages, settings, command, sta
     counts["duplicates"] = sum(1 for e in entries if "duplicate_of" in e)
     counts["analysed"] = counts["total"] - counts["from_cache"] - counts["duplicates"]
     return Summary(
-        campaign=campaign_dir.name, campaign_dir=str(campaign_dir), out_dir=str(out_dir),
-        counts=counts, runs=runs, stages=stages, settings=settings,
-        command=list(command) if command else None, versions=versions(), inputs=inputs,
-        ignored_files=list(ignored), started=started, elapsed_total=elapsed,
+        campaign=campaign_dir.name,
+        campaign_dir=str(campaign_dir),
+        out_dir=str(out_dir),
+        counts=counts,
+        runs=runs,
+        stages=stages,
+        settings=settings,
+        command=list(command) if command else None,
+        versions=versions(),
+        inputs=inputs,
+        ignored_files=list(ignored),
+        started=started,
+        elapsed_total=elapsed,
     )

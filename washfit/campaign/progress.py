@@ -57,8 +57,10 @@ class Progress:
         bar = "#" * round(24 * frac)
         elapsed = now - self._t0
         eta = elapsed / self.done * (self.total - self.done) if self.done else 0.0
-        line = (f"{self.label} [{bar:<24}] {self.done}/{self.total} "
-                f"{_clock(elapsed)} elapsed, {_clock(eta)} left  {note[:30]}")
+        line = (
+            f"{self.label} [{bar:<24}] {self.done}/{self.total} "
+            f"{_clock(elapsed)} elapsed, {_clock(eta)} left  {note[:30]}"
+        )
         pad = max(self._width - len(line), 0)
         self._width = len(line)
         self.stream.write("\r" + line + " " * pad)

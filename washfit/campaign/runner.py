@@ -93,6 +93,7 @@ def default_campaign_dir():
 # Per run (runs in a worker)
 # --------------------------------------------------------------------------------------------
 
+
 def analyze_one(path, campaign_dir, tier, hash_inputs=False):
     """Read and analyse one run; never raises for a problem of the run.
 
@@ -126,9 +127,13 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
         row["status"] = status
         row["reason"] = reason.replace(prefix, "")
         out = {
-            "row": row, "status": status, "reason": row["reason"],
-            "run_id": row.get("run_id") or None, "scene": row.get("scene") or None,
-            "elapsed": elapsed, "cacheable": cacheable,
+            "row": row,
+            "status": status,
+            "reason": row["reason"],
+            "run_id": row.get("run_id") or None,
+            "scene": row.get("scene") or None,
+            "elapsed": elapsed,
+            "cacheable": cacheable,
         }
         if trace:  # an unexpected error (a bug): the traceback, for summary.json and --verbose
             out["traceback"] = trace
@@ -144,12 +149,18 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
         # (one read and one sha256 of the file instead of two).
         t0 = time.perf_counter()
         try:
-            inputs = _hashed_by_reader(ds, Path(path), Path(campaign_dir)) or \
-                _hash_inputs(Path(path), Path(campaign_dir))
+            inputs = _hashed_by_reader(ds, Path(path), Path(campaign_dir)) or _hash_inputs(
+                Path(path), Path(campaign_dir)
+            )
         except OSError as exc:
             inputs = {}
-            return finish({}, "failed", f"{_rel(Path(path), Path(campaign_dir))}: cannot read the "
-                          f"file: {exc.strerror or exc}", cacheable=False)
+            return finish(
+                {},
+                "failed",
+                f"{_rel(Path(path), Path(campaign_dir))}: cannot read the "
+                f"file: {exc.strerror or exc}",
+                cacheable=False,
+            )
         finally:
             elapsed["hash"] = time.perf_counter() - t0
     if failed is not None:
@@ -164,9 +175,14 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
         return finish(base, "failed", f"{base.get('run_id') or path}: {exc}")
     except Exception as exc:  # noqa: BLE001  as for the reader: a failed row with the traceback
         elapsed["analyze"] = time.perf_counter() - t0
-        return finish(base, "failed", f"{base.get('run_id') or path}: unexpected error in the "
-                      f"analysis ({type(exc).__name__}: {exc})", cacheable=False,
-                      trace=traceback.format_exc())
+        return finish(
+            base,
+            "failed",
+            f"{base.get('run_id') or path}: unexpected error in the "
+            f"analysis ({type(exc).__name__}: {exc})",
+            cacheable=False,
+            trace=traceback.format_exc(),
+        )
     finally:
         del ds  # one run in memory at a time
     elapsed["analyze"] = time.perf_counter() - t0
@@ -201,8 +217,12 @@ def _hashed_by_reader(ds, path, campaign_dir):
         return None
     files = run_inputs(path)
     digest = ds.attrs.get("source_sha256")
-    if (len(files) != 1 or files[0].name != ds.attrs.get("source_file")
-            or not isinstance(digest, str) or len(digest) != 64):
+    if (
+        len(files) != 1
+        or files[0].name != ds.attrs.get("source_file")
+        or not isinstance(digest, str)
+        or len(digest) != 64
+    ):
         return None
     return {_rel(files[0], campaign_dir): digest}
 
@@ -211,8 +231,12 @@ def _row_from_attrs(attrs):
     # What the file says about the run, so that even a run the analysis rejects has its
     # identity and conditions in runs.csv.
     row = {"run_id": str(attrs.get("run_id", "")), "scene": str(attrs.get("scene", ""))}
-    for key, name in (("velocity", "velocity"), ("plowed_mass", "plowed_mass"),
-                      ("plow_mass", "plow_mass"), ("excitation_wavenumber", "wavenumber")):
+    for key, name in (
+        ("velocity", "velocity"),
+        ("plowed_mass", "plowed_mass"),
+        ("plow_mass", "plow_mass"),
+        ("excitation_wavenumber", "wavenumber"),
+    ):
         value = attrs.get(key)
         if isinstance(value, (int, float, np.number)) and not isinstance(value, bool):
             row[name] = float(value)
@@ -237,6 +261,7 @@ def _test_kill_hook(path):
 # --------------------------------------------------------------------------------------------
 # Campaign (main process)
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass
 class CampaignResult:
@@ -271,11 +296,20 @@ class CampaignResult:
         -------
         washfit.report.Results
         """
-        if self.constants is None and "groups" not in self.tables and \
-                self.summary.stages.get("laws", {}).get("cached"):
+        if (
+            self.constants is None
+            and "groups" not in self.tables
+            and self.summary.stages.get("laws", {}).get("cached")
+        ):
             return load_results(self.out_dir)
-        return Results(out_dir=self.out_dir, summary=self.summary, constants=self.constants,
-                       stability=self.stability, scans=load_scans(self.out_dir), **self.tables)
+        return Results(
+            out_dir=self.out_dir,
+            summary=self.summary,
+            constants=self.constants,
+            stability=self.stability,
+            scans=load_scans(self.out_dir),
+            **self.tables,
+        )
 
     def exit_status(self, fail_on="failed"):
         """Return the command's exit code for the given ``--fail-on`` policy (see :func:`exit_status`)."""
@@ -318,8 +352,18 @@ def exit_status(summary, fail_on="failed"):
     return 0
 
 
-def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", workers=None,
-                     scheduler=None, force=False, progress=None, command=None, report=True):
+def analyze_campaign(
+    campaign_dir,
+    out_dir,
+    tier="accurate",
+    executor="serial",
+    workers=None,
+    scheduler=None,
+    force=False,
+    progress=None,
+    command=None,
+    report=True,
+):
     """Analyse a campaign folder into `out_dir` (runs.csv, constants.json, stability.json, ...).
 
     Parameters
@@ -366,38 +410,87 @@ def analyze_campaign(campaign_dir, out_dir, tier="accurate", executor="serial", 
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     campaign_dir, out_dir = _check_folders(campaign_dir, out_dir)
     with output_lock(out_dir, command):
-        return _analyze_locked(campaign_dir, out_dir, tier, executor, workers, scheduler, force,
-                               progress, command, report, t_start, started)
+        return _analyze_locked(
+            campaign_dir,
+            out_dir,
+            tier,
+            executor,
+            workers,
+            scheduler,
+            force,
+            progress,
+            command,
+            report,
+            t_start,
+            started,
+        )
 
 
-def _analyze_locked(campaign_dir, out_dir, tier, executor, workers, scheduler, force, progress,
-                    command, report, t_start, started):
+def _analyze_locked(
+    campaign_dir,
+    out_dir,
+    tier,
+    executor,
+    workers,
+    scheduler,
+    force,
+    progress,
+    command,
+    report,
+    t_start,
+    started,
+):
     # analyze_campaign's work, with the output folder's lock held.
     stages = {}
     paths = _scan(campaign_dir, stages)
     cache = RunCache(out_dir)
-    entries, tasks, task_index, run_settings = _look_up(paths, campaign_dir, cache, tier, force, stages)
-    _analyze_runs(entries, tasks, task_index, cache, stages, executor=executor, workers=workers,
-                  scheduler=scheduler, progress=progress, settings=run_settings)
+    entries, tasks, task_index, run_settings = _look_up(
+        paths, campaign_dir, cache, tier, force, stages
+    )
+    _analyze_runs(
+        entries,
+        tasks,
+        task_index,
+        cache,
+        stages,
+        executor=executor,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+        settings=run_settings,
+    )
     if stages["hash"]["in_workers"]:
         _after_runs(entries, campaign_dir)
     table = _write_runs_csv(entries, out_dir, stages)
     scan_files = _scans_stage(campaign_dir, out_dir, stages)
-    settings = {"tier": tier, "executor": executor, "workers": workers, "scheduler": scheduler,
-                "force": bool(force), "report": bool(report)}
+    settings = {
+        "tier": tier,
+        "executor": executor,
+        "workers": workers,
+        "scheduler": scheduler,
+        "force": bool(force),
+        "report": bool(report),
+    }
 
     def summary():
         return outputs.build_summary(
-            campaign_dir=campaign_dir, out_dir=out_dir, entries=entries, stages=stages,
-            settings=settings, command=command, started=started,
+            campaign_dir=campaign_dir,
+            out_dir=out_dir,
+            entries=entries,
+            stages=stages,
+            settings=settings,
+            command=command,
+            started=started,
             elapsed=time.perf_counter() - t_start,
-            ignored=_ignored_files(campaign_dir, entries, scan_files))
+            ignored=_ignored_files(campaign_dir, entries, scan_files),
+        )
 
     # Campaign stages; skipped when runs.csv, the scans' results, the tier and the code are those
     # of the last run and its outputs are all there (a rerun redoes only what changed). Executor,
     # worker count and --no-report change no result, so they are not part of the key.
-    stage_key = _campaign_key(out_dir / "runs.csv", {"tier": tier,
-                                                      "scans": _scans_digest(out_dir, stages)})
+    stage_key = _campaign_key(
+        out_dir / "runs.csv", {"tier": tier, "scans": _scans_digest(out_dir, stages)}
+    )
     last_key, last = (None, {}) if force else cache.last_campaign()
     records = {}
     if last_key == stage_key and all((out_dir / f).exists() for f in last.get("files", ())):
@@ -405,25 +498,43 @@ def _analyze_locked(campaign_dir, out_dir, tier, executor, workers, scheduler, f
             stages[name] = {**last["stages"][name], "cached": True}
 
         def results():
-            return dataclasses.replace(load_results(out_dir), runs=table, summary=summary(),
-                                       scans=load_scans(out_dir))
+            return dataclasses.replace(
+                load_results(out_dir), runs=table, summary=summary(), scans=load_scans(out_dir)
+            )
     else:
         good = table[table["status"].isin(["ok", "warn"])].reset_index(drop=True)
         records = _campaign_stages(stages, good, tier, out_dir)
 
         def results():
-            return Results(out_dir=out_dir, runs=table, summary=summary(),
-                           scans=load_scans(out_dir), **records)
+            return Results(
+                out_dir=out_dir, runs=table, summary=summary(), scans=load_scans(out_dir), **records
+            )
+
     report_key = _report_stage(stages, out_dir, report, results, stage_key, last)
-    files = [f for name in ("laws", "stability") if stages[name]["status"] == "done"
-             for f in _STAGE_FILES[name]]
-    cache.put_campaign(stage_key, {"files": files, "report_key": report_key,
-                                   "report_stage": stages["report"] if report_key else None,
-                                   "stages": {n: stages[n] for n in ("laws", "stability")}})
+    files = [
+        f
+        for name in ("laws", "stability")
+        if stages[name]["status"] == "done"
+        for f in _STAGE_FILES[name]
+    ]
+    cache.put_campaign(
+        stage_key,
+        {
+            "files": files,
+            "report_key": report_key,
+            "report_stage": stages["report"] if report_key else None,
+            "stages": {n: stages[n] for n in ("laws", "stability")},
+        },
+    )
     final = summary()
     final.write(out_dir / "summary.json")
-    return CampaignResult(out_dir=out_dir, summary=final, constants=records.pop("constants", None),
-                          stability=records.pop("stability", None), tables={"runs": table, **records})
+    return CampaignResult(
+        out_dir=out_dir,
+        summary=final,
+        constants=records.pop("constants", None),
+        stability=records.pop("stability", None),
+        tables={"runs": table, **records},
+    )
 
 
 def _scan(campaign_dir, stages):
@@ -433,8 +544,11 @@ def _scan(campaign_dir, stages):
     if not paths:
         from washfit.campaign.scans import scan_manifests
 
-        hint = ("; it holds scan manifests only: use washfit profiles"
-                if scan_manifests(campaign_dir) else "")
+        hint = (
+            "; it holds scan manifests only: use washfit profiles"
+            if scan_manifests(campaign_dir)
+            else ""
+        )
         raise CampaignError(
             f"{campaign_dir}: no run files (*.tdms, *.csv with a *.json sidecar, *.nc) in this folder{hint}"
         )
@@ -443,7 +557,11 @@ def _scan(campaign_dir, stages):
 
 
 def _rel(path, campaign_dir):
-    return path.relative_to(campaign_dir).as_posix() if path.is_relative_to(campaign_dir) else str(path)
+    return (
+        path.relative_to(campaign_dir).as_posix()
+        if path.is_relative_to(campaign_dir)
+        else str(path)
+    )
 
 
 def _hash_inputs(path, campaign_dir):
@@ -465,7 +583,9 @@ def _look_up(paths, campaign_dir, cache, tier, force, stages):
         entry = {"path": rel, "inputs": {}, "cached": False}
         entries.append(entry)
         if in_workers:
-            tasks.append(Task(_task_key(settings, rel, path), (str(path), str(campaign_dir), tier, True)))
+            tasks.append(
+                Task(_task_key(settings, rel, path), (str(path), str(campaign_dir), tier, True))
+            )
             task_index.append(i)
             continue
         try:
@@ -485,8 +605,11 @@ def _look_up(paths, campaign_dir, cache, tier, force, stages):
             task_key = "washfit-run-" + hashlib.sha256((key + rel).encode()).hexdigest()[:24]
             tasks.append(Task(task_key, (str(path), str(campaign_dir), tier)))
             task_index.append(i)
-    stages["hash"] = {"status": "done", "elapsed": time.perf_counter() - t0,
-                      "in_workers": in_workers}
+    stages["hash"] = {
+        "status": "done",
+        "elapsed": time.perf_counter() - t0,
+        "in_workers": in_workers,
+    }
     return entries, tasks, task_index, settings
 
 
@@ -506,7 +629,8 @@ def _make_duplicate(entry, same):
     entry["duplicate_of"] = same
     entry["result"] = _failed_result(
         f"{entry['path']}: duplicate of {same} (same content, sha256 "
-        f"{next(iter(entry['inputs'].values()))[:12]}...): analysed once, as {same}")
+        f"{next(iter(entry['inputs'].values()))[:12]}...): analysed once, as {same}"
+    )
     entry.pop("key", None)
 
 
@@ -525,8 +649,9 @@ def _after_runs(entries, campaign_dir):
             _make_duplicate(e, same)
 
 
-def _analyze_runs(entries, tasks, task_index, cache, stages, executor, workers, scheduler, progress,
-                  settings):
+def _analyze_runs(
+    entries, tasks, task_index, cache, stages, executor, workers, scheduler, progress, settings
+):
     # The per-run work on the executor; each result is normalized, cached and put in its entry.
     t0 = time.perf_counter()
     bar = Progress(len(tasks), label=f"analyse ({executor})", enabled=progress)
@@ -546,19 +671,30 @@ def _analyze_runs(entries, tasks, task_index, cache, stages, executor, workers, 
         bar.update(1, note=result.get("run_id") or entry["path"])
 
     try:
-        run_tasks(analyze_one, tasks, executor=executor, workers=workers, scheduler=scheduler,
-                  on_result=on_result,
-                  background=functools.partial(_import_campaign_stages, settings.get("tier")),
-                  keep=False)
+        run_tasks(
+            analyze_one,
+            tasks,
+            executor=executor,
+            workers=workers,
+            scheduler=scheduler,
+            on_result=on_result,
+            background=functools.partial(_import_campaign_stages, settings.get("tier")),
+            keep=False,
+        )
     finally:
         bar.close()
     fresh = [e["result"]["elapsed"] for e in entries if not e["cached"]]
     stages["runs"] = {
         "status": "done",
         "elapsed": time.perf_counter() - t0,
-        "executor": executor, "workers": workers, "scheduler": scheduler,
-        "analysed": len(tasks), "from_cache": len(entries) - len(tasks),
-        "worker_time": {k: sum(el.get(k, 0.0) for el in fresh) for k in ("hash", "read", "analyze")},
+        "executor": executor,
+        "workers": workers,
+        "scheduler": scheduler,
+        "analysed": len(tasks),
+        "from_cache": len(entries) - len(tasks),
+        "worker_time": {
+            k: sum(el.get(k, 0.0) for el in fresh) for k in ("hash", "read", "analyze")
+        },
     }
 
 
@@ -580,9 +716,13 @@ def _mark_duplicates(entries):
     for e in entries:
         if "duplicate_of" in e:
             orig = by_path[e["duplicate_of"]]["result"]["row"]
-            e["result"]["row"].update(run_id=orig.get("run_id", ""), scene=orig.get("scene", ""),
-                                      status="failed", reason=e["result"]["reason"],
-                                      flags="duplicate_file")
+            e["result"]["row"].update(
+                run_id=orig.get("run_id", ""),
+                scene=orig.get("scene", ""),
+                status="failed",
+                reason=e["result"]["reason"],
+                flags="duplicate_file",
+            )
             e["result"].update(run_id=orig.get("run_id") or None, scene=orig.get("scene") or None)
     ids = {}
     for e in entries:
@@ -595,8 +735,12 @@ def _mark_duplicates(entries):
         names = ", ".join(g["path"] for g in group)
         for g in group:
             res, row = g["result"], g["result"]["row"]
-            row["flags"] = ";".join(sorted(set(filter(None, str(row.get("flags") or "").split(";")))
-                                           | {"run_id_not_unique"}))
+            row["flags"] = ";".join(
+                sorted(
+                    set(filter(None, str(row.get("flags") or "").split(";")))
+                    | {"run_id_not_unique"}
+                )
+            )
             why = f"run_id {rid} is claimed by {len(group)} files of different content ({names})"
             if res.get("status") == "ok":
                 res["status"] = row["status"] = "warn"
@@ -613,8 +757,13 @@ def _report_stage(stages, out_dir, report, results, stage_key, last):
         return stage_key
     if report:
         stages["report"] = {"status": "pending"}  # what the report itself shows for its stage
-        done = _stage(stages, "report", out_dir, lambda: _report(out_dir, results()),
-                      stale=("report.html", "report.pdf"))
+        done = _stage(
+            stages,
+            "report",
+            out_dir,
+            lambda: _report(out_dir, results()),
+            stale=("report.html", "report.pdf"),
+        )
         return stage_key if done else None
     # --no-report leaves a previous report in place; when it shows other results it is stale.
     reason = "not asked for (--no-report); build it with washfit report OUT_DIR"
@@ -623,45 +772,86 @@ def _report_stage(stages, out_dir, report, results, stage_key, last):
         stages["report"]["stale"] = True
         stages["report"]["reason"] = (
             "not asked for (--no-report): the report.html and report.pdf there show earlier "
-            "results (stale); rebuild them with washfit report OUT_DIR")
-        log.warning("%s: report.html is stale (built from earlier results); rebuild it with "
-                    "washfit report %s", out_dir, out_dir)
+            "results (stale); rebuild them with washfit report OUT_DIR"
+        )
+        log.warning(
+            "%s: report.html is stale (built from earlier results); rebuild it with "
+            "washfit report %s",
+            out_dir,
+            out_dir,
+        )
     return built_from if present else None
 
 
-_STAGE_WORDS = {"laws": "fitting the lift-force laws", "stability": "v_c and k* per plow mass",
-                "report": "drawing the figures, writing report.html and report.pdf"}
-_STAGE_FILES = {"laws": ("constants.json", "groups.csv", "gcheck.csv"), "stability": ("stability.json",),
-                "report": ("report.html", "report.pdf")}
+_STAGE_WORDS = {
+    "laws": "fitting the lift-force laws",
+    "stability": "v_c and k* per plow mass",
+    "report": "drawing the figures, writing report.html and report.pdf",
+}
+_STAGE_FILES = {
+    "laws": ("constants.json", "groups.csv", "gcheck.csv"),
+    "stability": ("stability.json",),
+    "report": ("report.html", "report.pdf"),
+}
 
 
 def _campaign_stages(stages, good, tier, out_dir):
     # The laws and stability stages; returns the records they produced (for the report), with
     # the groups and G-check tables.
-    fit = _stage(stages, "laws", out_dir, lambda: _laws(good, tier, out_dir),
-                 stale=("constants.json", "groups.csv", "gcheck.csv"))
+    fit = _stage(
+        stages,
+        "laws",
+        out_dir,
+        lambda: _laws(good, tier, out_dir),
+        stale=("constants.json", "groups.csv", "gcheck.csv"),
+    )
     if fit is None:
-        free = good[good["scene"].isin(scenes_feeding("stability"))] if "scene" in good else good.iloc[:0]
+        free = (
+            good[good["scene"].isin(scenes_feeding("stability"))]
+            if "scene" in good
+            else good.iloc[:0]
+        )
         if free.empty:
-            _skip(stages, "stability", "no constants (the laws stage did not run)", out_dir, ("stability.json",))
+            _skip(
+                stages,
+                "stability",
+                "no constants (the laws stage did not run)",
+                out_dir,
+                ("stability.json",),
+            )
             return {}
         # free runs without stage runs: the measured v_c(m), no prediction
-        rep = _stage(stages, "stability", out_dir, lambda: _stability(None, good, out_dir),
-                     stale=("stability.json",))
+        rep = _stage(
+            stages,
+            "stability",
+            out_dir,
+            lambda: _stability(None, good, out_dir),
+            stale=("stability.json",),
+        )
         return {"stability": rep} if isinstance(rep, StabilityReport) else {}
-    records = {"constants": fit.record, "groups": _table_or_none(fit.groups),
-               "gcheck": _table_or_none(fit.g_check)}
-    rep = _stage(stages, "stability", out_dir, lambda: _stability(fit.record, good, out_dir),
-                 stale=("stability.json",))
+    records = {
+        "constants": fit.record,
+        "groups": _table_or_none(fit.groups),
+        "gcheck": _table_or_none(fit.g_check),
+    }
+    rep = _stage(
+        stages,
+        "stability",
+        out_dir,
+        lambda: _stability(fit.record, good, out_dir),
+        stale=("stability.json",),
+    )
     if isinstance(rep, StabilityReport):
         records["stability"] = rep
     inputs = stability_inputs(good)
     stages["stability"].update(
-        plow_masses=inputs["plow_masses"], velocities=inputs["velocities"],
+        plow_masses=inputs["plow_masses"],
+        velocities=inputs["velocities"],
         campaign_ranges=inputs["domain"],
         # The campaign's own ranges reach k ~ 1.6 m-1 on the shipped example, where the long-wave
         # branch is unstable and would decide v_c; the paper's domain gives v_c(m) its power law.
-        domain="washfit.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)")
+        domain="washfit.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)",
+    )
     return records
 
 
@@ -685,8 +875,11 @@ def _campaign_key(runs_csv, settings):
     # Everything the campaign stages depend on: the runs table, the settings (the report shows
     # them), all of washfit's code.
     h = hashlib.sha256(Path(runs_csv).read_bytes())
-    h.update(json.dumps({**settings, "version": __version__, "code": _all_code_fingerprint()},
-                        sort_keys=True).encode())
+    h.update(
+        json.dumps(
+            {**settings, "version": __version__, "code": _all_code_fingerprint()}, sort_keys=True
+        ).encode()
+    )
     return h.hexdigest()
 
 
@@ -729,7 +922,11 @@ def _scans_stage(campaign_dir, out_dir, stages):
     except WashfitError as exc:  # a manifest that cannot be read: the scans fail, not the runs
         log.warning("scans: failed: %s", exc)
         _remove(out_dir, SCAN_FILES)
-        stages["scans"] = {"status": "failed", "reason": str(exc), "elapsed": time.perf_counter() - t0}
+        stages["scans"] = {
+            "status": "failed",
+            "reason": str(exc),
+            "elapsed": time.perf_counter() - t0,
+        }
         return []
     if record is None:
         _remove(out_dir, SCAN_FILES)  # a previous run's scans would show other results
@@ -755,19 +952,38 @@ def _ignored_files(campaign_dir, entries, scan_files=()):
     # so that a user sees what was left out. Scan manifests and the folders of their scans are used.
     used = {f for e in entries for f in e["inputs"]} | {e["path"] for e in entries}
     used |= {Path(f).parts[0] for f in scan_files}
-    return sorted(p.name for p in campaign_dir.iterdir()
-                  if not p.name.startswith(".") and p.name not in used)
+    return sorted(
+        p.name for p in campaign_dir.iterdir() if not p.name.startswith(".") and p.name not in used
+    )
 
 
 def _failed_result(reason):
-    return {"row": {"run_id": "", "scene": ""}, "status": "failed", "reason": reason, "run_id": None,
-            "scene": None, "elapsed": {"read": 0.0, "analyze": 0.0}, "cacheable": False}
+    return {
+        "row": {"run_id": "", "scene": ""},
+        "status": "failed",
+        "reason": reason,
+        "run_id": None,
+        "scene": None,
+        "elapsed": {"read": 0.0, "analyze": 0.0},
+        "cacheable": False,
+    }
 
 
 # Modules that cannot change a per-run result (campaign-level stages, the command line, tools).
-_NOT_PER_RUN = ("cli/", "bench/", "report/", "simulate/", "laws.py", "stability.py", "fisher.py",
-                "campaign/progress.py", "campaign/executors.py", "campaign/cache.py", "profiles/",
-                "campaign/scans.py")
+_NOT_PER_RUN = (
+    "cli/",
+    "bench/",
+    "report/",
+    "simulate/",
+    "laws.py",
+    "stability.py",
+    "fisher.py",
+    "campaign/progress.py",
+    "campaign/executors.py",
+    "campaign/cache.py",
+    "profiles/",
+    "campaign/scans.py",
+)
 
 
 @functools.lru_cache(maxsize=1)
@@ -782,10 +998,13 @@ def _code_fingerprint():
     files = [(f"washfit/{f.relative_to(root).as_posix()}", f) for f in root.rglob("*.py")]
     for schema in (root / "data_schema", root.parent / "data_schema"):  # wheel, source tree
         if schema.is_dir():
-            files += [(f"data_schema/{f.relative_to(schema).as_posix()}", f)
-                      for f in schema.rglob("*") if f.is_file() and f.suffix != ".py"]
+            files += [
+                (f"data_schema/{f.relative_to(schema).as_posix()}", f)
+                for f in schema.rglob("*")
+                if f.is_file() and f.suffix != ".py"
+            ]
     for rel, f in sorted(files):
-        if rel.startswith("washfit/") and rel[len("washfit/"):].startswith(_NOT_PER_RUN):
+        if rel.startswith("washfit/") and rel[len("washfit/") :].startswith(_NOT_PER_RUN):
             continue
         h.update(rel.encode())
         h.update(f.read_bytes())
@@ -809,8 +1028,11 @@ def _stage(stages, name, out_dir, fn, stale=()):
         log.error("stage %s failed: %s: %s", name, type(exc).__name__, exc)
         log.debug("%s", traceback.format_exc())
         _remove(out_dir, stale)
-        stages[name] = {"status": "failed", "reason": f"unexpected error ({type(exc).__name__}: {exc})",
-                        "elapsed": time.perf_counter() - t0}
+        stages[name] = {
+            "status": "failed",
+            "reason": f"unexpected error ({type(exc).__name__}: {exc})",
+            "elapsed": time.perf_counter() - t0,
+        }
         return None
     stages[name] = {"status": "done", "elapsed": time.perf_counter() - t0}
     return value if value is not None else True
@@ -855,10 +1077,17 @@ def stability_inputs(table):
         [m s-1], ``domain`` (the velocity and wavenumber ranges of the stage runs the laws were
         fitted on, or None for the stability module's default when they span no range).
     """
+
     def finite(col, rows):
         if col not in rows:
             return []
-        return sorted({float(x) for x in rows[col] if isinstance(x, (int, float)) and math.isfinite(x) and x > 0})
+        return sorted(
+            {
+                float(x)
+                for x in rows[col]
+                if isinstance(x, (int, float)) and math.isfinite(x) and x > 0
+            }
+        )
 
     scene = table.get("scene", None)
     # Plow masses and k* velocities from the scenes feeding stability (the free plow's), the
@@ -875,7 +1104,11 @@ def stability_inputs(table):
     # shaped runs would multiply the table (and its Monte-Carlo errors: 4 s, 600 MB for 13
     # velocities x 9 masses) without a measured k to compare with.
     emerging = free[[not scene_entry(s).excited for s in free["scene"]]] if len(free) else free
-    return {"plow_masses": masses, "velocities": finite("velocity", emerging) or None, "domain": domain}
+    return {
+        "plow_masses": masses,
+        "velocities": finite("velocity", emerging) or None,
+        "domain": domain,
+    }
 
 
 def _stability(constants, good, out_dir):
@@ -885,8 +1118,12 @@ def _stability(constants, good, out_dir):
     # domain=None: the paper's (see the note at the stability stage in _campaign_stages).
     # Without constants (no stage runs) every prediction is null with its reason, and the free
     # runs' measurement stands alone.
-    data = stability_report(constants if constants is not None else {}, inputs["plow_masses"],
-                            velocities=inputs["velocities"], domain=None)
+    data = stability_report(
+        constants if constants is not None else {},
+        inputs["plow_masses"],
+        velocities=inputs["velocities"],
+        domain=None,
+    )
     report = StabilityReport.from_json(_with_measurements(data, good))
     report.write(out_dir / "stability.json")
     return report
@@ -902,13 +1139,16 @@ def _with_measurements(data, good):
         e["campaign_validity"] = freeruns.campaign_validity(e.get("v_c"), e.get("k_star"), rng)
     data["campaign_range"] = rng
     data["measured_critical_velocity"] = freeruns.measured_critical_velocity(
-        good, tuple(scenes_feeding("stability")))
+        good, tuple(scenes_feeding("stability"))
+    )
     k_th = None
     if data.get("status") == "ok":
         values = parse_constants(data["constants_used"])["values"]
 
         def k_th(m, v):
-            return float(fastest_mode(m, v, **values, track_length=data["track_length"])["k_star_track"])
+            return float(
+                fastest_mode(m, v, **values, track_length=data["track_length"])["k_star_track"]
+            )
 
     data["measured_wavenumbers"] = freeruns.measured_wavenumbers(good, k_th)
     return data
@@ -918,4 +1158,3 @@ def _report(out_dir, results):
     from washfit.report import build_report
 
     return build_report(out_dir, results=results)
-

@@ -36,7 +36,9 @@ def scan_manifests(campaign_dir):
     """
     from washfit.profiles.naming import is_manifest
 
-    return sorted(p for p in Path(campaign_dir).iterdir() if not p.name.startswith(".") and is_manifest(p))
+    return sorted(
+        p for p in Path(campaign_dir).iterdir() if not p.name.startswith(".") and is_manifest(p)
+    )
 
 
 def scans_stage(campaign_dir, out_dir):
@@ -72,6 +74,14 @@ def scans_stage(campaign_dir, out_dir):
     s = run.summary
     files = [m.relative_to(campaign_dir).as_posix() for m in manifests]
     files += [f["file"] for f in s.files]
-    return {"status": "done", "elapsed": time.perf_counter() - t0, "manifests": files[:len(manifests)],
-            "counts": s.counts, "n_series": len(run.series), "files": files,
-            "failed": [{"file": f["file"], "reason": f["reason"]} for f in s.files if f["status"] == "failed"]}
+    return {
+        "status": "done",
+        "elapsed": time.perf_counter() - t0,
+        "manifests": files[: len(manifests)],
+        "counts": s.counts,
+        "n_series": len(run.series),
+        "files": files,
+        "failed": [
+            {"file": f["file"], "reason": f["reason"]} for f in s.files if f["status"] == "failed"
+        ],
+    }

@@ -77,8 +77,9 @@ def main(argv=None):
     # follows --quiet/--verbose, every other one stays at WARNING.
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
     logging.getLogger("washfit").setLevel(
-        logging.WARNING if getattr(args, "quiet", False) else
-        (logging.DEBUG if getattr(args, "verbose", False) else logging.INFO)
+        logging.WARNING
+        if getattr(args, "quiet", False)
+        else (logging.DEBUG if getattr(args, "verbose", False) else logging.INFO)
     )
     try:
         return int(args.func(args) or 0)

@@ -21,7 +21,8 @@ log = logging.getLogger("washfit.campaign")
 def register(subparsers):
     """Add the ``analyze`` subcommand."""
     parser = subparsers.add_parser(
-        "analyze", help="analyse a campaign folder: runs.csv, constants, stability, report",
+        "analyze",
+        help="analyse a campaign folder: runs.csv, constants, stability, report",
         description=(
             "Analyse every run of a campaign folder (TDMS, CSV + JSON sidecar, netCDF) and write "
             "runs.csv, constants.json, stability.json, summary.json, report.html and report.pdf "
@@ -29,24 +30,53 @@ def register(subparsers):
             "runs that changed. With no arguments it analyses the shipped example campaign."
         ),
     )
-    parser.add_argument("campaign_dir", nargs="?", metavar="CAMPAIGN_DIR", type=Path,
-                        help="folder of raw runs (default: the shipped example campaign)")
-    parser.add_argument("--out", metavar="OUT_DIR", type=Path,
-                        help="output folder (default: out/<campaign name>)")
-    parser.add_argument("--tier", choices=TIERS, default="accurate",
-                        help="fast: boxcar demodulation and closed-form fits; accurate: nuisance-"
-                             "regressor sine fits and the global lmfit fit (default: accurate)")
-    parser.add_argument("--executor", choices=EXECUTORS, default="serial",
-                        help="where the runs are analysed (default: serial)")
-    parser.add_argument("--workers", type=_positive_int, metavar="N",
-                        help="worker processes for processes/dask (default: number of CPUs)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="address of a running dask scheduler, e.g. tcp://host:8786 (dask only)")
+    parser.add_argument(
+        "campaign_dir",
+        nargs="?",
+        metavar="CAMPAIGN_DIR",
+        type=Path,
+        help="folder of raw runs (default: the shipped example campaign)",
+    )
+    parser.add_argument(
+        "--out", metavar="OUT_DIR", type=Path, help="output folder (default: out/<campaign name>)"
+    )
+    parser.add_argument(
+        "--tier",
+        choices=TIERS,
+        default="accurate",
+        help="fast: boxcar demodulation and closed-form fits; accurate: nuisance-"
+        "regressor sine fits and the global lmfit fit (default: accurate)",
+    )
+    parser.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="serial",
+        help="where the runs are analysed (default: serial)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="worker processes for processes/dask (default: number of CPUs)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="address of a running dask scheduler, e.g. tcp://host:8786 (dask only)",
+    )
     parser.add_argument("--force", action="store_true", help="redo every run, ignoring the cache")
-    parser.add_argument("--no-report", dest="report", action="store_false",
-                        help="skip report.html / report.pdf (washfit report OUT_DIR builds them later)")
-    parser.add_argument("--fail-on", choices=FAIL_ON, default="failed",
-                        help="exit 1 when some run failed (default), failed or warned, or never")
+    parser.add_argument(
+        "--no-report",
+        dest="report",
+        action="store_false",
+        help="skip report.html / report.pdf (washfit report OUT_DIR builds them later)",
+    )
+    parser.add_argument(
+        "--fail-on",
+        choices=FAIL_ON,
+        default="failed",
+        help="exit 1 when some run failed (default), failed or warned, or never",
+    )
     noise = parser.add_mutually_exclusive_group()
     noise.add_argument("--quiet", "-q", action="store_true", help="only warnings and errors")
     noise.add_argument("--verbose", "-v", action="store_true", help="debug logging")
@@ -79,9 +109,16 @@ def run(args):
     progress = None if not args.quiet else False
     try:
         result = analyze_campaign(
-            campaign_dir, out_dir, tier=args.tier, executor=args.executor, workers=args.workers,
-            scheduler=args.scheduler, force=args.force, progress=progress,
-            command=rerun_command(args, campaign_dir, out_dir), report=args.report,
+            campaign_dir,
+            out_dir,
+            tier=args.tier,
+            executor=args.executor,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            force=args.force,
+            progress=progress,
+            command=rerun_command(args, campaign_dir, out_dir),
+            report=args.report,
         )
     except CampaignError as exc:
         print(f"washfit analyze: error: {exc}", file=sys.stderr)
@@ -95,9 +132,12 @@ def run(args):
     except OSError as exc:
         # The environment's (permission denied, disk full, a folder that vanished): stop, clearly.
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"washfit analyze: error: {where}{exc.strerror or exc}. The campaign stopped; nothing "
-              f"in the campaign folder was changed. Fix this (the output folder is {out_dir}) and "
-              "run again: runs already analysed are cached.", file=sys.stderr)
+        print(
+            f"washfit analyze: error: {where}{exc.strerror or exc}. The campaign stopped; nothing "
+            f"in the campaign folder was changed. Fix this (the output folder is {out_dir}) and "
+            "run again: runs already analysed are cached.",
+            file=sys.stderr,
+        )
         return 1
     _print_summary(result.summary)
     return result.exit_status(args.fail_on)
@@ -119,8 +159,15 @@ def rerun_command(args, campaign_dir, out_dir):
         ``["washfit", "analyze", CAMPAIGN_DIR, "--out", OUT_DIR, "--tier", ...]``; shlex.join
         of it is what summary.json and the report show.
     """
-    cmd = ["washfit", "analyze", str(Path(campaign_dir).resolve()), "--out",
-           str(Path(out_dir).resolve()), "--tier", args.tier]
+    cmd = [
+        "washfit",
+        "analyze",
+        str(Path(campaign_dir).resolve()),
+        "--out",
+        str(Path(out_dir).resolve()),
+        "--tier",
+        args.tier,
+    ]
     if args.executor != "serial":
         cmd += ["--executor", args.executor]
     if args.workers:
@@ -150,9 +197,15 @@ def _print_summary(summary):
     dups = counts.get("duplicates", 0)
     log.info(
         "%d runs: %d ok, %d warn, %d failed (%d analysed, %d from the cache%s) in %.1f s -> %s",
-        counts["total"], counts["ok"], counts["warn"], counts["failed"], counts["analysed"],
-        counts["from_cache"], f", {dups} duplicate{'s' if dups != 1 else ''}" if dups else "",
-        summary.elapsed_total, summary.out_dir,
+        counts["total"],
+        counts["ok"],
+        counts["warn"],
+        counts["failed"],
+        counts["analysed"],
+        counts["from_cache"],
+        f", {dups} duplicate{'s' if dups != 1 else ''}" if dups else "",
+        summary.elapsed_total,
+        summary.out_dir,
     )
     for line in headline(summary.out_dir):
         log.info("%s", line)
@@ -180,13 +233,21 @@ def headline(out_dir):
         est = Constants.read(out_dir / "constants.json").estimates
     except (OSError, ValueError):
         est = {}
-    parts = [f"{n} = {e.value:.4g} ± {e.stderr:.2g} {e.unit}" if e.stderr is not None
-             else f"{n} = {e.value:.4g} {e.unit}"
-             for n, e in est.items() if n in ("B0", "C0", "v0", "chi") and e.value is not None]
+    parts = [
+        f"{n} = {e.value:.4g} ± {e.stderr:.2g} {e.unit}"
+        if e.stderr is not None
+        else f"{n} = {e.value:.4g} {e.unit}"
+        for n, e in est.items()
+        if n in ("B0", "C0", "v0", "chi") and e.value is not None
+    ]
     if parts:
-        lines.append("constants: " + ", ".join(p.replace(" 1", "") if p.endswith(" 1") else p
-                                               for p in parts))
+        lines.append(
+            "constants: " + ", ".join(p.replace(" 1", "") if p.endswith(" 1") else p for p in parts)
+        )
     html = out_dir / "report.html"
-    lines.append(f"report: {html}" if html.exists() else
-                 f"no report (build it with: washfit report {out_dir})")
+    lines.append(
+        f"report: {html}"
+        if html.exists()
+        else f"no report (build it with: washfit report {out_dir})"
+    )
     return lines

@@ -20,14 +20,24 @@ def register_stub(subparsers):
 def register(subparsers):
     """Add the ``bench`` subcommand and one subcommand per benchmark module."""
     parser = subparsers.add_parser(
-        "bench", help=_HELP,
+        "bench",
+        help=_HELP,
         description="Benchmarks on synthetic data with known truth: time, memory, error, efficiency.",
     )
     # dest differs from `tiers --quick`, so the two flags never shadow each other.
-    parser.add_argument("--quick", action="store_true", dest="bench_quick",
-                        help="a quick look (< 2 min): washfit bench tiers --quick")
-    parser.add_argument("--out", dest="bench_out", default=None, metavar="DIR",
-                        help="with --quick: folder of the results (default reports/)")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        dest="bench_quick",
+        help="a quick look (< 2 min): washfit bench tiers --quick",
+    )
+    parser.add_argument(
+        "--out",
+        dest="bench_out",
+        default=None,
+        metavar="DIR",
+        help="with --quick: folder of the results (default reports/)",
+    )
     sub = parser.add_subparsers(dest="bench", metavar="NAME")
     register_modules(sub, "washfit.bench", BENCHES)
 

@@ -8,9 +8,10 @@ __all__ = ["register", "run"]
 def register(subparsers):
     """Add the ``convert`` subcommand."""
     parser = subparsers.add_parser(
-        "convert", help="convert runs to canonical netCDF",
+        "convert",
+        help="convert runs to canonical netCDF",
         description="Read runs (TDMS, CSV + JSON) and write each as DIR/<name>.nc, the canonical "
-                    "run dataset (SI units, QC flags, provenance). One bad run does not stop the others.",
+        "run dataset (SI units, QC flags, provenance). One bad run does not stop the others.",
     )
     parser.add_argument("runs", nargs="+", metavar="RUN", help="run files")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -38,13 +39,18 @@ def run(args):
         path = Path(path)
         target = out / f"{path.stem}.nc"
         if target in seen:
-            print(f"{path}: skipped, {target} would overwrite the conversion of {seen[target]}", file=sys.stderr)
+            print(
+                f"{path}: skipped, {target} would overwrite the conversion of {seen[target]}",
+                file=sys.stderr,
+            )
             status = 1
             continue
         try:
             ds = read_run(path)
             if path.resolve() == target.resolve():
-                raise WashfitError(f"{path}: refusing to overwrite the input with its own conversion")
+                raise WashfitError(
+                    f"{path}: refusing to overwrite the input with its own conversion"
+                )
             write_run(ds, target)
         except WashfitError as exc:
             print(f"{path}: not converted:\n{exc}", file=sys.stderr)

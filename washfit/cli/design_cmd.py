@@ -20,46 +20,104 @@ MASSES = (0.3, 0.58, 1.0, 1.5)
 
 def register(subparsers):
     p = subparsers.add_parser(
-        "design", help="choose the next runs that shrink a target's uncertainty (writes a TOML)",
-        description=("From an analysed campaign's fitted constants and measured per-run noise, "
-                     "choose the N runs (scene, v, <M>, omega, duration) that minimise the "
-                     "predicted variance of a target (B0, C0, v0, v_c or k_star, or a weighted "
-                     "set like 'v_c:2,v0:1'), each excitation between lap harmonics on a record of "
-                     "whole laps; write them as a campaign config `washfit simulate` runs."),
+        "design",
+        help="choose the next runs that shrink a target's uncertainty (writes a TOML)",
+        description=(
+            "From an analysed campaign's fitted constants and measured per-run noise, "
+            "choose the N runs (scene, v, <M>, omega, duration) that minimise the "
+            "predicted variance of a target (B0, C0, v0, v_c or k_star, or a weighted "
+            "set like 'v_c:2,v0:1'), each excitation between lap harmonics on a record of "
+            "whole laps; write them as a campaign config `washfit simulate` runs."
+        ),
     )
     p.add_argument("out_dir", metavar="OUT_DIR", help="folder of a `washfit analyze` output")
-    p.add_argument("--target", required=True, metavar="NAME",
-                   help="B0, C0, v0, v_c or k_star (the last two at --plow-mass), or 'v_c:2,v0:1'")
-    p.add_argument("--plow-mass", type=float, default=None, metavar="M",
-                   help="plow mass m of v_c and k_star [kg]")
+    p.add_argument(
+        "--target",
+        required=True,
+        metavar="NAME",
+        help="B0, C0, v0, v_c or k_star (the last two at --plow-mass), or 'v_c:2,v0:1'",
+    )
+    p.add_argument(
+        "--plow-mass",
+        type=float,
+        default=None,
+        metavar="M",
+        help="plow mass m of v_c and k_star [kg]",
+    )
     p.add_argument("--runs", type=int, required=True, metavar="N", help="runs to add")
     p.add_argument("--out", required=True, metavar="NEXT.toml", help="the designed campaign config")
-    p.add_argument("--scene", default="imposed_flat", metavar="S",
-                   help="scene of the runs: one the scene registry feeds to the fisher stage "
-                        "(default imposed_flat; rippled_horizontal counts only when the campaign "
-                        "fits G with H)")
-    p.add_argument("--velocities", nargs="+", type=float, default=None, metavar="V",
-                   help=f"velocities the rig may run [m s-1] (default {' '.join(map(str, VELOCITIES))})")
-    p.add_argument("--masses", nargs="+", type=float, default=None, metavar="M",
-                   help="plowed masses <M> it may hold [kg] (default the campaign's and "
-                        f"{' '.join(map(str, MASSES))})")
-    p.add_argument("--omega-range", nargs=2, type=float, default=None, metavar=("LO", "HI"),
-                   help="excitations the stage can impose [rad s-1] (default omega_c/4 .. 4 omega_c "
-                        "of each (v, <M>))")
-    p.add_argument("--max-duration", type=float, default=300.0, metavar="S",
-                   help="longest record [s] (default 300)")
-    p.add_argument("--min-duration", type=float, default=30.0, metavar="S",
-                   help="shortest record [s] (default 30)")
-    p.add_argument("--criterion", choices=("c", "D"), default="c",
-                   help="c: the target's variance (default); D: log det of the information")
-    p.add_argument("--max-repeats", type=int, default=None, metavar="K",
-                   help="most times one (v, <M>, omega) may be chosen (default: no limit)")
+    p.add_argument(
+        "--scene",
+        default="imposed_flat",
+        metavar="S",
+        help="scene of the runs: one the scene registry feeds to the fisher stage "
+        "(default imposed_flat; rippled_horizontal counts only when the campaign "
+        "fits G with H)",
+    )
+    p.add_argument(
+        "--velocities",
+        nargs="+",
+        type=float,
+        default=None,
+        metavar="V",
+        help=f"velocities the rig may run [m s-1] (default {' '.join(map(str, VELOCITIES))})",
+    )
+    p.add_argument(
+        "--masses",
+        nargs="+",
+        type=float,
+        default=None,
+        metavar="M",
+        help="plowed masses <M> it may hold [kg] (default the campaign's and "
+        f"{' '.join(map(str, MASSES))})",
+    )
+    p.add_argument(
+        "--omega-range",
+        nargs=2,
+        type=float,
+        default=None,
+        metavar=("LO", "HI"),
+        help="excitations the stage can impose [rad s-1] (default omega_c/4 .. 4 omega_c "
+        "of each (v, <M>))",
+    )
+    p.add_argument(
+        "--max-duration",
+        type=float,
+        default=300.0,
+        metavar="S",
+        help="longest record [s] (default 300)",
+    )
+    p.add_argument(
+        "--min-duration",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="shortest record [s] (default 30)",
+    )
+    p.add_argument(
+        "--criterion",
+        choices=("c", "D"),
+        default="c",
+        help="c: the target's variance (default); D: log det of the information",
+    )
+    p.add_argument(
+        "--max-repeats",
+        type=int,
+        default=None,
+        metavar="K",
+        help="most times one (v, <M>, omega) may be chosen (default: no limit)",
+    )
     p.add_argument("--sample-rate", type=float, default=100.0, help="DAQ rate [Hz] (default 100)")
     p.add_argument("--track-length", type=float, default=5.0, help="track length L [m] (default 5)")
     p.add_argument("--amplitude", type=float, default=0.002, help="stage amplitude A_y [m]")
-    p.add_argument("--noise-duration-exponent", type=float, default=0.0, metavar="E",
-                   help="stderr of a run scales as (T_ref/T)^E (default 0: as measured, whatever "
-                        "the record's length, like the simulator's granular noise)")
+    p.add_argument(
+        "--noise-duration-exponent",
+        type=float,
+        default=0.0,
+        metavar="E",
+        help="stderr of a run scales as (T_ref/T)^E (default 0: as measured, whatever "
+        "the record's length, like the simulator's granular noise)",
+    )
     p.set_defaults(func=run)
 
 
@@ -68,12 +126,24 @@ def run(args):
     from washfit.design_campaign import design_from_outputs
 
     res = design_from_outputs(
-        args.out_dir, args.target, args.runs, plow_mass=args.plow_mass, scene=args.scene,
-        velocities=args.velocities or VELOCITIES, masses=args.masses, default_masses=MASSES,
-        omega_range=args.omega_range, max_duration=args.max_duration,
-        min_duration=args.min_duration, kind=args.criterion, max_repeats=args.max_repeats,
-        sample_rate=args.sample_rate, track_length=args.track_length, amplitude=args.amplitude,
-        duration_exponent=args.noise_duration_exponent)
+        args.out_dir,
+        args.target,
+        args.runs,
+        plow_mass=args.plow_mass,
+        scene=args.scene,
+        velocities=args.velocities or VELOCITIES,
+        masses=args.masses,
+        default_masses=MASSES,
+        omega_range=args.omega_range,
+        max_duration=args.max_duration,
+        min_duration=args.min_duration,
+        kind=args.criterion,
+        max_repeats=args.max_repeats,
+        sample_rate=args.sample_rate,
+        track_length=args.track_length,
+        amplitude=args.amplitude,
+        duration_exponent=args.noise_duration_exponent,
+    )
     atomic.write_text(args.out, res["toml"])
     for line in res["summary"]:
         print(line)

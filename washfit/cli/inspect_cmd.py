@@ -14,7 +14,8 @@ __all__ = ["register", "run", "summary_lines"]
 def register(subparsers):
     """Add the ``inspect`` subcommand."""
     parser = subparsers.add_parser(
-        "inspect", help="show a run's properties, channels, duration and QC flags",
+        "inspect",
+        help="show a run's properties, channels, duration and QC flags",
         description="Read raw runs (TDMS, CSV + JSON) or washfit netCDF and print what they hold.",
     )
     parser.add_argument("runs", nargs="+", metavar="RUN", help="run files")
@@ -49,8 +50,17 @@ def summary_lines(ds):
         f"  samples  {n} at {1 / dt:.6g} Hz = {n * dt:.6g} s, t from {t[0]:.6g} s; {laps} lap pulse(s)",
         "  properties:",
     ]
-    skip = {"calibrations", "qc_flags", "qc_masked_samples", "qc_cropped_samples", "source_file",
-            "source_sha256", "reader", "washfit_version", "created"}
+    skip = {
+        "calibrations",
+        "qc_flags",
+        "qc_masked_samples",
+        "qc_cropped_samples",
+        "source_file",
+        "source_sha256",
+        "reader",
+        "washfit_version",
+        "created",
+    }
     for k, v in a.items():
         if k not in skip:
             lines.append(f"    {k:24s} {v}")
@@ -64,10 +74,14 @@ def summary_lines(ds):
         else:
             rng = "all missing"
         missing[name] = int((~ok).sum())
-        lines.append(f"    {name:16s} [{ds[name].attrs.get('units', '?')}] {rng}, {missing[name]} missing")
+        lines.append(
+            f"    {name:16s} [{ds[name].attrs.get('units', '?')}] {rng}, {missing[name]} missing"
+        )
     flags = qc_flags(ds)
-    lines.append(f"  QC flags: {', '.join(flags) if flags else 'none'}; cropped samples "
-                 f"{a.get('qc_cropped_samples')}")
+    lines.append(
+        f"  QC flags: {', '.join(flags) if flags else 'none'}; cropped samples "
+        f"{a.get('qc_cropped_samples')}"
+    )
     lines.append(_missing_line(a.get("qc_masked_samples"), missing))
     return lines
 
@@ -79,8 +93,10 @@ def _missing_line(masked, missing):
     shifted = [f"{n} {missing[n]}" for n in ("bed_ahead", "bed_behind") if missing.get(n)]
     text = f"  missing samples: {masked} at the telemeters' error level in the raw file"
     if shifted:
-        text += (f"; after the move into the plow tip's frame {', '.join(shifted)} (the record's "
-                 "ends and the filter's taps around each masked sample)")
+        text += (
+            f"; after the move into the plow tip's frame {', '.join(shifted)} (the record's "
+            "ends and the filter's taps around each masked sample)"
+        )
     return text
 
 
@@ -113,8 +129,12 @@ def run(args):
             status = 1
             continue
         if args.json:
-            doc = {"path": str(path), "attrs": {k: v for k, v in ds.attrs.items()},
-                   "n_samples": int(ds.sizes["time"]), "variables": list(ds.data_vars)}
+            doc = {
+                "path": str(path),
+                "attrs": {k: v for k, v in ds.attrs.items()},
+                "n_samples": int(ds.sizes["time"]),
+                "variables": list(ds.data_vars),
+            }
             print(json.dumps(doc, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
         else:
             print("\n".join(summary_lines(ds)))

@@ -27,9 +27,9 @@ def register(subparsers):
         "report",
         help="rebuild report.html and report.pdf from a results folder (no recomputation)",
         description="Rebuild report.html and report.pdf in OUT_DIR from the results `washfit analyze` "
-                    "saved there (runs.csv, groups.csv, gcheck.csv, constants.json, stability.json, "
-                    "summary.json), or the results of `washfit profiles` (scans.csv, series.csv, "
-                    "profiles.json). Missing files leave their figures and tables out, with the reason.",
+        "saved there (runs.csv, groups.csv, gcheck.csv, constants.json, stability.json, "
+        "summary.json), or the results of `washfit profiles` (scans.csv, series.csv, "
+        "profiles.json). Missing files leave their figures and tables out, with the reason.",
     )
     p.add_argument("out_dir", metavar="OUT_DIR", help="results folder written by `washfit analyze`")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
@@ -104,9 +104,13 @@ def results_folder_problem(out_dir):
     ours = {"runs.csv", "groups.csv", "gcheck.csv", "runs.nc", "scans.csv", "series.csv"}
     raw = [p for p in io.list_runs(out_dir) if p.name not in ours]
     if raw:
-        return (f"{out_dir} is a campaign folder ({len(raw)} raw run file(s), e.g. "
-                f"{raw[0].name}) and holds no {' or '.join(missing)}; washfit never writes into "
-                f"a campaign folder. Analyse it with washfit analyze {out_dir} --out OUT_DIR")
-    return (f"{out_dir} holds no washfit results: {' and '.join(missing)} "
-            f"{'is' if len(missing) == 1 else 'are'} missing (give the output folder of "
-            "washfit analyze)")
+        return (
+            f"{out_dir} is a campaign folder ({len(raw)} raw run file(s), e.g. "
+            f"{raw[0].name}) and holds no {' or '.join(missing)}; washfit never writes into "
+            f"a campaign folder. Analyse it with washfit analyze {out_dir} --out OUT_DIR"
+        )
+    return (
+        f"{out_dir} holds no washfit results: {' and '.join(missing)} "
+        f"{'is' if len(missing) == 1 else 'are'} missing (give the output folder of "
+        "washfit analyze)"
+    )

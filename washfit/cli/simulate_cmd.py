@@ -9,24 +9,36 @@ from __future__ import annotations
 
 import sys
 
-EXAMPLE = "washfit simulate synthetic_data/example_campaign.toml --out synthetic_data/example_campaign"
+EXAMPLE = (
+    "washfit simulate synthetic_data/example_campaign.toml --out synthetic_data/example_campaign"
+)
 
 
 def register(subparsers):
     """Add ``washfit simulate`` to the command line."""
     parser = subparsers.add_parser(
-        "simulate", help="write a synthetic campaign (raw runs + truth.json) from a TOML config",
+        "simulate",
+        help="write a synthetic campaign (raw runs + truth.json) from a TOML config",
         description="Simulate the rig's four scenes from a campaign config (TOML) and write the runs "
-                    "in the rig's own format (TDMS or CSV + JSON) plus truth.json (the constants and, "
-                    "per run, the exact H, G, chi or sigma).",
+        "in the rig's own format (TDMS or CSV + JSON) plus truth.json (the constants and, "
+        "per run, the exact H, G, chi or sigma).",
         epilog=f"example:\n  {EXAMPLE}",
         formatter_class=__import__("argparse").RawDescriptionHelpFormatter,
     )
-    parser.add_argument("config", help="campaign config (TOML), e.g. synthetic_data/example_campaign.toml")
+    parser.add_argument(
+        "config", help="campaign config (TOML), e.g. synthetic_data/example_campaign.toml"
+    )
     parser.add_argument("--out", required=True, help="output folder (created)")
-    parser.add_argument("--seed", type=int, default=None, help="override the config's [campaign] seed")
-    parser.add_argument("--run", action="append", dest="only", metavar="RUN_ID",
-                        help="simulate only this run (repeatable)")
+    parser.add_argument(
+        "--seed", type=int, default=None, help="override the config's [campaign] seed"
+    )
+    parser.add_argument(
+        "--run",
+        action="append",
+        dest="only",
+        metavar="RUN_ID",
+        help="simulate only this run (repeatable)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.set_defaults(func=run)
 
@@ -39,9 +51,13 @@ def run(args):
 
     def progress(i, n, run_id):
         if tty:
-            print(f"\r[{i}/{n}] {run_id:<40}", end="" if i < n else "\n", file=sys.stderr, flush=True)
+            print(
+                f"\r[{i}/{n}] {run_id:<40}", end="" if i < n else "\n", file=sys.stderr, flush=True
+            )
 
-    truth = simulate_campaign(args.config, args.out, seed=args.seed, only=args.only, progress=progress)
+    truth = simulate_campaign(
+        args.config, args.out, seed=args.seed, only=args.only, progress=progress
+    )
     if not args.quiet:
         scenes = {}
         for r in truth["runs"].values():

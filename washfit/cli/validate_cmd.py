@@ -8,9 +8,10 @@ __all__ = ["register", "run"]
 def register(subparsers):
     """Add the ``validate`` subcommand."""
     parser = subparsers.add_parser(
-        "validate", help="check runs against the data schema",
+        "validate",
+        help="check runs against the data schema",
         description="Read each run (TDMS, CSV + JSON, netCDF; a folder means every run in it) and "
-                    "check it against data_schema/. Lists every problem, not only the first.",
+        "check it against data_schema/. Lists every problem, not only the first.",
     )
     parser.add_argument("paths", nargs="+", metavar="PATH", help="run files or campaign folders")
     parser.add_argument("--quiet", action="store_true", help="only print problems")
@@ -25,7 +26,9 @@ def _validate_scan(path):
 
     disc = discover([path])
     if not disc.entries:
-        raise RunFormatError(path, f"not read as a scan: {disc.ignored[0][1] if disc.ignored else 'no lap'}")
+        raise RunFormatError(
+            path, f"not read as a scan: {disc.ignored[0][1] if disc.ignored else 'no lap'}"
+        )
     row = analyze_scan(disc.entries[0]).row
     if row["status"] == "failed":
         raise RunFormatError(path, f"lab profile scan: {row['reason']}")

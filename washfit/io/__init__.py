@@ -86,9 +86,14 @@ def list_runs(folder):
     if not folder.is_dir():
         raise RunFormatError(folder, "is not a folder of runs")
     return sorted(
-        (p for p in folder.iterdir()
-         if p.is_file() and not p.name.startswith(".") and p.suffix.lower() in READERS
-         and not _scan_manifest(p)),
+        (
+            p
+            for p in folder.iterdir()
+            if p.is_file()
+            and not p.name.startswith(".")
+            and p.suffix.lower() in READERS
+            and not _scan_manifest(p)
+        ),
         key=lambda p: p.name,
     )
 
@@ -157,8 +162,11 @@ def read_run(path):
         kind = sniff(head)
         reader = {"tdms": read_tdms, "netcdf": read_netcdf}.get(kind)
         if reader is None:
-            raise RunFormatError(path, f"is not a run file washfit knows (expected .tdms, .csv + .json or .nc; "
-                                       f"the content looks like: {kind})")
+            raise RunFormatError(
+                path,
+                f"is not a run file washfit knows (expected .tdms, .csv + .json or .nc; "
+                f"the content looks like: {kind})",
+            )
     return reader(path)
 
 

@@ -107,7 +107,9 @@ def refuse_lfs_pointer(path, data, what):
         When `data` is a Git LFS pointer file.
     """
     if data.startswith(_LFS):
-        raise RunFormatError(path, f"is a Git LFS pointer, not the {what} data: fetch it with `git lfs pull`")
+        raise RunFormatError(
+            path, f"is a Git LFS pointer, not the {what} data: fetch it with `git lfs pull`"
+        )
 
 
 def describe_unknown(head):

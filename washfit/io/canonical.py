@@ -23,13 +23,28 @@ from washfit.io.shift import shift_samples
 
 lazy_dask.install()  # xarray skips importing dask until dask is imported
 
-__all__ = ["KNOWN_CHANNELS", "LAP_THRESHOLD", "attr_value", "build_dataset", "lap_and_position", "lap_crossings"]
+__all__ = [
+    "KNOWN_CHANNELS",
+    "LAP_THRESHOLD",
+    "attr_value",
+    "build_dataset",
+    "lap_and_position",
+    "lap_crossings",
+]
 
 #: Level the lap pulse crosses on its rising edge. [V]
 LAP_THRESHOLD = 2.5
 
 #: Channels of the rig, in the order the dataset keeps them.
-KNOWN_CHANNELS = ("force_a", "force_b", "stage_command", "telemeter_front", "telemeter_rear", "angle", "lap_index")
+KNOWN_CHANNELS = (
+    "force_a",
+    "force_b",
+    "stage_command",
+    "telemeter_front",
+    "telemeter_rear",
+    "angle",
+    "lap_index",
+)
 
 _CANONICAL = ("lift", "force_a", "force_b", "plow_height", "angle", "bed_ahead", "bed_behind")
 
@@ -143,7 +158,9 @@ def lap_and_position(time, crossings, velocity, track_length):
         li, ti, xi = lap[idx], t[idx], x[idx]
         prev = c[np.clip(li - 1, 0, c.size - 1)]
         nxt = c[np.clip(li, 0, c.size - 1)]
-        late = (li > 0) & (ti - prev < tol) & (xi > 0.5 * L)  # just after a pulse, x at the lap's end
+        late = (
+            (li > 0) & (ti - prev < tol) & (xi > 0.5 * L)
+        )  # just after a pulse, x at the lap's end
         early = (li < c.size) & (nxt - ti < tol) & (xi < 0.5 * L)  # just before one, x at the start
         li[late] -= 1
         li[early] += 1
@@ -222,9 +239,11 @@ def build_dataset(raw):
 
 
 def _missing_channels(raw, sc, problems):
-    return [f"channel '{name}': expected present (needed by scene '{sc.name}'), found missing"
-            for name in sc.channels
-            if name not in raw.headers and not any(p.startswith(f"channel '{name}'") for p in problems)]
+    return [
+        f"channel '{name}': expected present (needed by scene '{sc.name}'), found missing"
+        for name in sc.channels
+        if name not in raw.headers and not any(p.startswith(f"channel '{name}'") for p in problems)
+    ]
 
 
 @dataclass(frozen=True)
@@ -251,9 +270,14 @@ class _Grid:
 def _time_grid(raw, props, sc, names, n, problems, flags):
     """The grid of the scene's time channel (the plow height's); a text export's own times."""
     rate_prop = props.get("sample_rate")
-    rate_ok = isinstance(rate_prop, (int, float)) and not isinstance(rate_prop, bool) and rate_prop > 0
-    ref = sc.time_channel if sc.time_channel in raw.headers else \
-        next((c for c in ("stage_command", "angle", "force_a") if c in raw.headers), names[0])
+    rate_ok = (
+        isinstance(rate_prop, (int, float)) and not isinstance(rate_prop, bool) and rate_prop > 0
+    )
+    ref = (
+        sc.time_channel
+        if sc.time_channel in raw.headers
+        else next((c for c in ("stage_command", "angle", "force_a") if c in raw.headers), names[0])
+    )
     if raw.time is not None:
         t_raw = np.asarray(raw.time, dtype=float)
         dt = (t_raw[-1] - t_raw[0]) / (n - 1)
@@ -271,8 +295,10 @@ def _time_grid(raw, props, sc, names, n, problems, flags):
         for c in names:
             inc = raw.headers[c].increment
             if abs(inc - dt) > 1e-9 * dt:
-                problems.append(f"channel '{c}' property 'wf_increment': expected {dt!r} s like channel "
-                                f"'{ref}', found {inc!r}")
+                problems.append(
+                    f"channel '{c}' property 'wf_increment': expected {dt!r} s like channel "
+                    f"'{ref}', found {inc!r}"
+                )
     rate = 1.0 / dt
     if rate_ok and not math.isclose(rate, float(rate_prop), rel_tol=1e-6):
         # The channels' timing is authoritative; keep what the property said.
@@ -297,7 +323,9 @@ def _calibrate(raw, sc, names, problems, flags):
             masked_total += int(mask.sum())
         # A clipped signal (at the ADC's rails, not the telemeters' error level) is wrong, not
         # missing: a channel the scene needs fails the run, any other is flagged.
-        clipped = qc.saturated_mask(volts) & ~mask if c != "lap_index" else np.zeros(volts.shape, bool)
+        clipped = (
+            qc.saturated_mask(volts) & ~mask if c != "lap_index" else np.zeros(volts.shape, bool)
+        )
         if clipped.any():
             if c in sc.channels:
                 problems.append(qc.describe_saturation(c, volts, clipped))
@@ -307,8 +335,10 @@ def _calibrate(raw, sc, names, problems, flags):
         with np.errstate(invalid="ignore", over="ignore"):
             values = h.to_physical(np.where(mask | bad, np.nan, volts))
         if np.isinf(values).any():
-            problems.append(f"channel '{c}': expected finite values from calibration_slope {h.slope!r} and "
-                            f"calibration_offset {h.offset!r}, found {int(np.isinf(values).sum())} infinite")
+            problems.append(
+                f"channel '{c}': expected finite values from calibration_slope {h.slope!r} and "
+                f"calibration_offset {h.offset!r}, found {int(np.isinf(values).sum())} infinite"
+            )
             continue
         physical[c] = values
         kind = qc.signal_state(values)
@@ -324,7 +354,10 @@ def _canonical_signals(props, sc, physical, grid, problems):
     """Lift, forces, angle, plow height and the beds ahead of / behind the tip, on the grid."""
     data = {}
     if "force_a" in physical and "force_b" in physical:
-        fa, fb = grid.moved(physical["force_a"], "force_a"), grid.moved(physical["force_b"], "force_b")
+        fa, fb = (
+            grid.moved(physical["force_a"], "force_a"),
+            grid.moved(physical["force_b"], "force_b"),
+        )
         data["lift"] = fa + fb
         data["force_a"], data["force_b"] = fa, fb
     else:
@@ -340,8 +373,10 @@ def _canonical_signals(props, sc, physical, grid, problems):
         data["plow_height"] = float(props["arm_length"]) * np.sin(data["angle"])
     velocity = float(props["velocity"])
     n = grid.time.size
-    for c, var, sign, offset_key in (("telemeter_front", "bed_ahead", 1.0, "telemeter_front_offset"),
-                                     ("telemeter_rear", "bed_behind", -1.0, "telemeter_rear_offset")):
+    for c, var, sign, offset_key in (
+        ("telemeter_front", "bed_ahead", 1.0, "telemeter_front_offset"),
+        ("telemeter_rear", "bed_behind", -1.0, "telemeter_rear_offset"),
+    ):
         if c not in physical:
             continue
         h = -physical[c]
@@ -352,9 +387,11 @@ def _canonical_signals(props, sc, physical, grid, problems):
             shift_s = sign * float(props[offset_key]) / velocity
         data[var] = grid.moved(h, c, shift_s)
         if c in sc.varying_channels and not np.any(np.isfinite(data[var])):
-            problems.append(f"variable '{var}': expected valid samples after the telemeter shift of "
-                            f"{abs(shift_s):.4g} s ({offset_key} = {props[offset_key]} m / velocity = "
-                            f"{velocity} m s-1), found none (record of {n} samples = {n * grid.dt:.4g} s)")
+            problems.append(
+                f"variable '{var}': expected valid samples after the telemeter shift of "
+                f"{abs(shift_s):.4g} s ({offset_key} = {props[offset_key]} m / velocity = "
+                f"{velocity} m s-1), found none (record of {n} samples = {n * grid.dt:.4g} s)"
+            )
     return data
 
 
@@ -367,7 +404,9 @@ def _laps(props, physical, grid, flags):
         crossings = np.empty(0)
     if crossings.size == 0:
         flags.append("no_lap_pulse")
-    return lap_and_position(grid.time, crossings, float(props["velocity"]), float(props["track_length"]))
+    return lap_and_position(
+        grid.time, crossings, float(props["velocity"]), float(props["track_length"])
+    )
 
 
 def _extra_channels(raw, names, physical, grid, flags):
@@ -396,11 +435,16 @@ def _assemble(raw, props, grid, lap, x, data, extras, flags, counts):
         if var in data:
             variables[var] = ("time", np.asarray(data[var], dtype=np.float64), _var_attrs(var))
     for var, (values, unit, channel) in extras.items():
-        variables[var] = ("time", np.asarray(values, dtype=np.float64),
-                          {"units": unit, "long_name": f"extra channel {channel}", "symbol": channel})
+        variables[var] = (
+            "time",
+            np.asarray(values, dtype=np.float64),
+            {"units": unit, "long_name": f"extra channel {channel}", "symbol": channel},
+        )
     masked, saturated = counts
     provenance = {
-        "calibrations": json.dumps({c: raw.headers[c].calibration() for c in raw.volts}, sort_keys=True),
+        "calibrations": json.dumps(
+            {c: raw.headers[c].calibration() for c in raw.volts}, sort_keys=True
+        ),
         "qc_flags": json.dumps(list(dict.fromkeys(flags))),
         "qc_masked_samples": int(masked),
         "qc_cropped_samples": int(raw.cropped_samples),

@@ -54,11 +54,16 @@ def _parse_csv(path, data):
             bad = converted.isna() & raw[col].notna() & (raw[col].str.strip().str.lower() != "nan")
             if bad.any():
                 row = int(np.argmax(bad.to_numpy()))
-                raise RunFormatError(path, f"expected numbers, found {raw[col].iloc[row]!r} at data row {row + 1}",
-                                     field=str(col)) from None
+                raise RunFormatError(
+                    path,
+                    f"expected numbers, found {raw[col].iloc[row]!r} at data row {row + 1}",
+                    field=str(col),
+                ) from None
         raise RunFormatError(path, f"is not a readable CSV table: {exc}") from None
     except Exception as exc:  # noqa: BLE001  pandas' parser errors (ragged rows, bad quoting, empty file)
-        raise RunFormatError(path, f"is not a readable CSV table: {type(exc).__name__}: {exc}") from None
+        raise RunFormatError(
+            path, f"is not a readable CSV table: {type(exc).__name__}: {exc}"
+        ) from None
     return frame
 
 
@@ -70,14 +75,18 @@ def _time_problem(t):
     dt = np.diff(t)
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))
-        return (f"expected strictly increasing time, found t = {float(t[i + 1])!r} s at data row {i + 2} "
-                f"after t = {float(t[i])!r} s")
+        return (
+            f"expected strictly increasing time, found t = {float(t[i + 1])!r} s at data row {i + 2} "
+            f"after t = {float(t[i])!r} s"
+        )
     step = (t[-1] - t[0]) / (t.size - 1)
     dev = np.abs(t - (t[0] + step * np.arange(t.size)))
     if dev.max() > 0.25 * step:
         i = int(np.argmax(dev))
-        return (f"expected uniform sampling (step {step:.6g} s), found t = {float(t[i])!r} s at data row "
-                f"{i + 1}, {dev[i]:.3g} s off the grid (a gap or a jump)")
+        return (
+            f"expected uniform sampling (step {step:.6g} s), found t = {float(t[i])!r} s at data row "
+            f"{i + 1}, {dev[i]:.3g} s off the grid (a gap or a jump)"
+        )
     return None
 
 
@@ -108,10 +117,14 @@ def read_csv_raw(path):
     columns = [str(c).strip() for c in frame.columns]
     frame.columns = columns
     if "time" not in columns:
-        raise RunFormatError(path, f"expected a first column 'time' [s], found columns {columns[:8]}", field="time")
+        raise RunFormatError(
+            path, f"expected a first column 'time' [s], found columns {columns[:8]}", field="time"
+        )
     t = frame["time"].to_numpy(dtype=np.float64)
     if t.size < 2:
-        raise RunFormatError(path, f"expected at least 2 rows of samples, found {t.size}", field="time")
+        raise RunFormatError(
+            path, f"expected at least 2 rows of samples, found {t.size}", field="time"
+        )
     time_problem = _time_problem(t)
     headers, volts, problems, flags = _channels(frame, meta, side, t)
     properties = {k: v for k, v in meta.items() if k != "channels"}
@@ -123,24 +136,41 @@ def read_csv_raw(path):
         exc = RunSchemaError(path, [f"column 'time': {time_problem}"] + others)
         exc.field = "time"
         raise exc
-    return RawRun(path=path, reader="csv", properties=properties, headers=headers, volts=volts, time=t,
-                  sha256=hashlib.sha256(data).hexdigest(), problems=problems, qc_flags=flags,
-                  extra_attrs={"sidecar_file": side.name,
-                               "sidecar_sha256": hashlib.sha256(side_bytes).hexdigest()})
+    return RawRun(
+        path=path,
+        reader="csv",
+        properties=properties,
+        headers=headers,
+        volts=volts,
+        time=t,
+        sha256=hashlib.sha256(data).hexdigest(),
+        problems=problems,
+        qc_flags=flags,
+        extra_attrs={
+            "sidecar_file": side.name,
+            "sidecar_sha256": hashlib.sha256(side_bytes).hexdigest(),
+        },
+    )
 
 
 def _read_sidecar(path, side):
     """The sidecar's run properties (a JSON object) and its bytes."""
     if not side.is_file():
-        raise RunFormatError(path, f"has no JSON sidecar: expected {side.name} next to it with the run "
-                                   "properties and the channels' calibration", field="sidecar")
+        raise RunFormatError(
+            path,
+            f"has no JSON sidecar: expected {side.name} next to it with the run "
+            "properties and the channels' calibration",
+            field="sidecar",
+        )
     side_bytes = read_bytes(side)
     try:
         meta = json.loads(side_bytes.decode("utf-8"))
     except (UnicodeDecodeError, ValueError) as exc:
         raise RunFormatError(side, f"is not valid JSON: {exc}") from None
     if not isinstance(meta, dict):
-        raise RunFormatError(side, f"expected a JSON object of run properties, found {type(meta).__name__}")
+        raise RunFormatError(
+            side, f"expected a JSON object of run properties, found {type(meta).__name__}"
+        )
     return meta, side_bytes
 
 
@@ -149,8 +179,10 @@ def _channels(frame, meta, side, t):
     channels_meta = meta.get("channels", {})
     problems, headers, volts, flags = [], {}, {}, []
     if not isinstance(channels_meta, dict):
-        problems.append(f"sidecar property 'channels': expected an object {{name: {{channel properties}}}}, "
-                        f"found {type(channels_meta).__name__}")
+        problems.append(
+            f"sidecar property 'channels': expected an object {{name: {{channel properties}}}}, "
+            f"found {type(channels_meta).__name__}"
+        )
         channels_meta = {}
     columns = list(frame.columns)
     for name in columns:
@@ -159,13 +191,17 @@ def _channels(frame, meta, side, t):
         props = channels_meta.get(name)
         if props is None:
             if schema.channel_spec(name) is not None:
-                problems.append(f"channel '{name}': expected its properties under 'channels' in {side.name}, "
-                                "found none")
+                problems.append(
+                    f"channel '{name}': expected its properties under 'channels' in {side.name}, "
+                    "found none"
+                )
                 continue
             flags.append(f"uncalibrated_{name}")
             props = {"calibration_slope": 1.0, "calibration_offset": 0.0, "physical_unit": "V"}
         if not isinstance(props, dict):
-            problems.append(f"channel '{name}' properties: expected an object, found {type(props).__name__}")
+            problems.append(
+                f"channel '{name}' properties: expected an object, found {type(props).__name__}"
+            )
             continue
         header, probs = ChannelHeader.from_properties(name, props, need_timing=False)
         problems.extend(probs)

@@ -25,31 +25,86 @@ ERROR_LEVEL_TOLERANCE = 0.010
 
 # Case-sensitive symbols first (mN is not MN), then case-insensitive words.
 _SYMBOLS = {
-    "V": ("V", 1.0), "mV": ("V", 1e-3), "uV": ("V", 1e-6), "µV": ("V", 1e-6), "kV": ("V", 1e3),
-    "N": ("N", 1.0), "mN": ("N", 1e-3), "kN": ("N", 1e3),
-    "m": ("m", 1.0), "mm": ("m", 1e-3), "cm": ("m", 1e-2), "um": ("m", 1e-6), "µm": ("m", 1e-6),
-    "μm": ("m", 1e-6), "km": ("m", 1e3),
-    "rad": ("rad", 1.0), "mrad": ("rad", 1e-3), "deg": ("rad", math.pi / 180), "°": ("rad", math.pi / 180),
-    "s": ("s", 1.0), "ms": ("s", 1e-3), "Hz": ("Hz", 1.0), "kHz": ("Hz", 1e3),
-    "kg": ("kg", 1.0), "g": ("kg", 1e-3),
-    "1": ("1", 1.0), "": ("1", 1.0), "-": ("1", 1.0),
-    "degC": ("degC", 1.0), "°C": ("degC", 1.0), "K": ("K", 1.0), "Pa": ("Pa", 1.0), "A": ("A", 1.0),
+    "V": ("V", 1.0),
+    "mV": ("V", 1e-3),
+    "uV": ("V", 1e-6),
+    "µV": ("V", 1e-6),
+    "kV": ("V", 1e3),
+    "N": ("N", 1.0),
+    "mN": ("N", 1e-3),
+    "kN": ("N", 1e3),
+    "m": ("m", 1.0),
+    "mm": ("m", 1e-3),
+    "cm": ("m", 1e-2),
+    "um": ("m", 1e-6),
+    "µm": ("m", 1e-6),
+    "μm": ("m", 1e-6),
+    "km": ("m", 1e3),
+    "rad": ("rad", 1.0),
+    "mrad": ("rad", 1e-3),
+    "deg": ("rad", math.pi / 180),
+    "°": ("rad", math.pi / 180),
+    "s": ("s", 1.0),
+    "ms": ("s", 1e-3),
+    "Hz": ("Hz", 1.0),
+    "kHz": ("Hz", 1e3),
+    "kg": ("kg", 1.0),
+    "g": ("kg", 1e-3),
+    "1": ("1", 1.0),
+    "": ("1", 1.0),
+    "-": ("1", 1.0),
+    "degC": ("degC", 1.0),
+    "°C": ("degC", 1.0),
+    "K": ("K", 1.0),
+    "Pa": ("Pa", 1.0),
+    "A": ("A", 1.0),
 }
 _WORDS = {
-    "volt": ("V", 1.0), "volts": ("V", 1.0), "millivolt": ("V", 1e-3), "millivolts": ("V", 1e-3),
-    "newton": ("N", 1.0), "newtons": ("N", 1.0), "millinewton": ("N", 1e-3), "millinewtons": ("N", 1e-3),
-    "kilonewton": ("N", 1e3), "kilonewtons": ("N", 1e3),
-    "meter": ("m", 1.0), "meters": ("m", 1.0), "metre": ("m", 1.0), "metres": ("m", 1.0),
-    "millimeter": ("m", 1e-3), "millimeters": ("m", 1e-3), "millimetre": ("m", 1e-3),
-    "millimetres": ("m", 1e-3), "centimeter": ("m", 1e-2), "centimeters": ("m", 1e-2),
-    "micrometer": ("m", 1e-6), "micrometers": ("m", 1e-6), "microns": ("m", 1e-6),
-    "radian": ("rad", 1.0), "radians": ("rad", 1.0), "milliradians": ("rad", 1e-3),
-    "degree": ("rad", math.pi / 180), "degrees": ("rad", math.pi / 180),
-    "second": ("s", 1.0), "seconds": ("s", 1.0), "hertz": ("Hz", 1.0),
-    "kilogram": ("kg", 1.0), "kilograms": ("kg", 1.0), "gram": ("kg", 1e-3), "grams": ("kg", 1e-3),
-    "none": ("1", 1.0), "unitless": ("1", 1.0), "dimensionless": ("1", 1.0),
-    "deg c": ("degC", 1.0), "degrees celsius": ("degC", 1.0), "celsius": ("degC", 1.0),
-    "kelvin": ("K", 1.0), "pascal": ("Pa", 1.0), "pascals": ("Pa", 1.0), "amps": ("A", 1.0),
+    "volt": ("V", 1.0),
+    "volts": ("V", 1.0),
+    "millivolt": ("V", 1e-3),
+    "millivolts": ("V", 1e-3),
+    "newton": ("N", 1.0),
+    "newtons": ("N", 1.0),
+    "millinewton": ("N", 1e-3),
+    "millinewtons": ("N", 1e-3),
+    "kilonewton": ("N", 1e3),
+    "kilonewtons": ("N", 1e3),
+    "meter": ("m", 1.0),
+    "meters": ("m", 1.0),
+    "metre": ("m", 1.0),
+    "metres": ("m", 1.0),
+    "millimeter": ("m", 1e-3),
+    "millimeters": ("m", 1e-3),
+    "millimetre": ("m", 1e-3),
+    "millimetres": ("m", 1e-3),
+    "centimeter": ("m", 1e-2),
+    "centimeters": ("m", 1e-2),
+    "micrometer": ("m", 1e-6),
+    "micrometers": ("m", 1e-6),
+    "microns": ("m", 1e-6),
+    "radian": ("rad", 1.0),
+    "radians": ("rad", 1.0),
+    "milliradians": ("rad", 1e-3),
+    "degree": ("rad", math.pi / 180),
+    "degrees": ("rad", math.pi / 180),
+    "second": ("s", 1.0),
+    "seconds": ("s", 1.0),
+    "hertz": ("Hz", 1.0),
+    "kilogram": ("kg", 1.0),
+    "kilograms": ("kg", 1.0),
+    "gram": ("kg", 1e-3),
+    "grams": ("kg", 1e-3),
+    "none": ("1", 1.0),
+    "unitless": ("1", 1.0),
+    "dimensionless": ("1", 1.0),
+    "deg c": ("degC", 1.0),
+    "degrees celsius": ("degC", 1.0),
+    "celsius": ("degC", 1.0),
+    "kelvin": ("K", 1.0),
+    "pascal": ("Pa", 1.0),
+    "pascals": ("Pa", 1.0),
+    "amps": ("A", 1.0),
 }
 
 #: Every unit string the readers understand: string -> (UDUNITS string, factor to it).
@@ -157,7 +212,11 @@ class ChannelHeader:
         props = dict(props)
         spec = schema.channel_spec(name)
         problems = schema.channel_header_problems(
-            name, props, need_error_level=bool(spec and spec["needs_error_level"]), need_timing=need_timing)
+            name,
+            props,
+            need_error_level=bool(spec and spec["needs_error_level"]),
+            need_timing=need_timing,
+        )
         slope = _num(props.get("calibration_slope"))
         offset = _num(props.get("calibration_offset"))
         phys = props.get("physical_unit")
@@ -167,19 +226,37 @@ class ChannelHeader:
         mapped = to_udunits(phys) if isinstance(phys, str) else None
         if isinstance(phys, str) and spec is not None:
             if mapped is None:
-                problems.append(f"channel '{name}' property 'physical_unit': expected a unit convertible to "
-                                f"{spec['physical_unit']!r}, found {phys!r} (unknown unit)")
+                problems.append(
+                    f"channel '{name}' property 'physical_unit': expected a unit convertible to "
+                    f"{spec['physical_unit']!r}, found {phys!r} (unknown unit)"
+                )
             elif mapped[0] != spec["physical_unit"]:
-                problems.append(f"channel '{name}' property 'physical_unit': expected a unit convertible to "
-                                f"{spec['physical_unit']!r}, found {phys!r} ({mapped[0]})")
-        for key, value in (("calibration_slope", slope), ("calibration_offset", offset),
-                           ("wf_increment", inc), ("wf_start_offset", start), ("error_level", err)):
+                problems.append(
+                    f"channel '{name}' property 'physical_unit': expected a unit convertible to "
+                    f"{spec['physical_unit']!r}, found {phys!r} ({mapped[0]})"
+                )
+        for key, value in (
+            ("calibration_slope", slope),
+            ("calibration_offset", offset),
+            ("wf_increment", inc),
+            ("wf_start_offset", start),
+            ("error_level", err),
+        ):
             if value is not None and not math.isfinite(value):
-                problems.append(f"channel '{name}' property '{key}': expected a finite number, found {value!r}")
+                problems.append(
+                    f"channel '{name}' property '{key}': expected a finite number, found {value!r}"
+                )
         if slope is None or offset is None or not isinstance(phys, str):
             return None, list(dict.fromkeys(problems))
-        known = {"wf_increment", "wf_start_offset", "unit_string", "calibration_slope",
-                 "calibration_offset", "physical_unit", "error_level"}
+        known = {
+            "wf_increment",
+            "wf_start_offset",
+            "unit_string",
+            "calibration_slope",
+            "calibration_offset",
+            "physical_unit",
+            "error_level",
+        }
         extra = {k: v for k, v in props.items() if k not in known}
         header = cls(
             name=name,
@@ -248,9 +325,14 @@ class ChannelHeader:
             every extra property (JSON-able).
         """
         out = {
-            "slope": self.slope, "offset": self.offset, "physical_unit": self.physical_unit,
-            "error_level": self.error_level, "unit": self.unit, "si_unit": self.si_unit,
-            "si_factor": self.si_factor, "wf_start_offset": self.start,
+            "slope": self.slope,
+            "offset": self.offset,
+            "physical_unit": self.physical_unit,
+            "error_level": self.error_level,
+            "unit": self.unit,
+            "si_unit": self.si_unit,
+            "si_factor": self.si_factor,
+            "wf_start_offset": self.start,
             "wf_increment": self.increment,
         }
         for k, v in self.extra.items():

@@ -56,11 +56,16 @@ def read_netcdf(path):
     refuse_lfs_pointer(path, data, "netCDF")
     kind = sniff(data[:32])
     if kind != "netcdf":
-        raise RunFormatError(path, f"is not a netCDF file, found {describe_unknown(data) if data else 'an empty file'}")
+        raise RunFormatError(
+            path,
+            f"is not a netCDF file, found {describe_unknown(data) if data else 'an empty file'}",
+        )
     try:
         nc = netCDF4.Dataset(path.name, mode="r", memory=data)
     except Exception as exc:  # noqa: BLE001  netCDF4/HDF5 raise many types on corrupt input
-        raise RunFormatError(path, f"cannot be opened as netCDF: {type(exc).__name__}: {exc}") from None
+        raise RunFormatError(
+            path, f"cannot be opened as netCDF: {type(exc).__name__}: {exc}"
+        ) from None
     try:
         store = xr.backends.NetCDF4DataStore(nc)
         # Closing the xarray dataset closes the store and the in-memory netCDF4 handle.
@@ -69,14 +74,18 @@ def read_netcdf(path):
     except Exception as exc:  # noqa: BLE001  xarray's decoders, likewise: re-raised naming the file
         with contextlib.suppress(Exception):
             nc.close()
-        raise RunFormatError(path, f"cannot be decoded as a dataset: {type(exc).__name__}: {exc}") from None
+        raise RunFormatError(
+            path, f"cannot be decoded as a dataset: {type(exc).__name__}: {exc}"
+        ) from None
     for name in list(ds.variables):
         ds[name].encoding = {}
     attrs = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in ds.attrs.items()}
     for key in _PROVENANCE:
         if key in attrs and f"raw_{key}" not in attrs:
             attrs[f"raw_{key}"] = attrs[key]
-    attrs.update(source_file=path.name, source_sha256=hashlib.sha256(data).hexdigest(), reader="netcdf")
+    attrs.update(
+        source_file=path.name, source_sha256=hashlib.sha256(data).hexdigest(), reader="netcdf"
+    )
     ds.attrs = attrs
     problems = schema.dataset_problems(ds)
     if problems:

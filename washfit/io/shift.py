@@ -108,7 +108,7 @@ def shift_samples(x, delay, half_width=HALF_WIDTH, beta=KAISER_BETA):
         # y[j] = x[j - whole]
         lo, hi = max(0, whole), min(n, n + whole)
         if hi > lo:
-            y[lo:hi] = x[lo - whole:hi - whole]
+            y[lo:hi] = x[lo - whole : hi - whole]
         return y
     if not 0.0 <= frac < 1.0 or half_width < 1:
         fractional_delay_kernel(frac, half_width, beta)  # raises the common message
@@ -130,12 +130,12 @@ def _fir(x, taps, start, out, half_width):
     """
     prod = np.empty(min(out.size, _SHIFT_CHUNK))
     for a in range(0, out.size, _SHIFT_CHUNK):
-        acc = out[a:a + _SHIFT_CHUNK]
+        acc = out[a : a + _SHIFT_CHUNK]
         acc[:] = 0.0
-        tmp = prod[:acc.size]
+        tmp = prod[: acc.size]
         for i, m in enumerate(range(-half_width + 1, half_width + 1)):
             s = start + a - m
-            np.multiply(x[s:s + acc.size], taps[i], out=tmp)
+            np.multiply(x[s : s + acc.size], taps[i], out=tmp)
             acc += tmp
 
 

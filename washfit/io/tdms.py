@@ -46,11 +46,11 @@ def _trailing_bytes(data):
     """Bytes after the last complete TDMS segment lead-in chain (a cut inside a lead-in)."""
     pos = 0
     while pos + 28 <= len(data):
-        if data[pos:pos + 4] != b"TDSm":
+        if data[pos : pos + 4] != b"TDSm":
             return 0  # npTDMS reports a broken chain itself
-        toc = int.from_bytes(data[pos + 4:pos + 8], "little", signed=True)
+        toc = int.from_bytes(data[pos + 4 : pos + 8], "little", signed=True)
         order = "big" if toc & (1 << 6) else "little"
-        next_offset = int.from_bytes(data[pos + 12:pos + 20], order)
+        next_offset = int.from_bytes(data[pos + 12 : pos + 20], order)
         if next_offset == 0xFFFFFFFFFFFFFFFF:
             return 0
         pos += 28 + next_offset
@@ -91,14 +91,16 @@ def read_tdms_raw(path):
     if kind == "empty":
         raise RunFormatError(path, "is empty (0 bytes), not a TDMS file")
     if kind != "tdms":
-        raise RunFormatError(path, f"is not a TDMS file: it should start with 'TDSm', found {describe_unknown(data)}")
+        raise RunFormatError(
+            path, f"is not a TDMS file: it should start with 'TDSm', found {describe_unknown(data)}"
+        )
     digest = hashlib.sha256(data).hexdigest()
     tdms, status, warned = _parse(path, data)
     properties = {str(k): _plain(v) for k, v in tdms.properties.items()}
     groups = {g.name: g for g in tdms.groups()}
     if GROUP not in groups:
         found = ", ".join(repr(g) for g in groups) or "none"
-        msg = (f"expected a group '{GROUP}' holding the channels, found groups: {found}")
+        msg = f"expected a group '{GROUP}' holding the channels, found groups: {found}"
         if not properties and not groups:
             msg += f" (no complete TDMS metadata in {len(data)} bytes: truncated?)"
         raise RunFormatError(path, msg, field=GROUP)
@@ -106,8 +108,17 @@ def read_tdms_raw(path):
     if status.incomplete_final_segment or warned or _trailing_bytes(data):
         flags.append("truncated")
     volts, cropped = _crop(path, data, status, volts, flags)
-    return RawRun(path=path, reader="tdms", properties=properties, headers=headers, volts=volts,
-                  sha256=digest, problems=problems, qc_flags=flags, cropped_samples=int(cropped))
+    return RawRun(
+        path=path,
+        reader="tdms",
+        properties=properties,
+        headers=headers,
+        volts=volts,
+        sha256=digest,
+        problems=problems,
+        qc_flags=flags,
+        cropped_samples=int(cropped),
+    )
 
 
 def _parse(path, data):
@@ -125,8 +136,11 @@ def _parse(path, data):
             tdms = TdmsFile.read(io.BytesIO(data))
             status = tdms.file_status
         except Exception as exc:  # noqa: BLE001  npTDMS raises many types on corrupt input
-            raise RunFormatError(path, f"cannot be parsed as TDMS (corrupt or truncated inside its metadata, "
-                                       f"{len(data)} bytes): {type(exc).__name__}: {exc}") from None
+            raise RunFormatError(
+                path,
+                f"cannot be parsed as TDMS (corrupt or truncated inside its metadata, "
+                f"{len(data)} bytes): {type(exc).__name__}: {exc}",
+            ) from None
         finally:
             for lg in loggers:
                 lg.removeFilter(handler)
@@ -142,8 +156,9 @@ def _channels(path, group):
         try:
             values = ch[:]
         except Exception as exc:  # noqa: BLE001  likewise, for a channel's data
-            raise RunFormatError(path, f"data cannot be read ({type(exc).__name__}: {exc})",
-                                 field=f"{GROUP}/{name}") from None
+            raise RunFormatError(
+                path, f"data cannot be read ({type(exc).__name__}: {exc})", field=f"{GROUP}/{name}"
+            ) from None
         values = np.asarray(values)
         if not (np.issubdtype(values.dtype, np.number) or values.dtype == bool):
             flags.append(f"skipped_channel_{name}")
@@ -177,9 +192,11 @@ def _crop(path, data, status, volts, flags):
         if common == 0:
             empty = [k for k, v in lengths.items() if v == 0]
             raise RunFormatError(
-                path, f"truncated: channel(s) {', '.join(empty)} have 0 samples while others have up to "
-                      f"{max(expected.values())} (file ends at byte {len(data)}); nothing common to crop to",
-                field=GROUP)
+                path,
+                f"truncated: channel(s) {', '.join(empty)} have 0 samples while others have up to "
+                f"{max(expected.values())} (file ends at byte {len(data)}); nothing common to crop to",
+                field=GROUP,
+            )
     return volts, cropped
 
 

@@ -20,8 +20,15 @@ from washfit.profiles.reader import read_table
 from washfit.profiles.spectrum import mode_figures, scan_modes, seam_jump
 from washfit.profiles.units import unit_name
 
-__all__ = ["DEFAULT_BAND", "FLAGS", "MAX_RMS_OVER_WAVELENGTH", "MIN_COVERAGE", "ScanResult",
-           "Settings", "analyze_scan"]
+__all__ = [
+    "DEFAULT_BAND",
+    "FLAGS",
+    "MAX_RMS_OVER_WAVELENGTH",
+    "MIN_COVERAGE",
+    "ScanResult",
+    "Settings",
+    "analyze_scan",
+]
 
 #: Default band of ripple wavenumbers (the laws' domain, as in washfit.freeplow). [m-1]
 DEFAULT_BAND = (10.0, 125.0)
@@ -112,9 +119,15 @@ def _pick(cli, meta, key):
 
 def _base_row(entry):
     meta = dict(entry.meta)
-    row = {"file": entry.file, "series": entry.series, "lap": entry.lap, "status": "failed",
-           "reason": entry.refused, "velocity": _float(meta.pop("velocity", None)),
-           "plow_mass": _float(meta.pop("plow_mass", None))}
+    row = {
+        "file": entry.file,
+        "series": entry.series,
+        "lap": entry.lap,
+        "status": "failed",
+        "reason": entry.refused,
+        "velocity": _float(meta.pop("velocity", None)),
+        "plow_mass": _float(meta.pop("plow_mass", None)),
+    }
     for key in ("position_unit", "height_unit", "track_length"):
         meta.pop(key, None)
     row["_extra"] = meta
@@ -127,33 +140,53 @@ def _check_heights(path, figs, scan):
     if rms <= MAX_RMS_OVER_WAVELENGTH * lam:
         return
     g = 1e-3 if rms * 1e-3 <= MAX_RMS_OVER_WAVELENGTH * lam else 1e-6
-    raise RunFormatError(path, f"band rms {rms:.4g} m is more than {MAX_RMS_OVER_WAVELENGTH:.0%} of the "
-                               f"dominant wavelength {lam:.4g} m: heights in the wrong unit? Read as "
-                               f"{scan.height_unit}; in {unit_name(scan.height_factor * g)} they would give "
-                               f"{rms * g:.4g} m: fix the header or give --height-unit", "height unit")
+    raise RunFormatError(
+        path,
+        f"band rms {rms:.4g} m is more than {MAX_RMS_OVER_WAVELENGTH:.0%} of the "
+        f"dominant wavelength {lam:.4g} m: heights in the wrong unit? Read as "
+        f"{scan.height_unit}; in {unit_name(scan.height_factor * g)} they would give "
+        f"{rms * g:.4g} m: fix the header or give --height-unit",
+        "height unit",
+    )
 
 
 def _no_band(path, k, band, scan):
     step = k[1] if k.size > 1 else float("nan")
-    return RunFormatError(path, f"no track mode in k = {band[0]:g}-{band[1]:g} m-1: the "
-                                f"{scan.track_length:.4g} m track (positions in {scan.position_unit}) has "
-                                f"modes every {step:.4g} m-1 up to {k[-1]:.4g} m-1", "band")
+    return RunFormatError(
+        path,
+        f"no track mode in k = {band[0]:g}-{band[1]:g} m-1: the "
+        f"{scan.track_length:.4g} m track (positions in {scan.position_unit}) has "
+        f"modes every {step:.4g} m-1 up to {k[-1]:.4g} m-1",
+        "band",
+    )
 
 
 def _measure(entry, settings, row):
     meta = entry.meta
     L = _pick(settings.track_length, meta, "track_length")
     table = read_table(entry.path)
-    scan = to_scan(table, _pick(settings.position_unit, meta, "position_unit"),
-                   _pick(settings.height_unit, meta, "height_unit"), None if L is None else _float(L))
-    row.update(track_length=scan.track_length, position_unit=scan.position_unit,
-               height_unit=scan.height_unit, n_points=int(table.position.size))
+    scan = to_scan(
+        table,
+        _pick(settings.position_unit, meta, "position_unit"),
+        _pick(settings.height_unit, meta, "height_unit"),
+        None if L is None else _float(L),
+    )
+    row.update(
+        track_length=scan.track_length,
+        position_unit=scan.position_unit,
+        height_unit=scan.height_unit,
+        n_points=int(table.position.size),
+    )
     k, A, prof, cov = scan_modes(scan.x, scan.h, scan.track_length, settings.n_bins)
     row["coverage"] = cov
     if cov < settings.min_coverage:
-        raise RunFormatError(entry.path, f"coverage {cov:.1%}: only that share of the track holds heights "
-                                         f"(NaN gaps, dropouts or a partial scan); the limit is "
-                                         f"{settings.min_coverage:.0%}", "coverage")
+        raise RunFormatError(
+            entry.path,
+            f"coverage {cov:.1%}: only that share of the track holds heights "
+            f"(NaN gaps, dropouts or a partial scan); the limit is "
+            f"{settings.min_coverage:.0%}",
+            "coverage",
+        )
     figs = mode_figures(k, A, settings.band)
     if figs is None:
         raise _no_band(entry.path, k, settings.band, scan)

@@ -28,9 +28,12 @@ def _unit(table, given, what, col):
         f = table.position_header_unit if col == 0 else table.height_header_unit
     if f is None:
         got = f"header {table.header[col]!r}" if table.header else "no header"
-        raise RunFormatError(table.path, f"the unit of the {what} column is unknown ({got}): put it in "
-                                         f"the header, e.g. '{what} [mm]', or give it explicitly",
-                             f"{what} unit")
+        raise RunFormatError(
+            table.path,
+            f"the unit of the {what} column is unknown ({got}): put it in "
+            f"the header, e.g. '{what} [mm]', or give it explicitly",
+            f"{what} unit",
+        )
     return f
 
 
@@ -75,23 +78,36 @@ def _files_and_laps(paths, laps):
             raise RunFormatError(paths, "scans refused:\n  " + "\n  ".join(bad), "lap")
         entries = sorted(disc.entries, key=lambda e: e.lap)
         if not entries:
-            raise RunFormatError(paths, "no profile tables (*.csv, *.txt, *.tsv, *.dat) in this folder")
+            raise RunFormatError(
+                paths, "no profile tables (*.csv, *.txt, *.tsv, *.dat) in this folder"
+            )
         return [e.path for e in entries], [e.lap for e in entries] if laps is None else laps
     paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
     if laps is None:
         disc = discover(paths)
         bad = [f"{e.file}: {e.refused or 'no lap in the name'}" for e in disc.entries if e.refused]
         if bad or len(disc.entries) != len(paths):
-            raise RunFormatError(paths[0], "lap numbers cannot be read from the names (give laps=):\n  "
-                                 + "\n  ".join(bad or [str(p) for p in paths]), "laps")
+            raise RunFormatError(
+                paths[0],
+                "lap numbers cannot be read from the names (give laps=):\n  "
+                + "\n  ".join(bad or [str(p) for p in paths]),
+                "laps",
+            )
         laps = [e.lap for e in disc.entries]
     if len(laps) != len(paths):
         raise RunFormatError(paths[0], f"{len(laps)} lap numbers for {len(paths)} scans", "laps")
     return paths, list(laps)
 
 
-def read_profile_scans(paths, position_unit=None, height_unit=None, track_length=None, laps=None,
-                       scene="free_flat", **attrs):
+def read_profile_scans(
+    paths,
+    position_unit=None,
+    height_unit=None,
+    track_length=None,
+    laps=None,
+    scene="free_flat",
+    **attrs,
+):
     """Read one profile scan per lap into a dataset for :func:`washfit.freeplow.analyze_free_run`.
 
     Parameters
@@ -135,23 +151,48 @@ def read_profile_scans(paths, position_unit=None, height_unit=None, track_length
             d = np.diff(np.sort(x))
             d = d[d > 0]
             if d.size == 0:
-                raise RunFormatError(p, "cannot infer the track length from the positions: give track_length",
-                                     "track_length")
+                raise RunFormatError(
+                    p,
+                    "cannot infer the track length from the positions: give track_length",
+                    "track_length",
+                )
             L = span + float(np.median(d))
         if span > L * (1 + TRACK_TOLERANCE):
-            raise RunFormatError(p, f"positions span {span:.6g} m, more than the track ({L:.6g} m, "
-                                    f"tolerance {TRACK_TOLERANCE:.1%})", "position")
+            raise RunFormatError(
+                p,
+                f"positions span {span:.6g} m, more than the track ({L:.6g} m, "
+                f"tolerance {TRACK_TOLERANCE:.1%})",
+                "position",
+            )
         xs.append(np.mod(x, L))
         hs.append(h - np.nanmean(h) if np.isfinite(h).any() else h)
         ls.append(np.full(x.size, int(n), dtype=np.int32))
     ds = xr.Dataset(
-        {"bed_behind": ("sample", np.concatenate(hs), {"units": "m", "long_name": "bed height after the lap",
-                                                     "symbol": "h_n"})},
-        coords={"x": ("sample", np.concatenate(xs), {"units": "m", "long_name": "track position"}),
-                "lap": ("sample", np.concatenate(ls), {"long_name": "lap after which the bed was scanned"})},
+        {
+            "bed_behind": (
+                "sample",
+                np.concatenate(hs),
+                {"units": "m", "long_name": "bed height after the lap", "symbol": "h_n"},
+            )
+        },
+        coords={
+            "x": ("sample", np.concatenate(xs), {"units": "m", "long_name": "track position"}),
+            "lap": (
+                "sample",
+                np.concatenate(ls),
+                {"long_name": "lap after which the bed was scanned"},
+            ),
+        },
     )
     ds.attrs.update({k: v for k, v in attrs.items() if v is not None})
-    ds.attrs.update({"scene": scene, "track_length": L, "reader": "profile_scan",
-                     "source_files": json.dumps([str(p) for p in paths]), "qc_flags": "[]"})
+    ds.attrs.update(
+        {
+            "scene": scene,
+            "track_length": L,
+            "reader": "profile_scan",
+            "source_files": json.dumps([str(p) for p in paths]),
+            "qc_flags": "[]",
+        }
+    )
     ds.attrs.setdefault("run_id", paths[0].stem)
     return ds

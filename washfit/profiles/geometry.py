@@ -83,14 +83,21 @@ def unit_factor(path, value, what):
     RunFormatError
         When the unit is unknown.
     """
-    if value is None or (isinstance(value, float) and math.isnan(value)) or str(value).strip() == "":
+    if (
+        value is None
+        or (isinstance(value, float) and math.isnan(value))
+        or str(value).strip() == ""
+    ):
         return None
     if isinstance(value, (int, float)):
         return float(value)
     f = length_factor(value)
     if f is None:
-        raise RunFormatError(path, f"unknown length unit {value!r} for the {what} column "
-                                   "(use m, cm, mm, um/µm or nm)", f"{what} unit")
+        raise RunFormatError(
+            path,
+            f"unknown length unit {value!r} for the {what} column (use m, cm, mm, um/µm or nm)",
+            f"{what} unit",
+        )
     return f
 
 
@@ -98,7 +105,9 @@ def _spacing(path, xr):
     d = np.diff(np.sort(xr))
     d = d[d > 0]
     if d.size == 0:
-        raise RunFormatError(path, "all positions are equal: not a scan along the track", "position")
+        raise RunFormatError(
+            path, "all positions are equal: not a scan along the track", "position"
+        )
     return float(np.median(d))
 
 
@@ -124,40 +133,65 @@ def _position_unit(table, given, L, span, step):
     head = table.header[0] if table.header else None
     hu = table.position_header_unit
     if given is not None:
-        flags = ["position_unit_overrides_header"] if hu is not None and abs(hu / given - 1) > 1e-9 else []
+        flags = (
+            ["position_unit_overrides_header"]
+            if hu is not None and abs(hu / given - 1) > 1e-9
+            else []
+        )
         return given, f"{unit_name(given)} (given)", flags
     if hu is not None:
         return hu, f"{unit_name(hu)} (header {head!r})", []
     if L is not None:
         fits = [f for f in _CANDIDATES if _fits_track(span, step, f, L)]
         if len(fits) == 1:
-            return fits[0], f"{unit_name(fits[0])} (from the track length)", ["position_unit_from_track_length"]
+            return (
+                fits[0],
+                f"{unit_name(fits[0])} (from the track length)",
+                ["position_unit_from_track_length"],
+            )
     got = f"header {head!r}" if head else "no header"
-    raise RunFormatError(path, f"the unit of the position column is unknown ({got}); its values span "
-                               f"{span:.6g} ({_meaning(span, step)}): give --position-unit, the "
-                               "manifest's position_unit, or a header like 'position [mm]'", "position unit")
+    raise RunFormatError(
+        path,
+        f"the unit of the position column is unknown ({got}); its values span "
+        f"{span:.6g} ({_meaning(span, step)}): give --position-unit, the "
+        "manifest's position_unit, or a header like 'position [mm]'",
+        "position unit",
+    )
 
 
 def _height_unit(table, given):
     head = table.header[1] if table.header and len(table.header) > 1 else None
     hu = table.height_header_unit
     if given is not None:
-        flags = ["height_unit_overrides_header"] if hu is not None and abs(hu / given - 1) > 1e-9 else []
+        flags = (
+            ["height_unit_overrides_header"]
+            if hu is not None and abs(hu / given - 1) > 1e-9
+            else []
+        )
         return given, f"{unit_name(given)} (given)", flags
     if hu is not None:
         return hu, f"{unit_name(hu)} (header {head!r})", []
     got = f"header {head!r}" if head else "no header"
-    raise RunFormatError(table.path, f"the unit of the height column is unknown ({got}): give "
-                                     "--height-unit, the manifest's height_unit, or a header like "
-                                     "'height [mm]'", "height unit")
+    raise RunFormatError(
+        table.path,
+        f"the unit of the height column is unknown ({got}): give "
+        "--height-unit, the manifest's height_unit, or a header like "
+        "'height [mm]'",
+        "height unit",
+    )
 
 
 def _alternatives(span, step, f, L=None):
-    good = [g for g in _CANDIDATES if g != f and (_fits_track(span, step, g, L) if L else
-                                                  g in _plausible(span, step))]
+    good = [
+        g
+        for g in _CANDIDATES
+        if g != f and (_fits_track(span, step, g, L) if L else g in _plausible(span, step))
+    ]
     if not good:
         return "no length unit makes it a plausible track"
-    return "; ".join(f"in {unit_name(g)} they would make a {(span + step) * g:.4g} m track" for g in good)
+    return "; ".join(
+        f"in {unit_name(g)} they would make a {(span + step) * g:.4g} m track" for g in good
+    )
 
 
 def _track_length(table, f, source, L, span, step):
@@ -165,16 +199,24 @@ def _track_length(table, f, source, L, span, step):
     if L is None:
         L_inf = (span + step) * f
         if not TRACK_RANGE[0] <= L_inf <= TRACK_RANGE[1]:
-            raise RunFormatError(path, f"inferred track length {L_inf:.4g} m (positions span {span:.6g} "
-                                       f"{unit_name(f)}, unit {source}) is outside the plausible "
-                                       f"{TRACK_RANGE[0]:g}-{TRACK_RANGE[1]:g} m of a sand track; "
-                                       f"{_alternatives(span, step, f)}", "position unit")
+            raise RunFormatError(
+                path,
+                f"inferred track length {L_inf:.4g} m (positions span {span:.6g} "
+                f"{unit_name(f)}, unit {source}) is outside the plausible "
+                f"{TRACK_RANGE[0]:g}-{TRACK_RANGE[1]:g} m of a sand track; "
+                f"{_alternatives(span, step, f)}",
+                "position unit",
+            )
         return L_inf
     if span * f > L * (1 + TRACK_TOLERANCE) or (span + step) * f < 0.5 * L:
         what = "more than" if span * f > L else "less than half of"
-        raise RunFormatError(path, f"positions span {span * f:.6g} m (unit {source}), {what} the "
-                                   f"track length {L:.6g} m (tolerance {TRACK_TOLERANCE:.1%}); "
-                                   f"{_alternatives(span, step, f, L)}", "position unit")
+        raise RunFormatError(
+            path,
+            f"positions span {span * f:.6g} m (unit {source}), {what} the "
+            f"track length {L:.6g} m (tolerance {TRACK_TOLERANCE:.1%}); "
+            f"{_alternatives(span, step, f, L)}",
+            "position unit",
+        )
     return L
 
 
@@ -203,9 +245,15 @@ def to_scan(table, position_unit=None, height_unit=None, track_length=None):
     path = table.path
     pu_given = unit_factor(path, position_unit, "position")
     hu_given = unit_factor(path, height_unit, "height")
-    L = None if track_length is None or not math.isfinite(float(track_length)) else float(track_length)
+    L = (
+        None
+        if track_length is None or not math.isfinite(float(track_length))
+        else float(track_length)
+    )
     if L is not None and L <= 0:
-        raise RunFormatError(path, f"track length must be > 0, got {track_length!r}", "track_length")
+        raise RunFormatError(
+            path, f"track length must be > 0, got {track_length!r}", "track_length"
+        )
     xr = table.position
     span = float(xr.max() - xr.min())
     step = _spacing(path, xr)
@@ -215,5 +263,13 @@ def to_scan(table, position_unit=None, height_unit=None, track_length=None):
     x = np.mod(xr * pf, L)
     if np.any(np.diff(xr) < 0):
         flags.append("rows_not_sorted")
-    return Scan(x=x, h=table.height * hf, track_length=L, spacing=step * pf, position_unit=psrc,
-                height_unit=hsrc, flags=flags + hflags, height_factor=hf)
+    return Scan(
+        x=x,
+        h=table.height * hf,
+        track_length=L,
+        spacing=step * pf,
+        position_unit=psrc,
+        height_unit=hsrc,
+        flags=flags + hflags,
+        height_factor=hf,
+    )

@@ -70,29 +70,45 @@ def scan_lines(path, position_unit=None, height_unit=None, track_length=None):
     path = Path(path)
     t = read_table(path)
     head = " | ".join(t.header) if t.header else "none"
-    units = [unit_name(u) if u else "not named" for u in (t.position_header_unit, t.height_header_unit)]
-    lines = [f"lab profile scan {path.name}  (analyse scans with: washfit profiles INPUT... --out OUT)",
-             (f"  table    {t.position.size} rows from line {t.first_data_line}, {t.n_columns} columns, "
-             f"{t.delimiter}-separated, decimal '{t.decimal}'"),
-             f"  header   {head}; units: position {units[0]}, height {units[1]}",
-             (f"  values   position [{t.position.min():.6g}, {t.position.max():.6g}], height "
-             f"{int(np.isnan(t.height).sum())} missing")]
+    units = [
+        unit_name(u) if u else "not named" for u in (t.position_header_unit, t.height_header_unit)
+    ]
+    lines = [
+        f"lab profile scan {path.name}  (analyse scans with: washfit profiles INPUT... --out OUT)",
+        (
+            f"  table    {t.position.size} rows from line {t.first_data_line}, {t.n_columns} columns, "
+            f"{t.delimiter}-separated, decimal '{t.decimal}'"
+        ),
+        f"  header   {head}; units: position {units[0]}, height {units[1]}",
+        (
+            f"  values   position [{t.position.min():.6g}, {t.position.max():.6g}], height "
+            f"{int(np.isnan(t.height).sum())} missing"
+        ),
+    ]
     disc = discover([path])
     entry = disc.entries[0] if disc.entries else None
     if entry is None:
-        return lines + [f"  lap      none: {disc.ignored[0][1] if disc.ignored else 'not a scan name'}"]
+        return lines + [
+            f"  lap      none: {disc.ignored[0][1] if disc.ignored else 'not a scan name'}"
+        ]
     lines.append(f"  lap      {entry.lap if entry.lap is not None else 'none: ' + entry.refused}")
-    res = analyze_scan(entry, Settings(position_unit=position_unit, height_unit=height_unit,
-                                       track_length=track_length))
+    res = analyze_scan(
+        entry,
+        Settings(position_unit=position_unit, height_unit=height_unit, track_length=track_length),
+    )
     r = res.row
     if r["status"] == "failed" and not entry.refused:
         return lines + [f"  analysis failed: {r['reason']}"]
     if entry.refused:
         return lines
     return lines + [
-        (f"  track    L = {r['track_length']:.6g} m (positions in {r['position_unit']}), coverage "
-        f"{r['coverage']:.1%}"),
-        (f"  modes    dominant j = {r['dominant_mode']} (λ = {r['dominant_wavelength']:.4g} m, |A| = "
-        f"{r['dominant_amplitude']:.4g} m), band rms {r['band_rms']:.4g} m, second j = {r['second_mode']}"),
+        (
+            f"  track    L = {r['track_length']:.6g} m (positions in {r['position_unit']}), coverage "
+            f"{r['coverage']:.1%}"
+        ),
+        (
+            f"  modes    dominant j = {r['dominant_mode']} (λ = {r['dominant_wavelength']:.4g} m, |A| = "
+            f"{r['dominant_amplitude']:.4g} m), band rms {r['band_rms']:.4g} m, second j = {r['second_mode']}"
+        ),
         f"  status   {r['status']}" + (f": {r['reason']}" if r["reason"] else ""),
     ]

@@ -29,21 +29,32 @@ from pathlib import Path
 from washfit.errors import RunFormatError
 from washfit.profiles.reader import SPREADSHEET_SUFFIXES, TABLE_SUFFIXES
 
-__all__ = ["DEFAULT_LAP_PATTERN", "MANIFEST_COLUMNS", "Discovery", "ScanEntry", "discover",
-           "is_manifest"]
+__all__ = [
+    "DEFAULT_LAP_PATTERN",
+    "MANIFEST_COLUMNS",
+    "Discovery",
+    "ScanEntry",
+    "discover",
+    "is_manifest",
+]
 
 #: The default rule, as a regular expression on the name without extension.
 DEFAULT_LAP_PATTERN = r"^(?P<prefix>\D*?)(?P<lap>\d+)$"
 #: Manifest columns washfit reads (canonical name: accepted spellings).
 MANIFEST_COLUMNS = {
-    "file": ("file",), "lap": ("lap",), "series": ("series",),
+    "file": ("file",),
+    "lap": ("lap",),
+    "series": ("series",),
     "velocity": ("velocity [m s-1]", "velocity", "velocity [m/s]"),
     "plow_mass": ("plow_mass [kg]", "plow_mass"),
-    "position_unit": ("position_unit",), "height_unit": ("height_unit",),
+    "position_unit": ("position_unit",),
+    "height_unit": ("height_unit",),
     "track_length": ("track_length [m]", "track_length"),
 }
-_FIX_LAP = ("rename it to end with its lap number, give --lap-pattern, or list it in a manifest "
-            "(columns file, lap)")
+_FIX_LAP = (
+    "rename it to end with its lap number, give --lap-pattern, or list it in a manifest "
+    "(columns file, lap)"
+)
 
 
 @dataclass
@@ -145,8 +156,9 @@ def _read_manifest(path, disc):
 
     path = Path(path)
     try:
-        frame = pd.read_csv(path, sep=None, engine="python", dtype=str, keep_default_na=False,
-                            encoding="utf-8-sig")
+        frame = pd.read_csv(
+            path, sep=None, engine="python", dtype=str, keep_default_na=False, encoding="utf-8-sig"
+        )
     except (ValueError, OSError, pd.errors.ParserError) as exc:
         raise RunFormatError(path, f"cannot read the scan manifest: {exc}") from None
     cols = _canonical(frame.columns)
@@ -162,11 +174,17 @@ def _read_manifest(path, disc):
         meta.update({str(c).strip(): row[c] for c in frame.columns if c not in known})
         series = str(row[cols["series"]]).strip() if "series" in cols else ""
         if not series:
-            series = f.parent.relative_to(path.parent).as_posix() if f.parent != path.parent else path.parent.name
+            series = (
+                f.parent.relative_to(path.parent).as_posix()
+                if f.parent != path.parent
+                else path.parent.name
+            )
         entry = ScanEntry(f, rel, series, lap, meta)
         if lap is None:
-            entry.refused = (f"manifest {path.name} line {i + 2}: lap {row[cols['lap']]!r} is not a "
-                             "whole number >= 0")
+            entry.refused = (
+                f"manifest {path.name} line {i + 2}: lap {row[cols['lap']]!r} is not a "
+                "whole number >= 0"
+            )
         elif not f.is_file():
             entry.refused = f"manifest {path.name} line {i + 2}: no such file {rel!r}"
         disc.entries.append(entry)
@@ -187,7 +205,11 @@ def _name_lap(stem, pattern):
     mt = re.search(pattern, stem)
     if mt is None:
         return None, ""
-    grp = mt.group("lap") if "lap" in mt.re.groupindex else (mt.group(1) if mt.re.groups else mt.group(0))
+    grp = (
+        mt.group("lap")
+        if "lap" in mt.re.groupindex
+        else (mt.group(1) if mt.re.groups else mt.group(0))
+    )
     lap = _lap_int(grp)
     if lap is None:
         return None, f"--lap-pattern matched {grp!r}, not a whole number: fix the pattern"
@@ -215,8 +237,17 @@ def _classify(p, disc, pattern, root, stems):
         if (p.parent, p.stem) in stems:
             disc.ignored.append((rel, "spreadsheet twin of a text scan (derived file)"))
         else:
-            disc.entries.append(ScanEntry(p, rel, series, None, refused=(
-                f"a spreadsheet ({p.suffix}) is not read: export it as CSV or TXT (position, height)")))
+            disc.entries.append(
+                ScanEntry(
+                    p,
+                    rel,
+                    series,
+                    None,
+                    refused=(
+                        f"a spreadsheet ({p.suffix}) is not read: export it as CSV or TXT (position, height)"
+                    ),
+                )
+            )
         return
     if suf not in TABLE_SUFFIXES:
         disc.ignored.append((rel, f"not a scan table ({p.suffix or 'no extension'})"))
@@ -234,8 +265,12 @@ def _not_listed(folder, disc):
     # Scan-like files under a manifest's folder that no manifest lists: named, not read.
     listed = {e.path.resolve() for e in disc.entries} | {Path(m).resolve() for m in disc.manifests}
     for q in sorted(folder.rglob("*")):
-        if (q.is_file() and not q.name.startswith(".") and q.resolve() not in listed
-                and q.suffix.lower() in TABLE_SUFFIXES + SPREADSHEET_SUFFIXES):
+        if (
+            q.is_file()
+            and not q.name.startswith(".")
+            and q.resolve() not in listed
+            and q.suffix.lower() in TABLE_SUFFIXES + SPREADSHEET_SUFFIXES
+        ):
             disc.ignored.append((q.relative_to(folder).as_posix(), "not listed in the manifest"))
 
 
@@ -248,8 +283,10 @@ def _refuse_duplicates(entries):
         if len(group) > 1:
             names = ", ".join(e.file for e in group)
             for e in group:
-                e.refused = (f"{len(group)} files for lap {lap} of series {series!r} ({names}): keep one, "
-                             "or list them in a manifest with their own laps or series")
+                e.refused = (
+                    f"{len(group)} files for lap {lap} of series {series!r} ({names}): keep one, "
+                    "or list them in a manifest with their own laps or series"
+                )
 
 
 def discover(inputs, lap_pattern=None):

@@ -25,9 +25,21 @@ from washfit.results import (
     write_profile_table,
 )
 
-__all__ = ["OUTPUT_FILES", "SCANS_CSV", "SCAN_COLUMNS", "SCAN_UNITS", "SERIES_COLUMNS", "SERIES_CSV",
-           "SERIES_UNITS", "SPECTRA_JSON", "SUMMARY_JSON", "scans_frame", "series_frame",
-           "spectra_record", "write_outputs"]
+__all__ = [
+    "OUTPUT_FILES",
+    "SCANS_CSV",
+    "SCAN_COLUMNS",
+    "SCAN_UNITS",
+    "SERIES_COLUMNS",
+    "SERIES_CSV",
+    "SERIES_UNITS",
+    "SPECTRA_JSON",
+    "SUMMARY_JSON",
+    "scans_frame",
+    "series_frame",
+    "spectra_record",
+    "write_outputs",
+]
 
 SCANS_CSV, SERIES_CSV = "scans.csv", "series.csv"
 SUMMARY_JSON, SPECTRA_JSON = ProfilesSummary.FILE, ProfileSpectra.FILE
@@ -105,10 +117,17 @@ def _scan_record(r, k_max):
     prof, step = _thin(r.profile)
     L = r.row["track_length"]
     keep = (r.k > 0) & (r.k <= k_max)
-    return {"file": r.row["file"], "lap": r.row["lap"], "track_length": L,
-            "x": ((np.arange(prof.size) + 0.5) * step * L / r.profile.size).tolist(),
-            "height": prof.tolist(), "k": r.k[keep].tolist(), "amplitude": np.abs(r.A[keep]).tolist(),
-            "dominant_mode": r.row["dominant_mode"], "noise_floor": r.row["noise_floor"]}
+    return {
+        "file": r.row["file"],
+        "lap": r.row["lap"],
+        "track_length": L,
+        "x": ((np.arange(prof.size) + 0.5) * step * L / r.profile.size).tolist(),
+        "height": prof.tolist(),
+        "k": r.k[keep].tolist(),
+        "amplitude": np.abs(r.A[keep]).tolist(),
+        "dominant_mode": r.row["dominant_mode"],
+        "noise_floor": r.row["noise_floor"],
+    }
 
 
 def spectra_record(series_rows, results, band):
@@ -140,8 +159,11 @@ def spectra_record(series_rows, results, band):
     for row in series_rows:
         scans = sorted(by[row["series"]], key=lambda r: r.row["lap"])
         fixed = [int(j) for j in row["fixed_modes"].split(";") if j]
-        out[row["series"]] = {"fixed_modes": fixed, "first": _scan_record(scans[0], 1.5 * band[1]),
-                              "last": _scan_record(scans[-1], 1.5 * band[1])}
+        out[row["series"]] = {
+            "fixed_modes": fixed,
+            "first": _scan_record(scans[0], 1.5 * band[1]),
+            "last": _scan_record(scans[-1], 1.5 * band[1]),
+        }
     return ProfileSpectra(band=[float(b) for b in band], series=out)
 
 

@@ -33,7 +33,9 @@ SPREADSHEET_SUFFIXES = (".xlsx", ".xlsm", ".xls", ".ods")
 _NA = ["nan", "NaN", "NAN", "-nan", "-NaN", "NA", "n/a", "N/A", "null", "NULL", ""]
 _COMMENT = ("#", "%", "//")
 _DELIMS = {"tab": "\t", "semicolon": ";", "comma": ",", "whitespace": None}
-_NUMBER = re.compile(r"^[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?$|^[+-]?(nan|inf)$", re.IGNORECASE)
+_NUMBER = re.compile(
+    r"^[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?$|^[+-]?(nan|inf)$", re.IGNORECASE
+)
 
 
 @dataclass(frozen=True)
@@ -101,8 +103,11 @@ def _detect(line):
                 return delim, ("," if any("," in c for c in cells) else ".")
             return None
     ws = s.split()
-    if (len(ws) >= 2 and all(_is_number(c) and not c.endswith(",") for c in ws[:2])
-            and ws[0] not in _NA):
+    if (
+        len(ws) >= 2
+        and all(_is_number(c) and not c.endswith(",") for c in ws[:2])
+        and ws[0] not in _NA
+    ):
         # "0,25 1,5": whitespace-separated with decimal commas.
         return "whitespace", ("," if any("," in c for c in ws) else ".")
     cells = [c.strip() for c in s.split(",")]
@@ -123,7 +128,7 @@ def _header_cells(line, delim, n):
         cells = toks
     else:
         cells = [c.strip() for c in line.split(_DELIMS[delim])]
-    return tuple(cells[:max(n, 2)])
+    return tuple(cells[: max(n, 2)])
 
 
 def _unit_row(cells):
@@ -148,7 +153,9 @@ def _locate(path, lines):
                 header = _header_cells(pre[0], delim, n)
                 if len(pre) > 1 and _unit_row(_header_cells(pre[-1], delim, n)):
                     units = _header_cells(pre[-1], delim, n)
-                    header = tuple(f"{a} [{b.strip().strip('[]()')}]" for a, b in zip(header, units))
+                    header = tuple(
+                        f"{a} [{b.strip().strip('[]()')}]" for a, b in zip(header, units)
+                    )
             return i, delim, dec, n, header
         pre.append(s)
         if len(pre) > 20:
@@ -190,8 +197,11 @@ def _check_fields(path, lines, start, delim, n):
     if bad is None:
         return
     lineno = _line_number(lines, start, bad)
-    raise RunFormatError(path, f"line {lineno}: {counts[bad]} field(s) where the table has {n} "
-                               f"({delim}-separated): {data[bad].strip()[:60]!r}")
+    raise RunFormatError(
+        path,
+        f"line {lineno}: {counts[bad]} field(s) where the table has {n} "
+        f"({delim}-separated): {data[bad].strip()[:60]!r}",
+    )
 
 
 def _bad_cell(path, lines, start, delim, dec):
@@ -204,7 +214,9 @@ def _bad_cell(path, lines, start, delim, dec):
                 float(c.replace(",", ".") if dec == "," else c)
             except ValueError:
                 lineno = _line_number(lines, start, k)
-                return RunFormatError(path, f"line {lineno}: not a number: {c!r} in {ln.strip()[:60]!r}")
+                return RunFormatError(
+                    path, f"line {lineno}: not a number: {c!r} in {ln.strip()[:60]!r}"
+                )
     return RunFormatError(path, "a value is not a number")  # pragma: no cover
 
 
@@ -246,8 +258,9 @@ def _parse(path, text, start, delim, dec, n):
         _check_fields(path, lines, start, delim, n)
     sep = _DELIMS[delim] if delim != "whitespace" else r"\s+"
     try:
-        frame = pd.read_csv(io.StringIO(body), sep=sep, header=None, decimal=dec, dtype=float,
-                            engine="c")
+        frame = pd.read_csv(
+            io.StringIO(body), sep=sep, header=None, decimal=dec, dtype=float, engine="c"
+        )
     except (ValueError, pd.errors.ParserError):
         lines = lines or text.split("\n")
         _check_fields(path, lines, start, delim, n)
@@ -256,8 +269,11 @@ def _parse(path, text, start, delim, dec, n):
     bad = np.flatnonzero(~np.isfinite(a[:, 0]))
     if bad.size:
         lineno = _line_number(lines or text.split("\n"), start, int(bad[0]))
-        raise RunFormatError(path, f"line {lineno}: the position is missing or not finite "
-                                   f"({bad.size} row(s) like it)", "position")
+        raise RunFormatError(
+            path,
+            f"line {lineno}: the position is missing or not finite ({bad.size} row(s) like it)",
+            "position",
+        )
     return a
 
 
@@ -281,8 +297,11 @@ def read_table(path):
     """
     path = Path(path)
     if path.suffix.lower() in SPREADSHEET_SUFFIXES:
-        raise RunFormatError(path, f"a spreadsheet ({path.suffix}) is not read: export the sheet as CSV "
-                                   "or TXT (two columns: position, height) and give that file instead")
+        raise RunFormatError(
+            path,
+            f"a spreadsheet ({path.suffix}) is not read: export the sheet as CSV "
+            "or TXT (two columns: position, height) and give that file instead",
+        )
     text = _read_text(path)
     # The header and the first data line lie in the first lines: split only those.
     head = text.split("\n") if len(text) <= 8192 else text[:8192].split("\n")[:-1]
@@ -290,6 +309,15 @@ def read_table(path):
     a = _parse(path, text, start, delim, dec, n)
     pu = header_unit(header[0]) if header else None
     hu = header_unit(header[1]) if header and len(header) > 1 else None
-    return RawTable(path=path, position=a[:, 0], height=a[:, 1], header=header,
-                    position_header_unit=pu, height_header_unit=hu, delimiter=delim, decimal=dec,
-                    n_columns=n, first_data_line=start + 1)
+    return RawTable(
+        path=path,
+        position=a[:, 0],
+        height=a[:, 1],
+        header=header,
+        position_header_unit=pu,
+        height_header_unit=hu,
+        delimiter=delim,
+        decimal=dec,
+        n_columns=n,
+        first_data_line=start + 1,
+    )

@@ -68,45 +68,110 @@ def load_profiles(folder):
     for name in (SCANS_CSV, SUMMARY_JSON):
         if not (folder / name).is_file():
             raise ReportInputError(f"{folder}: no {name} (not a washfit profiles output folder)")
-    series = read_profile_table(folder / SERIES_CSV) if (folder / SERIES_CSV).is_file() else pd.DataFrame()
+    series = (
+        read_profile_table(folder / SERIES_CSV)
+        if (folder / SERIES_CSV).is_file()
+        else pd.DataFrame()
+    )
     spectra = folder / SPECTRA_JSON
-    return ProfilesResults(folder, read_profile_table(folder / SCANS_CSV), series,
-                           ProfilesSummary.read(folder / SUMMARY_JSON),
-                           ProfileSpectra.read(spectra) if spectra.is_file() else ProfileSpectra())
+    return ProfilesResults(
+        folder,
+        read_profile_table(folder / SCANS_CSV),
+        series,
+        ProfilesSummary.read(folder / SUMMARY_JSON),
+        ProfileSpectra.read(spectra) if spectra.is_file() else ProfileSpectra(),
+    )
 
 
 def _pm(v, e, digits=3):
     if v is None or not math.isfinite(float(v)):
         return ""
-    return f"{float(v):.{digits}g} ± {float(e):.2g}" if e is not None and math.isfinite(float(e)) else _s(v)
+    return (
+        f"{float(v):.{digits}g} ± {float(e):.2g}"
+        if e is not None and math.isfinite(float(e))
+        else _s(v)
+    )
 
 
 def _series_table(res):
     rows, cls = [], []
     for _, r in res.series.iterrows():
-        rows.append([str(r["series"]), _s(r["velocity"]), _s(r["plow_mass"]), f"{r['first_lap']}–{r['last_lap']}",
-                     _s(r["n_scans"]), _pm(r["sigma_mode"], r["sigma_mode_stderr"]),
-                     _pm(r["sigma_band"], r["sigma_band_stderr"]), _s(r["wavelength_first"]),
-                     _s(r["wavelength_last"]), r["fixed_modes"].replace(";", ", "), _flags(r["flags"])])
+        rows.append(
+            [
+                str(r["series"]),
+                _s(r["velocity"]),
+                _s(r["plow_mass"]),
+                f"{r['first_lap']}–{r['last_lap']}",
+                _s(r["n_scans"]),
+                _pm(r["sigma_mode"], r["sigma_mode_stderr"]),
+                _pm(r["sigma_band"], r["sigma_band_stderr"]),
+                _s(r["wavelength_first"]),
+                _s(r["wavelength_last"]),
+                r["fixed_modes"].replace(";", ", "),
+                _flags(r["flags"]),
+            ]
+        )
         cls.append("warn" if r["flags"] else "")
     u = SERIES_UNITS
-    return Table("Series (series.csv)", ["series", f"v [{u['velocity']}]", f"m [{u['plow_mass']}]", "laps",
-                                         "scans", "σ mode / lap", "σ band / lap", "λ first [m]",
-                                         "λ last [m]", "fixed modes j", "flags"], rows, row_class=cls,
-                 note="σ ± one standard error from the scans' noise floors; λ = L/j of the dominant mode.")
+    return Table(
+        "Series (series.csv)",
+        [
+            "series",
+            f"v [{u['velocity']}]",
+            f"m [{u['plow_mass']}]",
+            "laps",
+            "scans",
+            "σ mode / lap",
+            "σ band / lap",
+            "λ first [m]",
+            "λ last [m]",
+            "fixed modes j",
+            "flags",
+        ],
+        rows,
+        row_class=cls,
+        note="σ ± one standard error from the scans' noise floors; λ = L/j of the dominant mode.",
+    )
 
 
 def _scans_table(res):
     rows, cls = [], []
     for _, r in res.scans.iterrows():
         f, ser = str(r["file"]), str(r["series"])
-        rows.append([Path(f).name if Path(f).parent.name == ser else f, ser, _s(r["lap"]), str(r["status"]),
-                     _s(r["dominant_mode"]), _s(r["dominant_wavelength"]), _s(r["dominant_amplitude"] * 1e3),
-                     _s(r["band_rms"] * 1e3), _s(r["coverage"], 3), _flags(r["flags"]),
-                     r["reason"] if r["status"] == "failed" else ""])
+        rows.append(
+            [
+                Path(f).name if Path(f).parent.name == ser else f,
+                ser,
+                _s(r["lap"]),
+                str(r["status"]),
+                _s(r["dominant_mode"]),
+                _s(r["dominant_wavelength"]),
+                _s(r["dominant_amplitude"] * 1e3),
+                _s(r["band_rms"] * 1e3),
+                _s(r["coverage"], 3),
+                _flags(r["flags"]),
+                r["reason"] if r["status"] == "failed" else "",
+            ]
+        )
         cls.append({"failed": "fail", "warn": "warn"}.get(str(r["status"]), ""))
-    return Table("Scans (scans.csv)", ["file (in its series' folder)", "series", "lap", "status", "j", "λ [m]", "|A_j| [mm]",
-                                       "band rms [mm]", "coverage", "flags", "reason"], rows, row_class=cls)
+    return Table(
+        "Scans (scans.csv)",
+        [
+            "file (in its series' folder)",
+            "series",
+            "lap",
+            "status",
+            "j",
+            "λ [m]",
+            "|A_j| [mm]",
+            "band rms [mm]",
+            "coverage",
+            "flags",
+            "reason",
+        ],
+        rows,
+        row_class=cls,
+    )
 
 
 def profiles_sections(res):
@@ -127,27 +192,54 @@ def profiles_sections(res):
     """
     s = res.summary
     c = s.counts
-    main = Section("scans", "Series and scans", lines=[
-        (f"{sum(c.values())} scans: {c.get('ok', 0)} ok, {c.get('warn', 0)} with warnings, "
-        f"{c.get('failed', 0)} failed; {len(res.series)} series with a growth rate.")] + list(s.notes))
+    main = Section(
+        "scans",
+        "Series and scans",
+        lines=[
+            (
+                f"{sum(c.values())} scans: {c.get('ok', 0)} ok, {c.get('warn', 0)} with warnings, "
+                f"{c.get('failed', 0)} failed; {len(res.series)} series with a growth rate."
+            )
+        ]
+        + list(s.notes),
+    )
     if len(res.series):
         main.tables.append(_series_table(res))
     if len(res.scans):
         main.tables.append(_scans_table(res))
     ign = s.ignored
     if ign:
-        main.tables.append(Table("Files ignored", ["file", "why"], [[f["file"], f["reason"]] for f in ign]))
-    defs = Section("definitions", "Definitions and criteria", lines=[
-        "Modes are the track's own, k_j = 2πj/L over one closed lap: no window, no detrend.",
-    ])
-    defs.tables.append(Table("Criteria", ["what", "criterion"],
-                             [[k, v] for k, v in sorted(s.criteria.items())]))
-    prov = Section("provenance", "Provenance", lines=[
-        (f"washfit {s.washfit_version or washfit.__version__}; inputs: {', '.join(s.inputs)}; "
-         f"manifests: {', '.join(s.manifests) or 'none'}."),
-        "Settings: " + ", ".join(f"{k} = {v}" for k, v in sorted(s.settings.items())) + "."])
-    prov.tables.append(Table("Input files", ["file", "status", "sha256"],
-                             [[f["file"], f["status"], f["sha256"] or ""] for f in s.files]))
+        main.tables.append(
+            Table("Files ignored", ["file", "why"], [[f["file"], f["reason"]] for f in ign])
+        )
+    defs = Section(
+        "definitions",
+        "Definitions and criteria",
+        lines=[
+            "Modes are the track's own, k_j = 2πj/L over one closed lap: no window, no detrend.",
+        ],
+    )
+    defs.tables.append(
+        Table("Criteria", ["what", "criterion"], [[k, v] for k, v in sorted(s.criteria.items())])
+    )
+    prov = Section(
+        "provenance",
+        "Provenance",
+        lines=[
+            (
+                f"washfit {s.washfit_version or washfit.__version__}; inputs: {', '.join(s.inputs)}; "
+                f"manifests: {', '.join(s.manifests) or 'none'}."
+            ),
+            "Settings: " + ", ".join(f"{k} = {v}" for k, v in sorted(s.settings.items())) + ".",
+        ],
+    )
+    prov.tables.append(
+        Table(
+            "Input files",
+            ["file", "status", "sha256"],
+            [[f["file"], f["status"], f["sha256"] or ""] for f in s.files],
+        )
+    )
     return {"scans": main, "definitions": defs, "provenance": prov}
 
 
@@ -157,9 +249,11 @@ def _key_lines(res):
         return ["No series has two usable scans: no growth rate."]
     out = []
     for _, r in ser.head(6).iterrows():
-        out.append(f"{r['series']}: σ = {_pm(r['sigma_mode'], r['sigma_mode_stderr'])} per lap "
-                   f"(laps {r['first_lap']}–{r['last_lap']}), λ = {_s(r['wavelength_last'])} m"
-                   + (" — likely saturated: σ is a lower bound" if "saturated" in r["flags"] else ""))
+        out.append(
+            f"{r['series']}: σ = {_pm(r['sigma_mode'], r['sigma_mode_stderr'])} per lap "
+            f"(laps {r['first_lap']}–{r['last_lap']}), λ = {_s(r['wavelength_last'])} m"
+            + (" — likely saturated: σ is a lower bound" if "saturated" in r["flags"] else "")
+        )
     if len(ser) > 6:
         out.append(f"… and {len(ser) - 6} more series (table below).")
     return out
@@ -186,20 +280,43 @@ def render_profiles_html(res, figures):
 
     figs = []
     for f in figures:
-        entry = {"key": f.key, "title": f.title, "ok": f.ok, "caption": f.caption, "reason": f.reason}
+        entry = {
+            "key": f.key,
+            "title": f.title,
+            "ok": f.ok,
+            "caption": f.caption,
+            "reason": f.reason,
+        }
         if f.ok:
             png, w, h = figure_png(f.figure)
-            entry.update(src="data:image/png;base64," + base64.b64encode(png).decode("ascii"), width=w, height=h)
+            entry.update(
+                src="data:image/png;base64," + base64.b64encode(png).decode("ascii"),
+                width=w,
+                height=h,
+            )
         figs.append(entry)
     sections = profiles_sections(res)
-    toc = [{"key": "scans", "title": sections["scans"].title, "children": []},
-           {"key": "figures", "title": "Figures", "children": figs},
-           {"key": "definitions", "title": sections["definitions"].title, "children": []},
-           {"key": "provenance", "title": sections["provenance"].title, "children": []}]
+    toc = [
+        {"key": "scans", "title": sections["scans"].title, "children": []},
+        {"key": "figures", "title": "Figures", "children": figs},
+        {"key": "definitions", "title": sections["definitions"].title, "children": []},
+        {"key": "provenance", "title": sections["provenance"].title, "children": []},
+    ]
     c = res.summary.counts
-    return _environment().get_template("profiles.html.j2").render(
-        title=TITLE, version=washfit.__version__, inputs=", ".join(res.summary.inputs),
-        counts=c, key_lines=_key_lines(res), toc=toc, sections=sections, figures=figs)
+    return (
+        _environment()
+        .get_template("profiles.html.j2")
+        .render(
+            title=TITLE,
+            version=washfit.__version__,
+            inputs=", ".join(res.summary.inputs),
+            counts=c,
+            key_lines=_key_lines(res),
+            toc=toc,
+            sections=sections,
+            figures=figs,
+        )
+    )
 
 
 def write_profiles_pdf(res, path, figures):
@@ -233,7 +350,9 @@ def write_profiles_pdf(res, path, figures):
         out += [(f"{t[:90]:<92}{page_of[k]:>4}", "toc") for k, t in page_of["order"]]
         missing = [f for f in figures if not f.ok]
         if missing:
-            out += [("", ""), ("Figures left out", "h3")] + [(f"- {f.title}: {f.reason}", "p") for f in missing]
+            out += [("", ""), ("Figures left out", "h3")] + [
+                (f"- {f.title}: {f.reason}", "p") for f in missing
+            ]
         return out
 
     return pdf.write_parts(path, parts, title_lines, title=TITLE, name="profiles report")

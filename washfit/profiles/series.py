@@ -38,8 +38,15 @@ from washfit.freeplow import fit_growth
 from washfit.profiles.geometry import TRACK_TOLERANCE
 from washfit.profiles.spectrum import band_indices
 
-__all__ = ["FIXED_MIN_SNR", "FIXED_TOLERANCE", "FIXED_Z", "SATURATION_LAPS", "SERIES_FLAGS", "analyze_series",
-           "fixed_modes"]
+__all__ = [
+    "FIXED_MIN_SNR",
+    "FIXED_TOLERANCE",
+    "FIXED_Z",
+    "SATURATION_LAPS",
+    "SERIES_FLAGS",
+    "analyze_series",
+    "fixed_modes",
+]
 
 #: A fixed mode stands this many noise floors above the floor in every scan. [1]
 FIXED_MIN_SNR = 5.0
@@ -55,11 +62,11 @@ NEIGHBOURS = 4
 #: Flags of a series and what they mean.
 SERIES_FLAGS = {
     "growth_likely_saturated": f"the band rms grew over more than {SATURATION_LAPS} laps: growth has "
-                               "likely saturated, sigma is a lower bound of the linear growth rate",
+    "likely saturated, sigma is a lower bound of the linear growth rate",
     "dominant_mode_fixed": "the last scan's dominant mode is a fixed mode (track unevenness)",
     "dominant_mode_changed": "the first and last scans have different dominant modes",
     "first_scan_at_noise_floor": "the dominant mode is within 3 noise floors in the first scan: "
-                                 "sigma_mode is then a lower bound",
+    "sigma_mode is then a lower bound",
     "track_length_differs": "the scans' track lengths differ by more than the tolerance",
     "velocity_differs": "the scans give different velocities",
     "plow_mass_differs": "the scans give different plow masses",
@@ -103,7 +110,7 @@ def band_signal(A, idx, s):
     """
     a2 = np.abs(A[idx]) ** 2
     P = a2.sum() / 2.0 - idx.size * s * s
-    var = s * s * np.maximum(a2 - 2 * s * s, 0.0).sum() + idx.size * s ** 4
+    var = s * s * np.maximum(a2 - 2 * s * s, 0.0).sum() + idx.size * s**4
     if not P > 0:
         return float("nan"), float("nan")
     return math.sqrt(P), math.sqrt(var) / (2 * math.sqrt(P))
@@ -171,8 +178,10 @@ def fixed_modes(amplitudes, j_max):
     A, s = A[:, 1:], s[:, 1:]
     strong = np.all(np.abs(A) >= FIXED_MIN_SNR * s, axis=0)
     d = np.abs(np.diff(A, axis=0))
-    allowed = np.maximum(FIXED_Z * np.hypot(s[1:], s[:-1]),
-                         FIXED_TOLERANCE * np.maximum(np.abs(A[1:]), np.abs(A[:-1])))
+    allowed = np.maximum(
+        FIXED_Z * np.hypot(s[1:], s[:-1]),
+        FIXED_TOLERANCE * np.maximum(np.abs(A[1:]), np.abs(A[:-1])),
+    )
     still = np.all(d <= allowed, axis=0)
     return [int(j) + 1 for j in np.flatnonzero(strong & still)]
 
@@ -194,8 +203,9 @@ def _growth(laps, amp, err):
 
 def _rates(scans, band):
     laps = np.array([r.row["lap"] for r in scans], dtype=float)
-    rms, rms_err = np.array([band_signal(r.A, band_indices(r.k, band), r.row["noise_floor"])
-                             for r in scans]).T
+    rms, rms_err = np.array(
+        [band_signal(r.A, band_indices(r.k, band), r.row["noise_floor"]) for r in scans]
+    ).T
     j = int(scans[-1].row["dominant_mode"])
     amp = np.array([abs(r.A[j]) if j < r.A.size else np.nan for r in scans])
     amp_err = np.array([_noise_at(r.A, j) if j < r.A.size else np.nan for r in scans])
@@ -233,7 +243,9 @@ def analyze_series(series, results, band, n_failed=0):
     """
     scans = sorted(results, key=lambda r: r.row["lap"])
     if len(scans) < 2:
-        raise SeriesError(f"series {series!r}: {len(scans)} usable scan(s); a growth rate needs two")
+        raise SeriesError(
+            f"series {series!r}: {len(scans)} usable scan(s); a growth rate needs two"
+        )
     flags = []
     Ls = [r.row["track_length"] for r in scans]
     if max(Ls) > min(Ls) * (1 + TRACK_TOLERANCE):
@@ -258,10 +270,23 @@ def analyze_series(series, results, band, n_failed=0):
     span = last["lap"] - first["lap"]
     if span > SATURATION_LAPS and math.isfinite(sb) and sb > 2 * sbe:
         flags.append("growth_likely_saturated")
-    return {"series": series, "velocity": v, "plow_mass": m, "first_lap": int(first["lap"]),
-            "last_lap": int(last["lap"]), "n_scans": len(scans), "sigma_band": sb,
-            "sigma_band_stderr": sbe, "sigma_mode": sm, "sigma_mode_stderr": sme,
-            "wavelength_first": first["dominant_wavelength"], "wavelength_last": last["dominant_wavelength"],
-            "fixed_modes": ";".join(str(f) for f in fixed), "flags": ";".join(flags),
-            "dominant_mode": j, "dominant_wavenumber": float(scans[-1].k[j]), "n_failed": int(n_failed),
-            "track_length": float(np.median(Ls))}
+    return {
+        "series": series,
+        "velocity": v,
+        "plow_mass": m,
+        "first_lap": int(first["lap"]),
+        "last_lap": int(last["lap"]),
+        "n_scans": len(scans),
+        "sigma_band": sb,
+        "sigma_band_stderr": sbe,
+        "sigma_mode": sm,
+        "sigma_mode_stderr": sme,
+        "wavelength_first": first["dominant_wavelength"],
+        "wavelength_last": last["dominant_wavelength"],
+        "fixed_modes": ";".join(str(f) for f in fixed),
+        "flags": ";".join(flags),
+        "dominant_mode": j,
+        "dominant_wavenumber": float(scans[-1].k[j]),
+        "n_failed": int(n_failed),
+        "track_length": float(np.median(Ls)),
+    }

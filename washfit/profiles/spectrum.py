@@ -31,8 +31,18 @@ import numpy as np
 
 from washfit.freeplow import lap_profiles, mode_amplitudes
 
-__all__ = ["NEAR_TIE", "SEAM_BAND_SHARE", "SEAM_CUTS", "SEAM_SAMPLES", "SEAM_Z", "UNIFORM_TOLERANCE",
-           "band_indices", "mode_figures", "scan_modes", "seam_jump"]
+__all__ = [
+    "NEAR_TIE",
+    "SEAM_BAND_SHARE",
+    "SEAM_CUTS",
+    "SEAM_SAMPLES",
+    "SEAM_Z",
+    "UNIFORM_TOLERANCE",
+    "band_indices",
+    "mode_figures",
+    "scan_modes",
+    "seam_jump",
+]
 
 #: Largest offset of a sample from the uniform grid for a direct DFT, in spacings. [1]
 UNIFORM_TOLERANCE = 0.05
@@ -107,8 +117,9 @@ def scan_modes(x, h, track_length, n_bins=None):
             A[-1] *= 0.5
         k = 2 * np.pi * np.arange(A.size) / float(track_length)
         return k, A * np.exp(-1j * k * x[o[0]]), h[o], 1.0
-    _, prof, cov = lap_profiles(x, h, np.zeros(x.size, np.int64), track_length, n_bins=n_bins,
-                                min_coverage=0.0)
+    _, prof, cov = lap_profiles(
+        x, h, np.zeros(x.size, np.int64), track_length, n_bins=n_bins, min_coverage=0.0
+    )
     k, A = mode_amplitudes(prof, track_length)
     return k, A[0], prof[0], float(cov[0])
 

@@ -7,18 +7,29 @@ import re
 __all__ = ["LENGTH_UNITS", "header_unit", "length_factor", "unit_name"]
 
 #: Length units accepted in headers, flags and manifests, to metres.
-LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6, "μm": 1e-6,
-                "micron": 1e-6, "microns": 1e-6, "nm": 1e-9, "in": 0.0254, "inch": 0.0254}
+LENGTH_UNITS = {
+    "m": 1.0,
+    "cm": 1e-2,
+    "mm": 1e-3,
+    "um": 1e-6,
+    "µm": 1e-6,
+    "μm": 1e-6,
+    "micron": 1e-6,
+    "microns": 1e-6,
+    "nm": 1e-9,
+    "in": 0.0254,
+    "inch": 0.0254,
+}
 
 #: The name a factor is reported under (the first spelling of each factor above).
 _NAMES = {1.0: "m", 1e-2: "cm", 1e-3: "mm", 1e-6: "µm", 1e-9: "nm", 0.0254: "in"}
 
 _UNIT_PATTERNS = [
-    re.compile(r"\[\s*([^\]]+?)\s*\]"),          # x [mm]
-    re.compile(r"\(\s*([^)]+?)\s*\)"),           # x (mm)
-    re.compile(r"/\s*([^\s/]+)\s*$"),            # x / mm
-    re.compile(r"\bin\s+([A-Za-zµμ]+)\s*$"),     # position in mm
-    re.compile(r"_([A-Za-zµμ]+)$"),              # x_mm
+    re.compile(r"\[\s*([^\]]+?)\s*\]"),  # x [mm]
+    re.compile(r"\(\s*([^)]+?)\s*\)"),  # x (mm)
+    re.compile(r"/\s*([^\s/]+)\s*$"),  # x / mm
+    re.compile(r"\bin\s+([A-Za-zµμ]+)\s*$"),  # position in mm
+    re.compile(r"_([A-Za-zµμ]+)$"),  # x_mm
 ]
 
 

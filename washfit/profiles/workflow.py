@@ -53,14 +53,22 @@ def _criteria(settings):
         "band": f"modes with {settings.band[0]:g} <= k_j <= {settings.band[1]:g} m-1, k_j = 2 pi j / L",
         "near_tie": f"second-strongest band mode with at least {spectrum.NEAR_TIE:.0%} of the peak's power",
         "coverage": f"a scan fails when less than {settings.min_coverage:.0%} of the track holds heights",
-        "track_length": (f"inferred (span + one spacing) or given; {TRACK_RANGE[0]:g}-{TRACK_RANGE[1]:g} m; "
-                         f"a scan may span the given length by {TRACK_TOLERANCE:.1%} more"),
-        "heights": (f"a scan fails when its band rms exceeds {analysis.MAX_RMS_OVER_WAVELENGTH:.0%} of the "
-                    "dominant wavelength (heights in the wrong unit)"),
-        "seam_jump": (f"flagged above {spectrum.SEAM_Z:g} standard errors and "
-                      f"{spectrum.SEAM_BAND_SHARE:.0%} of the band rms"),
-        "fixed_modes": (f"amplitude >= {series.FIXED_MIN_SNR:g} noise floors in every scan and complex "
-                        f"amplitude changing by <= {series.FIXED_TOLERANCE:.0%} between scans"),
+        "track_length": (
+            f"inferred (span + one spacing) or given; {TRACK_RANGE[0]:g}-{TRACK_RANGE[1]:g} m; "
+            f"a scan may span the given length by {TRACK_TOLERANCE:.1%} more"
+        ),
+        "heights": (
+            f"a scan fails when its band rms exceeds {analysis.MAX_RMS_OVER_WAVELENGTH:.0%} of the "
+            "dominant wavelength (heights in the wrong unit)"
+        ),
+        "seam_jump": (
+            f"flagged above {spectrum.SEAM_Z:g} standard errors and "
+            f"{spectrum.SEAM_BAND_SHARE:.0%} of the band rms"
+        ),
+        "fixed_modes": (
+            f"amplitude >= {series.FIXED_MIN_SNR:g} noise floors in every scan and complex "
+            f"amplitude changing by <= {series.FIXED_TOLERANCE:.0%} between scans"
+        ),
         "saturation": series.SERIES_FLAGS["growth_likely_saturated"],
         "lap_names": f"default pattern {naming.DEFAULT_LAP_PATTERN} on the name without extension",
     }
@@ -94,9 +102,13 @@ def analyze_scans(disc, settings):
     for name, group in groups.items():
         usable = [r for r in group if r.usable]
         if len(usable) < 2:
-            notes.append(f"series {name!r}: {len(usable)} usable scan(s) of {len(group)}: no growth rate")
+            notes.append(
+                f"series {name!r}: {len(usable)} usable scan(s) of {len(group)}: no growth rate"
+            )
             continue
-        rows.append(series.analyze_series(name, usable, settings.band, n_failed=len(group) - len(usable)))
+        rows.append(
+            series.analyze_series(name, usable, settings.band, n_failed=len(group) - len(usable))
+        )
     return results, rows, notes
 
 
@@ -107,16 +119,31 @@ def _summary(disc, results, notes, settings, inputs, lap_pattern):
     files = []
     for e, r in zip(disc.entries, results):
         sha = file_sha256(e.path) if e.path.is_file() else None
-        files.append({"file": r.row["file"], "series": r.row["series"], "lap": r.row["lap"],
-                      "status": r.row["status"], "reason": r.row["reason"], "sha256": sha})
+        files.append(
+            {
+                "file": r.row["file"],
+                "series": r.row["series"],
+                "lap": r.row["lap"],
+                "status": r.row["status"],
+                "reason": r.row["reason"],
+                "sha256": sha,
+            }
+        )
     st = asdict(settings)
     st["band"] = [float(b) for b in settings.band]
     st["lap_pattern"] = lap_pattern
     return ProfilesSummary(
-        washfit_version=washfit.__version__, inputs=[str(p) for p in inputs], manifests=disc.manifests,
-        counts=counts, files=files, ignored=[{"file": f, "reason": why} for f, why in disc.ignored],
-        notes=notes, settings=st, criteria=_criteria(settings),
-        units={"scans.csv": outputs.SCAN_UNITS, "series.csv": outputs.SERIES_UNITS})
+        washfit_version=washfit.__version__,
+        inputs=[str(p) for p in inputs],
+        manifests=disc.manifests,
+        counts=counts,
+        files=files,
+        ignored=[{"file": f, "reason": why} for f, why in disc.ignored],
+        notes=notes,
+        settings=st,
+        criteria=_criteria(settings),
+        units={"scans.csv": outputs.SCAN_UNITS, "series.csv": outputs.SERIES_UNITS},
+    )
 
 
 def run_profiles(inputs, out_dir, settings=None, lap_pattern=None, report=True, dry_check=False):

@@ -24,7 +24,9 @@ from washfit.report.load import ReportInputError, Results, load_results
 __all__ = ["ReportInputError", "Results", "build_report", "load_results"]
 
 
-def build_report(out_dir, html_name="report.html", pdf_name="report.pdf", results=None, workers=None):
+def build_report(
+    out_dir, html_name="report.html", pdf_name="report.pdf", results=None, workers=None
+):
     """Build ``report.html`` and ``report.pdf`` in `out_dir` from the campaign's results.
 
     Each figure is laid out once; its PNG (in the HTML) and its PDF page come from that layout
@@ -73,17 +75,25 @@ def build_report(out_dir, html_name="report.html", pdf_name="report.pdf", result
         builders.append(_scan_figures)
     workers = default_workers() if workers is None else int(workers)
     with Drawing(res, builders, workers, text=build_sections) as drawing:
-        figures = [f for g in drawing.groups[:len(figure_builders())] for f in g]
+        figures = [f for g in drawing.groups[: len(figure_builders())] for f in g]
         scan_figures = drawing.groups[-1] if scans else []
         sections = drawing.text()
         # The PDF first: its text pages are written while the workers render the PNGs, and each
         # figure is frozen in its (one) layout before its page.
         with atomic_path(pdf_path) as tmp:
-            write_pdf(res, tmp, figures=figures, scan_figures=scan_figures, sections=sections,
-                      prepare=drawing.freeze)
+            write_pdf(
+                res,
+                tmp,
+                figures=figures,
+                scan_figures=scan_figures,
+                sections=sections,
+                prepare=drawing.freeze,
+            )
         pngs = drawing.pngs()
-    write_text(html_path, render_html(res, figures=figures, scan_figures=scan_figures,
-                                      sections=sections, pngs=pngs))
+    write_text(
+        html_path,
+        render_html(res, figures=figures, scan_figures=scan_figures, sections=sections, pngs=pngs),
+    )
     return html_path, pdf_path
 
 

@@ -20,8 +20,11 @@ N_RUNS = (6, 12)
 def _plow_mass(res):
     """The plow mass of v_c and k*: 0.25 kg (the paper's example) if the campaign's stability
     has it inside the domain, else the first mass whose v_c lies inside."""
-    ents = [e for e in (res.stability.critical_velocity if res.stability is not None else [])
-            if isinstance(e, dict) and e.get("status") == "inside"]
+    ents = [
+        e
+        for e in (res.stability.critical_velocity if res.stability is not None else [])
+        if isinstance(e, dict) and e.get("status") == "inside"
+    ]
     masses = [float(e["plow_mass"]) for e in ents if e.get("plow_mass")]
     if not masses:
         return None
@@ -40,43 +43,65 @@ def _group_table(info, cols):
     best = int(np.argmax([float(r[4 + cols.index(key)]) for r in rows])) if rows else None
     if best is not None:
         cls[best] = "extrap"
-    return Table("Share of the campaign's information on each constant, per (v, <M>) group [%]",
-                 ["scene", "v [m s-1]", "<M> [kg]", "runs"] + list(cols), rows,
-                 note=("share_i = g' F^-1 I_i F^-1 g / g' F^-1 g of run i, summed over the group "
-                       "(F the campaign's Fisher information, g the constant's gradient): the "
-                       "shares of one constant add to 100 %; highlighted: most of v0's"),
-                 row_class=cls)
+    return Table(
+        "Share of the campaign's information on each constant, per (v, <M>) group [%]",
+        ["scene", "v [m s-1]", "<M> [kg]", "runs"] + list(cols),
+        rows,
+        note=(
+            "share_i = g' F^-1 I_i F^-1 g / g' F^-1 g of run i, summed over the group "
+            "(F the campaign's Fisher information, g the constant's gradient): the "
+            "shares of one constant add to 100 %; highlighted: most of v0's"
+        ),
+        row_class=cls,
+    )
 
 
 def _top_runs(info, cols):
     rows = []
     for c in cols:
         top = info.nlargest(3, c)
-        rows.append([c, "; ".join(f"{r.run_id} ({100 * getattr(r, c):.0f} %)"
-                                  for r in top.itertuples())])
-    return Table("The three runs carrying most of each constant's information", ["constant", "runs"],
-                 rows)
+        rows.append(
+            [c, "; ".join(f"{r.run_id} ({100 * getattr(r, c):.0f} %)" for r in top.itertuples())]
+        )
+    return Table(
+        "The three runs carrying most of each constant's information", ["constant", "runs"], rows
+    )
 
 
 def _next_table(rows, note, plow_mass):
-    cols = ["target", "value", "unit", "stderr now"] + [f"after {n} designed runs" for n in N_RUNS] \
+    cols = (
+        ["target", "value", "unit", "stderr now"]
+        + [f"after {n} designed runs" for n in N_RUNS]
         + [f"where the {N_RUNS[-1]} runs go"]
+    )
     out, cls = [], []
     for r in rows:
-        name = r["target"] + (f" (m = {plow_mass:g} kg)" if r["target"] in ("v_c", "k_star") else "")
+        name = r["target"] + (
+            f" (m = {plow_mass:g} kg)" if r["target"] in ("v_c", "k_star") else ""
+        )
         if "reason" in r:
             out.append([name, "", "", "", "", "", r["reason"]])
             cls.append("warn")
             continue
-        after = [f"{_s(r[f'stderr_after_{n}'], 3)} ({r['stderr_now'] / r[f'stderr_after_{n}']:.2f}x)"
-                 for n in N_RUNS]
-        out.append([name, _s(r["value"], 5), r["unit"], _s(r["stderr_now"], 3)] + after
-                   + [r[f"runs_{N_RUNS[-1]}"]])
+        after = [
+            f"{_s(r[f'stderr_after_{n}'], 3)} ({r['stderr_now'] / r[f'stderr_after_{n}']:.2f}x)"
+            for n in N_RUNS
+        ]
+        out.append(
+            [name, _s(r["value"], 5), r["unit"], _s(r["stderr_now"], 3)]
+            + after
+            + [r[f"runs_{N_RUNS[-1]}"]]
+        )
         cls.append("")
-    return Table("What the next runs would buy (each target's own c-optimal design)", cols, out,
-                 note=note + f"; the first {N_RUNS[0]} runs are the first of the {N_RUNS[-1]}, which come "
-                             "in the order that buys most first; `washfit design OUT_DIR --target NAME --runs N --out NEXT.toml` "
-                             "writes such runs as a campaign config", row_class=cls)
+    return Table(
+        "What the next runs would buy (each target's own c-optimal design)",
+        cols,
+        out,
+        note=note + f"; the first {N_RUNS[0]} runs are the first of the {N_RUNS[-1]}, which come "
+        "in the order that buys most first; `washfit design OUT_DIR --target NAME --runs N --out NEXT.toml` "
+        "writes such runs as a campaign config",
+        row_class=cls,
+    )
 
 
 def design_section(res):
@@ -97,16 +122,27 @@ def design_section(res):
 
     sec = Section("design", "Design: where the information lies, and what the next runs would buy")
     if res.runs is None or res.constants is None:
-        sec.lines.append("No design: " + "; ".join(
-            res.why_missing(a) for a in ("runs", "constants") if getattr(res, a) is None) + ".")
+        sec.lines.append(
+            "No design: "
+            + "; ".join(
+                res.why_missing(a) for a in ("runs", "constants") if getattr(res, a) is None
+            )
+            + "."
+        )
         return sec
     m = _plow_mass(res)
     names = NAMES + (("v_c",) if m else ())
     domain = (res.stability.domain or None) if res.stability is not None else None
     try:
         info = information_table(res.runs, res.constants, names, plow_mass=m, domain=domain)
-        rows, note = next_runs_table(res.runs, res.constants, TARGETS if m else TARGETS[:3],
-                                     plow_mass=m, n_runs=N_RUNS, domain=domain)
+        rows, note = next_runs_table(
+            res.runs,
+            res.constants,
+            TARGETS if m else TARGETS[:3],
+            plow_mass=m,
+            n_runs=N_RUNS,
+            domain=domain,
+        )
     except DesignError as exc:
         sec.lines.append(f"No design: {exc}.")
         return sec
@@ -118,6 +154,7 @@ def design_section(res):
         "From the campaign's Fisher information at its fitted constants: each run's share of the "
         "information on each constant, and the predicted standard error of each target after "
         "adding runs chosen to shrink it (excitations between lap harmonics, whole-lap records, "
-        "the campaign's measured noise; runs whose force would reach the sensors' range left out).")
+        "the campaign's measured noise; runs whose force would reach the sensors' range left out)."
+    )
     sec.tables += [_group_table(info, cols), _top_runs(info, cols), _next_table(rows, note, m)]
     return sec

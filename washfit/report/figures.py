@@ -59,8 +59,18 @@ __all__ = [
 #: Default figure size. [inch]
 FIGSIZE = (7.2, 4.6)
 _TALL = (7.2, 6.4)
-_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf",
-           "#e377c2", "#7f7f7f", "#bcbd22"]
+_COLORS = [
+    "#1f77b4",
+    "#d62728",
+    "#2ca02c",
+    "#9467bd",
+    "#ff7f0e",
+    "#8c564b",
+    "#17becf",
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+]
 _MARKERS = ["o", "s", "^", "D", "v", "P", "X", "<", ">", "*"]
 _RC = {
     "font.size": 9.5,
@@ -132,8 +142,13 @@ def _missing(key, title, reason):
 
 
 #: What each result file holds, for the line that says why a figure is left out.
-_HOLDS = {"runs": "per-run results", "groups": "per-group fits", "gcheck": "G check",
-          "constants": "constants", "stability": "stability predictions"}
+_HOLDS = {
+    "runs": "per-run results",
+    "groups": "per-group fits",
+    "gcheck": "G check",
+    "constants": "constants",
+    "stability": "stability predictions",
+}
 
 
 def _absent(res, attr, why=None):
@@ -193,15 +208,29 @@ def close_to(a, b, rel=1e-3):
 
 
 def _errorbar(ax, x, y, yerr, i, lab, filled=True, xerr=None):
-    yerr = None if yerr is None or not np.any(np.isfinite(yerr)) else np.where(np.isfinite(yerr), yerr, 0)
+    yerr = (
+        None
+        if yerr is None or not np.any(np.isfinite(yerr))
+        else np.where(np.isfinite(yerr), yerr, 0)
+    )
     if xerr is not None and not np.any(np.isfinite(xerr)):
         xerr = None
     elif xerr is not None:
         xerr = np.where(np.isfinite(xerr), xerr, 0)
     color = _COLORS[i % len(_COLORS)]
-    ax.errorbar(x, y, yerr=yerr, xerr=xerr, fmt=_MARKERS[i % len(_MARKERS)], color=color,
-                mfc=color if filled else "white", ecolor=color, elinewidth=0.8, label=lab,
-                linestyle="none")
+    ax.errorbar(
+        x,
+        y,
+        yerr=yerr,
+        xerr=xerr,
+        fmt=_MARKERS[i % len(_MARKERS)],
+        color=color,
+        mfc=color if filled else "white",
+        ecolor=color,
+        elinewidth=0.8,
+        label=lab,
+        linestyle="none",
+    )
     return color
 
 
@@ -250,8 +279,15 @@ def _legend_below(fig, axes, ncol=3):
                 labels.append(lab)
     if handles:
         # ~3.4 font sizes clear the tick labels and the x label.
-        axes[-1].legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0),
-                        borderaxespad=3.4, ncol=min(ncol, len(handles)), frameon=False)
+        axes[-1].legend(
+            handles,
+            labels,
+            loc="upper center",
+            bbox_to_anchor=(0.5, 0.0),
+            borderaxespad=3.4,
+            ncol=min(ncol, len(handles)),
+            frameon=False,
+        )
 
 
 # --------------------------------------------------------------------------- Fig. 4 b, c
@@ -292,24 +328,43 @@ def plot_chi(results):
     zooms = []
     with _drawing(_TALL) as fig:
         axes = fig.subplots(2, 1, sharey=True)
-        for ax, x, other, oname, panel in ((axes[0], k, v, "velocity", "b"),
-                                           (axes[1], v, k, "k", "c")):
+        for ax, x, other, oname, panel in (
+            (axes[0], k, v, "velocity", "b"),
+            (axes[1], v, k, "k", "c"),
+        ):
             levels = _groups_of(other)
             if levels is None or len(levels) == 1:
                 series = [(np.ones(len(x), bool), 0, f"{len(chi)} runs")]
             else:
-                series = [(close_to(other, lev), i, f"{symbol(oname).tex} = {lev:.3g} {symbol(oname).unit}")
-                          for i, lev in enumerate(levels)]
+                series = [
+                    (
+                        close_to(other, lev),
+                        i,
+                        f"{symbol(oname).tex} = {lev:.3g} {symbol(oname).unit}",
+                    )
+                    for i, lev in enumerate(levels)
+                ]
             for sel, i, lab in series:
                 _errorbar(ax, x[sel], chi[sel], err[sel], i, lab)
             zooms.append((ax, x, series))
             if chi_fit is not None:
-                ax.axhline(chi_fit, color="k", lw=1.2, label=f"campaign χ = {format_value(chi_fit, chi_err)}")
+                ax.axhline(
+                    chi_fit,
+                    color="k",
+                    lw=1.2,
+                    label=f"campaign χ = {format_value(chi_fit, chi_err)}",
+                )
                 if chi_err:
                     ax.axhspan(chi_fit - chi_err, chi_fit + chi_err, color="k", alpha=0.08, lw=0)
                 if one_run:
-                    ax.axhspan(chi_fit - one_run, chi_fit + one_run, color="tab:orange", alpha=0.12,
-                               lw=0, label=f"one run: ± {one_run:.2g} (spread between runs)")
+                    ax.axhspan(
+                        chi_fit - one_run,
+                        chi_fit + one_run,
+                        color="tab:orange",
+                        alpha=0.12,
+                        lw=0,
+                        label=f"one run: ± {one_run:.2g} (spread between runs)",
+                    )
             ax.axhline(0.9, color="0.45", lw=1, ls="--", label="paper χ = 0.9")
             ax.set_xlabel(label("k") if panel == "b" else label("velocity"))
             ax.set_title(f"({panel})", loc="left")
@@ -327,14 +382,20 @@ def plot_chi(results):
         zoomed = [_chi_zoom(ax, x, chi, err, series, ref, chi_err) for ax, x, series in zooms]
         for ax in axes:
             _legend_below(fig, ax, ncol=3)
-    caption = (f"Imprint ratio χ = h_n/y of {len(chi)} imposed_flat runs against the wavenumber k "
-               f"(b) and the velocity v (c); error bars are 1σ. Solid line: the campaign's χ"
-               f"{' = ' + format_value(chi_fit, chi_err) if chi_fit is not None else ' (not determined)'}; "
-               f"dashed and shaded: the paper's 0.9 ± 0.05. The paper finds χ independent of k "
-               f"and v.{_bar_size(err, zoomed and all(zoomed))}"
-               + (f" Shaded orange: where one run's χ is expected, ± {one_run:.2g} = √(spread² + "
-                  f"stderr²), with the sand's run-to-run spread {spread:.2g} (random effects, "
-                  f"REML)." if one_run else ""))
+    caption = (
+        f"Imprint ratio χ = h_n/y of {len(chi)} imposed_flat runs against the wavenumber k "
+        f"(b) and the velocity v (c); error bars are 1σ. Solid line: the campaign's χ"
+        f"{' = ' + format_value(chi_fit, chi_err) if chi_fit is not None else ' (not determined)'}; "
+        f"dashed and shaded: the paper's 0.9 ± 0.05. The paper finds χ independent of k "
+        f"and v.{_bar_size(err, zoomed and all(zoomed))}"
+        + (
+            f" Shaded orange: where one run's χ is expected, ± {one_run:.2g} = √(spread² + "
+            f"stderr²), with the sand's run-to-run spread {spread:.2g} (random effects, "
+            f"REML)."
+            if one_run
+            else ""
+        )
+    )
     return FigureResult(key, title, fig, caption)
 
 
@@ -378,7 +439,7 @@ def _chi_zoom(ax, x, chi, err, series, ref, ref_err):
     else:
         return False  # runs in both halves: no room that hides none of them
     p = math.floor(math.log10(reach))
-    scale = 10.0 ** p
+    scale = 10.0**p
     # The main axis' ticks beside the inset would read as the inset's values: keep the others.
     lo, hi = y0 + box[1] * (y1 - y0), y0 + (box[1] + box[3]) * (y1 - y0)
     ax.set_yticks([t for t in ax.get_yticks() if y0 <= t <= y1 and not lo <= t <= hi])
@@ -387,9 +448,18 @@ def _chi_zoom(ax, x, chi, err, series, ref, ref_err):
     ins.patch.set_alpha(0.7)  # the paper's band shows through
     for sel, i, _ in series:
         color = _COLORS[i % len(_COLORS)]
-        ins.errorbar(x[sel], dev[sel] / scale, yerr=e[sel] / scale, fmt=_MARKERS[i % len(_MARKERS)],
-                     color=color, mfc=color, ecolor=color, elinewidth=0.8, markersize=3,
-                     linestyle="none")
+        ins.errorbar(
+            x[sel],
+            dev[sel] / scale,
+            yerr=e[sel] / scale,
+            fmt=_MARKERS[i % len(_MARKERS)],
+            color=color,
+            mfc=color,
+            ecolor=color,
+            elinewidth=0.8,
+            markersize=3,
+            linestyle="none",
+        )
     ins.axhline(0.0, color="k", lw=1.0)
     if ref_err:
         ins.axhspan(-ref_err / scale, ref_err / scale, color="k", alpha=0.08, lw=0)
@@ -400,8 +470,16 @@ def _chi_zoom(ax, x, chi, err, series, ref, ref_err):
     ins.yaxis.tick_right()
     ins.yaxis.set_label_position("right")
     ins.set_ylabel(f"χ − {ref:.6g} [10{str(p).translate(_SUPERSCRIPT)}]", fontsize=7)
-    ins.text(0.01, 0.97, "zoom: 1σ error bars", transform=ins.transAxes, fontsize=7, va="top",
-             ha="left", color="0.3")
+    ins.text(
+        0.01,
+        0.97,
+        "zoom: 1σ error bars",
+        transform=ins.transAxes,
+        fontsize=7,
+        va="top",
+        ha="left",
+        color="0.3",
+    )
     return True
 
 
@@ -453,7 +531,9 @@ def plot_H_group(results, plowed_mass, velocity):
     rows = _usable(res.runs, scenes_yielding("H"))
     if rows is None:
         return _missing(key, title, _absent(res, "runs"))
-    sel = close_to(column(rows, "plowed_mass"), plowed_mass) & close_to(column(rows, "velocity"), velocity)
+    sel = close_to(column(rows, "plowed_mass"), plowed_mass) & close_to(
+        column(rows, "velocity"), velocity
+    )
     rows = rows[sel]
     H = column(rows, "H_re") + 1j * column(rows, "H_im")
     omega, err = column(rows, "omega"), column(rows, "H_stderr")
@@ -464,8 +544,9 @@ def plot_H_group(results, plowed_mass, velocity):
     fit = None
     groups = _H_groups(res)
     if groups is not None:
-        gsel = close_to(groups["plowed_mass"].to_numpy(float), plowed_mass) & \
-            close_to(groups["velocity"].to_numpy(float), velocity)
+        gsel = close_to(groups["plowed_mass"].to_numpy(float), plowed_mass) & close_to(
+            groups["velocity"].to_numpy(float), velocity
+        )
         if gsel.any():
             row = groups[gsel].iloc[0]
             b, c, P = (float(row[n]) for n in ("b", "c", "P"))
@@ -478,30 +559,53 @@ def plot_H_group(results, plowed_mass, velocity):
         if fit is not None:
             b, c, P, row = fit
             w = np.linspace(0.6 * omega.min(), 1.15 * omega.max(), 400)
-            _plot_polar(ax1, ax2, w, H_model(w, b, c, P, velocity), arg=_arg_pi, color="k", lw=1.3,
-                        label="fit, eq. (H)")
+            _plot_polar(
+                ax1,
+                ax2,
+                w,
+                H_model(w, b, c, P, velocity),
+                arg=_arg_pi,
+                color="k",
+                lw=1.3,
+                label="fit, eq. (H)",
+            )
             if c > 0 and P > 0:
                 wc = math.sqrt(P * velocity / c)
                 for ax in (ax1, ax2):
                     ax.axvline(wc, color="0.35", ls="--", lw=1)
                 ax1.plot([], [], color="0.35", ls="--", label=f"$\\omega_c$ = {wc:.3g} rad s-1")
                 parts.append(f"dashed: ω_c = (Pv/c)^1/2 = {wc:.3g} rad/s")
-            parts.insert(0, (f"solid: H = −b + i(Pv/ω − cω) with the group's fit "
-                             f"b = {format_value(b, row.get('b_stderr'))} kg s-2, "
-                             f"c = {format_value(c, row.get('c_stderr'))} kg s-1, "
-                             f"P = {format_value(P, row.get('P_stderr'))} N m-2"))
+            parts.insert(
+                0,
+                (
+                    f"solid: H = −b + i(Pv/ω − cω) with the group's fit "
+                    f"b = {format_value(b, row.get('b_stderr'))} kg s-2, "
+                    f"c = {format_value(c, row.get('c_stderr'))} kg s-1, "
+                    f"P = {format_value(P, row.get('P_stderr'))} N m-2"
+                ),
+            )
         else:
             parts.append("no fitted curve: the group has no fit in groups.csv")
         argH = _arg_pi(H)
         lo, hi = float(np.nanmin(argH)), float(np.nanmax(argH))
-        _polar_axes(ax1, ax2, "H", H, err, [0.5, 0.75, 1, 1.25, 1.5],
-                    ["π/2", "3π/4", "π", "5π/4", "3π/2"],
-                    (min(lo, np.pi / 2) - 0.1, max(hi, 3 * np.pi / 2) + 0.1), np.pi)
+        _polar_axes(
+            ax1,
+            ax2,
+            "H",
+            H,
+            err,
+            [0.5, 0.75, 1, 1.25, 1.5],
+            ["π/2", "3π/4", "π", "5π/4", "3π/2"],
+            (min(lo, np.pi / 2) - 0.1, max(hi, 3 * np.pi / 2) + 0.1),
+            np.pi,
+        )
         _legend_below(fig, [ax1, ax2], ncol=3)
         ax1.set_title(f"⟨M⟩ = {plowed_mass:.3g} kg, v = {velocity:.3g} m/s", loc="left")
-    caption = (f"Transfer function H = f_l/y of {len(H)} imposed_flat runs at ⟨M⟩ = "
-               f"{plowed_mass:.3g} kg, v = {velocity:.3g} m/s: |H| (top) and arg H (bottom) against "
-               f"ω, 1σ error bars. " + "; ".join(parts) + ".")
+    caption = (
+        f"Transfer function H = f_l/y of {len(H)} imposed_flat runs at ⟨M⟩ = "
+        f"{plowed_mass:.3g} kg, v = {velocity:.3g} m/s: |H| (top) and arg H (bottom) against "
+        f"ω, 1σ error bars. " + "; ".join(parts) + "."
+    )
     return FigureResult(key, title, fig, caption)
 
 
@@ -529,13 +633,21 @@ def plot_H(results, max_groups=MAX_GROUPS):
     groups = _H_groups(res)
     if groups is None:
         why = None if res.groups is None else "groups.csv lacks plowed_mass, velocity, b, c or P"
-        return [_missing("fig5a_H", "Fig. 5a — transfer function H per (⟨M⟩, v) group",
-                         _absent(res, "groups", why))]
-    out = [plot_H_group(res, float(r.plowed_mass), float(r.velocity))
-           for r in groups.head(max_groups).itertuples()]
+        return [
+            _missing(
+                "fig5a_H",
+                "Fig. 5a — transfer function H per (⟨M⟩, v) group",
+                _absent(res, "groups", why),
+            )
+        ]
+    out = [
+        plot_H_group(res, float(r.plowed_mass), float(r.velocity))
+        for r in groups.head(max_groups).itertuples()
+    ]
     if len(groups) > max_groups and out:
-        out[-1].caption += (f" ({len(groups) - max_groups} more groups are in groups.csv and not "
-                            f"drawn here.)")
+        out[-1].caption += (
+            f" ({len(groups) - max_groups} more groups are in groups.csv and not drawn here.)"
+        )
     return out
 
 
@@ -577,29 +689,55 @@ def plot_omega_c(results):
         ax = fig.add_subplot()
         for i, m in enumerate(masses):
             sel = close_to(M, m, rel=1e-2)
-            color = _errorbar(ax, v[sel], wc[sel], err[sel], i, f"⟨M⟩ = {m:.3g} kg, from (Pv/c)$^{{1/2}}$")
+            color = _errorbar(
+                ax, v[sel], wc[sel], err[sel], i, f"⟨M⟩ = {m:.3g} kg, from (Pv/c)$^{{1/2}}$"
+            )
             if np.any(np.isfinite(wph[sel])):
-                ax.errorbar(v[sel] * 1.01, wph[sel], yerr=np.nan_to_num(wph_err[sel]), fmt="x",
-                            color=color, elinewidth=0.6, label=f"⟨M⟩ = {m:.3g} kg, arg H = π")
+                ax.errorbar(
+                    v[sel] * 1.01,
+                    wph[sel],
+                    yerr=np.nan_to_num(wph_err[sel]),
+                    fmt="x",
+                    color=color,
+                    elinewidth=0.6,
+                    label=f"⟨M⟩ = {m:.3g} kg, arg H = π",
+                )
             if C0 and v0 is not None and C0 > 0:
                 vv = np.linspace(-v0 if v0 > 0 else 0, v.max() * 1.08, 100)
                 ax.plot(vv, (vv + v0) / math.sqrt(C0 * m), color=color, lw=1.1)
         if C0 and v0 is not None:
-            ax.plot([-v0], [0], marker="o", ms=7, mfc="white", mec="k", mew=1.5, ls="none", clip_on=False,
-                    label=f"$-v_0$, $v_0$ = {format_value(v0, v0_err)} m s-1")
+            ax.plot(
+                [-v0],
+                [0],
+                marker="o",
+                ms=7,
+                mfc="white",
+                mec="k",
+                mew=1.5,
+                ls="none",
+                clip_on=False,
+                label=f"$-v_0$, $v_0$ = {format_value(v0, v0_err)} m s-1",
+            )
             ax.axhline(0, color="0.5", lw=0.6)
             ax.axvline(0, color="0.5", lw=0.6)
         ax.set_xlabel(label("velocity"))
         ax.set_ylabel(label("omega_c"))
         ax.set_ylim(bottom=0)
         _legend_below(fig, ax, ncol=2)
-    line = (f"lines: ω_c = (v + v0)/(C0⟨M⟩)^1/2 with the campaign's v0 = {format_value(v0, v0_err)} m s-1 and "
+    line = (
+        (
+            f"lines: ω_c = (v + v0)/(C0⟨M⟩)^1/2 with the campaign's v0 = {format_value(v0, v0_err)} m s-1 and "
             f"C0 = {format_value(C0, constant_stderr(res.constants, 'C0'))} m2 kg-1; they cross ω_c = 0 at "
-            f"v = −v0 (paper: v0 = 0.10 ± 0.01 m s-1)") if C0 and v0 is not None else \
-        "no line: v0 or C0 not determined by the campaign"
-    caption = (f"Crossover frequency ω_c, where H is real and |H| minimal, against v for "
-               f"{len(masses)} plowed mass(es); dots: ω_c = (Pv/c)^1/2 from each group's fit, "
-               f"crosses: where arg H crosses π (the paper's way); {line}.")
+            f"v = −v0 (paper: v0 = 0.10 ± 0.01 m s-1)"
+        )
+        if C0 and v0 is not None
+        else "no line: v0 or C0 not determined by the campaign"
+    )
+    caption = (
+        f"Crossover frequency ω_c, where H is real and |H| minimal, against v for "
+        f"{len(masses)} plowed mass(es); dots: ω_c = (Pv/c)^1/2 from each group's fit, "
+        f"crosses: where arg H crosses π (the paper's way); {line}."
+    )
     return FigureResult(key, title, fig, caption)
 
 
@@ -652,8 +790,13 @@ def plot_b_c(results):
         if B0 is not None:
             a.plot(mgrid, np.full_like(mgrid, B0 * v_ref), "k-", lw=1.1, label="$b = B_0 v$")
         if None not in (C0, v0, P):
-            cc.plot(mgrid, C0 * mgrid * P * v_ref / (v_ref + v0) ** 2, "k-", lw=1.1,
-                    label=r"$c = C_0\langle M\rangle P v/(v+v_0)^2$")
+            cc.plot(
+                mgrid,
+                C0 * mgrid * P * v_ref / (v_ref + v0) ** 2,
+                "k-",
+                lw=1.1,
+                label=r"$c = C_0\langle M\rangle P v/(v+v_0)^2$",
+            )
         for i, m in enumerate(Ms[:8]):
             selm = close_to(M, m)
             _errorbar(bb, v[selm], b[selm], be[selm], i, f"⟨M⟩ = {m:.3g} kg")
@@ -665,8 +808,12 @@ def plot_b_c(results):
         if B0 is not None:
             vg = np.linspace(0, v.max() * 1.1, 50)
             bb.plot(vg, B0 * vg, "k-", lw=1.1, label=f"$b = B_0 v$, $B_0$ = {B0:.4g}")
-        for ax, xl, yl, t in ((a, "plowed_mass", "b", "a"), (bb, "velocity", "b", "b"),
-                              (cc, "plowed_mass", "c", "c"), (d, "velocity", "c", "d")):
+        for ax, xl, yl, t in (
+            (a, "plowed_mass", "b", "a"),
+            (bb, "velocity", "b", "b"),
+            (cc, "plowed_mass", "c", "c"),
+            (d, "velocity", "c", "d"),
+        ):
             ax.set_xlabel(label(xl))
             ax.set_ylabel(label(yl))
             ax.set_title(f"({t})", loc="left")
@@ -675,19 +822,35 @@ def plot_b_c(results):
             ax.legend(loc="best", framealpha=0.85)
         if len(_groups_of(M[selv], 100) or []) < 2:
             for ax in (a, cc):
-                ax.text(0.5, 0.5, f"one ⟨M⟩ only at v = {v_ref:.3g} m s-1:\nno test of the ⟨M⟩ "
-                        "dependence", transform=ax.transAxes, ha="center", va="center",
-                        fontsize=8.5, color="0.3")
+                ax.text(
+                    0.5,
+                    0.5,
+                    f"one ⟨M⟩ only at v = {v_ref:.3g} m s-1:\nno test of the ⟨M⟩ dependence",
+                    transform=ax.transAxes,
+                    ha="center",
+                    va="center",
+                    fontsize=8.5,
+                    color="0.3",
+                )
     laws = []
-    laws.append(f"b = B0 v with B0 = {format_value(B0, constant_stderr(res.constants, 'B0'))} kg m-1 s-1"
-                if B0 is not None else "B0 not determined")
-    laws.append(f"c = C0⟨M⟩Pv/(v + v0)² with C0 = {format_value(C0, constant_stderr(res.constants, 'C0'))} "
-                f"m2 kg-1, v0 = {format_value(v0, constant_stderr(res.constants, 'v0'))} m s-1, "
-                f"P = {format_value(P, constant_stderr(res.constants, 'P'))} N m-2"
-                if None not in (C0, v0, P) else "the c law is not drawn (C0, v0 or P not determined)")
-    caption = (f"Coefficients b (top) and c (bottom) of each (⟨M⟩, v) group's fit, against ⟨M⟩ at "
-               f"v = {v_ref:.3g} m s-1 (a, c) and against v (b, d); 1σ error bars. Solid lines: "
-               + "; ".join(laws) + ". The paper finds b ∝ v independent of ⟨M⟩ and c ∝ ⟨M⟩.")
+    laws.append(
+        f"b = B0 v with B0 = {format_value(B0, constant_stderr(res.constants, 'B0'))} kg m-1 s-1"
+        if B0 is not None
+        else "B0 not determined"
+    )
+    laws.append(
+        f"c = C0⟨M⟩Pv/(v + v0)² with C0 = {format_value(C0, constant_stderr(res.constants, 'C0'))} "
+        f"m2 kg-1, v0 = {format_value(v0, constant_stderr(res.constants, 'v0'))} m s-1, "
+        f"P = {format_value(P, constant_stderr(res.constants, 'P'))} N m-2"
+        if None not in (C0, v0, P)
+        else "the c law is not drawn (C0, v0 or P not determined)"
+    )
+    caption = (
+        f"Coefficients b (top) and c (bottom) of each (⟨M⟩, v) group's fit, against ⟨M⟩ at "
+        f"v = {v_ref:.3g} m s-1 (a, c) and against v (b, d); 1σ error bars. Solid lines: "
+        + "; ".join(laws)
+        + ". The paper finds b ∝ v independent of ⟨M⟩ and c ∝ ⟨M⟩."
+    )
     return FigureResult(key, title, fig, caption)
 
 
@@ -744,13 +907,20 @@ def plot_G(results):
     if not np.any(np.isfinite(M)) and res.runs is not None and "run_id" in gc.columns:
         lut = res.runs.set_index("run_id")
         ids = gc["run_id"].astype(str)
-        M = np.array([float(lut["plowed_mass"].get(i, np.nan)) if "plowed_mass" in lut else np.nan
-                      for i in ids])
-        v = np.array([float(lut["velocity"].get(i, np.nan)) if "velocity" in lut else np.nan
-                      for i in ids])
+        M = np.array(
+            [
+                float(lut["plowed_mass"].get(i, np.nan)) if "plowed_mass" in lut else np.nan
+                for i in ids
+            ]
+        )
+        v = np.array(
+            [float(lut["velocity"].get(i, np.nan)) if "velocity" in lut else np.nan for i in ids]
+        )
     consts = [constant_value(res.constants, n) for n in ("B0", "C0", "v0", "P", "chi")]
     have_law = None not in consts
-    keys = sorted({(round(a, 6), round(b, 6)) for a, b in zip(M, v) if np.isfinite(a) and np.isfinite(b)})
+    keys = sorted(
+        {(round(a, 6), round(b, 6)) for a, b in zip(M, v) if np.isfinite(a) and np.isfinite(b)}
+    )
     if not keys:
         keys = [(np.nan, np.nan)]
     with _drawing(_TALL) as fig:
@@ -761,25 +931,56 @@ def plot_G(results):
             color = _errorbar_polar(ax1, ax2, omega[sel], G[sel], err[sel], i, lab)
             if have_law and np.isfinite(m):
                 w = np.linspace(0.6 * omega[sel].min(), 1.15 * omega[sel].max(), 300)
-                _plot_polar(ax1, ax2, w, _G_curve(w, consts, m, vv), color=color, lw=1.2,
-                            label=_predicted_label(len(keys), m, vv))
+                _plot_polar(
+                    ax1,
+                    ax2,
+                    w,
+                    _G_curve(w, consts, m, vv),
+                    color=color,
+                    lw=1.2,
+                    label=_predicted_label(len(keys), m, vv),
+                )
             elif np.any(np.isfinite(Gp[sel])):
                 o = np.argsort(omega[sel])
-                _plot_polar(ax1, ax2, omega[sel][o], Gp[sel][o], color=color, lw=1.2,
-                            label=_predicted_label(len(keys), m, vv))
-        _polar_axes(ax1, ax2, "G", G, err, [-0.5, -0.25, 0, 0.25, 0.5],
-                    ["−π/2", "−π/4", "0", "π/4", "π/2"], (-np.pi / 2 - 0.15, np.pi / 2 + 0.15), 0)
+                _plot_polar(
+                    ax1,
+                    ax2,
+                    omega[sel][o],
+                    Gp[sel][o],
+                    color=color,
+                    lw=1.2,
+                    label=_predicted_label(len(keys), m, vv),
+                )
+        _polar_axes(
+            ax1,
+            ax2,
+            "G",
+            G,
+            err,
+            [-0.5, -0.25, 0, 0.25, 0.5],
+            ["−π/2", "−π/4", "0", "π/4", "π/2"],
+            (-np.pi / 2 - 0.15, np.pi / 2 + 0.15),
+            0,
+        )
         _legend_below(fig, [ax1, ax2], ncol=2)
     zf = z[np.isfinite(z)]
-    stat = (f" Normalised residuals z of the {len(zf)} runs: RMS {math.sqrt(np.mean(zf ** 2)):.2f}, "
-            f"max |z| {np.max(np.abs(zf)):.2f} (≈ 1 when the prediction agrees within the errors)."
-            if len(zf) else "")
-    curve = ("Lines: G = b + i(cω − Pv/(χω)) with b = B0 v and c = C0⟨M⟩Pv/(v + v0)² from the "
-             "campaign's constants (no fit to G)" if have_law else
-             "Lines: the predicted G from gcheck.csv (the constants needed for a smooth curve are "
-             "not all determined)")
-    caption = (f"Transfer function G = f_l/h_(n−1) of {len(G)} rippled_horizontal runs: |G| (top) "
-               f"and arg G (bottom) against ω, 1σ error bars. {curve}.{stat}")
+    stat = (
+        f" Normalised residuals z of the {len(zf)} runs: RMS {math.sqrt(np.mean(zf**2)):.2f}, "
+        f"max |z| {np.max(np.abs(zf)):.2f} (≈ 1 when the prediction agrees within the errors)."
+        if len(zf)
+        else ""
+    )
+    curve = (
+        "Lines: G = b + i(cω − Pv/(χω)) with b = B0 v and c = C0⟨M⟩Pv/(v + v0)² from the "
+        "campaign's constants (no fit to G)"
+        if have_law
+        else "Lines: the predicted G from gcheck.csv (the constants needed for a smooth curve are "
+        "not all determined)"
+    )
+    caption = (
+        f"Transfer function G = f_l/h_(n−1) of {len(G)} rippled_horizontal runs: |G| (top) "
+        f"and arg G (bottom) against ω, 1σ error bars. {curve}.{stat}"
+    )
     return FigureResult(key, title, fig, caption)
 
 
@@ -821,12 +1022,19 @@ def plot_growth_series(results, max_runs=8):
     washfit.errors.WashfitError
         When `results` is a path that is not a folder.
     """
-    key, title = "fig8_growth", "Fig. 8 — ripple amplitude against rotations, with the fitted window"
+    key, title = (
+        "fig8_growth",
+        "Fig. 8 — ripple amplitude against rotations, with the fitted window",
+    )
     res = as_results(results)
     rows = _usable(res.runs, ("free_growth",))
     if rows is None or rows.empty or "amplitude" not in rows:
         return _missing(key, title, "no free_growth run with per-rotation amplitudes")
-    rows = rows[np.isfinite(column(rows, "sigma"))].sort_values("sigma", ascending=False).head(max_runs)
+    rows = (
+        rows[np.isfinite(column(rows, "sigma"))]
+        .sort_values("sigma", ascending=False)
+        .head(max_runs)
+    )
     if rows.empty:
         return _missing(key, title, "no free_growth run with a measured σ")
     with _drawing() as fig:
@@ -836,7 +1044,7 @@ def plot_growth_series(results, max_runs=8):
             if n.size == 0 or n.size != a.size:
                 continue
             color = _COLORS[i % 10]
-            lab = (f"{r['run_id']}: σ = {format_value(to_float(r['sigma']), to_float(r['sigma_stderr']))}")
+            lab = f"{r['run_id']}: σ = {format_value(to_float(r['sigma']), to_float(r['sigma_stderr']))}"
             ax.plot(n, a * 1e3, "o", ms=3, mfc="none", color=color)
             lo, hi = to_float(r.get("growth_window_first")), to_float(r.get("growth_window_last"))
             w = (n >= lo - 1e-9) & (n <= hi + 1e-9) & np.isfinite(a) & (a > 0)
@@ -849,13 +1057,14 @@ def plot_growth_series(results, max_runs=8):
         ax.set_xlabel("rotation n (two-lap window centre)")
         ax.set_ylabel("ripple amplitude |h_n| [mm]")
         _legend_below(fig, ax, ncol=2)
-    caption = (f"Reproduces the paper's Fig. 8. The shaped mode's amplitude per rotation for "
-               f"{len(rows)} free_growth runs (symbols: every two-lap window; lines: the exponential "
-               f"e^(σ n) over the run's linear window, found from the data by washfit.growth's test of "
-               f"departure from one exponential, |z| <= {growth.WINDOW_Z:g}; the paper fits the first ten "
-               f"rotations because growth saturates later).")
+    caption = (
+        f"Reproduces the paper's Fig. 8. The shaped mode's amplitude per rotation for "
+        f"{len(rows)} free_growth runs (symbols: every two-lap window; lines: the exponential "
+        f"e^(σ n) over the run's linear window, found from the data by washfit.growth's test of "
+        f"departure from one exponential, |z| <= {growth.WINDOW_Z:g}; the paper fits the first ten "
+        f"rotations because growth saturates later)."
+    )
     return FigureResult(key, title, fig, caption)
-
 
 
 def _stability_values(constants):
@@ -932,11 +1141,17 @@ def sigma_band(constants, k, m, v):
     k = np.asarray(k, float)
 
     def fun(**c):
-        return mod.growth_rate(k[None, :], m, v, **{n: np.asarray(x, float)[:, None] for n, x in c.items()})
+        return mod.growth_rate(
+            k[None, :], m, v, **{n: np.asarray(x, float)[:, None] for n, x in c.items()}
+        )
 
     try:
-        return np.asarray(mod.propagate(fun, pc["basis"], pc["basis_values"], pc["covariance"],
-                                        n_samples=2)["linear"], float)
+        return np.asarray(
+            mod.propagate(fun, pc["basis"], pc["basis_values"], pc["covariance"], n_samples=2)[
+                "linear"
+            ],
+            float,
+        )
     except Exception:  # noqa: BLE001 - the band is optional; the curve stays
         return None
 
@@ -977,18 +1192,31 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     if plow_mass is None:
         plow_mass = _sigma_plow_mass(res, pts)
         if plow_mass is None:  # no measured mass and no mu: no mass to draw the curves for
-            return _missing(key, title, "no free_growth run with a measured σ and a plow mass, and "
-                            "μ is undetermined (" + (res.constants.reason("mu") if res.constants
-                                                     is not None else _absent(res, "constants"))
-                            + "): no plow mass to draw σ(λ) for")
+            return _missing(
+                key,
+                title,
+                "no free_growth run with a measured σ and a plow mass, and "
+                "μ is undetermined ("
+                + (
+                    res.constants.reason("mu")
+                    if res.constants is not None
+                    else _absent(res, "constants")
+                )
+                + "): no plow mass to draw σ(λ) for",
+            )
     if velocities is None:
-        velocities = (_groups_of(pts["v"][close_to(pts["m"], plow_mass, 1e-2)], 8) if pts else None) \
-            or [0.4, 0.6, 0.8, 1.0, 1.2]
+        velocities = (
+            _groups_of(pts["v"][close_to(pts["m"], plow_mass, 1e-2)], 8) if pts else None
+        ) or [0.4, 0.6, 0.8, 1.0, 1.2]
     velocities = sorted(float(x) for x in velocities)
     curves, why_no_curve = _sigma_curves(res, plow_mass, velocities)
     if not pts and not curves:
-        return _missing(key, title, "no free_growth run with a measured σ, and no predicted curve: "
-                        + (why_no_curve or "no constants"))
+        return _missing(
+            key,
+            title,
+            "no free_growth run with a measured σ, and no predicted curve: "
+            + (why_no_curve or "no constants"),
+        )
     with _drawing() as fig:
         _draw_sigma(fig, res, pts, curves, plow_mass, velocities)
     caption = _sigma_caption(res, pts, curves, plow_mass, why_no_curve)
@@ -1005,8 +1233,13 @@ def _sigma_points(res):
     ok = np.isfinite(s) & np.isfinite(kk) & (kk > 0)
     if not np.any(ok):
         return {}
-    return {"s": s[ok], "k": kk[ok], "se": column(rows, "sigma_stderr")[ok],
-            "v": column(rows, "velocity")[ok], "m": column(rows, "plow_mass")[ok]}
+    return {
+        "s": s[ok],
+        "k": kk[ok],
+        "se": column(rows, "sigma_stderr")[ok],
+        "v": column(rows, "velocity")[ok],
+        "m": column(rows, "plow_mass")[ok],
+    }
 
 
 def _sigma_plow_mass(res, pts):
@@ -1038,20 +1271,38 @@ def _draw_sigma(fig, res, pts, curves, plow_mass, velocities):
         if vv in curves:
             lam, sc, band = curves[vv]
             fin = np.isfinite(sc)
-            ax.plot(lam[fin], sc[fin], color=color, lw=1.2, label=f"v = {vv:.3g} m s-1, eq. (growth)")
+            ax.plot(
+                lam[fin], sc[fin], color=color, lw=1.2, label=f"v = {vv:.3g} m s-1, eq. (growth)"
+            )
             if band is not None:
                 fb = fin & np.isfinite(band)
-                ax.fill_between(lam[fb], (sc - band)[fb], (sc + band)[fb], color=color, alpha=0.18, lw=0)
+                ax.fill_between(
+                    lam[fb], (sc - band)[fb], (sc + band)[fb], color=color, alpha=0.18, lw=0
+                )
         if pts:
             sel = close_to(pts["v"], vv, 1e-2) & close_to(pts["m"], plow_mass, 1e-2)
             if sel.any():
-                _errorbar(ax, 2 * np.pi / pts["k"][sel], pts["s"][sel], pts["se"][sel], i,
-                          f"v = {vv:.3g} m s-1, measured", filled=False)
+                _errorbar(
+                    ax,
+                    2 * np.pi / pts["k"][sel],
+                    pts["s"][sel],
+                    pts["se"][sel],
+                    i,
+                    f"v = {vv:.3g} m s-1, measured",
+                    filled=False,
+                )
     if pts:
         other = ~close_to(pts["m"], plow_mass, 1e-2)
         if other.any():
-            _errorbar(ax, 2 * np.pi / pts["k"][other], pts["s"][other], pts["se"][other], 9,
-                      f"other plow masses ({int(other.sum())} runs)", filled=False)
+            _errorbar(
+                ax,
+                2 * np.pi / pts["k"][other],
+                pts["s"][other],
+                pts["se"][other],
+                9,
+                f"other plow masses ({int(other.sum())} runs)",
+                filled=False,
+            )
     ax.axhline(0, color="k", lw=0.8)
     _sigma_domain(ax, res, pts, curves)
     ax.set_xlabel(label("wavelength"))
@@ -1069,8 +1320,14 @@ def _sigma_domain(ax, res, pts, curves):
     if xmin < lam_lo:
         ax.axvspan(xmin, lam_lo, color="0.88", lw=0, zorder=0)
     if xmax > lam_hi:
-        ax.axvspan(lam_hi, xmax, color="0.88", lw=0, zorder=0,
-                   label=f"outside the laws' domain k = {float(kr[0]):.3g}–{float(kr[1]):.3g} m-1")
+        ax.axvspan(
+            lam_hi,
+            xmax,
+            color="0.88",
+            lw=0,
+            zorder=0,
+            label=f"outside the laws' domain k = {float(kr[0]):.3g}–{float(kr[1]):.3g} m-1",
+        )
     ax.set_xlim(xmin, xmax)
 
 
@@ -1080,7 +1337,11 @@ def _sigma_ylim(pts, curves):
     ally = np.concatenate(ys) if ys else np.array([0.0])
     hi = max(float(np.max(ally)), 0.0)
     # The curves dive at short λ; scale to the measured points (or the curves' bulk).
-    base = float(np.min(pts["s"] - np.nan_to_num(pts["se"]))) if pts else float(np.percentile(ally, 20))
+    base = (
+        float(np.min(pts["s"] - np.nan_to_num(pts["se"])))
+        if pts
+        else float(np.percentile(ally, 20))
+    )
     base = min(base, 0.0)
     span = max(hi - base, 0.02)
     return base - 0.35 * span, hi + 0.2 * span
@@ -1090,21 +1351,36 @@ def _sigma_caption(res, pts, curves, plow_mass, why_no_curve):
     npts = len(pts["s"]) if pts else 0
     cmp_text = ""
     if curves and npts:
-        pred = np.array([_first(sigma_curve(res.constants, np.array([k_]), m_, v_)[0])
-                         for k_, m_, v_ in zip(pts["k"], pts["m"], pts["v"])])
+        pred = np.array(
+            [
+                _first(sigma_curve(res.constants, np.array([k_]), m_, v_)[0])
+                for k_, m_, v_ in zip(pts["k"], pts["m"], pts["v"])
+            ]
+        )
         d = (pts["s"] - pred)[np.isfinite(pred)]
         if len(d):
-            cmp_text = (f" Measured minus predicted at the runs' k: mean {np.mean(d):+.3f}, RMS "
-                        f"{math.sqrt(np.mean(d ** 2)):.3f} (the curves carry the uncertainty of the "
-                        f"fitted constants, the points only their own).")
-    return (f"Growth rate per passage σ = ln|h_n/h_(n−1)| against the wavelength λ = 2π/k for the "
-            f"plow mass m = {plow_mass:.3g} kg. "
-            + ("Lines: the model's σ(k) (washfit.stability, eq. growth) with the campaign's "
-               "constants; shaded: their 1σ band from the constants' covariance. " if curves
-               else f"No predicted curves: {why_no_curve}. ")
-            + (f"Open symbols: {npts} free_growth runs (1σ)." if npts else "No measured points: "
-               "the campaign has no free_growth run with a measured σ.")
-            + cmp_text + " Above v_c a band of λ grows (σ > 0).")
+            cmp_text = (
+                f" Measured minus predicted at the runs' k: mean {np.mean(d):+.3f}, RMS "
+                f"{math.sqrt(np.mean(d**2)):.3f} (the curves carry the uncertainty of the "
+                f"fitted constants, the points only their own)."
+            )
+    return (
+        f"Growth rate per passage σ = ln|h_n/h_(n−1)| against the wavelength λ = 2π/k for the "
+        f"plow mass m = {plow_mass:.3g} kg. "
+        + (
+            "Lines: the model's σ(k) (washfit.stability, eq. growth) with the campaign's "
+            "constants; shaded: their 1σ band from the constants' covariance. "
+            if curves
+            else f"No predicted curves: {why_no_curve}. "
+        )
+        + (
+            f"Open symbols: {npts} free_growth runs (1σ)."
+            if npts
+            else "No measured points: the campaign has no free_growth run with a measured σ."
+        )
+        + cmp_text
+        + " Above v_c a band of λ grows (σ > 0)."
+    )
 
 
 # --------------------------------------------------------------------------- Fig. 9
@@ -1128,7 +1404,10 @@ def plot_critical_velocity(results):
     washfit.errors.WashfitError
         When `results` is a path that is not a folder.
     """
-    key, title = "fig10_v_c", "Fig. 10 (top) — critical velocity v_c against plow mass m, measured and predicted"
+    key, title = (
+        "fig10_v_c",
+        "Fig. 10 (top) — critical velocity v_c against plow mass m, measured and predicted",
+    )
     res = as_results(results)
     st = res.stability
     if st is None:
@@ -1142,8 +1421,12 @@ def plot_critical_velocity(results):
     meas = [e for e in (st.measured_critical_velocity or []) if isinstance(e, dict)]
     mm = np.array([to_float(e.get(k)) for e in meas for k in ("v_c", "v_c_low", "v_c_high")])
     if not np.any(ok) and not np.any(np.isfinite(mm)):
-        return _missing(key, title, "stability.json has no finite v_c, predicted or measured (no "
-                        "instability in the domain, and no free run ladder that crosses)")
+        return _missing(
+            key,
+            title,
+            "stability.json has no finite v_c, predicted or measured (no "
+            "instability in the domain, and no free run ladder that crosses)",
+        )
     pl = st.power_law or {}
     expo, expo_err = to_float(pl.get("exponent")), to_float(pl.get("exponent_stderr"))
     with _drawing() as fig:
@@ -1154,10 +1437,24 @@ def plot_critical_velocity(results):
         ax.plot(m[o], vc[o], color=_COLORS[0], lw=1.0, label="predicted $v_c$ (constants)")
         band = np.isfinite(ve[o])
         if band.any():
-            ax.fill_between(m[o][band], (vc - ve)[o][band], (vc + ve)[o][band], color=_COLORS[0],
-                            alpha=0.18, lw=0, label="predicted, 1σ")
+            ax.fill_between(
+                m[o][band],
+                (vc - ve)[o][band],
+                (vc + ve)[o][band],
+                color=_COLORS[0],
+                alpha=0.18,
+                lw=0,
+                label="predicted, 1σ",
+            )
         if (ok & ex).any():
-            ax.plot(m[ok & ex], vc[ok & ex], "s", mfc="none", color=_COLORS[1], label="predicted, extrapolated")
+            ax.plot(
+                m[ok & ex],
+                vc[ok & ex],
+                "s",
+                mfc="none",
+                color=_COLORS[1],
+                label="predicted, extrapolated",
+            )
         n_meas = _plot_measured_v_c(ax, meas)
         law = ""
         if np.isfinite(expo):
@@ -1170,10 +1467,17 @@ def plot_critical_velocity(results):
                 pre = float(np.exp(np.mean(np.log(vc[fitsel]) - expo * np.log(m[fitsel]))))
             if np.isfinite(pre):
                 mg = np.geomspace(lo, hi, 50)
-                ax.plot(mg, pre * mg ** expo, "k-", lw=1.2,
-                        label=f"$v_c \\propto m^{{{expo:.3g}}}$ (± {expo_err:.2g})")
-                law = (f"Line: the power law v_c = {pre:.3g}·m^{format_value(expo, expo_err)} fitted over m "
-                       f"from {lo:.3g} to {hi:.3g} kg (the paper: exponent 0.35). ")
+                ax.plot(
+                    mg,
+                    pre * mg**expo,
+                    "k-",
+                    lw=1.2,
+                    label=f"$v_c \\propto m^{{{expo:.3g}}}$ (± {expo_err:.2g})",
+                )
+                law = (
+                    f"Line: the power law v_c = {pre:.3g}·m^{format_value(expo, expo_err)} fitted over m "
+                    f"from {lo:.3g} to {hi:.3g} kg (the paper: exponent 0.35). "
+                )
         ax.set_xscale("log")
         ax.set_yscale("log")
         mx = np.array([to_float(e.get("plow_mass")) for e in meas for _ in range(3)])
@@ -1183,13 +1487,15 @@ def plot_critical_velocity(results):
         ax.set_ylabel(label("v_c"))
         _legend_below(fig, ax, ncol=3)
     dom = st.domain or {}
-    caption = (f"Reproduces the paper's Fig. 10 (top). Circles: v_c measured on the free runs' "
-               f"velocity ladders ({n_meas} plow masses; bars: the 1σ interval of washfit.ladder; "
-               f"triangles: bounds of ladders that never cross). Line and band: the predicted v_c, "
-               f"the lowest v at which σ > 0 for some k of the domain, with its 1σ from the "
-               f"constants' covariance ({int(inside.sum())} masses inside the domain). {law}Domain: v "
-               f"in {_rng(dom.get('velocity'))} m s-1, k in {_rng(dom.get('wavenumber'))} m-1; open "
-               f"squares are extrapolations.")
+    caption = (
+        f"Reproduces the paper's Fig. 10 (top). Circles: v_c measured on the free runs' "
+        f"velocity ladders ({n_meas} plow masses; bars: the 1σ interval of washfit.ladder; "
+        f"triangles: bounds of ladders that never cross). Line and band: the predicted v_c, "
+        f"the lowest v at which σ > 0 for some k of the domain, with its 1σ from the "
+        f"constants' covariance ({int(inside.sum())} masses inside the domain). {law}Domain: v "
+        f"in {_rng(dom.get('velocity'))} m s-1, k in {_rng(dom.get('wavenumber'))} m-1; open "
+        f"squares are extrapolations."
+    )
     return FigureResult(key, title, fig, caption)
 
 
@@ -1202,7 +1508,18 @@ def _plot_measured_v_c(ax, meas):
         lab = "measured $v_c$ (free runs)" if n == 0 else None
         if np.isfinite(v):
             yerr = [[v - lo if np.isfinite(lo) else 0.0], [hi - v if np.isfinite(hi) else 0.0]]
-            ax.errorbar([m], [v], yerr=yerr, fmt="o", color="k", mfc="k", ms=6, capsize=3, label=lab, zorder=5)
+            ax.errorbar(
+                [m],
+                [v],
+                yerr=yerr,
+                fmt="o",
+                color="k",
+                mfc="k",
+                ms=6,
+                capsize=3,
+                label=lab,
+                zorder=5,
+            )
             n += 1
         elif np.isfinite(lo):
             ax.plot([m], [lo], "^", color="k", mfc="none", label="measured: $v_c$ above", zorder=5)
@@ -1219,7 +1536,7 @@ def _plain_log_ticks(ax, x, y):
     for axis, vals in ((ax.xaxis, x), (ax.yaxis, y)):
         lo, hi = float(np.min(vals)) / 1.1, float(np.max(vals)) * 1.1
         for mant in sets:
-            nice = np.array([a * 10.0 ** e for e in range(-4, 5) for a in mant])
+            nice = np.array([a * 10.0**e for e in range(-4, 5) for a in mant])
             ticks = nice[(nice >= lo) & (nice <= hi)]
             if len(ticks) >= 4:
                 break
@@ -1261,8 +1578,13 @@ def _k_theory(res, m, v):
     krange = _k_range(res.stability)
     L = _track_length(res.stability)
     try:
-        fm = mod.fastest_mode(np.asarray(m, float), np.asarray(v, float), **vals,
-                              k_range=tuple(float(x) for x in krange), track_length=L)
+        fm = mod.fastest_mode(
+            np.asarray(m, float),
+            np.asarray(v, float),
+            **vals,
+            k_range=tuple(float(x) for x in krange),
+            track_length=L,
+        )
     except Exception as exc:  # noqa: BLE001 - reported as the reason
         return None, f"washfit.stability.fastest_mode failed: {type(exc).__name__}: {exc}"
     return np.asarray(fm["k_star_track"], float), None
@@ -1288,20 +1610,26 @@ def plot_k_comparison(results):
     washfit.errors.WashfitError
         When `results` is a path that is not a folder.
     """
-    key, title = "fig10_k", "Fig. 10 (bottom) — measured against predicted wavenumber (the paper's Fig. 10)"
+    key, title = (
+        "fig10_k",
+        "Fig. 10 (bottom) — measured against predicted wavenumber (the paper's Fig. 10)",
+    )
     res = as_results(results)
     rows = _usable(res.runs, scenes_yielding("k_dominant"))
     if rows is None:
         return _missing(key, title, _absent(res, "runs"))
     kexp = column(rows, "k_dominant")
     if "growth" in rows.columns:
-        grew = np.isin(rows["growth"].astype(str).to_numpy(), ["grew", ""])  # not decayed or undetermined
+        grew = np.isin(
+            rows["growth"].astype(str).to_numpy(), ["grew", ""]
+        )  # not decayed or undetermined
     else:
         grew = np.ones(len(rows), bool)
     ok = np.isfinite(kexp) & grew
     if not np.any(ok):
-        return _missing(key, title, "no free_flat run whose bed grew with a measured dominant "
-                        "wavenumber")
+        return _missing(
+            key, title, "no free_flat run whose bed grew with a measured dominant wavenumber"
+        )
     rows, kexp = rows[ok], kexp[ok]
     m, v = column(rows, "plow_mass"), column(rows, "velocity")
     kth, why = _k_theory(res, m, v)
@@ -1317,8 +1645,14 @@ def plot_k_comparison(results):
         masses = _groups_of(m[fin], 8) or [None]
         for i, mm in enumerate(masses):
             sel = fin & (close_to(m, mm, 1e-2) if mm is not None else True)
-            _errorbar(ax, kth[sel], kexp[sel], None, i,
-                      f"m = {mm:.3g} kg" if mm is not None else "free_flat runs")
+            _errorbar(
+                ax,
+                kth[sel],
+                kexp[sel],
+                None,
+                i,
+                f"m = {mm:.3g} kg" if mm is not None else "free_flat runs",
+            )
         lim = [0, 1.1 * max(np.nanmax(kth[fin]), np.nanmax(kexp[fin]))]
         ax.plot(lim, lim, "k-", lw=1, label="$k_{exp} = k_{th}$")
         ax.set_xlim(lim)
@@ -1330,11 +1664,13 @@ def plot_k_comparison(results):
     L = _track_length(res.stability)
     dk = (kexp[fin] - kth[fin]) / (2 * np.pi / L)
     nrun = int(fin.sum())
-    caption = (f"Dominant wavenumber k_exp of {nrun} free_flat run{'s' if nrun != 1 else ''} whose bed "
-               f"grew, against "
-               f"the predicted fastest-growing track mode k_th (k = 2πj/L, L = {L:.3g} m) at the run's m "
-               f"and v. Line: k_exp = k_th. Measured minus predicted: {np.mean(dk):+.1f} track modes on "
-               f"average (RMS {math.sqrt(np.mean(dk ** 2)):.1f}; one mode is 2π/L = {2 * np.pi / L:.3g} m-1).")
+    caption = (
+        f"Dominant wavenumber k_exp of {nrun} free_flat run{'s' if nrun != 1 else ''} whose bed "
+        f"grew, against "
+        f"the predicted fastest-growing track mode k_th (k = 2πj/L, L = {L:.3g} m) at the run's m "
+        f"and v. Line: k_exp = k_th. Measured minus predicted: {np.mean(dk):+.1f} track modes on "
+        f"average (RMS {math.sqrt(np.mean(dk**2)):.1f}; one mode is 2π/L = {2 * np.pi / L:.3g} m-1)."
+    )
     return FigureResult(key, title, fig, caption)
 
 
@@ -1371,10 +1707,18 @@ def figure_builders():
         Each takes loaded :class:`~washfit.report.load.Results` and returns a list of figures
         (Fig. 5a one per group, the others one each).
     """
+
     def one(plot):
         return lambda res: [plot(res)]
 
-    return [one(plot_chi), plot_H, one(plot_omega_c), one(plot_b_c), one(plot_G),
-            one(plot_growth_series), one(plot_sigma), one(plot_critical_velocity),
-            one(plot_k_comparison)]
-
+    return [
+        one(plot_chi),
+        plot_H,
+        one(plot_omega_c),
+        one(plot_b_c),
+        one(plot_G),
+        one(plot_growth_series),
+        one(plot_sigma),
+        one(plot_critical_velocity),
+        one(plot_k_comparison),
+    ]

@@ -87,11 +87,20 @@ def _environment():
 def _entries(figures, pngs=None):
     figs = []
     for f in figures:
-        entry = {"key": f.key, "title": f.title, "ok": f.ok, "caption": f.caption, "reason": f.reason}
+        entry = {
+            "key": f.key,
+            "title": f.title,
+            "ok": f.ok,
+            "caption": f.caption,
+            "reason": f.reason,
+        }
         if f.ok:
             png, w, h = pngs[id(f)] if pngs and id(f) in pngs else figure_png(f.figure)
-            entry.update(src="data:image/png;base64," + base64.b64encode(png).decode("ascii"),
-                         width=w, height=h)
+            entry.update(
+                src="data:image/png;base64," + base64.b64encode(png).decode("ascii"),
+                width=w,
+                height=h,
+            )
         figs.append(entry)
     return figs
 
@@ -135,8 +144,11 @@ def render_html(results, figures=None, scan_figures=(), sections=None, pngs=None
         {"key": "figures", "title": "Figures", "children": figs},
         {"key": "stability", "title": sections["stability"].title, "children": []},
         {"key": "design", "title": sections["design"].title, "children": []},
-        *([{"key": "scans", "title": sections["scans"].title, "children": scan_figs}]
-          if "scans" in sections else []),
+        *(
+            [{"key": "scans", "title": sections["scans"].title, "children": scan_figs}]
+            if "scans" in sections
+            else []
+        ),
         {"key": "quality", "title": sections["quality"].title, "children": []},
         {"key": "provenance", "title": sections["provenance"].title, "children": []},
     ]

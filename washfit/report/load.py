@@ -90,8 +90,14 @@ class Results:
 
 
 #: The reader of each file (the results layer's; the three tables share read_runs' dtypes).
-_READERS = {"runs": read_runs, "groups": read_runs, "gcheck": read_runs, "constants": Constants.read,
-            "stability": StabilityReport.read, "summary": Summary.read}
+_READERS = {
+    "runs": read_runs,
+    "groups": read_runs,
+    "gcheck": read_runs,
+    "constants": Constants.read,
+    "stability": StabilityReport.read,
+    "summary": Summary.read,
+}
 
 
 def load_results(out_dir):
@@ -114,8 +120,9 @@ def load_results(out_dir):
     """
     out_dir = Path(out_dir)
     if not out_dir.is_dir():
-        raise ReportInputError(f"{out_dir}: not a results folder (it does not exist or is not a "
-                               f"directory)")
+        raise ReportInputError(
+            f"{out_dir}: not a results folder (it does not exist or is not a directory)"
+        )
     res = Results(out_dir=out_dir)
     for attr, name in FILES.items():
         path = out_dir / name

@@ -36,9 +36,9 @@ __all__ = ["A4", "pdf_metadata", "write_parts", "write_pdf"]
 #: Page size, portrait. [inch]
 A4 = (8.27, 11.69)
 _MONO = "DejaVu Sans Mono"
-_FONT = 7.6            # table font size [pt]
-_LINE = 1.32 * _FONT / 72 / A4[1]   # line height as a fraction of the page
-_CHARS = 112           # characters per line of monospaced text at _FONT on A4 with margins
+_FONT = 7.6  # table font size [pt]
+_LINE = 1.32 * _FONT / 72 / A4[1]  # line height as a fraction of the page
+_CHARS = 112  # characters per line of monospaced text at _FONT on A4 with margins
 _TOP, _BOTTOM, _LEFT = 0.95, 0.05, 0.07
 _COLOR = {"warn": "#8a5a00", "fail": "#b00020", "extrap": "#5b2a9a", "": "black"}
 
@@ -55,15 +55,21 @@ def pdf_metadata(title="washfit campaign report"):
     -------
     dict
     """
-    return {"Title": title, "Creator": f"washfit {washfit.__version__}",
-            "CreationDate": None, "ModDate": None}
+    return {
+        "Title": title,
+        "Creator": f"washfit {washfit.__version__}",
+        "CreationDate": None,
+        "ModDate": None,
+    }
 
 
 # ----------------------------------------------------------------------------- layout
 
 
 def _wrap(text, width):
-    return textwrap.wrap(str(text), width=width, break_long_words=True, break_on_hyphens=False) or [""]
+    return textwrap.wrap(str(text), width=width, break_long_words=True, break_on_hyphens=False) or [
+        ""
+    ]
 
 
 def _table_lines(table):
@@ -72,8 +78,13 @@ def _table_lines(table):
     rows = [[str(x) for x in r] for r in table.rows]
     n = len(cols)
     # Headers may wrap at spaces: a column is as wide as its cells and its longest header word.
-    widths = [max([max((len(w) for w in cols[j].split()), default=1)]
-                  + [len(r[j]) for r in rows if j < len(r)]) for j in range(n)]
+    widths = [
+        max(
+            [max((len(w) for w in cols[j].split()), default=1)]
+            + [len(r[j]) for r in rows if j < len(r)]
+        )
+        for j in range(n)
+    ]
     budget = _CHARS - 2 * (n - 1)
     # Shrink the widest columns until the table fits; cells then wrap onto several lines.
     while sum(widths) > budget and max(widths) > 6:
@@ -84,7 +95,9 @@ def _table_lines(table):
     def emit(cells, style):
         parts = [_wrap(cells[j] if j < len(cells) else "", widths[j]) for j in range(n)]
         for k in range(max(len(p) for p in parts)):
-            line = "  ".join((p[k] if k < len(p) else "").ljust(widths[j]) for j, p in enumerate(parts))
+            line = "  ".join(
+                (p[k] if k < len(p) else "").ljust(widths[j]) for j, p in enumerate(parts)
+            )
             out.append((line.rstrip(), style))
 
     emit(cols, "th")
@@ -146,8 +159,16 @@ def _page():
 
 
 def _footer(fig, number, total, name="campaign report"):
-    fig.text(0.5, 0.022, f"washfit {washfit.__version__} {name} — page {number} of {total}",
-             ha="center", va="bottom", fontsize=7, color="#777777", family="DejaVu Sans")
+    fig.text(
+        0.5,
+        0.022,
+        f"washfit {washfit.__version__} {name} — page {number} of {total}",
+        ha="center",
+        va="bottom",
+        fontsize=7,
+        color="#777777",
+        family="DejaVu Sans",
+    )
 
 
 class _TextLines(Artist):
@@ -168,7 +189,15 @@ class _TextLines(Artist):
     def add(self, x, y, text, color, **font):
         """Add line `text` at (`x`, `y`) [figure fraction]; `font`: FontProperties' keywords."""
         if "$" in text:
-            t = Text(x, y, text, va="baseline", ha="left", color=color, fontproperties=FontProperties(**font))
+            t = Text(
+                x,
+                y,
+                text,
+                va="baseline",
+                ha="left",
+                color=color,
+                fontproperties=FontProperties(**font),
+            )
             t.set_figure(self.get_figure())
             t.set_transform(self.get_transform())
             self.lines.append(t)
@@ -214,14 +243,18 @@ def _place_figure(result):
 
     fig = result.figure
     top, width_frac, max_h = 0.93, 0.88, 0.70
-    hfrac = place_on_page(freeze_layout(fig), A4, top, max_h) if _fits(fig, width_frac, max_h) else None
+    hfrac = (
+        place_on_page(freeze_layout(fig), A4, top, max_h) if _fits(fig, width_frac, max_h) else None
+    )
     if hfrac is None:
         w, h = fig.get_size_inches()
         hfrac = min(max_h, h * (A4[0] * width_frac / w) / A4[1])
         fig.set_size_inches(*A4)
         if fig.get_layout_engine() is not None or was_frozen(fig):  # constrained layout, anew
             fig.set_layout_engine("constrained", rect=(0.06, top - hfrac, width_frac, hfrac))
-    fig.text(0.06, 0.955, result.title, fontsize=12, weight="bold", family="DejaVu Sans", va="baseline")
+    fig.text(
+        0.06, 0.955, result.title, fontsize=12, weight="bold", family="DejaVu Sans", va="baseline"
+    )
     y = top - hfrac - 0.025
     for line in _wrap(result.caption, 105):
         fig.text(0.07, y, line, fontsize=9, family="DejaVu Sans", va="top")
@@ -296,7 +329,13 @@ def _monospaced_layout(string, font):
     if len(string) < 3 or not font.face_flags & FaceFlags.FIXED_WIDTH:
         return None
     first = font._layout(string[:2], LoadFlags.NO_HINTING)
-    if len(first) != 2 or first[0].x or first[0].y or first[1].y or first[0].ft_object is not first[1].ft_object:
+    if (
+        len(first) != 2
+        or first[0].x
+        or first[0].y
+        or first[1].y
+        or first[0].ft_object is not first[1].ft_object
+    ):
         return None
     ft, step, kern = first[0].ft_object, first[1].x, first[1].prev_kern
     glyphs = []
@@ -331,8 +370,11 @@ def _lean_text_layout():
     report). Where the backend or the font has no such layout (other matplotlib versions),
     nothing changes.
     """
-    if (getattr(backend_pdf, "_text_helpers", None) is not _text_helpers
-            or not hasattr(_text_helpers, "layout") or not hasattr(FT2Font, "_layout")):
+    if (
+        getattr(backend_pdf, "_text_helpers", None) is not _text_helpers
+        or not hasattr(_text_helpers, "layout")
+        or not hasattr(FT2Font, "_layout")
+    ):
         yield
         return
     with _module_seen_as(backend_pdf, "_text_helpers", layout=_layout_unloaded):
@@ -349,8 +391,12 @@ def _title_lines(res, sections, figures, page_of):
         out.append((f"Campaign: {camp}", "p"))
     counts = status_counts(res)
     if counts:
-        out.append((f"Runs: {counts['ok']} ok, {counts['warn']} with warnings, {counts['failed']} failed",
-                    "p"))
+        out.append(
+            (
+                f"Runs: {counts['ok']} ok, {counts['warn']} with warnings, {counts['failed']} failed",
+                "p",
+            )
+        )
     for line in key_results(res):
         out += [(x, "p") for x in _wrap(line, int(_CHARS * 0.95))]
     out.append(("", ""))
@@ -367,8 +413,9 @@ def _title_lines(res, sections, figures, page_of):
     return out
 
 
-def write_parts(path, parts, title_lines, title="washfit campaign report", name="campaign report",
-                prepare=None):
+def write_parts(
+    path, parts, title_lines, title="washfit campaign report", name="campaign report", prepare=None
+):
     """Write a report's pages: a title page, then each part (a section's text pages, a figure).
 
     Parameters
@@ -412,8 +459,13 @@ def write_parts(path, parts, title_lines, title="washfit campaign report", name=
     title_page = _paginate(title_lines(page_of))[0]
     number = 0
     # TrueType (Type 42) fonts keep the PDF's text selectable and searchable.
-    with (matplotlib.rc_context({"pdf.fonttype": 42}), _lean_font_subsets(), _lean_text_layout(),
-          PdfPages(path, metadata=pdf_metadata(title)) as pdf):
+    with (
+        matplotlib.rc_context({"pdf.fonttype": 42}),
+        _lean_font_subsets(),
+        _lean_text_layout(),
+        PdfPages(path, metadata=pdf_metadata(title)) as pdf,
+    ):
+
         def emit(fig):
             nonlocal number
             number += 1
@@ -465,10 +517,16 @@ def write_pdf(results, path, figures=None, scan_figures=(), sections=None, prepa
     res = as_results(results)
     figures = all_figures(res) if figures is None else figures
     sections = build_sections(res) if sections is None else sections
-    parts = [sections["campaign"], sections["constants"], *figures, sections["stability"],
-             sections["design"]]
+    parts = [
+        sections["campaign"],
+        sections["constants"],
+        *figures,
+        sections["stability"],
+        sections["design"],
+    ]
     if "scans" in sections:
         parts += [sections["scans"], *scan_figures]
     parts += [sections["quality"], sections["provenance"]]
-    return write_parts(path, parts, lambda page_of: _title_lines(res, sections, figures, page_of),
-                       prepare=prepare)
+    return write_parts(
+        path, parts, lambda page_of: _title_lines(res, sections, figures, page_of), prepare=prepare
+    )

@@ -178,7 +178,9 @@ def place_on_page(fig, page, top, max_height):
         unchanged) when it does not fit, or holds figure-level artists this cannot move.
     """
     w, h = fig.get_size_inches()
-    movable = not (fig.texts or fig.legends or fig.lines or fig.patches or fig.images or fig.subfigs)
+    movable = not (
+        fig.texts or fig.legends or fig.lines or fig.patches or fig.images or fig.subfigs
+    )
     if not movable or _has_layout(fig) or w > page[0] or h > max_height * page[1]:
         return None
     left, bottom = (page[0] - w) / 2, top * page[1] - h
@@ -186,8 +188,11 @@ def place_on_page(fig, page, top, max_height):
     boxes = [(ax, ax.get_position(original=True)) for ax in fig.axes]
     for ax, b in boxes:
         inches = [left + b.x0 * w, bottom + b.y0 * h, left + b.x1 * w, bottom + b.y1 * h]
-        ax._set_position(Bbox.from_extents(inches[0] / page[0], inches[1] / page[1],
-                                           inches[2] / page[0], inches[3] / page[1]))
+        ax._set_position(
+            Bbox.from_extents(
+                inches[0] / page[0], inches[1] / page[1], inches[2] / page[0], inches[3] / page[1]
+            )
+        )
     fig.set_size_inches(*page)
     return h / page[1]
 
@@ -205,8 +210,10 @@ def layout_of(fig):
     list of (list of float, list of float)
         Per axes of ``fig.axes``: original and active position (x0, y0, x1, y1). [1]
     """
-    return [(list(ax.get_position(original=True).extents), list(ax.get_position().extents))
-            for ax in fig.axes]
+    return [
+        (list(ax.get_position(original=True).extents), list(ax.get_position().extents))
+        for ax in fig.axes
+    ]
 
 
 def apply_layout(fig, boxes):
@@ -260,8 +267,11 @@ def default_workers():
 
 
 def _can_fork():
-    return (sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
-            and not multiprocessing.current_process().daemon)
+    return (
+        sys.platform.startswith("linux")
+        and "fork" in multiprocessing.get_all_start_methods()
+        and not multiprocessing.current_process().daemon
+    )
 
 
 # What the forked workers draw: (results, builders), set before the pool forks them.
@@ -318,7 +328,9 @@ class Drawing:
         if workers > 0 and len(builders) > 1 and _can_fork():
             _JOB = (res, builders, text)
             try:
-                self._pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"))
+                self._pool = ProcessPoolExecutor(
+                    workers, mp_context=multiprocessing.get_context("fork")
+                )
                 if text is not None:
                     self._text = self._pool.submit(_text_task)
                 self._futures = [self._pool.submit(_render_task, k) for k in range(len(builders))]

@@ -27,8 +27,16 @@ from washfit.report.load import (
     to_float,
 )
 
-__all__ = ["PAPER", "Section", "Table", "build_sections", "campaign_name", "key_results", "paper_comparison",
-           "status_counts"]
+__all__ = [
+    "PAPER",
+    "Section",
+    "Table",
+    "build_sections",
+    "campaign_name",
+    "key_results",
+    "paper_comparison",
+    "status_counts",
+]
 
 #: The paper's values (value, stderr or None, unit) and where they come from.
 PAPER = {
@@ -163,8 +171,10 @@ def campaign_section(res):
     counts = status_counts(res)
     if counts:
         total = sum(int(v or 0) for v in counts.values())
-        sec.lines.append(f"{total} run(s): {counts['ok']} ok, {counts['warn']} with warnings, "
-                         f"{counts['failed']} failed.")
+        sec.lines.append(
+            f"{total} run(s): {counts['ok']} ok, {counts['warn']} with warnings, "
+            f"{counts['failed']} failed."
+        )
     else:
         sec.lines.append("No run counts: " + res.why_missing("summary") + ".")
     if res.runs is not None and {"scene", "status"}.issubset(res.runs.columns):
@@ -180,24 +190,33 @@ def campaign_section(res):
     if res.summary is not None and res.summary.stages:
         sec.tables.append(_stage_table(res.summary))
     else:
-        sec.lines.append("No stage times recorded" + ("" if res.summary else
-                                                     f" ({res.why_missing('summary')})") + ".")
+        sec.lines.append(
+            "No stage times recorded"
+            + ("" if res.summary else f" ({res.why_missing('summary')})")
+            + "."
+        )
     per_run = [r.get("elapsed") for r in _summary_runs(res) if isinstance(r.get("elapsed"), dict)]
     if per_run:
         keys = sorted({k for e in per_run for k in e})
         tot = {k: sum(float(e.get(k) or 0) for e in per_run) for k in keys}
-        sec.lines.append("Per-run work (summed over runs, including cached results' original cost): "
-                         + ", ".join(f"{k} {tot[k]:.3g} s" for k in keys) + ".")
+        sec.lines.append(
+            "Per-run work (summed over runs, including cached results' original cost): "
+            + ", ".join(f"{k} {tot[k]:.3g} s" for k in keys)
+            + "."
+        )
     return sec
 
 
 def _scene_table(runs):
     tab = runs.assign(scene=runs["scene"].replace("", "(unknown)"))
     pv = tab.groupby(["scene", "status"]).size().unstack(fill_value=0)
-    cols = [c for c in ("ok", "warn", "failed") if c in pv.columns] + \
-        sorted(c for c in pv.columns if c not in ("ok", "warn", "failed"))
-    rows = [[sc] + [str(int(pv.loc[sc, c])) for c in cols] + [str(int(pv.loc[sc].sum()))]
-            for sc in sorted(pv.index)]
+    cols = [c for c in ("ok", "warn", "failed") if c in pv.columns] + sorted(
+        c for c in pv.columns if c not in ("ok", "warn", "failed")
+    )
+    rows = [
+        [sc] + [str(int(pv.loc[sc, c])) for c in cols] + [str(int(pv.loc[sc].sum()))]
+        for sc in sorted(pv.index)
+    ]
     return Table("Runs by scene and status", ["scene"] + cols + ["total"], rows)
 
 
@@ -234,7 +253,9 @@ def _settings_table(res):
         settings["started"] = res.summary.started
     if not settings:
         return None
-    return Table("Settings", ["setting", "value"], [[k, _s(v)] for k, v in sorted(settings.items())])
+    return Table(
+        "Settings", ["setting", "value"], [[k, _s(v)] for k, v in sorted(settings.items())]
+    )
 
 
 def _stage_table(summary):
@@ -251,9 +272,16 @@ def _stage_table(summary):
         cls.append("fail" if st == "failed" else ("warn" if st == "skipped" else ""))
     note = ""
     if summary.elapsed_total is not None:
-        note = f"Total wall time {_s(summary.elapsed_total, 3)} s" + (" before the report." if this_run else ".")
-    return Table("Time per stage", ["stage", "status", "elapsed [s]", "reason"], rows,
-                 row_class=cls, note=note)
+        note = f"Total wall time {_s(summary.elapsed_total, 3)} s" + (
+            " before the report." if this_run else "."
+        )
+    return Table(
+        "Time per stage",
+        ["stage", "status", "elapsed [s]", "reason"],
+        rows,
+        row_class=cls,
+        note=note,
+    )
 
 
 # ----------------------------------------------------------------------------- constants
@@ -297,8 +325,17 @@ def paper_comparison(constants):
                 dev = f"{100 * (val - pv) / pv:+.1f}%"
         sp = constant_spread(constants, name) if val is not None else None
         spread = f"run-to-run spread ± {format_value(sp)}" if sp else ""
-        rows.append([name, _UNICODE[name], cell, unit, paper, dev,
-                     "; ".join(x for x in (note, spread, src if val is not None else "") if x)])
+        rows.append(
+            [
+                name,
+                _UNICODE[name],
+                cell,
+                unit,
+                paper,
+                dev,
+                "; ".join(x for x in (note, spread, src if val is not None else "") if x),
+            ]
+        )
         cls.append(c)
     return rows, cls
 
@@ -315,11 +352,21 @@ def _test_words(test, what):
         return None
     if "consistent_with_1" in test:
         verdict = "consistent with 1" if test.get("consistent_with_1") else "not consistent with 1"
-        return [what, (f"exponent {_s(test.get('exponent'))} ± {_s(test.get('stderr'))}: {verdict} "
-                       f"(p = {_s(test.get('p_value'))}, {test.get('n_groups', '?')} groups)")]
+        return [
+            what,
+            (
+                f"exponent {_s(test.get('exponent'))} ± {_s(test.get('stderr'))}: {verdict} "
+                f"(p = {_s(test.get('p_value'))}, {test.get('n_groups', '?')} groups)"
+            ),
+        ]
     verdict = "significant" if test.get("significant") else "not significant"
-    return [what, (f"slope {_s(test.get('slope'))} ± {_s(test.get('stderr'))}: {verdict} "
-                   f"(p = {_s(test.get('p_value'))}, {test.get('n_points', '?')} points)")]
+    return [
+        what,
+        (
+            f"slope {_s(test.get('slope'))} ± {_s(test.get('stderr'))}: {verdict} "
+            f"(p = {_s(test.get('p_value'))}, {test.get('n_points', '?')} points)"
+        ),
+    ]
 
 
 def provenance_rows(constants):
@@ -337,25 +384,50 @@ def provenance_rows(constants):
     """
     m, fs, gc, laws = constants.method, constants.fit_statistics, constants.g_check, constants.laws
     rows = {
-        "Route": [["tier", _s(constants.tier or m.get("tier"))],
-                  ["group fits", _s(m.get("groups"))],
-                  ["standard errors", _s(m.get("stderr"))],
-                  ["G runs in the fit", "yes" if m.get("G_runs_in_fit") else "no"]],
-        "Data": [["runs fitted", (f"{_s(fs.get('n_runs'))} runs in {_s(fs.get('n_groups'))} "
-                                  f"(⟨M⟩, v) groups: {_s(fs.get('n_masses'))} masses, "
-                                  f"{_s(fs.get('n_velocities'))} velocities")],
-                 ["data points, free parameters", f"{_s(fs.get('ndata'))}, {_s(fs.get('nfree'))}"]],
-        "Fit": [["reduced χ²", _s(fs.get("redchi"))],
-                ["error scale applied", _s(fs.get("stderr_scale"))]],
-        "Laws": [r for r in (_test_words(_get(laws, "b_vs_mass"), "b against ⟨M⟩ (b = B0 v: none)"),
-                             _test_words(_get(laws, "c_vs_mass"), "c ∝ ⟨M⟩^α"),
-                             _test_words(_get(laws, "chi_vs_velocity"), "χ against v (none)"),
-                             _test_words(_get(laws, "chi_vs_wavenumber"), "χ against k (none)"))
-                 if r],
-        "G check": ([["G predicted against measured",
-                      (f"reduced χ² {_s(gc.get('redchi'))} over {_s(gc.get('ndata'))} points, "
-                       f"p = {_s(gc.get('p_value'))}")]] if gc.get("ndata") else
-                    [["G predicted against measured", _s(gc.get("reason") or "no G runs")]]),
+        "Route": [
+            ["tier", _s(constants.tier or m.get("tier"))],
+            ["group fits", _s(m.get("groups"))],
+            ["standard errors", _s(m.get("stderr"))],
+            ["G runs in the fit", "yes" if m.get("G_runs_in_fit") else "no"],
+        ],
+        "Data": [
+            [
+                "runs fitted",
+                (
+                    f"{_s(fs.get('n_runs'))} runs in {_s(fs.get('n_groups'))} "
+                    f"(⟨M⟩, v) groups: {_s(fs.get('n_masses'))} masses, "
+                    f"{_s(fs.get('n_velocities'))} velocities"
+                ),
+            ],
+            ["data points, free parameters", f"{_s(fs.get('ndata'))}, {_s(fs.get('nfree'))}"],
+        ],
+        "Fit": [
+            ["reduced χ²", _s(fs.get("redchi"))],
+            ["error scale applied", _s(fs.get("stderr_scale"))],
+        ],
+        "Laws": [
+            r
+            for r in (
+                _test_words(_get(laws, "b_vs_mass"), "b against ⟨M⟩ (b = B0 v: none)"),
+                _test_words(_get(laws, "c_vs_mass"), "c ∝ ⟨M⟩^α"),
+                _test_words(_get(laws, "chi_vs_velocity"), "χ against v (none)"),
+                _test_words(_get(laws, "chi_vs_wavenumber"), "χ against k (none)"),
+            )
+            if r
+        ],
+        "G check": (
+            [
+                [
+                    "G predicted against measured",
+                    (
+                        f"reduced χ² {_s(gc.get('redchi'))} over {_s(gc.get('ndata'))} points, "
+                        f"p = {_s(gc.get('p_value'))}"
+                    ),
+                ]
+            ]
+            if gc.get("ndata")
+            else [["G predicted against measured", _s(gc.get("reason") or "no G runs")]]
+        ),
     }
     out = []
     for group, items in rows.items():
@@ -370,11 +442,16 @@ def constants_section(res):
     if res.constants is None:
         sec.lines.append(f"No constants: {res.why_missing('constants')}.")
     rows, cls = paper_comparison(res.constants)
-    sec.tables.append(Table(
-        "Constants: campaign against the paper",
-        ["name", "symbol", "campaign (±1σ)", "unit", "paper", "deviation", "note"], rows,
-        note="Deviation: (campaign − paper) in units of the combined 1σ where the paper gives an "
-             "uncertainty, else in percent. Rows more than 3σ off are highlighted.", row_class=cls))
+    sec.tables.append(
+        Table(
+            "Constants: campaign against the paper",
+            ["name", "symbol", "campaign (±1σ)", "unit", "paper", "deviation", "note"],
+            rows,
+            note="Deviation: (campaign − paper) in units of the combined 1σ where the paper gives an "
+            "uncertainty, else in percent. Rows more than 3σ off are highlighted.",
+            row_class=cls,
+        )
+    )
     if res.constants is not None:
         mrows = []
         for name in CONSTANTS:
@@ -383,23 +460,37 @@ def constants_section(res):
                 extra = ""
                 pi = e.profile_interval
                 if isinstance(pi, dict):
-                    extra = "; profile interval " + ", ".join(f"{k} {_s(v)}" for k, v in sorted(pi.items())
-                                                              if not isinstance(v, (dict, list)))
+                    extra = "; profile interval " + ", ".join(
+                        f"{k} {_s(v)}"
+                        for k, v in sorted(pi.items())
+                        if not isinstance(v, (dict, list))
+                    )
                 mrows.append([name, _s(e.method) + extra])
         if mrows:
             sec.tables.append(Table("Method per constant", ["name", "method"], mrows))
         prov = provenance_rows(res.constants)
         if prov:
-            sec.tables.append(Table(
-                "How they were obtained", ["", "what", "value"], prov,
-                note="Every figure in full: constants.json (its keys in the README's data "
-                     "dictionary)."))
+            sec.tables.append(
+                Table(
+                    "How they were obtained",
+                    ["", "what", "value"],
+                    prov,
+                    note="Every figure in full: constants.json (its keys in the README's data "
+                    "dictionary).",
+                )
+            )
         corr = correlation_matrix(res.constants)
         if corr is not None:
             names = list(corr.index)
             rows = [[a] + [f"{corr.loc[a, b]:+.2f}" for b in names] for a in names]
-            sec.tables.append(Table("Correlation of the fitted constants", [""] + names, rows,
-                                    note="|r| close to 1 means the campaign hardly separates the two."))
+            sec.tables.append(
+                Table(
+                    "Correlation of the fitted constants",
+                    [""] + names,
+                    rows,
+                    note="|r| close to 1 means the campaign hardly separates the two.",
+                )
+            )
         else:
             sec.lines.append("constants.json holds no correlation matrix.")
     return sec
@@ -417,58 +508,130 @@ def stability_section(res):
         return sec
     dom = st.domain or {}
     v, k = dom.get("velocity"), dom.get("wavenumber")
-    sec.lines.append(f"Validity domain: v = {_range(v)} m s-1, k = {_range(k)} m-1 (where the laws of b and c "
-                     f"were measured). Results outside it are extrapolations and are flagged.")
+    sec.lines.append(
+        f"Validity domain: v = {_range(v)} m s-1, k = {_range(k)} m-1 (where the laws of b and c "
+        f"were measured). Results outside it are extrapolations and are flagged."
+    )
     if st.status and st.status != "ok":
         sec.lines.append(f"Status: {st.status}" + (f" — {st.reason}" if st.reason else ""))
     entries = [e for e in st.critical_velocity if isinstance(e, dict)]
     if entries:
-        cols = ["plow_mass [kg]", "v_c [m s-1]", "k* [m-1]", "k* track [m-1]", "v_c track [m s-1]",
-                "λ jerk [m]", "status", "note"]
+        cols = [
+            "plow_mass [kg]",
+            "v_c [m s-1]",
+            "k* [m-1]",
+            "k* track [m-1]",
+            "v_c track [m s-1]",
+            "λ jerk [m]",
+            "status",
+            "note",
+        ]
         rows, cls = [], []
         for e in entries:
-            rows.append([_s(e.get("plow_mass")), _pm(e.get("v_c"), e.get("v_c_stderr")),
-                         _pm(e.get("k_star"), e.get("k_star_stderr")), _s(e.get("k_star_track")),
-                         _s(e.get("v_c_track")), _s(e.get("jerk_wavelength"), 3),
-                         _s(e.get("status")) or ("extrapolated" if e.get("extrapolated") else ""),
-                         "" if e.get("reason") == "v_c inside the domain" else _s(e.get("reason"))])
-            flagged = bool(e.get("extrapolated")) or e.get("v_c") is None or \
-                e.get("status") not in (None, "inside") or bool(e.get("k_star_on_edge"))
+            rows.append(
+                [
+                    _s(e.get("plow_mass")),
+                    _pm(e.get("v_c"), e.get("v_c_stderr")),
+                    _pm(e.get("k_star"), e.get("k_star_stderr")),
+                    _s(e.get("k_star_track")),
+                    _s(e.get("v_c_track")),
+                    _s(e.get("jerk_wavelength"), 3),
+                    _s(e.get("status")) or ("extrapolated" if e.get("extrapolated") else ""),
+                    "" if e.get("reason") == "v_c inside the domain" else _s(e.get("reason")),
+                ]
+            )
+            flagged = (
+                bool(e.get("extrapolated"))
+                or e.get("v_c") is None
+                or e.get("status") not in (None, "inside")
+                or bool(e.get("k_star_on_edge"))
+            )
             cls.append("extrap" if flagged else "")
-        sec.tables.append(Table("Critical velocity and fastest-growing mode per plow mass", cols, rows,
-                                row_class=cls,
-                                note="Highlighted rows: extrapolated, on the domain's edge, or no "
-                                     "instability inside the domain. ± is 1σ from the constants' covariance."))
+        sec.tables.append(
+            Table(
+                "Critical velocity and fastest-growing mode per plow mass",
+                cols,
+                rows,
+                row_class=cls,
+                note="Highlighted rows: extrapolated, on the domain's edge, or no "
+                "instability inside the domain. ± is 1σ from the constants' covariance.",
+            )
+        )
     else:
         sec.lines.append("stability.json lists no critical velocity.")
     pl = st.power_law
     if isinstance(pl, dict) and pl:
         if pl.get("exponent") is not None:
-            sec.lines.append(f"Power law v_c ∝ m^e: e = {format_value(to_float(pl.get('exponent')), to_float(pl.get('exponent_stderr')))}"
-                             f" for m = {_range(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
-                             + (f" With the extrapolated masses: e = {_s(pl.get('exponent_with_extrapolated'), 3)}."
-                                if pl.get("exponent_with_extrapolated") is not None else ""))
+            sec.lines.append(
+                f"Power law v_c ∝ m^e: e = {format_value(to_float(pl.get('exponent')), to_float(pl.get('exponent_stderr')))}"
+                f" for m = {_range(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
+                + (
+                    f" With the extrapolated masses: e = {_s(pl.get('exponent_with_extrapolated'), 3)}."
+                    if pl.get("exponent_with_extrapolated") is not None
+                    else ""
+                )
+            )
         elif pl.get("reason"):
             sec.lines.append(f"No power law: {pl['reason']}.")
     od = [e for e in st.outside_domain if isinstance(e, dict)]
     if od:
-        sec.tables.append(Table("Instabilities outside the domain (not used for v_c)",
-                                ["plow_mass [kg]", "branch", "below v [m s-1]", "note"],
-                                [[_s(e.get("plow_mass")), _s(e.get("branch")), _s(e.get("velocity_below")),
-                                  _s(e.get("note"))] for e in od],
-                                row_class=["extrap"] * len(od)))
+        sec.tables.append(
+            Table(
+                "Instabilities outside the domain (not used for v_c)",
+                ["plow_mass [kg]", "branch", "below v [m s-1]", "note"],
+                [
+                    [
+                        _s(e.get("plow_mass")),
+                        _s(e.get("branch")),
+                        _s(e.get("velocity_below")),
+                        _s(e.get("note")),
+                    ]
+                    for e in od
+                ],
+                row_class=["extrap"] * len(od),
+            )
+        )
     fm = [e for e in st.fastest_modes if isinstance(e, dict)]
     if fm:
-        sec.tables.append(Table(
-            "Fastest-growing mode k*(m, v)",
-            ["plow_mass [kg]", "v [m s-1]", "k* [m-1]", "σ*", "k* track [m-1]", "σ track", "λ jerk [m]",
-             "flags"],
-            [[_s(e.get("plow_mass")), _s(e.get("velocity")), _pm(e.get("k_star"), e.get("k_star_stderr")),
-              _s(e.get("sigma_star"), 3), _s(e.get("k_star_track")), _s(e.get("sigma_track"), 3),
-              _s(e.get("jerk_wavelength"), 3),
-              ", ".join(x for x, f in (("extrapolated", e.get("extrapolated")), ("on edge", e.get("on_edge")))
-                        if f) or _s(e.get("reason"))] for e in fm],
-            row_class=["extrap" if e.get("extrapolated") or e.get("on_edge") else "" for e in fm]))
+        sec.tables.append(
+            Table(
+                "Fastest-growing mode k*(m, v)",
+                [
+                    "plow_mass [kg]",
+                    "v [m s-1]",
+                    "k* [m-1]",
+                    "σ*",
+                    "k* track [m-1]",
+                    "σ track",
+                    "λ jerk [m]",
+                    "flags",
+                ],
+                [
+                    [
+                        _s(e.get("plow_mass")),
+                        _s(e.get("velocity")),
+                        _pm(e.get("k_star"), e.get("k_star_stderr")),
+                        _s(e.get("sigma_star"), 3),
+                        _s(e.get("k_star_track")),
+                        _s(e.get("sigma_track"), 3),
+                        _s(e.get("jerk_wavelength"), 3),
+                        ", ".join(
+                            x
+                            for x, f in (
+                                ("extrapolated", e.get("extrapolated")),
+                                ("on edge", e.get("on_edge")),
+                            )
+                            if f
+                        )
+                        or _s(e.get("reason")),
+                    ]
+                    for e in fm
+                ],
+                row_class=[
+                    "extrap" if e.get("extrapolated") or e.get("on_edge") else "" for e in fm
+                ],
+            )
+        )
     for note in st.notes:
         sec.lines.append(f"Note: {note}")
     return sec
@@ -488,11 +651,26 @@ def _pm(v, e):
     return format_value(v, e) if math.isfinite(e) and e > 0 else f"{v:.4g}"
 
 
-_COLUMN_UNITS = {"plow_mass": "kg", "v_c": "m s-1", "v_c_stderr": "m s-1", "k_star": "m-1",
-                 "k_star_track": "m-1", "k_star_stderr": "m-1", "velocity": "m s-1",
-                 "plowed_mass": "kg", "omega": "rad s-1", "wavenumber": "m-1", "b": "kg s-2",
-                 "c": "kg s-1", "P": "N m-2", "omega_c": "rad s-1", "b_stderr": "kg s-2",
-                 "c_stderr": "kg s-1", "P_stderr": "N m-2", "omega_c_stderr": "rad s-1"}
+_COLUMN_UNITS = {
+    "plow_mass": "kg",
+    "v_c": "m s-1",
+    "v_c_stderr": "m s-1",
+    "k_star": "m-1",
+    "k_star_track": "m-1",
+    "k_star_stderr": "m-1",
+    "velocity": "m s-1",
+    "plowed_mass": "kg",
+    "omega": "rad s-1",
+    "wavenumber": "m-1",
+    "b": "kg s-2",
+    "c": "kg s-1",
+    "P": "N m-2",
+    "omega_c": "rad s-1",
+    "b_stderr": "kg s-2",
+    "c_stderr": "kg s-1",
+    "P_stderr": "N m-2",
+    "omega_c_stderr": "rad s-1",
+}
 
 
 def _units(col):
@@ -513,18 +691,28 @@ def _H_residuals(res):
     H = column(r, "H_re") + 1j * column(r, "H_im")
     w, e = column(r, "omega"), column(r, "H_stderr")
     for row in g.itertuples():
-        sel = close_to(M, row.plowed_mass) & close_to(v, row.velocity) & np.isfinite(H) & (w > 0) & (e > 0)
+        sel = (
+            close_to(M, row.plowed_mass)
+            & close_to(v, row.velocity)
+            & np.isfinite(H)
+            & (w > 0)
+            & (e > 0)
+        )
         if not np.isfinite([row.b, row.c, row.P]).all():
             continue
         for i in np.flatnonzero(sel):
             d = (H[i] - H_model(w[i], row.b, row.c, row.P, row.velocity)) / e[i]
-            out[str(r["run_id"].iloc[i])] = math.sqrt((d.real ** 2 + d.imag ** 2) / 2)
+            out[str(r["run_id"].iloc[i])] = math.sqrt((d.real**2 + d.imag**2) / 2)
     return out
 
 
 def _flags(value):
     """runs.csv flags (";"-joined, or a JSON list) as "a, b"."""
-    text = "" if value is None or (isinstance(value, float) and not math.isfinite(value)) else str(value)
+    text = (
+        ""
+        if value is None or (isinstance(value, float) and not math.isfinite(value))
+        else str(value)
+    )
     text = text.strip()
     if text.startswith("["):
         try:
@@ -556,28 +744,76 @@ def quality_section(res):
             res_cell = f"H: {zH[rid]:.2f}"
         elif rid in zG and np.isfinite(zG[rid]):
             res_cell = f"G: {zG[rid]:.2f}"
-        rows.append([rid, str(getattr(row, "scene", "")), st, _s(snr[i], 3), _s(nper[i], 3),
-                     flags, res_cell])
+        rows.append(
+            [
+                rid,
+                str(getattr(row, "scene", "")),
+                st,
+                _s(snr[i], 3),
+                _s(nper[i], 3),
+                flags,
+                res_cell,
+            ]
+        )
         cls.append({"failed": "fail", "warn": "warn"}.get(st, ""))
-    sec.tables.append(Table(
-        "Runs", ["run", "scene", "status", "SNR", "periods", "flags", "residual z"], rows, row_class=cls,
-        note="Residual z: H runs, RMS per component of (H − group fit)/stderr; G runs, the G check's z. "
-             "about 1 is expected; much larger means the run disagrees with its group's fit."))
+    sec.tables.append(
+        Table(
+            "Runs",
+            ["run", "scene", "status", "SNR", "periods", "flags", "residual z"],
+            rows,
+            row_class=cls,
+            note="Residual z: H runs, RMS per component of (H − group fit)/stderr; G runs, the G check's z. "
+            "about 1 is expected; much larger means the run disagrees with its group's fit.",
+        )
+    )
     g = res.groups
     if g is not None:
-        cols = [c for c in ("plowed_mass", "velocity", "n_runs", "b", "b_stderr", "c", "c_stderr",
-                            "P", "P_stderr", "omega_c", "omega_c_stderr", "redchi") if c in g.columns]
+        cols = [
+            c
+            for c in (
+                "plowed_mass",
+                "velocity",
+                "n_runs",
+                "b",
+                "b_stderr",
+                "c",
+                "c_stderr",
+                "P",
+                "P_stderr",
+                "omega_c",
+                "omega_c_stderr",
+                "redchi",
+            )
+            if c in g.columns
+        ]
         rows = [[_s(v) for v in rec] for rec in g[cols].itertuples(index=False)]
-        sec.tables.append(Table("Per-group fits of H (groups.csv)", [_units(c) for c in cols], rows,
-                                note="redchi: reduced χ² of the group's fit (≈ 1 when the errors are right)."))
+        sec.tables.append(
+            Table(
+                "Per-group fits of H (groups.csv)",
+                [_units(c) for c in cols],
+                rows,
+                note="redchi: reduced χ² of the group's fit (≈ 1 when the errors are right).",
+            )
+        )
     return sec
 
 
 # ----------------------------------------------------------------------------- provenance
 
 
-_LIBS = ("numpy", "scipy", "pandas", "lmfit", "xarray", "netCDF4", "matplotlib", "npTDMS", "Jinja2",
-         "dask", "distributed")
+_LIBS = (
+    "numpy",
+    "scipy",
+    "pandas",
+    "lmfit",
+    "xarray",
+    "netCDF4",
+    "matplotlib",
+    "npTDMS",
+    "Jinja2",
+    "dask",
+    "distributed",
+)
 
 
 def _lib_versions():
@@ -598,13 +834,21 @@ def provenance_section(res):
     sec = Section("provenance", "Provenance")
     s = res.summary
     cmd = None if s is None or not s.command else " ".join(shlex.quote(str(x)) for x in s.command)
-    sec.lines.append(f"Command line: {cmd}" if cmd else "Command line: not recorded in summary.json.")
+    sec.lines.append(
+        f"Command line: {cmd}" if cmd else "Command line: not recorded in summary.json."
+    )
     versions = {str(k).lower(): v for k, v in (s.versions if s is not None else {}).items()}
     mine = {"washfit": washfit.__version__, **_lib_versions(), "python": platform.python_version()}
     names = list(dict.fromkeys(["washfit", "python"] + sorted(set(versions) | set(mine))))
     rows = [[n, _s(versions.get(n)), _s(mine.get(n))] for n in names]
-    sec.tables.append(Table("Versions", ["package", "analysis (summary.json)", "this report"], rows,
-                            note="" if versions else "summary.json records no versions of the analysis."))
+    sec.tables.append(
+        Table(
+            "Versions",
+            ["package", "analysis (summary.json)", "this report"],
+            rows,
+            note="" if versions else "summary.json records no versions of the analysis.",
+        )
+    )
     # Input hashes: every input file (a CSV run's JSON sidecar too), with the run it belongs to.
     hrows = []
     owner = {}
@@ -620,14 +864,21 @@ def provenance_section(res):
 
         if all(not r[1] or PurePath(r[0]).stem == r[1] for r in hrows):
             # Run ids are the file names: the column would only repeat them.
-            sec.tables.append(Table("Input files (sha256)", ["file", "sha256"], [[r[0], r[2]] for r in hrows]))
+            sec.tables.append(
+                Table("Input files (sha256)", ["file", "sha256"], [[r[0], r[2]] for r in hrows])
+            )
         else:
             sec.tables.append(Table("Input files (sha256)", ["file", "run", "sha256"], hrows))
     else:
         sec.lines.append("No input hashes recorded.")
     if res.problems:
-        sec.tables.append(Table("Result files the report could not use", ["file", "reason"],
-                                [[k, v] for k, v in sorted(res.problems.items())]))
+        sec.tables.append(
+            Table(
+                "Result files the report could not use",
+                ["file", "reason"],
+                [[k, v] for k, v in sorted(res.problems.items())],
+            )
+        )
     if res.out_dir is not None:
         sec.lines.append(f"Results folder: {res.out_dir.name}")
     return sec
@@ -661,33 +912,54 @@ def key_results(res):
         u = "" if unit == "1" else f" {unit}"
         sp = constant_spread(res.constants, name)
         spreads = spreads or sp is not None
-        cell = (f"{format_value(val, sp)}{u} (mean ± {format_value(err) if err else 'n/a'})" if sp else
-                f"{format_value(val, err)}{u}")
-        parts.append(f"{_UNICODE[name]} = {cell} (paper {format_value(pv, pe) if pe else f'{pv:.3g}'})")
+        cell = (
+            f"{format_value(val, sp)}{u} (mean ± {format_value(err) if err else 'n/a'})"
+            if sp
+            else f"{format_value(val, err)}{u}"
+        )
+        parts.append(
+            f"{_UNICODE[name]} = {cell} (paper {format_value(pv, pe) if pe else f'{pv:.3g}'})"
+        )
     if parts:
         out.append("Constants: " + "; ".join(parts) + ".")
     elif res.constants is None:
         out.append(f"No constants: {res.why_missing('constants')}.")
     if spreads:
-        out.append("x ± s (mean ± e): s is the sand's run-to-run spread, what one run scatters by "
-                   "(as the paper writes χ = 0.9 ± 0.05); e is the standard error of the campaign's "
-                   "mean over its runs.")
+        out.append(
+            "x ± s (mean ± e): s is the sand's run-to-run spread, what one run scatters by "
+            "(as the paper writes χ = 0.9 ± 0.05); e is the standard error of the campaign's "
+            "mean over its runs."
+        )
     elif zeros := _zero_spreads(res.constants):
-        out.append("No run-to-run spread of the sand was found (τ = 0 for "
-                   f"{', '.join('P' if z == 'P' else _UNICODE[z] for z in zeros)}): each ± "
-                   "above is the standard error of the campaign's mean, not the run-to-run scatter "
-                   "that the paper's ± 0.05 on χ describes.")
+        out.append(
+            "No run-to-run spread of the sand was found (τ = 0 for "
+            f"{', '.join('P' if z == 'P' else _UNICODE[z] for z in zeros)}): each ± "
+            "above is the standard error of the campaign's mean, not the run-to-run scatter "
+            "that the paper's ± 0.05 on χ describes."
+        )
     st = res.stability
     pl = st.power_law if st is not None else {}
     if pl.get("exponent") is not None:
-        out.append(f"Critical velocity v_c ∝ m^({format_value(to_float(pl['exponent']), to_float(pl.get('exponent_stderr')))}) "
-                   f"for m = {_range(pl.get('mass_range'))} kg (paper: exponent 0.35 for 0.1–2 kg).")
-    ents = [e for e in (st.critical_velocity if st is not None else [])
-            if isinstance(e, dict) and e.get("v_c") is not None]
+        out.append(
+            f"Critical velocity v_c ∝ m^({format_value(to_float(pl['exponent']), to_float(pl.get('exponent_stderr')))}) "
+            f"for m = {_range(pl.get('mass_range'))} kg (paper: exponent 0.35 for 0.1–2 kg)."
+        )
+    ents = [
+        e
+        for e in (st.critical_velocity if st is not None else [])
+        if isinstance(e, dict) and e.get("v_c") is not None
+    ]
     if ents:
-        out.append("v_c: " + ", ".join(f"{_s(e['plow_mass'], 3)} kg → {_pm(e['v_c'], e.get('v_c_stderr'))} m s-1"
-                                         + (" (extrapolated)" if e.get("extrapolated") else "")
-                                         for e in ents[:6]) + ("…" if len(ents) > 6 else "") + ".")
+        out.append(
+            "v_c: "
+            + ", ".join(
+                f"{_s(e['plow_mass'], 3)} kg → {_pm(e['v_c'], e.get('v_c_stderr'))} m s-1"
+                + (" (extrapolated)" if e.get("extrapolated") else "")
+                for e in ents[:6]
+            )
+            + ("…" if len(ents) > 6 else "")
+            + "."
+        )
     return out
 
 
@@ -719,7 +991,16 @@ def build_sections(res):
         from washfit.profiles.report import profiles_sections
 
         sec = profiles_sections(res.scans)["scans"]
-        out["scans"] = Section("scans", "Lab profile scans", lines=[
-            ("The scans listed in the campaign folder's scan manifest, analysed as washfit profiles "
-            "does (scans.csv, series.csv, profiles.json).")] + sec.lines, tables=sec.tables)
+        out["scans"] = Section(
+            "scans",
+            "Lab profile scans",
+            lines=[
+                (
+                    "The scans listed in the campaign folder's scan manifest, analysed as washfit profiles "
+                    "does (scans.csv, series.csv, profiles.json)."
+                )
+            ]
+            + sec.lines,
+            tables=sec.tables,
+        )
     return out

@@ -85,12 +85,15 @@ class SimulatedRun:
 
 
 def _rng(seed, *key):
-    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key)))
+    return np.random.default_rng(
+        np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key))
+    )
 
 
 def _track(cfg, seed):
-    k, a, p = sensors.lap_disturbance_profile(_rng(seed, 0), cfg.sensors.lap_disturbance,
-                                              cfg.sensors.lap_harmonics, cfg.rig.track_length)
+    k, a, p = sensors.lap_disturbance_profile(
+        _rng(seed, 0), cfg.sensors.lap_disturbance, cfg.sensors.lap_harmonics, cfg.rig.track_length
+    )
     return scenes.Track(cfg.rig.track_length, k, a, p)
 
 
@@ -111,12 +114,18 @@ def run_properties(spec, cfg, seed):
     dict
     """
     rig = cfg.rig
-    p = {"run_id": spec.run_id, "campaign": cfg.name, "scene": spec.scene,
-         "velocity": float(spec.velocity), "track_length": float(rig.track_length),
-         "plow_width": float(rig.plow_width), "plow_angle": float(rig.plow_angle),
-         "telemeter_front_offset": float(rig.telemeter_front_offset),
-         "telemeter_rear_offset": float(rig.telemeter_rear_offset),
-         "sample_rate": float(spec.sample_rate)}
+    p = {
+        "run_id": spec.run_id,
+        "campaign": cfg.name,
+        "scene": spec.scene,
+        "velocity": float(spec.velocity),
+        "track_length": float(rig.track_length),
+        "plow_width": float(rig.plow_width),
+        "plow_angle": float(rig.plow_angle),
+        "telemeter_front_offset": float(rig.telemeter_front_offset),
+        "telemeter_rear_offset": float(rig.telemeter_rear_offset),
+        "sample_rate": float(spec.sample_rate),
+    }
     sc = schema.scene(spec.scene)
     if sc.rig == "arm":
         p["plow_mass"] = float(spec.plow_mass)
@@ -167,13 +176,21 @@ def simulate_run(spec, config, seed=None):
     rec = _physical_record(spec, cfg, seed, rng, const)
     free = schema.scene(spec.scene).rig == "arm"
     try:
-        volts, props, dropped = channels.render_channels(rec, spec.scene, cfg.rig, cfg.sensors, rng,
-                                                         run_id=spec.run_id,
-                                                         velocity=spec.velocity if free else None)
+        volts, props, dropped = channels.render_channels(
+            rec,
+            spec.scene,
+            cfg.rig,
+            cfg.sensors,
+            rng,
+            run_id=spec.run_id,
+            velocity=spec.velocity if free else None,
+        )
     except channels.OutOfRangeError as exc:
         if not free:
-            raise ConfigError(f"{cfg.source}: {exc}; lower plowed_mass, amplitude or the noise, or "
-                              f"change [rig] calibrations") from None
+            raise ConfigError(
+                f"{cfg.source}: {exc}; lower plowed_mass, amplitude or the noise, or "
+                f"change [rig] calibrations"
+            ) from None
         return _stopped_run(spec, cfg, seed, exc)
     truth = _run_truth(spec, rec, free)
     truth["dropped_samples"] = dropped
@@ -197,8 +214,10 @@ def _physical_record(spec, cfg, seed, rng, const):
     track = _track(cfg, seed)
     sens, rig = cfg.sensors, cfg.rig
     # both profiles are drawn for every scene, so that the draws after them keep their order
-    rough = [sensors.rough_profile(rng, sens.bed_roughness, sens.roughness_length, rig.track_length)
-             for _ in range(2)]
+    rough = [
+        sensors.rough_profile(rng, sens.bed_roughness, sens.roughness_length, rig.track_length)
+        for _ in range(2)
+    ]
     generator = getattr(scenes, schema.scene(spec.scene).simulate["generator"])
     if generator is scenes.free_plow:
         return generator(spec, rig, sens, const, rng, track, rough[0])
@@ -210,8 +229,10 @@ def _stopped_run(spec, cfg, seed, exc):
     rig = cfg.rig
     keep = int(exc.time * spec.velocity // rig.track_length)
     if keep < 2:
-        raise ConfigError(f"{cfg.source}: {exc}; fewer than 2 whole laps before it: lower the "
-                          f"amplitude, bed_roughness or the noise") from None
+        raise ConfigError(
+            f"{cfg.source}: {exc}; fewer than 2 whole laps before it: lower the "
+            f"amplitude, bed_roughness or the noise"
+        ) from None
     short = replace(spec, n_laps=keep, duration=keep * rig.track_length / spec.velocity)
     run = simulate_run(short, cfg, seed)
     # (a shorter run has other noise draws: it may stop earlier still, for its own reason)
@@ -225,8 +246,13 @@ def _stopped_run(spec, cfg, seed, exc):
 
 
 def _run_truth(spec, rec, free):
-    truth = {"scene": spec.scene, "velocity": spec.velocity, "duration": float(rec.time.size / spec.sample_rate),
-             "sample_rate": spec.sample_rate, "n_samples": int(rec.time.size)}
+    truth = {
+        "scene": spec.scene,
+        "velocity": spec.velocity,
+        "duration": float(rec.time.size / spec.sample_rate),
+        "sample_rate": spec.sample_rate,
+        "n_samples": int(rec.time.size),
+    }
     if free:
         truth["plow_mass"] = spec.plow_mass
     truth["plowed_mass"] = spec.plowed_mass
@@ -261,10 +287,14 @@ def write_simulated_run(run, out_dir):
     out = Path(out_dir)
     if run.spec.format == "csv":
         path = out / f"{run.spec.run_id}.csv"
-        writers.write_csv(path, run.properties, run.volts, run.channel_properties, run.spec.sample_rate)
+        writers.write_csv(
+            path, run.properties, run.volts, run.channel_properties, run.spec.sample_rate
+        )
         return [path, path.with_suffix(".json")]
     path = out / f"{run.spec.run_id}.tdms"
-    writers.write_tdms(path, run.properties, run.volts, run.channel_properties, run.spec.sample_rate)
+    writers.write_tdms(
+        path, run.properties, run.volts, run.channel_properties, run.spec.sample_rate
+    )
     return [path]
 
 
@@ -327,26 +357,41 @@ def simulate_campaign(config, out_dir, seed=None, only=None, progress=None):
         except (OSError, ValueError):
             previous = {}
     runs_truth = {**previous, **runs_truth}
-    truth = {"campaign": cfg.name, "seed": seed, "generator": SIMULATOR,
-             "config": Path(cfg.source).name if cfg.source != "<dict>" else None,
-             "constants": cfg.constants.as_dict(),
-             "constant_units": {"mu": "1", "chi": "1", "B0": "kg m-1 s-1", "C0": "m2 kg-1",
-                                "v0": "m s-1", "rho": "kg m-2", "g": "m s-2", "P": "N m-2"},
-             "rig": {k: v for k, v in asdict(cfg.rig).items()},
-             "sensors": asdict(cfg.sensors),
-             "runs": runs_truth}
+    truth = {
+        "campaign": cfg.name,
+        "seed": seed,
+        "generator": SIMULATOR,
+        "config": Path(cfg.source).name if cfg.source != "<dict>" else None,
+        "constants": cfg.constants.as_dict(),
+        "constant_units": {
+            "mu": "1",
+            "chi": "1",
+            "B0": "kg m-1 s-1",
+            "C0": "m2 kg-1",
+            "v0": "m s-1",
+            "rho": "kg m-2",
+            "g": "m s-2",
+            "P": "N m-2",
+        },
+        "rig": {k: v for k, v in asdict(cfg.rig).items()},
+        "sensors": asdict(cfg.sensors),
+        "runs": runs_truth,
+    }
     if cfg.scans:
         from washfit.simulate.scans import write_scan_campaign
 
         # Own seeds (spawn key 13): adding scans never changes the runs.
-        truth["scans"] = write_scan_campaign(out, cfg.scans, seed=seed, subfolder="scans", truth=None)
+        truth["scans"] = write_scan_campaign(
+            out, cfg.scans, seed=seed, subfolder="scans", truth=None
+        )
     if cfg.sand.enabled:
         # only when on, so that a campaign without it keeps its truth.json byte for byte
         truth["sand_variation"] = {
             "standard_deviation": asdict(cfg.sand),
             "population": cfg.constants.as_dict(),
             "note": "each run's constants are drawn around the population values (runs.*.sand); "
-                    "a campaign's constants estimate the population means, the spread their "
-                    "run-to-run standard deviation"}
+            "a campaign's constants estimate the population means, the spread their "
+            "run-to-run standard deviation",
+        }
     write_json(out / "truth.json", truth)
     return truth

@@ -21,8 +21,15 @@ from washfit.simulate import sensors
 
 __all__ = ["CHANNEL_ORDER", "OutOfRangeError", "render_channels"]
 
-CHANNEL_ORDER = ("force_a", "force_b", "stage_command", "telemeter_front", "telemeter_rear",
-                 "angle", "lap_index")
+CHANNEL_ORDER = (
+    "force_a",
+    "force_b",
+    "stage_command",
+    "telemeter_front",
+    "telemeter_rear",
+    "angle",
+    "lap_index",
+)
 
 
 class OutOfRangeError(ConfigError):
@@ -104,10 +111,15 @@ def _physical(record, scene, rig, run_id, velocity):
         ratio = record.plow_height / rig.arm_length
         if over.any():
             i = int(np.argmax(over))
-            arm = (i, (f"run {run_id}: the free plow's tip height reached {record.plow_height[i]:+.3g} m, "
-                      f"beyond the arm_length {rig.arm_length} m, at t = {record.time[i]:.4g} s"
-                      f"{_lap(record, i, velocity, rig.track_length)}: the ripple outgrew the arm (and "
-                      f"the linear model long before)"))
+            arm = (
+                i,
+                (
+                    f"run {run_id}: the free plow's tip height reached {record.plow_height[i]:+.3g} m, "
+                    f"beyond the arm_length {rig.arm_length} m, at t = {record.time[i]:.4g} s"
+                    f"{_lap(record, i, velocity, rig.track_length)}: the ripple outgrew the arm (and "
+                    f"the linear model long before)"
+                ),
+            )
             ratio = np.clip(ratio, -1.0, 1.0)  # no NaN angle; the run is refused or stopped below
         phys["angle"] = np.arcsin(ratio)
     return phys, arm
@@ -142,8 +154,11 @@ def _digitise(phys, record, rig, sens, rng, fs):
             dropped[name] = int(mask.sum())
         v = sensors.quantise(v, sens.quantization_bits)
         volts[name] = v.astype(np.float32)
-        p = {"calibration_slope": float(cal["slope"]), "calibration_offset": float(cal["offset"]),
-             "physical_unit": cal["physical_unit"]}
+        p = {
+            "calibration_slope": float(cal["slope"]),
+            "calibration_offset": float(cal["offset"]),
+            "physical_unit": cal["physical_unit"],
+        }
         if "error_level" in cal:
             p["error_level"] = float(cal["error_level"])
         props[name] = p
@@ -159,4 +174,6 @@ def _clip_error(clip, record, run_id, velocity, rig, n):
         f"{record.time[i]:.4g} s{_lap(record, i, velocity, rig.track_length)}); its "
         f"calibration_slope {cal['slope']!r} {unit}/V records "
         f"+-{qc.ADC_FULL_SCALE * abs(cal['slope']):.3g} {unit} about {cal['offset']!r}",
-        i, record.time[i])
+        i,
+        record.time[i],
+    )

@@ -47,8 +47,15 @@ from washfit.errors import ConfigError
 from washfit.simulate.freeplow import STEP_TOLERANCE, lap_gain_error, samples_per_lap
 from washfit.simulate.truth import Constants, omega_c, track_modes, transfer_G, transfer_H
 
-__all__ = ["SCENES", "CampaignConfig", "RigConfig", "RunSpec", "SandVariation", "SensorConfig",
-           "load_config"]
+__all__ = [
+    "SCENES",
+    "CampaignConfig",
+    "RigConfig",
+    "RunSpec",
+    "SandVariation",
+    "SensorConfig",
+    "load_config",
+]
 
 #: The scenes of the shipped registry (data_schema/scenes.json); the config checks against the one
 #: in use (washfit.schema.scene_names()).
@@ -107,9 +114,17 @@ class SensorConfig:
 
     def off(self):
         """The same config with every effect switched off (a noiseless, exact record)."""
-        return replace(self, granular_relative_scatter=0.0, free_force_rms=0.0, electronic_noise=0.0,
-                       lap_disturbance=0.0, sand_loss_rate=0.0, quantization_bits=0,
-                       dropout_rate=0.0, bed_roughness=0.0)
+        return replace(
+            self,
+            granular_relative_scatter=0.0,
+            free_force_rms=0.0,
+            electronic_noise=0.0,
+            lap_disturbance=0.0,
+            sand_loss_rate=0.0,
+            quantization_bits=0,
+            dropout_rate=0.0,
+            bed_roughness=0.0,
+        )
 
 
 @dataclass(frozen=True)
@@ -150,8 +165,13 @@ class SandVariation:
 
     def relative_sd(self, const):
         """Each varied constant's relative standard deviation per run: {name: sd / value}. [1]"""
-        return {"B0": self.B0_relative, "C0": self.C0_relative, "rho": self.rho_relative,
-                "chi": self.chi / const.chi, "mu": self.mu / const.mu}
+        return {
+            "B0": self.B0_relative,
+            "C0": self.C0_relative,
+            "rho": self.rho_relative,
+            "chi": self.chi / const.chi,
+            "mu": self.mu / const.mu,
+        }
 
     def draw(self, const, rng):
         """One run's constants: each varied one times (1 + relative sd × a standard normal).
@@ -220,15 +240,27 @@ class RigConfig:
     standoff_front: float = 0.121
     standoff_rear: float = 0.118
     load_share: float = 0.52
-    calibrations: dict = field(default_factory=lambda: {
-        "force_a": {"slope": 0.9985, "offset": -0.012, "physical_unit": "N"},
-        "force_b": {"slope": 1.0021, "offset": 0.008, "physical_unit": "N"},
-        "stage_command": {"slope": 0.001, "offset": 0.0, "physical_unit": "m"},
-        "telemeter_front": {"slope": 0.004, "offset": 0.12, "physical_unit": "m", "error_level": 10.0},
-        "telemeter_rear": {"slope": 0.004, "offset": 0.12, "physical_unit": "m", "error_level": 10.0},
-        "angle": {"slope": 0.01, "offset": 0.0, "physical_unit": "rad"},
-        "lap_index": {"slope": 1.0, "offset": 0.0, "physical_unit": "V"},
-    })
+    calibrations: dict = field(
+        default_factory=lambda: {
+            "force_a": {"slope": 0.9985, "offset": -0.012, "physical_unit": "N"},
+            "force_b": {"slope": 1.0021, "offset": 0.008, "physical_unit": "N"},
+            "stage_command": {"slope": 0.001, "offset": 0.0, "physical_unit": "m"},
+            "telemeter_front": {
+                "slope": 0.004,
+                "offset": 0.12,
+                "physical_unit": "m",
+                "error_level": 10.0,
+            },
+            "telemeter_rear": {
+                "slope": 0.004,
+                "offset": 0.12,
+                "physical_unit": "m",
+                "error_level": 10.0,
+            },
+            "angle": {"slope": 0.01, "offset": 0.0, "physical_unit": "rad"},
+            "lap_index": {"slope": 1.0, "offset": 0.0, "physical_unit": "V"},
+        }
+    )
 
 
 @dataclass(frozen=True)
@@ -322,9 +354,19 @@ class CampaignConfig:
     sand: SandVariation = SandVariation()
 
 
-_DEFAULTS = {"sample_rate": 100.0, "format": "tdms", "min_periods": 8, "min_duration": 30.0,
-             "amplitude": 0.002, "ripple_amplitude": 0.001, "n_laps": 25, "internal_rate": None,
-             "method": "foh", "max_duration": 300.0, "saturation_amplitude": 0.0}
+_DEFAULTS = {
+    "sample_rate": 100.0,
+    "format": "tdms",
+    "min_periods": 8,
+    "min_duration": 30.0,
+    "amplitude": 0.002,
+    "ripple_amplitude": 0.001,
+    "n_laps": 25,
+    "internal_rate": None,
+    "method": "foh",
+    "max_duration": 300.0,
+    "saturation_amplitude": 0.0,
+}
 
 #: Free-plow step rate when the config gives none (raised as far as the step check needs). [Hz]
 AUTO_INTERNAL_RATE = 2000.0
@@ -338,9 +380,11 @@ def _free_step(where, scene, m, v, k, fs, internal_rate, method, const, L):
     if schema.scene(scene).excited:
         ks = np.array([k])
         if v * k / (2 * math.pi) > 0.4 * fs:
-            raise ConfigError(f"{where}: the shaped mode k = {k:.1f} m-1 at v = {v} m/s is "
-                              f"{v * k / 2 / math.pi:.1f} Hz, too close to Nyquist at sample_rate "
-                              f"{fs} Hz (keep it below 0.4 of the rate)")
+            raise ConfigError(
+                f"{where}: the shaped mode k = {k:.1f} m-1 at v = {v} m/s is "
+                f"{v * k / 2 / math.pi:.1f} Hz, too close to Nyquist at sample_rate "
+                f"{fs} Hz (keep it below 0.4 of the rate)"
+            )
     else:
         ks = track_modes(L, 10.0, 125.0)  # where free_flat runs are analysed (the paper's domain)
     given = internal_rate is not None
@@ -352,17 +396,22 @@ def _free_step(where, scene, m, v, k, fs, internal_rate, method, const, L):
         err = np.abs(lap_gain_error(m, v, ks, dt, const, method))
         if err.max() <= STEP_TOLERANCE:
             return rate
-        needed = 100.0 * math.ceil(max(rate, fs) * math.sqrt(err.max() / STEP_TOLERANCE) * 1.05 / 100.0)
+        needed = 100.0 * math.ceil(
+            max(rate, fs) * math.sqrt(err.max() / STEP_TOLERANCE) * 1.05 / 100.0
+        )
         if given:
             kw = ks[int(np.argmax(err))]
             raise ConfigError(
                 f"{where}: internal_rate {internal_rate:g} Hz is too coarse for this {scene} run: "
                 f"omega dt = {v * kw * dt:.2f} rad at k = {kw:.1f} m-1 makes the growth per lap "
                 f"wrong by {err.max():.1e} (> {STEP_TOLERANCE:g}); use internal_rate >= "
-                f"{needed:.0f} Hz")
+                f"{needed:.0f} Hz"
+            )
         rate = needed
-    raise ConfigError(f"{where}: no integration step rate up to {rate:g} Hz keeps the growth per lap "
-                      f"within {STEP_TOLERANCE:g}; set internal_rate")
+    raise ConfigError(
+        f"{where}: no integration step rate up to {rate:g} Hz keeps the growth per lap "
+        f"within {STEP_TOLERANCE:g}; set internal_rate"
+    )
 
 
 def _section(cfg, name, cls, src):
@@ -374,7 +423,9 @@ def _section(cfg, name, cls, src):
     for f in fields(cls):
         if f.name in data and f.name != "calibrations":
             if not isinstance(data[f.name], (int, float)) or isinstance(data[f.name], bool):
-                raise ConfigError(f"{src}: [{name}] {f.name} must be a number, got {data[f.name]!r}")
+                raise ConfigError(
+                    f"{src}: [{name}] {f.name} must be a number, got {data[f.name]!r}"
+                )
             if data[f.name] < 0 and not f.name.startswith("start"):
                 raise ConfigError(f"{src}: [{name}] {f.name} must be >= 0, got {data[f.name]!r}")
     if "calibrations" in data:
@@ -432,12 +483,18 @@ def _whole_laps(k, v, L, defaults):
     T = L / v
     step = 2 * math.pi / L
     omega = v * k
-    n_lap = max(4, math.ceil(defaults["min_duration"] / T - 1e-9),
-                math.ceil(defaults["min_periods"] * 2 * math.pi / (omega * T) - 1e-9))
+    n_lap = max(
+        4,
+        math.ceil(defaults["min_duration"] / T - 1e-9),
+        math.ceil(defaults["min_periods"] * 2 * math.pi / (omega * T) - 1e-9),
+    )
     while True:
         n = max(1, round(k * n_lap / step))
-        cands = [m for m in range(max(1, n - n_lap), n + n_lap + 1)
-                 if 2 <= m % n_lap <= n_lap - 2 and m >= defaults["min_periods"]]
+        cands = [
+            m
+            for m in range(max(1, n - n_lap), n + n_lap + 1)
+            if 2 <= m % n_lap <= n_lap - 2 and m >= defaults["min_periods"]
+        ]
         if cands:
             n = min(cands, key=lambda m: (abs(m - k * n_lap / step), m))
             return n * step / n_lap, n_lap * T
@@ -450,9 +507,27 @@ def _expand_group(g, i, const, rig, defaults, src):
     if scene not in schema.scene_names():
         raise ConfigError(f"{where}: scene must be one of {schema.scene_names()}, got {scene!r}")
     sc = schema.scene(scene)
-    known = {"scene", "velocity", "plowed_mass", "plow_mass", "amplitude", "wavenumbers",
-             "omega_over_omega_c", "modes", "snap", "format", "sample_rate", "n_laps", "n_periods",
-             "prefix", "internal_rate", "method", "count", "duration", "saturation_amplitude"}
+    known = {
+        "scene",
+        "velocity",
+        "plowed_mass",
+        "plow_mass",
+        "amplitude",
+        "wavenumbers",
+        "omega_over_omega_c",
+        "modes",
+        "snap",
+        "format",
+        "sample_rate",
+        "n_laps",
+        "n_periods",
+        "prefix",
+        "internal_rate",
+        "method",
+        "count",
+        "duration",
+        "saturation_amplitude",
+    }
     unknown = sorted(set(g) - known)
     if unknown:
         raise ConfigError(f"{where}: unknown field(s) {unknown}")
@@ -495,17 +570,47 @@ def _expand_group(g, i, const, rig, defaults, src):
             kk = _snap(k, snap if snap != "none" else "mode", L, where) if sc.excited else k
             tag = f"j{round(kk * L / (2 * math.pi)):02d}" if sc.excited else "flat"
             rid = f"{prefix}-m{m:.2f}-v{v:.2f}-{tag}" + ("" if sc.excited else f"-{n + 1}")
-            amp = float(g.get("amplitude", defaults[sc.simulate["amplitude"]])) if sc.excited else 0.0
+            amp = (
+                float(g.get("amplitude", defaults[sc.simulate["amplitude"]])) if sc.excited else 0.0
+            )
             method = str(g.get("method", defaults["method"]))
-            rate = _free_step(f"{where} ({rid})", scene, m, v, kk, fs,
-                              g.get("internal_rate", defaults["internal_rate"]), method, const, L)
-            sat = _num(g, "saturation_amplitude", where, defaults["saturation_amplitude"], positive=False)
+            rate = _free_step(
+                f"{where} ({rid})",
+                scene,
+                m,
+                v,
+                kk,
+                fs,
+                g.get("internal_rate", defaults["internal_rate"]),
+                method,
+                const,
+                L,
+            )
+            sat = _num(
+                g, "saturation_amplitude", where, defaults["saturation_amplitude"], positive=False
+            )
             if sat < 0:
-                raise ConfigError(f"{where}: field 'saturation_amplitude' must be >= 0, got {sat!r}")
-            runs.append(RunSpec(
-                run_id=rid, scene=scene, velocity=v, duration=laps * L / v, sample_rate=fs, format=fmt,
-                plowed_mass=M, plow_mass=m, amplitude=amp, wavenumber=kk, n_laps=laps,
-                internal_rate=rate, method=method, saturation_amplitude=sat))
+                raise ConfigError(
+                    f"{where}: field 'saturation_amplitude' must be >= 0, got {sat!r}"
+                )
+            runs.append(
+                RunSpec(
+                    run_id=rid,
+                    scene=scene,
+                    velocity=v,
+                    duration=laps * L / v,
+                    sample_rate=fs,
+                    format=fmt,
+                    plowed_mass=M,
+                    plow_mass=m,
+                    amplitude=amp,
+                    wavenumber=kk,
+                    n_laps=laps,
+                    internal_rate=rate,
+                    method=method,
+                    saturation_amplitude=sat,
+                )
+            )
         else:
             if not k > 0:
                 raise ConfigError(f"{where}: wavenumber {k!r} must be > 0")
@@ -518,13 +623,25 @@ def _expand_group(g, i, const, rig, defaults, src):
                 dur = float(g["duration"])
             omega = v * kk
             if omega / (2 * math.pi) > 0.4 * fs:
-                raise ConfigError(f"{where}: excitation {omega / 2 / math.pi:.2f} Hz is too close to "
-                                  f"Nyquist at sample_rate {fs} Hz")
+                raise ConfigError(
+                    f"{where}: excitation {omega / 2 / math.pi:.2f} Hz is too close to "
+                    f"Nyquist at sample_rate {fs} Hz"
+                )
             amp_default = defaults[sc.simulate["amplitude"]]
             rid = f"{prefix}-M{M:.2f}-v{v:.2f}-k{kk:06.2f}"
-            runs.append(RunSpec(run_id=rid, scene=scene, velocity=v, duration=min(dur, defaults["max_duration"]),
-                                sample_rate=fs, format=fmt, plowed_mass=M,
-                                amplitude=float(g.get("amplitude", amp_default)), wavenumber=kk))
+            runs.append(
+                RunSpec(
+                    run_id=rid,
+                    scene=scene,
+                    velocity=v,
+                    duration=min(dur, defaults["max_duration"]),
+                    sample_rate=fs,
+                    format=fmt,
+                    plowed_mass=M,
+                    amplitude=float(g.get("amplitude", amp_default)),
+                    wavenumber=kk,
+                )
+            )
     return runs
 
 
@@ -535,7 +652,9 @@ def _explicit_run(r, i, const, rig, defaults, src):
     if unknown:
         raise ConfigError(f"{where}: unknown field(s) {unknown}")
     if r.get("scene") not in schema.scene_names():
-        raise ConfigError(f"{where}: scene must be one of {schema.scene_names()}, got {r.get('scene')!r}")
+        raise ConfigError(
+            f"{where}: scene must be one of {schema.scene_names()}, got {r.get('scene')!r}"
+        )
     sc = schema.scene(r["scene"])
     if "run_id" not in r:
         raise ConfigError(f"{where}: field 'run_id' is required")
@@ -558,11 +677,21 @@ def _explicit_run(r, i, const, rig, defaults, src):
         d.setdefault("method", defaults["method"])
         d.setdefault("saturation_amplitude", defaults["saturation_amplitude"])
         if _num(d, "saturation_amplitude", where, positive=False) < 0:
-            raise ConfigError(f"{where}: field 'saturation_amplitude' must be >= 0, got {d['saturation_amplitude']!r}")
+            raise ConfigError(
+                f"{where}: field 'saturation_amplitude' must be >= 0, got {d['saturation_amplitude']!r}"
+            )
         d["internal_rate"] = _free_step(
-            f"{where} ({d['run_id']})", d["scene"], _num(d, "plow_mass", where), float(d["velocity"]),
-            float(d.get("wavenumber", float("nan"))), float(d["sample_rate"]),
-            d.get("internal_rate", defaults["internal_rate"]), d["method"], const, rig.track_length)
+            f"{where} ({d['run_id']})",
+            d["scene"],
+            _num(d, "plow_mass", where),
+            float(d["velocity"]),
+            float(d.get("wavenumber", float("nan"))),
+            float(d["sample_rate"]),
+            d.get("internal_rate", defaults["internal_rate"]),
+            d["method"],
+            const,
+            rig.track_length,
+        )
     return RunSpec(**d)
 
 
@@ -587,23 +716,28 @@ def _check_adc_range(spec, const, rig, sens, src):
     track = sens.lap_disturbance * np.sum(1 / j) / np.sqrt(np.sum(1 / j**2) / 2) if j.size else 0.0
     mean = const.mu * const.g * spec.plowed_mass
     limit = qc.ADC_FULL_SCALE - qc.RAIL_TOLERANCE
-    expected = {"force_a": (rig.load_share * mean, rig.load_share * (swing + track)),
-                "force_b": ((1 - rig.load_share) * mean, (1 - rig.load_share) * (swing + track))}
+    expected = {
+        "force_a": (rig.load_share * mean, rig.load_share * (swing + track)),
+        "force_b": ((1 - rig.load_share) * mean, (1 - rig.load_share) * (swing + track)),
+    }
     if moving:
         expected["stage_command"] = (0.0, spec.amplitude)
     for name, (centre, amp) in expected.items():
         cal = rig.calibrations[name]
-        peak = max(abs((centre + amp - cal["offset"]) / cal["slope"]),
-                   abs((centre - amp - cal["offset"]) / cal["slope"]))
+        peak = max(
+            abs((centre + amp - cal["offset"]) / cal["slope"]),
+            abs((centre - amp - cal["offset"]) / cal["slope"]),
+        )
         if peak >= limit:
-            what = ("plowed_mass" if name != "stage_command" and mean > amp else "amplitude")
+            what = "plowed_mass" if name != "stage_command" and mean > amp else "amplitude"
             raise ConfigError(
                 f"{src}: run {spec.run_id}: channel '{name}' would reach {peak:.3g} V, beyond the "
                 f"ADC range +-{qc.ADC_FULL_SCALE:g} V (expected {centre:.3g} +- {amp:.3g} "
                 f"{cal['physical_unit']} at calibration_slope {cal['slope']!r} "
                 f"{cal['physical_unit']}/V): the file would be clipped; lower {what} "
                 f"(plowed_mass {spec.plowed_mass:g} kg, amplitude {spec.amplitude:g} m) or change "
-                f"[rig] calibrations.{name}")
+                f"[rig] calibrations.{name}"
+            )
 
 
 def load_config(config):
@@ -637,8 +771,20 @@ def load_config(config):
             raise ConfigError(f"{src}: cannot read the config ({exc.strerror})") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{src}: not valid TOML ({exc})") from None
-    unknown = sorted(set(cfg) - {"campaign", "truth", "rig", "sensors", "defaults", "group", "run",
-                                 "scans", "sand_variation"})
+    unknown = sorted(
+        set(cfg)
+        - {
+            "campaign",
+            "truth",
+            "rig",
+            "sensors",
+            "defaults",
+            "group",
+            "run",
+            "scans",
+            "sand_variation",
+        }
+    )
     if unknown:
         raise ConfigError(f"{src}: unknown section(s) {unknown}")
     camp = cfg.get("campaign", {})
@@ -658,7 +804,9 @@ def load_config(config):
     defaults = dict(_DEFAULTS)
     extra = sorted(set(cfg.get("defaults", {})) - set(_DEFAULTS))
     if extra:
-        raise ConfigError(f"{src}: [defaults] has unknown field(s) {extra}; known: {sorted(_DEFAULTS)}")
+        raise ConfigError(
+            f"{src}: [defaults] has unknown field(s) {extra}; known: {sorted(_DEFAULTS)}"
+        )
     defaults.update(cfg.get("defaults", {}))
     runs = []
     for i, g in enumerate(cfg.get("group", [])):
@@ -676,8 +824,17 @@ def load_config(config):
     scans = scan_specs(cfg.get("scans", []), rig.track_length, src)
     if not runs and not scans:
         raise ConfigError(f"{src}: no [[group]], [[run]] or [[scans]]: nothing to simulate")
-    return CampaignConfig(name=name, seed=int(seed), constants=const, rig=rig, sensors=sensors,
-                          runs=tuple(runs), source=src, scans=scans, sand=sand)
+    return CampaignConfig(
+        name=name,
+        seed=int(seed),
+        constants=const,
+        rig=rig,
+        sensors=sensors,
+        runs=tuple(runs),
+        source=src,
+        scans=scans,
+        sand=sand,
+    )
 
 
 def _sand_section(cfg, const, src):
@@ -686,11 +843,15 @@ def _sand_section(cfg, const, src):
     for name, rel in sand.relative_sd(const).items():
         key = name if name in ("chi", "mu") else f"{name}_relative"
         if SAND_MARGIN * rel >= 1:
-            raise ConfigError(f"{src}: [sand_variation] {key} = {getattr(sand, key)!r} is too wide: "
-                              f"{SAND_MARGIN:g} standard deviations below the truth would make "
-                              f"{name} negative")
+            raise ConfigError(
+                f"{src}: [sand_variation] {key} = {getattr(sand, key)!r} is too wide: "
+                f"{SAND_MARGIN:g} standard deviations below the truth would make "
+                f"{name} negative"
+            )
     if const.chi + SAND_MARGIN * sand.chi > 1:
-        raise ConfigError(f"{src}: [sand_variation] chi = {sand.chi!r} is too wide for [truth] chi = "
-                          f"{const.chi!r}: {SAND_MARGIN:g} standard deviations above it exceed "
-                          f"chi = 1 (a run's imprint cannot be deeper than the plow's dip)")
+        raise ConfigError(
+            f"{src}: [sand_variation] chi = {sand.chi!r} is too wide for [truth] chi = "
+            f"{const.chi!r}: {SAND_MARGIN:g} standard deviations above it exceed "
+            f"chi = 1 (a run's imprint cannot be deeper than the plow's dip)"
+        )
     return sand

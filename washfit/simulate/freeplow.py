@@ -181,8 +181,9 @@ def imprint(y, chi, saturation=0.0):
     return h / np.sqrt(np.sqrt(1.0 + (h / a_s) ** 4))
 
 
-def discrete_growth(plow_mass, velocity, wavenumber, track_length, dt, const=PAPER_CONSTANTS,
-                    method="foh"):
+def discrete_growth(
+    plow_mass, velocity, wavenumber, track_length, dt, const=PAPER_CONSTANTS, method="foh"
+):
     """Exact per-lap growth of a track mode in the simulator's discrete delay system. [1]
 
     The integrated system is y = chi H_d[y] delayed by N = T / dt steps (H_d the discrete filter of
@@ -225,7 +226,11 @@ def discrete_growth(plow_mass, velocity, wavenumber, track_length, dt, const=PAP
 
     def g(s):
         zi = np.exp(-s * dt)
-        return np.log(const.chi * np.polyval(bh[::-1], zi) / np.polyval(ah[::-1], zi)) - s * T + 1j * j2pi
+        return (
+            np.log(const.chi * np.polyval(bh[::-1], zi) / np.polyval(ah[::-1], zi))
+            - s * T
+            + 1j * j2pi
+        )
 
     for _ in range(30):
         h = 1e-7 * max(1.0, abs(s))
@@ -236,8 +241,17 @@ def discrete_growth(plow_mass, velocity, wavenumber, track_length, dt, const=PAP
     return float(s.real * T), float(s.imag * T - j2pi)
 
 
-def integrate_free_plow(h0, plow_mass, velocity, track_length, n_laps, force=None,
-                        const=PAPER_CONSTANTS, method="foh", saturation=0.0):
+def integrate_free_plow(
+    h0,
+    plow_mass,
+    velocity,
+    track_length,
+    n_laps,
+    force=None,
+    const=PAPER_CONSTANTS,
+    method="foh",
+    saturation=0.0,
+):
     """Integrate the free plow over `n_laps` laps of the periodic track.
 
     Parameters

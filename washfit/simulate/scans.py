@@ -25,8 +25,16 @@ import numpy as np
 from washfit.atomic import write_json, write_text
 from washfit.errors import ConfigError
 
-__all__ = ["LAYOUTS", "ROUGHNESS_KMAX", "ScanSeriesSpec", "format_scan", "scan_heights",
-           "scan_specs", "write_scan_campaign", "write_scan_series"]
+__all__ = [
+    "LAYOUTS",
+    "ROUGHNESS_KMAX",
+    "ScanSeriesSpec",
+    "format_scan",
+    "scan_heights",
+    "scan_specs",
+    "write_scan_campaign",
+    "write_scan_series",
+]
 
 #: Highest wavenumber of the simulated bed roughness. [m-1]
 ROUGHNESS_KMAX = 400.0
@@ -38,7 +46,9 @@ LAYOUTS = {
     "comma_mm_mm": dict(sep=",", dec=".", header="x [mm],height (mm)", pu=1e-3, hu=1e-3),
     "whitespace_noheader_mm_um": dict(sep=" ", dec=".", header=None, pu=1e-3, hu=1e-6),
     "tab_nounits_m_mm": dict(sep="\t", dec=".", header="x\tz centred", pu=1.0, hu=1e-3),
-    "whitespace_comma_m_mm": dict(sep="   ", dec=",", header="position [m]   height [mm]", pu=1.0, hu=1e-3),
+    "whitespace_comma_m_mm": dict(
+        sep="   ", dec=",", header="position [m]   height [mm]", pu=1.0, hu=1e-3
+    ),
 }
 
 
@@ -129,13 +139,13 @@ def scan_heights(spec, lap, rng):
         c[j] += a * np.exp(1j * ph)
     c[spec.mode] += spec.amplitude0 * math.exp(spec.sigma * lap) * np.exp(1j * spec.phase)
     jr = np.arange(1, min(nm, int(ROUGHNESS_KMAX * L / (2 * math.pi)) + 1))
-    s = spec.roughness / math.sqrt(jr.size)   # per component: rms² = Σ 2s²/2
+    s = spec.roughness / math.sqrt(jr.size)  # per component: rms² = Σ 2s²/2
     c[jr] += s * (rng.standard_normal(jr.size) + 1j * rng.standard_normal(jr.size))
     h = _modes_to_grid(n, c) + spec.noise * rng.standard_normal(n)
     if spec.dropout > 0:
         starts = rng.choice(n, size=max(1, int(spec.dropout * n / 50)), replace=False)
         for s0 in starts:
-            h[s0:s0 + 50] = np.nan
+            h[s0 : s0 + 50] = np.nan
     return np.arange(n) * (L / n), h
 
 
@@ -161,10 +171,12 @@ def format_scan(x, h, layout):
     lay = LAYOUTS[layout] if isinstance(layout, str) else layout
     xs = x / lay["pu"]
     hs = h / lay["hu"]
-    pd_ = max(0, round(math.log10(lay["pu"] / 1e-6)))     # micrometre resolution
-    hd_ = max(0, round(math.log10(lay["hu"] / 1e-8)))     # 10 nm resolution
-    rows = [f"{a:.{pd_}f}{lay['sep']}{'nan' if not math.isfinite(b) else f'{b:.{hd_}f}'}"
-            for a, b in zip(xs.tolist(), hs.tolist())]
+    pd_ = max(0, round(math.log10(lay["pu"] / 1e-6)))  # micrometre resolution
+    hd_ = max(0, round(math.log10(lay["hu"] / 1e-8)))  # 10 nm resolution
+    rows = [
+        f"{a:.{pd_}f}{lay['sep']}{'nan' if not math.isfinite(b) else f'{b:.{hd_}f}'}"
+        for a, b in zip(xs.tolist(), hs.tolist())
+    ]
     if lay["dec"] == ",":
         rows = [r.replace(".", ",") for r in rows]
     head = [lay["header"]] if lay["header"] else []
@@ -183,8 +195,12 @@ def _scan_spec(table, i, track_length, src):
     if kw.get("layout", "tab_m_mm") not in LAYOUTS:
         raise ConfigError(f"{where}: layout {kw['layout']!r} is not one of {sorted(LAYOUTS)}")
     laps = kw.get("laps", ScanSeriesSpec.laps)
-    if (not isinstance(laps, (list, tuple)) or not laps or any(not isinstance(n, int) or n < 0 for n in laps)
-            or list(laps) != sorted(set(laps))):
+    if (
+        not isinstance(laps, (list, tuple))
+        or not laps
+        or any(not isinstance(n, int) or n < 0 for n in laps)
+        or list(laps) != sorted(set(laps))
+    ):
         raise ConfigError(f"{where}: laps must be increasing whole numbers >= 0, got {laps!r}")
     kw["laps"] = tuple(laps)
     kw["unevenness"] = tuple(tuple(u) for u in kw.get("unevenness", ScanSeriesSpec.unevenness))
@@ -258,25 +274,41 @@ def write_scan_series(folder, spec, seed=0, manifest_rows=None):
         files.append(f.relative_to(folder).as_posix())
         if manifest_rows is not None:
             lay = LAYOUTS[spec.layout]
-            row = {"file": files[-1], "lap": lap, "series": spec.series, "velocity [m s-1]": spec.velocity,
-                   "plow_mass [kg]": spec.plow_mass}
+            row = {
+                "file": files[-1],
+                "lap": lap,
+                "series": spec.series,
+                "velocity [m s-1]": spec.velocity,
+                "plow_mass [kg]": spec.plow_mass,
+            }
             if lay["header"] is None or "centred" in (lay["header"] or ""):
                 row.update(position_unit=_name(lay["pu"]), height_unit=_name(lay["hu"]))
             row.update(spec.extra)
             manifest_rows.append(row)
     L = spec.track_length
-    return {"series": spec.series, "sigma": spec.sigma, "mode": spec.mode, "wavelength": L / spec.mode,
-            "wavenumber": 2 * math.pi * spec.mode / L, "laps": list(spec.laps), "files": files,
-            "layout": spec.layout, "velocity": spec.velocity, "plow_mass": spec.plow_mass,
-            "fixed_modes": [int(j) for j, _, _ in spec.unevenness], "track_length": L}
+    return {
+        "series": spec.series,
+        "sigma": spec.sigma,
+        "mode": spec.mode,
+        "wavelength": L / spec.mode,
+        "wavenumber": 2 * math.pi * spec.mode / L,
+        "laps": list(spec.laps),
+        "files": files,
+        "layout": spec.layout,
+        "velocity": spec.velocity,
+        "plow_mass": spec.plow_mass,
+        "fixed_modes": [int(j) for j, _, _ in spec.unevenness],
+        "track_length": L,
+    }
 
 
 def _name(f):
     return {1.0: "m", 1e-3: "mm", 1e-6: "um"}[f]
 
 
-def write_scan_campaign(folder, specs, seed=0, manifest="scans_manifest.csv", subfolder=None,
-                        truth="scans_truth.json"):
+def write_scan_campaign(
+    folder, specs, seed=0, manifest="scans_manifest.csv", subfolder=None, truth="scans_truth.json"
+):
     """Write several series, a manifest (``manifest``, None for none) and their truth.
 
     Parameters

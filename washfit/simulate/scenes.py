@@ -130,7 +130,9 @@ def _stage_excitation(spec, rig, rng):
     return t, v, A, k, w, phi, t_pre
 
 
-def _stage_common(spec, rig, sens, const, rng, track, y, ydot, y_int, h_fn, h_slope, h_int, t_pre, t):
+def _stage_common(
+    spec, rig, sens, const, rng, track, y, ydot, y_int, h_fn, h_slope, h_int, t_pre, t
+):
     """Lift on the stage from y (and its derivative/integral) and the bed met h."""
     v = spec.velocity
     b, c, _ = lift_coefficients(v, spec.plowed_mass, const)
@@ -139,7 +141,11 @@ def _stage_common(spec, rig, sens, const, rng, track, y, ydot, y_int, h_fn, h_sl
     hdot = v * h_slope(x)
     x0 = rig.start_position - v * t_pre
     # mass balance from the start of motion at t = -t_pre: dM = rho v int(h - chi y) dt - q t
-    dM = const.rho * (h_int(x) - h_int(x0)) - const.rho * v * const.chi * y_int - sens.sand_loss_rate * (t + t_pre)
+    dM = (
+        const.rho * (h_int(x) - h_int(x0))
+        - const.rho * v * const.chi * y_int
+        - sens.sand_loss_rate * (t + t_pre)
+    )
     M0 = spec.plowed_mass - np.mean(dM)  # <M> is the record's mean mass
     lift = const.mu * const.g * (M0 + dM) + b * (h - y) + c * (hdot - ydot)
     lift = lift + track.force(x)
@@ -175,8 +181,9 @@ def imposed_flat(spec, rig, sens, const, rng, track, rough_front, rough_rear):
     ydot = -A * w * np.sin(w * t + phi)
     y_int = A / w * (np.sin(w * t + phi) - np.sin(-w * t_pre + phi))
     rf = _Rough(rough_front, rig.track_length)
-    lift, x = _stage_common(spec, rig, sens, const, rng, track, y, ydot, y_int, rf.h, rf.slope,
-                            rf.integral, t_pre, t)
+    lift, x = _stage_common(
+        spec, rig, sens, const, rng, track, y, ydot, y_int, rf.h, rf.slope, rf.integral, t_pre, t
+    )
     H = complex(transfer_H(w, v, spec.plowed_mass, const))
     F = H * A * np.exp(1j * phi)
     noise, se = _granular(rng, sens, abs(H) * A, w, spec, t.size)
@@ -187,16 +194,31 @@ def imposed_flat(spec, rig, sens, const, rng, track, rough_front, rough_rear):
     bed_front = rf.h(x + rig.telemeter_front_offset)
     b, c, P = lift_coefficients(v, spec.plowed_mass, const)
     truth = {
-        "H_re": H.real, "H_im": H.imag, "H_stderr_expected": se / A,
+        "H_re": H.real,
+        "H_im": H.imag,
+        "H_stderr_expected": se / A,
         "G_re": float(np.real(transfer_G(w, v, spec.plowed_mass, const))),
         "G_im": float(np.imag(transfer_G(w, v, spec.plowed_mass, const))),
-        "chi": const.chi, "chi_phase": 0.0, "b": float(b), "c": float(c), "P": float(P),
-        "Y_re": A * math.cos(phi), "Y_im": A * math.sin(phi), "F_re": F.real, "F_im": F.imag,
+        "chi": const.chi,
+        "chi_phase": 0.0,
+        "b": float(b),
+        "c": float(c),
+        "P": float(P),
+        "Y_re": A * math.cos(phi),
+        "Y_im": A * math.sin(phi),
+        "F_re": F.real,
+        "F_im": F.imag,
         "mean_lift": float(const.mu * const.g * spec.plowed_mass),
     }
-    return PhysicalRecord(time=t, plow_height=y, bed_front=bed_front, bed_rear=bed_rear,
-                          pulse_times=_pulses(rig.start_position, v, spec.duration, rig.track_length),
-                          lift=lift, truth=truth)
+    return PhysicalRecord(
+        time=t,
+        plow_height=y,
+        bed_front=bed_front,
+        bed_rear=bed_rear,
+        pulse_times=_pulses(rig.start_position, v, spec.duration, rig.track_length),
+        lift=lift,
+        truth=truth,
+    )
 
 
 def rippled_horizontal(spec, rig, sens, const, rng, track, rough_front, rough_rear):
@@ -227,8 +249,9 @@ def rippled_horizontal(spec, rig, sens, const, rng, track, rough_front, rough_re
     def h_int(x):
         return A / k * np.sin(k * x + phi) + rf.integral(x)
 
-    lift, x = _stage_common(spec, rig, sens, const, rng, track, zero, zero, zero, h_fn, h_slope,
-                            h_int, t_pre, t)
+    lift, x = _stage_common(
+        spec, rig, sens, const, rng, track, zero, zero, zero, h_fn, h_slope, h_int, t_pre, t
+    )
     Gc = complex(transfer_G(w, v, spec.plowed_mass, const))
     noise, se = _granular(rng, sens, abs(Gc) * A, w, spec, t.size)
     lift = lift + noise
@@ -238,13 +261,26 @@ def rippled_horizontal(spec, rig, sens, const, rng, track, rough_front, rough_re
     # in the tip's frame h_{n-1}(t) = A cos(w t + k x_start + phi)
     ph = k * rig.start_position + phi
     b, c, P = lift_coefficients(v, spec.plowed_mass, const)
-    truth = {"G_re": Gc.real, "G_im": Gc.imag, "G_stderr_expected": se / A,
-             "b": float(b), "c": float(c), "P": float(P),
-             "Hprev_re": A * math.cos(ph), "Hprev_im": A * math.sin(ph),
-             "mean_lift": float(const.mu * const.g * spec.plowed_mass)}
-    return PhysicalRecord(time=t, plow_height=zero, bed_front=bed_front, bed_rear=bed_rear,
-                          pulse_times=_pulses(rig.start_position, v, spec.duration, rig.track_length),
-                          lift=lift, truth=truth)
+    truth = {
+        "G_re": Gc.real,
+        "G_im": Gc.imag,
+        "G_stderr_expected": se / A,
+        "b": float(b),
+        "c": float(c),
+        "P": float(P),
+        "Hprev_re": A * math.cos(ph),
+        "Hprev_im": A * math.sin(ph),
+        "mean_lift": float(const.mu * const.g * spec.plowed_mass),
+    }
+    return PhysicalRecord(
+        time=t,
+        plow_height=zero,
+        bed_front=bed_front,
+        bed_rear=bed_rear,
+        pulse_times=_pulses(rig.start_position, v, spec.duration, rig.track_length),
+        lift=lift,
+        truth=truth,
+    )
 
 
 def _granular(rng, sens, signal_amplitude, omega, spec, n):
@@ -256,7 +292,9 @@ def _granular(rng, sens, signal_amplitude, omega, spec, n):
     T = n / spec.sample_rate
     psd = se**2 * T  # one-sided PSD at omega: Var(Re A) = S1(f0) / T
     f0 = omega / (2 * np.pi)
-    return sensors.coloured_noise(rng, n, psd, f0, sens.granular_corner_frequency, spec.sample_rate), se
+    return sensors.coloured_noise(
+        rng, n, psd, f0, sens.granular_corner_frequency, spec.sample_rate
+    ), se
 
 
 def free_plow(spec, rig, sens, const, rng, track, rough_front):
@@ -296,9 +334,17 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
     laps = int(spec.n_laps)
     t_int = np.arange(laps * n) * dt
     force = _free_force(t_int, dt, v, rig, sens, const, rng, track)
-    y_int, beds = freeplow.integrate_free_plow(h_init(x_lap), spec.plow_mass, v, L, laps, force=force,
-                                               const=const, method=spec.method,
-                                               saturation=spec.saturation_amplitude)
+    y_int, beds = freeplow.integrate_free_plow(
+        h_init(x_lap),
+        spec.plow_mass,
+        v,
+        L,
+        laps,
+        force=force,
+        const=const,
+        method=spec.method,
+        saturation=spec.saturation_amplitude,
+    )
     t = _grid(spec)
     # DAQ grid from the integration grid (cubic: error ~ (omega dt)^4, far below the noise)
     t_all = np.concatenate([t_int, [laps * n * dt]])
@@ -320,13 +366,23 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
 
     bed_front = bed_at(x + rig.telemeter_front_offset, ahead=True)
     bed_rear = bed_at(x - rig.telemeter_rear_offset, ahead=False)
-    truth = {"plow_mass": spec.plow_mass, "samples_per_lap": n, "integration_step": dt,
-             "method": spec.method}
+    truth = {
+        "plow_mass": spec.plow_mass,
+        "samples_per_lap": n,
+        "integration_step": dt,
+        "method": spec.method,
+    }
     if spec.saturation_amplitude > 0:  # (absent for the linear model: its truth is unchanged)
         truth["saturation_amplitude"] = spec.saturation_amplitude
     truth.update(_free_truth(spec, beds, shaped, L, const))
-    return PhysicalRecord(time=t, plow_height=y, bed_front=bed_front, bed_rear=bed_rear,
-                          pulse_times=_pulses(rig.start_position, v, spec.duration, L), truth=truth)
+    return PhysicalRecord(
+        time=t,
+        plow_height=y,
+        bed_front=bed_front,
+        bed_rear=bed_rear,
+        pulse_times=_pulses(rig.start_position, v, spec.duration, L),
+        truth=truth,
+    )
 
 
 def _free_force(t_int, dt, v, rig, sens, const, rng, track):
@@ -336,7 +392,11 @@ def _free_force(t_int, dt, v, rig, sens, const, rng, track):
         a = sensors.ar1_coefficient(sens.granular_corner_frequency, 1 / dt)
         e = rng.standard_normal(t_int.size) * sens.free_force_rms * np.sqrt(1 - a * a)
         from scipy.signal import lfilter
-        force = force + lfilter([1.0], [1.0, -a], e, zi=[a * rng.standard_normal() * sens.free_force_rms])[0]
+
+        force = (
+            force
+            + lfilter([1.0], [1.0, -a], e, zi=[a * rng.standard_normal() * sens.free_force_rms])[0]
+        )
     if sens.sand_loss_rate > 0:
         # sand lost at the edges: dM' = -q, i.e. a force ramp -mu g q t on the plow
         force = force - const.mu * const.g * sens.sand_loss_rate * t_int
@@ -351,11 +411,19 @@ def _free_truth(spec, beds, shaped, L, const):
         j = round(k * L / (2 * np.pi))
         sd, drift = sigma_delay(k, spec.plow_mass, v, L, const)
         amps = np.abs(freeplow.lap_amplitudes(beds, j))
-        truth.update({"sigma": float(sigma_paper(k, spec.plow_mass, v, const)), "sigma_delay": sd,
-                      "phase_drift_per_lap": drift, "mode": j, "wavenumber": k,
-                      "amplitude_per_lap": amps.tolist(),
-                      "sigma_simulated": (float(np.mean(np.diff(np.log(amps))[3:])) if laps > 3
-                                          else float("nan"))})
+        truth.update(
+            {
+                "sigma": float(sigma_paper(k, spec.plow_mass, v, const)),
+                "sigma_delay": sd,
+                "phase_drift_per_lap": drift,
+                "mode": j,
+                "wavenumber": k,
+                "amplitude_per_lap": amps.tolist(),
+                "sigma_simulated": (
+                    float(np.mean(np.diff(np.log(amps))[3:])) if laps > 3 else float("nan")
+                ),
+            }
+        )
     ks = track_modes(L, 10.0, 125.0)  # the paper's k domain (docs/physics.md)
     sig = sigma_paper(ks, spec.plow_mass, v, const)
     best = int(np.argmax(sig))
@@ -365,8 +433,13 @@ def _free_truth(spec, beds, shaped, L, const):
     jj = np.arange(spec_final.size)
     inside = (2 * np.pi * jj / L >= 10.0) & (2 * np.pi * jj / L <= 125.0)
     jdom = int(jj[inside][np.argmax(spec_final[inside])])
-    truth.update({"k_star_track": float(ks[best]), "sigma_max_track": float(sig[best]),
-                  "k_dominant_simulated": 2 * np.pi * jdom / L})
+    truth.update(
+        {
+            "k_star_track": float(ks[best]),
+            "sigma_max_track": float(sig[best]),
+            "k_dominant_simulated": 2 * np.pi * jdom / L,
+        }
+    )
     # free_growth: did the shaped ripple grow; free_flat: is the bed unstable at this (m, v)
     top = truth["sigma"] if shaped else sig[best]
     truth["growth"] = "grew" if top > 0 else "decayed"

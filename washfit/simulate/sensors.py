@@ -240,7 +240,9 @@ def dropout_mask(rng, n, sample_rate, rate, mean_duration):
         return mask
     count = rng.poisson(rate * n / sample_rate)
     starts = rng.integers(0, n, count)
-    lengths = np.maximum(1, np.round(rng.exponential(mean_duration * sample_rate, count))).astype(int)
+    lengths = np.maximum(1, np.round(rng.exponential(mean_duration * sample_rate, count))).astype(
+        int
+    )
     # mark [start, start + length) through a difference array: no loop over samples
     diff = np.zeros(n + 1, dtype=np.int64)
     np.add.at(diff, starts, 1)

@@ -129,7 +129,9 @@ def omega_c(velocity, plowed_mass, const=PAPER_CONSTANTS):
     float or ndarray
         omega_c. [rad s-1]
     """
-    return (np.asarray(velocity, float) + const.v0) / np.sqrt(const.C0 * np.asarray(plowed_mass, float))
+    return (np.asarray(velocity, float) + const.v0) / np.sqrt(
+        const.C0 * np.asarray(plowed_mass, float)
+    )
 
 
 def transfer_H(omega, velocity, plowed_mass, const=PAPER_CONSTANTS):
@@ -239,7 +241,9 @@ def sigma_paper(k, plow_mass, velocity, const=PAPER_CONSTANTS):
     """
     s = 1j * velocity * np.asarray(k, dtype=float)
     num, _, den = free_plow_polynomials(plow_mass, velocity, const)
-    return np.log(const.chi) + np.log(np.abs(np.polyval(num, s))) - np.log(np.abs(np.polyval(den, s)))
+    return (
+        np.log(const.chi) + np.log(np.abs(np.polyval(num, s))) - np.log(np.abs(np.polyval(den, s)))
+    )
 
 
 def sigma_delay(k, plow_mass, velocity, track_length, const=PAPER_CONSTANTS):
@@ -302,6 +306,8 @@ def track_modes(track_length, k_min=1.0, k_max=125.0):
     -------
     ndarray
     """
-    j = np.arange(max(1, int(np.ceil(k_min * track_length / (2 * np.pi)))),
-                  int(np.floor(k_max * track_length / (2 * np.pi))) + 1)
+    j = np.arange(
+        max(1, int(np.ceil(k_min * track_length / (2 * np.pi)))),
+        int(np.floor(k_max * track_length / (2 * np.pi))) + 1,
+    )
     return 2 * np.pi * j / track_length

@@ -17,8 +17,7 @@ __all__ = ["write_csv", "write_tdms"]
 
 
 def _channel_props(props, sample_rate):
-    return {"wf_increment": 1.0 / sample_rate, "wf_start_offset": 0.0, "unit_string": "V",
-            **props}
+    return {"wf_increment": 1.0 / sample_rate, "wf_start_offset": 0.0, "unit_string": "V", **props}
 
 
 def write_tdms(path, run_properties, volts, channel_props, sample_rate):
@@ -46,8 +45,14 @@ def write_tdms(path, run_properties, volts, channel_props, sample_rate):
     """
     objects = [RootObject(dict(run_properties)), GroupObject("daq")]
     for name, data in volts.items():
-        objects.append(ChannelObject("daq", name, np.asarray(data, dtype=np.float32),
-                                     properties=_channel_props(channel_props[name], sample_rate)))
+        objects.append(
+            ChannelObject(
+                "daq",
+                name,
+                np.asarray(data, dtype=np.float32),
+                properties=_channel_props(channel_props[name], sample_rate),
+            )
+        )
     with atomic_path(path) as tmp, TdmsWriter(str(tmp)) as writer:
         writer.write_segment(objects)
 
