@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from washfit.lockin import _CHUNK, _TWO_PI
+from washfit.demod.lockin import _CHUNK, _TWO_PI
 
 
 def reference_noise_dft(x, amp, demod, freqs):

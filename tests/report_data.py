@@ -12,7 +12,7 @@ import hashlib
 import numpy as np
 import pandas as pd
 
-from washfit.results import Constants, StabilityReport, Summary
+from washfit.records.results import Constants, StabilityReport, Summary
 
 MU, CHI, B0, C0, V0, RHO, G = 0.56, 0.9, 560.0, 0.087, 0.10, 180.0, 9.81
 P = MU * G * RHO * CHI

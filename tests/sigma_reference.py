@@ -1,5 +1,5 @@
 """References for sigma(k), the paper's eq. growth as it is printed (shared by the stability and
-simulator tests; the functions under test live in washfit.stability and washfit.simulate.truth)."""
+simulator tests; the functions under test live in washfit.model.stability and washfit.simulate.truth)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from decimal import Decimal, localcontext
 
 import numpy as np
 
-from washfit.glossary import G
+from washfit.core.glossary import G
 
 
 def sigma_decimal(k, m, v, B0, C0, v0, chi, mu, rho, g=G, digits=80):

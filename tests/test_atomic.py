@@ -1,4 +1,4 @@
-"""washfit.atomic: a failed write leaves the previous file intact and no temporary file behind."""
+"""washfit.core.atomic: a failed write leaves the previous file intact and no temporary file behind."""
 
 import json
 
@@ -6,7 +6,7 @@ import pytest
 import rigfiles
 import xarray as xr
 
-from washfit import atomic
+from washfit.core import atomic
 from washfit.io import read_run, write_run
 
 
@@ -79,7 +79,7 @@ def test_written_files_get_the_umask_mode_not_mkstemps_0600(tmp_path):
 
     target = tmp_path / "shared.json"
     code = (
-        "import os; os.umask(0o027); from washfit.atomic import write_json; "
+        "import os; os.umask(0o027); from washfit.core.atomic import write_json; "
         f"write_json({str(target)!r}, {{'a': 1}})"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

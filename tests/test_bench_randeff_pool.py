@@ -8,7 +8,7 @@ import pytest
 
 from washfit.bench.randeff import ROUTES, SCORED, pool_tables
 from washfit.cli import main
-from washfit.errors import ConfigError
+from washfit.core.errors import ConfigError
 
 
 def _table(seeds, rng, noise=0.15):

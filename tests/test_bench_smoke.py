@@ -93,7 +93,7 @@ def test_fitted_constants_near_truth(quick):
     # chi and mu are bounded by the runs' own reported errors: their error stays below 1 %
     for name in ("chi", "mu"):
         assert (np.abs(rec[name] / rec[f"{name}_truth"] - 1) < 0.01).all(), name
-    # the paper's constants (docs/physics.md) give v_c(0.25 kg) = 0.98 m/s (washfit.stability)
+    # the paper's constants (docs/physics.md) give v_c(0.25 kg) = 0.98 m/s (washfit.model.stability)
     assert rec["v_c_truth"].iloc[0] == pytest.approx(1.0, abs=0.05)
 
 

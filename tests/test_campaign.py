@@ -541,20 +541,20 @@ def test_bench_campaigns_bare_read_reads_every_sample_and_reports_its_imports(tm
 def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cached(
     tmp_path, monkeypatch
 ):
-    import washfit.transfer
+    import washfit.demod.transfer
 
     folder = tmp_path / "c"
     folder.mkdir()
     for i, k in enumerate(GOOD_K[:2]):
         write_imposed_run(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
-    real = washfit.transfer.analyze_run
+    real = washfit.demod.transfer.analyze_run
 
     def buggy(ds, tier="accurate"):
         if ds.attrs["run_id"] == "R01":
             raise TypeError("unsupported operand")
         return real(ds, tier=tier)
 
-    monkeypatch.setattr(washfit.transfer, "analyze_run", buggy)
+    monkeypatch.setattr(washfit.demod.transfer, "analyze_run", buggy)
     out = tmp_path / "out"
     assert analyze(folder, out) == 1
     summary, _ = load(out)
@@ -566,7 +566,7 @@ def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cache
         and "TypeError" in r1["reason"]
     )
     assert "buggy" in r1["traceback"]
-    monkeypatch.setattr(washfit.transfer, "analyze_run", real)  # the bug is fixed
+    monkeypatch.setattr(washfit.demod.transfer, "analyze_run", real)  # the bug is fixed
     assert analyze(folder, out) == 0
     summary, _ = load(out)
     assert [r["cached"] for r in summary["runs"]] == [True, False]

@@ -14,9 +14,9 @@ import pytest
 import xarray as xr
 
 import washfit
-from washfit import datadict
 from washfit.cli import main
-from washfit.results import Constants, Summary, read_runs
+from washfit.records import datadict
+from washfit.records.results import Constants, Summary, read_runs
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "synthetic_data" / "example_campaign"
@@ -53,7 +53,7 @@ def test_every_column_written_is_documented_and_every_documented_one_written(exa
 
 
 def test_profile_tables_are_documented_with_their_code_units():
-    from washfit.results import SCAN_UNITS, SERIES_UNITS
+    from washfit.records.results import SCAN_UNITS, SERIES_UNITS
 
     for name, units in (("scans.csv", SCAN_UNITS), ("series.csv", SERIES_UNITS)):
         doc = datadict.columns()[name]
@@ -119,7 +119,7 @@ def test_undocumented_keys_are_found_at_any_depth():
 
 def test_readme_table_is_the_rendered_dictionary():
     assert datadict.sync_readme(ROOT / "README.md"), (
-        "README's data dictionary is out of date: python -m washfit.datadict --write README.md"
+        "README's data dictionary is out of date: python -m washfit.records.datadict --write README.md"
     )
 
 
@@ -171,12 +171,12 @@ def test_runs_nc_beside_runs_csv_matches_it(example_out):
 
 
 def test_open_results_names_what_is_missing(tmp_path):
-    with pytest.raises(washfit.results.ResultsError, match="no runs.csv"):
+    with pytest.raises(washfit.records.results.ResultsError, match="no runs.csv"):
         washfit.open_results(tmp_path)
 
 
 def test_profile_outputs_written_are_the_documented_columns(tmp_path):
-    from washfit.profiles.workflow import run_profiles
+    from washfit.campaign.profiles import run_profiles
     from washfit.simulate.scans import ScanSeriesSpec, write_scan_campaign
 
     specs = [

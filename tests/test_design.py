@@ -1,4 +1,4 @@
-"""washfit.design: whole-lap records, Fisher information, targets, the optimal choice, the TOML."""
+"""washfit.design.optimal: whole-lap records, Fisher information, targets, the optimal choice, the TOML."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from washfit import design as d
-from washfit import design_config as dc
-from washfit.fisher import PAPER_TRUTH, crb, paper_design, synthetic_runs, truth_P
-from washfit.lockin import lap_confusion
+from washfit.demod.lockin import lap_confusion
+from washfit.design import config as dc
+from washfit.design import optimal as d
+from washfit.design.fisher import PAPER_TRUTH, crb, paper_design, synthetic_runs, truth_P
 
 TRUTH = dict(PAPER_TRUTH, P=truth_P(PAPER_TRUTH))
 
@@ -165,9 +165,9 @@ def test_force_peak_keeps_the_simulators_runs_below_the_rails():
 
 def test_designed_config_reads_back_and_simulates_between_harmonics(tmp_path):
     import washfit.io
+    from washfit.demod.transfer import analyze_run
     from washfit.simulate import simulate_campaign
     from washfit.simulate.config import load_config
-    from washfit.transfer import analyze_run
 
     runs = synthetic_runs(seed=8)
     F0, _ = d.campaign_information(runs, TRUTH)
@@ -196,7 +196,7 @@ def test_designed_config_reads_back_and_simulates_between_harmonics(tmp_path):
     row = analyze_run(ds, tier="fast")
     assert "confounded_lap_harmonic" not in (row.get("flags") or "")
     H = complex(row["H_re"], row["H_im"])
-    from washfit.models import H_law
+    from washfit.model.models import H_law
 
     s = cfg.runs[0]
     Ht = complex(
@@ -245,7 +245,7 @@ def test_predicted_stderr_matches_the_realised_rms_error():
 @pytest.fixture(scope="module")
 def analysed(tmp_path_factory):
     """A results folder as `washfit analyze` leaves it: runs.csv and the fit's constants.json."""
-    from washfit.laws import fit_campaign
+    from washfit.laws.fit import fit_campaign
 
     out = tmp_path_factory.mktemp("analysed")
     runs = synthetic_runs(seed=11)
@@ -281,7 +281,7 @@ def test_cli_design_writes_a_config_and_prints_now_and_after(analysed, tmp_path,
     assert code == 0
     text = capsys.readouterr().out
     assert "v_c at m = 0.25 kg" in text and "predicted stderr now" in text
-    from washfit.design_campaign import load_campaign, run_spreads
+    from washfit.design.campaign import load_campaign, run_spreads
 
     spreads = run_spreads(load_campaign(analysed)[1])
     # the fit may or may not estimate the sand's spread: the output says which
@@ -405,7 +405,7 @@ def test_report_design_section_shares_add_up(analysed):
 
 
 def test_scenes_and_records_follow_the_scene_registry():
-    from washfit import schema
+    from washfit.records import schema
 
     assert set(d.design_scenes()) == set(schema.scenes_feeding("fisher"))
     # a shaped ripple must close on the track: the registry's rippled_horizontal is no whole_laps
@@ -425,7 +425,7 @@ def test_run_to_run_spread_adds_the_fits_per_run_variances():
     with_ = d.run_information(h, TRUTH, 0.15, 0.02, 0.0112, spreads=tau)
     without = d.run_information(h, TRUTH, 0.15, 0.02, 0.0112)
     v, w, M = h["velocity"].to_numpy(), h["omega"].to_numpy(), h["plowed_mass"].to_numpy()
-    from washfit.models import H_law
+    from washfit.model.models import H_law
 
     H = H_law(w, v, M, *(TRUTH[n] for n in ("B0", "C0", "v0", "P")))
     s2 = (0.15 * np.abs(H)) ** 2
@@ -447,7 +447,7 @@ def test_run_to_run_spread_adds_the_fits_per_run_variances():
 
 
 def test_spreads_are_read_from_the_constants_as_the_fit_writes_them():
-    from washfit.design_campaign import run_spreads
+    from washfit.design.campaign import run_spreads
 
     c = {
         "B0": {"value": 560.0, "spread": {"value": 56.0, "stderr": 5.0, "unit": "kg m-1 s-1"}},
@@ -476,8 +476,8 @@ def test_duration_exponent_scales_the_information_with_the_record_length():
 def test_stderr_now_is_the_global_fits_stderr(seed):
     # the design's "now" is the Cramér–Rao stderr at the fitted constants: the global fit's own
     # covariance, without the fit's Birge scale max(1, sqrt(redchi)) (seed 3: redchi > 1)
-    from washfit.design_campaign import constants_values, run_spreads
-    from washfit.laws import fit_campaign
+    from washfit.design.campaign import constants_values, run_spreads
+    from washfit.laws.fit import fit_campaign
 
     runs = synthetic_runs(seed=seed)
     c = fit_campaign(runs, tier="accurate", profile=False).constants

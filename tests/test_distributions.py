@@ -1,4 +1,4 @@
-"""washfit.distributions: the same floats as scipy.stats' norm, chi2 and t."""
+"""washfit.stats.distributions: the same floats as scipy.stats' norm, chi2 and t."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from washfit import distributions as d
+from washfit.stats import distributions as d
 
 
 def test_normal_bit_for_bit():

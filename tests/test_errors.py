@@ -4,7 +4,7 @@ import pickle
 
 import pytest
 
-from washfit.errors import RunFormatError, RunSchemaError, SchemaError
+from washfit.core.errors import RunFormatError, RunSchemaError, SchemaError
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""Demodulation (washfit.lockin) at the extremes: the exact value, a flag, or a clear error.
+"""Demodulation (washfit.demod.lockin) at the extremes: the exact value, a flag, or a clear error.
 
 Already covered in tests/test_lockin_extremes.py (not repeated here): near Nyquist (0.97 of
 it, the 1e-4 / 1e-9 / 1e-12 quadrature cases), at and above Nyquist, fewer than one period,
@@ -16,8 +16,8 @@ import math
 import numpy as np
 import pytest
 
-from washfit import lockin as L
-from washfit.errors import DemodulationError
+from washfit.core.errors import DemodulationError
+from washfit.demod import lockin as L
 
 TIERS = L.TIERS
 A0 = 0.3 - 0.4j

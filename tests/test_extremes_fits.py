@@ -1,4 +1,4 @@
-"""The law fits (washfit.laws.fit_campaign, washfit.fisher) at the extremes: the truth recovered,
+"""The law fits (washfit.laws.fit.fit_campaign, washfit.design.fisher) at the extremes: the truth recovered,
 a constant reported null with its reason, or a clear FitError; never a NaN or inf in
 constants.json.
 
@@ -19,9 +19,9 @@ import math
 import numpy as np
 import pytest
 
-from washfit.errors import FitError
-from washfit.fisher import PAPER_TRUTH, crb, paper_design, synthetic_runs, truth_P
-from washfit.laws import fit_campaign
+from washfit.core.errors import FitError
+from washfit.design.fisher import PAPER_TRUTH, crb, paper_design, synthetic_runs, truth_P
+from washfit.laws.fit import fit_campaign
 
 TIERS = ("fast", "accurate")
 NAMES = ("B0", "C0", "v0", "chi", "mu", "rho", "P")

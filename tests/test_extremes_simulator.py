@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from washfit.errors import ConfigError
+from washfit.core.errors import ConfigError
 from washfit.simulate import load_config, simulate_campaign, simulate_run
 from washfit.simulate.freeplow import integrate_free_plow, lap_amplitudes, samples_per_lap
 from washfit.simulate.truth import sigma_delay
@@ -103,8 +103,8 @@ def _stage(tmp_path, **group):
     g = {"scene": "imposed_flat", "velocity": 0.3, "plowed_mass": 0.58, "omega_over_omega_c": [1.0]}
     g.update(group)
     simulate_campaign({"campaign": {"name": "x", "seed": 4}, "group": [g]}, tmp_path)
+    from washfit.demod.transfer import analyze_run
     from washfit.io import list_runs, read_run
-    from washfit.transfer import analyze_run
 
     (path,) = list_runs(tmp_path)
     return analyze_run(read_run(path), tier="fast"), path
@@ -171,7 +171,7 @@ def test_plowed_masses_from_1g_give_the_truth(tmp_path, mass):
 
 def test_saturating_force_channels_are_refused_or_flagged(tmp_path):
     # <M> = 5 kg: a mean lift of 27 N at ~1 N/V is beyond the ADC's +-10 V
-    from washfit.errors import WashfitError
+    from washfit.core.errors import WashfitError
 
     try:
         row, _ = _stage(tmp_path, plowed_mass=5.0)
@@ -182,7 +182,7 @@ def test_saturating_force_channels_are_refused_or_flagged(tmp_path):
 
 
 def test_plowed_mass_of_100kg_is_a_clear_error_when_read(tmp_path):
-    from washfit.errors import WashfitError
+    from washfit.core.errors import WashfitError
 
     with pytest.raises(WashfitError, match="force_a"):
         _stage(tmp_path, plowed_mass=100.0)

@@ -1,4 +1,4 @@
-"""σ(k) and v_c (washfit.stability) at the extremes: the exact value, a flagged status, or a
+"""σ(k) and v_c (washfit.model.stability) at the extremes: the exact value, a flagged status, or a
 clear StabilityError; never a silent NaN or inf in stability.json.
 
 Already covered in tests/test_stability.py (not repeated): σ against a high-precision reference
@@ -18,8 +18,8 @@ import math
 import numpy as np
 import pytest
 
-from washfit import stability as S
-from washfit.errors import StabilityError
+from washfit.core.errors import StabilityError
+from washfit.model import stability as S
 
 PAPER = dict(B0=560.0, C0=0.087, v0=0.10, chi=0.9, mu=0.56, rho=180.0)
 DOMAIN = S.Domain.from_any(None)

@@ -1,4 +1,4 @@
-"""Transfer functions (washfit.transfer.analyze_run) at the extremes: the exact value, a
+"""Transfer functions (washfit.demod.transfer.analyze_run) at the extremes: the exact value, a
 flagged row, or a failed row with its reason; never a silent NaN or inf.
 
 Already covered in tests/test_transfer.py (not repeated): no signal in the denominator
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from washfit.transfer import analyze_run
+from washfit.demod.transfer import analyze_run
 
 TIERS = ("fast", "accurate")
 L = 5.0

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from washfit.errors import FitError
-from washfit.fisher import PAPER_TRUTH, crb, fisher_information, synthetic_runs, truth_P
+from washfit.core.errors import FitError
+from washfit.design.fisher import PAPER_TRUTH, crb, fisher_information, synthetic_runs, truth_P
 
 
 def test_one_group_of_many_frequencies_names_the_unseparable_constants():
@@ -44,7 +44,7 @@ def test_bound_is_the_inverse_fisher_information_of_a_sound_design(use_g):
 @pytest.mark.parametrize("tier", ["fast", "accurate"])
 def test_chi_zero_with_g_runs_leaves_g_out_and_rho_null(tier):
     # chi divides in rho = P/(mu g chi) and in G = b + i(c w - P v/(chi w)): neither computed
-    from washfit.laws import fit_campaign
+    from washfit.laws.fit import fit_campaign
 
     runs = synthetic_runs(rel_noise=1e-6, chi_stderr=1e-7, mu_rel=1e-7, seed=1)
     runs["chi"] = np.where(runs["scene"] == "imposed_flat", 0.0, np.nan)

@@ -1,4 +1,4 @@
-"""washfit.freeplow and washfit.profiles: growth rates lap by lap, emerging wavenumber, scans."""
+"""washfit.free.freeplow and washfit.profiles: growth rates lap by lap, emerging wavenumber, scans."""
 
 import json
 import math
@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from washfit import freeplow as fp
-from washfit import stability as st
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
+from washfit.free import freeplow as fp
+from washfit.model import stability as st
 from washfit.profiles import header_unit, read_profile, read_profile_scans
 
 PAPER = dict(B0=560.0, C0=0.087, v0=0.10, chi=0.9, mu=0.56, rho=180.0)
@@ -215,7 +215,7 @@ def test_profile_scans_read_and_analysed_like_the_record(tmp_path):
     ds, k_expected = _flat_run(1.2, n_laps=20)
     x = (np.arange(400) + 0.5) * L / 400
     # Beds after laps 1..20 sampled on the scanner's grid, in mm and micrometres.
-    from washfit.freeplow import lap_profiles
+    from washfit.free.freeplow import lap_profiles
 
     laps, prof, _ = lap_profiles(
         ds["x"].values, ds["bed_behind"].values, ds["lap"].values, L, n_bins=400

@@ -1,4 +1,4 @@
-"""washfit.freeruns and stability.json: measured v_c(m), k_exp against k_th, the campaign's range."""
+"""washfit.free.freeruns and stability.json: measured v_c(m), k_exp against k_th, the campaign's range."""
 
 import json
 import math
@@ -9,8 +9,8 @@ import jsonschema
 import pandas as pd
 import pytest
 
-from washfit import freeruns
 from washfit.bench.growth import mode_critical_velocity
+from washfit.free import freeruns
 from washfit.simulate import load_config, simulate_campaign
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,11 +1,11 @@
-"""washfit.growth: windowed mode amplitudes, the AR(1) fit with telemeter noise, linear window, verdict."""
+"""washfit.free.growth: windowed mode amplitudes, the AR(1) fit with telemeter noise, linear window, verdict."""
 
 import math
 
 import numpy as np
 import pytest
 
-from washfit import growth as gr
+from washfit.free import growth as gr
 from washfit.io.canonical import lap_and_position
 from washfit.simulate.freeplow import discrete_growth, integrate_free_plow, samples_per_lap
 from washfit.simulate.truth import PAPER_CONSTANTS

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import rigfiles
 
-from washfit.errors import RunFormatError, WashfitError
+from washfit.core.errors import RunFormatError, WashfitError
 from washfit.io import list_runs, read_campaign, read_run, run_files, sha256, write_run
 
 

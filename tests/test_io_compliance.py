@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import rigfiles
 
-from washfit import schema
 from washfit.io import read_run, sha256, write_run
+from washfit.records import schema
 
 SI = {
     "lift": "N",

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import rigfiles
 
-from washfit.errors import RunFormatError, RunSchemaError, SchemaError
+from washfit.core.errors import RunFormatError, RunSchemaError, SchemaError
 from washfit.io import read_run
 
 

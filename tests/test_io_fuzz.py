@@ -7,7 +7,7 @@ import rigfiles
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from washfit.errors import WashfitError
+from washfit.core.errors import WashfitError
 from washfit.io import read_run
 
 JSON_VALUES = st.one_of(

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import rigfiles
 
-from washfit import schema
-from washfit.errors import RunFormatError, WashfitError
+from washfit.core.errors import RunFormatError, WashfitError
 from washfit.io import read_run
+from washfit.records import schema
 
 
 def _segment_ends(data):

@@ -1,9 +1,9 @@
-"""washfit.ladder: the measured critical velocity from a ladder of velocities."""
+"""washfit.free.ladder: the measured critical velocity from a ladder of velocities."""
 
 import numpy as np
 import pytest
 
-from washfit.ladder import best_per_velocity, ladder_critical_velocity
+from washfit.free.ladder import best_per_velocity, ladder_critical_velocity
 
 VC = 0.97
 

@@ -8,11 +8,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from washfit.errors import FitError
-from washfit.fisher import PAPER_TRUTH, paper_design, synthetic_runs, truth_P
-from washfit.fitmodels import HLawModel, HModel
-from washfit.laws import CONSTANTS, fit_campaign, g_check, phase_crossing, select_runs
-from washfit.models import H_model
+from washfit.core.errors import FitError
+from washfit.design.fisher import PAPER_TRUTH, paper_design, synthetic_runs, truth_P
+from washfit.laws.fit import CONSTANTS, fit_campaign, g_check, phase_crossing, select_runs
+from washfit.laws.fitmodels import HLawModel, HModel
+from washfit.model.models import H_model
 
 TRUTH = dict(PAPER_TRUTH, P=truth_P(PAPER_TRUTH))
 UNITS = {
@@ -335,7 +335,7 @@ def test_fast_record_is_lmfit_parameters_json_without_lmfit():
     import subprocess
     import sys
 
-    from washfit.laws import _params_json
+    from washfit.laws.fit import _params_json
 
     values = {"B0": 553.19, "C0": 0.1023, "v0": 0.1231, "P": float("nan"), "chi": None}
     stderr = {"B0": 24.4, "C0": 0.0132, "v0": None}

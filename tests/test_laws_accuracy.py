@@ -8,8 +8,8 @@ Gaussian complex noise with per-component stderr 15 % of |H|).
 import numpy as np
 import pytest
 
-from washfit.errors import FitError
-from washfit.fisher import (
+from washfit.core.errors import FitError
+from washfit.design.fisher import (
     PAPER_TRUTH,
     accuracy_study,
     crb,
@@ -19,7 +19,7 @@ from washfit.fisher import (
     synthetic_runs,
     truth_P,
 )
-from washfit.laws import fit_campaign
+from washfit.laws.fit import fit_campaign
 
 N_CAMPAIGNS = 160  # RMS estimated to ~5.6 %; ~20 s for both tiers
 
@@ -38,7 +38,7 @@ def test_fisher_inverse_is_the_fit_covariance_on_exact_data():
     runs = synthetic_runs(rel_noise=0.15, seed=1)
     h = runs[runs["scene"] == "imposed_flat"].copy()
     t = PAPER_TRUTH
-    from washfit.models import H_law
+    from washfit.model.models import H_law
 
     H = H_law(h["omega"], h["velocity"], h["plowed_mass"], t["B0"], t["C0"], t["v0"], truth_P(t))
     h["H_re"], h["H_im"] = H.real, H.imag

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from washfit.fisher import PAPER_TRUTH, synthetic_runs, truth_P
-from washfit.laws import fit_campaign, fit_chi, g_check
-from washfit.models import G_law, H_law
+from washfit.design.fisher import PAPER_TRUTH, synthetic_runs, truth_P
+from washfit.laws.fit import fit_campaign, fit_chi, g_check
+from washfit.model.models import G_law, H_law
 
 
 def _chi_runs(rng, n=30, spread=0.02):
@@ -177,7 +177,7 @@ def test_spread_goes_through_the_results_layer_and_its_schema():
 
     import jsonschema
 
-    from washfit.results import Constants, ResultsError, schema_path
+    from washfit.records.results import Constants, ResultsError, schema_path
 
     rng = np.random.default_rng(12)
     c = fit_campaign(_sand_runs(rng), tier="accurate", profile=False).constants
@@ -197,7 +197,7 @@ def test_two_stage_groups_carry_the_runs_sand():
     # b enters Re H alone, so with the runs' random effects in the groups' errors and no extra
     # variance between the groups the two-stage line b = B0 v is the global fit's B0, error and
     # all; a REML tau2 between the groups on top would move it (and over-cover: laws.CARRIED)
-    from washfit.laws import CARRIED
+    from washfit.laws.fit import CARRIED
 
     rng = np.random.default_rng(5)
     runs = _sand_runs(rng)

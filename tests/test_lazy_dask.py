@@ -1,4 +1,4 @@
-"""washfit.lazy_dask: reading a run and writing runs.nc import no dask; dask objects still work."""
+"""washfit.core.lazy_dask: reading a run and writing runs.nc import no dask; dask objects still work."""
 
 import subprocess
 import sys
@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import pandas as pd
 from washfit.io import read_run
-from washfit.results_xarray import write_runs_nc
+from washfit.records.results_xarray import write_runs_nc
 ds = read_run(sys.argv[1])
 write_runs_nc(sys.argv[2] + "/runs.nc", pd.DataFrame({"run_id": ["a"], "file": ["a.tdms"]}))
 before = sorted(m for m in sys.modules if m.split(".")[0] in ("dask", "distributed"))
@@ -47,7 +47,7 @@ def test_install_is_idempotent_and_keeps_xarrays_answers_once_dask_is_imported()
     import xarray as xr
     from xarray.backends import locks
 
-    from washfit import lazy_dask
+    from washfit.core import lazy_dask
 
     lazy_dask.install()
     patched = locks.get_dask_scheduler

@@ -10,8 +10,8 @@ import pytest
 import xarray as xr
 from _lockin_data import ar1, ar1_white_equiv
 
-from washfit import lockin as L
-from washfit.errors import DemodulationError
+from washfit.core.errors import DemodulationError
+from washfit.demod import lockin as L
 
 TIERS = L.TIERS
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from washfit import lockin
-from washfit.transfer import ratio
+from washfit.demod import lockin
+from washfit.demod.transfer import ratio
 
 DT, N, OMEGA = 0.01, 6000, 2 * math.pi * 0.7
 

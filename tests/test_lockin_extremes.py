@@ -8,8 +8,8 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from washfit import lockin as L
-from washfit.errors import DemodulationError
+from washfit.core.errors import DemodulationError
+from washfit.demod import lockin as L
 
 TIERS = L.TIERS
 DT = 1e-3

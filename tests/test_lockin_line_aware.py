@@ -1,6 +1,6 @@
 """The fast tier's line-aware noise estimate (block products) against its definition: the
 residual (record less the fitted sine and its mean, NaN left out) Fourier-summed sample by
-sample at :func:`washfit.lockin.noise_frequencies`, density scaled by the fit's unit covariance."""
+sample at :func:`washfit.demod.lockin.noise_frequencies`, density scaled by the fit's unit covariance."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from washfit import lockin as L
+from washfit.demod import lockin as L
 
 
 def _reference_cov(x, res, omega, dt, t0, lap_omega):

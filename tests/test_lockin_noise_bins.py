@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from _line_aware_reference import reference_noise_dft
 
-from washfit import lockin as L
+from washfit.demod import lockin as L
 
 DT, OMEGA, LAP = 1e-3, 2 * np.pi * 3.3, 0.377
 

@@ -1,4 +1,4 @@
-"""washfit.meta: random-effects pooling against analytic cases, brute-force likelihoods and
+"""washfit.stats.meta: random-effects pooling against analytic cases, brute-force likelihoods and
 simulated coverage."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import optimize, stats
 
-from washfit import meta
+from washfit.stats import meta
 
 
 def _restricted_nll(t2, y, se, X):

@@ -10,8 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from washfit import meta, randeff
-from washfit.models import H_law
+from washfit.laws import randeff
+from washfit.model.models import H_law
+from washfit.stats import meta
 
 K = 36
 

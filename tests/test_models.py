@@ -4,9 +4,9 @@ import lmfit
 import numpy as np
 import pytest
 
-from washfit.errors import FitError
-from washfit.fitmodels import GModel, HLawModel, HModel
-from washfit.models import (
+from washfit.core.errors import FitError
+from washfit.laws.fitmodels import GModel, HLawModel, HModel
+from washfit.model.models import (
     G_law,
     G_model,
     H_law,

@@ -11,11 +11,11 @@ import jsonschema
 import pandas as pd
 import pytest
 
+from washfit.campaign.profiles import run_profiles
 from washfit.campaign.runner import default_campaign_dir
 from washfit.cli import main
-from washfit.errors import ConfigError
-from washfit.profiles.workflow import run_profiles
-from washfit.results import Summary, read_profile_table, read_runs, schema_path
+from washfit.core.errors import ConfigError
+from washfit.records.results import Summary, read_profile_table, read_runs, schema_path
 from washfit.simulate import load_config, simulate_campaign
 from washfit.simulate.scans import ScanSeriesSpec, write_scan_campaign
 

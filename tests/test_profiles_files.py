@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
 from washfit.profiles import naming
 from washfit.profiles.geometry import to_scan
 from washfit.profiles.reader import read_table

@@ -12,10 +12,10 @@ import jsonschema
 import numpy as np
 import pytest
 
-from washfit.profiles import figures
-from washfit.profiles.report import build_profiles_report, load_profiles
-from washfit.profiles.workflow import run_profiles
-from washfit.results import ProfileSpectra, ProfilesSummary, read_profile_table, schema_path
+from washfit.campaign.profiles import run_profiles
+from washfit.records.results import ProfileSpectra, ProfilesSummary, read_profile_table, schema_path
+from washfit.report import profile_figures as figures
+from washfit.report.profiles import build_profiles_report, load_profiles
 from washfit.simulate.scans import ScanSeriesSpec, write_scan_campaign
 
 

@@ -26,10 +26,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from washfit import lockin as L
-from washfit import stability as S
-from washfit.glossary import G as GRAVITY
-from washfit.models import G_law, G_model, H_law, H_model
+from washfit.core.glossary import G as GRAVITY
+from washfit.demod import lockin as L
+from washfit.model import stability as S
+from washfit.model.models import G_law, G_model, H_law, H_model
 
 PROPS = settings(max_examples=25, deadline=None, derandomize=True)
 FEW = settings(
@@ -183,9 +183,9 @@ def _pair_config(j, v, M):
     j=st.integers(4, 40), v=st.sampled_from([0.3, 0.6, 1.0]), M=st.sampled_from([0.3, 0.58, 1.0])
 )
 def test_G_is_minus_H_on_simulated_runs_with_chi_one(tmp_path_factory, j, v, M):
+    from washfit.demod.transfer import analyze_run
     from washfit.io import read_run
     from washfit.simulate import simulate_campaign
-    from washfit.transfer import analyze_run
 
     folder = tmp_path_factory.mktemp("chi1")
     simulate_campaign(_pair_config(j, v, M), folder)
@@ -308,9 +308,9 @@ NUMERIC = (
 @FEW
 @given(v=st.sampled_from([0.3, 0.6, 1.2]), ratio=pos(0.4, 2.5), seed=st.integers(0, 1000))
 def test_results_independent_of_the_file_format(tmp_path_factory, v, ratio, seed):
+    from washfit.demod.transfer import analyze_run
     from washfit.io import list_runs, read_run, write_run
     from washfit.simulate import simulate_campaign
-    from washfit.transfer import analyze_run
 
     rows = {}
     for fmt in ("tdms", "csv"):

@@ -1,4 +1,4 @@
-"""washfit.randeff: the run-to-run random effects of the laws (variance coefficients against
+"""washfit.laws.randeff: the run-to-run random effects of the laws (variance coefficients against
 finite differences, REML recovery of the sand's spread, the χ phase check)."""
 
 import math
@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from washfit import randeff
-from washfit.models import G_law, H_law
+from washfit.laws import randeff
+from washfit.model.models import G_law, H_law
 
 TRUTH = dict(B0=560.0, C0=0.087, v0=0.10, P=0.56 * 9.81 * 180.0 * 0.9)
 

@@ -21,13 +21,13 @@ import numpy as np
 import pytest
 from report_data import INJECTION, make_results
 
-from washfit import stability
 from washfit.cli import main
-from washfit.errors import WashfitError
+from washfit.core.errors import WashfitError
+from washfit.model import stability
+from washfit.records.results import Constants, Summary
 from washfit.report import build_report, figures, load_results
 from washfit.report.html import MAX_WIDTH_PX
 from washfit.report.tables import _H_residuals, paper_comparison
-from washfit.results import Constants, Summary
 
 # Figures the fixture has data for: 4b/c, six Fig. 5a groups, 5b, 6, 7, 8, 9 top, 9 bottom.
 N_FIGURES = 1 + 6 + 6

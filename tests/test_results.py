@@ -13,10 +13,7 @@ import pytest
 
 from washfit.campaign import analyze_campaign
 from washfit.campaign.runner import default_campaign_dir
-from washfit.report import load_results
-from washfit.report.html import render_html
-from washfit.report.tables import build_sections, key_results
-from washfit.results import (
+from washfit.records.results import (
     Constants,
     ResultsError,
     RunRow,
@@ -27,6 +24,9 @@ from washfit.results import (
     runs_frame,
     schema_path,
 )
+from washfit.report import load_results
+from washfit.report.html import render_html
+from washfit.report.tables import build_sections, key_results
 
 RECORDS = {"constants": Constants, "stability": StabilityReport, "summary": Summary}
 

@@ -10,8 +10,8 @@ What adding a scene touches, as found by :func:`test_a_toy_scene_needs_only_the_
   scene's ``stages`` and ``ratios``.
 - Beyond the registry, a scene with new physics needs: a generator in ``washfit.simulate.scenes``
   (and its name in the ``generator`` enum of ``scenes.schema.json``); a new per-run analysis, a
-  ``route`` and its code in ``washfit.transfer.analyze_run``; a new stage, its name in the
-  ``stages`` enum and the stage's code reading :func:`washfit.schema.scenes_feeding`. The
+  ``route`` and its code in ``washfit.demod.transfer.analyze_run``; a new stage, its name in the
+  ``stages`` enum and the stage's code reading :func:`washfit.records.schema.scenes_feeding`. The
   report's figures are the paper's figures of the four shipped scenes and select their rows by
   scene name; ``tests/rigfiles.py`` writes an unknown scene's run with imposed_flat's signals.
 """
@@ -24,10 +24,11 @@ import pandas as pd
 import pytest
 import rigfiles
 
-from washfit import schema, transfer
 from washfit.campaign.runner import stability_inputs
-from washfit.errors import RunSchemaError, SchemaError
+from washfit.core.errors import RunSchemaError, SchemaError
+from washfit.demod import transfer
 from washfit.io import read_run
+from washfit.records import schema
 from washfit.simulate import simulate_run, write_simulated_run
 from washfit.simulate.config import load_config
 

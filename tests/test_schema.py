@@ -7,10 +7,11 @@ import pytest
 import rigfiles
 import xarray as xr
 
-from washfit import glossary, schema
 from washfit.cli import main
-from washfit.errors import SchemaError
+from washfit.core import glossary
+from washfit.core.errors import SchemaError
 from washfit.io import read_run, write_run
+from washfit.records import schema
 
 
 @pytest.fixture

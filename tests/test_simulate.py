@@ -12,7 +12,7 @@ import pytest
 from nptdms import TdmsFile
 from sigma_reference import sigma_naive
 
-from washfit.errors import ConfigError
+from washfit.core.errors import ConfigError
 from washfit.simulate import load_config, simulate_campaign, simulate_run
 from washfit.simulate.freeplow import integrate_free_plow, lap_amplitudes, samples_per_lap
 from washfit.simulate.truth import (

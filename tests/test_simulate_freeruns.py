@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from washfit import growth as gr
-from washfit.errors import ConfigError
+from washfit.core.errors import ConfigError
+from washfit.free import growth as gr
 from washfit.io import read_run
 from washfit.simulate import load_config, simulate_run, write_simulated_run
 from washfit.simulate.freeplow import imprint, integrate_free_plow, lap_amplitudes, samples_per_lap

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from washfit.errors import ConfigError
+from washfit.core.errors import ConfigError
 from washfit.simulate import load_config, simulate_run
 from washfit.simulate.freeplow import (
     STEP_TOLERANCE,
@@ -125,7 +125,7 @@ def test_noise_peaks_at_the_rails_are_refused_when_rendered():
 
 @pytest.mark.parametrize("fmt", ["tdms", "csv"])
 def test_reader_fails_a_needed_channel_at_the_rails(tmp_path, fmt):
-    from washfit.errors import RunSchemaError
+    from washfit.core.errors import RunSchemaError
     from washfit.io import read_run
     from washfit.simulate import write_simulated_run
     from washfit.simulate.sensors import quantise
@@ -145,8 +145,8 @@ def test_reader_fails_a_needed_channel_at_the_rails(tmp_path, fmt):
 
 
 def test_reader_flags_and_counts_an_extra_channel_at_the_rails(tmp_path):
+    from washfit.core.qc import qc_flags
     from washfit.io import read_run
-    from washfit.qc import qc_flags
     from washfit.simulate import write_simulated_run
 
     run = _stage_run()
@@ -165,8 +165,8 @@ def test_reader_flags_and_counts_an_extra_channel_at_the_rails(tmp_path):
 
 
 def test_telemeter_error_level_at_10V_is_masked_not_saturated(tmp_path):
+    from washfit.core.qc import qc_flags
     from washfit.io import read_run
-    from washfit.qc import qc_flags
     from washfit.simulate import write_simulated_run
 
     cfg = {

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from washfit.errors import ConfigError
+from washfit.core.errors import ConfigError
 from washfit.simulate import load_config, simulate_campaign, simulate_run
 from washfit.simulate.config import SandVariation
 from washfit.simulate.truth import PAPER_CONSTANTS, transfer_H

@@ -1,4 +1,4 @@
-"""washfit.stability: sigma(k) at the extremes, k*, v_c in its domain, the paper's claims."""
+"""washfit.model.stability: sigma(k) at the extremes, k*, v_c in its domain, the paper's claims."""
 
 import json
 
@@ -7,10 +7,10 @@ import pytest
 from scipy.optimize import brentq, minimize_scalar
 from sigma_reference import sigma_decimal, sigma_naive
 
-from washfit import stability as st
 from washfit.cli import main
-from washfit.errors import StabilityError
-from washfit.glossary import G
+from washfit.core.errors import StabilityError
+from washfit.core.glossary import G
+from washfit.model import stability as st
 
 PAPER = dict(B0=560.0, C0=0.087, v0=0.10, chi=0.9, mu=0.56, rho=180.0)
 
@@ -372,7 +372,7 @@ def test_report_format_and_correlations_in_P_basis(tmp_path):
         and pl["exponent_stderr"] > 0
     )
     assert rep["fastest_modes"][1]["k_star"] == pytest.approx(30.68, abs=0.05)
-    from washfit.atomic import write_json
+    from washfit.core.atomic import write_json
 
     write_json(tmp_path / "s.json", rep)  # JSON-clean (no NaN, numpy types)
     assert (

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from sigma_reference import sigma_decimal
 
-from washfit import stability as S
-from washfit.glossary import G
+from washfit.core.glossary import G
+from washfit.model import stability as S
 
 PAPER = dict(B0=560.0, C0=0.087, v0=0.10, chi=0.9, mu=0.56, rho=180.0)
 Q1, Q2 = Fr(10) ** 2, Fr(125) ** 2  # the default domain's k range, squared

@@ -100,7 +100,7 @@ def test_bench_help_lists_every_benchmark():
 def test_analyze_choices_are_the_runners():
     # The constants moved out of the runner are the ones it validates against.
     from washfit.campaign import choices, executors, runner
-    from washfit.tiers import TIERS
+    from washfit.core.tiers import TIERS
 
     assert choices.TIERS == TIERS == runner.TIERS
     assert choices.EXECUTORS is executors.EXECUTORS

@@ -1,4 +1,4 @@
-"""The tier object (washfit.tiers) and the run clock (washfit.clock) the stages receive."""
+"""The tier object (washfit.core.tiers) and the run clock (washfit.demod.clock) the stages receive."""
 
 from __future__ import annotations
 
@@ -10,12 +10,12 @@ import pandas as pd
 import pytest
 from _lockin_data import stage_run
 
-from washfit import lockin as L
 from washfit.campaign.runner import analyze_campaign
-from washfit.clock import RunClock
-from washfit.laws import fit_campaign
-from washfit.tiers import TIERS, Tier, TierError, resolve_tier
-from washfit.transfer import analyze_run
+from washfit.core.tiers import TIERS, Tier, TierError, resolve_tier
+from washfit.demod import lockin as L
+from washfit.demod.clock import RunClock
+from washfit.demod.transfer import analyze_run
+from washfit.laws.fit import fit_campaign
 
 
 def test_resolve_tier_names_routes_and_rejects_unknown_names():

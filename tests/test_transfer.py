@@ -14,10 +14,10 @@ import xarray as xr
 from _lockin_data import stage_run
 
 from washfit import io, simulate
-from washfit import lockin as L
-from washfit.errors import DemodulationError
-from washfit.tiers import TierError
-from washfit.transfer import ROW_KEYS, analyze_run, ratio, rows_to_dataset
+from washfit.core.errors import DemodulationError
+from washfit.core.tiers import TierError
+from washfit.demod import lockin as L
+from washfit.demod.transfer import ROW_KEYS, analyze_run, ratio, rows_to_dataset
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "synthetic_data" / "example_campaign"
 
@@ -149,7 +149,7 @@ def test_refined_omega_from_the_stage_command():
 def test_free_scene_without_freeplow_module(monkeypatch):
     ds = stage_run("imposed_flat", seed=7)
     ds.attrs["scene"] = "free_growth"
-    monkeypatch.setitem(sys.modules, "washfit.freeplow", None)
+    monkeypatch.setitem(sys.modules, "washfit.free.freeplow", None)
     row = analyze_run(ds)
     assert row["status"] == "failed"
     assert row["reason"] == "free-plow analysis not available"
@@ -262,7 +262,7 @@ def test_mean_lift_stderr_counts_the_granular_noise_correlation():
     # median of |t_15| / sqrt(15/13) (0.64: the error has 15 degrees of freedom and is scaled to
     # an RMS z of 1); plain batch means of 16 segments (the former estimate) are too small, so
     # their |z| runs high
-    from washfit.transfer import _mean_stderr
+    from washfit.demod.transfer import _mean_stderr
 
     rng = np.random.default_rng(21)
     a = math.exp(-2 * math.pi / 100)

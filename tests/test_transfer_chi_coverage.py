@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from washfit.demod.transfer import analyze_run
 from washfit.io import list_runs, read_run
 from washfit.simulate import simulate_campaign
-from washfit.transfer import analyze_run
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "synthetic_data" / "example_campaign.toml"
 N_SEEDS = 50

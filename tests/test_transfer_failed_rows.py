@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 from _lockin_data import stage_run
 
-from washfit.transfer import analyze_run
+from washfit.demod.transfer import analyze_run
 
 
 def test_unidentifiable_row_has_nan_not_inf_and_says_why():

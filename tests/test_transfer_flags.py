@@ -3,7 +3,7 @@
 from rigfiles import write_tdms_run
 
 import washfit.io
-from washfit.transfer import analyze_run
+from washfit.demod.transfer import analyze_run
 
 
 def test_masked_telemeter_samples_are_noted_in_the_row(tmp_path):

@@ -32,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from washfit.results import Summary
+from washfit.records.results import Summary
 
 __all__ = ["bare_read_script", "measure", "register", "run"]
 
@@ -464,7 +464,7 @@ def run(args):
         report_s,
     )
     if args.json:
-        from washfit.atomic import write_json
+        from washfit.core.atomic import write_json
 
         write_json(args.json, res)
     return 0

@@ -1,10 +1,10 @@
 """``washfit bench design``: do the designed runs buy what the design predicts?
 
-Each of ``--campaigns`` simulated campaigns (the paper's design, :func:`washfit.fisher.paper_design`:
+Each of ``--campaigns`` simulated campaigns (the paper's design, :func:`washfit.design.fisher.paper_design`:
 5 velocities at ⟨M⟩ = 0.58 kg and 4 masses at 0.5 m/s, 6 frequencies a group, and 6 G runs; the
 paper's constants as truth; per-component noise 15 % of |H|, as the simulator's granular scatter)
 is fitted by the pipeline's global fit (``fit_campaign``, accurate tier). From those fitted
-constants and the campaign's measured per-run noise, :func:`washfit.design.plan` chooses N runs
+constants and the campaign's measured per-run noise, :func:`washfit.design.optimal.plan` chooses N runs
 for each target; N more runs on the paper's grid (spread over its groups and frequencies) are the
 comparison. Both sets are simulated with fresh noise, each added to the campaign, refitted, and
 the target's error against the truth is collected. Reported per target: the RMS error before,
@@ -12,7 +12,7 @@ after the designed runs and after the grid runs; the ratio of the two reductions
 and the RMS of the predicted stderr (the design's Cramér–Rao prediction at the fitted constants)
 against the realised RMS error, with bootstrap 95 % intervals over the campaigns.
 
-The runs table is simulated at the table level (:func:`washfit.fisher.synthetic_runs`: Gaussian
+The runs table is simulated at the table level (:func:`washfit.design.fisher.synthetic_runs`: Gaussian
 complex noise of the stated stderr), the route the tier bench found calibrated end to end
 (RMS error / Cramér–Rao bound 0.92–1.03 for the global fit, ``reports/bench_tiers.md``).
 """
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from washfit import atomic
+from washfit.core import atomic
 
 #: Targets of the bench (v_c and k_star at PLOW_MASS).
 TARGETS = ("v_c", "v0")
@@ -54,7 +54,7 @@ def register(subparsers):
 
 
 def _constants(runs, tier="accurate"):
-    from washfit.laws import fit_campaign
+    from washfit.laws.fit import fit_campaign
 
     c = fit_campaign(runs, tier=tier, profile=False).constants
     vals = {n: c[n]["value"] for n in ("B0", "C0", "v0", "P", "chi", "mu", "rho")}
@@ -62,7 +62,7 @@ def _constants(runs, tier="accurate"):
 
 
 def _target(name, vals):
-    from washfit.design import target_value
+    from washfit.design.optimal import target_value
 
     if any(vals[n] is None for n in ("B0", "C0", "v0", "P", "chi", "mu")):
         return math.nan
@@ -91,8 +91,8 @@ def one_campaign(i, rng, n_runs, truth, base_design, targets=TARGETS, with_grid=
     Without `with_grid` the grid runs are neither simulated nor fitted (their errors are NaN;
     their predicted stderr is still given).
     """
-    from washfit import design as d
-    from washfit.fisher import synthetic_runs, truth_P
+    from washfit.design import optimal as d
+    from washfit.design.fisher import synthetic_runs, truth_P
 
     runs = synthetic_runs(truth, base_design, seed=rng)
     vals = _constants(runs)
@@ -221,7 +221,7 @@ def summarize(df, n_boot=2000, seed=0):
 
 def bench(n_campaigns=200, n_runs=12, seed=17, progress=None):
     """Run the bench; return (per-campaign DataFrame, summary dict)."""
-    from washfit.fisher import PAPER_TRUTH, paper_design
+    from washfit.design.fisher import PAPER_TRUTH, paper_design
 
     truth = dict(PAPER_TRUTH)
     base_design = paper_design(truth=truth)
@@ -379,8 +379,8 @@ def run(args):
 # ----------------------------------------------------------------------------- end to end
 def _analyse_folder(folder):
     """Every run file of a folder read and demodulated (fast tier): a runs table."""
+    from washfit.demod.transfer import analyze_run
     from washfit.io import read_run
-    from washfit.transfer import analyze_run
 
     rows = []
     for path in sorted(Path(folder).iterdir()):
@@ -415,9 +415,9 @@ def end_to_end_campaign(i, seed, n_runs, workdir):
     """One campaign through the simulator's files, the lock-in and the fits (a dict)."""
     from dataclasses import asdict
 
-    from washfit import design as d
     from washfit.bench.tiers import bench_config
-    from washfit.fisher import PAPER_TRUTH, truth_P
+    from washfit.design import optimal as d
+    from washfit.design.fisher import PAPER_TRUTH, truth_P
     from washfit.simulate import simulate_campaign
     from washfit.simulate.config import load_config
 

@@ -1,7 +1,7 @@
 """``washfit bench growth``: coverage of the free-growth sigma and its error, over simulated runs.
 
 Each trial simulates one free_growth run (the rig's TDMS file, read back through washfit.io),
-measures sigma of the shaped mode with :func:`washfit.growth.record_growth` (the linear window
+measures sigma of the shaped mode with :func:`washfit.free.growth.record_growth` (the linear window
 found from the data) and compares it with the exact per-lap growth of the simulator's discrete
 delay system (:func:`washfit.simulate.freeplow.discrete_growth`). Cases: linear (the paper's
 model) and saturating (``saturation_amplitude``), below and above v_c, at m = 0.25 kg. Earlier
@@ -80,7 +80,7 @@ def _config(v, j, sat, amp):
 
 def trial(cfg, seed, workdir):
     """One simulated run: measured and true sigma. [1]"""
-    from washfit import growth
+    from washfit.free import growth
     from washfit.io import read_run
     from washfit.simulate import simulate_run, write_simulated_run
     from washfit.simulate.freeplow import discrete_growth, samples_per_lap
@@ -174,7 +174,7 @@ def bench(n_runs=240, seed=15):
     everything = [r for rr in rows.values() for r in rr]
     lin = [r for c, rr in rows.items() for r in rr if CASES[c][2] == 0]
     sat = [r for c, rr in rows.items() for r in rr if CASES[c][2] > 0]
-    from washfit.growth import WINDOW_Z
+    from washfit.free.growth import WINDOW_Z
 
     return {
         "n_runs": n_runs,
@@ -205,7 +205,7 @@ def markdown(r):
         "",
         (
             "Truth: the exact per-lap growth of the simulator's discrete delay system. Estimator: "
-            "washfit.growth (two-lap windows in the mode's own basis, least-squares AR(1) ratio with "
+            "washfit.free.growth (two-lap windows in the mode's own basis, least-squares AR(1) ratio with "
             "a Newey-West error, linear window by the trend test |z| <= "
             f"{r.get('window_z', 1.25):g}, sigma at the window's start when it saturates)."
         ),
@@ -259,7 +259,7 @@ def markdown(r):
 
 def _write(out, stem, r, text):
     # One bench's results: stem.json (the numbers) and stem.md (the table), printed too.
-    from washfit.atomic import write_json, write_text
+    from washfit.core.atomic import write_json, write_text
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -345,9 +345,9 @@ def bench_ladder(n_ladders=60, seed=16):
         Coverage of the 1-sigma interval (overall and per mass), RMS error of v_c [m s-1], mean
         half-width [m s-1], statuses, time per run [s].
     """
-    from washfit import growth
+    from washfit.free import growth
+    from washfit.free.ladder import ladder_critical_velocity
     from washfit.io import read_run
-    from washfit.ladder import ladder_critical_velocity
     from washfit.simulate import simulate_run, write_simulated_run
 
     rng = np.random.default_rng(seed)
@@ -461,7 +461,7 @@ def markdown_ladder(r):
         "",
         (
             "Truth: the zero of the exact discrete growth of the ladder's mode. Interval: "
-            "washfit.ladder (quadratic interpolation, errors propagated + interpolation spread)."
+            "washfit.free.ladder (quadratic interpolation, errors propagated + interpolation spread)."
         ),
         "",
         "| m [kg] | mode j | true v_c [m/s] | coverage (1 sigma) | RMS error [m/s] | mean half-width [m/s] | bias [m/s] |",

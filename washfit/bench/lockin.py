@@ -56,7 +56,7 @@ def _ar1(rng, n, a, sigma_e, shape=()):
 
 
 def _throughput(n, repeat):
-    from washfit import lockin as L
+    from washfit.demod import lockin as L
 
     rng = np.random.default_rng(0)
     dt, omega = 1e-3, 2 * np.pi * 3.3
@@ -96,7 +96,7 @@ def _throughput(n, repeat):
 
 
 def _efficiency(trials):
-    from washfit import lockin as L
+    from washfit.demod import lockin as L
 
     rng = np.random.default_rng(1)
     res = {}
@@ -228,7 +228,7 @@ def run(args):
                 f"coverage {s['coverage_1sigma']:.3f}  ({s['trials']} trials)"
             )
     if args.json:
-        from washfit.atomic import write_json
+        from washfit.core.atomic import write_json
 
         write_json(args.json, r)
     return 0

@@ -2,7 +2,7 @@
 
 The scans are written first (50 series of two scans, laps 5 and 80, tab-separated, m and mm),
 untimed. Timed, best of ``--repeat``: (1) reading and analysing every scan and series
-(:func:`washfit.profiles.workflow.analyze_scans`), (2) the whole command without the report
+(:func:`washfit.campaign.profiles.analyze_scans`), (2) the whole command without the report
 (adds finding the files, hashing them and writing the outputs), (3) the modes and figures alone
 on arrays already in memory. Times depend on the machine and its load: printed, never asserted.
 """
@@ -56,9 +56,9 @@ def bench(n_scans=100, n_points=17000, repeat=3, folder=None):
     """
     import numpy as np
 
+    from washfit.campaign.profiles import analyze_scans, run_profiles
     from washfit.profiles import naming, spectrum
     from washfit.profiles.analysis import Settings
-    from washfit.profiles.workflow import analyze_scans, run_profiles
     from washfit.simulate.scans import ScanSeriesSpec, scan_heights, write_scan_campaign
 
     with tempfile.TemporaryDirectory(dir=folder) as tmp:

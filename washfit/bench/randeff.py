@@ -6,7 +6,7 @@ Simulated campaigns (the tier bench's compact design, :func:`washfit.bench.tiers
 issue's figures plus μ) and half without. Each campaign is simulated to files, read, demodulated at
 the fast tier (the bench tiers shows the two demodulation tiers within 4 % of each other in RMS
 error on these records, at a third of the time), and its runs table fitted four ways:
-(two-stage | global fit) × (random-effects | weighted pooling, ``washfit.laws.POOLINGS``).
+(two-stage | global fit) × (random-effects | weighted pooling, ``washfit.laws.fit.POOLINGS``).
 
 Scored against the population truth (``truth.json`` constants: the values the runs are drawn
 around) for B0, C0, v0, P, χ, μ, ρ: 1σ coverage (fraction of |z| < 1, z = (estimate − truth) /
@@ -113,9 +113,9 @@ def campaign_records(seed, sand, workdir, noise=0.15):
     import pandas as pd
 
     from washfit.bench.tiers import _read_all, bench_config
-    from washfit.laws import fit_campaign
+    from washfit.demod.transfer import analyze_run
+    from washfit.laws.fit import fit_campaign
     from washfit.simulate import simulate_campaign
-    from washfit.transfer import analyze_run
 
     cfg = bench_config(noise, seed)
     cfg["campaign"]["name"] = "bench_randeff"
@@ -358,8 +358,8 @@ def bench_randeff(
 
     import pandas as pd
 
-    from washfit import atomic
     from washfit.bench.tiers import machine_info
+    from washfit.core import atomic
 
     t0 = time.perf_counter()
     recs = []
@@ -430,8 +430,8 @@ def pool_tables(csv_paths, out_dir="reports"):
     """
     import pandas as pd
 
-    from washfit import atomic
-    from washfit.errors import ConfigError
+    from washfit.core import atomic
+    from washfit.core.errors import ConfigError
 
     if not csv_paths:
         raise ConfigError("--pool needs at least one bench_randeff.csv")
@@ -514,7 +514,7 @@ def per_set_windows(frames, fit="accurate", pooling="random_effects"):
         ``route``, ``cells``, ``coverage_outside``, ``rms_z_outside``, ``expected_outside``
         (the calibrated estimator's mean count), ``campaigns_per_set`` (their range). [1]
     """
-    from washfit.distributions import norm_cdf
+    from washfit.stats.distributions import norm_cdf
 
     p = norm_cdf(1.0) - norm_cdf(-1.0)
     cells = outside = rms_out = 0
@@ -591,7 +591,7 @@ def run(args):
         return 0
     n = args.campaigns or (2 if args.quick else 100)
     if n < 1:
-        from washfit.errors import ConfigError
+        from washfit.core.errors import ConfigError
 
         raise ConfigError(f"--campaigns must be >= 1, got {n}")
     res = bench_randeff(

@@ -61,7 +61,7 @@ rec["stages"] = {k: v.get("elapsed") for k, v in
                  json.loads((out / "summary.json").read_text())["stages"].items()}
 start = clock()
 # What the report stage imports (matplotlib, the figures, the design section's simulator).
-import washfit.design_campaign, washfit.simulate
+import washfit.design.campaign, washfit.simulate
 from washfit.report import build_report, figures, html, pdf, render, tables
 rec["report_imports"] = since(start)
 rec["default_workers"] = render.default_workers()

@@ -201,7 +201,7 @@ def _subset(files, n, folder):
 
 def _analyze(folder, out, executor, workers):
     """One ``washfit analyze`` in a fresh process: wall, peak RSS, stages, runs.csv digest."""
-    from washfit.results import Summary
+    from washfit.records.results import Summary
 
     load = os.getloadavg()[0]
     wall, own, kids = measured_analyze(
@@ -532,7 +532,7 @@ def _settings(args):
 
 def run(args):
     """Run the benchmark; print its table; write bench_scale[_quick].{json,md}; return 0."""
-    from washfit.atomic import write_json, write_text
+    from washfit.core.atomic import write_json, write_text
 
     if args.from_json is not None:
         import json

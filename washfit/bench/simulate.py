@@ -198,7 +198,7 @@ def run(args):
         " |sigma_delay - sigma_paper| (see 'err vs paper' at small steps)."
     )
     if args.json:
-        from washfit.atomic import write_json
+        from washfit.core.atomic import write_json
 
         write_json(args.json, {"free_run": speed, "step_trade": rows})
     return 0

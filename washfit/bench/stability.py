@@ -27,7 +27,7 @@ def bench(n_masses=100, repeat=5):
     """
     from scipy.optimize import brentq
 
-    from washfit import stability as st
+    from washfit.model import stability as st
 
     m = np.geomspace(0.1, 2.0, n_masses)
     out = {"n_masses": n_masses}

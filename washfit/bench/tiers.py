@@ -3,9 +3,9 @@
 On synthetic campaigns from :func:`washfit.simulate.simulate_campaign` (seeds fixed, several
 granular noise levels, a compact version of ``synthetic_data/example_campaign.toml``: H groups at
 three velocities and three plowed masses, a G group), every run is read with
-:func:`washfit.io.read_run` and analysed with :func:`washfit.transfer.analyze_run` at each
-demodulation tier, and each resulting runs table is fitted with :func:`washfit.laws.fit_campaign`
-at each fit tier; v_c at one plow mass comes from :func:`washfit.stability.stability_report`.
+:func:`washfit.io.read_run` and analysed with :func:`washfit.demod.transfer.analyze_run` at each
+demodulation tier, and each resulting runs table is fitted with :func:`washfit.laws.fit.fit_campaign`
+at each fit tier; v_c at one plow mass comes from :func:`washfit.model.stability.stability_report`.
 That gives four routes, (demod fast | accurate) x (fit fast | accurate):
 
 ========================  =========================================================
@@ -24,10 +24,10 @@ v_c against the truth, RMS error over the Cramer-Rao bound (1 = efficient), and 
 the reported 1-sigma intervals (fraction of |z| < 1; 0.683 when calibrated).
 
 The Cramer-Rao bound of (B0, C0, v0, P) is the inverse Fisher information of the global H model
-(:func:`washfit.fisher.fisher_information`) at the truth, with each run's true per-component
+(:func:`washfit.design.fisher.fisher_information`) at the truth, with each run's true per-component
 standard error of H (``H_stderr_expected`` in truth.json: the granular noise the simulator put in);
 chi and mu are weighted means of independent runs, bounded by the accurate demodulation's reported
-per-run errors; rho and v_c follow by the delta method (:func:`washfit.stability.propagate`).
+per-run errors; rho and v_c follow by the delta method (:func:`washfit.model.stability.propagate`).
 
 Scaling: time of one run against its number of samples, time of a campaign against its number of
 runs (log-log slopes, expected about 1) and the speed-up of 2 worker processes of
@@ -58,7 +58,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit.errors import WashfitError
+from washfit.core.errors import WashfitError
 
 __all__ = [
     "CONSTANTS",
@@ -117,7 +117,7 @@ _UNITS = {
 def bench_config(noise=0.15, seed=1, sample_rate=100.0, min_duration=10.0, n_omega=5, scale=1):
     """The compact bench campaign: a reduced ``example_campaign.toml`` (fewer, shorter runs).
 
-    Like the paper's design (and :func:`washfit.fisher.paper_design`): five velocities at
+    Like the paper's design (and :func:`washfit.design.fisher.paper_design`): five velocities at
     ⟨M⟩ = 0.58 kg (`n_omega` frequencies from ω_c/3 to 3 ω_c), two more masses at v = 0.5 m/s
     (4 frequencies each) and a G group (3 track modes at ⟨M⟩ = 1 kg, v = 1.5 m/s): 36 runs with
     the defaults, records of whole laps of at least 10 s at 100 Hz; force sensors read at 3 N/V so
@@ -193,7 +193,7 @@ def bench_config(noise=0.15, seed=1, sample_rate=100.0, min_duration=10.0, n_ome
 
 
 def _critical_velocity(values, plow_mass=PLOW_MASS):
-    from washfit import stability
+    from washfit.model import stability
 
     r = stability.critical_velocity(
         plow_mass, *(values[n] for n in stability.CONSTANT_NAMES), extrapolate=True
@@ -219,12 +219,12 @@ def truth_bounds(truth, runs=None):
 
     Raises
     ------
-    washfit.errors.FitError
+    washfit.core.errors.FitError
         When the design's Fisher information is singular.
     """
-    from washfit import stability
-    from washfit.errors import FitError
-    from washfit.fisher import fisher_information
+    from washfit.core.errors import FitError
+    from washfit.design.fisher import fisher_information
+    from washfit.model import stability
 
     c = dict(truth["constants"])
     tv = {n: float(c[n]) for n in ("B0", "C0", "v0", "chi", "mu", "rho", "P")}
@@ -297,7 +297,7 @@ def _read_all(folder):
 
 
 def _estimates(constants, rep):
-    from washfit.results import CONSTANT_NAMES, Constants
+    from washfit.records.results import CONSTANT_NAMES, Constants
 
     c = constants if isinstance(constants, Constants) else Constants.from_json(constants)
     est = {n: (c.value(n), c.stderr(n)) for n in CONSTANT_NAMES}
@@ -316,10 +316,10 @@ def _route_stages(datasets, demod_tier, fit_tiers, v_c_samples=200, trace=False)
     """
     import pandas as pd
 
+    from washfit.demod.transfer import analyze_run
     from washfit.io import read_run
-    from washfit.laws import fit_campaign
-    from washfit.stability import stability_report
-    from washfit.transfer import analyze_run
+    from washfit.laws.fit import fit_campaign
+    from washfit.model.stability import stability_report
 
     t0 = time.perf_counter()
     rows = []
@@ -391,7 +391,7 @@ def run_campaign(noise, seed, workdir, measure_memory=False, config=None):
 
     Raises
     ------
-    washfit.errors.ConfigError
+    washfit.core.errors.ConfigError
         When the config is invalid.
     """
     import shutil
@@ -630,9 +630,9 @@ def _scaling_samples(workdir, sample_rates, repeat, seed):
     """Read and per-tier analysis time of one 40 s imposed_flat run against its sample count."""
     import shutil
 
+    from washfit.demod.transfer import analyze_run
     from washfit.io import list_runs, read_run
     from washfit.simulate import simulate_campaign
-    from washfit.transfer import analyze_run
 
     out = {"samples": []}
     for rate in sample_rates:
@@ -1038,7 +1038,7 @@ def plot(table, path):
     import matplotlib.pyplot as plt
     from matplotlib.ticker import FuncFormatter
 
-    from washfit.atomic import atomic_path
+    from washfit.core.atomic import atomic_path
 
     markers = {"fast": "o", "fast+global": "s", "accurate+twostage": "^", "accurate": "D"}
     noises = sorted(table["noise"].unique())
@@ -1242,7 +1242,7 @@ def _write_bench(out_dir, stem, table, records, scale, machine, settings):
     """Write the bench's CSV, per-campaign CSV, Markdown, PNG and JSON; return their paths."""
     import pandas as pd
 
-    from washfit.atomic import write_json, write_text
+    from washfit.core.atomic import write_json, write_text
 
     paths = {
         "csv": out_dir / f"{stem}.csv",
@@ -1327,7 +1327,7 @@ def run(args):
     noise = getattr(args, "noise", None) or ([0.15] if quick else list(NOISE_LEVELS))
     for x in noise:
         if not (math.isfinite(x) and x > 0):
-            from washfit.errors import ConfigError
+            from washfit.core.errors import ConfigError
 
             raise ConfigError(f"--noise: levels must be positive numbers, got {x!r}")
     res = bench_tiers(

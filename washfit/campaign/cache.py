@@ -15,35 +15,12 @@ import os
 from pathlib import Path
 
 from washfit import __version__
-from washfit.atomic import write_json
+from washfit.core.atomic import write_json
 
-__all__ = ["CACHE_FORMAT", "RunCache", "cache_key", "file_sha256", "run_inputs"]
+__all__ = ["CACHE_FORMAT", "RunCache", "cache_key", "run_inputs"]
 
 #: Bumped when the layout of a cache entry changes, so old entries are ignored.
 CACHE_FORMAT = 1
-
-
-def file_sha256(path):
-    """Return the hex sha256 of a file, read in 1 MiB chunks (bounded memory).
-
-    Parameters
-    ----------
-    path : str or path-like
-        File to hash. [-]
-
-    Returns
-    -------
-    str
-        Hex digest.
-
-    Raises
-    ------
-    OSError
-        When the file cannot be read.
-    """
-    from washfit.io import sha256  # one implementation of provenance hashes
-
-    return sha256(path)
 
 
 def run_inputs(path):

@@ -6,7 +6,7 @@ heavy lets the command line start without numpy, pandas, xarray or lmfit.
 
 from __future__ import annotations
 
-from washfit.tiers import TIERS
+from washfit.core.tiers import TIERS
 
 __all__ = ["EXECUTORS", "FAIL_ON", "TIERS"]
 

@@ -33,7 +33,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
 from washfit.campaign.choices import EXECUTORS
-from washfit.errors import WashfitError
+from washfit.core.errors import WashfitError
 
 __all__ = [
     "EXECUTORS",

@@ -14,7 +14,7 @@ import socket
 import time
 from pathlib import Path
 
-from washfit.errors import WashfitError
+from washfit.core.errors import WashfitError
 
 __all__ = ["LOCK_NAME", "FolderBusy", "output_lock"]
 

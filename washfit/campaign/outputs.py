@@ -3,7 +3,7 @@
 ``runs.csv``
     One row per run file of the campaign (failed ones included, with their reason), in the order of
     :func:`washfit.io.list_runs`. Columns: :data:`RUNS_COLUMNS` first (empty where a scene has no such
-    value), then the other per-run results of :func:`washfit.transfer.analyze_run` in alphabetical
+    value), then the other per-run results of :func:`washfit.demod.transfer.analyze_run` in alphabetical
     order, then ``file`` (path relative to the campaign folder). Numbers are written with full
     precision (they round-trip), missing values as empty cells. Open it with
     ``pandas.read_csv(out / "runs.csv")``.
@@ -29,8 +29,8 @@ import platform
 import sys
 
 from washfit import __version__
-from washfit.atomic import jsonable
-from washfit.results import RUNS_COLUMNS, Summary, runs_frame, write_runs
+from washfit.core.atomic import jsonable
+from washfit.records.results import RUNS_COLUMNS, Summary, runs_frame, write_runs
 
 __all__ = [
     "RUNS_COLUMNS",
@@ -98,7 +98,7 @@ def interned(value):
 
 
 def runs_table(rows):
-    """Build the runs table from normalized rows (see :func:`washfit.results.runs_frame`).
+    """Build the runs table from normalized rows (see :func:`washfit.records.results.runs_frame`).
 
     Parameters
     ----------
@@ -194,7 +194,7 @@ def build_summary(
 
     Returns
     -------
-    washfit.results.Summary
+    washfit.records.results.Summary
         Its ``stages`` is `stages` itself (not a copy): stages recorded later show in it.
     """
     runs, inputs = [], {}

@@ -1,14 +1,14 @@
 """The campaign pipeline behind ``washfit analyze``.
 
 Per run (in a worker, one run at a time): read the raw file with :func:`washfit.io.read_run`,
-analyse it with :func:`washfit.transfer.analyze_run`, return one ``runs.csv`` row with its status.
+analyse it with :func:`washfit.demod.transfer.analyze_run`, return one ``runs.csv`` row with its status.
 A bad run is a row with ``status = "failed"`` and a reason, never an exception, so one bad run
 never stops a campaign. In the main process: hash every input (sha256), look the run up in the
 cache (:mod:`washfit.campaign.cache`), send the misses to the executor (with ``--force`` or an
 empty cache nothing can be looked up: the workers hash, and copies are found afterwards), then
 the campaign stages:
-:func:`washfit.laws.fit_campaign` (constants.json, groups.csv, gcheck.csv, fits/),
-:func:`washfit.stability.stability_report` (stability.json) and
+:func:`washfit.laws.fit.fit_campaign` (constants.json, groups.csv, gcheck.csv, fits/),
+:func:`washfit.model.stability.stability_report` (stability.json) and
 :func:`washfit.report.build_report` (report.html, report.pdf), with runs.csv and summary.json
 from :mod:`washfit.campaign.outputs`. A stage whose data cannot give its result is recorded as
 skipped, with the reason, in summary.json. Every output is written atomically; the campaign
@@ -33,20 +33,22 @@ import numpy as np
 
 # io and transfer as modules, not their functions: the tests replace io.read_run and
 # transfer.analyze_run to inject faults.
-from washfit import __version__, io, transfer
+from washfit import __version__, io
 from washfit.campaign import outputs
-from washfit.campaign.cache import RunCache, cache_key, file_sha256, run_inputs
+from washfit.campaign.cache import RunCache, cache_key, run_inputs
 from washfit.campaign.choices import FAIL_ON
 from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
 from washfit.campaign.lock import output_lock
 from washfit.campaign.progress import Progress
-from washfit.errors import WashfitError
+from washfit.core.errors import WashfitError
+from washfit.core.tiers import TIERS, resolve_tier
+from washfit.demod import transfer
+from washfit.io import sha256
+from washfit.records.results import Constants, StabilityReport, Summary
+from washfit.records.results_xarray import write_runs_nc
+from washfit.records.schema import scene as scene_entry
+from washfit.records.schema import scenes_feeding, scenes_routed
 from washfit.report.load import Results, load_results, load_scans
-from washfit.results import Constants, StabilityReport, Summary
-from washfit.results_xarray import write_runs_nc
-from washfit.schema import scene as scene_entry
-from washfit.schema import scenes_feeding, scenes_routed
-from washfit.tiers import TIERS, resolve_tier
 
 __all__ = [
     "FAIL_ON",
@@ -271,11 +273,11 @@ class CampaignResult:
     ----------
     out_dir : pathlib.Path
         Output folder. [-]
-    summary : washfit.results.Summary
+    summary : washfit.records.results.Summary
         What summary.json holds. [-]
-    constants : washfit.results.Constants or None
+    constants : washfit.records.results.Constants or None
         constants.json, when the laws stage ran now (None when skipped or reused). [-]
-    stability : washfit.results.StabilityReport or None
+    stability : washfit.records.results.StabilityReport or None
         stability.json, when the stability stage ran now. [-]
     tables : dict
         The tables written now: ``runs`` (runs.csv) and, when the laws stage ran, ``groups``
@@ -321,7 +323,7 @@ def exit_status(summary, fail_on="failed"):
 
     Parameters
     ----------
-    summary : washfit.results.Summary or dict
+    summary : washfit.records.results.Summary or dict
         summary.json content. [-]
     fail_on : {"failed", "warn", "never"}
         1 when some run failed (``failed``), failed or warned (``warn``); never 1 (``never``).
@@ -566,7 +568,7 @@ def _rel(path, campaign_dir):
 
 def _hash_inputs(path, campaign_dir):
     # {path relative to the campaign folder: sha256} of the files a run consists of.
-    return {_rel(f, campaign_dir): file_sha256(f) for f in run_inputs(path)}
+    return {_rel(f, campaign_dir): sha256(f) for f in run_inputs(path)}
 
 
 def _look_up(paths, campaign_dir, cache, tier, force, stages):
@@ -850,7 +852,7 @@ def _campaign_stages(stages, good, tier, out_dir):
         campaign_ranges=inputs["domain"],
         # The campaign's own ranges reach k ~ 1.6 m-1 on the shipped example, where the long-wave
         # branch is unstable and would decide v_c; the paper's domain gives v_c(m) its power law.
-        domain="washfit.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)",
+        domain="washfit.model.stability's default (the paper's: v 0.2-2 m/s, k 10-125 m-1)",
     )
     return records
 
@@ -863,12 +865,12 @@ def _import_campaign_stages(tier=None):
     # Run by the executor in a thread while the workers analyse the runs: importing lmfit (and
     # scipy.stats with it) for an lmfit tier's laws stage takes ~0.9 s of CPU, which otherwise
     # runs after the workers are done, alone on one core. The fast tier's laws need neither.
-    import washfit.laws
-    import washfit.stability
+    import washfit.laws.fit
+    import washfit.model.stability
 
     t = resolve_tier(tier) if tier is not None else None
     if t is None or t.group_engine == "lmfit" or t.laws_route == "global":
-        import washfit.fitmodels  # noqa: F401
+        import washfit.laws.fitmodels  # noqa: F401
 
 
 def _campaign_key(runs_csv, settings):
@@ -1054,7 +1056,7 @@ def _remove(out_dir, names):
 
 
 def _laws(good, tier, out_dir):
-    from washfit.laws import fit_campaign
+    from washfit.laws.fit import fit_campaign
 
     fit = fit_campaign(good, tier=tier)
     fit.save(out_dir)
@@ -1112,7 +1114,7 @@ def stability_inputs(table):
 
 
 def _stability(constants, good, out_dir):
-    from washfit.stability import stability_report
+    from washfit.model.stability import stability_report
 
     inputs = stability_inputs(good)
     # domain=None: the paper's (see the note at the stability stage in _campaign_stages).
@@ -1131,8 +1133,8 @@ def _stability(constants, good, out_dir):
 
 def _with_measurements(data, good):
     """stability.json's prediction with the free runs' measurement and the campaign's range."""
-    from washfit import freeruns
-    from washfit.stability import fastest_mode, parse_constants
+    from washfit.free import freeruns
+    from washfit.model.stability import fastest_mode, parse_constants
 
     rng = freeruns.campaign_range(good, tuple(scenes_routed("transfer")))
     for e in data["critical_velocity"]:

@@ -2,7 +2,7 @@
 
 A campaign folder may hold, beside its rig runs, one or more scan manifests (CSV files whose
 header has ``file`` and ``lap``; see :mod:`washfit.profiles.naming`). Their scans are analysed as
-``washfit profiles`` would (:func:`washfit.profiles.workflow.run_profiles`) into the campaign's
+``washfit profiles`` would (:func:`washfit.campaign.profiles.run_profiles`) into the campaign's
 output folder: ``scans.csv``, ``series.csv``, ``profiles.json``, ``profiles_spectra.json``; the
 campaign report then shows them (:mod:`washfit.report`).
 """
@@ -58,12 +58,12 @@ def scans_stage(campaign_dir, out_dir):
 
     Raises
     ------
-    washfit.errors.RunFormatError
+    washfit.core.errors.RunFormatError
         When a manifest cannot be read.
     OSError
         When the outputs cannot be written.
     """
-    from washfit.profiles.workflow import run_profiles
+    from washfit.campaign.profiles import run_profiles
 
     campaign_dir = Path(campaign_dir)
     manifests = scan_manifests(campaign_dir)

@@ -13,7 +13,7 @@ import sys
 
 from washfit import __version__
 from washfit.cli._plugins import register_modules
-from washfit.errors import WashfitError
+from washfit.core.errors import WashfitError
 
 __all__ = ["main"]
 

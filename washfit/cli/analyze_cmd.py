@@ -225,7 +225,7 @@ def headline(out_dir):
         ``B0 = ... ± ... kg m-1 s-1, ...`` (when constants.json exists), then the report's path
         or why there is none.
     """
-    from washfit.results import Constants
+    from washfit.records.results import Constants
 
     out_dir = Path(out_dir)
     lines = []

@@ -29,7 +29,7 @@ def run(args):
     import sys
     from pathlib import Path
 
-    from washfit.errors import WashfitError
+    from washfit.core.errors import WashfitError
     from washfit.io import read_run, write_run
 
     out = Path(args.out)

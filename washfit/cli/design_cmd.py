@@ -2,7 +2,7 @@
 
 Reads the analysed campaign (``constants.json`` and ``runs.csv`` in OUT_DIR, as ``washfit analyze``
 writes them), chooses the N runs that minimise the target's predicted variance over a feasible
-grid (:mod:`washfit.design`), writes them as a campaign config ``washfit simulate`` runs and the
+grid (:mod:`washfit.design.optimal`), writes them as a campaign config ``washfit simulate`` runs and the
 rig's operator reads, and prints the target's predicted stderr now and after.
 """
 
@@ -122,8 +122,8 @@ def register(subparsers):
 
 
 def run(args):
-    from washfit import atomic
-    from washfit.design_campaign import design_from_outputs
+    from washfit.core import atomic
+    from washfit.design.campaign import design_from_outputs
 
     res = design_from_outputs(
         args.out_dir,

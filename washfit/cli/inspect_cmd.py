@@ -37,7 +37,7 @@ def summary_lines(ds):
     """
     import numpy as np
 
-    from washfit.qc import qc_flags
+    from washfit.core.qc import qc_flags
 
     a = ds.attrs
     t = ds["time"].values
@@ -109,7 +109,7 @@ def run(args):
     """
     import sys
 
-    from washfit.errors import WashfitError
+    from washfit.core.errors import WashfitError
     from washfit.io import read_run
     from washfit.profiles.inspect import is_scan_file, scan_lines
 

@@ -12,7 +12,7 @@ import logging
 import sys
 from pathlib import Path
 
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
 
 log = logging.getLogger("washfit.profiles")
 
@@ -104,8 +104,8 @@ def _usage(message):
 
 def run(args):
     """Run ``washfit profiles``; return the exit status."""
+    from washfit.campaign.profiles import run_profiles
     from washfit.profiles.analysis import DEFAULT_BAND, Settings
-    from washfit.profiles.workflow import run_profiles
 
     band = tuple(args.band) if args.band else DEFAULT_BAND
     if band[0] >= band[1]:

@@ -60,7 +60,7 @@ def run(args):
 
     folder = Path(args.out_dir)
     if (folder / "profiles.json").is_file() and not (folder / "summary.json").is_file():
-        from washfit.profiles.report import build_profiles_report
+        from washfit.report.profiles import build_profiles_report
 
         for path in build_profiles_report(folder):
             print(path)

@@ -6,8 +6,8 @@ import json
 import logging
 from pathlib import Path
 
-from washfit.atomic import write_json
-from washfit.errors import StabilityError
+from washfit.core.atomic import write_json
+from washfit.core.errors import StabilityError
 
 log = logging.getLogger(__name__)
 
@@ -74,7 +74,7 @@ def _domain(args, constants):
 
 
 def run(args):
-    from washfit.stability import stability_report
+    from washfit.model.stability import stability_report
 
     path = Path(args.constants)
     try:

@@ -20,7 +20,7 @@ def register(subparsers):
 
 def _validate_scan(path):
     # A lab profile scan: readable, units and geometry plausible (see washfit.profiles).
-    from washfit.errors import RunFormatError
+    from washfit.core.errors import RunFormatError
     from washfit.profiles.analysis import analyze_scan
     from washfit.profiles.naming import discover
 
@@ -43,7 +43,7 @@ def run(args):
     """
     from pathlib import Path
 
-    from washfit.errors import WashfitError
+    from washfit.core.errors import WashfitError
     from washfit.io import list_runs, read_run
 
     files = []

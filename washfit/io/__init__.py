@@ -10,7 +10,7 @@ QC flags (the JSON list in the ``qc_flags`` attr):
 - ``truncated``: the TDMS file ends inside a segment (or inside a segment's lead-in);
   ``cropped``: channels were cut to their common length, ``qc_cropped_samples`` says by how many.
 - ``masked_<channel>``: telemeter samples at the error level are NaN (``qc_masked_samples``).
-- ``saturated_<channel>``: samples at the ADC's +-10 V rails (within 1 mV; ``washfit.qc``) in a
+- ``saturated_<channel>``: samples at the ADC's +-10 V rails (within 1 mV; ``washfit.core.qc``) in a
   channel the scene does not need, counted in ``qc_saturated_samples``. A channel the scene needs
   with any such sample fails the run (RunSchemaError naming the channel, the count and the rail):
   a clipped force or height has the wrong amplitude and phase, and masking the clipped samples
@@ -32,8 +32,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from washfit.errors import RunFormatError, WashfitError
-from washfit.io._files import read_bytes, sha256, sniff
+from washfit.core.errors import RunFormatError, WashfitError
+from washfit.io._files import is_manifest, read_bytes, sha256, sniff
 from washfit.io.canonical import build_dataset
 from washfit.io.csvjson import read_csv, sidecar_path
 from washfit.io.header import ChannelHeader, RawRun, to_udunits
@@ -102,7 +102,6 @@ def _scan_manifest(path):
     # A lab scan manifest (washfit.profiles) beside the runs; a CSV with a sidecar is a run.
     if path.suffix.lower() != ".csv" or sidecar_path(path).exists():
         return False
-    from washfit.profiles.naming import is_manifest
 
     return is_manifest(path)
 

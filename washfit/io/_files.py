@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import hashlib
+import re
 from pathlib import Path
 
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
 
 __all__ = ["read_bytes", "sha256", "sniff"]
 
@@ -118,3 +119,31 @@ def describe_unknown(head):
     if all(32 <= b < 127 for b in text):
         return repr(text.decode("ascii"))
     return text.hex(" ")
+
+
+def is_manifest(path):
+    """Whether `path` is a scan manifest (a CSV whose header has ``file`` and ``lap``).
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    None
+        An unreadable file is not a manifest (False).
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".csv" or not path.is_file():
+        return False
+    try:
+        with open(path, encoding="utf-8-sig", errors="replace") as fh:
+            head = fh.readline()
+    except OSError:
+        return False
+    cells = {c.strip().strip('"').lower() for c in re.split(r"[,;\t]", head)}
+    return {"file", "lap"} <= cells

@@ -1,7 +1,7 @@
 """From a reader's raw run (headers + volts) to the canonical run dataset.
 
 The same for every raw format: calibration to SI, telemeter error levels to NaN, the signal checks
-of ``washfit.qc``, the plow height and the lift, the bed ahead of and behind the plow moved into the
+of ``washfit.core.qc``, the plow height and the lift, the bed ahead of and behind the plow moved into the
 plow tip's frame (``washfit.io.shift``), the lap and track-position coordinates from the lap pulses,
 the attrs (run properties, calibrations, QC, provenance), then the schema check.
 """
@@ -17,9 +17,10 @@ import numpy as np
 import xarray as xr
 
 import washfit
-from washfit import lazy_dask, qc, schema
-from washfit.errors import RunSchemaError, SchemaError
+from washfit.core import lazy_dask, qc
+from washfit.core.errors import RunSchemaError, SchemaError
 from washfit.io.shift import shift_samples
+from washfit.records import schema
 
 lazy_dask.install()  # xarray skips importing dask until dask is imported
 
@@ -187,7 +188,7 @@ def _fail(raw, problems):
 def build_dataset(raw):
     """Turn a reader's :class:`~washfit.io.header.RawRun` into the canonical run dataset.
 
-    The steps: the scene's registry record (:func:`washfit.schema.scene`), the time grid, the
+    The steps: the scene's registry record (:func:`washfit.records.schema.scene`), the time grid, the
     calibrated channels and their checks, the canonical variables, the laps, the extra channels,
     the attrs; every problem of a step is collected before the run fails, to report all at once.
 

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit import schema
-from washfit.errors import RunFormatError, RunSchemaError
+from washfit.core.errors import RunFormatError, RunSchemaError
 from washfit.io._files import read_bytes, refuse_lfs_pointer
 from washfit.io.canonical import build_dataset
 from washfit.io.header import ChannelHeader, RawRun
+from washfit.records import schema
 
 __all__ = ["read_csv", "read_csv_raw", "sidecar_path"]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit import schema
+from washfit.records import schema
 
 __all__ = ["ERROR_LEVEL_TOLERANCE", "UNITS", "ChannelHeader", "RawRun", "to_udunits"]
 
@@ -198,7 +198,7 @@ class ChannelHeader:
 
         Notes
         -----
-        For a channel of the rig (``washfit.schema.channel_spec``) an unknown physical unit, or
+        For a channel of the rig (``washfit.records.schema.channel_spec``) an unknown physical unit, or
         one of another dimension than the schema's, is a problem; an extra channel with an
         unknown unit is kept in the unit it has (the reader flags it).
 

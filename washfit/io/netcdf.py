@@ -14,11 +14,12 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from washfit import lazy_dask, schema
-from washfit.atomic import atomic_path
-from washfit.errors import RunFormatError, SchemaError
+from washfit.core import lazy_dask
+from washfit.core.atomic import atomic_path
+from washfit.core.errors import RunFormatError, SchemaError
 from washfit.io._files import describe_unknown, read_bytes, refuse_lfs_pointer, sniff
 from washfit.io.canonical import attr_value
+from washfit.records import schema
 
 lazy_dask.install()  # xarray skips importing dask until dask is imported
 

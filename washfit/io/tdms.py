@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
 from washfit.io._files import describe_unknown, read_bytes, refuse_lfs_pointer, sniff
 from washfit.io.canonical import build_dataset
 from washfit.io.header import ChannelHeader, RawRun

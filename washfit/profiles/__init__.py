@@ -1,10 +1,11 @@
 """Lab profile scans: laser scans of the bed after chosen laps, to ripple wavelength and growth.
 
-``washfit profiles INPUT... --out OUT`` (:func:`washfit.profiles.workflow.run_profiles`) reads
+``washfit profiles INPUT... --out OUT`` (:func:`washfit.campaign.profiles.run_profiles`) reads
 a manifest, a folder or files of scans, one closed lap per file, and writes ``scans.csv`` (one
 row per scan: dominant mode, band rms, ...), ``series.csv`` (one row per experiment with two
 scans or more: growth rates per lap with errors, wavelengths, fixed modes), ``profiles.json``
-and a report.
+and a report (drawn by :mod:`washfit.report.profiles`; the command's stages are
+:mod:`washfit.campaign.profiles`).
 
 Modules, one job each::
 
@@ -16,9 +17,7 @@ Modules, one job each::
     analysis    one scan from file to scans.csv row
     series      growth rates, wavelengths and fixed modes of one series
     outputs     scans.csv, series.csv, profiles.json, profiles_spectra.json
-    report      the HTML and PDF report
-    workflow    the command's stages
-    dataset     scans as a free-run dataset for washfit.freeplow (the Python path)
+    dataset     scans as a free-run dataset for washfit.free.freeplow (the Python path)
 """
 
 from washfit.profiles.dataset import read_profile, read_profile_scans

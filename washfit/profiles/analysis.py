@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
 from washfit.profiles.geometry import to_scan
 from washfit.profiles.reader import read_table
 from washfit.profiles.spectrum import mode_figures, scan_modes, seam_jump
@@ -30,7 +30,7 @@ __all__ = [
     "analyze_scan",
 ]
 
-#: Default band of ripple wavenumbers (the laws' domain, as in washfit.freeplow). [m-1]
+#: Default band of ripple wavenumbers (the laws' domain, as in washfit.free.freeplow). [m-1]
 DEFAULT_BAND = (10.0, 125.0)
 #: Share of the track's bins that must hold a height. [1]
 MIN_COVERAGE = 0.9

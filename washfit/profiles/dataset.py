@@ -1,8 +1,8 @@
-"""Scans as a free-run dataset, for :func:`washfit.freeplow.analyze_free_run` (the Python path).
+"""Scans as a free-run dataset, for :func:`washfit.free.freeplow.analyze_free_run` (the Python path).
 
 :func:`read_profile` reads one table (any layout :mod:`washfit.profiles.reader` reads) in metres;
 :func:`read_profile_scans` turns one file per lap into a dataset that
-:func:`washfit.freeplow.analyze_free_run` accepts (dim ``sample``, coords ``x`` [m] and ``lap``,
+:func:`washfit.free.freeplow.analyze_free_run` accepts (dim ``sample``, coords ``x`` [m] and ``lap``,
 variable ``bed_behind`` [m], attrs ``scene``, ``track_length``). Laps come from the caller or the
 file names (the rule of :mod:`washfit.profiles.naming`): never renumbered.
 """
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
 from washfit.profiles.geometry import TRACK_TOLERANCE, unit_factor
 from washfit.profiles.naming import discover
 from washfit.profiles.reader import read_table
@@ -108,7 +108,7 @@ def read_profile_scans(
     scene="free_flat",
     **attrs,
 ):
-    """Read one profile scan per lap into a dataset for :func:`washfit.freeplow.analyze_free_run`.
+    """Read one profile scan per lap into a dataset for :func:`washfit.free.freeplow.analyze_free_run`.
 
     Parameters
     ----------

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
 from washfit.profiles.units import length_factor, unit_name
 
 __all__ = ["TRACK_RANGE", "TRACK_TOLERANCE", "Scan", "to_scan", "unit_factor"]

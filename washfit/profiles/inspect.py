@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
 from washfit.profiles.reader import SPREADSHEET_SUFFIXES, TABLE_SUFFIXES, read_table
 from washfit.profiles.units import unit_name
 

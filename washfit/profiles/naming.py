@@ -26,7 +26,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
+from washfit.io._files import is_manifest
 from washfit.profiles.reader import SPREADSHEET_SUFFIXES, TABLE_SUFFIXES
 
 __all__ = [
@@ -100,34 +101,6 @@ class Discovery:
     entries: list = field(default_factory=list)
     ignored: list = field(default_factory=list)
     manifests: list = field(default_factory=list)
-
-
-def is_manifest(path):
-    """Whether `path` is a scan manifest (a CSV whose header has ``file`` and ``lap``).
-
-    Parameters
-    ----------
-    path : path-like
-
-    Returns
-    -------
-    bool
-
-    Raises
-    ------
-    None
-        An unreadable file is not a manifest (False).
-    """
-    path = Path(path)
-    if path.suffix.lower() != ".csv" or not path.is_file():
-        return False
-    try:
-        with open(path, encoding="utf-8-sig", errors="replace") as fh:
-            head = fh.readline()
-    except OSError:
-        return False
-    cells = {c.strip().strip('"').lower() for c in re.split(r"[,;\t]", head)}
-    return {"file", "lap"} <= cells
 
 
 def _lap_int(value):

@@ -1,9 +1,9 @@
-"""The files ``washfit profiles`` writes, through the results layer (:mod:`washfit.results`).
+"""The files ``washfit profiles`` writes, through the results layer (:mod:`washfit.records.results`).
 
-scans.csv and series.csv (:func:`washfit.results.scans_table`, :func:`~washfit.results.series_table`),
-profiles.json (:class:`washfit.results.ProfilesSummary`), profiles_spectra.json
-(:class:`washfit.results.ProfileSpectra`). Every file is written atomically. Units are SI, as
-listed in :data:`washfit.results.SCAN_UNITS` and :data:`~washfit.results.SERIES_UNITS` (also in
+scans.csv and series.csv (:func:`washfit.records.results.scans_table`, :func:`~washfit.records.results.series_table`),
+profiles.json (:class:`washfit.records.results.ProfilesSummary`), profiles_spectra.json
+(:class:`washfit.records.results.ProfileSpectra`). Every file is written atomically. Units are SI, as
+listed in :data:`washfit.records.results.SCAN_UNITS` and :data:`~washfit.records.results.SERIES_UNITS` (also in
 profiles.json under ``units``).
 """
 
@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from washfit.results import (
+from washfit.records.results import (
     SCAN_COLUMNS,
     SCAN_UNITS,
     SERIES_COLUMNS,
@@ -142,7 +142,7 @@ def spectra_record(series_rows, results, band):
 
     Returns
     -------
-    washfit.results.ProfileSpectra
+    washfit.records.results.ProfileSpectra
         ``band`` [m-1] and ``series``: name -> {fixed_modes, first, last} with x [m], height [m],
         k [m-1], amplitude [m] up to 1.5 KMAX.
 
@@ -174,8 +174,8 @@ def write_outputs(out_dir, scans, series, summary, spectra):
     ----------
     out_dir : pathlib.Path
     scans, series : pandas.DataFrame
-    summary : washfit.results.ProfilesSummary
-    spectra : washfit.results.ProfileSpectra
+    summary : washfit.records.results.ProfilesSummary
+    spectra : washfit.records.results.ProfileSpectra
 
     Returns
     -------

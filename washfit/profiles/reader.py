@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit.errors import RunFormatError
+from washfit.core.errors import RunFormatError
 from washfit.profiles.units import header_unit, length_factor
 
 __all__ = ["SPREADSHEET_SUFFIXES", "TABLE_SUFFIXES", "RawTable", "read_table"]

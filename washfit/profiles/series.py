@@ -1,7 +1,7 @@
 """The scans of one experiment (a series), from first to last lap: growth, wavelength, fixed modes.
 
 Lap numbers are used as given: σ is per lap, the slope of ln(amplitude) against the lap number
-(:func:`washfit.freeplow.fit_growth` with nothing skipped: a scan is the bed after that lap, not
+(:func:`washfit.free.freeplow.fit_growth` with nothing skipped: a scan is the bed after that lap, not
 a shaped bed the plow was released on). Two estimates:
 
 - ``sigma_band`` from each scan's band rms (every scan in its own spectrum, over the band),
@@ -33,8 +33,8 @@ import math
 
 import numpy as np
 
-from washfit.errors import WashfitError
-from washfit.freeplow import fit_growth
+from washfit.core.errors import WashfitError
+from washfit.free.freeplow import fit_growth
 from washfit.profiles.geometry import TRACK_TOLERANCE
 from washfit.profiles.spectrum import band_indices
 

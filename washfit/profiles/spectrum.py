@@ -2,9 +2,9 @@
 
 One scan is one closed lap, so its natural basis is the track's modes k_j = 2πj/L: a scan on a
 uniform grid of the whole lap is Fourier-analysed as it is; any other is binned over [0, L)
-(:func:`washfit.freeplow.lap_profiles`: order-free, gaps filled by periodic interpolation and
+(:func:`washfit.free.freeplow.lap_profiles`: order-free, gaps filled by periodic interpolation and
 reported as coverage) and Fourier-analysed over the whole lap
-(:func:`washfit.freeplow.mode_amplitudes`). No window and no detrend, which would break the
+(:func:`washfit.free.freeplow.mode_amplitudes`). No window and no detrend, which would break the
 periodicity. With h(x) = Re Σ A_j e^{i k_j x}, the mean square height of mode j is |A_j|²/2.
 
 Definitions (all heights in m):
@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from washfit.freeplow import lap_profiles, mode_amplitudes
+from washfit.free.freeplow import lap_profiles, mode_amplitudes
 
 __all__ = [
     "NEAR_TIE",
@@ -85,7 +85,7 @@ def scan_modes(x, h, track_length, n_bins=None):
     track_length : float
         L. [m]
     n_bins : int, optional
-        Bins over the lap when binning (default as :func:`washfit.freeplow.lap_profiles`). [1]
+        Bins over the lap when binning (default as :func:`washfit.free.freeplow.lap_profiles`). [1]
 
     Returns
     -------
@@ -101,7 +101,7 @@ def scan_modes(x, h, track_length, n_bins=None):
 
     Raises
     ------
-    washfit.freeplow.FreePlowError
+    washfit.free.freeplow.FreePlowError
         When `x` and `h` differ in length or the track length is not positive.
     """
     x = np.asarray(x, dtype=float)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from washfit.atomic import atomic_path, write_text
+from washfit.core.atomic import atomic_path, write_text
 from washfit.report.load import ReportInputError, Results, load_results
 
 __all__ = ["ReportInputError", "Results", "build_report", "load_results"]
@@ -98,9 +98,9 @@ def build_report(
 
 
 def _scan_figures(res):
-    # The lab profile scans' figures (washfit.profiles.figures), when the campaign has scans.
+    # The lab profile scans' figures (washfit.report.profile_figures), when the campaign has scans.
     if getattr(res, "scans", None) is None:
         return []
-    from washfit.profiles.figures import all_figures as scan_figures
+    from washfit.report.profile_figures import all_figures as scan_figures
 
     return scan_figures(res.scans.series, res.scans.spectra)

@@ -1,5 +1,5 @@
 """The report's design section: which runs carry the information on each constant, and what
-the next runs would buy (:mod:`washfit.design_campaign`, computed from runs.csv and
+the next runs would buy (:mod:`washfit.design.campaign`, computed from runs.csv and
 constants.json; nothing is refitted).
 """
 
@@ -117,8 +117,8 @@ def design_section(res):
     washfit.report.tables.Section
         With a line saying why when the campaign cannot be analysed for its design.
     """
-    from washfit.design import DesignError
-    from washfit.design_campaign import information_table, next_runs_table
+    from washfit.design.campaign import information_table, next_runs_table
+    from washfit.design.optimal import DesignError
 
     sec = Section("design", "Design: where the information lies, and what the next runs would buy")
     if res.runs is None or res.constants is None:

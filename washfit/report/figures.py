@@ -4,7 +4,7 @@ One function per figure. Each takes a results folder (or the :class:`~washfit.re
 already loaded) and returns a :class:`FigureResult`: the matplotlib ``Figure`` and its caption, or
 ``figure=None`` and a one-line ``reason`` when the campaign lacks the data. Nothing is recomputed
 from raw files: curves come from the saved fits (``groups.csv``, ``constants.json``) and the
-model's closed forms; the growth-rate curves come from :mod:`washfit.stability`.
+model's closed forms; the growth-rate curves come from :mod:`washfit.model.stability`.
 
 Figures are plain :class:`matplotlib.figure.Figure` objects (no pyplot state, Agg canvas), so they
 can be saved with ``result.figure.savefig("fig.png")`` from a script or a notebook::
@@ -28,9 +28,11 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from washfit import growth, stability
-from washfit.glossary import label, symbol
-from washfit.models import G_law, H_model
+from washfit.core.glossary import label, symbol
+from washfit.free import growth
+from washfit.model import stability
+from washfit.model.models import G_law, H_model
+from washfit.records.schema import scenes_yielding
 from washfit.report.load import (
     as_results,
     constant_spread,
@@ -38,7 +40,6 @@ from washfit.report.load import (
     constant_value,
     to_float,
 )
-from washfit.schema import scenes_yielding
 
 __all__ = [
     "FIGSIZE",
@@ -307,7 +308,7 @@ def plot_chi(results):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     key, title = "fig4_chi", "Fig. 4b, c — imprint ratio χ against k and v"
@@ -522,7 +523,7 @@ def plot_H_group(results, plowed_mass, velocity):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     key = f"fig5a_H_M{plowed_mass:.3g}_v{velocity:.3g}".replace(".", "p")
@@ -626,7 +627,7 @@ def plot_H(results, max_groups=MAX_GROUPS):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     res = as_results(results)
@@ -645,7 +646,9 @@ def plot_H(results, max_groups=MAX_GROUPS):
         for r in groups.head(max_groups).itertuples()
     ]
     if len(groups) > max_groups and out:
-        out[-1].caption += (
+        out[
+            -1
+        ].caption += (
             f" ({len(groups) - max_groups} more groups are in groups.csv and not drawn here.)"
         )
     return out
@@ -668,7 +671,7 @@ def plot_omega_c(results):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     key, title = "fig5b_omega_c", "Fig. 5b — crossover frequency ω_c against v"
@@ -760,7 +763,7 @@ def plot_b_c(results):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     key, title = "fig6_b_c", "Fig. 6 — coefficients b and c against ⟨M⟩ and v"
@@ -858,7 +861,7 @@ def plot_b_c(results):
 
 
 def _G_curve(omega, consts, M, v):
-    # consts: B0, C0, v0, P, chi (as plot_G collects them); washfit.models' law, not a copy.
+    # consts: B0, C0, v0, P, chi (as plot_G collects them); washfit.model.models' law, not a copy.
     B0, C0, v0, P, chi = consts
     return G_law(omega, v, M, chi, B0, C0, v0, P)
 
@@ -885,7 +888,7 @@ def plot_G(results):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     key, title = "fig7_G", "Fig. 7 — transfer function G against ω, measured and predicted"
@@ -1019,7 +1022,7 @@ def plot_growth_series(results, max_runs=8):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     key, title = (
@@ -1060,7 +1063,7 @@ def plot_growth_series(results, max_runs=8):
     caption = (
         f"Reproduces the paper's Fig. 8. The shaped mode's amplitude per rotation for "
         f"{len(rows)} free_growth runs (symbols: every two-lap window; lines: the exponential "
-        f"e^(σ n) over the run's linear window, found from the data by washfit.growth's test of "
+        f"e^(σ n) over the run's linear window, found from the data by washfit.free.growth's test of "
         f"departure from one exponential, |z| <= {growth.WINDOW_Z:g}; the paper fits the first ten "
         f"rotations because growth saturates later)."
     )
@@ -1068,7 +1071,7 @@ def plot_growth_series(results, max_runs=8):
 
 
 def _stability_values(constants):
-    """washfit.stability and the six constants σ needs (from constants.json through it).
+    """washfit.model.stability and the six constants σ needs (from constants.json through it).
 
     Returns (module, values, "") or (None, None, reason).
     """
@@ -1083,7 +1086,7 @@ def _stability_values(constants):
 
 
 def sigma_curve(constants, k, m, v):
-    """σ(k) from :func:`washfit.stability.growth_rate` (never re-implemented here).
+    """σ(k) from :func:`washfit.model.stability.growth_rate` (never re-implemented here).
 
     Parameters
     ----------
@@ -1109,16 +1112,16 @@ def sigma_curve(constants, k, m, v):
     try:
         s = np.asarray(mod.growth_rate(k, m, v, **vals), float)
     except Exception as exc:  # noqa: BLE001 - reported as the reason
-        return None, f"washfit.stability.growth_rate failed: {type(exc).__name__}: {exc}"
+        return None, f"washfit.model.stability.growth_rate failed: {type(exc).__name__}: {exc}"
     return s, ""
 
 
 def sigma_band(constants, k, m, v):
-    """1-sigma of σ(k) from the constants' covariance (linear propagation, washfit.stability).
+    """1-sigma of σ(k) from the constants' covariance (linear propagation, washfit.model.stability).
 
     Parameters
     ----------
-    constants : dict or washfit.results.Constants
+    constants : dict or washfit.records.results.Constants
         The constants.json content.
     k : numpy.ndarray
         Wavenumbers. [m-1]
@@ -1164,7 +1167,7 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     """Fig. 9 (the paper's Fig. 9): growth rate σ against λ for several v, predicted (lines with
     their 1σ band from the constants' covariance) and measured (points).
 
-    The curves come from :mod:`washfit.stability` with the campaign's constants; the points are
+    The curves come from :mod:`washfit.model.stability` with the campaign's constants; the points are
     the ``free_growth`` runs' σ at their shaped wavelength.
 
     Parameters
@@ -1183,7 +1186,7 @@ def plot_sigma(results, plow_mass=None, velocities=None):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     key, title = "fig9_sigma", "Fig. 9 — growth rate σ against λ (the paper's Fig. 9)"
@@ -1368,7 +1371,7 @@ def _sigma_caption(res, pts, curves, plow_mass, why_no_curve):
         f"Growth rate per passage σ = ln|h_n/h_(n−1)| against the wavelength λ = 2π/k for the "
         f"plow mass m = {plow_mass:.3g} kg. "
         + (
-            "Lines: the model's σ(k) (washfit.stability, eq. growth) with the campaign's "
+            "Lines: the model's σ(k) (washfit.model.stability, eq. growth) with the campaign's "
             "constants; shaded: their 1σ band from the constants' covariance. "
             if curves
             else f"No predicted curves: {why_no_curve}. "
@@ -1401,7 +1404,7 @@ def plot_critical_velocity(results):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     key, title = (
@@ -1489,7 +1492,7 @@ def plot_critical_velocity(results):
     dom = st.domain or {}
     caption = (
         f"Reproduces the paper's Fig. 10 (top). Circles: v_c measured on the free runs' "
-        f"velocity ladders ({n_meas} plow masses; bars: the 1σ interval of washfit.ladder; "
+        f"velocity ladders ({n_meas} plow masses; bars: the 1σ interval of washfit.free.ladder; "
         f"triangles: bounds of ladders that never cross). Line and band: the predicted v_c, "
         f"the lowest v at which σ > 0 for some k of the domain, with its 1σ from the "
         f"constants' covariance ({int(inside.sum())} masses inside the domain). {law}Domain: v "
@@ -1553,7 +1556,7 @@ def _track_length(stability):
 
 
 def _k_range(stability):
-    """The wavenumber domain of stability.json, else washfit.stability's default. [m-1]"""
+    """The wavenumber domain of stability.json, else washfit.model.stability's default. [m-1]"""
     dom = {} if stability is None else (stability.domain or {})
     return dom.get("wavenumber") or [10.0, 125.0]
 
@@ -1565,7 +1568,7 @@ def _rng(r):
 
 
 def _k_theory(res, m, v):
-    """k_th per free_flat run: a column of runs.csv, else washfit.stability's best track mode."""
+    """k_th per free_flat run: a column of runs.csv, else washfit.model.stability's best track mode."""
     rows = res.runs
     for col in ("k_th", "k_star_track", "k_star"):
         if col in rows.columns and np.any(np.isfinite(column(rows, col))):
@@ -1586,7 +1589,7 @@ def _k_theory(res, m, v):
             track_length=L,
         )
     except Exception as exc:  # noqa: BLE001 - reported as the reason
-        return None, f"washfit.stability.fastest_mode failed: {type(exc).__name__}: {exc}"
+        return None, f"washfit.model.stability.fastest_mode failed: {type(exc).__name__}: {exc}"
     return np.asarray(fm["k_star_track"], float), None
 
 
@@ -1594,7 +1597,7 @@ def plot_k_comparison(results):
     """Fig. 10 bottom (the paper's): measured dominant wavenumber k_exp against the predicted k_th.
 
     k_exp is the ``free_flat`` runs' dominant wavenumber; k_th the fastest-growing track mode
-    from a ``k_th``/``k_star`` column of runs.csv, else from :mod:`washfit.stability`.
+    from a ``k_th``/``k_star`` column of runs.csv, else from :mod:`washfit.model.stability`.
 
     Parameters
     ----------
@@ -1607,7 +1610,7 @@ def plot_k_comparison(results):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     key, title = (
@@ -1691,7 +1694,7 @@ def all_figures(results):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `results` is a path that is not a folder.
     """
     res = as_results(results)

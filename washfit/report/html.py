@@ -128,7 +128,7 @@ def render_html(results, figures=None, scan_figures=(), sections=None, pngs=None
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When a path is given that is not a results folder.
     jinja2.TemplateError
         When the template is broken (a packaging error, not a user error).

@@ -1,4 +1,4 @@
-"""A campaign's results for the report: the records of :mod:`washfit.results` and the tables.
+"""A campaign's results for the report: the records of :mod:`washfit.records.results` and the tables.
 
 ``washfit analyze`` hands the report its records from memory (:class:`Results` built by the
 runner); ``washfit report`` reads them from disk with :func:`load_results`, through the same
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from washfit.errors import WashfitError
-from washfit.results import Constants, StabilityReport, Summary, read_runs
+from washfit.core.errors import WashfitError
+from washfit.records.results import Constants, StabilityReport, Summary, read_runs
 
 __all__ = [
     "FILES",
@@ -50,13 +50,13 @@ class Results:
         The results folder they came from.
     runs, groups, gcheck : pandas.DataFrame or None
         ``runs.csv``, ``groups.csv``, ``gcheck.csv``.
-    constants : washfit.results.Constants or None
+    constants : washfit.records.results.Constants or None
         ``constants.json``.
-    stability : washfit.results.StabilityReport or None
+    stability : washfit.records.results.StabilityReport or None
         ``stability.json``.
-    summary : washfit.results.Summary or None
+    summary : washfit.records.results.Summary or None
         ``summary.json``.
-    scans : washfit.profiles.report.ProfilesResults or None
+    scans : washfit.report.profiles.ProfilesResults or None
         The lab profile scans (``scans.csv``, ``series.csv``, ``profiles.json``), when the
         campaign folder held a scan manifest.
     problems : dict
@@ -114,7 +114,7 @@ def load_results(out_dir):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When `out_dir` is not a folder. Missing or unreadable files inside it do not raise; they
         are listed in ``Results.problems``.
     """
@@ -155,11 +155,11 @@ def load_scans(out_dir, problems=None):
 
     Returns
     -------
-    washfit.profiles.report.ProfilesResults or None
+    washfit.report.profiles.ProfilesResults or None
     """
     if not (Path(out_dir) / "scans.csv").is_file():
         return None
-    from washfit.profiles.report import load_profiles
+    from washfit.report.profiles import load_profiles
 
     try:
         return load_profiles(out_dir)
@@ -187,7 +187,7 @@ def as_results(results):
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When a path is given that is not a folder.
     """
     if isinstance(results, Results):
@@ -218,7 +218,7 @@ def constant_value(constants, name):
 
     Parameters
     ----------
-    constants : washfit.results.Constants or None
+    constants : washfit.records.results.Constants or None
         The campaign's constants. [-]
     name : str
         Glossary name (``B0``, ``C0``, ``v0``, ``chi``, ``mu``, ``rho``, ``P``). [-]
@@ -235,7 +235,7 @@ def constant_stderr(constants, name):
 
     Parameters
     ----------
-    constants : washfit.results.Constants or None
+    constants : washfit.records.results.Constants or None
         The campaign's constants. [-]
     name : str
         Glossary name. [-]
@@ -252,7 +252,7 @@ def estimated_spread(constants, name):
 
     Parameters
     ----------
-    constants : washfit.results.Constants or None
+    constants : washfit.records.results.Constants or None
         The campaign's constants. [-]
     name : str
         Glossary name. [-]
@@ -281,7 +281,7 @@ def correlation_matrix(constants):
 
     Parameters
     ----------
-    constants : washfit.results.Constants or None
+    constants : washfit.records.results.Constants or None
         The campaign's constants. [-]
 
     Returns

@@ -421,7 +421,7 @@ def write_parts(
     Parameters
     ----------
     path : str or path-like
-        Destination file (written directly: wrap in ``washfit.atomic.atomic_path``).
+        Destination file (written directly: wrap in ``washfit.core.atomic.atomic_path``).
     parts : list of Section or FigureResult
         In page order; figures that were not drawn are left out.
     title_lines : callable
@@ -483,7 +483,7 @@ def write_parts(
 
 
 def write_pdf(results, path, figures=None, scan_figures=(), sections=None, prepare=None):
-    """Write the PDF report to `path` (directly: wrap in ``washfit.atomic.atomic_path``).
+    """Write the PDF report to `path` (directly: wrap in ``washfit.core.atomic.atomic_path``).
 
     Parameters
     ----------
@@ -496,7 +496,7 @@ def write_pdf(results, path, figures=None, scan_figures=(), sections=None, prepa
         the layout it has (:mod:`washfit.report.render`), which changes the figure: render it
         elsewhere (e.g. the HTML) before this, not after.
     scan_figures : list of FigureResult, optional
-        The lab profile scans' figures (:mod:`washfit.profiles.figures`), after their section.
+        The lab profile scans' figures (:mod:`washfit.report.profile_figures`), after their section.
     sections : dict of Section, optional
         The report's text (:func:`washfit.report.tables.build_sections`), when already built.
     prepare : callable, optional
@@ -509,7 +509,7 @@ def write_pdf(results, path, figures=None, scan_figures=(), sections=None, prepa
 
     Raises
     ------
-    washfit.errors.WashfitError
+    washfit.core.errors.WashfitError
         When a path is given that is not a results folder.
     OSError
         When `path` cannot be written.

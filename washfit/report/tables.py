@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import washfit
-from washfit.glossary import SYMBOLS
-from washfit.models import H_model
+from washfit.core.glossary import SYMBOLS
+from washfit.model.models import H_model
 from washfit.report.figures import close_to, column, format_value
 from washfit.report.load import (
     constant_spread,
@@ -292,7 +292,7 @@ def paper_comparison(constants):
 
     Parameters
     ----------
-    constants : washfit.results.Constants or None
+    constants : washfit.records.results.Constants or None
         The campaign's constants. [-]
 
     Returns
@@ -374,7 +374,7 @@ def provenance_rows(constants):
 
     Parameters
     ----------
-    constants : washfit.results.Constants
+    constants : washfit.records.results.Constants
         The campaign's constants. [-]
 
     Returns
@@ -988,7 +988,7 @@ def build_sections(res):
         "provenance": provenance_section(res),
     }
     if getattr(res, "scans", None) is not None:
-        from washfit.profiles.report import profiles_sections
+        from washfit.report.profiles import profiles_sections
 
         sec = profiles_sections(res.scans)["scans"]
         out["scans"] = Section(

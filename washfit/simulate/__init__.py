@@ -36,9 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit import schema
-from washfit.atomic import write_json
-from washfit.errors import ConfigError
+from washfit.core.atomic import write_json
+from washfit.core.errors import ConfigError
+from washfit.records import schema
 from washfit.simulate import channels, scenes, sensors, writers
 from washfit.simulate.config import CampaignConfig, RunSpec, SensorConfig, load_config
 

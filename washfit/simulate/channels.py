@@ -7,7 +7,7 @@ A signal that leaves what the rig can record is never written clipped or as NaN:
 :class:`OutOfRangeError` (a ConfigError naming the run, the channel, the time and, for a free run,
 the lap) is raised when a free plow's tip is higher than its arm is long (the ripple outgrew the
 arm, and the linear model long before) or any channel's analog voltage reaches the ADC's rails
-(``washfit.qc``: +-10 V less its 1 mV tolerance; a reader fails such a run). ``simulate_run``
+(``washfit.core.qc``: +-10 V less its 1 mV tolerance; a reader fails such a run). ``simulate_run``
 refuses a stage run with it, and stops a free run after the last whole lap before it.
 """
 
@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from washfit import qc, schema
-from washfit.errors import ConfigError
+from washfit.core import qc
+from washfit.core.errors import ConfigError
+from washfit.records import schema
 from washfit.simulate import sensors
 
 __all__ = ["CHANNEL_ORDER", "OutOfRangeError", "render_channels"]

@@ -42,8 +42,9 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit import qc, schema
-from washfit.errors import ConfigError
+from washfit.core import qc
+from washfit.core.errors import ConfigError
+from washfit.records import schema
 from washfit.simulate.freeplow import STEP_TOLERANCE, lap_gain_error, samples_per_lap
 from washfit.simulate.truth import Constants, omega_c, track_modes, transfer_G, transfer_H
 
@@ -58,7 +59,7 @@ __all__ = [
 ]
 
 #: The scenes of the shipped registry (data_schema/scenes.json); the config checks against the one
-#: in use (washfit.schema.scene_names()).
+#: in use (washfit.records.schema.scene_names()).
 SCENES = schema.SCENES
 FORMATS = ("tdms", "csv")
 

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from washfit.atomic import write_json, write_text
-from washfit.errors import ConfigError
+from washfit.core.atomic import write_json, write_text
+from washfit.core.errors import ConfigError
 
 __all__ = [
     "LAYOUTS",

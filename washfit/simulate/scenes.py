@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from washfit import schema
+from washfit.records import schema
 from washfit.simulate import freeplow, sensors
 from washfit.simulate.truth import (
     lift_coefficients,

@@ -1,7 +1,7 @@
 """The physics truth of a simulated run: the paper's linear model, evaluated exactly.
 
 Everything here is a pure function of numbers or numpy arrays. These are *truth* values written
-to ``truth.json`` next to the simulated runs; the analysis modules (``washfit.stability``, the
+to ``truth.json`` next to the simulated runs; the analysis modules (``washfit.model.stability``, the
 fits) compute their own estimates independently and are checked against these.
 
 The model (docs/physics.md): P = mu g rho chi, b = B0 v,
@@ -17,9 +17,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from washfit.glossary import G as GRAVITY
+from washfit.core.glossary import G as GRAVITY
 
-# Deliberately no import of washfit.models (H, G, the laws) or washfit.stability (sigma, track
+# Deliberately no import of washfit.model.models (H, G, the laws) or washfit.model.stability (sigma, track
 # modes): these functions are the truth the analysis is tested against, so they are written
 # again, from the equations, on their own (if they called the analysis code, a bug there would be
 # in the truth too and every test comparing the two would pass).
@@ -220,7 +220,7 @@ def sigma_paper(k, plow_mass, velocity, const=PAPER_CONSTANTS):
 
     Written as ln|chi N(i v k)| - ln|D(i v k)| with complex polynomials: the same number as
     eq. growth (identical algebra), without forming k^6. At k -> 0 both terms tend to ln(chi Q);
-    this truth function is meant for k >= 1 m-1 (``washfit.stability`` owns the cancellation-free
+    this truth function is meant for k >= 1 m-1 (``washfit.model.stability`` owns the cancellation-free
     version).
 
     Parameters

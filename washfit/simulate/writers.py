@@ -1,7 +1,7 @@
 """Write a simulated run in the rig's own formats (data_schema/ACQUISITION.md): TDMS, or CSV + JSON sidecar.
 
 Deterministic: no wall-clock time goes into a file (no TDMS timestamps, no "created" field),
-properties are written in a fixed order, and every write is atomic (``washfit.atomic``).
+properties are written in a fixed order, and every write is atomic (``washfit.core.atomic``).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import io
 import numpy as np
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
-from washfit.atomic import atomic_path, write_json, write_text
+from washfit.core.atomic import atomic_path, write_json, write_text
 
 __all__ = ["write_csv", "write_tdms"]
 

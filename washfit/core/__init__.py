@@ -1,0 +1,1 @@
+"""Shared foundations: errors, input checks, atomic writes, the glossary of the paper's symbols, tiers, QC flags, lazy dask."""

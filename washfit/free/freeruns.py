@@ -1,0 +1,215 @@
+"""The paper's test of the model, from a campaign's free runs: measured v_c(m) and k_exp against the
+prediction, and where each prediction stands against the (v, omega) range the campaign measured
+the laws in. Tables in, plain JSON-able records out (for ``stability.json``).
+
+* :func:`measured_critical_velocity`: per plow mass, the ladder of its free runs' velocities and
+  the growth of their fastest mode (free_growth: the shaped mode; free_flat: the fastest measured
+  mode) -> :func:`washfit.free.ladder.ladder_critical_velocity` (Fig. 10 top, circles).
+* :func:`measured_wavenumbers`: per free_flat run, k_exp (the dominant wavenumber of the last
+  bed, and the fastest measured mode) against k_th, the fastest track mode the constants predict
+  (Fig. 10 bottom).
+* :func:`campaign_range` and :func:`campaign_validity`: the velocities and angular frequencies
+  omega = v k of the stage runs the laws were fitted on, and, per predicted v_c, whether it uses
+  the laws outside them (v_c above the largest velocity, omega* = k* v_c above the largest
+  omega) and by how much, apart from the paper's domain (``status`` of the entry).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from washfit.free.ladder import ladder_critical_velocity
+
+__all__ = [
+    "campaign_range",
+    "campaign_validity",
+    "measured_critical_velocity",
+    "measured_wavenumbers",
+]
+
+
+def _finite(x):
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _rows(runs, scenes):
+    if runs is None or len(runs) == 0 or "scene" not in runs:
+        return runs.iloc[:0] if runs is not None else None
+    r = runs[runs["scene"].isin(scenes)]
+    if "status" in r:
+        r = r[r["status"].isin(["ok", "warn"])]
+    return r
+
+
+def measured_critical_velocity(runs, free_scenes=("free_growth", "free_flat")):
+    """Measured v_c per plow mass from the campaign's free runs (a ladder of velocities each).
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        runs.csv rows (scene, status, plow_mass, velocity, sigma, sigma_stderr). [-]
+    free_scenes : tuple of str, optional
+        The scenes whose sigma is a fastest mode's growth. [-]
+
+    Returns
+    -------
+    list of dict
+        Per plow mass (increasing): ``plow_mass`` [kg], ``v_c``, ``v_c_low``, ``v_c_high``
+        [m s-1] (null where not bounded), ``n_runs``, ``method``, ``status``, ``reason``,
+        ``rule`` and the ladder (``velocities`` [m s-1], ``sigma`` [1], ``sigma_stderr`` [1]).
+        Empty when the campaign has no free run with a measured sigma.
+    """
+    r = _rows(runs, free_scenes)
+    if r is None or r.empty:
+        return []
+    out = []
+    masses = sorted({m for m in (_finite(x) for x in r["plow_mass"]) if m and m > 0})
+    for m in masses:
+        sel = r[np.isclose(r["plow_mass"].astype(float), m, rtol=1e-9, atol=0.0)]
+        rec = ladder_critical_velocity(
+            sel["velocity"].astype(float).to_numpy(),
+            sel["sigma"].astype(float).to_numpy(),
+            sel["sigma_stderr"].astype(float).to_numpy(),
+        )
+        out.append(
+            {
+                "plow_mass": m,
+                **{k: (_finite(v) if isinstance(v, float) else v) for k, v in rec.items()},
+            }
+        )
+    return out
+
+
+def measured_wavenumbers(runs, k_th=None):
+    """k_exp of every free_flat run whose bed grew, with the predicted k_th on the track's modes.
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        runs.csv rows (free_flat: run_id, plow_mass, velocity, k_dominant, k_fastest, growth). [-]
+    k_th : callable, optional
+        (plow_mass, velocity) -> the fastest track mode the constants predict [m-1]; None when
+        the campaign has no constants.
+
+    Returns
+    -------
+    list of dict
+        ``run_id``, ``plow_mass`` [kg], ``velocity`` [m s-1], ``k_exp`` (dominant wavenumber)
+        [m-1], ``k_fastest`` (fastest measured mode) [m-1], ``growth``, ``k_th_track`` [m-1]
+        (null without constants), ``ratio`` (k_exp / k_th_track).
+    """
+    r = _rows(runs, ("free_flat",))
+    if r is None or r.empty:
+        return []
+    out = []
+    for _, row in r.iterrows():
+        m, v = _finite(row.get("plow_mass")), _finite(row.get("velocity"))
+        k_exp = _finite(row.get("k_dominant"))
+        kt = _finite(k_th(m, v)) if (k_th is not None and m and v) else None
+        out.append(
+            {
+                "run_id": str(row.get("run_id", "")),
+                "plow_mass": m,
+                "velocity": v,
+                "k_exp": k_exp,
+                "k_fastest": _finite(row.get("k_fastest")),
+                "growth": str(row.get("growth", "") or ""),
+                "k_th_track": kt,
+                "ratio": (k_exp / kt) if (k_exp and kt) else None,
+            }
+        )
+    return out
+
+
+def campaign_range(runs, stage_scenes=("imposed_flat", "rippled_horizontal")):
+    """The (v, omega) range of the stage runs the laws were fitted on.
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        runs.csv rows (scene, status, velocity, omega). [-]
+    stage_scenes : tuple of str, optional
+        Scenes the laws come from. [-]
+
+    Returns
+    -------
+    dict or None
+        ``velocity`` [m s-1] and ``omega`` [rad s-1] as [min, max]; None without stage runs.
+    """
+    r = _rows(runs, stage_scenes)
+    if r is None or r.empty:
+        return None
+    v = [x for x in (_finite(a) for a in r["velocity"]) if x]
+    w = [x for x in (_finite(a) for a in r.get("omega", [])) if x]
+    if not v or not w:
+        return None
+    return {"velocity": [min(v), max(v)], "omega": [min(w), max(w)]}
+
+
+def campaign_validity(v_c, k_star, rng):
+    """Whether a predicted v_c and k* use the laws outside the campaign's measured range.
+
+    Parameters
+    ----------
+    v_c : float or None
+        Predicted critical velocity. [m s-1]
+    k_star : float or None
+        Its fastest mode. [m-1]
+    rng : dict or None
+        :func:`campaign_range`.
+
+    Returns
+    -------
+    dict
+        ``inside_campaign`` (bool, None without a range or a v_c), ``omega_star`` = k* v_c
+        [rad s-1], ``omega_over_campaign_max`` [1], ``velocity_over_campaign_max`` [1],
+        ``campaign_reason`` (in words).
+    """
+    if rng is None or v_c is None or k_star is None:
+        why = "no stage runs: the campaign measured no range" if rng is None else "no predicted v_c"
+        return {
+            "inside_campaign": None,
+            "omega_star": None,
+            "omega_over_campaign_max": None,
+            "velocity_over_campaign_max": None,
+            "campaign_reason": why,
+        }
+    w = float(v_c) * float(k_star)
+    (v_lo, v_hi), (w_lo, w_hi) = rng["velocity"], rng["omega"]
+    out_v = not (v_lo <= v_c <= v_hi)
+    out_w = not (w_lo <= w <= w_hi)
+    parts = []
+    if out_v:
+        parts.append(
+            f"v_c = {v_c:.3g} m/s is {v_c / v_hi:.2g}x the largest velocity measured ({v_hi:.3g} m/s)"
+            if v_c > v_hi
+            else f"v_c = {v_c:.3g} m/s is below the smallest velocity measured ({v_lo:.3g} m/s)"
+        )
+    if out_w:
+        parts.append(
+            f"omega = k* v_c = {w:.3g} rad/s is {w / w_hi:.2g}x the largest omega measured ({w_hi:.3g} rad/s)"
+            if w > w_hi
+            else f"omega = k* v_c = {w:.3g} rad/s is below the smallest omega measured "
+            f"({w_lo:.3g} rad/s)"
+        )
+    reason = (
+        "; ".join(parts)
+        if parts
+        else (
+            f"inside the campaign's range (v {v_lo:.3g}-{v_hi:.3g} m/s, "
+            f"omega {w_lo:.3g}-{w_hi:.3g} rad/s)"
+        )
+    )
+    return {
+        "inside_campaign": not (out_v or out_w),
+        "omega_star": w,
+        "omega_over_campaign_max": w / w_hi,
+        "velocity_over_campaign_max": float(v_c) / v_hi,
+        "campaign_reason": reason,
+    }

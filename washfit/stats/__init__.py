@@ -1,0 +1,1 @@
+"""Statistics: random-effects pooling (meta-analysis) and the distribution functions it needs."""
