@@ -1,56 +1,55 @@
-"""``washfit bench design``: do the designed runs buy what the design predicts?
+"""Do the designed runs buy what the design predicts? Designed runs against runs on the grid.
 
-Each of ``--campaigns`` simulated campaigns (the paper's design, :func:`washfit.design.fisher.paper_design`:
-5 velocities at ⟨M⟩ = 0.58 kg and 4 masses at 0.5 m/s, 6 frequencies a group, and 6 G runs; the
-paper's constants as truth; per-component noise 15 % of |H|, as the simulator's granular scatter)
-is fitted by the pipeline's global fit (``fit_campaign``, accurate tier). From those fitted
-constants and the campaign's measured per-run noise, :func:`washfit.design.optimal.plan` chooses N runs
-for each target; N more runs on the paper's grid (spread over its groups and frequencies) are the
-comparison. Both sets are simulated with fresh noise, each added to the campaign, refitted, and
-the target's error against the truth is collected. Reported per target: the RMS error before,
-after the designed runs and after the grid runs; the ratio of the two reductions of the RMS error;
-and the RMS of the predicted stderr (the design's Cramér–Rao prediction at the fitted constants)
-against the realised RMS error, with bootstrap 95 % intervals over the campaigns.
+Run from the repository's root: ``python -m benchmarks.design`` (``--quick``: 3 table-level
+campaigns and 1 end to end). Writes ``reports/designed_runs_gain.{md,json,png}`` and the
+per-campaign tables it is drawn from, ``reports/data/designed_runs_gain_campaigns.csv`` and
+``reports/data/designed_runs_gain_end_to_end.csv``.
 
-The runs table is simulated at the table level (:func:`washfit.design.fisher.synthetic_runs`: Gaussian
-complex noise of the stated stderr), the route the tier bench found calibrated end to end
-(RMS error / Cramér–Rao bound 0.92–1.03 for the global fit, ``reports/bench_tiers.md``).
+Table level: each of ``--campaigns`` simulated campaigns (the paper's design,
+:func:`washfit.design.fisher.paper_design`: 5 velocities at ⟨M⟩ = 0.58 kg and 4 masses at
+0.5 m/s, 6 frequencies a group, and 6 G runs; the paper's constants as truth; per-component noise
+15 % of |H|, as the simulator's granular scatter) is fitted by the pipeline's global fit
+(``fit_campaign``, accurate tier). From those fitted constants and the campaign's measured per-run
+noise, :func:`washfit.design.optimal.plan` chooses N runs for each target; N more runs on the
+paper's grid (spread over its groups and frequencies) are the comparison. Both sets are simulated
+with fresh noise, each added to the campaign, refitted, and the target's error against the truth
+is collected. Reported per target: the RMS error before, after the designed runs and after the
+grid runs; the ratio of the two reductions of the RMS error; and the RMS of the predicted stderr
+(the design's Cramér–Rao prediction at the fitted constants) against the realised RMS error, with
+bootstrap 95 % intervals over the campaigns. The runs table is simulated at the table level
+(:func:`washfit.design.fisher.synthetic_runs`: Gaussian complex noise of the stated stderr).
+
+End to end (``--end-to-end K``): K campaigns of the tier bench's design simulated as files, read,
+demodulated at the fast tier and fitted globally; runs designed for v_c (or as many of the
+campaign's own runs repeated) are simulated as files too, analysed and refitted.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from benchmarks import _page
 from washfit.core import atomic
 
-#: Targets of the bench (v_c and k_star at PLOW_MASS).
+__all__ = ["TARGETS", "bench", "end_to_end", "main", "markdown", "one_campaign", "summarize"]
+
+#: The page this study writes (reports/NAME.md, .json, .png).
+NAME = "designed_runs_gain"
+TITLE = "Designed runs against runs on the paper's grid: error reduction and its prediction"
+MODULE = "benchmarks.design"
+
+#: Targets of the study (v_c at PLOW_MASS, and v0).
 TARGETS = ("v_c", "v0")
 PLOW_MASS = 0.25
 #: The rig's feasible grid the design chooses from.
 VELOCITIES = (0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0)
 MASSES = (0.3, 0.58, 1.0, 1.5)
-
-
-def register(subparsers):
-    p = subparsers.add_parser("design", help="designed runs against runs on the paper's grid")
-    p.add_argument("--campaigns", type=int, default=200, help="simulated campaigns (default 200)")
-    p.add_argument("--runs", type=int, default=12, help="runs added to each campaign (default 12)")
-    p.add_argument("--seed", type=int, default=17, help="seed of the campaigns")
-    p.add_argument("--out", default="reports", help="folder of bench_design.{json,md,csv,png}")
-    p.add_argument(
-        "--end-to-end",
-        type=int,
-        default=0,
-        metavar="K",
-        help="also K campaigns through the simulator's files and the lock-in "
-        "(bench_design_e2e.{json,md,csv}; about 15 s a campaign)",
-    )
-    p.set_defaults(func=run)
 
 
 def _constants(runs, tier="accurate"):
@@ -256,15 +255,20 @@ def bench(n_campaigns=200, n_runs=12, seed=17, progress=None):
     return df, summ
 
 
+def _in_order(targets):
+    # TARGETS' order (a stored JSON has its keys sorted), then any other target
+    return [t for t in TARGETS if t in targets] + [t for t in targets if t not in TARGETS]
+
+
 def _pct(s, key):
     return f"{100 * s[key] / s['truth']:.2f} %"
 
 
-def markdown(summ):
-    """The bench's tables in Markdown."""
+def markdown_table_level(summ):
+    """The table-level section of the page (Markdown)."""
     n = summ["n_runs_added"]
     lines = [
-        "# washfit bench design\n",
+        "## Table level (simulated runs tables, global fit)\n",
         (
             f"{summ['n_campaigns']} simulated campaigns of the paper's design "
             f"({summ['base_runs']} runs, the paper's constants, noise 15 % of |H|); to each, {n} "
@@ -280,7 +284,8 @@ def markdown(summ):
         ),
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for t, s in summ["targets"].items():
+    for t in _in_order(summ["targets"]):
+        s = summ["targets"][t]
         ci = s["ci95"]
 
         def _ci(k, f=".2f", ci=ci):
@@ -291,21 +296,29 @@ def markdown(summ):
         lines.append(
             f"| {t} | {_pct(s, 'rms_base')} | {_pct(s, 'rms_design')} | {_pct(s, 'rms_grid')} | "
             f"{s['reduction_ratio']:.1f} {_ci('reduction_ratio', '.1f')} "
-            f"({s['predicted_reduction_ratio']:.2f}) | {ex:+.2f} % [{exci[0]:+.2f}, {exci[1]:+.2f}] | "
+            f"({s['predicted_reduction_ratio']:.2f}) | "
+            f"{ex:+.2f} % [{exci[0]:+.2f}, {exci[1]:+.2f}] | "
             f"{s['rms_grid_over_design']:.2f} {_ci('rms_grid_over_design')} | "
             f"{s['realised_over_predicted_design']:.3f} {_ci('realised_over_predicted_design')} | "
             f"{s['realised_over_predicted_grid']:.3f} | {s['realised_over_predicted_base']:.3f} |"
         )
     lines.append(
-        "\nThe ratio of the two reductions is a ratio of small differences (the grid's runs shrink "
-        "the error by a few tenths of a percent), so its interval is wide; the column "
-        "ΔRMS_designed − 1.5 ΔRMS_grid > 0 is the issue's test of 'at least 1.5x more', "
-        "in % of the truth."
+        "\nThe ratio of the two reductions is a ratio of small differences, so its interval is "
+        "wide; the column ΔRMS_designed − 1.5 ΔRMS_grid > 0 is the issue's test of 'at least "
+        "1.5x more', in % of the truth."
     )
     lines.append(
         f"\nTime: {summ['seconds']:.0f} s. Predicted variance: {summ['between_run_spread']}."
     )
     return "\n".join(lines) + "\n"
+
+
+def markdown(results):
+    """The page's body: the table-level section, then the end-to-end one when it was run."""
+    text = markdown_table_level(results["table_level"])
+    if results.get("end_to_end"):
+        text += "\n" + markdown_e2e(results["end_to_end"])
+    return text
 
 
 def plot(df, summ, path):
@@ -315,7 +328,7 @@ def plot(df, summ, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ts = list(summ["targets"])
+    ts = _in_order(summ["targets"])
     fig, axes = plt.subplots(1, len(ts), figsize=(5.2 * len(ts), 4.2), squeeze=False)
     for ax, t in zip(axes[0], ts):
         g = df[df["target"] == t]
@@ -334,7 +347,10 @@ def plot(df, summ, path):
                 histtype="step",
                 color=col,
                 lw=1.4,
-                label=f"{lab}: RMS {100 * s[f'rms_{key}'] / tr:.1f} % (predicted {100 * s[f'pred_{key}'] / tr:.1f} %)",
+                label=(
+                    f"{lab}: RMS {100 * s[f'rms_{key}'] / tr:.1f} % "
+                    f"(predicted {100 * s[f'pred_{key}'] / tr:.1f} %)"
+                ),
             )
         ax.set_xlabel(f"error of {t} [% of the truth]")
         ax.set_ylabel("campaigns")
@@ -351,28 +367,86 @@ def plot(df, summ, path):
     plt.close(fig)
 
 
-def run(args):
-    def progress(i, n):
-        if i % 20 == 0 or i == n:
-            print(f"  {i}/{n} campaigns", flush=True)
+def _nan_for_null(obj):
+    if isinstance(obj, dict):
+        return {k: _nan_for_null(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_nan_for_null(v) for v in obj]
+    return math.nan if obj is None else obj
 
-    df, summ = bench(args.campaigns, args.runs, args.seed, progress=progress)
-    out = Path(args.out)
-    atomic.write_text(out / "bench_design_campaigns.csv", df.to_csv(index=False))
-    atomic.write_json(out / "bench_design.json", summ)
-    md = markdown(summ)
-    atomic.write_text(out / "bench_design.md", md)
-    plot(df, summ, out / "bench_design.png")
-    print(md)
-    print(f"wrote {out}/bench_design.{{json,md,png}} and bench_design_campaigns.csv")
-    if args.end_to_end:
-        edf, es = end_to_end(args.end_to_end, args.runs, progress=progress)
-        atomic.write_text(out / "bench_design_e2e.csv", edf.to_csv(index=False))
-        atomic.write_json(out / "bench_design_e2e.json", es)
-        emd = markdown_e2e(es)
-        atomic.write_text(out / "bench_design_e2e.md", emd)
-        atomic.write_text(out / "bench_design.md", md + "\n" + emd)
-        print(emd)
+
+def _data_paths(out):
+    # The per-campaign tables beside the page (the PNG is drawn from the first).
+    data = Path(out) / _page.DATA
+    return data / f"{NAME}_campaigns.csv", data / f"{NAME}_end_to_end.csv"
+
+
+def main(argv=None):
+    """``python -m benchmarks.design``: run the study (or redraw its page); print the page."""
+    p = _page.parser(__doc__, "python -m " + MODULE)
+    _page.add_output_arguments(p, "3 table-level campaigns and 1 end to end")
+    p.add_argument(
+        "--campaigns", type=int, default=None, help="table-level campaigns (default 200)"
+    )
+    p.add_argument("--runs", type=int, default=12, help="runs added to each campaign (default 12)")
+    p.add_argument("--seed", type=int, default=17, help="seed of the table-level campaigns")
+    p.add_argument(
+        "--end-to-end",
+        type=int,
+        default=None,
+        metavar="K",
+        help="campaigns through the simulator's files and the lock-in (default 50; 0: none)",
+    )
+    p.add_argument(
+        "--from-json",
+        type=Path,
+        metavar="FILE",
+        help="measure nothing: draw the page again from a JSON this study wrote (and the "
+        f"campaigns table in {_page.DATA}/ beside it)",
+    )
+    args = p.parse_args(argv)
+    out = _page.out_folder(args)
+    campaigns_csv, e2e_csv = _data_paths(out)
+    if args.from_json:
+        record = _page.read_record(args.from_json)
+        res = record["results"]  # a stored JSON has null for NaN: NaN again for the tables
+        res["table_level"]["targets"] = _nan_for_null(res["table_level"]["targets"])
+        if res.get("end_to_end"):
+            res["end_to_end"] = _nan_for_null(res["end_to_end"])
+        df = pd.read_csv(_data_paths(Path(args.from_json).parent)[0])
+        if Path(args.from_json).parent.resolve() != out.resolve():
+            atomic.write_text(campaigns_csv, df.to_csv(index=False))
+    else:
+
+        def progress(i, n):
+            if i % 20 == 0 or i == n:
+                print(f"  {i}/{n} campaigns", flush=True)
+
+        prov = _page.start(MODULE, argv)
+        n = args.campaigns or (3 if args.quick else 200)
+        k = args.end_to_end if args.end_to_end is not None else (1 if args.quick else 50)
+        df, summ = bench(n, args.runs, args.seed, progress=progress)
+        results = {"table_level": summ, "end_to_end": None}
+        if k:
+            edf, results["end_to_end"] = end_to_end(k, args.runs, progress=progress)
+            atomic.write_text(e2e_csv, edf.to_csv(index=False))
+        atomic.write_text(campaigns_csv, df.to_csv(index=False))
+        record = {"page": NAME, "provenance": _page.finish(prov), "results": results}
+    summ = record["results"]["table_level"]
+    paths = _page.write_page(
+        out,
+        NAME,
+        TITLE,
+        MODULE,
+        markdown(record["results"]),
+        record,
+        figure=(
+            lambda path: plot(df, summ, path),
+            "error of each target before and after the added runs, over the campaigns",
+        ),
+    )
+    print(paths["md"].read_text(encoding="utf-8"))
+    print("written: " + ", ".join(map(str, [*paths.values(), campaigns_csv, e2e_csv])))
     return 0
 
 
@@ -504,18 +578,22 @@ def end_to_end(n_campaigns=8, n_runs=12, seed=4242, progress=None):
 
 
 def markdown_e2e(s):
-    """The end-to-end check in Markdown."""
+    """The end-to-end section of the page (Markdown)."""
     n = s["n_runs_added"]
+    sm = s["summary"]
+    ci = sm["ci95"]
+    tr = s["truth"]
     return "\n".join(
         [
             "## End to end (simulator files, fast lock-in, global fit)\n",
             (
-                f"{s['n_campaigns']} campaigns of `washfit bench tiers`' design ({s['runs_base_per_campaign']} "
-                f"runs as TDMS files, noise 15 % of |H|, force sensors at 3 N/V) analysed as `washfit "
-                f"analyze --tier fast` does per run and fitted globally; {n} runs designed for "
-                f"{s['target']} from each campaign's own fit, or {n} of its own runs repeated, written as "
-                f"[[run]] configs, simulated with a new seed, analysed and refitted: the designed runs "
-                "through the real files and lock-in, not the table-level noise model.\n"
+                f"{s['n_campaigns']} campaigns of `washfit bench tiers`' design "
+                f"({s['runs_base_per_campaign']} runs as TDMS files, noise 15 % of |H|, force "
+                "sensors at 3 N/V) analysed as `washfit analyze --tier fast` does per run and "
+                f"fitted globally; {n} runs designed for {s['target']} from each campaign's own "
+                f"fit, or {n} of its own runs repeated, written as [[run]] configs, simulated with "
+                "a new seed, analysed and refitted: the designed runs through the real files and "
+                "lock-in, not the table-level noise model.\n"
             ),
             "| | before | + designed | + grid |",
             "|---|---:|---:|---:|",
@@ -523,9 +601,13 @@ def markdown_e2e(s):
                 f"| RMS error of v_c | {s['rms_base_pct']:.2f} % | {s['rms_design_pct']:.2f} % | "
                 f"{s['rms_grid_pct']:.2f} % |"
             ),
-            f"| predicted stderr (RMS) | {s['pred_base_pct']:.2f} % | {s['pred_design_pct']:.2f} % | |",
             (
-                f"| median H_stderr / true abs(H) of the runs | {s['median_rel_noise_base']:.3f} (fitted abs(H)) | "
+                f"| predicted stderr (RMS) | {s['pred_base_pct']:.2f} % | "
+                f"{s['pred_design_pct']:.2f} % | |"
+            ),
+            (
+                "| median H_stderr / true abs(H) of the runs | "
+                f"{s['median_rel_noise_base']:.3f} (fitted abs(H)) | "
                 f"{s['median_rel_noise_design']:.3f} | {s['median_rel_noise_grid']:.3f} |"
             ),
             (
@@ -533,14 +615,18 @@ def markdown_e2e(s):
                 f"{s['confounded_design']} | {s['confounded_grid']} |"
             ),
             (
-                f"\nRealised RMS / predicted stderr after the designed runs: "
-                f"{s['summary']['realised_over_predicted_design']:.3f} "
-                f"[{s['summary']['ci95']['realised_over_predicted_design'][0]:.2f}, "
-                f"{s['summary']['ci95']['realised_over_predicted_design'][1]:.2f}]; "
-                f"ΔRMS designed − 1.5 ΔRMS grid: {100 * s['summary']['reduction_excess'] / s['truth']:+.2f} % "
-                f"[{100 * s['summary']['ci95']['reduction_excess'][0] / s['truth']:+.2f}, "
-                f"{100 * s['summary']['ci95']['reduction_excess'][1] / s['truth']:+.2f}] (95 % bootstrap)."
+                "\nRealised RMS / predicted stderr after the designed runs: "
+                f"{sm['realised_over_predicted_design']:.3f} "
+                f"[{ci['realised_over_predicted_design'][0]:.2f}, "
+                f"{ci['realised_over_predicted_design'][1]:.2f}]; "
+                f"ΔRMS designed − 1.5 ΔRMS grid: {100 * sm['reduction_excess'] / tr:+.2f} % "
+                f"[{100 * ci['reduction_excess'][0] / tr:+.2f}, "
+                f"{100 * ci['reduction_excess'][1] / tr:+.2f}] (95 % bootstrap)."
             ),
             f"\nTime: {s['seconds']:.0f} s.\n",
         ]
     )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,25 +1,25 @@
-"""``washfit bench randeff``: are the error bars honest when the sand differs from run to run?
+"""Are the error bars honest when the sand differs from run to run? Random effects, scored.
+
+Run from the repository's root: ``python -m benchmarks.randeff`` (``--quick``: 2 + 2
+campaigns). Each run simulates one seed set and stores it as
+``reports/data/randeff_seeds/seed<SEED>.{csv,json}`` (one row per campaign, route and constant;
+its settings and provenance); the page, ``reports/random_effects_coverage.{md,json}``, scores
+every stored seed set together (``--pool-only`` rescores them without simulating). A set run
+again on the same seed replaces the stored one.
 
 Simulated campaigns (the tier bench's compact design, :func:`washfit.bench.tiers.bench_config`:
 36 runs, granular noise 15 % of |H|), half of them with the sand's run-to-run variation
-(``[sand_variation]``: B0 5 %, C0 8 %, ρ 3 % relative, χ 0.02 and μ 0.02 absolute per run, the
-issue's figures plus μ) and half without. Each campaign is simulated to files, read, demodulated at
-the fast tier (the bench tiers shows the two demodulation tiers within 4 % of each other in RMS
-error on these records, at a third of the time), and its runs table fitted four ways:
-(two-stage | global fit) × (random-effects | weighted pooling, ``washfit.laws.fit.POOLINGS``).
+(``[sand_variation]``, :data:`SAND`: B0 5 %, C0 8 %, ρ 3 % relative, χ 0.02 and μ 0.02 absolute
+per run) and half without. Each campaign is simulated to files, read, demodulated at the fast
+tier, and its runs table fitted four ways: (two-stage | global fit) × (random-effects | weighted
+pooling, ``washfit.laws.fit.POOLINGS``).
 
 Scored against the population truth (``truth.json`` constants: the values the runs are drawn
 around) for B0, C0, v0, P, χ, μ, ρ: 1σ coverage (fraction of |z| < 1, z = (estimate − truth) /
 stderr; 0.683 when calibrated; its binomial standard deviation over n campaigns is
-√(0.683 · 0.317 / n), 0.047 at n = 100), RMS z (1 when calibrated), RMS error, and the RMS error
-of the random-effects route over the weighted one on the same campaigns. The spreads the
-campaign reports (``spread`` in constants.json) are compared with the sand's true standard
-deviations.
-
-Outputs (``--out``, default ``reports/``): ``bench_randeff.csv`` (one row per campaign, route
-and constant), ``bench_randeff.md`` (the tables), ``bench_randeff.json`` (settings, machine,
-tables). ``--quick`` (2 + 2 campaigns) writes ``bench_randeff_quick.*`` and is what the test
-suite runs.
+√(0.683 · 0.317 / n)), RMS z (1 when calibrated), RMS error, and the RMS error of the
+random-effects route over the weighted one on the same campaigns. The spreads the campaign
+reports (``spread`` in constants.json) are compared with the sand's true standard deviations.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import re
 import shutil
 import sys
 import tempfile
@@ -35,24 +36,32 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks import _page
+
 __all__ = [
     "SAND",
-    "bench_randeff",
     "campaign_records",
+    "main",
     "markdown",
     "per_set_windows",
     "pool_tables",
-    "register",
-    "run",
+    "run_set",
+    "stored_sets",
     "summarize",
 ]
 
-log = logging.getLogger("washfit.bench.randeff")
+log = logging.getLogger("benchmarks.randeff")
+
+#: The page this study writes (reports/NAME.md and .json) and the folder of its seed sets.
+NAME = "random_effects_coverage"
+TITLE = "Random effects: coverage of the error bars with and without the sand's variation"
+MODULE = "benchmarks.randeff"
+SEEDS = Path(_page.DATA) / "randeff_seeds"
 
 #: Seed offset of the campaigns without variation. The sand has its own random stream, so a
-#: campaign with and one without it drawn from the same seed share every noise draw (their
-#: standardised H errors correlate at 0.999999): the two conditions would be one sample of the
-#: noise, not two. The campaigns without variation use seeds seed + OFF_SEED_OFFSET + i.
+#: campaign with and one without it drawn from the same seed share every noise draw: the two
+#: conditions would be one sample of the noise, not two. The campaigns without variation use
+#: seeds seed + OFF_SEED_OFFSET + i.
 OFF_SEED_OFFSET = 1_000_000
 #: The sand's run-to-run standard deviations of the "with variation" campaigns.
 SAND = {"B0_relative": 0.05, "C0_relative": 0.08, "rho_relative": 0.03, "chi": 0.02, "mu": 0.02}
@@ -218,32 +227,80 @@ def _cell(r):
     return f"{r['coverage']:.2f} · {r['rms_z']:.2f}"
 
 
+def _set_row(st):
+    # One stored seed set as a row of the page's table of sets.
+    p = st.get("provenance") or {}
+    commit = (p.get("commit") or "not recorded")[:12]
+    if p.get("dirty"):
+        commit += " (uncommitted changes)"
+    load = " / ".join(f"{x:.1f}" for x in p["load_start"]) if p.get("load_start") else "–"
+    secs = _page.num(p.get("seconds"), ".0f")
+    return (
+        f"| {st['seed']} / {st['seed'] + OFF_SEED_OFFSET} | {st['n_campaigns']} | {commit} | "
+        f"{_page.date_text(p.get('date'))} | {load} | {secs} |"
+    )
+
+
 def markdown(summary, settings):
-    """The bench's Markdown: coverage · RMS z per route and constant, RMS ratio, spreads."""
+    """The page's body: the seed sets, coverage · RMS z per route and constant, RMS ratio, spreads.
+
+    Parameters
+    ----------
+    summary : pandas.DataFrame
+        From :func:`summarize`.
+    settings : dict
+        From :func:`pool_tables`: ``n_campaigns`` (per condition), ``noise``, ``sand``, ``sets``
+        (each ``seed``, ``n_campaigns``, ``provenance``) and ``per_set``.
+
+    Returns
+    -------
+    str
+    """
     n = settings["n_campaigns"]
-    head = f"# washfit bench randeff ({n} campaigns with sand variation, {n} without)"
-    if "sources" in settings:  # pooled stored tables (pool_tables)
-        origin = (
-            f"pooled from {len(settings['sources'])} stored runs of the bench: "
-            + "; ".join(settings["sources"])
-            + "."
-        )
-    else:
-        origin = (
-            f"seeds {settings.get('seed', '?')}+i with variation, "
-            f"{settings.get('seed_off', '?')}+i without (independent noise); machine load "
-            f"{settings.get('load', 'n/a')}; {settings.get('seconds', 0):.0f} s."
-        )
-    setup = (
-        f"Sand variation per run: {', '.join(f'{k} {v:g}' for k, v in settings.get('sand', SAND).items())}; granular "
-        f"noise {settings['noise']:g} of |H|; demodulation: fast tier; {origin}"
-    )
-    cell = (
-        "Cell: 1σ coverage · RMS z (calibrated: 0.68 · 1.00; binomial sd of a coverage over "
-        f"{n} campaigns {math.sqrt(0.683 * 0.317 / max(n, 1)):.3f})."
-    )
-    lines = [head, "", setup, "", cell, ""]
+    sand = ", ".join(f"{k} {v:g}" for k, v in settings["sand"].items())
+    lines = [
+        (
+            f"{n} simulated campaigns with the sand's run-to-run variation and {n} without, "
+            f"from the {len(settings['sets'])} seed set(s) stored beside this page in "
+            f"`{SEEDS.as_posix()}/`. Sand "
+            f"variation per run: {sand}; granular noise {settings['noise']:g} of |H|; "
+            "demodulation: fast tier. Campaign i of the set of seed S uses seed S + i with "
+            f"variation and S + {OFF_SEED_OFFSET} + i without (independent noise)."
+        ),
+        "",
+        (
+            "The table above records this run, which "
+            + (
+                f"simulated the set of seed {settings['simulated_seed']} and scored every stored "
+                "set"
+                if settings.get("simulated_seed") is not None
+                else "simulated nothing and scored the stored sets"
+            )
+            + "; each set's own run is in the table of the seed sets below."
+        ),
+        "",
+        (
+            "Cell: 1σ coverage · RMS z (calibrated: 0.68 · 1.00; binomial sd of a coverage over "
+            f"{n} campaigns {math.sqrt(0.683 * 0.317 / max(n, 1)):.3f})."
+        ),
+        "",
+        "## The seed sets",
+        "",
+        (
+            "| seeds (with / without variation) | campaigns per condition | commit | date | "
+            "load average at the start (1 / 5 / 15 min) | duration [s] |"
+        ),
+        "|---|---:|---|---|---|---:|",
+        *(_set_row(st) for st in settings["sets"]),
+        "",
+    ]
     names = list(SCORED)
+
+    def rows(sand, fit, pooling):
+        return summary[
+            (summary["sand"] == sand) & (summary["fit"] == fit) & (summary["pooling"] == pooling)
+        ].set_index("name")
+
     for sand in ("on", "off"):
         lines += [
             f"## sand variation {sand}",
@@ -252,14 +309,10 @@ def markdown(summary, settings):
             "|---|---|" + "---:|" * len(names),
         ]
         for tier, pooling in ROUTES:
-            g = summary[
-                (summary["sand"] == sand)
-                & (summary["fit"] == tier)
-                & (summary["pooling"] == pooling)
-            ].set_index("name")
+            g = rows(sand, tier, pooling)
             lines.append(
                 f"| {tier} | {pooling} | "
-                + " | ".join(_cell(g.loc[n]) if n in g.index else "" for n in names)
+                + " | ".join(_cell(g.loc[c]) if c in g.index else "" for c in names)
                 + " |"
             )
         lines.append("")
@@ -271,26 +324,22 @@ def markdown(summary, settings):
     ]
     for sand in ("off", "on"):
         for tier in ("accurate", "fast"):
-            g = summary[
-                (summary["sand"] == sand)
-                & (summary["fit"] == tier)
-                & (summary["pooling"] == "random_effects")
-            ].set_index("name")
+            g = rows(sand, tier, "random_effects")
             lines.append(
                 f"| {sand} | {tier} | "
-                + " | ".join(f"{g.loc[n, 'rms_ratio']:.3f}" if n in g.index else "" for n in names)
+                + " | ".join(f"{g.loc[c, 'rms_ratio']:.3f}" if c in g.index else "" for c in names)
                 + " |"
             )
-    if settings.get("per_set"):
-        w = settings["per_set"]
+    w = settings.get("per_set")
+    if w and w["cells"]:
         lo, hi = w["campaigns_per_set"]
         each = f"{lo}" if lo == hi else f"{lo}–{hi}"
         lines += [
             "",
-            f"## The stored runs one by one ({w['route']})",
+            f"## The seed sets one by one ({w['route']})",
             "",
             (
-                f"Of the {w['cells']} (run, sand, constant) cells ({each} campaigns each), "
+                f"Of the {w['cells']} (set, sand, constant) cells ({each} campaigns each), "
                 f"{w['coverage_outside']} have a coverage outside 0.683 ± {COVERAGE_WINDOW} (a "
                 f"calibrated estimator puts {w['expected_outside']:.1f} there by chance) and "
                 f"{w['rms_z_outside']} an RMS z outside {RMS_Z_WINDOW[0]}–{RMS_Z_WINDOW[1]}."
@@ -305,65 +354,53 @@ def markdown(summary, settings):
     ]
     for tier in ("accurate", "fast"):
         for sand in ("on", "off"):
-            g = summary[
-                (summary["sand"] == sand)
-                & (summary["fit"] == tier)
-                & (summary["pooling"] == "random_effects")
-            ].set_index("name")
+            g = rows(sand, tier, "random_effects")
             lines.append(
                 f"| {tier} | {sand} | "
                 + " | ".join(
-                    f"{g.loc[n, 'mean_spread']:.3g} ({g.loc[n, 'median_spread']:.3g}); true "
-                    f"{g.loc[n, 'spread_truth']:.3g}"
-                    for n in _SPREAD
+                    f"{g.loc[c, 'mean_spread']:.3g} ({g.loc[c, 'median_spread']:.3g}); true "
+                    f"{g.loc[c, 'spread_truth']:.3g}"
+                    for c in _SPREAD
                 )
                 + " |"
             )
     return "\n".join(lines) + "\n"
 
 
-def bench_randeff(
-    n_campaigns=100, out_dir="reports", quick=False, seed=5000, noise=0.15, command=None
-):
-    """Run the bench: `n_campaigns` with sand variation and `n_campaigns` without.
+def run_set(n_campaigns, seed, data_dir, noise=0.15, provenance=None):
+    """Simulate one seed set and store it: ``seed<SEED>.csv`` and ``seed<SEED>.json``.
 
     Parameters
     ----------
     n_campaigns : int
         Campaigns per condition. [1]
-    out_dir : path-like
-        Output folder. [-]
-    quick : bool
-        Write ``bench_randeff_quick.*`` (the smoke test's short run).
     seed : int
-        First seed: campaign i with variation uses seed + i, without it seed + OFF_SEED_OFFSET
-        + i (independent noise in the two conditions; the routes are compared on the same
-        campaigns). [1]
+        The set's seed: campaign i with variation uses seed + i, without it seed +
+        OFF_SEED_OFFSET + i (independent noise in the two conditions; the routes are compared
+        on the same campaigns). [1]
+    data_dir : path-like
+        Folder of the stored sets (created). [-]
     noise : float
         Granular relative scatter. [1]
-    command : str, optional
-        Command line recorded in the JSON.
+    provenance : dict, optional
+        :func:`benchmarks._page.start`'s record of this run (finished and stored with the set).
 
     Returns
     -------
-    dict
-        ``summary`` (pandas.DataFrame), ``paths`` {csv, md, json}.
+    pathlib.Path
+        The set's CSV (one row per campaign, route and constant: :func:`campaign_records`).
 
     Raises
     ------
     OSError
-        When the output cannot be written.
+        When the set cannot be written.
     """
-    import os
-
     import pandas as pd
 
-    from washfit.bench.tiers import machine_info
     from washfit.core import atomic
 
-    t0 = time.perf_counter()
     recs = []
-    work = tempfile.mkdtemp(prefix="washfit-bench-randeff-")
+    work = tempfile.mkdtemp(prefix="washfit-benchmarks-randeff-")
     try:
         for i in range(n_campaigns):
             recs += campaign_records(seed + i, SAND, work, noise)
@@ -371,88 +408,71 @@ def bench_randeff(
             log.info("campaign %d/%d", i + 1, n_campaigns)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    frame = pd.DataFrame(recs)
-    summary = summarize(frame)
-    settings = {
-        "n_campaigns": n_campaigns,
-        "noise": noise,
-        "sand": SAND,
-        "seed": seed,
-        "seed_off": seed + OFF_SEED_OFFSET,
-        "seconds": time.perf_counter() - t0,
-        "load": " ".join(f"{x:.1f}" for x in os.getloadavg()),
-        "command": command,
-        "machine": machine_info(),
-    }
-    out = Path(out_dir)
-    stem = "bench_randeff_quick" if quick else "bench_randeff"
-    paths = {"csv": out / f"{stem}.csv", "md": out / f"{stem}.md", "json": out / f"{stem}.json"}
-    atomic.write_text(paths["csv"], frame.to_csv(index=False))
-    atomic.write_text(paths["md"], markdown(summary, settings))
-    atomic.write_text(
-        paths["json"],
-        json.dumps(
-            {"settings": settings, "summary": json.loads(summary.to_json(orient="records"))},
-            indent=1,
-            default=str,
-        )
-        + "\n",
-    )
-    return {"summary": summary, "paths": paths}
+    data_dir = Path(data_dir)
+    data_dir.mkdir(parents=True, exist_ok=True)
+    csv = data_dir / f"seed{seed}.csv"
+    atomic.write_text(csv, pd.DataFrame(recs).to_csv(index=False))
+    settings = {"n_campaigns": n_campaigns, "noise": noise, "sand": SAND, "seed": seed}
+    prov = _page.finish(provenance) if provenance else None
+    atomic.write_json(csv.with_suffix(".json"), {"settings": settings, "provenance": prov})
+    return csv
 
 
-def pool_tables(csv_paths, out_dir="reports"):
-    """Score stored runs of the bench together: one table over all their campaigns.
+def stored_sets(data_dir):
+    """The stored seed sets' CSVs in `data_dir`, by seed."""
+    paths = Path(data_dir).glob("seed*.csv")
+    found = [(int(m.group(1)), p) for p in paths if (m := re.fullmatch(r"seed(\d+)\.csv", p.name))]
+    return [p for _, p in sorted(found)]
 
-    One run of 100 campaigns places a coverage within ±0.047 (1 sd); pooling independent seed
-    sets narrows it (0.019 over 600).
+
+def pool_tables(csv_paths):
+    """Score stored seed sets together: one table over all their campaigns.
+
+    One set of 100 campaigns places a coverage within ±0.047 (1 sd); pooling independent seed
+    sets narrows it (±0.019 over 600).
 
     Parameters
     ----------
     csv_paths : sequence of path-like
-        ``bench_randeff.csv`` files of :func:`bench_randeff` runs on different seeds. [-]
-    out_dir : path-like
-        Output folder of ``bench_randeff_pooled.{md,json}``. [-]
+        Seed sets of :func:`run_set` (each with its ``.json`` beside it, when there is one). [-]
 
     Returns
     -------
-    dict
-        ``summary`` (pandas.DataFrame, :func:`summarize` over every campaign), ``paths`` {md, json}.
+    (pandas.DataFrame, dict)
+        :func:`summarize` over every campaign, and the settings :func:`markdown` takes.
 
     Raises
     ------
     ConfigError
-        Fewer than one file, a file without the bench's columns, a campaign (seed and sand) in
-        two files (one noise sample counted twice), or unequal numbers of campaigns with and
-        without sand.
+        No file, a file without the study's columns, a campaign (seed and sand) in two files
+        (one noise sample counted twice), mixed noise or sand settings, or unequal numbers of
+        campaigns with and without sand.
     OSError
-        When a file cannot be read or the output cannot be written.
+        When a file cannot be read.
     """
     import pandas as pd
 
-    from washfit.core import atomic
     from washfit.core.errors import ConfigError
 
     if not csv_paths:
-        raise ConfigError("--pool needs at least one bench_randeff.csv")
-    frames, settings = [], []
+        raise ConfigError("no stored seed set to score (run the study without --pool-only)")
+    frames, metas = [], []
     for path in csv_paths:
         f = pd.read_csv(path)
         missing = {"seed", "sand", "fit", "pooling", "name", "z"} - set(f.columns)
         if missing:
             raise ConfigError(
-                f"{path}: not a bench_randeff.csv (no column {', '.join(sorted(missing))})"
+                f"{path}: not a seed set of this study (no column {', '.join(sorted(missing))})"
             )
         frames.append(f)
-        meta = Path(path).with_suffix(".json")
-        settings.append(
-            json.loads(meta.read_text(encoding="utf-8"))["settings"] if meta.exists() else {}
-        )
+        side = Path(path).with_suffix(".json")
+        metas.append(json.loads(side.read_text(encoding="utf-8")) if side.exists() else {})
+    settings = [m.get("settings") or {} for m in metas]
     noises = {s.get("noise") for s in settings} - {None}
     sands = {json.dumps(s.get("sand"), sort_keys=True) for s in settings if s.get("sand")}
     if len(noises) > 1 or len(sands) > 1:
         raise ConfigError(
-            "the files come from benches with different noise or sand settings: "
+            "the seed sets come from runs with different noise or sand settings: "
             f"noise {sorted(noises)}, sand {sorted(sands)}"
         )
     frame = pd.concat(
@@ -463,36 +483,28 @@ def pool_tables(csv_paths, out_dir="reports"):
         seed, sand = owners[owners > 1].index[0]
         raise ConfigError(
             f"campaign seed {seed} (sand {sand}) is in more than one of the files: "
-            "pool runs on different seeds only"
+            "pool seed sets on different seeds only"
         )
     n = frame.groupby("sand")["seed"].nunique()
     if n.nunique() != 1:
         raise ConfigError(f"unequal numbers of campaigns per condition: {n.to_dict()}")
     summary = summarize(frame.drop(columns="_source"))
-    sources = [
-        f"{p} ({f[f['sand'] == 'on']['seed'].nunique()} + {f[f['sand'] == 'off']['seed'].nunique()})"
-        for p, f in zip(csv_paths, frames)
+    sets = [
+        {
+            "file": Path(p).name,
+            "seed": int(f.loc[f["sand"] == "on", "seed"].min()),
+            "n_campaigns": int(f.loc[f["sand"] == "on", "seed"].nunique()),
+            "provenance": m.get("provenance"),
+        }
+        for p, f, m in zip(csv_paths, frames, metas)
     ]
-    settings = {
+    return summary, {
         "n_campaigns": int(n.iloc[0]),
         "noise": noises.pop() if noises else math.nan,
         "sand": json.loads(sands.pop()) if sands else SAND,
-        "sources": sources,
+        "sets": sets,
         "per_set": per_set_windows(frames),
     }
-    out = Path(out_dir)
-    paths = {"md": out / "bench_randeff_pooled.md", "json": out / "bench_randeff_pooled.json"}
-    atomic.write_text(paths["md"], markdown(summary, settings))
-    atomic.write_text(
-        paths["json"],
-        json.dumps(
-            {"settings": settings, "summary": json.loads(summary.to_json(orient="records"))},
-            indent=1,
-            default=str,
-        )
-        + "\n",
-    )
-    return {"summary": summary, "paths": paths}
 
 
 def per_set_windows(frames, fit="accurate", pooling="random_effects"):
@@ -543,16 +555,10 @@ def per_set_windows(frames, fit="accurate", pooling="random_effects"):
     }
 
 
-def register(subparsers):
-    """Add ``washfit bench randeff``."""
-    p = subparsers.add_parser(
-        "randeff",
-        help="coverage of the error bars with and without the sand's run-to-run variation",
-        description="Simulated campaigns with and without run-to-run sand variation, fitted with "
-        "random-effects and weighted pooling: 1-sigma coverage, RMS z and RMS error of "
-        "B0, C0, v0, P, chi, mu, rho; spreads against the truth. Writes "
-        "bench_randeff.{csv,md,json} to --out.",
-    )
+def main(argv=None):
+    """``python -m benchmarks.randeff``: run one seed set, then score every stored set."""
+    p = _page.parser(__doc__, "python -m " + MODULE)
+    _page.add_output_arguments(p, "2 + 2 campaigns")
     p.add_argument(
         "--campaigns",
         type=int,
@@ -560,47 +566,37 @@ def register(subparsers):
         metavar="N",
         help="campaigns per condition (default 100; 2 with --quick)",
     )
+    p.add_argument("--seed", type=int, default=5000, help="the set's first seed (default 5000)")
     p.add_argument(
-        "--quick", action="store_true", help="2 + 2 campaigns; writes bench_randeff_quick.*"
+        "--pool-only",
+        action="store_true",
+        help=f"simulate nothing: score the seed sets stored in {SEEDS.as_posix()}/ of --out",
     )
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("reports"),
-        metavar="DIR",
-        help="output folder (default reports/)",
-    )
-    p.add_argument("--seed", type=int, default=5000, help="first seed (default 5000)")
-    p.add_argument(
-        "--pool",
-        type=Path,
-        nargs="+",
-        metavar="CSV",
-        help="simulate nothing: score stored bench_randeff.csv files of runs on "
-        "different seeds together; writes bench_randeff_pooled.{md,json} to --out",
-    )
-    p.set_defaults(func=run)
+    args = p.parse_args(argv)
+    out = _page.out_folder(args)
+    prov = _page.start(MODULE, argv)
+    if not args.pool_only:
+        n = args.campaigns or (2 if args.quick else 100)
+        if n < 1:
+            from washfit.core.errors import ConfigError
 
-
-def run(args):
-    """Run ``washfit bench randeff`` from parsed arguments; print the Markdown; return 0."""
-    if args.pool:
-        res = pool_tables(args.pool, args.out)
-        print(res["paths"]["md"].read_text(encoding="utf-8"))
-        print("written: " + ", ".join(str(p) for p in res["paths"].values()))
-        return 0
-    n = args.campaigns or (2 if args.quick else 100)
-    if n < 1:
-        from washfit.core.errors import ConfigError
-
-        raise ConfigError(f"--campaigns must be >= 1, got {n}")
-    res = bench_randeff(
-        n,
-        args.out,
-        quick=args.quick,
-        seed=args.seed,
-        command=" ".join(["washfit"] + sys.argv[1:]) if sys.argv else None,
-    )
-    print(res["paths"]["md"].read_text(encoding="utf-8"))
-    print("written: " + ", ".join(str(p) for p in res["paths"].values()))
+            raise ConfigError(f"--campaigns must be >= 1, got {n}")
+        run_set(n, args.seed, out / SEEDS, provenance=prov)
+    summary, settings = pool_tables(stored_sets(out / SEEDS))
+    settings["simulated_seed"] = None if args.pool_only else args.seed
+    record = {
+        "page": NAME,
+        "provenance": _page.finish(prov),
+        "results": {
+            "settings": settings,
+            "summary": json.loads(summary.to_json(orient="records")),
+        },
+    }
+    paths = _page.write_page(out, NAME, TITLE, MODULE, markdown(summary, settings), record)
+    print(paths["md"].read_text(encoding="utf-8"))
+    print("written: " + ", ".join(map(str, paths.values())))
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

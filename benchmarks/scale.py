@@ -1,4 +1,7 @@
-"""``washfit bench scale``: a campaign of a thousand runs and several GB, on two workers.
+"""Scale sweep: a campaign of a thousand runs and several GB, analysed on one and two workers.
+
+Run from the repository's root: ``python -m benchmarks.scale`` (``--quick``: 10 runs of 50 kB,
+sizes 5 and 10, a real LocalCluster). Writes ``reports/scale_sweep.{md,json}``.
 
 Simulates one campaign of ``--runs`` runs (default 1000, about ``--megabytes-per-run`` 3 MB each:
 3 GB of TDMS) into a temporary folder (its free space is checked first; the data are deleted at
@@ -19,9 +22,8 @@ a dask ``LocalCluster`` (``--executor dask``), measuring:
   gives on pure CPU work at that moment (a shared machine caps any speed-up).
 
 Every run of one size must give the same runs.csv on every executor and worker count (its sha256
-is recorded and compared). The report stage is not timed (``washfit bench campaign --with-report``
-times it). ``--quick`` (2 sizes of a few small runs, a real LocalCluster) is the test suite's run.
-Times are printed, never asserted.
+is recorded and compared). The report stage is not timed (``washfit bench campaign
+--with-report`` times it). Times are written down, never asserted.
 """
 
 from __future__ import annotations
@@ -30,13 +32,20 @@ import hashlib
 import math
 import os
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
 
+from benchmarks import _page
 from washfit.bench.campaign import machine_speedup, measured_analyze
 
-__all__ = ["bench_scale", "fit_slope", "register", "run", "scale_config", "simulate_scale_campaign"]
+__all__ = ["bench_scale", "fit_slope", "main", "scale_config", "simulate_scale_campaign"]
+
+#: The page this study writes (reports/NAME.md and .json).
+NAME = "scale_sweep"
+TITLE = "Scale sweep: time and memory of washfit analyze against the campaign's size"
+MODULE = "benchmarks.scale"
 
 #: Runs of one block of the design: imposed_flat at four omega / omega_c, one rippled_horizontal.
 BLOCK = 5
@@ -184,7 +193,7 @@ def _check_space(tmp, n_runs, megabytes_per_run):
     free = shutil.disk_usage(tmp).free
     if free < need:
         raise SystemExit(
-            f"washfit bench scale: {tmp} has {free / 1e9:.1f} GB free; "
+            f"benchmarks.scale: {tmp} has {free / 1e9:.1f} GB free; "
             f"{n_runs} runs of {megabytes_per_run} MB need {need / 1e9:.1f} GB "
             "(use --tmp DIR, fewer --runs or a smaller --megabytes-per-run)"
         )
@@ -233,7 +242,8 @@ def _analyze(folder, out, executor, workers):
 def _print_measure(n, rec):
     print(
         f"  {n:5d} runs  {rec['executor']:9s} x{rec['workers']}  wall {rec['wall_s']:7.2f} s  "
-        f"per-run stage {rec['runs_stage_s']:7.2f} s  serial {100 * rec['serial_fraction']:4.1f} %  "
+        f"per-run stage {rec['runs_stage_s']:7.2f} s  "
+        f"serial {100 * rec['serial_fraction']:4.1f} %  "
         f"main RSS {rec['peak_rss_main_mb']:5.0f} MB  load {rec['load_before']:.1f}",
         flush=True,
     )
@@ -350,14 +360,14 @@ def summarize(res):
 
 
 def markdown(res, meta):
-    """The bench's Markdown page (reports/bench_scale.md).
+    """The page's body: a row per size and executor, then slopes, fits, memory and speed-ups.
 
     Parameters
     ----------
     res : dict
         :func:`bench_scale`'s result. [-]
     meta : dict
-        ``runs``, ``bytes``, ``megabytes_per_run``, ``simulate_s``, ``cpus``, ``commit``. [-]
+        The campaign: ``runs``, ``bytes``, ``megabytes_per_run``, ``simulate_s``, ``cpus``. [-]
 
     Returns
     -------
@@ -365,18 +375,17 @@ def markdown(res, meta):
     """
     sm, w = res["summary"], res["workers"]
     lines = [
-        "# washfit bench scale",
-        "",
         (
             f"A simulated campaign of {meta['runs']} runs, {meta['bytes'] / 1e9:.2f} GB of TDMS "
             f"(~{meta['megabytes_per_run']} MB a run; {_origin(meta)}), analysed with `washfit "
-            f"analyze --tier fast --no-report` in a fresh process per measurement, on {meta['cpus']} CPUs shared with other work (load average beside each "
-            f"row); commit {meta.get('commit') or '?'}. Serial = wall time outside the per-run stage."
+            "analyze --tier fast --no-report` in a fresh process per measurement, on "
+            f"{meta['cpus']} CPUs (load average beside each row). Serial = wall time outside the "
+            "per-run stage."
         ),
         "",
         (
-            "| runs | GB | executor | workers | wall [s] | per-run stage [s] | serial [s] | serial [%] "
-            "| main peak RSS [MB] | largest worker [MB] | load |"
+            "| runs | GB | executor | workers | wall [s] | per-run stage [s] | serial [s] | "
+            "serial [%] | main peak RSS [MB] | largest worker [MB] | load |"
         ),
         "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
@@ -406,7 +415,8 @@ def markdown(res, meta):
         lines.append(
             f"| {ex} | {e['slope_wall']:.3f} | {upper} | {e['slope_runs_stage']:.3f} | "
             f"{e['fixed_s']:.1f} s + {e['s_per_gb']:.1f} s/GB | "
-            f"{e['rss_growth_mb_per_1000_runs']:+.0f} MB | {100 * e['serial_fraction'][-1]:.1f} % | "
+            f"{e['rss_growth_mb_per_1000_runs']:+.0f} MB | "
+            f"{100 * e['serial_fraction'][-1]:.1f} % | "
             f"{e['speedup_wall']:.2f}x ({e['speedup_runs_stage']:.2f}x) |"
         )
     calib = res["machine_speedup"]
@@ -447,13 +457,9 @@ def _stage_line(res):
     return "; ".join(parts)
 
 
-def register(subparsers):
-    """Add ``washfit bench scale``."""
-    p = subparsers.add_parser(
-        "scale",
-        help="a 1000-run, several-GB campaign on 2 workers: time, memory, serial part",
-        description=__doc__.split("\n\n")[0],
-    )
+def _parser():
+    p = _page.parser(__doc__, "python -m " + MODULE)
+    _page.add_output_arguments(p, "10 runs of 50 kB, sizes 5 and 10")
     p.add_argument("--runs", type=int, default=None, help="runs to simulate (default 1000)")
     p.add_argument(
         "--sizes",
@@ -495,26 +501,14 @@ def register(subparsers):
         help="simulate the campaign into DIR and keep it (reused when it holds runs)",
     )
     p.add_argument(
-        "--quick",
-        action="store_true",
-        help="10 runs of 50 kB, sizes 5 and 10; writes bench_scale_quick.*",
-    )
-    p.add_argument(
         "--from-json",
         type=Path,
         default=None,
         metavar="FILE",
-        help="recompute the summary and rewrite the pages from a JSON this bench wrote "
-        "(no measurement)",
+        help="measure nothing: recompute the summary and draw the page again from a JSON this "
+        "study wrote",
     )
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("reports"),
-        metavar="DIR",
-        help="folder of bench_scale.{json,md} (default reports/)",
-    )
-    p.set_defaults(func=run)
+    return p
 
 
 def _settings(args):
@@ -524,26 +518,23 @@ def _settings(args):
     mb = args.megabytes_per_run or (QUICK["megabytes_per_run"] if q else 3.0)
     if max(sizes) > runs or min(sizes) < 1 or len(set(sizes)) < 2:
         raise SystemExit(
-            f"washfit bench scale: --sizes {sizes} must be two or more distinct "
+            f"benchmarks.scale: --sizes {sizes} must be two or more distinct "
             f"sizes between 1 and --runs {runs}"
         )
     return runs, sizes, mb
 
 
-def run(args):
-    """Run the benchmark; print its table; write bench_scale[_quick].{json,md}; return 0."""
-    from washfit.core.atomic import write_json, write_text
-
+def main(argv=None):
+    """``python -m benchmarks.scale``: run the sweep (or redraw its page); print the page."""
+    args = _parser().parse_args(argv)
     if args.from_json is not None:
-        import json
-
-        res = json.loads(args.from_json.read_text())
-        res["summary"] = summarize(res)
-        meta = res["campaign"]
+        record = _page.read_record(args.from_json)
+        record["results"]["summary"] = summarize(record["results"])
     else:
         runs, sizes, mb = _settings(args)
+        prov = _page.start(MODULE, argv)
         base = args.tmp or Path(tempfile.gettempdir())
-        with tempfile.TemporaryDirectory(prefix="washfit-bench-scale-", dir=base) as tmp:
+        with tempfile.TemporaryDirectory(prefix="washfit-benchmarks-scale-", dir=base) as tmp:
             tmp = Path(tmp)
             files, meta = _campaign(args.keep or tmp / "campaign", runs, mb, kept=bool(args.keep))
             res = bench_scale(
@@ -555,12 +546,13 @@ def run(args):
                 calibrate=300_000 if args.quick else 3_000_000,
             )
         res["campaign"] = meta
-    stem = "bench_scale_quick" if args.quick else "bench_scale"
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_json(args.out / f"{stem}.json", res)
-    md = markdown(res, meta)
-    write_text(args.out / f"{stem}.md", md)
-    print("\n" + md + f"\nwritten: {args.out / (stem + '.json')}, {args.out / (stem + '.md')}")
+        record = {"page": NAME, "provenance": _page.finish(prov), "results": res}
+    res = record["results"]
+    paths = _page.write_page(
+        _page.out_folder(args), NAME, TITLE, MODULE, markdown(res, res["campaign"]), record
+    )
+    print("\n" + paths["md"].read_text(encoding="utf-8"))
+    print("written: " + ", ".join(map(str, paths.values())))
     return 0
 
 
@@ -587,7 +579,6 @@ def _campaign(folder, runs, mb, kept=False):
         "simulated": simulated,
         "kept": kept,
         "cpus": os.cpu_count(),
-        "commit": _commit(),
     }
     print(
         f"campaign: {len(files)} runs, {meta['bytes'] / 1e9:.2f} GB ({meta['simulate_s']:.0f} s "
@@ -602,15 +593,5 @@ def _sim_progress(i, n, run_id):
         print(f"  simulated {i}/{n} ({run_id})", flush=True)
 
 
-def _commit():
-    # The commit the bench ran on (None outside a git checkout).
-    import subprocess
-
-    root = Path(__file__).resolve().parents[2]
-    proc = subprocess.run(
-        ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    return proc.stdout.strip() or None
+if __name__ == "__main__":
+    sys.exit(main())

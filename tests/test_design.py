@@ -223,9 +223,9 @@ def test_missing_constant_is_named():
 @pytest.mark.slow
 def test_predicted_stderr_matches_the_realised_rms_error():
     # 40 table-level campaigns of the paper's design + 12 runs designed for v_c (the bench's
-    # route; 200 campaigns and both targets in `washfit bench design`): the RMS error over 40
-    # campaigns has ~11 % sampling error, so 0.75-1.3 is about a ±2.5 sigma band
-    from washfit.bench.design import one_campaign
+    # route; 200 campaigns and both targets in `python -m benchmarks.design`): the RMS error over
+    # 40 campaigns has ~11 % sampling error, so 0.75-1.3 is about a ±2.5 sigma band
+    from benchmarks.design import one_campaign
 
     rng = np.random.default_rng(123)
     base = paper_design(truth=PAPER_TRUTH)

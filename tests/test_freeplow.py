@@ -134,10 +134,10 @@ def test_angle_sensor_alone():
 def test_stderr_is_calibrated_over_simulated_runs(tmp_path):
     """24 simulated free_growth runs (m = 0.25 kg, v = 1.2 m/s, j = 24, the example's sensors):
     RMS of (sigma - exact discrete growth) / stderr within 0.6-1.5 (the bench over 240 runs and
-    8 cases: reports/bench_growth.md)."""
-    from washfit.bench.growth import _config, trial
+    8 cases: reports/free_growth_coverage.md)."""
+    from benchmarks.growth import free_growth_config, trial
 
-    cfg = _config(1.2, 24, 0.0, 1e-3)
+    cfg = free_growth_config(1.2, 24, 0.0, 1e-3)
     z = []
     for seed in range(24):
         r = trial(cfg, 700 + seed, tmp_path)

@@ -9,7 +9,7 @@ import jsonschema
 import pandas as pd
 import pytest
 
-from washfit.bench.growth import mode_critical_velocity
+from benchmarks.ladder import mode_critical_velocity
 from washfit.free import freeruns
 from washfit.simulate import load_config, simulate_campaign
 

@@ -1,5 +1,6 @@
-"""Smoke test of ``washfit bench --quick`` (= ``washfit bench tiers --quick``): the table's columns, finite errors, constants
-near the simulator's truth. No timing assertions (speed is measured by the bench, not tested)."""
+"""Smoke test of ``washfit bench --quick`` (= ``washfit bench tiers --quick``): the table's
+columns, finite errors, constants near the simulator's truth. No timing assertions (speed is
+measured by the bench, not tested)."""
 
 from __future__ import annotations
 

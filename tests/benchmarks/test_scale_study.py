@@ -1,6 +1,6 @@
-"""washfit bench scale --quick: a real LocalCluster and process pool on 5 and 10 small runs.
+"""python -m benchmarks.scale --quick: a real LocalCluster and process pool on 5 and 10 small runs.
 
-The full bench (1000 runs, several GB) is run by hand: reports/bench_scale.md.
+The full sweep (1000 runs, several GB) is run by hand: reports/scale_sweep.md.
 """
 
 import json
@@ -8,15 +8,14 @@ import math
 
 import pytest
 
-from washfit.bench import scale
-from washfit.cli import main
+from benchmarks import scale
 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("scale")
-    assert main(["bench", "scale", "--quick", "--out", str(out), "--tmp", str(out)]) == 0
-    return out, json.loads((out / "bench_scale_quick.json").read_text())
+    assert scale.main(["--quick", "--out", str(out), "--tmp", str(out)]) == 0
+    return out, json.loads((out / "scale_sweep.json").read_text())["results"]
 
 
 def test_every_size_and_executor_analysed_every_run_alike(quick):
@@ -50,10 +49,11 @@ def test_times_add_up_and_fractions_are_fractions(quick):
 
 def test_markdown_page_and_disk_guard(quick, tmp_path):
     out, _ = quick
-    md = (out / "bench_scale_quick.md").read_text()
+    md = (out / "scale_sweep.md").read_text()
     # a row per size, the 1-worker row and the summary row
     assert "| executor | log-log slope" in md and md.count("| dask |") == 4
-    assert not any(p.name.startswith("washfit-bench-scale-") for p in out.iterdir())  # data gone
+    assert not any(p.name.startswith("washfit-benchmarks-scale-") for p in out.iterdir())
+    assert sorted(p.name for p in out.iterdir()) == ["scale_sweep.json", "scale_sweep.md"]
     with pytest.raises(SystemExit, match="GB free"):
         scale._check_space(tmp_path, 10**9, 1.0)
 
@@ -64,21 +64,9 @@ def test_slope_of_a_power_law():
         scale.fit_slope([1, 1], [1, 2])
 
 
-def test_pages_rewritten_from_the_json_are_the_bench_own(quick, tmp_path):
+def test_pages_rewritten_from_the_json_are_the_study_own(quick, tmp_path):
     out, _ = quick
-    assert (
-        main(
-            [
-                "bench",
-                "scale",
-                "--quick",
-                "--from-json",
-                str(out / "bench_scale_quick.json"),
-                "--out",
-                str(tmp_path),
-            ]
-        )
-        == 0
-    )
-    for name in ("bench_scale_quick.md", "bench_scale_quick.json"):
+    args = ["--from-json", str(out / "scale_sweep.json"), "--out", str(tmp_path)]
+    assert scale.main(args) == 0
+    for name in ("scale_sweep.md", "scale_sweep.json"):
         assert (tmp_path / name).read_text() == (out / name).read_text()

@@ -312,7 +312,13 @@ def run(args):
     RuntimeError
         When a child process fails.
     """
-    from washfit.bench.growth import _write
+    from washfit.core.atomic import write_json, write_text
 
     r = bench(args.campaign, args.repeat)
-    return _write(args.out, "bench_report", r, markdown(r))
+    text = markdown(r)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "bench_report.json", r)
+    write_text(out / "bench_report.md", text)
+    print(text)
+    return 0
