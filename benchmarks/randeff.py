@@ -233,7 +233,12 @@ def _set_row(st):
     commit = (p.get("commit") or "not recorded")[:12]
     if p.get("dirty"):
         commit += " (uncommitted changes)"
-    load = " / ".join(f"{x:.1f}" for x in p["load_start"]) if p.get("load_start") else "–"
+    if p.get("load_start"):
+        load = " / ".join(f"{x:.1f}" for x in p["load_start"]) + " at the start"
+    elif p.get("load_end"):
+        load = " / ".join(f"{x:.1f}" for x in p["load_end"]) + " at the end"
+    else:
+        load = "–"
     secs = _page.num(p.get("seconds"), ".0f")
     return (
         f"| {st['seed']} / {st['seed'] + OFF_SEED_OFFSET} | {st['n_campaigns']} | {commit} | "
@@ -288,12 +293,19 @@ def markdown(summary, settings):
         "",
         (
             "| seeds (with / without variation) | campaigns per condition | commit | date | "
-            "load average at the start (1 / 5 / 15 min) | duration [s] |"
+            "load average (1 / 5 / 15 min) | duration [s] |"
         ),
         "|---|---:|---|---|---|---:|",
         *(_set_row(st) for st in settings["sets"]),
         "",
     ]
+    notes = [
+        f"- seed {st['seed']}: {st['provenance']['note']}"
+        for st in settings["sets"]
+        if (st.get("provenance") or {}).get("note")
+    ]
+    if notes:
+        lines += notes + [""]
     names = list(SCORED)
 
     def rows(sand, fit, pooling):
