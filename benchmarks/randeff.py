@@ -440,8 +440,8 @@ def stored_sets(data_dir):
 def pool_tables(csv_paths):
     """Score stored seed sets together: one table over all their campaigns.
 
-    One set of 100 campaigns places a coverage within ±0.047 (1 sd); pooling independent seed
-    sets narrows it (±0.019 over 600).
+    A coverage over n campaigns has the binomial standard deviation √(0.683 · 0.317 / n):
+    pooling independent seed sets narrows it.
 
     Parameters
     ----------

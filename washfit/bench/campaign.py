@@ -519,7 +519,10 @@ def _peak_rss_all(folder, files, tmp, workers, par):
 
 
 def _bare_reads(files, rows, repeat):
-    """The bare read with each serial tier's imports, and with every library: {label: (s, imports)}."""
+    """The bare read with each serial tier's imports, and with every library.
+
+    Returns ``{label: (seconds, imports)}``.
+    """
     out = {}
     for label, imports in (
         ("fast", rows[("fast", "serial")][3]),
@@ -596,28 +599,62 @@ def _print_summary(
     lines = [
         "| measurement | wall [s] | per-run stage [s] |",
         "|---|---:|---:|",
-        f"| bare process: the fast tier's imports + read every file | {bare['fast'][0]:.2f} | |",
-        f"| bare process: the accurate tier's imports + read every file | {bare['accurate'][0]:.2f} | |",
-        f"| bare process: every library washfit may load + read every file | {bare['all'][0]:.2f} | |",
     ]
+    for label, key in (
+        ("the fast tier's imports", "fast"),
+        ("the accurate tier's imports", "accurate"),
+        ("every library washfit may load", "all"),
+    ):
+        lines.append(f"| bare process: {label} + read every file | {bare[key][0]:.2f} | |")
     for (t, l), v in rows.items():
         lines.append(f"| analyze --tier {t} --no-report, {l} | {v[0]:.2f} | {v[1]:.2f} |")
-    print(
-        "\n"
-        + "\n".join(lines)
-        + f"""
+    imp = res["imported"]
 
-{n_files} runs, {size:.1f} MB, {os.cpu_count()} CPUs, load average {load_before[0]:.2f} before, {load_after[0]:.2f} after
-fast / bare read with its imports: {res["fast_over_bare_wall"]:.2f}x whole command, {res["fast_runs_stage_over_bare"]:.2f}x per-run stage alone   (target <= 1.5x)
-accurate / bare read with its imports: {res["accurate_over_bare_wall"]:.2f}x whole command   (target <= 2.5x)
-against the bare read with every library: fast {res["over_bare_all_libraries_wall"]["fast"]:.2f}x, accurate {res["over_bare_all_libraries_wall"]["accurate"]:.2f}x
-imported by analyze and not by its bare read: fast {" ".join(res["imported"]["fast"]["only_in_analyze"]) or "-"}; accurate {" ".join(res["imported"]["accurate"]["only_in_analyze"]) or "-"}; by the bare reads only: fast {" ".join(res["imported"]["fast"]["only_in_bare_read"]) or "-"}; accurate {" ".join(res["imported"]["accurate"]["only_in_bare_read"]) or "-"}
-the machine's own speed-up with {workers} processes on pure CPU work: {calib[0]:.2f}x before, {calib[1]:.2f}x after
-speed-up with {workers} workers: fast {res["speedup_fast_wall"]:.2f}x whole command ({res["speedup_fast_runs_stage"]:.2f}x per-run stage); accurate {res["speedup_accurate_wall"]:.2f}x ({res["speedup_accurate_runs_stage"]:.2f}x)   (target >= 1.6x)
-accurate tier's extra cost: {res["accurate_extra_s"]:.2f} s ({res["accurate_over_fast_wall"]:.2f}x the fast tier), serial
-peak RSS (fast tier; largest run file {res["largest_run_mb"]:.1f} MB): """
-        + "; ".join(f"{k}: main {v[0]:.0f} MB, worker {v[1]:.0f} MB" for k, v in rss.items())
-        + """
-"""
-        + (f"report stage (HTML + PDF): {report_s:.2f} s\n" if report_s is not None else "")
-    )
+    def names(tier, key):
+        return " ".join(imp[tier][key]) or "-"
+
+    every = res["over_bare_all_libraries_wall"]
+    lines += [
+        "",
+        (
+            f"{n_files} runs, {size:.1f} MB, {os.cpu_count()} CPUs, load average "
+            f"{load_before[0]:.2f} before, {load_after[0]:.2f} after"
+        ),
+        (
+            f"fast / bare read with its imports: {res['fast_over_bare_wall']:.2f}x whole command, "
+            f"{res['fast_runs_stage_over_bare']:.2f}x per-run stage alone   (target <= 1.5x)"
+        ),
+        (
+            f"accurate / bare read with its imports: {res['accurate_over_bare_wall']:.2f}x whole "
+            "command   (target <= 2.5x)"
+        ),
+        (
+            f"against the bare read with every library: fast {every['fast']:.2f}x, accurate "
+            f"{every['accurate']:.2f}x"
+        ),
+        (
+            f"imported by analyze and not by its bare read: fast {names('fast', 'only_in_analyze')}"
+            f"; accurate {names('accurate', 'only_in_analyze')}; by the bare reads only: fast "
+            f"{names('fast', 'only_in_bare_read')}; accurate "
+            f"{names('accurate', 'only_in_bare_read')}"
+        ),
+        (
+            f"the machine's own speed-up with {workers} processes on pure CPU work: "
+            f"{calib[0]:.2f}x before, {calib[1]:.2f}x after"
+        ),
+        (
+            f"speed-up with {workers} workers: fast {res['speedup_fast_wall']:.2f}x whole command "
+            f"({res['speedup_fast_runs_stage']:.2f}x per-run stage); accurate "
+            f"{res['speedup_accurate_wall']:.2f}x ({res['speedup_accurate_runs_stage']:.2f}x)   "
+            "(target >= 1.6x)"
+        ),
+        (
+            f"accurate tier's extra cost: {res['accurate_extra_s']:.2f} s "
+            f"({res['accurate_over_fast_wall']:.2f}x the fast tier), serial"
+        ),
+        f"peak RSS (fast tier; largest run file {res['largest_run_mb']:.1f} MB): "
+        + "; ".join(f"{k}: main {v[0]:.0f} MB, worker {v[1]:.0f} MB" for k, v in rss.items()),
+    ]
+    if report_s is not None:
+        lines.append(f"report stage (HTML + PDF): {report_s:.2f} s")
+    print("\n" + "\n".join(lines) + "\n")

@@ -107,7 +107,8 @@ def run(args):
     r = bench(args.scans, args.points, args.repeat)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
-        f"{r['scans']} scans of {r['points']} points ({r['bytes'] / 1e6:.1f} MB of text), load {load:.2f}:"
+        f"{r['scans']} scans of {r['points']} points ({r['bytes'] / 1e6:.1f} MB of text), "
+        f"load {load:.2f}:"
     )
     print(f"  read + analyse scans and series: {r['analyse_seconds']:.2f} s (target <= 2 s)")
     print(f"  whole command without the report: {r['command_seconds']:.2f} s")

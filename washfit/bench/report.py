@@ -16,9 +16,9 @@ example campaign (or ``--campaign``):
    the report's PDF does), with TrueType (Type 42) fonts as the report has them and with Type 3
    fonts.
 
-The reports built with and without workers are checked to be the same bytes. The medians over ``--repeat``
-are reported with the machine's load average; on a shared machine wall times depend on the
-load, CPU times less so. Times are printed, never asserted.
+The reports built with and without workers are checked to be the same bytes. The medians over
+``--repeat`` are reported with the machine's load average; on a shared machine wall times depend
+on the load, CPU times less so. Times are printed, never asserted.
 
 Results: ``reports/bench_report.json`` and ``reports/bench_report.md``.
 """
@@ -184,10 +184,11 @@ def bench(campaign=EXAMPLE, repeat=3):
         for i in range(int(repeat)):
             order = ["worker", "serial"] if i % 2 == 0 else ["serial", "worker"]
             recs.append(_child(_DRIVER, campaign, out, json.dumps(order)))
+            last = recs[-1]
             print(
-                f"repeat {i + 1}: analysis {recs[-1]['analysis']['wall']:.1f} s, report imports "
-                f"{recs[-1]['report_imports']['wall']:.1f} s + build {recs[-1]['worker']['wall']:.1f} s "
-                f"with a worker, {recs[-1]['serial']['wall']:.1f} s without",
+                f"repeat {i + 1}: analysis {last['analysis']['wall']:.1f} s, report imports "
+                f"{last['report_imports']['wall']:.1f} s + build {last['worker']['wall']:.1f} s "
+                f"with a worker, {last['serial']['wall']:.1f} s without",
                 file=sys.stderr,
             )
         parts = _child(_PARTS, out)
@@ -266,7 +267,8 @@ def markdown(r):
         ),
         "",
         (
-            f"Report over analysis, no worker: wall {r['serial_report_over_analysis_wall']:.2f}×, CPU "
+            "Report over analysis, no worker: wall "
+            f"{r['serial_report_over_analysis_wall']:.2f}×, CPU "
             f"{r['serial_report_over_analysis_cpu']:.2f}×; one worker: wall "
             f"{r['worker_report_over_analysis_wall']:.2f}×, CPU of the main process "
             f"{r['worker_report_over_analysis_cpu']:.2f}×. At that load the default started "

@@ -184,13 +184,14 @@ def run(args):
     rows = step_trade(repeat=args.repeat)
     print("\nstep vs accuracy: mean per-lap sigma (laps 4-30) - exact delay-system sigma")
     print(
-        f"{'m':>5} {'v':>4} {'j':>3} {'method':>6} {'rate Hz':>8} {'omega dt':>9} {'err vs exact':>13} "
-        f"{'err vs paper':>13} {'ms':>7}"
+        f"{'m':>5} {'v':>4} {'j':>3} {'method':>6} {'rate Hz':>8} {'omega dt':>9} "
+        f"{'err vs exact':>13} {'err vs paper':>13} {'ms':>7}"
     )
     for r in rows:
         print(
-            f"{r['plow_mass']:5.2f} {r['velocity']:4.1f} {r['mode']:3d} {r['method']:>6} {r['rate']:8.0f} "
-            f"{r['omega_dt']:9.4f} {r['err_delay']:13.2e} {r['err_paper']:13.2e} {r['seconds'] * 1e3:7.2f}"
+            f"{r['plow_mass']:5.2f} {r['velocity']:4.1f} {r['mode']:3d} {r['method']:>6} "
+            f"{r['rate']:8.0f} {r['omega_dt']:9.4f} {r['err_delay']:13.2e} "
+            f"{r['err_paper']:13.2e} {r['seconds'] * 1e3:7.2f}"
         )
     print(
         "\nfoh: error ~ -(omega dt)^2/12 per lap (the linear interpolation of each lap's input);"

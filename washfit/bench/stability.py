@@ -64,6 +64,7 @@ def run(args):
     )
     print(f"v_c vs scipy brentq: max relative difference {r['v_c_max_rel_diff_vs_brentq']:.1e}")
     print(
-        f"fastest mode (grid + bounded optimiser): {r['fastest_mode_seconds_per_case'] * 1e3:.2f} ms per (m, v)"
+        "fastest mode (grid + bounded optimiser): "
+        f"{r['fastest_mode_seconds_per_case'] * 1e3:.2f} ms per (m, v)"
     )
     return 0

@@ -4,9 +4,10 @@ On synthetic campaigns from :func:`washfit.simulate.simulate_campaign` (seeds fi
 granular noise levels, a compact version of ``synthetic_data/example_campaign.toml``: H groups at
 three velocities and three plowed masses, a G group), every run is read with
 :func:`washfit.io.read_run` and analysed with :func:`washfit.demod.transfer.analyze_run` at each
-demodulation tier, and each resulting runs table is fitted with :func:`washfit.laws.fit.fit_campaign`
-at each fit tier; v_c at one plow mass comes from :func:`washfit.model.stability.stability_report`.
-That gives four routes, (demod fast | accurate) x (fit fast | accurate):
+demodulation tier, and each resulting runs table is fitted with
+:func:`washfit.laws.fit.fit_campaign` at each fit tier; v_c at one plow mass comes from
+:func:`washfit.model.stability.stability_report`. That gives four routes, (demod fast |
+accurate) x (fit fast | accurate):
 
 ========================  =========================================================
 route                     what it is
@@ -37,8 +38,9 @@ measured and written down (with the machine: CPUs, CPU model, load, versions), n
 Outputs (in ``--out``, default ``reports/``): ``bench_tiers.csv`` (one row per noise level, route
 and constant), ``bench_tiers_campaigns.csv`` (one row per campaign and route: estimates, errors,
 truth, bounds, times), ``bench_tiers.md`` (the tables), ``bench_tiers.png`` (error against time,
-one point per route and noise level), ``bench_tiers.json`` (settings, machine, scaling, table). ``--quick`` writes ``bench_tiers_quick.*`` instead, so that a quick look never
-overwrites the full run's results.
+one point per route and noise level), ``bench_tiers.json`` (settings, machine, scaling, table).
+``--quick`` writes ``bench_tiers_quick.*`` instead, so that a quick look never overwrites the full
+run's results.
 """
 
 from __future__ import annotations
@@ -719,7 +721,7 @@ def _scaling_runs(workdir, run_scales, repeat, seed):
 
 
 def _speedup(workdir, speedup_scale, speedup_rate, workers, repeat, seed, quiet_wait):
-    """Serial against `workers` processes: wall time of analyze_campaign and of its per-run stage."""
+    """Serial against `workers` processes: wall time of analyze_campaign and its per-run stage."""
     import shutil
 
     from washfit.campaign import analyze_campaign
@@ -872,16 +874,15 @@ def _md_intro(w, settings):
         w(
             f"{settings.get('n_campaigns', '?')} simulated campaigns per noise level "
             f"({settings.get('n_runs', '?')} runs each: {settings.get('design', '')}); "
-            f"seeds {settings.get('seeds', '')}; noise = the granular relative scatter of each run's H "
-            "(the paper's level is 0.15). v_c at m = "
+            f"seeds {settings.get('seeds', '')}; noise = the granular relative scatter of each "
+            "run's H (the paper's level is 0.15). v_c at m = "
             f"{PLOW_MASS} kg. Errors against the simulator's truth; CRB = Cramér–Rao bound of the "
             "design at the truth (1 = efficient); coverage = fraction of campaigns whose reported "
             "±1σ interval holds the truth (0.68 when calibrated).\n\n"
         )
         if settings.get("command"):
-            w(
-                f"Command: `{settings['command']}` ({settings.get('elapsed_s', 0) / 60:.1f} min).\n\n"
-            )
+            minutes = settings.get("elapsed_s", 0) / 60
+            w(f"Command: `{settings['command']}` ({minutes:.1f} min).\n\n")
 
 
 def _md_speed(w, table):
@@ -961,8 +962,8 @@ def _md_scaling(w, scale):
         s = scale["samples_slope"]
         s2 = scale.get("samples_slope_large", {})
         w(
-            f"Time of one imposed_flat run against its samples (best of the repeats): log-log slope "
-            f"read {_fmt(s['read'], '.2f')}, fast {_fmt(s['fast'], '.2f')}, accurate "
+            "Time of one imposed_flat run against its samples (best of the repeats): log-log "
+            f"slope read {_fmt(s['read'], '.2f')}, fast {_fmt(s['fast'], '.2f')}, accurate "
             f"{_fmt(s['accurate'], '.2f')} over all sizes; over the three largest: read "
             f"{_fmt(s2.get('read'), '.2f')}, fast {_fmt(s2.get('fast'), '.2f')}, accurate "
             f"{_fmt(s2.get('accurate'), '.2f')} (fixed per-run costs flatten the small end).\n\n"
@@ -971,13 +972,14 @@ def _md_scaling(w, scale):
         )
         for r in scale["samples"]:
             w(
-                f"| {r['n_samples']} | {r['read_s']:.4f} | {r['fast_s']:.4f} | {r['accurate_s']:.4f} |\n"
+                f"| {r['n_samples']} | {r['read_s']:.4f} | {r['fast_s']:.4f} | "
+                f"{r['accurate_s']:.4f} |\n"
             )
     if scale.get("runs"):
         s = scale["runs_slope"]
         w(
-            f"\nTime of a campaign (read + demodulation + fit) against its runs: log-log slope fast "
-            f"{_fmt(s['fast'], '.2f')}, accurate {_fmt(s['accurate'], '.2f')}.\n\n"
+            "\nTime of a campaign (read + demodulation + fit) against its runs: log-log slope "
+            f"fast {_fmt(s['fast'], '.2f')}, accurate {_fmt(s['accurate'], '.2f')}.\n\n"
             "| runs | fast [s] | accurate [s] |\n|---:|---:|---:|\n"
         )
         for r in scale["runs"]:
@@ -990,13 +992,13 @@ def _md_scaling(w, scale):
             else ""
         )
         w(
-            f"\n`washfit analyze --tier {sp['tier']}` on {sp['n_runs']} runs at {sp['sample_rate']:.0f} Hz "
-            f"(best of {sp.get('repeat', 1)}, alternated{waited}; 1-min load average before each pair "
-            f"{sp.get('load_average')}): serial {sp['serial_wall_s']:.2f} s "
-            f"(per-run stage {sp['serial_runs_stage_s']:.2f} s), "
+            f"\n`washfit analyze --tier {sp['tier']}` on {sp['n_runs']} runs at "
+            f"{sp['sample_rate']:.0f} Hz (best of {sp.get('repeat', 1)}, alternated{waited}; "
+            f"1-min load average before each pair {sp.get('load_average')}): serial "
+            f"{sp['serial_wall_s']:.2f} s (per-run stage {sp['serial_runs_stage_s']:.2f} s), "
             f"{sp['workers']} worker processes {sp['parallel_wall_s']:.2f} s "
-            f"({sp['parallel_runs_stage_s']:.2f} s): speed-up {sp['speedup_wall']:.2f}× whole call, "
-            f"{sp['speedup_runs_stage']:.2f}× per-run stage.\n"
+            f"({sp['parallel_runs_stage_s']:.2f} s): speed-up {sp['speedup_wall']:.2f}× whole "
+            f"call, {sp['speedup_runs_stage']:.2f}× per-run stage.\n"
         )
 
 
@@ -1202,7 +1204,7 @@ def bench_tiers(
 
 
 def _all_campaigns(n_campaigns, noise_levels, seed, tmp, memory_campaigns, progress):
-    """Every campaign's route records, and the seeds used (campaign i of noise j: seed + 100 j + i)."""
+    """Every campaign's route records, and the seeds (campaign i of noise j: seed + 100 j + i)."""
     records, seeds = [], []
     for j, noise in enumerate(noise_levels):
         for i in range(n_campaigns):
@@ -1276,17 +1278,16 @@ def register(subparsers):
     p = subparsers.add_parser(
         "tiers",
         help="every tier and route against known truth: time, memory, error, CRB, coverage",
-        description="Speed against accuracy of every tier and route (demodulation fast|accurate x fit "
-        "fast|accurate) on simulated campaigns with known truth: wall time and peak memory "
-        "per campaign, RMS error and bias of B0, C0, v0, chi, mu, rho and v_c, RMS error "
-        "over the Cramer-Rao bound, coverage of the 1-sigma intervals; scaling with samples "
-        "and runs, speed-up of 2 workers. Writes bench_tiers.{csv,md,png,json} to --out.",
+        description="Speed against accuracy of every tier and route (demodulation "
+        "fast|accurate x fit fast|accurate) on simulated campaigns with known truth: wall time "
+        "and peak memory per campaign, RMS error and bias of B0, C0, v0, chi, mu, rho and v_c, "
+        "RMS error over the Cramer-Rao bound, coverage of the 1-sigma intervals; scaling with "
+        "samples and runs, speed-up of 2 workers. Writes bench_tiers.{csv,md,png,json} to --out.",
     )
     p.add_argument(
         "--quick",
         action="store_true",
-        help="3 campaigns at one noise level, small scaling study (< 2 min); "
-        "writes bench_tiers_quick.*",
+        help="3 campaigns at one noise level and a small scaling study; writes bench_tiers_quick.*",
     )
     p.add_argument(
         "--out",
