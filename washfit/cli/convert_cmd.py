@@ -1,4 +1,4 @@
-"""``washfit convert RUN... --out DIR``: raw runs to canonical netCDF (written atomically)."""
+"""``washfit convert RUN [RUN ...] --out DIR``: raw runs to canonical netCDF, written atomically."""
 
 from __future__ import annotations
 

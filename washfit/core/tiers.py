@@ -4,15 +4,15 @@ A tier is chosen by name on the command line (``--tier fast|accurate``) and reso
 the one place that validates it, into a :class:`Tier`; the stages (``transfer``, ``laws``, the
 campaign runner) receive that object and read its routes instead of branching on the name:
 
-============  ======================================  =====================================
-tier          demodulation (:mod:`washfit.demod.lockin`)    fits (:mod:`washfit.laws.fit`)
-============  ======================================  =====================================
-``fast``      ``"fast"``: block 3-parameter sine fit  groups by closed-form WLS (``"wls"``),
-                                                      laws by two weighted lines
-                                                      (``"two_stage"``)
-``accurate``  ``"accurate"``: nuisance fit (BIC)      groups by lmfit (``"lmfit"``), one
-                                                      global weighted fit (``"global"``)
-============  ======================================  =====================================
+============  ==========================================  ======================================
+tier          demodulation (:mod:`washfit.demod.lockin`)  fits (:mod:`washfit.laws.fit`)
+============  ==========================================  ======================================
+``fast``      ``"fast"``: block 3-parameter sine fit      groups by closed-form WLS (``"wls"``),
+                                                          laws by two weighted lines
+                                                          (``"two_stage"``)
+``accurate``  ``"accurate"``: nuisance fit (BIC)          groups by lmfit (``"lmfit"``), one
+                                                          global weighted fit (``"global"``)
+============  ==========================================  ======================================
 
 To add a tier, add one entry to :data:`_TIERS` (routes that exist in lockin and laws); the
 stages need no change unless the tier brings a new route. This module imports nothing from

@@ -1408,7 +1408,7 @@ class CampaignFit:
         return self.record.stderr(name)
 
     def save(self, out_dir):
-        """Write constants.json, groups.csv, gcheck.csv and fits/*.json atomically.
+        """Write constants.json, groups.csv, gcheck.csv and ``fits/*.json`` atomically.
 
         Parameters
         ----------
