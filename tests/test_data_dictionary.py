@@ -1,6 +1,6 @@
 """The data dictionary (data_schema/columns.json and the JSON Schemas' descriptions) against real
-outputs of the shipped example campaign and of simulated profile scans, and against the README;
-``washfit.open_results`` and runs.nc built on it."""
+outputs of the shipped example campaign and of simulated profile scans, and against the manual's
+page (docs/data_dictionary.md); ``washfit.open_results`` and runs.nc built on it."""
 
 from __future__ import annotations
 
@@ -117,10 +117,12 @@ def test_undocumented_keys_are_found_at_any_depth():
     assert datadict.undocumented_keys("summary.json", data) == ["(stage).mood", "settings.colour"]
 
 
-def test_readme_table_is_the_rendered_dictionary():
-    assert datadict.sync_readme(ROOT / "README.md"), (
-        "README's data dictionary is out of date: python -m washfit.records.datadict --write README.md"
+def test_manual_page_is_the_rendered_dictionary():
+    assert datadict.sync_page(ROOT / datadict.PAGE), (
+        f"{datadict.PAGE} is out of date: python -m washfit.records.datadict --write"
     )
+    # One copy only: the README links to the page instead of holding the tables.
+    assert datadict.END not in (ROOT / "README.md").read_text(encoding="utf-8")
 
 
 def test_open_results_runs_dataset_with_units(example_out):

@@ -5,8 +5,8 @@ One source of truth, kept as data in ``data_schema/``: ``columns.json`` for the 
 unit, kind and long_name) and the JSON Schemas of constants.json, stability.json and summary.json
 (the ``description`` of each key, unit in square brackets). The tests check both against real
 outputs (a column written but not documented fails, so does one documented and never written)
-and check the README's table against :func:`markdown`; ``python -m washfit.records.datadict --write
-README.md`` renders it there.
+and check the manual's page against :func:`markdown`; ``python -m washfit.records.datadict --write``
+renders it there (:data:`PAGE`, ``docs/data_dictionary.md``).
 """
 
 from __future__ import annotations
@@ -26,17 +26,19 @@ __all__ = [
     "columns",
     "json_keys",
     "markdown",
-    "sync_readme",
+    "sync_page",
     "undocumented_keys",
 ]
 
-#: The CSV outputs the dictionary covers, in the README's order.
+#: The CSV outputs the dictionary covers, in the page's order.
 CSV_FILES = ("runs.csv", "groups.csv", "gcheck.csv", "scans.csv", "series.csv")
 #: The JSON outputs (their schemas are data_schema/<name>.schema.json).
 JSON_FILES = ("constants.json", "stability.json", "summary.json")
-#: Markers of the generated block in the README.
+#: The manual's page that holds the generated block, relative to the repository's root.
+PAGE = "docs/data_dictionary.md"
+#: Markers of the generated block in the page.
 BEGIN, END = (
-    "<!-- data dictionary: begin (python -m washfit.records.datadict --write README.md) -->",
+    f"<!-- data dictionary: begin (python -m washfit.records.datadict --write {PAGE}) -->",
     "<!-- data dictionary: end -->",
 )
 
@@ -235,7 +237,7 @@ def _cell(text):
 
 
 def markdown():
-    """Render the dictionary as the README's tables (one per file).
+    """Render the dictionary as the manual's tables (one section per file).
 
     Returns
     -------
@@ -244,7 +246,7 @@ def markdown():
     """
     out = [BEGIN, ""]
     for f, cols in columns().items():
-        out += [f"**`{f}`**", "", "| column | unit | meaning |", "|---|---|---|"]
+        out += [f"## `{f}`", "", "| column | unit | meaning |", "|---|---|---|"]
         out += [
             f"| `{c}` | {_cell(e['unit'] or '—')} | {_cell(e['long_name'])} |"
             for c, e in cols.items()
@@ -252,7 +254,9 @@ def markdown():
         out.append("")
     for f in JSON_FILES:
         out += [
-            f"**`{f}`** (`data_schema/{f.replace('.json', '.schema.json')}`)",
+            f"## `{f}`",
+            "",
+            f"Described in `data_schema/{f.replace('.json', '.schema.json')}`.",
             "",
             "| key | meaning [unit] |",
             "|---|---|",
@@ -263,13 +267,13 @@ def markdown():
     return "\n".join(out)
 
 
-def sync_readme(path, write=False):
-    """Check (or rewrite) the README's data-dictionary block against :func:`markdown`.
+def sync_page(path, write=False):
+    """Check (or rewrite) a page's data-dictionary block against :func:`markdown`.
 
     Parameters
     ----------
     path : str or path-like
-        The README. [-]
+        The page, normally :data:`PAGE`. [-]
     write : bool
         Replace the block when it differs (atomically). [-]
 
@@ -281,7 +285,7 @@ def sync_readme(path, write=False):
     Raises
     ------
     ValueError
-        When the README has no block between :data:`BEGIN` and :data:`END`.
+        When the page has no block between :data:`BEGIN` and :data:`END`.
     """
     from washfit.core.atomic import write_text
 
@@ -298,14 +302,20 @@ def sync_readme(path, write=False):
 
 
 def main(argv=None):
-    """``python -m washfit.records.datadict [--write README.md]``: print the tables or update the README."""
+    """``python -m washfit.records.datadict [--write [PAGE]]``: print the tables or write PAGE."""
     p = argparse.ArgumentParser(
         prog="python -m washfit.records.datadict", description=__doc__.splitlines()[0]
     )
-    p.add_argument("--write", metavar="README", help="replace the README's block")
+    p.add_argument(
+        "--write",
+        metavar="PAGE",
+        nargs="?",
+        const=PAGE,
+        help=f"replace the page's generated block (default {PAGE}, from the repository's root)",
+    )
     args = p.parse_args(argv)
     if args.write:
-        same = sync_readme(args.write, write=True)
+        same = sync_page(args.write, write=True)
         print(f"{args.write}: {'up to date' if same else 'data dictionary rewritten'}")
     else:
         print(markdown())

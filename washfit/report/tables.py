@@ -475,7 +475,7 @@ def constants_section(res):
                     "How they were obtained",
                     ["", "what", "value"],
                     prov,
-                    note="Every figure in full: constants.json (its keys in the README's data "
+                    note="Every figure in full: constants.json (its keys in the manual's data "
                     "dictionary).",
                 )
             )
