@@ -19,7 +19,7 @@ thread (:func:`limit_native_threads`): the parallelism is across runs, not insid
 workers started by a nanny (a ``LocalCluster``'s, ``dask worker``'s) get the same from
 distributed's default ``nanny.pre-spawn-environ`` (OPENBLAS/OMP/MKL_NUM_THREADS = 1). That default
 also sets ``MALLOC_TRIM_THRESHOLD_=65536``, which made the per-run analysis 2.3-3.3x slower; the
-``LocalCluster`` washfit starts goes without it (see the README for a cluster of your own).
+``LocalCluster`` washfit starts goes without it (docs/guide/campaigns.md: a cluster of your own).
 """
 
 from __future__ import annotations
