@@ -3,7 +3,6 @@
 import json
 
 import pytest
-import rigfiles
 import xarray as xr
 
 from washfit.core import atomic
@@ -42,8 +41,8 @@ def test_success_replaces_and_nan_becomes_null(tmp_path):
     assert json.loads(path.read_text()) == {"a": None}
 
 
-def test_failed_netcdf_write_keeps_the_previous_run(tmp_path, monkeypatch):
-    raw = rigfiles.write_tdms_run(tmp_path / "r.tdms")
+def test_failed_netcdf_write_keeps_the_previous_run(rig_file, tmp_path, monkeypatch):
+    raw = rig_file("r.tdms")
     ds = read_run(raw)
     out = tmp_path / "out"
     path = write_run(ds, out / "r.nc")

@@ -2,12 +2,7 @@
 
 import subprocess
 import sys
-from pathlib import Path
-
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
-RUN = min((ROOT / "synthetic_data" / "example_campaign").glob("*.tdms"))
 
 SCRIPT = r"""
 import sys
@@ -27,14 +22,17 @@ print(before, chunked.chunks, np.isnan(masked).tolist(), len(ds.data_vars) > 0)
 """
 
 
-def test_reading_and_writing_import_no_dask_yet_dask_arrays_still_work(tmp_path):
+def test_reading_and_writing_import_no_dask_yet_dask_arrays_still_work(
+    repo_root, example_campaign, tmp_path
+):
     pytest.importorskip("dask.array")
+    run = min(example_campaign.glob("*.tdms"))
     out = subprocess.run(
-        [sys.executable, "-c", SCRIPT, str(RUN), str(tmp_path)],
+        [sys.executable, "-c", SCRIPT, str(run), str(tmp_path)],
         capture_output=True,
         text=True,
         check=True,
-        cwd=ROOT,
+        cwd=repo_root,
     ).stdout.split("\n")[0]
     # No dask module before dask is imported; after, xarray sees chunks and unmasks a masked
     # dask array (its record of dask resolved then), and writes a chunked dataset.

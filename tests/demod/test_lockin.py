@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 import xarray as xr
-from _lockin_data import ar1, ar1_white_equiv
 
 from washfit.core.errors import DemodulationError
 from washfit.demod import lockin as L
@@ -136,7 +135,7 @@ def test_fast_tier_white_noise_efficiency_and_coverage():
     assert abs(cover - 0.68) < 0.05
 
 
-def test_fast_tier_coverage_in_coloured_noise():
+def test_fast_tier_coverage_in_coloured_noise(ar1, ar1_white_equiv):
     # AR(1) noise: the white-noise formula would be off by |1 - a e^{-iωdt}|^{-1} ≈ 2.5;
     # the batch-means error measures the density at ω.
     rng = np.random.default_rng(12)
@@ -169,7 +168,7 @@ def test_accurate_tier_white_noise_efficiency():
 
 
 @pytest.fixture(scope="module")
-def disturbed_runs():
+def disturbed_runs(ar1, ar1_white_equiv):
     """300 records with quadratic drift, a lap-periodic disturbance and AR(1) noise."""
     rng = np.random.default_rng(21)
     fs, duration, v, length = 100.0, 40.0, 0.3, 5.0

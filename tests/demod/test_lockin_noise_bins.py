@@ -1,6 +1,7 @@
 """The fast tier's lap-aware noise estimate (issue 18): the block-moment DFT of the residual at
-the noise bins against the sample-by-sample implementation it replaced (tests/
-_line_aware_reference.py, washfit 0.1.0) and against an extended-precision sum."""
+the noise bins against the sample-by-sample implementation it replaced (the
+``reference_noise_dft`` fixture of tests/demod/conftest.py, washfit 0.1.0) and against an
+extended-precision sum."""
 
 from __future__ import annotations
 
@@ -8,7 +9,6 @@ import math
 
 import numpy as np
 import pytest
-from _line_aware_reference import reference_noise_dft
 
 from washfit.demod import lockin as L
 
@@ -23,7 +23,7 @@ def _record(rng, n, channels=1, offset=0.0, nan=0, dtype=np.float64, amplitude=0
     return x.astype(dtype)
 
 
-def _both(x, t0=0.0):
+def _both(reference_noise_dft, x, t0=0.0):
     demod = L.FastDemodulator(OMEGA, DT, x.shape[1], n_channels=x.shape[0], t0=t0)
     demod.update(x)
     res = demod.result()
@@ -56,24 +56,24 @@ def _density(r):
     ],
     ids=lambda c: "-".join(f"{k}{v}" for k, v in c.items()),
 )
-def test_covariance_equals_the_previous_implementation(case):
+def test_covariance_equals_the_previous_implementation(reference_noise_dft, case):
     rng = np.random.default_rng(7)
     t0 = case.pop("t0", 0.0)
-    (r0, n0), (r1, n1), *_ = _both(_record(rng, **case), t0)
+    (r0, n0), (r1, n1), *_ = _both(reference_noise_dft, _record(rng, **case), t0)
     np.testing.assert_array_equal(n1, n0)
     d0, d1 = _density(r0), _density(r1)
     assert np.abs(d1 - d0).max() <= 1e-10 * np.abs(d0).max()
 
 
-def test_noise_bins_against_extended_precision():
+def test_noise_bins_against_extended_precision(reference_noise_dft):
     # The residual x - Re(A e^{i(ω dt n)}) - mean, its DFT at the float64 bins, in long double:
     # the new sum is closer to it than 1e-11 relative (the previous one was 1e-12 .. 3e-11).
     rng = np.random.default_rng(3)
     x = _record(rng, 300_000, offset=100.0)
-    _, (r1, _), demod, amp, freqs = _both(x)
+    _, (r1, _), demod, amp, freqs = _both(reference_noise_dft, x)
     ld = np.longdouble
     n = np.arange(demod.n_use, dtype=ld)
-    ph = ld(demod._d) * n
+    ph = ld(demod.omega * demod.dt) * n  # the demodulator's phase step, as it computes it
     r = x[0, : demod.n_use].astype(ld) - (
         ld(amp[0].real) * np.cos(ph) - ld(amp[0].imag) * np.sin(ph)
     )
@@ -87,11 +87,11 @@ def test_noise_bins_against_extended_precision():
     assert np.abs(r1[0] - truth).max() <= 1e-11 * np.abs(truth).max()
 
 
-def test_demodulate_fast_reports_the_bins_covariance():
+def test_demodulate_fast_reports_the_bins_covariance(reference_noise_dft):
     rng = np.random.default_rng(5)
     x = _record(rng, 60_000, channels=2)
     res = L.demodulate_fast(x, OMEGA, DT, lap_omega=LAP)
-    (r0, n0), _, demod, _, freqs = _both(x)
+    (r0, n0), _, demod, _, freqs = _both(reference_noise_dft, x)
     dens = _density(r0) / freqs.size / np.sqrt(np.outer(n0, n0))
     cov = np.sqrt(np.outer(demod._tr, demod._tr)) * dens
     np.testing.assert_allclose(res.cov, cov, rtol=1e-10, atol=0)

@@ -6,12 +6,10 @@ import json
 import math
 import sys
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
-from _lockin_data import stage_run
 
 from washfit import io, simulate
 from washfit.core.errors import DemodulationError
@@ -19,15 +17,12 @@ from washfit.core.tiers import TierError
 from washfit.demod import lockin as L
 from washfit.demod.transfer import ROW_KEYS, analyze_run, ratio, rows_to_dataset
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "synthetic_data" / "example_campaign"
-
-
 def z(est, true, se):
     return max(abs((est - true).real), abs((est - true).imag)) / se
 
 
 @pytest.mark.parametrize("tier", L.TIERS)
-def test_imposed_flat_recovers_H_chi_mu(tier):
+def test_imposed_flat_recovers_H_chi_mu(stage_run, tier):
     H, chi = -150 + 80j, 0.9
     ds = stage_run(
         "imposed_flat", H=H, chi=chi, k=15.5 * 2 * np.pi / 5.0, seed=1, lap_amp=0.02, drift=0.05
@@ -49,7 +44,7 @@ def test_imposed_flat_recovers_H_chi_mu(tier):
 
 
 @pytest.mark.parametrize("tier", L.TIERS)
-def test_rippled_horizontal_recovers_G(tier):
+def test_rippled_horizontal_recovers_G(stage_run, tier):
     G = 160 - 60j
     # A ripple shaped on the circular track: k = 2πj/L exactly, which is not a confusion.
     ds = stage_run(
@@ -92,7 +87,7 @@ def test_ratio_uses_the_cross_covariance():
     assert float(np.sqrt(np.mean(np.square(naive)))) < 0.5  # ignoring it is badly wrong
 
 
-def test_no_signal_in_the_denominator_is_a_failed_row_not_a_blow_up():
+def test_no_signal_in_the_denominator_is_a_failed_row_not_a_blow_up(stage_run):
     ds = stage_run("imposed_flat", seed=3)
     ds["plow_height"] = ds["plow_height"] * 0.0
     for tier in L.TIERS:
@@ -105,7 +100,7 @@ def test_no_signal_in_the_denominator_is_a_failed_row_not_a_blow_up():
         ratio(res)
 
 
-def test_bad_runs_give_failed_rows_naming_the_problem():
+def test_bad_runs_give_failed_rows_naming_the_problem(stage_run):
     ds = stage_run("imposed_flat", seed=4)
     row = analyze_run(ds.drop_vars("lift"))
     assert row["status"] == "failed" and "'lift'" in row["reason"]
@@ -126,7 +121,7 @@ def test_bad_runs_give_failed_rows_naming_the_problem():
     assert math.isnan(row["chi"]) and math.isfinite(row["H_re"])
 
 
-def test_excitation_on_a_lap_harmonic_is_flagged_never_confident():
+def test_excitation_on_a_lap_harmonic_is_flagged_never_confident(stage_run):
     k = 16 * 2 * np.pi / 5.0  # imposed trajectory exactly on the 16th lap harmonic
     ds = stage_run("imposed_flat", k=k, seed=5, lap_amp=0.05)
     acc = analyze_run(ds, tier="accurate")
@@ -136,7 +131,7 @@ def test_excitation_on_a_lap_harmonic_is_flagged_never_confident():
     assert fast["status"] == "warn" and "confounded_lap_harmonic" in fast["flags"]
 
 
-def test_refined_omega_from_the_stage_command():
+def test_refined_omega_from_the_stage_command(stage_run):
     ds = stage_run("imposed_flat", seed=6, height_noise=0.0)
     # The metadata say 1 % slower than the motor ran: refine from plow_height.
     ds.attrs["velocity"] = 0.3 / 1.002
@@ -146,7 +141,7 @@ def test_refined_omega_from_the_stage_command():
     assert z(complex(row["H_re"], row["H_im"]), -150 + 80j, row["H_stderr"]) < 4
 
 
-def test_free_scene_without_freeplow_module(monkeypatch):
+def test_free_scene_without_freeplow_module(stage_run, monkeypatch):
     ds = stage_run("imposed_flat", seed=7)
     ds.attrs["scene"] = "free_growth"
     monkeypatch.setitem(sys.modules, "washfit.free.freeplow", None)
@@ -156,7 +151,7 @@ def test_free_scene_without_freeplow_module(monkeypatch):
     assert row["scene"] == "free_growth" and set(ROW_KEYS) <= set(row)
 
 
-def test_rows_to_dataset_round_trips_netcdf(tmp_path):
+def test_rows_to_dataset_round_trips_netcdf(stage_run, tmp_path):
     rows = [analyze_run(stage_run("imposed_flat", seed=s), tier="fast") for s in (1, 2)]
     ds = rows_to_dataset(rows)
     assert ds.sizes["run"] == 2 and ds["H_re"].attrs["units"] == "N m-1"
@@ -166,13 +161,14 @@ def test_rows_to_dataset_round_trips_netcdf(tmp_path):
     assert list(back["run_id"].values) == [r["run_id"] for r in rows]
 
 
-@pytest.mark.skipif(not (EXAMPLE / "truth.json").exists(), reason="no example campaign")
-def test_example_campaign_against_simulator_truth():
-    truth = json.loads((EXAMPLE / "truth.json").read_text())["runs"]
+def test_example_campaign_against_simulator_truth(example_campaign):
+    if not (example_campaign / "truth.json").exists():
+        pytest.skip("no example campaign")
+    truth = json.loads((example_campaign / "truth.json").read_text())["runs"]
     zs = {"fast": [], "accurate": []}
     chi_z, phase_z = [], []
     n = 0
-    for path in io.list_runs(EXAMPLE):
+    for path in io.list_runs(example_campaign):
         ds = io.read_run(path)
         scene = ds.attrs["scene"]
         if scene not in ("imposed_flat", "rippled_horizontal"):
@@ -198,11 +194,11 @@ def test_example_campaign_against_simulator_truth():
     assert max(np.abs(chi_z)) < 4.5 and max(np.abs(phase_z)) < 4.5
 
 
-def test_simulated_campaign_with_strong_drift_and_lap_disturbance(tmp_path):
+def test_simulated_campaign_with_strong_drift_and_lap_disturbance(example_config, tmp_path):
     # The simulator's own rig effects, turned up: the accurate tier models them (tighter errors
     # that still cover the truth); a ripple sitting next to a disturbed lap harmonic is flagged
     # and its error includes the inseparable disturbance instead of a confident wrong number.
-    cfg = tomllib.loads((EXAMPLE.parent / "example_campaign.toml").read_text())
+    cfg = tomllib.loads(example_config.read_text())
     cfg["campaign"]["name"] = "disturbed"
     cfg["sensors"].update(lap_disturbance=0.5, sand_loss_rate=0.003, granular_relative_scatter=0.02)
     cfg["group"] = [

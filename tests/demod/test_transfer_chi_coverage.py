@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import copy
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,12 +15,11 @@ from washfit.demod.transfer import analyze_run
 from washfit.io import list_runs, read_run
 from washfit.simulate import simulate_campaign
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "synthetic_data" / "example_campaign.toml"
 N_SEEDS = 50
 
 
-def _config():
-    with open(EXAMPLE, "rb") as f:
+def _config(example_config):
+    with open(example_config, "rb") as f:
         cfg = {k: v for k, v in tomllib.load(f).items() if k != "group"}
     cfg = copy.deepcopy(cfg)
     cfg["group"] = [
@@ -37,9 +35,9 @@ def _config():
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+def runs(example_config, tmp_path_factory):
     out = []
-    cfg = _config()
+    cfg = _config(example_config)
     for seed in range(N_SEEDS):
         d = tmp_path_factory.mktemp(f"s{seed}")
         truth = simulate_campaign(cfg, d, seed=1000 + seed)["runs"]

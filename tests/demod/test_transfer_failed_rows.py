@@ -8,12 +8,11 @@ import math
 
 import numpy as np
 import pandas as pd
-from _lockin_data import stage_run
 
 from washfit.demod.transfer import analyze_run
 
 
-def test_unidentifiable_row_has_nan_not_inf_and_says_why():
+def test_unidentifiable_row_has_nan_not_inf_and_says_why(stage_run):
     k = 16 * 2 * np.pi / 5.0  # the imposed trajectory exactly on the 16th lap harmonic
     ds = stage_run("imposed_flat", k=k, seed=5, lap_amp=0.05)
     row = analyze_run(ds, tier="accurate")

@@ -1,19 +1,17 @@
 """The loader's QC flags reach the run's row: informational ones as notes, apart from the flags."""
 
-from rigfiles import write_tdms_run
-
 import washfit.io
 from washfit.demod.transfer import analyze_run
 
 
-def test_masked_telemeter_samples_are_noted_in_the_row(tmp_path):
+def test_masked_telemeter_samples_are_noted_in_the_row(rig_file):
     clean = analyze_run(
-        washfit.io.read_run(write_tdms_run(tmp_path / "clean.tdms", "imposed_flat", duration=6.0)),
+        washfit.io.read_run(rig_file("clean.tdms", "imposed_flat", duration=6.0)),
         tier="fast",
     )
     ds = washfit.io.read_run(
-        write_tdms_run(
-            tmp_path / "drop.tdms",
+        rig_file(
+            "drop.tdms",
             "imposed_flat",
             duration=6.0,
             dropouts=[("telemeter_rear", 2.0, 2.2)],

@@ -1,11 +1,10 @@
 """One compliance test every reader passes: schema, SI units, monotonic time, provenance, and the
-analytic truth of the signals (tests/rigfiles.py) recovered in the plow tip's frame."""
+analytic truth of the signals (the rig files of tests/conftest.py) recovered in the plow tip's frame."""
 
 import json
 
 import numpy as np
 import pytest
-import rigfiles
 
 from washfit.io import read_run, sha256, write_run
 from washfit.records import schema
@@ -21,19 +20,19 @@ SI = {
 }
 
 
-def _make(tmp_path, reader, scene):
+def _make(rig_file, tmp_path, reader, scene):
     if reader == "tdms":
-        return rigfiles.write_tdms_run(tmp_path / f"{scene}.tdms", scene), None
+        return rig_file(f"{scene}.tdms", scene), None
     if reader == "csv":
-        return rigfiles.write_csv_run(tmp_path / f"{scene}.csv", scene), None
-    raw = rigfiles.write_tdms_run(tmp_path / f"{scene}.tdms", scene)
+        return rig_file(f"{scene}.csv", scene), None
+    raw = rig_file(f"{scene}.tdms", scene)
     return write_run(read_run(raw), tmp_path / "nc" / f"{scene}.nc"), raw
 
 
-@pytest.mark.parametrize("scene", rigfiles.SCENES)
 @pytest.mark.parametrize("reader", ["tdms", "csv", "netcdf"])
-def test_reader_compliance(tmp_path, reader, scene):
-    path, raw = _make(tmp_path, reader, scene)
+def test_reader_compliance(rig_file, rigfiles, tmp_path, reader, rig_scene):
+    scene = rig_scene
+    path, raw = _make(rig_file, tmp_path, reader, scene)
     ds = read_run(path)
 
     # Schema.

@@ -3,7 +3,6 @@
 import json
 
 import pytest
-import rigfiles
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -19,7 +18,6 @@ JSON_VALUES = st.one_of(
     st.lists(st.integers(), max_size=2),
     st.dictionaries(st.text(max_size=2), st.integers(), max_size=1),
 )
-PROPERTY_KEYS = sorted(rigfiles.default_properties("imposed_flat"))
 CHANNEL_KEYS = [
     "calibration_slope",
     "calibration_offset",
@@ -30,7 +28,7 @@ CHANNEL_KEYS = [
 
 
 @pytest.fixture(scope="module")
-def base(tmp_path_factory):
+def base(rigfiles, tmp_path_factory):
     folder = tmp_path_factory.mktemp("fuzz")
     path = rigfiles.write_csv_run(folder / "r.csv", "imposed_flat", duration=0.5)
     return path, json.loads(path.with_suffix(".json").read_text())
@@ -49,9 +47,12 @@ def _check(path, field):
     derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
-@given(key=st.sampled_from(PROPERTY_KEYS), value=JSON_VALUES)
-def test_any_property_value(base, key, value):
+@given(data=st.data())
+def test_any_property_value(base, data):
     path, meta = base
+    # Every run property of the sidecar (those of rigfiles.default_properties("imposed_flat")).
+    key = data.draw(st.sampled_from(sorted(k for k in meta if k != "channels")), label="key")
+    value = data.draw(JSON_VALUES, label="value")
     meta = json.loads(json.dumps(meta))
     meta[key] = value
     path.with_suffix(".json").write_text(json.dumps(meta))

@@ -5,7 +5,6 @@ import os
 from pathlib import Path
 
 import pytest
-import rigfiles
 
 from washfit.core.errors import RunFormatError, WashfitError
 from washfit.io import list_runs, read_campaign, read_run, run_files, sha256, write_run
@@ -24,7 +23,7 @@ def _snapshot(folder):
 
 
 @pytest.fixture
-def campaign(tmp_path):
+def campaign(rigfiles, tmp_path):
     folder = tmp_path / "campaign"
     folder.mkdir()
     rigfiles.write_tdms_run(folder / "a_imposed.tdms", "imposed_flat")
@@ -102,11 +101,11 @@ def test_raw_files_are_opened_read_only(campaign, monkeypatch):
     assert {"a_imposed.tdms", "b_rippled.csv", "b_rippled.json", "f_converted.nc"} <= names
 
 
-def test_a_stale_tdms_index_next_to_the_file_is_ignored(tmp_path):
+def test_a_stale_tdms_index_next_to_the_file_is_ignored(rig_file, tmp_path):
     # npTDMS given a path would read RUN.tdms_index for the metadata; washfit parses the data file
     # itself, so a stale or foreign index can neither mislead nor be (re)written.
-    path = rigfiles.write_tdms_run(tmp_path / "r.tdms")
-    other = rigfiles.write_tdms_run(tmp_path / "other.tdms", duration=0.5)
+    path = rig_file("r.tdms")
+    other = rig_file("other.tdms", duration=0.5)
     index = tmp_path / "r.tdms_index"
     index.write_bytes(b"TDSh" + other.read_bytes()[4:200])
     before = _snapshot(tmp_path)
@@ -115,15 +114,15 @@ def test_a_stale_tdms_index_next_to_the_file_is_ignored(tmp_path):
     assert _snapshot(tmp_path) == before
 
 
-def test_excel_style_csv(tmp_path):
+def test_excel_style_csv(rig_file):
     # A UTF-8 byte-order mark and CRLF line ends, as spreadsheet exports write them.
-    path = rigfiles.write_csv_run(tmp_path / "r.csv")
+    path = rig_file("r.csv")
     path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes().replace(b"\n", b"\r\n"))
     ds = read_run(path)
     assert ds.sizes["time"] == 2000 and "lift" in ds
 
 
-def test_analyze_one_hashes_each_input_as_a_fresh_sha256_does(tmp_path, monkeypatch):
+def test_analyze_one_hashes_each_input_as_a_fresh_sha256_does(rigfiles, tmp_path, monkeypatch):
     # A worker's inputs of a TDMS run come from its reader's own sha256 of the bytes it parsed
     # (no second read); a CSV run's, with the sidecar, and a file the reader refuses are hashed
     # from disk. Each must be the files' sha256.

@@ -4,7 +4,6 @@ import json
 
 import numpy as np
 import pytest
-import rigfiles
 
 from washfit.core.errors import RunFormatError, RunSchemaError, SchemaError
 from washfit.io import read_run
@@ -76,15 +75,15 @@ def test_tdms_without_daq_group(tmp_path):
 # --- CSV specifics ------------------------------------------------------------------------------
 
 
-def test_csv_without_sidecar(tmp_path):
-    path = rigfiles.write_csv_run(tmp_path / "lonely.csv", sidecar=False)
+def test_csv_without_sidecar(rig_file):
+    path = rig_file("lonely.csv", sidecar=False)
     with pytest.raises(RunFormatError, match="no JSON sidecar.*lonely.json") as info:
         read_run(path)
     assert info.value.field == "sidecar"
 
 
-def test_csv_non_monotonic_time(tmp_path):
-    path = rigfiles.write_csv_run(tmp_path / "r.csv")
+def test_csv_non_monotonic_time(rig_file):
+    path = rig_file("r.csv")
     lines = path.read_text().splitlines()
     lines[101], lines[102] = lines[102], lines[101]  # data rows 101 and 102 swapped
     path.write_text("\n".join(lines) + "\n")
@@ -96,8 +95,8 @@ def test_csv_non_monotonic_time(tmp_path):
     assert info.value.field == "time"
 
 
-def test_csv_gap_in_time(tmp_path):
-    path = rigfiles.write_csv_run(tmp_path / "r.csv")
+def test_csv_gap_in_time(rig_file):
+    path = rig_file("r.csv")
     lines = path.read_text().splitlines()
     del lines[500:700]
     path.write_text("\n".join(lines) + "\n")
@@ -105,8 +104,8 @@ def test_csv_gap_in_time(tmp_path):
         read_run(path)
 
 
-def test_csv_text_in_a_number_column(tmp_path):
-    path = rigfiles.write_csv_run(tmp_path / "r.csv")
+def test_csv_text_in_a_number_column(rig_file):
+    path = rig_file("r.csv")
     lines = path.read_text().splitlines()
     cells = lines[10].split(",")
     cells[2] = "oops"
@@ -117,8 +116,8 @@ def test_csv_text_in_a_number_column(tmp_path):
     assert info.value.field == "force_b"
 
 
-def test_csv_sidecar_not_json(tmp_path):
-    path = rigfiles.write_csv_run(tmp_path / "r.csv")
+def test_csv_sidecar_not_json(rig_file):
+    path = rig_file("r.csv")
     path.with_suffix(".json").write_text("{not json")
     with pytest.raises(RunFormatError, match=r"r\.json.*not valid JSON"):
         read_run(path)
@@ -127,10 +126,10 @@ def test_csv_sidecar_not_json(tmp_path):
 # --- properties: every problem at once ---------------------------------------------------------
 
 
-@pytest.mark.parametrize("writer", [rigfiles.write_tdms_run, rigfiles.write_csv_run])
-def test_every_property_problem_is_listed(tmp_path, writer):
-    path = writer(
-        tmp_path / ("bad" + (".tdms" if writer is rigfiles.write_tdms_run else ".csv")),
+@pytest.mark.parametrize("suffix", [".tdms", ".csv"])
+def test_every_property_problem_is_listed(rig_file, suffix):
+    path = rig_file(
+        "bad" + suffix,
         velocity=-0.3,
         sample_rate=0.0,
         plow_angle="steep",
@@ -152,8 +151,8 @@ def test_every_property_problem_is_listed(tmp_path, writer):
     assert str(path) in str(info.value)
 
 
-def test_unknown_scene(tmp_path):
-    path = rigfiles.write_tdms_run(tmp_path / "r.tdms", scene="imposed_wavy")
+def test_unknown_scene(rig_file):
+    path = rig_file("r.tdms", scene="imposed_wavy")
     with pytest.raises(
         RunSchemaError,
         match="property 'scene': expected one of 'imposed_flat'.*found 'imposed_wavy'",
@@ -161,9 +160,9 @@ def test_unknown_scene(tmp_path):
         read_run(path)
 
 
-def test_missing_channel_and_bad_header_together(tmp_path):
-    path = rigfiles.write_tdms_run(
-        tmp_path / "r.tdms",
+def test_missing_channel_and_bad_header_together(rig_file):
+    path = rig_file(
+        "r.tdms",
         drop_channels=("stage_command",),
         channel_overrides={
             "telemeter_rear": {"error_level": None},
@@ -184,9 +183,9 @@ def test_missing_channel_and_bad_header_together(tmp_path):
     )
 
 
-def test_zero_calibration_slope(tmp_path):
-    path = rigfiles.write_csv_run(
-        tmp_path / "r.csv", channel_overrides={"force_b": {"calibration_slope": 0}}
+def test_zero_calibration_slope(rig_file):
+    path = rig_file(
+        "r.csv", channel_overrides={"force_b": {"calibration_slope": 0}}
     )
     with pytest.raises(
         RunSchemaError, match="channel 'force_b' property 'calibration_slope': expected a non-zero"
@@ -197,11 +196,11 @@ def test_zero_calibration_slope(tmp_path):
 # --- signals ------------------------------------------------------------------------------------
 
 
-def test_all_nan_and_constant_needed_signals(tmp_path):
+def test_all_nan_and_constant_needed_signals(rig_file, rigfiles):
     run = rigfiles.make_run("imposed_flat")
     run["volts"]["telemeter_rear"][:] = 10.0 + 0.001  # every sample at the error level
     run["volts"]["stage_command"][:] = 0.25  # a stuck stage
-    path = rigfiles.write_tdms_run(tmp_path / "dead.tdms", run=run)
+    path = rig_file("dead.tdms", run=run)
     with pytest.raises(RunSchemaError) as info:
         read_run(path)
     text = "\n".join(_problems(info))
@@ -212,19 +211,19 @@ def test_all_nan_and_constant_needed_signals(tmp_path):
     assert "channel 'stage_command': expected a varying signal, found a constant 0.00025" in text
 
 
-def test_nan_samples_in_csv_make_an_all_nan_error(tmp_path):
+def test_nan_samples_in_csv_make_an_all_nan_error(rig_file, rigfiles):
     run = rigfiles.make_run("rippled_horizontal")
     run["volts"]["telemeter_front"][:] = np.nan
-    path = rigfiles.write_csv_run(tmp_path / "r.csv", run=run)
+    path = rig_file("r.csv", run=run)
     with pytest.raises(
         RunSchemaError, match="channel 'telemeter_front': expected a signal, found no valid sample"
     ):
         read_run(path)
 
 
-def test_record_shorter_than_the_telemeter_shift(tmp_path):
-    path = rigfiles.write_tdms_run(
-        tmp_path / "short.tdms", duration=0.1, telemeter_rear_offset=0.05
+def test_record_shorter_than_the_telemeter_shift(rig_file):
+    path = rig_file(
+        "short.tdms", duration=0.1, telemeter_rear_offset=0.05
     )
     with pytest.raises(
         RunSchemaError,
@@ -233,13 +232,13 @@ def test_record_shorter_than_the_telemeter_shift(tmp_path):
         read_run(path)
 
 
-def test_error_level_samples_are_masked_before_the_shift(tmp_path):
+def test_error_level_samples_are_masked_before_the_shift(rig_file, rigfiles):
     # Rear dropouts of 100 ms; the shift of -d/v moves them by d/v; the interpolator widens each
     # gap by at most 2 * HALF_WIDTH - 1 samples.
     from washfit.io.shift import HALF_WIDTH
 
-    path = rigfiles.write_tdms_run(
-        tmp_path / "drop.tdms",
+    path = rig_file(
+        "drop.tdms",
         dropouts=[("telemeter_rear", 0.5, 0.6)],
         telemeter_rear_offset=0.0401,
     )
@@ -265,7 +264,7 @@ def test_error_level_samples_are_masked_before_the_shift(tmp_path):
 
 
 @pytest.mark.parametrize("suffix", [".tdms", ".csv"])
-def test_extra_properties_and_channels_are_carried(tmp_path, suffix):
+def test_extra_properties_and_channels_are_carried(rigfiles, tmp_path, suffix):
     path = rigfiles.write_run(
         tmp_path / f"x{suffix}",
         "imposed_flat",
@@ -288,25 +287,25 @@ def test_extra_properties_and_channels_are_carried(tmp_path, suffix):
     assert "temperature" in json.loads(ds.attrs["calibrations"])
 
 
-def test_labview_units_to_si(tmp_path):
+def test_labview_units_to_si(rig_file, rigfiles):
     # Stage command in millimetres and angle in degrees come out in metres and radians.
     run = rigfiles.make_run("imposed_flat")
     run["channels"]["stage_command"].update(physical_unit="Millimeters", calibration_slope=1.0)
-    path = rigfiles.write_tdms_run(tmp_path / "mm.tdms", run=run)
+    path = rig_file("mm.tdms", run=run)
     ds = read_run(path)
     np.testing.assert_allclose(
         ds["plow_height"].values, 1e-3 * run["volts"]["stage_command"], rtol=1e-12
     )
     run = rigfiles.make_run("free_flat")
     run["channels"]["angle"].update(physical_unit="Degrees", calibration_slope=1.0)
-    ds = read_run(rigfiles.write_tdms_run(tmp_path / "deg.tdms", run=run))
+    ds = read_run(rig_file("deg.tdms", run=run))
     np.testing.assert_allclose(ds["angle"].values, np.deg2rad(run["volts"]["angle"]), rtol=1e-12)
     assert ds["angle"].attrs["units"] == "rad"
 
 
-def test_channel_start_offsets_are_taken_out(tmp_path):
+def test_channel_start_offsets_are_taken_out(rig_file, rigfiles):
     # The rear telemeter sampled 0.37 ms late (multiplexed DAQ): the reader moves it onto the grid.
-    path = rigfiles.write_tdms_run(tmp_path / "late.tdms", start_offsets={"telemeter_rear": 3.7e-4})
+    path = rig_file("late.tdms", start_offsets={"telemeter_rear": 3.7e-4})
     ds = read_run(path)
     truth = rigfiles.make_run("imposed_flat")["truth"]
     ok = np.isfinite(ds["bed_behind"].values)
@@ -314,18 +313,18 @@ def test_channel_start_offsets_are_taken_out(tmp_path):
     assert np.abs(diff - diff.mean()).max() < 1e-9
 
 
-def test_sample_rate_property_disagreeing_with_wf_increment(tmp_path):
+def test_sample_rate_property_disagreeing_with_wf_increment(rig_file, rigfiles):
     run = rigfiles.make_run("imposed_flat")
     run["properties"]["sample_rate"] = 999.0
-    ds = read_run(rigfiles.write_tdms_run(tmp_path / "r.tdms", run=run))
+    ds = read_run(rig_file("r.tdms", run=run))
     assert ds.attrs["sample_rate"] == pytest.approx(1000.0)
     assert ds.attrs["sample_rate_property"] == 999.0
     assert "sample_rate_mismatch" in json.loads(ds.attrs["qc_flags"])
 
 
-def test_different_wf_increments_are_refused(tmp_path):
-    path = rigfiles.write_tdms_run(
-        tmp_path / "r.tdms", channel_overrides={"force_b": {"wf_increment": 2e-3}}
+def test_different_wf_increments_are_refused(rig_file):
+    path = rig_file(
+        "r.tdms", channel_overrides={"force_b": {"wf_increment": 2e-3}}
     )
     with pytest.raises(
         RunSchemaError, match="channel 'force_b' property 'wf_increment': expected 0.001"
@@ -333,16 +332,16 @@ def test_different_wf_increments_are_refused(tmp_path):
         read_run(path)
 
 
-def test_sidecar_path_reads_the_csv(tmp_path):
-    path = rigfiles.write_csv_run(tmp_path / "r.csv")
+def test_sidecar_path_reads_the_csv(rig_file):
+    path = rig_file("r.csv")
     ds = read_run(path.with_suffix(".json"))
     assert ds.attrs["source_file"] == "r.csv" and ds.attrs["sidecar_file"] == "r.json"
 
 
-def test_tdms_timestamps_and_text_channels(tmp_path):
+def test_tdms_timestamps_and_text_channels(rig_file, rigfiles):
     run = rigfiles.make_run("imposed_flat")
     run["properties"]["started"] = np.datetime64("2026-03-04T05:06:07.123456", "us")
-    path = rigfiles.write_tdms_run(tmp_path / "r.tdms", run=run)
+    path = rig_file("r.tdms", run=run)
     ds = read_run(path)
     assert ds.attrs["started"] == "2026-03-04T05:06:07.123456+00:00"
 
@@ -360,28 +359,28 @@ def test_foreign_netcdf_lists_what_is_missing(tmp_path):
     assert "attr 'velocity': expected present, found missing" in text
 
 
-def test_run_schema_error_survives_pickling(tmp_path):
+def test_run_schema_error_survives_pickling(rig_file):
     # Process pools and dask send exceptions between processes.
     import pickle
 
-    path = rigfiles.write_tdms_run(tmp_path / "r.tdms", velocity=-1.0)
+    path = rig_file("r.tdms", velocity=-1.0)
     with pytest.raises(RunSchemaError) as info:
         read_run(path)
     back = pickle.loads(pickle.dumps(info.value))
     assert back.problems == info.value.problems and str(back) == str(info.value)
 
 
-def test_a_property_named_like_a_washfit_attr_is_kept(tmp_path):
+def test_a_property_named_like_a_washfit_attr_is_kept(rig_file):
     ds = read_run(
-        rigfiles.write_tdms_run(tmp_path / "r.tdms", reader="J. Doe", created="2026-01-01")
+        rig_file("r.tdms", reader="J. Doe", created="2026-01-01")
     )
     assert ds.attrs["reader"] == "tdms" and ds.attrs["property_reader"] == "J. Doe"
     assert ds.attrs["property_created"] == "2026-01-01"
     assert "renamed_property_reader" in json.loads(ds.attrs["qc_flags"])
 
 
-def test_csv_time_and_property_problems_together(tmp_path):
-    path = rigfiles.write_csv_run(tmp_path / "r.csv", velocity="fast")
+def test_csv_time_and_property_problems_together(rig_file):
+    path = rig_file("r.csv", velocity="fast")
     lines = path.read_text().splitlines()
     lines[101], lines[102] = lines[102], lines[101]
     path.write_text("\n".join(lines) + "\n")
@@ -394,11 +393,11 @@ def test_csv_time_and_property_problems_together(tmp_path):
     assert info.value.field == "time"
 
 
-def test_property_header_and_signal_problems_together(tmp_path):
+def test_property_header_and_signal_problems_together(rig_file, rigfiles):
     run = rigfiles.make_run("imposed_flat", velocity=-0.3, drop_channels=("force_b",))
     run["volts"]["stage_command"][:] = 0.25
     with pytest.raises(RunSchemaError) as info:
-        read_run(rigfiles.write_tdms_run(tmp_path / "r.tdms", run=run))
+        read_run(rig_file("r.tdms", run=run))
     problems = info.value.problems
     assert len(problems) == 3, problems
     assert problems[0] == "property 'velocity': expected > 0 [m s-1], found -0.3"
@@ -439,8 +438,8 @@ def test_property_header_and_signal_problems_together(tmp_path):
         ),
     ],
 )
-def test_found_by_fuzzing(tmp_path, overrides, expected):
-    path = rigfiles.write_csv_run(tmp_path / "r.csv", duration=0.5, **overrides)
+def test_found_by_fuzzing(rig_file, overrides, expected):
+    path = rig_file("r.csv", duration=0.5, **overrides)
     with pytest.raises(RunSchemaError) as info:
         read_run(path)
     assert any(p.startswith(expected) for p in info.value.problems), info.value.problems

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-import rigfiles
 
 from washfit.io import read_run
 from washfit.io.shift import HALF_WIDTH, fractional_delay_kernel, shift_record, shift_samples
@@ -87,7 +86,7 @@ def test_nan_stays_local():
     np.testing.assert_allclose(y[ok], np.sin(2 * np.pi * 5 * (t[ok] - 0.0124)), atol=1e-6)
 
 
-def test_reader_takes_the_telemeter_offset_out_at_k125(tmp_path):
+def test_reader_takes_the_telemeter_offset_out_at_k125(rig_file, rigfiles):
     # rippled_horizontal at k = 125 1/m, v = 2 m/s, fs = 1 kHz, front telemeter 5.37 cm ahead:
     # without the shift the phase error would be k d = 6.7 rad.
     props = dict(
@@ -96,7 +95,7 @@ def test_reader_takes_the_telemeter_offset_out_at_k125(tmp_path):
         telemeter_front_offset=0.0537,
         telemeter_rear_offset=0.0411,
     )
-    path = rigfiles.write_tdms_run(tmp_path / "r.tdms", "rippled_horizontal", duration=1.0, **props)
+    path = rig_file("r.tdms", "rippled_horizontal", duration=1.0, **props)
     ds = read_run(path)
     truth = rigfiles.make_run("rippled_horizontal", duration=1.0, **props)["truth"]
     t = ds["time"].values
@@ -106,7 +105,7 @@ def test_reader_takes_the_telemeter_offset_out_at_k125(tmp_path):
     assert abs(np.angle(got / want)) < 1e-3
     assert abs(abs(got) / abs(want) - 1) < 1e-4
     # The imposed_flat imprint behind the plow, shifted forward.
-    path = rigfiles.write_tdms_run(tmp_path / "i.tdms", "imposed_flat", duration=1.0, **props)
+    path = rig_file("i.tdms", "imposed_flat", duration=1.0, **props)
     ds = read_run(path)
     chi = _phasor(ds["bed_behind"].values, t, omega) / _phasor(ds["plow_height"].values, t, omega)
     assert abs(np.angle(chi)) < 1e-3

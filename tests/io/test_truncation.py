@@ -5,7 +5,6 @@ import struct
 
 import numpy as np
 import pytest
-import rigfiles
 
 from washfit.core.errors import RunFormatError, WashfitError
 from washfit.io import read_run
@@ -28,7 +27,7 @@ def _offsets(size, meta_end):
 
 
 @pytest.mark.parametrize("layout", ["contiguous", "8 segments", "interleaved"])
-def test_truncation_sweep(tmp_path, layout):
+def test_truncation_sweep(rig_file, rigfiles, tmp_path, layout):
     kwargs = dict(
         duration=0.3, first_pulse=0.05, telemeter_rear_offset=0.01, telemeter_front_offset=0.01
     )
@@ -37,8 +36,8 @@ def test_truncation_sweep(tmp_path, layout):
             tmp_path / "full.tdms", "imposed_flat", **kwargs
         )
     else:
-        full_path = rigfiles.write_tdms_run(
-            tmp_path / "full.tdms",
+        full_path = rig_file(
+            "full.tdms",
             "imposed_flat",
             segments=8 if layout == "8 segments" else 1,
             **kwargs,
@@ -76,7 +75,7 @@ def test_truncation_sweep(tmp_path, layout):
     assert outcomes["error"] > 0 and outcomes["cropped"] > 0
 
 
-def test_interleaved_truncation_counts_the_lost_samples(tmp_path):
+def test_interleaved_truncation_counts_the_lost_samples(rigfiles, tmp_path):
     path = rigfiles.write_tdms_interleaved(tmp_path / "full.tdms", "imposed_flat")
     data = path.read_bytes()
     n_channels = 6
@@ -90,9 +89,9 @@ def test_interleaved_truncation_counts_the_lost_samples(tmp_path):
         assert {"truncated", "cropped"} <= set(json.loads(ds.attrs["qc_flags"]))
 
 
-def test_ragged_channels_are_cropped_and_counted(tmp_path):
-    path = rigfiles.write_tdms_run(
-        tmp_path / "ragged.tdms",
+def test_ragged_channels_are_cropped_and_counted(rig_file):
+    path = rig_file(
+        "ragged.tdms",
         "imposed_flat",
         duration=1.0,
         lengths={"force_b": 900, "lap_index": 950},
@@ -101,5 +100,5 @@ def test_ragged_channels_are_cropped_and_counted(tmp_path):
     assert ds.sizes["time"] == 900
     assert "cropped" in json.loads(ds.attrs["qc_flags"])
     assert ds.attrs["qc_cropped_samples"] == 100
-    full = read_run(rigfiles.write_tdms_run(tmp_path / "full.tdms", "imposed_flat", duration=1.0))
+    full = read_run(rig_file("full.tdms", "imposed_flat", duration=1.0))
     np.testing.assert_array_equal(ds["lift"].values, full["lift"].values[:900])

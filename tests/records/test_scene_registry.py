@@ -13,7 +13,8 @@ What adding a scene touches, as found by :func:`test_a_toy_scene_needs_only_the_
   ``route`` and its code in ``washfit.demod.transfer.analyze_run``; a new stage, its name in the
   ``stages`` enum and the stage's code reading :func:`washfit.records.schema.scenes_feeding`. The
   report's figures are the paper's figures of the four shipped scenes and select their rows by
-  scene name; ``tests/rigfiles.py`` writes an unknown scene's run with imposed_flat's signals.
+  scene name; the rig files of tests/conftest.py write an unknown scene's run with imposed_flat's
+  signals.
 """
 
 import copy
@@ -22,7 +23,6 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-import rigfiles
 
 from washfit.campaign.runner import stability_inputs
 from washfit.core.errors import RunSchemaError, SchemaError
@@ -55,7 +55,7 @@ def _toy():
     return toy
 
 
-def test_the_registry_is_what_the_schemas_and_api_say():
+def test_the_registry_is_what_the_schemas_and_api_say(rigfiles):
     assert schema.scene_names() == SHIPPED == schema.SCENES
     assert schema.load_schema("run_properties")["properties"]["scene"]["enum"] == list(SHIPPED)
     imposed = schema.scene("imposed_flat")
@@ -110,12 +110,12 @@ def test_a_bad_registry_is_refused_naming_file_and_field(tmp_path, field, value,
 TOY_PROPERTIES = {"plowed_mass": 0.58, "excitation_amplitude": 1e-3, "excitation_wavenumber": 20.0}
 
 
-def test_a_toy_scene_needs_only_the_registry(tmp_path):
-    raw = rigfiles.write_tdms_run(
-        tmp_path / "toy.tdms", "toy_stage", duration=6.0, noise=1e-4, seed=3, **TOY_PROPERTIES
+def test_a_toy_scene_needs_only_the_registry(rig_file, rigfiles, tmp_path):
+    raw = rig_file(
+        "toy.tdms", "toy_stage", duration=6.0, noise=1e-4, seed=3, **TOY_PROPERTIES
     )
-    twin = rigfiles.write_tdms_run(
-        tmp_path / "twin.tdms", "imposed_flat", duration=6.0, noise=1e-4, seed=3
+    twin = rig_file(
+        "twin.tdms", "imposed_flat", duration=6.0, noise=1e-4, seed=3
     )
     with pytest.raises(RunSchemaError, match="toy_stage"):
         read_run(raw)  # not a scene of the shipped registry

@@ -4,7 +4,6 @@ import json
 
 import numpy as np
 import pytest
-import rigfiles
 import xarray as xr
 
 from washfit.cli import main
@@ -15,15 +14,15 @@ from washfit.records import schema
 
 
 @pytest.fixture
-def ds(tmp_path):
+def ds(rig_file):
     return read_run(
-        rigfiles.write_tdms_run(
-            tmp_path / "r.tdms", "imposed_flat", operator="ada", settings_version=3
+        rig_file(
+            "r.tdms", "imposed_flat", operator="ada", settings_version=3
         )
     )
 
 
-def test_schema_files_are_the_source(tmp_path):
+def test_schema_files_are_the_source(rigfiles):
     import washfit
 
     assert (
@@ -42,10 +41,10 @@ def test_units_agree_with_the_glossary():
         assert props[name]["x-unit"] == glossary.symbol(name).unit
 
 
-@pytest.mark.parametrize("scene", rigfiles.SCENES)
-def test_netcdf_round_trip_is_identical_and_valid(tmp_path, scene):
-    raw = rigfiles.write_csv_run(
-        tmp_path / f"{scene}.csv", scene, operator="ada", fixture={"nested": [1, 2]}
+def test_netcdf_round_trip_is_identical_and_valid(rig_file, tmp_path, rig_scene):
+    scene = rig_scene
+    raw = rig_file(
+        f"{scene}.csv", scene, operator="ada", fixture={"nested": [1, 2]}
     )
     ds = read_run(raw)
     assert json.loads(ds.attrs["fixture"]) == {"nested": [1, 2]}  # structures as JSON strings
@@ -123,10 +122,10 @@ def test_write_run_refuses_an_invalid_dataset(ds, tmp_path):
     assert list(tmp_path.glob(".bad.nc*")) == []
 
 
-def test_validate_cli_lists_every_problem(tmp_path, capsys):
-    good = rigfiles.write_tdms_run(tmp_path / "good.tdms")
-    bad = rigfiles.write_csv_run(
-        tmp_path / "bad.csv", velocity=0.0, track_length=-5.0, drop_properties=("campaign",)
+def test_validate_cli_lists_every_problem(rig_file, tmp_path, capsys):
+    good = rig_file("good.tdms")
+    bad = rig_file(
+        "bad.csv", velocity=0.0, track_length=-5.0, drop_properties=("campaign",)
     )
     assert main(["validate", str(good)]) == 0
     assert main(["validate", str(good), str(bad)]) == 1
@@ -139,8 +138,8 @@ def test_validate_cli_lists_every_problem(tmp_path, capsys):
     assert main(["validate", str(tmp_path)]) == 1
 
 
-def test_inspect_and_convert_cli(tmp_path, capsys):
-    raw = rigfiles.write_tdms_run(tmp_path / "r.tdms", dropouts=[("telemeter_rear", 0.5, 0.55)])
+def test_inspect_and_convert_cli(rig_file, tmp_path, capsys):
+    raw = rig_file("r.tdms", dropouts=[("telemeter_rear", 0.5, 0.55)])
     assert main(["inspect", str(raw)]) == 0
     out = capsys.readouterr().out
     assert "scene imposed_flat" in out and "2000 at 1000 Hz = 2 s" in out
@@ -155,8 +154,8 @@ def test_inspect_and_convert_cli(tmp_path, capsys):
     assert main(["convert", str(tmp_path / "missing.tdms"), "--out", str(tmp_path / "nc")]) == 1
 
 
-@pytest.mark.parametrize("scene", rigfiles.SCENES)
-def test_the_scenes_own_validator_finds_what_the_whole_schema_finds(scene, tmp_path):
+def test_the_scenes_own_validator_finds_what_the_whole_schema_finds(rig_file, rigfiles, rig_scene):
+    scene = rig_scene
     # Properties and datasets are checked against their scene's if/then only (issue 18): every
     # other scene's `if` fails, so the errors must be those of the whole schema.
     props = rigfiles.default_properties(scene)
@@ -177,7 +176,7 @@ def test_the_scenes_own_validator_finds_what_the_whole_schema_finds(scene, tmp_p
         assert errors(schema._live_validator("run_properties", scene)) == errors(
             schema._live_validator("run_properties")
         )
-    run = read_run(rigfiles.write_tdms_run(tmp_path / "r.tdms", scene))
+    run = read_run(rig_file("r.tdms", scene))
     doc = schema.describe(run.drop_vars(list(run.data_vars)[:1]))
     whole = list(schema._live_validator("run_dataset").iter_errors(doc))
     own = list(schema._live_validator("run_dataset", scene).iter_errors(doc))
