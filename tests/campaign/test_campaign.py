@@ -1,7 +1,8 @@
 """``washfit analyze``: good and broken runs, resumption, executors giving identical results.
 
-The raw runs are small TDMS files written here with npTDMS, following
-data_schema/ACQUISITION.md, with lift forces from the paper's model (H = -b + i(Pv/w - c w)).
+The raw runs are small TDMS files written with npTDMS by the ``imposed_runs`` fixture
+(tests/campaign/conftest.py), following data_schema/ACQUISITION.md, with lift forces from the
+paper's model (H = -b + i(Pv/w - c w)).
 """
 
 from __future__ import annotations
@@ -14,120 +15,23 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from nptdms import ChannelObject, RootObject, TdmsWriter
 
 from washfit.cli import main
-from washfit.simulate.truth import transfer_H
-
-# The paper's constants (docs/physics.md) and one (<M>, v) group.
-MU, CHI, RHO, B0, C0, V0, G = 0.56, 0.9, 180.0, 560.0, 0.087, 0.10, 9.81
-M_PLOWED, VELOCITY = 0.58, 0.3
-P = MU * G * RHO * CHI
-
-
-def h_true(omega, v=VELOCITY, m=M_PLOWED):
-    """H(omega) of the paper's model (the simulator's truth, whose constants are the above). [N m-1]"""
-    return transfer_H(omega, v, m)
-
-
-def imposed_run(
-    run_id, k, seed, velocity=VELOCITY, rate=200.0, duration=30.0, amplitude=2e-3, drop=()
-):
-    """Run properties and {channel: (volts, channel properties)} of an imposed_flat run."""
-    rng = np.random.default_rng(seed)
-    n = int(rate * duration)
-    t = np.arange(n) / rate
-    omega = velocity * k
-    y = amplitude * np.cos(omega * t)
-    H = h_true(omega, velocity)
-    lift = MU * M_PLOWED * G + (H * amplitude * np.exp(1j * omega * t)).real
-    lift = lift + 0.01 * rng.standard_normal(n)
-    d_front = d_rear = 0.05
-    h_rear = CHI * amplitude * np.cos(omega * (t - d_rear / velocity)) + 2e-5 * rng.standard_normal(
-        n
-    )
-    h_front = 2e-5 * rng.standard_normal(n)
-    x = (velocity * (t - 1.0)) % 5.0
-    lap = np.where(x < velocity * 0.05, 5.0, 0.0)
-    lap[t < 1.0] = 0.0
-    props = {
-        "run_id": run_id,
-        "campaign": "testcampaign",
-        "scene": "imposed_flat",
-        "velocity": velocity,
-        "track_length": 5.0,
-        "plow_width": 0.145,
-        "plow_angle": 45.0,
-        "telemeter_front_offset": d_front,
-        "telemeter_rear_offset": d_rear,
-        "sample_rate": rate,
-        "plowed_mass": M_PLOWED,
-        "excitation_amplitude": amplitude,
-        "excitation_wavenumber": float(k),
-    }
-    for key in drop:
-        props.pop(key)
-    cal = {  # name: (volts, slope, offset, unit); telemeters read distance = 0.1 m - h
-        "force_a": (lift / 2 / 2.0, 2.0, 0.0, "N"),
-        "force_b": (lift / 2 / 2.0, 2.0, 0.0, "N"),
-        "stage_command": (y / 1e-3, 1e-3, 0.0, "m"),
-        "telemeter_front": (-h_front / 0.01, 0.01, 0.1, "m"),
-        "telemeter_rear": (-h_rear / 0.01, 0.01, 0.1, "m"),
-        "lap_index": (lap, 1.0, 0.0, "V"),
-    }
-    channels = {}
-    for name, (volts, slope, offset, unit) in cal.items():
-        cprops = {
-            "wf_increment": 1.0 / rate,
-            "wf_start_offset": 0.0,
-            "unit_string": "V",
-            "calibration_slope": slope,
-            "calibration_offset": offset,
-            "physical_unit": unit,
-        }
-        if name.startswith("telemeter"):
-            cprops["error_level"] = 10.0
-        channels[name] = (np.asarray(volts, dtype=np.float64), cprops)
-    return props, channels
-
-
-def write_imposed_run(path, run_id, k, seed, **kwargs):
-    """Write an imposed_flat run as TDMS (data_schema/ACQUISITION.md); `drop` leaves root properties out."""
-    props, channels = imposed_run(run_id, k, seed, **kwargs)
-    objects = [RootObject(properties=props)]
-    objects += [
-        ChannelObject("daq", name, volts, properties=cprops)
-        for name, (volts, cprops) in channels.items()
-    ]
-    with TdmsWriter(str(path)) as writer:
-        writer.write_segment(objects)
-
-
-def write_imposed_csv(path, run_id, k, seed, **kwargs):
-    """Write an imposed_flat run as CSV + JSON sidecar (data_schema/ACQUISITION.md)."""
-    props, channels = imposed_run(run_id, k, seed, **kwargs)
-    n = len(next(iter(channels.values()))[0])
-    table = {"time": np.arange(n) / props["sample_rate"]}
-    table.update({name: volts for name, (volts, _) in channels.items()})
-    pd.DataFrame(table).to_csv(path, index=False, float_format="%.9g")
-    sidecar = dict(props, channels={name: cprops for name, (_, cprops) in channels.items()})
-    Path(path).with_suffix(".json").write_text(json.dumps(sidecar, indent=1))
-
 
 GOOD_K = (3.0, 6.0, 10.0, 15.0)
 
 
 @pytest.fixture(scope="module")
-def campaign(tmp_path_factory):
+def campaign(imposed_runs, tmp_path_factory):
     """A campaign folder: five good imposed_flat runs (one group; four TDMS, one CSV + JSON) and
     three broken files."""
     folder = tmp_path_factory.mktemp("campaign") / "lab_campaign"
     folder.mkdir()
     for i, k in enumerate(GOOD_K):
-        write_imposed_run(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
-    write_imposed_csv(folder / "run_04.csv", "R04", 8.0, seed=4)
+        imposed_runs.write_tdms(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
+    imposed_runs.write_csv(folder / "run_04.csv", "R04", 8.0, seed=4)
     (folder / "run_90_garbage.tdms").write_bytes(np.random.default_rng(9).bytes(5000))
-    write_imposed_run(folder / "run_91_novelocity.tdms", "R91", 6.0, seed=91, drop=("velocity",))
+    imposed_runs.write_tdms(folder / "run_91_novelocity.tdms", "R91", 6.0, seed=91, drop=("velocity",))
     (folder / "run_92_nosidecar.csv").write_text("time,force_a\n0.0,1.0\n0.005,1.1\n")
     (folder / "notes.txt").write_text("not a run\n")
     return folder
@@ -174,7 +78,7 @@ def serial_out(campaign, tmp_path_factory):
     return out, code
 
 
-def test_good_and_broken_runs_reported_rest_analysed(campaign, serial_out):
+def test_good_and_broken_runs_reported_rest_analysed(imposed_runs, campaign, serial_out):
     out, code = serial_out
     assert code == 1  # some runs failed, --fail-on failed by default
     summary, runs = load(out)
@@ -222,13 +126,13 @@ def test_good_and_broken_runs_reported_rest_analysed(campaign, serial_out):
     ids = ["R00", "R01", "R02", "R03", "R04"]
     ks = list(GOOD_K) + [8.0]
     assert sorted(good.index) == ids
-    np.testing.assert_allclose(good["velocity"], VELOCITY)
-    np.testing.assert_allclose(good["plowed_mass"], M_PLOWED)
+    np.testing.assert_allclose(good["velocity"], imposed_runs.VELOCITY)
+    np.testing.assert_allclose(good["plowed_mass"], imposed_runs.M_PLOWED)
     np.testing.assert_allclose(good.loc[ids, "wavenumber"], ks)
     # the analysis recovered the model's H and chi (noise is small: a few per mille)
     H = (good["H_re"] + 1j * good["H_im"]).loc[ids].to_numpy()
-    np.testing.assert_allclose(H, h_true(VELOCITY * np.asarray(ks)), rtol=0.02, atol=1.0)
-    np.testing.assert_allclose(good["chi"], CHI, rtol=0.01)
+    np.testing.assert_allclose(H, imposed_runs.h_true(imposed_runs.VELOCITY * np.asarray(ks)), rtol=0.02, atol=1.0)
+    np.testing.assert_allclose(good["chi"], imposed_runs.CHI, rtol=0.01)
 
 
 def test_fail_on_policies(campaign, serial_out, tmp_path):
@@ -260,21 +164,21 @@ def test_second_run_does_no_per_run_work(campaign, serial_out, monkeypatch):
     assert all(summary["stages"][s].get("cached") for s in ("laws", "stability", "report"))
 
 
-def test_rerun_redoes_only_what_changed(campaign, tmp_path):
+def test_rerun_redoes_only_what_changed(imposed_runs, campaign, tmp_path):
     folder = tmp_path / "small"
     folder.mkdir()
     for i, k in enumerate(GOOD_K[:2]):
-        write_imposed_run(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
+        imposed_runs.write_tdms(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
     out = tmp_path / "out"
     analyze(folder, out)
-    write_imposed_run(folder / "run_01.tdms", "R01", 8.0, seed=1)  # the lab re-took run 1
+    imposed_runs.write_tdms(folder / "run_01.tdms", "R01", 8.0, seed=1)  # the lab re-took run 1
     analyze(folder, out)
     summary, runs = load(out)
     assert [r["cached"] for r in summary["runs"]] == [True, False]
     assert runs.set_index("run_id").loc["R01", "wavenumber"] == 8.0
     assert not summary["stages"]["laws"].get("cached")  # the campaign stages redone too
     sidecar_run = folder / "run_02.csv"
-    write_imposed_csv(sidecar_run, "R02", 6.0, seed=2)
+    imposed_runs.write_csv(sidecar_run, "R02", 6.0, seed=2)
     analyze(folder, out)
     side = json.loads(sidecar_run.with_suffix(".json").read_text())
     side["plowed_mass"] = 0.7  # the lab corrects the weighed mass in the sidecar only
@@ -485,7 +389,7 @@ def test_bench_campaign_config_is_the_issues_size():
     assert {r.scene for r in config.runs} == {"imposed_flat", "rippled_horizontal"}
 
 
-def test_bench_campaigns_bare_read_reads_every_sample_and_reports_its_imports(tmp_path):
+def test_bench_campaigns_bare_read_reads_every_sample_and_reports_its_imports(example_campaign):
     """The baseline of ``washfit bench campaign``: what it read and which packages it imported."""
     import subprocess
     import sys
@@ -494,9 +398,7 @@ def test_bench_campaigns_bare_read_reads_every_sample_and_reports_its_imports(tm
 
     from washfit.bench.campaign import BARE_READ, imported
 
-    files = sorted(
-        Path(__file__).resolve().parents[1].glob("synthetic_data/example_campaign/IF-*.tdms")
-    )[:2]
+    files = sorted(example_campaign.glob("IF-*.tdms"))[:2]
     proc = subprocess.run(
         [sys.executable, "-c", BARE_READ, *map(str, files)],
         capture_output=True,
@@ -538,7 +440,7 @@ def test_bench_campaigns_bare_read_reads_every_sample_and_reports_its_imports(tm
     assert not got & {"lmfit", "scipy.stats", "matplotlib", "netCDF4"}
 
 
-def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cached(
+def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cached(imposed_runs, 
     tmp_path, monkeypatch
 ):
     import washfit.demod.transfer
@@ -546,7 +448,7 @@ def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cache
     folder = tmp_path / "c"
     folder.mkdir()
     for i, k in enumerate(GOOD_K[:2]):
-        write_imposed_run(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
+        imposed_runs.write_tdms(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
     real = washfit.demod.transfer.analyze_run
 
     def buggy(ds, tier="accurate"):

@@ -11,21 +11,17 @@ import json
 import logging
 import shlex
 import shutil
-from pathlib import Path
 
 import pytest
-from test_campaign import write_imposed_run
 
 from washfit.campaign.lock import LOCK_NAME, output_lock
 from washfit.cli import main
 
-EXAMPLE = Path(__file__).resolve().parent.parent / "synthetic_data" / "example_campaign"
-
 
 @pytest.fixture(scope="module")
-def campaign(tmp_path_factory):
+def campaign(example_campaign, tmp_path_factory):
     folder = tmp_path_factory.mktemp("campaign")
-    for f in sorted(EXAMPLE.glob("IF-M0.58-v0.30-k0*.tdms")):
+    for f in sorted(example_campaign.glob("IF-M0.58-v0.30-k0*.tdms")):
         shutil.copy(f, folder / f.name)
     return folder
 
@@ -126,11 +122,11 @@ def test_second_analyze_on_one_folder_is_refused_naming_the_first(campaign, tmp_
     )
 
 
-def test_duplicate_files_analysed_once_and_run_id_clashes_flagged(campaign, tmp_path):
+def test_duplicate_files_analysed_once_and_run_id_clashes_flagged(imposed_runs, campaign, tmp_path):
     camp = tmp_path / "camp"
     shutil.copytree(campaign, camp)
     shutil.copy(camp / "IF-M0.58-v0.30-k003.14.tdms", camp / "copy.tdms")
-    write_imposed_run(camp / "other.tdms", "IF-M0.58-v0.30-k005.65", 5.0, seed=3)
+    imposed_runs.write_tdms(camp / "other.tdms", "IF-M0.58-v0.30-k005.65", 5.0, seed=3)
     out = tmp_path / "out"
     assert (
         main(["analyze", str(camp), "--out", str(out), "-q", "--no-report", "--tier", "fast"]) == 1

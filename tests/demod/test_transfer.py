@@ -17,6 +17,7 @@ from washfit.core.tiers import TierError
 from washfit.demod import lockin as L
 from washfit.demod.transfer import ROW_KEYS, analyze_run, ratio, rows_to_dataset
 
+
 def z(est, true, se):
     return max(abs((est - true).real), abs((est - true).imag)) / se
 

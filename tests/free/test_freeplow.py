@@ -3,7 +3,6 @@
 import json
 import math
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -269,11 +268,10 @@ def test_profile_units_from_header_or_flags(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def simulated(tmp_path_factory):
+def simulated(example_config, tmp_path_factory):
     from washfit.simulate import simulate_campaign
 
-    cfg_path = Path(__file__).resolve().parents[1] / "synthetic_data" / "example_campaign.toml"
-    cfg = tomllib.loads(cfg_path.read_text())
+    cfg = tomllib.loads(example_config.read_text())
     cfg["campaign"]["name"] = "freeplow_test"
     cfg["group"] = [
         {"scene": "free_growth", "velocity": 0.8, "plow_mass": 0.25, "modes": [20], "n_laps": 14},

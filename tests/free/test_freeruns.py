@@ -3,7 +3,6 @@
 import json
 import math
 import tomllib
-from pathlib import Path
 
 import jsonschema
 import pandas as pd
@@ -12,8 +11,6 @@ import pytest
 from washfit.bench.growth import mode_critical_velocity
 from washfit.free import freeruns
 from washfit.simulate import load_config, simulate_campaign
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _table():
@@ -67,13 +64,13 @@ def test_k_exp_against_k_th():
 
 
 @pytest.mark.slow
-def test_free_runs_alone_give_a_measured_v_c_and_no_prediction(tmp_path):
+def test_free_runs_alone_give_a_measured_v_c_and_no_prediction(example_config, repo_root, tmp_path):
     """Four free_growth runs (j = 25, m = 0.25 kg) on a ladder around the mode's true v_c and no
     stage run: stability.json holds the measurement (its interval around the truth), every
     prediction null with the reason, and it follows its schema."""
     from washfit.campaign import analyze_campaign
 
-    with open(ROOT / "synthetic_data" / "example_campaign.toml", "rb") as fh:
+    with open(example_config, "rb") as fh:
         cfg = tomllib.load(fh)
     cfg["group"] = [
         dict(scene="free_growth", velocity=v, plow_mass=0.25, modes=[25], n_laps=14)
@@ -86,7 +83,7 @@ def test_free_runs_alone_give_a_measured_v_c_and_no_prediction(tmp_path):
     analyze_campaign(camp, out, report=False)
     st = json.loads((out / "stability.json").read_text())
     jsonschema.validate(
-        st, json.loads((ROOT / "data_schema" / "stability.schema.json").read_text())
+        st, json.loads((repo_root / "data_schema" / "stability.schema.json").read_text())
     )
     assert st["status"] == "undetermined" and all(e["v_c"] is None for e in st["critical_velocity"])
     (m,) = st["measured_critical_velocity"]

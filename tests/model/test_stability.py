@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 from scipy.optimize import brentq, minimize_scalar
-from sigma_reference import sigma_decimal, sigma_naive
 
 from washfit.cli import main
 from washfit.core.errors import StabilityError
@@ -19,7 +18,7 @@ PAPER = dict(B0=560.0, C0=0.087, v0=0.10, chi=0.9, mu=0.56, rho=180.0)
 
 
 @pytest.mark.parametrize("m,v", [(0.25, 1.2), (0.1, 0.3), (2.0, 2.0), (0.001, 0.2), (100.0, 5.0)])
-def test_sigma_matches_high_precision_reference_over_all_k(m, v):
+def test_sigma_matches_high_precision_reference_over_all_k(sigma_decimal, m, v):
     ks = np.concatenate(
         [np.geomspace(1e-9, 1e-1, 9), np.geomspace(1, 125, 12), np.geomspace(1e3, 1e6, 4)]
     )
@@ -38,7 +37,7 @@ def test_sigma_is_exactly_zero_at_k_zero_and_even():
     )
 
 
-def test_naive_formula_loses_small_k_that_the_rewrite_keeps():
+def test_naive_formula_loses_small_k_that_the_rewrite_keeps(sigma_decimal, sigma_naive):
     # The test would fail on eq. growth as written: its two logs cancel to rounding noise.
     k = 1e-7
     ref = sigma_decimal(k, 0.25, 1.2, **PAPER)
@@ -47,7 +46,7 @@ def test_naive_formula_loses_small_k_that_the_rewrite_keeps():
     assert abs(st.growth_rate(k, 0.25, 1.2, **PAPER) / ref - 1) < 1e-12
 
 
-def test_sigma_large_k_finite_and_asymptotic():
+def test_sigma_large_k_finite_and_asymptotic(sigma_decimal):
     m, v = 0.25, 1.2
     chi = PAPER["chi"]
     gamma = PAPER["C0"] * G * PAPER["rho"] * chi / (v + PAPER["v0"]) ** 2
@@ -62,7 +61,7 @@ def test_sigma_large_k_finite_and_asymptotic():
 
 
 @pytest.mark.parametrize("chi", [1.0, 1 - 1e-15, 1 - 1e-9, 1 - 1e-4, 1e-3, 1.2])
-def test_sigma_chi_towards_one_and_beyond(chi):
+def test_sigma_chi_towards_one_and_beyond(sigma_decimal, chi):
     c = {**PAPER, "chi": chi}
     ks = np.array([1e-4, 0.5, 10, 31, 125])
     got = st.growth_rate(ks, 0.25, 1.2, **c)
@@ -71,7 +70,7 @@ def test_sigma_chi_towards_one_and_beyond(chi):
 
 
 @pytest.mark.parametrize("v", [1e-150, 1e-30, 1e-8, 1e-3])
-def test_sigma_v_towards_zero(v):
+def test_sigma_v_towards_zero(sigma_decimal, v):
     ks = np.array([1e-2, 10, 125, 1e4])
     got = st.growth_rate(ks, 0.25, v, **PAPER)
     ref = np.array([sigma_decimal(k, 0.25, v, **PAPER, digits=400) for k in ks])
@@ -80,7 +79,7 @@ def test_sigma_v_towards_zero(v):
     assert np.all(st.growth_rate(ks, 0.25, 0.0, **PAPER) == 0.0)
 
 
-def test_sigma_parameters_scaled_by_1e6():
+def test_sigma_parameters_scaled_by_1e6(sigma_decimal):
     for f in (1e-6, 1e6):
         c = {**PAPER, "B0": PAPER["B0"] * f, "C0": PAPER["C0"] / f, "rho": PAPER["rho"] * f}
         ks = np.array([1e-3, 10, 100])
@@ -464,7 +463,7 @@ _pos = hs.floats(min_value=-6, max_value=6).map(lambda e: 10.0**e)
     mu=hs.floats(min_value=0.05, max_value=2.0),
     v0=hs.floats(min_value=0.0, max_value=1.0),
 )
-def test_sigma_properties(k, m, v, B0, C0, chi, rho, mu, v0):
+def test_sigma_properties(sigma_decimal, k, m, v, B0, C0, chi, rho, mu, v0):
     c = dict(B0=B0, C0=C0, v0=v0, chi=chi, mu=mu, rho=rho)
     s = st.growth_rate(np.array([0.0, k, -k]), m, v, **c)
     assert s[0] == 0.0 and s[1] == s[2] and np.isfinite(s[1])

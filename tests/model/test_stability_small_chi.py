@@ -7,7 +7,6 @@ from fractions import Fraction as Fr
 
 import numpy as np
 import pytest
-from sigma_reference import sigma_decimal
 
 from washfit.core.glossary import G
 from washfit.model import stability as S
@@ -57,7 +56,7 @@ def test_critical_velocity_matches_exact_reference_as_chi_goes_to_0(m, chi):
 
 
 @pytest.mark.parametrize("chi,rtol", [(1e-3, 1e-8), (1e-6, 1e-8), (1e-8, 1e-6), (1e-12, None)])
-def test_sigma_at_the_narrow_peak_of_a_small_chi(chi, rtol):
+def test_sigma_at_the_narrow_peak_of_a_small_chi(sigma_decimal, chi, rtol):
     # at 1 -+ 1e-6 of v_c the unstable window is ~1e-9 (chi = 1e-6) to a few ulps (1e-12) wide
     c = dict(PAPER, chi=chi)
     m = 0.25

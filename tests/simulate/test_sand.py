@@ -3,7 +3,6 @@ recorded in truth.json and used for that run's physics, a draw's spread as confi
 
 import json
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,27 +12,26 @@ from washfit.simulate import load_config, simulate_campaign, simulate_run
 from washfit.simulate.config import SandVariation
 from washfit.simulate.truth import PAPER_CONSTANTS, transfer_H
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "synthetic_data" / "example_campaign.toml"
 SAND = {"B0_relative": 0.05, "C0_relative": 0.08, "rho_relative": 0.03, "chi": 0.02, "mu": 0.01}
 
 
-def _cfg(sand=None):
-    cfg = tomllib.loads(EXAMPLE.read_text())
+def _cfg(example_config, sand=None):
+    cfg = tomllib.loads(example_config.read_text())
     if sand is not None:
         cfg["sand_variation"] = sand
     return cfg
 
 
-def test_off_by_default_and_no_sand_in_truth():
-    cfg = load_config(_cfg())
+def test_off_by_default_and_no_sand_in_truth(example_config):
+    cfg = load_config(_cfg(example_config))
     assert not cfg.sand.enabled
     run = simulate_run(cfg.runs[0], cfg)
     assert "sand" not in run.truth
     assert run.truth["chi"] == PAPER_CONSTANTS.chi
 
 
-def test_a_run_uses_its_draw_and_keeps_every_other_draw():
-    on, off = load_config(_cfg(SAND)), load_config(_cfg())
+def test_a_run_uses_its_draw_and_keeps_every_other_draw(example_config):
+    on, off = load_config(_cfg(example_config, SAND)), load_config(_cfg(example_config))
     spec = on.runs[3]
     a, b = simulate_run(spec, on), simulate_run(spec, off)
     s = a.truth["sand"]
@@ -67,8 +65,8 @@ def test_draws_have_the_configured_spread():
         assert x.std(ddof=1) == pytest.approx(sd, rel=0.05)
 
 
-def test_truth_json_records_population_and_each_draw(tmp_path):
-    cfg = load_config(_cfg(SAND))
+def test_truth_json_records_population_and_each_draw(example_config, tmp_path):
+    cfg = load_config(_cfg(example_config, SAND))
     ids = [cfg.runs[0].run_id, cfg.runs[1].run_id]
     truth = simulate_campaign(cfg, tmp_path, only=ids)
     on_disk = json.loads((tmp_path / "truth.json").read_text())
@@ -90,7 +88,7 @@ def test_truth_json_records_population_and_each_draw(tmp_path):
         ({"chi": "0.02"}, "must be a number"),
     ],
 )
-def test_bad_sand_section_names_the_field(sand, match):
+def test_bad_sand_section_names_the_field(example_config, sand, match):
     with pytest.raises(ConfigError, match=match) as exc:
-        load_config(_cfg(sand))
+        load_config(_cfg(example_config, sand))
     assert "sand_variation" in str(exc.value)

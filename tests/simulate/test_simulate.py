@@ -10,7 +10,6 @@ import math
 import numpy as np
 import pytest
 from nptdms import TdmsFile
-from sigma_reference import sigma_naive
 
 from washfit.core.errors import ConfigError
 from washfit.simulate import load_config, simulate_campaign, simulate_run
@@ -27,8 +26,8 @@ from washfit.simulate.truth import (
 L = 5.0
 
 
-def _paper_sigma_formula(k, m, v, c=PAPER_CONSTANTS):
-    # eq. growth exactly as printed in the paper
+def _paper_sigma_formula(sigma_naive, k, m, v, c=PAPER_CONSTANTS):
+    # eq. growth exactly as printed in the paper (the sigma_naive fixture)
     return sigma_naive(k, m, v, c.B0, c.C0, c.v0, c.chi, c.mu, c.rho, c.g)
 
 
@@ -76,11 +75,14 @@ def _amplitude(t, x, omega):
 # ---------------------------------------------------------------- truth formulas
 
 
-def test_truth_matches_paper_formulas():
+def test_truth_matches_paper_formulas(sigma_naive):
     k = np.linspace(5, 125, 50)
     for m, v in [(0.1, 0.5), (0.25, 1.2), (2.0, 2.0)]:
         np.testing.assert_allclose(
-            sigma_paper(k, m, v), _paper_sigma_formula(k, m, v), rtol=1e-9, atol=1e-12
+            sigma_paper(k, m, v),
+            _paper_sigma_formula(sigma_naive, k, m, v),
+            rtol=1e-9,
+            atol=1e-12,
         )
     c = PAPER_CONSTANTS
     # omega_c: H real there, and equal to (v + v0) / sqrt(C0 <M>)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -16,10 +15,6 @@ from washfit import io
 from washfit.cli import main
 from washfit.simulate import load_config, simulate_campaign, simulate_run
 from washfit.simulate.truth import omega_c, sigma_paper
-
-ROOT = Path(__file__).resolve().parents[1]
-CONFIG = ROOT / "synthetic_data" / "example_campaign.toml"
-SHIPPED = ROOT / "synthetic_data" / "example_campaign"
 
 
 def _digest(folder):
@@ -73,12 +68,12 @@ def _same_tdms(a, b):
             assert off.mean() <= 1e-2, (where, off.mean())  # seen: at most 0.1 %
 
 
-def test_example_campaign_regenerates_from_its_config(tmp_path):
-    simulate_campaign(CONFIG, tmp_path)
-    shipped, made = _digest(SHIPPED), _digest(tmp_path)
+def test_example_campaign_regenerates_from_its_config(example_config, example_campaign, tmp_path):
+    simulate_campaign(example_config, tmp_path)
+    shipped, made = _digest(example_campaign), _digest(tmp_path)
     assert made.keys() == shipped.keys()
     for name in sorted(n for n in shipped if made[n] != shipped[n]):
-        a, b = SHIPPED / name, tmp_path / name
+        a, b = example_campaign / name, tmp_path / name
         if a.suffix == ".tdms":
             _same_tdms(a, b)
         elif a.suffix == ".json":
@@ -87,22 +82,22 @@ def test_example_campaign_regenerates_from_its_config(tmp_path):
             pd.testing.assert_frame_equal(pd.read_csv(a), pd.read_csv(b), rtol=1e-6)
 
 
-def test_example_campaign_size_and_formats():
-    files = [p for p in SHIPPED.iterdir() if p.is_file()]
+def test_example_campaign_size_and_formats(example_campaign):
+    files = [p for p in example_campaign.iterdir() if p.is_file()]
     assert sum(p.stat().st_size for p in files) <= 10 * 1024**2
     suffixes = [p.suffix for p in files]
     assert suffixes.count(".tdms") > suffixes.count(".csv") >= 2
-    truth = json.loads((SHIPPED / "truth.json").read_text())
+    truth = json.loads((example_campaign / "truth.json").read_text())
     assert truth["constants"]["mu"] == 0.56 and truth["constants"]["chi"] == 0.9
     assert truth["constants"]["B0"] == 560.0 and truth["constants"]["C0"] == 0.087
     assert truth["constants"]["v0"] == 0.10 and truth["constants"]["rho"] == 180.0
     runs = truth["runs"]
     for rid, r in runs.items():
-        assert all((SHIPPED / f).exists() for f in r["files"]), rid
+        assert all((example_campaign / f).exists() for f in r["files"]), rid
 
 
-def test_example_campaign_covers_the_papers_experiments():
-    truth = json.loads((SHIPPED / "truth.json").read_text())["runs"]
+def test_example_campaign_covers_the_papers_experiments(example_campaign):
+    truth = json.loads((example_campaign / "truth.json").read_text())["runs"]
     flat = [r for r in truth.values() if r["scene"] == "imposed_flat"]
     groups = {}
     for r in flat:
@@ -131,9 +126,9 @@ def test_example_campaign_covers_the_papers_experiments():
         assert min(s) < 0 < max(s), m
 
 
-def test_example_runs_read_through_washfit_io():
-    paths = io.list_runs(SHIPPED)
-    truth = json.loads((SHIPPED / "truth.json").read_text())["runs"]
+def test_example_runs_read_through_washfit_io(example_campaign):
+    paths = io.list_runs(example_campaign)
+    truth = json.loads((example_campaign / "truth.json").read_text())["runs"]
     assert len(paths) == len(truth)
     for p in paths[::7]:
         ds = io.read_run(p)
@@ -141,8 +136,8 @@ def test_example_runs_read_through_washfit_io():
         assert ds.attrs["scene"] == truth[ds.attrs["run_id"]]["scene"]
 
 
-def test_read_run_round_trip_recovers_the_physical_signals(tmp_path):
-    cfg = load_config(CONFIG)
+def test_read_run_round_trip_recovers_the_physical_signals(example_config, tmp_path):
+    cfg = load_config(example_config)
     off = cfg.sensors.off()
     import dataclasses
 
@@ -162,13 +157,13 @@ def test_read_run_round_trip_recovers_the_physical_signals(tmp_path):
         np.testing.assert_allclose(dx, 0.0, atol=1e-4)
 
 
-def test_cli_simulate(tmp_path, capsys):
+def test_cli_simulate(example_config, example_campaign, tmp_path, capsys):
     out = tmp_path / "camp"
     assert (
         main(
             [
                 "simulate",
-                str(CONFIG),
+                str(example_config),
                 "--out",
                 str(out),
                 "--run",
@@ -185,7 +180,7 @@ def test_cli_simulate(tmp_path, capsys):
         "IF-M0.30-v0.60-k002.01.json",
         "truth.json",
     ]
-    _same_tdms(out / "FF-m0.25-v1.20-flat-1.tdms", SHIPPED / "FF-m0.25-v1.20-flat-1.tdms")
+    _same_tdms(out / "FF-m0.25-v1.20-flat-1.tdms", example_campaign / "FF-m0.25-v1.20-flat-1.tdms")
     assert "wrote 2 runs" in capsys.readouterr().out
     bad = tmp_path / "bad.toml"
     bad.write_text('[[group]]\nscene = "imposed_flat"\n')
@@ -193,8 +188,8 @@ def test_cli_simulate(tmp_path, capsys):
     assert "velocity" in capsys.readouterr().err
 
 
-def test_paper_campaign_config_models_the_papers_figures():
-    cfg = load_config(ROOT / "synthetic_data" / "paper_campaign.toml")
+def test_paper_campaign_config_models_the_papers_figures(repo_root):
+    cfg = load_config(repo_root / "synthetic_data" / "paper_campaign.toml")
     runs = cfg.runs
     flat = [r for r in runs if r.scene == "imposed_flat"]
     assert len({r.velocity for r in flat if r.plowed_mass == 0.58}) >= 6  # Fig. 5b
@@ -205,11 +200,11 @@ def test_paper_campaign_config_models_the_papers_figures():
     assert len({r.plow_mass for r in runs if r.scene == "free_flat"}) >= 4  # Fig. 9
 
 
-def test_partial_rerun_keeps_the_other_runs_truth(tmp_path):
+def test_partial_rerun_keeps_the_other_runs_truth(example_config, example_campaign, tmp_path):
     a, b = "IF-M0.58-v1.00-k003.14", "FG-m0.25-v0.80-j20"
-    simulate_campaign(CONFIG, tmp_path, only=[a, b])
-    simulate_campaign(CONFIG, tmp_path, only=[b])
+    simulate_campaign(example_config, tmp_path, only=[a, b])
+    simulate_campaign(example_config, tmp_path, only=[b])
     truth = json.loads((tmp_path / "truth.json").read_text())
     assert sorted(truth["runs"]) == sorted([a, b])
-    shipped = json.loads((SHIPPED / "truth.json").read_text())["runs"]
+    shipped = json.loads((example_campaign / "truth.json").read_text())["runs"]
     assert truth["runs"][a] == shipped[a]

@@ -1,7 +1,6 @@
 """Simulator: the saturating free plow and noise-driven free_flat beds."""
 
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,12 +12,11 @@ from washfit.simulate import load_config, simulate_run, write_simulated_run
 from washfit.simulate.freeplow import imprint, integrate_free_plow, lap_amplitudes, samples_per_lap
 from washfit.simulate.truth import sigma_delay
 
-ROOT = Path(__file__).resolve().parents[1]
 L = 5.0
 
 
-def _base():
-    with open(ROOT / "synthetic_data" / "example_campaign.toml", "rb") as fh:
+def _base(example_config):
+    with open(example_config, "rb") as fh:
         return tomllib.load(fh)
 
 
@@ -52,8 +50,8 @@ def test_saturating_ripple_stops_growing_where_the_describing_function_says():
     )
 
 
-def test_saturation_amplitude_in_the_config():
-    cfg = _base()
+def test_saturation_amplitude_in_the_config(example_config):
+    cfg = _base(example_config)
     cfg["defaults"]["saturation_amplitude"] = 0.005
     cfg["group"] = [
         dict(scene="free_growth", velocity=1.2, plow_mass=0.25, modes=[24], n_laps=5),
@@ -64,11 +62,11 @@ def test_saturation_amplitude_in_the_config():
     cfg["group"][1]["saturation_amplitude"] = -1.0
     with pytest.raises(ConfigError, match="saturation_amplitude"):
         load_config(cfg)
-    assert all(r.saturation_amplitude == 0.0 for r in load_config(_base()).runs)  # the default
+    assert all(r.saturation_amplitude == 0.0 for r in load_config(_base(example_config)).runs)  # the default
 
 
-def _floor(force, rough, tmp_path, laps=24, seed=1):
-    cfg = _base()
+def _floor(example_config, force, rough, tmp_path, laps=24, seed=1):
+    cfg = _base(example_config)
     cfg["sensors"].update(free_force_rms=force, bed_roughness=rough)
     cfg["group"] = [dict(scene="free_flat", velocity=0.6, plow_mass=0.25, n_laps=laps)]
     cfg = load_config(cfg)
@@ -79,15 +77,15 @@ def _floor(force, rough, tmp_path, laps=24, seed=1):
     return np.sqrt(np.mean(np.abs(Z[:-1]) ** 2, axis=1))  # rms over the band, per window
 
 
-def test_below_v_c_the_bed_settles_at_a_floor_set_by_the_force_noise(tmp_path):
+def test_below_v_c_the_bed_settles_at_a_floor_set_by_the_force_noise(example_config, tmp_path):
     """v = 0.6 m/s, m = 0.25 kg (every mode decays): without force noise the initial roughness
     decays lap after lap; with it the band's rms settles at a floor proportional to the force's
     rms and independent of the initial roughness."""
-    quiet = _floor(0.0, 5e-5, tmp_path)
+    quiet = _floor(example_config, 0.0, 5e-5, tmp_path)
     assert quiet[-1] < 0.4 * quiet[1]
-    f1 = _floor(0.02, 5e-5, tmp_path)
-    f1_smooth = _floor(0.02, 5e-6, tmp_path)
-    f2 = _floor(0.04, 5e-6, tmp_path)
+    f1 = _floor(example_config, 0.02, 5e-5, tmp_path)
+    f1_smooth = _floor(example_config, 0.02, 5e-6, tmp_path)
+    f2 = _floor(example_config, 0.04, 5e-6, tmp_path)
     late = slice(12, None)
     assert np.mean(f1_smooth[late]) == pytest.approx(np.mean(f1[late]), rel=0.1)
     assert np.mean(f2[late]) / np.mean(f1_smooth[late]) == pytest.approx(2.0, rel=0.1)
