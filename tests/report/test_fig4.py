@@ -6,7 +6,6 @@ import numpy as np
 import pandas as pd
 from matplotlib.collections import LineCollection
 
-from tests.report_data import make_results
 from washfit.report import figures
 from washfit.report.load import load_results
 
@@ -18,9 +17,8 @@ def _bars(ax):
 
 
 def _small_bars(out):
-    # The fixture's imposed_flat runs with the example campaign's precision: χ within ~2e-4 of
-    # 0.9, error bars 4e-5 to 1.2e-4.
-    make_results(out, injection=False)
+    # The fixture's imposed_flat runs (`out`: a copy of report_results) with the example
+    # campaign's precision: χ within ~2e-4 of 0.9, error bars 4e-5 to 1.2e-4.
     runs = pd.read_csv(out / "runs.csv")
     sel = runs["scene"] == "imposed_flat"
     rng = np.random.default_rng(4)
@@ -31,8 +29,8 @@ def _small_bars(out):
     return load_results(out)
 
 
-def test_fig4_insets_show_every_runs_error_bar_and_hide_no_run(tmp_path):
-    res = _small_bars(tmp_path / "out")
+def test_fig4_insets_show_every_runs_error_bar_and_hide_no_run(report_results_copy):
+    res = _small_bars(report_results_copy())
     runs = res.runs[
         (res.runs["scene"] == "imposed_flat")
         & (res.runs["status"] != "failed")
@@ -64,8 +62,8 @@ def test_fig4_insets_show_every_runs_error_bar_and_hide_no_run(tmp_path):
         assert np.all((run_frac < frac[0]) | (run_frac > frac[1]))
 
 
-def test_no_inset_where_the_error_bars_show_on_the_paper_scale(tmp_path):
-    res = load_results(make_results(tmp_path / "out", injection=False))  # error bars 0.02
+def test_no_inset_where_the_error_bars_show_on_the_paper_scale(report_results):
+    res = load_results(report_results)  # error bars 0.02
     r = figures.plot_chi(res)
     assert all(not ax.child_axes for ax in r.figure.axes)
     assert "inset" not in r.caption and "hidden" not in r.caption

@@ -10,17 +10,11 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 from matplotlib.font_manager import FontProperties
-from report_data import make_results
 
 from washfit.report import build_report, figures, load_results
 from washfit.report.pdf import A4, _place_figure
 from washfit.report.render import Drawing, apply_layout, layout_of, render_png
 from washfit.report.tables import build_sections
-
-
-@pytest.fixture(scope="module")
-def results(tmp_path_factory):
-    return make_results(tmp_path_factory.mktemp("render") / "out", injection=False)
 
 
 def _inches(fig):
@@ -34,8 +28,8 @@ def _inches(fig):
     )
 
 
-def test_frozen_layout_renders_the_same_png(results):
-    fig = figures.plot_b_c(load_results(results)).figure
+def test_frozen_layout_renders_the_same_png(report_results):
+    fig = figures.plot_b_c(load_results(report_results)).figure
     first = render_png(fig)
     # No engine at all (a placeholder would make savefig draw the figure twice).
     assert fig.get_layout_engine() is None
@@ -43,8 +37,8 @@ def test_frozen_layout_renders_the_same_png(results):
     assert render_png(fig).png == first.png
 
 
-def test_pdf_page_moves_the_figure_without_laying_it_out_again(results):
-    res = load_results(results)
+def test_pdf_page_moves_the_figure_without_laying_it_out_again(report_results):
+    res = load_results(report_results)
     for plot in (figures.plot_chi, figures.plot_omega_c, figures.plot_k_comparison):
         result = plot(res)
         render_png(result.figure)
@@ -71,8 +65,8 @@ def test_a_figure_too_large_for_the_page_is_laid_out_into_it():
     assert engine is not None and engine.get()["rect"][2] == pytest.approx(0.88)
 
 
-def test_a_layout_for_other_axes_is_refused(results):
-    res = load_results(results)
+def test_a_layout_for_other_axes_is_refused(report_results):
+    res = load_results(report_results)
     done = figures.plot_b_c(res).figure
     render_png(done)
     fresh = figures.plot_omega_c(res).figure
@@ -81,15 +75,16 @@ def test_a_layout_for_other_axes_is_refused(results):
     assert fresh.get_layout_engine() is not None  # untouched: still laid out when drawn
 
 
-def test_workers_change_no_byte_of_the_reports(results, tmp_path):
-    build_report(results, workers=0)
-    serial = [(results / f).read_bytes() for f in ("report.html", "report.pdf")]
-    build_report(results, workers=2)
-    assert [(results / f).read_bytes() for f in ("report.html", "report.pdf")] == serial
+def test_workers_change_no_byte_of_the_reports(report_results_copy):
+    out = report_results_copy()  # report_results is read only
+    build_report(out, workers=0)
+    serial = [(out / f).read_bytes() for f in ("report.html", "report.pdf")]
+    build_report(out, workers=2)
+    assert [(out / f).read_bytes() for f in ("report.html", "report.pdf")] == serial
 
 
-def test_workers_send_the_pngs_and_layouts_this_process_would_make(results):
-    res = load_results(results)
+def test_workers_send_the_pngs_and_layouts_this_process_would_make(report_results):
+    res = load_results(report_results)
     builders = figures.figure_builders()[:3]  # Fig. 4, the Fig. 5a groups, Fig. 5b
     with Drawing(res, builders, 0, text=build_sections) as here:
         assert here.workers == 0
@@ -209,7 +204,7 @@ def _items(glyphs):
     return [(id(g.ft_object), g.char, g.glyph_index, g.x, g.y, g.prev_kern) for g in glyphs]
 
 
-def test_lean_layout_is_matplotlibs_layout_on_every_line(results):
+def test_lean_layout_is_matplotlibs_layout_on_every_line(report_results):
     # The PDF's text laid out without loading outlines, and a monospaced line from its first
     # two glyphs: the same glyphs, places and kerning as matplotlib's own layout, line by line.
     from matplotlib import _text_helpers
@@ -217,7 +212,7 @@ def test_lean_layout_is_matplotlibs_layout_on_every_line(results):
 
     from washfit.report import pdf as P
 
-    secs = build_sections(load_results(results))
+    secs = build_sections(load_results(report_results))
     lines = [(t, st) for s in secs.values() for t, st in P._section_lines(s) if t]
     tricky = [
         "e\u0301t\u00e9 \u03c7\u00b2",
@@ -248,10 +243,10 @@ def test_lean_layout_is_matplotlibs_layout_on_every_line(results):
     assert mono > len(lines) / 2 and {"th", "p", "h2", "h3"} <= styles  # both paths were taken
 
 
-def test_lean_layout_changes_no_byte_of_the_pdf(results):
+def test_lean_layout_changes_no_byte_of_the_pdf(report_results):
     from washfit.report import pdf as P
 
-    res = load_results(results)
+    res = load_results(report_results)
     lines = P._paginate(P._section_lines(build_sections(res)["quality"]))[0]
 
     def pages():

@@ -1,6 +1,6 @@
 """Reports: self-contained HTML, reproducible PDF, figures from the saved results (issue 8).
 
-The results folder is written by hand from the paper's model (tests/report_data.py), in the
+The results folder is written by hand from the paper's model (tests/report/conftest.py), in the
 formats of issue 7 / docs/contract.md, with a run named ``<script>alert(1)</script>``.
 """
 
@@ -19,7 +19,6 @@ from html.parser import HTMLParser
 
 import numpy as np
 import pytest
-from report_data import INJECTION, make_results
 
 from washfit.cli import main
 from washfit.core.errors import WashfitError
@@ -82,8 +81,8 @@ def _pdf_pages(data):
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    out = make_results(tmp_path_factory.mktemp("results") / "out")
+def built(report_data, tmp_path_factory):
+    out = report_data.make_results(tmp_path_factory.mktemp("results") / "out")
     html_path, pdf_path = build_report(out)
     return out, html_path.read_text(encoding="utf-8"), pdf_path.read_bytes()
 
@@ -113,9 +112,9 @@ def test_html_is_self_contained_and_every_figure_has_a_caption(built):
         assert f["imgs"] == 1 and len(f["caption"].strip()) > 40, f
 
 
-def test_lab_text_is_escaped(built):
+def test_lab_text_is_escaped(report_data, built):
     _, text, _ = built
-    assert INJECTION not in text
+    assert report_data.INJECTION not in text
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in text
 
 
