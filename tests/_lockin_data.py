@@ -1,4 +1,9 @@
-"""Synthetic canonical run datasets and signals for the lock-in and transfer tests."""
+"""Left for tests/test_tiers.py alone, which imports it through sys.path (``from _lockin_data
+import stage_run``) and is being moved by other work: every other test takes the ``stage_run``,
+``ar1`` and ``ar1_white_equiv`` fixtures of tests/conftest.py, the same code. Delete this module
+once test_tiers.py takes the ``stage_run`` fixture too.
+
+Synthetic canonical run datasets and signals for the lock-in and transfer tests."""
 
 from __future__ import annotations
 

@@ -31,7 +31,8 @@ P = MU * G * RHO * CHI
 
 
 def h_true(omega, v=VELOCITY, m=M_PLOWED):
-    """H(omega) of the paper's model (the simulator's truth, whose constants are the above). [N m-1]"""
+    """H(omega) of the paper's model (the simulator's truth, whose constants are the above).
+    [N m-1]"""
     return transfer_H(omega, v, m)
 
 
@@ -97,7 +98,8 @@ def imposed_run(
 
 
 def write_imposed_run(path, run_id, k, seed, **kwargs):
-    """Write an imposed_flat run as TDMS (data_schema/ACQUISITION.md); `drop` leaves root properties out."""
+    """Write an imposed_flat run as TDMS (data_schema/ACQUISITION.md); `drop` leaves root
+    properties out."""
     props, channels = imposed_run(run_id, k, seed, **kwargs)
     objects = [RootObject(properties=props)]
     objects += [

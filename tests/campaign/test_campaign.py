@@ -31,7 +31,9 @@ def campaign(imposed_runs, tmp_path_factory):
         imposed_runs.write_tdms(folder / f"run_{i:02d}.tdms", f"R{i:02d}", k, seed=i)
     imposed_runs.write_csv(folder / "run_04.csv", "R04", 8.0, seed=4)
     (folder / "run_90_garbage.tdms").write_bytes(np.random.default_rng(9).bytes(5000))
-    imposed_runs.write_tdms(folder / "run_91_novelocity.tdms", "R91", 6.0, seed=91, drop=("velocity",))
+    imposed_runs.write_tdms(
+        folder / "run_91_novelocity.tdms", "R91", 6.0, seed=91, drop=("velocity",)
+    )
     (folder / "run_92_nosidecar.csv").write_text("time,force_a\n0.0,1.0\n0.005,1.1\n")
     (folder / "notes.txt").write_text("not a run\n")
     return folder
@@ -131,7 +133,9 @@ def test_good_and_broken_runs_reported_rest_analysed(imposed_runs, campaign, ser
     np.testing.assert_allclose(good.loc[ids, "wavenumber"], ks)
     # the analysis recovered the model's H and chi (noise is small: a few per mille)
     H = (good["H_re"] + 1j * good["H_im"]).loc[ids].to_numpy()
-    np.testing.assert_allclose(H, imposed_runs.h_true(imposed_runs.VELOCITY * np.asarray(ks)), rtol=0.02, atol=1.0)
+    np.testing.assert_allclose(
+        H, imposed_runs.h_true(imposed_runs.VELOCITY * np.asarray(ks)), rtol=0.02, atol=1.0
+    )
     np.testing.assert_allclose(good["chi"], imposed_runs.CHI, rtol=0.01)
 
 
@@ -348,7 +352,8 @@ def test_progress_bar_only_on_a_terminal():
 
 
 def test_analyze_with_no_arguments_runs_the_shipped_example(tmp_path, monkeypatch):
-    """``washfit analyze`` alone: the example campaign into out/example_campaign, truth recovered."""
+    """``washfit analyze`` alone: the example campaign into out/example_campaign, truth
+    recovered."""
     from washfit.campaign import default_campaign_dir
 
     example = default_campaign_dir()
@@ -440,8 +445,8 @@ def test_bench_campaigns_bare_read_reads_every_sample_and_reports_its_imports(ex
     assert not got & {"lmfit", "scipy.stats", "matplotlib", "netCDF4"}
 
 
-def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cached(imposed_runs, 
-    tmp_path, monkeypatch
+def test_a_bug_in_the_analysis_fails_one_run_with_its_traceback_and_is_not_cached(
+    imposed_runs, tmp_path, monkeypatch
 ):
     import washfit.demod.transfer
 

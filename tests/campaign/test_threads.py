@@ -25,7 +25,8 @@ _GETTERS = (
 
 
 def blas_threads():
-    """{library file name: its current thread count} of every OpenBLAS loaded in this process. [-]"""
+    """{library file name: its current thread count} of every OpenBLAS loaded in this process.
+    [-]"""
     out = {}
     for path in _loaded_openblas():
         lib = ctypes.CDLL(path)
@@ -39,7 +40,8 @@ def blas_threads():
 
 
 def probe(i):
-    """What a worker sees: its pid, the thread env variables, its OpenBLAS thread counts, a result."""
+    """What a worker sees: its pid, the thread env variables, its OpenBLAS thread counts, a
+    result."""
     a = np.arange(16.0).reshape(4, 4) + np.eye(4) * i
     return {
         "pid": os.getpid(),

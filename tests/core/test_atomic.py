@@ -1,4 +1,5 @@
-"""washfit.core.atomic: a failed write leaves the previous file intact and no temporary file behind."""
+"""washfit.core.atomic: a failed write leaves the previous file intact and no temporary file
+behind."""
 
 import json
 

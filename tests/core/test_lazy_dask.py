@@ -1,4 +1,5 @@
-"""washfit.core.lazy_dask: reading a run and writing runs.nc import no dask; dask objects still work."""
+"""washfit.core.lazy_dask: reading a run and writing runs.nc import no dask; dask objects still
+work."""
 
 import subprocess
 import sys

@@ -42,7 +42,8 @@ def stage_dataset(
     dtype=np.float64,
     bed_behind=True,
 ):
-    """An imposed_flat canonical dataset: y = Re(A e^{i(ωt + 0.3)}), lift = μ g M + Re(H Y e^{iωt})."""
+    """An imposed_flat canonical dataset: y = Re(A e^{i(ωt + 0.3)}),
+    lift = μ g M + Re(H Y e^{iωt})."""
     rng = np.random.default_rng(seed)
     k = 2 * math.pi * j / L
     n = round(laps * L / v * fs)

@@ -1,6 +1,7 @@
 """The fast tier's line-aware noise estimate (block products) against its definition: the
 residual (record less the fitted sine and its mean, NaN left out) Fourier-summed sample by
-sample at :func:`washfit.demod.lockin.noise_frequencies`, density scaled by the fit's unit covariance."""
+sample at :func:`washfit.demod.lockin.noise_frequencies`, density scaled by the fit's unit
+covariance."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""washfit.design.optimal: whole-lap records, Fisher information, targets, the optimal choice, the TOML."""
+"""washfit.design.optimal: whole-lap records, Fisher information, targets, the optimal choice,
+the TOML."""
 
 from __future__ import annotations
 

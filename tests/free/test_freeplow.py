@@ -1,4 +1,5 @@
-"""washfit.free.freeplow and washfit.profiles: growth rates lap by lap, emerging wavenumber, scans."""
+"""washfit.free.freeplow and washfit.profiles: growth rates lap by lap, emerging wavenumber,
+scans."""
 
 import json
 import math
@@ -43,7 +44,8 @@ def _run(
     scene="free_growth",
     sources=("bed_ahead", "bed_behind", "plow_height"),
 ):
-    """A canonical free run: bed h_n = A0 e^{sigma n} cos(k x + phi) (x transient at n = 1) + roughness."""
+    """A canonical free run: bed h_n = A0 e^{sigma n} cos(k x + phi) (x transient at n = 1) +
+    roughness."""
     rng = np.random.default_rng(seed)
     _T, t, lap, x = _lap_clock(v, n_laps, fs, lead=0.4)
     k0 = 2 * np.pi * j / L
@@ -101,7 +103,8 @@ def test_growth_rate_recovered(sigma):
         assert r["growth"] == ("grew" if sigma > 0 else "decayed")
     assert r["n_laps"] == 15
     # amplitudes per two-lap window (beds n, n+1 at n + 1/2) from beds 1..15 (h_0 is not the
-    # plow's output); the window starts at 1.5 and holds every one (no departure from one exponential)
+    # plow's output); the window starts at 1.5 and holds every one (no departure from one
+    # exponential)
     assert r["amplitude_bed"] == [b + 0.5 for b in range(1, 15)]
     assert r["growth_window_first"] == 1.5 and r["growth_window_last"] == 14.5
     assert r["amplitude"][0] == pytest.approx(1e-3 * np.exp(1.5 * sigma), rel=0.05)

@@ -1,4 +1,5 @@
-"""washfit.free.freeruns and stability.json: measured v_c(m), k_exp against k_th, the campaign's range."""
+"""washfit.free.freeruns and stability.json: measured v_c(m), k_exp against k_th, the campaign's
+range."""
 
 import json
 import math

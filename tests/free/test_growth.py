@@ -1,4 +1,5 @@
-"""washfit.free.growth: windowed mode amplitudes, the AR(1) fit with telemeter noise, linear window, verdict."""
+"""washfit.free.growth: windowed mode amplitudes, the AR(1) fit with telemeter noise, linear
+window, verdict."""
 
 import math
 
@@ -82,7 +83,8 @@ def test_ar1_errors_cover_the_truth_68_percent():
 
 def test_relaxation_to_a_floor_is_not_growth():
     """A bed below v_c started smoother than the floor its force noise sustains: |Z| rises over
-    the first laps (an exponential fit of ln|Z| calls it growth), the AR(1) fit says |lambda| < 1."""
+    the first laps (an exponential fit of ln|Z| calls it growth), the AR(1) fit says
+    |lambda| < 1."""
     rng = np.random.default_rng(3)
     lam = math.exp(-0.07) * np.exp(-0.2j)
     Z = _ar1(lam, 40, q=1.0, z0=0.05, rng=rng)
@@ -241,7 +243,8 @@ def test_lap_ties_looked_at_near_pulses_only_are_the_same():
             + rng.uniform(-period, period)
             + period * np.arange(int((t[-1] - t[0]) / period) + 3)
         )
-        # ties: some pulses moved onto a sample, or a hair off it, as the quantised channel puts them
+        # ties: some pulses moved onto a sample, or a hair off it, as the quantised channel puts
+        # them
         on = rng.random(c.size) < 0.5
         k = np.clip(np.searchsorted(t, c[on]), 0, n - 1)
         c[on] = t[k] + rng.choice([0.0, 1e-9, -1e-9, 1e-15], size=k.size)

@@ -1,5 +1,6 @@
 """One compliance test every reader passes: schema, SI units, monotonic time, provenance, and the
-analytic truth of the signals (the rig files of tests/conftest.py) recovered in the plow tip's frame."""
+analytic truth of the signals (the rig files of tests/conftest.py) recovered in the plow tip's
+frame."""
 
 import json
 

@@ -1,4 +1,5 @@
-"""Campaign folders: which files are runs, and reading them leaves the folder byte-for-byte unchanged."""
+"""Campaign folders: which files are runs, and reading them leaves the folder byte-for-byte
+unchanged."""
 
 import hashlib
 import os

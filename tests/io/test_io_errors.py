@@ -1,4 +1,5 @@
-"""Bad input gets a clear error naming the file and the field; odd but valid input is carried along."""
+"""Bad input gets a clear error naming the file and the field; odd but valid input is carried
+along."""
 
 import json
 
@@ -178,15 +179,13 @@ def test_missing_channel_and_bad_header_together(rig_file):
     )
     assert "channel 'telemeter_rear' property 'error_level': expected present" in text
     assert (
-        "channel 'force_a' property 'physical_unit': expected a unit convertible to 'N', found 'Meters'"
-        in text
+        "channel 'force_a' property 'physical_unit': expected a unit convertible to 'N', "
+        "found 'Meters'" in text
     )
 
 
 def test_zero_calibration_slope(rig_file):
-    path = rig_file(
-        "r.csv", channel_overrides={"force_b": {"calibration_slope": 0}}
-    )
+    path = rig_file("r.csv", channel_overrides={"force_b": {"calibration_slope": 0}})
     with pytest.raises(
         RunSchemaError, match="channel 'force_b' property 'calibration_slope': expected a non-zero"
     ):
@@ -205,8 +204,8 @@ def test_all_nan_and_constant_needed_signals(rig_file, rigfiles):
         read_run(path)
     text = "\n".join(_problems(info))
     assert (
-        "channel 'telemeter_rear': expected a signal, found no valid sample in 2000 (every sample at the error level 10.0 V"
-        in text
+        "channel 'telemeter_rear': expected a signal, found no valid sample in 2000 (every "
+        "sample at the error level 10.0 V" in text
     )
     assert "channel 'stage_command': expected a varying signal, found a constant 0.00025" in text
 
@@ -222,9 +221,7 @@ def test_nan_samples_in_csv_make_an_all_nan_error(rig_file, rigfiles):
 
 
 def test_record_shorter_than_the_telemeter_shift(rig_file):
-    path = rig_file(
-        "short.tdms", duration=0.1, telemeter_rear_offset=0.05
-    )
+    path = rig_file("short.tdms", duration=0.1, telemeter_rear_offset=0.05)
     with pytest.raises(
         RunSchemaError,
         match="variable 'bed_behind': expected valid samples after the telemeter shift",
@@ -323,9 +320,7 @@ def test_sample_rate_property_disagreeing_with_wf_increment(rig_file, rigfiles):
 
 
 def test_different_wf_increments_are_refused(rig_file):
-    path = rig_file(
-        "r.tdms", channel_overrides={"force_b": {"wf_increment": 2e-3}}
-    )
+    path = rig_file("r.tdms", channel_overrides={"force_b": {"wf_increment": 2e-3}})
     with pytest.raises(
         RunSchemaError, match="channel 'force_b' property 'wf_increment': expected 0.001"
     ):
@@ -371,9 +366,7 @@ def test_run_schema_error_survives_pickling(rig_file):
 
 
 def test_a_property_named_like_a_washfit_attr_is_kept(rig_file):
-    ds = read_run(
-        rig_file("r.tdms", reader="J. Doe", created="2026-01-01")
-    )
+    ds = read_run(rig_file("r.tdms", reader="J. Doe", created="2026-01-01"))
     assert ds.attrs["reader"] == "tdms" and ds.attrs["property_reader"] == "J. Doe"
     assert ds.attrs["property_created"] == "2026-01-01"
     assert "renamed_property_reader" in json.loads(ds.attrs["qc_flags"])
@@ -387,7 +380,10 @@ def test_csv_time_and_property_problems_together(rig_file):
     with pytest.raises(RunSchemaError) as info:
         read_run(path)
     assert info.value.problems == [
-        "column 'time': expected strictly increasing time, found t = 0.1 s at data row 102 after t = 0.101 s",
+        (
+            "column 'time': expected strictly increasing time, found t = 0.1 s at data row 102 "
+            "after t = 0.101 s"
+        ),
         "property 'velocity': expected a number, found 'fast' (string)",
     ]
     assert info.value.field == "time"
@@ -420,7 +416,8 @@ def test_property_header_and_signal_problems_together(rig_file, rigfiles):
         (
             dict(telemeter_rear_offset=1.0),
             (
-                "variable 'bed_behind': expected valid samples after the telemeter shift of 3.333 s "
+                "variable 'bed_behind': expected valid samples after the telemeter shift of "
+                "3.333 s "
                 "(telemeter_rear_offset = 1.0 m / velocity = 0.3 m s-1)"
             ),
         ),

@@ -1,5 +1,5 @@
-"""The law fits (washfit.laws.fit.fit_campaign, washfit.design.fisher) at the extremes: the truth recovered,
-a constant reported null with its reason, or a clear FitError; never a NaN or inf in
+"""The law fits (washfit.laws.fit.fit_campaign, washfit.design.fisher) at the extremes: the truth
+recovered, a constant reported null with its reason, or a clear FitError; never a NaN or inf in
 constants.json.
 
 Already covered in tests/test_laws.py (not repeated): a single frequency per group, the same

@@ -355,7 +355,8 @@ def test_fast_record_is_lmfit_parameters_json_without_lmfit():
         "import sys; from washfit.campaign import runner; h = ('lmfit', 'scipy.stats', "
         "'scipy.optimize'); runner._import_campaign_stages('fast'); "
         "print(sorted(m for m in h if m in sys.modules)); "
-        "runner._import_campaign_stages('accurate'); print(sorted(m for m in h if m in sys.modules))"
+        "runner._import_campaign_stages('accurate'); "
+        "print(sorted(m for m in h if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split("\n")[:2] == ["[]", "['lmfit', 'scipy.optimize', 'scipy.stats']"]

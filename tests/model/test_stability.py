@@ -8,7 +8,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from washfit.cli import main
 from washfit.core.errors import StabilityError
-from washfit.core.glossary import G
+from washfit.core.glossary import G, symbol
 from washfit.model import stability as st
 
 PAPER = dict(B0=560.0, C0=0.087, v0=0.10, chi=0.9, mu=0.56, rho=180.0)
@@ -283,7 +283,8 @@ def test_vectorised_over_constants_samples():
         assert vc == pytest.approx(
             float(st.critical_velocity(0.25, **{**PAPER, "B0": b})["v_c"]), rel=1e-12
         )
-    # b destabilises at the onset mode (+2 beta k^2 in E beats -(1 - chi^2) beta^2): v_c falls with B0.
+    # b destabilises at the onset mode (+2 beta k^2 in E beats -(1 - chi^2) beta^2): v_c falls
+    # with B0.
     assert r["v_c"][0] > r["v_c"][1] > r["v_c"][2]
 
 
@@ -313,7 +314,7 @@ def test_paper_power_law_and_jerk_wavelength():
 def _constants(stderr=True, corr=None):
     sd = dict(B0=20.0, C0=0.004, v0=0.01, chi=0.02, mu=0.01, rho=6.0)
     c = {
-        n: {"value": PAPER[n], "stderr": sd[n] if stderr else None, "unit": st._UNITS[n]}
+        n: {"value": PAPER[n], "stderr": sd[n] if stderr else None, "unit": symbol(n).unit}
         for n in PAPER
     }
     c["P"] = {

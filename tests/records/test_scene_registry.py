@@ -111,12 +111,8 @@ TOY_PROPERTIES = {"plowed_mass": 0.58, "excitation_amplitude": 1e-3, "excitation
 
 
 def test_a_toy_scene_needs_only_the_registry(rig_file, rigfiles, tmp_path):
-    raw = rig_file(
-        "toy.tdms", "toy_stage", duration=6.0, noise=1e-4, seed=3, **TOY_PROPERTIES
-    )
-    twin = rig_file(
-        "twin.tdms", "imposed_flat", duration=6.0, noise=1e-4, seed=3
-    )
+    raw = rig_file("toy.tdms", "toy_stage", duration=6.0, noise=1e-4, seed=3, **TOY_PROPERTIES)
+    twin = rig_file("twin.tdms", "imposed_flat", duration=6.0, noise=1e-4, seed=3)
     with pytest.raises(RunSchemaError, match="toy_stage"):
         read_run(raw)  # not a scene of the shipped registry
     with schema.use_scene_registry(_registry_with(tmp_path, toy_stage=_toy())):

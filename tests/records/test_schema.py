@@ -15,11 +15,7 @@ from washfit.records import schema
 
 @pytest.fixture
 def ds(rig_file):
-    return read_run(
-        rig_file(
-            "r.tdms", "imposed_flat", operator="ada", settings_version=3
-        )
-    )
+    return read_run(rig_file("r.tdms", "imposed_flat", operator="ada", settings_version=3))
 
 
 def test_schema_files_are_the_source(rigfiles):
@@ -43,9 +39,7 @@ def test_units_agree_with_the_glossary():
 
 def test_netcdf_round_trip_is_identical_and_valid(rig_file, tmp_path, rig_scene):
     scene = rig_scene
-    raw = rig_file(
-        f"{scene}.csv", scene, operator="ada", fixture={"nested": [1, 2]}
-    )
+    raw = rig_file(f"{scene}.csv", scene, operator="ada", fixture={"nested": [1, 2]})
     ds = read_run(raw)
     assert json.loads(ds.attrs["fixture"]) == {"nested": [1, 2]}  # structures as JSON strings
     path = write_run(ds, tmp_path / "out" / f"{scene}.nc")
@@ -124,9 +118,7 @@ def test_write_run_refuses_an_invalid_dataset(ds, tmp_path):
 
 def test_validate_cli_lists_every_problem(rig_file, tmp_path, capsys):
     good = rig_file("good.tdms")
-    bad = rig_file(
-        "bad.csv", velocity=0.0, track_length=-5.0, drop_properties=("campaign",)
-    )
+    bad = rig_file("bad.csv", velocity=0.0, track_length=-5.0, drop_properties=("campaign",))
     assert main(["validate", str(good)]) == 0
     assert main(["validate", str(good), str(bad)]) == 1
     out = capsys.readouterr().out

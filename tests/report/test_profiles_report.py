@@ -1,4 +1,5 @@
-"""The washfit profiles report: HTML and PDF built from a profiles output folder, like the campaign's."""
+"""The washfit profiles report: HTML and PDF built from a profiles output folder, like the
+campaign's."""
 
 from __future__ import annotations
 

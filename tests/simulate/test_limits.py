@@ -188,7 +188,7 @@ def test_telemeter_error_level_at_10V_is_masked_not_saturated(tmp_path):
     assert not [f for f in qc_flags(ds) if f.startswith("saturated")]
 
 
-# ------------------------------------------------------------------------- a ripple outgrowing the rig
+# -------------------------------------------------------------------- a ripple outgrowing the rig
 def _growing(n_laps=20, **rig):
     cfg = {
         "campaign": {"name": "grow", "seed": 1},

@@ -1,5 +1,6 @@
 """Tests of the synthetic rig (washfit.simulate): physics against the paper's formulas, sensor
-effects against their parameters, files against data_schema/ACQUISITION.md (read back with npTDMS)."""
+effects against their parameters, files against data_schema/ACQUISITION.md (read back with
+npTDMS)."""
 
 from __future__ import annotations
 

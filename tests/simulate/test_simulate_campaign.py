@@ -117,7 +117,8 @@ def test_example_campaign_covers_the_papers_experiments(example_campaign):
         )
     flats = [r["growth"] for r in truth.values() if r["scene"] == "free_flat"]
     assert sorted(flats) == ["decayed", "grew", "grew", "grew"]
-    # velocity ladders (the paper's Fig. 10): per plow mass, shaped runs on both sides of zero growth
+    # velocity ladders (the paper's Fig. 10): per plow mass, shaped runs on both sides of zero
+    # growth
     masses = {r["plow_mass"] for r in growth}
     assert masses == {0.15, 0.25, 0.5}
     for m in masses:

@@ -62,7 +62,9 @@ def test_saturation_amplitude_in_the_config(example_config):
     cfg["group"][1]["saturation_amplitude"] = -1.0
     with pytest.raises(ConfigError, match="saturation_amplitude"):
         load_config(cfg)
-    assert all(r.saturation_amplitude == 0.0 for r in load_config(_base(example_config)).runs)  # the default
+    assert all(
+        r.saturation_amplitude == 0.0 for r in load_config(_base(example_config)).runs
+    )  # the default
 
 
 def _floor(example_config, force, rough, tmp_path, laps=24, seed=1):
