@@ -4,13 +4,14 @@
   dimensionless groups α, β, γ of eq. growth unchanged;
 - G(ω) = −H(ω) when χ = 1 (the symmetry the paper proposes), in the model functions, the law
   functions, the simulator's truth and on simulated files analysed end to end;
-- demodulation linear and shift-covariant (random signals and coefficients; tests/test_lockin.py
-  checks one fixed case of each, tests/test_lockin.py::test_noiseless_sine_recovered_exactly
-  exact recovery of noiseless sines);
+- demodulation linear and shift-covariant (random signals and coefficients;
+  tests/demod/test_lockin.py checks one fixed case of each,
+  tests/demod/test_lockin.py::test_noiseless_sine_recovered_exactly exact recovery of noiseless
+  sines);
 - results independent of the file format (TDMS vs CSV + JSON of the same simulated run, and the
-  canonical netCDF written from the TDMS) and of
-  the executor (serial vs processes on a tiny simulated campaign; tests/test_campaign.py compares
-  serial, processes and dask on its TDMS fixture campaign).
+  canonical netCDF written from the TDMS) and of the executor (serial vs processes on a tiny
+  simulated campaign; tests/campaign/test_campaign.py compares serial, processes and dask on its
+  TDMS fixture campaign).
 
 Example counts are small (the suite's budget); seeds are derandomised so the runs are repeatable.
 """

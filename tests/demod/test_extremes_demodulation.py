@@ -1,6 +1,6 @@
 """Demodulation (washfit.demod.lockin) at the extremes: the exact value, a flag, or a clear error.
 
-Already covered in tests/test_lockin_extremes.py (not repeated here): near Nyquist (0.97 of
+Already covered in tests/demod/test_lockin_extremes.py (not repeated here): near Nyquist (0.97 of
 it, the 1e-4 / 1e-9 / 1e-12 quadrature cases), at and above Nyquist, fewer than one period,
 ω = 0 and NaN, one period, non-integer periods, 1e-9 on an offset of 1e3, large amplitudes,
 float32 input, NaN gaps, a dead channel (|Y| → 0), infinite and complex samples, all-NaN records

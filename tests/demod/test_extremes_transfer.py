@@ -1,7 +1,7 @@
 """Transfer functions (washfit.demod.transfer.analyze_run) at the extremes: the exact value, a
 flagged row, or a failed row with its reason; never a silent NaN or inf.
 
-Already covered in tests/test_transfer.py (not repeated): no signal in the denominator
+Already covered in tests/demod/test_transfer.py (not repeated): no signal in the denominator
 (|Y| -> 0, a failed row), bad runs (missing variables and properties), an excitation on a lap
 harmonic. This module adds χ -> 1 and χ -> 0, ω -> 0 and v = 0, ω near Nyquist, tiny heights
 under a large mean lift, the lift scaled by 10^±6, heights scaled by 10^-6, plowed masses from

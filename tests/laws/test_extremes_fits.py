@@ -2,11 +2,11 @@
 recovered, a constant reported null with its reason, or a clear FitError; never a NaN or inf in
 constants.json.
 
-Already covered in tests/test_laws.py (not repeated): a single frequency per group, the same
+Already covered in tests/laws/test_laws.py (not repeated): a single frequency per group, the same
 ω/ω_c in every group, all ω equal, c -> 0, inputs scaled by 10^±6, collinear frequencies, a single
 velocity (v0 and C0 not separable), a single mass (c ∝ ⟨M⟩ untestable), bad tables; in
-tests/test_models.py: WLS with scaled units, single or equal frequencies, bad stderr; in
-tests/test_laws_accuracy.py: a singular Fisher information. This module adds single-point and
+tests/model/test_models.py: WLS with scaled units, single or equal frequencies, bad stderr; in
+tests/laws/test_accuracy.py: a singular Fisher information. This module adds single-point and
 two-point campaigns, frequencies from 10^-3 to 10^3 ω_c (k -> 0 and k -> ∞), v -> 0, v + v0 -> 0,
 plowed masses from 1 g to 100 kg, χ -> 1 and χ -> 0, and non-finite rows.
 """

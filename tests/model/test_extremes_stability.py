@@ -1,12 +1,12 @@
 """σ(k) and v_c (washfit.model.stability) at the extremes: the exact value, a flagged status, or a
 clear StabilityError; never a silent NaN or inf in stability.json.
 
-Already covered in tests/test_stability.py (not repeated): σ against a high-precision reference
-for m from 1 g to 100 kg, σ(0) = 0 and evenness, small-k cancellation, k -> ∞, χ -> 1 and beyond,
-v -> 0 (down to 1e-150), σ with B0, C0, ρ scaled by 10^±6, v + v0 -> 0 for σ, bad inputs, the
-long-wave branch and the domain; tests/test_properties.py checks σ and v_c under the rescaling
-(m, B0, ρ, C0) -> (λm, λB0, λρ, C0/λ). This module adds v_c and k* over m from 1 g to 100 kg,
-v_c at v + v0 -> 0, χ -> 1 and χ -> 0, k ranges of 10^±6, and stability.json from extreme masses,
+Already covered in tests/model/test_stability.py (not repeated): σ against a high-precision
+reference for m from 1 g to 100 kg, σ(0) = 0 and evenness, small-k cancellation, k -> ∞, χ -> 1 and
+beyond, v -> 0 (down to 1e-150), σ with B0, C0, ρ scaled by 10^±6, v + v0 -> 0 for σ, bad inputs,
+the long-wave branch and the domain; tests/test_properties.py checks σ and v_c under the rescaling
+(m, B0, ρ, C0) -> (λm, λB0, λρ, C0/λ). This module adds v_c and k* over m from 1 g to 100 kg, v_c at
+v + v0 -> 0, χ -> 1 and χ -> 0, k ranges of 10^±6, and stability.json from extreme masses,
 velocities and uncertainties.
 """
 
