@@ -1,11 +1,11 @@
 """The simulator (washfit.simulate) at the extremes: the right physics, a clear ConfigError, or
 a run the analysis flags; never silently wrong files.
 
-Already covered in tests/simulate/test_simulate.py (not repeated): σ against the paper for five (m,
-v, k) on both sides of the threshold, the foh step's second-order error, noiseless H, G and χ exact,
-determinism, every effect off-able, config errors naming the field. This module adds stiff free
-plows (m from 1 g to 100 kg, integration steps down to the DAQ rate), χ -> 1 and χ -> 0, v -> 0,
-excitations at Nyquist, sub-LSB and saturating signals.
+Already covered in tests/simulate/test_simulate.py (not repeated): σ against the paper for five
+(m, v, k) on both sides of the threshold, the foh step's second-order error, noiseless H, G and χ
+exact, determinism, every effect off-able, config errors naming the field. This module adds stiff
+free plows (m from 1 g to 100 kg, integration steps down to the DAQ rate), χ -> 1 and χ -> 0,
+v -> 0, excitations at Nyquist, sub-LSB and saturating signals.
 """
 
 from __future__ import annotations
