@@ -5,9 +5,8 @@ The tests are laid out like the package: ``tests/<stage>/`` holds the tests of `
 (``washfit.STAGES``), a few whole-pipeline tests stay here. The folders have no ``__init__.py``:
 pytest imports each test file by its base name ("prepend" import mode, its default), so **a test
 file's base name must be unique across tests/** (pytest stops with "import file mismatch"
-otherwise). Nothing in tests/ is imported by a test (tests/_lockin_data.py, left for
-tests/test_tiers.py until it takes ``stage_run`` from here, is the one exception): what tests
-share comes from the fixtures of this file and of each folder's ``conftest.py``:
+otherwise). Nothing in tests/ is imported by a test: what tests share comes from the fixtures of
+this file and of each folder's ``conftest.py``:
 
 =====================  ========  ===============================================================
 fixture                scope     what it gives

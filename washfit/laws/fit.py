@@ -1476,7 +1476,7 @@ def _params_json(values, stderr, units=None):
     The fast tier fits in closed form: importing lmfit (and scipy.stats with it, ~0.9 s) only to
     serialise its numbers would cost more than its laws stage. The record is what
     ``Parameters.dumps`` writes, less the interpreter's default symbols (lmfit's scipy
-    functions, pickled), which ``Parameters().loads`` provides itself (tests/test_laws.py).
+    functions, pickled), which ``Parameters().loads`` provides itself (tests/laws/test_laws.py).
     """
     params = []
     for k, val in values.items():

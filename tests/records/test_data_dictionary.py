@@ -18,7 +18,7 @@ from washfit.cli import main
 from washfit.records import datadict
 from washfit.records.results import Constants, Summary, read_runs
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "synthetic_data" / "example_campaign"
 UDUNITS = re.compile(r"^(|1|rad|[a-zA-Z]+(-?\d)?( [a-zA-Z]+(-?\d)?)*)$")
 
@@ -88,7 +88,7 @@ def test_json_keys_are_described_and_written(example_out, name):
     assert datadict.undocumented_keys(name, data) == [], (
         f"{name}: written but not described in data_schema/{name.replace('.json', '.schema.json')}"
     )
-    # additionalProperties is false in each schema (tests/test_results.py validates the files):
+    # additionalProperties is false in each schema (tests/records/test_results.py validates the files):
     # every key written is one of these; the required ones are always written.
     assert set(data) <= set(keys)
 

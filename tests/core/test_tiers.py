@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from _lockin_data import stage_run
 
 from washfit.campaign.runner import analyze_campaign
 from washfit.core.tiers import TIERS, Tier, TierError, resolve_tier
@@ -42,7 +41,7 @@ def test_every_stage_rejects_an_unknown_tier_with_the_same_error(stage, tmp_path
 
 
 @pytest.mark.parametrize("name", TIERS)
-def test_a_tier_object_and_its_name_give_the_same_row(name):
+def test_a_tier_object_and_its_name_give_the_same_row(name, stage_run):
     ds = stage_run("imposed_flat", seed=3)
     by_name, by_object = analyze_run(ds, tier=name), analyze_run(ds, tier=resolve_tier(name))
     assert by_object["tier"] == name
@@ -50,7 +49,7 @@ def test_a_tier_object_and_its_name_give_the_same_row(name):
         assert by_object[key] == by_name[key]
 
 
-def test_the_fit_route_follows_the_tier_object():
+def test_the_fit_route_follows_the_tier_object(stage_run):
     rows = [
         analyze_run(stage_run("imposed_flat", v=v, k=k, seed=i, duration=40.0), tier="fast")
         for i, (v, k) in enumerate((v, k) for v in (0.3, 0.6) for k in (8.0, 15.0, 30.0))
