@@ -7,6 +7,7 @@ gcheck.csv, constants.json, stability.json, summary.json; any may be missing) an
 Modules::
 
     load      read a results folder into pandas / dicts, tolerant of missing files
+    style     the plotting style and helpers of every figure (sizes, colours, FigureResult)
     figures   one plotting function per figure of the paper (4 to 9)
     tables    the report's tables (shared by HTML and PDF)
     html      the HTML page (Jinja2, autoescaped, figures as PNG data URIs)

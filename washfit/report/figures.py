@@ -20,13 +20,8 @@ can be saved with ``result.figure.savefig("fig.png")`` from a script or a notebo
 from __future__ import annotations
 
 import math
-from contextlib import contextmanager
-from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from washfit.core.glossary import label, symbol
 from washfit.free import growth
@@ -39,6 +34,21 @@ from washfit.report.load import (
     constant_stderr,
     constant_value,
     to_float,
+)
+from washfit.report.style import (
+    COLORS,
+    FIGSIZE,
+    MARKERS,
+    TALL,
+    FigureResult,
+    close_to,
+    column,
+    drawing,
+    errorbar,
+    format_value,
+    groups_of,
+    legend_below,
+    missing,
 )
 
 __all__ = [
@@ -57,89 +67,8 @@ __all__ = [
     "plot_sigma",
 ]
 
-#: Default figure size. [inch]
-FIGSIZE = (7.2, 4.6)
-_TALL = (7.2, 6.4)
-_COLORS = [
-    "#1f77b4",
-    "#d62728",
-    "#2ca02c",
-    "#9467bd",
-    "#ff7f0e",
-    "#8c564b",
-    "#17becf",
-    "#e377c2",
-    "#7f7f7f",
-    "#bcbd22",
-]
-_MARKERS = ["o", "s", "^", "D", "v", "P", "X", "<", ">", "*"]
-_RC = {
-    "font.size": 9.5,
-    "axes.titlesize": 10,
-    "axes.labelsize": 10,
-    "legend.fontsize": 8.5,
-    "xtick.labelsize": 9,
-    "ytick.labelsize": 9,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-    "lines.markersize": 5,
-    "errorbar.capsize": 2,
-}
 #: At most this many (<M>, v) groups get their own Fig. 5a panel in a report.
 MAX_GROUPS = 12
-
-
-@dataclass
-class FigureResult:
-    """A figure of the report, or the reason it is left out.
-
-    Attributes
-    ----------
-    key : str
-        Short identifier (``"fig4_chi"``), also the HTML anchor.
-    title : str
-        Heading, with the paper's figure number.
-    figure : matplotlib.figure.Figure or None
-        The figure; None when the campaign lacks its data.
-    caption : str
-        What the figure shows (empty when `figure` is None).
-    reason : str
-        One line saying why the figure is left out (empty when `figure` is drawn).
-    """
-
-    key: str
-    title: str
-    figure: Figure | None = None
-    caption: str = ""
-    reason: str = ""
-
-    @property
-    def ok(self):
-        """True when the figure was drawn."""
-        return self.figure is not None
-
-
-def _new_figure(figsize=FIGSIZE):
-    fig = Figure(figsize=figsize, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _rc():
-    import matplotlib
-
-    return matplotlib.rc_context(_RC)
-
-
-@contextmanager
-def _drawing(figsize=FIGSIZE):
-    """A new figure, drawn (inside the ``with``) under the report's rc settings."""
-    with _rc():
-        yield _new_figure(figsize)
-
-
-def _missing(key, title, reason):
-    return FigureResult(key=key, title=title, reason=reason)
 
 
 #: What each result file holds, for the line that says why a figure is left out.
@@ -157,13 +86,6 @@ def _absent(res, attr, why=None):
     return f"no {_HOLDS[attr]} ({why or res.why_missing(attr)})"
 
 
-def column(df, name):
-    """Column `name` as float array (NaN where absent or not a number)."""
-    if df is None or name not in df.columns:
-        return np.full(0 if df is None else len(df), np.nan)
-    return pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=float)
-
-
 def _usable(runs, scenes):
     """Rows of `runs` of one of `scenes` (names, from the scene registry) that were not failed."""
     if runs is None or "scene" not in runs.columns:
@@ -174,72 +96,16 @@ def _usable(runs, scenes):
     return runs[sel]
 
 
-def format_value(x, err=None, digits=2):
-    """'1.23 ± 0.04' with the value rounded to the error's first significant digits."""
-    if x is None or not np.isfinite(x):
-        return "n/a"
-    if err is None or not np.isfinite(err) or err <= 0:
-        return f"{x:.{digits + 1}g}"
-    exp = math.floor(math.log10(err)) - (digits - 1)
-    dec = max(0, -exp)
-    if abs(x) >= 1e5 or (abs(x) < 1e-3 and x != 0):
-        return f"{x:.{digits + 1}e} ± {err:.{digits - 1}e}"
-    return f"{round(x, -exp):.{dec}f} ± {round(err, -exp):.{dec}f}"
-
-
 def _unit(name):
     u = symbol(name).unit
     return "" if u == "1" else f" [{u}]"
 
 
-def _groups_of(values, max_distinct=6, rel=1e-3):
-    """Distinct values of `values` (merged within `rel`), or None when there are too many."""
-    vals = np.sort(np.unique(values[np.isfinite(values)]))
-    out = []
-    for v in vals:
-        if not out or abs(v - out[-1]) > rel * max(abs(v), 1e-12):
-            out.append(v)
-    if len(out) > max_distinct:
-        return None
-    return out
-
-
-def close_to(a, b, rel=1e-3):
-    return np.abs(a - b) <= rel * np.maximum(np.abs(b), 1e-12)
-
-
-def _errorbar(ax, x, y, yerr, i, lab, filled=True, xerr=None):
-    yerr = (
-        None
-        if yerr is None or not np.any(np.isfinite(yerr))
-        else np.where(np.isfinite(yerr), yerr, 0)
-    )
-    if xerr is not None and not np.any(np.isfinite(xerr)):
-        xerr = None
-    elif xerr is not None:
-        xerr = np.where(np.isfinite(xerr), xerr, 0)
-    color = _COLORS[i % len(_COLORS)]
-    ax.errorbar(
-        x,
-        y,
-        yerr=yerr,
-        xerr=xerr,
-        fmt=_MARKERS[i % len(_MARKERS)],
-        color=color,
-        mfc=color if filled else "white",
-        ecolor=color,
-        elinewidth=0.8,
-        label=lab,
-        linestyle="none",
-    )
-    return color
-
-
 def _errorbar_polar(ax_abs, ax_arg, omega, z, err, i, lab, arg=np.angle):
     """|z| on `ax_abs` and arg z on `ax_arg`; arg's error is err/|z| (circular errors)."""
     absz = np.abs(z)
-    color = _errorbar(ax_abs, omega, absz, err, i, lab)
-    _errorbar(ax_arg, omega, arg(z), err / np.maximum(absz, 1e-300), i, None)
+    color = errorbar(ax_abs, omega, absz, err, i, lab)
+    errorbar(ax_arg, omega, arg(z), err / np.maximum(absz, 1e-300), i, None)
     return color
 
 
@@ -265,32 +131,6 @@ def _polar_axes(ax_abs, ax_arg, name, z, err, ticks, tick_labels, arg_lim, arg_r
     ax_abs.set_ylim(0, 1.3 * float(np.nanmax(np.abs(z) + np.nan_to_num(err))))
 
 
-def _legend_below(fig, axes, ncol=3):
-    """One legend under the bottom axes of `axes` (never over the data).
-
-    The legend hangs below the axes' x label at a fixed distance in points, inside the axes'
-    layout box, so constrained layout makes room for it at any figure or page size.
-    """
-    axes = list(np.atleast_1d(axes))
-    handles, labels = [], []
-    for ax in axes:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
-            if lab and not lab.startswith("_") and lab not in labels:
-                handles.append(h)
-                labels.append(lab)
-    if handles:
-        # ~3.4 font sizes clear the tick labels and the x label.
-        axes[-1].legend(
-            handles,
-            labels,
-            loc="upper center",
-            bbox_to_anchor=(0.5, 0.0),
-            borderaxespad=3.4,
-            ncol=min(ncol, len(handles)),
-            frameon=False,
-        )
-
-
 # --------------------------------------------------------------------------- Fig. 4 b, c
 
 
@@ -314,11 +154,11 @@ def plot_chi(results):
     key, title = "fig4_chi", "Fig. 4b, c — imprint ratio χ against k and v"
     res = as_results(results)
     if res.runs is None:
-        return _missing(key, title, _absent(res, "runs"))
+        return missing(key, title, _absent(res, "runs"))
     rows = _usable(res.runs, scenes_yielding("chi"))
     chi = column(rows, "chi")
     if rows is None or not np.any(np.isfinite(chi)):
-        return _missing(key, title, "the campaign has no imposed_flat run with a measured χ")
+        return missing(key, title, "the campaign has no imposed_flat run with a measured χ")
     ok = np.isfinite(chi)
     chi, err = chi[ok], column(rows, "chi_stderr")[ok]
     k, v = column(rows, "wavenumber")[ok], column(rows, "velocity")[ok]
@@ -327,13 +167,13 @@ def plot_chi(results):
     # where one run is expected: its own sand (the spread) and the mean's error
     one_run = math.hypot(spread, chi_err or 0.0) if spread and chi_fit is not None else None
     zooms = []
-    with _drawing(_TALL) as fig:
+    with drawing(TALL) as fig:
         axes = fig.subplots(2, 1, sharey=True)
         for ax, x, other, oname, panel in (
             (axes[0], k, v, "velocity", "b"),
             (axes[1], v, k, "k", "c"),
         ):
-            levels = _groups_of(other)
+            levels = groups_of(other)
             if levels is None or len(levels) == 1:
                 series = [(np.ones(len(x), bool), 0, f"{len(chi)} runs")]
             else:
@@ -346,7 +186,7 @@ def plot_chi(results):
                     for i, lev in enumerate(levels)
                 ]
             for sel, i, lab in series:
-                _errorbar(ax, x[sel], chi[sel], err[sel], i, lab)
+                errorbar(ax, x[sel], chi[sel], err[sel], i, lab)
             zooms.append((ax, x, series))
             if chi_fit is not None:
                 ax.axhline(
@@ -382,7 +222,7 @@ def plot_chi(results):
         ref = chi_fit if chi_fit is not None else float(np.median(chi))
         zoomed = [_chi_zoom(ax, x, chi, err, series, ref, chi_err) for ax, x, series in zooms]
         for ax in axes:
-            _legend_below(fig, ax, ncol=3)
+            legend_below(fig, ax, ncol=3)
     caption = (
         f"Imprint ratio χ = h_n/y of {len(chi)} imposed_flat runs against the wavenumber k "
         f"(b) and the velocity v (c); error bars are 1σ. Solid line: the campaign's χ"
@@ -448,12 +288,12 @@ def _chi_zoom(ax, x, chi, err, series, ref, ref_err):
     ins = ax.inset_axes(box)
     ins.patch.set_alpha(0.7)  # the paper's band shows through
     for sel, i, _ in series:
-        color = _COLORS[i % len(_COLORS)]
+        color = COLORS[i % len(COLORS)]
         ins.errorbar(
             x[sel],
             dev[sel] / scale,
             yerr=e[sel] / scale,
-            fmt=_MARKERS[i % len(_MARKERS)],
+            fmt=MARKERS[i % len(MARKERS)],
             color=color,
             mfc=color,
             ecolor=color,
@@ -531,7 +371,7 @@ def plot_H_group(results, plowed_mass, velocity):
     res = as_results(results)
     rows = _usable(res.runs, scenes_yielding("H"))
     if rows is None:
-        return _missing(key, title, _absent(res, "runs"))
+        return missing(key, title, _absent(res, "runs"))
     sel = close_to(column(rows, "plowed_mass"), plowed_mass) & close_to(
         column(rows, "velocity"), velocity
     )
@@ -540,7 +380,7 @@ def plot_H_group(results, plowed_mass, velocity):
     omega, err = column(rows, "omega"), column(rows, "H_stderr")
     ok = np.isfinite(H) & np.isfinite(omega) & (omega > 0)
     if not np.any(ok):
-        return _missing(key, title, "no imposed_flat run of this group has a measured H")
+        return missing(key, title, "no imposed_flat run of this group has a measured H")
     H, omega, err = H[ok], omega[ok], err[ok]
     fit = None
     groups = _H_groups(res)
@@ -553,7 +393,7 @@ def plot_H_group(results, plowed_mass, velocity):
             b, c, P = (float(row[n]) for n in ("b", "c", "P"))
             if all(np.isfinite([b, c, P])):
                 fit = (b, c, P, row)
-    with _drawing(_TALL) as fig:
+    with drawing(TALL) as fig:
         ax1, ax2 = fig.subplots(2, 1, sharex=True)
         _errorbar_polar(ax1, ax2, omega, H, err, 0, f"measured ({len(H)} runs)", arg=_arg_pi)
         parts = []
@@ -600,7 +440,7 @@ def plot_H_group(results, plowed_mass, velocity):
             (min(lo, np.pi / 2) - 0.1, max(hi, 3 * np.pi / 2) + 0.1),
             np.pi,
         )
-        _legend_below(fig, [ax1, ax2], ncol=3)
+        legend_below(fig, [ax1, ax2], ncol=3)
         ax1.set_title(f"⟨M⟩ = {plowed_mass:.3g} kg, v = {velocity:.3g} m/s", loc="left")
     caption = (
         f"Transfer function H = f_l/y of {len(H)} imposed_flat runs at ⟨M⟩ = "
@@ -635,7 +475,7 @@ def plot_H(results, max_groups=MAX_GROUPS):
     if groups is None:
         why = None if res.groups is None else "groups.csv lacks plowed_mass, velocity, b, c or P"
         return [
-            _missing(
+            missing(
                 "fig5a_H",
                 "Fig. 5a — transfer function H per (⟨M⟩, v) group",
                 _absent(res, "groups", why),
@@ -678,21 +518,21 @@ def plot_omega_c(results):
     res = as_results(results)
     g = res.groups
     if g is None:
-        return _missing(key, title, _absent(res, "groups"))
+        return missing(key, title, _absent(res, "groups"))
     wc, v, M = column(g, "omega_c"), column(g, "velocity"), column(g, "plowed_mass")
     ok = np.isfinite(wc) & np.isfinite(v) & np.isfinite(M)
     if not np.any(ok):
-        return _missing(key, title, "groups.csv has no finite ω_c")
+        return missing(key, title, "groups.csv has no finite ω_c")
     wc, v, M, err = wc[ok], v[ok], M[ok], column(g, "omega_c_stderr")[ok]
     wph, wph_err = column(g, "omega_c_phase")[ok], column(g, "omega_c_phase_stderr")[ok]
     C0, v0 = constant_value(res.constants, "C0"), constant_value(res.constants, "v0")
     v0_err = constant_stderr(res.constants, "v0")
-    masses = _groups_of(M, max_distinct=10) or sorted(set(np.round(M, 3)))
-    with _drawing() as fig:
+    masses = groups_of(M, max_distinct=10) or sorted(set(np.round(M, 3)))
+    with drawing() as fig:
         ax = fig.add_subplot()
         for i, m in enumerate(masses):
             sel = close_to(M, m, rel=1e-2)
-            color = _errorbar(
+            color = errorbar(
                 ax, v[sel], wc[sel], err[sel], i, f"⟨M⟩ = {m:.3g} kg, from (Pv/c)$^{{1/2}}$"
             )
             if np.any(np.isfinite(wph[sel])):
@@ -726,7 +566,7 @@ def plot_omega_c(results):
         ax.set_xlabel(label("velocity"))
         ax.set_ylabel(label("omega_c"))
         ax.set_ylim(bottom=0)
-        _legend_below(fig, ax, ncol=2)
+        legend_below(fig, ax, ncol=2)
     line = (
         (
             f"lines: ω_c = (v + v0)/(C0⟨M⟩)^1/2 with the campaign's v0 = {format_value(v0, v0_err)} m s-1 and "
@@ -770,25 +610,25 @@ def plot_b_c(results):
     res = as_results(results)
     g = res.groups
     if g is None:
-        return _missing(key, title, _absent(res, "groups"))
+        return missing(key, title, _absent(res, "groups"))
     b, c = column(g, "b"), column(g, "c")
     M, v = column(g, "plowed_mass"), column(g, "velocity")
     ok = np.isfinite(b) & np.isfinite(c) & np.isfinite(M) & np.isfinite(v)
     if not np.any(ok):
-        return _missing(key, title, "groups.csv has no group with finite b and c")
+        return missing(key, title, "groups.csv has no group with finite b and c")
     b, c, M, v = b[ok], c[ok], M[ok], v[ok]
     be, ce = column(g, "b_stderr")[ok], column(g, "c_stderr")[ok]
     B0, C0, v0, P = (constant_value(res.constants, n) for n in ("B0", "C0", "v0", "P"))
     # The velocity with the most distinct masses (the paper: v = 0.5) and vice versa (M = 1 kg).
-    vs = _groups_of(v, max_distinct=100) or []
-    Ms = _groups_of(M, max_distinct=100) or []
+    vs = groups_of(v, max_distinct=100) or []
+    Ms = groups_of(M, max_distinct=100) or []
     v_ref = max(vs, key=lambda x: (np.sum(close_to(v, x)), x))
     M_ref = max(Ms, key=lambda x: (np.sum(close_to(M, x)), x))
-    with _drawing((7.2, 6.2)) as fig:
+    with drawing((7.2, 6.2)) as fig:
         (a, bb), (cc, d) = fig.subplots(2, 2)
         selv = close_to(v, v_ref)
-        _errorbar(a, M[selv], b[selv], be[selv], 0, f"v = {v_ref:.3g} m s-1")
-        _errorbar(cc, M[selv], c[selv], ce[selv], 0, f"v = {v_ref:.3g} m s-1")
+        errorbar(a, M[selv], b[selv], be[selv], 0, f"v = {v_ref:.3g} m s-1")
+        errorbar(cc, M[selv], c[selv], ce[selv], 0, f"v = {v_ref:.3g} m s-1")
         mgrid = np.linspace(0, max(M.max() * 1.1, 1e-3), 50)
         if B0 is not None:
             a.plot(mgrid, np.full_like(mgrid, B0 * v_ref), "k-", lw=1.1, label="$b = B_0 v$")
@@ -802,12 +642,12 @@ def plot_b_c(results):
             )
         for i, m in enumerate(Ms[:8]):
             selm = close_to(M, m)
-            _errorbar(bb, v[selm], b[selm], be[selm], i, f"⟨M⟩ = {m:.3g} kg")
+            errorbar(bb, v[selm], b[selm], be[selm], i, f"⟨M⟩ = {m:.3g} kg")
             if m == M_ref or len(Ms) <= 4:
-                _errorbar(d, v[selm], c[selm], ce[selm], i, f"⟨M⟩ = {m:.3g} kg")
+                errorbar(d, v[selm], c[selm], ce[selm], i, f"⟨M⟩ = {m:.3g} kg")
                 if None not in (C0, v0, P):
                     vg = np.linspace(max(v.min() * 0.8, 1e-3), v.max() * 1.1, 100)
-                    d.plot(vg, C0 * m * P * vg / (vg + v0) ** 2, color=_COLORS[i % 10], lw=1.1)
+                    d.plot(vg, C0 * m * P * vg / (vg + v0) ** 2, color=COLORS[i % 10], lw=1.1)
         if B0 is not None:
             vg = np.linspace(0, v.max() * 1.1, 50)
             bb.plot(vg, B0 * vg, "k-", lw=1.1, label=f"$b = B_0 v$, $B_0$ = {B0:.4g}")
@@ -823,7 +663,7 @@ def plot_b_c(results):
             ax.set_xlim(left=0)
             ax.set_ylim(bottom=0)
             ax.legend(loc="best", framealpha=0.85)
-        if len(_groups_of(M[selv], 100) or []) < 2:
+        if len(groups_of(M[selv], 100) or []) < 2:
             for ax in (a, cc):
                 ax.text(
                     0.5,
@@ -896,13 +736,13 @@ def plot_G(results):
     gc = res.gcheck
     if gc is None:
         why = None if res.constants is None else res.constants.g_check.get("reason")
-        return _missing(key, title, _absent(res, "gcheck", why))
+        return missing(key, title, _absent(res, "gcheck", why))
     G = column(gc, "G_re") + 1j * column(gc, "G_im")
     Gp = column(gc, "G_pred_re") + 1j * column(gc, "G_pred_im")
     omega, err, z = column(gc, "omega"), column(gc, "G_stderr"), column(gc, "z")
     ok = np.isfinite(G) & np.isfinite(omega) & (omega > 0)
     if not np.any(ok):
-        return _missing(key, title, "gcheck.csv has no run with a measured G")
+        return missing(key, title, "gcheck.csv has no run with a measured G")
     gc = gc[ok].reset_index(drop=True)
     G, Gp, omega, err, z = G[ok], Gp[ok], omega[ok], err[ok], z[ok]
     # Group by (<M>, v): from gcheck itself when it has the columns, else from runs.csv.
@@ -926,7 +766,7 @@ def plot_G(results):
     )
     if not keys:
         keys = [(np.nan, np.nan)]
-    with _drawing(_TALL) as fig:
+    with drawing(TALL) as fig:
         ax1, ax2 = fig.subplots(2, 1, sharex=True)
         for i, (m, vv) in enumerate(keys[:8]):
             sel = (close_to(M, m) & close_to(v, vv)) if np.isfinite(m) else np.ones(len(G), bool)
@@ -965,7 +805,7 @@ def plot_G(results):
             (-np.pi / 2 - 0.15, np.pi / 2 + 0.15),
             0,
         )
-        _legend_below(fig, [ax1, ax2], ncol=2)
+        legend_below(fig, [ax1, ax2], ncol=2)
     zf = z[np.isfinite(z)]
     stat = (
         f" Normalised residuals z of the {len(zf)} runs: RMS {math.sqrt(np.mean(zf**2)):.2f}, "
@@ -1032,21 +872,21 @@ def plot_growth_series(results, max_runs=8):
     res = as_results(results)
     rows = _usable(res.runs, ("free_growth",))
     if rows is None or rows.empty or "amplitude" not in rows:
-        return _missing(key, title, "no free_growth run with per-rotation amplitudes")
+        return missing(key, title, "no free_growth run with per-rotation amplitudes")
     rows = (
         rows[np.isfinite(column(rows, "sigma"))]
         .sort_values("sigma", ascending=False)
         .head(max_runs)
     )
     if rows.empty:
-        return _missing(key, title, "no free_growth run with a measured σ")
-    with _drawing() as fig:
+        return missing(key, title, "no free_growth run with a measured σ")
+    with drawing() as fig:
         ax = fig.add_subplot()
         for i, (_, r) in enumerate(rows.iterrows()):
             n, a = _series(r, "amplitude_bed"), _series(r, "amplitude")
             if n.size == 0 or n.size != a.size:
                 continue
-            color = _COLORS[i % 10]
+            color = COLORS[i % 10]
             lab = f"{r['run_id']}: σ = {format_value(to_float(r['sigma']), to_float(r['sigma_stderr']))}"
             ax.plot(n, a * 1e3, "o", ms=3, mfc="none", color=color)
             lo, hi = to_float(r.get("growth_window_first")), to_float(r.get("growth_window_last"))
@@ -1059,7 +899,7 @@ def plot_growth_series(results, max_runs=8):
         ax.set_yscale("log")
         ax.set_xlabel("rotation n (two-lap window centre)")
         ax.set_ylabel("ripple amplitude |h_n| [mm]")
-        _legend_below(fig, ax, ncol=2)
+        legend_below(fig, ax, ncol=2)
     caption = (
         f"Reproduces the paper's Fig. 8. The shaped mode's amplitude per rotation for "
         f"{len(rows)} free_growth runs (symbols: every two-lap window; lines: the exponential "
@@ -1195,7 +1035,7 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     if plow_mass is None:
         plow_mass = _sigma_plow_mass(res, pts)
         if plow_mass is None:  # no measured mass and no mu: no mass to draw the curves for
-            return _missing(
+            return missing(
                 key,
                 title,
                 "no free_growth run with a measured σ and a plow mass, and "
@@ -1209,18 +1049,18 @@ def plot_sigma(results, plow_mass=None, velocities=None):
             )
     if velocities is None:
         velocities = (
-            _groups_of(pts["v"][close_to(pts["m"], plow_mass, 1e-2)], 8) if pts else None
+            groups_of(pts["v"][close_to(pts["m"], plow_mass, 1e-2)], 8) if pts else None
         ) or [0.4, 0.6, 0.8, 1.0, 1.2]
     velocities = sorted(float(x) for x in velocities)
     curves, why_no_curve = _sigma_curves(res, plow_mass, velocities)
     if not pts and not curves:
-        return _missing(
+        return missing(
             key,
             title,
             "no free_growth run with a measured σ, and no predicted curve: "
             + (why_no_curve or "no constants"),
         )
-    with _drawing() as fig:
+    with drawing() as fig:
         _draw_sigma(fig, res, pts, curves, plow_mass, velocities)
     caption = _sigma_caption(res, pts, curves, plow_mass, why_no_curve)
     return FigureResult(key, title, fig, caption)
@@ -1270,7 +1110,7 @@ def _sigma_curves(res, plow_mass, velocities):
 def _draw_sigma(fig, res, pts, curves, plow_mass, velocities):
     ax = fig.add_subplot()
     for i, vv in enumerate(velocities):
-        color = _COLORS[i % 10]
+        color = COLORS[i % 10]
         if vv in curves:
             lam, sc, band = curves[vv]
             fin = np.isfinite(sc)
@@ -1285,7 +1125,7 @@ def _draw_sigma(fig, res, pts, curves, plow_mass, velocities):
         if pts:
             sel = close_to(pts["v"], vv, 1e-2) & close_to(pts["m"], plow_mass, 1e-2)
             if sel.any():
-                _errorbar(
+                errorbar(
                     ax,
                     2 * np.pi / pts["k"][sel],
                     pts["s"][sel],
@@ -1297,7 +1137,7 @@ def _draw_sigma(fig, res, pts, curves, plow_mass, velocities):
     if pts:
         other = ~close_to(pts["m"], plow_mass, 1e-2)
         if other.any():
-            _errorbar(
+            errorbar(
                 ax,
                 2 * np.pi / pts["k"][other],
                 pts["s"][other],
@@ -1311,7 +1151,7 @@ def _draw_sigma(fig, res, pts, curves, plow_mass, velocities):
     ax.set_xlabel(label("wavelength"))
     ax.set_ylabel(label("sigma") + " per passage")
     ax.set_ylim(*_sigma_ylim(pts, curves))
-    _legend_below(fig, ax, ncol=2)
+    legend_below(fig, ax, ncol=2)
 
 
 def _sigma_domain(ax, res, pts, curves):
@@ -1414,7 +1254,7 @@ def plot_critical_velocity(results):
     res = as_results(results)
     st = res.stability
     if st is None:
-        return _missing(key, title, _absent(res, "stability"))
+        return missing(key, title, _absent(res, "stability"))
     entries = [e for e in st.critical_velocity if isinstance(e, dict)]
     m = np.array([to_float(e.get("plow_mass")) for e in entries])
     vc = np.array([to_float(e.get("v_c")) for e in entries])
@@ -1424,7 +1264,7 @@ def plot_critical_velocity(results):
     meas = [e for e in (st.measured_critical_velocity or []) if isinstance(e, dict)]
     mm = np.array([to_float(e.get(k)) for e in meas for k in ("v_c", "v_c_low", "v_c_high")])
     if not np.any(ok) and not np.any(np.isfinite(mm)):
-        return _missing(
+        return missing(
             key,
             title,
             "stability.json has no finite v_c, predicted or measured (no "
@@ -1432,19 +1272,19 @@ def plot_critical_velocity(results):
         )
     pl = st.power_law or {}
     expo, expo_err = to_float(pl.get("exponent")), to_float(pl.get("exponent_stderr"))
-    with _drawing() as fig:
+    with drawing() as fig:
         ax = fig.add_subplot()
         inside = ok & ~ex
         order = np.argsort(m)
         o = order[ok[order]]
-        ax.plot(m[o], vc[o], color=_COLORS[0], lw=1.0, label="predicted $v_c$ (constants)")
+        ax.plot(m[o], vc[o], color=COLORS[0], lw=1.0, label="predicted $v_c$ (constants)")
         band = np.isfinite(ve[o])
         if band.any():
             ax.fill_between(
                 m[o][band],
                 (vc - ve)[o][band],
                 (vc + ve)[o][band],
-                color=_COLORS[0],
+                color=COLORS[0],
                 alpha=0.18,
                 lw=0,
                 label="predicted, 1σ",
@@ -1455,7 +1295,7 @@ def plot_critical_velocity(results):
                 vc[ok & ex],
                 "s",
                 mfc="none",
-                color=_COLORS[1],
+                color=COLORS[1],
                 label="predicted, extrapolated",
             )
         n_meas = _plot_measured_v_c(ax, meas)
@@ -1488,7 +1328,7 @@ def plot_critical_velocity(results):
         _plain_log_ticks(ax, np.concatenate([m[ok], mx[fin]]), np.concatenate([vc[ok], mm[fin]]))
         ax.set_xlabel(label("plow_mass"))
         ax.set_ylabel(label("v_c"))
-        _legend_below(fig, ax, ncol=3)
+        legend_below(fig, ax, ncol=3)
     dom = st.domain or {}
     caption = (
         f"Reproduces the paper's Fig. 10 (top). Circles: v_c measured on the free runs' "
@@ -1620,7 +1460,7 @@ def plot_k_comparison(results):
     res = as_results(results)
     rows = _usable(res.runs, scenes_yielding("k_dominant"))
     if rows is None:
-        return _missing(key, title, _absent(res, "runs"))
+        return missing(key, title, _absent(res, "runs"))
     kexp = column(rows, "k_dominant")
     if "growth" in rows.columns:
         grew = np.isin(
@@ -1630,25 +1470,25 @@ def plot_k_comparison(results):
         grew = np.ones(len(rows), bool)
     ok = np.isfinite(kexp) & grew
     if not np.any(ok):
-        return _missing(
+        return missing(
             key, title, "no free_flat run whose bed grew with a measured dominant wavenumber"
         )
     rows, kexp = rows[ok], kexp[ok]
     m, v = column(rows, "plow_mass"), column(rows, "velocity")
     kth, why = _k_theory(res, m, v)
     if kth is None:
-        return _missing(key, title, f"k_th not available: {why}")
+        return missing(key, title, f"k_th not available: {why}")
     if isinstance(kth, str):
         kth = column(rows, kth)
     fin = np.isfinite(kth)
     if not fin.any():
-        return _missing(key, title, "k_th is not finite for any free_flat run (stable everywhere)")
-    with _drawing((5.6, 4.8)) as fig:
+        return missing(key, title, "k_th is not finite for any free_flat run (stable everywhere)")
+    with drawing((5.6, 4.8)) as fig:
         ax = fig.add_subplot()
-        masses = _groups_of(m[fin], 8) or [None]
+        masses = groups_of(m[fin], 8) or [None]
         for i, mm in enumerate(masses):
             sel = fin & (close_to(m, mm, 1e-2) if mm is not None else True)
-            _errorbar(
+            errorbar(
                 ax,
                 kth[sel],
                 kexp[sel],

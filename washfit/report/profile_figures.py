@@ -3,7 +3,7 @@
 Per series: its first and last profile and their mode spectra, with the band, the dominant mode
 and the fixed modes marked. Across series: σ against velocity, σ against plow mass, and the
 dominant wavelength against velocity. Each function returns a
-:class:`washfit.report.figures.FigureResult` (the figure, or the reason it is left out). Nothing
+:class:`washfit.report.style.FigureResult` (the figure, or the reason it is left out). Nothing
 is recomputed from the scan files: the figures read scans.csv, series.csv and
 profiles_spectra.json.
 """
@@ -14,14 +14,14 @@ import re
 
 import numpy as np
 
-from washfit.report.figures import (
-    _COLORS,
+from washfit.report.style import (
+    COLORS,
     FigureResult,
-    _drawing,
-    _errorbar,
-    _groups_of,
-    _legend_below,
-    _missing,
+    drawing,
+    errorbar,
+    groups_of,
+    legend_below,
+    missing,
 )
 
 __all__ = ["all_figures", "plot_series", "plot_sigma_against", "plot_wavelength"]
@@ -58,10 +58,10 @@ def plot_series(name, record, band, row=None):
     """
     title = f"Series {name}: first and last scan"
     first, last = record["first"], record["last"]
-    with _drawing((7.2, 6.0)) as fig:
+    with drawing((7.2, 6.0)) as fig:
         ax_p, ax_s = fig.subplots(2, 1)
         for i, (scan, lab) in enumerate(((first, "first"), (last, "last"))):
-            color = _COLORS[i]
+            color = COLORS[i]
             ax_p.plot(
                 scan["x"],
                 np.asarray(scan["height"]) * _MM,
@@ -89,7 +89,7 @@ def plot_series(name, record, band, row=None):
         ax_p.legend(
             loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=2, frameon=False, borderaxespad=0.2
         )
-        _legend_below(fig, [ax_s], ncol=3)
+        legend_below(fig, [ax_s], ncol=3)
     cap = (
         f"Top: the bed after lap {first['lap']} and after lap {last['lap']} ({first['file']}, "
         f"{last['file']}). Bottom: their track modes (open circles: each scan's dominant mode; "
@@ -130,30 +130,30 @@ def plot_sigma_against(series, x="velocity"):
     xl = {"velocity": "velocity v [m s$^{-1}$]", "plow_mass": "plow mass m [kg]"}
     key, title = f"sigma_{x}", f"Growth rate σ against {x.replace('_', ' ')}"
     if series is None or len(series) == 0:
-        return _missing(key, title, "no series with two usable scans (series.csv is empty)")
+        return missing(key, title, "no series with two usable scans (series.csv is empty)")
     xv = _finite(series, x)
     if not np.isfinite(xv).any():
-        return _missing(
+        return missing(
             key,
             title,
             f"no {x.replace('_', ' ')} given (manifest column "
             f"'{'velocity [m s-1]' if x == 'velocity' else 'plow_mass [kg]'}')",
         )
-    distinct = _groups_of(xv, max_distinct=2)
+    distinct = groups_of(xv, max_distinct=2)
     if distinct is not None and len(distinct) == 1:
-        return _missing(
+        return missing(
             key, title, f"every series has the same {x.replace('_', ' ')} ({distinct[0]:g})"
         )
     ov = _finite(series, other)
-    groups = _groups_of(ov) or [np.nan]
+    groups = groups_of(ov) or [np.nan]
     span = float(np.nanmax(xv) - np.nanmin(xv))
-    with _drawing() as fig:
+    with drawing() as fig:
         ax = fig.subplots()
         for i, g in enumerate(groups):
             sel = np.isfinite(xv) & ((np.abs(ov - g) <= 1e-3 * abs(g)) if np.isfinite(g) else True)
             unit = "kg" if other == "plow_mass" else "m/s"
             lab = f"{other.replace('_', ' ')} {g:g} {unit}" if np.isfinite(g) else "all series"
-            _errorbar(
+            errorbar(
                 ax,
                 xv[sel],
                 _finite(series, "sigma_mode")[sel],
@@ -161,7 +161,7 @@ def plot_sigma_against(series, x="velocity"):
                 i,
                 lab,
             )
-            _errorbar(
+            errorbar(
                 ax,
                 xv[sel] + 0.012 * span,
                 _finite(series, "sigma_band")[sel],
@@ -190,7 +190,7 @@ def plot_sigma_against(series, x="velocity"):
             )
         ax.set_xlabel(xl[x])
         ax.set_ylabel("σ per lap")
-        _legend_below(fig, [ax], ncol=3)
+        legend_below(fig, [ax], ncol=3)
     cap = (
         "Growth rate per lap of each series, from its first to its last scan: filled, from the "
         "dominant mode's amplitude; open, from the band rms (drawn slightly to the right). Error bars: "
@@ -219,21 +219,21 @@ def plot_wavelength(series):
     """
     key, title = "wavelength_velocity", "Dominant wavelength against velocity"
     if series is None or len(series) == 0:
-        return _missing(key, title, "no series with two usable scans (series.csv is empty)")
+        return missing(key, title, "no series with two usable scans (series.csv is empty)")
     v = _finite(series, "velocity")
     if not np.isfinite(v).any():
-        return _missing(key, title, "no velocity given (manifest column 'velocity [m s-1]')")
+        return missing(key, title, "no velocity given (manifest column 'velocity [m s-1]')")
     m = _finite(series, "plow_mass")
-    groups = _groups_of(m) or [np.nan]
-    with _drawing() as fig:
+    groups = groups_of(m) or [np.nan]
+    with drawing() as fig:
         ax = fig.subplots()
         for i, g in enumerate(groups):
             sel = np.isfinite(v) & ((np.abs(m - g) <= 1e-3 * abs(g)) if np.isfinite(g) else True)
             lab = f"m = {g:g} kg" if np.isfinite(g) else "all"
-            _errorbar(
+            errorbar(
                 ax, v[sel], _finite(series, "wavelength_last")[sel], None, i, f"{lab}: last scan"
             )
-            _errorbar(
+            errorbar(
                 ax,
                 v[sel],
                 _finite(series, "wavelength_first")[sel],
@@ -244,7 +244,7 @@ def plot_wavelength(series):
             )
         ax.set_xlabel("velocity v [m s$^{-1}$]")
         ax.set_ylabel("dominant wavelength λ = L/j [m]")
-        _legend_below(fig, [ax], ncol=2)
+        legend_below(fig, [ax], ncol=2)
     cap = (
         "Wavelength L/j of the strongest mode in the band, in each series' first (open) and "
         "last (filled) scan. On a closed track only λ = L/j exist, so neighbouring values are "

@@ -17,7 +17,6 @@ import numpy as np
 import washfit
 from washfit.core.glossary import SYMBOLS
 from washfit.model.models import H_model
-from washfit.report.figures import close_to, column, format_value
 from washfit.report.load import (
     constant_spread,
     constant_stderr,
@@ -26,6 +25,7 @@ from washfit.report.load import (
     estimated_spread,
     to_float,
 )
+from washfit.report.style import close_to, column, format_value
 
 __all__ = [
     "PAPER",
