@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.simulate.truth import PAPER_CONSTANTS, free_plow_polynomials
 
 __all__ = [
@@ -81,6 +82,7 @@ def samples_per_lap(track_length, velocity, rate):
     return int(np.ceil(track_length / velocity * rate - 1e-9))
 
 
+@fill_doc
 def discretise(plow_mass, velocity, dt, const=PAPER_CONSTANTS, method="foh"):
     """Discrete filters (h -> y and f -> y) of the free plow at step dt.
 
@@ -92,8 +94,7 @@ def discretise(plow_mass, velocity, dt, const=PAPER_CONSTANTS, method="foh"):
         Plow velocity. [m s-1]
     dt : float
         Step. [s]
-    const : Constants
-        Model constants.
+    %(const)s
     method : str
         ``cont2discrete`` method: "foh", "zoh", "bilinear", ...
 
@@ -113,6 +114,7 @@ def discretise(plow_mass, velocity, dt, const=PAPER_CONSTANTS, method="foh"):
     return tuple(out)
 
 
+@fill_doc
 def lap_gain_error(plow_mass, velocity, wavenumber, dt, const=PAPER_CONSTANTS, method="foh"):
     """Discretisation error of the per-lap growth of the modes k: ln|H_d| - ln|F|. [1]
 
@@ -129,8 +131,7 @@ def lap_gain_error(plow_mass, velocity, wavenumber, dt, const=PAPER_CONSTANTS, m
         Wavenumbers k. [m-1]
     dt : float
         Integration step. [s]
-    const : Constants
-        Model constants.
+    %(const)s
     method : str
         ``cont2discrete`` method.
 
@@ -181,6 +182,7 @@ def imprint(y, chi, saturation=0.0):
     return h / np.sqrt(np.sqrt(1.0 + (h / a_s) ** 4))
 
 
+@fill_doc
 def discrete_growth(
     plow_mass, velocity, wavenumber, track_length, dt, const=PAPER_CONSTANTS, method="foh"
 ):
@@ -204,8 +206,7 @@ def discrete_growth(
         Track length L. [m]
     dt : float
         Integration step (T / dt an integer). [s]
-    const : Constants
-        Model constants.
+    %(const)s
     method : str
         ``cont2discrete`` method.
 
@@ -241,6 +242,7 @@ def discrete_growth(
     return float(s.real * T), float(s.imag * T - j2pi)
 
 
+@fill_doc
 def integrate_free_plow(
     h0,
     plow_mass,
@@ -268,8 +270,7 @@ def integrate_free_plow(
         Number of laps. [1]
     force : ndarray, shape (n_laps * N,), optional
         Extra vertical force on the plow. [N]
-    const : Constants
-        Model constants.
+    %(const)s
     method : str
         Discretisation (see module docstring).
     saturation : float, optional

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.core.glossary import G as GRAVITY
 
 # Deliberately no import of washfit.model.models (H, G, the laws) or washfit.model.stability (sigma, track
@@ -84,6 +85,7 @@ class Constants:
 PAPER_CONSTANTS = Constants()
 
 
+@fill_doc
 def lift_coefficients(velocity, plowed_mass, const=PAPER_CONSTANTS):
     """The lift-force coefficients b, c and P of a (<M>, v) group.
 
@@ -93,8 +95,7 @@ def lift_coefficients(velocity, plowed_mass, const=PAPER_CONSTANTS):
         Plow velocity v. [m s-1]
     plowed_mass : float or array_like
         Mean plowed mass <M>. [kg]
-    const : Constants
-        Model constants.
+    %(const)s
 
     Returns
     -------
@@ -112,6 +113,7 @@ def lift_coefficients(velocity, plowed_mass, const=PAPER_CONSTANTS):
     return b, c, const.P
 
 
+@fill_doc
 def omega_c(velocity, plowed_mass, const=PAPER_CONSTANTS):
     """Crossover angular frequency (v + v0) / sqrt(C0 <M>). [rad s-1]
 
@@ -121,8 +123,7 @@ def omega_c(velocity, plowed_mass, const=PAPER_CONSTANTS):
         Plow velocity. [m s-1]
     plowed_mass : float or array_like
         Mean plowed mass. [kg]
-    const : Constants
-        Model constants.
+    %(const)s
 
     Returns
     -------
@@ -134,54 +135,43 @@ def omega_c(velocity, plowed_mass, const=PAPER_CONSTANTS):
     )
 
 
+@fill_doc
 def transfer_H(omega, velocity, plowed_mass, const=PAPER_CONSTANTS):
     """H = f_l / y = -b + i (P v / omega - c omega) on a flat bed (eq_H).
 
     Parameters
     ----------
-    omega : float or array_like
-        Angular frequency. [rad s-1]
-    velocity : float
-        Plow velocity. [m s-1]
-    plowed_mass : float
-        Mean plowed mass. [kg]
-    const : Constants
-        Model constants.
+    %(transfer_params)s
 
     Returns
     -------
-    complex or ndarray
-        H. [N m-1]
+    H : complex or ndarray
+        f_l / y. [N m-1]
     """
     w = np.asarray(omega, dtype=float)
     b, c, P = lift_coefficients(velocity, plowed_mass, const)
     return -b + 1j * (P * velocity / w - c * w)
 
 
+@fill_doc
 def transfer_G(omega, velocity, plowed_mass, const=PAPER_CONSTANTS):
     """G = f_l / h_{n-1} = b + i (c omega - mu g rho v / omega) with y = 0 (eq_lift_2).
 
     Parameters
     ----------
-    omega : float or array_like
-        Angular frequency. [rad s-1]
-    velocity : float
-        Plow velocity. [m s-1]
-    plowed_mass : float
-        Mean plowed mass. [kg]
-    const : Constants
-        Model constants.
+    %(transfer_params)s
 
     Returns
     -------
-    complex or ndarray
-        G. [N m-1]
+    G : complex or ndarray
+        f_l / h_{n-1}. [N m-1]
     """
     w = np.asarray(omega, dtype=float)
     b, c, _ = lift_coefficients(velocity, plowed_mass, const)
     return b + 1j * (c * w - const.mu * const.g * const.rho * velocity / w)
 
 
+@fill_doc
 def free_plow_polynomials(plow_mass, velocity, const=PAPER_CONSTANTS):
     """Numerator and denominator (in s) of the free plow's response y / h_{n-1}.
 
@@ -194,8 +184,7 @@ def free_plow_polynomials(plow_mass, velocity, const=PAPER_CONSTANTS):
         Free plow mass m. [kg]
     velocity : float
         Plow velocity. [m s-1]
-    const : Constants
-        Model constants.
+    %(const)s
 
     Returns
     -------
@@ -215,6 +204,7 @@ def free_plow_polynomials(plow_mass, velocity, const=PAPER_CONSTANTS):
     return num_h, num_f, den
 
 
+@fill_doc
 def sigma_paper(k, plow_mass, velocity, const=PAPER_CONSTANTS):
     """Growth rate per passage sigma(k), the paper's eq. growth, evaluated as ln|chi Y/H|.
 
@@ -231,8 +221,7 @@ def sigma_paper(k, plow_mass, velocity, const=PAPER_CONSTANTS):
         Plow mass m. [kg]
     velocity : float
         Plow velocity. [m s-1]
-    const : Constants
-        Model constants.
+    %(const)s
 
     Returns
     -------
@@ -246,6 +235,7 @@ def sigma_paper(k, plow_mass, velocity, const=PAPER_CONSTANTS):
     )
 
 
+@fill_doc
 def sigma_delay(k, plow_mass, velocity, track_length, const=PAPER_CONSTANTS):
     """Exact per-lap growth of the lap-to-lap delay system for the track mode k = 2 pi j / L.
 
@@ -264,8 +254,7 @@ def sigma_delay(k, plow_mass, velocity, track_length, const=PAPER_CONSTANTS):
         Plow velocity. [m s-1]
     track_length : float
         Track length L. [m]
-    const : Constants
-        Model constants.
+    %(const)s
 
     Returns
     -------

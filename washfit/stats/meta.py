@@ -90,6 +90,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.stats import distributions
 
 __all__ = [
@@ -307,19 +308,13 @@ def _wls(y, X, w):
     return beta / sc, Ai / np.outer(sc, sc), r
 
 
+@fill_doc
 def cochran_q(y, se, X=None, dof=None):
     """Cochran's Q test of homogeneity (fixed-effect weights 1/s_i²).
 
     Parameters
     ----------
-    y : array_like, shape (k,)
-        Estimates. [any unit]
-    se : array_like, shape (k,)
-        Their standard errors. [unit of y]
-    X : array_like, shape (k, p), optional
-        Design (default: a column of ones, a common mean). [...]
-    dof : array_like, shape (k,), optional
-        Noise degrees of freedom of each s_i² (module docstring); None: known variances. [1]
+    %(meta_estimates)s
 
     Returns
     -------
@@ -348,6 +343,7 @@ def _q_gen(y, v, X, tau2):
     return float(np.sum(w * r**2))
 
 
+@fill_doc
 def tau2_dl(y, se, X=None, dof=None):
     """DerSimonian–Laird τ²: (Q − (k − p)) / (Σ w − tr((Xᵀ W X)⁻¹ Xᵀ W² X)), at least 0.
 
@@ -355,24 +351,9 @@ def tau2_dl(y, se, X=None, dof=None):
 
     Parameters
     ----------
-    y : array_like, shape (k,)
-        Estimates. [any unit]
-    se : array_like, shape (k,)
-        Their standard errors. [unit of y]
-    X : array_like, shape (k, p), optional
-        Design (default: a common mean).
-    dof : array_like, shape (k,), optional
-        Noise degrees of freedom of each s_i² (module docstring); None: known variances. [1]
+    %(meta_estimates)s
 
-    Returns
-    -------
-    float
-        τ². [unit of y squared]
-
-    Raises
-    ------
-    ValueError
-        On bad input (see :func:`cochran_q`).
+    %(tau2_returns)s
     """
     y, v, X = _inputs(y, se, X, dof)
     w = 1 / v
@@ -404,29 +385,20 @@ def _root_q(y, v, X, target):
     return math.exp(brentq(f, math.log(lo), math.log(hi), xtol=1e-10, rtol=1e-12))
 
 
+@fill_doc
 def tau2_pm(y, se, X=None, dof=None):
     """Paule–Mandel τ²: the root of Q_gen(τ²) = k − p (0 when Q_gen(0) is already below it).
 
     Parameters
     ----------
-    y : array_like, shape (k,)
-        Estimates. [any unit]
-    se : array_like, shape (k,)
-        Their standard errors. [unit of y]
-    X : array_like, shape (k, p), optional
-        Design (default: a common mean).
-    dof : array_like, shape (k,), optional
-        Noise degrees of freedom of each s_i² (module docstring); None: known variances. [1]
+    %(meta_estimates)s
 
     Returns
     -------
     float
         τ² (to 1e-12 relative). [unit of y squared]
 
-    Raises
-    ------
-    ValueError
-        On bad input (see :func:`cochran_q`).
+    %(meta_raises)s
     """
     y, v, X = _inputs(y, se, X, dof)
     df = y.size - X.shape[1]
@@ -533,29 +505,15 @@ def _reml_parts(y, v, X, A, tau2):
     return w - h, w * r, 0.5 * info
 
 
+@fill_doc
 def tau2_reml(y, se, X=None, dof=None):
     """REML τ² of a random-effects pool (Fisher scoring, truncated at 0).
 
     Parameters
     ----------
-    y : array_like, shape (k,)
-        Estimates. [any unit]
-    se : array_like, shape (k,)
-        Their standard errors. [unit of y]
-    X : array_like, shape (k, p), optional
-        Design (default: a common mean).
-    dof : array_like, shape (k,), optional
-        Noise degrees of freedom of each s_i² (module docstring); None: known variances. [1]
+    %(meta_estimates)s
 
-    Returns
-    -------
-    float
-        τ². [unit of y squared]
-
-    Raises
-    ------
-    ValueError
-        On bad input (see :func:`cochran_q`).
+    %(tau2_returns)s
     """
     t, _ = variance_components(y, se, X, dof=dof)
     return float(t[0])

@@ -1,0 +1,189 @@
+"""Docstring entries written once: the parameters (and sections) many functions share.
+
+As MNE's ``mne.utils.docs``: :data:`docdict` maps a name to a numpydoc entry, and
+:func:`fill_doc` substitutes ``%(name)s`` in a function's or class's docstring with it,
+indented to the docstring's own indentation. After substitution ``__doc__`` is a plain numpydoc
+string (what ``help()``, Sphinx and numpydoc see). A docstring that is filled writes a literal
+percent sign as ``%%``.
+
+Use::
+
+    from washfit.core.docs import fill_doc
+
+    @fill_doc
+    def plot_chi(results):
+        \"\"\"Fig. 4b, c: ...
+
+        Parameters
+        ----------
+        %(results)s
+
+        %(figure_result)s
+        \"\"\"
+
+Entries are plain text: this module imports nothing but the standard library.
+"""
+
+from __future__ import annotations
+
+__all__ = ["docdict", "fill_doc"]
+
+#: name -> numpydoc text (its first line unindented, the rest indented relative to it); the
+#: entries are at the end of this module, by stage.
+docdict: dict[str, str] = {}
+
+
+def fill_doc(f):
+    """Substitute the ``%(name)s`` entries of :data:`docdict` in `f`'s docstring.
+
+    Parameters
+    ----------
+    f : callable or type
+        A function or class whose docstring names entries as ``%(name)s``. [-]
+
+    Returns
+    -------
+    callable or type
+        `f`, its ``__doc__`` filled in (unchanged when it has none, as under ``python -OO``).
+
+    Raises
+    ------
+    RuntimeError
+        When the docstring names an entry that :data:`docdict` lacks, or has a stray ``%``.
+    """
+    doc = f.__doc__
+    if not doc:
+        return f
+    pad = " " * _indent(doc)
+    entries = {name: _indented(text, pad) for name, text in docdict.items()}
+    try:
+        f.__doc__ = doc % entries
+    except (KeyError, TypeError, ValueError) as exc:
+        name = getattr(f, "__qualname__", None) or doc.splitlines()[0]
+        raise RuntimeError(f"cannot fill the docstring of {name}: {exc!r}") from None
+    return f
+
+
+def _indented(text, pad):
+    # Every line after the first moved right by `pad` (blank lines stay empty).
+    first, *rest = text.split("\n")
+    return "\n".join([first] + [pad + line if line else line for line in rest])
+
+
+def _cat(*parts):
+    # Entries one after the other, a line apart ("" for a blank line between them).
+    return "\n".join(part.strip("\n") for part in parts)
+
+
+def _indent(doc):
+    # The smallest indentation of the docstring's lines after the first (which has none).
+    widths = [len(line) - len(line.lstrip()) for line in doc.splitlines()[1:] if line.strip()]
+    return min(widths, default=0)
+
+
+# ----------------------------------------------------------------------------------- stats
+
+docdict["meta_estimates"] = """
+y : array_like, shape (k,)
+    Estimates. [any unit]
+se : array_like, shape (k,)
+    Their standard errors. [unit of y]
+X : array_like, shape (k, p), optional
+    Design (default: a column of ones, a common mean). [-]
+dof : array_like, shape (k,), optional
+    Noise degrees of freedom of each s_i² (module docstring); None: known variances. [1]
+"""
+docdict["meta_raises"] = """
+Raises
+------
+ValueError
+    On bad input (see :func:`washfit.stats.meta.cochran_q`).
+"""
+docdict["tau2_returns"] = _cat(
+    """
+Returns
+-------
+float
+    τ². [unit of y squared]
+""",
+    "",
+    docdict["meta_raises"],
+)
+
+# -------------------------------------------------------------------------------- simulate
+
+docdict["const"] = """
+const : Constants
+    Model constants (:class:`washfit.simulate.truth.Constants`). [-]
+"""
+docdict["transfer_params"] = _cat(
+    """
+omega : float or array_like
+    Angular frequency. [rad s-1]
+velocity : float
+    Plow velocity. [m s-1]
+plowed_mass : float
+    Mean plowed mass. [kg]
+""",
+    docdict["const"],
+)
+
+# ---------------------------------------------------------------------------------- report
+
+docdict["results"] = """
+results : Results or str or path-like
+    Loaded results (:class:`washfit.report.load.Results`) or a results folder. [-]
+"""
+docdict["results_raises"] = """
+Raises
+------
+washfit.core.errors.WashfitError
+    When `results` is a path that is not a folder.
+"""
+docdict["figure_result"] = _cat(
+    """
+Returns
+-------
+FigureResult
+    The figure, or ``figure=None`` and the reason it is left out.
+""",
+    "",
+    docdict["results_raises"],
+)
+
+# --------------------------------------------------------------------------------------- report
+
+docdict["res"] = """
+res : Results
+    The campaign's loaded results (:class:`washfit.report.load.Results`). [-]
+"""
+docdict["constants_or_none"] = """
+constants : washfit.records.results.Constants or None
+    The campaign's constants. [-]
+"""
+docdict["constant_lookup"] = _cat(
+    docdict["constants_or_none"],
+    """
+name : str
+    Glossary name (``B0``, ``C0``, ``v0``, ``chi``, ``mu``, ``rho``, ``P``). [-]
+""",
+)
+docdict["pages_written"] = """
+Returns
+-------
+int
+    Number of pages written. [1]
+"""
+docdict["sigma_args"] = """
+constants : dict or washfit.records.results.Constants
+    The constants.json content. [-]
+k : numpy.ndarray
+    Wavenumbers. [m-1]
+m : float
+    Plow mass. [kg]
+v : float
+    Velocity. [m s-1]
+"""
+
+# Each entry without the blank lines around it.
+docdict.update({name: text.strip("\n") for name, text in docdict.items()})
