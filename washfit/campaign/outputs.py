@@ -30,7 +30,13 @@ import sys
 
 from washfit import __version__
 from washfit.core.atomic import jsonable
-from washfit.records.results import RUNS_COLUMNS, Summary, runs_frame, write_runs
+from washfit.records.results import (
+    RUNS_COLUMNS,
+    Summary,
+    library_versions,
+    runs_frame,
+    write_runs,
+)
 
 __all__ = [
     "RUNS_COLUMNS",
@@ -141,31 +147,12 @@ def versions():
     -------
     dict
     """
-    from importlib import metadata
-
-    out = {
+    return {
         "washfit": __version__,
         "python": platform.python_version(),
         "platform": platform.platform(),
+        **library_versions(),
     }
-    for dist in (
-        "numpy",
-        "scipy",
-        "pandas",
-        "xarray",
-        "lmfit",
-        "netCDF4",
-        "matplotlib",
-        "npTDMS",
-        "Jinja2",
-        "dask",
-        "distributed",
-    ):
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            out[dist] = None
-    return out
 
 
 def build_summary(

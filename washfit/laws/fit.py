@@ -42,7 +42,7 @@ from washfit.model.models import (
     wls_H,
 )
 from washfit.records import schema
-from washfit.records.results import Constants, Spread
+from washfit.records.results import GROUP_COLUMNS, Constants, Spread
 from washfit.stats import distributions, meta
 
 __all__ = [
@@ -548,25 +548,7 @@ def fit_groups(h_runs, engine="wls", run_effects=None):
         rows.append(row)
         if rec is not None:
             records[f"group_M{M:g}_v{v:g}"] = rec
-    cols = [
-        "plowed_mass",
-        "velocity",
-        "n_runs",
-        "b",
-        "b_stderr",
-        "c",
-        "c_stderr",
-        "P",
-        "P_stderr",
-        "omega_c",
-        "omega_c_stderr",
-        "omega_c_phase",
-        "omega_c_phase_stderr",
-        "redchi",
-        "n_omega",
-        "flags",
-    ]
-    return pd.DataFrame(rows)[cols], records
+    return pd.DataFrame(rows)[list(GROUP_COLUMNS)], records
 
 
 def _effective_stderr(h_runs, run_effects):

@@ -47,6 +47,8 @@ from washfit.core.errors import WashfitError
 
 __all__ = [
     "CONSTANT_NAMES",
+    "GROUP_COLUMNS",
+    "LIBRARIES",
     "RUNS_COLUMNS",
     "SCAN_COLUMNS",
     "SCAN_UNITS",
@@ -62,6 +64,7 @@ __all__ = [
     "Spread",
     "StabilityReport",
     "Summary",
+    "library_versions",
     "read_profile_table",
     "read_runs",
     "rows_from_frame",
@@ -114,9 +117,64 @@ _LAST = ["file"]
 #: runs.csv columns that are text (empty string when missing), whatever they hold.
 TEXT_COLUMNS = ("run_id", "scene", "status", "reason", "flags", "notes", "growth", "file")
 
+#: The columns of groups.csv (one row per (<M>, v) group's fit of H), in this order.
+GROUP_COLUMNS = (
+    "plowed_mass",
+    "velocity",
+    "n_runs",
+    "b",
+    "b_stderr",
+    "c",
+    "c_stderr",
+    "P",
+    "P_stderr",
+    "omega_c",
+    "omega_c_stderr",
+    "omega_c_phase",
+    "omega_c_phase_stderr",
+    "redchi",
+    "n_omega",
+    "flags",
+)
+
+#: The libraries whose versions summary.json records, by distribution name.
+LIBRARIES = (
+    "numpy",
+    "scipy",
+    "pandas",
+    "xarray",
+    "lmfit",
+    "netCDF4",
+    "matplotlib",
+    "npTDMS",
+    "Jinja2",
+    "dask",
+    "distributed",
+)
+
 
 class ResultsError(WashfitError, ValueError):
     """A results file does not have the form its record defines (the file and field are named)."""
+
+
+def library_versions():
+    """The installed version of each of :data:`LIBRARIES`, read from distribution metadata.
+
+    Returns
+    -------
+    dict
+        Distribution name -> version string, None when it is not installed. [-]
+    """
+    # Metadata only: no library is imported (dask would be slow) just to read its version.
+    from importlib import metadata
+
+    out = {}
+    for dist in LIBRARIES:
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = None
+    return out
 
 
 def schema_path(name):

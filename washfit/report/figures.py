@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.core.glossary import label, symbol
 from washfit.free import growth
 from washfit.model import stability
@@ -134,22 +135,15 @@ def _polar_axes(ax_abs, ax_arg, name, z, err, ticks, tick_labels, arg_lim, arg_r
 # --------------------------------------------------------------------------- Fig. 4 b, c
 
 
+@fill_doc
 def plot_chi(results):
     """Fig. 4b, c: the imprint ratio χ against k and against v (``imposed_flat`` runs).
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
 
-    Returns
-    -------
-    FigureResult
-
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(figure_result)s
     """
     key, title = "fig4_chi", "Fig. 4b, c — imprint ratio χ against k and v"
     res = as_results(results)
@@ -342,6 +336,7 @@ def _H_groups(res):
     return g.sort_values(["plowed_mass", "velocity"]).reset_index(drop=True)
 
 
+@fill_doc
 def plot_H_group(results, plowed_mass, velocity):
     """Fig. 5a for one (⟨M⟩, v) group: |H| and arg H against ω with the group's fitted curve.
 
@@ -350,21 +345,13 @@ def plot_H_group(results, plowed_mass, velocity):
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
     plowed_mass : float
         The group's mean plowed mass ⟨M⟩. [kg]
     velocity : float
         The group's velocity v. [m s-1]
 
-    Returns
-    -------
-    FigureResult
-
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(figure_result)s
     """
     key = f"fig5a_H_M{plowed_mass:.3g}_v{velocity:.3g}".replace(".", "p")
     title = f"Fig. 5a — transfer function H, ⟨M⟩ = {plowed_mass:.3g} kg, v = {velocity:.3g} m/s"
@@ -450,13 +437,13 @@ def plot_H_group(results, plowed_mass, velocity):
     return FigureResult(key, title, fig, caption)
 
 
+@fill_doc
 def plot_H(results, max_groups=MAX_GROUPS):
     """Fig. 5a for every (⟨M⟩, v) group of ``groups.csv`` (at most `max_groups`).
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
     max_groups : int, default 12
         Cap on the number of groups drawn (the rest are named in the last caption). [1]
 
@@ -465,10 +452,7 @@ def plot_H(results, max_groups=MAX_GROUPS):
     list of FigureResult
         One per group, or a single one with the reason when there are none.
 
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(results_raises)s
     """
     res = as_results(results)
     groups = _H_groups(res)
@@ -497,22 +481,15 @@ def plot_H(results, max_groups=MAX_GROUPS):
 # --------------------------------------------------------------------------- Fig. 5b
 
 
+@fill_doc
 def plot_omega_c(results):
     """Fig. 5b: the crossover ω_c against v per ⟨M⟩, with the line ω_c = (v + v0)/(C0⟨M⟩)^{1/2}.
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
 
-    Returns
-    -------
-    FigureResult
-
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(figure_result)s
     """
     key, title = "fig5b_omega_c", "Fig. 5b — crossover frequency ω_c against v"
     res = as_results(results)
@@ -587,6 +564,7 @@ def plot_omega_c(results):
 # --------------------------------------------------------------------------- Fig. 6
 
 
+@fill_doc
 def plot_b_c(results):
     """Fig. 6: b and c against ⟨M⟩ (at one v) and against v (all groups), with the laws.
 
@@ -594,17 +572,9 @@ def plot_b_c(results):
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
 
-    Returns
-    -------
-    FigureResult
-
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(figure_result)s
     """
     key, title = "fig6_b_c", "Fig. 6 — coefficients b and c against ⟨M⟩ and v"
     res = as_results(results)
@@ -714,22 +684,15 @@ def _predicted_label(n_groups, m, v):
     return "predicted from b and c"
 
 
+@fill_doc
 def plot_G(results):
     """Fig. 7: G = f_l/h_{n−1} against ω with the prediction from b and c alone.
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
 
-    Returns
-    -------
-    FigureResult
-
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(figure_result)s
     """
     key, title = "fig7_G", "Fig. 7 — transfer function G against ω, measured and predicted"
     res = as_results(results)
@@ -845,25 +808,18 @@ def _series(row, name):
     return np.array([np.nan if x is None else float(x) for x in vals], dtype=float)
 
 
+@fill_doc
 def plot_growth_series(results, max_runs=8):
     """Fig. 8 (the paper's Fig. 8): ripple amplitude h_n against rotations, with the fitted
     exponential over each run's linear window.
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
     max_runs : int, optional
         At most this many free_growth runs (the fastest growing first). [1]
 
-    Returns
-    -------
-    FigureResult
-
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(figure_result)s
     """
     key, title = (
         "fig8_growth",
@@ -925,26 +881,20 @@ def _stability_values(constants):
     return mod, pc["values"], ""
 
 
+@fill_doc
 def sigma_curve(constants, k, m, v):
     """σ(k) from :func:`washfit.model.stability.growth_rate` (never re-implemented here).
 
     Parameters
     ----------
-    constants : dict
-        The constants.json content.
-    k : numpy.ndarray
-        Wavenumbers. [m-1]
-    m : float
-        Plow mass. [kg]
-    v : float
-        Velocity. [m s-1]
+    %(sigma_args)s
 
     Returns
     -------
-    numpy.ndarray or None
+    sigma : numpy.ndarray or None
         σ per passage, or None when it cannot be computed. [1]
-    str
-        The reason when None.
+    reason : str
+        Why it is None ("" when it is not). [-]
     """
     mod, vals, why = _stability_values(constants)
     if mod is None:
@@ -956,23 +906,17 @@ def sigma_curve(constants, k, m, v):
     return s, ""
 
 
+@fill_doc
 def sigma_band(constants, k, m, v):
     """1-sigma of σ(k) from the constants' covariance (linear propagation, washfit.model.stability).
 
     Parameters
     ----------
-    constants : dict or washfit.records.results.Constants
-        The constants.json content.
-    k : numpy.ndarray
-        Wavenumbers. [m-1]
-    m : float
-        Plow mass. [kg]
-    v : float
-        Velocity. [m s-1]
+    %(sigma_args)s
 
     Returns
     -------
-    numpy.ndarray or None
+    std : numpy.ndarray or None
         The standard deviation of σ at each k, None when the constants carry no covariance. [1]
     """
     mod, _, _ = _stability_values(constants)
@@ -1003,6 +947,7 @@ def _first(a):
     return float(np.ravel(a)[0]) if a is not None else np.nan
 
 
+@fill_doc
 def plot_sigma(results, plow_mass=None, velocities=None):
     """Fig. 9 (the paper's Fig. 9): growth rate σ against λ for several v, predicted (lines with
     their 1σ band from the constants' covariance) and measured (points).
@@ -1012,22 +957,14 @@ def plot_sigma(results, plow_mass=None, velocities=None):
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
     plow_mass : float, optional
         Plow mass m of the curves; default the most common one of the free_growth runs, else
         μ times the paper's ⟨M⟩ = 0.3 kg. [kg]
     velocities : sequence of float, optional
         Velocities of the curves; default those of the measured runs, else 0.4 to 1.2. [m s-1]
 
-    Returns
-    -------
-    FigureResult
-
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(figure_result)s
     """
     key, title = "fig9_sigma", "Fig. 9 — growth rate σ against λ (the paper's Fig. 9)"
     res = as_results(results)
@@ -1229,23 +1166,16 @@ def _sigma_caption(res, pts, curves, plow_mass, why_no_curve):
 # --------------------------------------------------------------------------- Fig. 9
 
 
+@fill_doc
 def plot_critical_velocity(results):
     """Fig. 10 top (the paper's): v_c against m, measured on the free runs' velocity ladders
     (circles, 1σ intervals) against the predicted curve and its 1σ band.
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
 
-    Returns
-    -------
-    FigureResult
-
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(figure_result)s
     """
     key, title = (
         "fig10_v_c",
@@ -1433,6 +1363,7 @@ def _k_theory(res, m, v):
     return np.asarray(fm["k_star_track"], float), None
 
 
+@fill_doc
 def plot_k_comparison(results):
     """Fig. 10 bottom (the paper's): measured dominant wavenumber k_exp against the predicted k_th.
 
@@ -1441,17 +1372,9 @@ def plot_k_comparison(results):
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
 
-    Returns
-    -------
-    FigureResult
-
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(figure_result)s
     """
     key, title = (
         "fig10_k",
@@ -1520,22 +1443,19 @@ def plot_k_comparison(results):
 # --------------------------------------------------------------------------- all
 
 
+@fill_doc
 def all_figures(results):
     """Every figure of the report, in the paper's order.
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
 
     Returns
     -------
     list of FigureResult
 
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When `results` is a path that is not a folder.
+    %(results_raises)s
     """
     res = as_results(results)
     return [f for build in figure_builders() for f in build(res)]

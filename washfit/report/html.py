@@ -13,11 +13,12 @@ from pathlib import Path
 import jinja2
 
 import washfit
+from washfit.core.docs import fill_doc
 from washfit.report.figures import all_figures
 from washfit.report.load import as_results
 from washfit.report.tables import build_sections, campaign_name, key_results, status_counts
 
-__all__ = ["MAX_WIDTH_PX", "figure_png", "png_dpi", "render_html"]
+__all__ = ["MAX_WIDTH_PX", "figure_entries", "figure_png", "png_dpi", "render_html"]
 
 #: Figures are rendered at most this wide (the page is ~1000 px wide), which caps their size. [px]
 MAX_WIDTH_PX = 900
@@ -84,7 +85,23 @@ def _environment():
     )
 
 
-def _entries(figures, pngs=None):
+def figure_entries(figures, pngs=None):
+    """The template's entry of each figure: its key, title, caption or reason, and its PNG.
+
+    Parameters
+    ----------
+    figures : list of FigureResult
+        The figures, in page order. [-]
+    pngs : dict, optional
+        ``id(FigureResult) -> (png, width, height)`` of figures already rendered; the others
+        are rendered here (:func:`figure_png`). [-]
+
+    Returns
+    -------
+    list of dict
+        One a figure: ``key``, ``title``, ``ok``, ``caption``, ``reason``, and for a drawn
+        figure ``src`` (a PNG data URI), ``width`` and ``height`` [px].
+    """
     figs = []
     for f in figures:
         entry = {
@@ -105,13 +122,13 @@ def _entries(figures, pngs=None):
     return figs
 
 
+@fill_doc
 def render_html(results, figures=None, scan_figures=(), sections=None, pngs=None):
     """The report as one HTML string.
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
     figures : list of FigureResult, optional
         Figures to embed; default :func:`washfit.report.figures.all_figures`.
     scan_figures : list of FigureResult, optional
@@ -135,8 +152,8 @@ def render_html(results, figures=None, scan_figures=(), sections=None, pngs=None
     """
     res = as_results(results)
     figures = all_figures(res) if figures is None else figures
-    figs = _entries(figures, pngs)
-    scan_figs = _entries(scan_figures, pngs)
+    figs = figure_entries(figures, pngs)
+    scan_figs = figure_entries(scan_figures, pngs)
     sections = build_sections(res) if sections is None else sections
     toc = [
         {"key": "campaign", "title": sections["campaign"].title, "children": []},

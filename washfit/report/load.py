@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from washfit.core.docs import fill_doc
 from washfit.core.errors import WashfitError
 from washfit.records.results import Constants, StabilityReport, Summary, read_runs
 
@@ -173,22 +174,19 @@ class ReportInputError(WashfitError, ValueError):
     """The folder given to the report is not a results folder."""
 
 
+@fill_doc
 def as_results(results):
     """Return `results` as :class:`Results`, loading it when it is a folder.
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
 
     Returns
     -------
     Results
 
-    Raises
-    ------
-    washfit.core.errors.WashfitError
-        When a path is given that is not a folder.
+    %(results_raises)s
     """
     if isinstance(results, Results):
         return results
@@ -213,53 +211,49 @@ def to_float(x):
         return math.nan
 
 
+@fill_doc
 def constant_value(constants, name):
     """Value of constant `name`, None when absent, undetermined, or `constants` is None.
 
     Parameters
     ----------
-    constants : washfit.records.results.Constants or None
-        The campaign's constants. [-]
-    name : str
-        Glossary name (``B0``, ``C0``, ``v0``, ``chi``, ``mu``, ``rho``, ``P``). [-]
+    %(constant_lookup)s
 
     Returns
     -------
-    float or None
+    value : float or None
+        [unit of the constant]
     """
     return None if constants is None else constants.value(name)
 
 
+@fill_doc
 def constant_stderr(constants, name):
     """Standard error of constant `name`, None when absent or `constants` is None.
 
     Parameters
     ----------
-    constants : washfit.records.results.Constants or None
-        The campaign's constants. [-]
-    name : str
-        Glossary name. [-]
+    %(constant_lookup)s
 
     Returns
     -------
-    float or None
+    stderr : float or None
+        [unit of the constant]
     """
     return None if constants is None else constants.stderr(name)
 
 
+@fill_doc
 def estimated_spread(constants, name):
     """The run-to-run spread of constant `name` as estimated, 0 included; None when not estimated.
 
     Parameters
     ----------
-    constants : washfit.records.results.Constants or None
-        The campaign's constants. [-]
-    name : str
-        Glossary name. [-]
+    %(constant_lookup)s
 
     Returns
     -------
-    float or None
+    spread : float or None
         The between-run standard deviation. [unit of the constant]
     """
     e = None if constants is None else constants.estimates.get(name)
@@ -276,13 +270,13 @@ def constant_spread(constants, name):
     return sp if sp is not None and sp > 0 else None
 
 
+@fill_doc
 def correlation_matrix(constants):
     """The correlation matrix of the fitted constants as a square DataFrame, or None.
 
     Parameters
     ----------
-    constants : washfit.records.results.Constants or None
-        The campaign's constants. [-]
+    %(constants_or_none)s
 
     Returns
     -------

@@ -27,6 +27,7 @@ from matplotlib.ft2font import FaceFlags, FT2Font, LoadFlags
 from matplotlib.text import Text
 
 import washfit
+from washfit.core.docs import fill_doc
 from washfit.report.figures import all_figures
 from washfit.report.load import as_results
 from washfit.report.tables import Section, build_sections, campaign_name, key_results, status_counts
@@ -413,6 +414,7 @@ def _title_lines(res, sections, figures, page_of):
     return out
 
 
+@fill_doc
 def write_parts(
     path, parts, title_lines, title="washfit campaign report", name="campaign report", prepare=None
 ):
@@ -435,10 +437,7 @@ def write_parts(
         Called with each figure (FigureResult) just before its page, e.g. to give it its layout
         (:meth:`washfit.report.render.Drawing.freeze`).
 
-    Returns
-    -------
-    int
-        Number of pages written. [1]
+    %(pages_written)s
 
     Raises
     ------
@@ -482,13 +481,13 @@ def write_parts(
     return number
 
 
+@fill_doc
 def write_pdf(results, path, figures=None, scan_figures=(), sections=None, prepare=None):
     """Write the PDF report to `path` (directly: wrap in ``washfit.core.atomic.atomic_path``).
 
     Parameters
     ----------
-    results : Results or str or path-like
-        Loaded results or a results folder.
+    %(results)s
     path : str or path-like
         Destination file.
     figures : list of FigureResult, optional
@@ -502,10 +501,7 @@ def write_pdf(results, path, figures=None, scan_figures=(), sections=None, prepa
     prepare : callable, optional
         Called with each figure before its page (see :func:`write_parts`).
 
-    Returns
-    -------
-    int
-        Number of pages written. [1]
+    %(pages_written)s
 
     Raises
     ------

@@ -50,6 +50,7 @@ def plot_series(name, record, band, row=None):
     Returns
     -------
     FigureResult
+        The series' profiles (top) and mode spectra (bottom).
 
     Raises
     ------
@@ -120,6 +121,7 @@ def plot_sigma_against(series, x="velocity"):
     Returns
     -------
     FigureResult
+        The figure, or ``figure=None`` and the reason it is left out.
 
     Raises
     ------

@@ -9,7 +9,6 @@ recomputed: the report reads scans.csv, series.csv, profiles.json and profiles_s
 
 from __future__ import annotations
 
-import base64
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -276,25 +275,9 @@ def render_profiles_html(res, figures):
     jinja2.TemplateError
         When the template is broken (a packaging error, not a user error).
     """
-    from washfit.report.html import _environment, figure_png
+    from washfit.report.html import _environment, figure_entries
 
-    figs = []
-    for f in figures:
-        entry = {
-            "key": f.key,
-            "title": f.title,
-            "ok": f.ok,
-            "caption": f.caption,
-            "reason": f.reason,
-        }
-        if f.ok:
-            png, w, h = figure_png(f.figure)
-            entry.update(
-                src="data:image/png;base64," + base64.b64encode(png).decode("ascii"),
-                width=w,
-                height=h,
-            )
-        figs.append(entry)
+    figs = figure_entries(figures)
     sections = profiles_sections(res)
     toc = [
         {"key": "scans", "title": sections["scans"].title, "children": []},

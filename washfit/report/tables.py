@@ -15,8 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import washfit
+from washfit.core.docs import fill_doc
 from washfit.core.glossary import SYMBOLS
 from washfit.model.models import H_model
+from washfit.records.results import GROUP_COLUMNS, library_versions
 from washfit.report.load import (
     constant_spread,
     constant_stderr,
@@ -120,13 +122,13 @@ def _s(x, digits=4):
 # ----------------------------------------------------------------------------- campaign
 
 
+@fill_doc
 def status_counts(res):
     """Runs per status: summary.json's counts, else runs.csv's, else None.
 
     Parameters
     ----------
-    res : Results
-        The campaign's results. [-]
+    %(res)s
 
     Returns
     -------
@@ -141,13 +143,13 @@ def status_counts(res):
     return None
 
 
+@fill_doc
 def campaign_name(res):
     """The campaign's name as summary.json records it, or "".
 
     Parameters
     ----------
-    res : Results
-        The campaign's results. [-]
+    %(res)s
 
     Returns
     -------
@@ -287,13 +289,13 @@ def _stage_table(summary):
 # ----------------------------------------------------------------------------- constants
 
 
+@fill_doc
 def paper_comparison(constants):
     """Rows of the constants table: campaign value ± stderr beside the paper's value.
 
     Parameters
     ----------
-    constants : washfit.records.results.Constants or None
-        The campaign's constants. [-]
+    %(constants_or_none)s
 
     Returns
     -------
@@ -768,24 +770,9 @@ def quality_section(res):
     )
     g = res.groups
     if g is not None:
-        cols = [
-            c
-            for c in (
-                "plowed_mass",
-                "velocity",
-                "n_runs",
-                "b",
-                "b_stderr",
-                "c",
-                "c_stderr",
-                "P",
-                "P_stderr",
-                "omega_c",
-                "omega_c_stderr",
-                "redchi",
-            )
-            if c in g.columns
-        ]
+        # groups.csv's fit columns (not the phase crossover, frequencies counted, flags).
+        hidden = ("omega_c_phase", "omega_c_phase_stderr", "n_omega", "flags")
+        cols = [c for c in GROUP_COLUMNS if c not in hidden and c in g.columns]
         rows = [[_s(v) for v in rec] for rec in g[cols].itertuples(index=False)]
         sec.tables.append(
             Table(
@@ -801,32 +788,9 @@ def quality_section(res):
 # ----------------------------------------------------------------------------- provenance
 
 
-_LIBS = (
-    "numpy",
-    "scipy",
-    "pandas",
-    "lmfit",
-    "xarray",
-    "netCDF4",
-    "matplotlib",
-    "npTDMS",
-    "Jinja2",
-    "dask",
-    "distributed",
-)
-
-
 def _lib_versions():
-    # Distribution metadata: no import of heavy optional libraries (dask) just to read a version.
-    from importlib import metadata
-
-    out = {}
-    for name in _LIBS:
-        try:
-            out[name.lower()] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            continue
-    return out
+    # The installed libraries of summary.json's versions, by lower-case name.
+    return {name.lower(): v for name, v in library_versions().items() if v is not None}
 
 
 def provenance_section(res):
@@ -889,13 +853,13 @@ def _zero_spreads(constants):
     return [n for n in ("B0", "C0", "P", "chi", "mu") if estimated_spread(constants, n) == 0]
 
 
+@fill_doc
 def key_results(res):
     """A few lines for the top of the report: the constants and v_c(m) against the paper.
 
     Parameters
     ----------
-    res : Results
-        Loaded results.
+    %(res)s
 
     Returns
     -------
@@ -963,13 +927,13 @@ def key_results(res):
     return out
 
 
+@fill_doc
 def build_sections(res):
     """All text sections of the report (figures are separate), in order.
 
     Parameters
     ----------
-    res : Results
-        Loaded results.
+    %(res)s
 
     Returns
     -------
