@@ -45,26 +45,6 @@ of its run (reported as a failed run); dask retries a task only when its worker 
 whose worker keeps dying is reported as failed while the others carry on.
 """
 
-# The runner (numpy, pandas, xarray, lmfit) is imported on first use of one of its names, so
-# that ``washfit analyze --help`` can read the option values in washfit.campaign.choices without it.
-_RUNNER_NAMES = (
-    "CampaignError",
-    "CampaignResult",
-    "analyze_campaign",
-    "analyze_one",
-    "default_campaign_dir",
-    "exit_status",
-)
-
-
-def __getattr__(name):
-    if name in _RUNNER_NAMES:
-        from washfit.campaign import runner
-
-        return getattr(runner, name)
-    raise AttributeError(f"module 'washfit.campaign' has no attribute {name!r}")
-
-
 __all__ = [
     "CampaignError",
     "CampaignResult",
@@ -73,3 +53,15 @@ __all__ = [
     "default_campaign_dir",
     "exit_status",
 ]
+
+# The runner (numpy, pandas, xarray, lmfit) is imported on first use of one of its names, so
+# that ``washfit analyze --help`` can read the option values in washfit.campaign.choices without it.
+_RUNNER_NAMES = tuple(__all__)
+
+
+def __getattr__(name):
+    if name in _RUNNER_NAMES:
+        from washfit.campaign import runner
+
+        return getattr(runner, name)
+    raise AttributeError(f"module 'washfit.campaign' has no attribute {name!r}")

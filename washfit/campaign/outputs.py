@@ -30,6 +30,7 @@ import sys
 
 from washfit import __version__
 from washfit.core.atomic import jsonable
+from washfit.core.docs import fill_doc
 from washfit.records.results import (
     RUNS_COLUMNS,
     Summary,
@@ -118,6 +119,7 @@ def runs_table(rows):
     return runs_frame(rows)
 
 
+@fill_doc
 def write_runs_csv(path, rows):
     """Write runs.csv atomically and return the table.
 
@@ -128,14 +130,7 @@ def write_runs_csv(path, rows):
     rows : list of dict
         Normalized rows. [-]
 
-    Returns
-    -------
-    pandas.DataFrame
-
-    Raises
-    ------
-    OSError
-        When the file cannot be written; a previous runs.csv is then intact.
+    %(runs_csv_written)s
     """
     return write_runs(path, rows)
 

@@ -24,10 +24,12 @@ def scan_manifests(campaign_dir):
     Parameters
     ----------
     campaign_dir : path-like
+        The campaign folder. [-]
 
     Returns
     -------
     list of pathlib.Path
+        Its manifests, sorted by name.
 
     Raises
     ------

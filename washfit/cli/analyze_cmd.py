@@ -14,6 +14,7 @@ from pathlib import Path
 
 from washfit.campaign.choices import EXECUTORS, FAIL_ON, TIERS
 from washfit.campaign.lock import FolderBusy
+from washfit.core.docs import fill_doc
 
 log = logging.getLogger("washfit.campaign")
 
@@ -211,13 +212,13 @@ def _print_summary(summary):
         log.info("%s", line)
 
 
+@fill_doc
 def headline(out_dir):
     """The closing lines of ``washfit analyze``: the headline constants and where the report is.
 
     Parameters
     ----------
-    out_dir : str or path-like
-        The output folder. [-]
+    %(out_dir)s
 
     Returns
     -------

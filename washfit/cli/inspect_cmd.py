@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 
+from washfit.core.docs import fill_doc
+
 __all__ = ["register", "run", "summary_lines"]
 
 
@@ -23,17 +25,18 @@ def register(subparsers):
     parser.set_defaults(func=run)
 
 
+@fill_doc
 def summary_lines(ds):
     """Human-readable lines describing a run dataset.
 
     Parameters
     ----------
-    ds : xarray.Dataset
-        A canonical run dataset.
+    %(ds)s
 
     Returns
     -------
-    list of str
+    lines : list of str
+        Its properties, channels, duration and QC flags, one line each. [-]
     """
     import numpy as np
 

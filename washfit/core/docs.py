@@ -151,6 +151,154 @@ FigureResult
     docdict["results_raises"],
 )
 
+# ----------------------------------------------------------------------------------------- core
+
+docdict["ds"] = """
+ds : xarray.Dataset
+    A canonical run dataset (:func:`washfit.io.canonical.build_dataset`). [-]
+"""
+
+# -------------------------------------------------------------------------------------- records
+
+docdict["runs_csv_written"] = """
+Returns
+-------
+pandas.DataFrame
+    The table written. [-]
+
+Raises
+------
+OSError
+    When the file cannot be written; a previous runs.csv is then intact.
+"""
+docdict["out_dir"] = """
+out_dir : str or path-like
+    The output folder of ``washfit analyze``. [-]
+"""
+docdict["record_json"] = """
+data : dict
+    The file's content. [-]
+source : str, optional
+    Where it came from, for error messages (default: the file name). [-]
+"""
+
+# ---------------------------------------------------------------------------------------- model
+
+docdict["model_coefficients"] = """
+omega : array_like
+    Excitation angular frequency. [rad s-1]
+b : float or array_like
+    Restoring coefficient. [kg s-2]
+c : float or array_like
+    Damping coefficient. [kg s-1]
+P : float or array_like
+    μ g ρ χ. [N m-2]
+"""
+docdict["law_design"] = """
+omega : array_like
+    Excitation angular frequency of each run. [rad s-1]
+velocity : array_like
+    Plow velocity of each run. [m s-1]
+plowed_mass : array_like
+    Mean plowed mass ⟨M⟩ of each run. [kg]
+"""
+
+# ------------------------------------------------------------------------------------------- io
+
+docdict["interpolator"] = """
+half_width : int, default HALF_WIDTH
+    Interpolator half-length. [samples]
+beta : float, default KAISER_BETA
+    Kaiser window shape parameter. [1]
+"""
+docdict["tdms_path"] = """
+path : str or path-like
+    A ``.tdms`` file. [-]
+"""
+docdict["run_dataset_returns"] = """
+Returns
+-------
+xarray.Dataset
+    The canonical run dataset (SI units, dim ``time``; see
+    ``data_schema/run_dataset.schema.json``).
+"""
+
+# ------------------------------------------------------------------------------------- simulate
+
+docdict["lowpass"] = """
+corner_frequency : float
+    Corner of the low-pass. [Hz]
+sample_rate : float
+    Sample rate. [Hz]
+"""
+docdict["plow_mass_velocity"] = """
+plow_mass : float
+    Plow mass m. [kg]
+velocity : float
+    Plow velocity v. [m s-1]
+"""
+docdict["rng_n"] = """
+rng : numpy.random.Generator
+    Random source. [-]
+n : int
+    Number of samples. [1]
+"""
+
+# ---------------------------------------------------------------------------------------- demod
+
+docdict["omega_dt"] = """
+omega : float
+    Angular frequency. [rad s-1]
+dt : float
+    Sample interval. [s]
+"""
+docdict["t0"] = """
+t0 : float, default 0
+    Time of the first sample. [s]
+"""
+docdict["whole_periods"] = """
+whole_periods : bool, default True
+    Use the largest whole number of periods from the start (else every sample). [-]
+"""
+docdict["n_segments"] = """
+n_segments : int, default 16
+    Segments for the batch-means error estimate. [1]
+"""
+
+# ----------------------------------------------------------------------------------------- laws
+
+docdict["guess_returns"] = """
+Returns
+-------
+lmfit.Parameters
+    Starting values of the model's parameters. [-]
+
+Raises
+------
+FitError
+    With fewer than two distinct frequencies.
+"""
+docdict["groups"] = """
+groups : pandas.DataFrame
+    The groups table (groups.csv). [-]
+"""
+docdict["pooling"] = """
+pooling : {"random_effects", "weighted", "carried"}
+    How the groups are pooled (:data:`washfit.laws.fit.POOLINGS`, or
+    :data:`washfit.laws.fit.CARRIED` when the runs' random effects are in the groups' errors,
+    :func:`washfit.laws.fit.group_pooling`). [-]
+"""
+docdict["groups_pooling"] = _cat(docdict["groups"], docdict["pooling"])
+
+# --------------------------------------------------------------------------------------- design
+
+docdict["runs_constants"] = """
+runs : pandas.DataFrame
+    The runs table (runs.csv). [-]
+constants : washfit.records.results.Constants or dict
+    The campaign's constants. [-]
+"""
+
 # --------------------------------------------------------------------------------------- report
 
 docdict["res"] = """

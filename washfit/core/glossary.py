@@ -146,6 +146,7 @@ def label(name, unit=True):
     Returns
     -------
     str
+        Mathtext, e.g. ``"$v_c$ [m s-1]"``.
 
     Raises
     ------

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
+
 __all__ = [
     "ADC_FULL_SCALE",
     "NOTE_FLAGS",
@@ -146,17 +148,18 @@ def describe_saturation(channel, volts, mask, full_scale=ADC_FULL_SCALE):
     )
 
 
+@fill_doc
 def qc_flags(ds):
     """The QC flags of a run dataset.
 
     Parameters
     ----------
-    ds : xarray.Dataset
-        A canonical run dataset.
+    %(ds)s
 
     Returns
     -------
-    list of str
+    flags : list of str
+        The ``qc_flags`` attribute, decoded. [-]
     """
     import json
 

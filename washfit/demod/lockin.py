@@ -46,6 +46,7 @@ import threading
 import numpy as np
 
 from washfit.core.checks import positive_float
+from washfit.core.docs import fill_doc
 from washfit.core.errors import DemodulationError
 from washfit.core.tiers import TIERS, resolve_tier
 
@@ -165,6 +166,7 @@ def _check_omega_dt(omega, dt):
     return omega, dt
 
 
+@fill_doc
 def whole_period_samples(n_samples, omega, dt):
     """Number of samples that span the largest whole number of periods of ω.
 
@@ -172,10 +174,7 @@ def whole_period_samples(n_samples, omega, dt):
     ----------
     n_samples : int
         Samples in the record. [1]
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
+    %(omega_dt)s
 
     Returns
     -------
@@ -331,6 +330,7 @@ def _package(amp, cov, omega, lead, **kw):
 # fast tier
 
 
+@fill_doc
 class FastDemodulator:
     """Streaming three-parameter sine fit (the ``fast`` tier) over whole periods.
 
@@ -339,20 +339,14 @@ class FastDemodulator:
 
     Parameters
     ----------
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
+    %(omega_dt)s
     n_samples : int
         Samples the record will hold (to cut it to whole periods). [1]
     n_channels : int, default 1
         Channels per chunk (chunks are ``(n_channels, m)`` arrays, or 1-D for one channel). [1]
-    t0 : float, default 0
-        Time of the first sample. [s]
-    whole_periods : bool, default True
-        Cut the record to the largest whole number of periods.
-    n_segments : int, default 16
-        Segments for the batch-means error estimate. [1]
+    %(t0)s
+    %(whole_periods)s
+    %(n_segments)s
     block : int, optional
         Block length of the matrix product (default: 4096, less for short records). [1]
 
@@ -520,6 +514,7 @@ class FastDemodulator:
         Returns
         -------
         LockinResult
+            The complex amplitude of each channel, its covariance and SNR.
 
         Raises
         ------
@@ -671,6 +666,7 @@ def _batch_means_cov(gram, bvec, n_valid, amp_rel, n_tot):
     return (dev @ dev.conj().T) / (n_valid.shape[1] - 1) / np.sqrt(np.outer(n_tot, n_tot))
 
 
+@fill_doc
 def demodulate_fast(
     x,
     omega,
@@ -688,16 +684,10 @@ def demodulate_fast(
     ----------
     x : array_like, shape (..., N)
         Samples; leading dimensions are channels. NaN samples are left out. [channel unit]
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
-    t0 : float, default 0
-        Time of the first sample. [s]
-    whole_periods : bool, default True
-        Use the largest whole number of periods from the start.
-    n_segments : int, default 16
-        Segments for the batch-means error estimate. [1]
+    %(omega_dt)s
+    %(t0)s
+    %(whole_periods)s
+    %(n_segments)s
     block : int, optional
         Block length of the matrix product. [1]
     lap_omega : float, optional
@@ -712,6 +702,7 @@ def demodulate_fast(
     Returns
     -------
     LockinResult
+        One complex amplitude per channel at ω, with its covariance and flags.
 
     Raises
     ------
@@ -945,6 +936,7 @@ def _noise_bin_dft(x, amp, demod, freqs):
     return rdft, n_valid
 
 
+@fill_doc
 def demodulate_chunks(chunks, omega, dt, n_samples, n_channels=1, t0=0.0, **kwargs):
     """Fast tier over a record given as an iterable of chunks (bounded memory).
 
@@ -952,22 +944,19 @@ def demodulate_chunks(chunks, omega, dt, n_samples, n_channels=1, t0=0.0, **kwar
     ----------
     chunks : iterable of array_like
         Consecutive pieces of the record, each ``(m,)`` or ``(n_channels, m)``. [channel unit]
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
+    %(omega_dt)s
     n_samples : int
         Total samples the chunks hold. [1]
     n_channels : int, default 1
         Channels per chunk. [1]
-    t0 : float, default 0
-        Time of the first sample. [s]
+    %(t0)s
     **kwargs
         Passed to :class:`FastDemodulator`.
 
     Returns
     -------
     LockinResult
+        As :func:`demodulate_fast` gives for the whole record.
 
     Raises
     ------
@@ -1218,6 +1207,7 @@ def _select(gram, bvec, yy, n, design, forced, criterion, active):
     return cols, chosen, drift, best
 
 
+@fill_doc
 def demodulate_accurate(
     x,
     omega,
@@ -1245,12 +1235,8 @@ def demodulate_accurate(
     x : array_like, shape (..., N)
         Samples; leading dimensions are channels. A sample NaN in any channel is left out of all.
         [channel unit]
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
-    t0 : float, default 0
-        Time of the first sample. [s]
+    %(omega_dt)s
+    %(t0)s
     lap_phase : array_like, shape (N,), optional
         Lap phase 2π x / L of each sample (from the lap pulses). [rad]
     lap_omega : float, optional
@@ -1267,8 +1253,7 @@ def demodulate_accurate(
     n_noise_bins : int, default 10
         DFT bins on each side of ω used for the residual noise density; over two laps or more,
         bins on a lap harmonic are skipped (a lap-periodic line is not noise at ω). [1]
-    whole_periods : bool, default True
-        Use the largest whole number of periods from the start.
+    %(whole_periods)s
     signal_is_lap_harmonic : bool, default False
         The excitation is itself a lap harmonic (rippled_horizontal: ω = v k with k = 2πj/L): that
         harmonic is not tried as a nuisance and not flagged.
@@ -1588,6 +1573,7 @@ def _lap_amplitudes(model, design, cols, beta, ginv, dens):
 # dispatch, frequency refinement, xarray
 
 
+@fill_doc
 def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
     """Complex amplitude of each channel at ω by the tier's demodulation route.
 
@@ -1595,12 +1581,8 @@ def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
     ----------
     x : array_like, shape (..., N)
         Samples; leading dimensions are channels. [channel unit]
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
-    t0 : float, default 0
-        Time of the first sample. [s]
+    %(omega_dt)s
+    %(t0)s
     tier : str or washfit.core.tiers.Tier
         ``"fast"`` or ``"accurate"`` (resolved by :func:`washfit.core.tiers.resolve_tier`; its
         ``demodulation`` route is taken). [-]
@@ -1614,6 +1596,7 @@ def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
     Returns
     -------
     LockinResult
+        The fit of the tier's demodulation route.
 
     Raises
     ------

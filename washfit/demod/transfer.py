@@ -319,8 +319,8 @@ def _mean_stderr(d):
 
     The granular force noise is low-pass (a correlation time of ~0.16 s at the simulator's 1 Hz
     corner): plain batch means of a 10 s record are four correlation times long, and their
-    scatter misses the correlation between neighbouring batches (on 1080 simulated runs μ's RMS
-    z was 1.10, and 1.27 on pure AR(1) noise of 1000 samples). The residual is prewhitened,
+    scatter misses the correlation between neighbouring batches, so it underestimates the
+    error. The residual is prewhitened,
     w_t = d_t − a d_{t−1} with a = γ(2)/γ(1) (AR(1) noise plus white noise, the electronic one,
     has autocovariances γ(l) ∝ a^l for l >= 1, so the ratio is right where the lag-1
     autocorrelation is not), its batch means taken, and the variance scaled back by

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.core.glossary import G as GRAVITY
 from washfit.design import config as dc
 from washfit.design import optimal as d
@@ -379,6 +380,7 @@ def design_from_outputs(
     }
 
 
+@fill_doc
 def information_table(
     runs, constants, names=("B0", "C0", "v0", "P", "chi", "mu"), plow_mass=None, domain=None
 ):
@@ -386,10 +388,7 @@ def information_table(
 
     Parameters
     ----------
-    runs : pandas.DataFrame
-        The runs table.
-    constants : washfit.records.results.Constants or dict
-        The campaign's constants.
+    %(runs_constants)s
     names : sequence of str
         Constants (and v_c, k_star with `plow_mass`).
     plow_mass : float, optional
@@ -419,6 +418,7 @@ def information_table(
     return out
 
 
+@fill_doc
 def next_runs_table(
     runs,
     constants,
@@ -432,10 +432,7 @@ def next_runs_table(
 
     Parameters
     ----------
-    runs : pandas.DataFrame
-        The runs table.
-    constants : washfit.records.results.Constants or dict
-        The campaign's constants.
+    %(runs_constants)s
     targets : sequence of str
         Targets (v_c and k_star at `plow_mass`).
     plow_mass : float

@@ -651,6 +651,20 @@ def _scene_rows(runs, scenes, keep):
     return None if r.empty else r
 
 
+#: The columns that name a run in the free-plow tables, first.
+_RUN_KEYS = ["run_id", "velocity", "plow_mass"]
+
+
+def _table_inputs(runs, constants, domain, quantity, keep):
+    # A table's validity domain, the constants' values (FreePlowError when one is missing) and the
+    # runs.csv rows of the scenes that yield `quantity` that `keep` accepts (None when none).
+    from washfit.model.stability import Domain
+
+    dom = Domain.from_any(domain)
+    c = _constant_values(constants)
+    return dom, c, _scene_rows(runs, schema.scenes_yielding(quantity), keep)
+
+
 def growth_table(runs, constants, domain=None):
     """Measured growth rates against the theory sigma_th(k) (the paper's Fig. 8).
 
@@ -674,18 +688,14 @@ def growth_table(runs, constants, domain=None):
     Raises
     ------
     FreePlowError
-        When a constant is missing.
+        When a constant that sigma_th needs is missing.
     """
     import pandas as pd
 
-    from washfit.model.stability import Domain, growth_rate
+    from washfit.model.stability import growth_rate
 
-    dom = Domain.from_any(domain)
-    c = _constant_values(constants)
     cols = [
-        "run_id",
-        "velocity",
-        "plow_mass",
+        *_RUN_KEYS,
         "wavenumber",
         "wavelength",
         "sigma",
@@ -695,9 +705,11 @@ def growth_table(runs, constants, domain=None):
         "z",
         "in_domain",
     ]
-    r = _scene_rows(
+    dom, c, r = _table_inputs(
         runs,
-        schema.scenes_yielding("sigma"),
+        constants,
+        domain,
+        "sigma",
         lambda r: np.isfinite(r["sigma"].astype(float)) & (r["wavenumber"].astype(float) > 0),
     )
     if r is None:
@@ -744,18 +756,14 @@ def wavenumber_table(runs, constants, domain=None, track_length=5.0):
     Raises
     ------
     FreePlowError
-        When a constant is missing.
+        When a constant that k_th needs is missing.
     """
     import pandas as pd
 
-    from washfit.model.stability import Domain, fastest_mode
+    from washfit.model.stability import fastest_mode
 
-    dom = Domain.from_any(domain)
-    c = _constant_values(constants)
     cols = [
-        "run_id",
-        "velocity",
-        "plow_mass",
+        *_RUN_KEYS,
         "k_exp",
         "k_th",
         "k_th_track",
@@ -765,10 +773,8 @@ def wavenumber_table(runs, constants, domain=None, track_length=5.0):
         "ratio",
         "k_th_on_edge",
     ]
-    r = _scene_rows(
-        runs,
-        schema.scenes_yielding("k_dominant"),
-        lambda r: np.isfinite(r["k_dominant"].astype(float)),
+    dom, c, r = _table_inputs(
+        runs, constants, domain, "k_dominant", lambda r: np.isfinite(r["k_dominant"].astype(float))
     )
     if r is None:
         return pd.DataFrame(columns=cols)

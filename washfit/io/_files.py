@@ -127,6 +127,7 @@ def is_manifest(path):
     Parameters
     ----------
     path : path-like
+        A file of the campaign folder. [-]
 
     Returns
     -------

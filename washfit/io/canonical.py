@@ -36,16 +36,8 @@ __all__ = [
 #: Level the lap pulse crosses on its rising edge. [V]
 LAP_THRESHOLD = 2.5
 
-#: Channels of the rig, in the order the dataset keeps them.
-KNOWN_CHANNELS = (
-    "force_a",
-    "force_b",
-    "stage_command",
-    "telemeter_front",
-    "telemeter_rear",
-    "angle",
-    "lap_index",
-)
+#: Channels of the rig, in the order the dataset keeps them (the data schema's order).
+KNOWN_CHANNELS = schema.rig_channels()
 
 _CANONICAL = ("lift", "force_a", "force_b", "plow_height", "angle", "bed_ahead", "bed_behind")
 

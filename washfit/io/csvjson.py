@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.core.errors import RunFormatError, RunSchemaError
 from washfit.io._files import read_bytes, refuse_lfs_pointer
 from washfit.io.canonical import build_dataset
@@ -96,11 +97,12 @@ def read_csv_raw(path):
     Parameters
     ----------
     path : str or path-like
-        The ``.csv`` file; its sidecar is ``<same name>.json``.
+        The ``.csv`` file; its sidecar is ``<same name>.json``. [-]
 
     Returns
     -------
     RawRun
+        The CSV's columns (volts) with the sidecar's properties, before calibration.
 
     Raises
     ------
@@ -219,17 +221,16 @@ def _channels(frame, meta, side, t):
     return headers, volts, problems, flags
 
 
+@fill_doc
 def read_csv(path):
     """Read a CSV + JSON run into the canonical run dataset.
 
     Parameters
     ----------
     path : str or path-like
-        The ``.csv`` file (its sidecar ``.json`` beside it).
+        The ``.csv`` file (its sidecar ``.json`` beside it). [-]
 
-    Returns
-    -------
-    xarray.Dataset
+    %(run_dataset_returns)s
 
     Raises
     ------

@@ -13,6 +13,8 @@ import functools
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
+
 __all__ = ["HALF_WIDTH", "KAISER_BETA", "fractional_delay_kernel", "shift_record", "shift_samples"]
 
 #: Half-length of the interpolator: 2 * HALF_WIDTH taps. [samples]
@@ -66,6 +68,7 @@ def _kernel(frac, half_width, beta):
     return taps
 
 
+@fill_doc
 def shift_samples(x, delay, half_width=HALF_WIDTH, beta=KAISER_BETA):
     """Delay a uniformly sampled record by `delay` samples: ``y[j] = x(j - delay)``.
 
@@ -75,10 +78,7 @@ def shift_samples(x, delay, half_width=HALF_WIDTH, beta=KAISER_BETA):
         Record, 1-D; NaN marks missing samples. [any]
     delay : float
         Delay; negative values advance the record. [samples]
-    half_width : int, default HALF_WIDTH
-        Interpolator half-length. [samples]
-    beta : float, default KAISER_BETA
-        Kaiser window shape parameter. [1]
+    %(interpolator)s
 
     Returns
     -------
@@ -139,6 +139,7 @@ def _fir(x, taps, start, out, half_width):
             acc += tmp
 
 
+@fill_doc
 def shift_record(x, time_shift, sample_rate, half_width=HALF_WIDTH, beta=KAISER_BETA):
     """Delay a record by `time_shift` seconds: ``y(t) = x(t - time_shift)``.
 
@@ -150,10 +151,7 @@ def shift_record(x, time_shift, sample_rate, half_width=HALF_WIDTH, beta=KAISER_
         Delay; negative values advance the record. [s]
     sample_rate : float
         Sampling rate. [Hz]
-    half_width : int, default HALF_WIDTH
-        Interpolator half-length. [samples]
-    beta : float, default KAISER_BETA
-        Kaiser window shape parameter. [1]
+    %(interpolator)s
 
     Returns
     -------

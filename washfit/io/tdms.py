@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.core.errors import RunFormatError
 from washfit.io._files import describe_unknown, read_bytes, refuse_lfs_pointer, sniff
 from washfit.io.canonical import build_dataset
@@ -66,17 +67,18 @@ def _plain(value):
     return value
 
 
+@fill_doc
 def read_tdms_raw(path):
     """Read a TDMS run into a :class:`~washfit.io.header.RawRun` (no calibration yet).
 
     Parameters
     ----------
-    path : str or path-like
-        A ``.tdms`` file.
+    %(tdms_path)s
 
     Returns
     -------
     RawRun
+        The file's channels (volts) with their properties, before calibration.
 
     Raises
     ------
@@ -200,17 +202,15 @@ def _crop(path, data, status, volts, flags):
     return volts, cropped
 
 
+@fill_doc
 def read_tdms(path):
     """Read a TDMS run into the canonical run dataset.
 
     Parameters
     ----------
-    path : str or path-like
-        A ``.tdms`` file.
+    %(tdms_path)s
 
-    Returns
-    -------
-    xarray.Dataset
+    %(run_dataset_returns)s
 
     Raises
     ------

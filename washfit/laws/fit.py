@@ -29,6 +29,7 @@ import pandas as pd
 
 from washfit.core import atomic
 from washfit.core.checks import finite_or_none
+from washfit.core.docs import fill_doc
 from washfit.core.errors import FitError
 from washfit.core.glossary import SYMBOLS
 from washfit.core.glossary import G as GRAVITY
@@ -637,20 +638,17 @@ def _slope_test(x, y, se, name, what, pooling="random_effects", dof=None):
     }
 
 
+@fill_doc
 def fit_b_law(groups, pooling="random_effects"):
     """b = B0 v through the origin, and the test that b/v does not depend on ⟨M⟩.
 
     Parameters
     ----------
-    groups : pandas.DataFrame
-        The groups table.
-    pooling : {"random_effects", "weighted", "carried"}
-        How the groups are pooled (:data:`POOLINGS`, or :data:`CARRIED` when the runs' random
-        effects are in the groups' errors, :func:`group_pooling`).
+    %(groups_pooling)s
 
     Returns
     -------
-    dict
+    b_law : dict
         ``B0``, ``B0_stderr`` [kg m-1 s-1], ``redchi``, ``heterogeneity`` (None when weighted),
         and ``mass_test`` (slope of b/v against
         ⟨M⟩ [kg m-1 s-1 kg-1] with its significance, or a reason).
@@ -679,18 +677,16 @@ def fit_b_law(groups, pooling="random_effects"):
     return out
 
 
+@fill_doc
 def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
     """ω_c ⟨M⟩^{1/2} = (v + v0)/C0^{1/2}: a weighted line in v gives C0 and v0.
 
     Parameters
     ----------
-    groups : pandas.DataFrame
-        The groups table.
+    %(groups)s
     column : {"omega_c", "omega_c_phase"}
-        Which ω_c to use: from the (b, c, P) fit or the paper's phase crossing.
-    pooling : {"random_effects", "weighted", "carried"}
-        How the groups are pooled (:data:`POOLINGS`, or :data:`CARRIED` when the runs' random
-        effects are in the groups' errors, :func:`group_pooling`).
+        Which ω_c to use: from the (b, c, P) fit or the paper's phase crossing. [-]
+    %(pooling)s
 
     Returns
     -------
@@ -749,19 +745,17 @@ def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
     return out
 
 
+@fill_doc
 def test_c_mass(groups, pooling="random_effects"):
     """Test c ∝ ⟨M⟩: the common exponent p of c = A_v ⟨M⟩^p over velocities with ≥ 2 masses.
 
     Parameters
     ----------
-    groups : pandas.DataFrame
-        The groups table.
-    pooling : {"random_effects", "weighted", "carried"}
-        How the groups are pooled (see :func:`fit_b_law`).
+    %(groups_pooling)s
 
     Returns
     -------
-    dict
+    mass_test : dict
         ``exponent`` [1] with stderr, z against 1 and p-value; or None with a reason.
     """
     g = groups[np.isfinite(groups["c"]) & (groups["c"] > 0) & (groups["c_stderr"] > 0)].copy()

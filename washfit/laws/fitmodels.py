@@ -12,6 +12,7 @@ from __future__ import annotations
 import lmfit
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.model.models import (
     H_law_jacobian,
     _G_flat,
@@ -47,6 +48,7 @@ class HModel(lmfit.Model):
         self.set_param_hint("c", value=10.0)
         self.set_param_hint("P", value=900.0)
 
+    @fill_doc
     def guess(self, data, omega, v, stderr=None, **kwargs):
         """Starting values from the closed-form weighted least squares.
 
@@ -61,14 +63,7 @@ class HModel(lmfit.Model):
         stderr : array_like, optional
             Per-component standard error (unweighted when omitted). [N m-1]
 
-        Returns
-        -------
-        lmfit.Parameters
-
-        Raises
-        ------
-        FitError
-            With fewer than two distinct frequencies.
+        %(guess_returns)s
         """
         H = _as_complex_data(data)
         se = np.ones(H.size) if stderr is None else stderr
@@ -91,6 +86,7 @@ class GModel(lmfit.Model):
         self.set_param_hint("P", value=900.0)
         self.set_param_hint("chi", value=0.9, vary=False, min=0.0)
 
+    @fill_doc
     def guess(self, data, omega, v, chi=0.9, **kwargs):
         """Starting values by linear least squares of Re G = b, Im G = c ω − (P/χ) v/ω.
 
@@ -105,14 +101,7 @@ class GModel(lmfit.Model):
         chi : float
             Imprint ratio used to read P from P/χ. [1]
 
-        Returns
-        -------
-        lmfit.Parameters
-
-        Raises
-        ------
-        FitError
-            With fewer than two distinct frequencies.
+        %(guess_returns)s
         """
         G = _as_complex_data(data)
         # −G = −b + i (P' v/ω − c ω) with P' = P/χ: the H solver applies unchanged.

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.core.errors import FitError
 
 __all__ = [
@@ -35,19 +36,13 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------------- numpy functions
+@fill_doc
 def H_model(omega, b, c, P, v):
     """Transfer function of the lift over the plow height on a flat bed.
 
     Parameters
     ----------
-    omega : array_like
-        Excitation angular frequency. [rad s-1]
-    b : float or array_like
-        Restoring coefficient. [kg s-2]
-    c : float or array_like
-        Damping coefficient. [kg s-1]
-    P : float or array_like
-        μ g ρ χ. [N m-2]
+    %(model_coefficients)s
     v : float or array_like
         Plow velocity. [m s-1]
 
@@ -60,19 +55,13 @@ def H_model(omega, b, c, P, v):
     return -b + 1j * (P * v / omega - c * omega)
 
 
+@fill_doc
 def G_model(omega, b, c, P, chi, v):
     """Transfer function of the lift over the previous bed (horizontal trajectory, y = 0).
 
     Parameters
     ----------
-    omega : array_like
-        Excitation angular frequency. [rad s-1]
-    b : float or array_like
-        Restoring coefficient. [kg s-2]
-    c : float or array_like
-        Damping coefficient. [kg s-1]
-    P : float or array_like
-        μ g ρ χ. [N m-2]
+    %(model_coefficients)s
     chi : float or array_like
         Imprint ratio. [1]
     v : float or array_like
@@ -115,17 +104,13 @@ def omega_c_law(velocity, plowed_mass, C0, v0):
     )
 
 
+@fill_doc
 def H_law(omega, velocity, plowed_mass, B0, C0, v0, P):
     """H of every run from the campaign laws b = B0 v, c = C0 ⟨M⟩ P v / (v + v0)².
 
     Parameters
     ----------
-    omega : array_like
-        Excitation angular frequency of each run. [rad s-1]
-    velocity : array_like
-        Plow velocity of each run. [m s-1]
-    plowed_mass : array_like
-        Mean plowed mass ⟨M⟩ of each run. [kg]
+    %(law_design)s
     B0 : float
         Slope of b = B0 v. [kg m-1 s-1]
     C0 : float
@@ -145,17 +130,13 @@ def H_law(omega, velocity, plowed_mass, B0, C0, v0, P):
     return H_model(omega, B0 * velocity, c, P, velocity)
 
 
+@fill_doc
 def G_law(omega, velocity, plowed_mass, chi, B0, C0, v0, P):
     """G of every run from the campaign laws (see :func:`H_law`).
 
     Parameters
     ----------
-    omega : array_like
-        Excitation angular frequency of each run. [rad s-1]
-    velocity : array_like
-        Plow velocity of each run. [m s-1]
-    plowed_mass : array_like
-        Mean plowed mass ⟨M⟩ of each run. [kg]
+    %(law_design)s
     chi : float
         Imprint ratio. [1]
     B0, C0, v0, P : float

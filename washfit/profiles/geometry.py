@@ -128,19 +128,27 @@ def _plausible(span, step):
     return [f for f in _CANDIDATES if TRACK_RANGE[0] <= (span + step) * f <= TRACK_RANGE[1]]
 
 
-def _position_unit(table, given, L, span, step):
-    path = table.path
-    head = table.header[0] if table.header else None
-    hu = table.position_header_unit
+def _given_or_header(column, given, hu, head):
+    # A column's unit given (flagged when it overrides a different header unit), else the
+    # header's: (metres per unit, where it came from, flags), or None when neither says.
     if given is not None:
         flags = (
-            ["position_unit_overrides_header"]
+            [f"{column}_unit_overrides_header"]
             if hu is not None and abs(hu / given - 1) > 1e-9
             else []
         )
         return given, f"{unit_name(given)} (given)", flags
     if hu is not None:
         return hu, f"{unit_name(hu)} (header {head!r})", []
+    return None
+
+
+def _position_unit(table, given, L, span, step):
+    path = table.path
+    head = table.header[0] if table.header else None
+    found = _given_or_header("position", given, table.position_header_unit, head)
+    if found is not None:
+        return found
     if L is not None:
         fits = [f for f in _CANDIDATES if _fits_track(span, step, f, L)]
         if len(fits) == 1:
@@ -161,16 +169,9 @@ def _position_unit(table, given, L, span, step):
 
 def _height_unit(table, given):
     head = table.header[1] if table.header and len(table.header) > 1 else None
-    hu = table.height_header_unit
-    if given is not None:
-        flags = (
-            ["height_unit_overrides_header"]
-            if hu is not None and abs(hu / given - 1) > 1e-9
-            else []
-        )
-        return given, f"{unit_name(given)} (given)", flags
-    if hu is not None:
-        return hu, f"{unit_name(hu)} (header {head!r})", []
+    found = _given_or_header("height", given, table.height_header_unit, head)
+    if found is not None:
+        return found
     got = f"header {head!r}" if head else "no header"
     raise RunFormatError(
         table.path,

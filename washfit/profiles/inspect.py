@@ -19,6 +19,7 @@ def is_scan_file(path):
     Parameters
     ----------
     path : path-like
+        The file. [-]
 
     Returns
     -------

@@ -55,10 +55,12 @@ def scans_frame(results):
     Parameters
     ----------
     results : list of washfit.profiles.analysis.ScanResult
+        One per scan. [-]
 
     Returns
     -------
     pandas.DataFrame
+        One row per scan.
 
     Raises
     ------
@@ -180,6 +182,7 @@ def write_outputs(out_dir, scans, series, summary, spectra):
     Returns
     -------
     list of pathlib.Path
+        The files written (:data:`OUTPUT_FILES` in `out_dir`).
 
     Raises
     ------

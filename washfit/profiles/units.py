@@ -44,7 +44,7 @@ def length_factor(unit):
     Returns
     -------
     float or None
-        Metres per unit. [m]
+        Metres per unit; None when the unit is unknown. [m]
 
     Raises
     ------
@@ -92,7 +92,7 @@ def header_unit(name):
     Returns
     -------
     float or None
-        Metres per unit. [m]
+        Metres per unit of the unit the header names; None when it names none. [m]
 
     Raises
     ------

@@ -30,11 +30,12 @@ def schema_file(name):
     Parameters
     ----------
     name : str
-        File name inside ``data_schema/``, e.g. ``"columns.json"``.
+        File name inside ``data_schema/``, e.g. ``"columns.json"``. [-]
 
     Returns
     -------
     pathlib.Path
+        The source tree's copy when there is one, else the installed package's.
 
     Raises
     ------

@@ -110,14 +110,19 @@ def json_keys(file, nested=False):
     FileNotFoundError
         When the schema is not installed.
     """
-    schema = json.loads(
-        schema_file(file.replace(".json", ".schema.json")).read_text(encoding="utf-8")
-    )
+    schema = _output_schema(file)
     if not nested:
         return {k: v.get("description", "") for k, v in schema.get("properties", {}).items()}
     out = {}
     _keys_of(schema, schema, "", out, set())
     return out
+
+
+def _output_schema(file):
+    # The JSON Schema of the JSON output `file` (``constants.json`` -> constants.schema.json).
+    return json.loads(
+        schema_file(file.replace(".json", ".schema.json")).read_text(encoding="utf-8")
+    )
 
 
 def _resolve(node, root):
@@ -183,9 +188,7 @@ def undocumented_keys(file, data):
     FileNotFoundError
         When the schema is not installed.
     """
-    schema = json.loads(
-        schema_file(file.replace(".json", ".schema.json")).read_text(encoding="utf-8")
-    )
+    schema = _output_schema(file)
     out = []
     _check(data, schema, schema, "", out)
     return sorted(set(out))

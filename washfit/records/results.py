@@ -43,6 +43,7 @@ import numpy as np
 import pandas as pd
 
 from washfit.core.atomic import jsonable, write_json, write_text
+from washfit.core.docs import fill_doc
 from washfit.core.errors import WashfitError
 
 __all__ = [
@@ -255,15 +256,13 @@ class _Record:
         return jsonable({**self.extra, **out})
 
     @classmethod
+    @fill_doc
     def from_json(cls, data, source=None):
         """Build the record from the JSON dict of its file.
 
         Parameters
         ----------
-        data : dict
-            The file's content. [-]
-        source : str, optional
-            Where it came from, for error messages (default: the file name). [-]
+        %(record_json)s
 
         Returns
         -------
@@ -559,7 +558,8 @@ class Constants(_Record):
 
         Returns
         -------
-        float or None
+        value : float or None
+            [unit of the constant]
         """
         e = self.estimates.get(name)
         return None if e is None else e.value
@@ -569,7 +569,8 @@ class Constants(_Record):
 
         Returns
         -------
-        float or None
+        stderr : float or None
+            [unit of the constant]
         """
         e = self.estimates.get(name)
         return None if e is None else e.stderr
@@ -606,15 +607,13 @@ class Constants(_Record):
         return jsonable(out)
 
     @classmethod
+    @fill_doc
     def from_json(cls, data, source=None):
         """Build from the constants.json dict.
 
         Parameters
         ----------
-        data : dict
-            The file's content. [-]
-        source : str, optional
-            Where it came from, for error messages. [-]
+        %(record_json)s
 
         Returns
         -------
@@ -885,6 +884,7 @@ def rows_from_frame(table):
     return [RunRow.from_dict(r) for r in table.to_dict(orient="records")]
 
 
+@fill_doc
 def write_runs(path, rows):
     """Write runs.csv atomically and return its table.
 
@@ -895,14 +895,7 @@ def write_runs(path, rows):
     rows : list of dict or RunRow
         The rows. [-]
 
-    Returns
-    -------
-    pandas.DataFrame
-
-    Raises
-    ------
-    OSError
-        When the file cannot be written; a previous runs.csv is then intact.
+    %(runs_csv_written)s
     """
     table = runs_frame(rows)
     write_text(path, table.to_csv(index=False, lineterminator="\n"))
@@ -915,7 +908,7 @@ def read_runs(path):
     Parameters
     ----------
     path : str or path-like
-        The file. [-]
+        A runs.csv (or groups.csv, gcheck.csv) file. [-]
 
     Returns
     -------

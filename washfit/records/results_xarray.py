@@ -18,6 +18,7 @@ import xarray as xr
 
 from washfit.core import lazy_dask
 from washfit.core.atomic import atomic_path
+from washfit.core.docs import fill_doc
 from washfit.records.datadict import columns
 from washfit.records.results import Constants, ResultsError, StabilityReport, Summary, read_runs
 
@@ -168,13 +169,13 @@ def _optional(reader, path):
     return reader(path) if Path(path).is_file() else None
 
 
+@fill_doc
 def open_results(out_dir):
     """Open the results of a ``washfit analyze`` output folder.
 
     Parameters
     ----------
-    out_dir : str or path-like
-        The output folder. [-]
+    %(out_dir)s
 
     Returns
     -------

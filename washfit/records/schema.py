@@ -38,6 +38,7 @@ __all__ = [
     "describe",
     "load_schema",
     "property_problems",
+    "rig_channels",
     "scene",
     "scene_channels",
     "scene_names",
@@ -420,6 +421,17 @@ def scene_variables(scene):
         When `scene` is unknown.
     """
     return list(_lookup(scene).variables)
+
+
+def rig_channels():
+    """The rig's channels, in the order of ``run_properties.schema.json`` (its ``x-channels``).
+
+    Returns
+    -------
+    tuple of str
+        ``force_a``, ``force_b``, ``stage_command``, ... as the schema lists them. [-]
+    """
+    return tuple(_schema_file("run_properties")["x-channels"])
 
 
 def channel_spec(name):

@@ -22,15 +22,8 @@ from washfit.simulate import sensors
 
 __all__ = ["CHANNEL_ORDER", "OutOfRangeError", "render_channels"]
 
-CHANNEL_ORDER = (
-    "force_a",
-    "force_b",
-    "stage_command",
-    "telemeter_front",
-    "telemeter_rear",
-    "angle",
-    "lap_index",
-)
+#: The rig's channels in the order a run file holds them (the data schema's order).
+CHANNEL_ORDER = schema.rig_channels()
 
 
 class OutOfRangeError(ConfigError):

@@ -88,10 +88,7 @@ def discretise(plow_mass, velocity, dt, const=PAPER_CONSTANTS, method="foh"):
 
     Parameters
     ----------
-    plow_mass : float
-        Plow mass m. [kg]
-    velocity : float
-        Plow velocity. [m s-1]
+    %(plow_mass_velocity)s
     dt : float
         Step. [s]
     %(const)s
@@ -123,10 +120,7 @@ def lap_gain_error(plow_mass, velocity, wavenumber, dt, const=PAPER_CONSTANTS, m
 
     Parameters
     ----------
-    plow_mass : float
-        Plow mass m. [kg]
-    velocity : float
-        Plow velocity v. [m s-1]
+    %(plow_mass_velocity)s
     wavenumber : float or array_like
         Wavenumbers k. [m-1]
     dt : float
@@ -196,10 +190,7 @@ def discrete_growth(
 
     Parameters
     ----------
-    plow_mass : float
-        Plow mass m. [kg]
-    velocity : float
-        Plow velocity v. [m s-1]
+    %(plow_mass_velocity)s
     wavenumber : float
         Track mode k = 2 pi j / L. [m-1]
     track_length : float
@@ -260,10 +251,7 @@ def integrate_free_plow(
     ----------
     h0 : ndarray, shape (N,)
         The bed before the first passage at the N step positions of a lap. [m]
-    plow_mass : float
-        Plow mass m. [kg]
-    velocity : float
-        Plow velocity. [m s-1]
+    %(plow_mass_velocity)s
     track_length : float
         Track length L. [m]
     n_laps : int

@@ -162,6 +162,7 @@ def format_scan(x, h, layout):
     Returns
     -------
     str
+        The file's text: the layout's header (if any), then one line per point.
 
     Raises
     ------

@@ -210,15 +210,7 @@ def imposed_flat(spec, rig, sens, const, rng, track, rough_front, rough_rear):
         "F_im": F.imag,
         "mean_lift": float(const.mu * const.g * spec.plowed_mass),
     }
-    return PhysicalRecord(
-        time=t,
-        plow_height=y,
-        bed_front=bed_front,
-        bed_rear=bed_rear,
-        pulse_times=_pulses(rig.start_position, v, spec.duration, rig.track_length),
-        lift=lift,
-        truth=truth,
-    )
+    return _stage_record(spec, rig, v, t, y, bed_front, bed_rear, lift, truth)
 
 
 def rippled_horizontal(spec, rig, sens, const, rng, track, rough_front, rough_rear):
@@ -272,9 +264,14 @@ def rippled_horizontal(spec, rig, sens, const, rng, track, rough_front, rough_re
         "Hprev_im": A * math.sin(ph),
         "mean_lift": float(const.mu * const.g * spec.plowed_mass),
     }
+    return _stage_record(spec, rig, v, t, zero, bed_front, bed_rear, lift, truth)
+
+
+def _stage_record(spec, rig, v, t, y, bed_front, bed_rear, lift, truth):
+    # A stage-driven scene's record: its samples, the lap pulses of the run, its truth.
     return PhysicalRecord(
         time=t,
-        plow_height=zero,
+        plow_height=y,
         bed_front=bed_front,
         bed_rear=bed_rear,
         pulse_times=_pulses(rig.start_position, v, spec.duration, rig.track_length),

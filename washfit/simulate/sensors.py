@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
+
 __all__ = [
     "ar1_coefficient",
     "ar1_psd",
@@ -42,6 +44,7 @@ def ar1_coefficient(corner_frequency, sample_rate):
     return float(np.exp(-2 * np.pi * corner_frequency / sample_rate))
 
 
+@fill_doc
 def ar1_psd(frequency, innovation_std, corner_frequency, sample_rate):
     """One-sided PSD of the AR(1) process x[n] = a x[n-1] + e[n]. [unit2 Hz-1]
 
@@ -51,10 +54,7 @@ def ar1_psd(frequency, innovation_std, corner_frequency, sample_rate):
         Frequency. [Hz]
     innovation_std : float
         Standard deviation of e. [unit]
-    corner_frequency : float
-        Corner of the low-pass. [Hz]
-    sample_rate : float
-        Sample rate. [Hz]
+    %(lowpass)s
 
     Returns
     -------
@@ -65,23 +65,18 @@ def ar1_psd(frequency, innovation_std, corner_frequency, sample_rate):
     return 2 * innovation_std**2 / sample_rate / np.abs(1 - a * z) ** 2
 
 
+@fill_doc
 def coloured_noise(rng, n, psd_at, frequency, corner_frequency, sample_rate):
     """Stationary AR(1) (low-pass coloured) noise scaled to a one-sided PSD at one frequency.
 
     Parameters
     ----------
-    rng : numpy.random.Generator
-        Random source.
-    n : int
-        Number of samples. [1]
+    %(rng_n)s
     psd_at : float
         Wanted one-sided PSD at `frequency`. [unit2 Hz-1]
     frequency : float
         Frequency where the PSD is fixed (the excitation). [Hz]
-    corner_frequency : float
-        Corner of the low-pass. [Hz]
-    sample_rate : float
-        Sample rate. [Hz]
+    %(lowpass)s
 
     Returns
     -------
@@ -215,15 +210,13 @@ def quantise(volts, bits=16, full_scale=10.0):
     return codes * lsb
 
 
+@fill_doc
 def dropout_mask(rng, n, sample_rate, rate, mean_duration):
     """Boolean mask of telemeter dropouts: Poisson bursts of exponential length.
 
     Parameters
     ----------
-    rng : numpy.random.Generator
-        Random source.
-    n : int
-        Number of samples. [1]
+    %(rng_n)s
     sample_rate : float
         Sample rate. [Hz]
     rate : float
