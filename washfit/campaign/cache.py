@@ -127,7 +127,7 @@ class RunCache:
             When the cache folder cannot be written (permission, disk full).
         """
         # Without fsync: an entry lost or torn in a power cut is unreadable or keyed otherwise,
-        # hence recomputed (`_entry`); two fsyncs per run cost 20 ms each in the main process.
+        # hence recomputed (`_entry`); two fsyncs per run would stall the main process.
         write_json(self._path(key), {"key": key, "result": result}, durable=False)
 
     def is_empty(self):

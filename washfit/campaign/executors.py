@@ -13,13 +13,13 @@ Memory: each worker holds one run at a time; results are small dicts gathered as
 
 Threads: numpy's and scipy's OpenBLAS start one thread per core in every process that loads
 them. With N workers on N cores that is N x N threads, and OpenBLAS's threads spin while they
-wait, so two workers on two cores ran slower than one process (measured: a 60-run campaign's
-per-run stage 2.95 s serial, 3.50 s with 2 workers). Every worker therefore runs with one native
-thread (:func:`limit_native_threads`): the parallelism is across runs, not inside them. dask's
-workers started by a nanny (a ``LocalCluster``'s, ``dask worker``'s) get the same from
-distributed's default ``nanny.pre-spawn-environ`` (OPENBLAS/OMP/MKL_NUM_THREADS = 1). That default
-also sets ``MALLOC_TRIM_THRESHOLD_=65536``, which made the per-run analysis 2.3-3.3x slower; the
-``LocalCluster`` washfit starts goes without it (see the README for a cluster of your own).
+wait, so the workers would compete for the cores with each other's threads. Every worker
+therefore runs with one native thread (:func:`limit_native_threads`): the parallelism is across
+runs, not inside them. dask's workers started by a nanny (a ``LocalCluster``'s, ``dask
+worker``'s) get the same from distributed's default ``nanny.pre-spawn-environ``
+(OPENBLAS/OMP/MKL_NUM_THREADS = 1). That default also sets ``MALLOC_TRIM_THRESHOLD_=65536``, which
+slows the per-run analysis down (see :func:`_run_dask`); the ``LocalCluster`` washfit starts goes
+without it (see the README for a cluster of your own).
 """
 
 from __future__ import annotations
@@ -379,9 +379,9 @@ DASK_WINDOW = 64
 
 def _dask_window(client):
     # Tasks in flight at a time: 4 per worker thread the cluster has now, at least DASK_WINDOW
-    # (a cluster that grows later still finds work queued). Submitting every run at once made
-    # the main process, which holds a LocalCluster's scheduler, grow ~25 kB a run while the
-    # runs were analysed (250 -> 272 MB peak for 125 -> 1000 runs).
+    # (a cluster that grows later still finds work queued). Submitting every run at once would
+    # make the main process, which holds a LocalCluster's scheduler, grow with the number of
+    # runs while they are analysed.
     try:
         threads = sum(client.nthreads().values())
     except Exception:  # noqa: BLE001  a scheduler that cannot say: the floor
@@ -406,9 +406,8 @@ def _run_dask(fn, tasks, workers, scheduler, on_result, background=None):
 
         # distributed's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which turns
         # off glibc's dynamic mmap threshold: every numpy temporary above 128 kB is then mapped
-        # and page-faulted afresh, and the per-run analysis ran 2.3-3.3x slower (15 runs of
-        # 4.7 MB: 14.3-17.8 s against 5.3-6.1 s; the LocalCluster's per-run stage 2.9x the
-        # process pool's). Our own cluster does without it (a value set in the environment wins).
+        # and page-faulted afresh, which slows the per-run analysis down severalfold. Our own
+        # cluster does without it (a value set in the environment wins).
         with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
             cluster = LocalCluster(
                 n_workers=workers,

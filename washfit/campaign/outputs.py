@@ -84,8 +84,7 @@ def interned(value):
 
     The main process holds every run's result until runs.csv and summary.json are written; parsed
     one by one, each result carries its own copies of the ~50 column names and of the repeated
-    values (status, scene, flags, reasons): 6.4 kB a result on the bench campaign against 3.5 kB
-    interned.
+    values (status, scene, flags, reasons); interned, every result shares one copy of each.
 
     Parameters
     ----------

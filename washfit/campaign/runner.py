@@ -574,8 +574,8 @@ def _hash_inputs(path, campaign_dir):
 def _look_up(paths, campaign_dir, cache, tier, force, stages):
     # Hash every run's inputs; a cached result fills its entry, a miss becomes a task. With
     # nothing to look up (--force, or no cache entry yet: a first analysis) the workers hash
-    # instead, in parallel (a 4.4 GB campaign took 11 s to hash here, alone on one core, before
-    # any worker started), and copies are found when the hashes come back (_after_runs).
+    # instead, in parallel (hashing here would read the whole campaign on one core before any
+    # worker started), and copies are found when the hashes come back (_after_runs).
     t0 = time.perf_counter()
     settings = {"tier": tier, "code": _code_fingerprint()}
     in_workers = bool(force) or cache.is_empty()
@@ -863,8 +863,8 @@ def _table_or_none(df):
 
 def _import_campaign_stages(tier=None):
     # Run by the executor in a thread while the workers analyse the runs: importing lmfit (and
-    # scipy.stats with it) for an lmfit tier's laws stage takes ~0.9 s of CPU, which otherwise
-    # runs after the workers are done, alone on one core. The fast tier's laws need neither.
+    # scipy.stats with it) for an lmfit tier's laws stage costs CPU time that would otherwise be
+    # spent after the workers are done, alone on one core. The fast tier's laws need neither.
     import washfit.laws.fit
     import washfit.model.stability
 
@@ -1103,8 +1103,8 @@ def stability_inputs(table):
         domain = {"velocity": [v[0], v[-1]], "wavenumber": [k[0], k[-1]]}
     # k*(m, v) at the velocities of the free runs whose pattern emerges by itself (free_flat,
     # the scenes without an excitation): those k_exp are compared with k_th. A velocity ladder of
-    # shaped runs would multiply the table (and its Monte-Carlo errors: 4 s, 600 MB for 13
-    # velocities x 9 masses) without a measured k to compare with.
+    # shaped runs would multiply the table (and the time and memory of its Monte-Carlo errors)
+    # without a measured k to compare with.
     emerging = free[[not scene_entry(s).excited for s in free["scene"]]] if len(free) else free
     return {
         "plow_masses": masses,

@@ -95,10 +95,9 @@ def native_threads_default(environ=None):
     """One thread per native pool (OpenBLAS, OpenMP, MKL) unless the user set its variable.
 
     washfit's work is many small products per run, parallel across runs (``--executor
-    processes`` / ``dask`` workers already run one thread each). A serial run with OpenBLAS's
-    default pool on a loaded 2-core machine was measured 1.4x slower on the fast tier and 2-3x
-    on the accurate one (threads contending for cores), with byte-identical outputs. Set before
-    numpy is imported, which the command line defers to the subcommand.
+    processes`` / ``dask`` workers already run one thread each). With OpenBLAS's default pool a
+    serial run's threads contend for the cores on a loaded machine, for the same outputs. Set
+    before numpy is imported, which the command line defers to the subcommand.
 
     Parameters
     ----------

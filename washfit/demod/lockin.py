@@ -77,10 +77,9 @@ _TWO_PI = 2.0 * math.pi
 _CHUNK = 1 << 18  # samples per channel per matrix product: 2 MB, inside the 4 MB L2 cache
 _DESIGN_CHUNK = 1 << 14  # samples per chunk of the accurate tier's design (~30 regressors)
 # A run's accurate demodulations (lift/reference, then bed_behind/plow_height) share one clock,
-# hence one design: up to this many bytes of it are kept from one to the next (per thread).
-# 256 MB holds 30 regressors of 1.1 M samples; the 850 MB bench's runs (0.5 M samples, 110-127
-# MB designs) took 0.48-0.53 s each kept against 0.63-0.77 s rebuilt at every pass (same
-# results), for a worker peak of 340 MB instead of 200 MB.
+# hence one design: up to this many bytes of it are kept from one to the next (per thread), so
+# that the second demodulation does not build it again (same results), at the cost of holding
+# the design in the worker's memory meanwhile. 256 MB holds 30 regressors of 1.1 M samples.
 _DESIGN_KEEP_BYTES = 256 << 20
 _LAST_DESIGN = threading.local()
 
@@ -416,7 +415,7 @@ class FastDemodulator:
         if nb:
             xb = row[: nb * self.block].reshape(nb, self.block)
             # One small matrix product per chunk, as (3, B) @ (B, nb): BLAS streams the block
-            # without packing it (measured faster than (nb, B) @ (B, 3)).
+            # without packing it, as it would have to for (nb, B) @ (B, 3).
             s = (self._phasor_t @ xb.T).T.copy()
             s -= ref * self._colsum
             if self._need_sq:
@@ -803,8 +802,8 @@ class _BinMoments:
     of each block and its sum, one small matrix product ((blocks, B) @ (B, 2(P+1) + 1),
     streamed in cache-sized chunks); the fitted sine and the offset, whose moments are the same
     in every full block up to its phase, are taken out of the moments in closed form, never
-    sample by sample. Measured 4-5x faster than the (2F, B) phasor product of the
-    sample-by-sample residual it replaces, equal to 1e-12.
+    sample by sample. It stands for the (2F, B) phasor product of the sample-by-sample residual:
+    the same sums, with the data read once per block instead of once per bin.
     """
 
     def __init__(self, n, dt, omega, t0, freqs):
@@ -818,9 +817,8 @@ class _BinMoments:
         self.vq = (u / half if half else np.zeros(1))[None, :] ** np.arange(p + 1)[:, None]
         self.e1 = np.exp(-1j * self.d * u)
         # (B, 2(P+1) + 1): the moments' real and imaginary rows and a row of ones, whose
-        # product is each block's sum (one pass fewer over the block). As (blocks, B) @
-        # (B, 2P+3) the lap-aware fast fit of 2^25 samples ran 1.09-1.10x faster (medians of
-        # six interleaved A/B runs) than with (2P+3, B) @ (B, blocks) and a separate sum.
+        # product is each block's sum (one pass fewer over the block than a separate sum), in
+        # the order (blocks, B) @ (B, 2P+3).
         self.table = np.ascontiguousarray(
             np.concatenate(
                 [self.vq * self.e1.real, self.vq * self.e1.imag, np.ones((1, self.bl))]

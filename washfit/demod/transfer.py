@@ -13,12 +13,10 @@ and the degrees of freedom ν of the noise estimate it comes from (``H_stderr_do
 ``chi_stderr_dof``: :attr:`washfit.demod.lockin.LockinResult.noise_dof`, the same for any combination of
 the jointly demodulated channels). The error itself is the lock-in's estimate, s² with
 E[s²] ≈ σ²; the random-effects pools of ``washfit.stats.meta`` take ν into account (s² ν/(ν − 2)).
-Measured on 30 simulated sand-free bench campaigns (990 H runs, fast tier): RMS z of H 1.065
-with H_stderr, 1.009 with the simulator's exact error, 1.03 expected from the t_ν tails alone.
-The rest comes from the runs whose ω lies within ten bins of a lap harmonic (ν = 26–32: the lap
-lines are left out of the noise bins): their s² is 2–9 % low on average and their error variance
-2–14 % above the simulator's granular one, while the ν = 40 runs have mean s²/σ² 1.03 and mean
-z² 1.04 (t_40: 1.05).
+With ν degrees of freedom the normalised error z = δR/s has t_ν tails, so its RMS is
+√(ν/(ν − 2)) rather than 1 (1.03 at ν = 40). A run whose ω lies within ten bins of a lap
+harmonic has fewer degrees of freedom (the lap lines are left out of the noise bins), so its s² is
+the less certain.
 
 Scenes: ``imposed_flat`` (H = lift/plow_height, χ = bed_behind/plow_height, mean lift, μ),
 ``rippled_horizontal`` (G = lift/bed_ahead, mean lift, μ), ``free_growth`` and ``free_flat``
@@ -327,9 +325,8 @@ def _mean_stderr(d):
     1/(1 − a)² (Andrews & Monahan 1992). The batch means give the variance from ν = 15 degrees
     of freedom, so e/ŝ has t_ν tails and E[e²/ŝ²] = ν/(ν − 2): the error returned is ŝ
     √(ν/(ν − 2)), whose square is the mean squared error (per-run RMS z 1), as the random-effects
-    pool of the runs' μ assumes of a known variance (with ŝ alone REML read the t tails as a
-    spread: median τ 0.0023 on 160 sand-free campaigns, 0 with the factor; coverage of the
-    campaign's μ 0.66 · RMS z 1.09 against 0.68 · 1.04).
+    pool of the runs' μ assumes of a known variance (with ŝ alone REML would read the t tails as
+    a run-to-run spread of sand-free runs).
     """
     n = d.size
     if n < 2 * _MEAN_BATCHES + 3:

@@ -7,14 +7,12 @@ through the arm, the plow height (``plow_height`` = y_n, h_n = chi y_n).
 
 Growth (both scenes, :mod:`washfit.free.growth`): each mode's complex amplitude is taken over every
 pair of consecutive laps (a two-lap Hann window in the mode's own basis: the one-lap DFT leaked
-the growing, drifting mode through the lap's seam, a bias of up to -3.5e-4 per lap), the front
+the growing, drifting mode through the lap's seam, which biased sigma), the front
 and rear telemeters combined (their difference on the beds both saw is the telemeter noise), and
 the series fitted as a complex AR(1) process (least squares, Newey-West error) over its linear window, found
 from the data by a test of departure from one exponential (recorded per run:
 ``growth_window_first``, ``growth_window_last``, ``growth_window_z``, ``growth_saturates``).
 The verdict ``growth`` is "grew" / "decayed" / "undetermined" from sigma +- 2 stderr.
-Measured over 240 simulated runs (``washfit bench growth``): 1-sigma coverage 0.72 (linear 0.72,
-saturating 0.71).
 
 free_growth: sigma of the shaped mode. free_flat: every track mode of the band (the laws'
 domain, 10-125 m-1) is fitted over the dominant mode's window and sigma is that of the fastest

@@ -37,14 +37,9 @@ what is left of the departure sits.
 
 Why the test is this strict (|z| <= 1.25, not 2-3): with equal weights, a linear slowing biases
 the window's sigma by about 1.7 z_trend of sigma's own standard error, and saturation, which
-sets in as a power of the amplitude in the laps that weigh most, by more (measured on the
-saturating runs of ``washfit bench growth``, m = 0.25 kg, v = 1.2 m/s, j = 24: over the whole
-record z_trend ~ -2 while sigma was 3.7 standard errors low; over the first 12 laps 0.4 low).
-The price: the test also cuts 4-5 of 30 linear runs per case (a shorter window, a larger error).
-1-sigma coverage, ``washfit bench growth`` (240 runs): 0.72 linear, 0.71 saturating, 0.57-0.90
-per case; over 480 runs (same design and seed) 0.67 and 0.71, and 0.65 and 0.67 with
-WINDOW_Z = 1.5. The previous estimator (GLS with a parametric noise model, WINDOW_Z = 2.5) had
-0.78 and 0.58 on the bench.
+sets in as a power of the amplitude in the laps that weigh most, by more: a window that passes a
+looser test can hold a sigma several standard errors low. The price: the test also shortens the
+window of some linear runs (a larger error).
 
 Verdict (:func:`verdict`): "grew" when sigma - Z sigma_stderr > 0, "decayed" when
 sigma + Z sigma_stderr < 0, else "undetermined", with Z = :data:`VERDICT_Z` = 2; it can never

@@ -84,9 +84,8 @@ POOLINGS = ("random_effects", "weighted")
 #: groups' errors (:func:`fit_groups` with `run_effects`): the sand is a per-run effect, so the
 #: groups scatter by their errors and nothing more; τ² between groups is held at 0 (no Birge
 #: scale either), Cochran's Q, its p-value and I² are still recorded. A REML τ² between 5-7
-#: groups on top of the runs' own is positive about half the time when the model holds, and
-#: made the two-stage C0 and v0 over-cover: 0.78 and 0.81, RMS z 0.88 and 0.81, on 120
-#: sand-free campaigns; 0.73 and 0.77, RMS z 0.92 and 0.86 with it held at 0.
+#: groups on top of the runs' own is positive about half the time when the model holds, which
+#: counts the sand twice and makes the two-stage C0 and v0 over-cover.
 CARRIED = "carried"
 
 
@@ -475,7 +474,7 @@ def fit_group(omega, H, stderr, v, engine="wls", stderr_im=None):
             nfree=res.nfree,
             redchi=res.redchi if res.nfree > 0 else np.nan,
         )
-        record = res  # serialised lazily (lmfit's dumps costs ~0.1 s per fit)
+        record = res  # serialised lazily (lmfit's dumps is slow: see LazyFits)
     cov = sol["cov"]
     wc, wc_se, fl = omega_c_from_fit(sol["P"], sol["c"], v, cov[1:, 1:])
     if fl:
@@ -1316,8 +1315,8 @@ def g_check(g_runs, values, covar=None, names=(), tau2=None):
 class LazyFits(Mapping):
     """Name -> lmfit JSON string, serialising each lmfit result only when first read.
 
-    lmfit's ``ModelResult.dumps`` pickles its symbol table and costs ~0.1 s per fit, far more
-    than the fits themselves; a campaign only pays it when the JSON is read or saved, and
+    lmfit's ``ModelResult.dumps`` pickles its symbol table, which costs more than the fits
+    themselves; a campaign only pays it when the JSON is read or saved, and
     :meth:`CampaignFit.save` encodes each of the symbols once for all its fits.
     """
 
@@ -1420,9 +1419,9 @@ def _callables_encoded_once():
 
     ``Parameters.dumps`` encodes its interpreter's symbols (scipy.special's erf, wofz, ...: the
     same objects in every fit) with dill, whose pickler looks each ufunc up in every loaded
-    module: ~60 ms a ``Parameters``, two per fit, 1.7 s of the 14 fits' 2.2 s laws stage on the
-    bench campaign. One object's encoding does not change while nothing is imported, so reusing
-    it writes the same bytes. Without lmfit loaded (no lmfit result to dump) this does nothing.
+    module, for two ``Parameters`` per fit: most of a laws stage's time. One object's encoding
+    does not change while nothing is imported, so reusing it writes the same bytes. Without lmfit
+    loaded (no lmfit result to dump) this does nothing.
     """
     parameter = sys.modules.get("lmfit.parameter")
     encode = getattr(parameter, "encode4js", None)
@@ -1449,7 +1448,7 @@ def _callables_encoded_once():
 def _params_json(values, stderr, units=None):
     """Fixed values and stderr as lmfit ``Parameters`` JSON, written without importing lmfit.
 
-    The fast tier fits in closed form: importing lmfit (and scipy.stats with it, ~0.9 s) only to
+    The fast tier fits in closed form: importing lmfit (and scipy.stats with it) only to
     serialise its numbers would cost more than its laws stage. The record is what
     ``Parameters.dumps`` writes, less the interpreter's default symbols (lmfit's scipy
     functions, pickled), which ``Parameters().loads`` provides itself (tests/test_laws.py).

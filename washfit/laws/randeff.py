@@ -20,9 +20,8 @@ A run's s is estimated by the lock-in from ν noise degrees of freedom (runs.csv
 ``H_stderr_dof``, 2 per DFT bin of the residual density): given ν, its variance enters every step
 as s² ν/(ν − 2), the variance of the t_ν error it implies, and as s² ν/(ν − 4) in REML's τ²
 score, which centres it without sand (``washfit.stats.meta``'s module docstring: Welch 1951; Böhning et
-al. 2002). Taking s as exact made E[Σ r²/s²] ≈ n ν/(ν − 2), 5 % high at
-ν ≈ 40, and REML read the excess as a spread: B0's was 31 kg m⁻¹ s⁻¹ in the median sand-free
-campaign of ``washfit bench randeff`` (the truth 0).
+al. 2002). Taking s as exact would make E[Σ r²/s²] ≈ n ν/(ν − 2), 5 % high at
+ν = 40, and REML would read the excess as a spread of sand-free runs.
 
 The spread of B0 is τ_B0 B0 (the sand's run-to-run standard deviation of B0), of C0 τ_C0 C0, of P
 τ_P P. χ and μ are measured run by run, so their spread is the τ of a random-effects pool of the

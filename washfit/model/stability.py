@@ -1384,9 +1384,8 @@ def _fastest_mode_entries(M, vels, pc, dom, track_length, with_errors, n_samples
 
         def kfun(**cc):
             # one velocity at a time: all at once, the (samples x masses x velocities x grid)
-            # arrays and their temporaries took 692 MB for 10 masses and 13 velocities; one at a
-            # time 121 MB and 0.7x the time (8.3-9.9 s against 5.8-6.7 s, interleaved at load 10),
-            # the same report to the byte
+            # arrays and their temporaries would grow with the number of velocities; one at a
+            # time they hold one velocity's, and the report is the same to the byte
             cc = {k: np.asarray(x)[..., None] for k, x in cc.items()}
             return np.stack(
                 [

@@ -178,8 +178,8 @@ class _TextLines(Artist):
     Drawn as one ``fig.text`` per line would draw them (the same renderer calls in the same
     order, so the same PDF bytes), but a line of plain text is not laid out first: a Text
     measures its string (every glyph loaded by FreeType) only to align it, and a line
-    left-aligned on its baseline needs no measure. The text pages cost a third less
-    (``washfit bench report``). A line that may be mathtext (it holds a ``$``) is a Text.
+    left-aligned on its baseline needs no measure, which the text pages save. A line that may
+    be mathtext (it holds a ``$``) is a Text.
     """
 
     def __init__(self):
@@ -300,8 +300,8 @@ def _lean_font_subsets():
     """While inside, the PDF's Type 42 fonts are subset without their layout tables.
 
     matplotlib subsets each embedded font with fontTools when the PDF is closed, keeping the
-    GSUB/GPOS tables and the glyphs they reach: most of the ~2 s the fonts cost (DejaVu Sans
-    alone 0.50 s, without them 0.09 s). The glyphs' outlines and widths are the same. Where
+    GSUB/GPOS tables and the glyphs they reach, which is most of what the fonts cost. Without
+    them the glyphs' outlines and widths are the same. Where
     matplotlib's PDF backend does not subset through ``fontTools.subset.Options`` (other
     versions), nothing changes.
     """
@@ -364,11 +364,11 @@ def _lean_text_layout():
     """While inside, the PDF backend lays text out without loading every glyph's outline.
 
     Its ``draw_text`` takes from each glyph of the layout only its index, place and kerning
-    (the outline goes into the font file, from fontTools); loading it into FreeType is 45-65
-    us a glyph, a third of the text's cost. A line in a monospaced font (the tables) is laid
-    out from its first two characters (every glyph has the same advance): the shaping of the
-    other 60 us a glyph is not needed. The PDF bytes are the same (tested on every line of a
-    report). Where the backend or the font has no such layout (other matplotlib versions),
+    (the outline goes into the font file, from fontTools), so loading it into FreeType, a good
+    part of the text's cost, is skipped. A line in a monospaced font (the tables) is laid out
+    from its first two characters (every glyph has the same advance): the other glyphs need no
+    shaping. The PDF bytes are the same (tested on every line of a report). Where the backend or
+    the font has no such layout (other matplotlib versions),
     nothing changes.
     """
     if (

@@ -245,8 +245,8 @@ def default_workers():
     """Worker processes worth starting for a report: the idle CPUs, less one for this process.
 
     This process keeps one CPU for the PDF; at most 3 workers, and no more than the CPUs the
-    load average leaves idle (on a busy machine a worker only competes with this process: the
-    report then took as long or longer with one, ``washfit bench report``). None (0) on one CPU,
+    load average leaves idle (on a busy machine a worker only competes with this process, and
+    the report takes no less time with it). None (0) on one CPU,
     off Linux (the workers are forked, which only Linux does safely with these libraries), in a
     daemon process (which may not have children) and while other threads run in this process
     (a fork copies none of them, nor what locks they hold).

@@ -17,11 +17,9 @@ per-lap gain error on a mode is about (omega dt)^2 / 12; ``"zoh"`` is exact for 
 between steps. Each lap is one ``scipy.signal.lfilter`` call whose state is carried to the next
 lap: a Python loop over laps, none over samples.
 
-Measured (``washfit bench simulate``; m = 0.25 kg, v = 1.2 m/s, k = 30.2 m-1, omega = 36 rad/s):
-the foh per-lap sigma error is -1.1e-2 at 100 Hz, -2.8e-3 at 200 Hz, -5e-4 at 500 Hz, -2e-4 at
-1 kHz, ~1e-4 at 2 kHz (the floor of the per-lap DFT measurement); zoh is +1e-3 at 100 Hz and at
-the same floor from 200 Hz on. The cost is ~20 ms per 150 000 steps, so the simulator integrates
-at 2 kHz by default and interpolates (cubic spline) to the DAQ rate.
+The simulator integrates at 2 kHz by default, where the foh gain error is ~3e-5 per lap at
+omega = 36 rad/s, and interpolates (cubic spline) to the DAQ rate (:func:`lap_gain_error`
+gives the error of any step).
 
 Saturation (:func:`imprint`): real ripples stop growing. With ``saturation_amplitude`` A_s > 0
 the bed a passage leaves is h_n = chi y_n / (1 + |chi y_n / A_s|^4)^(1/4) instead of chi y_n:
@@ -100,7 +98,7 @@ def discretise(plow_mass, velocity, dt, const=PAPER_CONSTANTS, method="foh"):
     (b_h, a_h), (b_f, a_f) : tuple of ndarray pairs
         lfilter coefficients.
     """
-    from scipy import signal  # here, not at import: the report imports this package (0.5 s)
+    from scipy import signal  # here, not at import: the report imports this package
 
     num_h, num_f, den = free_plow_polynomials(plow_mass, velocity, const)
     out = []
@@ -134,7 +132,7 @@ def lap_gain_error(plow_mass, velocity, wavenumber, dt, const=PAPER_CONSTANTS, m
     ndarray
         Error per lap at each k (about -(v k dt)^2 / 12 for foh). [1]
     """
-    from scipy import signal  # here, not at import: the report imports this package (0.5 s)
+    from scipy import signal  # here, not at import: the report imports this package
 
     w = velocity * np.atleast_1d(np.asarray(wavenumber, dtype=float))
     (bh, ah), _ = discretise(plow_mass, velocity, dt, const, method)
@@ -276,7 +274,7 @@ def integrate_free_plow(
     ValueError
         When the inputs have inconsistent lengths.
     """
-    from scipy import signal  # here, not at import: the report imports this package (0.5 s)
+    from scipy import signal  # here, not at import: the report imports this package
 
     h0 = np.asarray(h0, dtype=float)
     n = h0.size

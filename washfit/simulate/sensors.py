@@ -92,7 +92,7 @@ def coloured_noise(rng, n, psd_at, frequency, corner_frequency, sample_rate):
     # start in the stationary state so the record has no warm-up transient
     x0 = rng.standard_normal() * std / np.sqrt(1 - a * a)
     # scipy.signal imported here: importing this module (the report's design section does, for
-    # the AR(1) spectrum) then costs no 0.5 s of scipy.signal.
+    # the AR(1) spectrum) then does not import scipy.signal.
     from scipy.signal import lfilter
 
     out, _ = lfilter([1.0], [1.0, -a], e, zi=[a * x0])

@@ -1,7 +1,7 @@
 """The few distribution functions washfit's pools and tests need, without scipy.stats.
 
-Importing ``scipy.stats`` costs ~0.5 s of start-up (its distributions are built, and their
-docstrings processed, at import); these are the same ``scipy.special`` kernels that
+Importing ``scipy.stats`` is slow (its distributions are built, and their docstrings
+processed, at import); these are the same ``scipy.special`` kernels that
 ``scipy.stats``' ``norm``, ``chi2`` and ``t`` call for these quantities, so the values are the
 same floats (tests/test_distributions.py compares them bit for bit). Scalars in, floats out.
 """

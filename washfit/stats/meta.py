@@ -31,22 +31,11 @@ interval, t_{k−p}(0.8413) (1.14 at 4 degrees of freedom, 1.02 at 30), is folde
 ``"hk"`` is √(q (Xᵀ W X)⁻¹) × t_{k−p}(0.8413), and ``"mhk"`` (modified Hartung–Knapp, Röver,
 Knapp & Friede 2015) the same with max(1, q), so that q never shrinks the error below the
 random-effects one. The default is ``"mhk"`` below :data:`HK_MAX_DF` = 30 degrees of freedom and
-``"re"`` from there on. Measured on 800 simulated pools per cell (k = 5, 7, 12, 30; s_i
-log-uniform over 0.3–3; τ = 0, 0.5, 1; REML τ²), 1σ coverage and RMS z = (β̂ − β)/stderr:
-
-======  ===============================  ===============================
-stderr  coverage (k = 5–12 | k = 30)      RMS z (k = 5–12 | k = 30)
-======  ===============================  ===============================
-re      0.62–0.74 | 0.64–0.72             0.91–1.34 | 0.93–1.10
-hk      0.63–0.71 | 0.64–0.69             1.03–1.46 | 0.98–1.09
-mhk     0.66–0.81 | 0.66–0.74             0.79–1.16 | 0.89–1.05
-======  ===============================  ===============================
-
-No choice meets both marks at k = 5 with τ > 0: an error estimated from 4 degrees of freedom has
-heavy (t) tails, so RMS z stays above 1.1 however it is scaled; "mhk" is the compromise that keeps
-coverage at or above 0.66 everywhere, at the cost of over-covering (0.78–0.81) homogeneous pools of
-5–7. The fixed-effect weighted mean with the Birge scale max(1, √χ²_red) covers 0.50–0.52 at
-τ = 1 (RMS z 1.45–1.62).
+``"re"`` from there on. No choice gives both 1σ coverage and RMS z = (β̂ − β)/stderr of 1 at
+k = 5 with τ > 0: an error estimated from 4 degrees of freedom has heavy (t) tails, so its RMS z
+stays above 1 however it is scaled. "mhk" is the compromise that keeps the coverage near 1σ at
+every k, at the cost of over-covering small homogeneous pools; the fixed-effect weighted mean
+with the Birge scale max(1, √χ²_red) under-covers when τ is large.
 
 Heterogeneity: Cochran's Q = Σ w_i r_i² (fixed-effect weights), its χ²_{k−p} p-value and
 I² = max(0, (Q − (k − p))/Q), the share of the scatter that is between-run variance.
@@ -62,25 +51,13 @@ estimated; Malzahn, Böhning & Holling 2000 correct it for standardised differen
 every function here takes the within-run variance as s_i² ν_i/(ν_i − 2), the variance of the
 t_ν error it implies (the moment-matched normal): E[ε²/(s² ν/(ν − 2))] = 1 exactly, so Q, the
 Paule–Mandel τ² and the Birge/Hartung–Knapp q are centred to first order, and E[1/v_i] = 1/σ_i²,
-so the pooled value's variance (Σ 1/v_i)⁻¹ is unbiased to first order too. Measured on 2000
-synthetic homogeneous pools per cell (k = 36, σ_i log-uniform 0.5–2, s_i² from ν; τ² in units
-of σ²; known variances as the reference):
-
-======================  ==================  ==================  ==================
-mean τ̂² (REML | PM)     ν = 40, τ = 0       ν = 40, τ = 0.3     ν = 16, τ = 0
-======================  ==================  ==================  ==================
-σ_i known               0.059 | 0.085       0.122 | 0.143       0.057 | 0.082
-s_i as if known         0.085 | 0.105       0.153 | 0.170       0.126 | 0.134
-s_i² ν/(ν − 2)          0.070 | 0.082       0.132 | 0.140       0.085 | 0.076
-======================  ==================  ==================  ==================
+so the pooled value's variance (Σ 1/v_i)⁻¹ is unbiased to first order too.
 
 PM is then centred; REML with s² ν/(ν − 2) keeps a second-order excess (its score weighs r² by
 1/v², and E[1/s⁴] = ν²/((ν − 2)(ν − 4) σ⁴)). REML's τ² is therefore estimated with s² ν/(ν − 4)
 (:func:`reml_dof_factor`, which centres its score under homogeneity), and the pooled value, its
-stderr, Q and I² use s² ν/(ν − 2). On 60 synthetic sand-free campaigns (30 H runs, 15 % noise,
-s from ν = 16) the global fit's B0 spread was positive in 47 % of them with the exact σ, 72 %
-with s as if exact, 63 % with s² ν/(ν − 2) and 50 % with s² ν/(ν − 4) in REML. Without ``dof``
-(or with ν = inf) the variances are taken as known, as before.
+stderr, Q and I² use s² ν/(ν − 2). Without ``dof`` (or with ν = inf) the variances are taken as
+known.
 """
 
 from __future__ import annotations
