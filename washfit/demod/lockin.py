@@ -769,8 +769,8 @@ def _taylor_blocks(n, dt, dmax, n_freqs):
     """Block length B and order P of the noise-bin DFT, the cheapest with a cut series.
 
     (δ_max dt (B-1)/2)^(P+1)/(P+1)! <= _TAYLOR_TOL; the cost counted is the data's product,
-    2(P+1) per sample, and the per-block work on every bin, measured ~400 F per block in the
-    same unit (a short record needs few long blocks of high order).
+    2(P+1) per sample, and the per-block work on every bin, counted as 400 per bin and block in
+    the same unit (a short record needs few long blocks of high order).
     """
     best = None
     bl = 1

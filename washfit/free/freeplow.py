@@ -517,8 +517,8 @@ def _flat_growth(ds, out, band, jd, L):
     # one, not necessarily the fastest (below v_c its level is the floor the force noise and
     # the initial roughness sustain, which depends on their spectra too), and a search cut at
     # k_dominant +- 35 % favoured the modes at its edges (their neighbour average is one-sided).
-    # With the windows' sums taken by powers (growth._exp_sums) the whole band costs about
-    # twice the cut one: 1.3 against 0.7 s for 25 laps at 0.8 m/s (load 8, measured).
+    # The windows' sums are taken by powers (growth._exp_sums), which keeps the whole band's
+    # search affordable.
     modes = np.asarray(band)
     res = growth.record_growth(
         _coord(ds, "x"),

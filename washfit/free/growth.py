@@ -225,7 +225,7 @@ def window_amplitudes(
 
 #: Slow content fitted with the modes in every window (the mean level, its drift with the sand
 #: lost, the track's unevenness at the first lap harmonics): with a telemeter dropout in a
-#: window it would otherwise leak into the modes (1 % of a 1 mm ripple, measured). [1]
+#: window it would otherwise leak into the modes. [1]
 NUISANCE_HARMONICS = 3
 
 
@@ -296,10 +296,9 @@ def _ols(X, y, lags=SANDWICH_LAGS):
     w_l = 1 - |l| / (lags + 1) (Newey-West with pooled autocovariances: a growing mode puts most
     of the weight on its last laps, where per-term scores would rest on a few residuals). It
     takes the residuals' variance and their correlation between neighbouring windows from the
-    data, whatever their mix of force and telemeter noise. A parametric model of that mix
-    (force noise injected evenly along the track, telemeter noise white along it) predicted a
-    lag-1 residual correlation of +0.13 to +0.27 on the simulated runs of ``washfit bench
-    growth``; the residuals had -0.01 to -0.35, and its errors covered 0.73 of 300 linear runs.
+    data, whatever their mix of force and telemeter noise, where a parametric model of that mix
+    (force noise injected evenly along the track, telemeter noise white along it) would assume
+    a correlation the residuals need not have.
     Returns (beta, cov, s2) or None when X^H X is singular.
     """
     n, p = X.shape
@@ -592,8 +591,7 @@ def start_sigma(Z, lags=SANDWICH_LAGS):
 
 #: A window whose telemeter missed more than this share of its weight (a dropout) is replaced by
 #: the other telemeter's view of the same beds when that one is complete: the slow and
-#: unfitted content of the bed leaks into the modes through a gap (0.9 % of the amplitude for
-#: a 0.57 s dropout, measured). [1]
+#: unfitted content of the bed leaks into the modes through a gap. [1]
 GAP_TOLERANCE = 0.002
 #: A window missing more than this share of its weight is left out when no other view of its
 #: beds is complete (it would be an outlier of the series), unless that would leave out more than

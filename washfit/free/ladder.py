@@ -17,10 +17,8 @@ The rule (:func:`ladder_critical_velocity`):
    squared error, estimated by the next order (d = cubic through both neighbours of the bracket
    minus the quadratic; quadratic minus line with one neighbour) as d^2 less d's own noise
    variance (the rungs' errors propagated into d), floored at 0: an inverse-regression interval
-   (Fieller's construction). (``washfit bench ladder``, 60 ladders: the interval held the true
-   v_c 0.80 of the time while the rungs' sigma errors were too large (the previous growth
-   estimator covered 0.78 on linear runs); with calibrated rungs 0.73 with d^2 whole, 0.72 with
-   d's noise taken off.) A side whose bound lies past the neighbour rung is left NaN (unbounded).
+   (Fieller's construction). A side whose bound lies past the neighbour rung is left NaN
+   (unbounded).
 4. A ladder that never crosses gives a bound, not a value: every sigma < 0 -> v_c above the top
    rung (status "above_ladder", v_c_low = the top velocity when its sigma + stderr < 0, else the
    highest velocity whose sigma + stderr < 0); every sigma >= 0 -> "below_ladder", v_c_high the

@@ -141,8 +141,9 @@ def render_png(fig):
 
 def _lay_out(fig, dpi):
     # The layout savefig would make at `dpi`, made without savefig: savefig runs the engine
-    # inside a whole draw with rendering disabled, then draws the figure (measured: the PNGs
-    # 26 % cheaper, the same bytes). The same renderer (the canvas', at `dpi`) measures the text.
+    # inside a whole draw with rendering disabled, then draws the figure; without that first
+    # draw the PNGs are the same bytes, for less work. The same renderer (the canvas', at
+    # `dpi`) measures the text.
     dpi0 = fig.dpi
     fig.dpi = dpi
     try:
