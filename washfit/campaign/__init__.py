@@ -1,4 +1,4 @@
-"""Campaign analysis (``washfit analyze``): raw runs folder in, runs.csv, constants, stability, report out.
+"""Campaign analysis (``washfit analyze``): a raw runs folder in; runs.csv, constants, report out.
 
 Python use::
 

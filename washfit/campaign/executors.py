@@ -1,4 +1,4 @@
-"""Where the per-run tasks of a campaign run: in this process, in local worker processes, or on dask.
+"""Where a campaign's per-run tasks run: in this process, in local worker processes, or on dask.
 
 Every executor takes the same list of tasks (an explicit key and the arguments of one call of the
 per-run function) and gives back the same results in the same order, so that all executors write
@@ -349,7 +349,8 @@ def _run_processes(fn, tasks, workers, on_result, background=None):
                 if deaths[i] >= MAX_ATTEMPTS - 1:
                     results[i] = InfrastructureFailure(
                         f"the worker process died each time it analysed this run ({killed[i]} "
-                        "times: killed, out of memory, or a crash in a library); it was not analysed"
+                        "times: killed, out of memory, or a crash in a library); it was not "
+                        "analysed"
                     )
                     results[i] = on_result(i, results[i])
                 elif i not in suspects:

@@ -1,4 +1,4 @@
-"""One ``washfit analyze`` at a time per output folder: an advisory lock on ``OUT_DIR/.washfit.lock``.
+"""One ``washfit analyze`` at a time per output folder: an advisory lock, ``OUT_DIR/.washfit.lock``.
 
 The lock is ``fcntl.flock`` on a file that also names its holder (process id, host, command, start
 time), so a second process is refused with a message naming the first; the operating system

@@ -2,24 +2,24 @@
 
 ``runs.csv``
     One row per run file of the campaign (failed ones included, with their reason), in the order of
-    :func:`washfit.io.list_runs`. Columns: :data:`RUNS_COLUMNS` first (empty where a scene has no such
-    value), then the other per-run results of :func:`washfit.demod.transfer.analyze_run` in alphabetical
-    order, then ``file`` (path relative to the campaign folder). Numbers are written with full
-    precision (they round-trip), missing values as empty cells. Open it with
+    :func:`washfit.io.list_runs`. Columns: :data:`RUNS_COLUMNS` first (empty where a scene has no
+    such value), then the other per-run results of :func:`washfit.demod.transfer.analyze_run` in
+    alphabetical order, then ``file`` (path relative to the campaign folder). Numbers are written
+    with full precision (they round-trip), missing values as empty cells. Open it with
     ``pandas.read_csv(out / "runs.csv")``.
 
 ``summary.json``
-    ``counts`` ({ok, warn, failed, total, analysed, from_cache, duplicates}); ``runs``: one entry per run file
-    with ``path`` (relative to the campaign folder), ``run_id`` (null when the file is unreadable),
-    ``scene``, ``status``, ``reason``, ``sha256`` (of the run file), ``inputs`` ({path: sha256} of
-    the run file and, for a CSV, its JSON sidecar), ``cached``, ``elapsed`` ({read, analyze} [s],
-    of the analysis that produced the result) and, after an unexpected error (a bug), its
-    ``traceback``; ``stages``: per stage (scan, hash, runs, runs_csv,
-    laws, stability, report) its ``status`` (done / skipped / failed), ``elapsed`` [s] and a
-    ``reason`` when not done; ``settings``, ``command``, ``versions`` (washfit, Python, libraries,
-    platform), ``inputs`` ({path: sha256} of every input file), ``ignored_files`` (files of the
-    folder that are not part of a run, e.g. notes or truth.json), ``campaign``, ``campaign_dir``,
-    ``out_dir``, ``started``, ``elapsed_total`` [s].
+    ``counts`` ({ok, warn, failed, total, analysed, from_cache, duplicates}); ``runs``: one entry
+    per run file with ``path`` (relative to the campaign folder), ``run_id`` (null when the file is
+    unreadable), ``scene``, ``status``, ``reason``, ``sha256`` (of the run file), ``inputs`` ({path:
+    sha256} of the run file and, for a CSV, its JSON sidecar), ``cached``, ``elapsed`` ({read,
+    analyze} [s], of the analysis that produced the result) and, after an unexpected error (a bug),
+    its ``traceback``; ``stages``: per stage (scan, hash, runs, runs_csv, laws, stability, report)
+    its ``status`` (done / skipped / failed), ``elapsed`` [s] and a ``reason`` when not done;
+    ``settings``, ``command``, ``versions`` (washfit, Python, libraries, platform), ``inputs``
+    ({path: sha256} of every input file), ``ignored_files`` (files of the folder that are not part
+    of a run, e.g. notes or truth.json), ``campaign``, ``campaign_dir``, ``out_dir``, ``started``,
+    ``elapsed_total`` [s].
 """
 
 from __future__ import annotations

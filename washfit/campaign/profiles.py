@@ -50,9 +50,15 @@ class ProfilesRun:
 
 def _criteria(settings):
     return {
-        "band": f"modes with {settings.band[0]:g} <= k_j <= {settings.band[1]:g} m-1, k_j = 2 pi j / L",
-        "near_tie": f"second-strongest band mode with at least {spectrum.NEAR_TIE:.0%} of the peak's power",
-        "coverage": f"a scan fails when less than {settings.min_coverage:.0%} of the track holds heights",
+        "band": (
+            f"modes with {settings.band[0]:g} <= k_j <= {settings.band[1]:g} m-1, k_j = 2 pi j / L"
+        ),
+        "near_tie": (
+            f"second-strongest band mode with at least {spectrum.NEAR_TIE:.0%} of the peak's power"
+        ),
+        "coverage": (
+            f"a scan fails when less than {settings.min_coverage:.0%} of the track holds heights"
+        ),
         "track_length": (
             f"inferred (span + one spacing) or given; {TRACK_RANGE[0]:g}-{TRACK_RANGE[1]:g} m; "
             f"a scan may span the given length by {TRACK_TOLERANCE:.1%} more"

@@ -1,18 +1,17 @@
 """The campaign pipeline behind ``washfit analyze``.
 
 Per run (in a worker, one run at a time): read the raw file with :func:`washfit.io.read_run`,
-analyse it with :func:`washfit.demod.transfer.analyze_run`, return one ``runs.csv`` row with its status.
-A bad run is a row with ``status = "failed"`` and a reason, never an exception, so one bad run
-never stops a campaign. In the main process: hash every input (sha256), look the run up in the
-cache (:mod:`washfit.campaign.cache`), send the misses to the executor (with ``--force`` or an
-empty cache nothing can be looked up: the workers hash, and copies are found afterwards), then
-the campaign stages:
-:func:`washfit.laws.fit.fit_campaign` (constants.json, groups.csv, gcheck.csv, fits/),
-:func:`washfit.model.stability.stability_report` (stability.json) and
-:func:`washfit.report.build_report` (report.html, report.pdf), with runs.csv and summary.json
-from :mod:`washfit.campaign.outputs`. A stage whose data cannot give its result is recorded as
-skipped, with the reason, in summary.json. Every output is written atomically; the campaign
-folder is only read.
+analyse it with :func:`washfit.demod.transfer.analyze_run`, return one ``runs.csv`` row with its
+status. A bad run is a row with ``status = "failed"`` and a reason, never an exception, so one bad
+run never stops a campaign. In the main process: hash every input (sha256), look the run up in the
+cache (:mod:`washfit.campaign.cache`), send the misses to the executor (with ``--force`` or an empty
+cache nothing can be looked up: the workers hash, and copies are found afterwards), then the
+campaign stages: :func:`washfit.laws.fit.fit_campaign` (constants.json, groups.csv, gcheck.csv,
+fits/), :func:`washfit.model.stability.stability_report` (stability.json) and
+:func:`washfit.report.build_report` (report.html, report.pdf), with runs.csv and summary.json from
+:mod:`washfit.campaign.outputs`. A stage whose data cannot give its result is recorded as skipped,
+with the reason, in summary.json. Every output is written atomically; the campaign folder is
+only read.
 """
 
 from __future__ import annotations
@@ -314,7 +313,7 @@ class CampaignResult:
         )
 
     def exit_status(self, fail_on="failed"):
-        """Return the command's exit code for the given ``--fail-on`` policy (see :func:`exit_status`)."""
+        """Return the command's exit code for a ``--fail-on`` policy (see :func:`exit_status`)."""
         return exit_status(self.summary, fail_on)
 
 
@@ -552,7 +551,8 @@ def _scan(campaign_dir, stages):
             else ""
         )
         raise CampaignError(
-            f"{campaign_dir}: no run files (*.tdms, *.csv with a *.json sidecar, *.nc) in this folder{hint}"
+            f"{campaign_dir}: no run files (*.tdms, *.csv with a *.json sidecar, *.nc) in this "
+            f"folder{hint}"
         )
     stages["scan"] = {"status": "done", "elapsed": time.perf_counter() - t0, "n_files": len(paths)}
     return paths

@@ -47,7 +47,8 @@ def build_parser(command=None):
     """
     parser = argparse.ArgumentParser(
         prog="washfit",
-        description="Analyse washboard-road plow experiments: raw rig runs in, the paper's physics out.",
+        description="Analyse washboard-road plow experiments: raw rig runs in, the paper's physics "
+        "out.",
     )
     parser.add_argument("--version", action="version", version=f"washfit {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -1,4 +1,4 @@
-"""Register the subcommands of a package of plugin modules (``washfit`` commands, ``washfit bench``)."""
+"""Register the subcommands of a package of plugin modules (``washfit``'s, ``washfit bench``'s)."""
 
 from __future__ import annotations
 

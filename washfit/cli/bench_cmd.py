@@ -22,7 +22,8 @@ def register(subparsers):
     parser = subparsers.add_parser(
         "bench",
         help=_HELP,
-        description="Benchmarks on synthetic data with known truth: time, memory, error, efficiency.",
+        description="Benchmarks on synthetic data with known truth: time, memory, error, "
+        "efficiency.",
     )
     # dest differs from `tiers --quick`, so the two flags never shadow each other.
     parser.add_argument(

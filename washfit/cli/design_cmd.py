@@ -2,8 +2,8 @@
 
 Reads the analysed campaign (``constants.json`` and ``runs.csv`` in OUT_DIR, as ``washfit analyze``
 writes them), chooses the N runs that minimise the target's predicted variance over a feasible
-grid (:mod:`washfit.design.optimal`), writes them as a campaign config ``washfit simulate`` runs and the
-rig's operator reads, and prints the target's predicted stderr now and after.
+grid (:mod:`washfit.design.optimal`), writes them as a campaign config ``washfit simulate`` runs and
+the rig's operator reads, and prints the target's predicted stderr now and after.
 """
 
 from __future__ import annotations

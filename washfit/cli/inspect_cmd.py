@@ -49,8 +49,14 @@ def summary_lines(ds):
     laps = int(ds["lap"].values.max()) if n else 0
     lines = [
         f"run {a.get('run_id')!s}  scene {a.get('scene')!s}  campaign {a.get('campaign')!s}",
-        f"  source   {a.get('source_file')} ({a.get('reader')}), sha256 {str(a.get('source_sha256'))[:16]}...",
-        f"  samples  {n} at {1 / dt:.6g} Hz = {n * dt:.6g} s, t from {t[0]:.6g} s; {laps} lap pulse(s)",
+        (
+            f"  source   {a.get('source_file')} ({a.get('reader')}), sha256 "
+            f"{str(a.get('source_sha256'))[:16]}..."
+        ),
+        (
+            f"  samples  {n} at {1 / dt:.6g} Hz = {n * dt:.6g} s, t from {t[0]:.6g} s; {laps} lap "
+            "pulse(s)"
+        ),
         "  properties:",
     ]
     skip = {

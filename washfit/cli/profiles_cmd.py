@@ -1,4 +1,4 @@
-"""``washfit profiles``: lab profile scans (one closed lap per file) to ripple wavelength and growth.
+"""``washfit profiles``: lab profile scans (one closed lap per file) to ripple wavelength, growth.
 
 Exit status: 0 when no scan failed, 1 when some did (each failed scan's reason is in scans.csv and
 on the terminal) or the outputs could not be written, 2 for a usage error (bad option, no such
@@ -44,9 +44,10 @@ def register(subparsers):
         help="lab profile scans: dominant wavelength per scan, growth rate per series",
         description=(
             "Read laser profile scans of the bed (one closed lap per file: position, height) from "
-            "a manifest CSV (columns file, lap, optionally series, velocity [m s-1], plow_mass [kg], "
-            "position_unit, height_unit, others), a folder (lap from the file name, series from the "
-            "folder) or files, and write scans.csv, series.csv, profiles.json and report.html/.pdf."
+            "a manifest CSV (columns file, lap, optionally series, velocity [m s-1], plow_mass "
+            "[kg], position_unit, height_unit, others), a folder (lap from the file name, series "
+            "from the folder) or files, and write scans.csv, series.csv, profiles.json and "
+            "report.html/.pdf."
         ),
     )
     parser.add_argument(

@@ -26,8 +26,8 @@ def register(subparsers):
     p = subparsers.add_parser(
         "report",
         help="rebuild report.html and report.pdf from a results folder (no recomputation)",
-        description="Rebuild report.html and report.pdf in OUT_DIR from the results `washfit analyze` "
-        "saved there (runs.csv, groups.csv, gcheck.csv, constants.json, stability.json, "
+        description="Rebuild report.html and report.pdf in OUT_DIR from the results `washfit "
+        "analyze` saved there (runs.csv, groups.csv, gcheck.csv, constants.json, stability.json, "
         "summary.json), or the results of `washfit profiles` (scans.csv, series.csv, "
         "profiles.json). Missing files leave their figures and tables out, with the reason.",
     )

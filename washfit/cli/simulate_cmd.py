@@ -19,9 +19,9 @@ def register(subparsers):
     parser = subparsers.add_parser(
         "simulate",
         help="write a synthetic campaign (raw runs + truth.json) from a TOML config",
-        description="Simulate the rig's four scenes from a campaign config (TOML) and write the runs "
-        "in the rig's own format (TDMS or CSV + JSON) plus truth.json (the constants and, "
-        "per run, the exact H, G, chi or sigma).",
+        description="Simulate the rig's four scenes from a campaign config (TOML) and write the "
+        "runs in the rig's own format (TDMS or CSV + JSON) plus truth.json (the constants and, per "
+        "run, the exact H, G, chi or sigma).",
         epilog=f"example:\n  {EXAMPLE}",
         formatter_class=__import__("argparse").RawDescriptionHelpFormatter,
     )

@@ -106,7 +106,8 @@ def run(args):
     pl = rep["power_law"]
     if pl.get("exponent") is not None:
         print(
-            f"v_c ~ m^{pl['exponent']:.3f} +- {pl['exponent_stderr']:.3f} over m in {pl['mass_range']} kg"
+            f"v_c ~ m^{pl['exponent']:.3f} +- {pl['exponent_stderr']:.3f} over m in "
+            f"{pl['mass_range']} kg"
         )
     if rep["status"] != "ok":
         print(f"stability undetermined: {rep['reason']}")

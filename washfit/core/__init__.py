@@ -1,1 +1,5 @@
-"""Shared foundations: errors, input checks, atomic writes, the glossary of the paper's symbols, tiers, QC flags, lazy dask."""
+"""Shared foundations: errors, input checks, atomic writes, the glossary, tiers, QC flags, docs.
+
+The glossary holds the paper's symbols; :mod:`washfit.core.docs` the docstring entries many
+functions share; :mod:`washfit.core.lazy_dask` the optional dask arrays.
+"""

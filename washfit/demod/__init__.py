@@ -1,1 +1,1 @@
-"""One run to one runs.csv row: its clock, lock-in demodulation and the transfer functions H, G, chi."""
+"""One run to one runs.csv row: its clock, lock-in demodulation and transfer functions H, G, chi."""

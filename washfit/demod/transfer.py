@@ -2,21 +2,21 @@
 
 :func:`analyze_run` takes one canonical run dataset (:func:`washfit.io.read_run`) and returns one
 row of ``runs.csv`` (a dict, keys in :data:`ROW_KEYS` plus extras). The amplitudes come from
-:mod:`washfit.demod.lockin` at ω = v k (from the run's properties); every ratio is formed from a *joint*
-demodulation of its two channels (one design, one noise estimate), so its error is propagated with
-the channels' cross-covariance:
+:mod:`washfit.demod.lockin` at ω = v k (from the run's properties); every ratio is formed from a
+*joint* demodulation of its two channels (one design, one noise estimate), so its error is
+propagated with the channels' cross-covariance:
 
     δR = (δN − R δD) / D,   E|δR|² = (Γ_NN + |R|² Γ_DD − 2 Re(R* Γ_ND)) / |D|²,
 
 and the row holds the per-component standard error √(E|δR|²/2) (circular errors, docs/contract.md)
-and the degrees of freedom ν of the noise estimate it comes from (``H_stderr_dof``, ``G_stderr_dof``,
-``chi_stderr_dof``: :attr:`washfit.demod.lockin.LockinResult.noise_dof`, the same for any combination of
-the jointly demodulated channels). The error itself is the lock-in's estimate, s² with
-E[s²] ≈ σ²; the random-effects pools of ``washfit.stats.meta`` take ν into account (s² ν/(ν − 2)).
-With ν degrees of freedom the normalised error z = δR/s has t_ν tails, so its RMS is
-√(ν/(ν − 2)) rather than 1 (1.03 at ν = 40). A run whose ω lies within ten bins of a lap
-harmonic has fewer degrees of freedom (the lap lines are left out of the noise bins), so its s² is
-the less certain.
+and the degrees of freedom ν of the noise estimate it comes from (``H_stderr_dof``,
+``G_stderr_dof``, ``chi_stderr_dof``: :attr:`washfit.demod.lockin.LockinResult.noise_dof`, the same
+for any combination of the jointly demodulated channels). The error itself is the lock-in's
+estimate, s² with E[s²] ≈ σ²; the random-effects pools of ``washfit.stats.meta`` take ν into account
+(s² ν/(ν − 2)). With ν degrees of freedom the normalised error z = δR/s has t_ν tails, so its RMS is
+√(ν/(ν − 2)) rather than 1 (1.03 at ν = 40). A run whose ω lies within ten bins of a lap harmonic
+has fewer degrees of freedom (the lap lines are left out of the noise bins), so its s² is the
+less certain.
 
 Scenes: ``imposed_flat`` (H = lift/plow_height, χ = bed_behind/plow_height, mean lift, μ),
 ``rippled_horizontal`` (G = lift/bed_ahead, mean lift, μ), ``free_growth`` and ``free_flat``
@@ -119,8 +119,9 @@ def ratio(result, num=0, den=1):
     Raises
     ------
     DemodulationError
-        When the denominator has no signal at ω (SNR below :data:`washfit.demod.lockin.NO_SIGNAL_SNR`),
-        so that the ratio would be noise divided by noise.
+        When the denominator has no signal at ω (SNR below
+        :data:`washfit.demod.lockin.NO_SIGNAL_SNR`), so that the ratio would be noise divided
+        by noise.
     """
     amp = np.ravel(result.amplitude)
     n, d = complex(amp[num]), complex(amp[den])
@@ -345,9 +346,9 @@ def analyze_run(ds, tier="accurate", refine=False):
     Parameters
     ----------
     ds : xarray.Dataset
-        Canonical run dataset (data_schema/run_dataset.schema.json): ``time`` coordinate [s], ``x`` [m], variables
-        ``lift`` [N], ``plow_height`` [m], ``bed_ahead`` / ``bed_behind`` [m]; attrs ``scene``,
-        ``velocity``, ``excitation_wavenumber``, ``track_length``, ``plowed_mass`` ...
+        Canonical run dataset (data_schema/run_dataset.schema.json): ``time`` coordinate [s], ``x``
+        [m], variables ``lift`` [N], ``plow_height`` [m], ``bed_ahead`` / ``bed_behind`` [m]; attrs
+        ``scene``, ``velocity``, ``excitation_wavenumber``, ``track_length``, ``plowed_mass`` ...
     tier : str or washfit.core.tiers.Tier, default "accurate"
         ``"fast"`` or ``"accurate"``: its demodulation route (:mod:`washfit.demod.lockin`). [-]
     refine : bool, default False

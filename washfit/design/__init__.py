@@ -1,1 +1,1 @@
-"""Which runs to do next: Fisher information of the laws and the c/D-optimal choice over a feasible grid."""
+"""Which runs to do next: the laws' Fisher information, c/D-optimal choice over a feasible grid."""

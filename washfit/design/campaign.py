@@ -1,8 +1,8 @@
 """A design from an analysed campaign: its constants, its runs' measured noise, its information.
 
 The glue between ``washfit analyze``'s outputs (``constants.json``, ``runs.csv``) and the pure
-functions of :mod:`washfit.design.optimal`: used by ``washfit design`` and by the report's section on
-where the campaign's information lies and what the next runs would buy.
+functions of :mod:`washfit.design.optimal`: used by ``washfit design`` and by the report's section
+on where the campaign's information lies and what the next runs would buy.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ SPREAD_NOTE = (
 
 
 def _record(constants):
-    """A :class:`washfit.records.results.Constants` from the record itself or the constants.json dict."""
+    """A :class:`washfit.records.results.Constants` from the record or the constants.json dict."""
     return constants if isinstance(constants, Constants) else Constants.from_json(constants)
 
 
@@ -347,8 +347,8 @@ def design_from_outputs(
         ),
         note + ".",
         (
-            f"criterion {kind}; {len(cand)} feasible candidates "
-            f"(v {min(velocities):g}-{max(velocities):g} m/s, <M> {min(masses):g}-{max(masses):g} kg)"
+            f"criterion {kind}; {len(cand)} feasible candidates (v "
+            f"{min(velocities):g}-{max(velocities):g} m/s, <M> {min(masses):g}-{max(masses):g} kg)"
         ),
     ]
     text = dc.config_text(

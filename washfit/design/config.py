@@ -1,4 +1,4 @@
-"""The designed runs as a campaign config: a TOML file `washfit simulate` runs and an operator reads.
+"""The designed runs as a campaign config: a TOML file that `washfit simulate` and an operator read.
 
 Each run is a ``[[run]]`` table with every field explicit (the simulator snaps nothing in
 ``[[run]]``: the excitation and record length are the design's own, between lap harmonics on whole
@@ -17,12 +17,17 @@ __all__ = ["config_text", "run_id"]
 
 
 def run_id(i, row, prefix="DZ"):
-    """A campaign-unique run_id naming the run's order and setting (``DZ03-IF-M1.50-v1.20-k012.21``).
+    """A campaign-unique run_id naming the run's order and setting.
+
+    E.g. ``DZ03-IF-M1.50-v1.20-k012.21``.
 
     The scene's tag is its run_id prefix in the scene registry (``simulate.run_id_prefix``).
     """
     tag = schema.scene(row["scene"]).simulate.get("run_id_prefix", row["scene"])
-    return f"{prefix}{i + 1:02d}-{tag}-M{row['plowed_mass']:.2f}-v{row['velocity']:.2f}-k{row['wavenumber']:06.2f}"
+    return (
+        f"{prefix}{i + 1:02d}-{tag}-M{row['plowed_mass']:.2f}-v{row['velocity']:.2f}"
+        f"-k{row['wavenumber']:06.2f}"
+    )
 
 
 def _num(x):

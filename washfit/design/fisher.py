@@ -33,7 +33,8 @@ __all__ = [
     "truth_P",
 ]
 
-#: The paper's constants (docs/physics.md). [B0 kg m-1 s-1, C0 m2 kg-1, v0 m s-1, mu 1, chi 1, rho kg m-2]
+#: The paper's constants (docs/physics.md).
+#: [B0 kg m-1 s-1, C0 m2 kg-1, v0 m s-1, mu 1, chi 1, rho kg m-2]
 PAPER_TRUTH = {"B0": 560.0, "C0": 0.087, "v0": 0.10, "mu": 0.56, "chi": 0.9, "rho": 180.0}
 
 

@@ -1,15 +1,15 @@
 """Optimal design of a campaign's next runs: which runs shrink a target's variance most.
 
-The global model of a campaign (:func:`washfit.model.models.H_law`, the constants θ = (B0, C0, v0, P))
-and the telemeter and mean-lift measurements (χ, μ) give, for a run at (v, ⟨M⟩, ω) with
+The global model of a campaign (:func:`washfit.model.models.H_law`, the constants θ = (B0, C0, v0,
+P)) and the telemeter and mean-lift measurements (χ, μ) give, for a run at (v, ⟨M⟩, ω) with
 per-component standard error s of H, the Fisher information
 
     I(run) = (∂H/∂θ)ᵀ (∂H/∂θ) / s²  (real and imaginary parts)  ⊕  diag(1/s_χ², 1/s_μ²)
 
 in the basis (B0, C0, v0, P, χ, μ) (:data:`BASIS`). A campaign's information is the sum over its
 runs; the Cramér–Rao variance of a target t(θ) is gᵀ F⁻¹ g with g = ∂t/∂θ (the delta method:
-v_c and k* through :func:`washfit.model.stability.critical_velocity`, ρ = P/(μ g χ)). Choosing the next
-N runs is then a c-optimal (one target; a weighted set is the sum of the targets' relative
+v_c and k* through :func:`washfit.model.stability.critical_velocity`, ρ = P/(μ g χ)). Choosing the
+next N runs is then a c-optimal (one target; a weighted set is the sum of the targets' relative
 variances) or D-optimal (log det F) design over a feasible candidate grid: greedy choice, then a
 Fedorov exchange until no swap improves the criterion (:func:`choose_runs`).
 

@@ -1,1 +1,1 @@
-"""Free-plow scenes: growth of the bed per lap (sigma), emerging wavelength, the velocity ladder's measured v_c."""
+"""Free-plow scenes: the bed's growth per lap (sigma), emerging wavelength, a ladder's v_c."""

@@ -1,4 +1,4 @@
-"""The free-plow scenes: ripple growth lap by lap (free_growth), the emerging wavelength (free_flat).
+"""The free-plow scenes: ripple growth lap by lap (free_growth), emerging wavelength (free_flat).
 
 A free plow run is many laps of the circular track, each plowing the bed the previous lap left.
 On the canonical dataset (see :mod:`washfit.io`) the bed is seen in the plow tip's frame by the
@@ -9,19 +9,19 @@ Growth (both scenes, :mod:`washfit.free.growth`): each mode's complex amplitude 
 pair of consecutive laps (a two-lap Hann window in the mode's own basis: the one-lap DFT leaked
 the growing, drifting mode through the lap's seam, which biased sigma), the front
 and rear telemeters combined (their difference on the beds both saw is the telemeter noise), and
-the series fitted as a complex AR(1) process (least squares, Newey-West error) over its linear window, found
-from the data by a test of departure from one exponential (recorded per run:
-``growth_window_first``, ``growth_window_last``, ``growth_window_z``, ``growth_saturates``).
-The verdict ``growth`` is "grew" / "decayed" / "undetermined" from sigma +- 2 stderr.
+the series fitted as a complex AR(1) process (least squares, Newey-West error) over its linear
+window, found from the data by a test of departure from one exponential (recorded per run:
+``growth_window_first``, ``growth_window_last``, ``growth_window_z``, ``growth_saturates``). The
+verdict ``growth`` is "grew" / "decayed" / "undetermined" from sigma +- 2 stderr.
 
 free_growth: sigma of the shaped mode. free_flat: every track mode of the band (the laws'
 domain, 10-125 m-1) is fitted over the dominant mode's window and sigma is that of the fastest
-one (:func:`washfit.free.growth.fastest_measured_mode`); a bed that relaxes up to the floor its force noise
-sustains has |lambda| < 1 there. The dominant wavenumber is the peak of the periodogram |A_j|^2
-of the last beds over the modes of a wavenumber band (default the laws' domain, 10-125 m-1:
+one (:func:`washfit.free.growth.fastest_measured_mode`); a bed that relaxes up to the floor its
+force noise sustains has |lambda| < 1 there. The dominant wavenumber is the peak of the periodogram
+|A_j|^2 of the last beds over the modes of a wavenumber band (default the laws' domain, 10-125 m-1:
 lap-periodic track unevenness and the model's long-wave branch lie below it), from lap profiles
-(bins of track position, one DFT per lap); the pattern band's rms growth over the second half of
-the laps is kept as ``sigma_rms`` and ``growth_rms``.
+(bins of track position, one DFT per lap); the pattern band's rms growth over the second half of the
+laps is kept as ``sigma_rms`` and ``growth_rms``.
 
 The previous estimator (one-lap DFT, slope of ln |A|, noise from the neighbouring modes, which
 carry the ripple's own seam leakage) stays available as :func:`fit_growth`.
@@ -56,8 +56,8 @@ __all__ = [
 #: The transient criterion, in words (also in every result).
 TRANSIENT_CRITERION = (
     "incomplete laps and the first {skip} bed(s) of the series (h_0, the shaped bed the plow was "
-    "released on) are left out; then the earliest remaining bed is dropped while its ln amplitude lies "
-    "more than {z:g} standard errors off the line fitted to the later ones, keeping at least "
+    "released on) are left out; then the earliest remaining bed is dropped while its ln amplitude "
+    "lies more than {z:g} standard errors off the line fitted to the later ones, keeping at least "
     "{min_laps} beds"
 )
 
@@ -457,7 +457,7 @@ def analyze_free_run(
 
 
 def _growth_signals(ds):
-    """The bed signals of a free run for :func:`washfit.free.growth.record_growth`, and their source."""
+    """A free run's bed signals for :func:`washfit.free.growth.record_growth`, and their source."""
     sig = {
         v: (np.asarray(ds[v].values, float), SOURCES[v])
         for v in ("bed_ahead", "bed_behind")
@@ -641,7 +641,8 @@ def _constant_values(constants):
 
 
 def _scene_rows(runs, scenes, keep):
-    # The runs.csv rows of `scenes` (names) that `keep` (a row mask) accepts; None when there are none.
+    # The runs.csv rows of `scenes` (names) that `keep` (a row mask) accepts; None when there
+    # are none.
     if runs is None or len(runs) == 0 or "scene" not in runs:
         return None
     r = runs[runs["scene"].isin(scenes)].copy()

@@ -187,13 +187,15 @@ def campaign_validity(v_c, k_star, rng):
     parts = []
     if out_v:
         parts.append(
-            f"v_c = {v_c:.3g} m/s is {v_c / v_hi:.2g}x the largest velocity measured ({v_hi:.3g} m/s)"
+            f"v_c = {v_c:.3g} m/s is {v_c / v_hi:.2g}x the largest velocity measured ({v_hi:.3g} "
+            "m/s)"
             if v_c > v_hi
             else f"v_c = {v_c:.3g} m/s is below the smallest velocity measured ({v_lo:.3g} m/s)"
         )
     if out_w:
         parts.append(
-            f"omega = k* v_c = {w:.3g} rad/s is {w / w_hi:.2g}x the largest omega measured ({w_hi:.3g} rad/s)"
+            f"omega = k* v_c = {w:.3g} rad/s is {w / w_hi:.2g}x the largest omega measured "
+            f"({w_hi:.3g} rad/s)"
             if w > w_hi
             else f"omega = k* v_c = {w:.3g} rad/s is below the smallest omega measured "
             f"({w_lo:.3g} rad/s)"

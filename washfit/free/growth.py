@@ -89,8 +89,8 @@ WINDOW_CRITERION = (
     "fitted and z = Re(mu/lambda)/stderr; the linear window is the longest run of consecutive "
     "amplitudes starting within the first {max_start} with |z| <= {z:g} (at least {min_pairs} "
     "ratios); sigma = ln|lambda| of a complex AR(1) least-squares fit over it, its error a "
-    "Newey-West error with one lag (when the window ends before the record, growth saturates: sigma of the trend fit at the window's "
-    "first ratio)"
+    "Newey-West error with one lag (when the window ends before the record, growth saturates: "
+    "sigma of the trend fit at the window's first ratio)"
 )
 
 
@@ -237,7 +237,8 @@ def _nuisance(u, L):
 
 
 def _fit_window(u, h, w, s, L):
-    # Amplitudes a of Re(a e^{s u}) in one window (see window_amplitudes); s = i k (+ ln lambda / L).
+    # Amplitudes a of Re(a e^{s u}) in one window (see window_amplitudes);
+    # s = i k (+ ln lambda / L).
     N = _nuisance(u, L)
     if s.size <= 8:
         E = np.exp(np.outer(u, s))
@@ -322,7 +323,8 @@ def _ols(X, y, lags=SANDWICH_LAGS):
 
 
 def _log_growth(lam, var_lam):
-    # a circular complex error of variance v moves ln|lambda| by Re(d / lambda): variance v / 2|lambda|^2
+    # a circular complex error of variance v moves ln|lambda| by Re(d / lambda):
+    # variance v / 2|lambda|^2
     return math.log(abs(lam)), math.sqrt(max(float(np.real(var_lam)), 0.0) / 2.0) / abs(lam)
 
 
@@ -517,7 +519,8 @@ def growth_of_mode(
     Parameters
     ----------
     index : array_like of float
-        Index of the amplitudes (window's first lap, or bed index); consecutive ones differ by 1. [1]
+        Index of the amplitudes (window's first lap, or bed index); consecutive ones differ by
+        1. [1]
     Z : array_like of complex
         Amplitudes of the mode. [m]
     max_start, z_max, min_pairs

@@ -36,8 +36,8 @@ __all__ = ["LADDER_RULE", "best_per_velocity", "ladder_critical_velocity"]
 LADDER_RULE = (
     "bracket: lowest consecutive velocities with sigma < 0 <= sigma; sigma(v) interpolated by the "
     "quadratic through the bracket and its nearest neighbour (a line with two velocities); v_c its "
-    "zero; 1-sigma interval where |sigma(v)| <= s(v), s^2 = propagated errors + max(d^2 - var d, 0), "
-    "d = next order - interpolant; a ladder that never crosses gives a bound (no extrapolation)"
+    "zero; 1-sigma interval where |sigma(v)| <= s(v), s^2 = propagated errors + max(d^2 - var d, "
+    "0), d = next order - interpolant; a ladder that never crosses gives a bound (no extrapolation)"
 )
 
 

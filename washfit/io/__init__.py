@@ -198,7 +198,7 @@ def read_campaign(folder):
 
 
 def write_run(ds, path):
-    """Write a run dataset as canonical netCDF, atomically (see :func:`washfit.io.netcdf.write_netcdf`).
+    """Write a run dataset as canonical netCDF, atomically (:func:`washfit.io.netcdf.write_netcdf`).
 
     Parameters
     ----------

@@ -1,9 +1,9 @@
 """From a reader's raw run (headers + volts) to the canonical run dataset.
 
 The same for every raw format: calibration to SI, telemeter error levels to NaN, the signal checks
-of ``washfit.core.qc``, the plow height and the lift, the bed ahead of and behind the plow moved into the
-plow tip's frame (``washfit.io.shift``), the lap and track-position coordinates from the lap pulses,
-the attrs (run properties, calibrations, QC, provenance), then the schema check.
+of ``washfit.core.qc``, the plow height and the lift, the bed ahead of and behind the plow moved
+into the plow tip's frame (``washfit.io.shift``), the lap and track-position coordinates from the
+lap pulses, the attrs (run properties, calibrations, QC, provenance), then the schema check.
 """
 
 from __future__ import annotations
@@ -180,8 +180,8 @@ def _fail(raw, problems):
 def build_dataset(raw):
     """Turn a reader's :class:`~washfit.io.header.RawRun` into the canonical run dataset.
 
-    The steps: the scene's registry record (:func:`washfit.records.schema.scene`), the time grid, the
-    calibrated channels and their checks, the canonical variables, the laps, the extra channels,
+    The steps: the scene's registry record (:func:`washfit.records.schema.scene`), the time grid,
+    the calibrated channels and their checks, the canonical variables, the laps, the extra channels,
     the attrs; every problem of a step is collected before the run fails, to report all at once.
 
     Parameters
@@ -302,7 +302,7 @@ def _time_grid(raw, props, sc, names, n, problems, flags):
 
 
 def _calibrate(raw, sc, names, problems, flags):
-    """Volts to SI, telemeter error levels to NaN, the signal checks; (physical, masked, saturated)."""
+    """Volts to SI, telemeter error levels to NaN, signal checks: (physical, masked, saturated)."""
     physical, masked_total, saturated_total = {}, 0, 0
     for c in names:
         h = raw.headers[c]

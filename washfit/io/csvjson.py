@@ -77,16 +77,16 @@ def _time_problem(t):
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))
         return (
-            f"expected strictly increasing time, found t = {float(t[i + 1])!r} s at data row {i + 2} "
-            f"after t = {float(t[i])!r} s"
+            f"expected strictly increasing time, found t = {float(t[i + 1])!r} s at data row "
+            f"{i + 2} after t = {float(t[i])!r} s"
         )
     step = (t[-1] - t[0]) / (t.size - 1)
     dev = np.abs(t - (t[0] + step * np.arange(t.size)))
     if dev.max() > 0.25 * step:
         i = int(np.argmax(dev))
         return (
-            f"expected uniform sampling (step {step:.6g} s), found t = {float(t[i])!r} s at data row "
-            f"{i + 1}, {dev[i]:.3g} s off the grid (a gap or a jump)"
+            f"expected uniform sampling (step {step:.6g} s), found t = {float(t[i])!r} s at data "
+            f"row {i + 1}, {dev[i]:.3g} s off the grid (a gap or a jump)"
         )
     return None
 
@@ -177,7 +177,10 @@ def _read_sidecar(path, side):
 
 
 def _channels(frame, meta, side, t):
-    """Headers and volts of the CSV's columns from the sidecar's 'channels'; (headers, volts, problems, flags)."""
+    """Headers and volts of the CSV's columns from the sidecar's 'channels'.
+
+    Returns (headers, volts, problems, flags).
+    """
     channels_meta = meta.get("channels", {})
     problems, headers, volts, flags = [], {}, {}, []
     if not isinstance(channels_meta, dict):

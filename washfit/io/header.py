@@ -198,8 +198,8 @@ class ChannelHeader:
 
         Notes
         -----
-        For a channel of the rig (``washfit.records.schema.channel_spec``) an unknown physical unit, or
-        one of another dimension than the schema's, is a problem; an extra channel with an
+        For a channel of the rig (``washfit.records.schema.channel_spec``) an unknown physical unit,
+        or one of another dimension than the schema's, is a problem; an extra channel with an
         unknown unit is kept in the unit it has (the reader flags it).
 
         Returns

@@ -196,7 +196,8 @@ def _crop(path, data, status, volts, flags):
             raise RunFormatError(
                 path,
                 f"truncated: channel(s) {', '.join(empty)} have 0 samples while others have up to "
-                f"{max(expected.values())} (file ends at byte {len(data)}); nothing common to crop to",
+                f"{max(expected.values())} (file ends at byte {len(data)}); nothing common to crop "
+                "to",
                 field=GROUP,
             )
     return volts, cropped

@@ -76,9 +76,9 @@ _GROUP_METHOD = {"wls": "closed-form WLS", "lmfit": "lmfit HModel"}
 _OK = ("ok", "warn")
 #: Significance level of the law tests (b vs ⟨M⟩, χ vs v and k, c ∝ ⟨M⟩).
 ALPHA = 0.01
-#: How aggregates over runs and groups are pooled: "random_effects" (τ² by REML, washfit.stats.meta and
-#: washfit.laws.randeff; the default) or "weighted" (inverse-variance weights and the Birge scale
-#: max(1, sqrt(redchi)), washfit's route before the sand's run-to-run spread was modelled).
+#: How aggregates over runs and groups are pooled: "random_effects" (τ² by REML, washfit.stats.meta
+#: and washfit.laws.randeff; the default) or "weighted" (inverse-variance weights and the Birge
+#: scale max(1, sqrt(redchi)), washfit's route before the sand's run-to-run spread was modelled).
 POOLINGS = ("random_effects", "weighted")
 #: Group-level pooling of the "random_effects" route once the runs' random effects are in the
 #: groups' errors (:func:`fit_groups` with `run_effects`): the sand is a per-run effect, so the
@@ -172,7 +172,8 @@ def _pooled_fit(X, y, se, pooling, dof=None):
     """Linear fit y = X β over runs or groups: (β, cov, redchi, heterogeneity or None).
 
     `dof`: the noise degrees of freedom of each `se` (runs.csv's ``*_stderr_dof``), used by the
-    random-effects pool (``washfit.stats.meta``: variances s² ν/(ν − 2)); the weighted route ignores it.
+    random-effects pool (``washfit.stats.meta``: variances s² ν/(ν − 2)); the weighted route
+    ignores it.
 
     "weighted": inverse-variance weights, covariance times the Birge scale². "random_effects":
     ``washfit.stats.meta.pool`` (REML τ² between the groups, plain random-effects stderr), which
@@ -403,7 +404,8 @@ def fit_group(omega, H, stderr, v, engine="wls", stderr_im=None):
     v : float
         Velocity of the group. [m s-1]
     engine : {"wls", "lmfit"}
-        Closed form, or lmfit's :class:`~washfit.laws.fitmodels.HModel` (same numbers, plus a record).
+        Closed form, or lmfit's :class:`~washfit.laws.fitmodels.HModel` (same numbers, plus
+        a record).
     stderr_im : array_like, optional
         Standard error of the imaginary parts when it differs from `stderr` (which then applies to
         the real parts): the runs' random effects add different variances to the two. [N m-1]
@@ -610,7 +612,7 @@ def run_effects(h_runs, pooling="random_effects"):
 
 # ----------------------------------------------------------------------------- campaign laws
 def _slope_test(x, y, se, name, what, pooling="random_effects", dof=None):
-    """Line y = a + s x (pooled): slope, stderr, z, p, verdict. None-valued with reason if impossible."""
+    """Line y = a + s x (pooled): slope, stderr, z, p, verdict; None-valued with a reason if not."""
     x = np.asarray(x, float)
     if np.unique(np.round(x, 12)).size < 2 or x.size < 3:
         return {
@@ -830,9 +832,9 @@ def fit_chi(chi_runs, pooling="random_effects"):
     dict
         ``chi``, ``chi_stderr`` [1], ``redchi``, ``n_runs``, ``spread`` and ``spread_stderr``
         (the runs' standard deviation τ [1], None when weighted), ``heterogeneity`` (Cochran's Q,
-        p-value, I², τ²), ``phase`` (the check that arg χ = 0, :func:`washfit.laws.randeff.phase_check`),
-        ``velocity_test`` and ``wavenumber_test`` (slopes [s m-1] and [m] with significance), or
-        ``chi`` None with a reason.
+        p-value, I², τ²), ``phase`` (the check that arg χ = 0,
+        :func:`washfit.laws.randeff.phase_check`), ``velocity_test`` and ``wavenumber_test`` (slopes
+        [s m-1] and [m] with significance), or ``chi`` None with a reason.
     """
     if len(chi_runs) == 0:
         return {"chi": None, "reason": "no imposed_flat run with a finite chi and chi_stderr"}
@@ -968,7 +970,7 @@ def _identifiability(jac, names):
 
 
 def _global_effects(w, v, M, H, se, vals, names, is_g, chi, null, nfree, dof=None):
-    """The global fit's run-to-run effects, or {"values": None, "reason"} where they cannot be had."""
+    """The global fit's run-to-run effects, or {"values": None, "reason"} when there are none."""
     if nfree <= 0 or any(n in null for n in names):
         return {
             "values": None,
@@ -1010,9 +1012,9 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
         others at fixed v0), so no starting guess in the user's units is needed.
     pooling : {"random_effects", "weighted"}
         "random_effects": after the weighted lmfit fit, the runs' random effects on B0, C0 and P
-        (:func:`washfit.laws.randeff.global_random_effects`: τ² by REML, constants refitted, covariance
-        with the sand's spread in it, no Birge scale). "weighted": the lmfit fit, covariance times
-        the Birge scale.
+        (:func:`washfit.laws.randeff.global_random_effects`: τ² by REML, constants refitted,
+        covariance with the sand's spread in it, no Birge scale). "weighted": the lmfit fit,
+        covariance times the Birge scale.
 
     Returns
     -------
@@ -1371,7 +1373,7 @@ class CampaignFit:
 
     @property
     def record(self):
-        """The constants as the results layer's record (:class:`washfit.records.results.Constants`)."""
+        """The constants as the results layer's :class:`~washfit.records.results.Constants`."""
         return Constants.from_json(self.constants)
 
     def value(self, name):
@@ -1539,7 +1541,7 @@ def _tau2(effects):
 
 
 def _add_spreads(const, effects, chi, mu):
-    """Each constant's ``spread`` {value, stderr, unit}: the sand's run-to-run standard deviation."""
+    """The constants' ``spread`` {value, stderr, unit}: the sand's run-to-run standard deviation."""
     t2 = _tau2(effects)
     if t2 is not None:
         tcov = np.asarray(effects["tau2_covar"], float)

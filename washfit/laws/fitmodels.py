@@ -1,4 +1,4 @@
-"""lmfit models of the lift-force transfer functions (the model functions: :mod:`washfit.model.models`).
+"""lmfit models of the lift-force transfer functions (model functions: :mod:`washfit.model.models`).
 
 Each model fits the *flattened* form ``[real parts, imaginary parts]`` of a complex transfer
 function with real per-component weights ``1/stderr``: lmfit 1.3 does not apply complex weights

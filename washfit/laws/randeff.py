@@ -10,18 +10,18 @@ linearisation of a nonlinear mixed-effects model, Lindstrom & Bates' FO method)
 (c = C0 ⟨M⟩ P v/(v + v0)² carries both u_C0 and u_P), so the real part of run i gets the extra
 variance b_i² τ_B0² and the imaginary part (Im H_i)² τ_P² + (c_i ω_i)² τ_C0², independent of each
 other. A G run (G = b + i(c ω − P v/(χ ω))) gets the same with G's own parts. The three relative
-variances are estimated by REML over every run of the campaign (``washfit.stats.meta.variance_components``
-with the linearised model's Jacobian as the fixed-effect design), the constants refitted with
-weights 1/(s² + extra), and that repeated until τ² settles. The constants' covariance is then
-(Jᵀ V⁻¹ J)⁻¹: the sand's spread is in it, so no Birge scale is applied on top. With τ² = 0 every
-step reduces to the fixed-effect weighted fit.
+variances are estimated by REML over every run of the campaign
+(``washfit.stats.meta.variance_components`` with the linearised model's Jacobian as the fixed-effect
+design), the constants refitted with weights 1/(s² + extra), and that repeated until τ² settles. The
+constants' covariance is then (Jᵀ V⁻¹ J)⁻¹: the sand's spread is in it, so no Birge scale is applied
+on top. With τ² = 0 every step reduces to the fixed-effect weighted fit.
 
 A run's s is estimated by the lock-in from ν noise degrees of freedom (runs.csv's
 ``H_stderr_dof``, 2 per DFT bin of the residual density): given ν, its variance enters every step
 as s² ν/(ν − 2), the variance of the t_ν error it implies, and as s² ν/(ν − 4) in REML's τ²
-score, which centres it without sand (``washfit.stats.meta``'s module docstring: Welch 1951; Böhning et
-al. 2002). Taking s as exact would make E[Σ r²/s²] ≈ n ν/(ν − 2), 5 % high at
-ν = 40, and REML would read the excess as a spread of sand-free runs.
+score, which centres it without sand (``washfit.stats.meta``'s module docstring: Welch 1951; Böhning
+et al. 2002). Taking s as exact would make E[Σ r²/s²] ≈ n ν/(ν − 2), 5 % high at ν = 40, and REML
+would read the excess as a spread of sand-free runs.
 
 The spread of B0 is τ_B0 B0 (the sand's run-to-run standard deviation of B0), of C0 τ_C0 C0, of P
 τ_P P. χ and μ are measured run by run, so their spread is the τ of a random-effects pool of the
@@ -153,9 +153,9 @@ def global_random_effects(
     dict
         ``values`` (B0, C0, v0, P), ``covar`` (of `vary`, in that order), ``names``, ``gain``
         (dθ/dy, p × 2n: how each run's Re and Im move the constants), ``model_im`` (Im of the
-        model per run), ``tau2`` {B0, C0, P} relative variances [1] and ``tau2_covar`` (3×3, NaN rows at 0), ``chisqr``
-        (of the final weights), ``nfree``, and ``heterogeneity``: Cochran's Q (the fixed-effect
-        χ² at `start`), its degrees of freedom and p-value, and I².
+        model per run), ``tau2`` {B0, C0, P} relative variances [1] and ``tau2_covar`` (3×3, NaN
+        rows at 0), ``chisqr`` (of the final weights), ``nfree``, and ``heterogeneity``: Cochran's Q
+        (the fixed-effect χ² at `start`), its degrees of freedom and p-value, and I².
 
     Raises
     ------

@@ -9,9 +9,9 @@ with P = μ g ρ χ.  Across a campaign the empirical laws b = B0 v and
 c = C0 ⟨M⟩ P v / (v + v0)² give the campaign model :func:`H_law`.
 
 Model functions are plain numpy functions (complex output).  The lmfit models
-(:mod:`washfit.laws.fitmodels`) fit their *flattened* form (the ``_*_flat`` functions here), ``[real parts, imaginary parts]``, with real per-component weights
-``1/stderr``: lmfit 1.3 does not apply complex weights per component, so washfit never hands it
-complex data.
+(:mod:`washfit.laws.fitmodels`) fit their *flattened* form (the ``_*_flat`` functions here),
+``[real parts, imaginary parts]``, with real per-component weights ``1/stderr``: lmfit 1.3 does not
+apply complex weights per component, so washfit never hands it complex data.
 """
 
 from __future__ import annotations
@@ -278,8 +278,8 @@ def wls_H(omega, H, stderr, v, stderr_im=None):
         Plow velocity of the group. [m s-1]
     stderr_im : array_like, optional
         Standard error of the imaginary parts when it differs from the real parts' (`stderr`
-        then applies to the real parts only; the run-to-run random effects of ``washfit.laws.randeff``
-        add different variances to the two). [N m-1]
+        then applies to the real parts only; the run-to-run random effects of
+        ``washfit.laws.randeff`` add different variances to the two). [N m-1]
 
     Returns
     -------
@@ -335,7 +335,7 @@ def wls_H(omega, H, stderr, v, stderr_im=None):
     )
 
 
-# ------------------------------------------------------------------- flattened, for washfit.laws.fitmodels
+# ------------------------------------------------------------ flattened, for washfit.laws.fitmodels
 # Private but used by washfit.laws.fitmodels: lmfit records a model function by module and name in
 # every saved fit (fits/*.json: "washfit.model.models", "_H_law_flat"), so they stay here, named so.
 def _H_flat(omega, b, c, P, v):

@@ -265,7 +265,8 @@ def growth_rate(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     eps, bp, gp, chi = _scaled(plow_mass, velocity, B0, C0, v0, chi, mu, rho, g)
     k, eps, bp, gp, chi = np.broadcast_arrays(k, eps, bp, gp, chi)
     u1, u2, u3, inv_s = _t_terms(k, eps, bp, gp)
-    # (chi^2 N - D) / (alpha s)^2 = chi^2 u2^2 - (u2 - u3)^2 + (1 - chi)(2 chi u1/s - (1 + chi) u1^2),
+    # (chi^2 N - D) / (alpha s)^2
+    #   = chi^2 u2^2 - (u2 - u3)^2 + (1 - chi)(2 chi u1/s - (1 + chi) u1^2),
     # the first difference factored so that neither chi -> 1 (it is O(1 - chi)) nor chi -> 0
     # (O(chi^2), u1 being O(chi) too) is left to the rounding of O(1) terms.
     one_m_chi = 1.0 - chi
@@ -294,12 +295,13 @@ def growth_rate(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
 
 
 def instability_polynomial(plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
-    """Coefficients of E(q)/alpha^2 = a0 + a1 q - eps^2 q^2, whose sign is that of sigma(k = sqrt q).
+    """Coefficients of E(q)/alpha^2 = a0 + a1 q - eps^2 q^2, of the sign of sigma(k = sqrt q).
 
     Parameters
     ----------
     plow_mass, velocity, B0, C0, v0, chi, mu, rho : array_like
-        As in :func:`growth_rate`. [kg], [m s-1], [kg m-1 s-1], [m2 kg-1], [m s-1], [1], [1], [kg m-2]
+        As in :func:`growth_rate`. [kg], [m s-1], [kg m-1 s-1], [m2 kg-1], [m s-1], [1],
+        [1], [kg m-2]
     g : float, optional
         Gravity. [m s-2]
 
@@ -667,7 +669,8 @@ def critical_velocity(
     shape = np.broadcast(m, *c).shape
     m = np.broadcast_to(m, shape)
     c = [np.broadcast_to(x, shape) for x in c]
-    # Validate once (also raises for v + v0 = 0 anywhere on the grid, which cannot occur for v0 >= 0).
+    # Validate once (also raises for v + v0 = 0 anywhere on the grid, which cannot occur for
+    # v0 >= 0).
     _scaled(m, dom.velocity[0], *c)
     q1, q2 = dom.wavenumber[0] ** 2, dom.wavenumber[1] ** 2
 

@@ -1,10 +1,10 @@
-"""Scans as a free-run dataset, for :func:`washfit.free.freeplow.analyze_free_run` (the Python path).
+"""Scans as a free-run dataset for :func:`washfit.free.freeplow.analyze_free_run` (the Python path).
 
 :func:`read_profile` reads one table (any layout :mod:`washfit.profiles.reader` reads) in metres;
 :func:`read_profile_scans` turns one file per lap into a dataset that
-:func:`washfit.free.freeplow.analyze_free_run` accepts (dim ``sample``, coords ``x`` [m] and ``lap``,
-variable ``bed_behind`` [m], attrs ``scene``, ``track_length``). Laps come from the caller or the
-file names (the rule of :mod:`washfit.profiles.naming`): never renumbered.
+:func:`washfit.free.freeplow.analyze_free_run` accepts (dim ``sample``, coords ``x`` [m] and
+``lap``, variable ``bed_behind`` [m], attrs ``scene``, ``track_length``). Laps come from the caller
+or the file names (the rule of :mod:`washfit.profiles.naming`): never renumbered.
 """
 
 from __future__ import annotations
@@ -108,7 +108,9 @@ def read_profile_scans(
     scene="free_flat",
     **attrs,
 ):
-    """Read one profile scan per lap into a dataset for :func:`washfit.free.freeplow.analyze_free_run`.
+    """Read one profile scan per lap into a dataset, as a free run's for ``analyze_free_run``.
+
+    The dataset is what :func:`washfit.free.freeplow.analyze_free_run` takes.
 
     Parameters
     ----------

@@ -77,8 +77,8 @@ def scan_lines(path, position_unit=None, height_unit=None, track_length=None):
     lines = [
         f"lab profile scan {path.name}  (analyse scans with: washfit profiles INPUT... --out OUT)",
         (
-            f"  table    {t.position.size} rows from line {t.first_data_line}, {t.n_columns} columns, "
-            f"{t.delimiter}-separated, decimal '{t.decimal}'"
+            f"  table    {t.position.size} rows from line {t.first_data_line}, {t.n_columns} "
+            f"columns, {t.delimiter}-separated, decimal '{t.decimal}'"
         ),
         f"  header   {head}; units: position {units[0]}, height {units[1]}",
         (
@@ -104,12 +104,13 @@ def scan_lines(path, position_unit=None, height_unit=None, track_length=None):
         return lines
     return lines + [
         (
-            f"  track    L = {r['track_length']:.6g} m (positions in {r['position_unit']}), coverage "
-            f"{r['coverage']:.1%}"
+            f"  track    L = {r['track_length']:.6g} m (positions in {r['position_unit']}), "
+            f"coverage {r['coverage']:.1%}"
         ),
         (
-            f"  modes    dominant j = {r['dominant_mode']} (λ = {r['dominant_wavelength']:.4g} m, |A| = "
-            f"{r['dominant_amplitude']:.4g} m), band rms {r['band_rms']:.4g} m, second j = {r['second_mode']}"
+            f"  modes    dominant j = {r['dominant_mode']} (λ = {r['dominant_wavelength']:.4g} m, "
+            f"|A| = {r['dominant_amplitude']:.4g} m), band rms {r['band_rms']:.4g} m, second j = "
+            f"{r['second_mode']}"
         ),
         f"  status   {r['status']}" + (f": {r['reason']}" if r["reason"] else ""),
     ]

@@ -217,7 +217,8 @@ def _classify(p, disc, pattern, root, stems):
                     series,
                     None,
                     refused=(
-                        f"a spreadsheet ({p.suffix}) is not read: export it as CSV or TXT (position, height)"
+                        f"a spreadsheet ({p.suffix}) is not read: export it as CSV or TXT "
+                        "(position, height)"
                     ),
                 )
             )

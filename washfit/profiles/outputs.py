@@ -1,10 +1,11 @@
-"""The files ``washfit profiles`` writes, through the results layer (:mod:`washfit.records.results`).
+"""The files ``washfit profiles`` writes, through the results layer, :mod:`washfit.records.results`.
 
-scans.csv and series.csv (:func:`washfit.records.results.scans_table`, :func:`~washfit.records.results.series_table`),
-profiles.json (:class:`washfit.records.results.ProfilesSummary`), profiles_spectra.json
-(:class:`washfit.records.results.ProfileSpectra`). Every file is written atomically. Units are SI, as
-listed in :data:`washfit.records.results.SCAN_UNITS` and :data:`~washfit.records.results.SERIES_UNITS` (also in
-profiles.json under ``units``).
+scans.csv and series.csv (:func:`washfit.records.results.scans_table`,
+:func:`~washfit.records.results.series_table`), profiles.json
+(:class:`washfit.records.results.ProfilesSummary`), profiles_spectra.json
+(:class:`washfit.records.results.ProfileSpectra`). Every file is written atomically. Units are SI,
+as listed in :data:`washfit.records.results.SCAN_UNITS` and
+:data:`~washfit.records.results.SERIES_UNITS` (also in profiles.json under ``units``).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """The scans of one experiment (a series), from first to last lap: growth, wavelength, fixed modes.
 
 Lap numbers are used as given: σ is per lap, the slope of ln(amplitude) against the lap number
-(:func:`washfit.free.freeplow.fit_growth` with nothing skipped: a scan is the bed after that lap, not
-a shaped bed the plow was released on). Two estimates:
+(:func:`washfit.free.freeplow.fit_growth` with nothing skipped: a scan is the bed after that lap,
+not a shaped bed the plow was released on). Two estimates:
 
 - ``sigma_band`` from each scan's band rms (every scan in its own spectrum, over the band),
   less the noise floor's expected share n s² of the band's power (n modes, s the scan's floor,
@@ -61,8 +61,10 @@ NEIGHBOURS = 4
 
 #: Flags of a series and what they mean.
 SERIES_FLAGS = {
-    "growth_likely_saturated": f"the band rms grew over more than {SATURATION_LAPS} laps: growth has "
-    "likely saturated, sigma is a lower bound of the linear growth rate",
+    "growth_likely_saturated": (
+        f"the band rms grew over more than {SATURATION_LAPS} laps: growth has likely saturated, "
+        "sigma is a lower bound of the linear growth rate"
+    ),
     "dominant_mode_fixed": "the last scan's dominant mode is a fixed mode (track unevenness)",
     "dominant_mode_changed": "the first and last scans have different dominant modes",
     "first_scan_at_noise_floor": "the dominant mode is within 3 noise floors in the first scan: "

@@ -1,1 +1,1 @@
-"""Typed records: the data schema and scene registry, the output files' records, open_results, the data dictionary."""
+"""Typed records: data schema, scene registry, output records, open_results, data dictionary."""

@@ -301,7 +301,10 @@ def sync_readme(path, write=False):
 
 
 def main(argv=None):
-    """``python -m washfit.records.datadict [--write README.md]``: print the tables or update the README."""
+    """``python -m washfit.records.datadict``: print the tables, or update the README with them.
+
+    ``--write README.md`` updates the README.
+    """
     p = argparse.ArgumentParser(
         prog="python -m washfit.records.datadict", description=__doc__.splitlines()[0]
     )

@@ -398,7 +398,8 @@ class Estimate:
     profile_interval : dict or None
         v0 only: the profile-likelihood interval. [m s⁻¹]
     spread : Spread or None
-        The sand's run-to-run standard deviation (χ, μ, B0, C0, P with random-effects pooling). [unit]
+        The sand's run-to-run standard deviation (χ, μ, B0, C0, P with random-effects
+        pooling). [unit]
     """
 
     value: float | None
@@ -521,7 +522,7 @@ class Correlation:
 
 @dataclass
 class Constants(_Record):
-    """constants.json: the campaign's constants and how they were fitted (:func:`washfit.laws.fit.fit_campaign`).
+    """constants.json: the campaign's constants and how ``laws.fit.fit_campaign`` fitted them.
 
     Attributes
     ----------
@@ -663,7 +664,7 @@ class Constants(_Record):
 
 @dataclass
 class StabilityReport(_Record):
-    """stability.json: critical velocities and fastest modes (:func:`washfit.model.stability.stability_report`).
+    """stability.json: critical velocities and fastest modes (``model.stability.stability_report``).
 
     Attributes
     ----------
@@ -1144,7 +1145,7 @@ class ProfilesSummary(_Record):
 
 @dataclass
 class ProfileSpectra(_Record):
-    """profiles_spectra.json: per series its first and last profile and mode spectrum (the report's).
+    """profiles_spectra.json: each series' first and last profile and their spectra (the report's).
 
     Attributes
     ----------

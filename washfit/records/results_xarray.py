@@ -2,9 +2,9 @@
 
 ``runs`` is an xarray Dataset indexed by ``run_id`` with CF-style ``units`` and ``long_name`` on
 every variable (from the data dictionary, ``data_schema/columns.json``); the constants, stability
-and summary are the results layer's records (:mod:`washfit.records.results`). The same Dataset is written
-as ``runs.nc`` beside runs.csv by ``washfit analyze`` (:func:`write_runs_nc`), so it also opens
-with ``xarray.open_dataset`` alone.
+and summary are the results layer's records (:mod:`washfit.records.results`). The same Dataset is
+written as ``runs.nc`` beside runs.csv by ``washfit analyze`` (:func:`write_runs_nc`), so it also
+opens with ``xarray.open_dataset`` alone.
 """
 
 from __future__ import annotations

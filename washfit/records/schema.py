@@ -346,7 +346,8 @@ def _lookup(name):
     found = _registry(str(scene_registry_path()))
     if name not in found:
         raise KeyError(
-            f"unknown scene {name!r}: the scene registry {scene_registry_path()} has {', '.join(found)}"
+            f"unknown scene {name!r}: the scene registry {scene_registry_path()} has "
+            f"{', '.join(found)}"
         )
     return found[name]
 
@@ -608,7 +609,8 @@ def _nonfinite_problems(props, noun):
         ):
             unit = spec[key].get("x-unit")
             out.append(
-                f"{noun} '{key}': expected a finite number{f' [{unit}]' if unit else ''}, found {value!r}"
+                f"{noun} '{key}': expected a finite number{f' [{unit}]' if unit else ''}, found "
+                f"{value!r}"
             )
     return out
 
@@ -676,7 +678,8 @@ def _header_problems(registry, name, props, need_error_level, need_timing):
         need_error_level = bool(spec and spec["needs_error_level"])
     if need_error_level and "error_level" not in props:
         out.append(
-            f"channel '{name}' property 'error_level': expected present (a telemeter's no-reading voltage), found missing"
+            f"channel '{name}' property 'error_level': expected present (a telemeter's no-reading "
+            "voltage), found missing"
         )
     if need_timing:
         for key in ("wf_increment", "wf_start_offset"):
@@ -727,15 +730,16 @@ def _array_problems(ds):
             pass  # reported by the schema (dtype)
         elif not np.all(np.isfinite(t)):
             out.append(
-                f"coordinate 'time': expected finite values, found {int(np.sum(~np.isfinite(t)))} non-finite"
+                f"coordinate 'time': expected finite values, found {int(np.sum(~np.isfinite(t)))} "
+                "non-finite"
             )
         else:
             dt = np.diff(t)
             if np.any(dt <= 0):
                 i = int(np.argmax(dt <= 0))
                 out.append(
-                    f"coordinate 'time': expected strictly increasing, found t[{i + 1}] = {float(t[i + 1])!r} "
-                    f"after t[{i}] = {float(t[i])!r}"
+                    f"coordinate 'time': expected strictly increasing, found t[{i + 1}] = "
+                    f"{float(t[i + 1])!r} after t[{i}] = {float(t[i])!r}"
                 )
             else:
                 step = (t[-1] - t[0]) / (t.size - 1)
@@ -753,14 +757,16 @@ def _array_problems(ds):
                     and abs(1.0 / step - rate) > 1e-6 * rate
                 ):
                     out.append(
-                        f"attr 'sample_rate': expected 1 / time step = {1.0 / step!r} Hz, found {rate!r}"
+                        f"attr 'sample_rate': expected 1 / time step = {1.0 / step!r} Hz, found "
+                        f"{rate!r}"
                     )
     if "x" in ds.coords and np.issubdtype(ds["x"].dtype, np.floating):
         x = np.asarray(ds["x"].values)
         length = _plain(ds.attrs.get("track_length"))
         if not np.all(np.isfinite(x)):
             out.append(
-                f"coordinate 'x': expected finite values, found {int(np.sum(~np.isfinite(x)))} non-finite"
+                f"coordinate 'x': expected finite values, found {int(np.sum(~np.isfinite(x)))} "
+                "non-finite"
             )
         elif (
             isinstance(length, (int, float))
@@ -779,13 +785,15 @@ def _array_problems(ds):
         if lap.min() < 0 or np.any((d != 0) & (d != 1)):
             out.append(
                 "coordinate 'lap': expected 0, 1, 2, ... counting up by one at each lap pulse, "
-                f"found values from {int(lap.min())} to {int(lap.max())} with steps {sorted(set(d.tolist()))[:5]}"
+                f"found values from {int(lap.min())} to {int(lap.max())} with steps "
+                f"{sorted(set(d.tolist()))[:5]}"
             )
     for name in ds.data_vars:
         values = ds[name].values
         if np.issubdtype(values.dtype, np.floating) and np.any(np.isinf(values)):
             out.append(
-                f"variable '{name}': expected finite values or NaN, found {int(np.sum(np.isinf(values)))} infinite"
+                f"variable '{name}': expected finite values or NaN, found "
+                f"{int(np.sum(np.isinf(values)))} infinite"
             )
     for key, kind in (("calibrations", dict), ("qc_flags", list)):
         text = ds.attrs.get(key)
@@ -794,7 +802,8 @@ def _array_problems(ds):
                 value = json.loads(text)
             except ValueError as exc:
                 out.append(
-                    f"attr '{key}': expected a JSON {kind.__name__} string, found unparsable text ({exc})"
+                    f"attr '{key}': expected a JSON {kind.__name__} string, found unparsable text "
+                    f"({exc})"
                 )
                 continue
             if not isinstance(value, kind):

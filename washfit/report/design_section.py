@@ -98,8 +98,8 @@ def _next_table(rows, note, plow_mass):
         cols,
         out,
         note=note + f"; the first {N_RUNS[0]} runs are the first of the {N_RUNS[-1]}, which come "
-        "in the order that buys most first; `washfit design OUT_DIR --target NAME --runs N --out NEXT.toml` "
-        "writes such runs as a campaign config",
+        "in the order that buys most first; `washfit design OUT_DIR --target NAME --runs N --out "
+        "NEXT.toml` writes such runs as a campaign config",
         row_class=cls,
     )
 

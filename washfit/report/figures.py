@@ -217,12 +217,12 @@ def plot_chi(results):
         zoomed = [_chi_zoom(ax, x, chi, err, series, ref, chi_err) for ax, x, series in zooms]
         for ax in axes:
             legend_below(fig, ax, ncol=3)
+    fitted = " = " + format_value(chi_fit, chi_err) if chi_fit is not None else " (not determined)"
     caption = (
-        f"Imprint ratio χ = h_n/y of {len(chi)} imposed_flat runs against the wavenumber k "
-        f"(b) and the velocity v (c); error bars are 1σ. Solid line: the campaign's χ"
-        f"{' = ' + format_value(chi_fit, chi_err) if chi_fit is not None else ' (not determined)'}; "
-        f"dashed and shaded: the paper's 0.9 ± 0.05. The paper finds χ independent of k "
-        f"and v.{_bar_size(err, zoomed and all(zoomed))}"
+        f"Imprint ratio χ = h_n/y of {len(chi)} imposed_flat runs against the wavenumber k (b) and "
+        f"the velocity v (c); error bars are 1σ. Solid line: the campaign's χ{fitted}; "
+        "dashed and shaded: the paper's 0.9 ± 0.05. The paper finds χ independent of k and "
+        f"v.{_bar_size(err, zoomed and all(zoomed))}"
         + (
             f" Shaded orange: where one run's χ is expected, ± {one_run:.2g} = √(spread² + "
             f"stderr²), with the sand's run-to-run spread {spread:.2g} (random effects, "
@@ -546,9 +546,10 @@ def plot_omega_c(results):
         legend_below(fig, ax, ncol=2)
     line = (
         (
-            f"lines: ω_c = (v + v0)/(C0⟨M⟩)^1/2 with the campaign's v0 = {format_value(v0, v0_err)} m s-1 and "
-            f"C0 = {format_value(C0, constant_stderr(res.constants, 'C0'))} m2 kg-1; they cross ω_c = 0 at "
-            f"v = −v0 (paper: v0 = 0.10 ± 0.01 m s-1)"
+            "lines: ω_c = (v + v0)/(C0⟨M⟩)^1/2 with the campaign's v0 = "
+            f"{format_value(v0, v0_err)} m s-1 and C0 = "
+            f"{format_value(C0, constant_stderr(res.constants, 'C0'))} m2 kg-1; they cross ω_c = 0 "
+            "at v = −v0 (paper: v0 = 0.10 ± 0.01 m s-1)"
         )
         if C0 and v0 is not None
         else "no line: v0 or C0 not determined by the campaign"
@@ -843,7 +844,10 @@ def plot_growth_series(results, max_runs=8):
             if n.size == 0 or n.size != a.size:
                 continue
             color = COLORS[i % 10]
-            lab = f"{r['run_id']}: σ = {format_value(to_float(r['sigma']), to_float(r['sigma_stderr']))}"
+            lab = (
+                f"{r['run_id']}: σ = "
+                f"{format_value(to_float(r['sigma']), to_float(r['sigma_stderr']))}"
+            )
             ax.plot(n, a * 1e3, "o", ms=3, mfc="none", color=color)
             lo, hi = to_float(r.get("growth_window_first")), to_float(r.get("growth_window_last"))
             w = (n >= lo - 1e-9) & (n <= hi + 1e-9) & np.isfinite(a) & (a > 0)
@@ -857,11 +861,11 @@ def plot_growth_series(results, max_runs=8):
         ax.set_ylabel("ripple amplitude |h_n| [mm]")
         legend_below(fig, ax, ncol=2)
     caption = (
-        f"Reproduces the paper's Fig. 8. The shaped mode's amplitude per rotation for "
-        f"{len(rows)} free_growth runs (symbols: every two-lap window; lines: the exponential "
-        f"e^(σ n) over the run's linear window, found from the data by washfit.free.growth's test of "
-        f"departure from one exponential, |z| <= {growth.WINDOW_Z:g}; the paper fits the first ten "
-        f"rotations because growth saturates later)."
+        f"Reproduces the paper's Fig. 8. The shaped mode's amplitude per rotation for {len(rows)} "
+        "free_growth runs (symbols: every two-lap window; lines: the exponential e^(σ n) over the "
+        "run's linear window, found from the data by washfit.free.growth's test of departure from "
+        f"one exponential, |z| <= {growth.WINDOW_Z:g}; the paper fits the first ten rotations "
+        "because growth saturates later)."
     )
     return FigureResult(key, title, fig, caption)
 
@@ -952,8 +956,8 @@ def plot_sigma(results, plow_mass=None, velocities=None):
     """Fig. 9 (the paper's Fig. 9): growth rate σ against λ for several v, predicted (lines with
     their 1σ band from the constants' covariance) and measured (points).
 
-    The curves come from :mod:`washfit.model.stability` with the campaign's constants; the points are
-    the ``free_growth`` runs' σ at their shaped wavelength.
+    The curves come from :mod:`washfit.model.stability` with the campaign's constants; the points
+    are the ``free_growth`` runs' σ at their shaped wavelength.
 
     Parameters
     ----------
@@ -1248,8 +1252,8 @@ def plot_critical_velocity(results):
                     label=f"$v_c \\propto m^{{{expo:.3g}}}$ (± {expo_err:.2g})",
                 )
                 law = (
-                    f"Line: the power law v_c = {pre:.3g}·m^{format_value(expo, expo_err)} fitted over m "
-                    f"from {lo:.3g} to {hi:.3g} kg (the paper: exponent 0.35). "
+                    f"Line: the power law v_c = {pre:.3g}·m^{format_value(expo, expo_err)} fitted "
+                    f"over m from {lo:.3g} to {hi:.3g} kg (the paper: exponent 0.35). "
                 )
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -1338,7 +1342,7 @@ def _rng(r):
 
 
 def _k_theory(res, m, v):
-    """k_th per free_flat run: a column of runs.csv, else washfit.model.stability's best track mode."""
+    """k_th per free_flat run: a column of runs.csv, else the best track mode of model.stability."""
     rows = res.runs
     for col in ("k_th", "k_star_track", "k_star"):
         if col in rows.columns and np.any(np.isfinite(column(rows, col))):
@@ -1432,10 +1436,10 @@ def plot_k_comparison(results):
     nrun = int(fin.sum())
     caption = (
         f"Dominant wavenumber k_exp of {nrun} free_flat run{'s' if nrun != 1 else ''} whose bed "
-        f"grew, against "
-        f"the predicted fastest-growing track mode k_th (k = 2πj/L, L = {L:.3g} m) at the run's m "
-        f"and v. Line: k_exp = k_th. Measured minus predicted: {np.mean(dk):+.1f} track modes on "
-        f"average (RMS {math.sqrt(np.mean(dk**2)):.1f}; one mode is 2π/L = {2 * np.pi / L:.3g} m-1)."
+        f"grew, against the predicted fastest-growing track mode k_th (k = 2πj/L, L = {L:.3g} m) "
+        f"at the run's m and v. Line: k_exp = k_th. Measured minus predicted: {np.mean(dk):+.1f} "
+        f"track modes on average (RMS {math.sqrt(np.mean(dk**2)):.1f}; one mode is 2π/L = "
+        f"{2 * np.pi / L:.3g} m-1)."
     )
     return FigureResult(key, title, fig, caption)
 

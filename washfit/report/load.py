@@ -1,4 +1,4 @@
-"""A campaign's results for the report: the records of :mod:`washfit.records.results` and the tables.
+"""A campaign's results for the report: the records of :mod:`washfit.records.results`, the tables.
 
 ``washfit analyze`` hands the report its records from memory (:class:`Results` built by the
 runner); ``washfit report`` reads them from disk with :func:`load_results`, through the same

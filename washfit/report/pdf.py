@@ -394,7 +394,10 @@ def _title_lines(res, sections, figures, page_of):
     if counts:
         out.append(
             (
-                f"Runs: {counts['ok']} ok, {counts['warn']} with warnings, {counts['failed']} failed",
+                (
+                    f"Runs: {counts['ok']} ok, {counts['warn']} with warnings, {counts['failed']} "
+                    "failed"
+                ),
                 "p",
             )
         )

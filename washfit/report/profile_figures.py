@@ -94,12 +94,13 @@ def plot_series(name, record, band, row=None):
     cap = (
         f"Top: the bed after lap {first['lap']} and after lap {last['lap']} ({first['file']}, "
         f"{last['file']}). Bottom: their track modes (open circles: each scan's dominant mode; "
-        f"shaded: the band {band[0]:g}–{band[1]:g} m⁻¹; dotted: fixed modes, i.e. track unevenness)."
+        f"shaded: the band {band[0]:g}–{band[1]:g} m⁻¹; dotted: fixed modes, i.e. track "
+        "unevenness)."
     )
     if row is not None and np.isfinite(row.get("sigma_mode", np.nan)):
         cap += (
-            f" σ per lap: {row['sigma_mode']:.4g} ± {row['sigma_mode_stderr']:.2g} (dominant mode), "
-            f"{row['sigma_band']:.4g} ± {row['sigma_band_stderr']:.2g} (band rms)."
+            f" σ per lap: {row['sigma_mode']:.4g} ± {row['sigma_mode_stderr']:.2g} (dominant "
+            f"mode), {row['sigma_band']:.4g} ± {row['sigma_band_stderr']:.2g} (band rms)."
         )
     return FigureResult(key=_key(name), title=title, figure=fig, caption=cap)
 
@@ -195,8 +196,8 @@ def plot_sigma_against(series, x="velocity"):
         legend_below(fig, [ax], ncol=3)
     cap = (
         "Growth rate per lap of each series, from its first to its last scan: filled, from the "
-        "dominant mode's amplitude; open, from the band rms (drawn slightly to the right). Error bars: "
-        "one standard error from the scans' noise floors. Triangles: scans far enough apart "
+        "dominant mode's amplitude; open, from the band rms (drawn slightly to the right). Error "
+        "bars: one standard error from the scans' noise floors. Triangles: scans far enough apart "
         "that growth has likely saturated, so σ is a lower bound of the linear growth rate."
     )
     return FigureResult(key=key, title=title, figure=fig, caption=cap)

@@ -226,8 +226,8 @@ def profiles_sections(res):
         "Provenance",
         lines=[
             (
-                f"washfit {s.washfit_version or washfit.__version__}; inputs: {', '.join(s.inputs)}; "
-                f"manifests: {', '.join(s.manifests) or 'none'}."
+                f"washfit {s.washfit_version or washfit.__version__}; inputs: "
+                f"{', '.join(s.inputs)}; manifests: {', '.join(s.manifests) or 'none'}."
             ),
             "Settings: " + ", ".join(f"{k} = {v}" for k, v in sorted(s.settings.items())) + ".",
         ],

@@ -449,8 +449,8 @@ def constants_section(res):
             "Constants: campaign against the paper",
             ["name", "symbol", "campaign (±1σ)", "unit", "paper", "deviation", "note"],
             rows,
-            note="Deviation: (campaign − paper) in units of the combined 1σ where the paper gives an "
-            "uncertainty, else in percent. Rows more than 3σ off are highlighted.",
+            note="Deviation: (campaign − paper) in units of the combined 1σ where the paper gives "
+            "an uncertainty, else in percent. Rows more than 3σ off are highlighted.",
             row_class=cls,
         )
     )
@@ -564,11 +564,15 @@ def stability_section(res):
     pl = st.power_law
     if isinstance(pl, dict) and pl:
         if pl.get("exponent") is not None:
+            exponent = format_value(
+                to_float(pl.get("exponent")), to_float(pl.get("exponent_stderr"))
+            )
             sec.lines.append(
-                f"Power law v_c ∝ m^e: e = {format_value(to_float(pl.get('exponent')), to_float(pl.get('exponent_stderr')))}"
-                f" for m = {_range(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
+                f"Power law v_c ∝ m^e: e = {exponent} "
+                f"for m = {_range(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
                 + (
-                    f" With the extrapolated masses: e = {_s(pl.get('exponent_with_extrapolated'), 3)}."
+                    " With the extrapolated masses: e = "
+                    f"{_s(pl.get('exponent_with_extrapolated'), 3)}."
                     if pl.get("exponent_with_extrapolated") is not None
                     else ""
                 )
@@ -764,8 +768,9 @@ def quality_section(res):
             ["run", "scene", "status", "SNR", "periods", "flags", "residual z"],
             rows,
             row_class=cls,
-            note="Residual z: H runs, RMS per component of (H − group fit)/stderr; G runs, the G check's z. "
-            "about 1 is expected; much larger means the run disagrees with its group's fit.",
+            note="Residual z: H runs, RMS per component of (H − group fit)/stderr; G runs, the G "
+            "check's z. about 1 is expected; much larger means the run disagrees with its group's "
+            "fit.",
         )
     )
     g = res.groups
@@ -905,7 +910,8 @@ def key_results(res):
     pl = st.power_law if st is not None else {}
     if pl.get("exponent") is not None:
         out.append(
-            f"Critical velocity v_c ∝ m^({format_value(to_float(pl['exponent']), to_float(pl.get('exponent_stderr')))}) "
+            "Critical velocity v_c ∝ "
+            f"m^({format_value(to_float(pl['exponent']), to_float(pl.get('exponent_stderr')))}) "
             f"for m = {_range(pl.get('mass_range'))} kg (paper: exponent 0.35 for 0.1–2 kg)."
         )
     ents = [
@@ -960,8 +966,8 @@ def build_sections(res):
             "Lab profile scans",
             lines=[
                 (
-                    "The scans listed in the campaign folder's scan manifest, analysed as washfit profiles "
-                    "does (scans.csv, series.csv, profiles.json)."
+                    "The scans listed in the campaign folder's scan manifest, analysed as washfit "
+                    "profiles does (scans.csv, series.csv, profiles.json)."
                 )
             ]
             + sec.lines,

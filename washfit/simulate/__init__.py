@@ -98,7 +98,7 @@ def _track(cfg, seed):
 
 
 def run_properties(spec, cfg, seed):
-    """The run properties of `spec` as the rig writes them (data_schema/ACQUISITION.md), plus extras.
+    """The run properties of `spec` as the rig writes them (data_schema/ACQUISITION.md), and extras.
 
     Parameters
     ----------

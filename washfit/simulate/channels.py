@@ -108,10 +108,10 @@ def _physical(record, scene, rig, run_id, velocity):
             arm = (
                 i,
                 (
-                    f"run {run_id}: the free plow's tip height reached {record.plow_height[i]:+.3g} m, "
-                    f"beyond the arm_length {rig.arm_length} m, at t = {record.time[i]:.4g} s"
-                    f"{_lap(record, i, velocity, rig.track_length)}: the ripple outgrew the arm (and "
-                    f"the linear model long before)"
+                    f"run {run_id}: the free plow's tip height reached "
+                    f"{record.plow_height[i]:+.3g} m, beyond the arm_length {rig.arm_length} m, at "
+                    f"t = {record.time[i]:.4g} s{_lap(record, i, velocity, rig.track_length)}: the "
+                    "ripple outgrew the arm (and the linear model long before)"
                 ),
             )
             ratio = np.clip(ratio, -1.0, 1.0)  # no NaN angle; the run is refused or stopped below

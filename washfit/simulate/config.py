@@ -3,10 +3,10 @@
 A campaign config has the sections ``[campaign]`` (name, seed), ``[truth]`` (the constants),
 ``[rig]`` (geometry, calibrations), ``[sensors]`` (each effect's parameter; 0 switches it off),
 ``[defaults]`` (sample rate, format, record lengths), ``[sand_variation]`` (the sand's run-to-run
-standard deviations, :class:`SandVariation`; absent or 0 = every run sees the truth) and any number of ``[[group]]`` (a family of
-runs sharing scene, velocity and mass, expanded into one run per frequency or track mode) and
-``[[run]]`` (one run, every field explicit). See ``synthetic_data/example_campaign.toml``.
-Errors name the file and the field (``ConfigError``).
+standard deviations, :class:`SandVariation`; absent or 0 = every run sees the truth) and any number
+of ``[[group]]`` (a family of runs sharing scene, velocity and mass, expanded into one run per
+frequency or track mode) and ``[[run]]`` (one run, every field explicit). See
+``synthetic_data/example_campaign.toml``. Errors name the file and the field (``ConfigError``).
 
 ``[[group]]`` fields: ``scene``; ``velocity`` [m s-1]; ``plowed_mass`` [kg] (stage scenes) or
 ``plow_mass`` [kg] (free scenes, <M> = m / mu); the frequencies as one of ``omega_over_omega_c``
@@ -679,7 +679,8 @@ def _explicit_run(r, i, const, rig, defaults, src):
         d.setdefault("saturation_amplitude", defaults["saturation_amplitude"])
         if _num(d, "saturation_amplitude", where, positive=False) < 0:
             raise ConfigError(
-                f"{where}: field 'saturation_amplitude' must be >= 0, got {d['saturation_amplitude']!r}"
+                f"{where}: field 'saturation_amplitude' must be >= 0, got "
+                f"{d['saturation_amplitude']!r}"
             )
         d["internal_rate"] = _free_step(
             f"{where} ({d['run_id']})",

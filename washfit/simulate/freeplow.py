@@ -33,8 +33,8 @@ default) is the linear model, to the bit.
 Step check (:func:`lap_gain_error`): the discretisation error of a mode's per-lap gain is
 ln|H_d(e^{i omega dt})| - ln|F(i omega)| exactly (H_d the discrete filter, F the ODE's response);
 for foh it is close to -(omega dt)^2 / 12 while omega dt is small, and foh never adds growth
-(the error is <= 0 up to the grid's Nyquist). The config refuses a free run whose error exceeds :data:`STEP_TOLERANCE` per lap on the
-modes it is analysed at (see ``washfit.simulate.config``).
+(the error is <= 0 up to the grid's Nyquist). The config refuses a free run whose error exceeds
+:data:`STEP_TOLERANCE` per lap on the modes it is analysed at (see ``washfit.simulate.config``).
 """
 
 from __future__ import annotations

@@ -20,10 +20,10 @@ import numpy as np
 from washfit.core.docs import fill_doc
 from washfit.core.glossary import G as GRAVITY
 
-# Deliberately no import of washfit.model.models (H, G, the laws) or washfit.model.stability (sigma, track
-# modes): these functions are the truth the analysis is tested against, so they are written
-# again, from the equations, on their own (if they called the analysis code, a bug there would be
-# in the truth too and every test comparing the two would pass).
+# Deliberately no import of washfit.model.models (H, G, the laws) or washfit.model.stability (sigma,
+# track modes): these functions are the truth the analysis is tested against, so they are written
+# again, from the equations, on their own (if they called the analysis code, a bug there would be in
+# the truth too and every test comparing the two would pass).
 
 __all__ = [
     "PAPER_CONSTANTS",
@@ -210,8 +210,8 @@ def sigma_paper(k, plow_mass, velocity, const=PAPER_CONSTANTS):
 
     Written as ln|chi N(i v k)| - ln|D(i v k)| with complex polynomials: the same number as
     eq. growth (identical algebra), without forming k^6. At k -> 0 both terms tend to ln(chi Q);
-    this truth function is meant for k >= 1 m-1 (``washfit.model.stability`` owns the cancellation-free
-    version).
+    this truth function is meant for k >= 1 m-1 (``washfit.model.stability`` owns the
+    cancellation-free version).
 
     Parameters
     ----------

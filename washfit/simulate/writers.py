@@ -1,4 +1,4 @@
-"""Write a simulated run in the rig's own formats (data_schema/ACQUISITION.md): TDMS, or CSV + JSON sidecar.
+"""Write a simulated run in the rig's formats (data_schema/ACQUISITION.md): TDMS, or CSV + JSON.
 
 Deterministic: no wall-clock time goes into a file (no TDMS timestamps, no "created" field),
 properties are written in a fixed order, and every write is atomic (``washfit.core.atomic``).

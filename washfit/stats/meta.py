@@ -113,7 +113,8 @@ class Pooled:
         Its standard error from the restricted likelihood's information (NaN at τ² = 0, where the
         estimate sits on the boundary; see ``tau_interval``). [unit of y squared]
     tau_interval : tuple of float
-        68 % Q-profile interval of τ (Viechtbauer 2007): exact under the model, also at τ = 0. [unit of y]
+        68 % Q-profile interval of τ (Viechtbauer 2007): exact under the model, also at τ =
+        0. [unit of y]
     Q, df, p_value, I2 : float
         Cochran's Q, k − p, P(χ²_df > Q), and I². [1]
     hk_factor : float
@@ -156,7 +157,7 @@ class Pooled:
         return self.tau2_stderr / (2 * self.tau) if self.tau2 > 0 else float("nan")
 
     def heterogeneity(self):
-        """The heterogeneity record {Q, df, p_value, I2, tau2, tau, method, within_dof} (JSON-ready)."""
+        """Heterogeneity record, JSON-ready: Q, df, p_value, I2, tau2, tau, method, within_dof."""
         return {
             "Q": float(self.Q),
             "df": int(self.df),
@@ -344,7 +345,7 @@ def tau2_dl(y, se, X=None, dof=None):
 
 
 def _root_q(y, v, X, target):
-    """τ² >= 0 where the generalised Q equals `target` (0 when Q(0) <= target), by Brent on log τ²."""
+    """τ² >= 0 where the generalised Q equals `target` (0 if Q(0) <= target), by Brent on log τ²."""
     if _q_gen(y, v, X, 0.0) <= target:
         return 0.0
     scale = float(np.median(v))
@@ -399,7 +400,8 @@ def variance_components(y, se, X=None, A=None, start=None, tol=1e-10, dof=None):
     X : array_like, shape (n, p), optional
         Fixed-effect design (default: a common mean).
     A : array_like, shape (n, m), optional
-        Non-negative coefficients: datum i gets extra variance Σ_j A_ij τ_j² (default: ones). [unit of y² per unit of τ²]
+        Non-negative coefficients: datum i gets extra variance Σ_j A_ij τ_j² (default: ones).
+        [unit of y² per unit of τ²]
     start : array_like, shape (m,), optional
         Starting τ² (default: a moment guess).
     tol : float
