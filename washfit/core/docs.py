@@ -81,7 +81,40 @@ def _indent(doc):
     return min(widths, default=0)
 
 
-# ----------------------------------------------------------------------------------- stats
+# --------------------------------------------------------------------------------------------- core
+
+docdict["ds"] = """
+ds : xarray.Dataset
+    A canonical run dataset (:func:`washfit.io.canonical.build_dataset`). [-]
+"""
+
+
+# ------------------------------------------------------------------------------------------ records
+
+docdict["runs_csv_written"] = """
+Returns
+-------
+pandas.DataFrame
+    The table written. [-]
+
+Raises
+------
+OSError
+    When the file cannot be written; a previous runs.csv is then intact.
+"""
+docdict["out_dir"] = """
+out_dir : str or path-like
+    The output folder of ``washfit analyze``. [-]
+"""
+docdict["record_json"] = """
+data : dict
+    The file's content. [-]
+source : str, optional
+    Where it came from, for error messages (default: the file name). [-]
+"""
+
+
+# -------------------------------------------------------------------------------------------- stats
 
 docdict["meta_estimates"] = """
 y : array_like, shape (k,)
@@ -110,79 +143,8 @@ float
     docdict["meta_raises"],
 )
 
-# -------------------------------------------------------------------------------- simulate
 
-docdict["const"] = """
-const : Constants
-    Model constants (:class:`washfit.simulate.truth.Constants`). [-]
-"""
-docdict["transfer_params"] = _cat(
-    """
-omega : float or array_like
-    Angular frequency. [rad s-1]
-velocity : float
-    Plow velocity. [m s-1]
-plowed_mass : float
-    Mean plowed mass. [kg]
-""",
-    docdict["const"],
-)
-
-# ---------------------------------------------------------------------------------- report
-
-docdict["results"] = """
-results : Results or str or path-like
-    Loaded results (:class:`washfit.report.load.Results`) or a results folder. [-]
-"""
-docdict["results_raises"] = """
-Raises
-------
-washfit.core.errors.WashfitError
-    When `results` is a path that is not a folder.
-"""
-docdict["figure_result"] = _cat(
-    """
-Returns
--------
-FigureResult
-    The figure, or ``figure=None`` and the reason it is left out.
-""",
-    "",
-    docdict["results_raises"],
-)
-
-# ----------------------------------------------------------------------------------------- core
-
-docdict["ds"] = """
-ds : xarray.Dataset
-    A canonical run dataset (:func:`washfit.io.canonical.build_dataset`). [-]
-"""
-
-# -------------------------------------------------------------------------------------- records
-
-docdict["runs_csv_written"] = """
-Returns
--------
-pandas.DataFrame
-    The table written. [-]
-
-Raises
-------
-OSError
-    When the file cannot be written; a previous runs.csv is then intact.
-"""
-docdict["out_dir"] = """
-out_dir : str or path-like
-    The output folder of ``washfit analyze``. [-]
-"""
-docdict["record_json"] = """
-data : dict
-    The file's content. [-]
-source : str, optional
-    Where it came from, for error messages (default: the file name). [-]
-"""
-
-# ---------------------------------------------------------------------------------------- model
+# -------------------------------------------------------------------------------------------- model
 
 docdict["model_coefficients"] = """
 omega : array_like
@@ -203,7 +165,8 @@ plowed_mass : array_like
     Mean plowed mass ⟨M⟩ of each run. [kg]
 """
 
-# ------------------------------------------------------------------------------------------- io
+
+# ----------------------------------------------------------------------------------------------- io
 
 docdict["interpolator"] = """
 half_width : int, default HALF_WIDTH
@@ -223,8 +186,24 @@ xarray.Dataset
     ``data_schema/run_dataset.schema.json``).
 """
 
-# ------------------------------------------------------------------------------------- simulate
 
+# ----------------------------------------------------------------------------------------- simulate
+
+docdict["const"] = """
+const : Constants
+    Model constants (:class:`washfit.simulate.truth.Constants`). [-]
+"""
+docdict["transfer_params"] = _cat(
+    """
+omega : float or array_like
+    Angular frequency. [rad s-1]
+velocity : float
+    Plow velocity. [m s-1]
+plowed_mass : float
+    Mean plowed mass. [kg]
+""",
+    docdict["const"],
+)
 docdict["lowpass"] = """
 corner_frequency : float
     Corner of the low-pass. [Hz]
@@ -244,7 +223,20 @@ n : int
     Number of samples. [1]
 """
 
-# ---------------------------------------------------------------------------------------- demod
+
+# ----------------------------------------------------------------------------------------- profiles
+
+docdict["profiles_outputs"] = """
+scans, series : pandas.DataFrame
+    scans.csv and series.csv (one row per scan, per series). [-]
+summary : washfit.records.results.ProfilesSummary
+    profiles.json. [-]
+spectra : washfit.records.results.ProfileSpectra
+    profiles_spectra.json. [-]
+"""
+
+
+# -------------------------------------------------------------------------------------------- demod
 
 docdict["omega_dt"] = """
 omega : float
@@ -265,7 +257,8 @@ n_segments : int, default 16
     Segments for the batch-means error estimate. [1]
 """
 
-# ----------------------------------------------------------------------------------------- laws
+
+# --------------------------------------------------------------------------------------------- laws
 
 docdict["guess_returns"] = """
 Returns
@@ -290,7 +283,8 @@ pooling : {"random_effects", "weighted", "carried"}
 """
 docdict["groups_pooling"] = _cat(docdict["groups"], docdict["pooling"])
 
-# --------------------------------------------------------------------------------------- design
+
+# ------------------------------------------------------------------------------------------- design
 
 docdict["runs_constants"] = """
 runs : pandas.DataFrame
@@ -299,8 +293,29 @@ constants : washfit.records.results.Constants or dict
     The campaign's constants. [-]
 """
 
-# --------------------------------------------------------------------------------------- report
 
+# ------------------------------------------------------------------------------------------- report
+
+docdict["results"] = """
+results : Results or str or path-like
+    Loaded results (:class:`washfit.report.load.Results`) or a results folder. [-]
+"""
+docdict["results_raises"] = """
+Raises
+------
+washfit.core.errors.WashfitError
+    When `results` is a path that is not a folder.
+"""
+docdict["figure_result"] = _cat(
+    """
+Returns
+-------
+FigureResult
+    The figure, or ``figure=None`` and the reason it is left out.
+""",
+    "",
+    docdict["results_raises"],
+)
 docdict["res"] = """
 res : Results
     The campaign's loaded results (:class:`washfit.report.load.Results`). [-]

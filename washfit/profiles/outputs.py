@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.records.results import (
     SCAN_COLUMNS,
     SCAN_UNITS,
@@ -170,15 +171,15 @@ def spectra_record(series_rows, results, band):
     return ProfileSpectra(band=[float(b) for b in band], series=out)
 
 
+@fill_doc
 def write_outputs(out_dir, scans, series, summary, spectra):
     """Write the four files into `out_dir` (created when missing).
 
     Parameters
     ----------
     out_dir : pathlib.Path
-    scans, series : pandas.DataFrame
-    summary : washfit.records.results.ProfilesSummary
-    spectra : washfit.records.results.ProfileSpectra
+        The output folder. [-]
+    %(profiles_outputs)s
 
     Returns
     -------

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import washfit
 from washfit.core.atomic import atomic_path, write_text
+from washfit.core.docs import fill_doc
 from washfit.profiles.outputs import SCANS_CSV, SERIES_CSV, SERIES_UNITS, SPECTRA_JSON, SUMMARY_JSON
 from washfit.records.results import ProfileSpectra, ProfilesSummary, read_profile_table
 from washfit.report.tables import Section, Table, _flags, _s
@@ -25,15 +26,15 @@ TITLE = "washfit profiles report"
 
 
 @dataclass
+@fill_doc
 class ProfilesResults:
     """A ``washfit profiles`` output folder, loaded.
 
     Attributes
     ----------
     folder : pathlib.Path
-    scans, series : pandas.DataFrame
-    summary : washfit.records.results.ProfilesSummary
-    spectra : washfit.records.results.ProfileSpectra
+        The output folder. [-]
+    %(profiles_outputs)s
     """
 
     folder: Path
