@@ -15,7 +15,7 @@ __all__ = ["STAGES", "__version__", "open_results"]
 #: The pipeline's stage packages, lowest first, each with its one job: a package may import only
 #: itself and packages before it in this list. A new package is placed here.
 STAGES = (
-    ("core", "errors, input checks, atomic writes, the glossary, docstring entries, tiers, QC"),
+    ("core", "errors, input checks, atomic writes, glossary, docstring entries, tiers, QC flags"),
     ("records", "the data schema and scene registry, typed output records, the data dictionary"),
     ("stats", "random-effects pooling (meta-analysis) and the distributions it needs"),
     ("model", "the paper's model: lift-force model functions, linear stability (sigma, v_c, k*)"),
