@@ -1,4 +1,5 @@
-"""The tier object (washfit.core.tiers) and the run clock (washfit.demod.clock) the stages receive."""
+"""The tier object (washfit.core.tiers) and the run clock (washfit.demod.clock) the stages
+receive."""
 
 from __future__ import annotations
 

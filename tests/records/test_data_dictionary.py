@@ -88,8 +88,8 @@ def test_json_keys_are_described_and_written(example_out, name):
     assert datadict.undocumented_keys(name, data) == [], (
         f"{name}: written but not described in data_schema/{name.replace('.json', '.schema.json')}"
     )
-    # additionalProperties is false in each schema (tests/records/test_results.py validates the files):
-    # every key written is one of these; the required ones are always written.
+    # additionalProperties is false in each schema (tests/records/test_results.py validates the
+    # files): every key written is one of these; the required ones are always written.
     assert set(data) <= set(keys)
 
 

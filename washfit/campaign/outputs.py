@@ -2,24 +2,24 @@
 
 ``runs.csv``
     One row per run file of the campaign (failed ones included, with their reason), in the order of
-    :func:`washfit.io.list_runs`. Columns: :data:`RUNS_COLUMNS` first (empty where a scene has no such
-    value), then the other per-run results of :func:`washfit.demod.transfer.analyze_run` in alphabetical
-    order, then ``file`` (path relative to the campaign folder). Numbers are written with full
-    precision (they round-trip), missing values as empty cells. Open it with
+    :func:`washfit.io.list_runs`. Columns: :data:`RUNS_COLUMNS` first (empty where a scene has no
+    such value), then the other per-run results of :func:`washfit.demod.transfer.analyze_run` in
+    alphabetical order, then ``file`` (path relative to the campaign folder). Numbers are written
+    with full precision (they round-trip), missing values as empty cells. Open it with
     ``pandas.read_csv(out / "runs.csv")``.
 
 ``summary.json``
-    ``counts`` ({ok, warn, failed, total, analysed, from_cache, duplicates}); ``runs``: one entry per run file
-    with ``path`` (relative to the campaign folder), ``run_id`` (null when the file is unreadable),
-    ``scene``, ``status``, ``reason``, ``sha256`` (of the run file), ``inputs`` ({path: sha256} of
-    the run file and, for a CSV, its JSON sidecar), ``cached``, ``elapsed`` ({read, analyze} [s],
-    of the analysis that produced the result) and, after an unexpected error (a bug), its
-    ``traceback``; ``stages``: per stage (scan, hash, runs, runs_csv,
-    laws, stability, report) its ``status`` (done / skipped / failed), ``elapsed`` [s] and a
-    ``reason`` when not done; ``settings``, ``command``, ``versions`` (washfit, Python, libraries,
-    platform), ``inputs`` ({path: sha256} of every input file), ``ignored_files`` (files of the
-    folder that are not part of a run, e.g. notes or truth.json), ``campaign``, ``campaign_dir``,
-    ``out_dir``, ``started``, ``elapsed_total`` [s].
+    ``counts`` ({ok, warn, failed, total, analysed, from_cache, duplicates}); ``runs``: one entry
+    per run file with ``path`` (relative to the campaign folder), ``run_id`` (null when the file is
+    unreadable), ``scene``, ``status``, ``reason``, ``sha256`` (of the run file), ``inputs`` ({path:
+    sha256} of the run file and, for a CSV, its JSON sidecar), ``cached``, ``elapsed`` ({read,
+    analyze} [s], of the analysis that produced the result) and, after an unexpected error (a bug),
+    its ``traceback``; ``stages``: per stage (scan, hash, runs, runs_csv, laws, stability, report)
+    its ``status`` (done / skipped / failed), ``elapsed`` [s] and a ``reason`` when not done;
+    ``settings``, ``command``, ``versions`` (washfit, Python, libraries, platform), ``inputs``
+    ({path: sha256} of every input file), ``ignored_files`` (files of the folder that are not part
+    of a run, e.g. notes or truth.json), ``campaign``, ``campaign_dir``, ``out_dir``, ``started``,
+    ``elapsed_total`` [s].
 """
 
 from __future__ import annotations
@@ -30,7 +30,14 @@ import sys
 
 from washfit import __version__
 from washfit.core.atomic import jsonable
-from washfit.records.results import RUNS_COLUMNS, Summary, runs_frame, write_runs
+from washfit.core.docs import fill_doc
+from washfit.records.results import (
+    RUNS_COLUMNS,
+    Summary,
+    library_versions,
+    runs_frame,
+    write_runs,
+)
 
 __all__ = [
     "RUNS_COLUMNS",
@@ -77,8 +84,7 @@ def interned(value):
 
     The main process holds every run's result until runs.csv and summary.json are written; parsed
     one by one, each result carries its own copies of the ~50 column names and of the repeated
-    values (status, scene, flags, reasons): 6.4 kB a result on the bench campaign against 3.5 kB
-    interned.
+    values (status, scene, flags, reasons); interned, every result shares one copy of each.
 
     Parameters
     ----------
@@ -112,6 +118,7 @@ def runs_table(rows):
     return runs_frame(rows)
 
 
+@fill_doc
 def write_runs_csv(path, rows):
     """Write runs.csv atomically and return the table.
 
@@ -122,14 +129,7 @@ def write_runs_csv(path, rows):
     rows : list of dict
         Normalized rows. [-]
 
-    Returns
-    -------
-    pandas.DataFrame
-
-    Raises
-    ------
-    OSError
-        When the file cannot be written; a previous runs.csv is then intact.
+    %(runs_csv_written)s
     """
     return write_runs(path, rows)
 
@@ -141,31 +141,12 @@ def versions():
     -------
     dict
     """
-    from importlib import metadata
-
-    out = {
+    return {
         "washfit": __version__,
         "python": platform.python_version(),
         "platform": platform.platform(),
+        **library_versions(),
     }
-    for dist in (
-        "numpy",
-        "scipy",
-        "pandas",
-        "xarray",
-        "lmfit",
-        "netCDF4",
-        "matplotlib",
-        "npTDMS",
-        "Jinja2",
-        "dask",
-        "distributed",
-    ):
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            out[dist] = None
-    return out
 
 
 def build_summary(

@@ -47,7 +47,8 @@ def build_parser(command=None):
     """
     parser = argparse.ArgumentParser(
         prog="washfit",
-        description="Analyse washboard-road plow experiments: raw rig runs in, the paper's physics out.",
+        description="Analyse washboard-road plow experiments: raw rig runs in, the paper's physics "
+        "out.",
     )
     parser.add_argument("--version", action="version", version=f"washfit {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -95,10 +96,9 @@ def native_threads_default(environ=None):
     """One thread per native pool (OpenBLAS, OpenMP, MKL) unless the user set its variable.
 
     washfit's work is many small products per run, parallel across runs (``--executor
-    processes`` / ``dask`` workers already run one thread each). A serial run with OpenBLAS's
-    default pool on a loaded 2-core machine was measured 1.4x slower on the fast tier and 2-3x
-    on the accurate one (threads contending for cores), with byte-identical outputs. Set before
-    numpy is imported, which the command line defers to the subcommand.
+    processes`` / ``dask`` workers already run one thread each). With OpenBLAS's default pool a
+    serial run's threads contend for the cores on a loaded machine, for the same outputs. Set
+    before numpy is imported, which the command line defers to the subcommand.
 
     Parameters
     ----------

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 
+from washfit.core.docs import fill_doc
+
 __all__ = ["register", "run", "summary_lines"]
 
 
@@ -23,17 +25,18 @@ def register(subparsers):
     parser.set_defaults(func=run)
 
 
+@fill_doc
 def summary_lines(ds):
     """Human-readable lines describing a run dataset.
 
     Parameters
     ----------
-    ds : xarray.Dataset
-        A canonical run dataset.
+    %(ds)s
 
     Returns
     -------
-    list of str
+    lines : list of str
+        Its properties, channels, duration and QC flags, one line each. [-]
     """
     import numpy as np
 
@@ -46,8 +49,14 @@ def summary_lines(ds):
     laps = int(ds["lap"].values.max()) if n else 0
     lines = [
         f"run {a.get('run_id')!s}  scene {a.get('scene')!s}  campaign {a.get('campaign')!s}",
-        f"  source   {a.get('source_file')} ({a.get('reader')}), sha256 {str(a.get('source_sha256'))[:16]}...",
-        f"  samples  {n} at {1 / dt:.6g} Hz = {n * dt:.6g} s, t from {t[0]:.6g} s; {laps} lap pulse(s)",
+        (
+            f"  source   {a.get('source_file')} ({a.get('reader')}), sha256 "
+            f"{str(a.get('source_sha256'))[:16]}..."
+        ),
+        (
+            f"  samples  {n} at {1 / dt:.6g} Hz = {n * dt:.6g} s, t from {t[0]:.6g} s; {laps} lap "
+            "pulse(s)"
+        ),
         "  properties:",
     ]
     skip = {

@@ -46,6 +46,7 @@ import threading
 import numpy as np
 
 from washfit.core.checks import positive_float
+from washfit.core.docs import fill_doc
 from washfit.core.errors import DemodulationError
 from washfit.core.tiers import TIERS, resolve_tier
 
@@ -76,10 +77,9 @@ _TWO_PI = 2.0 * math.pi
 _CHUNK = 1 << 18  # samples per channel per matrix product: 2 MB, inside the 4 MB L2 cache
 _DESIGN_CHUNK = 1 << 14  # samples per chunk of the accurate tier's design (~30 regressors)
 # A run's accurate demodulations (lift/reference, then bed_behind/plow_height) share one clock,
-# hence one design: up to this many bytes of it are kept from one to the next (per thread).
-# 256 MB holds 30 regressors of 1.1 M samples; the 850 MB bench's runs (0.5 M samples, 110-127
-# MB designs) took 0.48-0.53 s each kept against 0.63-0.77 s rebuilt at every pass (same
-# results), for a worker peak of 340 MB instead of 200 MB.
+# hence one design: up to this many bytes of it are kept from one to the next (per thread), so
+# that the second demodulation does not build it again (same results), at the cost of holding
+# the design in the worker's memory meanwhile. 256 MB holds 30 regressors of 1.1 M samples.
 _DESIGN_KEEP_BYTES = 256 << 20
 _LAST_DESIGN = threading.local()
 
@@ -165,6 +165,7 @@ def _check_omega_dt(omega, dt):
     return omega, dt
 
 
+@fill_doc
 def whole_period_samples(n_samples, omega, dt):
     """Number of samples that span the largest whole number of periods of ω.
 
@@ -172,10 +173,7 @@ def whole_period_samples(n_samples, omega, dt):
     ----------
     n_samples : int
         Samples in the record. [1]
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
+    %(omega_dt)s
 
     Returns
     -------
@@ -331,6 +329,7 @@ def _package(amp, cov, omega, lead, **kw):
 # fast tier
 
 
+@fill_doc
 class FastDemodulator:
     """Streaming three-parameter sine fit (the ``fast`` tier) over whole periods.
 
@@ -339,20 +338,14 @@ class FastDemodulator:
 
     Parameters
     ----------
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
+    %(omega_dt)s
     n_samples : int
         Samples the record will hold (to cut it to whole periods). [1]
     n_channels : int, default 1
         Channels per chunk (chunks are ``(n_channels, m)`` arrays, or 1-D for one channel). [1]
-    t0 : float, default 0
-        Time of the first sample. [s]
-    whole_periods : bool, default True
-        Cut the record to the largest whole number of periods.
-    n_segments : int, default 16
-        Segments for the batch-means error estimate. [1]
+    %(t0)s
+    %(whole_periods)s
+    %(n_segments)s
     block : int, optional
         Block length of the matrix product (default: 4096, less for short records). [1]
 
@@ -422,7 +415,7 @@ class FastDemodulator:
         if nb:
             xb = row[: nb * self.block].reshape(nb, self.block)
             # One small matrix product per chunk, as (3, B) @ (B, nb): BLAS streams the block
-            # without packing it (measured faster than (nb, B) @ (B, 3)).
+            # without packing it, as it would have to for (nb, B) @ (B, 3).
             s = (self._phasor_t @ xb.T).T.copy()
             s -= ref * self._colsum
             if self._need_sq:
@@ -520,6 +513,7 @@ class FastDemodulator:
         Returns
         -------
         LockinResult
+            The complex amplitude of each channel, its covariance and SNR.
 
         Raises
         ------
@@ -671,6 +665,7 @@ def _batch_means_cov(gram, bvec, n_valid, amp_rel, n_tot):
     return (dev @ dev.conj().T) / (n_valid.shape[1] - 1) / np.sqrt(np.outer(n_tot, n_tot))
 
 
+@fill_doc
 def demodulate_fast(
     x,
     omega,
@@ -688,16 +683,10 @@ def demodulate_fast(
     ----------
     x : array_like, shape (..., N)
         Samples; leading dimensions are channels. NaN samples are left out. [channel unit]
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
-    t0 : float, default 0
-        Time of the first sample. [s]
-    whole_periods : bool, default True
-        Use the largest whole number of periods from the start.
-    n_segments : int, default 16
-        Segments for the batch-means error estimate. [1]
+    %(omega_dt)s
+    %(t0)s
+    %(whole_periods)s
+    %(n_segments)s
     block : int, optional
         Block length of the matrix product. [1]
     lap_omega : float, optional
@@ -712,6 +701,7 @@ def demodulate_fast(
     Returns
     -------
     LockinResult
+        One complex amplitude per channel at ω, with its covariance and flags.
 
     Raises
     ------
@@ -779,8 +769,8 @@ def _taylor_blocks(n, dt, dmax, n_freqs):
     """Block length B and order P of the noise-bin DFT, the cheapest with a cut series.
 
     (δ_max dt (B-1)/2)^(P+1)/(P+1)! <= _TAYLOR_TOL; the cost counted is the data's product,
-    2(P+1) per sample, and the per-block work on every bin, measured ~400 F per block in the
-    same unit (a short record needs few long blocks of high order).
+    2(P+1) per sample, and the per-block work on every bin, counted as 400 per bin and block in
+    the same unit (a short record needs few long blocks of high order).
     """
     best = None
     bl = 1
@@ -812,8 +802,8 @@ class _BinMoments:
     of each block and its sum, one small matrix product ((blocks, B) @ (B, 2(P+1) + 1),
     streamed in cache-sized chunks); the fitted sine and the offset, whose moments are the same
     in every full block up to its phase, are taken out of the moments in closed form, never
-    sample by sample. Measured 4-5x faster than the (2F, B) phasor product of the
-    sample-by-sample residual it replaces, equal to 1e-12.
+    sample by sample. It stands for the (2F, B) phasor product of the sample-by-sample residual:
+    the same sums, with the data read once per block instead of once per bin.
     """
 
     def __init__(self, n, dt, omega, t0, freqs):
@@ -827,9 +817,8 @@ class _BinMoments:
         self.vq = (u / half if half else np.zeros(1))[None, :] ** np.arange(p + 1)[:, None]
         self.e1 = np.exp(-1j * self.d * u)
         # (B, 2(P+1) + 1): the moments' real and imaginary rows and a row of ones, whose
-        # product is each block's sum (one pass fewer over the block). As (blocks, B) @
-        # (B, 2P+3) the lap-aware fast fit of 2^25 samples ran 1.09-1.10x faster (medians of
-        # six interleaved A/B runs) than with (2P+3, B) @ (B, blocks) and a separate sum.
+        # product is each block's sum (one pass fewer over the block than a separate sum), in
+        # the order (blocks, B) @ (B, 2P+3).
         self.table = np.ascontiguousarray(
             np.concatenate(
                 [self.vq * self.e1.real, self.vq * self.e1.imag, np.ones((1, self.bl))]
@@ -945,6 +934,7 @@ def _noise_bin_dft(x, amp, demod, freqs):
     return rdft, n_valid
 
 
+@fill_doc
 def demodulate_chunks(chunks, omega, dt, n_samples, n_channels=1, t0=0.0, **kwargs):
     """Fast tier over a record given as an iterable of chunks (bounded memory).
 
@@ -952,22 +942,19 @@ def demodulate_chunks(chunks, omega, dt, n_samples, n_channels=1, t0=0.0, **kwar
     ----------
     chunks : iterable of array_like
         Consecutive pieces of the record, each ``(m,)`` or ``(n_channels, m)``. [channel unit]
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
+    %(omega_dt)s
     n_samples : int
         Total samples the chunks hold. [1]
     n_channels : int, default 1
         Channels per chunk. [1]
-    t0 : float, default 0
-        Time of the first sample. [s]
+    %(t0)s
     **kwargs
         Passed to :class:`FastDemodulator`.
 
     Returns
     -------
     LockinResult
+        As :func:`demodulate_fast` gives for the whole record.
 
     Raises
     ------
@@ -1218,6 +1205,7 @@ def _select(gram, bvec, yy, n, design, forced, criterion, active):
     return cols, chosen, drift, best
 
 
+@fill_doc
 def demodulate_accurate(
     x,
     omega,
@@ -1245,12 +1233,8 @@ def demodulate_accurate(
     x : array_like, shape (..., N)
         Samples; leading dimensions are channels. A sample NaN in any channel is left out of all.
         [channel unit]
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
-    t0 : float, default 0
-        Time of the first sample. [s]
+    %(omega_dt)s
+    %(t0)s
     lap_phase : array_like, shape (N,), optional
         Lap phase 2π x / L of each sample (from the lap pulses). [rad]
     lap_omega : float, optional
@@ -1267,8 +1251,7 @@ def demodulate_accurate(
     n_noise_bins : int, default 10
         DFT bins on each side of ω used for the residual noise density; over two laps or more,
         bins on a lap harmonic are skipped (a lap-periodic line is not noise at ω). [1]
-    whole_periods : bool, default True
-        Use the largest whole number of periods from the start.
+    %(whole_periods)s
     signal_is_lap_harmonic : bool, default False
         The excitation is itself a lap harmonic (rippled_horizontal: ω = v k with k = 2πj/L): that
         harmonic is not tried as a nuisance and not flagged.
@@ -1588,6 +1571,7 @@ def _lap_amplitudes(model, design, cols, beta, ginv, dens):
 # dispatch, frequency refinement, xarray
 
 
+@fill_doc
 def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
     """Complex amplitude of each channel at ω by the tier's demodulation route.
 
@@ -1595,12 +1579,8 @@ def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
     ----------
     x : array_like, shape (..., N)
         Samples; leading dimensions are channels. [channel unit]
-    omega : float
-        Angular frequency. [rad s-1]
-    dt : float
-        Sample interval. [s]
-    t0 : float, default 0
-        Time of the first sample. [s]
+    %(omega_dt)s
+    %(t0)s
     tier : str or washfit.core.tiers.Tier
         ``"fast"`` or ``"accurate"`` (resolved by :func:`washfit.core.tiers.resolve_tier`; its
         ``demodulation`` route is taken). [-]
@@ -1614,6 +1594,7 @@ def demodulate(x, omega, dt, t0=0.0, tier="fast", **kwargs):
     Returns
     -------
     LockinResult
+        The fit of the tier's demodulation route.
 
     Raises
     ------

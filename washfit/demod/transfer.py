@@ -2,23 +2,21 @@
 
 :func:`analyze_run` takes one canonical run dataset (:func:`washfit.io.read_run`) and returns one
 row of ``runs.csv`` (a dict, keys in :data:`ROW_KEYS` plus extras). The amplitudes come from
-:mod:`washfit.demod.lockin` at ω = v k (from the run's properties); every ratio is formed from a *joint*
-demodulation of its two channels (one design, one noise estimate), so its error is propagated with
-the channels' cross-covariance:
+:mod:`washfit.demod.lockin` at ω = v k (from the run's properties); every ratio is formed from a
+*joint* demodulation of its two channels (one design, one noise estimate), so its error is
+propagated with the channels' cross-covariance:
 
     δR = (δN − R δD) / D,   E|δR|² = (Γ_NN + |R|² Γ_DD − 2 Re(R* Γ_ND)) / |D|²,
 
 and the row holds the per-component standard error √(E|δR|²/2) (circular errors, docs/contract.md)
-and the degrees of freedom ν of the noise estimate it comes from (``H_stderr_dof``, ``G_stderr_dof``,
-``chi_stderr_dof``: :attr:`washfit.demod.lockin.LockinResult.noise_dof`, the same for any combination of
-the jointly demodulated channels). The error itself is the lock-in's estimate, s² with
-E[s²] ≈ σ²; the random-effects pools of ``washfit.stats.meta`` take ν into account (s² ν/(ν − 2)).
-Measured on 30 simulated sand-free bench campaigns (990 H runs, fast tier): RMS z of H 1.065
-with H_stderr, 1.009 with the simulator's exact error, 1.03 expected from the t_ν tails alone.
-The rest comes from the runs whose ω lies within ten bins of a lap harmonic (ν = 26–32: the lap
-lines are left out of the noise bins): their s² is 2–9 % low on average and their error variance
-2–14 % above the simulator's granular one, while the ν = 40 runs have mean s²/σ² 1.03 and mean
-z² 1.04 (t_40: 1.05).
+and the degrees of freedom ν of the noise estimate it comes from (``H_stderr_dof``,
+``G_stderr_dof``, ``chi_stderr_dof``: :attr:`washfit.demod.lockin.LockinResult.noise_dof`, the same
+for any combination of the jointly demodulated channels). The error itself is the lock-in's
+estimate, s² with E[s²] ≈ σ²; the random-effects pools of ``washfit.stats.meta`` take ν into account
+(s² ν/(ν − 2)). With ν degrees of freedom the normalised error z = δR/s has t_ν tails, so its RMS is
+√(ν/(ν − 2)) rather than 1 (1.03 at ν = 40). A run whose ω lies within ten bins of a lap harmonic
+has fewer degrees of freedom (the lap lines are left out of the noise bins), so its s² is the
+less certain.
 
 Scenes: ``imposed_flat`` (H = lift/plow_height, χ = bed_behind/plow_height, mean lift, μ),
 ``rippled_horizontal`` (G = lift/bed_ahead, mean lift, μ), ``free_growth`` and ``free_flat``
@@ -121,8 +119,9 @@ def ratio(result, num=0, den=1):
     Raises
     ------
     DemodulationError
-        When the denominator has no signal at ω (SNR below :data:`washfit.demod.lockin.NO_SIGNAL_SNR`),
-        so that the ratio would be noise divided by noise.
+        When the denominator has no signal at ω (SNR below
+        :data:`washfit.demod.lockin.NO_SIGNAL_SNR`), so that the ratio would be noise divided
+        by noise.
     """
     amp = np.ravel(result.amplitude)
     n, d = complex(amp[num]), complex(amp[den])
@@ -319,17 +318,16 @@ def _mean_stderr(d):
 
     The granular force noise is low-pass (a correlation time of ~0.16 s at the simulator's 1 Hz
     corner): plain batch means of a 10 s record are four correlation times long, and their
-    scatter misses the correlation between neighbouring batches (on 1080 simulated runs μ's RMS
-    z was 1.10, and 1.27 on pure AR(1) noise of 1000 samples). The residual is prewhitened,
+    scatter misses the correlation between neighbouring batches, so it underestimates the
+    error. The residual is prewhitened,
     w_t = d_t − a d_{t−1} with a = γ(2)/γ(1) (AR(1) noise plus white noise, the electronic one,
     has autocovariances γ(l) ∝ a^l for l >= 1, so the ratio is right where the lag-1
     autocorrelation is not), its batch means taken, and the variance scaled back by
     1/(1 − a)² (Andrews & Monahan 1992). The batch means give the variance from ν = 15 degrees
     of freedom, so e/ŝ has t_ν tails and E[e²/ŝ²] = ν/(ν − 2): the error returned is ŝ
     √(ν/(ν − 2)), whose square is the mean squared error (per-run RMS z 1), as the random-effects
-    pool of the runs' μ assumes of a known variance (with ŝ alone REML read the t tails as a
-    spread: median τ 0.0023 on 160 sand-free campaigns, 0 with the factor; coverage of the
-    campaign's μ 0.66 · RMS z 1.09 against 0.68 · 1.04).
+    pool of the runs' μ assumes of a known variance (with ŝ alone REML would read the t tails as
+    a run-to-run spread of sand-free runs).
     """
     n = d.size
     if n < 2 * _MEAN_BATCHES + 3:
@@ -348,9 +346,9 @@ def analyze_run(ds, tier="accurate", refine=False):
     Parameters
     ----------
     ds : xarray.Dataset
-        Canonical run dataset (data_schema/run_dataset.schema.json): ``time`` coordinate [s], ``x`` [m], variables
-        ``lift`` [N], ``plow_height`` [m], ``bed_ahead`` / ``bed_behind`` [m]; attrs ``scene``,
-        ``velocity``, ``excitation_wavenumber``, ``track_length``, ``plowed_mass`` ...
+        Canonical run dataset (data_schema/run_dataset.schema.json): ``time`` coordinate [s], ``x``
+        [m], variables ``lift`` [N], ``plow_height`` [m], ``bed_ahead`` / ``bed_behind`` [m]; attrs
+        ``scene``, ``velocity``, ``excitation_wavenumber``, ``track_length``, ``plowed_mass`` ...
     tier : str or washfit.core.tiers.Tier, default "accurate"
         ``"fast"`` or ``"accurate"``: its demodulation route (:mod:`washfit.demod.lockin`). [-]
     refine : bool, default False

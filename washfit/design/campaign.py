@@ -1,8 +1,8 @@
 """A design from an analysed campaign: its constants, its runs' measured noise, its information.
 
 The glue between ``washfit analyze``'s outputs (``constants.json``, ``runs.csv``) and the pure
-functions of :mod:`washfit.design.optimal`: used by ``washfit design`` and by the report's section on
-where the campaign's information lies and what the next runs would buy.
+functions of :mod:`washfit.design.optimal`: used by ``washfit design`` and by the report's section
+on where the campaign's information lies and what the next runs would buy.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.core.glossary import G as GRAVITY
 from washfit.design import config as dc
 from washfit.design import optimal as d
@@ -36,7 +37,7 @@ SPREAD_NOTE = (
 
 
 def _record(constants):
-    """A :class:`washfit.records.results.Constants` from the record itself or the constants.json dict."""
+    """A :class:`washfit.records.results.Constants` from the record or the constants.json dict."""
     return constants if isinstance(constants, Constants) else Constants.from_json(constants)
 
 
@@ -346,8 +347,8 @@ def design_from_outputs(
         ),
         note + ".",
         (
-            f"criterion {kind}; {len(cand)} feasible candidates "
-            f"(v {min(velocities):g}-{max(velocities):g} m/s, <M> {min(masses):g}-{max(masses):g} kg)"
+            f"criterion {kind}; {len(cand)} feasible candidates (v "
+            f"{min(velocities):g}-{max(velocities):g} m/s, <M> {min(masses):g}-{max(masses):g} kg)"
         ),
     ]
     text = dc.config_text(
@@ -379,6 +380,7 @@ def design_from_outputs(
     }
 
 
+@fill_doc
 def information_table(
     runs, constants, names=("B0", "C0", "v0", "P", "chi", "mu"), plow_mass=None, domain=None
 ):
@@ -386,10 +388,7 @@ def information_table(
 
     Parameters
     ----------
-    runs : pandas.DataFrame
-        The runs table.
-    constants : washfit.records.results.Constants or dict
-        The campaign's constants.
+    %(runs_constants)s
     names : sequence of str
         Constants (and v_c, k_star with `plow_mass`).
     plow_mass : float, optional
@@ -419,6 +418,7 @@ def information_table(
     return out
 
 
+@fill_doc
 def next_runs_table(
     runs,
     constants,
@@ -432,10 +432,7 @@ def next_runs_table(
 
     Parameters
     ----------
-    runs : pandas.DataFrame
-        The runs table.
-    constants : washfit.records.results.Constants or dict
-        The campaign's constants.
+    %(runs_constants)s
     targets : sequence of str
         Targets (v_c and k_star at `plow_mass`).
     plow_mass : float

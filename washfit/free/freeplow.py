@@ -1,4 +1,4 @@
-"""The free-plow scenes: ripple growth lap by lap (free_growth), the emerging wavelength (free_flat).
+"""The free-plow scenes: ripple growth lap by lap (free_growth), emerging wavelength (free_flat).
 
 A free plow run is many laps of the circular track, each plowing the bed the previous lap left.
 On the canonical dataset (see :mod:`washfit.io`) the bed is seen in the plow tip's frame by the
@@ -7,23 +7,21 @@ through the arm, the plow height (``plow_height`` = y_n, h_n = chi y_n).
 
 Growth (both scenes, :mod:`washfit.free.growth`): each mode's complex amplitude is taken over every
 pair of consecutive laps (a two-lap Hann window in the mode's own basis: the one-lap DFT leaked
-the growing, drifting mode through the lap's seam, a bias of up to -3.5e-4 per lap), the front
+the growing, drifting mode through the lap's seam, which biased sigma), the front
 and rear telemeters combined (their difference on the beds both saw is the telemeter noise), and
-the series fitted as a complex AR(1) process (least squares, Newey-West error) over its linear window, found
-from the data by a test of departure from one exponential (recorded per run:
-``growth_window_first``, ``growth_window_last``, ``growth_window_z``, ``growth_saturates``).
-The verdict ``growth`` is "grew" / "decayed" / "undetermined" from sigma +- 2 stderr.
-Measured over 240 simulated runs (``washfit bench growth``): 1-sigma coverage 0.72 (linear 0.72,
-saturating 0.71).
+the series fitted as a complex AR(1) process (least squares, Newey-West error) over its linear
+window, found from the data by a test of departure from one exponential (recorded per run:
+``growth_window_first``, ``growth_window_last``, ``growth_window_z``, ``growth_saturates``). The
+verdict ``growth`` is "grew" / "decayed" / "undetermined" from sigma +- 2 stderr.
 
 free_growth: sigma of the shaped mode. free_flat: every track mode of the band (the laws'
 domain, 10-125 m-1) is fitted over the dominant mode's window and sigma is that of the fastest
-one (:func:`washfit.free.growth.fastest_measured_mode`); a bed that relaxes up to the floor its force noise
-sustains has |lambda| < 1 there. The dominant wavenumber is the peak of the periodogram |A_j|^2
-of the last beds over the modes of a wavenumber band (default the laws' domain, 10-125 m-1:
+one (:func:`washfit.free.growth.fastest_measured_mode`); a bed that relaxes up to the floor its
+force noise sustains has |lambda| < 1 there. The dominant wavenumber is the peak of the periodogram
+|A_j|^2 of the last beds over the modes of a wavenumber band (default the laws' domain, 10-125 m-1:
 lap-periodic track unevenness and the model's long-wave branch lie below it), from lap profiles
-(bins of track position, one DFT per lap); the pattern band's rms growth over the second half of
-the laps is kept as ``sigma_rms`` and ``growth_rms``.
+(bins of track position, one DFT per lap); the pattern band's rms growth over the second half of the
+laps is kept as ``sigma_rms`` and ``growth_rms``.
 
 The previous estimator (one-lap DFT, slope of ln |A|, noise from the neighbouring modes, which
 carry the ripple's own seam leakage) stays available as :func:`fit_growth`.
@@ -58,8 +56,8 @@ __all__ = [
 #: The transient criterion, in words (also in every result).
 TRANSIENT_CRITERION = (
     "incomplete laps and the first {skip} bed(s) of the series (h_0, the shaped bed the plow was "
-    "released on) are left out; then the earliest remaining bed is dropped while its ln amplitude lies "
-    "more than {z:g} standard errors off the line fitted to the later ones, keeping at least "
+    "released on) are left out; then the earliest remaining bed is dropped while its ln amplitude "
+    "lies more than {z:g} standard errors off the line fitted to the later ones, keeping at least "
     "{min_laps} beds"
 )
 
@@ -459,7 +457,7 @@ def analyze_free_run(
 
 
 def _growth_signals(ds):
-    """The bed signals of a free run for :func:`washfit.free.growth.record_growth`, and their source."""
+    """A free run's bed signals for :func:`washfit.free.growth.record_growth`, and their source."""
     sig = {
         v: (np.asarray(ds[v].values, float), SOURCES[v])
         for v in ("bed_ahead", "bed_behind")
@@ -519,8 +517,8 @@ def _flat_growth(ds, out, band, jd, L):
     # one, not necessarily the fastest (below v_c its level is the floor the force noise and
     # the initial roughness sustain, which depends on their spectra too), and a search cut at
     # k_dominant +- 35 % favoured the modes at its edges (their neighbour average is one-sided).
-    # With the windows' sums taken by powers (growth._exp_sums) the whole band costs about
-    # twice the cut one: 1.3 against 0.7 s for 25 laps at 0.8 m/s (load 8, measured).
+    # The windows' sums are taken by powers (growth._exp_sums), which keeps the whole band's
+    # search affordable.
     modes = np.asarray(band)
     res = growth.record_growth(
         _coord(ds, "x"),
@@ -643,12 +641,27 @@ def _constant_values(constants):
 
 
 def _scene_rows(runs, scenes, keep):
-    # The runs.csv rows of `scenes` (names) that `keep` (a row mask) accepts; None when there are none.
+    # The runs.csv rows of `scenes` (names) that `keep` (a row mask) accepts; None when there
+    # are none.
     if runs is None or len(runs) == 0 or "scene" not in runs:
         return None
     r = runs[runs["scene"].isin(scenes)].copy()
     r = r[keep(r)]
     return None if r.empty else r
+
+
+#: The columns that name a run in the free-plow tables, first.
+_RUN_KEYS = ["run_id", "velocity", "plow_mass"]
+
+
+def _table_inputs(runs, constants, domain, quantity, keep):
+    # A table's validity domain, the constants' values (FreePlowError when one is missing) and the
+    # runs.csv rows of the scenes that yield `quantity` that `keep` accepts (None when none).
+    from washfit.model.stability import Domain
+
+    dom = Domain.from_any(domain)
+    c = _constant_values(constants)
+    return dom, c, _scene_rows(runs, schema.scenes_yielding(quantity), keep)
 
 
 def growth_table(runs, constants, domain=None):
@@ -674,18 +687,14 @@ def growth_table(runs, constants, domain=None):
     Raises
     ------
     FreePlowError
-        When a constant is missing.
+        When a constant that sigma_th needs is missing.
     """
     import pandas as pd
 
-    from washfit.model.stability import Domain, growth_rate
+    from washfit.model.stability import growth_rate
 
-    dom = Domain.from_any(domain)
-    c = _constant_values(constants)
     cols = [
-        "run_id",
-        "velocity",
-        "plow_mass",
+        *_RUN_KEYS,
         "wavenumber",
         "wavelength",
         "sigma",
@@ -695,9 +704,11 @@ def growth_table(runs, constants, domain=None):
         "z",
         "in_domain",
     ]
-    r = _scene_rows(
+    dom, c, r = _table_inputs(
         runs,
-        schema.scenes_yielding("sigma"),
+        constants,
+        domain,
+        "sigma",
         lambda r: np.isfinite(r["sigma"].astype(float)) & (r["wavenumber"].astype(float) > 0),
     )
     if r is None:
@@ -744,18 +755,14 @@ def wavenumber_table(runs, constants, domain=None, track_length=5.0):
     Raises
     ------
     FreePlowError
-        When a constant is missing.
+        When a constant that k_th needs is missing.
     """
     import pandas as pd
 
-    from washfit.model.stability import Domain, fastest_mode
+    from washfit.model.stability import fastest_mode
 
-    dom = Domain.from_any(domain)
-    c = _constant_values(constants)
     cols = [
-        "run_id",
-        "velocity",
-        "plow_mass",
+        *_RUN_KEYS,
         "k_exp",
         "k_th",
         "k_th_track",
@@ -765,10 +772,8 @@ def wavenumber_table(runs, constants, domain=None, track_length=5.0):
         "ratio",
         "k_th_on_edge",
     ]
-    r = _scene_rows(
-        runs,
-        schema.scenes_yielding("k_dominant"),
-        lambda r: np.isfinite(r["k_dominant"].astype(float)),
+    dom, c, r = _table_inputs(
+        runs, constants, domain, "k_dominant", lambda r: np.isfinite(r["k_dominant"].astype(float))
     )
     if r is None:
         return pd.DataFrame(columns=cols)

@@ -37,14 +37,9 @@ what is left of the departure sits.
 
 Why the test is this strict (|z| <= 1.25, not 2-3): with equal weights, a linear slowing biases
 the window's sigma by about 1.7 z_trend of sigma's own standard error, and saturation, which
-sets in as a power of the amplitude in the laps that weigh most, by more (measured on the
-saturating runs of ``washfit bench growth``, m = 0.25 kg, v = 1.2 m/s, j = 24: over the whole
-record z_trend ~ -2 while sigma was 3.7 standard errors low; over the first 12 laps 0.4 low).
-The price: the test also cuts 4-5 of 30 linear runs per case (a shorter window, a larger error).
-1-sigma coverage, ``washfit bench growth`` (240 runs): 0.72 linear, 0.71 saturating, 0.57-0.90
-per case; over 480 runs (same design and seed) 0.67 and 0.71, and 0.65 and 0.67 with
-WINDOW_Z = 1.5. The previous estimator (GLS with a parametric noise model, WINDOW_Z = 2.5) had
-0.78 and 0.58 on the bench.
+sets in as a power of the amplitude in the laps that weigh most, by more: a window that passes a
+looser test can hold a sigma several standard errors low. The price: the test also shortens the
+window of some linear runs (a larger error).
 
 Verdict (:func:`verdict`): "grew" when sigma - Z sigma_stderr > 0, "decayed" when
 sigma + Z sigma_stderr < 0, else "undetermined", with Z = :data:`VERDICT_Z` = 2; it can never
@@ -94,8 +89,8 @@ WINDOW_CRITERION = (
     "fitted and z = Re(mu/lambda)/stderr; the linear window is the longest run of consecutive "
     "amplitudes starting within the first {max_start} with |z| <= {z:g} (at least {min_pairs} "
     "ratios); sigma = ln|lambda| of a complex AR(1) least-squares fit over it, its error a "
-    "Newey-West error with one lag (when the window ends before the record, growth saturates: sigma of the trend fit at the window's "
-    "first ratio)"
+    "Newey-West error with one lag (when the window ends before the record, growth saturates: "
+    "sigma of the trend fit at the window's first ratio)"
 )
 
 
@@ -230,7 +225,7 @@ def window_amplitudes(
 
 #: Slow content fitted with the modes in every window (the mean level, its drift with the sand
 #: lost, the track's unevenness at the first lap harmonics): with a telemeter dropout in a
-#: window it would otherwise leak into the modes (1 % of a 1 mm ripple, measured). [1]
+#: window it would otherwise leak into the modes. [1]
 NUISANCE_HARMONICS = 3
 
 
@@ -242,7 +237,8 @@ def _nuisance(u, L):
 
 
 def _fit_window(u, h, w, s, L):
-    # Amplitudes a of Re(a e^{s u}) in one window (see window_amplitudes); s = i k (+ ln lambda / L).
+    # Amplitudes a of Re(a e^{s u}) in one window (see window_amplitudes);
+    # s = i k (+ ln lambda / L).
     N = _nuisance(u, L)
     if s.size <= 8:
         E = np.exp(np.outer(u, s))
@@ -301,10 +297,9 @@ def _ols(X, y, lags=SANDWICH_LAGS):
     w_l = 1 - |l| / (lags + 1) (Newey-West with pooled autocovariances: a growing mode puts most
     of the weight on its last laps, where per-term scores would rest on a few residuals). It
     takes the residuals' variance and their correlation between neighbouring windows from the
-    data, whatever their mix of force and telemeter noise. A parametric model of that mix
-    (force noise injected evenly along the track, telemeter noise white along it) predicted a
-    lag-1 residual correlation of +0.13 to +0.27 on the simulated runs of ``washfit bench
-    growth``; the residuals had -0.01 to -0.35, and its errors covered 0.73 of 300 linear runs.
+    data, whatever their mix of force and telemeter noise, where a parametric model of that mix
+    (force noise injected evenly along the track, telemeter noise white along it) would assume
+    a correlation the residuals need not have.
     Returns (beta, cov, s2) or None when X^H X is singular.
     """
     n, p = X.shape
@@ -328,7 +323,8 @@ def _ols(X, y, lags=SANDWICH_LAGS):
 
 
 def _log_growth(lam, var_lam):
-    # a circular complex error of variance v moves ln|lambda| by Re(d / lambda): variance v / 2|lambda|^2
+    # a circular complex error of variance v moves ln|lambda| by Re(d / lambda):
+    # variance v / 2|lambda|^2
     return math.log(abs(lam)), math.sqrt(max(float(np.real(var_lam)), 0.0) / 2.0) / abs(lam)
 
 
@@ -523,7 +519,8 @@ def growth_of_mode(
     Parameters
     ----------
     index : array_like of float
-        Index of the amplitudes (window's first lap, or bed index); consecutive ones differ by 1. [1]
+        Index of the amplitudes (window's first lap, or bed index); consecutive ones differ by
+        1. [1]
     Z : array_like of complex
         Amplitudes of the mode. [m]
     max_start, z_max, min_pairs
@@ -597,8 +594,7 @@ def start_sigma(Z, lags=SANDWICH_LAGS):
 
 #: A window whose telemeter missed more than this share of its weight (a dropout) is replaced by
 #: the other telemeter's view of the same beds when that one is complete: the slow and
-#: unfitted content of the bed leaks into the modes through a gap (0.9 % of the amplitude for
-#: a 0.57 s dropout, measured). [1]
+#: unfitted content of the bed leaks into the modes through a gap. [1]
 GAP_TOLERANCE = 0.002
 #: A window missing more than this share of its weight is left out when no other view of its
 #: beds is complete (it would be an outlier of the series), unless that would leave out more than

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.core.errors import RunFormatError
 from washfit.io._files import describe_unknown, read_bytes, refuse_lfs_pointer, sniff
 from washfit.io.canonical import build_dataset
@@ -66,17 +67,18 @@ def _plain(value):
     return value
 
 
+@fill_doc
 def read_tdms_raw(path):
     """Read a TDMS run into a :class:`~washfit.io.header.RawRun` (no calibration yet).
 
     Parameters
     ----------
-    path : str or path-like
-        A ``.tdms`` file.
+    %(tdms_path)s
 
     Returns
     -------
     RawRun
+        The file's channels (volts) with their properties, before calibration.
 
     Raises
     ------
@@ -194,23 +196,22 @@ def _crop(path, data, status, volts, flags):
             raise RunFormatError(
                 path,
                 f"truncated: channel(s) {', '.join(empty)} have 0 samples while others have up to "
-                f"{max(expected.values())} (file ends at byte {len(data)}); nothing common to crop to",
+                f"{max(expected.values())} (file ends at byte {len(data)}); nothing common to crop "
+                "to",
                 field=GROUP,
             )
     return volts, cropped
 
 
+@fill_doc
 def read_tdms(path):
     """Read a TDMS run into the canonical run dataset.
 
     Parameters
     ----------
-    path : str or path-like
-        A ``.tdms`` file.
+    %(tdms_path)s
 
-    Returns
-    -------
-    xarray.Dataset
+    %(run_dataset_returns)s
 
     Raises
     ------

@@ -29,6 +29,7 @@ import pandas as pd
 
 from washfit.core import atomic
 from washfit.core.checks import finite_or_none
+from washfit.core.docs import fill_doc
 from washfit.core.errors import FitError
 from washfit.core.glossary import SYMBOLS
 from washfit.core.glossary import G as GRAVITY
@@ -42,7 +43,7 @@ from washfit.model.models import (
     wls_H,
 )
 from washfit.records import schema
-from washfit.records.results import Constants, Spread
+from washfit.records.results import GROUP_COLUMNS, Constants, Spread
 from washfit.stats import distributions, meta
 
 __all__ = [
@@ -75,17 +76,16 @@ _GROUP_METHOD = {"wls": "closed-form WLS", "lmfit": "lmfit HModel"}
 _OK = ("ok", "warn")
 #: Significance level of the law tests (b vs ⟨M⟩, χ vs v and k, c ∝ ⟨M⟩).
 ALPHA = 0.01
-#: How aggregates over runs and groups are pooled: "random_effects" (τ² by REML, washfit.stats.meta and
-#: washfit.laws.randeff; the default) or "weighted" (inverse-variance weights and the Birge scale
-#: max(1, sqrt(redchi)), washfit's route before the sand's run-to-run spread was modelled).
+#: How aggregates over runs and groups are pooled: "random_effects" (τ² by REML, washfit.stats.meta
+#: and washfit.laws.randeff; the default) or "weighted" (inverse-variance weights and the Birge
+#: scale max(1, sqrt(redchi)), washfit's route before the sand's run-to-run spread was modelled).
 POOLINGS = ("random_effects", "weighted")
 #: Group-level pooling of the "random_effects" route once the runs' random effects are in the
 #: groups' errors (:func:`fit_groups` with `run_effects`): the sand is a per-run effect, so the
 #: groups scatter by their errors and nothing more; τ² between groups is held at 0 (no Birge
 #: scale either), Cochran's Q, its p-value and I² are still recorded. A REML τ² between 5-7
-#: groups on top of the runs' own is positive about half the time when the model holds, and
-#: made the two-stage C0 and v0 over-cover: 0.78 and 0.81, RMS z 0.88 and 0.81, on 120
-#: sand-free campaigns; 0.73 and 0.77, RMS z 0.92 and 0.86 with it held at 0.
+#: groups on top of the runs' own is positive about half the time when the model holds, which
+#: counts the sand twice and makes the two-stage C0 and v0 over-cover.
 CARRIED = "carried"
 
 
@@ -172,7 +172,8 @@ def _pooled_fit(X, y, se, pooling, dof=None):
     """Linear fit y = X β over runs or groups: (β, cov, redchi, heterogeneity or None).
 
     `dof`: the noise degrees of freedom of each `se` (runs.csv's ``*_stderr_dof``), used by the
-    random-effects pool (``washfit.stats.meta``: variances s² ν/(ν − 2)); the weighted route ignores it.
+    random-effects pool (``washfit.stats.meta``: variances s² ν/(ν − 2)); the weighted route
+    ignores it.
 
     "weighted": inverse-variance weights, covariance times the Birge scale². "random_effects":
     ``washfit.stats.meta.pool`` (REML τ² between the groups, plain random-effects stderr), which
@@ -403,7 +404,8 @@ def fit_group(omega, H, stderr, v, engine="wls", stderr_im=None):
     v : float
         Velocity of the group. [m s-1]
     engine : {"wls", "lmfit"}
-        Closed form, or lmfit's :class:`~washfit.laws.fitmodels.HModel` (same numbers, plus a record).
+        Closed form, or lmfit's :class:`~washfit.laws.fitmodels.HModel` (same numbers, plus
+        a record).
     stderr_im : array_like, optional
         Standard error of the imaginary parts when it differs from `stderr` (which then applies to
         the real parts): the runs' random effects add different variances to the two. [N m-1]
@@ -474,7 +476,7 @@ def fit_group(omega, H, stderr, v, engine="wls", stderr_im=None):
             nfree=res.nfree,
             redchi=res.redchi if res.nfree > 0 else np.nan,
         )
-        record = res  # serialised lazily (lmfit's dumps costs ~0.1 s per fit)
+        record = res  # serialised lazily (lmfit's dumps is slow: see LazyFits)
     cov = sol["cov"]
     wc, wc_se, fl = omega_c_from_fit(sol["P"], sol["c"], v, cov[1:, 1:])
     if fl:
@@ -548,25 +550,7 @@ def fit_groups(h_runs, engine="wls", run_effects=None):
         rows.append(row)
         if rec is not None:
             records[f"group_M{M:g}_v{v:g}"] = rec
-    cols = [
-        "plowed_mass",
-        "velocity",
-        "n_runs",
-        "b",
-        "b_stderr",
-        "c",
-        "c_stderr",
-        "P",
-        "P_stderr",
-        "omega_c",
-        "omega_c_stderr",
-        "omega_c_phase",
-        "omega_c_phase_stderr",
-        "redchi",
-        "n_omega",
-        "flags",
-    ]
-    return pd.DataFrame(rows)[cols], records
+    return pd.DataFrame(rows)[list(GROUP_COLUMNS)], records
 
 
 def _effective_stderr(h_runs, run_effects):
@@ -628,7 +612,7 @@ def run_effects(h_runs, pooling="random_effects"):
 
 # ----------------------------------------------------------------------------- campaign laws
 def _slope_test(x, y, se, name, what, pooling="random_effects", dof=None):
-    """Line y = a + s x (pooled): slope, stderr, z, p, verdict. None-valued with reason if impossible."""
+    """Line y = a + s x (pooled): slope, stderr, z, p, verdict; None-valued with a reason if not."""
     x = np.asarray(x, float)
     if np.unique(np.round(x, 12)).size < 2 or x.size < 3:
         return {
@@ -655,20 +639,17 @@ def _slope_test(x, y, se, name, what, pooling="random_effects", dof=None):
     }
 
 
+@fill_doc
 def fit_b_law(groups, pooling="random_effects"):
     """b = B0 v through the origin, and the test that b/v does not depend on ⟨M⟩.
 
     Parameters
     ----------
-    groups : pandas.DataFrame
-        The groups table.
-    pooling : {"random_effects", "weighted", "carried"}
-        How the groups are pooled (:data:`POOLINGS`, or :data:`CARRIED` when the runs' random
-        effects are in the groups' errors, :func:`group_pooling`).
+    %(groups_pooling)s
 
     Returns
     -------
-    dict
+    b_law : dict
         ``B0``, ``B0_stderr`` [kg m-1 s-1], ``redchi``, ``heterogeneity`` (None when weighted),
         and ``mass_test`` (slope of b/v against
         ⟨M⟩ [kg m-1 s-1 kg-1] with its significance, or a reason).
@@ -697,18 +678,16 @@ def fit_b_law(groups, pooling="random_effects"):
     return out
 
 
+@fill_doc
 def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
     """ω_c ⟨M⟩^{1/2} = (v + v0)/C0^{1/2}: a weighted line in v gives C0 and v0.
 
     Parameters
     ----------
-    groups : pandas.DataFrame
-        The groups table.
+    %(groups)s
     column : {"omega_c", "omega_c_phase"}
-        Which ω_c to use: from the (b, c, P) fit or the paper's phase crossing.
-    pooling : {"random_effects", "weighted", "carried"}
-        How the groups are pooled (:data:`POOLINGS`, or :data:`CARRIED` when the runs' random
-        effects are in the groups' errors, :func:`group_pooling`).
+        Which ω_c to use: from the (b, c, P) fit or the paper's phase crossing. [-]
+    %(pooling)s
 
     Returns
     -------
@@ -767,19 +746,17 @@ def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
     return out
 
 
+@fill_doc
 def test_c_mass(groups, pooling="random_effects"):
     """Test c ∝ ⟨M⟩: the common exponent p of c = A_v ⟨M⟩^p over velocities with ≥ 2 masses.
 
     Parameters
     ----------
-    groups : pandas.DataFrame
-        The groups table.
-    pooling : {"random_effects", "weighted", "carried"}
-        How the groups are pooled (see :func:`fit_b_law`).
+    %(groups_pooling)s
 
     Returns
     -------
-    dict
+    mass_test : dict
         ``exponent`` [1] with stderr, z against 1 and p-value; or None with a reason.
     """
     g = groups[np.isfinite(groups["c"]) & (groups["c"] > 0) & (groups["c_stderr"] > 0)].copy()
@@ -855,9 +832,9 @@ def fit_chi(chi_runs, pooling="random_effects"):
     dict
         ``chi``, ``chi_stderr`` [1], ``redchi``, ``n_runs``, ``spread`` and ``spread_stderr``
         (the runs' standard deviation τ [1], None when weighted), ``heterogeneity`` (Cochran's Q,
-        p-value, I², τ²), ``phase`` (the check that arg χ = 0, :func:`washfit.laws.randeff.phase_check`),
-        ``velocity_test`` and ``wavenumber_test`` (slopes [s m-1] and [m] with significance), or
-        ``chi`` None with a reason.
+        p-value, I², τ²), ``phase`` (the check that arg χ = 0,
+        :func:`washfit.laws.randeff.phase_check`), ``velocity_test`` and ``wavenumber_test`` (slopes
+        [s m-1] and [m] with significance), or ``chi`` None with a reason.
     """
     if len(chi_runs) == 0:
         return {"chi": None, "reason": "no imposed_flat run with a finite chi and chi_stderr"}
@@ -993,7 +970,7 @@ def _identifiability(jac, names):
 
 
 def _global_effects(w, v, M, H, se, vals, names, is_g, chi, null, nfree, dof=None):
-    """The global fit's run-to-run effects, or {"values": None, "reason"} where they cannot be had."""
+    """The global fit's run-to-run effects, or {"values": None, "reason"} when there are none."""
     if nfree <= 0 or any(n in null for n in names):
         return {
             "values": None,
@@ -1035,9 +1012,9 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
         others at fixed v0), so no starting guess in the user's units is needed.
     pooling : {"random_effects", "weighted"}
         "random_effects": after the weighted lmfit fit, the runs' random effects on B0, C0 and P
-        (:func:`washfit.laws.randeff.global_random_effects`: τ² by REML, constants refitted, covariance
-        with the sand's spread in it, no Birge scale). "weighted": the lmfit fit, covariance times
-        the Birge scale.
+        (:func:`washfit.laws.randeff.global_random_effects`: τ² by REML, constants refitted,
+        covariance with the sand's spread in it, no Birge scale). "weighted": the lmfit fit,
+        covariance times the Birge scale.
 
     Returns
     -------
@@ -1340,8 +1317,8 @@ def g_check(g_runs, values, covar=None, names=(), tau2=None):
 class LazyFits(Mapping):
     """Name -> lmfit JSON string, serialising each lmfit result only when first read.
 
-    lmfit's ``ModelResult.dumps`` pickles its symbol table and costs ~0.1 s per fit, far more
-    than the fits themselves; a campaign only pays it when the JSON is read or saved, and
+    lmfit's ``ModelResult.dumps`` pickles its symbol table, which costs more than the fits
+    themselves; a campaign only pays it when the JSON is read or saved, and
     :meth:`CampaignFit.save` encodes each of the symbols once for all its fits.
     """
 
@@ -1396,7 +1373,7 @@ class CampaignFit:
 
     @property
     def record(self):
-        """The constants as the results layer's record (:class:`washfit.records.results.Constants`)."""
+        """The constants as the results layer's :class:`~washfit.records.results.Constants`."""
         return Constants.from_json(self.constants)
 
     def value(self, name):
@@ -1444,9 +1421,9 @@ def _callables_encoded_once():
 
     ``Parameters.dumps`` encodes its interpreter's symbols (scipy.special's erf, wofz, ...: the
     same objects in every fit) with dill, whose pickler looks each ufunc up in every loaded
-    module: ~60 ms a ``Parameters``, two per fit, 1.7 s of the 14 fits' 2.2 s laws stage on the
-    bench campaign. One object's encoding does not change while nothing is imported, so reusing
-    it writes the same bytes. Without lmfit loaded (no lmfit result to dump) this does nothing.
+    module, for two ``Parameters`` per fit: most of a laws stage's time. One object's encoding
+    does not change while nothing is imported, so reusing it writes the same bytes. Without lmfit
+    loaded (no lmfit result to dump) this does nothing.
     """
     parameter = sys.modules.get("lmfit.parameter")
     encode = getattr(parameter, "encode4js", None)
@@ -1473,7 +1450,7 @@ def _callables_encoded_once():
 def _params_json(values, stderr, units=None):
     """Fixed values and stderr as lmfit ``Parameters`` JSON, written without importing lmfit.
 
-    The fast tier fits in closed form: importing lmfit (and scipy.stats with it, ~0.9 s) only to
+    The fast tier fits in closed form: importing lmfit (and scipy.stats with it) only to
     serialise its numbers would cost more than its laws stage. The record is what
     ``Parameters.dumps`` writes, less the interpreter's default symbols (lmfit's scipy
     functions, pickled), which ``Parameters().loads`` provides itself (tests/laws/test_laws.py).
@@ -1564,7 +1541,7 @@ def _tau2(effects):
 
 
 def _add_spreads(const, effects, chi, mu):
-    """Each constant's ``spread`` {value, stderr, unit}: the sand's run-to-run standard deviation."""
+    """The constants' ``spread`` {value, stderr, unit}: the sand's run-to-run standard deviation."""
     t2 = _tau2(effects)
     if t2 is not None:
         tcov = np.asarray(effects["tau2_covar"], float)

@@ -1,10 +1,11 @@
-"""The files ``washfit profiles`` writes, through the results layer (:mod:`washfit.records.results`).
+"""The files ``washfit profiles`` writes, through the results layer, :mod:`washfit.records.results`.
 
-scans.csv and series.csv (:func:`washfit.records.results.scans_table`, :func:`~washfit.records.results.series_table`),
-profiles.json (:class:`washfit.records.results.ProfilesSummary`), profiles_spectra.json
-(:class:`washfit.records.results.ProfileSpectra`). Every file is written atomically. Units are SI, as
-listed in :data:`washfit.records.results.SCAN_UNITS` and :data:`~washfit.records.results.SERIES_UNITS` (also in
-profiles.json under ``units``).
+scans.csv and series.csv (:func:`washfit.records.results.scans_table`,
+:func:`~washfit.records.results.series_table`), profiles.json
+(:class:`washfit.records.results.ProfilesSummary`), profiles_spectra.json
+(:class:`washfit.records.results.ProfileSpectra`). Every file is written atomically. Units are SI,
+as listed in :data:`washfit.records.results.SCAN_UNITS` and
+:data:`~washfit.records.results.SERIES_UNITS` (also in profiles.json under ``units``).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import math
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.records.results import (
     SCAN_COLUMNS,
     SCAN_UNITS,
@@ -55,10 +57,12 @@ def scans_frame(results):
     Parameters
     ----------
     results : list of washfit.profiles.analysis.ScanResult
+        One per scan. [-]
 
     Returns
     -------
     pandas.DataFrame
+        One row per scan.
 
     Raises
     ------
@@ -167,19 +171,20 @@ def spectra_record(series_rows, results, band):
     return ProfileSpectra(band=[float(b) for b in band], series=out)
 
 
+@fill_doc
 def write_outputs(out_dir, scans, series, summary, spectra):
     """Write the four files into `out_dir` (created when missing).
 
     Parameters
     ----------
     out_dir : pathlib.Path
-    scans, series : pandas.DataFrame
-    summary : washfit.records.results.ProfilesSummary
-    spectra : washfit.records.results.ProfileSpectra
+        The output folder. [-]
+    %(profiles_outputs)s
 
     Returns
     -------
     list of pathlib.Path
+        The files written (:data:`OUTPUT_FILES` in `out_dir`).
 
     Raises
     ------

@@ -43,10 +43,13 @@ import numpy as np
 import pandas as pd
 
 from washfit.core.atomic import jsonable, write_json, write_text
+from washfit.core.docs import fill_doc
 from washfit.core.errors import WashfitError
 
 __all__ = [
     "CONSTANT_NAMES",
+    "GROUP_COLUMNS",
+    "LIBRARIES",
     "RUNS_COLUMNS",
     "SCAN_COLUMNS",
     "SCAN_UNITS",
@@ -62,6 +65,7 @@ __all__ = [
     "Spread",
     "StabilityReport",
     "Summary",
+    "library_versions",
     "read_profile_table",
     "read_runs",
     "rows_from_frame",
@@ -114,9 +118,64 @@ _LAST = ["file"]
 #: runs.csv columns that are text (empty string when missing), whatever they hold.
 TEXT_COLUMNS = ("run_id", "scene", "status", "reason", "flags", "notes", "growth", "file")
 
+#: The columns of groups.csv (one row per (<M>, v) group's fit of H), in this order.
+GROUP_COLUMNS = (
+    "plowed_mass",
+    "velocity",
+    "n_runs",
+    "b",
+    "b_stderr",
+    "c",
+    "c_stderr",
+    "P",
+    "P_stderr",
+    "omega_c",
+    "omega_c_stderr",
+    "omega_c_phase",
+    "omega_c_phase_stderr",
+    "redchi",
+    "n_omega",
+    "flags",
+)
+
+#: The libraries whose versions summary.json records, by distribution name.
+LIBRARIES = (
+    "numpy",
+    "scipy",
+    "pandas",
+    "xarray",
+    "lmfit",
+    "netCDF4",
+    "matplotlib",
+    "npTDMS",
+    "Jinja2",
+    "dask",
+    "distributed",
+)
+
 
 class ResultsError(WashfitError, ValueError):
     """A results file does not have the form its record defines (the file and field are named)."""
+
+
+def library_versions():
+    """The installed version of each of :data:`LIBRARIES`, read from distribution metadata.
+
+    Returns
+    -------
+    dict
+        Distribution name -> version string, None when it is not installed. [-]
+    """
+    # Metadata only: no library is imported (dask would be slow) just to read its version.
+    from importlib import metadata
+
+    out = {}
+    for dist in LIBRARIES:
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = None
+    return out
 
 
 def schema_path(name):
@@ -197,15 +256,13 @@ class _Record:
         return jsonable({**self.extra, **out})
 
     @classmethod
+    @fill_doc
     def from_json(cls, data, source=None):
         """Build the record from the JSON dict of its file.
 
         Parameters
         ----------
-        data : dict
-            The file's content. [-]
-        source : str, optional
-            Where it came from, for error messages (default: the file name). [-]
+        %(record_json)s
 
         Returns
         -------
@@ -341,7 +398,8 @@ class Estimate:
     profile_interval : dict or None
         v0 only: the profile-likelihood interval. [m s⁻¹]
     spread : Spread or None
-        The sand's run-to-run standard deviation (χ, μ, B0, C0, P with random-effects pooling). [unit]
+        The sand's run-to-run standard deviation (χ, μ, B0, C0, P with random-effects
+        pooling). [unit]
     """
 
     value: float | None
@@ -464,7 +522,7 @@ class Correlation:
 
 @dataclass
 class Constants(_Record):
-    """constants.json: the campaign's constants and how they were fitted (:func:`washfit.laws.fit.fit_campaign`).
+    """constants.json: the campaign's constants and how ``laws.fit.fit_campaign`` fitted them.
 
     Attributes
     ----------
@@ -501,7 +559,8 @@ class Constants(_Record):
 
         Returns
         -------
-        float or None
+        value : float or None
+            [unit of the constant]
         """
         e = self.estimates.get(name)
         return None if e is None else e.value
@@ -511,7 +570,8 @@ class Constants(_Record):
 
         Returns
         -------
-        float or None
+        stderr : float or None
+            [unit of the constant]
         """
         e = self.estimates.get(name)
         return None if e is None else e.stderr
@@ -548,15 +608,13 @@ class Constants(_Record):
         return jsonable(out)
 
     @classmethod
+    @fill_doc
     def from_json(cls, data, source=None):
         """Build from the constants.json dict.
 
         Parameters
         ----------
-        data : dict
-            The file's content. [-]
-        source : str, optional
-            Where it came from, for error messages. [-]
+        %(record_json)s
 
         Returns
         -------
@@ -606,7 +664,7 @@ class Constants(_Record):
 
 @dataclass
 class StabilityReport(_Record):
-    """stability.json: critical velocities and fastest modes (:func:`washfit.model.stability.stability_report`).
+    """stability.json: critical velocities and fastest modes (``model.stability.stability_report``).
 
     Attributes
     ----------
@@ -827,6 +885,7 @@ def rows_from_frame(table):
     return [RunRow.from_dict(r) for r in table.to_dict(orient="records")]
 
 
+@fill_doc
 def write_runs(path, rows):
     """Write runs.csv atomically and return its table.
 
@@ -837,14 +896,7 @@ def write_runs(path, rows):
     rows : list of dict or RunRow
         The rows. [-]
 
-    Returns
-    -------
-    pandas.DataFrame
-
-    Raises
-    ------
-    OSError
-        When the file cannot be written; a previous runs.csv is then intact.
+    %(runs_csv_written)s
     """
     table = runs_frame(rows)
     write_text(path, table.to_csv(index=False, lineterminator="\n"))
@@ -857,7 +909,7 @@ def read_runs(path):
     Parameters
     ----------
     path : str or path-like
-        The file. [-]
+        A runs.csv (or groups.csv, gcheck.csv) file. [-]
 
     Returns
     -------
@@ -1093,7 +1145,7 @@ class ProfilesSummary(_Record):
 
 @dataclass
 class ProfileSpectra(_Record):
-    """profiles_spectra.json: per series its first and last profile and mode spectrum (the report's).
+    """profiles_spectra.json: each series' first and last profile and their spectra (the report's).
 
     Attributes
     ----------

@@ -2,9 +2,9 @@
 
 ``runs`` is an xarray Dataset indexed by ``run_id`` with CF-style ``units`` and ``long_name`` on
 every variable (from the data dictionary, ``data_schema/columns.json``); the constants, stability
-and summary are the results layer's records (:mod:`washfit.records.results`). The same Dataset is written
-as ``runs.nc`` beside runs.csv by ``washfit analyze`` (:func:`write_runs_nc`), so it also opens
-with ``xarray.open_dataset`` alone.
+and summary are the results layer's records (:mod:`washfit.records.results`). The same Dataset is
+written as ``runs.nc`` beside runs.csv by ``washfit analyze`` (:func:`write_runs_nc`), so it also
+opens with ``xarray.open_dataset`` alone.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import xarray as xr
 
 from washfit.core import lazy_dask
 from washfit.core.atomic import atomic_path
+from washfit.core.docs import fill_doc
 from washfit.records.datadict import columns
 from washfit.records.results import Constants, ResultsError, StabilityReport, Summary, read_runs
 
@@ -168,13 +169,13 @@ def _optional(reader, path):
     return reader(path) if Path(path).is_file() else None
 
 
+@fill_doc
 def open_results(out_dir):
     """Open the results of a ``washfit analyze`` output folder.
 
     Parameters
     ----------
-    out_dir : str or path-like
-        The output folder. [-]
+    %(out_dir)s
 
     Returns
     -------

@@ -9,13 +9,13 @@ recomputed: the report reads scans.csv, series.csv, profiles.json and profiles_s
 
 from __future__ import annotations
 
-import base64
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import washfit
 from washfit.core.atomic import atomic_path, write_text
+from washfit.core.docs import fill_doc
 from washfit.profiles.outputs import SCANS_CSV, SERIES_CSV, SERIES_UNITS, SPECTRA_JSON, SUMMARY_JSON
 from washfit.records.results import ProfileSpectra, ProfilesSummary, read_profile_table
 from washfit.report.tables import Section, Table, _flags, _s
@@ -26,15 +26,15 @@ TITLE = "washfit profiles report"
 
 
 @dataclass
+@fill_doc
 class ProfilesResults:
     """A ``washfit profiles`` output folder, loaded.
 
     Attributes
     ----------
     folder : pathlib.Path
-    scans, series : pandas.DataFrame
-    summary : washfit.records.results.ProfilesSummary
-    spectra : washfit.records.results.ProfileSpectra
+        The output folder. [-]
+    %(profiles_outputs)s
     """
 
     folder: Path
@@ -227,8 +227,8 @@ def profiles_sections(res):
         "Provenance",
         lines=[
             (
-                f"washfit {s.washfit_version or washfit.__version__}; inputs: {', '.join(s.inputs)}; "
-                f"manifests: {', '.join(s.manifests) or 'none'}."
+                f"washfit {s.washfit_version or washfit.__version__}; inputs: "
+                f"{', '.join(s.inputs)}; manifests: {', '.join(s.manifests) or 'none'}."
             ),
             "Settings: " + ", ".join(f"{k} = {v}" for k, v in sorted(s.settings.items())) + ".",
         ],
@@ -276,25 +276,9 @@ def render_profiles_html(res, figures):
     jinja2.TemplateError
         When the template is broken (a packaging error, not a user error).
     """
-    from washfit.report.html import _environment, figure_png
+    from washfit.report.html import _environment, figure_entries
 
-    figs = []
-    for f in figures:
-        entry = {
-            "key": f.key,
-            "title": f.title,
-            "ok": f.ok,
-            "caption": f.caption,
-            "reason": f.reason,
-        }
-        if f.ok:
-            png, w, h = figure_png(f.figure)
-            entry.update(
-                src="data:image/png;base64," + base64.b64encode(png).decode("ascii"),
-                width=w,
-                height=h,
-            )
-        figs.append(entry)
+    figs = figure_entries(figures)
     sections = profiles_sections(res)
     toc = [
         {"key": "scans", "title": sections["scans"].title, "children": []},

@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import washfit
+from washfit.core.docs import fill_doc
 from washfit.core.glossary import SYMBOLS
 from washfit.model.models import H_model
-from washfit.report.figures import close_to, column, format_value
+from washfit.records.results import GROUP_COLUMNS, library_versions
 from washfit.report.load import (
     constant_spread,
     constant_stderr,
@@ -26,6 +27,7 @@ from washfit.report.load import (
     estimated_spread,
     to_float,
 )
+from washfit.report.style import close_to, column, format_value
 
 __all__ = [
     "PAPER",
@@ -120,13 +122,13 @@ def _s(x, digits=4):
 # ----------------------------------------------------------------------------- campaign
 
 
+@fill_doc
 def status_counts(res):
     """Runs per status: summary.json's counts, else runs.csv's, else None.
 
     Parameters
     ----------
-    res : Results
-        The campaign's results. [-]
+    %(res)s
 
     Returns
     -------
@@ -141,13 +143,13 @@ def status_counts(res):
     return None
 
 
+@fill_doc
 def campaign_name(res):
     """The campaign's name as summary.json records it, or "".
 
     Parameters
     ----------
-    res : Results
-        The campaign's results. [-]
+    %(res)s
 
     Returns
     -------
@@ -287,13 +289,13 @@ def _stage_table(summary):
 # ----------------------------------------------------------------------------- constants
 
 
+@fill_doc
 def paper_comparison(constants):
     """Rows of the constants table: campaign value ± stderr beside the paper's value.
 
     Parameters
     ----------
-    constants : washfit.records.results.Constants or None
-        The campaign's constants. [-]
+    %(constants_or_none)s
 
     Returns
     -------
@@ -447,8 +449,8 @@ def constants_section(res):
             "Constants: campaign against the paper",
             ["name", "symbol", "campaign (±1σ)", "unit", "paper", "deviation", "note"],
             rows,
-            note="Deviation: (campaign − paper) in units of the combined 1σ where the paper gives an "
-            "uncertainty, else in percent. Rows more than 3σ off are highlighted.",
+            note="Deviation: (campaign − paper) in units of the combined 1σ where the paper gives "
+            "an uncertainty, else in percent. Rows more than 3σ off are highlighted.",
             row_class=cls,
         )
     )
@@ -562,11 +564,15 @@ def stability_section(res):
     pl = st.power_law
     if isinstance(pl, dict) and pl:
         if pl.get("exponent") is not None:
+            exponent = format_value(
+                to_float(pl.get("exponent")), to_float(pl.get("exponent_stderr"))
+            )
             sec.lines.append(
-                f"Power law v_c ∝ m^e: e = {format_value(to_float(pl.get('exponent')), to_float(pl.get('exponent_stderr')))}"
-                f" for m = {_range(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
+                f"Power law v_c ∝ m^e: e = {exponent} "
+                f"for m = {_range(pl.get('mass_range'))} kg (the paper: 0.35 for 0.1–2 kg)."
                 + (
-                    f" With the extrapolated masses: e = {_s(pl.get('exponent_with_extrapolated'), 3)}."
+                    " With the extrapolated masses: e = "
+                    f"{_s(pl.get('exponent_with_extrapolated'), 3)}."
                     if pl.get("exponent_with_extrapolated") is not None
                     else ""
                 )
@@ -762,30 +768,16 @@ def quality_section(res):
             ["run", "scene", "status", "SNR", "periods", "flags", "residual z"],
             rows,
             row_class=cls,
-            note="Residual z: H runs, RMS per component of (H − group fit)/stderr; G runs, the G check's z. "
-            "about 1 is expected; much larger means the run disagrees with its group's fit.",
+            note="Residual z: H runs, RMS per component of (H − group fit)/stderr; G runs, the G "
+            "check's z. about 1 is expected; much larger means the run disagrees with its group's "
+            "fit.",
         )
     )
     g = res.groups
     if g is not None:
-        cols = [
-            c
-            for c in (
-                "plowed_mass",
-                "velocity",
-                "n_runs",
-                "b",
-                "b_stderr",
-                "c",
-                "c_stderr",
-                "P",
-                "P_stderr",
-                "omega_c",
-                "omega_c_stderr",
-                "redchi",
-            )
-            if c in g.columns
-        ]
+        # groups.csv's fit columns (not the phase crossover, frequencies counted, flags).
+        hidden = ("omega_c_phase", "omega_c_phase_stderr", "n_omega", "flags")
+        cols = [c for c in GROUP_COLUMNS if c not in hidden and c in g.columns]
         rows = [[_s(v) for v in rec] for rec in g[cols].itertuples(index=False)]
         sec.tables.append(
             Table(
@@ -801,32 +793,9 @@ def quality_section(res):
 # ----------------------------------------------------------------------------- provenance
 
 
-_LIBS = (
-    "numpy",
-    "scipy",
-    "pandas",
-    "lmfit",
-    "xarray",
-    "netCDF4",
-    "matplotlib",
-    "npTDMS",
-    "Jinja2",
-    "dask",
-    "distributed",
-)
-
-
 def _lib_versions():
-    # Distribution metadata: no import of heavy optional libraries (dask) just to read a version.
-    from importlib import metadata
-
-    out = {}
-    for name in _LIBS:
-        try:
-            out[name.lower()] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            continue
-    return out
+    # The installed libraries of summary.json's versions, by lower-case name.
+    return {name.lower(): v for name, v in library_versions().items() if v is not None}
 
 
 def provenance_section(res):
@@ -889,13 +858,13 @@ def _zero_spreads(constants):
     return [n for n in ("B0", "C0", "P", "chi", "mu") if estimated_spread(constants, n) == 0]
 
 
+@fill_doc
 def key_results(res):
     """A few lines for the top of the report: the constants and v_c(m) against the paper.
 
     Parameters
     ----------
-    res : Results
-        Loaded results.
+    %(res)s
 
     Returns
     -------
@@ -941,7 +910,8 @@ def key_results(res):
     pl = st.power_law if st is not None else {}
     if pl.get("exponent") is not None:
         out.append(
-            f"Critical velocity v_c ∝ m^({format_value(to_float(pl['exponent']), to_float(pl.get('exponent_stderr')))}) "
+            "Critical velocity v_c ∝ "
+            f"m^({format_value(to_float(pl['exponent']), to_float(pl.get('exponent_stderr')))}) "
             f"for m = {_range(pl.get('mass_range'))} kg (paper: exponent 0.35 for 0.1–2 kg)."
         )
     ents = [
@@ -963,13 +933,13 @@ def key_results(res):
     return out
 
 
+@fill_doc
 def build_sections(res):
     """All text sections of the report (figures are separate), in order.
 
     Parameters
     ----------
-    res : Results
-        Loaded results.
+    %(res)s
 
     Returns
     -------
@@ -996,8 +966,8 @@ def build_sections(res):
             "Lab profile scans",
             lines=[
                 (
-                    "The scans listed in the campaign folder's scan manifest, analysed as washfit profiles "
-                    "does (scans.csv, series.csv, profiles.json)."
+                    "The scans listed in the campaign folder's scan manifest, analysed as washfit "
+                    "profiles does (scans.csv, series.csv, profiles.json)."
                 )
             ]
             + sec.lines,

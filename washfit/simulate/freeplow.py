@@ -17,11 +17,9 @@ per-lap gain error on a mode is about (omega dt)^2 / 12; ``"zoh"`` is exact for 
 between steps. Each lap is one ``scipy.signal.lfilter`` call whose state is carried to the next
 lap: a Python loop over laps, none over samples.
 
-Measured (``washfit bench simulate``; m = 0.25 kg, v = 1.2 m/s, k = 30.2 m-1, omega = 36 rad/s):
-the foh per-lap sigma error is -1.1e-2 at 100 Hz, -2.8e-3 at 200 Hz, -5e-4 at 500 Hz, -2e-4 at
-1 kHz, ~1e-4 at 2 kHz (the floor of the per-lap DFT measurement); zoh is +1e-3 at 100 Hz and at
-the same floor from 200 Hz on. The cost is ~20 ms per 150 000 steps, so the simulator integrates
-at 2 kHz by default and interpolates (cubic spline) to the DAQ rate.
+The simulator integrates at 2 kHz by default, where the foh gain error is ~3e-5 per lap at
+omega = 36 rad/s, and interpolates (cubic spline) to the DAQ rate (:func:`lap_gain_error`
+gives the error of any step).
 
 Saturation (:func:`imprint`): real ripples stop growing. With ``saturation_amplitude`` A_s > 0
 the bed a passage leaves is h_n = chi y_n / (1 + |chi y_n / A_s|^4)^(1/4) instead of chi y_n:
@@ -34,16 +32,16 @@ default) is the linear model, to the bit.
 
 Step check (:func:`lap_gain_error`): the discretisation error of a mode's per-lap gain is
 ln|H_d(e^{i omega dt})| - ln|F(i omega)| exactly (H_d the discrete filter, F the ODE's response);
-for foh it is -(omega dt)^2 / 12 to 1 % up to omega dt = 1.5 rad (measured: -1.08e-2 at
-omega dt = 0.36, -0.19 at 1.5), and foh never adds growth (the error is <= 0 up to the grid's
-Nyquist). The config refuses a free run whose error exceeds :data:`STEP_TOLERANCE` per lap on the
-modes it is analysed at (see ``washfit.simulate.config``).
+for foh it is close to -(omega dt)^2 / 12 while omega dt is small, and foh never adds growth
+(the error is <= 0 up to the grid's Nyquist). The config refuses a free run whose error exceeds
+:data:`STEP_TOLERANCE` per lap on the modes it is analysed at (see ``washfit.simulate.config``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.simulate.truth import PAPER_CONSTANTS, free_plow_polynomials
 
 __all__ = [
@@ -81,19 +79,16 @@ def samples_per_lap(track_length, velocity, rate):
     return int(np.ceil(track_length / velocity * rate - 1e-9))
 
 
+@fill_doc
 def discretise(plow_mass, velocity, dt, const=PAPER_CONSTANTS, method="foh"):
     """Discrete filters (h -> y and f -> y) of the free plow at step dt.
 
     Parameters
     ----------
-    plow_mass : float
-        Plow mass m. [kg]
-    velocity : float
-        Plow velocity. [m s-1]
+    %(plow_mass_velocity)s
     dt : float
         Step. [s]
-    const : Constants
-        Model constants.
+    %(const)s
     method : str
         ``cont2discrete`` method: "foh", "zoh", "bilinear", ...
 
@@ -102,7 +97,7 @@ def discretise(plow_mass, velocity, dt, const=PAPER_CONSTANTS, method="foh"):
     (b_h, a_h), (b_f, a_f) : tuple of ndarray pairs
         lfilter coefficients.
     """
-    from scipy import signal  # here, not at import: the report imports this package (0.5 s)
+    from scipy import signal  # here, not at import: the report imports this package
 
     num_h, num_f, den = free_plow_polynomials(plow_mass, velocity, const)
     out = []
@@ -113,6 +108,7 @@ def discretise(plow_mass, velocity, dt, const=PAPER_CONSTANTS, method="foh"):
     return tuple(out)
 
 
+@fill_doc
 def lap_gain_error(plow_mass, velocity, wavenumber, dt, const=PAPER_CONSTANTS, method="foh"):
     """Discretisation error of the per-lap growth of the modes k: ln|H_d| - ln|F|. [1]
 
@@ -121,16 +117,12 @@ def lap_gain_error(plow_mass, velocity, wavenumber, dt, const=PAPER_CONSTANTS, m
 
     Parameters
     ----------
-    plow_mass : float
-        Plow mass m. [kg]
-    velocity : float
-        Plow velocity v. [m s-1]
+    %(plow_mass_velocity)s
     wavenumber : float or array_like
         Wavenumbers k. [m-1]
     dt : float
         Integration step. [s]
-    const : Constants
-        Model constants.
+    %(const)s
     method : str
         ``cont2discrete`` method.
 
@@ -139,7 +131,7 @@ def lap_gain_error(plow_mass, velocity, wavenumber, dt, const=PAPER_CONSTANTS, m
     ndarray
         Error per lap at each k (about -(v k dt)^2 / 12 for foh). [1]
     """
-    from scipy import signal  # here, not at import: the report imports this package (0.5 s)
+    from scipy import signal  # here, not at import: the report imports this package
 
     w = velocity * np.atleast_1d(np.asarray(wavenumber, dtype=float))
     (bh, ah), _ = discretise(plow_mass, velocity, dt, const, method)
@@ -181,6 +173,7 @@ def imprint(y, chi, saturation=0.0):
     return h / np.sqrt(np.sqrt(1.0 + (h / a_s) ** 4))
 
 
+@fill_doc
 def discrete_growth(
     plow_mass, velocity, wavenumber, track_length, dt, const=PAPER_CONSTANTS, method="foh"
 ):
@@ -194,18 +187,14 @@ def discrete_growth(
 
     Parameters
     ----------
-    plow_mass : float
-        Plow mass m. [kg]
-    velocity : float
-        Plow velocity v. [m s-1]
+    %(plow_mass_velocity)s
     wavenumber : float
         Track mode k = 2 pi j / L. [m-1]
     track_length : float
         Track length L. [m]
     dt : float
         Integration step (T / dt an integer). [s]
-    const : Constants
-        Model constants.
+    %(const)s
     method : str
         ``cont2discrete`` method.
 
@@ -241,6 +230,7 @@ def discrete_growth(
     return float(s.real * T), float(s.imag * T - j2pi)
 
 
+@fill_doc
 def integrate_free_plow(
     h0,
     plow_mass,
@@ -258,18 +248,14 @@ def integrate_free_plow(
     ----------
     h0 : ndarray, shape (N,)
         The bed before the first passage at the N step positions of a lap. [m]
-    plow_mass : float
-        Plow mass m. [kg]
-    velocity : float
-        Plow velocity. [m s-1]
+    %(plow_mass_velocity)s
     track_length : float
         Track length L. [m]
     n_laps : int
         Number of laps. [1]
     force : ndarray, shape (n_laps * N,), optional
         Extra vertical force on the plow. [N]
-    const : Constants
-        Model constants.
+    %(const)s
     method : str
         Discretisation (see module docstring).
     saturation : float, optional
@@ -287,7 +273,7 @@ def integrate_free_plow(
     ValueError
         When the inputs have inconsistent lengths.
     """
-    from scipy import signal  # here, not at import: the report imports this package (0.5 s)
+    from scipy import signal  # here, not at import: the report imports this package
 
     h0 = np.asarray(h0, dtype=float)
     n = h0.size

@@ -31,22 +31,11 @@ interval, t_{k−p}(0.8413) (1.14 at 4 degrees of freedom, 1.02 at 30), is folde
 ``"hk"`` is √(q (Xᵀ W X)⁻¹) × t_{k−p}(0.8413), and ``"mhk"`` (modified Hartung–Knapp, Röver,
 Knapp & Friede 2015) the same with max(1, q), so that q never shrinks the error below the
 random-effects one. The default is ``"mhk"`` below :data:`HK_MAX_DF` = 30 degrees of freedom and
-``"re"`` from there on. Measured on 800 simulated pools per cell (k = 5, 7, 12, 30; s_i
-log-uniform over 0.3–3; τ = 0, 0.5, 1; REML τ²), 1σ coverage and RMS z = (β̂ − β)/stderr:
-
-======  ===============================  ===============================
-stderr  coverage (k = 5–12 | k = 30)      RMS z (k = 5–12 | k = 30)
-======  ===============================  ===============================
-re      0.62–0.74 | 0.64–0.72             0.91–1.34 | 0.93–1.10
-hk      0.63–0.71 | 0.64–0.69             1.03–1.46 | 0.98–1.09
-mhk     0.66–0.81 | 0.66–0.74             0.79–1.16 | 0.89–1.05
-======  ===============================  ===============================
-
-No choice meets both marks at k = 5 with τ > 0: an error estimated from 4 degrees of freedom has
-heavy (t) tails, so RMS z stays above 1.1 however it is scaled; "mhk" is the compromise that keeps
-coverage at or above 0.66 everywhere, at the cost of over-covering (0.78–0.81) homogeneous pools of
-5–7. The fixed-effect weighted mean with the Birge scale max(1, √χ²_red) covers 0.50–0.52 at
-τ = 1 (RMS z 1.45–1.62).
+``"re"`` from there on. No choice gives both 1σ coverage and RMS z = (β̂ − β)/stderr of 1 at
+k = 5 with τ > 0: an error estimated from 4 degrees of freedom has heavy (t) tails, so its RMS z
+stays above 1 however it is scaled. "mhk" is the compromise that keeps the coverage near 1σ at
+every k, at the cost of over-covering small homogeneous pools; the fixed-effect weighted mean
+with the Birge scale max(1, √χ²_red) under-covers when τ is large.
 
 Heterogeneity: Cochran's Q = Σ w_i r_i² (fixed-effect weights), its χ²_{k−p} p-value and
 I² = max(0, (Q − (k − p))/Q), the share of the scatter that is between-run variance.
@@ -62,25 +51,13 @@ estimated; Malzahn, Böhning & Holling 2000 correct it for standardised differen
 every function here takes the within-run variance as s_i² ν_i/(ν_i − 2), the variance of the
 t_ν error it implies (the moment-matched normal): E[ε²/(s² ν/(ν − 2))] = 1 exactly, so Q, the
 Paule–Mandel τ² and the Birge/Hartung–Knapp q are centred to first order, and E[1/v_i] = 1/σ_i²,
-so the pooled value's variance (Σ 1/v_i)⁻¹ is unbiased to first order too. Measured on 2000
-synthetic homogeneous pools per cell (k = 36, σ_i log-uniform 0.5–2, s_i² from ν; τ² in units
-of σ²; known variances as the reference):
-
-======================  ==================  ==================  ==================
-mean τ̂² (REML | PM)     ν = 40, τ = 0       ν = 40, τ = 0.3     ν = 16, τ = 0
-======================  ==================  ==================  ==================
-σ_i known               0.059 | 0.085       0.122 | 0.143       0.057 | 0.082
-s_i as if known         0.085 | 0.105       0.153 | 0.170       0.126 | 0.134
-s_i² ν/(ν − 2)          0.070 | 0.082       0.132 | 0.140       0.085 | 0.076
-======================  ==================  ==================  ==================
+so the pooled value's variance (Σ 1/v_i)⁻¹ is unbiased to first order too.
 
 PM is then centred; REML with s² ν/(ν − 2) keeps a second-order excess (its score weighs r² by
 1/v², and E[1/s⁴] = ν²/((ν − 2)(ν − 4) σ⁴)). REML's τ² is therefore estimated with s² ν/(ν − 4)
 (:func:`reml_dof_factor`, which centres its score under homogeneity), and the pooled value, its
-stderr, Q and I² use s² ν/(ν − 2). On 60 synthetic sand-free campaigns (30 H runs, 15 % noise,
-s from ν = 16) the global fit's B0 spread was positive in 47 % of them with the exact σ, 72 %
-with s as if exact, 63 % with s² ν/(ν − 2) and 50 % with s² ν/(ν − 4) in REML. Without ``dof``
-(or with ν = inf) the variances are taken as known, as before.
+stderr, Q and I² use s² ν/(ν − 2). Without ``dof`` (or with ν = inf) the variances are taken as
+known.
 """
 
 from __future__ import annotations
@@ -90,6 +67,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.stats import distributions
 
 __all__ = [
@@ -135,7 +113,8 @@ class Pooled:
         Its standard error from the restricted likelihood's information (NaN at τ² = 0, where the
         estimate sits on the boundary; see ``tau_interval``). [unit of y squared]
     tau_interval : tuple of float
-        68 % Q-profile interval of τ (Viechtbauer 2007): exact under the model, also at τ = 0. [unit of y]
+        68 % Q-profile interval of τ (Viechtbauer 2007): exact under the model, also at τ =
+        0. [unit of y]
     Q, df, p_value, I2 : float
         Cochran's Q, k − p, P(χ²_df > Q), and I². [1]
     hk_factor : float
@@ -178,7 +157,7 @@ class Pooled:
         return self.tau2_stderr / (2 * self.tau) if self.tau2 > 0 else float("nan")
 
     def heterogeneity(self):
-        """The heterogeneity record {Q, df, p_value, I2, tau2, tau, method, within_dof} (JSON-ready)."""
+        """Heterogeneity record, JSON-ready: Q, df, p_value, I2, tau2, tau, method, within_dof."""
         return {
             "Q": float(self.Q),
             "df": int(self.df),
@@ -307,19 +286,13 @@ def _wls(y, X, w):
     return beta / sc, Ai / np.outer(sc, sc), r
 
 
+@fill_doc
 def cochran_q(y, se, X=None, dof=None):
     """Cochran's Q test of homogeneity (fixed-effect weights 1/s_i²).
 
     Parameters
     ----------
-    y : array_like, shape (k,)
-        Estimates. [any unit]
-    se : array_like, shape (k,)
-        Their standard errors. [unit of y]
-    X : array_like, shape (k, p), optional
-        Design (default: a column of ones, a common mean). [...]
-    dof : array_like, shape (k,), optional
-        Noise degrees of freedom of each s_i² (module docstring); None: known variances. [1]
+    %(meta_estimates)s
 
     Returns
     -------
@@ -348,6 +321,7 @@ def _q_gen(y, v, X, tau2):
     return float(np.sum(w * r**2))
 
 
+@fill_doc
 def tau2_dl(y, se, X=None, dof=None):
     """DerSimonian–Laird τ²: (Q − (k − p)) / (Σ w − tr((Xᵀ W X)⁻¹ Xᵀ W² X)), at least 0.
 
@@ -355,24 +329,9 @@ def tau2_dl(y, se, X=None, dof=None):
 
     Parameters
     ----------
-    y : array_like, shape (k,)
-        Estimates. [any unit]
-    se : array_like, shape (k,)
-        Their standard errors. [unit of y]
-    X : array_like, shape (k, p), optional
-        Design (default: a common mean).
-    dof : array_like, shape (k,), optional
-        Noise degrees of freedom of each s_i² (module docstring); None: known variances. [1]
+    %(meta_estimates)s
 
-    Returns
-    -------
-    float
-        τ². [unit of y squared]
-
-    Raises
-    ------
-    ValueError
-        On bad input (see :func:`cochran_q`).
+    %(tau2_returns)s
     """
     y, v, X = _inputs(y, se, X, dof)
     w = 1 / v
@@ -386,7 +345,7 @@ def tau2_dl(y, se, X=None, dof=None):
 
 
 def _root_q(y, v, X, target):
-    """τ² >= 0 where the generalised Q equals `target` (0 when Q(0) <= target), by Brent on log τ²."""
+    """τ² >= 0 where the generalised Q equals `target` (0 if Q(0) <= target), by Brent on log τ²."""
     if _q_gen(y, v, X, 0.0) <= target:
         return 0.0
     scale = float(np.median(v))
@@ -404,29 +363,20 @@ def _root_q(y, v, X, target):
     return math.exp(brentq(f, math.log(lo), math.log(hi), xtol=1e-10, rtol=1e-12))
 
 
+@fill_doc
 def tau2_pm(y, se, X=None, dof=None):
     """Paule–Mandel τ²: the root of Q_gen(τ²) = k − p (0 when Q_gen(0) is already below it).
 
     Parameters
     ----------
-    y : array_like, shape (k,)
-        Estimates. [any unit]
-    se : array_like, shape (k,)
-        Their standard errors. [unit of y]
-    X : array_like, shape (k, p), optional
-        Design (default: a common mean).
-    dof : array_like, shape (k,), optional
-        Noise degrees of freedom of each s_i² (module docstring); None: known variances. [1]
+    %(meta_estimates)s
 
     Returns
     -------
     float
         τ² (to 1e-12 relative). [unit of y squared]
 
-    Raises
-    ------
-    ValueError
-        On bad input (see :func:`cochran_q`).
+    %(meta_raises)s
     """
     y, v, X = _inputs(y, se, X, dof)
     df = y.size - X.shape[1]
@@ -450,7 +400,8 @@ def variance_components(y, se, X=None, A=None, start=None, tol=1e-10, dof=None):
     X : array_like, shape (n, p), optional
         Fixed-effect design (default: a common mean).
     A : array_like, shape (n, m), optional
-        Non-negative coefficients: datum i gets extra variance Σ_j A_ij τ_j² (default: ones). [unit of y² per unit of τ²]
+        Non-negative coefficients: datum i gets extra variance Σ_j A_ij τ_j² (default: ones).
+        [unit of y² per unit of τ²]
     start : array_like, shape (m,), optional
         Starting τ² (default: a moment guess).
     tol : float
@@ -533,29 +484,15 @@ def _reml_parts(y, v, X, A, tau2):
     return w - h, w * r, 0.5 * info
 
 
+@fill_doc
 def tau2_reml(y, se, X=None, dof=None):
     """REML τ² of a random-effects pool (Fisher scoring, truncated at 0).
 
     Parameters
     ----------
-    y : array_like, shape (k,)
-        Estimates. [any unit]
-    se : array_like, shape (k,)
-        Their standard errors. [unit of y]
-    X : array_like, shape (k, p), optional
-        Design (default: a common mean).
-    dof : array_like, shape (k,), optional
-        Noise degrees of freedom of each s_i² (module docstring); None: known variances. [1]
+    %(meta_estimates)s
 
-    Returns
-    -------
-    float
-        τ². [unit of y squared]
-
-    Raises
-    ------
-    ValueError
-        On bad input (see :func:`cochran_q`).
+    %(tau2_returns)s
     """
     t, _ = variance_components(y, se, X, dof=dof)
     return float(t[0])
