@@ -1,0 +1,263 @@
+"""Where the laws were measured: the region of the runs that entered the fit, and how far a
+prediction lies outside it.
+
+The lift-force laws are fitted on the stage runs of a campaign (``imposed_flat``, and
+``rippled_horizontal`` when its G runs enter the fit), each at a velocity v, a plowed mass ⟨M⟩
+and an angular frequency ω = k v. A prediction of the stability module uses the laws at its own
+(v, ω, ⟨M⟩): v_c and ω* = k* v_c at ⟨M⟩ = m / μ for a plow of mass m. :func:`fitted_region`
+describes the runs as
+
+- the convex hull of their (ln v, ln ω) points: ω is measured at each velocity only over the
+  wavenumbers imposed there, so a box [v_min, v_max] × [ω_min, ω_max] would call the unmeasured
+  corners (high ω at the lowest velocity, low ω at the highest) inside; the hull does not;
+- the interval of their ⟨M⟩ (c ∝ ⟨M⟩ is the only law in ⟨M⟩, and the design measures it at
+  a few masses, independently of v).
+
+:meth:`FittedRegion.locate` says whether a point is inside and, per dimension, by which factor it
+lies above the highest or below the lowest value fitted there (for ω: at that velocity).
+Pure numpy; nothing is imported from lmfit or scipy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["DIMENSIONS", "FittedRegion", "fitted_region", "format_factor"]
+
+#: The dimensions of the region: (key, symbol, unit).
+DIMENSIONS = (
+    ("velocity", "v", "m s-1"),
+    ("omega", "omega", "rad s-1"),
+    ("plowed_mass", "<M>", "kg"),
+)
+
+#: Relative tolerance of "inside": a prediction at a fitted run's own value is inside.
+RTOL = 1e-9
+
+
+def format_factor(x):
+    """A ratio to a range's end in words' form: 1.0017 -> "1.002x", 2.71 -> "2.7x".
+
+    Parameters
+    ----------
+    x : float
+        The ratio. [1]
+
+    Returns
+    -------
+    str
+        Two significant digits of the departure from 1, so that a point just outside never
+        prints as "1x".
+    """
+    if not math.isfinite(x) or x <= 0:
+        return f"{x}x"
+    dev = abs(x - 1.0)
+    if dev >= 0.1 or dev == 0:
+        return f"{x:.2g}x"
+    decimals = 1 - math.floor(math.log10(dev))  # two significant digits of x - 1
+    return f"{x:.{decimals}f}".rstrip("0").rstrip(".") + "x"
+
+
+def _hull(points):
+    """Convex hull of 2-D points, counter-clockwise, collinear points dropped (Andrew's chain).
+
+    One point gives one vertex, collinear points the two ends of their segment.
+    """
+    pts = sorted(set(map(tuple, np.round(points, 12))))
+    if len(pts) <= 2:
+        return np.asarray(pts, dtype=float)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.asarray(lower[:-1] + upper[:-1], dtype=float)
+
+
+def _edges(hull):
+    n = len(hull)
+    if n == 1:
+        return [(hull[0], hull[0])]
+    if n == 2:
+        return [(hull[0], hull[1])]
+    return [(hull[i], hull[(i + 1) % n]) for i in range(n)]
+
+
+def _column_at(hull, x):
+    """[lowest, highest] y of the hull on the vertical line at x, or None when x misses it."""
+    ys = []
+    for (x0, y0), (x1, y1) in _edges(hull):
+        lo, hi = min(x0, x1), max(x0, x1)
+        if x < lo - 1e-12 or x > hi + 1e-12:
+            continue
+        if abs(x1 - x0) < 1e-12:  # a vertical edge: both ends
+            ys += [y0, y1]
+        else:
+            ys.append(y0 + (y1 - y0) * (x - x0) / (x1 - x0))
+    return (min(ys), max(ys)) if ys else None
+
+
+def _where(value, lo, hi):
+    """(side, factor) of `value` against [lo, hi]: inside 1, above value/hi, below value/lo."""
+    if value > hi * (1 + RTOL):
+        return "above", value / hi
+    if value < lo * (1 - RTOL):
+        return "below", value / lo
+    return "inside", 1.0
+
+
+@dataclass(frozen=True)
+class FittedRegion:
+    """The (v, ω, ⟨M⟩) region of the runs a campaign's laws were fitted on.
+
+    Attributes
+    ----------
+    scenes : tuple of str
+        The scenes whose runs entered the fit.
+    n_runs : int
+        Runs in the region. [1]
+    velocity, omega, plowed_mass : tuple of float
+        Lowest and highest value over the runs. [m s-1], [rad s-1], [kg]
+    hull : numpy.ndarray
+        Vertices of the convex hull of the runs' (ln v, ln ω), counter-clockwise, shape (n, 2).
+    """
+
+    scenes: tuple
+    n_runs: int
+    velocity: tuple
+    omega: tuple
+    plowed_mass: tuple
+    hull: np.ndarray
+
+    def omega_range(self, velocity):
+        """The ω fitted at `velocity` (the hull's column there; its nearest end outside).
+
+        Parameters
+        ----------
+        velocity : float
+            Plow velocity. [m s-1]
+
+        Returns
+        -------
+        tuple of float
+            Lowest and highest ω measured at that velocity. [rad s-1]
+        """
+        lv = math.log(min(max(velocity, self.velocity[0]), self.velocity[1]))
+        col = _column_at(self.hull, lv)
+        if col is None:  # rounding at an end of the hull
+            col = _column_at(self.hull, float(self.hull[np.argmin(abs(self.hull[:, 0] - lv)), 0]))
+        return math.exp(col[0]), math.exp(col[1])
+
+    def locate(self, velocity, omega=None, plowed_mass=None):
+        """Whether a prediction's (v, ω, ⟨M⟩) lies inside the fitted runs, and how far outside.
+
+        Parameters
+        ----------
+        velocity : float
+            The prediction's velocity. [m s-1]
+        omega : float, optional
+            Its angular frequency, k v. [rad s-1]
+        plowed_mass : float, optional
+            Its plowed mass ⟨M⟩ (m / μ for a free plow of mass m). [kg]
+
+        Returns
+        -------
+        dict
+            ``inside`` (bool: every given dimension inside), and per dimension given
+            (``velocity``, ``omega``, ``plowed_mass``): ``value``, the fitted ``range`` there
+            [lo, hi], ``side`` (inside, above, below) and ``factor`` (value over the range's end
+            it passes; 1 inside); ``reason`` in words.
+
+        Raises
+        ------
+        ValueError
+            When a value is not positive and finite.
+        """
+        given = {"velocity": velocity, "omega": omega, "plowed_mass": plowed_mass}
+        out = {}
+        for key, value in given.items():
+            if value is None:
+                continue
+            value = float(value)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{key} must be positive and finite, got {value!r}")
+            rng = self.omega_range(float(velocity)) if key == "omega" else getattr(self, key)
+            side, factor = _where(value, *rng)
+            out[key] = {"value": value, "range": list(rng), "side": side, "factor": factor}
+        inside = all(d["side"] == "inside" for d in out.values())
+        return {"inside": inside, **out, "reason": _reason(out)}
+
+    def to_dict(self):
+        """The region as JSON-ready data (stability.json's ``fitted_region``).
+
+        Returns
+        -------
+        dict
+        """
+        return {
+            "scenes": list(self.scenes),
+            "n_runs": self.n_runs,
+            "velocity": list(self.velocity),
+            "omega": list(self.omega),
+            "plowed_mass": list(self.plowed_mass),
+            "hull": [[math.exp(a), math.exp(b)] for a, b in self.hull],
+        }
+
+
+def _reason(dims):
+    words = {"velocity": ("v", "m/s"), "omega": ("omega", "rad/s"), "plowed_mass": ("<M>", "kg")}
+    parts = []
+    for key, d in dims.items():
+        if d["side"] == "inside":
+            continue
+        sym, unit = words[key]
+        lo, hi = d["range"]
+        end = f"highest {hi:.3g}" if d["side"] == "above" else f"lowest {lo:.3g}"
+        at = " at that velocity" if key == "omega" else ""
+        parts.append(
+            f"{sym} = {d['value']:.3g} {unit} is {format_factor(d['factor'])} the {end} {unit} "
+            f"fitted{at}"
+        )
+    return "; ".join(parts) if parts else "inside the fitted runs"
+
+
+def fitted_region(rows, scenes):
+    """The region of the runs that entered the laws' fit.
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame
+        The fitted runs (``laws.fit.select_runs``' rows of the laws actually fitted): columns
+        velocity [m s-1], omega [rad s-1], plowed_mass [kg].
+    scenes : sequence of str
+        The scenes those rows come from (recorded with the region).
+
+    Returns
+    -------
+    FittedRegion or None
+        None when no row has a positive, finite (v, ω, ⟨M⟩).
+    """
+    cols = [np.asarray(rows[c], dtype=float) for c in ("velocity", "omega", "plowed_mass")]
+    ok = np.all([np.isfinite(c) & (c > 0) for c in cols], axis=0) if len(rows) else []
+    if not np.any(ok):
+        return None
+    v, w, m = (c[ok] for c in cols)
+    return FittedRegion(
+        scenes=tuple(sorted(set(scenes))),
+        n_runs=int(ok.sum()),
+        velocity=(float(v.min()), float(v.max())),
+        omega=(float(w.min()), float(w.max())),
+        plowed_mass=(float(m.min()), float(m.max())),
+        hull=_hull(np.column_stack([np.log(v), np.log(w)])),
+    )
