@@ -45,18 +45,6 @@ def test_measured_v_c_from_the_ladder_leaves_failed_runs_out():
     assert 1.2 not in rec["velocities"]  # the failed run is not a rung
 
 
-def test_campaign_validity_says_by_how_much():
-    rng = freeruns.campaign_range(_table())
-    assert rng == {"velocity": [0.6, 0.6], "omega": [6.0, 6.0]}
-    v = freeruns.campaign_validity(0.98, 32.0, {"velocity": [0.3, 1.0], "omega": [0.5, 10.0]})
-    assert v["inside_campaign"] is False and v["omega_star"] == pytest.approx(31.36)
-    assert "3.1x the largest omega measured" in v["campaign_reason"]
-    ok = freeruns.campaign_validity(0.5, 10.0, {"velocity": [0.3, 1.0], "omega": [0.5, 10.0]})
-    assert ok["inside_campaign"] is True and "inside" in ok["campaign_reason"]
-    none = freeruns.campaign_validity(0.5, 10.0, None)
-    assert none["inside_campaign"] is None and "no stage runs" in none["campaign_reason"]
-
-
 def test_k_exp_against_k_th():
     (w,) = freeruns.measured_wavenumbers(_table(), k_th=lambda m, v: 31.4)
     assert w["run_id"] == "d" and w["k_exp"] == 30.0 and w["ratio"] == pytest.approx(30.0 / 31.4)

@@ -112,3 +112,77 @@ def test_hull_on_random_designs_agrees_with_brute_force():
 )
 def test_a_factor_just_outside_never_prints_as_one(x, text):
     assert format_factor(x) == text
+
+
+def _campaign_table():
+    # imposed_flat H runs at v 0.3-1.0 m/s; rippled_horizontal G runs at 1.5 m/s, which enter
+    # the region only when their G entered the fit.
+    rows = []
+    for v in (0.3, 0.5, 1.0):
+        for kk in K:
+            rows.append(
+                dict(scene="imposed_flat", status="ok", velocity=v, plowed_mass=0.58,
+                     omega=kk * v, H_re=-200.0, H_im=50.0, H_stderr=5.0)
+            )  # fmt: skip
+    for kk in K:
+        rows.append(
+            dict(scene="rippled_horizontal", status="ok", velocity=1.5, plowed_mass=1.0,
+                 omega=kk * 1.5, G_re=600.0, G_im=10.0, G_stderr=9.0)
+        )  # fmt: skip
+    rows.append(dict(scene="imposed_flat", status="failed", velocity=3.0, plowed_mass=5.0,
+                     omega=30.0, H_re=1.0, H_im=1.0, H_stderr=1.0))  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_the_region_holds_only_the_runs_that_entered_the_fit():
+    from washfit.laws.region import region_of_fit
+
+    table = _campaign_table()
+    h_only = region_of_fit(table, {"method": {"G_runs_in_fit": False}})
+    assert h_only.scenes == ("imposed_flat",) and h_only.n_runs == 12  # failed run left out
+    assert h_only.velocity == (0.3, 1.0) and h_only.plowed_mass == (0.58, 0.58)
+    with_g = region_of_fit(table, {"method": {"G_runs_in_fit": True}})
+    assert with_g.scenes == ("imposed_flat", "rippled_horizontal") and with_g.n_runs == 16
+    assert with_g.velocity == (0.3, 1.5) and with_g.plowed_mass == (0.58, 1.0)
+
+
+def test_every_prediction_is_marked_and_the_power_law_counts_them():
+    from washfit.laws.region import annotate
+
+    region = fitted_region(_runs(masses=(0.3, 1.0)), ["imposed_flat"])
+    mu = 0.5
+    data = {
+        "critical_velocity": [
+            # inside: v 0.5, omega 8 * 0.5, <M> 0.2 / 0.5 = 0.4
+            {"plow_mass": 0.2, "v_c": 0.5, "k_star": 8.0, "v_c_track": 0.5, "k_star_track": 8.0},
+            # outside in omega only: k* 40 at 0.5 m/s is 20 rad/s, 2.5x the 8 rad/s there
+            {"plow_mass": 0.3, "v_c": 0.5, "k_star": 40.0, "v_c_track": 0.5, "k_star_track": 8.0},
+            {"plow_mass": 0.4, "v_c": None, "k_star": None},
+        ],
+        "fastest_modes": [{"plow_mass": 2.0, "velocity": 0.5, "k_star": 8.0, "k_star_track": 8.0}],
+        "power_law": {"exponent": 0.3, "mass_range": [0.2, 0.3]},
+    }
+    annotate(data, region, mu)
+    a, b, c = (e["campaign_validity"] for e in data["critical_velocity"])
+    assert a["inside_campaign"] is True and a["track"]["inside_campaign"] is True
+    assert b["inside_campaign"] is False and b["track"]["inside_campaign"] is True
+    assert b["omega"]["factor"] == pytest.approx(2.5) and b["omega_star"] == pytest.approx(20.0)
+    assert b["velocity"]["side"] == "inside" and b["plowed_mass"]["side"] == "inside"
+    assert c["inside_campaign"] is None and c["campaign_reason"] == "no prediction"
+    (f,) = data["fastest_modes"]
+    fm = f["campaign_validity"]
+    assert fm["inside_campaign"] is False and fm["plowed_mass"]["factor"] == pytest.approx(4.0)
+    law = data["power_law"]
+    assert law["inside_campaign"] is False and law["masses_outside"] == [0.3]
+    assert data["campaign_range"] == {"velocity": [0.3, 1.0], "omega": [1.5, 16.0]}
+    assert data["fitted_region"]["n_runs"] == 24
+
+
+def test_without_fitted_laws_nothing_is_called_inside():
+    from washfit.laws.region import annotate
+
+    data = {"critical_velocity": [{"plow_mass": 0.2, "v_c": 0.5, "k_star": 8.0}]}
+    annotate(data, None, 0.5)
+    (e,) = data["critical_velocity"]
+    assert e["campaign_validity"]["inside_campaign"] is None
+    assert data["fitted_region"] is None and data["campaign_range"] is None

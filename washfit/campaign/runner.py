@@ -1126,20 +1126,20 @@ def _stability(constants, good, out_dir):
         velocities=inputs["velocities"],
         domain=None,
     )
-    report = StabilityReport.from_json(_with_measurements(data, good))
+    report = StabilityReport.from_json(_with_measurements(data, good, constants))
     report.write(out_dir / "stability.json")
     return report
 
 
-def _with_measurements(data, good):
-    """stability.json's prediction with the free runs' measurement and the campaign's range."""
+def _with_measurements(data, good, constants=None):
+    """stability.json's prediction with the free runs' measurement, each prediction marked inside
+    or outside the runs the laws were fitted on."""
     from washfit.free import freeruns
+    from washfit.laws import region
     from washfit.model.stability import fastest_mode, parse_constants
 
-    rng = freeruns.campaign_range(good, tuple(scenes_routed("transfer")))
-    for e in data["critical_velocity"]:
-        e["campaign_validity"] = freeruns.campaign_validity(e.get("v_c"), e.get("k_star"), rng)
-    data["campaign_range"] = rng
+    mu = ((data.get("constants_used") or {}).get("mu") or {}).get("value")
+    region.annotate(data, region.region_of_fit(good, constants), mu)
     data["measured_critical_velocity"] = freeruns.measured_critical_velocity(
         good, tuple(scenes_feeding("stability"))
     )

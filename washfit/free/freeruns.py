@@ -1,6 +1,6 @@
 """The paper's test of the model, from a campaign's free runs: measured v_c(m) and k_exp against the
-prediction, and where each prediction stands against the (v, omega) range the campaign measured
-the laws in. Tables in, plain JSON-able records out (for ``stability.json``).
+prediction. Tables in, plain JSON-able records out (for ``stability.json``); where each prediction
+stands against the runs the laws were fitted on is :mod:`washfit.laws.region`.
 
 * :func:`measured_critical_velocity`: per plow mass, the ladder of its free runs' velocities and
   the growth of their fastest mode (free_growth: the shaped mode; free_flat: the fastest measured
@@ -8,10 +8,6 @@ the laws in. Tables in, plain JSON-able records out (for ``stability.json``).
 * :func:`measured_wavenumbers`: per free_flat run, k_exp (the dominant wavenumber of the last
   bed, and the fastest measured mode) against k_th, the fastest track mode the constants predict
   (Fig. 10 bottom).
-* :func:`campaign_range` and :func:`campaign_validity`: the velocities and angular frequencies
-  omega = v k of the stage runs the laws were fitted on, and, per predicted v_c, whether it uses
-  the laws outside them (v_c above the largest velocity, omega* = k* v_c above the largest
-  omega) and by how much, apart from the paper's domain (``status`` of the entry).
 """
 
 from __future__ import annotations
@@ -23,8 +19,6 @@ import numpy as np
 from washfit.free.ladder import ladder_critical_velocity
 
 __all__ = [
-    "campaign_range",
-    "campaign_validity",
     "measured_critical_velocity",
     "measured_wavenumbers",
 ]
@@ -125,93 +119,3 @@ def measured_wavenumbers(runs, k_th=None):
             }
         )
     return out
-
-
-def campaign_range(runs, stage_scenes=("imposed_flat", "rippled_horizontal")):
-    """The (v, omega) range of the stage runs the laws were fitted on.
-
-    Parameters
-    ----------
-    runs : pandas.DataFrame
-        runs.csv rows (scene, status, velocity, omega). [-]
-    stage_scenes : tuple of str, optional
-        Scenes the laws come from. [-]
-
-    Returns
-    -------
-    dict or None
-        ``velocity`` [m s-1] and ``omega`` [rad s-1] as [min, max]; None without stage runs.
-    """
-    r = _rows(runs, stage_scenes)
-    if r is None or r.empty:
-        return None
-    v = [x for x in (_finite(a) for a in r["velocity"]) if x]
-    w = [x for x in (_finite(a) for a in r.get("omega", [])) if x]
-    if not v or not w:
-        return None
-    return {"velocity": [min(v), max(v)], "omega": [min(w), max(w)]}
-
-
-def campaign_validity(v_c, k_star, rng):
-    """Whether a predicted v_c and k* use the laws outside the campaign's measured range.
-
-    Parameters
-    ----------
-    v_c : float or None
-        Predicted critical velocity. [m s-1]
-    k_star : float or None
-        Its fastest mode. [m-1]
-    rng : dict or None
-        :func:`campaign_range`.
-
-    Returns
-    -------
-    dict
-        ``inside_campaign`` (bool, None without a range or a v_c), ``omega_star`` = k* v_c
-        [rad s-1], ``omega_over_campaign_max`` [1], ``velocity_over_campaign_max`` [1],
-        ``campaign_reason`` (in words).
-    """
-    if rng is None or v_c is None or k_star is None:
-        why = "no stage runs: the campaign measured no range" if rng is None else "no predicted v_c"
-        return {
-            "inside_campaign": None,
-            "omega_star": None,
-            "omega_over_campaign_max": None,
-            "velocity_over_campaign_max": None,
-            "campaign_reason": why,
-        }
-    w = float(v_c) * float(k_star)
-    (v_lo, v_hi), (w_lo, w_hi) = rng["velocity"], rng["omega"]
-    out_v = not (v_lo <= v_c <= v_hi)
-    out_w = not (w_lo <= w <= w_hi)
-    parts = []
-    if out_v:
-        parts.append(
-            f"v_c = {v_c:.3g} m/s is {v_c / v_hi:.2g}x the largest velocity measured ({v_hi:.3g} "
-            "m/s)"
-            if v_c > v_hi
-            else f"v_c = {v_c:.3g} m/s is below the smallest velocity measured ({v_lo:.3g} m/s)"
-        )
-    if out_w:
-        parts.append(
-            f"omega = k* v_c = {w:.3g} rad/s is {w / w_hi:.2g}x the largest omega measured "
-            f"({w_hi:.3g} rad/s)"
-            if w > w_hi
-            else f"omega = k* v_c = {w:.3g} rad/s is below the smallest omega measured "
-            f"({w_lo:.3g} rad/s)"
-        )
-    reason = (
-        "; ".join(parts)
-        if parts
-        else (
-            f"inside the campaign's range (v {v_lo:.3g}-{v_hi:.3g} m/s, "
-            f"omega {w_lo:.3g}-{w_hi:.3g} rad/s)"
-        )
-    )
-    return {
-        "inside_campaign": not (out_v or out_w),
-        "omega_star": w,
-        "omega_over_campaign_max": w / w_hi,
-        "velocity_over_campaign_max": float(v_c) / v_hi,
-        "campaign_reason": reason,
-    }

@@ -261,3 +261,146 @@ def fitted_region(rows, scenes):
         plowed_mass=(float(m.min()), float(m.max())),
         hull=_hull(np.column_stack([np.log(v), np.log(w)])),
     )
+
+
+def validity(region, velocity, omega, plowed_mass=None):
+    """One prediction against the fitted region, as stability.json's ``campaign_validity``.
+
+    Parameters
+    ----------
+    region : FittedRegion or None
+        :func:`fitted_region` (None: the campaign fitted no laws).
+    velocity : float or None
+        The prediction's velocity (v_c, or a free run's v). [m s-1]
+    omega : float or None
+        Its angular frequency, k v. [rad s-1]
+    plowed_mass : float or None
+        Its plowed mass, m / μ. [kg]
+
+    Returns
+    -------
+    dict
+        ``inside_campaign`` (bool; None when undetermined), ``omega_star`` [rad s-1], per
+        dimension ``velocity``, ``omega``, ``plowed_mass`` (value, range, side, factor; None when
+        not evaluated), and ``campaign_reason`` in words.
+    """
+    out = {"inside_campaign": None, "omega_star": _num(omega)}
+    out.update({key: None for key, _, _ in DIMENSIONS})
+    if region is None or _num(velocity) is None or _num(omega) is None:
+        why = "no fitted runs: the laws were not fitted" if region is None else "no prediction"
+        return {**out, "campaign_reason": why}
+    where = region.locate(velocity, omega, _num(plowed_mass))
+    out.update({key: where.get(key) for key, _, _ in DIMENSIONS})
+    reason = where["reason"]
+    if _num(plowed_mass) is None:
+        reason += " (<M> not judged: no mu)"
+    return {**out, "inside_campaign": where["inside"], "campaign_reason": reason}
+
+
+def _num(x):
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) and x > 0 else None
+
+
+def _prod(a, b):
+    a, b = _num(a), _num(b)
+    return a * b if a is not None and b is not None else None
+
+
+def annotate(data, region, mu):
+    """Mark every prediction of a stability.json record inside or outside the fitted runs.
+
+    Parameters
+    ----------
+    data : dict
+        stability.json's content; changed in place: ``fitted_region``, ``campaign_range`` (the
+        fitted runs' velocity and omega range), and ``campaign_validity`` on each
+        ``critical_velocity`` entry (with ``track``: its track mode k*_track at v_c_track), each
+        ``fastest_modes`` entry (with ``track``) and on ``power_law``.
+    region : FittedRegion or None
+        :func:`fitted_region`.
+    mu : float or None
+        The fitted μ (⟨M⟩ = m / μ). [1]
+
+    Returns
+    -------
+    dict
+        `data`.
+    """
+    mu = _num(mu)
+
+    def mass(m):
+        return m / mu if (mu is not None and _num(m) is not None) else None
+
+    for e in data.get("critical_velocity", []):
+        m = mass(e.get("plow_mass"))
+        e["campaign_validity"] = validity(
+            region, e.get("v_c"), _prod(e.get("k_star"), e.get("v_c")), m
+        )
+        vt = e.get("v_c_track")
+        e["campaign_validity"]["track"] = validity(region, vt, _prod(e.get("k_star_track"), vt), m)
+    for e in data.get("fastest_modes", []):
+        m, v = mass(e.get("plow_mass")), e.get("velocity")
+        e["campaign_validity"] = validity(region, v, _prod(e.get("k_star"), v), m)
+        e["campaign_validity"]["track"] = validity(region, v, _prod(e.get("k_star_track"), v), m)
+    data["power_law"] = {**data.get("power_law", {}), **_power_law(data, region)}
+    data["fitted_region"] = region.to_dict() if region is not None else None
+    data["campaign_range"] = (
+        {"velocity": list(region.velocity), "omega": list(region.omega)} if region else None
+    )
+    return data
+
+
+def _power_law(data, region):
+    # The exponent is fitted over the masses whose v_c entered it: inside only if all were.
+    law = data.get("power_law") or {}
+    lo_hi = law.get("mass_range") or None
+    used = [
+        e
+        for e in data.get("critical_velocity", [])
+        if lo_hi and _num(e.get("v_c")) and lo_hi[0] <= e["plow_mass"] <= lo_hi[1]
+    ]
+    if region is None or not used or law.get("exponent") is None:
+        return {"inside_campaign": None, "masses_outside": [], "campaign_reason": "no exponent"}
+    outside = [e["plow_mass"] for e in used if not e["campaign_validity"]["inside_campaign"]]
+    n = len(used)
+    reason = (
+        f"all {n} masses' v_c inside the fitted runs"
+        if not outside
+        else f"{len(outside)} of the {n} masses' v_c outside the fitted runs"
+    )
+    return {"inside_campaign": not outside, "masses_outside": outside, "campaign_reason": reason}
+
+
+def region_of_fit(runs, constants):
+    """The fitted region of a campaign: the rows its laws used, with the scenes they came from.
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        runs.csv's rows.
+    constants : washfit.records.results.Constants, dict or None
+        constants.json (its ``method.G_runs_in_fit`` says whether the G runs entered the fit).
+
+    Returns
+    -------
+    FittedRegion or None
+    """
+    from washfit.laws.fit import select_runs  # pandas; only when a region is drawn
+
+    method = getattr(constants, "method", None)
+    if method is None and isinstance(constants, dict):
+        method = constants.get("method")
+    use_g = bool((method or {}).get("G_runs_in_fit")) if isinstance(method, dict) else False
+    sel = select_runs(runs)
+    parts = [sel["H"]] + ([sel["G"]] if use_g else [])
+    rows = [p for p in parts if len(p)]
+    if not rows:
+        return None
+    import pandas as pd
+
+    table = pd.concat(rows)
+    return fitted_region(table, table["scene"].astype(str))
