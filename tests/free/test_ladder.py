@@ -1,9 +1,13 @@
-"""washfit.free.ladder: the measured critical velocity from a ladder of velocities."""
+"""washfit.free.ladder: the measured critical velocity from a ladder of velocities, in its hard
+regimes: rung errors comparable to |sigma| near v_c, replicates, uneven spacing, a curved
+sigma(v), beds below v_c read through a noise floor."""
+
+import zlib
 
 import numpy as np
 import pytest
 
-from washfit.free.ladder import best_per_velocity, ladder_critical_velocity
+from washfit.free.ladder import ladder_critical_velocity, pool_replicates
 
 VC = 0.97
 
@@ -13,31 +17,113 @@ def _sigma(v):
     return 0.25 * (v - VC) - 0.3 * (v - VC) ** 2
 
 
-def test_interval_covers_the_true_v_c_68_percent():
-    """600 synthetic ladders (9 rungs 0.1 m/s apart, random offset, errors 0.003): the 1-sigma
-    interval holds v_c 68 +- 6 % of the time (binomial stderr 0.019)."""
-    rng = np.random.default_rng(1)
-    hits = []
-    for _ in range(600):
+def _floor(sigma, laps=14, ratio=10.0):
+    # What a ln|A| slope over `laps` laps reads when the bed relaxes towards a noise floor of
+    # 1/ratio of its initial amplitude: flattened towards 0 below v_c.
+    n = np.arange(laps)
+    return np.array([np.polyfit(n, np.log(ratio * np.exp(s * n) + 1.0), 1)[0] for s in sigma])
+
+
+def _score(make, trials, truth, seed):
+    """1-sigma coverage of the ladders that give an interval (an unbounded side reaches past the
+    truth; a ladder that only bounds v_c or does not locate it claims no interval and is left
+    out), and the median bias over the median half-width of the closed intervals."""
+    rng = np.random.default_rng(seed)
+    hits, bias, half = [], [], []
+    for _ in range(trials):
+        v, s, e = make(rng)
+        r = ladder_critical_velocity(v, s, e)
+        if r["status"] not in ("measured", "bounded"):
+            continue
+        lo = r["v_c_low"] if np.isfinite(r["v_c_low"]) else -np.inf
+        hi = r["v_c_high"] if np.isfinite(r["v_c_high"]) else np.inf
+        hits.append(lo <= truth <= hi)
+        if r["status"] == "measured":
+            bias.append(r["v_c"] - truth)
+            half.append((hi - lo) / 2)
+    return np.mean(hits), np.median(bias) / np.median(half)
+
+
+def _linear(rungs, err, reps=1, floor=False):
+    # The issue's Monte Carlo: sigma = 0.3 (v - v_c), errors varying +-30 % between runs.
+    def make(rng):
+        v = np.repeat(np.asarray(rungs, float), reps)
+        s = 0.3 * (v - 1.0)
+        s = _floor(s) if floor else s
+        e = err * rng.uniform(0.7, 1.3, v.size)
+        return v, s + e * rng.standard_normal(v.size), e
+
+    return make
+
+
+CELLS = {
+    "one run a rung, errors ~ |sigma| of the next rung": _linear([0.8, 0.9, 1.0, 1.1, 1.2], 0.03),
+    "errors twice |sigma| of the next rung": _linear([0.8, 0.9, 1.0, 1.1, 1.2], 0.06),
+    "two replicates a rung": _linear([0.8, 0.9, 1.0, 1.1, 1.2], 0.03, reps=2),
+    "three replicates a rung": _linear([0.8, 0.9, 1.0, 1.1, 1.2], 0.06, reps=3),
+    "uneven spacing": _linear([0.7, 0.85, 0.95, 1.02, 1.25], 0.03),
+    "beds below v_c at a noise floor": _linear([0.8, 0.9, 1.0, 1.1, 1.2], 0.03, floor=True),
+}
+
+
+@pytest.mark.parametrize("cell", list(CELLS))
+def test_hard_ladders_cover_68_percent_without_bias(cell):
+    """600 ladders a cell: coverage 68 +- 5 % (binomial stderr 0.019) and |median bias| at most
+    0.3 of the median half-width."""
+    cov, bias = _score(CELLS[cell], 600, 1.0, seed=zlib.crc32(cell.encode()))
+    assert 0.63 <= cov <= 0.73, cov
+    assert abs(bias) <= 0.3, bias
+
+
+def test_the_old_rule_failed_the_replicated_cell():
+    # Keeping the run with the largest sigma at a rung (the previous rule) biases v_c low.
+    rng = np.random.default_rng(5)
+    picked = []
+    for _ in range(400):
+        v, s, _e = CELLS["three replicates a rung"](rng)
+        vs = np.unique(v)
+        best = np.array([s[v == x].max() for x in vs])
+        up = np.flatnonzero((best[:-1] < 0) & (best[1:] >= 0))
+        if up.size:
+            i = up[0]
+            picked.append(vs[i] - best[i] * (vs[i + 1] - vs[i]) / (best[i + 1] - best[i]))
+    pooled = [
+        ladder_critical_velocity(*CELLS["three replicates a rung"](rng))["v_c"] for _ in range(400)
+    ]
+    assert np.nanmedian(picked) < 0.97 and abs(np.nanmedian(pooled) - 1.0) < 0.01
+
+
+def test_the_model_curve_on_nine_rungs():
+    """The curved model sigma(v) on 9 rungs 0.1 m/s apart, errors 0.003: coverage 68 +- 6 %."""
+
+    def make(rng):
         v = np.arange(0.6, 1.45, 0.1) + rng.uniform(0, 0.1)
         e = np.full(v.size, 0.003)
-        r = ladder_critical_velocity(v, _sigma(v) + e * rng.standard_normal(v.size), e)
-        assert r["status"] == "measured" and r["method"] == "quadratic"
-        hits.append(r["v_c_low"] <= VC <= r["v_c_high"])
-    assert 0.62 <= np.mean(hits) <= 0.74
+        return v, _sigma(v) + e * rng.standard_normal(v.size), e
+
+    cov, bias = _score(make, 600, VC, seed=1)
+    assert 0.62 <= cov <= 0.74 and abs(bias) <= 0.3
 
 
 def test_exact_quadratic_is_found_exactly():
     v = np.array([0.8, 0.9, 1.0, 1.1])
     r = ladder_critical_velocity(v, _sigma(v), np.full(4, 1e-9))
-    assert r["v_c"] == pytest.approx(VC, abs=1e-9)
+    assert r["v_c"] == pytest.approx(VC, abs=1e-9) and r["method"] == "wls_quadratic"
     assert r["v_c_low"] <= VC <= r["v_c_high"] and r["v_c_high"] - r["v_c_low"] < 1e-6
 
 
-def test_two_rungs_interpolate_a_line():
+def test_two_rungs_fit_a_line():
     r = ladder_critical_velocity([0.9, 1.0], [-0.02, 0.02], [0.001, 0.001])
-    assert r["method"] == "linear" and r["v_c"] == pytest.approx(0.95)
-    assert r["v_c_low"] < 0.95 < r["v_c_high"]
+    assert r["method"] == "wls_line" and r["v_c"] == pytest.approx(0.95)
+    # Fieller's half-width for two rungs: sqrt(2) e / 2 / slope = 0.0018 m/s
+    assert r["v_c_high"] - r["v_c"] == pytest.approx(0.001 * np.sqrt(2) / 2 / 0.4, rel=0.02)
+
+
+def test_an_interval_reaching_the_end_of_the_rungs_is_a_bound():
+    # Two noisy rungs barely crossing: the interval runs past the rungs on both sides.
+    r = ladder_critical_velocity([0.9, 1.0], [-0.01, 0.01], [0.02, 0.02])
+    assert r["status"] == "bounded" and np.isfinite(r["v_c"])
+    assert np.isnan(r["v_c_low"]) and np.isnan(r["v_c_high"]) and "a bound" in r["reason"]
 
 
 def test_a_ladder_that_never_crosses_gives_a_bound():
@@ -45,18 +131,24 @@ def test_a_ladder_that_never_crosses_gives_a_bound():
     assert below["status"] == "above_ladder" and below["method"] == "bound"
     assert np.isnan(below["v_c"]) and below["v_c_low"] == 0.6 and np.isnan(below["v_c_high"])
     above = ladder_critical_velocity([1.2, 1.3], [0.02, 0.05], [0.001, 0.001])
-    assert (
-        above["status"] == "below_ladder"
-        and above["v_c_high"] == 1.2
-        and np.isnan(above["v_c_low"])
-    )
+    assert above["status"] == "below_ladder" and above["v_c_high"] == 1.2
+    assert np.isnan(above["v_c_low"])
     one = ladder_critical_velocity([1.0], [0.1], [0.01])
     assert one["status"] == "too_few_velocities" and "two" in one["reason"]
 
 
-def test_the_fastest_run_of_a_rung_counts():
-    v, s, _, n = best_per_velocity([1.0, 1.0, 0.9, 1.0], [0.01, 0.03, -0.02, np.nan], [1e-3] * 4)
-    assert v.tolist() == [0.9, 1.0] and s.tolist() == [-0.02, 0.03] and n.tolist() == [1, 2]
+def test_a_decreasing_ladder_is_unresolved():
+    r = ladder_critical_velocity([0.8, 0.9, 1.0], [0.02, 0.0, -0.02], [0.001] * 3)
+    assert r["status"] == "unresolved" and np.isnan(r["v_c"])
+
+
+def test_replicates_are_pooled_by_their_weights():
+    v, s, e, n = pool_replicates(
+        [1.0, 1.0, 0.9, 1.0], [0.01, 0.03, -0.02, np.nan], [1e-3, 2e-3, 1e-3, 1e-3]
+    )
+    assert v.tolist() == [0.9, 1.0] and n.tolist() == [1, 2]
+    assert s[1] == pytest.approx((0.01 / 1e-6 + 0.03 / 4e-6) / (1 / 1e-6 + 1 / 4e-6))
+    assert e[1] == pytest.approx((1 / 1e-6 + 1 / 4e-6) ** -0.5)
 
 
 def test_lengths_must_agree():
@@ -64,23 +156,8 @@ def test_lengths_must_agree():
         ladder_critical_velocity([1.0, 2.0], [0.1], [0.1, 0.1])
 
 
-def test_interval_holds_the_true_v_c_68_percent_of_the_time():
-    """400 ladders of five rungs 0.1 m/s apart on a curved sigma(v) with Gaussian errors of
-    5e-3 (v_c known to ~0.02 m/s, a fifth of the rung spacing): the 1-sigma interval holds the
-    true zero 68 +- 5 % of the time."""
-    rng = np.random.default_rng(4)
-    vc, e = 1.0, 5e-3
-
-    def sigma(v):
-        return 0.25 * (v - vc) - 0.3 * (v - vc) ** 2
-
-    hits = []
-    for _ in range(400):
-        v = vc - 0.2 - rng.uniform(0, 0.1) + 0.1 * np.arange(5)
-        rec = ladder_critical_velocity(v, sigma(v) + e * rng.standard_normal(5), np.full(5, e))
-        assert rec["status"] == "measured"
-        # a side the rule leaves unbounded (NaN: the interval reaches past the neighbour rung)
-        lo = rec["v_c_low"] if np.isfinite(rec["v_c_low"]) else -np.inf
-        hi = rec["v_c_high"] if np.isfinite(rec["v_c_high"]) else np.inf
-        hits.append(lo <= vc <= hi)
-    assert 0.63 <= np.mean(hits) <= 0.73
+def test_of_several_modes_at_a_velocity_the_fastest_is_the_rung():
+    _, s, _, n = pool_replicates(
+        [1.2, 1.2, 1.2, 1.2], [0.02, 0.05, 0.06, 0.03], [1e-3] * 4, mode=["a", "b", "b", "c"]
+    )
+    assert s.tolist() == [pytest.approx(0.055)] and n.tolist() == [2]

@@ -41,6 +41,19 @@ def _rows(runs, scenes):
     return r
 
 
+def _modes(rows):
+    # Which mode each run's sigma is: a shaped run's own wavenumber; "fastest" for a run whose
+    # pattern emerges by itself (its sigma is the fastest measured mode, whichever it was), so
+    # that such runs at one velocity are replicates of one another.
+    from washfit.records.schema import scene
+
+    k = rows["wavenumber"] if "wavenumber" in rows else [float("nan")] * len(rows)
+    return [
+        f"k={float(kk):.6g}" if scene(sc).excited else "fastest"
+        for sc, kk in zip(rows["scene"], k, strict=True)
+    ]
+
+
 def measured_critical_velocity(runs, free_scenes=("free_growth", "free_flat")):
     """Measured v_c per plow mass from the campaign's free runs (a ladder of velocities each).
 
@@ -70,6 +83,7 @@ def measured_critical_velocity(runs, free_scenes=("free_growth", "free_flat")):
             sel["velocity"].astype(float).to_numpy(),
             sel["sigma"].astype(float).to_numpy(),
             sel["sigma_stderr"].astype(float).to_numpy(),
+            mode=_modes(sel),
         )
         out.append(
             {

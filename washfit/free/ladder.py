@@ -2,27 +2,27 @@
 a ladder of velocities (the paper's Fig. 10, circles). Pure numpy.
 
 Input: for one plow mass, the measured growth per lap sigma +- stderr of the fastest mode at each
-velocity of the ladder (free_growth runs: the shaped mode; free_flat runs: the fastest measured
-mode). Several runs at one velocity: the one with the largest sigma counts (the fastest mode is
-the best of those measured; the others grow slower or not at all).
+run of the ladder (free_growth runs: the shaped mode; free_flat runs: the fastest measured mode).
 
 The rule (:func:`ladder_critical_velocity`):
 
-1. The bracket is the lowest pair of consecutive velocities with sigma_i < 0 <= sigma_{i+1}.
-2. sigma(v) is interpolated through the bracket: a quadratic through it and the next velocity
-   on the side of the smaller |sigma| (the other side when there is none) when the ladder has
-   three or more velocities, else the straight line. v_c is its zero inside the bracket.
-3. The 1-sigma interval [v_c_low, v_c_high] holds the v where |sigma(v)| <= s(v), with
-   s(v)^2 = the measured errors propagated through the interpolation + the interpolation's own
-   squared error, estimated by the next order (d = cubic through both neighbours of the bracket
-   minus the quadratic; quadratic minus line with one neighbour) as d^2 less d's own noise
-   variance (the rungs' errors propagated into d), floored at 0: an inverse-regression interval
-   (Fieller's construction). A side whose bound lies past the neighbour rung is left NaN
-   (unbounded).
-4. A ladder that never crosses gives a bound, not a value: every sigma < 0 -> v_c above the top
-   rung (status "above_ladder", v_c_low = the top velocity when its sigma + stderr < 0, else the
-   highest velocity whose sigma + stderr < 0); every sigma >= 0 -> "below_ladder", v_c_high the
-   lowest velocity (or the lowest with sigma - stderr > 0). No extrapolation.
+1. Replicates are pooled: the runs of one velocity and one mode give their inverse-variance
+   weighted mean with its standard error (keeping the run with the largest sigma would be a
+   winner's curse: its sigma is biased up and its error too small). Of several modes measured
+   at one velocity, the fastest (largest pooled sigma) is the rung.
+2. sigma(v) is fitted to the rungs jointly, by weighted least squares near the change of sign:
+   a straight line through the four rungs nearest its zero locates the crossing; the rungs
+   nearest that crossing (five, or four) are then fitted by a quadratic, which follows the
+   curvature of sigma(v) near v_c (with two or three rungs: the line through them). v_c is the
+   fit's zero where it increases (the physics: sigma grows with v through v_c), nearest the
+   crossing, within the fitted rungs' velocities.
+3. The 1-sigma interval is the inverse-regression (Fieller) set {v : fit(v)^2 <= var fit(v)}
+   around v_c, within the fitted rungs: a side that reaches the end of the fitted rungs is left
+   unbounded (NaN, status ``bounded``): the ladder bounds v_c there, it does not measure it.
+4. A ladder whose fit has no increasing zero within its rungs gives a bound, not a value: every
+   rung decays -> v_c above the top rung (``above_ladder``, v_c_low = the highest velocity whose
+   sigma + stderr < 0); every rung grows -> ``below_ladder`` (v_c_high the lowest with
+   sigma - stderr > 0); otherwise ``unresolved``. No extrapolation.
 """
 
 from __future__ import annotations
@@ -31,120 +31,139 @@ import math
 
 import numpy as np
 
-__all__ = ["LADDER_RULE", "best_per_velocity", "ladder_critical_velocity"]
+__all__ = ["LADDER_RULE", "ladder_critical_velocity", "pool_replicates"]
 
 LADDER_RULE = (
-    "bracket: lowest consecutive velocities with sigma < 0 <= sigma; sigma(v) interpolated by the "
-    "quadratic through the bracket and its nearest neighbour (a line with two velocities); v_c its "
-    "zero; 1-sigma interval where |sigma(v)| <= s(v), s^2 = propagated errors + max(d^2 - var d, "
-    "0), d = next order - interpolant; a ladder that never crosses gives a bound (no extrapolation)"
+    "replicates pooled (weighted mean); sigma(v) fitted by weighted least squares: a line through "
+    "the 4 rungs nearest its zero finds the crossing, a quadratic through the 5 (or 4) rungs "
+    "nearest it gives v_c (a line with 2-3 rungs); 1-sigma interval: the Fieller set "
+    "fit(v)^2 <= var fit(v) around v_c within the fitted rungs, a side reaching their end left "
+    "unbounded; no increasing zero within the rungs gives a bound (no extrapolation)"
 )
 
+#: Rungs of the line that finds the crossing, and of the quadratic that measures it.
+LINE_RUNGS, QUADRATIC_RUNGS = 4, 5
 
-def best_per_velocity(velocity, sigma, sigma_stderr, decimals=6):
-    """One (sigma, stderr) per velocity: the run with the largest sigma at each velocity.
+
+def pool_replicates(velocity, sigma, sigma_stderr, mode=None, decimals=6):
+    """One (sigma, stderr) per velocity: replicates pooled, the fastest mode kept.
+
+    Runs of one velocity and one mode are replicates: their inverse-variance weighted mean and
+    its standard error. Of several modes measured at one velocity (free_growth runs shaped at
+    different wavenumbers), the one with the largest pooled sigma is the rung: v_c is where the
+    fastest mode turns to growth.
 
     Parameters
     ----------
     velocity, sigma, sigma_stderr : array_like
         Per run: velocity [m s-1], growth per lap [1] and its stderr [1].
+    mode : array_like, optional
+        Per run, which mode its sigma is (e.g. the shaped wavenumber, or one key for "the
+        fastest measured mode"); default: every run of a velocity measures the same mode. [-]
     decimals : int, optional
         Velocities equal to this many decimals are one rung. [1]
 
     Returns
     -------
     v, s, e : numpy.ndarray
-        Sorted velocities [m s-1], sigma [1], stderr [1] (runs with non-finite values dropped).
+        Sorted velocities [m s-1], pooled sigma [1] and its stderr [1] (runs with non-finite
+        values or a stderr <= 0 dropped).
     n : numpy.ndarray of int
-        Runs per rung. [1]
+        Runs pooled into each rung. [1]
     """
     v = np.round(np.asarray(velocity, float), decimals)
     s = np.asarray(sigma, float)
     e = np.asarray(sigma_stderr, float)
+    key = np.zeros(v.size, dtype=object) if mode is None else np.asarray(mode, dtype=object)
     ok = np.isfinite(v) & np.isfinite(s) & np.isfinite(e) & (e > 0)
-    v, s, e = v[ok], s[ok], e[ok]
-    vs = np.unique(v)
-    out = [
-        (vv, *max(zip(s[v == vv], e[v == vv]), key=lambda t: t[0]), int(np.sum(v == vv)))
-        for vv in vs
-    ]
-    if not out:
+    v, s, e, key = v[ok], s[ok], e[ok], key[ok]
+    rungs = []
+    for vv in np.unique(v):
+        best = None
+        for k in dict.fromkeys(key[v == vv]):
+            m = (v == vv) & (key == k)
+            w = 1.0 / e[m] ** 2
+            cand = (float(np.sum(w * s[m]) / w.sum()), float(w.sum() ** -0.5), int(m.sum()))
+            best = cand if best is None or cand[0] > best[0] else best
+        rungs.append((vv, *best))
+    if not rungs:
         z = np.zeros(0)
         return z, z, z, np.zeros(0, int)
-    a = np.array(out, dtype=float)
+    a = np.array(rungs, dtype=float)
     return a[:, 0], a[:, 1], a[:, 2], a[:, 3].astype(int)
 
 
-def _lagrange(v, idx, x):
-    """Weights of the Lagrange polynomial through the points v[idx], at x (array)."""
-    x = np.asarray(x, float)
-    W = np.ones((len(idx), x.size))
-    for a, ia in enumerate(idx):
-        for ib in idx:
-            if ib != ia:
-                W[a] *= (x - v[ib]) / (v[ia] - v[ib])
-    return W
+def _wls(v, s, e, degree):
+    """Weighted polynomial fit about the weighted mean velocity: (centre, coefficients, cov)."""
+    w = 1.0 / e**2
+    centre = float(np.sum(w * v) / np.sum(w))
+    A = np.vander(v - centre, degree + 1, increasing=True)
+    cov = np.linalg.inv(A.T @ (A * w[:, None]))
+    return centre, cov @ (A.T @ (w * s)), cov
 
 
-def _interp(v, s, e, i):
-    """Interpolant through the bracket (i, i+1), its uncertainty s(v), and the method's name.
+def _nearest(v, x, k):
+    return np.sort(np.argsort(np.abs(v - x), kind="stable")[: min(k, v.size)])
 
-    The interpolant: a quadratic through the bracket and the neighbour closer to zero growth
-    (the straight line with two velocities). Its own error is estimated by the next order: the
-    cubic through both neighbours minus the quadratic (with only one neighbour: the quadratic
-    minus the line).
+
+def _crossing(v, s, e):
+    """Where a line through the rungs nearest its own zero crosses 0 (iterated), or None."""
+    x = float(np.median(v))
+    for _ in range(8):
+        centre, p, _ = _wls(*(a[_nearest(v, x, LINE_RUNGS)] for a in (v, s, e)), 1)
+        if p[1] <= 0:
+            return None
+        new = centre - p[0] / p[1]
+        if abs(new - x) < 1e-12:
+            break
+        x = new
+    return x
+
+
+def _fit(v, s, e):
+    """The fit that measures v_c: rungs used, centre, coefficients, covariance, method."""
+    x = _crossing(v, s, e) if v.size > 2 else None
+    if x is None or v.size < 4:
+        idx = np.arange(v.size) if x is None else _nearest(v, x, LINE_RUNGS)
+        return (idx, *_wls(v[idx], s[idx], e[idx], 1), "wls_line")
+    idx = _nearest(v, x, QUADRATIC_RUNGS)
+    return (idx, *_wls(v[idx], s[idx], e[idx], 2), "wls_quadratic")
+
+
+def _increasing_zero(centre, p, lo, hi, near):
+    """The zero of the polynomial within [lo, hi] where it increases, nearest `near`; or NaN."""
+    roots = np.roots(p[::-1]) if np.any(p[1:] != 0) else np.array([])
+    dp = np.polynomial.polynomial.polyder(p)
+    good = [
+        float(r.real) + centre
+        for r in np.atleast_1d(roots)
+        if abs(r.imag) < 1e-12
+        and lo <= r.real + centre <= hi
+        and np.polynomial.polynomial.polyval(r.real, dp) > 0
+    ]
+    return min(good, key=lambda r: abs(r - near)) if good else float("nan")
+
+
+def _fieller(centre, p, cov, lo, hi, vc, n=400):
+    """The connected part around vc of {v in [lo, hi] : fit(v)^2 <= var fit(v)}.
+
+    Returns (low, high), NaN on a side that reaches lo or hi (not bounded by the ladder).
     """
-    bracket = [i, i + 1]
-    nbrs = [c for c in (i - 1, i + 2) if 0 <= c < v.size]
-    if not nbrs:
-        pts, ref, method = bracket, None, "linear"
-    else:
-        third = min(nbrs, key=lambda c: abs(s[c]))
-        pts, method = sorted([*bracket, third]), "quadratic"
-        ref = sorted(bracket + nbrs) if len(nbrs) == 2 else bracket
 
-    def curve(x):
-        return s[pts] @ _lagrange(v, pts, x)
+    def f(x):  # <= 0 inside the set; -var fit(vc) < 0 at the zero vc itself
+        A = np.vander(x - centre, p.size, increasing=True)
+        return (A @ p) ** 2 - np.einsum("ij,jk,ik->i", A, cov, A)
 
-    def spread(x):
-        W = _lagrange(v, pts, x)
-        stat2 = (e[pts] ** 2) @ W**2
-        if ref is None:
-            return np.sqrt(stat2)
-        # next order minus the interpolant: d = sum_i s_i D_i(x) over the points of both; its
-        # own noise sum_i e_i^2 D_i^2 is taken off d^2 (what is left estimates the
-        # interpolation's squared bias; adding d^2 whole counted the rungs' noise twice)
-        union = sorted(set(pts) | set(ref))
-        D = np.zeros((len(union), np.size(x)))
-        Wr = _lagrange(v, ref, x)
-        for a, c in enumerate(union):
-            if c in pts:
-                D[a] += W[pts.index(c)]
-            if c in ref:
-                D[a] -= Wr[ref.index(c)]
-        d = s[union] @ D
-        noise2 = (e[union] ** 2) @ D**2
-        return np.sqrt(stat2 + np.maximum(d**2 - noise2, 0.0))
+    def edge(end):
+        x = np.linspace(vc, end, n)
+        y = f(x)
+        out = np.flatnonzero(y > 0)
+        if out.size == 0:
+            return float("nan")  # reaches the end of the fitted rungs
+        k = out[0]  # y[k - 1] <= 0 < y[k]: the edge by linear interpolation
+        return float(x[k - 1] + (x[k] - x[k - 1]) * y[k - 1] / (y[k - 1] - y[k]))
 
-    def line(x):
-        return s[bracket] @ _lagrange(v, bracket, x)
-
-    return line, curve, spread, method
-
-
-def _root(f, lo, hi, n=33):
-    """Lowest zero of f on [lo, hi]: a grid finds the first sign change, brentq the zero; NaN
-    when f does not change sign on the grid."""
-    from scipy.optimize import brentq
-
-    x = np.linspace(lo, hi, n)
-    y = f(x)
-    if y[0] == 0:
-        return float(lo)
-    ch = np.flatnonzero(np.sign(y[:-1]) != np.sign(y[1:]))
-    if ch.size == 0:
-        return float("nan")
-    return float(brentq(lambda t: float(f(np.array([t]))[0]), x[ch[0]], x[ch[0] + 1], xtol=1e-12))
+    return edge(lo), edge(hi)
 
 
 def _bound(v, s, e, n):
@@ -164,7 +183,7 @@ def _bound(v, s, e, n):
         )
         if sure.size:
             rec["v_c_low"] = float(v[sure[-1]])
-    else:
+    elif np.all(s >= 0):
         sure = np.flatnonzero(s - e > 0)
         rec.update(
             status="below_ladder",
@@ -172,10 +191,16 @@ def _bound(v, s, e, n):
         )
         if sure.size:
             rec["v_c_high"] = float(v[sure[0]])
+    else:
+        rec.update(
+            status="unresolved",
+            reason="the rungs change sign but sigma(v) fitted to them has no increasing zero "
+            "within them: the ladder does not locate v_c",
+        )
     return rec
 
 
-def ladder_critical_velocity(velocity, sigma, sigma_stderr):
+def ladder_critical_velocity(velocity, sigma, sigma_stderr, mode=None):
     """Measured v_c from a ladder of velocities (see the module docstring for the rule).
 
     Parameters
@@ -186,14 +211,18 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr):
         Measured growth per lap of the fastest mode of each run. [1]
     sigma_stderr : array_like
         Its standard error. [1]
+    mode : array_like, optional
+        Which mode each run measured (see :func:`pool_replicates`). [-]
 
     Returns
     -------
     dict
         ``v_c``, ``v_c_low``, ``v_c_high`` [m s-1] (NaN where not bounded), ``method``
-        ("quadratic", "linear", "bound", ""), ``status`` ("measured", "above_ladder",
-        "below_ladder", "too_few_velocities"), ``n_runs`` [1], ``velocities`` [m s-1], ``sigma``
-        [1], ``sigma_stderr`` [1] (per rung), ``rule``, ``reason``.
+        ("wls_quadratic", "wls_line", "bound", ""), ``status`` ("measured", "bounded": one side
+        of the interval not bounded by the ladder, "above_ladder", "below_ladder", "unresolved",
+        "too_few_velocities"), ``n_runs`` [1], per rung ``velocities`` [m s-1], pooled ``sigma``
+        [1] and ``sigma_stderr`` [1], ``n_per_velocity`` [1]; ``rungs_fitted`` [m s-1] when
+        fitted, ``rule``, ``reason``.
 
     Raises
     ------
@@ -201,15 +230,17 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr):
         When the inputs differ in length.
     """
     vel, sig, err = (np.atleast_1d(np.asarray(a, float)) for a in (velocity, sigma, sigma_stderr))
-    if not (vel.size == sig.size == err.size):
+    if not (vel.size == sig.size == err.size) or (mode is not None and len(mode) != vel.size):
         raise ValueError(
-            f"velocity, sigma, sigma_stderr differ in length ({vel.size}, {sig.size}, {err.size})"
+            f"velocity, sigma, sigma_stderr, mode differ in length ({vel.size}, {sig.size}, "
+            f"{err.size}{'' if mode is None else f', {len(mode)}'})"
         )
-    v, s, e, n = best_per_velocity(vel, sig, err)
+    v, s, e, n = pool_replicates(vel, sig, err, mode)
     base = {
         "velocities": v.tolist(),
         "sigma": s.tolist(),
         "sigma_stderr": e.tolist(),
+        "n_per_velocity": n.tolist(),
         "rule": LADDER_RULE,
     }
     if v.size < 2:
@@ -223,25 +254,28 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr):
             "n_runs": int(n.sum()),
             "reason": f"{v.size} velocity with a measured growth rate; a ladder needs two",
         }
-    up = np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))
-    if up.size == 0:
+    idx, centre, p, cov, method = _fit(v, s, e)
+    lo, hi = float(v[idx].min()), float(v[idx].max())
+    near = _crossing(v, s, e) if v.size > 2 else None
+    vc = _increasing_zero(centre, p, lo, hi, near if near is not None else 0.5 * (lo + hi))
+    if not math.isfinite(vc):
         return {**base, **_bound(v, s, e, n)}
-    i = int(up[0])
-    line, curve, spread, method = _interp(v, s, e, i)
-    vc = _root(curve, v[i], v[i + 1])
-    if not math.isfinite(vc):  # a quadratic can leave the bracket without a zero: the line cannot
-        vc, method = _root(line, v[i], v[i + 1]), "linear"
-        curve = line
-    lo_edge, hi_edge = v[max(i - 1, 0)], v[min(i + 2, v.size - 1)]
-    lo = _root(lambda x: curve(x) + spread(x), lo_edge, vc)
-    hi = _root(lambda x: curve(x) - spread(x), vc, hi_edge)
+    low, high = _fieller(centre, p, cov, lo, hi, vc)
+    open_sides = [name for name, b in (("low", low), ("high", high)) if not math.isfinite(b)]
+    reason = f"sigma(v) fitted on the rungs {lo:g}-{hi:g} m/s changes sign at {vc:.4g} m/s"
+    if open_sides:
+        reason += (
+            f"; its 1-sigma interval reaches the end of the fitted rungs on the "
+            f"{' and '.join(open_sides)} side: a bound there"
+        )
     return {
         **base,
         "v_c": vc,
-        "v_c_low": lo,
-        "v_c_high": hi,
+        "v_c_low": low,
+        "v_c_high": high,
         "method": method,
-        "status": "measured",
+        "status": "bounded" if open_sides else "measured",
         "n_runs": int(n.sum()),
-        "reason": f"sigma changes sign between v = {v[i]:g} and {v[i + 1]:g} m/s",
+        "rungs_fitted": v[idx].tolist(),
+        "reason": reason,
     }
