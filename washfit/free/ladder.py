@@ -166,14 +166,14 @@ def _fieller(centre, p, cov, lo, hi, vc, n=400):
     return edge(lo), edge(hi)
 
 
-def _bound(v, s, e, n):
+def _bound(v, s, e, n_runs):
     """The record of a ladder that never crosses zero growth."""
     rec = {
         "v_c": float("nan"),
         "v_c_low": float("nan"),
         "v_c_high": float("nan"),
         "method": "bound",
-        "n_runs": int(n.sum()),
+        "n_runs": n_runs,
     }
     if np.all(s < 0):
         sure = np.flatnonzero(s + e < 0)
@@ -236,6 +236,7 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr, mode=None):
             f"{err.size}{'' if mode is None else f', {len(mode)}'})"
         )
     v, s, e, n = pool_replicates(vel, sig, err, mode)
+    n_runs = int(np.sum(np.isfinite(vel) & np.isfinite(sig) & np.isfinite(err) & (err > 0)))
     base = {
         "velocities": v.tolist(),
         "sigma": s.tolist(),
@@ -251,7 +252,7 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr, mode=None):
             "v_c_high": float("nan"),
             "method": "",
             "status": "too_few_velocities",
-            "n_runs": int(n.sum()),
+            "n_runs": n_runs,
             "reason": f"{v.size} velocity with a measured growth rate; a ladder needs two",
         }
     idx, centre, p, cov, method = _fit(v, s, e)
@@ -259,7 +260,7 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr, mode=None):
     near = _crossing(v, s, e) if v.size > 2 else None
     vc = _increasing_zero(centre, p, lo, hi, near if near is not None else 0.5 * (lo + hi))
     if not math.isfinite(vc):
-        return {**base, **_bound(v, s, e, n)}
+        return {**base, **_bound(v, s, e, n_runs)}
     low, high = _fieller(centre, p, cov, lo, hi, vc)
     open_sides = [name for name, b in (("low", low), ("high", high)) if not math.isfinite(b)]
     reason = f"sigma(v) fitted on the rungs {lo:g}-{hi:g} m/s changes sign at {vc:.4g} m/s"
@@ -275,7 +276,7 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr, mode=None):
         "v_c_high": high,
         "method": method,
         "status": "bounded" if open_sides else "measured",
-        "n_runs": int(n.sum()),
+        "n_runs": n_runs,
         "rungs_fitted": v[idx].tolist(),
         "reason": reason,
     }
