@@ -126,6 +126,10 @@ def test_known_wavelength_and_growth_in_every_layout(campaign):
             )
             # Two scans 7 laps apart, ripple 50 roughness floors high: σ to about ±0.003 per lap.
             assert 0.0005 < s[f"{col}_stderr"] < 0.005
+        # series.csv's plain growth is the one a lab computes from scans.csv's band_rms.
+        by_lap = rows.sort_values("lap")
+        plain = np.log(by_lap["band_rms"].iloc[-1] / by_lap["band_rms"].iloc[0]) / 7
+        assert s["sigma_band_rms"] == pytest.approx(plain, rel=1e-6)  # CSV digits
         assert s["fixed_modes"] == "1;3"  # the simulated track unevenness
         assert s["wavelength_last"] == pytest.approx(t["wavelength"])
         assert s["operator"] == "sim"  # a manifest column carried through

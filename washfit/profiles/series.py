@@ -4,6 +4,8 @@ Lap numbers are used as given: σ is per lap, the slope of ln(amplitude) against
 (:func:`washfit.free.freeplow.fit_growth` with nothing skipped: a scan is the bed after that lap,
 not a shaped bed the plow was released on). Two estimates:
 
+- ``sigma_band_rms``: the plain growth of scans.csv's ``band_rms`` (what a lab computes from
+  scans.csv, ln(rms_last / rms_first) / laps with two scans), the noise floor left in;
 - ``sigma_band`` from each scan's band rms (every scan in its own spectrum, over the band),
   less the noise floor's expected share n s² of the band's power (n modes, s the scan's floor,
   see :mod:`washfit.profiles.spectrum`; without it σ is biased towards 0 by the floor); its
@@ -212,8 +214,11 @@ def _rates(scans, band):
     amp = np.array([abs(r.A[j]) if j < r.A.size else np.nan for r in scans])
     amp_err = np.array([_noise_at(r.A, j) if j < r.A.size else np.nan for r in scans])
     sb, sbe = _growth(laps, rms, rms_err)
+    # scans.csv's own band_rms (the floor kept in), as a lab computes ln(rms_b / rms_a) / laps
+    plain = np.array([r.row["band_rms"] for r in scans], dtype=float)
+    sp, spe = _growth(laps, plain, rms_err)
     sm, sme = _growth(laps, amp, amp_err)
-    return j, (sb, sbe), (sm, sme), amp[0] < 3 * amp_err[0]
+    return j, (sb, sbe), (sp, spe), (sm, sme), amp[0] < 3 * amp_err[0]
 
 
 def analyze_series(series, results, band, n_failed=0):
@@ -234,7 +239,8 @@ def analyze_series(series, results, band, n_failed=0):
     -------
     dict
         series, velocity [m s-1], plow_mass [kg], first_lap, last_lap, n_scans, sigma_band [1],
-        sigma_band_stderr [1], sigma_mode [1], sigma_mode_stderr [1], wavelength_first [m],
+        sigma_band_stderr [1] (floor-corrected), sigma_band_rms [1], sigma_band_rms_stderr [1]
+        (of scans.csv's band_rms as written), sigma_mode [1], sigma_mode_stderr [1], wavelength_first [m],
         wavelength_last [m], fixed_modes (";"-joined j), flags, and dominant_mode [1],
         dominant_wavenumber [m-1], n_failed, track_length [m].
 
@@ -255,7 +261,7 @@ def analyze_series(series, results, band, n_failed=0):
     v, v_diff = _same([r.row["velocity"] for r in scans])
     m, m_diff = _same([r.row["plow_mass"] for r in scans])
     flags += ["velocity_differs"] * v_diff + ["plow_mass_differs"] * m_diff
-    j, (sb, sbe), (sm, sme), at_floor = _rates(scans, band)
+    j, (sb, sbe), (sp, spe), (sm, sme), at_floor = _rates(scans, band)
     top = int(band_indices(scans[-1].k, band)[-1])
     fixed = fixed_modes([r.A for r in scans], top)
     first, last = scans[0].row, scans[-1].row
@@ -281,6 +287,8 @@ def analyze_series(series, results, band, n_failed=0):
         "n_scans": len(scans),
         "sigma_band": sb,
         "sigma_band_stderr": sbe,
+        "sigma_band_rms": sp,
+        "sigma_band_rms_stderr": spe,
         "sigma_mode": sm,
         "sigma_mode_stderr": sme,
         "wavelength_first": first["dominant_wavelength"],

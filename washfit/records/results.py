@@ -976,6 +976,8 @@ SERIES_UNITS = {
     "wavelength_last": "m",
     "fixed_modes": "",
     "flags": "",
+    "sigma_band_rms": "1",
+    "sigma_band_rms_stderr": "1",
     "dominant_mode": "1",
     "dominant_wavenumber": "m-1",
     "n_failed": "1",
