@@ -10,6 +10,14 @@ run by :func:`washfit.free.growth.record_growth` and the ladder's v_c and 1-sigm
 :func:`washfit.free.ladder.ladder_critical_velocity`. The truth is the zero of the exact discrete
 growth of the ladder's mode. Scored per mass and over all ladders: coverage of the interval, RMS
 error, mean half-width and bias of v_c.
+
+The hard regime (:data:`HARD_CELLS`, :func:`bench_hard`), ladder by ladder in seconds: sigma drawn
+around sigma = 0.3 (v - v_c) a lap with rung errors comparable to |sigma| one rung away from v_c,
+two or three replicates a rung, uneven spacing, beds below v_c read through a noise floor (the
+ln |A| slope of a bed relaxing to a floor a tenth of its initial amplitude), a curved sigma(v).
+Per cell: coverage of the ladders that give an interval (a side the ladder leaves unbounded
+reaches past the truth), the median bias over the median half-width, and how many ladders give
+a closed interval, a bound or nothing. Targets: coverage 0.68 +- 0.05, |bias| <= 0.3 half-width.
 """
 
 from __future__ import annotations
@@ -26,9 +34,12 @@ from benchmarks import _page
 from benchmarks.growth import free_growth_config
 
 __all__ = [
+    "HARD_CELLS",
     "LADDER_MASSES",
+    "bench_hard",
     "bench_ladder",
     "fastest_track_mode",
+    "hard_ladder",
     "main",
     "markdown",
     "mode_critical_velocity",
@@ -43,6 +54,118 @@ MODULE = "benchmarks.ladder"
 LADDER_MASSES = (0.15, 0.25, 0.5)
 LADDER_RUNGS = 5
 LADDER_STEP = 0.1
+
+
+#: The hard regime's cells: rungs [m s-1], rung error [1], replicates, noise floor, curvature.
+_EVEN = (0.8, 0.9, 1.0, 1.1, 1.2)
+HARD_CELLS = {
+    "errors ~ |sigma| one rung away": dict(rungs=_EVEN, err=0.03),
+    "errors twice that": dict(rungs=_EVEN, err=0.06),
+    "two replicates a rung": dict(rungs=_EVEN, err=0.03, reps=2),
+    "three replicates, errors 0.06": dict(rungs=_EVEN, err=0.06, reps=3),
+    "uneven spacing": dict(rungs=(0.7, 0.85, 0.95, 1.02, 1.25), err=0.03),
+    "beds below v_c at a noise floor": dict(rungs=_EVEN, err=0.03, floor=10.0),
+    "noise floor, two replicates": dict(rungs=_EVEN, err=0.03, floor=3.0, reps=2),
+    "curved sigma(v), errors 0.01": dict(rungs=_EVEN, err=0.01, curvature=0.5),
+    "seven rungs, errors 0.02": dict(rungs=(0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3), err=0.02),
+}
+#: True v_c [m s-1] and slope of sigma(v) [s m-1] of the hard cells.
+HARD_VC, HARD_SLOPE = 1.0, 0.3
+
+
+def _through_floor(sigma, laps=14, ratio=10.0):
+    # The ln|A| slope over `laps` laps of a bed whose amplitude starts `ratio` times above a
+    # noise floor: a decay is read flattened towards 0.
+    n = np.arange(laps)
+    return np.array([np.polyfit(n, np.log(ratio * np.exp(s * n) + 1.0), 1)[0] for s in sigma])
+
+
+def hard_ladder(cell, rng):
+    """One ladder of a hard cell: per run, velocity [m s-1], sigma [1] and its stderr [1].
+
+    Parameters
+    ----------
+    cell : dict
+        An entry of :data:`HARD_CELLS`. [-]
+    rng : numpy.random.Generator
+        Draws the errors (each run's error varies by +-30 % about the cell's). [-]
+
+    Returns
+    -------
+    v, sigma, stderr : numpy.ndarray
+    """
+    v = np.repeat(np.asarray(cell["rungs"], float), cell.get("reps", 1))
+    x = v - HARD_VC
+    s = HARD_SLOPE * x + cell.get("curvature", 0.0) * x**2
+    if cell.get("floor"):
+        s = _through_floor(s, ratio=cell["floor"])
+    e = cell["err"] * rng.uniform(0.7, 1.3, v.size)
+    return v, s + e * rng.standard_normal(v.size), e
+
+
+def score_hard(cell, trials, seed):
+    """Coverage, bias and outcomes of `trials` ladders of one hard cell.
+
+    Parameters
+    ----------
+    cell : dict
+        An entry of :data:`HARD_CELLS`. [-]
+    trials : int
+        Ladders. [1]
+    seed : int
+        Seed. [1]
+
+    Returns
+    -------
+    dict
+        ``coverage`` (of the ladders with an interval) [1], ``coverage_stderr`` [1],
+        ``bias_over_half_width`` [1], ``median_half_width`` [m s-1], ``statuses`` (counts).
+    """
+    from washfit.free.ladder import ladder_critical_velocity
+
+    rng = np.random.default_rng(seed)
+    hits, err, half, statuses = [], [], [], {}
+    for _ in range(trials):
+        rec = ladder_critical_velocity(*hard_ladder(cell, rng))
+        statuses[rec["status"]] = statuses.get(rec["status"], 0) + 1
+        if rec["status"] not in ("measured", "bounded"):
+            continue  # a bound or an unresolved ladder claims no interval
+        lo = rec["v_c_low"] if math.isfinite(rec["v_c_low"]) else -math.inf
+        hi = rec["v_c_high"] if math.isfinite(rec["v_c_high"]) else math.inf
+        hits.append(lo <= HARD_VC <= hi)
+        if rec["status"] == "measured":
+            err.append(rec["v_c"] - HARD_VC)
+            half.append((hi - lo) / 2)
+    cov = float(np.mean(hits)) if hits else float("nan")
+    return {
+        "coverage": cov,
+        "coverage_stderr": math.sqrt(cov * (1 - cov) / len(hits)) if hits else float("nan"),
+        "bias_over_half_width": float(np.median(err) / np.median(half)) if half else float("nan"),
+        "median_half_width": float(np.median(half)) if half else float("nan"),
+        "statuses": statuses,
+    }
+
+
+def bench_hard(trials=2000, seed=26):
+    """Every hard cell: :func:`score_hard` with `trials` ladders each.
+
+    Parameters
+    ----------
+    trials : int
+        Ladders a cell. [1]
+    seed : int
+        Seed of the first cell (the next ones follow). [1]
+
+    Returns
+    -------
+    dict
+        {"trials", "seed", "cells": {name: score}}.
+    """
+    cells = {
+        name: score_hard(cell, trials, seed + i)
+        for i, (name, cell) in enumerate(HARD_CELLS.items())
+    }
+    return {"trials": trials, "seed": seed, "cells": cells}
 
 
 def mode_critical_velocity(plow_mass, mode, cfg, lo=0.3, hi=2.5):
@@ -177,13 +300,14 @@ def bench_ladder(n_ladders=60, seed=16):
         meas = [r for r in rr if r["status"] == "measured"]
         err = np.array([r["v_c"] - r["truth"] for r in meas])
         half = np.array([(r["high"] - r["low"]) / 2 for r in meas])
-        cov = float(np.mean([r["covered"] for r in meas])) if meas else float("nan")
+        given = [r for r in rr if r["status"] in ("measured", "bounded")]
+        cov = float(np.mean([r["covered"] for r in given])) if given else float("nan")
         return {
             "n": len(rr),
             "n_measured": len(meas),
             "coverage_1sigma": cov,
-            "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / max(len(meas), 1))
-            if meas
+            "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / max(len(given), 1))
+            if given
             else float("nan"),
             "rms_error": float(np.sqrt(np.mean(err**2))) if meas else float("nan"),
             "mean_half_width": float(np.nanmean(half)) if meas else float("nan"),
@@ -214,9 +338,11 @@ def markdown(r):
             f"25-lap free_growth run per rung (seed {r['seed']}), cycled over the plow masses "
             "below. "
             "Truth: the zero of the exact discrete growth of the ladder's mode. Interval: "
-            "washfit.free.ladder (quadratic interpolation, errors propagated + interpolation "
-            "spread). Coverage is the fraction of measured ladders whose interval holds the true "
-            "v_c (0.683 when calibrated)."
+            "washfit.free.ladder (rungs pooled, a weighted quadratic through the rungs nearest "
+            "the crossing, Fieller's 1-sigma set). Coverage is the fraction of the ladders with "
+            "an interval (a side left unbounded reaches past the truth) whose interval holds the "
+            "true v_c (0.683 when calibrated); RMS error, half-width and bias over the closed "
+            "intervals."
         ),
         "",
         (
@@ -245,7 +371,34 @@ def markdown(r):
             f"{r['seconds_per_run']:.2f} s."
         ),
     ]
+    if r.get("hard"):
+        lines += ["", *_hard_markdown(r["hard"])]
     return "\n".join(lines) + "\n"
+
+
+def _hard_markdown(h):
+    num = _page.num
+    out = [
+        "## The hard regime",
+        "",
+        (
+            f"{h['trials']} ladders a cell (seed {h['seed']} onwards), sigma = {HARD_SLOPE} "
+            f"(v - {HARD_VC}) a lap drawn with each run's error (the cell's, +-30 %). Coverage "
+            "over the ladders that give an interval (target 0.68 +- 0.05), bias as the median "
+            "error over the median half-width of the closed intervals (target within +-0.3)."
+        ),
+        "",
+        "| cell | coverage (1 sigma) | bias / half-width | median half-width [m/s] | outcomes |",
+        "|---|---:|---:|---:|---|",
+    ]
+    for name, c in h["cells"].items():
+        st = ", ".join(f"{k} {v}" for k, v in sorted(c["statuses"].items()))
+        out.append(
+            f"| {name} | {num(c['coverage'], '.3f')} ± {num(c['coverage_stderr'], '.3f')} | "
+            f"{num(c['bias_over_half_width'], '+.2f')} | {num(c['median_half_width'], '.3f')} | "
+            f"{st} |"
+        )
+    return out
 
 
 def main(argv=None):
@@ -267,6 +420,7 @@ def main(argv=None):
         prov = _page.start(MODULE, argv)
         n = args.ladders or (len(LADDER_MASSES) if args.quick else 60)
         results = bench_ladder(n, args.seed)
+        results["hard"] = bench_hard(100 if args.quick else 2000)
         record = {"page": NAME, "provenance": _page.finish(prov), "results": results}
     paths = _page.write_page(
         _page.out_folder(args), NAME, TITLE, MODULE, markdown(record["results"]), record

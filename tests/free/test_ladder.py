@@ -1,8 +1,5 @@
-"""washfit.free.ladder: the measured critical velocity from a ladder of velocities, in its hard
-regimes: rung errors comparable to |sigma| near v_c, replicates, uneven spacing, a curved
-sigma(v), beds below v_c read through a noise floor."""
-
-import zlib
+"""washfit.free.ladder: the measured critical velocity from a ladder of velocities (its hard
+regime, ladder by ladder: tests/benchmarks/test_ladder_cells.py)."""
 
 import numpy as np
 import pytest
@@ -15,13 +12,6 @@ VC = 0.97
 def _sigma(v):
     # a growth curve shaped like the model's near v_c (m = 0.25 kg): slope 0.25 per m/s, bending
     return 0.25 * (v - VC) - 0.3 * (v - VC) ** 2
-
-
-def _floor(sigma, laps=14, ratio=10.0):
-    # What a ln|A| slope over `laps` laps reads when the bed relaxes towards a noise floor of
-    # 1/ratio of its initial amplitude: flattened towards 0 below v_c.
-    n = np.arange(laps)
-    return np.array([np.polyfit(n, np.log(ratio * np.exp(s * n) + 1.0), 1)[0] for s in sigma])
 
 
 def _score(make, trials, truth, seed):
@@ -42,55 +32,6 @@ def _score(make, trials, truth, seed):
             bias.append(r["v_c"] - truth)
             half.append((hi - lo) / 2)
     return np.mean(hits), np.median(bias) / np.median(half)
-
-
-def _linear(rungs, err, reps=1, floor=False):
-    # The issue's Monte Carlo: sigma = 0.3 (v - v_c), errors varying +-30 % between runs.
-    def make(rng):
-        v = np.repeat(np.asarray(rungs, float), reps)
-        s = 0.3 * (v - 1.0)
-        s = _floor(s) if floor else s
-        e = err * rng.uniform(0.7, 1.3, v.size)
-        return v, s + e * rng.standard_normal(v.size), e
-
-    return make
-
-
-CELLS = {
-    "one run a rung, errors ~ |sigma| of the next rung": _linear([0.8, 0.9, 1.0, 1.1, 1.2], 0.03),
-    "errors twice |sigma| of the next rung": _linear([0.8, 0.9, 1.0, 1.1, 1.2], 0.06),
-    "two replicates a rung": _linear([0.8, 0.9, 1.0, 1.1, 1.2], 0.03, reps=2),
-    "three replicates a rung": _linear([0.8, 0.9, 1.0, 1.1, 1.2], 0.06, reps=3),
-    "uneven spacing": _linear([0.7, 0.85, 0.95, 1.02, 1.25], 0.03),
-    "beds below v_c at a noise floor": _linear([0.8, 0.9, 1.0, 1.1, 1.2], 0.03, floor=True),
-}
-
-
-@pytest.mark.parametrize("cell", list(CELLS))
-def test_hard_ladders_cover_68_percent_without_bias(cell):
-    """600 ladders a cell: coverage 68 +- 5 % (binomial stderr 0.019) and |median bias| at most
-    0.3 of the median half-width."""
-    cov, bias = _score(CELLS[cell], 600, 1.0, seed=zlib.crc32(cell.encode()))
-    assert 0.63 <= cov <= 0.73, cov
-    assert abs(bias) <= 0.3, bias
-
-
-def test_the_old_rule_failed_the_replicated_cell():
-    # Keeping the run with the largest sigma at a rung (the previous rule) biases v_c low.
-    rng = np.random.default_rng(5)
-    picked = []
-    for _ in range(400):
-        v, s, _e = CELLS["three replicates a rung"](rng)
-        vs = np.unique(v)
-        best = np.array([s[v == x].max() for x in vs])
-        up = np.flatnonzero((best[:-1] < 0) & (best[1:] >= 0))
-        if up.size:
-            i = up[0]
-            picked.append(vs[i] - best[i] * (vs[i + 1] - vs[i]) / (best[i + 1] - best[i]))
-    pooled = [
-        ladder_critical_velocity(*CELLS["three replicates a rung"](rng))["v_c"] for _ in range(400)
-    ]
-    assert np.nanmedian(picked) < 0.97 and abs(np.nanmedian(pooled) - 1.0) < 0.01
 
 
 def test_the_model_curve_on_nine_rungs():

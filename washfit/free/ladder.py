@@ -16,9 +16,12 @@ The rule (:func:`ladder_critical_velocity`):
    curvature of sigma(v) near v_c (with two or three rungs: the line through them). v_c is the
    fit's zero where it increases (the physics: sigma grows with v through v_c), nearest the
    crossing, within the fitted rungs' velocities.
-3. The 1-sigma interval is the inverse-regression (Fieller) set {v : fit(v)^2 <= var fit(v)}
-   around v_c, within the fitted rungs: a side that reaches the end of the fitted rungs is left
-   unbounded (NaN, status ``bounded``): the ladder bounds v_c there, it does not measure it.
+3. The 1-sigma interval is the inverse-regression (Fieller) set {v : fit(v)^2 <= s(v)^2}
+   around v_c, within the fitted rungs, with s(v)^2 = the fit's variance from the rungs' errors
+   + its interpolation error estimated by the next order (d = the fit of one degree more on the
+   same rungs minus this one) as d^2 less d's own noise variance, floored at 0. A side that
+   reaches the end of the fitted rungs is left unbounded (NaN, status ``bounded``): the ladder
+   bounds v_c there, it does not measure it.
 4. A ladder whose fit has no increasing zero within its rungs gives a bound, not a value: every
    rung decays -> v_c above the top rung (``above_ladder``, v_c_low = the highest velocity whose
    sigma + stderr < 0); every rung grows -> ``below_ladder`` (v_c_high the lowest with
@@ -37,8 +40,9 @@ LADDER_RULE = (
     "replicates pooled (weighted mean); sigma(v) fitted by weighted least squares: a line through "
     "the 4 rungs nearest its zero finds the crossing, a quadratic through the 5 (or 4) rungs "
     "nearest it gives v_c (a line with 2-3 rungs); 1-sigma interval: the Fieller set "
-    "fit(v)^2 <= var fit(v) around v_c within the fitted rungs, a side reaching their end left "
-    "unbounded; no increasing zero within the rungs gives a bound (no extrapolation)"
+    "fit(v)^2 <= var fit(v) + max(d^2 - var d, 0) around v_c within the fitted rungs (d: the next "
+    "order's fit minus this one), a side reaching their end left unbounded; no increasing zero "
+    "within the rungs gives a bound (no extrapolation)"
 )
 
 #: Rungs of the line that finds the crossing, and of the quadratic that measures it.
@@ -95,11 +99,46 @@ def pool_replicates(velocity, sigma, sigma_stderr, mode=None, decimals=6):
 
 def _wls(v, s, e, degree):
     """Weighted polynomial fit about the weighted mean velocity: (centre, coefficients, cov)."""
+    centre, H = _smoother(v, e, degree)
+    return centre, H @ s, (H * e**2) @ H.T
+
+
+def _smoother(v, e, degree):
+    """The weighted fit as a linear map of the rungs' sigma: (centre, H), coefficients = H s."""
     w = 1.0 / e**2
     centre = float(np.sum(w * v) / np.sum(w))
     A = np.vander(v - centre, degree + 1, increasing=True)
-    cov = np.linalg.inv(A.T @ (A * w[:, None]))
-    return centre, cov @ (A.T @ (w * s)), cov
+    return centre, np.linalg.solve(A.T @ (A * w[:, None]), A.T * w)
+
+
+class _Curve:
+    """sigma(v) fitted to some rungs, with its error and the next order's estimate of its own.
+
+    ``spread2(x)`` = var fit(x) + max(d(x)^2 - var d(x), 0), d the fit of one degree more on the
+    same rungs minus this one: the curve's error from the rungs' noise plus its interpolation
+    error (next order), less the rungs' noise in d, floored at 0.
+    """
+
+    def __init__(self, v, s, e, degree):
+        self.v, self.s, self.e, self.degree = v, s, e, degree
+        self.centre, self.H = _smoother(v, e, degree)
+        self.p = self.H @ s
+        self.cov = (self.H * e**2) @ self.H.T
+        self.next = _smoother(v, e, degree + 1) if v.size > degree + 1 else None
+
+    def __call__(self, x):
+        return np.vander(np.atleast_1d(x) - self.centre, self.degree + 1, increasing=True) @ self.p
+
+    def spread2(self, x):
+        x = np.atleast_1d(np.asarray(x, float))
+        a = np.vander(x - self.centre, self.degree + 1, increasing=True)
+        var = np.einsum("ij,jk,ik->i", a, self.cov, a)
+        if self.next is None:
+            return var
+        c, Hn = self.next
+        g = np.vander(x - c, self.degree + 2, increasing=True) @ Hn - a @ self.H
+        d = g @ self.s
+        return var + np.maximum(d**2 - (g**2) @ self.e**2, 0.0)
 
 
 def _nearest(v, x, k):
@@ -121,13 +160,13 @@ def _crossing(v, s, e):
 
 
 def _fit(v, s, e):
-    """The fit that measures v_c: rungs used, centre, coefficients, covariance, method."""
+    """The fit that measures v_c: rungs used, the fitted curve, the method."""
     x = _crossing(v, s, e) if v.size > 2 else None
     if x is None or v.size < 4:
         idx = np.arange(v.size) if x is None else _nearest(v, x, LINE_RUNGS)
-        return (idx, *_wls(v[idx], s[idx], e[idx], 1), "wls_line")
+        return idx, _Curve(v[idx], s[idx], e[idx], 1), "wls_line"
     idx = _nearest(v, x, QUADRATIC_RUNGS)
-    return (idx, *_wls(v[idx], s[idx], e[idx], 2), "wls_quadratic")
+    return idx, _Curve(v[idx], s[idx], e[idx], 2), "wls_quadratic"
 
 
 def _increasing_zero(centre, p, lo, hi, near):
@@ -144,19 +183,15 @@ def _increasing_zero(centre, p, lo, hi, near):
     return min(good, key=lambda r: abs(r - near)) if good else float("nan")
 
 
-def _fieller(centre, p, cov, lo, hi, vc, n=400):
-    """The connected part around vc of {v in [lo, hi] : fit(v)^2 <= var fit(v)}.
+def _fieller(curve, lo, hi, vc, n=400):
+    """The connected part around vc of {v in [lo, hi] : fit(v)^2 <= spread2(v)}.
 
     Returns (low, high), NaN on a side that reaches lo or hi (not bounded by the ladder).
     """
 
-    def f(x):  # <= 0 inside the set; -var fit(vc) < 0 at the zero vc itself
-        A = np.vander(x - centre, p.size, increasing=True)
-        return (A @ p) ** 2 - np.einsum("ij,jk,ik->i", A, cov, A)
-
     def edge(end):
         x = np.linspace(vc, end, n)
-        y = f(x)
+        y = curve(x) ** 2 - curve.spread2(x)  # <= 0 inside; < 0 at the zero vc itself
         out = np.flatnonzero(y > 0)
         if out.size == 0:
             return float("nan")  # reaches the end of the fitted rungs
@@ -255,13 +290,15 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr, mode=None):
             "n_runs": n_runs,
             "reason": f"{v.size} velocity with a measured growth rate; a ladder needs two",
         }
-    idx, centre, p, cov, method = _fit(v, s, e)
+    idx, curve, method = _fit(v, s, e)
     lo, hi = float(v[idx].min()), float(v[idx].max())
     near = _crossing(v, s, e) if v.size > 2 else None
-    vc = _increasing_zero(centre, p, lo, hi, near if near is not None else 0.5 * (lo + hi))
+    vc = _increasing_zero(
+        curve.centre, curve.p, lo, hi, near if near is not None else 0.5 * (lo + hi)
+    )
     if not math.isfinite(vc):
         return {**base, **_bound(v, s, e, n_runs)}
-    low, high = _fieller(centre, p, cov, lo, hi, vc)
+    low, high = _fieller(curve, lo, hi, vc)
     open_sides = [name for name, b in (("low", low), ("high", high)) if not math.isfinite(b)]
     reason = f"sigma(v) fitted on the rungs {lo:g}-{hi:g} m/s changes sign at {vc:.4g} m/s"
     if open_sides:
