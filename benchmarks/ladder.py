@@ -292,6 +292,10 @@ def bench_ladder(n_ladders=60, seed=16):
                     "status": rec["status"],
                     "method": rec["method"],
                     "covered": bool(lo <= vc <= hi),
+                    # the rungs as measured, so that the ladders can be scored again
+                    "velocities": [float(x) for x in vs],
+                    "sigma": [float(x) for x in sig],
+                    "sigma_stderr": [float(x) for x in err],
                 }
             )
     elapsed = time.perf_counter() - t0
