@@ -241,8 +241,8 @@ def analyze_series(series, results, band, n_failed=0):
         series, velocity [m s-1], plow_mass [kg], first_lap, last_lap, n_scans, sigma_band [1],
         sigma_band_stderr [1] (floor-corrected), sigma_band_rms [1], sigma_band_rms_stderr [1]
         (of scans.csv's band_rms as written), sigma_mode [1], sigma_mode_stderr [1],
-        wavelength_first [m], wavelength_last [m], fixed_modes (";"-joined j), flags, and dominant_mode [1],
-        dominant_wavenumber [m-1], n_failed, track_length [m].
+        wavelength_first [m], wavelength_last [m], fixed_modes (";"-joined j), flags, and
+        dominant_mode [1], dominant_wavenumber [m-1], n_failed, track_length [m].
 
     Raises
     ------
