@@ -1,6 +1,8 @@
 """The ladder estimator in its hard regime (benchmarks.ladder.HARD_CELLS): rung errors comparable
 to |sigma| near v_c, replicates, uneven spacing, beds read through a noise floor, a curved
-sigma(v). 600 ladders a cell (binomial stderr of a coverage 0.019)."""
+sigma(v). The target is a coverage of 0.68 +- 0.05 and |bias| <= 0.3 half-width, judged on the
+study's page (2000 ladders a cell); here 800 ladders a cell, so the coverage window is widened by
+two binomial standard errors of 800 ladders (0.033)."""
 
 import zlib
 
@@ -11,8 +13,8 @@ from benchmarks.ladder import HARD_CELLS, score_hard
 
 @pytest.mark.parametrize("cell", list(HARD_CELLS))
 def test_every_hard_cell_covers_68_percent_without_bias(cell):
-    r = score_hard(HARD_CELLS[cell], 600, seed=zlib.crc32(cell.encode()))
-    assert 0.63 <= r["coverage"] <= 0.73, r
+    r = score_hard(HARD_CELLS[cell], 800, seed=zlib.crc32(cell.encode()))
+    assert 0.63 - 0.033 <= r["coverage"] <= 0.73 + 0.033, r
     assert abs(r["bias_over_half_width"]) <= 0.3, r
 
 

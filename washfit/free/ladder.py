@@ -19,7 +19,9 @@ The rule (:func:`ladder_critical_velocity`):
 3. The 1-sigma interval is the inverse-regression (Fieller) set {v : fit(v)^2 <= s(v)^2}
    around v_c, within the fitted rungs, with s(v)^2 = the fit's variance from the rungs' errors
    + its interpolation error estimated by the next order (d = the fit of one degree more on the
-   same rungs minus this one) as d^2 less d's own noise variance, floored at 0. A side that
+   same rungs minus this one) as d^2 less d's own noise variance, floored at 0; both scaled by
+   the reduced chi^2 of the fit when the rungs scatter about it more than their errors say
+   (chi^2 p-value below :data:`LACK_OF_FIT_P`). A side that
    reaches the end of the fitted rungs is left unbounded (NaN, status ``bounded``): the ladder
    bounds v_c there, it does not measure it.
 4. A ladder whose fit has no increasing zero within its rungs gives a bound, not a value: every
@@ -34,19 +36,25 @@ import math
 
 import numpy as np
 
-__all__ = ["LADDER_RULE", "ladder_critical_velocity", "pool_replicates"]
+from washfit.stats import distributions
+
+__all__ = ["LACK_OF_FIT_P", "LADDER_RULE", "ladder_critical_velocity", "pool_replicates"]
 
 LADDER_RULE = (
     "replicates pooled (weighted mean); sigma(v) fitted by weighted least squares: a line through "
     "the 4 rungs nearest its zero finds the crossing, a quadratic through the 5 (or 4) rungs "
     "nearest it gives v_c (a line with 2-3 rungs); 1-sigma interval: the Fieller set "
     "fit(v)^2 <= var fit(v) + max(d^2 - var d, 0) around v_c within the fitted rungs (d: the next "
-    "order's fit minus this one), a side reaching their end left unbounded; no increasing zero "
+    "order's fit minus this one), scaled by the reduced chi^2 when p(chi^2) < 0.01, a side "
+    "reaching their end left unbounded; no increasing zero "
     "within the rungs gives a bound (no extrapolation)"
 )
 
 #: Rungs of the line that finds the crossing, and of the quadratic that measures it.
 LINE_RUNGS, QUADRATIC_RUNGS = 4, 5
+#: Below this chi^2 p-value of the fit, the rungs scatter more than their errors say: the
+#: interval is widened by the reduced chi^2. [1]
+LACK_OF_FIT_P = 0.01
 
 
 def pool_replicates(velocity, sigma, sigma_stderr, mode=None, decimals=6):
@@ -125,6 +133,13 @@ class _Curve:
         self.p = self.H @ s
         self.cov = (self.H * e**2) @ self.H.T
         self.next = _smoother(v, e, degree + 1) if v.size > degree + 1 else None
+        # Lack of fit: rungs that scatter about the fit significantly more than their errors say
+        # (chi^2 p < LACK_OF_FIT_P) scale the spread by the reduced chi^2.
+        self.dof = v.size - degree - 1
+        a = np.vander(v - self.centre, degree + 1, increasing=True)
+        self.chi2 = float(np.sum(((s - a @ self.p) / e) ** 2)) if self.dof > 0 else float("nan")
+        self.p_value = distributions.chi2_sf(self.chi2, self.dof) if self.dof > 0 else float("nan")
+        self.scale = self.chi2 / self.dof if self.p_value < LACK_OF_FIT_P else 1.0
 
     def __call__(self, x):
         return np.vander(np.atleast_1d(x) - self.centre, self.degree + 1, increasing=True) @ self.p
@@ -134,11 +149,11 @@ class _Curve:
         a = np.vander(x - self.centre, self.degree + 1, increasing=True)
         var = np.einsum("ij,jk,ik->i", a, self.cov, a)
         if self.next is None:
-            return var
+            return self.scale * var
         c, Hn = self.next
         g = np.vander(x - c, self.degree + 2, increasing=True) @ Hn - a @ self.H
         d = g @ self.s
-        return var + np.maximum(d**2 - (g**2) @ self.e**2, 0.0)
+        return self.scale * (var + np.maximum(d**2 - (g**2) @ self.e**2, 0.0))
 
 
 def _nearest(v, x, k):
@@ -315,5 +330,8 @@ def ladder_critical_velocity(velocity, sigma, sigma_stderr, mode=None):
         "status": "bounded" if open_sides else "measured",
         "n_runs": n_runs,
         "rungs_fitted": v[idx].tolist(),
+        "fit_chi2": curve.chi2,
+        "fit_dof": int(curve.dof),
+        "error_scale": float(math.sqrt(curve.scale)),
         "reason": reason,
     }
