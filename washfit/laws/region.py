@@ -25,7 +25,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["DIMENSIONS", "FittedRegion", "fitted_region", "format_factor"]
+__all__ = [
+    "DIMENSIONS",
+    "FittedRegion",
+    "annotate",
+    "fitted_region",
+    "format_factor",
+    "from_dict",
+    "region_of_fit",
+    "short_verdict",
+    "validity",
+]
 
 #: The dimensions of the region: (key, symbol, unit).
 DIMENSIONS = (
@@ -404,3 +414,55 @@ def region_of_fit(runs, constants):
 
     table = pd.concat(rows)
     return fitted_region(table, table["scene"].astype(str))
+
+
+def short_verdict(validity_record):
+    """A table cell for a ``campaign_validity`` record: "inside", or each dimension outside with
+    its factor ("omega 2.9x, <M> 0.59x"), or "" when undetermined.
+
+    Parameters
+    ----------
+    validity_record : dict or None
+        stability.json's ``campaign_validity`` of one prediction. [-]
+
+    Returns
+    -------
+    str
+    """
+    rec = validity_record or {}
+    if rec.get("inside_campaign") is None:
+        return ""
+    if rec["inside_campaign"]:
+        return "inside"
+    words = {"velocity": "v", "omega": "omega", "plowed_mass": "<M>"}
+    return ", ".join(
+        f"{words[k]} {format_factor(d['factor'])}"
+        for k, d in ((k, rec.get(k)) for k in words)
+        if isinstance(d, dict) and d.get("side") not in (None, "inside")
+    )
+
+
+def from_dict(data):
+    """A :class:`FittedRegion` from stability.json's ``fitted_region`` (:meth:`to_dict`).
+
+    Parameters
+    ----------
+    data : dict or None
+        The record. [-]
+
+    Returns
+    -------
+    FittedRegion or None
+        None for a null record or one without a hull.
+    """
+    if not isinstance(data, dict) or not data.get("hull"):
+        return None
+    hull = np.log(np.asarray(data["hull"], dtype=float).reshape(-1, 2))
+    return FittedRegion(
+        scenes=tuple(data.get("scenes", ())),
+        n_runs=int(data.get("n_runs", 0)),
+        velocity=tuple(data["velocity"]),
+        omega=tuple(data["omega"]),
+        plowed_mass=tuple(data["plowed_mass"]),
+        hull=hull,
+    )

@@ -694,7 +694,10 @@ class StabilityReport(_Record):
     measured_wavenumbers : list of dict
         Per free_flat run: k_exp against the predicted k_th on the track's modes. [-]
     campaign_range : dict or None
-        ``velocity`` [m s⁻¹] and ``omega`` [rad s⁻¹] ranges the campaign measured the laws in. [-]
+        ``velocity`` [m s⁻¹] and ``omega`` [rad s⁻¹] ranges of the runs the laws were fitted on. [-]
+    fitted_region : dict or None
+        Those runs' region in (v, ω, ⟨M⟩) (:mod:`washfit.laws.region`): scenes, n_runs, ranges,
+        the hull of their (ln v, ln ω). [-]
     """
 
     status: str = "ok"
@@ -710,6 +713,7 @@ class StabilityReport(_Record):
     measured_critical_velocity: list = field(default_factory=list)
     measured_wavenumbers: list = field(default_factory=list)
     campaign_range: dict | None = None
+    fitted_region: dict | None = None
     extra: dict = field(default_factory=dict)
 
     FILE: ClassVar[str] = "stability.json"

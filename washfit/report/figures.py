@@ -1055,9 +1055,14 @@ def _draw_sigma(fig, res, pts, curves, plow_mass, velocities):
         if vv in curves:
             lam, sc, band = curves[vv]
             fin = np.isfinite(sc)
-            ax.plot(
-                lam[fin], sc[fin], color=color, lw=1.2, label=f"v = {vv:.3g} m s-1, eq. (growth)"
-            )
+            fitted = _fitted_wavelengths(res, plow_mass, vv, lam)
+            lab = f"v = {vv:.3g} m s-1, eq. (growth)"
+            if fitted is None or fitted.all():
+                ax.plot(lam[fin], sc[fin], color=color, lw=1.2, label=lab)
+            else:
+                # dashed where ω = k v or ⟨M⟩ lie beyond the runs the laws were fitted on
+                ax.plot(lam, np.where(fin & fitted, sc, np.nan), color=color, lw=1.2, label=lab)
+                ax.plot(lam, np.where(fin & ~fitted, sc, np.nan), color=color, lw=1.0, ls="--")
             if band is not None:
                 fb = fin & np.isfinite(band)
                 ax.fill_between(
@@ -1163,7 +1168,10 @@ def _sigma_caption(res, pts, curves, plow_mass, why_no_curve):
             else "No measured points: the campaign has no free_growth run with a measured σ."
         )
         + cmp_text
-        + " Above v_c a band of λ grows (σ > 0)."
+        + " Above v_c a band of λ grows (σ > 0). Solid where (v, ω = k v, ⟨M⟩ = m/μ) lies "
+        "inside the runs the laws were fitted on ("
+        + _fitted_words(res.stability)
+        + "), dashed beyond them, where the laws are extrapolated."
     )
 
 
@@ -1206,12 +1214,31 @@ def plot_critical_velocity(results):
         )
     pl = st.power_law or {}
     expo, expo_err = to_float(pl.get("exponent")), to_float(pl.get("exponent_stderr"))
+    fitted = np.array([_inside_fitted(e) for e in entries], dtype=object)
     with drawing() as fig:
         ax = fig.add_subplot()
         inside = ok & ~ex
         order = np.argsort(m)
         o = order[ok[order]]
-        ax.plot(m[o], vc[o], color=COLORS[0], lw=1.0, label="predicted $v_c$ (constants)")
+        # Solid between masses whose prediction lies inside the runs the laws were fitted on,
+        # dashed beyond them, where the laws are extrapolated.
+        fin = np.array([fitted[i] is True for i in o])
+        both = fin[:-1] & fin[1:]
+        if both.any():
+            solid = np.where(np.r_[both, False] | np.r_[False, both], vc[o], np.nan)
+            label_in = "predicted $v_c$, inside the fitted runs"
+            ax.plot(m[o], solid, color=COLORS[0], lw=1.0, label=label_in)
+        if not fin.all():
+            ax.plot(
+                m[o],
+                vc[o],
+                color=COLORS[0],
+                lw=1.0,
+                ls="--",
+                label="predicted $v_c$, beyond the fitted runs",
+            )
+            out = np.array([fitted[i] is False for i in o])
+            ax.plot(m[o][out], vc[o][out], "o", ms=4, mfc="none", color=COLORS[0])
         band = np.isfinite(ve[o])
         if band.any():
             ax.fill_between(
@@ -1264,16 +1291,59 @@ def plot_critical_velocity(results):
         ax.set_ylabel(label("v_c"))
         legend_below(fig, ax, ncol=3)
     dom = st.domain or {}
+    n_fit = int(sum(1 for f in fitted[ok] if f is True))
     caption = (
         f"Reproduces the paper's Fig. 10 (top). Circles: v_c measured on the free runs' "
         f"velocity ladders ({n_meas} plow masses; bars: the 1σ interval of washfit.free.ladder; "
         f"triangles: bounds of ladders that never cross). Line and band: the predicted v_c, "
         f"the lowest v at which σ > 0 for some k of the domain, with its 1σ from the "
-        f"constants' covariance ({int(inside.sum())} masses inside the domain). {law}Domain: v "
-        f"in {_rng(dom.get('velocity'))} m s-1, k in {_rng(dom.get('wavenumber'))} m-1; open "
-        f"squares are extrapolations."
+        f"constants' covariance. Solid where the prediction's (v_c, ω* = k* v_c, ⟨M⟩ = m/μ) "
+        f"lies inside the runs the laws were fitted on ({n_fit} of {int(ok.sum())} masses; "
+        f"{_fitted_words(st)}), dashed with open circles beyond them, where the laws are "
+        f"extrapolated. {law}The paper's domain: v in {_rng(dom.get('velocity'))} m s-1, k in "
+        f"{_rng(dom.get('wavenumber'))} m-1 ({int(inside.sum())} masses inside it); open "
+        f"squares lie above it."
     )
     return FigureResult(key, title, fig, caption)
+
+
+def _inside_fitted(entry):
+    """True, False or None: a stability.json entry's verdict against the fitted runs."""
+    return (entry.get("campaign_validity") or {}).get("inside_campaign")
+
+
+def _fitted_words(st):
+    """The runs the laws were fitted on, in words (stability.json's fitted_region)."""
+    fr = getattr(st, "fitted_region", None) or {}
+    if not fr:
+        return "no fitted laws"
+    return (
+        f"the {fr.get('n_runs')} fitted runs span v {_rng(fr.get('velocity'))} m s-1, ω "
+        f"{_rng(fr.get('omega'))} rad s-1, ⟨M⟩ {_rng(fr.get('plowed_mass'))} kg"
+    )
+
+
+def _fitted_wavelengths(res, plow_mass, velocity, lam):
+    """Where σ(λ) at (m, v) uses the laws inside the runs they were fitted on (bool per λ)."""
+    from washfit.laws.region import from_dict
+
+    st = res.stability
+    region = from_dict(getattr(st, "fitted_region", None)) if st is not None else None
+    mu = _constant(res, "mu")
+    if region is None or not np.isfinite(mu) or mu <= 0:
+        return None
+    inside = np.zeros(lam.size, dtype=bool)
+    for i, lv in enumerate(lam):
+        inside[i] = region.locate(velocity, 2 * np.pi / lv * velocity, plow_mass / mu)["inside"]
+    return inside
+
+
+def _constant(res, name):
+    c = res.constants
+    try:
+        return float(c.value(name)) if c is not None else float("nan")
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return float("nan")
 
 
 def _plot_measured_v_c(ax, meas):

@@ -17,6 +17,7 @@ import numpy as np
 import washfit
 from washfit.core.docs import fill_doc
 from washfit.core.glossary import SYMBOLS
+from washfit.laws.region import short_verdict
 from washfit.model.models import H_model
 from washfit.records.results import GROUP_COLUMNS, library_versions
 from washfit.report.load import (
@@ -511,8 +512,10 @@ def stability_section(res):
     dom = st.domain or {}
     v, k = dom.get("velocity"), dom.get("wavenumber")
     sec.lines.append(
-        f"Validity domain: v = {_range(v)} m s-1, k = {_range(k)} m-1 (where the laws of b and c "
-        f"were measured). Results outside it are extrapolations and are flagged."
+        f"Validity domain: v = {_range(v)} m s-1, k = {_range(k)} m-1 (the paper's, the range of "
+        f"its imprint measurements), where v_c and k* are sought; results outside it are flagged. "
+        f"Whether a prediction lies inside the runs this campaign's laws were fitted on is the "
+        f"'fitted runs' column."
     )
     if st.status and st.status != "ok":
         sec.lines.append(f"Status: {st.status}" + (f" — {st.reason}" if st.reason else ""))
@@ -526,6 +529,7 @@ def stability_section(res):
             "v_c track [m s-1]",
             "λ jerk [m]",
             "status",
+            "fitted runs",
             "note",
         ]
         rows, cls = [], []
@@ -539,11 +543,13 @@ def stability_section(res):
                     _s(e.get("v_c_track")),
                     _s(e.get("jerk_wavelength"), 3),
                     _s(e.get("status")) or ("extrapolated" if e.get("extrapolated") else ""),
+                    short_verdict(e.get("campaign_validity")),
                     "" if e.get("reason") == "v_c inside the domain" else _s(e.get("reason")),
                 ]
             )
             flagged = (
                 bool(e.get("extrapolated"))
+                or (e.get("campaign_validity") or {}).get("inside_campaign") is False
                 or e.get("v_c") is None
                 or e.get("status") not in (None, "inside")
                 or bool(e.get("k_star_on_edge"))
@@ -555,8 +561,11 @@ def stability_section(res):
                 cols,
                 rows,
                 row_class=cls,
-                note="Highlighted rows: extrapolated, on the domain's edge, or no "
-                "instability inside the domain. ± is 1σ from the constants' covariance.",
+                note="Highlighted rows: extrapolated, on the domain's edge, no instability "
+                "inside the domain, or beyond the runs the laws were fitted on. Fitted runs: "
+                "whether (v_c, ω* = k* v_c, ⟨M⟩ = m/μ) lies inside those runs, else each "
+                "dimension outside and its factor past the fitted end (ω at that velocity). "
+                f"{_fitted_runs_line(st)} ± is 1σ from the constants' covariance.",
             )
         )
     else:
@@ -610,6 +619,7 @@ def stability_section(res):
                     "k* track [m-1]",
                     "σ track",
                     "λ jerk [m]",
+                    "fitted runs",
                     "flags",
                 ],
                 [
@@ -621,6 +631,7 @@ def stability_section(res):
                         _s(e.get("k_star_track")),
                         _s(e.get("sigma_track"), 3),
                         _s(e.get("jerk_wavelength"), 3),
+                        short_verdict(e.get("campaign_validity")),
                         ", ".join(
                             x
                             for x, f in (
@@ -634,13 +645,33 @@ def stability_section(res):
                     for e in fm
                 ],
                 row_class=[
-                    "extrap" if e.get("extrapolated") or e.get("on_edge") else "" for e in fm
+                    "extrap"
+                    if e.get("extrapolated")
+                    or e.get("on_edge")
+                    or (e.get("campaign_validity") or {}).get("inside_campaign") is False
+                    else ""
+                    for e in fm
                 ],
             )
         )
     for note in st.notes:
         sec.lines.append(f"Note: {note}")
     return sec
+
+
+def _fitted_runs_line(st):
+    """The runs the laws were fitted on, in words, and how many predictions lie inside them."""
+    fr = getattr(st, "fitted_region", None) or {}
+    if not fr:
+        return "The campaign fitted no laws: no prediction is judged against its runs."
+    cv = [e.get("campaign_validity") or {} for e in st.critical_velocity if isinstance(e, dict)]
+    n_in = sum(1 for c in cv if c.get("inside_campaign") is True)
+    n = sum(1 for c in cv if c.get("inside_campaign") is not None)
+    return (
+        f"The laws were fitted on {fr.get('n_runs')} {'/'.join(fr.get('scenes', []))} runs: v "
+        f"{_range(fr.get('velocity'))} m s-1, ω {_range(fr.get('omega'))} rad s-1, ⟨M⟩ "
+        f"{_range(fr.get('plowed_mass'))} kg; {n_in} of {n} predicted v_c lie inside them."
+    )
 
 
 def _range(r):
