@@ -9,6 +9,7 @@ rules cannot drift.
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import json
 import os
 import subprocess
@@ -45,10 +46,13 @@ def test_no_module_is_left_at_the_top_level():
 
 
 def test_no_circle_between_packages():
-    circles = A.cycles({p: set(d) for p, d in GRAPH.items()})
-    detail = [
-        f"{a} -> {b}: {_where(GRAPH[a][b])}" for c in circles for a in c for b in c if b in GRAPH[a]
-    ]
+    graph = {p: set(d) for p, d in GRAPH.items()}
+    circles = A.cycles(graph)
+    detail = []
+    for c in circles:
+        path = A.shortest_cycle(graph, c)
+        detail.append(" -> ".join(path))
+        detail += [f"  {a} -> {b}: {_where(GRAPH[a][b])}" for a, b in itertools.pairwise(path)]
     assert circles == [], "import circle between packages:\n" + "\n".join(detail)
 
 
@@ -75,7 +79,9 @@ def test_the_checks_see_a_deliberate_circle_and_a_nested_import(tmp_path):
     )
     (pkg / "campaign" / "runner.py").write_text("from washfit.report import figures\n")
     graph = A.package_graph(A.modules(pkg))
-    assert A.cycles({p: set(d) for p, d in graph.items()}) == [["campaign", "report"]]
+    simple = {p: set(d) for p, d in graph.items()}
+    assert A.cycles(simple) == [["campaign", "report"]]
+    assert A.shortest_cycle(simple, ["campaign", "report"]) == ["campaign", "report", "campaign"]
     assert {(imp.line, imp.nested) for _, imp in graph["report"]["campaign"]} == {(2, True)}
 
 

@@ -215,6 +215,45 @@ def cycles(graph):
     return out
 
 
+def shortest_cycle(graph, component):
+    """The shortest circle of imports through the packages of one strongly connected component.
+
+    Parameters
+    ----------
+    graph : dict
+        {package: iterable of imported packages}. [-]
+    component : list of str
+        One of :func:`cycles`' components. [-]
+
+    Returns
+    -------
+    list of str
+        The packages in import order, the first repeated at the end (``[a, b, a]``).
+    """
+    inside, best = set(component), []
+    for start in sorted(component):
+        prev, level, found = {start: None}, [start], None
+        while level and found is None:  # breadth first: the first way back is the shortest
+            nxt = []
+            for v in level:
+                for w in sorted(graph.get(v, ())):
+                    if w == start and found is None:
+                        found = v
+                    elif w in inside and w not in prev:
+                        prev[w] = v
+                        nxt.append(w)
+            level = nxt
+        if found is None:
+            continue
+        path = [found]
+        while prev[path[-1]] is not None:
+            path.append(prev[path[-1]])
+        cyc = [*reversed(path), start]
+        if not best or len(cyc) < len(best):
+            best = cyc
+    return best
+
+
 def module_level_closure(entries, mods=None):
     """The washfit modules that importing `entries` runs: module-level imports, transitively.
 
