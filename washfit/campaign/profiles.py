@@ -146,7 +146,9 @@ def _summary(disc, results, notes, settings, inputs, lap_pattern):
     )
 
 
-def run_profiles(inputs, out_dir, settings=None, lap_pattern=None, report=True, dry_check=False):
+def run_profiles(
+    inputs, out_dir, settings=None, lap_pattern=None, report=True, dry_check=False, named=None
+):
     """Analyse lab profile scans into `out_dir` (scans.csv, series.csv, profiles.json, report).
 
     Parameters
@@ -162,6 +164,9 @@ def run_profiles(inputs, out_dir, settings=None, lap_pattern=None, report=True, 
         Also write report.html and report.pdf.
     dry_check : bool, optional
         Refuse (RunFormatError) when the inputs hold no scan at all, before writing anything.
+    named : path-like, optional
+        The output folder profiles.json names, when `out_dir` is where a generation of it is
+        built (``washfit analyze``'s staging folder); default `out_dir`.
 
     Returns
     -------
@@ -184,7 +189,7 @@ def run_profiles(inputs, out_dir, settings=None, lap_pattern=None, report=True, 
     scans = outputs.scans_frame(results)
     ser = outputs.series_frame(rows, results)
     summary = _summary(disc, results, notes, settings, inputs, lap_pattern)
-    summary.out_dir = str(out_dir)
+    summary.out_dir = str(named if named is not None else out_dir)
     spectra = outputs.spectra_record(rows, results, settings.band)
     outputs.write_outputs(out_dir, scans, ser, summary, spectra)
     run = ProfilesRun(scans, ser, summary, spectra, results)

@@ -24,6 +24,7 @@ import json
 import logging
 import math
 import os
+import shlex
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -41,6 +42,7 @@ from washfit.campaign.executors import InfrastructureFailure, Task, run_tasks
 from washfit.campaign.lock import output_lock
 from washfit.campaign.progress import Progress
 from washfit.core.errors import WashfitError
+from washfit.core.generation import Generation
 from washfit.core.tiers import TIERS, resolve_tier
 from washfit.demod import transfer
 from washfit.io import sha256
@@ -108,16 +110,19 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
     tier : {"fast", "accurate"}
         Analysis tier. [-]
     hash_inputs : bool
-        Also hash the run's input files here, in the worker (a first analysis or ``--force``:
-        there is no cache entry to look up, so the main process need not hash them first). [-]
+        A first analysis or ``--force``: the main process did not hash the run's files (there is
+        no cache entry to look up), so a file the reader did not read is hashed here, and the
+        time it took is ``elapsed["hash"]``. [-]
 
     Returns
     -------
     dict
         ``row`` (the runs.csv row), ``status``, ``reason``, ``run_id``, ``scene``, ``elapsed``
         ({"read", "analyze"} and, with `hash_inputs`, "hash" [s]), ``cacheable`` (False when the
-        outcome may change without the input changing: an unexpected error) and, with
-        `hash_inputs`, ``inputs`` ({path relative to the campaign folder: sha256}).
+        outcome may change without the input changing: an unexpected error, or a file of the run
+        the reader did not read) and ``inputs`` ({path relative to the campaign folder: sha256}
+        of the bytes the reader parsed: the result is of those bytes, whatever the file holds
+        by the time the main process sees it).
     """
     _test_kill_hook(path)
     prefix = str(campaign_dir).rstrip(os.sep) + os.sep
@@ -135,7 +140,7 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
             "run_id": row.get("run_id") or None,
             "scene": row.get("scene") or None,
             "elapsed": elapsed,
-            "cacheable": cacheable,
+            "cacheable": cacheable and read_all,
         }
         if trace:  # an unexpected error (a bug): the traceback, for summary.json and --verbose
             out["traceback"] = trace
@@ -144,26 +149,26 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
         return out
 
     t0 = time.perf_counter()
-    ds, failed = _read(path)
+    with io.recording_reads() as reads:
+        ds, failed = _read(path)
     elapsed["read"] = time.perf_counter() - t0
-    if hash_inputs:
-        # After the read: a run file the reader parsed was hashed by it, from the same bytes
-        # (one read and one sha256 of the file instead of two).
-        t0 = time.perf_counter()
-        try:
-            inputs = _hashed_by_reader(ds, Path(path), Path(campaign_dir)) or _hash_inputs(
-                Path(path), Path(campaign_dir)
-            )
-        except OSError as exc:
-            inputs = {}
-            return finish(
-                {},
-                "failed",
-                f"{_rel(Path(path), Path(campaign_dir))}: cannot read the "
-                f"file: {exc.strerror or exc}",
-                cacheable=False,
-            )
-        finally:
+    # The sha256 of the bytes the reader parsed (io.recording_reads), not of the file as it is
+    # now: a file replaced since the main process hashed it, or since this read, is keyed by
+    # what gave this result. A file of the run the reader did not read (a sidecar it never got
+    # to) is hashed now, and the result is then not cached.
+    t0 = time.perf_counter()
+    try:
+        inputs, read_all = _inputs_read(Path(path), Path(campaign_dir), reads)
+    except OSError as exc:
+        inputs, read_all = {}, False
+        return finish(
+            {},
+            "failed",
+            f"{_rel(Path(path), Path(campaign_dir))}: cannot read the "
+            f"file: {exc.strerror or exc}",
+        )
+    finally:
+        if hash_inputs:
             elapsed["hash"] = time.perf_counter() - t0
     if failed is not None:
         return finish({}, *failed)
@@ -209,24 +214,20 @@ def _read(path):
         return None, ("failed", reason, False, traceback.format_exc())
 
 
-def _hashed_by_reader(ds, path, campaign_dir):
-    """{path relative to the campaign folder: sha256} from the dataset's provenance, or None.
+def _inputs_read(path, campaign_dir, reads):
+    """({path relative to the campaign folder: sha256}, whether the reader read every one).
 
-    Only for a run of one file that the reader hashed itself (``source_sha256`` of
-    ``source_file``: TDMS, netCDF); a CSV run's sidecar, or a failed read, is hashed anew.
+    `reads` holds the sha256 of the bytes the reader parsed (:func:`washfit.io.recording_reads`);
+    a file of the run it did not read is hashed now.
     """
-    if ds is None:
-        return None
-    files = run_inputs(path)
-    digest = ds.attrs.get("source_sha256")
-    if (
-        len(files) != 1
-        or files[0].name != ds.attrs.get("source_file")
-        or not isinstance(digest, str)
-        or len(digest) != 64
-    ):
-        return None
-    return {_rel(files[0], campaign_dir): digest}
+    inputs, read_all = {}, True
+    for f in run_inputs(path):
+        digest = reads.get(os.path.abspath(f))
+        if digest is None:
+            read_all = False
+            digest = sha256(f)
+        inputs[_rel(f, campaign_dir)] = digest
+    return inputs, read_all
 
 
 def _row_from_attrs(attrs):
@@ -442,7 +443,60 @@ def _analyze_locked(
     t_start,
     started,
 ):
-    # analyze_campaign's work, with the output folder's lock held.
+    # analyze_campaign's work, with the output folder's lock held: the outputs are built as a
+    # new generation aside (OUT_DIR/.washfit-staging) and moved into place together at the end,
+    # so that a failure anywhere (a full disk, an exception, a kill) leaves the previous set.
+    gen = Generation(out_dir)
+    for line in gen.begin():
+        log.info("%s: %s", out_dir, line)
+    try:
+        return _analyze_into(
+            gen,
+            campaign_dir,
+            out_dir,
+            tier,
+            executor,
+            workers,
+            scheduler,
+            force,
+            progress,
+            command,
+            report,
+            t_start,
+            started,
+        )
+    except OSError as exc:
+        gen.abort()
+        raise _named_in_place(exc, gen.dir, out_dir) from None
+    except BaseException:
+        gen.abort()
+        raise
+
+
+def _named_in_place(exc, stage, out_dir):
+    # An error writing the staging folder names the output file it was to become.
+    name = exc.filename
+    if name is None or exc.errno is None or not str(name).startswith(str(stage) + os.sep):
+        return exc
+    return OSError(exc.errno, exc.strerror, str(out_dir / Path(name).relative_to(stage)))
+
+
+def _analyze_into(
+    gen,
+    campaign_dir,
+    out_dir,
+    tier,
+    executor,
+    workers,
+    scheduler,
+    force,
+    progress,
+    command,
+    report,
+    t_start,
+    started,
+):
+    stage = gen.dir  # where this generation's outputs are written
     stages = {}
     paths = _scan(campaign_dir, stages)
     cache = RunCache(out_dir)
@@ -461,10 +515,10 @@ def _analyze_locked(
         progress=progress,
         settings=run_settings,
     )
-    if stages["hash"]["in_workers"]:
+    if stages["hash"]["in_workers"] or any(e.get("changed") for e in entries):
         _after_runs(entries, campaign_dir)
-    table = _write_runs_csv(entries, out_dir, stages)
-    scan_files = _scans_stage(campaign_dir, out_dir, stages)
+    table = _write_runs_csv(entries, stage, stages)
+    scan_files = _scans_stage(campaign_dir, stage, stages, named=out_dir)
     settings = {
         "tier": tier,
         "executor": executor,
@@ -487,38 +541,42 @@ def _analyze_locked(
             ignored=_ignored_files(campaign_dir, entries, scan_files),
         )
 
+    def scans():
+        return load_scans(stage)
+
     # Campaign stages; skipped when runs.csv, the scans' results, the tier and the code are those
-    # of the last run and its outputs are all there (a rerun redoes only what changed). Executor,
-    # worker count and --no-report change no result, so they are not part of the key.
+    # of the last run and its outputs are there as that run wrote them (a rerun redoes only what
+    # changed). Executor, worker count and --no-report change no result, so they are not part
+    # of the key.
     stage_key = _campaign_key(
-        out_dir / "runs.csv", {"tier": tier, "scans": _scans_digest(out_dir, stages)}
+        stage / "runs.csv", {"tier": tier, "scans": _scans_digest(stage, stages)}
     )
     last_key, last = (None, {}) if force else cache.last_campaign()
     records = {}
-    if last_key == stage_key and all((out_dir / f).exists() for f in last.get("files", ())):
+    if last_key == stage_key and _adopt_all(gen, last["files"]):
         for name in ("laws", "stability"):
             stages[name] = {**last["stages"][name], "cached": True}
 
         def results():
             return dataclasses.replace(
-                load_results(out_dir), runs=table, summary=summary(), scans=load_scans(out_dir)
+                load_results(stage), out_dir=out_dir, runs=table, summary=summary(), scans=scans()
             )
     else:
         good = table[table["status"].isin(["ok", "warn"])].reset_index(drop=True)
-        records = _campaign_stages(stages, good, tier, out_dir)
+        records = _campaign_stages(stages, good, tier, stage)
 
         def results():
-            return Results(
-                out_dir=out_dir, runs=table, summary=summary(), scans=load_scans(out_dir), **records
-            )
+            return Results(out_dir=out_dir, runs=table, summary=summary(), scans=scans(), **records)
 
-    report_key = _report_stage(stages, out_dir, report, results, stage_key, last)
-    files = [
-        f
+    report_key = _report_stage(stages, gen, report, results, stage_key, last)
+    files = {
+        f: sha256(stage / f)
         for name in ("laws", "stability")
         if stages[name]["status"] == "done"
-        for f in _STAGE_FILES[name]
-    ]
+        for f in _stage_files(stage, name)
+    }
+    final = summary()
+    final.write(stage / "summary.json")
     cache.put_campaign(
         stage_key,
         {
@@ -528,8 +586,7 @@ def _analyze_locked(
             "stages": {n: stages[n] for n in ("laws", "stability")},
         },
     )
-    final = summary()
-    final.write(out_dir / "summary.json")
+    gen.commit(command=shlex.join(command) if command else None)
     return CampaignResult(
         out_dir=out_dir,
         summary=final,
@@ -537,6 +594,34 @@ def _analyze_locked(
         stability=records.pop("stability", None),
         tables={"runs": table, **records},
     )
+
+
+def _stage_files(stage, name):
+    # The outputs a campaign stage wrote into the generation (the laws' fits/ included).
+    names = [f for f in _STAGE_FILES[name] if (stage / f).is_file()]
+    if name == "laws" and (stage / "fits").is_dir():
+        names += [f"fits/{p.name}" for p in sorted((stage / "fits").glob("*.json"))]
+    return names
+
+
+def _adopt_all(gen, files):
+    # The last run's stage outputs into the new generation when every one is as it wrote it;
+    # else none (the stages are recomputed), with a warning for a file changed since.
+    adopted = []
+    for rel, digest in sorted(files.items()):
+        if not gen.adopt(rel, digest):
+            if (gen.out_dir / rel).is_file():
+                log.warning(
+                    "%s: %s differs from the one washfit analyze wrote (changed since): "
+                    "recomputing the campaign stages",
+                    gen.out_dir,
+                    rel,
+                )
+            for a in adopted:
+                (gen.dir / a).unlink()
+            return False
+        adopted.append(rel)
+    return True
 
 
 def _scan(campaign_dir, stages):
@@ -595,7 +680,7 @@ def _look_up(paths, campaign_dir, cache, tier, force, stages):
         except OSError as exc:
             entry["result"] = _failed_result(f"{rel}: cannot read the file: {exc.strerror or exc}")
             continue
-        same = seen.setdefault(tuple(entry["inputs"].values()), rel)
+        same = _original(seen, entry["inputs"], rel)
         if same != rel:  # a copy of a run under another name: analysed once, never weighed twice
             _make_duplicate(entry, same)
             continue
@@ -627,6 +712,22 @@ def _task_key(settings, rel, path):
     return "washfit-run-" + hashlib.sha256(blob).hexdigest()[:24]
 
 
+#: sha256 of no bytes: empty files are each analysed (and reported empty), not copies of each other.
+_EMPTY_SHA256 = hashlib.sha256(b"").hexdigest()
+
+
+def _original(seen, inputs, rel):
+    # The first run file seen with these inputs (`rel` itself when it is the first, or empty).
+    digests = tuple(inputs.values())
+    if not digests or digests[0] == _EMPTY_SHA256:
+        return rel
+    return seen.setdefault(digests, rel)
+
+
+def _digests(inputs):
+    return ", ".join(f"{d[:12]}..." for d in inputs.values())
+
+
 def _make_duplicate(entry, same):
     entry["duplicate_of"] = same
     entry["result"] = _failed_result(
@@ -646,7 +747,7 @@ def _after_runs(entries, campaign_dir):
                 e["inputs"] = _hash_inputs(campaign_dir / e["path"], campaign_dir)
             except OSError:
                 continue
-        same = seen.setdefault(tuple(e["inputs"].values()), e["path"])
+        same = _original(seen, e["inputs"], e["path"])
         if same != e["path"] and "duplicate_of" not in e:
             _make_duplicate(e, same)
 
@@ -663,7 +764,17 @@ def _analyze_runs(
         if isinstance(result, InfrastructureFailure):
             result = _failed_result(f"{entry['path']}: {result.reason}")
         inputs = result.pop("inputs", None)
-        if inputs:  # hashed by the worker
+        if inputs:  # the sha256 of the bytes the worker read: the result's own key
+            if entry["inputs"] and inputs != entry["inputs"]:
+                entry["changed"] = True
+                log.warning(
+                    "%s: the file changed while it was analysed (sha256 %s when hashed, %s when "
+                    "read): the result is that of the bytes read, cached under their sha256; "
+                    "analyse again once the file is final",
+                    entry["path"],
+                    _digests(entry["inputs"]),
+                    _digests(inputs),
+                )
             entry["inputs"] = inputs
             entry["key"] = cache_key(list(inputs.values()), settings)
         result = outputs.normalize(result)
@@ -749,12 +860,23 @@ def _mark_duplicates(entries):
             res["reason"] = row["reason"] = "; ".join(filter(None, [row.get("reason"), why]))
 
 
-def _report_stage(stages, out_dir, report, results, stage_key, last):
+def _report_stage(stages, gen, report, results, stage_key, last):
     # The report from the records (`results()`, called once the report stage is pending, which
     # the report shows). Returns the stage key of the results report.html now shows (None: none).
+    # A report kept (up to date, or stale with --no-report) is taken into the new generation as
+    # the last run wrote it.
+    out_dir, stage = gen.out_dir, gen.dir
     built_from = last.get("report_key")
-    present = all((out_dir / f).exists() for f in _STAGE_FILES["report"])
-    if report and present and built_from == stage_key:
+
+    def keep():
+        kept = [f for f in _STAGE_FILES["report"] if gen.adopt(f)]
+        if len(kept) == len(_STAGE_FILES["report"]):
+            return True
+        for f in kept:
+            (stage / f).unlink()
+        return False
+
+    if report and built_from == stage_key and keep():
         stages["report"] = {**(last.get("report_stage") or {"status": "done"}), "cached": True}
         return stage_key
     if report:
@@ -762,14 +884,15 @@ def _report_stage(stages, out_dir, report, results, stage_key, last):
         done = _stage(
             stages,
             "report",
-            out_dir,
-            lambda: _report(out_dir, results()),
+            stage,
+            lambda: _report(stage, results()),
             stale=("report.html", "report.pdf"),
         )
         return stage_key if done else None
     # --no-report leaves a previous report in place; when it shows other results it is stale.
     reason = "not asked for (--no-report); build it with washfit report OUT_DIR"
     stages["report"] = {"status": "skipped", "elapsed": 0.0, "reason": reason}
+    present = keep()
     if present and built_from != stage_key:
         stages["report"]["stale"] = True
         stages["report"]["reason"] = (
@@ -914,13 +1037,13 @@ def _check_folders(campaign_dir, out_dir):
     return campaign_dir, out_dir
 
 
-def _scans_stage(campaign_dir, out_dir, stages):
+def _scans_stage(campaign_dir, out_dir, stages, named=None):
     """The lab profile scans of the folder's scan manifests (none: nothing, stale outputs gone)."""
     from washfit.campaign.scans import SCAN_FILES, scans_stage
 
     t0 = time.perf_counter()
     try:
-        record = scans_stage(campaign_dir, out_dir)
+        record = scans_stage(campaign_dir, out_dir, named=named)
     except WashfitError as exc:  # a manifest that cannot be read: the scans fail, not the runs
         log.warning("scans: failed: %s", exc)
         _remove(out_dir, SCAN_FILES)

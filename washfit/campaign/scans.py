@@ -41,12 +41,14 @@ def scan_manifests(campaign_dir):
     )
 
 
-def scans_stage(campaign_dir, out_dir):
+def scans_stage(campaign_dir, out_dir, named=None):
     """Analyse the scans a campaign folder's manifests list, into `out_dir`.
 
     Parameters
     ----------
     campaign_dir, out_dir : path-like
+    named : path-like, optional
+        The output folder profiles.json names (`out_dir` is a staging folder); default `out_dir`.
 
     Returns
     -------
@@ -70,7 +72,7 @@ def scans_stage(campaign_dir, out_dir):
     if not manifests:
         return None
     t0 = time.perf_counter()
-    run = run_profiles(manifests, out_dir, report=False)
+    run = run_profiles(manifests, out_dir, report=False, named=named)
     s = run.summary
     files = [m.relative_to(campaign_dir).as_posix() for m in manifests]
     files += [f["file"] for f in s.files]

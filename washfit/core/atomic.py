@@ -43,7 +43,8 @@ def atomic_path(path, suffix=None, durable=True):
     Raises
     ------
     OSError
-        When the folder cannot be written; the destination is then untouched.
+        When the folder cannot be written; the destination is then untouched. Its
+        ``filename`` is the destination when the error itself named no file (a full disk).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -64,9 +65,12 @@ def atomic_path(path, suffix=None, durable=True):
         os.replace(tmp, path)
         if durable:
             _fsync_dir(path.parent)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()
+        if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
+            # A write that failed (a full disk) names no file: name the destination.
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
         raise
 
 

@@ -33,7 +33,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from washfit.core.errors import RunFormatError, WashfitError
-from washfit.io._files import is_manifest, read_bytes, sha256, sniff
+from washfit.io._files import is_manifest, read_bytes, recording_reads, sha256, sniff
 from washfit.io.canonical import build_dataset
 from washfit.io.csvjson import read_csv, sidecar_path
 from washfit.io.header import ChannelHeader, RawRun, to_udunits
@@ -51,6 +51,7 @@ __all__ = [
     "read_netcdf",
     "read_run",
     "read_tdms",
+    "recording_reads",
     "run_files",
     "sha256",
     "to_udunits",

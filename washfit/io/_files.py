@@ -2,28 +2,57 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import os
 import re
+import threading
 from pathlib import Path
 
 from washfit.core.errors import RunFormatError
 
-__all__ = ["read_bytes", "sha256", "sniff"]
+__all__ = ["read_bytes", "recording_reads", "sha256", "sniff"]
+
+_READS = threading.local()
+
+
+@contextlib.contextmanager
+def recording_reads():
+    """Record the sha256 of every file :func:`read_bytes` reads in this thread during the block.
+
+    The readers parse the bytes :func:`read_bytes` returned; the digests recorded are of those
+    very bytes, so a result can be keyed by what produced it even when the file changes on disk
+    between a hash taken earlier and the read (``washfit analyze``'s cache).
+
+    Yields
+    ------
+    dict
+        Absolute path (str) -> sha256 of the bytes read, filled as files are read. [-]
+    """
+    previous = getattr(_READS, "log", None)
+    _READS.log = log = {}
+    try:
+        yield log
+    finally:
+        _READS.log = previous
 
 _LFS = b"version https://git-lfs"
 
 
-def read_bytes(path):
+def read_bytes(path, digest=False):
     """All bytes of `path`, opened read-only.
 
     Parameters
     ----------
     path : str or path-like
         File to read.
+    digest : bool
+        Also return the sha256 of the bytes (computed once, shared with
+        :func:`recording_reads`).
 
     Returns
     -------
-    bytes
+    bytes, or (bytes, str) with `digest`
 
     Raises
     ------
@@ -33,13 +62,20 @@ def read_bytes(path):
     path = Path(path)
     try:
         with open(path, "rb") as fh:
-            return fh.read()
+            data = fh.read()
     except FileNotFoundError:
         raise RunFormatError(path, "no such file") from None
     except IsADirectoryError:
         raise RunFormatError(path, "is a folder, not a run file") from None
     except PermissionError as exc:
         raise RunFormatError(path, f"cannot be read: {exc.strerror}") from None
+    log = getattr(_READS, "log", None)
+    if not digest and log is None:
+        return data
+    hexdigest = hashlib.sha256(data).hexdigest()
+    if log is not None:
+        log[os.path.abspath(path)] = hexdigest
+    return (data, hexdigest) if digest else data
 
 
 def sha256(path):

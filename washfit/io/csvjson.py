@@ -7,7 +7,6 @@ rebuilt as t0 + i dt from it).
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 from pathlib import Path
@@ -110,8 +109,8 @@ def read_csv_raw(path):
     """
     path = Path(path)
     side = sidecar_path(path)
-    meta, side_bytes = _read_sidecar(path, side)
-    data = read_bytes(path)
+    meta, side_digest = _read_sidecar(path, side)
+    data, digest = read_bytes(path, digest=True)
     refuse_lfs_pointer(path, data, "CSV")
     frame = _parse_csv(path, data)
     columns = [str(c).strip() for c in frame.columns]
@@ -143,18 +142,18 @@ def read_csv_raw(path):
         headers=headers,
         volts=volts,
         time=t,
-        sha256=hashlib.sha256(data).hexdigest(),
+        sha256=digest,
         problems=problems,
         qc_flags=flags,
         extra_attrs={
             "sidecar_file": side.name,
-            "sidecar_sha256": hashlib.sha256(side_bytes).hexdigest(),
+            "sidecar_sha256": side_digest,
         },
     )
 
 
 def _read_sidecar(path, side):
-    """The sidecar's run properties (a JSON object) and its bytes."""
+    """The sidecar's run properties (a JSON object) and the sha256 of its bytes."""
     if not side.is_file():
         raise RunFormatError(
             path,
@@ -162,7 +161,7 @@ def _read_sidecar(path, side):
             "properties and the channels' calibration",
             field="sidecar",
         )
-    side_bytes = read_bytes(side)
+    side_bytes, side_digest = read_bytes(side, digest=True)
     try:
         meta = json.loads(side_bytes.decode("utf-8"))
     except (UnicodeDecodeError, ValueError) as exc:
@@ -171,7 +170,7 @@ def _read_sidecar(path, side):
         raise RunFormatError(
             side, f"expected a JSON object of run properties, found {type(meta).__name__}"
         )
-    return meta, side_bytes
+    return meta, side_digest
 
 
 def _channels(frame, meta, side, t):

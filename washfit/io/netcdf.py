@@ -8,7 +8,6 @@ reading. Reading parses the bytes in memory (one read-only pass, hashed on the w
 from __future__ import annotations
 
 import contextlib
-import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +52,7 @@ def read_netcdf(path):
     import netCDF4
 
     path = Path(path)
-    data = read_bytes(path)
+    data, digest = read_bytes(path, digest=True)
     refuse_lfs_pointer(path, data, "netCDF")
     kind = sniff(data[:32])
     if kind != "netcdf":
@@ -85,7 +84,7 @@ def read_netcdf(path):
         if key in attrs and f"raw_{key}" not in attrs:
             attrs[f"raw_{key}"] = attrs[key]
     attrs.update(
-        source_file=path.name, source_sha256=hashlib.sha256(data).hexdigest(), reader="netcdf"
+        source_file=path.name, source_sha256=digest, reader="netcdf"
     )
     ds.attrs = attrs
     problems = schema.dataset_problems(ds)

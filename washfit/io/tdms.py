@@ -8,7 +8,6 @@ channel has and flagged ``cropped``/``truncated``; a file cut inside its metadat
 
 from __future__ import annotations
 
-import hashlib
 import io
 import logging
 import threading
@@ -85,7 +84,7 @@ def read_tdms_raw(path):
         parsed (cut inside its metadata), has no ``daq`` group or no samples.
     """
     path = Path(path)
-    data = read_bytes(path)
+    data, digest = read_bytes(path, digest=True)
     refuse_lfs_pointer(path, data, "TDMS")
     kind = sniff(data[:32])
     if kind == "empty":
@@ -94,7 +93,6 @@ def read_tdms_raw(path):
         raise RunFormatError(
             path, f"is not a TDMS file: it should start with 'TDSm', found {describe_unknown(data)}"
         )
-    digest = hashlib.sha256(data).hexdigest()
     tdms, status, warned = _parse(path, data)
     properties = {str(k): _plain(v) for k, v in tdms.properties.items()}
     groups = {g.name: g for g in tdms.groups()}
