@@ -284,7 +284,18 @@ class _Background:
 
 
 def _new_pool(workers):
-    return ProcessPoolExecutor(max_workers=workers, initializer=limit_native_threads, initargs=(1,))
+    return ProcessPoolExecutor(
+        max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),)
+    )
+
+
+def _init_worker(parent_pid):
+    # Each worker: one native thread, and no life after this process (a kill -9 of the main
+    # process left its forked workers waiting forever under PID 1, holding the inherited fds).
+    from washfit.core.workers import die_with_parent
+
+    die_with_parent(parent_pid)
+    limit_native_threads(1)
 
 
 def _run_processes(fn, tasks, workers, on_result, background=None):

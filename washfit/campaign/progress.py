@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 import time
 
+from washfit.core.errors import printable
+
 __all__ = ["Progress"]
 
 
@@ -59,7 +61,7 @@ class Progress:
         eta = elapsed / self.done * (self.total - self.done) if self.done else 0.0
         line = (
             f"{self.label} [{bar:<24}] {self.done}/{self.total} "
-            f"{_clock(elapsed)} elapsed, {_clock(eta)} left  {note[:30]}"
+            f"{_clock(elapsed)} elapsed, {_clock(eta)} left  {printable(note, False)[:30]}"
         )
         pad = max(self._width - len(line), 0)
         self._width = len(line)

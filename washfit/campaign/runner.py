@@ -164,8 +164,7 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
         return finish(
             {},
             "failed",
-            f"{_rel(Path(path), Path(campaign_dir))}: cannot read the "
-            f"file: {exc.strerror or exc}",
+            f"{_rel(Path(path), Path(campaign_dir))}: cannot read the file: {exc.strerror or exc}",
         )
     finally:
         if hash_inputs:

@@ -13,7 +13,7 @@ import sys
 
 from washfit import __version__
 from washfit.cli._plugins import register_modules
-from washfit.core.errors import WashfitError
+from washfit.core.errors import WashfitError, printable
 
 __all__ = ["main"]
 
@@ -75,7 +75,9 @@ def main(argv=None):
         return 2
     # Libraries (fontTools, distributed) log at INFO by the hundred: only washfit's own logger
     # follows --quiet/--verbose, every other one stays at WARNING.
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
+    handler = logging.StreamHandler()
+    handler.setFormatter(PrintableFormatter("%(levelname)s: %(message)s"))
+    logging.basicConfig(level=logging.WARNING, handlers=[handler])
     logging.getLogger("washfit").setLevel(
         logging.WARNING
         if getattr(args, "quiet", False)
@@ -84,11 +86,23 @@ def main(argv=None):
     try:
         return int(args.func(args) or 0)
     except WashfitError as exc:
-        print(f"washfit {args.command}: error: {exc}", file=sys.stderr)
+        print(f"washfit {args.command}: error: {printable(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+class PrintableFormatter(logging.Formatter):
+    """Log records with control characters escaped, each continuation line indented.
+
+    A run_id or file name holding terminal escape sequences reaches the terminal as text
+    (``\\x1b[2J``), never as a command; a newline inside a message cannot start what looks
+    like a record of its own (its next line starts with two spaces).
+    """
+
+    def format(self, record):
+        return "\n  ".join(printable(super().format(record)).split("\n"))
 
 
 def native_threads_default(environ=None):

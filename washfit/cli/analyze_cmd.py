@@ -234,16 +234,12 @@ def headline(out_dir):
     except (OSError, ValueError):
         est = {}
     parts = [
-        f"{n} = {e.value:.4g} ± {e.stderr:.2g} {e.unit}"
-        if e.stderr is not None
-        else f"{n} = {e.value:.4g} {e.unit}"
+        estimate_text(n, e.value, e.stderr, e.unit, e.spread.value if e.spread else None)
         for n, e in est.items()
         if n in ("B0", "C0", "v0", "chi") and e.value is not None
     ]
     if parts:
-        lines.append(
-            "constants: " + ", ".join(p.replace(" 1", "") if p.endswith(" 1") else p for p in parts)
-        )
+        lines.append("constants: " + ", ".join(parts))
     html = out_dir / "report.html"
     lines.append(
         f"report: {html}"
@@ -251,3 +247,67 @@ def headline(out_dir):
         else f"no report (build it with: washfit report {out_dir})"
     )
     return lines
+
+
+def estimate_text(name, value, stderr=None, unit="", spread=None):
+    """``name = value ± error unit``, value and error rounded together, the spread beside.
+
+    The error keeps two significant digits when its first three are 100-354 and one from 355
+    to 949 (950-999 round up to two digits of the next decade), and the value the same
+    decimals: ``chi = 0.899993 ± 0.000009``, ``C0 = 0.076 ± 0.011 m2 kg-1``, ``130 ± 140``.
+    Very small or large numbers share one power of ten: ``(3.20 ± 0.11)e-08``.
+
+    Parameters
+    ----------
+    name : str
+        The constant's name. [-]
+    value : float
+        Its value. [unit]
+    stderr : float, optional
+        Its standard error; None, 0 or not finite: the value alone, to 4 significant digits. [unit]
+    unit : str
+        UDUNITS string; ``"1"`` (dimensionless) is not printed. [-]
+    spread : float, optional
+        The run-to-run spread; printed beside the error when it is not zero. [unit]
+
+    Returns
+    -------
+    str
+    """
+    import math
+
+    unit = "" if unit in (None, "", "1") else f" {unit}"
+    if stderr is None or not math.isfinite(stderr) or stderr <= 0 or not math.isfinite(value):
+        text = f"{name} = {value:.4g}{unit}"
+    else:
+        text = f"{name} = {_rounded_together(value, stderr)}{unit}"
+    if spread is not None and math.isfinite(spread) and spread > 0:
+        text += f" (run-to-run spread {spread:.2g})"
+    return text
+
+
+def _rounded_together(value, err):
+    # "value ± err" with the error to 1-2 significant digits and the value to the same place.
+    import math
+
+    exp = math.floor(math.log10(err))
+    lead = round(err / 10 ** (exp - 2))  # its first three digits, 100-1000
+    if lead >= 1000:
+        exp, lead = exp + 1, 100
+    if lead <= 354:
+        digits = 2
+    elif lead <= 949:
+        digits = 1
+    else:  # 0.0096 -> 0.010
+        exp, digits = exp + 1, 2
+    decimals = digits - 1 - exp
+    big = max(abs(value), err)
+    if decimals > 6 or big >= 1e6:
+        # One power of ten for both, the value's (the error's when the value rounds to 0).
+        p = math.floor(math.log10(abs(value))) if abs(value) >= 10 ** (exp + digits - 1) else exp
+        d = max(decimals + p, 0)
+        return f"({value / 10**p:.{d}f} ± {err / 10**p:.{d}f})e{p:+03d}"
+    if decimals >= 0:
+        return f"{value:.{decimals}f} ± {err:.{decimals}f}"
+    q = 10**-decimals
+    return f"{round(value / q) * q:d} ± {round(err / q) * q:d}"

@@ -29,7 +29,7 @@ def run(args):
     import sys
     from pathlib import Path
 
-    from washfit.core.errors import WashfitError
+    from washfit.core.errors import WashfitError, printable
     from washfit.io import read_run, write_run
 
     out = Path(args.out)
@@ -53,7 +53,7 @@ def run(args):
                 )
             write_run(ds, target)
         except WashfitError as exc:
-            print(f"{path}: not converted:\n{exc}", file=sys.stderr)
+            print(printable(f"{path}: not converted:\n{exc}"), file=sys.stderr)
             status = 1
             continue
         seen[target] = path

@@ -109,7 +109,7 @@ def run(args):
     """
     import sys
 
-    from washfit.core.errors import WashfitError
+    from washfit.core.errors import WashfitError, printable
     from washfit.io import read_run
     from washfit.profiles.inspect import is_scan_file, scan_lines
 
@@ -117,15 +117,18 @@ def run(args):
     for path in args.runs:
         if is_scan_file(path) and not args.json:
             try:
-                print("\n".join(scan_lines(path)))
+                print(printable("\n".join(scan_lines(path))))
             except WashfitError as exc:
-                print(f"{path}: cannot be read as a lab profile scan:\n{exc}", file=sys.stderr)
+                print(
+                    printable(f"{path}: cannot be read as a lab profile scan:\n{exc}"),
+                    file=sys.stderr,
+                )
                 status = 1
             continue
         try:
             ds = read_run(path)
         except WashfitError as exc:
-            print(f"{path}: cannot be read:\n{exc}", file=sys.stderr)
+            print(printable(f"{path}: cannot be read:\n{exc}"), file=sys.stderr)
             status = 1
             continue
         if args.json:
@@ -137,5 +140,5 @@ def run(args):
             }
             print(json.dumps(doc, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
         else:
-            print("\n".join(summary_lines(ds)))
+            print(printable("\n".join(summary_lines(ds))))
     return status

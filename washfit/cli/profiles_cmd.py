@@ -12,7 +12,7 @@ import logging
 import sys
 from pathlib import Path
 
-from washfit.core.errors import RunFormatError
+from washfit.core.errors import RunFormatError, printable
 
 log = logging.getLogger("washfit.profiles")
 
@@ -98,7 +98,7 @@ def register(subparsers):
 
 
 def _usage(message):
-    print(f"washfit profiles: error: {message}", file=sys.stderr)
+    print(f"washfit profiles: error: {printable(message)}", file=sys.stderr)
     return 2
 
 

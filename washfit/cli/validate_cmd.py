@@ -43,7 +43,7 @@ def run(args):
     """
     from pathlib import Path
 
-    from washfit.core.errors import WashfitError
+    from washfit.core.errors import WashfitError, printable
     from washfit.io import list_runs, read_run
 
     files = []
@@ -65,14 +65,14 @@ def run(args):
             bad += 1
             problems = getattr(exc, "problems", None)
             if problems:
-                print(f"{path}: INVALID, {len(problems)} problem(s):")
+                print(printable(f"{path}: INVALID, {len(problems)} problem(s):"))
                 for line in problems:
-                    print(f"  - {line}")
+                    print(printable(f"  - {line}"))
             else:
-                print(f"{path}: INVALID:\n  - {exc}")
+                print(printable(f"{path}: INVALID:\n  - {exc}"))
             continue
         if not args.quiet:
-            print(f"{path}: ok")
+            print(printable(f"{path}: ok"))
     if len(files) > 1 and not args.quiet:
         print(f"{len(files) - bad} of {len(files)} run(s) valid")
     return 1 if bad or not files else 0

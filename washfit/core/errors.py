@@ -14,7 +14,37 @@ __all__ = [
     "RunSchemaError",
     "SchemaError",
     "WashfitError",
+    "printable",
 ]
+
+
+def printable(text, newlines=True):
+    """`text` with every control character escaped, for printing to a terminal or a log.
+
+    Metadata (a run_id, a file name, a sidecar's strings) may hold terminal escape sequences
+    (ESC [2J clears the screen), carriage returns or bidirectional overrides; printed raw they
+    rewrite what the user sees. Each such character is written as its Python escape
+    (``\\x1b``, ``\\r``, ``\\u202e``); tabs are kept, and newlines unless `newlines` is False.
+
+    Parameters
+    ----------
+    text : object
+        Converted with ``str``. [-]
+    newlines : bool
+        Keep newlines (a multi-line message); False escapes them too. [-]
+
+    Returns
+    -------
+    str
+    """
+    text = str(text)
+    if text.isprintable():
+        return text
+    keep = "\t\n" if newlines else "\t"
+    return "".join(
+        c if c.isprintable() or c in keep else c.encode("unicode_escape").decode("ascii")
+        for c in text
+    )
 
 
 class WashfitError(Exception):

@@ -36,6 +36,7 @@ def recording_reads():
     finally:
         _READS.log = previous
 
+
 _LFS = b"version https://git-lfs"
 
 

@@ -83,9 +83,7 @@ def read_netcdf(path):
     for key in _PROVENANCE:
         if key in attrs and f"raw_{key}" not in attrs:
             attrs[f"raw_{key}"] = attrs[key]
-    attrs.update(
-        source_file=path.name, source_sha256=digest, reader="netcdf"
-    )
+    attrs.update(source_file=path.name, source_sha256=digest, reader="netcdf")
     ds.attrs = attrs
     problems = schema.dataset_problems(ds)
     if problems:

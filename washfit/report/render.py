@@ -31,6 +31,7 @@ from typing import NamedTuple
 from matplotlib.layout_engine import PlaceHolderLayoutEngine
 from matplotlib.transforms import Bbox
 
+from washfit.core.workers import die_with_parent
 from washfit.report.html import figure_png, png_dpi
 
 __all__ = [
@@ -329,7 +330,10 @@ class Drawing:
             _JOB = (res, builders, text)
             try:
                 self._pool = ProcessPoolExecutor(
-                    workers, mp_context=multiprocessing.get_context("fork")
+                    workers,
+                    mp_context=multiprocessing.get_context("fork"),
+                    initializer=die_with_parent,
+                    initargs=(os.getpid(),),
                 )
                 if text is not None:
                     self._text = self._pool.submit(_text_task)
