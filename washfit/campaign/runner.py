@@ -558,14 +558,26 @@ def _analyze_into(
 
         def results():
             return dataclasses.replace(
-                load_results(stage), out_dir=out_dir, runs=table, summary=summary(), scans=scans()
+                load_results(stage),
+                out_dir=out_dir,
+                runs=table,
+                summary=summary(),
+                scans=scans(),
+                generation=gen.id,
             )
     else:
         good = table[table["status"].isin(["ok", "warn"])].reset_index(drop=True)
         records = _campaign_stages(stages, good, tier, stage)
 
         def results():
-            return Results(out_dir=out_dir, runs=table, summary=summary(), scans=scans(), **records)
+            return Results(
+                out_dir=out_dir,
+                runs=table,
+                summary=summary(),
+                scans=scans(),
+                generation=gen.id,
+                **records,
+            )
 
     report_key = _report_stage(stages, gen, report, results, stage_key, last)
     files = {
@@ -1031,6 +1043,17 @@ def _check_folders(campaign_dir, out_dir):
         raise CampaignError(
             f"{out_dir}: the output folder lies inside the campaign folder {campaign_dir}; "
             "washfit never writes next to raw runs: choose --out elsewhere"
+        )
+    if out_dir.exists() and not out_dir.is_dir():
+        raise CampaignError(
+            f"{out_dir}: --out names a file, not a folder; give the output folder (created "
+            "when missing)"
+        )
+    raw = io.raw_runs(out_dir)
+    if raw:
+        raise CampaignError(
+            f"{out_dir}: the output folder holds raw run files ({len(raw)}, e.g. {raw[0].name}): "
+            "it is a campaign folder, and washfit never writes into one; choose --out elsewhere"
         )
     out_dir.mkdir(parents=True, exist_ok=True)  # OSError: the environment's, raised as is
     return campaign_dir, out_dir

@@ -40,6 +40,11 @@ def register(subparsers):
 def run(args):
     """Build the reports; print their paths.
 
+    The folder's lock is held while the report is built (:mod:`washfit.campaign.lock`: a
+    ``washfit analyze`` writing the folder refuses this, and this it), the outputs must be one
+    complete generation (:func:`washfit.core.generation.check`), and the new report joins that
+    generation as :mod:`washfit.core.generation` moves files into place.
+
     Parameters
     ----------
     args : argparse.Namespace
@@ -48,34 +53,120 @@ def run(args):
     Returns
     -------
     int
-        0 on success, 2 when OUT_DIR holds no washfit results or is a campaign folder (nothing is
-        then written). A ``washfit profiles`` folder gets the profiles report.
+        0 on success; 1 when another washfit process writes the folder, its files are not one
+        generation, or the report cannot be written (a read-only folder, a full disk: nothing is
+        then changed); 2 when OUT_DIR holds no washfit results or is a campaign folder (nothing
+        is then written). A ``washfit profiles`` folder gets the profiles report.
 
     Raises
     ------
     washfit.report.ReportInputError
         When OUT_DIR is not a folder (the CLI prints it and exits 1).
     """
-    from washfit.report import build_report, load_results
+    from washfit.campaign.lock import FolderBusy, output_lock
+    from washfit.core.errors import printable
 
     folder = Path(args.out_dir)
-    if (folder / "profiles.json").is_file() and not (folder / "summary.json").is_file():
-        from washfit.report.profiles import build_profiles_report
+    if not folder.is_dir():
+        from washfit.report import ReportInputError
 
-        for path in build_profiles_report(folder):
-            print(path)
-        return 0
-    refusal = results_folder_problem(args.out_dir)
-    if refusal:
-        print(f"washfit report: error: {refusal}", file=sys.stderr)
-        return 2
-    res = load_results(args.out_dir)
-    for name, why in sorted(res.problems.items()):
-        log.warning("%s", why)
-    html_path, pdf_path = build_report(args.out_dir)
-    print(html_path)
-    print(pdf_path)
+        raise ReportInputError(
+            f"{folder}: not a results folder (it does not exist or is not a directory)"
+        )
+    command = ["washfit", "report", str(folder.resolve())]
+    try:
+        if (folder / "profiles.json").is_file() and not (folder / "summary.json").is_file():
+            from washfit.report.profiles import build_profiles_report
+
+            with output_lock(folder, command):
+                paths = build_profiles_report(folder)
+            for path in paths:
+                print(path)
+            return 0
+        refusal = results_folder_problem(args.out_dir)
+        if refusal:
+            print(f"washfit report: error: {printable(refusal)}", file=sys.stderr)
+            return 2
+        with output_lock(folder, command):
+            return _report_locked(folder, command)
+    except FolderBusy as exc:
+        print(f"washfit report: error: {printable(exc)}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(
+            printable(
+                f"washfit report: error: {where}{exc.strerror or exc}. The report was not "
+                f"written; the files in {folder} are as they were. washfit report writes "
+                "report.html and report.pdf into the results folder: make it writable (or copy "
+                "it elsewhere and report there) and run again."
+            ),
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _report_locked(folder, command):
+    # With the lock held: refuse a folder that is not one generation, else build the report
+    # aside as that generation with the new report, and move it into place.
+    import shlex
+
+    from washfit.core.errors import printable
+    from washfit.core.generation import Generation, check
+    from washfit.report import build_report, load_results
+
+    gen_id, problems = check(folder)
+    if problems:
+        which = f" of generation {gen_id}" if gen_id else ""
+        print(
+            printable(
+                f"washfit report: error: {folder}: its files are not one complete set of "
+                f"washfit analyze's outputs{which}: " + "; ".join(problems) + ". Run washfit "
+                "analyze again to write a complete set; no report was written."
+            ),
+            file=sys.stderr,
+        )
+        return 1
+    gen = Generation(folder, generation=gen_id)
+    for line in gen.begin():
+        log.info("%s: %s", folder, line)
+    try:
+        kept = gen.previous["files"] if gen.previous else _outputs(folder)
+        for rel in kept:
+            if rel not in ("report.html", "report.pdf"):
+                gen.adopt(rel)
+        res = load_results(gen.dir)
+        # The report names the generation it shows, when the folder had one (a folder written
+        # before generations gets its first manifest now, and a report as before).
+        res.out_dir, res.generation = folder, gen_id
+        for name, why in sorted(res.problems.items()):
+            log.warning("%s", why)
+        build_report(gen.dir, results=res)
+        gen.commit(command=shlex.join(command))
+    except OSError as exc:
+        gen.abort()
+        name = exc.filename
+        if name and exc.errno is not None and str(name).startswith(str(gen.dir) + "/"):
+            name = str(folder / Path(name).relative_to(gen.dir))
+            raise OSError(exc.errno, exc.strerror, name) from None
+        raise
+    except BaseException:
+        gen.abort()
+        raise
+    log.info("%s: report of generation %s", folder, gen.id)
+    print(folder / "report.html")
+    print(folder / "report.pdf")
     return 0
+
+
+def _outputs(folder):
+    # A folder without generation.json (written before generations): its outputs as they are.
+    from washfit.core.generation import OUTPUTS
+
+    found = [n for n in OUTPUTS if (folder / n).is_file()]
+    if (folder / "fits").is_dir():
+        found += [f"fits/{p.name}" for p in sorted((folder / "fits").glob("*.json"))]
+    return found
 
 
 def results_folder_problem(out_dir):
@@ -101,8 +192,7 @@ def results_folder_problem(out_dir):
     missing = [n for n in ("runs.csv", "summary.json") if not (out_dir / n).is_file()]
     if not missing:
         return None
-    ours = {"runs.csv", "groups.csv", "gcheck.csv", "runs.nc", "scans.csv", "series.csv"}
-    raw = [p for p in io.list_runs(out_dir) if p.name not in ours]
+    raw = io.raw_runs(out_dir)
     if raw:
         return (
             f"{out_dir} is a campaign folder ({len(raw)} raw run file(s), e.g. "

@@ -2,7 +2,10 @@
 
 Example (regenerates the shipped example campaign)::
 
-    washfit simulate synthetic_data/example_campaign.toml --out synthetic_data/example_campaign
+    washfit simulate synthetic_data/example_campaign.toml --out synthetic_data/example_campaign --force
+
+``--out`` must be a new or empty folder unless ``--force`` is given (the runs and truth.json
+written there replace files of the same names).
 """
 
 from __future__ import annotations
@@ -10,7 +13,8 @@ from __future__ import annotations
 import sys
 
 EXAMPLE = (
-    "washfit simulate synthetic_data/example_campaign.toml --out synthetic_data/example_campaign"
+    "washfit simulate synthetic_data/example_campaign.toml --out synthetic_data/example_campaign "
+    "--force"
 )
 
 
@@ -28,7 +32,12 @@ def register(subparsers):
     parser.add_argument(
         "config", help="campaign config (TOML), e.g. synthetic_data/example_campaign.toml"
     )
-    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument("--out", required=True, help="output folder (created; must be empty)")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into a folder that is not empty (files of the same names are replaced)",
+    )
     parser.add_argument(
         "--seed", type=int, default=None, help="override the config's [campaign] seed"
     )
@@ -44,8 +53,27 @@ def register(subparsers):
 
 
 def run(args):
-    """Simulate the campaign; return 0 (errors are raised as ConfigError / OSError)."""
+    """Simulate the campaign; return 0, or 2 when --out is not an empty folder (without --force).
+
+    Errors of the config or of the folder are raised as ConfigError / OSError.
+    """
+    from pathlib import Path
+
     from washfit.simulate import simulate_campaign
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        print(f"washfit simulate: error: {args.out} is a file, not a folder", file=sys.stderr)
+        return 2
+    held = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
+    if held and not args.force:
+        print(
+            f"washfit simulate: error: {args.out} is not empty ({len(held)} entries, e.g. "
+            f"{held[0]}): the runs and truth.json written there would replace files of the same "
+            "names; choose an empty folder, or add --force",
+            file=sys.stderr,
+        )
+        return 2
 
     tty = sys.stderr.isatty() and not args.quiet
 

@@ -36,6 +36,7 @@ __all__ = [
     "OUTPUTS",
     "STAGING",
     "Generation",
+    "GenerationWarning",
     "check",
     "manifest",
     "recover",
@@ -65,6 +66,10 @@ OUTPUTS = (
     "profiles.json",
     "profiles_spectra.json",
 )
+
+
+class GenerationWarning(UserWarning):
+    """An output folder's files are not one complete generation (``washfit.open_results``)."""
 
 
 def _sha256(path):
@@ -236,19 +241,27 @@ class Generation:
     ----------
     out_dir : str or path-like
         The output folder (its lock held by the caller). [-]
+    generation : str, optional
+        Its id (see :attr:`id`). [-]
 
     Attributes
     ----------
     dir : pathlib.Path
         Where the writers write (the same relative paths as in `out_dir`). [-]
+    id : str
+        The generation's id: `generation`, or a new one (UTC time and 8 random hex digits);
+        ``washfit report`` keeps the id of the results it rebuilds the report from. [-]
     previous : dict or None
         The manifest of the generation in place when this one began. [-]
     """
 
-    def __init__(self, out_dir):
+    def __init__(self, out_dir, generation=None):
         self.out_dir = Path(out_dir)
         self.dir = self.out_dir / STAGING
         self.previous = None
+        self.id = generation or (
+            time.strftime("%Y%m%dT%H%M%SZ", time.gmtime()) + "-" + secrets.token_hex(4)
+        )
 
     def begin(self):
         """Clear what a killed writer left (:func:`recover`) and create the staging folder.
@@ -315,14 +328,11 @@ class Generation:
             if p.is_file() and not p.name.startswith(".") and p.name != MANIFEST
         )
 
-    def commit(self, generation=None, command=None):
+    def commit(self, command=None):
         """Write the manifest and move the generation into place.
 
         Parameters
         ----------
-        generation : str, optional
-            Its id; default: a new one (UTC time and 8 random hex digits). ``washfit report``
-            keeps the id of the results it rebuilt the report from. [-]
         command : str, optional
             The command that wrote it. [-]
 
@@ -339,8 +349,7 @@ class Generation:
         """
         files = {rel: _sha256(self.dir / rel) for rel in self.files()}
         man = {
-            "generation": generation
-            or time.strftime("%Y%m%dT%H%M%SZ", time.gmtime()) + "-" + secrets.token_hex(4),
+            "generation": self.id,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "washfit": _version(),
             "command": command,

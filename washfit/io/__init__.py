@@ -46,6 +46,7 @@ __all__ = [
     "RawRun",
     "build_dataset",
     "list_runs",
+    "raw_runs",
     "read_campaign",
     "read_csv",
     "read_netcdf",
@@ -97,6 +98,30 @@ def list_runs(folder):
         ),
         key=lambda p: p.name,
     )
+
+
+def raw_runs(folder):
+    """The raw run files of `folder`: :func:`list_runs` less washfit's own outputs.
+
+    A results folder of ``washfit analyze`` holds runs.csv, groups.csv, gcheck.csv and runs.nc,
+    which :func:`list_runs` would take for runs; anything else it lists makes `folder` a
+    campaign folder, which washfit never writes into.
+
+    Parameters
+    ----------
+    folder : str or path-like
+        A folder (not searched recursively). [-]
+
+    Returns
+    -------
+    list of pathlib.Path
+        Empty when `folder` is not a folder. [-]
+    """
+    from washfit.core.generation import OUTPUTS
+
+    if not Path(folder).is_dir():
+        return []
+    return [p for p in list_runs(folder) if p.name not in OUTPUTS]
 
 
 def _scan_manifest(path):

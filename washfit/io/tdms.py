@@ -189,10 +189,18 @@ def _crop(path, data, status, volts, flags):
             volts = {k: v[:common] for k, v in volts.items()}
         if common == 0:
             empty = [k for k, v in lengths.items() if v == 0]
+            most = max(lengths.values())
+            held = [k for k, v in lengths.items() if v == most]
+            others = (
+                f"while {', '.join(held)} {'holds' if len(held) == 1 else 'hold'} {most}"
+                if most
+                else "(every channel is empty)"
+            )
             raise RunFormatError(
                 path,
-                f"truncated: channel(s) {', '.join(empty)} have 0 samples while others have up to "
-                f"{max(expected.values())} (file ends at byte {len(data)}); nothing common to crop to",
+                f"truncated: channel(s) {', '.join(empty)} have 0 samples {others} (its "
+                f"metadata announce up to {max(expected.values())} a channel; the file ends at "
+                f"byte {len(data)}); nothing common to crop to",
                 field=GROUP,
             )
     return volts, cropped

@@ -9,6 +9,8 @@ with ``xarray.open_dataset`` alone.
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +20,8 @@ import xarray as xr
 
 from washfit.core import lazy_dask
 from washfit.core.atomic import atomic_path
+from washfit.core.generation import GenerationWarning
+from washfit.core.generation import check as check_generation
 from washfit.records.datadict import columns
 from washfit.records.results import Constants, ResultsError, StabilityReport, Summary, read_runs
 
@@ -41,6 +45,12 @@ class CampaignResults:
     constants : washfit.records.results.Constants or None
     stability : washfit.records.results.StabilityReport or None
     summary : washfit.records.results.Summary or None
+    generation : str or None
+        The id of the generation of outputs in the folder (``generation.json``); None when the
+        folder has none.
+    problems : list of str
+        Why the files are not one complete generation (each also warned about when opened,
+        :class:`washfit.core.generation.GenerationWarning`); empty when they are.
     """
 
     out_dir: Path
@@ -50,6 +60,8 @@ class CampaignResults:
     constants: Constants | None = None
     stability: StabilityReport | None = None
     summary: Summary | None = None
+    generation: str | None = None
+    problems: list = dataclasses.field(default_factory=list)
 
 
 def _variable(values, entry):
@@ -185,12 +197,31 @@ def open_results(out_dir):
     washfit.records.results.ResultsError
         When the folder holds no runs.csv, or a file does not have its record's form (the file and
         the field are named).
+
+    Warns
+    -----
+    washfit.core.generation.GenerationWarning
+        When the folder's files are not one complete generation of ``washfit analyze``'s outputs
+        (a file changed or left from another analysis, an interrupted commit); each problem is
+        named, and listed in ``problems``.
     """
     out_dir = Path(out_dir)
     runs_csv = out_dir / "runs.csv"
     if not runs_csv.is_file():
         raise ResultsError(
             f"{out_dir}: no runs.csv here; give the output folder of washfit analyze"
+        )
+    generation, problems = check_generation(out_dir)
+    if problems:
+        warnings.warn(
+            GenerationWarning(
+                f"{out_dir}: its files are not one complete set of washfit analyze's outputs"
+                + (f" (generation {generation})" if generation else "")
+                + ": "
+                + "; ".join(problems)
+                + ". The results below may mix two analyses: run washfit analyze again."
+            ),
+            stacklevel=2,
         )
     table = read_runs(runs_csv)
     tables = {n: _optional(read_runs, out_dir / f"{n}.csv") for n in ("groups", "gcheck")}
@@ -206,4 +237,6 @@ def open_results(out_dir):
         constants=_optional(Constants.read, out_dir / "constants.json"),
         stability=_optional(StabilityReport.read, out_dir / "stability.json"),
         summary=_optional(Summary.read, out_dir / "summary.json"),
+        generation=generation,
+        problems=problems,
     )

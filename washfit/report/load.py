@@ -16,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from washfit.core.errors import WashfitError
+from washfit.core.generation import manifest
 from washfit.records.results import Constants, StabilityReport, Summary, read_runs
 
 __all__ = [
@@ -61,6 +62,9 @@ class Results:
         campaign folder held a scan manifest.
     problems : dict
         File name -> one-line reason, for every file that is missing or unreadable.
+    generation : str or None
+        The id of the generation of outputs these results are (``generation.json``); None when
+        unknown.
     """
 
     out_dir: Path | None = None
@@ -72,6 +76,7 @@ class Results:
     summary: Summary | None = None
     scans: object = None
     problems: dict = field(default_factory=dict)
+    generation: str | None = None
 
     def why_missing(self, attr):
         """One-line reason why table `attr` (e.g. ``"groups"``) is not available.
@@ -140,6 +145,8 @@ def load_results(out_dir):
             value = None
         setattr(res, attr, value)
     res.scans = load_scans(out_dir, res.problems)
+    man = manifest(out_dir)
+    res.generation = None if man is None else str(man.get("generation"))
     return res
 
 

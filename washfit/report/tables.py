@@ -880,7 +880,10 @@ def provenance_section(res):
             )
         )
     if res.out_dir is not None:
-        sec.lines.append(f"Results folder: {res.out_dir.name}")
+        gen = getattr(res, "generation", None)
+        sec.lines.append(
+            f"Results folder: {res.out_dir.name}" + (f", generation {gen}" if gen else "")
+        )
     return sec
 
 
