@@ -46,6 +46,7 @@ from washfit.core.generation import Generation
 from washfit.core.tiers import TIERS, resolve_tier
 from washfit.demod import transfer
 from washfit.io import sha256
+from washfit.records import plausibility
 from washfit.records.results import Constants, StabilityReport, Summary
 from washfit.records.results_xarray import write_runs_nc
 from washfit.records.schema import scene as scene_entry
@@ -149,16 +150,18 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
         return out
 
     t0 = time.perf_counter()
+    files = run_inputs(path)
     with io.recording_reads() as reads:
         ds, failed = _read(path)
     elapsed["read"] = time.perf_counter() - t0
     # The sha256 of the bytes the reader parsed (io.recording_reads), not of the file as it is
     # now: a file replaced since the main process hashed it, or since this read, is keyed by
-    # what gave this result. A file of the run the reader did not read (a sidecar it never got
-    # to) is hashed now, and the result is then not cached.
+    # what gave this result. A file of the run the reader did not read (the CSV of a run whose
+    # sidecar is broken) did not shape the result and is hashed now; when the run's files
+    # themselves changed during the read (a sidecar appeared), the result is not cached.
     t0 = time.perf_counter()
     try:
-        inputs, read_all = _inputs_read(Path(path), Path(campaign_dir), reads)
+        inputs, read_all = _inputs_read(Path(path), Path(campaign_dir), reads, files)
     except OSError as exc:
         inputs, read_all = {}, False
         return finish(
@@ -172,6 +175,7 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
     if failed is not None:
         return finish({}, *failed)
     base = _row_from_attrs(ds.attrs)
+    attrs = dict(ds.attrs)  # for the plausibility check, after the dataset is gone
 
     t0 = time.perf_counter()
     try:
@@ -196,7 +200,22 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
     status = row.get("status") or "ok"
     if status not in ("ok", "warn", "failed"):
         status = "warn"
-    return finish(row, status, str(row.get("reason") or ""))
+    reason = str(row.get("reason") or "")
+    if status != "failed":
+        # A unit that converts but is not the data's (mm on metres: chi = 900) passes every
+        # schema check: the results' physical ranges (data_schema/plausibility.json) catch it.
+        problems = plausibility.check_run(row, attrs)
+        if problems:
+            status = "failed"
+            flags = set(filter(None, str(row.get("flags") or "").split(";")))
+            row["flags"] = ";".join(sorted(flags | {p.flag for p in problems}))
+            found = "; ".join(p.message for p in problems)
+            why = (
+                f"{base.get('run_id') or path}: implausible results ({found}); the run is kept "
+                "out of the constants"
+            )
+            reason = f"{reason}; {why}" if reason else why
+    return finish(row, status, reason)
 
 
 def _read(path):
@@ -213,20 +232,19 @@ def _read(path):
         return None, ("failed", reason, False, traceback.format_exc())
 
 
-def _inputs_read(path, campaign_dir, reads):
-    """({path relative to the campaign folder: sha256}, whether the reader read every one).
+def _inputs_read(path, campaign_dir, reads, before):
+    """({path relative to the campaign folder: sha256}, whether the result may be cached).
 
     `reads` holds the sha256 of the bytes the reader parsed (:func:`washfit.io.recording_reads`);
-    a file of the run it did not read is hashed now.
+    a file of the run it did not read is hashed now. `before` are the run's files before the
+    read: when they are not the same files now, the result is not cached.
     """
-    inputs, read_all = {}, True
-    for f in run_inputs(path):
+    files = run_inputs(path)
+    inputs = {}
+    for f in files:
         digest = reads.get(os.path.abspath(f))
-        if digest is None:
-            read_all = False
-            digest = sha256(f)
-        inputs[_rel(f, campaign_dir)] = digest
-    return inputs, read_all
+        inputs[_rel(f, campaign_dir)] = digest if digest is not None else sha256(f)
+    return inputs, files == before
 
 
 def _row_from_attrs(attrs):

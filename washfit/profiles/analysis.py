@@ -150,6 +150,22 @@ def _check_heights(path, figs, scan):
     )
 
 
+def _check_height_range(path, scan):
+    # The heights' spread against data_schema/plausibility.json's scan_height (a unit that
+    # converts but is not the file's: heights in mm read as m span metres).
+    from washfit.records.plausibility import check_quantity
+
+    h = scan.h[np.isfinite(scan.h)]
+    if h.size < 2:
+        return
+    unit = (str(scan.height_unit), "m", float(scan.height_factor))
+    problem = check_quantity("scan_height", float(h.max() - h.min()), {"height_unit": unit})
+    if problem is not None:
+        raise RunFormatError(
+            path, f"{problem.message}: fix the header or give --height-unit", "height unit"
+        )
+
+
 def _no_band(path, k, band, scan):
     step = k[1] if k.size > 1 else float("nan")
     return RunFormatError(
@@ -191,6 +207,7 @@ def _measure(entry, settings, row):
     if figs is None:
         raise _no_band(entry.path, k, settings.band, scan)
     _check_heights(entry.path, figs, scan)
+    _check_height_range(entry.path, scan)
     jump, jumped = seam_jump(scan.x, scan.h, scan.track_length, figs["band_rms"])
     flags = list(scan.flags)
     for name in ("near_tie", "dominant_at_band_edge"):
