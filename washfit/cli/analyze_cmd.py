@@ -14,6 +14,7 @@ from pathlib import Path
 
 from washfit.campaign.choices import EXECUTORS, FAIL_ON, TIERS
 from washfit.campaign.lock import FolderBusy
+from washfit.core.errors import printable
 
 log = logging.getLogger("washfit.campaign")
 
@@ -121,21 +122,24 @@ def run(args):
             report=args.report,
         )
     except CampaignError as exc:
-        print(f"washfit analyze: error: {exc}", file=sys.stderr)
+        print(f"washfit analyze: error: {printable(exc)}", file=sys.stderr)
         return 2
     except FolderBusy as exc:  # another analyze writes this output folder: nothing was touched
-        print(f"washfit analyze: error: {exc}", file=sys.stderr)
+        print(f"washfit analyze: error: {printable(exc)}", file=sys.stderr)
         return 1
     except ImportError as exc:  # --executor dask without dask.distributed installed
-        print(f"washfit analyze: error: {exc}", file=sys.stderr)
+        print(f"washfit analyze: error: {printable(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:
         # The environment's (permission denied, disk full, a folder that vanished): stop, clearly.
         where = f"{exc.filename}: " if exc.filename else ""
         print(
-            f"washfit analyze: error: {where}{exc.strerror or exc}. The campaign stopped; nothing "
-            f"in the campaign folder was changed. Fix this (the output folder is {out_dir}) and "
-            "run again: runs already analysed are cached.",
+            printable(
+                f"washfit analyze: error: {where}{exc.strerror or exc}. The campaign stopped; "
+                "nothing in the campaign folder was changed, and the outputs in the output folder "
+                f"{out_dir} are those of its previous analysis, as they were. Fix this and run "
+                "again: runs already analysed are cached."
+            ),
             file=sys.stderr,
         )
         return 1

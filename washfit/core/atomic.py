@@ -8,6 +8,7 @@ producer) leaves the previous file intact and never a half-written one.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import tempfile
@@ -44,7 +45,9 @@ def atomic_path(path, suffix=None, durable=True):
     ------
     OSError
         When the folder cannot be written; the destination is then untouched. Its
-        ``filename`` is the destination when the error itself named no file (a full disk).
+        ``filename`` is the destination when the error itself named no file (a full disk). A
+        producer's other error while the disk is full (under 64 KiB free) is raised as the
+        OSError ENOSPC it comes from.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -66,12 +69,32 @@ def atomic_path(path, suffix=None, durable=True):
         if durable:
             _fsync_dir(path.parent)
     except BaseException as exc:
+        full = isinstance(exc, Exception) and not isinstance(exc, OSError) and _disk_full(tmp)
         with contextlib.suppress(OSError):
             tmp.unlink()
+        if full:
+            # A writer that hides the full disk behind its own error (netCDF4's "HDF error",
+            # zlib's "buffer error" from matplotlib's PDF): said as what it is.
+            raise OSError(
+                errno.ENOSPC, f"No space left on device ({type(exc).__name__}: {exc})", str(path)
+            ) from exc
         if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
             # A write that failed (a full disk) names no file: name the destination.
             raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
         raise
+
+
+#: Free space below which a failed write is taken for a full disk. [B]
+_FULL_BELOW = 64 * 1024
+
+
+def _disk_full(path):
+    # Whether the filesystem holding `path` has (almost) no space left for unprivileged writes.
+    try:
+        st = os.statvfs(path.parent)
+    except (OSError, AttributeError):
+        return False
+    return st.f_bavail * st.f_frsize < _FULL_BELOW
 
 
 def _read_umask():
