@@ -197,26 +197,57 @@ def check_quantity(name, value, declared=None, properties=None, reference=None):
         f"{name} = {value:.4g}{unit} is outside its plausible range [{lo:g}, {hi:g}]{unit} "
         "(data_schema/plausibility.json)"
     )
-    factor = _factor(value, spec)
+    declared = declared or {}
+    likely, factor = _prefixed(value, spec, declared, reference)
+    if not likely:
+        factor = _factor(value, spec)
+        if factor is not None:
+            likely = _likely_units(
+                factor, spec["depends_on"], declared, properties or {}, reference
+            )
     if factor is not None:
         text += (
             f", about {max(factor, 1 / factor):g} times too {'large' if factor > 1 else 'small'}"
         )
-        likely = _likely_units(
-            factor, spec["depends_on"], declared or {}, properties or {}, reference
-        )
-        if likely:
-            text += ": likely " + " or ".join(likely)
+    if likely:
+        text += ": likely " + " or ".join(likely)
     return Problem(name, float(value), text)
 
 
+def _prefixed(value, spec, declared, reference):
+    # A channel given in a prefixed unit (mm, kN) whose SI reading would put `value` in range:
+    # the common mistake, named first. The factor is that prefix's (exact for a quantity of that
+    # channel alone; of the right order for a sum, force_a + force_b).
+    lo, hi = spec["range"]
+    found, factor = [], None
+    for dep, e in spec["depends_on"].items():
+        dep = reference if dep == "reference_channel" else dep
+        if dep not in declared:
+            continue
+        given, si, scale = declared[dep]
+        if math.isclose(scale, 1.0) or given == si:
+            continue
+        if lo <= value * scale ** (-e) <= hi:
+            found.append(_unit_text(dep, given, si))
+            factor = factor or scale**e
+    return found, factor
+
+
+def _unit_text(dep, given, sym):
+    if dep == "height_unit":
+        return f"the height unit '{given}' (the heights look like {sym})"
+    return f"{dep}'s physical_unit '{given}' (the data look like {sym})"
+
+
 def _factor(value, spec):
-    # The power of ten `value` is off its typical value by, when dividing by it lands in range.
+    # The power of ten `value` is off its typical value by (within a factor 2), when dividing
+    # by it lands in range.
     if value <= 0:
         return None
-    k = round(math.log10(value / spec["typical"]))
+    off = math.log10(value / spec["typical"])
+    k = round(off)
     lo, hi = spec["range"]
-    if k == 0 or not lo <= value / 10.0**k <= hi:
+    if k == 0 or abs(off - k) > 0.3 or not lo <= value / 10.0**k <= hi:
         return None
     return 10.0**k
 
@@ -245,12 +276,7 @@ def _likely_units(factor, depends_on, declared, properties, reference):
             sym = _symbol(units, si, scale / off)
             if sym is None or sym == given:
                 continue
-            what = (
-                f"the height unit '{given}' (the heights look like {sym})"
-                if dep == "height_unit"
-                else f"{dep}'s physical_unit '{given}' (the data look like {sym})"
-            )
-            (first if not math.isclose(scale, 1.0) else then).append(what)
+            (first if not math.isclose(scale, 1.0) else then).append(_unit_text(dep, given, sym))
         elif dep in properties:
             if prop_units is None:
                 prop_units = _property_units()
