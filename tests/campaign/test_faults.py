@@ -134,15 +134,13 @@ def test_a_file_swapped_between_hash_and_read_does_not_poison_the_cache(
     with caplog.at_level(logging.WARNING, logger="washfit"):
         analyze(camp, out, "--no-report", *extra)
     assert swapped.exists()
-    assert any(
-        victim in r.getMessage() and "changed while it was analysed" in r.getMessage()
-        for r in caplog.records
-    ), [r.getMessage() for r in caplog.records]
+    warned = [r.getMessage() for r in caplog.records]
     monkeypatch.setattr(wio, "read_run", real_read)
     shutil.copy(EXAMPLE / victim, camp / ".s")
     os.replace(camp / ".s", camp / victim)  # the file put back
     assert analyze(camp, out, "--no-report") == 0
     assert _snapshot(out) == _snapshot(clean)  # as if it had never been swapped
+    assert any(victim in m and "changed while it was analysed" in m for m in warned), warned
 
 
 def _entries(out):
