@@ -103,10 +103,20 @@ def test_a_cache_entry_left_empty_or_cut_is_recomputed_not_trusted(tmp_path):
     from washfit.campaign.cache import RunCache
 
     cache = RunCache(tmp_path)
-    cache.put("k1", {"H": 1.5})
-    assert cache.get("k1") == {"H": 1.5}
-    entry = cache.folder / "k1.json"
+    key = "0" * 64  # an entry must have a cache key's and a result's form (cache.schema.json)
+    result = {
+        "row": {"H_re": 1.5},
+        "status": "ok",
+        "reason": "",
+        "run_id": "r",
+        "scene": "imposed_flat",
+        "elapsed": {"read": 0.0, "analyze": 0.0},
+        "cacheable": True,
+    }
+    cache.put(key, result)
+    assert cache.get(key) == result
+    entry = cache.folder / f"{key}.json"
     text = entry.read_text()
     for damaged in ("", text[: len(text) // 2]):  # what a power cut may leave of an unsynced file
         entry.write_text(damaged)
-        assert cache.get("k1") is None
+        assert cache.get(key) is None

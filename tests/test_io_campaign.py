@@ -124,9 +124,9 @@ def test_excel_style_csv(tmp_path):
 
 
 def test_analyze_one_hashes_each_input_as_a_fresh_sha256_does(tmp_path, monkeypatch):
-    # A worker's inputs of a TDMS run come from its reader's own sha256 of the bytes it parsed
-    # (no second read); a CSV run's, with the sidecar, and a file the reader refuses are hashed
-    # from disk. Each must be the files' sha256.
+    # A worker's inputs come from the sha256 of the bytes its reader parsed (no second read, and
+    # a file changed on disk after the read does not change them): a TDMS run's, a CSV run's
+    # with its sidecar, and a file the reader refuses. Each must be the files' sha256.
     from washfit.campaign import runner
 
     folder = tmp_path / "campaign"
@@ -147,5 +147,5 @@ def test_analyze_one_hashes_each_input_as_a_fresh_sha256_does(tmp_path, monkeypa
     for path in (tdms, csv, bad):
         got = runner.analyze_one(str(path), str(folder), "fast", hash_inputs=True)["inputs"]
         assert got == {Path(f).name: sha256(f) for f in run_files(path)}
-    assert disk == ["b.csv", "c.tdms"]
+    assert disk == []
     assert runner.analyze_one(str(tdms), str(folder), "fast")["row"]["status"] in ("ok", "warn")

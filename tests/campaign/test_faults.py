@@ -25,6 +25,7 @@ import sys
 import time
 from pathlib import Path
 
+import jsonschema
 import pytest
 
 import washfit
@@ -462,6 +463,8 @@ def test_report_takes_the_lock_and_joins_the_generation(campaign, tmp_path, caps
     assert main(["report", str(out)]) == 0
     man = generation.manifest(out)
     assert man["generation"] == gen and {"report.html", "report.pdf"} <= set(man["files"])
+    schema = json.loads((EXAMPLE.parents[1] / "data_schema" / "generation.schema.json").read_text())
+    jsonschema.validate(man, schema)
     assert generation.check(out) == (gen, [])
     assert f"generation {gen}" in (out / "report.html").read_text()
 

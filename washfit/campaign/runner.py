@@ -300,6 +300,8 @@ class CampaignResult:
     tables : dict
         The tables written now: ``runs`` (runs.csv) and, when the laws stage ran, ``groups``
         and ``gcheck``. [-]
+    generation : str or None
+        The id of the generation of outputs written (``generation.json``). [-]
     """
 
     out_dir: Path
@@ -307,6 +309,7 @@ class CampaignResult:
     constants: Constants | None = None
     stability: StabilityReport | None = None
     tables: dict = field(default_factory=dict)
+    generation: str | None = None
 
     def results(self):
         """The campaign's results for the report, from memory (from disk when the campaign
@@ -328,6 +331,7 @@ class CampaignResult:
             constants=self.constants,
             stability=self.stability,
             scans=load_scans(self.out_dir),
+            generation=self.generation,
             **self.tables,
         )
 
@@ -622,6 +626,7 @@ def _analyze_into(
         constants=records.pop("constants", None),
         stability=records.pop("stability", None),
         tables={"runs": table, **records},
+        generation=gen.id,
     )
 
 
