@@ -395,16 +395,17 @@ def test_a_full_disk_at_any_stage_exits_1_naming_the_file_and_keeps_the_previous
     # constants.json and report.pdf the new one's; runs.nc ended in a RuntimeError traceback.
     small = _campaign(tmp_path / "small", RUNS[:4])
     big = _campaign(tmp_path / "big", RUNS[:4] + RUNS[4:])
+    report = [] if free_kib == 300 else ["--no-report"]  # the report is the last to be written
     with _tmpfs(tmp_path / "mnt") as mnt:
         out = mnt / "out"
-        assert analyze(small, out) == 0
+        assert analyze(small, out, *report) == 0
         before = _hashes(out)
         st = os.statvfs(mnt)
         fill = st.f_bavail * st.f_frsize - free_kib * 1024
         with open(mnt / "fill", "wb") as fh:
             fh.write(b"\0" * max(fill, 0))
         capsys.readouterr()
-        assert analyze(big, out) == 1
+        assert analyze(big, out, *report) == 1
         err = capsys.readouterr().err
         assert "No space left on device" in err and "Traceback" not in err, err
         named = err.split("error: ", 1)[1].split(":", 1)[0]
