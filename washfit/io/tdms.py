@@ -8,7 +8,6 @@ channel has and flagged ``cropped``/``truncated``; a file cut inside its metadat
 
 from __future__ import annotations
 
-import hashlib
 import io
 import logging
 import threading
@@ -87,7 +86,7 @@ def read_tdms_raw(path):
         parsed (cut inside its metadata), has no ``daq`` group or no samples.
     """
     path = Path(path)
-    data = read_bytes(path)
+    data, digest = read_bytes(path, digest=True)
     refuse_lfs_pointer(path, data, "TDMS")
     kind = sniff(data[:32])
     if kind == "empty":
@@ -96,7 +95,6 @@ def read_tdms_raw(path):
         raise RunFormatError(
             path, f"is not a TDMS file: it should start with 'TDSm', found {describe_unknown(data)}"
         )
-    digest = hashlib.sha256(data).hexdigest()
     tdms, status, warned = _parse(path, data)
     properties = {str(k): _plain(v) for k, v in tdms.properties.items()}
     groups = {g.name: g for g in tdms.groups()}
@@ -193,11 +191,18 @@ def _crop(path, data, status, volts, flags):
             volts = {k: v[:common] for k, v in volts.items()}
         if common == 0:
             empty = [k for k, v in lengths.items() if v == 0]
+            most = max(lengths.values())
+            held = [k for k, v in lengths.items() if v == most]
+            others = (
+                f"while {', '.join(held)} {'holds' if len(held) == 1 else 'hold'} {most}"
+                if most
+                else "(every channel is empty)"
+            )
             raise RunFormatError(
                 path,
-                f"truncated: channel(s) {', '.join(empty)} have 0 samples while others have up to "
-                f"{max(expected.values())} (file ends at byte {len(data)}); nothing common to crop "
-                "to",
+                f"truncated: channel(s) {', '.join(empty)} have 0 samples {others} (its "
+                f"metadata announce up to {max(expected.values())} a channel; the file ends at "
+                f"byte {len(data)}); nothing common to crop to",
                 field=GROUP,
             )
     return volts, cropped
