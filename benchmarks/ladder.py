@@ -395,7 +395,10 @@ def _hard_markdown(h):
         "| cell | coverage (1 sigma) | bias / half-width | median half-width [m/s] | outcomes |",
         "|---|---:|---:|---:|---|",
     ]
-    for name, c in h["cells"].items():
+    # The cells in HARD_CELLS' order (the JSON stores them by name, sorted).
+    names = [n for n in HARD_CELLS if n in h["cells"]] + sorted(set(h["cells"]) - set(HARD_CELLS))
+    for name in names:
+        c = h["cells"][name]
         st = ", ".join(f"{k} {v}" for k, v in sorted(c["statuses"].items()))
         out.append(
             f"| {name} | {num(c['coverage'], '.3f')} ± {num(c['coverage_stderr'], '.3f')} | "

@@ -1,5 +1,6 @@
 """The measured critical velocity v_c(m): where the growth of the fastest mode turns positive on
-a ladder of velocities (the paper's Fig. 10, circles). Pure numpy.
+a ladder of velocities (the circles of the report's Fig. 10, top: washfit's test of the
+prediction, beyond the paper's). Pure numpy.
 
 Input: for one plow mass, the measured growth per lap sigma +- stderr of the fastest mode at each
 run of the ladder (free_growth runs: the shaped mode; free_flat runs: the fastest measured mode).

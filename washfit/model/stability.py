@@ -24,10 +24,11 @@ Everything is divided by alpha (the quantities t1 = gamma k^2 / alpha, t2 = beta
 t3 = k^3 / alpha are dimensionless) and rescaled by max(1, t1, t2, t3), so neither v -> 0 (alpha
 -> inf) nor k -> inf (k^6) overflows.
 
-The laws of b and c were measured for v ~ 0.2-2 m/s and k ~ 10-125 m-1 (the default
-:class:`Domain`). Outside it the model predicts a long-wave instability at small k and v that no
-experiment has seen; :func:`critical_velocity` finds v_c inside the domain and reports such
-branches instead of letting them decide v_c.
+The validity domain defaults to the paper's v ~ 0.2-2 m/s and k ~ 10-125 m-1 (the range of its
+imprint measurements; :class:`Domain`); where a campaign's own laws were fitted is judged apart
+(:mod:`washfit.laws.region`). Outside the domain the model predicts a long-wave instability at
+small k and v that no experiment has seen; :func:`critical_velocity` finds v_c inside the domain
+and reports such branches instead of letting them decide v_c.
 
 Functions are pure and vectorised (numpy broadcasting over k, m, v and the constants);
 :func:`stability_report` builds the ``stability.json`` content on top of them.
@@ -86,9 +87,9 @@ class Domain:
     Attributes
     ----------
     velocity : tuple of float
-        (lowest, highest) plow velocity where the laws were measured. [m s-1]
+        (lowest, highest) plow velocity of the domain (default: the paper's measured range). [m s-1]
     wavenumber : tuple of float
-        (lowest, highest) wavenumber where the laws were measured. [m-1]
+        (lowest, highest) wavenumber of the domain (default: the paper's measured range). [m-1]
     """
 
     velocity: tuple = (0.2, 2.0)
@@ -808,7 +809,7 @@ def outside_domain(plow_mass, B0, C0, v0, chi, mu, rho, domain=None, v_min=1e-3,
                     "in_velocity_domain": bool(np.any(hit & (v >= vlo))),
                     "note": (
                         f"the model gives sigma > 0 for {what} at v = {txt} m/s, "
-                        "where the laws of b and c were not measured; not used for v_c"
+                        "outside the validity domain (the paper's measured range); not used for v_c"
                     ),
                 }
             )

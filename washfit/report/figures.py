@@ -1293,7 +1293,8 @@ def plot_critical_velocity(results):
     dom = st.domain or {}
     n_fit = int(sum(1 for f in fitted[ok] if f is True))
     caption = (
-        f"Reproduces the paper's Fig. 10 (top). Circles: v_c measured on the free runs' "
+        f"After the paper's Fig. 10 (top), whose v_c is inferred from its model; here a test "
+        f"beyond the paper's. Circles: v_c measured on the free runs' "
         f"velocity ladders ({n_meas} plow masses; bars: the 1σ interval of washfit.free.ladder; "
         f"triangles: bounds of ladders that never cross). Line and band: the predicted v_c, "
         f"the lowest v at which σ > 0 for some k of the domain, with its 1σ from the "
