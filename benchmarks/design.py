@@ -36,6 +36,7 @@ import pandas as pd
 
 from benchmarks import _page
 from washfit.core import atomic
+from washfit.design import evidence as ev
 
 __all__ = ["TARGETS", "bench", "end_to_end", "main", "markdown", "one_campaign", "summarize"]
 
@@ -47,7 +48,9 @@ MODULE = "benchmarks.design"
 #: Targets of the study (v_c at PLOW_MASS, and v0).
 TARGETS = ("v_c", "v0")
 PLOW_MASS = 0.25
-#: The rig's feasible grid the design chooses from.
+#: How the pipeline's fit treats the G runs (not fitted: the region is the H runs').
+FIT_METHOD = {"method": {"G_runs_in_fit": False}}
+#: The rig's feasible grid the design chooses from (inside the campaign's fitted runs).
 VELOCITIES = (0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0)
 MASSES = (0.3, 0.58, 1.0, 1.5)
 
@@ -101,10 +104,8 @@ def one_campaign(i, rng, n_runs, truth, base_design, targets=TARGETS, with_grid=
     chi_se = float(np.nanmedian(runs["chi_stderr"]))
     mu_se = float(np.nanmedian(runs["mu_stderr"]))
     F0, _ = d.campaign_information(runs, vals)
-    cand = d.candidate_grid(VELOCITIES, MASSES, vals["C0"], vals["v0"])
-    # runs the simulator would refuse (a force channel at the ADC's rails) are not candidates
-    cand = cand[d.force_peak(cand, vals, rel) < d.lift_limit()].reset_index(drop=True)
-    infos = d.run_information(cand, vals, rel, chi_se, mu_se)
+    noise = {"rel_noise": rel, "chi_stderr": chi_se, "mu_stderr": mu_se}
+    region = ev.design_region(runs, FIT_METHOD)
     grid = _grid_runs(base_design, n_runs)
     Fg = F0 + d.run_information(grid, vals, rel, chi_se, mu_se).sum(axis=0)
     base_t = {t: _target(t, vals) for t in targets}
@@ -115,7 +116,19 @@ def one_campaign(i, rng, n_runs, truth, base_design, targets=TARGETS, with_grid=
     rows = []
     for t in targets:
         try:
-            p = d.plan(F0, cand, infos, vals, t, n_runs, plow_mass=PLOW_MASS)
+            # runs the simulator would refuse (a force channel at the ADC's rails) are not
+            # candidates, or are run at a lower amplitude (design.evidence.amplitude_scale)
+            p = ev.propose(
+                F0,
+                vals,
+                t,
+                n_runs,
+                region,
+                noise,
+                velocities=VELOCITIES,
+                masses=MASSES,
+                plow_mass=PLOW_MASS,
+            )
         except d.DesignError:
             continue
         extra = synthetic_runs(
@@ -125,6 +138,8 @@ def one_campaign(i, rng, n_runs, truth, base_design, targets=TARGETS, with_grid=
         grad = p["gradients"][t]
         rows.append(
             {
+                **_where(p),
+                "n_runs": n_runs,
                 "campaign": i,
                 "target": t,
                 "truth": truth_t[t],
@@ -136,13 +151,37 @@ def one_campaign(i, rng, n_runs, truth, base_design, targets=TARGETS, with_grid=
                 "pred_grid": d.predicted_stderr(Fg, grad),
                 "rel_noise": rel,
                 "design_support": len(np.unique(p["indices"])),
+                "pred_design_precision": p["targets"][t]["stderr_after_precision"],
                 "design_runs": "; ".join(
-                    f"v={r.velocity:g} M={r.plowed_mass:g} w/wc={r.omega_over_omega_c:.2f}"
+                    f"{r.role} v={r.velocity:g} M={r.plowed_mass:g} "
+                    f"w/wc={r.omega_over_omega_c:.2f} {r.region_verdict}"
                     for r in p["runs"].itertuples()
                 ),
             }
         )
     return rows
+
+
+def _where(p):
+    """Where a design's runs go: how many are tests, inside the fitted runs, how far outside."""
+    runs = p["runs"]
+    prec, test = runs[runs["role"] == "precision"], runs[runs["role"] == "test"]
+    w = test["omega_factor"].to_numpy(float)
+    return {
+        "n_test": len(test),
+        "precision_inside": int(prec["inside_fitted"].sum()),
+        "test_inside": int(test["inside_fitted"].sum()),
+        "test_omega_factor_max": float(w.max()) if w.size else math.nan,
+        "onset_omega_factor": (
+            float(
+                p["region"].validity(
+                    p["onset"]["v_c"], p["onset"]["omega_star"], p["onset"]["plowed_mass"]
+                )["omega"]["factor"]
+            )
+            if p["onset"]
+            else math.nan
+        ),
+    }
 
 
 def _rms(x):
@@ -210,12 +249,32 @@ def summarize(df, n_boot=2000, seed=0):
             **{k: float(v) for k, v in zip(names, est)},
             "ci95": {k: [float(a), float(b)] for k, a, b in zip(names, lo, hi)},
             "median_support_points": float(np.median(g["design_support"])),
+            **_where_summary(g),
             "criterion_reduction": bool(lo[names.index("reduction_excess")] > 0),
             "criterion_prediction": bool(
                 abs(est[names.index("realised_over_predicted_design")] - 1) <= 0.15
             ),
         }
     return out
+
+
+def _where_summary(g):
+    """Where the designed runs went, over the campaigns (when the table says)."""
+    if "n_test" not in g:
+        return {}
+    prec = (g["precision_inside"].sum(), (g["n_runs"] - g["n_test"]).sum())
+    test = (g["test_inside"].sum(), g["n_test"].sum())
+    return {
+        "where": {
+            "n_campaigns": len(g),
+            "test_runs_per_design": float(g["n_test"].median()),
+            "precision_inside": [int(prec[0]), int(prec[1])],
+            "test_inside": [int(test[0]), int(test[1])],
+            "onset_omega_factor_median": float(np.nanmedian(g["onset_omega_factor"])),
+            "test_omega_factor_max_median": float(np.nanmedian(g["test_omega_factor_max"])),
+            "pred_design_precision": float(np.sqrt(np.mean(g["pred_design_precision"] ** 2))),
+        }
+    }
 
 
 def bench(n_campaigns=200, n_runs=12, seed=17, progress=None):
@@ -248,8 +307,16 @@ def bench(n_campaigns=200, n_runs=12, seed=17, progress=None):
         "candidates": {
             "velocities": list(VELOCITIES),
             "plowed_masses": list(MASSES),
-            "omega_over_omega_c": "16 log-spaced over 1/4..4, each snapped between lap "
+            "omega_over_omega_c": f"{len(ev.CANDIDATE_RATIOS)} log-spaced over "
+            f"{ev.CANDIDATE_RATIOS[0]:g}..{ev.CANDIDATE_RATIOS[-1]:g}, each snapped between lap "
             "harmonics on a whole-lap record",
+            "region": "the runs chosen by the criterion: inside the campaign's fitted runs "
+            "(the hull of their (ln v, ln omega), the interval of their <M>; no extension); "
+            "the onset's v_c and m/mu added to the grid",
+            "test_runs": "a quarter of the runs (for v_c) at the onset v_c, <M> = m/mu, "
+            "omega = k* v_c and k* x 1.25^-1, 1.25, whether or not the fitted runs reach it",
+            "amplitude": "lowered (to no less than "
+            f"{ev.MIN_AMPLITUDE_SCALE:g} of it) where the lift would reach the sensors' range",
         },
     }
     return df, summ
@@ -302,6 +369,7 @@ def markdown_table_level(summ):
             f"{s['realised_over_predicted_design']:.3f} {_ci('realised_over_predicted_design')} | "
             f"{s['realised_over_predicted_grid']:.3f} | {s['realised_over_predicted_base']:.3f} |"
         )
+    lines += _where_markdown(summ)
     lines.append(
         "\nThe ratio of the two reductions is a ratio of small differences, so its interval is "
         "wide; the column ΔRMS_designed − 1.5 ΔRMS_grid > 0 is the issue's test of 'at least "
@@ -311,6 +379,37 @@ def markdown_table_level(summ):
         f"\nTime: {summ['seconds']:.0f} s. Predicted variance: {summ['between_run_spread']}."
     )
     return "\n".join(lines) + "\n"
+
+
+def _where_markdown(summ):
+    """The table of where the designed runs went (a stored page without it: nothing)."""
+    ts = [t for t in _in_order(summ["targets"]) if "where" in summ["targets"][t]]
+    if not ts:
+        return []
+    lines = [
+        (
+            "\nWhere the designed runs go: the runs chosen by the criterion among candidates "
+            "inside each campaign's fitted runs (no extension), the test runs at the onset of v_c "
+            "(v_c, <M> = m/mu, omega near k* v_c), whether or not the fitted runs reach it. "
+            "Predicted stderr of the runs chosen alone (without the test runs' information) in the "
+            "last column.\n"
+        ),
+        (
+            "| target | test runs a design | runs chosen inside the fitted runs | "
+            "test runs inside | onset's omega / highest fitted there (median) | "
+            "test runs' largest omega factor (median) | predicted stderr, runs chosen only (RMS) |"
+        ),
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for t in ts:
+        w, tr = summ["targets"][t]["where"], summ["targets"][t]["truth"]
+        lines.append(
+            f"| {t} | {w['test_runs_per_design']:g} | {w['precision_inside'][0]} of "
+            f"{w['precision_inside'][1]} | {w['test_inside'][0]} of {w['test_inside'][1]} | "
+            f"{w['onset_omega_factor_median']:.2f} | {w['test_omega_factor_max_median']:.2f} | "
+            f"{100 * w['pred_design_precision'] / tr:.2f} % |"
+        )
+    return lines
 
 
 def markdown(results):
@@ -475,7 +574,7 @@ def _explicit(specs, prefix):
                 "plowed_mass": float(s["plowed_mass"]),
                 "wavenumber": float(s["wavenumber"]),
                 "duration": float(s["duration"]),
-                "amplitude": 0.002,
+                "amplitude": 0.002 * float(s.get("amplitude_scale", 1.0)),
             }
         )
     return out
@@ -505,10 +604,19 @@ def end_to_end_campaign(i, seed, n_runs, workdir):
     noise = float(np.median(d.relative_noise(runs, vals)))
     chi_se, mu_se = (float(np.nanmedian(runs[c])) for c in ("chi_stderr", "mu_stderr"))
     F0, _ = d.campaign_information(runs, vals)
-    cand = d.candidate_grid(VELOCITIES, MASSES, vals["C0"], vals["v0"], min_duration=10.0)
-    cand = cand[d.force_peak(cand, vals, noise) < d.lift_limit(cfg.rig)].reset_index(drop=True)
-    infos = d.run_information(cand, vals, noise, chi_se, mu_se)
-    p = d.plan(F0, cand, infos, vals, "v_c", n_runs, plow_mass=PLOW_MASS)
+    p = ev.propose(
+        F0,
+        vals,
+        "v_c",
+        n_runs,
+        ev.design_region(runs, FIT_METHOD),
+        {"rel_noise": noise, "chi_stderr": chi_se, "mu_stderr": mu_se},
+        velocities=VELOCITIES,
+        masses=MASSES,
+        plow_mass=PLOW_MASS,
+        min_duration=10.0,
+        lift_limit=d.lift_limit(cfg.rig),
+    )
     h_specs = [asdict(r) for r in cfg.runs if r.scene == "imposed_flat"]
     grid = [h_specs[j] for j in np.round(np.linspace(0, len(h_specs) - 1, n_runs)).astype(int)]
     gdf = pd.DataFrame(grid).assign(omega=lambda x: x["velocity"] * x["wavenumber"])
@@ -524,6 +632,9 @@ def end_to_end_campaign(i, seed, n_runs, workdir):
         "pred_base": p["targets"]["v_c"]["stderr_now"],
         "pred_design": p["targets"]["v_c"]["stderr_after"],
         "error_base": _target("v_c", vals) - _target("v_c", truth),
+        "pred_design_precision": p["targets"]["v_c"]["stderr_after_precision"],
+        "n_runs": n_runs,
+        **_where(p),
     }
     for key, specs in (("design", p["runs"].to_dict("records")), ("grid", grid)):
         extra_cfg = {k: v for k, v in base_cfg.items() if k != "group"}
@@ -577,6 +688,18 @@ def end_to_end(n_campaigns=8, n_runs=12, seed=4242, progress=None):
     return df, summ
 
 
+def _where_e2e(sm):
+    w = sm.get("where")
+    if not w:
+        return ""
+    return (
+        f"\nThe designed runs: {w['precision_inside'][0]} of {w['precision_inside'][1]} chosen "
+        f"inside the fitted runs, {w['test_inside'][0]} of {w['test_inside'][1]} test runs at "
+        "the onset inside them (the onset's omega at a median "
+        f"{w['onset_omega_factor_median']:.2f}x the highest fitted there)."
+    )
+
+
 def markdown_e2e(s):
     """The end-to-end section of the page (Markdown)."""
     n = s["n_runs_added"]
@@ -623,6 +746,7 @@ def markdown_e2e(s):
                 f"[{100 * ci['reduction_excess'][0] / tr:+.2f}, "
                 f"{100 * ci['reduction_excess'][1] / tr:+.2f}] (95 % bootstrap)."
             ),
+            _where_e2e(sm),
             f"\nTime: {s['seconds']:.0f} s.\n",
         ]
     )

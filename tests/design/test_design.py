@@ -289,12 +289,16 @@ def test_cli_design_writes_a_config_and_prints_now_and_after(analysed, tmp_path,
     assert ("spread of the laws is included" in text) == bool(spreads)
     assert ("spread of the laws is not included" in text) == (not spreads)
     cfg = load_config(out)
-    assert len(cfg.runs) == 4 and {r.velocity for r in cfg.runs} <= {0.5, 1.2}
-    settings = [(r.velocity, r.plowed_mass, r.wavenumber) for r in cfg.runs]
+    # 4 runs for v_c: 3 chosen on the rig's velocities, 1 test run at the onset (v near v_c)
+    assert len(cfg.runs) == 4 and {r.velocity for r in cfg.runs[:3]} <= {0.5, 1.2}
+    assert "a test run (onset" in out.read_text()
+    settings = [(r.velocity, r.plowed_mass, r.wavenumber) for r in cfg.runs[:3]]
     assert max(settings.count(s) for s in settings) <= 2
     line = next(x for x in out.read_text().splitlines() if x.startswith("# target v_c"))
-    now, after = (float(x.split()[0]) for x in line.split("now ")[1].split(", after these runs "))
-    assert after < now
+    now = float(line.split("now ")[1].split(",")[0])
+    after = float(line.split("after the 3 runs chosen ")[1].split(",")[0])
+    both = float(line.split("with the 1 test runs too ")[1].split()[0])
+    assert both < after < now
 
 
 def test_cli_design_errors_name_the_file_and_the_option(tmp_path, analysed, capsys):

@@ -3,7 +3,11 @@
 Reads the analysed campaign (``constants.json`` and ``runs.csv`` in OUT_DIR, as ``washfit analyze``
 writes them), chooses the N runs that minimise the target's predicted variance over a feasible
 grid (:mod:`washfit.design.optimal`), writes them as a campaign config ``washfit simulate`` runs and
-the rig's operator reads, and prints the target's predicted stderr now and after.
+the rig's operator reads (with a JSON and a CSV of the same runs: each run's role, whether it lies
+inside the runs the laws were fitted on and how far outside, and the laws' prediction there), and
+prints the target's predicted stderr now and after. The runs chosen stay inside the fitted runs
+unless ``--extend`` says by how much they may leave them; for v_c and k_star, ``--test-runs`` of
+them stand at the onset (:mod:`washfit.design.evidence`).
 """
 
 from __future__ import annotations
@@ -60,7 +64,9 @@ def register(subparsers):
         type=float,
         default=None,
         metavar="V",
-        help=f"velocities the rig may run [m s-1] (default {' '.join(map(str, VELOCITIES))})",
+        help="velocities the rig may run [m s-1] (default the campaign's and "
+        f"{' '.join(map(str, VELOCITIES))}, with v_c for v_c and k_star when --masses is "
+        "not given either)",
     )
     p.add_argument(
         "--masses",
@@ -69,7 +75,8 @@ def register(subparsers):
         default=None,
         metavar="M",
         help="plowed masses <M> it may hold [kg] (default the campaign's and "
-        f"{' '.join(map(str, MASSES))})",
+        f"{' '.join(map(str, MASSES))}, with m/mu for v_c and k_star when --velocities is "
+        "not given either)",
     )
     p.add_argument(
         "--omega-range",
@@ -77,8 +84,8 @@ def register(subparsers):
         type=float,
         default=None,
         metavar=("LO", "HI"),
-        help="excitations the stage can impose [rad s-1] (default omega_c/4 .. 4 omega_c "
-        "of each (v, <M>))",
+        help="excitations the stage can impose [rad s-1] (default: any; the candidates lie "
+        "over omega_c/4 .. 8 omega_c of each (v, <M>), within the fitted runs)",
     )
     p.add_argument(
         "--max-duration",
@@ -118,10 +125,44 @@ def register(subparsers):
         help="stderr of a run scales as (T_ref/T)^E (default 0: as measured, whatever "
         "the record's length, like the simulator's granular noise)",
     )
+    p.add_argument(
+        "--extend",
+        nargs="+",
+        default=None,
+        metavar="F",
+        help="let the runs chosen reach beyond the runs the laws were fitted on: a factor in "
+        "every dimension ('2'), or per dimension ('omega=2.2', 'v=1.2', 'M=1.5'; 'inf': no "
+        "limit); the output says that the design extrapolates, and how far its runs reach "
+        "(default: inside the fitted runs only; the paper's design for a campaign without any)",
+    )
+    p.add_argument(
+        "--test-runs",
+        type=int,
+        default=None,
+        metavar="K",
+        help="runs among the N at the onset of v_c (v near v_c, <M> = m/mu, omega near k* v), "
+        "where the target is decided, whether or not the fitted runs reach it: the laws' "
+        "prediction there is given to test (default N // 4 for v_c and k_star, else 0)",
+    )
+    p.add_argument(
+        "--json",
+        default=None,
+        metavar="FILE",
+        help="the design as JSON: targets, onset, region, each run's role, validity and the "
+        "laws' prediction (default NEXT.json beside --out)",
+    )
+    p.add_argument(
+        "--csv",
+        default=None,
+        metavar="FILE",
+        help="the designed runs as a table, one row a run (default NEXT.csv beside --out)",
+    )
     p.set_defaults(func=run)
 
 
 def run(args):
+    from pathlib import Path
+
     from washfit.core import atomic
     from washfit.design.campaign import design_from_outputs
 
@@ -131,8 +172,9 @@ def run(args):
         args.runs,
         plow_mass=args.plow_mass,
         scene=args.scene,
-        velocities=args.velocities or VELOCITIES,
+        velocities=args.velocities,
         masses=args.masses,
+        default_velocities=VELOCITIES,
         default_masses=MASSES,
         omega_range=args.omega_range,
         max_duration=args.max_duration,
@@ -143,9 +185,16 @@ def run(args):
         track_length=args.track_length,
         amplitude=args.amplitude,
         duration_exponent=args.noise_duration_exponent,
+        extend=args.extend,
+        test_runs=args.test_runs,
     )
-    atomic.write_text(args.out, res["toml"])
+    out = Path(args.out)
+    js = Path(args.json) if args.json else out.with_suffix(".json")
+    csv = Path(args.csv) if args.csv else out.with_suffix(".csv")
+    atomic.write_text(out, res["toml"])
+    atomic.write_json(js, res["record"])
+    atomic.write_text(csv, res["csv"])
     for line in res["summary"]:
         print(line)
-    print(f"wrote {len(res['runs'])} runs to {args.out}")
+    print(f"wrote {len(res['runs'])} runs to {out} (and {js}, {csv})")
     return 0

@@ -15,6 +15,7 @@ import numpy as np
 from washfit.core.docs import fill_doc
 from washfit.core.glossary import G as GRAVITY
 from washfit.design import config as dc
+from washfit.design import evidence as ev
 from washfit.design import optimal as d
 from washfit.records import schema
 from washfit.records.results import Constants, ResultsError, StabilityReport, read_runs
@@ -202,8 +203,9 @@ def design_from_outputs(
     n_runs,
     plow_mass=None,
     scene="imposed_flat",
-    velocities=(0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0),
+    velocities=None,
     masses=None,
+    default_velocities=(0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0),
     default_masses=(0.3, 0.58, 1.0, 1.5),
     omega_range=None,
     max_duration=300.0,
@@ -214,8 +216,15 @@ def design_from_outputs(
     track_length=5.0,
     amplitude=0.002,
     duration_exponent=0.0,
+    extend=None,
+    test_runs=None,
 ):
     """Design the next runs of an analysed campaign and render them as a TOML config.
+
+    The runs that shrink the target's error are chosen inside the region the campaign's laws
+    were fitted on (the paper's design for a campaign without fitted runs), unless `extend`
+    lets them reach beyond it; for v_c and k_star, test runs stand at the onset
+    (:mod:`washfit.design.evidence`).
 
     Parameters
     ----------
@@ -224,15 +233,17 @@ def design_from_outputs(
     target : str
         Target(s), see :func:`washfit.design.optimal.parse_targets`.
     n_runs : int
-        Runs to add. [1]
+        Runs to add, the test runs among them. [1]
     plow_mass : float, optional
         Plow mass of v_c and k_star. [kg]
     scene : str
         Scene of the runs (:func:`washfit.design.optimal.design_scenes`).
     velocities, masses : sequence of float, optional
-        The feasible grid (masses default to the campaign's and `default_masses`). [m s-1], [kg]
-    default_masses : sequence of float
-        Masses added to the campaign's when `masses` is None. [kg]
+        The rig's velocities and plowed masses the runs chosen may use (default the campaign's
+        own and `default_velocities`, `default_masses`, with the onset's v_c and m/μ for v_c
+        and k_star). [m s-1], [kg]
+    default_velocities, default_masses : sequence of float
+        Added to the campaign's own when `velocities` or `masses` is None. [m s-1], [kg]
     omega_range : (float, float), optional
         Excitations the stage can impose. [rad s-1]
     max_duration, min_duration : float
@@ -249,18 +260,23 @@ def design_from_outputs(
         Stage amplitude A_y. [m]
     duration_exponent : float
         stderr ∝ (T_ref/T)^e, T_ref the campaign's median record length. [1]
+    extend : see :func:`washfit.design.evidence.parse_extend`
+        How far beyond the fitted runs the design may reach (default: not at all).
+    test_runs : int, optional
+        Runs at the onset (default a quarter of `n_runs` for v_c and k_star, else 0).
 
     Returns
     -------
     dict
-        ``runs`` (DataFrame), ``targets``, ``toml`` (str), ``summary`` (lines to print),
+        ``runs`` (DataFrame, with each run's role and validity), ``targets``, ``toml`` (str),
+        ``csv`` (str), ``record`` (the JSON-ready design), ``summary`` (lines to print),
         ``noise``, ``note``.
 
     Raises
     ------
     washfit.design.optimal.DesignError
-        On missing files or constants, an empty feasible grid, G runs that the campaign's fit
-        does not use, or a target that cannot be linearised.
+        On missing files or constants, an empty feasible grid or none inside the region, G
+        runs that the campaign's fit does not use, or a target that cannot be linearised.
     """
     runs, constants, stability = load_campaign(out_dir)
     vals, noise, spread, F0, _, use_g, note = _setup(runs, constants)
@@ -277,31 +293,12 @@ def design_from_outputs(
             "with H; this campaign's fit did not (constants.json method."
             "G_runs_in_fit is false): design runs of a scene yielding H instead"
         )
+    own = runs.loc[runs["scene"].isin(d.design_scenes())]
+    onset_grid = velocities is None and masses is None
     if masses is None:
-        own = runs.loc[runs["scene"].isin(d.design_scenes()), "plowed_mass"].to_numpy(float)
-        masses = sorted({round(float(m), 6) for m in own[np.isfinite(own)]} | set(default_masses))
-    cand = d.candidate_grid(
-        velocities,
-        masses,
-        vals["C0"],
-        vals["v0"],
-        omega_range=omega_range,
-        scene=scene,
-        track_length=track_length,
-        sample_rate=sample_rate,
-        max_duration=max_duration,
-        min_duration=min_duration,
-    )
-    peak = d.force_peak(
-        cand, vals, noise["rel_noise"], amplitude=amplitude, sample_rate=sample_rate
-    )
-    keep = peak < d.lift_limit()
-    if not keep.any():
-        raise d.DesignError(
-            "no feasible run: every candidate's lift would reach the force "
-            "sensors' range (lower --amplitude or the masses)"
-        )
-    cand = cand[keep].reset_index(drop=True)
+        masses = _with_own(default_masses, own["plowed_mass"])
+    if velocities is None:
+        velocities = _with_own(default_velocities, own["velocity"])
     ref = None
     if duration_exponent:
         n = runs["n_periods"].to_numpy(float) if "n_periods" in runs else np.array([])
@@ -310,29 +307,36 @@ def design_from_outputs(
         ref = float(np.median(T)) if T.size else None
         if ref is None:
             raise d.DesignError("--noise-duration-exponent needs the runs' n_periods in runs.csv")
-    infos = d.run_information(
-        cand,
-        vals,
-        noise["rel_noise"],
-        noise["chi_stderr"],
-        noise["mu_stderr"],
-        spreads=spread,
-        duration_exponent=duration_exponent,
-        reference_duration=ref,
-    )
-    p = d.plan(
+    dregion = ev.design_region(runs, constants, extend)
+    p = ev.propose(
         F0,
-        cand,
-        infos,
         vals,
         target,
         n_runs,
+        dregion,
+        noise,
+        velocities=velocities,
+        masses=masses,
+        onset_grid=onset_grid,
         plow_mass=plow_mass,
         domain=domain,
+        n_test=test_runs,
+        scene=scene,
+        omega_range=omega_range,
         kind=kind,
         max_repeats=max_repeats,
+        spreads=spread,
+        duration_exponent=duration_exponent,
+        reference_duration=ref,
+        track_length=track_length,
+        sample_rate=sample_rate,
+        max_duration=max_duration,
+        min_duration=min_duration,
+        amplitude=amplitude,
     )
+    cand = p["candidates"]
     lo, hi = noise["rel_noise_range"]
+    where = _where_lines(p)
     header = [
         (
             f"from {Path(out_dir) / 'constants.json'} and {noise['n_runs']} runs of "
@@ -347,9 +351,12 @@ def design_from_outputs(
         ),
         note + ".",
         (
-            f"criterion {kind}; {len(cand)} feasible candidates (v "
-            f"{min(velocities):g}-{max(velocities):g} m/s, <M> {min(masses):g}-{max(masses):g} kg)"
+            f"criterion {kind}; {int((cand['role'] == 'precision').sum())} feasible candidates "
+            f"(v {min(velocities):g}-{max(velocities):g} m/s, <M> {min(masses):g}-"
+            f"{max(masses):g} kg), {int(_allowed(cand).sum())} of them inside the region "
+            "the design may choose in"
         ),
+        *where,
     ]
     text = dc.config_text(
         p["runs"],
@@ -362,21 +369,184 @@ def design_from_outputs(
         header=header,
     )
     summary = []
+    n_prec = n_runs - p["n_test"]
     for t, e in p["targets"].items():
         at = f" at m = {plow_mass:g} kg" if t in ("v_c", "k_star") else ""
-        summary.append(
+        line = (
             f"{t}{at} = {e['value']:.5g} {e['unit']}: predicted stderr now "
-            f"{e['stderr_now']:.4g}, after {n_runs} runs {e['stderr_after']:.4g} "
-            f"({e['stderr_now'] / e['stderr_after']:.2f}x smaller)"
+            f"{e['stderr_now']:.4g}, after the {n_prec} runs chosen "
+            f"{e['stderr_after_precision']:.4g} "
+            f"({e['stderr_now'] / e['stderr_after_precision']:.2f}x smaller)"
         )
+        if p["n_test"]:
+            line += (
+                f"; with the {p['n_test']} test runs too {e['stderr_after']:.4g} "
+                "(if the laws hold at the onset)"
+            )
+        summary.append(line)
+    summary += where
     summary.append(note)
+    record = design_record(p, kind=kind, n_runs=n_runs, plow_mass=plow_mass, note=note)
     return {
         "runs": p["runs"],
         "targets": p["targets"],
         "toml": text,
+        "csv": design_csv(p["runs"], dc.run_ids(p["runs"])),
+        "record": record,
         "summary": summary,
         "noise": noise,
         "note": note,
+    }
+
+
+def _allowed(cand):
+    return (cand["role"] == "precision") & cand["within_design_region"].astype(bool)
+
+
+def _where_lines(p):
+    """Where the design's runs go against the fitted region, in words (a few lines)."""
+    dr, runs = p["region"], p["runs"]
+    lines = ["candidates chosen by the criterion: inside " + dr.describe()]
+    prec = runs[runs["role"] == "precision"]
+    tests = runs[runs["role"] == "test"]
+    if len(prec):
+        r = ev.reach(prec)
+        n_out = r["n_outside"]
+        lines.append(
+            f"{len(prec) - n_out} of the {len(prec)} runs chosen lie inside the fitted runs"
+            + (f"; the design extrapolates: {n_out} reach {ev.reach_words(r)}" if n_out else "")
+        )
+    if len(tests):
+        r = ev.reach(tests)
+        lines.append(
+            f"{len(tests)} test runs at the onset, where the target is decided: "
+            + (
+                "inside the fitted runs"
+                if not r["n_outside"]
+                else f"{r['n_outside']} outside the fitted runs, reaching {ev.reach_words(r)}: "
+                "they measure H where the laws were not fitted, to compare with the "
+                "prediction given for each"
+            )
+        )
+    lines += p["notes"]
+    return lines
+
+
+#: Columns of the design's CSV, in order (those present).
+CSV_COLUMNS = (
+    "order",
+    "run_id",
+    "role",
+    "test_point",
+    "scene",
+    "velocity",
+    "plowed_mass",
+    "omega",
+    "wavenumber",
+    "omega_over_omega_c",
+    "n_laps",
+    "n_periods",
+    "duration",
+    "harmonic_distance",
+    "amplitude_scale",
+    "inside_fitted",
+    "within_design_region",
+    "region_verdict",
+    "velocity_side",
+    "velocity_factor",
+    "omega_side",
+    "omega_factor",
+    "plowed_mass_side",
+    "plowed_mass_factor",
+    "pred_re",
+    "pred_im",
+    "pred_stderr_re",
+    "pred_stderr_im",
+    "run_stderr",
+)
+
+
+#: The columns of a run's setting and role (the JSON's per-run fields).
+_SETTING = CSV_COLUMNS[CSV_COLUMNS.index("role") : CSV_COLUMNS.index("amplitude_scale") + 1]
+
+
+def design_csv(runs, run_ids):
+    """The designed runs as CSV text: one row a run, its setting, role, validity, prediction.
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        :func:`washfit.design.evidence.propose`'s runs.
+    run_ids : sequence of str
+        Their run_ids in the TOML.
+
+    Returns
+    -------
+    str
+    """
+    t = runs.assign(order=np.arange(1, len(runs) + 1), run_id=list(run_ids))
+    cols = [c for c in CSV_COLUMNS if c in t] + [c for c in t if c.endswith("_stderr_after")]
+    return t[cols].to_csv(index=False)
+
+
+def design_record(p, kind="c", n_runs=None, plow_mass=None, note=""):
+    """The design as JSON-ready data: targets, onset, region, reach and each run's validity.
+
+    Parameters
+    ----------
+    p : dict
+        :func:`washfit.design.evidence.propose`'s result.
+    kind : str
+        Criterion.
+    n_runs : int, optional
+        Runs asked. [1]
+    plow_mass : float, optional
+        Plow mass of v_c and k_star. [kg]
+    note : str
+        What the predicted stderr includes.
+
+    Returns
+    -------
+    dict
+    """
+    runs = p["runs"]
+    ids = dc.run_ids(runs)
+    out_runs = []
+    for rid, (_, r), rec in zip(ids, runs.iterrows(), p["records"]):
+        row = {"run_id": rid}
+        for c in _SETTING:
+            if c in r:
+                row[c] = r[c].item() if hasattr(r[c], "item") else r[c]
+        row["stderr_after"] = {
+            c[: -len("_stderr_after")]: float(r[c]) for c in runs if c.endswith("_stderr_after")
+        }
+        row["predicted"] = {
+            "re": float(r["pred_re"]),
+            "im": float(r["pred_im"]),
+            "model_stderr_re": float(r["pred_stderr_re"]),
+            "model_stderr_im": float(r["pred_stderr_im"]),
+            "run_stderr": float(r["run_stderr"]),
+        }
+        row["within_design_region"] = bool(r["within_design_region"])
+        row["campaign_validity"] = rec
+        out_runs.append(row)
+    return {
+        "criterion": kind,
+        "n_runs": n_runs if n_runs is not None else len(runs),
+        "n_test": p["n_test"],
+        "plow_mass": plow_mass,
+        "targets": p["targets"],
+        "note": note,
+        "onset": p["onset"],
+        "region": p["region"].to_dict(),
+        "reach": {
+            "precision": ev.reach(runs[runs["role"] == "precision"]),
+            "test": ev.reach(runs[runs["role"] == "test"]),
+        },
+        "extrapolates": bool(
+            (~runs.loc[runs["role"] == "precision", "inside_fitted"].astype(bool)).any()
+        ),
+        "runs": out_runs,
     }
 
 
@@ -426,9 +596,13 @@ def next_runs_table(
     plow_mass=0.25,
     n_runs=(6, 12),
     domain=None,
+    extend=None,
     **grid,
 ):
     """What the next runs would buy: each target's predicted stderr now and after N designed runs.
+
+    The runs are chosen inside the region the campaign's laws were fitted on (unless `extend`),
+    with test runs at the onset for v_c and k_star (:func:`washfit.design.evidence.propose`).
 
     Parameters
     ----------
@@ -441,47 +615,95 @@ def next_runs_table(
         Numbers of added runs to show. [1]
     domain : dict, optional
         Validity domain of v_c (stability.json's).
+    extend : see :func:`washfit.design.evidence.parse_extend`
     **grid
-        Passed to :func:`washfit.design.optimal.candidate_grid` (velocities, plowed_masses, ...).
+        ``velocities``, ``plowed_masses`` (with the campaign's own), and what
+        :func:`washfit.design.evidence.propose` takes (omega_range, n_test, ...).
 
     Returns
     -------
     rows : list of dict
         target, value, unit, stderr_now, and for each N ``stderr_after_N`` and ``runs_N`` (the
-        designed runs in words): the first N runs of one design of max(n_runs) runs, ordered so
-        that each next run buys the most (or ``reason`` when the target cannot be designed for).
+        designed runs in words, each group with its place against the fitted runs): the first
+        N runs chosen by one design of max(n_runs) runs, ordered so that each next run buys the
+        most, then its test runs; ``n_test``, ``stderr_after_precision`` (without the test
+        runs), ``inside`` (the runs in words against the fitted runs), ``onset``; or ``reason``
+        when the target cannot be designed for.
     note : str
-        What the prediction includes.
+        What the prediction includes, and the region the runs were chosen in.
     """
     vals, noise, spread, F0, _, _, note = _setup(runs, constants)
     g = {"velocities": (0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0), "plowed_masses": (0.3, 0.58, 1.0, 1.5)}
     g.update(grid)
-    cand = d.candidate_grid(
-        g.pop("velocities"), g.pop("plowed_masses"), vals["C0"], vals["v0"], **g
-    )
-    cand = cand[d.force_peak(cand, vals, noise["rel_noise"]) < d.lift_limit()].reset_index(
-        drop=True
-    )
-    infos = d.run_information(
-        cand, vals, noise["rel_noise"], noise["chi_stderr"], noise["mu_stderr"], spreads=spread
-    )
+    own = runs.loc[runs["scene"].isin(d.design_scenes())]
+    velocities = _with_own(g.pop("velocities"), own["velocity"])
+    masses = _with_own(g.pop("plowed_masses"), own["plowed_mass"])
+    dregion = ev.design_region(runs, constants, extend)
     rows = []
     n_max = max(n_runs)
     for t in targets:
         try:
-            # One design of the most runs; its runs come in the order that buys most first, so
-            # its first n are what n runs would buy (within a few % of an n-run design's own).
-            p = d.plan(F0, cand, infos, vals, t, n_max, plow_mass=plow_mass, domain=domain)
+            # One design of the most runs; the runs chosen come in the order that buys most
+            # first, so its first n are what n runs would buy (within a few % of an n-run
+            # design's own); its test runs come last.
+            p = ev.propose(
+                F0,
+                vals,
+                t,
+                n_max,
+                dregion,
+                noise,
+                velocities=velocities,
+                masses=masses,
+                plow_mass=plow_mass,
+                domain=domain,
+                spreads=spread,
+                **g,
+            )
         except d.DesignError as exc:
             rows.append({"target": t, "reason": str(exc)})
             continue
         e = p["targets"][t]
-        row = {"target": t, "value": e["value"], "unit": e["unit"], "stderr_now": e["stderr_now"]}
+        row = {
+            "target": t,
+            "value": e["value"],
+            "unit": e["unit"],
+            "stderr_now": e["stderr_now"],
+            "stderr_after_precision": e["stderr_after_precision"],
+            "n_test": p["n_test"],
+            "onset": p["onset"],
+        }
+        chosen = p["runs"]
+        n_prec = n_max - p["n_test"]
         for n in n_runs:
-            row[f"stderr_after_{n}"] = float(p["runs"][f"{t}_stderr_after"].iloc[n - 1])
-            counts = p["runs"].iloc[:n].groupby(["velocity", "plowed_mass"]).size()
-            row[f"runs_{n}"] = ", ".join(
-                f"{c}× (v {v:g}, <M> {m:g})" for (v, m), c in counts.items()
-            )
+            # the first n runs chosen; with n = the whole design, its test runs too
+            part = chosen.iloc[: min(n, n_max)]
+            row[f"stderr_after_{n}"] = float(part[f"{t}_stderr_after"].iloc[-1])
+            row[f"runs_{n}"] = _runs_in_words(part)
+        row["inside"] = _inside_words(chosen, n_prec)
         rows.append(row)
-    return rows, note
+    return rows, note + "; runs chosen inside " + dregion.describe()
+
+
+def _with_own(grid, own):
+    x = np.asarray(own, float)
+    return sorted({round(float(v), 6) for v in x[np.isfinite(x)]} | set(map(float, grid)))
+
+
+def _runs_in_words(part):
+    """ "9× (v 1, <M> 1, inside); test 3× (v 0.91, <M> 0.44, omega 1.6-2.5x)"."""
+    out = []
+    for role, grp in part.groupby("role", sort=False):
+        tag = "test " if role == "test" else ""
+        for (v, m), gg in grp.groupby(["velocity", "plowed_mass"], sort=True):
+            verdicts = sorted(set(gg["region_verdict"]))
+            out.append(f"{tag}{len(gg)}× (v {v:g}, <M> {m:g}, {'; '.join(verdicts)})")
+    return ", ".join(out)
+
+
+def _inside_words(chosen, n_prec):
+    prec, tests = chosen.iloc[:n_prec], chosen.iloc[n_prec:]
+    words = f"{int(prec['inside_fitted'].sum())} of {len(prec)} chosen"
+    if len(tests):
+        words += f", {int(tests['inside_fitted'].sum())} of {len(tests)} test runs"
+    return words + " inside the fitted runs"

@@ -13,7 +13,7 @@ import math
 
 from washfit.records import schema
 
-__all__ = ["config_text", "run_id"]
+__all__ = ["config_text", "run_id", "run_ids"]
 
 
 def run_id(i, row, prefix="DZ"):
@@ -30,9 +30,46 @@ def run_id(i, row, prefix="DZ"):
     )
 
 
+def run_ids(runs, prefix="DZ"):
+    """The run_ids of a design's runs, in their order (:func:`run_id`)."""
+    rows = runs.reset_index(drop=True).iterrows()
+    return [run_id(i, row, prefix) for i, (_, row) in enumerate(rows)]
+
+
 def _num(x):
     """A TOML float that reads back to the same double."""
     return repr(float(x))
+
+
+def _evidence_lines(row):
+    """The run's role, where it lies against the fitted runs, its amplitude and the laws'
+    prediction (the columns washfit.design.evidence adds; nothing when they are absent)."""
+    lines = []
+    if row.get("role") == "test":
+        lines.append(
+            f"#   a test run ({row.get('test_point') or 'onset'}: v near v_c, <M> = m/mu, omega "
+            "near k* v): the laws' prediction where the target is decided is put to the test"
+        )
+    if isinstance(row.get("region_verdict"), str) and row["region_verdict"]:
+        lines.append(
+            "#   inside the runs the laws were fitted on"
+            if row["region_verdict"] == "inside"
+            else f"#   OUTSIDE the runs the laws were fitted on: {row['region_verdict']}"
+        )
+    scale = float(row.get("amplitude_scale", 1.0) or 1.0)
+    if scale < 1:
+        lines.append(
+            f"#   stage amplitude lowered to {scale:.2f} of the one asked, so that the lift stays "
+            "within the force sensors' range"
+        )
+    if "pred_re" in row and "run_stderr" in row:
+        sym = "G" if "G" in schema.scene(row["scene"]).ratios else "H"
+        lines.append(
+            f"#   the laws predict {sym} = {row['pred_re']:.4g} {row['pred_im']:+.4g}i N/m "
+            f"(model 1 sigma {row['pred_stderr_re']:.2g}, {row['pred_stderr_im']:.2g}; "
+            f"this run's {row['run_stderr']:.2g} a component)"
+        )
+    return lines
 
 
 def _run_comment(i, n, row, targets, track_length):
@@ -62,6 +99,7 @@ def _run_comment(i, n, row, targets, track_length):
         f"#   record: {int(row['n_laps'])} whole laps = {row['duration']:.2f} s, "
         f"{int(row['n_periods'])} excitation periods"
     )
+    lines += _evidence_lines(row)
     buys = ", ".join(
         f"{t} stderr -> {row[f'{t}_stderr_after']:.4g} {u['unit']}"
         for t, u in targets.items()
@@ -122,10 +160,19 @@ def config_text(
     """
     out = [f"# {len(runs)} runs designed by `washfit design` for the campaign's next session."]
     for t, e in targets.items():
-        out.append(
+        n_test = int((runs["role"] == "test").sum()) if "role" in runs else 0
+        line = (
             f"# target {t} = {e['value']:.5g} {e['unit']}: predicted stderr now "
             f"{e['stderr_now']:.4g}, after these runs {e['stderr_after']:.4g} {e['unit']}"
         )
+        if n_test:
+            line = (
+                f"# target {t} = {e['value']:.5g} {e['unit']}: predicted stderr now "
+                f"{e['stderr_now']:.4g}, after the {len(runs) - n_test} runs chosen "
+                f"{e['stderr_after_precision']:.4g}, with the {n_test} test runs too "
+                f"{e['stderr_after']:.4g} {e['unit']} (if the laws hold at the onset)"
+            )
+        out.append(line)
     out += [f"# {h}" for h in header]
     total = float(runs["duration"].sum())
     out += [
@@ -162,6 +209,8 @@ def config_text(
         # which amplitude a scene takes: the registry's simulate.amplitude ([defaults] key)
         key = schema.scene(row["scene"]).simulate.get("amplitude", "amplitude")
         amp = ripple_amplitude if key == "ripple_amplitude" else amplitude
+        # a run lowered to keep its lift within the sensors' range (design.evidence)
+        amp *= float(row.get("amplitude_scale", 1.0) or 1.0)
         out += [
             "[[run]]",
             f'run_id = "{run_id(i, row)}"',

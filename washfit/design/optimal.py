@@ -985,6 +985,8 @@ def plan(
     domain=None,
     kind="c",
     max_repeats=None,
+    allowed=None,
+    tests=None,
 ):
     """Choose the next runs and say what each buys.
 
@@ -1010,19 +1012,28 @@ def plan(
         c-optimal for the targets, or D-optimal (log det F, every constant at once).
     max_repeats : int, optional
         Most times one candidate may be chosen.
+    allowed : array_like of bool, optional
+        Candidates the criterion may choose (default all): those inside the region the laws
+        were fitted on (:mod:`washfit.design.evidence`).
+    tests : array_like of int, optional
+        Candidates taken as given, whatever the criterion (test runs; repeats allowed): the
+        other ``n_runs - len(tests)`` are chosen without counting their information, and come
+        after those in the order.
 
     Returns
     -------
     dict
-        ``runs`` (the chosen candidates in the order that buys most first, with columns
-        ``<target>_stderr_after`` after adding that run and those before it), ``targets``
-        ({name: {"value", "weight", "stderr_now", "stderr_after", "unit"}}), ``indices``
-        (into `candidates`), ``F_after``.
+        ``runs`` (the chosen candidates in the order that buys most first, then the test runs,
+        with ``role`` (precision, test) and columns ``<target>_stderr_after`` after adding that
+        run and those before it), ``targets`` ({name: {"value", "weight", "stderr_now",
+        "stderr_after", "stderr_after_precision", "unit"}}: after all the runs, and after the
+        chosen ones only), ``indices`` (into `candidates`), ``F_after``.
 
     Raises
     ------
     DesignError
-        When a target cannot be linearised or determined (see :func:`target_gradient`).
+        When a target cannot be linearised or determined (see :func:`target_gradient`), or
+        more test runs than runs are given.
     """
     tw = parse_targets(targets)
     grads, tinfo = {}, {}
@@ -1038,10 +1049,22 @@ def plan(
     G = np.column_stack(
         [math.sqrt(w) * grads[n] / max(abs(tinfo[n]["value"]), 1e-300) for n, w in tw.items()]
     )
-    idx = choose_runs(F0, infos, n_runs, G=G, kind=kind, max_repeats=max_repeats)
-    order = order_by_gain(F0, infos[idx], G, kind)
-    idx = idx[order]
+    if n_runs < 1:
+        raise DesignError(f"runs: need at least 1, got {n_runs}")
+    tests = np.zeros(0, int) if tests is None else np.asarray(tests, int).ravel()
+    n_chosen = n_runs - tests.size
+    if n_chosen < 0:
+        raise DesignError(f"{tests.size} test runs: more than the {n_runs} runs asked")
+    pool = np.arange(len(infos)) if allowed is None else np.flatnonzero(np.asarray(allowed, bool))
+    idx = np.zeros(0, int)
+    if n_chosen:
+        if not pool.size:
+            raise DesignError("no candidate may be chosen (none is allowed)")
+        sub = choose_runs(F0, infos[pool], n_chosen, G=G, kind=kind, max_repeats=max_repeats)
+        idx = pool[sub][order_by_gain(F0, infos[pool[sub]], G, kind)]
+    idx = np.concatenate([idx, tests]).astype(int)
     runs = candidates.iloc[idx].reset_index(drop=True)
+    runs["role"] = ["precision"] * n_chosen + ["test"] * tests.size
     F = F0.copy()
     after = {n: [] for n in tw}
     for i in idx:
@@ -1051,6 +1074,9 @@ def plan(
     for n in tw:
         runs[f"{n}_stderr_after"] = after[n]
         tinfo[n]["stderr_after"] = after[n][-1]
+        tinfo[n]["stderr_after_precision"] = (
+            after[n][n_chosen - 1] if n_chosen else tinfo[n]["stderr_now"]
+        )
     return {"runs": runs, "targets": tinfo, "indices": idx, "F_after": F, "gradients": grads}
 
 

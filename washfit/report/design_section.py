@@ -72,7 +72,7 @@ def _next_table(rows, note, plow_mass):
     cols = (
         ["target", "value", "unit", "stderr now"]
         + [f"after {n} designed runs" for n in N_RUNS]
-        + [f"where the {N_RUNS[-1]} runs go"]
+        + [f"where the {N_RUNS[-1]} runs go", "inside the fitted runs"]
     )
     out, cls = [], []
     for r in rows:
@@ -80,7 +80,7 @@ def _next_table(rows, note, plow_mass):
             f" (m = {plow_mass:g} kg)" if r["target"] in ("v_c", "k_star") else ""
         )
         if "reason" in r:
-            out.append([name, "", "", "", "", "", r["reason"]])
+            out.append([name, "", "", "", "", "", r["reason"], ""])
             cls.append("warn")
             continue
         after = [
@@ -90,18 +90,31 @@ def _next_table(rows, note, plow_mass):
         out.append(
             [name, _s(r["value"], 5), r["unit"], _s(r["stderr_now"], 3)]
             + after
-            + [r[f"runs_{N_RUNS[-1]}"]]
+            + [r[f"runs_{N_RUNS[-1]}"], r["inside"]]
         )
-        cls.append("")
+        # a design whose runs leave the fitted runs stands out
+        cls.append("" if r["inside"].startswith(_all_inside(r)) else "extrap")
     return Table(
         "What the next runs would buy (each target's own c-optimal design)",
         cols,
         out,
-        note=note + f"; the first {N_RUNS[0]} runs are the first of the {N_RUNS[-1]}, which come "
-        "in the order that buys most first; `washfit design OUT_DIR --target NAME --runs N --out "
-        "NEXT.toml` writes such runs as a campaign config",
+        note=note + f"; the first {N_RUNS[0]} runs are the first chosen of the {N_RUNS[-1]}, "
+        "which come in the order that buys most first; for v_c and k_star a quarter of the "
+        f"{N_RUNS[-1]} are test runs at the onset (v near v_c, <M> = m/mu, omega near k* v, "
+        "whether or not the fitted runs reach it: they test the laws where the target is "
+        f"decided) and come last, counted only in the column after {N_RUNS[-1]}; each group of "
+        "runs says whether it lies inside the fitted runs, or by which factor it passes them; "
+        "`washfit design OUT_DIR --target NAME --runs N --out NEXT.toml` writes such runs as a "
+        "campaign config (`--extend` lets the runs chosen leave the fitted runs)",
         row_class=cls,
     )
+
+
+def _all_inside(r):
+    n = r["n_test"]
+    chosen = N_RUNS[-1] - n
+    words = f"{chosen} of {chosen} chosen"
+    return words + (f", {n} of {n} test runs" if n else "")
 
 
 def design_section(res):
