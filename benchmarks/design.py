@@ -258,6 +258,12 @@ def summarize(df, n_boot=2000, seed=0):
     return out
 
 
+def _nanmedian(x):
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(np.median(x)) if x.size else math.nan
+
+
 def _where_summary(g):
     """Where the designed runs went, over the campaigns (when the table says)."""
     if "n_test" not in g:
@@ -270,8 +276,8 @@ def _where_summary(g):
             "test_runs_per_design": float(g["n_test"].median()),
             "precision_inside": [int(prec[0]), int(prec[1])],
             "test_inside": [int(test[0]), int(test[1])],
-            "onset_omega_factor_median": float(np.nanmedian(g["onset_omega_factor"])),
-            "test_omega_factor_max_median": float(np.nanmedian(g["test_omega_factor_max"])),
+            "onset_omega_factor_median": _nanmedian(g["onset_omega_factor"]),
+            "test_omega_factor_max_median": _nanmedian(g["test_omega_factor_max"]),
             "pred_design_precision": float(np.sqrt(np.mean(g["pred_design_precision"] ** 2))),
         }
     }
