@@ -387,6 +387,10 @@ def markdown_table_level(summ):
     return "\n".join(lines) + "\n"
 
 
+def _f2(x):
+    return f"{x:.2f}" if isinstance(x, float) and math.isfinite(x) else "–"
+
+
 def _where_markdown(summ):
     """The table of where the designed runs went (a stored page without it: nothing)."""
     ts = [t for t in _in_order(summ["targets"]) if "where" in summ["targets"][t]]
@@ -412,7 +416,7 @@ def _where_markdown(summ):
         lines.append(
             f"| {t} | {w['test_runs_per_design']:g} | {w['precision_inside'][0]} of "
             f"{w['precision_inside'][1]} | {w['test_inside'][0]} of {w['test_inside'][1]} | "
-            f"{w['onset_omega_factor_median']:.2f} | {w['test_omega_factor_max_median']:.2f} | "
+            f"{_f2(w['onset_omega_factor_median'])} | {_f2(w['test_omega_factor_max_median'])} | "
             f"{100 * w['pred_design_precision'] / tr:.2f} % |"
         )
     return lines

@@ -414,7 +414,12 @@ def _where_lines(p):
         n_out = r["n_outside"]
         lines.append(
             f"{len(prec) - n_out} of the {len(prec)} runs chosen lie inside the fitted runs"
-            + (f"; the design extrapolates: {n_out} reach {ev.reach_words(r)}" if n_out else "")
+            + (
+                f"; the design extrapolates: {n_out} lie outside them, reaching "
+                + ev.reach_words(r)
+                if n_out
+                else ""
+            )
         )
     if len(tests):
         r = ev.reach(tests)
