@@ -88,7 +88,7 @@ def test_spread_in_constants_and_its_absence_when_weighted():
     assert c["chi"]["spread"]["value"] == pytest.approx(0.02, rel=0.35)
     assert c["method"]["pooling"] == "random_effects"
     het = c["fit_statistics"]["heterogeneity"]
-    assert het["chi"]["p_value"] < 1e-6 and het["chi"]["I2"] > 0.9
+    assert het["chi"]["p_value"] < 1e-6 and het["chi"]["I2_Q"] > 0.9 and het["chi"]["I2_tau2"] > 0.9
     assert het["runs_H"]["p_value"] < 1e-3
     w = fit_campaign(runs, tier="accurate", profile=False, pooling="weighted").constants
     assert all("spread" not in w[n] for n in ("B0", "C0", "P", "chi", "mu"))

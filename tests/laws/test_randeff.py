@@ -68,7 +68,7 @@ def test_reml_recovers_the_sand_spread():
     for i, k in enumerate(randeff.RUN_EFFECTS):
         assert abs(res["tau2"][k] - sd[i] ** 2) < 3.5 * err[i], k
     # the heterogeneity test sees it
-    assert res["heterogeneity"]["p_value"] < 1e-6 and res["heterogeneity"]["I2"] > 0.5
+    assert res["heterogeneity"]["p_value"] < 1e-6 and res["heterogeneity"]["I2_Q"] > 0.5
     for i, k in enumerate(res["names"]):
         assert abs(res["values"][k] - TRUTH[k]) < 4 * math.sqrt(res["covar"][i, i]), k
 

@@ -34,6 +34,20 @@ def test_t_bit_for_bit():
             assert d.t_ppf(q, df) == float(stats.t.ppf(q, df))
 
 
+def test_t_cdf_sf_and_two_sided_p_bit_for_bit():
+    rng = np.random.default_rng(4)
+    for df in [1, 2.5, 4, 12, 29, 200, np.inf]:
+        for x in np.concatenate([rng.normal(0, 3, 200), [0.0, 1.0, -1.0, np.inf, -np.inf]]):
+            assert d.t_cdf(x, df) == float(stats.t.cdf(x, df))
+            assert d.t_sf(x, df) == float(stats.t.sf(x, df))
+            if np.isfinite(x) and np.isfinite(df):
+                assert d.two_sided_p(x, df) == 2 * float(stats.t.sf(abs(x), df))
+    # no degrees of freedom: the normal
+    assert d.two_sided_p(1.5) == 2 * float(stats.norm.sf(1.5)) == d.two_sided_p(1.5, np.inf)
+    assert d.two_sided_p(-1.5, 4) == d.two_sided_p(1.5, 4) > d.two_sided_p(1.5)
+    assert math.isnan(d.two_sided_p(math.nan, 4)) and math.isnan(d.t_cdf(0.0, 0))
+
+
 def test_outside_the_domain_as_scipy():
     for f, args in [
         (d.chi2_sf, (1.0, 0)),

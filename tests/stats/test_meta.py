@@ -114,12 +114,12 @@ def test_q_profile_interval_brackets_tau_and_solves_its_equations():
     p = meta.pool(y, se)
     lo, hi = p.tau_interval
     assert lo < p.tau < hi
-    for t, q in ((lo, 1 - 0.15865), (hi, 0.15865)):
+    for t, q in ((lo, stats.norm.cdf(1.0)), (hi, stats.norm.sf(1.0))):
         w = 1 / (se**2 + t**2)
         m = np.sum(w * y) / w.sum()
         assert np.sum(w * (y - m) ** 2) == pytest.approx(stats.chi2.ppf(q, 14), rel=1e-6)
     assert p.tau_stderr > 0
-    assert p.heterogeneity()["I2"] > 0.5
+    assert p.heterogeneity()["I2_Q"] > 0.5 and p.heterogeneity()["I2_tau2"] > 0.5
 
 
 @pytest.mark.slow

@@ -49,6 +49,7 @@ from washfit.stats import distributions, meta
 __all__ = [
     "CARRIED",
     "CONSTANTS",
+    "LACK_OF_FIT_ALPHA",
     "TIERS",
     "CampaignFit",
     "LazyFits",
@@ -87,13 +88,21 @@ POOLINGS = ("random_effects", "weighted")
 #: groups on top of the runs' own is positive about half the time when the model holds, which
 #: counts the sand twice and makes the two-stage C0 and v0 over-cover.
 CARRIED = "carried"
+#: A law whose Cochran's Q has p below this is taken not to describe its points within their
+#: errors: under :data:`CARRIED` its errors then get a τ² between the points (``lack_of_fit``).
+LACK_OF_FIT_ALPHA = 0.05
+#: Effective t degrees of freedom above which an error is reported as normal (df None): t_1000's
+#: 1σ quantile is within 0.1 % of the normal's.
+_NORMAL_DF = 1000.0
 
 
 # ----------------------------------------------------------------------------- small helpers
 _f = finite_or_none  # float, or None for NaN/inf/None (JSON-ready)
 
 
-def _entry(name, value, stderr, method, reason=None, **extra):
+def _entry(name, value, stderr, method, reason=None, df=None, **extra):
+    """A constants.json estimate: value, stderr, unit, method; with its error's t df and the
+    68 % interval value ± t_df(0.8413) stderr (± stderr when df is None: a normal error)."""
     value, stderr = _f(value), _f(stderr)
     if value is None:
         e = {
@@ -106,8 +115,18 @@ def _entry(name, value, stderr, method, reason=None, **extra):
         e = {"value": value, "stderr": stderr, "unit": SYMBOLS[name].unit, "method": method}
         if reason:
             e["note"] = reason
+        e["df"] = _df_json(df)
+        if stderr is not None:
+            h = meta.interval_factor(meta.ONE_SIGMA_LEVEL, df) * stderr
+            e["interval_68"] = [value - h, value + h]
     e.update(extra)
     return e
+
+
+def _df_json(df):
+    """t degrees of freedom for JSON: an int when whole, None when normal (None, inf or NaN)."""
+    df = _f(df)
+    return None if df is None else (int(df) if float(df).is_integer() else df)
 
 
 def _clean(obj):
@@ -168,17 +187,59 @@ def _scale_factor(chisqr, nfree):
     return max(1.0, math.sqrt(chisqr / nfree))
 
 
+@dataclass
+class _Fit:
+    """A pooled linear fit: β̂, its covariance, t degrees of freedom, heterogeneity, lack of fit."""
+
+    coef: np.ndarray
+    cov: np.ndarray
+    redchi: float | None
+    heterogeneity: dict | None
+    #: Student-t degrees of freedom of coef's errors (Hartung–Knapp), None when normal.
+    df: int | None = None
+    lack_of_fit: dict | None = None
+    #: Covariance of the plain inverse-variance fit (no τ², no scale): what lack of fit inflates.
+    cov_plain: np.ndarray | None = None
+
+    def named_lack_of_fit(self, names, J=None):
+        """``lack_of_fit`` with ``stderr_factor`` per name, of coef or of J coef (derived)."""
+        if self.lack_of_fit is None:
+            return None
+        J = np.eye(self.coef.size) if J is None else np.asarray(J, float)
+        got = np.sqrt(np.diag(J @ self.cov @ J.T))
+        plain = np.sqrt(np.diag(J @ self.cov_plain @ J.T))
+        return self.lack_of_fit | {"stderr_factor": dict(zip(names, (_f(x) for x in got / plain)))}
+
+
+def _lack_of_fit(Q, df, inflated, how):
+    """The lack-of-fit record of a law across groups or runs: Q, df, p and what it did."""
+    p = distributions.chi2_sf(Q, df) if df > 0 else None
+    return {
+        "Q": _f(Q),
+        "df": int(df),
+        "p_value": _f(p),
+        "alpha": LACK_OF_FIT_ALPHA,
+        "inflated": bool(inflated),
+        "inflation": how if inflated else "none",
+    }
+
+
 def _pooled_fit(X, y, se, pooling, dof=None):
-    """Linear fit y = X β over runs or groups: (β, cov, redchi, heterogeneity or None).
+    """Linear fit y = X β over runs or groups (:class:`_Fit`), with its lack of fit.
 
     `dof`: the noise degrees of freedom of each `se` (runs.csv's ``*_stderr_dof``), used by the
     random-effects pool (``washfit.stats.meta``: variances s² ν/(ν − 2)); the weighted route
     ignores it.
 
     "weighted": inverse-variance weights, covariance times the Birge scale². "random_effects":
-    ``washfit.stats.meta.pool`` (REML τ² between the groups, plain random-effects stderr), which
-    needs at least one degree of freedom; with none it is the weighted fit, unscaled.
-    :data:`CARRIED`: the same with τ² = 0 (the runs' random effects are in `se`), unscaled.
+    ``washfit.stats.meta.pool`` (REML τ² between the points, the default error: modified
+    Hartung–Knapp with its t degrees of freedom below ``meta.HK_MAX_DF``, random effects from
+    there on), which needs at least one degree of freedom; with none it is the weighted fit,
+    unscaled. :data:`CARRIED`: τ² = 0 (the runs' random effects are in `se`) unless Cochran's
+    Q rejects the law at :data:`LACK_OF_FIT_ALPHA`; then the points scatter about the law by
+    more than the runs' sand explains, and the "random_effects" pool is used (τ² between them
+    by REML, Hartung–Knapp error). ``lack_of_fit`` says which (Q, its df and p), and
+    :meth:`_Fit.named_lack_of_fit` by how much each error grew against the plain weighted fit's.
     """
     X = np.asarray(X, float).reshape(len(y), -1)
     y, se = np.asarray(y, float), np.asarray(se, float)
@@ -187,16 +248,31 @@ def _pooled_fit(X, y, se, pooling, dof=None):
     cov = np.linalg.inv(Xw.T @ Xw)
     r = y / se - Xw @ coef
     nfree = y.size - X.shape[1]
-    redchi = float(r @ r) / nfree if nfree > 0 else None
+    chisqr = float(r @ r)
+    redchi = chisqr / nfree if nfree > 0 else None
     if pooling == "weighted" or nfree <= 0:
-        return coef, cov * _scale_factor(float(r @ r), nfree) ** 2, redchi, None
-    if pooling == CARRIED:
-        p = meta.pool(y, se, X, method="fixed", stderr="re")
-        return p.estimate, p.cov, redchi, p.heterogeneity()
-    # stderr "re": the groups' errors already carry the runs' sand (run_effects, estimated from
-    # every run), so a Hartung-Knapp factor from a few groups would put t tails on top of it
-    p = meta.pool(y, se, X, stderr="re", dof=dof)
-    return p.estimate, p.cov, redchi, p.heterogeneity()
+        s = _scale_factor(chisqr, nfree)
+        lof = None
+        if nfree > 0:
+            lof = _lack_of_fit(chisqr, nfree, s > 1, "Birge scale max(1, sqrt(redchi))")
+        return _Fit(coef, cov * s**2, redchi, None, None, lof, cov)
+    fixed = meta.pool(y, se, X, method="fixed", stderr="re", dof=dof)
+    if pooling == CARRIED and not fixed.p_value < LACK_OF_FIT_ALPHA:
+        lof = _lack_of_fit(fixed.Q, fixed.df, False, "")
+        het = fixed.heterogeneity()
+        return _Fit(fixed.estimate, fixed.cov, redchi, het, None, lof, fixed.cov)
+    p = meta.pool(y, se, X, dof=dof)
+    how = (
+        "tau2 between the points (REML), "
+        + {"re": "random-effects", "hk": "Hartung-Knapp", "mhk": "modified Hartung-Knapp"}[
+            p.stderr_method
+        ]
+        + " error"
+        + (f" with t on {p.stderr_df} df" if p.stderr_df else "")
+    )
+    grew = bool(np.any(p.stderr > fixed.stderr * (1 + 1e-12))) or p.stderr_df is not None
+    lof = _lack_of_fit(p.Q, p.df, grew, how)
+    return _Fit(p.estimate, p.cov, redchi, p.heterogeneity(), p.stderr_df, lof, fixed.cov)
 
 
 def _stderr_dof(rows, column):
@@ -612,7 +688,11 @@ def run_effects(h_runs, pooling="random_effects"):
 
 # ----------------------------------------------------------------------------- campaign laws
 def _slope_test(x, y, se, name, what, pooling="random_effects", dof=None):
-    """Line y = a + s x (pooled): slope, stderr, z, p, verdict; None-valued with a reason if not."""
+    """Line y = a + s x (pooled): slope, stderr, df, z, p, verdict; or None-valued with a reason.
+
+    z = slope/stderr is Student-t with the pool's df (Hartung–Knapp) or normal (df None), and p
+    is taken from that distribution.
+    """
     x = np.asarray(x, float)
     if np.unique(np.round(x, 12)).size < 2 or x.size < 3:
         return {
@@ -623,15 +703,14 @@ def _slope_test(x, y, se, name, what, pooling="random_effects", dof=None):
             f"{x.size} point(s) at {np.unique(x).size} {name}: {what} cannot be tested",
         }
     _wls_line(x - x.mean(), y, se)  # its FitError names a collinear design
-    coef, cov, _, _ = _pooled_fit(
-        np.column_stack([np.ones_like(x), x - x.mean()]), y, se, pooling, dof
-    )
-    slope, sse = coef[1], math.sqrt(cov[1, 1])
+    fit = _pooled_fit(np.column_stack([np.ones_like(x), x - x.mean()]), y, se, pooling, dof)
+    slope, sse = fit.coef[1], math.sqrt(fit.cov[1, 1])
     z = slope / sse
-    p = 2 * distributions.norm_sf(abs(z))
+    p = distributions.two_sided_p(z, fit.df)
     return {
         "slope": _f(slope),
         "stderr": _f(sse),
+        "df": fit.df,
         "z": _f(z),
         "p_value": p,
         "significant": bool(p < ALPHA),
@@ -650,9 +729,10 @@ def fit_b_law(groups, pooling="random_effects"):
     Returns
     -------
     b_law : dict
-        ``B0``, ``B0_stderr`` [kg m-1 s-1], ``redchi``, ``heterogeneity`` (None when weighted),
-        and ``mass_test`` (slope of b/v against
-        ⟨M⟩ [kg m-1 s-1 kg-1] with its significance, or a reason).
+        ``B0``, ``B0_stderr`` [kg m-1 s-1], ``df`` (t degrees of freedom of the stderr, None:
+        normal), ``redchi``, ``heterogeneity`` (None when weighted), ``lack_of_fit`` (Cochran's
+        Q of the line, its p and what it did to the error), and ``mass_test`` (slope of b/v
+        against ⟨M⟩ [kg m-1 s-1 kg-1] with its significance, or a reason).
 
     Raises
     ------
@@ -664,13 +744,15 @@ def fit_b_law(groups, pooling="random_effects"):
         raise FitError("no group with a finite b: B0 cannot be fitted")
     v, b, se = (g[c].to_numpy(float) for c in ("velocity", "b", "b_stderr"))
     _wls_line(v, b, se, through_origin=True)  # its FitError names a degenerate design
-    coef, cov, redchi, het = _pooled_fit(v, b, se, pooling)
+    fit = _pooled_fit(v, b, se, pooling)
     out = {
-        "B0": coef[0],
-        "B0_stderr": math.sqrt(cov[0, 0]),
-        "redchi": redchi,
+        "B0": fit.coef[0],
+        "B0_stderr": math.sqrt(fit.cov[0, 0]),
+        "df": fit.df,
+        "redchi": fit.redchi,
         "n_groups": len(g),
-        "heterogeneity": het,
+        "heterogeneity": fit.heterogeneity,
+        "lack_of_fit": fit.named_lack_of_fit(["B0"]),
     }
     out["mass_test"] = _slope_test(
         g["plowed_mass"], b / v, se / v, "masses", "the independence of b on <M>", pooling
@@ -692,8 +774,10 @@ def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
     Returns
     -------
     dict
-        ``C0`` [m2 kg-1], ``v0`` [m s-1], their stderr and covariance, ``redchi``; or ``C0`` and
-        ``v0`` None with a ``reason`` (fewer than two velocities, or no group with an ω_c).
+        ``C0`` [m2 kg-1], ``v0`` [m s-1], their stderr, ``df`` (t degrees of freedom of the
+        stderr, None: normal) and covariance, ``redchi``, ``heterogeneity``, ``lack_of_fit``; or
+        ``C0`` and ``v0`` None with a ``reason`` (fewer than two velocities, or no group with an
+        ω_c).
     """
     ok = np.isfinite(groups[column]) & (groups[f"{column}_stderr"] > 0)
     # ω_c of a group whose c is compatible with 0 is unbounded and far from Gaussian.
@@ -722,8 +806,8 @@ def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
         _wls_line(vg, y, se)
     except FitError as exc:
         return {"C0": None, "v0": None, "reason": str(exc)}
-    coef, cov, redchi, het = _pooled_fit(np.column_stack([np.ones_like(vg), vg]), y, se, pooling)
-    a, beta = coef
+    fit = _pooled_fit(np.column_stack([np.ones_like(vg), vg]), y, se, pooling)
+    a, beta = fit.coef
     if beta <= 0:
         return {
             "C0": None,
@@ -731,15 +815,17 @@ def fit_omega_c_law(groups, column="omega_c", pooling="random_effects"):
             "reason": f"omega_c sqrt(<M>) does not grow with v (slope {beta:.3g}): no C0",
         }
     J = np.array([[0.0, -2 / beta**3], [1 / beta, -a / beta**2]])
-    c2 = J @ cov @ J.T
+    c2 = J @ fit.cov @ J.T
     out = {
         "C0": 1 / beta**2,
         "v0": a / beta,
         "C0_stderr": math.sqrt(c2[0, 0]),
         "v0_stderr": math.sqrt(c2[1, 1]),
+        "df": fit.df,
         "cov": c2,
-        "redchi": redchi,
-        "heterogeneity": het,
+        "redchi": fit.redchi,
+        "heterogeneity": fit.heterogeneity,
+        "lack_of_fit": fit.named_lack_of_fit(["C0", "v0"], J),
         "n_groups": len(g),
         "n_groups_c_not_significant": int(weak.sum()),
     }
@@ -757,7 +843,8 @@ def test_c_mass(groups, pooling="random_effects"):
     Returns
     -------
     mass_test : dict
-        ``exponent`` [1] with stderr, z against 1 and p-value; or None with a reason.
+        ``exponent`` [1] with stderr, ``df`` (its t degrees of freedom, None: normal), z against
+        1 and its two-sided p-value (t_df or normal); or None with a reason.
     """
     g = groups[np.isfinite(groups["c"]) & (groups["c"] > 0) & (groups["c_stderr"] > 0)].copy()
     g["kv"] = g["velocity"].map(_key)
@@ -776,13 +863,15 @@ def test_c_mass(groups, pooling="random_effects"):
     )
     y = np.log(g["c"].to_numpy(float))
     se = (g["c_stderr"] / g["c"]).to_numpy(float)
-    coef, cov, _, _ = _pooled_fit(X, y, se, pooling)
-    p_, sp = coef[0], math.sqrt(cov[0, 0])
+    fit = _pooled_fit(X, y, se, pooling)
+    p_, sp = fit.coef[0], math.sqrt(fit.cov[0, 0])
     z = (p_ - 1) / sp
-    pv = 2 * distributions.norm_sf(abs(z))
+    pv = distributions.two_sided_p(z, fit.df)
     return {
         "exponent": _f(p_),
         "stderr": _f(sp),
+        "df": fit.df,
+        "lack_of_fit": fit.named_lack_of_fit(["exponent"], np.eye(fit.coef.size)[:1]),
         "z_vs_1": _f(z),
         "p_value": pv,
         "consistent_with_1": bool(pv >= ALPHA),
@@ -791,7 +880,7 @@ def test_c_mass(groups, pooling="random_effects"):
 
 
 def _pooled_mean(x, se, pooling, dof=None):
-    """Mean of per-run values: {value, stderr, redchi, spread, spread_stderr, heterogeneity}.
+    """Mean of per-run values: {value, stderr, stderr_df, redchi, spread, spread_stderr, ...}.
 
     "random_effects": :func:`washfit.laws.randeff.pool_runs` (REML τ², the spread τ between runs;
     `dof`, the noise degrees of freedom of each se, makes its variance s² ν/(ν − 2)).
@@ -806,6 +895,7 @@ def _pooled_mean(x, se, pooling, dof=None):
         return out | {
             "value": m,
             "stderr": _scale_factor(chisqr, nfree) / math.sqrt(w.sum()),
+            "stderr_df": None,
             "spread": None,
             "spread_stderr": None,
             "heterogeneity": None,
@@ -813,7 +903,16 @@ def _pooled_mean(x, se, pooling, dof=None):
         }
     r = randeff.pool_runs(x, se, dof=dof)
     return out | {
-        k: r[k] for k in ("value", "stderr", "spread", "spread_stderr", "heterogeneity", "weights")
+        k: r[k]
+        for k in (
+            "value",
+            "stderr",
+            "stderr_df",
+            "spread",
+            "spread_stderr",
+            "heterogeneity",
+            "weights",
+        )
     }
 
 
@@ -830,7 +929,8 @@ def fit_chi(chi_runs, pooling="random_effects"):
     Returns
     -------
     dict
-        ``chi``, ``chi_stderr`` [1], ``redchi``, ``n_runs``, ``spread`` and ``spread_stderr``
+        ``chi``, ``chi_stderr`` [1] and ``chi_stderr_df`` (its t degrees of freedom, None:
+        normal), ``redchi``, ``n_runs``, ``spread`` and ``spread_stderr``
         (the runs' standard deviation τ [1], None when weighted), ``heterogeneity`` (Cochran's Q,
         p-value, I², τ²), ``phase`` (the check that arg χ = 0,
         :func:`washfit.laws.randeff.phase_check`), ``velocity_test`` and ``wavenumber_test`` (slopes
@@ -860,6 +960,7 @@ def fit_chi(chi_runs, pooling="random_effects"):
     return {
         "chi": pm["value"],
         "chi_stderr": pm["stderr"],
+        "chi_stderr_df": pm["stderr_df"],
         "redchi": pm["redchi"],
         "weights": dict(zip(chi_runs["run_id"], pm["weights"])) if "run_id" in chi_runs else {},
         "n_runs": int(x.size),
@@ -889,7 +990,8 @@ def fit_mu(mu_runs, pooling="random_effects"):
     Returns
     -------
     dict
-        ``mu``, ``mu_stderr`` [1], ``n_runs``, ``weighted``, and with mu_stderr ``spread``,
+        ``mu``, ``mu_stderr`` [1], ``mu_stderr_df`` (its t degrees of freedom, None: normal),
+        ``n_runs``, ``weighted``, and with mu_stderr ``spread``,
         ``spread_stderr`` [1] and ``heterogeneity``; or ``mu`` None with a reason.
     """
     if len(mu_runs) == 0:
@@ -907,6 +1009,7 @@ def fit_mu(mu_runs, pooling="random_effects"):
         return {
             "mu": pm["value"],
             "mu_stderr": pm["stderr"],
+            "mu_stderr_df": pm["stderr_df"],
             "n_runs": int(x.size),
             "weighted": True,
             "spread": pm["spread"],
@@ -925,6 +1028,7 @@ def fit_mu(mu_runs, pooling="random_effects"):
     return {
         "mu": float(x.mean()),
         "mu_stderr": float(x.std(ddof=1) / math.sqrt(x.size)),
+        "mu_stderr_df": int(x.size - 1),  # a sample standard deviation's
         "n_runs": int(x.size),
         "weighted": False,
     }
@@ -1013,8 +1117,9 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
     pooling : {"random_effects", "weighted"}
         "random_effects": after the weighted lmfit fit, the runs' random effects on B0, C0 and P
         (:func:`washfit.laws.randeff.global_random_effects`: τ² by REML, constants refitted,
-        covariance with the sand's spread in it, no Birge scale). "weighted": the lmfit fit,
-        covariance times the Birge scale.
+        covariance with the sand's spread in it, no Birge scale unless the law's χ² at those
+        weights has p < :data:`LACK_OF_FIT_ALPHA`). "weighted": the lmfit fit, covariance times
+        the Birge scale.
 
     Returns
     -------
@@ -1024,7 +1129,10 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
         (τ² of B0, C0, P relative [1], its covariance, Cochran's Q of the weighted fit; None when
         weighted),
         ``covar``, ``correlation`` (names + matrix), ``chisqr``, ``redchi``, ``nfree``, ``ndata``,
-        ``stderr_scale``, ``null`` (name -> reason for undetermined parameters), ``profile_v0``,
+        ``stderr_scale``, ``lack_of_fit`` (the χ² of the law, at the random-effects weights when
+        the run effects are estimated, its p, and whether the Birge scale was applied: always
+        above 1 when "weighted", only for p < :data:`LACK_OF_FIT_ALPHA` on top of the random
+        effects), ``null`` (name -> reason for undetermined parameters), ``profile_v0``,
         ``n_g_runs``, ``record`` (the lmfit ModelResult; ``.dumps()`` gives its JSON).
 
     Raises
@@ -1082,6 +1190,7 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
         ) from None
     nfree = res.nfree
     s = _scale_factor(res.chisqr, nfree)
+    lof_Q, how = float(res.chisqr), "Birge scale max(1, sqrt(redchi))"
     effects = None
     if pooling != "weighted":
         effects = _global_effects(
@@ -1091,7 +1200,18 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
             list(g_runs["run_id"]) if g_runs is not None and len(g_runs) else []
         )
         if effects.get("values") is not None:
-            vals, cov, s = dict(effects["values"]), effects.pop("covar"), 1.0
+            vals, cov = dict(effects["values"]), effects.pop("covar")
+            # the law's lack of fit beyond the runs' sand: χ² at the random-effects weights
+            lof_Q, how = (
+                float(effects["chisqr"]),
+                ("Birge scale sqrt(chisqr/nfree) on top of the run-to-run random effects"),
+            )
+            s = 1.0
+            if nfree > 0 and distributions.chi2_sf(lof_Q, nfree) < LACK_OF_FIT_ALPHA:
+                s = _scale_factor(lof_Q, nfree)
+    lack = _lack_of_fit(lof_Q, nfree, s > 1, how) if nfree > 0 else None
+    if lack is not None:
+        lack["stderr_factor"] = {n: _f(s) for n in names}
     sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * s
     stderr = dict(zip(names, sd))
     _undetermined(null, vals, stderr, names)
@@ -1110,6 +1230,7 @@ def global_fit(h_runs, profile=True, start=None, g_runs=None, chi=None, pooling=
         "nfree": int(nfree),
         "ndata": int(res.ndata),
         "stderr_scale": s,
+        "lack_of_fit": lack,
         "null": null,
         "profile_v0": prof,
         "n_g_runs": int(is_g.sum()),
@@ -1675,15 +1796,19 @@ def _two_stage_laws(groups, blaw, wlaw, records, pooling="random_effects"):
     """Fast route: B0, C0, v0 from (pooled) lines through the groups, P their pooled mean."""
     vals = {"B0": blaw["B0"], "C0": wlaw.get("C0"), "v0": wlaw.get("v0")}
     se = {"B0": blaw["B0_stderr"], "C0": wlaw.get("C0_stderr"), "v0": wlaw.get("v0_stderr")}
+    dfs = {"B0": blaw.get("df"), "C0": wlaw.get("df"), "v0": wlaw.get("df")}
     gP = groups[np.isfinite(groups["P"]) & (groups["P_stderr"] > 0)]
     if len(gP):
         Pg = gP["P"].to_numpy(float)
-        coef, covP, _, hetP = _pooled_fit(
-            np.ones(Pg.size), Pg, gP["P_stderr"].to_numpy(float), pooling
+        fitP = _pooled_fit(np.ones(Pg.size), Pg, gP["P_stderr"].to_numpy(float), pooling)
+        vals["P"], se["P"], hetP = (
+            float(fitP.coef[0]),
+            math.sqrt(fitP.cov[0, 0]),
+            fitP.heterogeneity,
         )
-        vals["P"], se["P"] = float(coef[0]), math.sqrt(covP[0, 0])
+        dfs["P"], lofP = fitP.df, fitP.named_lack_of_fit(["P"])
     else:
-        vals["P"], se["P"], hetP = None, None, None
+        vals["P"], se["P"], hetP, lofP = None, None, None, None
     nulls = {}
     if vals["C0"] is None:
         nulls["C0"] = nulls["v0"] = wlaw["reason"]
@@ -1717,7 +1842,18 @@ def _two_stage_laws(groups, blaw, wlaw, records, pooling="random_effects"):
     records["constants_fast"] = _params_json(vals, se)
     out = _law(vals, se, nulls, method, stats_, corr)
     out["P_heterogeneity"], out["cov_lines"] = hetP, wlaw.get("cov")
+    out["df"] = dfs
+    out["lack_of_fit"] = {
+        "b_law": _applies(blaw.get("lack_of_fit"), ["B0"]),
+        "omega_c_law": _applies(wlaw.get("lack_of_fit"), ["C0", "v0"]),
+        "P_groups": _applies(lofP, ["P"]),
+    }
     return out
+
+
+def _applies(lack, constants):
+    """A lack-of-fit record with the constants whose error bars it sets (None stays None)."""
+    return None if lack is None else lack | {"constants": list(constants)}
 
 
 def _p_gain(h_runs, groups, effects, law):
@@ -1823,7 +1959,7 @@ def _global_laws(sel, groups, chi, mu, profile, use_g, records, pooling="random_
     names, cov, corr = _full_covariance(
         gf["names"], gf["covar"], gf["correlation"], effects, chi, mu
     )
-    return _law(
+    out = _law(
         dict(gf["values"]),
         dict(gf["stderr"]),
         dict(gf["null"]),
@@ -1836,6 +1972,9 @@ def _global_laws(sel, groups, chi, mu, profile, use_g, records, pooling="random_
         use,
         effects,
     )
+    out["df"] = {}  # the global fit's errors are normal (hundreds of degrees of freedom)
+    out["lack_of_fit"] = {"H_law": _applies(gf["lack_of_fit"], gf["names"])}
+    return out
 
 
 def _law_constants(law, chi, mu):
@@ -1846,7 +1985,7 @@ def _law_constants(law, chi, mu):
         if k in nulls or vals.get(k) is None:
             const[k] = _null(k, nulls.get(k, "not determined"))
         else:
-            const[k] = _entry(k, vals[k], se.get(k), law["method"][k])
+            const[k] = _entry(k, vals[k], se.get(k), law["method"][k], df=law["df"].get(k))
     if law["profile_v0"] and const["v0"]["value"] is not None:
         const["v0"]["profile_interval"] = law["profile_v0"]
     mean_of = (
@@ -1858,12 +1997,19 @@ def _law_constants(law, chi, mu):
             chi["chi"],
             chi["chi_stderr"],
             f"{mean_of} of the imposed_flat runs' telemeter ratio",
+            df=chi.get("chi_stderr_df"),
         )
         if chi.get("chi") is not None
         else _null("chi", chi["reason"])
     )
     const["mu"] = (
-        _entry("mu", mu["mu"], mu.get("mu_stderr"), f"{mean_of} of the runs' mean lift / (<M> g)")
+        _entry(
+            "mu",
+            mu["mu"],
+            mu.get("mu_stderr"),
+            f"{mean_of} of the runs' mean lift / (<M> g)",
+            df=mu.get("mu_stderr_df"),
+        )
         if mu.get("mu") is not None
         else _null("mu", mu["reason"])
     )
@@ -1890,10 +2036,12 @@ def _rho_entry(const, cov_names=(), cov=None):
     P_, m_, c_ = (const[k]["value"] for k in ("P", "mu", "chi"))
     rho = P_ / (m_ * GRAVITY * c_)
     # Delta method in absolute form for P (P = 0 is allowed), relative for mu and chi.
-    se_ = {k: const[k]["stderr"] or 0.0 for k in ("P", "mu", "chi")}
+    keys = ("P", "mu", "chi")
+    se_ = {k: const[k]["stderr"] or 0.0 for k in keys}
     grad = np.array([1 / (m_ * GRAVITY * c_), -rho / m_, -rho / c_])
     C = _sub_covariance(cov_names, cov, ("P", "mu", "chi"), se_)
-    rho_se = math.sqrt(max(float(grad @ C @ grad), 0.0))
+    var = max(float(grad @ C @ grad), 0.0)
+    rho_se = math.sqrt(var)
     return _entry(
         "rho",
         rho,
@@ -1904,7 +2052,22 @@ def _rho_entry(const, cov_names=(), cov=None):
             if "chi" in cov_names
             else "errors of P, mu, chi independent"
         ),
+        df=_welch_satterthwaite(var, grad**2 * np.diag(C), [const[k].get("df") for k in keys]),
     )
+
+
+def _welch_satterthwaite(var, parts, dfs):
+    """Effective t degrees of freedom of a sum of error contributions (Welch–Satterthwaite).
+
+    `parts` are the contributions' variances, `dfs` their t degrees of freedom (None: normal,
+    infinitely many); None when every contribution is normal, or when the effective df exceeds
+    :data:`_NORMAL_DF` (a t that close to the normal).
+    """
+    finite = [(p, d) for p, d in zip(parts, dfs) if d is not None and p > 0]
+    if not finite or not var > 0:
+        return None
+    df = float(var**2 / sum(p**2 / d for p, d in finite))
+    return None if df > _NORMAL_DF else df
 
 
 def _g_check_of(g_runs, const, law):
@@ -1933,20 +2096,22 @@ def _fit_provenance(runs, sel, groups, tier, law, chi, mu, blaw, wlaw, gsum):
         "chi_vs_velocity": chi.get("velocity_test"),
         "chi_vs_wavenumber": chi.get("wavenumber_test"),
         "omega_c_law": {
-            k: _f(wlaw.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr", "redchi")
+            k: _f(wlaw.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr", "df", "redchi")
         }
         | ({"reason": wlaw["reason"]} if "reason" in wlaw else {}),
         "omega_c_phase_law": {
-            k: _f(wlaw_phase.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr")
+            k: _f(wlaw_phase.get(k)) for k in ("C0", "v0", "C0_stderr", "v0_stderr", "df")
         }
         | ({"reason": wlaw_phase["reason"]} if "reason" in wlaw_phase else {}),
         "b_law": {
             "B0": _f(blaw["B0"]),
             "B0_stderr": _f(blaw["B0_stderr"]),
+            "df": _f(blaw.get("df")),
             "redchi": _f(blaw["redchi"]),
         },
         "chi_phase": chi.get("phase"),
     }
+    cmass = laws["c_vs_mass"]
     if nM < 2:
         laws["c_vs_mass"] = {
             "exponent": None,
@@ -1954,6 +2119,13 @@ def _fit_provenance(runs, sel, groups, tier, law, chi, mu, blaw, wlaw, gsum):
             "reason": "the campaign has a single plowed mass: c proportional to "
             "<M> cannot be tested",
         }
+    # each law's lack of fit: the route's laws set the constants' error bars, the others are
+    # checks (their own constants in laws.*)
+    lack = dict(law.get("lack_of_fit") or {})
+    for name, res in (("b_law", blaw), ("omega_c_law", wlaw), ("omega_c_phase_law", wlaw_phase)):
+        lack.setdefault(name, _applies(res.get("lack_of_fit"), []))
+    lack["c_vs_mass"] = _applies(cmass.pop("lack_of_fit", None) if nM >= 2 else None, [])
+    laws["lack_of_fit"] = {k: v for k, v in lack.items() if v is not None}
     return {
         "tier": tier.name,
         "method": {

@@ -18,10 +18,11 @@ on top. With τ² = 0 every step reduces to the fixed-effect weighted fit.
 
 A run's s is estimated by the lock-in from ν noise degrees of freedom (runs.csv's
 ``H_stderr_dof``, 2 per DFT bin of the residual density): given ν, its variance enters every step
-as s² ν/(ν − 2), the variance of the t_ν error it implies, and as s² ν/(ν − 4) in REML's τ²
-score, which centres it without sand (``washfit.stats.meta``'s module docstring: Welch 1951; Böhning
-et al. 2002). Taking s as exact would make E[Σ r²/s²] ≈ n ν/(ν − 2), 5 % high at ν = 40, and REML
-would read the excess as a spread of sand-free runs.
+(REML's τ² included) as s² ν/(ν − 2), the variance of the t_ν error it implies
+(``washfit.stats.meta``'s module docstring: Welch 1951; Böhning et al. 2002). Taking s as exact
+would make E[Σ r²/s²] ≈ n ν/(ν − 2), 5 % high at ν = 40, and REML would read the excess as a
+spread of sand-free runs; what is left with the correction is REML's second-order excess (its
+score weighs r² by 1/v², and E[1/s⁴] > E[1/s²]²), measured in tests/stats/test_meta_dof.py.
 
 The spread of B0 is τ_B0 B0 (the sand's run-to-run standard deviation of B0), of C0 τ_C0 C0, of P
 τ_P P. χ and μ are measured run by run, so their spread is the τ of a random-effects pool of the
@@ -155,7 +156,8 @@ def global_random_effects(
         (dθ/dy, p × 2n: how each run's Re and Im move the constants), ``model_im`` (Im of the
         model per run), ``tau2`` {B0, C0, P} relative variances [1] and ``tau2_covar`` (3×3, NaN
         rows at 0), ``chisqr`` (of the final weights), ``nfree``, and ``heterogeneity``: Cochran's Q
-        (the fixed-effect χ² at `start`), its degrees of freedom and p-value, and I².
+        (the fixed-effect χ² at `start`), its degrees of freedom and p-value, and the Q-based I²
+        (``I2_Q``).
 
     Raises
     ------
@@ -166,11 +168,8 @@ def global_random_effects(
     Hc = np.asarray(H, dtype=complex)
     y = np.concatenate([Hc.real, Hc.imag])
     s = np.asarray(stderr, dtype=float)
-    # the within-run variances as used: s² ν/(ν − 2) when s is estimated from ν dof (REML's
-    # τ² score gets its own ν/(ν − 4): meta.reml_dof_factor)
+    # the within-run variances as used in every step: s² ν/(ν − 2) when s is estimated from ν dof
     se = np.tile(s * np.sqrt(meta.dof_factor(dof, s.size)), 2)
-    se_raw = np.tile(s, 2)
-    nu2 = None if dof is None else np.tile(np.broadcast_to(np.asarray(dof, float), s.shape), 2)
     g = None if is_g is None else np.asarray(is_g, dtype=bool)
     vary = [k for k in _NAMES if k in vary]
     theta, J, r = _gauss_newton(w, v, M, y, se**2, start, vary, g, chi, n_iter=3)
@@ -179,7 +178,7 @@ def global_random_effects(
     tau2 = np.zeros(3)
     for _ in range(_MAX_ROUNDS):
         A = effect_coefficients(w, v, M, *(theta[k] for k in _NAMES), is_g=g, chi=chi)
-        new, tcov = meta.variance_components(r, se_raw, X=J, A=A, start=tau2, dof=nu2)
+        new, tcov = meta.variance_components(r, se, X=J, A=A, start=tau2)
         var = se**2 + A @ new
         theta, J, r = _gauss_newton(w, v, M, y, var, theta, vary, g, chi)
         done = np.all(np.abs(new - tau2) <= 1e-6 * np.maximum(new, 1e-8))
@@ -210,7 +209,7 @@ def global_random_effects(
             "Q": Q,
             "df": int(df),
             "p_value": distributions.chi2_sf(Q, df) if df > 0 else None,
-            "I2": max(0.0, (Q - df) / Q) if Q > 0 else 0.0,
+            "I2_Q": max(0.0, (Q - df) / Q) if Q > 0 else 0.0,
             "model": "per-run relative random effects on B0, C0, P (FO "
             "linearisation), tau2 by REML",
             "within_dof": meta.median_dof(dof),
@@ -293,9 +292,11 @@ def pool_runs(x, stderr, method="reml", dof=None):
     Returns
     -------
     dict
-        ``value``, ``stderr``, ``spread``, ``spread_stderr`` (None at 0), ``weights`` (each run's
-        weight in the mean, summing to 1), ``spread_interval_68``
-        (Q-profile), ``heterogeneity`` (Q, df, p_value, I2, tau2, ...), ``n_runs``.
+        ``value``, ``stderr`` (a plain standard error), ``stderr_df`` (its Student-t degrees of
+        freedom, None when normal: ``washfit.stats.meta.Pooled.stderr_df``), ``spread``,
+        ``spread_stderr`` (None at 0), ``weights`` (each run's weight in the mean, summing to 1),
+        ``spread_interval_68`` (Q-profile), ``heterogeneity`` (Q, df, p_value, I2_Q, I2_tau2,
+        tau2, ...), ``n_runs``.
 
     Raises
     ------
@@ -308,6 +309,7 @@ def pool_runs(x, stderr, method="reml", dof=None):
     return {
         "value": float(p.estimate[0]),
         "stderr": float(p.stderr[0]),
+        "stderr_df": p.stderr_df,
         "spread": p.tau,
         "weights": w / w.sum(),
         "spread_stderr": None if p.tau2 == 0 else p.tau_stderr,
@@ -336,7 +338,8 @@ def phase_check(phase, stderr, alpha=0.01, dof=None):
     Returns
     -------
     dict
-        ``mean`` [rad], ``stderr`` [rad] (random-effects pool), ``z``, ``p_value``, ``spread``
+        ``mean`` [rad], ``stderr`` [rad] (random-effects pool), ``df`` (its t degrees of freedom,
+        None: normal), ``z``, ``p_value`` (two-sided, from t_df or the normal), ``spread``
         [rad], ``consistent_with_zero`` and ``flag`` ("" or "chi_phase_not_zero"), ``n_runs``;
         or ``mean`` None with a reason.
     """
@@ -356,10 +359,11 @@ def phase_check(phase, stderr, alpha=0.01, dof=None):
     d = np.angle(np.exp(1j * (ph[ok] - ref))) + ref
     r = pool_runs(d, se[ok], dof=None if nu is None else nu[ok])
     z = r["value"] / r["stderr"]
-    p = 2 * distributions.norm_sf(abs(z))
+    p = distributions.two_sided_p(z, r["stderr_df"])
     return {
         "mean": r["value"],
         "stderr": r["stderr"],
+        "df": r["stderr_df"],
         "unit": "rad",
         "z": z,
         "p_value": p,

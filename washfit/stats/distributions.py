@@ -4,6 +4,7 @@ Importing ``scipy.stats`` is slow (its distributions are built, and their docstr
 processed, at import); these are the same ``scipy.special`` kernels that
 ``scipy.stats``' ``norm``, ``chi2`` and ``t`` call for these quantities, so the values are the
 same floats (tests/stats/test_distributions.py compares them bit for bit). Scalars in, floats out.
+A Student-t function given ``df = inf`` is the normal one (``scipy.stats.t`` does the same).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import math
 
 from scipy import special
 
-__all__ = ["chi2_ppf", "chi2_sf", "norm_cdf", "norm_sf", "t_ppf"]
+__all__ = ["chi2_ppf", "chi2_sf", "norm_cdf", "norm_sf", "t_cdf", "t_ppf", "t_sf", "two_sided_p"]
 
 
 def norm_cdf(x):
@@ -86,6 +87,51 @@ def t_ppf(q, df):
     float
     """
     return _quantile(q, df, -math.inf, math.inf, lambda: special.stdtrit(df, q))
+
+
+def t_cdf(x, df):
+    """Student-t CDF with `df` degrees of freedom (``scipy.stats.t.cdf``; normal at df = inf). [1]
+
+    Parameters
+    ----------
+    x : float
+        Argument. [1]
+    df : float
+        Degrees of freedom, > 0 (inf: the normal). [1]
+
+    Returns
+    -------
+    float
+    """
+    if math.isnan(df) or not df > 0:
+        return math.nan
+    return float(special.stdtr(df, x))
+
+
+def t_sf(x, df):
+    """Student-t survival function P(T > x) (``scipy.stats.t.sf``), x, df as :func:`t_cdf`. [1]"""
+    return t_cdf(-x, df)
+
+
+def two_sided_p(z, df=None):
+    """Two-sided p-value P(|T| > |z|) of a statistic that is t_df (normal for df None or inf). [1]
+
+    Parameters
+    ----------
+    z : float
+        The statistic, e.g. (estimate − null value) / stderr. [1]
+    df : float or None
+        Its Student-t degrees of freedom (a Hartung–Knapp error's k − p); None or inf: normal. [1]
+
+    Returns
+    -------
+    float
+        NaN when z is NaN.
+    """
+    if math.isnan(z):
+        return math.nan
+    normal = df is None or math.isinf(df)
+    return 2 * (norm_sf(abs(z)) if normal else t_sf(abs(z), df))
 
 
 def _quantile(q, df, at_0, at_1, kernel):

@@ -1,4 +1,4 @@
-"""Random-effects pooling of estimates that come with standard errors (plain numpy + scipy.stats).
+"""Random-effects pooling of estimates that come with standard errors (plain numpy + scipy.special).
 
 The sand is not the same from run to run (PHYSICS-NOTES.md): a run's χ, μ, b, c, P scatter
 around the population value by more than their own standard errors say. The weighted mean with
@@ -11,34 +11,47 @@ differ. The random-effects model says it outright:
 so each estimate counts with weight 1/(s_i² + τ²), τ is the between-run (or between-group)
 standard deviation (the *spread*, a physical result), and Var β̂ = (Xᵀ W X)⁻¹ with W = diag
 1/(s_i² + τ²). With X a column of ones it is the classic random-effects meta-analysis; other X
-give the weighted lines of the laws (b = B0 v, ω_c √⟨M⟩ = (v + v0)/√C0).
+give the weighted lines of the laws (b = B0 v, ω_c √⟨M⟩ = (v + v0)/√C0). The conventions are
+metafor's (Viechtbauer 2010), and tests/stats/test_meta_metafor.py holds its printed values.
 
-τ² estimators (all truncated at 0):
+τ² estimators (all truncated at 0), each with the standard error of its own τ̂², evaluated at
+its own τ̂²:
 
 - ``"reml"`` (default): restricted maximum likelihood by Fisher scoring. Least biased for small k,
   and the only one that generalises to several variance components (:func:`variance_components`,
-  used by the global fit with per-run random effects on B0, C0 and P).
+  used by the global fit with per-run random effects on B0, C0 and P). Its error is the inverse
+  restricted information, √(2 / tr(P²)) (P the projection of the weighted fit at τ̂²).
 - ``"pm"``: Paule–Mandel, the τ² at which the generalised Q statistic equals its degrees of
-  freedom k − p (a moment estimator that needs no normality of u).
+  freedom k − p (a moment estimator that needs no normality of u). Its error is metafor's,
+  √(2 k² / (k − p)) / Σ w_i with w_i = 1/(s_i² + τ̂²).
 - ``"dl"``: DerSimonian–Laird, the closed-form one-step moment estimator: the documented fast
-  route (no iteration), biased low when the s_i differ much.
+  route (no iteration), biased low when the s_i differ much. Its error is the variance of the
+  moment estimator (Viechtbauer 2005): (2(k − p) + 4 τ̂² tr P₀ + 2 τ̂⁴ tr P₀²) / (tr P₀)², P₀
+  the projection with the fixed-effect weights 1/s_i².
 
-Standard error of β̂, and why: the plain ``"re"`` error √(Xᵀ W X)⁻¹ treats τ² as known and
-under-covers when τ² is estimated from few estimates. Hartung–Knapp rescales it by
-q = rᵀ W r / (k − p) and uses the t distribution with k − p degrees of freedom. washfit reports a
-*1σ* standard error (±stderr should cover the truth 68 % of the time), so the t quantile of a 1σ
-interval, t_{k−p}(0.8413) (1.14 at 4 degrees of freedom, 1.02 at 30), is folded into it:
-``"hk"`` is √(q (Xᵀ W X)⁻¹) × t_{k−p}(0.8413), and ``"mhk"`` (modified Hartung–Knapp, Röver,
-Knapp & Friede 2015) the same with max(1, q), so that q never shrinks the error below the
-random-effects one. The default is ``"mhk"`` below :data:`HK_MAX_DF` = 30 degrees of freedom and
-``"re"`` from there on. No choice gives both 1σ coverage and RMS z = (β̂ − β)/stderr of 1 at
-k = 5 with τ > 0: an error estimated from 4 degrees of freedom has heavy (t) tails, so its RMS z
-stays above 1 however it is scaled. "mhk" is the compromise that keeps the coverage near 1σ at
-every k, at the cost of over-covering small homogeneous pools; the fixed-effect weighted mean
-with the Birge scale max(1, √χ²_red) under-covers when τ is large.
+Standard error of β̂: the plain ``"re"`` error √(Xᵀ W X)⁻¹ treats τ² as known, and
+(β̂ − β)/stderr is taken as normal; it under-covers when τ² is estimated from few estimates.
+Hartung–Knapp (``"hk"``) multiplies the covariance by q = rᵀ W r / (k − p), and
+(β̂ − β)/stderr then follows Student's t with k − p degrees of freedom; ``"mhk"`` (modified
+Hartung–Knapp, Röver, Knapp & Friede 2015) uses max(1, q), so that q never shrinks the error
+below the random-effects one. Both are reported as plain standard errors with their t degrees
+of freedom (``Pooled.stderr_df``, None for ``"re"``): a 68 % interval is β̂ ± t_df(0.8413)
+stderr (:meth:`Pooled.interval`), a test of β = β₀ takes its p-value from t_df
+(``distributions.two_sided_p``). The default is ``"mhk"`` below :data:`HK_MAX_DF` = 30
+degrees of freedom and ``"re"`` from there on. No choice gives both 1σ coverage and RMS
+z = (β̂ − β)/stderr of 1 at k = 5 with τ > 0: an error estimated from 4 degrees of freedom has
+heavy (t) tails, so its RMS z stays above 1 however it is scaled. "mhk" is the compromise that
+keeps the t interval's coverage near its level at every k, at the cost of over-covering small
+homogeneous pools; the fixed-effect weighted mean with the Birge scale max(1, √χ²_red)
+under-covers when τ is large.
 
-Heterogeneity: Cochran's Q = Σ w_i r_i² (fixed-effect weights), its χ²_{k−p} p-value and
-I² = max(0, (Q − (k − p))/Q), the share of the scatter that is between-run variance.
+Heterogeneity: Cochran's Q = Σ w_i r_i² (fixed-effect weights), its χ²_{k−p} p-value, and two
+I² (metafor prints the second):
+
+- ``I2_Q`` = max(0, (Q − (k − p))/Q), the Q-based share of the scatter that is between-run
+  variance (Higgins & Thompson 2002);
+- ``I2_tau2`` = τ̂² / (τ̂² + s̃²), the τ²-based one, with the typical within-run variance
+  s̃² = (k − p) / tr P₀ (metafor's ``i2def = "1"``); it depends on the τ² estimator.
 
 Estimated within-run variances (``dof``): a run's s_i² is itself estimated by the lock-in from
 ν_i noise degrees of freedom (ν s²/σ² ~ χ²_ν: 2 per DFT bin of the residual density, runs.csv's
@@ -48,16 +61,14 @@ Estimated within-run variances (``dof``): a run's s_i² is itself estimated by t
 REML, PM and DL read the excess as between-run variance (Böhning, Malzahn, Dietz, Schlattmann,
 Viwatwongkasem & Biggeri 2002 show the bias of moment τ² estimators when the s_i² are
 estimated; Malzahn, Böhning & Holling 2000 correct it for standardised differences). Given ν_i,
-every function here takes the within-run variance as s_i² ν_i/(ν_i − 2), the variance of the
-t_ν error it implies (the moment-matched normal): E[ε²/(s² ν/(ν − 2))] = 1 exactly, so Q, the
-Paule–Mandel τ² and the Birge/Hartung–Knapp q are centred to first order, and E[1/v_i] = 1/σ_i²,
-so the pooled value's variance (Σ 1/v_i)⁻¹ is unbiased to first order too.
-
-PM is then centred; REML with s² ν/(ν − 2) keeps a second-order excess (its score weighs r² by
-1/v², and E[1/s⁴] = ν²/((ν − 2)(ν − 4) σ⁴)). REML's τ² is therefore estimated with s² ν/(ν − 4)
-(:func:`reml_dof_factor`, which centres its score under homogeneity), and the pooled value, its
-stderr, Q and I² use s² ν/(ν − 2). Without ``dof`` (or with ν = inf) the variances are taken as
-known.
+every step here (the τ² estimate, its Q-profile interval, the weights, Q, I² and q) takes the
+within-run variance as s_i² ν_i/(ν_i − 2), the variance of the t_ν error it implies (the
+moment-matched normal): E[ε²/(s² ν/(ν − 2))] = 1 exactly, so Q, the Paule–Mandel τ² and the
+Hartung–Knapp q are centred to first order, and E[1/v_i] = 1/σ_i², so the pooled value's
+variance (Σ 1/v_i)⁻¹ is unbiased to first order too. One convention throughout keeps the
+Q-profile interval about the τ̂² it is quoted with (tests/stats/test_meta_dof.py measures how
+often REML's τ̂ falls outside its own interval, and the bias of τ̂² where τ² is that of the
+noise). Without ``dof`` (or with ν = inf) the variances are taken as known.
 """
 
 from __future__ import annotations
@@ -72,14 +83,16 @@ from washfit.stats import distributions
 
 __all__ = [
     "HK_MAX_DF",
+    "ONE_SIGMA_LEVEL",
     "STDERR_METHODS",
     "TAU2_METHODS",
     "Pooled",
     "cochran_q",
     "dof_factor",
+    "i2_tau2",
+    "interval_factor",
     "median_dof",
     "pool",
-    "reml_dof_factor",
     "tau2_dl",
     "tau2_pm",
     "tau2_reml",
@@ -90,8 +103,8 @@ TAU2_METHODS = ("reml", "pm", "dl")
 STDERR_METHODS = ("re", "hk", "mhk")
 #: Below this many degrees of freedom (k − p) the default stderr is the modified Hartung–Knapp one.
 HK_MAX_DF = 30
-#: Standard normal quantile of a 1σ interval's upper end (Φ(1)).
-_ONE_SIGMA = distributions.norm_cdf(1.0)
+#: Probability of a 1σ interval (Φ(1) − Φ(−1)): the level of the intervals quoted by default.
+ONE_SIGMA_LEVEL = 1 - 2 * distributions.norm_sf(1.0)
 _MAX_ITER = 200
 
 
@@ -106,17 +119,25 @@ class Pooled:
     cov : ndarray, shape (p, p)
         Its covariance, as used for the stderr (see the module docstring). [...]
     stderr : ndarray, shape (p,)
-        √diag(cov). [...]
+        √diag(cov): a plain standard error (no quantile folded in). [...]
+    stderr_df : int or None
+        Student-t degrees of freedom of (β̂ − β)/stderr: k − p for "hk" and "mhk", None for "re"
+        (normal). Every interval and test of β̂ uses it (:meth:`interval`, :meth:`p_value_of`).
     tau2 : float
         Between-estimate variance τ². [unit of y squared]
     tau2_stderr : float
-        Its standard error from the restricted likelihood's information (NaN at τ² = 0, where the
-        estimate sits on the boundary; see ``tau_interval``). [unit of y squared]
+        Its standard error, the τ² estimator's own at its own τ̂² (module docstring; NaN at τ² = 0,
+        where the estimate sits on the boundary: see ``tau_interval``). [unit of y squared]
     tau_interval : tuple of float
-        68 % Q-profile interval of τ (Viechtbauer 2007): exact under the model, also at τ =
-        0. [unit of y]
-    Q, df, p_value, I2 : float
-        Cochran's Q, k − p, P(χ²_df > Q), and I². [1]
+        68 % Q-profile interval of τ (Viechtbauer 2007), with the same within-run variances as
+        τ̂²: exact under the model with known variances, also at τ = 0; with variances estimated
+        from few degrees of freedom (``dof``) it covers somewhat less than 68 %. [unit of y]
+    Q, df, p_value : float, int, float
+        Cochran's Q, its degrees of freedom k − p, P(χ²_df > Q). [1]
+    I2_Q : float
+        Q-based I² = max(0, (Q − df)/Q). [1]
+    I2_tau2 : float
+        τ²-based I² = τ̂²/(τ̂² + s̃²), the one metafor prints (module docstring). [1]
     hk_factor : float
         Hartung–Knapp's q = rᵀ W r / (k − p). [1]
     k : int
@@ -133,13 +154,15 @@ class Pooled:
     estimate: np.ndarray
     cov: np.ndarray
     stderr: np.ndarray
+    stderr_df: int | None
     tau2: float
     tau2_stderr: float
     tau_interval: tuple
     Q: float
     df: int
     p_value: float
-    I2: float
+    I2_Q: float
+    I2_tau2: float
     hk_factor: float
     k: int
     method: str
@@ -156,22 +179,66 @@ class Pooled:
         """Standard error of τ (delta method, NaN at τ = 0). [unit of y]"""
         return self.tau2_stderr / (2 * self.tau) if self.tau2 > 0 else float("nan")
 
+    def quantile(self, level=ONE_SIGMA_LEVEL):
+        """Half-width of a two-sided `level` interval in stderr units: t_df or normal. [1]"""
+        return interval_factor(level, self.stderr_df)
+
+    def interval(self, level=ONE_SIGMA_LEVEL):
+        """Two-sided `level` interval of each coefficient: β̂ ± t_df((1 + level)/2) stderr.
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            Lower and upper ends, shape (p,). [unit of β]
+        """
+        h = self.quantile(level) * self.stderr
+        return self.estimate - h, self.estimate + h
+
+    def p_value_of(self, value=0.0, i=0):
+        """Two-sided p-value of β_i = `value` from (β̂_i − value)/stderr_i and :attr:`stderr_df`."""
+        z = (self.estimate[i] - value) / self.stderr[i]
+        return distributions.two_sided_p(z, self.stderr_df)
+
     def heterogeneity(self):
-        """Heterogeneity record, JSON-ready: Q, df, p_value, I2, tau2, tau, method, within_dof."""
+        """Heterogeneity record, JSON-ready: Q, df, p_value, I2_Q, I2_tau2, tau2, ..., stderr_df."""
         return {
             "Q": float(self.Q),
             "df": int(self.df),
             "p_value": float(self.p_value),
-            "I2": float(self.I2),
+            "I2_Q": float(self.I2_Q),
+            "I2_tau2": float(self.I2_tau2),
             "tau2": float(self.tau2),
+            "tau2_stderr": float(self.tau2_stderr),
             "tau": float(self.tau),
             "tau_interval_68": [float(t) for t in self.tau_interval],
             "k": int(self.k),
             "tau2_method": self.method,
             "stderr_method": self.stderr_method,
+            "stderr_df": self.stderr_df,
             "hartung_knapp_q": float(self.hk_factor),
             "within_dof": self.within_dof,
         }
+
+
+def interval_factor(level=ONE_SIGMA_LEVEL, df=None):
+    """Half-width of a two-sided `level` interval in units of a stderr with t degrees of freedom.
+
+    Parameters
+    ----------
+    level : float
+        Probability of the interval (default the 1σ one, 0.6827). [1]
+    df : float or None
+        Student-t degrees of freedom of the stderr; None or inf: normal. [1]
+
+    Returns
+    -------
+    float
+        t_df((1 + level)/2) (1 at the 1σ level for a normal error). [1]
+    """
+    q = 0.5 * (1 + level)
+    if df is None or math.isinf(df):
+        return 1.0 if level == ONE_SIGMA_LEVEL else distributions.t_ppf(q, math.inf)
+    return distributions.t_ppf(q, df)
 
 
 def _dof_array(dof, size):
@@ -217,46 +284,10 @@ def dof_factor(dof, size=None):
     return float(f) if f.ndim == 0 else f
 
 
-def reml_dof_factor(dof, size=None):
-    """ν/(ν − 4) (ν > 4; ν/(ν − 2) below): the within-run variance factor of the REML τ² score.
-
-    The REML score of τ² at τ² = 0 is ½ Σ (r_i²/v_i² − 1/v_i) (before projection). With
-    v_i = c s_i² and s² ~ σ² χ²_ν/ν, E[1/s⁴] = ν²/((ν − 2)(ν − 4) σ⁴) and E[1/s²] = ν/((ν − 2) σ²),
-    so the score's expectation under homogeneity is 0 for c = ν/(ν − 4), not ν/(ν − 2): REML's
-    τ̂² is centred where the sand does not vary (module docstring's table). A t error with ν <= 4
-    has no finite E[1/s⁴]; there the factor is ν/(ν − 2).
-
-    Parameters
-    ----------
-    dof : None, float or array_like
-        Degrees of freedom ν of each variance estimate; None, NaN or inf: known. [1]
-    size : int, optional
-        Number of estimates.
-
-    Returns
-    -------
-    numpy.ndarray or float
-        The factor per estimate. [1]
-
-    Raises
-    ------
-    ValueError
-        As :func:`dof_factor`.
-    """
-    f2 = dof_factor(dof, size)
-    if dof is None:
-        return f2
-    nu = _dof_array(dof, size)
-    big = np.isfinite(nu) & (nu > 4)
-    f = np.where(big, nu / np.where(big, nu - 4, 1.0), f2)
-    return float(f) if f.ndim == 0 else f
-
-
-def _inputs(y, se, X, dof=None, factor=None):
+def _inputs(y, se, X, dof=None):
     """Checked float arrays y (k,), within-run variances (k,), X (k, p).
 
-    The variances are s² ν/(ν − 2) where `dof` gives ν (module docstring), s² otherwise
-    (`factor`: another function of ν, :func:`reml_dof_factor`).
+    The variances are s² ν/(ν − 2) where `dof` gives ν (module docstring), s² otherwise.
     """
     y = np.asarray(y, dtype=float).ravel()
     se = np.asarray(se, dtype=float).ravel()
@@ -267,7 +298,7 @@ def _inputs(y, se, X, dof=None, factor=None):
     X = np.ones((y.size, 1)) if X is None else np.asarray(X, dtype=float).reshape(y.size, -1)
     if y.size <= X.shape[1] - 1 or y.size == 0:
         raise ValueError(f"{y.size} estimate(s) cannot determine {X.shape[1]} coefficient(s)")
-    return y, se**2 * (factor or dof_factor)(dof, y.size), X
+    return y, se**2 * dof_factor(dof, y.size), X
 
 
 def _wls(y, X, w):
@@ -298,7 +329,7 @@ def cochran_q(y, se, X=None, dof=None):
     -------
     (float, int, float, float)
         Q [1], degrees of freedom k − p, p-value P(χ²_{k−p} > Q) [1] (NaN at 0 degrees of
-        freedom), I² = max(0, (Q − df)/Q) [1].
+        freedom), the Q-based I² = max(0, (Q − df)/Q) [1] (the τ²-based one: :func:`i2_tau2`).
 
     Raises
     ------
@@ -407,8 +438,8 @@ def variance_components(y, se, X=None, A=None, start=None, tol=1e-10, dof=None):
     tol : float
         Convergence: relative change of every τ² (or absolute, in units of the mean s², at 0).
     dof : array_like, shape (n,), optional
-        Noise degrees of freedom of each s_i²: the variance used is s_i² ν_i/(ν_i − 4), which
-        centres the REML score under homogeneity (:func:`reml_dof_factor`); None: known. [1]
+        Noise degrees of freedom of each s_i²: the variance used is s_i² ν_i/(ν_i − 2), as in
+        every other step (module docstring); None: known. [1]
 
     Returns
     -------
@@ -423,7 +454,7 @@ def variance_components(y, se, X=None, A=None, start=None, tol=1e-10, dof=None):
     ValueError
         On bad input (see :func:`cochran_q`), or an A of the wrong shape or with negative entries.
     """
-    y, v, X = _inputs(y, se, X, dof, reml_dof_factor)
+    y, v, X = _inputs(y, se, X, dof)
     A = np.ones((y.size, 1)) if A is None else np.asarray(A, dtype=float).reshape(y.size, -1)
     if np.any(A < 0) or not np.all(np.isfinite(A)):
         raise ValueError("A: variance-component coefficients must be finite and >= 0")
@@ -498,7 +529,7 @@ def tau2_reml(y, se, X=None, dof=None):
     return float(t[0])
 
 
-def _tau_interval(y, v, X, df, level=0.6827):
+def _tau_interval(y, v, X, df, level=ONE_SIGMA_LEVEL):
     """Q-profile interval of τ: Q_gen(τ²) = χ²_df quantiles (upper, lower)."""
     if df <= 0:
         return (float("nan"), float("nan"))
@@ -506,6 +537,64 @@ def _tau_interval(y, v, X, df, level=0.6827):
     lo2 = _root_q(y, v, X, distributions.chi2_ppf(1 - a, df))
     hi2 = _root_q(y, v, X, distributions.chi2_ppf(a, df))
     return (math.sqrt(lo2), math.sqrt(hi2))
+
+
+def _fe_traces(y, v, X):
+    """tr P₀ and tr P₀² of the fixed-effect projection P₀ = W − W X (Xᵀ W X)⁻¹ Xᵀ W, W = 1/v."""
+    diag_p, _, info = _reml_parts(y, v, X, np.ones((y.size, 1)), np.zeros(1))
+    return float(diag_p.sum()), float(2 * info[0, 0])
+
+
+def _i2_tau2(y, v, X, tau2):
+    """τ²-based I²: τ²/(τ² + s̃²), s̃² = (k − p)/tr P₀ (metafor's i2def "1")."""
+    df = y.size - X.shape[1]
+    if df <= 0:
+        return float("nan")
+    tr_p, _ = _fe_traces(y, v, X)
+    typical = df / tr_p
+    return float(tau2 / (tau2 + typical)) if tau2 > 0 else 0.0
+
+
+@fill_doc
+def i2_tau2(tau2, y, se, X=None, dof=None):
+    """The τ²-based I² of a pool, τ²/(τ² + s̃²), as metafor prints it.
+
+    s̃² = (k − p)/tr P₀ is the typical within-run variance (P₀ the projection of the fixed-effect
+    weighted fit); with equal errors s it is s². Cochran's-Q-based I² is :func:`cochran_q`'s.
+
+    Parameters
+    ----------
+    tau2 : float
+        The between-run variance (of whichever estimator). [unit of y squared]
+    %(meta_estimates)s
+
+    Returns
+    -------
+    float
+        I² in [0, 1) [1] (NaN with no degree of freedom).
+
+    %(meta_raises)s
+    """
+    y, v, X = _inputs(y, se, X, dof)
+    return _i2_tau2(y, v, X, float(tau2))
+
+
+def _tau2_stderr(method, y, v, X, tau2, reml_cov):
+    """Standard error of τ̂² of `method` at its own τ̂² (module docstring; NaN at τ̂² = 0)."""
+    k, p = X.shape
+    df = k - p
+    if not (tau2 > 0 and df > 0):
+        return float("nan")
+    if method == "reml":
+        c = reml_cov[0, 0]
+        return float(math.sqrt(c)) if np.isfinite(c) else float("nan")
+    if method == "pm":  # metafor's: 2 k²/(k − p) / (Σ w)² with w = 1/(v + τ̂²)
+        return float(math.sqrt(2 * k**2 / df) / np.sum(1 / (v + tau2)))
+    if method == "dl":  # the moment estimator's variance (Viechtbauer 2005, eq. 13)
+        tr_p, tr_pp = _fe_traces(y, v, X)
+        var = (2 * df + 4 * tau2 * tr_p + 2 * tau2**2 * tr_pp) / tr_p**2
+        return float(math.sqrt(var))
+    return float("nan")
 
 
 def pool(y, se, X=None, method="reml", stderr=None, dof=None):
@@ -523,7 +612,8 @@ def pool(y, se, X=None, method="reml", stderr=None, dof=None):
         τ² estimator ("fixed": τ² = 0, the inverse-variance weighted route).
     stderr : {"re", "hk", "mhk"}, optional
         The standard error of β̂ (module docstring); default "mhk" below HK_MAX_DF degrees of
-        freedom, "re" from there on, and "re" for "fixed".
+        freedom, "re" from there on, and "re" for "fixed". "hk" and "mhk" are plain standard
+        errors whose t degrees of freedom are ``Pooled.stderr_df``.
     dof : array_like, shape (k,), optional
         Noise degrees of freedom of each s_i²: every step uses s_i² ν_i/(ν_i − 2) (module
         docstring); None (or NaN/inf entries): the variances are known. [1]
@@ -537,14 +627,13 @@ def pool(y, se, X=None, method="reml", stderr=None, dof=None):
     ValueError
         On bad input (see :func:`cochran_q`) or an unknown `method` / `stderr`.
     """
-    se_raw = np.asarray(se, dtype=float).ravel()
     y, v, X = _inputs(y, se, X, dof)
     sev = np.sqrt(v)  # the within-run variances as used (dof-corrected): no dof below
     k, p = X.shape
     df = k - p
     t2cov = None
-    if method == "reml":  # REML's own factor (reml_dof_factor) from the raw errors and dof
-        t, t2cov = variance_components(y, se_raw, X, dof=dof)
+    if method == "reml":
+        t, t2cov = variance_components(y, sev, X)
         tau2 = float(t[0])
     elif method == "pm":
         tau2 = tau2_pm(y, sev, X)
@@ -561,26 +650,24 @@ def pool(y, se, X=None, method="reml", stderr=None, dof=None):
     w = 1 / (v + tau2)
     beta, cov, r = _wls(y, X, w)
     q = float(np.sum(w * r**2) / df) if df > 0 else float("nan")
+    t_df = None
     if stderr in ("hk", "mhk") and df > 0:
-        t1 = distributions.t_ppf(_ONE_SIGMA, df)
-        cov = cov * (q if stderr == "hk" else max(1.0, q)) * t1**2
+        cov = cov * (q if stderr == "hk" else max(1.0, q))
+        t_df = int(df)
     Q, _, pval, I2 = cochran_q(y, sev, X)
-    t2se = float("nan")
-    if tau2 > 0 and df > 0:
-        if t2cov is None:  # the information at this τ² (one scoring step from it, cheap)
-            _, t2cov = variance_components(y, sev, X, start=[tau2])  # PM/DL: at their τ²
-        t2se = float(math.sqrt(t2cov[0, 0])) if np.isfinite(t2cov[0, 0]) else float("nan")
     return Pooled(
         estimate=beta,
         cov=cov,
         stderr=np.sqrt(np.diag(cov)),
+        stderr_df=t_df,
         tau2=float(tau2),
-        tau2_stderr=t2se,
+        tau2_stderr=_tau2_stderr(method, y, v, X, tau2, t2cov),
         tau_interval=_tau_interval(y, v, X, df),
         Q=Q,
         df=int(df),
         p_value=pval,
-        I2=I2,
+        I2_Q=I2,
+        I2_tau2=_i2_tau2(y, v, X, tau2),
         hk_factor=q,
         k=int(k),
         method=method,
