@@ -1603,7 +1603,10 @@ def _params_json(values, stderr, units=None):
 
 _STDERR_METHOD = {
     "random_effects": "random effects: each run (or group) counts with its variance plus the "
-    "between-run variance tau2 (REML), which is in the stderr; spread = tau",
+    "between-run variance tau2 (REML), which is in the stderr; spread = tau. A mean of fewer "
+    f"than {meta.HK_MAX_DF + 1} runs has a modified Hartung-Knapp error: a plain stderr whose t "
+    "degrees of freedom are its df (interval_68 the 1 sigma interval). A law whose Q has "
+    f"p < {LACK_OF_FIT_ALPHA:g} is widened as laws.lack_of_fit records",
     "weighted": "from the runs' stderr, scaled by max(1, sqrt(redchi))",
 }
 
@@ -1819,14 +1822,23 @@ def _two_stage_laws(groups, blaw, wlaw, records, pooling="random_effects"):
         )
     if vals["P"] is None:
         nulls["P"] = "no group with two or more frequencies: P is not determined"
-    how = {
-        "random_effects": "random-effects (REML)",
-        CARRIED: "random-effects (the runs' sand in the groups' errors, tau2 0 between groups)",
-    }.get(pooling, "weighted")
+
+    def how(lack):
+        if pooling == CARRIED and lack and lack["inflated"]:
+            return (
+                "random-effects (the runs' sand in the groups' errors, and for the law's lack "
+                f"of fit, p = {lack['p_value']:.2g}, a tau2 between groups by REML)"
+            )
+        return {
+            "random_effects": "random-effects (REML)",
+            CARRIED: "random-effects (the runs' sand in the groups' errors, tau2 0 between groups)",
+        }.get(pooling, "weighted")
+
     method = {
-        "B0": f"{how} line b = B0 v through the origin over the groups",
-        "C0": f"{how} line omega_c sqrt(<M>) = (v + v0)/sqrt(C0) over the groups",
-        "P": f"{how} mean of the groups' P",
+        "B0": f"{how(blaw.get('lack_of_fit'))} line b = B0 v through the origin over the groups",
+        "C0": f"{how(wlaw.get('lack_of_fit'))} line omega_c sqrt(<M>) = (v + v0)/sqrt(C0) over "
+        "the groups",
+        "P": f"{how(lofP)} mean of the groups' P",
     }
     method["v0"] = method["C0"]
     stats_ = {

@@ -29,6 +29,7 @@ from washfit.report.load import (
     to_float,
 )
 from washfit.report.style import close_to, column, format_value
+from washfit.stats import meta
 
 __all__ = [
     "PAPER",
@@ -301,7 +302,10 @@ def paper_comparison(constants):
     Returns
     -------
     list of list of str
-        [name, symbol, campaign, unit, paper, deviation, note] per constant.
+        [name, symbol, campaign, unit, paper, deviation, note] per constant: the campaign's value
+        ± its standard error, with "t, n df" when the error is Student-t (a Hartung–Knapp pooled
+        mean); the deviation counts the campaign's 1σ as its 1σ interval's half-width
+        (t_df(0.8413) stderr, the stderr itself when normal).
     list of str
         Row classes ("warn" when the campaign is more than 3σ from the paper's value).
     """
@@ -309,6 +313,7 @@ def paper_comparison(constants):
     for name in CONSTANTS:
         entry = None if constants is None else constants.estimates.get(name)
         val, err = constant_value(constants, name), constant_stderr(constants, name)
+        df = _stderr_df(entry)
         unit = entry.unit if entry is not None and entry.unit else SYMBOLS[name].unit
         pv, pe, _, src = PAPER[name]
         paper = format_value(pv, pe) if pe else f"{pv:.3g}"
@@ -317,8 +322,9 @@ def paper_comparison(constants):
             note = "not in constants.json" if entry is None else (entry.reason or "not determined")
             cell = "—"
         else:
-            cell = format_value(val, err)
-            tot = math.hypot(err or 0.0, pe or 0.0)
+            cell = format_value(val, err) + (f" (t, {_s(df, 3)} df)" if df is not None else "")
+            one_sigma = (err or 0.0) * meta.interval_factor(meta.ONE_SIGMA_LEVEL, df)
+            tot = math.hypot(one_sigma, pe or 0.0)
             if tot > 0:
                 z = (val - pv) / tot
                 dev = f"{z:+.1f}σ"
@@ -343,6 +349,12 @@ def paper_comparison(constants):
     return rows, cls
 
 
+def _stderr_df(entry):
+    """The t degrees of freedom of an estimate's stderr (constants.json ``df``), None: normal."""
+    df = to_float(None if entry is None else entry.extra.get("df"))
+    return df if math.isfinite(df) else None
+
+
 def _get(d, *keys):
     for k in keys:
         d = d.get(k) if isinstance(d, dict) else None
@@ -353,13 +365,14 @@ def _test_words(test, what):
     # A law test as a sentence: the slope (or exponent) and whether the data reject the law.
     if not isinstance(test, dict):
         return None
+    t = f", t on {test['df']} df" if test.get("df") is not None else ""
     if "consistent_with_1" in test:
         verdict = "consistent with 1" if test.get("consistent_with_1") else "not consistent with 1"
         return [
             what,
             (
                 f"exponent {_s(test.get('exponent'))} ± {_s(test.get('stderr'))}: {verdict} "
-                f"(p = {_s(test.get('p_value'))}, {test.get('n_groups', '?')} groups)"
+                f"(p = {_s(test.get('p_value'))}{t}, {test.get('n_groups', '?')} groups)"
             ),
         ]
     verdict = "significant" if test.get("significant") else "not significant"
@@ -367,9 +380,61 @@ def _test_words(test, what):
         what,
         (
             f"slope {_s(test.get('slope'))} ± {_s(test.get('stderr'))}: {verdict} "
-            f"(p = {_s(test.get('p_value'))}, {test.get('n_points', '?')} points)"
+            f"(p = {_s(test.get('p_value'))}{t}, {test.get('n_points', '?')} points)"
         ),
     ]
+
+
+#: The laws of constants.json's laws.lack_of_fit, in words.
+_LAW_WORDS = {
+    "H_law": "H of every run (the global fit)",
+    "b_law": "b = B0 v over the groups",
+    "omega_c_law": "ω_c √⟨M⟩ = (v + v0)/√C0 over the groups",
+    "omega_c_phase_law": "the same through the phase-crossing ω_c",
+    "P_groups": "P, one value over the groups",
+    "c_vs_mass": "c = A_v ⟨M⟩^α over the groups",
+}
+
+
+def lack_of_fit_rows(constants):
+    """Each law's lack of fit as rows: law, Q on df (p), what it did to the error bars, role.
+
+    Parameters
+    ----------
+    constants : washfit.records.results.Constants
+        The campaign's constants. [-]
+
+    Returns
+    -------
+    list of list of str
+        ``[law, "Q on df", p, error bars, sets]`` per law of ``laws.lack_of_fit``; empty
+        without it.
+    list of str
+        Row classes ("warn" where p is below the law's alpha).
+    """
+    lack = _get(constants.laws, "lack_of_fit") or {}
+    rows, cls = [], []
+    for name, rec in lack.items():
+        if not isinstance(rec, dict):
+            continue
+        factors = rec.get("stderr_factor") or {}
+        bars = "not widened"
+        if rec.get("inflated"):
+            grew = ", ".join(f"{k} ×{_s(v, 3)}" for k, v in factors.items() if v is not None)
+            bars = f"widened: {_s(rec.get('inflation'))}" + (f" ({grew})" if grew else "")
+        sets = rec.get("constants") or []
+        rows.append(
+            [
+                _LAW_WORDS.get(name, name),
+                f"{_s(rec.get('Q'))} on {_s(rec.get('df'))}",
+                _s(rec.get("p_value"), 3),
+                bars,
+                ", ".join(sets) if sets else "check (its constants under laws)",
+            ]
+        )
+        p, alpha = rec.get("p_value"), rec.get("alpha")
+        cls.append("warn" if p is not None and alpha is not None and p < alpha else "")
+    return rows, cls
 
 
 def provenance_rows(constants):
@@ -439,6 +504,11 @@ def provenance_rows(constants):
     return out
 
 
+def _lack_alpha(constants):
+    lack = _get(constants.laws, "lack_of_fit") or {}
+    return next((r.get("alpha") for r in lack.values() if isinstance(r, dict)), None)
+
+
 def constants_section(res):
     """Section 2: constants beside the paper's values, fit statistics, correlations."""
     sec = Section("constants", "Constants of the lift-force laws")
@@ -448,10 +518,13 @@ def constants_section(res):
     sec.tables.append(
         Table(
             "Constants: campaign against the paper",
-            ["name", "symbol", "campaign (±1σ)", "unit", "paper", "deviation", "note"],
+            ["name", "symbol", "campaign (± stderr)", "unit", "paper", "deviation", "note"],
             rows,
-            note="Deviation: (campaign − paper) in units of the combined 1σ where the paper gives "
-            "an uncertainty, else in percent. Rows more than 3σ off are highlighted.",
+            note="± is the standard error. Where t degrees of freedom are given the error is "
+            "Student-t (a Hartung–Knapp pooled mean of few runs) and the 1σ (68 %) interval is "
+            "wider than ± stderr: constants.json's interval_68. Deviation: (campaign − paper) in "
+            "units of the combined 1σ (the campaign's as that 68 % half-width) where the paper "
+            "gives an uncertainty, else in percent. Rows more than 3σ off are highlighted.",
             row_class=cls,
         )
     )
@@ -471,6 +544,21 @@ def constants_section(res):
                 mrows.append([name, _s(e.method) + extra])
         if mrows:
             sec.tables.append(Table("Method per constant", ["name", "method"], mrows))
+        lrows, lcls = lack_of_fit_rows(res.constants)
+        if lrows:
+            sec.tables.append(
+                Table(
+                    "Lack of fit of each law",
+                    ["law", "Q on df", "p", "error bars", "sets"],
+                    lrows,
+                    row_class=lcls,
+                    note="Q: the points' chi-square about the law with their errors (the runs' "
+                    "sand in them where it is carried). A law with p below "
+                    f"{_s(_lack_alpha(res.constants))} gets a between-point tau2 (REML) and a "
+                    "Hartung–Knapp t error, or the Birge scale max(1, √(Q/df)); highlighted "
+                    "rows are those. 'sets': the constants whose error bars the law gives.",
+                )
+            )
         prov = provenance_rows(res.constants)
         if prov:
             sec.tables.append(
