@@ -29,7 +29,6 @@ from washfit.report.load import (
     to_float,
 )
 from washfit.report.style import close_to, column, format_value
-from washfit.stats import meta
 
 __all__ = [
     "PAPER",
@@ -323,7 +322,7 @@ def paper_comparison(constants):
             cell = "—"
         else:
             cell = format_value(val, err) + (f" (t, {_s(df, 3)} df)" if df is not None else "")
-            one_sigma = (err or 0.0) * meta.interval_factor(meta.ONE_SIGMA_LEVEL, df)
+            one_sigma = _one_sigma(entry, val, err)
             tot = math.hypot(one_sigma, pe or 0.0)
             if tot > 0:
                 z = (val - pv) / tot
@@ -347,6 +346,15 @@ def paper_comparison(constants):
         )
         cls.append(c)
     return rows, cls
+
+
+def _one_sigma(entry, val, err):
+    """Half-width of an estimate's 1σ interval: interval_68's (t_df(0.8413) stderr for a t
+    error), the stderr itself without one."""
+    iv = None if entry is None else entry.extra.get("interval_68")
+    if isinstance(iv, (list, tuple)) and len(iv) == 2 and all(to_float(x) == x for x in iv):
+        return max(val - iv[0], iv[1] - val)
+    return err or 0.0
 
 
 def _stderr_df(entry):
