@@ -86,7 +86,9 @@ POOLINGS = ("random_effects", "weighted")
 #: groups scatter by their errors and nothing more; τ² between groups is held at 0 (no Birge
 #: scale either), Cochran's Q, its p-value and I² are still recorded. A REML τ² between 5-7
 #: groups on top of the runs' own is positive about half the time when the model holds, which
-#: counts the sand twice and makes the two-stage C0 and v0 over-cover.
+#: counts the sand twice and makes the two-stage C0 and v0 over-cover. A law whose Q rejects it
+#: (p < :data:`LACK_OF_FIT_ALPHA`) is the exception: its groups scatter about it by more than
+#: the sand, and it gets the REML τ² and Hartung–Knapp t error (constants.json laws.lack_of_fit).
 CARRIED = "carried"
 #: A law whose Cochran's Q has p below this is taken not to describe its points within their
 #: errors: under :data:`CARRIED` its errors then get a τ² between the points (``lack_of_fit``).
