@@ -214,3 +214,45 @@ def test_default_stderr_covers_where_the_birge_scaled_mean_does_not():
     # homogeneous pools of 30: every route is calibrated
     cov0, rms0 = _coverage(31, 0.0, 300, rng)
     assert 0.62 <= cov0 <= 0.76 and 0.85 <= rms0 <= 1.1
+
+
+def test_paule_mandel_tau2_error_is_its_own():
+    # equal errors s: every estimator is S^2 - s^2 with variance 2 (s^2 + tau^2)^2/(k - 1)
+    rng = np.random.default_rng(4)
+    k = 11
+    y = rng.normal(0.0, 1.5, k)
+    s = np.full(k, 0.6)
+    for method in meta.TAU2_METHODS:
+        p = meta.pool(y, s, method=method)
+        want = (0.36 + p.tau2) * math.sqrt(2 / (k - 1))
+        assert p.tau2_stderr == pytest.approx(want, rel=1e-6), method
+    # unequal errors: metafor's sqrt(2 k^2 / (k - p)) / sum w at PM's own tau^2
+    s = rng.uniform(0.2, 1.5, k)
+    y = rng.normal(0.0, np.sqrt(s**2 + 1.0))
+    p = meta.pool(y, s, method="pm")
+    assert p.tau2 > 0
+    want = math.sqrt(2 * k**2 / (k - 1)) / np.sum(1 / (s**2 + p.tau2))
+    assert p.tau2_stderr == pytest.approx(want, rel=1e-12)
+    assert p.tau2_stderr != pytest.approx(meta.pool(y, s).tau2_stderr, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_each_tau2_error_follows_its_estimators_scatter():
+    # k = 20, tau^2 = 1, errors 0.3-3 (600 pools): the RMS reported error of each estimator is
+    # its own tau^2's scatter within 15 % (PM's scatter is larger than REML's, and so is its
+    # error; the former code gave PM and DL REML's)
+    rng = np.random.default_rng(9)
+    k, n = 20, 600
+    est = {m: [] for m in meta.TAU2_METHODS}
+    err = {m: [] for m in meta.TAU2_METHODS}
+    for _ in range(n):
+        s = np.exp(rng.uniform(math.log(0.3), math.log(3.0), k))
+        y = rng.normal(0.0, np.sqrt(s**2 + 1.0))
+        for m in meta.TAU2_METHODS:
+            p = meta.pool(y, s, method=m)
+            est[m].append(p.tau2)
+            err[m].append(p.tau2_stderr)
+    rms = {m: math.sqrt(np.nanmean(np.square(err[m]))) for m in err}
+    for m in meta.TAU2_METHODS:
+        assert rms[m] == pytest.approx(np.std(est[m]), rel=0.15), m
+    assert rms["pm"] > 1.05 * rms["reml"] and rms["dl"] > 1.05 * rms["reml"]
