@@ -9,6 +9,7 @@ import pytest
 from washfit.design.fisher import PAPER_TRUTH, synthetic_runs, truth_P
 from washfit.laws.fit import fit_campaign, fit_chi, g_check
 from washfit.model.models import G_law, H_law
+from washfit.stats import meta
 
 
 def _chi_runs(rng, n=30, spread=0.02):
@@ -39,7 +40,9 @@ def test_chi_coverage_with_run_to_run_spread():
         t = _chi_runs(rng)
         for pooling, zs in z.items():
             r = fit_chi(t, pooling)
-            zs.append((r["chi"] - 0.9) / r["chi_stderr"])
+            # in units of the 1 sigma half-width (t on chi_stderr_df df when Hartung-Knapp)
+            one_sigma = r["chi_stderr"] * meta.interval_factor(df=r["chi_stderr_df"])
+            zs.append((r["chi"] - 0.9) / one_sigma)
             if pooling == "random_effects":
                 spreads.append(r["spread"])
     re, fe = np.array(z["random_effects"]), np.array(z["weighted"])

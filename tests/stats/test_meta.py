@@ -192,9 +192,9 @@ def _coverage(k, tau, n, rng, **kw):
             w = 1 / se**2
             m = np.sum(w * y) / w.sum()
             s = math.sqrt(max(1.0, np.sum(w * (y - m) ** 2) / (k - 1)) / w.sum())
-        else:
+        else:  # the 1 sigma interval's half-width: t_df(0.8413) stderr for a Hartung-Knapp one
             p = meta.pool(y, se, **kw)
-            m, s = p.estimate[0], p.stderr[0]
+            m, s = p.estimate[0], p.stderr[0] * p.quantile()
         z.append(m / s)
     z = np.asarray(z)
     return np.mean(np.abs(z) < 1), math.sqrt(np.mean(z**2))
