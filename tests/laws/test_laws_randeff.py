@@ -9,6 +9,7 @@ import pytest
 from washfit.design.fisher import PAPER_TRUTH, synthetic_runs, truth_P
 from washfit.laws.fit import fit_campaign, fit_chi, g_check
 from washfit.model.models import G_law, H_law
+from washfit.stats import meta
 
 
 def _chi_runs(rng, n=30, spread=0.02):
@@ -39,7 +40,9 @@ def test_chi_coverage_with_run_to_run_spread():
         t = _chi_runs(rng)
         for pooling, zs in z.items():
             r = fit_chi(t, pooling)
-            zs.append((r["chi"] - 0.9) / r["chi_stderr"])
+            # in units of the 1 sigma half-width (t on chi_stderr_df df when Hartung-Knapp)
+            one_sigma = r["chi_stderr"] * meta.interval_factor(df=r["chi_stderr_df"])
+            zs.append((r["chi"] - 0.9) / one_sigma)
             if pooling == "random_effects":
                 spreads.append(r["spread"])
     re, fe = np.array(z["random_effects"]), np.array(z["weighted"])
@@ -88,7 +91,7 @@ def test_spread_in_constants_and_its_absence_when_weighted():
     assert c["chi"]["spread"]["value"] == pytest.approx(0.02, rel=0.35)
     assert c["method"]["pooling"] == "random_effects"
     het = c["fit_statistics"]["heterogeneity"]
-    assert het["chi"]["p_value"] < 1e-6 and het["chi"]["I2"] > 0.9
+    assert het["chi"]["p_value"] < 1e-6 and het["chi"]["I2_Q"] > 0.9 and het["chi"]["I2_tau2"] > 0.9
     assert het["runs_H"]["p_value"] < 1e-3
     w = fit_campaign(runs, tier="accurate", profile=False, pooling="weighted").constants
     assert all("spread" not in w[n] for n in ("B0", "C0", "P", "chi", "mu"))

@@ -114,12 +114,12 @@ def test_q_profile_interval_brackets_tau_and_solves_its_equations():
     p = meta.pool(y, se)
     lo, hi = p.tau_interval
     assert lo < p.tau < hi
-    for t, q in ((lo, 1 - 0.15865), (hi, 0.15865)):
+    for t, q in ((lo, stats.norm.cdf(1.0)), (hi, stats.norm.sf(1.0))):
         w = 1 / (se**2 + t**2)
         m = np.sum(w * y) / w.sum()
         assert np.sum(w * (y - m) ** 2) == pytest.approx(stats.chi2.ppf(q, 14), rel=1e-6)
     assert p.tau_stderr > 0
-    assert p.heterogeneity()["I2"] > 0.5
+    assert p.heterogeneity()["I2_Q"] > 0.5 and p.heterogeneity()["I2_tau2"] > 0.5
 
 
 @pytest.mark.slow
@@ -192,9 +192,9 @@ def _coverage(k, tau, n, rng, **kw):
             w = 1 / se**2
             m = np.sum(w * y) / w.sum()
             s = math.sqrt(max(1.0, np.sum(w * (y - m) ** 2) / (k - 1)) / w.sum())
-        else:
+        else:  # the 1 sigma interval's half-width: t_df(0.8413) stderr for a Hartung-Knapp one
             p = meta.pool(y, se, **kw)
-            m, s = p.estimate[0], p.stderr[0]
+            m, s = p.estimate[0], p.stderr[0] * p.quantile()
         z.append(m / s)
     z = np.asarray(z)
     return np.mean(np.abs(z) < 1), math.sqrt(np.mean(z**2))
@@ -214,3 +214,45 @@ def test_default_stderr_covers_where_the_birge_scaled_mean_does_not():
     # homogeneous pools of 30: every route is calibrated
     cov0, rms0 = _coverage(31, 0.0, 300, rng)
     assert 0.62 <= cov0 <= 0.76 and 0.85 <= rms0 <= 1.1
+
+
+def test_paule_mandel_tau2_error_is_its_own():
+    # equal errors s: every estimator is S^2 - s^2 with variance 2 (s^2 + tau^2)^2/(k - 1)
+    rng = np.random.default_rng(4)
+    k = 11
+    y = rng.normal(0.0, 1.5, k)
+    s = np.full(k, 0.6)
+    for method in meta.TAU2_METHODS:
+        p = meta.pool(y, s, method=method)
+        want = (0.36 + p.tau2) * math.sqrt(2 / (k - 1))
+        assert p.tau2_stderr == pytest.approx(want, rel=1e-6), method
+    # unequal errors: metafor's sqrt(2 k^2 / (k - p)) / sum w at PM's own tau^2
+    s = rng.uniform(0.2, 1.5, k)
+    y = rng.normal(0.0, np.sqrt(s**2 + 1.0))
+    p = meta.pool(y, s, method="pm")
+    assert p.tau2 > 0
+    want = math.sqrt(2 * k**2 / (k - 1)) / np.sum(1 / (s**2 + p.tau2))
+    assert p.tau2_stderr == pytest.approx(want, rel=1e-12)
+    assert p.tau2_stderr != pytest.approx(meta.pool(y, s).tau2_stderr, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_each_tau2_error_follows_its_estimators_scatter():
+    # k = 20, tau^2 = 1, errors 0.3-3 (600 pools): the RMS reported error of each estimator is
+    # its own tau^2's scatter within 15 % (PM's scatter is larger than REML's, and so is its
+    # error; the former code gave PM and DL REML's)
+    rng = np.random.default_rng(9)
+    k, n = 20, 600
+    est = {m: [] for m in meta.TAU2_METHODS}
+    err = {m: [] for m in meta.TAU2_METHODS}
+    for _ in range(n):
+        s = np.exp(rng.uniform(math.log(0.3), math.log(3.0), k))
+        y = rng.normal(0.0, np.sqrt(s**2 + 1.0))
+        for m in meta.TAU2_METHODS:
+            p = meta.pool(y, s, method=m)
+            est[m].append(p.tau2)
+            err[m].append(p.tau2_stderr)
+    rms = {m: math.sqrt(np.nanmean(np.square(err[m]))) for m in err}
+    for m in meta.TAU2_METHODS:
+        assert rms[m] == pytest.approx(np.std(est[m]), rel=0.15), m
+    assert rms["pm"] > 1.05 * rms["reml"] and rms["dl"] > 1.05 * rms["reml"]
