@@ -421,8 +421,11 @@ def lack_of_fit_rows(constants):
         Row classes ("warn" where p is below the law's alpha).
     """
     lack = _get(constants.laws, "lack_of_fit") or {}
+    order = list(_LAW_WORDS)
     rows, cls = [], []
-    for name, rec in lack.items():
+    # in _LAW_WORDS' order (constants.json sorts its keys), others after them by name
+    for name in sorted(lack, key=lambda n: (order.index(n) if n in order else len(order), n)):
+        rec = lack[name]
         if not isinstance(rec, dict):
             continue
         factors = rec.get("stderr_factor") or {}
