@@ -69,16 +69,119 @@ def _ar1(lam, n, q, r=0.0, z0=0.0, rng=None):
 
 @pytest.mark.slow
 def test_ar1_errors_cover_the_truth_68_percent():
-    """400 noise-driven series (|lambda| = 0.95, 80 ratios): the 1-sigma interval of sigma holds
-    the truth 68 +- 5 % of the time (the sandwich error on a plain AR(1) series)."""
+    """400 noise-driven series (|lambda| = 0.95, 80 ratios) of independent amplitudes
+    (overlap 0): the sandwich interval of sigma (regressors fixed, exact for independent
+    innovations) holds the truth 68 +- 5 % of the time; the bootstrap's, drawn at the fitted
+    lambda (an AR fit's lambda is biased towards 0 on a stationary series, and the draws' spread
+    is larger there), holds it at least as often."""
     rng = np.random.default_rng(7)
     lam = 0.95 * np.exp(0.3j)
-    hits = []
+    hits, boot = [], []
     for _ in range(400):
         Z = _ar1(lam, 81, 1.0, z0=3.0, rng=rng)
-        f = gr.ar1_fit(Z)
+        f = gr.ar1_fit(Z, overlap=0.0, bootstrap=False)
         hits.append(abs(f["sigma"] - math.log(0.95)) <= f["sigma_stderr"])
+        f = gr.ar1_fit(Z, overlap=0.0)
+        boot.append(abs(f["sigma"] - math.log(0.95)) <= f["sigma_stderr"])
     assert 0.63 <= np.mean(hits) <= 0.73
+    assert 0.63 <= np.mean(boot) <= 0.85
+
+
+_K = 16  # positions per lap of the windowed toy
+
+
+def _windowed(sigma, drift, n_laps, proc, meas, rng, runs, a0=1.0):
+    """Two-lap Hann windows of a toy bed, as washfit takes them: each of _K positions u along the
+    lap follows X_n(u) = lam X_{n-1}(u) + proc e (force noise, white along the track), the
+    telemeter reads lam^(u/K) X_n(u) + meas e' (white); window n is the Hann-weighted amplitude
+    over laps n, n + 1 in the mode's own basis. Returns (runs, n_laps) amplitudes and the
+    telemeter-noise variance of one amplitude."""
+    lam = np.exp(sigma + 1j * drift)
+
+    def cn(*shape):
+        return (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / math.sqrt(2)
+
+    X = np.empty((runs, n_laps + 1, _K), complex)
+    X[:, 0] = a0
+    for n in range(1, n_laps + 1):
+        X[:, n] = lam * X[:, n - 1] + proc * cn(runs, _K)
+    h = (X * lam ** (np.arange(_K) / _K) + meas * cn(runs, n_laps + 1, _K)).reshape(runs, -1)
+    w = np.sin(np.pi * np.arange(2 * _K) / (2 * _K)) ** 2
+    basis = lam ** (-np.arange(2 * _K) / _K) * w / w.sum()
+    Z = np.stack([h[:, n * _K : (n + 2) * _K] @ basis for n in range(n_laps)], axis=1)
+    return Z, meas**2 * np.sum(w**2) / np.sum(w) ** 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "proc,meas",
+    [(0.2, 0.0), (0.0, 0.4), (0.14, 0.28)],
+    ids=["force-driven", "telemeter-only", "mixed"],
+)
+def test_windowed_errors_cover_the_truth_for_either_noise(proc, meas):
+    """Overlapping two-lap windows, 14 laps, sigma = 0.03: force noise (which stays in the bed)
+    or telemeter noise (which does not), the 1-sigma interval of sigma holds the truth 68 +- 5 %
+    of the time, with the telemeter-noise variance given (on 10 draws) or not. Where the two are
+    comparable, splitting a dozen residuals between them leaves the interval a little short
+    (the low bound 0.58)."""
+    rng = np.random.default_rng(12)
+    Z, nv = _windowed(0.03, 0.2, 14, proc, meas, rng, 400)
+    low = 0.58 if proc and meas else 0.63
+    for noise in ({}, {"noise_var": nv, "noise_dof": 10} if nv > 0 else {}):
+        f = [gr.ar1_fit(z, **noise) for z in Z]
+        hits = [abs(x["sigma"] - 0.03) <= x["sigma_stderr"] for x in f]
+        assert low <= np.mean(hits) <= 0.73, noise
+
+
+def test_window_overlap_is_the_hann_windows_shared_lap():
+    # sum sin^2 cos^2 / sum sin^4 over two laps = 1/6, turned by lambda in the mode's basis
+    assert gr.window_overlap(1.0) == pytest.approx(1 / 6, rel=1e-4)
+    lam = np.exp(0.05 - 0.3j)
+    rho = gr.window_overlap(lam)
+    assert abs(rho) == pytest.approx(1 / 6, rel=0.02)
+    assert np.angle(rho) == pytest.approx(-0.3, abs=1e-9)
+    assert gr.window_overlap(lam, window_laps=1) == 0
+
+
+def test_window_overlap_matches_windowed_noise():
+    """White noise through the toy's windows: consecutive amplitudes correlate by rho."""
+    rng = np.random.default_rng(4)
+    Z, _ = _windowed(0.05, -0.3, 30, 0.0, 1.0, rng, 300, a0=0.0)
+    g0 = np.mean(np.abs(Z) ** 2)
+    g1 = np.mean(Z[:, 1:] * np.conj(Z[:, :-1])) / g0
+    g2 = np.mean(Z[:, 2:] * np.conj(Z[:, :-2])) / g0
+    assert abs(g1 - gr.window_overlap(np.exp(0.05 - 0.3j))) < 0.03 and abs(g2) < 0.04
+
+
+def test_variance_components_tell_the_two_noises_apart():
+    """Long residual series drawn from V_e Te + V_m Tm: REML gives both variances back."""
+    rng = np.random.default_rng(8)
+    n = 400
+    lam = np.exp(0.02 + 0.3j)
+    Te, Tm = gr.residual_covariance(np.full(n, lam), gr.window_overlap(lam))
+    x = lam ** np.arange(n)
+    for ve, vm in ((1.0, 0.0), (0.0, 1.0), (0.3, 1.0)):
+        C = np.linalg.cholesky(ve * Te + vm * Tm)
+        u = C @ ((rng.standard_normal(n) + 1j * rng.standard_normal(n)) / math.sqrt(2))
+        u = u - x * np.vdot(x, u) / np.vdot(x, x)
+        got = gr.variance_components(u, x[:, None], Te, Tm)
+        assert got[0] == pytest.approx(ve, abs=0.12) and got[1] == pytest.approx(vm, abs=0.12)
+        # with the telemeter-noise variance known, V_m is held there
+        if vm > 0:
+            held = gr.variance_components(u, x[:, None], Te, Tm, noise_var=vm)[1]
+            assert held == pytest.approx(vm, rel=1e-12)
+
+
+def test_growth_that_speeds_up_does_not_cut_the_window():
+    """Saturation slows growth; a trend the other way (here a real one) leaves the window whole,
+    where the two-sided test cut linear runs whose noise looked like a trend, and those cut
+    windows' sigma fell outside its error far more often than 32 % (a choice made on the noise)."""
+    n = np.arange(20)
+    Z = 1e-3 * np.exp(np.cumsum(0.02 + 0.002 * n + 0.2j))
+    rng = np.random.default_rng(2)
+    Z = Z * (1 + 1e-4 * (rng.standard_normal(20) + 1j * rng.standard_normal(20)))
+    assert gr.trend_test(Z)[0] > 3
+    assert gr.linear_window(Z)[:2] == (0, 20)
 
 
 def test_relaxation_to_a_floor_is_not_growth():

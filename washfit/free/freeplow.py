@@ -9,8 +9,9 @@ Growth (both scenes, :mod:`washfit.free.growth`): each mode's complex amplitude 
 pair of consecutive laps (a two-lap Hann window in the mode's own basis: the one-lap DFT leaked
 the growing, drifting mode through the lap's seam, which biased sigma), the front
 and rear telemeters combined (their difference on the beds both saw is the telemeter noise), and
-the series fitted as a complex AR(1) process (least squares, Newey-West error) over its linear
-window, found from the data by a test of departure from one exponential (recorded per run:
+the series fitted as a complex AR(1) process (least squares; the error from the fitted bed's force
+noise and the telemeter noise, both carried through the overlapping windows) over its linear
+window, found from the data by a test of slowing growth (recorded per run:
 ``growth_window_first``, ``growth_window_last``, ``growth_window_z``, ``growth_saturates``). The
 verdict ``growth`` is "grew" / "decayed" / "undetermined" from sigma +- 2 stderr.
 

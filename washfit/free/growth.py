@@ -15,31 +15,51 @@ zeros fall on the track modes, and its side lobes fall as 1/dk^3, so the leakage
 discretisation error of the simulator (about 3e-5 per lap, same case). For a pure eigenmode the
 ratio of consecutive windows is exactly lambda = e^{sigma + i drift}.
 
-Growth (:func:`ar1_fit`). Each mode's amplitudes follow a complex AR(1) process,
-Z_n = lambda Z_{n-1} + e_n, where e_n is what the force noise puts into the mode during a lap (and
-the telemeters' noise). lambda is the least-squares ratio sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2,
-sigma = ln |lambda| and the error comes from the residuals e_n (no noise floor from neighbouring
-modes, none imposed from outside) as a Newey-West error with their pooled lag-1 correlation
-(consecutive windows share a lap): a bed that relaxes from a small initial roughness up to the
-floor its force noise sustains has |Z_n| rising over the first laps and |lambda| < 1, and is told
-apart from an exponential instability (|lambda| > 1) by this fit, where the slope of ln |Z|
-would call it growth.
+Growth (:func:`ar1_fit`). Each mode's amplitudes are Z_n = A_n + m_n, where the bed's own
+amplitude follows a complex AR(1) process A_n = lambda A_{n-1} + e_n: e_n is what the force noise
+put into the mode over window n (process noise: it stays in the bed and is carried to every later
+lap) and m_n the telemeters' noise of window n (measurement noise: it is not). lambda is the
+least-squares ratio sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2 and sigma = ln |lambda|. Its error follows
+from that construction, not from the residuals' autocorrelation alone:
 
-Linear regime (:func:`linear_window`). Real growth saturates. The window is found from the data
-by a test of departure from one exponential: over a window, Z_n = (lambda + mu t_n) Z_{n-1}
+- Consecutive windows share a lap, so both noises are MA(1) series whose correlation is the Hann
+  windows' overlap (:func:`window_overlap`), and the residuals u_n = e_n + m_n - lambda m_{n-1}
+  have the covariance V_e Te + V_m Tm (:func:`residual_covariance`): telemeter noise makes them
+  MA(2) (u_n and u_{n+2} share window n + 1).
+- V_e and V_m are estimated from the residuals by restricted maximum likelihood
+  (:func:`variance_components`), with the telemeter-noise variance the two telemeters' views of
+  the same beds give (their difference) where there are two.
+- The regressor Z_{n-1} is no fixed design: it holds the process noise of window n - 1, which the
+  next residual shares, and the telemeter noise that u_n also holds. Telemeter noise nearly
+  cancels from the ratio (its contributions telescope), force noise does not; no error computed
+  from the residuals with the regressors held fixed is right for both. sigma's error is the sd of
+  sigma over :data:`BOOTSTRAP_DRAWS` series simulated from the fitted model (same first
+  amplitude, lambda, V_e and V_m, the same windows) and fitted again. This also holds a bed that
+  relaxes from a small initial roughness up to the floor its force noise sustains: |Z_n| rises
+  over the first laps, the fit gives |lambda| < 1, and where the slope of ln |Z| would call it
+  growth the verdict is "decayed" or "undetermined".
+
+Linear regime (:func:`linear_window`). Real growth saturates, and saturation slows it. The window
+is found from the data by a test of that slowing: over a window, Z_n = (lambda + mu t_n) Z_{n-1}
 (t_n the centred lap index) is fitted and z = Re(mu / lambda) / stderr is the trend of the
-growth rate in standard errors; the window is the longest run of consecutive amplitudes, starting
-within the first :data:`MAX_START` ones, with |z| <= :data:`WINDOW_Z`. The start, end, z and the
-criterion are recorded per run. When the window ends before the record (the run saturates),
-sigma is the trend fit's value at the window's first ratio rather than its mean: the ratio
-weighs each lap by |Z|^2, so the window's mean growth is that of its last, largest laps, where
-what is left of the departure sits.
+growth rate in standard errors (the same error model as sigma's, its sandwich with the
+regressors fixed). For each start within the first :data:`MAX_START` amplitudes the window runs
+to the last amplitude that keeps z >= -:data:`WINDOW_Z` (only a slowing cuts the end); the
+longest of those windows with |z| <= :data:`WINDOW_Z` is taken (a release transient, of either
+sign, is left out by a later start). The start, end, z and the criterion are recorded per run.
+When the window ends before the record (the run saturates), sigma is the trend fit's value at the
+window's first ratio rather than its mean (its error from the same bootstrap of the trend
+model): the ratio weighs each lap by |Z|^2, so the window's mean growth is that of its last,
+largest laps, where what is left of the departure sits.
 
-Why the test is this strict (|z| <= 1.25, not 2-3): with equal weights, a linear slowing biases
-the window's sigma by about 1.7 z_trend of sigma's own standard error, and saturation, which
-sets in as a power of the amplitude in the laps that weigh most, by more: a window that passes a
-looser test can hold a sigma several standard errors low. The price: the test also shortens the
-window of some linear runs (a larger error).
+Why the test is this strict (z >= -1.25, not -2 or -3): with equal weights, a linear slowing
+biases the window's sigma by about 1.7 z_trend of sigma's own standard error, and saturation,
+which sets in as a power of the amplitude in the laps that weigh most, by more: a window that
+passes a looser test can hold a sigma several standard errors low. The price: the test also
+shortens the window of some linear runs, on noise that looks like a slowing, and the sigma of
+such a window lies off the truth by more than its error says (the window was chosen on that
+noise). Why only a slowing cuts the end: a trend that speeds the growth up is no saturation, and
+cutting linear runs on it as well doubled those choices.
 
 Verdict (:func:`verdict`): "grew" when sigma - Z sigma_stderr > 0, "decayed" when
 sigma + Z sigma_stderr < 0, else "undetermined", with Z = :data:`VERDICT_Z` = 2; it can never
@@ -53,12 +73,13 @@ import math
 import numpy as np
 
 __all__ = [
+    "BOOTSTRAP_DRAWS",
+    "BOOTSTRAP_SEED",
     "GAP_TOLERANCE",
     "MAX_MISSING",
     "MAX_START",
     "MIN_PAIRS",
     "NUISANCE_HARMONICS",
-    "SANDWICH_LAGS",
     "VERDICT_Z",
     "WINDOW_CRITERION",
     "WINDOW_Z",
@@ -67,15 +88,18 @@ __all__ = [
     "growth_of_mode",
     "linear_window",
     "record_growth",
+    "residual_covariance",
     "start_sigma",
     "trend_test",
     "unwrap_position",
+    "variance_components",
     "verdict",
     "window_amplitudes",
+    "window_overlap",
 ]
 
-#: Largest |z| of the growth-rate trend inside the linear window (see the module docstring for
-#: why it is this strict). [1]
+#: Largest slowing -z of the growth-rate trend inside the linear window (see the module
+#: docstring for why it is this strict and one-sided). [1]
 WINDOW_Z = 1.25
 #: The window starts within the first MAX_START amplitudes (after the release). [1]
 MAX_START = 3
@@ -87,10 +111,12 @@ VERDICT_Z = 2.0
 WINDOW_CRITERION = (
     "two-lap Hann-windowed mode amplitudes Z_n; per window Z_n = (lambda + mu t_n) Z_(n-1) is "
     "fitted and z = Re(mu/lambda)/stderr; the linear window is the longest run of consecutive "
-    "amplitudes starting within the first {max_start} with |z| <= {z:g} (at least {min_pairs} "
-    "ratios); sigma = ln|lambda| of a complex AR(1) least-squares fit over it, its error a "
-    "Newey-West error with one lag (when the window ends before the record, growth saturates: "
-    "sigma of the trend fit at the window's first ratio)"
+    "amplitudes starting within the first {max_start} that keeps z >= -{z:g} (only a slowing "
+    "cuts the end), the longest of those with |z| <= {z:g} (at least {min_pairs} ratios); "
+    "sigma = ln|lambda| of a complex AR(1) least-squares fit over it, its error the sd of sigma "
+    "refitted on series simulated from the fitted bed (process noise) and telemeter noise, both "
+    "MA(1) through the overlapping windows (when the window ends before the record, growth "
+    "saturates: sigma of the trend fit at the window's first ratio)"
 )
 
 
@@ -272,35 +298,262 @@ def _exp_sums(s, u, c):
     return np.exp(-np.outer(s, u)) @ c
 
 
-def _consecutive(index, Z):
-    """Split a series into runs of consecutive windows (index step 1); the longest run."""
+def _consecutive(index, Z, noise_var=None):
+    """Split a series into runs of consecutive windows (index step 1); the longest run (and the
+    noise variances of its amplitudes when `noise_var` is one per amplitude)."""
     idx = np.asarray(index, float)
+    per = noise_var is not None and np.ndim(noise_var) > 0
     if idx.size == 0:
-        return idx, np.asarray(Z)
+        return idx, np.asarray(Z), noise_var
     breaks = np.flatnonzero(np.abs(np.diff(idx) - 1.0) > 1e-9) + 1
     runs = np.split(np.arange(idx.size), breaks)
     best = max(runs, key=len)
-    return idx[best], np.asarray(Z)[best]
+    return idx[best], np.asarray(Z)[best], np.asarray(noise_var)[best] if per else noise_var
 
 
-#: Lags of the residuals' autocovariance in the error of sigma (Newey-West, Bartlett weights):
-#: consecutive two-lap windows share a lap, so their residuals are correlated; those two or more
-#: windows apart share none. [1]
-SANDWICH_LAGS = 1
+def _noise_slice(noise_var, a, b):
+    # the telemeter-noise variance of the amplitudes a:b (a scalar applies to all)
+    if noise_var is None or np.ndim(noise_var) == 0:
+        return noise_var
+    return np.asarray(noise_var, dtype=float)[a:b]
 
 
-def _ols(X, y, lags=SANDWICH_LAGS):
-    """Complex least squares y = X beta + u with an autocorrelation-consistent covariance of beta.
+def _noise_level(noise_var, n):
+    """(level, relative variance per amplitude) of a telemeter-noise variance, one value or one
+    per amplitude; (None, None) when there is none."""
+    if noise_var is None:
+        return None, None
+    v = np.broadcast_to(np.asarray(noise_var, dtype=float), (n,))
+    if not np.all(np.isfinite(v)) or not np.all(v >= 0) or not np.any(v > 0):
+        return None, None
+    level = float(np.mean(v))
+    return level, (None if np.ndim(noise_var) == 0 else v / level)
 
-    cov = A M A, A = (X^H X)^-1, M = sum over |l| <= lags of w_l g_l sum_n conj(X_n) X_(n-l)^T
-    with the residuals' autocovariances g_l pooled over the window and Bartlett weights
-    w_l = 1 - |l| / (lags + 1) (Newey-West with pooled autocovariances: a growing mode puts most
-    of the weight on its last laps, where per-term scores would rest on a few residuals). It
-    takes the residuals' variance and their correlation between neighbouring windows from the
-    data, whatever their mix of force and telemeter noise, where a parametric model of that mix
-    (force noise injected evenly along the track, telemeter noise white along it) would assume
-    a correlation the residuals need not have.
-    Returns (beta, cov, s2) or None when X^H X is singular.
+
+#: Draws of the parametric bootstrap that gives sigma's error (:func:`ar1_fit`). [1]
+BOOTSTRAP_DRAWS = 400
+#: Seed of its draws (the error is a deterministic function of the amplitudes). [1]
+BOOTSTRAP_SEED = 20111
+
+
+def window_overlap(lam, window_laps=2):
+    """Correlation of the noise of two consecutive windows, for noise white along the track.
+
+    Window n and n + 1 share lap n + 1. A window's amplitude weighs a sample at u (from the
+    window's start) by w(u) e^{conj(s) u}, w the Hann weight sin^2(pi u / 2L) and e^{s u} the
+    mode's own basis (:func:`window_amplitudes`), so two consecutive windows' noise (telemeter
+    noise, or the force noise imprinted on the bed during the lap they share) has correlation
+    rho = E[w_(n+1) w_n*] / E|w_n|^2 = lambda sum w(u) w(u + L) e^{2 sigma u / L} /
+    sum w(u)^2 e^{2 sigma u / L} (1/6 lambda for sigma = 0); windows two apart share nothing.
+
+    Parameters
+    ----------
+    lam : complex
+        lambda of the window's basis (a steady basis: 1). [1]
+    window_laps : {2, 1}, optional
+        2: the two-lap Hann window; 1: one-lap windows (no shared lap: 0). [1]
+
+    Returns
+    -------
+    complex
+        rho. [1]
+    """
+    if int(window_laps) != 2:
+        return 0j
+    lam = complex(lam)
+    if not (np.isfinite(lam) and lam != 0):
+        lam = 1.0 + 0j
+    u = (np.arange(2 * _OVERLAP_GRID) + 0.5) / _OVERLAP_GRID  # in laps
+    w = np.sin(np.pi * u / 2.0) ** 2
+    g = np.exp(2.0 * math.log(abs(lam)) * u)
+    h = _OVERLAP_GRID
+    return lam * float(np.sum(w[:h] * w[h:] * g[:h]) / np.sum(w**2 * g))
+
+
+_OVERLAP_GRID = 256
+
+
+def residual_covariance(lam_n, rho, measurement_scale=None):
+    """Covariances of the residuals u_n = Z_n - lambda_n Z_{n-1} per unit noise variance.
+
+    Z_n = A_n + m_n: the bed's amplitude A_n = lambda_n A_{n-1} + e_n, e_n what the force noise
+    puts into the mode over window n (process noise), m_n the telemeter noise of window n
+    (measurement noise). Both are windows of noise white along the track, so each is an MA(1)
+    series of correlation rho (:func:`window_overlap`), and u_n = e_n + m_n - lambda_n m_{n-1}.
+
+    Parameters
+    ----------
+    lam_n : array_like of complex, shape (n,)
+        lambda of each residual. [1]
+    rho : complex
+        Correlation of consecutive windows' noise. [1]
+    measurement_scale : array_like, shape (n + 1,), optional
+        Relative variance of each window's measurement noise (default 1). [1]
+
+    Returns
+    -------
+    Te, Tm : numpy.ndarray, shape (n, n)
+        E[u u^H] per unit variance of e_n (Te) and of m_n (Tm): Cov(u) = V_e Te + V_m Tm. [1]
+    """
+    lam_n = np.asarray(lam_n, dtype=complex)
+    n = lam_n.size
+    Te = _ma1_covariance(n, rho)
+    Cm = _ma1_covariance(n + 1, rho)
+    if measurement_scale is not None:
+        s = np.sqrt(np.asarray(measurement_scale, dtype=float))
+        Cm = Cm * np.outer(s, s)
+    D = np.zeros((n, n + 1), dtype=complex)
+    D[np.arange(n), np.arange(n) + 1] = 1.0
+    D[np.arange(n), np.arange(n)] = -lam_n
+    return Te, D @ Cm @ D.conj().T
+
+
+def _ma1_covariance(n, rho):
+    # E[x_i x_j*]: 1 on the diagonal, rho at i = j + 1, conj(rho) at i = j - 1
+    C = np.eye(n, dtype=complex)
+    if n > 1:
+        C += rho * np.eye(n, k=-1) + np.conj(rho) * np.eye(n, k=1)
+    return C
+
+
+def variance_components(u, X, Te, Tm, noise_var=None, noise_dof=None):
+    """Process- and measurement-noise variances from least-squares residuals (REML).
+
+    The residuals u = P (V_e Te + V_m Tm)^(1/2) eps of a fit y = X beta + u (P the projection
+    off X's columns): the restricted likelihood of their n - p components off X is maximised
+    over V_e, V_m >= 0. With `noise_var`, an independent estimate of V_m (the difference of the
+    two telemeters' views of the same beds) on `noise_dof` complex draws adds its likelihood
+    (with no `noise_dof`, V_m is held at `noise_var`). Where the residuals alone cannot tell the
+    two noises apart, the likelihood can: process noise carries over to later windows through
+    the bed, telemeter noise enters u_n and u_(n+1) with opposite signs.
+
+    Parameters
+    ----------
+    u : array_like of complex, shape (n,)
+        Residuals. [m]
+    X : array_like of complex, shape (n, p)
+        Regressors of the fit. [m]
+    Te, Tm : array_like, shape (n, n)
+        :func:`residual_covariance`. [1]
+    noise_var : float, optional
+        Independent estimate of V_m. [m2]
+    noise_dof : float, optional
+        Complex draws it rests on (None: exact). [1]
+
+    Returns
+    -------
+    V_e, V_m : float
+        Variances (NaN with no residual degree of freedom). [m2]
+    """
+    u = np.asarray(u, dtype=complex)
+    X = np.asarray(X, dtype=complex).reshape(u.size, -1)
+    nv = None if noise_var is None else np.array([float(noise_var)])
+    ve, vm = _components(u[None], X[None], np.asarray(Te), np.asarray(Tm), nv, noise_dof)
+    return float(ve[0]), float(vm[0])
+
+
+def _components(u, X, Te, Tm, noise_var=None, noise_dof=None):
+    """:func:`variance_components` of a batch: u (B, n), X (B, n, p), Te and Tm (n, n) or
+    (B, n, n), noise_var None or (B,); returns V_e, V_m of shape (B,)."""
+    nb, n, p = X.shape
+    k = n - p
+    nan = np.full(nb, np.nan)
+    if k < 1:
+        return nan, nan.copy()
+    q, _ = np.linalg.qr(X, mode="complete")
+    Q = q[..., p:]
+    Qh = np.conj(np.swapaxes(Q, -1, -2))
+    r = (Qh @ u[..., None])[..., 0]
+    A = Qh @ Te @ Q
+    B = Qh @ Tm @ Q
+    try:
+        c = np.linalg.cholesky((A + np.conj(np.swapaxes(A, -1, -2))) / 2)
+    except np.linalg.LinAlgError:
+        return nan, nan.copy()
+    ci = np.linalg.inv(c)
+    cih = np.conj(np.swapaxes(ci, -1, -2))
+    mu, V = np.linalg.eigh(ci @ B @ cih)
+    mu = np.maximum(mu, 1e-12 * np.maximum(mu.max(axis=-1, keepdims=True), 1e-300))
+    Vh = np.conj(np.swapaxes(V, -1, -2))
+    w2 = np.abs((Vh @ (ci @ r[..., None]))[..., 0]) ** 2
+    quad0 = np.sum(w2, axis=-1)
+    use = noise_var is not None
+    if use:
+        nv = np.asarray(noise_var, dtype=float)
+        use = bool(np.all(np.isfinite(nv)) and np.all(nv > 0))
+    exact = use and (noise_dof is None or not math.isfinite(noise_dof))
+    m = 0.0 if not use or exact else float(noise_dof)
+    # candidates (a, b): Cov = s (a Te + b Tm), i.e. V_e = a s, V_m = b s: the two pure noises,
+    # and b / a on a log grid, refined about its best point
+    lo = -30.0
+    ok = quad0 > 0
+    if use and ok.any():
+        lo = min(lo, float(np.min(np.log(nv[ok] / (quad0[ok] / k)))) - 8.0)
+    t = np.arange(lo, 8.0 + 1e-9, _GRID_STEP)
+    nb_t = t.size
+    a = np.concatenate([[1.0], np.ones(nb_t), [0.0]])[None, :]
+    b = np.concatenate([[0.0], np.exp(t), [1.0]])[None, :]
+    ll, s = _restricted_ll(a, b, mu, w2, k, nv if use else None, exact, m)
+    i = np.argmax(ll, axis=1)
+    inner = (i >= 1) & (i <= nb_t)
+    if inner.any():
+        tb = t[np.clip(i - 1, 0, nb_t - 1)]
+        tf = tb[:, None] + np.linspace(-_GRID_STEP, _GRID_STEP, 21)[None, :]
+        bf = np.exp(tf)
+        llf, sf = _restricted_ll(np.ones_like(bf), bf, mu, w2, k, nv if use else None, exact, m)
+        jf = np.argmax(llf, axis=1)
+        rows = np.arange(nb)
+        better = inner & (llf[rows, jf] > ll[rows, i])
+        ll = np.concatenate([ll, llf[rows, jf][:, None]], axis=1)
+        s = np.concatenate([s, sf[rows, jf][:, None]], axis=1)
+        a = np.concatenate([np.broadcast_to(a, (nb, a.shape[1])), np.ones((nb, 1))], axis=1)
+        b = np.concatenate([np.broadcast_to(b, (nb, b.shape[1])), bf[rows, jf][:, None]], axis=1)
+        i = np.where(better, ll.shape[1] - 1, i)
+    a = np.broadcast_to(a, ll.shape)
+    b = np.broadcast_to(b, ll.shape)
+    rows = np.arange(nb)
+    si, ai, bi = s[rows, i], a[rows, i], b[rows, i]
+    good = np.isfinite(ll[rows, i])
+    ve = np.where(good, ai * si, np.nan)
+    vm = np.where(good, np.where(bi > 0, bi * si, 0.0), np.nan)
+    zero = ~(quad0 > 0)
+    return np.where(zero, 0.0, ve), np.where(zero, 0.0, vm)
+
+
+#: Step of the grid in ln(V_m / V_e) of :func:`variance_components` (refined twentyfold). [1]
+_GRID_STEP = 0.5
+
+
+def _restricted_ll(a, b, mu, w2, k, nv, exact, m):
+    """Restricted log-likelihood (profiled over the scale s) of Cov = s (a Te + b Tm) for each
+    batch row (mu, w2: (B, k)) and candidate (a, b: (1 or B, G)); returns (ll, s), (B, G)."""
+    d = a[..., None] + b[..., None] * mu[:, None, :]
+    logdet = np.sum(np.log(d), axis=-1)
+    quad = np.sum(w2[:, None, :] / d, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if nv is None:
+            s = quad / k
+            ll = -k * np.log(s) - logdet
+        elif exact:
+            s = nv[:, None] / b
+            ll = -k * np.log(s) - logdet - quad / s
+        else:
+            sb = (quad * b + m * nv[:, None]) / (k + m)  # s b = V_m
+            s = sb / b
+            ll = -k * np.log(s) - logdet - quad / s - m * np.log(sb) - m * nv[:, None] / sb
+    ll = np.where(np.isfinite(ll) & (s > 0), ll, -np.inf)
+    return ll, s
+
+
+def _ols(X, y, noise_var=None, noise_dof=None, overlap=None):
+    """Complex least squares y = X beta + u, the covariance of beta from the noise's structure.
+
+    Every column of X is a multiple of the previous amplitudes Z_(n-1), so the fitted values
+    give lambda_n; the residuals' covariance V_e Te + V_m Tm is the one the overlapping windows
+    and the two noises imply (:func:`residual_covariance`), its variances from the residuals by
+    :func:`variance_components`, and cov(beta) = A X^H (V_e Te + V_m Tm) X A, A = (X^H X)^-1.
+    Returns a dict (beta, cov, s2 = sum |u|^2 / (n - p), lam_n, rho, process_var,
+    measurement_var) or None when X^H X is singular.
     """
     n, p = X.shape
     XtX = X.conj().T @ X
@@ -311,15 +564,74 @@ def _ols(X, y, lags=SANDWICH_LAGS):
     if not np.all(np.isfinite(A)):
         return None
     beta = A @ (X.conj().T @ y)
-    u = y - X @ beta
-    dof = max(n - p, 1)
-    s2 = float(np.sum(np.abs(u) ** 2)) / dof
-    M = XtX * s2
-    for lag in range(1, min(int(lags), n - 1) + 1):
-        g = np.sum(u[lag:] * np.conj(u[:-lag])) / dof
-        G = X[lag:].conj().T @ X[:-lag]
-        M = M + (1.0 - lag / (lags + 1.0)) * (g * G + np.conj(g) * G.conj().T)
-    return beta, A @ M @ A, s2
+    fitted = X @ beta
+    u = y - fitted
+    z0 = X[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam_n = np.where(z0 != 0, fitted / np.where(z0 != 0, z0, 1.0), beta[0])
+    rho = window_overlap(np.mean(lam_n)) if overlap is None else complex(overlap)
+    level, scale = _noise_level(noise_var, n + 1)
+    Te, Tm = residual_covariance(lam_n, rho, scale)
+    ve, vm = variance_components(u, X, Te, Tm, level, noise_dof)
+    s2 = float(np.sum(np.abs(u) ** 2)) / max(n - p, 1)
+    if math.isfinite(ve) and math.isfinite(vm):
+        cov = A @ (X.conj().T @ (ve * Te + vm * Tm) @ X) @ A
+    else:
+        cov = np.full((p, p), np.nan, dtype=complex)
+    return {
+        "beta": beta,
+        "cov": cov,
+        "s2": s2,
+        "lam_n": lam_n,
+        "rho": rho,
+        "process_var": ve,
+        "measurement_var": vm,
+    }
+
+
+def _ma1_draws(rng, shape, rho, var):
+    # circular complex MA(1) series along the last axis: x_t = c (e_t + theta e_(t-1)) with
+    # theta / (1 + |theta|^2) = rho and variance var
+    r = abs(rho)
+    theta = 0j
+    if r > 1e-12:
+        theta = (1.0 - math.sqrt(max(1.0 - 4.0 * r * r, 0.0))) / (2.0 * r) * rho / r
+    e = rng.standard_normal(shape[:-1] + (shape[-1] + 1, 2)) @ np.array([1.0, 1j])
+    e *= math.sqrt(max(var, 0.0) / (2.0 * (1.0 + abs(theta) ** 2)))
+    return e[..., 1:] + theta * e[..., :-1]
+
+
+def _bootstrap_sigma(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS):
+    """sd of sigma = ln|beta_0| over series simulated from the fitted model.
+
+    The fit is Z_(i+1) = lambda_i Z_i + u_i with regressors Z_i mult[i, j] (mult = [1]: the
+    AR(1) fit; [1, t_i]: the trend fit). Each draw runs the fitted lambda_i from the same Z_0
+    with the fitted process noise in the bed and measurement noise on top (both MA(1) of
+    correlation rho; `scale` the relative measurement-noise variance of each amplitude), and is
+    fitted again by least squares.
+    """
+    lam_n, ve, vm, rho = fit["lam_n"], fit["process_var"], fit["measurement_var"], fit["rho"]
+    n, _ = mult.shape
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    e = _ma1_draws(rng, (draws, n), rho, ve)
+    m = _ma1_draws(rng, (draws, n + 1), rho, vm)
+    if scale is not None:
+        m = m * np.sqrt(scale)
+    A = np.empty((draws, n + 1), dtype=complex)
+    A[:, 0] = Z[0]
+    for i in range(n):
+        A[:, i + 1] = lam_n[i] * A[:, i] + e[:, i]
+    Zb = A + m
+    X = Zb[:, :-1, None] * mult[None, :, :]
+    Xh = np.conj(np.swapaxes(X, -1, -2))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        XtX = Xh @ X
+        det_ok = np.abs(np.linalg.det(XtX)) > 0
+        XtX[~det_ok] = np.eye(mult.shape[1])
+        beta = np.linalg.solve(XtX, Xh @ Zb[:, 1:, None])[..., 0]
+        s = np.log(np.abs(beta[:, 0]))
+    s = s[det_ok & np.isfinite(s)]
+    return float(np.std(s, ddof=1)) if s.size > 2 else float("nan")
 
 
 def _log_growth(lam, var_lam):
@@ -328,32 +640,47 @@ def _log_growth(lam, var_lam):
     return math.log(abs(lam)), math.sqrt(max(float(np.real(var_lam)), 0.0) / 2.0) / abs(lam)
 
 
-def ar1_fit(Z, noise_var=None, lags=SANDWICH_LAGS):
+def ar1_fit(Z, noise_var=None, noise_dof=None, overlap=None, bootstrap=True):
     """Complex AR(1) fit of one mode's consecutive amplitudes: lambda, sigma and their errors.
 
-    Model: Z_n = lambda Z_{n-1} + u_n, u_n what the force noise put into the mode during the lap
-    plus the telemeter noise of the two windows. lambda is the least-squares ratio
-    sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2 and its error the Newey-West error of :func:`_ols` (the
-    residuals' own variance and lag-1 correlation). (The telemeter noise in the regressor
-    Z_{n-1} is neglected: a bias of order E|w|^2 / |Z|^2.)
+    Model: Z_n = A_n + m_n with A_n = lambda A_{n-1} + e_n; e_n what the force noise put into
+    the mode over window n (process noise, it stays in the bed), m_n the telemeter noise of
+    window n (measurement noise); consecutive windows share a lap, so each noise is an MA(1)
+    series (:func:`window_overlap`). lambda is the least-squares ratio
+    sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2. The residuals u_n = e_n + m_n - lambda m_{n-1} give the
+    two noises' variances (:func:`variance_components`, with the telemeter-noise variance
+    `noise_var` where two telemeters saw the same beds); sigma's error is then the sd of sigma
+    over :data:`BOOTSTRAP_DRAWS` series simulated from the fitted model (same start Z_0, same
+    windows, refitted): the regressor Z_{n-1} holds the process noise of window n - 1, which
+    the next residual shares, and the telemeter noise of the residual before, so no error
+    computed from the residuals with the regressors held fixed is right for both noises (the
+    bootstrap also holds a bed that relaxes to its floor, where Z_{n-1} is all noise).
+    ``lambda_stderr`` is the sandwich error with the regressors fixed.
 
     Parameters
     ----------
     Z : array_like of complex, shape (n,)
         Consecutive amplitudes of one mode. [m]
-    noise_var : float, optional
-        Telemeter-noise variance of an amplitude (from two telemeters), only to report its share
-        of the residual variance. [m2]
-    lags : int, optional
-        Lags of the Newey-West error. [1]
+    noise_var : float or array_like, optional
+        Telemeter-noise variance of an amplitude (from two telemeters), or of each amplitude
+        (shape (n,)). [m2]
+    noise_dof : float, optional
+        Complex draws `noise_var` rests on (None: taken as exact). [1]
+    overlap : complex, optional
+        Correlation of consecutive windows' noise (default :func:`window_overlap` of the
+        fitted lambda; 0 for independent amplitudes). [1]
+    bootstrap : bool, optional
+        False: sigma's error from the sandwich alone (regressors fixed). [1]
 
     Returns
     -------
     dict
         ``sigma`` = ln|lambda| [1], ``sigma_stderr`` [1], ``drift`` = arg lambda [rad],
-        ``drift_stderr`` [rad], ``lam`` (complex) [1], ``noise_share`` (telemeter share of the
-        residual variance, NaN without `noise_var`) [1], ``noise`` (rms of the residual per
-        component) [m], ``n_pairs`` [1]. NaN where fewer than two ratios.
+        ``drift_stderr`` [rad], ``lam`` (complex) [1], ``lambda_stderr`` [1],
+        ``process_var`` and ``measurement_var`` (V_e, V_m of one amplitude) [m2],
+        ``noise_share`` (telemeter share of the residual variance, NaN without `noise_var`)
+        [1], ``noise`` (rms of the residual per component) [m], ``n_pairs`` [1]. NaN where
+        fewer than two ratios.
 
     Raises
     ------
@@ -370,6 +697,9 @@ def ar1_fit(Z, noise_var=None, lags=SANDWICH_LAGS):
         "drift": nan,
         "drift_stderr": nan,
         "lam": complex(nan, nan),
+        "lambda_stderr": nan,
+        "process_var": nan,
+        "measurement_var": nan,
         "noise_share": nan,
         "noise": nan,
         "n_pairs": max(Z.size - 1, 0),
@@ -377,28 +707,37 @@ def ar1_fit(Z, noise_var=None, lags=SANDWICH_LAGS):
     z0, z1 = Z[:-1], Z[1:]
     if z0.size < 2 or not np.all(np.isfinite(Z)) or not np.sum(np.abs(z0) ** 2) > 0:
         return out
-    fit = _ols(z0[:, None], z1, lags)
-    if fit is None or abs(fit[0][0]) == 0:
+    fit = _ols(z0[:, None], z1, noise_var, noise_dof, overlap)
+    if fit is None or abs(fit["beta"][0]) == 0:
         return out
-    beta, cov, s2 = fit
-    lam = complex(beta[0])
-    sigma, se = _log_growth(lam, cov[0, 0])
+    lam = complex(fit["beta"][0])
+    s2 = fit["s2"]
+    sigma, se = _log_growth(lam, fit["cov"][0, 0])
+    ve, vm = fit["process_var"], fit["measurement_var"]
+    level, scale = _noise_level(noise_var, Z.size)
+    if bootstrap and math.isfinite(ve) and math.isfinite(vm):
+        sd = _bootstrap_sigma(Z, np.ones((z1.size, 1)), fit, scale)
+        if math.isfinite(sd):
+            se = sd
     share = nan
-    if noise_var is not None and np.isfinite(noise_var) and s2 > 0:
-        share = min(float(noise_var) / s2, 1.0)
+    if level is not None and s2 > 0:
+        share = min(level / s2, 1.0)
     out.update(
         sigma=sigma,
         sigma_stderr=se,
         drift=math.atan2(lam.imag, lam.real),
         drift_stderr=se,
         lam=lam,
+        lambda_stderr=math.sqrt(max(float(np.real(fit["cov"][0, 0])), 0.0)),
+        process_var=ve,
+        measurement_var=vm,
         noise_share=share,
         noise=math.sqrt(s2 / 2.0),
     )
     return out
 
 
-def _trend_fit(Z, centre, lags=SANDWICH_LAGS):
+def _trend_fit(Z, centre, noise_var=None, noise_dof=None):
     """Z_n = (lambda + mu t_n) Z_{n-1} by :func:`_ols`; t_n the ratio's index, centred or from 0."""
     Z = np.asarray(Z, dtype=complex)
     n = Z.size - 1
@@ -406,24 +745,25 @@ def _trend_fit(Z, centre, lags=SANDWICH_LAGS):
         return None
     z0, z1 = Z[:-1], Z[1:]
     t = np.arange(n) - ((n - 1) / 2.0 if centre else 0.0)
-    fit = _ols(np.column_stack([z0, t * z0]), z1, lags)
-    if fit is None or abs(fit[0][0]) == 0:
+    fit = _ols(np.column_stack([z0, t * z0]), z1, noise_var, noise_dof)
+    if fit is None or abs(fit["beta"][0]) == 0 or not np.all(np.isfinite(fit["cov"])):
         return None
     return fit
 
 
-def trend_test(Z, lags=SANDWICH_LAGS):
+def trend_test(Z, noise_var=None, noise_dof=None):
     """Departure from one exponential: the trend of the per-lap growth over a window.
 
     Fits Z_n = (lambda + mu t_n) Z_{n-1}, t_n the lap index centred on the window, by least
-    squares with the Newey-West error of :func:`ar1_fit`; d sigma / dn = Re(mu / lambda).
+    squares with the covariance the two noises imply (:func:`_ols`); d sigma / dn =
+    Re(mu / lambda).
 
     Parameters
     ----------
     Z : array_like of complex, shape (n,)
         Consecutive amplitudes of one mode. [m]
-    lags : int, optional
-        Lags of the Newey-West error. [1]
+    noise_var, noise_dof : float, optional
+        As :func:`ar1_fit`.
 
     Returns
     -------
@@ -432,19 +772,27 @@ def trend_test(Z, lags=SANDWICH_LAGS):
     slope : float
         Re(mu / lambda), the change of sigma per lap. [1]
     """
-    fit = _trend_fit(Z, True, lags)
+    fit = _trend_fit(Z, True, noise_var, noise_dof)
     if fit is None:
         return float("nan"), float("nan")
-    (lam, mu), cov, _ = fit
+    lam, mu = fit["beta"]
     # g = Re(mu / lambda); gradient (-mu / lambda^2, 1 / lambda); Var Re(a^H d) = a^H C a / 2
     a = np.array([-mu / lam**2, 1.0 / lam])
-    var = 0.5 * float(np.real(a @ cov @ a.conj()))
+    var = 0.5 * float(np.real(a @ fit["cov"] @ a.conj()))
     slope = float(np.real(mu / lam))
     return (slope / math.sqrt(var) if var > 0 else float("nan")), slope
 
 
-def linear_window(Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS):
-    """The longest window of consecutive amplitudes that one exponential describes.
+def linear_window(
+    Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS, noise_var=None, noise_dof=None
+):
+    """The longest window of consecutive amplitudes over which growth does not slow.
+
+    For each start (one of the first `max_start` amplitudes: a release transient is left out
+    that way) the window ends where the trend of its growth rate (:func:`trend_test`) is not
+    below -`z_max` standard errors: saturation slows growth, so only a slowing cuts the end.
+    Of those windows, the longest whose trend is within +-`z_max` is taken (ties: the earlier
+    start); when every start's window speeds up by more, the longest of them.
 
     Parameters
     ----------
@@ -453,9 +801,11 @@ def linear_window(Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS):
     max_start : int, optional
         The window starts at one of the first `max_start` amplitudes. [1]
     z_max : float, optional
-        Largest accepted |z| of :func:`trend_test`. [1]
+        Largest accepted slowing -z of :func:`trend_test`. [1]
     min_pairs : int, optional
         Fewest ratios of a window. [1]
+    noise_var, noise_dof : float, optional
+        As :func:`ar1_fit` (one value, or one per amplitude).
 
     Returns
     -------
@@ -469,18 +819,21 @@ def linear_window(Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS):
     """
     Z = np.asarray(Z, dtype=complex)
     n = Z.size
-    best = None
+    ends = []  # per start: the longest window whose growth does not slow
     for a in range(min(max_start, max(n - min_pairs, 1))):
         for b in range(n, a + min_pairs, -1):  # longest first
-            z, _ = trend_test(Z[a:b])
-            if not math.isfinite(z) or abs(z) <= z_max:
-                if best is None or (b - a) > (best[1] - best[0]):
-                    best = (a, b, z)
+            z, _ = trend_test(Z[a:b], _noise_slice(noise_var, a, b), noise_dof)
+            if not math.isfinite(z) or z >= -z_max:
+                ends.append((a, b, z))
                 break
-    if best is None:
-        z, _ = trend_test(Z)
+    if not ends:
+        z, _ = trend_test(Z, noise_var, noise_dof)
         return 0, n, z, False
-    return best[0], best[1], best[2], True
+    # a start transient (either sign) is left out by a later start; a speeding-up that no later
+    # start removes is kept (it is no saturation)
+    steady = [w for w in ends if not math.isfinite(w[2]) or w[2] <= z_max] or ends
+    a, b, z = max(steady, key=lambda w: (w[1] - w[0], -w[0]))
+    return a, b, z, True
 
 
 def verdict(sigma, sigma_stderr, z=VERDICT_Z):
@@ -512,7 +865,13 @@ def verdict(sigma, sigma_stderr, z=VERDICT_Z):
 
 
 def growth_of_mode(
-    index, Z, max_start=MAX_START, z_max=WINDOW_Z, min_pairs=MIN_PAIRS, noise_var=None
+    index,
+    Z,
+    max_start=MAX_START,
+    z_max=WINDOW_Z,
+    min_pairs=MIN_PAIRS,
+    noise_var=None,
+    noise_dof=None,
 ):
     """sigma of one mode over its linear window, with the window and the verdict.
 
@@ -525,8 +884,9 @@ def growth_of_mode(
         Amplitudes of the mode. [m]
     max_start, z_max, min_pairs
         As :func:`linear_window`.
-    noise_var : float, optional
-        Telemeter-noise variance of an amplitude (reported as a share only). [m2]
+    noise_var, noise_dof : float, optional
+        Telemeter-noise variance of an amplitude and the complex draws it rests on
+        (:func:`ar1_fit`). [m2], [1]
 
     Returns
     -------
@@ -536,7 +896,7 @@ def growth_of_mode(
         verdict), ``criterion``. sigma is NaN when fewer than ``min_pairs`` + 1 consecutive
         amplitudes exist.
     """
-    idx, Z = _consecutive(index, Z)
+    idx, Z, noise_var = _consecutive(index, Z, noise_var)
     crit = WINDOW_CRITERION.format(max_start=max_start, z=z_max, min_pairs=min_pairs)
     if Z.size < min_pairs + 1:
         out = ar1_fit(Z[:0])
@@ -549,15 +909,16 @@ def growth_of_mode(
             criterion=crit,
         )
         return out
-    a, b, z, ok = linear_window(Z, max_start, z_max, min_pairs)
-    out = ar1_fit(Z[a:b], noise_var=noise_var)
+    a, b, z, ok = linear_window(Z, max_start, z_max, min_pairs, noise_var, noise_dof)
+    nv = _noise_slice(noise_var, a, b)
+    out = ar1_fit(Z[a:b], noise_var=nv, noise_dof=noise_dof)
     saturates = ok and b < Z.size
     if saturates:
         # The growth departs from one exponential after the window; what is left of that departure
         # inside it (below the test's threshold) would bias sigma low, and most in the largest
         # amplitudes, which weigh most in the ratio. sigma is the trend fit's value at the
         # window's first ratio, the smallest amplitude (the most linear lap).
-        st = start_sigma(Z[a:b])
+        st = start_sigma(Z[a:b], nv, noise_dof)
         if math.isfinite(st[0]) and math.isfinite(st[1]):
             out.update(sigma=st[0], sigma_stderr=st[1])
     out.update(
@@ -571,25 +932,33 @@ def growth_of_mode(
     return out
 
 
-def start_sigma(Z, lags=SANDWICH_LAGS):
+def start_sigma(Z, noise_var=None, noise_dof=None):
     """sigma at the first ratio of a window from the trend fit Z_n = (lambda + mu t_n) Z_{n-1}.
 
     Parameters
     ----------
     Z : array_like of complex
         Consecutive amplitudes of one mode. [m]
-    lags : int, optional
-        Lags of the Newey-West error. [1]
+    noise_var, noise_dof : float, optional
+        As :func:`ar1_fit`.
 
     Returns
     -------
     sigma, sigma_stderr : float
         ln|lambda| at t = 0 (the first ratio) and its standard error (NaN with < 4 ratios). [1]
     """
-    fit = _trend_fit(Z, False, lags)
+    fit = _trend_fit(Z, False, noise_var, noise_dof)
     if fit is None:
         return float("nan"), float("nan")
-    return _log_growth(complex(fit[0][0]), fit[1][0, 0])
+    sigma, se = _log_growth(complex(fit["beta"][0]), fit["cov"][0, 0])
+    Z = np.asarray(Z, dtype=complex)
+    n = Z.size - 1
+    _, scale = _noise_level(noise_var, Z.size)
+    mult = np.column_stack([np.ones(n), np.arange(n, dtype=float)])
+    sd = _bootstrap_sigma(Z, mult, fit, scale)
+    if math.isfinite(sd):
+        se = sd
+    return sigma, se
 
 
 #: A window whose telemeter missed more than this share of its weight (a dropout) is replaced by
@@ -607,9 +976,10 @@ def _combine(parts, n_modes):
 
     The front telemeter sees each bed one lap after the rear one: where both saw a bed
     completely, their difference is telemeter noise alone (the force noise is in the bed, the
-    same in both). Returns the bed indices, the combined Z, the noise variance of a combined
-    amplitude (E|w|^2, from the differences; None with one telemeter), reported as its share of
-    the residual variance.
+    same in both). Returns the bed indices, the combined Z, the telemeter-noise variance of each
+    combined amplitude per mode (E|w|^2 from the differences for an average of the two views,
+    twice that where one view stands alone; None with one telemeter) and the number of
+    differences it rests on.
     """
     kept = {p: {i: v for i, v in d.items() if v[1] <= MAX_MISSING} for p, d in parts.items()}
     # (a record whose telemeters drop out all the time keeps its windows: dropping most of them
@@ -618,43 +988,53 @@ def _combine(parts, n_modes):
         parts = kept
     names = [p for p in parts if parts[p]]
     if not names:
-        return np.zeros(0), np.zeros((0, n_modes), complex), None
+        return np.zeros(0), np.zeros((0, n_modes), complex), None, 0
     if len(names) == 1:
         d = parts[names[0]]
         idx = np.array(sorted(d))
-        return idx, np.array([d[i][0] for i in idx]).reshape(idx.size, n_modes), None
+        return idx, np.array([d[i][0] for i in idx]).reshape(idx.size, n_modes), None, 0
     r, f = parts[names[0]], parts[names[1]]
     clean = [i for i in sorted(set(r) & set(f)) if max(r[i][1], f[i][1]) <= GAP_TOLERANCE]
     if len(clean) < 3:
         d = r if len(r) >= len(f) else f
         idx = np.array(sorted(d))
-        return idx, np.array([d[i][0] for i in idx]).reshape(idx.size, n_modes), None
+        return idx, np.array([d[i][0] for i in idx]).reshape(idx.size, n_modes), None, 0
     Zr = np.array([r[i][0] for i in clean])
     Zf = np.array([f[i][0] for i in clean])
     with np.errstate(divide="ignore", invalid="ignore"):
         g = np.nanmedian(np.abs(Zr) / np.abs(Zf), axis=0)  # the sensors' gain ratio, per mode
     g = np.where(np.isfinite(g) & (g > 0), g, 1.0)
     idx = np.array(sorted(set(r) | set(f)))
-    rows = []
+    rows, alone = [], []
     for i in idx:
         a, b = r.get(i), f.get(i)
         if a is not None and b is not None and max(a[1], b[1]) <= GAP_TOLERANCE:
             rows.append((a[0] + g * b[0]) / 2)
+            alone.append(False)
         elif a is not None and (b is None or a[1] <= b[1]):
             rows.append(a[0])
+            alone.append(True)
         else:
             rows.append(g * b[0])
+            alone.append(True)
     Z = np.array(rows).reshape(idx.size, n_modes)
     D = Zr - g * Zf
     noise_var = np.mean(np.abs(D) ** 2, axis=0) / 4.0  # of the average of two independent sensors
-    return idx, Z, noise_var
+    scale = np.where(alone, 2.0, 1.0)  # one view alone: twice the average's variance
+    return idx, Z, scale[:, None] * noise_var[None, :], len(clean)
 
 
-def _mode_fits(idx, Z, nv, shared_window, window):
-    """growth_of_mode per mode; with `shared_window`, that mode's window for every mode."""
+def _mode_fits(idx, Z, nv, shared_window, window, dof=None):
+    """growth_of_mode per mode; with `shared_window`, that mode's window for every mode.
 
-    def noise(i):
-        return {} if nv is None else {"noise_var": float(nv[i])}
+    `nv`: the telemeter-noise variance of each amplitude (n, n_modes) or None; `dof`: the
+    differences it rests on."""
+
+    def noise(i, keep=None):
+        if nv is None:
+            return {}
+        v = nv[:, i] if keep is None else nv[keep, i]
+        return {"noise_var": v, "noise_dof": dof}
 
     fits = [None] * Z.shape[1]
     if shared_window is not None:
@@ -667,7 +1047,7 @@ def _mode_fits(idx, Z, nv, shared_window, window):
             fits[i] = growth_of_mode(idx, Z[:, i], **window, **noise(i))
             continue
         keep = (idx >= ref["window"][0] - 1e-9) & (idx <= ref["window"][1] + 1e-9)
-        f = ar1_fit(Z[keep, i], **noise(i))
+        f = ar1_fit(Z[keep, i], **noise(i, keep))
         f.update(
             window=ref["window"],
             window_z=float("nan"),
@@ -679,7 +1059,7 @@ def _mode_fits(idx, Z, nv, shared_window, window):
         fits[i] = f
     for i, f in enumerate(fits):
         if nv is not None:
-            f.update(noise_var=float(nv[i]))
+            f.update(noise_var=float(np.min(nv[:, i])))
     return fits
 
 
@@ -808,8 +1188,8 @@ def record_growth(
             parts[name] = {
                 float(b) + 0.5: (z[pick], m) for b, z, m in zip(bed[keep], Z[keep], miss[keep])
             }
-        idx, Z, nv = _combine(parts, modes.size)
-        fits = _mode_fits(idx, Z, nv, shared_window, window)
+        idx, Z, nv, dof = _combine(parts, modes.size)
+        fits = _mode_fits(idx, Z, nv, shared_window, window, dof)
         res = {"bed": idx, "Z": Z, "modes": modes, "fits": fits}
         lam = np.array([f["lam"] for f in fits], complex)
         good = np.isfinite(lam) & (lam != 0)
