@@ -61,9 +61,15 @@ def test_growth_page(tmp_path_factory, tmp_path):
     rec = json.loads((out / "free_growth_coverage.json").read_text())
     assert rec["page"] == "free_growth_coverage" and rec["provenance"]["commit"]
     r = rec["results"]
-    assert r["n_runs"] == len(growth.CASES) and r["all"]["score"]["n"] == len(growth.CASES)
+    n_cases = sum(len(c["cases"]) for c in growth.CELLS)
+    assert r["n_runs"] == n_cases and r["runs_per_case"] == 1
+    assert [c["name"] for c in r["cells"]] == [c["name"] for c in growth.CELLS]
+    assert sum(c["score"]["runs"] for c in r["cells"]) == n_cases
+    for c in r["cells"]:
+        assert c["met"] is None if c["target"] is None else isinstance(c["met"], bool)
     md = (out / "free_growth_coverage.md").read_text()
-    assert md.count("\n| 1.2 | ") == 6 and "| all | | | | " in md
+    for c in growth.CELLS:
+        assert md.count(f"\n| {c['name']} | ") == 1 + len(c["cases"]), c["name"]
     _redrawn_alike(growth, out, tmp_path, "free_growth_coverage")
 
 
