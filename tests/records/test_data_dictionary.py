@@ -173,7 +173,9 @@ def test_runs_nc_beside_runs_csv_matches_it(example_out):
 
 
 def test_open_results_names_what_is_missing(tmp_path):
-    with pytest.raises(washfit.records.results.ResultsError, match="no runs.csv"):
+    with pytest.raises(
+        washfit.records.results.ResultsError, match="no runs.csv \\(nor spectra.nc\\)"
+    ):
         washfit.open_results(tmp_path)
 
 

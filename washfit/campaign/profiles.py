@@ -197,7 +197,9 @@ def run_profiles(
     summary = _summary(disc, results, notes, settings, inputs, lap_pattern)
     summary.out_dir = str(named if named is not None else out_dir)
     spectra = outputs.spectra_record(rows, results, settings.band)
-    outputs.write_outputs(out_dir, scans, ser, summary, spectra)
+    outputs.write_outputs(
+        out_dir, scans, ser, summary, spectra, spectra_ds=outputs.spectra_dataset(results)
+    )
     run = ProfilesRun(scans, ser, summary, spectra, results)
     if report:
         from washfit.report.profiles import build_profiles_report

@@ -46,6 +46,7 @@ from washfit.core.tiers import TIERS, resolve_tier
 from washfit.demod import transfer
 from washfit.io import sha256
 from washfit.records import plausibility
+from washfit.records.growth import growth_dataset, read_growth_nc, write_growth_nc
 from washfit.records.results import Constants, StabilityReport, Summary
 from washfit.records.results_xarray import write_runs_nc
 from washfit.records.schema import scene as scene_entry
@@ -594,6 +595,7 @@ def _analyze_into(
             return Results(
                 out_dir=out_dir,
                 runs=table,
+                growth=read_growth_nc(stage / "growth.nc"),
                 summary=summary(),
                 scans=scans(),
                 generation=gen.id,
@@ -851,7 +853,10 @@ def _write_runs_csv(entries, out_dir, stages):
     for entry in entries:
         entry["result"]["row"]["file"] = entry["path"]
     table = outputs.write_runs_csv(out_dir / "runs.csv", [e["result"]["row"] for e in entries])
-    write_runs_nc(out_dir / "runs.nc", table)  # the same table as xarray, units on every variable
+    ds = write_runs_nc(out_dir / "runs.nc", table)  # the same table as xarray, units on each
+    # the free runs' per-window lists (not in runs.csv), on the same run_id
+    rows = [e["result"]["row"] for e in entries]
+    write_growth_nc(out_dir / "growth.nc", growth_dataset(rows, list(ds["run_id"].values)))
     stages["runs_csv"] = {"status": "done", "elapsed": time.perf_counter() - t0}
     return table
 

@@ -3,8 +3,8 @@
 A campaign folder may hold, beside its rig runs, one or more scan manifests (CSV files whose
 header has ``file`` and ``lap``; see :mod:`washfit.profiles.naming`). Their scans are analysed as
 ``washfit profiles`` would (:func:`washfit.campaign.profiles.run_profiles`) into the campaign's
-output folder: ``scans.csv``, ``series.csv``, ``profiles.json``, ``profiles_spectra.json``; the
-campaign report then shows them (:mod:`washfit.report`).
+output folder: ``scans.csv``, ``series.csv``, ``profiles.json``, ``profiles_spectra.json``,
+``spectra.nc``; the campaign report then shows them (:mod:`washfit.report`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 __all__ = ["SCAN_FILES", "scan_manifests", "scans_stage"]
 
 #: What the scans stage writes into the output folder.
-SCAN_FILES = ("scans.csv", "series.csv", "profiles.json", "profiles_spectra.json")
+SCAN_FILES = ("scans.csv", "series.csv", "profiles.json", "profiles_spectra.json", "spectra.nc")
 
 
 def scan_manifests(campaign_dir):

@@ -54,6 +54,7 @@ COMMITTING = ".washfit-commit"
 OUTPUTS = (
     "runs.csv",
     "runs.nc",
+    "growth.nc",
     "constants.json",
     "groups.csv",
     "gcheck.csv",
@@ -65,6 +66,7 @@ OUTPUTS = (
     "series.csv",
     "profiles.json",
     "profiles_spectra.json",
+    "spectra.nc",
 )
 
 

@@ -402,7 +402,8 @@ def analyze_free_run(
         ``growth_noise_share`` [1], ``sigma_angle``, ``sigma_angle_stderr`` (from the plow
         height), ``criterion``, ``source``, ``flags`` (";"-joined) and for free_flat
         ``k_fastest`` [m-1], ``sigma_rms``, ``sigma_rms_stderr``, ``growth_rms``, ``rms`` (per
-        bed) [m]. Lists are JSON-able (None for missing values).
+        bed) [m], ``rms_bed`` (its bed indices) [1]. Lists are JSON-able (None for missing
+        values); they are the growth Dataset's (:mod:`washfit.records.growth`), not runs.csv's.
 
     Raises
     ------
@@ -562,6 +563,7 @@ def _angle_growth(ds, out, L):
     f = res["fits"][0]
     out["sigma_angle"], out["sigma_angle_stderr"] = f["sigma"], f["sigma_stderr"]
     out["amplitude_angle"] = [finite_or_none(a) for a in np.abs(res["Z"][:, 0])]
+    out["amplitude_angle_bed"] = [float(b) for b in res["bed"]]
 
 
 def _shaped_mode(ds, k, L, flags):
@@ -586,6 +588,7 @@ def _pattern_growth(out, s, k, band, jd, min_laps):
     rms = np.sqrt(np.sum(np.abs(s["A"][:, band]) ** 2, axis=1) / 2.0)
     out["rms_first"], out["rms_last"] = float(rms[0]), float(rms[-1])
     out["rms"] = [float(r) for r in rms]
+    out["rms_bed"] = [float(b) for b in s["bed"]]
     # A forced but stable bed also roughens at first, then saturates: only growth that is
     # still exponential over the second half of the laps counts as "grew".
     bi = s["bed"]

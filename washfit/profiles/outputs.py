@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from washfit.core.docs import fill_doc
+from washfit.records import spectra as spectra_nc
 from washfit.records.results import (
     SCAN_COLUMNS,
     SCAN_UNITS,
@@ -36,17 +37,21 @@ __all__ = [
     "SERIES_CSV",
     "SERIES_UNITS",
     "SPECTRA_JSON",
+    "SPECTRA_NC",
     "SUMMARY_JSON",
     "scans_frame",
     "series_frame",
+    "spectra_dataset",
     "spectra_record",
     "write_outputs",
 ]
 
 SCANS_CSV, SERIES_CSV = "scans.csv", "series.csv"
 SUMMARY_JSON, SPECTRA_JSON = ProfilesSummary.FILE, ProfileSpectra.FILE
+#: Every usable scan's mode spectrum as a Dataset (:mod:`washfit.records.spectra`).
+SPECTRA_NC = "spectra.nc"
 #: What washfit profiles writes besides the report.
-OUTPUT_FILES = (SCANS_CSV, SERIES_CSV, SUMMARY_JSON, SPECTRA_JSON)
+OUTPUT_FILES = (SCANS_CSV, SERIES_CSV, SUMMARY_JSON, SPECTRA_JSON, SPECTRA_NC)
 #: Most points of a profile kept for the report. [1]
 MAX_PROFILE_POINTS = 512
 
@@ -171,8 +176,42 @@ def spectra_record(series_rows, results, band):
     return ProfileSpectra(band=[float(b) for b in band], series=out)
 
 
+def spectra_dataset(results):
+    """Every usable scan's mode spectrum as the spectra Dataset (spectra.nc).
+
+    Parameters
+    ----------
+    results : list of washfit.profiles.analysis.ScanResult
+        The scans. [-]
+
+    Returns
+    -------
+    xarray.Dataset
+        See :func:`washfit.records.spectra.spectra_dataset`.
+
+    Raises
+    ------
+    ValueError
+        When a scan's wavenumbers and amplitudes differ in length.
+    """
+    scans = [
+        (
+            r.row["file"],
+            r.row["series"],
+            r.row["lap"],
+            r.row["track_length"],
+            r.k,
+            r.A,
+            r.row["noise_floor"],
+        )
+        for r in results
+        if r.usable and r.k is not None
+    ]
+    return spectra_nc.spectra_dataset(scans)
+
+
 @fill_doc
-def write_outputs(out_dir, scans, series, summary, spectra):
+def write_outputs(out_dir, scans, series, summary, spectra, spectra_ds=None):
     """Write the four files into `out_dir` (created when missing).
 
     Parameters
@@ -180,6 +219,8 @@ def write_outputs(out_dir, scans, series, summary, spectra):
     out_dir : pathlib.Path
         The output folder. [-]
     %(profiles_outputs)s
+    spectra_ds : xarray.Dataset, optional
+        Every scan's spectrum (:func:`spectra_dataset`), written as spectra.nc. [-]
 
     Returns
     -------
@@ -197,4 +238,7 @@ def write_outputs(out_dir, scans, series, summary, spectra):
     write_profile_table(paths[1], series)
     summary.write(paths[2])
     spectra.write(paths[3])
+    if spectra_ds is None:
+        return paths[:4]
+    spectra_nc.write_spectra_nc(paths[4], spectra_ds)
     return paths

@@ -22,10 +22,12 @@ from washfit.records._paths import schema_file
 __all__ = [
     "CSV_FILES",
     "JSON_FILES",
+    "NC_FILES",
     "column",
     "columns",
     "json_keys",
     "markdown",
+    "nc_variables",
     "sync_page",
     "undocumented_keys",
 ]
@@ -34,6 +36,9 @@ __all__ = [
 CSV_FILES = ("runs.csv", "groups.csv", "gcheck.csv", "scans.csv", "series.csv")
 #: The JSON outputs (their schemas are data_schema/<name>.schema.json).
 JSON_FILES = ("constants.json", "stability.json", "summary.json")
+#: The netCDF outputs; their variables are declared in code (the growth Dataset's registry,
+#: :data:`washfit.records.growth.FIELDS`, and :data:`washfit.records.spectra.VARIABLES`).
+NC_FILES = ("growth.nc", "spectra.nc")
 #: The manual's page that holds the generated block, relative to the repository's root.
 PAGE = "docs/data_dictionary.md"
 #: Markers of the generated block in the page.
@@ -232,6 +237,41 @@ def _has_keys(node):
     )
 
 
+def nc_variables(file):
+    """Return the variables and coordinates of a netCDF output with their dims, units, meaning.
+
+    Parameters
+    ----------
+    file : str
+        A name of :data:`NC_FILES`. [-]
+
+    Returns
+    -------
+    dict
+        Name -> ``{"dims", "unit", "long_name"}``, coordinates first; read off an empty
+        Dataset built by the writer's own function, so the page cannot drift from the files. [-]
+
+    Raises
+    ------
+    KeyError
+        When `file` is not one of :data:`NC_FILES`.
+    """
+    from washfit.records.growth import growth_dataset
+    from washfit.records.spectra import spectra_dataset
+
+    build = {"growth.nc": lambda: growth_dataset([], []), "spectra.nc": lambda: spectra_dataset([])}
+    ds = build[file]()
+    out = {}
+    for name in [*ds.coords, *ds.data_vars]:
+        v = ds[name]
+        out[name] = {
+            "dims": " × ".join(v.dims),
+            "unit": v.attrs.get("units", ""),
+            "long_name": v.attrs.get("long_name", ""),
+        }
+    return out
+
+
 def _cell(text):
     # Markdown table cell: a pipe would split it, <M> would be taken for an HTML tag.
     return (
@@ -253,6 +293,13 @@ def markdown():
         out += [
             f"| `{c}` | {_cell(e['unit'] or '—')} | {_cell(e['long_name'])} |"
             for c, e in cols.items()
+        ]
+        out.append("")
+    for f in NC_FILES:
+        out += [f"## `{f}`", "", "| variable | dims | unit | meaning |", "|---|---|---|---|"]
+        out += [
+            f"| `{n}` | {e['dims']} | {_cell(e['unit'] or '—')} | {_cell(e['long_name'])} |"
+            for n, e in nc_variables(f).items()
         ]
         out.append("")
     for f in JSON_FILES:

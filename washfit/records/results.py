@@ -45,6 +45,7 @@ import pandas as pd
 from washfit.core.atomic import jsonable, write_json, write_text
 from washfit.core.docs import fill_doc
 from washfit.core.errors import WashfitError
+from washfit.records.growth import list_fields
 
 __all__ = [
     "CONSTANT_NAMES",
@@ -848,10 +849,12 @@ def runs_frame(rows):
     -------
     pandas.DataFrame
         Numeric columns float64 (int64 when every value is an integer), text columns str with
-        "" for missing.
+        "" for missing. The per-window lists of :data:`washfit.records.growth.FIELDS` are left
+        out (they are the growth Dataset's).
     """
     rows = [r.to_dict() if isinstance(r, RunRow) else r for r in rows]
-    keys = set().union(*[r.keys() for r in rows]) if rows else set()
+    # a free run's lists go to growth.nc (washfit.records.growth), one value per run stays here
+    keys = set().union(*[r.keys() for r in rows]) - set(list_fields()) if rows else set()
     extras = sorted(keys - set(RUNS_COLUMNS) - set(_CONTRACT_COLUMNS) - set(_LAST))
     columns = RUNS_COLUMNS + [
         c for c in _CONTRACT_COLUMNS if c in keys or c in ("reason", "flags", "notes")

@@ -24,11 +24,20 @@ from washfit.core.docs import fill_doc
 from washfit.core.generation import GenerationWarning
 from washfit.core.generation import check as check_generation
 from washfit.records.datadict import columns
+from washfit.records.growth import read_growth_nc
 from washfit.records.results import Constants, ResultsError, StabilityReport, Summary, read_runs
+from washfit.records.spectra import read_spectra_nc
 
 lazy_dask.install()  # xarray skips importing dask until dask is imported
 
-__all__ = ["CampaignResults", "open_results", "runs_dataset", "table_dataset", "write_runs_nc"]
+__all__ = [
+    "CampaignResults",
+    "open_results",
+    "run_index",
+    "runs_dataset",
+    "table_dataset",
+    "write_runs_nc",
+]
 
 
 @dataclass
@@ -39,8 +48,16 @@ class CampaignResults:
     ----------
     out_dir : pathlib.Path
         The folder.
-    runs : xarray.Dataset
-        runs.csv indexed by ``run_id`` (a file's name when its run_id is empty or taken twice).
+    runs : xarray.Dataset or None
+        runs.csv indexed by ``run_id`` (a file's name when its run_id is empty or taken twice);
+        None for the output of ``washfit profiles`` (scans only).
+    growth : xarray.Dataset or None
+        growth.nc: the free runs per two-lap window and per bed, on the same ``run_id``
+        (:mod:`washfit.records.growth`); e.g. ``growth.amplitude.sel(run_id=r).plot()`` draws
+        the run's amplitude per rotation (Fig. 8). None when absent.
+    spectra : xarray.Dataset or None
+        spectra.nc: every profile scan's mode spectrum, dims ``scan`` × ``mode``
+        (:mod:`washfit.records.spectra`); None when the folder holds no scans.
     groups, gcheck : xarray.Dataset or None
         groups.csv (dim ``group``) and gcheck.csv (dim ``row``), None when absent.
     constants : washfit.records.results.Constants or None
@@ -55,7 +72,9 @@ class CampaignResults:
     """
 
     out_dir: Path
-    runs: xr.Dataset
+    runs: xr.Dataset | None
+    growth: xr.Dataset | None = None
+    spectra: xr.Dataset | None = None
     groups: xr.Dataset | None = None
     gcheck: xr.Dataset | None = None
     constants: Constants | None = None
@@ -117,6 +136,26 @@ def table_dataset(table, file, dim):
     return xr.Dataset(data_vars, attrs={"title": f"washfit {file}", "Conventions": "CF-1.10"})
 
 
+def run_index(table):
+    """The index of runs.nc and growth.nc: each row's run_id, or its file where that is not usable.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The runs table (columns ``run_id`` and ``file``). [-]
+
+    Returns
+    -------
+    list of str
+        One per row: its run_id; its file's name when the run_id is empty (a file that could
+        not be read) or not unique, so that no row is dropped.
+    """
+    ids = ["" if pd.isna(r) else str(r) for r in table["run_id"]]
+    files = [str(f) for f in table["file"]] if "file" in table else ids
+    taken = pd.Series(ids).duplicated(keep=False).to_numpy()
+    return [f if (not r or dup) else r for r, f, dup in zip(ids, files, taken, strict=True)]
+
+
 def runs_dataset(table):
     """runs.csv as an xarray Dataset indexed by ``run_id``.
 
@@ -136,10 +175,7 @@ def runs_dataset(table):
     washfit.records.results.ResultsError
         When a column is not in the data dictionary.
     """
-    ids = ["" if pd.isna(r) else str(r) for r in table["run_id"]]
-    files = [str(f) for f in table["file"]] if "file" in table else ids
-    taken = pd.Series(ids).duplicated(keep=False).to_numpy()
-    index = [f if (not r or dup) else r for r, f, dup in zip(ids, files, taken, strict=True)]
+    index = run_index(table)
     ds = table_dataset(table.drop(columns="run_id"), "runs.csv", "run_id")
     attrs = {**columns()["runs.csv"]["run_id"], "units": ""}
     attrs = {
@@ -196,8 +232,8 @@ def open_results(out_dir):
     Raises
     ------
     washfit.records.results.ResultsError
-        When the folder holds no runs.csv, or a file does not have its record's form (the file and
-        the field are named).
+        When the folder holds neither runs.csv nor spectra.nc, or a file does not have its
+        record's form (the file and the field are named).
 
     Warns
     -----
@@ -208,9 +244,10 @@ def open_results(out_dir):
     """
     out_dir = Path(out_dir)
     runs_csv = out_dir / "runs.csv"
-    if not runs_csv.is_file():
+    if not runs_csv.is_file() and not (out_dir / "spectra.nc").is_file():
         raise ResultsError(
-            f"{out_dir}: no runs.csv here; give the output folder of washfit analyze"
+            f"{out_dir}: no runs.csv (nor spectra.nc) here; give the output folder of washfit "
+            "analyze or washfit profiles"
         )
     generation, problems = check_generation(out_dir)
     if problems:
@@ -224,11 +261,13 @@ def open_results(out_dir):
             ),
             stacklevel=2,
         )
-    table = read_runs(runs_csv)
+    table = _optional(read_runs, runs_csv)
     tables = {n: _optional(read_runs, out_dir / f"{n}.csv") for n in ("groups", "gcheck")}
     return CampaignResults(
         out_dir=out_dir,
-        runs=runs_dataset(table),
+        runs=None if table is None else runs_dataset(table),
+        growth=_optional(read_growth_nc, out_dir / "growth.nc"),
+        spectra=_optional(read_spectra_nc, out_dir / "spectra.nc"),
         groups=None
         if tables["groups"] is None
         else table_dataset(tables["groups"], "groups.csv", "group"),

@@ -28,6 +28,7 @@ from washfit.core.glossary import label, symbol
 from washfit.free import growth
 from washfit.model import stability
 from washfit.model.models import G_law, H_model
+from washfit.records.results_xarray import run_index
 from washfit.records.schema import scenes_yielding
 from washfit.report.load import (
     as_results,
@@ -794,19 +795,13 @@ def plot_G(results):
 # --------------------------------------------------------------------------- Fig. 8
 
 
-def _series(row, name):
-    """A list column of runs.csv (written as its JSON text) as a float array."""
-    import json
-
-    v = row.get(name)
-    if isinstance(v, (list, tuple, np.ndarray)):
-        vals = list(v)
-    else:
-        try:
-            vals = json.loads(str(v).replace("None", "null").replace("nan", "null"))
-        except ValueError:
-            return np.zeros(0)
-    return np.array([np.nan if x is None else float(x) for x in vals], dtype=float)
+def _growth_of(growth, run_id):
+    """One run's windows in growth.nc: rotation n and amplitude [m] where it has a window."""
+    if growth is None or run_id not in growth.indexes["run_id"]:
+        return np.zeros(0), np.zeros(0)
+    g = growth.sel(run_id=run_id)
+    have = np.isfinite(g["amplitude_bed"].values)
+    return g["amplitude_bed"].values[have], g["amplitude"].values[have]
 
 
 @fill_doc
@@ -828,8 +823,10 @@ def plot_growth_series(results, max_runs=8):
     )
     res = as_results(results)
     rows = _usable(res.runs, ("free_growth",))
-    if rows is None or rows.empty or "amplitude" not in rows:
-        return missing(key, title, "no free_growth run with per-rotation amplitudes")
+    if rows is None or rows.empty or res.growth is None:
+        return missing(key, title, "no free_growth run with per-rotation amplitudes (growth.nc)")
+    index = dict(zip(res.runs.index, run_index(res.runs), strict=True))  # growth.nc's run_id
+    rows = rows.assign(_index=[index[i] for i in rows.index])
     rows = (
         rows[np.isfinite(column(rows, "sigma"))]
         .sort_values("sigma", ascending=False)
@@ -840,7 +837,7 @@ def plot_growth_series(results, max_runs=8):
     with drawing() as fig:
         ax = fig.add_subplot()
         for i, (_, r) in enumerate(rows.iterrows()):
-            n, a = _series(r, "amplitude_bed"), _series(r, "amplitude")
+            n, a = _growth_of(res.growth, r["_index"])
             if n.size == 0 or n.size != a.size:
                 continue
             color = COLORS[i % 10]

@@ -18,6 +18,7 @@ import pandas as pd
 from washfit.core.docs import fill_doc
 from washfit.core.errors import WashfitError
 from washfit.core.generation import manifest
+from washfit.records.growth import read_growth_nc
 from washfit.records.results import Constants, StabilityReport, Summary, read_runs
 
 __all__ = [
@@ -39,6 +40,7 @@ FILES = {
     "constants": "constants.json",
     "stability": "stability.json",
     "summary": "summary.json",
+    "growth": "growth.nc",
 }
 
 
@@ -58,6 +60,8 @@ class Results:
         ``stability.json``.
     summary : washfit.records.results.Summary or None
         ``summary.json``.
+    growth : xarray.Dataset or None
+        ``growth.nc``: the free runs per window (:mod:`washfit.records.growth`).
     scans : washfit.report.profiles.ProfilesResults or None
         The lab profile scans (``scans.csv``, ``series.csv``, ``profiles.json``), when the
         campaign folder held a scan manifest.
@@ -75,6 +79,7 @@ class Results:
     constants: Constants | None = None
     stability: StabilityReport | None = None
     summary: Summary | None = None
+    growth: object = None
     scans: object = None
     problems: dict = field(default_factory=dict)
     generation: str | None = None
@@ -103,6 +108,7 @@ _READERS = {
     "constants": Constants.read,
     "stability": StabilityReport.read,
     "summary": Summary.read,
+    "growth": read_growth_nc,
 }
 
 
