@@ -45,6 +45,7 @@ import pandas as pd
 from washfit.core.atomic import jsonable, write_json, write_text
 from washfit.core.docs import fill_doc
 from washfit.core.errors import WashfitError
+from washfit.records.display import html_table, text_table, value_pm
 from washfit.records.growth import list_fields
 
 __all__ = [
@@ -647,6 +648,34 @@ class Constants(_Record):
             **sections,
         )
 
+    def _table(self):
+        fs = self.fit_statistics or {}
+        runs = (
+            f", {fs['n_runs']} runs in {fs['n_groups']} groups"
+            if fs.get("n_runs") is not None and fs.get("n_groups") is not None
+            else ""
+        )
+        title = f"washfit Constants ({self.tier or 'unknown'} tier{runs})"
+        rows = [
+            (
+                n,
+                value_pm(e.value, e.stderr),
+                e.unit or "1",
+                "" if e.value is not None else (e.reason or "not determined"),
+            )
+            for n, e in self.estimates.items()
+        ]
+        header = ("constant", "value ± 1σ", "unit", "undetermined because")
+        if not any(r[3] for r in rows):  # every one determined: no empty column
+            header, rows = header[:3], [r[:3] for r in rows]
+        return title, header, rows
+
+    def __repr__(self):
+        return text_table(*self._table())
+
+    def _repr_html_(self):
+        return html_table(*self._table())
+
     def basis_correlation(self):
         """Names and matrix (floats, null as 0) of the correlation, or (None, None) when absent.
 
@@ -719,6 +748,60 @@ class StabilityReport(_Record):
 
     FILE: ClassVar[str] = "stability.json"
     _REQUIRED: ClassVar[dict] = {"status": str, "critical_velocity": list, "domain": dict}
+
+    def _table(self):
+        measured = {_mass_key(m.get("plow_mass")): m for m in self.measured_critical_velocity}
+        masses = [_mass_key(c.get("plow_mass")) for c in self.critical_velocity]
+        masses += sorted(set(measured) - set(masses), key=lambda m: float(m or "nan"))
+        predicted = {_mass_key(c.get("plow_mass")): c for c in self.critical_velocity}
+        rows = []
+        for m in masses:
+            c, meas = predicted.get(m, {}), measured.get(m)
+            rows.append(
+                (
+                    m or "—",
+                    value_pm(c.get("v_c"), c.get("v_c_stderr")),
+                    value_pm(c.get("k_star"), c.get("k_star_stderr")),
+                    c.get("status", ""),
+                    _measured(meas),
+                )
+            )
+        header = ("m [kg]", "v_c [m s-1]", "k* [m-1]", "status", "v_c measured [m s-1]")
+        notes = []
+        e = (self.power_law or {}).get("exponent")
+        if e is not None:
+            notes.append(
+                f"v_c ∝ m^{value_pm(e, self.power_law.get('exponent_stderr'))} over "
+                f"{self.power_law.get('n_masses', '?')} masses"
+            )
+        if self.reason:
+            notes.append(self.reason)
+        return f"washfit StabilityReport (status {self.status})", header, rows, notes
+
+    def __repr__(self):
+        return text_table(*self._table())
+
+    def _repr_html_(self):
+        return html_table(*self._table())
+
+
+def _mass_key(m):
+    # A plow mass as the rows' key and cell: "0.25" [kg].
+    try:
+        return f"{float(m):g}"
+    except (TypeError, ValueError):
+        return ""
+
+
+def _measured(entry):
+    # A measured v_c with its 1-sigma interval, or its status when it is not a value.
+    if not entry:
+        return ""
+    v, lo, hi = (_finite(entry.get(k)) for k in ("v_c", "v_c_low", "v_c_high"))
+    if v is None:
+        return str(entry.get("status", ""))
+    interval = "" if lo is None or hi is None else f" [{lo:.4g}, {hi:.4g}]"
+    return f"{v:.4g}{interval}"
 
 
 # ------------------------------------------------------------------------------ summary.json

@@ -24,6 +24,7 @@ from washfit.core.docs import fill_doc
 from washfit.core.generation import GenerationWarning
 from washfit.core.generation import check as check_generation
 from washfit.records.datadict import columns
+from washfit.records.display import html_table, text_table
 from washfit.records.growth import read_growth_nc
 from washfit.records.results import Constants, ResultsError, StabilityReport, Summary, read_runs
 from washfit.records.spectra import read_spectra_nc
@@ -82,6 +83,41 @@ class CampaignResults:
     summary: Summary | None = None
     generation: str | None = None
     problems: list = dataclasses.field(default_factory=list)
+
+    def _table(self):
+        rows = []
+        if self.runs is not None:
+            status = pd.Series(self.runs["status"].values).value_counts()
+            counts = ", ".join(f"{status.get(k, 0)} {k}" for k in ("ok", "warn", "failed"))
+            rows.append(("runs", "runs.nc", f"{self.runs.sizes['run_id']} runs: {counts}"))
+        for name, ds, file in (
+            ("growth", self.growth, "growth.nc"),
+            ("spectra", self.spectra, "spectra.nc"),
+            ("groups", self.groups, "groups.csv"),
+            ("gcheck", self.gcheck, "gcheck.csv"),
+        ):
+            if ds is not None:
+                rows.append((name, file, " × ".join(f"{d}: {n}" for d, n in ds.sizes.items())))
+        if self.constants is not None:
+            n = sum(e.value is not None for e in self.constants.estimates.values())
+            rows.append(("constants", "constants.json", f"{n} constants determined (below)"))
+        if self.stability is not None:
+            n = len(self.stability.critical_velocity)
+            rows.append(("stability", "stability.json", f"v_c and k* of {n} plow masses (below)"))
+        title = f"washfit CampaignResults: {self.out_dir}" + (
+            f" (generation {self.generation})" if self.generation else ""
+        )
+        notes = [f"not one complete generation: {p}" for p in self.problems]
+        return title, ("attribute", "file", "holds"), rows, notes
+
+    def _records(self):
+        return [r for r in (self.constants, self.stability) if r is not None]
+
+    def __repr__(self):
+        return "\n".join([text_table(*self._table()), *map(repr, self._records())])
+
+    def _repr_html_(self):
+        return "\n".join([html_table(*self._table()), *(r._repr_html_() for r in self._records())])
 
 
 def _variable(values, entry):
