@@ -2,13 +2,15 @@
 
 Build: ``.venv/bin/python -m sphinx -W --keep-going -b html docs docs/_build/html`` (``.ci/run``
 does, with warnings as errors). The pages are MyST Markdown; the API reference is drawn from the
-numpydoc docstrings. Two folders are generated here at every build and ignored by git:
+numpydoc docstrings. Three folders are generated here at every build and ignored by git:
 
 - ``docs/api/``: the API reference, one section per stage package in the order of
   ``washfit.STAGES`` (the same list ``docs/architecture.md``'s table is drawn from), each listing
   the package and its public modules (names without a leading underscore);
 - ``docs/studies/``: the study pages, copies of ``reports/*.md`` and the images beside them, so
-  that whatever reports/ holds is in the manual without naming a file here.
+  that whatever reports/ holds is in the manual without naming a file here;
+- ``docs/auto_examples/``: the gallery, sphinx-gallery's pages of the scripts in
+  ``docs/examples/``, each run with its figures.
 """
 
 from __future__ import annotations
@@ -34,12 +36,13 @@ extensions = [
     "numpydoc",
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
+    "sphinx_gallery.gen_gallery",
 ]
 # No intersphinx: the build must work offline.
 
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
-exclude_patterns = ["_build", "_ext", "_templates", "Thumbs.db", ".DS_Store"]
+exclude_patterns = ["_build", "_ext", "_templates", "examples", "Thumbs.db", ".DS_Store"]
 templates_path = ["_templates"]
 
 # MyST: anchors for headings down to ###, so [text](page.md#a-heading) links resolve (and are
@@ -56,6 +59,22 @@ autodoc_member_order = "bysource"
 autodoc_default_options = {"members": True, "ignore-module-all": True}
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
+
+# The gallery: docs/examples/plot_*.py are run at every build (a script that fails fails the
+# build) and written with their figures and output into docs/auto_examples/ (ignored by git).
+# _shared.py analyses the example campaign once for the examples that need it.
+sphinx_gallery_conf = {
+    "examples_dirs": "examples",
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r"/plot_",
+    "ignore_pattern": r"(__init__|_shared)\.py",
+    "within_subsection_order": "FileNameSortKey",
+    "abort_on_example_error": True,
+    "download_all_examples": False,
+    "remove_config_comments": True,
+    "show_signature": False,
+    "write_computation_times": True,
+}
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"washfit {release}"

@@ -20,6 +20,7 @@ import washfit
 from washfit.cli import main
 from washfit.core.generation import manifest
 from washfit.free.freeplow import analyze_free_run
+from washfit.io import read_run
 from washfit.records import growth
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "synthetic_data" / "example_campaign"
@@ -44,7 +45,7 @@ def out(tmp_path_factory):
 
 
 def _free(name):
-    return analyze_free_run(washfit.io.read_run(EXAMPLE / name))
+    return analyze_free_run(read_run(EXAMPLE / name))
 
 
 def test_growth_nc_holds_the_free_stage_lists_on_the_window_coordinate(out):
@@ -85,7 +86,7 @@ def test_growth_variables_carry_cf_attributes_from_the_registry(out):
         assert ds[f.name].dims == ("run_id", f.dim)
         assert ds[f.name].attrs["units"] == f.units
         assert ds[f.name].attrs["long_name"] == f.long_name
-    assert ds["window"].attrs["units"] == "1" and "rotation" in ds["window"].attrs["long_name"]
+    assert ds["window"].attrs["units"] == "1" and ds["window"].attrs["long_name"] == "rotation n"
     assert ds["in_fit"].attrs["flag_meanings"] == "outside inside"
 
 

@@ -196,7 +196,8 @@ def test_missing_data_is_replaced_by_its_reason(built, tmp_path):
     (out / "stability.json").unlink()
     (out / "constants.json").write_text("{ not json")
     res = load_results(out)
-    assert set(res.problems) == {"gcheck.csv", "stability.json", "constants.json"}
+    # the fixture writes no per-window data (growth.nc): named as missing too
+    assert set(res.problems) == {"gcheck.csv", "stability.json", "constants.json", "growth.nc"}
     g = figures.plot_G(res)
     assert g.figure is None and "\n" not in g.reason
     assert g.reason == "no G check (gcheck.csv not found in the results folder)"

@@ -267,7 +267,8 @@ def nc_variables(file):
         out[name] = {
             "dims": " × ".join(v.dims),
             "unit": v.attrs.get("units", ""),
-            "long_name": v.attrs.get("long_name", ""),
+            "long_name": v.attrs.get("long_name", "")
+            + (f" ({v.attrs['comment']})" if v.attrs.get("comment") else ""),
         }
     return out
 

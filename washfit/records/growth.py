@@ -65,15 +65,15 @@ class WindowField:
 
 #: The per-window fields of a free run's row, one line each: (row key, dim, units, long_name).
 FIELDS = (
-    WindowField("amplitude", "window", "m", "|Z| of the analysed mode per two-lap window"),
+    WindowField("amplitude", "window", "m", "|Z| of the analysed mode"),
     WindowField(
         "amplitude_angle",
         "window",
         "m",
-        "|Z| of the mode from the arm angle",
+        "|Z| from the arm angle",
         "amplitude_angle_bed",
     ),
-    WindowField("rms", "bed", "m", "the pattern band's rms height per bed (free_flat)"),
+    WindowField("rms", "bed", "m", "pattern band's rms height"),
 )
 
 #: Per dim: the row's list of each value's position on it, and the coordinate's attributes.
@@ -82,10 +82,11 @@ POSITIONS = {
         "amplitude_bed",
         {
             "units": "1",
-            "long_name": "rotation n: centre of the two-lap window (its first bed index + 1/2)",
+            "long_name": "rotation n",
+            "comment": "centre of the two-lap window: the bed index of its first bed + 1/2",
         },
     ),
-    "bed": ("rms_bed", {"units": "1", "long_name": "bed index n of the bed h_n"}),
+    "bed": ("rms_bed", {"units": "1", "long_name": "bed index n", "comment": "of the bed h_n"}),
 }
 
 
@@ -160,7 +161,7 @@ def growth_dataset(rows, run_ids):
     data["amplitude_bed"] = (
         ("run_id", "window"),
         bed,
-        {"units": "1", "long_name": "the run's bed index of each window's centre (NaN: none)"},
+        {"units": "1", "long_name": "the run's window centre", "comment": "NaN: no such window"},
     )
     lo = np.array([_number(r.get("growth_window_first")) for r in rows]).reshape(-1, 1)
     hi = np.array([_number(r.get("growth_window_last")) for r in rows]).reshape(-1, 1)
@@ -169,7 +170,10 @@ def growth_dataset(rows, run_ids):
     data["in_fit"] = (
         ("run_id", "window"),
         fit,
-        {"long_name": "the window is in the run's linear growth fit (growth_window_first..last)"},
+        {
+            "long_name": "window in the growth fit",
+            "comment": "the run's linear window, growth_window_first..last of runs.nc",
+        },
     )
     coords = {
         "run_id": (
