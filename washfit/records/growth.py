@@ -63,16 +63,14 @@ class WindowField:
         return self.at or POSITIONS[self.dim][0]
 
 
-#: The per-window fields of a free run's row, one line each: (row key, dim, units, long_name).
+#: The per-window fields of a free run's row, one line each: (row key, dim, units, long_name[,
+#: row key of its positions]). A new per-window list of the free stage (say the analysed mode's
+#: phase per window, ``row["phase"]`` on the telemeters' windows) is one more line:
+#: ``WindowField("phase", "window", "rad", "phase of the analysed mode")``; growth.nc, the data
+#: dictionary and runs.csv (which then leaves the list out) follow.
 FIELDS = (
     WindowField("amplitude", "window", "m", "|Z| of the analysed mode"),
-    WindowField(
-        "amplitude_angle",
-        "window",
-        "m",
-        "|Z| from the arm angle",
-        "amplitude_angle_bed",
-    ),
+    WindowField("amplitude_angle", "window", "m", "|Z| from the arm angle", "amplitude_angle_bed"),
     WindowField("rms", "bed", "m", "pattern band's rms height"),
 )
 
