@@ -10,6 +10,7 @@ washfit's code) is recomputed, so the outputs are always those of the code being
 from __future__ import annotations
 
 import functools
+import os
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -26,6 +27,7 @@ def analysed_campaign():
     Returns
     -------
     pathlib.Path
+        Relative to the working directory (docs/examples/ when the gallery runs the examples).
 
     Raises
     ------
@@ -37,4 +39,4 @@ def analysed_campaign():
     code = main(["analyze", str(CAMPAIGN), "--out", str(OUT), "-q", "--no-report"])
     if code != 0:
         raise RuntimeError(f"washfit analyze {CAMPAIGN} failed (exit status {code})")
-    return OUT
+    return Path(os.path.relpath(OUT))
