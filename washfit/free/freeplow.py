@@ -398,7 +398,10 @@ def analyze_free_run(
         two-lap window, list, None where missing) [m], ``amplitude_bed`` (window centres, bed
         index + 1/2) [1], ``wavenumber`` (analysed mode) [m-1], ``growth_window_first``,
         ``growth_window_last`` (the linear window) [1], ``growth_window_z`` [1],
-        ``growth_saturates``, ``growth_drift`` (phase advance per lap) [rad],
+        ``growth_saturates``, ``growth_drift`` (phase advance per lap) [rad], ``drift_phase``
+        (the same) and ``drift_phase_stderr`` [rad], ``drift`` (-drift_phase / k, the pattern's
+        shift per lap along the plow's travel) and ``drift_stderr`` [m], ``amplitude_phase``
+        (arg Z per window) [rad],
         ``growth_noise_share`` [1], ``sigma_angle``, ``sigma_angle_stderr`` (from the plow
         height), ``criterion``, ``source``, ``flags`` (";"-joined) and for free_flat
         ``k_fastest`` [m-1], ``sigma_rms``, ``sigma_rms_stderr``, ``growth_rms``, ``rms`` (per
@@ -427,6 +430,11 @@ def analyze_free_run(
         "growth": "",
         "amplitude": [],
         "amplitude_bed": [],
+        "amplitude_phase": [],
+        "drift": float("nan"),
+        "drift_stderr": float("nan"),
+        "drift_phase": float("nan"),
+        "drift_phase_stderr": float("nan"),
         "criterion": "",
         "sigma_angle": float("nan"),
         "sigma_angle_stderr": float("nan"),
@@ -469,8 +477,9 @@ def _growth_signals(ds):
     return sig, "+".join(sig)
 
 
-def _record(out, fit, res, i):
-    """Copy one mode's growth fit (and its amplitude series) into the row."""
+def _record(out, fit, res, i, k):
+    """Copy one mode's growth fit (and its amplitude series) into the row; k its wavenumber."""
+    out.update(_drift_fields(fit, k))
     out.update(
         sigma=fit["sigma"],
         sigma_stderr=fit["sigma_stderr"],
@@ -485,8 +494,27 @@ def _record(out, fit, res, i):
     )
     out["amplitude_bed"] = [float(b) for b in res["bed"]]
     out["amplitude"] = [finite_or_none(a) for a in np.abs(res["Z"][:, i])]
+    out["amplitude_phase"] = [finite_or_none(a) for a in np.angle(res["Z"][:, i])]
     if not fit["window_passed"] and fit["window"]:
         out["flags"].append("no_linear_growth_window")
+
+
+def _drift_fields(fit, k):
+    """The drift of the analysed mode from its AR(1) fit: phase advance per lap and distance.
+
+    lambda = e^{sigma + i phi}: a ripple a cos(k x + theta) becomes a cos(k x + theta + phi), its
+    crests moved by -phi / k, counted positive along the plow's travel (x increases with it). The
+    amplitudes are taken in the plow tip's frame on the lap clock (bed index), so a static pattern
+    has phi = 0 whatever the telemeters' distances.
+    """
+    phi, se = fit.get("drift", float("nan")), fit.get("drift_stderr", float("nan"))
+    ok = k is not None and math.isfinite(k) and k > 0
+    return {
+        "drift_phase": phi,
+        "drift_phase_stderr": se,
+        "drift": -phi / k if ok else float("nan"),
+        "drift_stderr": se / k if ok else float("nan"),
+    }
 
 
 def _shaped_growth(ds, out, j0, L):
@@ -508,7 +536,7 @@ def _shaped_growth(ds, out, j0, L):
             f"{_src(ds)}: {res['bed'].size} consecutive mode amplitudes; the growth fit "
             f"needs {growth.MIN_PAIRS + 1}"
         )
-    _record(out, fit, res, 0)
+    _record(out, fit, res, 0, out["wavenumber"])
 
 
 def _flat_growth(ds, out, band, jd, L):
@@ -539,7 +567,7 @@ def _flat_growth(ds, out, band, jd, L):
         out["reason"] = f"{_src(ds)}: no mode's growth could be fitted"
         return
     i = int(np.flatnonzero(modes == jf)[0])
-    _record(out, res["fits"][i], res, i)
+    _record(out, res["fits"][i], res, i, 2 * np.pi * jf / L)
     out.update(wavenumber=float(2 * np.pi * jf / L), k_fastest=float(2 * np.pi * jf / L))
 
 

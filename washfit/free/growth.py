@@ -602,7 +602,14 @@ def _ma1_draws(rng, shape, rho, var):
 
 
 def _bootstrap_sigma(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS):
-    """sd of sigma = ln|beta_0| over series simulated from the fitted model.
+    """sd of sigma = ln|beta_0| over series simulated from the fitted model
+    (:func:`_bootstrap_sd`)."""
+    return _bootstrap_sd(Z, mult, fit, scale, draws)[0]
+
+
+def _bootstrap_sd(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS):
+    """sd of sigma = ln|beta_0| and of the phase arg beta_0 over series simulated from the fitted
+    model.
 
     The fit is Z_(i+1) = lambda_i Z_i + u_i with regressors Z_i mult[i, j] (mult = [1]: the
     AR(1) fit; [1, t_i]: the trend fit). Each draw runs the fitted lambda_i from the same Z_0
@@ -630,8 +637,13 @@ def _bootstrap_sigma(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS):
         XtX[~det_ok] = np.eye(mult.shape[1])
         beta = np.linalg.solve(XtX, Xh @ Zb[:, 1:, None])[..., 0]
         s = np.log(np.abs(beta[:, 0]))
-    s = s[det_ok & np.isfinite(s)]
-    return float(np.std(s, ddof=1)) if s.size > 2 else float("nan")
+        # the phase about the fitted one (no wrap at +-pi: the spread is far below pi)
+        ph = np.angle(beta[:, 0] / fit["beta"][0])
+    keep = det_ok & np.isfinite(s)
+    s, ph = s[keep], ph[keep]
+    if s.size <= 2:
+        return float("nan"), float("nan")
+    return float(np.std(s, ddof=1)), float(np.std(ph, ddof=1))
 
 
 def _log_growth(lam, var_lam):
@@ -713,12 +725,15 @@ def ar1_fit(Z, noise_var=None, noise_dof=None, overlap=None, bootstrap=True):
     lam = complex(fit["beta"][0])
     s2 = fit["s2"]
     sigma, se = _log_growth(lam, fit["cov"][0, 0])
+    se_phase = se  # a circular error moves ln|lambda| and arg lambda alike (sandwich)
     ve, vm = fit["process_var"], fit["measurement_var"]
     level, scale = _noise_level(noise_var, Z.size)
     if bootstrap and math.isfinite(ve) and math.isfinite(vm):
-        sd = _bootstrap_sigma(Z, np.ones((z1.size, 1)), fit, scale)
+        sd, sd_phase = _bootstrap_sd(Z, np.ones((z1.size, 1)), fit, scale)
         if math.isfinite(sd):
             se = sd
+        if math.isfinite(sd_phase):
+            se_phase = sd_phase
     share = nan
     if level is not None and s2 > 0:
         share = min(level / s2, 1.0)
@@ -726,7 +741,7 @@ def ar1_fit(Z, noise_var=None, noise_dof=None, overlap=None, bootstrap=True):
         sigma=sigma,
         sigma_stderr=se,
         drift=math.atan2(lam.imag, lam.real),
-        drift_stderr=se,
+        drift_stderr=se_phase,
         lam=lam,
         lambda_stderr=math.sqrt(max(float(np.real(fit["cov"][0, 0])), 0.0)),
         process_var=ve,
