@@ -16,7 +16,9 @@ periods with k at least two frequency resolutions off every lap harmonic; "mode"
 the scenes whose bed must close on the track; "half_mode"; "none"); ``amplitude`` [m];
 ``format`` ("tdms" or "csv", or a list cycled over the group's runs); ``sample_rate`` [Hz];
 ``n_periods``, ``duration`` [s] (stage scenes); ``n_laps``, ``internal_rate`` [Hz], ``method``,
-``saturation_amplitude`` [m] (free scenes; 0 = the linear model); ``prefix`` of the run_ids;
+``saturation_amplitude`` [m] (free scenes; 0 = the linear model), ``drift`` (free scenes; true,
+the default, is the model; false takes each mode's phase advance per lap out of the bed, a test
+switch for the drift analysis); ``prefix`` of the run_ids;
 ``count`` (free_flat runs). ``[defaults]`` holds ``sample_rate``, ``format``, ``min_periods``,
 ``min_duration``, ``max_duration``, ``amplitude``, ``ripple_amplitude``, ``n_laps``,
 ``internal_rate``, ``method``, ``saturation_amplitude``. ``[[run]]`` takes the fields of
@@ -302,6 +304,10 @@ class RunSpec:
     saturation_amplitude : float
         Free scenes: the imprint saturates at A_s, chi y / (1 + |chi y / A_s|^4)^(1/4) (see
         ``washfit.simulate.freeplow.imprint``); 0, the default, is the paper's linear model. [m]
+    drift : bool
+        Free scenes: False takes each track mode's phase advance per lap out of the bed after every
+        lap (``washfit.simulate.freeplow.integrate_free_plow``), so that the pattern does not move;
+        True, the default, is the model.
     """
 
     run_id: str
@@ -319,6 +325,7 @@ class RunSpec:
     internal_rate: float = 2000.0
     method: str = "foh"
     saturation_amplitude: float = 0.0
+    drift: bool = True
 
 
 @dataclass(frozen=True)
@@ -528,6 +535,7 @@ def _expand_group(g, i, const, rig, defaults, src):
         "count",
         "duration",
         "saturation_amplitude",
+        "drift",
     }
     unknown = sorted(set(g) - known)
     if unknown:
@@ -594,6 +602,9 @@ def _expand_group(g, i, const, rig, defaults, src):
                 raise ConfigError(
                     f"{where}: field 'saturation_amplitude' must be >= 0, got {sat!r}"
                 )
+            drift = g.get("drift", True)
+            if not isinstance(drift, bool):
+                raise ConfigError(f"{where}: field 'drift' must be true or false, got {drift!r}")
             runs.append(
                 RunSpec(
                     run_id=rid,
@@ -610,6 +621,7 @@ def _expand_group(g, i, const, rig, defaults, src):
                     internal_rate=rate,
                     method=method,
                     saturation_amplitude=sat,
+                    drift=drift,
                 )
             )
         else:

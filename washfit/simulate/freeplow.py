@@ -48,6 +48,7 @@ __all__ = [
     "STEP_TOLERANCE",
     "discrete_growth",
     "discretise",
+    "drift_free",
     "imprint",
     "integrate_free_plow",
     "lap_amplitudes",
@@ -241,6 +242,7 @@ def integrate_free_plow(
     const=PAPER_CONSTANTS,
     method="foh",
     saturation=0.0,
+    drift=True,
 ):
     """Integrate the free plow over `n_laps` laps of the periodic track.
 
@@ -260,6 +262,12 @@ def integrate_free_plow(
         Discretisation (see module docstring).
     saturation : float, optional
         Saturation amplitude A_s of the imprint (:func:`imprint`); 0 = linear. [m]
+    drift : bool, optional
+        False: after every lap each track mode j of the bed is turned back by the phase
+        arg H_d(e^{i omega_j dt}) one passage gives it (:func:`drift_free`), so the pattern no
+        longer moves along the track while its growth is the model's (a test switch; the
+        remaining drift is the delay system's second-order part, ~1e-3 rad a lap). True, the
+        default, is the model.
 
     Returns
     -------
@@ -293,13 +301,56 @@ def integrate_free_plow(
     beds[0] = h0
     zi = np.zeros(max(ah.size, bh.size) - 1)
     u = h0
+    turn = None if drift else _unturn(bh, ah, n)
     for lap in range(int(n_laps)):
         sl = slice(lap * n, (lap + 1) * n)
         y_h, zi = signal.lfilter(bh, ah, u, zi=zi)
         y[sl] = y_h + y_f[sl]
         u = imprint(y[sl], const.chi, saturation)
+        if turn is not None:
+            u = np.fft.irfft(np.fft.rfft(u) * turn, n)
         beds[lap + 1] = u
     return y, beds
+
+
+def _unturn(bh, ah, n):
+    """e^{-i arg H_d} at every track mode of an n-step lap: one passage's phase taken back."""
+    from scipy import signal
+
+    _, hd = signal.freqz(bh, ah, worN=2 * np.pi * np.arange(n // 2 + 1) / n)
+    return np.exp(-1j * np.angle(hd))
+
+
+def drift_free(beds, p, start, track_length):
+    """The bed at unwrapped positions `p` read from the lap grid's beds (drift switched off).
+
+    With the drift taken out after each lap the bed is no longer the imprint chi y of the tip's
+    path: the telemeters read it from the beds (row 1 + the lap in which the tip passed `p`).
+
+    Parameters
+    ----------
+    beds : ndarray, shape (n_laps + 1, N)
+        :func:`integrate_free_plow`'s beds. [m]
+    p : ndarray
+        Unwrapped positions, >= start. [m]
+    start : float
+        Position of the first step. [m]
+    track_length : float
+        Track length L. [m]
+
+    Returns
+    -------
+    ndarray
+        Bed height (periodic linear interpolation on the lap grid). [m]
+    """
+    n = beds.shape[1]
+    u = (np.asarray(p, float) - start) / track_length
+    lap = np.minimum(np.floor(u).astype(np.int64), beds.shape[0] - 2)
+    f = (u - lap) * n
+    i0 = np.floor(f).astype(np.int64)
+    w = f - i0
+    i0 %= n
+    return (1.0 - w) * beds[lap + 1, i0] + w * beds[lap + 1, (i0 + 1) % n]
 
 
 def lap_amplitudes(beds, mode):

@@ -341,6 +341,7 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
         const=const,
         method=spec.method,
         saturation=spec.saturation_amplitude,
+        drift=spec.drift,
     )
     t = _grid(spec)
     # DAQ grid from the integration grid (cubic: error ~ (omega dt)^4, far below the noise)
@@ -357,6 +358,9 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
         q = p - (L if ahead else 0.0)
         made = q >= rig.start_position
         out = h_init(p)
+        if not spec.drift:
+            out[made] = freeplow.drift_free(beds, q[made], rig.start_position, L)
+            return out
         tq = (q[made] - rig.start_position) / v
         out[made] = freeplow.imprint(spline(tq), const.chi, spec.saturation_amplitude)
         return out
@@ -371,6 +375,7 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
     }
     if spec.saturation_amplitude > 0:  # (absent for the linear model: its truth is unchanged)
         truth["saturation_amplitude"] = spec.saturation_amplitude
+    truth["drift_switched_off"] = not spec.drift
     truth.update(_free_truth(spec, beds, shaped, L, const))
     return PhysicalRecord(
         time=t,
@@ -408,11 +413,15 @@ def _free_truth(spec, beds, shaped, L, const):
         j = round(k * L / (2 * np.pi))
         sd, drift = sigma_delay(k, spec.plow_mass, v, L, const)
         amps = np.abs(freeplow.lap_amplitudes(beds, j))
+        if not spec.drift:
+            drift = 0.0  # (to the delay system's second order: ~1e-3 rad a lap)
         truth.update(
             {
                 "sigma": float(sigma_paper(k, spec.plow_mass, v, const)),
                 "sigma_delay": sd,
                 "phase_drift_per_lap": drift,
+                # the crests' shift per lap, positive along the plow's travel [m]
+                "drift": -drift / k,
                 "mode": j,
                 "wavenumber": k,
                 "amplitude_per_lap": amps.tolist(),
@@ -430,8 +439,10 @@ def _free_truth(spec, beds, shaped, L, const):
     jj = np.arange(spec_final.size)
     inside = (2 * np.pi * jj / L >= 10.0) & (2 * np.pi * jj / L <= 125.0)
     jdom = int(jj[inside][np.argmax(spec_final[inside])])
+    _, drift_star = sigma_delay(ks[best], spec.plow_mass, v, L, const)
     truth.update(
         {
+            "drift_k_star_track": -drift_star / ks[best] if spec.drift else 0.0,
             "k_star_track": float(ks[best]),
             "sigma_max_track": float(sig[best]),
             "k_dominant_simulated": 2 * np.pi * jdom / L,
