@@ -1302,7 +1302,7 @@ def _stability(constants, good, out_dir):
 def _with_measurements(data, good, constants=None):
     """stability.json's prediction with the free runs' measurement, each prediction marked inside
     or outside the runs the laws were fitted on."""
-    from washfit.free import freeruns
+    from washfit.free import drift, freeruns
     from washfit.laws import region
     from washfit.model.stability import fastest_mode, parse_constants
 
@@ -1321,6 +1321,10 @@ def _with_measurements(data, good, constants=None):
             )
 
     data["measured_wavenumbers"] = freeruns.measured_wavenumbers(good, k_th)
+    # the constants with their correlations (stability.json's constants_used has none)
+    data["drift_test"] = drift.drift_test(
+        good, constants if constants is not None else data.get("constants_used") or {}
+    )
     return data
 
 

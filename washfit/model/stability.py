@@ -44,6 +44,7 @@ import numpy as np
 from washfit.core.checks import finite_or_none, positive_float
 from washfit.core.errors import StabilityError
 from washfit.core.glossary import G
+from washfit.model.drift import drift_per_lap
 from washfit.records.results import Constants, ResultsError
 
 __all__ = [
@@ -1377,6 +1378,13 @@ def _critical_entry(i, m, r, unc, c, dom, g):
     return e
 
 
+def _drift(k, m, v, c, g):
+    """-arg R / k of mode k at (m, v) (:func:`washfit.model.drift.drift_per_lap`), or None. [m]"""
+    if not (k is not None and np.isfinite(k) and k > 0 and v > 0):
+        return None
+    return _f(drift_per_lap(k, m, v, **c, g=g))
+
+
 def _fastest_mode_entries(M, vels, pc, dom, track_length, with_errors, n_samples, seed, g):
     """The fastest_modes entries: k*(m, v) for every mass and velocity, with their spread."""
     c = pc["values"]
@@ -1423,6 +1431,9 @@ def _fastest_mode_entries(M, vels, pc, dom, track_length, with_errors, n_samples
                     else None
                 ),
                 "sigma_star": _f(fm["sigma_star"][i, jv]),
+                # the drift per lap the same model gives the fastest mode (washfit's reading)
+                "drift_star": _drift(fm["k_star"][i, jv], m, v, c, g),
+                "drift_star_track": _drift(fm["k_star_track"][i, jv], m, v, c, g),
                 "k_star_track": _f(fm["k_star_track"][i, jv]),
                 "sigma_track": _f(fm["sigma_track"][i, jv]),
                 "on_edge": bool(fm["on_edge"][i, jv]),
