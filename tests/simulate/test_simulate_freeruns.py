@@ -92,3 +92,50 @@ def test_below_v_c_the_bed_settles_at_a_floor_set_by_the_force_noise(example_con
     assert np.mean(f1_smooth[late]) == pytest.approx(np.mean(f1[late]), rel=0.1)
     assert np.mean(f2[late]) / np.mean(f1_smooth[late]) == pytest.approx(2.0, rel=0.1)
     assert f1_smooth[1] < 0.95 * np.mean(f1_smooth[late])  # a smooth start relaxes *up* to it
+
+
+def test_drift_switch_stops_the_pattern_and_keeps_its_growth():
+    """m = 0.25 kg, v = 1.2 m/s, j = 24: with the drift the mode's phase moves by the delay
+    system's arg lambda a lap (-0.283 rad); switched off it stays (< 3e-3 rad a lap) while the
+    mode still grows by about sigma."""
+    v, j, m = 1.2, 24, 0.25
+    k = 2 * np.pi * j / L
+    n = samples_per_lap(L, v, 2000.0)
+    x = np.arange(n) * L / n
+    sigma, phase = sigma_delay(k, m, v, L)
+    for drift in (True, False):
+        _, beds = integrate_free_plow(1e-3 * np.cos(k * x), m, v, L, 12, drift=drift)
+        a = lap_amplitudes(beds, j)
+        step = np.angle(a[4:] / a[3:-1])
+        if drift:
+            np.testing.assert_allclose(step, phase, atol=1e-3)  # (the one-lap DFT wobbles)
+        else:
+            assert np.max(np.abs(step)) < 3e-3
+        assert np.mean(np.diff(np.log(np.abs(a)))[3:]) == pytest.approx(sigma, abs=8e-3)
+
+
+def test_truth_lists_the_drift_and_the_config_its_switch(example_config, tmp_path):
+    cfg = _base(example_config)
+    cfg["group"] = [
+        dict(scene="free_growth", velocity=1.2, plow_mass=0.25, modes=[24], n_laps=4),
+        dict(
+            scene="free_growth",
+            velocity=1.2,
+            plow_mass=0.25,
+            modes=[24],
+            n_laps=4,
+            drift=False,
+            prefix="NODRIFT",
+        ),
+    ]
+    c = load_config(cfg)
+    assert [r.drift for r in c.runs] == [True, False]
+    on, off = (simulate_run(r, c, seed=1).truth for r in c.runs)
+    k = 2 * np.pi * 24 / L
+    assert on["drift"] == pytest.approx(-sigma_delay(k, 0.25, 1.2, L)[1] / k)
+    assert on["drift"] > 0 and not on["drift_switched_off"]
+    assert off["drift"] == 0.0 and off["drift_switched_off"]
+    assert on["drift_k_star_track"] > 0 and off["drift_k_star_track"] == 0.0
+    cfg["group"][1]["drift"] = "no"
+    with pytest.raises(ConfigError, match="drift"):
+        load_config(cfg)
