@@ -216,8 +216,10 @@ def markdown(r):
             f"{r['relative_target']:.0%}."
         ),
         "",
-        "| cell | noise (force, electronic) | n | coverage ± binomial se | RMS z | "
-        "median rel. error | targets |",
+        (
+            "| cell | noise (force, electronic) | n | coverage ± binomial se | RMS z | "
+            "median rel. error | targets |"
+        ),
         "|---|---|---:|---|---:|---:|---|",
     ]
     for c in r["cells"]:
@@ -232,8 +234,10 @@ def markdown(r):
         )
     lines += [
         "",
-        "| cell | v [m/s] | j | true drift [mm/lap] | coverage | RMS z | bias [mm] | "
-        "mean stderr [mm] | median rel. error | median abs. drift [mm] |",
+        (
+            "| cell | v [m/s] | j | true drift [mm/lap] | coverage | RMS z | bias [mm] | "
+            "mean stderr [mm] | median rel. error | median abs. drift [mm] |"
+        ),
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for c in r["cells"]:

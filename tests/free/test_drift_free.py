@@ -1,7 +1,6 @@
 """Free runs' drift per lap: a static pattern reads 0 through the rig's files, a moving one its
 shift, the simulator's runs their truth, and the drift test tells a drift-off campaign apart."""
 
-import dataclasses
 import math
 
 import numpy as np
