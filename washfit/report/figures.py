@@ -29,6 +29,7 @@ from washfit.free import growth
 from washfit.model import stability
 from washfit.model.models import G_law, H_model
 from washfit.records.schema import scenes_yielding
+from washfit.report.drift_figures import plot_drift
 from washfit.report.load import (
     as_results,
     constant_spread,
@@ -63,6 +64,7 @@ __all__ = [
     "plot_b_c",
     "plot_chi",
     "plot_critical_velocity",
+    "plot_drift",
     "plot_k_comparison",
     "plot_omega_c",
     "plot_sigma",
@@ -1559,4 +1561,5 @@ def figure_builders():
         one(plot_sigma),
         one(plot_critical_velocity),
         one(plot_k_comparison),
+        one(plot_drift),
     ]
