@@ -39,7 +39,7 @@ import numpy as np
 
 from washfit.core.checks import finite_or_none, positive_float
 from washfit.core.errors import WashfitError
-from washfit.free import growth
+from washfit.free import growth, saturation
 from washfit.records import schema
 
 __all__ = [
@@ -462,7 +462,27 @@ def analyze_free_run(
         _pattern_growth(out, series[pvar], k, band, jd, min_laps)
         _flat_growth(ds, out, band, jd, L)
     _angle_growth(ds, out, L)
+    _beyond_linear(out, series[pvar], k, band)
     return _free_row(out)
+
+
+def _beyond_linear(out, s, k, band):
+    """Past the linear window: saturation of the analysed mode, coarsening of the pattern
+    (:mod:`washfit.free.saturation`)."""
+    first = out.get("growth_window_first", float("nan"))
+    amp = np.array([np.nan if a is None else a for a in out["amplitude"]], dtype=float)
+    bed = np.asarray(out["amplitude_bed"], dtype=float)
+    keep = bed >= first if math.isfinite(first) else np.ones(bed.size, bool)
+    sat = saturation.saturation_fit(bed[keep], amp[keep])
+    sat["saturated"] = str(bool(sat["saturated"]))
+    out.update(sat)
+    peak, centroid = saturation.wavelength_per_bed(k, s["A"], band)
+    out["window_wavelength_bed"] = [float(b) for b in s["bed"]]
+    out["window_wavelength"] = [finite_or_none(x) for x in peak]
+    out["window_wavelength_centroid"] = [finite_or_none(x) for x in centroid]
+    out.update(
+        saturation.coarsening(s["bed"], centroid, after=out.get("growth_window_last", None))
+    )
 
 
 def _growth_signals(ds):

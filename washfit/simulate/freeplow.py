@@ -39,6 +39,8 @@ for foh it is close to -(omega dt)^2 / 12 while omega dt is small, and foh never
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from washfit.core.docs import fill_doc
@@ -49,6 +51,7 @@ __all__ = [
     "discrete_growth",
     "discretise",
     "drift_free",
+    "saturated_amplitude",
     "imprint",
     "integrate_free_plow",
     "lap_amplitudes",
@@ -370,3 +373,36 @@ def lap_amplitudes(beds, mode):
     n = beds.shape[1]
     phase = np.exp(-2j * np.pi * mode * np.arange(n) / n)
     return 2.0 / n * beds @ phase
+
+
+def saturated_amplitude(sigma, saturation):
+    """The bed amplitude at which a mode growing by e^sigma a lap stops under the imprint's clip.
+
+    One passage multiplies the bed's mode by e^sigma and :func:`imprint` clips the result; the
+    fundamental of the clipped cosine is D(x) (its describing function, evaluated on 4096 phases),
+    and the plateau b solves D(e^sigma b) = b (the harmonics the clip makes are left out).
+
+    Parameters
+    ----------
+    sigma : float
+        Linear growth per lap, > 0. [1]
+    saturation : float
+        Saturation amplitude A_s of the imprint, > 0. [m]
+
+    Returns
+    -------
+    float
+        The plateau's bed amplitude (NaN when sigma <= 0 or A_s = 0). [m]
+    """
+    from scipy.optimize import brentq
+
+    if not (sigma > 0 and saturation > 0):
+        return float("nan")
+    th = 2 * np.pi * np.arange(4096) / 4096
+    c = np.cos(th)
+
+    def fundamental(x):
+        return 2.0 * np.mean(imprint(x * c, 1.0, saturation) * c)
+
+    g = math.exp(sigma)
+    return float(brentq(lambda b: fundamental(g * b) - b, 1e-9 * saturation, 10 * saturation))

@@ -375,6 +375,12 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
     }
     if spec.saturation_amplitude > 0:  # (absent for the linear model: its truth is unchanged)
         truth["saturation_amplitude"] = spec.saturation_amplitude
+        if shaped:
+            # the shaped mode's plateau (bed amplitude) where the clip's loss balances sigma
+            sd_ = sigma_delay(spec.wavenumber, spec.plow_mass, v, L, const)[0]
+            truth["saturated_bed_amplitude"] = freeplow.saturated_amplitude(
+                sd_, spec.saturation_amplitude
+            )
     truth["drift_switched_off"] = not spec.drift
     truth.update(_free_truth(spec, beds, shaped, L, const))
     return PhysicalRecord(

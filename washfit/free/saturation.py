@@ -1,0 +1,240 @@
+"""Past the linear window: the saturated amplitude and the coarsening of a free run's pattern.
+
+The paper ends on what its linear model leaves out ("the saturation and coarsening of the pattern
+remain to be studied"); washfit describes both empirically (washfit's choices, not the paper's).
+
+Saturation (:func:`saturation_fit`): the analysed mode's amplitude per window, a_n, is fitted in
+ln a over every window from the linear window's start by one exponential, a0 e^{sigma n}, and by
+a generalised logistic (Richards) curve that starts as that exponential and levels off at A_s,
+
+    a(n) = A_s / (1 + ((A_s / a0)^nu - 1) e^{-nu sigma n})^(1/nu),   nu in [0.5, 8].
+
+The saturation is kept when the logistic beats the exponential by Delta AIC =
+n ln(RSS_exp / RSS_log) - 2 * 2 >= :data:`SATURATION_DAIC` (two more parameters) and its A_s
+lies within the record's amplitudes' reach (A_s <= 2 max a_n); the lap where it is reached is where
+a(n) = :data:`SATURATION_LEVEL` A_s. Errors from the fit's Jacobian, scaled by the residual
+variance (the residuals of an evolving bed are correlated from lap to lap: the errors are a
+guide, not calibrated).
+
+Coarsening (:func:`coarsening`): the dominant wavelength of each bed (the band's periodogram peak,
+lambda = L / j) and its power-weighted centroid over the pattern band (+-25 % of the peak's k), which
+moves smoothly where the peak jumps between track modes. The coarsening rate is the least-squares
+slope of the centroid wavelength against the bed index over the beds after the linear window (all
+beds when fewer than :data:`MIN_BEDS` lie after it), with its standard error from the residuals.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "MIN_BEDS",
+    "SATURATION_CRITERION",
+    "SATURATION_DAIC",
+    "SATURATION_LEVEL",
+    "coarsening",
+    "saturation_fit",
+    "wavelength_per_bed",
+]
+
+#: Delta AIC by which the logistic must beat one exponential for a saturation to be kept. [1]
+SATURATION_DAIC = 10.0
+#: Share of A_s at which the saturation counts as reached. [1]
+SATURATION_LEVEL = 0.9
+#: Fewest beds of a coarsening fit. [1]
+MIN_BEDS = 4
+#: Half-width of the pattern band around the peak's wavenumber, relative. [1]
+PATTERN_BAND = 0.25
+
+SATURATION_CRITERION = (
+    "ln |Z_n| from the linear window's start fitted by a0 e^(sigma n) and by the Richards curve "
+    "A_s / (1 + ((A_s/a0)^nu - 1) e^(-nu sigma n))^(1/nu); saturation kept when "
+    "Delta AIC = n ln(RSS_exp/RSS_log) - 4 >= {daic:g} and A_s <= 2 max |Z_n|; reached where "
+    "a = {level:g} A_s"
+)
+
+
+def _richards(p, n):
+    lnA, lna0, s, nu = p
+    c = np.expm1(nu * (lnA - lna0))
+    return lnA - np.log1p(c * np.exp(-nu * s * n)) / nu
+
+
+def saturation_fit(index, amplitude):
+    """Saturation amplitude and the lap where it is reached, when a logistic beats one exponential.
+
+    Parameters
+    ----------
+    index : array_like
+        Window (or bed) index of each amplitude, increasing. [1]
+    amplitude : array_like
+        |Z_n| of the mode (NaN or <= 0: left out). [m]
+
+    Returns
+    -------
+    dict
+        ``saturation_amplitude``, ``saturation_amplitude_stderr`` [m], ``saturation_lap``,
+        ``saturation_lap_stderr`` [1] (NaN when not kept), ``saturation_delta_aic`` [1],
+        ``saturated`` (bool: kept by the criterion), ``saturation_criterion`` (str).
+
+    Raises
+    ------
+    ValueError
+        When index and amplitude differ in length.
+    """
+    from scipy.optimize import least_squares  # here: not on the fast path
+
+    n = np.asarray(index, dtype=float)
+    a = np.asarray(amplitude, dtype=float)
+    if n.size != a.size:
+        raise ValueError(f"index ({n.size}) and amplitude ({a.size}) differ in length")
+    nan = float("nan")
+    out = {
+        "saturation_amplitude": nan,
+        "saturation_amplitude_stderr": nan,
+        "saturation_lap": nan,
+        "saturation_lap_stderr": nan,
+        "saturation_delta_aic": nan,
+        "saturated": False,
+        "saturation_criterion": SATURATION_CRITERION.format(
+            daic=SATURATION_DAIC, level=SATURATION_LEVEL
+        ),
+    }
+    ok = np.isfinite(a) & (a > 0) & np.isfinite(n)
+    n, y = n[ok], np.log(a[ok])
+    if n.size < 7:
+        return out
+    n0 = n[0]
+    t = n - n0
+    lin = np.polyfit(t, y, 1)
+    rss_e = float(np.sum((y - np.polyval(lin, t)) ** 2))
+    best = None
+    # starts: the plateau at the largest amplitude and above it; growth from the first laps
+    s0 = max(float(np.polyfit(t[:4], y[:4], 1)[0]), 1e-3)
+    for lnA, nu in ((y.max(), 1.0), (y.max() + 0.3, 2.0), (y.max() + 0.1, 4.0)):
+        if True:
+            p0 = [lnA, y[0], s0, nu]
+            try:
+                r = least_squares(
+                    lambda p: _richards(p, t) - y,
+                    p0,
+                    bounds=([-np.inf, -np.inf, 1e-6, 0.5], [np.inf, np.inf, 5.0, 8.0]),
+                )
+            except (ValueError, FloatingPointError):
+                continue
+            if best is None or r.cost < best.cost:
+                best = r
+    if best is None:
+        return out
+    rss_s = float(2 * best.cost)
+    daic = n.size * math.log(max(rss_e, 1e-300) / max(rss_s, 1e-300)) - 4.0
+    lnA, lna0, s, nu = best.x
+    out["saturation_delta_aic"] = daic
+    A = math.exp(lnA)
+    if not (daic >= SATURATION_DAIC and A <= 2 * math.exp(y.max())):
+        return out
+    dof = n.size - 4
+    J = best.jac
+    try:
+        cov = np.linalg.inv(J.T @ J) * rss_s / dof
+    except np.linalg.LinAlgError:
+        cov = np.full((4, 4), np.nan)
+
+    def lap(p):
+        lA, la0, ss, nn = p
+        c = math.expm1(nn * (lA - la0))
+        return n0 + math.log(c / (SATURATION_LEVEL**-nn - 1.0)) / (nn * ss)
+
+    g = np.array(
+        [
+            (lap(best.x + h) - lap(best.x - h)) / (2 * h[i])
+            for i, h in enumerate(np.diag(1e-6 * np.maximum(np.abs(best.x), 1e-3)))
+        ]
+    )
+    out.update(
+        saturation_amplitude=A,
+        saturation_amplitude_stderr=A * math.sqrt(max(cov[0, 0], 0.0)),
+        saturation_lap=lap(best.x),
+        saturation_lap_stderr=math.sqrt(max(float(g @ cov @ g), 0.0)),
+        saturated=True,
+    )
+    return out
+
+
+def wavelength_per_bed(k, A, band):
+    """Dominant wavelength and the pattern band's centroid wavelength of each bed.
+
+    Parameters
+    ----------
+    k : array_like
+        Wavenumbers of the modes. [m-1]
+    A : array_like of complex, shape (n_beds, n_modes)
+        Mode amplitudes per bed. [m]
+    band : array_like of int
+        Indices of the modes of the wavenumber band. [1]
+
+    Returns
+    -------
+    peak : numpy.ndarray
+        2 pi / k of each bed's periodogram peak in the band. [m]
+    centroid : numpy.ndarray
+        2 pi / k_c, k_c the power-weighted mean k of the modes within +-25 % of the peak's. [m]
+    """
+    k = np.asarray(k, dtype=float)
+    P = np.abs(np.asarray(A))[:, band] ** 2
+    kb = k[band]
+    jp = np.argmax(P, axis=1)
+    kp = kb[jp]
+    near = np.abs(kb[None, :] - kp[:, None]) <= PATTERN_BAND * kp[:, None]
+    w = np.where(near, P, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        kc = np.sum(w * kb[None, :], axis=1) / np.sum(w, axis=1)
+    return 2 * np.pi / kp, 2 * np.pi / kc
+
+
+def coarsening(bed, wavelength, after=None):
+    """Change of the pattern's wavelength per lap: least-squares slope and its error.
+
+    Parameters
+    ----------
+    bed : array_like
+        Bed index of each wavelength. [1]
+    wavelength : array_like
+        Wavelength per bed (the centroid of :func:`wavelength_per_bed`). [m]
+    after : float, optional
+        The linear window's last bed: the slope is fitted over the later beds when at least
+        :data:`MIN_BEDS` lie there. [1]
+
+    Returns
+    -------
+    dict
+        ``coarsening_rate`` [m per lap], ``coarsening_rate_stderr`` [m per lap],
+        ``coarsening_first``, ``coarsening_last`` (the beds fitted) [1]; NaN with fewer than
+        :data:`MIN_BEDS` finite values.
+    """
+    b = np.asarray(bed, dtype=float)
+    lam = np.asarray(wavelength, dtype=float)
+    ok = np.isfinite(b) & np.isfinite(lam)
+    b, lam = b[ok], lam[ok]
+    if after is not None and np.isfinite(after) and np.sum(b > after) >= MIN_BEDS:
+        sel = b > after
+        b, lam = b[sel], lam[sel]
+    nan = float("nan")
+    if b.size < MIN_BEDS:
+        return dict.fromkeys(
+            ("coarsening_rate", "coarsening_rate_stderr", "coarsening_first", "coarsening_last"),
+            nan,
+        )
+    bc = b - b.mean()
+    sxx = float(np.sum(bc**2))
+    slope = float(np.sum(bc * (lam - lam.mean())) / sxx)
+    r = lam - lam.mean() - slope * bc
+    se = math.sqrt(float(np.sum(r**2)) / (b.size - 2) / sxx)
+    return {
+        "coarsening_rate": slope,
+        "coarsening_rate_stderr": se,
+        "coarsening_first": float(b[0]),
+        "coarsening_last": float(b[-1]),
+    }
