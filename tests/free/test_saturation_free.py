@@ -22,7 +22,8 @@ def test_logistic_kept_only_when_it_beats_one_exponential():
     a = _richards(n, 3e-3, 5e-4, 0.08, 2.0) * np.exp(0.01 * rng.standard_normal(n.size))
     r = sat.saturation_fit(n, a)
     assert r["saturated"] and r["saturation_delta_aic"] >= sat.SATURATION_DAIC
-    assert r["saturation_amplitude"] == pytest.approx(3e-3, abs=4 * r["saturation_amplitude_stderr"])
+    se = r["saturation_amplitude_stderr"]
+    assert r["saturation_amplitude"] == pytest.approx(3e-3, abs=4 * se)
     # where a = 0.9 A_s on the true curve
     nu, c = 2.0, (3e-3 / 5e-4) ** 2 - 1
     lap = math.log(c / (0.9**-nu - 1)) / (nu * 0.08)
@@ -38,7 +39,6 @@ def test_simulated_saturating_run_reaches_the_clips_plateau(tmp_path):
     """m = 0.25 kg, v = 1.2 m/s, j = 24, A_s = 2 mm from a 1 mm ripple: the fitted saturation
     amplitude is the plateau the imprint's describing function sets (truth.json), within 5 %."""
     from benchmarks.growth import free_growth_config
-
     from washfit.io import read_run
     from washfit.simulate import simulate_run, write_simulated_run
 

@@ -43,3 +43,34 @@ def test_drift_figure_passes_the_model_and_fails_no_drift(report_results_copy, t
 def test_drift_figure_left_out_with_its_reason(report_results):
     r = plot_drift(report_results)
     assert r.figure is None and "drift" in r.reason
+
+
+def test_saturation_figure_and_tables(report_results_copy, tmp_path):
+    from washfit.report.drift_figures import plot_saturation
+    from washfit.report.load import as_results
+    from washfit.report.tables import build_sections
+
+    out = report_results_copy("sat")
+    _with_drift(out, 1.0)
+    runs = pd.read_csv(out / "runs.csv")
+    free = runs["scene"].isin(["free_growth", "free_flat"])
+    v = runs["velocity"]
+    runs.loc[free, "saturated"] = np.where(v[free] > 0.9, "True", "False")
+    runs.loc[free, "saturation_amplitude"] = np.where(v[free] > 0.9, 3e-3, np.nan)
+    runs.loc[free, "saturation_amplitude_stderr"] = 1e-4
+    runs.loc[free, "saturation_delta_aic"] = np.where(v[free] > 0.9, 40.0, 1.0)
+    runs.loc[free, "coarsening_rate"] = 1e-3 * (v[free] - 0.8)
+    runs.loc[free, "coarsening_rate_stderr"] = 2e-4
+    runs.to_csv(out / "runs.csv", index=False)
+    r = plot_saturation(out)
+    assert r.figure is not None, r.reason
+    n_sat = int((free & (v > 0.9)).sum())
+    assert f"the {n_sat} of {int(free.sum())} free runs" in r.caption
+    r.figure.savefig(tmp_path / "sat.png")
+    sec = build_sections(as_results(out))["stability"]
+    titles = [t.title for t in sec.tables]
+    assert "Drift per lap: measured against predicted" in titles
+    tab = sec.tables[titles.index("Saturation and coarsening per free run")]
+    assert len(tab.rows) == int(free.sum())
+    assert sum(row[3] == "yes" for row in tab.rows) == n_sat
+    assert any("Drift test" in line and "passed" in line for line in sec.lines)

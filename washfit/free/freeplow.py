@@ -480,9 +480,7 @@ def _beyond_linear(out, s, k, band):
     out["window_wavelength_bed"] = [float(b) for b in s["bed"]]
     out["window_wavelength"] = [finite_or_none(x) for x in peak]
     out["window_wavelength_centroid"] = [finite_or_none(x) for x in centroid]
-    out.update(
-        saturation.coarsening(s["bed"], centroid, after=out.get("growth_window_last", None))
-    )
+    out.update(saturation.coarsening(s["bed"], centroid, after=out.get("growth_window_last", None)))
 
 
 def _growth_signals(ds):

@@ -16,11 +16,12 @@ a(n) = :data:`SATURATION_LEVEL` A_s. Errors from the fit's Jacobian, scaled by t
 variance (the residuals of an evolving bed are correlated from lap to lap: the errors are a
 guide, not calibrated).
 
-Coarsening (:func:`coarsening`): the dominant wavelength of each bed (the band's periodogram peak,
-lambda = L / j) and its power-weighted centroid over the pattern band (+-25 % of the peak's k), which
-moves smoothly where the peak jumps between track modes. The coarsening rate is the least-squares
-slope of the centroid wavelength against the bed index over the beds after the linear window (all
-beds when fewer than :data:`MIN_BEDS` lie after it), with its standard error from the residuals.
+Coarsening (:func:`coarsening`): the dominant wavelength of each bed (the band's periodogram
+peak, lambda = L / j) and its power-weighted centroid over the pattern band (+-25 % of the peak's
+k), which moves smoothly where the peak jumps between track modes. The coarsening rate is the
+least-squares slope of the centroid wavelength against the bed index over the beds after the
+linear window (all beds when fewer than :data:`MIN_BEDS` lie after it), with its standard error
+from the residuals.
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ def saturation_fit(index, amplitude):
         return out
     rss_s = float(2 * best.cost)
     daic = n.size * math.log(max(rss_e, 1e-300) / max(rss_s, 1e-300)) - 4.0
-    lnA, lna0, s, nu = best.x
+    lnA = best.x[0]
     out["saturation_delta_aic"] = daic
     A = math.exp(lnA)
     if not (daic >= SATURATION_DAIC and A <= 2 * math.exp(y.max())):

@@ -13,7 +13,7 @@ from washfit.core.docs import fill_doc
 from washfit.report.load import as_results
 from washfit.report.style import FigureResult, close_to, drawing, errorbar, groups_of, missing
 
-__all__ = ["drift_test_of", "plot_drift"]
+__all__ = ["drift_test_of", "plot_drift", "plot_saturation"]
 
 KEY, TITLE = "drift", "Drift per lap — measured against predicted (washfit's test of arg R)"
 
@@ -105,3 +105,64 @@ def _caption(test, n):
         "propagated from the constants' covariance (horizontal); below, measured minus predicted "
         "with both errors combined. Line: measured = predicted; dotted: no drift." + stat
     )
+
+
+SAT_KEY, SAT_TITLE = (
+    "saturation",
+    "Saturation and coarsening past the linear window, against v and m (washfit's description)",
+)
+
+
+@fill_doc
+def plot_saturation(results):
+    """The free runs' saturation amplitude and coarsening rate against velocity, by plow mass.
+
+    Parameters
+    ----------
+    %(results)s
+
+    %(figure_result)s
+    """
+    from washfit.report.beyond_tables import saturation_rows
+
+    res = as_results(results)
+    rows = saturation_rows(res.runs)
+    if not rows:
+        return missing(SAT_KEY, SAT_TITLE, "no free run with a saturation or coarsening fit")
+
+    def col(name):
+        return np.array([np.nan if r.get(name) is None else float(r[name]) for r in rows])
+
+    v, m = col("velocity"), col("plow_mass")
+    kept = np.array([str(r["saturated"]) == "True" for r in rows])
+    A, Ae = 1e3 * col("saturation_amplitude"), 1e3 * col("saturation_amplitude_stderr")
+    c, ce = 1e3 * col("coarsening_rate"), 1e3 * col("coarsening_rate_stderr")
+    with drawing((5.6, 6.4)) as fig:
+        ax, axc = fig.subplots(2, 1, sharex=True)
+        masses = groups_of(m, 8) or [None]
+        for i, mm in enumerate(masses):
+            sel = close_to(m, mm, 1e-2) if mm is not None else np.ones(m.size, bool)
+            lab = f"m = {mm:.3g} kg" if mm is not None else "free runs"
+            if np.any(sel & kept):
+                errorbar(ax, v[sel & kept], A[sel & kept], Ae[sel & kept], i, lab)
+            errorbar(axc, v[sel], c[sel], ce[sel], i, lab)
+        ax.set_ylabel("saturation amplitude A_s [mm]")
+        if kept.any():
+            ax.legend(loc="best", framealpha=0.85)
+        else:
+            ax.text(
+                0.5, 0.5, "no run saturates by the criterion", ha="center", transform=ax.transAxes
+            )
+        axc.axhline(0.0, color="k", lw=1)
+        axc.set_xlabel("velocity v [m s-1]")
+        axc.set_ylabel("coarsening dλ/dlap [mm per lap]")
+        axc.legend(loc="best", framealpha=0.85)
+    caption = (
+        f"Top: the saturation amplitude of the {int(kept.sum())} of {len(rows)} free runs whose "
+        "analysed mode levels off by the stated criterion (a Richards curve beats one exponential "
+        "on ln |Z| from the linear window's start by ΔAIC ≥ 10). Bottom: the change per lap of the "
+        "pattern's centroid wavelength after the linear window (> 0: coarsening). Error bars from "
+        "the fits' residuals (a guide: the laps of an evolving bed are correlated). washfit's "
+        "empirical description; the paper leaves saturation and coarsening open."
+    )
+    return FigureResult(SAT_KEY, SAT_TITLE, fig, caption)

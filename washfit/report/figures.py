@@ -29,7 +29,7 @@ from washfit.free import growth
 from washfit.model import stability
 from washfit.model.models import G_law, H_model
 from washfit.records.schema import scenes_yielding
-from washfit.report.drift_figures import plot_drift
+from washfit.report.drift_figures import plot_drift, plot_saturation
 from washfit.report.load import (
     as_results,
     constant_spread,
@@ -67,6 +67,7 @@ __all__ = [
     "plot_drift",
     "plot_k_comparison",
     "plot_omega_c",
+    "plot_saturation",
     "plot_sigma",
 ]
 
@@ -1562,4 +1563,5 @@ def figure_builders():
         one(plot_critical_velocity),
         one(plot_k_comparison),
         one(plot_drift),
+        one(plot_saturation),
     ]

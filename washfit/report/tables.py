@@ -717,6 +717,7 @@ def stability_section(res):
                     "σ*",
                     "k* track [m-1]",
                     "σ track",
+                    "drift* [mm/lap]",
                     "λ jerk [m]",
                     "fitted runs",
                     "flags",
@@ -729,6 +730,7 @@ def stability_section(res):
                         _s(e.get("sigma_star"), 3),
                         _s(e.get("k_star_track")),
                         _s(e.get("sigma_track"), 3),
+                        _s(1e3 * e["drift_star"], 3) if e.get("drift_star") is not None else "",
                         _s(e.get("jerk_wavelength"), 3),
                         short_verdict(e.get("campaign_validity")),
                         ", ".join(
@@ -755,6 +757,11 @@ def stability_section(res):
         )
     for note in st.notes:
         sec.lines.append(f"Note: {note}")
+    from washfit.report.beyond_tables import beyond_tables  # it builds on this module
+
+    lines, tables = beyond_tables(res)
+    sec.lines += lines
+    sec.tables += tables
     return sec
 
 

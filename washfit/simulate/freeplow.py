@@ -51,12 +51,12 @@ __all__ = [
     "discrete_growth",
     "discretise",
     "drift_free",
-    "saturated_amplitude",
     "imprint",
     "integrate_free_plow",
     "lap_amplitudes",
     "lap_gain_error",
     "samples_per_lap",
+    "saturated_amplitude",
 ]
 
 #: Largest accepted discretisation error of a mode's growth per lap (1e-3: 2.5 % of amplitude
