@@ -423,3 +423,35 @@ def test_inspect_and_validate_know_a_scan(tmp_path, capsys):
         and f"{bad}: INVALID" in out
         and "unit of the position column is unknown" in out
     )
+
+
+def test_wavelength_change_in_metres_and_modes(campaign):
+    """The simulated series keep their mode: no change, not significant. A peak that moves by
+    three modes and stands above the noise is a change; by one mode, or lost in the noise, not."""
+    from washfit.profiles.series import wavelength_change
+
+    root, truth, _ = campaign
+    series = _csv(root / "out" / "series.csv").set_index("series")
+    for t in truth:
+        s = series.loc[t["series"]]
+        assert s["wavelength_change"] == 0 and s["wavelength_change_modes"] == 0
+        assert not s["wavelength_change_significant"]
+    rng = np.random.default_rng(0)
+    L = 5.0
+
+    def spectrum(j, amp):
+        A = 1e-5 * (rng.standard_normal(60) + 1j * rng.standard_normal(60))
+        A[j] = amp
+        return A
+
+    def row(j):
+        return {"dominant_mode": j, "dominant_wavelength": L / j, "near_tie": False}
+
+    r = wavelength_change(row(24), row(21), spectrum(24, 1e-3), spectrum(21, 1e-3))
+    assert r["wavelength_change"] == pytest.approx(L / 21 - L / 24)
+    assert r["wavelength_change_modes"] == 3 and r["wavelength_change_significant"] == "True"
+    assert r["wavelength_change_spacing"] == pytest.approx(L / 24 / 25)
+    one = wavelength_change(row(24), row(23), spectrum(24, 1e-3), spectrum(23, 1e-3))
+    assert one["wavelength_change_significant"] == "False"
+    noisy = wavelength_change(row(24), row(21), spectrum(24, 1e-3), spectrum(21, 2e-5))
+    assert noisy["wavelength_change_significant"] == "False"

@@ -79,6 +79,55 @@ SERIES_FLAGS = {
 }
 
 
+#: A dominant mode counts as resolved in a scan when its amplitude exceeds this many local noise
+#: floors (:func:`_noise_at`) and it is no near tie with the second mode. [1]
+RESOLVED_FLOORS = 3.0
+
+WAVELENGTH_CHANGE_CRITERION = (
+    "the dominant mode of the first and of the last scan differ by more than one track mode "
+    "(|j_first - j_last| >= 2, one mode being the spacing of the wavelengths L/j) and each stands "
+    f"above {RESOLVED_FLOORS:g} local noise floors without a near tie with its second mode"
+)
+
+
+def wavelength_change(first, last, A_first, A_last):
+    """Change of the dominant wavelength over a series, in metres and in track modes.
+
+    Parameters
+    ----------
+    first, last : dict
+        scans.csv rows of the first and last scan (dominant_mode, dominant_wavelength,
+        near_tie). [-]
+    A_first, A_last : numpy.ndarray of complex
+        Their mode amplitudes. [m]
+
+    Returns
+    -------
+    dict
+        ``wavelength_change`` (lambda_last - lambda_first) [m], ``wavelength_change_modes``
+        (j_first - j_last: > 0 when the wavelength grows) [1], ``wavelength_change_spacing`` (the
+        spacing L/j - L/(j + 1) of the wavelengths at the first scan's mode) [m],
+        ``wavelength_change_significant`` ("True" / "False", :data:`WAVELENGTH_CHANGE_CRITERION`).
+    """
+    j0, j1 = int(first["dominant_mode"]), int(last["dominant_mode"])
+    lam0, lam1 = float(first["dominant_wavelength"]), float(last["dominant_wavelength"])
+
+    def resolved(row, A, j):
+        return (
+            not bool(row.get("near_tie"))
+            and j < A.size
+            and abs(A[j]) > RESOLVED_FLOORS * _noise_at(A, j)
+        )
+
+    sig = abs(j0 - j1) >= 2 and resolved(first, A_first, j0) and resolved(last, A_last, j1)
+    return {
+        "wavelength_change": lam1 - lam0,
+        "wavelength_change_modes": j0 - j1,
+        "wavelength_change_spacing": lam0 / (j0 + 1) if j0 > 0 else float("nan"),
+        "wavelength_change_significant": str(bool(sig)),
+    }
+
+
 class SeriesError(WashfitError, ValueError):
     """A series cannot be analysed (fewer than two usable scans)."""
 
@@ -241,7 +290,9 @@ def analyze_series(series, results, band, n_failed=0):
         series, velocity [m s-1], plow_mass [kg], first_lap, last_lap, n_scans, sigma_band [1],
         sigma_band_stderr [1] (floor-corrected), sigma_band_rms [1], sigma_band_rms_stderr [1]
         (of scans.csv's band_rms as written), sigma_mode [1], sigma_mode_stderr [1],
-        wavelength_first [m], wavelength_last [m], fixed_modes (";"-joined j), flags, and
+        wavelength_first [m], wavelength_last [m], wavelength_change [m],
+        wavelength_change_modes [1], wavelength_change_spacing [m], wavelength_change_significant
+        (:func:`wavelength_change`), fixed_modes (";"-joined j), flags, and
         dominant_mode [1], dominant_wavenumber [m-1], n_failed, track_length [m].
 
     Raises
@@ -293,6 +344,7 @@ def analyze_series(series, results, band, n_failed=0):
         "sigma_mode_stderr": sme,
         "wavelength_first": first["dominant_wavelength"],
         "wavelength_last": last["dominant_wavelength"],
+        **wavelength_change(first, last, scans[0].A, scans[-1].A),
         "fixed_modes": ";".join(str(f) for f in fixed),
         "flags": ";".join(flags),
         "dominant_mode": j,

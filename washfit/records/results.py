@@ -986,6 +986,10 @@ SERIES_UNITS = {
     "dominant_wavenumber": "m-1",
     "n_failed": "1",
     "track_length": "m",
+    "wavelength_change": "m",
+    "wavelength_change_modes": "1",
+    "wavelength_change_spacing": "m",
+    "wavelength_change_significant": "",
 }
 #: Their columns, in order (manifest columns carried through follow them).
 SCAN_COLUMNS, SERIES_COLUMNS = list(SCAN_UNITS), list(SERIES_UNITS)
@@ -997,6 +1001,7 @@ _PROFILE_TEXT = (
     "reason",
     "flags",
     "fixed_modes",
+    "wavelength_change_significant",
     "position_unit",
     "height_unit",
 )

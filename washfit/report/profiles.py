@@ -108,6 +108,7 @@ def _series_table(res):
                 _pm(r["sigma_band_rms"], r["sigma_band_rms_stderr"]),
                 _s(r["wavelength_first"]),
                 _s(r["wavelength_last"]),
+                _change(r),
                 r["fixed_modes"].replace(";", ", "),
                 _flags(r["flags"]),
             ]
@@ -127,13 +128,24 @@ def _series_table(res):
             "σ band rms as in scans.csv / lap",
             "λ first [m]",
             "λ last [m]",
+            "Δλ [m] (modes)",
             "fixed modes j",
             "flags",
         ],
         rows,
         row_class=cls,
-        note="σ ± one standard error from the scans' noise floors; λ = L/j of the dominant mode.",
+        note="σ ± one standard error from the scans' noise floors; λ = L/j of the dominant mode; "
+        "Δλ = λ last − λ first, in track modes j first − j last, starred where it exceeds one "
+        "mode and both peaks stand above the noise (series.csv's wavelength_change_significant).",
     )
+
+
+def _change(r):
+    # Δλ [m] (Δj modes), starred when significant; empty for older series.csv files
+    if "wavelength_change" not in r or not math.isfinite(float(r["wavelength_change"])):
+        return ""
+    star = " *" if str(r.get("wavelength_change_significant")) == "True" else ""
+    return f"{float(r['wavelength_change']):+.3g} ({int(r['wavelength_change_modes']):+d}){star}"
 
 
 def _scans_table(res):
