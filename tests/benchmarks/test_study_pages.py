@@ -73,6 +73,22 @@ def test_growth_page(tmp_path_factory, tmp_path):
     _redrawn_alike(growth, out, tmp_path, "free_growth_coverage")
 
 
+def test_drift_page(tmp_path_factory, tmp_path):
+    from benchmarks import drift
+
+    out = tmp_path_factory.mktemp("drift")
+    assert drift.main(["--runs", "1", "--out", str(out)]) == 0
+    rec = json.loads((out / "drift_coverage.json").read_text())
+    r = rec["results"]
+    assert rec["page"] == "drift_coverage" and r["n_runs"] == len(drift.CELLS) * 4
+    assert [c["name"] for c in r["cells"]] == [c["name"] for c in drift.CELLS]
+    assert r["cells"][2]["met"] is None and r["cells"][2]["cases"][0]["truth_drift"] == 0.0
+    md = (out / "drift_coverage.md").read_text()
+    for c in drift.CELLS:
+        assert md.count(f"\n| {c['name']} | ") == 1 + len(drift._CASES)
+    _redrawn_alike(drift, out, tmp_path, "drift_coverage")
+
+
 def test_ladder_page(tmp_path_factory, tmp_path):
     out = tmp_path_factory.mktemp("ladder")
     assert ladder.main(["--ladders", "1", "--out", str(out)]) == 0
@@ -116,7 +132,7 @@ def test_washfit_never_imports_the_studies():
             assert not [n for n in names if n.split(".")[0] == "benchmarks"], path
 
 
-@pytest.mark.parametrize("name", ["growth", "ladder", "design", "randeff", "scale"])
+@pytest.mark.parametrize("name", ["growth", "drift", "ladder", "design", "randeff", "scale"])
 def test_every_study_names_its_page_and_command(name):
     import importlib
 
