@@ -59,8 +59,13 @@ SATURATION_CRITERION = (
 
 def _richards(p, n):
     lnA, lna0, s, nu = p
-    c = np.expm1(nu * (lnA - lna0))
-    return lnA - np.log1p(c * np.exp(-nu * s * n)) / nu
+    # written in logs: ln(1 + c e^{-nu s n}) = ln(e^{-nu s n} (1 + 1/c')...) would lose the small
+    # n; far out in a trial step the exponentials overflow, and a large finite value steers the
+    # optimiser back
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        c = np.expm1(nu * (lnA - lna0))
+        out = lnA - np.log1p(c * np.exp(-nu * s * n)) / nu
+    return np.where(np.isfinite(out), out, 1e3)
 
 
 def saturation_fit(index, amplitude):
@@ -145,8 +150,10 @@ def saturation_fit(index, amplitude):
 
     def lap(p):
         lA, la0, ss, nn = p
-        c = math.expm1(nn * (lA - la0))
-        return n0 + math.log(c / (SATURATION_LEVEL**-nn - 1.0)) / (nn * ss)
+        # ln c with c = e^{nu (ln A - ln a0)} - 1, without overflow for a large ratio
+        x = nn * (lA - la0)
+        lnc = x + math.log1p(-math.exp(-x)) if x > 0 else float("nan")
+        return n0 + (lnc - math.log(SATURATION_LEVEL**-nn - 1.0)) / (nn * ss)
 
     g = np.array(
         [

@@ -42,7 +42,7 @@ def _drift(res):
     lines.append(
         f"Drift test (washfit's, beyond the paper's |R|): {test['status']}. {test['meaning']}. "
         "The prediction −arg R/k comes from the fitted constants at each run's v, m and k; the "
-        "χ² holds its errors' correlation through the shared constants."
+        "p of Σz² holds its errors' correlation through the shared constants."
     )
     rows = [
         [

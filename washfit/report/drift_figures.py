@@ -90,11 +90,22 @@ def plot_drift(results):
 def _caption(test, n):
     stat = ""
     if test.get("chi2") is not None:
+        eff = test.get("effective_dof")
+        full = test.get("chi2_full")
         stat = (
-            f" Agreement: χ² = {test['chi2']:.3g} on {test['dof']} degrees of freedom "
-            f"(p = {test['p']:.2g}; sum of z² = {test['chi2_diagonal']:.3g}), the predictions' "
-            f"errors correlated through the shared constants. Test {test['status']} "
-            f"(fails below p = {test['p_fail']:g}): {test.get('meaning', '')}."
+            f" Agreement: χ² = Σz² = {test['chi2']:.3g} over {test['dof']} runs"
+            + (f", worth {eff:.3g} independent ones" if eff is not None else "")
+            + f" (the predictions' errors share the constants), p = {test['p']:.2g}. Test "
+            f"{test['status']} (fails below p = {test['p_fail']:g}): the drifts "
+            + ("disagree with" if test["status"] == "failed" else "agree with")
+            + " the model's within their errors."
+            + (
+                f" With the full covariance, r^T C^-1 r = {full:.3g} (p = {test['p_full']:.2g}; "
+                "reported only: it also rejects the first-order −arg R/k when the measurements "
+                "are far more precise than the constants)."
+                if full is not None
+                else ""
+            )
         )
     return (
         f"Drift of the analysed mode per lap, positive along the plow's travel, of {n} free "
