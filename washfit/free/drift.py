@@ -24,8 +24,6 @@ not used for the verdict.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from washfit.records import schema
