@@ -317,7 +317,8 @@ def test_empty_results_folder_still_gives_a_report(tmp_path):
     text = html_path.read_text()
     page = _parse(text)
     assert page.figures == []
-    assert text.count("Left out:") == 9  # 4b/c, 5a, 5b, 6, 7, 8, 9, 10 top, 10 bottom
+    # 4b/c, 5a, 5b, 6, 7, 8, 9, 10 top, 10 bottom, drift, saturation
+    assert text.count("Left out:") == 11
     assert "runs.csv not found in the results folder" in text
     assert _pdf_pages(pdf_path.read_bytes()) >= 6
 

@@ -698,6 +698,9 @@ class StabilityReport(_Record):
     fitted_region : dict or None
         Those runs' region in (v, ω, ⟨M⟩) (:mod:`washfit.laws.region`): scenes, n_runs, ranges,
         the hull of their (ln v, ln ω). [-]
+    drift_test : dict or None
+        The free runs' measured drift per lap against the model's -arg R / k and the campaign's
+        chi-square (:func:`washfit.free.drift.drift_test`). [-]
     """
 
     status: str = "ok"
@@ -714,6 +717,7 @@ class StabilityReport(_Record):
     measured_wavenumbers: list = field(default_factory=list)
     campaign_range: dict | None = None
     fitted_region: dict | None = None
+    drift_test: dict | None = None
     extra: dict = field(default_factory=dict)
 
     FILE: ClassVar[str] = "stability.json"

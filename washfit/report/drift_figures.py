@@ -32,8 +32,8 @@ def drift_test_of(res):
         :func:`washfit.free.drift.drift_test`'s dict; None without free runs or constants.
     """
     st = res.stability
-    if st is not None and isinstance(st.extra.get("drift_test"), dict):
-        return st.extra["drift_test"]
+    if st is not None and isinstance(getattr(st, "drift_test", None), dict):
+        return st.drift_test
     if res.runs is None or res.constants is None or "drift" not in res.runs:
         return None
     from washfit.free.drift import drift_test
