@@ -728,6 +728,9 @@ class StabilityReport(_Record):
     fitted_region : dict or None
         Those runs' region in (v, ω, ⟨M⟩) (:mod:`washfit.laws.region`): scenes, n_runs, ranges,
         the hull of their (ln v, ln ω). [-]
+    drift_test : dict or None
+        The free runs' measured drift per lap against the model's -arg R / k and the campaign's
+        chi-square (:func:`washfit.free.drift.drift_test`). [-]
     """
 
     status: str = "ok"
@@ -744,6 +747,7 @@ class StabilityReport(_Record):
     measured_wavenumbers: list = field(default_factory=list)
     campaign_range: dict | None = None
     fitted_region: dict | None = None
+    drift_test: dict | None = None
     extra: dict = field(default_factory=dict)
 
     FILE: ClassVar[str] = "stability.json"
@@ -1072,6 +1076,10 @@ SERIES_UNITS = {
     "dominant_wavenumber": "m-1",
     "n_failed": "1",
     "track_length": "m",
+    "wavelength_change": "m",
+    "wavelength_change_modes": "1",
+    "wavelength_change_spacing": "m",
+    "wavelength_change_significant": "",
 }
 #: Their columns, in order (manifest columns carried through follow them).
 SCAN_COLUMNS, SERIES_COLUMNS = list(SCAN_UNITS), list(SERIES_UNITS)
@@ -1083,6 +1091,7 @@ _PROFILE_TEXT = (
     "reason",
     "flags",
     "fixed_modes",
+    "wavelength_change_significant",
     "position_unit",
     "height_unit",
 )

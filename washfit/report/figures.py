@@ -30,6 +30,7 @@ from washfit.model import stability
 from washfit.model.models import G_law, H_model
 from washfit.records.results_xarray import run_index
 from washfit.records.schema import scenes_yielding
+from washfit.report.drift_figures import plot_drift, plot_saturation
 from washfit.report.load import (
     as_results,
     constant_spread,
@@ -64,8 +65,10 @@ __all__ = [
     "plot_b_c",
     "plot_chi",
     "plot_critical_velocity",
+    "plot_drift",
     "plot_k_comparison",
     "plot_omega_c",
+    "plot_saturation",
     "plot_sigma",
 ]
 
@@ -1556,4 +1559,6 @@ def figure_builders():
         one(plot_sigma),
         one(plot_critical_velocity),
         one(plot_k_comparison),
+        one(plot_drift),
+        one(plot_saturation),
     ]
