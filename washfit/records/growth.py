@@ -72,6 +72,21 @@ FIELDS = (
     WindowField("amplitude", "window", "m", "|Z| of the analysed mode"),
     WindowField("amplitude_angle", "window", "m", "|Z| from the arm angle", "amplitude_angle_bed"),
     WindowField("rms", "bed", "m", "pattern band's rms height"),
+    WindowField("amplitude_phase", "window", "rad", "arg Z of the analysed mode"),
+    WindowField(
+        "window_wavelength",
+        "bed",
+        "m",
+        "dominant wavelength (periodogram peak in the pattern band)",
+        "window_wavelength_bed",
+    ),
+    WindowField(
+        "window_wavelength_centroid",
+        "bed",
+        "m",
+        "power-weighted centroid wavelength of the pattern band",
+        "window_wavelength_bed",
+    ),
 )
 
 #: Per dim: the row's list of each value's position on it, and the coordinate's attributes.
