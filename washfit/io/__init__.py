@@ -37,6 +37,7 @@ from washfit.io._files import is_manifest, read_bytes, recording_reads, sha256, 
 from washfit.io.canonical import build_dataset
 from washfit.io.csvjson import read_csv, sidecar_path
 from washfit.io.header import ChannelHeader, RawRun, to_udunits
+from washfit.io.mat import read_mat
 from washfit.io.netcdf import read_netcdf, write_netcdf
 from washfit.io.tdms import read_tdms
 
@@ -49,6 +50,7 @@ __all__ = [
     "raw_runs",
     "read_campaign",
     "read_csv",
+    "read_mat",
     "read_netcdf",
     "read_run",
     "read_tdms",
@@ -60,7 +62,7 @@ __all__ = [
 ]
 
 #: Reader per file suffix.
-READERS = {".tdms": read_tdms, ".csv": read_csv, ".nc": read_netcdf}
+READERS = {".tdms": read_tdms, ".csv": read_csv, ".nc": read_netcdf, ".mat": read_mat}
 
 
 def list_runs(folder):
@@ -185,7 +187,7 @@ def read_run(path):
     if reader is None:
         head = read_bytes(path)[:32]
         kind = sniff(head)
-        reader = {"tdms": read_tdms, "netcdf": read_netcdf}.get(kind)
+        reader = {"tdms": read_tdms, "netcdf": read_netcdf, "mat": read_mat}.get(kind)
         if reader is None:
             raise RunFormatError(
                 path,

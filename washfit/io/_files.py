@@ -105,7 +105,7 @@ def sha256(path):
 
 
 def sniff(head):
-    """What the first bytes of a file say it is: "tdms", "netcdf", "lfs", "empty" or "unknown".
+    """What the first bytes of a file say it is: "tdms", "netcdf", "mat", "lfs", "empty" or "unknown".
 
     Parameters
     ----------
@@ -124,6 +124,8 @@ def sniff(head):
         return "lfs"
     if head.startswith((b"\x89HDF\r\n\x1a\n", b"CDF")):
         return "netcdf"
+    if head.startswith(b"MATLAB 5.0 MAT-file"):
+        return "mat"
     return "unknown"
 
 

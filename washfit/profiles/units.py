@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import re
+from washfit.core.units import header_candidates
 
 __all__ = ["LENGTH_UNITS", "header_unit", "length_factor", "unit_name"]
 
@@ -24,13 +24,6 @@ LENGTH_UNITS = {
 #: The name a factor is reported under (the first spelling of each factor above).
 _NAMES = {1.0: "m", 1e-2: "cm", 1e-3: "mm", 1e-6: "µm", 1e-9: "nm", 0.0254: "in"}
 
-_UNIT_PATTERNS = [
-    re.compile(r"\[\s*([^\]]+?)\s*\]"),  # x [mm]
-    re.compile(r"\(\s*([^)]+?)\s*\)"),  # x (mm)
-    re.compile(r"/\s*([^\s/]+)\s*$"),  # x / mm
-    re.compile(r"\bin\s+([A-Za-zµμ]+)\s*$"),  # position in mm
-    re.compile(r"_([A-Za-zµμ]+)$"),  # x_mm
-]
 
 
 def length_factor(unit):
@@ -99,10 +92,8 @@ def header_unit(name):
     None
         A header without a unit gives None.
     """
-    for pat in _UNIT_PATTERNS:
-        mt = pat.search(str(name).strip())
-        if mt:
-            factor = length_factor(mt.group(1).strip())
-            if factor is not None:
-                return factor
+    for _name, unit in header_candidates(name):
+        factor = length_factor(unit)
+        if factor is not None:
+            return factor
     return None
