@@ -34,13 +34,15 @@ log = logging.getLogger("washfit.campaign")
 CACHE_FORMAT = 2
 
 
-def run_inputs(path):
+def run_inputs(path, mapping=None):
     """Return the files a run consists of: the run file and, for a CSV, its JSON sidecar.
 
     Parameters
     ----------
     path : pathlib.Path
         Run file. [-]
+    mapping : (str, str), optional
+        (layout file, logbook) of a lab's own file: both are inputs of the run. [-]
 
     Returns
     -------
@@ -49,6 +51,8 @@ def run_inputs(path):
     """
     from washfit.io import run_files  # washfit.io knows which files make a run
 
+    if mapping is not None:
+        return [Path(path)] + [Path(p) for p in mapping]
     return [Path(p) for p in run_files(path)]
 
 

@@ -98,7 +98,7 @@ def default_campaign_dir():
 # --------------------------------------------------------------------------------------------
 
 
-def analyze_one(path, campaign_dir, tier, hash_inputs=False):
+def analyze_one(path, campaign_dir, tier, hash_inputs=False, mapping=None):
     """Read and analyse one run; never raises for a problem of the run.
 
     Parameters
@@ -113,6 +113,9 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
         A first analysis or ``--force``: the main process did not hash the run's files (there is
         no cache entry to look up), so a file the reader did not read is hashed here, and the
         time it took is ``elapsed["hash"]``. [-]
+    mapping : (str, str), optional
+        (layout file, logbook) for a lab's own files (:mod:`washfit.io.layout`); their bytes are
+        inputs of the run. [-]
 
     Returns
     -------
@@ -149,9 +152,9 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
         return out
 
     t0 = time.perf_counter()
-    files = run_inputs(path)
+    files = run_inputs(path, mapping)
     with io.recording_reads() as reads:
-        ds, failed = _read(path)
+        ds, failed = _read(path, mapping)
     elapsed["read"] = time.perf_counter() - t0
     # The sha256 of the bytes the reader parsed (io.recording_reads), not of the file as it is
     # now: a file replaced since the main process hashed it, or since this read, is keyed by
@@ -160,7 +163,7 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
     # themselves changed during the read (a sidecar appeared), the result is not cached.
     t0 = time.perf_counter()
     try:
-        inputs, read_all = _inputs_read(Path(path), Path(campaign_dir), reads, files)
+        inputs, read_all = _inputs_read(Path(path), Path(campaign_dir), reads, files, mapping)
     except OSError as exc:
         inputs, read_all = {}, False
         return finish(
@@ -217,9 +220,11 @@ def analyze_one(path, campaign_dir, tier, hash_inputs=False):
     return finish(row, status, reason)
 
 
-def _read(path):
+def _read(path, mapping=None):
     """(dataset, None), or (None, (status, reason[, cacheable, trace])) when the read failed."""
     try:
+        if mapping is not None:
+            return io.read_run(path, layout=mapping[0], logbook=mapping[1]), None
         return io.read_run(path), None
     except WashfitError as exc:
         return None, ("failed", str(exc))
@@ -231,14 +236,14 @@ def _read(path):
         return None, ("failed", reason, False, traceback.format_exc())
 
 
-def _inputs_read(path, campaign_dir, reads, before):
+def _inputs_read(path, campaign_dir, reads, before, mapping=None):
     """({path relative to the campaign folder: sha256}, whether the result may be cached).
 
     `reads` holds the sha256 of the bytes the reader parsed (:func:`washfit.io.recording_reads`);
     a file of the run it did not read is hashed now. `before` are the run's files before the
     read: when they are not the same files now, the result is not cached.
     """
-    files = run_inputs(path)
+    files = run_inputs(path, mapping)
     inputs = {}
     for f in files:
         digest = reads.get(os.path.abspath(f))
@@ -386,6 +391,7 @@ def analyze_campaign(
     progress=None,
     command=None,
     report=True,
+    layout=None,
 ):
     """Analyse a campaign folder into `out_dir` (runs.csv, constants.json, stability.json, ...).
 
@@ -411,6 +417,9 @@ def analyze_campaign(
         The command line, recorded in summary.json. [-]
     report : bool
         Build report.html and report.pdf (``washfit report OUT_DIR`` can build them later). [-]
+    layout : str or path-like, optional
+        A layout file (:mod:`washfit.io.layout`): `campaign_dir` is then the logbook (CSV) that
+        lists the runs, files relative to it, and the campaign folder is the logbook's. [-]
 
     Returns
     -------
@@ -419,7 +428,9 @@ def analyze_campaign(
     Raises
     ------
     CampaignError
-        When the folder does not exist, holds no runs, or `out_dir` lies inside it.
+        When the folder does not exist, holds no runs, or `out_dir` lies inside it; with a
+        layout, when the layout or the logbook is wrong, or a logbook row and the folder's files
+        disagree (every problem listed).
     washfit.campaign.lock.FolderBusy
         When another ``washfit analyze`` holds `out_dir` (the message names it).
     OSError
@@ -431,6 +442,10 @@ def analyze_campaign(
     tier = resolve_tier(tier).name  # validated once here; the stages resolve the name again
     t_start = time.perf_counter()
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    mapping, paths = None, None
+    if layout is not None:
+        mapping, paths = _mapped_campaign(campaign_dir, layout)
+        campaign_dir = Path(mapping[1]).parent
     campaign_dir, out_dir = _check_folders(campaign_dir, out_dir)
     with output_lock(out_dir, command):
         return _analyze_locked(
@@ -446,7 +461,29 @@ def analyze_campaign(
             report,
             t_start,
             started,
+            mapping=(mapping, paths),
         )
+
+
+def _mapped_campaign(logbook, layout):
+    """((layout, logbook) as absolute paths, the logbook's run files); CampaignError if wrong."""
+    from washfit.io.layout import LayoutError
+    from washfit.io.logbook import campaign_files
+
+    logbook = Path(logbook).expanduser().resolve()
+    layout = Path(layout).expanduser().resolve()
+    if not logbook.is_file():
+        raise CampaignError(
+            f"{logbook}: with --layout, give the logbook (a CSV listing the run files), "
+            "not a folder" if logbook.is_dir() else f"{logbook}: no such logbook"
+        )
+    try:
+        _book, files = campaign_files(logbook, layout)
+    except (LayoutError, io.RunFormatError) as exc:
+        raise CampaignError(str(exc)) from None
+    if not files:
+        raise CampaignError(f"{logbook}: the logbook lists no runs")
+    return (str(layout), str(logbook)), files
 
 
 def _analyze_locked(
@@ -462,6 +499,7 @@ def _analyze_locked(
     report,
     t_start,
     started,
+    mapping=(None, None),
 ):
     # analyze_campaign's work, with the output folder's lock held: the outputs are built as a
     # new generation aside (OUT_DIR/.washfit-staging) and moved into place together at the end,
@@ -484,6 +522,7 @@ def _analyze_locked(
             report,
             t_start,
             started,
+            mapping=mapping,
         )
     except OSError as exc:
         gen.abort()
@@ -515,13 +554,15 @@ def _analyze_into(
     report,
     t_start,
     started,
+    mapping=(None, None),
 ):
     stage = gen.dir  # where this generation's outputs are written
     stages = {}
-    paths = _scan(campaign_dir, stages)
+    mapping, paths = mapping
+    paths = _scan(campaign_dir, stages, paths)
     cache = RunCache(out_dir)
     entries, tasks, task_index, run_settings = _look_up(
-        paths, campaign_dir, cache, tier, force, stages
+        paths, campaign_dir, cache, tier, force, stages, mapping
     )
     _analyze_runs(
         entries,
@@ -536,7 +577,7 @@ def _analyze_into(
         settings=run_settings,
     )
     if stages["hash"]["in_workers"] or any(e.get("changed") for e in entries):
-        _after_runs(entries, campaign_dir)
+        _after_runs(entries, campaign_dir, mapping)
     table = _write_runs_csv(entries, stage, stages)
     scan_files = _scans_stage(campaign_dir, stage, stages, named=out_dir)
     settings = {
@@ -657,10 +698,10 @@ def _adopt_all(gen, files):
     return True
 
 
-def _scan(campaign_dir, stages):
-    # The run files of the folder, in list_runs' order.
+def _scan(campaign_dir, stages, paths=None):
+    # The run files of the folder, in list_runs' order (or the logbook's runs, in its order).
     t0 = time.perf_counter()
-    paths = [Path(p) for p in io.list_runs(campaign_dir)]
+    paths = [Path(p) for p in (io.list_runs(campaign_dir) if paths is None else paths)]
     if not paths:
         from washfit.campaign.scans import scan_manifests
 
@@ -685,12 +726,12 @@ def _rel(path, campaign_dir):
     )
 
 
-def _hash_inputs(path, campaign_dir):
+def _hash_inputs(path, campaign_dir, mapping=None):
     # {path relative to the campaign folder: sha256} of the files a run consists of.
-    return {_rel(f, campaign_dir): sha256(f) for f in run_inputs(path)}
+    return {_rel(f, campaign_dir): sha256(f) for f in run_inputs(path, mapping)}
 
 
-def _look_up(paths, campaign_dir, cache, tier, force, stages):
+def _look_up(paths, campaign_dir, cache, tier, force, stages, mapping=None):
     # Hash every run's inputs; a cached result fills its entry, a miss becomes a task. With
     # nothing to look up (--force, or no cache entry yet: a first analysis) the workers hash
     # instead, in parallel (hashing here would read the whole campaign on one core before any
@@ -704,13 +745,12 @@ def _look_up(paths, campaign_dir, cache, tier, force, stages):
         entry = {"path": rel, "inputs": {}, "cached": False}
         entries.append(entry)
         if in_workers:
-            tasks.append(
-                Task(_task_key(settings, rel, path), (str(path), str(campaign_dir), tier, True))
-            )
+            args = (str(path), str(campaign_dir), tier, True)
+            tasks.append(Task(_task_key(settings, rel, path), args + (mapping,) * bool(mapping)))
             task_index.append(i)
             continue
         try:
-            entry["inputs"] = _hash_inputs(path, campaign_dir)
+            entry["inputs"] = _hash_inputs(path, campaign_dir, mapping)
         except OSError as exc:
             entry["result"] = _failed_result(f"{rel}: cannot read the file: {exc.strerror or exc}")
             continue
@@ -724,7 +764,8 @@ def _look_up(paths, campaign_dir, cache, tier, force, stages):
             entry["result"], entry["cached"] = outputs.interned(cached), True
         else:
             task_key = "washfit-run-" + hashlib.sha256((key + rel).encode()).hexdigest()[:24]
-            tasks.append(Task(task_key, (str(path), str(campaign_dir), tier)))
+            args = (str(path), str(campaign_dir), tier)
+            tasks.append(Task(task_key, args + (False, mapping) if mapping else args))
             task_index.append(i)
     stages["hash"] = {
         "status": "done",
@@ -771,14 +812,14 @@ def _make_duplicate(entry, same):
     entry.pop("key", None)
 
 
-def _after_runs(entries, campaign_dir):
+def _after_runs(entries, campaign_dir, mapping=None):
     # With the hashing in the workers: hash here what no worker did (its worker died), then mark
     # the copies of a run as _look_up would have (the first in list_runs order is the original).
     seen = {}
     for e in entries:
         if not e["inputs"]:
             try:
-                e["inputs"] = _hash_inputs(campaign_dir / e["path"], campaign_dir)
+                e["inputs"] = _hash_inputs(campaign_dir / e["path"], campaign_dir, mapping)
             except OSError:
                 continue
         same = _original(seen, e["inputs"], e["path"])

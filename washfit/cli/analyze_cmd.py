@@ -29,7 +29,9 @@ def register(subparsers):
             "Analyse every run of a campaign folder (TDMS, CSV + JSON sidecar, netCDF) and write "
             "runs.csv, constants.json, stability.json, summary.json, report.html and report.pdf "
             "into the output folder. Per-run results are cached there: a rerun redoes only the "
-            "runs that changed. With no arguments it analyses the shipped example campaign."
+            "runs that changed. With no arguments it analyses the shipped example campaign. "
+            "A lab's own files: washfit analyze LOGBOOK.csv --layout LAYOUT.toml (the logbook "
+            "lists the runs, files relative to it; see the manual's 'bring your own rig')."
         ),
     )
     parser.add_argument(
@@ -37,7 +39,15 @@ def register(subparsers):
         nargs="?",
         metavar="CAMPAIGN_DIR",
         type=Path,
-        help="folder of raw runs (default: the shipped example campaign)",
+        help="folder of raw runs (default: the shipped example campaign), or with --layout "
+        "the logbook (CSV) listing the runs",
+    )
+    parser.add_argument(
+        "--layout",
+        metavar="LAYOUT",
+        type=Path,
+        help="layout file (TOML) mapping a lab's own TDMS/CSV/.mat files onto washfit's run; "
+        "CAMPAIGN_DIR is then the logbook",
     )
     parser.add_argument(
         "--out", metavar="OUT_DIR", type=Path, help="output folder (default: out/<campaign name>)"
@@ -105,7 +115,20 @@ def run(args):
         print("washfit analyze: error: --scheduler needs --executor dask", file=sys.stderr)
         return 2
     campaign_dir = args.campaign_dir if args.campaign_dir is not None else default_campaign_dir()
-    out_dir = args.out if args.out is not None else Path("out") / Path(campaign_dir).resolve().name
+    layout = getattr(args, "layout", None)
+    if layout is not None and args.campaign_dir is None:
+        print("washfit analyze: error: --layout needs the logbook: LOGBOOK.csv", file=sys.stderr)
+        return 2
+    if layout is None and Path(campaign_dir).is_file():
+        print(
+            f"washfit analyze: error: {campaign_dir} is a file: give a campaign folder, or a "
+            "logbook with --layout LAYOUT.toml",
+            file=sys.stderr,
+        )
+        return 2
+    name = Path(campaign_dir).resolve()
+    name = name.parent.name if layout is not None else name.name
+    out_dir = args.out if args.out is not None else Path("out") / name
     if args.workers and args.executor == "serial":
         log.warning("--workers applies to --executor processes or dask; running serially")
     progress = None if not args.quiet else False
@@ -121,6 +144,7 @@ def run(args):
             progress=progress,
             command=rerun_command(args, campaign_dir, out_dir),
             report=args.report,
+            layout=layout,
         )
     except CampaignError as exc:
         print(f"washfit analyze: error: {printable(exc)}", file=sys.stderr)
@@ -173,6 +197,8 @@ def rerun_command(args, campaign_dir, out_dir):
         "--tier",
         args.tier,
     ]
+    if getattr(args, "layout", None) is not None:
+        cmd += ["--layout", str(Path(args.layout).resolve())]
     if args.executor != "serial":
         cmd += ["--executor", args.executor]
     if args.workers:

@@ -154,14 +154,20 @@ def run_files(path):
     return out
 
 
-def read_run(path):
+def read_run(path, layout=None, logbook=None):
     """Read one run into the canonical run dataset, whatever its format.
 
     Parameters
     ----------
     path : str or path-like
-        A ``.tdms``, ``.csv`` (sidecar ``.json`` beside it; the sidecar's path works too) or
-        washfit ``.nc`` file. Other suffixes are recognised from the file's first bytes.
+        A ``.tdms``, ``.csv`` (sidecar ``.json`` beside it; the sidecar's path works too),
+        ``.mat`` or washfit ``.nc`` file. Other suffixes are recognised from the file's first
+        bytes.
+    layout : str or path-like or washfit.io.layout.Layout, optional
+        A layout file: `path` is a lab's own TDMS, CSV or .mat file, read with it
+        (:func:`washfit.io.layout.read_mapped`). [-]
+    logbook : str or path-like or washfit.io.logbook.Logbook, optional
+        The logbook holding the run's conditions (with `layout`). [-]
 
     Returns
     -------
@@ -178,8 +184,14 @@ def read_run(path):
         channel headers and signals.
     SchemaError
         When a netCDF file is not a valid washfit run dataset.
+    LayoutError
+        When the layout file or the logbook is wrong (with `layout`).
     """
     path = Path(path)
+    if layout is not None:
+        from washfit.io.layout import read_mapped
+
+        return read_mapped(path, layout, logbook)
     suffix = path.suffix.lower()
     if suffix == ".json" and path.with_suffix(".csv").is_file():
         return read_csv(path.with_suffix(".csv"))

@@ -29,7 +29,7 @@ from washfit.core.errors import RunSchemaError, WashfitError
 from washfit.io._files import read_bytes
 from washfit.io.header import RawRun
 from washfit.io.sources import read_source
-from washfit.io.units import dimension_text, factor_to, parse_unit
+from washfit.io.units import convert, dimension_text, factor_to, parse_unit
 from washfit.records import schema
 
 __all__ = [
@@ -364,7 +364,7 @@ def _bare(header):
 
 def _channel_props(sig, spec, layout, name, sf, problems):
     """The rig's channel properties (volts, slope per volt) of a mapped signal, or None."""
-    to_volt = parse_unit(spec["raw_unit"])[0]
+    to_volt = float(parse_unit(spec["raw_unit"])[0])
     if sig.unit is not None:
         declared = parse_unit(sig.unit)
         if declared is None or not math.isclose(declared[0], to_volt, rel_tol=1e-12) or declared[
@@ -379,7 +379,7 @@ def _channel_props(sig, spec, layout, name, sf, problems):
     phys_factor = 1.0
     slope = spec.get("slope")
     if slope is None:
-        slope = factor_to(spec["raw_unit"], spec["unit"])[0]
+        slope = float(factor_to(spec["raw_unit"], spec["unit"])[0])
     props = {
         "calibration_slope": float(slope) / to_volt,  # per volt: the samples are turned into V
         "calibration_offset": float(spec.get("offset", 0.0)),
@@ -390,7 +390,7 @@ def _channel_props(sig, spec, layout, name, sf, problems):
     }
     if spec["unit"] not in ("N", "m", "rad", "V") and _udunits_name(spec["unit"]) is None:
         # A unit header.to_udunits does not spell (e.g. "kN m-0"): calibrate to SI here.
-        phys_factor = parse_unit(spec["unit"])[0]
+        phys_factor = float(parse_unit(spec["unit"])[0])
         props["calibration_slope"] *= phys_factor
         props["calibration_offset"] *= phys_factor
         props["physical_unit"] = schema.channel_spec(name)["physical_unit"]
@@ -447,7 +447,7 @@ def _timing(sf, layout, headers_props, signals, problems):
         return None, {}
     from washfit.io.csvjson import _time_problem
 
-    t = sig.values * factor
+    t = sig.values * float(factor)
     bad = _time_problem(t) if t.size >= 2 else "expected at least 2 samples"
     if bad:
         problems.append(f"time: signal {sig.name!r} of {sf.path.name}: {bad}")
@@ -523,6 +523,7 @@ def _property_value(name, spec, sf, row, logbook, layout, problems):
         return _text_value(name, value)
     try:
         number = float(value)
+        text = value if isinstance(value, str) else repr(number)
     except (TypeError, ValueError):
         at = (
             f"{logbook.path.name} line {row['line']} column {spec['logbook']!r}"
@@ -546,9 +547,9 @@ def _property_value(name, spec, sf, row, logbook, layout, problems):
             )
             problems.append(f"property '{name}': {src}: {why}")
             return None
-        number *= factor
+        number = convert(text, factor)
     elif unit is not None:
-        number *= parse_unit(unit)[0]
+        number = convert(text, parse_unit(unit)[0])
     return int(number) if name == "n_laps" else number
 
 
@@ -663,7 +664,7 @@ def _raw_run(sf, layout, logbook, row, signals, chan_props, time, timing, props)
         if header is None or probs:
             raise RunSchemaError(sf.path, probs or [f"channel '{name}': no usable header"])
         headers[name] = header
-        to_volt = parse_unit(layout.channels[name]["raw_unit"])[0]
+        to_volt = float(parse_unit(layout.channels[name]["raw_unit"])[0])
         volts[name] = sig.values * to_volt
     n = min(v.size for v in volts.values()) if volts else 0
     if volts and max(v.size for v in volts.values()) != n:

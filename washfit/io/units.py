@@ -11,31 +11,42 @@ from __future__ import annotations
 
 import math
 import re
+from fractions import Fraction
 
 from washfit.io.header import to_udunits
 
-__all__ = ["dimension_text", "factor_to", "parse_unit"]
+__all__ = ["convert", "dimension_text", "factor_to", "parse_unit"]
 
-# SI base of each symbol: (factor, {dimension: power}).
+_1 = Fraction(1)
+# SI base of each symbol: (factor, {dimension: power}); rational factors as Fractions, so that
+# 2.16 km h-1 is 0.6 m s-1 to the last bit (the value a lab typed, not 0.6000000000000001).
 _BASE = {
-    "m": (1.0, {"m": 1}),
-    "g": (1e-3, {"kg": 1}),
-    "s": (1.0, {"s": 1}),
-    "h": (3600.0, {"s": 1}),
-    "min": (60.0, {"s": 1}),
-    "Hz": (1.0, {"s": -1}),
-    "N": (1.0, {"kg": 1, "m": 1, "s": -2}),
-    "Pa": (1.0, {"kg": 1, "m": -1, "s": -2}),
-    "V": (1.0, {"V": 1}),
-    "rad": (1.0, {"rad": 1}),
+    "m": (_1, {"m": 1}),
+    "g": (Fraction(1, 1000), {"kg": 1}),
+    "s": (_1, {"s": 1}),
+    "h": (Fraction(3600), {"s": 1}),
+    "min": (Fraction(60), {"s": 1}),
+    "Hz": (_1, {"s": -1}),
+    "N": (_1, {"kg": 1, "m": 1, "s": -2}),
+    "Pa": (_1, {"kg": 1, "m": -1, "s": -2}),
+    "V": (_1, {"V": 1}),
+    "rad": (_1, {"rad": 1}),
     "deg": (math.pi / 180, {"rad": 1}),
     "degree": (math.pi / 180, {"rad": 1}),
     "degrees": (math.pi / 180, {"rad": 1}),
     "°": (math.pi / 180, {"rad": 1}),
-    "1": (1.0, {}),
-    "%": (0.01, {}),
+    "1": (_1, {}),
+    "%": (Fraction(1, 100), {}),
 }
-_PREFIX = {"k": 1e3, "c": 1e-2, "m": 1e-3, "u": 1e-6, "µ": 1e-6, "μ": 1e-6, "n": 1e-9}
+_PREFIX = {
+    "k": Fraction(1000),
+    "c": Fraction(1, 100),
+    "m": Fraction(1, 1000),
+    "u": Fraction(1, 10**6),
+    "µ": Fraction(1, 10**6),
+    "μ": Fraction(1, 10**6),
+    "n": Fraction(1, 10**9),
+}
 _SUPERSCRIPT = str.maketrans("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789")
 _TOKEN = re.compile(r"^([^\d^+-]+?)\^?([+-]?\d+)?$")
 _UDUNITS_DIMS = {"V": {"V": 1}, "rad": {"rad": 1}, "degC": {"degC": 1}, "K": {"K": 1}}
@@ -62,7 +73,7 @@ def _compound(text):
     """(factor, dims) of a product of powers: "km h-1", "m/s", "kg m-1 s-1", "m s^-2"."""
     text = text.translate(_SUPERSCRIPT).replace("·", " ").replace("*", " ")
     parts = text.split("/")
-    factor, dims = 1.0, {}
+    factor, dims = _1, {}
     for i, part in enumerate(parts):
         tokens = part.split()
         if not tokens or (i and len(tokens) != 1):
@@ -93,9 +104,10 @@ def parse_unit(text):
 
     Returns
     -------
-    (float, dict) or None
-        The factor that turns a value in `text` into SI, and the dimension as {base: power}
-        over m, kg, s, V and rad (``{}`` for a number); None when the unit is unknown. [-]
+    (fractions.Fraction or float, dict) or None
+        The factor that turns a value in `text` into SI (a Fraction when it is rational), and
+        the dimension as {base: power} over m, kg, s, V and rad (``{}`` for a number); None
+        when the unit is unknown. [-]
 
     Raises
     ------
@@ -105,7 +117,7 @@ def parse_unit(text):
     if not isinstance(text, str):
         return None
     text = text.strip()
-    parsed = _compound(text) if text else (1.0, {})
+    parsed = _compound(text) if text else (_1, {})
     if parsed is not None:
         return parsed
     word = to_udunits(text)
@@ -144,8 +156,8 @@ def factor_to(unit, target):
 
     Returns
     -------
-    (float or None, str)
-        The factor (value in `target` = factor * value in `unit`) and "" ; or None and the
+    (fractions.Fraction or float or None, str)
+        The factor (value in `target` = factor * value in `unit`) and ""; or None and the
         reason (an unknown unit, or two dimensions). [-]
 
     Raises
@@ -158,9 +170,38 @@ def factor_to(unit, target):
         return None, f"unknown unit {unit!r}"
     if b is None:
         return None, f"unknown unit {target!r}"
-    # Angles are numbers to SI but not to a lab: refuse a bare number for an angle and back.
     if a[1] != b[1]:
         return None, (
             f"{unit!r} is {dimension_text(a[1])}, not {dimension_text(b[1])} like {target!r}"
         )
     return a[0] / b[0], ""
+
+
+def convert(value, factor):
+    """`value` times a unit factor, exactly when both are decimal (``"2.16"`` km/h -> 0.6).
+
+    Parameters
+    ----------
+    value : str or float
+        The number as written (a logbook cell) or read. [unit]
+    factor : fractions.Fraction or float
+        From :func:`factor_to`. [-]
+
+    Returns
+    -------
+    float
+        The value converted, correctly rounded when `value` is decimal text and `factor`
+        rational. [target unit]
+
+    Raises
+    ------
+    ValueError
+        When `value` is not a number.
+    """
+    if isinstance(factor, Fraction):
+        try:
+            exact = Fraction(value.strip()) if isinstance(value, str) else Fraction(value)
+        except (ValueError, OverflowError):  # "nan", "inf", hex floats: plain arithmetic
+            return float(value) * float(factor)
+        return float(exact * factor)
+    return float(value) * float(factor)

@@ -179,23 +179,47 @@ def _g(x):
     return f"{x:.15g}"
 
 
+def _scaled(x, factor):
+    """`x` (a float) times a decimal `factor`, exactly, as decimal text: 0.6 m/s -> "2.16"."""
+    from decimal import Decimal
+
+    return format((Decimal(repr(float(x))) * Decimal(factor)).normalize(), "f")
+
+
+def _frequency(k, v):
+    """The frequency f [Hz] (as text) for which washfit's 2 pi f / v is `k` to the last bit.
+
+    A lab writes the frequency it imposed; a twin campaign must give the very wavenumber the
+    washfit layout holds, or the two analyses differ by the rounding of k.
+    """
+    f0 = k * v / (2 * math.pi)
+    for step in range(64):
+        for sign in (1, -1):
+            f = f0
+            for _ in range(step):
+                f = float(np.nextafter(f, sign * math.inf))
+            if 2 * math.pi * float(repr(f)) / v == k:
+                return repr(f)
+    return repr(f0)
+
+
 def _logbook_row(name, props):
     def num(key, factor):
         v = props.get(key)
-        return "" if v is None else _g(float(v) * factor)
+        return "" if v is None else _scaled(v, factor)
 
     freq = ""
     if "excitation_wavenumber" in props:
-        freq = _g(props["excitation_wavenumber"] * props["velocity"] / (2 * math.pi))
+        freq = _frequency(props["excitation_wavenumber"], props["velocity"])
     cells = [
         name,
         props["scene"],
-        num("velocity", 3.6),
-        num("plowed_mass", 1e3),
-        num("plow_mass", 1e3),
+        num("velocity", "3.6"),
+        num("plowed_mass", "1000"),
+        num("plow_mass", "1000"),
         str(props["n_laps"]) if "n_laps" in props else "",
         freq,
-        num("excitation_amplitude", 1e3),
+        num("excitation_amplitude", "1000"),
     ]
     return ",".join(cells)
 
