@@ -10,12 +10,15 @@ def register(subparsers):
     parser = subparsers.add_parser(
         "convert",
         help="convert runs to canonical netCDF",
-        description="Read runs (TDMS, CSV + JSON) and write each as DIR/<name>.nc, the canonical "
+        description="Read runs (TDMS, CSV + JSON, .mat; a lab's own files with --layout) and write each as DIR/<name>.nc, the canonical "
         "run dataset (SI units, QC flags, provenance). One bad run does not stop the others.",
     )
     parser.add_argument("runs", nargs="+", metavar="RUN", help="run files")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
     parser.add_argument("--quiet", action="store_true", help="only print errors")
+    from washfit.cli._layout import add_layout_option
+
+    add_layout_option(parser)
     parser.set_defaults(func=run)
 
 
@@ -29,14 +32,19 @@ def run(args):
     import sys
     from pathlib import Path
 
+    from washfit.cli._layout import runs_to_read
     from washfit.core.errors import WashfitError, printable
-    from washfit.io import read_run, write_run
+    from washfit.io import write_run
 
+    try:
+        runs = runs_to_read(args.runs, args.layout, args.logbook)
+    except WashfitError as exc:
+        print(printable(f"not converted:\n{exc}"), file=sys.stderr)
+        return 1
     out = Path(args.out)
     status = 0
     seen = {}
-    for path in args.runs:
-        path = Path(path)
+    for path, read in runs:
         target = out / f"{path.stem}.nc"
         if target in seen:
             print(
@@ -46,7 +54,7 @@ def run(args):
             status = 1
             continue
         try:
-            ds = read_run(path)
+            ds = read()
             if path.resolve() == target.resolve():
                 raise WashfitError(
                     f"{path}: refusing to overwrite the input with its own conversion"

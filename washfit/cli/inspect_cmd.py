@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 
+from washfit.cli._layout import add_layout_option, runs_to_read
 from washfit.core.docs import fill_doc
 
 __all__ = ["register", "run", "summary_lines"]
@@ -18,10 +19,17 @@ def register(subparsers):
     parser = subparsers.add_parser(
         "inspect",
         help="show a run's properties, channels, duration and QC flags",
-        description="Read raw runs (TDMS, CSV + JSON) or washfit netCDF and print what they hold.",
+        description="Read raw runs (TDMS, CSV + JSON, .mat; a lab's own files with --layout) or washfit "
+        "netCDF and print what they hold; --suggest-layout proposes a layout file for a lab's file.",
     )
     parser.add_argument("runs", nargs="+", metavar="RUN", help="run files")
     parser.add_argument("--json", action="store_true", help="print one JSON object per run instead")
+    parser.add_argument(
+        "--suggest-layout",
+        action="store_true",
+        help="print a proposal of a layout file for a lab's own file (TDMS, CSV, .mat)",
+    )
+    add_layout_option(parser)
     parser.set_defaults(func=run)
 
 
@@ -119,12 +127,18 @@ def run(args):
     import sys
 
     from washfit.core.errors import WashfitError, printable
-    from washfit.io import read_run
     from washfit.profiles.inspect import is_scan_file, scan_lines
 
+    if getattr(args, "suggest_layout", False):
+        return _suggest(args)
+    try:
+        runs = runs_to_read(args.runs, args.layout, args.logbook)
+    except WashfitError as exc:
+        print(printable(f"cannot read the runs:\n{exc}"), file=sys.stderr)
+        return 1
     status = 0
-    for path in args.runs:
-        if is_scan_file(path) and not args.json:
+    for path, read in runs:
+        if args.layout is None and is_scan_file(path) and not args.json:
             try:
                 print(printable("\n".join(scan_lines(path))))
             except WashfitError as exc:
@@ -135,7 +149,7 @@ def run(args):
                 status = 1
             continue
         try:
-            ds = read_run(path)
+            ds = read()
         except WashfitError as exc:
             print(printable(f"{path}: cannot be read:\n{exc}"), file=sys.stderr)
             status = 1
@@ -151,3 +165,38 @@ def run(args):
         else:
             print(printable("\n".join(summary_lines(ds))))
     return status
+
+
+def _suggest(args):
+    """Print a layout proposal per file; exit 1 when a file cannot be read."""
+    import sys
+
+    from washfit.core.errors import WashfitError, printable
+    from washfit.io.suggest import suggest_layout
+
+    book = None
+    if args.logbook:
+        from washfit.io.logbook import load_logbook
+
+        try:
+            book = load_logbook(args.logbook, _bare_layout())
+        except WashfitError as exc:
+            print(printable(f"{args.logbook}: cannot be read:\n{exc}"), file=sys.stderr)
+            return 1
+    status = 0
+    for path in args.runs:
+        try:
+            print(printable(suggest_layout(path, book)))
+        except WashfitError as exc:
+            print(printable(f"{path}: cannot be read:\n{exc}"), file=sys.stderr)
+            status = 1
+    return status
+
+
+def _bare_layout():
+    # A logbook is read before any layout exists: its file column is "file".
+    from pathlib import Path
+
+    from washfit.io.layout import Layout
+
+    return Layout(Path("(no layout yet)"), "", "", {}, {}, {})

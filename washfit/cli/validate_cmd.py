@@ -10,11 +10,15 @@ def register(subparsers):
     parser = subparsers.add_parser(
         "validate",
         help="check runs against the data schema",
-        description="Read each run (TDMS, CSV + JSON, netCDF; a folder means every run in it) and "
+        description="Read each run (TDMS, CSV + JSON, .mat, netCDF; a folder means every run in it; a "
+        "logbook with --layout its runs) and "
         "check it against data_schema/. Lists every problem, not only the first.",
     )
     parser.add_argument("paths", nargs="+", metavar="PATH", help="run files or campaign folders")
     parser.add_argument("--quiet", action="store_true", help="only print problems")
+    from washfit.cli._layout import add_layout_option
+
+    add_layout_option(parser)
     parser.set_defaults(func=run)
 
 
@@ -43,13 +47,25 @@ def run(args):
     """
     from pathlib import Path
 
+    from washfit.cli._layout import runs_to_read
     from washfit.core.errors import WashfitError, printable
     from washfit.io import list_runs, read_run
 
-    files = []
-    for p in args.paths:
-        p = Path(p)
-        files.extend(list_runs(p) if p.is_dir() else [p])
+    layout = getattr(args, "layout", None)
+    readers = {}
+    if layout is not None:
+        try:
+            runs = runs_to_read(args.paths, layout, args.logbook)
+        except WashfitError as exc:
+            print(printable(f"INVALID:\n{exc}"))
+            return 1
+        readers = dict(runs)
+        files = [p for p, _ in runs]
+    else:
+        files = []
+        for p in args.paths:
+            p = Path(p)
+            files.extend(list_runs(p) if p.is_dir() else [p])
     bad = 0
     if not files:
         print("no run files found in " + ", ".join(map(str, args.paths)))
@@ -57,7 +73,9 @@ def run(args):
 
     for path in files:
         try:
-            if is_scan_file(path):
+            if path in readers:
+                readers[path]()
+            elif is_scan_file(path):
                 _validate_scan(path)
             else:
                 read_run(path)

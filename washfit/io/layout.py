@@ -194,6 +194,16 @@ def load_layout(path):
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise LayoutError(path, [f"not valid TOML: {exc}"]) from None
+    layout_table = doc.get("layout")
+    if isinstance(layout_table, dict) and layout_table.get("proposal"):
+        raise LayoutError(
+            path,
+            [
+                f"line {_line_of(text, ['layout', 'proposal'])} [layout.proposal]: this layout "
+                "is still a proposal (washfit inspect --suggest-layout): check every line, "
+                "then set proposal = false"
+            ],
+        )
     problems = []
     validator = jsonschema.Draft202012Validator(schema.load_schema("layout"))
     for err in sorted(validator.iter_errors(doc), key=lambda e: list(map(str, e.path))):
@@ -452,7 +462,7 @@ def _timing(sf, layout, headers_props, signals, problems):
     if bad:
         problems.append(f"time: signal {sig.name!r} of {sf.path.name}: {bad}")
         return None, {}
-    return t, {}
+    return t, {"_time": sig.name}
 
 
 def _cell(row, column):
@@ -483,8 +493,7 @@ def _property_value(name, spec, sf, row, logbook, layout, problems):
         value = spec["constant"]
     elif "logbook" in spec:
         if row is None:
-            problems.append(f"property '{name}': {where} takes it from a logbook; none given")
-            return None
+            return None  # no logbook (or no row): said once, by map_run
         column = spec["logbook"]
         value = _cell(row, column)
         if value is None:
@@ -587,6 +596,12 @@ def map_run(path, layout, logbook=None):
     sf = read_source(path)
     problems = []
     row = logbook.row_for(path, problems) if logbook is not None else None
+    if logbook is None and layout.logbook_columns():
+        names = ", ".join(layout.logbook_columns().values())
+        problems.append(
+            f"properties {names}: {layout.path.name} takes them from a logbook; give the "
+            "logbook (as the path, or --logbook LOGBOOK)"
+        )
     signals, chan_props = {}, {}
     for name, spec in layout.channels.items():
         sig = _find(sf, layout, name, problems)
@@ -670,7 +685,7 @@ def _raw_run(sf, layout, logbook, row, signals, chan_props, time, timing, props)
     if volts and max(v.size for v in volts.values()) != n:
         sizes = ", ".join(f"{k} {v.size}" for k, v in volts.items())
         raise RunSchemaError(sf.path, [f"channels: expected one length, found {sizes}"])
-    mapped = {s.name for s in signals.values()}
+    mapped = {s.name for s in signals.values()} | {timing.pop("_time", None)}
     extra = {
         "layout_file": layout.path.name,
         "layout_sha256": layout.sha256,
