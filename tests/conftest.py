@@ -613,8 +613,28 @@ def write_csv_run(path, scene="imposed_flat", *, sidecar=True, run=None, **kwarg
     return path
 
 
+def write_mat_run(path, scene="imposed_flat", *, run=None, **kwargs):
+    """Write a run in washfit's .mat layout: ``time``, one vector per channel (volts), structs
+    ``properties`` and ``channels`` (scipy.io.savemat, MATLAB v5).
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    import scipy.io
+
+    path = Path(path)
+    run = run or make_run(scene, **kwargs)
+    doc = {"time": np.asarray(run["time"], dtype=float)}
+    doc.update({k: np.asarray(v, dtype=float) for k, v in run["volts"].items()})
+    doc["properties"] = dict(run["properties"])
+    doc["channels"] = {k: dict(v) for k, v in run["channels"].items()}
+    scipy.io.savemat(path, doc, oned_as="column")
+    return path
+
+
 def write_run(path, scene="imposed_flat", **kwargs):
-    """Write a run in the format the suffix of `path` names (``.tdms`` or ``.csv``).
+    """Write a run in the format the suffix of `path` names (``.tdms``, ``.csv`` or ``.mat``).
 
     Returns
     -------
@@ -625,6 +645,8 @@ def write_run(path, scene="imposed_flat", **kwargs):
         return write_tdms_run(path, scene, **kwargs)
     if path.suffix == ".csv":
         return write_csv_run(path, scene, **kwargs)
+    if path.suffix == ".mat":
+        return write_mat_run(path, scene, **kwargs)
     raise ValueError(f"write_run: unknown suffix {path.suffix!r}")
 
 
@@ -642,6 +664,7 @@ RIGFILES = SimpleNamespace(
     write_tdms_run=write_tdms_run,
     write_tdms_interleaved=write_tdms_interleaved,
     write_csv_run=write_csv_run,
+    write_mat_run=write_mat_run,
     write_run=write_run,
 )
 

@@ -26,11 +26,13 @@ def _make(rig_file, tmp_path, reader, scene):
         return rig_file(f"{scene}.tdms", scene), None
     if reader == "csv":
         return rig_file(f"{scene}.csv", scene), None
+    if reader == "mat":
+        return rig_file(f"{scene}.mat", scene), None
     raw = rig_file(f"{scene}.tdms", scene)
     return write_run(read_run(raw), tmp_path / "nc" / f"{scene}.nc"), raw
 
 
-@pytest.mark.parametrize("reader", ["tdms", "csv", "netcdf"])
+@pytest.mark.parametrize("reader", ["tdms", "csv", "netcdf", "mat"])
 def test_reader_compliance(rig_file, rigfiles, tmp_path, reader, rig_scene):
     scene = rig_scene
     path, raw = _make(rig_file, tmp_path, reader, scene)

@@ -135,6 +135,11 @@ def read_mat_raw(path):
     t = _plain(raw.get("time"))
     if not isinstance(t, np.ndarray) or t.size < 2:
         raise RunFormatError(path, "expected a vector 'time' of at least 2 samples [s]", "time")
+    from washfit.io.csvjson import _time_problem
+
+    bad_time = _time_problem(t)
+    if bad_time is not None:
+        raise RunFormatError(path, bad_time, field="time")
     problems, headers, volts = [], {}, {}
     for name, cprops in chans.items():
         values = _plain(raw.get(name))
