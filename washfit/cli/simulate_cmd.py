@@ -5,6 +5,12 @@ Example (regenerates the shipped example campaign)::
     washfit simulate synthetic_data/example_campaign.toml \
         --out synthetic_data/example_campaign --force
 
+A campaign in another lab's layout (names, millivolts, a logbook; see the manual's "bring your
+own rig") is written with ``--foreign``::
+
+    washfit simulate synthetic_data/foreign_campaign.toml \
+        --out synthetic_data/foreign_campaign --foreign --force
+
 ``--out`` must be a new or empty folder unless ``--force`` is given (the runs and truth.json
 written there replace files of the same names).
 """
@@ -49,6 +55,12 @@ def register(subparsers):
         metavar="RUN_ID",
         help="simulate only this run (repeatable)",
     )
+    parser.add_argument(
+        "--foreign",
+        action="store_true",
+        help="write the runs in another lab's layout (TDMS, CSV and .mat in millivolts, with "
+        "layout.toml and logbook.csv) instead of the rig's own",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.set_defaults(func=run)
 
@@ -84,9 +96,17 @@ def run(args):
                 f"\r[{i}/{n}] {run_id:<40}", end="" if i < n else "\n", file=sys.stderr, flush=True
             )
 
-    truth = simulate_campaign(
-        args.config, args.out, seed=args.seed, only=args.only, progress=progress
-    )
+    if getattr(args, "foreign", False):
+        if args.only:
+            print("washfit simulate: error: --foreign writes every run (no --run)", file=sys.stderr)
+            return 2
+        from washfit.simulate.foreign import write_foreign_campaign
+
+        truth = write_foreign_campaign(args.config, args.out, seed=args.seed)
+    else:
+        truth = simulate_campaign(
+            args.config, args.out, seed=args.seed, only=args.only, progress=progress
+        )
     if not args.quiet:
         scenes = {}
         for r in truth["runs"].values():
