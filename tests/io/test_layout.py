@@ -88,9 +88,20 @@ def test_each_format_reads_as_its_twin(twins):
         for var in ref.data_vars:
             scale = np.nanmax(np.abs(ref[var].values))
             np.testing.assert_allclose(ds[var].values, ref[var].values, rtol=0, atol=1e-12 * scale)
-        for key in ("velocity", "plowed_mass", "track_length", "plow_width", "plow_angle",
-                    "telemeter_front_offset", "telemeter_rear_offset", "excitation_amplitude",
-                    "sample_rate", "scene", "run_id", "campaign"):
+        for key in (
+            "velocity",
+            "plowed_mass",
+            "track_length",
+            "plow_width",
+            "plow_angle",
+            "telemeter_front_offset",
+            "telemeter_rear_offset",
+            "excitation_amplitude",
+            "sample_rate",
+            "scene",
+            "run_id",
+            "campaign",
+        ):
             assert ds.attrs[key] == ref.attrs[key], key  # km/h, g, cm, mm: exact decimals
         assert ds.attrs["excitation_wavenumber"] == pytest.approx(
             ref.attrs["excitation_wavenumber"], rel=1e-15
@@ -196,7 +207,9 @@ def test_logbook_unit_of_the_wrong_dimension_names_the_column(twins, tmp_path):
     layout = load_layout(f / "layout.toml")
     book = load_logbook(f / "logbook.csv", layout)
     run = next(p for p in sorted(f.iterdir()) if p.suffix == ".mat")
-    with pytest.raises(RunSchemaError, match=r"logbook.csv column 'velocity': 'g' is kg, not m s-1"):
+    with pytest.raises(
+        RunSchemaError, match=r"logbook.csv column 'velocity': 'g' is kg, not m s-1"
+    ):
         read_mapped(run, layout, book)
 
 

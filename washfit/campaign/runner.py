@@ -475,7 +475,9 @@ def _mapped_campaign(logbook, layout):
     if not logbook.is_file():
         raise CampaignError(
             f"{logbook}: with --layout, give the logbook (a CSV listing the run files), "
-            "not a folder" if logbook.is_dir() else f"{logbook}: no such logbook"
+            "not a folder"
+            if logbook.is_dir()
+            else f"{logbook}: no such logbook"
         )
     try:
         _book, files = campaign_files(logbook, layout)

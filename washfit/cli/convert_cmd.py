@@ -10,8 +10,9 @@ def register(subparsers):
     parser = subparsers.add_parser(
         "convert",
         help="convert runs to canonical netCDF",
-        description="Read runs (TDMS, CSV + JSON, .mat; a lab's own files with --layout) and write each as DIR/<name>.nc, the canonical "
-        "run dataset (SI units, QC flags, provenance). One bad run does not stop the others.",
+        description="Read runs (TDMS, CSV + JSON, .mat; a lab's own files with --layout) and "
+        "write each as DIR/<name>.nc, the canonical run dataset (SI units, QC "
+        "flags, provenance). One bad run does not stop the others.",
     )
     parser.add_argument("runs", nargs="+", metavar="RUN", help="run files")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder")

@@ -19,8 +19,9 @@ def register(subparsers):
     parser = subparsers.add_parser(
         "inspect",
         help="show a run's properties, channels, duration and QC flags",
-        description="Read raw runs (TDMS, CSV + JSON, .mat; a lab's own files with --layout) or washfit "
-        "netCDF and print what they hold; --suggest-layout proposes a layout file for a lab's file.",
+        description="Read raw runs (TDMS, CSV + JSON, .mat; a lab's own files with --layout) or "
+        "washfit netCDF and print what they hold; --suggest-layout proposes a layout file for a "
+        "lab's file.",
     )
     parser.add_argument("runs", nargs="+", metavar="RUN", help="run files")
     parser.add_argument("--json", action="store_true", help="print one JSON object per run instead")

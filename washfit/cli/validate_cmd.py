@@ -10,9 +10,9 @@ def register(subparsers):
     parser = subparsers.add_parser(
         "validate",
         help="check runs against the data schema",
-        description="Read each run (TDMS, CSV + JSON, .mat, netCDF; a folder means every run in it; a "
-        "logbook with --layout its runs) and "
-        "check it against data_schema/. Lists every problem, not only the first.",
+        description="Read each run (TDMS, CSV + JSON, .mat, netCDF; a folder means every run in "
+        "it; a logbook with --layout its runs) and check it against "
+        "data_schema/. Lists every problem, not only the first.",
     )
     parser.add_argument("paths", nargs="+", metavar="PATH", help="run files or campaign folders")
     parser.add_argument("--quiet", action="store_true", help="only print problems")

@@ -105,7 +105,7 @@ def sha256(path):
 
 
 def sniff(head):
-    """What the first bytes of a file say it is: "tdms", "netcdf", "mat", "lfs", "empty" or "unknown".
+    """What a file's first bytes say it is: tdms, netcdf, mat, lfs, empty or unknown.
 
     Parameters
     ----------

@@ -199,9 +199,11 @@ def load_layout(path):
         raise LayoutError(
             path,
             [
-                f"line {_line_of(text, ['layout', 'proposal'])} [layout.proposal]: this layout "
-                "is still a proposal (washfit inspect --suggest-layout): check every line, "
-                "then set proposal = false"
+                (
+                    f"line {_line_of(text, ['layout', 'proposal'])} [layout.proposal]: this "
+                    "layout is still a proposal (washfit inspect --suggest-layout): check every "
+                    "line, then set proposal = false"
+                )
             ],
         )
     problems = []
@@ -226,7 +228,9 @@ def load_layout(path):
         layout.properties[name] = {"constant": value["value"], "unit": value["unit"], "_key": "rig"}
     for name, spec in doc.get("properties", {}).items():
         if name in layout.properties:
-            problems.append(f"{layout.where('properties', name)}: also given in [rig]; give it once")
+            problems.append(
+                f"{layout.where('properties', name)}: also given in [rig]; give it once"
+            )
         layout.properties[name] = {**spec, "_key": "properties"}
     problems += _check_properties(layout)
     if problems:
@@ -272,7 +276,11 @@ def _check_channels(layout):
                 f"{layout.where('channels', name, 'unit')}: expected a unit convertible to "
                 f"{want!r} (channel {name}), found {spec['unit']!r}: {why}"
             )
-        if "slope" not in spec and raw is not None and factor_to(spec["raw_unit"], spec["unit"])[0] is None:
+        if (
+            "slope" not in spec
+            and raw is not None
+            and factor_to(spec["raw_unit"], spec["unit"])[0] is None
+        ):
             problems.append(
                 f"{layout.where('channels', name)}: expected a 'slope' [{spec['unit']} per "
                 f"{spec['raw_unit']}] (physical = slope raw + offset), found none"
@@ -314,9 +322,13 @@ def _check_properties(layout):
         if unit is not None and target is not None:
             factor, why = factor_to(unit, target)
             if factor is None:
+                at = (
+                    layout.where(key, name, "unit")
+                    if key == "properties"
+                    else layout.where(key, name)
+                )
                 problems.append(
-                    f"{layout.where(key, name, 'unit') if key == 'properties' else layout.where(key, name)}: "
-                    f"expected a unit convertible to {target!r} (property {name}), found "
+                    f"{at}: expected a unit convertible to {target!r} (property {name}), found "
                     f"{unit!r}: {why}"
                 )
         elif unit is not None and parse_unit(unit) is None:
@@ -361,7 +373,8 @@ def _find(sf, layout, name, problems):
     else:
         problems.append(
             f"channel '{name}': {layout.where('channels', name, sf.kind)} = {what} matches "
-            f"{len(hits)} signals of {sf.path.name} ({', '.join(map(repr, hits))}): make it match one"
+            f"{len(hits)} signals of {sf.path.name} ({', '.join(map(repr, hits))}): make it "
+            "match one"
         )
     return None
 
@@ -377,9 +390,11 @@ def _channel_props(sig, spec, layout, name, sf, problems):
     to_volt = float(parse_unit(spec["raw_unit"])[0])
     if sig.unit is not None:
         declared = parse_unit(sig.unit)
-        if declared is None or not math.isclose(declared[0], to_volt, rel_tol=1e-12) or declared[
-            1
-        ] != {"V": 1}:
+        if (
+            declared is None
+            or not math.isclose(declared[0], to_volt, rel_tol=1e-12)
+            or declared[1] != {"V": 1}
+        ):
             problems.append(
                 f"channel '{name}': {sf.path.name} declares signal {sig.name!r} in "
                 f"{sig.unit!r}, but {layout.where('channels', name, 'raw_unit')} says "
@@ -551,9 +566,7 @@ def _property_value(name, spec, sf, row, logbook, layout, problems):
             return None
         factor, why = factor_to(unit, target)
         if factor is None:
-            src = (
-                f"{logbook.path.name} column {spec['logbook']!r}" if "logbook" in spec else where
-            )
+            src = f"{logbook.path.name} column {spec['logbook']!r}" if "logbook" in spec else where
             problems.append(f"property '{name}': {src}: {why}")
             return None
         number = convert(text, factor)

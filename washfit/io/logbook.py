@@ -229,7 +229,10 @@ def campaign_files(logbook, layout):
             continue
         files.append(f)
     folders = {logbook.path.parent.resolve()} | {f.parent.resolve() for f in files}
-    own = {os.path.normcase(str(logbook.path.resolve())), os.path.normcase(str(layout.path.resolve()))}
+    own = {
+        os.path.normcase(str(logbook.path.resolve())),
+        os.path.normcase(str(layout.path.resolve())),
+    }
     for folder in sorted(folders):
         for p in sorted(folder.iterdir()):
             key = os.path.normcase(str(p.resolve()))

@@ -9,7 +9,6 @@ washfit's names. :mod:`washfit.io.layout` maps them onto the canonical run; ``wa
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -142,7 +141,9 @@ def _tdms(path, data, digest):
             signals[name] = Signal(
                 name=name,
                 values=values.astype(np.float64),
-                unit=props.get("unit_string") if isinstance(props.get("unit_string"), str) else None,
+                unit=props.get("unit_string")
+                if isinstance(props.get("unit_string"), str)
+                else None,
                 increment=_number(props.get("wf_increment")),
                 start=_number(props.get("wf_start_offset")),
                 properties=props,

@@ -189,8 +189,10 @@ def suggest_layout(path, logbook=None):
             if fr[best] > 0.9 and (1 - fr[best]) < 0.1 * second:
                 proposals["stage_command"] = (
                     best,
-                    f"{100 * fr[best]:.1f} % of its variance at the logbook's {freq_col} = "
-                    f"{freq:.6g} Hz: the imposed trajectory",
+                    (
+                        f"{100 * fr[best]:.1f} % of its variance at the logbook's {freq_col} = "
+                        f"{freq:.6g} Hz: the imposed trajectory"
+                    ),
                 )
             others = [f"{n!r} {100 * f:.1f} %" for n, f in fr.items() if n != best and f > 0.05]
             if others:
@@ -199,21 +201,34 @@ def suggest_layout(path, logbook=None):
         s = sig[name]
         used.add(name)
         out += ["", f"[channels.{canonical}]   # evidence: {why}", f"{kind} = {_q(name)}"]
-        raw = s.unit if s.unit and parse_unit(s.unit) and parse_unit(s.unit)[1] == {"V": 1} else None
+        raw = (
+            s.unit if s.unit and parse_unit(s.unit) and parse_unit(s.unit)[1] == {"V": 1} else None
+        )
         out.append(f"raw_unit = {_q(raw)}" if raw else 'raw_unit = "?"   # V or mV?')
         if canonical == "lap_index":
             out.append('unit = "V"')
         else:
-            out += ['unit = "?"   # mm, m', 'slope = "?"   # [unit per raw_unit], from the calibration']
+            out += [
+                'unit = "?"   # mm, m',
+                'slope = "?"   # [unit per raw_unit], from the calibration',
+            ]
     rest = [n for n in sig if n not in used and n != time_src]
     if rest:
-        out += ["", "# Not recognised; map each to force_a, force_b, telemeter_front, telemeter_rear,"]
+        out += [
+            "",
+            "# Not recognised; map each to force_a, force_b, telemeter_front, telemeter_rear,",
+        ]
         out.append("# angle ... or leave it out (it is then listed in the run's layout_unmapped):")
         for n in rest:
             out.append(f"# [channels.?]  {kind} = {_q(n)}  raw_unit = ?  unit = ?  slope = ?")
     out += ["", "[rig]   # fixed properties, each { value = ..., unit = ... }"]
-    for p in ("track_length", "plow_width", "plow_angle", "telemeter_front_offset",
-              "telemeter_rear_offset"):
+    for p in (
+        "track_length",
+        "plow_width",
+        "plow_angle",
+        "telemeter_front_offset",
+        "telemeter_rear_offset",
+    ):
         out.append(f"# {p} = {{ value = ?, unit = ? }}")
     out += ["", "[properties]", 'run_id = { file_name = "^(.+)$" }   # the file name']
     out.append("# campaign = { constant = ? }   scene = { constant = ? } or { logbook = ? }")

@@ -25,7 +25,6 @@ LENGTH_UNITS = {
 _NAMES = {1.0: "m", 1e-2: "cm", 1e-3: "mm", 1e-6: "µm", 1e-9: "nm", 0.0254: "in"}
 
 
-
 def length_factor(unit):
     """Metres per `unit` as written (else lower-case), or None when unknown.
 

@@ -138,13 +138,17 @@ def _layout_text(cfg, channel_properties):
         if "error_level" in cal:
             lines.append(f"error_level = {_g(cal['error_level'] * 1000.0)}   # [mV]")
         lines.append("")
+    cm = {
+        k: _g(getattr(rig, k) * 100)
+        for k in ("track_length", "plow_width", "telemeter_front_offset", "telemeter_rear_offset")
+    }
     lines += [
         "[rig]",
-        f'track_length = {{ value = {_g(rig.track_length * 100)}, unit = "cm" }}',
-        f'plow_width = {{ value = {_g(rig.plow_width * 100)}, unit = "cm" }}',
+        f'track_length = {{ value = {cm["track_length"]}, unit = "cm" }}',
+        f'plow_width = {{ value = {cm["plow_width"]}, unit = "cm" }}',
         f'plow_angle = {{ value = {_g(rig.plow_angle)}, unit = "deg" }}',
-        f'telemeter_front_offset = {{ value = {_g(rig.telemeter_front_offset * 100)}, unit = "cm" }}',
-        f'telemeter_rear_offset = {{ value = {_g(rig.telemeter_rear_offset * 100)}, unit = "cm" }}',
+        f'telemeter_front_offset = {{ value = {cm["telemeter_front_offset"]}, unit = "cm" }}',
+        f'telemeter_rear_offset = {{ value = {cm["telemeter_rear_offset"]}, unit = "cm" }}',
         f'arm_length = {{ value = {_g(rig.arm_length * 100)}, unit = "cm" }}',
         "",
         "[properties]",
