@@ -70,26 +70,28 @@ class LayoutError(WashfitError, ValueError):
 
 
 def _line_of(text, keys):
-    """The line (1-based) where the key path `keys` is written in a TOML text (0 if not found)."""
-    best, current = 0, ()
+    """The line (1-based) where the key path `keys` is written in a TOML text.
+
+    The key's own line; else the line of its deepest enclosing table or inline table (a key
+    that is missing is reported where it belongs); 0 when none is found.
+    """
+    keys = tuple(keys)
+    best, depth, current = 0, -1, ()
     for n, raw in enumerate(text.splitlines(), 1):
         line = raw.split("#", 1)[0].strip()
         head = re.fullmatch(r"\[\[?\s*([^\]]+?)\s*\]\]?", line)
         if head:
             current = tuple(p.strip().strip('"') for p in head.group(1).split("."))
-            if current == tuple(keys[: len(current)]) and best == 0 and current == tuple(keys):
-                best = n
-            continue
-        mt = re.match(r'"?([^"=]+?)"?\s*=', line)
-        if not mt:
-            continue
-        path = current + tuple(p.strip().strip('"') for p in mt.group(1).split("."))
-        if path == tuple(keys[: len(path)]) and len(path) <= len(keys):
-            if path == tuple(keys):
-                return n
-            best = max(best, n) if not best else best
-            if len(path) > 0:
-                best = n
+            path = current
+        else:
+            mt = re.match(r'"?([^"=]+?)"?\s*=', line)
+            if not mt:
+                continue
+            path = current + tuple(p.strip().strip('"') for p in mt.group(1).split("."))
+        if path == keys:
+            return n
+        if len(path) < len(keys) and path == keys[: len(path)] and len(path) > depth:
+            best, depth = n, len(path)
     return best
 
 
@@ -430,7 +432,7 @@ def _udunits_name(unit):
     return to_udunits(unit)
 
 
-def _timing(sf, layout, headers_props, signals, problems):
+def _timing(sf, layout, signals, problems):
     """(time array or None, {channel: (increment, start)}); TDMS uses its wf_ properties."""
     spec = layout.time.get(sf.kind)
     if spec is None and sf.kind == "tdms":
@@ -623,7 +625,7 @@ def map_run(path, layout, logbook=None):
         props = _channel_props(sig, spec, layout, name, sf, problems)
         if props is not None:
             signals[name], chan_props[name] = sig, props
-    time, timing = _timing(sf, layout, chan_props, signals, problems)
+    time, timing = _timing(sf, layout, signals, problems)
     props = {}
     for name, spec in layout.properties.items():
         value = _property_value(name, spec, sf, row, logbook, layout, problems)
