@@ -262,3 +262,56 @@ def test_layout_errors_name_lines(tmp_path):
     p.write_text("[channels\n")
     with pytest.raises(LayoutError, match="not valid TOML.*line 1"):
         load_layout(p)
+
+
+def test_velocity_in_the_wrong_unit_contradicts_the_lap_pulses(twins, tmp_path):
+    # km/h values under a header that says m/s: every value is in range, the laps are not.
+    f = _copy(twins, tmp_path)
+    _edit(f / "logbook.csv", "velocity [km h-1]", "velocity [m s-1]")
+    layout = load_layout(f / "layout.toml")
+    book = load_logbook(f / "logbook.csv", layout)
+    run = next(p for p in sorted(f.iterdir()) if p.suffix == ".csv" and p.stem.startswith("IF"))
+    with pytest.raises(RunSchemaError) as err:
+        read_mapped(run, layout, book)
+    msg = str(err.value)
+    assert "lap pulses" in msg and "x 3.6 or 1/3.6: a unit slip? km h-1" in msg
+    assert "[properties.velocity]" in msg
+
+
+def test_cli_with_layout_and_logbook(twins, tmp_path, capsys):
+    from washfit.cli import main
+
+    f = twins / "foreign"
+    assert main(["validate", str(f / "logbook.csv"), "--layout", str(f / "layout.toml")]) == 0
+    assert "9 of 9 run(s) valid" in capsys.readouterr().out
+    run = next(p for p in sorted(f.iterdir()) if p.suffix == ".mat")
+    args = ["inspect", str(run), "--layout", str(f / "layout.toml")]
+    assert main(args) == 1  # the conditions are in the logbook
+    assert "give the logbook" in capsys.readouterr().err
+    assert main(args + ["--logbook", str(f / "logbook.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "plowed_mass" in out and "logbook_line" in out
+    conv = ["convert", str(f / "logbook.csv"), "--layout", str(f / "layout.toml")]
+    assert main(conv + ["--out", str(tmp_path / "nc"), "--quiet"]) == 0
+    ds = read_run(tmp_path / "nc" / f"{run.stem}.nc")
+    assert ds.attrs["layout_file"] == "layout.toml" and ds.attrs["raw_reader"] == "mat"
+    # analyze: a logbook without --layout, a folder with --layout: usage errors.
+    assert main(["analyze", str(f / "logbook.csv"), "--out", str(tmp_path / "o")]) == 2
+    assert "--layout" in capsys.readouterr().err
+    assert (
+        main(["analyze", str(f), "--layout", str(f / "layout.toml"), "--out", str(tmp_path / "o")])
+        == 2
+    )
+    assert "give the logbook" in capsys.readouterr().err
+
+
+def test_pattern_matching_two_signals_is_refused(twins, tmp_path):
+    f = _copy(twins, tmp_path)
+    _edit(
+        f / "layout.toml", 'tdms = "Untitled/Force 1"', 'tdms = { pattern = "Untitled/Force .*" }'
+    )
+    layout = load_layout(f / "layout.toml")
+    book = load_logbook(f / "logbook.csv", layout)
+    run = next(p for p in sorted(f.iterdir()) if p.suffix == ".tdms")
+    with pytest.raises(RunSchemaError, match=r"matches 2 signals.*'Untitled/Force 2'"):
+        read_mapped(run, layout, book)

@@ -25,6 +25,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from washfit.core.errors import RunSchemaError, WashfitError
 from washfit.io._files import read_bytes
 from washfit.io.header import RawRun
@@ -36,6 +38,7 @@ __all__ = [
     "DERIVED_PROPERTIES",
     "Layout",
     "LayoutError",
+    "lap_speed_problem",
     "load_layout",
     "map_run",
     "read_mapped",
@@ -757,4 +760,63 @@ def read_mapped(path, layout, logbook=None):
         layout = load_layout(layout)
     if logbook is not None and not isinstance(logbook, Logbook):
         logbook = load_logbook(logbook, layout)
-    return build_dataset(map_run(path, layout, logbook))
+    ds = build_dataset(map_run(path, layout, logbook))
+    problem = lap_speed_problem(ds, layout)
+    if problem:
+        raise RunSchemaError(path, [problem])
+    return ds
+
+
+#: Factors a unit mistake in a velocity or a length makes (km/h read as m/s: 3.6, ...).
+_UNIT_SLIPS = {3.6: "km h-1", 1000.0: "mm s-1 or m", 100.0: "cm", 10.0: "dm or mm/cm", 60.0: "min"}
+
+
+def lap_speed_problem(ds, layout):
+    """What is wrong when the lap pulses contradict the velocity and the track length, or "".
+
+    The plow goes round the track in L / v: the laps the pulses time must agree with it (within
+    5 %). A velocity or a length in the wrong unit (a logbook's km/h read as m/s) breaks that,
+    though every value is in range; the message names the factor found and the unit it suggests,
+    as the profile scans do.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A canonical run dataset (``lap`` counts the pulses). [-]
+    layout : Layout
+        Its layout (to name where velocity and track_length come from). [-]
+
+    Returns
+    -------
+    str
+        "" when they agree, or when fewer than two pulses time a lap. [-]
+    """
+    lap = np.asarray(ds["lap"].values)
+    t = np.asarray(ds["time"].values)
+    steps = t[1:][np.diff(lap) > 0]
+    if steps.size < 2:
+        return ""
+    measured = float(np.median(np.diff(steps)))
+    v, length = float(ds.attrs["velocity"]), float(ds.attrs["track_length"])
+    expected = length / v
+    ratio = measured / expected
+    if abs(ratio - 1) <= 0.05:
+        return ""
+    slip = next(
+        (
+            f" (x {f:g} or 1/{f:g}: a unit slip? {u})"
+            for f, u in _UNIT_SLIPS.items()
+            if abs(ratio / f - 1) < 0.05 or abs(ratio * f - 1) < 0.05
+        ),
+        "",
+    )
+    src = {
+        k: layout.where(layout.properties[k]["_key"], k) if k in layout.properties else k
+        for k in ("velocity", "track_length")
+    }
+    return (
+        f"lap pulses: expected a lap every track_length / velocity = {length:.6g} m / "
+        f"{v:.6g} m s-1 = {expected:.6g} s, found {measured:.6g} s between pulses, "
+        f"{ratio:.4g} times that{slip}: check the units of velocity ({src['velocity']}) and "
+        f"track_length ({src['track_length']})"
+    )
