@@ -712,9 +712,14 @@ def _scan(campaign_dir, stages, paths=None):
             if scan_manifests(campaign_dir)
             else ""
         )
+        if not hint and any(Path(campaign_dir).glob("*.toml")):
+            hint = (
+                "; a lab's own files are analysed from their logbook: washfit analyze "
+                "LOGBOOK.csv --layout LAYOUT.toml"
+            )
         raise CampaignError(
-            f"{campaign_dir}: no run files (*.tdms, *.csv with a *.json sidecar, *.nc) in this "
-            f"folder{hint}"
+            f"{campaign_dir}: no run files (*.tdms, *.csv with a *.json sidecar, *.mat, *.nc) in "
+            f"this folder{hint}"
         )
     stages["scan"] = {"status": "done", "elapsed": time.perf_counter() - t0, "n_files": len(paths)}
     return paths

@@ -1,9 +1,11 @@
 """Readers of the rig's runs: one per format behind one dispatcher, and the canonical dataset.
 
 ``read_run(path)`` reads a TDMS file (``washfit.io.tdms``), a CSV with its JSON sidecar
-(``washfit.io.csvjson``) or washfit's own netCDF (``washfit.io.netcdf``) into the canonical run
-dataset (SI units, dim ``time``, coords ``time``/``x``/``lap``, provenance and QC in the attrs; see
-``data_schema/``). Raw files are opened read-only and nothing is written next to them.
+(``washfit.io.csvjson``), a MATLAB .mat file in the same layout (``washfit.io.mat``) or washfit's
+own netCDF (``washfit.io.netcdf``) into the canonical run dataset (SI units, dim ``time``,
+coords ``time``/``x``/``lap``, provenance and QC in the attrs; see ``data_schema/``). A lab's own
+files are read with a layout file and a logbook (``read_run(path, layout=..., logbook=...)``;
+``washfit.io.layout``). Raw files are opened read-only and nothing is written next to them.
 
 QC flags (the JSON list in the ``qc_flags`` attr):
 
@@ -77,9 +79,9 @@ def list_runs(folder):
     -------
     list of pathlib.Path
         ``*.tdms``, ``*.csv`` (with or without their ``.json`` sidecar: read_run reports a missing
-        one) and ``*.nc``. JSON files (sidecars, ``truth.json``), scan manifests (a ``*.csv``
-        without a sidecar whose header has ``file`` and ``lap``: ``washfit profiles`` reads
-        them), hidden and temporary files and anything else are not runs.
+        one), ``*.mat`` and ``*.nc``. JSON files (sidecars, ``truth.json``), scan manifests (a
+        ``*.csv`` without a sidecar whose header has ``file`` and ``lap``: ``washfit profiles``
+        reads them), hidden and temporary files and anything else are not runs.
 
     Raises
     ------
