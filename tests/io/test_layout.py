@@ -315,3 +315,17 @@ def test_pattern_matching_two_signals_is_refused(twins, tmp_path):
     run = next(p for p in sorted(f.iterdir()) if p.suffix == ".tdms")
     with pytest.raises(RunSchemaError, match=r"matches 2 signals.*'Untitled/Force 2'"):
         read_mapped(run, layout, book)
+
+
+def test_missing_time_column_names_its_line(twins, tmp_path):
+    f = _copy(twins, tmp_path)
+    _edit(f / "layout.toml", 'csv = "Time"', 'csv = "Zeit"')
+    line = _line(f / "layout.toml", 'csv = "Zeit"')
+    layout = load_layout(f / "layout.toml")
+    book = load_logbook(f / "logbook.csv", layout)
+    run = next(p for p in sorted(f.iterdir()) if p.suffix == ".csv" and p.stem.startswith("IF"))
+    with pytest.raises(RunSchemaError) as err:
+        read_mapped(run, layout, book)
+    assert f"time: layout layout.toml line {line} [time.csv] = 'Zeit': no such signal" in str(
+        err.value
+    )

@@ -346,13 +346,17 @@ def _check_properties(layout):
 # --------------------------------------------------------------------------------------------
 
 
-def _find(sf, layout, name, problems):
-    """The signal of rig channel `name` in the file, or None (a problem then says why)."""
-    spec = layout.channels[name]
+def _find(sf, layout, name, problems, table=None):
+    """The signal of rig channel `name` in the file, or None (a problem then says why).
+
+    `table` (default: the channel's ``[channels.NAME]``) is the layout table naming it.
+    """
+    keys = ("channels", name) if table is None else (table,)
+    spec = layout.channels[name] if table is None else layout.time
     src = spec.get(sf.kind)
     if src is None:
         problems.append(
-            f"channel '{name}': {layout.where('channels', name)} says where it is in "
+            f"{_what(name, table)}: {layout.where(*keys)} says where it is in "
             f"{', '.join(k for k in ('tdms', 'csv', 'mat') if k in spec)} files, not in "
             f"{sf.kind} files like {sf.path.name}: add '{sf.kind} = ...'"
         )
@@ -372,16 +376,20 @@ def _find(sf, layout, name, problems):
     has = ", ".join(repr(n) for n in names) or "none"
     if not hits:
         problems.append(
-            f"channel '{name}': {layout.where('channels', name, sf.kind)} = {what}: no such "
+            f"{_what(name, table)}: {layout.where(*keys, sf.kind)} = {what}: no such "
             f"signal in {sf.path.name} (it has: {has})"
         )
     else:
         problems.append(
-            f"channel '{name}': {layout.where('channels', name, sf.kind)} = {what} matches "
+            f"{_what(name, table)}: {layout.where(*keys, sf.kind)} = {what} matches "
             f"{len(hits)} signals of {sf.path.name} ({', '.join(map(repr, hits))}): make it "
             "match one"
         )
     return None
+
+
+def _what(name, table):
+    return f"channel '{name}'" if table is None else name
 
 
 def _bare(header):
@@ -456,11 +464,7 @@ def _timing(sf, layout, signals, problems):
             f"{sf.path.name}: add '{sf.kind} = ...'"
         )
         return None, {}
-    fake = {"time": {sf.kind: spec, "raw_unit": "V", "unit": "V"}}
-    sub = Layout(layout.path, layout.sha256, layout.text, fake, {}, {})
-    found = []
-    sig = _find(sf, sub, "time", found)
-    problems += [p.replace("channels.time", "time") for p in found]
+    sig = _find(sf, layout, "time", problems, table="time")
     if sig is None:
         return None, {}
     # The unit the file names (a CSV header's) is the times'; the layout's is for the others.
