@@ -1,9 +1,11 @@
 """Readers of the rig's runs: one per format behind one dispatcher, and the canonical dataset.
 
 ``read_run(path)`` reads a TDMS file (``washfit.io.tdms``), a CSV with its JSON sidecar
-(``washfit.io.csvjson``) or washfit's own netCDF (``washfit.io.netcdf``) into the canonical run
-dataset (SI units, dim ``time``, coords ``time``/``x``/``lap``, provenance and QC in the attrs; see
-``data_schema/``). Raw files are opened read-only and nothing is written next to them.
+(``washfit.io.csvjson``), a MATLAB .mat file in the same layout (``washfit.io.mat``) or washfit's
+own netCDF (``washfit.io.netcdf``) into the canonical run dataset (SI units, dim ``time``,
+coords ``time``/``x``/``lap``, provenance and QC in the attrs; see ``data_schema/``). A lab's own
+files are read with a layout file and a logbook (``read_run(path, layout=..., logbook=...)``;
+``washfit.io.layout``). Raw files are opened read-only and nothing is written next to them.
 
 QC flags (the JSON list in the ``qc_flags`` attr):
 
@@ -37,6 +39,7 @@ from washfit.io._files import is_manifest, read_bytes, recording_reads, sha256, 
 from washfit.io.canonical import build_dataset
 from washfit.io.csvjson import read_csv, sidecar_path
 from washfit.io.header import ChannelHeader, RawRun, to_udunits
+from washfit.io.mat import read_mat
 from washfit.io.netcdf import read_netcdf, write_netcdf
 from washfit.io.tdms import read_tdms
 
@@ -49,6 +52,7 @@ __all__ = [
     "raw_runs",
     "read_campaign",
     "read_csv",
+    "read_mat",
     "read_netcdf",
     "read_run",
     "read_tdms",
@@ -60,7 +64,7 @@ __all__ = [
 ]
 
 #: Reader per file suffix.
-READERS = {".tdms": read_tdms, ".csv": read_csv, ".nc": read_netcdf}
+READERS = {".tdms": read_tdms, ".csv": read_csv, ".nc": read_netcdf, ".mat": read_mat}
 
 
 def list_runs(folder):
@@ -75,9 +79,9 @@ def list_runs(folder):
     -------
     list of pathlib.Path
         ``*.tdms``, ``*.csv`` (with or without their ``.json`` sidecar: read_run reports a missing
-        one) and ``*.nc``. JSON files (sidecars, ``truth.json``), scan manifests (a ``*.csv``
-        without a sidecar whose header has ``file`` and ``lap``: ``washfit profiles`` reads
-        them), hidden and temporary files and anything else are not runs.
+        one), ``*.mat`` and ``*.nc``. JSON files (sidecars, ``truth.json``), scan manifests (a
+        ``*.csv`` without a sidecar whose header has ``file`` and ``lap``: ``washfit profiles``
+        reads them), hidden and temporary files and anything else are not runs.
 
     Raises
     ------
@@ -152,14 +156,20 @@ def run_files(path):
     return out
 
 
-def read_run(path):
+def read_run(path, layout=None, logbook=None):
     """Read one run into the canonical run dataset, whatever its format.
 
     Parameters
     ----------
     path : str or path-like
-        A ``.tdms``, ``.csv`` (sidecar ``.json`` beside it; the sidecar's path works too) or
-        washfit ``.nc`` file. Other suffixes are recognised from the file's first bytes.
+        A ``.tdms``, ``.csv`` (sidecar ``.json`` beside it; the sidecar's path works too),
+        ``.mat`` or washfit ``.nc`` file. Other suffixes are recognised from the file's first
+        bytes.
+    layout : str or path-like or washfit.io.layout.Layout, optional
+        A layout file: `path` is a lab's own TDMS, CSV or .mat file, read with it
+        (:func:`washfit.io.layout.read_mapped`). [-]
+    logbook : str or path-like or washfit.io.logbook.Logbook, optional
+        The logbook holding the run's conditions (with `layout`). [-]
 
     Returns
     -------
@@ -176,8 +186,14 @@ def read_run(path):
         channel headers and signals.
     SchemaError
         When a netCDF file is not a valid washfit run dataset.
+    LayoutError
+        When the layout file or the logbook is wrong (with `layout`).
     """
     path = Path(path)
+    if layout is not None:
+        from washfit.io.layout import read_mapped
+
+        return read_mapped(path, layout, logbook)
     suffix = path.suffix.lower()
     if suffix == ".json" and path.with_suffix(".csv").is_file():
         return read_csv(path.with_suffix(".csv"))
@@ -185,7 +201,7 @@ def read_run(path):
     if reader is None:
         head = read_bytes(path)[:32]
         kind = sniff(head)
-        reader = {"tdms": read_tdms, "netcdf": read_netcdf}.get(kind)
+        reader = {"tdms": read_tdms, "netcdf": read_netcdf, "mat": read_mat}.get(kind)
         if reader is None:
             raise RunFormatError(
                 path,
