@@ -63,3 +63,17 @@ def test_line_aware_cov_equals_the_explicit_residual_dft(
     assert "residual density" in res.model["noise"]
     ref = _reference_cov(x, res, omega, dt, t0, lap_omega)
     np.testing.assert_allclose(res.cov, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("nudge", [-2e-16, 0.0, 2e-16])
+def test_a_bin_exactly_one_resolution_from_a_lap_line_is_kept_whatever_the_rounding(nudge):
+    # 1000 samples of 10 ms: resolution 2π/10 s; laps of 2 s put lap lines every 5 resolutions.
+    # The signal at 16 resolutions has bins at 19 and 21 exactly one resolution from the line at
+    # 20; a change of the velocity in its last bit must not move them in or out.
+    dt, n = 0.01, 1000
+    res = 2 * np.pi / (n * dt)
+    omega, lap = 16 * res * (1 + nudge), 5 * res * (1 - nudge)
+    got = np.round(L.noise_frequencies(omega, dt, n, (), 10, lap) / res, 6)
+    assert {19.0, 21.0} <= set(got)
+    assert not {15.0, 20.0, 25.0} & set(got)
+    assert got.size == 20

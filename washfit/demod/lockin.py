@@ -1104,6 +1104,7 @@ def noise_frequencies(omega, dt, n_samples, fitted=(), n_bins=10, lap_omega=None
     """
     nyq = math.pi / dt
     res = _TWO_PI / (n_samples * dt)
+    near = res * (1.0 - 1e-9)
     fitted = [0.0, nyq] + list(fitted)
     freqs = []
     for side in (1, -1):
@@ -1113,9 +1114,11 @@ def noise_frequencies(omega, dt, n_samples, fitted=(), n_bins=10, lap_omega=None
             m += 1
             if not (res < w < nyq - res):
                 continue
-            if min(abs(w - f) for f in fitted) < res:
+            # "A resolution away" with a relative tolerance: snapped records put bins exactly
+            # one resolution from a lap line, where rounding would otherwise decide.
+            if min(abs(w - f) for f in fitted) < near:
                 continue
-            if lap_omega and abs(w / lap_omega - round(w / lap_omega)) * lap_omega < res:
+            if lap_omega and abs(w / lap_omega - round(w / lap_omega)) * lap_omega < near:
                 continue
             freqs.append(w)
             got += 1
