@@ -20,16 +20,25 @@ The reports built with and without workers are checked to be the same bytes. The
 ``--repeat`` are reported with the machine's load average; on a shared machine wall times depend
 on the load, CPU times less so. Times are printed, never asserted.
 
+``--load N`` (default: one per CPU) starts N processes that burn a CPU each for the whole
+measurement, as another user's job would: the analysis and the report then compete with them
+for every core, and the ratio report / analysis of each repeat is reported (median and range),
+for the report without workers and as :func:`washfit.report.build_report` chooses by default
+(its workers follow the load average, which lags the burners by a minute). ``--load 0`` measures
+on the machine as it is.
+
 Results: ``reports/bench_report.json`` and ``reports/bench_report.md``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -65,9 +74,10 @@ import washfit.design.campaign, washfit.simulate
 from washfit.report import build_report, figures, html, pdf, render, tables
 rec["report_imports"] = since(start)
 rec["default_workers"] = render.default_workers()
+workers = {"worker": 1, "serial": 0, "default": None}
 for name in order:
     start = clock()
-    build_report(out, workers=1 if name == "worker" else 0)
+    build_report(out, workers=workers[name])
     rec[name] = since(start)
     rec[name]["sha256"] = hashlib.sha256((out / "report.pdf").read_bytes()
                                          + (out / "report.html").read_bytes()).hexdigest()
@@ -135,8 +145,53 @@ def register(subparsers):
     p.add_argument(
         "--repeat", type=int, default=3, help="repeats, each a fresh process (default 3)"
     )
+    p.add_argument(
+        "--load",
+        type=int,
+        default=None,
+        metavar="N",
+        help="CPU-burning processes run during the measurement (default: one per CPU; 0: none)",
+    )
     p.add_argument("--out", default="reports", help="folder of the results (default reports/)")
     p.set_defaults(func=run)
+
+
+# One busy CPU: another user's job, as far as the scheduler can tell.
+_BURN = "while True:\n    pass\n"
+
+
+@contextlib.contextmanager
+def cpu_load(n):
+    """`n` processes that each keep one CPU busy while the block runs (stopped on leaving it).
+
+    Parameters
+    ----------
+    n : int
+        Processes. [1]
+
+    Yields
+    ------
+    list of subprocess.Popen
+        The processes.
+    """
+    procs = []
+    try:
+        for _ in range(int(n)):
+            procs.append(
+                subprocess.Popen(
+                    [sys.executable, "-c", _BURN],
+                    stdin=subprocess.DEVNULL,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
+            )
+        time.sleep(0.5 if procs else 0)  # let them start burning
+        yield procs
+    finally:
+        for proc in procs:  # only these processes, by their handles
+            proc.kill()
+        for proc in procs:
+            proc.wait()
 
 
 def _child(script, *args):
@@ -150,11 +205,15 @@ def _child(script, *args):
     return json.loads(lines[-1][len("BENCH_JSON ") :])
 
 
+#: The report builds of each repeat: one worker process, none, and build_report's default.
+_BUILDS = ("worker", "serial", "default")
+
+
 def _median(recs, key, field):
     return float(np.median([r[key][field] for r in recs]))
 
 
-def bench(campaign=EXAMPLE, repeat=3):
+def bench(campaign=EXAMPLE, repeat=3, load=None):
     """Measure the analysis and the report stage on `campaign`, `repeat` times.
 
     Parameters
@@ -163,13 +222,17 @@ def bench(campaign=EXAMPLE, repeat=3):
         A campaign folder. [-]
     repeat : int
         Repeats, each in a fresh process. [1]
+    load : int, optional
+        CPU-burning processes running during the measurement (:func:`cpu_load`); default one per
+        CPU. [1]
 
     Returns
     -------
     dict
         Per repeat and as medians: wall and CPU times [s] of the analysis and of the report with
-        one worker process and with none; the report's parts [s]; the load average before and
-        after; whether every report was the same bytes.
+        one worker process, with none and with the default; the ratio report / analysis per
+        repeat [1]; the report's parts [s]; the load average before and after; whether every
+        report was the same bytes.
 
     Raises
     ------
@@ -177,41 +240,52 @@ def bench(campaign=EXAMPLE, repeat=3):
         When a child process fails.
     """
     campaign = Path(campaign).resolve()
+    load = os.cpu_count() if load is None else int(load)
     load0 = os.getloadavg()
     recs = []
     with tempfile.TemporaryDirectory(prefix="washfit-bench-report-") as tmp:
         out = Path(tmp) / "out"
-        for i in range(int(repeat)):
-            order = ["worker", "serial"] if i % 2 == 0 else ["serial", "worker"]
-            recs.append(_child(_DRIVER, campaign, out, json.dumps(order)))
-            last = recs[-1]
-            print(
-                f"repeat {i + 1}: analysis {last['analysis']['wall']:.1f} s, report imports "
-                f"{last['report_imports']['wall']:.1f} s + build {last['worker']['wall']:.1f} s "
-                f"with a worker, {last['serial']['wall']:.1f} s without",
-                file=sys.stderr,
-            )
-        parts = _child(_PARTS, out)
-    # Within a repeat (the same results) the two reports must be the same bytes; across
+        with cpu_load(load):
+            for i in range(int(repeat)):
+                order = ["worker", "serial", "default"]
+                order = order if i % 2 == 0 else order[::-1]
+                recs.append(_child(_DRIVER, campaign, out, json.dumps(order)))
+                last = recs[-1]
+                print(
+                    f"repeat {i + 1}: analysis {last['analysis']['wall']:.1f} s, report "
+                    f"imports {last['report_imports']['wall']:.1f} s + build "
+                    f"{last['serial']['wall']:.1f} s without a worker, "
+                    f"{last['worker']['wall']:.1f} s with one, {last['default']['wall']:.1f} s "
+                    "by default",
+                    file=sys.stderr,
+                )
+            parts = _child(_PARTS, out)
+            load1 = os.getloadavg()
+    # Within a repeat (the same results) the reports must be the same bytes; across
     # repeats summary.json's times differ, and so do the reports.
-    same = all(r["worker"]["sha256"] == r["serial"]["sha256"] for r in recs)
+    same = all(r[k]["sha256"] == r["serial"]["sha256"] for r in recs for k in _BUILDS)
     for rec in recs:  # the report stage: its imports, then the build
-        for key in ("worker", "serial"):
+        for key in _BUILDS:
             rec[f"{key}_stage"] = {
                 f: rec["report_imports"][f] + rec[key][f] for f in ("wall", "cpu", "workers_cpu")
             }
+            rec[f"{key}_over_analysis_wall"] = rec[f"{key}_stage"]["wall"] / rec["analysis"]["wall"]
     med = {
         key: {f: _median(recs, key, f) for f in ("wall", "cpu", "workers_cpu")}
-        for key in ("analysis", "report_imports", "worker_stage", "serial_stage")
+        for key in ("analysis", "report_imports", *(f"{k}_stage" for k in _BUILDS))
     }
+    ratios = {key: [r[f"{key}_over_analysis_wall"] for r in recs] for key in _BUILDS}
     return {
         "campaign": str(campaign),
         "repeat": int(repeat),
         "cpus": os.cpu_count(),
+        "load_processes": load,
         "default_workers": [r["default_workers"] for r in recs],
         "load_before": list(load0),
-        "load_after": list(os.getloadavg()),
+        "load_after": list(load1),
         "median": med,
+        "report_over_analysis_wall_per_repeat": ratios,
+        "report_over_analysis_wall_median": {k: float(np.median(v)) for k, v in ratios.items()},
         "worker_report_over_analysis_wall": med["worker_stage"]["wall"] / med["analysis"]["wall"],
         "worker_report_over_analysis_cpu": med["worker_stage"]["cpu"] / med["analysis"]["cpu"],
         "serial_report_over_analysis_wall": med["serial_stage"]["wall"] / med["analysis"]["wall"],
@@ -238,7 +312,7 @@ def markdown(r):
 
     def row(name, key):
         x = m[key]
-        extra = f"{x['workers_cpu']:.2f}" if key == "worker_stage" else "–"
+        extra = f"{x['workers_cpu']:.2f}" if key in ("worker_stage", "default_stage") else "–"
         return f"| {name} | {x['wall']:.2f} | {x['cpu']:.2f} | {extra} |"
 
     load = (
@@ -246,19 +320,32 @@ def markdown(r):
         + " → "
         + ", ".join(f"{x:.1f}" for x in r["load_after"])
     )
+    ratio = r["report_over_analysis_wall_per_repeat"]
+
+    def spread(key):
+        v = ratio[key]
+        return f"{np.median(v):.2f}× (repeats {', '.join(f'{x:.2f}' for x in v)})"
+
+    busy = (
+        f"with {r['load_processes']} CPU-burning process(es) running throughout (another "
+        "user's jobs, one per CPU by default)"
+        if r["load_processes"]
+        else "with no load added"
+    )
     lines = [
         "# washfit bench report",
         "",
         (
             f"The report stage against the analysis on `{Path(r['campaign']).name}`, medians of "
-            f"{r['repeat']} fresh processes ({r['cpus']} CPUs; load average {load})."
+            f"{r['repeat']} fresh processes ({r['cpus']} CPUs; {busy}; load average {load})."
         ),
         "",
         "| stage | wall [s] | CPU of this process [s] | CPU of the workers [s] |",
         "|---|---|---|---|",
         row("analysis (`washfit analyze --no-report`)", "analysis"),
-        row("report stage, one worker process", "worker_stage"),
         row("report stage, no worker", "serial_stage"),
+        row("report stage, one worker process", "worker_stage"),
+        row("report stage, as build_report chooses", "default_stage"),
         row("of which the report's imports", "report_imports"),
         "",
         (
@@ -267,14 +354,12 @@ def markdown(r):
         ),
         "",
         (
-            "Report over analysis, no worker: wall "
-            f"{r['serial_report_over_analysis_wall']:.2f}×, CPU "
-            f"{r['serial_report_over_analysis_cpu']:.2f}×; one worker: wall "
-            f"{r['worker_report_over_analysis_wall']:.2f}×, CPU of the main process "
-            f"{r['worker_report_over_analysis_cpu']:.2f}×. At that load the default started "
-            f"{', '.join(map(str, r['default_workers']))} worker(s) in the repeats. "
-            f"With and without workers, the reports were the same bytes: "
-            f"{'yes' if r['same_bytes'] else 'NO'}."
+            "Report over analysis (wall, per repeat, each against its own analysis): no worker "
+            f"{spread('serial')}; one worker {spread('worker')}; as build_report chooses "
+            f"{spread('default')}. The default started "
+            f"{', '.join(map(str, r['default_workers']))} worker(s) in the repeats (it follows "
+            "the load average, which lags a load started just before by a minute). "
+            f"The reports of a repeat were the same bytes: {'yes' if r['same_bytes'] else 'NO'}."
         ),
         "",
         "## Where the report's time goes (one process, no worker)",
@@ -302,7 +387,7 @@ def run(args):
     Parameters
     ----------
     args : argparse.Namespace
-        ``campaign``, ``repeat``, ``out``.
+        ``campaign``, ``repeat``, ``load``, ``out``.
 
     Returns
     -------
@@ -316,7 +401,7 @@ def run(args):
     """
     from washfit.core.atomic import write_json, write_text
 
-    r = bench(args.campaign, args.repeat)
+    r = bench(args.campaign, args.repeat, getattr(args, "load", None))
     text = markdown(r)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
