@@ -28,6 +28,7 @@ _COMMANDS = [
     "stability_cmd",
     "design_cmd",
     "report_cmd",
+    "compare_cmd",
     "bench_cmd",
 ]
 
