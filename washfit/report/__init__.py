@@ -44,8 +44,9 @@ def build_report(
         `out_dir` with :func:`load_results`. [-]
     workers : int, optional
         Worker processes drawing the figures' PNGs while this process writes the PDF; 0: none.
-        Default :func:`washfit.report.render.default_workers` (the usable CPUs less one, at most
-        3). The reports are the same bytes for any value. [1]
+        Default :func:`washfit.report.render.default_workers` (one on two CPUs or more, however
+        busy; more while CPUs are idle, at most 3). The reports are the same bytes for any
+        value. [1]
 
     Returns
     -------

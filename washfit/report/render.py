@@ -244,11 +244,14 @@ def apply_layout(fig, boxes):
 
 
 def default_workers():
-    """Worker processes worth starting for a report: the idle CPUs, less one for this process.
+    """Worker processes worth starting for a report: one, and more while CPUs are idle.
 
-    This process keeps one CPU for the PDF; at most 3 workers, and no more than the CPUs the
-    load average leaves idle (on a busy machine a worker only competes with this process, and
-    the report takes no less time with it). None (0) on one CPU,
+    One worker whenever there are two CPUs, however busy: the work is split between it and
+    this process, not repeated (a worker's layout is given to this process's figure), so the
+    CPU time is the same and the report takes less wall time. On a machine loaded by other
+    processes the worker gets its share of the CPUs as any process does (``washfit bench
+    report`` measures it under load). More workers only while the load average leaves CPUs
+    idle: this process keeps one CPU for the PDF; at most 3 workers. None (0) on one CPU,
     off Linux (the workers are forked, which only Linux does safely with these libraries), in a
     daemon process (which may not have children) and while other threads run in this process
     (a fork copies none of them, nor what locks they hold).
@@ -265,7 +268,7 @@ def default_workers():
     except AttributeError:  # pragma: no cover - not Linux
         cpus = os.cpu_count() or 1
     idle = int(cpus - os.getloadavg()[0])
-    return max(0, min(cpus - 1, 3, idle))
+    return max(0, min(cpus - 1, 3, max(idle, 1)))
 
 
 def _can_fork():
