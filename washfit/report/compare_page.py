@@ -45,7 +45,7 @@ def _test(c):
 def _verdict(c):
     if c.get("p_holm") is None:
         return "untested"
-    return "differ" if c["found"] else "no difference found"
+    return "yes" if c["found"] else "no"
 
 
 def _constants_table(cmp):
@@ -55,7 +55,7 @@ def _constants_table(cmp):
         name = (
             f"{_SYMBOL.get(r['name'], r['name'])} [{r['unit']}]"
             if "name" in r
-            else f"v_c at m = {_s(r['plow_mass'], 3)} kg [m s-1]"
+            else f"v_c, m = {_s(r['plow_mass'], 3)} kg"
         )
         for c in r["comparisons"]:
             a = next(v for v in r["values"] if v["label"] == c["a"])
@@ -86,13 +86,14 @@ def _constants_table(cmp):
             "test",
             "p",
             "p, Holm",
-            "at 5 % (Holm)",
+            "differ (Holm 5 %)",
         ],
         rows,
         row_class=cls,
         note=(
-            "stderr is the error of each sand's mean (its run-to-run random effect included where "
-            "the laws pooled one); τ is the sand's run-to-run spread, shown, not tested. "
+            "v_c in m s-1. stderr is the error of each sand's mean (its run-to-run random "
+            "effect included where the laws pooled one); τ is the sand's run-to-run spread, "
+            "shown, not tested. "
             "Differences: z when both errors are normal, else Welch t with Satterthwaite's "
             "degrees of freedom."
         ),
@@ -173,7 +174,7 @@ def _profile_tables(cmp):
             "test",
             "p",
             "p, Holm",
-            "at 5 %",
+            "differ (Holm 5 %)",
         ],
         orow,
         row_class=ocls,
