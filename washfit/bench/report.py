@@ -23,9 +23,8 @@ on the load, CPU times less so. Times are printed, never asserted.
 ``--load N`` (default: one per CPU) starts N processes that burn a CPU each for the whole
 measurement, as another user's job would: the analysis and the report then compete with them
 for every core, and the ratio report / analysis of each repeat is reported (median and range),
-for the report without workers and as :func:`washfit.report.build_report` chooses by default
-(its workers follow the load average, which lags the burners by a minute). ``--load 0`` measures
-on the machine as it is.
+for the report without workers, with one, and as :func:`washfit.report.build_report` chooses
+by default. ``--load 0`` measures on the machine as it is.
 
 Results: ``reports/bench_report.json`` and ``reports/bench_report.md``.
 """
@@ -357,8 +356,10 @@ def markdown(r):
             "Report over analysis (wall, per repeat, each against its own analysis): no worker "
             f"{spread('serial')}; one worker {spread('worker')}; as build_report chooses "
             f"{spread('default')}. The default started "
-            f"{', '.join(map(str, r['default_workers']))} worker(s) in the repeats (it follows "
-            "the load average, which lags a load started just before by a minute). "
+            f"{', '.join(map(str, r['default_workers']))} worker(s) in the repeats (one on two "
+            "CPUs or more, more only while the load average leaves CPUs idle). Wall times on a "
+            "machine that others load too vary with their load: compare the ratios of one "
+            "repeat. "
             f"The reports of a repeat were the same bytes: {'yes' if r['same_bytes'] else 'NO'}."
         ),
         "",
