@@ -114,6 +114,12 @@ def test_a_known_difference_in_b0_is_found_with_its_size(differ):
     assert c["found"] and c["p_holm"] < 0.05 and c["z"] > 3
     assert c["stderr"] == pytest.approx(np.hypot(*[v["stderr"] for v in b0["values"]]))
     assert "B0: sandA − sandB" in differ["tests"]["found"]
+    # Each (<M>, v) group's b = B0 v: the truth's difference (B0_A - B0_B) v within 3 errors.
+    b = [g for g in differ["groups"] if g["name"] == "b"]
+    assert len(b) == 4
+    for g in b:
+        c = g["comparisons"][0]
+        assert abs(c["difference"] - (B0_A - B0_B) * g["velocity"]) < 3 * c["stderr"]
     # χ and μ do not differ between the sands: not found.
     assert not _row(differ, "chi")["comparisons"][0]["found"]
     assert not _row(differ, "mu")["comparisons"][0]["found"]
@@ -131,12 +137,13 @@ def test_two_draws_of_one_sand_differ_in_nothing(campaigns):
 def test_holm_counts_every_test_and_adjusts_upwards(differ):
     tests = [
         c
-        for r in [*differ["constants"], *differ["critical_velocity"]]
+        for r in [*differ["constants"], *differ["critical_velocity"], *differ["groups"]]
         for c in r["comparisons"]
         if c["p_value"] is not None
     ]
     # Seven constants, and v_c at every plow mass both stability.json hold.
-    assert differ["tests"]["n"] == len(tests) == 7 + len(differ["critical_velocity"])
+    n = 7 + len(differ["critical_velocity"]) + len(differ["groups"])
+    assert differ["tests"]["n"] == len(tests) == n
     assert len(differ["critical_velocity"]) >= 5
     assert all(c["p_holm"] >= c["p_value"] for c in tests)
     smallest = min(tests, key=lambda c: c["p_value"])

@@ -1,8 +1,9 @@
 """The numbers of ``washfit compare``: two or more outputs side by side, each difference tested.
 
 Campaign outputs (``washfit analyze``): every constant of constants.json (B0, C0, v0, χ, μ, ρ, P)
-with its standard error, its degrees of freedom and the sand's run-to-run spread τ, and the
-predicted critical velocity v_c(m) of stability.json at the plow masses both outputs hold; for
+with its standard error, its degrees of freedom and the sand's run-to-run spread τ, the
+predicted critical velocity v_c(m) of stability.json at the plow masses both outputs hold, and
+b and c of groups.csv in each (⟨M⟩, v) group both hold; for
 every pair of outputs, the difference with its error and a z or Welch t test
 (:func:`washfit.stats.difference.difference`). A constant's stderr is the error of the sand's
 mean, with the between-run scatter (random effect τ) already in it where the laws pooled one, so
@@ -155,6 +156,62 @@ def _same(a, b):
     return abs(a - b) <= MATCH_REL * max(abs(a), abs(b))
 
 
+#: groups.csv's coefficients compared per matched (⟨M⟩, v) group, with their units.
+GROUP_COEFFICIENTS = (("b", "kg s-2"), ("c", "kg s-1"))
+
+
+def _group_rows(label, folder):
+    # {(plowed_mass, velocity): {b, b_stderr, c, c_stderr}} of groups.csv ({} when absent).
+    path = Path(folder) / "groups.csv"
+    if not path.is_file():
+        return {}
+    import pandas as pd
+
+    try:
+        t = pd.read_csv(path)
+    except (OSError, ValueError) as exc:
+        raise CompareInputError(f"{path}: cannot be read: {exc}") from None
+    need = ["plowed_mass", "velocity"] + [
+        f"{n}{x}" for n, _ in GROUP_COEFFICIENTS for x in ("", "_stderr")
+    ]
+    lack = [c for c in need if c not in t.columns]
+    if lack:
+        raise CompareInputError(f"{path}: no column {', '.join(repr(c) for c in lack)}")
+    return {
+        (float(r["plowed_mass"]), float(r["velocity"])): {c: _num(r[c]) for c in need[2:]}
+        for _, r in t.iterrows()
+    }
+
+
+def _groups(names, folders):
+    # b and c of every (<M>, v) group all outputs hold, each with each pair's test.
+    tables = [_group_rows(lab, f) for lab, f in zip(names, folders)]
+    out = []
+    for M, v in sorted(tables[0]):
+        rows = [
+            next((r for (m2, v2), r in t.items() if _same(M, m2) and _same(v, v2)), None)
+            for t in tables
+        ]
+        if any(r is None for r in rows):
+            continue
+        for name, unit in GROUP_COEFFICIENTS:
+            entries = [
+                {"label": lab, "value": r[name], "stderr": r[f"{name}_stderr"], "df": None}
+                for lab, r in zip(names, rows)
+            ]
+            out.append(
+                {
+                    "name": name,
+                    "plowed_mass": M,
+                    "velocity": v,
+                    "unit": unit,
+                    "values": entries,
+                    "comparisons": _pairs(entries),
+                }
+            )
+    return out
+
+
 def compare_campaigns(folders, labels=None):
     """Compare the constants and v_c(m) of ``washfit analyze`` outputs.
 
@@ -170,12 +227,14 @@ def compare_campaigns(folders, labels=None):
     dict
         compare.json's content (``data_schema/compare.schema.json``): ``inputs``, ``constants``
         (per constant: unit, each output's entry, each pair's test), ``critical_velocity`` (per
-        shared plow mass), ``tests`` (the family: count, Holm, level, what was found).
+        shared plow mass), ``groups`` (b and c of groups.csv per (⟨M⟩, v) group all outputs
+        hold), ``tests`` (the family: count, Holm, level, what was found).
 
     Raises
     ------
     CompareInputError
-        When fewer than two folders are given or one holds no readable constants.json.
+        When fewer than two folders are given, one holds no readable constants.json, or a
+        groups.csv lacks a column.
     """
     folders = [Path(f) for f in folders]
     if len(folders) < 2:
@@ -200,6 +259,7 @@ def compare_campaigns(folders, labels=None):
         v_c.append(
             {"plow_mass": m, "unit": "m s-1", "values": entries, "comparisons": _pairs(entries)}
         )
+    groups = _groups(names, folders)
     out = {
         "kind": "campaigns",
         "washfit_version": washfit.__version__,
@@ -209,12 +269,24 @@ def compare_campaigns(folders, labels=None):
         ],
         "constants": rows,
         "critical_velocity": v_c,
+        "groups": groups,
     }
     out["tests"] = _family(
         [(f"{r['name']}: {c['a']} − {c['b']}", c) for r in rows for c in r["comparisons"]]
         + [
             (f"v_c at m = {r['plow_mass']:.3g} kg: {c['a']} − {c['b']}", c)
             for r in v_c
+            for c in r["comparisons"]
+        ]
+        + [
+            (
+                (
+                    f"{r['name']} at <M> = {r['plowed_mass']:.3g} kg, v = {r['velocity']:.3g} "
+                    f"m s-1: {c['a']} − {c['b']}"
+                ),
+                c,
+            )
+            for r in groups
             for c in r["comparisons"]
         ]
     )

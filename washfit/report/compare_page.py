@@ -51,12 +51,13 @@ def _verdict(c):
 def _constants_table(cmp):
     labels = [i["label"] for i in cmp["inputs"]]
     rows, cls = [], []
-    for r in [*cmp["constants"], *cmp["critical_velocity"]]:
-        name = (
-            f"{_SYMBOL.get(r['name'], r['name'])} [{r['unit']}]"
-            if "name" in r
-            else f"v_c, m = {_s(r['plow_mass'], 3)} kg"
-        )
+    for r in [*cmp["constants"], *cmp["critical_velocity"], *cmp.get("groups", [])]:
+        if "velocity" in r:
+            name = f"{r['name']}, <M> {_s(r['plowed_mass'], 3)}, v {_s(r['velocity'], 3)}"
+        elif "name" in r:
+            name = f"{_SYMBOL.get(r['name'], r['name'])} [{r['unit']}]"
+        else:
+            name = f"v_c, m = {_s(r['plow_mass'], 3)} kg"
         for c in r["comparisons"]:
             a = next(v for v in r["values"] if v["label"] == c["a"])
             b = next(v for v in r["values"] if v["label"] == c["b"])
@@ -76,7 +77,7 @@ def _constants_table(cmp):
             cls.append("warn" if c["found"] else "")
     pair = " against ".join(labels) if len(labels) == 2 else "each pair"
     return Table(
-        f"Constants and v_c: {pair}",
+        f"Constants, v_c and the groups' b and c: {pair}",
         [
             "quantity",
             "A ± stderr",
@@ -91,7 +92,8 @@ def _constants_table(cmp):
         rows,
         row_class=cls,
         note=(
-            "v_c in m s-1. stderr is the error of each sand's mean (its run-to-run random "
+            "v_c in m s-1; a group's b in kg s-2 and c in kg s-1 (<M> in kg, v in m s-1). "
+            "stderr is the error of each sand's mean (its run-to-run random "
             "effect included where the laws pooled one); τ is the sand's run-to-run spread, "
             "shown, not tested. "
             "Differences: z when both errors are normal, else Welch t with Satterthwaite's "
