@@ -162,6 +162,10 @@ def test_compare_json_html_and_pdf(differ, campaigns):
     assert "Holm" in html and "sandA" in html and "<script" not in html
     pdf = (out / "compare.pdf").read_bytes()
     assert pdf.startswith(b"%PDF-") and b"/CreationDate" not in pdf
+    # Built again from the same outputs: the same bytes, all three.
+    build_compare([Path(i["path"]) for i in doc["inputs"]], root / "cmp_ab_again")
+    for name in ("compare.json", "compare.html", "compare.pdf"):
+        assert (root / "cmp_ab_again" / name).read_bytes() == (out / name).read_bytes(), name
     if shutil.which("pdftotext"):
         txt = subprocess.run(
             ["pdftotext", "-", "-"], input=pdf, capture_output=True, check=True
