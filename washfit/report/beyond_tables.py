@@ -122,7 +122,10 @@ def _saturation(res):
             f"Past the linear window ({len(rows)} free runs): {kept} saturate by the stated "
             "criterion (a Richards curve beats one exponential on ln |Z| by ΔAIC ≥ 10); the "
             "coarsening rate is the change per lap of the pattern's centroid wavelength after "
-            "the window. Both are washfit's empirical description; the paper leaves them open."
+            "the window. In a bed that has not saturated the centroid moves too, as modes of "
+            "different σ grow or decay at different rates (mode selection, linear, not "
+            "coarsening), and its error treats the beds as independent. Both are washfit's "
+            "empirical description; the paper leaves them open."
         )
     ]
     table = Table(
