@@ -19,6 +19,7 @@ import numpy as np
 
 from washfit.core.errors import StabilityError
 from washfit.core.glossary import G
+from washfit.model.scaling import _scaled
 
 __all__ = ["drift_per_lap", "drift_phase", "one_passage_factor"]
 
@@ -36,7 +37,7 @@ def one_passage_factor(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     plow_mass : array_like
         Mass of the free plow m = mu <M>. [kg]
     velocity : array_like
-        Plow velocity v > 0. [m s-1]
+        Plow velocity v >= 0. [m s-1]
     B0 : array_like
         Restoring law slope, b = B0 v. [kg m-1 s-1]
     C0 : array_like
@@ -71,24 +72,6 @@ def one_passage_factor(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     den = (chi - gp * k * k) + 1j * (bp * k - eps * k**3)
     out = chi * num / den
     return out[()] if np.ndim(out) == 0 else out
-
-
-def _scaled(plow_mass, velocity, B0, C0, v0, chi, mu, rho, g):
-    """1/alpha [m3], beta/alpha [m], gamma/alpha [m2] and chi, checked (as the stability module's,
-    written here so that :mod:`washfit.model.stability` can import this module)."""
-    a = [np.asarray(x, dtype=float) for x in (plow_mass, velocity, B0, C0, v0, chi, mu, rho)]
-    names = ("plow_mass", "velocity", "B0", "C0", "v0", "chi", "mu", "rho")
-    for name, x in zip(names, a):
-        if not np.all(np.isfinite(x)):
-            raise StabilityError(f"{name}: must be finite, got {x!r}")
-    m, v, B0, C0, v0, chi, mu, rho = a
-    for name, x in (("plow_mass", m), ("velocity", v), ("chi", chi), ("mu", mu), ("rho", rho)):
-        if np.any(x <= 0):
-            raise StabilityError(f"{name}: must be > 0, got {x!r}")
-    if np.any(v + v0 == 0):
-        raise StabilityError("velocity + v0 = 0: the damping law c = C0 ... v/(v + v0)^2 diverges")
-    P1 = mu * g * rho
-    return m * v * v / P1, B0 * v / P1, C0 * chi * m * (v / (v + v0)) ** 2 / mu, chi
 
 
 def drift_phase(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
