@@ -54,6 +54,8 @@ MODULE = "benchmarks.ladder"
 LADDER_MASSES = (0.15, 0.25, 0.5)
 LADDER_RUNGS = 5
 LADDER_STEP = 0.1
+#: Coverage of a calibrated 1-sigma interval and the tolerance of the target. [1]
+COVERAGE_TARGET, COVERAGE_TOLERANCE = 0.683, 0.05
 
 
 #: The hard regime's cells: rungs [m s-1], rung error [1], replicates, noise floor, curvature.
@@ -203,7 +205,7 @@ def fastest_track_mode(plow_mass, velocity, cfg):
     return round(ks[int(np.argmax(sig))] * L / (2 * math.pi))
 
 
-def bench_ladder(n_ladders=60, seed=16):
+def bench_ladder(n_ladders=120, seed=16):
     """Simulate `n_ladders` ladders of free_growth runs; coverage of [v_c_low, v_c_high].
 
     Each ladder as the module describes it; ladder i has the mass ``LADDER_MASSES[i % 3]``.
@@ -368,11 +370,14 @@ def markdown(r):
         f"{num(s['coverage_binomial_stderr'], '.2f')} | {num(s['rms_error'], '.1e')} | "
         f"{num(s['mean_half_width'], '.1e')} | {num(s['bias'], '+.1e')} |"
     )
+    cov = s["coverage_1sigma"]
+    met = math.isfinite(cov) and abs(cov - COVERAGE_TARGET) <= COVERAGE_TOLERANCE
     lines += [
         "",
         (
-            f"Measured ladders: {s['n_measured']} of {s['n']}. Time per run: "
-            f"{r['seconds_per_run']:.2f} s."
+            f"Measured ladders: {s['n_measured']} of {s['n']}. Target over all ladders: coverage "
+            f"{COVERAGE_TARGET} ± {COVERAGE_TOLERANCE}: {'met' if met else 'missed'}. Time per "
+            f"run: {r['seconds_per_run']:.2f} s."
         ),
     ]
     if r.get("hard"):
@@ -412,7 +417,7 @@ def main(argv=None):
     """``python -m benchmarks.ladder``: run the study (or redraw its page); print the page."""
     p = _page.parser(__doc__, "python -m " + MODULE)
     _page.add_output_arguments(p, f"one ladder per plow mass ({len(LADDER_MASSES)} ladders)")
-    p.add_argument("--ladders", type=int, default=None, help="simulated ladders (default 60)")
+    p.add_argument("--ladders", type=int, default=None, help="simulated ladders (default 120)")
     p.add_argument("--seed", type=int, default=16, help="seed (default 16)")
     p.add_argument(
         "--from-json",
@@ -425,7 +430,7 @@ def main(argv=None):
         record = _page.read_record(args.from_json)
     else:
         prov = _page.start(MODULE, argv)
-        n = args.ladders or (len(LADDER_MASSES) if args.quick else 60)
+        n = args.ladders or (len(LADDER_MASSES) if args.quick else 120)
         results = bench_ladder(n, args.seed)
         results["hard"] = bench_hard(100 if args.quick else 2000)
         record = {"page": NAME, "provenance": _page.finish(prov), "results": results}

@@ -241,7 +241,9 @@ def test_profile_scans_read_and_analysed_like_the_record(tmp_path):
     assert r["k_dominant"] == pytest.approx(k_expected)
     assert r["growth"] == "grew"
     ref = fp.analyze_free_run(ds)
-    assert r["sigma"] == pytest.approx(ref["sigma"], abs=3 * ref["sigma_stderr"])
+    # two estimates of one bed, each with its own error (the scans: one telemeter, 400 bins)
+    tol = 3 * math.hypot(ref["sigma_stderr"], r["sigma_stderr"])
+    assert r["sigma"] == pytest.approx(ref["sigma"], abs=tol)
 
 
 def test_profile_units_from_header_or_flags(tmp_path):

@@ -102,3 +102,29 @@ def test_of_several_modes_at_a_velocity_the_fastest_is_the_rung():
         [1.2, 1.2, 1.2, 1.2], [0.02, 0.05, 0.06, 0.03], [1e-3] * 4, mode=["a", "b", "b", "c"]
     )
     assert s.tolist() == [pytest.approx(0.055)] and n.tolist() == [2]
+
+
+def test_precise_rungs_give_the_analytic_interval():
+    # sigma = 0.3 (v - 1) exactly, rung errors 1e-5: the quadratic through the five rungs is the
+    # line, its next order adds nothing, and the 1-sigma interval is v_c +- sd(fit at v_c) / 0.3
+    # (about 5e-5 m/s, a hundredth of the grid over the rungs).
+    v = np.array([0.8, 0.9, 1.0, 1.1, 1.2]) + 0.013
+    e = np.array([3.0, 1.0, 2.0, 1.5, 1.0]) * 1e-5
+    r = ladder_critical_velocity(v, 0.3 * (v - 1.0), e)
+    w = 1.0 / e**2
+    A = np.vander(v - 1.0, 3, increasing=True)
+    sd = np.sqrt(np.linalg.inv(A.T @ (A * w[:, None]))[0, 0])
+    assert r["v_c"] == pytest.approx(1.0, abs=1e-12)
+    assert r["v_c_low"] == pytest.approx(1.0 - sd / 0.3, rel=0, abs=1e-3 * sd / 0.3)
+    assert r["v_c_high"] == pytest.approx(1.0 + sd / 0.3, rel=0, abs=1e-3 * sd / 0.3)
+
+
+def test_lack_of_fit_is_tested_about_the_next_order():
+    # a cubic sigma(v) on precise rungs: the quadratic misfits (chi^2 >> its 2 dof), which the
+    # next-order term already holds; the rungs fit the cubic, so no chi^2 widening on top.
+    v = np.array([0.8, 0.9, 1.0, 1.1, 1.2])
+    x = v - 1.0
+    r = ladder_critical_velocity(v, 0.3 * x + 0.5 * x**2 + 2.0 * x**3, np.full(5, 1e-4))
+    assert r["fit_chi2"] > 20
+    assert r["error_scale"] == 1.0
+    assert r["v_c_low"] < 1.0 < r["v_c_high"]

@@ -32,9 +32,14 @@ from that construction, not from the residuals' autocorrelation alone:
 - The regressor Z_{n-1} is no fixed design: it holds the process noise of window n - 1, which the
   next residual shares, and the telemeter noise that u_n also holds. Telemeter noise nearly
   cancels from the ratio (its contributions telescope), force noise does not; no error computed
-  from the residuals with the regressors held fixed is right for both. sigma's error is the sd of
-  sigma over :data:`BOOTSTRAP_DRAWS` series simulated from the fitted model (same first
-  amplitude, lambda, V_e and V_m, the same windows) and fitted again. This also holds a bed that
+  from the residuals with the regressors held fixed is right for both. sigma's error comes from
+  :data:`BOOTSTRAP_DRAWS` series simulated from the fitted model (same first amplitude, lambda,
+  V_e and V_m, the same windows) and fitted again, V_e and V_m included (a bootstrap-t): the
+  68.3 % quantile of |sigma* - sigma| over each draw's own fixed-regressor error, times the
+  data's. With two noise sources and a dozen laps V_e and V_m are uncertain: process noise read
+  as telemeter noise (which nearly cancels from the ratio) shrinks a plug-in error, and the plain
+  sd of sigma* held the fitted variances as exact (mixed noise under-covered: 1-sigma coverage
+  0.62 on the benchmark). This also holds a bed that
   relaxes from a small initial roughness up to the floor its force noise sustains: |Z_n| rises
   over the first laps, the fit gives |lambda| < 1, and where the slope of ln |Z| would call it
   growth the verdict is "decayed" or "undetermined".
@@ -113,10 +118,11 @@ WINDOW_CRITERION = (
     "fitted and z = Re(mu/lambda)/stderr; the linear window is the longest run of consecutive "
     "amplitudes starting within the first {max_start} that keeps z >= -{z:g} (only a slowing "
     "cuts the end), the longest of those with |z| <= {z:g} (at least {min_pairs} ratios); "
-    "sigma = ln|lambda| of a complex AR(1) least-squares fit over it, its error the sd of sigma "
-    "refitted on series simulated from the fitted bed (process noise) and telemeter noise, both "
-    "MA(1) through the overlapping windows (when the window ends before the record, growth "
-    "saturates: sigma of the trend fit at the window's first ratio)"
+    "sigma = ln|lambda| of a complex AR(1) least-squares fit over it, its error a bootstrap-t over "
+    "series simulated from the fitted bed (process noise) and telemeter noise, both MA(1) "
+    "through the overlapping windows, refitted with their variances re-estimated (when the "
+    "window ends before the record, growth saturates: sigma of the trend fit at the window's "
+    "first ratio)"
 )
 
 
@@ -601,17 +607,29 @@ def _ma1_draws(rng, shape, rho, var):
     return e[..., 1:] + theta * e[..., :-1]
 
 
-def _bootstrap_sigma(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS):
-    """sd of sigma = ln|beta_0| over series simulated from the fitted model.
+def _bootstrap_sigma(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS, noise_level=None, noise_dof=None):
+    """sigma's 1-sigma half-width from series simulated from the fitted model (bootstrap-t).
 
     The fit is Z_(i+1) = lambda_i Z_i + u_i with regressors Z_i mult[i, j] (mult = [1]: the
     AR(1) fit; [1, t_i]: the trend fit). Each draw runs the fitted lambda_i from the same Z_0
     with the fitted process noise in the bed and measurement noise on top (both MA(1) of
     correlation rho; `scale` the relative measurement-noise variance of each amplitude), and is
-    fitted again by least squares.
+    fitted again by least squares, its two noises' variances estimated again
+    (:func:`variance_components`, with a telemeter-noise estimate drawn on `noise_dof` complex
+    draws when `noise_level` is given) and its sigma's error computed from them with the
+    regressors held fixed. The half-width is the 68.3 % quantile of |sigma* - sigma| over that
+    error, times the data's own: with two noise sources and a dozen laps the variances are
+    uncertain (process noise taken for telemeter noise, which nearly cancels from the ratio,
+    shrinks the error), and the plain sd of sigma* would hold the fitted variances as exact.
+    Returns NaN when fewer than three draws give a value.
+
+    Why studentized: the plain sd of sigma* is a function of the fitted V_e and V_m alone, and on
+    mixed noise (14 laps) the runs whose process noise REML read low had RMS z 1.5; with the
+    true variances RMS z was 0.97. The fixed-regressor error's ratio to the sd is near 1 for
+    either noise, so its draws carry the variances' uncertainty into the quantile.
     """
     lam_n, ve, vm, rho = fit["lam_n"], fit["process_var"], fit["measurement_var"], fit["rho"]
-    n, _ = mult.shape
+    n, p = mult.shape
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     e = _ma1_draws(rng, (draws, n), rho, ve)
     m = _ma1_draws(rng, (draws, n + 1), rho, vm)
@@ -627,11 +645,54 @@ def _bootstrap_sigma(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS):
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         XtX = Xh @ X
         det_ok = np.abs(np.linalg.det(XtX)) > 0
-        XtX[~det_ok] = np.eye(mult.shape[1])
-        beta = np.linalg.solve(XtX, Xh @ Zb[:, 1:, None])[..., 0]
+        XtX[~det_ok] = np.eye(p)
+        Ainv = np.linalg.inv(XtX)
+        beta = (Ainv @ (Xh @ Zb[:, 1:, None]))[..., 0]
         s = np.log(np.abs(beta[:, 0]))
-    s = s[det_ok & np.isfinite(s)]
-    return float(np.std(s, ddof=1)) if s.size > 2 else float("nan")
+        se = _draws_stderr(X, Zb[:, 1:], beta, Ainv, rho, scale, vm, noise_level, noise_dof, rng)
+        t = np.abs(s - math.log(abs(complex(fit["beta"][0])))) / se
+    _, se0 = _log_growth(complex(fit["beta"][0]), fit["cov"][0, 0])
+    keep = det_ok & np.isfinite(s) & ~np.isnan(t)
+    if keep.sum() <= 2 or not (math.isfinite(se0) and se0 > 0):
+        return float("nan")
+    return float(np.quantile(t[keep], _ONE_SIGMA) * se0)
+
+
+#: Share of a normal variable within one standard deviation of its mean. [1]
+_ONE_SIGMA = math.erf(1.0 / math.sqrt(2.0))
+
+
+def _draws_stderr(X, y, beta, Ainv, rho, scale, vm, noise_level, noise_dof, rng):
+    """sigma's error (regressors held fixed) of each bootstrap draw, its variances re-estimated.
+
+    X (B, n, p), y (B, n), beta (B, p), Ainv (B, p, p) the draws' fits; the telemeter-noise
+    estimate of a draw is the true V_m times a mean of `noise_dof` unit exponentials (exact with
+    no `noise_dof`)."""
+    nb, n, _ = X.shape
+    fitted = (X @ beta[..., None])[..., 0]
+    u = y - fitted
+    z0 = X[..., 0]
+    lam_n = np.where(z0 != 0, fitted / np.where(z0 != 0, z0, 1.0), beta[:, :1])
+    Te = _ma1_covariance(n, rho)
+    Cm = _ma1_covariance(n + 1, rho)
+    if scale is not None:
+        r = np.sqrt(np.asarray(scale, dtype=float))
+        Cm = Cm * np.outer(r, r)
+    D = np.zeros((nb, n, n + 1), dtype=complex)
+    D[:, np.arange(n), np.arange(n) + 1] = 1.0
+    D[:, np.arange(n), np.arange(n)] = -lam_n
+    Tm = D @ Cm @ np.conj(np.swapaxes(D, -1, -2))
+    nv = None
+    if noise_level is not None:
+        exact = noise_dof is None or not math.isfinite(noise_dof)
+        nv = np.full(nb, vm) if exact else vm * rng.gamma(noise_dof, 1.0 / noise_dof, nb)
+        if not (vm > 0):
+            nv = None
+    ve_b, vm_b = _components(u, X, Te, Tm, nv, noise_dof)
+    V = ve_b[:, None, None] * Te[None] + vm_b[:, None, None] * Tm
+    Xh = np.conj(np.swapaxes(X, -1, -2))
+    cov00 = np.real((Ainv @ (Xh @ V @ X) @ Ainv)[:, 0, 0])
+    return np.sqrt(np.maximum(cov00, 0.0) / 2.0) / np.abs(beta[:, 0])
 
 
 def _log_growth(lam, var_lam):
@@ -649,9 +710,10 @@ def ar1_fit(Z, noise_var=None, noise_dof=None, overlap=None, bootstrap=True):
     series (:func:`window_overlap`). lambda is the least-squares ratio
     sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2. The residuals u_n = e_n + m_n - lambda m_{n-1} give the
     two noises' variances (:func:`variance_components`, with the telemeter-noise variance
-    `noise_var` where two telemeters saw the same beds); sigma's error is then the sd of sigma
+    `noise_var` where two telemeters saw the same beds); sigma's error is then a bootstrap-t
     over :data:`BOOTSTRAP_DRAWS` series simulated from the fitted model (same start Z_0, same
-    windows, refitted): the regressor Z_{n-1} holds the process noise of window n - 1, which
+    windows, refitted, the variances re-estimated: :func:`_bootstrap_sigma`): the regressor
+    Z_{n-1} holds the process noise of window n - 1, which
     the next residual shares, and the telemeter noise of the residual before, so no error
     computed from the residuals with the regressors held fixed is right for both noises (the
     bootstrap also holds a bed that relaxes to its floor, where Z_{n-1} is all noise).
@@ -716,7 +778,9 @@ def ar1_fit(Z, noise_var=None, noise_dof=None, overlap=None, bootstrap=True):
     ve, vm = fit["process_var"], fit["measurement_var"]
     level, scale = _noise_level(noise_var, Z.size)
     if bootstrap and math.isfinite(ve) and math.isfinite(vm):
-        sd = _bootstrap_sigma(Z, np.ones((z1.size, 1)), fit, scale)
+        sd = _bootstrap_sigma(
+            Z, np.ones((z1.size, 1)), fit, scale, noise_level=level, noise_dof=noise_dof
+        )
         if math.isfinite(sd):
             se = sd
     share = nan
@@ -953,9 +1017,9 @@ def start_sigma(Z, noise_var=None, noise_dof=None):
     sigma, se = _log_growth(complex(fit["beta"][0]), fit["cov"][0, 0])
     Z = np.asarray(Z, dtype=complex)
     n = Z.size - 1
-    _, scale = _noise_level(noise_var, Z.size)
+    level, scale = _noise_level(noise_var, Z.size)
     mult = np.column_stack([np.ones(n), np.arange(n, dtype=float)])
-    sd = _bootstrap_sigma(Z, mult, fit, scale)
+    sd = _bootstrap_sigma(Z, mult, fit, scale, noise_level=level, noise_dof=noise_dof)
     if math.isfinite(sd):
         se = sd
     return sigma, se

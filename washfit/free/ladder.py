@@ -21,8 +21,10 @@ The rule (:func:`ladder_critical_velocity`):
    around v_c, within the fitted rungs, with s(v)^2 = the fit's variance from the rungs' errors
    + its interpolation error estimated by the next order (d = the fit of one degree more on the
    same rungs minus this one) as d^2 less d's own noise variance, floored at 0; both scaled by
-   the reduced chi^2 of the fit when the rungs scatter about it more than their errors say
-   (chi^2 p-value below :data:`LACK_OF_FIT_P`). A side that
+   the reduced chi^2 when the rungs scatter more than their errors say (chi^2 p-value below
+   :data:`LACK_OF_FIT_P`) about the next order's fit (this fit's own misfit is in d already;
+   about this fit when the next order leaves no degree of freedom). Its edges by bisection.
+   A side that
    reaches the end of the fitted rungs is left unbounded (NaN, status ``bounded``): the ladder
    bounds v_c there, it does not measure it.
 4. A ladder whose fit has no increasing zero within its rungs gives a bound, not a value: every
@@ -46,7 +48,8 @@ LADDER_RULE = (
     "the 4 rungs nearest its zero finds the crossing, a quadratic through the 5 (or 4) rungs "
     "nearest it gives v_c (a line with 2-3 rungs); 1-sigma interval: the Fieller set "
     "fit(v)^2 <= var fit(v) + max(d^2 - var d, 0) around v_c within the fitted rungs (d: the next "
-    "order's fit minus this one), scaled by the reduced chi^2 when p(chi^2) < 0.01, a side "
+    "order's fit minus this one), scaled by the reduced chi^2 about the next order's fit when "
+    "p(chi^2) < 0.01, a side "
     "reaching their end left unbounded; no increasing zero "
     "within the rungs gives a bound (no extrapolation)"
 )
@@ -134,13 +137,24 @@ class _Curve:
         self.p = self.H @ s
         self.cov = (self.H * e**2) @ self.H.T
         self.next = _smoother(v, e, degree + 1) if v.size > degree + 1 else None
-        # Lack of fit: rungs that scatter about the fit significantly more than their errors say
-        # (chi^2 p < LACK_OF_FIT_P) scale the spread by the reduced chi^2.
         self.dof = v.size - degree - 1
         a = np.vander(v - self.centre, degree + 1, increasing=True)
         self.chi2 = float(np.sum(((s - a @ self.p) / e) ** 2)) if self.dof > 0 else float("nan")
-        self.p_value = distributions.chi2_sf(self.chi2, self.dof) if self.dof > 0 else float("nan")
-        self.scale = self.chi2 / self.dof if self.p_value < LACK_OF_FIT_P else 1.0
+        # Lack of fit: rungs that scatter significantly more than their errors say (chi^2 p <
+        # LACK_OF_FIT_P) scale the spread by the reduced chi^2. The scatter tested is about the
+        # next order's fit where that leaves a degree of freedom: the misfit of this order's
+        # shape is already in the spread (the next-order term), and counting it twice (scaling
+        # by this fit's chi^2 as well) over-covers precise rungs on a curved sigma(v).
+        self.lof_chi2, self.lof_dof = self.chi2, self.dof
+        if self.next is not None and self.dof > 1:
+            c, Hn = self.next
+            an = np.vander(v - c, degree + 2, increasing=True)
+            self.lof_chi2 = float(np.sum(((s - an @ (Hn @ s)) / e) ** 2))
+            self.lof_dof = self.dof - 1
+        self.p_value = (
+            distributions.chi2_sf(self.lof_chi2, self.lof_dof) if self.lof_dof > 0 else float("nan")
+        )
+        self.scale = self.lof_chi2 / self.lof_dof if self.p_value < LACK_OF_FIT_P else 1.0
 
     def __call__(self, x):
         return np.vander(np.atleast_1d(x) - self.centre, self.degree + 1, increasing=True) @ self.p
@@ -199,20 +213,31 @@ def _increasing_zero(centre, p, lo, hi, near):
     return min(good, key=lambda r: abs(r - near)) if good else float("nan")
 
 
-def _fieller(curve, lo, hi, vc, n=400):
+def _fieller(curve, lo, hi, vc, n=400, steps=60):
     """The connected part around vc of {v in [lo, hi] : fit(v)^2 <= spread2(v)}.
+
+    The first grid point outside is found on `n` points from vc to each end, and the edge by
+    bisection between it and the point before (an interval much narrower than the grid step,
+    as precise rungs give, would otherwise be interpolated too narrow: linear interpolation of
+    fit^2 - spread2, quadratic in v about vc, puts the edge at spread2 / (slope^2 step) instead of
+    sqrt(spread2) / slope).
 
     Returns (low, high), NaN on a side that reaches lo or hi (not bounded by the ladder).
     """
 
+    def y(x):
+        return curve(x) ** 2 - curve.spread2(x)  # <= 0 inside; < 0 at the zero vc itself
+
     def edge(end):
         x = np.linspace(vc, end, n)
-        y = curve(x) ** 2 - curve.spread2(x)  # <= 0 inside; < 0 at the zero vc itself
-        out = np.flatnonzero(y > 0)
+        out = np.flatnonzero(y(x) > 0)
         if out.size == 0:
             return float("nan")  # reaches the end of the fitted rungs
-        k = out[0]  # y[k - 1] <= 0 < y[k]: the edge by linear interpolation
-        return float(x[k - 1] + (x[k] - x[k - 1]) * y[k - 1] / (y[k - 1] - y[k]))
+        a, b = float(x[out[0] - 1]), float(x[out[0]])  # y(a) <= 0 < y(b)
+        for _ in range(steps):
+            mid = 0.5 * (a + b)
+            a, b = (mid, b) if y(mid)[0] <= 0 else (a, mid)
+        return 0.5 * (a + b)
 
     return edge(lo), edge(hi)
 
