@@ -16,7 +16,9 @@ pooling, ``washfit.laws.fit.POOLINGS``).
 
 Scored against the population truth (``truth.json`` constants: the values the runs are drawn
 around) for B0, C0, v0, P, χ, μ, ρ: 1σ coverage (fraction of |z| < 1, z = (estimate − truth) /
-stderr; 0.683 when calibrated; its binomial standard deviation over n campaigns is
+the half-width of the constant's ``interval_68``, its stderr where it has none (a t interval's
+half-width is t_df(0.8413) stderr, its stderr alone would under-cover by construction);
+0.683 when calibrated; its binomial standard deviation over n campaigns is
 √(0.683 · 0.317 / n)), RMS z (1 when calibrated), RMS error, and the RMS error of the
 random-effects route over the weighted one on the same campaigns. The spreads the campaign
 reports (``spread`` in constants.json) are compared with the sand's true standard deviations.
@@ -152,7 +154,9 @@ def campaign_records(seed, sand, workdir, noise=0.15):
         for name in SCORED:
             e = consts.get(name) or {}
             val, se = e.get("value"), e.get("stderr")
-            z = (val - pop[name]) / se if (val is not None and se) else math.nan
+            iv = e.get("interval_68")
+            half = (iv[1] - iv[0]) / 2 if iv and None not in iv else se
+            z = (val - pop[name]) / half if (val is not None and half) else math.nan
             sp = (e.get("spread") or {}).get("value")
             out.append(
                 {
