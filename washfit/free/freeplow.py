@@ -586,6 +586,7 @@ def _flat_growth(ds, out, band, jd, L):
         out["reason"] = f"{_src(ds)}: no mode's growth could be fitted"
         return
     i = int(np.flatnonzero(modes == jf)[0])
+    growth.refine_mode(res, i)
     _record(out, res["fits"][i], res, i, 2 * np.pi * jf / L)
     out.update(wavenumber=float(2 * np.pi * jf / L), k_fastest=float(2 * np.pi * jf / L))
 

@@ -32,9 +32,14 @@ from that construction, not from the residuals' autocorrelation alone:
 - The regressor Z_{n-1} is no fixed design: it holds the process noise of window n - 1, which the
   next residual shares, and the telemeter noise that u_n also holds. Telemeter noise nearly
   cancels from the ratio (its contributions telescope), force noise does not; no error computed
-  from the residuals with the regressors held fixed is right for both. sigma's error is the sd of
-  sigma over :data:`BOOTSTRAP_DRAWS` series simulated from the fitted model (same first
-  amplitude, lambda, V_e and V_m, the same windows) and fitted again. This also holds a bed that
+  from the residuals with the regressors held fixed is right for both. sigma's error comes from
+  :data:`BOOTSTRAP_DRAWS` series simulated from the fitted model (same first amplitude, lambda,
+  V_e and V_m, the same windows) and fitted again, V_e and V_m included (a bootstrap-t): the
+  68.3 % quantile of |sigma* - sigma| over each draw's own fixed-regressor error, times the
+  data's. With two noise sources and a dozen laps V_e and V_m are uncertain: process noise read
+  as telemeter noise (which nearly cancels from the ratio) shrinks a plug-in error, and the plain
+  sd of sigma* held the fitted variances as exact (mixed noise under-covered: 1-sigma coverage
+  0.62 on the benchmark). This also holds a bed that
   relaxes from a small initial roughness up to the floor its force noise sustains: |Z_n| rises
   over the first laps, the fit gives |lambda| < 1, and where the slope of ln |Z| would call it
   growth the verdict is "decayed" or "undetermined".
@@ -88,6 +93,7 @@ __all__ = [
     "growth_of_mode",
     "linear_window",
     "record_growth",
+    "refine_mode",
     "residual_covariance",
     "start_sigma",
     "trend_test",
@@ -113,10 +119,11 @@ WINDOW_CRITERION = (
     "fitted and z = Re(mu/lambda)/stderr; the linear window is the longest run of consecutive "
     "amplitudes starting within the first {max_start} that keeps z >= -{z:g} (only a slowing "
     "cuts the end), the longest of those with |z| <= {z:g} (at least {min_pairs} ratios); "
-    "sigma = ln|lambda| of a complex AR(1) least-squares fit over it, its error the sd of sigma "
-    "refitted on series simulated from the fitted bed (process noise) and telemeter noise, both "
-    "MA(1) through the overlapping windows (when the window ends before the record, growth "
-    "saturates: sigma of the trend fit at the window's first ratio)"
+    "sigma = ln|lambda| of a complex AR(1) least-squares fit over it, its error a bootstrap-t over "
+    "series simulated from the fitted bed (process noise) and telemeter noise, both MA(1) "
+    "through the overlapping windows, refitted with their variances re-estimated (when the "
+    "window ends before the record, growth saturates: sigma of the trend fit at the window's "
+    "first ratio)"
 )
 
 
@@ -601,24 +608,41 @@ def _ma1_draws(rng, shape, rho, var):
     return e[..., 1:] + theta * e[..., :-1]
 
 
-def _bootstrap_sigma(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS):
-    """sd of sigma = ln|beta_0| over series simulated from the fitted model
+def _bootstrap_sigma(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS, noise_level=None, noise_dof=None):
+    """sigma's 1-sigma half-width (bootstrap-t) from series simulated from the fitted model
     (:func:`_bootstrap_sd`)."""
-    return _bootstrap_sd(Z, mult, fit, scale, draws)[0]
+    return _bootstrap_sd(Z, mult, fit, scale, draws, noise_level, noise_dof)[0]
 
 
-def _bootstrap_sd(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS):
-    """sd of sigma = ln|beta_0| and of the phase arg beta_0 over series simulated from the fitted
-    model.
+def _bootstrap_sd(
+    Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS, noise_level=None, noise_dof=None, studentize=True
+):
+    """sigma's 1-sigma half-width (bootstrap-t) and the sd of the phase arg beta_0, from series
+    simulated from the fitted model.
 
     The fit is Z_(i+1) = lambda_i Z_i + u_i with regressors Z_i mult[i, j] (mult = [1]: the
     AR(1) fit; [1, t_i]: the trend fit). Each draw runs the fitted lambda_i from the same Z_0
     with the fitted process noise in the bed and measurement noise on top (both MA(1) of
     correlation rho; `scale` the relative measurement-noise variance of each amplitude), and is
-    fitted again by least squares.
+    fitted again by least squares, its two noises' variances estimated again
+    (:func:`variance_components`, with a telemeter-noise estimate drawn on `noise_dof` complex
+    draws when `noise_level` is given) and its sigma's error computed from them with the
+    regressors held fixed. The half-width is the 68.3 % quantile of |sigma* - sigma| over that
+    error, times the data's own: with two noise sources and a dozen laps the variances are
+    uncertain (process noise taken for telemeter noise, which nearly cancels from the ratio,
+    shrinks the error), and the plain sd of sigma* would hold the fitted variances as exact.
+    The phase's error (the drift's) is the plain sd of arg beta_0* about the fitted phase.
+    ``studentize=False``: sigma's plain sd over the same draws (the plug-in bootstrap, several
+    times cheaper: for a band's modes, of which only the chosen one is reported).
+    Returns (NaN, NaN) when fewer than three draws give a value.
+
+    Why studentized: the plain sd of sigma* is a function of the fitted V_e and V_m alone, and on
+    mixed noise (14 laps) the runs whose process noise REML read low had RMS z 1.5; with the
+    true variances RMS z was 0.97. The fixed-regressor error's ratio to the sd is near 1 for
+    either noise, so its draws carry the variances' uncertainty into the quantile.
     """
     lam_n, ve, vm, rho = fit["lam_n"], fit["process_var"], fit["measurement_var"], fit["rho"]
-    n, _ = mult.shape
+    n, p = mult.shape
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     e = _ma1_draws(rng, (draws, n), rho, ve)
     m = _ma1_draws(rng, (draws, n + 1), rho, vm)
@@ -634,16 +658,62 @@ def _bootstrap_sd(Z, mult, fit, scale, draws=BOOTSTRAP_DRAWS):
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         XtX = Xh @ X
         det_ok = np.abs(np.linalg.det(XtX)) > 0
-        XtX[~det_ok] = np.eye(mult.shape[1])
-        beta = np.linalg.solve(XtX, Xh @ Zb[:, 1:, None])[..., 0]
+        XtX[~det_ok] = np.eye(p)
+        Ainv = np.linalg.inv(XtX)
+        beta = (Ainv @ (Xh @ Zb[:, 1:, None]))[..., 0]
         s = np.log(np.abs(beta[:, 0]))
         # the phase about the fitted one (no wrap at +-pi: the spread is far below pi)
         ph = np.angle(beta[:, 0] / fit["beta"][0])
     keep = det_ok & np.isfinite(s)
-    s, ph = s[keep], ph[keep]
-    if s.size <= 2:
+    if not studentize:
+        if keep.sum() <= 2:
+            return float("nan"), float("nan")
+        return float(np.std(s[keep], ddof=1)), float(np.std(ph[keep], ddof=1))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        se = _draws_stderr(X, Zb[:, 1:], beta, Ainv, rho, scale, vm, noise_level, noise_dof, rng)
+        t = np.abs(s - math.log(abs(complex(fit["beta"][0])))) / se
+    _, se0 = _log_growth(complex(fit["beta"][0]), fit["cov"][0, 0])
+    keep &= ~np.isnan(t)
+    if keep.sum() <= 2 or not (math.isfinite(se0) and se0 > 0):
         return float("nan"), float("nan")
-    return float(np.std(s, ddof=1)), float(np.std(ph, ddof=1))
+    return float(np.quantile(t[keep], _ONE_SIGMA) * se0), float(np.std(ph[keep], ddof=1))
+
+
+#: Share of a normal variable within one standard deviation of its mean. [1]
+_ONE_SIGMA = math.erf(1.0 / math.sqrt(2.0))
+
+
+def _draws_stderr(X, y, beta, Ainv, rho, scale, vm, noise_level, noise_dof, rng):
+    """sigma's error (regressors held fixed) of each bootstrap draw, its variances re-estimated.
+
+    X (B, n, p), y (B, n), beta (B, p), Ainv (B, p, p) the draws' fits; the telemeter-noise
+    estimate of a draw is the true V_m times a mean of `noise_dof` unit exponentials (exact with
+    no `noise_dof`)."""
+    nb, n, _ = X.shape
+    fitted = (X @ beta[..., None])[..., 0]
+    u = y - fitted
+    z0 = X[..., 0]
+    lam_n = np.where(z0 != 0, fitted / np.where(z0 != 0, z0, 1.0), beta[:, :1])
+    Te = _ma1_covariance(n, rho)
+    Cm = _ma1_covariance(n + 1, rho)
+    if scale is not None:
+        r = np.sqrt(np.asarray(scale, dtype=float))
+        Cm = Cm * np.outer(r, r)
+    D = np.zeros((nb, n, n + 1), dtype=complex)
+    D[:, np.arange(n), np.arange(n) + 1] = 1.0
+    D[:, np.arange(n), np.arange(n)] = -lam_n
+    Tm = D @ Cm @ np.conj(np.swapaxes(D, -1, -2))
+    nv = None
+    if noise_level is not None:
+        exact = noise_dof is None or not math.isfinite(noise_dof)
+        nv = np.full(nb, vm) if exact else vm * rng.gamma(noise_dof, 1.0 / noise_dof, nb)
+        if not (vm > 0):
+            nv = None
+    ve_b, vm_b = _components(u, X, Te, Tm, nv, noise_dof)
+    V = ve_b[:, None, None] * Te[None] + vm_b[:, None, None] * Tm
+    Xh = np.conj(np.swapaxes(X, -1, -2))
+    cov00 = np.real((Ainv @ (Xh @ V @ X) @ Ainv)[:, 0, 0])
+    return np.sqrt(np.maximum(cov00, 0.0) / 2.0) / np.abs(beta[:, 0])
 
 
 def _log_growth(lam, var_lam):
@@ -661,9 +731,10 @@ def ar1_fit(Z, noise_var=None, noise_dof=None, overlap=None, bootstrap=True):
     series (:func:`window_overlap`). lambda is the least-squares ratio
     sum Z_n Z_{n-1}* / sum |Z_{n-1}|^2. The residuals u_n = e_n + m_n - lambda m_{n-1} give the
     two noises' variances (:func:`variance_components`, with the telemeter-noise variance
-    `noise_var` where two telemeters saw the same beds); sigma's error is then the sd of sigma
+    `noise_var` where two telemeters saw the same beds); sigma's error is then a bootstrap-t
     over :data:`BOOTSTRAP_DRAWS` series simulated from the fitted model (same start Z_0, same
-    windows, refitted): the regressor Z_{n-1} holds the process noise of window n - 1, which
+    windows, refitted, the variances re-estimated: :func:`_bootstrap_sigma`): the regressor
+    Z_{n-1} holds the process noise of window n - 1, which
     the next residual shares, and the telemeter noise of the residual before, so no error
     computed from the residuals with the regressors held fixed is right for both noises (the
     bootstrap also holds a bed that relaxes to its floor, where Z_{n-1} is all noise).
@@ -681,8 +752,10 @@ def ar1_fit(Z, noise_var=None, noise_dof=None, overlap=None, bootstrap=True):
     overlap : complex, optional
         Correlation of consecutive windows' noise (default :func:`window_overlap` of the
         fitted lambda; 0 for independent amplitudes). [1]
-    bootstrap : bool, optional
-        False: sigma's error from the sandwich alone (regressors fixed). [1]
+    bootstrap : bool or str, optional
+        True (default): the bootstrap-t; ``"plain"``: the plug-in bootstrap's sd (variances
+        held at their fitted values, several times cheaper); False: sigma's error from the
+        sandwich alone (regressors fixed). [1]
 
     Returns
     -------
@@ -729,7 +802,15 @@ def ar1_fit(Z, noise_var=None, noise_dof=None, overlap=None, bootstrap=True):
     ve, vm = fit["process_var"], fit["measurement_var"]
     level, scale = _noise_level(noise_var, Z.size)
     if bootstrap and math.isfinite(ve) and math.isfinite(vm):
-        sd, sd_phase = _bootstrap_sd(Z, np.ones((z1.size, 1)), fit, scale)
+        sd, sd_phase = _bootstrap_sd(
+            Z,
+            np.ones((z1.size, 1)),
+            fit,
+            scale,
+            noise_level=level,
+            noise_dof=noise_dof,
+            studentize=bootstrap != "plain",
+        )
         if math.isfinite(sd):
             se = sd
         if math.isfinite(sd_phase):
@@ -887,6 +968,7 @@ def growth_of_mode(
     min_pairs=MIN_PAIRS,
     noise_var=None,
     noise_dof=None,
+    bootstrap=True,
 ):
     """sigma of one mode over its linear window, with the window and the verdict.
 
@@ -902,6 +984,8 @@ def growth_of_mode(
     noise_var, noise_dof : float, optional
         Telemeter-noise variance of an amplitude and the complex draws it rests on
         (:func:`ar1_fit`). [m2], [1]
+    bootstrap : bool or str, optional
+        As :func:`ar1_fit`. [-]
 
     Returns
     -------
@@ -926,7 +1010,7 @@ def growth_of_mode(
         return out
     a, b, z, ok = linear_window(Z, max_start, z_max, min_pairs, noise_var, noise_dof)
     nv = _noise_slice(noise_var, a, b)
-    out = ar1_fit(Z[a:b], noise_var=nv, noise_dof=noise_dof)
+    out = ar1_fit(Z[a:b], noise_var=nv, noise_dof=noise_dof, bootstrap=bootstrap)
     saturates = ok and b < Z.size
     if saturates:
         # The growth departs from one exponential after the window; what is left of that departure
@@ -968,9 +1052,9 @@ def start_sigma(Z, noise_var=None, noise_dof=None):
     sigma, se = _log_growth(complex(fit["beta"][0]), fit["cov"][0, 0])
     Z = np.asarray(Z, dtype=complex)
     n = Z.size - 1
-    _, scale = _noise_level(noise_var, Z.size)
+    level, scale = _noise_level(noise_var, Z.size)
     mult = np.column_stack([np.ones(n), np.arange(n, dtype=float)])
-    sd = _bootstrap_sigma(Z, mult, fit, scale)
+    sd = _bootstrap_sigma(Z, mult, fit, scale, noise_level=level, noise_dof=noise_dof)
     if math.isfinite(sd):
         se = sd
     return sigma, se
@@ -1039,11 +1123,11 @@ def _combine(parts, n_modes):
     return idx, Z, scale[:, None] * noise_var[None, :], len(clean)
 
 
-def _mode_fits(idx, Z, nv, shared_window, window, dof=None):
+def _mode_fits(idx, Z, nv, shared_window, window, dof=None, bootstrap=True):
     """growth_of_mode per mode; with `shared_window`, that mode's window for every mode.
 
     `nv`: the telemeter-noise variance of each amplitude (n, n_modes) or None; `dof`: the
-    differences it rests on."""
+    differences it rests on; `bootstrap` as :func:`ar1_fit`'s."""
 
     def noise(i, keep=None):
         if nv is None:
@@ -1053,16 +1137,18 @@ def _mode_fits(idx, Z, nv, shared_window, window, dof=None):
 
     fits = [None] * Z.shape[1]
     if shared_window is not None:
-        ref = growth_of_mode(idx, Z[:, shared_window], **window, **noise(shared_window))
+        ref = growth_of_mode(
+            idx, Z[:, shared_window], **window, **noise(shared_window), bootstrap=bootstrap
+        )
         fits[shared_window] = ref
     for i in range(Z.shape[1]):
         if fits[i] is not None:
             continue
         if shared_window is None or not ref["window"]:
-            fits[i] = growth_of_mode(idx, Z[:, i], **window, **noise(i))
+            fits[i] = growth_of_mode(idx, Z[:, i], **window, **noise(i), bootstrap=bootstrap)
             continue
         keep = (idx >= ref["window"][0] - 1e-9) & (idx <= ref["window"][1] + 1e-9)
-        f = ar1_fit(Z[keep, i], **noise(i, keep))
+        f = ar1_fit(Z[keep, i], **noise(i, keep), bootstrap=bootstrap)
         f.update(
             window=ref["window"],
             window_z=float("nan"),
@@ -1175,7 +1261,9 @@ def record_growth(
     dict
         ``bed`` (window index: bed index of the window's first bed + 1/2) [1], ``Z`` (n, n_modes)
         [m], ``modes``, ``fits`` (one :func:`growth_of_mode` dict per mode, plus ``noise_var``
-        [m2] when two telemeters gave the telemeter noise).
+        [m2] when two telemeters gave the telemeter noise). With `shared_window` the modes'
+        errors are the plug-in bootstrap's: :func:`refine_mode` gives the one reported its
+        bootstrap-t.
 
     Raises
     ------
@@ -1192,7 +1280,11 @@ def record_growth(
     pick = np.searchsorted(fit_modes, modes)
     log_lam = None
     res = None
-    for _ in range(max(1, int(passes))):
+    n_passes = max(1, int(passes))
+    for p in range(n_passes):
+        # An earlier pass only gives the basis (lambda): no error. A band's modes get the plug-in
+        # bootstrap; the reported one is given the bootstrap-t after (refine_mode).
+        boot = False if p < n_passes - 1 else ("plain" if shared_window is not None else True)
         parts = {}
         for name, (h, off) in signals.items():
             laps, Z, miss = window_amplitudes(
@@ -1204,8 +1296,8 @@ def record_growth(
                 float(b) + 0.5: (z[pick], m) for b, z, m in zip(bed[keep], Z[keep], miss[keep])
             }
         idx, Z, nv, dof = _combine(parts, modes.size)
-        fits = _mode_fits(idx, Z, nv, shared_window, window, dof)
-        res = {"bed": idx, "Z": Z, "modes": modes, "fits": fits}
+        fits = _mode_fits(idx, Z, nv, shared_window, window, dof, boot)
+        res = {"bed": idx, "Z": Z, "modes": modes, "fits": fits, "_noise": (nv, dof)}
         lam = np.array([f["lam"] for f in fits], complex)
         good = np.isfinite(lam) & (lam != 0)
         if not good.any():
@@ -1218,3 +1310,41 @@ def record_growth(
             else ll
         )
     return res
+
+
+def refine_mode(res, i):
+    """Give mode `i` of a band's :func:`record_growth` result sigma's bootstrap-t error.
+
+    A flat bed's band is fitted with the plug-in bootstrap (several times cheaper, and enough to
+    choose the fastest mode); the mode that is reported gets the bootstrap-t that the
+    single-mode fits have, over the same window, and its verdict again. A fit that took its
+    sigma from the start of a saturating window keeps it (its error is a bootstrap-t already).
+
+    Parameters
+    ----------
+    res : dict
+        A :func:`record_growth` result; its ``fits[i]`` is updated in place. [-]
+    i : int
+        Index of the mode in ``res["modes"]``. [1]
+
+    Returns
+    -------
+    dict
+        The updated fit. [-]
+
+    Raises
+    ------
+    IndexError
+        When `i` is not a mode of `res`.
+    """
+    f = res["fits"][i]
+    nv, dof = res.get("_noise", (None, None))
+    if not f.get("window") or f.get("saturates"):
+        return f
+    idx, Z = res["bed"], res["Z"][:, i]
+    keep = (idx >= f["window"][0] - 1e-9) & (idx <= f["window"][1] + 1e-9)
+    noise = {} if nv is None else {"noise_var": nv[keep, i], "noise_dof": dof}
+    g = ar1_fit(Z[keep], **noise)
+    if math.isfinite(g["sigma_stderr"]):
+        f.update(sigma_stderr=g["sigma_stderr"], growth=verdict(f["sigma"], g["sigma_stderr"]))
+    return f
