@@ -631,8 +631,9 @@ def _bootstrap_sd(
     error, times the data's own: with two noise sources and a dozen laps the variances are
     uncertain (process noise taken for telemeter noise, which nearly cancels from the ratio,
     shrinks the error), and the plain sd of sigma* would hold the fitted variances as exact.
-    The phase's error (the drift's) is the plain sd of arg beta_0* about the fitted phase.
-    ``studentize=False``: sigma's plain sd over the same draws (the plug-in bootstrap, several
+    The phase's error (the drift's) is studentized alike (the fixed-regressor error of arg
+    beta_0 is sigma's). ``studentize=False``: the plain sds over the same draws (the plug-in
+    bootstrap, several
     times cheaper: for a band's modes, of which only the chosen one is reported).
     Returns (NaN, NaN) when fewer than three draws give a value.
 
@@ -676,7 +677,10 @@ def _bootstrap_sd(
     keep &= ~np.isnan(t)
     if keep.sum() <= 2 or not (math.isfinite(se0) and se0 > 0):
         return float("nan"), float("nan")
-    return float(np.quantile(t[keep], _ONE_SIGMA) * se0), float(np.std(ph[keep], ddof=1))
+    # the phase alike: a circular error moves ln|beta| and arg beta by the same fixed-regressor
+    # error, so each draw's studentizes both
+    t_ph = np.abs(ph[keep]) / se[keep]
+    return float(np.quantile(t[keep], _ONE_SIGMA) * se0), float(np.quantile(t_ph, _ONE_SIGMA) * se0)
 
 
 #: Share of a normal variable within one standard deviation of its mean. [1]
