@@ -156,6 +156,26 @@ c : float or array_like
 P : float or array_like
     μ g ρ χ. [N m-2]
 """
+docdict["free_plow"] = """
+plow_mass : array_like
+    Mass of the free plow m = mu <M>. [kg]
+velocity : array_like
+    Plow velocity v >= 0. [m s-1]
+B0 : array_like
+    Restoring law slope, b = B0 v. [kg m-1 s-1]
+C0 : array_like
+    Damping law constant. [m2 kg-1]
+v0 : array_like
+    Velocity offset of the damping law. [m s-1]
+chi : array_like
+    Imprint ratio, > 0. [1]
+mu : array_like
+    Effective friction coefficient, > 0. [1]
+rho : array_like
+    2-D sand density, > 0. [kg m-2]
+g : float, optional
+    Gravity. [m s-2]
+"""
 docdict["law_design"] = """
 omega : array_like
     Excitation angular frequency of each run. [rad s-1]

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from washfit.core.docs import fill_doc
 from washfit.core.errors import StabilityError
 from washfit.core.glossary import G
 from washfit.model.scaling import _scaled
@@ -24,6 +25,7 @@ from washfit.model.scaling import _scaled
 __all__ = ["drift_per_lap", "drift_phase", "one_passage_factor"]
 
 
+@fill_doc
 def one_passage_factor(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     """Complex factor R = h_n / h_{n-1} of a bed mode e^{ikx} per passage of the free plow.
 
@@ -34,24 +36,7 @@ def one_passage_factor(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     ----------
     k : array_like
         Wavenumber, > 0. [m-1]
-    plow_mass : array_like
-        Mass of the free plow m = mu <M>. [kg]
-    velocity : array_like
-        Plow velocity v >= 0. [m s-1]
-    B0 : array_like
-        Restoring law slope, b = B0 v. [kg m-1 s-1]
-    C0 : array_like
-        Damping law constant. [m2 kg-1]
-    v0 : array_like
-        Velocity offset of the damping law. [m s-1]
-    chi : array_like
-        Imprint ratio, > 0. [1]
-    mu : array_like
-        Effective friction coefficient, > 0. [1]
-    rho : array_like
-        2-D sand density, > 0. [kg m-2]
-    g : float, optional
-        Gravity. [m s-2]
+    %(free_plow)s
 
     Returns
     -------
@@ -74,16 +59,15 @@ def one_passage_factor(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     return out[()] if np.ndim(out) == 0 else out
 
 
+@fill_doc
 def drift_phase(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     """arg R: the phase a bed mode gains per passage. [rad]
 
     Parameters
     ----------
-    k, plow_mass, velocity, B0, C0, v0, chi, mu, rho : array_like
-        As :func:`one_passage_factor`. [m-1], [kg], [m s-1], [kg m-1 s-1], [m2 kg-1], [m s-1],
-        [1], [1], [kg m-2]
-    g : float, optional
-        Gravity. [m s-2]
+    k : array_like
+        Wavenumber, > 0. [m-1]
+    %(free_plow)s
 
     Returns
     -------
@@ -98,16 +82,15 @@ def drift_phase(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     return np.angle(one_passage_factor(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g))
 
 
+@fill_doc
 def drift_per_lap(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     """-arg R / k: the shift of a bed mode's crests per passage, positive along the travel. [m]
 
     Parameters
     ----------
-    k, plow_mass, velocity, B0, C0, v0, chi, mu, rho : array_like
-        As :func:`one_passage_factor`. [m-1], [kg], [m s-1], [kg m-1 s-1], [m2 kg-1], [m s-1],
-        [1], [1], [kg m-2]
-    g : float, optional
-        Gravity. [m s-2]
+    k : array_like
+        Wavenumber, > 0. [m-1]
+    %(free_plow)s
 
     Returns
     -------

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from washfit.core.checks import finite_or_none, positive_float
+from washfit.core.docs import fill_doc
 from washfit.core.errors import StabilityError
 from washfit.core.glossary import G
 from washfit.model.drift import drift_per_lap
@@ -181,6 +182,7 @@ def _t_terms(k, eps, bp, gp):
     return u1, u2, u3, inv_s
 
 
+@fill_doc
 def growth_rate(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     """Growth rate per passage sigma(k) of a bed mode e^{ikx} under a free plow (eq. growth).
 
@@ -192,24 +194,7 @@ def growth_rate(k, plow_mass, velocity, B0, C0, v0, chi, mu, rho, g=G):
     ----------
     k : array_like
         Wavenumber (sigma is even in k). [m-1]
-    plow_mass : array_like
-        Mass of the free plow m = mu <M>. [kg]
-    velocity : array_like
-        Plow velocity v >= 0. [m s-1]
-    B0 : array_like
-        Restoring law slope, b = B0 v. [kg m-1 s-1]
-    C0 : array_like
-        Damping law constant. [m2 kg-1]
-    v0 : array_like
-        Velocity offset of the damping law. [m s-1]
-    chi : array_like
-        Imprint ratio, > 0. [1]
-    mu : array_like
-        Effective friction coefficient, > 0. [1]
-    rho : array_like
-        2-D sand density, > 0. [kg m-2]
-    g : float, optional
-        Gravity. [m s-2]
+    %(free_plow)s
 
     Returns
     -------
