@@ -46,7 +46,7 @@ from washfit.core.tiers import TIERS, resolve_tier
 from washfit.demod import transfer
 from washfit.io import sha256
 from washfit.records import plausibility
-from washfit.records.growth import growth_dataset, read_growth_nc, write_growth_nc
+from washfit.records.growth import growth_dataset, write_growth_nc
 from washfit.records.results import Constants, StabilityReport, Summary
 from washfit.records.results_xarray import write_runs_nc
 from washfit.records.schema import scene as scene_entry
@@ -581,7 +581,7 @@ def _analyze_into(
     )
     if stages["hash"]["in_workers"] or any(e.get("changed") for e in entries):
         _after_runs(entries, campaign_dir, mapping)
-    table = _write_runs_csv(entries, stage, stages)
+    table, growth = _write_runs_csv(entries, stage, stages)
     scan_files = _scans_stage(campaign_dir, stage, stages, named=out_dir)
     settings = {
         "tier": tier,
@@ -638,7 +638,7 @@ def _analyze_into(
             return Results(
                 out_dir=out_dir,
                 runs=table,
-                growth=read_growth_nc(stage / "growth.nc"),
+                growth=growth,
                 summary=summary(),
                 scans=scans(),
                 generation=gen.id,
@@ -904,9 +904,9 @@ def _write_runs_csv(entries, out_dir, stages):
     ds = write_runs_nc(out_dir / "runs.nc", table)  # the same table as xarray, units on each
     # the free runs' per-window lists (not in runs.csv), on the same run_id
     rows = [e["result"]["row"] for e in entries]
-    write_growth_nc(out_dir / "growth.nc", growth_dataset(rows, list(ds["run_id"].values)))
+    growth = write_growth_nc(out_dir / "growth.nc", growth_dataset(rows, list(ds["run_id"].values)))
     stages["runs_csv"] = {"status": "done", "elapsed": time.perf_counter() - t0}
-    return table
+    return table, growth
 
 
 def _mark_duplicates(entries):
