@@ -41,6 +41,7 @@ from washfit.core.checks import finite_or_none, positive_float
 from washfit.core.errors import WashfitError
 from washfit.free import growth, saturation
 from washfit.records import schema
+from washfit.stats.pattern import PATTERN_BAND
 
 __all__ = [
     "TRANSIENT_CRITERION",
@@ -66,8 +67,6 @@ TRANSIENT_CRITERION = (
 #: free_flat: "grew" when the band's rms grows over the second half of the laps by more than this
 #: many standard errors.
 GREW_Z = 2.0
-#: free_flat: half-width of the pattern's band around k_dominant, relative. [1]
-PATTERN_BAND = 0.25
 
 
 class FreePlowError(WashfitError, ValueError):
@@ -463,13 +462,13 @@ def analyze_free_run(
         _pattern_growth(out, series[pvar], k, band, jd, min_laps)
         _flat_growth(ds, out, band, jd, L)
     _angle_growth(ds, out, L)
-    _beyond_linear(out, series[pvar], k, band)
+    _beyond_linear(out, series, pvar, k, band)
     return _free_row(out)
 
 
-def _beyond_linear(out, s, k, band):
+def _beyond_linear(out, series, pvar, k, band):
     """Past the linear window: saturation of the analysed mode, coarsening of the pattern
-    (:mod:`washfit.free.saturation`)."""
+    (:mod:`washfit.free.saturation`); `pvar` is the periodogram's signal in `series`."""
     first = out.get("growth_window_first", float("nan"))
     amp = np.array([np.nan if a is None else a for a in out["amplitude"]], dtype=float)
     bed = np.asarray(out["amplitude_bed"], dtype=float)
@@ -477,11 +476,29 @@ def _beyond_linear(out, s, k, band):
     sat = saturation.saturation_fit(bed[keep], amp[keep])
     sat["saturated"] = str(bool(sat["saturated"]))
     out.update(sat)
-    peak, centroid = saturation.wavelength_per_bed(k, s["A"], band)
+    # the telemeters' readings of each bed (both, when both read it); the angle only without them
+    tele = [v for v in ("bed_behind", "bed_ahead") if v in series] or [pvar]
+    reads = {v: saturation.wavelength_per_bed(k, series[v]["A"], band) for v in tele}
+    beds, centroid, n_read, diff = saturation.combine_readings(
+        [(series[v]["bed"], reads[v][1]) for v in tele]
+    )
+    s = series[pvar]
+    mean = dict(zip(beds.tolist(), centroid.tolist(), strict=True))
+    peak = reads[pvar][0]
     out["window_wavelength_bed"] = [float(b) for b in s["bed"]]
     out["window_wavelength"] = [finite_or_none(x) for x in peak]
-    out["window_wavelength_centroid"] = [finite_or_none(x) for x in centroid]
-    out.update(saturation.coarsening(s["bed"], centroid, after=out.get("growth_window_last", None)))
+    out["window_wavelength_centroid"] = [finite_or_none(mean.get(float(b))) for b in s["bed"]]
+    out.update(
+        saturation.coarsening(
+            beds,
+            centroid,
+            after=out.get("growth_window_last", None),
+            n_read=n_read,
+            difference=diff,
+        )
+    )
+    if out["coarsening_jumps"]:
+        out["flags"].append("pattern_jumps")
 
 
 def _growth_signals(ds):

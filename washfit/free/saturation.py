@@ -18,10 +18,13 @@ guide, not calibrated).
 
 Coarsening (:func:`coarsening`): the dominant wavelength of each bed (the band's periodogram
 peak, lambda = L / j) and its power-weighted centroid over the pattern band (+-25 % of the peak's
-k), which moves smoothly where the peak jumps between track modes. The coarsening rate is the
-least-squares slope of the centroid wavelength against the bed index over the beds after the
-linear window (all beds when fewer than :data:`MIN_BEDS` lie after it), with its standard error
-from the residuals.
+k, :func:`washfit.stats.pattern.wavelength_per_bed`), which moves smoothly where the peak jumps
+between track modes. Each telemeter's beds are read apart and averaged per bed
+(:func:`combine_readings`). The coarsening rate is the least-squares slope of the centroid
+wavelength against the bed index over the beds after the linear window (all beds when fewer than
+:data:`MIN_BEDS` lie after it); its standard error is the reading's, from the two telemeters'
+disagreement on the beds both read (the residuals' when one signal read them, or when the
+centroid jumps as a new pattern takes over).
 """
 
 from __future__ import annotations
@@ -30,12 +33,18 @@ import math
 
 import numpy as np
 
+from washfit.stats.pattern import PATTERN_BAND, wavelength_per_bed
+
 __all__ = [
+    "JUMP",
     "MIN_BEDS",
+    "MIN_PAIRS",
+    "PATTERN_BAND",
     "SATURATION_CRITERION",
     "SATURATION_DAIC",
     "SATURATION_LEVEL",
     "coarsening",
+    "combine_readings",
     "saturation_fit",
     "wavelength_per_bed",
 ]
@@ -46,8 +55,10 @@ SATURATION_DAIC = 10.0
 SATURATION_LEVEL = 0.9
 #: Fewest beds of a coarsening fit. [1]
 MIN_BEDS = 4
-#: Half-width of the pattern band around the peak's wavenumber, relative. [1]
-PATTERN_BAND = 0.25
+#: Fewest beds read by both telemeters for the coarsening error from their disagreement. [1]
+MIN_PAIRS = 3
+#: Relative change of the centroid wavelength between two fitted beds counted as a jump. [1]
+JUMP = 0.1
 
 SATURATION_CRITERION = (
     "ln |Z_n| from the linear window's start fitted by a0 e^(sigma n) and by the Richards curve "
@@ -171,78 +182,138 @@ def saturation_fit(index, amplitude):
     return out
 
 
-def wavelength_per_bed(k, A, band):
-    """Dominant wavelength and the pattern band's centroid wavelength of each bed.
+def combine_readings(readings):
+    """One centroid wavelength per bed from the beds each telemeter read, and their disagreement.
+
+    Both telemeters read every bed between two passages (the front one before the plow meets it,
+    the rear one after it left it, :data:`washfit.free.freeplow.SOURCES`): the mean of the two
+    readings is the bed's wavelength, their difference measures the reading's error alone.
 
     Parameters
     ----------
-    k : array_like
-        Wavenumbers of the modes. [m-1]
-    A : array_like of complex, shape (n_beds, n_modes)
-        Mode amplitudes per bed. [m]
-    band : array_like of int
-        Indices of the modes of the wavenumber band. [1]
+    readings : sequence of (array_like, array_like)
+        Per telemeter, the bed index of each reading [1] and the wavelength read [m].
 
     Returns
     -------
-    peak : numpy.ndarray
-        2 pi / k of each bed's periodogram peak in the band. [m]
-    centroid : numpy.ndarray
-        2 pi / k_c, k_c the power-weighted mean k of the modes within +-25 % of the peak's. [m]
+    bed : numpy.ndarray
+        Every bed read, increasing. [1]
+    wavelength : numpy.ndarray
+        Mean of the finite readings of each bed (NaN where none). [m]
+    n_read : numpy.ndarray of int
+        Finite readings averaged per bed. [1]
+    difference : numpy.ndarray
+        First reading minus second where two telemeters read the bed (NaN elsewhere). [m]
+
+    Raises
+    ------
+    ValueError
+        When a telemeter's beds and wavelengths differ in length.
     """
-    k = np.asarray(k, dtype=float)
-    P = np.abs(np.asarray(A))[:, band] ** 2
-    kb = k[band]
-    jp = np.argmax(P, axis=1)
-    kp = kb[jp]
-    near = np.abs(kb[None, :] - kp[:, None]) <= PATTERN_BAND * kp[:, None]
-    w = np.where(near, P, 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        kc = np.sum(w * kb[None, :], axis=1) / np.sum(w, axis=1)
-    return 2 * np.pi / kp, 2 * np.pi / kc
+    series = []
+    for b, lam in readings:
+        b, lam = np.asarray(b, dtype=float), np.asarray(lam, dtype=float)
+        if b.shape != lam.shape:
+            raise ValueError(f"beds ({b.size}) and wavelengths ({lam.size}) differ in length")
+        series.append(dict(zip(b.tolist(), lam.tolist(), strict=True)))
+    bed = np.array(sorted(set().union(*series)), dtype=float) if series else np.zeros(0)
+    vals = np.array([[s.get(b, np.nan) for s in series] for b in bed.tolist()], dtype=float)
+    vals = vals.reshape(bed.size, len(series))
+    fin = np.isfinite(vals)
+    n_read = fin.sum(axis=1)
+    with np.errstate(invalid="ignore"):
+        mean = np.where(n_read > 0, np.nansum(np.where(fin, vals, 0.0), axis=1) / n_read, np.nan)
+    diff = vals[:, 0] - vals[:, 1] if len(series) >= 2 else np.full(bed.size, np.nan)
+    return bed, mean, n_read, diff
 
 
-def coarsening(bed, wavelength, after=None):
+def coarsening(bed, wavelength, after=None, n_read=None, difference=None):
     """Change of the pattern's wavelength per lap: least-squares slope and its error.
+
+    The rate is the least-squares slope of the beds' wavelength over the fitted beds, an
+    average rate when the pattern's wavelength does not change linearly. Its error is the
+    reading's: with two telemeters it is propagated from their disagreement on the same beds
+    (the variance of a mean of two readings is E[d^2] / 4, of one E[d^2] / 2), so it covers the
+    slope of the true beds over the same beds whatever the trajectory's curvature. With fewer
+    than :data:`MIN_PAIRS` beds read twice, or when the centroid jumps (by more than
+    :data:`JUMP` between two fitted beds: a new pattern takes over, and the peak the estimator
+    follows may switch at another bed in each reading), it is the residuals' (``coarsening_error``
+    tells which), which counts the trajectory's curvature and jumps as error.
 
     Parameters
     ----------
     bed : array_like
         Bed index of each wavelength. [1]
     wavelength : array_like
-        Wavelength per bed (the centroid of :func:`wavelength_per_bed`). [m]
+        Wavelength per bed (:func:`combine_readings`' mean of the centroids of
+        :func:`wavelength_per_bed`). [m]
     after : float, optional
         The linear window's last bed: the slope is fitted over the later beds when at least
         :data:`MIN_BEDS` lie there. [1]
+    n_read : array_like of int, optional
+        Readings averaged into each wavelength (default 1). [1]
+    difference : array_like, optional
+        Difference of the two telemeters' readings of each bed (NaN where one read it). [m]
 
     Returns
     -------
     dict
         ``coarsening_rate`` [m per lap], ``coarsening_rate_stderr`` [m per lap],
-        ``coarsening_first``, ``coarsening_last`` (the beds fitted) [1]; NaN with fewer than
-        :data:`MIN_BEDS` finite values.
+        ``coarsening_first``, ``coarsening_last`` (the beds fitted) [1], ``coarsening_error``
+        ("telemeters" or "residuals"), ``coarsening_jumps`` (jumps among the fitted beds) [1];
+        NaN (and "", 0) with fewer than :data:`MIN_BEDS` finite values.
+
+    Raises
+    ------
+    ValueError
+        When the inputs differ in length.
     """
     b = np.asarray(bed, dtype=float)
     lam = np.asarray(wavelength, dtype=float)
+    nr = np.ones(b.size) if n_read is None else np.asarray(n_read, dtype=float)
+    d = np.full(b.size, np.nan) if difference is None else np.asarray(difference, dtype=float)
+    if not (b.size == lam.size == nr.size == d.size):
+        raise ValueError("bed, wavelength, n_read and difference differ in length")
     ok = np.isfinite(b) & np.isfinite(lam)
-    b, lam = b[ok], lam[ok]
+    b, lam, nr, d = b[ok], lam[ok], nr[ok], d[ok]
     if after is not None and np.isfinite(after) and np.sum(b > after) >= MIN_BEDS:
         sel = b > after
-        b, lam = b[sel], lam[sel]
+        b, lam, nr, d = b[sel], lam[sel], nr[sel], d[sel]
     nan = float("nan")
     if b.size < MIN_BEDS:
-        return dict.fromkeys(
+        out = dict.fromkeys(
             ("coarsening_rate", "coarsening_rate_stderr", "coarsening_first", "coarsening_last"),
             nan,
         )
+        return out | {"coarsening_error": "", "coarsening_jumps": 0}
     bc = b - b.mean()
-    sxx = float(np.sum(bc**2))
-    slope = float(np.sum(bc * (lam - lam.mean())) / sxx)
-    r = lam - lam.mean() - slope * bc
-    se = math.sqrt(float(np.sum(r**2)) / (b.size - 2) / sxx)
+    w = bc / float(np.sum(bc**2))  # the slope is sum(w * lam)
+    slope = float(np.sum(w * lam))
+    pairs = d[np.isfinite(d)]
+    # a new pattern taking over (the centroid leaping by more than JUMP between two beds): the
+    # slope then mixes two patterns, and the readings' agreement says nothing of that
+    jumps = int(np.sum(np.abs(np.diff(lam)) > JUMP * lam[:-1]))
+    if b.size >= MIN_BEDS + 2 and not jumps:
+        # each bed's error: from the second differences of the series (white errors, a smooth
+        # trajectory: E[(d2 lam)^2] = 6 var), which sees what both readings share, and at least
+        # what the two telemeters' disagreement on the same beds shows
+        var = np.full(b.size, float(np.mean(np.diff(lam, 2) ** 2)) / 6.0)
+        source = "second differences"
+        if pairs.size >= MIN_PAIRS:
+            tele = float(np.mean(pairs**2)) / (2.0 * np.maximum(nr, 1.0))
+            if np.mean(tele) > var[0]:
+                source = "telemeters"
+            var = np.maximum(var, tele)
+        se = math.sqrt(float(np.sum(w**2 * var)))
+    else:
+        r = lam - lam.mean() - slope * bc
+        se = math.sqrt(float(np.sum(r**2)) / (b.size - 2) * float(np.sum(w**2)))
+        source = "residuals"
     return {
         "coarsening_rate": slope,
         "coarsening_rate_stderr": se,
         "coarsening_first": float(b[0]),
         "coarsening_last": float(b[-1]),
+        "coarsening_error": source,
+        "coarsening_jumps": jumps,
     }

@@ -18,7 +18,9 @@ the scenes whose bed must close on the track; "half_mode"; "none"); ``amplitude`
 ``n_periods``, ``duration`` [s] (stage scenes); ``n_laps``, ``internal_rate`` [Hz], ``method``,
 ``saturation_amplitude`` [m] (free scenes; 0 = the linear model), ``drift`` (free scenes; true,
 the default, is the model; false takes each mode's phase advance per lap out of the bed, a test
-switch for the drift analysis); ``prefix`` of the run_ids;
+switch for the drift analysis), ``coarsening`` (free scenes with a saturation amplitude; the share
+of a track mode's power handed to the next longer mode per lap once the bed is half saturated,
+in [0, 0.5); 0, the default, is none); ``prefix`` of the run_ids;
 ``count`` (free_flat runs). ``[defaults]`` holds ``sample_rate``, ``format``, ``min_periods``,
 ``min_duration``, ``max_duration``, ``amplitude``, ``ripple_amplitude``, ``n_laps``,
 ``internal_rate``, ``method``, ``saturation_amplitude``. ``[[run]]`` takes the fields of
@@ -308,6 +310,11 @@ class RunSpec:
         Free scenes: False takes each track mode's phase advance per lap out of the bed after every
         lap (``washfit.simulate.freeplow.integrate_free_plow``), so that the pattern does not move;
         True, the default, is the model.
+    coarsening : float
+        Free scenes with a saturating imprint: the share kappa of each track mode's power handed
+        to the next longer mode at every passage once the bed has reached half the saturation
+        amplitude (``washfit.simulate.freeplow.coarsen``), a coarsening bed; 0, the default, is
+        none. [1]
     """
 
     run_id: str
@@ -326,6 +333,7 @@ class RunSpec:
     method: str = "foh"
     saturation_amplitude: float = 0.0
     drift: bool = True
+    coarsening: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -444,6 +452,21 @@ def _section(cfg, name, cls, src):
     return cls(**data)
 
 
+def _coarsening(d, where, saturation):
+    """The ``coarsening`` field of a free run or group: a share in [0, 0.5), only with a saturation."""
+    kappa = d.get("coarsening", 0.0)
+    if isinstance(kappa, bool) or not isinstance(kappa, int | float) or not 0 <= kappa < 0.5:
+        raise ConfigError(
+            f"{where}: field 'coarsening' must be a number in [0, 0.5), got {kappa!r}"
+        )
+    if kappa > 0 and not saturation > 0:
+        raise ConfigError(
+            f"{where}: field 'coarsening' needs a saturating bed (saturation_amplitude > 0): the "
+            "coarsening starts when the bed reaches half the saturation amplitude"
+        )
+    return float(kappa)
+
+
 def _num(d, key, where, default=None, positive=True):
     val = d.get(key, default)
     if val is None:
@@ -536,6 +559,7 @@ def _expand_group(g, i, const, rig, defaults, src):
         "duration",
         "saturation_amplitude",
         "drift",
+        "coarsening",
     }
     unknown = sorted(set(g) - known)
     if unknown:
@@ -605,6 +629,7 @@ def _expand_group(g, i, const, rig, defaults, src):
             drift = g.get("drift", True)
             if not isinstance(drift, bool):
                 raise ConfigError(f"{where}: field 'drift' must be true or false, got {drift!r}")
+            coarse = _coarsening(g, where, sat)
             runs.append(
                 RunSpec(
                     run_id=rid,
@@ -622,6 +647,7 @@ def _expand_group(g, i, const, rig, defaults, src):
                     method=method,
                     saturation_amplitude=sat,
                     drift=drift,
+                    coarsening=coarse,
                 )
             )
         else:
@@ -694,6 +720,7 @@ def _explicit_run(r, i, const, rig, defaults, src):
                 f"{where}: field 'saturation_amplitude' must be >= 0, got "
                 f"{d['saturation_amplitude']!r}"
             )
+        d["coarsening"] = _coarsening(d, where, float(d["saturation_amplitude"]))
         d["internal_rate"] = _free_step(
             f"{where} ({d['run_id']})",
             d["scene"],

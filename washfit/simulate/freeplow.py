@@ -48,9 +48,11 @@ from washfit.simulate.truth import PAPER_CONSTANTS, free_plow_polynomials
 
 __all__ = [
     "STEP_TOLERANCE",
+    "bed_from_laps",
+    "coarsen",
+    "coarsening_onset",
     "discrete_growth",
     "discretise",
-    "drift_free",
     "imprint",
     "integrate_free_plow",
     "lap_amplitudes",
@@ -246,6 +248,7 @@ def integrate_free_plow(
     method="foh",
     saturation=0.0,
     drift=True,
+    coarsening=0.0,
 ):
     """Integrate the free plow over `n_laps` laps of the periodic track.
 
@@ -267,10 +270,14 @@ def integrate_free_plow(
         Saturation amplitude A_s of the imprint (:func:`imprint`); 0 = linear. [m]
     drift : bool, optional
         False: after every lap each track mode j of the bed is turned back by the phase
-        arg H_d(e^{i omega_j dt}) one passage gives it (:func:`drift_free`), so the pattern no
+        arg H_d(e^{i omega_j dt}) one passage gives it (:func:`bed_from_laps`), so the pattern no
         longer moves along the track while its growth is the model's (a test switch; the
         remaining drift is the delay system's second-order part, ~1e-3 rad a lap). True, the
         default, is the model.
+    coarsening : float, optional
+        Share kappa of each mode's power handed to the next longer mode per lap (:func:`coarsen`)
+        from the lap the imprint first reaches half the saturation amplitude
+        (:func:`coarsening_onset`); 0, the default, is none. [1]
 
     Returns
     -------
@@ -305,15 +312,82 @@ def integrate_free_plow(
     zi = np.zeros(max(ah.size, bh.size) - 1)
     u = h0
     turn = None if drift else _unturn(bh, ah, n)
+    coarse = False
     for lap in range(int(n_laps)):
         sl = slice(lap * n, (lap + 1) * n)
         y_h, zi = signal.lfilter(bh, ah, u, zi=zi)
         y[sl] = y_h + y_f[sl]
         u = imprint(y[sl], const.chi, saturation)
+        coarse = coarse or (coarsening > 0 and _half_saturated(u, saturation))
         if turn is not None:
             u = np.fft.irfft(np.fft.rfft(u) * turn, n)
+        if coarse:
+            u = coarsen(u, coarsening)
         beds[lap + 1] = u
     return y, beds
+
+
+def _half_saturated(u, saturation):
+    return saturation > 0 and float(np.max(np.abs(u))) >= 0.5 * saturation
+
+
+def coarsen(u, kappa):
+    """One passage's coarsening of a bed: a share of each track mode's power moves one mode down.
+
+    |U_j|^2 -> (1 - kappa) |U_j|^2 + kappa |U_{j+1}|^2 over the track modes j >= 1 (the mean
+    level and the phases arg U_j are kept), so the power-weighted mean mode falls by kappa a
+    passage before the plow's own gain reshapes the spectrum: a phenomenological coarsening
+    (ripples merge into longer ones), washfit's, not the paper's, for testing the coarsening
+    rate's measurement against beds whose wavelength is known.
+
+    Parameters
+    ----------
+    u : ndarray, shape (N,)
+        The bed over one lap on the step grid. [m]
+    kappa : float
+        Share of the power handed down, in [0, 0.5). [1]
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        The coarsened bed. [m]
+
+    Raises
+    ------
+    ValueError
+        When `kappa` lies outside [0, 0.5).
+    """
+    if not 0 <= kappa < 0.5:
+        raise ValueError(f"kappa must lie in [0, 0.5), got {kappa!r}")
+    U = np.fft.rfft(np.asarray(u, dtype=float))
+    P = np.abs(U) ** 2
+    Pn = P.copy()
+    Pn[1:-1] = (1 - kappa) * P[1:-1] + kappa * P[2:]
+    return np.fft.irfft(np.sqrt(Pn) * np.exp(1j * np.angle(U)), u.size)
+
+
+def coarsening_onset(y, n, chi, saturation):
+    """First lap (0-based) whose imprint reaches half the saturation amplitude, or None. [1]
+
+    Parameters
+    ----------
+    y : ndarray
+        :func:`integrate_free_plow`'s tip height. [m]
+    n : int
+        Steps per lap. [1]
+    chi : float
+        Imprint ratio. [1]
+    saturation : float
+        Saturation amplitude A_s. [m]
+
+    Returns
+    -------
+    int or None
+    """
+    for lap in range(y.size // n):
+        if _half_saturated(imprint(y[lap * n : (lap + 1) * n], chi, saturation), saturation):
+            return lap
+    return None
 
 
 def _unturn(bh, ah, n):
@@ -324,11 +398,12 @@ def _unturn(bh, ah, n):
     return np.exp(-1j * np.angle(hd))
 
 
-def drift_free(beds, p, start, track_length):
-    """The bed at unwrapped positions `p` read from the lap grid's beds (drift switched off).
+def bed_from_laps(beds, p, start, track_length):
+    """The bed at unwrapped positions `p` read from the lap grid's beds.
 
-    With the drift taken out after each lap the bed is no longer the imprint chi y of the tip's
-    path: the telemeters read it from the beds (row 1 + the lap in which the tip passed `p`).
+    With the drift taken out (or the bed coarsened) after each lap the bed is no longer the
+    imprint chi y of the tip's path: the telemeters read it from the beds (row 1 + the lap in
+    which the tip passed `p`).
 
     Parameters
     ----------

@@ -32,6 +32,7 @@ from washfit.simulate.truth import (
     transfer_G,
     transfer_H,
 )
+from washfit.stats.pattern import wavelength_per_bed
 
 __all__ = ["PhysicalRecord", "Track", "free_plow", "imposed_flat", "rippled_horizontal"]
 
@@ -342,6 +343,7 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
         method=spec.method,
         saturation=spec.saturation_amplitude,
         drift=spec.drift,
+        coarsening=spec.coarsening,
     )
     t = _grid(spec)
     # DAQ grid from the integration grid (cubic: error ~ (omega dt)^4, far below the noise)
@@ -358,8 +360,8 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
         q = p - (L if ahead else 0.0)
         made = q >= rig.start_position
         out = h_init(p)
-        if not spec.drift:
-            out[made] = freeplow.drift_free(beds, q[made], rig.start_position, L)
+        if not spec.drift or spec.coarsening > 0:
+            out[made] = freeplow.bed_from_laps(beds, q[made], rig.start_position, L)
             return out
         tq = (q[made] - rig.start_position) / v
         out[made] = freeplow.imprint(spline(tq), const.chi, spec.saturation_amplitude)
@@ -382,6 +384,7 @@ def free_plow(spec, rig, sens, const, rng, track, rough_front):
                 sd_, spec.saturation_amplitude
             )
     truth["drift_switched_off"] = not spec.drift
+    truth.update(_bed_pattern_truth(spec, y_int, n, beds, L, const, rig.start_position))
     truth.update(_free_truth(spec, beds, shaped, L, const))
     return PhysicalRecord(
         time=t,
@@ -409,6 +412,43 @@ def _free_force(t_int, dt, v, rig, sens, const, rng, track):
         # sand lost at the edges: dM' = -q, i.e. a force ramp -mu g q t on the plow
         force = force - const.mu * const.g * sens.sand_loss_rate * t_int
     return force
+
+
+def _bed_pattern_truth(spec, y_int, n, beds, L, const, start):
+    """The noiseless beds' pattern wavelength per bed (the analysis' estimator), and the
+    coarsening's share and onset when the bed coarsens.
+
+    Bed b is the surface the tip left over lap b of the lap pulses (what the rear telemeter reads
+    as bed b, :data:`washfit.free.freeplow.SOURCES`): cut at the pulse, not at the integration's
+    lap start, since a drifting or coarsening bed differs across its seam.
+    """
+    first = math.ceil(start / L + 1e-12)  # the first pulse's lap (:func:`_pulses`)
+    laps = beds.shape[0] - 1
+    grid = np.arange(n) * (L / n)
+    rows = np.full((laps + 1, n), np.nan)
+    for b in range(1, laps + 1):
+        p0 = (first + b - 1) * L
+        if p0 + L <= start + laps * L + 1e-9:
+            rows[b] = freeplow.bed_from_laps(beds, p0 + grid, start, L)
+    A = 2.0 / n * np.fft.rfft(np.nan_to_num(rows), axis=1)
+    k = 2 * np.pi * np.arange(A.shape[1]) / L
+    band = np.flatnonzero((k >= 10.0 * (1 - 1e-9)) & (k <= 125.0 * (1 + 1e-9)))
+    peak, centroid = wavelength_per_bed(k, A, band)
+    whole = np.isfinite(rows[:, 0])
+    out = {
+        # index b is bed b (None: no whole lap of the pulses made it)
+        "bed_wavelength": [float(x) if w else None for x, w in zip(peak, whole, strict=True)],
+        "bed_wavelength_centroid": [
+            float(x) if w else None for x, w in zip(centroid, whole, strict=True)
+        ],
+    }
+    if spec.coarsening > 0:
+        lap = freeplow.coarsening_onset(y_int, n, const.chi, spec.saturation_amplitude)
+        out["coarsening"] = spec.coarsening
+        # the first integration lap whose bed is coarsened (0-based; None: the bed never
+        # reached half the saturation amplitude)
+        out["coarsening_onset_lap"] = lap
+    return out
 
 
 def _free_truth(spec, beds, shaped, L, const):
