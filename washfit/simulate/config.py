@@ -453,7 +453,7 @@ def _section(cfg, name, cls, src):
 
 
 def _coarsening(d, where, saturation):
-    """The ``coarsening`` field of a free run or group: a share in [0, 0.5), only with a saturation."""
+    """The ``coarsening`` field of a free run or group: a share in [0, 0.5), with a saturation."""
     kappa = d.get("coarsening", 0.0)
     if isinstance(kappa, bool) or not isinstance(kappa, int | float) or not 0 <= kappa < 0.5:
         raise ConfigError(
