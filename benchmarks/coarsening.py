@@ -136,12 +136,17 @@ def trial(cfg, seed, workdir):
     path = write_simulated_run(run, workdir)[0]
     r = analyze_free_run(read_run(str(path)))
     path.unlink()
+    lam = [np.nan if x is None else x for x in r["window_wavelength_centroid"]]
     return {
+        "beds": r["window_wavelength_bed"],
+        "centroid": lam,
+        "truth_centroid": run.truth["bed_wavelength_centroid"],
         "rate": r["coarsening_rate"],
         "stderr": r["coarsening_rate_stderr"],
         "error": r["coarsening_error"],
         "truth": true_rate(run.truth, r["coarsening_first"], r["coarsening_last"]),
         "first": r["coarsening_first"],
+        "last": r["coarsening_last"],
         "jumps": r["coarsening_jumps"],
         "onset": run.truth.get("coarsening_onset_lap"),
     }
@@ -198,9 +203,12 @@ def bench(runs_per_case=12, seed=31):
                     rows.append(trial(cfg, seed * 100003 + i, tmp))
                     i += 1
                 score = _score(rows)
+                # the first run's trajectory, drawn on the page
+                ex = {k: rows[0][k] for k in ("beds", "centroid", "truth_centroid", "first")}
+                ex.update(last=rows[0].get("last"), rate=rows[0]["rate"], truth=rows[0]["truth"])
                 zs += score.pop("z", [])
                 rel += [abs(r["rate"] - r["truth"]) / abs(r["truth"]) for r in rows if r["truth"]]
-                cases.append({"velocity": v, "kappa": kappa, "score": score})
+                cases.append({"velocity": v, "kappa": kappa, "score": score, "example": ex})
             z = np.array(zs)
             cov = float(np.mean(np.abs(z) <= 1)) if z.size else float("nan")
             pooled = {
@@ -235,6 +243,47 @@ def bench(runs_per_case=12, seed=31):
         "relative_target": RELATIVE_TARGET,
         "cells": out,
     }
+
+
+def plot(r, path):
+    """One run per case of the first cell: measured and true centroid wavelength per bed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cell = r["cells"][0]
+    cases = cell["cases"]
+    fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.6), sharey=True)
+    for ax, c in zip(np.atleast_1d(axes), cases, strict=True):
+        ex = c["example"]
+        b = np.asarray(ex["beds"], float)
+        lam = np.array([np.nan if x is None else x for x in ex["centroid"]], float)
+        tru = np.array([np.nan if x is None else x for x in ex["truth_centroid"]], float)
+        ax.plot(np.arange(tru.size), 1e3 * tru, "k-", lw=1.5, label="noiseless bed (truth)")
+        ax.plot(b, 1e3 * lam, "o", ms=3, color="C0", label="measured (both telemeters)")
+        if ex["first"] is not None and math.isfinite(ex["first"]):
+            bb = np.array([ex["first"], ex["last"]], float)
+            sel = (b >= bb[0]) & (b <= bb[1]) & np.isfinite(lam)
+            mid = b[sel].mean()
+            ax.plot(
+                bb,
+                1e3 * (np.mean(lam[sel]) + ex["rate"] * (bb - mid)),
+                "C3-",
+                lw=2,
+                label=f"fitted: {1e3 * ex['rate']:.3f} mm/lap",
+            )
+            ax.axvspan(bb[0], bb[1], color="0.9", zorder=0)
+            ax.set_title(
+                f"v {c['velocity']} m/s, kappa {c['kappa']}: true {1e3 * ex['truth']:.3f} mm/lap",
+                fontsize=9,
+            )
+        ax.set_xlabel("bed (lap)")
+        ax.legend(fontsize=7, loc="lower right")
+    np.atleast_1d(axes)[0].set_ylabel("centroid wavelength [mm]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _noise(sensors):
@@ -316,7 +365,20 @@ def main(argv=None):
         results = bench(args.runs or (2 if args.quick else 12), args.seed)
         record = {"page": NAME, "provenance": _page.finish(prov), "results": results}
     paths = _page.write_page(
-        _page.out_folder(args), NAME, TITLE, MODULE, markdown(record["results"]), record
+        _page.out_folder(args),
+        NAME,
+        TITLE,
+        MODULE,
+        markdown(record["results"]),
+        record,
+        figure=(
+            lambda path: plot(record["results"], path),
+            (
+                f"the first run of each case ({record['results']['cells'][0]['name']}): the "
+                "centroid wavelength per bed, measured and of the noiseless beds; the shaded "
+                "beds are fitted"
+            ),
+        ),
     )
     print(paths["md"].read_text(encoding="utf-8"))
     print("written: " + ", ".join(map(str, paths.values())))
