@@ -17,8 +17,8 @@ variance (the residuals of an evolving bed are correlated from lap to lap: the e
 guide, not calibrated).
 
 Coarsening (:func:`coarsening`): the dominant wavelength of each bed (the band's periodogram
-peak, lambda = L / j) and its power-weighted centroid over the pattern band (+-25 % of the peak's
-k, :func:`washfit.stats.pattern.wavelength_per_bed`), which moves smoothly where the peak jumps
+peak, lambda = L / j) and its centroid, the band's mean k weighted by |A_j|^4
+(:func:`washfit.stats.pattern.wavelength_per_bed`), which moves smoothly where the peak jumps
 between track modes. Each telemeter's beds are read apart and averaged per bed
 (:func:`combine_readings`). The coarsening rate is the least-squares slope of the centroid
 wavelength against the bed index over the beds after the linear window (all beds when fewer than
@@ -33,13 +33,12 @@ import math
 
 import numpy as np
 
-from washfit.stats.pattern import PATTERN_BAND, wavelength_per_bed
+from washfit.stats.pattern import wavelength_per_bed
 
 __all__ = [
     "JUMP",
     "MIN_BEDS",
     "MIN_PAIRS",
-    "PATTERN_BAND",
     "SATURATION_CRITERION",
     "SATURATION_DAIC",
     "SATURATION_LEVEL",

@@ -84,7 +84,7 @@ FIELDS = (
         "window_wavelength_centroid",
         "bed",
         "m",
-        "power-weighted centroid wavelength of the pattern band",
+        "centroid wavelength of the band (weights |A_j|^4, both telemeters averaged)",
         "window_wavelength_bed",
     ),
 )

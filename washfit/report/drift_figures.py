@@ -172,8 +172,9 @@ def plot_saturation(results):
         f"Top: the saturation amplitude of the {int(kept.sum())} of {len(rows)} free runs whose "
         "analysed mode levels off by the stated criterion (a Richards curve beats one exponential "
         "on ln |Z| from the linear window's start by ΔAIC ≥ 10). Bottom: the change per lap of the "
-        "pattern's centroid wavelength after the linear window (> 0: coarsening). Error bars from "
-        "the fits' residuals (a guide: the laps of an evolving bed are correlated). washfit's "
-        "empirical description; the paper leaves saturation and coarsening open."
+        "pattern's centroid wavelength after the linear window (> 0: coarsening). Error bars: "
+        "the saturation's from its fit's residuals (a guide: the laps of an evolving bed are "
+        "correlated), the coarsening's the reading's (both telemeters on the same beds). "
+        "washfit's empirical description; the paper leaves saturation and coarsening open."
     )
     return FigureResult(SAT_KEY, SAT_TITLE, fig, caption)

@@ -11,7 +11,8 @@ import numpy as np
 
 __all__ = ["PATTERN_BAND", "wavelength_per_bed"]
 
-#: Half-width of the pattern's band around the periodogram peak's wavenumber, relative. [1]
+#: Half-width of a pattern's band around its peak's wavenumber, relative (the free_flat rms
+#: growth's band, washfit.free.freeplow). [1]
 PATTERN_BAND = 0.25
 
 
@@ -32,8 +33,8 @@ def wavelength_per_bed(k, A, band):
     peak : numpy.ndarray
         2 pi / k of each bed's periodogram peak in the band. [m]
     centroid : numpy.ndarray
-        2 pi / k_c, k_c the power-weighted mean k of the modes within +-:data:`PATTERN_BAND`
-        of the peak's. [m]
+        2 pi / k_c, k_c the mean k of the band's modes weighted by |A_j|^4 (the power squared:
+        the pattern's few strong modes outweigh the noise floor's many). [m]
 
     Raises
     ------
