@@ -1198,7 +1198,8 @@ def stability_report(
     unc = None
     if pc["covariance"] is None or not np.any(pc["covariance"] != 0):
         rep["notes"].append(
-            "the constants carry no standard errors: v_c_stderr and k_star_stderr are null"
+            "the constants carry no standard errors: v_c_stderr, k_star_stderr and "
+            "drift_star_stderr are null"
         )
     else:
         unc = _v_c_uncertainty(M, pc, dom, n_samples, seed, g)
@@ -1336,33 +1337,9 @@ def _fastest_mode_entries(M, vels, pc, dom, track_length, with_errors, n_samples
     cargs = [c[n] for n in CONSTANT_NAMES]
     MM, VV = np.meshgrid(M, np.asarray(vels), indexing="ij")
     fm = fastest_mode(MM, VV, *cargs, k_range=dom.wavenumber, track_length=track_length, g=g)
-    kse = None
+    unc = None
     if with_errors:
-
-        def kfun(**cc):
-            # one velocity at a time: all at once, the (samples x masses x velocities x grid)
-            # arrays and their temporaries would grow with the number of velocities; one at a
-            # time they hold one velocity's, and the report is the same to the byte
-            cc = {k: np.asarray(x)[..., None] for k, x in cc.items()}
-            return np.stack(
-                [
-                    fastest_mode(M[None, :], v, **cc, k_range=dom.wavenumber, n_grid=96, g=g)[
-                        "k_star"
-                    ]
-                    for v in vels
-                ],
-                axis=-1,
-            )
-
-        kse = propagate(
-            kfun,
-            pc["basis"],
-            pc["basis_values"],
-            pc["covariance"],
-            n_samples=n_samples,
-            seed=seed,
-            g=g,
-        )
+        unc = _mode_spread(M, vels, fm["k_star_track"], pc, dom, n_samples, seed, g)
     out = []
     for i, m in enumerate(M.tolist()):
         for jv, v in enumerate(vels):
@@ -1370,15 +1347,13 @@ def _fastest_mode_entries(M, vels, pc, dom, track_length, with_errors, n_samples
                 "plow_mass": m,
                 "velocity": v,
                 "k_star": _f(fm["k_star"][i, jv]),
-                "k_star_stderr": (
-                    _f(kse["linear"][i, jv])
-                    if kse is not None and not fm["on_edge"][i, jv]
-                    else None
-                ),
+                "k_star_stderr": None,
                 "sigma_star": _f(fm["sigma_star"][i, jv]),
                 # the drift per lap the same model gives the fastest mode (washfit's reading)
                 "drift_star": _drift(fm["k_star"][i, jv], m, v, c, g),
+                "drift_star_stderr": None,
                 "drift_star_track": _drift(fm["k_star_track"][i, jv], m, v, c, g),
+                "drift_star_track_stderr": None,
                 "k_star_track": _f(fm["k_star_track"][i, jv]),
                 "sigma_track": _f(fm["sigma_track"][i, jv]),
                 "on_edge": bool(fm["on_edge"][i, jv]),
@@ -1387,8 +1362,68 @@ def _fastest_mode_entries(M, vels, pc, dom, track_length, with_errors, n_samples
                 if v > 0
                 else None,
             }
-            if kse is not None:
-                # A maximum pinned at the range's edge has no meaningful spread.
-                e["k_star_stderr_sampled"] = None if e["on_edge"] else _f(kse["sampled"][i, jv])
+            if unc is not None:
+                e.update(_mode_errors(unc, i, jv, e["on_edge"]))
             out.append(e)
     return out
+
+
+# the rows of _mode_spread's result, and the fastest_modes fields their errors go to
+_MODE_ROWS = ("k_star", "drift_star", "drift_star_track")
+
+
+def _mode_spread(M, vels, k_track, pc, dom, n_samples, seed, g):
+    """Linear and sampled spread of k*, of the drift at k* and of the drift at the track's mode.
+
+    One :func:`propagate` for the three (rows of :data:`_MODE_ROWS`, then masses, velocities):
+    the drift at k* is taken at each draw's own k*(c), so k*'s dependence on the constants is in
+    its error; the track's mode is discrete, so its drift is at the best values' k_star_track.
+    """
+
+    def fun(**cc):
+        # one velocity at a time: all at once, the (samples x masses x velocities x grid)
+        # arrays and their temporaries would grow with the number of velocities
+        cc = {k: np.asarray(x)[..., None] for k, x in cc.items()}
+        return np.stack(
+            [_modes_at(M[None, :], v, k_track[:, j], cc, dom, g) for j, v in enumerate(vels)],
+            axis=-1,
+        )
+
+    return propagate(
+        fun,
+        pc["basis"],
+        pc["basis_values"],
+        pc["covariance"],
+        n_samples=n_samples,
+        seed=seed,
+        rel_step=_ARGMAX_STEP,
+        g=g,
+    )
+
+
+# Central-difference step for k*: sigma is flat at its maximum, so k* is found to ~1e-8
+# relative only (sqrt of the rounding of sigma); propagate's 1e-5 step would turn that into
+# ~1e-3 noise in dk*/dc, 1e-3 leaves ~1e-5 (and a truncation error of ~1e-6).
+_ARGMAX_STEP = 1e-3
+
+
+def _modes_at(m, v, k_track, cc, dom, g):
+    """k*, the drift at k* and the drift at `k_track` at velocity v, stacked on axis -2."""
+    k = fastest_mode(m, v, **cc, k_range=dom.wavenumber, n_grid=96, g=g)["k_star"]
+    if not v > 0:  # no drift without motion (as _drift)
+        return np.stack([k, np.full_like(k, np.nan), np.full_like(k, np.nan)], axis=-2)
+    d = drift_per_lap(k, m, v, **cc, g=g)
+    dt = drift_per_lap(k_track, m, v, **cc, g=g)
+    return np.stack(np.broadcast_arrays(k, d, dt), axis=-2)
+
+
+def _mode_errors(unc, i, jv, on_edge):
+    """The _stderr and _stderr_sampled fields of fastest_modes entry (mass i, velocity jv)."""
+    e = {}
+    for r, name in enumerate(_MODE_ROWS):
+        # k* pinned at the range's edge has no meaningful spread, nor has the drift there;
+        # the track's mode is one of the discrete 2 pi j / L, wherever k* lies
+        pinned = on_edge and name != "drift_star_track"
+        e[f"{name}_stderr"] = None if pinned else _f(unc["linear"][r, i, jv])
+        e[f"{name}_stderr_sampled"] = None if pinned else _f(unc["sampled"][r, i, jv])
+    return e

@@ -730,7 +730,7 @@ def stability_section(res):
                         _s(e.get("sigma_star"), 3),
                         _s(e.get("k_star_track")),
                         _s(e.get("sigma_track"), 3),
-                        _s(1e3 * e["drift_star"], 3) if e.get("drift_star") is not None else "",
+                        _mm_pm(e.get("drift_star"), e.get("drift_star_stderr")),
                         _s(e.get("jerk_wavelength"), 3),
                         short_verdict(e.get("campaign_validity")),
                         ", ".join(
@@ -753,6 +753,9 @@ def stability_section(res):
                     else ""
                     for e in fm
                 ],
+                note="drift*: −arg R / k of k* per lap, along the plow's travel. ± is 1σ from "
+                "the constants' covariance, drift*'s with k* moving with the constants; none "
+                "where k* is on the k range's edge.",
             )
         )
     for note in st.notes:
@@ -792,6 +795,12 @@ def _pm(v, e):
     if not math.isfinite(v):
         return ""
     return format_value(v, e) if math.isfinite(e) and e > 0 else f"{v:.4g}"
+
+
+def _mm_pm(v, e):
+    """A length and its error [m] as "value ± error" in mm; the value alone without an error."""
+    v, e = 1e3 * to_float(v), 1e3 * to_float(e)
+    return _pm(v, e) if math.isfinite(e) and e > 0 else _s(v, 3)
 
 
 _COLUMN_UNITS = {
