@@ -122,3 +122,20 @@ def test_a_simulated_coarsening_bed_is_measured_at_its_true_rate(tmp_path):
     r0, truth0, t0 = _analysed(0.0, 2, tmp_path / "n")
     assert "coarsening" not in truth0
     assert t0 < t / 2 and abs(r0["coarsening_rate"] - t0) < abs(t - t0) / 3
+
+
+def test_readings_whose_slopes_differ_widen_the_error_by_half_the_difference():
+    """Noiseless readings, the front one with a slope 2e-5 m per lap steeper (its own spot on
+    the bed): the mean's slope is off by 1e-5, and the error holds it (the per-bed variances
+    alone, ~1e-5 / sqrt(n), would not)."""
+    b = np.arange(30.0, 70.0)
+    true = 0.22 + 8e-4 * (b - 30) + 1e-6 * (b - 50) ** 2
+    delta = 2e-5
+    front = true + delta * (b - b.mean())
+    bed, lam, nr, d = sat.combine_readings([(b, front), (b, true)])
+    r = sat.coarsening(bed, lam, n_read=nr, difference=d)
+    t_slope = np.polyfit(b, true, 1)[0]
+    assert r["coarsening_rate"] - t_slope == pytest.approx(delta / 2, rel=1e-6)
+    bc = b - b.mean()
+    per_bed = np.sum((bc / np.sum(bc**2)) ** 2) * np.mean(d**2) / 4
+    assert r["coarsening_rate_stderr"] ** 2 == pytest.approx(per_bed + delta**2 / 4, rel=1e-6)

@@ -232,8 +232,11 @@ def coarsening(bed, wavelength, after=None, n_read=None, difference=None):
     The rate is the least-squares slope of the beds' wavelength over the fitted beds, an
     average rate when the pattern's wavelength does not change linearly. Its error is the
     reading's: with two telemeters it is propagated from their disagreement on the same beds
-    (the variance of a mean of two readings is E[d^2] / 4, of one E[d^2] / 2), so it covers the
-    slope of the true beds over the same beds whatever the trajectory's curvature. With fewer
+    (the variance of a mean of two readings is E[d^2] / 4, of one E[d^2] / 2) and from the
+    series' second differences (what the readings share), whichever is larger, plus a quarter of
+    the square by which the two readings' own slopes differ beyond their noise (each telemeter
+    reads the bed at its own spot); it stands for the slope of the true beds over the same beds
+    whatever the trajectory's curvature. With fewer
     than :data:`MIN_PAIRS` beds read twice, or when the centroid jumps (by more than
     :data:`JUMP` between two fitted beds: a new pattern takes over, and the peak the estimator
     follows may switch at another bed in each reading), it is the residuals' (``coarsening_error``
@@ -298,12 +301,14 @@ def coarsening(bed, wavelength, after=None, n_read=None, difference=None):
         # what the two telemeters' disagreement on the same beds shows
         var = np.full(b.size, float(np.mean(np.diff(lam, 2) ** 2)) / 6.0)
         source = "second differences"
+        sys2 = 0.0
         if pairs.size >= MIN_PAIRS:
             tele = float(np.mean(pairs**2)) / (2.0 * np.maximum(nr, 1.0))
             if np.mean(tele) > var[0]:
                 source = "telemeters"
             var = np.maximum(var, tele)
-        se = math.sqrt(float(np.sum(w**2 * var)))
+            sys2 = _reading_slope_spread(b, d)
+        se = math.sqrt(float(np.sum(w**2 * var)) + sys2)
     else:
         r = lam - lam.mean() - slope * bc
         se = math.sqrt(float(np.sum(r**2)) / (b.size - 2) * float(np.sum(w**2)))
@@ -316,3 +321,26 @@ def coarsening(bed, wavelength, after=None, n_read=None, difference=None):
         "coarsening_error": source,
         "coarsening_jumps": jumps,
     }
+
+
+def _reading_slope_spread(b, d):
+    """Variance the readings' own slopes add to their mean's: (s_1 - s_2)^2 / 4 beyond noise. [m2]
+
+    Each telemeter reads the bed at its own spot and cut of the lap; where their slopes differ by
+    more than three times the noise of the difference d_b explains, the mean of the two is off by up to half
+    that difference, an error common to every bed that no per-bed variance holds.
+    """
+    ok = np.isfinite(d)
+    if ok.sum() < MIN_PAIRS + 1:
+        return 0.0
+    bd, dd = b[ok], d[ok]
+    bc = bd - bd.mean()
+    sxx = float(np.sum(bc**2))
+    if sxx <= 0:
+        return 0.0
+    slope = float(np.sum(bc * (dd - dd.mean())) / sxx)
+    resid = dd - dd.mean() - slope * bc
+    noise = float(np.sum(resid**2)) / (dd.size - 2) / sxx
+    # only a difference beyond noise (3 of its errors) counts: below, the per-bed variances hold
+    # it, and adding the excess of every draw would widen the error of pure noise
+    return (slope**2 - noise) / 4.0 if slope**2 > 9.0 * noise else 0.0
