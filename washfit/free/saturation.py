@@ -327,8 +327,8 @@ def _reading_slope_spread(b, d):
     """Variance the readings' own slopes add to their mean's: (s_1 - s_2)^2 / 4 beyond noise. [m2]
 
     Each telemeter reads the bed at its own spot and cut of the lap; where their slopes differ by
-    more than three times the noise of the difference d_b explains, the mean of the two is off by up to half
-    that difference, an error common to every bed that no per-bed variance holds.
+    more than three times the noise of the difference d_b explains, the mean of the two is off by
+    up to half that difference, an error common to every bed that no per-bed variance holds.
     """
     ok = np.isfinite(d)
     if ok.sum() < MIN_PAIRS + 1:
