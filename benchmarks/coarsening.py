@@ -126,6 +126,48 @@ def true_rate(truth, first, last):
     return float(np.polyfit(b[ok], lam[b][ok], 1)[0])
 
 
+def noiseless_readings_rate(ds, run, first, last):
+    """The rate washfit's estimator gives on the telemeters' noiseless readings. [m]
+
+    The run's dataset with bed_ahead and bed_behind replaced by what the telemeters' spots saw
+    before the sensors (the simulator's physical record), through the same beds, centroids and
+    slope over beds first..last: what the rate would be without the sensors' noise.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The run as washfit.io read it.
+    run : washfit.simulate.SimulatedRun
+        The simulated run (its ``physical`` record).
+    first, last : float
+        The beds the analysis fitted. [1]
+
+    Returns
+    -------
+    float
+        NaN when the record was cut (its length differs from the physical record's). [m]
+    """
+    from washfit.free import freeplow as fp
+    from washfit.free import saturation
+
+    phys = run.physical
+    if not (math.isfinite(first) and ds.sizes["time"] == phys.bed_front.size):
+        return float("nan")
+    clean = ds.copy()
+    clean["bed_ahead"] = ("time", np.asarray(phys.bed_front, float))
+    clean["bed_behind"] = ("time", np.asarray(phys.bed_rear, float))
+    series = fp.bed_series(clean)
+    k = series["bed_behind"]["k"]
+    band = fp._band(k, (10.0, 125.0))
+    reads = [
+        (series[v]["bed"], saturation.wavelength_per_bed(k, series[v]["A"], band)[1])
+        for v in ("bed_behind", "bed_ahead")  # noiseless: no dropout, every lap whole
+    ]
+    bed, lam, _, _ = saturation.combine_readings(reads)
+    sel = (bed >= first) & (bed <= last) & np.isfinite(lam)
+    return float(np.polyfit(bed[sel], lam[sel], 1)[0]) if sel.sum() >= 2 else float("nan")
+
+
 def trial(cfg, seed, workdir):
     """One simulated run analysed as washfit analyses it: its coarsening rate, error, truth."""
     from washfit.free.freeplow import analyze_free_run
@@ -134,7 +176,8 @@ def trial(cfg, seed, workdir):
 
     run = simulate_run(cfg.runs[0], cfg, seed=seed)
     path = write_simulated_run(run, workdir)[0]
-    r = analyze_free_run(read_run(str(path)))
+    ds = read_run(str(path))
+    r = analyze_free_run(ds)
     path.unlink()
     lam = [np.nan if x is None else x for x in r["window_wavelength_centroid"]]
     return {
@@ -145,6 +188,7 @@ def trial(cfg, seed, workdir):
         "stderr": r["coarsening_rate_stderr"],
         "error": r["coarsening_error"],
         "truth": true_rate(run.truth, r["coarsening_first"], r["coarsening_last"]),
+        "readings": noiseless_readings_rate(ds, run, r["coarsening_first"], r["coarsening_last"]),
         "first": r["coarsening_first"],
         "last": r["coarsening_last"],
         "jumps": r["coarsening_jumps"],

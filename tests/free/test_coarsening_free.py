@@ -139,3 +139,17 @@ def test_readings_whose_slopes_differ_widen_the_error_by_half_the_difference():
     bc = b - b.mean()
     per_bed = np.sum((bc / np.sum(bc**2)) ** 2) * np.mean(d**2) / 4
     assert r["coarsening_rate_stderr"] ** 2 == pytest.approx(per_bed + delta**2 / 4, rel=1e-6)
+
+
+def test_a_reading_with_a_gap_gives_way_to_the_whole_one():
+    """A dropout leaves an interpolated gap in one telemeter's lap: where the other read the bed
+    whole, only the whole reading is kept (and no difference is taken there)."""
+    bed, lam, n_read, diff = sat.combine_readings(
+        [
+            ([1, 2, 3], [0.20, 0.27, 0.22], [1.0, 0.94, 0.95]),
+            ([1, 2, 3], [0.21, 0.21, 0.23], [1.0, 1.0, 0.95]),
+        ]
+    )
+    np.testing.assert_allclose(lam, [0.205, 0.21, 0.225])
+    np.testing.assert_array_equal(n_read, [2, 1, 2])
+    np.testing.assert_allclose(diff, [-0.01, np.nan, -0.01])

@@ -480,7 +480,7 @@ def _beyond_linear(out, series, pvar, k, band):
     tele = [v for v in ("bed_behind", "bed_ahead") if v in series] or [pvar]
     reads = {v: saturation.wavelength_per_bed(k, series[v]["A"], band) for v in tele}
     beds, centroid, n_read, diff = saturation.combine_readings(
-        [(series[v]["bed"], reads[v][1]) for v in tele]
+        [(series[v]["bed"], reads[v][1], series[v]["coverage"]) for v in tele]
     )
     s = series[pvar]
     mean = dict(zip(beds.tolist(), centroid.tolist(), strict=True))

@@ -186,43 +186,56 @@ def combine_readings(readings):
 
     Both telemeters read every bed between two passages (the front one before the plow meets it,
     the rear one after it left it, :data:`washfit.free.freeplow.SOURCES`): the mean of the two
-    readings is the bed's wavelength, their difference measures the reading's error alone.
+    readings is the bed's wavelength, their difference measures the reading's error alone. A
+    reading whose lap has a gap (a dropout, filled by interpolation: its spectrum is distorted)
+    is left out where the other telemeter read the bed with fewer gaps.
 
     Parameters
     ----------
-    readings : sequence of (array_like, array_like)
-        Per telemeter, the bed index of each reading [1] and the wavelength read [m].
+    readings : sequence of tuple
+        Per telemeter, the bed index of each reading [1], the wavelength read [m] and,
+        optionally, the share of the lap's bins that held data (1: no gap) [1].
 
     Returns
     -------
     bed : numpy.ndarray
         Every bed read, increasing. [1]
     wavelength : numpy.ndarray
-        Mean of the finite readings of each bed (NaN where none). [m]
+        Mean of the readings kept for each bed (NaN where none). [m]
     n_read : numpy.ndarray of int
-        Finite readings averaged per bed. [1]
+        Readings averaged per bed. [1]
     difference : numpy.ndarray
-        First reading minus second where two telemeters read the bed (NaN elsewhere). [m]
+        First reading minus second where both were kept (NaN elsewhere). [m]
 
     Raises
     ------
     ValueError
-        When a telemeter's beds and wavelengths differ in length.
+        When a telemeter's beds, wavelengths and coverages differ in length.
     """
     series = []
-    for b, lam in readings:
-        b, lam = np.asarray(b, dtype=float), np.asarray(lam, dtype=float)
-        if b.shape != lam.shape:
-            raise ValueError(f"beds ({b.size}) and wavelengths ({lam.size}) differ in length")
-        series.append(dict(zip(b.tolist(), lam.tolist(), strict=True)))
+    for item in readings:
+        b, lam = np.asarray(item[0], dtype=float), np.asarray(item[1], dtype=float)
+        cov = np.ones(b.size) if len(item) < 3 else np.asarray(item[2], dtype=float)
+        if not (b.shape == lam.shape == cov.shape):
+            raise ValueError(
+                f"beds ({b.size}), wavelengths ({lam.size}) and coverages ({cov.size}) differ "
+                "in length"
+            )
+        series.append(
+            {x: (y, c) for x, y, c in zip(b.tolist(), lam.tolist(), cov.tolist(), strict=True)}
+        )
     bed = np.array(sorted(set().union(*series)), dtype=float) if series else np.zeros(0)
-    vals = np.array([[s.get(b, np.nan) for s in series] for b in bed.tolist()], dtype=float)
-    vals = vals.reshape(bed.size, len(series))
-    fin = np.isfinite(vals)
-    n_read = fin.sum(axis=1)
+    nan = (np.nan, -1.0)
+    vals = np.array([[s.get(x, nan)[0] for s in series] for x in bed.tolist()], dtype=float)
+    cov = np.array([[s.get(x, nan)[1] for s in series] for x in bed.tolist()], dtype=float)
+    vals, cov = vals.reshape(bed.size, len(series)), cov.reshape(bed.size, len(series))
+    cov = np.where(np.isfinite(vals), cov, -1.0)
+    keep = np.isfinite(vals) & (cov >= cov.max(axis=1, initial=-1.0, keepdims=True) - 1e-9)
+    n_read = keep.sum(axis=1)
     with np.errstate(invalid="ignore"):
-        mean = np.where(n_read > 0, np.nansum(np.where(fin, vals, 0.0), axis=1) / n_read, np.nan)
-    diff = vals[:, 0] - vals[:, 1] if len(series) >= 2 else np.full(bed.size, np.nan)
+        mean = np.where(n_read > 0, np.sum(np.where(keep, vals, 0.0), axis=1) / n_read, np.nan)
+    both = keep[:, 0] & keep[:, 1] if len(series) >= 2 else np.zeros(bed.size, bool)
+    diff = np.where(both, vals[:, 0] - vals[:, -1], np.nan) if len(series) >= 2 else mean * np.nan
     return bed, mean, n_read, diff
 
 
