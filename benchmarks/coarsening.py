@@ -217,10 +217,28 @@ def _score(rows):
         "from_telemeters": float(np.mean([r["error"] == "telemeters" for r in rows])),
         "with_jumps": float(np.mean([r["jumps"] > 0 for r in rows])),
         "z": z.tolist(),
+        "z_readings": _z(rows, "readings").tolist(),
     }
 
 
-def bench(runs_per_case=12, seed=31):
+def _z(rows, key):
+    d, s, t = (np.array([r[k] for r in rows], float) for k in ("rate", "stderr", key))
+    ok = np.isfinite(d) & np.isfinite(s) & (s > 0) & np.isfinite(t)
+    return (d[ok] - t[ok]) / s[ok]
+
+
+def _pooled(z):
+    z = np.asarray(z, float)
+    cov = float(np.mean(np.abs(z) <= 1)) if z.size else float("nan")
+    return {
+        "n": int(z.size),
+        "coverage_1sigma": cov,
+        "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / max(z.size, 1)),
+        "rms_z": float(np.sqrt(np.mean(z**2))) if z.size else float("nan"),
+    }
+
+
+def bench(runs_per_case=16, seed=41):
     """Simulate `runs_per_case` runs of every case of every cell; score them.
 
     Parameters
@@ -239,7 +257,7 @@ def bench(runs_per_case=12, seed=31):
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         for cell in CELLS:
-            cases, zs, rel = [], [], []
+            cases, zs, zr, rel = [], [], [], []
             for v, kappa in _CASES if cell["coarsening"] else ((1.6, 0.0), (1.4, 0.0)):
                 cfg = coarsening_config(v, kappa, sensors=cell["sensors"])
                 rows = []
@@ -251,17 +269,14 @@ def bench(runs_per_case=12, seed=31):
                 ex = {k: rows[0][k] for k in ("beds", "centroid", "truth_centroid", "first")}
                 ex.update(last=rows[0].get("last"), rate=rows[0]["rate"], truth=rows[0]["truth"])
                 zs += score.pop("z", [])
+                zr += score.pop("z_readings", [])
+                score["readings"] = _pooled(_z(rows, "readings"))
                 rel += [abs(r["rate"] - r["truth"]) / abs(r["truth"]) for r in rows if r["truth"]]
                 cases.append({"velocity": v, "kappa": kappa, "score": score, "example": ex})
-            z = np.array(zs)
-            cov = float(np.mean(np.abs(z) <= 1)) if z.size else float("nan")
-            pooled = {
-                "n": int(z.size),
-                "coverage_1sigma": cov,
-                "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / max(z.size, 1)),
-                "rms_z": float(np.sqrt(np.mean(z**2))) if z.size else float("nan"),
-                "median_relative_error": float(np.nanmedian(rel)) if rel else float("nan"),
-            }
+            pooled = _pooled(zs)
+            cov = pooled["coverage_1sigma"]
+            pooled["median_relative_error"] = float(np.nanmedian(rel)) if rel else float("nan")
+            pooled["readings"] = _pooled(zr)
             met = abs(cov - COVERAGE_TARGET) <= COVERAGE_TOLERANCE and (
                 not cell["coarsening"] or pooled["median_relative_error"] <= RELATIVE_TARGET
             )
@@ -348,14 +363,17 @@ def markdown(r):
             "over the beds the analysis fitted, of the noiseless beds' centroid wavelength "
             "(truth.json). Coverage: share of runs whose coarsening_rate ± coarsening_rate_stderr "
             f"holds the truth (target {lo:.3f} ± {tol:.2f}); median relative error target ≤ "
-            f"{r['relative_target']:.0%} where the bed coarsens."
+            f"{r['relative_target']:.0%} where the bed coarsens. Beside it, the coverage of the "
+            "rate washfit's estimator gives on the telemeters' noiseless readings (the "
+            "simulator's physical record, before the sensors): it differs from the beds' where "
+            "the two telemeters, which cut the lap at their own spots, see the bed differently."
         ),
         "",
         (
             "| cell | noise over the example's | n | coverage ± binomial se | RMS z | "
-            "median rel. error | target |"
+            "median rel. error | target | coverage (RMS z) against the noiseless readings |"
         ),
-        "|---|---|---:|---|---:|---:|---|",
+        "|---|---|---:|---|---:|---:|---|---|",
     ]
     for c in r["cells"]:
         s = c["score"]
@@ -363,15 +381,18 @@ def markdown(r):
             f"| {c['name']} | {_noise(c['sensors'])} | {s['n']} | "
             f"{_page.num(s['coverage_1sigma'], '.3f')} ± "
             f"{_page.num(s['coverage_binomial_stderr'], '.3f')} | {_page.num(s['rms_z'], '.2f')} | "
-            f"{_page.num(s['median_relative_error'], '.3f')} | {'met' if c['met'] else 'missed'} |"
+            f"{_page.num(s['median_relative_error'], '.3f')} | {'met' if c['met'] else 'missed'} | "
+            f"{_page.num(s['readings']['coverage_1sigma'], '.3f')} "
+            f"({_page.num(s['readings']['rms_z'], '.2f')}) |"
         )
     lines += [
         "",
         (
             "| cell | v [m/s] | kappa | median true rate [mm/lap] | median stderr [mm/lap] | "
-            "coverage | RMS z | median rel. error | error from both telemeters | pattern jumps |"
+            "coverage | RMS z | median rel. error | error from both telemeters | pattern jumps | "
+            "coverage against the noiseless readings |"
         ),
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for c in r["cells"]:
         for k in c["cases"]:
@@ -383,7 +404,8 @@ def markdown(r):
                 f"{1e3 * s['median_truth']:.3f} | {1e3 * s['median_stderr']:.4f} | "
                 f"{_page.num(s['coverage_1sigma'], '.3f')} | {_page.num(s['rms_z'], '.2f')} | "
                 f"{_page.num(s['median_relative_error'], '.3f')} | "
-                f"{s['from_telemeters']:.0%} | {s['with_jumps']:.0%} |"
+                f"{s['from_telemeters']:.0%} | {s['with_jumps']:.0%} | "
+                f"{_page.num(s['readings']['coverage_1sigma'], '.3f')} |"
             )
     lines += ["", f"Time per run (simulate, write, read, analyse): {r['seconds_per_run']:.2f} s."]
     return "\n".join(lines) + "\n"
@@ -393,8 +415,8 @@ def main(argv=None):
     """``python -m benchmarks.coarsening``: run the study (or redraw its page); print the page."""
     p = _page.parser(__doc__, "python -m " + MODULE)
     _page.add_output_arguments(p, "two runs per case")
-    p.add_argument("--runs", type=int, default=None, help="runs per case (default 12)")
-    p.add_argument("--seed", type=int, default=31, help="seed (default 31)")
+    p.add_argument("--runs", type=int, default=None, help="runs per case (default 16)")
+    p.add_argument("--seed", type=int, default=41, help="seed (default 41)")
     p.add_argument(
         "--from-json",
         type=Path,
@@ -406,7 +428,7 @@ def main(argv=None):
         record = _page.read_record(args.from_json)
     else:
         prov = _page.start(MODULE, argv)
-        results = bench(args.runs or (2 if args.quick else 12), args.seed)
+        results = bench(args.runs or (2 if args.quick else 16), args.seed)
         record = {"page": NAME, "provenance": _page.finish(prov), "results": results}
     paths = _page.write_page(
         _page.out_folder(args),
