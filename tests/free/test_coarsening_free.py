@@ -137,14 +137,14 @@ def test_readings_whose_slopes_differ_widen_the_error_by_half_the_difference():
     t_slope = np.polyfit(b, true, 1)[0]
     assert r["coarsening_rate"] - t_slope == pytest.approx(delta / 2, rel=1e-6)
     bc = b - b.mean()
-    per_bed = np.sum((bc / np.sum(bc**2)) ** 2) * np.mean(d**2) / 4
+    per_bed = np.sum((bc / np.sum(bc**2)) ** 2 * d**2 / 4)  # each bed's own d^2 / 4
     assert r["coarsening_rate_stderr"] ** 2 == pytest.approx(per_bed + delta**2 / 4, rel=1e-6)
 
 
 def test_a_reading_with_a_gap_gives_way_to_the_whole_one():
     """A dropout leaves an interpolated gap in one telemeter's lap: where the other read the bed
     whole, only the whole reading is kept (and no difference is taken there)."""
-    bed, lam, n_read, diff = sat.combine_readings(
+    _, lam, n_read, diff = sat.combine_readings(
         [
             ([1, 2, 3], [0.20, 0.27, 0.22], [1.0, 0.94, 0.95]),
             ([1, 2, 3], [0.21, 0.21, 0.23], [1.0, 1.0, 0.95]),

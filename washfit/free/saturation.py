@@ -245,7 +245,8 @@ def coarsening(bed, wavelength, after=None, n_read=None, difference=None):
     The rate is the least-squares slope of the beds' wavelength over the fitted beds, an
     average rate when the pattern's wavelength does not change linearly. Its error is the
     reading's: with two telemeters it is propagated from their disagreement on the same beds
-    (the variance of a mean of two readings is E[d^2] / 4, of one E[d^2] / 2) and from the
+    (the variance of a mean of two readings is E[d^2] / 4, taken bed by bed as d^2 / 4, as in a
+    heteroscedasticity-consistent error; of one reading the pooled E[d^2] / 2) and from the
     series' second differences (what the readings share), whichever is larger, plus a quarter of
     the square by which the two readings' own slopes differ beyond their noise (each telemeter
     reads the bed at its own spot); it stands for the slope of the true beds over the same beds
@@ -316,10 +317,12 @@ def coarsening(bed, wavelength, after=None, n_read=None, difference=None):
         source = "second differences"
         sys2 = 0.0
         if pairs.size >= MIN_PAIRS:
-            tele = float(np.mean(pairs**2)) / (2.0 * np.maximum(nr, 1.0))
-            if np.mean(tele) > var[0]:
-                source = "telemeters"
-            var = np.maximum(var, tele)
+            # a bed read twice: its own d^2 / 4 (the readings' noise differs from bed to bed, most
+            # at the first beds, where the pattern is weak and the slope's leverage is high); a bed
+            # read once: the pooled E[d^2] / 2
+            tele = np.where(np.isfinite(d), d**2 / 4.0, float(np.mean(pairs**2)) / 2.0)
+            if np.sum(w**2 * tele) > np.sum(w**2 * var):  # the larger of the two, as a whole
+                source, var = "telemeters", tele
             sys2 = _reading_slope_spread(b, d)
         se = math.sqrt(float(np.sum(w**2 * var)) + sys2)
     else:

@@ -125,10 +125,11 @@ def _saturation(res):
             "the window. In a bed that has not saturated the centroid moves too, as modes of "
             "different σ grow or decay at different rates (mode selection, linear, not "
             "coarsening). The rate's error is the reading's (the two telemeters' disagreement "
-            "on the same beds, or the series' second differences): it does not hold the spread "
-            "of rates between runs, nor a new pattern taking over (flag pattern_jumps, then the "
-            "residuals' error). Both are washfit's empirical description; the paper leaves them "
-            "open."
+            "on the same beds, or the series' second differences), a lower bound: on simulated "
+            "coarsening beds it covers the truth less often than 1σ should; it does not hold the "
+            "spread of rates between runs, nor a new pattern taking over (flag pattern_jumps, "
+            "then the residuals' error). Both are washfit's empirical description; the paper "
+            "leaves them open."
         )
     ]
     table = Table(

@@ -174,7 +174,8 @@ def plot_saturation(results):
         "on ln |Z| from the linear window's start by ΔAIC ≥ 10). Bottom: the change per lap of the "
         "pattern's centroid wavelength after the linear window (> 0: coarsening). Error bars: "
         "the saturation's from its fit's residuals (a guide: the laps of an evolving bed are "
-        "correlated), the coarsening's the reading's (both telemeters on the same beds). "
+        "correlated), the coarsening's the reading's (both telemeters on the same beds; a lower "
+        "bound, short of 1σ on simulated coarsening beds). "
         "washfit's empirical description; the paper leaves saturation and coarsening open."
     )
     return FigureResult(SAT_KEY, SAT_TITLE, fig, caption)
