@@ -488,11 +488,18 @@ def _beyond_linear(out, series, pvar, k, band):
     out["window_wavelength_bed"] = [float(b) for b in s["bed"]]
     out["window_wavelength"] = [finite_or_none(x) for x in peak]
     out["window_wavelength_centroid"] = [finite_or_none(mean.get(float(b))) for b in s["bed"]]
+    # after the linear window; when too few beds follow it (a late or no window) after the
+    # saturation lap, not from the first beds, read before a pattern formed
+    after = out.get("growth_window_last", float("nan"))
+    late = not (math.isfinite(after) and np.sum(beds > after) >= saturation.MIN_BEDS)
+    lap = out.get("saturation_lap", float("nan"))
+    if late and math.isfinite(lap) and np.sum(beds > lap) >= saturation.MIN_BEDS:
+        after = lap
     out.update(
         saturation.coarsening(
             beds,
             centroid,
-            after=out.get("growth_window_last", None),
+            after=after,
             n_read=n_read,
             difference=diff,
         )
