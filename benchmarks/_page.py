@@ -36,6 +36,7 @@ __all__ = [
     "parser",
     "read_record",
     "start",
+    "study_main",
     "write_page",
 ]
 
@@ -331,3 +332,66 @@ def write_page(out, name, title, module, body, record, figure=None):
 def parser(module_doc, prog):
     """An argument parser whose description is the first paragraph of `module_doc`."""
     return argparse.ArgumentParser(prog=prog, description=module_doc.split("\n\n")[0])
+
+
+def study_main(
+    argv, doc, module, name, title, quick_help, count, seed, measure, markdown, figure=None
+):
+    """A study's command line: measure (or redraw from a JSON), write its page, print it.
+
+    Parameters
+    ----------
+    argv : list of str or None
+        The arguments (None: sys.argv). [-]
+    doc, module, name, title : str
+        The study's module docstring, module (``benchmarks.NAME``), page name and title. [-]
+    quick_help : str
+        What ``--quick`` runs. [-]
+    count : (str, str, int, int)
+        The size option: its flag (``--runs``), its help, its default and its ``--quick`` value. [-]
+    seed : int
+        Default of ``--seed``. [-]
+    measure : callable
+        ``measure(n, seed, quick) -> results`` (JSON-able). [-]
+    markdown : callable
+        ``markdown(results) -> str``, the page's body. [-]
+    figure : callable, optional
+        ``figure(results) -> (draw(path), caption)``, the page's figure. [-]
+
+    Returns
+    -------
+    int
+        0.
+    """
+    flag, what, default, quick = count
+    p = parser(doc, "python -m " + module)
+    add_output_arguments(p, quick_help)
+    p.add_argument(flag, type=int, default=None, help=f"{what} (default {default})")
+    p.add_argument("--seed", type=int, default=seed, help=f"seed (default {seed})")
+    p.add_argument(
+        "--from-json",
+        type=Path,
+        metavar="FILE",
+        help="measure nothing: draw the page again from a JSON this study wrote",
+    )
+    args = p.parse_args(argv)
+    if args.from_json:
+        record = read_record(args.from_json)
+    else:
+        prov = start(module, argv)
+        n = getattr(args, flag.lstrip("-").replace("-", "_")) or (quick if args.quick else default)
+        results = measure(n, args.seed, args.quick)
+        record = {"page": name, "provenance": finish(prov), "results": results}
+    res = record["results"]
+    paths = write_page(
+        out_folder(args),
+        name,
+        title,
+        module,
+        markdown(res),
+        record,
+        figure=None if figure is None else figure(res),
+    )
+    print(paths["md"].read_text(encoding="utf-8"))
+    print("written: " + ", ".join(map(str, paths.values())))
+    return 0

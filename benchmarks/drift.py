@@ -21,7 +21,6 @@ import math
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -257,29 +256,18 @@ def markdown(r):
 
 def main(argv=None):
     """``python -m benchmarks.drift``: run the study (or redraw its page); print the page."""
-    p = _page.parser(__doc__, "python -m " + MODULE)
-    _page.add_output_arguments(p, "two runs per case")
-    p.add_argument("--runs", type=int, default=None, help="runs per case (default 40)")
-    p.add_argument("--seed", type=int, default=29, help="seed (default 29)")
-    p.add_argument(
-        "--from-json",
-        type=Path,
-        metavar="FILE",
-        help="measure nothing: draw the page again from a JSON this study wrote",
+    return _page.study_main(
+        argv,
+        __doc__,
+        MODULE,
+        NAME,
+        TITLE,
+        "two runs per case",
+        ("--runs", "runs per case", 40, 2),
+        29,
+        lambda n, seed, quick: bench(n, seed),
+        markdown,
     )
-    args = p.parse_args(argv)
-    if args.from_json:
-        record = _page.read_record(args.from_json)
-    else:
-        prov = _page.start(MODULE, argv)
-        results = bench(args.runs or (2 if args.quick else 40), args.seed)
-        record = {"page": NAME, "provenance": _page.finish(prov), "results": results}
-    paths = _page.write_page(
-        _page.out_folder(args), NAME, TITLE, MODULE, markdown(record["results"]), record
-    )
-    print(paths["md"].read_text(encoding="utf-8"))
-    print("written: " + ", ".join(map(str, paths.values())))
-    return 0
 
 
 if __name__ == "__main__":

@@ -27,7 +27,6 @@ import math
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -410,29 +409,18 @@ def markdown(r):
 
 def main(argv=None):
     """``python -m benchmarks.growth``: run the study (or redraw its page); print the page."""
-    p = _page.parser(__doc__, "python -m " + MODULE)
-    _page.add_output_arguments(p, "one run per case")
-    p.add_argument("--runs", type=int, default=None, help="runs per case (default 50)")
-    p.add_argument("--seed", type=int, default=15, help="seed (default 15)")
-    p.add_argument(
-        "--from-json",
-        type=Path,
-        metavar="FILE",
-        help="measure nothing: draw the page again from a JSON this study wrote",
+    return _page.study_main(
+        argv,
+        __doc__,
+        MODULE,
+        NAME,
+        TITLE,
+        "one run per case",
+        ("--runs", "runs per case", 50, 1),
+        15,
+        lambda n, seed, quick: bench(n, seed),
+        markdown,
     )
-    args = p.parse_args(argv)
-    if args.from_json:
-        record = _page.read_record(args.from_json)
-    else:
-        prov = _page.start(MODULE, argv)
-        results = bench(args.runs or (1 if args.quick else 50), args.seed)
-        record = {"page": NAME, "provenance": _page.finish(prov), "results": results}
-    paths = _page.write_page(
-        _page.out_folder(args), NAME, TITLE, MODULE, markdown(record["results"]), record
-    )
-    print(paths["md"].read_text(encoding="utf-8"))
-    print("written: " + ", ".join(map(str, paths.values())))
-    return 0
 
 
 if __name__ == "__main__":

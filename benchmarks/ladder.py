@@ -26,7 +26,6 @@ import math
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -415,31 +414,24 @@ def _hard_markdown(h):
 
 def main(argv=None):
     """``python -m benchmarks.ladder``: run the study (or redraw its page); print the page."""
-    p = _page.parser(__doc__, "python -m " + MODULE)
-    _page.add_output_arguments(p, f"one ladder per plow mass ({len(LADDER_MASSES)} ladders)")
-    p.add_argument("--ladders", type=int, default=None, help="simulated ladders (default 120)")
-    p.add_argument("--seed", type=int, default=16, help="seed (default 16)")
-    p.add_argument(
-        "--from-json",
-        type=Path,
-        metavar="FILE",
-        help="measure nothing: draw the page again from a JSON this study wrote",
+
+    def measure(n, seed, quick):
+        results = bench_ladder(n, seed)
+        results["hard"] = bench_hard(100 if quick else 2000)
+        return results
+
+    return _page.study_main(
+        argv,
+        __doc__,
+        MODULE,
+        NAME,
+        TITLE,
+        f"one ladder per plow mass ({len(LADDER_MASSES)} ladders)",
+        ("--ladders", "simulated ladders", 120, len(LADDER_MASSES)),
+        16,
+        measure,
+        markdown,
     )
-    args = p.parse_args(argv)
-    if args.from_json:
-        record = _page.read_record(args.from_json)
-    else:
-        prov = _page.start(MODULE, argv)
-        n = args.ladders or (len(LADDER_MASSES) if args.quick else 120)
-        results = bench_ladder(n, args.seed)
-        results["hard"] = bench_hard(100 if args.quick else 2000)
-        record = {"page": NAME, "provenance": _page.finish(prov), "results": results}
-    paths = _page.write_page(
-        _page.out_folder(args), NAME, TITLE, MODULE, markdown(record["results"]), record
-    )
-    print(paths["md"].read_text(encoding="utf-8"))
-    print("written: " + ", ".join(map(str, paths.values())))
-    return 0
 
 
 if __name__ == "__main__":
