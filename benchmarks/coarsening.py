@@ -23,7 +23,6 @@ import math
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -348,7 +347,8 @@ def plot(r, path):
 def _noise(sensors):
     if not sensors:
         return "the example's"
-    return ", ".join(f"{k} {v:g}" for k, v in sensors.items())
+    # sorted: a page drawn again from its JSON (keys stored sorted) reads the same
+    return ", ".join(f"{k} {v:g}" for k, v in sorted(sensors.items()))
 
 
 def markdown(r):
@@ -413,42 +413,27 @@ def markdown(r):
 
 def main(argv=None):
     """``python -m benchmarks.coarsening``: run the study (or redraw its page); print the page."""
-    p = _page.parser(__doc__, "python -m " + MODULE)
-    _page.add_output_arguments(p, "two runs per case")
-    p.add_argument("--runs", type=int, default=None, help="runs per case (default 16)")
-    p.add_argument("--seed", type=int, default=41, help="seed (default 41)")
-    p.add_argument(
-        "--from-json",
-        type=Path,
-        metavar="FILE",
-        help="measure nothing: draw the page again from a JSON this study wrote",
-    )
-    args = p.parse_args(argv)
-    if args.from_json:
-        record = _page.read_record(args.from_json)
-    else:
-        prov = _page.start(MODULE, argv)
-        results = bench(args.runs or (2 if args.quick else 16), args.seed)
-        record = {"page": NAME, "provenance": _page.finish(prov), "results": results}
-    paths = _page.write_page(
-        _page.out_folder(args),
+
+    def figure(results):
+        caption = (
+            f"the first run of each case ({results['cells'][0]['name']}): the centroid "
+            "wavelength per bed, measured and of the noiseless beds; the shaded beds are fitted"
+        )
+        return (lambda path: plot(results, path)), caption
+
+    return _page.study_main(
+        argv,
+        __doc__,
+        MODULE,
         NAME,
         TITLE,
-        MODULE,
-        markdown(record["results"]),
-        record,
-        figure=(
-            lambda path: plot(record["results"], path),
-            (
-                f"the first run of each case ({record['results']['cells'][0]['name']}): the "
-                "centroid wavelength per bed, measured and of the noiseless beds; the shaded "
-                "beds are fitted"
-            ),
-        ),
+        "two runs per case",
+        ("--runs", "runs per case", 16, 2),
+        41,
+        lambda n, seed, quick: bench(n, seed),
+        markdown,
+        figure,
     )
-    print(paths["md"].read_text(encoding="utf-8"))
-    print("written: " + ", ".join(map(str, paths.values())))
-    return 0
 
 
 if __name__ == "__main__":

@@ -276,7 +276,8 @@ def coarsening(bed, wavelength, after=None, n_read=None, difference=None):
     dict
         ``coarsening_rate`` [m per lap], ``coarsening_rate_stderr`` [m per lap],
         ``coarsening_first``, ``coarsening_last`` (the beds fitted) [1], ``coarsening_error``
-        ("telemeters" or "residuals"), ``coarsening_jumps`` (jumps among the fitted beds) [1];
+        ("telemeters", "second differences" or "residuals"), ``coarsening_jumps`` (jumps
+        among the fitted beds) [1];
         NaN (and "", 0) with fewer than :data:`MIN_BEDS` finite values.
 
     Raises
@@ -311,8 +312,8 @@ def coarsening(bed, wavelength, after=None, n_read=None, difference=None):
     jumps = int(np.sum(np.abs(np.diff(lam)) > JUMP * lam[:-1]))
     if b.size >= MIN_BEDS + 2 and not jumps:
         # each bed's error: from the second differences of the series (white errors, a smooth
-        # trajectory: E[(d2 lam)^2] = 6 var), which sees what both readings share, and at least
-        # what the two telemeters' disagreement on the same beds shows
+        # trajectory: E[(d2 lam)^2] = 6 var), which sees what both readings share, or from the
+        # two telemeters' disagreement on the same beds, whichever gives the larger slope error
         var = np.full(b.size, float(np.mean(np.diff(lam, 2) ** 2)) / 6.0)
         source = "second differences"
         sys2 = 0.0
