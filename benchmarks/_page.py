@@ -27,6 +27,7 @@ __all__ = [
     "REPORTS",
     "ROOT",
     "add_output_arguments",
+    "coverage",
     "date_text",
     "finish",
     "git_state",
@@ -395,3 +396,29 @@ def study_main(
     print(paths["md"].read_text(encoding="utf-8"))
     print("written: " + ", ".join(map(str, paths.values())))
     return 0
+
+
+def coverage(z):
+    """A study's score of z = error / stderr: how often |z| <= 1, its binomial error, RMS z.
+
+    Parameters
+    ----------
+    z : array_like
+        Errors over their standard errors. [1]
+
+    Returns
+    -------
+    dict
+        ``n``, ``coverage_1sigma``, ``coverage_binomial_stderr``, ``rms_z`` (NaN without z). [1]
+    """
+    import numpy as np
+
+    z = np.asarray(z, dtype=float)
+    n = int(z.size)
+    cov = float(np.mean(np.abs(z) <= 1)) if n else float("nan")
+    return {
+        "n": n,
+        "coverage_1sigma": cov,
+        "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / n) if n else float("nan"),
+        "rms_z": float(np.sqrt(np.mean(z**2))) if n else float("nan"),
+    }

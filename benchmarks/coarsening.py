@@ -196,20 +196,13 @@ def trial(cfg, seed, workdir):
 
 
 def _score(rows):
-    d = np.array([r["rate"] for r in rows], float)
-    s = np.array([r["stderr"] for r in rows], float)
-    t = np.array([r["truth"] for r in rows], float)
-    ok = np.isfinite(d) & np.isfinite(s) & (s > 0) & np.isfinite(t)
-    n = int(ok.sum())
-    if not n:
+    z = _z(rows, "truth")
+    if not z.size:
         return {"n": 0}
-    z = (d[ok] - t[ok]) / s[ok]
-    cov = float(np.mean(np.abs(z) <= 1))
+    d, s, t = (np.array([r[k] for r in rows], float) for k in ("rate", "stderr", "truth"))
+    ok = np.isfinite(d) & np.isfinite(s) & (s > 0) & np.isfinite(t)
     return {
-        "n": n,
-        "coverage_1sigma": cov,
-        "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / n),
-        "rms_z": float(np.sqrt(np.mean(z**2))),
+        **_page.coverage(z),
         "median_relative_error": float(np.median(np.abs(d[ok] - t[ok]) / np.abs(t[ok]))),
         "median_truth": float(np.median(t[ok])),
         "median_stderr": float(np.median(s[ok])),
@@ -224,17 +217,6 @@ def _z(rows, key):
     d, s, t = (np.array([r[k] for r in rows], float) for k in ("rate", "stderr", key))
     ok = np.isfinite(d) & np.isfinite(s) & (s > 0) & np.isfinite(t)
     return (d[ok] - t[ok]) / s[ok]
-
-
-def _pooled(z):
-    z = np.asarray(z, float)
-    cov = float(np.mean(np.abs(z) <= 1)) if z.size else float("nan")
-    return {
-        "n": int(z.size),
-        "coverage_1sigma": cov,
-        "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / max(z.size, 1)),
-        "rms_z": float(np.sqrt(np.mean(z**2))) if z.size else float("nan"),
-    }
 
 
 def bench(runs_per_case=16, seed=41):
@@ -269,13 +251,13 @@ def bench(runs_per_case=16, seed=41):
                 ex.update(last=rows[0].get("last"), rate=rows[0]["rate"], truth=rows[0]["truth"])
                 zs += score.pop("z", [])
                 zr += score.pop("z_readings", [])
-                score["readings"] = _pooled(_z(rows, "readings"))
+                score["readings"] = _page.coverage(_z(rows, "readings"))
                 rel += [abs(r["rate"] - r["truth"]) / abs(r["truth"]) for r in rows if r["truth"]]
                 cases.append({"velocity": v, "kappa": kappa, "score": score, "example": ex})
-            pooled = _pooled(zs)
+            pooled = _page.coverage(zs)
             cov = pooled["coverage_1sigma"]
             pooled["median_relative_error"] = float(np.nanmedian(rel)) if rel else float("nan")
-            pooled["readings"] = _pooled(zr)
+            pooled["readings"] = _page.coverage(zr)
             met = abs(cov - COVERAGE_TARGET) <= COVERAGE_TOLERANCE and (
                 not cell["coarsening"] or pooled["median_relative_error"] <= RELATIVE_TARGET
             )

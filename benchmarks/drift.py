@@ -17,7 +17,6 @@ most 5 %, in the first two cells.
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 import tempfile
 import time
@@ -93,12 +92,8 @@ def _score(rows, truth):
     err = d[ok] - truth
     z = err / s[ok]
     n = int(ok.sum())
-    cov = float(np.mean(np.abs(z) <= 1)) if n else float("nan")
     return {
-        "n": n,
-        "coverage_1sigma": cov,
-        "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / max(n, 1)) if n else float("nan"),
-        "rms_z": float(np.sqrt(np.mean(z**2))) if n else float("nan"),
+        **_page.coverage(z),
         "bias": float(np.mean(err)) if n else float("nan"),
         "mean_stderr": float(np.mean(s[ok])) if n else float("nan"),
         "median_relative_error": (
@@ -110,18 +105,12 @@ def _score(rows, truth):
 
 def _pool(cases):
     # a cell's score over its cases: coverage and z pooled, the relative error's median too
-    zs, rel, cov = [], [], []
+    zs, rel = [], []
     for c in cases:
         zs += c["z"]
         rel += c["rel"]
-    z = np.array(zs)
-    n = z.size
-    cov = float(np.mean(np.abs(z) <= 1)) if n else float("nan")
     return {
-        "n": n,
-        "coverage_1sigma": cov,
-        "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / max(n, 1)) if n else float("nan"),
-        "rms_z": float(np.sqrt(np.mean(z**2))) if n else float("nan"),
+        **_page.coverage(zs),
         "median_relative_error": float(np.median(rel)) if rel else float("nan"),
     }
 

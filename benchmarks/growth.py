@@ -216,15 +216,11 @@ def _score(rows, key="sigma", se="sigma_stderr"):
     ok = np.isfinite(err) & np.isfinite(s) & (s > 0)
     z = err[ok] / s[ok]
     n = int(ok.sum())
-    cov = float(np.mean(np.abs(z) <= 1)) if n else float("nan")
     verdicts = [r["growth"] for r in rows]
     share = np.array([r["noise_share"] for r in rows], dtype=float)
     share = share[np.isfinite(share)]
     return {
-        "n": n,
-        "coverage_1sigma": cov,
-        "coverage_binomial_stderr": math.sqrt(cov * (1 - cov) / max(n, 1)) if n else float("nan"),
-        "rms_z": float(np.sqrt(np.mean(z**2))) if n else float("nan"),
+        **_page.coverage(z),
         "rms_error": float(np.sqrt(np.mean(err[ok] ** 2))) if n else float("nan"),
         "mean_stderr": float(np.mean(s[ok])) if n else float("nan"),
         "bias": float(np.mean(err[ok])) if n else float("nan"),
